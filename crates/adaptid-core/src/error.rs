@@ -1,0 +1,79 @@
+//! Typed errors for everything a user can get wrong.
+
+use thiserror::Error;
+
+/// Everything that can go wrong when building or running an identifier.
+///
+/// Each variant names the offending quantity (`name`) and carries the number
+/// that failed the check, so the message says what was wrong and where.
+///
+/// ```
+/// use adaptid_core::{lyapunov::solve_lyapunov, Error};
+/// use nalgebra::Matrix2;
+/// let unstable = Matrix2::new(1.0, 0.0, 0.0, -1.0);
+/// let err = solve_lyapunov(&unstable, &Matrix2::identity()).unwrap_err();
+/// assert!(matches!(err, Error::NotHurwitz { .. }));
+/// assert!(err.to_string().contains("not Hurwitz"));
+/// ```
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A matrix that must be Hurwitz (all eigenvalues in the open left half-plane) is not.
+    #[error("{name} is not Hurwitz: it has an eigenvalue with real part {max_real_part:e} (must be < 0)")]
+    NotHurwitz {
+        /// Which matrix.
+        name: &'static str,
+        /// The largest real part among its eigenvalues.
+        max_real_part: f64,
+    },
+    /// A matrix that must be symmetric is not.
+    #[error("{name} is not symmetric: max |M[i][j] - M[j][i]| = {asymmetry:e} at ({row}, {col})")]
+    NotSymmetric {
+        /// Which matrix.
+        name: &'static str,
+        /// The largest absolute asymmetry.
+        asymmetry: f64,
+        /// Row of the largest asymmetry.
+        row: usize,
+        /// Column of the largest asymmetry.
+        col: usize,
+    },
+    /// A matrix that must be positive definite is not.
+    #[error("{name} is not positive definite: its smallest eigenvalue is {min_eigenvalue:e}")]
+    NotPositiveDefinite {
+        /// Which matrix.
+        name: &'static str,
+        /// Its smallest eigenvalue.
+        min_eigenvalue: f64,
+    },
+    /// The Lyapunov equation has no unique solution (λᵢ + λⱼ = 0 for two eigenvalues of A_m).
+    #[error("the Lyapunov equation AᵀP + PA = -Q is singular for this {name}")]
+    SingularLyapunov {
+        /// Which matrix.
+        name: &'static str,
+    },
+    /// A quantity that must be finite and strictly positive is not.
+    #[error("{name} must be finite and > 0, got {value}")]
+    NotPositive {
+        /// Which quantity.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A value that must be finite is NaN or infinite.
+    #[error("{name} has a non-finite entry at index {index}")]
+    NonFinite {
+        /// Which quantity.
+        name: &'static str,
+        /// Position of the first non-finite entry (column-major for matrices).
+        index: usize,
+    },
+    /// The state became non-finite while integrating; what was computed before is kept.
+    #[error("the {name} became non-finite at t = {time}")]
+    Diverged {
+        /// Which state.
+        name: &'static str,
+        /// The time at the start of the step that failed.
+        time: f64,
+    },
+}

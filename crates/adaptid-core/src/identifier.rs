@@ -1,0 +1,354 @@
+//! The series-parallel identifier of the paper's (3.3), generic over the
+//! parameterisation and the adaptive law.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::law::Signals;
+use crate::lyapunov::{
+    ensure_finite, ensure_hurwitz, ensure_positive, ensure_symmetric_positive_definite,
+    solve_lyapunov,
+};
+use crate::{AdaptiveLaw, Error, Integrator, OdeState, Parameterisation, Scalar};
+
+/// What the identifier integrates: the state estimate x̂, the parameter
+/// estimate θ̂ and the law's internal state.
+///
+/// ```
+/// use adaptid_core::{identifier::IdentifierState, state::NoState, OdeState};
+/// use nalgebra::{Vector2, Vector4};
+/// let mut s = IdentifierState { x_hat: Vector2::new(1.0, 0.0), theta_hat: Vector4::zeros(), law: NoState::default() };
+/// s.axpy(0.5, &s.clone());
+/// assert_eq!(s.x_hat, Vector2::new(1.5, 0.0));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentifierState<T: Scalar, const N: usize, const P: usize, L> {
+    /// The state estimate x̂.
+    pub x_hat: SVector<T, N>,
+    /// The parameter estimate θ̂.
+    pub theta_hat: SVector<T, P>,
+    /// The adaptive law's internal state.
+    pub law: L,
+}
+
+impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeState
+    for IdentifierState<T, N, P, L>
+{
+    type Scalar = T;
+    #[inline]
+    fn axpy(&mut self, a: T, x: &Self) {
+        OdeState::axpy(&mut self.x_hat, a, &x.x_hat);
+        OdeState::axpy(&mut self.theta_hat, a, &x.theta_hat);
+        self.law.axpy(a, &x.law);
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        self.x_hat.all_finite() && self.theta_hat.all_finite() && self.law.all_finite()
+    }
+}
+
+/// Where the Lyapunov weight P comes from.
+#[derive(Debug, Clone, PartialEq)]
+enum Weight<T: Scalar, const N: usize> {
+    /// Solve A_mᵀP + PA_m = −Q (3.10).
+    FromQ(SMatrix<T, N, N>),
+    /// Use P as given; Q = −(A_mᵀP + PA_m) must then be positive definite.
+    Direct(SMatrix<T, N, N>),
+}
+
+/// The series-parallel identifier (3.3), generalised to ẋ = f₀ + Φθ (theory §2):
+///
+/// x̂̇ = A_m x̂ + (A(θ̂) − A_m) x + B(θ̂) u + n_s² ε,  ε = x − x̂,  θ̂̇ from the law.
+///
+/// Built with [`SeriesParallel::builder`]. It can be advanced sample by sample
+/// with [`update`](Self::update) (measured x, u; the plant is not simulated), or
+/// driven by a [`Simulation`](crate::Simulation).
+///
+/// ```
+/// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+/// let law = Lyapunov::new(AdaptationGain::scalar(1.0)?);
+/// let mut id = SeriesParallel::builder(-5.0 * Matrix2::identity(), par, law).build()?;
+/// // P solves A_mᵀP + PA_m = −I
+/// assert!((id.p() - Matrix2::identity() / 10.0).amax() < 1e-15);
+/// let theta = id.update(&mut Rk4, &Vector2::new(1.0, 0.0), &Vector1::new(0.0), 1e-3)?;
+/// assert!(theta[0] > 0.0); // Ȧ̂ = Pεxᵀ pulls Â[0][0] up while x̂ lags x
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct SeriesParallel<T, Par, Law, const N: usize, const M: usize, const P: usize>
+where
+    T: Scalar,
+    Law: AdaptiveLaw<T, N, M, P>,
+{
+    a_m: SMatrix<T, N, N>,
+    p: SMatrix<T, N, N>,
+    q: SMatrix<T, N, N>,
+    parameterisation: Par,
+    law: Law,
+    state: IdentifierState<T, N, P, Law::State>,
+    time: T,
+}
+
+/// Named-setter builder for [`SeriesParallel`].
+///
+/// ```
+/// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector4};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+/// let law = Lyapunov::new(AdaptationGain::scalar(1.0)?);
+/// let id = SeriesParallel::builder(-Matrix2::identity(), par, law)
+///     .p(3.0 * Matrix2::identity())                 // P given directly: Q = 6 I
+///     .initial_estimate(Vector4::new(0.0, 1.0, -1.0, -1.0))
+///     .build()?;
+/// assert_eq!(id.q(), &(6.0 * Matrix2::identity()));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct SeriesParallelBuilder<T, Par, Law, const N: usize, const M: usize, const P: usize>
+where
+    T: Scalar,
+{
+    a_m: SMatrix<T, N, N>,
+    weight: Weight<T, N>,
+    parameterisation: Par,
+    law: Law,
+    theta_hat: SVector<T, P>,
+    x_hat: SVector<T, N>,
+    _inputs: core::marker::PhantomData<[T; M]>,
+}
+
+impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
+    SeriesParallelBuilder<T, Par, Law, N, M, P>
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+{
+    /// Q = Qᵀ > 0 of (3.10); P is solved from it. The default is Q = I.
+    pub fn q(mut self, q: SMatrix<T, N, N>) -> Self {
+        self.weight = Weight::FromQ(q);
+        self
+    }
+
+    /// P = Pᵀ > 0 given directly, as the paper does; Q = −(A_mᵀP + PA_m) must be
+    /// positive definite for the Lyapunov certificate to hold, and is checked.
+    pub fn p(mut self, p: SMatrix<T, N, N>) -> Self {
+        self.weight = Weight::Direct(p);
+        self
+    }
+
+    /// θ̂(0); zero by default.
+    pub fn initial_estimate(mut self, theta_hat: SVector<T, P>) -> Self {
+        self.theta_hat = theta_hat;
+        self
+    }
+
+    /// x̂(0); zero by default.
+    pub fn initial_state(mut self, x_hat: SVector<T, N>) -> Self {
+        self.x_hat = x_hat;
+        self
+    }
+
+    /// Validates everything and builds the identifier.
+    ///
+    /// # Errors
+    /// [`Error::NotHurwitz`] for A_m; [`Error::NotSymmetric`] or
+    /// [`Error::NotPositiveDefinite`] for Q, or for P and the Q it implies;
+    /// [`Error::NonFinite`] for any non-finite entry.
+    pub fn build(self) -> Result<SeriesParallel<T, Par, Law, N, M, P>, Error> {
+        ensure_hurwitz("A_m", &self.a_m)?;
+        let (p, q) = match self.weight {
+            Weight::FromQ(q) => (solve_lyapunov(&self.a_m, &q)?, q),
+            Weight::Direct(p) => {
+                ensure_symmetric_positive_definite("P", &p)?;
+                let q = -(self.a_m.transpose() * p + p * self.a_m);
+                ensure_symmetric_positive_definite("Q = -(A_mᵀP + PA_m)", &q)?;
+                (p, q)
+            }
+        };
+        ensure_finite("θ̂(0)", &self.theta_hat)?;
+        ensure_finite("x̂(0)", &self.x_hat)?;
+        let law_state = self.law.initial_state();
+        Ok(SeriesParallel {
+            a_m: self.a_m,
+            p,
+            q,
+            parameterisation: self.parameterisation,
+            law: self.law,
+            state: IdentifierState {
+                x_hat: self.x_hat,
+                theta_hat: self.theta_hat,
+                law: law_state,
+            },
+            time: T::zero(),
+        })
+    }
+}
+
+impl<T, Par, Law, const N: usize, const M: usize, const P: usize> SeriesParallel<T, Par, Law, N, M, P>
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+{
+    /// Starts building an identifier with reference model A_m (Hurwitz), the
+    /// parameterisation and the adaptive law.
+    pub fn builder(
+        a_m: SMatrix<T, N, N>,
+        parameterisation: Par,
+        law: Law,
+    ) -> SeriesParallelBuilder<T, Par, Law, N, M, P> {
+        SeriesParallelBuilder {
+            a_m,
+            weight: Weight::FromQ(SMatrix::identity()),
+            parameterisation,
+            law,
+            theta_hat: SVector::zeros(),
+            x_hat: SVector::zeros(),
+            _inputs: core::marker::PhantomData,
+        }
+    }
+
+    /// The right-hand side of the identifier at measured `x`, `u`, for any state.
+    ///
+    /// This is the code the simulator, the online update and the property
+    /// tests all use: V̇ is checked against exactly these rates.
+    #[inline]
+    pub fn rates(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        state: &IdentifierState<T, N, P, Law::State>,
+    ) -> IdentifierState<T, N, P, Law::State> {
+        let eps = x - state.x_hat;
+        let n2 = self.law.normalisation(x, u);
+        // A_m x̂ + (A(θ̂) − A_m)x + B(θ̂)u = f₀ + Φθ̂ − A_m ε; the normalised law adds n_s² ε.
+        let mut x_hat_dot = self.parameterisation.known(x, u)
+            + self.parameterisation.apply(x, u, &state.theta_hat)
+            - self.a_m * eps;
+        if n2 != T::zero() {
+            x_hat_dot.axpy(n2, &eps, T::one());
+        }
+        let signals = Signals {
+            x,
+            u,
+            eps: &eps,
+            p: &self.p,
+            theta_hat: &state.theta_hat,
+            parameterisation: &self.parameterisation,
+        };
+        let (theta_hat_dot, law_dot) = self.law.rates(&signals, &state.law);
+        IdentifierState {
+            x_hat: x_hat_dot,
+            theta_hat: theta_hat_dot,
+            law: law_dot,
+        }
+    }
+
+    /// Advances the identifier by one sample of length `dt` from the measured
+    /// `x` and `u`, held constant over the sample (zero-order hold), and returns
+    /// the new estimate θ̂. The plant is not simulated.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite `x` or `u`, [`Error::NotPositive`]
+    /// for a bad `dt`, and [`Error::Diverged`] if the step produced a non-finite
+    /// state. On any error the identifier's state is left as it was.
+    pub fn update<I: Integrator<T>>(
+        &mut self,
+        integrator: &mut I,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        dt: T,
+    ) -> Result<&SVector<T, P>, Error> {
+        ensure_finite("x", x)?;
+        ensure_finite("u", u)?;
+        ensure_positive("dt", dt)?;
+        let next = integrator.step(&mut |_t, s: &_| self.rates(x, u, s), self.time, &self.state, dt);
+        if !next.all_finite() {
+            return Err(Error::Diverged {
+                name: "identifier state",
+                time: crate::scalar::to_f64(self.time),
+            });
+        }
+        self.state = next;
+        self.time += dt;
+        Ok(&self.state.theta_hat)
+    }
+
+    /// The current state (x̂, θ̂, law state).
+    pub fn state(&self) -> &IdentifierState<T, N, P, Law::State> {
+        &self.state
+    }
+
+    /// Replaces the state, e.g. to restart from a stored estimate.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] if the new state has a non-finite entry; the state is
+    /// then left unchanged.
+    pub fn set_state(&mut self, state: IdentifierState<T, N, P, Law::State>) -> Result<(), Error> {
+        if !state.all_finite() {
+            ensure_finite("x̂", &state.x_hat)?;
+            ensure_finite("θ̂", &state.theta_hat)?;
+            return Err(Error::NonFinite {
+                name: "law state",
+                index: 0,
+            });
+        }
+        self.state = state;
+        Ok(())
+    }
+
+    /// The current parameter estimate θ̂.
+    pub fn estimate(&self) -> &SVector<T, P> {
+        &self.state.theta_hat
+    }
+
+    /// The current estimates Â = A(θ̂) and B̂ = B(θ̂).
+    pub fn matrices(&self) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
+        self.parameterisation.matrices(&self.state.theta_hat)
+    }
+
+    /// The time advanced by [`update`](Self::update) so far.
+    pub fn time(&self) -> T {
+        self.time
+    }
+
+    /// The reference model A_m.
+    pub fn a_m(&self) -> &SMatrix<T, N, N> {
+        &self.a_m
+    }
+
+    /// The Lyapunov weight P.
+    pub fn p(&self) -> &SMatrix<T, N, N> {
+        &self.p
+    }
+
+    /// Q = −(A_mᵀP + PA_m).
+    pub fn q(&self) -> &SMatrix<T, N, N> {
+        &self.q
+    }
+
+    /// The parameterisation.
+    pub fn parameterisation(&self) -> &Par {
+        &self.parameterisation
+    }
+
+    /// The adaptive law.
+    pub fn law(&self) -> &Law {
+        &self.law
+    }
+
+    /// V at the given state, for true parameters θ and measured x, if the law has
+    /// a Lyapunov function.
+    pub fn lyapunov_at(
+        &self,
+        x: &SVector<T, N>,
+        state: &IdentifierState<T, N, P, Law::State>,
+        theta: &SVector<T, P>,
+    ) -> Option<T> {
+        let eps = x - state.x_hat;
+        self.law
+            .lyapunov(&self.p, &eps, &(state.theta_hat - theta), &state.law)
+    }
+}

@@ -1,0 +1,463 @@
+//! Adaptive laws θ̂̇ = F(ε, Φ, P, Γ) and their Lyapunov certificates (theory §2).
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::lyapunov::{ensure_finite, ensure_positive, ensure_symmetric_positive_definite};
+use crate::state::NoState;
+use crate::{Error, OdeState, Parameterisation, Scalar};
+
+/// The measured and internal signals an adaptive law may use at one instant.
+///
+/// ```
+/// use adaptid_core::{law::Signals, FullMatrix};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+/// let (x, u, eps) = (Vector2::new(1.0, 0.0), Vector1::new(0.0), Vector2::new(0.1, 0.0));
+/// let (p, theta_hat) = (Matrix2::identity(), Vector4::zeros());
+/// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &theta_hat, parameterisation: &par };
+/// assert_eq!(s.p_eps(), eps);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct Signals<'a, T: Scalar, const N: usize, const M: usize, const P: usize, Par> {
+    /// The measured plant state x.
+    pub x: &'a SVector<T, N>,
+    /// The plant input u.
+    pub u: &'a SVector<T, M>,
+    /// The estimation error ε = x − x̂ (3.2).
+    pub eps: &'a SVector<T, N>,
+    /// The Lyapunov weight P of (3.10).
+    pub p: &'a SMatrix<T, N, N>,
+    /// The current estimate θ̂.
+    pub theta_hat: &'a SVector<T, P>,
+    /// How θ enters the plant, for Φ(x, u).
+    pub parameterisation: &'a Par,
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize, Par> Signals<'_, T, N, M, P, Par> {
+    /// Pε.
+    #[inline]
+    pub fn p_eps(&self) -> SVector<T, N> {
+        self.p * self.eps
+    }
+}
+
+/// An adaptive law: the right-hand side θ̂̇ (and that of any internal state, such
+/// as a covariance) as a function of the identifier's signals.
+///
+/// A law that also asks the identifier for extra damping n_s² ε (the normalised
+/// law of theory §2) says so through [`normalisation`](Self::normalisation).
+///
+/// ```
+/// use adaptid_core::{law::Signals, AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+/// let law = Lyapunov::new(AdaptationGain::scalar(1.0)?);
+/// let (x, u, eps) = (Vector2::new(1.0, 2.0), Vector1::new(0.0), Vector2::new(0.5, -1.0));
+/// let (p, theta_hat) = (Matrix2::identity(), Vector4::zeros());
+/// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &theta_hat, parameterisation: &par };
+/// let (rate, _) = law.rates(&s, &AdaptiveLaw::<f64, 2, 1, 4>::initial_state(&law));
+/// // with Γ = I and the full-matrix form this is the paper's (3.6): Ȧ̂ = Pεxᵀ
+/// assert_eq!(FullMatrix::<f64, 2, 1, 4>::decode(&rate), p * eps * x.transpose());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize> {
+    /// Internal state the law integrates besides θ̂ ([`NoState`] if none).
+    type State: OdeState<Scalar = T>;
+
+    /// The internal state at t = 0.
+    fn initial_state(&self) -> Self::State;
+
+    /// n_s²(x, u) ≥ 0, the extra observer damping n_s² ε the law needs in the
+    /// identifier (theory §2); zero for unnormalised laws.
+    #[inline]
+    fn normalisation(&self, _x: &SVector<T, N>, _u: &SVector<T, M>) -> T {
+        T::zero()
+    }
+
+    /// θ̂̇ and the derivative of the internal state.
+    fn rates<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+    ) -> (SVector<T, P>, Self::State);
+
+    /// The Lyapunov function V(ε, θ̃) of the law, if it has one.
+    #[inline]
+    fn lyapunov(
+        &self,
+        _p: &SMatrix<T, N, N>,
+        _eps: &SVector<T, N>,
+        _theta_tilde: &SVector<T, P>,
+        _state: &Self::State,
+    ) -> Option<T> {
+        None
+    }
+}
+
+/// A law with a Lyapunov certificate: V (from [`AdaptiveLaw::lyapunov`], always
+/// `Some`), V̇ by the chain rule from any given right-hand sides, and the rate
+/// the proof claims. Property tests check generically that the two rates agree
+/// and are ≤ 0 when the right-hand sides are the implemented ones.
+///
+/// ```
+/// use adaptid_core::{AdaptationGain, LyapunovCertificate, Lyapunov};
+/// use nalgebra::{Matrix2, Vector2, Vector4};
+/// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?);
+/// let (p, q) = (Matrix2::identity(), 2.0 * Matrix2::identity());
+/// let eps = Vector2::new(1.0, 0.0);
+/// let claimed = LyapunovCertificate::<f64, 2, 1, 4>::certified_rate(
+///     &law, &q, &p, &eps, &Vector2::zeros(), &nalgebra::Vector1::zeros());
+/// assert_eq!(claimed, -2.0); // −εᵀQε
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P: usize>:
+    AdaptiveLaw<T, N, M, P>
+{
+    /// dV/dt along the given rates ε̇, θ̂̇ (θ constant, so θ̃̇ = θ̂̇) and state rate.
+    #[allow(clippy::too_many_arguments)]
+    fn lyapunov_rate(
+        &self,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        eps_dot: &SVector<T, N>,
+        theta_tilde: &SVector<T, P>,
+        theta_hat_dot: &SVector<T, P>,
+        state: &Self::State,
+        state_dot: &Self::State,
+    ) -> T;
+
+    /// The rate the proof gives, as a function of measured signals only.
+    fn certified_rate(
+        &self,
+        q: &SMatrix<T, N, N>,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+    ) -> T;
+}
+
+/// The adaptation gain Γ = Γᵀ > 0, stored in the cheapest form that represents it.
+///
+/// ```
+/// use adaptid_core::AdaptationGain;
+/// use nalgebra::{Vector2, Matrix2};
+/// let g = AdaptationGain::<f64, 2>::diagonal(Vector2::new(2.0, 4.0))?;
+/// assert_eq!(g.apply(&Vector2::new(1.0, 1.0)), Vector2::new(2.0, 4.0));
+/// assert_eq!(g.apply_inverse(&Vector2::new(1.0, 1.0)), Vector2::new(0.5, 0.25));
+/// assert!(AdaptationGain::<f64, 2>::full(Matrix2::new(1.0, 2.0, 2.0, 1.0)).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum AdaptationGain<T: Scalar, const P: usize> {
+    /// Γ = γ I.
+    Scalar(T),
+    /// Γ = diag(γ).
+    Diagonal(SVector<T, P>),
+    /// A full symmetric positive definite Γ with its inverse.
+    Full {
+        /// Γ.
+        gamma: SMatrix<T, P, P>,
+        /// Γ⁻¹, computed once by Cholesky.
+        inverse: SMatrix<T, P, P>,
+    },
+}
+
+impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
+    /// Γ = γ I, γ > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] if γ is not finite and positive.
+    pub fn scalar(gamma: T) -> Result<Self, Error> {
+        ensure_positive("Γ", gamma)?;
+        Ok(Self::Scalar(gamma))
+    }
+
+    /// Γ = diag(γ), every γᵢ > 0.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] or [`Error::NotPositiveDefinite`] for a bad entry.
+    pub fn diagonal(gamma: SVector<T, P>) -> Result<Self, Error> {
+        ensure_finite("Γ", &gamma)?;
+        let min = gamma.min();
+        if min <= T::zero() {
+            return Err(Error::NotPositiveDefinite {
+                name: "Γ",
+                min_eigenvalue: crate::scalar::to_f64(min),
+            });
+        }
+        Ok(Self::Diagonal(gamma))
+    }
+
+    /// A full Γ = Γᵀ > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or [`Error::NonFinite`].
+    pub fn full(gamma: SMatrix<T, P, P>) -> Result<Self, Error> {
+        ensure_symmetric_positive_definite("Γ", &gamma)?;
+        let inverse = gamma
+            .cholesky()
+            .ok_or(Error::NotPositiveDefinite {
+                name: "Γ",
+                min_eigenvalue: 0.0,
+            })?
+            .inverse();
+        Ok(Self::Full { gamma, inverse })
+    }
+
+    /// Γ v.
+    #[inline]
+    pub fn apply(&self, v: &SVector<T, P>) -> SVector<T, P> {
+        match self {
+            Self::Scalar(g) => v * *g,
+            Self::Diagonal(d) => v.component_mul(d),
+            Self::Full { gamma, .. } => gamma * v,
+        }
+    }
+
+    /// Γ⁻¹ v.
+    #[inline]
+    pub fn apply_inverse(&self, v: &SVector<T, P>) -> SVector<T, P> {
+        match self {
+            Self::Scalar(g) => v / *g,
+            Self::Diagonal(d) => v.component_div(d),
+            Self::Full { inverse, .. } => inverse * v,
+        }
+    }
+
+    /// Γ as a dense matrix.
+    pub fn to_matrix(&self) -> SMatrix<T, P, P> {
+        match self {
+            Self::Scalar(g) => SMatrix::identity() * *g,
+            Self::Diagonal(d) => SMatrix::from_diagonal(d),
+            Self::Full { gamma, .. } => *gamma,
+        }
+    }
+}
+
+/// The unnormalised Lyapunov law θ̂̇ = Γ Φᵀ P ε (the paper's (3.6), generalised).
+///
+/// V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ and V̇ = −εᵀQε ≤ 0 (theory §2). It needs x and u bounded:
+/// a stable plant and a bounded input. With the full-matrix parameterisation and
+/// Γ = I it is exactly Ȧ̂ = Pεxᵀ.
+///
+/// ```
+/// use adaptid_core::{AdaptationGain, Lyapunov};
+/// let law = Lyapunov::<f64, 16>::new(AdaptationGain::scalar(1.0)?);
+/// assert_eq!(law.gain(), &AdaptationGain::Scalar(1.0));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lyapunov<T: Scalar, const P: usize> {
+    gain: AdaptationGain<T, P>,
+}
+
+impl<T: Scalar, const P: usize> Lyapunov<T, P> {
+    /// The law with adaptation gain Γ.
+    pub fn new(gain: AdaptationGain<T, P>) -> Self {
+        Self { gain }
+    }
+
+    /// The adaptation gain Γ.
+    pub fn gain(&self) -> &AdaptationGain<T, P> {
+        &self.gain
+    }
+
+    /// V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ (3.9).
+    fn v<const N: usize>(&self, p: &SMatrix<T, N, N>, eps: &SVector<T, N>, tt: &SVector<T, P>) -> T {
+        eps.dot(&(p * eps)) + tt.dot(&self.gain.apply_inverse(tt))
+    }
+
+    /// V̇ = 2εᵀPε̇ + 2θ̃ᵀΓ⁻¹θ̂̇ (P symmetric).
+    fn v_dot<const N: usize>(
+        &self,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        eps_dot: &SVector<T, N>,
+        tt: &SVector<T, P>,
+        theta_hat_dot: &SVector<T, P>,
+    ) -> T {
+        let two = T::one() + T::one();
+        two * (eps.dot(&(p * eps_dot)) + tt.dot(&self.gain.apply_inverse(theta_hat_dot)))
+    }
+
+    fn theta_rate<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+    ) -> SVector<T, P> {
+        self.gain
+            .apply(&s.parameterisation.apply_transpose(s.x, s.u, &s.p_eps()))
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
+    for Lyapunov<T, P>
+{
+    type State = NoState<T>;
+
+    fn initial_state(&self) -> NoState<T> {
+        NoState::default()
+    }
+
+    #[inline]
+    fn rates<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        _state: &NoState<T>,
+    ) -> (SVector<T, P>, NoState<T>) {
+        (self.theta_rate(signals), NoState::default())
+    }
+
+    fn lyapunov(
+        &self,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        theta_tilde: &SVector<T, P>,
+        _state: &NoState<T>,
+    ) -> Option<T> {
+        Some(self.v(p, eps, theta_tilde))
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
+    for Lyapunov<T, P>
+{
+    fn lyapunov_rate(
+        &self,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        eps_dot: &SVector<T, N>,
+        theta_tilde: &SVector<T, P>,
+        theta_hat_dot: &SVector<T, P>,
+        _state: &NoState<T>,
+        _state_dot: &NoState<T>,
+    ) -> T {
+        self.v_dot(p, eps, eps_dot, theta_tilde, theta_hat_dot)
+    }
+
+    /// −εᵀQε (3.14).
+    fn certified_rate(
+        &self,
+        q: &SMatrix<T, N, N>,
+        _p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        _x: &SVector<T, N>,
+        _u: &SVector<T, M>,
+    ) -> T {
+        -eps.dot(&(q * eps))
+    }
+}
+
+/// The normalised Lyapunov law (the paper's Remark 3.6 made concrete, theory §2).
+///
+/// θ̂̇ = Γ Φᵀ P ε as in [`Lyapunov`], with n_s² = α (xᵀx + uᵀu) and the damping
+/// term + n_s² ε added to the identifier. Then V̇ = −εᵀQε − 2 n_s² εᵀPε ≤ 0, so
+/// ε, n_s ε ∈ L∞ ∩ L₂ even for unbounded x and u (an unstable plant, feedback inputs).
+///
+/// ```
+/// use adaptid_core::{AdaptationGain, AdaptiveLaw, NormalisedLyapunov};
+/// use nalgebra::{Vector1, Vector2};
+/// let law = NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 0.5)?;
+/// let n2 = AdaptiveLaw::<f64, 2, 1, 4>::normalisation(&law, &Vector2::new(1.0, 1.0), &Vector1::new(2.0));
+/// assert_eq!(n2, 0.5 * (1.0 + 1.0 + 4.0));
+/// assert!(NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 0.0).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct NormalisedLyapunov<T: Scalar, const P: usize> {
+    base: Lyapunov<T, P>,
+    alpha: T,
+}
+
+impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
+    /// The law with adaptation gain Γ and normalisation weight α > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] if α is not finite and positive.
+    pub fn new(gain: AdaptationGain<T, P>, alpha: T) -> Result<Self, Error> {
+        ensure_positive("α", alpha)?;
+        Ok(Self {
+            base: Lyapunov::new(gain),
+            alpha,
+        })
+    }
+
+    /// The adaptation gain Γ.
+    pub fn gain(&self) -> &AdaptationGain<T, P> {
+        self.base.gain()
+    }
+
+    /// The normalisation weight α.
+    pub fn alpha(&self) -> T {
+        self.alpha
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
+    for NormalisedLyapunov<T, P>
+{
+    type State = NoState<T>;
+
+    fn initial_state(&self) -> NoState<T> {
+        NoState::default()
+    }
+
+    /// n_s² = α (xᵀx + uᵀu).
+    #[inline]
+    fn normalisation(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+        self.alpha * (x.norm_squared() + u.norm_squared())
+    }
+
+    #[inline]
+    fn rates<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        _state: &NoState<T>,
+    ) -> (SVector<T, P>, NoState<T>) {
+        (self.base.theta_rate(signals), NoState::default())
+    }
+
+    fn lyapunov(
+        &self,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        theta_tilde: &SVector<T, P>,
+        _state: &NoState<T>,
+    ) -> Option<T> {
+        Some(self.base.v(p, eps, theta_tilde))
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
+    for NormalisedLyapunov<T, P>
+{
+    fn lyapunov_rate(
+        &self,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        eps_dot: &SVector<T, N>,
+        theta_tilde: &SVector<T, P>,
+        theta_hat_dot: &SVector<T, P>,
+        _state: &NoState<T>,
+        _state_dot: &NoState<T>,
+    ) -> T {
+        self.base
+            .v_dot(p, eps, eps_dot, theta_tilde, theta_hat_dot)
+    }
+
+    /// −εᵀQε − 2 n_s² εᵀPε (theory §2).
+    fn certified_rate(
+        &self,
+        q: &SMatrix<T, N, N>,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+    ) -> T {
+        let two = T::one() + T::one();
+        let n2 = AdaptiveLaw::<T, N, M, P>::normalisation(self, x, u);
+        -eps.dot(&(q * eps)) - two * n2 * eps.dot(&(p * eps))
+    }
+}

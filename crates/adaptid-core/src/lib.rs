@@ -1,0 +1,69 @@
+//! # adaptid-core
+//!
+//! Online adaptive identification of plants that are linear in their unknown
+//! parameters, ẋ = f₀(x, u) + Φ(x, u) θ, with full state measured.
+//!
+//! The pieces, one small trait per concept:
+//! - [`Plant`]: the dynamics ẋ = f(t, x, u) that generate data ([`LinearPlant`]).
+//! - [`Parameterisation`]: how θ enters A(θ), B(θ) ([`FullMatrix`], the paper's case).
+//! - [`AdaptiveLaw`]: θ̂̇ from ε, Φ, P, Γ ([`Lyapunov`], [`NormalisedLyapunov`]); a law
+//!   with a proof also implements [`LyapunovCertificate`].
+//! - [`Integrator`]: explicit one-step methods ([`Euler`], [`Heun`], [`Rk4`]).
+//! - [`Excitation`]: the input u(t) ([`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`]).
+//!
+//! [`SeriesParallel`] is the identifier of the paper's (3.3); [`Simulation`] runs
+//! plant + identifier + excitation over [0, T], and
+//! [`SeriesParallel::update`] advances the identifier by one measured sample.
+//! [`lyapunov::solve_lyapunov`] solves AᵀP + PA = −Q (3.10).
+//!
+//! Equation numbers such as (3.3) refer to the source paper on the MEMS gyroscope
+//! identifier; "theory §n" refers to the workspace's theory note, whose formulas
+//! the doc comments restate.
+//!
+//! ```
+//! use adaptid_core::*;
+//! use nalgebra::{Matrix2, Matrix2x1};
+//! // A damped oscillator with unknown A, known B.
+//! let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+//! let identifier = SeriesParallel::builder(
+//!     -2.0 * Matrix2::identity(),
+//!     FullMatrix::<f64, 2, 1, 4>::new(b)?,
+//!     Lyapunov::new(AdaptationGain::scalar(20.0)?),
+//! )
+//! .build()?;
+//! let u = PerChannel([SumOfSinusoids([Sinusoid::new(2.0, 1.0), Sinusoid::new(2.0, 3.0)])]);
+//! let out = Simulation::new(LinearPlant::new(a, b)?, u, identifier)
+//!     .dt(1e-2)
+//!     .t_end(200.0)
+//!     .record_every(1.0)
+//!     .run()?;
+//! let (a_hat, _) = out.identifier.matrices();
+//! assert!((a_hat - a).amax() < 1e-3);
+//! # Ok::<(), adaptid_core::Error>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod excitation;
+pub mod identifier;
+pub mod integrator;
+pub mod law;
+pub mod lyapunov;
+pub mod param;
+pub mod plant;
+pub mod scalar;
+pub mod sim;
+pub mod state;
+
+pub use error::Error;
+pub use excitation::{Excitation, PerChannel, Signal, Sinusoid, SumOfSinusoids};
+pub use identifier::{IdentifierState, SeriesParallel, SeriesParallelBuilder};
+pub use integrator::{Euler, Heun, Integrator, Rk4};
+pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
+pub use param::{FullMatrix, Parameterisation};
+pub use plant::{LinearPlant, Plant};
+pub use scalar::Scalar;
+pub use sim::{
+    NoObserver, Observer, Outcome, Record, Simulation, Statistics, Termination, Trajectory,
+};
+pub use state::{NoState, OdeState};

@@ -1,0 +1,81 @@
+//! Plants: the dynamics ẋ = f(t, x, u) of the system being identified.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::lyapunov::ensure_finite;
+use crate::{Error, Scalar};
+
+/// A plant with `N` states and `M` inputs, ẋ = f(t, x, u).
+///
+/// The identifier never calls this: it only sees measured `x` and `u`. The
+/// simulator uses it to generate the "true" trajectory. Any closure
+/// `Fn(T, &SVector<T, N>, &SVector<T, M>) -> SVector<T, N>` is a plant too.
+///
+/// ```
+/// use adaptid_core::Plant;
+/// use nalgebra::{Vector1, Vector2};
+/// // an undamped oscillator driven on its velocity
+/// let plant = |_t: f64, x: &Vector2<f64>, u: &Vector1<f64>| Vector2::new(x[1], -x[0] + u[0]);
+/// assert_eq!(plant.derivative(0.0, &Vector2::new(1.0, 0.0), &Vector1::new(0.5)), Vector2::new(0.0, -0.5));
+/// ```
+pub trait Plant<T: Scalar, const N: usize, const M: usize> {
+    /// ẋ at time `t`, state `x` and input `u`.
+    fn derivative(&self, t: T, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N>;
+}
+
+impl<T, F, const N: usize, const M: usize> Plant<T, N, M> for F
+where
+    T: Scalar,
+    F: Fn(T, &SVector<T, N>, &SVector<T, M>) -> SVector<T, N>,
+{
+    #[inline]
+    fn derivative(&self, t: T, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
+        self(t, x, u)
+    }
+}
+
+/// A linear time-invariant plant ẋ = A x + B u (the paper's (2.7)).
+///
+/// ```
+/// use adaptid_core::{LinearPlant, Plant};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+/// let plant = LinearPlant::new(Matrix2::new(0.0, 1.0, -4.0, -0.1), Matrix2x1::new(0.0, 1.0))?;
+/// let xdot = plant.derivative(0.0, &Vector2::new(1.0, 0.0), &Vector1::new(2.0));
+/// assert_eq!(xdot, Vector2::new(0.0, -2.0));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearPlant<T: Scalar, const N: usize, const M: usize> {
+    a: SMatrix<T, N, N>,
+    b: SMatrix<T, N, M>,
+}
+
+impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
+    /// A plant from its system and input matrices.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] if an entry of `a` or `b` is NaN or infinite. The plant
+    /// need not be stable: the normalised law is made for unstable plants.
+    pub fn new(a: SMatrix<T, N, N>, b: SMatrix<T, N, M>) -> Result<Self, Error> {
+        ensure_finite("A", &a)?;
+        ensure_finite("B", &b)?;
+        Ok(Self { a, b })
+    }
+
+    /// The system matrix A.
+    pub fn a(&self) -> &SMatrix<T, N, N> {
+        &self.a
+    }
+
+    /// The input matrix B.
+    pub fn b(&self) -> &SMatrix<T, N, M> {
+        &self.b
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize> Plant<T, N, M> for LinearPlant<T, N, M> {
+    #[inline]
+    fn derivative(&self, _t: T, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
+        self.a * x + self.b * u
+    }
+}
