@@ -186,7 +186,8 @@ where
     }
 }
 
-impl<T, Par, Law, const N: usize, const M: usize, const P: usize> SeriesParallel<T, Par, Law, N, M, P>
+impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
+    SeriesParallel<T, Par, Law, N, M, P>
 where
     T: Scalar,
     Par: Parameterisation<T, N, M, P>,
@@ -264,7 +265,12 @@ where
         ensure_finite("x", x)?;
         ensure_finite("u", u)?;
         ensure_positive("dt", dt)?;
-        let next = integrator.step(&mut |_t, s: &_| self.rates(x, u, s), self.time, &self.state, dt);
+        let next = integrator.step(
+            &mut |_t, s: &_| self.rates(x, u, s),
+            self.time,
+            &self.state,
+            dt,
+        );
         if !next.all_finite() {
             return Err(Error::Diverged {
                 name: "identifier state",

@@ -266,7 +266,12 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     }
 
     /// V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ (3.9).
-    fn v<const N: usize>(&self, p: &SMatrix<T, N, N>, eps: &SVector<T, N>, tt: &SVector<T, P>) -> T {
+    fn v<const N: usize>(
+        &self,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        tt: &SVector<T, P>,
+    ) -> T {
         eps.dot(&(p * eps)) + tt.dot(&self.gain.apply_inverse(tt))
     }
 
@@ -443,8 +448,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
         _state: &NoState<T>,
         _state_dot: &NoState<T>,
     ) -> T {
-        self.base
-            .v_dot(p, eps, eps_dot, theta_tilde, theta_hat_dot)
+        self.base.v_dot(p, eps, eps_dot, theta_tilde, theta_hat_dot)
     }
 
     /// −εᵀQε − 2 n_s² εᵀPε (theory §2).

@@ -49,6 +49,7 @@ pub mod identifier;
 pub mod integrator;
 pub mod law;
 pub mod lyapunov;
+pub mod metrics;
 pub mod param;
 pub mod plant;
 pub mod scalar;

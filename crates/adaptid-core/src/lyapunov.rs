@@ -246,8 +246,7 @@ mod tests {
         let a = Matrix4::from_diagonal(&nalgebra::Vector4::new(-1.0, -2.0, -5.0, -20.0));
         let q = Matrix4::from_diagonal(&nalgebra::Vector4::new(1.0, 3.0, 10.0, 40.0));
         let p = solve_lyapunov(&a, &q).unwrap();
-        let expected =
-            Matrix4::from_diagonal(&nalgebra::Vector4::new(0.5, 0.75, 1.0, 1.0));
+        let expected = Matrix4::from_diagonal(&nalgebra::Vector4::new(0.5, 0.75, 1.0, 1.0));
         assert_relative_eq!(p, expected, epsilon = 1e-15);
     }
 
@@ -263,7 +262,12 @@ mod tests {
         let a = -Matrix2::identity();
         assert!(matches!(
             solve_lyapunov(&a, &Matrix2::new(1.0, 0.5, 0.0, 1.0)),
-            Err(Error::NotSymmetric { name: "Q", row: 0, col: 1, .. })
+            Err(Error::NotSymmetric {
+                name: "Q",
+                row: 0,
+                col: 1,
+                ..
+            })
         ));
         assert!(matches!(
             solve_lyapunov(&a, &Matrix2::new(1.0, 0.0, 0.0, -1.0)),
@@ -271,7 +275,10 @@ mod tests {
         ));
         assert!(matches!(
             solve_lyapunov(&Matrix2::new(f64::NAN, 0.0, 0.0, -1.0), &q),
-            Err(Error::NonFinite { name: "A_m", index: 0 })
+            Err(Error::NonFinite {
+                name: "A_m",
+                index: 0
+            })
         ));
     }
 }

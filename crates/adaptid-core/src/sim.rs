@@ -69,7 +69,8 @@ impl<T: Scalar, F: FnMut(&Record<T, N, M, P>), const N: usize, const M: usize, c
     }
 }
 
-impl<T: Scalar, A, B, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P> for (A, B)
+impl<T: Scalar, A, B, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
+    for (A, B)
 where
     A: Observer<T, N, M, P>,
     B: Observer<T, N, M, P>,
@@ -84,7 +85,9 @@ where
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoObserver;
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P> for NoObserver {
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
+    for NoObserver
+{
     fn observe(&mut self, _: &Record<T, N, M, P>) {}
 }
 
@@ -97,7 +100,9 @@ pub struct Trajectory<T: Scalar, const N: usize, const M: usize, const P: usize>
 
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> Default for Trajectory<T, N, M, P> {
     fn default() -> Self {
-        Self { records: Vec::new() }
+        Self {
+            records: Vec::new(),
+        }
     }
 }
 
@@ -213,7 +218,11 @@ where
     Law: AdaptiveLaw<T, N, M, P>,
 {
     /// A simulation of `plant` driven by `excitation`, observed by `identifier`.
-    pub fn new(plant: Pl, excitation: Ex, identifier: SeriesParallel<T, Par, Law, N, M, P>) -> Self {
+    pub fn new(
+        plant: Pl,
+        excitation: Ex,
+        identifier: SeriesParallel<T, Par, Law, N, M, P>,
+    ) -> Self {
         Self {
             plant,
             excitation,
@@ -239,7 +248,10 @@ where
     I: Integrator<T>,
 {
     /// The integrator to use.
-    pub fn integrator<J: Integrator<T>>(self, integrator: J) -> Simulation<T, Pl, Ex, Par, Law, J, N, M, P> {
+    pub fn integrator<J: Integrator<T>>(
+        self,
+        integrator: J,
+    ) -> Simulation<T, Pl, Ex, Par, Law, J, N, M, P> {
         Simulation {
             plant: self.plant,
             excitation: self.excitation,
@@ -365,7 +377,11 @@ where
             Some(interval) => {
                 ensure_positive("record interval", interval)?;
                 let ratio = to_f64(interval / self.dt).round();
-                if ratio >= 1.0 { ratio as usize } else { 1 }
+                if ratio >= 1.0 {
+                    ratio as usize
+                } else {
+                    1
+                }
             }
             None => 1,
         };
@@ -391,19 +407,20 @@ where
         } = self;
         let (dt, t_end) = (*dt, *t_end);
         let (plant, excitation, identifier, theta) = (&*plant, &*excitation, &*identifier, &*theta);
-        let emit = |observer: &mut O, t: T, y: &(SVector<T, N>, IdentifierState<T, N, P, Law::State>)| {
-            let lyapunov = theta
-                .as_ref()
-                .and_then(|theta| identifier.lyapunov_at(&y.0, &y.1, theta));
-            observer.observe(&Record {
-                t,
-                x: y.0,
-                x_hat: y.1.x_hat,
-                u: excitation.input(t),
-                theta_hat: y.1.theta_hat,
-                lyapunov,
-            });
-        };
+        let emit =
+            |observer: &mut O, t: T, y: &(SVector<T, N>, IdentifierState<T, N, P, Law::State>)| {
+                let lyapunov = theta
+                    .as_ref()
+                    .and_then(|theta| identifier.lyapunov_at(&y.0, &y.1, theta));
+                observer.observe(&Record {
+                    t,
+                    x: y.0,
+                    x_hat: y.1.x_hat,
+                    u: excitation.input(t),
+                    theta_hat: y.1.theta_hat,
+                    lyapunov,
+                });
+            };
         emit(observer, time, &y);
         for k in 0..steps {
             let t_next = if k + 1 == steps {
@@ -416,7 +433,10 @@ where
                 &mut |t, s: &(SVector<T, N>, IdentifierState<T, N, P, Law::State>)| {
                     integrator_evals += 1;
                     let u = excitation.input(t);
-                    (plant.derivative(t, &s.0, &u), identifier.rates(&s.0, &u, &s.1))
+                    (
+                        plant.derivative(t, &s.0, &u),
+                        identifier.rates(&s.0, &u, &s.1),
+                    )
                 },
                 time,
                 &y,
