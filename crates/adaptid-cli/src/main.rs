@@ -38,16 +38,31 @@ struct PaperArgs {
     #[arg(long, default_value = "out")]
     out: PathBuf,
     /// P = G·I, the weight of the adaptive law Ȧ̂ = Pεxᵀ.
-    #[arg(long = "p-gain", value_name = "G", default_value_t = adaptid_mems::study::DEFAULT_P_GAIN)]
+    #[arg(long = "p-gain", value_name = "G", allow_negative_numbers = true, default_value_t = adaptid_mems::study::DEFAULT_P_GAIN)]
     p_gain: f64,
     /// Final time T (nondimensional; one unit is 1 ms).
-    #[arg(long = "t-end", value_name = "T", default_value_t = 60.0)]
+    #[arg(
+        long = "t-end",
+        value_name = "T",
+        allow_negative_numbers = true,
+        default_value_t = 60.0
+    )]
     t_end: f64,
     /// RK4 step.
-    #[arg(long, value_name = "DT", default_value_t = 1e-4)]
+    #[arg(
+        long,
+        value_name = "DT",
+        allow_negative_numbers = true,
+        default_value_t = 1e-4
+    )]
     dt: f64,
     /// Interval between rows of trajectory.csv.
-    #[arg(long = "record-interval", value_name = "DT", default_value_t = 0.01)]
+    #[arg(
+        long = "record-interval",
+        value_name = "DT",
+        allow_negative_numbers = true,
+        default_value_t = 0.01
+    )]
     record_interval: f64,
 }
 

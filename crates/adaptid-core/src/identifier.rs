@@ -251,6 +251,10 @@ where
     /// `x` and `u`, held constant over the sample (zero-order hold), and returns
     /// the new estimate θ̂. The plant is not simulated.
     ///
+    /// Holding x over the sample biases the estimate by O(dt·|ẋ|/|x|); when the
+    /// next sample is at hand, [`update_interpolated`](Self::update_interpolated)
+    /// removes that bias to O(dt²).
+    ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite `x` or `u`, [`Error::NotPositive`]
     /// for a bad `dt`, and [`Error::Diverged`] if the step produced a non-finite
@@ -264,17 +268,66 @@ where
     ) -> Result<&SVector<T, P>, Error> {
         ensure_finite("x", x)?;
         ensure_finite("u", u)?;
+        self.advance(integrator, dt, |_| (*x, *u))
+    }
+
+    /// Advances the identifier over one sample interval from `(x₀, u₀)` at its
+    /// current time to `(x₁, u₁)` a time `dt` later, with x and u interpolated
+    /// linearly in between (first-order hold), and returns the new estimate θ̂.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(1.0)?);
+    /// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, law).build()?;
+    /// let (x0, x1, u) = (Vector2::new(0.0, 0.0), Vector2::new(0.1, 0.0), Vector1::new(0.0));
+    /// id.update_interpolated(&mut Rk4, (&x0, &u), (&x1, &u), 0.1)?;
+    /// assert!((id.time() - 0.1).abs() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As for [`update`](Self::update).
+    pub fn update_interpolated<I: Integrator<T>>(
+        &mut self,
+        integrator: &mut I,
+        start: (&SVector<T, N>, &SVector<T, M>),
+        end: (&SVector<T, N>, &SVector<T, M>),
+        dt: T,
+    ) -> Result<&SVector<T, P>, Error> {
+        ensure_finite("x₀", start.0)?;
+        ensure_finite("u₀", start.1)?;
+        ensure_finite("x₁", end.0)?;
+        ensure_finite("u₁", end.1)?;
+        let (x0, u0) = (*start.0, *start.1);
+        let (dx, du) = (end.0 - x0, end.1 - u0);
+        self.advance(integrator, dt, |s| (x0 + dx * s, u0 + du * s))
+    }
+
+    /// One integrator step of length `dt` with `hold(s)` giving (x, u) at the
+    /// fraction `s ∈ [0, 1]` of the step. The state is replaced only on success.
+    fn advance<I: Integrator<T>>(
+        &mut self,
+        integrator: &mut I,
+        dt: T,
+        hold: impl Fn(T) -> (SVector<T, N>, SVector<T, M>),
+    ) -> Result<&SVector<T, P>, Error> {
         ensure_positive("dt", dt)?;
+        let t0 = self.time;
         let next = integrator.step(
-            &mut |_t, s: &_| self.rates(x, u, s),
-            self.time,
+            &mut |t, s: &_| {
+                let (x, u) = hold((t - t0) / dt);
+                self.rates(&x, &u, s)
+            },
+            t0,
             &self.state,
             dt,
         );
         if !next.all_finite() {
             return Err(Error::Diverged {
                 name: "identifier state",
-                time: crate::scalar::to_f64(self.time),
+                time: crate::scalar::to_f64(t0),
             });
         }
         self.state = next;

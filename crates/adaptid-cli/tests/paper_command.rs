@@ -1,0 +1,85 @@
+//! The main job as a user runs it: the binary, its files and its errors.
+
+use std::process::Command;
+
+fn adaptid() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_adaptid"))
+}
+
+#[test]
+fn paper_writes_the_summary_and_the_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let status = adaptid()
+        .args(["paper", "--t-end", "2", "--p-gain", "300", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let stdout = String::from_utf8(status.stdout).unwrap();
+    assert!(stdout.contains("Ω̂ final"), "{stdout}");
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "omega_true",
+        "omega_hat_final",
+        "settle_time_2pct",
+        "peak_omega_hat",
+        "max_abs_a_error",
+        "max_abs_eps_final",
+        "p_gain",
+        "t_end",
+        "dt",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["p_gain"], 300.0);
+    assert_eq!(summary["t_end"], 2.0);
+    assert_eq!(summary["omega_true"], 0.1);
+
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,eps1,eps2,eps3,eps4,omega_hat,wx2_hat,wy2_hat,wxy_hat"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 201); // t = 0, 0.01, …, 2
+                                 // Row 0 is the initial estimate 0.9·A: Ω̂ = 0.09, ω̂_x² = 0.9·355.3.
+    approx::assert_relative_eq!(rows[0][5], 0.09, max_relative = 1e-12);
+    approx::assert_relative_eq!(rows[0][6], 0.9 * 355.3, max_relative = 1e-12);
+    assert_eq!(rows[200][0], 2.0);
+}
+
+#[test]
+fn the_default_command_is_paper() {
+    let dir = tempfile::tempdir().unwrap();
+    let status = adaptid()
+        .args(["--t-end", "0.5", "--out"])
+        .arg(dir.path())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert!(dir.path().join("summary.json").exists());
+}
+
+#[test]
+fn bad_settings_are_reported_not_panicked() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = adaptid()
+        .args(["paper", "--dt", "-1", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(stderr.contains("dt must be finite and > 0"), "{stderr}");
+    assert!(!dir.path().join("summary.json").exists());
+}

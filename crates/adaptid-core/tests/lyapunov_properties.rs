@@ -1,0 +1,800 @@
+//! Property tests of the Lyapunov certificates of the two series-parallel laws
+//! (theory §2) and of the Lyapunov solver (the paper's (3.10)).
+//!
+//! Every property is instantiated, through the `for_sizes!` macro at the bottom,
+//! for the full-matrix parameterisation `FullMatrix<f64, N, M, N·N>` with
+//! N = 2 (M = 1) and N = 3, 4, 5, 6 (M = 2).
+//!
+//! 1. **Pointwise certificate, [`Lyapunov`].** At random A_m (Hurwitz), Q, Γ
+//!    (scalar, diagonal or full), plant (A, B), x, x̂, u, θ̂ and θ = vec A, with
+//!    ε̇ = ẋ − x̂̇ taken from the plant code ([`LinearPlant::derivative`]) and the
+//!    identifier code ([`SeriesParallel::rates`]), three numbers must agree to a
+//!    relative 1e-9 and be ≤ 0: the chain rule
+//!    [`LyapunovCertificate::lyapunov_rate`], the central difference of
+//!    [`AdaptiveLaw::lyapunov`] along (ε̇, θ̂̇) (exact for a quadratic V, so it
+//!    checks V itself and not only the formula for V̇), and
+//!    [`LyapunovCertificate::certified_rate`], which must in turn be the theory's
+//!    −εᵀQε.
+//! 2. **The same for [`NormalisedLyapunov`]** (α ∈ [1e-3, 10]), whose claim is
+//!    −εᵀQε − 2 n_s² εᵀPε with n_s² = α(xᵀx + uᵀu).
+//! 3. **Along RK4 trajectories** ([`Simulation`] with [`Rk4`], a stable random
+//!    plant, bounded sums of sinusoids, every step recorded), for both laws:
+//!    V(t_{k+1}) ≤ V(t_k) + tol_k with tol_k derived from the step (see
+//!    [`check_trajectory`]), the plant state stays inside the a-priori bound the
+//!    step was chosen from, and V(T) < V(0).
+//! 4. **The solver.** [`solve_lyapunov`] returns an exactly symmetric, positive
+//!    definite P (checked with `ensure_symmetric_positive_definite` and
+//!    Cholesky) whose residual satisfies ‖AᵀP + PA + Q‖_F ≤ 1e-10 ‖Q‖_F (Frobenius
+//!    norm), for random Hurwitz A and SPD Q spanning six decades of scale each.
+//!
+//! Negative controls (plain `#[test]`s at the end) show that the checks can fail:
+//! a plant that differs from vec⁻¹ θ by a relative 1e-6, or a law that forgets
+//! the P in θ̂̇ = ΓΦᵀPε, breaks property 1, and explicit Euler breaks the
+//! per-step bound of property 3.
+//!
+//! Random Hurwitz matrices (see [`dissipative`] and [`hurwitz`]):
+//! D = −(L Lᵀ/N + c I) + (K − Kᵀ)/√N with c ≥ 0.2 has symmetric part ≤ −c I, so
+//! every eigenvalue has real part ≤ −c and ‖e^{Dt}‖₂ ≤ e^{−ct}; the plants of
+//! property 3 are of this form. A_m and the solver's A are T D T⁻¹ with
+//! T = I + E, ‖E‖_F ≤ 1/2 (so T is invertible, κ₂(T) ≤ 3): the same eigenvalues,
+//! but a symmetric part that may be indefinite (non-normal A_m are covered too).
+//!
+//! Case counts are set per block (`POINTWISE_CASES`, `TRAJECTORY_CASES`,
+//! `SOLVER_CASES`) so that the whole file runs in a few seconds with the
+//! workspace's optimised test profile. To run more (or fewer) cases set
+//! `PROPTEST_CASES`, e.g.
+//!
+//! ```text
+//! PROPTEST_CASES=5000 cargo test -p adaptid-core --test lyapunov_properties
+//! ```
+//!
+//! This works although the blocks set `cases` explicitly: in proptest 1.12 the
+//! `proptest!` macro passes the block's config through
+//! `proptest::test_runner::contextualize_config`, which applies the `PROPTEST_*`
+//! environment variables on top of it (so the variable sets the count of every
+//! block alike, trajectories included). `PROPTEST_RNG_SEED` fixes the seed.
+//! A failing case is shrunk and saved under `tests/lyapunov_properties.proptest-regressions`
+//! by proptest's default failure persistence; it is replayed first on later runs.
+
+use adaptid_core::identifier::IdentifierState;
+use adaptid_core::law::Signals;
+use adaptid_core::lyapunov::{ensure_symmetric_positive_definite, solve_lyapunov};
+use adaptid_core::{
+    AdaptationGain, AdaptiveLaw, Euler, FullMatrix, Integrator, LinearPlant, Lyapunov,
+    LyapunovCertificate, NormalisedLyapunov, OdeState, Parameterisation, PerChannel, Plant, Rk4,
+    SeriesParallel, Simulation, Sinusoid, SumOfSinusoids, Termination,
+};
+use nalgebra::{DMatrix, SMatrix, SVector};
+use proptest::prelude::*;
+use proptest::strategy::ValueTree;
+use proptest::test_runner::{TestCaseError, TestRunner};
+
+// ---------------------------------------------------------------------------
+// Configuration
+// ---------------------------------------------------------------------------
+
+/// Cases per size and law for properties 1 and 2 (cheap: one right-hand side).
+const POINTWISE_CASES: u32 = 192;
+/// Cases per size and law for property 3 (`TRAJECTORY_STEPS` RK4 steps each).
+const TRAJECTORY_CASES: u32 = 12;
+/// Cases per size for property 4.
+const SOLVER_CASES: u32 = 192;
+/// RK4 steps per trajectory.
+const TRAJECTORY_STEPS: usize = 1500;
+/// h·L for the trajectories, L the bound of [`check_trajectory`].
+const H_L: f64 = 0.05;
+
+/// The block configuration: proptest's defaults (and so its `PROPTEST_*`
+/// environment overrides, see the header) with our case count.
+fn config(cases: u32) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        ..ProptestConfig::default()
+    }
+}
+
+/// Relative tolerance of the pointwise identities (properties 1, 2).
+///
+/// Each side is a sum of products evaluated in f64; its rounding error is at most
+/// a few (N + P)·2⁻⁵³ ≲ 1e-14 times the sum of the absolute values of the products
+/// involved (the `scale` of [`check_pointwise`]). The solver's residual enters V̇ as
+/// εᵀ(A_mᵀP + PA_m + Q)ε, which is of the same relative size. 1e-9 leaves five
+/// decades of headroom, and is still 1000 times smaller than the discrepancy a
+/// relative model error of 1e-6 produces (see the negative controls).
+const POINTWISE_RTOL: f64 = 1e-9;
+
+// ---------------------------------------------------------------------------
+// Random inputs
+// ---------------------------------------------------------------------------
+
+/// An R × C matrix with independent entries uniform in [lo, hi).
+fn matrix<const R: usize, const C: usize>(
+    lo: f64,
+    hi: f64,
+) -> impl Strategy<Value = SMatrix<f64, R, C>> {
+    proptest::collection::vec(lo..hi, R * C).prop_map(|v| SMatrix::from_column_slice(&v))
+}
+
+/// A vector with independent entries uniform in [lo, hi).
+fn vector<const R: usize>(lo: f64, hi: f64) -> impl Strategy<Value = SVector<f64, R>> {
+    matrix::<R, 1>(lo, hi)
+}
+
+/// 10^e with e uniform in [lo, hi): log-uniform positive numbers.
+fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+    (lo..hi).prop_map(|e| 10f64.powf(e))
+}
+
+/// D = −(L Lᵀ/N + c I) + (K − Kᵀ)/√N, c ∈ [0.2, 2].
+///
+/// D + Dᵀ = −2(L Lᵀ/N + c I) ≤ −2c I, so for an eigenpair D v = λ v,
+/// Re λ = v*(D + Dᵀ)v / (2|v|²) ≤ −c: D is Hurwitz with margin c, and
+/// ‖e^{Dt}‖₂ ≤ e^{−ct} (the bound property 3 uses for the plant).
+fn dissipative<const N: usize>() -> impl Strategy<Value = SMatrix<f64, N, N>> {
+    (
+        matrix::<N, N>(-1.0, 1.0),
+        0.2..2.0f64,
+        matrix::<N, N>(-1.5, 1.5),
+    )
+        .prop_map(|(l, c, k)| {
+            let n = N as f64;
+            -(l * l.transpose() / n + SMatrix::identity() * c) + (k - k.transpose()) / n.sqrt()
+        })
+}
+
+/// T D T⁻¹ with D from [`dissipative`] and T = I + E, ‖E‖_F ≤ 1/2.
+///
+/// ‖E‖₂ ≤ ‖E‖_F ≤ 1/2 < 1 makes T invertible (κ₂(T) ≤ 1.5/0.5 = 3); similarity
+/// keeps the eigenvalues, so the result is Hurwitz with margin ≥ 0.2 (the
+/// rounding of the products moves eigenvalues by ~1e-15, far below the margin),
+/// while its symmetric part may be indefinite.
+fn hurwitz<const N: usize>() -> impl Strategy<Value = SMatrix<f64, N, N>> {
+    (dissipative::<N>(), matrix::<N, N>(-1.0, 1.0)).prop_map(|(d, e)| {
+        let e = e * (0.5 / e.norm().max(0.5));
+        let t = SMatrix::<f64, N, N>::identity() + e;
+        let t_inv = t
+            .try_inverse()
+            .expect("‖E‖₂ < 1, so T = I + E is invertible");
+        t * d * t_inv
+    })
+}
+
+/// S = R Rᵀ/N + δ I, δ ∈ [0.05, 1], exactly symmetrised: symmetric positive definite.
+fn spd<const N: usize>() -> impl Strategy<Value = SMatrix<f64, N, N>> {
+    (matrix::<N, N>(-1.0, 1.0), 0.05..1.0f64).prop_map(|(r, delta)| {
+        let s = r * r.transpose() / N as f64 + SMatrix::identity() * delta;
+        (s + s.transpose()) * 0.5
+    })
+}
+
+/// Γ in each of its three forms: γ I, diag(γ) and a full SPD γ·S, γ ∈ [0.1, 10].
+fn gain<const P: usize>() -> impl Strategy<Value = AdaptationGain<f64, P>> {
+    prop_oneof![
+        log_uniform(-1.0, 1.0).prop_map(|g| AdaptationGain::scalar(g).unwrap()),
+        matrix::<P, 1>(-1.0, 1.0)
+            .prop_map(|e| AdaptationGain::diagonal(e.map(|v| 10f64.powf(v))).unwrap()),
+        (spd::<P>(), log_uniform(-1.0, 1.0))
+            .prop_map(|(s, g)| AdaptationGain::full(s * g).unwrap()),
+    ]
+}
+
+/// The inputs of properties 1 and 2.
+#[derive(Debug, Clone)]
+struct PointCase<const N: usize, const M: usize, const P: usize> {
+    a_m: SMatrix<f64, N, N>,
+    q: SMatrix<f64, N, N>,
+    gain: AdaptationGain<f64, P>,
+    alpha: f64,
+    /// The plant, arbitrary (the certificate is pointwise: no stability needed).
+    a: SMatrix<f64, N, N>,
+    b: SMatrix<f64, N, M>,
+    x: SVector<f64, N>,
+    x_hat: SVector<f64, N>,
+    u: SVector<f64, M>,
+    theta_hat: SVector<f64, P>,
+}
+
+fn point_case<const N: usize, const M: usize, const P: usize>(
+) -> impl Strategy<Value = PointCase<N, M, P>> {
+    (
+        hurwitz::<N>(),
+        spd::<N>(),
+        gain::<P>(),
+        log_uniform(-3.0, 1.0),
+        matrix::<N, N>(-3.0, 3.0),
+        matrix::<N, M>(-2.0, 2.0),
+        vector::<N>(-3.0, 3.0),
+        vector::<N>(-3.0, 3.0),
+        vector::<M>(-3.0, 3.0),
+        vector::<P>(-3.0, 3.0),
+    )
+        .prop_map(
+            |(a_m, q, gain, alpha, a, b, x, x_hat, u, theta_hat)| PointCase {
+                a_m,
+                q,
+                gain,
+                alpha,
+                a,
+                b,
+                x,
+                x_hat,
+                u,
+                theta_hat,
+            },
+        )
+}
+
+/// The inputs of property 3.
+#[derive(Debug, Clone)]
+struct TrajectoryCase<const N: usize, const M: usize, const P: usize> {
+    a_m: SMatrix<f64, N, N>,
+    q: SMatrix<f64, N, N>,
+    gain: AdaptationGain<f64, P>,
+    alpha: f64,
+    /// The plant, of the [`dissipative`] form (so x stays bounded).
+    a: SMatrix<f64, N, N>,
+    b: SMatrix<f64, N, M>,
+    x0: SVector<f64, N>,
+    x_hat0: SVector<f64, N>,
+    /// θ̂(0) − θ.
+    theta_tilde0: SVector<f64, P>,
+    /// Input channel i is Σⱼ amplitude[i][j]·sin(frequency[i][j]·t + phase[i][j]).
+    amplitude: SMatrix<f64, M, 2>,
+    frequency: SMatrix<f64, M, 2>,
+    phase: SMatrix<f64, M, 2>,
+}
+
+fn trajectory_case<const N: usize, const M: usize, const P: usize>(
+) -> impl Strategy<Value = TrajectoryCase<N, M, P>> {
+    (
+        (
+            hurwitz::<N>(),
+            spd::<N>(),
+            gain::<P>(),
+            log_uniform(-3.0, 1.0),
+        ),
+        (dissipative::<N>(), matrix::<N, M>(-1.0, 1.0)),
+        (
+            vector::<N>(-1.0, 1.0),
+            vector::<N>(-1.0, 1.0),
+            vector::<P>(-1.0, 1.0),
+        ),
+        (
+            matrix::<M, 2>(0.2, 1.5),
+            matrix::<M, 2>(0.3, 4.0),
+            matrix::<M, 2>(0.0, std::f64::consts::TAU),
+        ),
+    )
+        .prop_map(
+            |(
+                (a_m, q, gain, alpha),
+                (a, b),
+                (x0, x_hat0, theta_tilde0),
+                (amplitude, frequency, phase),
+            )| TrajectoryCase {
+                a_m,
+                q,
+                gain,
+                alpha,
+                a,
+                b,
+                x0,
+                x_hat0,
+                theta_tilde0,
+                amplitude,
+                frequency,
+                phase,
+            },
+        )
+}
+
+/// The inputs of property 4: A Hurwitz and Q SPD, each scaled by 10^[−3, 3].
+fn solver_case<const N: usize>() -> impl Strategy<Value = (SMatrix<f64, N, N>, SMatrix<f64, N, N>)>
+{
+    (
+        hurwitz::<N>(),
+        log_uniform(-3.0, 3.0),
+        spd::<N>(),
+        log_uniform(-3.0, 3.0),
+    )
+        .prop_map(|(a, sa, q, sq)| (a * sa, q * sq))
+}
+
+// ---------------------------------------------------------------------------
+// Helpers
+// ---------------------------------------------------------------------------
+
+/// (λ_min, λ_max) of a symmetric matrix.
+fn eigen_range<const R: usize>(m: &SMatrix<f64, R, R>) -> (f64, f64) {
+    let e = DMatrix::from_column_slice(R, R, m.as_slice()).symmetric_eigenvalues();
+    (e.min(), e.max())
+}
+
+fn fail(e: adaptid_core::Error) -> TestCaseError {
+    TestCaseError::fail(format!("unexpected error: {e}"))
+}
+
+// ---------------------------------------------------------------------------
+// Properties 1 and 2: the pointwise certificate
+// ---------------------------------------------------------------------------
+
+/// Checks the certificate of `law` at one point.
+///
+/// `plant_a` drives the plant (ẋ = plant_a·x + Bu) while θ = vec(c.a) is what V
+/// measures θ̃ against; they are equal in the properties and differ only in the
+/// negative control. `alpha` is the α of n_s² = α(xᵀx + uᵀu) that the theory
+/// claims for the law (`None`: unnormalised, n_s² = 0).
+fn check_pointwise<L, const N: usize, const M: usize, const P: usize>(
+    c: &PointCase<N, M, P>,
+    plant_a: &SMatrix<f64, N, N>,
+    law: L,
+    alpha: Option<f64>,
+) -> Result<(), TestCaseError>
+where
+    L: LyapunovCertificate<f64, N, M, P>,
+{
+    let par = FullMatrix::<f64, N, M, P>::new(c.b).map_err(fail)?;
+    let theta = FullMatrix::<f64, N, M, P>::encode(&c.a);
+    let plant = LinearPlant::new(*plant_a, c.b).map_err(fail)?;
+    let identifier = SeriesParallel::builder(c.a_m, par, law)
+        .q(c.q)
+        .initial_state(c.x_hat)
+        .initial_estimate(c.theta_hat)
+        .build()
+        .map_err(fail)?;
+    let (p, law) = (identifier.p(), identifier.law());
+    let state = identifier.state().clone();
+
+    // The code's right-hand sides.
+    let x_dot = plant.derivative(0.0, &c.x, &c.u);
+    let rates = identifier.rates(&c.x, &c.u, &state);
+    let eps = c.x - state.x_hat;
+    let eps_dot = x_dot - rates.x_hat;
+    let theta_tilde = state.theta_hat - theta;
+
+    // (a) V̇ by the law's chain rule.
+    let v_dot = law.lyapunov_rate(
+        p,
+        &eps,
+        &eps_dot,
+        &theta_tilde,
+        &rates.theta_hat,
+        &state.law,
+        &rates.law,
+    );
+    // (b) V̇ as the central difference of V itself along (ε̇, θ̂̇): for a quadratic V,
+    // (V(y + τẏ) − V(y − τẏ)) / 2τ = 2yᵀWẏ exactly, for every τ. τ = √(V(y)/V(ẏ))
+    // makes both arguments of the size of y, so the rounding is ≲ 1e-16·V(y ± τẏ)/τ.
+    let lyapunov = |e: &SVector<f64, N>, t: &SVector<f64, P>, s: &L::State| {
+        law.lyapunov(p, e, t, s)
+            .ok_or_else(|| TestCaseError::fail("a certified law must have a V"))
+    };
+    let v = lyapunov(&eps, &theta_tilde, &state.law)?;
+    let v_of_rate = lyapunov(&eps_dot, &rates.theta_hat, &state.law)?;
+    let tau = if v > 0.0 && v_of_rate > 0.0 {
+        (v / v_of_rate).sqrt()
+    } else {
+        1.0
+    };
+    let shifted = |sign: f64| {
+        let mut s = state.law.clone();
+        s.axpy(sign * tau, &rates.law);
+        lyapunov(
+            &(eps + eps_dot * (sign * tau)),
+            &(theta_tilde + rates.theta_hat * (sign * tau)),
+            &s,
+        )
+    };
+    let (v_plus, v_minus) = (shifted(1.0)?, shifted(-1.0)?);
+    let v_dot_difference = (v_plus - v_minus) / (2.0 * tau);
+    // (c) The rate the proof claims, from the law and from the theory.
+    let claimed = law.certified_rate(&c.q, p, &eps, &c.x, &c.u);
+    let n2 = alpha.map_or(0.0, |a| a * (c.x.norm_squared() + c.u.norm_squared()));
+    let eps_q_eps = eps.dot(&(c.q * eps));
+    let eps_p_eps = eps.dot(&(p * eps));
+    let theory = -eps_q_eps - 2.0 * n2 * eps_p_eps;
+
+    // The scale the rounding errors are relative to: the sum of the absolute values
+    // of every product that enters V̇ (|·| entrywise), i.e. 2|Pε|ᵀ(|ẋ terms| + |x̂̇
+    // terms|) for 2εᵀPε̇, 2|θ̃|ᵀ|Γ⁻¹||Γ||ΦᵀPε| for 2θ̃ᵀΓ⁻¹θ̂̇, and the claimed
+    // terms. A numerically exact cancellation in V̇ (the −2εᵀPΦθ̃ + 2θ̃ᵀΦᵀPε of the
+    // proof) leaves errors of this size, not of the size of V̇.
+    let gamma = c.gain.to_matrix();
+    let gamma_inv = gamma.try_inverse().expect("Γ > 0 is invertible");
+    let a_hat = FullMatrix::<f64, N, M, P>::decode(&state.theta_hat);
+    let (ax, bu) = (c.x.abs(), c.b.abs() * c.u.abs());
+    let x_dot_terms = plant_a.abs() * ax + bu;
+    let x_hat_dot_terms = bu + a_hat.abs() * ax + c.a_m.abs() * eps.abs() + eps.abs() * n2;
+    let p_eps_abs = p.abs() * eps.abs();
+    let regressor_terms = SVector::<f64, P>::from_fn(|k, _| p_eps_abs[k / N] * ax[k % N]);
+    let scale = eps.abs().dot(&(c.q.abs() * eps.abs()))
+        + 2.0 * n2 * eps.abs().dot(&p_eps_abs)
+        + 2.0 * p_eps_abs.dot(&(x_dot_terms + x_hat_dot_terms))
+        + 2.0
+            * theta_tilde
+                .abs()
+                .dot(&(gamma_inv.abs() * (gamma.abs() * regressor_terms)));
+    let tol = POINTWISE_RTOL * scale;
+    let tol_difference = tol + POINTWISE_RTOL * (v_plus + v_minus) / (2.0 * tau);
+
+    // The theory's n_s² is what the law asks the identifier for.
+    let law_n2 = law.normalisation(&c.x, &c.u);
+    prop_assert!(
+        (law_n2 - n2).abs() <= 1e-14 * n2,
+        "n_s² = {law_n2:e}, the theory's α(xᵀx + uᵀu) = {n2:e}"
+    );
+    prop_assert!(
+        (claimed - theory).abs() <= 1e-13 * (eps_q_eps.abs() + 2.0 * n2 * eps_p_eps.abs()),
+        "certified_rate = {claimed:e}, the theory's −εᵀQε − 2n_s²εᵀPε = {theory:e}"
+    );
+    prop_assert!(
+        (v_dot - claimed).abs() <= tol,
+        "V̇ = {v_dot:e} (chain rule) vs certified {claimed:e}: |Δ| = {:e} > tol = {tol:e}",
+        (v_dot - claimed).abs()
+    );
+    prop_assert!(
+        (v_dot_difference - v_dot).abs() <= tol_difference,
+        "V̇ = {v_dot_difference:e} (difference of V) vs {v_dot:e} (chain rule): \
+         |Δ| = {:e} > tol = {tol_difference:e}",
+        (v_dot_difference - v_dot).abs()
+    );
+    prop_assert!(v >= 0.0, "V = {v:e} < 0");
+    prop_assert!(v_dot <= tol, "V̇ = {v_dot:e} > tol = {tol:e}");
+    prop_assert!(
+        v_dot_difference <= tol_difference,
+        "V̇ = {v_dot_difference:e} > {tol_difference:e}"
+    );
+    prop_assert!(claimed <= tol, "certified V̇ = {claimed:e} > 0");
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Property 3: V along RK4 trajectories
+// ---------------------------------------------------------------------------
+
+/// Safety factor on the leading RK4 error term (covers the constants of the
+/// time-varying terms and of the stage-wise plant error, see below).
+const RK4_SAFETY: f64 = 10.0;
+
+/// Simulates plant + identifier with `integrator` for [`TRAJECTORY_STEPS`] steps of
+/// h = [`H_L`]/L and checks V(t_{k+1}) ≤ V(t_k) + tol_k at every step, that x stays
+/// inside the bound L was computed from, and V(T) < V(0).
+///
+/// **Why tol_k.** Let y = (ε, θ̃); V = yᵀWy with W = diag(P, Γ⁻¹). Given the plant
+/// trajectory x(t), y obeys the linear time-varying system
+/// ẏ = M(t) y, M = [[A_m − n_s² I, −Φ(x)], [ΓΦ(x)ᵀP, 0]], ‖Φ(x)‖₂ = |x|.
+/// RK4 is affine-covariant, so RK4 on (x, x̂, θ̂) is RK4 on (x, ε, θ̃); the y part of
+/// one step is linear in y_k, and its local error e_k is proportional to |y_k|:
+/// |e_k| ≲ (hL)⁵/120 · e^{hL} · |y_k| for ‖M‖ ≤ L constant (the tail of the Taylor
+/// series of e^{hM} after degree 4), with L also bounding the rate at which M(t)
+/// varies (the frequencies of x(t): the plant's ‖A‖ and the input's ω) and the
+/// O(h⁵)|x| plant error at the stages entering only at O(h⁶)|y|; `RK4_SAFETY`
+/// covers the constants of those terms. Here
+///   |x(t)| ≤ x̄ = |x(0)| + ‖B‖ ū / c  (‖e^{At}‖₂ ≤ e^{−ct}, ū ≥ |u(t)|),
+///   L = ‖A_m‖_F + n̄_s² + x̄(1 + ‖Γ‖₂‖P‖₂) + max(‖A‖_F, ω_max) ≥ ‖M‖₂ + rates,
+/// and h = 0.05/L. The exact flow does not increase V, so with
+/// |y_k| ≤ √(V_k/λ_min W):
+///   V_num(t_{k+1}) − V_k ≤ 2√(λ_max W)·√V_k·|e_k| + λ_max W·|e_k|²
+///                        ≲ 2√κ(W) · (hL)⁵/120 · e^{hL} · safety · V_k.
+/// To this is added rounding: ε = x − x̂ and θ̃ = θ̂ − θ carry absolute errors of
+/// ~2⁻⁵³(|x| + |x̂|) and ~2⁻⁵³(|θ| + |θ̂|) per step and per evaluation of V, so
+/// V carries ~2⁻⁵³·2(‖P‖|ε|(|x| + |x̂|) + ‖Γ⁻¹‖|θ̃|(|θ| + |θ̂|)); we allow 1000 times
+/// that at t_k and at t_{k+1} (≈ 1e-13 relative to those products).
+///
+/// With hL = 0.05, √κ(W)·1.4e-7·V_k is far below the exact decrease when ε is not
+/// tiny, yet far above RK4's true error: a first-order method (explicit Euler,
+/// error ~(hL)²·V) fails it, see the negative control.
+fn check_trajectory<L, I, const N: usize, const M: usize, const P: usize>(
+    c: &TrajectoryCase<N, M, P>,
+    law: L,
+    integrator: I,
+) -> Result<(), TestCaseError>
+where
+    L: AdaptiveLaw<f64, N, M, P>,
+    I: Integrator<f64>,
+{
+    let par = FullMatrix::<f64, N, M, P>::new(c.b).map_err(fail)?;
+    let plant = LinearPlant::new(c.a, c.b).map_err(fail)?;
+    let theta = FullMatrix::<f64, N, M, P>::encode(&c.a);
+    let identifier = SeriesParallel::builder(c.a_m, par, law)
+        .q(c.q)
+        .initial_state(c.x_hat0)
+        .initial_estimate(theta + c.theta_tilde0)
+        .build()
+        .map_err(fail)?;
+    let p = *identifier.p();
+    let input = PerChannel(core::array::from_fn::<_, M, _>(|i| {
+        SumOfSinusoids(core::array::from_fn::<_, 2, _>(|j| {
+            Sinusoid::new(c.amplitude[(i, j)], c.frequency[(i, j)]).with_phase(c.phase[(i, j)])
+        }))
+    }));
+
+    // A-priori bounds on the signals, and L.
+    let u_bar = SVector::<f64, M>::from_fn(|i, _| c.amplitude.row(i).sum()).norm();
+    let (_, sym_max) = eigen_range(&c.a.symmetric_part());
+    let contraction = -sym_max; // ≥ c ≥ 0.2 by construction of the plant
+    prop_assert!(contraction > 0.0, "plant not dissipative: {contraction:e}");
+    let x_bar = c.x0.norm() + c.b.norm() * u_bar / contraction;
+    // n_s² of both laws depends on |x| and |u| only, and grows with them.
+    let mut x_probe = SVector::<f64, N>::zeros();
+    x_probe[0] = x_bar;
+    let mut u_probe = SVector::<f64, M>::zeros();
+    u_probe[0] = u_bar;
+    let n2_bar = identifier.law().normalisation(&x_probe, &u_probe);
+    let gamma = c.gain.to_matrix();
+    let (gamma_min, gamma_max) = eigen_range(&gamma);
+    let (p_min, p_max) = eigen_range(&p);
+    let omega = c.frequency.max().max(c.a.norm());
+    let l = c.a_m.norm() + n2_bar + x_bar * (1.0 + gamma_max * p_max) + omega;
+    let h = H_L / l;
+    let kappa_w = p_max.max(1.0 / gamma_min) / p_min.min(1.0 / gamma_max);
+    let truncation = 2.0 * kappa_w.sqrt() * H_L.powi(5) / 120.0 * H_L.exp() * RK4_SAFETY;
+    let rounding = |x: &SVector<f64, N>, x_hat: &SVector<f64, N>, theta_hat: &SVector<f64, P>| {
+        1e3 * 2.0
+            * f64::EPSILON
+            * (p_max * (x - x_hat).norm() * (x.norm() + x_hat.norm())
+                + (theta_hat - theta).norm() * (theta.norm() + theta_hat.norm()) / gamma_min)
+    };
+
+    let outcome = Simulation::new(plant, input, identifier)
+        .integrator(integrator)
+        .dt(h)
+        .t_end(TRAJECTORY_STEPS as f64 * h)
+        .initial_plant_state(c.x0)
+        .true_parameters(theta)
+        .run()
+        .map_err(fail)?;
+    prop_assert_eq!(outcome.termination, Termination::Completed);
+    let records = &outcome.trajectory.records;
+    prop_assert_eq!(records.len(), TRAJECTORY_STEPS + 1);
+
+    let v: Vec<f64> = records
+        .iter()
+        .map(|r| r.lyapunov.unwrap_or(f64::NAN))
+        .collect();
+    prop_assert!(
+        v.iter().all(|v| v.is_finite() && *v >= 0.0),
+        "V not recorded"
+    );
+    for (k, pair) in records.windows(2).enumerate() {
+        let (now, next) = (&pair[0], &pair[1]);
+        prop_assert!(
+            now.x.norm() <= x_bar * (1.0 + 1e-12),
+            "|x({})| = {:e} above its bound {x_bar:e}",
+            now.t,
+            now.x.norm()
+        );
+        let tol = truncation * v[k]
+            + rounding(&now.x, &now.x_hat, &now.theta_hat)
+            + rounding(&next.x, &next.x_hat, &next.theta_hat);
+        prop_assert!(
+            v[k + 1] <= v[k] + tol,
+            "V rose at step {k} (t = {:e}, h = {h:e}, L = {l:e}): {:e} → {:e}, \
+             increase {:e} > tol {tol:e}",
+            now.t,
+            v[k],
+            v[k + 1],
+            v[k + 1] - v[k]
+        );
+    }
+    prop_assert!(
+        v[TRAJECTORY_STEPS] < v[0],
+        "V did not decrease: V(0) = {:e}, V(T) = {:e}",
+        v[0],
+        v[TRAJECTORY_STEPS]
+    );
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Property 4: the Lyapunov solver
+// ---------------------------------------------------------------------------
+
+fn check_solver<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    q: &SMatrix<f64, N, N>,
+) -> Result<(), TestCaseError> {
+    let p = solve_lyapunov(a, q).map_err(fail)?;
+    prop_assert_eq!(p, p.transpose(), "P is not exactly symmetric");
+    prop_assert!(
+        ensure_symmetric_positive_definite("P", &p).is_ok(),
+        "P is not SPD: {:?}",
+        ensure_symmetric_positive_definite("P", &p)
+    );
+    prop_assert!(p.cholesky().is_some(), "Cholesky of P failed");
+    // Frobenius norms.
+    let residual = (a.transpose() * p + p * a + q).norm();
+    prop_assert!(
+        residual <= 1e-10 * q.norm(),
+        "‖AᵀP + PA + Q‖_F = {residual:e} > 1e-10·‖Q‖_F = {:e}",
+        1e-10 * q.norm()
+    );
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// The properties, for every size
+// ---------------------------------------------------------------------------
+
+macro_rules! for_sizes {
+    ($($module:ident => (N = $n:literal, M = $m:literal)),* $(,)?) => {$(
+        mod $module {
+            use super::*;
+
+            const N: usize = $n;
+            const M: usize = $m;
+            const P: usize = $n * $n;
+
+            proptest! {
+                #![proptest_config(config(POINTWISE_CASES))]
+
+                #[test]
+                fn lyapunov_law_certificate_holds_pointwise(c in point_case::<N, M, P>()) {
+                    check_pointwise(&c, &c.a, Lyapunov::new(c.gain.clone()), None)?;
+                }
+
+                #[test]
+                fn normalised_law_certificate_holds_pointwise(c in point_case::<N, M, P>()) {
+                    let law = NormalisedLyapunov::new(c.gain.clone(), c.alpha).map_err(fail)?;
+                    check_pointwise(&c, &c.a, law, Some(c.alpha))?;
+                }
+            }
+
+            proptest! {
+                #![proptest_config(config(TRAJECTORY_CASES))]
+
+                #[test]
+                fn lyapunov_law_v_does_not_increase_along_rk4(
+                    c in trajectory_case::<N, M, P>()
+                ) {
+                    check_trajectory(&c, Lyapunov::new(c.gain.clone()), Rk4)?;
+                }
+
+                #[test]
+                fn normalised_law_v_does_not_increase_along_rk4(
+                    c in trajectory_case::<N, M, P>()
+                ) {
+                    let law = NormalisedLyapunov::new(c.gain.clone(), c.alpha).map_err(fail)?;
+                    check_trajectory(&c, law, Rk4)?;
+                }
+            }
+
+            proptest! {
+                #![proptest_config(config(SOLVER_CASES))]
+
+                #[test]
+                fn solve_lyapunov_is_spd_with_small_residual(
+                    (a, q) in solver_case::<N>()
+                ) {
+                    check_solver(&a, &q)?;
+                }
+            }
+        }
+    )*};
+}
+
+for_sizes!(
+    n2 => (N = 2, M = 1),
+    n3 => (N = 3, M = 2),
+    n4 => (N = 4, M = 2),
+    n5 => (N = 5, M = 2),
+    n6 => (N = 6, M = 2),
+);
+
+// ---------------------------------------------------------------------------
+// Negative controls: the checks above can fail
+// ---------------------------------------------------------------------------
+
+/// `count` cases of `strategy` from a fixed seed.
+fn samples<S: Strategy>(strategy: S, count: usize) -> Vec<S::Value> {
+    let mut runner = TestRunner::deterministic();
+    (0..count)
+        .map(|_| strategy.new_tree(&mut runner).unwrap().current())
+        .collect()
+}
+
+/// A law with the P of θ̂̇ = ΓΦᵀPε forgotten (θ̂̇ = ΓΦᵀε) but the certificate of
+/// [`Lyapunov`]: a plausible implementation bug.
+struct ForgetsP<const P: usize>(Lyapunov<f64, P>);
+
+impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> for ForgetsP<P> {
+    type State = adaptid_core::state::NoState<f64>;
+    fn initial_state(&self) -> Self::State {
+        Self::State::default()
+    }
+    fn rates<Par: Parameterisation<f64, N, M, P>>(
+        &self,
+        s: &Signals<'_, f64, N, M, P, Par>,
+        _state: &Self::State,
+    ) -> (SVector<f64, P>, Self::State) {
+        let g = s.parameterisation.apply_transpose(s.x, s.u, s.eps);
+        (self.0.gain().apply(&g), Self::State::default())
+    }
+    fn lyapunov(
+        &self,
+        p: &SMatrix<f64, N, N>,
+        eps: &SVector<f64, N>,
+        theta_tilde: &SVector<f64, P>,
+        state: &Self::State,
+    ) -> Option<f64> {
+        AdaptiveLaw::<f64, N, M, P>::lyapunov(&self.0, p, eps, theta_tilde, state)
+    }
+}
+
+impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
+    for ForgetsP<P>
+{
+    fn lyapunov_rate(
+        &self,
+        p: &SMatrix<f64, N, N>,
+        eps: &SVector<f64, N>,
+        eps_dot: &SVector<f64, N>,
+        theta_tilde: &SVector<f64, P>,
+        theta_hat_dot: &SVector<f64, P>,
+        state: &Self::State,
+        state_dot: &Self::State,
+    ) -> f64 {
+        LyapunovCertificate::<f64, N, M, P>::lyapunov_rate(
+            &self.0,
+            p,
+            eps,
+            eps_dot,
+            theta_tilde,
+            theta_hat_dot,
+            state,
+            state_dot,
+        )
+    }
+    fn certified_rate(
+        &self,
+        q: &SMatrix<f64, N, N>,
+        p: &SMatrix<f64, N, N>,
+        eps: &SVector<f64, N>,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, M>,
+    ) -> f64 {
+        LyapunovCertificate::<f64, N, M, P>::certified_rate(&self.0, q, p, eps, x, u)
+    }
+}
+
+#[test]
+fn pointwise_check_detects_a_relative_model_error_of_1e_6() {
+    for c in samples(point_case::<3, 2, 9>(), 64) {
+        // Perturb the plant in the direction that biases V̇ most,
+        // δA = η‖A‖_F (Pε)xᵀ/(|Pε||x|): V̇ changes by 2η‖A‖_F|Pε||x|.
+        let p = solve_lyapunov(&c.a_m, &c.q).unwrap();
+        let p_eps = p * (c.x - c.x_hat);
+        let direction = p_eps * c.x.transpose() / (p_eps.norm() * c.x.norm());
+        let perturbed = c.a + direction * (1e-6 * c.a.norm());
+        let plain = check_pointwise(&c, &perturbed, Lyapunov::new(c.gain.clone()), None);
+        assert!(plain.is_err(), "a 1e-6 model error went unnoticed: {c:?}");
+        let law = NormalisedLyapunov::new(c.gain.clone(), c.alpha).unwrap();
+        let normalised = check_pointwise(&c, &perturbed, law, Some(c.alpha));
+        assert!(
+            normalised.is_err(),
+            "a 1e-6 model error went unnoticed: {c:?}"
+        );
+        // The unperturbed case passes, so it is the perturbation that is detected.
+        assert!(check_pointwise(&c, &c.a, Lyapunov::new(c.gain.clone()), None).is_ok());
+    }
+}
+
+#[test]
+fn pointwise_check_detects_a_law_that_forgets_p() {
+    for c in samples(point_case::<3, 2, 9>(), 64) {
+        let result = check_pointwise(&c, &c.a, ForgetsP(Lyapunov::new(c.gain.clone())), None);
+        assert!(result.is_err(), "θ̂̇ = ΓΦᵀε passed as certified: {c:?}");
+    }
+}
+
+#[test]
+fn trajectory_check_rejects_explicit_euler() {
+    // Same cases, same h and tolerance as the RK4 property: a first-order method's
+    // error (~(hL)²V per step) exceeds the fifth-order allowance.
+    for c in samples(trajectory_case::<3, 2, 9>(), 4) {
+        let rk4 = check_trajectory(&c, Lyapunov::new(c.gain.clone()), Rk4);
+        assert!(rk4.is_ok(), "RK4 fails: {rk4:?}");
+        let euler = check_trajectory(&c, Lyapunov::new(c.gain.clone()), Euler);
+        assert!(euler.is_err(), "explicit Euler passed the RK4 bound: {c:?}");
+    }
+}

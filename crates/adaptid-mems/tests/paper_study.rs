@@ -1,0 +1,117 @@
+//! The paper's study (Section 4): the accuracy the README promises, and the
+//! integration error behaving as RK4's fourth order says it should.
+
+use adaptid_core::Termination;
+use adaptid_mems::{rates, PaperStudy, StudyResult};
+use approx::assert_abs_diff_eq;
+
+fn run(dt: f64) -> StudyResult {
+    let result = PaperStudy {
+        dt,
+        ..PaperStudy::default()
+    }
+    .run()
+    .expect("the paper's scenario is valid");
+    assert_eq!(result.termination, Termination::Completed);
+    result
+}
+
+/// With P = 100·I, T = 60 and RK4 at dt = 1e-4, Â matches A to 1e-5 and Ω̂ matches
+/// 0.1 to 1e-5.
+#[test]
+fn default_study_identifies_a_and_the_rate() {
+    let r = run(1e-4);
+    assert_abs_diff_eq!(r.a_hat, r.a_true, epsilon = 1e-5);
+    assert_abs_diff_eq!(rates::omega_z(&r.a_hat), 0.1, epsilon = 1e-5);
+    assert_abs_diff_eq!(r.summary.omega_hat_final, 0.1, epsilon = 1e-5);
+    // The observer property: ε → 0.
+    assert!(
+        r.summary.max_abs_eps_final < 1e-6,
+        "{}",
+        r.summary.max_abs_eps_final
+    );
+    // Theory §6: about 30 time units to the 2 % band at p = 100.
+    let settle = r.summary.settle_time_2pct.expect("Ω̂ settles by T = 60");
+    assert!((20.0..40.0).contains(&settle), "settle time {settle}");
+    // Statistics: 600 000 RK4 steps of four evaluations each.
+    assert_eq!(r.statistics.steps, 600_000);
+    assert_eq!(r.statistics.rhs_evaluations, 2_400_000);
+    // V = εᵀPε + tr(ÃᵀÃ) never increases beyond rounding (3.14).
+    let v: Vec<f64> = r.samples.iter().map(|s| s.lyapunov).collect();
+    let worst_rise = v.windows(2).map(|w| w[1] - w[0]).fold(f64::MIN, f64::max);
+    assert!(worst_rise <= 1e-9 * v[0], "V rose by {worst_rise}");
+    assert!(v[v.len() - 1] < 1e-6 * v[0]);
+}
+
+/// Halving dt shrinks the change in the result sixteenfold: the recorded Ω̂
+/// trajectory is a property of the RK4 method, not of the chosen step.
+#[test]
+fn halving_dt_changes_the_result_by_a_sixteenth() {
+    let coarse = run(2e-4);
+    let medium = run(1e-4);
+    let fine = run(5e-5);
+    let max_gap = |a: &StudyResult, b: &StudyResult| {
+        assert_eq!(a.samples.len(), b.samples.len());
+        a.samples
+            .iter()
+            .zip(&b.samples)
+            .map(|(x, y)| {
+                assert_abs_diff_eq!(x.t, y.t, epsilon = 1e-9);
+                (x.omega_hat - y.omega_hat).abs()
+            })
+            .fold(0.0, f64::max)
+    };
+    let ratio = max_gap(&coarse, &medium) / max_gap(&medium, &fine);
+    // 2⁴ = 16 for a fourth-order method; the band allows the next-order term
+    // and the rounding that the finest pair starts to feel.
+    assert!((14.0..18.0).contains(&ratio), "ratio {ratio}");
+}
+
+#[test]
+fn bad_configuration_is_a_typed_error() {
+    for bad in [
+        PaperStudy {
+            dt: 0.0,
+            ..PaperStudy::default()
+        },
+        PaperStudy {
+            t_end: -1.0,
+            ..PaperStudy::default()
+        },
+        PaperStudy {
+            p_gain: f64::NAN,
+            ..PaperStudy::default()
+        },
+        PaperStudy {
+            record_interval: 0.0,
+            ..PaperStudy::default()
+        },
+    ] {
+        let err = bad.run().unwrap_err();
+        assert!(
+            matches!(err, adaptid_core::Error::NotPositive { .. }),
+            "{err}"
+        );
+    }
+}
+
+/// A step beyond RK4's stability limit diverges (the plant's modes at ±23.6i need
+/// dt < 2.83/23.6 ≈ 0.12); the samples before the fault are kept.
+#[test]
+fn divergence_keeps_what_was_computed() {
+    let r = PaperStudy {
+        p_gain: 100.0,
+        dt: 0.25,
+        t_end: 600.0,
+        record_interval: 0.25,
+    }
+    .run()
+    .unwrap();
+    let Termination::Diverged { time } = r.termination else {
+        panic!("expected divergence at dt = 0.25, got {:?}", r.termination);
+    };
+    assert!(time < 600.0);
+    assert!(!r.samples.is_empty());
+    assert!(r.samples.iter().all(|s| s.omega_hat.is_finite()));
+    assert!(r.samples.last().unwrap().t <= time + 1e-12);
+}
