@@ -58,7 +58,7 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
 
 /// The paper's parameterisation: every entry of A unknown, B known.
 ///
-/// θ = vec(A) in row-major order, θ[i·N + j] = A[i][j], so Φθ = Âx and
+/// θ = vec(A) in row-major order, θ[i·N + j] = `A[i][j]`, so Φθ = Âx and
 /// ΦᵀPε = vec(Pε xᵀ) (theory §1). `P` must equal `N·N`; a mismatch is a
 /// compile-time error.
 ///

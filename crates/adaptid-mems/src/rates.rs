@@ -2,13 +2,13 @@
 //!
 //! Indices are from 0. Row 1 of A is (−ω_x², −d_xx, −ω_xy, −(d_xy − 2Ω_z)) and
 //! row 3 is (−ω_xy, −(d_xy + 2Ω_z), −ω_y², −d_yy), so the Coriolis terms appear
-//! antisymmetrically in A[1][3] and A[3][1] and the quadrature damping symmetrically.
+//! antisymmetrically in `A[1][3]` and `A[3][1]` and the quadrature damping symmetrically.
 
 use nalgebra::Matrix4;
 
 use crate::Nondimensional;
 
-/// Ω̂_z = (Â[1][3] − Â[3][1]) / 4.
+/// Ω̂_z = (`Â[1][3]` − `Â[3][1]`) / 4.
 ///
 /// ```
 /// use adaptid_mems::{rates, Nondimensional};
@@ -19,7 +19,7 @@ pub fn omega_z(a: &Matrix4<f64>) -> f64 {
     (a[(1, 3)] - a[(3, 1)]) / 4.0
 }
 
-/// d̂_xy = −(Â[1][3] + Â[3][1]) / 2.
+/// d̂_xy = −(`Â[1][3]` + `Â[3][1]`) / 2.
 ///
 /// ```
 /// use adaptid_mems::{rates, Nondimensional};
@@ -30,7 +30,7 @@ pub fn d_xy(a: &Matrix4<f64>) -> f64 {
     -(a[(1, 3)] + a[(3, 1)]) / 2.0
 }
 
-/// ω̂_x² = −Â[1][0].
+/// ω̂_x² = −`Â[1][0]`.
 ///
 /// ```
 /// use adaptid_mems::{rates, Nondimensional};
@@ -40,7 +40,7 @@ pub fn wx2(a: &Matrix4<f64>) -> f64 {
     -a[(1, 0)]
 }
 
-/// ω̂_y² = −Â[3][2].
+/// ω̂_y² = −`Â[3][2]`.
 ///
 /// ```
 /// use adaptid_mems::{rates, Nondimensional};
@@ -50,7 +50,7 @@ pub fn wy2(a: &Matrix4<f64>) -> f64 {
     -a[(3, 2)]
 }
 
-/// ω̂_xy = −(Â[1][2] + Â[3][0]) / 2: the quadrature stiffness appears twice in A
+/// ω̂_xy = −(`Â[1][2]` + `Â[3][0]`) / 2: the quadrature stiffness appears twice in A
 /// and the full-matrix estimate does not force the two entries to agree, so
 /// their mean is used.
 ///
@@ -63,7 +63,7 @@ pub fn wxy(a: &Matrix4<f64>) -> f64 {
 }
 
 /// Every physical parameter read from Â: Ω_z, d_xy and ω_xy by the formulas
-/// above, d_xx = −Â[1][1], d_yy = −Â[3][3].
+/// above, d_xx = −`Â[1][1]`, d_yy = −`Â[3][3]`.
 ///
 /// ```
 /// use adaptid_mems::{rates, Nondimensional};
