@@ -68,6 +68,24 @@ pub enum Error {
         /// Position of the first non-finite entry (column-major for matrices).
         index: usize,
     },
+    /// An entry of a masked parameterisation is out of range or repeated.
+    #[error("unknown entry {index} of the mask is {reason}")]
+    InvalidEntry {
+        /// Position of the entry in the list.
+        index: usize,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// Two sizes that must agree do not.
+    #[error("{name} has size {found}, expected {expected}")]
+    DimensionMismatch {
+        /// Which quantity.
+        name: &'static str,
+        /// The size required.
+        expected: usize,
+        /// The size given.
+        found: usize,
+    },
     /// The state became non-finite while integrating; what was computed before is kept.
     #[error("the {name} became non-finite at t = {time}")]
     Diverged {

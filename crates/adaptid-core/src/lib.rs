@@ -5,7 +5,8 @@
 //!
 //! The pieces, one small trait per concept:
 //! - [`Plant`]: the dynamics ẋ = f(t, x, u) that generate data ([`LinearPlant`]).
-//! - [`Parameterisation`]: how θ enters A(θ), B(θ) ([`FullMatrix`], the paper's case).
+//! - [`Parameterisation`]: how θ enters A(θ), B(θ): [`FullMatrix`] (the paper's case),
+//!   [`FullAB`], [`Masked`] and the general [`Affine`] form.
 //! - [`AdaptiveLaw`]: θ̂̇ from ε, Φ, P, Γ ([`Lyapunov`], [`NormalisedLyapunov`]); a law
 //!   with a proof also implements [`LyapunovCertificate`].
 //! - [`Integrator`]: explicit one-step methods ([`Euler`], [`Heun`], [`Rk4`]).
@@ -61,7 +62,7 @@ pub use excitation::{Excitation, PerChannel, Signal, Sinusoid, SumOfSinusoids};
 pub use identifier::{IdentifierState, SeriesParallel, SeriesParallelBuilder};
 pub use integrator::{Euler, Heun, Integrator, Rk4};
 pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
-pub use param::{FullMatrix, Parameterisation};
+pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
 pub use scalar::Scalar;
 pub use sim::{

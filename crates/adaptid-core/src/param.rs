@@ -152,3 +152,365 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
         SVector::from_fn(|k, _| v[k / N] * x[k % N])
     }
 }
+
+/// Every entry of A and of B unknown: θ = (vec A, vec B), both row-major, so
+/// `θ[i·N + j] = A[i][j]` and `θ[N·N + i·M + j] = B[i][j]`. `P` must equal
+/// `N·N + N·M`; a mismatch is a compile-time error.
+///
+/// ```
+/// use adaptid_core::{FullAB, Parameterisation};
+/// use nalgebra::{Matrix2, Matrix2x1, SVector, Vector1, Vector2};
+/// let par = FullAB::<f64, 2, 1, 6>::new();
+/// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.1), Matrix2x1::new(0.0, 2.0));
+/// let theta = FullAB::<f64, 2, 1, 6>::encode(&a, &b);
+/// let (x, u) = (Vector2::new(1.0, 2.0), Vector1::new(3.0));
+/// assert_eq!(par.apply(&x, &u, &theta), a * x + b * u);
+/// assert_eq!(par.matrices(&theta), (a, b));
+/// assert_eq!(par.apply_transpose(&x, &u, &Vector2::new(1.0, 0.0)), par.regressor(&x, &u).tr_mul(&Vector2::new(1.0, 0.0)));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FullAB<T, const N: usize, const M: usize, const P: usize> {
+    _scalar: core::marker::PhantomData<T>,
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Default for FullAB<T, N, M, P> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullAB<T, N, M, P> {
+    const DIMENSIONS_AGREE: () = assert!(P == N * N + N * M, "FullAB needs P = N·N + N·M");
+
+    /// The parameterisation with every entry of A and B unknown.
+    pub fn new() -> Self {
+        #[allow(clippy::let_unit_value)]
+        let () = Self::DIMENSIONS_AGREE;
+        Self {
+            _scalar: core::marker::PhantomData,
+        }
+    }
+
+    /// θ = (vec A, vec B), row-major.
+    pub fn encode(a: &SMatrix<T, N, N>, b: &SMatrix<T, N, M>) -> SVector<T, P> {
+        #[allow(clippy::let_unit_value)]
+        let () = Self::DIMENSIONS_AGREE;
+        SVector::from_fn(|k, _| {
+            if k < N * N {
+                a[(k / N, k % N)]
+            } else {
+                let k = k - N * N;
+                b[(k / M, k % M)]
+            }
+        })
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation<T, N, M, P>
+    for FullAB<T, N, M, P>
+{
+    #[inline]
+    fn known(&self, _x: &SVector<T, N>, _u: &SVector<T, M>) -> SVector<T, N> {
+        SVector::zeros()
+    }
+
+    fn regressor(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SMatrix<T, N, P> {
+        SMatrix::from_fn(|i, k| {
+            if k < N * N {
+                if k / N == i {
+                    x[k % N]
+                } else {
+                    T::zero()
+                }
+            } else {
+                let k = k - N * N;
+                if k / M == i {
+                    u[k % M]
+                } else {
+                    T::zero()
+                }
+            }
+        })
+    }
+
+    fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
+        (
+            SMatrix::from_fn(|i, j| theta[i * N + j]),
+            SMatrix::from_fn(|i, j| theta[N * N + i * M + j]),
+        )
+    }
+
+    #[inline]
+    fn apply(&self, x: &SVector<T, N>, u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
+        SVector::from_fn(|i, _| {
+            let mut acc = T::zero();
+            for j in 0..N {
+                acc += theta[i * N + j] * x[j];
+            }
+            for j in 0..M {
+                acc += theta[N * N + i * M + j] * u[j];
+            }
+            acc
+        })
+    }
+
+    #[inline]
+    fn apply_transpose(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        v: &SVector<T, N>,
+    ) -> SVector<T, P> {
+        SVector::from_fn(|k, _| {
+            if k < N * N {
+                v[k / N] * x[k % N]
+            } else {
+                let k = k - N * N;
+                v[k / M] * u[k % M]
+            }
+        })
+    }
+}
+
+/// Which matrix an unknown entry of a [`Masked`] parameterisation belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Entry {
+    /// `A[row][col]`.
+    A(usize, usize),
+    /// `B[row][col]`.
+    B(usize, usize),
+}
+
+/// Chosen entries of A and B unknown, every other entry fixed at a known value.
+///
+/// θₖ is the value of the k-th listed entry; the known matrices' values at the
+/// listed entries are ignored. Built with [`Masked::new`], which checks that
+/// there are exactly `P` distinct, in-range entries.
+///
+/// ```
+/// use adaptid_core::{param::Entry, Masked, Parameterisation};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+/// // Kinematic row [0 1] known; the dynamics row unknown.
+/// let a0 = Matrix2::new(0.0, 1.0, 0.0, 0.0);
+/// let b0 = Matrix2x1::new(0.0, 1.0);
+/// let par = Masked::<f64, 2, 1, 2>::new(a0, b0, [Entry::A(1, 0), Entry::A(1, 1)])?;
+/// let theta = nalgebra::Vector2::new(-4.0, -0.1);
+/// let (x, u) = (Vector2::new(1.0, 2.0), Vector1::new(3.0));
+/// let a = Matrix2::new(0.0, 1.0, -4.0, -0.1);
+/// assert_eq!(par.known(&x, &u) + par.apply(&x, &u, &theta), a * x + b0 * u);
+/// assert_eq!(par.matrices(&theta).0, a);
+/// assert!(Masked::<f64, 2, 1, 2>::new(a0, b0, [Entry::A(1, 0), Entry::A(1, 0)]).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Masked<T: Scalar, const N: usize, const M: usize, const P: usize> {
+    a0: SMatrix<T, N, N>,
+    b0: SMatrix<T, N, M>,
+    entries: [Entry; P],
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Masked<T, N, M, P> {
+    /// Known matrices `a0`, `b0` and the `P` unknown entries, in θ's order.
+    ///
+    /// # Errors
+    /// [`Error::InvalidEntry`] for an entry outside the matrix or listed twice;
+    /// [`Error::NonFinite`] for a non-finite known value.
+    pub fn new(
+        mut a0: SMatrix<T, N, N>,
+        mut b0: SMatrix<T, N, M>,
+        entries: [Entry; P],
+    ) -> Result<Self, Error> {
+        for (k, e) in entries.iter().enumerate() {
+            let (r, c, cols) = match *e {
+                Entry::A(r, c) => (r, c, N),
+                Entry::B(r, c) => (r, c, M),
+            };
+            if r >= N || c >= cols {
+                return Err(Error::InvalidEntry {
+                    index: k,
+                    reason: "outside the matrix",
+                });
+            }
+            if entries[..k].contains(e) {
+                return Err(Error::InvalidEntry {
+                    index: k,
+                    reason: "listed twice",
+                });
+            }
+            // The known part must not count an unknown entry twice.
+            match *e {
+                Entry::A(r, c) => a0[(r, c)] = T::zero(),
+                Entry::B(r, c) => b0[(r, c)] = T::zero(),
+            }
+        }
+        ensure_finite("A₀", &a0)?;
+        ensure_finite("B₀", &b0)?;
+        Ok(Self { a0, b0, entries })
+    }
+
+    /// The unknown entries, in θ's order.
+    pub fn entries(&self) -> &[Entry; P] {
+        &self.entries
+    }
+
+    /// θ read off full matrices A and B at the unknown entries.
+    pub fn encode(&self, a: &SMatrix<T, N, N>, b: &SMatrix<T, N, M>) -> SVector<T, P> {
+        SVector::from_fn(|k, _| match self.entries[k] {
+            Entry::A(r, c) => a[(r, c)],
+            Entry::B(r, c) => b[(r, c)],
+        })
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation<T, N, M, P>
+    for Masked<T, N, M, P>
+{
+    #[inline]
+    fn known(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
+        self.a0 * x + self.b0 * u
+    }
+
+    fn regressor(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SMatrix<T, N, P> {
+        let mut phi = SMatrix::<T, N, P>::zeros();
+        for (k, e) in self.entries.iter().enumerate() {
+            match *e {
+                Entry::A(r, c) => phi[(r, k)] = x[c],
+                Entry::B(r, c) => phi[(r, k)] = u[c],
+            }
+        }
+        phi
+    }
+
+    fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
+        let (mut a, mut b) = (self.a0, self.b0);
+        for (k, e) in self.entries.iter().enumerate() {
+            match *e {
+                Entry::A(r, c) => a[(r, c)] = theta[k],
+                Entry::B(r, c) => b[(r, c)] = theta[k],
+            }
+        }
+        (a, b)
+    }
+
+    #[inline]
+    fn apply(&self, x: &SVector<T, N>, u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
+        let mut out = SVector::zeros();
+        for (k, e) in self.entries.iter().enumerate() {
+            match *e {
+                Entry::A(r, c) => out[r] += theta[k] * x[c],
+                Entry::B(r, c) => out[r] += theta[k] * u[c],
+            }
+        }
+        out
+    }
+
+    #[inline]
+    fn apply_transpose(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        v: &SVector<T, N>,
+    ) -> SVector<T, P> {
+        SVector::from_fn(|k, _| match self.entries[k] {
+            Entry::A(r, c) => v[r] * x[c],
+            Entry::B(r, c) => v[r] * u[c],
+        })
+    }
+}
+
+/// The general affine form of theory §1: A(θ) = A₀ + Σᵢ θᵢ Aᵢ, B(θ) = B₀ + Σᵢ θᵢ Bᵢ,
+/// from user-given matrices. Physical parameterisations (the gyroscope's
+/// θ = (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z)) are built on it.
+///
+/// ```
+/// use adaptid_core::{Affine, Parameterisation};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+/// // ẍ = −k x − c ẋ + u with θ = (k, c).
+/// let a0 = Matrix2::new(0.0, 1.0, 0.0, 0.0);
+/// let b0 = Matrix2x1::new(0.0, 1.0);
+/// let ak = Matrix2::new(0.0, 0.0, -1.0, 0.0);
+/// let ac = Matrix2::new(0.0, 0.0, 0.0, -1.0);
+/// let par = Affine::new(a0, b0, [ak, ac], [Matrix2x1::zeros(); 2])?;
+/// let theta = Vector2::new(4.0, 0.1);
+/// let (x, u) = (Vector2::new(1.0, 2.0), Vector1::new(3.0));
+/// let a = Matrix2::new(0.0, 1.0, -4.0, -0.1);
+/// assert!((par.known(&x, &u) + par.apply(&x, &u, &theta) - (a * x + b0 * u)).amax() < 1e-15);
+/// assert_eq!(par.regressor(&x, &u).column(0).into_owned(), ak * x);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Affine<T: Scalar, const N: usize, const M: usize, const P: usize> {
+    a0: SMatrix<T, N, N>,
+    b0: SMatrix<T, N, M>,
+    a: [SMatrix<T, N, N>; P],
+    b: [SMatrix<T, N, M>; P],
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Affine<T, N, M, P> {
+    /// A₀, B₀ and the direction matrices Aᵢ, Bᵢ of each parameter.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite entry in any matrix.
+    pub fn new(
+        a0: SMatrix<T, N, N>,
+        b0: SMatrix<T, N, M>,
+        a: [SMatrix<T, N, N>; P],
+        b: [SMatrix<T, N, M>; P],
+    ) -> Result<Self, Error> {
+        ensure_finite("A₀", &a0)?;
+        ensure_finite("B₀", &b0)?;
+        for ai in &a {
+            ensure_finite("Aᵢ", ai)?;
+        }
+        for bi in &b {
+            ensure_finite("Bᵢ", bi)?;
+        }
+        Ok(Self { a0, b0, a, b })
+    }
+
+    /// A₀ and B₀.
+    pub fn known_matrices(&self) -> (&SMatrix<T, N, N>, &SMatrix<T, N, M>) {
+        (&self.a0, &self.b0)
+    }
+
+    /// The direction matrices (Aᵢ, Bᵢ) of parameter `i`, if `i < P`.
+    pub fn direction(&self, i: usize) -> Option<(&SMatrix<T, N, N>, &SMatrix<T, N, M>)> {
+        Some((self.a.get(i)?, self.b.get(i)?))
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation<T, N, M, P>
+    for Affine<T, N, M, P>
+{
+    #[inline]
+    fn known(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
+        self.a0 * x + self.b0 * u
+    }
+
+    fn regressor(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SMatrix<T, N, P> {
+        let mut phi = SMatrix::<T, N, P>::zeros();
+        for i in 0..P {
+            phi.set_column(i, &(self.a[i] * x + self.b[i] * u));
+        }
+        phi
+    }
+
+    fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
+        let (mut a, mut b) = (self.a0, self.b0);
+        for i in 0..P {
+            a += self.a[i] * theta[i];
+            b += self.b[i] * theta[i];
+        }
+        (a, b)
+    }
+
+    #[inline]
+    fn apply_transpose(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        v: &SVector<T, N>,
+    ) -> SVector<T, P> {
+        SVector::from_fn(|i, _| v.dot(&(self.a[i] * x + self.b[i] * u)))
+    }
+}
