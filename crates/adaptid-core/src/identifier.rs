@@ -162,6 +162,8 @@ where
             Weight::FromQ(q) => (solve_lyapunov(&self.a_m, &q)?, q),
             Weight::Direct(p) => {
                 ensure_symmetric_positive_definite("P", &p)?;
+                // V̇ = 2εᵀPε̇ assumes P exactly symmetric; the check allowed 1e-10.
+                let p = p.symmetric_part();
                 let q = -(self.a_m.transpose() * p + p * self.a_m);
                 ensure_symmetric_positive_definite("Q = -(A_mᵀP + PA_m)", &q)?;
                 (p, q)

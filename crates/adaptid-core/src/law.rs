@@ -197,6 +197,8 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or [`Error::NonFinite`].
     pub fn full(gamma: SMatrix<T, P, P>) -> Result<Self, Error> {
         ensure_symmetric_positive_definite("Γ", &gamma)?;
+        // Exactly symmetric, so that Γ⁻¹ from Cholesky inverts the Γ that is applied.
+        let gamma = gamma.symmetric_part();
         let inverse = gamma
             .cholesky()
             .ok_or(Error::NotPositiveDefinite {

@@ -18,10 +18,13 @@
 //! 2. **The same for [`NormalisedLyapunov`]** (α ∈ [1e-3, 10]), whose claim is
 //!    −εᵀQε − 2 n_s² εᵀPε with n_s² = α(xᵀx + uᵀu).
 //! 3. **Along RK4 trajectories** ([`Simulation`] with [`Rk4`], a stable random
-//!    plant, bounded sums of sinusoids, every step recorded), for both laws:
-//!    V(t_{k+1}) ≤ V(t_k) + tol_k with tol_k derived from the step (see
-//!    [`check_trajectory`]), the plant state stays inside the a-priori bound the
-//!    step was chosen from, and V(T) < V(0).
+//!    plant, bounded sums of sinusoids, h = 0.01/L with L a bound on the rates of
+//!    the joint error system, every step recorded, half of the runs started on
+//!    the plant, x̂(0) = x(0)), for both laws: V(t_{k+1}) ≤ V(t_k) + tol_k with
+//!    tol_k derived from h (RK4's local error plus rounding, see
+//!    [`check_trajectory`]); the plant state stays inside the a-priori bound h
+//!    was chosen from; V(T) < V(0); and the energy balance
+//!    V(0) − V(T) = ∫₀ᵀ −(certified rate) dt holds to within a derived bound.
 //! 4. **The solver.** [`solve_lyapunov`] returns an exactly symmetric, positive
 //!    definite P (checked with `ensure_symmetric_positive_definite` and
 //!    Cholesky) whose residual satisfies ‖AᵀP + PA + Q‖_F ≤ 1e-10 ‖Q‖_F (Frobenius
@@ -56,7 +59,6 @@
 //! A failing case is shrunk and saved under `tests/lyapunov_properties.proptest-regressions`
 //! by proptest's default failure persistence; it is replayed first on later runs.
 
-use adaptid_core::identifier::IdentifierState;
 use adaptid_core::law::Signals;
 use adaptid_core::lyapunov::{ensure_symmetric_positive_definite, solve_lyapunov};
 use adaptid_core::{
@@ -74,15 +76,15 @@ use proptest::test_runner::{TestCaseError, TestRunner};
 // ---------------------------------------------------------------------------
 
 /// Cases per size and law for properties 1 and 2 (cheap: one right-hand side).
-const POINTWISE_CASES: u32 = 192;
+const POINTWISE_CASES: u32 = 256;
 /// Cases per size and law for property 3 (`TRAJECTORY_STEPS` RK4 steps each).
-const TRAJECTORY_CASES: u32 = 12;
+const TRAJECTORY_CASES: u32 = 24;
 /// Cases per size for property 4.
-const SOLVER_CASES: u32 = 192;
+const SOLVER_CASES: u32 = 256;
 /// RK4 steps per trajectory.
-const TRAJECTORY_STEPS: usize = 1500;
+const TRAJECTORY_STEPS: usize = 10000;
 /// h·L for the trajectories, L the bound of [`check_trajectory`].
-const H_L: f64 = 0.05;
+const H_L: f64 = 0.01;
 
 /// The block configuration: proptest's defaults (and so its `PROPTEST_*`
 /// environment overrides, see the header) with our case count.
@@ -98,9 +100,10 @@ fn config(cases: u32) -> ProptestConfig {
 /// Each side is a sum of products evaluated in f64; its rounding error is at most
 /// a few (N + P)·2⁻⁵³ ≲ 1e-14 times the sum of the absolute values of the products
 /// involved (the `scale` of [`check_pointwise`]). The solver's residual enters V̇ as
-/// εᵀ(A_mᵀP + PA_m + Q)ε, which is of the same relative size. 1e-9 leaves five
-/// decades of headroom, and is still 1000 times smaller than the discrepancy a
-/// relative model error of 1e-6 produces (see the negative controls).
+/// εᵀ(A_mᵀP + PA_m + Q)ε, which is of the same relative size (observed: ≤ 2e-16).
+/// 1e-9 leaves five decades of headroom, and is still about 100 times smaller than
+/// the discrepancy a relative model error of 1e-6 produces (see the negative
+/// controls).
 const POINTWISE_RTOL: f64 = 1e-9;
 
 // ---------------------------------------------------------------------------
@@ -146,7 +149,7 @@ fn dissipative<const N: usize>() -> impl Strategy<Value = SMatrix<f64, N, N>> {
 ///
 /// ‖E‖₂ ≤ ‖E‖_F ≤ 1/2 < 1 makes T invertible (κ₂(T) ≤ 1.5/0.5 = 3); similarity
 /// keeps the eigenvalues, so the result is Hurwitz with margin ≥ 0.2 (the
-/// rounding of the products moves eigenvalues by ~1e-15, far below the margin),
+/// rounding of the products moves eigenvalues by ~1e-14, far below the margin),
 /// while its symmetric part may be indefinite.
 fn hurwitz<const N: usize>() -> impl Strategy<Value = SMatrix<f64, N, N>> {
     (dissipative::<N>(), matrix::<N, N>(-1.0, 1.0)).prop_map(|(d, e)| {
@@ -238,6 +241,10 @@ struct TrajectoryCase<const N: usize, const M: usize, const P: usize> {
     x_hat0: SVector<f64, N>,
     /// θ̂(0) − θ.
     theta_tilde0: SVector<f64, P>,
+    /// Start the identifier on the plant, x̂(0) = x(0) (ε(0) = 0), instead of at
+    /// `x_hat0`: there V̇ = V̈ = 0 at t = 0, nothing masks the integrator's error,
+    /// and the per-step bound is at its sharpest.
+    start_on_plant: bool,
     /// Input channel i is Σⱼ amplitude[i][j]·sin(frequency[i][j]·t + phase[i][j]).
     amplitude: SMatrix<f64, M, 2>,
     frequency: SMatrix<f64, M, 2>,
@@ -258,6 +265,7 @@ fn trajectory_case<const N: usize, const M: usize, const P: usize>(
             vector::<N>(-1.0, 1.0),
             vector::<N>(-1.0, 1.0),
             vector::<P>(-1.0, 1.0),
+            any::<bool>(),
         ),
         (
             matrix::<M, 2>(0.2, 1.5),
@@ -269,7 +277,7 @@ fn trajectory_case<const N: usize, const M: usize, const P: usize>(
             |(
                 (a_m, q, gain, alpha),
                 (a, b),
-                (x0, x_hat0, theta_tilde0),
+                (x0, x_hat0, theta_tilde0, start_on_plant),
                 (amplitude, frequency, phase),
             )| TrajectoryCase {
                 a_m,
@@ -281,6 +289,7 @@ fn trajectory_case<const N: usize, const M: usize, const P: usize>(
                 x0,
                 x_hat0,
                 theta_tilde0,
+                start_on_plant,
                 amplitude,
                 frequency,
                 phase,
@@ -452,45 +461,61 @@ where
 // Property 3: V along RK4 trajectories
 // ---------------------------------------------------------------------------
 
-/// Safety factor on the leading RK4 error term (covers the constants of the
-/// time-varying terms and of the stage-wise plant error, see below).
+/// Safety factor on the leading RK4 error term and on the quadrature error bound
+/// (covers the constants of the time-varying terms, see [`check_trajectory`]).
 const RK4_SAFETY: f64 = 10.0;
 
 /// Simulates plant + identifier with `integrator` for [`TRAJECTORY_STEPS`] steps of
-/// h = [`H_L`]/L and checks V(t_{k+1}) ≤ V(t_k) + tol_k at every step, that x stays
-/// inside the bound L was computed from, and V(T) < V(0).
+/// h = [`H_L`]/L, every step recorded, and checks
+/// (a) V(t_{k+1}) ≤ V(t_k) + tol_k at every step,
+/// (b) |x(t)| stays inside the a-priori bound x̄ that L was computed from,
+/// (c) V(T) < V(0), and
+/// (d) the energy balance V(0) − V(T) = ∫₀ᵀ −(certified rate) dt (composite
+///     Simpson rule over the records) to within tol_balance.
 ///
-/// **Why tol_k.** Let y = (ε, θ̃); V = yᵀWy with W = diag(P, Γ⁻¹). Given the plant
-/// trajectory x(t), y obeys the linear time-varying system
-/// ẏ = M(t) y, M = [[A_m − n_s² I, −Φ(x)], [ΓΦ(x)ᵀP, 0]], ‖Φ(x)‖₂ = |x|.
-/// RK4 is affine-covariant, so RK4 on (x, x̂, θ̂) is RK4 on (x, ε, θ̃); the y part of
-/// one step is linear in y_k, and its local error e_k is proportional to |y_k|:
-/// |e_k| ≲ (hL)⁵/120 · e^{hL} · |y_k| for ‖M‖ ≤ L constant (the tail of the Taylor
-/// series of e^{hM} after degree 4), with L also bounding the rate at which M(t)
-/// varies (the frequencies of x(t): the plant's ‖A‖ and the input's ω) and the
-/// O(h⁵)|x| plant error at the stages entering only at O(h⁶)|y|; `RK4_SAFETY`
-/// covers the constants of those terms. Here
-///   |x(t)| ≤ x̄ = |x(0)| + ‖B‖ ū / c  (‖e^{At}‖₂ ≤ e^{−ct}, ū ≥ |u(t)|),
-///   L = ‖A_m‖_F + n̄_s² + x̄(1 + ‖Γ‖₂‖P‖₂) + max(‖A‖_F, ω_max) ≥ ‖M‖₂ + rates,
-/// and h = 0.05/L. The exact flow does not increase V, so with
-/// |y_k| ≤ √(V_k/λ_min W):
-///   V_num(t_{k+1}) − V_k ≤ 2√(λ_max W)·√V_k·|e_k| + λ_max W·|e_k|²
-///                        ≲ 2√κ(W) · (hL)⁵/120 · e^{hL} · safety · V_k.
+/// **The bound L.** Let y = (ε, θ̃) and V = yᵀWy, W = diag(P, Γ⁻¹). Given the plant
+/// trajectory x(t), y obeys the linear time-varying system ẏ = M(t) y,
+/// M = [[A_m − n_s² I, −Φ(x)], [ΓΦ(x)ᵀP, 0]], ‖Φ(x)‖₂ = |x|. With
+///   |x(t)| ≤ x̄ = |x(0)| + ‖B‖_F ū / c  (‖e^{At}‖₂ ≤ e^{−ct}, ū ≥ |u(t)|, c the
+///   plant's contraction rate −λ_max((A + Aᵀ)/2) > 0),
+///   L = ‖A_m‖_F + n̄_s² + x̄(1 + ‖Γ‖₂‖P‖₂) + max(‖A‖_F, ω_max),
+/// L bounds ‖M(t)‖₂ plus the rate at which M(t) varies (the frequencies in x(t):
+/// the plant's eigenvalues, |λ| ≤ ‖A‖_F, and the input's ω).
+///
+/// **(a) tol_k.** RK4 is affine-covariant, so RK4 on (x, x̂, θ̂) is RK4 on (x, ε, θ̃);
+/// given the plant's stage values, the y part of a step is linear in y_k, so the
+/// local error is proportional to |y_k|: |e_k| ≤ c₅|y_k|, c₅ = (hL)⁵/120·e^{hL}·safety
+/// (for constant M this is the tail of the Taylor series of e^{hM} after degree 4;
+/// the safety factor 10 covers the constants of the time-varying terms, and the
+/// O(h⁵)|x| error of the plant's stages enters y only at O(h⁶)|y|). In the W-norm
+/// |e_k|_W ≤ √κ(W)·c₅·√V_k, and the exact flow does not increase V, so
+///   V(t_{k+1}) − V(t_k) ≤ 2√V_k|e_k|_W + |e_k|²_W ≤ (2√κ c₅ + κ c₅²)·V_k.
 /// To this is added rounding: ε = x − x̂ and θ̃ = θ̂ − θ carry absolute errors of
-/// ~2⁻⁵³(|x| + |x̂|) and ~2⁻⁵³(|θ| + |θ̂|) per step and per evaluation of V, so
-/// V carries ~2⁻⁵³·2(‖P‖|ε|(|x| + |x̂|) + ‖Γ⁻¹‖|θ̃|(|θ| + |θ̂|)); we allow 1000 times
-/// that at t_k and at t_{k+1} (≈ 1e-13 relative to those products).
+/// ~2⁻⁵³(|x| + |x̂|) and ~2⁻⁵³(|θ| + |θ̂|) from each step and each evaluation of V,
+/// so V carries ~2⁻⁵³·2(‖P‖|ε|(|x| + |x̂|) + ‖Γ⁻¹‖|θ̃|(|θ| + |θ̂|)); 1000 times that
+/// is allowed at t_k and at t_{k+1}.
 ///
-/// With hL = 0.05, √κ(W)·1.4e-7·V_k is far below the exact decrease when ε is not
-/// tiny, yet far above RK4's true error: a first-order method (explicit Euler,
-/// error ~(hL)²·V) fails it, see the negative control.
+/// hL = 0.01 makes c₅ ≈ 8e-12: far above RK4's actual error (no step of any case
+/// comes near it), far below the O(h²) error of a first-order method (explicit
+/// Euler fails (a) at the first step from ε(0) = 0, where V̇ = V̈ = 0 and its
+/// h²|ε̇|²_P is not masked by dissipation; see the negative control), and, except
+/// in runs that barely move, far below the decrease of V.
+///
+/// **(d) tol_balance.** The W-norm of the global error in y is at most
+/// E = √κ c₅ Σ_k √V_k (local errors add up; the exact flow is non-expansive in the
+/// W-norm). The integrand f = εᵀQε + 2n_s²εᵀPε ≤ f̄|ε|², f̄ = ‖Q‖₂ + 2n̄_s²‖P‖₂, is a
+/// product of at most three factors varying at rates ≤ L, so |f⁽⁴⁾| ≤ 3⁴L⁴f̄|y|² and
+/// the composite Simpson rule errs by ≤ T/180·h⁴·3⁴L⁴·f̄·ȳ² (times the safety
+/// factor), ȳ² = (√V(0) + E)²/λ_min(W). Evaluating f at the numerical instead of
+/// the exact states costs ≤ T·f̄/λ_min(W)·(2√V(0)E + E²), V(T) itself is off by
+/// ≤ 2√V(0)E + E², and the rounding terms of (a) add up over the steps.
 fn check_trajectory<L, I, const N: usize, const M: usize, const P: usize>(
     c: &TrajectoryCase<N, M, P>,
     law: L,
     integrator: I,
 ) -> Result<(), TestCaseError>
 where
-    L: AdaptiveLaw<f64, N, M, P>,
+    L: LyapunovCertificate<f64, N, M, P>,
     I: Integrator<f64>,
 {
     let par = FullMatrix::<f64, N, M, P>::new(c.b).map_err(fail)?;
@@ -498,7 +523,7 @@ where
     let theta = FullMatrix::<f64, N, M, P>::encode(&c.a);
     let identifier = SeriesParallel::builder(c.a_m, par, law)
         .q(c.q)
-        .initial_state(c.x_hat0)
+        .initial_state(if c.start_on_plant { c.x0 } else { c.x_hat0 })
         .initial_estimate(theta + c.theta_tilde0)
         .build()
         .map_err(fail)?;
@@ -512,7 +537,7 @@ where
     // A-priori bounds on the signals, and L.
     let u_bar = SVector::<f64, M>::from_fn(|i, _| c.amplitude.row(i).sum()).norm();
     let (_, sym_max) = eigen_range(&c.a.symmetric_part());
-    let contraction = -sym_max; // ≥ c ≥ 0.2 by construction of the plant
+    let contraction = -sym_max; // ≥ 0.2 by construction of the plant
     prop_assert!(contraction > 0.0, "plant not dissipative: {contraction:e}");
     let x_bar = c.x0.norm() + c.b.norm() * u_bar / contraction;
     // n_s² of both laws depends on |x| and |u| only, and grows with them.
@@ -521,14 +546,17 @@ where
     let mut u_probe = SVector::<f64, M>::zeros();
     u_probe[0] = u_bar;
     let n2_bar = identifier.law().normalisation(&x_probe, &u_probe);
-    let gamma = c.gain.to_matrix();
-    let (gamma_min, gamma_max) = eigen_range(&gamma);
+    let (gamma_min, gamma_max) = eigen_range(&c.gain.to_matrix());
     let (p_min, p_max) = eigen_range(&p);
+    let (_, q_max) = eigen_range(&c.q);
     let omega = c.frequency.max().max(c.a.norm());
     let l = c.a_m.norm() + n2_bar + x_bar * (1.0 + gamma_max * p_max) + omega;
     let h = H_L / l;
-    let kappa_w = p_max.max(1.0 / gamma_min) / p_min.min(1.0 / gamma_max);
-    let truncation = 2.0 * kappa_w.sqrt() * H_L.powi(5) / 120.0 * H_L.exp() * RK4_SAFETY;
+    let t_end = TRAJECTORY_STEPS as f64 * h;
+    let w_min = p_min.min(1.0 / gamma_max);
+    let sqrt_kappa = (p_max.max(1.0 / gamma_min) / w_min).sqrt();
+    let c5 = H_L.powi(5) / 120.0 * H_L.exp() * RK4_SAFETY;
+    let step_factor = 2.0 * sqrt_kappa * c5 + (sqrt_kappa * c5).powi(2);
     let rounding = |x: &SVector<f64, N>, x_hat: &SVector<f64, N>, theta_hat: &SVector<f64, P>| {
         1e3 * 2.0
             * f64::EPSILON
@@ -539,7 +567,7 @@ where
     let outcome = Simulation::new(plant, input, identifier)
         .integrator(integrator)
         .dt(h)
-        .t_end(TRAJECTORY_STEPS as f64 * h)
+        .t_end(t_end)
         .initial_plant_state(c.x0)
         .true_parameters(theta)
         .run()
@@ -547,6 +575,7 @@ where
     prop_assert_eq!(outcome.termination, Termination::Completed);
     let records = &outcome.trajectory.records;
     prop_assert_eq!(records.len(), TRAJECTORY_STEPS + 1);
+    let law = outcome.identifier.law();
 
     let v: Vec<f64> = records
         .iter()
@@ -554,19 +583,23 @@ where
         .collect();
     prop_assert!(
         v.iter().all(|v| v.is_finite() && *v >= 0.0),
-        "V not recorded"
+        "V not recorded, not finite or negative"
     );
+    let round: Vec<f64> = records
+        .iter()
+        .map(|r| rounding(&r.x, &r.x_hat, &r.theta_hat))
+        .collect();
     for (k, pair) in records.windows(2).enumerate() {
         let (now, next) = (&pair[0], &pair[1]);
+        // (b)
         prop_assert!(
-            now.x.norm() <= x_bar * (1.0 + 1e-12),
-            "|x({})| = {:e} above its bound {x_bar:e}",
-            now.t,
-            now.x.norm()
+            next.x.norm() <= x_bar * (1.0 + 1e-12),
+            "|x({:e})| = {:e} above its bound {x_bar:e}",
+            next.t,
+            next.x.norm()
         );
-        let tol = truncation * v[k]
-            + rounding(&now.x, &now.x_hat, &now.theta_hat)
-            + rounding(&next.x, &next.x_hat, &next.theta_hat);
+        // (a)
+        let tol = step_factor * v[k] + round[k] + round[k + 1];
         prop_assert!(
             v[k + 1] <= v[k] + tol,
             "V rose at step {k} (t = {:e}, h = {h:e}, L = {l:e}): {:e} → {:e}, \
@@ -577,11 +610,41 @@ where
             v[k + 1] - v[k]
         );
     }
+    // (c)
+    let (v0, v_end) = (v[0], v[TRAJECTORY_STEPS]);
     prop_assert!(
-        v[TRAJECTORY_STEPS] < v[0],
-        "V did not decrease: V(0) = {:e}, V(T) = {:e}",
-        v[0],
-        v[TRAJECTORY_STEPS]
+        v_end < v0,
+        "V did not decrease: V(0) = {v0:e}, V(T) = {v_end:e}"
+    );
+    // (d)
+    let rate: Vec<f64> = records
+        .iter()
+        .map(|r| law.certified_rate(&c.q, &p, &r.eps(), &r.x, &r.u))
+        .collect();
+    let simpson = |f: &[f64]| {
+        let interior: f64 = f[1..f.len() - 1]
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i % 2 == 0 { 4.0 * v } else { 2.0 * v })
+            .sum();
+        h / 3.0 * (f[0] + interior + f[f.len() - 1])
+    };
+    let dissipated = -simpson(&rate);
+    let e_acc = sqrt_kappa * c5 * v[..TRAJECTORY_STEPS].iter().map(|v| v.sqrt()).sum::<f64>();
+    let f_bar = q_max + 2.0 * n2_bar * p_max;
+    let y2_bar = (v0.sqrt() + e_acc).powi(2) / w_min;
+    let drift = 2.0 * v0.sqrt() * e_acc + e_acc.powi(2);
+    let quadrature = RK4_SAFETY * t_end / 180.0 * (3.0 * H_L).powi(4) * f_bar * y2_bar;
+    let tol_balance = quadrature
+        + drift * (1.0 + t_end * f_bar / w_min)
+        + round.iter().sum::<f64>()
+        + 1e3 * f64::EPSILON * dissipated;
+    prop_assert!(
+        ((v0 - v_end) - dissipated).abs() <= tol_balance,
+        "energy balance: V(0) − V(T) = {:e} but ∫ −rate = {dissipated:e}; \
+         |Δ| = {:e} > tol {tol_balance:e}",
+        v0 - v_end,
+        ((v0 - v_end) - dissipated).abs()
     );
     Ok(())
 }
@@ -789,9 +852,11 @@ fn pointwise_check_detects_a_law_that_forgets_p() {
 
 #[test]
 fn trajectory_check_rejects_explicit_euler() {
-    // Same cases, same h and tolerance as the RK4 property: a first-order method's
-    // error (~(hL)²V per step) exceeds the fifth-order allowance.
-    for c in samples(trajectory_case::<3, 2, 9>(), 4) {
+    // Same cases (started on the plant, ε(0) = 0), same h and tolerance as the RK4
+    // property: Euler's first step raises V by h²ε̇ᵀPε̇ > 0 (V̇ = V̈ = 0 there, so no
+    // dissipation masks it), which exceeds the fifth-order allowance.
+    for mut c in samples(trajectory_case::<3, 2, 9>(), 16) {
+        c.start_on_plant = true;
         let rk4 = check_trajectory(&c, Lyapunov::new(c.gain.clone()), Rk4);
         assert!(rk4.is_ok(), "RK4 fails: {rk4:?}");
         let euler = check_trajectory(&c, Lyapunov::new(c.gain.clone()), Euler);
