@@ -95,46 +95,79 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     }
 }
 
-/// A law with a Lyapunov certificate: V (from [`AdaptiveLaw::lyapunov`], always
-/// `Some`), V̇ by the chain rule from any given right-hand sides, and the rate
-/// the proof claims. Property tests check generically that the two rates agree
-/// and are ≤ 0 when the right-hand sides are the implemented ones.
+/// Where a Lyapunov certificate is evaluated: the weights, the measured signals,
+/// the estimation and parameter errors and the law's internal state.
 ///
 /// ```
-/// use adaptid_core::{AdaptationGain, LyapunovCertificate, Lyapunov};
-/// use nalgebra::{Matrix2, Vector2, Vector4};
+/// use adaptid_core::{law::CertificatePoint, state::NoState, FullMatrix};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+/// let (p, q) = (Matrix2::identity(), 2.0 * Matrix2::identity());
+/// let (x, u, eps, tt) = (Vector2::new(1.0, 0.0), Vector1::new(0.0), Vector2::new(0.1, 0.0), Vector4::zeros());
+/// let at = CertificatePoint { p: &p, q: &q, x: &x, u: &u, eps: &eps, theta_tilde: &tt,
+///                             state: &NoState::default(), parameterisation: &par };
+/// assert_eq!(at.eps[0], 0.1);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct CertificatePoint<'a, T: Scalar, const N: usize, const M: usize, const P: usize, S, Par> {
+    /// The Lyapunov weight P of (3.10).
+    pub p: &'a SMatrix<T, N, N>,
+    /// Q = −(A_mᵀP + PA_m).
+    pub q: &'a SMatrix<T, N, N>,
+    /// The plant state x.
+    pub x: &'a SVector<T, N>,
+    /// The input u.
+    pub u: &'a SVector<T, M>,
+    /// ε = x − x̂.
+    pub eps: &'a SVector<T, N>,
+    /// θ̃ = θ̂ − θ.
+    pub theta_tilde: &'a SVector<T, P>,
+    /// The law's internal state.
+    pub state: &'a S,
+    /// How θ enters the plant (laws on filtered signals need Φ of their filter state).
+    pub parameterisation: &'a Par,
+}
+
+/// A law with a Lyapunov certificate: V (from [`AdaptiveLaw::lyapunov`], always
+/// `Some`), V̇ by the chain rule from any given right-hand sides, and the bound
+/// the proof gives, V̇ ≤ [`certified_rate`](Self::certified_rate) ≤ 0, with
+/// equality when [`EXACT`](Self::EXACT) is true. Property tests check
+/// generically that the two rates agree (or obey the bound) and are ≤ 0 when the
+/// right-hand sides are the implemented ones.
+///
+/// ```
+/// use adaptid_core::{law::CertificatePoint, state::NoState, AdaptationGain, FullMatrix, Lyapunov, LyapunovCertificate};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
 /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?);
 /// let (p, q) = (Matrix2::identity(), 2.0 * Matrix2::identity());
-/// let eps = Vector2::new(1.0, 0.0);
-/// let claimed = LyapunovCertificate::<f64, 2, 1, 4>::certified_rate(
-///     &law, &q, &p, &eps, &Vector2::zeros(), &nalgebra::Vector1::zeros());
-/// assert_eq!(claimed, -2.0); // −εᵀQε
+/// let (x, u, eps, tt) = (Vector2::zeros(), Vector1::zeros(), Vector2::new(1.0, 0.0), Vector4::zeros());
+/// let at = CertificatePoint { p: &p, q: &q, x: &x, u: &u, eps: &eps, theta_tilde: &tt,
+///                             state: &NoState::default(), parameterisation: &par };
+/// assert_eq!(law.certified_rate(&at), -2.0); // −εᵀQε
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P: usize>:
     AdaptiveLaw<T, N, M, P>
 {
-    /// dV/dt along the given rates ε̇, θ̂̇ (θ constant, so θ̃̇ = θ̂̇) and state rate.
-    #[allow(clippy::too_many_arguments)]
-    fn lyapunov_rate(
+    /// Whether the proof gives V̇ = certified rate (true) or only V̇ ≤ it.
+    const EXACT: bool = true;
+
+    /// dV/dt at `at` along the given rates ε̇, θ̂̇ (θ constant, so θ̃̇ = θ̂̇) and
+    /// internal-state rate.
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
+        at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
         eps_dot: &SVector<T, N>,
-        theta_tilde: &SVector<T, P>,
         theta_hat_dot: &SVector<T, P>,
-        state: &Self::State,
         state_dot: &Self::State,
     ) -> T;
 
-    /// The rate the proof gives, as a function of measured signals only.
-    fn certified_rate(
+    /// The rate (or bound on it) the proof gives.
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
-        q: &SMatrix<T, N, N>,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
     ) -> T;
 }
 
@@ -331,29 +364,22 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
     for Lyapunov<T, P>
 {
-    fn lyapunov_rate(
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
+        at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
         eps_dot: &SVector<T, N>,
-        theta_tilde: &SVector<T, P>,
         theta_hat_dot: &SVector<T, P>,
-        _state: &NoState<T>,
         _state_dot: &NoState<T>,
     ) -> T {
-        self.v_dot(p, eps, eps_dot, theta_tilde, theta_hat_dot)
+        self.v_dot(at.p, at.eps, eps_dot, at.theta_tilde, theta_hat_dot)
     }
 
     /// −εᵀQε (3.14).
-    fn certified_rate(
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
-        q: &SMatrix<T, N, N>,
-        _p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
-        _x: &SVector<T, N>,
-        _u: &SVector<T, M>,
+        at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
     ) -> T {
-        -eps.dot(&(q * eps))
+        -at.eps.dot(&(at.q * at.eps))
     }
 }
 
@@ -440,30 +466,24 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
     for NormalisedLyapunov<T, P>
 {
-    fn lyapunov_rate(
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
+        at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
         eps_dot: &SVector<T, N>,
-        theta_tilde: &SVector<T, P>,
         theta_hat_dot: &SVector<T, P>,
-        _state: &NoState<T>,
         _state_dot: &NoState<T>,
     ) -> T {
-        self.base.v_dot(p, eps, eps_dot, theta_tilde, theta_hat_dot)
+        self.base
+            .v_dot(at.p, at.eps, eps_dot, at.theta_tilde, theta_hat_dot)
     }
 
     /// −εᵀQε − 2 n_s² εᵀPε (theory §2).
-    fn certified_rate(
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
-        q: &SMatrix<T, N, N>,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
     ) -> T {
         let two = T::one() + T::one();
-        let n2 = AdaptiveLaw::<T, N, M, P>::normalisation(self, x, u);
-        -eps.dot(&(q * eps)) - two * n2 * eps.dot(&(p * eps))
+        let n2 = AdaptiveLaw::<T, N, M, P>::normalisation(self, at.x, at.u);
+        -at.eps.dot(&(at.q * at.eps)) - two * n2 * at.eps.dot(&(at.p * at.eps))
     }
 }

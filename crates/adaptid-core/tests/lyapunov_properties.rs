@@ -59,7 +59,7 @@
 //! A failing case is shrunk and saved under `tests/lyapunov_properties.proptest-regressions`
 //! by proptest's default failure persistence; it is replayed first on later runs.
 
-use adaptid_core::law::Signals;
+use adaptid_core::law::{CertificatePoint, Signals};
 use adaptid_core::lyapunov::{ensure_symmetric_positive_definite, solve_lyapunov};
 use adaptid_core::{
     AdaptationGain, AdaptiveLaw, Euler, FullMatrix, Integrator, LinearPlant, Lyapunov,
@@ -361,16 +361,18 @@ where
     let eps_dot = x_dot - rates.x_hat;
     let theta_tilde = state.theta_hat - theta;
 
-    // (a) V̇ by the law's chain rule.
-    let v_dot = law.lyapunov_rate(
+    let at = CertificatePoint {
         p,
-        &eps,
-        &eps_dot,
-        &theta_tilde,
-        &rates.theta_hat,
-        &state.law,
-        &rates.law,
-    );
+        q: &c.q,
+        x: &c.x,
+        u: &c.u,
+        eps: &eps,
+        theta_tilde: &theta_tilde,
+        state: &state.law,
+        parameterisation: identifier.parameterisation(),
+    };
+    // (a) V̇ by the law's chain rule.
+    let v_dot = law.lyapunov_rate(&at, &eps_dot, &rates.theta_hat, &rates.law);
     // (b) V̇ as the central difference of V itself along (ε̇, θ̂̇): for a quadratic V,
     // (V(y + τẏ) − V(y − τẏ)) / 2τ = 2yᵀWẏ exactly, for every τ. τ = √(V(y)/V(ẏ))
     // makes both arguments of the size of y, so the rounding is ≲ 1e-16·V(y ± τẏ)/τ.
@@ -397,7 +399,7 @@ where
     let (v_plus, v_minus) = (shifted(1.0)?, shifted(-1.0)?);
     let v_dot_difference = (v_plus - v_minus) / (2.0 * tau);
     // (c) The rate the proof claims, from the law and from the theory.
-    let claimed = law.certified_rate(&c.q, p, &eps, &c.x, &c.u);
+    let claimed = law.certified_rate(&at);
     let n2 = alpha.map_or(0.0, |a| a * (c.x.norm_squared() + c.u.norm_squared()));
     let eps_q_eps = eps.dot(&(c.q * eps));
     let eps_p_eps = eps.dot(&(p * eps));
@@ -576,6 +578,9 @@ where
     let records = &outcome.trajectory.records;
     prop_assert_eq!(records.len(), TRAJECTORY_STEPS + 1);
     let law = outcome.identifier.law();
+    let parameterisation = outcome.identifier.parameterisation();
+    // Both laws under test have no internal state.
+    let law_state = AdaptiveLaw::<f64, N, M, P>::initial_state(law);
 
     let v: Vec<f64> = records
         .iter()
@@ -619,7 +624,19 @@ where
     // (d)
     let rate: Vec<f64> = records
         .iter()
-        .map(|r| law.certified_rate(&c.q, &p, &r.eps(), &r.x, &r.u))
+        .map(|r| {
+            let (eps, theta_tilde) = (r.eps(), r.theta_hat - theta);
+            law.certified_rate(&CertificatePoint {
+                p: &p,
+                q: &c.q,
+                x: &r.x,
+                u: &r.u,
+                eps: &eps,
+                theta_tilde: &theta_tilde,
+                state: &law_state,
+                parameterisation,
+            })
+        })
         .collect();
     let simpson = |f: &[f64]| {
         let interior: f64 = f[1..f.len() - 1]
@@ -787,36 +804,26 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
 impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
     for ForgetsP<P>
 {
-    fn lyapunov_rate(
+    fn lyapunov_rate<Par: Parameterisation<f64, N, M, P>>(
         &self,
-        p: &SMatrix<f64, N, N>,
-        eps: &SVector<f64, N>,
+        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
         eps_dot: &SVector<f64, N>,
-        theta_tilde: &SVector<f64, P>,
         theta_hat_dot: &SVector<f64, P>,
-        state: &Self::State,
         state_dot: &Self::State,
     ) -> f64 {
         LyapunovCertificate::<f64, N, M, P>::lyapunov_rate(
             &self.0,
-            p,
-            eps,
+            at,
             eps_dot,
-            theta_tilde,
             theta_hat_dot,
-            state,
             state_dot,
         )
     }
-    fn certified_rate(
+    fn certified_rate<Par: Parameterisation<f64, N, M, P>>(
         &self,
-        q: &SMatrix<f64, N, N>,
-        p: &SMatrix<f64, N, N>,
-        eps: &SVector<f64, N>,
-        x: &SVector<f64, N>,
-        u: &SVector<f64, M>,
+        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
     ) -> f64 {
-        LyapunovCertificate::<f64, N, M, P>::certified_rate(&self.0, q, p, eps, x, u)
+        LyapunovCertificate::<f64, N, M, P>::certified_rate(&self.0, at)
     }
 }
 
