@@ -105,7 +105,7 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
 /// let (p, q) = (Matrix2::identity(), 2.0 * Matrix2::identity());
 /// let (x, u, eps, tt) = (Vector2::new(1.0, 0.0), Vector1::new(0.0), Vector2::new(0.1, 0.0), Vector4::zeros());
 /// let at = CertificatePoint { p: &p, q: &q, x: &x, u: &u, eps: &eps, theta_tilde: &tt,
-///                             state: &NoState::default(), parameterisation: &par };
+///                             state: &NoState::<f64>::default(), parameterisation: &par };
 /// assert_eq!(at.eps[0], 0.1);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
