@@ -61,7 +61,9 @@ fn halving_dt_changes_the_result_by_a_sixteenth() {
             })
             .fold(0.0, f64::max)
     };
-    let ratio = max_gap(&coarse, &medium) / max_gap(&medium, &fine);
+    let (first, second) = (max_gap(&coarse, &medium), max_gap(&medium, &fine));
+    let ratio = first / second;
+    println!("max |ΔΩ̂| 2e-4→1e-4: {first:e}, 1e-4→5e-5: {second:e}, ratio {ratio:.3}");
     // 2⁴ = 16 for a fourth-order method; the band allows the next-order term
     // and the rounding that the finest pair starts to feel.
     assert!((14.0..18.0).contains(&ratio), "ratio {ratio}");
