@@ -87,6 +87,7 @@ fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
         t_end: args.t_end,
         dt: args.dt,
         record_interval: args.record_interval,
+        ..PaperStudy::default()
     };
     let result = study.run().map_err(|e| e.to_string())?;
     // Written before anything else can fail, so a diverged run keeps its data.

@@ -5,6 +5,12 @@
 //! - [`Nondimensional`]: the parameters of the nondimensional model (2.6), with
 //!   the paper's rounded Section 4 values in [`Nondimensional::paper`], the state
 //!   matrices of (2.8) and the matrix (4.2).
+//! - [`Physical`] and [`Scales`]: the SI parameters of (2.4)/(2.5), validated, the
+//!   reference scales q₀, ω₀ and the map to (2.6) and back.
+//! - [`plants`]: the three models (2.6), (2.5), (2.4) as plants, with a
+//!   time-varying Ω_z(t).
+//! - [`gyro_physical`]: the physical parameterisation θ = (ω_x², ω_y², ω_xy,
+//!   d_xx, d_yy, d_xy, Ω_z), next to the paper's full-matrix [`GyroFullMatrix`].
 //! - [`rates`]: reading the physical parameters (Ω_z first of all) back out of a
 //!   full-matrix estimate Â.
 //! - [`study`]: the paper's simulation study (Section 4) as a reusable run.
@@ -19,8 +25,19 @@
 #![deny(missing_docs)]
 
 pub mod model;
+pub mod noise;
+pub mod physical;
+pub mod plants;
 pub mod rates;
 pub mod study;
 
-pub use model::{GyroFullMatrix, Nondimensional, FULL_MATRIX_PARAMETERS, INPUTS, STATES};
-pub use study::{PaperStudy, StudyResult, StudySample, Summary};
+pub use model::{
+    gyro_physical, GyroFullMatrix, GyroPhysical, Nondimensional, FULL_MATRIX_PARAMETERS, INPUTS,
+    PHYSICAL_PARAMETERS, STATES,
+};
+pub use physical::{Physical, PhysicalError, Scales};
+pub use plants::{DefectPlant, FullPlant, IdealPlant, Nondimensionalised, RateProfile};
+pub use study::{
+    Disturbance, MeasurementNoise, PaperStudy, StudyParameterisation, StudyResult, StudySample,
+    Summary,
+};

@@ -1,7 +1,7 @@
 //! The nondimensional gyroscope model (2.6) in the state-space form (2.7)–(2.8).
 
-use adaptid_core::{Error, FullMatrix, LinearPlant};
-use nalgebra::{Matrix4, Matrix4x2};
+use adaptid_core::{Affine, Error, FullMatrix, LinearPlant};
+use nalgebra::{Matrix4, Matrix4x2, SVector};
 
 /// Number of states: x = (x, ẋ, y, ẏ).
 pub const STATES: usize = 4;
@@ -12,6 +12,62 @@ pub const FULL_MATRIX_PARAMETERS: usize = STATES * STATES;
 
 /// The paper's parameterisation of the gyroscope: all 16 entries of A unknown, B known.
 pub type GyroFullMatrix = FullMatrix<f64, STATES, INPUTS, FULL_MATRIX_PARAMETERS>;
+
+/// Parameters of the physical parameterisation: θ = (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z).
+pub const PHYSICAL_PARAMETERS: usize = 7;
+
+/// The physical parameterisation of theory §1, θ = (ω_x², ω_y², ω_xy, d_xx, d_yy,
+/// d_xy, Ω_z), as an affine A(θ) = A₀ + Σ θᵢ Aᵢ with B known; built by
+/// [`gyro_physical`]. Ω_z is estimated directly as θ₆.
+pub type GyroPhysical = Affine<f64, STATES, INPUTS, PHYSICAL_PARAMETERS>;
+
+/// The physical parameterisation read off (2.8): A₀ holds the kinematic rows
+/// (0 1 0 0) and (0 0 0 1), B₀ = B of (2.8), and each parameter's direction
+/// matrix puts its coefficient where (2.8) has it, so that
+/// A(θ) = [`Nondimensional::system_matrix`] for θ = [`Nondimensional::physical_theta`].
+///
+/// ```
+/// use adaptid_core::Parameterisation;
+/// use adaptid_mems::{gyro_physical, Nondimensional};
+/// let g = Nondimensional::paper();
+/// let (a, b) = gyro_physical().matrices(&g.physical_theta());
+/// assert!((a - g.system_matrix()).amax() < 1e-15);
+/// assert_eq!(b, Nondimensional::input_matrix());
+/// assert_eq!(g.physical_theta()[6], 0.1); // Ω_z
+/// ```
+pub fn gyro_physical() -> GyroPhysical {
+    let a0 = Matrix4::from_fn(|i, j| {
+        if (i, j) == (0, 1) || (i, j) == (2, 3) {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    let entry = |cells: &[((usize, usize), f64)]| {
+        let mut m = Matrix4::zeros();
+        for &(ij, v) in cells {
+            m[ij] = v;
+        }
+        m
+    };
+    // Row 1 = (−ω_x², −d_xx, −ω_xy, −(d_xy − 2Ω_z)), row 3 = (−ω_xy, −(d_xy + 2Ω_z), −ω_y², −d_yy).
+    let directions = [
+        entry(&[((1, 0), -1.0)]),                 // ω_x²
+        entry(&[((3, 2), -1.0)]),                 // ω_y²
+        entry(&[((1, 2), -1.0), ((3, 0), -1.0)]), // ω_xy
+        entry(&[((1, 1), -1.0)]),                 // d_xx
+        entry(&[((3, 3), -1.0)]),                 // d_yy
+        entry(&[((1, 3), -1.0), ((3, 1), -1.0)]), // d_xy
+        entry(&[((1, 3), 2.0), ((3, 1), -2.0)]),  // Ω_z
+    ];
+    Affine::new(
+        a0,
+        Nondimensional::input_matrix(),
+        directions,
+        [Matrix4x2::zeros(); PHYSICAL_PARAMETERS],
+    )
+    .expect("the direction matrices are constants and finite")
+}
 
 /// Parameters of the nondimensional z-axis gyroscope (2.6).
 ///
@@ -110,6 +166,39 @@ impl Nondimensional {
     /// ```
     pub fn input_matrix() -> Matrix4x2<f64> {
         Matrix4x2::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    }
+
+    /// θ of the physical parameterisation [`gyro_physical`]:
+    /// (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z).
+    ///
+    /// ```
+    /// use adaptid_mems::Nondimensional;
+    /// let g = Nondimensional::paper();
+    /// assert_eq!(Nondimensional::from_physical_theta(&g.physical_theta()), g);
+    /// ```
+    pub fn physical_theta(&self) -> SVector<f64, PHYSICAL_PARAMETERS> {
+        SVector::from([
+            self.wx2,
+            self.wy2,
+            self.wxy,
+            self.dxx,
+            self.dyy,
+            self.dxy,
+            self.omega_z,
+        ])
+    }
+
+    /// The parameters from θ of the physical parameterisation (any estimate θ̂).
+    pub fn from_physical_theta(theta: &SVector<f64, PHYSICAL_PARAMETERS>) -> Self {
+        Self {
+            wx2: theta[0],
+            wy2: theta[1],
+            wxy: theta[2],
+            dxx: theta[3],
+            dyy: theta[4],
+            dxy: theta[5],
+            omega_z: theta[6],
+        }
     }
 
     /// The plant ẋ = Ax + Bu of (2.7).

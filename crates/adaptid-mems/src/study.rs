@@ -5,21 +5,115 @@
 //! u = (400 sin 2t, 400 sin 10t), the unnormalised law Ȧ̂ = Pεxᵀ (3.6) with
 //! P = p·I, integrated with RK4. The paper does not give P; with A_m = −20 I any
 //! P = Pᵀ > 0 gives Q = 40 P > 0.
+//!
+//! Options beyond the paper ([`PaperStudy`]'s later fields): a diagonal P, the
+//! physical parameterisation (Ω_z estimated directly), measurement noise on x
+//! ([`MeasurementNoise`]), a disturbance force ([`Disturbance`]) and a
+//! time-varying Ω_z(t) ([`RateProfile`]).
 
+use adaptid_core::lyapunov::ensure_positive;
 use adaptid_core::metrics::settle_time;
 use adaptid_core::{
-    AdaptationGain, Error, Lyapunov, PerChannel, Record, SeriesParallel, Simulation, Sinusoid,
-    Statistics, Termination,
+    AdaptationGain, Error, Excitation, Integrator, Lyapunov, Observer, OdeState, Parameterisation,
+    PerChannel, Plant, Record, Rk4, SeriesParallel, Simulation, Sinusoid, Statistics, Termination,
 };
-use nalgebra::Matrix4;
+use nalgebra::{Matrix4, SVector, Vector2, Vector4};
 
-use crate::{rates, GyroFullMatrix, Nondimensional, FULL_MATRIX_PARAMETERS, INPUTS, STATES};
+use crate::noise::GaussianNoise;
+use crate::{
+    gyro_physical, rates, GyroFullMatrix, IdealPlant, Nondimensional, PhysicalError, RateProfile,
+    INPUTS, STATES,
+};
 
 /// The default P gain, P = 100·I: with it the estimates settle well inside the
 /// default horizon (theory §6 reports about 30 time units to a 2 % band).
 pub const DEFAULT_P_GAIN: f64 = 100.0;
 
+/// Which parameters the identifier estimates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[non_exhaustive]
+pub enum StudyParameterisation {
+    /// The paper's: all 16 entries of A ([`GyroFullMatrix`]); Ω̂ = (`Â[1][3]` − `Â[3][1]`)/4.
+    #[default]
+    FullMatrix,
+    /// θ = (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z) ([`gyro_physical`]); Ω̂ = θ̂₆.
+    Physical,
+}
+
+/// Gaussian measurement noise on the state x fed to the identifier.
+///
+/// Each state xᵢ gets independent noise of standard deviation
+/// `fraction`·RMS(xᵢ), sampled once per integration step and held over the
+/// step. RMS(xᵢ) is that of the noise-free plant trajectory of the same run,
+/// over every step of [0, T]: the plant does not depend on the identifier, so a
+/// plant-only pre-run gives exactly the signal the identifier then sees. Noise
+/// sampled per step is white up to the frequency 1/(2·dt), so its effect on the
+/// estimate grows as dt shrinks at a fixed `fraction`.
+///
+/// The errors ε of the recorded samples, and V, use the true x: they show how
+/// far x̂ is from the plant, not from the noisy measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct MeasurementNoise {
+    /// Noise standard deviation as a fraction of each state's RMS (> 0).
+    pub fraction: f64,
+    /// Seed of the noise sequence ([`GaussianNoise`]).
+    pub seed: u64,
+}
+
+/// An additive disturbance force on the plant, unknown to the identifier:
+/// d(t) = bias + amplitude · sin(frequency · t) per axis, in the nondimensional
+/// force units of u (m ω₀² q₀), added to u in the plant only.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct Disturbance {
+    /// Constant part, per axis (x, y).
+    pub bias: [f64; INPUTS],
+    /// Amplitude of the sinusoidal part, per axis.
+    pub amplitude: [f64; INPUTS],
+    /// Angular frequency of the sinusoidal part (rad per time unit).
+    pub frequency: f64,
+}
+
+impl Disturbance {
+    /// d(t).
+    ///
+    /// ```
+    /// use adaptid_mems::study::Disturbance;
+    /// let d = Disturbance { bias: [1.0, 0.0], amplitude: [0.0, 2.0], frequency: 1.0 };
+    /// assert_eq!(d.force(0.0), [1.0, 0.0]);
+    /// ```
+    pub fn force(&self, t: f64) -> [f64; INPUTS] {
+        let s = (self.frequency * t).sin();
+        [
+            self.bias[0] + self.amplitude[0] * s,
+            self.bias[1] + self.amplitude[1] * s,
+        ]
+    }
+
+    fn check(&self) -> Result<(), Error> {
+        let all = [
+            self.bias[0],
+            self.bias[1],
+            self.amplitude[0],
+            self.amplitude[1],
+            self.frequency,
+        ];
+        match all.iter().position(|v| !v.is_finite()) {
+            Some(index) => Err(Error::NonFinite {
+                name: "disturbance (bias x, bias y, amplitude x, amplitude y, frequency)",
+                index,
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Configuration of the paper's study.
+///
+/// The first four fields are the paper's scenario; the others default to it
+/// (full-matrix estimate, P = p·I, no noise, no disturbance, constant Ω_z).
 ///
 /// ```
 /// use adaptid_mems::PaperStudy;
@@ -31,7 +125,7 @@ pub const DEFAULT_P_GAIN: f64 = 100.0;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PaperStudy {
-    /// P = p_gain · I.
+    /// P = p_gain · I (unless [`p_diagonal`](Self::p_diagonal) is set).
     pub p_gain: f64,
     /// The horizon T (nondimensional time; one unit is 1 ms of real time).
     pub t_end: f64,
@@ -39,16 +133,33 @@ pub struct PaperStudy {
     pub dt: f64,
     /// Interval between recorded samples.
     pub record_interval: f64,
+    /// P = diag(p₁, p₂, p₃, p₄), replacing P = p_gain·I when set.
+    pub p_diagonal: Option<[f64; STATES]>,
+    /// What the identifier estimates.
+    pub parameterisation: StudyParameterisation,
+    /// Measurement noise on x, fed to the identifier.
+    pub noise: Option<MeasurementNoise>,
+    /// A disturbance force on the plant.
+    pub disturbance: Option<Disturbance>,
+    /// A time-varying true rate Ω_z(t) (nondimensional units) replacing the
+    /// paper's constant 0.1. Settle time and overshoot are then measured
+    /// against the final value Ω_z(T).
+    pub rate: Option<RateProfile>,
 }
 
 impl Default for PaperStudy {
-    /// P = 100 I, T = 60, dt = 1e-4, a sample every 0.01.
+    /// P = 100 I, T = 60, dt = 1e-4, a sample every 0.01, the paper's scenario.
     fn default() -> Self {
         Self {
             p_gain: DEFAULT_P_GAIN,
             t_end: 60.0,
             dt: 1e-4,
             record_interval: 0.01,
+            p_diagonal: None,
+            parameterisation: StudyParameterisation::FullMatrix,
+            noise: None,
+            disturbance: None,
+            rate: None,
         }
     }
 }
@@ -68,15 +179,17 @@ pub struct StudySample {
     pub wy2_hat: f64,
     /// ω̂_xy (Figure 5).
     pub wxy_hat: f64,
-    /// V = εᵀPε + tr(ÃᵀÃ) of (3.9).
+    /// V = εᵀPε + θ̃ᵀθ̃ ((3.9) for the full matrix); NaN when the true θ varies in time.
     pub lyapunov: f64,
+    /// The true Ω_z at this time.
+    pub omega_true: f64,
 }
 
 /// The headline figures of a run: the keys of `summary.json`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Summary {
-    /// The true Ω_z.
+    /// The true Ω_z (at the final time, for a time-varying rate).
     pub omega_true: f64,
     /// Ω̂_z at the final time.
     pub omega_hat_final: f64,
@@ -84,12 +197,18 @@ pub struct Summary {
     pub settle_time_2pct: Option<f64>,
     /// The largest Ω̂_z over the run.
     pub peak_omega_hat: f64,
+    /// Overshoot (max Ω̂_z − Ω_z)/Ω_z over the recorded t > 0.
+    pub overshoot: f64,
     /// max |Â − A| over all entries at the final time.
     pub max_abs_a_error: f64,
     /// max |εᵢ| at the final time.
     pub max_abs_eps_final: f64,
-    /// The P gain p (P = p·I).
+    /// The P gain p (P = p·I); see `p_diagonal` for the P actually used.
     pub p_gain: f64,
+    /// The diagonal of the P used.
+    pub p_diagonal: [f64; STATES],
+    /// What was estimated.
+    pub parameterisation: StudyParameterisation,
     /// The horizon T.
     pub t_end: f64,
     /// The RK4 step.
@@ -103,88 +222,435 @@ pub struct StudyResult {
     pub summary: Summary,
     /// The recorded samples.
     pub samples: Vec<StudySample>,
-    /// The true A (4.2).
+    /// The true A (4.2) (at the final time, for a time-varying rate).
     pub a_true: Matrix4<f64>,
     /// The final estimate Â.
     pub a_hat: Matrix4<f64>,
+    /// The final estimate of every physical parameter, read from Â or θ̂.
+    pub parameters_hat: Nondimensional,
     /// Steps and right-hand-side evaluations.
     pub statistics: Statistics,
     /// Whether the run completed or diverged (then `samples` ends at the last finite state).
     pub termination: Termination,
 }
 
+/// Overshoot of a sampled estimate over its target: (max v − target)/target over
+/// the samples with t > 0 (negative when the estimate stays below the target).
+///
+/// ```
+/// use adaptid_mems::study::overshoot;
+/// // t = 0 is left out: Â(0) is where the estimate starts, not where it swings to.
+/// assert_eq!(overshoot([(0.0, 9.0), (1.0, 3.0), (2.0, 2.0)], 2.0), 0.5);
+/// ```
+pub fn overshoot<I: IntoIterator<Item = (f64, f64)>>(samples: I, target: f64) -> f64 {
+    let peak = samples
+        .into_iter()
+        .filter(|&(t, _)| t > 0.0)
+        .map(|(_, v)| v)
+        .fold(f64::NEG_INFINITY, f64::max);
+    (peak - target) / target
+}
+
+/// A physical-parameter error in the study's own terms.
+fn core_error(e: PhysicalError) -> Error {
+    match e {
+        PhysicalError::NonFinite { name, .. } => Error::NonFinite { name, index: 0 },
+        PhysicalError::NotPositive { name, value } => Error::NotPositive { name, value },
+        // The study builds only the nondimensional plant, whose checks are the two above.
+        _ => Error::NonFinite {
+            name: "gyroscope parameters",
+            index: 0,
+        },
+    }
+}
+
+/// What either integration loop hands back.
+struct Run<Par, const P: usize> {
+    statistics: Statistics,
+    termination: Termination,
+    final_x: Vector4<f64>,
+    identifier: SeriesParallel<f64, Par, Lyapunov<f64, P>, STATES, INPUTS, P>,
+}
+
 impl PaperStudy {
     /// Runs the study.
     ///
     /// # Errors
-    /// [`Error::NotPositive`] for a non-positive or non-finite `p_gain`, `t_end`,
-    /// `dt` or `record_interval`. A run that diverges (too large a step for the
-    /// gain) is not an error: see [`StudyResult::termination`].
+    /// [`Error::NotPositive`] for a non-positive or non-finite `p_gain`, entry of
+    /// `p_diagonal`, `t_end`, `dt`, `record_interval` or noise fraction;
+    /// [`Error::NonFinite`] for a non-finite disturbance or rate profile. A run
+    /// that diverges (too large a step for the gain) is not an error: see
+    /// [`StudyResult::termination`].
     pub fn run(&self) -> Result<StudyResult, Error> {
-        adaptid_core::lyapunov::ensure_positive("p_gain", self.p_gain)?;
+        self.run_loop(false)
+    }
+
+    /// Runs with the simulator, or with the measured-signal loop when there is
+    /// noise or `measured_loop` is set (noise-free then: the two must agree).
+    fn run_loop(&self, measured_loop: bool) -> Result<StudyResult, Error> {
+        match self.parameterisation {
+            StudyParameterisation::FullMatrix => self.run_with(
+                measured_loop,
+                GyroFullMatrix::new(Nondimensional::input_matrix())?,
+                |g: &Nondimensional| GyroFullMatrix::encode(&g.system_matrix()),
+                |theta| rates::parameters(&GyroFullMatrix::decode(theta)),
+            ),
+            StudyParameterisation::Physical => self.run_with(
+                measured_loop,
+                gyro_physical(),
+                Nondimensional::physical_theta,
+                Nondimensional::from_physical_theta,
+            ),
+        }
+    }
+
+    /// The Lyapunov weight P of this configuration.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a non-positive or non-finite gain.
+    ///
+    /// ```
+    /// use adaptid_mems::PaperStudy;
+    /// let s = PaperStudy { p_diagonal: Some([1.0, 2.0, 3.0, 4.0]), ..PaperStudy::default() };
+    /// assert_eq!(s.weight()?[(3, 3)], 4.0);
+    /// assert_eq!(PaperStudy::default().weight()?[(0, 0)], 100.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn weight(&self) -> Result<Matrix4<f64>, Error> {
+        match self.p_diagonal {
+            Some(d) => {
+                for v in d {
+                    ensure_positive("p_diagonal entry", v)?;
+                }
+                Ok(Matrix4::from_diagonal(&Vector4::from(d)))
+            }
+            None => {
+                ensure_positive("p_gain", self.p_gain)?;
+                Ok(self.p_gain * Matrix4::identity())
+            }
+        }
+    }
+
+    fn run_with<Par, const P: usize>(
+        &self,
+        measured_loop: bool,
+        parameterisation: Par,
+        encode: impl Fn(&Nondimensional) -> SVector<f64, P>,
+        decode: impl Fn(&SVector<f64, P>) -> Nondimensional,
+    ) -> Result<StudyResult, Error>
+    where
+        Par: Parameterisation<f64, STATES, INPUTS, P> + Clone,
+    {
+        let weight = self.weight()?;
+        ensure_positive("t_end", self.t_end)?;
+        ensure_positive("dt", self.dt)?;
+        ensure_positive("record interval", self.record_interval)?;
+        if let Some(noise) = &self.noise {
+            ensure_positive("noise fraction", noise.fraction)?;
+        }
+        if let Some(d) = &self.disturbance {
+            d.check()?;
+        }
         let gyro = Nondimensional::paper();
-        let a = gyro.system_matrix();
-        let b = Nondimensional::input_matrix();
-        let plant = gyro.plant()?;
-        let parameterisation = GyroFullMatrix::new(b)?;
-        let theta = GyroFullMatrix::encode(&a);
+        let rate = self.rate.unwrap_or(RateProfile::Constant(gyro.omega_z));
+        let ideal = IdealPlant::new(gyro, rate).map_err(core_error)?;
+        let disturbance = self.disturbance;
+        let plant = move |t: f64, x: &Vector4<f64>, u: &Vector2<f64>| match disturbance {
+            Some(d) => {
+                let f = d.force(t);
+                ideal.derivative(t, x, &(u + Vector2::new(f[0], f[1])))
+            }
+            None => ideal.derivative(t, x, u),
+        };
+        let theta_start = encode(&ideal.parameters_at(0.0));
+        // V needs a constant θ; with a varying rate it is not defined.
+        let theta_true = match rate {
+            RateProfile::Constant(_) => Some(theta_start),
+            _ => None,
+        };
         let identifier = SeriesParallel::builder(
             -20.0 * Matrix4::identity(),
-            parameterisation,
-            // Γ = I: exactly the paper's Ȧ̂ = Pεxᵀ.
+            parameterisation.clone(),
+            // Γ = I: exactly the paper's Ȧ̂ = Pεxᵀ for the full matrix.
             Lyapunov::new(AdaptationGain::scalar(1.0)?),
         )
-        .p(self.p_gain * Matrix4::identity())
-        .initial_estimate(GyroFullMatrix::encode(&(0.9 * a)))
+        .p(weight)
+        // Â(0) = 0.9 A for the full matrix; 0.9 of each physical parameter otherwise.
+        .initial_estimate(theta_start * 0.9)
         .build()?;
         let excitation = PerChannel([Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 10.0)]);
 
         let mut samples = Vec::new();
-        let mut collect = |r: &Record<f64, STATES, INPUTS, FULL_MATRIX_PARAMETERS>| {
-            let a_hat = GyroFullMatrix::decode(&r.theta_hat);
+        let mut collect = |r: &Record<f64, STATES, INPUTS, P>| {
+            let est = decode(&r.theta_hat);
             let eps = r.eps();
             samples.push(StudySample {
                 t: r.t,
                 eps: [eps[0], eps[1], eps[2], eps[3]],
-                omega_hat: rates::omega_z(&a_hat),
-                wx2_hat: rates::wx2(&a_hat),
-                wy2_hat: rates::wy2(&a_hat),
-                wxy_hat: rates::wxy(&a_hat),
+                omega_hat: est.omega_z,
+                wx2_hat: est.wx2,
+                wy2_hat: est.wy2,
+                wxy_hat: est.wxy,
                 lyapunov: r.lyapunov.unwrap_or(f64::NAN),
+                omega_true: rate.value(r.t),
             });
         };
-        let outcome = Simulation::new(plant, excitation, identifier)
-            .dt(self.dt)
-            .t_end(self.t_end)
-            .record_every(self.record_interval)
-            .true_parameters(theta)
-            .run_observed(&mut collect)?;
+        let run = match self.noise {
+            None if !measured_loop => {
+                let mut sim = Simulation::new(plant, excitation, identifier)
+                    .dt(self.dt)
+                    .t_end(self.t_end)
+                    .record_every(self.record_interval);
+                if let Some(theta) = theta_true {
+                    sim = sim.true_parameters(theta);
+                }
+                let outcome = sim.run_observed(&mut collect)?;
+                Run {
+                    statistics: outcome.statistics,
+                    termination: outcome.termination,
+                    final_x: outcome.final_plant_state,
+                    identifier: outcome.identifier,
+                }
+            }
+            noise => {
+                let (fraction, seed) = noise.map_or((0.0, 0), |n| (n.fraction, n.seed));
+                let rms = plant_rms(&plant, &excitation, self.dt, self.t_end);
+                let sigma = rms * fraction;
+                let mut source = GaussianNoise::new(seed);
+                let measurement_noise = move || Vector4::from_fn(|i, _| sigma[i] * source.sample());
+                integrate_measured(
+                    &plant,
+                    &excitation,
+                    identifier,
+                    Grid::new(self.dt, self.t_end, self.record_interval),
+                    measurement_noise,
+                    theta_true,
+                    &mut collect,
+                )
+            }
+        };
 
-        let a_hat = outcome.identifier.matrices().0;
-        let eps_final = outcome.final_plant_state - outcome.identifier.state().x_hat;
-        let omega = gyro.omega_z;
+        let (a_hat, _) = run.identifier.matrices();
+        let parameters_hat = decode(run.identifier.estimate());
+        let eps_final = run.final_x - run.identifier.state().x_hat;
+        let omega = rate.value(self.t_end);
         let series = || samples.iter().map(|s| (s.t, s.omega_hat));
+        let a_true = ideal.parameters_at(self.t_end).system_matrix();
         let summary = Summary {
             omega_true: omega,
-            omega_hat_final: rates::omega_z(&a_hat),
+            omega_hat_final: parameters_hat.omega_z,
             settle_time_2pct: settle_time(series(), omega, 0.02),
-            peak_omega_hat: samples
-                .iter()
-                .map(|s| s.omega_hat)
-                .fold(f64::NEG_INFINITY, f64::max),
-            max_abs_a_error: (a_hat - a).amax(),
+            peak_omega_hat: series().map(|(_, v)| v).fold(f64::NEG_INFINITY, f64::max),
+            overshoot: overshoot(series(), omega),
+            max_abs_a_error: (a_hat - a_true).amax(),
             max_abs_eps_final: eps_final.amax(),
             p_gain: self.p_gain,
+            p_diagonal: [
+                weight[(0, 0)],
+                weight[(1, 1)],
+                weight[(2, 2)],
+                weight[(3, 3)],
+            ],
+            parameterisation: self.parameterisation,
             t_end: self.t_end,
             dt: self.dt,
         };
         Ok(StudyResult {
             summary,
             samples,
-            a_true: a,
+            a_true,
             a_hat,
-            statistics: outcome.statistics,
-            termination: outcome.termination,
+            parameters_hat,
+            statistics: run.statistics,
+            termination: run.termination,
         })
+    }
+}
+
+/// The step grid of a run, as [`Simulation`] lays it: steps of exactly dt, the
+/// last one shortened to land on T, a record every `every` steps and at T.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    dt: f64,
+    t_end: f64,
+    steps: usize,
+    every: usize,
+}
+
+impl Grid {
+    fn new(dt: f64, t_end: f64, record_interval: f64) -> Self {
+        let ratio = t_end / dt;
+        // The tolerance keeps t_end/dt = 599999.9999… from adding a sliver step.
+        let steps = (ratio - 1e-9 * ratio.max(1.0)).ceil().max(1.0) as usize;
+        let every = ((record_interval / dt).round() as usize).max(1);
+        Self {
+            dt,
+            t_end,
+            steps,
+            every,
+        }
+    }
+
+    fn time(&self, k: usize) -> f64 {
+        if k == self.steps {
+            self.t_end
+        } else {
+            self.dt * k as f64
+        }
+    }
+}
+
+/// The RMS of each state of the plant alone over every step of [0, T] (RK4 at
+/// dt from x(0) = 0), the reference for [`MeasurementNoise::fraction`]. A state
+/// that becomes non-finite stops the sum at the last finite step.
+fn plant_rms(
+    plant: &impl Plant<f64, STATES, INPUTS>,
+    excitation: &impl Excitation<f64, INPUTS>,
+    dt: f64,
+    t_end: f64,
+) -> Vector4<f64> {
+    let grid = Grid::new(dt, t_end, dt);
+    let mut x = Vector4::zeros();
+    let mut sum_sq = Vector4::zeros();
+    let mut count = 1.0; // x(0) = 0 contributes a zero term
+    for k in 0..grid.steps {
+        let (t, t_next) = (grid.time(k), grid.time(k + 1));
+        let next = Rk4.step(
+            &mut |t, x: &Vector4<f64>| plant.derivative(t, x, &excitation.input(t)),
+            t,
+            &x,
+            t_next - t,
+        );
+        if !next.all_finite() {
+            break;
+        }
+        x = next;
+        sum_sq += x.component_mul(&x);
+        count += 1.0;
+    }
+    (sum_sq / count).map(f64::sqrt)
+}
+
+/// Plant and identifier integrated together, as [`Simulation`] does, except that
+/// the identifier sees x + n, with n drawn from `noise` once per step and held
+/// over the step. Records carry the true x.
+fn integrate_measured<Par, const P: usize>(
+    plant: &impl Plant<f64, STATES, INPUTS>,
+    excitation: &impl Excitation<f64, INPUTS>,
+    identifier: SeriesParallel<f64, Par, Lyapunov<f64, P>, STATES, INPUTS, P>,
+    grid: Grid,
+    mut noise: impl FnMut() -> Vector4<f64>,
+    theta: Option<SVector<f64, P>>,
+    observer: &mut impl Observer<f64, STATES, INPUTS, P>,
+) -> Run<Par, P>
+where
+    Par: Parameterisation<f64, STATES, INPUTS, P>,
+{
+    let mut identifier = identifier;
+    let mut y = (Vector4::zeros(), *identifier.state());
+    let mut statistics = Statistics::default();
+    let mut termination = Termination::Completed;
+    let mut time = 0.0;
+    let record = |id: &SeriesParallel<f64, Par, Lyapunov<f64, P>, STATES, INPUTS, P>,
+                  t: f64,
+                  y: &(
+        Vector4<f64>,
+        adaptid_core::IdentifierState<f64, STATES, P, adaptid_core::NoState<f64>>,
+    )| Record {
+        t,
+        x: y.0,
+        x_hat: y.1.x_hat,
+        u: excitation.input(t),
+        theta_hat: y.1.theta_hat,
+        lyapunov: theta.and_then(|theta| id.lyapunov_at(&y.0, &y.1, &theta)),
+    };
+    observer.observe(&record(&identifier, time, &y));
+    for k in 0..grid.steps {
+        let t_next = grid.time(k + 1);
+        let n = noise();
+        let id = &identifier;
+        let next = Rk4.step(
+            &mut |t, s: &(Vector4<f64>, _)| {
+                statistics.rhs_evaluations += 1;
+                let u = excitation.input(t);
+                (
+                    plant.derivative(t, &s.0, &u),
+                    id.rates(&(s.0 + n), &u, &s.1),
+                )
+            },
+            time,
+            &y,
+            t_next - time,
+        );
+        if !next.all_finite() {
+            termination = Termination::Diverged { time };
+            if k % grid.every != 0 {
+                observer.observe(&record(&identifier, time, &y));
+            }
+            break;
+        }
+        y = next;
+        time = t_next;
+        statistics.steps += 1;
+        if (k + 1) % grid.every == 0 || k + 1 == grid.steps {
+            observer.observe(&record(&identifier, time, &y));
+        }
+    }
+    // The state is finite: every accepted step was checked.
+    let _ = identifier.set_state(y.1);
+    Run {
+        statistics,
+        termination,
+        final_x: y.0,
+        identifier,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The measured-signal loop with zero noise is the simulator's loop: same
+    /// grid, same arithmetic, so the samples agree to rounding (1e-12 of each
+    /// value's size; they are in fact identical), for both parameterisations.
+    #[test]
+    fn measured_loop_without_noise_matches_the_simulator() {
+        for parameterisation in [
+            StudyParameterisation::FullMatrix,
+            StudyParameterisation::Physical,
+        ] {
+            let study = PaperStudy {
+                t_end: 3.0,
+                parameterisation,
+                disturbance: Some(Disturbance {
+                    bias: [1.0, -2.0],
+                    amplitude: [3.0, 0.5],
+                    frequency: 7.0,
+                }),
+                ..PaperStudy::default()
+            };
+            let a = study.run_loop(false).unwrap();
+            let b = study.run_loop(true).unwrap();
+            assert_eq!(a.samples.len(), b.samples.len());
+            assert_eq!(a.statistics, b.statistics);
+            for (x, y) in a.samples.iter().zip(&b.samples) {
+                assert_eq!(x.t, y.t);
+                let close = |p: f64, q: f64| (p - q).abs() <= 1e-12 * p.abs().max(1.0);
+                assert!(close(x.omega_hat, y.omega_hat) && close(x.wx2_hat, y.wx2_hat));
+                assert!(x.eps.iter().zip(&y.eps).all(|(p, q)| close(*p, *q)));
+                assert!(close(x.lyapunov, y.lyapunov));
+            }
+        }
+    }
+
+    /// The grid lays steps as the simulator does: 600 000 steps for T = 60,
+    /// dt = 1e-4 (no sliver step from rounding), a record every 100 steps.
+    #[test]
+    fn grid_matches_the_simulator() {
+        let g = Grid::new(1e-4, 60.0, 0.01);
+        assert_eq!((g.steps, g.every), (600_000, 100));
+        assert_eq!(g.time(g.steps), 60.0);
+        let g = Grid::new(0.3, 1.0, 0.3);
+        assert_eq!(g.steps, 4); // 0.3, 0.6, 0.9, then 1.0
     }
 }

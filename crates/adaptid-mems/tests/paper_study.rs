@@ -104,6 +104,7 @@ fn divergence_keeps_what_was_computed() {
         dt: 0.25,
         t_end: 600.0,
         record_interval: 0.25,
+        ..PaperStudy::default()
     }
     .run()
     .unwrap();
