@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use adaptid_core::Termination;
-use adaptid_mems::{PaperStudy, StudyResult};
+use adaptid_mems::{PaperStudy, Scales, StudyResult};
 use clap::{Args, Parser, Subcommand};
 
 /// Online adaptive identification: the MEMS gyroscope study of the source paper.
@@ -92,7 +92,16 @@ fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
     let result = study.run().map_err(|e| e.to_string())?;
     // Written before anything else can fail, so a diverged run keeps its data.
     write_outputs(&args.out, &result)?;
+    // The paper's Figures 3–5 next to the data, in the paper's units (ω₀ = 1000 rad/s).
+    let figures = adaptid_plot::write_paper_figures(&result, &Scales::paper(), &args.out)
+        .map_err(|e| e.to_string())?;
     print_summary(&result, &args.out);
+    println!(
+        "  wrote {}, {} and {}",
+        figures.figure3.display(),
+        figures.figure4.display(),
+        figures.figure5.display()
+    );
     Ok(match result.termination {
         Termination::Completed => ExitCode::SUCCESS,
         _ => ExitCode::from(1),
