@@ -69,9 +69,9 @@ pub struct MeasurementNoise {
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Disturbance {
     /// Constant part, per axis (x, y).
-    pub bias: [f64; INPUTS],
+    pub bias: [f64; 2],
     /// Amplitude of the sinusoidal part, per axis.
-    pub amplitude: [f64; INPUTS],
+    pub amplitude: [f64; 2],
     /// Angular frequency of the sinusoidal part (rad per time unit).
     pub frequency: f64,
 }
@@ -84,7 +84,7 @@ impl Disturbance {
     /// let d = Disturbance { bias: [1.0, 0.0], amplitude: [0.0, 2.0], frequency: 1.0 };
     /// assert_eq!(d.force(0.0), [1.0, 0.0]);
     /// ```
-    pub fn force(&self, t: f64) -> [f64; INPUTS] {
+    pub fn force(&self, t: f64) -> [f64; 2] {
         let s = (self.frequency * t).sin();
         [
             self.bias[0] + self.amplitude[0] * s,
@@ -112,6 +112,10 @@ impl Disturbance {
 
 /// Configuration of the paper's study.
 ///
+/// (Array lengths are written as literals, not as [`STATES`]: rustc 1.95 has an
+/// internal error on closures that capture a struct with a const-named array
+/// length from another crate.)
+///
 /// The first four fields are the paper's scenario; the others default to it
 /// (full-matrix estimate, P = p·I, no noise, no disturbance, constant Ω_z).
 ///
@@ -134,7 +138,7 @@ pub struct PaperStudy {
     /// Interval between recorded samples.
     pub record_interval: f64,
     /// P = diag(p₁, p₂, p₃, p₄), replacing P = p_gain·I when set.
-    pub p_diagonal: Option<[f64; STATES]>,
+    pub p_diagonal: Option<[f64; 4]>,
     /// What the identifier estimates.
     pub parameterisation: StudyParameterisation,
     /// Measurement noise on x, fed to the identifier.
@@ -170,7 +174,7 @@ pub struct StudySample {
     /// Time.
     pub t: f64,
     /// ε = x − x̂, the four estimation errors of Figure 3.
-    pub eps: [f64; STATES],
+    pub eps: [f64; 4],
     /// Ω̂_z (Figure 4).
     pub omega_hat: f64,
     /// ω̂_x² (Figure 5).
@@ -206,7 +210,7 @@ pub struct Summary {
     /// The P gain p (P = p·I); see `p_diagonal` for the P actually used.
     pub p_gain: f64,
     /// The diagonal of the P used.
-    pub p_diagonal: [f64; STATES],
+    pub p_diagonal: [f64; 4],
     /// What was estimated.
     pub parameterisation: StudyParameterisation,
     /// The horizon T.
