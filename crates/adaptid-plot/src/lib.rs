@@ -314,7 +314,8 @@ where
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
+        // Lower right: the estimates converge upwards onto true values near the top.
+        .position(SeriesLabelPosition::LowerRight)
         .draw()?;
     Ok(())
 }
