@@ -15,7 +15,8 @@
 //! [`SeriesParallel`] is the identifier of the paper's (3.3); [`Simulation`] runs
 //! plant + identifier + excitation over [0, T], and
 //! [`SeriesParallel::update`] advances the identifier by one measured sample.
-//! [`lyapunov::solve_lyapunov`] solves AᵀP + PA = −Q (3.10).
+//! [`lyapunov::solve_lyapunov`] solves AᵀP + PA = −Q (3.10); [`PersistenceMonitor`]
+//! watches whether the regressor is persistently exciting (theory §5).
 //!
 //! Equation numbers such as (3.3) refer to the source paper on the MEMS gyroscope
 //! identifier; "theory §n" refers to the workspace's theory note, whose formulas
@@ -51,6 +52,7 @@ pub mod integrator;
 pub mod law;
 pub mod lyapunov;
 pub mod metrics;
+pub mod monitor;
 pub mod param;
 pub mod plant;
 pub mod scalar;
@@ -62,6 +64,9 @@ pub use excitation::{Excitation, PerChannel, Signal, Sinusoid, SumOfSinusoids};
 pub use identifier::{IdentifierState, SeriesParallel, SeriesParallelBuilder};
 pub use integrator::{Euler, Heun, Integrator, Rk4};
 pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
+pub use monitor::{
+    ExcitationEvent, ExcitationReport, ExcitationStatus, PersistenceMonitor, PersistenceObserver,
+};
 pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
 pub use scalar::Scalar;

@@ -1,0 +1,651 @@
+//! Persistence of excitation, watched online (theory §5).
+//!
+//! Parameters converge only when the regressor is persistently exciting,
+//! ∫ₜ^{t+T₀} ΦᵀPΦ dτ ≥ α₀T₀ I. [`PersistenceMonitor`] keeps a recursive Gram
+//! matrix of ΦᵀPΦ without storing any history; [`ExcitationReport`] says how
+//! well each direction of θ is excited (λ_min, the condition number, the
+//! eigenvectors with small eigenvalues and the θ components that load on them);
+//! [`PersistenceObserver`] runs the monitor inside a
+//! [`Simulation`](crate::Simulation) and raises an [`ExcitationEvent`] whenever
+//! excitation is lost or regained.
+//!
+//! # What "window" means here
+//!
+//! The Gram matrix is exponentially forgetting with time constant T₀:
+//!
+//! G(t) = ∫₀ᵗ e^{−(t−τ)/T₀} Φ(τ)ᵀPΦ(τ) dτ,  Ġ = ΦᵀPΦ − G/T₀.
+//!
+//! Its weights integrate to W(t) = T₀(1 − e^{−t/T₀}) → T₀, the same total weight
+//! as the sliding window ∫_{t−T₀}^{t}: for a periodic regressor whose period is
+//! short against T₀, G tends to T₀ times the mean of ΦᵀPΦ, exactly as the
+//! window integral does. The *level* L = G/W is the weighted mean of ΦᵀPΦ, so
+//! the PE condition reads L ≥ α₀ I, and it is meaningful from the first samples
+//! on (W normalises the warm-up away). Forgetting needs O(P²) memory and no
+//! history; the price is that a direction excited k·T₀ ago still weighs e^{−k}.
+//!
+//! Between two samples the update is exact for the exponential and trapezoidal
+//! for the integrand, G ← e^{−h/T₀}G + (h/2)(e^{−h/T₀}S₀ + S₁) with S = ΦᵀPΦ, so
+//! it is second-order accurate and stable for any sample spacing h.
+
+use nalgebra::{Cholesky, SMatrix, SVector};
+
+use crate::lyapunov::{ensure_finite, ensure_positive};
+use crate::scalar::constant;
+use crate::sim::{Observer, Record};
+use crate::{AdaptiveLaw, Error, Parameterisation, Scalar, SeriesParallel};
+
+/// Eigenvalues (ascending) and orthonormal eigenvectors (the columns, in the
+/// same order) of a symmetric matrix, by the cyclic Jacobi method.
+///
+/// Jacobi works for any const size `P` without allocating, and is accurate to
+/// rounding in every eigenvalue relative to ‖S‖; only the symmetric part
+/// (S + Sᵀ)/2 is used.
+///
+/// ```
+/// use adaptid_core::monitor::symmetric_eigen;
+/// use nalgebra::Matrix2;
+/// let (values, vectors) = symmetric_eigen(&Matrix2::new(2.0_f64, 1.0, 1.0, 2.0));
+/// assert!((values[0] - 1.0).abs() < 1e-15 && (values[1] - 3.0).abs() < 1e-15);
+/// let v = vectors.column(1);
+/// assert!((v[0].abs() - 0.5_f64.sqrt()).abs() < 1e-15 && (v[0] - v[1]).abs() < 1e-15);
+/// ```
+pub fn symmetric_eigen<T: Scalar, const P: usize>(
+    s: &SMatrix<T, P, P>,
+) -> (SVector<T, P>, SMatrix<T, P, P>) {
+    let half = constant::<T>(0.5);
+    let hundred = constant::<T>(100.0);
+    let mut a = (s + s.transpose()) * half;
+    let mut v = SMatrix::<T, P, P>::identity();
+    // Cyclic Jacobi converges quadratically; 64 sweeps is far beyond what any
+    // finite symmetric matrix needs (typically 6 to 10).
+    for _ in 0..64 {
+        let mut rotated = false;
+        for p in 0..P {
+            for q in (p + 1)..P {
+                let apq = a[(p, q)];
+                if apq == T::zero() {
+                    continue;
+                }
+                let (app, aqq) = (a[(p, p)], a[(q, q)]);
+                // An off-diagonal entry below rounding of both diagonal entries is zero.
+                let tiny = hundred * apq.abs();
+                if app.abs() + tiny == app.abs() && aqq.abs() + tiny == aqq.abs() {
+                    a[(p, q)] = T::zero();
+                    a[(q, p)] = T::zero();
+                    continue;
+                }
+                rotated = true;
+                // The rotation that zeroes a_pq, t = tan φ the smaller root of
+                // t² + 2θt − 1 = 0 (Golub & Van Loan, §8.5).
+                let theta = (aqq - app) / (apq + apq);
+                let sign = if theta >= T::zero() {
+                    T::one()
+                } else {
+                    -T::one()
+                };
+                let t = sign / (theta.abs() + (theta * theta + T::one()).sqrt());
+                let c = T::one() / (t * t + T::one()).sqrt();
+                let sn = t * c;
+                for k in 0..P {
+                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
+                    a[(k, p)] = c * akp - sn * akq;
+                    a[(k, q)] = sn * akp + c * akq;
+                }
+                for k in 0..P {
+                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
+                    a[(p, k)] = c * apk - sn * aqk;
+                    a[(q, k)] = sn * apk + c * aqk;
+                }
+                a[(p, q)] = T::zero();
+                a[(q, p)] = T::zero();
+                for k in 0..P {
+                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
+                    v[(k, p)] = c * vkp - sn * vkq;
+                    v[(k, q)] = sn * vkp + c * vkq;
+                }
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+    // Sort ascending by insertion: P is small and this keeps it allocation-free.
+    let mut values = SVector::<T, P>::from_fn(|i, _| a[(i, i)]);
+    for i in 1..P {
+        let mut j = i;
+        while j > 0 && values[j - 1] > values[j] {
+            values.swap_rows(j - 1, j);
+            v.swap_columns(j - 1, j);
+            j -= 1;
+        }
+    }
+    (values, v)
+}
+
+/// A recursive, exponentially forgetting Gram matrix of the regressor,
+/// G(t) = ∫₀ᵗ e^{−(t−τ)/T₀} ΦᵀPΦ dτ (see the [module](self) for what the window is).
+///
+/// Feed it samples in increasing time with [`push`](Self::push) (any integrand
+/// ΦᵀPΦ) or [`push_regressor`](Self::push_regressor); read the Gram matrix, its
+/// level G/W, or a full [`ExcitationReport`].
+///
+/// ```
+/// use adaptid_core::monitor::PersistenceMonitor;
+/// use nalgebra::{Matrix1x2, Matrix1};
+/// // Φ = [sin t, cos t] excites both directions of a 2-parameter model equally:
+/// // the mean of ΦᵀΦ is I/2.
+/// let mut monitor = PersistenceMonitor::<f64, 2>::new(20.0)?;
+/// for k in 0..=100_000 {
+///     let t = k as f64 * 1e-3;
+///     monitor.push_regressor(t, &Matrix1x2::new(t.sin(), t.cos()), &Matrix1::identity())?;
+/// }
+/// let report = monitor.report().expect("samples were pushed");
+/// assert!((report.lambda_min - 0.5).abs() < 0.02 && (report.lambda_max - 0.5).abs() < 0.02);
+/// assert!(report.condition_number < 1.1);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct PersistenceMonitor<T: Scalar, const P: usize> {
+    window: T,
+    gram: SMatrix<T, P, P>,
+    weight: T,
+    last: Option<(T, SMatrix<T, P, P>)>,
+    started: T,
+}
+
+impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
+    /// A monitor forgetting with time constant (window) `window` = T₀ > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] if `window` is not finite and positive.
+    pub fn new(window: T) -> Result<Self, Error> {
+        ensure_positive("PE window T₀", window)?;
+        Ok(Self {
+            window,
+            gram: SMatrix::zeros(),
+            weight: T::zero(),
+            last: None,
+            started: T::zero(),
+        })
+    }
+
+    /// The window T₀.
+    pub fn window(&self) -> T {
+        self.window
+    }
+
+    /// Adds the sample S(t) = Φ(t)ᵀPΦ(t) taken at time `t` (symmetric positive
+    /// semidefinite, not checked).
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite `t` or `integrand`;
+    /// [`Error::NotPositive`] if `t` is not later than the previous sample. On an
+    /// error the monitor is left as it was.
+    pub fn push(&mut self, t: T, integrand: &SMatrix<T, P, P>) -> Result<(), Error> {
+        if !t.is_finite() {
+            return Err(Error::NonFinite {
+                name: "monitor sample time",
+                index: 0,
+            });
+        }
+        ensure_finite("ΦᵀPΦ", integrand)?;
+        match &self.last {
+            None => self.started = t,
+            Some((t0, s0)) => {
+                let h = t - *t0;
+                ensure_positive("time since the previous monitor sample", h)?;
+                let decay = (-h / self.window).exp();
+                let half_h = h * constant::<T>(0.5);
+                // Exact decay, trapezoidal integrand (module docs).
+                self.gram = self.gram * decay + (s0 * decay + integrand) * half_h;
+                self.weight = self.weight * decay + (decay + T::one()) * half_h;
+            }
+        }
+        self.last = Some((t, *integrand));
+        Ok(())
+    }
+
+    /// Adds the sample ΦᵀPΦ of the regressor `phi` = Φ(x, u) ∈ ℝᴺˣᴾ and weight
+    /// `p` = P, taken at time `t`.
+    ///
+    /// # Errors
+    /// As for [`push`](Self::push); a non-finite `phi` or `p` is
+    /// [`Error::NonFinite`].
+    pub fn push_regressor<const N: usize>(
+        &mut self,
+        t: T,
+        phi: &SMatrix<T, N, P>,
+        p: &SMatrix<T, N, N>,
+    ) -> Result<(), Error> {
+        ensure_finite("Φ", phi)?;
+        ensure_finite("P", p)?;
+        self.push(t, &(phi.transpose() * (p * phi)))
+    }
+
+    /// G(t) ≈ ∫_{t−T₀}^{t} ΦᵀPΦ dτ (exponentially weighted).
+    pub fn gram(&self) -> &SMatrix<T, P, P> {
+        &self.gram
+    }
+
+    /// W(t) = T₀(1 − e^{−(t − t₀)/T₀}), the total weight of the samples in G.
+    pub fn weight(&self) -> T {
+        self.weight
+    }
+
+    /// The time of the last sample, if any.
+    pub fn time(&self) -> Option<T> {
+        self.last.as_ref().map(|(t, _)| *t)
+    }
+
+    /// Time covered since the first sample.
+    pub fn elapsed(&self) -> T {
+        self.time().map_or(T::zero(), |t| t - self.started)
+    }
+
+    /// The level L = G/W, the weighted mean of ΦᵀPΦ over the window: PE with
+    /// level α₀ means L ≥ α₀ I. `None` until two samples span some time.
+    pub fn level(&self) -> Option<SMatrix<T, P, P>> {
+        (self.weight > T::zero()).then(|| self.gram / self.weight)
+    }
+
+    /// Whether L ≥ α₀ I, checked by a Cholesky factorisation of L − α₀I (cheap
+    /// enough to run at every sample). `false` before any time has been covered.
+    pub fn is_exciting(&self, alpha0: T) -> bool {
+        self.level().is_some_and(|level| {
+            Cholesky::new(level - SMatrix::<T, P, P>::identity() * alpha0).is_some()
+        })
+    }
+
+    /// The eigen-decomposition of the level L = G/W: λ_min, the condition number,
+    /// and the directions of θ. `None` until two samples span some time.
+    pub fn report(&self) -> Option<ExcitationReport<T, P>> {
+        let level = self.level()?;
+        let (eigenvalues, eigenvectors) = symmetric_eigen(&level);
+        let lambda_min = eigenvalues[0];
+        let lambda_max = eigenvalues[P.saturating_sub(1)];
+        let condition_number = if lambda_min > T::zero() {
+            lambda_max / lambda_min
+        } else {
+            constant(f64::INFINITY)
+        };
+        Some(ExcitationReport {
+            time: self.time().unwrap_or_else(T::zero),
+            eigenvalues,
+            eigenvectors,
+            lambda_min,
+            lambda_max,
+            condition_number,
+        })
+    }
+}
+
+/// How well each direction of θ is excited: the eigen-decomposition of the
+/// level L = G/W of a [`PersistenceMonitor`] (theory §5).
+///
+/// ```
+/// use adaptid_core::monitor::PersistenceMonitor;
+/// use nalgebra::{Matrix1, Matrix1x3};
+/// // Φ = [sin t, 2 sin t, cos t]: θ₀ and θ₁ are only seen through θ₀ + 2θ₁.
+/// let mut monitor = PersistenceMonitor::<f64, 3>::new(10.0)?;
+/// for k in 0..=20_000 {
+///     let t = k as f64 * 1e-3;
+///     let phi = Matrix1x3::new(t.sin(), 2.0 * t.sin(), t.cos());
+///     monitor.push_regressor(t, &phi, &Matrix1::identity())?;
+/// }
+/// let report = monitor.report().unwrap();
+/// assert_eq!(report.rank(1e-9), 2);
+/// assert_eq!(report.poorly_excited(1e-3), 1);
+/// // the unexcited direction is (2, −1, 0)/√5: θ₀ and θ₁ load on it, θ₂ does not
+/// let load = report.loadings(1e-3);
+/// assert!((load[0] - 0.8).abs() < 1e-9 && (load[1] - 0.2).abs() < 1e-9 && load[2] < 1e-9);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExcitationReport<T: Scalar, const P: usize> {
+    /// Time of the last sample.
+    pub time: T,
+    /// The eigenvalues of L, ascending.
+    pub eigenvalues: SVector<T, P>,
+    /// The orthonormal eigenvectors of L, one column per eigenvalue, same order.
+    pub eigenvectors: SMatrix<T, P, P>,
+    /// The smallest eigenvalue of L (α₀ of the PE condition that holds).
+    pub lambda_min: T,
+    /// The largest eigenvalue of L.
+    pub lambda_max: T,
+    /// λ_max/λ_min, infinite when λ_min ≤ 0.
+    pub condition_number: T,
+}
+
+impl<T: Scalar, const P: usize> ExcitationReport<T, P> {
+    /// The numerical rank: eigenvalues above `relative_tolerance · λ_max`.
+    pub fn rank(&self, relative_tolerance: T) -> usize {
+        let cut = self.lambda_max * relative_tolerance;
+        self.eigenvalues.iter().filter(|&&l| l > cut).count()
+    }
+
+    /// How many directions have an eigenvalue below `alpha0`: they are the first
+    /// columns of [`eigenvectors`](Self::eigenvectors).
+    pub fn poorly_excited(&self, alpha0: T) -> usize {
+        self.eigenvalues.iter().filter(|&&l| l < alpha0).count()
+    }
+
+    /// For each θ component i, the fraction of the unit vector eᵢ that lies in the
+    /// poorly excited subspace (eigenvalues below `alpha0`): Σₖ vₖ[i]², in [0, 1].
+    /// A component with loading near 1 is not being learned at all.
+    pub fn loadings(&self, alpha0: T) -> SVector<T, P> {
+        let k = self.poorly_excited(alpha0);
+        SVector::from_fn(|i, _| {
+            (0..k).fold(T::zero(), |acc, j| {
+                let v = self.eigenvectors[(i, j)];
+                acc + v * v
+            })
+        })
+    }
+
+    /// The excitation along a direction c of parameter space, the Rayleigh
+    /// quotient cᵀLc / cᵀc: how well the combination cᵀθ is being learned
+    /// (e.g. c = ∂Ω/∂θ for the gyroscope's rate). Zero for c = 0.
+    pub fn along(&self, c: &SVector<T, P>) -> T {
+        let cc = c.dot(c);
+        if cc == T::zero() {
+            return T::zero();
+        }
+        // L = V diag(λ) Vᵀ, so cᵀLc = Σ λₖ (vₖᵀc)².
+        let w = self.eigenvectors.tr_mul(c);
+        w.iter()
+            .zip(self.eigenvalues.iter())
+            .fold(T::zero(), |acc, (&wk, &lk)| acc + lk * wk * wk)
+            / cc
+    }
+}
+
+/// Whether the regressor is exciting enough, as judged by a [`PersistenceObserver`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ExcitationStatus {
+    /// Less than one window T₀ has been covered: no judgement yet.
+    WarmingUp,
+    /// L ≥ α₀ I: every direction of θ is excited.
+    Exciting,
+    /// Some direction has level below α₀: estimates along it cannot be trusted.
+    Deficient,
+}
+
+/// A change of [`ExcitationStatus`] after the warm-up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum ExcitationEvent<T> {
+    /// Excitation fell below α₀ (or was below it when the warm-up ended).
+    Lost {
+        /// The record time at which it was detected.
+        time: T,
+        /// λ_min of the level at that time.
+        lambda_min: T,
+    },
+    /// Excitation rose back above α₀ (or was above it when the warm-up ended).
+    Regained {
+        /// The record time at which it was detected.
+        time: T,
+        /// λ_min of the level at that time.
+        lambda_min: T,
+    },
+}
+
+/// An [`Observer`] that runs a [`PersistenceMonitor`] inside a
+/// [`Simulation`](crate::Simulation): at each record it adds Φ(x, u)ᵀPΦ(x, u),
+/// tests L ≥ α₀ I and logs an [`ExcitationEvent`] when the status changes.
+///
+/// ```
+/// use adaptid_core::monitor::{ExcitationEvent, ExcitationStatus, PersistenceObserver};
+/// use adaptid_core::*;
+/// use nalgebra::{Matrix2, Matrix2x1};
+/// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+/// let id = SeriesParallel::builder(
+///     -2.0 * Matrix2::identity(),
+///     FullMatrix::<f64, 2, 1, 4>::new(b)?,
+///     Lyapunov::new(AdaptationGain::scalar(20.0)?),
+/// )
+/// .build()?;
+/// let mut pe = PersistenceObserver::for_identifier(&id, 10.0, 1e-3)?;
+/// // one frequency is enough for a second-order plant (theory §5)
+/// let u = PerChannel([Sinusoid::new(2.0, 1.0)]);
+/// Simulation::new(LinearPlant::new(a, b)?, u, id)
+///     .dt(1e-2).t_end(60.0).record_every(0.1)
+///     .run_observed(&mut pe)?;
+/// assert_eq!(pe.status(), ExcitationStatus::Exciting);
+/// assert!(matches!(pe.events()[0], ExcitationEvent::Regained { .. }));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct PersistenceObserver<T: Scalar, Par, const N: usize, const P: usize> {
+    monitor: PersistenceMonitor<T, P>,
+    parameterisation: Par,
+    p: SMatrix<T, N, N>,
+    alpha0: T,
+    status: ExcitationStatus,
+    events: Vec<ExcitationEvent<T>>,
+    fault: Option<Error>,
+}
+
+impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par, N, P> {
+    /// A monitor of window `window` = T₀ on Φ from `parameterisation`, weighted
+    /// by `p` = P, flagging levels below `alpha0` = α₀.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a bad `window` or `alpha0`;
+    /// [`Error::NonFinite`] for a non-finite `p`.
+    pub fn new(
+        parameterisation: Par,
+        p: SMatrix<T, N, N>,
+        window: T,
+        alpha0: T,
+    ) -> Result<Self, Error> {
+        ensure_positive("PE threshold α₀", alpha0)?;
+        ensure_finite("P", &p)?;
+        Ok(Self {
+            monitor: PersistenceMonitor::new(window)?,
+            parameterisation,
+            p,
+            alpha0,
+            status: ExcitationStatus::WarmingUp,
+            events: Vec::new(),
+            fault: None,
+        })
+    }
+
+    /// A monitor on the regressor and the weight P of `identifier`.
+    ///
+    /// # Errors
+    /// As for [`new`](Self::new).
+    pub fn for_identifier<Law, const M: usize>(
+        identifier: &SeriesParallel<T, Par, Law, N, M, P>,
+        window: T,
+        alpha0: T,
+    ) -> Result<Self, Error>
+    where
+        Par: Parameterisation<T, N, M, P> + Clone,
+        Law: AdaptiveLaw<T, N, M, P>,
+    {
+        Self::new(
+            identifier.parameterisation().clone(),
+            *identifier.p(),
+            window,
+            alpha0,
+        )
+    }
+
+    /// The monitor, for its Gram matrix and [`report`](PersistenceMonitor::report).
+    pub fn monitor(&self) -> &PersistenceMonitor<T, P> {
+        &self.monitor
+    }
+
+    /// The current status.
+    pub fn status(&self) -> ExcitationStatus {
+        self.status
+    }
+
+    /// Every status change after the warm-up, in time order.
+    pub fn events(&self) -> &[ExcitationEvent<T>] {
+        &self.events
+    }
+
+    /// The threshold α₀.
+    pub fn threshold(&self) -> T {
+        self.alpha0
+    }
+
+    /// The first record the monitor had to skip (non-finite or out of time
+    /// order), if any; every record before it was used.
+    pub fn fault(&self) -> Option<&Error> {
+        self.fault.as_ref()
+    }
+}
+
+impl<T, Par, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
+    for PersistenceObserver<T, Par, N, P>
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+{
+    fn observe(&mut self, record: &Record<T, N, M, P>) {
+        let phi = self.parameterisation.regressor(&record.x, &record.u);
+        if let Err(e) = self.monitor.push_regressor(record.t, &phi, &self.p) {
+            self.fault.get_or_insert(e);
+            return;
+        }
+        if self.monitor.elapsed() < self.monitor.window() {
+            return;
+        }
+        let status = if self.monitor.is_exciting(self.alpha0) {
+            ExcitationStatus::Exciting
+        } else {
+            ExcitationStatus::Deficient
+        };
+        if status != self.status {
+            // λ_min only at a change: the Cholesky test above is the cheap per-record check.
+            let lambda_min = self
+                .monitor
+                .report()
+                .map_or(constant(f64::NAN), |r| r.lambda_min);
+            self.events.push(match status {
+                ExcitationStatus::Exciting => ExcitationEvent::Regained {
+                    time: record.t,
+                    lambda_min,
+                },
+                _ => ExcitationEvent::Lost {
+                    time: record.t,
+                    lambda_min,
+                },
+            });
+            self.status = status;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, Matrix3, Matrix4};
+
+    #[test]
+    fn jacobi_matches_nalgebra_on_random_symmetric_matrices() {
+        // A fixed LCG so the test needs no RNG crate; 50 matrices of size 6.
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..50 {
+            let b = SMatrix::<f64, 6, 6>::from_fn(|_, _| next());
+            let s = b * b.transpose();
+            let (values, vectors) = symmetric_eigen(&s);
+            let reference = DMatrix::from_column_slice(6, 6, s.as_slice()).symmetric_eigen();
+            let mut expected: Vec<f64> = reference.eigenvalues.iter().copied().collect();
+            expected.sort_by(f64::total_cmp);
+            for (got, want) in values.iter().zip(&expected) {
+                // Both are backward stable: eigenvalues agree to a few ulps of ‖S‖ ≲ 3.
+                assert!((got - want).abs() < 1e-13, "{got} vs {want}");
+            }
+            // S V = V Λ and VᵀV = I, to rounding.
+            let residual = s * vectors - vectors * SMatrix::from_diagonal(&values);
+            assert!(residual.amax() < 1e-13);
+            assert!((vectors.transpose() * vectors - SMatrix::identity()).amax() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn jacobi_handles_diagonal_and_repeated_eigenvalues() {
+        let (values, vectors) =
+            symmetric_eigen(&Matrix3::from_diagonal(&Vector3::new(3.0, 1.0, 2.0)));
+        assert_eq!(values, Vector3::new(1.0, 2.0, 3.0));
+        assert_eq!(vectors.column(0).into_owned(), Vector3::new(0.0, 1.0, 0.0));
+        let (values, _) = symmetric_eigen(&(2.0 * Matrix4::<f64>::identity()));
+        assert_eq!(values, Vector4::repeat(2.0));
+    }
+
+    use nalgebra::{Vector3, Vector4};
+
+    #[test]
+    fn constant_integrand_level_is_exact() {
+        // With S constant, L = S exactly whatever the spacing (trapezoid is exact).
+        let s = Matrix3::new(2.0, 0.5, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0, 0.25);
+        let mut m = PersistenceMonitor::new(3.0).unwrap();
+        let mut t = 0.0;
+        for k in 0..200 {
+            m.push(t, &s).unwrap();
+            t += 0.01 + 0.05 * (k % 3) as f64;
+        }
+        assert!((m.level().unwrap() - s).amax() < 1e-14);
+        // W → T₀(1 − e^{−elapsed/T₀}); the trapezoid's local error is h³/(12T₀²)
+        // per step, so with h ≤ 0.11 and T₀ = 3 the total stays below 1e-3.
+        let expected = 3.0 * (1.0 - (-m.elapsed() / 3.0).exp());
+        assert!((m.weight() - expected).abs() < 1e-3);
+        assert!((m.weight() - expected).abs() > 0.0); // it is a quadrature, not a formula
+    }
+
+    #[test]
+    fn forgetting_drops_a_direction_no_longer_excited() {
+        // Excite θ₀ only up to t = 10, then θ₁ only: after 5 windows θ₀ weighs e^{−5}.
+        let mut m = PersistenceMonitor::<f64, 2>::new(2.0).unwrap();
+        for k in 0..=20_000 {
+            let t = k as f64 * 1e-3;
+            let s = if t <= 10.0 {
+                SMatrix::<f64, 2, 2>::new(1.0, 0.0, 0.0, 0.0)
+            } else {
+                SMatrix::<f64, 2, 2>::new(0.0, 0.0, 0.0, 1.0)
+            };
+            m.push(t, &s).unwrap();
+        }
+        let r = m.report().unwrap();
+        // level of θ₀ = e^{−10/2}(1 − e^{−5}) / (1 − e^{−10}) ≈ 6.7e−3, up to the trapezoid at the jump.
+        let expected = (-5.0_f64).exp() * (1.0 - (-5.0_f64).exp()) / (1.0 - (-10.0_f64).exp());
+        assert!((r.lambda_min - expected).abs() < 1e-5, "{}", r.lambda_min);
+        assert!(!m.is_exciting(0.01) && m.is_exciting(0.005));
+        assert_eq!(r.loadings(0.01), nalgebra::Vector2::new(1.0, 0.0));
+    }
+
+    #[test]
+    fn bad_samples_are_rejected_and_leave_the_monitor_unchanged() {
+        let mut m = PersistenceMonitor::<f64, 1>::new(1.0).unwrap();
+        m.push(1.0, &SMatrix::identity()).unwrap();
+        m.push(2.0, &SMatrix::identity()).unwrap();
+        let before = m.clone();
+        assert!(matches!(
+            m.push(2.0, &SMatrix::identity()),
+            Err(Error::NotPositive { .. })
+        ));
+        assert!(matches!(
+            m.push(3.0, &SMatrix::from_element(f64::NAN)),
+            Err(Error::NonFinite { .. })
+        ));
+        assert!(matches!(
+            m.push(f64::INFINITY, &SMatrix::identity()),
+            Err(Error::NonFinite { .. })
+        ));
+        assert_eq!(m, before);
+        assert!(PersistenceMonitor::<f64, 1>::new(0.0).is_err());
+        assert!(PersistenceMonitor::<f64, 1>::new(f64::NAN).is_err());
+    }
+}
