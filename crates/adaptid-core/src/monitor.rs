@@ -342,6 +342,34 @@ impl<T: Scalar, const P: usize> ExcitationReport<T, P> {
         })
     }
 
+    /// The share of a direction c of parameter space that lies in the poorly
+    /// excited subspace (eigenvalues below `alpha0`), Σₖ (vₖᵀc)² / cᵀc in [0, 1]:
+    /// a combination cᵀθ with a share near 0 is learned even when other
+    /// directions are not. Zero for c = 0.
+    ///
+    /// ```
+    /// use adaptid_core::monitor::PersistenceMonitor;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let mut m = PersistenceMonitor::<f64, 2>::new(1.0)?;
+    /// m.push(0.0, &Matrix2::new(1.0, 0.0, 0.0, 0.0))?;
+    /// m.push(1.0, &Matrix2::new(1.0, 0.0, 0.0, 0.0))?; // θ₁ is never seen
+    /// let r = m.report().unwrap();
+    /// assert_eq!(r.unexcited_share(&Vector2::new(1.0, 0.0), 0.1), 0.0);
+    /// assert!((r.unexcited_share(&Vector2::new(1.0, 1.0), 0.1) - 0.5).abs() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn unexcited_share(&self, c: &SVector<T, P>, alpha0: T) -> T {
+        let cc = c.dot(c);
+        if cc == T::zero() {
+            return T::zero();
+        }
+        let k = self.poorly_excited(alpha0);
+        (0..k).fold(T::zero(), |acc, j| {
+            let w = self.eigenvectors.column(j).dot(c);
+            acc + w * w
+        }) / cc
+    }
+
     /// The excitation along a direction c of parameter space, the Rayleigh
     /// quotient cᵀLc / cᵀc: how well the combination cᵀθ is being learned
     /// (e.g. c = ∂Ω/∂θ for the gyroscope's rate). Zero for c = 0.
