@@ -1,0 +1,286 @@
+//! The gyroscope identification as a Monte Carlo scenario.
+//!
+//! Each run draws a plant, an initial estimate and a noise sequence from its own
+//! generator, then identifies A online with the paper's identifier:
+//!
+//! - **plant**: the paper's nondimensional gyroscope (Section 4) with the
+//!   fabrication-defect terms ω_xy and d_xy each scaled by 1 + U(−s, s),
+//!   s = [`coupling_spread`](GyroscopeScenario::coupling_spread), and Ω_z by
+//!   1 + U(−r, r), r = [`rate_spread`](GyroscopeScenario::rate_spread);
+//! - **initial estimate**: Â(0)ᵢⱼ = 0.9·A_nomᵢⱼ·(1 + U(−e, e)) entry by entry,
+//!   e = [`estimate_spread`](GyroscopeScenario::estimate_spread), A_nom the
+//!   nominal (4.2): the paper's Â(0) = 0.9 A, made uncertain;
+//! - **measurements**: x(t_k) + σ·n_k, n_k ~ N(0, I) independent per component
+//!   and sample, σ = [`noise_std`](GyroscopeScenario::noise_std).
+//!
+//! The plant is integrated with RK4 at step dt; the identifier (A_m = −20 I,
+//! P = p·I, law Ȧ̂ = Pεxᵀ (3.6)) is advanced sample by sample with
+//! [`SeriesParallel::update_interpolated`] on the noisy samples, as it would be
+//! on hardware. A run reports the settle time of Ω̂ (2 % band around its own
+//! Ω_z, sampled every [`sample_interval`](GyroscopeScenario::sample_interval))
+//! and the final errors.
+
+use adaptid_core::metrics::settle_time;
+use adaptid_core::{AdaptationGain, Integrator, Lyapunov, Plant, Rk4, SeriesParallel};
+use adaptid_mems::{rates, GyroFullMatrix, Nondimensional};
+use nalgebra::{Matrix4, Vector2, Vector4};
+use rand::RngExt;
+use rand_distr::StandardNormal;
+
+use crate::{Distribution, MonteCarlo, MonteCarloError, RunRng};
+
+/// Settings of the gyroscope Monte Carlo scenario (module docs).
+///
+/// ```
+/// use adaptid_montecarlo::gyroscope::GyroscopeScenario;
+/// use adaptid_montecarlo::run_rng;
+/// let scenario = GyroscopeScenario { t_end: 20.0, ..GyroscopeScenario::default() };
+/// let run = scenario.run(0, &mut run_rng(42, 0))?;
+/// // by t = 20 at P = 300·I, Ω̂ is within a few per cent of this plant's own Ω
+/// assert!(run.omega_error.abs() < 0.1);
+/// # Ok::<(), adaptid_montecarlo::MonteCarloError>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroscopeScenario {
+    /// The nominal plant (the paper's rounded values by default).
+    pub nominal: Nondimensional,
+    /// Relative half-width s of the uniform spread on ω_xy and d_xy.
+    pub coupling_spread: f64,
+    /// Relative half-width of the uniform spread on Ω_z.
+    pub rate_spread: f64,
+    /// Relative half-width e of the uniform spread on each entry of Â(0).
+    pub estimate_spread: f64,
+    /// Standard deviation σ of the measurement noise on each state.
+    pub noise_std: f64,
+    /// P = p·I.
+    pub p_gain: f64,
+    /// The horizon T.
+    pub t_end: f64,
+    /// The sample interval and RK4 step dt.
+    pub dt: f64,
+    /// Interval at which Ω̂ is sampled for the settle time.
+    pub sample_interval: f64,
+    /// Relative band for the settle time.
+    pub settle_band: f64,
+}
+
+impl Default for GyroscopeScenario {
+    /// ±10 % on ω_xy and d_xy and on each entry of Â(0), Ω_z fixed, σ = 1e-3
+    /// (1 nm against oscillations of about 1 µm), P = 300·I, T = 40, dt = 1e-3,
+    /// Ω̂ sampled every 0.01, a 2 % band.
+    fn default() -> Self {
+        Self {
+            nominal: Nondimensional::paper(),
+            coupling_spread: 0.1,
+            rate_spread: 0.0,
+            estimate_spread: 0.1,
+            noise_std: 1e-3,
+            p_gain: 300.0,
+            t_end: 40.0,
+            dt: 1e-3,
+            sample_interval: 0.01,
+            settle_band: 0.02,
+        }
+    }
+}
+
+/// What one run of [`GyroscopeScenario`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroscopeRun {
+    /// The plant this run drew.
+    pub plant: Nondimensional,
+    /// When Ω̂ entered the band for good; `None` if it was outside at T.
+    pub settle_time: Option<f64>,
+    /// Ω̂ at T.
+    pub omega_hat: f64,
+    /// (Ω̂ − Ω_z)/Ω_z at T.
+    pub omega_error: f64,
+    /// max |Â − A| / max |A| at T.
+    pub a_error: f64,
+}
+
+/// The distributions over a batch of [`GyroscopeRun`]s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroscopeSummary {
+    /// Runs in the batch.
+    pub runs: usize,
+    /// Runs that failed (an identifier that diverged).
+    pub failed: usize,
+    /// Runs whose Ω̂ had not settled at T.
+    pub unsettled: usize,
+    /// Settle times of the successful runs, +∞ for those that never settled.
+    pub settle_time: Distribution,
+    /// |Ω̂ − Ω_z|/Ω_z at T of the successful runs.
+    pub omega_error: Distribution,
+    /// max |Â − A| / max |A| at T of the successful runs.
+    pub a_error: Distribution,
+}
+
+impl GyroscopeScenario {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`MonteCarloError::OutOfRange`] for a spread outside [0, 1), a negative
+    /// or non-finite noise level, a band outside (0, 1); a non-positive gain,
+    /// horizon, step or sample interval is an
+    /// [`adaptid_core::Error::NotPositive`].
+    pub fn validate(&self) -> Result<(), MonteCarloError> {
+        for (name, value) in [
+            ("coupling_spread", self.coupling_spread),
+            ("rate_spread", self.rate_spread),
+            ("estimate_spread", self.estimate_spread),
+        ] {
+            if !(0.0..1.0).contains(&value) {
+                return Err(MonteCarloError::OutOfRange {
+                    name,
+                    value,
+                    expected: "a relative spread in [0, 1)",
+                });
+            }
+        }
+        if !(self.noise_std.is_finite() && self.noise_std >= 0.0) {
+            return Err(MonteCarloError::OutOfRange {
+                name: "noise_std",
+                value: self.noise_std,
+                expected: "finite and ≥ 0",
+            });
+        }
+        if !(self.settle_band > 0.0 && self.settle_band < 1.0) {
+            return Err(MonteCarloError::OutOfRange {
+                name: "settle_band",
+                value: self.settle_band,
+                expected: "a relative band in (0, 1)",
+            });
+        }
+        use adaptid_core::lyapunov::ensure_positive;
+        ensure_positive("p_gain", self.p_gain)?;
+        ensure_positive("t_end", self.t_end)?;
+        ensure_positive("dt", self.dt)?;
+        ensure_positive("sample_interval", self.sample_interval)?;
+        Ok(())
+    }
+
+    /// One identification, drawing everything random from `rng`. `index` is
+    /// unused by the scenario itself; it is there so that `run` fits
+    /// [`MonteCarlo::run`] directly.
+    ///
+    /// # Errors
+    /// As for [`validate`](Self::validate); [`adaptid_core::Error::Diverged`] (wrapped) if the
+    /// identifier's state became non-finite.
+    pub fn run(&self, _index: usize, rng: &mut RunRng) -> Result<GyroscopeRun, MonteCarloError> {
+        self.validate()?;
+        let mut spread = |s: f64| {
+            if s > 0.0 {
+                1.0 + rng.random_range(-s..s)
+            } else {
+                1.0
+            }
+        };
+        let mut plant_params = self.nominal;
+        plant_params.wxy *= spread(self.coupling_spread);
+        plant_params.dxy *= spread(self.coupling_spread);
+        plant_params.omega_z *= spread(self.rate_spread);
+        let a_nominal = self.nominal.system_matrix();
+        let a0 = Matrix4::from_fn(|i, j| 0.9 * a_nominal[(i, j)] * spread(self.estimate_spread));
+
+        let a = plant_params.system_matrix();
+        let plant = plant_params.plant()?;
+        let mut identifier = SeriesParallel::builder(
+            -20.0 * Matrix4::identity(),
+            GyroFullMatrix::new(Nondimensional::input_matrix())?,
+            Lyapunov::new(AdaptationGain::scalar(1.0)?),
+        )
+        .p(self.p_gain * Matrix4::identity())
+        .initial_estimate(GyroFullMatrix::encode(&a0))
+        .build()?;
+
+        let input = |t: f64| Vector2::new(400.0 * (2.0 * t).sin(), 400.0 * (10.0 * t).sin());
+        let mut noise = || -> Vector4<f64> {
+            if self.noise_std > 0.0 {
+                Vector4::from_fn(|_, _| self.noise_std * rng.sample::<f64, _>(StandardNormal))
+            } else {
+                Vector4::zeros()
+            }
+        };
+        let steps = (self.t_end / self.dt).round().max(1.0) as usize;
+        let every = ((self.sample_interval / self.dt).round() as usize).max(1);
+        let omega = plant_params.omega_z;
+        let mut omega_samples = Vec::with_capacity(steps / every + 2);
+        omega_samples.push((0.0, rates::omega_z(&a0)));
+
+        let (mut x, mut t) = (Vector4::zeros(), 0.0);
+        let mut measured = (x + noise(), input(t));
+        for k in 0..steps {
+            let t_next = (k + 1) as f64 * self.dt;
+            x = Rk4.step(
+                &mut |s, y: &Vector4<f64>| plant.derivative(s, y, &input(s)),
+                t,
+                &x,
+                t_next - t,
+            );
+            t = t_next;
+            let next = (x + noise(), input(t));
+            identifier.update_interpolated(
+                &mut Rk4,
+                (&measured.0, &measured.1),
+                (&next.0, &next.1),
+                self.dt,
+            )?;
+            measured = next;
+            if (k + 1) % every == 0 || k + 1 == steps {
+                omega_samples.push((t, rates::omega_z(&identifier.matrices().0)));
+            }
+        }
+
+        let a_hat = identifier.matrices().0;
+        let omega_hat = rates::omega_z(&a_hat);
+        Ok(GyroscopeRun {
+            plant: plant_params,
+            settle_time: settle_time(omega_samples, omega, self.settle_band),
+            omega_hat,
+            omega_error: (omega_hat - omega) / omega,
+            a_error: (a_hat - a).amax() / a.amax(),
+        })
+    }
+
+    /// Runs `batch` over this scenario (on the current rayon pool) and
+    /// summarises it.
+    ///
+    /// # Errors
+    /// As for [`validate`](Self::validate) (checked once, before any run);
+    /// [`MonteCarloError::EmptySample`] if every run failed.
+    pub fn run_batch(
+        &self,
+        batch: &MonteCarlo,
+    ) -> Result<(Vec<Result<GyroscopeRun, MonteCarloError>>, GyroscopeSummary), MonteCarloError>
+    {
+        self.validate()?;
+        let runs = batch.run(|index, rng| self.run(index, rng));
+        let summary = summarise(&runs)?;
+        Ok((runs, summary))
+    }
+}
+
+/// The distributions of settle time and final errors over a batch.
+///
+/// # Errors
+/// [`MonteCarloError::EmptySample`] if no run succeeded.
+pub fn summarise(
+    runs: &[Result<GyroscopeRun, MonteCarloError>],
+) -> Result<GyroscopeSummary, MonteCarloError> {
+    let ok: Vec<&GyroscopeRun> = runs.iter().filter_map(|r| r.as_ref().ok()).collect();
+    let settle: Vec<f64> = ok
+        .iter()
+        .map(|r| r.settle_time.unwrap_or(f64::INFINITY))
+        .collect();
+    let omega: Vec<f64> = ok.iter().map(|r| r.omega_error.abs()).collect();
+    let a: Vec<f64> = ok.iter().map(|r| r.a_error).collect();
+    Ok(GyroscopeSummary {
+        runs: runs.len(),
+        failed: runs.len() - ok.len(),
+        unsettled: ok.iter().filter(|r| r.settle_time.is_none()).count(),
+        settle_time: Distribution::of(&settle)?,
+        omega_error: Distribution::of(&omega)?,
+        a_error: Distribution::of(&a)?,
+    })
+}

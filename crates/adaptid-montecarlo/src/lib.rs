@@ -1,0 +1,208 @@
+//! # adaptid-montecarlo
+//!
+//! Many identifications at once, in parallel and reproducibly.
+//!
+//! - [`MonteCarlo`] runs a closure `f(index, rng)` for `index = 0..runs` on the
+//!   current rayon thread pool and returns the results in index order. Run `i`
+//!   draws from its own generator [`run_rng`]`(seed, i)`, a ChaCha8 stream chosen
+//!   by the run index, so the results are bit-identical whatever the number of
+//!   threads and whichever thread takes which run.
+//! - [`Distribution`] summarises a sample: median, 5 % and 95 % quantiles
+//!   (defined in [`quantile`]), minimum, maximum and mean.
+//! - [`histogram_svg`] draws a histogram as an SVG document.
+//! - [`gyroscope`] is a provided scenario: the paper's gyroscope identifier over
+//!   spreads of the defect terms ω_xy, d_xy, of the initial estimate, and of
+//!   measurement-noise seeds, reporting settle time and final error of Ω̂.
+//!
+//! ```
+//! use adaptid_montecarlo::{Distribution, MonteCarlo};
+//! use rand::RngExt;
+//! // 1000 runs of "draw a uniform number": the same numbers on any pool.
+//! let draws = MonteCarlo::new(1000, 7).run(|_index, rng| rng.random_range(0.0..1.0));
+//! let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+//! let again = pool.install(|| MonteCarlo::new(1000, 7).run(|_, rng| rng.random_range(0.0..1.0)));
+//! assert_eq!(draws, again);
+//! let d = Distribution::of(&draws)?;
+//! assert!((d.median - 0.5).abs() < 0.05 && d.q05 < 0.1 && d.q95 > 0.9);
+//! # Ok::<(), adaptid_montecarlo::MonteCarloError>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod gyroscope;
+mod plot;
+mod stats;
+
+use std::io::IsTerminal;
+
+use chacha20::ChaCha8Rng;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rand::SeedableRng;
+use rayon::prelude::*;
+use thiserror::Error;
+
+pub use plot::histogram_svg;
+pub use stats::{quantile, Distribution};
+
+/// The generator each run draws from: ChaCha8, whose 2⁶⁴ streams give every run
+/// an independent sequence, and whose output is fixed by its specification.
+pub type RunRng = ChaCha8Rng;
+
+/// The generator of run `index` in a batch with master seed `seed`: ChaCha8
+/// keyed by `seed` (expanded by `SeedableRng::seed_from_u64`) on stream `index`.
+///
+/// It depends only on `(seed, index)`, never on the thread that runs it.
+///
+/// ```
+/// use adaptid_montecarlo::run_rng;
+/// use rand::Rng;
+/// let (mut a, mut b, mut c) = (run_rng(1, 0), run_rng(1, 0), run_rng(1, 1));
+/// let x = a.next_u64();
+/// assert_eq!(x, b.next_u64());
+/// assert_ne!(x, c.next_u64());
+/// ```
+pub fn run_rng(seed: u64, index: usize) -> RunRng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(index as u64);
+    rng
+}
+
+/// Errors of the Monte Carlo tools.
+///
+/// ```
+/// use adaptid_montecarlo::{Distribution, MonteCarloError};
+/// assert!(matches!(Distribution::of(&[]), Err(MonteCarloError::EmptySample { .. })));
+/// ```
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum MonteCarloError {
+    /// A statistic or plot was asked of a sample with no usable value.
+    #[error("{name}: the sample has no usable values")]
+    EmptySample {
+        /// Which statistic or plot.
+        name: &'static str,
+    },
+    /// A sample value is NaN.
+    #[error("{name}: value at index {index} is NaN")]
+    NotANumber {
+        /// Which statistic or plot.
+        name: &'static str,
+        /// Position of the first NaN.
+        index: usize,
+    },
+    /// A setting is out of its range.
+    #[error("{name} = {value} is out of range: {expected}")]
+    OutOfRange {
+        /// Which setting.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// What it must be.
+        expected: &'static str,
+    },
+    /// Drawing a plot failed.
+    #[error("plotting failed: {0}")]
+    Plot(String),
+    /// An identification could not be set up.
+    #[error(transparent)]
+    Identification(#[from] adaptid_core::Error),
+}
+
+/// When to draw a progress bar.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Progress {
+    /// On stderr, when stderr is a terminal and the batch has at least
+    /// [`MonteCarlo::LONG_BATCH`] runs.
+    #[default]
+    Auto,
+    /// Never.
+    Hidden,
+}
+
+/// A batch of `runs` independent runs with master seed `seed`.
+///
+/// [`run`](Self::run) executes on the current rayon pool: wrap the call in
+/// `ThreadPool::install` to choose the number of threads.
+///
+/// ```
+/// use adaptid_montecarlo::{MonteCarlo, Progress};
+/// let squares = MonteCarlo::new(5, 0).progress(Progress::Hidden).run(|i, _rng| i * i);
+/// assert_eq!(squares, vec![0, 1, 4, 9, 16]);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MonteCarlo {
+    runs: usize,
+    seed: u64,
+    progress: Progress,
+}
+
+impl MonteCarlo {
+    /// The batch size from which [`Progress::Auto`] draws a bar.
+    pub const LONG_BATCH: usize = 64;
+
+    /// `runs` runs with master seed `seed`; a progress bar on long batches.
+    pub fn new(runs: usize, seed: u64) -> Self {
+        Self {
+            runs,
+            seed,
+            progress: Progress::Auto,
+        }
+    }
+
+    /// When to draw a progress bar.
+    pub fn progress(mut self, progress: Progress) -> Self {
+        self.progress = progress;
+        self
+    }
+
+    /// The number of runs.
+    pub fn runs(&self) -> usize {
+        self.runs
+    }
+
+    /// The master seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Runs `f(index, &mut run_rng(seed, index))` for every index, in parallel,
+    /// and returns the results in index order.
+    pub fn run<R, F>(&self, f: F) -> Vec<R>
+    where
+        R: Send,
+        F: Fn(usize, &mut RunRng) -> R + Sync,
+    {
+        let bar = self.bar();
+        let results = (0..self.runs)
+            .into_par_iter()
+            .map(|index| {
+                let result = f(index, &mut run_rng(self.seed, index));
+                if let Some(bar) = &bar {
+                    bar.inc(1);
+                }
+                result
+            })
+            .collect();
+        if let Some(bar) = bar {
+            bar.finish_and_clear();
+        }
+        results
+    }
+
+    fn bar(&self) -> Option<ProgressBar> {
+        let show = match self.progress {
+            Progress::Auto => self.runs >= Self::LONG_BATCH && std::io::stderr().is_terminal(),
+            Progress::Hidden => false,
+        };
+        show.then(|| {
+            let bar =
+                ProgressBar::with_draw_target(Some(self.runs as u64), ProgressDrawTarget::stderr());
+            if let Ok(style) = ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
+            ) {
+                bar.set_style(style);
+            }
+            bar
+        })
+    }
+}
