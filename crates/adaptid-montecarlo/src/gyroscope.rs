@@ -65,16 +65,20 @@ pub struct GyroscopeScenario {
 }
 
 impl Default for GyroscopeScenario {
-    /// ±10 % on ω_xy and d_xy and on each entry of Â(0), Ω_z fixed, σ = 1e-3
-    /// (1 nm against oscillations of about 1 µm), P = 300·I, T = 40, dt = 1e-3,
+    /// ±10 % on ω_xy and d_xy and on each entry of Â(0), Ω_z fixed, σ = 1e-5
+    /// (10 pm against oscillations of about 1 µm), P = 300·I, T = 40, dt = 1e-3,
     /// Ω̂ sampled every 0.01, a 2 % band.
+    ///
+    /// The unnormalised law feeds the noise straight into Ȧ̂ = Pεxᵀ, so Ω̂
+    /// fluctuates in proportion to p·σ: at σ = 1e-5 the final error is of order
+    /// 1e-3 of Ω, at σ = 1e-4 of order 1e-2, and Ω̂ no longer stays in a 2 % band.
     fn default() -> Self {
         Self {
             nominal: Nondimensional::paper(),
             coupling_spread: 0.1,
             rate_spread: 0.0,
             estimate_spread: 0.1,
-            noise_std: 1e-3,
+            noise_std: 1e-5,
             p_gain: 300.0,
             t_end: 40.0,
             dt: 1e-3,
