@@ -257,12 +257,16 @@ impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
     }
 
     /// The eigen-decomposition of the level L = G/W: λ_min, the condition number,
-    /// and the directions of θ. `None` until two samples span some time.
+    /// and the directions of θ. `None` until two samples span some time (and
+    /// for P = 0).
     pub fn report(&self) -> Option<ExcitationReport<T, P>> {
+        if P == 0 {
+            return None;
+        }
         let level = self.level()?;
         let (eigenvalues, eigenvectors) = symmetric_eigen(&level);
         let lambda_min = eigenvalues[0];
-        let lambda_max = eigenvalues[P.saturating_sub(1)];
+        let lambda_max = eigenvalues[P - 1];
         let condition_number = if lambda_min > T::zero() {
             lambda_max / lambda_min
         } else {
@@ -330,7 +334,7 @@ impl<T: Scalar, const P: usize> ExcitationReport<T, P> {
     }
 
     /// For each θ component i, the fraction of the unit vector eᵢ that lies in the
-    /// poorly excited subspace (eigenvalues below `alpha0`): Σₖ vₖ[i]², in [0, 1].
+    /// poorly excited subspace (eigenvalues below `alpha0`): `Σₖ vₖ[i]²`, in [0, 1].
     /// A component with loading near 1 is not being learned at all.
     pub fn loadings(&self, alpha0: T) -> SVector<T, P> {
         let k = self.poorly_excited(alpha0);
