@@ -42,6 +42,15 @@
 //! assert!((a_hat - a).amax() < 1e-3);
 //! # Ok::<(), adaptid_core::Error>(())
 //! ```
+//!
+//! ## `no_std`
+//!
+//! With `default-features = false` the crate is `#![no_std]` and allocation-free:
+//! the identifier, the parameterisations, the laws, the integrators, the
+//! excitation signals and the Lyapunov solver and checks all work on static
+//! sizes, with the floating-point functions from `libm`. The default feature
+//! `std` adds the [`Simulation`] engine (its trajectories live in a `Vec`).
+#![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
 pub mod error;
@@ -49,11 +58,13 @@ pub mod excitation;
 pub mod identifier;
 pub mod integrator;
 pub mod law;
+mod linalg;
 pub mod lyapunov;
 pub mod metrics;
 pub mod param;
 pub mod plant;
 pub mod scalar;
+#[cfg(feature = "std")]
 pub mod sim;
 pub mod state;
 
@@ -65,6 +76,7 @@ pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, Normal
 pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
 pub use scalar::Scalar;
+#[cfg(feature = "std")]
 pub use sim::{
     NoObserver, Observer, Outcome, Record, Simulation, Statistics, Termination, Trajectory,
 };
