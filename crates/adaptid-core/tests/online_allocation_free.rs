@@ -1,0 +1,153 @@
+//! The online path allocates nothing: building an identifier (the Lyapunov solve
+//! and every check) and advancing it sample by sample, in f64 and f32, with each
+//! integrator, law and gain form, including a rejected sample.
+//!
+//! A counting global allocator records every allocation made by this test binary.
+//! The file holds a single test so that no other test thread allocates while it
+//! counts.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use adaptid_core::*;
+use nalgebra::{Matrix4, Matrix4x2, SMatrix, Vector2, Vector4};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator unchanged; only counts calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made while running `f`.
+fn allocations<R>(f: impl FnOnce() -> R) -> (usize, R) {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let r = f();
+    (ALLOCATIONS.load(Ordering::SeqCst) - before, r)
+}
+
+/// A gyroscope-like 4-state plant: two lightly damped, coupled oscillators.
+fn plant_matrices<T: Scalar>() -> (Matrix4<T>, Matrix4x2<T>) {
+    let c = |v: f64| -> T { scalar::constant(v) };
+    let a = Matrix4::new(
+        c(0.0),
+        c(1.0),
+        c(0.0),
+        c(0.0),
+        c(-1.2),
+        c(-0.01),
+        c(-0.05),
+        c(-0.18),
+        c(0.0),
+        c(0.0),
+        c(0.0),
+        c(1.0),
+        c(-0.05),
+        c(0.22),
+        c(-0.8),
+        c(-0.02),
+    );
+    let b = Matrix4x2::new(
+        c(0.0),
+        c(0.0),
+        c(1.0),
+        c(0.0),
+        c(0.0),
+        c(0.0),
+        c(0.0),
+        c(1.0),
+    );
+    (a, b)
+}
+
+/// Builds an identifier and runs `samples` online updates with `integrator`,
+/// interpolated and held, feeding it samples of the plant (simulated alongside
+/// with the same integrator, also allocation-free); returns θ̂.
+fn run_online<T, Law, I>(
+    law: Law,
+    mut integrator: I,
+    samples: usize,
+) -> Result<SMatrix<T, 16, 1>, Error>
+where
+    T: Scalar,
+    Law: AdaptiveLaw<T, 4, 2, 16>,
+    I: Integrator<T>,
+{
+    let (a, b) = plant_matrices::<T>();
+    let c = |v: f64| -> T { scalar::constant(v) };
+    let mut id = SeriesParallel::builder(Matrix4::identity() * c(-20.0), FullMatrix::new(b)?, law)
+        .q(Matrix4::identity() * c(2.0))
+        .build()?;
+    let dt = c(1e-3);
+    let u_at = |t: T| Vector2::new((t * c(2.0)).sin() * c(4.0), (t * c(10.0)).sin() * c(4.0));
+    let mut x = Vector4::new(c(0.1), c(0.0), c(-0.1), c(0.0));
+    let mut t = T::zero();
+    for k in 0..samples {
+        let u0 = u_at(t);
+        let x_next = integrator.step(&mut |s, y: &Vector4<T>| a * y + b * u_at(s), t, &x, dt);
+        if k % 2 == 0 {
+            id.update_interpolated(&mut integrator, (&x, &u0), (&x_next, &u_at(t + dt)), dt)?;
+        } else {
+            id.update(&mut integrator, &x, &u0, dt)?;
+        }
+        x = x_next;
+        t += dt;
+    }
+    // A rejected sample is a typed error, and the error path allocates nothing either.
+    let bad = Vector4::new(c(f64::NAN), T::zero(), T::zero(), T::zero());
+    assert!(matches!(
+        id.update(&mut integrator, &bad, &u_at(t), dt),
+        Err(Error::NonFinite {
+            name: "x",
+            index: 0
+        })
+    ));
+    Ok(*id.estimate())
+}
+
+#[test]
+fn online_identification_allocates_nothing() {
+    let gain64 = AdaptationGain::<f64, 16>::scalar(1.0).unwrap();
+    let full64 = AdaptationGain::<f64, 16>::full(SMatrix::<f64, 16, 16>::identity() * 2.0).unwrap();
+    let gain32 = AdaptationGain::<f32, 16>::diagonal(SMatrix::<f32, 16, 1>::repeat(1.5)).unwrap();
+    let (count, results) = allocations(|| {
+        [
+            run_online(Lyapunov::new(gain64.clone()), Rk4, 2000).map(|t| t.norm()),
+            run_online(Lyapunov::new(full64.clone()), Heun, 500).map(|t| t.norm()),
+            run_online(
+                NormalisedLyapunov::new(gain64.clone(), 0.1).unwrap(),
+                Euler,
+                500,
+            )
+            .map(|t| t.norm()),
+            run_online(Lyapunov::new(gain32.clone()), Rk4, 2000).map(|t| f64::from(t.norm())),
+        ]
+    });
+    for r in &results {
+        // the runs did real work: θ̂ moved away from its zero start
+        assert!(matches!(r, Ok(n) if *n > 1e-4), "{results:?}");
+    }
+    assert_eq!(count, 0, "the online path allocated {count} times");
+    // The counter works: a heap allocation is seen.
+    let (count, v) = allocations(|| std::hint::black_box(vec![1u8; 16]));
+    assert!(count >= 1 && v.len() == 16);
+}
