@@ -31,8 +31,11 @@ use nalgebra::{Cholesky, SMatrix, SVector};
 
 use crate::lyapunov::{ensure_finite, ensure_positive};
 use crate::scalar::constant;
+#[cfg(feature = "std")]
 use crate::sim::{Observer, Record};
-use crate::{AdaptiveLaw, Error, Parameterisation, Scalar, SeriesParallel};
+#[cfg(feature = "std")]
+use crate::{AdaptiveLaw, Parameterisation, SeriesParallel};
+use crate::{Error, Scalar};
 
 /// Eigenvalues (ascending) and orthonormal eigenvectors (the columns, in the
 /// same order) of a symmetric matrix, by the cyclic Jacobi method.
@@ -423,6 +426,7 @@ pub enum ExcitationEvent<T> {
     },
 }
 
+#[cfg(feature = "std")]
 /// An [`Observer`] that runs a [`PersistenceMonitor`] inside a
 /// [`Simulation`](crate::Simulation): at each record it adds Φ(x, u)ᵀPΦ(x, u),
 /// tests L ≥ α₀ I and logs an [`ExcitationEvent`] when the status changes.
@@ -459,6 +463,7 @@ pub struct PersistenceObserver<T: Scalar, Par, const N: usize, const P: usize> {
     fault: Option<Error>,
 }
 
+#[cfg(feature = "std")]
 impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par, N, P> {
     /// A monitor of window `window` = T₀ on Φ from `parameterisation`, weighted
     /// by `p` = P, flagging levels below `alpha0` = α₀.
@@ -533,6 +538,7 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
     }
 }
 
+#[cfg(feature = "std")]
 impl<T, Par, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
     for PersistenceObserver<T, Par, N, P>
 where
