@@ -44,6 +44,19 @@ impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeStat
     fn all_finite(&self) -> bool {
         self.x_hat.all_finite() && self.theta_hat.all_finite() && self.law.all_finite()
     }
+    #[inline]
+    fn accumulate_error(
+        &self,
+        y0: &Self,
+        y1: &Self,
+        tol: &crate::state::Tolerance<T>,
+        sum: &mut crate::state::ErrorSum<T>,
+    ) {
+        self.x_hat.accumulate_error(&y0.x_hat, &y1.x_hat, tol, sum);
+        self.theta_hat
+            .accumulate_error(&y0.theta_hat, &y1.theta_hat, tol, sum);
+        self.law.accumulate_error(&y0.law, &y1.law, tol, sum);
+    }
 }
 
 /// Where the Lyapunov weight P comes from.

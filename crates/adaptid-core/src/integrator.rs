@@ -1,7 +1,10 @@
-//! One-step explicit integrators over any [`OdeState`].
+//! One-step explicit integrators over any [`OdeState`], and the [`Solver`]
+//! interface that runs them (or the adaptive [`Dopri5`](crate::Dopri5)) over an interval.
 
-use crate::scalar::constant;
-use crate::{OdeState, Scalar};
+use core::ops::ControlFlow;
+
+use crate::scalar::{constant, to_f64};
+use crate::{Error, OdeState, Scalar};
 
 /// An explicit one-step method: advances `y` from `t` to `t + h` using the
 /// right-hand side `f(t, y)`.
@@ -138,5 +141,370 @@ impl<T: Scalar> Integrator<T> for Rk4 {
         out.axpy(third_h, &k3);
         out.axpy(sixth_h, &k4);
         out
+    }
+}
+
+/// Work done by an integration: accepted and rejected steps and right-hand-side
+/// evaluations.
+///
+/// ```
+/// use adaptid_core::{FixedStep, Rk4, Solver};
+/// use nalgebra::Vector1;
+/// let sol = FixedStep(Rk4).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.25, &mut ())?;
+/// assert_eq!(sol.statistics.steps, 4);
+/// assert_eq!(sol.statistics.rejected_steps, 0);
+/// assert_eq!(sol.statistics.rhs_evaluations, 16);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub struct Statistics {
+    /// Accepted integrator steps.
+    pub steps: usize,
+    /// Steps rejected by error control (always 0 for a fixed-step method).
+    pub rejected_steps: usize,
+    /// Evaluations of the right-hand side.
+    pub rhs_evaluations: usize,
+}
+
+/// Why an integration could not go on. Each variant carries the time reached;
+/// the state at that time is kept in the [`Solution`].
+///
+/// ```
+/// use adaptid_core::StepFailure;
+/// let f = StepFailure::StepSizeUnderflow { time: 1.5, step: 1e-20 };
+/// assert_eq!(f.time(), 1.5);
+/// assert!(f.to_string().contains("t = 1.5"));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum StepFailure {
+    /// A step from `time` produced a non-finite state (at any allowed step size,
+    /// for an adaptive method).
+    #[error("the state became non-finite in the step from t = {time}")]
+    NonFinite {
+        /// Time at the start of the failed step.
+        time: f64,
+    },
+    /// Error control asked for a step below the minimum step.
+    #[error("the step size fell to {step:e} at t = {time}, below the minimum")]
+    StepSizeUnderflow {
+        /// Time at which the step was attempted.
+        time: f64,
+        /// The step size error control asked for.
+        step: f64,
+    },
+    /// The number of attempted steps reached the limit.
+    #[error("{steps} steps were attempted by t = {time}, the limit")]
+    TooManySteps {
+        /// Time reached.
+        time: f64,
+        /// Steps attempted (accepted and rejected).
+        steps: usize,
+    },
+}
+
+impl StepFailure {
+    /// The time at which integration stopped.
+    pub fn time(&self) -> f64 {
+        match *self {
+            Self::NonFinite { time }
+            | Self::StepSizeUnderflow { time, .. }
+            | Self::TooManySteps { time, .. } => time,
+        }
+    }
+}
+
+/// How an integration ended.
+///
+/// ```
+/// use adaptid_core::{End, StepFailure};
+/// assert!(End::Reached.is_success());
+/// assert!(!End::Failed(StepFailure::NonFinite { time: 0.0 }).is_success());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum End {
+    /// The final time was reached.
+    Reached,
+    /// The [`Control`] asked to stop after an accepted step.
+    Stopped,
+    /// A step failed; the solution holds the last good state.
+    Failed(StepFailure),
+}
+
+impl End {
+    /// Whether the integration reached its final time or was stopped on request.
+    pub fn is_success(&self) -> bool {
+        !matches!(self, Self::Failed(_))
+    }
+}
+
+/// The result of [`Solver::solve`]: the last good time and state, how the run
+/// ended, and the work done.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution<T, S> {
+    /// The time reached.
+    pub t: T,
+    /// The state at `t`.
+    pub y: S,
+    /// How the integration ended.
+    pub end: End,
+    /// Steps and right-hand-side evaluations.
+    pub statistics: Statistics,
+}
+
+/// One accepted step, from `(t0, y0)` to `(t1, y1)`, as seen by a [`Control`].
+#[derive(Debug, Clone, Copy)]
+pub struct AcceptedStep<'a, T, S> {
+    /// 1 for the first step.
+    pub index: usize,
+    /// Time at the start of the step.
+    pub t0: T,
+    /// State at the start of the step.
+    pub y0: &'a S,
+    /// Time at the end of the step.
+    pub t1: T,
+    /// State at the end of the step.
+    pub y1: &'a S,
+}
+
+/// What a [`Solver`] reports to while it integrates, and how it is told where
+/// to produce output and when to stop. Every method has a default, and `()`
+/// is the control that wants nothing.
+///
+/// ```
+/// use adaptid_core::{AcceptedStep, Control, FixedStep, Heun, Solver};
+/// use core::ops::ControlFlow;
+/// use nalgebra::Vector1;
+/// /// Collects y at t = 0.3, 0.6, 0.9.
+/// struct Samples(Vec<(f64, f64)>);
+/// impl Control<f64, Vector1<f64>> for Samples {
+///     fn next_output(&mut self, after: f64) -> Option<f64> {
+///         [0.3, 0.6, 0.9].into_iter().find(|&t| t > after)
+///     }
+///     fn output(&mut self, t: f64, y: &Vector1<f64>) {
+///         self.0.push((t, y[0]));
+///     }
+///     fn accepted(&mut self, _: &AcceptedStep<'_, f64, Vector1<f64>>) -> ControlFlow<()> {
+///         ControlFlow::Continue(())
+///     }
+/// }
+/// let mut samples = Samples(Vec::new());
+/// // Steps of 0.25 are split so that the outputs fall on the requested times.
+/// let sol = FixedStep(Heun).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.25, &mut samples)?;
+/// assert_eq!(samples.0.iter().map(|s| s.0).collect::<Vec<_>>(), vec![0.3, 0.6, 0.9]);
+/// assert_eq!(sol.statistics.steps, 7);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+pub trait Control<T: Scalar, S> {
+    /// The first time strictly after `after` at which the state is wanted, if any.
+    /// Asked at the start and after each output; times beyond the final time are ignored.
+    fn next_output(&mut self, after: T) -> Option<T> {
+        let _ = after;
+        None
+    }
+    /// The state at a time returned by [`next_output`](Self::next_output), exactly.
+    fn output(&mut self, t: T, y: &S) {
+        let _ = (t, y);
+    }
+    /// Called after every accepted step, after the outputs it covers;
+    /// `Break` stops the integration there.
+    fn accepted(&mut self, step: &AcceptedStep<'_, T, S>) -> ControlFlow<()> {
+        let _ = step;
+        ControlFlow::Continue(())
+    }
+}
+
+impl<T: Scalar, S> Control<T, S> for () {}
+
+/// Integrates y' = f(t, y) from `t0` to `t_end`, reporting to a [`Control`].
+///
+/// Implemented by [`FixedStep`] (any [`Integrator`] at a fixed step) and by the
+/// adaptive [`Dopri5`](crate::Dopri5), so one harness drives both.
+///
+/// ```
+/// use adaptid_core::{Dopri5, End, FixedStep, Rk4, Solver};
+/// use nalgebra::Vector1;
+/// fn final_value<S: Solver<f64>>(mut solver: S) -> f64 {
+///     let sol = solver
+///         .solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.01, &mut ())
+///         .unwrap();
+///     assert_eq!(sol.end, End::Reached);
+///     sol.y[0]
+/// }
+/// let exact = (-1.0_f64).exp();
+/// assert!((final_value(FixedStep(Rk4)) - exact).abs() < 1e-10);
+/// assert!((final_value(Dopri5::new(1e-10, 1e-12)) - exact).abs() < 1e-9);
+/// ```
+pub trait Solver<T: Scalar> {
+    /// Whether the method chooses its own steps by error control.
+    fn is_adaptive(&self) -> bool;
+
+    /// Integrates from `(t0, y0)` to `t_end`. `step` is the step of a
+    /// fixed-step method; an adaptive method chooses its own and ignores it.
+    ///
+    /// A step that fails is not an `Err`: the [`Solution`] then ends in
+    /// [`End::Failed`] and holds the last good state.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a non-positive `step` (fixed-step) or
+    /// `t_end − t0`, or a bad setting of the method; [`Error::NonFinite`] for a
+    /// non-finite `t0` or `y0`.
+    fn solve<S, F, C>(
+        &mut self,
+        f: &mut F,
+        t0: T,
+        y0: &S,
+        t_end: T,
+        step: T,
+        control: &mut C,
+    ) -> Result<Solution<T, S>, Error>
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S) -> S,
+        C: Control<T, S>;
+}
+
+/// Checks that a scalar is finite and > 0.
+pub(crate) fn positive<T: Scalar>(name: &'static str, value: T) -> Result<(), Error> {
+    if value.is_finite() && value > T::zero() {
+        Ok(())
+    } else {
+        Err(Error::NotPositive {
+            name,
+            value: to_f64(value),
+        })
+    }
+}
+
+/// Checks the interval and the initial state shared by every solver.
+pub(crate) fn check_interval<T: Scalar, S: OdeState<Scalar = T>>(
+    t0: T,
+    y0: &S,
+    t_end: T,
+) -> Result<(), Error> {
+    if !t0.is_finite() {
+        return Err(Error::NonFinite {
+            name: "t0",
+            index: 0,
+        });
+    }
+    if !y0.all_finite() {
+        return Err(Error::NonFinite {
+            name: "y0",
+            index: 0,
+        });
+    }
+    positive("t_end − t0", t_end - t0)
+}
+
+/// An [`Integrator`] run at a fixed step: steps of exactly `step` on the grid
+/// t0 + k·step, the last one shortened to land on `t_end`, and a grid step
+/// split where the [`Control`] asks for output inside it.
+///
+/// ```
+/// use adaptid_core::{Euler, FixedStep, Solver};
+/// use nalgebra::Vector1;
+/// let sol = FixedStep(Euler).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 0.2, 0.1, &mut ())?;
+/// assert!((sol.y[0] - 0.81).abs() < 1e-15);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FixedStep<I>(pub I);
+
+impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
+    fn is_adaptive(&self) -> bool {
+        false
+    }
+
+    fn solve<S, F, C>(
+        &mut self,
+        f: &mut F,
+        t0: T,
+        y0: &S,
+        t_end: T,
+        step: T,
+        control: &mut C,
+    ) -> Result<Solution<T, S>, Error>
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S) -> S,
+        C: Control<T, S>,
+    {
+        positive("step", step)?;
+        check_interval(t0, y0, t_end)?;
+        // The tolerance keeps (t_end − t0)/step = 599999.9999… from adding a
+        // sliver step, and an output a rounding away from a grid point from
+        // splitting it.
+        let ratio = to_f64((t_end - t0) / step);
+        let grid_steps = (ratio - 1e-9 * ratio.max(1.0)).ceil().max(1.0) as usize;
+        let tol = step * constant::<T>(1e-9);
+        let mut evaluations = 0usize;
+        let mut rhs = |t: T, y: &S| {
+            evaluations += 1;
+            f(t, y)
+        };
+        let mut statistics = Statistics::default();
+        let (mut t, mut y) = (t0, y0.clone());
+        let mut k = 0usize;
+        let mut pending = control.next_output(t0).filter(|&o| o > t0 && o <= t_end);
+        let end = loop {
+            let grid = if k + 1 >= grid_steps {
+                t_end
+            } else {
+                t0 + step * constant::<T>((k + 1) as f64)
+            };
+            let (target, is_output) = match pending {
+                Some(o) if o <= grid + tol => {
+                    if o >= grid - tol {
+                        k += 1;
+                    }
+                    (o, true)
+                }
+                _ => {
+                    k += 1;
+                    (grid, false)
+                }
+            };
+            let next = self.0.step(&mut rhs, t, &y, target - t);
+            if !next.all_finite() {
+                break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
+            }
+            statistics.steps += 1;
+            if is_output {
+                control.output(target, &next);
+                pending = control
+                    .next_output(target)
+                    .filter(|&o| o > target && o <= t_end);
+            }
+            let flow = control.accepted(&AcceptedStep {
+                index: statistics.steps,
+                t0: t,
+                y0: &y,
+                t1: target,
+                y1: &next,
+            });
+            t = target;
+            y = next;
+            if flow.is_break() {
+                break End::Stopped;
+            }
+            if k >= grid_steps {
+                break End::Reached;
+            }
+            // An output a rounding past a step end is given that state, not a sliver step.
+            while let Some(o) = pending.filter(|&o| o <= t + tol && o < t_end) {
+                control.output(o, &y);
+                pending = control.next_output(o).filter(|&n| n > o && n <= t_end);
+            }
+        };
+        statistics.rhs_evaluations = evaluations;
+        Ok(Solution {
+            t,
+            y,
+            end,
+            statistics,
+        })
     }
 }

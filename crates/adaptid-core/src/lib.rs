@@ -44,6 +44,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod dopri5;
 pub mod error;
 pub mod excitation;
 pub mod identifier;
@@ -57,15 +58,17 @@ pub mod scalar;
 pub mod sim;
 pub mod state;
 
+pub use dopri5::Dopri5;
 pub use error::Error;
 pub use excitation::{Excitation, PerChannel, Signal, Sinusoid, SumOfSinusoids};
 pub use identifier::{IdentifierState, SeriesParallel, SeriesParallelBuilder};
-pub use integrator::{Euler, Heun, Integrator, Rk4};
+pub use integrator::{
+    AcceptedStep, Control, End, Euler, FixedStep, Heun, Integrator, Rk4, Solution, Solver,
+    Statistics, StepFailure,
+};
 pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
 pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
 pub use scalar::Scalar;
-pub use sim::{
-    NoObserver, Observer, Outcome, Record, Simulation, Statistics, Termination, Trajectory,
-};
+pub use sim::{NoObserver, Observer, Outcome, Record, Simulation, Termination, Trajectory};
 pub use state::{NoState, OdeState};

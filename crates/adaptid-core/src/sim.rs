@@ -1,4 +1,8 @@
-//! The simulator: plant + identifier + excitation, integrated together at a fixed step.
+//! The simulator: plant + identifier + excitation, integrated together by a
+//! fixed-step or an adaptive [`Solver`], with observers, stop conditions and a
+//! termination reason.
+
+use core::ops::ControlFlow;
 
 use nalgebra::SVector;
 
@@ -6,9 +10,12 @@ use crate::identifier::IdentifierState;
 use crate::lyapunov::{ensure_finite, ensure_positive};
 use crate::scalar::{constant, to_f64};
 use crate::{
-    AdaptiveLaw, Error, Excitation, Integrator, OdeState, Parameterisation, Plant, Rk4, Scalar,
-    SeriesParallel,
+    AcceptedStep, AdaptiveLaw, Control, End, Error, Excitation, FixedStep, Integrator,
+    Parameterisation, Plant, Rk4, Scalar, SeriesParallel, Solver, StepFailure,
 };
+
+/// The joint state the simulator integrates: (plant state x, identifier state).
+type Joint<T, const N: usize, const P: usize, L> = (SVector<T, N>, IdentifierState<T, N, P, L>);
 
 /// What the simulator reports at a recording instant.
 ///
@@ -42,9 +49,72 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Record<T, N, M, 
     }
 }
 
-/// Receives a [`Record`] at every recording instant of a simulation.
+/// What an observer is being notified of.
+///
+/// ```
+/// use adaptid_core::sim::Event;
+/// assert_ne!(Event::Record, Event::Step { index: 0 });
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Event {
+    /// A recording instant of the simulation: the start, every recording
+    /// interval (every step when none is set) and the end.
+    Record,
+    /// The end of accepted step `index`; index 0 is the initial state.
+    Step {
+        /// 0 for the initial state, then 1, 2, … for each accepted step.
+        index: usize,
+    },
+    /// A time some observer asked for through [`Observer::next_time`].
+    Time,
+}
+
+/// The [`Record`] of one event, built only if an observer asks for it, so an
+/// observer that fires rarely costs nothing on the other steps.
+///
+/// ```
+/// use adaptid_core::{sim::LazyRecord, Record};
+/// use nalgebra::{Vector1, Vector2};
+/// let make = || Record { t: 0.5, x: Vector2::<f64>::zeros(), x_hat: Vector2::zeros(),
+///                        u: Vector1::zeros(), theta_hat: Vector2::zeros(), lyapunov: None };
+/// let mut lazy = LazyRecord::new(0.5, &make);
+/// assert_eq!(lazy.time(), 0.5);
+/// assert_eq!(lazy.get().t, 0.5);
+/// ```
+pub struct LazyRecord<'a, T: Scalar, const N: usize, const M: usize, const P: usize> {
+    t: T,
+    make: &'a dyn Fn() -> Record<T, N, M, P>,
+    cache: Option<Record<T, N, M, P>>,
+}
+
+impl<'a, T: Scalar, const N: usize, const M: usize, const P: usize> LazyRecord<'a, T, N, M, P> {
+    /// A record at time `t` that `make` builds on first use.
+    pub fn new(t: T, make: &'a dyn Fn() -> Record<T, N, M, P>) -> Self {
+        Self {
+            t,
+            make,
+            cache: None,
+        }
+    }
+
+    /// The time of the record, without building it.
+    pub fn time(&self) -> T {
+        self.t
+    }
+
+    /// The record, built once.
+    pub fn get(&mut self) -> &Record<T, N, M, P> {
+        let make = self.make;
+        self.cache.get_or_insert_with(make)
+    }
+}
+
+/// Receives [`Record`]s from a simulation.
 ///
 /// Any `FnMut(&Record)` closure is an observer, and so is a pair of observers.
+/// By default an observer sees the recording instants; [`Fired`] gives it a
+/// different firing mode (every step, every n-th step, at given times).
 ///
 /// ```
 /// use adaptid_core::{Observer, Record};
@@ -57,8 +127,24 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Record<T, N, M, 
 /// assert_eq!(times, vec![0.5]);
 /// ```
 pub trait Observer<T: Scalar, const N: usize, const M: usize, const P: usize> {
-    /// Called with the record of one recording instant.
+    /// Called with the record of an event this observer fires on.
     fn observe(&mut self, record: &Record<T, N, M, P>);
+
+    /// Called by the simulator at every event; the default passes the records
+    /// of [`Event::Record`] to [`observe`](Self::observe).
+    fn notify(&mut self, event: Event, record: &mut LazyRecord<'_, T, N, M, P>) {
+        if event == Event::Record {
+            self.observe(record.get());
+        }
+    }
+
+    /// The first time strictly after `after` at which this observer wants a
+    /// record ([`Event::Time`]); none by default. The simulator lands a
+    /// fixed step there, or uses the adaptive method's dense output.
+    fn next_time(&self, after: T) -> Option<T> {
+        let _ = after;
+        None
+    }
 }
 
 impl<T: Scalar, F: FnMut(&Record<T, N, M, P>), const N: usize, const M: usize, const P: usize>
@@ -66,6 +152,15 @@ impl<T: Scalar, F: FnMut(&Record<T, N, M, P>), const N: usize, const M: usize, c
 {
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         self(record)
+    }
+}
+
+/// The earlier of two optional times.
+fn earliest<T: Scalar>(a: Option<T>, b: Option<T>) -> Option<T> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, None) => a,
+        (None, b) => b,
     }
 }
 
@@ -79,6 +174,13 @@ where
         self.0.observe(record);
         self.1.observe(record);
     }
+    fn notify(&mut self, event: Event, record: &mut LazyRecord<'_, T, N, M, P>) {
+        self.0.notify(event, record);
+        self.1.notify(event, record);
+    }
+    fn next_time(&self, after: T) -> Option<T> {
+        earliest(self.0.next_time(after), self.1.next_time(after))
+    }
 }
 
 /// An observer that ignores every record.
@@ -89,6 +191,136 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M
     for NoObserver
 {
     fn observe(&mut self, _: &Record<T, N, M, P>) {}
+    fn notify(&mut self, _: Event, _: &mut LazyRecord<'_, T, N, M, P>) {}
+}
+
+/// When a [`Fired`] observer is called.
+///
+/// ```
+/// use adaptid_core::sim::Firing;
+/// let at: Firing<f64> = Firing::AtTimes(vec![0.5, 1.5]);
+/// assert_ne!(at, Firing::EveryStep);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Firing<T> {
+    /// At the simulation's recording instants (what a plain observer does).
+    Records,
+    /// After every accepted step, and at the initial state.
+    EveryStep,
+    /// After every n-th accepted step (n ≥ 1), and at the initial state.
+    EveryNthStep(usize),
+    /// At the given times, exactly (sorted and deduplicated when built).
+    AtTimes(Vec<T>),
+}
+
+/// An observer with its own [`Firing`] mode.
+///
+/// ```
+/// use adaptid_core::*;
+/// use adaptid_core::sim::{Fired, Firing};
+/// use nalgebra::{Matrix2, Matrix2x1};
+/// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+/// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?,
+///                                  Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+/// let mut tenth = Vec::new();
+/// let mut at = Vec::new();
+/// let mut observers = (
+///     Fired::new(Firing::EveryNthStep(10), |r: &Record<f64, 2, 1, 4>| tenth.push(r.t))?,
+///     Fired::new(Firing::AtTimes(vec![0.25, 0.333]), |r: &Record<f64, 2, 1, 4>| at.push(r.t))?,
+/// );
+/// Simulation::new(LinearPlant::new(a, b)?, PerChannel([Sinusoid::new(1.0, 1.0)]), id)
+///     .dt(0.01).t_end(1.0)
+///     .run_observed(&mut observers)?;
+/// drop(observers);
+/// // The grid step across 0.333 is split in two, so there are 101 steps:
+/// // t = 0, then steps 10, 20, …, 100.
+/// assert_eq!(tenth.len(), 11);
+/// assert_eq!(at, vec![0.25, 0.333]);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fired<O, T> {
+    observer: O,
+    firing: Firing<T>,
+}
+
+impl<O, T: Scalar> Fired<O, T> {
+    /// `observer`, called as `firing` says (its own firing, if any, is replaced).
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for `EveryNthStep(0)`; [`Error::NonFinite`] for a
+    /// non-finite time in `AtTimes`, naming its position.
+    pub fn new(firing: Firing<T>, observer: O) -> Result<Self, Error> {
+        let firing = match firing {
+            Firing::EveryNthStep(0) => {
+                return Err(Error::NotPositive {
+                    name: "observer step interval n",
+                    value: 0.0,
+                })
+            }
+            Firing::AtTimes(mut times) => {
+                if let Some(index) = times.iter().position(|t| !t.is_finite()) {
+                    return Err(Error::NonFinite {
+                        name: "observer times",
+                        index,
+                    });
+                }
+                times.sort_by(|a, b| a.partial_cmp(b).unwrap_or(core::cmp::Ordering::Equal));
+                times.dedup();
+                Firing::AtTimes(times)
+            }
+            other => other,
+        };
+        Ok(Self { observer, firing })
+    }
+
+    /// The firing mode.
+    pub fn firing(&self) -> &Firing<T> {
+        &self.firing
+    }
+
+    /// The wrapped observer.
+    pub fn observer(&self) -> &O {
+        &self.observer
+    }
+
+    /// Unwraps the observer.
+    pub fn into_inner(self) -> O {
+        self.observer
+    }
+}
+
+impl<T: Scalar, O, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
+    for Fired<O, T>
+where
+    O: Observer<T, N, M, P>,
+{
+    fn observe(&mut self, record: &Record<T, N, M, P>) {
+        self.observer.observe(record);
+    }
+    fn notify(&mut self, event: Event, record: &mut LazyRecord<'_, T, N, M, P>) {
+        let fires = match (&self.firing, event) {
+            (Firing::Records, Event::Record) | (Firing::EveryStep, Event::Step { .. }) => true,
+            (Firing::EveryNthStep(n), Event::Step { index }) => index % n == 0,
+            (Firing::AtTimes(times), Event::Time) => {
+                let t = record.time();
+                times
+                    .binary_search_by(|p| p.partial_cmp(&t).unwrap_or(core::cmp::Ordering::Less))
+                    .is_ok()
+            }
+            _ => false,
+        };
+        if fires {
+            self.observer.observe(record.get());
+        }
+    }
+    fn next_time(&self, after: T) -> Option<T> {
+        match &self.firing {
+            Firing::AtTimes(times) => times.get(times.partition_point(|&t| t <= after)).copied(),
+            _ => None,
+        }
+    }
 }
 
 /// The recorded trajectories of a simulation, one [`Record`] per recording instant.
@@ -123,16 +355,27 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Trajectory<T, N,
     }
 }
 
-/// Work done by a simulation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Statistics {
-    /// Integrator steps taken.
-    pub steps: usize,
-    /// Evaluations of the joint right-hand side (plant + identifier).
-    pub rhs_evaluations: usize,
+pub use crate::integrator::Statistics;
+
+/// Which quantity broke a divergence bound.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Bounded {
+    /// The parameter estimate, max |θ̂ᵢ|.
+    Estimate,
+    /// The state error, max |εᵢ|.
+    StateError,
 }
 
 /// Why a simulation stopped.
+///
+/// ```
+/// use adaptid_core::Termination;
+/// assert!(!Termination::Completed.is_failure());
+/// assert!(!Termination::Converged { time: 3.0 }.is_failure());
+/// assert!(Termination::Diverged { time: 3.0 }.is_failure());
+/// assert_eq!(Termination::Diverged { time: 3.0 }.time(), Some(3.0));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
 pub enum Termination {
@@ -143,6 +386,67 @@ pub enum Termination {
         /// Time at the start of the failed step.
         time: f64,
     },
+    /// The estimate stopped moving: max |θ̂̇ᵢ| stayed at or below the rate of
+    /// [`Simulation::stop_when_converged`] for its whole window.
+    Converged {
+        /// The time the window was completed.
+        time: f64,
+    },
+    /// A divergence bound of [`Simulation::bound_estimate`] or
+    /// [`Simulation::bound_state_error`] was exceeded; the state that exceeded
+    /// it is the final state.
+    BoundExceeded {
+        /// Time of the step end at which it was exceeded.
+        time: f64,
+        /// Which quantity.
+        quantity: Bounded,
+        /// Its value, max |·ᵢ|.
+        value: f64,
+    },
+    /// The adaptive method's step fell below its minimum.
+    StepSizeUnderflow {
+        /// Time reached.
+        time: f64,
+        /// The step that was asked for.
+        step: f64,
+    },
+    /// The adaptive method attempted its maximum number of steps.
+    TooManySteps {
+        /// Time reached.
+        time: f64,
+        /// Steps attempted.
+        steps: usize,
+    },
+}
+
+impl Termination {
+    /// Whether the run stopped on a fault (divergence, a bound, a step failure)
+    /// rather than at the final time or on convergence.
+    pub fn is_failure(&self) -> bool {
+        !matches!(self, Self::Completed | Self::Converged { .. })
+    }
+
+    /// The time at which the run stopped early, if it did.
+    pub fn time(&self) -> Option<f64> {
+        match *self {
+            Self::Completed => None,
+            Self::Diverged { time }
+            | Self::Converged { time }
+            | Self::BoundExceeded { time, .. }
+            | Self::StepSizeUnderflow { time, .. }
+            | Self::TooManySteps { time, .. } => Some(time),
+        }
+    }
+}
+
+impl From<StepFailure> for Termination {
+    fn from(failure: StepFailure) -> Self {
+        match failure {
+            StepFailure::NonFinite { time } => Self::Diverged { time },
+            StepFailure::StepSizeUnderflow { time, step } => Self::StepSizeUnderflow { time, step },
+            StepFailure::TooManySteps { time, steps } => Self::TooManySteps { time, steps },
+        }
+    }
 }
 
 /// The result of [`Simulation::run`]: what was recorded, the final states, the
@@ -155,7 +459,7 @@ where
 {
     /// The recorded trajectories.
     pub trajectory: Trajectory<T, N, M, P>,
-    /// Steps and right-hand-side evaluations.
+    /// Steps, rejected steps and right-hand-side evaluations.
     pub statistics: Statistics,
     /// Why the run stopped.
     pub termination: Termination,
@@ -167,10 +471,23 @@ where
     pub identifier: SeriesParallel<T, Par, Law, N, M, P>,
 }
 
-/// Runs a plant, an identifier and an excitation together with one integrator
-/// over [0, T] at a fixed step, recording at a chosen interval.
+/// Stop conditions beyond the final time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stops<T> {
+    /// (rate, window) of [`Simulation::stop_when_converged`].
+    convergence: Option<(T, T)>,
+    estimate_bound: Option<T>,
+    error_bound: Option<T>,
+}
+
+/// Runs a plant, an identifier and an excitation together over [0, T] with
+/// one [`Solver`], recording at a chosen interval.
 ///
-/// Defaults: [`Rk4`], `dt = 1e-3`, `t_end = 1`, a record every step, x(0) = 0.
+/// Defaults: [`Rk4`] at a fixed `dt = 1e-3`, `t_end = 1`, a record every step,
+/// x(0) = 0, no stop condition but the final time. [`integrator`](Self::integrator)
+/// picks another fixed-step method, [`solver`](Self::solver) an adaptive one
+/// such as [`Dopri5`](crate::Dopri5), whose dense output puts the records on the
+/// requested times without shortening its steps.
 ///
 /// ```
 /// use adaptid_core::*;
@@ -181,14 +498,21 @@ where
 /// let law = Lyapunov::new(AdaptationGain::scalar(10.0)?);
 /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par, law).build()?;
 /// let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
-/// let out = Simulation::new(plant, u, id)
+/// let sim = Simulation::new(plant, u, id)
 ///     .dt(1e-2).t_end(5.0).record_every(0.5)
-///     .true_parameters(FullMatrix::<f64, 2, 1, 4>::encode(&a))
-///     .run()?;
+///     .true_parameters(FullMatrix::<f64, 2, 1, 4>::encode(&a));
+/// let out = sim.clone().run()?;
 /// assert_eq!(out.trajectory.len(), 11); // t = 0, 0.5, …, 5
 /// assert_eq!(out.statistics.rhs_evaluations, 4 * out.statistics.steps);
 /// let v: Vec<f64> = out.trajectory.records.iter().map(|r| r.lyapunov.unwrap()).collect();
 /// assert!(v.last().unwrap() < &v[0]); // V decreases
+/// // The same run with error control: records on the same times, fewer steps.
+/// let adaptive = sim.solver(Dopri5::new(1e-9, 1e-12)).run()?;
+/// assert_eq!(adaptive.trajectory.len(), 11);
+/// assert!(adaptive.statistics.steps < out.statistics.steps);
+/// let (r, s) = (&out.trajectory.records[7], &adaptive.trajectory.records[7]);
+/// assert_eq!(r.t, s.t);
+/// assert!((r.theta_hat - s.theta_hat).amax() < 1e-6);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone)]
@@ -206,10 +530,11 @@ where
     record_interval: Option<T>,
     x0: SVector<T, N>,
     theta: Option<SVector<T, P>>,
+    stops: Stops<T>,
 }
 
 impl<T, Pl, Ex, Par, Law, const N: usize, const M: usize, const P: usize>
-    Simulation<T, Pl, Ex, Par, Law, Rk4, N, M, P>
+    Simulation<T, Pl, Ex, Par, Law, FixedStep<Rk4>, N, M, P>
 where
     T: Scalar,
     Pl: Plant<T, N, M>,
@@ -227,12 +552,17 @@ where
             plant,
             excitation,
             identifier,
-            integrator: Rk4,
+            integrator: FixedStep(Rk4),
             dt: constant(1e-3),
             t_end: T::one(),
             record_interval: None,
             x0: SVector::zeros(),
             theta: None,
+            stops: Stops {
+                convergence: None,
+                estimate_bound: None,
+                error_bound: None,
+            },
         }
     }
 }
@@ -245,27 +575,34 @@ where
     Ex: Excitation<T, M>,
     Par: Parameterisation<T, N, M, P>,
     Law: AdaptiveLaw<T, N, M, P>,
-    I: Integrator<T>,
+    I: Solver<T>,
 {
-    /// The integrator to use.
+    /// A fixed-step integrator to use, at step [`dt`](Self::dt).
     pub fn integrator<J: Integrator<T>>(
         self,
         integrator: J,
-    ) -> Simulation<T, Pl, Ex, Par, Law, J, N, M, P> {
+    ) -> Simulation<T, Pl, Ex, Par, Law, FixedStep<J>, N, M, P> {
+        self.solver(FixedStep(integrator))
+    }
+
+    /// Any [`Solver`]: a [`FixedStep`] method or an adaptive one such as
+    /// [`Dopri5`](crate::Dopri5) (which ignores [`dt`](Self::dt)).
+    pub fn solver<J: Solver<T>>(self, solver: J) -> Simulation<T, Pl, Ex, Par, Law, J, N, M, P> {
         Simulation {
             plant: self.plant,
             excitation: self.excitation,
             identifier: self.identifier,
-            integrator,
+            integrator: solver,
             dt: self.dt,
             t_end: self.t_end,
             record_interval: self.record_interval,
             x0: self.x0,
             theta: self.theta,
+            stops: self.stops,
         }
     }
 
-    /// The fixed step (> 0).
+    /// The fixed step (> 0) of a fixed-step method.
     pub fn dt(mut self, dt: T) -> Self {
         self.dt = dt;
         self
@@ -277,8 +614,10 @@ where
         self
     }
 
-    /// Record every `interval` time units (rounded to a whole number of steps,
-    /// at least one), plus the final instant. By default every step is recorded.
+    /// Record every `interval` time units, plus the final instant. With a
+    /// fixed-step method the interval is rounded to a whole number of steps (at
+    /// least one); an adaptive method records at exact multiples of it through
+    /// its dense output. By default every step is recorded.
     pub fn record_every(mut self, interval: T) -> Self {
         self.record_interval = Some(interval);
         self
@@ -296,18 +635,38 @@ where
         self
     }
 
+    /// Stop with [`Termination::Converged`] once max |θ̂̇ᵢ| (measured as
+    /// |Δθ̂ᵢ|/h over each step) has stayed at or below `rate` for `window`
+    /// time units (both > 0).
+    pub fn stop_when_converged(mut self, rate: T, window: T) -> Self {
+        self.stops.convergence = Some((rate, window));
+        self
+    }
+
+    /// Stop with [`Termination::BoundExceeded`] when max |θ̂ᵢ| exceeds `bound` (> 0).
+    pub fn bound_estimate(mut self, bound: T) -> Self {
+        self.stops.estimate_bound = Some(bound);
+        self
+    }
+
+    /// Stop with [`Termination::BoundExceeded`] when max |εᵢ| exceeds `bound` (> 0).
+    pub fn bound_state_error(mut self, bound: T) -> Self {
+        self.stops.error_bound = Some(bound);
+        self
+    }
+
     /// Runs the simulation, recording into the returned trajectory.
     ///
     /// # Errors
-    /// [`Error::NotPositive`] for a bad `dt`, `t_end` or recording interval;
-    /// [`Error::NonFinite`] for a non-finite x(0) or θ. A run that diverges is
-    /// not an error: it returns [`Termination::Diverged`] with all records up to
-    /// the last finite state.
+    /// [`Error::NotPositive`] for a bad `dt`, `t_end`, recording interval, stop
+    /// condition or solver setting; [`Error::NonFinite`] for a non-finite x(0)
+    /// or θ. A run that diverges or whose steps fail is not an error: it
+    /// returns the [`Termination`] with all records up to the last good state.
     pub fn run(self) -> Result<Outcome<T, Par, Law, N, M, P>, Error> {
         self.run_with(&mut NoObserver)
     }
 
-    /// Like [`run`](Self::run), also passing every record to `observer`.
+    /// Like [`run`](Self::run), also passing records to `observer`.
     ///
     /// # Errors
     /// As for [`run`](Self::run).
@@ -316,22 +675,12 @@ where
         observer: &mut O,
     ) -> Result<Outcome<T, Par, Law, N, M, P>, Error> {
         let mut trajectory = Trajectory::default();
-        let mut this = self;
-        let (statistics, termination, final_time, final_x, state) =
-            this.integrate(&mut Tee(&mut trajectory, observer))?;
-        let mut identifier = this.identifier;
-        identifier.set_state(state)?;
-        Ok(Outcome {
-            trajectory,
-            statistics,
-            termination,
-            final_time,
-            final_plant_state: final_x,
-            identifier,
-        })
+        let mut outcome = self.run_observed(&mut Tee(&mut trajectory, observer))?;
+        outcome.trajectory = trajectory;
+        Ok(outcome)
     }
 
-    /// Runs without keeping a trajectory, passing every record to `observer` only.
+    /// Runs without keeping a trajectory, passing records to `observer` only.
     ///
     /// # Errors
     /// As for [`run`](Self::run).
@@ -353,6 +702,29 @@ where
         })
     }
 
+    fn validate(&self) -> Result<(), Error> {
+        ensure_positive("dt", self.dt)?;
+        ensure_positive("t_end", self.t_end)?;
+        ensure_finite("x(0)", &self.x0)?;
+        if let Some(theta) = &self.theta {
+            ensure_finite("θ", theta)?;
+        }
+        if let Some(interval) = self.record_interval {
+            ensure_positive("record interval", interval)?;
+        }
+        if let Some((rate, window)) = self.stops.convergence {
+            ensure_positive("convergence rate", rate)?;
+            ensure_positive("convergence window", window)?;
+        }
+        if let Some(bound) = self.stops.estimate_bound {
+            ensure_positive("estimate bound", bound)?;
+        }
+        if let Some(bound) = self.stops.error_bound {
+            ensure_positive("state error bound", bound)?;
+        }
+        Ok(())
+    }
+
     #[allow(clippy::type_complexity)]
     fn integrate<O: Observer<T, N, M, P>>(
         &mut self,
@@ -367,34 +739,18 @@ where
         ),
         Error,
     > {
-        ensure_positive("dt", self.dt)?;
-        ensure_positive("t_end", self.t_end)?;
-        ensure_finite("x(0)", &self.x0)?;
-        if let Some(theta) = &self.theta {
-            ensure_finite("θ", theta)?;
-        }
-        let every = match self.record_interval {
-            Some(interval) => {
-                ensure_positive("record interval", interval)?;
+        self.validate()?;
+        // Recording instants: base·(multiple·j). A fixed step records on its own
+        // grid (dt·k, so the two never disagree by a rounding); an adaptive
+        // method at exact multiples of the interval.
+        let spacing = self.record_interval.map(|interval| {
+            if self.integrator.is_adaptive() {
+                (interval, 1usize)
+            } else {
                 let ratio = to_f64(interval / self.dt).round();
-                if ratio >= 1.0 {
-                    ratio as usize
-                } else {
-                    1
-                }
+                (self.dt, if ratio >= 1.0 { ratio as usize } else { 1 })
             }
-            None => 1,
-        };
-        // Steps of exactly dt, the last one shortened to land on t_end; the
-        // tolerance keeps t_end/dt = 599999.9999… from adding a sliver step.
-        let ratio = to_f64(self.t_end / self.dt);
-        let steps = (ratio - 1e-9 * ratio.max(1.0)).ceil().max(1.0) as usize;
-
-        let mut integrator_evals = 0usize;
-        let mut y = (self.x0, self.identifier.state().clone());
-        let mut time = T::zero();
-        let mut statistics = Statistics::default();
-        let mut termination = Termination::Completed;
+        });
         let Self {
             plant,
             excitation,
@@ -403,61 +759,188 @@ where
             theta,
             dt,
             t_end,
+            x0,
+            stops,
             ..
         } = self;
         let (dt, t_end) = (*dt, *t_end);
         let (plant, excitation, identifier, theta) = (&*plant, &*excitation, &*identifier, &*theta);
-        let emit =
-            |observer: &mut O, t: T, y: &(SVector<T, N>, IdentifierState<T, N, P, Law::State>)| {
-                let lyapunov = theta
-                    .as_ref()
-                    .and_then(|theta| identifier.lyapunov_at(&y.0, &y.1, theta));
-                observer.observe(&Record {
-                    t,
-                    x: y.0,
-                    x_hat: y.1.x_hat,
-                    u: excitation.input(t),
-                    theta_hat: y.1.theta_hat,
-                    lyapunov,
-                });
-            };
-        emit(observer, time, &y);
-        for k in 0..steps {
-            let t_next = if k + 1 == steps {
-                t_end
-            } else {
-                dt * constant::<T>((k + 1) as f64)
-            };
-            let h = t_next - time;
-            let next = integrator.step(
-                &mut |t, s: &(SVector<T, N>, IdentifierState<T, N, P, Law::State>)| {
-                    integrator_evals += 1;
-                    let u = excitation.input(t);
-                    (
-                        plant.derivative(t, &s.0, &u),
-                        identifier.rates(&s.0, &u, &s.1),
-                    )
-                },
-                time,
-                &y,
-                h,
-            );
-            if !next.all_finite() {
-                termination = Termination::Diverged { time: to_f64(time) };
-                if k % every != 0 {
-                    emit(observer, time, &y);
-                }
-                break;
+        let make_record = |t: T, y: &Joint<T, N, P, Law::State>| Record {
+            t,
+            x: y.0,
+            x_hat: y.1.x_hat,
+            u: excitation.input(t),
+            theta_hat: y.1.theta_hat,
+            lyapunov: theta
+                .as_ref()
+                .and_then(|theta| identifier.lyapunov_at(&y.0, &y.1, theta)),
+        };
+        let y0: Joint<T, N, P, Law::State> = (*x0, identifier.state().clone());
+        let mut control = SimControl {
+            observer,
+            make_record: &make_record,
+            spacing,
+            t_end,
+            stops: *stops,
+            pending_record: None,
+            pending_time: None,
+            last_record: None,
+            quiet_since: None,
+            stop: None,
+        };
+        control.emit(Event::Record, T::zero(), &y0);
+        control.emit(Event::Step { index: 0 }, T::zero(), &y0);
+        let mut rhs = |t: T, s: &Joint<T, N, P, Law::State>| {
+            let u = excitation.input(t);
+            (
+                plant.derivative(t, &s.0, &u),
+                identifier.rates(&s.0, &u, &s.1),
+            )
+        };
+        let solution = integrator.solve(&mut rhs, T::zero(), &y0, t_end, dt, &mut control)?;
+        let termination = match solution.end {
+            End::Failed(failure) => failure.into(),
+            End::Stopped => control.stop.unwrap_or(Termination::Completed),
+            _ => Termination::Completed,
+        };
+        if control.last_record != Some(solution.t) {
+            control.emit(Event::Record, solution.t, &solution.y);
+        }
+        let (x, state) = solution.y;
+        Ok((solution.statistics, termination, solution.t, x, state))
+    }
+}
+
+/// The simulator's [`Control`]: records, observer events and stop conditions.
+struct SimControl<'a, T: Scalar, O, R, const N: usize, const M: usize, const P: usize> {
+    observer: &'a mut O,
+    make_record: &'a R,
+    /// (base, multiple) of the recording instants; `None`: every step.
+    spacing: Option<(T, usize)>,
+    t_end: T,
+    stops: Stops<T>,
+    pending_record: Option<T>,
+    pending_time: Option<T>,
+    last_record: Option<T>,
+    quiet_since: Option<T>,
+    stop: Option<Termination>,
+}
+
+impl<T, O, R, const N: usize, const M: usize, const P: usize> SimControl<'_, T, O, R, N, M, P>
+where
+    T: Scalar,
+{
+    fn emit<L>(&mut self, event: Event, t: T, y: &Joint<T, N, P, L>)
+    where
+        O: Observer<T, N, M, P>,
+        R: Fn(T, &Joint<T, N, P, L>) -> Record<T, N, M, P>,
+    {
+        let make = || (self.make_record)(t, y);
+        self.observer.notify(event, &mut LazyRecord::new(t, &make));
+        if event == Event::Record {
+            self.last_record = Some(t);
+        }
+    }
+
+    /// The first recording instant strictly after `after` and clear of t_end
+    /// (the final instant is recorded on its own).
+    fn next_record(&self, after: T) -> Option<T> {
+        let (base, multiple) = self.spacing?;
+        let at = |j: usize| base * constant::<T>((j * multiple) as f64);
+        let period = base * constant::<T>(multiple as f64);
+        let mut j = (to_f64(after / period).floor().max(0.0) as usize) + 1;
+        while j > 1 && at(j - 1) > after {
+            j -= 1;
+        }
+        while at(j) <= after {
+            j += 1;
+        }
+        let t = at(j);
+        (t < self.t_end - period * constant::<T>(1e-9)).then_some(t)
+    }
+}
+
+impl<T, O, R, L, const N: usize, const M: usize, const P: usize> Control<T, Joint<T, N, P, L>>
+    for SimControl<'_, T, O, R, N, M, P>
+where
+    T: Scalar,
+    L: crate::OdeState<Scalar = T>,
+    O: Observer<T, N, M, P>,
+    R: Fn(T, &Joint<T, N, P, L>) -> Record<T, N, M, P>,
+{
+    fn next_output(&mut self, after: T) -> Option<T> {
+        let record = self.next_record(after);
+        let time = self.observer.next_time(after).filter(|&t| t > after);
+        // An observer's time a rounding away from a recording instant is the
+        // same output, so a fixed step is not split into a sliver.
+        let (record, time) = match (record, time) {
+            (Some(r), Some(o)) if (r - o).abs() <= (r.abs() + o.abs()) * constant::<T>(1e-12) => {
+                let t = r.min(o);
+                (Some(t), Some(t))
             }
-            y = next;
-            time = t_next;
-            statistics.steps += 1;
-            if (k + 1) % every == 0 || k + 1 == steps {
-                emit(observer, time, &y);
+            pair => pair,
+        };
+        self.pending_record = record;
+        self.pending_time = time;
+        earliest(record, time)
+    }
+
+    fn output(&mut self, t: T, y: &Joint<T, N, P, L>) {
+        if self.pending_record == Some(t) {
+            self.emit(Event::Record, t, y);
+        }
+        if self.pending_time == Some(t) {
+            self.emit(Event::Time, t, y);
+        }
+    }
+
+    fn accepted(&mut self, step: &AcceptedStep<'_, T, Joint<T, N, P, L>>) -> ControlFlow<()> {
+        let (t1, y1) = (step.t1, step.y1);
+        self.emit(Event::Step { index: step.index }, t1, y1);
+        if self.spacing.is_none() {
+            self.emit(Event::Record, t1, y1);
+        }
+        if let Some(bound) = self.stops.estimate_bound {
+            let value = y1.1.theta_hat.amax();
+            if value > bound {
+                return self.halt(Termination::BoundExceeded {
+                    time: to_f64(t1),
+                    quantity: Bounded::Estimate,
+                    value: to_f64(value),
+                });
             }
         }
-        statistics.rhs_evaluations = integrator_evals;
-        Ok((statistics, termination, time, y.0, y.1))
+        if let Some(bound) = self.stops.error_bound {
+            let value = (y1.0 - y1.1.x_hat).amax();
+            if value > bound {
+                return self.halt(Termination::BoundExceeded {
+                    time: to_f64(t1),
+                    quantity: Bounded::StateError,
+                    value: to_f64(value),
+                });
+            }
+        }
+        if let Some((rate, window)) = self.stops.convergence {
+            let moved = (y1.1.theta_hat - step.y0.1.theta_hat).amax() / (t1 - step.t0);
+            if moved <= rate {
+                let since = *self.quiet_since.get_or_insert(step.t0);
+                if t1 - since >= window {
+                    return self.halt(Termination::Converged { time: to_f64(t1) });
+                }
+            } else {
+                self.quiet_since = None;
+            }
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+impl<T: Scalar, O, R, const N: usize, const M: usize, const P: usize>
+    SimControl<'_, T, O, R, N, M, P>
+{
+    fn halt(&mut self, termination: Termination) -> ControlFlow<()> {
+        self.stop = Some(termination);
+        ControlFlow::Break(())
     }
 }
 
@@ -469,7 +952,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M
     }
 }
 
-/// Sends each record to two observers borrowed for one run.
+/// Sends each event to two observers borrowed for one run.
 struct Tee<'a, A, B>(&'a mut A, &'a mut B);
 
 impl<T: Scalar, A, B, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
@@ -481,5 +964,12 @@ where
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         self.0.observe(record);
         self.1.observe(record);
+    }
+    fn notify(&mut self, event: Event, record: &mut LazyRecord<'_, T, N, M, P>) {
+        self.0.notify(event, record);
+        self.1.notify(event, record);
+    }
+    fn next_time(&self, after: T) -> Option<T> {
+        earliest(self.0.next_time(after), self.1.next_time(after))
     }
 }

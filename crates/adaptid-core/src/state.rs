@@ -27,6 +27,110 @@ pub trait OdeState: Clone + core::fmt::Debug {
     fn axpy(&mut self, a: Self::Scalar, x: &Self);
     /// Whether every component is finite (neither NaN nor infinite).
     fn all_finite(&self) -> bool;
+
+    /// `a·self` as a new state, built from [`axpy`](Self::axpy) alone
+    /// (`self + (a − 1)·self`), so implementors need not write it.
+    ///
+    /// ```
+    /// use adaptid_core::OdeState;
+    /// use nalgebra::Vector2;
+    /// assert_eq!(Vector2::new(1.0, -2.0).scaled(3.0), Vector2::new(3.0, -6.0));
+    /// ```
+    #[inline]
+    fn scaled(&self, a: Self::Scalar) -> Self {
+        let mut out = self.clone();
+        out.axpy(a - <Self::Scalar as num_traits::One>::one(), self);
+        out
+    }
+
+    /// Adds Σᵢ (selfᵢ / scᵢ)² over this state's components to `sum`, with the
+    /// error-control scale scᵢ = atol + rtol·max(|y0ᵢ|, |y1ᵢ|) (Hairer, Nørsett
+    /// and Wanner, *Solving ODEs I*, §II.4). Adaptive methods measure their
+    /// local error estimate `self` with it.
+    ///
+    /// The default measures nothing, which leaves a state that does not
+    /// override it out of the error control: every state of this crate
+    /// overrides it, and a custom law state should too.
+    ///
+    /// ```
+    /// use adaptid_core::{state::{ErrorSum, Tolerance}, OdeState};
+    /// use nalgebra::Vector2;
+    /// let tol = Tolerance { rtol: 0.0, atol: 0.5 };
+    /// let mut sum = ErrorSum::default();
+    /// let y = Vector2::new(1.0, 1.0);
+    /// Vector2::new(1.0, 0.0).accumulate_error(&y, &y, &tol, &mut sum);
+    /// assert_eq!((sum.sum_sq, sum.components), (4.0, 2));
+    /// assert_eq!(sum.rms(), 2.0_f64.sqrt());
+    /// ```
+    #[inline]
+    fn accumulate_error(
+        &self,
+        y0: &Self,
+        y1: &Self,
+        tol: &Tolerance<Self::Scalar>,
+        sum: &mut ErrorSum<Self::Scalar>,
+    ) {
+        let _ = (y0, y1, tol, sum);
+    }
+}
+
+/// Relative and absolute tolerances of an adaptive method's error control.
+///
+/// ```
+/// use adaptid_core::state::Tolerance;
+/// let tol = Tolerance { rtol: 1e-6, atol: 1e-9 };
+/// assert_eq!(tol.scale(2.0, -3.0), 1e-9 + 3e-6);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance<T> {
+    /// Relative tolerance.
+    pub rtol: T,
+    /// Absolute tolerance.
+    pub atol: T,
+}
+
+impl<T: Scalar> Tolerance<T> {
+    /// The scale atol + rtol·max(|a|, |b|) of one component.
+    #[inline]
+    pub fn scale(&self, a: T, b: T) -> T {
+        self.atol + self.rtol * a.abs().max(b.abs())
+    }
+}
+
+/// A running sum of squared scaled components, for the RMS norm of
+/// [`OdeState::accumulate_error`].
+///
+/// ```
+/// use adaptid_core::state::ErrorSum;
+/// assert_eq!(ErrorSum::<f64>::default().rms(), 0.0);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrorSum<T> {
+    /// Σᵢ (eᵢ/scᵢ)².
+    pub sum_sq: T,
+    /// How many components were added.
+    pub components: usize,
+}
+
+impl<T: Scalar> Default for ErrorSum<T> {
+    fn default() -> Self {
+        Self {
+            sum_sq: T::zero(),
+            components: 0,
+        }
+    }
+}
+
+impl<T: Scalar> ErrorSum<T> {
+    /// √(Σ/n), or 0 when nothing was added.
+    #[inline]
+    pub fn rms(&self) -> T {
+        if self.components == 0 {
+            T::zero()
+        } else {
+            (self.sum_sq / crate::scalar::constant(self.components as f64)).sqrt()
+        }
+    }
 }
 
 impl<T: Scalar, const R: usize, const C: usize> OdeState for SMatrix<T, R, C> {
@@ -40,6 +144,14 @@ impl<T: Scalar, const R: usize, const C: usize> OdeState for SMatrix<T, R, C> {
     #[inline]
     fn all_finite(&self) -> bool {
         self.iter().all(|v| v.is_finite())
+    }
+    #[inline]
+    fn accumulate_error(&self, y0: &Self, y1: &Self, tol: &Tolerance<T>, sum: &mut ErrorSum<T>) {
+        for ((&e, &a), &b) in self.iter().zip(y0.iter()).zip(y1.iter()) {
+            let r = e / tol.scale(a, b);
+            sum.sum_sq += r * r;
+        }
+        sum.components += R * C;
     }
 }
 
@@ -80,5 +192,16 @@ impl<A: OdeState, B: OdeState<Scalar = A::Scalar>> OdeState for (A, B) {
     #[inline]
     fn all_finite(&self) -> bool {
         self.0.all_finite() && self.1.all_finite()
+    }
+    #[inline]
+    fn accumulate_error(
+        &self,
+        y0: &Self,
+        y1: &Self,
+        tol: &Tolerance<Self::Scalar>,
+        sum: &mut ErrorSum<Self::Scalar>,
+    ) {
+        self.0.accumulate_error(&y0.0, &y1.0, tol, sum);
+        self.1.accumulate_error(&y0.1, &y1.1, tol, sum);
     }
 }
