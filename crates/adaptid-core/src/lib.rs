@@ -57,6 +57,8 @@ pub mod plant;
 pub mod scalar;
 pub mod sim;
 pub mod state;
+#[cfg(feature = "testing")]
+pub mod testing;
 
 pub use dopri5::Dopri5;
 pub use error::Error;
