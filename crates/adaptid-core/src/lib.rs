@@ -10,7 +10,11 @@
 //! - [`AdaptiveLaw`]: θ̂̇ from ε, Φ, P, Γ ([`Lyapunov`], [`NormalisedLyapunov`]); a law
 //!   with a proof also implements [`LyapunovCertificate`].
 //! - [`Integrator`]: explicit one-step methods ([`Euler`], [`Heun`], [`Rk4`]).
-//! - [`Excitation`]: the input u(t) ([`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`]).
+//! - [`Integrator`] runs at a fixed step through [`FixedStep`]; [`Dopri5`] is the
+//!   adaptive [`Solver`] with error control and dense output.
+//! - [`Excitation`]: the input u(t) ([`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`],
+//!   and in [`signals`] multi-sines, chirps, PRBS, noise, steps, combinators, and the
+//!   sufficient-richness count [`richness`]).
 //!
 //! [`SeriesParallel`] is the identifier of the paper's (3.3); [`Simulation`] runs
 //! plant + identifier + excitation over [0, T], and
@@ -55,6 +59,7 @@ pub mod metrics;
 pub mod param;
 pub mod plant;
 pub mod scalar;
+pub mod signals;
 pub mod sim;
 pub mod state;
 #[cfg(feature = "testing")]
@@ -72,5 +77,9 @@ pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, Normal
 pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
 pub use scalar::Scalar;
+pub use signals::{
+    richness, BandLimitedNoise, Chirp, MultiSine, Prbs, Richness, Scaled, SignalExt, Spectrum,
+    Step, Sum, Sweep,
+};
 pub use sim::{NoObserver, Observer, Outcome, Record, Simulation, Termination, Trajectory};
 pub use state::{NoState, OdeState};
