@@ -10,7 +10,11 @@
 //! - [`AdaptiveLaw`]: θ̂̇ from ε, Φ, P, Γ ([`Lyapunov`], [`NormalisedLyapunov`]); a law
 //!   with a proof also implements [`LyapunovCertificate`].
 //! - [`Integrator`]: explicit one-step methods ([`Euler`], [`Heun`], [`Rk4`]).
-//! - [`Excitation`]: the input u(t) ([`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`]).
+//! - [`Integrator`] runs at a fixed step through [`FixedStep`]; [`Dopri5`] is the
+//!   adaptive [`Solver`] with error control and dense output.
+//! - [`Excitation`]: the input u(t) ([`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`],
+//!   and in [`signals`] multi-sines, chirps, PRBS, noise, steps, combinators, and the
+//!   sufficient-richness count [`richness`]).
 //!
 //! [`SeriesParallel`] is the identifier of the paper's (3.3); [`Simulation`] runs
 //! plant + identifier + excitation over [0, T], and
@@ -54,6 +58,7 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+pub mod dopri5;
 pub mod error;
 pub mod excitation;
 pub mod identifier;
@@ -66,14 +71,23 @@ pub mod monitor;
 pub mod param;
 pub mod plant;
 pub mod scalar;
+// The richer signals keep tables and spectra in a Vec.
+#[cfg(feature = "std")]
+pub mod signals;
 #[cfg(feature = "std")]
 pub mod sim;
 pub mod state;
+#[cfg(feature = "testing")]
+pub mod testing;
 
+pub use dopri5::Dopri5;
 pub use error::Error;
 pub use excitation::{Excitation, PerChannel, Signal, Sinusoid, SumOfSinusoids};
 pub use identifier::{IdentifierState, SeriesParallel, SeriesParallelBuilder};
-pub use integrator::{Euler, Heun, Integrator, Rk4};
+pub use integrator::{
+    AcceptedStep, Control, End, Euler, FixedStep, Heun, Integrator, Rk4, Solution, Solver,
+    Statistics, StepFailure,
+};
 pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
 #[cfg(feature = "std")]
 pub use monitor::PersistenceObserver;
@@ -82,7 +96,10 @@ pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
 pub use scalar::Scalar;
 #[cfg(feature = "std")]
-pub use sim::{
-    NoObserver, Observer, Outcome, Record, Simulation, Statistics, Termination, Trajectory,
+pub use signals::{
+    richness, BandLimitedNoise, Chirp, MultiSine, Prbs, Richness, Scaled, SignalExt, Spectrum,
+    Step, Sum, Sweep,
 };
+#[cfg(feature = "std")]
+pub use sim::{NoObserver, Observer, Outcome, Record, Simulation, Termination, Trajectory};
 pub use state::{NoState, OdeState};
