@@ -13,7 +13,24 @@
 //!   d_xx, d_yy, d_xy, Ω_z), next to the paper's full-matrix [`GyroFullMatrix`].
 //! - [`rates`]: reading the physical parameters (Ω_z first of all) back out of a
 //!   full-matrix estimate Â.
-//! - [`study`]: the paper's simulation study (Section 4) as a reusable run.
+//! - [`study`]: the paper's simulation study (Section 4) as a reusable run, with
+//!   options for a diagonal P, the physical parameterisation, seeded measurement
+//!   noise ([`noise`]), a disturbance force and a time-varying rate.
+//!
+//! From a datasheet to Ω_z in rad/s:
+//!
+//! ```
+//! use adaptid_mems::{rates, Physical, Scales};
+//! let gyro = Physical::paper(); // SI values (4.1), Ω_z = 100 rad/s
+//! let scales = Scales::paper(); // q₀ = 1 µm, ω₀ = 1000 rad/s
+//! let nd = gyro.nondimensionalise(&scales)?;
+//! // … identify Â from measured data; here the true A stands in for it …
+//! let a_hat = nd.system_matrix();
+//! let back = Physical::from_nondimensional(&rates::parameters(&a_hat), gyro.mass, &scales);
+//! assert!((back.omega_z - 100.0).abs() < 1e-9);   // rad/s
+//! assert!((back.k_xy - 12.779).abs() < 1e-9);     // N/m
+//! # Ok::<(), adaptid_mems::PhysicalError>(())
+//! ```
 //!
 //! ```
 //! use adaptid_mems::{rates, Nondimensional};

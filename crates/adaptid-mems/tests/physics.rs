@@ -254,6 +254,24 @@ proptest! {
         prop_assert_eq!(level.derivative(t, &x, &u), DefectPlant::new(g, constant).unwrap().derivative(t, &x, &u));
     }
 
+    /// The Euler force of a varying rate, −m Ω̇_z × r, adds (Ω̇_z y, −Ω̇_z x) to
+    /// the accelerations (1e-9 of their size: a difference of two accelerations
+    /// computed through different roundings).
+    #[test]
+    fn euler_force_of_a_varying_rate(
+        g in gyroscope(), x in state(), t in 0.0..0.1f64,
+    ) {
+        let x = x * 1e-6;
+        let rate = RateProfile::Sinusoid { mean: g.omega_z, amplitude: 50.0, frequency: 400.0 };
+        let u = Vector2::zeros();
+        let with = FullPlant::new(g, rate).unwrap().centrifugal(false).derivative(t, &x, &u);
+        let without = DefectPlant::new(g, rate).unwrap().derivative(t, &x, &u);
+        let dw = 50.0 * 400.0 * (400.0 * t).cos();
+        let scale = with.amax();
+        prop_assert!(((with[1] - without[1]) - dw * x[2]).abs() <= 1e-9 * scale);
+        prop_assert!(((with[3] - without[3]) + dw * x[0]).abs() <= 1e-9 * scale);
+    }
+
     /// With k_xy = d_xy = 0 and a constant rate, the fuller model is (2.4) as
     /// printed, written out here term by term (1e-12 of the acceleration's size).
     #[test]
