@@ -215,7 +215,9 @@ where
     ///
     /// This is the code the simulator, the online update and the property
     /// tests all use: V̇ is checked against exactly these rates.
-    #[inline]
+    // Always inlined: it is the body of every integrator stage, and a call
+    // returns the whole state rate through memory.
+    #[inline(always)]
     pub fn rates(
         &self,
         x: &SVector<T, N>,

@@ -213,7 +213,7 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
         match self {
             Self::Scalar(g) => v * *g,
             Self::Diagonal(d) => v.component_mul(d),
-            Self::Full { gamma, .. } => gamma * v,
+            Self::Full { gamma, .. } => dense_product(gamma, v),
         }
     }
 
@@ -235,6 +235,17 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
             Self::Full { gamma, .. } => *gamma,
         }
     }
+}
+
+/// M v for a full gain, out of line: its P² products dwarf a call, and inlined
+/// into every integrator stage it made the stage too large to inline for the
+/// scalar and diagonal gains as well.
+#[inline(never)]
+fn dense_product<T: Scalar, const P: usize>(
+    m: &SMatrix<T, P, P>,
+    v: &SVector<T, P>,
+) -> SVector<T, P> {
+    m * v
 }
 
 /// The unnormalised Lyapunov law θ̂̇ = Γ Φᵀ P ε (the paper's (3.6), generalised).
@@ -288,12 +299,21 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
         two * (eps.dot(&(p * eps_dot)) + tt.dot(&self.gain.apply_inverse(theta_hat_dot)))
     }
 
+    // Every stage of every step runs this; left out of line it returned θ̂̇ through
+    // memory and kept Γ's match from folding into the caller.
+    #[inline(always)]
     fn theta_rate<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
     ) -> SVector<T, P> {
-        self.gain
-            .apply(&s.parameterisation.apply_transpose(s.x, s.u, &s.p_eps()))
+        match &self.gain {
+            // Φᵀ is linear, so γΦᵀPε = Φᵀ(γPε): N products instead of P.
+            AdaptationGain::Scalar(g) => {
+                s.parameterisation
+                    .apply_transpose(s.x, s.u, &(s.p_eps() * *g))
+            }
+            gain => gain.apply(&s.parameterisation.apply_transpose(s.x, s.u, &s.p_eps())),
+        }
     }
 }
 

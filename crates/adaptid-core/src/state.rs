@@ -33,7 +33,8 @@ impl<T: Scalar, const R: usize, const C: usize> OdeState for SMatrix<T, R, C> {
     type Scalar = T;
     #[inline]
     fn axpy(&mut self, a: T, x: &Self) {
-        for (s, &v) in self.iter_mut().zip(x.iter()) {
+        // Contiguous slices, not the strided matrix iterators: this vectorises.
+        for (s, &v) in self.as_mut_slice().iter_mut().zip(x.as_slice()) {
             *s += a * v;
         }
     }
