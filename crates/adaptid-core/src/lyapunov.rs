@@ -12,9 +12,9 @@
 //!
 //! Why the sign function and not Bartels–Stewart: it needs only N × N inverses
 //! (no Schur vectors, no n² × n² Kronecker system, whose size a const generic cannot
-//! express on stable Rust), it converges quadratically in 6–15 iterations for the
-//! A_m an identifier uses, and the refinement step brings the residual down to
-//! rounding level. It runs once, when an identifier is built, never on the hot path.
+//! express on stable Rust), determinant scaling makes the early steps contract
+//! fast and the last ones converge quadratically (the count is capped at 100), and
+//! the refinement step brings the residual down to rounding level. It runs once, when an identifier is built, never on the hot path.
 
 use nalgebra::SMatrix;
 
