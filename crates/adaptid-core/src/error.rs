@@ -86,6 +86,16 @@ pub enum Error {
         /// The size given.
         found: usize,
     },
+    /// A box bound has its lower value at or above its upper value.
+    #[error("bound {index} of the box is empty: lower {lower} is not below upper {upper}")]
+    InvalidBound {
+        /// Which component.
+        index: usize,
+        /// The lower bound given.
+        lower: f64,
+        /// The upper bound given.
+        upper: f64,
+    },
     /// The state became non-finite while integrating; what was computed before is kept.
     #[error("the {name} became non-finite at t = {time}")]
     Diverged {

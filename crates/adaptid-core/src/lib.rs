@@ -46,6 +46,7 @@
 
 pub mod error;
 pub mod excitation;
+pub mod filtered;
 pub mod identifier;
 pub mod integrator;
 pub mod law;
@@ -53,17 +54,22 @@ pub mod lyapunov;
 pub mod metrics;
 pub mod param;
 pub mod plant;
+pub mod robust;
 pub mod scalar;
 pub mod sim;
 pub mod state;
 
 pub use error::Error;
 pub use excitation::{Excitation, PerChannel, Signal, Sinusoid, SumOfSinusoids};
+pub use filtered::{Forgetting, LeastSquares, NormalisedGradient};
 pub use identifier::{IdentifierState, SeriesParallel, SeriesParallelBuilder};
 pub use integrator::{Euler, Heun, Integrator, Rk4};
 pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
 pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
+pub use robust::{
+    BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modified, SwitchingSigma,
+};
 pub use scalar::Scalar;
 pub use sim::{
     NoObserver, Observer, Outcome, Record, Simulation, Statistics, Termination, Trajectory,

@@ -1,0 +1,537 @@
+//! Laws on the filtered linear parametric model (theory §3): the normalised
+//! gradient and least squares (pure, with bounded forgetting, with covariance
+//! resetting).
+//!
+//! Filtering ẋ = f₀ + Φθ by 1/(s + λ) gives, with the filter states
+//! ξ̇ = −λξ + x and η̇ = −λη + u (zero at t = 0),
+//!
+//! z = x − λξ − A₀ξ − B₀η = Φ_f θ,   Φ_f = Φ(ξ, η),
+//!
+//! exactly when x(0) = 0 (otherwise up to a term decaying like e^{−λt}). Both
+//! laws drive θ̂ with the prediction error e = z − Φ_f θ̂, normalised by
+//! m² = 1 + α·tr(Φ_fᵀΦ_f). They carry ξ, η (and least squares its covariance Γ)
+//! in the law state; they do not use ε, and the identifier's x̂ runs along
+//! unused.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::law::{CertificatePoint, Signals};
+use crate::lyapunov::{ensure_finite, ensure_positive, ensure_symmetric_positive_definite};
+use crate::{
+    AdaptationGain, AdaptiveLaw, Error, LyapunovCertificate, OdeState, Parameterisation, Scalar,
+};
+
+/// The filter states ξ = x/(s + λ) and η = u/(s + λ) of theory §3.
+///
+/// ```
+/// use adaptid_core::{filtered::FilterState, OdeState};
+/// use nalgebra::{Vector1, Vector2};
+/// let mut f = FilterState { xi: Vector2::new(1.0, 0.0), eta: Vector1::new(0.0) };
+/// f.axpy(2.0, &FilterState { xi: Vector2::new(0.0, 1.0), eta: Vector1::new(1.0) });
+/// assert_eq!((f.xi, f.eta), (Vector2::new(1.0, 2.0), Vector1::new(2.0)));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterState<T: Scalar, const N: usize, const M: usize> {
+    /// ξ, the filtered state.
+    pub xi: SVector<T, N>,
+    /// η, the filtered input.
+    pub eta: SVector<T, M>,
+}
+
+impl<T: Scalar, const N: usize, const M: usize> Default for FilterState<T, N, M> {
+    fn default() -> Self {
+        Self {
+            xi: SVector::zeros(),
+            eta: SVector::zeros(),
+        }
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize> OdeState for FilterState<T, N, M> {
+    type Scalar = T;
+    #[inline]
+    fn axpy(&mut self, a: T, x: &Self) {
+        OdeState::axpy(&mut self.xi, a, &x.xi);
+        OdeState::axpy(&mut self.eta, a, &x.eta);
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        self.xi.all_finite() && self.eta.all_finite()
+    }
+}
+
+/// The filter and the signals derived from it at one instant.
+///
+/// ```
+/// use adaptid_core::filtered::{FilterState, Filtered};
+/// use adaptid_core::FullMatrix;
+/// use nalgebra::{Matrix2x1, Vector1, Vector2, Vector4};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+/// let filter = FilterState { xi: Vector2::new(1.0, 0.0), eta: Vector1::new(0.0) };
+/// let f = Filtered::new(&par, 2.0, 0.5, &filter, &Vector2::new(2.0, 0.0), &Vector4::zeros());
+/// assert_eq!(f.z, Vector2::new(0.0, 0.0)); // x − λξ − B₀η
+/// assert_eq!(f.m2, 1.0 + 0.5 * 1.0);       // tr(Φ_fᵀΦ_f) = |ξ|² for the full matrix
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Filtered<T: Scalar, const N: usize, const P: usize> {
+    /// z = x − λξ − A₀ξ − B₀η.
+    pub z: SVector<T, N>,
+    /// Φ_f = Φ(ξ, η).
+    pub phi: SMatrix<T, N, P>,
+    /// e = z − Φ_f θ̂.
+    pub e: SVector<T, N>,
+    /// m² = 1 + α·tr(Φ_fᵀΦ_f).
+    pub m2: T,
+}
+
+impl<T: Scalar, const N: usize, const P: usize> Filtered<T, N, P> {
+    /// The filtered signals for filter pole λ, normalisation α, filter state,
+    /// measured x and estimate θ̂.
+    pub fn new<const M: usize, Par: Parameterisation<T, N, M, P>>(
+        parameterisation: &Par,
+        lambda: T,
+        alpha: T,
+        filter: &FilterState<T, N, M>,
+        x: &SVector<T, N>,
+        theta_hat: &SVector<T, P>,
+    ) -> Self {
+        let z = x - filter.xi * lambda - parameterisation.known(&filter.xi, &filter.eta);
+        let phi = parameterisation.regressor(&filter.xi, &filter.eta);
+        let e = z - phi * theta_hat;
+        let m2 = T::one() + alpha * phi.norm_squared();
+        Self { z, phi, e, m2 }
+    }
+
+    /// |e|/m, the normalised prediction error (used by e-modification and the dead zone).
+    pub fn normalised_error(&self) -> T {
+        self.e.norm() / self.m2.sqrt()
+    }
+}
+
+fn filter_rates<T: Scalar, const N: usize, const M: usize>(
+    lambda: T,
+    f: &FilterState<T, N, M>,
+    x: &SVector<T, N>,
+    u: &SVector<T, M>,
+) -> FilterState<T, N, M> {
+    FilterState {
+        xi: x - f.xi * lambda,
+        eta: u - f.eta * lambda,
+    }
+}
+
+/// Checks λ > 0 and α > 0.
+fn check_filter<T: Scalar>(lambda: T, alpha: T) -> Result<(), Error> {
+    ensure_positive("λ", lambda)?;
+    ensure_positive("α", alpha)
+}
+
+/// The normalised gradient law on the filtered model (theory §3):
+/// θ̂̇ = Γ Φ_fᵀ e / m².
+///
+/// With z = Φ_f θ, V = θ̃ᵀΓ⁻¹θ̃/2 and V̇ = −|Φ_f θ̃|²/m² ≤ 0.
+///
+/// ```
+/// use adaptid_core::filtered::NormalisedGradient;
+/// use adaptid_core::AdaptationGain;
+/// let law = NormalisedGradient::<f64, 4>::new(AdaptationGain::scalar(10.0)?, 5.0, 0.01)?;
+/// assert_eq!((law.lambda(), law.alpha()), (5.0, 0.01));
+/// assert!(NormalisedGradient::<f64, 4>::new(AdaptationGain::scalar(10.0)?, 0.0, 0.01).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct NormalisedGradient<T: Scalar, const P: usize> {
+    gain: AdaptationGain<T, P>,
+    lambda: T,
+    alpha: T,
+}
+
+impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
+    /// The law with gain Γ, filter pole λ > 0 and normalisation weight α > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a λ or α that is not finite and positive.
+    pub fn new(gain: AdaptationGain<T, P>, lambda: T, alpha: T) -> Result<Self, Error> {
+        check_filter(lambda, alpha)?;
+        Ok(Self {
+            gain,
+            lambda,
+            alpha,
+        })
+    }
+
+    /// The adaptation gain Γ.
+    pub fn gain(&self) -> &AdaptationGain<T, P> {
+        &self.gain
+    }
+
+    /// The filter pole λ.
+    pub fn lambda(&self) -> T {
+        self.lambda
+    }
+
+    /// The normalisation weight α.
+    pub fn alpha(&self) -> T {
+        self.alpha
+    }
+
+    /// The filtered signals at a filter state, measured x and estimate θ̂.
+    pub fn filtered<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
+        &self,
+        parameterisation: &Par,
+        filter: &FilterState<T, N, M>,
+        x: &SVector<T, N>,
+        theta_hat: &SVector<T, P>,
+    ) -> Filtered<T, N, P> {
+        Filtered::new(
+            parameterisation,
+            self.lambda,
+            self.alpha,
+            filter,
+            x,
+            theta_hat,
+        )
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
+    for NormalisedGradient<T, P>
+{
+    type State = FilterState<T, N, M>;
+
+    fn initial_state(&self) -> Self::State {
+        FilterState::default()
+    }
+
+    #[inline]
+    fn rates<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+    ) -> (SVector<T, P>, Self::State) {
+        let f = self.filtered(s.parameterisation, state, s.x, s.theta_hat);
+        let theta_dot = self.gain.apply(&(f.phi.tr_mul(&f.e) / f.m2));
+        (theta_dot, filter_rates(self.lambda, state, s.x, s.u))
+    }
+
+    /// V = θ̃ᵀΓ⁻¹θ̃/2 (independent of ε and of the filter).
+    fn lyapunov(
+        &self,
+        _p: &SMatrix<T, N, N>,
+        _eps: &SVector<T, N>,
+        theta_tilde: &SVector<T, P>,
+        _state: &Self::State,
+    ) -> Option<T> {
+        let half: T = crate::scalar::constant(0.5);
+        Some(half * theta_tilde.dot(&self.gain.apply_inverse(theta_tilde)))
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
+    for NormalisedGradient<T, P>
+{
+    /// V̇ = θ̃ᵀΓ⁻¹θ̂̇.
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
+        _eps_dot: &SVector<T, N>,
+        theta_hat_dot: &SVector<T, P>,
+        _state_dot: &Self::State,
+    ) -> T {
+        at.theta_tilde.dot(&self.gain.apply_inverse(theta_hat_dot))
+    }
+
+    /// −|Φ_f θ̃|²/m², for the ideal z = Φ_f θ (theory §3).
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
+    ) -> T {
+        let phi = at.parameterisation.regressor(&at.state.xi, &at.state.eta);
+        let m2 = T::one() + self.alpha * phi.norm_squared();
+        -(phi * at.theta_tilde).norm_squared() / m2
+    }
+}
+
+/// The state of [`LeastSquares`]: the filters and the covariance Γ.
+///
+/// ```
+/// use adaptid_core::filtered::{FilterState, LeastSquaresState};
+/// use adaptid_core::OdeState;
+/// use nalgebra::{Matrix2, Vector1, Vector2};
+/// let mut s = LeastSquaresState::<f64, 2, 1, 2> { filter: FilterState::default(), gamma: Matrix2::identity() };
+/// s.axpy(-0.5, &s.clone());
+/// assert_eq!(s.gamma, 0.5 * Matrix2::identity());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LeastSquaresState<T: Scalar, const N: usize, const M: usize, const P: usize> {
+    /// ξ and η.
+    pub filter: FilterState<T, N, M>,
+    /// The covariance Γ = Γᵀ > 0.
+    pub gamma: SMatrix<T, P, P>,
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> OdeState
+    for LeastSquaresState<T, N, M, P>
+{
+    type Scalar = T;
+    #[inline]
+    fn axpy(&mut self, a: T, x: &Self) {
+        self.filter.axpy(a, &x.filter);
+        OdeState::axpy(&mut self.gamma, a, &x.gamma);
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        self.filter.all_finite() && self.gamma.all_finite()
+    }
+}
+
+/// Forgetting for least squares: Γ̇ += βΓ while tr Γ < R₀.
+///
+/// tr Γ ≥ ‖Γ‖₂ for Γ = Γᵀ > 0, so stopping the forgetting at tr Γ = R₀ keeps
+/// ‖Γ‖₂ ≤ R₀ (up to one step's growth): the bound that keeps the gain finite
+/// when the regressor is not exciting (theory §3).
+///
+/// ```
+/// use adaptid_core::filtered::Forgetting;
+/// let f = Forgetting::new(0.5, 1e3)?;
+/// assert_eq!((f.beta(), f.bound()), (0.5, 1e3));
+/// assert!(Forgetting::new(-0.5, 1e3).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Forgetting<T> {
+    beta: T,
+    bound: T,
+}
+
+impl<T: Scalar> Forgetting<T> {
+    /// Forgetting factor β > 0, upper bound R₀ > 0 on tr Γ.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a β or R₀ that is not finite and positive.
+    pub fn new(beta: T, bound: T) -> Result<Self, Error> {
+        ensure_positive("β", beta)?;
+        ensure_positive("R₀", bound)?;
+        Ok(Self { beta, bound })
+    }
+
+    /// β.
+    pub fn beta(&self) -> T {
+        self.beta
+    }
+
+    /// R₀.
+    pub fn bound(&self) -> T {
+        self.bound
+    }
+
+    /// Whether forgetting is active at Γ: tr Γ < R₀.
+    pub fn active<const P: usize>(&self, gamma: &SMatrix<T, P, P>) -> bool {
+        gamma.trace() < self.bound
+    }
+}
+
+/// Least squares on the filtered model (theory §3):
+/// θ̂̇ = Γ Φ_fᵀ e / m²,  Γ̇ = −Γ Φ_fᵀ Φ_f Γ / m²  (+ βΓ with [`Forgetting`]).
+///
+/// With z = Φ_f θ, V = θ̃ᵀΓ⁻¹θ̃ and V̇ = −|Φ_f θ̃|²/m² (− βV while forgetting
+/// is active). Covariance resetting (Γ ← Γ₀ when λ_min(Γ) < ρ₀) is a discrete
+/// event, applied by [`correct`](crate::robust::DiscreteCorrection::correct)
+/// between steps (see [`crate::robust::correct_identifier`]).
+///
+/// ```
+/// use adaptid_core::filtered::{Forgetting, LeastSquares};
+/// use nalgebra::Matrix2;
+/// let ls = LeastSquares::new(1e3 * Matrix2::identity(), 5.0, 0.01)?
+///     .with_forgetting(Forgetting::new(0.1, 1e4)?)
+///     .with_resetting(1e-3)?;
+/// assert_eq!(ls.resetting(), Some(1e-3));
+/// assert!(LeastSquares::new(-Matrix2::<f64>::identity(), 5.0, 0.01).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeastSquares<T: Scalar, const P: usize> {
+    gamma0: SMatrix<T, P, P>,
+    lambda: T,
+    alpha: T,
+    forgetting: Option<Forgetting<T>>,
+    reset_below: Option<T>,
+}
+
+impl<T: Scalar, const P: usize> LeastSquares<T, P> {
+    /// Pure least squares with Γ(0) = Γ₀ = Γ₀ᵀ > 0, filter pole λ > 0 and
+    /// normalisation weight α > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or
+    /// [`Error::NonFinite`] for Γ₀; [`Error::NotPositive`] for λ or α.
+    pub fn new(gamma0: SMatrix<T, P, P>, lambda: T, alpha: T) -> Result<Self, Error> {
+        ensure_finite("Γ₀", &gamma0)?;
+        ensure_symmetric_positive_definite("Γ₀", &gamma0)?;
+        check_filter(lambda, alpha)?;
+        Ok(Self {
+            // Exactly symmetric, so that Γ̇ = −GGᵀ/m² keeps Γ exactly symmetric.
+            gamma0: gamma0.symmetric_part(),
+            lambda,
+            alpha,
+            forgetting: None,
+            reset_below: None,
+        })
+    }
+
+    /// Adds bounded forgetting.
+    pub fn with_forgetting(mut self, forgetting: Forgetting<T>) -> Self {
+        self.forgetting = Some(forgetting);
+        self
+    }
+
+    /// Adds covariance resetting: Γ ← Γ₀ when λ_min(Γ) < ρ₀.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] if ρ₀ is not finite and positive.
+    pub fn with_resetting(mut self, rho0: T) -> Result<Self, Error> {
+        ensure_positive("ρ₀", rho0)?;
+        self.reset_below = Some(rho0);
+        Ok(self)
+    }
+
+    /// Γ₀.
+    pub fn initial_gain(&self) -> &SMatrix<T, P, P> {
+        &self.gamma0
+    }
+
+    /// The filter pole λ.
+    pub fn lambda(&self) -> T {
+        self.lambda
+    }
+
+    /// The normalisation weight α.
+    pub fn alpha(&self) -> T {
+        self.alpha
+    }
+
+    /// The forgetting, if any.
+    pub fn forgetting(&self) -> Option<&Forgetting<T>> {
+        self.forgetting.as_ref()
+    }
+
+    /// ρ₀ of covariance resetting, if any.
+    pub fn resetting(&self) -> Option<T> {
+        self.reset_below
+    }
+
+    /// Whether covariance resetting is due at Γ: λ_min(Γ) < ρ₀, tested as the
+    /// failure of a Cholesky factorisation of Γ − ρ₀I.
+    pub fn reset_due(&self, gamma: &SMatrix<T, P, P>) -> bool {
+        match self.reset_below {
+            Some(rho0) => (gamma - SMatrix::<T, P, P>::identity() * rho0)
+                .cholesky()
+                .is_none(),
+            None => false,
+        }
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
+    for LeastSquares<T, P>
+{
+    type State = LeastSquaresState<T, N, M, P>;
+
+    fn initial_state(&self) -> Self::State {
+        LeastSquaresState {
+            filter: FilterState::default(),
+            gamma: self.gamma0,
+        }
+    }
+
+    #[inline]
+    fn rates<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+    ) -> (SVector<T, P>, Self::State) {
+        let f = Filtered::new(
+            s.parameterisation,
+            self.lambda,
+            self.alpha,
+            &state.filter,
+            s.x,
+            s.theta_hat,
+        );
+        let g = state.gamma * f.phi.transpose(); // ΓΦ_fᵀ
+        let theta_dot = g * f.e / f.m2;
+        // −ΓΦᵀΦΓ/m² = −GGᵀ/m²: exactly symmetric in floating point.
+        let mut gamma_dot = -(g * g.transpose()) / f.m2;
+        if let Some(forget) = &self.forgetting {
+            if forget.active(&state.gamma) {
+                gamma_dot += state.gamma * forget.beta;
+            }
+        }
+        (
+            theta_dot,
+            LeastSquaresState {
+                filter: filter_rates(self.lambda, &state.filter, s.x, s.u),
+                gamma: gamma_dot,
+            },
+        )
+    }
+
+    /// V = θ̃ᵀΓ⁻¹θ̃ with the current Γ; `None` if Γ is not positive definite.
+    fn lyapunov(
+        &self,
+        _p: &SMatrix<T, N, N>,
+        _eps: &SVector<T, N>,
+        theta_tilde: &SVector<T, P>,
+        state: &Self::State,
+    ) -> Option<T> {
+        let chol = state.gamma.cholesky()?;
+        Some(theta_tilde.dot(&chol.solve(theta_tilde)))
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
+    for LeastSquares<T, P>
+{
+    /// V̇ = 2θ̃ᵀΓ⁻¹θ̂̇ − θ̃ᵀΓ⁻¹Γ̇Γ⁻¹θ̃ (d Γ⁻¹/dt = −Γ⁻¹Γ̇Γ⁻¹); NaN if Γ is not
+    /// positive definite.
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
+        _eps_dot: &SVector<T, N>,
+        theta_hat_dot: &SVector<T, P>,
+        state_dot: &Self::State,
+    ) -> T {
+        let Some(chol) = at.state.gamma.cholesky() else {
+            return crate::scalar::constant(f64::NAN);
+        };
+        let w = chol.solve(at.theta_tilde); // Γ⁻¹θ̃
+        let two = T::one() + T::one();
+        two * w.dot(theta_hat_dot) - w.dot(&(state_dot.gamma * w))
+    }
+
+    /// −|Φ_f θ̃|²/m² (− βV while forgetting is active), for the ideal z = Φ_f θ.
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
+    ) -> T {
+        let filter = &at.state.filter;
+        let phi = at.parameterisation.regressor(&filter.xi, &filter.eta);
+        let m2 = T::one() + self.alpha * phi.norm_squared();
+        let mut rate = -(phi * at.theta_tilde).norm_squared() / m2;
+        if let Some(forget) = &self.forgetting {
+            if forget.active(&at.state.gamma) {
+                let v = AdaptiveLaw::<T, N, M, P>::lyapunov(
+                    self,
+                    at.p,
+                    at.eps,
+                    at.theta_tilde,
+                    at.state,
+                )
+                .unwrap_or_else(|| crate::scalar::constant(f64::NAN));
+                rate -= forget.beta * v;
+            }
+        }
+        rate
+    }
+}

@@ -1,0 +1,872 @@
+//! Robust modifications that wrap any base law θ̂̇ = Γ·g (theory §4): fixed and
+//! switching σ (leakage), e-modification, a continuous dead zone, and gradient
+//! projection onto a box or a ball; and discrete corrections applied between
+//! integration steps (covariance resetting, clamping into the projection set).
+//!
+//! A modification is a [`Modification`] combined with a base law by
+//! [`Modified`]; the base law exposes its gain Γ and its error measure through
+//! [`GradientForm`]. Modifications compose: `Modified<Modified<L, FixedSigma>,
+//! BallProjection>` is leakage inside a ball.
+//!
+//! Leakage, e-modification and the dead zone guarantee bounded estimates under a
+//! bounded disturbance, not V̇ ≤ 0; only the projections keep the base law's
+//! certificate (as a bound, [`LyapunovCertificate::EXACT`] = false), and only
+//! when the true θ is inside the set.
+
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+
+use crate::filtered::{Filtered, LeastSquares, NormalisedGradient};
+use crate::law::{CertificatePoint, Signals};
+use crate::lyapunov::{ensure_finite, ensure_positive};
+use crate::{
+    AdaptiveLaw, Error, Lyapunov, LyapunovCertificate, NormalisedLyapunov, Parameterisation,
+    Scalar, SeriesParallel,
+};
+
+/// A law of the form θ̂̇ = Γ·g: what a robust modification needs from its base.
+///
+/// ```
+/// use adaptid_core::robust::GradientForm;
+/// use adaptid_core::{state::NoState, AdaptationGain, Lyapunov};
+/// use nalgebra::Vector2;
+/// let law = Lyapunov::<f64, 2>::new(AdaptationGain::scalar(3.0)?);
+/// let g = GradientForm::<f64, 1, 1, 2>::apply_gain(&law, &NoState::default(), &Vector2::new(1.0, 2.0));
+/// assert_eq!(g, Vector2::new(3.0, 6.0));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize>:
+    AdaptiveLaw<T, N, M, P>
+{
+    /// Γ v with the law's current gain (for least squares, the covariance in `state`).
+    fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P>;
+
+    /// The scalar error e-modification and the dead zone act on: |ε| for the
+    /// series-parallel laws, |e|/m for the laws on the filtered model.
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+    ) -> T;
+}
+
+/// A discrete event applied to θ̂ and the law state between integration steps,
+/// such as covariance resetting or clamping θ̂ back into a projection set.
+///
+/// Call [`correct_identifier`] after each step of an online loop.
+///
+/// ```
+/// use adaptid_core::filtered::LeastSquares;
+/// use adaptid_core::robust::DiscreteCorrection;
+/// use adaptid_core::AdaptiveLaw;
+/// use nalgebra::{Matrix2, Vector2};
+/// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 1.0)?.with_resetting(0.5)?;
+/// let mut state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+/// state.gamma = 0.1 * Matrix2::identity(); // λ_min(Γ) = 0.1 < ρ₀
+/// assert!(ls.correct(&mut Vector2::zeros(), &mut state));
+/// assert_eq!(state.gamma, Matrix2::identity()); // Γ ← Γ₀
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+pub trait DiscreteCorrection<T: Scalar, const N: usize, const M: usize, const P: usize>:
+    AdaptiveLaw<T, N, M, P>
+{
+    /// Applies the correction; returns whether anything changed.
+    fn correct(&self, theta_hat: &mut SVector<T, P>, state: &mut Self::State) -> bool;
+}
+
+/// Applies the law's [`DiscreteCorrection`] to an identifier's state; returns
+/// whether anything changed.
+///
+/// ```
+/// use adaptid_core::filtered::LeastSquares;
+/// use adaptid_core::robust::correct_identifier;
+/// use adaptid_core::{FullMatrix, Rk4, SeriesParallel};
+/// use nalgebra::{Matrix2, Matrix2x1, Matrix4, Vector1, Vector2};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+/// let ls = LeastSquares::new(Matrix4::identity(), 1.0, 1.0)?.with_resetting(0.999)?;
+/// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, ls).build()?;
+/// for _ in 0..100 {
+///     id.update(&mut Rk4, &Vector2::new(1.0, -1.0), &Vector1::new(0.0), 1e-2)?;
+///     if correct_identifier(&mut id)? { break; }
+/// }
+/// assert_eq!(id.state().law.gamma, Matrix4::identity()); // reset to Γ₀
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+///
+/// # Errors
+/// [`Error::NonFinite`] if the corrected state is not finite (it is then not applied).
+pub fn correct_identifier<T, Par, Law, const N: usize, const M: usize, const P: usize>(
+    identifier: &mut SeriesParallel<T, Par, Law, N, M, P>,
+) -> Result<bool, Error>
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+    Law: DiscreteCorrection<T, N, M, P>,
+{
+    let mut state = identifier.state().clone();
+    let changed = identifier
+        .law()
+        .correct(&mut state.theta_hat, &mut state.law);
+    if changed {
+        identifier.set_state(state)?;
+    }
+    Ok(changed)
+}
+
+// ---------------------------------------------------------------------------
+// The base laws in gradient form
+// ---------------------------------------------------------------------------
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
+    for Lyapunov<T, P>
+{
+    #[inline]
+    fn apply_gain(&self, _state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+        self.gain().apply(v)
+    }
+    #[inline]
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        _state: &Self::State,
+    ) -> T {
+        signals.eps.norm()
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
+    for NormalisedLyapunov<T, P>
+{
+    #[inline]
+    fn apply_gain(&self, _state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+        self.gain().apply(v)
+    }
+    #[inline]
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        _state: &Self::State,
+    ) -> T {
+        signals.eps.norm()
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
+    for NormalisedGradient<T, P>
+{
+    #[inline]
+    fn apply_gain(&self, _state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+        self.gain().apply(v)
+    }
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+    ) -> T {
+        self.filtered(s.parameterisation, state, s.x, s.theta_hat)
+            .normalised_error()
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
+    for LeastSquares<T, P>
+{
+    #[inline]
+    fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+        state.gamma * v
+    }
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+    ) -> T {
+        Filtered::new(
+            s.parameterisation,
+            self.lambda(),
+            self.alpha(),
+            &state.filter,
+            s.x,
+            s.theta_hat,
+        )
+        .normalised_error()
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> DiscreteCorrection<T, N, M, P>
+    for Lyapunov<T, P>
+{
+    /// Nothing to correct.
+    fn correct(&self, _: &mut SVector<T, P>, _: &mut Self::State) -> bool {
+        false
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> DiscreteCorrection<T, N, M, P>
+    for NormalisedLyapunov<T, P>
+{
+    /// Nothing to correct.
+    fn correct(&self, _: &mut SVector<T, P>, _: &mut Self::State) -> bool {
+        false
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> DiscreteCorrection<T, N, M, P>
+    for NormalisedGradient<T, P>
+{
+    /// Nothing to correct.
+    fn correct(&self, _: &mut SVector<T, P>, _: &mut Self::State) -> bool {
+        false
+    }
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> DiscreteCorrection<T, N, M, P>
+    for LeastSquares<T, P>
+{
+    /// Covariance resetting: Γ ← Γ₀ when λ_min(Γ) < ρ₀ (theory §3).
+    fn correct(&self, _: &mut SVector<T, P>, state: &mut Self::State) -> bool {
+        if self.reset_due(&state.gamma) {
+            state.gamma = *self.initial_gain();
+            true
+        } else {
+            false
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Modifications
+// ---------------------------------------------------------------------------
+
+/// How a robust modification changes θ̂̇ = Γ·g of its base law.
+///
+/// ```
+/// use adaptid_core::robust::{FixedSigma, Modification};
+/// use nalgebra::Vector2;
+/// let sigma = FixedSigma::new(0.5)?;
+/// let rate = sigma.modify(Vector2::new(1.0, 0.0), &Vector2::new(2.0, 2.0), 0.0, |v: &Vector2<f64>| *v);
+/// assert_eq!(rate, Vector2::new(0.0, -1.0)); // Γ(g − σθ̂) with Γ = I
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+pub trait Modification<T: Scalar, const P: usize> {
+    /// The modified θ̂̇ from the base rate Γg, θ̂, the base law's error measure
+    /// and v ↦ Γv.
+    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+        &self,
+        rate: SVector<T, P>,
+        theta_hat: &SVector<T, P>,
+        error: T,
+        gain: G,
+    ) -> SVector<T, P>;
+
+    /// Moves θ̂ back into the modification's set, if it has one (a discrete
+    /// correction of the integrator's drift); returns whether θ̂ changed.
+    fn clamp(&self, _theta_hat: &mut SVector<T, P>) -> bool {
+        false
+    }
+}
+
+/// Fixed σ (leakage): θ̂̇ = Γ(g − σθ̂) (theory §4).
+///
+/// ```
+/// use adaptid_core::robust::FixedSigma;
+/// assert_eq!(FixedSigma::new(0.1)?.sigma(), 0.1);
+/// assert!(FixedSigma::new(0.0).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedSigma<T> {
+    sigma: T,
+}
+
+impl<T: Scalar> FixedSigma<T> {
+    /// Leakage σ > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] if σ is not finite and positive.
+    pub fn new(sigma: T) -> Result<Self, Error> {
+        ensure_positive("σ", sigma)?;
+        Ok(Self { sigma })
+    }
+
+    /// σ.
+    pub fn sigma(&self) -> T {
+        self.sigma
+    }
+}
+
+impl<T: Scalar, const P: usize> Modification<T, P> for FixedSigma<T> {
+    #[inline]
+    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+        &self,
+        rate: SVector<T, P>,
+        theta_hat: &SVector<T, P>,
+        _error: T,
+        gain: G,
+    ) -> SVector<T, P> {
+        rate - gain(&(theta_hat * self.sigma))
+    }
+}
+
+/// Switching σ: θ̂̇ = Γ(g − σ_s θ̂) with σ_s = 0 for |θ̂| ≤ M₀,
+/// σ₀(|θ̂|/M₀ − 1)^q₀ for M₀ < |θ̂| ≤ 2M₀ and σ₀ beyond (theory §4). It needs
+/// M₀ > |θ| and leaves the ideal law untouched inside the ball |θ̂| ≤ M₀.
+///
+/// ```
+/// use adaptid_core::robust::SwitchingSigma;
+/// let s = SwitchingSigma::new(1.0, 2.0, 1.0)?;
+/// assert_eq!(s.sigma_at(1.0), 0.0);
+/// assert_eq!(s.sigma_at(3.0), 0.5);
+/// assert_eq!(s.sigma_at(10.0), 1.0);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchingSigma<T> {
+    sigma0: T,
+    m0: T,
+    q0: T,
+}
+
+impl<T: Scalar> SwitchingSigma<T> {
+    /// σ₀ > 0, M₀ > 0, q₀ ≥ 1 (q₀ ≥ 1 makes σ_s continuously differentiable at
+    /// M₀ when q₀ > 1, continuous for q₀ = 1).
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a σ₀, M₀ or q₀ that is not finite and
+    /// positive, or q₀ < 1 (reported as q₀ − 1 ≤ 0).
+    pub fn new(sigma0: T, m0: T, q0: T) -> Result<Self, Error> {
+        ensure_positive("σ₀", sigma0)?;
+        ensure_positive("M₀", m0)?;
+        ensure_positive("q₀", q0)?;
+        if q0 < T::one() {
+            return Err(Error::NotPositive {
+                name: "q₀ − 1 (q₀ must be at least 1)",
+                value: crate::scalar::to_f64(q0 - T::one()),
+            });
+        }
+        Ok(Self { sigma0, m0, q0 })
+    }
+
+    /// σ_s at |θ̂| = `norm`.
+    pub fn sigma_at(&self, norm: T) -> T {
+        if norm <= self.m0 {
+            T::zero()
+        } else if norm <= self.m0 + self.m0 {
+            self.sigma0 * (norm / self.m0 - T::one()).powf(self.q0)
+        } else {
+            self.sigma0
+        }
+    }
+}
+
+impl<T: Scalar, const P: usize> Modification<T, P> for SwitchingSigma<T> {
+    #[inline]
+    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+        &self,
+        rate: SVector<T, P>,
+        theta_hat: &SVector<T, P>,
+        _error: T,
+        gain: G,
+    ) -> SVector<T, P> {
+        let sigma = self.sigma_at(theta_hat.norm());
+        if sigma == T::zero() {
+            rate
+        } else {
+            rate - gain(&(theta_hat * sigma))
+        }
+    }
+}
+
+/// e-modification: θ̂̇ = Γ(g − ν|e|θ̂), with |e| the base law's error measure
+/// (theory §4): leakage that fades as the error does.
+///
+/// ```
+/// use adaptid_core::robust::{EModification, Modification};
+/// use nalgebra::Vector1;
+/// let e = EModification::new(2.0)?;
+/// let r = e.modify(Vector1::new(0.0), &Vector1::new(1.0), 0.5, |v: &Vector1<f64>| *v);
+/// assert_eq!(r, Vector1::new(-1.0)); // −ν|e|θ̂
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EModification<T> {
+    nu: T,
+}
+
+impl<T: Scalar> EModification<T> {
+    /// ν > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] if ν is not finite and positive.
+    pub fn new(nu: T) -> Result<Self, Error> {
+        ensure_positive("ν", nu)?;
+        Ok(Self { nu })
+    }
+
+    /// ν.
+    pub fn nu(&self) -> T {
+        self.nu
+    }
+}
+
+impl<T: Scalar, const P: usize> Modification<T, P> for EModification<T> {
+    #[inline]
+    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+        &self,
+        rate: SVector<T, P>,
+        theta_hat: &SVector<T, P>,
+        error: T,
+        gain: G,
+    ) -> SVector<T, P> {
+        rate - gain(&(theta_hat * (self.nu * error)))
+    }
+}
+
+/// The continuous dead zone: θ̂̇ = k·Γg with k = max(0, 1 − g₀/|e|), |e| the base
+/// law's error measure (theory §4). No adaptation while |e| ≤ g₀, and k rises
+/// continuously from 0 beyond it, so there is no chattering at the edge.
+///
+/// ```
+/// use adaptid_core::robust::{DeadZone, Modification};
+/// use nalgebra::Vector1;
+/// let dz = DeadZone::new(0.5)?;
+/// let id = |v: &Vector1<f64>| *v;
+/// assert_eq!(dz.modify(Vector1::new(2.0), &Vector1::zeros(), 0.4, id), Vector1::new(0.0));
+/// assert_eq!(dz.modify(Vector1::new(2.0), &Vector1::zeros(), 1.0, id), Vector1::new(1.0));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeadZone<T> {
+    g0: T,
+}
+
+impl<T: Scalar> DeadZone<T> {
+    /// Width g₀ > 0.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] if g₀ is not finite and positive.
+    pub fn new(g0: T) -> Result<Self, Error> {
+        ensure_positive("g₀", g0)?;
+        Ok(Self { g0 })
+    }
+
+    /// g₀.
+    pub fn width(&self) -> T {
+        self.g0
+    }
+
+    /// k(|e|) = max(0, 1 − g₀/|e|).
+    pub fn factor(&self, error: T) -> T {
+        if error <= self.g0 {
+            T::zero()
+        } else {
+            T::one() - self.g0 / error
+        }
+    }
+}
+
+impl<T: Scalar, const P: usize> Modification<T, P> for DeadZone<T> {
+    #[inline]
+    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+        &self,
+        rate: SVector<T, P>,
+        _theta_hat: &SVector<T, P>,
+        error: T,
+        _gain: G,
+    ) -> SVector<T, P> {
+        rate * self.factor(error)
+    }
+}
+
+/// Gradient projection onto the ball |θ̂ − c| ≤ r (theory §4): on the
+/// boundary, moving outward, the Γ-weighted normal component is removed,
+/// θ̂̇ = Γg − Γw wᵀΓg / (wᵀΓw), w = θ̂ − c. With θ inside the ball this keeps
+/// V̇ at most the base law's V̇, for V = θ̃ᵀΓ⁻¹θ̃ (θ̃ᵀw ≥ 0 on the boundary).
+///
+/// ```
+/// use adaptid_core::robust::{BallProjection, Modification};
+/// use nalgebra::Vector2;
+/// let ball = BallProjection::new(Vector2::zeros(), 1.0)?;
+/// let id = |v: &Vector2<f64>| *v;
+/// // on the boundary at (1, 0), moving out along (1, 1): only the tangent part stays
+/// assert_eq!(ball.modify(Vector2::new(1.0, 1.0), &Vector2::new(1.0, 0.0), 0.0, id), Vector2::new(0.0, 1.0));
+/// let mut outside = Vector2::new(2.0, 0.0);
+/// assert!(Modification::<f64, 2>::clamp(&ball, &mut outside));
+/// assert_eq!(outside, Vector2::new(1.0, 0.0));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BallProjection<T: Scalar, const P: usize> {
+    centre: SVector<T, P>,
+    radius: T,
+}
+
+impl<T: Scalar, const P: usize> BallProjection<T, P> {
+    /// The ball with centre c and radius r > 0.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for c, [`Error::NotPositive`] for r.
+    pub fn new(centre: SVector<T, P>, radius: T) -> Result<Self, Error> {
+        ensure_finite("ball centre", &centre)?;
+        ensure_positive("ball radius", radius)?;
+        Ok(Self { centre, radius })
+    }
+
+    /// Whether θ lies in the ball.
+    pub fn contains(&self, theta: &SVector<T, P>) -> bool {
+        (theta - self.centre).norm() <= self.radius
+    }
+
+    /// The centre c.
+    pub fn centre(&self) -> &SVector<T, P> {
+        &self.centre
+    }
+
+    /// The radius r.
+    pub fn radius(&self) -> T {
+        self.radius
+    }
+}
+
+impl<T: Scalar, const P: usize> Modification<T, P> for BallProjection<T, P> {
+    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+        &self,
+        rate: SVector<T, P>,
+        theta_hat: &SVector<T, P>,
+        _error: T,
+        gain: G,
+    ) -> SVector<T, P> {
+        let w = theta_hat - self.centre;
+        let outward = w.dot(&rate);
+        if w.norm() < self.radius || outward <= T::zero() {
+            return rate;
+        }
+        let gw = gain(&w);
+        rate - gw * (outward / w.dot(&gw))
+    }
+
+    fn clamp(&self, theta_hat: &mut SVector<T, P>) -> bool {
+        let w = *theta_hat - self.centre;
+        let norm = w.norm();
+        if norm > self.radius {
+            *theta_hat = self.centre + w * (self.radius / norm);
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// Gradient projection onto the box lo ≤ θ̂ ≤ hi (theory §4): at active bounds
+/// with the rate pointing outward the outward components are removed, in the
+/// Γ⁻¹-metric (for a diagonal Γ this clamps exactly those components; for a
+/// full Γ, such as a least-squares covariance, the other components are
+/// corrected through Γ so the certificate survives). With θ in the box, V̇ is at
+/// most the base law's V̇.
+///
+/// The projected rate d solves min (d − Γg)ᵀΓ⁻¹(d − Γg) subject to dᵢ ≤ 0 at
+/// upper and dᵢ ≥ 0 at lower active bounds, by an active-set iteration (at most
+/// 4P passes; if that were exhausted, the outward components of the last
+/// iterate are zeroed so θ̂ still cannot leave the box).
+///
+/// ```
+/// use adaptid_core::robust::{BoxProjection, Modification};
+/// use nalgebra::Vector2;
+/// let bx = BoxProjection::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 1.0))?;
+/// let id = |v: &Vector2<f64>| *v;
+/// // at the upper bound of θ₀, pushing out: that component is removed
+/// assert_eq!(bx.modify(Vector2::new(1.0, 1.0), &Vector2::new(1.0, 0.5), 0.0, id), Vector2::new(0.0, 1.0));
+/// assert!(BoxProjection::new(Vector2::new(0.0, 2.0), Vector2::new(1.0, 1.0)).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxProjection<T: Scalar, const P: usize> {
+    lo: SVector<T, P>,
+    hi: SVector<T, P>,
+}
+
+impl<T: Scalar, const P: usize> BoxProjection<T, P> {
+    /// The box lo ≤ θ ≤ hi, loᵢ < hiᵢ.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite bound; [`Error::InvalidBound`]
+    /// naming the first component with loᵢ ≥ hiᵢ.
+    pub fn new(lo: SVector<T, P>, hi: SVector<T, P>) -> Result<Self, Error> {
+        ensure_finite("box lower bound", &lo)?;
+        ensure_finite("box upper bound", &hi)?;
+        if let Some(index) = (0..P).find(|&i| lo[i] >= hi[i]) {
+            return Err(Error::InvalidBound {
+                index,
+                lower: crate::scalar::to_f64(lo[index]),
+                upper: crate::scalar::to_f64(hi[index]),
+            });
+        }
+        Ok(Self { lo, hi })
+    }
+
+    /// Whether θ lies in the box.
+    pub fn contains(&self, theta: &SVector<T, P>) -> bool {
+        (0..P).all(|i| self.lo[i] <= theta[i] && theta[i] <= self.hi[i])
+    }
+
+    /// The lower bounds.
+    pub fn lower(&self) -> &SVector<T, P> {
+        &self.lo
+    }
+
+    /// The upper bounds.
+    pub fn upper(&self) -> &SVector<T, P> {
+        &self.hi
+    }
+
+    /// +1 at an upper, −1 at a lower active bound, 0 inside.
+    fn side(&self, theta: &SVector<T, P>, i: usize) -> i8 {
+        if theta[i] >= self.hi[i] {
+            1
+        } else if theta[i] <= self.lo[i] {
+            -1
+        } else {
+            0
+        }
+    }
+}
+
+impl<T: Scalar, const P: usize> Modification<T, P> for BoxProjection<T, P> {
+    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+        &self,
+        rate: SVector<T, P>,
+        theta_hat: &SVector<T, P>,
+        _error: T,
+        gain: G,
+    ) -> SVector<T, P> {
+        let sides: [i8; P] = core::array::from_fn(|i| self.side(theta_hat, i));
+        let signed = |i: usize, v: T| if sides[i] > 0 { v } else { -v };
+        let mut active: Vec<usize> = (0..P)
+            .filter(|&i| sides[i] != 0 && signed(i, rate[i]) > T::zero())
+            .collect();
+        if active.is_empty() {
+            return rate;
+        }
+        // Columns of Γ, only when a bound is active.
+        let gamma = SMatrix::<T, P, P>::from_fn(|r, c| {
+            let mut e = SVector::<T, P>::zeros();
+            e[c] = T::one();
+            gain(&e)[r]
+        });
+        let mut d = rate;
+        for _ in 0..4 * P {
+            // d = v − Γ_{:,S} Γ_SS⁻¹ v_S sets d_S = 0 with the least Γ⁻¹-change.
+            let k = active.len();
+            let sub = DMatrix::from_fn(k, k, |r, c| gamma[(active[r], active[c])]);
+            let rhs = DVector::from_fn(k, |r, _| rate[active[r]]);
+            let Some(mu) = sub.cholesky().map(|ch| ch.solve(&rhs)) else {
+                break;
+            };
+            d = rate;
+            for (j, &i) in active.iter().enumerate() {
+                d -= gamma.column(i) * mu[j];
+            }
+            // KKT: multipliers of the outward sign, and no other active bound violated.
+            let wrong = active
+                .iter()
+                .enumerate()
+                .filter(|&(j, &i)| signed(i, mu[j]) < T::zero())
+                .min_by(|a, b| {
+                    signed(*a.1, mu[a.0])
+                        .partial_cmp(&signed(*b.1, mu[b.0]))
+                        .unwrap_or(core::cmp::Ordering::Equal)
+                })
+                .map(|(j, _)| j);
+            if let Some(j) = wrong {
+                active.remove(j);
+                if active.is_empty() {
+                    return rate;
+                }
+                continue;
+            }
+            let violated = (0..P)
+                .filter(|i| sides[*i] != 0 && !active.contains(i) && signed(*i, d[*i]) > T::zero())
+                .max_by(|&a, &b| {
+                    signed(a, d[a])
+                        .partial_cmp(&signed(b, d[b]))
+                        .unwrap_or(core::cmp::Ordering::Equal)
+                });
+            match violated {
+                Some(i) => active.push(i),
+                None => return d,
+            }
+        }
+        // Not reached for a well-posed Γ; keep θ̂ from leaving the box regardless.
+        for i in 0..P {
+            if sides[i] != 0 && signed(i, d[i]) > T::zero() {
+                d[i] = T::zero();
+            }
+        }
+        d
+    }
+
+    fn clamp(&self, theta_hat: &mut SVector<T, P>) -> bool {
+        let clamped = theta_hat.zip_zip_map(&self.lo, &self.hi, |v, lo, hi| v.max(lo).min(hi));
+        let changed = clamped != *theta_hat;
+        *theta_hat = clamped;
+        changed
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The wrapper
+// ---------------------------------------------------------------------------
+
+/// A base law with a robust modification: θ̂̇ = K(Γg), every other part of the
+/// law (internal state, normalisation, V) from the base.
+///
+/// ```
+/// use adaptid_core::robust::{FixedSigma, Modified};
+/// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+/// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+/// let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(1.0)?), FixedSigma::new(0.5)?);
+/// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, law)
+///     .initial_estimate(Vector4::new(1.0, 0.0, 0.0, 0.0))
+///     .build()?;
+/// // with ε = 0 and x = 0 only the leakage acts: θ̂ decays
+/// let theta = id.update(&mut Rk4, &Vector2::zeros(), &Vector1::zeros(), 0.1)?;
+/// assert!(theta[0] < 1.0 && theta[0] > 0.9);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Modified<L, K> {
+    base: L,
+    modification: K,
+}
+
+impl<L, K> Modified<L, K> {
+    /// `base` with `modification`.
+    pub fn new(base: L, modification: K) -> Self {
+        Self { base, modification }
+    }
+
+    /// The base law.
+    pub fn base(&self) -> &L {
+        &self.base
+    }
+
+    /// The modification.
+    pub fn modification(&self) -> &K {
+        &self.modification
+    }
+}
+
+impl<T, L, K, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
+    for Modified<L, K>
+where
+    T: Scalar,
+    L: GradientForm<T, N, M, P>,
+    K: Modification<T, P>,
+{
+    type State = L::State;
+
+    fn initial_state(&self) -> Self::State {
+        self.base.initial_state()
+    }
+
+    #[inline]
+    fn normalisation(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+        self.base.normalisation(x, u)
+    }
+
+    #[inline]
+    fn rates<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+    ) -> (SVector<T, P>, Self::State) {
+        let (rate, state_dot) = self.base.rates(signals, state);
+        let error = self.base.error_measure(signals, state);
+        let rate = self
+            .modification
+            .modify(rate, signals.theta_hat, error, |v| {
+                self.base.apply_gain(state, v)
+            });
+        (rate, state_dot)
+    }
+
+    fn lyapunov(
+        &self,
+        p: &SMatrix<T, N, N>,
+        eps: &SVector<T, N>,
+        theta_tilde: &SVector<T, P>,
+        state: &Self::State,
+    ) -> Option<T> {
+        self.base.lyapunov(p, eps, theta_tilde, state)
+    }
+}
+
+impl<T, L, K, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
+    for Modified<L, K>
+where
+    T: Scalar,
+    L: GradientForm<T, N, M, P>,
+    K: Modification<T, P>,
+{
+    #[inline]
+    fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+        self.base.apply_gain(state, v)
+    }
+    #[inline]
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+    ) -> T {
+        self.base.error_measure(signals, state)
+    }
+}
+
+impl<T, L, K, const N: usize, const M: usize, const P: usize> DiscreteCorrection<T, N, M, P>
+    for Modified<L, K>
+where
+    T: Scalar,
+    L: GradientForm<T, N, M, P> + DiscreteCorrection<T, N, M, P>,
+    K: Modification<T, P>,
+{
+    /// The base law's correction, then the modification's clamp.
+    fn correct(&self, theta_hat: &mut SVector<T, P>, state: &mut Self::State) -> bool {
+        let base = self.base.correct(theta_hat, state);
+        self.modification.clamp(theta_hat) || base
+    }
+}
+
+/// Projection keeps the base certificate as a bound, when θ is in the set.
+macro_rules! projection_certificate {
+    ($set:ident) => {
+        impl<T, L, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
+            for Modified<L, $set<T, P>>
+        where
+            T: Scalar,
+            L: GradientForm<T, N, M, P> + LyapunovCertificate<T, N, M, P>,
+        {
+            /// V̇ ≤ the base law's certified rate, only when θ is in the set.
+            const EXACT: bool = false;
+
+            fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+                &self,
+                at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
+                eps_dot: &SVector<T, N>,
+                theta_hat_dot: &SVector<T, P>,
+                state_dot: &Self::State,
+            ) -> T {
+                self.base
+                    .lyapunov_rate(at, eps_dot, theta_hat_dot, state_dot)
+            }
+
+            fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+                &self,
+                at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
+            ) -> T {
+                self.base.certified_rate(at)
+            }
+        }
+    };
+}
+
+projection_certificate!(BallProjection);
+projection_certificate!(BoxProjection);
