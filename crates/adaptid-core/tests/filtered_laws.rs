@@ -1,0 +1,643 @@
+//! Property tests of the laws on the filtered model (theory §3) and of the
+//! projections (theory §4), through the generic certificate check of
+//! `common::check_certificate` (chain rule vs difference of V vs certified).
+//!
+//! 1. **Pointwise.** At random λ, α, plants A(θ), B, filter states ξ, η, input u
+//!    and estimates θ̂, with x = (λI + A)ξ + Bη so that z = Φ_f θ holds exactly
+//!    (the ideal filtered model, reached from x(0) = 0), for the normalised
+//!    gradient (V̇ = −|Φ_fθ̃|²/m²), pure least squares (same V̇ for
+//!    V = θ̃ᵀΓ⁻¹θ̃ with a random SPD covariance Γ) and least squares with
+//!    forgetting, active or not (−βV more while tr Γ < R₀).
+//! 2. **Projections.** With θ inside a random ball or box and θ̂ on its boundary
+//!    or inside it: V̇ ≤ the base certificate ≤ 0 (least squares with a full Γ,
+//!    the normalised gradient and the series-parallel Lyapunov law as bases),
+//!    and the projected rate does not point out of the set.
+//! 3. **Trajectories.** RK4 runs of plant + identifier from x(0) = 0: V does not
+//!    increase (per step, up to a stated tolerance) and decreases overall.
+//! 4. **Negative control.** A gradient law that drops its normalisation m² fails
+//!    the pointwise check.
+//!
+//! Case counts are CI-sized; `PROPTEST_CASES` overrides them.
+
+mod common;
+
+use adaptid_core::filtered::{Forgetting, LeastSquares, NormalisedGradient};
+use adaptid_core::law::{CertificatePoint, Signals};
+use adaptid_core::robust::{correct_identifier, BallProjection, BoxProjection, Modified};
+use adaptid_core::{
+    AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov, LyapunovCertificate, Parameterisation,
+    PerChannel, Rk4, SeriesParallel, Simulation, Sinusoid, SumOfSinusoids, Termination,
+};
+use common::{check_certificate, fail, log_uniform, matrix, spd, vector};
+use nalgebra::{DMatrix, SMatrix, SVector};
+use proptest::prelude::*;
+use proptest::strategy::ValueTree;
+use proptest::test_runner::{TestCaseError, TestRunner};
+
+const POINT_CASES: u32 = 128;
+const TRAJECTORY_CASES: u32 = 8;
+
+fn config(cases: u32) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        ..ProptestConfig::default()
+    }
+}
+
+fn lambda_min<const R: usize>(m: &SMatrix<f64, R, R>) -> f64 {
+    DMatrix::from_column_slice(R, R, m.as_slice())
+        .symmetric_eigenvalues()
+        .min()
+}
+
+/// A random point on the ideal filtered model.
+#[derive(Debug, Clone)]
+struct FilterCase<const N: usize, const M: usize, const P: usize> {
+    lambda: f64,
+    alpha: f64,
+    a: SMatrix<f64, N, N>,
+    b: SMatrix<f64, N, M>,
+    xi: SVector<f64, N>,
+    eta: SVector<f64, M>,
+    u: SVector<f64, M>,
+    x_hat: SVector<f64, N>,
+    theta_hat: SVector<f64, P>,
+    /// The covariance Γ (least squares) or the gain (gradient).
+    gamma: SMatrix<f64, P, P>,
+    /// β of forgetting, and R₀ as a multiple of tr Γ (< 1: inactive).
+    beta: f64,
+    bound_factor: f64,
+    /// Selects the position of θ̂ in the projection sets.
+    placement: SVector<f64, P>,
+    /// The sets' size.
+    size: f64,
+}
+
+fn filter_case<const N: usize, const M: usize, const P: usize>(
+) -> impl Strategy<Value = FilterCase<N, M, P>> {
+    (
+        (log_uniform(-1.0, 1.0), log_uniform(-3.0, 0.0)),
+        (matrix::<N, N>(-3.0, 3.0), matrix::<N, M>(-2.0, 2.0)),
+        (
+            vector::<N>(-2.0, 2.0),
+            vector::<M>(-2.0, 2.0),
+            vector::<M>(-3.0, 3.0),
+            vector::<N>(-3.0, 3.0),
+            vector::<P>(-3.0, 3.0),
+        ),
+        (spd::<P>(), log_uniform(-1.0, 1.0)),
+        (log_uniform(-2.0, 0.0), prop_oneof![Just(0.5), Just(2.0)]),
+        (vector::<P>(-1.5, 1.5), log_uniform(-1.0, 0.5)),
+    )
+        .prop_map(
+            |(
+                (lambda, alpha),
+                (a, b),
+                (xi, eta, u, x_hat, theta_hat),
+                (s, g),
+                (beta, bound_factor),
+                (placement, size),
+            )| FilterCase {
+                lambda,
+                alpha,
+                a,
+                b,
+                xi,
+                eta,
+                u,
+                x_hat,
+                theta_hat,
+                gamma: s * g,
+                beta,
+                bound_factor,
+                placement,
+                size,
+            },
+        )
+}
+
+impl<const N: usize, const M: usize, const P: usize> FilterCase<N, M, P> {
+    fn theta(&self) -> SVector<f64, P> {
+        FullMatrix::<f64, N, M, P>::encode(&self.a)
+    }
+    /// x on the ideal model: z = x − λξ − Bη = Aξ, i.e. x = (λI + A)ξ + Bη.
+    fn x(&self) -> SVector<f64, N> {
+        (SMatrix::<f64, N, N>::identity() * self.lambda + self.a) * self.xi + self.b * self.eta
+    }
+    fn x_dot(&self) -> SVector<f64, N> {
+        self.a * self.x() + self.b * self.u
+    }
+    fn par(&self) -> FullMatrix<f64, N, M, P> {
+        FullMatrix::new(self.b).unwrap()
+    }
+    /// A ball containing θ, with θ̂ on its boundary (placement[0] > 0) or inside.
+    fn ball(&self) -> (BallProjection<f64, P>, SVector<f64, P>) {
+        let theta = self.theta();
+        let r = self.size * (1.0 + theta.norm());
+        let offset = self.placement.normalize() * (0.9 * r * self.placement[0].abs() / 1.5);
+        let centre = theta + offset;
+        let direction = (self.theta_hat - centre).normalize();
+        let on_boundary = self.placement[P - 1] > 0.0;
+        let theta_hat = if on_boundary {
+            centre + direction * r
+        } else {
+            centre + direction * (0.5 * r)
+        };
+        (BallProjection::new(centre, r).unwrap(), theta_hat)
+    }
+    /// A box containing θ, with components of θ̂ at the lower bound, the upper
+    /// bound or inside, as placement selects.
+    fn boxed(&self) -> (BoxProjection<f64, P>, SVector<f64, P>) {
+        let theta = self.theta();
+        let lo = theta - SVector::from_fn(|i, _| self.size * (0.2 + self.xi[i % N].abs()));
+        let hi = theta + SVector::from_fn(|i, _| self.size * (0.2 + self.u[i % M].abs()));
+        let theta_hat = SVector::from_fn(|i, _| match self.placement[i] {
+            p if p < -0.5 => lo[i],
+            p if p > 0.5 => hi[i],
+            p => lo[i] + (hi[i] - lo[i]) * (p + 0.5),
+        });
+        (BoxProjection::new(lo, hi).unwrap(), theta_hat)
+    }
+}
+
+/// Γ ± τΓ̇ stays positive definite for τ ≤ 10⁻² λ_min(Γ)/‖Γ̇‖_F.
+fn tau_for_covariance<const P: usize>(
+    gamma: &SMatrix<f64, P, P>,
+    gamma_dot: &SMatrix<f64, P, P>,
+) -> f64 {
+    1e-2 * lambda_min(gamma) / gamma_dot.norm().max(f64::MIN_POSITIVE)
+}
+
+fn ls_identifier<const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+    forgetting: bool,
+    theta_hat: SVector<f64, P>,
+) -> Result<
+    (
+        SeriesParallel<f64, FullMatrix<f64, N, M, P>, LeastSquares<f64, P>, N, M, P>,
+        adaptid_core::identifier::IdentifierState<
+            f64,
+            N,
+            P,
+            adaptid_core::filtered::LeastSquaresState<f64, N, M, P>,
+        >,
+    ),
+    TestCaseError,
+> {
+    let mut law = LeastSquares::new(c.gamma, c.lambda, c.alpha).map_err(fail)?;
+    if forgetting {
+        let bound = c.bound_factor * c.gamma.trace();
+        law = law.with_forgetting(Forgetting::new(c.beta, bound).map_err(fail)?);
+    }
+    let id = SeriesParallel::builder(-SMatrix::<f64, N, N>::identity(), c.par(), law)
+        .initial_estimate(theta_hat)
+        .initial_state(c.x_hat)
+        .build()
+        .map_err(fail)?;
+    let mut state = id.state().clone();
+    state.law.filter.xi = c.xi;
+    state.law.filter.eta = c.eta;
+    state.law.gamma = c.gamma;
+    Ok((id, state))
+}
+
+fn check_ls<const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+    forgetting: bool,
+) -> Result<(), TestCaseError> {
+    let (id, state) = ls_identifier(c, forgetting, c.theta_hat)?;
+    let rates = id.rates(&c.x(), &c.u, &state);
+    let tau = tau_for_covariance(&state.law.gamma, &rates.law.gamma);
+    let m = check_certificate(&id, &state, &c.x(), &c.u, &c.x_dot(), &c.theta(), tau)?;
+    // The theory's rate, computed independently of the law.
+    let phi = c.par().regressor(&c.xi, &c.eta);
+    let m2 = 1.0 + c.alpha * phi.norm_squared();
+    let tt = c.theta_hat - c.theta();
+    let mut theory = -(phi * tt).norm_squared() / m2;
+    if forgetting && c.bound_factor > 1.0 {
+        theory -= c.beta * tt.dot(&c.gamma.cholesky().unwrap().solve(&tt));
+    }
+    prop_assert!(
+        (m.certified - theory).abs() <= common::RTOL * m.scale,
+        "certified {:e} vs theory {theory:e}",
+        m.certified
+    );
+    Ok(())
+}
+
+fn check_gradient<const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+) -> Result<(), TestCaseError> {
+    let law = NormalisedGradient::new(
+        AdaptationGain::full(c.gamma).map_err(fail)?,
+        c.lambda,
+        c.alpha,
+    )
+    .map_err(fail)?;
+    let id = SeriesParallel::builder(-SMatrix::<f64, N, N>::identity(), c.par(), law)
+        .initial_estimate(c.theta_hat)
+        .initial_state(c.x_hat)
+        .build()
+        .map_err(fail)?;
+    let mut state = id.state().clone();
+    state.law.xi = c.xi;
+    state.law.eta = c.eta;
+    let m = check_certificate(
+        &id,
+        &state,
+        &c.x(),
+        &c.u,
+        &c.x_dot(),
+        &c.theta(),
+        f64::INFINITY,
+    )?;
+    let phi = c.par().regressor(&c.xi, &c.eta);
+    let theory =
+        -(phi * (c.theta_hat - c.theta())).norm_squared() / (1.0 + c.alpha * phi.norm_squared());
+    prop_assert!((m.certified - theory).abs() <= common::RTOL * m.scale);
+    Ok(())
+}
+
+/// Projection of least squares (full Γ) onto a ball or a box containing θ.
+fn check_ls_projection<const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+    ball: bool,
+) -> Result<(), TestCaseError> {
+    let base = LeastSquares::new(c.gamma, c.lambda, c.alpha).map_err(fail)?;
+    macro_rules! run {
+        ($set:expr, $theta_hat:expr, $outward:expr) => {{
+            let id = SeriesParallel::builder(
+                -SMatrix::<f64, N, N>::identity(),
+                c.par(),
+                Modified::new(base.clone(), $set),
+            )
+            .initial_estimate($theta_hat)
+            .initial_state(c.x_hat)
+            .build()
+            .map_err(fail)?;
+            let mut state = id.state().clone();
+            state.law.filter.xi = c.xi;
+            state.law.filter.eta = c.eta;
+            state.law.gamma = c.gamma;
+            let rates = id.rates(&c.x(), &c.u, &state);
+            let tau = tau_for_covariance(&state.law.gamma, &rates.law.gamma);
+            let m = check_certificate(&id, &state, &c.x(), &c.u, &c.x_dot(), &c.theta(), tau)?;
+            let outward: f64 = $outward(&rates.theta_hat);
+            prop_assert!(
+                outward <= 1e-9 * rates.theta_hat.norm(),
+                "projected rate points out of the set: {outward:e}"
+            );
+            m
+        }};
+    }
+    if ball {
+        let (set, theta_hat) = c.ball();
+        let (centre, r) = (*set.centre(), set.radius());
+        let w = theta_hat - centre;
+        run!(
+            set,
+            theta_hat,
+            |d: &SVector<f64, P>| if w.norm() >= r * (1.0 - 1e-12) {
+                w.dot(d) / w.norm()
+            } else {
+                f64::NEG_INFINITY
+            }
+        );
+    } else {
+        let (set, theta_hat) = c.boxed();
+        let (lo, hi) = (*set.lower(), *set.upper());
+        run!(set, theta_hat, |d: &SVector<f64, P>| (0..P)
+            .map(|i| if theta_hat[i] >= hi[i] {
+                d[i]
+            } else if theta_hat[i] <= lo[i] {
+                -d[i]
+            } else {
+                f64::NEG_INFINITY
+            })
+            .fold(f64::NEG_INFINITY, f64::max));
+    }
+    Ok(())
+}
+
+/// The series-parallel Lyapunov law with a diagonal Γ, projected onto a box.
+fn check_lyapunov_box<const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+) -> Result<(), TestCaseError> {
+    let (set, theta_hat) = c.boxed();
+    let gain = AdaptationGain::diagonal(c.gamma.diagonal()).map_err(fail)?;
+    let id = SeriesParallel::builder(
+        -2.0 * SMatrix::<f64, N, N>::identity(),
+        c.par(),
+        Modified::new(Lyapunov::new(gain), set),
+    )
+    .initial_estimate(theta_hat)
+    .initial_state(c.x_hat)
+    .build()
+    .map_err(fail)?;
+    let state = id.state().clone();
+    check_certificate(
+        &id,
+        &state,
+        &c.x(),
+        &c.u,
+        &c.x_dot(),
+        &c.theta(),
+        f64::INFINITY,
+    )?;
+    Ok(())
+}
+
+/// θ̂̇ = ΓΦ_fᵀe (no m²) with the gradient's certificate: a plausible bug.
+struct DropsNormalisation<const P: usize>(NormalisedGradient<f64, P>);
+
+impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P>
+    for DropsNormalisation<P>
+{
+    type State = adaptid_core::filtered::FilterState<f64, N, M>;
+    fn initial_state(&self) -> Self::State {
+        Self::State::default()
+    }
+    fn rates<Par: Parameterisation<f64, N, M, P>>(
+        &self,
+        s: &Signals<'_, f64, N, M, P, Par>,
+        state: &Self::State,
+    ) -> (SVector<f64, P>, Self::State) {
+        let (rate, dot) = self.0.rates(s, state);
+        let f = self.0.filtered(s.parameterisation, state, s.x, s.theta_hat);
+        (rate * f.m2, dot)
+    }
+    fn lyapunov(
+        &self,
+        p: &SMatrix<f64, N, N>,
+        e: &SVector<f64, N>,
+        t: &SVector<f64, P>,
+        s: &Self::State,
+    ) -> Option<f64> {
+        AdaptiveLaw::<f64, N, M, P>::lyapunov(&self.0, p, e, t, s)
+    }
+}
+
+impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
+    for DropsNormalisation<P>
+{
+    fn lyapunov_rate<Par: Parameterisation<f64, N, M, P>>(
+        &self,
+        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
+        e: &SVector<f64, N>,
+        t: &SVector<f64, P>,
+        s: &Self::State,
+    ) -> f64 {
+        LyapunovCertificate::<f64, N, M, P>::lyapunov_rate(&self.0, at, e, t, s)
+    }
+    fn certified_rate<Par: Parameterisation<f64, N, M, P>>(
+        &self,
+        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
+    ) -> f64 {
+        LyapunovCertificate::<f64, N, M, P>::certified_rate(&self.0, at)
+    }
+}
+
+#[test]
+fn pointwise_check_detects_a_law_without_its_normalisation() {
+    let mut runner = TestRunner::deterministic();
+    let mut detected = 0;
+    for _ in 0..64 {
+        let c = filter_case::<3, 2, 9>()
+            .new_tree(&mut runner)
+            .unwrap()
+            .current();
+        let phi = c.par().regressor(&c.xi, &c.eta);
+        let law =
+            NormalisedGradient::new(AdaptationGain::full(c.gamma).unwrap(), c.lambda, c.alpha)
+                .unwrap();
+        let id = SeriesParallel::builder(
+            -SMatrix::<f64, 3, 3>::identity(),
+            c.par(),
+            DropsNormalisation(law),
+        )
+        .initial_estimate(c.theta_hat)
+        .build()
+        .unwrap();
+        let mut state = id.state().clone();
+        state.law.xi = c.xi;
+        state.law.eta = c.eta;
+        let r = check_certificate(
+            &id,
+            &state,
+            &c.x(),
+            &c.u,
+            &c.x_dot(),
+            &c.theta(),
+            f64::INFINITY,
+        );
+        // m² − 1 = α|Φ_f|² ≥ 1 % makes the rate off by at least that fraction.
+        if c.alpha * phi.norm_squared() >= 0.01 {
+            assert!(r.is_err(), "a law without m² passed: {c:?}");
+            detected += 1;
+        }
+    }
+    assert!(detected > 32, "too few informative cases: {detected}");
+}
+
+// ---------------------------------------------------------------------------
+// Trajectories
+// ---------------------------------------------------------------------------
+
+#[derive(Debug, Clone)]
+struct RunCase {
+    lambda: f64,
+    alpha: f64,
+    gamma: SMatrix<f64, 4, 4>,
+    theta_tilde0: SVector<f64, 4>,
+    beta: f64,
+    frequencies: [f64; 2],
+}
+
+fn run_case() -> impl Strategy<Value = RunCase> {
+    (
+        log_uniform(-0.5, 0.5),
+        log_uniform(-2.0, 0.0),
+        (spd::<4>(), log_uniform(0.0, 1.0)),
+        vector::<4>(-1.0, 1.0),
+        log_uniform(-2.0, -1.0),
+        (0.5..2.0f64, 2.5..5.0f64),
+    )
+        .prop_map(
+            |(lambda, alpha, (s, g), theta_tilde0, beta, (w1, w2))| RunCase {
+                lambda,
+                alpha,
+                gamma: s * g,
+                theta_tilde0,
+                beta,
+                frequencies: [w1, w2],
+            },
+        )
+}
+
+/// Runs a filtered law on ẍ = −4x − 0.4ẋ + u from x(0) = 0 with RK4 at h = 10⁻³
+/// for T = 20 and checks V(t_{k+1}) ≤ V(t_k)(1 + 10⁻⁹) + 10⁻¹⁴ and V(T) < V(0).
+///
+/// Plant, filters and u vary at rates ≤ L ≈ 10 (|λ| ≤ 3.2, ω ≤ 5, the plant's
+/// |eigenvalues| = 2), and the law's rates at ≤ ‖Γ‖|Φ_f|²/m² ≤ ‖Γ‖/α ≲ 10³ — the
+/// step keeps hL ≤ 1, where the RK4 local error in V is ≲ (hL)⁵/120 ≲ 10⁻² of
+/// V's change over the step when V̇ ≠ 0 — so the allowance 10⁻⁹V per step is
+/// for rounding and for steps where V̇ ≈ 0 (the start, before Φ_f grows: there
+/// the error is ≲ h⁵ times V's fifth derivative, far below 10⁻⁹V).
+fn check_run<L>(c: &RunCase, law: L) -> Result<(), TestCaseError>
+where
+    L: LyapunovCertificate<f64, 2, 1, 4>,
+{
+    let a = SMatrix::<f64, 2, 2>::new(0.0, 1.0, -4.0, -0.4);
+    let b = SMatrix::<f64, 2, 1>::new(0.0, 1.0);
+    let theta = FullMatrix::<f64, 2, 1, 4>::encode(&a);
+    let id = SeriesParallel::builder(
+        -SMatrix::<f64, 2, 2>::identity(),
+        FullMatrix::<f64, 2, 1, 4>::new(b).map_err(fail)?,
+        law,
+    )
+    .initial_estimate(theta + c.theta_tilde0)
+    .build()
+    .map_err(fail)?;
+    let u = PerChannel([SumOfSinusoids([
+        Sinusoid::new(1.0, c.frequencies[0]),
+        Sinusoid::new(1.0, c.frequencies[1]),
+    ])]);
+    let out = Simulation::new(adaptid_core::LinearPlant::new(a, b).map_err(fail)?, u, id)
+        .dt(1e-3)
+        .t_end(20.0)
+        .true_parameters(theta)
+        .run()
+        .map_err(fail)?;
+    prop_assert_eq!(out.termination, Termination::Completed);
+    let v: Vec<f64> = out
+        .trajectory
+        .records
+        .iter()
+        .map(|r| r.lyapunov.unwrap_or(f64::NAN))
+        .collect();
+    prop_assert!(v.iter().all(|v| v.is_finite() && *v >= 0.0));
+    for (k, w) in v.windows(2).enumerate() {
+        prop_assert!(
+            w[1] <= w[0] * (1.0 + 1e-9) + 1e-14,
+            "V rose at step {k}: {:e} → {:e}",
+            w[0],
+            w[1]
+        );
+    }
+    prop_assert!(v[v.len() - 1] < v[0], "V did not decrease");
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(config(TRAJECTORY_CASES))]
+
+    #[test]
+    fn gradient_v_does_not_increase_along_rk4(c in run_case()) {
+        let law = NormalisedGradient::new(AdaptationGain::full(c.gamma).unwrap(), c.lambda, c.alpha).unwrap();
+        check_run(&c, law)?;
+    }
+
+    #[test]
+    fn least_squares_v_does_not_increase_along_rk4(c in run_case()) {
+        check_run(&c, LeastSquares::new(c.gamma, c.lambda, c.alpha).unwrap())?;
+    }
+
+    #[test]
+    fn forgetting_v_does_not_increase_along_rk4(c in run_case()) {
+        // R₀ far above tr Γ(0): forgetting stays active, the right-hand side smooth.
+        let law = LeastSquares::new(c.gamma, c.lambda, c.alpha)
+            .unwrap()
+            .with_forgetting(Forgetting::new(c.beta, 1e6).unwrap());
+        check_run(&c, law)?;
+    }
+}
+
+#[test]
+fn box_projection_keeps_the_estimate_in_the_box_online() {
+    // Lyapunov law, θ̂(0) at a corner of a box around θ; 20 000 online updates.
+    let a = SMatrix::<f64, 2, 2>::new(0.0, 1.0, -4.0, -0.4);
+    let b = SMatrix::<f64, 2, 1>::new(0.0, 1.0);
+    let theta = FullMatrix::<f64, 2, 1, 4>::encode(&a);
+    let set = BoxProjection::new(theta.add_scalar(-0.5), theta.add_scalar(0.3)).unwrap();
+    for with_correction in [false, true] {
+        let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(20.0).unwrap()), set);
+        let mut id = SeriesParallel::builder(
+            -2.0 * SMatrix::<f64, 2, 2>::identity(),
+            FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(),
+            law,
+        )
+        .initial_estimate(theta.add_scalar(0.3))
+        .build()
+        .unwrap();
+        let (mut x, h) = (SVector::<f64, 2>::zeros(), 1e-3);
+        let (mut worst, mut max_move) = (0.0f64, 0.0f64);
+        for k in 0..20_000 {
+            let t = k as f64 * h;
+            let u = SVector::<f64, 1>::new((1.3 * t).sin() + (3.1 * t).sin());
+            let before = *id.estimate();
+            id.update(&mut Rk4, &x, &u, h).unwrap();
+            if with_correction {
+                correct_identifier(&mut id).unwrap();
+            }
+            x += (a * x + b * u) * h; // any bounded signal will do: the plant is not under test
+            max_move = max_move.max((id.estimate() - before).amax());
+            let th = id.estimate();
+            let out = (0..4)
+                .map(|i| (th[i] - set.upper()[i]).max(set.lower()[i] - th[i]))
+                .fold(0.0f64, f64::max);
+            worst = worst.max(out);
+        }
+        if with_correction {
+            assert_eq!(worst, 0.0, "corrected estimate left the box");
+        } else {
+            // Without the clamp, only the step in which a bound is crossed can overshoot.
+            assert!(
+                worst <= max_move,
+                "left the box by {worst:e} (largest step {max_move:e})"
+            );
+        }
+    }
+}
+
+macro_rules! for_sizes {
+    ($($module:ident => (N = $n:literal, M = $m:literal)),* $(,)?) => {$(
+        mod $module {
+            use super::*;
+            const N: usize = $n;
+            const M: usize = $m;
+            const P: usize = $n * $n;
+
+            proptest! {
+                #![proptest_config(config(POINT_CASES))]
+
+                #[test]
+                fn gradient_certificate_holds_pointwise(c in filter_case::<N, M, P>()) {
+                    check_gradient(&c)?;
+                }
+
+                #[test]
+                fn least_squares_certificate_holds_pointwise(c in filter_case::<N, M, P>()) {
+                    check_ls(&c, false)?;
+                }
+
+                #[test]
+                fn forgetting_certificate_holds_pointwise(c in filter_case::<N, M, P>()) {
+                    check_ls(&c, true)?;
+                }
+
+                #[test]
+                fn ball_projection_keeps_the_certificate(c in filter_case::<N, M, P>()) {
+                    check_ls_projection(&c, true)?;
+                }
+
+                #[test]
+                fn box_projection_keeps_the_certificate(c in filter_case::<N, M, P>()) {
+                    check_ls_projection(&c, false)?;
+                    check_lyapunov_box(&c)?;
+                }
+            }
+        }
+    )*};
+}
+
+for_sizes!(n2 => (N = 2, M = 1), n3 => (N = 3, M = 2));
