@@ -34,6 +34,7 @@ use adaptid::{
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde_json::{json, Value};
 
 /// Horizon of every run.
 const T_END: f64 = 60.0;
@@ -93,7 +94,8 @@ fn omega_tracking(t: f64) -> f64 {
 
 /// What one run produced.
 struct Run {
-    omega: Vec<(f64, f64)>,
+    /// (t, Ω̂, whether the confidence gate trusts Ω̂ at t).
+    omega: Vec<(f64, f64, bool)>,
     final_physical: Nondimensional,
     rhs_evaluations: usize,
     diverged_at: Option<f64>,
@@ -128,6 +130,7 @@ impl Scenario {
 
 /// The plant sampled every dt with RK4 from x(0) = 0, and the noisy samples.
 struct Data {
+    scenario: Scenario,
     dt: f64,
     clean: Vec<Vector4<f64>>,
     noisy: Vec<Vector4<f64>>,
@@ -157,7 +160,7 @@ fn plant_data(scenario: Scenario, dt: f64) -> Data {
         .map(|s| (s / clean.len() as f64).sqrt());
     let mut rng = ChaCha8Rng::seed_from_u64(SEED);
     let mut gauss = move || {
-        // Box–Muller: a standard normal from two uniforms in (0, 1].
+        // Box–Muller: a standard normal from two uniforms, the first in (0, 1].
         let (u1, u2): (f64, f64) = (1.0 - rng.random::<f64>(), rng.random::<f64>());
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     };
@@ -166,6 +169,7 @@ fn plant_data(scenario: Scenario, dt: f64) -> Data {
         .map(|x| x + Vector4::from_fn(|i, _| NOISE * rms[i] * gauss()))
         .collect();
     Data {
+        scenario,
         dt,
         clean,
         noisy,
@@ -173,22 +177,26 @@ fn plant_data(scenario: Scenario, dt: f64) -> Data {
     }
 }
 
-/// Runs one identifier over [0, T_END] on `data` (noisy or not).
+/// Runs one identifier over [0, T_END] on `data`, noisy or not; `trust` is
+/// the confidence gate on the law state (always true for ungated rows).
 fn run<Par, Law, const P: usize>(
-    scenario: Scenario,
     data: &Data,
     noisy: bool,
     mut identifier: SeriesParallel<f64, Par, Law, 4, 2, P>,
+    trust: impl Fn(&Law::State) -> bool,
 ) -> Run
 where
     Par: Parameterisation<f64, 4, 2, P>,
     Law: DiscreteCorrection<f64, 4, 2, P>,
 {
     let start = Instant::now();
-    let dt = data.dt;
+    let (dt, scenario) = (data.dt, data.scenario);
     let every = (RECORD / dt).round().max(1.0) as usize;
-    let omega_of = |id: &SeriesParallel<f64, Par, Law, 4, 2, P>| rates::omega_z(&id.matrices().0);
-    let mut omega = vec![(0.0, omega_of(&identifier))];
+    let omega_of = |id: &SeriesParallel<f64, Par, Law, 4, 2, P>| {
+        (rates::omega_z(&id.matrices().0), trust(&id.state().law))
+    };
+    let first = omega_of(&identifier);
+    let mut omega = vec![(0.0, first.0, first.1)];
     let mut evaluations = 0;
     let mut diverged_at = None;
     let steps = data.clean.len() - 1;
@@ -231,7 +239,8 @@ where
             break;
         }
         if (k + 1) % every == 0 {
-            omega.push((t + dt, omega_of(&identifier)));
+            let (w, trusted) = omega_of(&identifier);
+            omega.push((t + dt, w, trusted));
         }
     }
     if noisy {
@@ -246,46 +255,74 @@ where
     }
 }
 
-/// Figures of one run against the paper scenario.
+/// Figures of one run.
 struct Figures {
     settle: Option<f64>,
     peak: f64,
-    rms_20_60: f64,
+    rms: f64,
     final_rel: [f64; 7],
 }
 
-fn figures(run: &Run, scenario: Scenario) -> Figures {
-    let omega = Nondimensional::paper().omega_z;
+/// `gated`: report Ω̂(0) until the gate first trusts Ω̂ (theory: hold the prior
+/// until enough excitation). `window`: the RMS window.
+fn figures(run: &Run, scenario: Scenario, gated: bool, window: (f64, f64)) -> Figures {
+    let held = run.omega[0].1;
+    let mut trusted = false;
     let rel: Vec<(f64, f64)> = run
         .omega
         .iter()
-        .map(|&(t, w)| (t, (w - scenario.omega(t)) / scenario.omega(t)))
+        .map(|&(t, w, ok)| {
+            trusted |= ok;
+            let w = if gated && !trusted { held } else { w };
+            (t, 1.0 + (w - scenario.omega(t)) / scenario.omega(t))
+        })
         .collect();
-    let settle = adaptid::metrics::settle_time(rel.iter().map(|&(t, r)| (t, 1.0 + r)), 1.0, 0.02);
-    let peak =
-        adaptid::metrics::peak_relative_error(rel.iter().map(|&(t, r)| (t, 1.0 + r)), 1.0, 0.0);
-    let window: Vec<f64> = rel
+    let settle = adaptid::metrics::settle_time(rel.iter().copied(), 1.0, 0.02);
+    let peak = adaptid::metrics::peak_relative_error(rel.iter().copied(), 1.0, 0.0);
+    let in_window: Vec<f64> = rel
         .iter()
-        .filter(|(t, _)| (20.0..=60.0).contains(t))
-        .map(|(_, r)| r * r)
+        .filter(|(t, _)| (window.0..=window.1).contains(t))
+        .map(|(_, r)| (r - 1.0).powi(2))
         .collect();
-    let rms_20_60 = (window.iter().sum::<f64>() / window.len().max(1) as f64).sqrt();
+    let rms = (in_window.iter().sum::<f64>() / in_window.len().max(1) as f64).sqrt();
     let g = Nondimensional::paper();
-    let truth = [g.wx2, g.wy2, g.wxy, g.dxx, g.dyy, g.dxy, omega];
+    let truth = [
+        g.wx2,
+        g.wy2,
+        g.wxy,
+        g.dxx,
+        g.dyy,
+        g.dxy,
+        scenario.omega(T_END),
+    ];
     let f = run.final_physical;
     let est = [f.wx2, f.wy2, f.wxy, f.dxx, f.dyy, f.dxy, f.omega_z];
     let final_rel = core::array::from_fn(|i| (est[i] - truth[i]) / truth[i]);
     Figures {
         settle,
         peak,
-        rms_20_60,
+        rms,
         final_rel,
     }
 }
 
-/// The laws of the benchmark, each built for a parameterisation.
+/// The gate of ungated rows.
+fn always<S>(_: &S) -> bool {
+    true
+}
+
 fn a_m() -> Matrix4<f64> {
     -20.0 * Matrix4::identity()
+}
+
+/// One benchmark row.
+struct Row {
+    law: String,
+    parameterisation: &'static str,
+    noisy: bool,
+    gated: bool,
+    dt: f64,
+    run: Run,
 }
 
 fn main() {
@@ -296,137 +333,356 @@ fn main() {
     let full = GyroFullMatrix::new(b).expect("finite B");
     let phys = physical();
     let theta_full0 = GyroFullMatrix::encode(&(0.9 * a));
-    let theta_phys0 = physical_theta(&gyro) * 0.9;
-    // Consistency of the locally built physical form with (2.8).
-    let (a_phys, _) = phys.matrices(&physical_theta(&gyro));
+    let theta_phys = physical_theta(&gyro);
+    let theta_phys0 = theta_phys * 0.9;
+    // The locally built physical form reproduces (2.8).
+    let (a_phys, _) = phys.matrices(&theta_phys);
     assert!(
         (a_phys - a).amax() < 1e-12,
         "physical form disagrees with (2.8)"
     );
 
-    let dt_lyap = 1e-4; // the paper study's step (stiffness grows with P)
-    let dt_filtered: f64 = std::env::var("CONVERGENCE_DT")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2e-4);
-
-    let paper_lyap = Lyapunov::new(AdaptationGain::scalar(1.0).unwrap());
-    // Least squares (theory §3): Γ₀ = 10⁶ I, λ = 5, α = 0.01.
+    // Steps: the paper law at the paper study's 1e-4; the filtered laws at
+    // 2e-4 (the stiffness check below halves it and compares).
+    let (dt_lyap, dt_filtered) = (1e-4, 2e-4);
     let (lambda, alpha) = (5.0, 0.01);
-    let ls = |p: usize| -> (f64, f64, f64) { (1e6, lambda, alpha + 0.0 * p as f64) };
-    let _ = ls;
-    let ls7 = LeastSquares::new(1e6 * SMatrix::<f64, 7, 7>::identity(), lambda, alpha).unwrap();
-    let ls16 = LeastSquares::new(1e6 * SMatrix::<f64, 16, 16>::identity(), lambda, alpha).unwrap();
-    let grad7 = NormalisedGradient::new(
-        AdaptationGain::diagonal(physical_theta(&gyro).map(|v| 1e-2 * v * v)).unwrap(),
-        lambda,
-        alpha,
-    )
-    .unwrap();
+
+    // Γ₀ scaled to the prior: c·diag(θ₀²), so every parameter starts with the
+    // same relative uncertainty (theory §3; see docs/laws.md).
+    let scaled = |c: f64| SMatrix::<f64, 7, 7>::from_diagonal(&theta_phys0.map(|v| c * v * v));
+    let ls_scaled = |c: f64| LeastSquares::new(scaled(c), lambda, alpha).unwrap();
+    // Confidence gate (noise-free LS: Γ⁻¹θ̃ is constant, so with Γ₀ = cD² the
+    // relative errors r = D⁻¹θ̃ obey |r_Ω| ≤ √(Γ_ΩΩ/Γ₀,ΩΩ)·|r(0)|). Prior:
+    // every parameter within 20 % of θ₀, |r(0)| ≤ 0.2√7; trust Ω̂ once that
+    // bound (times 1.25 to refer it to Ω rather than to θ₀) is below 2 %.
+    let r0 = 0.2 * 7f64.sqrt();
+    let gate_ratio = (0.02 / (1.25 * r0)).powi(2);
+    let gate = move |g0: f64| {
+        move |s: &adaptid::filtered::LeastSquaresState<f64, 4, 2, 7>| {
+            s.gamma[(6, 6)] <= gate_ratio * g0
+        }
+    };
+    // Physical bounds for projection: stiffnesses within ±20 % of the prior,
+    // damping in (0, 5× prior], |Ω_z| ≤ 1 (1000 rad/s: the sensor's range).
+    let lo = SVector::from([
+        0.8 * theta_phys0[0],
+        0.8 * theta_phys0[1],
+        0.8 * theta_phys0[2],
+        0.0,
+        0.0,
+        0.0,
+        -1.0,
+    ]);
+    let hi = SVector::from([
+        1.2 * theta_phys0[0],
+        1.2 * theta_phys0[1],
+        1.2 * theta_phys0[2],
+        5.0 * theta_phys0[3],
+        5.0 * theta_phys0[4],
+        5.0 * theta_phys0[5],
+        1.0,
+    ]);
+    let physical_box = BoxProjection::new(lo, hi).unwrap();
 
     let data = plant_data(Scenario::Paper, dt_filtered);
+    let data_half = plant_data(Scenario::Paper, dt_filtered / 2.0);
     let data_lyap = plant_data(Scenario::Paper, dt_lyap);
 
-    let mut rows: Vec<(String, &'static str, bool, Run)> = Vec::new();
+    let mut rows: Vec<Row> = Vec::new();
     for noisy in [false, true] {
         macro_rules! go {
-            ($name:expr, $parname:expr, $data:expr, $id:expr) => {{
-                let r = run(Scenario::Paper, $data, noisy, $id);
-                rows.push(($name.to_string(), $parname, noisy, r));
+            ($law:expr, $par:expr, $data:expr, $gated:expr, $id:expr, $trust:expr) => {{
+                let run = run($data, noisy, $id, $trust);
+                rows.push(Row {
+                    law: $law.to_string(),
+                    parameterisation: $par,
+                    noisy,
+                    gated: $gated,
+                    dt: $data.dt,
+                    run,
+                });
             }};
         }
+        macro_rules! phys_id {
+            ($law:expr) => {
+                SeriesParallel::builder(a_m(), phys.clone(), $law)
+                    .initial_estimate(theta_phys0)
+                    .build()
+                    .unwrap()
+            };
+        }
         go!(
-            "Lyapunov P=100I (paper)",
+            "Lyapunov, P = 100 I (paper)",
             "full",
             &data_lyap,
-            SeriesParallel::builder(a_m(), full.clone(), paper_lyap.clone())
-                .p(100.0 * Matrix4::identity())
-                .initial_estimate(theta_full0)
-                .build()
-                .unwrap()
+            false,
+            SeriesParallel::builder(
+                a_m(),
+                full.clone(),
+                Lyapunov::new(AdaptationGain::scalar(1.0).unwrap())
+            )
+            .p(100.0 * Matrix4::identity())
+            .initial_estimate(theta_full0)
+            .build()
+            .unwrap(),
+            always
         );
         go!(
-            "LS Γ₀=1e6",
+            "LS, Γ₀ = 1e6 I",
             "full",
             &data,
-            SeriesParallel::builder(a_m(), full.clone(), ls16.clone())
-                .initial_estimate(theta_full0)
-                .build()
-                .unwrap()
+            false,
+            SeriesParallel::builder(
+                a_m(),
+                full.clone(),
+                LeastSquares::new(1e6 * SMatrix::<f64, 16, 16>::identity(), lambda, alpha).unwrap()
+            )
+            .initial_estimate(theta_full0)
+            .build()
+            .unwrap(),
+            always
         );
         go!(
-            "LS Γ₀=1e6",
+            "LS, Γ₀ = 1e6 I",
             "physical",
             &data,
-            SeriesParallel::builder(a_m(), phys.clone(), ls7.clone())
-                .initial_estimate(theta_phys0)
-                .build()
-                .unwrap()
+            false,
+            phys_id!(
+                LeastSquares::new(1e6 * SMatrix::<f64, 7, 7>::identity(), lambda, alpha).unwrap()
+            ),
+            always
         );
-        for c in [1e2, 1e4, 1e6] {
-            let g0 = SMatrix::<f64, 7, 7>::from_diagonal(&theta_phys0.map(|v| c * v * v));
+        for c in [1e6, 1e4] {
             go!(
-                format!("LS Γ₀={c:.0e}·diag(θ₀²)"),
+                format!("LS, Γ₀ = {c:.0e}·diag θ₀²"),
                 "physical",
                 &data,
-                SeriesParallel::builder(
-                    a_m(),
-                    phys.clone(),
-                    LeastSquares::new(g0, lambda, alpha).unwrap()
-                )
-                .initial_estimate(theta_phys0)
-                .build()
-                .unwrap()
+                false,
+                phys_id!(ls_scaled(c)),
+                always
+            );
+            go!(
+                format!("LS, Γ₀ = {c:.0e}·diag θ₀², gated"),
+                "physical",
+                &data,
+                true,
+                phys_id!(ls_scaled(c)),
+                gate(scaled(c)[(6, 6)])
             );
         }
         go!(
-            "norm. gradient",
+            "LS, Γ₀ = 1e6·diag θ₀², box",
             "physical",
             &data,
-            SeriesParallel::builder(a_m(), phys.clone(), grad7.clone())
-                .initial_estimate(theta_phys0)
-                .build()
-                .unwrap()
+            false,
+            phys_id!(Modified::new(ls_scaled(1e6), physical_box)),
+            always
+        );
+        go!(
+            "LS, Γ₀ = 1e6·diag θ₀², reset",
+            "physical",
+            &data,
+            false,
+            // ρ₀ = 1e-12·Γ₀'s smallest entry: resets only once Γ has shrunk by 12 decades.
+            phys_id!(ls_scaled(1e6)
+                .with_resetting(1e-12 * scaled(1e6).diagonal().min())
+                .unwrap()),
+            always
+        );
+        go!(
+            "norm. gradient, Γ = 1e-2·diag θ²",
+            "physical",
+            &data,
+            false,
+            phys_id!(NormalisedGradient::new(
+                AdaptationGain::diagonal(theta_phys0.map(|v| 1e-2 * v * v)).unwrap(),
+                lambda,
+                alpha
+            )
+            .unwrap()),
+            always
         );
     }
+    // Stiffness: the best row again at half the step.
+    let half = run(
+        &data_half,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), ls_scaled(1e6))
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
 
+    // Tracking: Ω_z(t) = 0.1 + 0.02 sin(0.5 t), noise-free.
+    let tracking = plant_data(Scenario::Tracking, dt_filtered);
+    let forgetting =
+        ls_scaled(1e6).with_forgetting(Forgetting::new(1.0, 1e6 * scaled(1e6).trace()).unwrap());
+    let track_forget = run(
+        &tracking,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), forgetting)
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+    let track_pure = run(
+        &tracking,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), ls_scaled(1e6))
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+    let sigma_law = Modified::new(
+        NormalisedGradient::new(
+            AdaptationGain::diagonal(theta_phys0.map(|v| 1e-2 * v * v)).unwrap(),
+            lambda,
+            alpha,
+        )
+        .unwrap(),
+        FixedSigma::new(1e-3).unwrap(),
+    );
+    let track_sigma = run(
+        &tracking,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), sigma_law)
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+
+    // ---- report ----
     let mut table = String::new();
     writeln!(
         table,
-        "{:<28} {:<9} {:<6} {:>8} {:>9} {:>9} {:>10} {:>8}  final rel. errors (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z)",
-        "law", "param", "noise", "settle", "peak", "rms20-60", "rhs evals", "secs"
+        "{:<34} {:<9} {:<5} {:>7} {:>8} {:>10} {:>10} {:>9} {:>6}  final relative errors: ω_x² ω_y² ω_xy d_xx d_yy d_xy Ω_z",
+        "law", "param", "noise", "dt", "settle", "peak", "rms[20,60]", "rhs", "secs"
     )
     .unwrap();
-    for (name, par, noisy, r) in &rows {
-        let f = figures(r, Scenario::Paper);
+    let mut json_rows: Vec<Value> = Vec::new();
+    for row in &rows {
+        let f = figures(&row.run, Scenario::Paper, row.gated, (20.0, 60.0));
         writeln!(
             table,
-            "{:<28} {:<9} {:<6} {:>8} {:>9.3e} {:>9.3e} {:>10} {:>8.2}  {}{}",
-            name,
-            par,
-            if *noisy { "1 %" } else { "none" },
+            "{:<34} {:<9} {:<5} {:>7.0e} {:>8} {:>10.3e} {:>10.3e} {:>9} {:>6.2}  {}{}",
+            row.law,
+            row.parameterisation,
+            if row.noisy { "1 %" } else { "none" },
+            row.dt,
             f.settle.map_or("never".into(), |s| format!("{s:.3}")),
             f.peak,
-            f.rms_20_60,
-            r.rhs_evaluations,
-            r.seconds,
+            f.rms,
+            row.run.rhs_evaluations,
+            row.run.seconds,
             f.final_rel
                 .iter()
                 .map(|v| format!("{v:+.1e}"))
                 .collect::<Vec<_>>()
                 .join(" "),
-            r.diverged_at
-                .map_or(String::new(), |t| format!("  DIVERGED at t = {t}")),
+            row.run
+                .diverged_at
+                .map_or(String::new(), |t| format!("  DIVERGED at t = {t:.4}")),
+        )
+        .unwrap();
+        json_rows.push(json!({
+            "law": row.law,
+            "parameterisation": row.parameterisation,
+            "noise": if row.noisy { NOISE } else { 0.0 },
+            "gated": row.gated,
+            "dt": row.dt,
+            "settle_time_2pct": f.settle,
+            "peak_relative_error": f.peak,
+            "rms_relative_error_20_60": f.rms,
+            "final_relative_errors": {
+                "wx2": f.final_rel[0], "wy2": f.final_rel[1], "wxy": f.final_rel[2],
+                "dxx": f.final_rel[3], "dyy": f.final_rel[4], "dxy": f.final_rel[5],
+                "omega_z": f.final_rel[6],
+            },
+            "rhs_evaluations": row.run.rhs_evaluations,
+            "diverged_at": row.run.diverged_at,
+            "seconds": row.run.seconds,
+        }));
+    }
+    print!("{table}");
+
+    // Stiffness check: Ω̂ at dt and dt/2 on the common record grid.
+    let best = rows
+        .iter()
+        .find(|r| !r.noisy && r.law == "LS, Γ₀ = 1e6·diag θ₀²")
+        .expect("row present");
+    let step_change = best
+        .run
+        .omega
+        .iter()
+        .zip(&half.omega)
+        .map(|(a, b)| (a.1 - b.1).abs() / gyro.omega_z)
+        .fold(0.0, f64::max);
+    println!(
+        "step check: LS Γ₀ = 1e6·diag θ₀² at dt = {dt_filtered:.0e} vs {:.0e}: max |ΔΩ̂|/Ω = {step_change:.2e}",
+        dt_filtered / 2.0
+    );
+
+    let track = |r: &Run| figures(r, Scenario::Tracking, false, (10.0, 60.0)).rms;
+    let (rf, rp, rs) = (
+        track(&track_forget),
+        track(&track_pure),
+        track(&track_sigma),
+    );
+    println!("tracking Ω_z(t) = 0.1 + 0.02 sin(0.5t), RMS of (Ω̂ − Ω)/Ω over [10, 60]:");
+    println!("  LS with forgetting (β = 1)         {rf:.3e}");
+    println!("  σ-modified gradient (σ = 1e-3)     {rs:.3e}");
+    println!("  pure LS (cannot track, reference)  {rp:.3e}");
+    println!(
+        "noise: 1 % of the state RMS {:?}, seed {SEED}",
+        data.rms
+            .iter()
+            .map(|v| format!("{v:.3}"))
+            .collect::<Vec<_>>()
+    );
+
+    let json_path =
+        std::env::var("CONVERGENCE_JSON").unwrap_or_else(|_| "target/convergence.json".into());
+    let csv_path = std::env::var("CONVERGENCE_TRACKING_CSV")
+        .unwrap_or_else(|_| "target/convergence_tracking.csv".into());
+    let report = json!({
+        "scenario": {
+            "a_m": -20.0, "initial_estimate": "0.9 A", "input": "(400 sin 2t, 400 sin 10t)",
+            "t_end": T_END, "record_interval": RECORD, "lambda": lambda, "alpha": alpha,
+            "noise_fraction_of_state_rms": NOISE, "noise_seed": SEED,
+        },
+        "rows": json_rows,
+        "step_check": { "dt": dt_filtered, "max_relative_change_at_half_step": step_change },
+        "tracking_rms_10_60": { "ls_forgetting": rf, "sigma_gradient": rs, "ls_pure": rp },
+    });
+    std::fs::write(&json_path, serde_json::to_string_pretty(&report).unwrap()).expect("write JSON");
+    let mut csv = String::from(
+        "t,omega_true,omega_hat_ls_forgetting,omega_hat_sigma_gradient,omega_hat_ls_pure\n",
+    );
+    for ((f, s), p) in track_forget
+        .omega
+        .iter()
+        .zip(&track_sigma.omega)
+        .zip(&track_pure.omega)
+        .step_by(10)
+    {
+        writeln!(
+            csv,
+            "{},{},{},{},{}",
+            f.0,
+            omega_tracking(f.0),
+            f.1,
+            s.1,
+            p.1
         )
         .unwrap();
     }
-    print!("{table}");
-    let _ = (
-        data.rms,
-        ls7,
-        FixedSigma::new(1.0),
-        Forgetting::new(1.0, 1.0),
+    std::fs::write(&csv_path, csv).expect("write CSV");
+    println!(
+        "wrote {json_path} and {csv_path}; total {:.1} s",
+        total.elapsed().as_secs_f64()
     );
-    let _: Option<Modified<Lyapunov<f64, 7>, BoxProjection<f64, 7>>> = None;
-    println!("total {:.1} s", total.elapsed().as_secs_f64());
 }
