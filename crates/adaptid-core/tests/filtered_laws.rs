@@ -168,22 +168,21 @@ fn tau_for_covariance<const P: usize>(
     1e-2 * lambda_min(gamma) / gamma_dot.norm().max(f64::MIN_POSITIVE)
 }
 
+type LsIdentifier<const N: usize, const M: usize, const P: usize> =
+    SeriesParallel<f64, FullMatrix<f64, N, M, P>, LeastSquares<f64, P>, N, M, P>;
+type LsState<const N: usize, const M: usize, const P: usize> =
+    adaptid_core::identifier::IdentifierState<
+        f64,
+        N,
+        P,
+        adaptid_core::filtered::LeastSquaresState<f64, N, M, P>,
+    >;
+
 fn ls_identifier<const N: usize, const M: usize, const P: usize>(
     c: &FilterCase<N, M, P>,
     forgetting: bool,
     theta_hat: SVector<f64, P>,
-) -> Result<
-    (
-        SeriesParallel<f64, FullMatrix<f64, N, M, P>, LeastSquares<f64, P>, N, M, P>,
-        adaptid_core::identifier::IdentifierState<
-            f64,
-            N,
-            P,
-            adaptid_core::filtered::LeastSquaresState<f64, N, M, P>,
-        >,
-    ),
-    TestCaseError,
-> {
+) -> Result<(LsIdentifier<N, M, P>, LsState<N, M, P>), TestCaseError> {
     let mut law = LeastSquares::new(c.gamma, c.lambda, c.alpha).map_err(fail)?;
     if forgetting {
         let bound = c.bound_factor * c.gamma.trace();
@@ -194,7 +193,7 @@ fn ls_identifier<const N: usize, const M: usize, const P: usize>(
         .initial_state(c.x_hat)
         .build()
         .map_err(fail)?;
-    let mut state = id.state().clone();
+    let mut state = *id.state();
     state.law.filter.xi = c.xi;
     state.law.filter.eta = c.eta;
     state.law.gamma = c.gamma;
@@ -239,7 +238,7 @@ fn check_gradient<const N: usize, const M: usize, const P: usize>(
         .initial_state(c.x_hat)
         .build()
         .map_err(fail)?;
-    let mut state = id.state().clone();
+    let mut state = *id.state();
     state.law.xi = c.xi;
     state.law.eta = c.eta;
     let m = check_certificate(
@@ -275,7 +274,7 @@ fn check_ls_projection<const N: usize, const M: usize, const P: usize>(
             .initial_state(c.x_hat)
             .build()
             .map_err(fail)?;
-            let mut state = id.state().clone();
+            let mut state = *id.state();
             state.law.filter.xi = c.xi;
             state.law.filter.eta = c.eta;
             state.law.gamma = c.gamma;
@@ -334,7 +333,7 @@ fn check_lyapunov_box<const N: usize, const M: usize, const P: usize>(
     .initial_state(c.x_hat)
     .build()
     .map_err(fail)?;
-    let state = id.state().clone();
+    let state = *id.state();
     check_certificate(
         &id,
         &state,
@@ -418,7 +417,7 @@ fn pointwise_check_detects_a_law_without_its_normalisation() {
         .initial_estimate(c.theta_hat)
         .build()
         .unwrap();
-        let mut state = id.state().clone();
+        let mut state = *id.state();
         state.law.xi = c.xi;
         state.law.eta = c.eta;
         let r = check_certificate(
