@@ -70,7 +70,7 @@ impl<T: Scalar, const N: usize, const M: usize> OdeState for FilterState<T, N, M
 /// let filter = FilterState { xi: Vector2::new(1.0, 0.0), eta: Vector1::new(0.0) };
 /// let f = Filtered::new(&par, 2.0, 0.5, &filter, &Vector2::new(2.0, 0.0), &Vector4::zeros());
 /// assert_eq!(f.z, Vector2::new(0.0, 0.0)); // x − λξ − B₀η
-/// assert_eq!(f.m2, 1.0 + 0.5 * 1.0);       // tr(Φ_fᵀΦ_f) = |ξ|² for the full matrix
+/// assert_eq!(f.m2, 1.0 + 0.5 * 2.0);       // tr(Φ_fᵀΦ_f) = N|ξ|² for the full matrix
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]

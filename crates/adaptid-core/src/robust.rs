@@ -62,7 +62,7 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
 /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 1.0)?.with_resetting(0.5)?;
 /// let mut state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
 /// state.gamma = 0.1 * Matrix2::identity(); // λ_min(Γ) = 0.1 < ρ₀
-/// assert!(ls.correct(&mut Vector2::zeros(), &mut state));
+/// assert!(DiscreteCorrection::<f64, 2, 1, 2>::correct(&ls, &mut Vector2::zeros(), &mut state));
 /// assert_eq!(state.gamma, Matrix2::identity()); // Γ ← Γ₀
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```

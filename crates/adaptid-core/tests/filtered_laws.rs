@@ -139,7 +139,8 @@ impl<const N: usize, const M: usize, const P: usize> FilterCase<N, M, P> {
         let direction = (self.theta_hat - centre).normalize();
         let on_boundary = self.placement[P - 1] > 0.0;
         let theta_hat = if on_boundary {
-            centre + direction * r
+            // 1e-12 out, so that rounding does not put it just inside
+            centre + direction * (r * (1.0 + 1e-12))
         } else {
             centre + direction * (0.5 * r)
         };
@@ -293,15 +294,11 @@ fn check_ls_projection<const N: usize, const M: usize, const P: usize>(
         let (set, theta_hat) = c.ball();
         let (centre, r) = (*set.centre(), set.radius());
         let w = theta_hat - centre;
-        run!(
-            set,
-            theta_hat,
-            |d: &SVector<f64, P>| if w.norm() >= r * (1.0 - 1e-12) {
-                w.dot(d) / w.norm()
-            } else {
-                f64::NEG_INFINITY
-            }
-        );
+        run!(set, theta_hat, |d: &SVector<f64, P>| if w.norm() >= r {
+            w.dot(d) / w.norm()
+        } else {
+            f64::NEG_INFINITY
+        });
     } else {
         let (set, theta_hat) = c.boxed();
         let (lo, hi) = (*set.lower(), *set.upper());
