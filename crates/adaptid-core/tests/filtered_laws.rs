@@ -14,7 +14,9 @@
 //!    and the projected rate does not point out of the set.
 //! 3. **Trajectories.** RK4 runs of plant + identifier from x(0) = 0: V does not
 //!    increase (per step, up to a stated tolerance) and decreases overall.
-//! 4. **Negative control.** A gradient law that drops its normalisation m² fails
+//! 4. **The foundation's laws** (`Lyapunov`, `NormalisedLyapunov`) pass the same
+//!    generic check.
+//! 5. **Negative control.** A gradient law that drops its normalisation m² fails
 //!    the pointwise check.
 //!
 //! Case counts are CI-sized; `PROPTEST_CASES` overrides them.
@@ -343,6 +345,53 @@ fn check_lyapunov_box<const N: usize, const M: usize, const P: usize>(
     Ok(())
 }
 
+/// The foundation's two series-parallel laws through the same generic check
+/// (their own file checks them further against the theory's formulas).
+fn check_series_parallel_laws<const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+) -> Result<(), TestCaseError> {
+    let gain = AdaptationGain::full(c.gamma).map_err(fail)?;
+    let plain = SeriesParallel::builder(
+        -2.0 * SMatrix::<f64, N, N>::identity(),
+        c.par(),
+        Lyapunov::new(gain.clone()),
+    )
+    .initial_estimate(c.theta_hat)
+    .initial_state(c.x_hat)
+    .build()
+    .map_err(fail)?;
+    let state = *plain.state();
+    check_certificate(
+        &plain,
+        &state,
+        &c.x(),
+        &c.u,
+        &c.x_dot(),
+        &c.theta(),
+        f64::INFINITY,
+    )?;
+    let normalised = SeriesParallel::builder(
+        -2.0 * SMatrix::<f64, N, N>::identity(),
+        c.par(),
+        adaptid_core::NormalisedLyapunov::new(gain, c.alpha).map_err(fail)?,
+    )
+    .initial_estimate(c.theta_hat)
+    .initial_state(c.x_hat)
+    .build()
+    .map_err(fail)?;
+    let state = *normalised.state();
+    check_certificate(
+        &normalised,
+        &state,
+        &c.x(),
+        &c.u,
+        &c.x_dot(),
+        &c.theta(),
+        f64::INFINITY,
+    )?;
+    Ok(())
+}
+
 /// θ̂̇ = ΓΦ_fᵀe (no m²) with the gradient's certificate: a plausible bug.
 struct DropsNormalisation<const P: usize>(NormalisedGradient<f64, P>);
 
@@ -619,6 +668,11 @@ macro_rules! for_sizes {
                 #[test]
                 fn forgetting_certificate_holds_pointwise(c in filter_case::<N, M, P>()) {
                     check_ls(&c, true)?;
+                }
+
+                #[test]
+                fn series_parallel_laws_pass_the_generic_check(c in filter_case::<N, M, P>()) {
+                    check_series_parallel_laws(&c)?;
                 }
 
                 #[test]
