@@ -442,6 +442,75 @@ impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N,
     }
 }
 
+/// Zeroing the outward components at active bounds without correcting the
+/// others through Γ: right for a diagonal Γ, wrong for a full covariance.
+#[derive(Debug, Clone, Copy)]
+struct NaiveBox<const P: usize>(BoxProjection<f64, P>);
+
+impl<const P: usize> adaptid_core::robust::Modification<f64, P> for NaiveBox<P> {
+    fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
+        &self,
+        mut rate: SVector<f64, P>,
+        theta_hat: &SVector<f64, P>,
+        _error: f64,
+        _gain: G,
+    ) -> SVector<f64, P> {
+        for i in 0..P {
+            let (lo, hi) = (self.0.lower()[i], self.0.upper()[i]);
+            if (theta_hat[i] >= hi && rate[i] > 0.0) || (theta_hat[i] <= lo && rate[i] < 0.0) {
+                rate[i] = 0.0;
+            }
+        }
+        rate
+    }
+}
+
+#[test]
+fn naive_box_clamping_breaks_the_least_squares_certificate() {
+    // The property the box test checks, V̇ ≤ the base certificate, fails for the
+    // naive clamp in some cases: so the test can fail, and the Γ-correction of
+    // `BoxProjection` is what makes it pass.
+    let mut runner = TestRunner::deterministic();
+    let mut broken = 0;
+    for _ in 0..256 {
+        let c = filter_case::<3, 2, 9>()
+            .new_tree(&mut runner)
+            .unwrap()
+            .current();
+        let (set, theta_hat) = c.boxed();
+        let base = LeastSquares::new(c.gamma, c.lambda, c.alpha).unwrap();
+        let (id, mut state) = ls_identifier(&c, false, theta_hat).unwrap();
+        state.theta_hat = theta_hat;
+        let naive = Modified::new(base.clone(), NaiveBox(set));
+        let signals = Signals {
+            x: &c.x(),
+            u: &c.u,
+            eps: &(c.x() - state.x_hat),
+            p: id.p(),
+            theta_hat: &theta_hat,
+            parameterisation: id.parameterisation(),
+        };
+        let (rate, dot) = naive.rates(&signals, &state.law);
+        let tt = theta_hat - c.theta();
+        let at = CertificatePoint {
+            p: id.p(),
+            q: id.q(),
+            x: &c.x(),
+            u: &c.u,
+            eps: signals.eps,
+            theta_tilde: &tt,
+            state: &state.law,
+            parameterisation: id.parameterisation(),
+        };
+        let v_dot = base.lyapunov_rate(&at, &SVector::zeros(), &rate, &dot);
+        let bound = base.certified_rate(&at);
+        if v_dot > bound + 1e-6 * (v_dot.abs() + bound.abs()) {
+            broken += 1;
+        }
+    }
+    assert!(broken > 0, "the naive clamp never broke the certificate");
+}
+
 #[test]
 fn pointwise_check_detects_a_law_without_its_normalisation() {
     let mut runner = TestRunner::deterministic();
