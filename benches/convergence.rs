@@ -516,12 +516,23 @@ fn main() {
 
     // Tracking: Ω_z(t) = 0.1 + 0.02 sin(0.5 t), noise-free.
     let tracking = plant_data(Scenario::Tracking, dt_filtered);
-    let forgetting =
-        ls_scaled(1e6).with_forgetting(Forgetting::new(1.0, 1e6 * scaled(1e6).trace()).unwrap());
+    // R₀ = 10⁶·tr Γ₀: the bound only caps Γ if the excitation stopped.
+    let forgetting = |beta: f64| {
+        ls_scaled(1e6).with_forgetting(Forgetting::new(beta, 1e6 * scaled(1e6).trace()).unwrap())
+    };
     let track_forget = run(
         &tracking,
         false,
-        SeriesParallel::builder(a_m(), phys.clone(), forgetting)
+        SeriesParallel::builder(a_m(), phys.clone(), forgetting(1.0))
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+    let track_forget5 = run(
+        &tracking,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), forgetting(5.0))
             .initial_estimate(theta_phys0)
             .build()
             .unwrap(),
@@ -627,13 +638,15 @@ fn main() {
     );
 
     let track = |r: &Run| figures(r, Scenario::Tracking, false, (10.0, 60.0)).rms;
-    let (rf, rp, rs) = (
+    let (rf, rf5, rp, rs) = (
         track(&track_forget),
+        track(&track_forget5),
         track(&track_pure),
         track(&track_sigma),
     );
     println!("tracking Ω_z(t) = 0.1 + 0.02 sin(0.5t), RMS of (Ω̂ − Ω)/Ω over [10, 60]:");
     println!("  LS with forgetting (β = 1)         {rf:.3e}");
+    println!("  LS with forgetting (β = 5)         {rf5:.3e}");
     println!("  σ-modified gradient (σ = 1e-3)     {rs:.3e}");
     println!("  pure LS (cannot track, reference)  {rp:.3e}");
     println!(
@@ -656,25 +669,26 @@ fn main() {
         },
         "rows": json_rows,
         "step_check": { "dt": dt_filtered, "max_relative_change_at_half_step": step_change },
-        "tracking_rms_10_60": { "ls_forgetting": rf, "sigma_gradient": rs, "ls_pure": rp },
+        "tracking_rms_10_60": { "ls_forgetting_beta_1": rf, "ls_forgetting_beta_5": rf5, "sigma_gradient": rs, "ls_pure": rp },
     });
     std::fs::write(&json_path, serde_json::to_string_pretty(&report).unwrap()).expect("write JSON");
     let mut csv = String::from(
-        "t,omega_true,omega_hat_ls_forgetting,omega_hat_sigma_gradient,omega_hat_ls_pure\n",
+        "t,omega_true,omega_hat_ls_forgetting_beta_1,omega_hat_ls_forgetting_beta_5,omega_hat_sigma_gradient,omega_hat_ls_pure\n",
     );
-    for ((f, s), p) in track_forget
+    let series = track_forget
         .omega
         .iter()
+        .zip(&track_forget5.omega)
         .zip(&track_sigma.omega)
-        .zip(&track_pure.omega)
-        .step_by(10)
-    {
+        .zip(&track_pure.omega);
+    for (((f, f5), s), p) in series.step_by(10) {
         writeln!(
             csv,
-            "{},{},{},{},{}",
+            "{},{},{},{},{},{}",
             f.0,
             omega_tracking(f.0),
             f.1,
+            f5.1,
             s.1,
             p.1
         )
