@@ -9,6 +9,10 @@
 //!   [`FullAB`], [`Masked`] and the general [`Affine`] form.
 //! - [`AdaptiveLaw`]: θ̂̇ from ε, Φ, P, Γ ([`Lyapunov`], [`NormalisedLyapunov`]); a law
 //!   with a proof also implements [`LyapunovCertificate`].
+//!   Laws on the filtered model ([`NormalisedGradient`], [`LeastSquares`] with
+//!   [`Forgetting`] or resetting) are in [`filtered`]; robust modifications
+//!   ([`Modified`] with σ, switching σ, e-modification, dead zone, box or ball
+//!   projection) in [`robust`]. `docs/laws.md` compares them on the gyroscope.
 //! - [`Integrator`]: explicit one-step methods ([`Euler`], [`Heun`], [`Rk4`]).
 //! - [`Excitation`]: the input u(t) ([`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`]).
 //!
