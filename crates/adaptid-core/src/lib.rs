@@ -9,6 +9,10 @@
 //!   [`FullAB`], [`Masked`] and the general [`Affine`] form.
 //! - [`AdaptiveLaw`]: θ̂̇ from ε, Φ, P, Γ ([`Lyapunov`], [`NormalisedLyapunov`]); a law
 //!   with a proof also implements [`LyapunovCertificate`].
+//!   Laws on the filtered model ([`NormalisedGradient`], [`LeastSquares`] with
+//!   [`Forgetting`] or resetting) are in [`filtered`]; robust modifications
+//!   ([`Modified`] with σ, switching σ, e-modification, dead zone, box or ball
+//!   projection) in [`robust`]. `docs/laws.md` compares them on the gyroscope.
 //! - [`Integrator`]: explicit one-step methods ([`Euler`], [`Heun`], [`Rk4`]).
 //! - [`Integrator`] runs at a fixed step through [`FixedStep`]; [`Dopri5`] is the
 //!   adaptive [`Solver`] with error control and dense output.
@@ -61,6 +65,7 @@
 pub mod dopri5;
 pub mod error;
 pub mod excitation;
+pub mod filtered;
 pub mod identifier;
 pub mod integrator;
 pub mod law;
@@ -70,6 +75,7 @@ pub mod metrics;
 pub mod monitor;
 pub mod param;
 pub mod plant;
+pub mod robust;
 pub mod scalar;
 // The richer signals keep tables and spectra in a Vec.
 #[cfg(feature = "std")]
@@ -83,6 +89,7 @@ pub mod testing;
 pub use dopri5::Dopri5;
 pub use error::Error;
 pub use excitation::{Excitation, PerChannel, Signal, Sinusoid, SumOfSinusoids};
+pub use filtered::{Forgetting, LeastSquares, NormalisedGradient};
 pub use identifier::{IdentifierState, SeriesParallel, SeriesParallelBuilder};
 pub use integrator::{
     AcceptedStep, Control, End, Euler, FixedStep, Heun, Integrator, Rk4, Solution, Solver,
@@ -94,6 +101,9 @@ pub use monitor::PersistenceObserver;
 pub use monitor::{ExcitationEvent, ExcitationReport, ExcitationStatus, PersistenceMonitor};
 pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
+pub use robust::{
+    BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modified, SwitchingSigma,
+};
 pub use scalar::Scalar;
 #[cfg(feature = "std")]
 pub use signals::{

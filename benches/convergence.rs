@@ -1,0 +1,702 @@
+//! Convergence benchmark: which adaptive law identifies the gyroscope's Ω_z
+//! fastest and most robustly, on the paper's scenario (theory §6): A_m = −20 I,
+//! θ̂(0) from Â(0) = 0.9 A, u = (400 sin 2t, 400 sin 10t), x(0) = x̂(0) = 0.
+//!
+//! `cargo bench --bench convergence` prints a table and writes
+//! `target/convergence.json` (or the path in `CONVERGENCE_JSON`) and the
+//! tracking series to `target/convergence_tracking.csv` (or
+//! `CONVERGENCE_TRACKING_CSV`).
+//!
+//! For each law × parameterisation (the paper's full matrix, p = 16, and the
+//! physical form θ = (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z), p = 7, read off
+//! (2.8)) it reports the time after which Ω̂ stays within 2 % of Ω, the peak
+//! |Ω̂ − Ω|/Ω from t = 0 on, the final relative errors of the seven physical
+//! parameters (for the full matrix read off Â with `rates::parameters`), the
+//! right-hand-side evaluations, and, with measurement noise, the RMS of
+//! (Ω̂ − Ω)/Ω over t ∈ [20, 60].
+//!
+//! Noise-free runs integrate plant and identifier together with RK4. Noisy
+//! runs simulate the plant with RK4, add seeded Gaussian noise of 1 % of each
+//! state's RMS to the sampled x, and feed the samples to the identifier online
+//! with `SeriesParallel::update_interpolated`.
+
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use adaptid::filtered::{Forgetting, LeastSquares, NormalisedGradient};
+use adaptid::mems::{rates, GyroFullMatrix, Nondimensional};
+use adaptid::nalgebra::{Matrix4, Matrix4x2, SMatrix, SVector, Vector2, Vector4};
+use adaptid::robust::{
+    correct_identifier, BoxProjection, DiscreteCorrection, FixedSigma, Modified,
+};
+use adaptid::{
+    AdaptationGain, Affine, Integrator, Lyapunov, Parameterisation, Rk4, SeriesParallel,
+};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::{json, Value};
+
+/// Horizon of every run.
+const T_END: f64 = 60.0;
+/// Recording interval of Ω̂ (the resolution of the settle time).
+const RECORD: f64 = 1e-3;
+/// The noise seed.
+const SEED: u64 = 20_240_601;
+/// Noise level: a fraction of each state's RMS.
+const NOISE: f64 = 0.01;
+
+type Physical = Affine<f64, 4, 2, 7>;
+
+/// The physical parameterisation of theory §1, from the structure of (2.8):
+/// row 1 of A is (−ω_x², −d_xx, −ω_xy, −(d_xy − 2Ω_z)), row 3 is
+/// (−ω_xy, −(d_xy + 2Ω_z), −ω_y², −d_yy); rows 0 and 2 are the known kinematics.
+fn physical() -> Physical {
+    let mut a0 = Matrix4::zeros();
+    a0[(0, 1)] = 1.0;
+    a0[(2, 3)] = 1.0;
+    let unit = |entries: &[((usize, usize), f64)]| {
+        let mut m = Matrix4::zeros();
+        for &((r, c), v) in entries {
+            m[(r, c)] = v;
+        }
+        m
+    };
+    let directions = [
+        unit(&[((1, 0), -1.0)]),                 // ω_x²
+        unit(&[((3, 2), -1.0)]),                 // ω_y²
+        unit(&[((1, 2), -1.0), ((3, 0), -1.0)]), // ω_xy
+        unit(&[((1, 1), -1.0)]),                 // d_xx
+        unit(&[((3, 3), -1.0)]),                 // d_yy
+        unit(&[((1, 3), -1.0), ((3, 1), -1.0)]), // d_xy
+        unit(&[((1, 3), 2.0), ((3, 1), -2.0)]),  // Ω_z
+    ];
+    Affine::new(
+        a0,
+        Nondimensional::input_matrix(),
+        directions,
+        [Matrix4x2::zeros(); 7],
+    )
+    .expect("finite matrices")
+}
+
+fn physical_theta(g: &Nondimensional) -> SVector<f64, 7> {
+    SVector::from([g.wx2, g.wy2, g.wxy, g.dxx, g.dyy, g.dxy, g.omega_z])
+}
+
+fn input(t: f64) -> Vector2<f64> {
+    Vector2::new(400.0 * (2.0 * t).sin(), 400.0 * (10.0 * t).sin())
+}
+
+/// A(t) for the tracking case: Ω_z(t) = 0.1 + 0.02 sin(0.5 t).
+fn omega_tracking(t: f64) -> f64 {
+    0.1 + 0.02 * (0.5 * t).sin()
+}
+
+/// What one run produced.
+struct Run {
+    /// (t, Ω̂, whether the confidence gate trusts Ω̂ at t).
+    omega: Vec<(f64, f64, bool)>,
+    final_physical: Nondimensional,
+    rhs_evaluations: usize,
+    diverged_at: Option<f64>,
+    seconds: f64,
+}
+
+/// The plant: constant A (paper) or the tracking case.
+#[derive(Clone, Copy)]
+enum Scenario {
+    Paper,
+    Tracking,
+}
+
+impl Scenario {
+    fn a(&self, t: f64) -> Matrix4<f64> {
+        let mut g = Nondimensional::paper();
+        if let Scenario::Tracking = self {
+            g.omega_z = omega_tracking(t);
+        }
+        g.system_matrix()
+    }
+    fn omega(&self, t: f64) -> f64 {
+        match self {
+            Scenario::Paper => Nondimensional::paper().omega_z,
+            Scenario::Tracking => omega_tracking(t),
+        }
+    }
+    fn derivative(&self, t: f64, x: &Vector4<f64>, u: &Vector2<f64>) -> Vector4<f64> {
+        self.a(t) * x + Nondimensional::input_matrix() * u
+    }
+}
+
+/// The plant sampled every dt with RK4 from x(0) = 0, and the noisy samples.
+struct Data {
+    scenario: Scenario,
+    dt: f64,
+    clean: Vec<Vector4<f64>>,
+    noisy: Vec<Vector4<f64>>,
+    rms: Vector4<f64>,
+}
+
+fn plant_data(scenario: Scenario, dt: f64) -> Data {
+    let steps = (T_END / dt).round() as usize;
+    let mut x = Vector4::zeros();
+    let mut clean = Vec::with_capacity(steps + 1);
+    clean.push(x);
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        x = Rk4.step(
+            &mut |t, x: &Vector4<f64>| scenario.derivative(t, x, &input(t)),
+            t,
+            &x,
+            dt,
+        );
+        clean.push(x);
+    }
+    let rms = clean
+        .iter()
+        .fold(Vector4::zeros(), |acc: Vector4<f64>, x| {
+            acc + x.component_mul(x)
+        })
+        .map(|s| (s / clean.len() as f64).sqrt());
+    let mut rng = ChaCha8Rng::seed_from_u64(SEED);
+    let mut gauss = move || {
+        // Box–Muller: a standard normal from two uniforms, the first in (0, 1].
+        let (u1, u2): (f64, f64) = (1.0 - rng.random::<f64>(), rng.random::<f64>());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    };
+    let noisy = clean
+        .iter()
+        .map(|x| x + Vector4::from_fn(|i, _| NOISE * rms[i] * gauss()))
+        .collect();
+    Data {
+        scenario,
+        dt,
+        clean,
+        noisy,
+        rms,
+    }
+}
+
+/// Runs one identifier over [0, T_END] on `data`, noisy or not; `trust` is
+/// the confidence gate on the law state (always true for ungated rows).
+fn run<Par, Law, const P: usize>(
+    data: &Data,
+    noisy: bool,
+    mut identifier: SeriesParallel<f64, Par, Law, 4, 2, P>,
+    trust: impl Fn(&Law::State) -> bool,
+) -> Run
+where
+    Par: Parameterisation<f64, 4, 2, P>,
+    Law: DiscreteCorrection<f64, 4, 2, P>,
+{
+    let start = Instant::now();
+    let (dt, scenario) = (data.dt, data.scenario);
+    let every = (RECORD / dt).round().max(1.0) as usize;
+    let omega_of = |id: &SeriesParallel<f64, Par, Law, 4, 2, P>| {
+        (rates::omega_z(&id.matrices().0), trust(&id.state().law))
+    };
+    let first = omega_of(&identifier);
+    let mut omega = vec![(0.0, first.0, first.1)];
+    let mut evaluations = 0;
+    let mut diverged_at = None;
+    let steps = data.clean.len() - 1;
+    let mut x = Vector4::zeros();
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        if noisy {
+            let (x0, x1) = (&data.noisy[k], &data.noisy[k + 1]);
+            let result =
+                identifier.update_interpolated(&mut Rk4, (x0, &input(t)), (x1, &input(t + dt)), dt);
+            evaluations += 4;
+            if result.is_err() {
+                diverged_at = Some(t);
+                break;
+            }
+        } else {
+            // Plant and identifier together, so the identifier sees the exact x(t).
+            let y = (x, identifier.state().clone());
+            let next = Rk4.step(
+                &mut |t, y: &(Vector4<f64>, _)| {
+                    let u = input(t);
+                    (
+                        scenario.derivative(t, &y.0, &u),
+                        identifier.rates(&y.0, &u, &y.1),
+                    )
+                },
+                t,
+                &y,
+                dt,
+            );
+            evaluations += 8;
+            x = next.0;
+            if identifier.set_state(next.1).is_err() {
+                diverged_at = Some(t);
+                break;
+            }
+        }
+        if correct_identifier(&mut identifier).is_err() {
+            diverged_at = Some(t);
+            break;
+        }
+        if (k + 1) % every == 0 {
+            let (w, trusted) = omega_of(&identifier);
+            omega.push((t + dt, w, trusted));
+        }
+    }
+    if noisy {
+        evaluations += 4 * steps; // the plant's RK4
+    }
+    Run {
+        omega,
+        final_physical: rates::parameters(&identifier.matrices().0),
+        rhs_evaluations: evaluations,
+        diverged_at,
+        seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+/// Figures of one run.
+struct Figures {
+    settle: Option<f64>,
+    peak: f64,
+    rms: f64,
+    final_rel: [f64; 7],
+}
+
+/// `gated`: report Ω̂(0) until the gate first trusts Ω̂ (theory: hold the prior
+/// until enough excitation). `window`: the RMS window.
+fn figures(run: &Run, scenario: Scenario, gated: bool, window: (f64, f64)) -> Figures {
+    let held = run.omega[0].1;
+    let mut trusted = false;
+    let rel: Vec<(f64, f64)> = run
+        .omega
+        .iter()
+        .map(|&(t, w, ok)| {
+            trusted |= ok;
+            let w = if gated && !trusted { held } else { w };
+            (t, 1.0 + (w - scenario.omega(t)) / scenario.omega(t))
+        })
+        .collect();
+    let settle = adaptid::metrics::settle_time(rel.iter().copied(), 1.0, 0.02);
+    let peak = adaptid::metrics::peak_relative_error(rel.iter().copied(), 1.0, 0.0);
+    let in_window: Vec<f64> = rel
+        .iter()
+        .filter(|(t, _)| (window.0..=window.1).contains(t))
+        .map(|(_, r)| (r - 1.0).powi(2))
+        .collect();
+    let rms = (in_window.iter().sum::<f64>() / in_window.len().max(1) as f64).sqrt();
+    let g = Nondimensional::paper();
+    let truth = [
+        g.wx2,
+        g.wy2,
+        g.wxy,
+        g.dxx,
+        g.dyy,
+        g.dxy,
+        scenario.omega(T_END),
+    ];
+    let f = run.final_physical;
+    let est = [f.wx2, f.wy2, f.wxy, f.dxx, f.dyy, f.dxy, f.omega_z];
+    let final_rel = core::array::from_fn(|i| (est[i] - truth[i]) / truth[i]);
+    Figures {
+        settle,
+        peak,
+        rms,
+        final_rel,
+    }
+}
+
+/// The gate of ungated rows.
+fn always<S>(_: &S) -> bool {
+    true
+}
+
+fn a_m() -> Matrix4<f64> {
+    -20.0 * Matrix4::identity()
+}
+
+/// One benchmark row.
+struct Row {
+    law: String,
+    parameterisation: &'static str,
+    noisy: bool,
+    gated: bool,
+    dt: f64,
+    run: Run,
+}
+
+fn main() {
+    let total = Instant::now();
+    let gyro = Nondimensional::paper();
+    let a = gyro.system_matrix();
+    let b = Nondimensional::input_matrix();
+    let full = GyroFullMatrix::new(b).expect("finite B");
+    let phys = physical();
+    let theta_full0 = GyroFullMatrix::encode(&(0.9 * a));
+    let theta_phys = physical_theta(&gyro);
+    let theta_phys0 = theta_phys * 0.9;
+    // The locally built physical form reproduces (2.8).
+    let (a_phys, _) = phys.matrices(&theta_phys);
+    assert!(
+        (a_phys - a).amax() < 1e-12,
+        "physical form disagrees with (2.8)"
+    );
+
+    // Steps: the paper law at the paper study's 1e-4; the filtered laws at
+    // 2e-4 (the stiffness check below halves it and compares).
+    let (dt_lyap, dt_filtered) = (1e-4, 2e-4);
+    let (lambda, alpha) = (5.0, 0.01);
+
+    // Γ₀ scaled to the prior: c·diag(θ₀²), so every parameter starts with the
+    // same relative uncertainty (theory §3; see docs/laws.md).
+    let scaled = |c: f64| SMatrix::<f64, 7, 7>::from_diagonal(&theta_phys0.map(|v| c * v * v));
+    let ls_scaled = |c: f64| LeastSquares::new(scaled(c), lambda, alpha).unwrap();
+    // Confidence gate (noise-free LS: Γ⁻¹θ̃ is constant, so with Γ₀ = cD² the
+    // relative errors r = D⁻¹θ̃ obey |r_Ω| ≤ √(Γ_ΩΩ/Γ₀,ΩΩ)·|r(0)|). Prior:
+    // every parameter within 20 % of θ₀, |r(0)| ≤ 0.2√7; trust Ω̂ once that
+    // bound (times 1.25 to refer it to Ω rather than to θ₀) is below 2 %.
+    let r0 = 0.2 * 7f64.sqrt();
+    let gate_ratio = (0.02 / (1.25 * r0)).powi(2);
+    let gate = move |g0: f64| {
+        move |s: &adaptid::filtered::LeastSquaresState<f64, 4, 2, 7>| {
+            s.gamma[(6, 6)] <= gate_ratio * g0
+        }
+    };
+    // Physical bounds for projection: stiffnesses within ±20 % of the prior,
+    // damping in (0, 5× prior], |Ω_z| ≤ 1 (1000 rad/s: the sensor's range).
+    let lo = SVector::from([
+        0.8 * theta_phys0[0],
+        0.8 * theta_phys0[1],
+        0.8 * theta_phys0[2],
+        0.0,
+        0.0,
+        0.0,
+        -1.0,
+    ]);
+    let hi = SVector::from([
+        1.2 * theta_phys0[0],
+        1.2 * theta_phys0[1],
+        1.2 * theta_phys0[2],
+        5.0 * theta_phys0[3],
+        5.0 * theta_phys0[4],
+        5.0 * theta_phys0[5],
+        1.0,
+    ]);
+    let physical_box = BoxProjection::new(lo, hi).unwrap();
+
+    let data = plant_data(Scenario::Paper, dt_filtered);
+    let data_half = plant_data(Scenario::Paper, dt_filtered / 2.0);
+    let data_lyap = plant_data(Scenario::Paper, dt_lyap);
+
+    let mut rows: Vec<Row> = Vec::new();
+    for noisy in [false, true] {
+        macro_rules! go {
+            ($law:expr, $par:expr, $data:expr, $gated:expr, $id:expr, $trust:expr) => {{
+                let run = run($data, noisy, $id, $trust);
+                rows.push(Row {
+                    law: $law.to_string(),
+                    parameterisation: $par,
+                    noisy,
+                    gated: $gated,
+                    dt: $data.dt,
+                    run,
+                });
+            }};
+        }
+        macro_rules! phys_id {
+            ($law:expr) => {
+                SeriesParallel::builder(a_m(), phys.clone(), $law)
+                    .initial_estimate(theta_phys0)
+                    .build()
+                    .unwrap()
+            };
+        }
+        go!(
+            "Lyapunov, P = 100 I (paper)",
+            "full",
+            &data_lyap,
+            false,
+            SeriesParallel::builder(
+                a_m(),
+                full.clone(),
+                Lyapunov::new(AdaptationGain::scalar(1.0).unwrap())
+            )
+            .p(100.0 * Matrix4::identity())
+            .initial_estimate(theta_full0)
+            .build()
+            .unwrap(),
+            always
+        );
+        go!(
+            "LS, Γ₀ = 1e6 I",
+            "full",
+            &data,
+            false,
+            SeriesParallel::builder(
+                a_m(),
+                full.clone(),
+                LeastSquares::new(1e6 * SMatrix::<f64, 16, 16>::identity(), lambda, alpha).unwrap()
+            )
+            .initial_estimate(theta_full0)
+            .build()
+            .unwrap(),
+            always
+        );
+        go!(
+            "LS, Γ₀ = 1e6 I",
+            "physical",
+            &data,
+            false,
+            phys_id!(
+                LeastSquares::new(1e6 * SMatrix::<f64, 7, 7>::identity(), lambda, alpha).unwrap()
+            ),
+            always
+        );
+        for c in [1e6, 1e4] {
+            go!(
+                format!("LS, Γ₀ = {c:.0e}·diag θ₀²"),
+                "physical",
+                &data,
+                false,
+                phys_id!(ls_scaled(c)),
+                always
+            );
+            go!(
+                format!("LS, Γ₀ = {c:.0e}·diag θ₀², gated"),
+                "physical",
+                &data,
+                true,
+                phys_id!(ls_scaled(c)),
+                gate(scaled(c)[(6, 6)])
+            );
+        }
+        go!(
+            "LS, Γ₀ = 1e6·diag θ₀², box",
+            "physical",
+            &data,
+            false,
+            phys_id!(Modified::new(ls_scaled(1e6), physical_box)),
+            always
+        );
+        go!(
+            "LS, Γ₀ = 1e6·diag θ₀², reset",
+            "physical",
+            &data,
+            false,
+            // ρ₀ = 1e-12·Γ₀'s smallest entry: resets only once Γ has shrunk by 12 decades.
+            phys_id!(ls_scaled(1e6)
+                .with_resetting(1e-12 * scaled(1e6).diagonal().min())
+                .unwrap()),
+            always
+        );
+        go!(
+            "norm. gradient, Γ = 1e-2·diag θ²",
+            "physical",
+            &data,
+            false,
+            phys_id!(NormalisedGradient::new(
+                AdaptationGain::diagonal(theta_phys0.map(|v| 1e-2 * v * v)).unwrap(),
+                lambda,
+                alpha
+            )
+            .unwrap()),
+            always
+        );
+    }
+    // Stiffness: the best row again at half the step.
+    let half = run(
+        &data_half,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), ls_scaled(1e6))
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+
+    // Tracking: Ω_z(t) = 0.1 + 0.02 sin(0.5 t), noise-free.
+    let tracking = plant_data(Scenario::Tracking, dt_filtered);
+    // R₀ = 10⁶·tr Γ₀: the bound only caps Γ if the excitation stopped.
+    let forgetting = |beta: f64| {
+        ls_scaled(1e6).with_forgetting(Forgetting::new(beta, 1e6 * scaled(1e6).trace()).unwrap())
+    };
+    let track_forget = run(
+        &tracking,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), forgetting(1.0))
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+    let track_forget5 = run(
+        &tracking,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), forgetting(5.0))
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+    let track_pure = run(
+        &tracking,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), ls_scaled(1e6))
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+    let sigma_law = Modified::new(
+        NormalisedGradient::new(
+            AdaptationGain::diagonal(theta_phys0.map(|v| 1e-2 * v * v)).unwrap(),
+            lambda,
+            alpha,
+        )
+        .unwrap(),
+        FixedSigma::new(1e-3).unwrap(),
+    );
+    let track_sigma = run(
+        &tracking,
+        false,
+        SeriesParallel::builder(a_m(), phys.clone(), sigma_law)
+            .initial_estimate(theta_phys0)
+            .build()
+            .unwrap(),
+        always,
+    );
+
+    // ---- report ----
+    let mut table = String::new();
+    writeln!(
+        table,
+        "{:<34} {:<9} {:<5} {:>7} {:>8} {:>10} {:>10} {:>9} {:>6}  final relative errors: ω_x² ω_y² ω_xy d_xx d_yy d_xy Ω_z",
+        "law", "param", "noise", "dt", "settle", "peak", "rms[20,60]", "rhs", "secs"
+    )
+    .unwrap();
+    let mut json_rows: Vec<Value> = Vec::new();
+    for row in &rows {
+        let f = figures(&row.run, Scenario::Paper, row.gated, (20.0, 60.0));
+        writeln!(
+            table,
+            "{:<34} {:<9} {:<5} {:>7.0e} {:>8} {:>10.3e} {:>10.3e} {:>9} {:>6.2}  {}{}",
+            row.law,
+            row.parameterisation,
+            if row.noisy { "1 %" } else { "none" },
+            row.dt,
+            f.settle.map_or("never".into(), |s| format!("{s:.3}")),
+            f.peak,
+            f.rms,
+            row.run.rhs_evaluations,
+            row.run.seconds,
+            f.final_rel
+                .iter()
+                .map(|v| format!("{v:+.1e}"))
+                .collect::<Vec<_>>()
+                .join(" "),
+            row.run
+                .diverged_at
+                .map_or(String::new(), |t| format!("  DIVERGED at t = {t:.4}")),
+        )
+        .unwrap();
+        json_rows.push(json!({
+            "law": row.law,
+            "parameterisation": row.parameterisation,
+            "noise": if row.noisy { NOISE } else { 0.0 },
+            "gated": row.gated,
+            "dt": row.dt,
+            "settle_time_2pct": f.settle,
+            "peak_relative_error": f.peak,
+            "rms_relative_error_20_60": f.rms,
+            "final_relative_errors": {
+                "wx2": f.final_rel[0], "wy2": f.final_rel[1], "wxy": f.final_rel[2],
+                "dxx": f.final_rel[3], "dyy": f.final_rel[4], "dxy": f.final_rel[5],
+                "omega_z": f.final_rel[6],
+            },
+            "rhs_evaluations": row.run.rhs_evaluations,
+            "diverged_at": row.run.diverged_at,
+            "seconds": row.run.seconds,
+        }));
+    }
+    print!("{table}");
+
+    // Stiffness check: Ω̂ at dt and dt/2 on the common record grid.
+    let best = rows
+        .iter()
+        .find(|r| !r.noisy && r.law == "LS, Γ₀ = 1e6·diag θ₀²")
+        .expect("row present");
+    let step_change = best
+        .run
+        .omega
+        .iter()
+        .zip(&half.omega)
+        .map(|(a, b)| (a.1 - b.1).abs() / gyro.omega_z)
+        .fold(0.0, f64::max);
+    println!(
+        "step check: LS Γ₀ = 1e6·diag θ₀² at dt = {dt_filtered:.0e} vs {:.0e}: max |ΔΩ̂|/Ω = {step_change:.2e}",
+        dt_filtered / 2.0
+    );
+
+    let track = |r: &Run| figures(r, Scenario::Tracking, false, (10.0, 60.0)).rms;
+    let (rf, rf5, rp, rs) = (
+        track(&track_forget),
+        track(&track_forget5),
+        track(&track_pure),
+        track(&track_sigma),
+    );
+    println!("tracking Ω_z(t) = 0.1 + 0.02 sin(0.5t), RMS of (Ω̂ − Ω)/Ω over [10, 60]:");
+    println!("  LS with forgetting (β = 1)         {rf:.3e}");
+    println!("  LS with forgetting (β = 5)         {rf5:.3e}");
+    println!("  σ-modified gradient (σ = 1e-3)     {rs:.3e}");
+    println!("  pure LS (cannot track, reference)  {rp:.3e}");
+    println!(
+        "noise: 1 % of the state RMS {:?}, seed {SEED}",
+        data.rms
+            .iter()
+            .map(|v| format!("{v:.3}"))
+            .collect::<Vec<_>>()
+    );
+
+    let json_path =
+        std::env::var("CONVERGENCE_JSON").unwrap_or_else(|_| "target/convergence.json".into());
+    let csv_path = std::env::var("CONVERGENCE_TRACKING_CSV")
+        .unwrap_or_else(|_| "target/convergence_tracking.csv".into());
+    let report = json!({
+        "scenario": {
+            "a_m": -20.0, "initial_estimate": "0.9 A", "input": "(400 sin 2t, 400 sin 10t)",
+            "t_end": T_END, "record_interval": RECORD, "lambda": lambda, "alpha": alpha,
+            "noise_fraction_of_state_rms": NOISE, "noise_seed": SEED,
+        },
+        "rows": json_rows,
+        "step_check": { "dt": dt_filtered, "max_relative_change_at_half_step": step_change },
+        "tracking_rms_10_60": { "ls_forgetting_beta_1": rf, "ls_forgetting_beta_5": rf5, "sigma_gradient": rs, "ls_pure": rp },
+    });
+    std::fs::write(&json_path, serde_json::to_string_pretty(&report).unwrap()).expect("write JSON");
+    let mut csv = String::from(
+        "t,omega_true,omega_hat_ls_forgetting_beta_1,omega_hat_ls_forgetting_beta_5,omega_hat_sigma_gradient,omega_hat_ls_pure\n",
+    );
+    let series = track_forget
+        .omega
+        .iter()
+        .zip(&track_forget5.omega)
+        .zip(&track_sigma.omega)
+        .zip(&track_pure.omega);
+    for (((f, f5), s), p) in series.step_by(10) {
+        writeln!(
+            csv,
+            "{},{},{},{},{},{}",
+            f.0,
+            omega_tracking(f.0),
+            f.1,
+            f5.1,
+            s.1,
+            p.1
+        )
+        .unwrap();
+    }
+    std::fs::write(&csv_path, csv).expect("write CSV");
+    println!(
+        "wrote {json_path} and {csv_path}; total {:.1} s",
+        total.elapsed().as_secs_f64()
+    );
+}
