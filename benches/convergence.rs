@@ -695,8 +695,46 @@ fn main() {
         .unwrap();
     }
     std::fs::write(&csv_path, csv).expect("write CSV");
+    let svg_path = std::env::var("CONVERGENCE_TRACKING_SVG")
+        .unwrap_or_else(|_| "target/convergence_tracking.svg".into());
+    let thin = |r: &Run| {
+        r.omega
+            .iter()
+            .step_by(10)
+            .map(|&(t, w, _)| (t, w))
+            .collect::<Vec<_>>()
+    };
+    let truth = thin(&track_forget)
+        .iter()
+        .map(|&(t, _)| (t, omega_tracking(t)))
+        .collect();
+    adaptid_plot::Figure::new("Tracking a varying rate: Ω_z(t) = 0.1 + 0.02 sin(0.5 t)")
+        .panel(
+            adaptid_plot::Panel::new(
+                "rate estimate against the true rate",
+                "t (nondimensional; 1 unit = 1/ω₀ = 1 ms)",
+                "Ω_z (ω₀ = 1000 rad/s)",
+            )
+            .y_range(0.05, 0.15)
+            .series(adaptid_plot::Series::new("true Ω_z", truth))
+            .series(adaptid_plot::Series::new(
+                "LS, forgetting β = 1",
+                thin(&track_forget),
+            ))
+            .series(adaptid_plot::Series::new(
+                "LS, forgetting β = 5",
+                thin(&track_forget5),
+            ))
+            .series(adaptid_plot::Series::new(
+                "σ-modified gradient",
+                thin(&track_sigma),
+            ))
+            .series(adaptid_plot::Series::new("pure LS", thin(&track_pure))),
+        )
+        .write_svg(std::path::Path::new(&svg_path))
+        .expect("write the tracking plot");
     println!(
-        "wrote {json_path} and {csv_path}; total {:.1} s",
+        "wrote {json_path}, {csv_path} and {svg_path}; total {:.1} s",
         total.elapsed().as_secs_f64()
     );
 }
