@@ -1,16 +1,31 @@
 //! `adaptid`: the command line of the adaptid workspace.
 //!
-//! `adaptid` (or `adaptid paper`) runs the source paper's gyroscope study and
-//! writes `summary.json` and `trajectory.csv` to `--out` (default `out/`).
+//! - `adaptid` (or `adaptid paper`) runs the source paper's gyroscope study and
+//!   writes `summary.json` and `trajectory.csv` to `--out` (default `out/`).
+//! - `adaptid simulate SCENARIO.toml` runs a plant, an identifier and an
+//!   excitation described in a TOML file.
+//! - `adaptid identify DATA.csv --config ID.toml` runs the online identifier
+//!   over recorded samples.
+//!
+//! Exit codes: 0 success; 1 the run stopped early (diverged, or a bad row
+//! under the `stop` policy) and what was computed is written; 2 bad settings or
+//! files, nothing run.
 
-use std::path::{Path, PathBuf};
+mod config;
+mod error;
+mod identify;
+mod model;
+mod output;
+mod paper;
+mod simulate;
+mod sized;
+
 use std::process::ExitCode;
 
-use adaptid_core::Termination;
-use adaptid_mems::{PaperStudy, StudyResult};
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 
-/// Online adaptive identification: the MEMS gyroscope study of the source paper.
+/// Online adaptive identification: the MEMS gyroscope study of the source paper,
+/// scenarios from TOML files and identification from recorded CSV data.
 #[derive(Debug, Parser)]
 #[command(
     name = "adaptid",
@@ -23,153 +38,32 @@ struct Cli {
     command: Option<Command>,
     /// Options of `paper`, the default command.
     #[command(flatten)]
-    paper: PaperArgs,
+    paper: paper::PaperArgs,
 }
 
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Reproduce the paper's simulation study (the default command).
-    Paper(PaperArgs),
-}
-
-#[derive(Debug, Clone, Args)]
-struct PaperArgs {
-    /// Output folder for summary.json and trajectory.csv.
-    #[arg(long, default_value = "out")]
-    out: PathBuf,
-    /// P = G·I, the weight of the adaptive law Ȧ̂ = Pεxᵀ.
-    #[arg(long = "p-gain", value_name = "G", allow_negative_numbers = true, default_value_t = adaptid_mems::study::DEFAULT_P_GAIN)]
-    p_gain: f64,
-    /// Final time T (nondimensional; one unit is 1 ms).
-    #[arg(
-        long = "t-end",
-        value_name = "T",
-        allow_negative_numbers = true,
-        default_value_t = 60.0
-    )]
-    t_end: f64,
-    /// RK4 step.
-    #[arg(
-        long,
-        value_name = "DT",
-        allow_negative_numbers = true,
-        default_value_t = 1e-4
-    )]
-    dt: f64,
-    /// Interval between rows of trajectory.csv.
-    #[arg(
-        long = "record-interval",
-        value_name = "DT",
-        allow_negative_numbers = true,
-        default_value_t = 0.01
-    )]
-    record_interval: f64,
+    Paper(paper::PaperArgs),
+    /// Simulate a scenario: plant, parameterisation, law, excitation, noise, integrator.
+    Simulate(simulate::SimulateArgs),
+    /// Identify a plant from recorded samples (CSV) with the online identifier.
+    Identify(identify::IdentifyArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let args = match cli.command {
-        Some(Command::Paper(args)) => args,
-        None => cli.paper,
+    let result = match cli.command {
+        Some(Command::Paper(args)) => paper::paper(&args),
+        None => paper::paper(&cli.paper),
+        Some(Command::Simulate(args)) => simulate::simulate(&args).map_err(|e| e.to_string()),
+        Some(Command::Identify(args)) => identify::identify(&args).map_err(|e| e.to_string()),
     };
-    match paper(&args) {
+    match result {
         Ok(code) => code,
         Err(message) => {
             eprintln!("error: {message}");
             ExitCode::from(2)
         }
     }
-}
-
-fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
-    let study = PaperStudy {
-        p_gain: args.p_gain,
-        t_end: args.t_end,
-        dt: args.dt,
-        record_interval: args.record_interval,
-    };
-    let result = study.run().map_err(|e| e.to_string())?;
-    // Written before anything else can fail, so a diverged run keeps its data.
-    write_outputs(&args.out, &result)?;
-    print_summary(&result, &args.out);
-    Ok(match result.termination {
-        Termination::Completed => ExitCode::SUCCESS,
-        _ => ExitCode::from(1),
-    })
-}
-
-fn write_outputs(out: &Path, result: &StudyResult) -> Result<(), String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let summary_path = out.join("summary.json");
-    let json = serde_json::to_string_pretty(&result.summary).map_err(|e| e.to_string())?;
-    std::fs::write(&summary_path, json + "\n")
-        .map_err(|e| format!("cannot write {}: {e}", summary_path.display()))?;
-
-    let csv_path = out.join("trajectory.csv");
-    let csv_error = |e: csv::Error| format!("cannot write {}: {e}", csv_path.display());
-    let mut w = csv::Writer::from_path(&csv_path).map_err(csv_error)?;
-    w.write_record([
-        "t",
-        "eps1",
-        "eps2",
-        "eps3",
-        "eps4",
-        "omega_hat",
-        "wx2_hat",
-        "wy2_hat",
-        "wxy_hat",
-    ])
-    .map_err(csv_error)?;
-    for s in &result.samples {
-        let row = [
-            s.t,
-            s.eps[0],
-            s.eps[1],
-            s.eps[2],
-            s.eps[3],
-            s.omega_hat,
-            s.wx2_hat,
-            s.wy2_hat,
-            s.wxy_hat,
-        ];
-        w.write_record(row.iter().map(|v| v.to_string()))
-            .map_err(csv_error)?;
-    }
-    w.flush()
-        .map_err(|e| format!("cannot write {}: {e}", csv_path.display()))
-}
-
-fn print_summary(result: &StudyResult, out: &Path) {
-    let s = &result.summary;
-    println!("adaptid paper: MEMS gyroscope, series-parallel identifier, law Ȧ̂ = Pεxᵀ");
-    println!(
-        "  P = {}·I, A_m = -20·I, RK4 dt = {}, T = {} ({} steps, {} right-hand-side evaluations)",
-        s.p_gain, s.dt, s.t_end, result.statistics.steps, result.statistics.rhs_evaluations
-    );
-    if let Termination::Diverged { time } = result.termination {
-        println!("  WARNING: the run diverged at t = {time}; try a smaller --dt for this --p-gain");
-    }
-    let err = s.omega_hat_final - s.omega_true;
-    println!(
-        "  Ω̂ final     {:.9}  (true {}, error {:+.3e}, {:.2e} relative)",
-        s.omega_hat_final,
-        s.omega_true,
-        err,
-        err.abs() / s.omega_true.abs()
-    );
-    match s.settle_time_2pct {
-        Some(t) => println!("  Ω̂ within 2 % of Ω from t = {t:.2} on"),
-        None => println!("  Ω̂ has not settled within 2 % of Ω by t = {}", s.t_end),
-    }
-    println!("  peak Ω̂      {:.4}", s.peak_omega_hat);
-    println!("  max |Â − A| {:.3e}", s.max_abs_a_error);
-    println!(
-        "  max |ε|     {:.3e} at the final time",
-        s.max_abs_eps_final
-    );
-    println!(
-        "  wrote {} and {}",
-        out.join("summary.json").display(),
-        out.join("trajectory.csv").display()
-    );
 }

@@ -1,0 +1,665 @@
+//! `adaptid identify DATA.csv --config ID.toml`: the online identifier run
+//! sample by sample over recorded data.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use serde::Serialize;
+
+use crate::config::{self, IdentifyConfig, Policy, Update};
+use crate::error::CliError;
+use crate::model::{check_sizes, IdentifierModel, ParModel};
+use crate::output;
+use crate::sized::{self, Online, Row};
+
+/// Options of `identify`.
+#[derive(Debug, Clone, Args)]
+pub struct IdentifyArgs {
+    /// The recorded data: a CSV file with a header row.
+    pub data: PathBuf,
+    /// The identification setup (TOML): columns, parameterisation, law, policies.
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Output folder for estimates.csv, summary.json and the SVG figures.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Print the summary as JSON on stdout instead of the text report.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A sample that was skipped or held, or a gap.
+#[derive(Debug, Clone, Serialize)]
+pub struct Incident {
+    /// 1-based line of the data file.
+    pub line: u64,
+    /// 1-based field number.
+    pub column: usize,
+    /// What was wrong.
+    pub message: String,
+}
+
+/// Incidents of one kind: how many, and the first few.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Incidents {
+    /// How many.
+    pub count: usize,
+    /// The first [`Incidents::KEPT`].
+    pub first: Vec<Incident>,
+}
+
+impl Incidents {
+    const KEPT: usize = 20;
+
+    fn push(&mut self, incident: Incident) {
+        self.count += 1;
+        if self.first.len() < Self::KEPT {
+            self.first.push(incident);
+        }
+    }
+}
+
+/// Where and why the run stopped early.
+#[derive(Debug, Clone, Serialize)]
+pub struct Stop {
+    /// 1-based line of the data file, if a row caused it.
+    pub line: Option<u64>,
+    /// The full message.
+    pub message: String,
+}
+
+/// The policies in force.
+#[derive(Debug, Clone, Serialize)]
+pub struct Policies {
+    /// For bad samples.
+    pub bad_sample: Policy,
+    /// For gaps.
+    pub gap: Policy,
+    /// The gap threshold.
+    pub max_gap: Option<f64>,
+}
+
+/// The keys of `summary.json` for `identify`.
+#[derive(Debug, Clone, Serialize)]
+pub struct IdentifySummary {
+    /// "identify".
+    pub command: &'static str,
+    /// The data file.
+    pub data: String,
+    /// The configuration file.
+    pub config: String,
+    /// States, inputs, parameters.
+    pub n: usize,
+    /// Inputs.
+    pub m: usize,
+    /// Parameters.
+    pub p: usize,
+    /// full_matrix, full_ab, masked or affine.
+    pub parameterisation: &'static str,
+    /// The law.
+    pub law: &'static str,
+    /// The integrator.
+    pub integrator: &'static str,
+    /// Interpolated or held samples.
+    pub update: Update,
+    /// The policies.
+    pub policies: Policies,
+    /// Data rows read (after the header).
+    pub rows_read: usize,
+    /// Samples that advanced or started the identifier.
+    pub samples_used: usize,
+    /// Samples dropped.
+    pub skipped: Incidents,
+    /// Samples with held values.
+    pub held: Incidents,
+    /// Gaps met.
+    pub gaps: Incidents,
+    /// Whether every row was processed.
+    pub completed: bool,
+    /// Why the run stopped early.
+    pub stopped: Option<Stop>,
+    /// Time of the first and the last sample used.
+    pub t_first: Option<f64>,
+    /// Time of the last sample used.
+    pub t_last: Option<f64>,
+    /// The parameter names, in θ's order.
+    pub names: Vec<String>,
+    /// θ̂ at the last sample.
+    pub theta_hat_final: Vec<f64>,
+    /// Â at the last sample, rows.
+    pub a_hat_final: Vec<Vec<f64>>,
+    /// B̂ at the last sample, rows.
+    pub b_hat_final: Vec<Vec<f64>>,
+    /// max |εᵢ| at the last sample.
+    pub max_abs_eps_final: Option<f64>,
+}
+
+/// Rows of a matrix, for JSON.
+pub fn rows_of(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+/// The columns of the data file the configuration names.
+struct Columns {
+    time: usize,
+    states: Vec<usize>,
+    inputs: Vec<usize>,
+    width: usize,
+}
+
+impl Columns {
+    fn find(
+        path: &Path,
+        header: &csv::StringRecord,
+        cfg: &IdentifyConfig,
+    ) -> Result<Self, CliError> {
+        let line = header.position().map_or(1, |p| p.line());
+        let names: Vec<&str> = header.iter().map(str::trim).collect();
+        let find = |name: &str| {
+            names
+                .iter()
+                .position(|h| *h == name)
+                .ok_or_else(|| CliError::MissingColumn {
+                    path: path.to_path_buf(),
+                    line,
+                    name: name.to_string(),
+                    header: names.join(", "),
+                })
+        };
+        Ok(Self {
+            time: find(&cfg.data.time)?,
+            states: cfg
+                .data
+                .states
+                .iter()
+                .map(|s| find(s))
+                .collect::<Result<_, _>>()?,
+            inputs: cfg
+                .data
+                .inputs
+                .iter()
+                .map(|s| find(s))
+                .collect::<Result<_, _>>()?,
+            width: names.len(),
+        })
+    }
+}
+
+/// A sample with its line number.
+#[derive(Debug, Clone)]
+struct Sample {
+    line: u64,
+    t: f64,
+    x: Vec<f64>,
+    u: Vec<f64>,
+}
+
+/// A value that could not be used, located by field.
+struct Fault {
+    column: usize,
+    message: String,
+}
+
+/// Parses field `k` (0-based) of `record`.
+fn field(record: &csv::StringRecord, k: usize, name: &str) -> Result<f64, Fault> {
+    let column = k + 1;
+    let raw = record.get(k).unwrap_or("").trim();
+    let v: f64 = raw.parse().map_err(|_| Fault {
+        column,
+        message: format!("column `{name}`: `{raw}` is not a number"),
+    })?;
+    if !v.is_finite() {
+        return Err(Fault {
+            column,
+            message: format!("column `{name}`: value `{raw}` is not finite"),
+        });
+    }
+    Ok(v)
+}
+
+/// Everything `identify` produced, written whether or not it completed.
+pub struct IdentifyOutcome {
+    /// The summary.
+    pub summary: IdentifySummary,
+    /// The recorded rows.
+    pub rows: Vec<Row>,
+    /// The error that stopped the run, if one did.
+    pub error: Option<CliError>,
+}
+
+/// Runs `identify` and writes its files; the returned exit code is 0 when every row was used.
+pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError> {
+    let cfg: IdentifyConfig = config::load(&args.config)?;
+    let outcome = run(&args.data, &args.config, &cfg)?;
+    output::create_dir(&args.out)?;
+    // Written before anything else can fail: the estimates up to a bad row are kept.
+    let states: Vec<String> = cfg.data.states.clone();
+    output::write_estimates(
+        &args.out.join("estimates.csv"),
+        &outcome.summary.names,
+        &states,
+        &outcome.rows,
+    )?;
+    output::write_json(&args.out.join("summary.json"), &outcome.summary)?;
+    let figures = output::plot_run(
+        &args.out,
+        &outcome.summary.names,
+        &states,
+        &outcome.rows,
+        None,
+    )?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&outcome.summary)
+                .map_err(|e| CliError::write(Path::new("stdout"), e))?
+        );
+    } else {
+        print_report(&outcome.summary, &args.out, &figures);
+    }
+    match outcome.error {
+        Some(e) => {
+            eprintln!("error: {e}");
+            eprintln!(
+                "  the estimates up to that point are in {}",
+                args.out.join("estimates.csv").display()
+            );
+            Ok(std::process::ExitCode::from(1))
+        }
+        None => Ok(std::process::ExitCode::SUCCESS),
+    }
+}
+
+/// Runs the identifier over the data file. Errors that leave nothing to write
+/// (unreadable files, bad settings, a missing column) are returned as `Err`;
+/// a row that stops the run is in [`IdentifyOutcome::error`].
+pub fn run(
+    data: &Path,
+    config_path: &Path,
+    cfg: &IdentifyConfig,
+) -> Result<IdentifyOutcome, CliError> {
+    let (n, m) = (cfg.data.states.len(), cfg.data.inputs.len());
+    check_sizes(config_path, "data", n, m)?;
+    if let Some(g) = cfg.data.max_gap {
+        if !(g.is_finite() && g > 0.0) {
+            return Err(CliError::setting(
+                config_path,
+                "data.max_gap",
+                "must be finite and > 0",
+            ));
+        }
+    }
+    let every = cfg.run.record_every.unwrap_or(1);
+    if every == 0 {
+        return Err(CliError::setting(
+            config_path,
+            "run.record_every",
+            "must be at least 1",
+        ));
+    }
+    let par = ParModel::from_spec(config_path, &cfg.parameterisation, n, m, None)?;
+    let model = IdentifierModel::from_spec(
+        config_path,
+        &cfg.identifier,
+        &cfg.law,
+        par,
+        cfg.run.integrator,
+        None,
+    )?;
+    let mut id: Box<dyn Online> = sized::dispatch!(n, m, online(&model))
+        .expect("sizes checked above")
+        .map_err(|source| CliError::Model {
+            context: config_path.display().to_string(),
+            source,
+        })?;
+
+    let file = std::fs::File::open(data).map_err(|source| CliError::Io {
+        path: data.to_path_buf(),
+        action: "cannot read",
+        source,
+    })?;
+    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut reader = csv::ReaderBuilder::new()
+        .flexible(true)
+        .from_reader(std::io::BufReader::new(file));
+    let csv_error = |e: &csv::Error| {
+        let line = e.position().map_or(1, |p| p.line());
+        CliError::Data {
+            path: data.to_path_buf(),
+            line,
+            column: 1,
+            message: e.to_string(),
+        }
+    };
+    let header = reader.headers().map_err(|e| csv_error(&e))?.clone();
+    let cols = Columns::find(data, &header, cfg)?;
+
+    let mut summary = IdentifySummary {
+        command: "identify",
+        data: data.display().to_string(),
+        config: config_path.display().to_string(),
+        n,
+        m,
+        p: model.par.p(),
+        parameterisation: model.par.label,
+        law: model.law.name(),
+        integrator: cfg.run.integrator.name(),
+        update: cfg.run.update,
+        policies: Policies {
+            bad_sample: cfg.data.bad_sample,
+            gap: cfg.data.gap,
+            max_gap: cfg.data.max_gap,
+        },
+        rows_read: 0,
+        samples_used: 0,
+        skipped: Incidents::default(),
+        held: Incidents::default(),
+        gaps: Incidents::default(),
+        completed: false,
+        stopped: None,
+        t_first: None,
+        t_last: None,
+        names: model.par.names.clone(),
+        theta_hat_final: model.theta0.clone(),
+        a_hat_final: Vec::new(),
+        b_hat_final: Vec::new(),
+        max_abs_eps_final: None,
+    };
+    let mut rows = Vec::new();
+    let mut last: Option<Sample> = None;
+    let mut error = None;
+    let bar = output::progress(size, 20_000_000, "identify");
+    let data_fault = |line: u64, f: Fault| CliError::Data {
+        path: data.to_path_buf(),
+        line,
+        column: f.column,
+        message: f.message,
+    };
+    let row_of = |s: &Sample, id: &dyn Online| Row {
+        t: s.t,
+        theta: id.theta(),
+        eps: s.x.iter().zip(id.x_hat()).map(|(x, xh)| x - xh).collect(),
+    };
+
+    let mut record = csv::StringRecord::new();
+    loop {
+        match reader.read_record(&mut record) {
+            Ok(true) => {}
+            Ok(false) => {
+                summary.completed = true;
+                break;
+            }
+            Err(e) => {
+                // Unreadable bytes (not UTF-8, a broken quote): a malformed row.
+                let err = csv_error(&e);
+                let line = e.position().map(|p| p.line());
+                summary.rows_read += 1;
+                if cfg.data.bad_sample == Policy::Stop || line.is_none() {
+                    summary.stopped = Some(Stop {
+                        line,
+                        message: err.to_string(),
+                    });
+                    error = Some(err);
+                    break;
+                }
+                eprintln!("warning: {err} (skipped)");
+                summary.skipped.push(Incident {
+                    line: line.unwrap_or(0),
+                    column: 1,
+                    message: e.to_string(),
+                });
+                continue;
+            }
+        }
+        summary.rows_read += 1;
+        let line = record.position().map_or(0, |p| p.line());
+        if summary.rows_read % 4096 == 0 {
+            bar.set_position(record.position().map_or(0, |p| p.byte()));
+        }
+        // Parse the row; collect every fault so that `hold` can repair them.
+        let mut faults = Vec::new();
+        if record.len() != cols.width {
+            faults.push(Fault {
+                column: record.len().min(cols.width) + 1,
+                message: format!(
+                    "malformed row: {} fields, the header has {}",
+                    record.len(),
+                    cols.width
+                ),
+            });
+        }
+        let t = field(&record, cols.time, &cfg.data.time);
+        let values = |idx: &[usize],
+                      names: &[String],
+                      held: Option<&[f64]>,
+                      faults: &mut Vec<Fault>|
+         -> Vec<f64> {
+            idx.iter()
+                .zip(names)
+                .enumerate()
+                .map(|(i, (&k, name))| match field(&record, k, name) {
+                    Ok(v) => v,
+                    Err(f) => {
+                        faults.push(f);
+                        held.map_or(f64::NAN, |h| h[i])
+                    }
+                })
+                .collect()
+        };
+        let x = values(
+            &cols.states,
+            &cfg.data.states,
+            last.as_ref().map(|s| s.x.as_slice()),
+            &mut faults,
+        );
+        let u = values(
+            &cols.inputs,
+            &cfg.data.inputs,
+            last.as_ref().map(|s| s.u.as_slice()),
+            &mut faults,
+        );
+        let t = match t {
+            Ok(t) => match &last {
+                Some(prev) if t <= prev.t => Err(Fault {
+                    column: cols.time + 1,
+                    message: format!(
+                        "column `{}`: time {t} does not increase (the previous sample is at {})",
+                        cfg.data.time, prev.t
+                    ),
+                }),
+                _ => Ok(t),
+            },
+            Err(f) => Err(f),
+        };
+        // The malformed-row fault goes first: it explains the others.
+        let time_fault = t.as_ref().err().map(|f| Fault {
+            column: f.column,
+            message: f.message.clone(),
+        });
+        let policy = cfg.data.bad_sample;
+        if time_fault.is_some() || !faults.is_empty() {
+            let first = faults
+                .first()
+                .or(time_fault.as_ref())
+                .map(|f| Fault {
+                    column: f.column,
+                    message: f.message.clone(),
+                })
+                .expect("a fault");
+            let err = data_fault(line, first);
+            // A bad time cannot be held, nor can values before the first good sample.
+            let holdable = policy == Policy::Hold
+                && time_fault.is_none()
+                && last.is_some()
+                && record.len() == cols.width;
+            match policy {
+                Policy::Stop => {
+                    summary.stopped = Some(Stop {
+                        line: Some(line),
+                        message: err.to_string(),
+                    });
+                    error = Some(err);
+                    break;
+                }
+                _ if holdable => {
+                    eprintln!("warning: {err} (holding the last value)");
+                    if let CliError::Data {
+                        column, message, ..
+                    } = &err
+                    {
+                        summary.held.push(Incident {
+                            line,
+                            column: *column,
+                            message: message.clone(),
+                        });
+                    }
+                }
+                _ => {
+                    eprintln!("warning: {err} (skipped)");
+                    if let CliError::Data {
+                        column, message, ..
+                    } = &err
+                    {
+                        summary.skipped.push(Incident {
+                            line,
+                            column: *column,
+                            message: message.clone(),
+                        });
+                    }
+                    continue;
+                }
+            }
+        }
+        let sample = Sample {
+            line,
+            t: t.unwrap_or(f64::NAN),
+            x,
+            u,
+        };
+        let Some(prev) = last.take() else {
+            // The first sample only starts the identifier.
+            summary.t_first = Some(sample.t);
+            summary.samples_used += 1;
+            rows.push(row_of(&sample, id.as_ref()));
+            last = Some(sample);
+            continue;
+        };
+        let dt = sample.t - prev.t;
+        let mut update = cfg.run.update;
+        if let Some(max_gap) = cfg.data.max_gap.filter(|g| dt > *g) {
+            let message = format!(
+                "gap of {dt} in column `{}` from t = {} (line {}) to t = {} (max_gap = {max_gap})",
+                cfg.data.time, prev.t, prev.line, sample.t
+            );
+            let err = CliError::Data {
+                path: data.to_path_buf(),
+                line,
+                column: cols.time + 1,
+                message: message.clone(),
+            };
+            let incident = Incident {
+                line,
+                column: cols.time + 1,
+                message,
+            };
+            match cfg.data.gap {
+                Policy::Stop => {
+                    summary.stopped = Some(Stop {
+                        line: Some(line),
+                        message: err.to_string(),
+                    });
+                    error = Some(err);
+                    last = Some(prev);
+                    break;
+                }
+                Policy::Skip => {
+                    eprintln!("warning: {err} (restarting after it)");
+                    summary.gaps.push(incident);
+                    summary.samples_used += 1;
+                    summary.t_last = Some(sample.t);
+                    last = Some(sample);
+                    continue;
+                }
+                Policy::Hold => {
+                    eprintln!("warning: {err} (holding the last sample across it)");
+                    summary.gaps.push(incident);
+                    update = Update::Held;
+                }
+            }
+        }
+        if let Err(source) = id.advance((&prev.x, &prev.u), (&sample.x, &sample.u), dt, update) {
+            let err = CliError::Model {
+                context: format!("{}:{}", data.display(), line),
+                source,
+            };
+            summary.stopped = Some(Stop {
+                line: Some(line),
+                message: err.to_string(),
+            });
+            error = Some(err);
+            last = Some(prev);
+            break;
+        }
+        summary.samples_used += 1;
+        summary.t_last = Some(sample.t);
+        if summary.samples_used % every == 0 {
+            rows.push(row_of(&sample, id.as_ref()));
+        }
+        last = Some(sample);
+    }
+    bar.finish_and_clear();
+    if let Some(s) = &last {
+        let row = row_of(s, id.as_ref());
+        summary.max_abs_eps_final = Some(row.eps.iter().fold(0.0, |a: f64, e| a.max(e.abs())));
+        // The final state always gets a row, whatever the recording interval.
+        if rows.last().map(|r| r.t) != Some(row.t) {
+            rows.push(row);
+        }
+    }
+    summary.theta_hat_final = id.theta();
+    let (a, b) = id.matrices();
+    summary.a_hat_final = rows_of(&a);
+    summary.b_hat_final = rows_of(&b);
+    Ok(IdentifyOutcome {
+        summary,
+        rows,
+        error,
+    })
+}
+
+fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf]) {
+    println!(
+        "adaptid identify: {} ({} states, {} inputs, {} parameters, {} parameterisation)",
+        s.data, s.n, s.m, s.p, s.parameterisation
+    );
+    println!(
+        "  law {}, {} with {:?} samples",
+        s.law, s.integrator, s.update
+    );
+    println!(
+        "  {} rows read, {} samples used, {} skipped, {} held, {} gaps",
+        s.rows_read, s.samples_used, s.skipped.count, s.held.count, s.gaps.count
+    );
+    if let (Some(a), Some(b)) = (s.t_first, s.t_last) {
+        println!("  t from {a} to {b}");
+    }
+    if let Some(stop) = &s.stopped {
+        println!("  STOPPED early: {}", stop.message);
+    }
+    let shown = s.names.len().min(12);
+    for (name, v) in s.names.iter().zip(&s.theta_hat_final).take(shown) {
+        println!("  {name:>12} = {v:.6e}");
+    }
+    if s.names.len() > shown {
+        println!("  … {} more in summary.json", s.names.len() - shown);
+    }
+    if let Some(e) = s.max_abs_eps_final {
+        println!("  max |ε| {e:.3e} at the last sample");
+    }
+    let files: Vec<String> = ["estimates.csv", "summary.json"]
+        .iter()
+        .map(|f| out.join(f).display().to_string())
+        .chain(figures.iter().map(|f| f.display().to_string()))
+        .collect();
+    println!("  wrote {}", files.join(", "));
+}

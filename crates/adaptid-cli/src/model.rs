@@ -1,0 +1,687 @@
+//! The settings of a file resolved into matrices of known sizes, checked
+//! against each other, before any const-generic code is chosen.
+
+use std::path::Path;
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::config::{
+    IdentifierSpec, IntegratorKind, LawSpec, ParSpec, PlantSpec, Rows, SignalSpec, SquareSpec,
+};
+use crate::error::CliError;
+
+/// Largest number of states the command line dispatches to.
+pub const MAX_STATES: usize = 8;
+/// Largest number of inputs the command line dispatches to.
+pub const MAX_INPUTS: usize = 4;
+
+/// Checks 1 ≤ n ≤ 8 and 1 ≤ m ≤ 4.
+pub fn check_sizes(path: &Path, key: &str, n: usize, m: usize) -> Result<(), CliError> {
+    if !(1..=MAX_STATES).contains(&n) || !(1..=MAX_INPUTS).contains(&m) {
+        return Err(CliError::setting(
+            path,
+            key,
+            format!(
+                "{n} states and {m} inputs: supported sizes are 1 to {MAX_STATES} states and 1 to {MAX_INPUTS} inputs"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A matrix from rows, checked to be `rows × cols` and finite.
+pub fn matrix(
+    path: &Path,
+    key: &str,
+    given: &Rows,
+    rows: usize,
+    cols: usize,
+) -> Result<DMatrix<f64>, CliError> {
+    if given.len() != rows {
+        return Err(CliError::setting(
+            path,
+            key,
+            format!(
+                "expected {rows}×{cols} (n = {rows}), got {} rows",
+                given.len()
+            ),
+        ));
+    }
+    for (i, row) in given.iter().enumerate() {
+        if row.len() != cols {
+            return Err(CliError::setting(
+                path,
+                key,
+                format!(
+                    "expected {rows}×{cols}, but row {i} has {} entries",
+                    row.len()
+                ),
+            ));
+        }
+        if let Some(j) = row.iter().position(|v| !v.is_finite()) {
+            return Err(CliError::setting(
+                path,
+                key,
+                format!("entry [{i}][{j}] is not finite"),
+            ));
+        }
+    }
+    Ok(DMatrix::from_fn(rows, cols, |i, j| given[i][j]))
+}
+
+/// A square matrix from its compact form.
+pub fn square(
+    path: &Path,
+    key: &str,
+    spec: &SquareSpec,
+    n: usize,
+) -> Result<DMatrix<f64>, CliError> {
+    match spec {
+        SquareSpec::Scalar(c) if c.is_finite() => Ok(DMatrix::identity(n, n) * *c),
+        SquareSpec::Scalar(_) => Err(CliError::setting(path, key, "is not finite")),
+        SquareSpec::Diagonal(d) => {
+            if d.len() != n {
+                return Err(CliError::setting(
+                    path,
+                    key,
+                    format!("a diagonal of {} entries, expected {n}", d.len()),
+                ));
+            }
+            if d.iter().any(|v| !v.is_finite()) {
+                return Err(CliError::setting(path, key, "has a non-finite entry"));
+            }
+            Ok(DMatrix::from_diagonal(&DVector::from_column_slice(d)))
+        }
+        SquareSpec::Full(rows) => matrix(path, key, rows, n, n),
+    }
+}
+
+/// A linear plant ẋ = Ax + Bu with run-time sizes.
+#[derive(Debug, Clone)]
+pub struct LinearModel {
+    /// A.
+    pub a: DMatrix<f64>,
+    /// B.
+    pub b: DMatrix<f64>,
+    /// Whether this is the gyroscope of (2.8), whose rates can be read from Â.
+    pub gyroscope: bool,
+}
+
+impl LinearModel {
+    /// The plant of a scenario.
+    pub fn from_spec(path: &Path, spec: &PlantSpec) -> Result<Self, CliError> {
+        let gyro = match spec {
+            PlantSpec::Linear { a, b } => {
+                let n = a.len();
+                let m = b.first().map_or(0, Vec::len);
+                check_sizes(path, "plant", n, m)?;
+                return Ok(Self {
+                    a: matrix(path, "plant.a", a, n, n)?,
+                    b: matrix(path, "plant.b", b, n, m)?,
+                    gyroscope: false,
+                });
+            }
+            PlantSpec::Gyroscope {
+                wx2,
+                wy2,
+                wxy,
+                dxx,
+                dyy,
+                dxy,
+                omega_z,
+            } => adaptid_mems::Nondimensional {
+                wx2: *wx2,
+                wy2: *wy2,
+                wxy: *wxy,
+                dxx: *dxx,
+                dyy: *dyy,
+                dxy: *dxy,
+                omega_z: *omega_z,
+            },
+            PlantSpec::Paper {} => adaptid_mems::Nondimensional::paper(),
+        };
+        let (a, b) = (
+            gyro.system_matrix(),
+            adaptid_mems::Nondimensional::input_matrix(),
+        );
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err(CliError::setting(
+                path,
+                "plant",
+                "a gyroscope parameter is not finite",
+            ));
+        }
+        Ok(Self {
+            a: DMatrix::from_column_slice(4, 4, a.as_slice()),
+            b: DMatrix::from_column_slice(4, 2, b.as_slice()),
+            gyroscope: true,
+        })
+    }
+
+    /// Number of states.
+    pub fn n(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// Number of inputs.
+    pub fn m(&self) -> usize {
+        self.b.ncols()
+    }
+}
+
+/// Which core parameterisation runs.
+#[derive(Debug, Clone)]
+pub enum ParKind {
+    /// `FullMatrix` with this known B.
+    FullMatrix(DMatrix<f64>),
+    /// `FullAB`.
+    FullAb,
+    /// `Affine` (also used for masked entries, whose count is known only at run time).
+    Affine,
+}
+
+/// A parameterisation with run-time sizes, held in the affine form of theory §1
+/// (A(θ) = A₀ + Σ θᵢAᵢ, B(θ) = B₀ + Σ θᵢBᵢ) whatever its kind, so that true
+/// parameters and initial estimates are found the same way for every kind.
+#[derive(Debug, Clone)]
+pub struct ParModel {
+    /// Which core type runs.
+    pub kind: ParKind,
+    /// The name in files: full_matrix, full_ab, masked, affine.
+    pub label: &'static str,
+    /// The output name of each parameter.
+    pub names: Vec<String>,
+    /// A₀.
+    pub a0: DMatrix<f64>,
+    /// B₀.
+    pub b0: DMatrix<f64>,
+    /// (Aᵢ, Bᵢ), one per parameter.
+    pub directions: Vec<(DMatrix<f64>, DMatrix<f64>)>,
+}
+
+fn unit(rows: usize, cols: usize, r: usize, c: usize) -> DMatrix<f64> {
+    let mut e = DMatrix::zeros(rows, cols);
+    e[(r, c)] = 1.0;
+    e
+}
+
+/// Parses an entry name such as `A[1][0]` or `B[3][1]`.
+fn parse_entry(s: &str) -> Option<(char, usize, usize)> {
+    let s = s.trim();
+    let which = s.chars().next()?.to_ascii_uppercase();
+    if which != 'A' && which != 'B' {
+        return None;
+    }
+    let rest = s[1..].strip_prefix('[')?;
+    let (r, rest) = rest.split_once("][")?;
+    let c = rest.strip_suffix(']')?;
+    Some((which, r.trim().parse().ok()?, c.trim().parse().ok()?))
+}
+
+impl ParModel {
+    /// Resolves a parameterisation for `n` states and `m` inputs. `plant` gives the
+    /// defaults of the known matrices in a scenario; `identify` has none.
+    pub fn from_spec(
+        path: &Path,
+        spec: &ParSpec,
+        n: usize,
+        m: usize,
+        plant: Option<&LinearModel>,
+    ) -> Result<Self, CliError> {
+        let zero_a = DMatrix::zeros(n, n);
+        let zero_b = DMatrix::zeros(n, m);
+        let known = |key: &str,
+                     given: &Option<Rows>,
+                     default: Option<&DMatrix<f64>>,
+                     cols: usize| match (given, default) {
+            (Some(rows), _) => matrix(path, key, rows, n, cols),
+            (None, Some(d)) => Ok(d.clone()),
+            (None, None) => Err(CliError::setting(
+                path,
+                key,
+                "is required here: there is no plant to take it from",
+            )),
+        };
+        match spec {
+            ParSpec::FullMatrix { b } => {
+                let b = known("parameterisation.b", b, plant.map(|p| &p.b), m)?;
+                let mut names = Vec::new();
+                let mut directions = Vec::new();
+                for i in 0..n {
+                    for j in 0..n {
+                        names.push(format!("A[{i}][{j}]"));
+                        directions.push((unit(n, n, i, j), zero_b.clone()));
+                    }
+                }
+                Ok(Self {
+                    kind: ParKind::FullMatrix(b.clone()),
+                    label: "full_matrix",
+                    names,
+                    a0: zero_a,
+                    b0: b,
+                    directions,
+                })
+            }
+            ParSpec::FullAb {} => {
+                let mut names = Vec::new();
+                let mut directions = Vec::new();
+                for i in 0..n {
+                    for j in 0..n {
+                        names.push(format!("A[{i}][{j}]"));
+                        directions.push((unit(n, n, i, j), zero_b.clone()));
+                    }
+                }
+                for i in 0..n {
+                    for j in 0..m {
+                        names.push(format!("B[{i}][{j}]"));
+                        directions.push((zero_a.clone(), unit(n, m, i, j)));
+                    }
+                }
+                Ok(Self {
+                    kind: ParKind::FullAb,
+                    label: "full_ab",
+                    names,
+                    a0: zero_a,
+                    b0: zero_b,
+                    directions,
+                })
+            }
+            ParSpec::Masked { a0, b0, unknown } => {
+                let mut a0 = known("parameterisation.a0", a0, plant.map(|p| &p.a), n)?;
+                let mut b0 = known("parameterisation.b0", b0, plant.map(|p| &p.b), m)?;
+                if unknown.is_empty() {
+                    return Err(CliError::setting(
+                        path,
+                        "parameterisation.unknown",
+                        "lists no entry",
+                    ));
+                }
+                let mut names = Vec::new();
+                let mut directions = Vec::new();
+                for (k, s) in unknown.iter().enumerate() {
+                    let key = format!("parameterisation.unknown[{k}]");
+                    let Some((which, r, c)) = parse_entry(s) else {
+                        return Err(CliError::setting(
+                            path,
+                            key,
+                            format!("`{s}` is not an entry such as \"A[1][0]\" or \"B[1][0]\""),
+                        ));
+                    };
+                    let cols = if which == 'A' { n } else { m };
+                    if r >= n || c >= cols {
+                        return Err(CliError::setting(
+                            path,
+                            key,
+                            format!(
+                                "`{s}` is outside the {n}×{cols} matrix {which} (indices from 0)"
+                            ),
+                        ));
+                    }
+                    let name = format!("{which}[{r}][{c}]");
+                    if names.contains(&name) {
+                        return Err(CliError::setting(
+                            path,
+                            key,
+                            format!("`{s}` is listed twice"),
+                        ));
+                    }
+                    // As in the core's `Masked`: the known value at an unknown entry is ignored.
+                    if which == 'A' {
+                        a0[(r, c)] = 0.0;
+                        directions.push((unit(n, n, r, c), zero_b.clone()));
+                    } else {
+                        b0[(r, c)] = 0.0;
+                        directions.push((zero_a.clone(), unit(n, m, r, c)));
+                    }
+                    names.push(name);
+                }
+                Ok(Self {
+                    kind: ParKind::Affine,
+                    label: "masked",
+                    names,
+                    a0,
+                    b0,
+                    directions,
+                })
+            }
+            ParSpec::Affine {
+                a0,
+                b0,
+                directions: dirs,
+            } => {
+                let a0 = match a0 {
+                    Some(r) => matrix(path, "parameterisation.a0", r, n, n)?,
+                    None => zero_a.clone(),
+                };
+                let b0 = match b0 {
+                    Some(r) => matrix(path, "parameterisation.b0", r, n, m)?,
+                    None => zero_b.clone(),
+                };
+                let cap = n * n + n * m;
+                if dirs.is_empty() || dirs.len() > cap {
+                    return Err(CliError::setting(
+                        path,
+                        "parameterisation.directions",
+                        format!(
+                            "{} directions: between 1 and n² + n·m = {cap} are supported (more than the entries of A and B cannot be identified)",
+                            dirs.len()
+                        ),
+                    ));
+                }
+                let mut names = Vec::new();
+                let mut directions = Vec::new();
+                for (k, d) in dirs.iter().enumerate() {
+                    let key = |s: &str| format!("parameterisation.directions[{k}].{s}");
+                    let ai = match &d.a {
+                        Some(r) => matrix(path, &key("a"), r, n, n)?,
+                        None => zero_a.clone(),
+                    };
+                    let bi = match &d.b {
+                        Some(r) => matrix(path, &key("b"), r, n, m)?,
+                        None => zero_b.clone(),
+                    };
+                    let name = d.name.clone().unwrap_or_else(|| format!("theta{k}"));
+                    if names.contains(&name) {
+                        return Err(CliError::setting(
+                            path,
+                            key("name"),
+                            format!("`{name}` is used twice"),
+                        ));
+                    }
+                    names.push(name);
+                    directions.push((ai, bi));
+                }
+                Ok(Self {
+                    kind: ParKind::Affine,
+                    label: "affine",
+                    names,
+                    a0,
+                    b0,
+                    directions,
+                })
+            }
+        }
+    }
+
+    /// Number of parameters p.
+    pub fn p(&self) -> usize {
+        self.directions.len()
+    }
+
+    /// The θ with A(θ) = a and B(θ) = b, by least squares on the directions;
+    /// `None` if no θ reproduces them to 1e-9 relative (they are outside the
+    /// parameterisation's span).
+    pub fn project(&self, a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Vec<f64>> {
+        let (n, m) = (self.a0.nrows(), self.b0.ncols());
+        let rows = n * n + n * m;
+        let flat = |x: &DMatrix<f64>, y: &DMatrix<f64>| {
+            DVector::from_iterator(rows, x.iter().copied().chain(y.iter().copied()))
+        };
+        let target = flat(&(a - &self.a0), &(b - &self.b0));
+        let columns: Vec<DVector<f64>> = self
+            .directions
+            .iter()
+            .map(|(ai, bi)| flat(ai, bi))
+            .collect();
+        let d = DMatrix::from_columns(&columns);
+        let theta = d.clone().svd(true, true).solve(&target, 1e-12).ok()?;
+        let residual = (&d * &theta - &target).amax();
+        let scale = target.amax().max(a.amax()).max(b.amax()).max(1.0);
+        (residual <= 1e-9 * scale).then(|| theta.iter().copied().collect())
+    }
+}
+
+/// The Lyapunov weight.
+#[derive(Debug, Clone)]
+pub enum WeightModel {
+    /// Q, P solved from (3.10).
+    Q(DMatrix<f64>),
+    /// P given.
+    P(DMatrix<f64>),
+}
+
+/// Γ of size p.
+#[derive(Debug, Clone)]
+pub enum GammaModel {
+    /// γI.
+    Scalar(f64),
+    /// diag(γ).
+    Diagonal(Vec<f64>),
+    /// Full Γ.
+    Full(DMatrix<f64>),
+}
+
+/// The adaptive law and its gain. A new law is one variant here, one in
+/// `config::LawSpec` and one in `sized::AnyLaw`.
+#[derive(Debug, Clone)]
+pub enum LawModel {
+    /// θ̂̇ = ΓΦᵀPε.
+    Lyapunov {
+        /// Γ.
+        gamma: GammaModel,
+    },
+    /// The normalised law with weight α.
+    NormalisedLyapunov {
+        /// Γ.
+        gamma: GammaModel,
+        /// α.
+        alpha: f64,
+    },
+}
+
+impl LawModel {
+    /// The name used in files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Lyapunov { .. } => "lyapunov",
+            Self::NormalisedLyapunov { .. } => "normalised_lyapunov",
+        }
+    }
+
+    /// From the file's law table, for p parameters.
+    pub fn from_spec(path: &Path, spec: &LawSpec, p: usize) -> Result<Self, CliError> {
+        let gamma = |g: &SquareSpec| -> Result<GammaModel, CliError> {
+            Ok(match g {
+                SquareSpec::Scalar(c) => GammaModel::Scalar(*c),
+                SquareSpec::Diagonal(d) if d.len() == p => GammaModel::Diagonal(d.clone()),
+                SquareSpec::Diagonal(d) => {
+                    return Err(CliError::setting(
+                        path,
+                        "law.gamma",
+                        format!(
+                            "a diagonal of {} entries, expected one per parameter ({p})",
+                            d.len()
+                        ),
+                    ))
+                }
+                SquareSpec::Full(rows) => GammaModel::Full(matrix(path, "law.gamma", rows, p, p)?),
+            })
+        };
+        Ok(match spec {
+            LawSpec::Lyapunov { gamma: g } => Self::Lyapunov { gamma: gamma(g)? },
+            LawSpec::NormalisedLyapunov { gamma: g, alpha } => Self::NormalisedLyapunov {
+                gamma: gamma(g)?,
+                alpha: *alpha,
+            },
+        })
+    }
+}
+
+/// Everything needed to build a `SeriesParallel` once the sizes are fixed.
+#[derive(Debug, Clone)]
+pub struct IdentifierModel {
+    /// The parameterisation.
+    pub par: ParModel,
+    /// A_m.
+    pub a_m: DMatrix<f64>,
+    /// Q or P.
+    pub weight: WeightModel,
+    /// The law.
+    pub law: LawModel,
+    /// θ̂(0), length p.
+    pub theta0: Vec<f64>,
+    /// x̂(0), length n.
+    pub x_hat0: Vec<f64>,
+    /// The integrator.
+    pub integrator: IntegratorKind,
+}
+
+impl IdentifierModel {
+    /// Resolves the identifier table; `theta_true` is known in a scenario only.
+    pub fn from_spec(
+        path: &Path,
+        spec: &IdentifierSpec,
+        law: &LawSpec,
+        par: ParModel,
+        integrator: IntegratorKind,
+        theta_true: Option<&[f64]>,
+    ) -> Result<Self, CliError> {
+        let n = par.a0.nrows();
+        let p = par.p();
+        let a_m = square(path, "identifier.a_m", &spec.a_m, n)?;
+        let weight = match (&spec.q, &spec.p) {
+            (Some(_), Some(_)) => {
+                return Err(CliError::setting(
+                    path,
+                    "identifier",
+                    "give either `q` or `p`, not both",
+                ))
+            }
+            (Some(q), None) => WeightModel::Q(square(path, "identifier.q", q, n)?),
+            (None, Some(pm)) => WeightModel::P(square(path, "identifier.p", pm, n)?),
+            (None, None) => WeightModel::Q(DMatrix::identity(n, n)),
+        };
+        let given = [
+            spec.theta0.is_some(),
+            spec.a_hat0.is_some() || spec.b_hat0.is_some(),
+            spec.initial_scale.is_some(),
+        ];
+        if given.iter().filter(|g| **g).count() > 1 {
+            return Err(CliError::setting(
+                path,
+                "identifier",
+                "give at most one of `theta0`, `a_hat0`/`b_hat0` and `initial_scale`",
+            ));
+        }
+        let theta0 = if let Some(t) = &spec.theta0 {
+            if t.len() != p {
+                return Err(CliError::setting(
+                    path,
+                    "identifier.theta0",
+                    format!("{} values, expected one per parameter ({p})", t.len()),
+                ));
+            }
+            t.clone()
+        } else if spec.a_hat0.is_some() || spec.b_hat0.is_some() {
+            let m = par.b0.ncols();
+            let a = match &spec.a_hat0 {
+                Some(r) => matrix(path, "identifier.a_hat0", r, n, n)?,
+                None => par.a0.clone(),
+            };
+            let b = match &spec.b_hat0 {
+                Some(r) => matrix(path, "identifier.b_hat0", r, n, m)?,
+                None => par.b0.clone(),
+            };
+            par.project(&a, &b).ok_or_else(|| {
+                CliError::setting(
+                    path,
+                    "identifier.a_hat0",
+                    format!(
+                        "no θ of the {} parameterisation gives this Â(0), B̂(0)",
+                        par.label
+                    ),
+                )
+            })?
+        } else if let Some(s) = spec.initial_scale {
+            let Some(theta) = theta_true else {
+                return Err(CliError::setting(path, "identifier.initial_scale", "needs the true parameters: use it in a scenario whose plant the parameterisation can represent"));
+            };
+            theta.iter().map(|t| s * t).collect()
+        } else {
+            vec![0.0; p]
+        };
+        if let Some(k) = theta0.iter().position(|v| !v.is_finite()) {
+            return Err(CliError::setting(
+                path,
+                "identifier.theta0",
+                format!("entry {k} is not finite"),
+            ));
+        }
+        let x_hat0 = match &spec.x_hat0 {
+            Some(x) if x.len() == n && x.iter().all(|v| v.is_finite()) => x.clone(),
+            Some(x) => {
+                return Err(CliError::setting(
+                    path,
+                    "identifier.x_hat0",
+                    format!("expected {n} finite values, got {}", x.len()),
+                ))
+            }
+            None => vec![0.0; n],
+        };
+        Ok(Self {
+            law: LawModel::from_spec(path, law, p)?,
+            par,
+            a_m,
+            weight,
+            theta0,
+            x_hat0,
+            integrator,
+        })
+    }
+}
+
+/// The excitation: one signal per channel, evaluated with the core's `Sinusoid`.
+#[derive(Debug, Clone)]
+pub struct ExcitationModel {
+    channels: Vec<Vec<adaptid_core::Sinusoid<f64>>>,
+}
+
+impl ExcitationModel {
+    /// From the file's `[[excitation]]` tables, for m inputs.
+    pub fn from_spec(path: &Path, spec: &[SignalSpec], m: usize) -> Result<Self, CliError> {
+        if spec.len() != m {
+            return Err(CliError::setting(
+                path,
+                "excitation",
+                format!("{} signals, expected one per input ({m})", spec.len()),
+            ));
+        }
+        let mut channels = Vec::new();
+        for (k, s) in spec.iter().enumerate() {
+            let terms: Vec<_> = match s {
+                SignalSpec::Sinusoid {
+                    amplitude,
+                    frequency,
+                    phase,
+                } => vec![(*amplitude, *frequency, *phase)],
+                SignalSpec::SumOfSinusoids { terms } => terms
+                    .iter()
+                    .map(|t| (t.amplitude, t.frequency, t.phase))
+                    .collect(),
+            };
+            if terms
+                .iter()
+                .any(|(a, w, f)| !(a.is_finite() && w.is_finite() && f.is_finite()))
+            {
+                return Err(CliError::setting(
+                    path,
+                    format!("excitation[{k}]"),
+                    "has a non-finite amplitude, frequency or phase",
+                ));
+            }
+            channels.push(
+                terms
+                    .into_iter()
+                    .map(|(a, w, f)| adaptid_core::Sinusoid::new(a, w).with_phase(f))
+                    .collect(),
+            );
+        }
+        Ok(Self { channels })
+    }
+
+    /// u_i(t).
+    pub fn value(&self, channel: usize, t: f64) -> f64 {
+        use adaptid_core::Signal;
+        self.channels[channel].iter().map(|s| s.value(t)).sum()
+    }
+}

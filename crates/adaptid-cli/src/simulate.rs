@@ -1,0 +1,405 @@
+//! `adaptid simulate SCENARIO.toml`: a plant, an identifier and an excitation
+//! described in a TOML file, run together.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::Args;
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+
+use crate::config::{self, NoiseLevel, Scenario, Update};
+use crate::error::CliError;
+use crate::identify::rows_of;
+use crate::model::{check_sizes, ExcitationModel, IdentifierModel, LinearModel, ParModel};
+use crate::output;
+use crate::sized::{self, JointSettings, Online, PlantSettings, Row};
+
+/// Options of `simulate`.
+#[derive(Debug, Clone, Args)]
+pub struct SimulateArgs {
+    /// The scenario (TOML): plant, parameterisation, law, excitation, noise, integrator, horizon.
+    pub scenario: PathBuf,
+    /// Output folder for estimates.csv, summary.json and the SVG figures.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Also write the measured samples (t, x0…, u0…) at every step to this CSV
+    /// file, in the form `identify` reads.
+    #[arg(long = "write-data", value_name = "FILE")]
+    pub write_data: Option<PathBuf>,
+    /// Print the summary as JSON on stdout instead of the text report.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Noise settings as run.
+#[derive(Debug, Clone, Serialize)]
+pub struct NoiseReport {
+    /// σ per state.
+    pub std: Vec<f64>,
+    /// The seed.
+    pub seed: u64,
+}
+
+/// The keys of `summary.json` for `simulate`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimulateSummary {
+    /// "simulate".
+    pub command: &'static str,
+    /// The scenario file.
+    pub scenario: String,
+    /// States.
+    pub n: usize,
+    /// Inputs.
+    pub m: usize,
+    /// Parameters.
+    pub p: usize,
+    /// full_matrix, full_ab, masked or affine.
+    pub parameterisation: &'static str,
+    /// The law.
+    pub law: &'static str,
+    /// The integrator.
+    pub integrator: &'static str,
+    /// "joint": plant and identifier integrated together (no noise);
+    /// "sampled": the identifier advanced between noisy samples taken every step.
+    pub mode: &'static str,
+    /// The step.
+    pub dt: f64,
+    /// The horizon.
+    pub t_end: f64,
+    /// Interval between rows of estimates.csv.
+    pub record_every: f64,
+    /// The measurement noise, if any.
+    pub noise: Option<NoiseReport>,
+    /// Steps taken.
+    pub steps: usize,
+    /// Whether the run reached t_end.
+    pub completed: bool,
+    /// The time at which the state became non-finite, if it did.
+    pub diverged_at: Option<f64>,
+    /// Parameter names, in θ's order.
+    pub names: Vec<String>,
+    /// The true θ, when the plant lies in the parameterisation's span.
+    pub theta_true: Option<Vec<f64>>,
+    /// θ̂ at the end.
+    pub theta_hat_final: Vec<f64>,
+    /// max |θ̂ − θ| at the end.
+    pub max_abs_theta_error: Option<f64>,
+    /// Â at the end, rows.
+    pub a_hat_final: Vec<Vec<f64>>,
+    /// B̂ at the end, rows.
+    pub b_hat_final: Vec<Vec<f64>>,
+    /// max |Â − A| at the end.
+    pub max_abs_a_error: f64,
+    /// max |B̂ − B| at the end.
+    pub max_abs_b_error: f64,
+    /// max |εᵢ| at the end.
+    pub max_abs_eps_final: f64,
+    /// The gyroscope's Ω_z (gyroscope plants only).
+    pub omega_true: Option<f64>,
+    /// Ω̂_z = (`Â[1][3]` − `Â[3][1]`)/4 at the end (gyroscope plants only).
+    pub omega_hat_final: Option<f64>,
+    /// The data file written with `--write-data`.
+    pub data: Option<String>,
+}
+
+fn omega(a: &nalgebra::DMatrix<f64>) -> f64 {
+    adaptid_mems::rates::omega_z(&nalgebra::Matrix4::from_fn(|i, j| a[(i, j)]))
+}
+
+/// Standard normal draws by the Box–Muller transform (rand's core has no
+/// normal distribution; this keeps the stream defined by the seed alone).
+fn gaussian(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+    let u1 = 1.0 - rng.random::<f64>(); // (0, 1]: ln is finite
+    let u2 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Runs `simulate` and writes its files.
+pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
+    let path = args.scenario.as_path();
+    let sc: Scenario = config::load(path)?;
+    let plant = LinearModel::from_spec(path, &sc.plant)?;
+    let (n, m) = (plant.n(), plant.m());
+    check_sizes(path, "plant", n, m)?;
+    let par = ParModel::from_spec(path, &sc.parameterisation, n, m, Some(&plant))?;
+    let theta_true = par.project(&plant.a, &plant.b);
+    let model = IdentifierModel::from_spec(
+        path,
+        &sc.identifier,
+        &sc.law,
+        par,
+        sc.simulation.integrator,
+        theta_true.as_deref(),
+    )?;
+    let excitation = ExcitationModel::from_spec(path, &sc.excitation, m)?;
+    let sim = &sc.simulation;
+    for (key, v) in [
+        ("simulation.dt", sim.dt),
+        ("simulation.t_end", sim.t_end),
+        (
+            "simulation.record_every",
+            sim.record_every.unwrap_or(sim.dt),
+        ),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(CliError::setting(
+                path,
+                key,
+                format!("must be finite and > 0, got {v}"),
+            ));
+        }
+    }
+    let record_every = sim.record_every.unwrap_or(sim.dt);
+    let x0 = match &sim.x0 {
+        Some(x) if x.len() == n && x.iter().all(|v| v.is_finite()) => x.clone(),
+        Some(x) => {
+            return Err(CliError::setting(
+                path,
+                "simulation.x0",
+                format!("expected {n} finite values, got {}", x.len()),
+            ))
+        }
+        None => vec![0.0; n],
+    };
+    let noise = match &sc.noise {
+        None => None,
+        Some(spec) => {
+            let std = match &spec.std {
+                NoiseLevel::All(s) => vec![*s; n],
+                NoiseLevel::PerState(s) => s.clone(),
+            };
+            if std.len() != n || std.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
+                return Err(CliError::setting(
+                    path,
+                    "noise.std",
+                    format!("expected one finite σ ≥ 0, or {n} of them"),
+                ));
+            }
+            Some(NoiseReport {
+                std,
+                seed: spec.seed,
+            })
+        }
+    };
+    let model_error = |source| CliError::Model {
+        context: path.display().to_string(),
+        source,
+    };
+    let steps_total = (sim.t_end / sim.dt).ceil() as u64;
+    let bar = output::progress(steps_total, 200_000, "simulate");
+    let progress = |t: f64| bar.set_position((t / sim.dt) as u64);
+    let plant_settings = PlantSettings {
+        plant: (&plant.a, &plant.b),
+        x0: &x0,
+        excitation: &excitation,
+        integrator: sim.integrator,
+        dt: sim.dt,
+        t_end: sim.t_end,
+    };
+
+    // With noise the identifier sees only samples; without it, the exact state.
+    let needs_samples = noise.is_some() || args.write_data.is_some();
+    let mut samples = if needs_samples {
+        Some(
+            sized::dispatch!(n, m, plant(&plant_settings))
+                .expect("sizes checked")
+                .map_err(model_error)?,
+        )
+    } else {
+        None
+    };
+    if let (Some(s), Some(nr)) = (samples.as_mut(), &noise) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(nr.seed);
+        for x in &mut s.x {
+            for (xi, sigma) in x.iter_mut().zip(&nr.std) {
+                *xi += sigma * gaussian(&mut rng);
+            }
+        }
+    }
+    let (rows, steps, diverged_at, matrices, eps_final, theta_final) = if noise.is_some() {
+        let s = samples.as_ref().expect("sampled");
+        let mut id: Box<dyn Online> = sized::dispatch!(n, m, online(&model))
+            .expect("sizes checked")
+            .map_err(model_error)?;
+        let every = ((record_every / sim.dt).round() as usize).max(1);
+        let eps = |k: usize, id: &dyn Online| {
+            s.x[k]
+                .iter()
+                .zip(id.x_hat())
+                .map(|(x, xh)| x - xh)
+                .collect::<Vec<f64>>()
+        };
+        let mut rows = vec![Row {
+            t: s.t[0],
+            theta: id.theta(),
+            eps: eps(0, id.as_ref()),
+        }];
+        let mut diverged = s.diverged;
+        let mut last = 0;
+        for k in 1..s.t.len() {
+            let dt = s.t[k] - s.t[k - 1];
+            if id
+                .advance(
+                    (&s.x[k - 1], &s.u[k - 1]),
+                    (&s.x[k], &s.u[k]),
+                    dt,
+                    Update::Interpolated,
+                )
+                .is_err()
+            {
+                diverged = Some(s.t[k - 1]);
+                break;
+            }
+            last = k;
+            if k % every == 0 {
+                rows.push(Row {
+                    t: s.t[k],
+                    theta: id.theta(),
+                    eps: eps(k, id.as_ref()),
+                });
+                progress(s.t[k]);
+            }
+        }
+        if rows.last().map(|r| r.t) != Some(s.t[last]) {
+            rows.push(Row {
+                t: s.t[last],
+                theta: id.theta(),
+                eps: eps(last, id.as_ref()),
+            });
+        }
+        let eps_final = eps(last, id.as_ref());
+        (rows, last, diverged, id.matrices(), eps_final, id.theta())
+    } else {
+        let settings = JointSettings {
+            model: &model,
+            plant: (&plant.a, &plant.b),
+            x0: &x0,
+            excitation: &excitation,
+            dt: sim.dt,
+            t_end: sim.t_end,
+            record_every,
+            progress: &progress,
+        };
+        let run = sized::dispatch!(n, m, joint(&settings))
+            .expect("sizes checked")
+            .map_err(model_error)?;
+        let diverged = match run.termination {
+            adaptid_core::Termination::Diverged { time } => Some(time),
+            _ => None,
+        };
+        (
+            run.rows,
+            run.statistics.steps,
+            diverged,
+            run.matrices,
+            run.eps_final,
+            run.theta_final,
+        )
+    };
+    bar.finish_and_clear();
+
+    let names = model.par.names.clone();
+    let states: Vec<String> = (0..n).map(|i| format!("x{i}")).collect();
+    let inputs: Vec<String> = (0..m).map(|i| format!("u{i}")).collect();
+    let (a_hat, b_hat) = matrices;
+    let summary = SimulateSummary {
+        command: "simulate",
+        scenario: path.display().to_string(),
+        n,
+        m,
+        p: model.par.p(),
+        parameterisation: model.par.label,
+        law: model.law.name(),
+        integrator: sim.integrator.name(),
+        mode: if noise.is_some() { "sampled" } else { "joint" },
+        dt: sim.dt,
+        t_end: sim.t_end,
+        record_every,
+        noise,
+        steps,
+        completed: diverged_at.is_none(),
+        diverged_at,
+        max_abs_theta_error: theta_true.as_ref().map(|t| {
+            t.iter()
+                .zip(&theta_final)
+                .fold(0.0, |a: f64, (t, h)| a.max((t - h).abs()))
+        }),
+        theta_true,
+        theta_hat_final: theta_final,
+        max_abs_a_error: (&a_hat - &plant.a).amax(),
+        max_abs_b_error: (&b_hat - &plant.b).amax(),
+        a_hat_final: rows_of(&a_hat),
+        b_hat_final: rows_of(&b_hat),
+        max_abs_eps_final: eps_final.iter().fold(0.0, |a: f64, e| a.max(e.abs())),
+        omega_true: plant.gyroscope.then(|| omega(&plant.a)),
+        omega_hat_final: plant.gyroscope.then(|| omega(&a_hat)),
+        names,
+        data: args.write_data.as_ref().map(|p| p.display().to_string()),
+    };
+    output::create_dir(&args.out)?;
+    output::write_estimates(
+        &args.out.join("estimates.csv"),
+        &summary.names,
+        &states,
+        &rows,
+    )?;
+    output::write_json(&args.out.join("summary.json"), &summary)?;
+    if let (Some(file), Some(s)) = (&args.write_data, &samples) {
+        output::write_samples(file, &states, &inputs, &s.t, &s.x, &s.u)?;
+    }
+    let figures = output::plot_run(
+        &args.out,
+        &summary.names,
+        &states,
+        &rows,
+        summary.theta_true.as_deref(),
+    )?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&summary)
+                .map_err(|e| CliError::write(Path::new("stdout"), e))?
+        );
+    } else {
+        print_report(&summary, &args.out, &figures);
+    }
+    Ok(if summary.completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn print_report(s: &SimulateSummary, out: &Path, figures: &[PathBuf]) {
+    println!(
+        "adaptid simulate: {} ({} states, {} inputs, {} parameters, {} parameterisation)",
+        s.scenario, s.n, s.m, s.p, s.parameterisation
+    );
+    println!(
+        "  law {}, {} dt = {}, T = {}, {} steps, {} mode",
+        s.law, s.integrator, s.dt, s.t_end, s.steps, s.mode
+    );
+    if let Some(t) = s.diverged_at {
+        println!("  WARNING: the run diverged at t = {t}; try a smaller dt or gain");
+    }
+    if let Some(e) = s.max_abs_theta_error {
+        println!("  max |θ̂ − θ| {e:.3e} at the end");
+    } else {
+        println!("  the plant is not in the parameterisation's span: no true θ to compare with");
+    }
+    println!(
+        "  max |Â − A| {:.3e}, max |B̂ − B| {:.3e}, max |ε| {:.3e} at the end",
+        s.max_abs_a_error, s.max_abs_b_error, s.max_abs_eps_final
+    );
+    if let (Some(w), Some(wh)) = (s.omega_true, s.omega_hat_final) {
+        println!("  Ω̂ final {wh:.9} (true {w})");
+    }
+    let mut files: Vec<String> = ["estimates.csv", "summary.json"]
+        .iter()
+        .map(|f| out.join(f).display().to_string())
+        .collect();
+    files.extend(figures.iter().map(|f| f.display().to_string()));
+    files.extend(s.data.iter().cloned());
+    println!("  wrote {}", files.join(", "));
+}

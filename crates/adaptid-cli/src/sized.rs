@@ -1,0 +1,470 @@
+//! The bridge from run-time sizes to the core's const-generic code.
+//!
+//! [`dispatch!`] matches the run-time (n, m) against every pair with
+//! 1 ≤ n ≤ 8, 1 ≤ m ≤ 4 and calls a generic function with the literal sizes and
+//! the two parameter counts a size needs: `PA = n·n` (`FullMatrix`) and
+//! `PAB = n·n + n·m` (`FullAB`; and `Affine`, which carries masked and affine
+//! parameterisations padded to `PAB` parameters, see [`pad_affine`]).
+//!
+//! Only the identifier's step and the joint simulation are monomorphised; the
+//! sample loop, the files and the reports work on slices, so the generated
+//! code is three parameterisations × two entry points per size. The law and the
+//! integrator are enums ([`AnyLaw`], [`AnyIntegrator`]) dispatched inside the
+//! step rather than type parameters, which would multiply that count.
+
+use adaptid_core::law::Signals;
+use adaptid_core::{
+    AdaptationGain, AdaptiveLaw, Affine, Error, Euler, FullAB, FullMatrix, Heun, Integrator,
+    LinearPlant, Lyapunov, NoState, NormalisedLyapunov, OdeState, Parameterisation, Record, Rk4,
+    SeriesParallel, Simulation, Statistics, Termination,
+};
+use nalgebra::{DMatrix, SMatrix, SVector};
+
+use crate::config::{IntegratorKind, Update};
+use crate::model::{ExcitationModel, GammaModel, IdentifierModel, LawModel, ParKind, WeightModel};
+
+/// Calls `$f::<N, M, PA, PAB>$args` for the run-time sizes `($n, $m)`; `None`
+/// for sizes outside 1..=8 × 1..=4 (checked earlier with a clear message).
+macro_rules! dispatch {
+    ($n:expr, $m:expr, $f:ident $args:tt) => {
+        $crate::sized::dispatch!(@table ($n, $m), $f $args;
+            (1, 1) (1, 2) (1, 3) (1, 4) (2, 1) (2, 2) (2, 3) (2, 4)
+            (3, 1) (3, 2) (3, 3) (3, 4) (4, 1) (4, 2) (4, 3) (4, 4)
+            (5, 1) (5, 2) (5, 3) (5, 4) (6, 1) (6, 2) (6, 3) (6, 4)
+            (7, 1) (7, 2) (7, 3) (7, 4) (8, 1) (8, 2) (8, 3) (8, 4))
+    };
+    (@table $sizes:expr, $f:ident $args:tt; $(($N:literal, $M:literal))*) => {
+        match $sizes {
+            $(($N, $M) => Some($crate::sized::$f::<$N, $M, { $N * $N }, { $N * $N + $N * $M }> $args),)*
+            _ => None,
+        }
+    };
+}
+pub(crate) use dispatch;
+
+/// The integrators as one type, chosen at run time.
+#[derive(Debug, Clone, Copy)]
+pub struct AnyIntegrator(pub IntegratorKind);
+
+impl Integrator<f64> for AnyIntegrator {
+    fn order(&self) -> u32 {
+        match self.0 {
+            IntegratorKind::Euler => Integrator::<f64>::order(&Euler),
+            IntegratorKind::Heun => Integrator::<f64>::order(&Heun),
+            IntegratorKind::Rk4 => Integrator::<f64>::order(&Rk4),
+        }
+    }
+    fn stages(&self) -> usize {
+        match self.0 {
+            IntegratorKind::Euler => Integrator::<f64>::stages(&Euler),
+            IntegratorKind::Heun => Integrator::<f64>::stages(&Heun),
+            IntegratorKind::Rk4 => Integrator::<f64>::stages(&Rk4),
+        }
+    }
+    #[inline]
+    fn step<S, F>(&mut self, f: &mut F, t: f64, y: &S, h: f64) -> S
+    where
+        S: OdeState<Scalar = f64>,
+        F: FnMut(f64, &S) -> S,
+    {
+        match self.0 {
+            IntegratorKind::Euler => Euler.step(f, t, y, h),
+            IntegratorKind::Heun => Heun.step(f, t, y, h),
+            IntegratorKind::Rk4 => Rk4.step(f, t, y, h),
+        }
+    }
+}
+
+/// The adaptive laws as one type, chosen at run time. Both have no internal
+/// state; a law with one (a covariance) makes `State` an enum of the states.
+#[derive(Debug, Clone)]
+pub enum AnyLaw<const P: usize> {
+    /// θ̂̇ = ΓΦᵀPε.
+    Lyapunov(Lyapunov<f64, P>),
+    /// The normalised law.
+    NormalisedLyapunov(NormalisedLyapunov<f64, P>),
+}
+
+impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> for AnyLaw<P> {
+    type State = NoState<f64>;
+
+    fn initial_state(&self) -> NoState<f64> {
+        NoState::default()
+    }
+
+    #[inline]
+    fn normalisation(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> f64 {
+        match self {
+            Self::Lyapunov(l) => AdaptiveLaw::<f64, N, M, P>::normalisation(l, x, u),
+            Self::NormalisedLyapunov(l) => AdaptiveLaw::<f64, N, M, P>::normalisation(l, x, u),
+        }
+    }
+
+    #[inline]
+    fn rates<Par: Parameterisation<f64, N, M, P>>(
+        &self,
+        signals: &Signals<'_, f64, N, M, P, Par>,
+        state: &NoState<f64>,
+    ) -> (SVector<f64, P>, NoState<f64>) {
+        match self {
+            Self::Lyapunov(l) => l.rates(signals, state),
+            Self::NormalisedLyapunov(l) => l.rates(signals, state),
+        }
+    }
+
+    fn lyapunov(
+        &self,
+        p: &SMatrix<f64, N, N>,
+        eps: &SVector<f64, N>,
+        theta_tilde: &SVector<f64, P>,
+        state: &NoState<f64>,
+    ) -> Option<f64> {
+        match self {
+            Self::Lyapunov(l) => {
+                AdaptiveLaw::<f64, N, M, P>::lyapunov(l, p, eps, theta_tilde, state)
+            }
+            Self::NormalisedLyapunov(l) => {
+                AdaptiveLaw::<f64, N, M, P>::lyapunov(l, p, eps, theta_tilde, state)
+            }
+        }
+    }
+}
+
+/// Γ of size P from Γ of size p ≤ P: the padded parameters get Γ = 1 and no
+/// coupling, so their zero regressor columns keep them at exactly zero.
+fn gain<const P: usize>(gamma: &GammaModel, p: usize) -> Result<AdaptationGain<f64, P>, Error> {
+    match gamma {
+        GammaModel::Scalar(g) => AdaptationGain::scalar(*g),
+        GammaModel::Diagonal(d) => {
+            AdaptationGain::diagonal(SVector::from_fn(|i, _| if i < p { d[i] } else { 1.0 }))
+        }
+        GammaModel::Full(g) => AdaptationGain::full(SMatrix::from_fn(|i, j| {
+            if i < p && j < p {
+                g[(i, j)]
+            } else if i == j {
+                1.0
+            } else {
+                0.0
+            }
+        })),
+    }
+}
+
+fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
+    Ok(match model {
+        LawModel::Lyapunov { gamma } => AnyLaw::Lyapunov(Lyapunov::new(gain(gamma, p)?)),
+        LawModel::NormalisedLyapunov { gamma, alpha } => {
+            AnyLaw::NormalisedLyapunov(NormalisedLyapunov::new(gain(gamma, p)?, *alpha)?)
+        }
+    })
+}
+
+fn smatrix<const R: usize, const C: usize>(m: &DMatrix<f64>) -> SMatrix<f64, R, C> {
+    SMatrix::from_fn(|i, j| m[(i, j)])
+}
+
+fn svector<const R: usize>(v: &[f64]) -> SVector<f64, R> {
+    SVector::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0))
+}
+
+fn dmatrix<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64> {
+    DMatrix::from_fn(R, C, |i, j| m[(i, j)])
+}
+
+/// The core's `Affine` with the p directions of `model` and P − p zero
+/// directions. A zero direction has a zero regressor column, so its θ̂ entry
+/// has θ̂̇ = 0 exactly and never enters A(θ̂), B(θ̂): the first p entries evolve
+/// exactly as they would with P = p.
+pub fn pad_affine<const N: usize, const M: usize, const P: usize>(
+    model: &IdentifierModel,
+) -> Result<Affine<f64, N, M, P>, Error> {
+    let dirs = &model.par.directions;
+    let a = core::array::from_fn(|i| dirs.get(i).map_or_else(SMatrix::zeros, |d| smatrix(&d.0)));
+    let b = core::array::from_fn(|i| dirs.get(i).map_or_else(SMatrix::zeros, |d| smatrix(&d.1)));
+    Affine::new(smatrix(&model.par.a0), smatrix(&model.par.b0), a, b)
+}
+
+fn identifier<const N: usize, const M: usize, const P: usize, Par>(
+    model: &IdentifierModel,
+    par: Par,
+) -> Result<SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>, Error>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    let builder =
+        SeriesParallel::builder(smatrix(&model.a_m), par, law(&model.law, model.par.p())?);
+    let builder = match &model.weight {
+        WeightModel::Q(q) => builder.q(smatrix(q)),
+        WeightModel::P(p) => builder.p(smatrix(p)),
+    };
+    builder
+        .initial_estimate(svector(&model.theta0))
+        .initial_state(svector(&model.x_hat0))
+        .build()
+}
+
+/// An identifier advanced sample by sample, with sizes hidden behind slices.
+pub trait Online {
+    /// Advances over one interval of length `dt` from the sample `start` to `end`
+    /// (each `(x, u)`); with [`Update::Held`] only `start` is used.
+    ///
+    /// # Errors
+    /// The core's errors: a non-finite sample, a bad `dt`, a diverged state.
+    fn advance(
+        &mut self,
+        start: (&[f64], &[f64]),
+        end: (&[f64], &[f64]),
+        dt: f64,
+        update: Update,
+    ) -> Result<(), Error>;
+    /// θ̂, its p entries.
+    fn theta(&self) -> Vec<f64>;
+    /// x̂.
+    fn x_hat(&self) -> Vec<f64>;
+    /// Â and B̂.
+    fn matrices(&self) -> (DMatrix<f64>, DMatrix<f64>);
+}
+
+struct Sized<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, N, M, P>> {
+    identifier: SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>,
+    integrator: AnyIntegrator,
+    p: usize,
+}
+
+impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, N, M, P>> Online
+    for Sized<N, M, P, Par>
+{
+    fn advance(
+        &mut self,
+        start: (&[f64], &[f64]),
+        end: (&[f64], &[f64]),
+        dt: f64,
+        update: Update,
+    ) -> Result<(), Error> {
+        let (x0, u0) = (svector::<N>(start.0), svector::<M>(start.1));
+        // A held sample is the interpolation from the sample to itself: x₀ + 0·s
+        // is x₀ exactly, so this is `update`'s zero-order hold bit for bit, with
+        // one generated step per size instead of two.
+        let (x1, u1) = match update {
+            Update::Held => (x0, u0),
+            Update::Interpolated => (svector::<N>(end.0), svector::<M>(end.1)),
+        };
+        self.identifier
+            .update_interpolated(&mut self.integrator, (&x0, &u0), (&x1, &u1), dt)?;
+        Ok(())
+    }
+    fn theta(&self) -> Vec<f64> {
+        self.identifier
+            .estimate()
+            .iter()
+            .take(self.p)
+            .copied()
+            .collect()
+    }
+    fn x_hat(&self) -> Vec<f64> {
+        self.identifier.state().x_hat.iter().copied().collect()
+    }
+    fn matrices(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (a, b) = self.identifier.matrices();
+        (dmatrix(&a), dmatrix(&b))
+    }
+}
+
+/// Builds the online identifier for sizes N, M (see [`dispatch!`]).
+pub fn online<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+    model: &IdentifierModel,
+) -> Result<Box<dyn Online>, Error> {
+    let p = model.par.p();
+    let integrator = AnyIntegrator(model.integrator);
+    Ok(match &model.par.kind {
+        ParKind::FullMatrix(b) => Box::new(Sized::<N, M, PA, _> {
+            identifier: identifier(model, FullMatrix::new(smatrix(b))?)?,
+            integrator,
+            p,
+        }),
+        ParKind::FullAb => Box::new(Sized::<N, M, PAB, _> {
+            identifier: identifier(model, FullAB::new())?,
+            integrator,
+            p,
+        }),
+        ParKind::Affine => Box::new(Sized::<N, M, PAB, _> {
+            identifier: identifier(model, pad_affine::<N, M, PAB>(model)?)?,
+            integrator,
+            p,
+        }),
+    })
+}
+
+/// One recorded instant: time, θ̂ (p entries) and ε.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Time.
+    pub t: f64,
+    /// θ̂.
+    pub theta: Vec<f64>,
+    /// ε = x − x̂.
+    pub eps: Vec<f64>,
+}
+
+/// What a joint simulation returns.
+#[derive(Debug, Clone)]
+pub struct JointRun {
+    /// The recorded rows.
+    pub rows: Vec<Row>,
+    /// Steps taken.
+    pub statistics: Statistics,
+    /// Why it stopped.
+    pub termination: Termination,
+    /// Â, B̂ at the end.
+    pub matrices: (DMatrix<f64>, DMatrix<f64>),
+    /// ε at the end.
+    pub eps_final: Vec<f64>,
+    /// θ̂ at the end.
+    pub theta_final: Vec<f64>,
+}
+
+/// The settings of a joint simulation that do not depend on the sizes.
+pub struct JointSettings<'a> {
+    /// The identifier.
+    pub model: &'a IdentifierModel,
+    /// The plant's A and B.
+    pub plant: (&'a DMatrix<f64>, &'a DMatrix<f64>),
+    /// x(0).
+    pub x0: &'a [f64],
+    /// u(t).
+    pub excitation: &'a ExcitationModel,
+    /// The step.
+    pub dt: f64,
+    /// The horizon.
+    pub t_end: f64,
+    /// The recording interval.
+    pub record_every: f64,
+    /// Called with the time of each record.
+    pub progress: &'a dyn Fn(f64),
+}
+
+/// Plant and identifier integrated together by the core's `Simulation`: the
+/// identifier sees the exact plant state at every stage of every step.
+pub fn joint<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+    s: &JointSettings<'_>,
+) -> Result<JointRun, Error> {
+    match &s.model.par.kind {
+        ParKind::FullMatrix(b) => joint_with::<N, M, PA, _>(s, FullMatrix::new(smatrix(b))?),
+        ParKind::FullAb => joint_with::<N, M, PAB, _>(s, FullAB::new()),
+        ParKind::Affine => joint_with::<N, M, PAB, _>(s, pad_affine::<N, M, PAB>(s.model)?),
+    }
+}
+
+fn joint_with<const N: usize, const M: usize, const P: usize, Par>(
+    s: &JointSettings<'_>,
+    par: Par,
+) -> Result<JointRun, Error>
+where
+    Par: Parameterisation<f64, N, M, P> + Clone,
+{
+    let p = s.model.par.p();
+    let id = identifier::<N, M, P, Par>(s.model, par)?;
+    let plant = LinearPlant::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
+    let exc = s.excitation;
+    let u = move |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
+    let mut rows = Vec::new();
+    let mut observe = |r: &Record<f64, N, M, P>| {
+        (s.progress)(r.t);
+        rows.push(Row {
+            t: r.t,
+            theta: r.theta_hat.iter().take(p).copied().collect(),
+            eps: r.eps().iter().copied().collect(),
+        });
+    };
+    let out = Simulation::new(plant, u, id)
+        .integrator(AnyIntegrator(s.model.integrator))
+        .dt(s.dt)
+        .t_end(s.t_end)
+        .record_every(s.record_every)
+        .initial_plant_state(svector(s.x0))
+        .run_observed(&mut observe)?;
+    let (a, b) = out.identifier.matrices();
+    let eps = out.final_plant_state - out.identifier.state().x_hat;
+    Ok(JointRun {
+        rows,
+        statistics: out.statistics,
+        termination: out.termination,
+        matrices: (dmatrix(&a), dmatrix(&b)),
+        eps_final: eps.iter().copied().collect(),
+        theta_final: out.identifier.estimate().iter().take(p).copied().collect(),
+    })
+}
+
+/// Samples of a plant run alone: times, states and inputs.
+#[derive(Debug, Clone, Default)]
+pub struct PlantSamples {
+    /// Sample times.
+    pub t: Vec<f64>,
+    /// x at each time.
+    pub x: Vec<Vec<f64>>,
+    /// u at each time.
+    pub u: Vec<Vec<f64>>,
+    /// The time at which the plant's state became non-finite, if it did.
+    pub diverged: Option<f64>,
+}
+
+/// The settings of a plant-only run.
+pub struct PlantSettings<'a> {
+    /// A and B.
+    pub plant: (&'a DMatrix<f64>, &'a DMatrix<f64>),
+    /// x(0).
+    pub x0: &'a [f64],
+    /// u(t).
+    pub excitation: &'a ExcitationModel,
+    /// The integrator.
+    pub integrator: IntegratorKind,
+    /// The step.
+    pub dt: f64,
+    /// The horizon.
+    pub t_end: f64,
+}
+
+/// Integrates the plant alone on the grid of the core's `Simulation` (steps of
+/// dt, the last shortened to land on T), sampling x and u at every step.
+pub fn plant<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+    s: &PlantSettings<'_>,
+) -> Result<PlantSamples, Error> {
+    adaptid_core::lyapunov::ensure_positive("dt", s.dt)?;
+    adaptid_core::lyapunov::ensure_positive("t_end", s.t_end)?;
+    let plant = LinearPlant::<f64, N, M>::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
+    let exc = s.excitation;
+    let u = |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
+    let ratio = s.t_end / s.dt;
+    let steps = (ratio - 1e-9 * ratio.max(1.0)).ceil().max(1.0) as usize;
+    let mut integrator = AnyIntegrator(s.integrator);
+    let mut out = PlantSamples::default();
+    let mut x: SVector<f64, N> = svector(s.x0);
+    let mut t = 0.0;
+    let push = |out: &mut PlantSamples, t: f64, x: &SVector<f64, N>| {
+        out.t.push(t);
+        out.x.push(x.iter().copied().collect());
+        out.u.push(u(t).iter().copied().collect());
+    };
+    push(&mut out, t, &x);
+    for k in 0..steps {
+        let t_next = if k + 1 == steps {
+            s.t_end
+        } else {
+            s.dt * (k + 1) as f64
+        };
+        let next = integrator.step(
+            &mut |t, x: &SVector<f64, N>| adaptid_core::Plant::derivative(&plant, t, x, &u(t)),
+            t,
+            &x,
+            t_next - t,
+        );
+        if !next.all_finite() {
+            out.diverged = Some(t);
+            break;
+        }
+        x = next;
+        t = t_next;
+        push(&mut out, t, &x);
+    }
+    Ok(out)
+}
