@@ -424,7 +424,25 @@ impl ParModel {
             .map(|(ai, bi)| flat(ai, bi))
             .collect();
         let d = DMatrix::from_columns(&columns);
-        let theta = d.clone().svd(true, true).solve(&target, 1e-12).ok()?;
+        // Full, full-AB and masked directions each select one entry: read θ off
+        // exactly there, rather than through a least-squares solve's rounding.
+        let unit_entry = |c: &DVector<f64>| {
+            let mut nonzero = c.iter().enumerate().filter(|(_, v)| **v != 0.0);
+            match (nonzero.next(), nonzero.next()) {
+                (Some((k, v)), None) if *v == 1.0 => Some(k),
+                _ => None,
+            }
+        };
+        let theta = match columns
+            .iter()
+            .map(unit_entry)
+            .collect::<Option<Vec<usize>>>()
+        {
+            Some(entries) => {
+                DVector::from_iterator(entries.len(), entries.iter().map(|&k| target[k]))
+            }
+            None => d.clone().svd(true, true).solve(&target, 1e-12).ok()?,
+        };
         let residual = (&d * &theta - &target).amax();
         let scale = target.amax().max(a.amax()).max(b.amax()).max(1.0);
         (residual <= 1e-9 * scale).then(|| theta.iter().copied().collect())
