@@ -324,11 +324,21 @@ pub fn run(
         .from_reader(std::io::BufReader::new(file));
     let csv_error = |e: &csv::Error| {
         let line = e.position().map_or(1, |p| p.line());
+        let (column, message) = match e.kind() {
+            csv::ErrorKind::Utf8 { err, .. } => (
+                err.field() + 1,
+                format!(
+                    "malformed row: field {} is not valid UTF-8 text",
+                    err.field() + 1
+                ),
+            ),
+            _ => (1, format!("malformed data: {e}")),
+        };
         CliError::Data {
             path: data.to_path_buf(),
             line,
-            column: 1,
-            message: e.to_string(),
+            column,
+            message,
         }
     };
     let header = reader.headers().map_err(|e| csv_error(&e))?.clone();

@@ -287,3 +287,26 @@ fn a_missing_file_is_named() {
         .code(2)
         .stderr(predicate::str::contains("no-such-config.toml: cannot read"));
 }
+
+#[test]
+fn bytes_that_are_not_text_are_a_malformed_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = data("").into_bytes();
+    bytes.extend_from_slice(b"0.05,0.1,\xff\xfe,0\n");
+    let d = dir.path().join("data.csv");
+    std::fs::write(&d, bytes).unwrap();
+    let c = file(dir.path(), "id.toml", &oscillator_id(""));
+    adaptid()
+        .arg("identify")
+        .arg(&d)
+        .arg("--config")
+        .arg(&c)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains(
+            "data.csv:7:3: malformed row: field 3 is not valid UTF-8 text",
+        ));
+    assert_eq!(estimate_rows(dir.path()).len(), 5);
+}
