@@ -75,6 +75,8 @@ pub mod metrics;
 pub mod monitor;
 pub mod param;
 pub mod plant;
+// The box projection's active-set solve uses dynamic matrices.
+#[cfg(feature = "std")]
 pub mod robust;
 pub mod scalar;
 // The richer signals keep tables and spectra in a Vec.
@@ -101,6 +103,7 @@ pub use monitor::PersistenceObserver;
 pub use monitor::{ExcitationEvent, ExcitationReport, ExcitationStatus, PersistenceMonitor};
 pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
 pub use plant::{LinearPlant, Plant};
+#[cfg(feature = "std")]
 pub use robust::{
     BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modified, SwitchingSigma,
 };
