@@ -1,8 +1,8 @@
 //! Monte Carlo identifications per second on rayon pools of 1 and 2 threads.
 //!
-//! `cargo bench --bench monte_carlo`. One batch is 8 identifications of the
+//! `cargo bench --bench monte_carlo`. One batch is 32 identifications of the
 //! gyroscope scenario of `adaptid-montecarlo` (±10 % spreads, measurement noise,
-//! P = 300·I, T = 40, dt = 1e-3); identifications per second = 8 / median batch
+//! P = 300·I, T = 40, dt = 1e-3); identifications per second = 32 / median batch
 //! time, and the 2-thread speed-up is the ratio of the two medians. Results are
 //! bit-identical on both pools (tested in `adaptid-montecarlo`).
 
@@ -12,7 +12,7 @@ use adaptid_montecarlo::gyroscope::GyroscopeScenario;
 use adaptid_montecarlo::MonteCarlo;
 use criterion::{criterion_group, criterion_main, Criterion};
 
-const RUNS: usize = 8;
+const RUNS: usize = 32;
 
 fn monte_carlo(c: &mut Criterion) {
     let scenario = GyroscopeScenario::default();
