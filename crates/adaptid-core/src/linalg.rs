@@ -319,60 +319,12 @@ pub(crate) fn eigenvalues<T: Scalar, const N: usize>(
     hessenberg_eigenvalues(h).filter(|(re, im)| re.iter().chain(im.iter()).all(|v| v.is_finite()))
 }
 
-/// The eigenvalues of the symmetric part of `m` by the cyclic Jacobi method,
-/// in no particular order. Jacobi is slower than tridiagonal QR but simple,
-/// allocation-free and accurate to a small multiple of ε·‖m‖ for every
-/// eigenvalue; the checks it serves run once per construction.
+/// The eigenvalues of the symmetric part of `m`, ascending, by the cyclic
+/// Jacobi method shared with the persistence-of-excitation monitor.
 pub(crate) fn symmetric_eigenvalues<T: Scalar, const N: usize>(
     m: &SMatrix<T, N, N>,
 ) -> SVector<T, N> {
-    let mut a = m.symmetric_part();
-    let eps = T::default_epsilon();
-    let half: T = constant(0.5);
-    // Quadratic convergence makes 6–10 sweeps typical; 100 bounds the work on
-    // non-finite input.
-    for _ in 0..100 {
-        let mut off = T::zero();
-        let mut diag = T::zero();
-        for i in 0..N {
-            diag += a[(i, i)] * a[(i, i)];
-            for j in (i + 1)..N {
-                off += a[(i, j)] * a[(i, j)];
-            }
-        }
-        let converged =
-            off.partial_cmp(&(eps * eps * (diag + off))) != Some(core::cmp::Ordering::Greater);
-        if converged {
-            // off-diagonal Frobenius norm below ε·‖m‖: each diagonal entry is then
-            // within ε·‖m‖ of an eigenvalue (Weyl's bound); the test also stops on NaN.
-            break;
-        }
-        for p in 0..N {
-            for q in (p + 1)..N {
-                let apq = a[(p, q)];
-                if apq == T::zero() {
-                    continue;
-                }
-                let theta = (a[(q, q)] - a[(p, p)]) * half / apq;
-                let t = sign(T::one(), theta) / (theta.abs() + theta.hypot(T::one()));
-                let c = T::one() / t.hypot(T::one());
-                let s = t * c;
-                for k in 0..N {
-                    let (x, y) = (a[(k, p)], a[(k, q)]);
-                    a[(k, p)] = c * x - s * y;
-                    a[(k, q)] = s * x + c * y;
-                }
-                for k in 0..N {
-                    let (x, y) = (a[(p, k)], a[(q, k)]);
-                    a[(p, k)] = c * x - s * y;
-                    a[(q, k)] = s * x + c * y;
-                }
-                a[(p, q)] = T::zero();
-                a[(q, p)] = T::zero();
-            }
-        }
-    }
-    a.diagonal()
+    crate::monitor::symmetric_eigen(&m.symmetric_part()).0
 }
 
 /// `a⁻¹` and `ln |det a|` by Gauss–Jordan elimination with partial pivoting, or
