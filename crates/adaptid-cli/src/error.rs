@@ -71,6 +71,14 @@ pub enum CliError {
         /// The library's own error.
         source: adaptid_core::Error,
     },
+    /// A command-line option has an unusable value.
+    #[error("`{name}`: {message}")]
+    Argument {
+        /// The option, such as `--runs`.
+        name: &'static str,
+        /// What is wrong.
+        message: String,
+    },
     /// An output file could not be written.
     #[error("{}: cannot write: {message}", path.display())]
     Write {

@@ -6,6 +6,8 @@
 //!   excitation described in a TOML file.
 //! - `adaptid identify DATA.csv --config ID.toml` runs the online identifier
 //!   over recorded samples.
+//! - `adaptid montecarlo SCENARIO.toml --runs N --seed S` runs many noisy
+//!   gyroscope identifications in parallel and writes their statistics.
 //!
 //! Exit codes: 0 success; 1 the run stopped early (diverged, or a bad row
 //! under the `stop` policy) and what was computed is written; 2 bad settings or
@@ -15,6 +17,7 @@ mod config;
 mod error;
 mod identify;
 mod model;
+mod montecarlo;
 mod output;
 mod paper;
 mod simulate;
@@ -49,6 +52,8 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Identify a plant from recorded samples (CSV) with the online identifier.
     Identify(identify::IdentifyArgs),
+    /// Many identifications of the gyroscope with spread parameters and noise, in parallel.
+    Montecarlo(montecarlo::MonteCarloArgs),
 }
 
 fn main() -> ExitCode {
@@ -58,6 +63,7 @@ fn main() -> ExitCode {
         None => paper::paper(&cli.paper),
         Some(Command::Simulate(args)) => simulate::simulate(&args).map_err(|e| e.to_string()),
         Some(Command::Identify(args)) => identify::identify(&args).map_err(|e| e.to_string()),
+        Some(Command::Montecarlo(args)) => montecarlo::montecarlo(&args).map_err(|e| e.to_string()),
     };
     match result {
         Ok(code) => code,

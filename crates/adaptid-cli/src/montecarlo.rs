@@ -1,0 +1,462 @@
+//! `adaptid montecarlo SCENARIO.toml --runs N --seed S`: many identifications of
+//! the gyroscope with spread plant parameters, initial estimates and noise, run
+//! in parallel, and the statistics of how they settle.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use adaptid_mems::Nondimensional;
+use adaptid_montecarlo::gyroscope::{summarise, GyroscopeRun, GyroscopeScenario};
+use adaptid_montecarlo::{histogram_svg, Distribution, MonteCarlo, MonteCarloError};
+use clap::Args;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{self, PlantSpec};
+use crate::error::CliError;
+use crate::output;
+
+/// Options of `montecarlo`.
+#[derive(Debug, Clone, Args)]
+pub struct MonteCarloArgs {
+    /// The Monte Carlo scenario (TOML): nominal gyroscope, spreads, noise, horizon.
+    pub scenario: PathBuf,
+    /// Number of identifications (at least 1).
+    #[arg(long)]
+    pub runs: usize,
+    /// Seed of the batch; run i draws from stream i of it, so results do not
+    /// depend on the number of threads.
+    #[arg(long)]
+    pub seed: u64,
+    /// Worker threads (at least 1); rayon's global pool (one per core) by default.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output folder for summary.json, runs.csv and the histograms.
+    #[arg(long, default_value = "out/montecarlo")]
+    pub out: PathBuf,
+    /// Print the summary as JSON on stdout instead of the text report.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A Monte Carlo scenario file. Every key is optional and defaults to the
+/// runner's [`GyroscopeScenario::default`].
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonteCarloConfig {
+    /// Relative spread of the couplings ω_xy and d_xy (uniform in ±s).
+    pub coupling_spread: Option<f64>,
+    /// Relative spread of the true rate Ω_z.
+    pub rate_spread: Option<f64>,
+    /// Relative spread of each entry of Â(0) around 0.9·A_nominal.
+    pub estimate_spread: Option<f64>,
+    /// σ of the Gaussian measurement noise on each state.
+    pub noise_std: Option<f64>,
+    /// P = p_gain·I.
+    pub p_gain: Option<f64>,
+    /// Horizon of each run.
+    pub t_end: Option<f64>,
+    /// RK4 step.
+    pub dt: Option<f64>,
+    /// Interval between the Ω̂ samples the settle time is read from.
+    pub sample_interval: Option<f64>,
+    /// Relative band around Ω_z for the settle time.
+    pub settle_band: Option<f64>,
+    /// The nominal gyroscope: `type = "paper"` (the default) or `type = "gyroscope"`
+    /// with the seven nondimensional parameters.
+    pub plant: Option<PlantSpec>,
+}
+
+impl MonteCarloConfig {
+    /// The runner's scenario, checked.
+    pub fn scenario(&self, path: &Path) -> Result<GyroscopeScenario, CliError> {
+        let d = GyroscopeScenario::default();
+        let nominal = match self.plant.as_ref() {
+            None | Some(PlantSpec::Paper {}) => Nondimensional::paper(),
+            Some(&PlantSpec::Gyroscope {
+                wx2,
+                wy2,
+                wxy,
+                dxx,
+                dyy,
+                dxy,
+                omega_z,
+            }) => Nondimensional {
+                wx2,
+                wy2,
+                wxy,
+                dxx,
+                dyy,
+                dxy,
+                omega_z,
+            },
+            Some(PlantSpec::Linear { .. }) => {
+                return Err(CliError::setting(
+                    path,
+                    "plant.type",
+                    "a Monte Carlo scenario needs a gyroscope: \"paper\" or \"gyroscope\"",
+                ))
+            }
+        };
+        let g = &nominal;
+        for (key, v) in [
+            ("plant.wx2", g.wx2),
+            ("plant.wy2", g.wy2),
+            ("plant.wxy", g.wxy),
+            ("plant.dxx", g.dxx),
+            ("plant.dyy", g.dyy),
+            ("plant.dxy", g.dxy),
+            ("plant.omega_z", g.omega_z),
+        ] {
+            if !v.is_finite() {
+                return Err(CliError::setting(path, key, format!("{v} is not finite")));
+            }
+        }
+        let scenario = GyroscopeScenario {
+            nominal,
+            coupling_spread: self.coupling_spread.unwrap_or(d.coupling_spread),
+            rate_spread: self.rate_spread.unwrap_or(d.rate_spread),
+            estimate_spread: self.estimate_spread.unwrap_or(d.estimate_spread),
+            noise_std: self.noise_std.unwrap_or(d.noise_std),
+            p_gain: self.p_gain.unwrap_or(d.p_gain),
+            t_end: self.t_end.unwrap_or(d.t_end),
+            dt: self.dt.unwrap_or(d.dt),
+            sample_interval: self.sample_interval.unwrap_or(d.sample_interval),
+            settle_band: self.settle_band.unwrap_or(d.settle_band),
+        };
+        scenario.validate().map_err(|e| match e {
+            MonteCarloError::OutOfRange {
+                name,
+                value,
+                expected,
+            } => CliError::setting(path, name, format!("{value} is out of range: {expected}")),
+            MonteCarloError::Identification(adaptid_core::Error::NotPositive { name, value }) => {
+                CliError::setting(path, name, format!("{value} must be finite and > 0"))
+            }
+            other => CliError::setting(path, "scenario", other.to_string()),
+        })?;
+        if nominal.omega_z == 0.0 {
+            // The final error is relative to Ω_z.
+            return Err(CliError::setting(
+                path,
+                "plant.omega_z",
+                "must be non-zero: the errors are relative to it",
+            ));
+        }
+        Ok(scenario)
+    }
+}
+
+/// The scenario as run, echoed in `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScenarioReport {
+    /// The nominal gyroscope's nondimensional parameters.
+    pub nominal: NominalReport,
+    /// See [`MonteCarloConfig`].
+    pub coupling_spread: f64,
+    /// See [`MonteCarloConfig`].
+    pub rate_spread: f64,
+    /// See [`MonteCarloConfig`].
+    pub estimate_spread: f64,
+    /// See [`MonteCarloConfig`].
+    pub noise_std: f64,
+    /// See [`MonteCarloConfig`].
+    pub p_gain: f64,
+    /// See [`MonteCarloConfig`].
+    pub t_end: f64,
+    /// See [`MonteCarloConfig`].
+    pub dt: f64,
+    /// See [`MonteCarloConfig`].
+    pub sample_interval: f64,
+    /// See [`MonteCarloConfig`].
+    pub settle_band: f64,
+}
+
+/// The seven nondimensional parameters of (2.8).
+#[derive(Debug, Clone, Serialize)]
+pub struct NominalReport {
+    /// ω_x².
+    pub wx2: f64,
+    /// ω_y².
+    pub wy2: f64,
+    /// ω_xy.
+    pub wxy: f64,
+    /// d_xx.
+    pub dxx: f64,
+    /// d_yy.
+    pub dyy: f64,
+    /// d_xy.
+    pub dxy: f64,
+    /// Ω_z.
+    pub omega_z: f64,
+}
+
+impl From<&GyroscopeScenario> for ScenarioReport {
+    fn from(s: &GyroscopeScenario) -> Self {
+        let g = &s.nominal;
+        Self {
+            nominal: NominalReport {
+                wx2: g.wx2,
+                wy2: g.wy2,
+                wxy: g.wxy,
+                dxx: g.dxx,
+                dyy: g.dyy,
+                dxy: g.dxy,
+                omega_z: g.omega_z,
+            },
+            coupling_spread: s.coupling_spread,
+            rate_spread: s.rate_spread,
+            estimate_spread: s.estimate_spread,
+            noise_std: s.noise_std,
+            p_gain: s.p_gain,
+            t_end: s.t_end,
+            dt: s.dt,
+            sample_interval: s.sample_interval,
+            settle_band: s.settle_band,
+        }
+    }
+}
+
+/// A distribution's statistics; infinite values (runs that never settled) are
+/// written as `null`, and counted in `infinite`.
+#[derive(Debug, Clone, Serialize)]
+pub struct DistributionReport {
+    /// Values.
+    pub count: usize,
+    /// Infinite values among them.
+    pub infinite: usize,
+    /// Median.
+    pub median: Option<f64>,
+    /// 5 % quantile.
+    pub q05: Option<f64>,
+    /// 95 % quantile.
+    pub q95: Option<f64>,
+    /// Smallest value.
+    pub min: Option<f64>,
+    /// Largest value.
+    pub max: Option<f64>,
+    /// Mean.
+    pub mean: Option<f64>,
+}
+
+impl From<&Distribution> for DistributionReport {
+    fn from(d: &Distribution) -> Self {
+        let f = |v: f64| v.is_finite().then_some(v);
+        Self {
+            count: d.count,
+            infinite: d.infinite,
+            median: f(d.median),
+            q05: f(d.q05),
+            q95: f(d.q95),
+            min: f(d.min),
+            max: f(d.max),
+            mean: f(d.mean),
+        }
+    }
+}
+
+/// The keys of `summary.json` for `montecarlo`.
+#[derive(Debug, Clone, Serialize)]
+pub struct MonteCarloSummary {
+    /// "montecarlo".
+    pub command: &'static str,
+    /// The scenario file.
+    pub scenario_file: String,
+    /// Identifications run.
+    pub runs: usize,
+    /// The batch seed.
+    pub seed: u64,
+    /// Worker threads, if set (else rayon's global pool).
+    pub threads: Option<usize>,
+    /// Runs the identifier rejected (their error is in runs.csv).
+    pub failed: usize,
+    /// Runs whose Ω̂ never stayed in the band by t_end.
+    pub unsettled: usize,
+    /// Settle time of Ω̂ into the band (unsettled runs count as infinite);
+    /// `null` if every run failed.
+    pub settle_time: Option<DistributionReport>,
+    /// |Ω̂ − Ω_z|/|Ω_z| at t_end.
+    pub omega_error: Option<DistributionReport>,
+    /// max|Â − A|/max|A| at t_end.
+    pub a_error: Option<DistributionReport>,
+    /// The scenario as run.
+    pub scenario: ScenarioReport,
+    /// The files written in the output folder.
+    pub files: Vec<String>,
+}
+
+/// Runs `montecarlo`.
+pub fn montecarlo(args: &MonteCarloArgs) -> Result<ExitCode, CliError> {
+    let path = args.scenario.as_path();
+    let cfg: MonteCarloConfig = config::load(path)?;
+    let scenario = cfg.scenario(path)?;
+    if args.runs == 0 {
+        return Err(CliError::Argument {
+            name: "--runs",
+            message: "must be at least 1".into(),
+        });
+    }
+    let pool = match args.threads {
+        Some(0) => {
+            return Err(CliError::Argument {
+                name: "--threads",
+                message: "must be at least 1".into(),
+            })
+        }
+        Some(k) => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(k)
+                .build()
+                .map_err(|e| CliError::Argument {
+                    name: "--threads",
+                    message: format!("cannot start {k} threads: {e}"),
+                })?,
+        ),
+        None => None,
+    };
+    output::create_dir(&args.out)?;
+
+    // The bar is drawn by the runner, and only on a terminal.
+    let batch = MonteCarlo::new(args.runs, args.seed);
+    let work = || batch.run(|i, rng| scenario.run(i, rng));
+    let runs = match &pool {
+        Some(pool) => pool.install(work),
+        None => work(),
+    };
+
+    let mut files = vec!["summary.json".to_string(), "runs.csv".to_string()];
+    write_runs(&args.out.join("runs.csv"), &runs)?;
+    let stats = summarise(&runs).ok();
+    let ok: Vec<&GyroscopeRun> = runs.iter().filter_map(|r| r.as_ref().ok()).collect();
+    let settle: Vec<f64> = ok
+        .iter()
+        .map(|r| r.settle_time.unwrap_or(f64::INFINITY))
+        .collect();
+    let omega: Vec<f64> = ok.iter().map(|r| r.omega_error * 100.0).collect();
+    let a: Vec<f64> = ok.iter().map(|r| r.a_error).collect();
+    let band = scenario.settle_band * 100.0;
+    for (name, values, caption, x) in [
+        (
+            "settle_time.svg",
+            &settle,
+            format!("Settle time of Ω̂, {band} % band"),
+            "t",
+        ),
+        (
+            "omega_error.svg",
+            &omega,
+            "Final error of Ω̂".to_string(),
+            "(Ω̂ − Ω)/Ω at T, %",
+        ),
+        (
+            "a_error.svg",
+            &a,
+            "Final error of Â".to_string(),
+            "max|Â − A|/max|A| at T",
+        ),
+    ] {
+        // A histogram needs one finite value: with none (every run failed, or
+        // none settled) the figure is left out and the summary says so in `files`.
+        match histogram_svg(values, 30, &caption, x) {
+            Ok(svg) => {
+                let file = args.out.join(name);
+                std::fs::write(&file, svg).map_err(|e| CliError::write(&file, e))?;
+                files.push(name.to_string());
+            }
+            Err(MonteCarloError::EmptySample { .. }) => {}
+            Err(e) => return Err(CliError::write(&args.out.join(name), e)),
+        }
+    }
+
+    let summary = MonteCarloSummary {
+        command: "montecarlo",
+        scenario_file: path.display().to_string(),
+        runs: runs.len(),
+        seed: args.seed,
+        threads: args.threads,
+        failed: runs.len() - ok.len(),
+        unsettled: ok.iter().filter(|r| r.settle_time.is_none()).count(),
+        settle_time: stats.as_ref().map(|s| (&s.settle_time).into()),
+        omega_error: stats.as_ref().map(|s| (&s.omega_error).into()),
+        a_error: stats.as_ref().map(|s| (&s.a_error).into()),
+        scenario: (&scenario).into(),
+        files,
+    };
+    output::write_json(&args.out.join("summary.json"), &summary)?;
+    if args.json {
+        let text = serde_json::to_string_pretty(&summary).map_err(|e| CliError::write(path, e))?;
+        println!("{text}");
+    } else {
+        report(&summary, &args.out);
+    }
+    // Every run failed: nothing to summarise, as for a diverged `simulate`.
+    Ok(if ok.is_empty() {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// runs.csv: one row per run, in run order; empty fields for what a failed run lacks.
+fn write_runs(path: &Path, runs: &[Result<GyroscopeRun, MonteCarloError>]) -> Result<(), CliError> {
+    let err = |e: csv::Error| CliError::write(path, e);
+    let mut w = csv::Writer::from_path(path).map_err(err)?;
+    w.write_record([
+        "index",
+        "wxy",
+        "dxy",
+        "omega_z",
+        "settle_time",
+        "omega_hat",
+        "omega_error",
+        "a_error",
+        "error",
+    ])
+    .map_err(err)?;
+    for (index, run) in runs.iter().enumerate() {
+        // `{}` prints the shortest decimal that parses back to the same f64.
+        let record = match run {
+            Ok(r) => [
+                index.to_string(),
+                r.plant.wxy.to_string(),
+                r.plant.dxy.to_string(),
+                r.plant.omega_z.to_string(),
+                r.settle_time.map_or(String::new(), |t| t.to_string()),
+                r.omega_hat.to_string(),
+                r.omega_error.to_string(),
+                r.a_error.to_string(),
+                String::new(),
+            ],
+            Err(e) => {
+                let mut fields: [String; 9] = Default::default();
+                fields[0] = index.to_string();
+                fields[8] = e.to_string();
+                fields
+            }
+        };
+        w.write_record(&record).map_err(err)?;
+    }
+    w.flush().map_err(|e| CliError::write(path, e))
+}
+
+fn report(s: &MonteCarloSummary, out: &Path) {
+    println!(
+        "montecarlo: {} runs (seed {}), {} failed, {} not settled by t = {}",
+        s.runs, s.seed, s.failed, s.unsettled, s.scenario.t_end
+    );
+    let show = |v: Option<f64>| v.map_or("inf".to_string(), |v| format!("{v:.4e}"));
+    for (name, d) in [
+        ("settle time", &s.settle_time),
+        ("|Ω̂ − Ω|/|Ω| at T", &s.omega_error),
+        ("max|Â − A|/max|A| at T", &s.a_error),
+    ] {
+        if let Some(d) = d {
+            println!(
+                "  {name:24} median {}   5 % {}   95 % {}",
+                show(d.median),
+                show(d.q05),
+                show(d.q95)
+            );
+        }
+    }
+    println!("  wrote {} in {}", s.files.join(", "), out.display());
+}

@@ -1,0 +1,194 @@
+//! `adaptid montecarlo`: the files a small batch writes, results that do not
+//! depend on the number of threads, and bad settings refused with exit code 2.
+
+mod common;
+
+use common::*;
+use predicates::prelude::*;
+
+/// A short horizon keeps each run at 5 000 RK4 steps.
+const SMALL: &str = "t_end = 5.0\ndt = 1e-3\nnoise_std = 1e-5\n\n[plant]\ntype = \"paper\"\n";
+
+const COLUMNS: [&str; 9] = [
+    "index",
+    "wxy",
+    "dxy",
+    "omega_z",
+    "settle_time",
+    "omega_hat",
+    "omega_error",
+    "a_error",
+    "error",
+];
+
+fn run(dir: &std::path::Path, scenario: &std::path::Path, out: &str, threads: &str) -> String {
+    let out = dir.join(out);
+    adaptid()
+        .args(["montecarlo"])
+        .arg(scenario)
+        .args(["--runs", "4", "--seed", "7", "--threads", threads, "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    std::fs::read_to_string(out.join("runs.csv")).unwrap()
+}
+
+#[test]
+fn a_small_batch_writes_the_summary_the_runs_and_the_histograms() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "mc.toml", SMALL);
+    let out = dir.path().join("out");
+    let assert = adaptid()
+        .arg("montecarlo")
+        .arg(&scenario)
+        .args(["--runs", "4", "--seed", "7", "--json", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let printed: serde_json::Value = serde_json::from_slice(&assert.get_output().stdout).unwrap();
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(printed, summary, "--json prints summary.json");
+    assert_eq!(summary["runs"], 4);
+    assert_eq!(summary["seed"], 7);
+    assert_eq!(summary["failed"], 0);
+    assert!(summary["unsettled"].as_u64().unwrap() <= 4);
+    for key in ["settle_time", "omega_error", "a_error"] {
+        let d = &summary[key];
+        assert_eq!(d["count"], 4, "{key}");
+        for q in ["median", "q05", "q95"] {
+            assert!(d.get(q).is_some(), "{key}.{q} missing");
+        }
+    }
+    // The final errors are finite, so their quantiles are numbers, ordered.
+    let e = &summary["omega_error"];
+    let (q05, median, q95) = (
+        e["q05"].as_f64().unwrap(),
+        e["median"].as_f64().unwrap(),
+        e["q95"].as_f64().unwrap(),
+    );
+    assert!(q05 <= median && median <= q95, "{e}");
+    assert_eq!(summary["scenario"]["t_end"], 5.0);
+    assert_eq!(summary["scenario"]["dt"], 1e-3);
+    // Keys left out take the runner's defaults.
+    assert_eq!(summary["scenario"]["p_gain"], 300.0);
+    assert_eq!(summary["scenario"]["nominal"]["omega_z"], 0.1);
+
+    let text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), COLUMNS.join(","));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 4);
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(row.len(), COLUMNS.len());
+        assert_eq!(row[0], i.to_string());
+        // A settle time is a number in (0, t_end] or empty (never settled).
+        if !row[4].is_empty() {
+            let t: f64 = row[4].parse().unwrap();
+            assert!(t > 0.0 && t <= 5.0, "{t}");
+        }
+        let omega_hat: f64 = row[5].parse().unwrap();
+        let omega_error: f64 = row[6].parse().unwrap();
+        let omega: f64 = row[3].parse().unwrap();
+        // omega_error is (Ω̂ − Ω)/Ω of the same row, to rounding.
+        approx::assert_relative_eq!(omega_error, (omega_hat - omega) / omega, epsilon = 1e-12);
+        assert!(row[8].is_empty(), "no run fails: {}", row[8]);
+    }
+    let unsettled = rows.iter().filter(|r| r[4].is_empty()).count();
+    assert_eq!(summary["unsettled"], unsettled as u64);
+    for svg in ["omega_error.svg", "a_error.svg"] {
+        let text = std::fs::read_to_string(out.join(svg)).unwrap();
+        roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{svg}: {e}"));
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_runs_on_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "mc.toml", SMALL);
+    let one = run(dir.path(), &scenario, "one", "1");
+    let two = run(dir.path(), &scenario, "two", "2");
+    assert_eq!(one, two);
+    // A different seed draws different plants.
+    let other = dir.path().join("other");
+    adaptid()
+        .arg("montecarlo")
+        .arg(&scenario)
+        .args(["--runs", "4", "--seed", "8", "--out"])
+        .arg(&other)
+        .assert()
+        .success();
+    assert_ne!(
+        one,
+        std::fs::read_to_string(other.join("runs.csv")).unwrap()
+    );
+}
+
+#[test]
+fn the_example_scenario_parses() {
+    // Checked with a bad --runs, so that nothing is run: the file is read and
+    // validated before the options.
+    adaptid()
+        .arg("montecarlo")
+        .arg(root().join("examples/scenarios/montecarlo.toml"))
+        .args(["--runs", "0", "--seed", "1", "--out"])
+        .arg(tempfile::tempdir().unwrap().path())
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("`--runs`: must be at least 1"));
+}
+
+#[test]
+fn an_unknown_key_is_located() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "mc.toml", "t_end = 5.0\nnoise_sdt = 1e-5\n");
+    adaptid()
+        .arg("montecarlo")
+        .arg(&scenario)
+        .args(["--runs", "4", "--seed", "1", "--out"])
+        .arg(dir.path().join("out"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("mc.toml:2:1"))
+        .stderr(predicate::str::contains("unknown field `noise_sdt`"));
+    assert!(!dir.path().join("out").exists(), "nothing is written");
+}
+
+#[test]
+fn bad_settings_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    for (text, runs, threads, expected) in [
+        (SMALL, "0", "1", "`--runs`: must be at least 1"),
+        (SMALL, "4", "0", "`--threads`: must be at least 1"),
+        ("dt = -1e-3\n", "4", "1", "`dt`"),
+        (
+            "coupling_spread = 1.5\n",
+            "4",
+            "1",
+            "`coupling_spread`: 1.5 is out of range",
+        ),
+        (
+            "[plant]\ntype = \"linear\"\na = [[0.0]]\nb = [[1.0]]\n",
+            "4",
+            "1",
+            "`plant.type`",
+        ),
+        (
+            "[plant]\ntype = \"gyroscope\"\nwx2 = 1.0\n",
+            "4",
+            "1",
+            "missing field `wy2`",
+        ),
+    ] {
+        let scenario = file(dir.path(), "bad.toml", text);
+        adaptid()
+            .arg("montecarlo")
+            .arg(&scenario)
+            .args(["--runs", runs, "--seed", "1", "--threads", threads, "--out"])
+            .arg(&out)
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains(expected));
+        assert!(!out.exists(), "{text}: nothing is written");
+    }
+}
