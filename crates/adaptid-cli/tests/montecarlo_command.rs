@@ -129,7 +129,7 @@ fn the_example_scenario_parses() {
     // validated before the options.
     adaptid()
         .arg("montecarlo")
-        .arg(root().join("examples/scenarios/montecarlo.toml"))
+        .arg(root().join("examples/montecarlo/gyroscope.toml"))
         .args(["--runs", "0", "--seed", "1", "--out"])
         .arg(tempfile::tempdir().unwrap().path())
         .assert()
