@@ -366,17 +366,8 @@ pub trait Solver<T: Scalar> {
         C: Control<T, S>;
 }
 
-/// Checks that a scalar is finite and > 0.
-pub(crate) fn positive<T: Scalar>(name: &'static str, value: T) -> Result<(), Error> {
-    if value.is_finite() && value > T::zero() {
-        Ok(())
-    } else {
-        Err(Error::NotPositive {
-            name,
-            value: to_f64(value),
-        })
-    }
-}
+// The one positivity check, shared with the constructors' validation.
+pub(crate) use crate::lyapunov::ensure_positive as positive;
 
 /// Checks the interval and the initial state shared by every solver.
 pub(crate) fn check_interval<T: Scalar, S: OdeState<Scalar = T>>(

@@ -56,6 +56,24 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     }
 }
 
+/// The product of a row-major block of θ with `v`: row i is
+/// Σⱼ θ[offset + i·C + j]·v[j]. It is Âx for the full-matrix forms (and B̂u for
+/// the B block of [`FullAB`]) without forming Φ.
+#[inline(always)]
+fn row_major_times<T: Scalar, const N: usize, const C: usize, const P: usize>(
+    theta: &SVector<T, P>,
+    offset: usize,
+    v: &SVector<T, C>,
+) -> SVector<T, N> {
+    SVector::from_fn(|i, _| {
+        let mut acc = T::zero();
+        for j in 0..C {
+            acc += theta[offset + i * C + j] * v[j];
+        }
+        acc
+    })
+}
+
 /// The paper's parameterisation: every entry of A unknown, B known.
 ///
 /// θ = vec(A) in row-major order, θ[i·N + j] = `A[i][j]`, so Φθ = Âx and
@@ -133,13 +151,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
 
     #[inline]
     fn apply(&self, x: &SVector<T, N>, _u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
-        SVector::from_fn(|i, _| {
-            let mut acc = T::zero();
-            for j in 0..N {
-                acc += theta[i * N + j] * x[j];
-            }
-            acc
-        })
+        row_major_times(theta, 0, x)
     }
 
     #[inline]
@@ -242,16 +254,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
 
     #[inline]
     fn apply(&self, x: &SVector<T, N>, u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
-        SVector::from_fn(|i, _| {
-            let mut acc = T::zero();
-            for j in 0..N {
-                acc += theta[i * N + j] * x[j];
-            }
-            for j in 0..M {
-                acc += theta[N * N + i * M + j] * u[j];
-            }
-            acc
-        })
+        row_major_times(theta, 0, x) + row_major_times(theta, N * N, u)
     }
 
     #[inline]
