@@ -147,9 +147,14 @@ pub mod paper {
         }
     }
 
+    /// u(t) of the paper's (3.16).
     #[inline(always)]
-    fn rates(a: &[[f64; 4]; 4], id: &Identifier, t: f64, y: &Joint) -> Joint {
-        let u = [400.0 * (2.0 * t).sin(), 400.0 * (10.0 * t).sin()];
+    fn input(t: f64) -> [f64; 2] {
+        [400.0 * (2.0 * t).sin(), 400.0 * (10.0 * t).sin()]
+    }
+
+    #[inline(always)]
+    fn rates(a: &[[f64; 4]; 4], id: &Identifier, u: &[f64; 2], y: &Joint) -> Joint {
         let mut x_dot = [0.0; 4];
         for i in 0..4 {
             let mut acc = id.b[i][0] * u[0] + id.b[i][1] * u[1];
@@ -160,7 +165,7 @@ pub mod paper {
         }
         Joint {
             x: x_dot,
-            id: id_rates(id, &y.x, &u, &y.id),
+            id: id_rates(id, &y.x, u, &y.id),
         }
     }
 
@@ -183,14 +188,19 @@ pub mod paper {
         };
         let mut time = 0.0;
         record.push(omega(&y.id));
+        // u at the step's start is the previous step's u at its end: two
+        // evaluations of u per step (at t + h/2 and t + h).
+        let mut u_start = input(time);
         for k in 0..steps {
             let t_next = dt * (k + 1) as f64;
             let h = t_next - time;
             let (half, sixth) = (h * 0.5, h / 6.0);
-            let k1 = rates(a, id, time, &y);
-            let k2 = rates(a, id, time + half, &joint_axpy(&y, half, &k1));
-            let k3 = rates(a, id, time + half, &joint_axpy(&y, half, &k2));
-            let k4 = rates(a, id, time + h, &joint_axpy(&y, h, &k3));
+            let (u_half, u_end) = (input(time + half), input(time + h));
+            let k1 = rates(a, id, &u_start, &y);
+            let k2 = rates(a, id, &u_half, &joint_axpy(&y, half, &k1));
+            let k3 = rates(a, id, &u_half, &joint_axpy(&y, half, &k2));
+            let k4 = rates(a, id, &u_end, &joint_axpy(&y, h, &k3));
+            u_start = u_end;
             let third = sixth + sixth;
             let next = joint_axpy(
                 &joint_axpy(

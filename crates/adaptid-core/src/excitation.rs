@@ -9,6 +9,10 @@ use crate::Scalar;
 /// Any closure `Fn(T) -> SVector<T, M>` is an excitation; [`PerChannel`] builds
 /// one from a scalar [`Signal`] per input channel.
 ///
+/// u must be a function of `t` alone: the simulator evaluates it once for
+/// integrator stages that share a time (RK4's two middle stages, a step's end
+/// and the next step's start) and reuses the value.
+///
 /// ```
 /// use adaptid_core::{Excitation, PerChannel, Sinusoid};
 /// // the paper's input: u = (400 sin 2t, 400 sin 10t)

@@ -131,15 +131,24 @@ impl<T: Scalar> Integrator<T> for Rk4 {
     {
         let half_h = h * constant::<T>(0.5);
         let sixth_h = h / constant::<T>(6.0);
-        let k1 = f(t, y);
-        let k2 = f(t + half_h, &add(y, half_h, &k1));
-        let k3 = f(t + half_h, &add(y, half_h, &k2));
-        let k4 = f(t + h, &add(y, h, &k3));
-        let mut out = add(y, sixth_h, &k1);
         let third_h = sixth_h + sixth_h;
-        out.axpy(third_h, &k2);
-        out.axpy(third_h, &k3);
-        out.axpy(sixth_h, &k4);
+        // The four stages as one loop, so that `f` has a single call site and
+        // the compiler inlines it (four call sites keep it out of line, and
+        // each stage's rate then goes through memory). The sums are formed in
+        // the textbook order: y + h/6·k1 + h/3·k2 + h/3·k3 + h/6·k4.
+        let nodes = [half_h, half_h, h];
+        let weights = [sixth_h, third_h, third_h, sixth_h];
+        let mut out = y.clone();
+        let mut stage = y.clone();
+        let mut at = t;
+        for s in 0..4 {
+            let k = f(at, &stage);
+            out.axpy(weights[s], &k);
+            if s < 3 {
+                stage = add(y, nodes[s], &k);
+                at = t + nodes[s];
+            }
+        }
         out
     }
 }

@@ -790,8 +790,19 @@ where
         };
         control.emit(Event::Record, T::zero(), &y0);
         control.emit(Event::Step { index: 0 }, T::zero(), &y0);
+        // RK4's two middle stages (and a step's last stage and the next step's
+        // first, when the times agree to the bit) share a time: u(t) is
+        // evaluated once for them, as a hand-written loop would.
+        let mut last_input: Option<(T, SVector<T, M>)> = None;
         let mut rhs = |t: T, s: &Joint<T, N, P, Law::State>| {
-            let u = excitation.input(t);
+            let u = match last_input {
+                Some((at, u)) if at == t => u,
+                _ => {
+                    let u = excitation.input(t);
+                    last_input = Some((t, u));
+                    u
+                }
+            };
             (
                 plant.derivative(t, &s.0, &u),
                 identifier.rates(&s.0, &u, &s.1),
