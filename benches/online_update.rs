@@ -11,7 +11,7 @@ use adaptid::nalgebra::{Matrix4, Matrix4x2, Vector2, Vector4};
 use adaptid::{
     scalar::constant, AdaptationGain, FullMatrix, Lyapunov, Rk4, Scalar, SeriesParallel,
 };
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 
 mod reference;
 
@@ -75,6 +75,29 @@ macro_rules! bench_scalar {
                 assert!((a_hat[(i, j)] - hand_check.state.a_hat[i][j]).abs() <= tolerance);
             }
         }
+        match probe().as_deref() {
+            // 200 000 updates of one side, for an instruction count
+            Some(concat!($label, "/framework")) => {
+                for _ in 0..PROBE_UPDATES {
+                    black_box(
+                        *id.update(&mut Rk4, black_box(&x), black_box(&u), black_box(dt))
+                            .unwrap(),
+                    );
+                }
+                return;
+            }
+            Some(concat!($label, "/reference")) => {
+                for _ in 0..PROBE_UPDATES {
+                    black_box(
+                        *r::update(&mut hand, black_box(&xa), black_box(&ua), black_box(dt))
+                            .unwrap(),
+                    );
+                }
+                return;
+            }
+            Some(_) => return,
+            None => {}
+        }
         let mut group = $c.benchmark_group("online_update");
         group.bench_function(concat!($label, "/framework"), |bench| {
             bench.iter(|| {
@@ -91,10 +114,47 @@ macro_rules! bench_scalar {
     }};
 }
 
-fn online_update(c: &mut Criterion) {
+/// Updates run by `--probe`.
+const PROBE_UPDATES: usize = 200_000;
+
+/// `--probe f64/framework` (or f64/reference, f32/framework, f32/reference)
+/// runs `PROBE_UPDATES` updates of that side and exits, for an instruction
+/// count under `valgrind --tool=callgrind` (docs/performance.md).
+fn probe() -> Option<String> {
+    let args: Vec<String> = std::env::args().collect();
+    let at = args.iter().position(|a| a == "--probe")?;
+    Some(args.get(at + 1).cloned().unwrap_or_default())
+}
+
+fn f64_update(c: &mut Criterion) {
     bench_scalar!(c, f64, online_f64, "f64");
+}
+
+fn f32_update(c: &mut Criterion) {
     bench_scalar!(c, f32, online_f32, "f32");
 }
 
-criterion_group!(benches, online_update);
-criterion_main!(benches);
+criterion_group!(benches, f64_update, f32_update);
+
+fn main() {
+    if let Some(side) = probe() {
+        let known = [
+            "f64/framework",
+            "f64/reference",
+            "f32/framework",
+            "f32/reference",
+        ];
+        assert!(
+            known.contains(&side.as_str()),
+            "--probe {}, not {side:?}",
+            known.join("|")
+        );
+        // Not `benches()`: it would parse the command line as criterion's.
+        let mut criterion = Criterion::default();
+        f64_update(&mut criterion);
+        f32_update(&mut criterion);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

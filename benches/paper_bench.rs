@@ -11,7 +11,7 @@ use std::hint::black_box;
 use adaptid::mems::{rates, GyroFullMatrix, Nondimensional, PaperStudy};
 use adaptid::nalgebra::Matrix4;
 use adaptid::{AdaptationGain, Lyapunov, PerChannel, Record, SeriesParallel, Simulation, Sinusoid};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 
 mod reference;
 
@@ -90,4 +90,22 @@ fn paper(c: &mut Criterion) {
 }
 
 criterion_group!(benches, paper);
-criterion_main!(benches);
+
+/// `--probe framework` or `--probe reference` runs that side once and exits,
+/// for an instruction count under `valgrind --tool=callgrind` (docs/performance.md);
+/// anything else is criterion's command line.
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(at) = args.iter().position(|a| a == "--probe") {
+        let start = std::time::Instant::now();
+        let records = match args.get(at + 1).map(String::as_str) {
+            Some("framework") => framework().0.len(),
+            Some("reference") => hand_written().0.len(),
+            other => panic!("--probe framework|reference, not {other:?}"),
+        };
+        println!("{records} records in {:?}", start.elapsed());
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
