@@ -147,7 +147,9 @@ impl<T: Scalar, const R: usize, const C: usize> OdeState for SMatrix<T, R, C> {
         // A branch-free pass that the compiler vectorises; `all` would stop
         // early, but the check runs once per step on a state that is almost
         // always finite.
-        self.as_slice().iter().fold(true, |ok, v| ok & v.is_finite())
+        self.as_slice()
+            .iter()
+            .fold(true, |ok, v| ok & v.is_finite())
     }
     #[inline]
     fn accumulate_error(&self, y0: &Self, y1: &Self, tol: &Tolerance<T>, sum: &mut ErrorSum<T>) {
