@@ -124,7 +124,7 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
             Matrix2x1::new(1.0, 0.0), // 1/L
         ],
     )?;
-    // A datasheet guess, 20–50 % off on every constant.
+    // A datasheet guess, 17–50 % off on every constant.
     let guess = Motor {
         r: 1.0,
         l: 0.025,
@@ -168,7 +168,10 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
 fn print(f: &Figures) {
     println!("DC motor, least squares, T = {} s, dt = 0.1 ms", f.t_end);
     let theta = f.truth.theta();
-    println!("{:<6} {:>12} {:>14} {:>11}", "θ", "true", "estimate", "rel. error");
+    println!(
+        "{:<6} {:>12} {:>14} {:>11}",
+        "θ", "true", "estimate", "rel. error"
+    );
     for (i, name) in ["R/L", "K/L", "K/J", "b/J", "1/L"].iter().enumerate() {
         println!(
             "{name:<6} {:>12.5} {:>14.7} {:>11.2e}",
