@@ -153,6 +153,8 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     let out = Simulation::new(LinearPlant::new(a, b)?, v, identifier)
         .dt(1e-4)
         .t_end(t_end)
+        // Only the end state is used: one record a second, not one a step.
+        .record_every(1.0)
         .run()?;
     let theta_hat = *out.identifier.estimate();
     let figures = Figures {

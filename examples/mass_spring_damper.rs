@@ -67,9 +67,10 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     ])]);
     let t_end = if quick { 30.0 } else { 100.0 };
     // A_m = −5 I (the speed of the resonance), Q = I, so P = I/10. The states
-    // are small (|x| ≈ 0.1 m, |ẋ| ≈ 0.8 m/s), so Γ is large: the adaptation
-    // speed scales with γ·p·|Φ|², here about 10⁴·0.1·0.5 = 500 s⁻¹, and RK4 at
-    // dt = 1 ms (0.5 of it per step) is inside its stability limit of 2.8.
+    // are small (RMS x ≈ 0.06 m, ẋ ≈ 0.3 m/s), so Γ is large: the adaptation
+    // of k/m goes as γ·p·x². The ε–θ̃ loop then oscillates at about
+    // √(γp)·|Φ| ≈ √(10⁴·0.1·4) ≈ 60 s⁻¹ (u dominates |Φ|), far inside RK4's
+    // limit of 2.8/dt at dt = 1 ms.
     let a_m = -5.0 * Matrix2::identity();
 
     // θ = (k/m, c/m, b/m): A = A₀ + θ₀A_k + θ₁A_c, B = θ₂B_b.
@@ -81,7 +82,11 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
             Matrix2::new(0.0, 0.0, 0.0, -1.0),
             Matrix2::zeros(),
         ],
-        [Matrix2x1::zeros(), Matrix2x1::zeros(), Matrix2x1::new(0.0, 1.0)],
+        [
+            Matrix2x1::zeros(),
+            Matrix2x1::zeros(),
+            Matrix2x1::new(0.0, 1.0),
+        ],
     )?;
     // Starting guesses: half the stiffness, twice the damping, the datasheet gain.
     let start = Vector3::new(0.5 * truth[0], 2.0 * truth[1], 1.0 / MASS);
@@ -91,6 +96,8 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     let out = Simulation::new(LinearPlant::new(a, b)?, u, id)
         .dt(1e-3)
         .t_end(t_end)
+        // Only the end state is used: one record a second, not one a step.
+        .record_every(1.0)
         .run()?;
     let physical = *out.identifier.estimate();
 
@@ -104,6 +111,8 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     let out = Simulation::new(LinearPlant::new(a, b)?, u, id)
         .dt(1e-3)
         .t_end(t_end)
+        // Only the end state is used: one record a second, not one a step.
+        .record_every(1.0)
         .run()?;
     let full = *out.identifier.estimate();
     let figures = Figures {

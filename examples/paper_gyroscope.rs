@@ -15,7 +15,7 @@
 //! cargo run --release --example paper_gyroscope -- --quick # dt = 1e-3
 //! ```
 
-use adaptid::mems::{PaperStudy, StudyParameterisation, Summary};
+use adaptid::mems::{PaperStudy, Scales, StudyParameterisation, Summary};
 
 /// The headline figures of both runs.
 #[derive(Debug, Clone, Copy)]
@@ -58,6 +58,14 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
             s.max_abs_a_error
         );
     }
+    // One nondimensional rate unit is ω₀ = 1000 rad/s (theory §6).
+    let omega0 = Scales::paper().omega0();
+    println!(
+        "Ω̂(T) in rad/s: full matrix {:.4}, physical {:.4} (true {:.1})",
+        full.omega_hat_final * omega0,
+        physical.omega_hat_final * omega0,
+        full.omega_true * omega0
+    );
     Ok(Figures { full, physical })
 }
 

@@ -122,7 +122,7 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     // β = 2 s⁻¹ forgets data older than about a second, short against the
     // 126 s cycle; R₀ = tr Γ₀ keeps the gain at the prior's size.
     let forgetting = ls()?.with_forgetting(Forgetting::new(BETA, gamma0.trace())?);
-    // Γ scaled against each regressor's power (x² ≈ 5e-3 m², ẋ² ≈ 0.3 m²/s²,
+    // Γ scaled against each regressor's power (x² ≈ 4e-3 m², ẋ² ≈ 0.1 m²/s²,
     // u² ≈ 4 V²), so that k/m, the weakest-excited ratio and the one that
     // moves, adapts at about 100 s⁻¹ instead of 1 s⁻¹ with a scalar 10⁴.
     let gain = || AdaptationGain::diagonal(Vector3::new(1e6, 1e4, 1e3));

@@ -111,6 +111,8 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     let out = Simulation::new(LinearPlant::new(a, b)?, u, id)
         .dt(1e-3)
         .t_end(t_end)
+        // Only the end state is used: one record a second, not one a step.
+        .record_every(1.0)
         .run()?;
     let physical = *out.identifier.estimate();
 
@@ -121,6 +123,8 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     let out = Simulation::new(LinearPlant::new(a, b)?, u, id)
         .dt(1e-3)
         .t_end(t_end)
+        // Only the end state is used: one record a second, not one a step.
+        .record_every(1.0)
         .run()?;
     let figures = Figures {
         truth,
@@ -134,8 +138,9 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     Ok(figures)
 }
 
-/// The adaptation gain: |x| is of order 0.1 m and 1 m/s, so γ·p·|Φ|² ≈
-/// 2000·0.05·1 = 100 s⁻¹, a tenth of RK4's limit at dt = 1 ms.
+/// The adaptation gain. The states' RMS are 0.26 and 0.28 m, 2.7 and 3.5 m/s
+/// (|x|² ≈ 20), so the ε–θ̃ loop oscillates at about √(γp)·|x| ≈
+/// √(2000·0.05·20) ≈ 45 s⁻¹, far inside RK4's limit of 2.8/dt at dt = 1 ms.
 const GAMMA: f64 = 2000.0;
 
 fn print(f: &Figures) {
