@@ -2,9 +2,9 @@
 //! temperature, k(t) = k₀(1 + 0.2 sin 0.05t) (a 126 s cycle), in the
 //! mass–spring–damper m ẍ + c ẋ + k(t) x = b u, θ = (k/m, c/m, b/m).
 //!
-//! An estimator that converges and then stops adapting cannot follow k(t). Two
-//! that keep adapting, each with its own cure for the unbounded growth their
-//! plain form risks (theory §3, §4):
+//! An estimator that converges and then stops adapting (pure least squares,
+//! whose covariance shrinks like 1/t) cannot follow k(t). Two that keep
+//! adapting, each with the safeguard its form needs (theory §3, §4):
 //! - least squares with bounded forgetting: Γ̇ = −ΓΦ_fᵀΦ_fΓ/m² + βΓ while
 //!   tr Γ < R₀, so old data are discounted at the rate β and the gain stays
 //!   bounded;
@@ -12,8 +12,9 @@
 //!   which keeps its gain and trades a small bias, of order σ/(p·|Φ|²), for
 //!   bounded estimates under any bounded disturbance.
 //!
-//! The σ-modified law is run with two leakages, to show the bias growing with
-//! σ; pure least squares (no forgetting) and the plain Lyapunov law are run
+//! The leakage is not what makes the Lyapunov law track (its constant gain
+//! does), and it costs a bias: the σ-modified law is run with two leakages, to
+//! show the bias growing with σ; pure least squares (no forgetting) and the plain Lyapunov law are run
 //! on the same data for reference. Prints the RMS of (k̂ − k)/k over the
 //! second half of the run for each.
 //!
