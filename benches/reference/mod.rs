@@ -211,12 +211,14 @@ pub mod paper {
                 sixth,
                 &k4,
             );
+            // A branch-free pass: in this loop it compiles to fewer
+            // instructions than `all` (the online step above is the opposite).
             if !(next
                 .x
                 .iter()
                 .chain(&next.id.x_hat)
                 .chain(next.id.a_hat.iter().flatten())
-                .all(|v| v.is_finite()))
+                .fold(true, |ok, v| ok & v.is_finite()))
             {
                 return None;
             }
