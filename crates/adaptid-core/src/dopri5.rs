@@ -103,6 +103,18 @@ impl<T: Scalar> Default for Dopri5<T> {
 impl<T: Scalar> Dopri5<T> {
     /// The method with relative tolerance `rtol` and absolute tolerance `atol`
     /// (both > 0; checked when it runs).
+    ///
+    /// ```
+    /// use adaptid_core::{Dopri5, End, Solver};
+    /// use nalgebra::Vector1;
+    /// // ẏ = −y: the solution at t = 1 within the tolerances.
+    /// let sol = Dopri5::new(1e-8, 1e-10).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.0, &mut ())?;
+    /// assert_eq!(sol.end, End::Reached);
+    /// assert!((sol.y[0] - (-1.0_f64).exp()).abs() < 1e-8);
+    /// // A bad tolerance is an error when it runs.
+    /// assert!(Dopri5::new(-1.0, 1e-10).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.0, &mut ()).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn new(rtol: T, atol: T) -> Self {
         Self {
             rtol,
@@ -117,11 +129,32 @@ impl<T: Scalar> Dopri5<T> {
     /// The smallest step allowed (≥ 0); below it the run ends in
     /// [`StepFailure::StepSizeUnderflow`]. A step that no longer changes `t`
     /// in floating point always counts as an underflow.
+    ///
+    /// ```
+    /// use adaptid_core::{Dopri5, End, Solver, StepFailure};
+    /// use nalgebra::Vector1;
+    /// // ẏ = y² blows up at t = 1: error control shrinks the step until it hits the minimum.
+    /// let sol = Dopri5::new(1e-8, 1e-10).min_step(1e-6)
+    ///     .solve(&mut |_t, y: &Vector1<f64>| y.component_mul(y), 0.0, &Vector1::new(1.0), 2.0, 0.0, &mut ())?;
+    /// assert!(matches!(sol.end, End::Failed(StepFailure::StepSizeUnderflow { .. })));
+    /// assert!(sol.t < 1.0 && sol.t > 0.99);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn min_step(self, min_step: T) -> Self {
         Self { min_step, ..self }
     }
 
     /// The largest step allowed (> 0).
+    ///
+    /// ```
+    /// use adaptid_core::{Dopri5, Solver};
+    /// use nalgebra::Vector1;
+    /// // A constant right-hand side is integrated exactly in one step, unless capped.
+    /// let sol = Dopri5::new(1e-6, 1e-9).max_step(0.1)
+    ///     .solve(&mut |_t, _y: &Vector1<f64>| Vector1::new(1.0), 0.0, &Vector1::new(0.0), 1.0, 0.0, &mut ())?;
+    /// assert!(sol.statistics.steps >= 10);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn max_step(self, max_step: T) -> Self {
         Self {
             max_step: Some(max_step),
@@ -130,6 +163,18 @@ impl<T: Scalar> Dopri5<T> {
     }
 
     /// The first step to try (> 0), instead of the automatic choice.
+    ///
+    /// ```
+    /// use adaptid_core::{Dopri5, Solver};
+    /// use nalgebra::Vector1;
+    /// let f = &mut |_t, y: &Vector1<f64>| -y;
+    /// let auto = Dopri5::new(1e-8, 1e-10).solve(f, 0.0, &Vector1::new(1.0), 1.0, 0.0, &mut ())?;
+    /// let given = Dopri5::new(1e-8, 1e-10).initial_step(1e-3).solve(f, 0.0, &Vector1::new(1.0), 1.0, 0.0, &mut ())?;
+    /// // The automatic choice costs one extra evaluation.
+    /// assert_eq!(given.statistics.rhs_evaluations, 6 * (given.statistics.steps + given.statistics.rejected_steps) + 1);
+    /// assert!((auto.y[0] - given.y[0]).abs() < 1e-8);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn initial_step(self, initial_step: T) -> Self {
         Self {
             initial_step: Some(initial_step),
@@ -139,11 +184,25 @@ impl<T: Scalar> Dopri5<T> {
 
     /// The most steps (accepted and rejected) to attempt; beyond it the run
     /// ends in [`StepFailure::TooManySteps`].
+    ///
+    /// ```
+    /// use adaptid_core::{Dopri5, End, Solver, StepFailure};
+    /// use nalgebra::Vector1;
+    /// let sol = Dopri5::new(1e-10, 1e-12).max_steps(5)
+    ///     .solve(&mut |t: f64, _y: &Vector1<f64>| Vector1::new((10.0 * t).cos()), 0.0, &Vector1::new(0.0), 10.0, 0.0, &mut ())?;
+    /// assert!(matches!(sol.end, End::Failed(StepFailure::TooManySteps { steps: 5, .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn max_steps(self, max_steps: usize) -> Self {
         Self { max_steps, ..self }
     }
 
     /// The tolerances.
+    ///
+    /// ```
+    /// use adaptid_core::{state::Tolerance, Dopri5};
+    /// assert_eq!(Dopri5::new(1e-6, 1e-9).tolerance(), Tolerance { rtol: 1e-6, atol: 1e-9 });
+    /// ```
     pub fn tolerance(&self) -> Tolerance<T> {
         Tolerance {
             rtol: self.rtol,

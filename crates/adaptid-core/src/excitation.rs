@@ -62,6 +62,13 @@ pub struct Sinusoid<T> {
 
 impl<T: Scalar> Sinusoid<T> {
     /// a·sin(ω t) with zero phase.
+    ///
+    /// ```
+    /// use adaptid_core::{Signal, Sinusoid};
+    /// let s = Sinusoid::new(400.0, 2.0); // the paper's u_x = 400 sin 2t
+    /// let t = std::f64::consts::FRAC_PI_4; // 2t = π/2
+    /// assert!((s.value(t) - 400.0).abs() < 1e-12);
+    /// ```
     pub fn new(amplitude: T, frequency: T) -> Self {
         Self {
             amplitude,
@@ -71,6 +78,12 @@ impl<T: Scalar> Sinusoid<T> {
     }
 
     /// The same sinusoid with phase φ.
+    ///
+    /// ```
+    /// use adaptid_core::{Signal, Sinusoid};
+    /// let s = Sinusoid::new(1.0, 1.0).with_phase(std::f64::consts::PI);
+    /// assert!((s.value(0.5) + 0.5_f64.sin()).abs() < 1e-15); // sin(t + π) = −sin t
+    /// ```
     pub fn with_phase(self, phase: T) -> Self {
         Self { phase, ..self }
     }

@@ -88,6 +88,20 @@ pub struct Filtered<T: Scalar, const N: usize, const P: usize> {
 impl<T: Scalar, const N: usize, const P: usize> Filtered<T, N, P> {
     /// The filtered signals for filter pole λ, normalisation α, filter state,
     /// measured x and estimate θ̂.
+    ///
+    /// ```
+    /// use adaptid_core::filtered::{FilterState, Filtered};
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// // On the ideal model x = (λI + A)ξ + Bη the prediction error at θ̂ = θ is zero.
+    /// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(b)?;
+    /// let filter = FilterState { xi: Vector2::new(0.3, -0.1), eta: Vector1::new(0.2) };
+    /// let x = (2.0 * Matrix2::identity() + a) * filter.xi + b * filter.eta;
+    /// let f = Filtered::new(&par, 2.0, 0.1, &filter, &x, &FullMatrix::<f64, 2, 1, 4>::encode(&a));
+    /// assert!(f.e.amax() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn new<const M: usize, Par: Parameterisation<T, N, M, P>>(
         parameterisation: &Par,
         lambda: T,
@@ -104,6 +118,18 @@ impl<T: Scalar, const N: usize, const P: usize> Filtered<T, N, P> {
     }
 
     /// |e|/m, the normalised prediction error (used by e-modification and the dead zone).
+    ///
+    /// ```
+    /// use adaptid_core::filtered::{FilterState, Filtered};
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::{Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let filter = FilterState { xi: Vector2::new(1.0, 0.0), eta: Vector1::new(0.0) };
+    /// let f = Filtered::new(&par, 1.0, 1.5, &filter, &Vector2::new(4.0, 0.0), &Vector4::zeros());
+    /// // e = z = x − λξ = (3, 0), m² = 1 + 1.5·2|ξ|² = 4: |e|/m = 3/2
+    /// assert_eq!(f.normalised_error(), 1.5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn normalised_error(&self) -> T {
         self.e.norm() / self.m2.sqrt()
     }
@@ -150,6 +176,19 @@ pub struct NormalisedGradient<T: Scalar, const P: usize> {
 impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
     /// The law with gain Γ, filter pole λ > 0 and normalisation weight α > 0.
     ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, LinearPlant, NormalisedGradient, PerChannel};
+    /// use adaptid_core::{SeriesParallel, Simulation, Sinusoid, SumOfSinusoids};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// let law = NormalisedGradient::new(AdaptationGain::scalar(50.0)?, 2.0, 0.01)?;
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, law).build()?;
+    /// let u = PerChannel([SumOfSinusoids([Sinusoid::new(2.0, 1.0), Sinusoid::new(2.0, 3.0)])]);
+    /// let out = Simulation::new(LinearPlant::new(a, b)?, u, id).dt(1e-2).t_end(200.0).record_every(10.0).run()?;
+    /// assert!((out.identifier.matrices().0 - a).amax() < 1e-3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] for a λ or α that is not finite and positive.
     pub fn new(gain: AdaptationGain<T, P>, lambda: T, alpha: T) -> Result<Self, Error> {
@@ -177,6 +216,18 @@ impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
     }
 
     /// The filtered signals at a filter state, measured x and estimate θ̂.
+    ///
+    /// ```
+    /// use adaptid_core::filtered::{FilterState, NormalisedGradient};
+    /// use adaptid_core::{AdaptationGain, FullMatrix};
+    /// use nalgebra::{Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = NormalisedGradient::new(AdaptationGain::scalar(1.0)?, 2.0, 0.5)?;
+    /// let filter = FilterState { xi: Vector2::new(1.0, 0.0), eta: Vector1::new(0.0) };
+    /// let f = law.filtered(&par, &filter, &Vector2::new(2.0, 0.0), &Vector4::zeros());
+    /// assert_eq!((f.z, f.m2), (Vector2::zeros(), 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn filtered<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
         &self,
         parameterisation: &Par,
@@ -308,6 +359,15 @@ pub struct Forgetting<T> {
 impl<T: Scalar> Forgetting<T> {
     /// Forgetting factor β > 0, upper bound R₀ > 0 on tr Γ.
     ///
+    /// ```
+    /// use adaptid_core::{Forgetting, LeastSquares};
+    /// use nalgebra::Matrix3;
+    /// // Forget with time constant 1/β = 2, never letting tr Γ exceed 10⁴.
+    /// let ls = LeastSquares::new(1e2 * Matrix3::identity(), 5.0, 0.01)?.with_forgetting(Forgetting::new(0.5, 1e4)?);
+    /// assert_eq!(ls.forgetting().map(|f| f.bound()), Some(1e4));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] for a β or R₀ that is not finite and positive.
     pub fn new(beta: T, bound: T) -> Result<Self, Error> {
@@ -327,6 +387,15 @@ impl<T: Scalar> Forgetting<T> {
     }
 
     /// Whether forgetting is active at Γ: tr Γ < R₀.
+    ///
+    /// ```
+    /// use adaptid_core::filtered::Forgetting;
+    /// use nalgebra::Matrix2;
+    /// let f = Forgetting::new(0.1, 10.0)?;
+    /// assert!(f.active(&(4.0 * Matrix2::identity())));   // tr Γ = 8 < 10
+    /// assert!(!f.active(&(5.0 * Matrix2::identity())));  // tr Γ = 10
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn active<const P: usize>(&self, gamma: &SMatrix<T, P, P>) -> bool {
         gamma.trace() < self.bound
     }
@@ -363,6 +432,21 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
     /// Pure least squares with Γ(0) = Γ₀ = Γ₀ᵀ > 0, filter pole λ > 0 and
     /// normalisation weight α > 0.
     ///
+    /// ```
+    /// use adaptid_core::{FullMatrix, LeastSquares, LinearPlant, PerChannel};
+    /// use adaptid_core::{SeriesParallel, Simulation, Sinusoid, SumOfSinusoids};
+    /// use nalgebra::{Matrix2, Matrix2x1, Matrix4};
+    /// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// let law = LeastSquares::new(1e4 * Matrix4::identity(), 2.0, 0.01)?;
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, law).build()?;
+    /// let u = PerChannel([SumOfSinusoids([Sinusoid::new(2.0, 1.0), Sinusoid::new(2.0, 3.0)])]);
+    /// let out = Simulation::new(LinearPlant::new(a, b)?, u, id).dt(1e-3).t_end(30.0).record_every(1.0).run()?;
+    /// assert!((out.identifier.matrices().0 - a).amax() < 1e-3);
+    /// // The covariance has shrunk from Γ₀: least squares slows down as it learns.
+    /// assert!(out.identifier.state().law.gamma.trace() < 1e-2 * 4e4);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or
     /// [`Error::NonFinite`] for Γ₀; [`Error::NotPositive`] for λ or α.
@@ -381,12 +465,29 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
     }
 
     /// Adds bounded forgetting.
+    ///
+    /// ```
+    /// use adaptid_core::{Forgetting, LeastSquares};
+    /// use nalgebra::Matrix2;
+    /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 0.1)?.with_forgetting(Forgetting::new(0.5, 100.0)?);
+    /// assert_eq!(ls.forgetting().map(|f| f.beta()), Some(0.5));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn with_forgetting(mut self, forgetting: Forgetting<T>) -> Self {
         self.forgetting = Some(forgetting);
         self
     }
 
     /// Adds covariance resetting: Γ ← Γ₀ when λ_min(Γ) < ρ₀.
+    ///
+    /// ```
+    /// use adaptid_core::LeastSquares;
+    /// use nalgebra::Matrix2;
+    /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 0.1)?.with_resetting(1e-3)?;
+    /// assert!(ls.reset_due(&(1e-4 * Matrix2::identity())));
+    /// assert!(LeastSquares::new(Matrix2::identity(), 1.0, 0.1)?.with_resetting(0.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] if ρ₀ is not finite and positive.
@@ -397,6 +498,15 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
     }
 
     /// Γ₀.
+    ///
+    /// ```
+    /// use adaptid_core::LeastSquares;
+    /// use nalgebra::Matrix2;
+    /// let ls = LeastSquares::new(3.0 * Matrix2::identity(), 1.0, 0.1)?;
+    /// assert_eq!(ls.initial_gain(), &(3.0 * Matrix2::identity()));
+    /// assert_eq!((ls.lambda(), ls.alpha(), ls.resetting()), (1.0, 0.1, None));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn initial_gain(&self) -> &SMatrix<T, P, P> {
         &self.gamma0
     }
@@ -423,6 +533,15 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
 
     /// Whether covariance resetting is due at Γ: λ_min(Γ) < ρ₀, tested as the
     /// failure of a Cholesky factorisation of Γ − ρ₀I.
+    ///
+    /// ```
+    /// use adaptid_core::LeastSquares;
+    /// use nalgebra::Matrix2;
+    /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 0.1)?.with_resetting(0.01)?;
+    /// assert!(!ls.reset_due(&Matrix2::new(1.0, 0.0, 0.0, 0.02)));
+    /// assert!(ls.reset_due(&Matrix2::new(1.0, 0.0, 0.0, 0.005))); // λ_min(Γ) < ρ₀
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn reset_due(&self, gamma: &SMatrix<T, P, P>) -> bool {
         match self.reset_below {
             Some(rho0) => (gamma - SMatrix::<T, P, P>::identity() * rho0)

@@ -139,6 +139,18 @@ where
     Law: AdaptiveLaw<T, N, M, P>,
 {
     /// Q = Qᵀ > 0 of (3.10); P is solved from it. The default is Q = I.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?))
+    ///     .q(Matrix2::new(4.0, 0.0, 0.0, 8.0))
+    ///     .build()?;
+    /// // A_m = −2I: P = Q/4
+    /// assert!((id.p() - Matrix2::new(1.0, 0.0, 0.0, 2.0)).amax() < 1e-14);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn q(mut self, q: SMatrix<T, N, N>) -> Self {
         self.weight = Weight::FromQ(q);
         self
@@ -146,24 +158,75 @@ where
 
     /// P = Pᵀ > 0 given directly, as the paper does; Q = −(A_mᵀP + PA_m) must be
     /// positive definite for the Lyapunov certificate to hold, and is checked.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, Error, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(1.0)?);
+    /// // With a non-normal A_m, a P > 0 need not make Q positive definite.
+    /// let a_m = Matrix2::new(-1.0, 10.0, 0.0, -1.0);
+    /// let bad = SeriesParallel::builder(a_m, par, law).p(Matrix2::identity()).build();
+    /// assert!(matches!(bad, Err(Error::NotPositiveDefinite { .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn p(mut self, p: SMatrix<T, N, N>) -> Self {
         self.weight = Weight::Direct(p);
         self
     }
 
     /// θ̂(0); zero by default.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let prior = Matrix2::new(0.0, 1.0, -3.0, -0.5);
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?))
+    ///     .initial_estimate(FullMatrix::<f64, 2, 1, 4>::encode(&prior))
+    ///     .build()?;
+    /// assert_eq!(id.matrices().0, prior);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn initial_estimate(mut self, theta_hat: SVector<T, P>) -> Self {
         self.theta_hat = theta_hat;
         self
     }
 
     /// x̂(0); zero by default.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// // Start x̂ at the first measured state, so that ε(0) = 0.
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?))
+    ///     .initial_state(Vector2::new(0.5, -0.2))
+    ///     .build()?;
+    /// assert_eq!(id.state().x_hat, Vector2::new(0.5, -0.2));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn initial_state(mut self, x_hat: SVector<T, N>) -> Self {
         self.x_hat = x_hat;
         self
     }
 
     /// Validates everything and builds the identifier.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, Error, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(1.0)?);
+    /// let err = SeriesParallel::builder(Matrix2::identity(), par.clone(), law.clone()).build().unwrap_err();
+    /// assert!(matches!(err, Error::NotHurwitz { name: "A_m", .. }));
+    /// let err = SeriesParallel::builder(-Matrix2::identity(), par, law)
+    ///     .initial_estimate(Vector4::new(0.0, f64::NAN, 0.0, 0.0))
+    ///     .build()
+    ///     .unwrap_err();
+    /// assert!(matches!(err, Error::NonFinite { index: 1, .. }));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NotHurwitz`] for A_m; [`Error::NotSymmetric`] or
@@ -210,6 +273,16 @@ where
 {
     /// Starts building an identifier with reference model A_m (Hurwitz), the
     /// parameterisation and the adaptive law.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullAB, NormalisedLyapunov, SeriesParallel};
+    /// use nalgebra::Matrix3;
+    /// // Any parameterisation and any law: here 3 states, 1 input, A and B unknown.
+    /// let law = NormalisedLyapunov::new(AdaptationGain::scalar(5.0)?, 0.1)?;
+    /// let id = SeriesParallel::builder(-4.0 * Matrix3::identity(), FullAB::<f64, 3, 1, 12>::new(), law).build()?;
+    /// assert_eq!(id.estimate().len(), 12);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn builder(
         a_m: SMatrix<T, N, N>,
         parameterisation: Par,
@@ -230,6 +303,20 @@ where
     ///
     /// This is the code the simulator, the online update and the property
     /// tests all use: V̇ is checked against exactly these rates.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// let (x, u) = (Vector2::new(1.0, 0.0), Vector1::new(1.0));
+    /// let rates = id.rates(&x, &u, id.state());
+    /// // θ̂ = 0, x̂ = 0: x̂̇ = A_m x̂ + (Â − A_m)x + Bu = 2x + Bu
+    /// assert_eq!(rates.x_hat, Vector2::new(2.0, 1.0));
+    /// // θ̂̇ = vec(Pεxᵀ) with P = I/4, ε = x
+    /// assert_eq!(rates.theta_hat[0], 0.25);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     // Always inlined: it is the body of every integrator stage, and a call
     // returns the whole state rate through memory.
     #[inline(always)]
@@ -271,6 +358,21 @@ where
     /// Holding x over the sample biases the estimate by O(dt·|ẋ|/|x|); when the
     /// next sample is at hand, [`update_interpolated`](Self::update_interpolated)
     /// removes that bias to O(dt²).
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, Error, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// id.update(&mut Rk4, &Vector2::new(1.0, 0.0), &Vector1::new(0.0), 0.01)?;
+    /// let kept = *id.state();
+    /// // A bad sample or step is an error and leaves the state as it was.
+    /// assert!(matches!(id.update(&mut Rk4, &Vector2::new(f64::INFINITY, 0.0), &Vector1::new(0.0), 0.01), Err(Error::NonFinite { .. })));
+    /// assert!(matches!(id.update(&mut Rk4, &Vector2::new(1.0, 0.0), &Vector1::new(0.0), -0.01), Err(Error::NotPositive { .. })));
+    /// assert_eq!(id.state(), &kept);
+    /// assert!((id.time() - 0.01).abs() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite `x` or `u`, [`Error::NotPositive`]
@@ -353,11 +455,37 @@ where
     }
 
     /// The current state (x̂, θ̂, law state).
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// assert_eq!((id.state().x_hat, id.state().theta_hat), (Vector2::zeros(), Vector4::zeros()));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn state(&self) -> &IdentifierState<T, N, P, Law::State> {
         &self.state
     }
 
     /// Replaces the state, e.g. to restart from a stored estimate.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// id.update(&mut Rk4, &Vector2::new(1.0, 0.5), &Vector1::new(0.0), 0.1)?;
+    /// let saved = *id.state(); // e.g. stored before a power cycle
+    /// let mut restarted = id.clone();
+    /// restarted.set_state(saved)?;
+    /// assert_eq!(restarted.estimate(), id.estimate());
+    /// let mut broken = saved;
+    /// broken.theta_hat[2] = f64::NAN;
+    /// assert!(restarted.set_state(broken).is_err());
+    /// assert_eq!(restarted.state(), &saved);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NonFinite`] if the new state has a non-finite entry; the state is
@@ -376,47 +504,141 @@ where
     }
 
     /// The current parameter estimate θ̂.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?))
+    ///     .initial_estimate(Vector4::new(0.0, 1.0, -2.0, -0.1))
+    ///     .build()?;
+    /// assert_eq!(id.estimate(), &Vector4::new(0.0, 1.0, -2.0, -0.1));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn estimate(&self) -> &SVector<T, P> {
         &self.state.theta_hat
     }
 
     /// The current estimates Â = A(θ̂) and B̂ = B(θ̂).
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullAB, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.1), Matrix2x1::new(0.0, 2.0));
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), FullAB::<f64, 2, 1, 6>::new(), Lyapunov::new(AdaptationGain::scalar(1.0)?))
+    ///     .initial_estimate(FullAB::<f64, 2, 1, 6>::encode(&a, &b))
+    ///     .build()?;
+    /// assert_eq!(id.matrices(), (a, b));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn matrices(&self) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
         self.parameterisation.matrices(&self.state.theta_hat)
     }
 
     /// The time advanced by [`update`](Self::update) so far.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// for _ in 0..4 {
+    ///     id.update(&mut Rk4, &Vector2::new(1.0, 0.0), &Vector1::new(0.0), 0.25)?;
+    /// }
+    /// assert_eq!(id.time(), 1.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn time(&self) -> T {
         self.time
     }
 
     /// The reference model A_m.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-3.0 * Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// assert_eq!(id.a_m(), &(-3.0 * Matrix2::identity()));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn a_m(&self) -> &SMatrix<T, N, N> {
         &self.a_m
     }
 
     /// The Lyapunov weight P.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// // Q = I and A_m = −I: P = I/2 solves A_mᵀP + PA_m = −Q
+    /// assert!((id.p() - Matrix2::identity() * 0.5).amax() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn p(&self) -> &SMatrix<T, N, N> {
         &self.p
     }
 
     /// Q = −(A_mᵀP + PA_m).
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-5.0 * Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?))
+    ///     .p(2.0 * Matrix2::identity())
+    ///     .build()?;
+    /// assert_eq!(id.q(), &(20.0 * Matrix2::identity())); // −(A_mᵀP + PA_m)
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn q(&self) -> &SMatrix<T, N, N> {
         &self.q
     }
 
     /// The parameterisation.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let b = Matrix2x1::new(0.0, 1.0);
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// assert_eq!(id.parameterisation().b(), &b);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn parameterisation(&self) -> &Par {
         &self.parameterisation
     }
 
     /// The adaptive law.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(3.0)?)).build()?;
+    /// assert_eq!(id.law().gain(), &AdaptationGain::Scalar(3.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn law(&self) -> &Law {
         &self.law
     }
 
     /// V at the given state, for true parameters θ and measured x, if the law has
     /// a Lyapunov function.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(2.0)?)).build()?;
+    /// let theta = Vector4::new(0.0, 1.0, -4.0, 0.0);
+    /// // ε = x − x̂ = (1, 0), θ̃ = −θ: V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ = 0.5 + 17/2
+    /// let v = id.lyapunov_at(&Vector2::new(1.0, 0.0), id.state(), &theta).expect("the law has a V");
+    /// assert!((v - 9.0).abs() < 1e-14);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn lyapunov_at(
         &self,
         x: &SVector<T, N>,

@@ -206,6 +206,11 @@ pub enum StepFailure {
 
 impl StepFailure {
     /// The time at which integration stopped.
+    ///
+    /// ```
+    /// use adaptid_core::StepFailure;
+    /// assert_eq!(StepFailure::TooManySteps { time: 2.5, steps: 100 }.time(), 2.5);
+    /// ```
     pub fn time(&self) -> f64 {
         match *self {
             Self::NonFinite { time }
@@ -235,6 +240,12 @@ pub enum End {
 
 impl End {
     /// Whether the integration reached its final time or was stopped on request.
+    ///
+    /// ```
+    /// use adaptid_core::{End, StepFailure};
+    /// assert!(End::Stopped.is_success());
+    /// assert!(!End::Failed(StepFailure::TooManySteps { time: 1.0, steps: 10 }).is_success());
+    /// ```
     pub fn is_success(&self) -> bool {
         !matches!(self, Self::Failed(_))
     }
@@ -242,6 +253,15 @@ impl End {
 
 /// The result of [`Solver::solve`]: the last good time and state, how the run
 /// ended, and the work done.
+///
+/// ```
+/// use adaptid_core::{End, FixedStep, Rk4, Solver};
+/// use nalgebra::Vector1;
+/// let sol = FixedStep(Rk4).solve(&mut |_t, _y: &Vector1<f64>| Vector1::new(2.0), 0.0, &Vector1::new(0.0), 1.0, 0.25, &mut ())?;
+/// assert_eq!((sol.t, sol.y[0], sol.end), (1.0, 2.0, End::Reached));
+/// assert_eq!(sol.statistics.steps, 4);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution<T, S> {
     /// The time reached.
@@ -255,6 +275,22 @@ pub struct Solution<T, S> {
 }
 
 /// One accepted step, from `(t0, y0)` to `(t1, y1)`, as seen by a [`Control`].
+///
+/// ```
+/// use adaptid_core::{AcceptedStep, Control, Euler, FixedStep, Solver};
+/// use core::ops::ControlFlow;
+/// use nalgebra::Vector1;
+/// /// Stops once y has fallen below 1/2.
+/// struct Until;
+/// impl Control<f64, Vector1<f64>> for Until {
+///     fn accepted(&mut self, step: &AcceptedStep<'_, f64, Vector1<f64>>) -> ControlFlow<()> {
+///         if step.y1[0] < 0.5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+///     }
+/// }
+/// let sol = FixedStep(Euler).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 10.0, 0.1, &mut Until)?;
+/// assert!(sol.y[0] < 0.5 && sol.t < 1.0);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy)]
 pub struct AcceptedStep<'a, T, S> {
     /// 1 for the first step.

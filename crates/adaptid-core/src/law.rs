@@ -36,6 +36,17 @@ pub struct Signals<'a, T: Scalar, const N: usize, const M: usize, const P: usize
 
 impl<T: Scalar, const N: usize, const M: usize, const P: usize, Par> Signals<'_, T, N, M, P, Par> {
     /// Pε.
+    ///
+    /// ```
+    /// use adaptid_core::{law::Signals, FullMatrix};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let (x, u, eps) = (Vector2::zeros(), Vector1::zeros(), Vector2::new(1.0, 2.0));
+    /// let (p, theta_hat) = (Matrix2::new(2.0, 0.0, 0.0, 3.0), Vector4::zeros());
+    /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &theta_hat, parameterisation: &par };
+    /// assert_eq!(s.p_eps(), Vector2::new(2.0, 6.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     #[inline]
     pub fn p_eps(&self) -> SVector<T, N> {
         self.p * self.eps
@@ -201,6 +212,15 @@ pub enum AdaptationGain<T: Scalar, const P: usize> {
 impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     /// Γ = γ I, γ > 0.
     ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, Error};
+    /// use nalgebra::Vector3;
+    /// let g = AdaptationGain::<f64, 3>::scalar(10.0)?;
+    /// assert_eq!(g.apply(&Vector3::new(1.0, 2.0, 3.0)), Vector3::new(10.0, 20.0, 30.0));
+    /// assert!(matches!(AdaptationGain::<f64, 3>::scalar(0.0), Err(Error::NotPositive { .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if γ is not finite and positive.
     pub fn scalar(gamma: T) -> Result<Self, Error> {
@@ -209,6 +229,17 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     }
 
     /// Γ = diag(γ), every γᵢ > 0.
+    ///
+    /// ```
+    /// use adaptid_core::AdaptationGain;
+    /// use nalgebra::Vector2;
+    /// // Per-parameter gains, e.g. scaled to prior values θ₀ so that both move at the same relative speed.
+    /// let theta0 = Vector2::new(355.3, 0.1);
+    /// let g = AdaptationGain::diagonal(theta0.component_mul(&theta0))?;
+    /// assert_eq!(g.apply(&Vector2::new(1.0, 1.0)), Vector2::new(355.3 * 355.3, 0.1 * 0.1));
+    /// assert!(AdaptationGain::diagonal(Vector2::new(1.0, -1.0)).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NonFinite`] or [`Error::NotPositiveDefinite`] for a bad entry.
@@ -225,6 +256,15 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     }
 
     /// A full Γ = Γᵀ > 0.
+    ///
+    /// ```
+    /// use adaptid_core::AdaptationGain;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let g = AdaptationGain::full(Matrix2::new(2.0, 1.0, 1.0, 2.0))?;
+    /// let v = Vector2::new(1.0, -1.0);
+    /// assert!((g.apply_inverse(&g.apply(&v)) - v).amax() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or [`Error::NonFinite`].
@@ -243,6 +283,14 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     }
 
     /// Γ v.
+    ///
+    /// ```
+    /// use adaptid_core::AdaptationGain;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let g = AdaptationGain::full(Matrix2::new(2.0, 1.0, 1.0, 2.0))?;
+    /// assert_eq!(g.apply(&Vector2::new(1.0, 0.0)), Vector2::new(2.0, 1.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     #[inline]
     pub fn apply(&self, v: &SVector<T, P>) -> SVector<T, P> {
         match self {
@@ -253,6 +301,14 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     }
 
     /// Γ⁻¹ v.
+    ///
+    /// ```
+    /// use adaptid_core::AdaptationGain;
+    /// use nalgebra::Vector2;
+    /// let g = AdaptationGain::<f64, 2>::scalar(4.0)?;
+    /// assert_eq!(g.apply_inverse(&Vector2::new(2.0, 8.0)), Vector2::new(0.5, 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     #[inline]
     pub fn apply_inverse(&self, v: &SVector<T, P>) -> SVector<T, P> {
         match self {
@@ -263,6 +319,14 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     }
 
     /// Γ as a dense matrix.
+    ///
+    /// ```
+    /// use adaptid_core::AdaptationGain;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let g = AdaptationGain::diagonal(Vector2::new(1.0, 3.0))?;
+    /// assert_eq!(g.to_matrix(), Matrix2::new(1.0, 0.0, 0.0, 3.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn to_matrix(&self) -> SMatrix<T, P, P> {
         match self {
             Self::Scalar(g) => SMatrix::identity() * *g,
@@ -302,11 +366,28 @@ pub struct Lyapunov<T: Scalar, const P: usize> {
 
 impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     /// The law with adaptation gain Γ.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, Lyapunov};
+    /// use nalgebra::Vector4;
+    /// // Γ = I with the full-matrix parameterisation is the paper's Ȧ̂ = Pεxᵀ;
+    /// // a diagonal Γ adapts the second row of a 2×2 A ten times faster.
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::diagonal(Vector4::new(1.0, 1.0, 10.0, 10.0))?);
+    /// assert_eq!(law.gain().to_matrix()[(2, 2)], 10.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn new(gain: AdaptationGain<T, P>) -> Self {
         Self { gain }
     }
 
     /// The adaptation gain Γ.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, Lyapunov};
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(7.0)?);
+    /// assert_eq!(law.gain(), &AdaptationGain::Scalar(7.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn gain(&self) -> &AdaptationGain<T, P> {
         &self.gain
     }
@@ -427,6 +508,17 @@ pub struct NormalisedLyapunov<T: Scalar, const P: usize> {
 impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
     /// The law with adaptation gain Γ and normalisation weight α > 0.
     ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, AdaptiveLaw, NormalisedLyapunov};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let law = NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 0.01)?;
+    /// // n_s² grows with the signals: the damping it adds to ε grows with them.
+    /// let n2 = |x: f64| AdaptiveLaw::<f64, 2, 1, 4>::normalisation(&law, &Vector2::new(x, 0.0), &Vector1::new(0.0));
+    /// assert_eq!((n2(1.0), n2(100.0)), (0.01, 100.0));
+    /// assert!(NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, -1.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if α is not finite and positive.
     pub fn new(gain: AdaptationGain<T, P>, alpha: T) -> Result<Self, Error> {
@@ -438,11 +530,25 @@ impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
     }
 
     /// The adaptation gain Γ.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, NormalisedLyapunov};
+    /// let law = NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(7.0)?, 0.1)?;
+    /// assert_eq!(law.gain(), &AdaptationGain::Scalar(7.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn gain(&self) -> &AdaptationGain<T, P> {
         self.base.gain()
     }
 
     /// The normalisation weight α.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, NormalisedLyapunov};
+    /// let law = NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?, 0.5)?;
+    /// assert_eq!((law.alpha(), law.gain()), (0.5, &AdaptationGain::Scalar(2.0)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn alpha(&self) -> T {
         self.alpha
     }

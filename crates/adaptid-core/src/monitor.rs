@@ -159,6 +159,13 @@ pub struct PersistenceMonitor<T: Scalar, const P: usize> {
 impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
     /// A monitor forgetting with time constant (window) `window` = T₀ > 0.
     ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// assert_eq!(PersistenceMonitor::<f64, 3>::new(5.0)?.window(), 5.0);
+    /// assert!(PersistenceMonitor::<f64, 3>::new(0.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if `window` is not finite and positive.
     pub fn new(window: T) -> Result<Self, Error> {
@@ -179,6 +186,20 @@ impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
 
     /// Adds the sample S(t) = Φ(t)ᵀPΦ(t) taken at time `t` (symmetric positive
     /// semidefinite, not checked).
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix2;
+    /// let mut m = PersistenceMonitor::<f64, 2>::new(1.0)?;
+    /// m.push(0.0, &Matrix2::identity())?;
+    /// m.push(0.1, &Matrix2::identity())?;
+    /// assert!(m.push(0.1, &Matrix2::identity()).is_err()); // time must increase
+    /// assert!(m.push(0.2, &Matrix2::new(f64::NAN, 0.0, 0.0, 1.0)).is_err());
+    /// assert_eq!(m.time(), Some(0.1)); // left as it was
+    /// // A constant integrand has level exactly that constant.
+    /// assert!((m.level().unwrap() - Matrix2::identity()).amax() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite `t` or `integrand`;
@@ -211,6 +232,20 @@ impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
     /// Adds the sample ΦᵀPΦ of the regressor `phi` = Φ(x, u) ∈ ℝᴺˣᴾ and weight
     /// `p` = P, taken at time `t`.
     ///
+    /// ```
+    /// use adaptid_core::{FullMatrix, Parameterisation, PersistenceMonitor};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let mut m = PersistenceMonitor::<f64, 4>::new(10.0)?;
+    /// for k in 0..=1000 {
+    ///     let t = k as f64 * 0.01;
+    ///     let x = Vector2::new(t.sin(), t.cos());
+    ///     m.push_regressor(t, &par.regressor(&x, &Vector1::new(0.0)), &Matrix2::identity())?;
+    /// }
+    /// assert!(m.is_exciting(0.1));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// As for [`push`](Self::push); a non-finite `phi` or `p` is
     /// [`Error::NonFinite`].
@@ -226,6 +261,18 @@ impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
     }
 
     /// G(t) ≈ ∫_{t−T₀}^{t} ΦᵀPΦ dτ (exponentially weighted).
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix1;
+    /// let mut m = PersistenceMonitor::<f64, 1>::new(1.0)?;
+    /// m.push(0.0, &Matrix1::new(2.0))?;
+    /// m.push(1.0, &Matrix1::new(2.0))?;
+    /// // G = 2·∫₀¹ e^{−(1−τ)} dτ = 2W, here by one trapezoid: W = (e^{−1} + 1)/2
+    /// assert!((m.gram()[0] - 2.0 * m.weight()).abs() < 1e-15);
+    /// assert!((m.weight() - ((-1.0_f64).exp() + 1.0) / 2.0).abs() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn gram(&self) -> &SMatrix<T, P, P> {
         &self.gram
     }
@@ -241,18 +288,51 @@ impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
     }
 
     /// Time covered since the first sample.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix1;
+    /// let mut m = PersistenceMonitor::<f64, 1>::new(1.0)?;
+    /// assert_eq!((m.time(), m.elapsed()), (None, 0.0));
+    /// m.push(2.0, &Matrix1::new(1.0))?;
+    /// m.push(2.5, &Matrix1::new(1.0))?;
+    /// assert_eq!((m.time(), m.elapsed()), (Some(2.5), 0.5));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn elapsed(&self) -> T {
         self.time().map_or(T::zero(), |t| t - self.started)
     }
 
     /// The level L = G/W, the weighted mean of ΦᵀPΦ over the window: PE with
     /// level α₀ means L ≥ α₀ I. `None` until two samples span some time.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix1;
+    /// let mut m = PersistenceMonitor::<f64, 1>::new(10.0)?;
+    /// m.push(0.0, &Matrix1::new(3.0))?;
+    /// assert!(m.level().is_none()); // one sample spans no time
+    /// m.push(0.1, &Matrix1::new(3.0))?;
+    /// assert!((m.level().unwrap()[0] - 3.0).abs() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn level(&self) -> Option<SMatrix<T, P, P>> {
         (self.weight > T::zero()).then(|| self.gram / self.weight)
     }
 
     /// Whether L ≥ α₀ I, checked by a Cholesky factorisation of L − α₀I (cheap
     /// enough to run at every sample). `false` before any time has been covered.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix2;
+    /// let mut m = PersistenceMonitor::<f64, 2>::new(1.0)?;
+    /// assert!(!m.is_exciting(1e-3)); // nothing covered yet
+    /// m.push(0.0, &Matrix2::new(1.0, 0.0, 0.0, 1e-4))?;
+    /// m.push(1.0, &Matrix2::new(1.0, 0.0, 0.0, 1e-4))?;
+    /// assert!(m.is_exciting(1e-5) && !m.is_exciting(1e-3));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn is_exciting(&self, alpha0: T) -> bool {
         self.level().is_some_and(|level| {
             Cholesky::new(level - SMatrix::<T, P, P>::identity() * alpha0).is_some()
@@ -262,6 +342,18 @@ impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
     /// The eigen-decomposition of the level L = G/W: λ_min, the condition number,
     /// and the directions of θ. `None` until two samples span some time (and
     /// for P = 0).
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix2;
+    /// let mut m = PersistenceMonitor::<f64, 2>::new(1.0)?;
+    /// assert!(m.report().is_none());
+    /// m.push(0.0, &Matrix2::new(4.0, 0.0, 0.0, 1.0))?;
+    /// m.push(0.5, &Matrix2::new(4.0, 0.0, 0.0, 1.0))?;
+    /// let r = m.report().unwrap();
+    /// assert!((r.lambda_min - 1.0).abs() < 1e-14 && (r.condition_number - 4.0).abs() < 1e-13);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn report(&self) -> Option<ExcitationReport<T, P>> {
         if P == 0 {
             return None;
@@ -325,6 +417,16 @@ pub struct ExcitationReport<T: Scalar, const P: usize> {
 
 impl<T: Scalar, const P: usize> ExcitationReport<T, P> {
     /// The numerical rank: eigenvalues above `relative_tolerance · λ_max`.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix2;
+    /// let mut m = PersistenceMonitor::<f64, 2>::new(1.0)?;
+    /// m.push(0.0, &Matrix2::new(1.0, 0.0, 0.0, 0.0))?;
+    /// m.push(1.0, &Matrix2::new(1.0, 0.0, 0.0, 0.0))?;
+    /// assert_eq!(m.report().unwrap().rank(1e-9), 1);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn rank(&self, relative_tolerance: T) -> usize {
         let cut = self.lambda_max * relative_tolerance;
         self.eigenvalues.iter().filter(|&&l| l > cut).count()
@@ -332,6 +434,17 @@ impl<T: Scalar, const P: usize> ExcitationReport<T, P> {
 
     /// How many directions have an eigenvalue below `alpha0`: they are the first
     /// columns of [`eigenvectors`](Self::eigenvectors).
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix3;
+    /// let mut m = PersistenceMonitor::<f64, 3>::new(1.0)?;
+    /// let s = Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1e-2, 1e-6));
+    /// m.push(0.0, &s)?;
+    /// m.push(1.0, &s)?;
+    /// assert_eq!(m.report().unwrap().poorly_excited(1e-3), 1);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn poorly_excited(&self, alpha0: T) -> usize {
         self.eigenvalues.iter().filter(|&&l| l < alpha0).count()
     }
@@ -339,6 +452,18 @@ impl<T: Scalar, const P: usize> ExcitationReport<T, P> {
     /// For each θ component i, the fraction of the unit vector eᵢ that lies in the
     /// poorly excited subspace (eigenvalues below `alpha0`): `Σₖ vₖ[i]²`, in [0, 1].
     /// A component with loading near 1 is not being learned at all.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix2;
+    /// let mut m = PersistenceMonitor::<f64, 2>::new(1.0)?;
+    /// let s = Matrix2::new(1.0, 0.0, 0.0, 1e-8); // θ₁ is barely seen
+    /// m.push(0.0, &s)?;
+    /// m.push(1.0, &s)?;
+    /// let load = m.report().unwrap().loadings(1e-3);
+    /// assert!(load[0] < 1e-12 && (load[1] - 1.0).abs() < 1e-12);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn loadings(&self, alpha0: T) -> SVector<T, P> {
         let k = self.poorly_excited(alpha0);
         SVector::from_fn(|i, _| {
@@ -380,6 +505,18 @@ impl<T: Scalar, const P: usize> ExcitationReport<T, P> {
     /// The excitation along a direction c of parameter space, the Rayleigh
     /// quotient cᵀLc / cᵀc: how well the combination cᵀθ is being learned
     /// (e.g. c = ∂Ω/∂θ for the gyroscope's rate). Zero for c = 0.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let mut m = PersistenceMonitor::<f64, 2>::new(1.0)?;
+    /// let s = Matrix2::new(4.0, 0.0, 0.0, 1.0);
+    /// m.push(0.0, &s)?;
+    /// m.push(1.0, &s)?;
+    /// // cᵀLc for a unit c: how strongly the combination cᵀθ is excited.
+    /// assert!((m.report().unwrap().along(&Vector2::new(0.0, 1.0)) - 1.0).abs() < 1e-12);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn along(&self, c: &SVector<T, P>) -> T {
         let cc = c.dot(c);
         if cc == T::zero() {
@@ -395,6 +532,11 @@ impl<T: Scalar, const P: usize> ExcitationReport<T, P> {
 }
 
 /// Whether the regressor is exciting enough, as judged by a [`PersistenceObserver`].
+///
+/// ```
+/// use adaptid_core::ExcitationStatus;
+/// assert_ne!(ExcitationStatus::WarmingUp, ExcitationStatus::Exciting);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum ExcitationStatus {
@@ -407,6 +549,12 @@ pub enum ExcitationStatus {
 }
 
 /// A change of [`ExcitationStatus`] after the warm-up.
+///
+/// ```
+/// use adaptid_core::ExcitationEvent;
+/// let e = ExcitationEvent::Lost { time: 10.0, lambda_min: 1e-16 };
+/// assert!(matches!(e, ExcitationEvent::Lost { time, .. } if time == 10.0));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
 pub enum ExcitationEvent<T> {
@@ -468,6 +616,16 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
     /// A monitor of window `window` = T₀ on Φ from `parameterisation`, weighted
     /// by `p` = P, flagging levels below `alpha0` = α₀.
     ///
+    /// ```
+    /// use adaptid_core::{monitor::PersistenceObserver, FullMatrix};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let pe = PersistenceObserver::<f64, _, 2, 4>::new(par.clone(), Matrix2::identity(), 10.0, 1e-3)?;
+    /// assert_eq!(pe.threshold(), 1e-3);
+    /// assert!(PersistenceObserver::<f64, _, 2, 4>::new(par, Matrix2::identity(), 10.0, 0.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] for a bad `window` or `alpha0`;
     /// [`Error::NonFinite`] for a non-finite `p`.
@@ -491,6 +649,16 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
     }
 
     /// A monitor on the regressor and the weight P of `identifier`.
+    ///
+    /// ```
+    /// use adaptid_core::{monitor::PersistenceObserver, AdaptationGain, ExcitationStatus, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?,
+    ///                                  Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// let pe = PersistenceObserver::for_identifier(&id, 10.0, 1e-3)?; // Φ and P of the identifier
+    /// assert_eq!((pe.status(), pe.events().len(), pe.fault()), (ExcitationStatus::WarmingUp, 0, None));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// As for [`new`](Self::new).
@@ -517,6 +685,23 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
     }
 
     /// The current status.
+    ///
+    /// ```
+    /// use adaptid_core::*;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?,
+    ///                                  Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// let mut pe = PersistenceObserver::for_identifier(&id, 5.0, 1e-3)?;
+    /// // No input, only a free oscillation that dies out: excitation is lost.
+    /// let u = |_t: f64| nalgebra::Vector1::new(0.0);
+    /// Simulation::new(LinearPlant::new(a, b)?, u, id).dt(1e-2).t_end(40.0).record_every(0.1)
+    ///     .initial_plant_state(nalgebra::Vector2::new(1.0, 0.0))
+    ///     .run_observed(&mut pe)?;
+    /// assert_eq!(pe.status(), ExcitationStatus::Deficient);
+    /// assert!(matches!(pe.events().last(), Some(ExcitationEvent::Lost { .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn status(&self) -> ExcitationStatus {
         self.status
     }
@@ -533,6 +718,20 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
 
     /// The first record the monitor had to skip (non-finite or out of time
     /// order), if any; every record before it was used.
+    ///
+    /// ```
+    /// use adaptid_core::{monitor::PersistenceObserver, FullMatrix, Observer, Record};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let mut pe = PersistenceObserver::new(par, Matrix2::identity(), 10.0, 1e-3)?;
+    /// let r = |t: f64, x0: f64| Record { t, x: Vector2::new(x0, 0.0), x_hat: Vector2::zeros(),
+    ///                                    u: Vector1::zeros(), theta_hat: Vector4::zeros(), lyapunov: None };
+    /// pe.observe(&r(0.0, 1.0));
+    /// pe.observe(&r(0.1, f64::NAN)); // skipped, and kept as the fault
+    /// pe.observe(&r(0.2, 1.0));
+    /// assert!(pe.fault().is_some() && pe.monitor().time() == Some(0.2));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn fault(&self) -> Option<&Error> {
         self.fault.as_ref()
     }

@@ -104,6 +104,15 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullMatrix<T, N,
 
     /// The full-matrix parameterisation with known input matrix `b`.
     ///
+    /// ```
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::Matrix2x1;
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// assert_eq!(par.b(), &Matrix2x1::new(0.0, 1.0));
+    /// assert!(FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, f64::NAN)).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NonFinite`] if an entry of `b` is not finite.
     pub fn new(b: SMatrix<T, N, M>) -> Result<Self, Error> {
@@ -114,11 +123,26 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullMatrix<T, N,
     }
 
     /// The known input matrix B.
+    ///
+    /// ```
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::Matrix2x1;
+    /// let b = Matrix2x1::new(0.0, 2.0);
+    /// assert_eq!(FullMatrix::<f64, 2, 1, 4>::new(b)?.b(), &b);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn b(&self) -> &SMatrix<T, N, M> {
         &self.b
     }
 
     /// θ = vec(A), row-major.
+    ///
+    /// ```
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::{Matrix2, Vector4};
+    /// let a = Matrix2::new(1.0, 2.0, 3.0, 4.0);
+    /// assert_eq!(FullMatrix::<f64, 2, 1, 4>::encode(&a), Vector4::new(1.0, 2.0, 3.0, 4.0)); // row-major
+    /// ```
     pub fn encode(a: &SMatrix<T, N, N>) -> SVector<T, P> {
         #[allow(clippy::let_unit_value)]
         let () = Self::DIMENSIONS_AGREE;
@@ -126,6 +150,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullMatrix<T, N,
     }
 
     /// A from θ = vec(A), row-major.
+    ///
+    /// ```
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::{Matrix2, Vector4};
+    /// assert_eq!(FullMatrix::<f64, 2, 1, 4>::decode(&Vector4::new(1.0, 2.0, 3.0, 4.0)), Matrix2::new(1.0, 2.0, 3.0, 4.0));
+    /// ```
     pub fn decode(theta: &SVector<T, P>) -> SMatrix<T, N, N> {
         #[allow(clippy::let_unit_value)]
         let () = Self::DIMENSIONS_AGREE;
@@ -195,6 +225,14 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullAB<T, N, M, 
     const DIMENSIONS_AGREE: () = assert!(P == N * N + N * M, "FullAB needs P = N·N + N·M");
 
     /// The parameterisation with every entry of A and B unknown.
+    ///
+    /// ```
+    /// use adaptid_core::{FullAB, Parameterisation};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let par = FullAB::<f64, 2, 1, 6>::new();
+    /// // Nothing is known: f₀ = 0.
+    /// assert_eq!(par.known(&Vector2::new(1.0, 2.0), &Vector1::new(3.0)), Vector2::zeros());
+    /// ```
     pub fn new() -> Self {
         #[allow(clippy::let_unit_value)]
         let () = Self::DIMENSIONS_AGREE;
@@ -204,6 +242,13 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullAB<T, N, M, 
     }
 
     /// θ = (vec A, vec B), row-major.
+    ///
+    /// ```
+    /// use adaptid_core::FullAB;
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector6};
+    /// let theta = FullAB::<f64, 2, 1, 6>::encode(&Matrix2::new(1.0, 2.0, 3.0, 4.0), &Matrix2x1::new(5.0, 6.0));
+    /// assert_eq!(theta, Vector6::new(1.0, 2.0, 3.0, 4.0, 5.0, 6.0));
+    /// ```
     pub fn encode(a: &SMatrix<T, N, N>, b: &SMatrix<T, N, M>) -> SVector<T, P> {
         #[allow(clippy::let_unit_value)]
         let () = Self::DIMENSIONS_AGREE;
@@ -276,6 +321,13 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
 }
 
 /// Which matrix an unknown entry of a [`Masked`] parameterisation belongs to.
+///
+/// ```
+/// use adaptid_core::param::Entry;
+/// // `A[1][0]` and `B[1][0]` of a 2-state, 1-input plant, indices from 0.
+/// let unknown = [Entry::A(1, 0), Entry::B(1, 0)];
+/// assert_ne!(unknown[0], unknown[1]);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Entry {
     /// `A[row][col]`.
@@ -315,6 +367,18 @@ pub struct Masked<T: Scalar, const N: usize, const M: usize, const P: usize> {
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> Masked<T, N, M, P> {
     /// Known matrices `a0`, `b0` and the `P` unknown entries, in θ's order.
     ///
+    /// ```
+    /// use adaptid_core::{param::Entry, Error, Masked};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// // Kinematics known (ẋ₁ = x₂), the dynamics row and the input gain unknown.
+    /// let (a0, b0) = (Matrix2::new(0.0, 1.0, 0.0, 0.0), Matrix2x1::zeros());
+    /// let par = Masked::<f64, 2, 1, 3>::new(a0, b0, [Entry::A(1, 0), Entry::A(1, 1), Entry::B(1, 0)])?;
+    /// assert_eq!(par.entries().len(), 3);
+    /// let outside = Masked::<f64, 2, 1, 1>::new(a0, b0, [Entry::A(2, 0)]);
+    /// assert!(matches!(outside, Err(Error::InvalidEntry { index: 0, .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::InvalidEntry`] for an entry outside the matrix or listed twice;
     /// [`Error::NonFinite`] for a non-finite known value.
@@ -352,11 +416,28 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Masked<T, N, M, 
     }
 
     /// The unknown entries, in θ's order.
+    ///
+    /// ```
+    /// use adaptid_core::{param::Entry, Masked};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = Masked::<f64, 2, 1, 1>::new(Matrix2::zeros(), Matrix2x1::zeros(), [Entry::B(1, 0)])?;
+    /// assert_eq!(par.entries(), &[Entry::B(1, 0)]);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn entries(&self) -> &[Entry; P] {
         &self.entries
     }
 
     /// θ read off full matrices A and B at the unknown entries.
+    ///
+    /// ```
+    /// use adaptid_core::{param::Entry, Masked};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector2};
+    /// let par = Masked::<f64, 2, 1, 2>::new(Matrix2::zeros(), Matrix2x1::zeros(), [Entry::A(1, 0), Entry::B(1, 0)])?;
+    /// let theta = par.encode(&Matrix2::new(0.0, 1.0, -4.0, -0.1), &Matrix2x1::new(0.0, 2.0));
+    /// assert_eq!(theta, Vector2::new(-4.0, 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn encode(&self, a: &SMatrix<T, N, N>, b: &SMatrix<T, N, M>) -> SVector<T, P> {
         SVector::from_fn(|k, _| match self.entries[k] {
             Entry::A(r, c) => a[(r, c)],
@@ -452,6 +533,20 @@ pub struct Affine<T: Scalar, const N: usize, const M: usize, const P: usize> {
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> Affine<T, N, M, P> {
     /// A₀, B₀ and the direction matrices Aᵢ, Bᵢ of each parameter.
     ///
+    /// ```
+    /// use adaptid_core::{Affine, Parameterisation};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector2};
+    /// // q̈ = −k q + g u with θ = (k, g): k enters A, g enters B.
+    /// let par = Affine::new(
+    ///     Matrix2::new(0.0, 1.0, 0.0, 0.0), Matrix2x1::zeros(),
+    ///     [Matrix2::new(0.0, 0.0, -1.0, 0.0), Matrix2::zeros()],
+    ///     [Matrix2x1::zeros(), Matrix2x1::new(0.0, 1.0)],
+    /// )?;
+    /// let (a, b) = par.matrices(&Vector2::new(4.0, 0.5));
+    /// assert_eq!((a[(1, 0)], b[1]), (-4.0, 0.5));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite entry in any matrix.
     pub fn new(
@@ -472,11 +567,30 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Affine<T, N, M, 
     }
 
     /// A₀ and B₀.
+    ///
+    /// ```
+    /// use adaptid_core::Affine;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let a0 = Matrix2::new(0.0, 1.0, 0.0, 0.0);
+    /// let par = Affine::new(a0, Matrix2x1::new(0.0, 1.0), [Matrix2::new(0.0, 0.0, -1.0, 0.0)], [Matrix2x1::zeros()])?;
+    /// assert_eq!(par.known_matrices(), (&a0, &Matrix2x1::new(0.0, 1.0)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn known_matrices(&self) -> (&SMatrix<T, N, N>, &SMatrix<T, N, M>) {
         (&self.a0, &self.b0)
     }
 
     /// The direction matrices (Aᵢ, Bᵢ) of parameter `i`, if `i < P`.
+    ///
+    /// ```
+    /// use adaptid_core::Affine;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let ak = Matrix2::new(0.0, 0.0, -1.0, 0.0);
+    /// let par = Affine::new(Matrix2::zeros(), Matrix2x1::zeros(), [ak], [Matrix2x1::new(0.0, 1.0)])?;
+    /// assert_eq!(par.direction(0), Some((&ak, &Matrix2x1::new(0.0, 1.0))));
+    /// assert_eq!(par.direction(1), None);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn direction(&self, i: usize) -> Option<(&SMatrix<T, N, N>, &SMatrix<T, N, M>)> {
         Some((self.a.get(i)?, self.b.get(i)?))
     }

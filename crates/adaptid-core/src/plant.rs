@@ -53,6 +53,14 @@ pub struct LinearPlant<T: Scalar, const N: usize, const M: usize> {
 impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
     /// A plant from its system and input matrices.
     ///
+    /// ```
+    /// use adaptid_core::LinearPlant;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// // An unstable plant is allowed (identify it with the normalised law).
+    /// assert!(LinearPlant::new(Matrix2::new(1.0, 0.0, 0.0, 1.0), Matrix2x1::new(0.0, 1.0)).is_ok());
+    /// assert!(LinearPlant::new(Matrix2::new(f64::NAN, 0.0, 0.0, 1.0), Matrix2x1::new(0.0, 1.0)).is_err());
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NonFinite`] if an entry of `a` or `b` is NaN or infinite. The plant
     /// need not be stable: the normalised law is made for unstable plants.
@@ -63,11 +71,27 @@ impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
     }
 
     /// The system matrix A.
+    ///
+    /// ```
+    /// use adaptid_core::LinearPlant;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let plant = LinearPlant::new(Matrix2::new(0.0, 1.0, -4.0, -0.1), Matrix2x1::new(0.0, 1.0))?;
+    /// assert_eq!(plant.a()[(1, 0)], -4.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn a(&self) -> &SMatrix<T, N, N> {
         &self.a
     }
 
     /// The input matrix B.
+    ///
+    /// ```
+    /// use adaptid_core::LinearPlant;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let plant = LinearPlant::new(Matrix2::new(0.0, 1.0, -4.0, -0.1), Matrix2x1::new(0.0, 1.0))?;
+    /// assert_eq!(plant.b(), &Matrix2x1::new(0.0, 1.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn b(&self) -> &SMatrix<T, N, M> {
         &self.b
     }

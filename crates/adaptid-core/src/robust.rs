@@ -280,6 +280,14 @@ pub struct FixedSigma<T> {
 impl<T: Scalar> FixedSigma<T> {
     /// Leakage σ > 0.
     ///
+    /// ```
+    /// use adaptid_core::robust::{FixedSigma, Modified};
+    /// use adaptid_core::{AdaptationGain, Lyapunov};
+    /// let law = Modified::new(Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?), FixedSigma::new(1e-3)?);
+    /// assert_eq!(law.modification().sigma(), 1e-3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if σ is not finite and positive.
     pub fn new(sigma: T) -> Result<Self, Error> {
@@ -329,6 +337,12 @@ impl<T: Scalar> SwitchingSigma<T> {
     /// σ₀ > 0, M₀ > 0, q₀ ≥ 1 (q₀ ≥ 1 makes σ_s continuously differentiable at
     /// M₀ when q₀ > 1, continuous for q₀ = 1).
     ///
+    /// ```
+    /// use adaptid_core::robust::SwitchingSigma;
+    /// assert!(SwitchingSigma::new(0.1, 5.0, 1.0).is_ok());
+    /// assert!(SwitchingSigma::new(0.1, 5.0, 0.5).is_err()); // q₀ < 1
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] for a σ₀, M₀ or q₀ that is not finite and
     /// positive, or q₀ < 1 (reported as q₀ − 1 ≤ 0).
@@ -346,6 +360,15 @@ impl<T: Scalar> SwitchingSigma<T> {
     }
 
     /// σ_s at |θ̂| = `norm`.
+    ///
+    /// ```
+    /// use adaptid_core::robust::SwitchingSigma;
+    /// let s = SwitchingSigma::new(0.1_f64, 5.0, 1.0)?;
+    /// assert_eq!(s.sigma_at(4.0), 0.0);              // |θ̂| ≤ M₀: no leakage
+    /// assert!((s.sigma_at(7.5) - 0.05).abs() < 1e-15); // σ₀(|θ̂|/M₀ − 1)
+    /// assert_eq!(s.sigma_at(20.0), 0.1);             // beyond 2M₀: σ₀
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn sigma_at(&self, norm: T) -> T {
         if norm <= self.m0 {
             T::zero()
@@ -394,6 +417,13 @@ pub struct EModification<T> {
 impl<T: Scalar> EModification<T> {
     /// ν > 0.
     ///
+    /// ```
+    /// use adaptid_core::robust::EModification;
+    /// assert_eq!(EModification::new(0.2)?.nu(), 0.2);
+    /// assert!(EModification::new(f64::NAN).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if ν is not finite and positive.
     pub fn new(nu: T) -> Result<Self, Error> {
@@ -441,6 +471,13 @@ pub struct DeadZone<T> {
 impl<T: Scalar> DeadZone<T> {
     /// Width g₀ > 0.
     ///
+    /// ```
+    /// use adaptid_core::robust::DeadZone;
+    /// assert_eq!(DeadZone::new(1e-3)?.width(), 1e-3);
+    /// assert!(DeadZone::new(0.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if g₀ is not finite and positive.
     pub fn new(g0: T) -> Result<Self, Error> {
@@ -454,6 +491,13 @@ impl<T: Scalar> DeadZone<T> {
     }
 
     /// k(|e|) = max(0, 1 − g₀/|e|).
+    ///
+    /// ```
+    /// use adaptid_core::robust::DeadZone;
+    /// let dz = DeadZone::new(1.0)?;
+    /// assert_eq!((dz.factor(0.5), dz.factor(2.0), dz.factor(4.0)), (0.0, 0.5, 0.75));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn factor(&self, error: T) -> T {
         if error <= self.g0 {
             T::zero()
@@ -501,6 +545,15 @@ pub struct BallProjection<T: Scalar, const P: usize> {
 
 impl<T: Scalar, const P: usize> BallProjection<T, P> {
     /// The ball with centre c and radius r > 0.
+    ///
+    /// ```
+    /// use adaptid_core::robust::BallProjection;
+    /// use nalgebra::Vector2;
+    /// let ball = BallProjection::new(Vector2::new(1.0, 0.0), 2.0)?;
+    /// assert!(ball.contains(&Vector2::new(2.0, 1.0)) && !ball.contains(&Vector2::new(3.0, 1.0)));
+    /// assert!(BallProjection::new(Vector2::zeros(), -1.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NonFinite`] for c, [`Error::NotPositive`] for r.
@@ -585,6 +638,17 @@ pub struct BoxProjection<T: Scalar, const P: usize> {
 
 impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     /// The box lo ≤ θ ≤ hi, loᵢ < hiᵢ.
+    ///
+    /// ```
+    /// use adaptid_core::{robust::BoxProjection, Error};
+    /// use nalgebra::Vector2;
+    /// // Physical bounds: a stiffness within ±20 % of 100, a damping in [0, 1].
+    /// let bounds = BoxProjection::new(Vector2::new(80.0, 0.0), Vector2::new(120.0, 1.0))?;
+    /// assert!(bounds.contains(&Vector2::new(100.0, 0.5)) && !bounds.contains(&Vector2::new(100.0, -0.1)));
+    /// let empty = BoxProjection::new(Vector2::new(0.0, 2.0), Vector2::new(1.0, 1.0));
+    /// assert!(matches!(empty, Err(Error::InvalidBound { index: 1, .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite bound; [`Error::InvalidBound`]
@@ -740,11 +804,36 @@ pub struct Modified<L, K> {
 
 impl<L, K> Modified<L, K> {
     /// `base` with `modification`.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{FixedSigma, Modified};
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(2.0)?), FixedSigma::new(0.5)?);
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, law)
+    ///     .initial_estimate(Vector4::new(1.0, 0.0, 0.0, 0.0))
+    ///     .build()?;
+    /// // With x = u = 0 there is no error to learn from: σ-leakage alone,
+    /// // θ̂̇ = −Γσθ̂, pulls θ̂ towards 0 at the rate γσ = 1.
+    /// id.update(&mut Rk4, &Vector2::zeros(), &Vector1::zeros(), 0.1)?;
+    /// assert!((id.estimate()[0] - (-0.1_f64).exp()).abs() < 1e-6);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn new(base: L, modification: K) -> Self {
         Self { base, modification }
     }
 
     /// The base law.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{DeadZone, Modified};
+    /// use adaptid_core::{AdaptationGain, Lyapunov};
+    /// let law = Modified::new(Lyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?), DeadZone::new(1e-3)?);
+    /// assert_eq!(law.base().gain(), &AdaptationGain::Scalar(2.0));
+    /// assert_eq!(law.modification().width(), 1e-3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn base(&self) -> &L {
         &self.base
     }

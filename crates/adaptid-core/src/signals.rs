@@ -14,6 +14,14 @@ use crate::{Error, Scalar};
 
 /// A multi-sine: K sinusoids stored inline. The name for [`SumOfSinusoids`]
 /// when it is built as a designed input, e.g. by [`SumOfSinusoids::schroeder`].
+///
+/// ```
+/// use adaptid_core::{richness, MultiSine, Signal};
+/// // Four harmonics of 1 rad per time unit: sufficiently rich for an 8th-order plant.
+/// let u = MultiSine::<f64, 4>::schroeder(1.0, 1.0);
+/// assert!(richness(&u, 1e-9).is_sufficient_for(8));
+/// assert!(u.value(0.3).is_finite());
+/// ```
 pub type MultiSine<T, const K: usize> = SumOfSinusoids<T, K>;
 
 impl<T: Scalar, const K: usize> SumOfSinusoids<T, K> {
@@ -59,6 +67,11 @@ impl<T: Scalar, const K: usize> SumOfSinusoids<T, K> {
 }
 
 /// How a [`Chirp`]'s frequency moves between its ends.
+///
+/// ```
+/// use adaptid_core::signals::Sweep;
+/// assert_ne!(Sweep::Linear, Sweep::Logarithmic);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Sweep {
@@ -95,6 +108,16 @@ pub struct Chirp<T> {
 
 impl<T: Scalar> Chirp<T> {
     /// A linear sweep from `start` to `end` (angular frequencies ≥ 0) over `sweep_time` (> 0).
+    ///
+    /// ```
+    /// use adaptid_core::Chirp;
+    /// // 1 → 5 rad per time unit in 10 time units, then back down.
+    /// let c = Chirp::linear(1.0_f64, 1.0, 5.0, 10.0)?;
+    /// assert!((c.frequency_at(5.0) - 3.0).abs() < 1e-12);
+    /// assert!((c.frequency_at(15.0) - 3.0).abs() < 1e-12); // on the way down
+    /// assert!(Chirp::linear(1.0_f64, 1.0, 5.0, 0.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a non-positive `sweep_time`, or a negative or
@@ -184,6 +207,13 @@ impl<T: Scalar> Chirp<T> {
     }
 
     /// The instantaneous angular frequency φ̇(t).
+    ///
+    /// ```
+    /// use adaptid_core::Chirp;
+    /// let c = Chirp::linear(1.0_f64, 2.0, 4.0, 1.0)?;
+    /// assert_eq!((c.frequency_at(0.0), c.frequency_at(1.0)), (2.0, 4.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn frequency_at(&self, t: T) -> T {
         let (_, s) = self.split(t);
         if s <= self.sweep_time {
@@ -195,6 +225,14 @@ impl<T: Scalar> Chirp<T> {
 
     /// The phase φ(t); the down sweep mirrors the up sweep, so a whole period
     /// gains 2Φ(T).
+    ///
+    /// ```
+    /// use adaptid_core::Chirp;
+    /// // φ(t) = 2t + t² for a linear sweep 2 → 4 over 1: φ(1) = 3.
+    /// let c = Chirp::linear(1.0_f64, 2.0, 4.0, 1.0)?;
+    /// assert!((c.phase_at(1.0) - 3.0).abs() < 1e-12);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn phase_at(&self, t: T) -> T {
         let (n, s) = self.split(t);
         let two = self.sweep_phase + self.sweep_phase;
@@ -219,6 +257,12 @@ impl<T: Scalar> Signal<T> for Chirp<T> {
 
 /// The orders n (register lengths) for which [`Prbs`] knows a maximal-length
 /// feedback polynomial.
+///
+/// ```
+/// use adaptid_core::{signals::PRBS_ORDERS, Prbs};
+/// assert!(PRBS_ORDERS.contains(&10));
+/// assert!(Prbs::new(1.0_f64, 0.1, 30, 1).is_err());
+/// ```
 pub const PRBS_ORDERS: core::ops::RangeInclusive<u32> = 2..=24;
 
 /// Feedback taps (1-based bit positions) of maximal-length Fibonacci LFSRs
@@ -285,6 +329,17 @@ impl<T: Scalar> Prbs<T> {
     /// ±`amplitude` with clock period `clock` (> 0) from an order-`order`
     /// register (see [`PRBS_ORDERS`]) started from a state drawn from `seed`.
     ///
+    /// ```
+    /// use adaptid_core::{Error, Prbs, Signal};
+    /// let a = Prbs::new(1.0_f64, 0.05, 10, 1)?;
+    /// let b = Prbs::new(1.0_f64, 0.05, 10, 2)?;
+    /// assert_eq!(a.period(), 1023);
+    /// assert!((0..1023).any(|k| a.bit(k) != b.bit(k))); // another seed, another start
+    /// assert!(matches!(Prbs::new(1.0_f64, 0.0, 10, 1), Err(Error::NotPositive { .. })));
+    /// assert_eq!(a.value(0.0).abs(), 1.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] for a bad `clock`, [`Error::NonFinite`] for a
     /// non-finite amplitude, [`Error::InvalidEntry`] for an order outside
@@ -328,16 +383,36 @@ impl<T: Scalar> Prbs<T> {
     }
 
     /// Clocks per period, 2ⁿ − 1.
+    ///
+    /// ```
+    /// use adaptid_core::Prbs;
+    /// assert_eq!(Prbs::new(1.0_f64, 0.1, 5, 3)?.period(), 31);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn period(&self) -> usize {
         self.period
     }
 
     /// The clock period Δt.
+    ///
+    /// ```
+    /// use adaptid_core::Prbs;
+    /// assert_eq!(Prbs::new(1.0_f64, 0.1, 5, 3)?.clock(), 0.1);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn clock(&self) -> T {
         self.clock
     }
 
     /// The bit (true: +a) of clock `k`.
+    ///
+    /// ```
+    /// use adaptid_core::{Prbs, Signal};
+    /// let p = Prbs::new(3.0_f64, 0.1, 5, 3)?;
+    /// assert_eq!(p.value(0.05) > 0.0, p.bit(0));
+    /// assert_eq!(p.bit(2), p.bit(2 + 31)); // periodic
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn bit(&self, k: usize) -> bool {
         let k = k % self.period;
         (self.bits[k / 64] >> (k % 64)) & 1 == 1
@@ -380,6 +455,15 @@ pub struct BandLimitedNoise<T, const K: usize>(pub SumOfSinusoids<T, K>);
 
 impl<T: Scalar, const K: usize> BandLimitedNoise<T, K> {
     /// Noise of RMS `rms` (≥ 0) on the band [`low`, `high`] (0 ≤ low ≤ high, angular).
+    ///
+    /// ```
+    /// use adaptid_core::{richness, BandLimitedNoise};
+    /// let noise = BandLimitedNoise::<f64, 32>::new(0.1, 1.0, 20.0, 3)?;
+    /// // 32 lines spread over the band: rich enough for a 64th-order plant.
+    /// assert_eq!(richness(&noise, 1e-9).frequencies, 32);
+    /// assert!(BandLimitedNoise::<f64, 32>::new(0.1, 20.0, 1.0, 3).is_err()); // high < low
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a negative or non-finite RMS or band edge,
@@ -662,6 +746,14 @@ pub struct Richness {
 impl Richness {
     /// The order of richness 2·frequencies + (1 if constant), or `None`
     /// (unbounded) for a broadband signal.
+    ///
+    /// ```
+    /// use adaptid_core::{richness, Chirp, Sinusoid, Step, SignalExt};
+    /// let offset = Step { time: 0.0, before: 1.0, after: 1.0 }; // a constant
+    /// assert_eq!(richness(&Sinusoid::new(1.0, 2.0).plus(offset), 1e-9).order(), Some(3));
+    /// assert_eq!(richness(&Chirp::linear(1.0, 1.0, 2.0, 5.0)?, 1e-9).order(), None); // broadband
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn order(&self) -> Option<usize> {
         (!self.broadband).then_some(2 * self.frequencies + usize::from(self.constant))
     }
@@ -677,11 +769,23 @@ impl Richness {
     }
 
     /// Whether the signal is sufficiently rich for an n-th order LTI plant.
+    ///
+    /// ```
+    /// use adaptid_core::{richness, Sinusoid, SumOfSinusoids};
+    /// let two = richness(&SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)]), 1e-9);
+    /// assert!(two.is_sufficient_for(4) && !two.is_sufficient_for(5));
+    /// ```
     pub fn is_sufficient_for(&self, plant_order: usize) -> bool {
         self.order().is_none_or(|order| order >= plant_order)
     }
 
     /// The frequencies still missing for an n-th order plant (0 if sufficient).
+    ///
+    /// ```
+    /// use adaptid_core::{richness, Sinusoid};
+    /// // One sinusoid for the 4th-order gyroscope: one frequency short.
+    /// assert_eq!(richness(&Sinusoid::new(400.0, 2.0), 1e-9).missing_frequencies(4), 1);
+    /// ```
     pub fn missing_frequencies(&self, plant_order: usize) -> usize {
         match self.order() {
             None => 0,
@@ -746,6 +850,14 @@ fn gather<T: Scalar, S: Spectrum<T> + ?Sized>(signal: &S, lines: &mut Vec<T>) ->
 
 /// The richness of one signal, with `tolerance` the relative distance below
 /// which two frequencies count as one (e.g. 1e-9).
+///
+/// ```
+/// use adaptid_core::{richness, Sinusoid, SumOfSinusoids};
+/// // Two lines closer than the tolerance count as one.
+/// let u = SumOfSinusoids([Sinusoid::new(1.0, 2.0), Sinusoid::new(1.0, 2.0 + 1e-12)]);
+/// assert_eq!(richness(&u, 1e-9).frequencies, 1);
+/// assert_eq!(richness(&u, 1e-15).frequencies, 2);
+/// ```
 pub fn richness<T: Scalar, S: Spectrum<T> + ?Sized>(signal: &S, tolerance: T) -> Richness {
     let mut lines = Vec::new();
     let (constant, broadband) = gather(signal, &mut lines);
@@ -782,6 +894,15 @@ impl<S, const M: usize> PerChannel<S, M> {
     }
 
     /// The richness of each channel on its own.
+    ///
+    /// ```
+    /// use adaptid_core::{PerChannel, Sinusoid};
+    /// let u = PerChannel([Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 2.0)]);
+    /// let [x, y] = u.channel_richness(1e-9);
+    /// assert_eq!((x.frequencies, y.frequencies), (1, 1));
+    /// // Across channels the same frequency counts once: not enough for n = 4.
+    /// assert!(!u.richness(1e-9).is_sufficient_for(4));
+    /// ```
     pub fn channel_richness<T: Scalar>(&self, tolerance: T) -> [Richness; M]
     where
         S: Spectrum<T>,

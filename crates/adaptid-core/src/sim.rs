@@ -44,6 +44,20 @@ pub struct Record<T: Scalar, const N: usize, const M: usize, const P: usize> {
 
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> Record<T, N, M, P> {
     /// ε = x − x̂.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(100.0).record_every(10.0).run()?;
+    /// // ε = x − x̂ → 0 as the identifier learns: 5e-5 at T = 100.
+    /// let e = out.trajectory.last().unwrap().eps().amax();
+    /// assert!(e < 1e-4);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn eps(&self) -> SVector<T, N> {
         self.x - self.x_hat
     }
@@ -90,6 +104,19 @@ pub struct LazyRecord<'a, T: Scalar, const N: usize, const M: usize, const P: us
 
 impl<'a, T: Scalar, const N: usize, const M: usize, const P: usize> LazyRecord<'a, T, N, M, P> {
     /// A record at time `t` that `make` builds on first use.
+    ///
+    /// ```
+    /// use adaptid_core::{sim::LazyRecord, Record};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let built = std::cell::Cell::new(0);
+    /// let make = || { built.set(built.get() + 1);
+    ///     Record { t: 1.0, x: Vector2::<f64>::zeros(), x_hat: Vector2::zeros(), u: Vector1::zeros(), theta_hat: Vector2::zeros(), lyapunov: None } };
+    /// let mut lazy = LazyRecord::new(1.0, &make);
+    /// assert_eq!(built.get(), 0); // nothing built yet
+    /// lazy.get();
+    /// lazy.get();
+    /// assert_eq!(built.get(), 1); // built once
+    /// ```
     pub fn new(t: T, make: &'a dyn Fn() -> Record<T, N, M, P>) -> Self {
         Self {
             t,
@@ -184,6 +211,19 @@ where
 }
 
 /// An observer that ignores every record.
+///
+/// ```
+/// # use adaptid_core::*;
+/// # use nalgebra::{Matrix2, Matrix2x1};
+/// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+/// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+/// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+/// # let plant = LinearPlant::new(a, b)?;
+/// // run() uses it: the records go to the trajectory only.
+/// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(1.0).run_with(&mut NoObserver)?;
+/// assert_eq!(out.trajectory.len(), 101);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoObserver;
 
@@ -248,6 +288,17 @@ pub struct Fired<O, T> {
 impl<O, T: Scalar> Fired<O, T> {
     /// `observer`, called as `firing` says (its own firing, if any, is replaced).
     ///
+    /// ```
+    /// use adaptid_core::sim::{Fired, Firing};
+    /// use adaptid_core::Record;
+    /// let log = |_: &Record<f64, 2, 1, 4>| {};
+    /// let fired = Fired::new(Firing::AtTimes(vec![2.0_f64, 1.0, 2.0]), log)?;
+    /// assert_eq!(fired.firing(), &Firing::AtTimes(vec![1.0, 2.0])); // sorted, deduplicated
+    /// assert!(Fired::<_, f64>::new(Firing::EveryNthStep(0), log).is_err());
+    /// assert!(Fired::new(Firing::AtTimes(vec![0.0, f64::NAN]), log).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] for `EveryNthStep(0)`; [`Error::NonFinite`] for a
     /// non-finite time in `AtTimes`, naming its position.
@@ -286,6 +337,14 @@ impl<O, T: Scalar> Fired<O, T> {
     }
 
     /// Unwraps the observer.
+    ///
+    /// ```
+    /// use adaptid_core::sim::{Fired, Firing};
+    /// let fired = Fired::<_, f64>::new(Firing::EveryStep, vec![1.0_f64])?;
+    /// assert_eq!(fired.observer(), &vec![1.0]);
+    /// assert_eq!(fired.into_inner(), vec![1.0]);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn into_inner(self) -> O {
         self.observer
     }
@@ -324,6 +383,20 @@ where
 }
 
 /// The recorded trajectories of a simulation, one [`Record`] per recording instant.
+///
+/// ```
+/// # use adaptid_core::*;
+/// # use nalgebra::{Matrix2, Matrix2x1};
+/// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+/// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+/// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+/// # let plant = LinearPlant::new(a, b)?;
+/// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(2.0).record_every(0.5).run()?;
+/// let times: Vec<f64> = out.trajectory.records.iter().map(|r| r.t).collect();
+/// assert_eq!(times, vec![0.0, 0.5, 1.0, 1.5, 2.0]);
+/// assert!(!out.trajectory.is_empty() && out.trajectory.last().unwrap().t == 2.0);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory<T: Scalar, const N: usize, const M: usize, const P: usize> {
     /// The records, in time order.
@@ -340,6 +413,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Default for Traj
 
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> Trajectory<T, N, M, P> {
     /// The last record, if any.
+    ///
+    /// ```
+    /// use adaptid_core::Trajectory;
+    /// let empty = Trajectory::<f64, 2, 1, 4>::default();
+    /// assert!(empty.last().is_none() && empty.is_empty() && empty.len() == 0);
+    /// ```
     pub fn last(&self) -> Option<&Record<T, N, M, P>> {
         self.records.last()
     }
@@ -358,6 +437,19 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Trajectory<T, N,
 pub use crate::integrator::Statistics;
 
 /// Which quantity broke a divergence bound.
+///
+/// ```
+/// # use adaptid_core::*;
+/// # use nalgebra::{Matrix2, Matrix2x1};
+/// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+/// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+/// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+/// # let plant = LinearPlant::new(a, b)?;
+/// // A bound on |θ̂| stops a run whose estimate runs away (here: set far too low).
+/// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(50.0).bound_estimate(1.0).run()?;
+/// assert!(matches!(out.termination, Termination::BoundExceeded { quantity: sim::Bounded::Estimate, .. }));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Bounded {
@@ -422,11 +514,23 @@ pub enum Termination {
 impl Termination {
     /// Whether the run stopped on a fault (divergence, a bound, a step failure)
     /// rather than at the final time or on convergence.
+    ///
+    /// ```
+    /// use adaptid_core::{sim::Bounded, Termination};
+    /// assert!(Termination::BoundExceeded { time: 1.0, quantity: Bounded::StateError, value: 9.0 }.is_failure());
+    /// assert!(!Termination::Completed.is_failure());
+    /// ```
     pub fn is_failure(&self) -> bool {
         !matches!(self, Self::Completed | Self::Converged { .. })
     }
 
     /// The time at which the run stopped early, if it did.
+    ///
+    /// ```
+    /// use adaptid_core::Termination;
+    /// assert_eq!(Termination::Completed.time(), None);
+    /// assert_eq!(Termination::Converged { time: 12.5 }.time(), Some(12.5));
+    /// ```
     pub fn time(&self) -> Option<f64> {
         match *self {
             Self::Completed => None,
@@ -451,6 +555,21 @@ impl From<StepFailure> for Termination {
 
 /// The result of [`Simulation::run`]: what was recorded, the final states, the
 /// identifier itself (to continue online) and the statistics.
+///
+/// ```
+/// # use adaptid_core::*;
+/// # use nalgebra::{Matrix2, Matrix2x1};
+/// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+/// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+/// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+/// # let plant = LinearPlant::new(a, b)?;
+/// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(10.0).run()?;
+/// assert_eq!((out.termination, out.final_time), (Termination::Completed, 10.0));
+/// assert_eq!(out.statistics.steps, 1000);
+/// // The identifier comes back at t = 10 and can go on online from there.
+/// assert_eq!(out.identifier.state().x_hat, out.trajectory.last().unwrap().x_hat);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct Outcome<T, Par, Law, const N: usize, const M: usize, const P: usize>
 where
@@ -543,6 +662,18 @@ where
     Law: AdaptiveLaw<T, N, M, P>,
 {
     /// A simulation of `plant` driven by `excitation`, observed by `identifier`.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let out = Simulation::new(plant, u, id).run()?; // RK4, dt = 1e-3, T = 1
+    /// assert_eq!((out.final_time, out.statistics.steps), (1.0, 1000));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn new(
         plant: Pl,
         excitation: Ex,
@@ -578,6 +709,18 @@ where
     I: Solver<T>,
 {
     /// A fixed-step integrator to use, at step [`dt`](Self::dt).
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let out = Simulation::new(plant, u, id).integrator(Heun).dt(1e-2).t_end(1.0).run()?;
+    /// assert_eq!(out.statistics.rhs_evaluations, 2 * 100); // two stages per step
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn integrator<J: Integrator<T>>(
         self,
         integrator: J,
@@ -587,6 +730,19 @@ where
 
     /// Any [`Solver`]: a [`FixedStep`] method or an adaptive one such as
     /// [`Dopri5`](crate::Dopri5) (which ignores [`dt`](Self::dt)).
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let out = Simulation::new(plant, u, id).solver(Dopri5::new(1e-8, 1e-10)).t_end(5.0).record_every(1.0).run()?;
+    /// assert_eq!(out.termination, Termination::Completed);
+    /// assert_eq!(out.trajectory.len(), 6); // dense output on t = 0, 1, …, 5
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn solver<J: Solver<T>>(self, solver: J) -> Simulation<T, Pl, Ex, Par, Law, J, N, M, P> {
         Simulation {
             plant: self.plant,
@@ -603,12 +759,35 @@ where
     }
 
     /// The fixed step (> 0) of a fixed-step method.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// assert!(matches!(Simulation::new(plant, u, id).dt(0.0).run(), Err(Error::NotPositive { name: "dt", .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn dt(mut self, dt: T) -> Self {
         self.dt = dt;
         self
     }
 
     /// The final time T (> 0); the run covers [0, T].
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let out = Simulation::new(plant, u, id).dt(0.1).t_end(2.0).run()?;
+    /// assert_eq!((out.final_time, out.trajectory.len()), (2.0, 21));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn t_end(mut self, t_end: T) -> Self {
         self.t_end = t_end;
         self
@@ -618,18 +797,59 @@ where
     /// fixed-step method the interval is rounded to a whole number of steps (at
     /// least one); an adaptive method records at exact multiples of it through
     /// its dense output. By default every step is recorded.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// // 0.25 is rounded to a whole number of steps of 0.1: every 3rd step.
+    /// let out = Simulation::new(plant, u, id).dt(0.1).t_end(1.2).record_every(0.25).run()?;
+    /// assert_eq!(out.trajectory.len(), 5); // t = 0, 0.3, 0.6, 0.9, 1.2
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn record_every(mut self, interval: T) -> Self {
         self.record_interval = Some(interval);
         self
     }
 
     /// The plant's initial state x(0); zero by default.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let x0 = nalgebra::Vector2::new(1.0, 0.0);
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(1.0).initial_plant_state(x0).run()?;
+    /// assert_eq!(out.trajectory.records[0].x, x0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn initial_plant_state(mut self, x0: SVector<T, N>) -> Self {
         self.x0 = x0;
         self
     }
 
     /// The true parameters θ, so that V(ε, θ̃) is recorded.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let theta = FullMatrix::<f64, 2, 1, 4>::encode(&a);
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(20.0).record_every(1.0).true_parameters(theta).run()?;
+    /// let v: Vec<f64> = out.trajectory.records.iter().map(|r| r.lyapunov.unwrap()).collect();
+    /// // V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ never increases (up to RK4's error).
+    /// assert!(v.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-9)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn true_parameters(mut self, theta: SVector<T, P>) -> Self {
         self.theta = Some(theta);
         self
@@ -638,24 +858,74 @@ where
     /// Stop with [`Termination::Converged`] once max |θ̂̇ᵢ| (measured as
     /// |Δθ̂ᵢ|/h over each step) has stayed at or below `rate` for `window`
     /// time units (both > 0).
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(1000.0).stop_when_converged(1e-8, 5.0).run()?;
+    /// assert!(matches!(out.termination, Termination::Converged { .. }));
+    /// assert!(out.final_time < 1000.0 && (out.identifier.matrices().0 - a).amax() < 1e-5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn stop_when_converged(mut self, rate: T, window: T) -> Self {
         self.stops.convergence = Some((rate, window));
         self
     }
 
     /// Stop with [`Termination::BoundExceeded`] when max |θ̂ᵢ| exceeds `bound` (> 0).
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(100.0).bound_estimate(1e3).run()?;
+    /// assert_eq!(out.termination, Termination::Completed); // |θ̂| stayed below 1e3
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn bound_estimate(mut self, bound: T) -> Self {
         self.stops.estimate_bound = Some(bound);
         self
     }
 
     /// Stop with [`Termination::BoundExceeded`] when max |εᵢ| exceeds `bound` (> 0).
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let x0 = nalgebra::Vector2::new(5.0, 0.0); // x̂(0) = 0: |ε(0)| = 5
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(10.0).initial_plant_state(x0).bound_state_error(1.0).run()?;
+    /// assert!(matches!(out.termination, Termination::BoundExceeded { quantity: sim::Bounded::StateError, .. }));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn bound_state_error(mut self, bound: T) -> Self {
         self.stops.error_bound = Some(bound);
         self
     }
 
     /// Runs the simulation, recording into the returned trajectory.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(200.0).record_every(1.0).run()?;
+    /// assert!((out.identifier.matrices().0 - a).amax() < 1e-3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a bad `dt`, `t_end`, recording interval, stop
@@ -667,6 +937,20 @@ where
     }
 
     /// Like [`run`](Self::run), also passing records to `observer`.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// let mut peak: f64 = 0.0;
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(10.0)
+    ///     .run_with(&mut |r: &Record<f64, 2, 1, 4>| peak = peak.max(r.eps().amax()))?;
+    /// assert!(out.trajectory.len() == 1001 && peak > 0.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// As for [`run`](Self::run).
@@ -681,6 +965,20 @@ where
     }
 
     /// Runs without keeping a trajectory, passing records to `observer` only.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// # let plant = LinearPlant::new(a, b)?;
+    /// // Only the observer sees the records: nothing is stored for a long run.
+    /// let mut count = 0;
+    /// let out = Simulation::new(plant, u, id).dt(1e-2).t_end(10.0).run_observed(&mut |_: &Record<f64, 2, 1, 4>| count += 1)?;
+    /// assert!(out.trajectory.is_empty() && count == 1001);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// As for [`run`](Self::run).
