@@ -4,21 +4,63 @@ use adaptid_core::{Affine, Error, FullMatrix, LinearPlant};
 use nalgebra::{Matrix4, Matrix4x2, SVector};
 
 /// Number of states: x = (x, ẋ, y, ẏ).
+///
+/// ```
+/// use adaptid_mems::{Nondimensional, STATES};
+/// assert_eq!(Nondimensional::paper().system_matrix().nrows(), STATES);
+/// ```
 pub const STATES: usize = 4;
 /// Number of inputs: u = (u_x, u_y).
+///
+/// ```
+/// use adaptid_mems::{Nondimensional, INPUTS};
+/// assert_eq!(Nondimensional::input_matrix().ncols(), INPUTS);
+/// ```
 pub const INPUTS: usize = 2;
 /// Parameters of the full-matrix parameterisation: every entry of A.
+///
+/// ```
+/// use adaptid_mems::{GyroFullMatrix, Nondimensional, FULL_MATRIX_PARAMETERS};
+/// let theta = GyroFullMatrix::encode(&Nondimensional::paper().system_matrix());
+/// assert_eq!(theta.len(), FULL_MATRIX_PARAMETERS);
+/// ```
 pub const FULL_MATRIX_PARAMETERS: usize = STATES * STATES;
 
 /// The paper's parameterisation of the gyroscope: all 16 entries of A unknown, B known.
+///
+/// ```
+/// use adaptid_core::Parameterisation;
+/// use adaptid_mems::{rates, GyroFullMatrix, Nondimensional};
+/// let g = Nondimensional::paper();
+/// let par = GyroFullMatrix::new(Nondimensional::input_matrix())?;
+/// let theta = GyroFullMatrix::encode(&g.system_matrix());
+/// // Ω̂ = (A[1][3] − A[3][1])/4 from the full-matrix estimate.
+/// assert!((rates::omega_z(&par.matrices(&theta).0) - 0.1).abs() < 1e-15);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 pub type GyroFullMatrix = FullMatrix<f64, STATES, INPUTS, FULL_MATRIX_PARAMETERS>;
 
 /// Parameters of the physical parameterisation: θ = (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z).
+///
+/// ```
+/// use adaptid_mems::{Nondimensional, PHYSICAL_PARAMETERS};
+/// assert_eq!(Nondimensional::paper().physical_theta().len(), PHYSICAL_PARAMETERS);
+/// ```
 pub const PHYSICAL_PARAMETERS: usize = 7;
 
 /// The physical parameterisation of theory §1, θ = (ω_x², ω_y², ω_xy, d_xx, d_yy,
 /// d_xy, Ω_z), as an affine A(θ) = A₀ + Σ θᵢ Aᵢ with B known; built by
 /// [`gyro_physical`]. Ω_z is estimated directly as θ₆.
+///
+/// ```
+/// use adaptid_core::Parameterisation;
+/// use adaptid_mems::{gyro_physical, GyroPhysical, Nondimensional};
+/// let par: GyroPhysical = gyro_physical();
+/// let g = Nondimensional::paper();
+/// let (a, _) = par.matrices(&g.physical_theta());
+/// assert!((a - g.system_matrix()).amax() < 1e-12);
+/// assert_eq!(g.physical_theta()[6], 0.1); // Ω_z is θ₆ itself
+/// ```
 pub type GyroPhysical = Affine<f64, STATES, INPUTS, PHYSICAL_PARAMETERS>;
 
 /// The physical parameterisation read off (2.8): A₀ holds the kinematic rows
@@ -100,6 +142,14 @@ pub struct Nondimensional {
 impl Nondimensional {
     /// The paper's rounded Section 4 values: ω_x² = 355.3, ω_y² = 532.9,
     /// ω_xy = 70.99, d_xx = d_yy = 0.01, d_xy = 0.002, Ω_z = 0.1.
+    ///
+    /// ```
+    /// use adaptid_mems::Nondimensional;
+    /// let g = Nondimensional::paper();
+    /// assert_eq!((g.wx2, g.wy2, g.omega_z), (355.3, 532.9, 0.1));
+    /// // A of (4.2): A[1][3] = −(d_xy − 2Ω_z) = 0.198
+    /// assert!((g.system_matrix()[(1, 3)] - 0.198).abs() < 1e-15);
+    /// ```
     pub fn paper() -> Self {
         Self {
             wx2: 355.3,
@@ -189,6 +239,12 @@ impl Nondimensional {
     }
 
     /// The parameters from θ of the physical parameterisation (any estimate θ̂).
+    ///
+    /// ```
+    /// use adaptid_mems::Nondimensional;
+    /// let g = Nondimensional::paper();
+    /// assert_eq!(Nondimensional::from_physical_theta(&g.physical_theta()), g);
+    /// ```
     pub fn from_physical_theta(theta: &SVector<f64, PHYSICAL_PARAMETERS>) -> Self {
         Self {
             wx2: theta[0],

@@ -25,6 +25,12 @@ pub struct GaussianNoise {
 
 impl GaussianNoise {
     /// The sequence for `seed`.
+    ///
+    /// ```
+    /// use adaptid_mems::noise::GaussianNoise;
+    /// let (mut a, mut b) = (GaussianNoise::new(1), GaussianNoise::new(2));
+    /// assert_ne!(a.sample(), b.sample()); // different seeds, different sequences
+    /// ```
     pub fn new(seed: u64) -> Self {
         Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -33,6 +39,17 @@ impl GaussianNoise {
     }
 
     /// The next sample of N(0, 1).
+    ///
+    /// ```
+    /// use adaptid_mems::noise::GaussianNoise;
+    /// let mut g = GaussianNoise::new(3);
+    /// let n = 100_000;
+    /// let xs: Vec<f64> = (0..n).map(|_| g.sample()).collect();
+    /// let mean = xs.iter().sum::<f64>() / n as f64;
+    /// let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+    /// // Mean 0 and variance 1 within a few standard errors (1/√n ≈ 0.003).
+    /// assert!(mean.abs() < 0.015 && (var - 1.0).abs() < 0.03);
+    /// ```
     pub fn sample(&mut self) -> f64 {
         if let Some(z) = self.spare.take() {
             return z;

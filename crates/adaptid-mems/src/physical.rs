@@ -117,6 +117,14 @@ pub struct Scales {
 impl Scales {
     /// Scales from q₀ in m and ω₀ in rad/s.
     ///
+    /// ```
+    /// use adaptid_mems::{PhysicalError, Scales};
+    /// let s = Scales::new(2e-6, 500.0)?;
+    /// assert_eq!(s.time_unit(), 2e-3);
+    /// assert!(matches!(Scales::new(1e-6, f64::NAN), Err(PhysicalError::NonFinite { .. })));
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
+    ///
     /// # Errors
     /// [`PhysicalError::NotPositive`] or [`PhysicalError::NonFinite`] naming `q0`
     /// or `omega0`.
@@ -129,6 +137,12 @@ impl Scales {
 
     /// The paper's scales: q₀ = 1 µm, ω₀ = 1000 rad/s (theory §6; the paper
     /// writes "1 KHz" but its numbers use 10³ rad/s).
+    ///
+    /// ```
+    /// use adaptid_mems::Scales;
+    /// assert_eq!(Scales::paper(), Scales::new(1e-6, 1e3)?);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn paper() -> Self {
         Self {
             q0: 1e-6,
@@ -137,21 +151,43 @@ impl Scales {
     }
 
     /// The reference length q₀ in m.
+    ///
+    /// ```
+    /// use adaptid_mems::Scales;
+    /// assert_eq!(Scales::paper().q0(), 1e-6);
+    /// ```
     pub fn q0(&self) -> f64 {
         self.q0
     }
 
     /// The reference frequency ω₀ in rad/s.
+    ///
+    /// ```
+    /// use adaptid_mems::Scales;
+    /// assert_eq!(Scales::paper().omega0(), 1e3);
+    /// ```
     pub fn omega0(&self) -> f64 {
         self.omega0
     }
 
     /// One unit of nondimensional time, 1/ω₀, in s.
+    ///
+    /// ```
+    /// use adaptid_mems::Scales;
+    /// // T = 60 time units of the study are 60 ms of real time.
+    /// assert!((60.0 * Scales::paper().time_unit() - 0.06).abs() < 1e-15);
+    /// ```
     pub fn time_unit(&self) -> f64 {
         1.0 / self.omega0
     }
 
     /// One unit of nondimensional force, m ω₀² q₀, in N, for proof mass `mass` in kg.
+    ///
+    /// ```
+    /// use adaptid_mems::{Physical, Scales};
+    /// // The paper's u = 400 is 400 m ω₀² q₀ = 72 µN.
+    /// assert!((400.0 * Scales::paper().force_unit(Physical::paper().mass) - 72e-6).abs() < 1e-15);
+    /// ```
     pub fn force_unit(&self, mass: f64) -> f64 {
         mass * self.omega0 * self.omega0 * self.q0
     }
@@ -185,6 +221,14 @@ impl Scales {
 
     /// The SI state of a nondimensional state: the inverse of
     /// [`state_to_nondimensional`](Self::state_to_nondimensional).
+    ///
+    /// ```
+    /// use adaptid_mems::Scales;
+    /// use nalgebra::Vector4;
+    /// // x̃ = 1 is 1 µm; ẋ̃ = 1 is q₀ω₀ = 1 mm/s.
+    /// let si = Scales::paper().state_to_si(&Vector4::new(1.0, 1.0, 0.0, 0.0));
+    /// assert!((si - Vector4::new(1e-6, 1e-3, 0.0, 0.0)).amax() < 1e-18);
+    /// ```
     pub fn state_to_si(&self, x: &nalgebra::Vector4<f64>) -> nalgebra::Vector4<f64> {
         let v = self.q0 * self.omega0;
         nalgebra::Vector4::new(x[0] * self.q0, x[1] * v, x[2] * self.q0, x[3] * v)
@@ -233,6 +277,14 @@ impl Physical {
     /// The paper's values (4.1) with Ω_z = 100 rad/s and Ω_x = Ω_y = 0:
     /// m = 1.8e−7 kg, k_xx = 63.955, k_yy = 95.92, k_xy = 12.779 N/m,
     /// d_xx = d_yy = 1.8e−6, d_xy = 3.6e−7 N·s/m.
+    ///
+    /// ```
+    /// use adaptid_mems::Physical;
+    /// let g = Physical::paper();
+    /// assert_eq!((g.mass, g.k_xx, g.omega_z), (1.8e-7, 63.955, 100.0));
+    /// g.validate()?;
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn paper() -> Self {
         Self {
             mass: 1.8e-7,
@@ -306,6 +358,14 @@ impl Physical {
     /// The nondimensional parameters of (2.6): ω_x² = k_xx/(mω₀²),
     /// ω_y² = k_yy/(mω₀²), ω_xy = k_xy/(mω₀²), d_ij/(mω₀), Ω_z/ω₀.
     /// Ω_x and Ω_y have no place in (2.6) and are dropped.
+    ///
+    /// ```
+    /// use adaptid_mems::{Physical, Scales};
+    /// let g = Physical::paper().nondimensionalise(&Scales::paper())?;
+    /// // k_xx/(mω₀²) = 63.955/0.18 = 355.3…, Ω_z/ω₀ = 0.1: the paper rounds to 355.3.
+    /// assert!((g.wx2 - 355.3).abs() < 0.01 && (g.omega_z - 0.1).abs() < 1e-15);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     ///
     /// # Errors
     /// As for [`validate`](Self::validate).

@@ -53,6 +53,11 @@ pub enum RateProfile {
 
 impl RateProfile {
     /// Ω_z at time `t`.
+    ///
+    /// ```
+    /// use adaptid_mems::RateProfile;
+    /// assert_eq!(RateProfile::Constant(0.1).value(123.0), 0.1);
+    /// ```
     pub fn value(&self, t: f64) -> f64 {
         match *self {
             Self::Constant(w) => w,
@@ -74,6 +79,12 @@ impl RateProfile {
     /// dΩ_z/dt at time `t`, for the Euler force of [`FullPlant`]. A step's
     /// derivative is an impulse at the step and 0 elsewhere; the impulse is left
     /// out, so a step changes the rate without kicking the proof mass.
+    ///
+    /// ```
+    /// use adaptid_mems::RateProfile;
+    /// // A step changes the rate without an impulse in dΩ/dt.
+    /// assert_eq!(RateProfile::Step { before: 0.1, after: 0.2, at: 1.0 }.derivative(1.0), 0.0);
+    /// ```
     pub fn derivative(&self, t: f64) -> f64 {
         match *self {
             Self::Constant(_) | Self::Step { .. } => 0.0,
@@ -88,6 +99,13 @@ impl RateProfile {
     /// The same profile in nondimensional units, for an SI profile (rad/s, s)
     /// and reference frequency `omega0` (rad/s): rates divided by ω₀, times
     /// multiplied by ω₀, frequencies divided by ω₀.
+    ///
+    /// ```
+    /// use adaptid_mems::RateProfile;
+    /// let si = RateProfile::Sinusoid { mean: 100.0, amplitude: 20.0, frequency: 500.0 };
+    /// // rad/s → units of ω₀; rad/s of modulation → rad per time unit.
+    /// assert_eq!(si.nondimensionalise(1e3), RateProfile::Sinusoid { mean: 0.1, amplitude: 0.02, frequency: 0.5 });
+    /// ```
     pub fn nondimensionalise(&self, omega0: f64) -> Self {
         match *self {
             Self::Constant(w) => Self::Constant(w / omega0),
@@ -161,6 +179,12 @@ pub struct IdealPlant {
 impl IdealPlant {
     /// The model with `parameters` (its `omega_z` is replaced by `rate`).
     ///
+    /// ```
+    /// use adaptid_mems::{IdealPlant, Nondimensional, RateProfile};
+    /// let g = Nondimensional { wx2: f64::NAN, ..Nondimensional::paper() };
+    /// assert!(IdealPlant::new(g, RateProfile::Constant(0.1)).is_err());
+    /// ```
+    ///
     /// # Errors
     /// [`PhysicalError::NonFinite`] naming a non-finite parameter.
     pub fn new(parameters: Nondimensional, rate: RateProfile) -> Result<Self, PhysicalError> {
@@ -188,6 +212,14 @@ impl IdealPlant {
     }
 
     /// The parameters at time `t` (Ω_z = Ω_z(t)).
+    ///
+    /// ```
+    /// use adaptid_mems::{IdealPlant, Nondimensional, RateProfile};
+    /// let plant = IdealPlant::new(Nondimensional::paper(), RateProfile::Step { before: 0.1, after: 0.3, at: 1.0 })?;
+    /// assert_eq!((plant.parameters_at(0.0).omega_z, plant.parameters_at(2.0).omega_z), (0.1, 0.3));
+    /// assert_eq!(plant.rate().value(2.0), 0.3);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn parameters_at(&self, t: f64) -> Nondimensional {
         Nondimensional {
             omega_z: self.rate.value(t),
@@ -234,6 +266,15 @@ pub struct DefectPlant {
 
 impl DefectPlant {
     /// The model with `physical` parameters (its `omega_z` is replaced by `rate`).
+    ///
+    /// ```
+    /// use adaptid_mems::{DefectPlant, Physical, RateProfile};
+    /// let bad = Physical { mass: -1.0, ..Physical::paper() };
+    /// assert!(DefectPlant::new(bad, RateProfile::Constant(100.0)).is_err());
+    /// let plant = DefectPlant::new(Physical::paper(), RateProfile::Constant(100.0))?;
+    /// assert_eq!(plant.physical().k_xx, 63.955);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     ///
     /// # Errors
     /// As for [`Physical::validate`], and [`PhysicalError::NonFinite`] for the profile.
@@ -307,6 +348,21 @@ pub struct FullPlant {
 impl FullPlant {
     /// The model with every rotational term on.
     ///
+    /// ```
+    /// use adaptid_core::Plant;
+    /// use adaptid_mems::{DefectPlant, FullPlant, Physical, RateProfile};
+    /// use nalgebra::{Vector2, Vector4};
+    /// // With Ω_x = Ω_y = 0 and both extra forces off, the fuller model is (2.5).
+    /// let g = Physical::paper();
+    /// let full = FullPlant::new(g, RateProfile::Constant(g.omega_z))?.centrifugal(false).euler(false);
+    /// let defect = DefectPlant::new(g, RateProfile::Constant(g.omega_z))?;
+    /// let (x, u) = (Vector4::new(1e-6, 1e-3, -1e-6, 2e-3), Vector2::new(1e-5, 0.0));
+    /// let (a, b) = (full.derivative(0.0, &x, &u), defect.derivative(0.0, &x, &u));
+    /// assert!((a - b).amax() <= 1e-12 * b.amax());
+    /// assert_eq!(full.physical().mass, g.mass);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
+    ///
     /// # Errors
     /// As for [`Physical::validate`], and [`PhysicalError::NonFinite`] for the profile.
     pub fn new(physical: Physical, rate: RateProfile) -> Result<Self, PhysicalError> {
@@ -321,12 +377,41 @@ impl FullPlant {
     }
 
     /// Whether the centrifugal terms m(Ω_y² + Ω_z²), m(Ω_x² + Ω_z²), m Ω_x Ω_y are included.
+    ///
+    /// ```
+    /// use adaptid_core::Plant;
+    /// use adaptid_mems::{FullPlant, Physical, RateProfile};
+    /// use nalgebra::{Vector2, Vector4};
+    /// let g = Physical::paper();
+    /// let x = Vector4::new(1e-6, 0.0, 0.0, 0.0);
+    /// let with = FullPlant::new(g, RateProfile::Constant(g.omega_z))?;
+    /// let without = with.clone().centrifugal(false);
+    /// // The centrifugal term m Ω_z² x softens the x spring.
+    /// let d = with.derivative(0.0, &x, &Vector2::zeros())[1] - without.derivative(0.0, &x, &Vector2::zeros())[1];
+    /// assert!((d - g.omega_z * g.omega_z * 1e-6).abs() < 1e-12);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn centrifugal(mut self, on: bool) -> Self {
         self.centrifugal = on;
         self
     }
 
     /// Whether the Euler force m Ω̇_z × r is included.
+    ///
+    /// ```
+    /// use adaptid_core::Plant;
+    /// use adaptid_mems::{FullPlant, Physical, RateProfile};
+    /// use nalgebra::{Vector2, Vector4};
+    /// let g = Physical::paper();
+    /// let rate = RateProfile::Sinusoid { mean: 100.0, amplitude: 10.0, frequency: 50.0 };
+    /// let x = Vector4::new(0.0, 0.0, 1e-6, 0.0);
+    /// let with = FullPlant::new(g, rate)?.centrifugal(false);
+    /// let without = with.clone().euler(false);
+    /// // The Euler force −m Ω̇_z y on the x axis, Ω̇_z(0) = 500 rad/s².
+    /// let d = with.derivative(0.0, &x, &Vector2::zeros())[1] - without.derivative(0.0, &x, &Vector2::zeros())[1];
+    /// assert!((d - 500.0 * 1e-6).abs() < 1e-12);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn euler(mut self, on: bool) -> Self {
         self.euler = on;
         self
@@ -387,6 +472,16 @@ pub struct Nondimensionalised<Pl> {
 
 impl<Pl: Plant<f64, 4, 2>> Nondimensionalised<Pl> {
     /// The SI `plant` of proof mass `mass` (kg), seen through `scales`.
+    ///
+    /// ```
+    /// use adaptid_mems::{DefectPlant, Nondimensionalised, Physical, RateProfile, Scales};
+    /// let g = Physical::paper();
+    /// let si = DefectPlant::new(g, RateProfile::Constant(g.omega_z))?;
+    /// assert!(Nondimensionalised::new(si.clone(), 0.0, Scales::paper()).is_err());
+    /// let plant = Nondimensionalised::new(si, g.mass, Scales::paper())?;
+    /// assert_eq!(plant.inner().physical().mass, g.mass);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     ///
     /// # Errors
     /// [`PhysicalError::NotPositive`] or [`PhysicalError::NonFinite`] for `mass`.

@@ -27,9 +27,22 @@ use crate::{
 
 /// The default P gain, P = 100·I: with it the estimates settle well inside the
 /// default horizon (theory §6 reports about 30 time units to a 2 % band).
+///
+/// ```
+/// use adaptid_mems::{study::DEFAULT_P_GAIN, PaperStudy};
+/// assert_eq!(PaperStudy::default().p_gain, DEFAULT_P_GAIN);
+/// ```
 pub const DEFAULT_P_GAIN: f64 = 100.0;
 
 /// Which parameters the identifier estimates.
+///
+/// ```
+/// use adaptid_mems::{PaperStudy, StudyParameterisation};
+/// // Ω_z estimated directly as θ₆ of the physical form.
+/// let study = PaperStudy { parameterisation: StudyParameterisation::Physical, t_end: 1.0, ..PaperStudy::default() };
+/// assert_eq!(study.run()?.summary.parameterisation, StudyParameterisation::Physical);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[non_exhaustive]
@@ -53,6 +66,14 @@ pub enum StudyParameterisation {
 ///
 /// The errors ε of the recorded samples, and V, use the true x: they show how
 /// far x̂ is from the plant, not from the noisy measurement.
+///
+/// ```
+/// use adaptid_mems::{study::MeasurementNoise, PaperStudy};
+/// let noisy = PaperStudy { noise: Some(MeasurementNoise { fraction: 0.01, seed: 1 }), t_end: 1.0, ..PaperStudy::default() };
+/// let (a, b) = (noisy.run()?, noisy.run()?);
+/// assert_eq!(a.summary.omega_hat_final, b.summary.omega_hat_final); // seeded: reproducible
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct MeasurementNoise {
@@ -65,6 +86,14 @@ pub struct MeasurementNoise {
 /// An additive disturbance force on the plant, unknown to the identifier:
 /// d(t) = bias + amplitude · sin(frequency · t) per axis, in the nondimensional
 /// force units of u (m ω₀² q₀), added to u in the plant only.
+///
+/// ```
+/// use adaptid_mems::{study::Disturbance, PaperStudy};
+/// let d = Disturbance { bias: [5.0, 0.0], amplitude: [0.0, 0.0], frequency: 0.0 };
+/// let study = PaperStudy { disturbance: Some(d), t_end: 1.0, ..PaperStudy::default() };
+/// assert!(study.run()?.samples.iter().all(|s| s.omega_hat.is_finite()));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Disturbance {
@@ -169,6 +198,15 @@ impl Default for PaperStudy {
 }
 
 /// One recorded instant of the study: the columns of `trajectory.csv`.
+///
+/// ```
+/// use adaptid_mems::PaperStudy;
+/// let r = PaperStudy { t_end: 0.5, ..PaperStudy::default() }.run()?;
+/// let first = &r.samples[0];
+/// assert_eq!((first.t, first.eps, first.omega_true), (0.0, [0.0; 4], 0.1));
+/// assert!((first.omega_hat - 0.09).abs() < 1e-15); // Â(0) = 0.9 A
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StudySample {
     /// Time.
@@ -190,6 +228,14 @@ pub struct StudySample {
 }
 
 /// The headline figures of a run: the keys of `summary.json`.
+///
+/// ```
+/// use adaptid_mems::PaperStudy;
+/// let s = PaperStudy { t_end: 1.0, ..PaperStudy::default() }.run()?.summary;
+/// assert_eq!((s.p_gain, s.t_end, s.dt), (100.0, 1.0, 1e-4));
+/// assert!(s.settle_time_2pct.is_none()); // far too short to settle
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Summary {
@@ -220,6 +266,15 @@ pub struct Summary {
 }
 
 /// Everything a run of the study produces.
+///
+/// ```
+/// use adaptid_core::Termination;
+/// use adaptid_mems::PaperStudy;
+/// let r = PaperStudy { t_end: 1.0, ..PaperStudy::default() }.run()?;
+/// assert_eq!(r.termination, Termination::Completed);
+/// assert!((r.a_true[(1, 0)] + 355.3).abs() < 1e-12);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct StudyResult {
     /// The headline figures.
@@ -278,6 +333,16 @@ struct Run<Par, const P: usize> {
 
 impl PaperStudy {
     /// Runs the study.
+    ///
+    /// ```
+    /// use adaptid_core::{Error, Termination};
+    /// use adaptid_mems::PaperStudy;
+    /// assert!(matches!(PaperStudy { dt: 0.0, ..PaperStudy::default() }.run(), Err(Error::NotPositive { .. })));
+    /// // Too large a gain for the step diverges: reported, not an error.
+    /// let r = PaperStudy { p_gain: 1e8, t_end: 1.0, ..PaperStudy::default() }.run()?;
+    /// assert!(matches!(r.termination, Termination::Diverged { .. }));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a non-positive or non-finite `p_gain`, entry of

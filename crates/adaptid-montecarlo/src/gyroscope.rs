@@ -89,6 +89,16 @@ impl Default for GyroscopeScenario {
 }
 
 /// What one run of [`GyroscopeScenario`] found.
+///
+/// ```
+/// use adaptid_montecarlo::{gyroscope::GyroscopeScenario, run_rng};
+/// let scenario = GyroscopeScenario { t_end: 5.0, ..GyroscopeScenario::default() };
+/// let run = scenario.run(0, &mut run_rng(1, 0))?;
+/// // The drawn plant has its defect terms within ±10 % of the nominal ones.
+/// assert!((run.plant.wxy / scenario.nominal.wxy - 1.0).abs() <= 0.1);
+/// assert_eq!(run.plant.omega_z, scenario.nominal.omega_z); // rate_spread = 0
+/// # Ok::<(), adaptid_montecarlo::MonteCarloError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GyroscopeRun {
     /// The plant this run drew.
@@ -104,6 +114,15 @@ pub struct GyroscopeRun {
 }
 
 /// The distributions over a batch of [`GyroscopeRun`]s.
+///
+/// ```
+/// use adaptid_montecarlo::{gyroscope::GyroscopeScenario, MonteCarlo, Progress};
+/// let scenario = GyroscopeScenario { t_end: 2.0, ..GyroscopeScenario::default() };
+/// let (runs, summary) = scenario.run_batch(&MonteCarlo::new(4, 3).progress(Progress::Hidden))?;
+/// assert_eq!((runs.len(), summary.runs, summary.failed), (4, 4, 0));
+/// assert!(summary.omega_error.min <= summary.omega_error.max);
+/// # Ok::<(), adaptid_montecarlo::MonteCarloError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GyroscopeSummary {
     /// Runs in the batch.
@@ -122,6 +141,13 @@ pub struct GyroscopeSummary {
 
 impl GyroscopeScenario {
     /// Checks the settings.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::{gyroscope::GyroscopeScenario, MonteCarloError};
+    /// assert!(GyroscopeScenario::default().validate().is_ok());
+    /// let bad = GyroscopeScenario { coupling_spread: 1.5, ..GyroscopeScenario::default() };
+    /// assert!(matches!(bad.validate(), Err(MonteCarloError::OutOfRange { name: "coupling_spread", .. })));
+    /// ```
     ///
     /// # Errors
     /// [`MonteCarloError::OutOfRange`] for a spread outside [0, 1), a negative
@@ -167,6 +193,15 @@ impl GyroscopeScenario {
     /// One identification, drawing everything random from `rng`. `index` is
     /// unused by the scenario itself; it is there so that `run` fits
     /// [`MonteCarlo::run`] directly.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::{gyroscope::GyroscopeScenario, run_rng};
+    /// let scenario = GyroscopeScenario { t_end: 2.0, ..GyroscopeScenario::default() };
+    /// // The same (seed, index) draws the same run.
+    /// let (a, b) = (scenario.run(0, &mut run_rng(9, 4))?, scenario.run(0, &mut run_rng(9, 4))?);
+    /// assert_eq!(a, b);
+    /// # Ok::<(), adaptid_montecarlo::MonteCarloError>(())
+    /// ```
     ///
     /// # Errors
     /// As for [`validate`](Self::validate); [`adaptid_core::Error::Diverged`] (wrapped) if the
@@ -250,6 +285,16 @@ impl GyroscopeScenario {
     /// Runs `batch` over this scenario (on the current rayon pool) and
     /// summarises it.
     ///
+    /// ```
+    /// use adaptid_montecarlo::{gyroscope::GyroscopeScenario, MonteCarlo, Progress};
+    /// let scenario = GyroscopeScenario { t_end: 2.0, ..GyroscopeScenario::default() };
+    /// let batch = MonteCarlo::new(3, 11).progress(Progress::Hidden);
+    /// let (first, _) = scenario.run_batch(&batch)?;
+    /// let (second, _) = scenario.run_batch(&batch)?;
+    /// assert_eq!(first, second); // reproducible whatever the pool
+    /// # Ok::<(), adaptid_montecarlo::MonteCarloError>(())
+    /// ```
+    ///
     /// # Errors
     /// As for [`validate`](Self::validate) (checked once, before any run);
     /// [`MonteCarloError::EmptySample`] if every run failed.
@@ -266,6 +311,14 @@ impl GyroscopeScenario {
 }
 
 /// The distributions of settle time and final errors over a batch.
+///
+/// ```
+/// use adaptid_montecarlo::gyroscope::summarise;
+/// use adaptid_montecarlo::MonteCarloError;
+/// // Every run failed: nothing to summarise.
+/// let runs = vec![Err(MonteCarloError::Plot("x".into()))];
+/// assert!(matches!(summarise(&runs), Err(MonteCarloError::EmptySample { .. })));
+/// ```
 ///
 /// # Errors
 /// [`MonteCarloError::EmptySample`] if no run succeeded.

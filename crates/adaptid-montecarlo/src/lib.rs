@@ -45,6 +45,13 @@ pub use stats::{quantile, Distribution};
 
 /// The generator each run draws from: ChaCha8, whose 2⁶⁴ streams give every run
 /// an independent sequence, and whose output is fixed by its specification.
+///
+/// ```
+/// use adaptid_montecarlo::{run_rng, RunRng};
+/// use rand::Rng;
+/// let mut rng: RunRng = run_rng(5, 2);
+/// assert_ne!(rng.next_u64(), run_rng(5, 3).next_u64());
+/// ```
 pub type RunRng = ChaCha8Rng;
 
 /// The generator of run `index` in a batch with master seed `seed`: ChaCha8
@@ -108,6 +115,13 @@ pub enum MonteCarloError {
 }
 
 /// When to draw a progress bar.
+///
+/// ```
+/// use adaptid_montecarlo::{MonteCarlo, Progress};
+/// assert_eq!(Progress::default(), Progress::Auto);
+/// let quiet = MonteCarlo::new(1000, 1).progress(Progress::Hidden);
+/// assert_eq!(quiet.runs(), 1000);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[non_exhaustive]
 pub enum Progress {
@@ -138,9 +152,20 @@ pub struct MonteCarlo {
 
 impl MonteCarlo {
     /// The batch size from which [`Progress::Auto`] draws a bar.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::MonteCarlo;
+    /// assert_eq!(MonteCarlo::LONG_BATCH, 64);
+    /// ```
     pub const LONG_BATCH: usize = 64;
 
     /// `runs` runs with master seed `seed`; a progress bar on long batches.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::MonteCarlo;
+    /// let batch = MonteCarlo::new(10, 42);
+    /// assert_eq!((batch.runs(), batch.seed()), (10, 42));
+    /// ```
     pub fn new(runs: usize, seed: u64) -> Self {
         Self {
             runs,
@@ -167,6 +192,16 @@ impl MonteCarlo {
 
     /// Runs `f(index, &mut run_rng(seed, index))` for every index, in parallel,
     /// and returns the results in index order.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::{MonteCarlo, Progress};
+    /// use rand::RngExt;
+    /// let batch = MonteCarlo::new(8, 1).progress(Progress::Hidden);
+    /// let two_threads = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    /// let a = two_threads.install(|| batch.run(|_, rng| rng.random::<u32>()));
+    /// let b = batch.run(|_, rng| rng.random::<u32>());
+    /// assert_eq!(a, b); // in index order, bit-identical on any pool
+    /// ```
     pub fn run<R, F>(&self, f: F) -> Vec<R>
     where
         R: Send,

@@ -76,6 +76,14 @@ pub struct Distribution {
 impl Distribution {
     /// Summarises `values` (in any order).
     ///
+    /// ```
+    /// use adaptid_montecarlo::{Distribution, MonteCarloError};
+    /// let d = Distribution::of(&[3.0, 1.0, 2.0, f64::INFINITY])?;
+    /// assert_eq!((d.min, d.infinite), (1.0, 1));
+    /// assert!(matches!(Distribution::of(&[1.0, f64::NAN]), Err(MonteCarloError::NotANumber { index: 1, .. })));
+    /// # Ok::<(), adaptid_montecarlo::MonteCarloError>(())
+    /// ```
+    ///
     /// # Errors
     /// [`MonteCarloError::EmptySample`] for no values,
     /// [`MonteCarloError::NotANumber`] for a NaN (with its index).

@@ -30,6 +30,17 @@ use plotters::prelude::*;
 use thiserror::Error;
 
 /// What can go wrong when writing a figure.
+///
+/// ```
+/// use adaptid_plot::{Figure, Panel, PlotError, Series};
+/// let dir = tempfile::tempdir()?;
+/// // A panel whose only point is NaN has no axis range: a typed error, no file.
+/// let fig = Figure::new("empty").panel(Panel::new("nothing", "t", "y").series(Series::new("nan", vec![(0.0, f64::NAN)])));
+/// let path = dir.path().join("empty.svg");
+/// assert!(matches!(fig.write_svg(&path), Err(PlotError::NoData { .. })));
+/// assert!(!path.exists());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum PlotError {
@@ -76,6 +87,12 @@ pub struct Series {
 
 impl Series {
     /// A series from its legend entry and points.
+    ///
+    /// ```
+    /// use adaptid_plot::Series;
+    /// let s = Series::new(String::from("ε₁"), (0..3).map(|i| (i as f64, 0.0)).collect());
+    /// assert_eq!((s.name.as_str(), s.points[2]), ("ε₁", (2.0, 0.0)));
+    /// ```
     pub fn new(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
         Self {
             name: name.into(),
@@ -109,6 +126,12 @@ pub struct Panel {
 
 impl Panel {
     /// An empty panel with linear axes fitted to the data.
+    ///
+    /// ```
+    /// use adaptid_plot::Panel;
+    /// let p = Panel::new("Ω̂", "t (ms)", "Ω̂ (rad/ms)");
+    /// assert!(p.series.is_empty() && !p.log_x && p.y_range.is_none());
+    /// ```
     pub fn new(
         title: impl Into<String>,
         x_label: impl Into<String>,
@@ -125,18 +148,35 @@ impl Panel {
     }
 
     /// Adds a line.
+    ///
+    /// ```
+    /// use adaptid_plot::{Panel, Series};
+    /// let p = Panel::new("a", "x", "y").series(Series::new("one", vec![])).series(Series::new("two", vec![]));
+    /// assert_eq!(p.series[1].name, "two");
+    /// ```
     pub fn series(mut self, series: Series) -> Self {
         self.series.push(series);
         self
     }
 
     /// Makes the x axis logarithmic.
+    ///
+    /// ```
+    /// use adaptid_plot::Panel;
+    /// assert!(Panel::new("settle time", "p", "t").log_x().log_x);
+    /// ```
     pub fn log_x(mut self) -> Self {
         self.log_x = true;
         self
     }
 
     /// Fixes the y range to [lo, hi].
+    ///
+    /// ```
+    /// use adaptid_plot::Panel;
+    /// // A ±50 % band around Ω = 0.1, as in Figure 4's lower panel.
+    /// assert_eq!(Panel::new("Ω̂", "t", "Ω̂").y_range(0.05, 0.15).y_range, Some((0.05, 0.15)));
+    /// ```
     pub fn y_range(mut self, lo: f64, hi: f64) -> Self {
         self.y_range = Some((lo, hi));
         self
@@ -180,6 +220,12 @@ const COLOURS: [RGBColor; 6] = [
 
 impl Figure {
     /// An empty figure, 900 pixels wide, 300 pixels per panel.
+    ///
+    /// ```
+    /// use adaptid_plot::Figure;
+    /// let f = Figure::new("P sweep");
+    /// assert_eq!((f.width, f.panel_height, f.panels.len()), (900, 300, 0));
+    /// ```
     pub fn new(caption: impl Into<String>) -> Self {
         Self {
             caption: caption.into(),
@@ -190,12 +236,29 @@ impl Figure {
     }
 
     /// Adds a panel below the others.
+    ///
+    /// ```
+    /// use adaptid_plot::{Figure, Panel};
+    /// let f = Figure::new("two panels").panel(Panel::new("top", "x", "y")).panel(Panel::new("bottom", "x", "y"));
+    /// assert_eq!(f.panels[1].title, "bottom");
+    /// ```
     pub fn panel(mut self, panel: Panel) -> Self {
         self.panels.push(panel);
         self
     }
 
     /// Writes the figure as an SVG file.
+    ///
+    /// ```
+    /// use adaptid_plot::{Figure, Panel, Series};
+    /// let dir = tempfile::tempdir()?;
+    /// let path = dir.path().join("sweep.svg");
+    /// let settle = Series::new("2 % settle", vec![(100.0, 30.7), (250.0, 8.97), (1000.0, 13.6)]);
+    /// Figure::new("settle time against p").panel(Panel::new("settle", "p", "t").log_x().series(settle)).write_svg(&path)?;
+    /// let svg = std::fs::read_to_string(&path)?;
+    /// assert!(svg.starts_with("<svg") && svg.contains("2 % settle"));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     ///
     /// # Errors
     /// [`PlotError::NoData`] for a panel without a finite point;
@@ -321,6 +384,15 @@ where
 }
 
 /// The three files [`write_paper_figures`] writes.
+///
+/// ```
+/// use adaptid_mems::{PaperStudy, Scales};
+/// let dir = tempfile::tempdir()?;
+/// let result = PaperStudy { t_end: 0.5, ..PaperStudy::default() }.run()?;
+/// let files = adaptid_plot::write_paper_figures(&result, &Scales::paper(), dir.path())?;
+/// assert!(files.figure3.ends_with("figure3_errors.svg") && files.figure5.exists());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PaperFigures {
     /// `figure3_errors.svg`: the estimation errors ε₁ … ε₄.
@@ -346,6 +418,17 @@ fn num(v: f64) -> String {
 /// Figure 4 has two panels: the whole swing of Ω̂, and a band of ±50 % around Ω
 /// (values outside the band drawn at its edge), where the paper's "about 49 %"
 /// overshoot would be visible.
+///
+/// ```
+/// use adaptid_mems::{PaperStudy, Scales};
+/// let dir = tempfile::tempdir()?;
+/// let result = PaperStudy { t_end: 0.5, ..PaperStudy::default() }.run()?;
+/// // The folder is created if needed.
+/// let out = dir.path().join("figures");
+/// let files = adaptid_plot::write_paper_figures(&result, &Scales::paper(), &out)?;
+/// assert!(std::fs::read_to_string(&files.figure3)?.contains("ε"));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 ///
 /// # Errors
 /// [`PlotError::Io`] if `dir` cannot be created; otherwise as for [`Figure::write_svg`].
