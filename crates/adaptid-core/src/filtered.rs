@@ -201,16 +201,35 @@ impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
     }
 
     /// The adaptation gain Γ.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, NormalisedGradient};
+    /// let law = NormalisedGradient::<f64, 4>::new(AdaptationGain::scalar(3.0)?, 5.0, 0.01)?;
+    /// assert_eq!(law.gain(), &AdaptationGain::Scalar(3.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn gain(&self) -> &AdaptationGain<T, P> {
         &self.gain
     }
 
     /// The filter pole λ.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, NormalisedGradient};
+    /// assert_eq!(NormalisedGradient::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 5.0, 0.01)?.lambda(), 5.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn lambda(&self) -> T {
         self.lambda
     }
 
     /// The normalisation weight α.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, NormalisedGradient};
+    /// assert_eq!(NormalisedGradient::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 5.0, 0.01)?.alpha(), 0.01);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn alpha(&self) -> T {
         self.alpha
     }
@@ -377,11 +396,23 @@ impl<T: Scalar> Forgetting<T> {
     }
 
     /// β.
+    ///
+    /// ```
+    /// use adaptid_core::Forgetting;
+    /// assert_eq!(Forgetting::new(0.25, 1e3)?.beta(), 0.25);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn beta(&self) -> T {
         self.beta
     }
 
     /// R₀.
+    ///
+    /// ```
+    /// use adaptid_core::Forgetting;
+    /// assert_eq!(Forgetting::new(0.25, 1e3)?.bound(), 1e3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn bound(&self) -> T {
         self.bound
     }
@@ -512,21 +543,51 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
     }
 
     /// The filter pole λ.
+    ///
+    /// ```
+    /// use adaptid_core::LeastSquares;
+    /// use nalgebra::Matrix2;
+    /// assert_eq!(LeastSquares::new(Matrix2::identity(), 5.0, 0.01)?.lambda(), 5.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn lambda(&self) -> T {
         self.lambda
     }
 
     /// The normalisation weight α.
+    ///
+    /// ```
+    /// use adaptid_core::LeastSquares;
+    /// use nalgebra::Matrix2;
+    /// assert_eq!(LeastSquares::new(Matrix2::identity(), 5.0, 0.01)?.alpha(), 0.01);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn alpha(&self) -> T {
         self.alpha
     }
 
     /// The forgetting, if any.
+    ///
+    /// ```
+    /// use adaptid_core::LeastSquares;
+    /// use nalgebra::Matrix2;
+    /// assert!(LeastSquares::new(Matrix2::identity(), 5.0, 0.01)?.forgetting().is_none()); // pure least squares
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn forgetting(&self) -> Option<&Forgetting<T>> {
         self.forgetting.as_ref()
     }
 
     /// ρ₀ of covariance resetting, if any.
+    ///
+    /// ```
+    /// use adaptid_core::LeastSquares;
+    /// use nalgebra::Matrix2;
+    /// let ls = LeastSquares::new(Matrix2::identity(), 5.0, 0.01)?;
+    /// assert_eq!(ls.resetting(), None);
+    /// assert_eq!(ls.with_resetting(1e-4)?.resetting(), Some(1e-4));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn resetting(&self) -> Option<T> {
         self.reset_below
     }

@@ -180,6 +180,12 @@ impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
     }
 
     /// The window T₀.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// assert_eq!(PersistenceMonitor::<f64, 2>::new(10.0)?.window(), 10.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn window(&self) -> T {
         self.window
     }
@@ -278,11 +284,33 @@ impl<T: Scalar, const P: usize> PersistenceMonitor<T, P> {
     }
 
     /// W(t) = T₀(1 − e^{−(t − t₀)/T₀}), the total weight of the samples in G.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix1;
+    /// let mut m = PersistenceMonitor::<f64, 1>::new(2.0)?;
+    /// for k in 0..=10_000 {
+    ///     m.push(k as f64 * 1e-3, &Matrix1::new(1.0))?;
+    /// }
+    /// // After t = 10 = 5T₀: W = T₀(1 − e^{−5}).
+    /// assert!((m.weight() - 2.0 * (1.0 - (-5.0_f64).exp())).abs() < 1e-6);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn weight(&self) -> T {
         self.weight
     }
 
     /// The time of the last sample, if any.
+    ///
+    /// ```
+    /// use adaptid_core::PersistenceMonitor;
+    /// use nalgebra::Matrix1;
+    /// let mut m = PersistenceMonitor::<f64, 1>::new(1.0)?;
+    /// assert_eq!(m.time(), None);
+    /// m.push(0.3, &Matrix1::new(1.0))?;
+    /// assert_eq!(m.time(), Some(0.3));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn time(&self) -> Option<T> {
         self.last.as_ref().map(|(t, _)| *t)
     }
@@ -680,6 +708,15 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
     }
 
     /// The monitor, for its Gram matrix and [`report`](PersistenceMonitor::report).
+    ///
+    /// ```
+    /// use adaptid_core::{monitor::PersistenceObserver, FullMatrix};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let pe = PersistenceObserver::<f64, _, 2, 4>::new(par, Matrix2::identity(), 10.0, 1e-3)?;
+    /// assert_eq!(pe.monitor().window(), 10.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn monitor(&self) -> &PersistenceMonitor<T, P> {
         &self.monitor
     }
@@ -707,11 +744,39 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
     }
 
     /// Every status change after the warm-up, in time order.
+    ///
+    /// ```
+    /// use adaptid_core::*;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?,
+    ///                                  Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// let mut pe = PersistenceObserver::for_identifier(&id, 5.0, 1e-3)?;
+    /// // The input stops at t = 20: excitation is found at the end of the warm-up, then lost.
+    /// let u = |t: f64| nalgebra::Vector1::new(if t < 20.0 { 2.0 * t.sin() } else { 0.0 });
+    /// Simulation::new(LinearPlant::new(a, b)?, u, id).dt(1e-2).t_end(60.0).record_every(0.1).run_observed(&mut pe)?;
+    /// let times: Vec<f64> = pe.events().iter().map(|e| match *e {
+    ///     ExcitationEvent::Regained { time, .. } | ExcitationEvent::Lost { time, .. } => time,
+    ///     _ => unreachable!(),
+    /// }).collect();
+    /// assert!(matches!(pe.events()[0], ExcitationEvent::Regained { .. }));
+    /// assert!(matches!(pe.events().last(), Some(ExcitationEvent::Lost { .. })));
+    /// assert!(*times.last().unwrap() > 20.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn events(&self) -> &[ExcitationEvent<T>] {
         &self.events
     }
 
     /// The threshold α₀.
+    ///
+    /// ```
+    /// use adaptid_core::{monitor::PersistenceObserver, FullMatrix};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// assert_eq!(PersistenceObserver::<f64, _, 2, 4>::new(par, Matrix2::identity(), 10.0, 0.5)?.threshold(), 0.5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn threshold(&self) -> T {
         self.alpha0
     }

@@ -296,6 +296,12 @@ impl<T: Scalar> FixedSigma<T> {
     }
 
     /// σ.
+    ///
+    /// ```
+    /// use adaptid_core::FixedSigma;
+    /// assert_eq!(FixedSigma::new(0.05)?.sigma(), 0.05);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn sigma(&self) -> T {
         self.sigma
     }
@@ -432,6 +438,12 @@ impl<T: Scalar> EModification<T> {
     }
 
     /// ν.
+    ///
+    /// ```
+    /// use adaptid_core::EModification;
+    /// assert_eq!(EModification::new(0.3)?.nu(), 0.3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn nu(&self) -> T {
         self.nu
     }
@@ -486,6 +498,12 @@ impl<T: Scalar> DeadZone<T> {
     }
 
     /// g₀.
+    ///
+    /// ```
+    /// use adaptid_core::DeadZone;
+    /// assert_eq!(DeadZone::new(0.01)?.width(), 0.01);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn width(&self) -> T {
         self.g0
     }
@@ -564,16 +582,39 @@ impl<T: Scalar, const P: usize> BallProjection<T, P> {
     }
 
     /// Whether θ lies in the ball.
+    ///
+    /// ```
+    /// use adaptid_core::BallProjection;
+    /// use nalgebra::Vector2;
+    /// let ball = BallProjection::new(Vector2::zeros(), 1.0)?;
+    /// assert!(ball.contains(&Vector2::new(0.6, 0.8))); // on the boundary
+    /// assert!(!ball.contains(&Vector2::new(0.8, 0.8)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn contains(&self, theta: &SVector<T, P>) -> bool {
         (theta - self.centre).norm() <= self.radius
     }
 
     /// The centre c.
+    ///
+    /// ```
+    /// use adaptid_core::BallProjection;
+    /// use nalgebra::Vector2;
+    /// assert_eq!(BallProjection::new(Vector2::new(1.0, 2.0), 0.5)?.centre(), &Vector2::new(1.0, 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn centre(&self) -> &SVector<T, P> {
         &self.centre
     }
 
     /// The radius r.
+    ///
+    /// ```
+    /// use adaptid_core::BallProjection;
+    /// use nalgebra::Vector2;
+    /// assert_eq!(BallProjection::new(Vector2::new(1.0, 2.0), 0.5)?.radius(), 0.5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn radius(&self) -> T {
         self.radius
     }
@@ -667,16 +708,40 @@ impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     }
 
     /// Whether θ lies in the box.
+    ///
+    /// ```
+    /// use adaptid_core::BoxProjection;
+    /// use nalgebra::Vector2;
+    /// let b = BoxProjection::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 2.0))?;
+    /// assert!(b.contains(&Vector2::new(1.0, 2.0)) && !b.contains(&Vector2::new(1.0, 2.1)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn contains(&self, theta: &SVector<T, P>) -> bool {
         (0..P).all(|i| self.lo[i] <= theta[i] && theta[i] <= self.hi[i])
     }
 
     /// The lower bounds.
+    ///
+    /// ```
+    /// use adaptid_core::BoxProjection;
+    /// use nalgebra::Vector2;
+    /// let b = BoxProjection::new(Vector2::new(-1.0, 0.0), Vector2::new(1.0, 2.0))?;
+    /// assert_eq!(b.lower(), &Vector2::new(-1.0, 0.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn lower(&self) -> &SVector<T, P> {
         &self.lo
     }
 
     /// The upper bounds.
+    ///
+    /// ```
+    /// use adaptid_core::BoxProjection;
+    /// use nalgebra::Vector2;
+    /// let b = BoxProjection::new(Vector2::new(-1.0, 0.0), Vector2::new(1.0, 2.0))?;
+    /// assert_eq!(b.upper(), &Vector2::new(1.0, 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn upper(&self) -> &SVector<T, P> {
         &self.hi
     }
@@ -839,6 +904,13 @@ impl<L, K> Modified<L, K> {
     }
 
     /// The modification.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, EModification, Lyapunov, Modified};
+    /// let law = Modified::new(Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?), EModification::new(0.1)?);
+    /// assert_eq!(law.modification().nu(), 0.1);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn modification(&self) -> &K {
         &self.modification
     }

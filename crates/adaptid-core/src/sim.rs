@@ -126,11 +126,26 @@ impl<'a, T: Scalar, const N: usize, const M: usize, const P: usize> LazyRecord<'
     }
 
     /// The time of the record, without building it.
+    ///
+    /// ```
+    /// use adaptid_core::{sim::LazyRecord, Record};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let make = || -> Record<f64, 2, 1, 2> { unreachable!("time() does not build the record") };
+    /// assert_eq!(LazyRecord::new(2.5, &make).time(), 2.5);
+    /// ```
     pub fn time(&self) -> T {
         self.t
     }
 
     /// The record, built once.
+    ///
+    /// ```
+    /// use adaptid_core::{sim::LazyRecord, Record};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let make = || Record { t: 1.0, x: Vector2::new(1.0, 2.0), x_hat: Vector2::zeros(), u: Vector1::zeros(),
+    ///                        theta_hat: Vector2::zeros(), lyapunov: None };
+    /// assert_eq!(LazyRecord::new(1.0, &make).get().eps(), Vector2::new(1.0, 2.0));
+    /// ```
     pub fn get(&mut self) -> &Record<T, N, M, P> {
         let make = self.make;
         self.cache.get_or_insert_with(make)
@@ -327,11 +342,26 @@ impl<O, T: Scalar> Fired<O, T> {
     }
 
     /// The firing mode.
+    ///
+    /// ```
+    /// use adaptid_core::sim::{Fired, Firing};
+    /// use adaptid_core::Record;
+    /// let f = Fired::<_, f64>::new(Firing::EveryNthStep(5), |_: &Record<f64, 2, 1, 4>| {})?;
+    /// assert_eq!(f.firing(), &Firing::EveryNthStep(5));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn firing(&self) -> &Firing<T> {
         &self.firing
     }
 
     /// The wrapped observer.
+    ///
+    /// ```
+    /// use adaptid_core::sim::{Fired, Firing};
+    /// let f = Fired::<_, f64>::new(Firing::Records, String::from("log"))?;
+    /// assert_eq!(f.observer(), "log");
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn observer(&self) -> &O {
         &self.observer
     }
@@ -424,11 +454,26 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Trajectory<T, N,
     }
 
     /// Number of records.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(10.0)?)).build()?;
+    /// let out = Simulation::new(LinearPlant::new(a, b)?, PerChannel([Sinusoid::new(1.0, 1.0)]), id).dt(0.1).t_end(1.0).run()?;
+    /// assert_eq!(out.trajectory.len(), 11); // t = 0 and every step
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn len(&self) -> usize {
         self.records.len()
     }
 
     /// Whether nothing was recorded.
+    ///
+    /// ```
+    /// use adaptid_core::Trajectory;
+    /// assert!(Trajectory::<f64, 2, 1, 4>::default().is_empty());
+    /// ```
     pub fn is_empty(&self) -> bool {
         self.records.is_empty()
     }

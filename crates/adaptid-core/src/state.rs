@@ -91,6 +91,12 @@ pub struct Tolerance<T> {
 
 impl<T: Scalar> Tolerance<T> {
     /// The scale atol + rtol·max(|a|, |b|) of one component.
+    ///
+    /// ```
+    /// use adaptid_core::state::Tolerance;
+    /// // atol + rtol·max(|a|, |b|)
+    /// assert_eq!(Tolerance { rtol: 0.5, atol: 1.0 }.scale(-4.0, 2.0), 3.0);
+    /// ```
     #[inline]
     pub fn scale(&self, a: T, b: T) -> T {
         self.atol + self.rtol * a.abs().max(b.abs())
@@ -123,6 +129,11 @@ impl<T: Scalar> Default for ErrorSum<T> {
 
 impl<T: Scalar> ErrorSum<T> {
     /// √(Σ/n), or 0 when nothing was added.
+    ///
+    /// ```
+    /// use adaptid_core::state::ErrorSum;
+    /// assert_eq!(ErrorSum { sum_sq: 8.0, components: 2 }.rms(), 2.0);
+    /// ```
     #[inline]
     pub fn rms(&self) -> T {
         if self.components == 0 {

@@ -16,6 +16,22 @@ use crate::{Control, End, Error, Solver, Statistics};
 
 /// An initial-value problem y' = f(t, y), y(0) = y₀ on [0, t_end], with its
 /// exact solution.
+///
+/// ```
+/// use adaptid_core::testing::{run_problem, ReferenceProblem};
+/// use adaptid_core::{FixedStep, Rk4};
+/// use nalgebra::Vector1;
+/// /// y' = t, y(t) = t²/2: RK4 is exact on it.
+/// struct Ramp;
+/// impl ReferenceProblem<1> for Ramp {
+///     fn name(&self) -> &'static str { "ramp" }
+///     fn rhs(&self, t: f64, _y: &Vector1<f64>) -> Vector1<f64> { Vector1::new(t) }
+///     fn exact(&self, t: f64) -> Vector1<f64> { Vector1::new(t * t / 2.0) }
+///     fn t_end(&self) -> f64 { 2.0 }
+/// }
+/// assert!(run_problem(FixedStep(Rk4), &Ramp, 0.1, &[])?.final_error < 1e-14);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 pub trait ReferenceProblem<const D: usize> {
     /// A short name for messages.
     fn name(&self) -> &'static str;
@@ -191,6 +207,15 @@ impl ReferenceProblem<2> for ForcedLinear {
 }
 
 /// What one run of a solver on a reference problem gives.
+///
+/// ```
+/// use adaptid_core::testing::{run_problem, ExponentialDecay};
+/// use adaptid_core::{End, FixedStep, Rk4};
+/// let run = run_problem(FixedStep(Rk4), &ExponentialDecay::default(), 0.01, &[1.0, 2.0])?;
+/// assert_eq!((run.end, run.statistics.steps), (End::Reached, 400));
+/// assert_eq!(run.outputs.iter().map(|o| o.0).collect::<Vec<_>>(), vec![1.0, 2.0]);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProblemRun<const D: usize> {
     /// How the run ended.
@@ -269,6 +294,15 @@ pub fn run_problem<S: Solver<f64>, Pb: ReferenceProblem<D>, const D: usize>(
 
 /// The empirical order of convergence of a fixed-step solver on `problem`:
 /// the least-squares slope of ln(final error) against ln(step) over `steps`.
+///
+/// ```
+/// use adaptid_core::testing::{empirical_order, HarmonicOscillator};
+/// use adaptid_core::{Error, FixedStep, Rk4};
+/// let order = empirical_order(FixedStep(Rk4), &HarmonicOscillator::default(), &[0.1, 0.05, 0.025])?;
+/// assert!((order - 4.0).abs() < 0.2);
+/// assert!(matches!(empirical_order(FixedStep(Rk4), &HarmonicOscillator::default(), &[0.1]), Err(Error::DimensionMismatch { .. })));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 ///
 /// # Errors
 /// As for [`Solver::solve`], and [`Error::DimensionMismatch`] for fewer than

@@ -228,6 +228,13 @@ impl IdealPlant {
     }
 
     /// The rate profile.
+    ///
+    /// ```
+    /// use adaptid_mems::{IdealPlant, Nondimensional, RateProfile};
+    /// let plant = IdealPlant::new(Nondimensional::paper(), RateProfile::Constant(0.1))?;
+    /// assert_eq!(plant.rate(), &RateProfile::Constant(0.1));
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn rate(&self) -> &RateProfile {
         &self.rate
     }
@@ -285,6 +292,13 @@ impl DefectPlant {
     }
 
     /// The physical parameters.
+    ///
+    /// ```
+    /// use adaptid_mems::{DefectPlant, Physical, RateProfile};
+    /// let plant = DefectPlant::new(Physical::paper(), RateProfile::Constant(100.0))?;
+    /// assert_eq!(plant.physical(), &Physical::paper());
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn physical(&self) -> &Physical {
         &self.physical
     }
@@ -418,6 +432,13 @@ impl FullPlant {
     }
 
     /// The physical parameters.
+    ///
+    /// ```
+    /// use adaptid_mems::{FullPlant, Physical, RateProfile};
+    /// let plant = FullPlant::new(Physical::paper(), RateProfile::Constant(100.0))?;
+    /// assert_eq!(plant.physical().k_yy, 95.92);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn physical(&self) -> &Physical {
         &self.physical
     }
@@ -506,6 +527,14 @@ impl<Pl: Plant<f64, 4, 2>> Nondimensionalised<Pl> {
     }
 
     /// The SI plant inside.
+    ///
+    /// ```
+    /// use adaptid_mems::{DefectPlant, Nondimensionalised, Physical, RateProfile, Scales};
+    /// let g = Physical::paper();
+    /// let plant = Nondimensionalised::new(DefectPlant::new(g, RateProfile::Constant(g.omega_z))?, g.mass, Scales::paper())?;
+    /// assert_eq!(plant.inner().physical().omega_z, 100.0);
+    /// # Ok::<(), adaptid_mems::PhysicalError>(())
+    /// ```
     pub fn inner(&self) -> &Pl {
         &self.plant
     }

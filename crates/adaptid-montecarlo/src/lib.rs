@@ -175,17 +175,34 @@ impl MonteCarlo {
     }
 
     /// When to draw a progress bar.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::{MonteCarlo, Progress};
+    /// // No bar, e.g. inside a test or a larger progress display.
+    /// let values = MonteCarlo::new(100, 0).progress(Progress::Hidden).run(|i, _| i);
+    /// assert_eq!(values.len(), 100);
+    /// ```
     pub fn progress(mut self, progress: Progress) -> Self {
         self.progress = progress;
         self
     }
 
     /// The number of runs.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::MonteCarlo;
+    /// assert_eq!(MonteCarlo::new(12, 0).runs(), 12);
+    /// ```
     pub fn runs(&self) -> usize {
         self.runs
     }
 
     /// The master seed.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::MonteCarlo;
+    /// assert_eq!(MonteCarlo::new(12, 99).seed(), 99);
+    /// ```
     pub fn seed(&self) -> u64 {
         self.seed
     }
