@@ -20,6 +20,14 @@ use crate::Scalar;
 /// ```
 pub trait Excitation<T: Scalar, const M: usize> {
     /// u at time `t`.
+    ///
+    /// ```
+    /// use adaptid_core::Excitation;
+    /// use nalgebra::Vector1;
+    /// // A closure is an excitation: a feedback-free test input u(t) = sign(sin t).
+    /// let u = |t: f64| Vector1::new(t.sin().signum());
+    /// assert_eq!(u.input(1.0), Vector1::new(1.0));
+    /// ```
     fn input(&self, t: T) -> SVector<T, M>;
 }
 
@@ -38,6 +46,16 @@ impl<T: Scalar, F: Fn(T) -> SVector<T, M>, const M: usize> Excitation<T, M> for 
 /// ```
 pub trait Signal<T: Scalar> {
     /// s at time `t`.
+    ///
+    /// ```
+    /// use adaptid_core::Signal;
+    /// /// A ramp that saturates at 1.
+    /// struct Ramp;
+    /// impl Signal<f64> for Ramp {
+    ///     fn value(&self, t: f64) -> f64 { t.clamp(0.0, 1.0) }
+    /// }
+    /// assert_eq!((Ramp.value(0.5), Ramp.value(3.0)), (0.5, 1.0));
+    /// ```
     fn value(&self, t: T) -> T;
 }
 

@@ -22,10 +22,28 @@ use crate::{Error, OdeState, Scalar};
 /// ```
 pub trait Integrator<T: Scalar> {
     /// The order of the global error, O(hᵒʳᵈᵉʳ).
+    ///
+    /// ```
+    /// use adaptid_core::{Euler, Heun, Integrator, Rk4};
+    /// assert_eq!((Integrator::<f64>::order(&Euler), Integrator::<f64>::order(&Heun), Integrator::<f64>::order(&Rk4)), (1, 2, 4));
+    /// ```
     fn order(&self) -> u32;
     /// Right-hand-side evaluations per step.
+    ///
+    /// ```
+    /// use adaptid_core::{Euler, Heun, Integrator};
+    /// assert_eq!((Integrator::<f64>::stages(&Euler), Integrator::<f64>::stages(&Heun)), (1, 2));
+    /// ```
     fn stages(&self) -> usize;
     /// One step of size `h` from `(t, y)`; returns the new state.
+    ///
+    /// ```
+    /// use adaptid_core::{Heun, Integrator};
+    /// use nalgebra::Vector1;
+    /// // ẏ = t: Heun (the trapezoidal rule here) is exact on a linear integrand.
+    /// let y = Heun.step(&mut |t: f64, _y: &Vector1<f64>| Vector1::new(t), 0.0, &Vector1::new(0.0), 2.0);
+    /// assert_eq!(y[0], 2.0);
+    /// ```
     fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
     where
         S: OdeState<Scalar = T>,
@@ -336,16 +354,65 @@ pub struct AcceptedStep<'a, T, S> {
 pub trait Control<T: Scalar, S> {
     /// The first time strictly after `after` at which the state is wanted, if any.
     /// Asked at the start and after each output; times beyond the final time are ignored.
+    ///
+    /// ```
+    /// use adaptid_core::{Control, FixedStep, Rk4, Solver};
+    /// use nalgebra::Vector1;
+    /// /// Wants the state every 0.25.
+    /// struct Every(Vec<f64>);
+    /// impl Control<f64, Vector1<f64>> for Every {
+    ///     fn next_output(&mut self, after: f64) -> Option<f64> { Some((after / 0.25).floor() * 0.25 + 0.25) }
+    ///     fn output(&mut self, t: f64, _y: &Vector1<f64>) { self.0.push(t); }
+    /// }
+    /// let mut every = Every(Vec::new());
+    /// FixedStep(Rk4).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.1, &mut every)?;
+    /// assert_eq!(every.0, vec![0.25, 0.5, 0.75, 1.0]);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn next_output(&mut self, after: T) -> Option<T> {
         let _ = after;
         None
     }
     /// The state at a time returned by [`next_output`](Self::next_output), exactly.
+    ///
+    /// ```
+    /// use adaptid_core::{Control, Dopri5, Solver};
+    /// use nalgebra::Vector1;
+    /// /// Records y(1) exactly through the adaptive method's dense output.
+    /// struct AtOne(Option<f64>);
+    /// impl Control<f64, Vector1<f64>> for AtOne {
+    ///     fn next_output(&mut self, after: f64) -> Option<f64> { (after < 1.0).then_some(1.0) }
+    ///     fn output(&mut self, _t: f64, y: &Vector1<f64>) { self.0 = Some(y[0]); }
+    /// }
+    /// let mut at_one = AtOne(None);
+    /// Dopri5::new(1e-10, 1e-12).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 3.0, 0.0, &mut at_one)?;
+    /// assert!((at_one.0.unwrap() - (-1.0_f64).exp()).abs() < 1e-8);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn output(&mut self, t: T, y: &S) {
         let _ = (t, y);
     }
     /// Called after every accepted step, after the outputs it covers;
     /// `Break` stops the integration there.
+    ///
+    /// ```
+    /// use adaptid_core::{AcceptedStep, Control, End, FixedStep, Rk4, Solver};
+    /// use core::ops::ControlFlow;
+    /// use nalgebra::Vector1;
+    /// /// Counts steps and stops after three.
+    /// struct Three(usize);
+    /// impl Control<f64, Vector1<f64>> for Three {
+    ///     fn accepted(&mut self, step: &AcceptedStep<'_, f64, Vector1<f64>>) -> ControlFlow<()> {
+    ///         self.0 = step.index;
+    ///         if step.index == 3 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+    ///     }
+    /// }
+    /// let mut three = Three(0);
+    /// let sol = FixedStep(Rk4).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.1, &mut three)?;
+    /// assert_eq!((sol.end, three.0), (End::Stopped, 3));
+    /// assert!((sol.t - 0.3).abs() < 1e-15);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn accepted(&mut self, step: &AcceptedStep<'_, T, S>) -> ControlFlow<()> {
         let _ = step;
         ControlFlow::Continue(())
@@ -375,6 +442,12 @@ impl<T: Scalar, S> Control<T, S> for () {}
 /// ```
 pub trait Solver<T: Scalar> {
     /// Whether the method chooses its own steps by error control.
+    ///
+    /// ```
+    /// use adaptid_core::{Dopri5, FixedStep, Rk4, Solver};
+    /// assert!(!Solver::<f64>::is_adaptive(&FixedStep(Rk4)));
+    /// assert!(Solver::<f64>::is_adaptive(&Dopri5::<f64>::default()));
+    /// ```
     fn is_adaptive(&self) -> bool;
 
     /// Integrates from `(t0, y0)` to `t_end`. `step` is the step of a
@@ -382,6 +455,14 @@ pub trait Solver<T: Scalar> {
     ///
     /// A step that fails is not an `Err`: the [`Solution`] then ends in
     /// [`End::Failed`] and holds the last good state.
+    ///
+    /// ```
+    /// use adaptid_core::{Error, FixedStep, Rk4, Solver};
+    /// use nalgebra::Vector1;
+    /// let f = &mut |_t, y: &Vector1<f64>| -y;
+    /// assert!(matches!(FixedStep(Rk4).solve(f, 0.0, &Vector1::new(1.0), 1.0, 0.0, &mut ()), Err(Error::NotPositive { .. })));
+    /// assert!(matches!(FixedStep(Rk4).solve(f, 0.0, &Vector1::new(f64::NAN), 1.0, 0.1, &mut ()), Err(Error::NonFinite { .. })));
+    /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a non-positive `step` (fixed-step) or

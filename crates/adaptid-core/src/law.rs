@@ -77,16 +77,49 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     type State: OdeState<Scalar = T>;
 
     /// The internal state at t = 0.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptiveLaw, LeastSquares};
+    /// use nalgebra::Matrix2;
+    /// let ls = LeastSquares::new(5.0 * Matrix2::identity(), 1.0, 0.1)?;
+    /// let s = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// assert_eq!(s.gamma, 5.0 * Matrix2::identity()); // Γ(0) = Γ₀, filters at zero
+    /// assert_eq!(s.filter.xi, nalgebra::Vector2::zeros());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn initial_state(&self) -> Self::State;
 
     /// n_s²(x, u) ≥ 0, the extra observer damping n_s² ε the law needs in the
     /// identifier (theory §2); zero for unnormalised laws.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, AdaptiveLaw, Lyapunov};
+    /// use nalgebra::{Vector1, Vector2};
+    /// // Unnormalised: no extra damping, whatever the signals.
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?);
+    /// assert_eq!(AdaptiveLaw::<f64, 2, 1, 4>::normalisation(&law, &Vector2::new(1e6, 0.0), &Vector1::new(0.0)), 0.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     #[inline]
     fn normalisation(&self, _x: &SVector<T, N>, _u: &SVector<T, M>) -> T {
         T::zero()
     }
 
     /// θ̂̇ and the derivative of the internal state.
+    ///
+    /// ```
+    /// use adaptid_core::{law::Signals, AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(2.0)?);
+    /// let (x, u, eps) = (Vector2::new(1.0, 0.0), Vector1::new(0.0), Vector2::new(0.0, 1.0));
+    /// let (p, theta_hat) = (Matrix2::identity(), Vector4::zeros());
+    /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &theta_hat, parameterisation: &par };
+    /// let (rate, _) = law.rates(&s, &AdaptiveLaw::<f64, 2, 1, 4>::initial_state(&law));
+    /// // ΓΦᵀPε = 2·vec(εxᵀ): only Â[1][0] moves
+    /// assert_eq!(rate, Vector4::new(0.0, 0.0, 2.0, 0.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn rates<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
@@ -94,6 +127,16 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     ) -> (SVector<T, P>, Self::State);
 
     /// The Lyapunov function V(ε, θ̃) of the law, if it has one.
+    ///
+    /// ```
+    /// use adaptid_core::{state::NoState, AdaptationGain, AdaptiveLaw, Lyapunov};
+    /// use nalgebra::{Matrix2, Vector2, Vector4};
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?);
+    /// // V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ = 1 + 4/2
+    /// let v = AdaptiveLaw::<f64, 2, 1, 4>::lyapunov(&law, &Matrix2::identity(), &Vector2::new(1.0, 0.0), &Vector4::new(2.0, 0.0, 0.0, 0.0), &NoState::default());
+    /// assert_eq!(v, Some(3.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     #[inline]
     fn lyapunov(
         &self,
@@ -163,10 +206,33 @@ pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P
     AdaptiveLaw<T, N, M, P>
 {
     /// Whether the proof gives V̇ = certified rate (true) or only V̇ ≤ it.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, Lyapunov, LyapunovCertificate};
+    /// // The Lyapunov law's V̇ = −εᵀQε is an identity, not a bound.
+    /// assert!(<Lyapunov<f64, 4> as LyapunovCertificate<f64, 2, 1, 4>>::EXACT);
+    /// ```
     const EXACT: bool = true;
 
     /// dV/dt at `at` along the given rates ε̇, θ̂̇ (θ constant, so θ̃̇ = θ̂̇) and
     /// internal-state rate.
+    ///
+    /// ```
+    /// use adaptid_core::{law::CertificatePoint, state::NoState, AdaptationGain, FullMatrix, Lyapunov, LyapunovCertificate, Parameterisation};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?);
+    /// let (a_m, p) = (-Matrix2::identity(), Matrix2::identity() / 2.0); // Q = I
+    /// let (x, u, eps, tt) = (Vector2::new(1.0, 2.0), Vector1::new(0.0), Vector2::new(0.3, -0.1), Vector4::new(0.1, 0.0, -0.2, 0.4));
+    /// // The rates the identifier integrates: ε̇ = A_mε − Φθ̃, θ̂̇ = ΓΦᵀPε.
+    /// let eps_dot = a_m * eps - par.apply(&x, &u, &tt);
+    /// let theta_dot = par.apply_transpose(&x, &u, &(p * eps));
+    /// let q = Matrix2::identity();
+    /// let at = CertificatePoint { p: &p, q: &q, x: &x, u: &u, eps: &eps, theta_tilde: &tt, state: &NoState::default(), parameterisation: &par };
+    /// let v_dot = law.lyapunov_rate(&at, &eps_dot, &theta_dot, &NoState::default());
+    /// assert!((v_dot - law.certified_rate(&at)).abs() < 1e-15); // V̇ = −εᵀQε
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
@@ -176,6 +242,19 @@ pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P
     ) -> T;
 
     /// The rate (or bound on it) the proof gives.
+    ///
+    /// ```
+    /// use adaptid_core::{law::CertificatePoint, state::NoState, AdaptationGain, FullMatrix, LyapunovCertificate, NormalisedLyapunov};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 0.5)?;
+    /// let (p, q) = (Matrix2::identity(), 2.0 * Matrix2::identity());
+    /// let (x, u, eps) = (Vector2::new(2.0, 0.0), Vector1::new(0.0), Vector2::new(1.0, 0.0));
+    /// let at = CertificatePoint { p: &p, q: &q, x: &x, u: &u, eps: &eps, theta_tilde: &Vector4::zeros(), state: &NoState::default(), parameterisation: &par };
+    /// // −εᵀQε − 2n_s²εᵀPε with n_s² = 0.5·4 = 2
+    /// assert_eq!(law.certified_rate(&at), -2.0 - 4.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,

@@ -30,21 +30,67 @@ use crate::{Error, Scalar};
 /// ```
 pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: usize> {
     /// f₀(x, u) = A₀x + B₀u, the part of the dynamics that is known.
+    ///
+    /// ```
+    /// use adaptid_core::{FullMatrix, Parameterisation};
+    /// use nalgebra::{Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 2.0))?;
+    /// // f₀ = Bu for the full matrix: B is known.
+    /// assert_eq!(par.known(&Vector2::new(1.0, 1.0), &Vector1::new(3.0)), Vector2::new(0.0, 6.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn known(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N>;
 
     /// The regressor Φ(x, u) ∈ ℝᴺˣᴾ.
+    ///
+    /// ```
+    /// use adaptid_core::{FullMatrix, Parameterisation};
+    /// use nalgebra::{Matrix2x1, Matrix2x4, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// // Φ = I ⊗ xᵀ: each row of A multiplies x.
+    /// let phi = par.regressor(&Vector2::new(1.0, 2.0), &Vector1::new(0.0));
+    /// assert_eq!(phi, Matrix2x4::new(1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0, 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn regressor(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SMatrix<T, N, P>;
 
     /// A(θ) and B(θ).
+    ///
+    /// ```
+    /// use adaptid_core::{param::Entry, Masked, Parameterisation};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1};
+    /// let a0 = Matrix2::new(0.0, 1.0, -4.0, 0.0);
+    /// let par = Masked::<f64, 2, 1, 1>::new(a0, Matrix2x1::new(0.0, 1.0), [Entry::A(1, 1)])?;
+    /// let (a, b) = par.matrices(&Vector1::new(-0.4));
+    /// assert_eq!((a, b), (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>);
 
     /// Φ(x, u) θ.
+    ///
+    /// ```
+    /// use adaptid_core::{FullAB, Parameterisation};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.1), Matrix2x1::new(0.0, 2.0));
+    /// let par = FullAB::<f64, 2, 1, 6>::new();
+    /// let (x, u) = (Vector2::new(1.0, -1.0), Vector1::new(0.5));
+    /// assert_eq!(par.apply(&x, &u, &FullAB::<f64, 2, 1, 6>::encode(&a, &b)), a * x + b * u);
+    /// ```
     #[inline]
     fn apply(&self, x: &SVector<T, N>, u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
         self.regressor(x, u) * theta
     }
 
     /// Φ(x, u)ᵀ v.
+    ///
+    /// ```
+    /// use adaptid_core::{FullAB, Parameterisation};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let par = FullAB::<f64, 2, 1, 6>::new();
+    /// let (x, u, v) = (Vector2::new(1.0, 2.0), Vector1::new(3.0), Vector2::new(0.5, -1.0));
+    /// assert_eq!(par.apply_transpose(&x, &u, &v), par.regressor(&x, &u).transpose() * v);
+    /// ```
     #[inline]
     fn apply_transpose(
         &self,

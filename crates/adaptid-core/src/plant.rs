@@ -20,6 +20,20 @@ use crate::{Error, Scalar};
 /// ```
 pub trait Plant<T: Scalar, const N: usize, const M: usize> {
     /// ẋ at time `t`, state `x` and input `u`.
+    ///
+    /// ```
+    /// use adaptid_core::Plant;
+    /// use nalgebra::{Vector1, Vector2};
+    /// /// A pendulum, which is not linear: fine for simulation, the identifier never calls it.
+    /// struct Pendulum { g_over_l: f64 }
+    /// impl Plant<f64, 2, 1> for Pendulum {
+    ///     fn derivative(&self, _t: f64, x: &Vector2<f64>, u: &Vector1<f64>) -> Vector2<f64> {
+    ///         Vector2::new(x[1], -self.g_over_l * x[0].sin() + u[0])
+    ///     }
+    /// }
+    /// let xdot = Pendulum { g_over_l: 9.81 }.derivative(0.0, &Vector2::new(0.0, 1.0), &Vector1::new(0.0));
+    /// assert_eq!(xdot, Vector2::new(1.0, 0.0));
+    /// ```
     fn derivative(&self, t: T, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N>;
 }
 

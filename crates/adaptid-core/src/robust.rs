@@ -38,10 +38,33 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
     AdaptiveLaw<T, N, M, P>
 {
     /// Γ v with the law's current gain (for least squares, the covariance in `state`).
+    ///
+    /// ```
+    /// use adaptid_core::robust::GradientForm;
+    /// use adaptid_core::{AdaptiveLaw, LeastSquares};
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let ls = LeastSquares::new(Matrix2::new(2.0, 0.0, 0.0, 3.0), 1.0, 0.1)?;
+    /// let state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// // For least squares the gain is the current covariance Γ.
+    /// assert_eq!(GradientForm::<f64, 2, 1, 2>::apply_gain(&ls, &state, &Vector2::new(1.0, 1.0)), Vector2::new(2.0, 3.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P>;
 
     /// The scalar error e-modification and the dead zone act on: |ε| for the
     /// series-parallel laws, |e|/m for the laws on the filtered model.
+    ///
+    /// ```
+    /// use adaptid_core::robust::GradientForm;
+    /// use adaptid_core::{law::Signals, state::NoState, AdaptationGain, FullMatrix, Lyapunov};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?);
+    /// let (x, u, eps, p, th) = (Vector2::zeros(), Vector1::zeros(), Vector2::new(3.0, 4.0), Matrix2::identity(), Vector4::zeros());
+    /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &th, parameterisation: &par };
+    /// assert_eq!(law.error_measure(&s, &NoState::default()), 5.0); // |ε|
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
@@ -70,6 +93,17 @@ pub trait DiscreteCorrection<T: Scalar, const N: usize, const M: usize, const P:
     AdaptiveLaw<T, N, M, P>
 {
     /// Applies the correction; returns whether anything changed.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{BoxProjection, DiscreteCorrection, Modified};
+    /// use adaptid_core::{state::NoState, AdaptationGain, Lyapunov};
+    /// use nalgebra::Vector2;
+    /// let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(1.0)?), BoxProjection::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 1.0))?);
+    /// let mut theta = Vector2::new(1.2, 0.5); // drifted out of the box during a step
+    /// assert!(DiscreteCorrection::<f64, 1, 1, 2>::correct(&law, &mut theta, &mut NoState::default()));
+    /// assert_eq!(theta, Vector2::new(1.0, 0.5));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn correct(&self, theta_hat: &mut SVector<T, P>, state: &mut Self::State) -> bool;
 }
 
@@ -249,6 +283,16 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> DiscreteCorrecti
 pub trait Modification<T: Scalar, const P: usize> {
     /// The modified θ̂̇ from the base rate Γg, θ̂, the base law's error measure
     /// and v ↦ Γv.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{EModification, Modification};
+    /// use nalgebra::Vector2;
+    /// let e = EModification::new(0.5)?;
+    /// // Γ(g − ν|e|θ̂) with Γ = I, |e| = 2
+    /// let rate = e.modify(Vector2::new(1.0, 1.0), &Vector2::new(1.0, 0.0), 2.0, |v: &Vector2<f64>| *v);
+    /// assert_eq!(rate, Vector2::new(0.0, 1.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
         &self,
         rate: SVector<T, P>,
@@ -259,6 +303,17 @@ pub trait Modification<T: Scalar, const P: usize> {
 
     /// Moves θ̂ back into the modification's set, if it has one (a discrete
     /// correction of the integrator's drift); returns whether θ̂ changed.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{BallProjection, FixedSigma, Modification};
+    /// use nalgebra::Vector2;
+    /// let ball = BallProjection::new(Vector2::zeros(), 1.0)?;
+    /// let mut theta = Vector2::new(2.0, 0.0);
+    /// assert!(ball.clamp(&mut theta) && (theta - Vector2::new(1.0, 0.0)).norm() < 1e-15);
+    /// // σ-modification has no set to clamp to.
+    /// assert!(!Modification::<f64, 2>::clamp(&FixedSigma::new(0.1)?, &mut theta));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn clamp(&self, _theta_hat: &mut SVector<T, P>) -> bool {
         false
     }

@@ -588,10 +588,24 @@ impl<T: Scalar, S: Signal<T>> Signal<T> for Scaled<T, S> {
 /// ```
 pub trait SignalExt<T: Scalar>: Signal<T> + Sized {
     /// `self + other`.
+    ///
+    /// ```
+    /// use adaptid_core::{Signal, SignalExt, Sinusoid, Step};
+    /// // A sinusoid on top of a bias that switches on at t = 1.
+    /// let u = Sinusoid::new(1.0, 2.0).plus(Step { time: 1.0, before: 0.0, after: 0.5 });
+    /// assert_eq!(u.value(0.0), 0.0);
+    /// assert!((u.value(2.0) - (0.5 + (4.0_f64).sin())).abs() < 1e-15);
+    /// ```
     fn plus<B: Signal<T>>(self, other: B) -> Sum<Self, B> {
         Sum(self, other)
     }
     /// `gain · self`.
+    ///
+    /// ```
+    /// use adaptid_core::{Signal, SignalExt, Sinusoid};
+    /// let u = Sinusoid::new(1.0, 1.0).scaled(400.0);
+    /// assert_eq!(u.value(std::f64::consts::FRAC_PI_2), 400.0);
+    /// ```
     fn scaled(self, gain: T) -> Scaled<T, Self> {
         Scaled { gain, signal: self }
     }
@@ -638,8 +652,23 @@ impl<T: Scalar, S: Signal<T> + ?Sized> Signal<T> for Box<S> {
 pub trait Spectrum<T: Scalar> {
     /// Calls `line(ω, a)` with the angular frequency (≥ 0; 0 is a constant)
     /// and amplitude (≥ 0) of each spectral line.
+    ///
+    /// ```
+    /// use adaptid_core::{Spectrum, Sinusoid, SumOfSinusoids};
+    /// let u = SumOfSinusoids([Sinusoid::new(1.0, 2.0), Sinusoid::new(3.0, 10.0)]);
+    /// let mut freqs = Vec::new();
+    /// u.lines(&mut |w, _a| freqs.push(w));
+    /// assert_eq!(freqs, vec![2.0, 10.0]);
+    /// ```
     fn lines(&self, line: &mut dyn FnMut(T, T));
     /// The band (ω_lo, ω_hi) over which the signal has a continuous spectrum, if any.
+    ///
+    /// ```
+    /// use adaptid_core::{Chirp, Sinusoid, Spectrum};
+    /// assert_eq!(Sinusoid::new(1.0, 2.0).band(), None); // a line, not a band
+    /// assert_eq!(Chirp::linear(1.0, 1.0, 5.0, 10.0)?.band(), Some((1.0, 5.0)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn band(&self) -> Option<(T, T)> {
         None
     }

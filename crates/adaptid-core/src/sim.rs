@@ -170,10 +170,39 @@ impl<'a, T: Scalar, const N: usize, const M: usize, const P: usize> LazyRecord<'
 /// ```
 pub trait Observer<T: Scalar, const N: usize, const M: usize, const P: usize> {
     /// Called with the record of an event this observer fires on.
+    ///
+    /// ```
+    /// use adaptid_core::{Observer, Record};
+    /// /// Keeps the largest |ε| seen.
+    /// #[derive(Default)]
+    /// struct PeakError(f64);
+    /// impl Observer<f64, 2, 1, 4> for PeakError {
+    ///     fn observe(&mut self, r: &Record<f64, 2, 1, 4>) { self.0 = self.0.max(r.eps().amax()); }
+    /// }
+    /// let mut peak = PeakError::default();
+    /// let r = Record { t: 0.0, x: nalgebra::Vector2::new(0.5, -2.0), x_hat: nalgebra::Vector2::zeros(),
+    ///                  u: nalgebra::Vector1::zeros(), theta_hat: nalgebra::Vector4::zeros(), lyapunov: None };
+    /// peak.observe(&r);
+    /// assert_eq!(peak.0, 2.0);
+    /// ```
     fn observe(&mut self, record: &Record<T, N, M, P>);
 
     /// Called by the simulator at every event; the default passes the records
     /// of [`Event::Record`] to [`observe`](Self::observe).
+    ///
+    /// ```
+    /// use adaptid_core::sim::{Event, LazyRecord};
+    /// use adaptid_core::{Observer, Record};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let make = || Record { t: 0.1, x: Vector2::<f64>::zeros(), x_hat: Vector2::zeros(), u: Vector1::zeros(),
+    ///                        theta_hat: Vector2::zeros(), lyapunov: None };
+    /// let mut seen = Vec::new();
+    /// let mut obs = |r: &Record<f64, 2, 1, 2>| seen.push(r.t);
+    /// // The default passes records on, and ignores step events.
+    /// obs.notify(Event::Step { index: 1 }, &mut LazyRecord::new(0.1, &make));
+    /// obs.notify(Event::Record, &mut LazyRecord::new(0.1, &make));
+    /// assert_eq!(seen, vec![0.1]);
+    /// ```
     fn notify(&mut self, event: Event, record: &mut LazyRecord<'_, T, N, M, P>) {
         if event == Event::Record {
             self.observe(record.get());
@@ -183,6 +212,26 @@ pub trait Observer<T: Scalar, const N: usize, const M: usize, const P: usize> {
     /// The first time strictly after `after` at which this observer wants a
     /// record ([`Event::Time`]); none by default. The simulator lands a
     /// fixed step there, or uses the adaptive method's dense output.
+    ///
+    /// ```
+    /// use adaptid_core::*;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// /// Wants the state at t = π exactly.
+    /// struct AtPi(Option<f64>);
+    /// impl Observer<f64, 2, 1, 4> for AtPi {
+    ///     fn observe(&mut self, _: &Record<f64, 2, 1, 4>) {}
+    ///     fn notify(&mut self, event: sim::Event, r: &mut sim::LazyRecord<'_, f64, 2, 1, 4>) {
+    ///         if event == sim::Event::Time { self.0 = Some(r.time()); }
+    ///     }
+    ///     fn next_time(&self, after: f64) -> Option<f64> { (after < std::f64::consts::PI).then_some(std::f64::consts::PI) }
+    /// }
+    /// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// let mut at_pi = AtPi(None);
+    /// Simulation::new(LinearPlant::new(a, b)?, PerChannel([Sinusoid::new(1.0, 1.0)]), id).dt(0.1).t_end(5.0).run_observed(&mut at_pi)?;
+    /// assert_eq!(at_pi.0, Some(std::f64::consts::PI));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn next_time(&self, after: T) -> Option<T> {
         let _ = after;
         None

@@ -24,8 +24,22 @@ pub trait OdeState: Clone + core::fmt::Debug {
     /// The scalar the state is made of.
     type Scalar: Scalar;
     /// `self ← self + a·x`.
+    ///
+    /// ```
+    /// use adaptid_core::OdeState;
+    /// use nalgebra::Vector3;
+    /// let mut y = Vector3::new(1.0, 1.0, 1.0);
+    /// OdeState::axpy(&mut y, -0.5, &Vector3::new(2.0, 0.0, 4.0));
+    /// assert_eq!(y, Vector3::new(0.0, 1.0, -1.0));
+    /// ```
     fn axpy(&mut self, a: Self::Scalar, x: &Self);
     /// Whether every component is finite (neither NaN nor infinite).
+    ///
+    /// ```
+    /// use adaptid_core::OdeState;
+    /// use nalgebra::Vector2;
+    /// assert!(!(Vector2::new(1.0, 0.0), Vector2::new(f64::NAN, 0.0)).all_finite());
+    /// ```
     fn all_finite(&self) -> bool;
 
     /// `a·self` as a new state, built from [`axpy`](Self::axpy) alone

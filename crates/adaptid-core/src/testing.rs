@@ -34,12 +34,37 @@ use crate::{Control, End, Error, Solver, Statistics};
 /// ```
 pub trait ReferenceProblem<const D: usize> {
     /// A short name for messages.
+    ///
+    /// ```
+    /// use adaptid_core::testing::{ExponentialDecay, ReferenceProblem};
+    /// assert_eq!(ExponentialDecay::default().name(), "exponential decay");
+    /// ```
     fn name(&self) -> &'static str;
     /// The right-hand side f(t, y).
+    ///
+    /// ```
+    /// use adaptid_core::testing::{HarmonicOscillator, ReferenceProblem};
+    /// let p = HarmonicOscillator::default();
+    /// // The exact solution satisfies y' = f(t, y): check by a central difference.
+    /// let (t, h) = (0.7, 1e-5);
+    /// let fd = (p.exact(t + h) - p.exact(t - h)) / (2.0 * h);
+    /// assert!((fd - p.rhs(t, &p.exact(t))).amax() < 1e-8);
+    /// ```
     fn rhs(&self, t: f64, y: &SVector<f64, D>) -> SVector<f64, D>;
     /// The exact solution y(t); y(0) is the initial state.
+    ///
+    /// ```
+    /// use adaptid_core::testing::{ExponentialDecay, ReferenceProblem};
+    /// let p = ExponentialDecay { rate: 1.0, y0: 2.0, t_end: 1.0 };
+    /// assert!((p.exact(1.0)[0] - 2.0 * (-1.0_f64).exp()).abs() < 1e-15);
+    /// ```
     fn exact(&self, t: f64) -> SVector<f64, D>;
     /// The final time.
+    ///
+    /// ```
+    /// use adaptid_core::testing::{ExponentialDecay, ReferenceProblem};
+    /// assert_eq!(ExponentialDecay::default().t_end(), 4.0);
+    /// ```
     fn t_end(&self) -> f64;
 }
 
