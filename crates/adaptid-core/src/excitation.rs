@@ -24,6 +24,14 @@ use crate::Scalar;
 /// ```
 pub trait Excitation<T: Scalar, const M: usize> {
     /// u at time `t`.
+    ///
+    /// ```
+    /// use adaptid_core::Excitation;
+    /// use nalgebra::Vector1;
+    /// // A closure is an excitation: a feedback-free test input u(t) = sign(sin t).
+    /// let u = |t: f64| Vector1::new(t.sin().signum());
+    /// assert_eq!(u.input(1.0), Vector1::new(1.0));
+    /// ```
     fn input(&self, t: T) -> SVector<T, M>;
 }
 
@@ -42,6 +50,16 @@ impl<T: Scalar, F: Fn(T) -> SVector<T, M>, const M: usize> Excitation<T, M> for 
 /// ```
 pub trait Signal<T: Scalar> {
     /// s at time `t`.
+    ///
+    /// ```
+    /// use adaptid_core::Signal;
+    /// /// A ramp that saturates at 1.
+    /// struct Ramp;
+    /// impl Signal<f64> for Ramp {
+    ///     fn value(&self, t: f64) -> f64 { t.clamp(0.0, 1.0) }
+    /// }
+    /// assert_eq!((Ramp.value(0.5), Ramp.value(3.0)), (0.5, 1.0));
+    /// ```
     fn value(&self, t: T) -> T;
 }
 
@@ -66,6 +84,13 @@ pub struct Sinusoid<T> {
 
 impl<T: Scalar> Sinusoid<T> {
     /// a·sin(ω t) with zero phase.
+    ///
+    /// ```
+    /// use adaptid_core::{Signal, Sinusoid};
+    /// let s = Sinusoid::new(400.0, 2.0); // the paper's u_x = 400 sin 2t
+    /// let t = std::f64::consts::FRAC_PI_4; // 2t = π/2
+    /// assert!((s.value(t) - 400.0).abs() < 1e-12);
+    /// ```
     pub fn new(amplitude: T, frequency: T) -> Self {
         Self {
             amplitude,
@@ -75,6 +100,12 @@ impl<T: Scalar> Sinusoid<T> {
     }
 
     /// The same sinusoid with phase φ.
+    ///
+    /// ```
+    /// use adaptid_core::{Signal, Sinusoid};
+    /// let s = Sinusoid::new(1.0, 1.0).with_phase(std::f64::consts::PI);
+    /// assert!((s.value(0.5) + 0.5_f64.sin()).abs() < 1e-15); // sin(t + π) = −sin t
+    /// ```
     pub fn with_phase(self, phase: T) -> Self {
         Self { phase, ..self }
     }

@@ -20,6 +20,20 @@ use crate::{Error, Scalar};
 /// ```
 pub trait Plant<T: Scalar, const N: usize, const M: usize> {
     /// ẋ at time `t`, state `x` and input `u`.
+    ///
+    /// ```
+    /// use adaptid_core::Plant;
+    /// use nalgebra::{Vector1, Vector2};
+    /// /// A pendulum, which is not linear: fine for simulation, the identifier never calls it.
+    /// struct Pendulum { g_over_l: f64 }
+    /// impl Plant<f64, 2, 1> for Pendulum {
+    ///     fn derivative(&self, _t: f64, x: &Vector2<f64>, u: &Vector1<f64>) -> Vector2<f64> {
+    ///         Vector2::new(x[1], -self.g_over_l * x[0].sin() + u[0])
+    ///     }
+    /// }
+    /// let xdot = Pendulum { g_over_l: 9.81 }.derivative(0.0, &Vector2::new(0.0, 1.0), &Vector1::new(0.0));
+    /// assert_eq!(xdot, Vector2::new(1.0, 0.0));
+    /// ```
     fn derivative(&self, t: T, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N>;
 }
 
@@ -53,6 +67,14 @@ pub struct LinearPlant<T: Scalar, const N: usize, const M: usize> {
 impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
     /// A plant from its system and input matrices.
     ///
+    /// ```
+    /// use adaptid_core::LinearPlant;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// // An unstable plant is allowed (identify it with the normalised law).
+    /// assert!(LinearPlant::new(Matrix2::new(1.0, 0.0, 0.0, 1.0), Matrix2x1::new(0.0, 1.0)).is_ok());
+    /// assert!(LinearPlant::new(Matrix2::new(f64::NAN, 0.0, 0.0, 1.0), Matrix2x1::new(0.0, 1.0)).is_err());
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NonFinite`] if an entry of `a` or `b` is NaN or infinite. The plant
     /// need not be stable: the normalised law is made for unstable plants.
@@ -63,11 +85,27 @@ impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
     }
 
     /// The system matrix A.
+    ///
+    /// ```
+    /// use adaptid_core::LinearPlant;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let plant = LinearPlant::new(Matrix2::new(0.0, 1.0, -4.0, -0.1), Matrix2x1::new(0.0, 1.0))?;
+    /// assert_eq!(plant.a()[(1, 0)], -4.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn a(&self) -> &SMatrix<T, N, N> {
         &self.a
     }
 
     /// The input matrix B.
+    ///
+    /// ```
+    /// use adaptid_core::LinearPlant;
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let plant = LinearPlant::new(Matrix2::new(0.0, 1.0, -4.0, -0.1), Matrix2x1::new(0.0, 1.0))?;
+    /// assert_eq!(plant.b(), &Matrix2x1::new(0.0, 1.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn b(&self) -> &SMatrix<T, N, M> {
         &self.b
     }

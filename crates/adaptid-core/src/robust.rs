@@ -38,10 +38,33 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
     AdaptiveLaw<T, N, M, P>
 {
     /// Γ v with the law's current gain (for least squares, the covariance in `state`).
+    ///
+    /// ```
+    /// use adaptid_core::robust::GradientForm;
+    /// use adaptid_core::{AdaptiveLaw, LeastSquares};
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let ls = LeastSquares::new(Matrix2::new(2.0, 0.0, 0.0, 3.0), 1.0, 0.1)?;
+    /// let state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// // For least squares the gain is the current covariance Γ.
+    /// assert_eq!(GradientForm::<f64, 2, 1, 2>::apply_gain(&ls, &state, &Vector2::new(1.0, 1.0)), Vector2::new(2.0, 3.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P>;
 
     /// The scalar error e-modification and the dead zone act on: |ε| for the
     /// series-parallel laws, |e|/m for the laws on the filtered model.
+    ///
+    /// ```
+    /// use adaptid_core::robust::GradientForm;
+    /// use adaptid_core::{law::Signals, state::NoState, AdaptationGain, FullMatrix, Lyapunov};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?);
+    /// let (x, u, eps, p, th) = (Vector2::zeros(), Vector1::zeros(), Vector2::new(3.0, 4.0), Matrix2::identity(), Vector4::zeros());
+    /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &th, parameterisation: &par };
+    /// assert_eq!(law.error_measure(&s, &NoState::default()), 5.0); // |ε|
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
@@ -70,6 +93,17 @@ pub trait DiscreteCorrection<T: Scalar, const N: usize, const M: usize, const P:
     AdaptiveLaw<T, N, M, P>
 {
     /// Applies the correction; returns whether anything changed.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{BoxProjection, DiscreteCorrection, Modified};
+    /// use adaptid_core::{state::NoState, AdaptationGain, Lyapunov};
+    /// use nalgebra::Vector2;
+    /// let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(1.0)?), BoxProjection::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 1.0))?);
+    /// let mut theta = Vector2::new(1.2, 0.5); // drifted out of the box during a step
+    /// assert!(DiscreteCorrection::<f64, 1, 1, 2>::correct(&law, &mut theta, &mut NoState::default()));
+    /// assert_eq!(theta, Vector2::new(1.0, 0.5));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn correct(&self, theta_hat: &mut SVector<T, P>, state: &mut Self::State) -> bool;
 }
 
@@ -249,6 +283,16 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> DiscreteCorrecti
 pub trait Modification<T: Scalar, const P: usize> {
     /// The modified θ̂̇ from the base rate Γg, θ̂, the base law's error measure
     /// and v ↦ Γv.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{EModification, Modification};
+    /// use nalgebra::Vector2;
+    /// let e = EModification::new(0.5)?;
+    /// // Γ(g − ν|e|θ̂) with Γ = I, |e| = 2
+    /// let rate = e.modify(Vector2::new(1.0, 1.0), &Vector2::new(1.0, 0.0), 2.0, |v: &Vector2<f64>| *v);
+    /// assert_eq!(rate, Vector2::new(0.0, 1.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
         &self,
         rate: SVector<T, P>,
@@ -259,6 +303,17 @@ pub trait Modification<T: Scalar, const P: usize> {
 
     /// Moves θ̂ back into the modification's set, if it has one (a discrete
     /// correction of the integrator's drift); returns whether θ̂ changed.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{BallProjection, FixedSigma, Modification};
+    /// use nalgebra::Vector2;
+    /// let ball = BallProjection::new(Vector2::zeros(), 1.0)?;
+    /// let mut theta = Vector2::new(2.0, 0.0);
+    /// assert!(ball.clamp(&mut theta) && (theta - Vector2::new(1.0, 0.0)).norm() < 1e-15);
+    /// // σ-modification has no set to clamp to.
+    /// assert!(!Modification::<f64, 2>::clamp(&FixedSigma::new(0.1)?, &mut theta));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     fn clamp(&self, _theta_hat: &mut SVector<T, P>) -> bool {
         false
     }
@@ -280,6 +335,14 @@ pub struct FixedSigma<T> {
 impl<T: Scalar> FixedSigma<T> {
     /// Leakage σ > 0.
     ///
+    /// ```
+    /// use adaptid_core::robust::{FixedSigma, Modified};
+    /// use adaptid_core::{AdaptationGain, Lyapunov};
+    /// let law = Modified::new(Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?), FixedSigma::new(1e-3)?);
+    /// assert_eq!(law.modification().sigma(), 1e-3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if σ is not finite and positive.
     pub fn new(sigma: T) -> Result<Self, Error> {
@@ -288,6 +351,12 @@ impl<T: Scalar> FixedSigma<T> {
     }
 
     /// σ.
+    ///
+    /// ```
+    /// use adaptid_core::FixedSigma;
+    /// assert_eq!(FixedSigma::new(0.05)?.sigma(), 0.05);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn sigma(&self) -> T {
         self.sigma
     }
@@ -329,6 +398,12 @@ impl<T: Scalar> SwitchingSigma<T> {
     /// σ₀ > 0, M₀ > 0, q₀ ≥ 1 (q₀ ≥ 1 makes σ_s continuously differentiable at
     /// M₀ when q₀ > 1, continuous for q₀ = 1).
     ///
+    /// ```
+    /// use adaptid_core::robust::SwitchingSigma;
+    /// assert!(SwitchingSigma::new(0.1, 5.0, 1.0).is_ok());
+    /// assert!(SwitchingSigma::new(0.1, 5.0, 0.5).is_err()); // q₀ < 1
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] for a σ₀, M₀ or q₀ that is not finite and
     /// positive, or q₀ < 1 (reported as q₀ − 1 ≤ 0).
@@ -346,6 +421,15 @@ impl<T: Scalar> SwitchingSigma<T> {
     }
 
     /// σ_s at |θ̂| = `norm`.
+    ///
+    /// ```
+    /// use adaptid_core::robust::SwitchingSigma;
+    /// let s = SwitchingSigma::new(0.1_f64, 5.0, 1.0)?;
+    /// assert_eq!(s.sigma_at(4.0), 0.0);              // |θ̂| ≤ M₀: no leakage
+    /// assert!((s.sigma_at(7.5) - 0.05).abs() < 1e-15); // σ₀(|θ̂|/M₀ − 1)
+    /// assert_eq!(s.sigma_at(20.0), 0.1);             // beyond 2M₀: σ₀
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn sigma_at(&self, norm: T) -> T {
         if norm <= self.m0 {
             T::zero()
@@ -394,6 +478,13 @@ pub struct EModification<T> {
 impl<T: Scalar> EModification<T> {
     /// ν > 0.
     ///
+    /// ```
+    /// use adaptid_core::robust::EModification;
+    /// assert_eq!(EModification::new(0.2)?.nu(), 0.2);
+    /// assert!(EModification::new(f64::NAN).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if ν is not finite and positive.
     pub fn new(nu: T) -> Result<Self, Error> {
@@ -402,6 +493,12 @@ impl<T: Scalar> EModification<T> {
     }
 
     /// ν.
+    ///
+    /// ```
+    /// use adaptid_core::EModification;
+    /// assert_eq!(EModification::new(0.3)?.nu(), 0.3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn nu(&self) -> T {
         self.nu
     }
@@ -441,6 +538,13 @@ pub struct DeadZone<T> {
 impl<T: Scalar> DeadZone<T> {
     /// Width g₀ > 0.
     ///
+    /// ```
+    /// use adaptid_core::robust::DeadZone;
+    /// assert_eq!(DeadZone::new(1e-3)?.width(), 1e-3);
+    /// assert!(DeadZone::new(0.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NotPositive`] if g₀ is not finite and positive.
     pub fn new(g0: T) -> Result<Self, Error> {
@@ -449,11 +553,24 @@ impl<T: Scalar> DeadZone<T> {
     }
 
     /// g₀.
+    ///
+    /// ```
+    /// use adaptid_core::DeadZone;
+    /// assert_eq!(DeadZone::new(0.01)?.width(), 0.01);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn width(&self) -> T {
         self.g0
     }
 
     /// k(|e|) = max(0, 1 − g₀/|e|).
+    ///
+    /// ```
+    /// use adaptid_core::robust::DeadZone;
+    /// let dz = DeadZone::new(1.0)?;
+    /// assert_eq!((dz.factor(0.5), dz.factor(2.0), dz.factor(4.0)), (0.0, 0.5, 0.75));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn factor(&self, error: T) -> T {
         if error <= self.g0 {
             T::zero()
@@ -502,6 +619,15 @@ pub struct BallProjection<T: Scalar, const P: usize> {
 impl<T: Scalar, const P: usize> BallProjection<T, P> {
     /// The ball with centre c and radius r > 0.
     ///
+    /// ```
+    /// use adaptid_core::robust::BallProjection;
+    /// use nalgebra::Vector2;
+    /// let ball = BallProjection::new(Vector2::new(1.0, 0.0), 2.0)?;
+    /// assert!(ball.contains(&Vector2::new(2.0, 1.0)) && !ball.contains(&Vector2::new(3.0, 1.0)));
+    /// assert!(BallProjection::new(Vector2::zeros(), -1.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NonFinite`] for c, [`Error::NotPositive`] for r.
     pub fn new(centre: SVector<T, P>, radius: T) -> Result<Self, Error> {
@@ -511,16 +637,39 @@ impl<T: Scalar, const P: usize> BallProjection<T, P> {
     }
 
     /// Whether θ lies in the ball.
+    ///
+    /// ```
+    /// use adaptid_core::BallProjection;
+    /// use nalgebra::Vector2;
+    /// let ball = BallProjection::new(Vector2::zeros(), 1.0)?;
+    /// assert!(ball.contains(&Vector2::new(0.6, 0.8))); // on the boundary
+    /// assert!(!ball.contains(&Vector2::new(0.8, 0.8)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn contains(&self, theta: &SVector<T, P>) -> bool {
         (theta - self.centre).norm() <= self.radius
     }
 
     /// The centre c.
+    ///
+    /// ```
+    /// use adaptid_core::BallProjection;
+    /// use nalgebra::Vector2;
+    /// assert_eq!(BallProjection::new(Vector2::new(1.0, 2.0), 0.5)?.centre(), &Vector2::new(1.0, 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn centre(&self) -> &SVector<T, P> {
         &self.centre
     }
 
     /// The radius r.
+    ///
+    /// ```
+    /// use adaptid_core::BallProjection;
+    /// use nalgebra::Vector2;
+    /// assert_eq!(BallProjection::new(Vector2::new(1.0, 2.0), 0.5)?.radius(), 0.5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn radius(&self) -> T {
         self.radius
     }
@@ -586,6 +735,17 @@ pub struct BoxProjection<T: Scalar, const P: usize> {
 impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     /// The box lo ≤ θ ≤ hi, loᵢ < hiᵢ.
     ///
+    /// ```
+    /// use adaptid_core::{robust::BoxProjection, Error};
+    /// use nalgebra::Vector2;
+    /// // Physical bounds: a stiffness within ±20 % of 100, a damping in [0, 1].
+    /// let bounds = BoxProjection::new(Vector2::new(80.0, 0.0), Vector2::new(120.0, 1.0))?;
+    /// assert!(bounds.contains(&Vector2::new(100.0, 0.5)) && !bounds.contains(&Vector2::new(100.0, -0.1)));
+    /// let empty = BoxProjection::new(Vector2::new(0.0, 2.0), Vector2::new(1.0, 1.0));
+    /// assert!(matches!(empty, Err(Error::InvalidBound { index: 1, .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite bound; [`Error::InvalidBound`]
     /// naming the first component with loᵢ ≥ hiᵢ.
@@ -603,16 +763,40 @@ impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     }
 
     /// Whether θ lies in the box.
+    ///
+    /// ```
+    /// use adaptid_core::BoxProjection;
+    /// use nalgebra::Vector2;
+    /// let b = BoxProjection::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 2.0))?;
+    /// assert!(b.contains(&Vector2::new(1.0, 2.0)) && !b.contains(&Vector2::new(1.0, 2.1)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn contains(&self, theta: &SVector<T, P>) -> bool {
         (0..P).all(|i| self.lo[i] <= theta[i] && theta[i] <= self.hi[i])
     }
 
     /// The lower bounds.
+    ///
+    /// ```
+    /// use adaptid_core::BoxProjection;
+    /// use nalgebra::Vector2;
+    /// let b = BoxProjection::new(Vector2::new(-1.0, 0.0), Vector2::new(1.0, 2.0))?;
+    /// assert_eq!(b.lower(), &Vector2::new(-1.0, 0.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn lower(&self) -> &SVector<T, P> {
         &self.lo
     }
 
     /// The upper bounds.
+    ///
+    /// ```
+    /// use adaptid_core::BoxProjection;
+    /// use nalgebra::Vector2;
+    /// let b = BoxProjection::new(Vector2::new(-1.0, 0.0), Vector2::new(1.0, 2.0))?;
+    /// assert_eq!(b.upper(), &Vector2::new(1.0, 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn upper(&self) -> &SVector<T, P> {
         &self.hi
     }
@@ -740,16 +924,48 @@ pub struct Modified<L, K> {
 
 impl<L, K> Modified<L, K> {
     /// `base` with `modification`.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{FixedSigma, Modified};
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(2.0)?), FixedSigma::new(0.5)?);
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, law)
+    ///     .initial_estimate(Vector4::new(1.0, 0.0, 0.0, 0.0))
+    ///     .build()?;
+    /// // With x = u = 0 there is no error to learn from: σ-leakage alone,
+    /// // θ̂̇ = −Γσθ̂, pulls θ̂ towards 0 at the rate γσ = 1.
+    /// id.update(&mut Rk4, &Vector2::zeros(), &Vector1::zeros(), 0.1)?;
+    /// assert!((id.estimate()[0] - (-0.1_f64).exp()).abs() < 1e-6);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn new(base: L, modification: K) -> Self {
         Self { base, modification }
     }
 
     /// The base law.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{DeadZone, Modified};
+    /// use adaptid_core::{AdaptationGain, Lyapunov};
+    /// let law = Modified::new(Lyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?), DeadZone::new(1e-3)?);
+    /// assert_eq!(law.base().gain(), &AdaptationGain::Scalar(2.0));
+    /// assert_eq!(law.modification().width(), 1e-3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn base(&self) -> &L {
         &self.base
     }
 
     /// The modification.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, EModification, Lyapunov, Modified};
+    /// let law = Modified::new(Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?), EModification::new(0.1)?);
+    /// assert_eq!(law.modification().nu(), 0.1);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn modification(&self) -> &K {
         &self.modification
     }
