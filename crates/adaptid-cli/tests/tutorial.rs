@@ -29,7 +29,11 @@ fn the_tutorial_dc_motor_is_identified_from_its_own_log() {
         .arg("--json")
         .output()
         .unwrap();
-    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let s: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     assert_eq!(s["completed"], true);
     assert_eq!(s["rows_read"], 60001);
@@ -40,7 +44,10 @@ fn the_tutorial_dc_motor_is_identified_from_its_own_log() {
     for (i, row) in truth.iter().enumerate() {
         for (j, want) in row.iter().enumerate() {
             let got = s["a_hat_final"][i][j].as_f64().unwrap();
-            assert!((got - want).abs() < 1e-6, "A[{i}][{j}] = {got}, want {want}");
+            assert!(
+                (got - want).abs() < 1e-6,
+                "A[{i}][{j}] = {got}, want {want}"
+            );
         }
     }
     let b = s["b_hat_final"][0][0].as_f64().unwrap();
