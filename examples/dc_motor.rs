@@ -90,7 +90,7 @@ pub fn worst_relative_error(f: &Figures) -> f64 {
 /// Runs the identification over T = 10 s (`quick`: 2 s).
 pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     // A small 12 V motor: electrical time constant L/R ≈ 17 ms, mechanical
-    // J·R/K² ≈ 0.7 s, no-load speed ≈ 190 rad/s at 12 V.
+    // J·R/K² ≈ 0.7 s, no-load speed K·V/(K² + R·b) ≈ 86 rad/s at 12 V.
     let truth = Motor {
         r: 1.2,
         l: 0.02,
@@ -134,8 +134,9 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     };
     // Least squares with Γ₀ = 10⁴·diag(θ₀²): a relative prior uncertainty the
     // same for each constant, whatever its size (docs/laws.md). Filter pole
-    // λ = 20 s⁻¹ between the mechanical and electrical poles; α = 10⁻² keeps
-    // m² = 1 + α|Φ_f|² near |Φ_f|²/100 with |ω| of tens of rad/s.
+    // λ = 20 s⁻¹ between the mechanical and electrical poles; α = 10⁻² divides
+    // the update by m² = 1 + α|Φ_f|², so that the large speed signal does not
+    // make the adaptation stiff.
     let theta0 = guess.theta();
     let gamma0 = SMatrix::<f64, 5, 5>::from_diagonal(&theta0.component_mul(&theta0)) * 1e4;
     let law = LeastSquares::new(gamma0, 20.0, 1e-2)?;

@@ -58,9 +58,10 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     let truth = Vector3::new(STIFFNESS / MASS, DAMPING / MASS, GAIN / MASS);
     let a = Matrix2::new(0.0, 1.0, -truth[0], -truth[1]);
     let b = Matrix2x1::new(0.0, truth[2]);
-    // Two frequencies, below and above the resonance √(k/m) = 5 rad/s: more
-    // than the one a second-order plant needs (theory §5), so that the
-    // response at each is large and the three directions separate quickly.
+    // Two frequencies, below and above the resonance √(k/m) = 5 rad/s: the two
+    // that a regressor of (x, ẋ, u) needs (theory §5, with b unknown), placed
+    // so that the response at each is large and the three directions
+    // separate quickly.
     let u = PerChannel([SumOfSinusoids([
         Sinusoid::new(2.0, 1.5),
         Sinusoid::new(2.0, 7.0),

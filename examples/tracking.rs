@@ -125,7 +125,8 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     let forgetting = ls()?.with_forgetting(Forgetting::new(BETA, gamma0.trace())?);
     // Γ scaled against each regressor's power (x² ≈ 4e-3 m², ẋ² ≈ 0.1 m²/s²,
     // u² ≈ 4 V²), so that k/m, the weakest-excited ratio and the one that
-    // moves, adapts at about 100 s⁻¹ instead of 1 s⁻¹ with a scalar 10⁴.
+    // moves, gets a loop gain γ·p·x² ≈ 400 instead of 4 with a scalar 10⁴
+    // (a faster, oscillatory loop; its decay is capped at a/2 by A_m).
     let gain = || AdaptationGain::diagonal(Vector3::new(1e6, 1e4, 1e3));
     let leaky = |sigma| -> Result<f64, adaptid::Error> {
         let law = Modified::new(Lyapunov::new(gain()?), FixedSigma::new(sigma)?);

@@ -89,9 +89,9 @@ pub fn run(quick: bool) -> Result<Figures, adaptid::Error> {
     let truth = Theta::from([100.0, 80.0, 30.0, 0.4, 0.3, 0.1]);
     let par = physical()?;
     let (a, b) = par.matrices(&truth);
-    // The modes are at 10.6 and 15.4 rad/s. Two frequencies per force, one
-    // between the modes and one on each side, four in all (theory §5 asks for
-    // two for a fourth-order plant): every direction of θ is excited.
+    // The modes are at 10.6 and 15.4 rad/s. Two frequencies per force, four in
+    // all (5 and 9 below the modes, 13 between them, 20 above; theory §5 asks
+    // for two for a fourth-order plant): every direction of θ is excited.
     let u = PerChannel([
         SumOfSinusoids([Sinusoid::new(20.0, 5.0), Sinusoid::new(20.0, 13.0)]),
         SumOfSinusoids([Sinusoid::new(10.0, 9.0), Sinusoid::new(10.0, 20.0)]),

@@ -14,7 +14,7 @@
 //!
 //! where A_m is a Hurwitz matrix you choose and P = Pᵀ > 0 solves
 //! A_mᵀP + PA_m = −Q (3.10). The law carries a proof: V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ has
-//! V̇ = −εᵀQε ≤ 0 (θ̃ = θ̂ − θ), so ε → 0 and θ̂ stays bounded, and θ̂ → θ when the
+//! V̇ = −εᵀQε ≤ 0 (θ̃ = θ̂ − θ), so θ̂ stays bounded and, for bounded x and u, ε → 0; and θ̂ → θ when the
 //! input is persistently exciting. `docs/guide.md` explains the laws, the
 //! choice of A_m, Q and Γ, excitation and troubleshooting; `docs/tutorial.md`
 //! identifies a new plant step by step; `docs/laws.md` is the law reference.
@@ -24,7 +24,7 @@
 //! | trait | you decide | provided |
 //! |---|---|---|
 //! | [`Plant`] | ẋ = f(t, x, u), for simulation only | [`LinearPlant`], any closure |
-//! | [`Parameterisation`] | how θ enters: f₀(x, u) and Φ(x, u) | [`FullMatrix`] (every entry of A, B known), [`FullAB`], [`Masked`], [`Affine`] |
+//! | [`Parameterisation`] | how θ enters: f₀(x, u) and Φ(x, u) | [`FullMatrix`] (every entry of A unknown, B known), [`FullAB`], [`Masked`], [`Affine`] |
 //! | [`AdaptiveLaw`] / [`LyapunovCertificate`] | θ̂̇, its state, its V and V̇ | [`Lyapunov`], [`NormalisedLyapunov`], [`NormalisedGradient`], [`LeastSquares`], [`Modified`] |
 //! | [`Integrator`] / [`Solver`] | how the identifier's ODE is stepped | [`Euler`], [`Heun`], [`Rk4`] (through [`FixedStep`]), [`Dopri5`] |
 //! | [`Excitation`] / [`Signal`] | the input u(t) | [`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`], [`MultiSine`], [`Chirp`], [`Prbs`], [`BandLimitedNoise`], [`Step`], closures |
@@ -87,7 +87,8 @@
 //! assert!((a_hat - a).amax() < 1e-9 && (b_hat - b).amax() < 1e-9);
 //!
 //! // 2. Online: a fresh identifier fed one recorded sample at a time, as from a
-//! //    data logger. Here the samples are a plant-only simulation's records.
+//! //    data logger. Here the samples are the records of a second
+//! //    simulation, of which only x and u are used.
 //! let log = Simulation::new(LinearPlant::new(a, b)?, u, build()?)
 //!     .dt(1e-2)
 //!     .t_end(100.0)
@@ -118,7 +119,7 @@
 //! | unstable plant, feedback input, growing signals | [`NormalisedLyapunov`] | n_s² = α(xᵀx + uᵀu) damps ε; V̇ = −εᵀQε − 2n_s²εᵀPε even for unbounded x |
 //! | fast convergence, constant θ | [`LeastSquares`] on the filtered model | Γ adapts per direction; Γ₀ = c·diag(θ₀²) matches the prior |
 //! | slowly varying θ | [`LeastSquares`] with [`Forgetting`] | keeps Γ from collapsing, so θ̂ keeps tracking |
-//! | a bounded rate whatever the signals | [`NormalisedGradient`] | θ̂̇ = ΓΦ_fᵀe/m², rate ≤ Γ/α |
+//! | a bounded rate whatever the signals | [`NormalisedGradient`] | θ̂̇ = ΓΦ_fᵀe/m²: the adaptation's stiffness ‖ΓΦ_fᵀΦ_f‖/m² ≤ ‖Γ‖/α |
 //! | noise, disturbance, unmodelled dynamics | [`Modified`] with [`FixedSigma`], [`SwitchingSigma`], [`EModification`], [`DeadZone`] | bounded θ̂ under bounded disturbance |
 //! | known bounds on θ | [`Modified`] with [`BoxProjection`] or [`BallProjection`] | θ̂ kept in the set, certificate kept when θ is inside |
 //!

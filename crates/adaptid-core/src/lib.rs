@@ -27,8 +27,8 @@
 //! watches whether the regressor is persistently exciting (theory §5).
 //!
 //! Equation numbers such as (3.3) refer to the source paper on the MEMS gyroscope
-//! identifier; "theory §n" refers to the workspace's theory note, whose formulas
-//! the doc comments restate.
+//! identifier; "theory §n" refers to the repository's `docs/theory.md`, whose
+//! formulas the doc comments restate.
 //!
 //! ```
 //! use adaptid_core::*;
