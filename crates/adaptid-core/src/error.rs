@@ -96,6 +96,18 @@ pub enum Error {
         /// The upper bound given.
         upper: f64,
     },
+    /// A law's internal matrix that must stay positive definite (a least-squares
+    /// covariance Γ) lost it in a step: the step was too long for how fast Γ
+    /// shrinks. The state before that step is kept.
+    #[error("the {name} lost positive definiteness in the step from t = {time} (smallest eigenvalue {min_eigenvalue:e})")]
+    LostDefiniteness {
+        /// Which matrix.
+        name: &'static str,
+        /// The time at the start of the step that broke it.
+        time: f64,
+        /// Its smallest eigenvalue after the step.
+        min_eigenvalue: f64,
+    },
     /// The state became non-finite while integrating; what was computed before is kept.
     #[error("the {name} became non-finite at t = {time}")]
     Diverged {

@@ -477,6 +477,28 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         )
     }
 
+    /// Γ ← (Γ + Γᵀ)/2: the integrators keep Γ exactly symmetric, but a state
+    /// set from outside or another integrator may not.
+    #[inline]
+    fn condition_state(&self, state: &mut Self::State) {
+        state.gamma = state.gamma.symmetric_part();
+    }
+
+    /// Γ must stay positive definite (tested by Cholesky): an explicit step of
+    /// Γ̇ = −GGᵀ/m² longer than about m²/λ_max(ΦΓΦᵀ) overshoots through zero.
+    fn check_state(&self, state: &Self::State, time: f64) -> Result<(), Error> {
+        if state.gamma.cholesky().is_some() {
+            return Ok(());
+        }
+        Err(Error::LostDefiniteness {
+            name: "covariance Γ",
+            time,
+            min_eigenvalue: crate::scalar::to_f64(
+                crate::linalg::symmetric_eigenvalues(&state.gamma).min(),
+            ),
+        })
+    }
+
     /// V = θ̃ᵀΓ⁻¹θ̃ with the current Γ; `None` if Γ is not positive definite.
     fn lyapunov(
         &self,

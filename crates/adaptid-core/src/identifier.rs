@@ -274,8 +274,10 @@ where
     ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite `x` or `u`, [`Error::NotPositive`]
-    /// for a bad `dt`, and [`Error::Diverged`] if the step produced a non-finite
-    /// state. On any error the identifier's state is left as it was.
+    /// for a bad `dt`, [`Error::Diverged`] if the step produced a non-finite
+    /// state, and [`Error::LostDefiniteness`] if it broke an invariant of the
+    /// law's state (a least-squares covariance no longer positive definite). On
+    /// any error the identifier's state is left as it was.
     pub fn update<I: Integrator<T>>(
         &mut self,
         integrator: &mut I,
@@ -347,6 +349,9 @@ where
                 time: crate::scalar::to_f64(t0),
             });
         }
+        let mut next = next;
+        self.law.condition_state(&mut next.law);
+        self.law.check_state(&next.law, crate::scalar::to_f64(t0))?;
         self.state = next;
         self.time += dt;
         Ok(&self.state.theta_hat)

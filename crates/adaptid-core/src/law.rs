@@ -82,6 +82,44 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
         state: &Self::State,
     ) -> (SVector<T, P>, Self::State);
 
+    /// Repairs rounding drift in the internal state after a step (a covariance
+    /// is made exactly symmetric); nothing by default.
+    ///
+    /// ```
+    /// use adaptid_core::{filtered::LeastSquares, AdaptiveLaw};
+    /// use nalgebra::Matrix2;
+    /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 1.0)?;
+    /// let mut state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// state.gamma[(0, 1)] += 1e-12;
+    /// AdaptiveLaw::<f64, 2, 1, 2>::condition_state(&ls, &mut state);
+    /// assert_eq!(state.gamma, state.gamma.transpose());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn condition_state(&self, _state: &mut Self::State) {}
+
+    /// Checks, after a step from `time`, the invariants of the internal state
+    /// that the law's certificate needs (a covariance positive definite); always
+    /// `Ok` by default.
+    ///
+    /// ```
+    /// use adaptid_core::{filtered::LeastSquares, AdaptiveLaw, Error};
+    /// use nalgebra::Matrix2;
+    /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 1.0)?;
+    /// let mut state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// state.gamma = Matrix2::new(1.0, 0.0, 0.0, -1e-3);
+    /// let err = AdaptiveLaw::<f64, 2, 1, 2>::check_state(&ls, &state, 0.5).unwrap_err();
+    /// assert!(matches!(err, Error::LostDefiniteness { time, .. } if time == 0.5));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::LostDefiniteness`] naming the matrix and its smallest eigenvalue.
+    #[inline]
+    fn check_state(&self, _state: &Self::State, _time: f64) -> Result<(), Error> {
+        Ok(())
+    }
+
     /// The Lyapunov function V(ε, θ̃) of the law, if it has one.
     #[inline]
     fn lyapunov(

@@ -789,6 +789,16 @@ where
         (rate, state_dot)
     }
 
+    #[inline]
+    fn condition_state(&self, state: &mut Self::State) {
+        self.base.condition_state(state);
+    }
+
+    #[inline]
+    fn check_state(&self, state: &Self::State, time: f64) -> Result<(), Error> {
+        self.base.check_state(state, time)
+    }
+
     fn lyapunov(
         &self,
         p: &SMatrix<T, N, N>,

@@ -403,6 +403,18 @@ pub enum Termination {
         /// Its value, max |·ᵢ|.
         value: f64,
     },
+    /// A step broke an invariant of the law's internal state (a least-squares
+    /// covariance no longer positive definite, see
+    /// [`AdaptiveLaw::check_state`]); the state after that step is the final
+    /// state, every record before it is valid.
+    LostDefiniteness {
+        /// Time at the start of the step that broke it.
+        time: f64,
+        /// Which matrix.
+        name: &'static str,
+        /// Its smallest eigenvalue after the step.
+        min_eigenvalue: f64,
+    },
     /// The adaptive method's step fell below its minimum.
     StepSizeUnderflow {
         /// Time reached.
@@ -433,6 +445,7 @@ impl Termination {
             Self::Diverged { time }
             | Self::Converged { time }
             | Self::BoundExceeded { time, .. }
+            | Self::LostDefiniteness { time, .. }
             | Self::StepSizeUnderflow { time, .. }
             | Self::TooManySteps { time, .. } => Some(time),
         }
@@ -776,9 +789,13 @@ where
                 .and_then(|theta| identifier.lyapunov_at(&y.0, &y.1, theta)),
         };
         let y0: Joint<T, N, P, Law::State> = (*x0, identifier.state().clone());
+        let check_law = |t: T, y: &Joint<T, N, P, Law::State>| {
+            identifier.law().check_state(&y.1.law, to_f64(t))
+        };
         let mut control = SimControl {
             observer,
             make_record: &make_record,
+            check_law: &check_law,
             spacing,
             t_end,
             stops: *stops,
@@ -812,9 +829,11 @@ where
 }
 
 /// The simulator's [`Control`]: records, observer events and stop conditions.
-struct SimControl<'a, T: Scalar, O, R, const N: usize, const M: usize, const P: usize> {
+struct SimControl<'a, T: Scalar, O, R, K, const N: usize, const M: usize, const P: usize> {
     observer: &'a mut O,
     make_record: &'a R,
+    /// The law's state invariants ([`AdaptiveLaw::check_state`]) after each step.
+    check_law: &'a K,
     /// (base, multiple) of the recording instants; `None`: every step.
     spacing: Option<(T, usize)>,
     t_end: T,
@@ -826,7 +845,7 @@ struct SimControl<'a, T: Scalar, O, R, const N: usize, const M: usize, const P: 
     stop: Option<Termination>,
 }
 
-impl<T, O, R, const N: usize, const M: usize, const P: usize> SimControl<'_, T, O, R, N, M, P>
+impl<T, O, R, K, const N: usize, const M: usize, const P: usize> SimControl<'_, T, O, R, K, N, M, P>
 where
     T: Scalar,
 {
@@ -860,13 +879,14 @@ where
     }
 }
 
-impl<T, O, R, L, const N: usize, const M: usize, const P: usize> Control<T, Joint<T, N, P, L>>
-    for SimControl<'_, T, O, R, N, M, P>
+impl<T, O, R, K, L, const N: usize, const M: usize, const P: usize> Control<T, Joint<T, N, P, L>>
+    for SimControl<'_, T, O, R, K, N, M, P>
 where
     T: Scalar,
     L: crate::OdeState<Scalar = T>,
     O: Observer<T, N, M, P>,
     R: Fn(T, &Joint<T, N, P, L>) -> Record<T, N, M, P>,
+    K: Fn(T, &Joint<T, N, P, L>) -> Result<(), Error>,
 {
     fn next_output(&mut self, after: T) -> Option<T> {
         let record = self.next_record(after);
@@ -899,6 +919,18 @@ where
         self.emit(Event::Step { index: step.index }, t1, y1);
         if self.spacing.is_none() {
             self.emit(Event::Record, t1, y1);
+        }
+        if let Err(Error::LostDefiniteness {
+            name,
+            min_eigenvalue,
+            ..
+        }) = (self.check_law)(step.t0, y1)
+        {
+            return self.halt(Termination::LostDefiniteness {
+                time: to_f64(step.t0),
+                name,
+                min_eigenvalue,
+            });
         }
         if let Some(bound) = self.stops.estimate_bound {
             let value = y1.1.theta_hat.amax();
@@ -935,8 +967,8 @@ where
     }
 }
 
-impl<T: Scalar, O, R, const N: usize, const M: usize, const P: usize>
-    SimControl<'_, T, O, R, N, M, P>
+impl<T: Scalar, O, R, K, const N: usize, const M: usize, const P: usize>
+    SimControl<'_, T, O, R, K, N, M, P>
 {
     fn halt(&mut self, termination: Termination) -> ControlFlow<()> {
         self.stop = Some(termination);
