@@ -306,7 +306,26 @@ pub struct DataSpec {
     pub max_gap: Option<f64>,
     /// What to do at a gap.
     #[serde(default)]
-    pub gap: Policy,
+    pub gap: GapPolicy,
+    /// Samples clipped at a rail (a saturated sensor or actuator); no detection if absent.
+    pub saturation: Option<SaturationSpec>,
+}
+
+/// Detection of samples clipped at a rail: `saturation = { limit = 2.5, policy = "skip" }`.
+///
+/// A clipped value is finite but wrong, so without detection it would bias the
+/// estimate silently; with it, the row is handled like a bad sample.
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SaturationSpec {
+    /// A value with |v| ≥ `limit` is taken as clipped (finite, > 0).
+    pub limit: f64,
+    /// The columns checked, among the state and input columns; all of them if absent.
+    pub columns: Option<Vec<String>>,
+    /// What to do with a row holding a clipped value: stop (default), skip, or
+    /// hold (the clipped values replaced by the last good ones).
+    #[serde(default)]
+    pub policy: Policy,
 }
 
 /// What to do with a bad sample or a gap.
@@ -320,6 +339,25 @@ pub enum Policy {
     Skip,
     /// Use the last good value in its place (for a gap: integrate across it holding the last sample).
     Hold,
+}
+
+/// What to do at a gap in the time column (a step longer than `max_gap`).
+#[derive(Debug, Clone, Copy, Deserialize, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GapPolicy {
+    /// Stop there: the estimates so far are written and the exit code is non-zero.
+    #[default]
+    Stop,
+    /// Restart at the sample after the gap without integrating across it; θ̂ and
+    /// x̂ are kept as they were before the gap.
+    Skip,
+    /// Integrate across the gap in one step holding the last sample (for short
+    /// gaps: a step much longer than the identifier's time constants can diverge,
+    /// which stops the run with the estimates before it kept).
+    Hold,
+    /// Restart at the sample after the gap with θ̂ kept and x̂ reset to the
+    /// measured x, so that the stale x̂ does not drive a transient in θ̂.
+    Reset,
 }
 
 /// How the identifier is advanced between samples.
@@ -349,12 +387,26 @@ pub struct RunSpec {
 
 /// Reads and parses a TOML file into `T`, reporting the line and column of any fault.
 pub fn load<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CliError::Io {
+    let bytes = std::fs::read(path).map_err(|source| CliError::Io {
         path: path.to_path_buf(),
         action: "cannot read",
         source,
     })?;
-    parse(path, &text)
+    // Bytes that are not text are located like any other fault of the file.
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        let valid = std::str::from_utf8(&bytes[..e.valid_up_to()]).unwrap_or_default();
+        let (line, column) = line_column(valid, valid.len());
+        CliError::Config {
+            path: path.to_path_buf(),
+            line,
+            column,
+            message: format!(
+                "byte 0x{:02x} is not valid UTF-8 text",
+                bytes[e.valid_up_to()]
+            ),
+        }
+    })?;
+    parse(path, text)
 }
 
 /// Parses TOML text that came from `path`.

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::Serialize;
 
-use crate::config::{self, IdentifyConfig, Policy, Update};
+use crate::config::{self, GapPolicy, IdentifyConfig, Policy, Update};
 use crate::error::CliError;
 use crate::model::{check_sizes, IdentifierModel, ParModel};
 use crate::output;
@@ -74,9 +74,11 @@ pub struct Policies {
     /// For bad samples.
     pub bad_sample: Policy,
     /// For gaps.
-    pub gap: Policy,
+    pub gap: GapPolicy,
     /// The gap threshold.
     pub max_gap: Option<f64>,
+    /// Detection of clipped samples, if set.
+    pub saturation: Option<config::SaturationSpec>,
 }
 
 /// The keys of `summary.json` for `identify`.
@@ -114,6 +116,8 @@ pub struct IdentifySummary {
     pub held: Incidents,
     /// Gaps met.
     pub gaps: Incidents,
+    /// Rows with a value at the saturation limit (skipped, held, or the one that stopped the run).
+    pub saturated: Incidents,
     /// Whether every row was processed.
     pub completed: bool,
     /// Why the run stopped early.
@@ -182,6 +186,121 @@ impl Columns {
                 .collect::<Result<_, _>>()?,
             width: names.len(),
         })
+    }
+}
+
+/// The most integrator steps a held gap is crossed in: beyond it the gap is
+/// refused, so that a gap of 10⁹ max_gaps cannot hang the run.
+const MAX_HOLD_STEPS: f64 = 1e5;
+
+/// The message of a [`CliError::Data`] without its location.
+fn incident_message(err: &CliError) -> String {
+    match err {
+        CliError::Data { message, .. } => message.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// The saturation check of `[data]`, validated, before the header is read.
+struct Clipping<'a> {
+    spec: &'a config::SaturationSpec,
+    /// (is a state, index in x or u, name) of each checked column.
+    wanted: Vec<(bool, usize, String)>,
+}
+
+impl<'a> Clipping<'a> {
+    fn new(path: &Path, cfg: &'a IdentifyConfig) -> Result<Option<Self>, CliError> {
+        let Some(spec) = &cfg.data.saturation else {
+            return Ok(None);
+        };
+        if !(spec.limit.is_finite() && spec.limit > 0.0) {
+            return Err(CliError::setting(
+                path,
+                "data.saturation.limit",
+                format!("must be finite and > 0, got {}", spec.limit),
+            ));
+        }
+        let all: Vec<(bool, usize, String)> = (cfg.data.states.iter().enumerate())
+            .map(|(i, s)| (true, i, s.clone()))
+            .chain(
+                cfg.data
+                    .inputs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, s)| (false, i, s.clone())),
+            )
+            .collect();
+        let wanted = match &spec.columns {
+            None => all,
+            Some(names) => names
+                .iter()
+                .map(|name| {
+                    all.iter().find(|c| &c.2 == name).cloned().ok_or_else(|| {
+                        CliError::setting(
+                            path,
+                            "data.saturation.columns",
+                            format!("`{name}` is not one of the state or input columns"),
+                        )
+                    })
+                })
+                .collect::<Result<_, _>>()?,
+        };
+        Ok(Some(Self { spec, wanted }))
+    }
+
+    fn locate(self, cols: &Columns) -> ClipCheck {
+        ClipCheck {
+            limit: self.spec.limit,
+            policy: self.spec.policy,
+            checks: self
+                .wanted
+                .into_iter()
+                .map(|(state, index, name)| Clipped {
+                    state,
+                    index,
+                    column: if state {
+                        cols.states[index]
+                    } else {
+                        cols.inputs[index]
+                    },
+                    name,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The saturation check with its columns located in the data file.
+struct ClipCheck {
+    limit: f64,
+    policy: Policy,
+    checks: Vec<Clipped>,
+}
+
+/// One checked column.
+struct Clipped {
+    state: bool,
+    index: usize,
+    /// 0-based field of the data file.
+    column: usize,
+    name: String,
+}
+
+impl Clipped {
+    fn value(&self, x: &[f64], u: &[f64]) -> f64 {
+        if self.state {
+            x[self.index]
+        } else {
+            u[self.index]
+        }
+    }
+
+    fn hold(&self, x: &mut [f64], u: &mut [f64], prev: &Sample) {
+        if self.state {
+            x[self.index] = prev.x[self.index];
+        } else {
+            u[self.index] = prev.u[self.index];
+        }
     }
 }
 
@@ -289,6 +408,7 @@ pub fn run(
             ));
         }
     }
+    let clipping = Clipping::new(config_path, cfg)?;
     let every = cfg.run.record_every.unwrap_or(1);
     if every == 0 {
         return Err(CliError::setting(
@@ -343,6 +463,7 @@ pub fn run(
     };
     let header = reader.headers().map_err(|e| csv_error(&e))?.clone();
     let cols = Columns::find(data, &header, cfg)?;
+    let clipping = clipping.map(|c| c.locate(&cols));
 
     let mut summary = IdentifySummary {
         command: "identify",
@@ -359,12 +480,14 @@ pub fn run(
             bad_sample: cfg.data.bad_sample,
             gap: cfg.data.gap,
             max_gap: cfg.data.max_gap,
+            saturation: cfg.data.saturation.clone(),
         },
         rows_read: 0,
         samples_used: 0,
         skipped: Incidents::default(),
         held: Incidents::default(),
         gaps: Incidents::default(),
+        saturated: Incidents::default(),
         completed: false,
         stopped: None,
         t_first: None,
@@ -540,6 +663,55 @@ pub fn run(
                 }
             }
         }
+        let (mut x, mut u) = (x, u);
+        if let Some(clip) = &clipping {
+            let hits: Vec<&Clipped> = clip
+                .checks
+                .iter()
+                .filter(|c| c.value(&x, &u).abs() >= clip.limit)
+                .collect();
+            if let Some(first) = hits.first() {
+                let message = format!(
+                    "column `{}`: value {} is at the saturation limit {} ({} clipped value{} in this row)",
+                    first.name,
+                    first.value(&x, &u),
+                    clip.limit,
+                    hits.len(),
+                    if hits.len() == 1 { "" } else { "s" }
+                );
+                let err = CliError::Data {
+                    path: data.to_path_buf(),
+                    line,
+                    column: first.column + 1,
+                    message: message.clone(),
+                };
+                summary.saturated.push(Incident {
+                    line,
+                    column: first.column + 1,
+                    message,
+                });
+                match (clip.policy, &last) {
+                    (Policy::Stop, _) => {
+                        summary.stopped = Some(Stop {
+                            line: Some(line),
+                            message: err.to_string(),
+                        });
+                        error = Some(err);
+                        break;
+                    }
+                    (Policy::Hold, Some(prev)) => {
+                        eprintln!("warning: {err} (holding the last value)");
+                        for c in &hits {
+                            c.hold(&mut x, &mut u, prev);
+                        }
+                    }
+                    _ => {
+                        eprintln!("warning: {err} (skipped)");
+                        continue;
+                    }
+                }
+            }
+        }
         let sample = Sample {
             line,
             t: t.unwrap_or(f64::NAN),
@@ -556,6 +728,11 @@ pub fn run(
         };
         let dt = sample.t - prev.t;
         let mut update = cfg.run.update;
+        // Steps the interval is integrated in: one, or for a held gap enough that
+        // none is longer than `max_gap`. One RK4 step across a gap far beyond the
+        // identifier's time constants is unstable yet can stay finite (θ̂ ~ 1e22),
+        // garbage no check would catch.
+        let mut pieces = 1usize;
         if let Some(max_gap) = cfg.data.max_gap.filter(|g| dt > *g) {
             let message = format!(
                 "gap of {dt} in column `{}` from t = {} (line {}) to t = {} (max_gap = {max_gap})",
@@ -573,7 +750,9 @@ pub fn run(
                 message,
             };
             match cfg.data.gap {
-                Policy::Stop => {
+                GapPolicy::Stop => {
+                    // Counted like the gaps a lenient policy passes over.
+                    summary.gaps.push(incident);
                     summary.stopped = Some(Stop {
                         line: Some(line),
                         message: err.to_string(),
@@ -582,7 +761,7 @@ pub fn run(
                     last = Some(prev);
                     break;
                 }
-                Policy::Skip => {
+                GapPolicy::Skip => {
                     eprintln!("warning: {err} (restarting after it)");
                     summary.gaps.push(incident);
                     summary.samples_used += 1;
@@ -590,14 +769,61 @@ pub fn run(
                     last = Some(sample);
                     continue;
                 }
-                Policy::Hold => {
-                    eprintln!("warning: {err} (holding the last sample across it)");
+                GapPolicy::Hold => {
                     summary.gaps.push(incident);
+                    let needed = (dt / max_gap).ceil();
+                    if needed > MAX_HOLD_STEPS {
+                        let err = CliError::Data {
+                            path: data.to_path_buf(),
+                            line,
+                            column: cols.time + 1,
+                            message: format!(
+                                "{}: too long to hold across, it needs {needed:e} steps of max_gap (the limit is {MAX_HOLD_STEPS:e}); use gap = \"skip\" or \"reset\"",
+                                incident_message(&err)
+                            ),
+                        };
+                        summary.stopped = Some(Stop {
+                            line: Some(line),
+                            message: err.to_string(),
+                        });
+                        error = Some(err);
+                        last = Some(prev);
+                        break;
+                    }
+                    eprintln!(
+                        "warning: {err} (holding the last sample across it in {needed} steps)"
+                    );
                     update = Update::Held;
+                    pieces = needed as usize;
+                }
+                GapPolicy::Reset => {
+                    eprintln!("warning: {err} (restarting after it with x̂ reset to x)");
+                    summary.gaps.push(incident);
+                    // `x` is finite (checked above), so the reset cannot fail on it.
+                    if let Err(source) = id.reset_observer(&sample.x) {
+                        let err = CliError::Model {
+                            context: format!("{}:{}", data.display(), line),
+                            source,
+                        };
+                        summary.stopped = Some(Stop {
+                            line: Some(line),
+                            message: err.to_string(),
+                        });
+                        error = Some(err);
+                        last = Some(prev);
+                        break;
+                    }
+                    summary.samples_used += 1;
+                    summary.t_last = Some(sample.t);
+                    last = Some(sample);
+                    continue;
                 }
             }
         }
-        if let Err(source) = id.advance((&prev.x, &prev.u), (&sample.x, &sample.u), dt, update) {
+        let step = dt / pieces as f64;
+        let advanced = (0..pieces)
+            .try_for_each(|_| id.advance((&prev.x, &prev.u), (&sample.x, &sample.u), step, update));
+        if let Err(source) = advanced {
             let err = CliError::Model {
                 context: format!("{}:{}", data.display(), line),
                 source,
@@ -647,8 +873,8 @@ fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf]) {
         s.law, s.integrator, s.update
     );
     println!(
-        "  {} rows read, {} samples used, {} skipped, {} held, {} gaps",
-        s.rows_read, s.samples_used, s.skipped.count, s.held.count, s.gaps.count
+        "  {} rows read, {} samples used, {} skipped, {} held, {} gaps, {} saturated",
+        s.rows_read, s.samples_used, s.skipped.count, s.held.count, s.gaps.count, s.saturated.count
     );
     if let (Some(a), Some(b)) = (s.t_first, s.t_last) {
         println!("  t from {a} to {b}");

@@ -15,6 +15,33 @@ pub const MAX_STATES: usize = 8;
 /// Largest number of inputs the command line dispatches to.
 pub const MAX_INPUTS: usize = 4;
 
+/// The most integrator steps one command may take: at the ~1 µs an 8-state RK4
+/// step costs, 10⁸ steps is minutes; a `t_end / dt` beyond it is a typing
+/// mistake (a step in the wrong unit), refused before it hangs the command.
+pub const MAX_STEPS: f64 = 1e8;
+
+/// The most rows one command may record in memory (and write): 10⁷ rows of a
+/// few numbers each is a few GB at most.
+pub const MAX_ROWS: f64 = 1e7;
+
+/// Refuses a run of more than `limit` steps or rows: `span / step` with the keys they came from.
+pub fn check_count(
+    path: &Path,
+    key: &str,
+    what: &str,
+    count: f64,
+    limit: f64,
+) -> Result<(), CliError> {
+    if count <= limit {
+        return Ok(());
+    }
+    Err(CliError::setting(
+        path,
+        key,
+        format!("gives {count:.3e} {what}, more than the limit of {limit:.0e}"),
+    ))
+}
+
 /// Checks 1 ≤ n ≤ 8 and 1 ≤ m ≤ 4.
 pub fn check_sizes(path: &Path, key: &str, n: usize, m: usize) -> Result<(), CliError> {
     if !(1..=MAX_STATES).contains(&n) || !(1..=MAX_INPUTS).contains(&m) {

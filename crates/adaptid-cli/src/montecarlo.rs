@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{self, PlantSpec};
 use crate::error::CliError;
+use crate::model::{check_count, MAX_STEPS};
 use crate::output;
 
 /// Options of `montecarlo`.
@@ -36,6 +37,9 @@ pub struct MonteCarloArgs {
     /// Print the summary as JSON on stdout instead of the text report.
     #[arg(long)]
     pub json: bool,
+    /// Read and check the scenario, then stop without running it.
+    #[arg(long)]
+    pub check: bool,
 }
 
 /// A Monte Carlo scenario file. Every key is optional and defaults to the
@@ -134,6 +138,13 @@ impl MonteCarloConfig {
             }
             other => CliError::setting(path, "scenario", other.to_string()),
         })?;
+        check_count(
+            path,
+            "dt",
+            "steps per run (t_end / dt)",
+            scenario.t_end / scenario.dt,
+            MAX_STEPS,
+        )?;
         if nominal.omega_z == 0.0 {
             // The final error is relative to Ω_z.
             return Err(CliError::setting(
@@ -294,6 +305,15 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<ExitCode, CliError> {
             name: "--runs",
             message: "must be at least 1".into(),
         });
+    }
+    if args.check {
+        println!(
+            "{}: ok ({} runs of {} steps)",
+            path.display(),
+            args.runs,
+            (scenario.t_end / scenario.dt).ceil()
+        );
+        return Ok(ExitCode::SUCCESS);
     }
     let pool = match args.threads {
         Some(0) => {

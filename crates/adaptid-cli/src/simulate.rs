@@ -11,7 +11,10 @@ use serde::Serialize;
 use crate::config::{self, NoiseLevel, Scenario, Update};
 use crate::error::CliError;
 use crate::identify::rows_of;
-use crate::model::{check_sizes, ExcitationModel, IdentifierModel, LinearModel, ParModel};
+use crate::model::{
+    check_count, check_sizes, ExcitationModel, IdentifierModel, LinearModel, ParModel, MAX_ROWS,
+    MAX_STEPS,
+};
 use crate::output;
 use crate::sized::{self, JointSettings, Online, PlantSettings, Row};
 
@@ -30,6 +33,9 @@ pub struct SimulateArgs {
     /// Print the summary as JSON on stdout instead of the text report.
     #[arg(long)]
     pub json: bool,
+    /// Read and check the scenario (and build its identifier), then stop without running it.
+    #[arg(long)]
+    pub check: bool,
 }
 
 /// Noise settings as run.
@@ -151,6 +157,20 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         }
     }
     let record_every = sim.record_every.unwrap_or(sim.dt);
+    check_count(
+        path,
+        "simulation.dt",
+        "steps (t_end / dt)",
+        sim.t_end / sim.dt,
+        MAX_STEPS,
+    )?;
+    check_count(
+        path,
+        "simulation.record_every",
+        "recorded rows (t_end / record_every)",
+        sim.t_end / record_every.max(sim.dt),
+        MAX_ROWS,
+    )?;
     let x0 = match &sim.x0 {
         Some(x) if x.len() == n && x.iter().all(|v| v.is_finite()) => x.clone(),
         Some(x) => {
@@ -186,6 +206,19 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         context: path.display().to_string(),
         source,
     };
+    if args.check {
+        // Building the identifier runs the core's checks (A_m, Q, P, Γ, θ̂(0)).
+        sized::dispatch!(n, m, online(&model))
+            .expect("sizes checked")
+            .map_err(model_error)?;
+        println!(
+            "{}: ok ({n} states, {m} inputs, {} parameters, {} steps)",
+            path.display(),
+            model.par.p(),
+            (sim.t_end / sim.dt).ceil()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     let steps_total = (sim.t_end / sim.dt).ceil() as u64;
     let bar = output::progress(steps_total, 200_000, "simulate");
     let progress = |t: f64| bar.set_position((t / sim.dt) as u64);

@@ -217,6 +217,12 @@ pub trait Online {
         dt: f64,
         update: Update,
     ) -> Result<(), Error>;
+    /// Sets x̂ to the measured `x`, keeping θ̂ and the law state (a restart
+    /// after a gap).
+    ///
+    /// # Errors
+    /// The core's [`Error::NonFinite`] for a non-finite `x`.
+    fn reset_observer(&mut self, x: &[f64]) -> Result<(), Error>;
     /// θ̂, its p entries.
     fn theta(&self) -> Vec<f64>;
     /// x̂.
@@ -252,6 +258,11 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         self.identifier
             .update_interpolated(&mut self.integrator, (&x0, &u0), (&x1, &u1), dt)?;
         Ok(())
+    }
+    fn reset_observer(&mut self, x: &[f64]) -> Result<(), Error> {
+        let mut state = *self.identifier.state();
+        state.x_hat = svector::<N>(x);
+        self.identifier.set_state(state)
     }
     fn theta(&self) -> Vec<f64> {
         self.identifier

@@ -1,0 +1,586 @@
+//! Faults in recorded data, injected into a clean record of the oscillator:
+//! non-finite and unparsable samples, bursts of missing samples, samples
+//! clipped at a rail, time going backwards and huge gaps, under every policy.
+//!
+//! Each fault is handled by its policy, counted in summary.json and in the
+//! text report, and never panics; and what the identifier computed is exactly
+//! what a clean run computes on the data the policy says it used: the rows
+//! before the fault (`stop`), the rows without the bad ones (`skip`), the rows
+//! with the bad values replaced by the last good ones (`hold`).
+//!
+//! Each test prints (with `--nocapture`) the runs it tried, how many were
+//! handled as documented, how many panicked, and how many samples of good
+//! results survived the faults, and asserts them.
+
+mod common;
+
+use std::path::Path;
+use std::time::Duration;
+
+use common::*;
+
+/// One row of a data file: t, x0, x1, u0 as text, so that a fault can be any text.
+type Rows = Vec<[String; 4]>;
+
+/// The first 301 samples (6 s at 50 Hz) of examples/data/oscillator.csv.
+fn clean() -> Rows {
+    let text = std::fs::read_to_string(root().join("examples/data/oscillator.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .take(301)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            [f[0], f[1], f[2], f[3]].map(str::to_string)
+        })
+        .collect()
+}
+
+fn render(rows: &Rows) -> String {
+    let mut s = String::from("t,x0,x1,u0\n");
+    for r in rows {
+        s += &r.join(",");
+        s.push('\n');
+    }
+    s
+}
+
+/// What one run of `identify` gave.
+struct Outcome {
+    code: i32,
+    summary: serde_json::Value,
+    report: String,
+    stderr: String,
+}
+
+impl Outcome {
+    fn panicked(&self) -> bool {
+        self.code == 101 || self.stderr.contains("panicked")
+    }
+    fn count(&self, kind: &str) -> u64 {
+        self.summary[kind]["count"].as_u64().unwrap()
+    }
+    fn theta(&self) -> Vec<f64> {
+        self.summary["theta_hat_final"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    }
+    fn used(&self) -> u64 {
+        self.summary["samples_used"].as_u64().unwrap()
+    }
+}
+
+/// Runs `identify` on `rows` with the oscillator setup and `data_extra` keys.
+fn identify(dir: &Path, rows: &Rows, data_extra: &str) -> Outcome {
+    let d = file(dir, "data.csv", &render(rows));
+    let c = file(dir, "id.toml", &oscillator_id(data_extra));
+    let out = dir.join("out");
+    let output = adaptid()
+        .arg("identify")
+        .arg(&d)
+        .arg("--config")
+        .arg(&c)
+        .arg("--out")
+        .arg(&out)
+        // A hang is a failure too.
+        .timeout(Duration::from_secs(60))
+        .output()
+        .unwrap();
+    let code = output.status.code().unwrap_or(-1);
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(
+        code == 0 || code == 1 || code == 101,
+        "exit {code}: {stderr}"
+    );
+    let summary = if code == 101 {
+        serde_json::Value::Null
+    } else {
+        read_json(&out.join("summary.json"))
+    };
+    Outcome {
+        code,
+        summary,
+        report: String::from_utf8_lossy(&output.stdout).into_owned(),
+        stderr,
+    }
+}
+
+/// θ̂ at the end of a clean run over `rows`.
+fn reference(dir: &Path, rows: &Rows) -> Vec<f64> {
+    let o = identify(dir, rows, "");
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    o.theta()
+}
+
+/// A small deterministic generator for fault positions (no dependency needed:
+/// the positions only have to be spread and the same on every run).
+struct Lcg(u64);
+
+impl Lcg {
+    fn below(&mut self, n: usize) -> usize {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((self.0 >> 33) as usize) % n
+    }
+}
+
+/// Counts of one test.
+#[derive(Default)]
+struct Tally {
+    tried: usize,
+    handled: usize,
+    panicked: usize,
+    /// Samples used by the identifier in the faulty runs.
+    kept: u64,
+}
+
+impl Tally {
+    fn finish(&self, name: &str) {
+        println!(
+            "robustness data/{name}: runs tried {}, handled by the policy {}, panicked {}, good samples used {}",
+            self.tried, self.handled, self.panicked, self.kept
+        );
+        assert_eq!(self.panicked, 0, "{name}: panics");
+        assert_eq!(self.handled, self.tried, "{name}: every run handled");
+    }
+}
+
+/// The data a policy says the identifier used: the rows before the first bad
+/// one (`stop`), the rows without the bad ones (`skip`), the bad values
+/// replaced by the previous row's (`hold`; a repaired row is the previous good
+/// one for the next).
+fn as_used(rows: &Rows, bad: &[(usize, usize)], policy: &str) -> Rows {
+    let bad_rows: std::collections::BTreeSet<usize> = bad.iter().map(|b| b.0).collect();
+    match policy {
+        "stop" => rows[..*bad_rows.first().unwrap()].to_vec(),
+        "skip" => (0..rows.len())
+            .filter(|i| !bad_rows.contains(i))
+            .map(|i| rows[i].clone())
+            .collect(),
+        "hold" => {
+            let mut out = rows.clone();
+            for &(i, col) in bad {
+                out[i][col] = out[i - 1][col].clone();
+            }
+            out
+        }
+        _ => unreachable!(),
+    }
+}
+
+/// Checks a faulty run against the clean run on the data its policy used, and
+/// the counts in summary.json and the text report.
+fn check_policy(
+    dir: &Path,
+    o: &Outcome,
+    rows: &Rows,
+    bad: &[(usize, usize)],
+    policy: &str,
+    kind: &str,
+) -> Result<(), String> {
+    let bad_rows: std::collections::BTreeSet<usize> = bad.iter().map(|b| b.0).collect();
+    let expected = reference(dir, &as_used(rows, bad, policy));
+    // The same samples through the same arithmetic: equal to the last bit.
+    if o.theta() != expected {
+        return Err(format!("{policy}: θ̂ {:?} != {expected:?}", o.theta()));
+    }
+    let first_line = *bad_rows.first().unwrap() as u64 + 2; // 1-based, after the header
+    let ok = match policy {
+        "stop" => {
+            o.code == 1
+                && o.summary["stopped"]["line"] == first_line
+                && o.summary["completed"] == false
+                && o.used() == first_line - 2
+                && o.report.contains("STOPPED early")
+        }
+        _ => {
+            o.code == 0
+                && o.summary["completed"] == true
+                && o.count(kind) == bad_rows.len() as u64
+                && o.used()
+                    == (rows.len() - if policy == "skip" { bad_rows.len() } else { 0 }) as u64
+                && o.report.contains(&format!("{} {}", bad_rows.len(), kind))
+        }
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "{policy}: counts or exit wrong: exit {}, summary {}, report {}",
+            o.code, o.summary, o.report
+        ))
+    }
+}
+
+/// NaN, ±∞, 1e400, empty fields and text in 1–5 random rows and columns, under
+/// `stop`, `skip` and `hold`.
+#[test]
+fn non_finite_and_unparsable_samples_follow_the_bad_sample_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    let mut rng = Lcg(9);
+    let mut tally = Tally::default();
+    let kinds = [
+        "nan", "NaN", "inf", "-inf", "1e400", "", "abc", "0x10", "1.0.0",
+    ];
+    for (k, kind) in kinds.iter().enumerate() {
+        for pattern in 0..2 {
+            let count = 1 + rng.below(5);
+            let mut bad: Vec<(usize, usize)> = (0..count)
+                .map(|_| (5 + rng.below(290), 1 + rng.below(3)))
+                .collect();
+            bad.sort();
+            bad.dedup_by_key(|b| b.0); // one bad value per row keeps the `hold` model simple
+            let mut faulty = rows.clone();
+            for &(i, col) in &bad {
+                faulty[i][col] = kind.to_string();
+            }
+            for policy in ["stop", "skip", "hold"] {
+                tally.tried += 1;
+                let o = identify(dir.path(), &faulty, &format!("bad_sample = \"{policy}\""));
+                if o.panicked() {
+                    tally.panicked += 1;
+                    continue;
+                }
+                tally.kept += o.used();
+                let kind_key = if policy == "hold" { "held" } else { "skipped" };
+                match check_policy(dir.path(), &o, &rows, &bad, policy, kind_key) {
+                    Ok(()) => tally.handled += 1,
+                    Err(e) => panic!("`{kind}` (case {k}.{pattern}) at {bad:?}: {e}"),
+                }
+            }
+        }
+    }
+    tally.finish("NaN/inf/1e400/empty/text samples × stop/skip/hold");
+}
+
+/// A sensor dropout: 40 consecutive rows with every value empty, or NaN.
+#[test]
+fn a_burst_of_missing_samples_follows_the_bad_sample_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    let mut tally = Tally::default();
+    for (start, filler) in [(60usize, ""), (150, "nan"), (250, "")] {
+        let mut faulty = rows.clone();
+        let mut bad = Vec::new();
+        for (i, row) in faulty.iter_mut().enumerate().skip(start).take(40) {
+            for (col, v) in row.iter_mut().enumerate().skip(1) {
+                *v = filler.to_string();
+                bad.push((i, col));
+            }
+        }
+        for policy in ["stop", "skip", "hold"] {
+            tally.tried += 1;
+            let o = identify(dir.path(), &faulty, &format!("bad_sample = \"{policy}\""));
+            if o.panicked() {
+                tally.panicked += 1;
+                continue;
+            }
+            tally.kept += o.used();
+            let kind = if policy == "hold" { "held" } else { "skipped" };
+            match check_policy(dir.path(), &o, &rows, &bad, policy, kind) {
+                Ok(()) => tally.handled += 1,
+                Err(e) => panic!("dropout at {start} with `{filler}`: {e}"),
+            }
+        }
+    }
+    tally.finish("40-sample dropouts (empty or NaN) × stop/skip/hold");
+}
+
+/// x1 clipped at a rail at 70 % of its peak: with
+/// `saturation = { limit, columns = ["x1"], policy }` every clipped row is
+/// counted and handled like a bad sample; without detection the clipped data
+/// biases θ̂ silently (shown for comparison).
+#[test]
+fn samples_clipped_at_a_rail_are_detected_and_follow_the_saturation_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    let peak = rows
+        .iter()
+        .map(|r| r[2].parse::<f64>().unwrap().abs())
+        .fold(0.0, f64::max);
+    let mut tally = Tally::default();
+    for fraction in [0.9, 0.7] {
+        let rail = fraction * peak;
+        let mut clipped = rows.clone();
+        let mut bad = Vec::new();
+        for (i, r) in clipped.iter_mut().enumerate() {
+            let v: f64 = r[2].parse().unwrap();
+            if v.abs() >= rail {
+                r[2] = format!("{}", rail.copysign(v));
+                bad.push((i, 2));
+            }
+        }
+        assert!(
+            bad.len() >= 5 && bad[0].0 > 0,
+            "the rail clips some samples"
+        );
+        for policy in ["stop", "skip", "hold"] {
+            tally.tried += 1;
+            let extra = format!(
+                "saturation = {{ limit = {rail}, columns = [\"x1\"], policy = \"{policy}\" }}"
+            );
+            let o = identify(dir.path(), &clipped, &extra);
+            if o.panicked() {
+                tally.panicked += 1;
+                continue;
+            }
+            tally.kept += o.used();
+            // Each clipped row is counted as saturated, whatever the policy.
+            let counted = o.count("saturated");
+            let expected_count = if policy == "stop" {
+                1
+            } else {
+                bad.len() as u64
+            };
+            assert_eq!(counted, expected_count, "{policy}");
+            match check_policy(dir.path(), &o, &clipped, &bad, policy, "saturated") {
+                Ok(()) => tally.handled += 1,
+                Err(e) => panic!("rail {rail}: {e}"),
+            }
+        }
+        let silent = identify(dir.path(), &clipped, "");
+        let clean_theta = reference(dir.path(), &rows);
+        let dev = |t: &[f64]| {
+            t.iter()
+                .zip(&clean_theta)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        println!(
+            "robustness data/saturation at {:.0} % of the peak: {} clipped rows; undetected, θ̂ deviates from the clean run by {:.3e}",
+            fraction * 100.0,
+            bad.len(),
+            dev(&silent.theta())
+        );
+        assert!(dev(&silent.theta()) > 0.0, "clipping changes the estimate");
+    }
+    tally.finish("x1 clipped at 90 % and 70 % of its peak × stop/skip/hold");
+}
+
+/// Time that goes backwards or repeats, in 1–3 random rows: `stop` stops
+/// there; `skip` and `hold` (a bad time cannot be held) drop the row.
+#[test]
+fn time_going_backwards_is_a_bad_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    let mut rng = Lcg(17);
+    let mut tally = Tally::default();
+    for case in 0..4 {
+        let mut faulty = rows.clone();
+        let mut bad: Vec<(usize, usize)> = (0..1 + rng.below(3))
+            .map(|_| (10 + rng.below(280), 0))
+            .collect();
+        bad.sort();
+        bad.dedup();
+        let all = bad.clone();
+        bad.retain(|b| !all.iter().any(|o| o.0 + 1 == b.0)); // no two adjacent
+        for &(i, _) in &bad {
+            // Back by up to three samples, or a repeat of the previous time.
+            let back = rng.below(4);
+            faulty[i][0] = rows[i - 1 - back.min(i - 1)][0].clone();
+        }
+        for policy in ["stop", "skip", "hold"] {
+            tally.tried += 1;
+            let o = identify(dir.path(), &faulty, &format!("bad_sample = \"{policy}\""));
+            if o.panicked() {
+                tally.panicked += 1;
+                continue;
+            }
+            tally.kept += o.used();
+            let effective = if policy == "hold" { "skip" } else { policy };
+            match check_policy(dir.path(), &o, &rows, &bad, effective, "skipped") {
+                Ok(()) => tally.handled += 1,
+                Err(e) => panic!("case {case} at {bad:?}: {e}"),
+            }
+        }
+    }
+    tally.finish("time backwards or repeated × stop/skip/hold");
+}
+
+/// The time column jumps by 1 s or by 10⁶ s after row 150 (a recorder paused
+/// for days). With `max_gap` the gap policy applies: `stop` keeps the 150
+/// samples before; `skip` and `reset` restart after it; `hold` integrates
+/// across it in steps no longer than `max_gap`, and refuses (stops, the samples
+/// before kept) a gap that would need more than 10⁵ of them. Without `max_gap`
+/// a 1 s step is integrated as one step (a 10⁶ s one is not guarded: see
+/// docs/robustness.md).
+#[test]
+fn a_huge_time_gap_follows_the_gap_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    let mut tally = Tally::default();
+    let gap_at = 150;
+    for jump in [1.0, 1e6] {
+        let mut faulty = rows.clone();
+        for r in faulty.iter_mut().skip(gap_at) {
+            r[0] = format!("{}", r[0].parse::<f64>().unwrap() + jump);
+        }
+        let before = reference(dir.path(), &rows[..gap_at].to_vec());
+        for policy in ["stop", "skip", "hold", "reset", "none"] {
+            if policy == "none" && jump > 1.0 {
+                continue;
+            }
+            tally.tried += 1;
+            let extra = if policy == "none" {
+                String::new()
+            } else {
+                format!("max_gap = 0.1\ngap = \"{policy}\"")
+            };
+            let o = identify(dir.path(), &faulty, &extra);
+            if o.panicked() {
+                tally.panicked += 1;
+                continue;
+            }
+            tally.kept += o.used();
+            let theta = o.theta();
+            assert!(theta.iter().all(|v| v.is_finite()), "{policy}: {theta:?}");
+            let line = gap_at as u64 + 2;
+            let ok = match policy {
+                "stop" => {
+                    o.code == 1
+                        && o.summary["stopped"]["line"] == line
+                        && o.count("gaps") == 1
+                        && theta == before
+                        && o.used() == gap_at as u64
+                }
+                "skip" | "reset" => {
+                    o.code == 0
+                        && o.count("gaps") == 1
+                        && o.used() == rows.len() as u64
+                        && o.report.contains("1 gaps")
+                }
+                "none" => o.code == 0 && o.count("gaps") == 0 && o.used() == rows.len() as u64,
+                // 11 steps of ≤ 0.1 across 1.02 s; 10⁷ would be needed across 10⁶ s.
+                "hold" if jump == 1.0 => {
+                    o.code == 0 && o.count("gaps") == 1 && o.used() == rows.len() as u64
+                }
+                "hold" => {
+                    o.code == 1
+                        && o.summary["stopped"]["line"] == line
+                        && o.stderr.contains("too long to hold across")
+                        && theta == before
+                }
+                _ => unreachable!(),
+            };
+            assert!(
+                ok,
+                "jump {jump}, {policy}: exit {}, {} {}",
+                o.code, o.summary, o.stderr
+            );
+            tally.handled += 1;
+        }
+    }
+    tally.finish("time jumps of 1 and 1e6 × stop/skip/hold/reset (and 1 without max_gap)");
+}
+
+/// `reset` restarts x̂ at the measured x after the gap; `skip` keeps the stale
+/// x̂, whose error drives a transient in θ̂. After a gap the record does not
+/// continue smoothly (the recorder paused while the plant moved on), so the
+/// reset run's first error after the gap is zero and the skip run's is not.
+#[test]
+fn reset_after_a_gap_restarts_the_observer_at_the_measured_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    // Drop 40 samples (0.8 s) without moving the times: a pause in recording.
+    let mut paused: Rows = rows[..150].to_vec();
+    paused.extend(rows[190..].iter().cloned());
+    let extra = |p: &str| format!("max_gap = 0.1\ngap = \"{p}\"");
+    let skip = identify(dir.path(), &paused, &extra("skip"));
+    let skip_rows = read_csv(&dir.path().join("out/estimates.csv")).1;
+    let reset = identify(dir.path(), &paused, &extra("reset"));
+    let reset_rows = read_csv(&dir.path().join("out/estimates.csv")).1;
+    assert_eq!((skip.code, reset.code), (0, 0));
+    assert_eq!((skip.count("gaps"), reset.count("gaps")), (1, 1));
+    // The first recorded row after the gap is one sample after the restart.
+    let t_after: f64 = rows[191][0].parse().unwrap();
+    let at = |rs: &[Vec<f64>]| {
+        rs.iter()
+            .find(|r| (r[0] - t_after).abs() < 1e-9)
+            .unwrap()
+            .clone()
+    };
+    let (s, r) = (at(&skip_rows), at(&reset_rows));
+    // Columns: t, 4 × θ̂, 2 × ε. One 0.02 s step after the reset, |ε| is the
+    // one-step prediction error, far below the skip run's stale-x̂ error.
+    let eps = |row: &[f64]| row[5].abs().max(row[6].abs());
+    println!(
+        "robustness data/gap reset vs skip: |ε| one sample after the gap {:.3e} (reset) vs {:.3e} (skip)",
+        eps(&r),
+        eps(&s)
+    );
+    assert!(eps(&r) < 0.5 * eps(&s));
+}
+
+/// A step count or a row count that would hang the command (a step in the
+/// wrong unit) is refused before anything runs, naming the key; `--check`
+/// validates a scenario without running it.
+#[test]
+fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut tally = Tally::default();
+    let cases = [
+        (oscillator(1e-12, 1.0, ""), "`simulation.dt`"),
+        (oscillator(1e-3, 1e6, ""), "`simulation.dt`"),
+        // 5·10⁷ steps are allowed, but recording each of them is not.
+        (oscillator(0.1, 5e6, ""), "`simulation.record_every`"),
+    ];
+    for (k, (text, key)) in cases.iter().enumerate() {
+        tally.tried += 1;
+        let path = file(dir.path(), &format!("s{k}.toml"), text);
+        let output = adaptid()
+            .arg("simulate")
+            .arg(&path)
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .timeout(Duration::from_secs(60))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(key) && stderr.contains("more than the limit"),
+            "{stderr}"
+        );
+        tally.handled += 1;
+    }
+    let mc = file(
+        dir.path(),
+        "mc.toml",
+        "dt = 1e-12\n[plant]\ntype = \"paper\"\n",
+    );
+    tally.tried += 1;
+    let output = adaptid()
+        .args(["montecarlo", "--runs", "1", "--seed", "1", "--check"])
+        .arg(&mc)
+        .timeout(Duration::from_secs(60))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("`dt`") && stderr.contains("more than the limit"),
+        "{stderr}"
+    );
+    tally.handled += 1;
+    // --check on a valid scenario: ok, and no output folder.
+    let ok = file(dir.path(), "ok.toml", &oscillator(0.01, 2.0, ""));
+    let out = dir.path().join("not_written");
+    let output = adaptid()
+        .arg("simulate")
+        .arg(&ok)
+        .arg("--check")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&output.stdout)
+        .contains("ok (2 states, 1 inputs, 4 parameters, 200 steps)"));
+    assert!(!out.exists());
+    tally.finish("step and row counts beyond the limits");
+}
