@@ -1,0 +1,472 @@
+//! Bad settings in the files of every run-time-sized path: matrices of the
+//! wrong size or shape, A_m not Hurwitz, Q, P and Γ not symmetric positive
+//! definite, steps and horizons that are not positive, lists of the wrong
+//! length, sizes beyond the supported ones, unknown columns. Each is refused
+//! before anything runs (exit 2) with an error that names the file and the key
+//! (or the quantity the core checked), and no case panics.
+//!
+//! The valid example files are edited one key at a time; scenarios are checked
+//! with `simulate --check`, identification files by `identify` on a short
+//! record. The test prints (with `--nocapture`) its counts and asserts them.
+
+mod common;
+
+use std::path::Path;
+use std::time::Duration;
+
+use common::*;
+
+/// `text` with the line of `key` in `[table]` replaced by `line` (or `line`
+/// added at the table's start if the key is absent; `table` "" is the top).
+fn with_line(text: &str, table: &str, key: &str, line: &str) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut current = String::new();
+    let mut done = false;
+    let header = format!("[{table}]");
+    for l in text.lines() {
+        let trimmed = l.trim();
+        if trimmed.starts_with('[') {
+            current = trimmed.split('#').next().unwrap().trim().to_string();
+            out.push(l.to_string());
+            if !done && current == header && !text_has_key(text, &header, key) {
+                out.push(line.to_string());
+                done = true;
+            }
+            continue;
+        }
+        let in_table = if table.is_empty() {
+            current.is_empty()
+        } else {
+            current == header
+        };
+        let is_key = trimmed
+            .strip_prefix(key)
+            .is_some_and(|r| r.trim_start().starts_with('='));
+        if !done && in_table && is_key {
+            out.push(line.to_string());
+            done = true;
+        } else {
+            out.push(l.to_string());
+        }
+    }
+    assert!(done, "no [{table}] in the file for {key}");
+    out.join("\n") + "\n"
+}
+
+fn text_has_key(text: &str, header: &str, key: &str) -> bool {
+    let mut current = String::new();
+    text.lines().any(|l| {
+        let t = l.trim();
+        if t.starts_with('[') {
+            current = t.split('#').next().unwrap().trim().to_string();
+            return false;
+        }
+        current == header
+            && t.strip_prefix(key)
+                .is_some_and(|r| r.trim_start().starts_with('='))
+    })
+}
+
+/// Counts of one test.
+#[derive(Default)]
+struct Tally {
+    tried: usize,
+    rejected: usize,
+    panicked: usize,
+    wrong: Vec<String>,
+}
+
+impl Tally {
+    /// Runs `command`; the case passes if it exits 2 and stderr names `file`
+    /// and holds `expected`.
+    fn case(&mut self, what: &str, command: &mut assert_cmd::Command, file: &str, expected: &str) {
+        self.tried += 1;
+        let output = command.timeout(Duration::from_secs(60)).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        if output.status.code() == Some(101) || stderr.contains("panicked") {
+            self.panicked += 1;
+        } else if output.status.code() == Some(2)
+            && stderr.contains(file)
+            && stderr.contains(expected)
+        {
+            self.rejected += 1;
+        } else {
+            self.wrong.push(format!(
+                "{what}: exit {:?}, wanted 2 with `{expected}`: {stderr}",
+                output.status.code()
+            ));
+        }
+    }
+
+    fn finish(&self, name: &str) {
+        println!(
+            "robustness config/{name}: tried {}, rejected naming the key or quantity {}, panicked {}",
+            self.tried, self.rejected, self.panicked
+        );
+        assert_eq!(self.panicked, 0);
+        assert!(self.wrong.is_empty(), "{:#?}", self.wrong);
+        assert_eq!(self.rejected, self.tried);
+    }
+}
+
+fn check_scenario(dir: &Path, text: &str) -> assert_cmd::Command {
+    let path = file(dir, "scenario.toml", text);
+    let mut c = adaptid();
+    c.arg("simulate").arg(path).arg("--check");
+    c
+}
+
+/// (table, key, replacement line, what the error must say) on
+/// examples/scenarios/oscillator.toml: n = 2, m = 1, p = 4.
+const SCENARIO_CASES: &[(&str, &str, &str, &str)] = &[
+    ("plant", "a", "a = [[0.0, 1.0]]", "`plant.a`"),
+    (
+        "plant",
+        "a",
+        "a = [[0.0, 1.0, 2.0], [1.0, 2.0, 3.0]]",
+        "`plant.a`",
+    ),
+    ("plant", "a", "a = [[0.0, 1.0], [-4.0]]", "`plant.a`"),
+    ("plant", "a", "a = [[0.0, nan], [-4.0, -0.4]]", "`plant.a`"),
+    ("plant", "a", "a = []", "`plant"),
+    ("plant", "b", "b = [[0.0], [1.0], [2.0]]", "`plant.b`"),
+    ("plant", "b", "b = [[0.0, 1.0], [1.0]]", "`plant.b`"),
+    ("plant", "b", "b = [[0.0], [inf]]", "`plant.b`"),
+    (
+        "identifier",
+        "a_m",
+        "a_m = [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]",
+        "`identifier.a_m`",
+    ),
+    (
+        "identifier",
+        "a_m",
+        "a_m = [-1.0, -2.0, -3.0]",
+        "`identifier.a_m`",
+    ),
+    (
+        "identifier",
+        "a_m",
+        "a_m = [[-1.0, 0.0], [5.0]]",
+        "`identifier.a_m`",
+    ),
+    ("identifier", "a_m", "a_m = 1.0", "A_m is not Hurwitz"),
+    ("identifier", "a_m", "a_m = 0.0", "A_m is not Hurwitz"),
+    (
+        "identifier",
+        "a_m",
+        "a_m = [[-1.0, 0.0], [0.0, 2.0]]",
+        "A_m is not Hurwitz",
+    ),
+    ("identifier", "a_m", "a_m = nan", "`identifier.a_m`"),
+    (
+        "identifier",
+        "q",
+        "q = [1.0, -1.0]",
+        "Q is not positive definite",
+    ),
+    ("identifier", "q", "q = 0.0", "Q is not positive definite"),
+    (
+        "identifier",
+        "q",
+        "q = [[1.0, 0.5], [0.0, 1.0]]",
+        "Q is not symmetric",
+    ),
+    ("identifier", "q", "q = [[1.0, 0.0, 0.0]]", "`identifier.q`"),
+    ("identifier", "q", "q = nan", "`identifier.q`"),
+    (
+        "identifier",
+        "q",
+        "p = [[1.0, 2.0], [2.0, 1.0]]",
+        "P is not positive definite",
+    ),
+    (
+        "identifier",
+        "q",
+        "p = [[1.0, 0.1], [0.0, 1.0]]",
+        "P is not symmetric",
+    ),
+    ("identifier", "q", "p = [1.0, 2.0, 3.0]", "`identifier.p`"),
+    (
+        "identifier",
+        "q",
+        "theta0 = [1.0, 2.0]",
+        "`identifier.theta0`",
+    ),
+    (
+        "identifier",
+        "q",
+        "theta0 = [1.0, 2.0, nan, 0.0]",
+        "`identifier.theta0`",
+    ),
+    ("identifier", "q", "x_hat0 = [1.0]", "`identifier.x_hat0`"),
+    ("identifier", "q", "a_hat0 = [[1.0]]", "`identifier.a_hat0`"),
+    ("law", "gamma", "gamma = -1.0", "Γ"),
+    ("law", "gamma", "gamma = 0.0", "Γ"),
+    ("law", "gamma", "gamma = inf", "Γ"),
+    ("law", "gamma", "gamma = [1.0, 2.0]", "`law.gamma`"),
+    ("law", "gamma", "gamma = [1.0, 2.0, -3.0, 4.0]", "Γ"),
+    (
+        "law",
+        "gamma",
+        "gamma = [[1.0, 2.0], [2.0, 1.0]]",
+        "`law.gamma`",
+    ),
+    ("simulation", "dt", "dt = 0.0", "`simulation.dt`"),
+    ("simulation", "dt", "dt = -0.01", "`simulation.dt`"),
+    ("simulation", "dt", "dt = nan", "`simulation.dt`"),
+    ("simulation", "dt", "dt = inf", "`simulation.dt`"),
+    ("simulation", "dt", "dt = 1e-12", "`simulation.dt`"),
+    ("simulation", "t_end", "t_end = 0.0", "`simulation.t_end`"),
+    (
+        "simulation",
+        "t_end",
+        "t_end = -200.0",
+        "`simulation.t_end`",
+    ),
+    ("simulation", "t_end", "t_end = nan", "`simulation.t_end`"),
+    (
+        "simulation",
+        "record_every",
+        "record_every = 0.0",
+        "`simulation.record_every`",
+    ),
+    (
+        "simulation",
+        "record_every",
+        "record_every = -1.0",
+        "`simulation.record_every`",
+    ),
+    (
+        "simulation",
+        "integrator",
+        "integrator = \"rk5\"",
+        "unknown variant `rk5`",
+    ),
+    ("simulation", "integrator", "x0 = [1.0]", "`simulation.x0`"),
+    (
+        "simulation",
+        "integrator",
+        "x0 = [1.0, nan]",
+        "`simulation.x0`",
+    ),
+    (
+        "parameterisation",
+        "type",
+        "type = \"masked\"\nunknown = [\"A[2][0]\"]",
+        "`parameterisation.unknown[0]`",
+    ),
+    (
+        "parameterisation",
+        "type",
+        "type = \"masked\"\nunknown = [\"A[1][0]\", \"A[1][0]\"]",
+        "`parameterisation.unknown[1]`",
+    ),
+    (
+        "parameterisation",
+        "type",
+        "type = \"masked\"\nunknown = [\"C[0][0]\"]",
+        "`parameterisation.unknown[0]`",
+    ),
+    (
+        "parameterisation",
+        "type",
+        "type = \"full_matrix\"\nb = [[1.0]]",
+        "`parameterisation.b`",
+    ),
+    (
+        "parameterisation",
+        "type",
+        "type = \"affine\"\ndirections = [{ a = [[1.0]] }]",
+        "`parameterisation.directions",
+    ),
+];
+
+#[test]
+fn scenario_settings_of_the_wrong_size_or_value_are_refused_with_their_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(root().join("examples/scenarios/oscillator.toml")).unwrap();
+    let mut tally = Tally::default();
+    for &(table, key, line, expected) in SCENARIO_CASES {
+        let text = with_line(&base, table, key, line);
+        tally.case(
+            &format!("[{table}] {line}"),
+            &mut check_scenario(dir.path(), &text),
+            "scenario.toml",
+            expected,
+        );
+    }
+    // Two excitation channels for one input; none at all.
+    let doubled = base.replace(
+        "[[excitation]]",
+        "[[excitation]]\ntype = \"sinusoid\"\namplitude = 1.0\nfrequency = 1.0\n\n[[excitation]]",
+    );
+    tally.case(
+        "two channels",
+        &mut check_scenario(dir.path(), &doubled),
+        "scenario.toml",
+        "`excitation`",
+    );
+    // Noise σ per state, of the wrong length or negative.
+    for noise in ["std = [0.1]", "std = -0.1", "std = [0.1, nan]"] {
+        let text = format!("{base}\n[noise]\n{noise}\nseed = 1\n");
+        tally.case(
+            noise,
+            &mut check_scenario(dir.path(), &text),
+            "scenario.toml",
+            "`noise.std`",
+        );
+    }
+    // Sizes beyond the supported 8 states and 4 inputs.
+    let big = format!(
+        "a = [{}]",
+        vec![format!("[{}]", ["0.0"; 9].join(", ")); 9].join(", ")
+    );
+    let text = with_line(&base, "plant", "a", &big);
+    tally.case(
+        "9 states",
+        &mut check_scenario(dir.path(), &text),
+        "scenario.toml",
+        "states",
+    );
+    tally.finish("scenario settings (simulate --check), one key at a time");
+}
+
+/// (table, key, replacement line, what the error must say) on
+/// examples/identify/oscillator.toml with examples/data/oscillator_bad_rows.csv.
+const IDENTIFY_CASES: &[(&str, &str, &str, &str)] = &[
+    (
+        "parameterisation",
+        "b",
+        "b = [[0.0], [1.0], [2.0]]",
+        "`parameterisation.b`",
+    ),
+    (
+        "parameterisation",
+        "b",
+        "b = [[0.0, 1.0], [1.0, 0.0]]",
+        "`parameterisation.b`",
+    ),
+    (
+        "parameterisation",
+        "b",
+        "b = [[0.0], [nan]]",
+        "`parameterisation.b`",
+    ),
+    (
+        "data",
+        "states",
+        "states = [\"x0\"]",
+        "`parameterisation.b`",
+    ),
+    (
+        "data",
+        "states",
+        "states = [\"x0\", \"x1\", \"x2\"]",
+        "`parameterisation.b`",
+    ),
+    ("data", "states", "states = []", "`data`"),
+    ("data", "inputs", "inputs = []", "`data`"),
+    (
+        "data",
+        "states",
+        "states = [\"a\", \"b\", \"c\", \"d\", \"e\", \"f\", \"g\", \"h\", \"i\"]",
+        "`data`",
+    ),
+    (
+        "data",
+        "states",
+        "states = [\"x0\", \"x9\"]",
+        "missing column `x9`",
+    ),
+    ("data", "time", "time = \"time\"", "missing column `time`"),
+    ("data", "max_gap", "max_gap = -0.1", "`data.max_gap`"),
+    ("data", "max_gap", "max_gap = 0.0", "`data.max_gap`"),
+    ("data", "max_gap", "max_gap = nan", "`data.max_gap`"),
+    (
+        "data",
+        "gap",
+        "gap = \"ignore\"",
+        "unknown variant `ignore`",
+    ),
+    (
+        "data",
+        "bad_sample",
+        "bad_sample = \"reset\"",
+        "unknown variant `reset`",
+    ),
+    (
+        "data",
+        "gap",
+        "saturation = { limit = 0.0 }",
+        "`data.saturation.limit`",
+    ),
+    (
+        "data",
+        "gap",
+        "saturation = { limit = -1.0 }",
+        "`data.saturation.limit`",
+    ),
+    (
+        "data",
+        "gap",
+        "saturation = { limit = nan }",
+        "`data.saturation.limit`",
+    ),
+    (
+        "data",
+        "gap",
+        "saturation = { limit = 1.0, columns = [\"t\"] }",
+        "`data.saturation.columns`",
+    ),
+    (
+        "data",
+        "gap",
+        "saturation = { limt = 1.0 }",
+        "unknown field `limt`",
+    ),
+    ("identifier", "a_m", "a_m = [[-2.0]]", "`identifier.a_m`"),
+    ("identifier", "a_m", "a_m = 2.0", "A_m is not Hurwitz"),
+    ("identifier", "q", "q = -1.0", "Q is not positive definite"),
+    ("law", "gamma", "gamma = -20.0", "Γ"),
+    (
+        "run",
+        "record_every",
+        "record_every = 0",
+        "`run.record_every`",
+    ),
+    ("run", "record_every", "record_every = -1", "invalid value"),
+    (
+        "run",
+        "update",
+        "update = \"cubic\"",
+        "unknown variant `cubic`",
+    ),
+];
+
+#[test]
+fn identification_settings_of_the_wrong_size_or_value_are_refused_with_their_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(root().join("examples/identify/oscillator.toml")).unwrap();
+    let data = root().join("examples/data/oscillator_bad_rows.csv");
+    let mut tally = Tally::default();
+    for &(table, key, line, expected) in IDENTIFY_CASES {
+        let text = with_line(&base, table, key, line);
+        let config = file(dir.path(), "id.toml", &text);
+        let mut c = adaptid();
+        c.arg("identify")
+            .arg(&data)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(dir.path().join("out"));
+        // A missing column is located in the data file's header.
+        let named = if expected.starts_with("missing column") {
+            "oscillator_bad_rows.csv:1"
+        } else {
+            "id.toml"
+        };
+        tally.case(&format!("[{table}] {line}"), &mut c, named, expected);
+    }
+    tally.finish("identification settings (identify), one key at a time");
+}
