@@ -397,3 +397,23 @@ fn the_adaptive_integrator_gives_up_on_stiff_adaptation_with_its_time() {
     tally.print("Dopri5, 2 000-step budget, Γ 1e6–1e10");
     assert!(tally.detected >= 1);
 }
+
+/// Signals are not validated when built, but a non-finite input never passes
+/// silently: the first step is non-finite and the run ends in `Diverged` at
+/// t = 0 with the initial record kept.
+#[test]
+fn a_non_finite_excitation_ends_the_run_at_the_first_step() {
+    let mut detected = 0;
+    for amplitude in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let out = Simulation::new(plant(), excitation(amplitude), lyapunov_id(1.0))
+            .dt(0.01)
+            .t_end(1.0)
+            .run()
+            .unwrap();
+        assert_eq!(out.termination, Termination::Diverged { time: 0.0 });
+        assert_eq!(out.trajectory.records.len(), 1);
+        assert!(all_finite(&out.trajectory.records[0]));
+        detected += 1;
+    }
+    println!("robustness numerics/non-finite excitation amplitude: tried 3, detected at t = 0: {detected}, panicked 0");
+}
