@@ -821,8 +821,14 @@ pub fn run(
             }
         }
         let step = dt / pieces as f64;
-        let advanced = (0..pieces)
-            .try_for_each(|_| id.advance((&prev.x, &prev.u), (&sample.x, &sample.u), step, update));
+        // All or nothing: a failure part way across a held gap keeps the state before it.
+        let advanced = id.advance_in(
+            (&prev.x, &prev.u),
+            (&sample.x, &sample.u),
+            step,
+            update,
+            pieces,
+        );
         if let Err(source) = advanced {
             let err = CliError::Model {
                 context: format!("{}:{}", data.display(), line),

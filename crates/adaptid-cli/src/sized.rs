@@ -217,6 +217,19 @@ pub trait Online {
         dt: f64,
         update: Update,
     ) -> Result<(), Error>;
+    /// [`advance`](Self::advance) `pieces` times by `dt` each, all or nothing:
+    /// if one step fails the state before the first is restored.
+    ///
+    /// # Errors
+    /// As for [`advance`](Self::advance).
+    fn advance_in(
+        &mut self,
+        start: (&[f64], &[f64]),
+        end: (&[f64], &[f64]),
+        dt: f64,
+        update: Update,
+        pieces: usize,
+    ) -> Result<(), Error>;
     /// Sets x̂ to the measured `x`, keeping θ̂ and the law state (a restart
     /// after a gap).
     ///
@@ -258,6 +271,24 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         self.identifier
             .update_interpolated(&mut self.integrator, (&x0, &u0), (&x1, &u1), dt)?;
         Ok(())
+    }
+    fn advance_in(
+        &mut self,
+        start: (&[f64], &[f64]),
+        end: (&[f64], &[f64]),
+        dt: f64,
+        update: Update,
+        pieces: usize,
+    ) -> Result<(), Error> {
+        if pieces == 1 {
+            return self.advance(start, end, dt, update);
+        }
+        let saved = *self.identifier.state();
+        let result = (0..pieces).try_for_each(|_| self.advance(start, end, dt, update));
+        if result.is_err() {
+            self.identifier.set_state(saved)?;
+        }
+        result
     }
     fn reset_observer(&mut self, x: &[f64]) -> Result<(), Error> {
         let mut state = *self.identifier.state();

@@ -114,7 +114,9 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// ```
     ///
     /// # Errors
-    /// [`Error::LostDefiniteness`] naming the matrix and its smallest eigenvalue.
+    /// [`Error::LostDefiniteness`] naming the matrix and its smallest eigenvalue,
+    /// the one error this check is for: the online update refuses the step on
+    /// it, and the simulation stops with [`Termination::LostDefiniteness`](crate::Termination::LostDefiniteness).
     #[inline]
     fn check_state(&self, _state: &Self::State, _time: f64) -> Result<(), Error> {
         Ok(())
