@@ -193,6 +193,29 @@ impl Columns {
 /// refused, so that a gap of 10⁹ max_gaps cannot hang the run.
 const MAX_HOLD_STEPS: f64 = 1e5;
 
+/// The longest step at which the integrator is stable for ε̇ = A_m ε along
+/// the real axis: |hλ| ≤ 2 for Euler and Heun, ≤ 2.785 for RK4 (where
+/// |R(z)| = 1 on the negative real axis), λ the eigenvalue of A_m of largest
+/// modulus. It covers the observer's own dynamics only: a large Γ·|x|² can make
+/// shorter steps unstable too, which then ends in a non-finite state.
+fn stable_step(a_m: &nalgebra::DMatrix<f64>, integrator: crate::config::IntegratorKind) -> f64 {
+    use crate::config::IntegratorKind;
+    let rho = a_m
+        .complex_eigenvalues()
+        .iter()
+        .map(|l| l.norm())
+        .fold(0.0, f64::max);
+    let limit = match integrator {
+        IntegratorKind::Euler | IntegratorKind::Heun => 2.0,
+        IntegratorKind::Rk4 => 2.785,
+    };
+    if rho > 0.0 && rho.is_finite() {
+        limit / rho
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// The message of a [`CliError::Data`] without its location.
 fn incident_message(err: &CliError) -> String {
     match err {
@@ -426,6 +449,7 @@ pub fn run(
         cfg.run.integrator,
         None,
     )?;
+    let stable_step = stable_step(&model.a_m, cfg.run.integrator);
     let mut id: Box<dyn Online> = sized::dispatch!(n, m, online(&model))
         .expect("sizes checked above")
         .map_err(|source| CliError::Model {
@@ -729,9 +753,10 @@ pub fn run(
         let dt = sample.t - prev.t;
         let mut update = cfg.run.update;
         // Steps the interval is integrated in: one, or for a held gap enough that
-        // none is longer than `max_gap`. One RK4 step across a gap far beyond the
-        // identifier's time constants is unstable yet can stay finite (θ̂ ~ 1e22),
-        // garbage no check would catch.
+        // none is longer than `max_gap`, and never one beyond the stability limit
+        // of the observer's own dynamics (below). One RK4 step across a gap far
+        // beyond the identifier's time constants is unstable yet can stay finite
+        // (θ̂ ~ 1e22), garbage no later check would catch.
         let mut pieces = 1usize;
         if let Some(max_gap) = cfg.data.max_gap.filter(|g| dt > *g) {
             let message = format!(
@@ -819,6 +844,30 @@ pub fn run(
                     continue;
                 }
             }
+        }
+        if dt / pieces as f64 > stable_step {
+            // Half the limit: the method then damps the fastest mode instead of
+            // sitting at its margin (RK4's |R(−1.39)| = 0.28).
+            let needed = (dt / (0.5 * stable_step)).ceil();
+            if needed > MAX_HOLD_STEPS {
+                let err = CliError::Data {
+                    path: data.to_path_buf(),
+                    line,
+                    column: cols.time + 1,
+                    message: format!(
+                        "column `{}`: the step of {dt} from t = {} is beyond the integrator's stability limit {stable_step:.3e} for A_m and would need {needed:e} steps (the limit is {MAX_HOLD_STEPS:e}); set max_gap with gap = \"skip\" or \"reset\"",
+                        cfg.data.time, prev.t
+                    ),
+                };
+                summary.stopped = Some(Stop {
+                    line: Some(line),
+                    message: err.to_string(),
+                });
+                error = Some(err);
+                last = Some(prev);
+                break;
+            }
+            pieces = pieces.max(needed as usize);
         }
         let step = dt / pieces as f64;
         // All or nothing: a failure part way across a held gap keeps the state before it.

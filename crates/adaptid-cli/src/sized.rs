@@ -217,8 +217,9 @@ pub trait Online {
         dt: f64,
         update: Update,
     ) -> Result<(), Error>;
-    /// [`advance`](Self::advance) `pieces` times by `dt` each, all or nothing:
-    /// if one step fails the state before the first is restored.
+    /// The interval from `start` to `end` in `pieces` equal steps of `dt`
+    /// (x and u interpolated to each step's ends, or held at `start`), all or
+    /// nothing: if one step fails the state before the first is restored.
     ///
     /// # Errors
     /// As for [`advance`](Self::advance).
@@ -284,7 +285,15 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
             return self.advance(start, end, dt, update);
         }
         let saved = *self.identifier.state();
-        let result = (0..pieces).try_for_each(|_| self.advance(start, end, dt, update));
+        let at = |v0: &[f64], v1: &[f64], s: f64| -> Vec<f64> {
+            v0.iter().zip(v1).map(|(a, b)| a + (b - a) * s).collect()
+        };
+        let result = (0..pieces).try_for_each(|j| {
+            let (s0, s1) = (j as f64 / pieces as f64, (j + 1) as f64 / pieces as f64);
+            let (x0, u0) = (at(start.0, end.0, s0), at(start.1, end.1, s0));
+            let (x1, u1) = (at(start.0, end.0, s1), at(start.1, end.1, s1));
+            self.advance((&x0, &u0), (&x1, &u1), dt, update)
+        });
         if result.is_err() {
             self.identifier.set_state(saved)?;
         }

@@ -407,8 +407,9 @@ fn time_going_backwards_is_a_bad_sample() {
 /// samples before; `skip` and `reset` restart after it; `hold` integrates
 /// across it in steps no longer than `max_gap`, and refuses (stops, the samples
 /// before kept) a gap that would need more than 10⁵ of them. Without `max_gap`
-/// a 1 s step is integrated as one step (a 10⁶ s one is not guarded: see
-/// docs/robustness.md).
+/// a 1 s step is integrated as one step, within RK4's stability limit for
+/// A_m = −2I (1.39 s); a 10⁶ s one would need 1.4·10⁶ steps of half that limit
+/// and stops the run, the samples before kept.
 #[test]
 fn a_huge_time_gap_follows_the_gap_policy() {
     let dir = tempfile::tempdir().unwrap();
@@ -422,9 +423,6 @@ fn a_huge_time_gap_follows_the_gap_policy() {
         }
         let before = reference(dir.path(), &rows[..gap_at].to_vec());
         for policy in ["stop", "skip", "hold", "reset", "none"] {
-            if policy == "none" && jump > 1.0 {
-                continue;
-            }
             tally.tried += 1;
             let extra = if policy == "none" {
                 String::new()
@@ -454,7 +452,15 @@ fn a_huge_time_gap_follows_the_gap_policy() {
                         && o.used() == rows.len() as u64
                         && o.report.contains("1 gaps")
                 }
-                "none" => o.code == 0 && o.count("gaps") == 0 && o.used() == rows.len() as u64,
+                "none" if jump == 1.0 => {
+                    o.code == 0 && o.count("gaps") == 0 && o.used() == rows.len() as u64
+                }
+                "none" => {
+                    o.code == 1
+                        && o.summary["stopped"]["line"] == line
+                        && o.stderr.contains("stability limit")
+                        && theta == before
+                }
                 // 11 steps of ≤ 0.1 across 1.02 s; 10⁷ would be needed across 10⁶ s.
                 "hold" if jump == 1.0 => {
                     o.code == 0 && o.count("gaps") == 1 && o.used() == rows.len() as u64
@@ -475,7 +481,21 @@ fn a_huge_time_gap_follows_the_gap_policy() {
             tally.handled += 1;
         }
     }
-    tally.finish("time jumps of 1 and 1e6 × stop/skip/hold/reset (and 1 without max_gap)");
+    // A max_gap far beyond the stable step: the held gap is still crossed in
+    // stable steps, and θ̂ stays near A = [[0, 1], [−4, −0.4]] (one unstable
+    // 50 s step per piece would give θ̂ ~ 1e133).
+    let mut paused = rows.clone();
+    for r in paused.iter_mut().skip(gap_at) {
+        r[0] = format!("{}", r[0].parse::<f64>().unwrap() + 1000.0);
+    }
+    tally.tried += 1;
+    let o = identify(dir.path(), &paused, "max_gap = 50.0\ngap = \"hold\"");
+    let biggest = o.theta().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    println!("robustness data/hold across 1000 s with max_gap = 50: max |θ̂| = {biggest:.3}");
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(biggest < 10.0, "{:?}", o.theta());
+    tally.handled += 1;
+    tally.finish("time jumps of 1 and 1e6 × stop/skip/hold/reset/no max_gap, and a 1000 s hold");
 }
 
 /// `reset` restarts x̂ at the measured x after the gap; `skip` keeps the stale
