@@ -816,7 +816,7 @@ pub fn run(
                         break;
                     }
                     eprintln!(
-                        "warning: {err} (holding the last sample across it in {needed} steps)"
+                        "warning: {err} (holding the last sample across it, in {needed} or more steps)"
                     );
                     update = Update::Held;
                     pieces = needed as usize;
