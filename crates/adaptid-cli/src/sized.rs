@@ -217,6 +217,26 @@ pub trait Online {
         dt: f64,
         update: Update,
     ) -> Result<(), Error>;
+    /// The interval from `start` to `end` in `pieces` equal steps of `dt`
+    /// (x and u interpolated to each step's ends, or held at `start`), all or
+    /// nothing: if one step fails the state before the first is restored.
+    ///
+    /// # Errors
+    /// As for [`advance`](Self::advance).
+    fn advance_in(
+        &mut self,
+        start: (&[f64], &[f64]),
+        end: (&[f64], &[f64]),
+        dt: f64,
+        update: Update,
+        pieces: usize,
+    ) -> Result<(), Error>;
+    /// Sets x̂ to the measured `x`, keeping θ̂ and the law state (a restart
+    /// after a gap).
+    ///
+    /// # Errors
+    /// The core's [`Error::NonFinite`] for a non-finite `x`.
+    fn reset_observer(&mut self, x: &[f64]) -> Result<(), Error>;
     /// θ̂, its p entries.
     fn theta(&self) -> Vec<f64>;
     /// x̂.
@@ -252,6 +272,37 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         self.identifier
             .update_interpolated(&mut self.integrator, (&x0, &u0), (&x1, &u1), dt)?;
         Ok(())
+    }
+    fn advance_in(
+        &mut self,
+        start: (&[f64], &[f64]),
+        end: (&[f64], &[f64]),
+        dt: f64,
+        update: Update,
+        pieces: usize,
+    ) -> Result<(), Error> {
+        if pieces == 1 {
+            return self.advance(start, end, dt, update);
+        }
+        let saved = *self.identifier.state();
+        let at = |v0: &[f64], v1: &[f64], s: f64| -> Vec<f64> {
+            v0.iter().zip(v1).map(|(a, b)| a + (b - a) * s).collect()
+        };
+        let result = (0..pieces).try_for_each(|j| {
+            let (s0, s1) = (j as f64 / pieces as f64, (j + 1) as f64 / pieces as f64);
+            let (x0, u0) = (at(start.0, end.0, s0), at(start.1, end.1, s0));
+            let (x1, u1) = (at(start.0, end.0, s1), at(start.1, end.1, s1));
+            self.advance((&x0, &u0), (&x1, &u1), dt, update)
+        });
+        if result.is_err() {
+            self.identifier.set_state(saved)?;
+        }
+        result
+    }
+    fn reset_observer(&mut self, x: &[f64]) -> Result<(), Error> {
+        let mut state = *self.identifier.state();
+        state.x_hat = svector::<N>(x);
+        self.identifier.set_state(state)
     }
     fn theta(&self) -> Vec<f64> {
         self.identifier
