@@ -426,9 +426,42 @@ pub trait Control<T: Scalar, S> {
         let _ = step;
         ControlFlow::Continue(())
     }
+
+    /// Whether [`accepted`](Self::accepted) does anything. Asked once, before
+    /// the first step: a fixed-step solver then leaves the per-step call out
+    /// of its loop. The default says yes.
+    ///
+    /// ```
+    /// use adaptid_core::{AcceptedStep, Control, FixedStep, Rk4, Solver};
+    /// use core::ops::ControlFlow;
+    /// use nalgebra::Vector1;
+    /// /// Counts the calls of `accepted`; `.1` is its answer to `wants_steps`.
+    /// struct Count(usize, bool);
+    /// impl Control<f64, Vector1<f64>> for Count {
+    ///     fn accepted(&mut self, _: &AcceptedStep<'_, f64, Vector1<f64>>) -> ControlFlow<()> {
+    ///         self.0 += 1;
+    ///         ControlFlow::Continue(())
+    ///     }
+    ///     fn wants_steps(&self) -> bool { self.1 }
+    /// }
+    /// for wanted in [true, false] {
+    ///     let mut count = Count(0, wanted);
+    ///     FixedStep(Rk4).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.25, &mut count)?;
+    ///     assert_eq!(count.0, if wanted { 4 } else { 0 });
+    /// }
+    /// assert!(!Control::<f64, Vector1<f64>>::wants_steps(&()));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    fn wants_steps(&self) -> bool {
+        true
+    }
 }
 
-impl<T: Scalar, S> Control<T, S> for () {}
+impl<T: Scalar, S> Control<T, S> for () {
+    fn wants_steps(&self) -> bool {
+        false
+    }
+}
 
 /// Integrates y' = f(t, y) from `t0` to `t_end`, reporting to a [`Control`].
 ///
@@ -566,6 +599,9 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
         let (mut t, mut y) = (t0, y0.clone());
         let mut k = 0usize;
         let mut pending = control.next_output(t0).filter(|&o| o > t0 && o <= t_end);
+        // Most runs record at an interval and stop only at t_end: the per-step
+        // call is then skipped (it costs the paper's run about a tenth).
+        let steps_wanted = control.wants_steps();
         let end = loop {
             let grid = if k + 1 >= grid_steps {
                 t_end
@@ -595,13 +631,17 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
                     .next_output(target)
                     .filter(|&o| o > target && o <= t_end);
             }
-            let flow = control.accepted(&AcceptedStep {
-                index: statistics.steps,
-                t0: t,
-                y0: &y,
-                t1: target,
-                y1: &next,
-            });
+            let flow = if steps_wanted {
+                control.accepted(&AcceptedStep {
+                    index: statistics.steps,
+                    t0: t,
+                    y0: &y,
+                    t1: target,
+                    y1: &next,
+                })
+            } else {
+                ControlFlow::Continue(())
+            };
             t = target;
             y = next;
             if flow.is_break() {

@@ -842,6 +842,9 @@ where
             self.status = status;
         }
     }
+    fn wants_steps(&self) -> bool {
+        false
+    }
 }
 
 #[cfg(test)]

@@ -236,6 +236,20 @@ pub trait Observer<T: Scalar, const N: usize, const M: usize, const P: usize> {
         let _ = after;
         None
     }
+
+    /// Whether this observer acts on [`Event::Step`]. When neither the
+    /// observer nor a stop condition needs every step, the simulator leaves
+    /// its per-step work out of a fixed-step run. The default says yes; an
+    /// observer that takes only records and timed events can say no.
+    ///
+    /// ```
+    /// use adaptid_core::{Observer, Record};
+    /// let obs = |_: &Record<f64, 2, 1, 4>| {};
+    /// assert!(!obs.wants_steps()); // a closure sees records only
+    /// ```
+    fn wants_steps(&self) -> bool {
+        true
+    }
 }
 
 impl<T: Scalar, F: FnMut(&Record<T, N, M, P>), const N: usize, const M: usize, const P: usize>
@@ -243,6 +257,9 @@ impl<T: Scalar, F: FnMut(&Record<T, N, M, P>), const N: usize, const M: usize, c
 {
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         self(record)
+    }
+    fn wants_steps(&self) -> bool {
+        false
     }
 }
 
@@ -272,6 +289,9 @@ where
     fn next_time(&self, after: T) -> Option<T> {
         earliest(self.0.next_time(after), self.1.next_time(after))
     }
+    fn wants_steps(&self) -> bool {
+        self.0.wants_steps() || self.1.wants_steps()
+    }
 }
 
 /// An observer that ignores every record.
@@ -296,6 +316,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M
 {
     fn observe(&mut self, _: &Record<T, N, M, P>) {}
     fn notify(&mut self, _: Event, _: &mut LazyRecord<'_, T, N, M, P>) {}
+    fn wants_steps(&self) -> bool {
+        false
+    }
 }
 
 /// When a [`Fired`] observer is called.
@@ -452,6 +475,9 @@ where
         if fires {
             self.observer.observe(record.get());
         }
+    }
+    fn wants_steps(&self) -> bool {
+        matches!(self.firing, Firing::EveryStep | Firing::EveryNthStep(_))
     }
     fn next_time(&self, after: T) -> Option<T> {
         match &self.firing {
@@ -1291,6 +1317,18 @@ where
     R: Fn(T, &Joint<T, N, P, L>) -> Record<T, N, M, P>,
     K: Fn(T, &Joint<T, N, P, L>) -> Result<(), Error>,
 {
+    // Every step is needed when records are taken at every step, an observer
+    // or a stop condition looks at each step, or the law has a state whose
+    // invariants are checked after each step (a law without state has none).
+    fn wants_steps(&self) -> bool {
+        self.spacing.is_none()
+            || self.observer.wants_steps()
+            || self.stops.convergence.is_some()
+            || self.stops.estimate_bound.is_some()
+            || self.stops.error_bound.is_some()
+            || core::mem::size_of::<L>() != 0
+    }
+
     fn next_output(&mut self, after: T) -> Option<T> {
         let record = self.next_record(after);
         let time = self.observer.next_time(after).filter(|&t| t > after);
@@ -1385,6 +1423,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         self.records.push(*record);
     }
+    fn wants_steps(&self) -> bool {
+        false
+    }
 }
 
 /// Sends each event to two observers borrowed for one run.
@@ -1406,5 +1447,8 @@ where
     }
     fn next_time(&self, after: T) -> Option<T> {
         earliest(self.0.next_time(after), self.1.next_time(after))
+    }
+    fn wants_steps(&self) -> bool {
+        self.0.wants_steps() || self.1.wants_steps()
     }
 }
