@@ -138,6 +138,16 @@ pub struct IdentifySummary {
     pub max_abs_eps_final: Option<f64>,
 }
 
+/// Records in the summary that the run stopped at `line` because of `err`,
+/// and hands `err` back to be returned once the estimates so far are written.
+fn stop_at(summary: &mut IdentifySummary, line: Option<u64>, err: CliError) -> CliError {
+    summary.stopped = Some(Stop {
+        line,
+        message: err.to_string(),
+    });
+    err
+}
+
 /// Rows of a matrix, for JSON.
 pub fn rows_of(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
@@ -552,11 +562,7 @@ pub fn run(
                 let line = e.position().map(|p| p.line());
                 summary.rows_read += 1;
                 if cfg.data.bad_sample == Policy::Stop || line.is_none() {
-                    summary.stopped = Some(Stop {
-                        line,
-                        message: err.to_string(),
-                    });
-                    error = Some(err);
+                    error = Some(stop_at(&mut summary, line, err));
                     break;
                 }
                 eprintln!("warning: {err} (skipped)");
@@ -651,11 +657,7 @@ pub fn run(
                 && record.len() == cols.width;
             match policy {
                 Policy::Stop => {
-                    summary.stopped = Some(Stop {
-                        line: Some(line),
-                        message: err.to_string(),
-                    });
-                    error = Some(err);
+                    error = Some(stop_at(&mut summary, Some(line), err));
                     break;
                 }
                 _ if holdable => {
@@ -716,11 +718,7 @@ pub fn run(
                 });
                 match (clip.policy, &last) {
                     (Policy::Stop, _) => {
-                        summary.stopped = Some(Stop {
-                            line: Some(line),
-                            message: err.to_string(),
-                        });
-                        error = Some(err);
+                        error = Some(stop_at(&mut summary, Some(line), err));
                         break;
                     }
                     (Policy::Hold, Some(prev)) => {
@@ -778,11 +776,7 @@ pub fn run(
                 GapPolicy::Stop => {
                     // Counted like the gaps a lenient policy passes over.
                     summary.gaps.push(incident);
-                    summary.stopped = Some(Stop {
-                        line: Some(line),
-                        message: err.to_string(),
-                    });
-                    error = Some(err);
+                    error = Some(stop_at(&mut summary, Some(line), err));
                     last = Some(prev);
                     break;
                 }
@@ -807,11 +801,7 @@ pub fn run(
                                 incident_message(&err)
                             ),
                         };
-                        summary.stopped = Some(Stop {
-                            line: Some(line),
-                            message: err.to_string(),
-                        });
-                        error = Some(err);
+                        error = Some(stop_at(&mut summary, Some(line), err));
                         last = Some(prev);
                         break;
                     }
@@ -830,11 +820,7 @@ pub fn run(
                             context: format!("{}:{}", data.display(), line),
                             source,
                         };
-                        summary.stopped = Some(Stop {
-                            line: Some(line),
-                            message: err.to_string(),
-                        });
-                        error = Some(err);
+                        error = Some(stop_at(&mut summary, Some(line), err));
                         last = Some(prev);
                         break;
                     }
@@ -859,11 +845,7 @@ pub fn run(
                         cfg.data.time, prev.t
                     ),
                 };
-                summary.stopped = Some(Stop {
-                    line: Some(line),
-                    message: err.to_string(),
-                });
-                error = Some(err);
+                error = Some(stop_at(&mut summary, Some(line), err));
                 last = Some(prev);
                 break;
             }
@@ -883,11 +865,7 @@ pub fn run(
                 context: format!("{}:{}", data.display(), line),
                 source,
             };
-            summary.stopped = Some(Stop {
-                line: Some(line),
-                message: err.to_string(),
-            });
-            error = Some(err);
+            error = Some(stop_at(&mut summary, Some(line), err));
             last = Some(prev);
             break;
         }
