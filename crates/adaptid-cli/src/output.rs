@@ -66,6 +66,16 @@ pub fn write_samples(
     w.flush().map_err(|e| CliError::write(path, e))
 }
 
+/// `digits` decimals for a value of ordinary size, scientific notation beyond
+/// 1e6 (a diverged run's last finite estimate would otherwise print hundreds of digits).
+pub fn readable(value: f64, digits: usize) -> String {
+    if value.abs() < 1e6 {
+        format!("{value:.digits$}")
+    } else {
+        format!("{value:.digits$e}")
+    }
+}
+
 /// Writes a JSON value, pretty-printed, with a final newline.
 pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), CliError> {
     let text = serde_json::to_string_pretty(value).map_err(|e| CliError::write(path, e))?;

@@ -120,16 +120,6 @@ fn write_outputs(out: &Path, result: &StudyResult) -> Result<(), String> {
         .map_err(|e| format!("cannot write {}: {e}", csv_path.display()))
 }
 
-/// `digits` decimals for a value of ordinary size, scientific notation beyond
-/// 1e6 (a diverged run's last finite estimate would otherwise print hundreds of digits).
-fn readable(value: f64, digits: usize) -> String {
-    if value.abs() < 1e6 {
-        format!("{value:.digits$}")
-    } else {
-        format!("{value:.digits$e}")
-    }
-}
-
 fn print_summary(result: &StudyResult, out: &Path) {
     let s = &result.summary;
     println!("adaptid paper: MEMS gyroscope, series-parallel identifier, law Ȧ̂ = Pεxᵀ");
@@ -143,7 +133,7 @@ fn print_summary(result: &StudyResult, out: &Path) {
     let err = s.omega_hat_final - s.omega_true;
     println!(
         "  Ω̂ final     {}  (true {}, error {:+.3e}, {:.2e} relative)",
-        readable(s.omega_hat_final, 9),
+        crate::output::readable(s.omega_hat_final, 9),
         s.omega_true,
         err,
         err.abs() / s.omega_true.abs()
@@ -152,7 +142,10 @@ fn print_summary(result: &StudyResult, out: &Path) {
         Some(t) => println!("  Ω̂ within 2 % of Ω from t = {t:.2} on"),
         None => println!("  Ω̂ has not settled within 2 % of Ω by t = {}", s.t_end),
     }
-    println!("  peak Ω̂      {}", readable(s.peak_omega_hat, 4));
+    println!(
+        "  peak Ω̂      {}",
+        crate::output::readable(s.peak_omega_hat, 4)
+    );
     println!("  max |Â − A| {:.3e}", s.max_abs_a_error);
     println!(
         "  max |ε|     {:.3e} at the final time",

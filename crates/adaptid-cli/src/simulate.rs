@@ -426,7 +426,7 @@ fn print_report(s: &SimulateSummary, out: &Path, figures: &[PathBuf]) {
         s.max_abs_a_error, s.max_abs_b_error, s.max_abs_eps_final
     );
     if let (Some(w), Some(wh)) = (s.omega_true, s.omega_hat_final) {
-        println!("  Ω̂ final {wh:.9} (true {w})");
+        println!("  Ω̂ final {} (true {w})", output::readable(wh, 9));
     }
     let mut files: Vec<String> = ["estimates.csv", "summary.json"]
         .iter()
