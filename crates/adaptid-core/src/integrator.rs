@@ -600,7 +600,7 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
         let mut k = 0usize;
         let mut pending = control.next_output(t0).filter(|&o| o > t0 && o <= t_end);
         // Most runs record at an interval and stop only at t_end: the per-step
-        // call is then skipped (it costs the paper's run about a tenth).
+        // call is then skipped (2.5 % of the paper run's instructions).
         let steps_wanted = control.wants_steps();
         let end = loop {
             let grid = if k + 1 >= grid_steps {
