@@ -55,6 +55,11 @@ impl<T: Scalar, const N: usize, const M: usize> OdeState for FilterState<T, N, M
         OdeState::axpy(&mut self.eta, a, &x.eta);
     }
     #[inline]
+    fn assign(&mut self, x: &Self) {
+        self.xi.assign(&x.xi);
+        self.eta.assign(&x.eta);
+    }
+    #[inline]
     fn all_finite(&self) -> bool {
         self.xi.all_finite() && self.eta.all_finite()
     }

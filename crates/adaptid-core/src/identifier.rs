@@ -41,6 +41,12 @@ impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeStat
         self.law.axpy(a, &x.law);
     }
     #[inline]
+    fn assign(&mut self, x: &Self) {
+        self.x_hat.assign(&x.x_hat);
+        self.theta_hat.assign(&x.theta_hat);
+        self.law.assign(&x.law);
+    }
+    #[inline]
     fn all_finite(&self) -> bool {
         self.x_hat.all_finite() && self.theta_hat.all_finite() && self.law.all_finite()
     }

@@ -643,7 +643,7 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
                 ControlFlow::Continue(())
             };
             t = target;
-            y = next;
+            y.assign(&next);
             if flow.is_break() {
                 break End::Stopped;
             }

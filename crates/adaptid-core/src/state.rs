@@ -42,6 +42,24 @@ pub trait OdeState: Clone + core::fmt::Debug {
     /// ```
     fn all_finite(&self) -> bool;
 
+    /// `self ← x`, part by part.
+    ///
+    /// The default is `clone_from`. The composite states of this crate copy
+    /// each part separately: one move of a whole 192-byte state compiles to a
+    /// `memcpy` call, while parts of at most 128 bytes are copied inline.
+    ///
+    /// ```
+    /// use adaptid_core::OdeState;
+    /// use nalgebra::Vector2;
+    /// let mut y = (Vector2::new(1.0, 2.0), Vector2::new(3.0, 4.0));
+    /// y.assign(&(Vector2::new(0.0, 0.0), Vector2::new(5.0, 6.0)));
+    /// assert_eq!(y, (Vector2::new(0.0, 0.0), Vector2::new(5.0, 6.0)));
+    /// ```
+    #[inline]
+    fn assign(&mut self, x: &Self) {
+        self.clone_from(x);
+    }
+
     /// `a·self` as a new state, built from [`axpy`](Self::axpy) alone
     /// (`self + (a − 1)·self`), so implementors need not write it.
     ///
@@ -219,6 +237,11 @@ impl<A: OdeState, B: OdeState<Scalar = A::Scalar>> OdeState for (A, B) {
     fn axpy(&mut self, a: Self::Scalar, x: &Self) {
         self.0.axpy(a, &x.0);
         self.1.axpy(a, &x.1);
+    }
+    #[inline]
+    fn assign(&mut self, x: &Self) {
+        self.0.assign(&x.0);
+        self.1.assign(&x.1);
     }
     #[inline]
     fn all_finite(&self) -> bool {
