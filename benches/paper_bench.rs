@@ -91,11 +91,47 @@ fn paper(c: &mut Criterion) {
 
 criterion_group!(benches, paper);
 
+/// Runs the two sides alternately `rounds` times each and prints each side's
+/// median and minimum and the ratio of the medians. On a shared machine the
+/// load drifts over the seconds criterion spends on one side before it starts
+/// the other; alternating puts both sides under the same drift.
+fn interleaved(rounds: usize) {
+    let time = |run: fn()| {
+        let start = std::time::Instant::now();
+        run();
+        start.elapsed().as_secs_f64() * 1e3
+    };
+    let (mut framework_ms, mut reference_ms) = (Vec::new(), Vec::new());
+    for _ in 0..rounds {
+        framework_ms.push(time(|| drop(black_box(framework()))));
+        reference_ms.push(time(|| drop(black_box(hand_written()))));
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        (v[(n - 1) / 2] + v[n / 2]) / 2.0
+    };
+    let (f, r) = (median(&mut framework_ms), median(&mut reference_ms));
+    println!(
+        "{rounds} alternating rounds: framework median {f:.2} ms (min {:.2}), \
+         reference median {r:.2} ms (min {:.2}), ratio of medians {:.3}",
+        framework_ms[0],
+        reference_ms[0],
+        f / r
+    );
+}
+
 /// `--probe framework` or `--probe reference` runs that side once and exits,
-/// for an instruction count under `valgrind --tool=callgrind` (docs/performance.md);
-/// anything else is criterion's command line.
+/// for an instruction count under `valgrind --tool=callgrind`; `--interleave N`
+/// alternates the two sides N times (docs/performance.md); anything else is
+/// criterion's command line.
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(at) = args.iter().position(|a| a == "--interleave") {
+        let rounds = args.get(at + 1).and_then(|n| n.parse().ok());
+        interleaved(rounds.filter(|&n| n > 0).expect("--interleave N, N ≥ 1 rounds"));
+        return;
+    }
     if let Some(at) = args.iter().position(|a| a == "--probe") {
         let start = std::time::Instant::now();
         let records = match args.get(at + 1).map(String::as_str) {
