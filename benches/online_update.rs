@@ -13,6 +13,7 @@ use adaptid::{
 };
 use criterion::{criterion_group, Criterion};
 
+mod interleave;
 mod reference;
 
 type Identifier<T> = SeriesParallel<T, FullMatrix<T, 4, 2, 16>, Lyapunov<T, 16>, 4, 2, 16>;
@@ -75,6 +76,38 @@ macro_rules! bench_scalar {
                 assert!((a_hat[(i, j)] - hand_check.state.a_hat[i][j]).abs() <= tolerance);
             }
         }
+        if let Some(rounds) = interleave::rounds() {
+            // ns per update, over PROBE_UPDATES updates of one side per round
+            let ns = |start: std::time::Instant| {
+                start.elapsed().as_secs_f64() * 1e9 / PROBE_UPDATES as f64
+            };
+            interleave::compare(
+                concat!("online_update/", $label),
+                rounds,
+                "ns",
+                || {
+                    let start = std::time::Instant::now();
+                    for _ in 0..PROBE_UPDATES {
+                        black_box(
+                            *id.update(&mut Rk4, black_box(&x), black_box(&u), black_box(dt))
+                                .unwrap(),
+                        );
+                    }
+                    ns(start)
+                },
+                || {
+                    let start = std::time::Instant::now();
+                    for _ in 0..PROBE_UPDATES {
+                        black_box(
+                            *r::update(&mut hand, black_box(&xa), black_box(&ua), black_box(dt))
+                                .unwrap(),
+                        );
+                    }
+                    ns(start)
+                },
+            );
+            return;
+        }
         match probe().as_deref() {
             // 200 000 updates of one side, for an instruction count
             Some(concat!($label, "/framework")) => {
@@ -119,7 +152,8 @@ const PROBE_UPDATES: usize = 200_000;
 
 /// `--probe f64/framework` (or f64/reference, f32/framework, f32/reference)
 /// runs `PROBE_UPDATES` updates of that side and exits, for an instruction
-/// count under `valgrind --tool=callgrind` (docs/performance.md).
+/// count under `valgrind --tool=callgrind` (docs/performance.md); `--interleave N`
+/// times N rounds of `PROBE_UPDATES` updates of each side alternately.
 fn probe() -> Option<String> {
     let args: Vec<String> = std::env::args().collect();
     let at = args.iter().position(|a| a == "--probe")?;
@@ -137,6 +171,13 @@ fn f32_update(c: &mut Criterion) {
 criterion_group!(benches, f64_update, f32_update);
 
 fn main() {
+    if interleave::rounds().is_some() {
+        // Not `benches()`: it would parse the command line as criterion's.
+        let mut criterion = Criterion::default();
+        f64_update(&mut criterion);
+        f32_update(&mut criterion);
+        return;
+    }
     if let Some(side) = probe() {
         let known = [
             "f64/framework",

@@ -13,6 +13,7 @@ use adaptid::nalgebra::Matrix4;
 use adaptid::{AdaptationGain, Lyapunov, PerChannel, Record, SeriesParallel, Simulation, Sinusoid};
 use criterion::{criterion_group, Criterion};
 
+mod interleave;
 mod reference;
 
 const DT: f64 = 1e-4;
@@ -91,45 +92,25 @@ fn paper(c: &mut Criterion) {
 
 criterion_group!(benches, paper);
 
-/// Runs the two sides alternately `rounds` times each and prints each side's
-/// median and minimum and the ratio of the medians. On a shared machine the
-/// load drifts over the seconds criterion spends on one side before it starts
-/// the other; alternating puts both sides under the same drift.
-fn interleaved(rounds: usize) {
-    let time = |run: fn()| {
-        let start = std::time::Instant::now();
-        run();
-        start.elapsed().as_secs_f64() * 1e3
-    };
-    let (mut framework_ms, mut reference_ms) = (Vec::new(), Vec::new());
-    for _ in 0..rounds {
-        framework_ms.push(time(|| drop(black_box(framework()))));
-        reference_ms.push(time(|| drop(black_box(hand_written()))));
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        (v[(n - 1) / 2] + v[n / 2]) / 2.0
-    };
-    let (f, r) = (median(&mut framework_ms), median(&mut reference_ms));
-    println!(
-        "{rounds} alternating rounds: framework median {f:.2} ms (min {:.2}), \
-         reference median {r:.2} ms (min {:.2}), ratio of medians {:.3}",
-        framework_ms[0],
-        reference_ms[0],
-        f / r
-    );
-}
-
 /// `--probe framework` or `--probe reference` runs that side once and exits,
 /// for an instruction count under `valgrind --tool=callgrind`; `--interleave N`
 /// alternates the two sides N times (docs/performance.md); anything else is
 /// criterion's command line.
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    if let Some(at) = args.iter().position(|a| a == "--interleave") {
-        let rounds = args.get(at + 1).and_then(|n| n.parse().ok());
-        interleaved(rounds.filter(|&n| n > 0).expect("--interleave N, N ≥ 1 rounds"));
+    if let Some(rounds) = interleave::rounds() {
+        let ms = |run: fn()| {
+            let start = std::time::Instant::now();
+            run();
+            start.elapsed().as_secs_f64() * 1e3
+        };
+        interleave::compare(
+            "paper_bench",
+            rounds,
+            "ms",
+            || ms(|| drop(black_box(framework()))),
+            || ms(|| drop(black_box(hand_written()))),
+        );
         return;
     }
     if let Some(at) = args.iter().position(|a| a == "--probe") {
