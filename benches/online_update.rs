@@ -85,7 +85,7 @@ macro_rules! bench_scalar {
                 concat!("online_update/", $label),
                 rounds,
                 "ns",
-                || {
+                ("framework", &mut || {
                     let start = std::time::Instant::now();
                     for _ in 0..PROBE_UPDATES {
                         black_box(
@@ -94,8 +94,8 @@ macro_rules! bench_scalar {
                         );
                     }
                     ns(start)
-                },
-                || {
+                }),
+                ("reference", &mut || {
                     let start = std::time::Instant::now();
                     for _ in 0..PROBE_UPDATES {
                         black_box(
@@ -104,7 +104,7 @@ macro_rules! bench_scalar {
                         );
                     }
                     ns(start)
-                },
+                }),
             );
             return;
         }

@@ -108,8 +108,8 @@ fn main() {
             "paper_bench",
             rounds,
             "ms",
-            || ms(|| drop(black_box(framework()))),
-            || ms(|| drop(black_box(hand_written()))),
+            ("framework", &mut || ms(|| drop(black_box(framework())))),
+            ("reference", &mut || ms(|| drop(black_box(hand_written())))),
         );
         return;
     }

@@ -1,5 +1,6 @@
-//! `--interleave N`: the framework and the reference timed alternately, N
-//! rounds each, for the ratio of their medians.
+//! `--interleave N`: two sides of a benchmark (the framework and the reference,
+//! or one thread and two) timed alternately, N rounds each, for the ratio of
+//! their medians.
 //!
 //! Criterion measures one side for several seconds before it starts the other,
 //! and on a shared machine the load drifts in between; alternating puts both
@@ -17,28 +18,30 @@ pub fn rounds() -> Option<usize> {
     )
 }
 
-/// Runs `framework` and `reference` alternately `rounds` times each and prints
-/// each side's median and minimum of `time` (in `unit`) and the ratio of the
-/// medians.
+/// Runs the sides `a` and `b`, each a name and a timed run, alternately
+/// `rounds` times each, and prints each side's median and minimum time (in
+/// `unit`) and the ratio of the medians, a over b.
 pub fn compare(
     label: &str,
     rounds: usize,
     unit: &str,
-    mut framework: impl FnMut() -> f64,
-    mut reference: impl FnMut() -> f64,
+    a: (&str, &mut dyn FnMut() -> f64),
+    b: (&str, &mut dyn FnMut() -> f64),
 ) {
-    let (mut f, mut r) = (Vec::with_capacity(rounds), Vec::with_capacity(rounds));
+    let (mut ta, mut tb) = (Vec::with_capacity(rounds), Vec::with_capacity(rounds));
     for _ in 0..rounds {
-        f.push(framework());
-        r.push(reference());
+        ta.push((a.1)());
+        tb.push((b.1)());
     }
-    let (fm, rm) = (median(&mut f), median(&mut r));
+    let (ma, mb) = (median(&mut ta), median(&mut tb));
     println!(
-        "{label}: {rounds} alternating rounds, framework median {fm:.2} {unit} (min {:.2}), \
-         reference median {rm:.2} {unit} (min {:.2}), ratio of medians {:.3}",
-        f[0],
-        r[0],
-        fm / rm
+        "{label}: {rounds} alternating rounds, {} median {ma:.2} {unit} (min {:.2}), \
+         {} median {mb:.2} {unit} (min {:.2}), ratio of medians {:.3}",
+        a.0,
+        ta[0],
+        b.0,
+        tb[0],
+        ma / mb
     );
 }
 
