@@ -19,7 +19,7 @@ pub fn rounds() -> Option<usize> {
 }
 
 /// Runs the sides `a` and `b`, each a name and a timed run, alternately
-/// `rounds` times each, and prints each side's median and minimum time (in
+/// `rounds` times each after one untimed round, and prints each side's median and minimum time (in
 /// `unit`) and the ratio of the medians, a over b.
 pub fn compare(
     label: &str,
@@ -28,6 +28,10 @@ pub fn compare(
     a: (&str, &mut dyn FnMut() -> f64),
     b: (&str, &mut dyn FnMut() -> f64),
 ) {
+    // One untimed round first: the first run of each side pays for page
+    // faults and cold caches.
+    (a.1)();
+    (b.1)();
     let (mut ta, mut tb) = (Vec::with_capacity(rounds), Vec::with_capacity(rounds));
     for _ in 0..rounds {
         ta.push((a.1)());
