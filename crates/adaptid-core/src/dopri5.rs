@@ -506,8 +506,8 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
                     y1: &y_new,
                 });
                 t = t_new;
-                y = y_new;
-                k1 = k7;
+                y.assign(&y_new);
+                k1.assign(&k7);
                 if flow == ControlFlow::Break(()) {
                     break End::Stopped;
                 }
