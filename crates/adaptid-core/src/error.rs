@@ -19,7 +19,7 @@ use thiserror::Error;
 #[non_exhaustive]
 pub enum Error {
     /// A matrix that must be Hurwitz (all eigenvalues in the open left half-plane) is not.
-    #[error("{name} is not Hurwitz: it has an eigenvalue with real part {max_real_part:e} (must be < 0)")]
+    #[error("{name} is not Hurwitz: it has an eigenvalue with real part {max_real_part:.4e} (must be < 0)")]
     NotHurwitz {
         /// Which matrix.
         name: &'static str,
@@ -27,7 +27,7 @@ pub enum Error {
         max_real_part: f64,
     },
     /// A matrix that must be symmetric is not.
-    #[error("{name} is not symmetric: max |M[i][j] - M[j][i]| = {asymmetry:e} at ({row}, {col})")]
+    #[error("{name} is not symmetric: max |M[i][j] - M[j][i]| = {asymmetry:.4e} at ({row}, {col})")]
     NotSymmetric {
         /// Which matrix.
         name: &'static str,
@@ -39,7 +39,7 @@ pub enum Error {
         col: usize,
     },
     /// A matrix that must be positive definite is not.
-    #[error("{name} is not positive definite: its smallest eigenvalue is {min_eigenvalue:e}")]
+    #[error("{name} is not positive definite: its smallest eigenvalue is {min_eigenvalue:.4e}")]
     NotPositiveDefinite {
         /// Which matrix.
         name: &'static str,
@@ -99,7 +99,7 @@ pub enum Error {
     /// A law's internal matrix that must stay positive definite (a least-squares
     /// covariance Γ) lost it in a step: the step was too long for how fast Γ
     /// shrinks. The state before that step is kept.
-    #[error("the {name} lost positive definiteness in the step from t = {time} (smallest eigenvalue {min_eigenvalue:e})")]
+    #[error("the {name} lost positive definiteness in the step from t = {time} (smallest eigenvalue {min_eigenvalue:.4e})")]
     LostDefiniteness {
         /// Which matrix.
         name: &'static str,

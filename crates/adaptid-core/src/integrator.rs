@@ -214,7 +214,7 @@ pub enum StepFailure {
         time: f64,
     },
     /// Error control asked for a step below the minimum step.
-    #[error("the step size fell to {step:e} at t = {time}, below the minimum")]
+    #[error("the step size fell to {step:.4e} at t = {time}, below the minimum")]
     StepSizeUnderflow {
         /// Time at which the step was attempted.
         time: f64,

@@ -48,7 +48,7 @@ pub enum PhysicalError {
     /// A symmetric 2×2 matrix that must be positive definite is not: the
     /// stiffness [[k_xx, k_xy], [k_xy, k_yy]] (an unstable spring), or the
     /// damping [[d_xx, d_xy], [d_xy, d_yy]].
-    #[error("{name} = [[{a}, {b}], [{b}, {c}]] is not positive definite: its smallest eigenvalue is {min_eigenvalue:e}")]
+    #[error("{name} = [[{a}, {b}], [{b}, {c}]] is not positive definite: its smallest eigenvalue is {min_eigenvalue:.4e}")]
     NotPositiveDefinite {
         /// Which matrix.
         name: &'static str,
