@@ -368,6 +368,7 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
             h = h.min(h_max);
         }
         let mut pending = control.next_output(t0).filter(|&o| o > t0 && o <= t_end);
+        let corrections_wanted = control.wants_corrections();
         let mut previous_error: T = c(1e-4);
         let mut rejected_last = false;
         let expo: T = c(0.2 - BETA * 0.75);
@@ -465,6 +466,16 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
             let fac11 = err.powf(expo);
             if err <= T::one() {
                 statistics.steps += 1;
+                // A discrete correction applies at t_new: the dense output
+                // inside the step is the uncorrected solution, the state at
+                // t_new and after it the corrected one.
+                let corrected = if corrections_wanted {
+                    let mut state = y_new.clone();
+                    control.correct(t_new, &mut state).then_some(state)
+                } else {
+                    None
+                };
+                let y_accepted = corrected.as_ref().unwrap_or(&y_new);
                 // Outputs inside (t, t_new] from the dense output; the end point exactly.
                 if pending.is_some_and(|o| o <= t_new) {
                     let mut ydiff = y_new.clone();
@@ -491,7 +502,7 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
                     };
                     while let Some(o) = pending.filter(|&o| o <= t_new) {
                         if o == t_new {
-                            control.output(o, &y_new);
+                            control.output(o, y_accepted);
                         } else {
                             control.output(o, &dense.at(o));
                         }
@@ -503,11 +514,19 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
                     t0: t,
                     y0: &y,
                     t1: t_new,
-                    y1: &y_new,
+                    y1: y_accepted,
                 });
                 t = t_new;
-                y.assign(&y_new);
-                k1.assign(&k7);
+                if let Some(state) = &corrected {
+                    // k7 is f at the uncorrected state: first-same-as-last no
+                    // longer holds.
+                    statistics.corrections += 1;
+                    y.assign(state);
+                    k1 = rhs(t, &y);
+                } else {
+                    y.assign(&y_new);
+                    k1.assign(&k7);
+                }
                 if flow == ControlFlow::Break(()) {
                     break End::Stopped;
                 }

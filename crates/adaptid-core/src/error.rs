@@ -27,7 +27,9 @@ pub enum Error {
         max_real_part: f64,
     },
     /// A matrix that must be symmetric is not.
-    #[error("{name} is not symmetric: max |M[i][j] - M[j][i]| = {asymmetry:.4e} at ({row}, {col})")]
+    #[error(
+        "{name} is not symmetric: max |M[i][j] - M[j][i]| = {asymmetry:.4e} at ({row}, {col})"
+    )]
     NotSymmetric {
         /// Which matrix.
         name: &'static str,

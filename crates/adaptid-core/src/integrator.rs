@@ -192,6 +192,9 @@ pub struct Statistics {
     pub rejected_steps: usize,
     /// Evaluations of the right-hand side.
     pub rhs_evaluations: usize,
+    /// Accepted steps after which a discrete correction ([`Control::correct`])
+    /// changed the state.
+    pub corrections: usize,
 }
 
 /// Why an integration could not go on. Each variant carries the time reached;
@@ -455,6 +458,51 @@ pub trait Control<T: Scalar, S> {
     fn wants_steps(&self) -> bool {
         true
     }
+
+    /// A discrete correction of the state just computed at `t`, such as a
+    /// covariance reset or θ̂ clamped back into a set; returns whether it
+    /// changed anything. It is applied before the state is output, passed to
+    /// [`accepted`](Self::accepted) or integrated on, and only when
+    /// [`wants_corrections`](Self::wants_corrections) says so. The default
+    /// changes nothing.
+    ///
+    /// ```
+    /// use adaptid_core::{Control, Euler, FixedStep, Solver};
+    /// use nalgebra::Vector1;
+    /// /// Keeps y at or above 1/2.
+    /// struct Floor;
+    /// impl Control<f64, Vector1<f64>> for Floor {
+    ///     fn correct(&mut self, _t: f64, y: &mut Vector1<f64>) -> bool {
+    ///         let below = y[0] < 0.5;
+    ///         if below {
+    ///             y[0] = 0.5;
+    ///         }
+    ///         below
+    ///     }
+    ///     fn wants_corrections(&self) -> bool { true }
+    /// }
+    /// let sol = FixedStep(Euler).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 1.0, 0.1, &mut Floor)?;
+    /// assert_eq!(sol.y[0], 0.5);
+    /// // 0.9^k falls below 1/2 at the 7th step; every step from there is corrected.
+    /// assert_eq!(sol.statistics.corrections, 4);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    fn correct(&mut self, t: T, y: &mut S) -> bool {
+        let _ = (t, y);
+        false
+    }
+
+    /// Whether [`correct`](Self::correct) does anything. Asked once, before the
+    /// first step; the default says no.
+    ///
+    /// ```
+    /// use adaptid_core::Control;
+    /// use nalgebra::Vector1;
+    /// assert!(!Control::<f64, Vector1<f64>>::wants_corrections(&()));
+    /// ```
+    fn wants_corrections(&self) -> bool {
+        false
+    }
 }
 
 impl<T: Scalar, S> Control<T, S> for () {
@@ -602,6 +650,7 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
         // Most runs record at an interval and stop only at t_end: the per-step
         // call is then skipped (2.5 % of the paper run's instructions).
         let steps_wanted = control.wants_steps();
+        let corrections_wanted = control.wants_corrections();
         let end = loop {
             let grid = if k + 1 >= grid_steps {
                 t_end
@@ -620,11 +669,14 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
                     (grid, false)
                 }
             };
-            let next = self.0.step(&mut rhs, t, &y, target - t);
+            let mut next = self.0.step(&mut rhs, t, &y, target - t);
             if !next.all_finite() {
                 break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
             }
             statistics.steps += 1;
+            if corrections_wanted && control.correct(target, &mut next) {
+                statistics.corrections += 1;
+            }
             if is_output {
                 control.output(target, &next);
                 pending = control

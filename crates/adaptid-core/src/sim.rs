@@ -783,6 +783,9 @@ where
     x0: SVector<T, N>,
     theta: Option<SVector<T, P>>,
     stops: Stops<T>,
+    /// The law's discrete correction, when [`discrete_corrections`](Self::discrete_corrections) asked for it.
+    #[allow(clippy::type_complexity)]
+    correction: Option<fn(&Law, &mut SVector<T, P>, &mut Law::State) -> bool>,
 }
 
 impl<T, Pl, Ex, Par, Law, const N: usize, const M: usize, const P: usize>
@@ -827,6 +830,7 @@ where
                 estimate_bound: None,
                 error_bound: None,
             },
+            correction: None,
         }
     }
 }
@@ -888,6 +892,7 @@ where
             x0: self.x0,
             theta: self.theta,
             stops: self.stops,
+            correction: self.correction,
         }
     }
 
@@ -1192,6 +1197,7 @@ where
             t_end,
             x0,
             stops,
+            correction,
             ..
         } = self;
         let (dt, t_end) = (*dt, *t_end);
@@ -1210,10 +1216,16 @@ where
         let check_law = |t: T, y: &Joint<T, N, P, Law::State>| {
             identifier.law().check_state(&y.1.law, to_f64(t))
         };
+        let correction = *correction;
+        let correct = |y: &mut Joint<T, N, P, Law::State>| {
+            correction
+                .is_some_and(|correct| correct(identifier.law(), &mut y.1.theta_hat, &mut y.1.law))
+        };
         let mut control = SimControl {
             observer,
             make_record: &make_record,
             check_law: &check_law,
+            correct: correction.is_some().then_some(&correct),
             spacing,
             t_end,
             stops: *stops,
@@ -1257,12 +1269,58 @@ where
     }
 }
 
+impl<T, Pl, Ex, Par, Law, I, const N: usize, const M: usize, const P: usize>
+    Simulation<T, Pl, Ex, Par, Law, I, N, M, P>
+where
+    T: Scalar,
+    Pl: Plant<T, N, M>,
+    Ex: Excitation<T, M>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: crate::robust::DiscreteCorrection<T, N, M, P>,
+    I: Solver<T>,
+{
+    /// Applies the law's [`DiscreteCorrection`](crate::robust::DiscreteCorrection)
+    /// after every step, as an online loop does with
+    /// [`correct_identifier`](crate::robust::correct_identifier) after each
+    /// `update`: covariance resetting (Γ ← Γ₀ when λ_min(Γ) < ρ₀) and θ̂
+    /// clamped back into a projection set. Records and observers see the
+    /// corrected state; [`Statistics::corrections`](crate::Statistics::corrections)
+    /// counts the steps it changed. Without this call the simulation integrates
+    /// the law's continuous part only.
+    ///
+    /// ```
+    /// # use adaptid_core::*;
+    /// # use nalgebra::{Matrix2, Matrix2x1, Matrix4};
+    /// # let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    /// # let u = PerChannel([SumOfSinusoids([Sinusoid::new(1.0, 1.0), Sinusoid::new(1.0, 3.0)])]);
+    /// // Least squares from Γ₀ = I, reset to it whenever λ_min(Γ) < 0.5.
+    /// let ls = filtered::LeastSquares::new(Matrix4::identity(), 1.0, 1.0)?.with_resetting(0.5)?;
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::<f64, 2, 1, 4>::new(b)?, ls).build()?;
+    /// let sim = Simulation::new(LinearPlant::new(a, b)?, u, id).dt(1e-2).t_end(100.0);
+    /// let plain = sim.clone().run()?;
+    /// let gamma = plain.identifier.state().law.gamma;
+    /// assert_eq!(plain.statistics.corrections, 0);
+    /// assert!(gamma.symmetric_eigenvalues().min() < 0.5); // the covariance has shrunk below ρ₀
+    /// let reset = sim.discrete_corrections().run()?;
+    /// let gamma = reset.identifier.state().law.gamma;
+    /// assert!(reset.statistics.corrections > 0);
+    /// assert!(gamma.symmetric_eigenvalues().min() >= 0.5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn discrete_corrections(mut self) -> Self {
+        self.correction = Some(|law, theta_hat, state| law.correct(theta_hat, state));
+        self
+    }
+}
+
 /// The simulator's [`Control`]: records, observer events and stop conditions.
-struct SimControl<'a, T: Scalar, O, R, K, const N: usize, const M: usize, const P: usize> {
+struct SimControl<'a, T: Scalar, O, R, K, C, const N: usize, const M: usize, const P: usize> {
     observer: &'a mut O,
     make_record: &'a R,
     /// The law's state invariants ([`AdaptiveLaw::check_state`]) after each step.
     check_law: &'a K,
+    /// The law's discrete correction, if the simulation applies it.
+    correct: Option<&'a C>,
     /// (base, multiple) of the recording instants; `None`: every step.
     spacing: Option<(T, usize)>,
     t_end: T,
@@ -1274,7 +1332,8 @@ struct SimControl<'a, T: Scalar, O, R, K, const N: usize, const M: usize, const 
     stop: Option<Termination>,
 }
 
-impl<T, O, R, K, const N: usize, const M: usize, const P: usize> SimControl<'_, T, O, R, K, N, M, P>
+impl<T, O, R, K, C, const N: usize, const M: usize, const P: usize>
+    SimControl<'_, T, O, R, K, C, N, M, P>
 where
     T: Scalar,
 {
@@ -1308,15 +1367,24 @@ where
     }
 }
 
-impl<T, O, R, K, L, const N: usize, const M: usize, const P: usize> Control<T, Joint<T, N, P, L>>
-    for SimControl<'_, T, O, R, K, N, M, P>
+impl<T, O, R, K, C, L, const N: usize, const M: usize, const P: usize> Control<T, Joint<T, N, P, L>>
+    for SimControl<'_, T, O, R, K, C, N, M, P>
 where
     T: Scalar,
     L: crate::OdeState<Scalar = T>,
     O: Observer<T, N, M, P>,
     R: Fn(T, &Joint<T, N, P, L>) -> Record<T, N, M, P>,
     K: Fn(T, &Joint<T, N, P, L>) -> Result<(), Error>,
+    C: Fn(&mut Joint<T, N, P, L>) -> bool,
 {
+    fn wants_corrections(&self) -> bool {
+        self.correct.is_some()
+    }
+
+    fn correct(&mut self, _t: T, y: &mut Joint<T, N, P, L>) -> bool {
+        self.correct.is_some_and(|correct| correct(y))
+    }
+
     // Every step is needed when records are taken at every step, an observer
     // or a stop condition looks at each step, or the law has a state whose
     // invariants are checked after each step (a law without state has none).
@@ -1408,8 +1476,8 @@ where
     }
 }
 
-impl<T: Scalar, O, R, K, const N: usize, const M: usize, const P: usize>
-    SimControl<'_, T, O, R, K, N, M, P>
+impl<T: Scalar, O, R, K, C, const N: usize, const M: usize, const P: usize>
+    SimControl<'_, T, O, R, K, C, N, M, P>
 {
     fn halt(&mut self, termination: Termination) -> ControlFlow<()> {
         self.stop = Some(termination);

@@ -1,0 +1,184 @@
+//! `Simulation::discrete_corrections`: the law's discrete correction (θ̂
+//! clamped back into a projection set, covariance resetting) applied after
+//! every step by both solvers, as an online loop applies `correct_identifier`
+//! after each update.
+
+use adaptid_core::filtered::LeastSquares;
+use adaptid_core::robust::{BoxProjection, Modified};
+use adaptid_core::{
+    AdaptationGain, Dopri5, FullMatrix, LinearPlant, Lyapunov, PerChannel, SeriesParallel,
+    Simulation, Sinusoid, SumOfSinusoids, Termination,
+};
+use nalgebra::{Matrix4, SMatrix, SVector};
+
+type Theta = SVector<f64, 4>;
+
+fn plant() -> (SMatrix<f64, 2, 2>, SMatrix<f64, 2, 1>) {
+    (
+        SMatrix::<f64, 2, 2>::new(0.0, 1.0, -4.0, -0.4),
+        SMatrix::<f64, 2, 1>::new(0.0, 1.0),
+    )
+}
+
+/// What the tests compare of one run.
+struct Run {
+    /// (t, x, x̂, θ̂) of every record.
+    records: Vec<(f64, SVector<f64, 2>, SVector<f64, 2>, Theta)>,
+    corrections: usize,
+    termination: Termination,
+    final_estimate: Theta,
+}
+
+/// The Lyapunov law projected onto the box θ + [lo, hi] (every component),
+/// started at its lower corner, on the plant above; RK4 at dt = 1e-2 or DOPRI5,
+/// to T = 20, a record at every accepted step.
+fn boxed(set: BoxProjection<f64, 4>, adaptive: bool, corrections: bool) -> Run {
+    let (a, b) = plant();
+    let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(20.0).unwrap()), set);
+    let id = SeriesParallel::builder(
+        -2.0 * SMatrix::<f64, 2, 2>::identity(),
+        FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(),
+        law,
+    )
+    .initial_estimate(*set.lower())
+    .build()
+    .unwrap();
+    let input = PerChannel([SumOfSinusoids([
+        Sinusoid::new(1.0, 1.3),
+        Sinusoid::new(1.0, 3.1),
+    ])]);
+    let sim = Simulation::new(LinearPlant::new(a, b).unwrap(), input, id)
+        .dt(1e-2)
+        .t_end(20.0);
+    let out = match (adaptive, corrections) {
+        (false, false) => sim.run(),
+        (false, true) => sim.discrete_corrections().run(),
+        (true, false) => sim.solver(Dopri5::new(1e-8, 1e-10)).run(),
+        (true, true) => sim
+            .solver(Dopri5::new(1e-8, 1e-10))
+            .discrete_corrections()
+            .run(),
+    }
+    .unwrap();
+    Run {
+        records: out
+            .trajectory
+            .records
+            .iter()
+            .map(|r| (r.t, r.x, r.x_hat, r.theta_hat))
+            .collect(),
+        corrections: out.statistics.corrections,
+        termination: out.termination,
+        final_estimate: *out.identifier.estimate(),
+    }
+}
+
+fn the_box(lo: f64, hi: f64) -> BoxProjection<f64, 4> {
+    let theta = FullMatrix::<f64, 2, 1, 4>::encode(&plant().0);
+    BoxProjection::new(theta.add_scalar(lo), theta.add_scalar(hi)).unwrap()
+}
+
+/// How far θ̂ is outside the box (0 inside it).
+fn outside(set: &BoxProjection<f64, 4>, theta_hat: &Theta) -> f64 {
+    (0..4)
+        .map(|i| (theta_hat[i] - set.upper()[i]).max(set.lower()[i] - theta_hat[i]))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_box_that_excludes_the_true_parameters_is_held_exactly_with_corrections() {
+    // The box ends 0.1 below θ in every component: θ̂ runs into its upper
+    // faces, and the step that crosses one overshoots it unless clamped.
+    let set = the_box(-0.5, -0.1);
+    for adaptive in [false, true] {
+        let (plain, corrected) = (boxed(set, adaptive, false), boxed(set, adaptive, true));
+        let worst = |run: &Run| {
+            run.records
+                .iter()
+                .map(|r| outside(&set, &r.3))
+                .fold(0.0, f64::max)
+        };
+        let (w_plain, w_corrected) = (worst(&plain), worst(&corrected));
+        println!(
+            "adaptive {adaptive}: outside by {w_plain:e} uncorrected, {w_corrected:e} with {} corrections",
+            corrected.corrections
+        );
+        assert_eq!(plain.termination, Termination::Completed);
+        assert_eq!(plain.corrections, 0);
+        assert!(w_plain > 0.0, "the uncorrected run should overshoot a face");
+        assert_eq!(w_corrected, 0.0, "a corrected record left the box");
+        assert_eq!(outside(&set, &corrected.final_estimate), 0.0);
+        // A clamp where a step crosses a face, not at every step.
+        assert!((1..=40).contains(&corrected.corrections));
+    }
+}
+
+#[test]
+fn corrections_that_change_nothing_leave_the_run_bit_identical() {
+    // A box far larger than the excursion: the clamp never acts.
+    let set = the_box(-0.5, 50.0);
+    for adaptive in [false, true] {
+        let (plain, corrected) = (boxed(set, adaptive, false), boxed(set, adaptive, true));
+        assert_eq!(corrected.corrections, 0);
+        assert_eq!(plain.records, corrected.records);
+    }
+}
+
+#[test]
+fn covariance_resetting_under_both_solvers() {
+    // Least squares from Γ₀ = I; without resetting λ_min(Γ) falls to about
+    // 0.22 by T = 100 on this input, so ρ₀ = 0.5 forces resets.
+    let (a, b) = plant();
+    let input = || {
+        PerChannel([SumOfSinusoids([
+            Sinusoid::new(1.0, 1.3),
+            Sinusoid::new(1.0, 3.1),
+        ])])
+    };
+    let sim = || {
+        let ls = LeastSquares::new(Matrix4::identity(), 1.0, 1.0)
+            .unwrap()
+            .with_resetting(0.5)
+            .unwrap();
+        let id = SeriesParallel::builder(
+            -2.0 * SMatrix::<f64, 2, 2>::identity(),
+            FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(),
+            ls,
+        )
+        .build()
+        .unwrap();
+        Simulation::new(LinearPlant::new(a, b).unwrap(), input(), id)
+            .dt(1e-2)
+            .t_end(100.0)
+            .record_every(1.0)
+    };
+    let lambda_min = |gamma: &SMatrix<f64, 4, 4>| gamma.symmetric_eigenvalues().min();
+    let fixed = sim().discrete_corrections().run().unwrap();
+    let adaptive = sim()
+        .solver(Dopri5::new(1e-8, 1e-10))
+        .discrete_corrections()
+        .run()
+        .unwrap();
+    let plain = sim().solver(Dopri5::new(1e-8, 1e-10)).run().unwrap();
+    for (name, out) in [("RK4", &fixed), ("DOPRI5", &adaptive)] {
+        let gamma = out.identifier.state().law.gamma;
+        println!(
+            "{name}: {} resets, final λ_min(Γ) = {:.4}",
+            out.statistics.corrections,
+            lambda_min(&gamma)
+        );
+        assert_eq!(out.termination, Termination::Completed);
+        assert!(out.statistics.corrections >= 1);
+        // After every step Γ is either untouched above ρ₀ or reset to Γ₀.
+        assert!(lambda_min(&gamma) >= 0.5);
+    }
+    assert!(lambda_min(&plain.identifier.state().law.gamma) < 0.5);
+    // Each reset breaks DOPRI5's first-same-as-last: one more evaluation of f.
+    let stages = |out: &adaptid_core::sim::Outcome<_, _, _, 2, 1, 4>| {
+        out.statistics.rhs_evaluations - 6 * (out.statistics.steps + out.statistics.rejected_steps)
+    };
+    assert_eq!(
+        stages(&adaptive),
+        stages(&plain) + adaptive.statistics.corrections
+    );
+}
