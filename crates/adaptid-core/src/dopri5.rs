@@ -475,6 +475,10 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
                 } else {
                     None
                 };
+                if corrected.as_ref().is_some_and(|state| !state.all_finite()) {
+                    statistics.corrections += 1;
+                    break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
+                }
                 let y_accepted = corrected.as_ref().unwrap_or(&y_new);
                 // Outputs inside (t, t_new] from the dense output; the end point exactly.
                 if pending.is_some_and(|o| o <= t_new) {
@@ -518,11 +522,8 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
                 });
                 t = t_new;
                 if let Some(state) = &corrected {
-                    // k7 is f at the uncorrected state: first-same-as-last no
-                    // longer holds.
                     statistics.corrections += 1;
                     y.assign(state);
-                    k1 = rhs(t, &y);
                 } else {
                     y.assign(&y_new);
                     k1.assign(&k7);
@@ -532,6 +533,11 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
                 }
                 if last {
                     break End::Reached;
+                }
+                if corrected.is_some() {
+                    // k7 is f at the uncorrected state: first-same-as-last no
+                    // longer holds for the next step.
+                    k1 = rhs(t, &y);
                 }
                 // PI control: h_new = h·safety·err^(−0.17)·err_old^(0.04).
                 let fac = (fac11 / previous_error.powf(c(BETA)) / c(SAFETY))

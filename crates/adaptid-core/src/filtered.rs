@@ -356,6 +356,11 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> OdeState
         OdeState::axpy(&mut self.gamma, a, &x.gamma);
     }
     #[inline]
+    fn assign(&mut self, x: &Self) {
+        self.filter.assign(&x.filter);
+        self.gamma.assign(&x.gamma);
+    }
+    #[inline]
     fn all_finite(&self) -> bool {
         self.filter.all_finite() && self.gamma.all_finite()
     }

@@ -459,12 +459,16 @@ pub trait Control<T: Scalar, S> {
         true
     }
 
-    /// A discrete correction of the state just computed at `t`, such as a
-    /// covariance reset or θ̂ clamped back into a set; returns whether it
-    /// changed anything. It is applied before the state is output, passed to
-    /// [`accepted`](Self::accepted) or integrated on, and only when
-    /// [`wants_corrections`](Self::wants_corrections) says so. The default
-    /// changes nothing.
+    /// A discrete correction of the state just computed at the end `t` of an
+    /// accepted step, such as a covariance reset or θ̂ clamped back into a
+    /// set; returns whether it changed anything, and must leave `y` as it was
+    /// when it returns `false`. The corrected state is the one output at `t`,
+    /// passed to [`accepted`](Self::accepted) and integrated on (outputs
+    /// inside an adaptive step interpolate the uncorrected solution); a
+    /// correction that makes it non-finite ends the run in
+    /// [`StepFailure::NonFinite`]. Called only when
+    /// [`wants_corrections`](Self::wants_corrections) says so; the initial
+    /// state is taken as given. The default changes nothing.
     ///
     /// ```
     /// use adaptid_core::{Control, Euler, FixedStep, Solver};
@@ -676,6 +680,9 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
             statistics.steps += 1;
             if corrections_wanted && control.correct(target, &mut next) {
                 statistics.corrections += 1;
+                if !next.all_finite() {
+                    break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
+                }
             }
             if is_output {
                 control.output(target, &next);

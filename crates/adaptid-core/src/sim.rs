@@ -1381,7 +1381,13 @@ where
         self.correct.is_some()
     }
 
-    fn correct(&mut self, _t: T, y: &mut Joint<T, N, P, L>) -> bool {
+    fn correct(&mut self, t: T, y: &mut Joint<T, N, P, L>) -> bool {
+        // A state that broke the law's invariants is not corrected: a reset
+        // would hide the fault, and `accepted` stops the run on it, as the
+        // online update refuses such a step before any correction.
+        if (self.check_law)(t, y).is_err() {
+            return false;
+        }
         self.correct.is_some_and(|correct| correct(y))
     }
 

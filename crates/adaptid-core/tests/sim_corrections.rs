@@ -173,12 +173,54 @@ fn covariance_resetting_under_both_solvers() {
         assert!(lambda_min(&gamma) >= 0.5);
     }
     assert!(lambda_min(&plain.identifier.state().law.gamma) < 0.5);
-    // Each reset breaks DOPRI5's first-same-as-last: one more evaluation of f.
+    // Each reset breaks DOPRI5's first-same-as-last: one more evaluation of f
+    // before the next step (none after the last).
     let stages = |out: &adaptid_core::sim::Outcome<_, _, _, 2, 1, 4>| {
         out.statistics.rhs_evaluations - 6 * (out.statistics.steps + out.statistics.rejected_steps)
     };
-    assert_eq!(
-        stages(&adaptive),
-        stages(&plain) + adaptive.statistics.corrections
+    let extra = stages(&adaptive) - stages(&plain);
+    let resets = adaptive.statistics.corrections;
+    assert!(
+        extra == resets || extra + 1 == resets,
+        "{extra} evaluations for {resets} resets"
     );
+}
+
+#[test]
+fn a_covariance_that_loses_definiteness_is_reported_not_reset() {
+    // Γ₀ = 1e6·I under Euler at dt = 0.01 with a large input: one step takes Γ
+    // through zero. Resetting must not hide that: the run still ends in
+    // LostDefiniteness, at the same time as without corrections.
+    let (a, b) = plant();
+    let run = |corrections: bool| {
+        let ls = LeastSquares::new(1e6 * Matrix4::identity(), 1.0, 1.0)
+            .unwrap()
+            .with_resetting(1e-3)
+            .unwrap();
+        let id = SeriesParallel::builder(
+            -2.0 * SMatrix::<f64, 2, 2>::identity(),
+            FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(),
+            ls,
+        )
+        .build()
+        .unwrap();
+        let input = PerChannel([SumOfSinusoids([
+            Sinusoid::new(1e3, 1.3),
+            Sinusoid::new(1e3, 3.1),
+        ])]);
+        let sim = Simulation::new(LinearPlant::new(a, b).unwrap(), input, id)
+            .integrator(adaptid_core::Euler)
+            .dt(1e-2)
+            .t_end(3.0);
+        let sim = if corrections {
+            sim.discrete_corrections()
+        } else {
+            sim
+        };
+        sim.run().unwrap().termination
+    };
+    let (plain, corrected) = (run(false), run(true));
+    println!("without corrections {plain:?}, with {corrected:?}");
+    assert!(matches!(plain, Termination::LostDefiniteness { .. }));
+    assert_eq!(plain, corrected);
 }
