@@ -75,7 +75,9 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
 /// A discrete event applied to θ̂ and the law state between integration steps,
 /// such as covariance resetting or clamping θ̂ back into a projection set.
 ///
-/// Call [`correct_identifier`] after each step of an online loop.
+/// Call [`correct_identifier`] after each step of an online loop; a
+/// [`Simulation`](crate::Simulation) applies it after every step when built with
+/// [`discrete_corrections`](crate::Simulation::discrete_corrections).
 ///
 /// ```
 /// use adaptid_core::filtered::LeastSquares;
