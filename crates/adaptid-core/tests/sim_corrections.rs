@@ -20,6 +20,32 @@ fn plant() -> (SMatrix<f64, 2, 2>, SMatrix<f64, 2, 1>) {
     )
 }
 
+/// u = a·(sin 1.3t + sin 3.1t) on the one input.
+fn input(amplitude: f64) -> PerChannel<SumOfSinusoids<f64, 2>, 1> {
+    PerChannel([SumOfSinusoids([
+        Sinusoid::new(amplitude, 1.3),
+        Sinusoid::new(amplitude, 3.1),
+    ])])
+}
+
+/// Least squares from Γ₀ = g0·I with resetting at ρ₀ = rho0, on the plant above.
+fn least_squares(
+    g0: f64,
+    rho0: f64,
+) -> SeriesParallel<f64, FullMatrix<f64, 2, 1, 4>, LeastSquares<f64, 4>, 2, 1, 4> {
+    let ls = LeastSquares::new(g0 * Matrix4::identity(), 1.0, 1.0)
+        .unwrap()
+        .with_resetting(rho0)
+        .unwrap();
+    SeriesParallel::builder(
+        -2.0 * SMatrix::<f64, 2, 2>::identity(),
+        FullMatrix::<f64, 2, 1, 4>::new(plant().1).unwrap(),
+        ls,
+    )
+    .build()
+    .unwrap()
+}
+
 /// What the tests compare of one run.
 struct Run {
     /// (t, x, x̂, θ̂) of every record.
@@ -43,11 +69,7 @@ fn boxed(set: BoxProjection<f64, 4>, adaptive: bool, corrections: bool) -> Run {
     .initial_estimate(*set.lower())
     .build()
     .unwrap();
-    let input = PerChannel([SumOfSinusoids([
-        Sinusoid::new(1.0, 1.3),
-        Sinusoid::new(1.0, 3.1),
-    ])]);
-    let sim = Simulation::new(LinearPlant::new(a, b).unwrap(), input, id)
+    let sim = Simulation::new(LinearPlant::new(a, b).unwrap(), input(1.0), id)
         .dt(1e-2)
         .t_end(20.0);
     let out = match (adaptive, corrections) {
@@ -129,28 +151,15 @@ fn covariance_resetting_under_both_solvers() {
     // Least squares from Γ₀ = I; without resetting λ_min(Γ) falls to about
     // 0.22 by T = 100 on this input, so ρ₀ = 0.5 forces resets.
     let (a, b) = plant();
-    let input = || {
-        PerChannel([SumOfSinusoids([
-            Sinusoid::new(1.0, 1.3),
-            Sinusoid::new(1.0, 3.1),
-        ])])
-    };
     let sim = || {
-        let ls = LeastSquares::new(Matrix4::identity(), 1.0, 1.0)
-            .unwrap()
-            .with_resetting(0.5)
-            .unwrap();
-        let id = SeriesParallel::builder(
-            -2.0 * SMatrix::<f64, 2, 2>::identity(),
-            FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(),
-            ls,
+        Simulation::new(
+            LinearPlant::new(a, b).unwrap(),
+            input(1.0),
+            least_squares(1.0, 0.5),
         )
-        .build()
-        .unwrap();
-        Simulation::new(LinearPlant::new(a, b).unwrap(), input(), id)
-            .dt(1e-2)
-            .t_end(100.0)
-            .record_every(1.0)
+        .dt(1e-2)
+        .t_end(100.0)
+        .record_every(1.0)
     };
     let lambda_min = |gamma: &SMatrix<f64, 4, 4>| gamma.symmetric_eigenvalues().min();
     let fixed = sim().discrete_corrections().run().unwrap();
@@ -193,25 +202,14 @@ fn a_covariance_that_loses_definiteness_is_reported_not_reset() {
     // LostDefiniteness, at the same time as without corrections.
     let (a, b) = plant();
     let run = |corrections: bool| {
-        let ls = LeastSquares::new(1e6 * Matrix4::identity(), 1.0, 1.0)
-            .unwrap()
-            .with_resetting(1e-3)
-            .unwrap();
-        let id = SeriesParallel::builder(
-            -2.0 * SMatrix::<f64, 2, 2>::identity(),
-            FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(),
-            ls,
+        let sim = Simulation::new(
+            LinearPlant::new(a, b).unwrap(),
+            input(1e3),
+            least_squares(1e6, 1e-3),
         )
-        .build()
-        .unwrap();
-        let input = PerChannel([SumOfSinusoids([
-            Sinusoid::new(1e3, 1.3),
-            Sinusoid::new(1e3, 3.1),
-        ])]);
-        let sim = Simulation::new(LinearPlant::new(a, b).unwrap(), input, id)
-            .integrator(adaptid_core::Euler)
-            .dt(1e-2)
-            .t_end(3.0);
+        .integrator(adaptid_core::Euler)
+        .dt(1e-2)
+        .t_end(3.0);
         let sim = if corrections {
             sim.discrete_corrections()
         } else {
