@@ -246,6 +246,51 @@ impl<T: Scalar> Chirp<T> {
         };
         n * per_period + within
     }
+
+    /// The amplitude a.
+    ///
+    /// ```
+    /// use adaptid_core::Chirp;
+    /// assert_eq!(Chirp::linear(2.5_f64, 1.0, 5.0, 10.0)?.amplitude(), 2.5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn amplitude(&self) -> T {
+        self.amplitude
+    }
+
+    /// The two ends (ω₀, ω₁) of the sweep, in the order given.
+    ///
+    /// ```
+    /// use adaptid_core::Chirp;
+    /// assert_eq!(Chirp::linear(1.0_f64, 5.0, 1.0, 10.0)?.frequencies(), (5.0, 1.0)); // a down sweep first
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn frequencies(&self) -> (T, T) {
+        (self.start, self.end)
+    }
+
+    /// The time T of one sweep from ω₀ to ω₁ (a whole period is 2T).
+    ///
+    /// ```
+    /// use adaptid_core::Chirp;
+    /// assert_eq!(Chirp::linear(1.0_f64, 1.0, 5.0, 10.0)?.sweep_time(), 10.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn sweep_time(&self) -> T {
+        self.sweep_time
+    }
+
+    /// How the frequency moves between the ends.
+    ///
+    /// ```
+    /// use adaptid_core::{signals::Sweep, Chirp};
+    /// assert_eq!(Chirp::logarithmic(1.0_f64, 1.0, 100.0, 10.0)?.sweep(), Sweep::Logarithmic);
+    /// assert_eq!(Chirp::linear(1.0_f64, 1.0, 100.0, 10.0)?.sweep(), Sweep::Linear);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn sweep(&self) -> Sweep {
+        self.sweep
+    }
 }
 
 impl<T: Scalar> Signal<T> for Chirp<T> {
