@@ -104,10 +104,88 @@ impl CliError {
     }
 
     /// A [`CliError::Write`].
+    /// A core error about the model read from `path` (building the identifier
+    /// or the run), with the file's key of the quantity it names when it has
+    /// one. `p_given`: the file gives P, so an error about Q is about the Q
+    /// that P implies, and the key is `identifier.p`.
+    pub fn model(path: &std::path::Path, source: adaptid_core::Error, p_given: bool) -> Self {
+        let context = match model_key(&source, p_given) {
+            Some(key) => format!("{}: `{key}`", path.display()),
+            None => path.display().to_string(),
+        };
+        Self::Model { context, source }
+    }
+
     pub fn write(path: &std::path::Path, message: impl std::fmt::Display) -> Self {
         Self::Write {
             path: path.to_path_buf(),
             message: message.to_string(),
         }
+    }
+}
+
+/// The file key of the quantity a core error names, for the quantities a
+/// scenario or identification file sets.
+fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str> {
+    use adaptid_core::Error as E;
+    let name = match error {
+        E::NotHurwitz { name, .. }
+        | E::NotSymmetric { name, .. }
+        | E::NotPositiveDefinite { name, .. }
+        | E::SingularLyapunov { name }
+        | E::NotPositive { name, .. }
+        | E::NonFinite { name, .. }
+        | E::DimensionMismatch { name, .. } => *name,
+        _ => return None,
+    };
+    Some(match name {
+        "A_m" => "identifier.a_m",
+        "Q" if p_given => "identifier.p",
+        "Q" => "identifier.q",
+        "P" => "identifier.p",
+        "Γ" => "law.gamma",
+        "α" => "law.alpha",
+        "θ̂(0)" => "identifier.theta0",
+        "x̂(0)" => "identifier.x_hat0",
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use adaptid_core::Error;
+
+    #[test]
+    fn a_core_error_names_the_file_key_of_its_quantity() {
+        let path = std::path::Path::new("scenario.toml");
+        let hurwitz = Error::NotHurwitz {
+            name: "A_m",
+            max_real_part: 1.0,
+        };
+        assert_eq!(
+            CliError::model(path, hurwitz, false).to_string(),
+            "scenario.toml: `identifier.a_m`: A_m is not Hurwitz: it has an eigenvalue with real part 1.0000e0 (must be < 0)"
+        );
+        let q = Error::NotPositiveDefinite {
+            name: "Q",
+            min_eigenvalue: -1.0,
+        };
+        assert!(CliError::model(path, q.clone(), false)
+            .to_string()
+            .starts_with("scenario.toml: `identifier.q`: Q is not"));
+        // Given P, a bad Q is the one P implies: the key to change is p.
+        assert!(CliError::model(path, q, true)
+            .to_string()
+            .starts_with("scenario.toml: `identifier.p`: Q is not"));
+        // A quantity with no key of its own keeps the bare file name.
+        let state = Error::Diverged {
+            name: "identifier state",
+            time: 1.0,
+        };
+        assert_eq!(
+            CliError::model(path, state, false).to_string(),
+            "scenario.toml: the identifier state became non-finite at t = 1"
+        );
     }
 }

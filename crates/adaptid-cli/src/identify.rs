@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::config::{self, GapPolicy, IdentifyConfig, Policy, Update};
 use crate::error::CliError;
-use crate::model::{check_sizes, IdentifierModel, ParModel};
+use crate::model::{check_sizes, IdentifierModel, ParModel, WeightModel};
 use crate::output;
 use crate::sized::{self, Online, Row};
 
@@ -460,12 +460,10 @@ pub fn run(
         None,
     )?;
     let stable_step = stable_step(&model.a_m, cfg.run.integrator);
+    let p_given = matches!(model.weight, WeightModel::P(_));
     let mut id: Box<dyn Online> = sized::dispatch!(n, m, online(&model))
         .expect("sizes checked above")
-        .map_err(|source| CliError::Model {
-            context: config_path.display().to_string(),
-            source,
-        })?;
+        .map_err(|source| CliError::model(config_path, source, p_given))?;
 
     let file = std::fs::File::open(data).map_err(|source| CliError::Io {
         path: data.to_path_buf(),

@@ -12,8 +12,8 @@ use crate::config::{self, NoiseLevel, Scenario, Update};
 use crate::error::CliError;
 use crate::identify::rows_of;
 use crate::model::{
-    check_count, check_sizes, ExcitationModel, IdentifierModel, LinearModel, ParModel, MAX_ROWS,
-    MAX_STEPS,
+    check_count, check_sizes, ExcitationModel, IdentifierModel, LinearModel, ParModel, WeightModel,
+    MAX_ROWS, MAX_STEPS,
 };
 use crate::output;
 use crate::sized::{self, JointSettings, Online, PlantSettings, Row};
@@ -202,10 +202,8 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
             })
         }
     };
-    let model_error = |source| CliError::Model {
-        context: path.display().to_string(),
-        source,
-    };
+    let p_given = matches!(model.weight, WeightModel::P(_));
+    let model_error = |source| CliError::model(path, source, p_given);
     if args.check {
         // Building the identifier runs the core's checks (A_m, Q, P, Γ, θ̂(0)).
         sized::dispatch!(n, m, online(&model))
