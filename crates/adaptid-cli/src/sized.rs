@@ -61,6 +61,13 @@ impl Integrator<f64> for AnyIntegrator {
             IntegratorKind::Rk4 => Integrator::<f64>::stages(&Rk4),
         }
     }
+    fn stability_radius(&self) -> Option<f64> {
+        match self.0 {
+            IntegratorKind::Euler => Integrator::<f64>::stability_radius(&Euler),
+            IntegratorKind::Heun => Integrator::<f64>::stability_radius(&Heun),
+            IntegratorKind::Rk4 => Integrator::<f64>::stability_radius(&Rk4),
+        }
+    }
     #[inline]
     fn step<S, F>(&mut self, f: &mut F, t: f64, y: &S, h: f64) -> S
     where
@@ -109,6 +116,19 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
         match self {
             Self::Lyapunov(l) => l.rates(signals, state),
             Self::NormalisedLyapunov(l) => l.rates(signals, state),
+        }
+    }
+
+    #[inline]
+    fn stiffness<Par: Parameterisation<f64, N, M, P>>(
+        &self,
+        signals: &Signals<'_, f64, N, M, P, Par>,
+        p_norm: f64,
+        state: &NoState<f64>,
+    ) -> f64 {
+        match self {
+            Self::Lyapunov(l) => l.stiffness(signals, p_norm, state),
+            Self::NormalisedLyapunov(l) => l.stiffness(signals, p_norm, state),
         }
     }
 

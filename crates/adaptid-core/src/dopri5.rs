@@ -528,7 +528,7 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
                     y.assign(&y_new);
                     k1.assign(&k7);
                 }
-                if flow == ControlFlow::Break(()) {
+                if flow == ControlFlow::Break(()) || control.halted() {
                     break End::Stopped;
                 }
                 if last {

@@ -118,4 +118,32 @@ pub enum Error {
         /// The time at the start of the step that failed.
         time: f64,
     },
+    /// A step is longer than the integrator's stability limit for the
+    /// identifier's error dynamics, A_m and the adaptation at the measured
+    /// signals (theory §7); the state before it is kept.
+    #[error("the step {name} = {step:.4e} at t = {time:.4e} is beyond the stability limit {limit:.4e} of the identifier's error dynamics (A_m and the adaptation at the measured signals); use a step of at most {limit:.4e}, a smaller gain, or an adaptive solver")]
+    StepUnstable {
+        /// Which setting chose the step (`dt`, or a sample interval).
+        name: &'static str,
+        /// The step asked for.
+        step: f64,
+        /// The longest stable step at that point.
+        limit: f64,
+        /// Where it was found.
+        time: f64,
+    },
+    /// The estimate left the identifier's divergence bound
+    /// ([`SeriesParallelBuilder::estimate_bound`](crate::SeriesParallelBuilder::estimate_bound)):
+    /// a run that blew up, not a result. The state before the step is kept.
+    #[error("the {name} diverged at t = {time:.4e}: max |θ̂ᵢ| = {value:.4e} is beyond the divergence bound {bound:.4e}")]
+    EstimateDiverged {
+        /// Which estimate.
+        name: &'static str,
+        /// The time at the start of the step that left the bound.
+        time: f64,
+        /// max |θ̂ᵢ| after the step.
+        value: f64,
+        /// The bound.
+        bound: f64,
+    },
 }

@@ -174,6 +174,8 @@ fn check_filter<T: Scalar>(lambda: T, alpha: T) -> Result<(), Error> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct NormalisedGradient<T: Scalar, const P: usize> {
     gain: AdaptationGain<T, P>,
+    /// ‖Γ‖₂ bound, computed once for the step guard.
+    gain_bound: T,
     lambda: T,
     alpha: T,
 }
@@ -199,6 +201,7 @@ impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
     pub fn new(gain: AdaptationGain<T, P>, lambda: T, alpha: T) -> Result<Self, Error> {
         check_filter(lambda, alpha)?;
         Ok(Self {
+            gain_bound: gain.bound(),
             gain,
             lambda,
             alpha,
@@ -288,6 +291,23 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         let f = self.filtered(s.parameterisation, state, s.x, s.theta_hat);
         let theta_dot = self.gain.apply(&(f.phi.tr_mul(&f.e) / f.m2));
         (theta_dot, filter_rates(self.lambda, state, s.x, s.u))
+    }
+
+    /// max(λ, ‖Γ‖·‖Φ_f‖²/m²): the filter pole, or the θ̂ block −ΓΦ_fᵀΦ_f/m².
+    #[inline]
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        _p_norm: T,
+        state: &Self::State,
+    ) -> T {
+        let rate = filtered_rate(self.gain_bound, self.alpha, s.parameterisation, state);
+        let fastest = if rate > self.lambda {
+            rate
+        } else {
+            self.lambda
+        };
+        fastest * fastest
     }
 
     /// V = θ̃ᵀΓ⁻¹θ̃/2 (independent of ε and of the filter).
@@ -667,6 +687,30 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         )
     }
 
+    /// max(λ, 2‖Γ(t)‖·‖Φ_f‖²/m² + β): the filter pole, or the linearised
+    /// Riccati equation, whose rate bounds the θ̂ block's too.
+    #[inline]
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        _p_norm: T,
+        state: &Self::State,
+    ) -> T {
+        // Γ(t) is SPD, so its trace bounds λ_max(Γ) at P additions.
+        let gamma = state.gamma.trace().abs();
+        let two = T::one() + T::one();
+        let mut rate = two * filtered_rate(gamma, self.alpha, s.parameterisation, &state.filter);
+        if let Some(forget) = &self.forgetting {
+            rate += forget.beta;
+        }
+        let fastest = if rate > self.lambda {
+            rate
+        } else {
+            self.lambda
+        };
+        fastest * fastest
+    }
+
     /// Γ ← (Γ + Γᵀ)/2: the integrators keep Γ exactly symmetric, but a state
     /// set from outside or another integrator may not.
     #[inline]
@@ -746,4 +790,20 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
         }
         rate
     }
+}
+
+/// ‖Γ‖·‖Φ_f‖²/m² bounded with ‖Φ_f‖₂² ≤ s from the parameterisation:
+/// s/(1 + αs) increases with s and m² ≥ 1 + α‖Φ_f‖₂², so the bound holds.
+#[inline]
+fn filtered_rate<T: Scalar, const N: usize, const M: usize, const P: usize, Par>(
+    gain_bound: T,
+    alpha: T,
+    parameterisation: &Par,
+    filter: &FilterState<T, N, M>,
+) -> T
+where
+    Par: Parameterisation<T, N, M, P>,
+{
+    let s = parameterisation.regressor_norm_squared(&filter.xi, &filter.eta);
+    gain_bound * s / (T::one() + alpha * s)
 }

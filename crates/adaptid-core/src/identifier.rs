@@ -8,6 +8,7 @@ use crate::lyapunov::{
     ensure_finite, ensure_hurwitz, ensure_positive, ensure_symmetric_positive_definite,
     solve_lyapunov,
 };
+use crate::scalar::{constant, to_f64};
 use crate::{AdaptiveLaw, Error, Integrator, OdeState, Parameterisation, Scalar};
 
 /// What the identifier integrates: the state estimate x̂, the parameter
@@ -107,6 +108,12 @@ where
     law: Law,
     state: IdentifierState<T, N, P, Law::State>,
     time: T,
+    /// max |λ(A_m)|, for the step guard.
+    a_m_radius: T,
+    /// ‖P‖₂ = λ_max(P), for the step guard.
+    p_norm: T,
+    /// The divergence bound on max |θ̂ᵢ|, if any.
+    estimate_bound: Option<T>,
 }
 
 /// Named-setter builder for [`SeriesParallel`].
@@ -134,8 +141,26 @@ where
     law: Law,
     theta_hat: SVector<T, P>,
     x_hat: SVector<T, N>,
+    bound: Bound<T>,
     _inputs: core::marker::PhantomData<[T; M]>,
 }
+
+/// The divergence bound on max |θ̂ᵢ| a builder was given.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Bound<T> {
+    /// 10⁶·(1 + max|θ̂(0)ᵢ| + ρ(A_m)²), see [`SeriesParallelBuilder::estimate_bound`].
+    Default,
+    Given(T),
+    Off,
+}
+
+/// The most sub-steps [`SeriesParallel::update`] splits one sample into to
+/// stay within the stability limit (theory §7); a sample that needs more is
+/// refused with [`Error::StepUnstable`].
+pub const MAX_SUBSTEPS: usize = 10_000;
+
+/// The factor of the default divergence bound, 10⁶·(1 + max|θ̂(0)ᵢ| + ρ(A_m)²).
+pub const DIVERGENCE_FACTOR: f64 = 1e6;
 
 impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
     SeriesParallelBuilder<T, Par, Law, N, M, P>
@@ -217,6 +242,49 @@ where
         self
     }
 
+    /// The divergence bound on max |θ̂ᵢ|: an update that leaves it is refused
+    /// with [`Error::EstimateDiverged`], and a [`Simulation`](crate::Simulation)
+    /// ends with [`Termination::BoundExceeded`](crate::Termination::BoundExceeded).
+    ///
+    /// The default is 10⁶·(1 + max|θ̂(0)ᵢ| + ρ(A_m)²), ρ the largest eigenvalue
+    /// modulus: six orders of magnitude beyond the prior and beyond the
+    /// squared bandwidth the user chose for the observer, which is the scale of
+    /// the stiffness entries (ω²) of a plant that A_m is fast enough for. An
+    /// estimate out there is a blow-up, not a result.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, Error, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(1.0)?);
+    /// let mut id = SeriesParallel::builder(-Matrix2::identity(), par, law).estimate_bound(1e-3).build()?;
+    /// assert_eq!(id.estimate_bound(), Some(1e-3));
+    /// let err = id.update(&mut Rk4, &Vector2::new(1.0, 0.0), &Vector1::new(0.0), 0.1).unwrap_err();
+    /// assert!(matches!(err, Error::EstimateDiverged { .. }));
+    /// assert_eq!(id.time(), 0.0); // refused: the state is as it was
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn estimate_bound(mut self, bound: T) -> Self {
+        self.bound = Bound::Given(bound);
+        self
+    }
+
+    /// No divergence bound on θ̂ (non-finite states are still refused).
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(1.0)?);
+    /// let id = SeriesParallel::builder(-Matrix2::identity(), par, law).without_estimate_bound().build()?;
+    /// assert_eq!(id.estimate_bound(), None);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn without_estimate_bound(mut self) -> Self {
+        self.bound = Bound::Off;
+        self
+    }
+
     /// Validates everything and builds the identifier.
     ///
     /// ```
@@ -253,8 +321,24 @@ where
         };
         ensure_finite("θ̂(0)", &self.theta_hat)?;
         ensure_finite("x̂(0)", &self.x_hat)?;
+        let a_m_radius = spectral_radius(&self.a_m);
+        let estimate_bound = match self.bound {
+            Bound::Default => Some(
+                constant::<T>(DIVERGENCE_FACTOR)
+                    * (T::one() + self.theta_hat.amax() + a_m_radius * a_m_radius),
+            ),
+            Bound::Given(b) => {
+                ensure_positive("estimate bound", b)?;
+                Some(b)
+            }
+            Bound::Off => None,
+        };
+        let p_norm = crate::linalg::symmetric_eigenvalues(&p).max();
         let law_state = self.law.initial_state();
         Ok(SeriesParallel {
+            a_m_radius,
+            p_norm,
+            estimate_bound,
             a_m: self.a_m,
             p,
             q,
@@ -301,6 +385,7 @@ where
             law,
             theta_hat: SVector::zeros(),
             x_hat: SVector::zeros(),
+            bound: Bound::Default,
             _inputs: core::marker::PhantomData,
         }
     }
@@ -380,12 +465,21 @@ where
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     ///
+    /// A sample longer than the integrator's stability limit for the
+    /// identifier's error dynamics at these signals (theory §7, see
+    /// [`stable_step`](Self::stable_step)) is split into as many equal
+    /// sub-steps as the limit needs, at most [`MAX_SUBSTEPS`]; a sample within
+    /// the limit is one step, exactly as before.
+    ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite `x` or `u`, [`Error::NotPositive`]
-    /// for a bad `dt`, [`Error::Diverged`] if the step produced a non-finite
-    /// state, and [`Error::LostDefiniteness`] if it broke an invariant of the
-    /// law's state (a least-squares covariance no longer positive definite). On
-    /// any error the identifier's state is left as it was.
+    /// for a bad `dt`, [`Error::StepUnstable`] for a sample that would need
+    /// more than [`MAX_SUBSTEPS`] sub-steps, [`Error::Diverged`] if the step
+    /// produced a non-finite state, [`Error::EstimateDiverged`] if θ̂ left the
+    /// [divergence bound](SeriesParallelBuilder::estimate_bound), and
+    /// [`Error::LostDefiniteness`] if it broke an invariant of the law's state
+    /// (a least-squares covariance no longer positive definite). On any error
+    /// the identifier's state is left as it was.
     pub fn update<I: Integrator<T>>(
         &mut self,
         integrator: &mut I,
@@ -395,12 +489,16 @@ where
     ) -> Result<&SVector<T, P>, Error> {
         ensure_finite("x", x)?;
         ensure_finite("u", u)?;
-        self.advance(integrator, dt, |_| (*x, *u))
+        ensure_positive("dt", dt)?;
+        let pieces = self.pieces(&*integrator, dt, x, u)?;
+        self.advance(integrator, dt, pieces, |_| (*x, *u))
     }
 
     /// Advances the identifier over one sample interval from `(x₀, u₀)` at its
     /// current time to `(x₁, u₁)` a time `dt` later, with x and u interpolated
     /// linearly in between (first-order hold), and returns the new estimate θ̂.
+    /// The stability limit is checked at both ends, and the interval split as
+    /// in [`update`](Self::update).
     ///
     /// ```
     /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
@@ -427,39 +525,203 @@ where
         ensure_finite("u₀", start.1)?;
         ensure_finite("x₁", end.0)?;
         ensure_finite("u₁", end.1)?;
+        ensure_positive("dt", dt)?;
+        let pieces = self
+            .pieces(&*integrator, dt, start.0, start.1)?
+            .max(self.pieces(&*integrator, dt, end.0, end.1)?);
         let (x0, u0) = (*start.0, *start.1);
         let (dx, du) = (end.0 - x0, end.1 - u0);
-        self.advance(integrator, dt, |s| (x0 + dx * s, u0 + du * s))
+        self.advance(integrator, dt, pieces, |s| (x0 + dx * s, u0 + du * s))
     }
 
-    /// One integrator step of length `dt` with `hold(s)` giving (x, u) at the
-    /// fraction `s ∈ [0, 1]` of the step. The state is replaced only on success.
+    /// The fastest rate of the identifier's linearised error dynamics at the
+    /// measured (x, u) from the current state: ρ(A_m) + n_s² + ω, ω² the law's
+    /// [`stiffness`](AdaptiveLaw::stiffness) (theory §7). An estimate, exact
+    /// for a normal A_m and scalar gains in the limit of large gain.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(100.0)?);
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par, law).build()?;
+    /// // ρ(A_m) = 2; ω = √(γ‖P‖)·|x| = √(100 · 1/4) · 3 = 15
+    /// let rate = id.fastest_rate(&Vector2::new(3.0, 0.0), &Vector1::new(0.0));
+    /// assert!((rate - 17.0).abs() < 1e-12);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn fastest_rate(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+        let (linear, omega2) = self.rate_parts(x, u);
+        linear + omega2.sqrt()
+    }
+
+    /// The longest step `integrator` takes stably from the current state at the
+    /// measured (x, u): its [stability radius](Integrator::stability_radius)
+    /// over [`fastest_rate`](Self::fastest_rate); `None` for an integrator that
+    /// states no radius, or for rates of zero.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(100.0)?);
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par, law).build()?;
+    /// let h = id.stable_step(&Rk4, &Vector2::new(3.0, 0.0), &Vector1::new(0.0)).unwrap();
+    /// assert!((h - 2.6 / 17.0).abs() < 1e-12);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn stable_step<I: Integrator<T>>(
+        &self,
+        integrator: &I,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+    ) -> Option<T> {
+        let radius = constant::<T>(integrator.stability_radius()?);
+        let rate = self.fastest_rate(x, u);
+        (rate > T::zero()).then(|| radius / rate)
+    }
+
+    /// The divergence bound on max |θ̂ᵢ| (see
+    /// [`SeriesParallelBuilder::estimate_bound`]), if there is one.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Matrix2, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par, Lyapunov::new(AdaptationGain::scalar(1.0)?)).build()?;
+    /// // 10⁶·(1 + max|θ̂(0)| + ρ(A_m)²) with θ̂(0) = 0, ρ(A_m) = 2
+    /// assert_eq!(id.estimate_bound(), Some(5e6));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn estimate_bound(&self) -> Option<T> {
+        self.estimate_bound
+    }
+
+    /// (ρ(A_m) + n_s², ω²) at (x, u) from the current state.
+    #[inline]
+    fn rate_parts(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> (T, T) {
+        self.rate_parts_at(x, u, &self.state)
+    }
+
+    /// (ρ(A_m) + n_s², ω²) at (x, u) from `state`.
+    #[inline]
+    fn rate_parts_at(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        state: &IdentifierState<T, N, P, Law::State>,
+    ) -> (T, T) {
+        let eps = x - state.x_hat;
+        let signals = Signals {
+            x,
+            u,
+            eps: &eps,
+            p: &self.p,
+            theta_hat: &state.theta_hat,
+            parameterisation: &self.parameterisation,
+        };
+        let omega2 = self.law.stiffness(&signals, self.p_norm, &state.law);
+        (self.a_m_radius + self.law.normalisation(x, u), omega2)
+    }
+
+    /// [`fastest_rate`](Self::fastest_rate) from any state (the simulator's).
+    pub(crate) fn fastest_rate_at(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        state: &IdentifierState<T, N, P, Law::State>,
+    ) -> T {
+        let (linear, omega2) = self.rate_parts_at(x, u, state);
+        linear + omega2.sqrt()
+    }
+
+    /// How many equal sub-steps a sample of `dt` at (x, u) needs to stay
+    /// within the stability limit: 1 on the fast path, tested without a
+    /// square root as (r − h·a)² ≥ h²·ω².
+    #[inline]
+    fn pieces<I: Integrator<T>>(
+        &self,
+        integrator: &I,
+        dt: T,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+    ) -> Result<usize, Error> {
+        let Some(radius) = integrator.stability_radius() else {
+            return Ok(1);
+        };
+        let radius = constant::<T>(radius);
+        let (linear, omega2) = self.rate_parts(x, u);
+        let slack = radius - dt * linear;
+        if slack >= T::zero() && slack * slack >= dt * dt * omega2 {
+            return Ok(1);
+        }
+        let rate = linear + omega2.sqrt();
+        let needed = num_traits::Float::ceil(to_f64(dt * rate / radius));
+        if needed.is_finite() && needed <= MAX_SUBSTEPS as f64 {
+            Ok((needed as usize).max(1))
+        } else {
+            Err(Error::StepUnstable {
+                name: "dt",
+                step: to_f64(dt),
+                limit: to_f64(radius / rate),
+                time: to_f64(self.time),
+            })
+        }
+    }
+
+    /// `pieces` integrator steps of `dt / pieces` with `hold(s)` giving (x, u)
+    /// at the fraction `s ∈ [0, 1]` of the sample. The state is replaced only
+    /// on success of the whole sample.
     fn advance<I: Integrator<T>>(
         &mut self,
         integrator: &mut I,
         dt: T,
+        pieces: usize,
         hold: impl Fn(T) -> (SVector<T, N>, SVector<T, M>),
     ) -> Result<&SVector<T, P>, Error> {
-        ensure_positive("dt", dt)?;
         let t0 = self.time;
-        let next = integrator.step(
-            &mut |t, s: &_| {
-                let (x, u) = hold((t - t0) / dt);
-                self.rates(&x, &u, s)
-            },
-            t0,
-            &self.state,
-            dt,
-        );
-        if !next.all_finite() {
-            return Err(Error::Diverged {
-                name: "identifier state",
-                time: crate::scalar::to_f64(t0),
-            });
+        let h = if pieces == 1 {
+            dt
+        } else {
+            dt / constant::<T>(pieces as f64)
+        };
+        let mut next = self.state.clone();
+        for k in 0..pieces {
+            let tk = if k == 0 {
+                t0
+            } else {
+                t0 + h * constant::<T>(k as f64)
+            };
+            let stepped = integrator.step(
+                &mut |t, s: &_| {
+                    let (x, u) = hold((t - t0) / dt);
+                    self.rates(&x, &u, s)
+                },
+                tk,
+                &next,
+                h,
+            );
+            if !stepped.all_finite() {
+                return Err(Error::Diverged {
+                    name: "identifier state",
+                    time: to_f64(tk),
+                });
+            }
+            next = stepped;
+            self.law.condition_state(&mut next.law);
+            self.law.check_state(&next.law, to_f64(tk))?;
+            if let Some(bound) = self.estimate_bound {
+                let value = next.theta_hat.amax();
+                if value > bound {
+                    return Err(Error::EstimateDiverged {
+                        name: "estimate θ̂",
+                        time: to_f64(tk),
+                        value: to_f64(value),
+                        bound: to_f64(bound),
+                    });
+                }
+            }
         }
-        let mut next = next;
-        self.law.condition_state(&mut next.law);
-        self.law.check_state(&next.law, crate::scalar::to_f64(t0))?;
         self.state = next;
         self.time += dt;
         Ok(&self.state.theta_hat)
@@ -659,5 +921,21 @@ where
         let eps = x - state.x_hat;
         self.law
             .lyapunov(&self.p, &eps, &(state.theta_hat - theta), &state.law)
+    }
+}
+
+/// max |λᵢ(a)|, from the eigenvalues (the largest absolute row sum, an upper
+/// bound, should the QR iteration not converge).
+fn spectral_radius<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
+    match crate::linalg::eigenvalues(a) {
+        Some((re, im)) => re
+            .iter()
+            .zip(im.iter())
+            .map(|(r, i)| (*r * *r + *i * *i).sqrt())
+            .fold(T::zero(), |m, v| if v > m { v } else { m }),
+        None => a
+            .row_iter()
+            .map(|r| r.iter().fold(T::zero(), |s, v| s + v.abs()))
+            .fold(T::zero(), |m, v| if v > m { v } else { m }),
     }
 }

@@ -35,6 +35,25 @@ pub trait Integrator<T: Scalar> {
     /// assert_eq!((Integrator::<f64>::stages(&Euler), Integrator::<f64>::stages(&Heun)), (1, 2));
     /// ```
     fn stages(&self) -> usize;
+    /// The stability radius r used by the step guards (theory §7): the method
+    /// is stable on y' = λy for every hλ with |hλ| ≤ r whose argument lies in
+    /// [100°, 260°], that is every eigenvalue damped by at least sin 10° of its
+    /// modulus. `None` (the default) for a method that does not state one: it
+    /// is then not guarded.
+    ///
+    /// Measured on the methods' stability polynomials: RK4 is stable on the
+    /// whole left half-disc of radius 2.61 (so also for undamped modes),
+    /// Heun on that sector up to 1.32 and Euler up to 0.35; Euler and Heun are
+    /// unstable on the imaginary axis at any step.
+    ///
+    /// ```
+    /// use adaptid_core::{Euler, Heun, Integrator, Rk4};
+    /// assert_eq!(Integrator::<f64>::stability_radius(&Rk4), Some(2.6));
+    /// assert!(Integrator::<f64>::stability_radius(&Euler) < Integrator::<f64>::stability_radius(&Heun));
+    /// ```
+    fn stability_radius(&self) -> Option<f64> {
+        None
+    }
     /// One step of size `h` from `(t, y)`; returns the new state.
     ///
     /// ```
@@ -76,6 +95,9 @@ impl<T: Scalar> Integrator<T> for Euler {
     fn stages(&self) -> usize {
         1
     }
+    fn stability_radius(&self) -> Option<f64> {
+        Some(0.35)
+    }
     #[inline]
     fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
     where
@@ -104,6 +126,9 @@ impl<T: Scalar> Integrator<T> for Heun {
     }
     fn stages(&self) -> usize {
         2
+    }
+    fn stability_radius(&self) -> Option<f64> {
+        Some(1.3)
     }
     #[inline]
     fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
@@ -140,6 +165,9 @@ impl<T: Scalar> Integrator<T> for Rk4 {
     }
     fn stages(&self) -> usize {
         4
+    }
+    fn stability_radius(&self) -> Option<f64> {
+        Some(2.6)
     }
     #[inline]
     fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
@@ -507,6 +535,30 @@ pub trait Control<T: Scalar, S> {
     fn wants_corrections(&self) -> bool {
         false
     }
+
+    /// Whether an [`output`](Self::output) asked the run to stop; asked after
+    /// each output, so that a check made only at the outputs can end a
+    /// fixed-step run that does not call [`accepted`](Self::accepted). `false`
+    /// by default.
+    ///
+    /// ```
+    /// use adaptid_core::{Control, Euler, FixedStep, Solver, End};
+    /// use nalgebra::Vector1;
+    /// // Stop at the first output where y has fallen below 1/2.
+    /// struct Below(bool);
+    /// impl Control<f64, Vector1<f64>> for Below {
+    ///     fn next_output(&mut self, after: f64) -> Option<f64> { Some(after + 0.1) }
+    ///     fn output(&mut self, _t: f64, y: &Vector1<f64>) { self.0 |= y[0] < 0.5; }
+    ///     fn halted(&self) -> bool { self.0 }
+    /// }
+    /// let sol = FixedStep(Euler).solve(&mut |_t, y: &Vector1<f64>| -y, 0.0, &Vector1::new(1.0), 10.0, 0.1, &mut Below(false))?;
+    /// assert_eq!(sol.end, End::Stopped);
+    /// assert!((sol.t - 0.7).abs() < 1e-12); // 0.9⁷ < 1/2 < 0.9⁶
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    fn halted(&self) -> bool {
+        false
+    }
 }
 
 impl<T: Scalar, S> Control<T, S> for () {
@@ -543,6 +595,19 @@ pub trait Solver<T: Scalar> {
     /// assert!(Solver::<f64>::is_adaptive(&Dopri5::<f64>::default()));
     /// ```
     fn is_adaptive(&self) -> bool;
+
+    /// The stability radius of a fixed-step method (see
+    /// [`Integrator::stability_radius`]), for the step guards; `None` for an
+    /// adaptive method, whose error control keeps its steps stable.
+    ///
+    /// ```
+    /// use adaptid_core::{Dopri5, FixedStep, Rk4, Solver};
+    /// assert_eq!(Solver::<f64>::stability_radius(&FixedStep(Rk4)), Some(2.6));
+    /// assert_eq!(Solver::<f64>::stability_radius(&Dopri5::<f64>::default()), None);
+    /// ```
+    fn stability_radius(&self) -> Option<f64> {
+        None
+    }
 
     /// Integrates from `(t0, y0)` to `t_end`. `step` is the step of a
     /// fixed-step method; an adaptive method chooses its own and ignores it.
@@ -620,6 +685,10 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
         false
     }
 
+    fn stability_radius(&self) -> Option<f64> {
+        self.0.stability_radius()
+    }
+
     fn solve<S, F, C>(
         &mut self,
         f: &mut F,
@@ -655,7 +724,7 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
         // call is then skipped (2.5 % of the paper run's instructions).
         let steps_wanted = control.wants_steps();
         let corrections_wanted = control.wants_corrections();
-        let end = loop {
+        let end = 'steps: loop {
             let grid = if k + 1 >= grid_steps {
                 t_end
             } else {
@@ -684,8 +753,10 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
                     break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
                 }
             }
+            let mut halted = false;
             if is_output {
                 control.output(target, &next);
+                halted = control.halted();
                 pending = control
                     .next_output(target)
                     .filter(|&o| o > target && o <= t_end);
@@ -703,7 +774,7 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
             };
             t = target;
             y.assign(&next);
-            if flow.is_break() {
+            if flow.is_break() || halted {
                 break End::Stopped;
             }
             if k >= grid_steps {
@@ -712,6 +783,9 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
             // An output a rounding past a step end is given that state, not a sliver step.
             while let Some(o) = pending.filter(|&o| o <= t + tol && o < t_end) {
                 control.output(o, &y);
+                if control.halted() {
+                    break 'steps End::Stopped;
+                }
                 pending = control.next_output(o).filter(|&n| n > o && n <= t_end);
             }
         };

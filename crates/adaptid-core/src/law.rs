@@ -166,6 +166,35 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
         Ok(())
     }
 
+    /// An upper estimate of ω², the squared modulus of the fastest eigenvalue
+    /// the law adds to the identifier's linearised error dynamics at these
+    /// signals, given ‖P‖₂ (theory §7). The step guards of
+    /// [`SeriesParallel`](crate::SeriesParallel) keep h·(ρ(A_m) + n_s² + ω)
+    /// within the integrator's [stability radius](crate::Integrator::stability_radius).
+    ///
+    /// Zero by default: a law that does not state it is guarded on A_m alone.
+    ///
+    /// ```
+    /// use adaptid_core::{law::Signals, AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov};
+    /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let law = Lyapunov::new(AdaptationGain::scalar(4.0)?);
+    /// let (x, u, eps, p, th) = (Vector2::new(3.0, 4.0), Vector1::zeros(), Vector2::zeros(), Matrix2::identity(), Vector4::zeros());
+    /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &th, parameterisation: &par };
+    /// // ω² ≤ ‖Γ‖·‖P‖·‖Φ‖² = 4 · 1 · |x|²
+    /// assert_eq!(law.stiffness(&s, 1.0, &AdaptiveLaw::<f64, 2, 1, 4>::initial_state(&law)), 100.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        _signals: &Signals<'_, T, N, M, P, Par>,
+        _p_norm: T,
+        _state: &Self::State,
+    ) -> T {
+        T::zero()
+    }
+
     /// The Lyapunov function V(ε, θ̃) of the law, if it has one.
     ///
     /// ```
@@ -453,6 +482,27 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
             Self::Full { gamma, .. } => *gamma,
         }
     }
+
+    /// An upper bound on ‖Γ‖₂ = λ_max(Γ): exact for scalar and diagonal gains,
+    /// the largest absolute row sum (which bounds every eigenvalue) for a full one.
+    ///
+    /// ```
+    /// use adaptid_core::AdaptationGain;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// assert_eq!(AdaptationGain::diagonal(Vector2::new(1.0, 3.0))?.bound(), 3.0);
+    /// assert_eq!(AdaptationGain::full(Matrix2::new(2.0, 1.0, 1.0, 2.0))?.bound(), 3.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn bound(&self) -> T {
+        match self {
+            Self::Scalar(g) => *g,
+            Self::Diagonal(d) => d.max(),
+            Self::Full { gamma, .. } => gamma
+                .row_iter()
+                .map(|r| r.iter().fold(T::zero(), |a, v| a + v.abs()))
+                .fold(T::zero(), |a, v| if v > a { v } else { a }),
+        }
+    }
 }
 
 /// M v for a full gain, out of line: its P² products dwarf a call, and inlined
@@ -481,6 +531,8 @@ fn dense_product<T: Scalar, const P: usize>(
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lyapunov<T: Scalar, const P: usize> {
     gain: AdaptationGain<T, P>,
+    /// ‖Γ‖₂ bound, computed once for the step guard.
+    gain_bound: T,
 }
 
 impl<T: Scalar, const P: usize> Lyapunov<T, P> {
@@ -496,7 +548,18 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn new(gain: AdaptationGain<T, P>) -> Self {
-        Self { gain }
+        let gain_bound = gain.bound();
+        Self { gain, gain_bound }
+    }
+
+    /// ω² ≤ ‖Γ‖·‖P‖·‖Φ(x, u)‖² (theory §7), shared with the normalised law.
+    #[inline]
+    fn adaptation_stiffness<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        p_norm: T,
+    ) -> T {
+        self.gain_bound * p_norm * s.parameterisation.regressor_norm_squared(s.x, s.u)
     }
 
     /// The adaptation gain Γ.
@@ -568,6 +631,16 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         _state: &NoState<T>,
     ) -> (SVector<T, P>, NoState<T>) {
         (self.theta_rate(signals), NoState::default())
+    }
+
+    #[inline]
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        p_norm: T,
+        _state: &NoState<T>,
+    ) -> T {
+        self.adaptation_stiffness(signals, p_norm)
     }
 
     fn lyapunov(
@@ -695,6 +768,16 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         _state: &NoState<T>,
     ) -> (SVector<T, P>, NoState<T>) {
         (self.base.theta_rate(signals), NoState::default())
+    }
+
+    #[inline]
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        p_norm: T,
+        _state: &NoState<T>,
+    ) -> T {
+        self.base.adaptation_stiffness(signals, p_norm)
     }
 
     fn lyapunov(

@@ -100,6 +100,24 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     ) -> SVector<T, P> {
         self.regressor(x, u).tr_mul(v)
     }
+
+    /// An upper bound on ‖Φ(x, u)‖₂², the squared spectral norm of the
+    /// regressor, for the step guards of theory §7. The default is the squared
+    /// Frobenius norm of [`regressor`](Self::regressor); the provided forms
+    /// override it with the exact value, computed without forming Φ.
+    ///
+    /// ```
+    /// use adaptid_core::{FullMatrix, Parameterisation};
+    /// use nalgebra::{Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// // Φ = I ⊗ xᵀ, so ΦΦᵀ = |x|² I.
+    /// assert_eq!(par.regressor_norm_squared(&Vector2::new(3.0, 4.0), &Vector1::new(9.0)), 25.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn regressor_norm_squared(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+        self.regressor(x, u).norm_squared()
+    }
 }
 
 /// The product of a row-major block of θ with `v`: row i is
@@ -239,6 +257,11 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     ) -> SVector<T, P> {
         SVector::from_fn(|k, _| v[k / N] * x[k % N])
     }
+
+    #[inline]
+    fn regressor_norm_squared(&self, x: &SVector<T, N>, _u: &SVector<T, M>) -> T {
+        x.norm_squared()
+    }
 }
 
 /// Every entry of A and of B unknown: θ = (vec A, vec B), both row-major, so
@@ -363,6 +386,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
                 v[k / M] * u[k % M]
             }
         })
+    }
+
+    #[inline]
+    fn regressor_norm_squared(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+        // Φ = [I ⊗ xᵀ, I ⊗ uᵀ]: ΦΦᵀ = (|x|² + |u|²) I.
+        x.norm_squared() + u.norm_squared()
     }
 }
 
@@ -545,6 +574,19 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
             Entry::A(r, c) => v[r] * x[c],
             Entry::B(r, c) => v[r] * u[c],
         })
+    }
+
+    /// Each column of Φ has one nonzero entry, so ΦΦᵀ is diagonal and its
+    /// largest entry is ‖Φ‖₂².
+    fn regressor_norm_squared(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+        let mut rows = SVector::<T, N>::zeros();
+        for e in &self.entries {
+            match *e {
+                Entry::A(r, c) => rows[r] += x[c] * x[c],
+                Entry::B(r, c) => rows[r] += u[c] * u[c],
+            }
+        }
+        rows.max()
     }
 }
 

@@ -70,6 +70,26 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
     ) -> T;
+
+    /// An upper bound on ‖Γ‖₂ for the current gain, which turns a
+    /// modification's leakage into a rate for the step guards; zero by
+    /// default (the leakage is then left out of the guard).
+    ///
+    /// ```
+    /// use adaptid_core::robust::GradientForm;
+    /// use adaptid_core::{AdaptationGain, AdaptiveLaw, LeastSquares, Lyapunov};
+    /// use nalgebra::Matrix2;
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(3.0)?);
+    /// assert_eq!(GradientForm::<f64, 2, 1, 4>::gain_bound(&law, &Default::default()), 3.0);
+    /// let ls = LeastSquares::new(Matrix2::new(2.0, 0.0, 0.0, 3.0), 1.0, 0.1)?;
+    /// let state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// assert_eq!(GradientForm::<f64, 2, 1, 2>::gain_bound(&ls, &state), 5.0); // tr Γ
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn gain_bound(&self, _state: &Self::State) -> T {
+        T::zero()
+    }
 }
 
 /// A discrete event applied to θ̂ and the law state between integration steps,
@@ -160,6 +180,10 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
         self.gain().apply(v)
     }
     #[inline]
+    fn gain_bound(&self, _state: &Self::State) -> T {
+        self.gain().bound()
+    }
+    #[inline]
     fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
@@ -175,6 +199,10 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
     #[inline]
     fn apply_gain(&self, _state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
         self.gain().apply(v)
+    }
+    #[inline]
+    fn gain_bound(&self, _state: &Self::State) -> T {
+        self.gain().bound()
     }
     #[inline]
     fn error_measure<Par: Parameterisation<T, N, M, P>>(
@@ -193,6 +221,10 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
     fn apply_gain(&self, _state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
         self.gain().apply(v)
     }
+    #[inline]
+    fn gain_bound(&self, _state: &Self::State) -> T {
+        self.gain().bound()
+    }
     fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
@@ -209,6 +241,10 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
     #[inline]
     fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
         state.gamma * v
+    }
+    #[inline]
+    fn gain_bound(&self, state: &Self::State) -> T {
+        state.gamma.trace().abs()
     }
     fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
@@ -319,6 +355,23 @@ pub trait Modification<T: Scalar, const P: usize> {
     fn clamp(&self, _theta_hat: &mut SVector<T, P>) -> bool {
         false
     }
+
+    /// A bound on the rate ℓ of the leakage the modification adds, as in
+    /// θ̂̇ = Γ(g − ℓθ̂), for the step guards (theory §7); zero for a
+    /// modification without leakage.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{DeadZone, EModification, Modification};
+    /// use nalgebra::Vector2;
+    /// let theta = Vector2::new(1.0, 0.0);
+    /// assert_eq!(Modification::<f64, 2>::leakage(&EModification::new(0.5)?, &theta, 4.0), 2.0); // ν|e|
+    /// assert_eq!(Modification::<f64, 2>::leakage(&DeadZone::new(0.1)?, &theta, 4.0), 0.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn leakage(&self, _theta_hat: &SVector<T, P>, _error: T) -> T {
+        T::zero()
+    }
 }
 
 /// Fixed σ (leakage): θ̂̇ = Γ(g − σθ̂) (theory §4).
@@ -374,6 +427,10 @@ impl<T: Scalar, const P: usize> Modification<T, P> for FixedSigma<T> {
         gain: G,
     ) -> SVector<T, P> {
         rate - gain(&(theta_hat * self.sigma))
+    }
+    #[inline]
+    fn leakage(&self, _theta_hat: &SVector<T, P>, _error: T) -> T {
+        self.sigma
     }
 }
 
@@ -459,6 +516,13 @@ impl<T: Scalar, const P: usize> Modification<T, P> for SwitchingSigma<T> {
             rate - gain(&(theta_hat * sigma))
         }
     }
+    /// The Jacobian of σ_s(|θ̂|)θ̂ is at most σ₀(1 + 2q₀) in norm (σ_s ≤ σ₀,
+    /// and |θ̂|·dσ_s/d|θ̂| ≤ 2q₀σ₀ on M₀ < |θ̂| ≤ 2M₀).
+    #[inline]
+    fn leakage(&self, _theta_hat: &SVector<T, P>, _error: T) -> T {
+        let two = T::one() + T::one();
+        self.sigma0 * (T::one() + two * self.q0)
+    }
 }
 
 /// e-modification: θ̂̇ = Γ(g − ν|e|θ̂), with |e| the base law's error measure
@@ -516,6 +580,10 @@ impl<T: Scalar, const P: usize> Modification<T, P> for EModification<T> {
         gain: G,
     ) -> SVector<T, P> {
         rate - gain(&(theta_hat * (self.nu * error)))
+    }
+    #[inline]
+    fn leakage(&self, _theta_hat: &SVector<T, P>, error: T) -> T {
+        self.nu * error
     }
 }
 
@@ -1007,6 +1075,25 @@ where
         (rate, state_dot)
     }
 
+    /// The base law's, plus ‖Γ‖ times the modification's leakage.
+    #[inline]
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        p_norm: T,
+        state: &Self::State,
+    ) -> T {
+        let base = self.base.stiffness(signals, p_norm, state);
+        let error = self.base.error_measure(signals, state);
+        let leakage = self.modification.leakage(signals.theta_hat, error);
+        if leakage > T::zero() {
+            let omega = base.sqrt() + self.base.gain_bound(state) * leakage;
+            omega * omega
+        } else {
+            base
+        }
+    }
+
     #[inline]
     fn condition_state(&self, state: &mut Self::State) {
         self.base.condition_state(state);
@@ -1038,6 +1125,10 @@ where
     #[inline]
     fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
         self.base.apply_gain(state, v)
+    }
+    #[inline]
+    fn gain_bound(&self, state: &Self::State) -> T {
+        self.base.gain_bound(state)
     }
     #[inline]
     fn error_measure<Par: Parameterisation<T, N, M, P>>(

@@ -634,6 +634,19 @@ pub enum Termination {
         /// The step that was asked for.
         step: f64,
     },
+    /// The fixed step was beyond the integrator's stability limit for the
+    /// identifier's error dynamics at the signals of a record (theory §7):
+    /// the run stopped there rather than return what an unstable step makes.
+    /// Checked at t = 0 (where it is an [`Error::StepUnstable`] instead) and
+    /// at every record; the records before it are kept.
+    StepUnstable {
+        /// The time of the record at which the limit was found exceeded.
+        time: f64,
+        /// The step of the run, `dt`.
+        step: f64,
+        /// The longest stable step there.
+        limit: f64,
+    },
     /// The adaptive method attempted its maximum number of steps.
     TooManySteps {
         /// Time reached.
@@ -671,6 +684,7 @@ impl Termination {
             | Self::BoundExceeded { time, .. }
             | Self::LostDefiniteness { time, .. }
             | Self::StepSizeUnderflow { time, .. }
+            | Self::StepUnstable { time, .. }
             | Self::TooManySteps { time, .. } => Some(time),
         }
     }
@@ -1216,6 +1230,45 @@ where
         let check_law = |t: T, y: &Joint<T, N, P, Law::State>| {
             identifier.law().check_state(&y.1.law, to_f64(t))
         };
+        // The guards checked at t = 0 and at the records (theory §7): the
+        // identifier's divergence bound (unless the run set its own) and, for
+        // a fixed step, its stability limit at the record's signals. Checked
+        // at the records only, as the input there is evaluated anyway; a
+        // check at every step would evaluate u(t) once more per step.
+        let radius = integrator.stability_radius().map(constant::<T>);
+        let default_bound = if stops.estimate_bound.is_none() {
+            identifier.estimate_bound()
+        } else {
+            None
+        };
+        let guard = |t: T, y: &Joint<T, N, P, Law::State>| -> Option<Termination> {
+            if let Some(bound) = default_bound {
+                let value = y.1.theta_hat.amax();
+                if value > bound {
+                    return Some(Termination::BoundExceeded {
+                        time: to_f64(t),
+                        quantity: Bounded::Estimate,
+                        value: to_f64(value),
+                    });
+                }
+            }
+            let radius = radius?;
+            let rate = identifier.fastest_rate_at(&y.0, &excitation.input(t), &y.1);
+            // A tolerance of a rounding, so that a step exactly at the limit passes.
+            (dt * rate > radius * constant::<T>(1.0 + 1e-12)).then(|| Termination::StepUnstable {
+                time: to_f64(t),
+                step: to_f64(dt),
+                limit: to_f64(radius / rate),
+            })
+        };
+        if let Some(Termination::StepUnstable { step, limit, .. }) = guard(T::zero(), &y0) {
+            return Err(Error::StepUnstable {
+                name: "dt",
+                step,
+                limit,
+                time: 0.0,
+            });
+        }
         let correction = *correction;
         let correct = |y: &mut Joint<T, N, P, Law::State>| {
             correction
@@ -1225,6 +1278,7 @@ where
             observer,
             make_record: &make_record,
             check_law: &check_law,
+            guard: &guard,
             correct: correction.is_some().then_some(&correct),
             spacing,
             t_end,
@@ -1256,13 +1310,18 @@ where
             )
         };
         let solution = integrator.solve(&mut rhs, T::zero(), &y0, t_end, dt, &mut control)?;
-        let termination = match solution.end {
+        let mut termination = match solution.end {
             End::Failed(failure) => failure.into(),
             End::Stopped => control.stop.unwrap_or(Termination::Completed),
             _ => Termination::Completed,
         };
         if control.last_record != Some(solution.t) {
             control.emit(Event::Record, solution.t, &solution.y);
+            if termination == Termination::Completed {
+                if let Some(fault) = guard(solution.t, &solution.y) {
+                    termination = fault;
+                }
+            }
         }
         let (x, state) = solution.y;
         Ok((solution.statistics, termination, solution.t, x, state))
@@ -1314,11 +1373,13 @@ where
 }
 
 /// The simulator's [`Control`]: records, observer events and stop conditions.
-struct SimControl<'a, T: Scalar, O, R, K, C, const N: usize, const M: usize, const P: usize> {
+struct SimControl<'a, T: Scalar, O, R, K, G, C, const N: usize, const M: usize, const P: usize> {
     observer: &'a mut O,
     make_record: &'a R,
     /// The law's state invariants ([`AdaptiveLaw::check_state`]) after each step.
     check_law: &'a K,
+    /// The divergence bound and the stability limit, at each record.
+    guard: &'a G,
     /// The law's discrete correction, if the simulation applies it.
     correct: Option<&'a C>,
     /// (base, multiple) of the recording instants; `None`: every step.
@@ -1332,8 +1393,8 @@ struct SimControl<'a, T: Scalar, O, R, K, C, const N: usize, const M: usize, con
     stop: Option<Termination>,
 }
 
-impl<T, O, R, K, C, const N: usize, const M: usize, const P: usize>
-    SimControl<'_, T, O, R, K, C, N, M, P>
+impl<T, O, R, K, G, C, const N: usize, const M: usize, const P: usize>
+    SimControl<'_, T, O, R, K, G, C, N, M, P>
 where
     T: Scalar,
 {
@@ -1367,18 +1428,23 @@ where
     }
 }
 
-impl<T, O, R, K, C, L, const N: usize, const M: usize, const P: usize> Control<T, Joint<T, N, P, L>>
-    for SimControl<'_, T, O, R, K, C, N, M, P>
+impl<T, O, R, K, G, C, L, const N: usize, const M: usize, const P: usize>
+    Control<T, Joint<T, N, P, L>> for SimControl<'_, T, O, R, K, G, C, N, M, P>
 where
     T: Scalar,
     L: crate::OdeState<Scalar = T>,
     O: Observer<T, N, M, P>,
     R: Fn(T, &Joint<T, N, P, L>) -> Record<T, N, M, P>,
     K: Fn(T, &Joint<T, N, P, L>) -> Result<(), Error>,
+    G: Fn(T, &Joint<T, N, P, L>) -> Option<Termination>,
     C: Fn(&mut Joint<T, N, P, L>) -> bool,
 {
     fn wants_corrections(&self) -> bool {
         self.correct.is_some()
+    }
+
+    fn halted(&self) -> bool {
+        self.stop.is_some()
     }
 
     fn correct(&mut self, t: T, y: &mut Joint<T, N, P, L>) -> bool {
@@ -1423,6 +1489,9 @@ where
     fn output(&mut self, t: T, y: &Joint<T, N, P, L>) {
         if self.pending_record == Some(t) {
             self.emit(Event::Record, t, y);
+            if self.stop.is_none() {
+                self.stop = (self.guard)(t, y);
+            }
         }
         if self.pending_time == Some(t) {
             self.emit(Event::Time, t, y);
@@ -1434,6 +1503,9 @@ where
         self.emit(Event::Step { index: step.index }, t1, y1);
         if self.spacing.is_none() {
             self.emit(Event::Record, t1, y1);
+            if let Some(fault) = (self.guard)(t1, y1) {
+                return self.halt(fault);
+            }
         }
         if let Err(Error::LostDefiniteness {
             name,
@@ -1482,8 +1554,8 @@ where
     }
 }
 
-impl<T: Scalar, O, R, K, C, const N: usize, const M: usize, const P: usize>
-    SimControl<'_, T, O, R, K, C, N, M, P>
+impl<T: Scalar, O, R, K, G, C, const N: usize, const M: usize, const P: usize>
+    SimControl<'_, T, O, R, K, G, C, N, M, P>
 {
     fn halt(&mut self, termination: Termination) -> ControlFlow<()> {
         self.stop = Some(termination);

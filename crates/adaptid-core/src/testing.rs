@@ -12,7 +12,38 @@
 
 use nalgebra::{Matrix2, SVector, Vector1, Vector2};
 
-use crate::{Control, End, Error, Solver, Statistics};
+use crate::{Control, End, Error, Integrator, OdeState, Scalar, Solver, Statistics};
+
+/// An integrator with its [stability radius](Integrator::stability_radius)
+/// hidden, so that the step guards cannot see an unstable step: the tests of
+/// the detectors behind the guard (a non-finite state, the divergence bound, a
+/// covariance losing definiteness) run on it.
+///
+/// ```
+/// use adaptid_core::testing::Unguarded;
+/// use adaptid_core::{Integrator, Rk4};
+/// assert_eq!(Integrator::<f64>::stability_radius(&Unguarded(Rk4)), None);
+/// assert_eq!(Integrator::<f64>::order(&Unguarded(Rk4)), 4);
+/// ```
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Unguarded<I>(pub I);
+
+impl<T: Scalar, I: Integrator<T>> Integrator<T> for Unguarded<I> {
+    fn order(&self) -> u32 {
+        self.0.order()
+    }
+    fn stages(&self) -> usize {
+        self.0.stages()
+    }
+    #[inline]
+    fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S) -> S,
+    {
+        self.0.step(f, t, y, h)
+    }
+}
 
 /// An initial-value problem y' = f(t, y), y(0) = y₀ on [0, t_end], with its
 /// exact solution.

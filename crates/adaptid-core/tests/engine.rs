@@ -290,22 +290,49 @@ fn step_failures_end_the_run_with_the_trajectory_kept() {
     );
 }
 
-/// An RK4 step far beyond its stability limit overflows: Diverged, with the
-/// records up to the last finite state.
+/// A fixed step far beyond RK4's stability limit is refused before the first
+/// step, with the limit; an integrator that states no stability radius is not
+/// guarded, and its overflow ends the run as Diverged with the records up to
+/// the last finite state.
 #[test]
-fn a_diverging_fixed_step_run_keeps_its_records() {
+fn a_step_beyond_the_stability_limit_is_refused_and_an_unguarded_one_keeps_its_records() {
+    let err = simulation(100.0)
+        .initial_plant_state(Vector2::new(1e3, 0.0))
+        .dt(5.0)
+        .run()
+        .unwrap_err();
+    match err {
+        // ρ(A_m) = 2 and x(0) = (1e3, 0): the adaptation alone needs
+        // h ≤ 2.6 / (2 + √(20·‖P‖)·1e3), about 1e-3.
+        Error::StepUnstable {
+            name: "dt",
+            step,
+            limit,
+            time,
+        } => {
+            assert_eq!((step, time), (5.0, 0.0));
+            assert!(limit > 1e-4 && limit < 2e-3, "{limit}");
+        }
+        other => panic!("{other:?}"),
+    }
     let out = simulation(100.0)
+        .integrator(adaptid_core::testing::Unguarded(Rk4))
         .initial_plant_state(Vector2::new(1e3, 0.0))
         .dt(5.0)
         .run()
         .unwrap();
     let time = match out.termination {
         Termination::Diverged { time } => time,
+        // The default divergence bound may see the blow-up first.
+        Termination::BoundExceeded {
+            time,
+            quantity: Bounded::Estimate,
+            ..
+        } => time,
         other => panic!("{other:?}"),
     };
-    assert_eq!(out.final_time, time);
     assert!(out.final_plant_state.iter().all(|v| v.is_finite()));
-    assert_eq!(out.trajectory.last().unwrap().t, time);
+    assert!(out.trajectory.last().unwrap().t <= time);
 }
 
 #[test]

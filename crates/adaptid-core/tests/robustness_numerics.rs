@@ -8,6 +8,7 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+use adaptid_core::testing::Unguarded;
 use adaptid_core::*;
 use nalgebra::{Matrix2, Matrix2x1, Matrix4, Vector1, Vector2};
 
@@ -32,6 +33,16 @@ fn excitation(amplitude: f64) -> PerChannel<SumOfSinusoids<f64, 2>, 1> {
 fn lyapunov_id(gamma: f64) -> SeriesParallel<f64, Par, Lyapunov<f64, 4>, 2, 1, 4> {
     let law = Lyapunov::new(AdaptationGain::scalar(gamma).unwrap());
     SeriesParallel::builder(-2.0 * Matrix2::identity(), par(), law)
+        .build()
+        .unwrap()
+}
+
+/// The Lyapunov identifier without a divergence bound, for the tests of what
+/// an unguarded run ends in.
+fn unbounded_id(gamma: f64) -> SeriesParallel<f64, Par, Lyapunov<f64, 4>, 2, 1, 4> {
+    let law = Lyapunov::new(AdaptationGain::scalar(gamma).unwrap());
+    SeriesParallel::builder(-2.0 * Matrix2::identity(), par(), law)
+        .without_estimate_bound()
         .build()
         .unwrap()
 }
@@ -88,7 +99,8 @@ fn adaptation_too_stiff_for_rk4_is_detected_and_the_trajectory_before_it_is_kept
     for gamma in gains(19) {
         tally.tried += 1;
         let run = catch_unwind(AssertUnwindSafe(|| {
-            Simulation::new(plant(), excitation(1.0), lyapunov_id(gamma))
+            Simulation::new(plant(), excitation(1.0), unbounded_id(gamma))
+                .integrator(Unguarded(Rk4))
                 .dt(dt)
                 .t_end(5.0)
                 .run()
@@ -114,7 +126,8 @@ fn adaptation_too_stiff_for_rk4_is_detected_and_the_trajectory_before_it_is_kept
                 tally.kept += good.len();
                 if time > 0.0 {
                     // A run that stops at the fault's time computes the same records.
-                    let short = Simulation::new(plant(), excitation(1.0), lyapunov_id(gamma))
+                    let short = Simulation::new(plant(), excitation(1.0), unbounded_id(gamma))
+                        .integrator(Unguarded(Rk4))
                         .dt(dt)
                         .t_end(time)
                         .run()
@@ -147,6 +160,7 @@ fn runaway_estimates_stop_at_the_bound_with_its_time_and_value() {
     for gamma in gains(10).into_iter().skip(4) {
         tally.tried += 1;
         let out = Simulation::new(plant(), excitation(1.0), lyapunov_id(gamma))
+            .integrator(Unguarded(Rk4))
             .dt(0.01)
             .t_end(5.0)
             .bound_estimate(1e3)
@@ -194,12 +208,12 @@ fn a_stiff_online_update_fails_with_its_time_and_keeps_the_last_good_state() {
     let records = &reference.trajectory.records;
     for gamma in gains(10) {
         tally.tried += 1;
-        let mut id = lyapunov_id(gamma);
+        let mut id = unbounded_id(gamma);
         let mut failed_at = None;
         for (k, pair) in records.windows(2).enumerate() {
             let before = *id.state();
             match id.update_interpolated(
-                &mut Rk4,
+                &mut Unguarded(Rk4),
                 (&pair[0].x, &pair[0].u),
                 (&pair[1].x, &pair[1].u),
                 dt,
@@ -220,11 +234,11 @@ fn a_stiff_online_update_fails_with_its_time_and_keeps_the_last_good_state() {
                 tally.detected += 1;
                 tally.kept += k;
                 // A clean run over the k samples before the failure ends where this one stopped.
-                let mut clean = lyapunov_id(gamma);
+                let mut clean = unbounded_id(gamma);
                 for pair in records.windows(2).take(k) {
                     clean
                         .update_interpolated(
-                            &mut Rk4,
+                            &mut Unguarded(Rk4),
                             (&pair[0].x, &pair[0].u),
                             (&pair[1].x, &pair[1].u),
                             dt,
@@ -256,7 +270,7 @@ fn a_covariance_losing_positive_definiteness_is_detected_with_its_time() {
         tally.tried += 1;
         let run = catch_unwind(AssertUnwindSafe(|| {
             Simulation::new(plant(), excitation(amplitude), ls_id(g0, alpha))
-                .integrator(Euler)
+                .integrator(Unguarded(Euler))
                 .dt(0.01)
                 .t_end(3.0)
                 .run()
@@ -311,7 +325,7 @@ fn a_covariance_losing_positive_definiteness_is_detected_with_its_time() {
     let mut refused = None;
     for k in 0..200 {
         let before = *id.state();
-        match id.update(&mut Euler, &x, &u, 0.01) {
+        match id.update(&mut Unguarded(Euler), &x, &u, 0.01) {
             Ok(_) => assert!(id.state().law.gamma.cholesky().is_some()),
             Err(Error::LostDefiniteness { time, name, .. }) => {
                 assert_eq!(name, "covariance Γ");
@@ -416,4 +430,170 @@ fn a_non_finite_excitation_ends_the_run_at_the_first_step() {
         detected += 1;
     }
     println!("robustness numerics/non-finite excitation amplitude: tried 3, detected at t = 0: {detected}, panicked 0");
+}
+
+/// The step guard (theory §7) on the same stiff gains, RK4 at dt = 0.01: no
+/// run returns garbage. Each either completes with every record finite and
+/// within the default divergence bound, or stops with `StepUnstable` at a
+/// record (the limit it names is below the step) or at the bound; no run gets
+/// as far as a non-finite state, and the records before the stop equal those
+/// of a run that ends there.
+#[test]
+fn the_step_guard_stops_a_fixed_step_run_before_it_returns_garbage() {
+    let mut tally = Tally::default();
+    let dt = 0.01;
+    for gamma in gains(19) {
+        tally.tried += 1;
+        let out = Simulation::new(plant(), excitation(1.0), lyapunov_id(gamma))
+            .dt(dt)
+            .t_end(5.0)
+            .run()
+            .unwrap();
+        let bound = lyapunov_id(gamma).estimate_bound().unwrap();
+        let records = &out.trajectory.records;
+        assert!(records.iter().all(all_finite), "Γ = {gamma:e}");
+        match out.termination {
+            Termination::Completed => {
+                tally.completed += 1;
+                assert!(records.iter().all(|r| r.theta_hat.amax() <= bound));
+            }
+            Termination::StepUnstable { time, step, limit } => {
+                tally.detected += 1;
+                assert_eq!(step, dt);
+                assert!(limit < dt, "Γ = {gamma:e}: {limit}");
+                assert_eq!(out.final_time, time);
+                tally.kept += records.len();
+                let short = Simulation::new(plant(), excitation(1.0), lyapunov_id(gamma))
+                    .dt(dt)
+                    .t_end(time)
+                    .run()
+                    .unwrap();
+                let same = short.trajectory.records.len();
+                assert_eq!(same, records.len(), "Γ = {gamma:e}");
+                for (a, b) in short.trajectory.records.iter().zip(records) {
+                    approx::assert_relative_eq!(a.theta_hat, b.theta_hat, max_relative = 1e-9);
+                }
+            }
+            Termination::BoundExceeded { value, .. } => {
+                tally.detected += 1;
+                assert!(value > bound);
+            }
+            other => panic!("Γ = {gamma:e}: unexpected {other:?}"),
+        }
+    }
+    tally.print("step guard, RK4 with Γ from 1e1 to 1e10 at dt = 0.01");
+    // The 7 gains that diverge unguarded are stopped, and 2 more: the limit
+    // adds the moduli ρ(A_m) + ω, an overestimate of the joint spectral radius,
+    // so the guard refuses a little before the true margin rather than after it.
+    assert_eq!((tally.completed, tally.detected), (10, 9));
+}
+
+/// Online, the guard splits a sample that is too long for the gain into
+/// sub-steps: every gain from 10 to 10¹⁰ completes 500 samples with a finite
+/// estimate within the divergence bound, where the unguarded update fails
+/// from 10⁶ on. A sub-stepped sample equals the same sample fed as k pieces
+/// with their interpolated end points (to rounding of the interpolation).
+/// A sample that would need more than `MAX_SUBSTEPS` is refused by name with
+/// its limit, and the state is kept.
+#[test]
+fn the_online_guard_sub_steps_stiff_samples_and_refuses_impossible_ones() {
+    let (dt, samples) = (0.01, 500);
+    let reference = Simulation::new(plant(), excitation(1.0), lyapunov_id(1.0))
+        .dt(dt)
+        .t_end(dt * samples as f64)
+        .run()
+        .unwrap();
+    let records = &reference.trajectory.records;
+    let mut completed = 0;
+    for gamma in gains(10) {
+        let mut id = lyapunov_id(gamma);
+        for pair in records.windows(2) {
+            id.update_interpolated(
+                &mut Rk4,
+                (&pair[0].x, &pair[0].u),
+                (&pair[1].x, &pair[1].u),
+                dt,
+            )
+            .unwrap_or_else(|e| panic!("Γ = {gamma:e}: {e}"));
+        }
+        assert!(id.estimate().iter().all(|v| v.is_finite()));
+        assert!(id.estimate().amax() <= id.estimate_bound().unwrap());
+        completed += 1;
+    }
+    println!("robustness numerics/online guard: {completed} of 10 gains from 1e1 to 1e10 completed 500 samples");
+    assert_eq!(completed, 10);
+
+    // One stiff sample, split by the guard, against the same pieces by hand.
+    let gamma = 1e8;
+    let (x0, x1) = (Vector2::new(1.0, -0.5), Vector2::new(0.9, -0.4));
+    let u = Vector1::new(0.3);
+    let mut guarded = lyapunov_id(gamma);
+    let h = guarded.stable_step(&Rk4, &x0, &u).unwrap();
+    let pieces = (dt / h).ceil() as usize;
+    assert!(pieces > 1, "the sample is beyond the limit");
+    guarded
+        .update_interpolated(&mut Rk4, (&x0, &u), (&x1, &u), dt)
+        .unwrap();
+    let mut by_hand = lyapunov_id(gamma);
+    let at = |k: usize| x0 + (x1 - x0) * (k as f64 / pieces as f64);
+    for k in 0..pieces {
+        by_hand
+            .update_interpolated(&mut Rk4, (&at(k), &u), (&at(k + 1), &u), dt / pieces as f64)
+            .unwrap();
+    }
+    approx::assert_relative_eq!(guarded.estimate(), by_hand.estimate(), max_relative = 1e-9);
+    approx::assert_relative_eq!(guarded.time(), dt, max_relative = 1e-15);
+
+    // A sample far too long for any number of sub-steps within the limit.
+    let mut id = lyapunov_id(1e10);
+    let before = *id.state();
+    match id.update(&mut Rk4, &Vector2::new(1e3, 0.0), &u, 100.0) {
+        Err(Error::StepUnstable {
+            name: "dt",
+            step,
+            limit,
+            ..
+        }) => {
+            assert_eq!(step, 100.0);
+            assert!(limit * adaptid_core::identifier::MAX_SUBSTEPS as f64 <= step);
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(*id.state(), before);
+}
+
+/// The guard on a strongly non-normal A_m (a Jordan-like block with a large
+/// coupling, ‖A_m‖ ≫ ρ(A_m)) and on the normalised law with a large input:
+/// the limit it computes from ρ(A_m), n_s² and ω is one at which RK4 stays
+/// bounded over 2 000 steps from the same data, and a step 4× beyond it is
+/// flagged.
+#[test]
+fn the_guard_holds_on_non_normal_and_normalised_cases() {
+    let a_m = Matrix2::new(-2.0, 50.0, 0.0, -2.0);
+    let law = NormalisedLyapunov::new(AdaptationGain::scalar(1e4).unwrap(), 0.5).unwrap();
+    let id = SeriesParallel::builder(a_m, par(), law).build().unwrap();
+    let (x, u) = (Vector2::new(3.0, -2.0), Vector1::new(10.0));
+    let h = id.stable_step(&Rk4, &x, &u).unwrap();
+    let mut run = |step: f64| {
+        let mut id = id.clone();
+        let mut unguarded = Unguarded(Rk4);
+        for _ in 0..2000 {
+            if id.update(&mut unguarded, &x, &u, step).is_err() {
+                return f64::INFINITY;
+            }
+        }
+        id.estimate().amax()
+    };
+    let at_limit = run(h);
+    assert!(at_limit.is_finite() && at_limit < 1e3, "{at_limit}");
+    let beyond = run(4.0 * h);
+    assert!(
+        !(beyond < 1e3),
+        "4× the limit should not be stable: {beyond}"
+    );
+    let mut guarded = id.clone();
+    assert!(
+        guarded.update(&mut Rk4, &x, &u, 4.0 * h).is_ok(),
+        "the guard sub-steps it"
+    );
 }

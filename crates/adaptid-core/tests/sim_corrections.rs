@@ -207,7 +207,8 @@ fn a_covariance_that_loses_definiteness_is_reported_not_reset() {
             input(1e3),
             least_squares(1e6, 1e-3),
         )
-        .integrator(adaptid_core::Euler)
+        // Unguarded: the step guard would stop the run a step before Γ breaks.
+        .integrator(adaptid_core::testing::Unguarded(adaptid_core::Euler))
         .dt(1e-2)
         .t_end(3.0);
         let sim = if corrections {
