@@ -73,6 +73,7 @@ mod linalg;
 pub mod lyapunov;
 pub mod metrics;
 pub mod monitor;
+pub mod outlier;
 pub mod param;
 pub mod plant;
 // The box projection's active-set solve uses dynamic matrices.
