@@ -351,21 +351,45 @@ impl PaperStudy {
     /// that diverges (too large a step for the gain) is not an error: see
     /// [`StudyResult::termination`].
     pub fn run(&self) -> Result<StudyResult, Error> {
-        self.run_loop(false)
+        self.run_loop(false, &mut |_| {})
+    }
+
+    /// [`run`](Self::run), calling `progress` with the time of each recorded
+    /// sample as the run goes (once per record, not per step: often enough for
+    /// a progress bar, at no cost to the integration).
+    ///
+    /// ```
+    /// use adaptid_mems::PaperStudy;
+    /// let mut last = 0.0;
+    /// let r = PaperStudy { t_end: 0.5, ..PaperStudy::default() }.run_with_progress(&mut |t| last = t)?;
+    /// assert_eq!((last, r.samples.len()), (0.5, 51));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`run`](Self::run).
+    pub fn run_with_progress(&self, progress: &mut dyn FnMut(f64)) -> Result<StudyResult, Error> {
+        self.run_loop(false, progress)
     }
 
     /// Runs with the simulator, or with the measured-signal loop when there is
     /// noise or `measured_loop` is set (noise-free then: the two must agree).
-    fn run_loop(&self, measured_loop: bool) -> Result<StudyResult, Error> {
+    fn run_loop(
+        &self,
+        measured_loop: bool,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<StudyResult, Error> {
         match self.parameterisation {
             StudyParameterisation::FullMatrix => self.run_with(
                 measured_loop,
+                progress,
                 GyroFullMatrix::new(Nondimensional::input_matrix())?,
                 |g: &Nondimensional| GyroFullMatrix::encode(&g.system_matrix()),
                 |theta| rates::parameters(&GyroFullMatrix::decode(theta)),
             ),
             StudyParameterisation::Physical => self.run_with(
                 measured_loop,
+                progress,
                 gyro_physical(),
                 Nondimensional::physical_theta,
                 Nondimensional::from_physical_theta,
@@ -403,6 +427,7 @@ impl PaperStudy {
     fn run_with<Par, const P: usize>(
         &self,
         measured_loop: bool,
+        progress: &mut dyn FnMut(f64),
         parameterisation: Par,
         encode: impl Fn(&Nondimensional) -> SVector<f64, P>,
         decode: impl Fn(&SVector<f64, P>) -> Nondimensional,
@@ -463,6 +488,7 @@ impl PaperStudy {
                 lyapunov: r.lyapunov.unwrap_or(f64::NAN),
                 omega_true: rate.value(r.t),
             });
+            progress(r.t);
         };
         let run = match self.noise {
             None if !measured_loop => {
@@ -698,8 +724,8 @@ mod tests {
                 }),
                 ..PaperStudy::default()
             };
-            let a = study.run_loop(false).unwrap();
-            let b = study.run_loop(true).unwrap();
+            let a = study.run_loop(false, &mut |_| {}).unwrap();
+            let b = study.run_loop(true, &mut |_| {}).unwrap();
             assert_eq!(a.samples.len(), b.samples.len());
             assert_eq!(a.statistics, b.statistics);
             for (x, y) in a.samples.iter().zip(&b.samples) {
