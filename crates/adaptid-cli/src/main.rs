@@ -11,7 +11,7 @@
 //!
 //! Exit codes: 0 success; 1 the run stopped early (diverged, or a bad row
 //! under the `stop` policy) and what was computed is written; 2 bad settings or
-//! files, nothing run.
+//! files, or a run beyond the step, row or run limits, nothing run.
 
 mod config;
 mod error;

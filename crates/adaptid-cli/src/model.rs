@@ -18,28 +18,43 @@ pub const MAX_INPUTS: usize = 4;
 /// The most integrator steps one command may take: at the ~1 µs an 8-state RK4
 /// step costs, 10⁸ steps is minutes; a `t_end / dt` beyond it is a typing
 /// mistake (a step in the wrong unit), refused before it hangs the command.
+/// `paper`, `simulate` and each run of `montecarlo` are held to it.
 pub const MAX_STEPS: f64 = 1e8;
 
 /// The most rows one command may record in memory (and write): 10⁷ rows of a
 /// few numbers each is a few GB at most.
 pub const MAX_ROWS: f64 = 1e7;
 
-/// Refuses a run of more than `limit` steps or rows: `span / step` with the keys they came from.
-pub fn check_count(
-    path: &Path,
-    key: &str,
-    what: &str,
-    count: f64,
-    limit: f64,
-) -> Result<(), CliError> {
+/// The most runs of one `montecarlo` batch: each keeps its result in memory and
+/// writes a row of runs.csv (about 150 bytes), so 10⁶ runs is a few hundred MB.
+pub const MAX_RUNS: f64 = 1e6;
+
+/// The most integrator steps of one `montecarlo` batch over all its runs: at
+/// the ~0.2 µs a gyroscope RK4 step costs, 10¹⁰ steps is about half an hour of
+/// one core (the default scenario's 4·10⁴ steps a run allow 250 000 runs).
+pub const MAX_BATCH_STEPS: f64 = 1e10;
+
+/// Where a limited count comes from: a key of a file, or a command-line option.
+#[derive(Debug, Clone, Copy)]
+pub enum Origin<'a> {
+    /// The file and the key, as a dotted path.
+    Key(&'a Path, &'a str),
+    /// The option, such as `--dt`.
+    Option(&'static str),
+}
+
+/// Refuses a run of more than `limit` steps, rows or runs (`count`, described
+/// by `what`), naming the key or the option it came from. A count that is not
+/// a number (NaN) is refused too.
+pub fn check_count(origin: Origin<'_>, what: &str, count: f64, limit: f64) -> Result<(), CliError> {
     if count <= limit {
         return Ok(());
     }
-    Err(CliError::setting(
-        path,
-        key,
-        format!("gives {count:.3e} {what}, more than the limit of {limit:.0e}"),
-    ))
+    let message = format!("gives {count:.3e} {what}, more than the limit of {limit:.0e}");
+    Err(match origin {
+        Origin::Key(path, key) => CliError::setting(path, key, message),
+        Origin::Option(name) => CliError::Argument { name, message },
+    })
 }
 
 /// Checks 1 ≤ n ≤ 8 and 1 ≤ m ≤ 4.

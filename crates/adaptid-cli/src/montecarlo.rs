@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{self, PlantSpec};
 use crate::error::CliError;
-use crate::model::{check_count, MAX_STEPS};
+use crate::model::{check_count, Origin, MAX_BATCH_STEPS, MAX_RUNS, MAX_STEPS};
 use crate::output;
 
 /// Options of `montecarlo`.
@@ -139,8 +139,7 @@ impl MonteCarloConfig {
             other => CliError::setting(path, "scenario", other.to_string()),
         })?;
         check_count(
-            path,
-            "dt",
+            Origin::Key(path, "dt"),
             "steps per run (t_end / dt)",
             scenario.t_end / scenario.dt,
             MAX_STEPS,
@@ -306,12 +305,20 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<ExitCode, CliError> {
             message: "must be at least 1".into(),
         });
     }
+    // A batch too big to finish (or to hold) is refused, by `--check` too.
+    let steps = (scenario.t_end / scenario.dt).ceil();
+    check_count(Origin::Option("--runs"), "runs", args.runs as f64, MAX_RUNS)?;
+    check_count(
+        Origin::Option("--runs"),
+        &format!("steps in all ({} runs of {steps} steps)", args.runs),
+        args.runs as f64 * steps,
+        MAX_BATCH_STEPS,
+    )?;
     if args.check {
         println!(
-            "{}: ok ({} runs of {} steps)",
+            "{}: ok ({} runs of {steps} steps)",
             path.display(),
             args.runs,
-            (scenario.t_end / scenario.dt).ceil()
         );
         return Ok(ExitCode::SUCCESS);
     }

@@ -7,6 +7,15 @@ use adaptid_core::Termination;
 use adaptid_mems::{PaperStudy, Scales, StudyResult};
 use clap::Args;
 
+use crate::error::CliError;
+use crate::model::{check_count, Origin, MAX_ROWS, MAX_STEPS};
+use crate::output;
+
+/// The default `--t-end`: the paper's 60 (60 ms).
+const DEFAULT_T_END: f64 = 60.0;
+/// The default `--dt`.
+const DEFAULT_DT: f64 = 1e-4;
+
 #[derive(Debug, Clone, Args)]
 pub struct PaperArgs {
     /// Output folder for summary.json and trajectory.csv.
@@ -20,7 +29,7 @@ pub struct PaperArgs {
         long = "t-end",
         value_name = "T",
         allow_negative_numbers = true,
-        default_value_t = 60.0
+        default_value_t = DEFAULT_T_END
     )]
     pub t_end: f64,
     /// RK4 step.
@@ -28,7 +37,7 @@ pub struct PaperArgs {
         long,
         value_name = "DT",
         allow_negative_numbers = true,
-        default_value_t = 1e-4
+        default_value_t = DEFAULT_DT
     )]
     pub dt: f64,
     /// Interval between rows of trajectory.csv.
@@ -53,7 +62,31 @@ pub fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
         record_interval: args.record_interval,
         ..PaperStudy::default()
     };
-    let result = study.run().map_err(|e| e.to_string())?;
+    check_limits(args).map_err(|e| e.to_string())?;
+    // Steps, for the bar; a bad --dt or --t-end is refused by the study itself.
+    let steps = if args.t_end > 0.0 && args.dt > 0.0 {
+        (args.t_end / args.dt).ceil() as u64
+    } else {
+        0
+    };
+    // A step costs about 0.3 µs: the bar is for runs of seconds or more.
+    let bar = output::progress(steps, 10_000_000, "paper");
+    let result = if bar.is_hidden() {
+        study.run()
+    } else {
+        // Called once a record; the bar is moved every 0.5 % of the steps.
+        let every = (steps / 200).max(1);
+        let mut next = 0;
+        study.run_with_progress(&mut |t| {
+            let done = (t / args.dt) as u64;
+            if done >= next {
+                bar.set_position(done);
+                next = done + every;
+            }
+        })
+    };
+    bar.finish_and_clear();
+    let result = result.map_err(|e| e.to_string())?;
     // Written before anything else can fail, so a diverged run keeps its data.
     write_outputs(&args.out, &result)?;
     // The paper's Figures 3–5 next to the data, in the paper's units (ω₀ = 1000 rad/s).
@@ -77,6 +110,35 @@ pub fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
         Termination::Completed => ExitCode::SUCCESS,
         _ => ExitCode::from(1),
     })
+}
+
+/// Refuses more than [`MAX_STEPS`] steps or [`MAX_ROWS`] recorded rows before
+/// anything runs (a step in the wrong unit would run for hours), naming the
+/// option: `--t-end` if only it was changed from its default, else `--dt`.
+/// Values that are not finite and positive are left to the study, which names them.
+fn check_limits(args: &PaperArgs) -> Result<(), CliError> {
+    let (t_end, dt, every) = (args.t_end, args.dt, args.record_interval);
+    let usable = |v: f64| v.is_finite() && v > 0.0;
+    if !(usable(t_end) && usable(dt) && usable(every)) {
+        return Ok(());
+    }
+    let name = if dt == DEFAULT_DT && t_end != DEFAULT_T_END {
+        "--t-end"
+    } else {
+        "--dt"
+    };
+    check_count(
+        Origin::Option(name),
+        &format!("steps (--t-end {t_end} / --dt {dt})"),
+        t_end / dt,
+        MAX_STEPS,
+    )?;
+    check_count(
+        Origin::Option("--record-interval"),
+        &format!("recorded rows (--t-end {t_end} / --record-interval {every})"),
+        t_end / every.max(dt),
+        MAX_ROWS,
+    )
 }
 
 fn write_outputs(out: &Path, result: &StudyResult) -> Result<(), String> {
@@ -133,7 +195,7 @@ fn print_summary(result: &StudyResult, out: &Path) {
     let err = s.omega_hat_final - s.omega_true;
     println!(
         "  Ω̂ final     {}  (true {}, error {:+.3e}, {:.2e} relative)",
-        crate::output::readable(s.omega_hat_final, 9),
+        output::readable(s.omega_hat_final, 9),
         s.omega_true,
         err,
         err.abs() / s.omega_true.abs()
@@ -142,10 +204,7 @@ fn print_summary(result: &StudyResult, out: &Path) {
         Some(t) => println!("  Ω̂ within 2 % of Ω from t = {t:.2} on"),
         None => println!("  Ω̂ has not settled within 2 % of Ω by t = {}", s.t_end),
     }
-    println!(
-        "  peak Ω̂      {}",
-        crate::output::readable(s.peak_omega_hat, 4)
-    );
+    println!("  peak Ω̂      {}", output::readable(s.peak_omega_hat, 4));
     println!("  max |Â − A| {:.3e}", s.max_abs_a_error);
     println!(
         "  max |ε|     {:.3e} at the final time",

@@ -12,8 +12,8 @@ use crate::config::{self, NoiseLevel, Scenario, Update};
 use crate::error::CliError;
 use crate::identify::rows_of;
 use crate::model::{
-    check_count, check_sizes, ExcitationModel, IdentifierModel, LinearModel, ParModel, WeightModel,
-    MAX_ROWS, MAX_STEPS,
+    check_count, check_sizes, ExcitationModel, IdentifierModel, LinearModel, Origin, ParModel,
+    WeightModel, MAX_ROWS, MAX_STEPS,
 };
 use crate::output;
 use crate::sized::{self, JointSettings, Online, PlantSettings, Row};
@@ -158,15 +158,13 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     }
     let record_every = sim.record_every.unwrap_or(sim.dt);
     check_count(
-        path,
-        "simulation.dt",
+        Origin::Key(path, "simulation.dt"),
         "steps (t_end / dt)",
         sim.t_end / sim.dt,
         MAX_STEPS,
     )?;
     check_count(
-        path,
-        "simulation.record_every",
+        Origin::Key(path, "simulation.record_every"),
         "recorded rows (t_end / record_every)",
         sim.t_end / record_every.max(sim.dt),
         MAX_ROWS,

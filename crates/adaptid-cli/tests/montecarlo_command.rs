@@ -192,3 +192,63 @@ fn bad_settings_are_named() {
         assert!(!out.exists(), "{text}: nothing is written");
     }
 }
+
+/// `--runs` is limited to 10⁶ runs and the batch to 10¹⁰ steps in all: beyond,
+/// the error names `--runs` and the count, `--check` included, and nothing is
+/// written; within, `--check` says ok without running anything.
+#[test]
+fn a_batch_beyond_the_run_or_step_limit_is_refused_even_by_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let small = file(dir.path(), "small.toml", SMALL);
+    let default = file(dir.path(), "default.toml", "[plant]\ntype = \"paper\"\n");
+    for (scenario, runs, check, expected) in [
+        (
+            &small,
+            "100000000000",
+            true,
+            "`--runs`: gives 1.000e11 runs, more than the limit of 1e6",
+        ),
+        (&small, "1000001", false, "`--runs`: gives 1.000e6 runs"),
+        (
+            &default,
+            "1000000",
+            true,
+            "`--runs`: gives 4.000e10 steps in all (1000000 runs of 40000 steps), more than the limit of 1e10",
+        ),
+        (
+            &default,
+            "250001",
+            false,
+            "gives 1.000e10 steps in all (250001 runs of 40000 steps)",
+        ),
+    ] {
+        let mut command = adaptid();
+        command
+            .arg("montecarlo")
+            .arg(scenario)
+            .args(["--runs", runs, "--seed", "1", "--out"])
+            .arg(&out);
+        if check {
+            command.arg("--check");
+        }
+        command
+            .timeout(std::time::Duration::from_secs(30))
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains(expected));
+        assert!(!out.exists(), "{runs}: nothing is written");
+    }
+    // At the limits: 10⁶ runs of 5 000 steps (5·10⁹ in all), and 250 000 of 40 000.
+    for (scenario, runs, steps) in [(&small, "1000000", 5000), (&default, "250000", 40000)] {
+        adaptid()
+            .arg("montecarlo")
+            .arg(scenario)
+            .args(["--runs", runs, "--seed", "1", "--check"])
+            .assert()
+            .success()
+            .stdout(predicate::str::contains(format!(
+                "ok ({runs} runs of {steps} steps)"
+            )));
+    }
+}

@@ -83,3 +83,55 @@ fn bad_settings_are_reported_not_panicked() {
     assert!(stderr.contains("dt must be finite and > 0"), "{stderr}");
     assert!(!dir.path().join("summary.json").exists());
 }
+
+/// A step or a horizon in the wrong unit would run for hours: more than 10⁸
+/// steps (or 10⁷ recorded rows) is refused at once, naming the option and the
+/// count, and nothing is written.
+#[test]
+fn a_run_beyond_the_step_limit_is_refused_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    for (args, expected) in [
+        (
+            &["--dt", "1e-12"][..],
+            "`--dt`: gives 6.000e13 steps (--t-end 60 / --dt 0.000000000001), more than the limit of 1e8",
+        ),
+        (
+            &["--t-end", "1e9"][..],
+            "`--t-end`: gives 1.000e13 steps (--t-end 1000000000 / --dt 0.0001), more than the limit of 1e8",
+        ),
+        // Both changed: the step is named.
+        (
+            &["--t-end", "1e3", "--dt", "1e-6"][..],
+            "`--dt`: gives 1.000e9 steps",
+        ),
+        (
+            &["--t-end", "5e3", "--record-interval", "1e-4"][..],
+            "`--record-interval`: gives 5.000e7 recorded rows",
+        ),
+    ] {
+        // Refused before running: a run would be killed by the timeout.
+        let output = assert_cmd::Command::new(env!("CARGO_BIN_EXE_adaptid"))
+            .arg("paper")
+            .args(args)
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .timeout(std::time::Duration::from_secs(20))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(!dir.path().join("out").exists(), "{args:?}: nothing written");
+    }
+    // Just past the limit (10⁸ + 100 steps) is refused too; a run at the
+    // limit would take minutes, so it is not tried here.
+    let output = assert_cmd::Command::new(env!("CARGO_BIN_EXE_adaptid"))
+        .args(["paper", "--t-end", "10000.01", "--out"])
+        .arg(dir.path().join("out"))
+        .timeout(std::time::Duration::from_secs(20))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("gives 1.000e8 steps"), "{stderr}");
+}

@@ -536,9 +536,10 @@ fn reset_after_a_gap_restarts_the_observer_at_the_measured_state() {
     assert!(eps(&r) < 0.5 * eps(&s));
 }
 
-/// A step count or a row count that would hang the command (a step in the
-/// wrong unit) is refused before anything runs, naming the key; `--check`
-/// validates a scenario without running it.
+/// A step, row or run count that would hang the command (a step in the wrong
+/// unit) is refused before anything runs, naming the key or the option, in
+/// `simulate`, `montecarlo` (`--check` too) and `paper`; `--check` validates
+/// a scenario without running it.
 #[test]
 fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
     let dir = tempfile::tempdir().unwrap();
@@ -587,6 +588,56 @@ fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
         "{stderr}"
     );
     tally.handled += 1;
+    // `paper` takes its step and horizon from options, and is held to the same
+    // limits: a step in the wrong unit, a horizon in the wrong unit, a row at
+    // every step of a long run.
+    for (args, name) in [
+        (&["--dt", "1e-12"][..], "`--dt`"),
+        (&["--t-end", "1e9"][..], "`--t-end`"),
+        (
+            &["--t-end", "5e3", "--record-interval", "1e-4"][..],
+            "`--record-interval`",
+        ),
+    ] {
+        tally.tried += 1;
+        let output = adaptid()
+            .arg("paper")
+            .args(args)
+            .arg("--out")
+            .arg(dir.path().join("paper"))
+            .timeout(Duration::from_secs(60))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(name) && stderr.contains("more than the limit"),
+            "{stderr}"
+        );
+        assert!(!dir.path().join("paper").exists(), "{args:?}: nothing run");
+        tally.handled += 1;
+    }
+    // `montecarlo`: too many runs, or too many steps over the batch, even
+    // for `--check`.
+    let default = file(dir.path(), "mc_default.toml", "[plant]\ntype = \"paper\"\n");
+    for (runs, what) in [("100000000000", "runs"), ("1000000", "steps in all")] {
+        tally.tried += 1;
+        let output = adaptid()
+            .args(["montecarlo", "--runs", runs, "--seed", "1", "--check"])
+            .arg(&default)
+            .timeout(Duration::from_secs(60))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains("`--runs`")
+                && stderr.contains(what)
+                && stderr.contains("more than the limit"),
+            "{stderr}"
+        );
+        tally.handled += 1;
+    }
     // --check on a valid scenario: ok, and no output folder.
     let ok = file(dir.path(), "ok.toml", &oscillator(0.01, 2.0, ""));
     let out = dir.path().join("not_written");
@@ -602,5 +653,5 @@ fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
     assert!(String::from_utf8_lossy(&output.stdout)
         .contains("ok (2 states, 1 inputs, 4 parameters, 200 steps)"));
     assert!(!out.exists());
-    tally.finish("step and row counts beyond the limits");
+    tally.finish("step, row and run counts beyond the limits");
 }
