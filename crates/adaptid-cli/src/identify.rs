@@ -170,15 +170,27 @@ impl Columns {
         let line = header.position().map_or(1, |p| p.line());
         let names: Vec<&str> = header.iter().map(str::trim).collect();
         let find = |name: &str| {
-            names
-                .iter()
-                .position(|h| *h == name)
-                .ok_or_else(|| CliError::MissingColumn {
+            let mut at = names.iter().enumerate().filter(|(_, h)| **h == name);
+            let first = at.next().map(|(k, _)| k);
+            if let (Some(k), Some((again, _))) = (first, at.next()) {
+                // Which of the two is meant cannot be known.
+                return Err(CliError::Data {
                     path: path.to_path_buf(),
                     line,
-                    name: name.to_string(),
-                    header: names.join(", "),
-                })
+                    column: again + 1,
+                    message: format!(
+                        "column `{name}` appears twice in the header (fields {} and {})",
+                        k + 1,
+                        again + 1
+                    ),
+                });
+            }
+            first.ok_or_else(|| CliError::MissingColumn {
+                path: path.to_path_buf(),
+                line,
+                name: name.to_string(),
+                header: names.join(", "),
+            })
         };
         Ok(Self {
             time: find(&cfg.data.time)?,
@@ -197,6 +209,32 @@ impl Columns {
             width: names.len(),
         })
     }
+}
+
+/// Refuses a column named twice in `[data]`: twice in `states` or in `inputs`,
+/// in both, or also as the time column. Each column is one quantity: a state
+/// listed twice, or the time taken as a state, would identify a plant that is
+/// not the one recorded, without any error.
+fn check_distinct(path: &Path, cfg: &IdentifyConfig) -> Result<(), CliError> {
+    let d = &cfg.data;
+    // (name, key, entry) in the order time, states, inputs: the later one is at fault.
+    let mut seen: Vec<(&str, &str, usize)> = vec![(d.time.as_str(), "data.time", 0)];
+    for (key, list) in [("data.states", &d.states), ("data.inputs", &d.inputs)] {
+        for (i, name) in list.iter().enumerate() {
+            if let Some(&(_, first, j)) = seen.iter().find(|s| s.0 == name) {
+                let message = match first {
+                    "data.time" => format!("column `{name}` is also the time column (`data.time`)"),
+                    _ if first == key => {
+                        format!("column `{name}` is listed twice (entries {j} and {i})")
+                    }
+                    _ => format!("column `{name}` is also a state (`{first}[{j}]`)"),
+                };
+                return Err(CliError::setting(path, format!("{key}[{i}]"), message));
+            }
+            seen.push((name, key, i));
+        }
+    }
+    Ok(())
 }
 
 /// The most integrator steps a held gap is crossed in: beyond it the gap is
@@ -432,6 +470,7 @@ pub fn run(
 ) -> Result<IdentifyOutcome, CliError> {
     let (n, m) = (cfg.data.states.len(), cfg.data.inputs.len());
     check_sizes(config_path, "data", n, m)?;
+    check_distinct(config_path, cfg)?;
     if let Some(g) = cfg.data.max_gap {
         if !(g.is_finite() && g > 0.0) {
             return Err(CliError::setting(

@@ -380,6 +380,49 @@ const IDENTIFY_CASES: &[(&str, &str, &str, &str)] = &[
         "missing column `x9`",
     ),
     ("data", "time", "time = \"time\"", "missing column `time`"),
+    // A column named twice: one quantity taken for two.
+    (
+        "data",
+        "states",
+        "states = [\"x0\", \"x0\", \"x2\"]",
+        "`data.states[1]`: column `x0` is listed twice (entries 0 and 1)",
+    ),
+    (
+        "data",
+        "states",
+        "states = [\"x1\", \"x1\"]",
+        "`data.states[1]`: column `x1` is listed twice",
+    ),
+    (
+        "data",
+        "inputs",
+        "inputs = [\"u0\", \"u0\"]",
+        "`data.inputs[1]`: column `u0` is listed twice",
+    ),
+    (
+        "data",
+        "states",
+        "states = [\"t\", \"x1\"]",
+        "`data.states[0]`: column `t` is also the time column (`data.time`)",
+    ),
+    (
+        "data",
+        "inputs",
+        "inputs = [\"t\"]",
+        "`data.inputs[0]`: column `t` is also the time column (`data.time`)",
+    ),
+    (
+        "data",
+        "time",
+        "time = \"x1\"",
+        "`data.states[1]`: column `x1` is also the time column (`data.time`)",
+    ),
+    (
+        "data",
+        "inputs",
+        "inputs = [\"x1\"]",
+        "`data.inputs[0]`: column `x1` is also a state (`data.states[1]`)",
+    ),
     ("data", "max_gap", "max_gap = -0.1", "`data.max_gap`"),
     ("data", "max_gap", "max_gap = 0.0", "`data.max_gap`"),
     ("data", "max_gap", "max_gap = nan", "`data.max_gap`"),
@@ -468,5 +511,26 @@ fn identification_settings_of_the_wrong_size_or_value_are_refused_with_their_key
         };
         tally.case(&format!("[{table}] {line}"), &mut c, named, expected);
     }
+    // A header that names a column twice: which one is meant cannot be known,
+    // so it is located in the header, at the second.
+    let config = file(dir.path(), "id.toml", &base);
+    let data = file(
+        dir.path(),
+        "data.csv",
+        "t,x0,x1,x1,u0\n0,0,0,0,0\n0.02,0,0,0,0\n",
+    );
+    let mut c = adaptid();
+    c.arg("identify")
+        .arg(&data)
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(dir.path().join("out"));
+    tally.case(
+        "a header naming x1 twice",
+        &mut c,
+        "data.csv:1:4",
+        "column `x1` appears twice in the header (fields 3 and 4)",
+    );
     tally.finish("identification settings (identify), one key at a time");
 }
