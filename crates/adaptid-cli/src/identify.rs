@@ -572,6 +572,8 @@ pub fn run(
     let mut rows = Vec::new();
     let mut last: Option<Sample> = None;
     let mut error = None;
+    // Sample k of those used (the first is sample 0) is recorded when every | k.
+    let recorded = |used: usize| (used - 1) % every == 0;
     let bar = output::progress(size, 20_000_000, "identify");
     let data_fault = |line: u64, f: Fault| CliError::Data {
         path: data.to_path_buf(),
@@ -822,6 +824,9 @@ pub fn run(
                     summary.gaps.push(incident);
                     summary.samples_used += 1;
                     summary.t_last = Some(sample.t);
+                    if recorded(summary.samples_used) {
+                        rows.push(row_of(&sample, id.as_ref()));
+                    }
                     last = Some(sample);
                     continue;
                 }
@@ -863,6 +868,9 @@ pub fn run(
                     }
                     summary.samples_used += 1;
                     summary.t_last = Some(sample.t);
+                    if recorded(summary.samples_used) {
+                        rows.push(row_of(&sample, id.as_ref()));
+                    }
                     last = Some(sample);
                     continue;
                 }
@@ -908,7 +916,7 @@ pub fn run(
         }
         summary.samples_used += 1;
         summary.t_last = Some(sample.t);
-        if summary.samples_used % every == 0 {
+        if recorded(summary.samples_used) {
             rows.push(row_of(&sample, id.as_ref()));
         }
         last = Some(sample);

@@ -74,8 +74,13 @@ impl Outcome {
 
 /// Runs `identify` on `rows` with the oscillator setup and `data_extra` keys.
 fn identify(dir: &Path, rows: &Rows, data_extra: &str) -> Outcome {
+    identify_with(dir, rows, &oscillator_id(data_extra))
+}
+
+/// Runs `identify` on `rows` with the setup `config`.
+fn identify_with(dir: &Path, rows: &Rows, config: &str) -> Outcome {
     let d = file(dir, "data.csv", &render(rows));
-    let c = file(dir, "id.toml", &oscillator_id(data_extra));
+    let c = file(dir, "id.toml", config);
     let out = dir.join("out");
     let output = adaptid()
         .arg("identify")
@@ -654,4 +659,80 @@ fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
         .contains("ok (2 states, 1 inputs, 4 parameters, 200 steps)"));
     assert!(!out.exists());
     tally.finish("step, row and run counts beyond the limits");
+}
+
+/// `record_every = r` in `identify` writes sample k·r (the first used sample
+/// is sample 0) and the last, each equal to the row a run recording every
+/// sample has for it; samples a policy dropped are not counted. `simulate`
+/// records at t = k·record_every and at t_end, joint and sampled.
+#[test]
+fn record_every_writes_every_kth_sample_and_the_last() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    let estimates = |dir: &Path| read_csv(&dir.join("out/estimates.csv")).1;
+    let run = |rows: &Rows, extra: &str, every: usize| {
+        let config = format!("{}\n[run]\nrecord_every = {every}\n", oscillator_id(extra));
+        let o = identify_with(dir.path(), rows, &config);
+        assert_eq!(o.code, 0, "{}", o.stderr);
+        estimates(dir.path())
+    };
+    let mut faulty = rows.clone();
+    faulty[10][1] = "nan".into();
+    faulty[11][2] = "".into();
+    // A 0.8 s pause in recording: the sample after it restarts the run, and is
+    // counted and written like the others.
+    let mut paused: Rows = rows[..150].to_vec();
+    paused.extend(rows[190..].iter().cloned());
+    for (data, extra, used) in [
+        (&rows, "", 301),
+        (&faulty, "bad_sample = \"skip\"", 299),
+        (&paused, "max_gap = 0.1\ngap = \"reset\"", 261),
+    ] {
+        let all = run(data, extra, 1);
+        assert_eq!(all.len(), used, "one row per sample used, {extra}");
+        for every in [2usize, 7, 200, 300, 1000] {
+            let mut expected: Vec<Vec<f64>> = all.iter().step_by(every).cloned().collect();
+            if expected.last() != all.last() {
+                expected.push(all.last().unwrap().clone());
+            }
+            let got = run(data, extra, every);
+            let times = |r: &[Vec<f64>]| r.iter().map(|r| r[0]).collect::<Vec<_>>();
+            assert_eq!(
+                times(&got),
+                times(&expected),
+                "record_every = {every} {extra}"
+            );
+            assert_eq!(got, expected, "record_every = {every} {extra}");
+        }
+    }
+    // The case: rows at 0, 0.04, 0.08, … (every second sample at 50 Hz).
+    let two = run(&rows, "", 2);
+    assert_eq!(
+        &two[..3].iter().map(|r| r[0]).collect::<Vec<_>>(),
+        &[0.0, 0.04, 0.08]
+    );
+
+    for noise in ["", "[noise]\nstd = 1e-4\nseed = 3\n"] {
+        for (every, count) in [(0.02, 251usize), (2.0, 4)] {
+            let text = oscillator(0.01, 5.0, noise)
+                .replace("record_every = 0.01", &format!("record_every = {every}"));
+            let path = file(dir.path(), "s.toml", &text);
+            adaptid()
+                .arg("simulate")
+                .arg(&path)
+                .arg("--out")
+                .arg(dir.path().join("out"))
+                .assert()
+                .success();
+            let t: Vec<f64> = estimates(dir.path()).iter().map(|r| r[0]).collect();
+            let expected: Vec<f64> = (0..count).map(|k| (k as f64 * every).min(5.0)).collect();
+            assert_eq!(t.len(), count, "simulate every {every} {noise}: {t:?}");
+            for (a, b) in t.iter().zip(&expected) {
+                assert!(
+                    (a - b).abs() < 1e-9,
+                    "simulate every {every} {noise}: {t:?}"
+                );
+            }
+        }
+    }
 }
