@@ -63,6 +63,18 @@ pub enum CliError {
         /// What is wrong.
         message: String,
     },
+    /// A data file left the identifier nothing to learn from: fewer than two
+    /// usable samples, or none of the intervals between them integrated (each
+    /// follows a gap the run restarted after). θ̂ is then θ̂(0), not an estimate.
+    #[error("{}: {}", path.display(), no_estimate(*rows_read, *samples_used))]
+    NoEstimate {
+        /// The data file.
+        path: PathBuf,
+        /// Data rows read (after the header).
+        rows_read: usize,
+        /// Samples that were usable after the policies.
+        samples_used: usize,
+    },
     /// The identifier or the simulation rejected the settings.
     #[error("{context}: {source}")]
     Model {
@@ -121,6 +133,22 @@ impl CliError {
             path: path.to_path_buf(),
             message: message.to_string(),
         }
+    }
+}
+
+/// The message of [`CliError::NoEstimate`].
+fn no_estimate(rows_read: usize, samples_used: usize) -> String {
+    let plural = |k: usize| if k == 1 { "" } else { "s" };
+    if samples_used < 2 {
+        format!(
+            "no estimate: {samples_used} usable sample{} in {rows_read} data row{}, and the identifier needs at least two",
+            plural(samples_used),
+            plural(rows_read)
+        )
+    } else {
+        format!(
+            "no estimate: none of the intervals between the {samples_used} usable samples was integrated (each follows a gap the run restarted after)"
+        )
     }
 }
 

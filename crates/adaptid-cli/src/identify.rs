@@ -118,7 +118,8 @@ pub struct IdentifySummary {
     pub gaps: Incidents,
     /// Rows with a value at the saturation limit (skipped, held, or the one that stopped the run).
     pub saturated: Incidents,
-    /// Whether every row was processed.
+    /// Whether every row was processed and the identifier was advanced at
+    /// least once (false with fewer than two usable samples).
     pub completed: bool,
     /// Why the run stopped early.
     pub stopped: Option<Stop>,
@@ -417,7 +418,8 @@ pub struct IdentifyOutcome {
     pub error: Option<CliError>,
 }
 
-/// Runs `identify` and writes its files; the returned exit code is 0 when every row was used.
+/// Runs `identify` and writes its files; the returned exit code is 0 when every
+/// row was handled by its policy and the identifier was advanced at least once.
 pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError> {
     let cfg: IdentifyConfig = config::load(&args.config)?;
     let outcome = run(&args.data, &args.config, &cfg)?;
@@ -445,9 +447,18 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
                 .map_err(|e| CliError::write(Path::new("stdout"), e))?
         );
     } else {
-        print_report(&outcome.summary, &args.out, &figures);
+        let no_estimate = matches!(outcome.error, Some(CliError::NoEstimate { .. }));
+        print_report(&outcome.summary, &args.out, &figures, no_estimate);
     }
     match outcome.error {
+        Some(e @ CliError::NoEstimate { .. }) => {
+            eprintln!("error: {e}");
+            eprintln!(
+                "  nothing was identified; {} says why",
+                args.out.join("summary.json").display()
+            );
+            Ok(std::process::ExitCode::from(1))
+        }
         Some(e) => {
             eprintln!("error: {e}");
             eprintln!(
@@ -462,7 +473,8 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
 
 /// Runs the identifier over the data file. Errors that leave nothing to write
 /// (unreadable files, bad settings, a missing column) are returned as `Err`;
-/// a row that stops the run is in [`IdentifyOutcome::error`].
+/// a row that stops the run, and data that leave nothing to identify from
+/// ([`CliError::NoEstimate`]), are in [`IdentifyOutcome::error`].
 pub fn run(
     data: &Path,
     config_path: &Path,
@@ -572,6 +584,8 @@ pub fn run(
     let mut rows = Vec::new();
     let mut last: Option<Sample> = None;
     let mut error = None;
+    // Intervals between two samples the identifier was advanced across.
+    let mut intervals = 0usize;
     // Sample k of those used (the first is sample 0) is recorded when every | k.
     let recorded = |used: usize| (used - 1) % every == 0;
     let bar = output::progress(size, 20_000_000, "identify");
@@ -914,6 +928,7 @@ pub fn run(
             last = Some(prev);
             break;
         }
+        intervals += 1;
         summary.samples_used += 1;
         summary.t_last = Some(sample.t);
         if recorded(summary.samples_used) {
@@ -922,6 +937,16 @@ pub fn run(
         last = Some(sample);
     }
     bar.finish_and_clear();
+    if error.is_none() && intervals == 0 {
+        // θ̂ is still θ̂(0): printed as a result it would look like one.
+        summary.completed = false;
+        let err = CliError::NoEstimate {
+            path: data.to_path_buf(),
+            rows_read: summary.rows_read,
+            samples_used: summary.samples_used,
+        };
+        error = Some(stop_at(&mut summary, None, err));
+    }
     if let Some(s) = &last {
         let row = row_of(s, id.as_ref());
         summary.max_abs_eps_final = Some(row.eps.iter().fold(0.0, |a: f64, e| a.max(e.abs())));
@@ -941,7 +966,7 @@ pub fn run(
     })
 }
 
-fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf]) {
+fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_estimate: bool) {
     println!(
         "adaptid identify: {} ({} states, {} inputs, {} parameters, {} parameterisation)",
         s.data, s.n, s.m, s.p, s.parameterisation
@@ -957,8 +982,10 @@ fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf]) {
     if let (Some(a), Some(b)) = (s.t_first, s.t_last) {
         println!("  t from {a} to {b}");
     }
-    if let Some(stop) = &s.stopped {
-        println!("  STOPPED early: {}", stop.message);
+    match &s.stopped {
+        Some(stop) if no_estimate => println!("  NO ESTIMATE, θ̂ is θ̂(0): {}", stop.message),
+        Some(stop) => println!("  STOPPED early: {}", stop.message),
+        None => {}
     }
     let shown = s.names.len().min(12);
     for (name, v) in s.names.iter().zip(&s.theta_hat_final).take(shown) {

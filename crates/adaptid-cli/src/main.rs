@@ -10,8 +10,9 @@
 //!   gyroscope identifications in parallel and writes their statistics.
 //!
 //! Exit codes: 0 success; 1 the run stopped early (diverged, or a bad row
-//! under the `stop` policy) and what was computed is written; 2 bad settings or
-//! files, or a run beyond the step, row or run limits, nothing run.
+//! under the `stop` policy), or `identify` had fewer than two usable samples,
+//! and what was computed is written; 2 bad settings or files, or a run beyond
+//! the step, row or run limits, nothing run.
 
 mod config;
 mod error;

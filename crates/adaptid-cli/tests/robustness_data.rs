@@ -661,6 +661,122 @@ fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
     tally.finish("step, row and run counts beyond the limits");
 }
 
+/// Data that leave the identifier nothing to learn from: a header only, one
+/// row, every row but one (or every row) dropped by the policies, or every
+/// interval a gap the run restarted after. None of these is a result: exit 1,
+/// `completed` false, the reason in `stopped` and on stderr, and the estimates
+/// written are θ̂(0), the only ones the run had. Two samples are enough.
+#[test]
+fn too_few_usable_samples_give_no_estimate_and_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    // A θ̂(0) that is not zero, so that it is recognisable in the files.
+    let theta0 = vec![0.5, 0.5, -3.0, -0.5];
+    let setup = |extra: &str| {
+        oscillator_id(extra).replace("a_m = -2.0", "a_m = -2.0\ntheta0 = [0.5, 0.5, -3.0, -0.5]")
+    };
+    let with = |n: usize, f: &dyn Fn(usize, &mut [String; 4])| -> Rows {
+        let mut r = rows[..n].to_vec();
+        for (i, row) in r.iter_mut().enumerate() {
+            f(i, row);
+        }
+        r
+    };
+    let unchanged = |_: usize, _: &mut [String; 4]| {};
+    let spaced = |i: usize, row: &mut [String; 4]| row[0] = format!("{}", i as f64);
+    let cases: Vec<(&str, Rows, &str, u64, &str)> = vec![
+        (
+            "a header only",
+            Vec::new(),
+            "",
+            0,
+            "0 usable samples in 0 data rows",
+        ),
+        (
+            "one row",
+            with(1, &unchanged),
+            "",
+            1,
+            "1 usable sample in 1 data row,",
+        ),
+        (
+            "one good row of five under skip",
+            with(5, &|i, r| {
+                if i > 0 {
+                    r[1] = "nan".into()
+                }
+            }),
+            "bad_sample = \"skip\"",
+            1,
+            "1 usable sample in 5 data rows",
+        ),
+        (
+            "no good time under hold",
+            with(3, &|_, r| r[0] = "abc".into()),
+            "bad_sample = \"hold\"",
+            0,
+            "0 usable samples in 3 data rows",
+        ),
+        (
+            "every interval a gap under skip",
+            with(3, &spaced),
+            "max_gap = 0.1\ngap = \"skip\"",
+            3,
+            "none of the intervals between the 3 usable samples",
+        ),
+        (
+            "every interval a gap under reset",
+            with(3, &spaced),
+            "max_gap = 0.1\ngap = \"reset\"",
+            3,
+            "none of the intervals between the 3 usable samples",
+        ),
+    ];
+    let mut tally = Tally::default();
+    for (what, data, extra, used, message) in &cases {
+        tally.tried += 1;
+        let o = identify_with(dir.path(), data, &setup(extra));
+        if o.panicked() {
+            tally.panicked += 1;
+            continue;
+        }
+        tally.kept += o.used();
+        let (header, written) = read_csv(&dir.path().join("out/estimates.csv"));
+        let stopped = o.summary["stopped"]["message"].as_str().unwrap_or("");
+        let ok = o.code == 1
+            && o.summary["completed"] == false
+            && o.summary["stopped"]["line"].is_null()
+            && stopped.contains("no estimate")
+            && stopped.contains(message)
+            && o.stderr.contains(&format!("error: {}", data_path(dir.path())))
+            && o.stderr.contains(message)
+            && o.report.contains("NO ESTIMATE")
+            && o.used() == *used
+            && o.theta() == theta0
+            // One row per usable sample, each with θ̂(0).
+            && header.len() == 7
+            && written.len() as u64 == *used
+            && written.iter().all(|r| r[1..5] == theta0[..]);
+        assert!(
+            ok,
+            "{what}: exit {}, summary {}, stderr {}, rows {written:?}",
+            o.code, o.summary, o.stderr
+        );
+        tally.handled += 1;
+    }
+    // Two samples are one interval: an estimate, exit 0.
+    let o = identify_with(dir.path(), &rows[..2].to_vec(), &setup(""));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(o.summary["completed"], true);
+    assert_ne!(o.theta(), theta0);
+    tally.finish("header only, one row, one or no row left by skip/hold, only gaps × skip/reset");
+}
+
+/// The data file's path as the error messages print it.
+fn data_path(dir: &Path) -> String {
+    dir.join("data.csv").display().to_string()
+}
+
 /// `record_every = r` in `identify` writes sample k·r (the first used sample
 /// is sample 0) and the last, each equal to the row a run recording every
 /// sample has for it; samples a policy dropped are not counted. `simulate`
