@@ -74,8 +74,13 @@ impl Outcome {
 
 /// Runs `identify` on `rows` with the oscillator setup and `data_extra` keys.
 fn identify(dir: &Path, rows: &Rows, data_extra: &str) -> Outcome {
+    identify_with(dir, rows, &oscillator_id(data_extra))
+}
+
+/// Runs `identify` on `rows` with the setup `config`.
+fn identify_with(dir: &Path, rows: &Rows, config: &str) -> Outcome {
     let d = file(dir, "data.csv", &render(rows));
-    let c = file(dir, "id.toml", &oscillator_id(data_extra));
+    let c = file(dir, "id.toml", config);
     let out = dir.join("out");
     let output = adaptid()
         .arg("identify")
@@ -536,9 +541,10 @@ fn reset_after_a_gap_restarts_the_observer_at_the_measured_state() {
     assert!(eps(&r) < 0.5 * eps(&s));
 }
 
-/// A step count or a row count that would hang the command (a step in the
-/// wrong unit) is refused before anything runs, naming the key; `--check`
-/// validates a scenario without running it.
+/// A step, row or run count that would hang the command (a step in the wrong
+/// unit) is refused before anything runs, naming the key or the option, in
+/// `simulate`, `montecarlo` (`--check` too) and `paper`; `--check` validates
+/// a scenario without running it.
 #[test]
 fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
     let dir = tempfile::tempdir().unwrap();
@@ -587,6 +593,56 @@ fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
         "{stderr}"
     );
     tally.handled += 1;
+    // `paper` takes its step and horizon from options, and is held to the same
+    // limits: a step in the wrong unit, a horizon in the wrong unit, a row at
+    // every step of a long run.
+    for (args, name) in [
+        (&["--dt", "1e-12"][..], "`--dt`"),
+        (&["--t-end", "1e9"][..], "`--t-end`"),
+        (
+            &["--t-end", "5e3", "--record-interval", "1e-4"][..],
+            "`--record-interval`",
+        ),
+    ] {
+        tally.tried += 1;
+        let output = adaptid()
+            .arg("paper")
+            .args(args)
+            .arg("--out")
+            .arg(dir.path().join("paper"))
+            .timeout(Duration::from_secs(60))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(name) && stderr.contains("more than the limit"),
+            "{stderr}"
+        );
+        assert!(!dir.path().join("paper").exists(), "{args:?}: nothing run");
+        tally.handled += 1;
+    }
+    // `montecarlo`: too many runs, or too many steps over the batch, even
+    // for `--check`.
+    let default = file(dir.path(), "mc_default.toml", "[plant]\ntype = \"paper\"\n");
+    for (runs, what) in [("100000000000", "runs"), ("1000000", "steps in all")] {
+        tally.tried += 1;
+        let output = adaptid()
+            .args(["montecarlo", "--runs", runs, "--seed", "1", "--check"])
+            .arg(&default)
+            .timeout(Duration::from_secs(60))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains("`--runs`")
+                && stderr.contains(what)
+                && stderr.contains("more than the limit"),
+            "{stderr}"
+        );
+        tally.handled += 1;
+    }
     // --check on a valid scenario: ok, and no output folder.
     let ok = file(dir.path(), "ok.toml", &oscillator(0.01, 2.0, ""));
     let out = dir.path().join("not_written");
@@ -602,5 +658,197 @@ fn runs_that_would_hang_are_refused_and_check_runs_nothing() {
     assert!(String::from_utf8_lossy(&output.stdout)
         .contains("ok (2 states, 1 inputs, 4 parameters, 200 steps)"));
     assert!(!out.exists());
-    tally.finish("step and row counts beyond the limits");
+    tally.finish("step, row and run counts beyond the limits");
+}
+
+/// Data that leave the identifier nothing to learn from: a header only, one
+/// row, every row but one (or every row) dropped by the policies, or every
+/// interval a gap the run restarted after. None of these is a result: exit 1,
+/// `completed` false, the reason in `stopped` and on stderr, and the estimates
+/// written are θ̂(0), the only ones the run had. Two samples are enough.
+#[test]
+fn too_few_usable_samples_give_no_estimate_and_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    // A θ̂(0) that is not zero, so that it is recognisable in the files.
+    let theta0 = vec![0.5, 0.5, -3.0, -0.5];
+    let setup = |extra: &str| {
+        oscillator_id(extra).replace("a_m = -2.0", "a_m = -2.0\ntheta0 = [0.5, 0.5, -3.0, -0.5]")
+    };
+    let with = |n: usize, f: &dyn Fn(usize, &mut [String; 4])| -> Rows {
+        let mut r = rows[..n].to_vec();
+        for (i, row) in r.iter_mut().enumerate() {
+            f(i, row);
+        }
+        r
+    };
+    let unchanged = |_: usize, _: &mut [String; 4]| {};
+    let spaced = |i: usize, row: &mut [String; 4]| row[0] = format!("{}", i as f64);
+    let cases: Vec<(&str, Rows, &str, u64, &str)> = vec![
+        (
+            "a header only",
+            Vec::new(),
+            "",
+            0,
+            "0 usable samples in 0 data rows",
+        ),
+        (
+            "one row",
+            with(1, &unchanged),
+            "",
+            1,
+            "1 usable sample in 1 data row,",
+        ),
+        (
+            "one good row of five under skip",
+            with(5, &|i, r| {
+                if i > 0 {
+                    r[1] = "nan".into()
+                }
+            }),
+            "bad_sample = \"skip\"",
+            1,
+            "1 usable sample in 5 data rows",
+        ),
+        (
+            "no good time under hold",
+            with(3, &|_, r| r[0] = "abc".into()),
+            "bad_sample = \"hold\"",
+            0,
+            "0 usable samples in 3 data rows",
+        ),
+        (
+            "every interval a gap under skip",
+            with(3, &spaced),
+            "max_gap = 0.1\ngap = \"skip\"",
+            3,
+            "none of the intervals between the 3 usable samples",
+        ),
+        (
+            "every interval a gap under reset",
+            with(3, &spaced),
+            "max_gap = 0.1\ngap = \"reset\"",
+            3,
+            "none of the intervals between the 3 usable samples",
+        ),
+    ];
+    let mut tally = Tally::default();
+    for (what, data, extra, used, message) in &cases {
+        tally.tried += 1;
+        let o = identify_with(dir.path(), data, &setup(extra));
+        if o.panicked() {
+            tally.panicked += 1;
+            continue;
+        }
+        tally.kept += o.used();
+        let (header, written) = read_csv(&dir.path().join("out/estimates.csv"));
+        let stopped = o.summary["stopped"]["message"].as_str().unwrap_or("");
+        let ok = o.code == 1
+            && o.summary["completed"] == false
+            && o.summary["stopped"]["line"].is_null()
+            && stopped.contains("no estimate")
+            && stopped.contains(message)
+            && o.stderr.contains(&format!("error: {}", data_path(dir.path())))
+            && o.stderr.contains(message)
+            && o.report.contains("NO ESTIMATE")
+            && o.used() == *used
+            && o.theta() == theta0
+            // One row per usable sample, each with θ̂(0).
+            && header.len() == 7
+            && written.len() as u64 == *used
+            && written.iter().all(|r| r[1..5] == theta0[..]);
+        assert!(
+            ok,
+            "{what}: exit {}, summary {}, stderr {}, rows {written:?}",
+            o.code, o.summary, o.stderr
+        );
+        tally.handled += 1;
+    }
+    // Two samples are one interval: an estimate, exit 0.
+    let o = identify_with(dir.path(), &rows[..2].to_vec(), &setup(""));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(o.summary["completed"], true);
+    assert_ne!(o.theta(), theta0);
+    tally.finish("header only, one row, one or no row left by skip/hold, only gaps × skip/reset");
+}
+
+/// The data file's path as the error messages print it.
+fn data_path(dir: &Path) -> String {
+    dir.join("data.csv").display().to_string()
+}
+
+/// `record_every = r` in `identify` writes sample k·r (the first used sample
+/// is sample 0) and the last, each equal to the row a run recording every
+/// sample has for it; samples a policy dropped are not counted. `simulate`
+/// records at t = k·record_every and at t_end, joint and sampled.
+#[test]
+fn record_every_writes_every_kth_sample_and_the_last() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean();
+    let estimates = |dir: &Path| read_csv(&dir.join("out/estimates.csv")).1;
+    let run = |rows: &Rows, extra: &str, every: usize| {
+        let config = format!("{}\n[run]\nrecord_every = {every}\n", oscillator_id(extra));
+        let o = identify_with(dir.path(), rows, &config);
+        assert_eq!(o.code, 0, "{}", o.stderr);
+        estimates(dir.path())
+    };
+    let mut faulty = rows.clone();
+    faulty[10][1] = "nan".into();
+    faulty[11][2] = "".into();
+    // A 0.8 s pause in recording: the sample after it restarts the run, and is
+    // counted and written like the others.
+    let mut paused: Rows = rows[..150].to_vec();
+    paused.extend(rows[190..].iter().cloned());
+    for (data, extra, used) in [
+        (&rows, "", 301),
+        (&faulty, "bad_sample = \"skip\"", 299),
+        (&paused, "max_gap = 0.1\ngap = \"reset\"", 261),
+    ] {
+        let all = run(data, extra, 1);
+        assert_eq!(all.len(), used, "one row per sample used, {extra}");
+        for every in [2usize, 7, 200, 300, 1000] {
+            let mut expected: Vec<Vec<f64>> = all.iter().step_by(every).cloned().collect();
+            if expected.last() != all.last() {
+                expected.push(all.last().unwrap().clone());
+            }
+            let got = run(data, extra, every);
+            let times = |r: &[Vec<f64>]| r.iter().map(|r| r[0]).collect::<Vec<_>>();
+            assert_eq!(
+                times(&got),
+                times(&expected),
+                "record_every = {every} {extra}"
+            );
+            assert_eq!(got, expected, "record_every = {every} {extra}");
+        }
+    }
+    // The case: rows at 0, 0.04, 0.08, … (every second sample at 50 Hz).
+    let two = run(&rows, "", 2);
+    assert_eq!(
+        &two[..3].iter().map(|r| r[0]).collect::<Vec<_>>(),
+        &[0.0, 0.04, 0.08]
+    );
+
+    for noise in ["", "[noise]\nstd = 1e-4\nseed = 3\n"] {
+        for (every, count) in [(0.02, 251usize), (2.0, 4)] {
+            let text = oscillator(0.01, 5.0, noise)
+                .replace("record_every = 0.01", &format!("record_every = {every}"));
+            let path = file(dir.path(), "s.toml", &text);
+            adaptid()
+                .arg("simulate")
+                .arg(&path)
+                .arg("--out")
+                .arg(dir.path().join("out"))
+                .assert()
+                .success();
+            let t: Vec<f64> = estimates(dir.path()).iter().map(|r| r[0]).collect();
+            let expected: Vec<f64> = (0..count).map(|k| (k as f64 * every).min(5.0)).collect();
+            assert_eq!(t.len(), count, "simulate every {every} {noise}: {t:?}");
+            for (a, b) in t.iter().zip(&expected) {
+                assert!(
+                    (a - b).abs() < 1e-9,
+                    "simulate every {every} {noise}: {t:?}"
+                );
+            }
+        }
+    }
 }
