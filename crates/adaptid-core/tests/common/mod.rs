@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod forms;
+
 use adaptid_core::identifier::IdentifierState;
 use adaptid_core::law::CertificatePoint;
 use adaptid_core::{LyapunovCertificate, OdeState, Parameterisation, SeriesParallel};
