@@ -3,7 +3,14 @@
 //!
 //! Every property is instantiated, through the `for_sizes!` macro at the bottom,
 //! for the full-matrix parameterisation `FullMatrix<f64, N, M, N·N>` with
-//! N = 2 (M = 1) and N = 3, 4, 5, 6 (M = 2).
+//! N = 2 (M = 1) and N = 3, 4, 5, 6 (M = 2). Properties 1–3 are also
+//! instantiated (`for_forms!`) for the other three parameterisations at
+//! N = 2, 3, 4: `FullAB`, `Masked` with P random distinct entries of A and B in
+//! random order, and `Affine` with random directions Aᵢ, Bᵢ (see
+//! `common::forms`). Each is built around the case's plant so that
+//! A(θ) = A, B(θ) = B; the plant is driven by `matrices(θ)` while x̂̇ uses
+//! `known + apply` and θ̂̇ uses `apply_transpose`, so a structured product that
+//! disagrees with `matrices` breaks the certificate.
 //!
 //! 1. **Pointwise certificate, [`Lyapunov`].** At random A_m (Hurwitz), Q, Γ
 //!    (scalar, diagonal or full), plant (A, B), x, x̂, u, θ̂ and θ = vec A, with
@@ -33,7 +40,12 @@
 //! Negative controls (plain `#[test]`s at the end) show that the checks can fail:
 //! a plant that differs from vec⁻¹ θ by a relative 1e-6, or a law that forgets
 //! the P in θ̂̇ = ΓΦᵀPε, breaks property 1, and explicit Euler breaks the
-//! per-step bound of property 3.
+//! per-step bound of property 3. For the other parameterisations, a `Masked`
+//! whose `apply` reads θ with its index shifted by one, and an `Affine` whose
+//! `apply_transpose` is shifted by one (`common::forms::Shifted`), fail
+//! properties 1 and 2 at every one of 64 sampled points and property 3 on every
+//! one of 16 sampled runs (started on the plant and off it), while the same
+//! samples pass with the real parameterisations.
 //!
 //! Random Hurwitz matrices (see [`dissipative`] and [`hurwitz`]):
 //! D = −(L Lᵀ/N + c I) + (K − Kᵀ)/√N with c ≥ 0.2 has symmetric part ≤ −c I, so
@@ -43,8 +55,8 @@
 //! but a symmetric part that may be indefinite (non-normal A_m are covered too).
 //!
 //! Case counts are set per block (`POINTWISE_CASES`, `TRAJECTORY_CASES`,
-//! `SOLVER_CASES`) so that the whole file runs in a few seconds with the
-//! workspace's optimised test profile. To run more (or fewer) cases set
+//! `FORM_TRAJECTORY_CASES`, `SOLVER_CASES`) so that the whole file runs in
+//! under ten seconds with the workspace's optimised test profile. To run more (or fewer) cases set
 //! `PROPTEST_CASES`, e.g.
 //!
 //! ```text
@@ -59,6 +71,8 @@
 //! A failing case is shrunk and saved under `tests/lyapunov_properties.proptest-regressions`
 //! by proptest's default failure persistence; it is replayed first on later runs.
 
+mod common;
+
 use adaptid_core::law::{CertificatePoint, Signals};
 use adaptid_core::lyapunov::{ensure_symmetric_positive_definite, solve_lyapunov};
 use adaptid_core::{
@@ -66,6 +80,7 @@ use adaptid_core::{
     LyapunovCertificate, NormalisedLyapunov, OdeState, Parameterisation, PerChannel, Plant, Rk4,
     SeriesParallel, Simulation, Sinusoid, SumOfSinusoids, Termination,
 };
+use common::forms::{self, abs_regressor, Form, RegressorBound, Shifted, Slip};
 use nalgebra::{DMatrix, SMatrix, SVector};
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
@@ -79,6 +94,8 @@ use proptest::test_runner::{TestCaseError, TestRunner};
 const POINTWISE_CASES: u32 = 256;
 /// Cases per size and law for property 3 (`TRAJECTORY_STEPS` RK4 steps each).
 const TRAJECTORY_CASES: u32 = 24;
+/// Cases per form, size and law for property 3 with the other parameterisations.
+const FORM_TRAJECTORY_CASES: u32 = 16;
 /// Cases per size for property 4.
 const SOLVER_CASES: u32 = 256;
 /// RK4 steps per trajectory.
@@ -327,7 +344,8 @@ fn fail(e: adaptid_core::Error) -> TestCaseError {
 // Properties 1 and 2: the pointwise certificate
 // ---------------------------------------------------------------------------
 
-/// Checks the certificate of `law` at one point.
+/// Checks the certificate of `law` at one point, for the full-matrix
+/// parameterisation with θ = vec(c.a).
 ///
 /// `plant_a` drives the plant (ẋ = plant_a·x + Bu) while θ = vec(c.a) is what V
 /// measures θ̃ against; they are equal in the properties and differ only in the
@@ -344,7 +362,27 @@ where
 {
     let par = FullMatrix::<f64, N, M, P>::new(c.b).map_err(fail)?;
     let theta = FullMatrix::<f64, N, M, P>::encode(&c.a);
-    let plant = LinearPlant::new(*plant_a, c.b).map_err(fail)?;
+    check_pointwise_with(c, par, &theta, (plant_a, &c.b), law, alpha)
+}
+
+/// [`check_pointwise`] for any parameterisation `par`: θ is what V measures θ̃
+/// against, `plant` = (A, B) drives the plant (A(θ), B(θ) in the properties).
+/// For the full-matrix form it is exactly the check above (the scale below
+/// reduces to the full-matrix one term by term).
+fn check_pointwise_with<Par, L, const N: usize, const M: usize, const P: usize>(
+    c: &PointCase<N, M, P>,
+    par: Par,
+    theta: &SVector<f64, P>,
+    plant: (&SMatrix<f64, N, N>, &SMatrix<f64, N, M>),
+    law: L,
+    alpha: Option<f64>,
+) -> Result<(), TestCaseError>
+where
+    Par: Parameterisation<f64, N, M, P>,
+    L: LyapunovCertificate<f64, N, M, P>,
+{
+    let (plant_a, plant_b) = plant;
+    let plant = LinearPlant::new(*plant_a, *plant_b).map_err(fail)?;
     let identifier = SeriesParallel::builder(c.a_m, par, law)
         .q(c.q)
         .initial_state(c.x_hat)
@@ -410,14 +448,22 @@ where
     // terms|) for 2εᵀPε̇, 2|θ̃|ᵀ|Γ⁻¹||Γ||ΦᵀPε| for 2θ̃ᵀΓ⁻¹θ̂̇, and the claimed
     // terms. A numerically exact cancellation in V̇ (the −2εᵀPΦθ̃ + 2θ̃ᵀΦᵀPε of the
     // proof) leaves errors of this size, not of the size of V̇.
+    // For any parameterisation: f₀ and Φθ̂ as sums of |products| (A₀, B₀ from
+    // matrices(0), Φ's products from `abs_regressor`); for the full matrix
+    // (A₀ = 0, B₀ = B, |Φ||θ̂| = |Â||x|) these are the terms |B||u| + |Â||x|.
     let gamma = c.gain.to_matrix();
     let gamma_inv = gamma.try_inverse().expect("Γ > 0 is invertible");
-    let a_hat = FullMatrix::<f64, N, M, P>::decode(&state.theta_hat);
-    let (ax, bu) = (c.x.abs(), c.b.abs() * c.u.abs());
-    let x_dot_terms = plant_a.abs() * ax + bu;
-    let x_hat_dot_terms = bu + a_hat.abs() * ax + c.a_m.abs() * eps.abs() + eps.abs() * n2;
+    let parameterisation = identifier.parameterisation();
+    let (a0, b0) = parameterisation.matrices(&SVector::zeros());
+    let phi_abs = abs_regressor(parameterisation, &c.x, &c.u);
+    let ax = c.x.abs();
+    let known_terms = a0.abs() * ax + b0.abs() * c.u.abs();
+    let x_dot_terms = (plant_a.abs() * ax + plant_b.abs() * c.u.abs())
+        .sup(&(known_terms + phi_abs * theta.abs()));
+    let x_hat_dot_terms =
+        known_terms + phi_abs * state.theta_hat.abs() + c.a_m.abs() * eps.abs() + eps.abs() * n2;
     let p_eps_abs = p.abs() * eps.abs();
-    let regressor_terms = SVector::<f64, P>::from_fn(|k, _| p_eps_abs[k / N] * ax[k % N]);
+    let regressor_terms = phi_abs.tr_mul(&p_eps_abs);
     let scale = eps.abs().dot(&(c.q.abs() * eps.abs()))
         + 2.0 * n2 * eps.abs().dot(&p_eps_abs)
         + 2.0 * p_eps_abs.dot(&(x_dot_terms + x_hat_dot_terms))
@@ -521,9 +567,29 @@ where
     I: Integrator<f64>,
 {
     let par = FullMatrix::<f64, N, M, P>::new(c.b).map_err(fail)?;
-    let plant = LinearPlant::new(c.a, c.b).map_err(fail)?;
     let theta = FullMatrix::<f64, N, M, P>::encode(&c.a);
-    let identifier = SeriesParallel::builder(c.a_m, par, law)
+    check_trajectory_with(c, par, theta, law, integrator)
+}
+
+/// [`check_trajectory`] for any parameterisation: the plant is
+/// (A(θ), B(θ)) = `par.matrices(θ)` (for the full matrix, (c.a, c.b) exactly),
+/// and ‖Φ(x, u)‖₂ in L is bounded by [`RegressorBound`] (for the full matrix
+/// ‖Φ‖₂ = |x|, so L is the one described above).
+fn check_trajectory_with<Par, L, I, const N: usize, const M: usize, const P: usize>(
+    c: &TrajectoryCase<N, M, P>,
+    par: Par,
+    theta: SVector<f64, P>,
+    law: L,
+    integrator: I,
+) -> Result<(), TestCaseError>
+where
+    Par: Parameterisation<f64, N, M, P> + RegressorBound + Clone,
+    L: LyapunovCertificate<f64, N, M, P>,
+    I: Integrator<f64>,
+{
+    let (plant_a, plant_b) = par.matrices(&theta);
+    let plant = LinearPlant::new(plant_a, plant_b).map_err(fail)?;
+    let identifier = SeriesParallel::builder(c.a_m, par.clone(), law)
         .q(c.q)
         .initial_state(if c.start_on_plant { c.x0 } else { c.x_hat0 })
         .initial_estimate(theta + c.theta_tilde0)
@@ -538,10 +604,10 @@ where
 
     // A-priori bounds on the signals, and L.
     let u_bar = SVector::<f64, M>::from_fn(|i, _| c.amplitude.row(i).sum()).norm();
-    let (_, sym_max) = eigen_range(&c.a.symmetric_part());
+    let (_, sym_max) = eigen_range(&plant_a.symmetric_part());
     let contraction = -sym_max; // ≥ 0.2 by construction of the plant
     prop_assert!(contraction > 0.0, "plant not dissipative: {contraction:e}");
-    let x_bar = c.x0.norm() + c.b.norm() * u_bar / contraction;
+    let x_bar = c.x0.norm() + plant_b.norm() * u_bar / contraction;
     // n_s² of both laws depends on |x| and |u| only, and grows with them.
     let mut x_probe = SVector::<f64, N>::zeros();
     x_probe[0] = x_bar;
@@ -551,8 +617,9 @@ where
     let (gamma_min, gamma_max) = eigen_range(&c.gain.to_matrix());
     let (p_min, p_max) = eigen_range(&p);
     let (_, q_max) = eigen_range(&c.q);
-    let omega = c.frequency.max().max(c.a.norm());
-    let l = c.a_m.norm() + n2_bar + x_bar * (1.0 + gamma_max * p_max) + omega;
+    let omega = c.frequency.max().max(plant_a.norm());
+    let phi_bar = par.regressor_bound(x_bar, u_bar);
+    let l = c.a_m.norm() + n2_bar + phi_bar * (1.0 + gamma_max * p_max) + omega;
     let h = H_L / l;
     let t_end = TRAJECTORY_STEPS as f64 * h;
     let w_min = p_min.min(1.0 / gamma_max);
@@ -761,6 +828,98 @@ for_sizes!(
     n6 => (N = 6, M = 2),
 );
 
+/// Properties 1–3 for the other parameterisations: `FullAB`, `Masked` with
+/// random distinct entries of A and B, `Affine` with random directions (see
+/// `common::forms`). The form is built around the case's plant (A, B) — the
+/// pointwise cases' arbitrary one, the trajectories' dissipative one — so that
+/// A(θ) = A, B(θ) = B, and the plant is driven by `matrices(θ)`, not by the
+/// structured products under test.
+macro_rules! for_forms {
+    ($($module:ident => ($form:ident, N = $n:literal, M = $m:literal, P = $p:literal)),* $(,)?) => {$(
+        mod $module {
+            use super::*;
+
+            const N: usize = $n;
+            const M: usize = $m;
+            const P: usize = $p;
+
+            fn pointwise<L: LyapunovCertificate<f64, N, M, P>>(
+                c: &PointCase<N, M, P>,
+                form: &impl Form<N, M, P>,
+                law: L,
+                alpha: Option<f64>,
+            ) -> Result<(), TestCaseError> {
+                let (par, theta) = form.build(&c.a, &c.b);
+                let (a, b) = par.matrices(&theta);
+                check_pointwise_with(c, par, &theta, (&a, &b), law, alpha)
+            }
+
+            fn trajectory<L: LyapunovCertificate<f64, N, M, P>>(
+                c: &TrajectoryCase<N, M, P>,
+                form: &impl Form<N, M, P>,
+                law: L,
+            ) -> Result<(), TestCaseError> {
+                let (par, theta) = form.build(&c.a, &c.b);
+                check_trajectory_with(c, par, theta, law, Rk4)
+            }
+
+            proptest! {
+                #![proptest_config(config(POINTWISE_CASES))]
+
+                #[test]
+                fn lyapunov_law_certificate_holds_pointwise(
+                    c in point_case::<N, M, P>(),
+                    form in forms::$form::<N, M, P>(),
+                ) {
+                    pointwise(&c, &form, Lyapunov::new(c.gain.clone()), None)?;
+                }
+
+                #[test]
+                fn normalised_law_certificate_holds_pointwise(
+                    c in point_case::<N, M, P>(),
+                    form in forms::$form::<N, M, P>(),
+                ) {
+                    let law = NormalisedLyapunov::new(c.gain.clone(), c.alpha).map_err(fail)?;
+                    pointwise(&c, &form, law, Some(c.alpha))?;
+                }
+            }
+
+            proptest! {
+                #![proptest_config(config(FORM_TRAJECTORY_CASES))]
+
+                #[test]
+                fn lyapunov_law_v_does_not_increase_along_rk4(
+                    c in trajectory_case::<N, M, P>(),
+                    form in forms::$form::<N, M, P>(),
+                ) {
+                    trajectory(&c, &form, Lyapunov::new(c.gain.clone()))?;
+                }
+
+                #[test]
+                fn normalised_law_v_does_not_increase_along_rk4(
+                    c in trajectory_case::<N, M, P>(),
+                    form in forms::$form::<N, M, P>(),
+                ) {
+                    let law = NormalisedLyapunov::new(c.gain.clone(), c.alpha).map_err(fail)?;
+                    trajectory(&c, &form, law)?;
+                }
+            }
+        }
+    )*};
+}
+
+for_forms!(
+    full_ab_n2 => (full_ab, N = 2, M = 1, P = 6),
+    full_ab_n3 => (full_ab, N = 3, M = 2, P = 15),
+    full_ab_n4 => (full_ab, N = 4, M = 2, P = 24),
+    masked_n2 => (masked, N = 2, M = 1, P = 3),
+    masked_n3 => (masked, N = 3, M = 2, P = 5),
+    masked_n4 => (masked, N = 4, M = 2, P = 9),
+    affine_n2 => (affine, N = 2, M = 1, P = 2),
+    affine_n3 => (affine, N = 3, M = 2, P = 4),
+    affine_n4 => (affine, N = 4, M = 2, P = 6),
+);
+
 // ---------------------------------------------------------------------------
 // Negative controls: the checks above can fail
 // ---------------------------------------------------------------------------
@@ -868,5 +1027,112 @@ fn trajectory_check_rejects_explicit_euler() {
         assert!(rk4.is_ok(), "RK4 fails: {rk4:?}");
         let euler = check_trajectory(&c, Lyapunov::new(c.gain.clone()), Euler);
         assert!(euler.is_err(), "explicit Euler passed the RK4 bound: {c:?}");
+    }
+}
+
+/// The pointwise check of property 1 or 2 for a parameterisation built from
+/// `form` around the case's plant, wrapped in [`Shifted`] when `slip` is given.
+fn pointwise_with_slip<F, const N: usize, const M: usize, const P: usize>(
+    c: &PointCase<N, M, P>,
+    form: &F,
+    slip: Option<Slip>,
+    normalised: bool,
+) -> Result<(), TestCaseError>
+where
+    F: Form<N, M, P>,
+{
+    let (inner, theta) = form.build(&c.a, &c.b);
+    let (a, b) = inner.matrices(&theta);
+    let par = Shifted {
+        inner,
+        slip: slip.unwrap_or(Slip::Nowhere),
+    };
+    if normalised {
+        let law = NormalisedLyapunov::new(c.gain.clone(), c.alpha).map_err(fail)?;
+        check_pointwise_with(c, par, &theta, (&a, &b), law, Some(c.alpha))
+    } else {
+        check_pointwise_with(
+            c,
+            par,
+            &theta,
+            (&a, &b),
+            Lyapunov::new(c.gain.clone()),
+            None,
+        )
+    }
+}
+
+#[test]
+fn pointwise_check_detects_an_index_shift_in_masked_apply_and_affine_apply_transpose() {
+    // The shifted `apply` enters x̂̇ (so ε̇ ≠ A_mε − Φθ̃), the shifted transpose
+    // enters θ̂̇ (so the cross terms of V̇ no longer cancel): either way the
+    // chain rule leaves the certified rate, at every sampled point.
+    let cases = samples(point_case::<3, 2, 5>(), 64);
+    let masked = samples(forms::masked::<3, 2, 5>(), 64);
+    let cases4 = samples(point_case::<3, 2, 4>(), 64);
+    let affine = samples(forms::affine::<3, 2, 4>(), 64);
+    for normalised in [false, true] {
+        for k in 0..64 {
+            let (c, m) = (&cases[k], &masked[k]);
+            assert!(pointwise_with_slip(c, m, None, normalised).is_ok());
+            assert!(
+                pointwise_with_slip(c, m, Some(Slip::Apply), normalised).is_err(),
+                "Masked with a shifted apply passed: {m:?}, {c:?}"
+            );
+            let (c, f) = (&cases4[k], &affine[k]);
+            assert!(pointwise_with_slip(c, f, None, normalised).is_ok());
+            assert!(
+                pointwise_with_slip(c, f, Some(Slip::Transpose), normalised).is_err(),
+                "Affine with a shifted apply_transpose passed: {f:?}, {c:?}"
+            );
+        }
+    }
+}
+
+/// Property 3's check (the Lyapunov law) for a parameterisation built from
+/// `form` around the case's plant, wrapped in [`Shifted`] when `slip` is given.
+fn trajectory_with_slip<F, const N: usize, const M: usize, const P: usize>(
+    c: &TrajectoryCase<N, M, P>,
+    form: &F,
+    slip: Option<Slip>,
+) -> Result<(), TestCaseError>
+where
+    F: Form<N, M, P>,
+{
+    let (inner, theta) = form.build(&c.a, &c.b);
+    let par = Shifted {
+        inner,
+        slip: slip.unwrap_or(Slip::Nowhere),
+    };
+    check_trajectory_with(c, par, theta, Lyapunov::new(c.gain.clone()), Rk4)
+}
+
+#[test]
+fn trajectory_check_detects_an_index_shift_in_masked_apply_and_affine_apply_transpose() {
+    // The same cases pass with the real parameterisation and fail with the
+    // shifted one, started on the plant (ε(0) = 0) or off it.
+    let cases = samples(trajectory_case::<3, 2, 5>(), 16);
+    let masked = samples(forms::masked::<3, 2, 5>(), 16);
+    let cases4 = samples(trajectory_case::<3, 2, 4>(), 16);
+    let affine = samples(forms::affine::<3, 2, 4>(), 16);
+    for k in 0..16 {
+        for on_plant in [false, true] {
+            let mut c = cases[k].clone();
+            c.start_on_plant = on_plant;
+            assert!(trajectory_with_slip(&c, &masked[k], None).is_ok());
+            assert!(
+                trajectory_with_slip(&c, &masked[k], Some(Slip::Apply)).is_err(),
+                "Masked with a shifted apply passed: {:?}, {c:?}",
+                masked[k]
+            );
+            let mut c = cases4[k].clone();
+            c.start_on_plant = on_plant;
+            assert!(trajectory_with_slip(&c, &affine[k], None).is_ok());
+            assert!(
+                trajectory_with_slip(&c, &affine[k], Some(Slip::Transpose)).is_err(),
+                "Affine with a shifted apply_transpose passed: {:?}, {c:?}",
+                affine[k]
+            );
+        }
     }
 }

@@ -225,6 +225,8 @@ where
 /// Where a [`Shifted`] parameterisation goes wrong.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Slip {
+    /// Nothing: the inner parameterisation as it is (the control's baseline).
+    Nowhere,
     /// `apply` reads θ with its index shifted by one: Σₖ θ₍ₖ₊₁₎ mod P · Φ₍:,ₖ₎.
     Apply,
     /// `apply_transpose` returns Φᵀv with its index shifted by one.
