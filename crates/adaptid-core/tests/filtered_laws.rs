@@ -16,8 +16,17 @@
 //!    increase (per step, up to a stated tolerance) and decreases overall.
 //! 4. **The foundation's laws** (`Lyapunov`, `NormalisedLyapunov`) pass the same
 //!    generic check.
-//! 5. **Negative control.** A gradient law that drops its normalisation m² fails
-//!    the pointwise check.
+//! 5. **Negative controls.** A gradient law that drops its normalisation m² fails
+//!    the pointwise check; a naive box clamp breaks the least-squares bound; a
+//!    `Masked` whose regressor columns are shifted by one against its
+//!    `matrices` fails the pointwise check of both laws (64 of 64 points) and
+//!    the trajectory check (8 of 8 runs).
+//!
+//! Properties 1 and 3 run for every parameterisation: the full matrix (the
+//! `for_sizes!` modules) and, through `common::forms`, `FullAB`, `Masked` with
+//! random distinct entries and `Affine` with random directions, each built
+//! around the case's plant (`for_forms!` at N = 2, 3; `for_run_forms!` on the
+//! oscillator of the trajectory check).
 //!
 //! Case counts are CI-sized; `PROPTEST_CASES` overrides them.
 
@@ -30,6 +39,7 @@ use adaptid_core::{
     AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov, LyapunovCertificate, Parameterisation,
     PerChannel, Rk4, SeriesParallel, Simulation, Sinusoid, SumOfSinusoids, Termination,
 };
+use common::forms::{self, Form, Shifted, Slip};
 use common::{check_certificate, fail, log_uniform, matrix, spd, vector};
 use nalgebra::{DMatrix, SMatrix, SVector};
 use proptest::prelude::*;
@@ -171,8 +181,8 @@ fn tau_for_covariance<const P: usize>(
     1e-2 * lambda_min(gamma) / gamma_dot.norm().max(f64::MIN_POSITIVE)
 }
 
-type LsIdentifier<const N: usize, const M: usize, const P: usize> =
-    SeriesParallel<f64, FullMatrix<f64, N, M, P>, LeastSquares<f64, P>, N, M, P>;
+type LsIdentifier<Par, const N: usize, const M: usize, const P: usize> =
+    SeriesParallel<f64, Par, LeastSquares<f64, P>, N, M, P>;
 type LsState<const N: usize, const M: usize, const P: usize> =
     adaptid_core::identifier::IdentifierState<
         f64,
@@ -185,13 +195,32 @@ fn ls_identifier<const N: usize, const M: usize, const P: usize>(
     c: &FilterCase<N, M, P>,
     forgetting: bool,
     theta_hat: SVector<f64, P>,
-) -> Result<(LsIdentifier<N, M, P>, LsState<N, M, P>), TestCaseError> {
+) -> Result<
+    (
+        LsIdentifier<FullMatrix<f64, N, M, P>, N, M, P>,
+        LsState<N, M, P>,
+    ),
+    TestCaseError,
+> {
+    ls_identifier_with(c, c.par(), forgetting, theta_hat)
+}
+
+/// [`ls_identifier`] for any parameterisation.
+fn ls_identifier_with<Par, const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+    par: Par,
+    forgetting: bool,
+    theta_hat: SVector<f64, P>,
+) -> Result<(LsIdentifier<Par, N, M, P>, LsState<N, M, P>), TestCaseError>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
     let mut law = LeastSquares::new(c.gamma, c.lambda, c.alpha).map_err(fail)?;
     if forgetting {
         let bound = c.bound_factor * c.gamma.trace();
         law = law.with_forgetting(Forgetting::new(c.beta, bound).map_err(fail)?);
     }
-    let id = SeriesParallel::builder(-SMatrix::<f64, N, N>::identity(), c.par(), law)
+    let id = SeriesParallel::builder(-SMatrix::<f64, N, N>::identity(), par, law)
         .initial_estimate(theta_hat)
         .initial_state(c.x_hat)
         .build()
@@ -203,18 +232,79 @@ fn ls_identifier<const N: usize, const M: usize, const P: usize>(
     Ok((id, state))
 }
 
+/// A parameterisation with its θ and plant (A, B) = (A(θ), B(θ)), and the
+/// signals of the ideal filtered model at a [`FilterCase`]'s filter state.
+#[derive(Debug, Clone)]
+struct Model<Par, const N: usize, const M: usize, const P: usize> {
+    par: Par,
+    theta: SVector<f64, P>,
+    a: SMatrix<f64, N, N>,
+    b: SMatrix<f64, N, M>,
+}
+
+impl<Par, const N: usize, const M: usize, const P: usize> Model<Par, N, M, P>
+where
+    Par: Parameterisation<f64, N, M, P> + Clone,
+{
+    fn new(par: Par, theta: SVector<f64, P>) -> Self {
+        let (a, b) = par.matrices(&theta);
+        Self { par, theta, a, b }
+    }
+    /// x on the ideal model, x = λξ + A(θ)ξ + B(θ)η, so that
+    /// z = x − λξ − f₀(ξ, η) = Φ(ξ, η)θ.
+    fn x(&self, c: &FilterCase<N, M, P>) -> SVector<f64, N> {
+        (SMatrix::<f64, N, N>::identity() * c.lambda + self.a) * c.xi + self.b * c.eta
+    }
+    fn x_dot(&self, c: &FilterCase<N, M, P>) -> SVector<f64, N> {
+        self.a * self.x(c) + self.b * c.u
+    }
+}
+
+/// The full-matrix model of a case: θ = vec A, B known (its own methods).
+fn full_matrix_model<const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+) -> Model<FullMatrix<f64, N, M, P>, N, M, P> {
+    Model::new(c.par(), c.theta())
+}
+
+/// The model of `form` built around the case's plant.
+fn form_model<F, const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+    form: &F,
+) -> Model<F::Par, N, M, P>
+where
+    F: Form<N, M, P>,
+{
+    let (par, theta) = form.build(&c.a, &c.b);
+    Model::new(par, theta)
+}
+
 fn check_ls<const N: usize, const M: usize, const P: usize>(
     c: &FilterCase<N, M, P>,
     forgetting: bool,
 ) -> Result<(), TestCaseError> {
-    let (id, state) = ls_identifier(c, forgetting, c.theta_hat)?;
-    let rates = id.rates(&c.x(), &c.u, &state);
+    check_ls_with(c, &full_matrix_model(c), forgetting)
+}
+
+/// Least squares (with forgetting, active or not, if `forgetting`) at the
+/// case's point of `model`'s ideal filtered model.
+fn check_ls_with<Par, const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+    model: &Model<Par, N, M, P>,
+    forgetting: bool,
+) -> Result<(), TestCaseError>
+where
+    Par: Parameterisation<f64, N, M, P> + Clone,
+{
+    let (id, state) = ls_identifier_with(c, model.par.clone(), forgetting, c.theta_hat)?;
+    let (x, x_dot) = (model.x(c), model.x_dot(c));
+    let rates = id.rates(&x, &c.u, &state);
     let tau = tau_for_covariance(&state.law.gamma, &rates.law.gamma);
-    let m = check_certificate(&id, &state, &c.x(), &c.u, &c.x_dot(), &c.theta(), tau)?;
+    let m = check_certificate(&id, &state, &x, &c.u, &x_dot, &model.theta, tau)?;
     // The theory's rate, computed independently of the law.
-    let phi = c.par().regressor(&c.xi, &c.eta);
+    let phi = model.par.regressor(&c.xi, &c.eta);
     let m2 = 1.0 + c.alpha * phi.norm_squared();
-    let tt = c.theta_hat - c.theta();
+    let tt = c.theta_hat - model.theta;
     let mut theory = -(phi * tt).norm_squared() / m2;
     if forgetting && c.bound_factor > 1.0 {
         theory -= c.beta * tt.dot(&c.gamma.cholesky().unwrap().solve(&tt));
@@ -230,13 +320,25 @@ fn check_ls<const N: usize, const M: usize, const P: usize>(
 fn check_gradient<const N: usize, const M: usize, const P: usize>(
     c: &FilterCase<N, M, P>,
 ) -> Result<(), TestCaseError> {
+    check_gradient_with(c, &full_matrix_model(c))
+}
+
+/// The normalised gradient (full Γ) at the case's point of `model`'s ideal
+/// filtered model.
+fn check_gradient_with<Par, const N: usize, const M: usize, const P: usize>(
+    c: &FilterCase<N, M, P>,
+    model: &Model<Par, N, M, P>,
+) -> Result<(), TestCaseError>
+where
+    Par: Parameterisation<f64, N, M, P> + Clone,
+{
     let law = NormalisedGradient::new(
         AdaptationGain::full(c.gamma).map_err(fail)?,
         c.lambda,
         c.alpha,
     )
     .map_err(fail)?;
-    let id = SeriesParallel::builder(-SMatrix::<f64, N, N>::identity(), c.par(), law)
+    let id = SeriesParallel::builder(-SMatrix::<f64, N, N>::identity(), model.par.clone(), law)
         .initial_estimate(c.theta_hat)
         .initial_state(c.x_hat)
         .build()
@@ -247,15 +349,15 @@ fn check_gradient<const N: usize, const M: usize, const P: usize>(
     let m = check_certificate(
         &id,
         &state,
-        &c.x(),
+        &model.x(c),
         &c.u,
-        &c.x_dot(),
-        &c.theta(),
+        &model.x_dot(c),
+        &model.theta,
         f64::INFINITY,
     )?;
-    let phi = c.par().regressor(&c.xi, &c.eta);
+    let phi = model.par.regressor(&c.xi, &c.eta);
     let theory =
-        -(phi * (c.theta_hat - c.theta())).norm_squared() / (1.0 + c.alpha * phi.norm_squared());
+        -(phi * (c.theta_hat - model.theta)).norm_squared() / (1.0 + c.alpha * phi.norm_squared());
     prop_assert!((m.certified - theory).abs() <= common::RTOL * m.scale);
     Ok(())
 }
@@ -558,21 +660,21 @@ fn pointwise_check_detects_a_law_without_its_normalisation() {
 // ---------------------------------------------------------------------------
 
 #[derive(Debug, Clone)]
-struct RunCase {
+struct RunCase<const P: usize> {
     lambda: f64,
     alpha: f64,
-    gamma: SMatrix<f64, 4, 4>,
-    theta_tilde0: SVector<f64, 4>,
+    gamma: SMatrix<f64, P, P>,
+    theta_tilde0: SVector<f64, P>,
     beta: f64,
     frequencies: [f64; 2],
 }
 
-fn run_case() -> impl Strategy<Value = RunCase> {
+fn run_case<const P: usize>() -> impl Strategy<Value = RunCase<P>> {
     (
         log_uniform(-0.5, 0.5),
         log_uniform(-2.0, 0.0),
-        (spd::<4>(), log_uniform(0.0, 1.0)),
-        vector::<4>(-1.0, 1.0),
+        (spd::<P>(), log_uniform(0.0, 1.0)),
+        vector::<P>(-1.0, 1.0),
         log_uniform(-2.0, -1.0),
         (0.5..2.0f64, 2.5..5.0f64),
     )
@@ -597,21 +699,41 @@ fn run_case() -> impl Strategy<Value = RunCase> {
 /// V's change over the step when V̇ ≠ 0 — so the allowance 10⁻⁹V per step is
 /// for rounding and for steps where V̇ ≈ 0 (the start, before Φ_f grows: there
 /// the error is ≲ h⁵ times V's fifth derivative, far below 10⁻⁹V).
-fn check_run<L>(c: &RunCase, law: L) -> Result<(), TestCaseError>
+fn check_run<L>(c: &RunCase<4>, law: L) -> Result<(), TestCaseError>
 where
     L: LyapunovCertificate<f64, 2, 1, 4>,
 {
-    let a = SMatrix::<f64, 2, 2>::new(0.0, 1.0, -4.0, -0.4);
-    let b = SMatrix::<f64, 2, 1>::new(0.0, 1.0);
-    let theta = FullMatrix::<f64, 2, 1, 4>::encode(&a);
-    let id = SeriesParallel::builder(
-        -SMatrix::<f64, 2, 2>::identity(),
-        FullMatrix::<f64, 2, 1, 4>::new(b).map_err(fail)?,
-        law,
+    let (a, b) = oscillator();
+    let par = FullMatrix::<f64, 2, 1, 4>::new(b).map_err(fail)?;
+    check_run_with(c, par, FullMatrix::<f64, 2, 1, 4>::encode(&a), law)
+}
+
+/// The plant of the trajectory checks, ẍ = −4x − 0.4ẋ + u.
+fn oscillator() -> (SMatrix<f64, 2, 2>, SMatrix<f64, 2, 1>) {
+    (
+        SMatrix::<f64, 2, 2>::new(0.0, 1.0, -4.0, -0.4),
+        SMatrix::<f64, 2, 1>::new(0.0, 1.0),
     )
-    .initial_estimate(theta + c.theta_tilde0)
-    .build()
-    .map_err(fail)?;
+}
+
+/// [`check_run`] for any parameterisation of the same plant: the plant is
+/// driven by (A(θ), B(θ)) = `par.matrices(θ)`. The bounds above hold alike:
+/// the law's rates are ≤ ‖Γ‖|Φ_f|²/m² ≤ ‖Γ‖/α for any Φ_f.
+fn check_run_with<Par, L, const P: usize>(
+    c: &RunCase<P>,
+    par: Par,
+    theta: SVector<f64, P>,
+    law: L,
+) -> Result<(), TestCaseError>
+where
+    Par: Parameterisation<f64, 2, 1, P>,
+    L: LyapunovCertificate<f64, 2, 1, P>,
+{
+    let (a, b) = par.matrices(&theta);
+    let id = SeriesParallel::builder(-SMatrix::<f64, 2, 2>::identity(), par, law)
+        .initial_estimate(theta + c.theta_tilde0)
+        .build()
+        .map_err(fail)?;
     let u = PerChannel([SumOfSinusoids([
         Sinusoid::new(1.0, c.frequencies[0]),
         Sinusoid::new(1.0, c.frequencies[1]),
@@ -646,18 +768,18 @@ proptest! {
     #![proptest_config(config(TRAJECTORY_CASES))]
 
     #[test]
-    fn gradient_v_does_not_increase_along_rk4(c in run_case()) {
+    fn gradient_v_does_not_increase_along_rk4(c in run_case::<4>()) {
         let law = NormalisedGradient::new(AdaptationGain::full(c.gamma).unwrap(), c.lambda, c.alpha).unwrap();
         check_run(&c, law)?;
     }
 
     #[test]
-    fn least_squares_v_does_not_increase_along_rk4(c in run_case()) {
+    fn least_squares_v_does_not_increase_along_rk4(c in run_case::<4>()) {
         check_run(&c, LeastSquares::new(c.gamma, c.lambda, c.alpha).unwrap())?;
     }
 
     #[test]
-    fn forgetting_v_does_not_increase_along_rk4(c in run_case()) {
+    fn forgetting_v_does_not_increase_along_rk4(c in run_case::<4>()) {
         // R₀ far above tr Γ(0): forgetting stays active, the right-hand side smooth.
         let law = LeastSquares::new(c.gamma, c.lambda, c.alpha)
             .unwrap()
@@ -760,3 +882,174 @@ macro_rules! for_sizes {
 }
 
 for_sizes!(n2 => (N = 2, M = 1), n3 => (N = 3, M = 2));
+
+/// The pointwise properties for the other parameterisations: `FullAB`,
+/// `Masked` with random distinct entries, `Affine` with random directions,
+/// each built around the case's plant (see `common::forms`).
+macro_rules! for_forms {
+    ($($module:ident => ($form:ident, N = $n:literal, M = $m:literal, P = $p:literal)),* $(,)?) => {$(
+        mod $module {
+            use super::*;
+            const N: usize = $n;
+            const M: usize = $m;
+            const P: usize = $p;
+
+            proptest! {
+                #![proptest_config(config(POINT_CASES))]
+
+                #[test]
+                fn gradient_certificate_holds_pointwise(
+                    c in filter_case::<N, M, P>(),
+                    form in forms::$form::<N, M, P>(),
+                ) {
+                    check_gradient_with(&c, &form_model(&c, &form))?;
+                }
+
+                #[test]
+                fn least_squares_certificate_holds_pointwise(
+                    c in filter_case::<N, M, P>(),
+                    form in forms::$form::<N, M, P>(),
+                ) {
+                    check_ls_with(&c, &form_model(&c, &form), false)?;
+                }
+
+                #[test]
+                fn forgetting_certificate_holds_pointwise(
+                    c in filter_case::<N, M, P>(),
+                    form in forms::$form::<N, M, P>(),
+                ) {
+                    check_ls_with(&c, &form_model(&c, &form), true)?;
+                }
+            }
+        }
+    )*};
+}
+
+for_forms!(
+    full_ab_n2 => (full_ab, N = 2, M = 1, P = 6),
+    full_ab_n3 => (full_ab, N = 3, M = 2, P = 15),
+    masked_n2 => (masked, N = 2, M = 1, P = 3),
+    masked_n3 => (masked, N = 3, M = 2, P = 5),
+    affine_n2 => (affine, N = 2, M = 1, P = 2),
+    affine_n3 => (affine, N = 3, M = 2, P = 4),
+);
+
+/// The trajectory properties for the other parameterisations of the
+/// oscillator of [`check_run`].
+macro_rules! for_run_forms {
+    ($($module:ident => ($form:ident, P = $p:literal)),* $(,)?) => {$(
+        mod $module {
+            use super::*;
+            const P: usize = $p;
+
+            fn run<L: LyapunovCertificate<f64, 2, 1, P>>(
+                c: &RunCase<P>,
+                form: &impl Form<2, 1, P>,
+                law: L,
+            ) -> Result<(), TestCaseError> {
+                let (a, b) = oscillator();
+                let (par, theta) = form.build(&a, &b);
+                check_run_with(c, par, theta, law)
+            }
+
+            proptest! {
+                #![proptest_config(config(TRAJECTORY_CASES))]
+
+                #[test]
+                fn gradient_v_does_not_increase_along_rk4(
+                    c in run_case::<P>(),
+                    form in forms::$form::<2, 1, P>(),
+                ) {
+                    let law = NormalisedGradient::new(AdaptationGain::full(c.gamma).unwrap(), c.lambda, c.alpha).unwrap();
+                    run(&c, &form, law)?;
+                }
+
+                #[test]
+                fn least_squares_v_does_not_increase_along_rk4(
+                    c in run_case::<P>(),
+                    form in forms::$form::<2, 1, P>(),
+                ) {
+                    run(&c, &form, LeastSquares::new(c.gamma, c.lambda, c.alpha).unwrap())?;
+                }
+
+                #[test]
+                fn forgetting_v_does_not_increase_along_rk4(
+                    c in run_case::<P>(),
+                    form in forms::$form::<2, 1, P>(),
+                ) {
+                    let law = LeastSquares::new(c.gamma, c.lambda, c.alpha)
+                        .unwrap()
+                        .with_forgetting(Forgetting::new(c.beta, 1e6).unwrap());
+                    run(&c, &form, law)?;
+                }
+            }
+        }
+    )*};
+}
+
+for_run_forms!(
+    run_full_ab => (full_ab, P = 6),
+    run_masked => (masked, P = 3),
+    run_affine => (affine, P = 2),
+);
+
+#[test]
+fn filtered_checks_detect_a_regressor_shifted_against_the_matrices() {
+    // The filtered laws use Φ_f = `regressor(ξ, η)` and f₀ = `known`, not the
+    // structured products: what their certificate needs is z = Φ_f θ, i.e. a
+    // regressor consistent with `matrices`. A `Masked` whose regressor columns
+    // are shifted by one fails the pointwise check of both laws at every
+    // sampled point, and the trajectory check on every sampled run, while the
+    // real `Masked` passes the same samples.
+    let mut runner = TestRunner::deterministic();
+    for _ in 0..64 {
+        let c = filter_case::<3, 2, 5>()
+            .new_tree(&mut runner)
+            .unwrap()
+            .current();
+        let form = forms::masked::<3, 2, 5>()
+            .new_tree(&mut runner)
+            .unwrap()
+            .current();
+        let real = form_model(&c, &form);
+        let shifted = Model::new(
+            Shifted {
+                inner: real.par.clone(),
+                slip: Slip::Regressor,
+            },
+            real.theta,
+        );
+        assert!(check_gradient_with(&c, &real).is_ok());
+        assert!(check_ls_with(&c, &real, false).is_ok());
+        assert!(
+            check_gradient_with(&c, &shifted).is_err(),
+            "gradient with a shifted regressor passed: {form:?}, {c:?}"
+        );
+        assert!(
+            check_ls_with(&c, &shifted, false).is_err(),
+            "least squares with a shifted regressor passed: {form:?}, {c:?}"
+        );
+    }
+    let (a, b) = oscillator();
+    for _ in 0..8 {
+        let c = run_case::<3>().new_tree(&mut runner).unwrap().current();
+        let form = forms::masked::<2, 1, 3>()
+            .new_tree(&mut runner)
+            .unwrap()
+            .current();
+        let (par, theta) = form.build(&a, &b);
+        let law = || {
+            NormalisedGradient::new(AdaptationGain::full(c.gamma).unwrap(), c.lambda, c.alpha)
+                .unwrap()
+        };
+        assert!(check_run_with(&c, par.clone(), theta, law()).is_ok());
+        let shifted = Shifted {
+            inner: par,
+            slip: Slip::Regressor,
+        };
+        assert!(
+            check_run_with(&c, shifted, theta, law()).is_err(),
+            "a run with a shifted regressor passed: {form:?}, {c:?}"
+        );
+    }
+}
