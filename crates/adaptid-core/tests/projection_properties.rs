@@ -51,18 +51,23 @@
 //! projection in the wrong metric does most harm. Box: lo ∈ [−2, 2)ᴾ, widths in
 //! [0.1, 10); each θ̂ᵢ at lo, at hi, below, above or inside, each θᵢ at lo, at hi
 //! or inside. g uniform in a cube of random size. Checks 1–4 run on
-//! [`Modification::modify`] directly (P = 2, 3, 6) and through
+//! [`Modification::modify`] directly (P = 2, 3, 6); checks 1–3 also through
 //! [`Modified::rates`] with the Lyapunov law (full or diagonal Γ) and least
-//! squares (the covariance as Γ) as bases (N = 2, 3, full matrix).
+//! squares (the covariance as Γ) as bases (N = 2, 3, full matrix), so that the
+//! Γ the projection uses is the base law's. 256 cases per property, 12 online
+//! runs of 10 000 updates each.
 //!
-//! **Negative controls** (plain tests at the end): a ball projection in the
-//! wrong metric (w instead of Γw: it keeps wᵀd = 0, so it passes check 1) fails
-//! check 2 at every active point and check 3 at some; a box that zeroes the
+//! **Negative controls** (plain tests at the end, on 1024 fixed-seed cases
+//! each): a ball projection in the wrong metric (w instead of Γw: it keeps
+//! wᵀd = 0, so it passes check 1) fails check 2 at every point where it
+//! projects (404 of 404) and check 3 at 96 of them; a box that zeroes the
 //! outward components without correcting the others through Γ fails check 2 at
-//! most active points and check 3 at some; a ball and a box that treat the
-//! boundary itself as interior fail check 1 at exactly-on-the-boundary points;
-//! projections without a clamp fail check 4 at every point outside; and the
-//! online runs without the correction leave the set, failing check 5.
+//! 766 of 803 active points and check 3 at 128; a ball that takes its boundary
+//! as interior fails check 1 at every exactly-on-the-sphere point with an
+//! outward rate (152 of 152), a box that takes its bounds as interior at 452 of
+//! 475 such points; projections without a clamp fail check 4 at every point
+//! outside; and the online runs without the correction leave the set (4 of 8
+//! runs for the ball, 7 of 8 for the box), failing check 5.
 
 mod common;
 
