@@ -301,7 +301,18 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         _p_norm: T,
         state: &Self::State,
     ) -> T {
-        let rate = filtered_rate(self.gain_bound, self.alpha, s.parameterisation, state);
+        let rate = filtered_rate(
+            crate::law::regressor_gain_bound(
+                &self.gain,
+                self.gain_bound,
+                s.parameterisation,
+                &state.xi,
+                &state.eta,
+            ),
+            self.alpha,
+            s.parameterisation,
+            state,
+        );
         let fastest = if rate > self.lambda {
             rate
         } else {
@@ -696,10 +707,14 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         _p_norm: T,
         state: &Self::State,
     ) -> T {
-        // Γ(t) is SPD, so its trace bounds λ_max(Γ) at P additions.
-        let gamma = state.gamma.trace().abs();
+        // λ_max(Φ_fΓΦ_fᵀ) ≤ min(tr Γ·‖Φ_f‖², tr(Φ_fΓΦ_fᵀ)), Γ(t) SPD.
+        let (xi, eta) = (&state.filter.xi, &state.filter.eta);
+        let norm = state.gamma.trace().abs() * s.parameterisation.regressor_norm_squared(xi, eta);
+        let trace =
+            crate::law::quadratic_trace(|r| r.dot(&(state.gamma * r)), s.parameterisation, xi, eta);
+        let gain = if trace < norm { trace } else { norm };
         let two = T::one() + T::one();
-        let mut rate = two * filtered_rate(gamma, self.alpha, s.parameterisation, &state.filter);
+        let mut rate = two * filtered_rate(gain, self.alpha, s.parameterisation, &state.filter);
         if let Some(forget) = &self.forgetting {
             rate += forget.beta;
         }
@@ -792,11 +807,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     }
 }
 
-/// ‖Γ‖·‖Φ_f‖²/m² bounded with ‖Φ_f‖₂² ≤ s from the parameterisation:
-/// s/(1 + αs) increases with s and m² ≥ 1 + α‖Φ_f‖₂², so the bound holds.
+/// A bound on λ_max(ΓΦ_fᵀΦ_f)/m² from g ≥ λ_max(Φ_fΓΦ_fᵀ): the
+/// parameterisation's s = ‖Φ_f‖₂² bound is at most ‖Φ_f‖_F² (the default is
+/// ‖Φ_f‖_F² itself), so 1 + αs ≤ m² and g/(1 + αs) ≥ g/m².
 #[inline]
 fn filtered_rate<T: Scalar, const N: usize, const M: usize, const P: usize, Par>(
-    gain_bound: T,
+    gain: T,
     alpha: T,
     parameterisation: &Par,
     filter: &FilterState<T, N, M>,
@@ -805,5 +821,5 @@ where
     Par: Parameterisation<T, N, M, P>,
 {
     let s = parameterisation.regressor_norm_squared(&filter.xi, &filter.eta);
-    gain_bound * s / (T::one() + alpha * s)
+    gain / (T::one() + alpha * s)
 }

@@ -552,14 +552,14 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
         Self { gain, gain_bound }
     }
 
-    /// ω² ≤ ‖Γ‖·‖P‖·‖Φ(x, u)‖² (theory §7), shared with the normalised law.
+    /// ω² ≤ ‖P‖·λ_max(ΦΓΦᵀ) (theory §7), shared with the normalised law.
     #[inline]
     fn adaptation_stiffness<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
     ) -> T {
-        self.gain_bound * p_norm * s.parameterisation.regressor_norm_squared(s.x, s.u)
+        p_norm * regressor_gain_bound(&self.gain, self.gain_bound, s.parameterisation, s.x, s.u)
     }
 
     /// The adaptation gain Γ.
@@ -814,4 +814,53 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
         let n2 = AdaptiveLaw::<T, N, M, P>::normalisation(self, at.x, at.u);
         -at.eps.dot(&(at.q * at.eps)) - two * n2 * at.eps.dot(&(at.p * at.eps))
     }
+}
+
+/// An upper bound on λ_max(ΦΓΦᵀ) at (x, u): ‖Γ‖·‖Φ‖₂², exact for a scalar
+/// gain with the full-matrix forms, and for diagonal and full gains also
+/// tr(ΦΓΦᵀ) = Σᵢ rᵢᵀΓrᵢ with rᵢ = Φᵀeᵢ, which is far tighter when Γ weights
+/// the regressor's columns unevenly; the smaller of the two.
+#[inline]
+pub(crate) fn regressor_gain_bound<T, Par, const N: usize, const M: usize, const P: usize>(
+    gain: &AdaptationGain<T, P>,
+    gain_bound: T,
+    parameterisation: &Par,
+    x: &SVector<T, N>,
+    u: &SVector<T, M>,
+) -> T
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+{
+    let norm = gain_bound * parameterisation.regressor_norm_squared(x, u);
+    if matches!(gain, AdaptationGain::Scalar(_)) {
+        return norm;
+    }
+    let trace = quadratic_trace(|r| r.dot(&gain.apply(r)), parameterisation, x, u);
+    if trace < norm {
+        trace
+    } else {
+        norm
+    }
+}
+
+/// Σᵢ q(Φᵀeᵢ) over the N unit vectors eᵢ: tr(ΦΓΦᵀ) for q(r) = rᵀΓr.
+#[inline]
+pub(crate) fn quadratic_trace<T, Par, const N: usize, const M: usize, const P: usize>(
+    q: impl Fn(&SVector<T, P>) -> T,
+    parameterisation: &Par,
+    x: &SVector<T, N>,
+    u: &SVector<T, M>,
+) -> T
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+{
+    let mut sum = T::zero();
+    for i in 0..N {
+        let mut e = SVector::<T, N>::zeros();
+        e[i] = T::one();
+        sum += q(&parameterisation.apply_transpose(x, u, &e));
+    }
+    sum
 }

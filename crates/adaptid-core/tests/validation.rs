@@ -131,9 +131,23 @@ fn a_failed_online_update_leaves_the_state_as_it_was() {
         id.update(&mut Rk4, &Vector2::new(1.0, 0.0), &u, 0.0),
         Err(Error::NotPositive { name: "dt", .. })
     ));
-    // A sample so large that the step overflows: reported, not stored.
+    // A sample so large that no step is stable (the step guard's ω² overflows),
+    // or, unguarded, the step overflows: reported, not stored.
     let err = id
         .update(&mut Rk4, &Vector2::new(1e200, 1e200), &u, 1.0)
+        .unwrap_err();
+    assert!(
+        matches!(err, Error::StepUnstable { name: "dt", .. }),
+        "{err}"
+    );
+    assert_eq!(*id.state(), before);
+    let err = id
+        .update(
+            &mut adaptid_core::testing::Unguarded(Rk4),
+            &Vector2::new(1e200, 1e200),
+            &u,
+            1.0,
+        )
         .unwrap_err();
     assert!(matches!(err, Error::Diverged { .. }), "{err}");
     assert_eq!(*id.state(), before);

@@ -97,11 +97,12 @@ fn bad_configuration_is_a_typed_error() {
     }
 }
 
-/// A step beyond RK4's stability limit diverges (the plant's modes at ±23.6i need
-/// dt < 2.83/23.6 ≈ 0.12); the samples before the fault are kept.
+/// A step beyond RK4's stability limit (the plant's modes at ±23.6i and
+/// A_m = −20 I need dt ≲ 2.6/(20 + 23.6)) is refused before the first step,
+/// naming dt and the limit, instead of diverging.
 #[test]
-fn divergence_keeps_what_was_computed() {
-    let r = PaperStudy {
+fn a_step_beyond_the_stability_limit_is_refused() {
+    let err = PaperStudy {
         p_gain: 100.0,
         dt: 0.25,
         t_end: 600.0,
@@ -109,12 +110,17 @@ fn divergence_keeps_what_was_computed() {
         ..PaperStudy::default()
     }
     .run()
-    .unwrap();
-    let Termination::Diverged { time } = r.termination else {
-        panic!("expected divergence at dt = 0.25, got {:?}", r.termination);
-    };
-    assert!(time < 600.0);
-    assert!(!r.samples.is_empty());
-    assert!(r.samples.iter().all(|s| s.omega_hat.is_finite()));
-    assert!(r.samples.last().unwrap().t <= time + 1e-12);
+    .unwrap_err();
+    match err {
+        adaptid_core::Error::StepUnstable {
+            name: "dt",
+            step,
+            limit,
+            time,
+        } => {
+            assert_eq!((step, time), (0.25, 0.0));
+            assert!(limit > 0.05 && limit < 0.25, "{limit}");
+        }
+        other => panic!("{other:?}"),
+    }
 }
