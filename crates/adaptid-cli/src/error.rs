@@ -133,6 +133,7 @@ fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str>
         | E::NotSymmetric { name, .. }
         | E::NotPositiveDefinite { name, .. }
         | E::SingularLyapunov { name }
+        | E::IllConditionedLyapunov { name, .. }
         | E::NotPositive { name, .. }
         | E::NonFinite { name, .. }
         | E::DimensionMismatch { name, .. } => *name,

@@ -54,6 +54,30 @@ pub enum Error {
         /// Which matrix.
         name: &'static str,
     },
+    /// The Lyapunov equation AᵀP + PA = −Q is so ill-conditioned for this A_m and Q
+    /// that the computed P cannot be trusted: its a-posteriori bound on the relative
+    /// error is above [`accuracy_limit`](crate::lyapunov::accuracy_limit) (√ε, 1.5e-8
+    /// in `f64`), or P is not positive definite by more than that bound. Typical
+    /// causes are a strongly non-normal A_m (large couplings between its modes) or
+    /// an eigenvalue very close to the imaginary axis.
+    #[error(
+        "the Lyapunov equation AᵀP + PA = -Q is too ill-conditioned for this {name} to solve \
+         accurately: relative error bound of P {error_bound:.2e} (at most √ε accepted), \
+         condition estimate {condition:.2e}, relative residual {residual:.2e}"
+    )]
+    IllConditionedLyapunov {
+        /// Which matrix.
+        name: &'static str,
+        /// The condition estimate κ = ‖H‖₂(2‖A‖₂ + ‖Q‖₂/‖P‖₂), H the solution for
+        /// Q = I; see [`LyapunovSolution`](crate::lyapunov::LyapunovSolution).
+        condition: f64,
+        /// The relative residual ‖AᵀP + PA + Q‖₂ / (2‖A‖₂‖P‖₂ + ‖Q‖₂) of the
+        /// computed P, evaluated in doubled precision.
+        residual: f64,
+        /// The a-posteriori bound on the relative error ‖P − P⋆‖₂/‖P‖₂ of the computed
+        /// P (∞ when none could be given).
+        error_bound: f64,
+    },
     /// A quantity that must be finite and strictly positive is not.
     #[error("{name} must be finite and > 0, got {value}")]
     NotPositive {

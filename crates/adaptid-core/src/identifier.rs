@@ -237,18 +237,34 @@ where
     /// # Errors
     /// [`Error::NotHurwitz`] for A_m; [`Error::NotSymmetric`] or
     /// [`Error::NotPositiveDefinite`] for Q, or for P and the Q it implies;
-    /// [`Error::NonFinite`] for any non-finite entry.
+    /// [`Error::NonFinite`] for any non-finite entry. With Q given, every error of
+    /// [`solve_lyapunov`]: in particular [`Error::IllConditionedLyapunov`] when
+    /// A_m and Q make (3.10) too ill-conditioned for P to be trusted.
     pub fn build(self) -> Result<SeriesParallel<T, Par, Law, N, M, P>, Error> {
-        ensure_hurwitz("A_m", &self.a_m)?;
+        ensure_finite("A_m", &self.a_m)?;
         let (p, q) = match self.weight {
+            // The solver checks that A_m is Hurwitz, and that the P it returns is
+            // symmetric positive definite and accurate: a P it accepts is itself a
+            // proof that A_m is Hurwitz.
             Weight::FromQ(q) => (solve_lyapunov(&self.a_m, &q)?, q),
             Weight::Direct(p) => {
-                ensure_symmetric_positive_definite("P", &p)?;
-                // V̇ = 2εᵀPε̇ assumes P exactly symmetric; the check allowed 1e-10.
-                let p = p.symmetric_part();
-                let q = -(self.a_m.transpose() * p + p * self.a_m);
-                ensure_symmetric_positive_definite("Q = -(A_mᵀP + PA_m)", &q)?;
-                (p, q)
+                let hurwitz = ensure_hurwitz("A_m", &self.a_m);
+                let certificate = ensure_symmetric_positive_definite("P", &p).and_then(|()| {
+                    // V̇ = 2εᵀPε̇ assumes P exactly symmetric; the check allowed 1e-10.
+                    let p = p.symmetric_part();
+                    let q = -(self.a_m.transpose() * p + p * self.a_m);
+                    ensure_symmetric_positive_definite("Q = -(A_mᵀP + PA_m)", &q).map(|()| (p, q))
+                });
+                // P > 0 with −(A_mᵀP + PA_m) > 0 proves A_m Hurwitz (Lyapunov's
+                // theorem), whatever the computed eigenvalues say; without such a
+                // certificate an A_m that fails the eigenvalue test is reported first.
+                match certificate {
+                    Ok(pq) => pq,
+                    Err(e) => {
+                        hurwitz?;
+                        return Err(e);
+                    }
+                }
             }
         };
         ensure_finite("θ̂(0)", &self.theta_hat)?;

@@ -1,15 +1,16 @@
 //! Dense linear algebra on static `N × N` matrices, without allocation.
 //!
-//! nalgebra's general eigen-solvers need `DimSub<U1>` bounds that a generic
-//! `Const<N>` does not satisfy, and its dynamic matrices need a heap. The
-//! construction-time checks (Hurwitz, positive definiteness) and the Lyapunov
-//! solver need only three classical algorithms, written here on `SMatrix`:
+//! nalgebra's general eigen-solvers and its `Schur` need `DimSub<U1>` bounds that
+//! a generic `Const<N>` does not satisfy, and its dynamic matrices need a heap.
+//! The construction-time checks (Hurwitz, positive definiteness) and the Lyapunov
+//! solver need only two classical algorithms, written here on `SMatrix`:
 //!
-//! - eigenvalues of a general matrix: Parlett–Reinsch balancing, reduction to
-//!   Hessenberg form by stabilised elementary similarities and the Francis
-//!   double-shift QR iteration (the EISPACK `balanc`/`elmhes`/`hqr` sequence);
-//! - eigenvalues of a symmetric matrix: the cyclic Jacobi method;
-//! - the inverse and log |det| by Gauss–Jordan elimination with partial pivoting.
+//! - the real Schur form A = U·T·Uᵀ of a general matrix, with its eigenvalues:
+//!   Householder reduction to Hessenberg form and the Francis double-shift QR
+//!   iteration with accumulated transformations and standardised 2 × 2 blocks
+//!   (the LAPACK `gehrd`/`orghr`/`lahqr`/`lanv2` sequence, unblocked), after
+//!   Parlett–Reinsch balancing when only the eigenvalues are wanted;
+//! - eigenvalues of a symmetric matrix: the cyclic Jacobi method.
 //!
 //! Every loop has a fixed iteration limit, so these functions never hang on
 //! adversarial input; failure is reported as `None`.
@@ -83,240 +84,475 @@ fn balance<T: Scalar, const N: usize>(a: &mut SMatrix<T, N, N>) {
     }
 }
 
-/// Reduces `a` to upper Hessenberg form in place by stabilised elementary
-/// similarity transforms (Gaussian elimination with pivoting), and zeroes the
-/// entries below the subdiagonal.
-fn hessenberg<T: Scalar, const N: usize>(a: &mut SMatrix<T, N, N>) {
-    for m in 1..N.saturating_sub(1) {
-        let (mut x, mut pivot) = (T::zero(), m);
-        for j in m..N {
-            if a[(j, m - 1)].abs() > x.abs() {
-                x = a[(j, m - 1)];
-                pivot = j;
-            }
-        }
-        if pivot != m {
-            for j in (m - 1)..N {
-                a.swap((pivot, j), (m, j));
-            }
-            for j in 0..N {
-                a.swap((j, pivot), (j, m));
-            }
-        }
-        if x != T::zero() {
-            for i in (m + 1)..N {
-                let mut y = a[(i, m - 1)];
-                if y != T::zero() {
-                    y /= x;
-                    a[(i, m - 1)] = y;
-                    for j in m..N {
-                        let v = a[(m, j)];
-                        a[(i, j)] -= y * v;
-                    }
-                    for j in 0..N {
-                        let v = a[(j, i)];
-                        a[(j, m)] += y * v;
-                    }
-                }
-            }
-        }
+/// A Householder reflector I − β·v·vᵀ of length `L` (2 or 3) that maps `x` to
+/// a multiple of the first unit vector; β = 0 (the identity) for x = 0. The
+/// vector is scaled by its largest entry first, so no square over- or underflows.
+fn householder<T: Scalar, const L: usize>(x: [T; L]) -> ([T; L], T) {
+    let scale = x.iter().fold(T::zero(), |m, v| m.max(v.abs()));
+    if scale == T::zero() {
+        return (x, T::zero());
     }
-    for j in 0..N {
-        for i in (j + 2)..N {
-            a[(i, j)] = T::zero();
+    let mut v = x.map(|v| v / scale);
+    let norm = v.iter().fold(T::zero(), |s, v| s + *v * *v).sqrt();
+    // v₀ − α with α = −sign(v₀)·|v|: an addition of like signs, no cancellation.
+    v[0] += sign(norm, v[0]);
+    let vv = v.iter().fold(T::zero(), |s, v| s + *v * *v);
+    (v, constant::<T>(2.0) / vv)
+}
+
+/// Rows `r..r + L` of `m` ← (I − βvvᵀ)·rows, for the columns `cols`.
+fn reflect_rows<T: Scalar, const N: usize, const L: usize>(
+    m: &mut SMatrix<T, N, N>,
+    r: usize,
+    v: &[T; L],
+    beta: T,
+    cols: core::ops::Range<usize>,
+) {
+    for j in cols {
+        let s = (0..L).fold(T::zero(), |s, i| s + v[i] * m[(r + i, j)]) * beta;
+        for i in 0..L {
+            m[(r + i, j)] -= s * v[i];
         }
     }
 }
 
-/// The eigenvalues (real parts, imaginary parts) of an upper Hessenberg matrix
-/// by the Francis double-shift QR iteration, or `None` if an eigenvalue needs
-/// more than 60 iterations (exceptional shifts are tried at 10, 20, …).
-#[allow(clippy::many_single_char_names)]
-fn hessenberg_eigenvalues<T: Scalar, const N: usize>(
-    mut a: SMatrix<T, N, N>,
-) -> Option<(SVector<T, N>, SVector<T, N>)> {
-    // The classical algorithm is written with 1-based indices; `h!(i, j)` keeps
-    // them so the code can be checked line by line against its published form.
-    macro_rules! h {
-        ($i:expr, $j:expr) => {
-            a[($i - 1, $j - 1)]
-        };
-    }
-    let mut wr = SVector::<T, N>::zeros();
-    let mut wi = SVector::<T, N>::zeros();
-    let half: T = constant(0.5);
-    let mut anorm = T::zero();
-    for i in 1..=N {
-        for j in i.saturating_sub(1).max(1)..=N {
-            anorm += h!(i, j).abs();
+/// Columns `c..c + L` of `m` ← columns·(I − βvvᵀ), for the rows `rows`.
+fn reflect_cols<T: Scalar, const N: usize, const L: usize>(
+    m: &mut SMatrix<T, N, N>,
+    c: usize,
+    v: &[T; L],
+    beta: T,
+    rows: core::ops::Range<usize>,
+) {
+    for i in rows {
+        let s = (0..L).fold(T::zero(), |s, j| s + m[(i, c + j)] * v[j]) * beta;
+        for j in 0..L {
+            m[(i, c + j)] -= s * v[j];
         }
     }
-    let mut nn = N;
-    let mut t = T::zero();
-    while nn >= 1 {
+}
+
+/// Rows `i` and `i + 1` of `m` ← [c s; −s c]·rows, for the columns `cols`
+/// (the BLAS `rot` on two rows).
+fn rotate_rows<T: Scalar, const N: usize>(
+    m: &mut SMatrix<T, N, N>,
+    i: usize,
+    c: T,
+    s: T,
+    cols: core::ops::Range<usize>,
+) {
+    for j in cols {
+        let (x, y) = (m[(i, j)], m[(i + 1, j)]);
+        m[(i, j)] = c * x + s * y;
+        m[(i + 1, j)] = c * y - s * x;
+    }
+}
+
+/// Columns `j` and `j + 1` of `m` ← columns·[c −s; s c], for the rows `rows`.
+fn rotate_cols<T: Scalar, const N: usize>(
+    m: &mut SMatrix<T, N, N>,
+    j: usize,
+    c: T,
+    s: T,
+    rows: core::ops::Range<usize>,
+) {
+    for i in rows {
+        let (x, y) = (m[(i, j)], m[(i, j + 1)]);
+        m[(i, j)] = c * x + s * y;
+        m[(i, j + 1)] = c * y - s * x;
+    }
+}
+
+/// The standardised Schur factorisation of a real 2 × 2 block (LAPACK's `lanv2`):
+/// `[a b; c d] = [cs −sn; sn cs]·[a' b'; c' d']·[cs sn; −sn cs]` where either
+/// c' = 0 (two real eigenvalues a', d') or a' = d' and b'·c' < 0 (the complex
+/// pair a' ± i√|b'c'|). Returns (a', b', c', d', cs, sn).
+#[allow(clippy::many_single_char_names)]
+fn standardise_2x2<T: Scalar>(a: T, b: T, c: T, d: T) -> (T, T, T, T, T, T) {
+    let (zero, one, half) = (T::zero(), T::one(), constant::<T>(0.5));
+    let eps = T::default_epsilon();
+    if c == zero {
+        return (a, b, c, d, one, zero);
+    }
+    if b == zero {
+        // swap rows and columns
+        return (d, -c, zero, a, zero, one);
+    }
+    if a - d == zero && sign(one, b) != sign(one, c) {
+        return (a, b, c, d, one, zero);
+    }
+    let temp = a - d;
+    let p = half * temp;
+    let bcmax = b.abs().max(c.abs());
+    let bcmis = b.abs().min(c.abs()) * sign(one, b) * sign(one, c);
+    let scale = p.abs().max(bcmax);
+    let z = (p / scale) * p + (bcmax / scale) * bcmis;
+    if z >= constant::<T>(4.0) * eps {
+        // Real eigenvalues: a' and d', computed without cancellation.
+        let z = p + sign(scale.sqrt() * z.sqrt(), p);
+        let a1 = d + z;
+        let d1 = d - (bcmax / z) * bcmis;
+        let tau = c.hypot(z);
+        return (a1, b - c, zero, d1, z / tau, c / tau);
+    }
+    // Complex eigenvalues, or real (almost) equal ones: make the diagonal equal.
+    let sigma = b + c;
+    let tau = sigma.hypot(temp);
+    let mut cs = (half * (one + sigma.abs() / tau)).sqrt();
+    let mut sn = -(p / (tau * cs)) * sign(one, sigma);
+    let (aa, bb) = (a * cs + b * sn, -a * sn + b * cs);
+    let (cc, dd) = (c * cs + d * sn, -c * sn + d * cs);
+    let mut b1 = bb * cs + dd * sn;
+    let mut c1 = -aa * sn + cc * cs;
+    let mid = half * ((aa * cs + cc * sn) + (-bb * sn + dd * cs));
+    let (mut a1, mut d1) = (mid, mid);
+    if c1 != zero {
+        if b1 != zero {
+            if sign(one, b1) == sign(one, c1) {
+                // real eigenvalues after all: reduce to upper triangular form
+                let (sab, sac) = (b1.abs().sqrt(), c1.abs().sqrt());
+                let p = sign(sab * sac, c1);
+                let tau = one / (b1 + c1).abs().sqrt();
+                a1 = mid + p;
+                d1 = mid - p;
+                b1 -= c1;
+                c1 = zero;
+                let (cs1, sn1) = (sab * tau, sac * tau);
+                let t = cs * cs1 - sn * sn1;
+                sn = cs * sn1 + sn * cs1;
+                cs = t;
+            }
+        } else {
+            b1 = -c1;
+            c1 = zero;
+            let t = cs;
+            cs = -sn;
+            sn = t;
+        }
+    }
+    (a1, b1, c1, d1, cs, sn)
+}
+
+/// The real Schur decomposition `a = U·T·Uᵀ`: `U` orthogonal, `T` upper
+/// quasi-triangular with 1 × 1 blocks (real eigenvalues) and standardised
+/// 2 × 2 blocks (complex pairs: equal diagonal, off-diagonal of opposite signs),
+/// every entry below them exactly zero.
+///
+/// Householder reduction to Hessenberg form, then the Francis double-shift QR
+/// iteration with the transformations applied to all of T and accumulated in U
+/// (the LAPACK `gehrd`/`orghr`/`lahqr` sequence, unblocked). A subdiagonal entry
+/// is set to zero once it is negligible by the Ahues–Tisseur test at relative
+/// level `deflation` (ε for an accurate factorisation); `None` if an eigenvalue
+/// needs more than 30·max(10, N) iterations or an entry is not finite. Both
+/// parts are orthogonal transformations, so the factorisation is backward
+/// stable: U·T·Uᵀ = a + E with ‖E‖ a small multiple of ε‖a‖.
+#[allow(clippy::many_single_char_names)]
+pub(crate) fn real_schur<T: Scalar, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    deflation: T,
+) -> Option<(SMatrix<T, N, N>, SMatrix<T, N, N>)> {
+    if !a.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let mut h = *a;
+    let mut u = SMatrix::<T, N, N>::identity();
+    let zero = T::zero();
+    // Hessenberg reduction: the reflector of step k zeroes column k below k + 1.
+    for k in 0..N.saturating_sub(2) {
+        let mut x = [zero; N];
+        let len = N - k - 1;
+        for i in 0..len {
+            x[i] = h[(k + 1 + i, k)];
+        }
+        // A reflector of length `len` held in an N-array (zeros past `len`).
+        let (v, beta) = householder_n(&x, len);
+        if beta == zero {
+            continue;
+        }
+        for j in k..N {
+            let s = (0..len).fold(zero, |s, i| s + v[i] * h[(k + 1 + i, j)]) * beta;
+            for i in 0..len {
+                h[(k + 1 + i, j)] -= s * v[i];
+            }
+        }
+        for r in 0..N {
+            let s = (0..len).fold(zero, |s, j| s + h[(r, k + 1 + j)] * v[j]) * beta;
+            for j in 0..len {
+                h[(r, k + 1 + j)] -= s * v[j];
+            }
+            let s = (0..len).fold(zero, |s, j| s + u[(r, k + 1 + j)] * v[j]) * beta;
+            for j in 0..len {
+                u[(r, k + 1 + j)] -= s * v[j];
+            }
+        }
+        for i in (k + 2)..N {
+            h[(i, k)] = zero;
+        }
+    }
+
+    // The smallest normal number (zero in f32, where it underflows) times N/ε.
+    let small = constant::<T>(f64::MIN_POSITIVE) * constant::<T>(N as f64) / deflation;
+    let max_its = 30 * N.max(10);
+    let (three_quarters, exceptional): (T, T) = (constant(0.75), constant(-0.4375));
+    // The active window is rows and columns l..=i; everything below and to the
+    // right of it is already in Schur form.
+    let mut i = N;
+    while i > 0 {
+        let i_last = i - 1;
         let mut its = 0;
         loop {
-            let mut l = nn;
-            while l >= 2 {
-                let mut s = h!(l - 1, l - 1).abs() + h!(l, l).abs();
-                if s == T::zero() {
-                    s = anorm;
-                }
-                if h!(l, l - 1).abs() + s == s {
-                    h!(l, l - 1) = T::zero();
+            // Look for a negligible subdiagonal entry h[k][k−1], k = i_last … 1.
+            let mut l = 0;
+            for k in (1..=i_last).rev() {
+                let hk = h[(k, k - 1)].abs();
+                if hk <= small {
+                    l = k;
                     break;
                 }
-                l -= 1;
-            }
-            let mut x = h!(nn, nn);
-            if l == nn {
-                // one real root
-                wr[nn - 1] = x + t;
-                wi[nn - 1] = T::zero();
-                nn -= 1;
-                break;
-            }
-            let mut y = h!(nn - 1, nn - 1);
-            let mut w = h!(nn, nn - 1) * h!(nn - 1, nn);
-            if l == nn - 1 {
-                // a 2 × 2 block: two real roots or a complex pair
-                let p = half * (y - x);
-                let q = p * p + w;
-                let z = q.abs().sqrt();
-                x += t;
-                if q >= T::zero() {
-                    let z = p + sign(z, p);
-                    wr[nn - 2] = x + z;
-                    wr[nn - 1] = if z != T::zero() { x - w / z } else { x + z };
-                    wi[nn - 2] = T::zero();
-                    wi[nn - 1] = T::zero();
-                } else {
-                    wr[nn - 2] = x + p;
-                    wr[nn - 1] = x + p;
-                    wi[nn - 2] = -z;
-                    wi[nn - 1] = z;
+                let mut tst = h[(k - 1, k - 1)].abs() + h[(k, k)].abs();
+                if tst == zero {
+                    if k >= 2 {
+                        tst += h[(k - 1, k - 2)].abs();
+                    }
+                    if k < i_last {
+                        tst += h[(k + 1, k)].abs();
+                    }
                 }
-                nn -= 2;
+                if hk <= deflation * tst {
+                    // Ahues & Tisseur (1997): a sharper test for graded matrices.
+                    let up = h[(k - 1, k)].abs();
+                    let (ab, ba) = (hk.max(up), hk.min(up));
+                    let diff = (h[(k - 1, k - 1)] - h[(k, k)]).abs();
+                    let (aa, bb) = (h[(k, k)].abs().max(diff), h[(k, k)].abs().min(diff));
+                    let s = aa + ab;
+                    if ba * (ab / s) <= small.max(deflation * (bb * (aa / s))) {
+                        l = k;
+                        break;
+                    }
+                }
+            }
+            if l > 0 {
+                h[(l, l - 1)] = zero;
+            }
+            if l == i_last {
+                // a 1 × 1 block has converged
+                i -= 1;
                 break;
             }
-            if its == 60 {
+            if l + 1 == i_last {
+                // a 2 × 2 block has converged: standardise it
+                let k = l;
+                let (a1, b1, c1, d1, cs, sn) =
+                    standardise_2x2(h[(k, k)], h[(k, k + 1)], h[(k + 1, k)], h[(k + 1, k + 1)]);
+                h[(k, k)] = a1;
+                h[(k, k + 1)] = b1;
+                h[(k + 1, k)] = c1;
+                h[(k + 1, k + 1)] = d1;
+                rotate_rows(&mut h, k, cs, sn, (k + 2)..N);
+                rotate_cols(&mut h, k, cs, sn, 0..k);
+                rotate_cols(&mut u, k, cs, sn, 0..N);
+                i -= 2;
+                break;
+            }
+            if its == max_its {
                 return None;
             }
-            if its % 10 == 0 && its > 0 {
-                // exceptional shift
-                t += x;
-                for i in 1..=nn {
-                    h!(i, i) -= x;
-                }
-                let s = h!(nn, nn - 1).abs() + h!(nn - 1, nn - 2).abs();
-                x = constant::<T>(0.75) * s;
-                y = x;
-                w = constant::<T>(-0.4375) * s * s;
-            }
             its += 1;
-            // Look for two consecutive small subdiagonal elements.
-            let mut m = nn - 2;
-            let (mut p, mut q, mut r);
-            loop {
-                let z = h!(m, m);
-                r = x - z;
-                let s = y - z;
-                p = (r * s - w) / h!(m + 1, m) + h!(m, m + 1);
-                q = h!(m + 1, m + 1) - z - r - s;
-                r = h!(m + 2, m + 1);
-                let s = p.abs() + q.abs() + r.abs();
-                p /= s;
-                q /= s;
-                r /= s;
-                if m == l {
-                    break;
-                }
-                let u = h!(m, m - 1).abs() * (q.abs() + r.abs());
-                let v = p.abs() * (h!(m - 1, m - 1).abs() + z.abs() + h!(m + 1, m + 1).abs());
-                if u + v == v {
-                    break;
-                }
-                m -= 1;
-            }
-            for i in (m + 2)..=nn {
-                h!(i, i - 2) = T::zero();
-                if i != m + 2 {
-                    h!(i, i - 3) = T::zero();
-                }
-            }
-            // Double QR step on rows l..nn and columns m..nn.
-            for k in m..nn {
-                if k != m {
-                    p = h!(k, k - 1);
-                    q = h!(k + 1, k - 1);
-                    r = T::zero();
-                    if k != nn - 1 {
-                        r = h!(k + 2, k - 1);
-                    }
-                    x = p.abs() + q.abs() + r.abs();
-                    if x != T::zero() {
-                        p /= x;
-                        q /= x;
-                        r /= x;
-                    }
-                }
-                let s = sign((p * p + q * q + r * r).sqrt(), p);
-                if s != T::zero() {
-                    if k == m {
-                        if l != m {
-                            h!(k, k - 1) = -h!(k, k - 1);
-                        }
+            // The shifts: the eigenvalues of the trailing 2 × 2 block, or ad-hoc
+            // ones every tenth iteration to break a cycle.
+            let (h11, h12, h21, h22) = if its % 20 == 10 {
+                let s = h[(l + 1, l)].abs() + h[(l + 2, l + 1)].abs();
+                let h11 = three_quarters * s + h[(l, l)];
+                (h11, exceptional * s, s, h11)
+            } else if its % 20 == 0 {
+                let s = h[(i_last, i_last - 1)].abs() + h[(i_last - 1, i_last - 2)].abs();
+                let h11 = three_quarters * s + h[(i_last, i_last)];
+                (h11, exceptional * s, s, h11)
+            } else {
+                (
+                    h[(i_last - 1, i_last - 1)],
+                    h[(i_last - 1, i_last)],
+                    h[(i_last, i_last - 1)],
+                    h[(i_last, i_last)],
+                )
+            };
+            let s = h11.abs() + h12.abs() + h21.abs() + h22.abs();
+            let (mut rt1r, mut rt1i, mut rt2r, mut rt2i) = (zero, zero, zero, zero);
+            if s != zero {
+                let (h11, h12, h21, h22) = (h11 / s, h12 / s, h21 / s, h22 / s);
+                let tr = (h11 + h22) * constant::<T>(0.5);
+                let det = (h11 - tr) * (h22 - tr) - h12 * h21;
+                let rtdisc = det.abs().sqrt();
+                if det >= zero {
+                    // a complex conjugate pair
+                    rt1r = tr * s;
+                    rt2r = rt1r;
+                    rt1i = rtdisc * s;
+                    rt2i = -rt1i;
+                } else {
+                    // two real shifts: use the one nearer h22 twice
+                    let (r1, r2) = (tr + rtdisc, tr - rtdisc);
+                    let r = if (r1 - h22).abs() <= (r2 - h22).abs() {
+                        r1
                     } else {
-                        h!(k, k - 1) = -s * x;
-                    }
-                    p += s;
-                    x = p / s;
-                    y = q / s;
-                    let z = r / s;
-                    q /= p;
-                    r /= p;
-                    for j in k..=nn {
-                        let mut p = h!(k, j) + q * h!(k + 1, j);
-                        if k != nn - 1 {
-                            p += r * h!(k + 2, j);
-                            h!(k + 2, j) -= p * z;
-                        }
-                        h!(k + 1, j) -= p * y;
-                        h!(k, j) -= p * x;
-                    }
-                    let mmin = if nn < k + 3 { nn } else { k + 3 };
-                    for i in l..=mmin {
-                        let mut p = x * h!(i, k) + y * h!(i, k + 1);
-                        if k != nn - 1 {
-                            p += z * h!(i, k + 2);
-                            h!(i, k + 2) -= p * r;
-                        }
-                        h!(i, k + 1) -= p * q;
-                        h!(i, k) -= p;
-                    }
+                        r2
+                    } * s;
+                    rt1r = r;
+                    rt2r = r;
                 }
             }
-            if l + 1 >= nn {
-                break;
+            // First column of (H − σ₁)(H − σ₂), scaled.
+            let m = l;
+            let h21s = h[(m + 1, m)];
+            let s = (h[(m, m)] - rt2r).abs() + rt2i.abs() + h21s.abs();
+            let h21s = h21s / s;
+            let mut x = h21s * h[(m, m + 1)] + (h[(m, m)] - rt1r) * ((h[(m, m)] - rt2r) / s)
+                - rt1i * (rt2i / s);
+            let mut y = h21s * (h[(m, m)] + h[(m + 1, m + 1)] - rt1r - rt2r);
+            let mut z = h21s * h[(m + 2, m + 1)];
+            // Chase the bulge down the window.
+            for k in m..=(i_last - 2) {
+                let (v, beta) = householder([x, y, z]);
+                if beta != zero {
+                    let q = if k > m { k - 1 } else { m };
+                    reflect_rows(&mut h, k, &v, beta, q..N);
+                    let r = (k + 3).min(i_last);
+                    reflect_cols(&mut h, k, &v, beta, 0..(r + 1));
+                    reflect_cols(&mut u, k, &v, beta, 0..N);
+                    if k > m {
+                        h[(k + 1, k - 1)] = zero;
+                        h[(k + 2, k - 1)] = zero;
+                    }
+                }
+                x = h[(k + 1, k)];
+                y = h[(k + 2, k)];
+                if k + 3 <= i_last {
+                    z = h[(k + 3, k)];
+                }
+            }
+            let k = i_last - 1;
+            let (v, beta) = householder([x, y]);
+            if beta != zero {
+                reflect_rows(&mut h, k, &v, beta, (k - 1)..N);
+                reflect_cols(&mut h, k, &v, beta, 0..(i_last + 1));
+                reflect_cols(&mut u, k, &v, beta, 0..N);
+                h[(k + 1, k - 1)] = zero;
+            }
+            if !h.iter().all(|v| v.is_finite()) {
+                return None;
             }
         }
     }
-    Some((wr, wi))
+    Some((h, u))
+}
+
+/// [`householder`] for a vector held in the first `len` entries of an N-array.
+fn householder_n<T: Scalar, const N: usize>(x: &[T; N], len: usize) -> ([T; N], T) {
+    let scale = x[..len].iter().fold(T::zero(), |m, v| m.max(v.abs()));
+    let mut v = [T::zero(); N];
+    if scale == T::zero() {
+        return (v, T::zero());
+    }
+    for i in 0..len {
+        v[i] = x[i] / scale;
+    }
+    let norm = v[..len].iter().fold(T::zero(), |s, v| s + *v * *v).sqrt();
+    v[0] += sign(norm, v[0]);
+    let vv = v[..len].iter().fold(T::zero(), |s, v| s + *v * *v);
+    (v, constant::<T>(2.0) / vv)
+}
+
+/// The eigenvalues (real parts, imaginary parts) of a quasi-triangular `t` from
+/// [`real_schur`], in the order of its diagonal.
+pub(crate) fn schur_eigenvalues<T: Scalar, const N: usize>(
+    t: &SMatrix<T, N, N>,
+) -> (SVector<T, N>, SVector<T, N>) {
+    let mut re = SVector::<T, N>::zeros();
+    let mut im = SVector::<T, N>::zeros();
+    let mut k = 0;
+    while k < N {
+        if k + 1 < N && t[(k + 1, k)] != T::zero() {
+            let w = t[(k, k + 1)].abs().sqrt() * t[(k + 1, k)].abs().sqrt();
+            re[k] = t[(k, k)];
+            re[k + 1] = t[(k + 1, k + 1)];
+            im[k] = w;
+            im[k + 1] = -w;
+            k += 2;
+        } else {
+            re[k] = t[(k, k)];
+            k += 1;
+        }
+    }
+    (re, im)
 }
 
 /// The eigenvalues of a general square matrix as (real parts, imaginary parts),
 /// in no particular order; `None` if the QR iteration does not converge or an
 /// entry is not finite.
+///
+/// Balancing first (an exact diagonal similarity), then the real Schur form of
+/// [`real_schur`]: every step after balancing is orthogonal, so the computed
+/// eigenvalues are the exact ones of a matrix within a few ε of the balanced one.
 pub(crate) fn eigenvalues<T: Scalar, const N: usize>(
     a: &SMatrix<T, N, N>,
 ) -> Option<(SVector<T, N>, SVector<T, N>)> {
     if !a.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let mut h = *a;
-    balance(&mut h);
-    hessenberg(&mut h);
-    hessenberg_eigenvalues(h).filter(|(re, im)| re.iter().chain(im.iter()).all(|v| v.is_finite()))
+    let mut b = *a;
+    balance(&mut b);
+    let (t, _) = real_schur(&b, T::default_epsilon())?;
+    let (re, im) = schur_eigenvalues(&t);
+    re.iter()
+        .chain(im.iter())
+        .all(|v| v.is_finite())
+        .then_some((re, im))
+}
+
+/// The spectral abscissa of `a` (largest real part of the computed eigenvalues)
+/// and a radius that bounds how far the true eigenvalues can be from the computed
+/// ones; `None` if the QR iteration does not converge or an entry is not finite.
+///
+/// The computed Schur form T of the balanced matrix B is exact for a nearby
+/// B + E, and ‖E‖ is measured (‖U·T·Uᵀ − B‖_F + ‖B‖_F·(‖UᵀU − I‖_F + N·ε)). By
+/// Henrici's theorem (Golub & Van Loan, Thm 7.2.3) every eigenvalue of B, hence
+/// of `a`, is within max(θ, θ^(1/N)) of a computed one, θ = ‖E‖·Σₖ₌₀^{N−1} νᵏ,
+/// where ν = (‖T‖_F² − Σ|λᵢ|²)^(1/2) ≥ ‖N‖₂ is T's departure from normality.
+/// For a normal matrix the radius is at rounding level; for a strongly
+/// non-normal one it can exceed the abscissa, and then the sign of the
+/// abscissa is not determined by the matrix as stored.
+pub(crate) fn abscissa_with_radius<T: Scalar, const N: usize>(
+    a: &SMatrix<T, N, N>,
+) -> Option<(T, T)> {
+    if N == 0 {
+        return Some((-T::one(), T::zero()));
+    }
+    if !a.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let mut b = *a;
+    balance(&mut b);
+    let eps = T::default_epsilon();
+    let (t, u) = real_schur(&b, eps)?;
+    let (re, im) = schur_eigenvalues(&t);
+    let abscissa = re.max();
+    let orthogonality = (u.transpose() * u - SMatrix::<T, N, N>::identity()).norm();
+    let norm_b = b.norm();
+    let e = (u * t * u.transpose() - b).norm()
+        + norm_b * (orthogonality + eps * constant::<T>(N as f64));
+    let spectrum = re
+        .iter()
+        .zip(im.iter())
+        .fold(T::zero(), |s, (r, i)| s + *r * *r + *i * *i);
+    let nu = (t.norm_squared() - spectrum).max(T::zero()).sqrt();
+    let (mut theta, mut power) = (T::zero(), T::one());
+    for _ in 0..N {
+        theta += power;
+        power *= nu;
+    }
+    theta *= e;
+    let radius = theta.max(theta.powf(T::one() / constant::<T>(N as f64)));
+    (abscissa.is_finite() && radius.is_finite()).then_some((abscissa, radius))
 }
 
 /// The eigenvalues of the symmetric part of `m`, ascending, by the cyclic
@@ -325,57 +561,6 @@ pub(crate) fn symmetric_eigenvalues<T: Scalar, const N: usize>(
     m: &SMatrix<T, N, N>,
 ) -> SVector<T, N> {
     crate::monitor::symmetric_eigen(&m.symmetric_part()).0
-}
-
-/// `a⁻¹` and `ln |det a|` by Gauss–Jordan elimination with partial pivoting, or
-/// `None` if a pivot is zero or the result is not finite.
-pub(crate) fn inverse_and_log_det<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-) -> Option<(SMatrix<T, N, N>, T)> {
-    let mut m = *a;
-    let mut inv = SMatrix::<T, N, N>::identity();
-    let mut log_det = T::zero();
-    for col in 0..N {
-        let mut pivot = col;
-        for row in (col + 1)..N {
-            if m[(row, col)].abs() > m[(pivot, col)].abs() {
-                pivot = row;
-            }
-        }
-        let d = m[(pivot, col)];
-        if d == T::zero() || !d.is_finite() {
-            return None;
-        }
-        if pivot != col {
-            m.swap_rows(pivot, col);
-            inv.swap_rows(pivot, col);
-        }
-        log_det += d.abs().ln();
-        let scale = T::one() / d;
-        for j in 0..N {
-            m[(col, j)] *= scale;
-            inv[(col, j)] *= scale;
-        }
-        for row in 0..N {
-            if row == col {
-                continue;
-            }
-            let f = m[(row, col)];
-            if f == T::zero() {
-                continue;
-            }
-            for j in 0..N {
-                let (mv, iv) = (m[(col, j)], inv[(col, j)]);
-                m[(row, j)] -= f * mv;
-                inv[(row, j)] -= f * iv;
-            }
-        }
-    }
-    if inv.iter().all(|v| v.is_finite()) && log_det.is_finite() {
-        Some((inv, log_det))
-    } else {
-        None
-    }
 }
 
 #[cfg(all(test, feature = "std"))]
@@ -461,14 +646,67 @@ mod tests {
         assert!((e.min() - d).abs() < 1e-15, "{e}");
     }
 
+    /// U orthogonal, U·T·Uᵀ = A to rounding, T quasi-triangular with standardised
+    /// 2 × 2 blocks (equal diagonal, off-diagonal entries of opposite signs).
+    fn check_schur<const N: usize>(a: &SMatrix<f64, N, N>) {
+        let (t, u) = real_schur(a, f64::EPSILON).expect("QR iteration converges");
+        let scale = a.norm().max(f64::MIN_POSITIVE);
+        assert!((u.transpose() * u - SMatrix::<f64, N, N>::identity()).norm() < 1e-14 * N as f64);
+        assert!((u * t * u.transpose() - a).norm() <= 1e-14 * N as f64 * scale);
+        let mut k = 0;
+        while k < N {
+            for i in (k + 2)..N {
+                assert_eq!(t[(i, k)], 0.0, "T[{i}][{k}] below the blocks");
+            }
+            if k + 1 < N && t[(k + 1, k)] != 0.0 {
+                assert_eq!(t[(k, k)], t[(k + 1, k + 1)]);
+                assert!(t[(k, k + 1)] * t[(k + 1, k)] < 0.0);
+                if k + 2 < N {
+                    assert_eq!(t[(k + 2, k + 1)], 0.0, "two 2 × 2 blocks overlap");
+                }
+                k += 2;
+            } else {
+                k += 1;
+            }
+        }
+    }
+
     #[test]
-    fn inverse_and_determinant() {
-        let a = Matrix3::new(0.0, 2.0, 1.0, 1.0, 0.0, 0.0, 3.0, 1.0, 4.0);
-        let (inv, log_det) = inverse_and_log_det(&a).unwrap();
-        assert_relative_eq!(inv * a, Matrix3::identity(), epsilon = 1e-14);
-        // det = −2·(4 − 0) + 1·(1 − 0) = −7
-        assert_relative_eq!(log_det, 7.0_f64.ln(), epsilon = 1e-14);
-        assert!(inverse_and_log_det(&Matrix2::new(1.0, 2.0, 2.0, 4.0)).is_none());
+    fn schur_form_of_known_matrices() {
+        check_schur(&Matrix2::new(-1.0, 2.0, -2.0, -1.0));
+        check_schur(&Matrix3::new(
+            0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -6.0, -11.0, -6.0,
+        ));
+        check_schur(&Matrix3::<f64>::zeros());
+        check_schur(&Matrix4::new(
+            0.0, 1.0, 0.0, 0.0, -1.2, -0.01, -0.05, -0.18, 0.0, 0.0, 0.0, 1.0, -0.05, 0.22, -0.8,
+            -0.02,
+        ));
+        // a 2 × 2 block with real eigenvalues is split: [[1, 4], [1, 1]] has 3 and −1
+        let (t, _) = real_schur(&Matrix2::new(1.0, 4.0, 1.0, 1.0), f64::EPSILON).unwrap();
+        assert_eq!(t[(1, 0)], 0.0);
+        let mut d = [t[(0, 0)], t[(1, 1)]];
+        d.sort_by(f64::total_cmp);
+        assert_relative_eq!(d[0], -1.0, epsilon = 1e-15);
+        assert_relative_eq!(d[1], 3.0, epsilon = 1e-15);
+        assert!(real_schur(&Matrix2::new(f64::NAN, 0.0, 0.0, 1.0), f64::EPSILON).is_none());
+    }
+
+    #[test]
+    fn eigenvalue_radius_is_small_for_normal_and_large_for_non_normal_matrices() {
+        // normal (a rotation-scaling): the radius is at rounding level (θ^(1/2), θ ≈ ε)
+        let (abscissa, radius) =
+            abscissa_with_radius(&Matrix2::<f64>::new(-1.0, 2.0, -2.0, -1.0)).unwrap();
+        assert_relative_eq!(abscissa, -1.0, epsilon = 1e-14);
+        assert!(radius < 1e-7, "{radius:e}");
+        // a Jordan-like block with coupling 1e12, rotated by 30°: its double
+        // eigenvalue −1 moves by √(ε·1e12·1e12) ≈ 1e4 under rounding, and the radius
+        // says so
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let r = Matrix2::new(c, -s, s, c);
+        let a = r * Matrix2::new(-1.0, 1e12, 0.0, -1.0) * r.transpose();
+        let (_, radius) = abscissa_with_radius(&a).unwrap();
+        assert!(radius > 1.0, "{radius:e}");
     }
 
     fn matrix6() -> impl Strategy<Value = Matrix6<f64>> {
@@ -479,6 +717,7 @@ mod tests {
         #![proptest_config(ProptestConfig::with_cases(64))]
         #[test]
         fn random_eigenvalues_agree_with_nalgebra(a in matrix6()) {
+            check_schur(&a);
             check_against_nalgebra(&a);
             let a3 = a.fixed_view::<3, 3>(0, 0).into_owned();
             check_against_nalgebra(&a3);

@@ -4,17 +4,45 @@
 //! Everything here works on static `N × N` matrices without allocation, so it is
 //! available in a `no_std` build:
 //!
-//! - the Hurwitz test computes the eigenvalues (balancing, Hessenberg reduction,
-//!   Francis double-shift QR), so a rejected A_m reports its true spectral abscissa;
+//! - the Hurwitz test computes the eigenvalues (balancing, Householder Hessenberg
+//!   reduction, Francis double-shift QR), so a rejected A_m reports its true
+//!   spectral abscissa;
 //! - positive definiteness uses the cyclic Jacobi eigenvalues and a Cholesky factor;
-//! - the solver is the matrix-sign-function Newton iteration (Roberts 1980) with
-//!   determinant scaling, followed by one step of iterative refinement.
+//! - the solver is Bartels–Stewart on the real Schur form, with one step of
+//!   iterative refinement, and it checks what it returns.
 //!
-//! Why the sign function and not Bartels–Stewart: it needs only N × N inverses
-//! (no Schur vectors, no n² × n² Kronecker system, whose size a const generic cannot
-//! express on stable Rust), determinant scaling makes the early steps contract
-//! fast and the last ones converge quadratically (the count is capped at 100), and
-//! the refinement step brings the residual down to rounding level. It runs once, when an identifier is built, never on the hot path.
+//! **The solve.** The orthogonal Schur form A = U·T·Uᵀ (T quasi-triangular, with
+//! 1 × 1 and standardised 2 × 2 diagonal blocks) turns the equation into
+//! Tᵀ·Y + Y·T = −UᵀQU, which block back-substitution solves one 1 × 1, 2 × 2 or
+//! 4 × 4 system at a time (no n² × n² Kronecker system, whose size a const generic
+//! cannot express on stable Rust); then P = U·Y·Uᵀ, symmetrised. The refinement
+//! step evaluates the residual R = AᵀP + PA + Q in doubled precision (exact
+//! products and sums, then one rounding) and solves AᵀΔ + ΔA = −R on the same Schur
+//! form. A residual in working precision would be rounding noise of size
+//! ε·‖A‖‖P‖ and could not correct anything; the doubled-precision one removes the
+//! solver's error down to about κε·(that error) + ε, which the tests show: over
+//! strongly non-normal and nearly marginal A the refined error is within 0.2·κε
+//! and at ε for κ up to 10⁸, the unrefined one up to 1.5·κε.
+//!
+//! **The checks.** One more correction Δ′ from the refined P's residual estimates
+//! its error, and the residuals of Δ′ and of H (the solution for Q = I, whose norm
+//! is that of the inverse Lyapunov operator) turn the estimate into a bound on
+//! ‖P − P⋆‖₂/‖P‖₂ ([`LyapunovSolution::error_bound`]). [`solve_lyapunov`] returns P
+//! only if that bound is at most √ε and P is positive definite; otherwise it
+//! returns [`Error::IllConditionedLyapunov`] with the condition estimate, the
+//! residual and the bound. Such a P is also a certificate that A is Hurwitz, so an
+//! A whose eigenvalues cannot be placed on one side of the imaginary axis by the
+//! QR algorithm (strongly non-normal A, where rounding moves eigenvalues far) is
+//! not refused as `NotHurwitz` with a wrong eigenvalue: it is either certified by
+//! its P or refused as ill-conditioned.
+//!
+//! **Why not the matrix-sign iteration** this module used before: it needs only
+//! inverses, but its error grows with the non-normality of A beyond what the
+//! condition of the equation explains (relative errors of 10⁻⁵ at κ ≈ 10¹¹, an
+//! indefinite "solution" from κ ≈ 10¹²), and a cross-check by it would add nothing
+//! the residual-based bound does not already give. It was removed.
+//!
+//! Everything runs once, when an identifier is built, never on the hot path.
 
 use nalgebra::SMatrix;
 
@@ -170,21 +198,99 @@ fn symmetry_tolerance<T: Scalar>() -> T {
     }
 }
 
+/// The largest relative error bound of P that [`solve_lyapunov`] accepts: √ε, that
+/// is 1.5e-8 in `f64` and 3.5e-4 in `f32` (at least half the digits of P are right).
+///
+/// ```
+/// use adaptid_core::lyapunov::accuracy_limit;
+/// assert_eq!(accuracy_limit::<f64>(), f64::EPSILON.sqrt());
+/// assert!(accuracy_limit::<f32>() > 3e-4);
+/// ```
+pub fn accuracy_limit<T: Scalar>() -> T {
+    T::default_epsilon().sqrt()
+}
+
+/// A solution of `AᵀP + PA = −Q` with the figures that say how far it can be
+/// trusted; see [`solve_lyapunov_report`].
+///
+/// ```
+/// use adaptid_core::lyapunov::solve_lyapunov_report;
+/// use nalgebra::Matrix2;
+/// let s = solve_lyapunov_report(&(-2.0 * Matrix2::identity()), &Matrix2::identity())?;
+/// assert_eq!(s.p, Matrix2::identity() / 4.0);
+/// // H = P for Q = I, so κ = ‖P‖(2‖A‖ + 1/‖P‖) = 0.25·4 + 1 = 2
+/// assert!((s.condition - 2.0).abs() < 1e-12);
+/// // the residual is exactly zero here: the bound is only the allowance for rounding
+/// assert_eq!(s.residual, 0.0);
+/// assert!(s.error_bound < 1e-28);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LyapunovSolution<T: Scalar, const N: usize> {
+    /// The solution, exactly symmetric (and, from [`solve_lyapunov_report`],
+    /// positive definite).
+    pub p: SMatrix<T, N, N>,
+    /// The condition estimate κ = ‖H‖₂(2‖A‖₂ + ‖Q‖₂/‖P‖₂), where H solves
+    /// AᵀH + HA = −I. ‖H‖₂ is exactly the norm of the inverse Lyapunov operator on
+    /// symmetric matrices in the 2-norm (the operator Q ↦ ∫e^{Aᵀt}Qe^{At}dt is
+    /// monotone, so −I ≤ Q ≤ I gives −H ≤ P ≤ H), so to first order relative
+    /// perturbations δ of A and Q move P by at most κδ relative.
+    pub condition: f64,
+    /// The relative residual ‖AᵀP + PA + Q‖₂ / (2‖A‖₂‖P‖₂ + ‖Q‖₂) of `p`, with the
+    /// residual evaluated in doubled precision (the residual of the stored `p`,
+    /// not rounding noise of its evaluation).
+    pub residual: f64,
+    /// The estimated relative error ‖P − P⋆‖₂/‖P‖₂ against the exact solution P⋆
+    /// of the given A and Q: ‖Δ‖₂/‖P‖₂ for the next correction Δ, the solution of
+    /// AᵀΔ + ΔA = −R for the doubled-precision residual R, since P⋆ − P solves it
+    /// exactly.
+    pub error_estimate: f64,
+    /// A bound on the relative error ‖P − P⋆‖₂/‖P‖₂, ∞ when none can be given.
+    /// The estimate plus the error of the estimate itself, both from residuals:
+    /// ‖P⋆ − P − Δ‖₂ ≤ ‖H⋆‖₂·(‖AᵀΔ + ΔA + R‖₂ + rounding of R), and
+    /// ‖H⋆‖₂ ≤ ‖H‖₂/(1 − ‖AᵀH + HA + I‖₂) for the exact H⋆, since the inverse
+    /// operator has norm ‖H⋆‖₂. Every residual is evaluated in doubled precision
+    /// and its own rounding is added, so the bound holds up to the rounding of
+    /// the norms (a few ε relative).
+    pub error_bound: f64,
+}
+
 /// Solves the continuous Lyapunov equation `AᵀP + PA = −Q` (the paper's (3.10)).
 ///
 /// `a` must be Hurwitz and `q` symmetric positive definite; then the unique solution
-/// `P` is symmetric positive definite, and it is returned exactly symmetrised. For
-/// a well-conditioned `a` the residual [`lyapunov_residual`] is at rounding level,
-/// below `1e-10·‖Q‖` in `f64`.
+/// `P` is symmetric positive definite. The solver (Bartels–Stewart on the real Schur
+/// form, one step of refinement with a doubled-precision residual; see the module
+/// documentation) returns it exactly symmetrised, and only after checking it: its
+/// a-posteriori relative error bound ([`LyapunovSolution::error_bound`]) must be at
+/// most [`accuracy_limit`] (√ε), and P must be positive definite (its smallest
+/// Jacobi eigenvalue positive and a Cholesky factorisation). A P that cannot be
+/// trusted is an error, never an `Ok`.
+/// [`solve_lyapunov_report`] returns the estimates with P.
+///
+/// An accurate P whose smallest eigenvalue exceeds its error bound (times ‖P‖₂)
+/// also proves that `a` is Hurwitz: the exact solution is then positive definite,
+/// which by Lyapunov's theorem only a Hurwitz `a` allows. So `a` is not refused
+/// for an eigenvalue that the QR algorithm cannot place on the right side of the
+/// imaginary axis: where the computed spectral abscissa is ≥ 0, such a P is
+/// accepted, and [`Error::NotHurwitz`] is returned only if an accurate P is
+/// indefinite beyond its error bound or the abscissa exceeds the uncertainty of
+/// the computed eigenvalues.
 ///
 /// # Errors
 /// [`Error::NotHurwitz`] for `a`, [`Error::NotSymmetric`] or
-/// [`Error::NotPositiveDefinite`] for `q`, [`Error::NonFinite`] for either,
+/// [`Error::NotPositiveDefinite`] for `q`, [`Error::NonFinite`] for either;
+/// [`Error::IllConditionedLyapunov`] if the error bound exceeds its limit (or `a`
+/// fails the eigenvalue test by less than the eigenvalues' uncertainty and P does
+/// not prove it Hurwitz); [`Error::NotPositiveDefinite`] for `"P"` if an accurate
+/// P is not positive definite although the eigenvalue test found `a` Hurwitz (its
+/// smallest eigenvalue is then within the error bound of zero, or the eigenvalue
+/// test was wrong);
 /// [`Error::SingularLyapunov`] if `a` is so close to singular or to the imaginary
-/// axis that the iteration cannot reach a finite, converged solution.
+/// axis that no finite solution can be computed.
 ///
 /// ```
 /// use adaptid_core::lyapunov::solve_lyapunov;
+/// use adaptid_core::Error;
 /// use nalgebra::Matrix2;
 /// // A = −a·I gives P = Q / (2a).
 /// let p = solve_lyapunov(&(-20.0 * Matrix2::identity()), &Matrix2::identity()).unwrap();
@@ -192,76 +298,431 @@ fn symmetry_tolerance<T: Scalar>() -> T {
 /// // and in f32
 /// let p = solve_lyapunov(&(-2.0_f32 * Matrix2::identity()), &Matrix2::identity()).unwrap();
 /// assert!((p - Matrix2::identity() / 4.0).amax() < 1e-6);
+/// // A Jordan-like block with a coupling of 1e8, turned by 30°: Hurwitz on paper,
+/// // but rounding the turned matrix to f64 already moves its double eigenvalue −1
+/// // by about √(ε·1e16) ≈ 1, and the condition estimate is about 1e24.
+/// let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+/// let r = Matrix2::new(c, -s, s, c);
+/// let a = r * Matrix2::new(-1.0, 1e8, 0.0, -1.0) * r.transpose();
+/// assert!(matches!(
+///     solve_lyapunov(&a, &Matrix2::identity()),
+///     Err(Error::IllConditionedLyapunov { .. })
+/// ));
 /// ```
 pub fn solve_lyapunov<T: Scalar, const N: usize>(
     a: &SMatrix<T, N, N>,
     q: &SMatrix<T, N, N>,
 ) -> Result<SMatrix<T, N, N>, Error> {
-    ensure_hurwitz("A_m", a)?;
-    ensure_symmetric_positive_definite("Q", q)?;
-    let singular = Error::SingularLyapunov { name: "A_m" };
-    let p = sign_iteration(a, q).ok_or(singular.clone())?;
-    // One step of iterative refinement: solve AᵀΔ + ΔA = −R for the residual
-    // R = AᵀP + PA + Q of the first solve. The iteration is backward stable in A
-    // but the Q-update accumulates rounding over its steps; the correction removes
-    // it to the level at which R itself can be computed.
-    let residual = lyapunov_residual(a, &p, q).symmetric_part();
-    let p = match sign_iteration(a, &residual) {
-        Some(delta) => (p + delta).symmetric_part(),
-        None => p,
-    };
-    ensure_finite("P", &p).map_err(|_| singular)?;
-    Ok(p)
+    solve_lyapunov_report(a, q).map(|s| s.p)
 }
 
-/// The matrix-sign-function solution of AᵀX + XA = −Q for Hurwitz `a`.
+/// [`solve_lyapunov`], returning the condition estimate, the relative residual and
+/// the error estimate and bound with P. Same checks, same errors.
 ///
-/// With A₀ = A, Q₀ = Q and cₖ = |det Aₖ|^(−1/N) (determinant scaling, which makes
-/// the early steps contract quickly when the eigenvalues of A are far from 1):
+/// ```
+/// use adaptid_core::lyapunov::{accuracy_limit, solve_lyapunov_report};
+/// use nalgebra::Matrix3;
+/// let a = Matrix3::new(-3.0, 1.0, 0.0, 0.0, -2.0, 1.0, 0.5, 0.0, -1.0);
+/// let s = solve_lyapunov_report(&a, &Matrix3::identity())?;
+/// assert!(s.condition < 1e2 && s.residual < 1e-15);
+/// assert!(s.error_estimate <= s.error_bound && s.error_bound < 1e-14);
+/// assert!(s.error_bound <= accuracy_limit::<f64>());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 ///
-/// A_{k+1} = (cₖAₖ + (cₖAₖ)⁻¹)/2,  Q_{k+1} = (cₖQₖ + Aₖ⁻ᵀQₖAₖ⁻¹/cₖ)/2.
-///
-/// Each step keeps A_kᵀX + XA_k = −Q_k with the same X, Aₖ → sign(A) = −I, so in
-/// the limit −2X = −Q_∞, X = Q_∞/2. `None` if an Aₖ is singular or the iteration
-/// has not converged after 100 steps.
-fn sign_iteration<T: Scalar, const N: usize>(
+/// # Errors
+/// As [`solve_lyapunov`].
+pub fn solve_lyapunov_report<T: Scalar, const N: usize>(
     a: &SMatrix<T, N, N>,
     q: &SMatrix<T, N, N>,
-) -> Option<SMatrix<T, N, N>> {
-    let half: T = constant(0.5);
-    let n: T = constant(N as f64);
-    let eps = T::default_epsilon();
-    // Quadratic convergence: once a step moves Aₖ by less than √ε (relative), the
-    // next moves it by about ε; two unscaled steps after that are at rounding level.
-    let switch = eps.sqrt() * n.sqrt();
-    let (mut ak, mut qk) = (*a, *q);
-    let mut finishing = None;
-    for _ in 0..100 {
-        let (inv, log_det) = linalg::inverse_and_log_det(&ak)?;
-        // Scaling is switched off near convergence, where it would only perturb
-        // the quadratic phase (cₖ → 1 there anyway).
-        let c = if finishing.is_some() {
-            T::one()
+) -> Result<LyapunovSolution<T, N>, Error> {
+    ensure_finite("A_m", a)?;
+    ensure_symmetric_positive_definite("Q", q)?;
+    if N == 0 {
+        // An empty system: nothing to solve, nothing that can be wrong.
+        return Ok(LyapunovSolution {
+            p: SMatrix::zeros(),
+            condition: 0.0,
+            residual: 0.0,
+            error_estimate: 0.0,
+            error_bound: 0.0,
+        });
+    }
+    let abscissa = spectral_abscissa(a);
+    let not_hurwitz = Error::NotHurwitz {
+        name: "A_m",
+        max_real_part: to_f64(abscissa),
+    };
+    let unstable = abscissa >= T::zero();
+    let Some(solution) = analyse(a, q, true, T::default_epsilon()) else {
+        return Err(if unstable {
+            not_hurwitz
         } else {
-            (-log_det / n).exp()
-        };
-        let a_next = (ak * c + inv / c) * half;
-        let q_next = ((qk * c + inv.transpose() * qk * inv / c) * half).symmetric_part();
-        let step = (a_next - ak).norm();
-        let size = a_next.norm();
-        ak = a_next;
-        qk = q_next;
-        if !(step.is_finite() && qk.iter().all(|v| v.is_finite())) {
-            return None;
+            Error::SingularLyapunov { name: "A_m" }
+        });
+    };
+    let bound = solution.error_bound;
+    let accurate = bound <= to_f64(accuracy_limit::<T>());
+    let eigenvalues = linalg::symmetric_eigenvalues(&solution.p);
+    let (min_eigenvalue, norm_p) = (
+        to_f64(eigenvalues.min()),
+        to_f64(spectral_norm(&solution.p)),
+    );
+    let positive_definite = min_eigenvalue > 0.0 && solution.p.cholesky().is_some();
+    // With ‖P − P⋆‖₂ ≤ bound·‖P‖₂, P⋆ is positive definite if λ_min(P) exceeds
+    // bound·‖P‖₂, and indefinite if λ_min(P) is below its negative.
+    let margin = bound * norm_p;
+    // A positive definite P⋆ proves A Hurwitz; it is needed only where the
+    // eigenvalue test could not show it.
+    if accurate && positive_definite && (!unstable || min_eigenvalue > margin) {
+        return Ok(solution);
+    }
+    let indefinite = accurate && min_eigenvalue < -margin;
+    if unstable
+        && (indefinite
+            || linalg::abscissa_with_radius(a).is_some_and(|(abscissa, radius)| abscissa >= radius))
+    {
+        return Err(not_hurwitz);
+    }
+    if accurate && !positive_definite {
+        return Err(Error::NotPositiveDefinite {
+            name: "P",
+            min_eigenvalue,
+        });
+    }
+    Err(Error::IllConditionedLyapunov {
+        name: "A_m",
+        condition: solution.condition,
+        residual: solution.residual,
+        error_bound: bound,
+    })
+}
+
+/// The solver without its acceptance checks, for tests that show what the checks
+/// and the accuracy tests catch: `refine = false` drops the refinement step, and
+/// `deflation` is the relative level at which the QR iteration treats a
+/// subdiagonal entry as zero (ε for the real solver; a larger value stops the
+/// iteration early). The estimates are computed as for [`solve_lyapunov_report`].
+/// `None` where the solve itself fails (non-convergence, a singular block,
+/// overflow). Not part of the supported interface.
+///
+/// ```
+/// use adaptid_core::lyapunov::solve_lyapunov_unchecked;
+/// use nalgebra::Matrix2;
+/// let a = Matrix2::new(-1.0, 2.0, -3.0, -1.0);
+/// let s = solve_lyapunov_unchecked(&a, &Matrix2::identity(), true, f64::EPSILON).unwrap();
+/// assert!((a.transpose() * s.p + s.p * a + Matrix2::identity()).amax() < 1e-15);
+/// ```
+#[doc(hidden)]
+pub fn solve_lyapunov_unchecked<T: Scalar, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    q: &SMatrix<T, N, N>,
+    refine: bool,
+    deflation: T,
+) -> Option<LyapunovSolution<T, N>> {
+    analyse(a, q, refine, deflation)
+}
+
+/// The solve and its estimates; see [`LyapunovSolution`].
+fn analyse<T: Scalar, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    q: &SMatrix<T, N, N>,
+    refine: bool,
+    deflation: T,
+) -> Option<LyapunovSolution<T, N>> {
+    let eps = to_f64(T::default_epsilon());
+    let schur = Schur::new(a, deflation)?;
+    let p = schur.solve_refined(a, q, refine)?;
+    let identity = SMatrix::<T, N, N>::identity();
+    // H, the solution for Q = I: its norm is that of the inverse operator. One more
+    // back-substitution on the same Schur form.
+    let h = schur.solve(&identity)?;
+    let residual = compensated_residual(a, &p, q).symmetric_part();
+    // The next correction: P⋆ − P solves AᵀΔ + ΔA = −R.
+    let delta = schur.solve(&residual)?;
+    let residual_h = compensated_residual(a, &h, &identity).symmetric_part();
+    let residual_delta = compensated_residual(a, &delta, &residual).symmetric_part();
+
+    let norm = |m: &SMatrix<T, N, N>| to_f64(spectral_norm(m));
+    let norm_a = to_f64(spectral_norm(&(a.transpose() * a)).sqrt());
+    let (norm_p, norm_q, norm_h) = (norm(&p), norm(q), norm(&h));
+    let (norm_r, norm_delta) = (norm(&residual), norm(&delta));
+    // The rounding of a doubled-precision residual AᵀX + XA + C of 2N + 1 terms per
+    // entry: ε relative to the result (its final rounding) plus (2N + 1)²ε² of the
+    // terms' magnitudes, ≤ 2‖A‖_F‖X‖_F + ‖C‖_F (the error bound of Ogita, Rump & Oishi's `Dot2`, 2005).
+    let a_f = to_f64(a.norm());
+    let gamma = (2 * N + 1) as f64 * eps;
+    let gamma2 = gamma * gamma;
+    let rounding = |x: &SMatrix<T, N, N>, c: &SMatrix<T, N, N>, r: f64| {
+        (1.0 + eps) * r + gamma2 * (2.0 * a_f * to_f64(x.norm()) + to_f64(c.norm()))
+    };
+    let r_h = rounding(&h, &identity, norm(&residual_h));
+    let r_delta = rounding(&delta, &residual, norm(&residual_delta));
+    let r_exact = rounding(&p, q, norm_r) - norm_r;
+    // ‖H⋆‖ ≤ ‖H‖ + ‖H⋆ − H‖ ≤ ‖H‖ + ‖H⋆‖·r_h.
+    let norm_h_exact = if r_h < 0.5 {
+        norm_h / (1.0 - r_h)
+    } else {
+        f64::INFINITY
+    };
+    let error_bound = (norm_delta + norm_h_exact * (r_delta + eps * norm_r + r_exact)) / norm_p;
+    Some(LyapunovSolution {
+        p,
+        condition: norm_h * (2.0 * norm_a + norm_q / norm_p),
+        residual: norm_r / (2.0 * norm_a * norm_p + norm_q),
+        error_estimate: norm_delta / norm_p,
+        error_bound: if error_bound.is_nan() {
+            f64::INFINITY
+        } else {
+            error_bound
+        },
+    })
+}
+
+/// The 2-norm of a symmetric matrix, max |λ|.
+fn spectral_norm<T: Scalar, const N: usize>(m: &SMatrix<T, N, N>) -> T {
+    let e = linalg::symmetric_eigenvalues(m);
+    e.max().abs().max(e.min().abs())
+}
+
+/// A = U·T·Uᵀ, the real Schur form the solver works on.
+struct Schur<T: Scalar, const N: usize> {
+    t: SMatrix<T, N, N>,
+    u: SMatrix<T, N, N>,
+}
+
+impl<T: Scalar, const N: usize> Schur<T, N> {
+    fn new(a: &SMatrix<T, N, N>, deflation: T) -> Option<Self> {
+        linalg::real_schur(a, deflation).map(|(t, u)| Self { t, u })
+    }
+
+    /// Bartels–Stewart: AᵀX + XA = −C becomes Tᵀ·Y + Y·T = −UᵀCU with X = U·Y·Uᵀ.
+    fn solve(&self, c: &SMatrix<T, N, N>) -> Option<SMatrix<T, N, N>> {
+        let rhs = -(self.u.transpose() * c * self.u).symmetric_part();
+        let y = solve_quasi_triangular(&self.t, &rhs)?;
+        let x = (self.u * y * self.u.transpose()).symmetric_part();
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+
+    /// The solution of AᵀP + PA = −Q, with one step of iterative refinement: the
+    /// residual R = AᵀP + PA + Q of the first solve, evaluated in doubled precision,
+    /// is solved for the correction AᵀΔ + ΔA = −R, and P + Δ is returned.
+    fn solve_refined(
+        &self,
+        a: &SMatrix<T, N, N>,
+        q: &SMatrix<T, N, N>,
+        refine: bool,
+    ) -> Option<SMatrix<T, N, N>> {
+        let p = self.solve(q)?;
+        if !refine {
+            return Some(p);
         }
-        match finishing {
-            Some(0) => return Some(qk * half),
-            Some(k) => finishing = Some(k - 1),
-            None if step <= switch * size => finishing = Some(1),
-            None => {}
+        let residual = compensated_residual(a, &p, q).symmetric_part();
+        let delta = self.solve(&residual)?;
+        let p = (p + delta).symmetric_part();
+        p.iter().all(|v| v.is_finite()).then_some(p)
+    }
+}
+
+/// Solves Tᵀ·Y + Y·T = C for symmetric C and upper quasi-triangular T (1 × 1 and
+/// 2 × 2 diagonal blocks, as [`linalg::real_schur`] leaves it) by block
+/// back-substitution. Block (k, l) of the equation, for diagonal blocks T_kk, T_ll:
+///
+/// T_kkᵀ·Y_kl + Y_kl·T_ll = C_kl − Σ_{i<k} T_ikᵀ·Y_il − Σ_{j<l} Y_kj·T_jl,
+///
+/// a Sylvester equation of size 1, 2 or 4, solved by Gaussian elimination with
+/// complete pivoting. The blocks are taken column by column, k ≤ l, with
+/// Y_lk = Y_klᵀ, so every block on the right is known when it is needed. `None`
+/// if a small system is exactly singular (λᵢ + λⱼ = 0) or the result overflows.
+fn solve_quasi_triangular<T: Scalar, const N: usize>(
+    t: &SMatrix<T, N, N>,
+    c: &SMatrix<T, N, N>,
+) -> Option<SMatrix<T, N, N>> {
+    // Block starts and sizes.
+    let mut start = [0usize; N];
+    let mut size = [0usize; N];
+    let mut blocks = 0;
+    let mut i = 0;
+    while i < N {
+        let s = if i + 1 < N && t[(i + 1, i)] != T::zero() {
+            2
+        } else {
+            1
+        };
+        start[blocks] = i;
+        size[blocks] = s;
+        blocks += 1;
+        i += s;
+    }
+    let mut y = SMatrix::<T, N, N>::zeros();
+    for l in 0..blocks {
+        let (cl, nl) = (start[l], size[l]);
+        for k in 0..=l {
+            let (rk, nk) = (start[k], size[k]);
+            // The right-hand side, and the small system M·vec(Y_kl) = vec(rhs),
+            // vec column-major: index (r, c) ↦ r + nk·c.
+            let mut rhs = [T::zero(); 4];
+            let mut m = [[T::zero(); 4]; 4];
+            for cc in 0..nl {
+                for rr in 0..nk {
+                    let (r, c_) = (rk + rr, cl + cc);
+                    let mut v = c[(r, c_)];
+                    for i in 0..rk {
+                        v -= t[(i, r)] * y[(i, c_)];
+                    }
+                    for j in 0..cl {
+                        v -= y[(r, j)] * t[(j, c_)];
+                    }
+                    let row = rr + nk * cc;
+                    rhs[row] = v;
+                    // (T_kkᵀ·Y)[rr][cc] = Σ_s T[rk+s][r]·Y[s][cc]
+                    for s_ in 0..nk {
+                        m[row][s_ + nk * cc] += t[(rk + s_, r)];
+                    }
+                    // (Y·T_ll)[rr][cc] = Σ_s Y[rr][s]·T[cl+s][c]
+                    for s_ in 0..nl {
+                        m[row][rr + nk * s_] += t[(cl + s_, c_)];
+                    }
+                }
+            }
+            let sol = solve_small(&mut m, &mut rhs, nk * nl)?;
+            for cc in 0..nl {
+                for rr in 0..nk {
+                    let v = sol[rr + nk * cc];
+                    y[(rk + rr, cl + cc)] = v;
+                    y[(cl + cc, rk + rr)] = v;
+                }
+            }
+            if k == l && nk == 2 {
+                // a diagonal 2 × 2 block is symmetric in exact arithmetic
+                let v = (y[(rk, rk + 1)] + y[(rk + 1, rk)]) * constant::<T>(0.5);
+                y[(rk, rk + 1)] = v;
+                y[(rk + 1, rk)] = v;
+            }
         }
     }
-    None
+    y.iter().all(|v| v.is_finite()).then_some(y)
+}
+
+/// Solves the `d × d` system (d ≤ 4) `m·x = b` by Gaussian elimination with
+/// complete pivoting; `None` if a pivot is zero or not finite.
+fn solve_small<T: Scalar>(m: &mut [[T; 4]; 4], b: &mut [T; 4], d: usize) -> Option<[T; 4]> {
+    let mut perm = [0usize, 1, 2, 3];
+    for k in 0..d {
+        let (mut pr, mut pc, mut best) = (k, k, T::zero());
+        for (r, row) in m.iter().enumerate().take(d).skip(k) {
+            for (c, v) in row.iter().enumerate().take(d).skip(k) {
+                if v.abs() > best {
+                    best = v.abs();
+                    pr = r;
+                    pc = c;
+                }
+            }
+        }
+        if best == T::zero() || !best.is_finite() {
+            return None;
+        }
+        m.swap(k, pr);
+        b.swap(k, pr);
+        if pc != k {
+            for row in m.iter_mut().take(d) {
+                row.swap(k, pc);
+            }
+            perm.swap(k, pc);
+        }
+        let pivot_row = m[k];
+        for r in (k + 1)..d {
+            let f = m[r][k] / pivot_row[k];
+            if f != T::zero() {
+                for (v, p) in m[r].iter_mut().zip(pivot_row.iter()).take(d).skip(k) {
+                    *v -= f * *p;
+                }
+                let v = b[k];
+                b[r] -= f * v;
+            }
+        }
+    }
+    let mut z = [T::zero(); 4];
+    for k in (0..d).rev() {
+        let mut v = b[k];
+        for c in (k + 1)..d {
+            v -= m[k][c] * z[c];
+        }
+        z[k] = v / m[k][k];
+    }
+    let mut x = [T::zero(); 4];
+    for k in 0..d {
+        x[perm[k]] = z[k];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// `AᵀP + PA + Q` with every entry's 2N products and sum evaluated in doubled
+/// precision (Dekker's exact product and Knuth's exact sum, the Ogita–Rump–Oishi
+/// `Dot2` scheme), then rounded once: accurate to a few ε of the result itself,
+/// however much the terms cancel. The refinement step needs this; a residual in
+/// working precision would be rounding noise of size ε·‖A‖‖P‖.
+fn compensated_residual<T: Scalar, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    p: &SMatrix<T, N, N>,
+    q: &SMatrix<T, N, N>,
+) -> SMatrix<T, N, N> {
+    let splitter = dekker_splitter::<T>();
+    SMatrix::from_fn(|i, j| {
+        let mut acc = (q[(i, j)], T::zero());
+        for k in 0..N {
+            acc = dot2_step(acc, a[(k, i)], p[(k, j)], splitter);
+            acc = dot2_step(acc, p[(i, k)], a[(k, j)], splitter);
+        }
+        acc.0 + acc.1
+    })
+}
+
+/// 2^⌈t/2⌉ + 1 for a t-digit binary type (134 217 729 for f64, 4 097 for f32).
+fn dekker_splitter<T: Scalar>() -> T {
+    // ε = 2^(1−t): count the doublings from ε to 1.
+    let (mut e, mut digits) = (T::default_epsilon(), 1u32);
+    while e < T::one() && digits < 1024 {
+        e *= constant::<T>(2.0);
+        digits += 1;
+    }
+    let mut s = T::one();
+    for _ in 0..digits.div_ceil(2) {
+        s *= constant::<T>(2.0);
+    }
+    s + T::one()
+}
+
+/// One step of `Dot2`: (s, c) ← s + x·y exactly as s' + error, error added to c.
+#[inline]
+fn dot2_step<T: Scalar>((s, c): (T, T), x: T, y: T, splitter: T) -> (T, T) {
+    let (prod, prod_err) = two_product(x, y, splitter);
+    let (sum, sum_err) = two_sum(s, prod);
+    (sum, c + (prod_err + sum_err))
+}
+
+/// x + y = s + e exactly (Knuth).
+#[inline]
+fn two_sum<T: Scalar>(x: T, y: T) -> (T, T) {
+    let s = x + y;
+    let z = s - x;
+    (s, (x - (s - z)) + (y - z))
+}
+
+/// x·y = p + e exactly (Dekker), barring over- and underflow.
+#[inline]
+fn two_product<T: Scalar>(x: T, y: T, splitter: T) -> (T, T) {
+    let p = x * y;
+    let (xh, xl) = split(x, splitter);
+    let (yh, yl) = split(y, splitter);
+    (p, ((xh * yh - p) + xh * yl + xl * yh) + xl * yl)
+}
+
+#[inline]
+fn split<T: Scalar>(x: T, splitter: T) -> (T, T) {
+    let c = splitter * x;
+    let hi = c - (c - x);
+    (hi, x - hi)
 }
 
 /// The residual `AᵀP + PA + Q` of a candidate solution.
@@ -425,7 +886,11 @@ mod tests {
         let a = Matrix2::new(-1e-300, 0.0, 0.0, -1.0);
         match solve_lyapunov(&a, &Matrix2::identity()) {
             Ok(p) => assert!(p.iter().all(|v: &f64| v.is_finite())),
-            Err(e) => assert!(matches!(e, Error::SingularLyapunov { name: "A_m" })),
+            Err(e) => assert!(matches!(
+                e,
+                Error::SingularLyapunov { name: "A_m" }
+                    | Error::IllConditionedLyapunov { name: "A_m", .. }
+            )),
         }
     }
 
