@@ -825,10 +825,11 @@ mod tests {
     #[test]
     fn lightly_damped_oscillator_matches_closed_form() {
         // The gyroscope's modes are lightly damped: eigenvalues −c/2 ± i√k close to
-        // the imaginary axis, so P ~ 1/c is large and the sign iteration needs many
-        // steps. The closed form of `closed_form_two_by_two` holds for any k, c > 0;
-        // P is κ ≈ 1/c ill-conditioned, so agreement to 1e-9 relative (κ·ε·10³) is
-        // what a backward-stable solver guarantees.
+        // the imaginary axis, so P ~ 1/c is large. The closed form of
+        // `closed_form_two_by_two` holds for any k, c > 0; the equation is κ ≈ 4/c
+        // ill-conditioned, and the refined solution is accurate to about
+        // ε + (κε)² ≤ 1e-18 relative: 1e-12 leaves wide room for the closed
+        // form's own rounding.
         for c in [1e-2, 1e-4, 1e-6] {
             let k = 1.0;
             let a = Matrix2::new(0.0, 1.0, -k, -c);
@@ -836,7 +837,7 @@ mod tests {
             let p12 = 1.0 / (2.0 * k);
             let p22 = (1.0 + 1.0 / k) / (2.0 * c);
             let p11 = c * p12 + k * p22;
-            assert_relative_eq!(p, Matrix2::new(p11, p12, p12, p22), max_relative = 1e-9);
+            assert_relative_eq!(p, Matrix2::new(p11, p12, p12, p22), max_relative = 1e-12);
         }
     }
 
@@ -878,11 +879,11 @@ mod tests {
 
     #[test]
     fn singular_lyapunov_operator_is_an_error() {
-        // A Hurwitz A never makes the operator singular, so the only route to
-        // `SingularLyapunov` is an A the eigenvalue test accepts but the iteration
-        // cannot invert: eigenvalue −1e-300 passes ensure_hurwitz, and P would be
-        // 5e299·…, beyond f64 once the correction squares it. Either outcome is
-        // typed: a finite SPD P or an error, never a panic or a NaN.
+        // A Hurwitz A never makes the operator singular, so the only routes to
+        // `SingularLyapunov` are an exact zero on the Schur form's diagonal or an
+        // overflow: eigenvalue −1e-300 passes the eigenvalue test, and P would be
+        // 5e299·…, at the edge of f64. Every outcome is typed: a finite SPD P or
+        // an error, never a panic or a NaN.
         let a = Matrix2::new(-1e-300, 0.0, 0.0, -1.0);
         match solve_lyapunov(&a, &Matrix2::identity()) {
             Ok(p) => assert!(p.iter().all(|v: &f64| v.is_finite())),
