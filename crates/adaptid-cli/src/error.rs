@@ -179,6 +179,15 @@ mod tests {
         assert!(CliError::model(path, q, true)
             .to_string()
             .starts_with("scenario.toml: `identifier.p`: Q is not"));
+        let ill = Error::IllConditionedLyapunov {
+            name: "A_m",
+            condition: 1e20,
+            residual: 1e-17,
+            error_bound: 1e3,
+        };
+        assert!(CliError::model(path, ill, false)
+            .to_string()
+            .starts_with("scenario.toml: `identifier.a_m`: the Lyapunov equation"));
         // A quantity with no key of its own keeps the bare file name.
         let state = Error::Diverged {
             name: "identifier state",

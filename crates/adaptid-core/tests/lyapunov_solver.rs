@@ -539,3 +539,20 @@ fn accuracy_check_rejects_a_qr_iteration_stopped_early() {
         "only {caught_refined} caught with refinement"
     );
 }
+
+#[test]
+fn the_identifier_propagates_an_ill_conditioned_lyapunov_equation() {
+    use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
+    // A Jordan-like block with coupling 1e8, turned by 30°: see solve_lyapunov's doc.
+    let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    let r = nalgebra::Matrix2::new(c, -s, s, c);
+    let a_m = r * nalgebra::Matrix2::new(-1.0, 1e8, 0.0, -1.0) * r.transpose();
+    let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0)).unwrap();
+    let law = Lyapunov::new(AdaptationGain::scalar(1.0).unwrap());
+    let err = SeriesParallel::builder(a_m, par, law).build().unwrap_err();
+    assert!(
+        matches!(err, Error::IllConditionedLyapunov { name: "A_m", .. }),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("too ill-conditioned"), "{err}");
+}
