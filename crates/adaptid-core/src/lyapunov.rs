@@ -91,7 +91,7 @@ pub fn ensure_positive<T: Scalar>(name: &'static str, value: T) -> Result<(), Er
 /// abscissa), computed from all N eigenvalues by the QR algorithm.
 ///
 /// For a non-finite matrix the result is NaN. Should the QR iteration fail to
-/// converge (it needs more than 60 iterations for one eigenvalue, which does not
+/// converge (it needs more than 30·max(10, N) iterations for one eigenvalue, which does not
 /// happen for matrices met in practice), the result is the largest eigenvalue of
 /// the symmetric part (A + Aᵀ)/2, an upper bound on the spectral abscissa: a
 /// Hurwitz test on it can only err on the safe side.
