@@ -18,6 +18,7 @@ use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use crate::filtered::{Filtered, LeastSquares, NormalisedGradient};
 use crate::law::{CertificatePoint, Signals};
 use crate::lyapunov::{ensure_finite, ensure_positive};
+use crate::scalar::constant;
 use crate::{
     AdaptiveLaw, Error, Lyapunov, LyapunovCertificate, NormalisedLyapunov, Parameterisation,
     Scalar, SeriesParallel,
@@ -766,7 +767,21 @@ impl<T: Scalar, const P: usize> Modification<T, P> for BallProjection<T, P> {
         let w = *theta_hat - self.centre;
         let norm = w.norm();
         if norm > self.radius {
-            *theta_hat = self.centre + w * (self.radius / norm);
+            // c + w·(r/|w|) can land a few ulps outside (the rounding of c
+            // itself when |c| ≫ r): pull it in by a doubling fraction of r
+            // until it is inside by the same test as `contains`.
+            let factor = self.radius / norm;
+            let mut pull = constant::<T>(f64::EPSILON);
+            let mut clamped = self.centre + w * factor;
+            while (clamped - self.centre).norm() > self.radius {
+                if pull >= T::one() {
+                    clamped = self.centre;
+                    break;
+                }
+                clamped = self.centre + w * (factor * (T::one() - pull));
+                pull += pull;
+            }
+            *theta_hat = clamped;
             true
         } else {
             false

@@ -1084,3 +1084,41 @@ fn check_5_rejects_online_runs_without_the_correction() {
         cases.len()
     );
 }
+
+/// The ball's clamp lands inside by its own `contains`, not a few ulps out:
+/// c + w·(r/|w|) rounds outside for about a quarter of random points, and
+/// then a second correction would report a change again. A found case, and
+/// 10 000 seeded random points outside the ball.
+#[test]
+fn the_ball_clamp_lands_inside_by_its_own_test() {
+    let ball = BallProjection::new(nalgebra::Vector2::new(6.2, 0.3), 1.0).unwrap();
+    let mut theta = nalgebra::Vector2::new(8.3, 3.0999999999999996);
+    assert!(Modification::<f64, 2>::clamp(&ball, &mut theta));
+    assert!(ball.contains(&theta), "{theta:?}");
+    assert!(
+        !Modification::<f64, 2>::clamp(&ball, &mut theta),
+        "a second clamp changes nothing"
+    );
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for _ in 0..10_000 {
+        let centre = nalgebra::Vector2::new(20.0 * next() - 10.0, 20.0 * next() - 10.0);
+        let radius = 0.01 + 5.0 * next();
+        let ball = BallProjection::new(centre, radius).unwrap();
+        let mut theta = centre
+            + nalgebra::Vector2::new(next() - 0.5, next() - 0.5).normalize()
+                * radius
+                * (1.0 + 3.0 * next() + 1e-9);
+        Modification::<f64, 2>::clamp(&ball, &mut theta);
+        assert!(ball.contains(&theta));
+        // and it is still on the boundary, to the rounding of c + w·(r/|w|)
+        // (a few ulps of the larger of |c| and r)
+        let slack = 16.0 * f64::EPSILON * (centre.amax() + radius);
+        assert!(((theta - centre).norm() - radius).abs() <= slack);
+    }
+}
