@@ -574,7 +574,7 @@ fn the_guard_holds_on_non_normal_and_normalised_cases() {
     let id = SeriesParallel::builder(a_m, par(), law).build().unwrap();
     let (x, u) = (Vector2::new(3.0, -2.0), Vector1::new(10.0));
     let h = id.stable_step(&Rk4, &x, &u).unwrap();
-    let mut run = |step: f64| {
+    let run = |step: f64| {
         let mut id = id.clone();
         let mut unguarded = Unguarded(Rk4);
         for _ in 0..2000 {
