@@ -338,17 +338,19 @@ impl PaperStudy {
     /// use adaptid_core::{Error, Termination};
     /// use adaptid_mems::PaperStudy;
     /// assert!(matches!(PaperStudy { dt: 0.0, ..PaperStudy::default() }.run(), Err(Error::NotPositive { .. })));
-    /// // Too large a gain for the step diverges: reported, not an error.
+    /// // Too large a gain for the step is stopped by the step guard before it
+    /// // diverges: reported, not an error.
     /// let r = PaperStudy { p_gain: 1e8, t_end: 1.0, ..PaperStudy::default() }.run()?;
-    /// assert!(matches!(r.termination, Termination::Diverged { .. }));
+    /// assert!(matches!(r.termination, Termination::StepUnstable { .. }));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a non-positive or non-finite `p_gain`, entry of
     /// `p_diagonal`, `t_end`, `dt`, `record_interval` or noise fraction;
-    /// [`Error::NonFinite`] for a non-finite disturbance or rate profile. A run
-    /// that diverges (too large a step for the gain) is not an error: see
+    /// [`Error::NonFinite`] for a non-finite disturbance or rate profile;
+    /// [`Error::StepUnstable`] for a `dt` beyond the stability limit at t = 0. A
+    /// run that exceeds the limit later, or diverges, is not an error: see
     /// [`StudyResult::termination`].
     pub fn run(&self) -> Result<StudyResult, Error> {
         self.run_loop(false, &mut |_| {})
