@@ -309,6 +309,26 @@ pub struct DataSpec {
     pub gap: GapPolicy,
     /// Samples clipped at a rail (a saturated sensor or actuator); no detection if absent.
     pub saturation: Option<SaturationSpec>,
+    /// An innovation check of ε = x − x̂ at threshold k (robust standard
+    /// deviations); the gross check at k = 1000 is always on.
+    pub outliers: Option<OutlierSpec>,
+}
+
+/// The innovation check of each sample: `outliers = { k = 6.0, policy = "skip" }`.
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutlierSpec {
+    /// A sample is an outlier when some |εᵢ − median| > k·1.4826·MAD over the
+    /// last 64 samples (finite, > 0).
+    pub k: f64,
+    /// What to do with an outlier: skip (default), stop, or hold (the
+    /// component out replaced by its last good value).
+    #[serde(default = "skip")]
+    pub policy: Policy,
+}
+
+fn skip() -> Policy {
+    Policy::Skip
 }
 
 /// Detection of samples clipped at a rail: `saturation = { limit = 2.5, policy = "skip" }`.

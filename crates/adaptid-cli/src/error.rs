@@ -164,7 +164,8 @@ fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str>
         | E::IllConditionedLyapunov { name, .. }
         | E::NotPositive { name, .. }
         | E::NonFinite { name, .. }
-        | E::DimensionMismatch { name, .. } => *name,
+        | E::DimensionMismatch { name, .. }
+        | E::StepUnstable { name, .. } => *name,
         _ => return None,
     };
     Some(match name {
@@ -176,6 +177,7 @@ fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str>
         "α" => "law.alpha",
         "θ̂(0)" => "identifier.theta0",
         "x̂(0)" => "identifier.x_hat0",
+        "dt" => "simulation.dt",
         _ => return None,
     })
 }

@@ -6,8 +6,11 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::Serialize;
 
+use adaptid_core::outlier::GROSS_THRESHOLD;
+
 use crate::config::{self, GapPolicy, IdentifyConfig, Policy, Update};
 use crate::error::CliError;
+use crate::identifiability::{self, Gram, Identifiability};
 use crate::model::{check_sizes, IdentifierModel, ParModel, WeightModel};
 use crate::output;
 use crate::sized::{self, Online, Row};
@@ -79,6 +82,9 @@ pub struct Policies {
     pub max_gap: Option<f64>,
     /// Detection of clipped samples, if set.
     pub saturation: Option<config::SaturationSpec>,
+    /// The innovation check of ε = x − x̂: the always-on gross check
+    /// (k = 1000, skip), or the one set with `outliers`.
+    pub outliers: config::OutlierSpec,
 }
 
 /// The keys of `summary.json` for `identify`.
@@ -118,6 +124,9 @@ pub struct IdentifySummary {
     pub gaps: Incidents,
     /// Rows with a value at the saturation limit (skipped, held, or the one that stopped the run).
     pub saturated: Incidents,
+    /// Samples whose ε = x − x̂ failed the innovation check (skipped, held, or
+    /// the one that stopped the run).
+    pub outliers: Incidents,
     /// Whether every row was processed and the identifier was advanced at
     /// least once (false with fewer than two usable samples).
     pub completed: bool,
@@ -137,6 +146,8 @@ pub struct IdentifySummary {
     pub b_hat_final: Vec<Vec<f64>>,
     /// max |εᵢ| at the last sample.
     pub max_abs_eps_final: Option<f64>,
+    /// The regressor Gram matrix over the samples used and the drift of θ̂ at the end.
+    pub identifiability: Option<Identifiability>,
 }
 
 /// Records in the summary that the run stopped at `line` because of `err`,
@@ -493,6 +504,16 @@ pub fn run(
         }
     }
     let clipping = Clipping::new(config_path, cfg)?;
+    // The gross check is always on; `outliers` makes it finer (k ≤ 1000) or,
+    // with k > 1000, coarser.
+    let outliers = cfg.data.outliers.clone().unwrap_or(config::OutlierSpec {
+        k: GROSS_THRESHOLD,
+        policy: Policy::Skip,
+    });
+    let mut check = sized::dispatch!(n, m, innovation(outliers.k))
+        .expect("sizes checked above")
+        .map_err(|e| CliError::setting(config_path, "data.outliers.k", e.to_string()))?;
+
     let every = cfg.run.record_every.unwrap_or(1);
     if every == 0 {
         return Err(CliError::setting(
@@ -515,6 +536,7 @@ pub fn run(
     let mut id: Box<dyn Online> = sized::dispatch!(n, m, online(&model))
         .expect("sizes checked above")
         .map_err(|source| CliError::model(config_path, source, p_given))?;
+    let mut gram = Gram::new(model.par.p());
 
     let file = std::fs::File::open(data).map_err(|source| CliError::Io {
         path: data.to_path_buf(),
@@ -564,6 +586,7 @@ pub fn run(
             gap: cfg.data.gap,
             max_gap: cfg.data.max_gap,
             saturation: cfg.data.saturation.clone(),
+            outliers: outliers.clone(),
         },
         rows_read: 0,
         samples_used: 0,
@@ -571,6 +594,7 @@ pub fn run(
         held: Incidents::default(),
         gaps: Incidents::default(),
         saturated: Incidents::default(),
+        outliers: Incidents::default(),
         completed: false,
         stopped: None,
         t_first: None,
@@ -580,6 +604,7 @@ pub fn run(
         a_hat_final: Vec::new(),
         b_hat_final: Vec::new(),
         max_abs_eps_final: None,
+        identifiability: None,
     };
     let mut rows = Vec::new();
     let mut last: Option<Sample> = None;
@@ -911,14 +936,69 @@ pub fn run(
             pieces = pieces.max(needed as usize);
         }
         let step = dt / pieces as f64;
+        id.save();
         // All or nothing: a failure part way across a held gap keeps the state before it.
-        let advanced = id.advance_in(
+        let mut advanced = id.advance_in(
             (&prev.x, &prev.u),
             (&sample.x, &sample.u),
             step,
             update,
             pieces,
         );
+        // The innovation check of the sample: ε = x − x̂ at its time, before
+        // the step that took x̂ there is kept.
+        let mut sample = sample;
+        if advanced.is_ok() {
+            let eps: Vec<f64> = sample
+                .x
+                .iter()
+                .zip(id.x_hat())
+                .map(|(x, xh)| x - xh)
+                .collect();
+            if let Some(out) = check.push(&eps) {
+                let column = cols.states[out.index] + 1;
+                let message = format!(
+                    "column `{}`: outlier, ε = x − x̂ = {:.4e} is {:.3e} robust standard deviations ({:.3e}) from the median of the last 64 samples (k = {})",
+                    cfg.data.states[out.index], out.value, out.ratio, out.scale, outliers.k
+                );
+                summary.outliers.push(Incident {
+                    line,
+                    column,
+                    message: message.clone(),
+                });
+                let err = CliError::Data {
+                    path: data.to_path_buf(),
+                    line,
+                    column,
+                    message,
+                };
+                id.restore()
+                    .map_err(|source| CliError::model(config_path, source, p_given))?;
+                match outliers.policy {
+                    Policy::Stop => {
+                        error = Some(stop_at(&mut summary, Some(line), err));
+                        last = Some(prev);
+                        break;
+                    }
+                    Policy::Skip => {
+                        eprintln!("warning: {err} (skipped)");
+                        last = Some(prev);
+                        continue;
+                    }
+                    Policy::Hold => {
+                        eprintln!("warning: {err} (holding the last value)");
+                        sample.x[out.index] = prev.x[out.index];
+                        advanced = id.advance_in(
+                            (&prev.x, &prev.u),
+                            (&sample.x, &sample.u),
+                            step,
+                            update,
+                            pieces,
+                        );
+                    }
+                }
+            }
+        }
         if let Err(source) = advanced {
             let err = CliError::Model {
                 context: format!("{}:{}", data.display(), line),
@@ -929,6 +1009,7 @@ pub fn run(
             break;
         }
         intervals += 1;
+        gram.add(&id.regressor(&sample.x, &sample.u), dt);
         summary.samples_used += 1;
         summary.t_last = Some(sample.t);
         if recorded(summary.samples_used) {
@@ -956,6 +1037,10 @@ pub fn run(
         }
     }
     summary.theta_hat_final = id.theta();
+    if intervals > 0 {
+        let history: Vec<(f64, &[f64])> = rows.iter().map(|r| (r.t, r.theta.as_slice())).collect();
+        summary.identifiability = Some(gram.report(&summary.names, &history));
+    }
     let (a, b) = id.matrices();
     summary.a_hat_final = rows_of(&a);
     summary.b_hat_final = rows_of(&b);
@@ -976,8 +1061,14 @@ fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_estimat
         s.law, s.integrator, s.update
     );
     println!(
-        "  {} rows read, {} samples used, {} skipped, {} held, {} gaps, {} saturated",
-        s.rows_read, s.samples_used, s.skipped.count, s.held.count, s.gaps.count, s.saturated.count
+        "  {} rows read, {} samples used, {} skipped, {} held, {} gaps, {} saturated, {} outliers",
+        s.rows_read,
+        s.samples_used,
+        s.skipped.count,
+        s.held.count,
+        s.gaps.count,
+        s.saturated.count,
+        s.outliers.count
     );
     if let (Some(a), Some(b)) = (s.t_first, s.t_last) {
         println!("  t from {a} to {b}");
@@ -996,6 +1087,9 @@ fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_estimat
     }
     if let Some(e) = s.max_abs_eps_final {
         println!("  max |ε| {e:.3e} at the last sample");
+    }
+    if let Some(r) = &s.identifiability {
+        identifiability::print(r);
     }
     let files: Vec<String> = ["estimates.csv", "summary.json"]
         .iter()

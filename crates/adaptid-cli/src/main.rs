@@ -16,6 +16,7 @@
 
 mod config;
 mod error;
+mod identifiability;
 mod identify;
 mod model;
 mod montecarlo;

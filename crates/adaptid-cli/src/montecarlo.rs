@@ -415,8 +415,19 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<ExitCode, CliError> {
     } else {
         report(&summary, &args.out);
     }
-    // Every run failed: nothing to summarise, as for a diverged `simulate`.
-    Ok(if ok.is_empty() {
+    // A failed run (diverged, a step beyond the stability limit, the
+    // divergence bound on θ̂) makes the batch's statistics those of the runs
+    // that survived: not a result to trust silently.
+    if summary.failed > 0 {
+        eprintln!(
+            "error: {} of {} runs failed (their errors are in {}); the statistics are of the other {}",
+            summary.failed,
+            summary.runs,
+            args.out.join("runs.csv").display(),
+            ok.len()
+        );
+    }
+    Ok(if summary.failed > 0 {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
@@ -484,6 +495,12 @@ fn report(s: &MonteCarloSummary, out: &Path) {
                 show(d.q95)
             );
         }
+    }
+    if s.failed > 0 {
+        println!(
+            "  WARNING: {} of {} runs failed; the statistics above are of the others only",
+            s.failed, s.runs
+        );
     }
     println!("  wrote {} in {}", s.files.join(", "), out.display());
 }

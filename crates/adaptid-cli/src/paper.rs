@@ -3,7 +3,6 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use adaptid_core::Termination;
 use adaptid_mems::{PaperStudy, Scales, StudyResult};
 use clap::Args;
 
@@ -86,7 +85,11 @@ pub fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
         })
     };
     bar.finish_and_clear();
-    let result = result.map_err(|e| e.to_string())?;
+    let result = result.map_err(|e| match e {
+        // Refused at t = 0: name the option that chose the step.
+        adaptid_core::Error::StepUnstable { .. } => format!("`--dt`: {e}"),
+        _ => e.to_string(),
+    })?;
     // Written before anything else can fail, so a diverged run keeps its data.
     write_outputs(&args.out, &result)?;
     // The paper's Figures 3–5 next to the data, in the paper's units (ω₀ = 1000 rad/s).
@@ -106,9 +109,15 @@ pub fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
             figures.figure5.display()
         );
     }
-    Ok(match result.termination {
-        Termination::Completed => ExitCode::SUCCESS,
-        _ => ExitCode::from(1),
+    Ok(if result.termination.is_failure() {
+        eprintln!(
+            "error: the run stopped early ({:?}); the data up to there is in {}",
+            result.termination,
+            args.out.display()
+        );
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
     })
 }
 
@@ -189,8 +198,9 @@ fn print_summary(result: &StudyResult, out: &Path) {
         "  P = {}·I, A_m = -20·I, RK4 dt = {}, T = {} ({} steps, {} right-hand-side evaluations)",
         s.p_gain, s.dt, s.t_end, result.statistics.steps, result.statistics.rhs_evaluations
     );
-    if let Termination::Diverged { time } = result.termination {
-        println!("  WARNING: the run diverged at t = {time}; try a smaller --dt for this --p-gain");
+    if let Some(stop) = crate::simulate::describe(&result.termination) {
+        let message = stop.message.replace("`simulation.dt`", "`--dt`");
+        println!("  STOPPED early, this is not a result: {message}");
     }
     let err = s.omega_hat_final - s.omega_true;
     println!(

@@ -4,12 +4,15 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use adaptid_core::sim::Bounded;
+use adaptid_core::Termination;
 use clap::Args;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
 use crate::config::{self, NoiseLevel, Scenario, Update};
 use crate::error::CliError;
+use crate::identifiability::{self, Gram, Identifiability};
 use crate::identify::rows_of;
 use crate::model::{
     check_count, check_sizes, ExcitationModel, IdentifierModel, LinearModel, Origin, ParModel,
@@ -45,6 +48,48 @@ pub struct NoiseReport {
     pub std: Vec<f64>,
     /// The seed.
     pub seed: u64,
+}
+
+/// Where and why a simulation stopped before its final time.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimStop {
+    /// The time.
+    pub time: Option<f64>,
+    /// What happened, with the setting to change.
+    pub message: String,
+}
+
+/// The stop of a joint run that ended on a fault, `None` for a run that
+/// reached t_end (or converged).
+pub fn describe(termination: &Termination) -> Option<SimStop> {
+    if !termination.is_failure() {
+        return None;
+    }
+    let message = match *termination {
+        Termination::Diverged { time } => {
+            format!("the state became non-finite at t = {time}; try a smaller dt or gain")
+        }
+        Termination::StepUnstable { time, step, limit } => format!(
+            "at t = {time:.4e} the step `simulation.dt` = {step:.4e} is beyond the stability limit {limit:.4e} of the identifier's error dynamics; use dt ≤ {limit:.4e}, a smaller gain, or a smaller excitation"
+        ),
+        Termination::BoundExceeded {
+            time,
+            quantity: Bounded::Estimate,
+            value,
+        } => format!(
+            "the estimate diverged at t = {time:.4e}: max |θ̂ᵢ| = {value:.4e} is beyond the divergence bound; try a smaller dt or gain"
+        ),
+        Termination::BoundExceeded {
+            time,
+            quantity,
+            value,
+        } => format!("at t = {time:.4e} the bound on {quantity:?} was exceeded (value {value:.4e})"),
+        other => format!("the run stopped early: {other:?}"),
+    };
+    Some(SimStop {
+        time: termination.time(),
+        message,
+    })
 }
 
 /// The keys of `summary.json` for `simulate`.
@@ -83,6 +128,11 @@ pub struct SimulateSummary {
     pub completed: bool,
     /// The time at which the state became non-finite, if it did.
     pub diverged_at: Option<f64>,
+    /// Why the run stopped before t_end, if it did: a non-finite state, the
+    /// step guard (a step beyond the stability limit at a record), the
+    /// divergence bound on θ̂, or an online update the core refused. The run
+    /// then exits 1, and what was computed before is written.
+    pub stopped: Option<SimStop>,
     /// Parameter names, in θ's order.
     pub names: Vec<String>,
     /// The true θ, when the plant lies in the parameterisation's span.
@@ -107,6 +157,8 @@ pub struct SimulateSummary {
     pub omega_hat_final: Option<f64>,
     /// The data file written with `--write-data`.
     pub data: Option<String>,
+    /// The regressor Gram matrix over the run and the drift of θ̂ at its end.
+    pub identifiability: Identifiability,
 }
 
 fn omega(a: &nalgebra::DMatrix<f64>) -> f64 {
@@ -246,92 +298,122 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
             }
         }
     }
-    let (rows, steps, diverged_at, matrices, eps_final, theta_final) = if noise.is_some() {
-        let s = samples.as_ref().expect("sampled");
-        let mut id: Box<dyn Online> = sized::dispatch!(n, m, online(&model))
-            .expect("sizes checked")
-            .map_err(model_error)?;
-        let every = ((record_every / sim.dt).round() as usize).max(1);
-        let eps = |k: usize, id: &dyn Online| {
-            s.x[k]
-                .iter()
-                .zip(id.x_hat())
-                .map(|(x, xh)| x - xh)
-                .collect::<Vec<f64>>()
-        };
-        let mut rows = vec![Row {
-            t: s.t[0],
-            theta: id.theta(),
-            eps: eps(0, id.as_ref()),
-        }];
-        let mut diverged = s.diverged;
-        let mut last = 0;
-        for k in 1..s.t.len() {
-            let dt = s.t[k] - s.t[k - 1];
-            if id
-                .advance(
+    let (rows, steps, diverged_at, stopped, matrices, eps_final, theta_final, gram) =
+        if noise.is_some() {
+            let s = samples.as_ref().expect("sampled");
+            let mut id: Box<dyn Online> = sized::dispatch!(n, m, online(&model))
+                .expect("sizes checked")
+                .map_err(model_error)?;
+            let every = ((record_every / sim.dt).round() as usize).max(1);
+            let eps = |k: usize, id: &dyn Online| {
+                s.x[k]
+                    .iter()
+                    .zip(id.x_hat())
+                    .map(|(x, xh)| x - xh)
+                    .collect::<Vec<f64>>()
+            };
+            let mut rows = vec![Row {
+                t: s.t[0],
+                theta: id.theta(),
+                eps: eps(0, id.as_ref()),
+            }];
+            let mut diverged = s.diverged;
+            let mut stop = diverged.map(|time| SimStop {
+                time: Some(time),
+                message: format!("the plant's state became non-finite at t = {time}"),
+            });
+            let mut last = 0;
+            let mut gram = Gram::new(model.par.p());
+            for k in 1..s.t.len() {
+                let dt = s.t[k] - s.t[k - 1];
+                if let Err(e) = id.advance(
                     (&s.x[k - 1], &s.u[k - 1]),
                     (&s.x[k], &s.u[k]),
                     dt,
                     Update::Interpolated,
-                )
-                .is_err()
-            {
-                diverged = Some(s.t[k - 1]);
-                break;
+                ) {
+                    if matches!(e, adaptid_core::Error::Diverged { .. }) {
+                        diverged = Some(s.t[k - 1]);
+                    }
+                    stop = Some(SimStop {
+                        time: Some(s.t[k - 1]),
+                        message: match e {
+                            adaptid_core::Error::StepUnstable { .. } => {
+                                format!("`simulation.dt`: {e}")
+                            }
+                            _ => e.to_string(),
+                        },
+                    });
+                    break;
+                }
+                last = k;
+                gram.add(&id.regressor(&s.x[k], &s.u[k]), dt);
+                if k % every == 0 {
+                    rows.push(Row {
+                        t: s.t[k],
+                        theta: id.theta(),
+                        eps: eps(k, id.as_ref()),
+                    });
+                    progress(s.t[k]);
+                }
             }
-            last = k;
-            if k % every == 0 {
+            if rows.last().map(|r| r.t) != Some(s.t[last]) {
                 rows.push(Row {
-                    t: s.t[k],
+                    t: s.t[last],
                     theta: id.theta(),
-                    eps: eps(k, id.as_ref()),
+                    eps: eps(last, id.as_ref()),
                 });
-                progress(s.t[k]);
             }
-        }
-        if rows.last().map(|r| r.t) != Some(s.t[last]) {
-            rows.push(Row {
-                t: s.t[last],
-                theta: id.theta(),
-                eps: eps(last, id.as_ref()),
-            });
-        }
-        let eps_final = eps(last, id.as_ref());
-        (rows, last, diverged, id.matrices(), eps_final, id.theta())
-    } else {
-        let settings = JointSettings {
-            model: &model,
-            plant: (&plant.a, &plant.b),
-            x0: &x0,
-            excitation: &excitation,
-            dt: sim.dt,
-            t_end: sim.t_end,
-            record_every,
-            progress: &progress,
+            let eps_final = eps(last, id.as_ref());
+            (
+                rows,
+                last,
+                diverged,
+                stop,
+                id.matrices(),
+                eps_final,
+                id.theta(),
+                gram,
+            )
+        } else {
+            let settings = JointSettings {
+                model: &model,
+                plant: (&plant.a, &plant.b),
+                x0: &x0,
+                excitation: &excitation,
+                dt: sim.dt,
+                t_end: sim.t_end,
+                record_every,
+                progress: &progress,
+            };
+            let run = sized::dispatch!(n, m, joint(&settings))
+                .expect("sizes checked")
+                .map_err(model_error)?;
+            let diverged = match run.termination {
+                adaptid_core::Termination::Diverged { time } => Some(time),
+                _ => None,
+            };
+            let duration = run.rows.last().map_or(0.0, |r| r.t);
+            let gram = Gram::from_matrix(run.gram.clone(), duration);
+            (
+                run.rows,
+                run.statistics.steps,
+                diverged,
+                describe(&run.termination),
+                run.matrices,
+                run.eps_final,
+                run.theta_final,
+                gram,
+            )
         };
-        let run = sized::dispatch!(n, m, joint(&settings))
-            .expect("sizes checked")
-            .map_err(model_error)?;
-        let diverged = match run.termination {
-            adaptid_core::Termination::Diverged { time } => Some(time),
-            _ => None,
-        };
-        (
-            run.rows,
-            run.statistics.steps,
-            diverged,
-            run.matrices,
-            run.eps_final,
-            run.theta_final,
-        )
-    };
     bar.finish_and_clear();
 
     let names = model.par.names.clone();
     let states: Vec<String> = (0..n).map(|i| format!("x{i}")).collect();
     let inputs: Vec<String> = (0..m).map(|i| format!("u{i}")).collect();
     let (a_hat, b_hat) = matrices;
+    let history: Vec<(f64, &[f64])> = rows.iter().map(|r| (r.t, r.theta.as_slice())).collect();
+    let identifiability = gram.report(&names, &history);
     let summary = SimulateSummary {
         command: "simulate",
         scenario: path.display().to_string(),
@@ -347,8 +429,9 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         record_every,
         noise,
         steps,
-        completed: diverged_at.is_none(),
+        completed: diverged_at.is_none() && stopped.is_none(),
         diverged_at,
+        stopped,
         max_abs_theta_error: theta_true.as_ref().map(|t| {
             t.iter()
                 .zip(&theta_final)
@@ -365,6 +448,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         omega_hat_final: plant.gyroscope.then(|| omega(&a_hat)),
         names,
         data: args.write_data.as_ref().map(|p| p.display().to_string()),
+        identifiability,
     };
     output::create_dir(&args.out)?;
     output::write_estimates(
@@ -409,8 +493,8 @@ fn print_report(s: &SimulateSummary, out: &Path, figures: &[PathBuf]) {
         "  law {}, {} dt = {}, T = {}, {} steps, {} mode",
         s.law, s.integrator, s.dt, s.t_end, s.steps, s.mode
     );
-    if let Some(t) = s.diverged_at {
-        println!("  WARNING: the run diverged at t = {t}; try a smaller dt or gain");
+    if let Some(stop) = &s.stopped {
+        println!("  STOPPED early, this is not a result: {}", stop.message);
     }
     if let Some(e) = s.max_abs_theta_error {
         println!("  max |θ̂ − θ| {e:.3e} at the end");
@@ -424,6 +508,7 @@ fn print_report(s: &SimulateSummary, out: &Path, figures: &[PathBuf]) {
     if let (Some(w), Some(wh)) = (s.omega_true, s.omega_hat_final) {
         println!("  Ω̂ final {} (true {w})", output::readable(wh, 9));
     }
+    identifiability::print(&s.identifiability);
     let mut files: Vec<String> = ["estimates.csv", "summary.json"]
         .iter()
         .map(|f| out.join(f).display().to_string())

@@ -13,6 +13,8 @@
 //! step rather than type parameters, which would multiply that count.
 
 use adaptid_core::law::Signals;
+use adaptid_core::outlier::{InnovationCheck, Outlier};
+use adaptid_core::IdentifierState;
 use adaptid_core::{
     AdaptationGain, AdaptiveLaw, Affine, Error, Euler, FullAB, FullMatrix, Heun, Integrator,
     LinearPlant, Lyapunov, NoState, NormalisedLyapunov, OdeState, Parameterisation, Record, Rk4,
@@ -263,12 +265,41 @@ pub trait Online {
     fn x_hat(&self) -> Vec<f64>;
     /// Â and B̂.
     fn matrices(&self) -> (DMatrix<f64>, DMatrix<f64>);
+    /// The regressor Φ(x, u), n × p (the p parameters of the model).
+    fn regressor(&self, x: &[f64], u: &[f64]) -> DMatrix<f64>;
+    /// Keeps the identifier's state, for [`restore`](Self::restore).
+    fn save(&mut self);
+    /// Goes back to the state kept by the last [`save`](Self::save).
+    ///
+    /// # Errors
+    /// None in practice: the saved state passed the core's checks once.
+    fn restore(&mut self) -> Result<(), Error>;
+}
+
+/// The core's [`InnovationCheck`] with its size hidden behind slices.
+pub trait Innovation {
+    /// Tests ε (n entries) against the window, then adds it to the window.
+    fn push(&mut self, eps: &[f64]) -> Option<Outlier>;
+}
+
+impl<const N: usize> Innovation for InnovationCheck<f64, N> {
+    fn push(&mut self, eps: &[f64]) -> Option<Outlier> {
+        InnovationCheck::push(self, &svector::<N>(eps))
+    }
+}
+
+/// An innovation check of threshold `k` for N states (see [`dispatch!`]).
+pub fn innovation<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+    k: f64,
+) -> Result<Box<dyn Innovation>, Error> {
+    Ok(Box::new(InnovationCheck::<f64, N>::new(k)?))
 }
 
 struct Sized<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, N, M, P>> {
     identifier: SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>,
     integrator: AnyIntegrator,
     p: usize,
+    saved: Option<IdentifierState<f64, N, P, NoState<f64>>>,
 }
 
 impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, N, M, P>> Online
@@ -339,6 +370,22 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         let (a, b) = self.identifier.matrices();
         (dmatrix(&a), dmatrix(&b))
     }
+    fn regressor(&self, x: &[f64], u: &[f64]) -> DMatrix<f64> {
+        let phi = self
+            .identifier
+            .parameterisation()
+            .regressor(&svector::<N>(x), &svector::<M>(u));
+        DMatrix::from_fn(N, self.p, |i, j| phi[(i, j)])
+    }
+    fn save(&mut self) {
+        self.saved = Some(*self.identifier.state());
+    }
+    fn restore(&mut self) -> Result<(), Error> {
+        match self.saved {
+            Some(state) => self.identifier.set_state(state),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Builds the online identifier for sizes N, M (see [`dispatch!`]).
@@ -352,16 +399,19 @@ pub fn online<const N: usize, const M: usize, const PA: usize, const PAB: usize>
             identifier: identifier(model, FullMatrix::new(smatrix(b))?)?,
             integrator,
             p,
+            saved: None,
         }),
         ParKind::FullAb => Box::new(Sized::<N, M, PAB, _> {
             identifier: identifier(model, FullAB::new())?,
             integrator,
             p,
+            saved: None,
         }),
         ParKind::Affine => Box::new(Sized::<N, M, PAB, _> {
             identifier: identifier(model, pad_affine::<N, M, PAB>(model)?)?,
             integrator,
             p,
+            saved: None,
         }),
     })
 }
@@ -392,6 +442,8 @@ pub struct JointRun {
     pub eps_final: Vec<f64>,
     /// θ̂ at the end.
     pub theta_final: Vec<f64>,
+    /// The regressor Gram matrix Σ ΦᵀΦ·Δt over the records (p × p).
+    pub gram: DMatrix<f64>,
 }
 
 /// The settings of a joint simulation that do not depend on the sizes.
@@ -439,8 +491,18 @@ where
     let exc = s.excitation;
     let u = move |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
     let mut rows = Vec::new();
+    let regressor = id.parameterisation().clone();
+    let mut gram = DMatrix::<f64>::zeros(p, p);
+    let mut last_t: Option<f64> = None;
     let mut observe = |r: &Record<f64, N, M, P>| {
         (s.progress)(r.t);
+        // G = Σ ΦᵀΦ·Δt over the records, Δt the time since the previous one.
+        if let Some(t0) = last_t {
+            let phi = regressor.regressor(&r.x, &r.u);
+            let phi = DMatrix::from_fn(N, p, |i, j| phi[(i, j)]);
+            gram += phi.transpose() * &phi * (r.t - t0);
+        }
+        last_t = Some(r.t);
         rows.push(Row {
             t: r.t,
             theta: r.theta_hat.iter().take(p).copied().collect(),
@@ -463,6 +525,7 @@ where
         matrices: (dmatrix(&a), dmatrix(&b)),
         eps_final: eps.iter().copied().collect(),
         theta_final: out.identifier.estimate().iter().take(p).copied().collect(),
+        gram,
     })
 }
 
