@@ -155,7 +155,7 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
         for i in 0..N {
             let (median, mad) = median_and_mad(&self.window[i]);
             let scale = mad * constant::<T>(MAD_TO_SIGMA);
-            if !(scale > T::zero()) {
+            if scale.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
                 continue;
             }
             let distance = (eps[i] - median).abs();
