@@ -338,10 +338,11 @@ impl PaperStudy {
     /// use adaptid_core::{Error, Termination};
     /// use adaptid_mems::PaperStudy;
     /// assert!(matches!(PaperStudy { dt: 0.0, ..PaperStudy::default() }.run(), Err(Error::NotPositive { .. })));
-    /// // Too large a gain for the step is stopped by the step guard before it
-    /// // diverges: reported, not an error.
+    /// // Too large a gain for the step ends the run on a fault (the step guard's
+    /// // StepUnstable at a record, or a divergence between two records):
+    /// // reported, not an error.
     /// let r = PaperStudy { p_gain: 1e8, t_end: 1.0, ..PaperStudy::default() }.run()?;
-    /// assert!(matches!(r.termination, Termination::StepUnstable { .. }));
+    /// assert!(matches!(r.termination, Termination::StepUnstable { .. } | Termination::Diverged { .. } | Termination::BoundExceeded { .. }));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     ///
