@@ -588,7 +588,7 @@ fn the_guard_holds_on_non_normal_and_normalised_cases() {
     assert!(at_limit.is_finite() && at_limit < 1e3, "{at_limit}");
     let beyond = run(4.0 * h);
     assert!(
-        !(beyond < 1e3),
+        beyond.is_nan() || beyond >= 1e3,
         "4× the limit should not be stable: {beyond}"
     );
     let mut guarded = id.clone();
