@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::CliError;
 
@@ -15,7 +15,7 @@ use crate::error::CliError;
 pub type Rows = Vec<Vec<f64>>;
 
 /// A square matrix given compactly: a number c (c·I), a list (the diagonal) or rows.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, PartialEq, Serialize)]
 #[serde(
     untagged,
     expecting = "a number c (for c·I), a list of numbers (the diagonal) or a list of rows"
@@ -154,7 +154,7 @@ pub struct IdentifierSpec {
 }
 
 /// The adaptive law.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum LawSpec {
     /// θ̂̇ = ΓΦᵀPε (3.6).
@@ -162,6 +162,8 @@ pub enum LawSpec {
         /// Γ: a number, the diagonal or the full matrix; 1 by default.
         #[serde(default = "unit_gain")]
         gamma: SquareSpec,
+        /// A robust modification (theory §4); none by default.
+        modification: Option<ModificationSpec>,
     },
     /// The same law with n_s² = α(xᵀx + uᵀu) and + n_s²ε in the identifier (theory §2).
     NormalisedLyapunov {
@@ -170,6 +172,102 @@ pub enum LawSpec {
         gamma: SquareSpec,
         /// α > 0.
         alpha: f64,
+        /// A robust modification (theory §4); none by default.
+        modification: Option<ModificationSpec>,
+    },
+    /// The normalised gradient on the filtered model (theory §3).
+    NormalisedGradient {
+        /// Γ; 1 by default.
+        #[serde(default = "unit_gain")]
+        gamma: SquareSpec,
+        /// The filter pole λ > 0.
+        lambda: f64,
+        /// The normalisation weight α > 0: m² = 1 + α|Φ_f|².
+        alpha: f64,
+        /// A robust modification (theory §4); none by default.
+        modification: Option<ModificationSpec>,
+    },
+    /// Least squares on the filtered model (theory §3): pure, with bounded
+    /// forgetting, with covariance resetting, or both.
+    LeastSquares {
+        /// Γ(0) = Γ₀ = Γ₀ᵀ > 0.
+        gamma0: SquareSpec,
+        /// The filter pole λ > 0.
+        lambda: f64,
+        /// The normalisation weight α > 0.
+        alpha: f64,
+        /// Bounded forgetting Γ̇ += βΓ while tr Γ < R₀; none by default.
+        forgetting: Option<ForgettingSpec>,
+        /// Covariance resetting Γ ← Γ₀ when λ_min(Γ) < ρ₀; none by default.
+        resetting: Option<f64>,
+        /// A robust modification (theory §4); none by default.
+        modification: Option<ModificationSpec>,
+    },
+}
+
+impl LawSpec {
+    /// The modification, if one is given.
+    pub fn modification(&self) -> Option<&ModificationSpec> {
+        match self {
+            Self::Lyapunov { modification, .. }
+            | Self::NormalisedLyapunov { modification, .. }
+            | Self::NormalisedGradient { modification, .. }
+            | Self::LeastSquares { modification, .. } => modification.as_ref(),
+        }
+    }
+}
+
+/// Bounded forgetting of least squares.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForgettingSpec {
+    /// The forgetting factor β > 0.
+    pub beta: f64,
+    /// The bound R₀ > 0 on tr Γ.
+    pub bound: f64,
+}
+
+/// A robust modification of θ̂̇ = Γg (theory §4), composed with any law.
+#[derive(Debug, Clone, Deserialize, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ModificationSpec {
+    /// θ̂̇ = Γ(g − σθ̂).
+    FixedSigma {
+        /// σ > 0.
+        sigma: f64,
+    },
+    /// σ switched on as |θ̂| passes M₀ (Ioannou and Sun).
+    SwitchingSigma {
+        /// σ₀ > 0.
+        sigma0: f64,
+        /// M₀ > 0, the norm at which leakage starts.
+        m0: f64,
+        /// q₀ ≥ 1, the exponent of the ramp.
+        q0: f64,
+    },
+    /// θ̂̇ = Γ(g − ν|e|θ̂).
+    EModification {
+        /// ν > 0.
+        nu: f64,
+    },
+    /// No adaptation while the error measure is below g₀.
+    DeadZone {
+        /// The width g₀ > 0.
+        width: f64,
+    },
+    /// θ̂ kept in the box lo ≤ θ̂ ≤ hi (one bound per parameter).
+    BoxProjection {
+        /// Lower bounds.
+        lo: Vec<f64>,
+        /// Upper bounds.
+        hi: Vec<f64>,
+    },
+    /// θ̂ kept in the ball |θ̂ − c| ≤ r.
+    BallProjection {
+        /// The centre c; zero by default.
+        centre: Option<Vec<f64>>,
+        /// The radius r > 0.
+        radius: f64,
     },
 }
 
@@ -255,13 +353,53 @@ impl IntegratorKind {
     }
 }
 
+/// The solvers of `simulate`: the fixed-step integrators, and the adaptive
+/// Dormand–Prince 5(4) pair for a noise-free (joint) run.
+#[derive(Debug, Clone, Copy, Deserialize, Default, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    /// Forward Euler.
+    Euler,
+    /// Heun.
+    Heun,
+    /// Classical RK4.
+    #[default]
+    Rk4,
+    /// Dormand–Prince 5(4) with error control (`rtol`, `atol`).
+    Dopri5,
+}
+
+impl SolverKind {
+    /// The name used in files.
+    pub fn name(self) -> &'static str {
+        match self.fixed() {
+            Some(kind) => kind.name(),
+            None => "dopri5",
+        }
+    }
+
+    /// The fixed-step integrator, `None` for an adaptive solver.
+    pub fn fixed(self) -> Option<IntegratorKind> {
+        match self {
+            Self::Euler => Some(IntegratorKind::Euler),
+            Self::Heun => Some(IntegratorKind::Heun),
+            Self::Rk4 => Some(IntegratorKind::Rk4),
+            Self::Dopri5 => None,
+        }
+    }
+}
+
 /// Step, horizon and recording of a scenario.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationSpec {
-    /// The integrator; RK4 by default.
+    /// The solver; RK4 by default.
     #[serde(default)]
-    pub integrator: IntegratorKind,
+    pub integrator: SolverKind,
+    /// The relative tolerance of `dopri5`; 1e-6 by default.
+    pub rtol: Option<f64>,
+    /// The absolute tolerance of `dopri5`; 1e-9 by default.
+    pub atol: Option<f64>,
     /// The fixed step.
     pub dt: f64,
     /// The horizon T.

@@ -183,6 +183,7 @@ fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str>
         "Q" => "identifier.q",
         "P" => "identifier.p",
         "Γ" => "law.gamma",
+        "Γ₀" => "law.gamma0",
         "α" => "law.alpha",
         "θ̂(0)" => "identifier.theta0",
         "x̂(0)" => "identifier.x_hat0",

@@ -6,7 +6,8 @@ use std::path::Path;
 use nalgebra::{DMatrix, DVector};
 
 use crate::config::{
-    IdentifierSpec, IntegratorKind, LawSpec, ParSpec, PlantSpec, Rows, SignalSpec, SquareSpec,
+    IdentifierSpec, IntegratorKind, LawSpec, ModificationSpec, ParSpec, PlantSpec, Rows,
+    SignalSpec, SquareSpec,
 };
 use crate::error::CliError;
 
@@ -261,6 +262,13 @@ fn parse_entry(s: &str) -> Option<(char, usize, usize)> {
 }
 
 impl ParModel {
+    /// Whether the core runs it with zero directions beyond its p parameters
+    /// (`Affine` with p < n² + n·m, see `sized::pad_affine`).
+    pub fn padded(&self) -> bool {
+        let (n, m) = (self.a0.nrows(), self.b0.ncols());
+        matches!(self.kind, ParKind::Affine) && self.p() < n * n + n * m
+    }
+
     /// Resolves a parameterisation for `n` states and `m` inputs. `plant` gives the
     /// defaults of the known matrices in a scenario; `identify` has none.
     pub fn from_spec(
@@ -511,10 +519,10 @@ pub enum GammaModel {
     Full(DMatrix<f64>),
 }
 
-/// The adaptive law and its gain. A new law is one variant here, one in
+/// The base law and its gains. A new law is one variant here, one in
 /// `config::LawSpec` and one in `sized::AnyLaw`.
 #[derive(Debug, Clone)]
-pub enum LawModel {
+pub enum BaseLaw {
     /// θ̂̇ = ΓΦᵀPε.
     Lyapunov {
         /// Γ.
@@ -527,19 +535,87 @@ pub enum LawModel {
         /// α.
         alpha: f64,
     },
+    /// The normalised gradient on the filtered model.
+    NormalisedGradient {
+        /// Γ.
+        gamma: GammaModel,
+        /// The filter pole λ.
+        lambda: f64,
+        /// α.
+        alpha: f64,
+    },
+    /// Least squares on the filtered model.
+    LeastSquares {
+        /// Γ₀ (p × p).
+        gamma0: DMatrix<f64>,
+        /// The filter pole λ.
+        lambda: f64,
+        /// α.
+        alpha: f64,
+        /// β and R₀ of bounded forgetting.
+        forgetting: Option<(f64, f64)>,
+        /// ρ₀ of covariance resetting.
+        resetting: Option<f64>,
+    },
+}
+
+/// A robust modification with its sizes checked (p entries for the sets).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModificationModel {
+    /// σ.
+    FixedSigma(f64),
+    /// σ₀, M₀, q₀.
+    SwitchingSigma(f64, f64, f64),
+    /// ν.
+    EModification(f64),
+    /// g₀.
+    DeadZone(f64),
+    /// lo, hi.
+    BoxProjection(Vec<f64>, Vec<f64>),
+    /// Centre, radius.
+    BallProjection(Vec<f64>, f64),
+}
+
+/// The adaptive law: a base law and, optionally, a robust modification.
+#[derive(Debug, Clone)]
+pub struct LawModel {
+    /// The base law.
+    pub base: BaseLaw,
+    /// The modification.
+    pub modification: Option<ModificationModel>,
 }
 
 impl LawModel {
     /// The name used in files.
     pub fn name(&self) -> &'static str {
-        match self {
-            Self::Lyapunov { .. } => "lyapunov",
-            Self::NormalisedLyapunov { .. } => "normalised_lyapunov",
+        match self.base {
+            BaseLaw::Lyapunov { .. } => "lyapunov",
+            BaseLaw::NormalisedLyapunov { .. } => "normalised_lyapunov",
+            BaseLaw::NormalisedGradient { .. } => "normalised_gradient",
+            BaseLaw::LeastSquares { .. } => "least_squares",
         }
     }
 
-    /// From the file's law table, for p parameters.
-    pub fn from_spec(path: &Path, spec: &LawSpec, p: usize) -> Result<Self, CliError> {
+    /// The modification's name used in files, if there is one.
+    pub fn modification_name(&self) -> Option<&'static str> {
+        self.modification.as_ref().map(|m| match m {
+            ModificationModel::FixedSigma(_) => "fixed_sigma",
+            ModificationModel::SwitchingSigma(..) => "switching_sigma",
+            ModificationModel::EModification(_) => "e_modification",
+            ModificationModel::DeadZone(_) => "dead_zone",
+            ModificationModel::BoxProjection(..) => "box_projection",
+            ModificationModel::BallProjection(..) => "ball_projection",
+        })
+    }
+
+    /// From the file's law table, for p parameters of which `padded` are
+    /// carried as zero directions beyond p (see `sized::pad_affine`).
+    pub fn from_spec(
+        path: &Path,
+        spec: &LawSpec,
+        p: usize,
+        padded: bool,
+    ) -> Result<Self, CliError> {
         let gamma = |g: &SquareSpec| -> Result<GammaModel, CliError> {
             Ok(match g {
                 SquareSpec::Scalar(c) => GammaModel::Scalar(*c),
@@ -557,14 +633,148 @@ impl LawModel {
                 SquareSpec::Full(rows) => GammaModel::Full(matrix(path, "law.gamma", rows, p, p)?),
             })
         };
-        Ok(match spec {
-            LawSpec::Lyapunov { gamma: g } => Self::Lyapunov { gamma: gamma(g)? },
-            LawSpec::NormalisedLyapunov { gamma: g, alpha } => Self::NormalisedLyapunov {
+        let positive = |key: &str, name: &'static str, v: f64| {
+            adaptid_core::check::ensure_positive(name, v)
+                .map_err(|e| CliError::setting(path, key, e.to_string()))
+        };
+        let filter = |lambda: f64, alpha: f64| -> Result<(), CliError> {
+            positive("law.lambda", "λ", lambda)?;
+            positive("law.alpha", "α", alpha)
+        };
+        let base = match spec {
+            LawSpec::Lyapunov { gamma: g, .. } => BaseLaw::Lyapunov { gamma: gamma(g)? },
+            LawSpec::NormalisedLyapunov {
+                gamma: g, alpha, ..
+            } => BaseLaw::NormalisedLyapunov {
                 gamma: gamma(g)?,
                 alpha: *alpha,
             },
-        })
+            LawSpec::NormalisedGradient {
+                gamma: g,
+                lambda,
+                alpha,
+                ..
+            } => {
+                filter(*lambda, *alpha)?;
+                BaseLaw::NormalisedGradient {
+                    gamma: gamma(g)?,
+                    lambda: *lambda,
+                    alpha: *alpha,
+                }
+            }
+            LawSpec::LeastSquares {
+                gamma0,
+                lambda,
+                alpha,
+                forgetting,
+                resetting,
+                ..
+            } => {
+                filter(*lambda, *alpha)?;
+                let gamma0 = square(path, "law.gamma0", gamma0, p)?;
+                if let Some(f) = forgetting {
+                    positive("law.forgetting.beta", "β", f.beta)?;
+                    positive("law.forgetting.bound", "R₀", f.bound)?;
+                    if padded {
+                        // The zero directions' covariance would grow by βΓ and
+                        // count in tr Γ ≤ R₀: refuse rather than bias the bound.
+                        return Err(CliError::setting(
+                            path,
+                            "law.forgetting",
+                            "forgetting needs a `full_matrix` or `full_ab` parameterisation, or a masked/affine one with all n² + n·m parameters",
+                        ));
+                    }
+                }
+                if let Some(rho) = resetting {
+                    positive("law.resetting", "ρ₀", *rho)?;
+                }
+                BaseLaw::LeastSquares {
+                    gamma0,
+                    lambda: *lambda,
+                    alpha: *alpha,
+                    forgetting: forgetting.map(|f| (f.beta, f.bound)),
+                    resetting: *resetting,
+                }
+            }
+        };
+        let modification = spec
+            .modification()
+            .map(|m| modification(path, m, p))
+            .transpose()?;
+        Ok(Self { base, modification })
     }
+}
+
+/// A modification checked: its constants positive, its set of p entries.
+fn modification(
+    path: &Path,
+    spec: &ModificationSpec,
+    p: usize,
+) -> Result<ModificationModel, CliError> {
+    use adaptid_core::robust::{DeadZone, EModification, FixedSigma, SwitchingSigma};
+    let key = |k: &str| format!("law.modification.{k}");
+    let core = |k: &str, r: Result<(), adaptid_core::Error>| {
+        r.map_err(|e| CliError::setting(path, &key(k), e.to_string()))
+    };
+    let entries = |k: &str, v: &[f64]| -> Result<(), CliError> {
+        if v.len() != p {
+            return Err(CliError::setting(
+                path,
+                &key(k),
+                format!("{} values, expected one per parameter ({p})", v.len()),
+            ));
+        }
+        match v.iter().position(|x| !x.is_finite()) {
+            Some(i) => Err(CliError::setting(
+                path,
+                &key(k),
+                format!("entry {i} is not finite"),
+            )),
+            None => Ok(()),
+        }
+    };
+    Ok(match spec {
+        ModificationSpec::FixedSigma { sigma } => {
+            core("sigma", FixedSigma::new(*sigma).map(drop))?;
+            ModificationModel::FixedSigma(*sigma)
+        }
+        ModificationSpec::SwitchingSigma { sigma0, m0, q0 } => {
+            core("sigma0", SwitchingSigma::new(*sigma0, *m0, *q0).map(drop))?;
+            ModificationModel::SwitchingSigma(*sigma0, *m0, *q0)
+        }
+        ModificationSpec::EModification { nu } => {
+            core("nu", EModification::new(*nu).map(drop))?;
+            ModificationModel::EModification(*nu)
+        }
+        ModificationSpec::DeadZone { width } => {
+            core("width", DeadZone::new(*width).map(drop))?;
+            ModificationModel::DeadZone(*width)
+        }
+        ModificationSpec::BoxProjection { lo, hi } => {
+            entries("lo", lo)?;
+            entries("hi", hi)?;
+            if let Some(i) = (0..p).find(|&i| lo[i] >= hi[i]) {
+                return Err(CliError::setting(
+                    path,
+                    &key("lo"),
+                    format!(
+                        "entry {i}: the lower bound {} is not below the upper bound {}",
+                        lo[i], hi[i]
+                    ),
+                ));
+            }
+            ModificationModel::BoxProjection(lo.clone(), hi.clone())
+        }
+        ModificationSpec::BallProjection { centre, radius } => {
+            let centre = centre.clone().unwrap_or_else(|| vec![0.0; p]);
+            entries("centre", &centre)?;
+            core(
+                "radius",
+                adaptid_core::check::ensure_positive("ball radius", *radius),
+            )?;
+            ModificationModel::BallProjection(centre, *radius)
+        }
+    })
 }
 
 /// Everything needed to build a `SeriesParallel` once the sizes are fixed.
@@ -679,7 +889,7 @@ impl IdentifierModel {
             None => vec![0.0; n],
         };
         Ok(Self {
-            law: LawModel::from_spec(path, law, p)?,
+            law: LawModel::from_spec(path, law, p, par.padded())?,
             par,
             a_m,
             weight,

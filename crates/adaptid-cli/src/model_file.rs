@@ -71,12 +71,15 @@ pub struct Settings {
     pub data: Option<String>,
     /// full_matrix, full_ab, masked or affine.
     pub parameterisation: String,
-    /// lyapunov or normalised_lyapunov.
+    /// lyapunov, normalised_lyapunov, normalised_gradient or least_squares.
     pub law: String,
-    /// Γ as given: a number, the diagonal or rows.
+    /// Γ as given (Γ₀ for least squares): a number, the diagonal or rows.
     pub gain: serde_json::Value,
-    /// α of the normalised law.
+    /// α of the normalised laws.
     pub alpha: Option<f64>,
+    /// The whole `[law]` table as given, modification included.
+    #[serde(default)]
+    pub law_table: serde_json::Value,
     /// The time span the model was identified over: the first and last sample
     /// used (`identify`), 0 and the time reached (`simulate`).
     pub t_start: Option<f64>,
@@ -99,6 +102,11 @@ pub struct Discrete {
     pub b_d: Vec<Vec<f64>>,
 }
 
+/// The `[law]` table as given, for the settings of model.json.
+pub fn law_table(law: &LawSpec) -> serde_json::Value {
+    serde_json::to_value(law).unwrap_or(serde_json::Value::Null)
+}
+
 /// Γ (and α) of a law, as given in the file.
 pub fn gain(law: &LawSpec) -> (serde_json::Value, Option<f64>) {
     let value = |g: &SquareSpec| match g {
@@ -107,8 +115,10 @@ pub fn gain(law: &LawSpec) -> (serde_json::Value, Option<f64>) {
         SquareSpec::Full(rows) => serde_json::json!(rows),
     };
     match law {
-        LawSpec::Lyapunov { gamma } => (value(gamma), None),
-        LawSpec::NormalisedLyapunov { gamma, alpha } => (value(gamma), Some(*alpha)),
+        LawSpec::Lyapunov { gamma, .. } => (value(gamma), None),
+        LawSpec::NormalisedLyapunov { gamma, alpha, .. }
+        | LawSpec::NormalisedGradient { gamma, alpha, .. } => (value(gamma), Some(*alpha)),
+        LawSpec::LeastSquares { gamma0, alpha, .. } => (value(gamma0), Some(*alpha)),
     }
 }
 

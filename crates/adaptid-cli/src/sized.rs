@@ -12,18 +12,29 @@
 //! integrator are enums ([`AnyLaw`], [`AnyIntegrator`]) dispatched inside the
 //! step rather than type parameters, which would multiply that count.
 
+use adaptid_core::filtered::{FilterState, LeastSquaresState};
+use adaptid_core::integrator::{Control, Solution};
 use adaptid_core::law::Signals;
 use adaptid_core::outlier::{InnovationCheck, Outlier};
+use adaptid_core::robust::{
+    BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modification, Modified,
+    SwitchingSigma,
+};
+use adaptid_core::state::{ErrorSum, Tolerance};
 use adaptid_core::IdentifierState;
 use adaptid_core::{
-    AdaptationGain, AdaptiveLaw, Affine, Error, Euler, FullAB, FullMatrix, Heun, Integrator,
-    LinearPlant, Lyapunov, NoState, NormalisedLyapunov, OdeState, Parameterisation, Record, Rk4,
-    SeriesParallel, Simulation, Statistics, Termination,
+    AdaptationGain, AdaptiveLaw, Affine, Dopri5, Error, Euler, FixedStep, Forgetting, FullAB,
+    FullMatrix, Heun, Integrator, LeastSquares, LinearPlant, Lyapunov, NoState, NormalisedGradient,
+    NormalisedLyapunov, OdeState, Parameterisation, Record, Rk4, SeriesParallel, Simulation,
+    Solver, Statistics, Termination,
 };
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 use crate::config::{IntegratorKind, Update};
-use crate::model::{ExcitationModel, GammaModel, IdentifierModel, LawModel, ParKind, WeightModel};
+use crate::model::{
+    BaseLaw, ExcitationModel, GammaModel, IdentifierModel, LawModel, ModificationModel, ParKind,
+    WeightModel,
+};
 
 /// Calls `$f::<N, M, PA, PAB>$args` for the run-time sizes `($n, $m)`; `None`
 /// for sizes outside 1..=8 × 1..=4 (checked earlier with a clear message).
@@ -84,54 +95,304 @@ impl Integrator<f64> for AnyIntegrator {
     }
 }
 
-/// The adaptive laws as one type, chosen at run time. Both have no internal
-/// state; a law with one (a covariance) makes `State` an enum of the states.
+/// A robust modification chosen at run time, or none.
+#[derive(Debug, Clone)]
+pub enum AnyModification<const P: usize> {
+    /// The base law unchanged.
+    None,
+    /// σ-modification.
+    FixedSigma(FixedSigma<f64>),
+    /// Switching σ.
+    SwitchingSigma(SwitchingSigma<f64>),
+    /// e-modification.
+    EModification(EModification<f64>),
+    /// Dead zone.
+    DeadZone(DeadZone<f64>),
+    /// Box projection.
+    BoxProjection(BoxProjection<f64, P>),
+    /// Ball projection.
+    BallProjection(BallProjection<f64, P>),
+}
+
+/// Calls `$body` with `$k` bound to the modification inside `$m` (all but `None`).
+macro_rules! each_modification {
+    ($m:expr, $k:ident => $body:expr, None => $none:expr) => {
+        match $m {
+            AnyModification::None => $none,
+            AnyModification::FixedSigma($k) => $body,
+            AnyModification::SwitchingSigma($k) => $body,
+            AnyModification::EModification($k) => $body,
+            AnyModification::DeadZone($k) => $body,
+            AnyModification::BoxProjection($k) => $body,
+            AnyModification::BallProjection($k) => $body,
+        }
+    };
+}
+
+impl<const P: usize> Modification<f64, P> for AnyModification<P> {
+    #[inline]
+    fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
+        &self,
+        rate: SVector<f64, P>,
+        theta_hat: &SVector<f64, P>,
+        error: f64,
+        gain: G,
+    ) -> SVector<f64, P> {
+        each_modification!(self, k => k.modify(rate, theta_hat, error, gain), None => rate)
+    }
+    fn clamp(&self, theta_hat: &mut SVector<f64, P>) -> bool {
+        each_modification!(self, k => k.clamp(theta_hat), None => false)
+    }
+    #[inline]
+    fn leakage(&self, theta_hat: &SVector<f64, P>, error: f64) -> f64 {
+        each_modification!(self, k => k.leakage(theta_hat, error), None => 0.0)
+    }
+}
+
+/// The internal state of any law: none (the Lyapunov laws), the filters (the
+/// normalised gradient), or the filters and the covariance (least squares),
+/// boxed so that the state of the laws without a covariance stays small.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnyState<const N: usize, const M: usize, const P: usize> {
+    /// No state.
+    None,
+    /// ξ and η.
+    Filter(FilterState<f64, N, M>),
+    /// ξ, η and Γ.
+    LeastSquares(Box<LeastSquaresState<f64, N, M, P>>),
+}
+
+/// The variant of one law's state cannot change along a run: every state is
+/// made by that law's `initial_state` or `rates`.
+const MIXED_STATES: &str = "the states of one run come from one law";
+
+impl<const N: usize, const M: usize, const P: usize> OdeState for AnyState<N, M, P> {
+    type Scalar = f64;
+    #[inline]
+    fn axpy(&mut self, a: f64, x: &Self) {
+        match (self, x) {
+            (Self::None, Self::None) => {}
+            (Self::Filter(s), Self::Filter(x)) => s.axpy(a, x),
+            (Self::LeastSquares(s), Self::LeastSquares(x)) => s.axpy(a, x),
+            _ => unreachable!("{MIXED_STATES}"),
+        }
+    }
+    #[inline]
+    fn assign(&mut self, x: &Self) {
+        match (self, x) {
+            (Self::None, Self::None) => {}
+            (Self::Filter(s), Self::Filter(x)) => s.assign(x),
+            (Self::LeastSquares(s), Self::LeastSquares(x)) => s.assign(x),
+            (s, x) => *s = x.clone(),
+        }
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        match self {
+            Self::None => true,
+            Self::Filter(s) => s.all_finite(),
+            Self::LeastSquares(s) => s.all_finite(),
+        }
+    }
+    fn accumulate_error(
+        &self,
+        y0: &Self,
+        y1: &Self,
+        tol: &Tolerance<f64>,
+        sum: &mut ErrorSum<f64>,
+    ) {
+        match (self, y0, y1) {
+            (Self::Filter(e), Self::Filter(a), Self::Filter(b)) => {
+                e.accumulate_error(a, b, tol, sum);
+            }
+            (Self::LeastSquares(e), Self::LeastSquares(a), Self::LeastSquares(b)) => {
+                e.accumulate_error(a, b, tol, sum);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Every law of the core, each with any modification, as one type chosen at
+/// run time: one generated body per size and parameterisation holds them all,
+/// where a type parameter would multiply the bodies by 4 laws × 7 choices.
 #[derive(Debug, Clone)]
 pub enum AnyLaw<const P: usize> {
     /// θ̂̇ = ΓΦᵀPε.
-    Lyapunov(Lyapunov<f64, P>),
+    Lyapunov(Modified<Lyapunov<f64, P>, AnyModification<P>>),
     /// The normalised law.
-    NormalisedLyapunov(NormalisedLyapunov<f64, P>),
+    NormalisedLyapunov(Modified<NormalisedLyapunov<f64, P>, AnyModification<P>>),
+    /// The normalised gradient on the filtered model.
+    NormalisedGradient(Modified<NormalisedGradient<f64, P>, AnyModification<P>>),
+    /// Least squares on the filtered model.
+    LeastSquares(Modified<LeastSquares<f64, P>, AnyModification<P>>),
+}
+
+/// Calls `$body` with `$l` bound to the `Modified` law inside `$law`.
+macro_rules! each_law {
+    ($law:expr, $l:ident => $body:expr) => {
+        match $law {
+            AnyLaw::Lyapunov($l) => $body,
+            AnyLaw::NormalisedLyapunov($l) => $body,
+            AnyLaw::NormalisedGradient($l) => $body,
+            AnyLaw::LeastSquares($l) => $body,
+        }
+    };
+}
+
+impl<const P: usize> AnyLaw<P> {
+    fn unmodified(&self) -> bool {
+        each_law!(self, l => matches!(l.modification(), AnyModification::None))
+    }
+}
+
+/// `$f` applied to the law and its state, for the state variant of the law;
+/// without a modification the base law is called directly (the modified law
+/// would compute its error measure for nothing).
+macro_rules! with_state {
+    ($law:expr, $state:expr, |$l:ident, $s:ident| $body:expr) => {{
+        let plain = $law.unmodified();
+        match ($law, $state) {
+            (AnyLaw::Lyapunov(m), AnyState::None) => {
+                let $s = &NoState::default();
+                if plain {
+                    let $l = m.base();
+                    $body
+                } else {
+                    let $l = m;
+                    $body
+                }
+            }
+            (AnyLaw::NormalisedLyapunov(m), AnyState::None) => {
+                let $s = &NoState::default();
+                if plain {
+                    let $l = m.base();
+                    $body
+                } else {
+                    let $l = m;
+                    $body
+                }
+            }
+            (AnyLaw::NormalisedGradient(m), AnyState::Filter($s)) => {
+                if plain {
+                    let $l = m.base();
+                    $body
+                } else {
+                    let $l = m;
+                    $body
+                }
+            }
+            (AnyLaw::LeastSquares(m), AnyState::LeastSquares(b)) => {
+                let $s = &**b;
+                if plain {
+                    let $l = m.base();
+                    $body
+                } else {
+                    let $l = m;
+                    $body
+                }
+            }
+            _ => unreachable!("{MIXED_STATES}"),
+        }
+    }};
 }
 
 impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> for AnyLaw<P> {
-    type State = NoState<f64>;
+    type State = AnyState<N, M, P>;
 
-    fn initial_state(&self) -> NoState<f64> {
-        NoState::default()
+    fn initial_state(&self) -> Self::State {
+        match self {
+            Self::Lyapunov(_) | Self::NormalisedLyapunov(_) => AnyState::None,
+            Self::NormalisedGradient(l) => {
+                AnyState::Filter(AdaptiveLaw::<f64, N, M, P>::initial_state(l))
+            }
+            Self::LeastSquares(l) => {
+                AnyState::LeastSquares(Box::new(AdaptiveLaw::<f64, N, M, P>::initial_state(l)))
+            }
+        }
     }
 
     #[inline]
     fn normalisation(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> f64 {
-        match self {
-            Self::Lyapunov(l) => AdaptiveLaw::<f64, N, M, P>::normalisation(l, x, u),
-            Self::NormalisedLyapunov(l) => AdaptiveLaw::<f64, N, M, P>::normalisation(l, x, u),
-        }
+        each_law!(self, l => AdaptiveLaw::<f64, N, M, P>::normalisation(l, x, u))
     }
 
-    #[inline]
+    // Not inlined: every stage of every solver calls it, and inlining four laws
+    // × seven modifications into each stage of euler, heun, rk4 and dopri5
+    // multiplied the command line's build time by four for a few ns a call.
+    #[inline(never)]
     fn rates<Par: Parameterisation<f64, N, M, P>>(
         &self,
         signals: &Signals<'_, f64, N, M, P, Par>,
-        state: &NoState<f64>,
-    ) -> (SVector<f64, P>, NoState<f64>) {
-        match self {
-            Self::Lyapunov(l) => l.rates(signals, state),
-            Self::NormalisedLyapunov(l) => l.rates(signals, state),
+        state: &Self::State,
+    ) -> (SVector<f64, P>, Self::State) {
+        match (self, state) {
+            (Self::Lyapunov(m), AnyState::None) => {
+                let (rate, _) = if self.unmodified() {
+                    m.base().rates(signals, &NoState::default())
+                } else {
+                    m.rates(signals, &NoState::default())
+                };
+                (rate, AnyState::None)
+            }
+            (Self::NormalisedLyapunov(m), AnyState::None) => {
+                let (rate, _) = if self.unmodified() {
+                    m.base().rates(signals, &NoState::default())
+                } else {
+                    m.rates(signals, &NoState::default())
+                };
+                (rate, AnyState::None)
+            }
+            (Self::NormalisedGradient(m), AnyState::Filter(s)) => {
+                let (rate, ds) = if self.unmodified() {
+                    m.base().rates(signals, s)
+                } else {
+                    m.rates(signals, s)
+                };
+                (rate, AnyState::Filter(ds))
+            }
+            (Self::LeastSquares(m), AnyState::LeastSquares(s)) => {
+                let (rate, ds) = if self.unmodified() {
+                    m.base().rates(signals, s)
+                } else {
+                    m.rates(signals, s)
+                };
+                (rate, AnyState::LeastSquares(Box::new(ds)))
+            }
+            _ => unreachable!("{MIXED_STATES}"),
         }
     }
 
-    #[inline]
+    const HAS_AFTER_STEP: bool = true;
+
+    #[inline(never)]
+    fn after_step(
+        &self,
+        theta_hat: &mut SVector<f64, P>,
+        state: &mut Self::State,
+        time: f64,
+    ) -> Result<bool, Error> {
+        match (self, state) {
+            (Self::Lyapunov(m), AnyState::None) => {
+                AdaptiveLaw::<f64, N, M, P>::after_step(m, theta_hat, &mut NoState::default(), time)
+            }
+            (Self::NormalisedLyapunov(m), AnyState::None) => {
+                AdaptiveLaw::<f64, N, M, P>::after_step(m, theta_hat, &mut NoState::default(), time)
+            }
+            (Self::NormalisedGradient(m), AnyState::Filter(s)) => m.after_step(theta_hat, s, time),
+            (Self::LeastSquares(m), AnyState::LeastSquares(s)) => m.after_step(theta_hat, s, time),
+            _ => unreachable!("{MIXED_STATES}"),
+        }
+    }
+
+    #[inline(never)]
     fn stiffness<Par: Parameterisation<f64, N, M, P>>(
         &self,
         signals: &Signals<'_, f64, N, M, P, Par>,
         p_norm: f64,
-        state: &NoState<f64>,
+        state: &Self::State,
     ) -> f64 {
-        match self {
-            Self::Lyapunov(l) => l.stiffness(signals, p_norm, state),
-            Self::NormalisedLyapunov(l) => l.stiffness(signals, p_norm, state),
-        }
+        with_state!(self, state, |l, s| l.stiffness(signals, p_norm, s))
     }
 
     fn lyapunov(
@@ -139,16 +400,15 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
         p: &SMatrix<f64, N, N>,
         eps: &SVector<f64, N>,
         theta_tilde: &SVector<f64, P>,
-        state: &NoState<f64>,
+        state: &Self::State,
     ) -> Option<f64> {
-        match self {
-            Self::Lyapunov(l) => {
-                AdaptiveLaw::<f64, N, M, P>::lyapunov(l, p, eps, theta_tilde, state)
-            }
-            Self::NormalisedLyapunov(l) => {
-                AdaptiveLaw::<f64, N, M, P>::lyapunov(l, p, eps, theta_tilde, state)
-            }
-        }
+        with_state!(self, state, |l, s| AdaptiveLaw::<f64, N, M, P>::lyapunov(
+            l,
+            p,
+            eps,
+            theta_tilde,
+            s
+        ))
     }
 }
 
@@ -160,23 +420,89 @@ fn gain<const P: usize>(gamma: &GammaModel, p: usize) -> Result<AdaptationGain<f
         GammaModel::Diagonal(d) => {
             AdaptationGain::diagonal(SVector::from_fn(|i, _| if i < p { d[i] } else { 1.0 }))
         }
-        GammaModel::Full(g) => AdaptationGain::full(SMatrix::from_fn(|i, j| {
-            if i < p && j < p {
-                g[(i, j)]
-            } else if i == j {
-                1.0
-            } else {
-                0.0
-            }
-        })),
+        GammaModel::Full(g) => AdaptationGain::full(padded_square(g, p, 1.0)),
     }
 }
 
-fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
+/// The p × p matrix `g` in the top left of a P × P one with `fill` on the rest
+/// of the diagonal and no coupling.
+fn padded_square<const P: usize>(g: &DMatrix<f64>, p: usize, fill: f64) -> SMatrix<f64, P, P> {
+    SMatrix::from_fn(|i, j| {
+        if i < p && j < p {
+            g[(i, j)]
+        } else if i == j {
+            fill
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The P entries of `v` (p of them), `fill` beyond.
+fn padded<const P: usize>(v: &[f64], fill: f64) -> SVector<f64, P> {
+    SVector::from_fn(|i, _| v.get(i).copied().unwrap_or(fill))
+}
+
+fn modification<const P: usize>(
+    model: Option<&ModificationModel>,
+) -> Result<AnyModification<P>, Error> {
     Ok(match model {
-        LawModel::Lyapunov { gamma } => AnyLaw::Lyapunov(Lyapunov::new(gain(gamma, p)?)),
-        LawModel::NormalisedLyapunov { gamma, alpha } => {
-            AnyLaw::NormalisedLyapunov(NormalisedLyapunov::new(gain(gamma, p)?, *alpha)?)
+        None => AnyModification::None,
+        Some(ModificationModel::FixedSigma(s)) => AnyModification::FixedSigma(FixedSigma::new(*s)?),
+        Some(ModificationModel::SwitchingSigma(s, m0, q0)) => {
+            AnyModification::SwitchingSigma(SwitchingSigma::new(*s, *m0, *q0)?)
+        }
+        Some(ModificationModel::EModification(nu)) => {
+            AnyModification::EModification(EModification::new(*nu)?)
+        }
+        Some(ModificationModel::DeadZone(g0)) => AnyModification::DeadZone(DeadZone::new(*g0)?),
+        // A padded parameter stays at exactly zero: inside any box around it.
+        Some(ModificationModel::BoxProjection(lo, hi)) => {
+            AnyModification::BoxProjection(BoxProjection::new(padded(lo, -1.0), padded(hi, 1.0))?)
+        }
+        Some(ModificationModel::BallProjection(c, r)) => {
+            AnyModification::BallProjection(BallProjection::new(padded(c, 0.0), *r)?)
+        }
+    })
+}
+
+fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
+    let k = modification::<P>(model.modification.as_ref())?;
+    Ok(match &model.base {
+        BaseLaw::Lyapunov { gamma } => {
+            AnyLaw::Lyapunov(Modified::new(Lyapunov::new(gain(gamma, p)?), k))
+        }
+        BaseLaw::NormalisedLyapunov { gamma, alpha } => AnyLaw::NormalisedLyapunov(Modified::new(
+            NormalisedLyapunov::new(gain(gamma, p)?, *alpha)?,
+            k,
+        )),
+        BaseLaw::NormalisedGradient {
+            gamma,
+            lambda,
+            alpha,
+        } => AnyLaw::NormalisedGradient(Modified::new(
+            NormalisedGradient::new(gain(gamma, p)?, *lambda, *alpha)?,
+            k,
+        )),
+        BaseLaw::LeastSquares {
+            gamma0,
+            lambda,
+            alpha,
+            forgetting,
+            resetting,
+        } => {
+            // The padded parameters' covariance stays at its initial value (their
+            // regressor columns are zero); the largest diagonal entry of Γ₀ keeps
+            // it out of resetting's λ_min(Γ) < ρ₀ test.
+            let fill = (0..p).map(|i| gamma0[(i, i)]).fold(1.0_f64, f64::max);
+            let mut ls = LeastSquares::new(padded_square(gamma0, p, fill), *lambda, *alpha)?;
+            if let Some((beta, bound)) = forgetting {
+                ls = ls.with_forgetting(Forgetting::new(*beta, *bound)?);
+            }
+            if let Some(rho0) = resetting {
+                ls = ls.with_resetting(*rho0)?;
+            }
+            AnyLaw::LeastSquares(Modified::new(ls, k))
         }
     })
 }
@@ -305,7 +631,7 @@ struct SizedModel<
     identifier: SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>,
     integrator: AnyIntegrator,
     p: usize,
-    saved: Option<IdentifierState<f64, N, P, NoState<f64>>>,
+    saved: Option<IdentifierState<f64, N, P, AnyState<N, M, P>>>,
 }
 
 impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, N, M, P>> Online
@@ -341,7 +667,7 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         if pieces == 1 {
             return self.advance(start, end, dt, update);
         }
-        let saved = *self.identifier.state();
+        let saved = self.identifier.state().clone();
         let at = |v0: &[f64], v1: &[f64], s: f64| -> Vec<f64> {
             v0.iter().zip(v1).map(|(a, b)| a + (b - a) * s).collect()
         };
@@ -357,7 +683,7 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         result
     }
     fn reset_observer(&mut self, x: &[f64]) -> Result<(), Error> {
-        let mut state = *self.identifier.state();
+        let mut state = self.identifier.state().clone();
         state.x_hat = svector::<N>(x);
         self.identifier.set_state(state)
     }
@@ -384,11 +710,11 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         DMatrix::from_fn(N, self.p, |i, j| phi[(i, j)])
     }
     fn save(&mut self) {
-        self.saved = Some(*self.identifier.state());
+        self.saved = Some(self.identifier.state().clone());
     }
     fn restore(&mut self) -> Result<(), Error> {
-        match self.saved {
-            Some(state) => self.identifier.set_state(state),
+        match &self.saved {
+            Some(state) => self.identifier.set_state(state.clone()),
             None => Ok(()),
         }
     }
@@ -468,8 +794,67 @@ pub struct JointSettings<'a> {
     pub t_end: f64,
     /// The recording interval.
     pub record_every: f64,
+    /// The solver.
+    pub solver: SolverModel,
     /// Called with the time of each record.
     pub progress: &'a dyn Fn(f64),
+}
+
+/// The solver of a joint run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SolverModel {
+    /// A fixed-step integrator at dt.
+    Fixed(IntegratorKind),
+    /// Dormand–Prince 5(4) with these tolerances.
+    Dopri5 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
+}
+
+/// The solvers as one type, chosen at run time (one joint body per size).
+#[derive(Debug, Clone)]
+pub enum AnySolver {
+    /// A fixed-step integrator.
+    Fixed(FixedStep<AnyIntegrator>),
+    /// The adaptive pair.
+    Dopri5(Dopri5<f64>),
+}
+
+impl Solver<f64> for AnySolver {
+    fn is_adaptive(&self) -> bool {
+        match self {
+            Self::Fixed(s) => s.is_adaptive(),
+            Self::Dopri5(s) => s.is_adaptive(),
+        }
+    }
+    fn stability_radius(&self) -> Option<f64> {
+        match self {
+            Self::Fixed(s) => s.stability_radius(),
+            Self::Dopri5(s) => s.stability_radius(),
+        }
+    }
+    fn solve<S, F, C>(
+        &mut self,
+        f: &mut F,
+        t0: f64,
+        y0: &S,
+        t_end: f64,
+        step: f64,
+        control: &mut C,
+    ) -> Result<Solution<f64, S>, Error>
+    where
+        S: OdeState<Scalar = f64>,
+        F: FnMut(f64, &S) -> S,
+        C: Control<f64, S>,
+    {
+        match self {
+            Self::Fixed(s) => s.solve(f, t0, y0, t_end, step, control),
+            Self::Dopri5(s) => s.solve(f, t0, y0, t_end, step, control),
+        }
+    }
 }
 
 /// Plant and identifier integrated together by the core's `Simulation`: the
@@ -515,8 +900,12 @@ where
             eps: r.eps().iter().copied().collect(),
         });
     };
+    let solver = match s.solver {
+        SolverModel::Fixed(kind) => AnySolver::Fixed(FixedStep(AnyIntegrator(kind))),
+        SolverModel::Dopri5 { rtol, atol } => AnySolver::Dopri5(Dopri5::new(rtol, atol)),
+    };
     let out = Simulation::new(plant, u, id)
-        .integrator(AnyIntegrator(s.model.integrator))
+        .solver(solver)
         .dt(s.dt)
         .t_end(s.t_end)
         .record_every(s.record_every)

@@ -347,3 +347,29 @@ fn every_command_has_help() {
         );
     }
 }
+
+#[test]
+fn the_least_squares_example_identifies_the_oscillator_with_forgetting_and_a_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let ex = root().join("examples");
+    let s = json_of(
+        &adaptid()
+            .arg("identify")
+            .arg(ex.join("data/oscillator.csv"))
+            .arg("--config")
+            .arg(ex.join("identify/oscillator_least_squares.toml"))
+            .arg("--out")
+            .arg(dir.path().join("ls"))
+            .arg("--json")
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(s["law"], "least_squares");
+    assert_eq!(s["modification"], "box_projection");
+    let theta: Vec<f64> = serde_json::from_value(s["theta_hat_final"].clone()).unwrap();
+    // The same noisy samples as the Lyapunov example above, and the same 5e-3:
+    // least squares weighs the whole record, so it is at least as close.
+    for (h, t) in theta.iter().zip([0.0, 1.0, -4.0, -0.4]) {
+        approx::assert_abs_diff_eq!(*h, t, epsilon = 5e-3);
+    }
+}

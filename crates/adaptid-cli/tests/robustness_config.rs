@@ -534,3 +534,133 @@ fn identification_settings_of_the_wrong_size_or_value_are_refused_with_their_key
     );
     tally.finish("identification settings (identify), one key at a time");
 }
+
+/// (table, key, replacement line, what the error must say) on the law and
+/// solver examples: examples/scenarios/oscillator_robust.toml (normalised
+/// gradient with e-modification, noisy), oscillator_dopri5.toml (least
+/// squares, dopri5) and examples/identify/oscillator_least_squares.toml; p = 4.
+const LAW_CASES: &[(&str, &str, &str, &str, &str)] = &[
+    ("robust", "law", "type", "type = \"least_square\"", "unknown variant `least_square`"),
+    ("robust", "law", "lambda", "lambda = 0.0", "`law.lambda`"),
+    ("robust", "law", "lambda", "lambda = -1.0", "`law.lambda`"),
+    ("robust", "law", "alpha", "alpha = nan", "`law.alpha`"),
+    ("robust", "law", "gamma", "gamma = [1.0, 2.0]", "`law.gamma`"),
+    ("robust", "law", "gamma", "gamma = -1.0", "Γ"),
+    ("robust", "law", "lambda", "forgetting = { beta = 0.1, bound = 10.0 }", "unknown field `forgetting`"),
+    ("robust", "law", "modification", "modification = { type = \"e_modification\", nu = 0.0 }", "`law.modification.nu`"),
+    ("robust", "law", "modification", "modification = { type = \"e_modificaton\", nu = 0.1 }", "unknown variant `e_modificaton`"),
+    ("robust", "law", "modification", "modification = { type = \"e_modification\", sigma = 0.1 }", "unknown field `sigma`"),
+    ("robust", "law", "modification", "modification = { type = \"fixed_sigma\", sigma = -0.1 }", "`law.modification.sigma`"),
+    ("robust", "law", "modification", "modification = { type = \"switching_sigma\", sigma0 = 0.1, m0 = 10.0, q0 = 0.5 }", "`law.modification.sigma0`"),
+    ("robust", "law", "modification", "modification = { type = \"switching_sigma\", sigma0 = 0.1, m0 = 0.0, q0 = 1.0 }", "`law.modification.sigma0`"),
+    ("robust", "law", "modification", "modification = { type = \"dead_zone\", width = 0.0 }", "`law.modification.width`"),
+    ("robust", "law", "modification", "modification = { type = \"box_projection\", lo = [0.0], hi = [1.0] }", "`law.modification.lo`"),
+    ("robust", "law", "modification", "modification = { type = \"box_projection\", lo = [0.0, 0.0, 0.0, 1.0], hi = [1.0, 1.0, 1.0, 1.0] }", "`law.modification.lo`"),
+    ("robust", "law", "modification", "modification = { type = \"box_projection\", lo = [0.0, 0.0, 0.0, 0.0], hi = [1.0, 1.0, 1.0, inf] }", "`law.modification.hi`"),
+    ("robust", "law", "modification", "modification = { type = \"ball_projection\", radius = -1.0 }", "`law.modification.radius`"),
+    ("robust", "law", "modification", "modification = { type = \"ball_projection\", radius = 1.0, centre = [0.0] }", "`law.modification.centre`"),
+    ("robust", "simulation", "integrator", "integrator = \"dopri5\"", "`simulation.integrator`"),
+    ("robust", "simulation", "integrator", "integrator = \"rk45\"", "unknown variant `rk45`"),
+    ("robust", "simulation", "record_every", "rtol = 1e-6", "`simulation.rtol`"),
+    ("dopri5", "simulation", "rtol", "rtol = 0.0", "`simulation.rtol`"),
+    ("dopri5", "simulation", "atol", "atol = -1e-9", "`simulation.atol`"),
+    ("dopri5", "law", "gamma0", "gamma0 = [[1.0, 2.0], [2.0, 1.0]]", "`law.gamma0`"),
+    ("dopri5", "law", "gamma0", "gamma0 = -1.0", "Γ₀"),
+    ("dopri5", "law", "resetting", "resetting = 0.0", "`law.resetting`"),
+    ("dopri5", "law", "resetting", "forgetting = { beta = 0.0, bound = 10.0 }", "`law.forgetting.beta`"),
+    ("dopri5", "law", "resetting", "forgetting = { beta = 0.1, bound = -1.0 }", "`law.forgetting.bound`"),
+    ("dopri5", "law", "resetting", "forgetting = { beta = 0.1 }", "missing field `bound`"),
+    ("dopri5", "law", "resetting", "gamma = 1.0", "unknown field `gamma`"),
+];
+
+#[test]
+fn law_modification_and_solver_settings_are_refused_with_their_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let read = |name: &str| {
+        std::fs::read_to_string(root().join(format!("examples/scenarios/oscillator_{name}.toml")))
+            .unwrap()
+    };
+    let mut tally = Tally::default();
+    for &(example, table, key, line, expected) in LAW_CASES {
+        let text = with_line(&read(example), table, key, line);
+        tally.case(
+            &format!("{example}: [{table}] {line}"),
+            &mut check_scenario(dir.path(), &text),
+            "scenario.toml",
+            expected,
+        );
+    }
+    // Forgetting on a masked form with fewer than n² + n·m parameters: its
+    // zero directions' covariance would count in tr Γ.
+    let masked = with_line(
+        &read("dopri5"),
+        "parameterisation",
+        "type",
+        "type = \"masked\"\nunknown = [\"A[1][0]\", \"A[1][1]\"]",
+    );
+    let masked = with_line(
+        &masked,
+        "law",
+        "resetting",
+        "forgetting = { beta = 0.1, bound = 10.0 }",
+    );
+    tally.case(
+        "forgetting on a masked form",
+        &mut check_scenario(dir.path(), &masked),
+        "scenario.toml",
+        "`law.forgetting`",
+    );
+    // The same keys in an identification file.
+    let base =
+        std::fs::read_to_string(root().join("examples/identify/oscillator_least_squares.toml"))
+            .unwrap();
+    let data = root().join("examples/data/oscillator_bad_rows.csv");
+    for (key, line, expected) in [
+        ("alpha", "alpha = 0.0", "`law.alpha`"),
+        ("gamma0", "gamma0 = [1.0]", "`law.gamma0`"),
+        (
+            "modification",
+            "modification = { type = \"dead_zone\", width = -1.0 }",
+            "`law.modification.width`",
+        ),
+        (
+            "forgetting",
+            "forgetting = { beta = 0.1, bound = 0.0 }",
+            "`law.forgetting.bound`",
+        ),
+    ] {
+        let config = file(dir.path(), "id.toml", &with_line(&base, "law", key, line));
+        let mut c = adaptid();
+        c.arg("identify")
+            .arg(&data)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(dir.path().join("out"));
+        tally.case(
+            &format!("identify: [law] {line}"),
+            &mut c,
+            "id.toml",
+            expected,
+        );
+    }
+    let config = file(
+        dir.path(),
+        "id.toml",
+        &with_line(&base, "run", "integrator", "integrator = \"dopri5\""),
+    );
+    let mut c = adaptid();
+    c.arg("identify")
+        .arg(&data)
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(dir.path().join("out"));
+    tally.case(
+        "identify: dopri5",
+        &mut c,
+        "id.toml",
+        "unknown variant `dopri5`",
+    );
+    tally.finish("law, modification and solver settings, one key at a time");
+}

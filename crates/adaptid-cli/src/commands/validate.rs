@@ -259,6 +259,7 @@ fn columns(args: &ValidateArgs, model: &ModelFile) -> Result<(PathBuf, IdentifyC
         },
         law: LawSpec::Lyapunov {
             gamma: SquareSpec::Scalar(1.0),
+            modification: None,
         },
         run: RunSpec::default(),
     };

@@ -124,6 +124,7 @@ fn write_model(
         law: s.law.into(),
         gain,
         alpha,
+        law_table: model_file::law_table(&cfg.law),
         t_start: s.t_first,
         t_end: s.t_last,
         completed: s.completed,

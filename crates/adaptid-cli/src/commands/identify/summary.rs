@@ -86,6 +86,8 @@ pub struct IdentifySummary {
     pub parameterisation: &'static str,
     /// The law.
     pub law: &'static str,
+    /// The robust modification, if any.
+    pub modification: Option<&'static str>,
     /// The integrator.
     pub integrator: &'static str,
     /// Interpolated or held samples.
@@ -158,6 +160,7 @@ impl IdentifySummary {
             p: model.par.p(),
             parameterisation: model.par.label,
             law: model.law.name(),
+            modification: model.law.modification_name(),
             integrator: cfg.run.integrator.name(),
             update: cfg.run.update,
             policies: Policies {
@@ -201,6 +204,7 @@ impl IdentifySummary {
             p: 0,
             parameterisation: "",
             law: "",
+            modification: None,
             integrator: "",
             update: cfg.run.update,
             policies: Policies {
@@ -241,8 +245,11 @@ pub fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_est
         s.data, s.n, s.m, s.p, s.parameterisation
     );
     println!(
-        "  law {}, {} with {:?} samples",
-        s.law, s.integrator, s.update
+        "  law {}{}, {} with {:?} samples",
+        s.law,
+        s.modification.map_or(String::new(), |k| format!(" + {k}")),
+        s.integrator,
+        s.update
     );
     println!(
         "  {} rows read, {} samples used, {} skipped, {} held, {} gaps, {} saturated, {} outliers",

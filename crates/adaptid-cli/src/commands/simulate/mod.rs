@@ -114,6 +114,7 @@ fn write_model(
         law: s.law.into(),
         gain,
         alpha,
+        law_table: model_file::law_table(&sc.law),
         t_start: Some(0.0),
         t_end: Some(reached),
         completed: s.completed,

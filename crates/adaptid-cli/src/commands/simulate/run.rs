@@ -11,7 +11,14 @@ use nalgebra::DMatrix;
 use crate::config::SimulationSpec;
 use crate::error::CliError;
 use crate::identifiability::Gram;
-use crate::sized::{self, JointSettings, PlantSamples, PlantSettings, Row, SampledSettings};
+use crate::sized::{
+    self, JointSettings, PlantSamples, PlantSettings, Row, SampledSettings, SolverModel,
+};
+
+/// The relative tolerance of `dopri5` when the scenario gives none.
+pub const DEFAULT_RTOL: f64 = 1e-6;
+/// The absolute tolerance of `dopri5` when the scenario gives none.
+pub const DEFAULT_ATOL: f64 = 1e-9;
 
 use super::scenario::Checked;
 use super::summary::{NoiseReport, SimStop};
@@ -149,6 +156,13 @@ pub fn joint(
         dt: sim.dt,
         t_end: sim.t_end,
         record_every: sc.record_every,
+        solver: match sim.integrator.fixed() {
+            Some(kind) => SolverModel::Fixed(kind),
+            None => SolverModel::Dopri5 {
+                rtol: sim.rtol.unwrap_or(DEFAULT_RTOL),
+                atol: sim.atol.unwrap_or(DEFAULT_ATOL),
+            },
+        },
         progress,
     };
     let run = sized::dispatch!(n, m, joint(&settings))
@@ -160,7 +174,7 @@ pub fn joint(
             plant: (&sc.plant.a, &sc.plant.b),
             x0: &sc.x0,
             excitation: &sc.excitation,
-            integrator: sim.integrator,
+            integrator: sim.integrator.fixed().unwrap_or_default(),
             dt: sim.dt,
             t_end: sim.t_end,
         };

@@ -48,11 +48,13 @@ impl Checked {
             &sc.identifier,
             &sc.law,
             par,
-            sc.simulation.integrator,
+            // The sampled run and `--write-data` step at dt; dopri5 is joint only.
+            sc.simulation.integrator.fixed().unwrap_or_default(),
             theta_true.as_deref(),
         )?;
         let excitation = ExcitationModel::from_spec(path, &sc.excitation, m)?;
         let record_every = check_times(path, &sc.simulation)?;
+        check_solver(path, sc)?;
         let x0 = initial_state(path, &sc.simulation, n)?;
         let noise = noise(path, sc, n)?;
         let p_given = matches!(model.weight, WeightModel::P(_));
@@ -108,6 +110,43 @@ fn check_times(path: &Path, sim: &SimulationSpec) -> Result<f64, CliError> {
         MAX_ROWS,
     )?;
     Ok(record_every)
+}
+
+/// `rtol` and `atol` belong to `dopri5`, finite and > 0; `dopri5` integrates
+/// the joint (noise-free) run only, since a sampled run steps from sample to
+/// sample at dt.
+fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
+    let sim = &sc.simulation;
+    for (key, v) in [("simulation.rtol", sim.rtol), ("simulation.atol", sim.atol)] {
+        match v {
+            Some(_) if sim.integrator.fixed().is_some() => {
+                return Err(CliError::setting(
+                    path,
+                    key,
+                    format!(
+                        "applies to `integrator = \"dopri5\"` only, not to `{}`",
+                        sim.integrator.name()
+                    ),
+                ))
+            }
+            Some(v) if !(v.is_finite() && v > 0.0) => {
+                return Err(CliError::setting(
+                    path,
+                    key,
+                    format!("must be finite and > 0, got {v}"),
+                ))
+            }
+            _ => {}
+        }
+    }
+    if sim.integrator.fixed().is_none() && sc.noise.is_some() {
+        return Err(CliError::setting(
+            path,
+            "simulation.integrator",
+            "`dopri5` integrates the noise-free (joint) run; a run with `[noise]` advances the identifier between samples at the fixed step dt: use euler, heun or rk4",
+        ));
+    }
+    Ok(())
 }
 
 /// x(0): `n` finite values, zero by default.

@@ -47,6 +47,8 @@ pub struct SimulateSummary {
     pub parameterisation: &'static str,
     /// The law.
     pub law: &'static str,
+    /// The robust modification, if any.
+    pub modification: Option<&'static str>,
     /// The integrator.
     pub integrator: &'static str,
     /// "joint": plant and identifier integrated together (no noise);
@@ -132,6 +134,7 @@ impl SimulateSummary {
             p: sc.model.par.p(),
             parameterisation: sc.model.par.label,
             law: sc.model.law.name(),
+            modification: sc.model.law.modification_name(),
             integrator: sim.integrator.name(),
             mode: if sc.noise.is_some() {
                 "sampled"
@@ -177,8 +180,14 @@ pub fn print_report(s: &SimulateSummary, out: &Path, figures: &[PathBuf]) {
         s.scenario, s.n, s.m, s.p, s.parameterisation
     );
     println!(
-        "  law {}, {} dt = {}, T = {}, {} steps, {} mode",
-        s.law, s.integrator, s.dt, s.t_end, s.steps, s.mode
+        "  law {}{}, {} dt = {}, T = {}, {} steps, {} mode",
+        s.law,
+        s.modification.map_or(String::new(), |k| format!(" + {k}")),
+        s.integrator,
+        s.dt,
+        s.t_end,
+        s.steps,
+        s.mode
     );
     if let Some(stop) = &s.stopped {
         println!("  STOPPED early, this is not a result: {}", stop.message);
