@@ -170,4 +170,28 @@ pub enum Error {
         /// The bound.
         bound: f64,
     },
+    /// A number that must lie in an open range does not (a confidence level
+    /// outside (0, 1), for instance).
+    #[error("{name} must be in ({lower}, {upper}), got {value}")]
+    OutOfRange {
+        /// Which quantity.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// The (excluded) lower end.
+        lower: f64,
+        /// The (included or excluded, as the quantity's docs say) upper end.
+        upper: f64,
+    },
+    /// Too little data for a statistic: fewer blocks, samples or degrees of
+    /// freedom than it needs.
+    #[error("{name}: {found} available, at least {needed} needed")]
+    InsufficientData {
+        /// What is too few.
+        name: &'static str,
+        /// How many are needed.
+        needed: usize,
+        /// How many there are.
+        found: usize,
+    },
 }

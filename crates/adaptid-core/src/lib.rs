@@ -32,6 +32,9 @@
 //! [`validation`] simulates an identified (A, B) on measured data and reports
 //! MATLAB's fit and the residual whiteness test, and discretises it by
 //! zero-order hold.
+//! [`confidence`] gives a covariance and intervals beside θ̂, for
+//! parameters and derived quantities cᵀθ, and the confidence gate that holds
+//! a prior until the interval is inside a band (theory §8).
 //! [`lyapunov::solve_lyapunov`] solves AᵀP + PA = −Q (3.10); [`PersistenceMonitor`]
 //! watches whether the regressor is persistently exciting (theory §5).
 //!
@@ -74,6 +77,7 @@
 #![deny(missing_docs)]
 
 pub mod check;
+pub mod confidence;
 pub mod dopri5;
 pub mod drem;
 pub mod error;

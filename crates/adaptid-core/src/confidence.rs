@@ -1,0 +1,699 @@
+//! Confidence for an estimate (theory §8): a covariance beside θ̂, standard
+//! errors, intervals at a chosen level, intervals of derived quantities cᵀθ,
+//! and the confidence gate that reports an estimate only once its interval is
+//! inside a chosen band.
+//!
+//! - [`Confidence`] holds θ̂, a covariance Σ and the level; it gives
+//!   [`standard_errors`](Confidence::standard_errors),
+//!   [`interval`](Confidence::interval), [`contains`](Confidence::contains) and
+//!   [`combination`](Confidence::combination) (cᵀθ̂ ± q·√(cᵀΣc)).
+//! - [`BlockConfidence`] (with `std`) estimates Σ from the measured samples:
+//!   it runs the filtered regression z = Φ_fθ of theory §3 beside the
+//!   identifier, sums Φ_fᵀz/m² and Φ_fᵀΦ_f/m² over blocks of time longer than
+//!   the filters' memory, and forms the delete-one-block jackknife of the
+//!   estimate (theory §8): [`least_squares`](BlockConfidence::least_squares)
+//!   from the law's Γ(t), [`regression`](BlockConfidence::regression) from the
+//!   accumulated information for the gradient and Lyapunov laws, and the naive
+//!   white-noise σ̂²Γ for comparison ([`white_noise`](BlockConfidence::white_noise)).
+//! - [`Confidence::least_squares_bound`] is the hard bound of noise-free least
+//!   squares, |cᵀθ̃| ≤ ρ√(cᵀΓc) (theory §8.3).
+//! - [`ConfidenceGate`] holds a prior value until an interval is inside a
+//!   [`Band`], then reports the estimate.
+//!
+//! The quantiles ([`normal_quantile`], [`student_quantile`]) are rational and
+//! series approximations in plain arithmetic, so that this module (all but
+//! [`BlockConfidence`]) stays `no_std`.
+//!
+//! ```
+//! use adaptid_core::confidence::{Band, Confidence, ConfidenceGate};
+//! use nalgebra::{Matrix2, Vector2};
+//! // θ̂ = (1, 2) with standard errors 0.1 and 0.2, uncorrelated.
+//! let c = Confidence::normal(Vector2::new(1.0, 2.0), Matrix2::new(0.01, 0.0, 0.0, 0.04), 0.95)?;
+//! let i = c.interval(0)?;
+//! assert!((i.half_width - 1.959_964 * 0.1).abs() < 1e-6);
+//! assert!(c.contains(1, 2.3)? && !c.contains(1, 2.5)?);
+//! // θ₁ − θ₀ = 1 ± 1.96·√(0.01 + 0.04)
+//! let d = c.combination(&Vector2::new(-1.0, 1.0))?;
+//! assert!((d.half_width - 1.959_964 * 0.05f64.sqrt()).abs() < 1e-6);
+//! // Reported only once the interval is within ±0.5: here it is.
+//! let mut gate = ConfidenceGate::new(0.0, Band::HalfWidth(0.5))?;
+//! assert_eq!(gate.push(1.0, &d)?, 1.0);
+//! # Ok::<(), adaptid_core::Error>(())
+//! ```
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::Error;
+
+/// The largest confidence level accepted: the quantiles use the central and
+/// first tail branch of AS 241, which cover tail probabilities down to
+/// e⁻²⁵ ≈ 1.4·10⁻¹¹.
+pub const MAX_LEVEL: f64 = 1.0 - 1e-10;
+
+/// The standard normal quantile Φ⁻¹(p), for p in [ (1 − [`MAX_LEVEL`])/2,
+/// (1 + [`MAX_LEVEL`])/2 ].
+///
+/// Wichura's algorithm AS 241 (PPND16; Applied Statistics 37(3), 1988,
+/// 477–484), its two branches for |p − ½| ≤ 0.425 and for tails down to
+/// e⁻²⁵: a rational approximation with relative error about 10⁻¹⁶, in plain
+/// arithmetic so that it works without `std` (a crate such as `statrs`
+/// would need it).
+///
+/// ```
+/// use adaptid_core::confidence::normal_quantile;
+/// assert!((normal_quantile(0.975)? - 1.959_963_984_540_054).abs() < 1e-14);
+/// assert_eq!(normal_quantile(0.5)?, 0.0);
+/// assert!(normal_quantile(1.0).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+///
+/// # Errors
+/// [`Error::OutOfRange`] for p outside that range (or NaN).
+pub fn normal_quantile(p: f64) -> Result<f64, Error> {
+    let tail = (1.0 - MAX_LEVEL) / 2.0;
+    if !(tail..=1.0 - tail).contains(&p) {
+        return Err(Error::OutOfRange {
+            name: "probability",
+            value: p,
+            lower: 0.0,
+            upper: 1.0,
+        });
+    }
+    let q = p - 0.5;
+    if q.abs() <= 0.425 {
+        let r = 0.180625 - q * q;
+        let num = (((((((2.509_080_928_730_122_7e3 * r + 3.343_057_558_358_812_8e4) * r
+            + 6.726_577_092_700_870_1e4)
+            * r
+            + 4.592_195_393_154_987_1e4)
+            * r
+            + 1.373_169_376_550_946_1e4)
+            * r
+            + 1.971_590_950_306_551_4e3)
+            * r
+            + 1.331_416_678_917_843_8e2)
+            * r
+            + 3.387_132_872_796_366_6)
+            * q;
+        let den = ((((((5.226_495_278_852_854_6e3 * r + 2.872_908_573_572_194_3e4) * r
+            + 3.930_789_580_009_271_1e4)
+            * r
+            + 2.121_379_430_158_659_6e4)
+            * r
+            + 5.394_196_021_424_751_1e3)
+            * r
+            + 6.871_870_074_920_579_1e2)
+            * r
+            + 4.231_333_070_160_091_1e1)
+            * r
+            + 1.0;
+        return Ok(num / den);
+    }
+    let tail_p = if q < 0.0 { p } else { 1.0 - p };
+    let r = sqrt(-ln(tail_p)) - 1.6;
+    let num = ((((((7.745_450_142_783_414e-4 * r + 2.272_384_498_926_918_5e-2) * r
+        + 2.417_807_251_774_506_1e-1)
+        * r
+        + 1.270_458_252_452_368_4)
+        * r
+        + 3.647_848_324_763_204_6)
+        * r
+        + 5.769_497_221_460_691_4)
+        * r
+        + 4.630_337_846_156_545_3)
+        * r
+        + 1.423_437_110_749_683_6;
+    let den = ((((((1.050_750_071_644_416_8e-9 * r + 5.475_938_084_995_345e-4) * r
+        + 1.519_866_656_361_645_7e-2)
+        * r
+        + 1.481_039_764_274_800_7e-1)
+        * r
+        + 6.897_673_349_851e-1)
+        * r
+        + 1.676_384_830_183_803_8)
+        * r
+        + 2.053_191_626_637_758_8)
+        * r
+        + 1.0;
+    let value = num / den;
+    Ok(if q < 0.0 { -value } else { value })
+}
+
+/// The quantile of Student's t distribution with ν = `dof` degrees of
+/// freedom, t_ν⁻¹(p), for the p of [`normal_quantile`] and ν ≥ 3.
+///
+/// The Cornish–Fisher expansion of t in powers of 1/ν around the normal
+/// quantile x (Abramowitz and Stegun 26.7.5, four terms):
+/// t = x + g₁/ν + g₂/ν² + g₃/ν³ + g₄/ν⁴. Against tabulated values at
+/// p = 0.975 its error is 1.5·10⁻³ at ν = 3, 4·10⁻⁵ at ν = 5 and below
+/// 10⁻⁶ from ν = 10 (the crate's tests check these); ν = ∞ gives the normal
+/// quantile.
+///
+/// ```
+/// use adaptid_core::confidence::student_quantile;
+/// assert!((student_quantile(0.975, 10.0)? - 2.228_139).abs() < 1e-5);
+/// assert!((student_quantile(0.975, f64::INFINITY)? - 1.959_964).abs() < 1e-6);
+/// assert!(student_quantile(0.975, 2.0).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+///
+/// # Errors
+/// [`Error::OutOfRange`] for p as in [`normal_quantile`], and for ν < 3 or NaN.
+pub fn student_quantile(p: f64, dof: f64) -> Result<f64, Error> {
+    let x = normal_quantile(p)?;
+    // `!(dof >= 3)` also catches NaN.
+    if !(dof >= 3.0) {
+        return Err(Error::OutOfRange {
+            name: "degrees of freedom (≥ 3)",
+            value: dof,
+            lower: 3.0,
+            upper: f64::INFINITY,
+        });
+    }
+    if dof.is_infinite() {
+        return Ok(x);
+    }
+    let x2 = x * x;
+    let g1 = (x2 + 1.0) * x / 4.0;
+    let g2 = ((5.0 * x2 + 16.0) * x2 + 3.0) * x / 96.0;
+    let g3 = (((3.0 * x2 + 19.0) * x2 + 17.0) * x2 - 15.0) * x / 384.0;
+    let g4 = ((((79.0 * x2 + 776.0) * x2 + 1482.0) * x2 - 1920.0) * x2 - 945.0) * x / 92160.0;
+    let v = 1.0 / dof;
+    Ok(x + v * (g1 + v * (g2 + v * (g3 + v * g4))))
+}
+
+fn sqrt(x: f64) -> f64 {
+    num_traits::Float::sqrt(x)
+}
+
+fn ln(x: f64) -> f64 {
+    num_traits::Float::ln(x)
+}
+
+/// A symmetric interval centre ± half-width: what [`Confidence::interval`]
+/// and [`Confidence::combination`] return.
+///
+/// ```
+/// use adaptid_core::confidence::Interval;
+/// let i = Interval { centre: 1.0, half_width: 0.25, standard_error: 0.125 };
+/// assert_eq!((i.lower(), i.upper()), (0.75, 1.25));
+/// assert!(i.contains(1.2) && !i.contains(1.3));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    /// The estimate.
+    pub centre: f64,
+    /// q·σ: the quantile of the level times the standard error.
+    pub half_width: f64,
+    /// σ, the standard error.
+    pub standard_error: f64,
+}
+
+impl Interval {
+    /// centre − half-width.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Interval;
+    /// assert_eq!(Interval { centre: 1.0, half_width: 0.5, standard_error: 0.25 }.lower(), 0.5);
+    /// ```
+    pub fn lower(&self) -> f64 {
+        self.centre - self.half_width
+    }
+
+    /// centre + half-width.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Interval;
+    /// assert_eq!(Interval { centre: 1.0, half_width: 0.5, standard_error: 0.25 }.upper(), 1.5);
+    /// ```
+    pub fn upper(&self) -> f64 {
+        self.centre + self.half_width
+    }
+
+    /// Whether `value` is inside (ends included).
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Interval;
+    /// let i = Interval { centre: 0.0, half_width: 1.0, standard_error: 0.5 };
+    /// assert!(i.contains(-1.0) && !i.contains(1.5));
+    /// ```
+    pub fn contains(&self, value: f64) -> bool {
+        (self.lower()..=self.upper()).contains(&value)
+    }
+
+    /// Whether the interval is inside `band` around its centre.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::{Band, Interval};
+    /// let i = Interval { centre: 10.0, half_width: 0.1, standard_error: 0.05 };
+    /// assert!(i.within(Band::HalfWidth(0.1)) && i.within(Band::Relative(0.02)));
+    /// assert!(!i.within(Band::Relative(0.005)));
+    /// ```
+    pub fn within(&self, band: Band) -> bool {
+        match band {
+            Band::HalfWidth(w) => self.half_width <= w,
+            Band::Relative(r) => self.half_width <= r * self.centre.abs(),
+        }
+    }
+}
+
+/// An estimate θ̂ with its covariance Σ and the level of its intervals
+/// (theory §8).
+///
+/// Intervals are θ̂ᵢ ± q·√Σᵢᵢ and, for a derived quantity cᵀθ,
+/// cᵀθ̂ ± q·√(cᵀΣc), with q the two-sided quantile of the level: normal
+/// ([`normal`](Self::normal)), Student's t ([`student`](Self::student)) or
+/// q = 1 for a hard bound ([`least_squares_bound`](Self::least_squares_bound)).
+/// [`estimate`](Self::estimate) and [`covariance`](Self::covariance) are
+/// nalgebra matrices; `.as_slice()` on them gives the numbers (Σ column-major,
+/// which for a symmetric matrix is also row-major).
+///
+/// ```
+/// use adaptid_core::confidence::Confidence;
+/// use nalgebra::{Matrix2, Vector2};
+/// let c = Confidence::student(Vector2::new(0.5, -1.0), Matrix2::new(4e-4, 1e-4, 1e-4, 9e-4), 0.95, 10.0)?;
+/// assert_eq!(c.standard_errors().as_slice(), &[0.02, 0.03]);
+/// assert!((c.quantile() - 2.228_139).abs() < 1e-5);
+/// assert_eq!(c.covariance().as_slice().len(), 4);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Confidence<const P: usize> {
+    estimate: SVector<f64, P>,
+    covariance: SMatrix<f64, P, P>,
+    level: f64,
+    quantile: f64,
+    dof: f64,
+}
+
+impl<const P: usize> Confidence<P> {
+    /// Normal intervals at `level` (e.g. 0.95): q = Φ⁻¹((1 + level)/2).
+    ///
+    /// ```
+    /// use adaptid_core::confidence::Confidence;
+    /// use nalgebra::{Matrix1, Vector1};
+    /// let c = Confidence::normal(Vector1::new(3.0), Matrix1::new(0.25), 0.95)?;
+    /// assert!((c.interval(0)?.upper() - (3.0 + 1.959_964 * 0.5)).abs() < 1e-6);
+    /// assert!(Confidence::normal(Vector1::new(3.0), Matrix1::new(-1.0), 0.95).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] for a level outside (0, [`MAX_LEVEL`]];
+    /// [`Error::NonFinite`] for a non-finite entry; [`Error::NotPositive`] for a
+    /// negative variance on the diagonal.
+    pub fn normal(
+        estimate: SVector<f64, P>,
+        covariance: SMatrix<f64, P, P>,
+        level: f64,
+    ) -> Result<Self, Error> {
+        let quantile = normal_quantile(Self::upper_probability(level)?)?;
+        Self::with_quantile(estimate, covariance, level, quantile, f64::INFINITY)
+    }
+
+    /// Student-t intervals at `level` with `dof` degrees of freedom (the
+    /// covariance was estimated from that many independent pieces, as the
+    /// jackknife of [`BlockConfidence`] is): q = t_ν⁻¹((1 + level)/2).
+    ///
+    /// ```
+    /// use adaptid_core::confidence::Confidence;
+    /// use nalgebra::{Matrix1, Vector1};
+    /// let c = Confidence::student(Vector1::new(0.0), Matrix1::new(1.0), 0.95, 30.0)?;
+    /// assert!((c.interval(0)?.half_width - 2.042_272).abs() < 1e-5);
+    /// assert_eq!(c.degrees_of_freedom(), 30.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`normal`](Self::normal), and [`Error::OutOfRange`] for ν < 3.
+    pub fn student(
+        estimate: SVector<f64, P>,
+        covariance: SMatrix<f64, P, P>,
+        level: f64,
+        dof: f64,
+    ) -> Result<Self, Error> {
+        let quantile = student_quantile(Self::upper_probability(level)?, dof)?;
+        Self::with_quantile(estimate, covariance, level, quantile, dof)
+    }
+
+    /// The hard bound of noise-free least squares (theory §8.3): with
+    /// Γ⁻¹θ̃ constant along the run and Γ(t) ≤ Γ₀,
+    /// |cᵀθ̃(t)| ≤ ρ·√(cᵀΓ(t)c) whenever the prior error satisfies
+    /// θ̃(0)ᵀΓ₀⁻¹θ̃(0) ≤ ρ². The intervals are θ̂ᵢ ± ρ√Γᵢᵢ: Σ = ρ²Γ with q = 1
+    /// and level 1 (certain, on the noise-free model; not a statistical
+    /// statement, and not valid with forgetting or resetting, which break
+    /// Γ ≤ Γ₀ or the constancy of Γ⁻¹θ̃).
+    ///
+    /// For Γ₀ = c·diag(θ₀²) and a prior of ±r on every relative error,
+    /// ρ = r√p/√c.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::Confidence;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let c = Confidence::least_squares_bound(Vector2::new(1.0, 2.0), Matrix2::new(1e-4, 0.0, 0.0, 4e-4), 3.0)?;
+    /// assert!((c.interval(1)?.half_width - 3.0 * 0.02).abs() < 1e-15);
+    /// assert_eq!(c.level(), 1.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for ρ not finite and > 0; as
+    /// [`normal`](Self::normal) for Γ.
+    pub fn least_squares_bound(
+        estimate: SVector<f64, P>,
+        gamma: SMatrix<f64, P, P>,
+        rho: f64,
+    ) -> Result<Self, Error> {
+        crate::check::ensure_positive("ρ (prior radius)", rho)?;
+        Self::with_quantile(estimate, gamma * (rho * rho), 1.0, 1.0, f64::INFINITY)
+    }
+
+    fn upper_probability(level: f64) -> Result<f64, Error> {
+        if !(level > 0.0 && level <= MAX_LEVEL) {
+            return Err(Error::OutOfRange {
+                name: "confidence level",
+                value: level,
+                lower: 0.0,
+                upper: 1.0,
+            });
+        }
+        Ok((1.0 + level) / 2.0)
+    }
+
+    fn with_quantile(
+        estimate: SVector<f64, P>,
+        covariance: SMatrix<f64, P, P>,
+        level: f64,
+        quantile: f64,
+        dof: f64,
+    ) -> Result<Self, Error> {
+        crate::check::ensure_finite("estimate", &estimate)?;
+        crate::check::ensure_finite("covariance", &covariance)?;
+        if let Some(&value) = covariance.diagonal().iter().find(|&&v| v < 0.0) {
+            return Err(Error::NotPositive {
+                name: "variance (covariance diagonal, must be ≥ 0)",
+                value,
+            });
+        }
+        // Symmetrise: rounding in the products that built Σ.
+        let covariance = (covariance + covariance.transpose()) * 0.5;
+        Ok(Self {
+            estimate,
+            covariance,
+            level,
+            quantile,
+            dof,
+        })
+    }
+
+    /// θ̂.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix1, Vector1};
+    /// let c = Confidence::normal(Vector1::new(2.0), Matrix1::new(1.0), 0.9)?;
+    /// assert_eq!(c.estimate()[0], 2.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn estimate(&self) -> &SVector<f64, P> {
+        &self.estimate
+    }
+
+    /// Σ, symmetric.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix2, Vector2};
+    /// let c = Confidence::normal(Vector2::zeros(), Matrix2::new(1.0, 0.2, 0.4, 1.0), 0.9)?;
+    /// assert_eq!(c.covariance()[(0, 1)], c.covariance()[(1, 0)]);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn covariance(&self) -> &SMatrix<f64, P, P> {
+        &self.covariance
+    }
+
+    /// The level of the intervals (1 for a hard bound).
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix1, Vector1};
+    /// assert_eq!(Confidence::normal(Vector1::new(0.0), Matrix1::new(1.0), 0.9)?.level(), 0.9);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn level(&self) -> f64 {
+        self.level
+    }
+
+    /// q: the half-width of an interval in standard errors.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix1, Vector1};
+    /// let c = Confidence::normal(Vector1::new(0.0), Matrix1::new(1.0), 0.6826894921370859)?;
+    /// assert!((c.quantile() - 1.0).abs() < 1e-12);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn quantile(&self) -> f64 {
+        self.quantile
+    }
+
+    /// The degrees of freedom of the quantile (∞ for normal intervals and bounds).
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix1, Vector1};
+    /// assert!(Confidence::normal(Vector1::new(0.0), Matrix1::new(1.0), 0.9)?.degrees_of_freedom().is_infinite());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn degrees_of_freedom(&self) -> f64 {
+        self.dof
+    }
+
+    /// √Σᵢᵢ for every parameter.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix2, Vector2};
+    /// let c = Confidence::normal(Vector2::zeros(), Matrix2::new(4.0, 0.0, 0.0, 9.0), 0.9)?;
+    /// assert_eq!(c.standard_errors(), Vector2::new(2.0, 3.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn standard_errors(&self) -> SVector<f64, P> {
+        self.covariance.diagonal().map(sqrt)
+    }
+
+    /// The interval of parameter `i`: θ̂ᵢ ± q√Σᵢᵢ.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix1, Vector1};
+    /// let c = Confidence::least_squares_bound(Vector1::new(1.0), Matrix1::new(0.01), 2.0)?;
+    /// assert_eq!(c.interval(0)?.lower(), 0.8);
+    /// assert!(c.interval(1).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] for `i ≥ P`.
+    pub fn interval(&self, i: usize) -> Result<Interval, Error> {
+        if i >= P {
+            return Err(Error::DimensionMismatch {
+                name: "parameter index (must be below the parameter count)",
+                expected: P,
+                found: i,
+            });
+        }
+        let standard_error = sqrt(self.covariance[(i, i)]);
+        Ok(Interval {
+            centre: self.estimate[i],
+            half_width: self.quantile * standard_error,
+            standard_error,
+        })
+    }
+
+    /// Whether the interval of parameter `i` contains `truth`.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix1, Vector1};
+    /// let c = Confidence::normal(Vector1::new(1.0), Matrix1::new(0.01), 0.95)?;
+    /// assert!(c.contains(0, 1.1)? && !c.contains(0, 1.3)?);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`interval`](Self::interval).
+    pub fn contains(&self, i: usize, truth: f64) -> Result<bool, Error> {
+        Ok(self.interval(i)?.contains(truth))
+    }
+
+    /// The interval of the derived quantity cᵀθ: cᵀθ̂ ± q√(cᵀΣc). On the
+    /// gyroscope's full-matrix estimate, Ω̂ = (Â₁₃ − Â₃₁)/4 (0-based) is c with
+    /// c₇ = ¼ and c₁₃ = −¼.
+    ///
+    /// ```
+    /// # use adaptid_core::confidence::Confidence;
+    /// # use nalgebra::{Matrix2, Vector2};
+    /// // Var(θ₀ + θ₁) = 1 + 1 + 2·0.5
+    /// let c = Confidence::normal(Vector2::new(1.0, 1.0), Matrix2::new(1.0, 0.5, 0.5, 1.0), 0.9)?;
+    /// let s = c.combination(&Vector2::new(1.0, 1.0))?;
+    /// assert_eq!((s.centre, s.standard_error), (2.0, 3f64.sqrt()));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite c.
+    pub fn combination(&self, c: &SVector<f64, P>) -> Result<Interval, Error> {
+        crate::check::ensure_finite("combination c", c)?;
+        // cᵀΣc ≥ 0 for Σ ≥ 0; a jackknife Σ is, up to rounding.
+        let variance = c.dot(&(self.covariance * c)).max(0.0);
+        let standard_error = sqrt(variance);
+        Ok(Interval {
+            centre: c.dot(&self.estimate),
+            half_width: self.quantile * standard_error,
+            standard_error,
+        })
+    }
+}
+
+/// The band an interval must be inside for [`ConfidenceGate`] to trust it.
+///
+/// ```
+/// use adaptid_core::confidence::{Band, Interval};
+/// let i = Interval { centre: 0.1, half_width: 0.0015, standard_error: 0.001 };
+/// assert!(i.within(Band::HalfWidth(0.002)));
+/// assert!(i.within(Band::Relative(0.02))); // 0.0015 ≤ 2 % of 0.1
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Band {
+    /// half-width ≤ w, in the quantity's units.
+    HalfWidth(f64),
+    /// half-width ≤ r·|estimate|: within ±100·r % of the estimate.
+    Relative(f64),
+}
+
+/// The confidence gate (theory §8.4): reports the prior value until the
+/// first interval inside the [`Band`], then the estimate itself (it stays
+/// open from then on).
+///
+/// Online, push each new interval (from [`Confidence::interval`] or
+/// [`Confidence::combination`]) after [`SeriesParallel::update`](crate::SeriesParallel::update);
+/// in a [`Simulation`](crate::Simulation), push from an observer.
+///
+/// ```
+/// use adaptid_core::confidence::{Band, ConfidenceGate, Interval};
+/// let mut gate = ConfidenceGate::new(0.09, Band::Relative(0.02))?;
+/// let wide = Interval { centre: 0.12, half_width: 0.01, standard_error: 0.005 };
+/// let narrow = Interval { centre: 0.1001, half_width: 0.001, standard_error: 0.0005 };
+/// assert_eq!(gate.push(0.1, &wide)?, 0.09); // the prior, held
+/// assert_eq!(gate.push(0.2, &narrow)?, 0.1001);
+/// assert_eq!(gate.push(0.3, &wide)?, 0.12); // open from then on
+/// assert_eq!(gate.trusted_since(), Some(0.2));
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConfidenceGate {
+    prior: f64,
+    band: Band,
+    reported: f64,
+    since: Option<f64>,
+}
+
+impl ConfidenceGate {
+    /// A gate that holds `prior` until an interval is inside `band`.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::{Band, ConfidenceGate};
+    /// assert!(ConfidenceGate::new(1.0, Band::HalfWidth(0.1)).is_ok());
+    /// assert!(ConfidenceGate::new(1.0, Band::Relative(-0.1)).is_err());
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite prior, [`Error::NotPositive`] for
+    /// a band that is not finite and > 0.
+    pub fn new(prior: f64, band: Band) -> Result<Self, Error> {
+        if !prior.is_finite() {
+            return Err(Error::NonFinite {
+                name: "gate prior",
+                index: 0,
+            });
+        }
+        let (Band::HalfWidth(w) | Band::Relative(w)) = band;
+        crate::check::ensure_positive("gate band", w)?;
+        Ok(Self {
+            prior,
+            band,
+            reported: prior,
+            since: None,
+        })
+    }
+
+    /// Takes the interval of time `t` and returns the value reported at t.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::{Band, ConfidenceGate, Interval};
+    /// let mut gate = ConfidenceGate::new(0.0, Band::HalfWidth(1.0))?;
+    /// let nan = Interval { centre: f64::NAN, half_width: 0.0, standard_error: 0.0 };
+    /// assert!(gate.push(0.0, &nan).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite t or interval (the gate is unchanged).
+    pub fn push(&mut self, t: f64, interval: &Interval) -> Result<f64, Error> {
+        let finite = [t, interval.centre, interval.half_width];
+        if let Some(index) = finite.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                name: "gate input (t, centre, half-width)",
+                index,
+            });
+        }
+        if self.since.is_none() && interval.within(self.band) {
+            self.since = Some(t);
+        }
+        if self.since.is_some() {
+            self.reported = interval.centre;
+        }
+        Ok(self.reported)
+    }
+
+    /// The value reported after the last push (the prior before any).
+    ///
+    /// ```
+    /// use adaptid_core::confidence::{Band, ConfidenceGate};
+    /// assert_eq!(ConfidenceGate::new(0.5, Band::HalfWidth(1.0))?.reported(), 0.5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn reported(&self) -> f64 {
+        self.reported
+    }
+
+    /// Whether the gate has opened.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::{Band, ConfidenceGate};
+    /// assert!(!ConfidenceGate::new(0.5, Band::HalfWidth(1.0))?.trusted());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn trusted(&self) -> bool {
+        self.since.is_some()
+    }
+
+    /// The time of the first interval inside the band.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::{Band, ConfidenceGate, Interval};
+    /// let mut gate = ConfidenceGate::new(0.5, Band::HalfWidth(1.0))?;
+    /// gate.push(2.0, &Interval { centre: 0.7, half_width: 0.5, standard_error: 0.25 })?;
+    /// assert_eq!(gate.trusted_since(), Some(2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn trusted_since(&self) -> Option<f64> {
+        self.since
+    }
+}
+
+#[cfg(feature = "std")]
+mod blocks;
+#[cfg(feature = "std")]
+pub use blocks::BlockConfidence;

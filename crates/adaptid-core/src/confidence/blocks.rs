@@ -1,0 +1,499 @@
+//! The block (batch-means) jackknife of theory §8.2, on the filtered
+//! regression of theory §3 run beside the identifier.
+
+use std::vec::Vec;
+
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+
+use super::Confidence;
+use crate::check::{ensure_finite, ensure_positive};
+use crate::filtered::{FilterState, Filtered};
+use crate::sim::{Event, LazyRecord};
+use crate::{Error, Observer, Parameterisation, Record};
+
+/// The sums of one block of time: ∫Φ_fᵀz/m², ∫Φ_fᵀΦ_f/m², ∫|z|²/m² and its length.
+#[derive(Debug, Clone, Copy)]
+struct Block<const P: usize> {
+    r: SVector<f64, P>,
+    info: SMatrix<f64, P, P>,
+    zz: f64,
+    duration: f64,
+}
+
+impl<const P: usize> Block<P> {
+    fn zero() -> Self {
+        Self {
+            r: SVector::zeros(),
+            info: SMatrix::zeros(),
+            zz: 0.0,
+            duration: 0.0,
+        }
+    }
+    fn add(&mut self, other: &Self) {
+        self.r += other.r;
+        self.info += other.info;
+        self.zz += other.zz;
+        self.duration += other.duration;
+    }
+}
+
+/// The integrand of the sums at one sample.
+#[derive(Debug, Clone, Copy)]
+struct Point<const N: usize, const M: usize, const P: usize> {
+    t: f64,
+    x: SVector<f64, N>,
+    u: SVector<f64, M>,
+    sums: Block<P>,
+}
+
+/// Confidence from the measured samples (theory §8.2): the filtered
+/// regression z = Φ_fθ of theory §3 (ξ̇ = −λξ + x, η̇ = −λη + u from zero at
+/// the first sample, x and u linear between samples, integrated exactly),
+/// with ∫Φ_fᵀz/m², ∫Φ_fᵀΦ_f/m² and ∫|z|²/m² summed (trapezoidal rule) over
+/// consecutive blocks of time of length `block_length`.
+///
+/// At the end of a run, for an estimate θ̂ and a gain G (the least-squares
+/// Γ(t), or the inverse of the accumulated information), each block b gives
+/// gᵦ = rᵦ − Rᵦθ̂ and the estimate without that block, θ̂ − dᵦ with
+/// (G⁻¹ − Rᵦ)dᵦ = gᵦ; the jackknife covariance is
+/// Σ = (B − 1)/B · Σᵦ (dᵦ − d̄)(dᵦ − d̄)ᵀ, with Student-t intervals on B − 1
+/// degrees of freedom. Blocks must be much longer than the filters' memory
+/// 1/λ (and than any correlation of the measurement noise) for their sums to
+/// be nearly independent: 5/λ or more. A trailing block shorter than half a
+/// block is merged into the one before.
+///
+/// Feed it every measured sample, in time order: [`push`](Self::push) in
+/// an online loop, `on_sample` of
+/// [`SampledSimulation::run_with_samples`](crate::sampled::SampledSimulation::run_with_samples)
+/// with the *measured* state, or as the [`Observer`] of a
+/// [`Simulation`](crate::Simulation) (it takes every step).
+///
+/// ```
+/// use adaptid_core::confidence::BlockConfidence;
+/// use adaptid_core::noise::WhiteNoise;
+/// use adaptid_core::sampled::{Sample, SampledSimulation};
+/// use adaptid_core::*;
+/// use nalgebra::{Matrix2, Matrix2x1, Vector2};
+/// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(b)?;
+/// let law = LeastSquares::new(1e4 * nalgebra::Matrix4::identity(), 2.0, 0.01)?;
+/// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par.clone(), law).build()?;
+/// let u = PerChannel([SumOfSinusoids([Sinusoid::new(2.0, 1.0), Sinusoid::new(2.0, 3.0)])]);
+/// let mut blocks = BlockConfidence::new(par, 2.0, 0.01, 5.0)?;
+/// let out = SampledSimulation::new(LinearPlant::new(a, b)?, u, id)
+///     .noise(WhiteNoise::new(Vector2::new(0.01, 0.01), 7)?)
+///     .dt(0.01)
+///     .t_end(100.0)
+///     .record_every(10.0)
+///     .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+///         blocks.push(s.t, &s.measured, &s.u).unwrap()
+///     })?;
+/// let state = out.identifier.state();
+/// let c = blocks.least_squares(&state.theta_hat, &state.law.gamma, 0.95)?;
+/// assert_eq!(c.degrees_of_freedom(), 19.0); // 20 blocks of 5
+/// let a10 = c.interval(2)?; // Â[1][0] = −4
+/// assert!(a10.half_width < 0.05 && (a10.centre + 4.0).abs() < 0.05);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct BlockConfidence<Par, const N: usize, const M: usize, const P: usize> {
+    parameterisation: Par,
+    lambda: f64,
+    alpha: f64,
+    block_length: f64,
+    filter: FilterState<f64, N, M>,
+    last: Option<Point<N, M, P>>,
+    current: Block<P>,
+    blocks: Vec<Block<P>>,
+    intervals: usize,
+    fault: Option<Error>,
+}
+
+impl<Par, const N: usize, const M: usize, const P: usize> BlockConfidence<Par, N, M, P>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    /// The filtered regression of `parameterisation` with filter pole λ and
+    /// normalisation α (those of the law, for least squares), summed over
+    /// blocks of `block_length`.
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// assert!(BlockConfidence::new(par.clone(), 2.0, 0.01, 5.0).is_ok());
+    /// assert!(BlockConfidence::new(par, 2.0, 0.01, 0.0).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for λ or the block length not finite and > 0,
+    /// or α not finite and ≥ 0.
+    pub fn new(
+        parameterisation: Par,
+        lambda: f64,
+        alpha: f64,
+        block_length: f64,
+    ) -> Result<Self, Error> {
+        ensure_positive("λ", lambda)?;
+        ensure_positive("block length", block_length)?;
+        if !(alpha >= 0.0 && alpha.is_finite()) {
+            return Err(Error::NotPositive {
+                name: "α (must be ≥ 0)",
+                value: alpha,
+            });
+        }
+        Ok(Self {
+            parameterisation,
+            lambda,
+            alpha,
+            block_length,
+            filter: FilterState::default(),
+            last: None,
+            current: Block::zero(),
+            blocks: Vec::new(),
+            intervals: 0,
+            fault: None,
+        })
+    }
+
+    fn point(&self, t: f64, x: &SVector<f64, N>, u: &SVector<f64, M>) -> Point<N, M, P> {
+        let f = Filtered::new(
+            &self.parameterisation,
+            self.lambda,
+            self.alpha,
+            &self.filter,
+            x,
+            &SVector::zeros(),
+        );
+        let phi_t = f.phi.transpose() / f.m2;
+        Point {
+            t,
+            x: *x,
+            u: *u,
+            sums: Block {
+                r: phi_t * f.z,
+                info: phi_t * f.phi,
+                zz: f.z.norm_squared() / f.m2,
+                duration: 0.0,
+            },
+        }
+    }
+
+    /// Takes the measured sample (x, u) at time t (strictly after the
+    /// previous one; the first sample starts the filters from zero).
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let mut b = BlockConfidence::new(par, 2.0, 0.01, 1.0)?;
+    /// b.push(0.0, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?;
+    /// b.push(0.5, &Vector2::new(0.5, 0.1), &Vector1::new(1.0))?;
+    /// assert!(b.push(0.5, &Vector2::zeros(), &Vector1::new(0.0)).is_err()); // not after
+    /// assert_eq!(b.elapsed(), 0.5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite t, x or u; [`Error::NotPositive`]
+    /// for t not after the previous sample. Nothing is changed then.
+    pub fn push(&mut self, t: f64, x: &SVector<f64, N>, u: &SVector<f64, M>) -> Result<(), Error> {
+        ensure_finite("x", x)?;
+        ensure_finite("u", u)?;
+        if !t.is_finite() {
+            return Err(Error::NonFinite {
+                name: "sample time",
+                index: 0,
+            });
+        }
+        let Some(last) = self.last else {
+            self.last = Some(self.point(t, x, u));
+            return Ok(());
+        };
+        let h = t - last.t;
+        ensure_positive("time since the previous sample", h)?;
+        // ξ̇ = −λξ + x with x linear over [0, h]: ξ(h) = e·ξ(0) + a₀x₀ + a₁x₁,
+        // e = e^{−λh}, a₁ = (λh − 1 + e)/(λ²h), a₀ = (1 − e)/λ − a₁.
+        let lh = self.lambda * h;
+        let em1 = num_traits::Float::exp_m1(-lh); // e − 1, accurate for small λh
+        let e = 1.0 + em1;
+        let a1 = (lh + em1) / (self.lambda * lh);
+        let a0 = -em1 / self.lambda - a1;
+        self.filter.xi = self.filter.xi * e + last.x * a0 + x * a1;
+        self.filter.eta = self.filter.eta * e + last.u * a0 + u * a1;
+        let next = self.point(t, x, u);
+        let half = 0.5 * h;
+        self.current.add(&Block {
+            r: (last.sums.r + next.sums.r) * half,
+            info: (last.sums.info + next.sums.info) * half,
+            zz: (last.sums.zz + next.sums.zz) * half,
+            duration: h,
+        });
+        self.intervals += 1;
+        if self.current.duration >= self.block_length * (1.0 - 1e-9) {
+            self.blocks.push(self.current);
+            self.current = Block::zero();
+        }
+        self.last = Some(next);
+        Ok(())
+    }
+
+    /// The blocks so far: the full ones, the trailing part merged into the
+    /// last when shorter than half a block.
+    fn all_blocks(&self) -> Vec<Block<P>> {
+        let mut blocks = self.blocks.clone();
+        if self.current.duration > 0.0 {
+            match blocks.last_mut() {
+                Some(last) if self.current.duration < 0.5 * self.block_length => {
+                    last.add(&self.current)
+                }
+                _ => blocks.push(self.current),
+            }
+        }
+        blocks
+    }
+
+    fn total(&self) -> Block<P> {
+        let mut total = Block::zero();
+        for b in self.all_blocks() {
+            total.add(&b);
+        }
+        total
+    }
+
+    /// The number of blocks B the jackknife would use now.
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let mut b = BlockConfidence::new(par, 2.0, 0.01, 1.0)?;
+    /// for k in 0..=25 { b.push(0.1 * k as f64, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?; }
+    /// assert_eq!(b.block_count(), 3); // 1, 1 and the trailing 0.5
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn block_count(&self) -> usize {
+        self.all_blocks().len()
+    }
+
+    /// The time covered since the first sample.
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// assert_eq!(BlockConfidence::new(par, 2.0, 0.01, 1.0)?.elapsed(), 0.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn elapsed(&self) -> f64 {
+        self.blocks.iter().map(|b| b.duration).sum::<f64>() + self.current.duration
+    }
+
+    /// The accumulated information R = ∫Φ_fᵀΦ_f/m² dt (the least-squares
+    /// Γ(t)⁻¹ less Γ₀⁻¹).
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// use nalgebra::{Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let mut b = BlockConfidence::new(par, 2.0, 0.0, 1.0)?;
+    /// b.push(0.0, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?;
+    /// b.push(1e-3, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?;
+    /// // ξ₀(1e-3) ≈ 1e-3: R₀₀ ≈ ½·1e-3·(1e-3)² by the trapezoidal rule
+    /// assert!((b.information()[(0, 0)] - 5e-10).abs() < 1e-12);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn information(&self) -> SMatrix<f64, P, P> {
+        self.total().info
+    }
+
+    /// The first error met as an [`Observer`] (where it cannot return one).
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// assert!(BlockConfidence::new(par, 2.0, 0.01, 1.0)?.fault().is_none());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn fault(&self) -> Option<&Error> {
+        self.fault.as_ref()
+    }
+
+    /// The confidence of a least-squares estimate θ̂ with covariance matrix
+    /// Γ(t) (`state.law.gamma` of a [`LeastSquares`](crate::LeastSquares)
+    /// identifier, at the time of the last sample pushed): the block
+    /// jackknife with G = Γ (theory §8.2), Student-t intervals on B − 1
+    /// degrees of freedom at `level`.
+    ///
+    /// Example: [`BlockConfidence`].
+    ///
+    /// # Errors
+    /// [`Error::InsufficientData`] for fewer than max(P + 1, 4) blocks;
+    /// [`Error::NonFinite`] for a non-finite θ̂ or Γ;
+    /// [`Error::NotPositiveDefinite`] when G⁻¹ − Rᵦ is singular for some block
+    /// (a block that holds all the information about a direction);
+    /// [`Error::OutOfRange`] for a level outside (0, [`MAX_LEVEL`](super::MAX_LEVEL)].
+    pub fn least_squares(
+        &self,
+        theta_hat: &SVector<f64, P>,
+        gamma: &SMatrix<f64, P, P>,
+        level: f64,
+    ) -> Result<Confidence<P>, Error> {
+        ensure_finite("Γ", gamma)?;
+        self.jackknife(theta_hat, gamma, level)
+    }
+
+    /// The confidence of the estimate θ̂ of any law — the gradient and
+    /// Lyapunov laws, which have no covariance of their own — from the
+    /// information of the same data: the block jackknife with G = R⁻¹,
+    /// R = [`information`](Self::information) (theory §8.2). It is the
+    /// covariance of the least-squares estimate from these samples; it
+    /// describes θ̂ once the law has converged to that estimate, and widens
+    /// (through the residuals gᵦ) when θ̂ is elsewhere.
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// use nalgebra::{Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let mut b = BlockConfidence::new(par, 2.0, 0.01, 1.0)?;
+    /// b.push(0.0, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?;
+    /// // Two blocks only: too few for four parameters.
+    /// b.push(1.0, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?;
+    /// b.push(2.0, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?;
+    /// assert!(b.regression(&Vector4::zeros(), 0.95).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`least_squares`](Self::least_squares), and
+    /// [`Error::NotPositiveDefinite`] when R is singular (a direction of θ
+    /// the data do not excite).
+    pub fn regression(
+        &self,
+        theta_hat: &SVector<f64, P>,
+        level: f64,
+    ) -> Result<Confidence<P>, Error> {
+        let gain = self
+            .total()
+            .info
+            .cholesky()
+            .ok_or(Error::NotPositiveDefinite {
+                name: "accumulated information R",
+                min_eigenvalue: 0.0,
+            })?
+            .inverse();
+        self.jackknife(theta_hat, &gain, level)
+    }
+
+    /// The naive covariance ĥσ̂²Γ, which treats the normalised prediction
+    /// error as white: σ̂² = ∫|z − Φ_fθ̂|²/m² dt/(N·T), ĥ the mean sample
+    /// interval, normal intervals. For comparison only: the filtered noise is
+    /// coloured and this is not calibrated (theory §8.1 gives the figures).
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// use nalgebra::{Matrix4, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let mut b = BlockConfidence::new(par, 2.0, 0.01, 1.0)?;
+    /// for k in 0..=10 { b.push(0.1 * k as f64, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?; }
+    /// let c = b.white_noise(&Vector4::zeros(), &Matrix4::identity(), 0.95)?;
+    /// assert!(c.standard_errors()[0] > 0.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::InsufficientData`] before two samples; as
+    /// [`least_squares`](Self::least_squares) for θ̂, Γ and the level.
+    pub fn white_noise(
+        &self,
+        theta_hat: &SVector<f64, P>,
+        gamma: &SMatrix<f64, P, P>,
+        level: f64,
+    ) -> Result<Confidence<P>, Error> {
+        ensure_finite("θ̂", theta_hat)?;
+        ensure_finite("Γ", gamma)?;
+        if self.intervals == 0 {
+            return Err(Error::InsufficientData {
+                name: "samples for the white-noise covariance",
+                needed: 2,
+                found: self.intervals.min(1),
+            });
+        }
+        let total = self.total();
+        let residual = (total.zz - 2.0 * theta_hat.dot(&total.r)
+            + theta_hat.dot(&(total.info * theta_hat)))
+        .max(0.0);
+        let sigma2 = residual / (N as f64 * total.duration);
+        let h = total.duration / self.intervals as f64;
+        Confidence::normal(*theta_hat, gamma * (h * sigma2), level)
+    }
+
+    fn jackknife(
+        &self,
+        theta_hat: &SVector<f64, P>,
+        gain: &SMatrix<f64, P, P>,
+        level: f64,
+    ) -> Result<Confidence<P>, Error> {
+        ensure_finite("θ̂", theta_hat)?;
+        let blocks = self.all_blocks();
+        let needed = (P + 1).max(4);
+        if blocks.len() < needed {
+            return Err(Error::InsufficientData {
+                name: "blocks for the jackknife covariance",
+                needed,
+                found: blocks.len(),
+            });
+        }
+        let identity = SMatrix::<f64, P, P>::identity();
+        let mut deltas = Vec::with_capacity(blocks.len());
+        for b in &blocks {
+            let g = b.r - b.info * theta_hat;
+            // (G⁻¹ − Rᵦ)d = g  ⇔  (I − G Rᵦ)d = G g: no inverse of G needed.
+            // A dynamic LU: nalgebra's static one needs typenum bounds on P.
+            let lhs = DMatrix::from_column_slice(P, P, (identity - gain * b.info).as_slice());
+            let d = lhs
+                .lu()
+                .solve(&DVector::from_column_slice((gain * g).as_slice()))
+                .filter(|d| d.iter().all(|v| v.is_finite()))
+                .ok_or(Error::NotPositiveDefinite {
+                    name: "G⁻¹ less one block's information",
+                    min_eigenvalue: 0.0,
+                })?;
+            deltas.push(SVector::<f64, P>::from_column_slice(d.as_slice()));
+        }
+        let count = deltas.len() as f64;
+        let mean = deltas
+            .iter()
+            .fold(SVector::<f64, P>::zeros(), |acc, d| acc + d)
+            / count;
+        let spread = deltas.iter().fold(SMatrix::<f64, P, P>::zeros(), |acc, d| {
+            let c = d - mean;
+            acc + c * c.transpose()
+        });
+        Confidence::student(
+            *theta_hat,
+            spread * ((count - 1.0) / count),
+            level,
+            count - 1.0,
+        )
+    }
+}
+
+/// As the observer of a [`Simulation`](crate::Simulation) it takes the state of
+/// every step ([`Event::Step`]); records alone are ignored, so that no
+/// sample is taken twice. An error is kept in [`fault`](BlockConfidence::fault).
+impl<Par, const N: usize, const M: usize, const P: usize> Observer<f64, N, M, P>
+    for BlockConfidence<Par, N, M, P>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    fn observe(&mut self, _record: &Record<f64, N, M, P>) {}
+
+    fn notify(&mut self, event: Event, record: &mut LazyRecord<'_, f64, N, M, P>) {
+        if matches!(event, Event::Step { .. }) && self.fault.is_none() {
+            let r = record.get();
+            if let Err(e) = self.push(r.t, &r.x, &r.u) {
+                self.fault = Some(e);
+            }
+        }
+    }
+}

@@ -1,0 +1,102 @@
+//! Calibration of the confidence intervals (theory §8) on a damped
+//! oscillator: in 200 seeded runs with 1 % measurement noise, the 95 %
+//! interval of every parameter contains the truth in 95 % ± 3 % of runs.
+
+use adaptid_core::confidence::{BlockConfidence, Confidence};
+use adaptid_core::noise::WhiteNoise;
+use adaptid_core::sampled::{Sample, SampledSimulation};
+use adaptid_core::*;
+use nalgebra::{Matrix2, Matrix2x1, Matrix4, Vector2, Vector4};
+
+type Par = FullMatrix<f64, 2, 1, 4>;
+
+const LAMBDA: f64 = 2.0;
+const ALPHA: f64 = 0.01;
+const DT: f64 = 0.01;
+const T_END: f64 = 100.0;
+const BLOCK: f64 = 5.0;
+
+fn plant() -> (Matrix2<f64>, Matrix2x1<f64>) {
+    (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0))
+}
+
+fn input() -> PerChannel<SumOfSinusoids<f64, 2>, 1> {
+    PerChannel([SumOfSinusoids([
+        Sinusoid::new(2.0, 1.0),
+        Sinusoid::new(2.0, 3.0),
+    ])])
+}
+
+/// 1 % of each state's RMS over the run, from a noise-free run.
+fn noise_std() -> Vector2<f64> {
+    let (a, b) = plant();
+    let id = SeriesParallel::builder(
+        -2.0 * Matrix2::identity(),
+        Par::new(b).unwrap(),
+        Lyapunov::new(AdaptationGain::scalar(1.0).unwrap()),
+    )
+    .build()
+    .unwrap();
+    let (mut sum, mut n) = (Vector2::zeros(), 0.0);
+    SampledSimulation::new(LinearPlant::new(a, b).unwrap(), input(), id)
+        .dt(DT)
+        .t_end(T_END)
+        .record_every(T_END)
+        .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+            sum += s.x.component_mul(&s.x);
+            n += 1.0;
+        })
+        .unwrap();
+    (sum / n).map(f64::sqrt) * 0.01
+}
+
+/// One noisy least-squares run: the jackknife and the naive confidence.
+fn run(seed: u64, std: Vector2<f64>) -> (Confidence<4>, Confidence<4>) {
+    let (a, b) = plant();
+    let par = Par::new(b).unwrap();
+    let law = LeastSquares::new(1e6 * Matrix4::identity(), LAMBDA, ALPHA).unwrap();
+    let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par.clone(), law)
+        .build()
+        .unwrap();
+    let mut blocks = BlockConfidence::new(par, LAMBDA, ALPHA, BLOCK).unwrap();
+    let out = SampledSimulation::new(LinearPlant::new(a, b).unwrap(), input(), id)
+        .noise(WhiteNoise::new(std, seed).unwrap())
+        .dt(DT)
+        .t_end(T_END)
+        .record_every(T_END)
+        .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+            blocks.push(s.t, &s.measured, &s.u).unwrap()
+        })
+        .unwrap();
+    assert!(out.fault.is_none());
+    let state = out.identifier.state();
+    (
+        blocks
+            .least_squares(&state.theta_hat, &state.law.gamma, 0.95)
+            .unwrap(),
+        blocks
+            .white_noise(&state.theta_hat, &state.law.gamma, 0.95)
+            .unwrap(),
+    )
+}
+
+#[test]
+fn oscillator_intervals_are_calibrated() {
+    let std = noise_std();
+    let truth: Vector4<f64> = Par::encode(&plant().0);
+    let runs = 200;
+    let (mut jack, mut white) = ([0usize; 4], [0usize; 4]);
+    for seed in 0..runs {
+        let (c, w) = run(1000 + seed, std);
+        for i in 0..4 {
+            jack[i] += c.contains(i, truth[i]).unwrap() as usize;
+            white[i] += w.contains(i, truth[i]).unwrap() as usize;
+        }
+    }
+    let pct = |c: [usize; 4]| c.map(|k| 100.0 * k as f64 / runs as f64);
+    println!("jackknife coverage % {:?}", pct(jack));
+    println!("white coverage % {:?}", pct(white));
+    for (i, p) in pct(jack).iter().enumerate() {
+        assert!((p - 95.0).abs() <= 3.0, "parameter {i}: coverage {p} %");
+    }
+}
