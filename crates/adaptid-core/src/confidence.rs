@@ -18,7 +18,8 @@
 //! - [`Confidence::least_squares_bound`] is the hard bound of noise-free least
 //!   squares, |cᵀθ̃| ≤ ρ√(cᵀΓc) (theory §8.3).
 //! - [`ConfidenceGate`] holds a prior value until an interval is inside a
-//!   [`Band`], then reports the estimate.
+//!   [`Band`], then reports the estimate; `GatedObserver` (with `std`) runs
+//!   it inside a [`Simulation`](crate::Simulation).
 //!
 //! The quantiles ([`normal_quantile`], [`student_quantile`]) are rational and
 //! series approximations in plain arithmetic, so that this module (all but
@@ -145,9 +146,10 @@ pub fn normal_quantile(p: f64) -> Result<f64, Error> {
 /// The Cornish–Fisher expansion of t in powers of 1/ν around the normal
 /// quantile x (Abramowitz and Stegun 26.7.5, four terms):
 /// t = x + g₁/ν + g₂/ν² + g₃/ν³ + g₄/ν⁴. Against tabulated values at
-/// p = 0.975 its error is 1.5·10⁻³ at ν = 3, 4·10⁻⁵ at ν = 5 and below
-/// 10⁻⁶ from ν = 10 (the crate's tests check these); ν = ∞ gives the normal
-/// quantile.
+/// p = 0.975 it is low by 3.8·10⁻³ at ν = 3, 2.7·10⁻⁴ at ν = 5, 8·10⁻⁶ at
+/// ν = 10 and 3·10⁻⁸ at ν = 30 (the crate's tests check these); ν = ∞ gives
+/// the normal quantile. A half-width low by 3.8·10⁻³ of 3.18 changes a 95 %
+/// coverage by less than 0.03 %.
 ///
 /// ```
 /// use adaptid_core::confidence::student_quantile;
@@ -578,7 +580,8 @@ pub enum Band {
 ///
 /// Online, push each new interval (from [`Confidence::interval`] or
 /// [`Confidence::combination`]) after [`SeriesParallel::update`](crate::SeriesParallel::update);
-/// in a [`Simulation`](crate::Simulation), push from an observer.
+/// in a [`Simulation`](crate::Simulation), `GatedObserver` (with `std`) does
+/// it at every record.
 ///
 /// ```
 /// use adaptid_core::confidence::{Band, ConfidenceGate, Interval};
@@ -696,4 +699,4 @@ impl ConfidenceGate {
 #[cfg(feature = "std")]
 mod blocks;
 #[cfg(feature = "std")]
-pub use blocks::BlockConfidence;
+pub use blocks::{BlockConfidence, GatedObserver};

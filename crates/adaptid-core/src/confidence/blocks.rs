@@ -5,7 +5,7 @@ use std::vec::Vec;
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
-use super::Confidence;
+use super::{Confidence, ConfidenceGate};
 use crate::check::{ensure_finite, ensure_positive};
 use crate::filtered::{FilterState, Filtered};
 use crate::sim::{Event, LazyRecord};
@@ -494,6 +494,143 @@ where
             if let Err(e) = self.push(r.t, &r.x, &r.u) {
                 self.fault = Some(e);
             }
+        }
+    }
+}
+
+/// The confidence gate inside a [`Simulation`](crate::Simulation) (theory
+/// §8.4): an [`Observer`] that feeds every step to a [`BlockConfidence`] and,
+/// at every record, pushes the interval of cᵀθ̂ from
+/// [`regression`](BlockConfidence::regression) into a [`ConfidenceGate`]
+/// (the prior is held while there are too few blocks for an interval).
+/// [`series`](Self::series) is the reported value at each record.
+///
+/// ```
+/// use adaptid_core::confidence::{Band, BlockConfidence, ConfidenceGate, GatedObserver};
+/// use adaptid_core::*;
+/// use nalgebra::{Matrix2, Matrix2x1, Matrix4, Vector4};
+/// let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+/// let par = FullMatrix::<f64, 2, 1, 4>::new(b)?;
+/// let law = LeastSquares::new(1e4 * Matrix4::identity(), 2.0, 0.01)?;
+/// let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par.clone(), law).build()?;
+/// let u = PerChannel([SumOfSinusoids([Sinusoid::new(2.0, 1.0), Sinusoid::new(2.0, 3.0)])]);
+/// // Report Â[1][0] (c = e₂) once its 95 % interval is within ±1 %; hold −3 until then.
+/// let mut gated = GatedObserver::new(
+///     BlockConfidence::new(par, 2.0, 0.01, 5.0)?,
+///     ConfidenceGate::new(-3.0, Band::Relative(0.01))?,
+///     Vector4::new(0.0, 0.0, 1.0, 0.0),
+///     0.95,
+/// )?;
+/// Simulation::new(LinearPlant::new(a, b)?, u, id)
+///     .dt(1e-2)
+///     .t_end(60.0)
+///     .record_every(1.0)
+///     .run_observed(&mut gated)?;
+/// let series = gated.series();
+/// assert_eq!(series[0].1, -3.0); // held
+/// assert!(gated.gate().trusted() && (series.last().unwrap().1 + 4.0).abs() < 1e-3);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct GatedObserver<Par, const N: usize, const M: usize, const P: usize> {
+    blocks: BlockConfidence<Par, N, M, P>,
+    gate: ConfidenceGate,
+    combination: SVector<f64, P>,
+    level: f64,
+    series: Vec<(f64, f64)>,
+}
+
+impl<Par, const N: usize, const M: usize, const P: usize> GatedObserver<Par, N, M, P>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    /// Gates cᵀθ̂ (`combination` = c; a unit vector for one parameter) at
+    /// `level` through `gate`.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::{Band, BlockConfidence, ConfidenceGate, GatedObserver};
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::Vector4;
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let gate = ConfidenceGate::new(0.0, Band::HalfWidth(0.1))?;
+    /// let blocks = BlockConfidence::new(par, 2.0, 0.01, 5.0)?;
+    /// assert!(GatedObserver::new(blocks, gate, Vector4::zeros(), 1.5).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite c; [`Error::OutOfRange`] for a
+    /// level outside (0, [`MAX_LEVEL`](super::MAX_LEVEL)].
+    pub fn new(
+        blocks: BlockConfidence<Par, N, M, P>,
+        gate: ConfidenceGate,
+        combination: SVector<f64, P>,
+        level: f64,
+    ) -> Result<Self, Error> {
+        ensure_finite("combination c", &combination)?;
+        Confidence::<P>::upper_probability(level)?;
+        Ok(Self {
+            blocks,
+            gate,
+            combination,
+            level,
+            series: Vec::new(),
+        })
+    }
+
+    /// (t, reported value) at every record.
+    ///
+    /// Example: [`GatedObserver`].
+    pub fn series(&self) -> &[(f64, f64)] {
+        &self.series
+    }
+
+    /// The gate, with the time it opened.
+    ///
+    /// Example: [`GatedObserver`].
+    pub fn gate(&self) -> &ConfidenceGate {
+        &self.gate
+    }
+
+    /// The block accumulator (for the final [`Confidence`]).
+    ///
+    /// ```
+    /// use adaptid_core::confidence::{Band, BlockConfidence, ConfidenceGate, GatedObserver};
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::Vector4;
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let gate = ConfidenceGate::new(0.0, Band::HalfWidth(0.1))?;
+    /// let g = GatedObserver::new(BlockConfidence::new(par, 2.0, 0.01, 5.0)?, gate, Vector4::x(), 0.95)?;
+    /// assert_eq!(g.blocks().block_count(), 0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn blocks(&self) -> &BlockConfidence<Par, N, M, P> {
+        &self.blocks
+    }
+}
+
+impl<Par, const N: usize, const M: usize, const P: usize> Observer<f64, N, M, P>
+    for GatedObserver<Par, N, M, P>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    fn observe(&mut self, record: &Record<f64, N, M, P>) {
+        let interval = self
+            .blocks
+            .regression(&record.theta_hat, self.level)
+            .and_then(|c| c.combination(&self.combination));
+        let reported = match interval {
+            Ok(i) => self.gate.push(record.t, &i).unwrap_or(self.gate.reported()),
+            Err(_) => self.gate.reported(),
+        };
+        self.series.push((record.t, reported));
+    }
+
+    fn notify(&mut self, event: Event, record: &mut LazyRecord<'_, f64, N, M, P>) {
+        match event {
+            Event::Step { .. } => self.blocks.notify(event, record),
+            Event::Record => self.observe(record.get()),
+            _ => {}
         }
     }
 }
