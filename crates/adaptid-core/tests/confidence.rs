@@ -25,9 +25,16 @@ fn normal_quantile_matches_tables() {
         assert_abs_diff_eq!(normal_quantile(p).unwrap(), z, epsilon = 1e-14);
     }
     // The first tail branch: Φ⁻¹(1e-10) = −6.361340902404056.
-    assert_abs_diff_eq!(normal_quantile(1e-10).unwrap(), -6.361_340_902_404_056, epsilon = 1e-13);
+    assert_abs_diff_eq!(
+        normal_quantile(1e-10).unwrap(),
+        -6.361_340_902_404_056,
+        epsilon = 1e-13
+    );
     for p in [0.0, 1.0, -0.1, f64::NAN, 1e-12] {
-        assert!(matches!(normal_quantile(p), Err(Error::OutOfRange { .. })), "{p}");
+        assert!(
+            matches!(normal_quantile(p), Err(Error::OutOfRange { .. })),
+            "{p}"
+        );
     }
 }
 
@@ -44,7 +51,10 @@ fn student_quantile_matches_tables_within_the_stated_errors() {
         (30.0, 2.042_272_456_301_238, 3.102e-8),
     ] {
         let got = student_quantile(0.975, nu).unwrap();
-        assert!(got < t && ((t - got) / err - 1.0).abs() < 0.1, "ν = {nu}: {got} vs {t}");
+        assert!(
+            got < t && ((t - got) / err - 1.0).abs() < 0.1,
+            "ν = {nu}: {got} vs {t}"
+        );
     }
     assert!(student_quantile(0.975, 2.9).is_err());
     assert!(student_quantile(0.975, f64::NAN).is_err());
@@ -54,14 +64,26 @@ fn student_quantile_matches_tables_within_the_stated_errors() {
 fn bad_input_is_a_typed_error() {
     let (e, s) = (Vector2::new(1.0, 2.0), Matrix2::identity());
     for level in [0.0, 1.0, -0.5, f64::NAN] {
-        assert!(matches!(Confidence::normal(e, s, level), Err(Error::OutOfRange { .. })));
+        assert!(matches!(
+            Confidence::normal(e, s, level),
+            Err(Error::OutOfRange { .. })
+        ));
     }
     let negative = Matrix2::new(1.0, 0.0, 0.0, -1e-3);
-    assert!(matches!(Confidence::normal(e, negative, 0.95), Err(Error::NotPositive { .. })));
+    assert!(matches!(
+        Confidence::normal(e, negative, 0.95),
+        Err(Error::NotPositive { .. })
+    ));
     let nan = Matrix2::new(1.0, f64::NAN, 0.0, 1.0);
-    assert!(matches!(Confidence::normal(e, nan, 0.95), Err(Error::NonFinite { .. })));
+    assert!(matches!(
+        Confidence::normal(e, nan, 0.95),
+        Err(Error::NonFinite { .. })
+    ));
     let c = Confidence::normal(e, s, 0.95).unwrap();
-    assert!(matches!(c.interval(2), Err(Error::DimensionMismatch { .. })));
+    assert!(matches!(
+        c.interval(2),
+        Err(Error::DimensionMismatch { .. })
+    ));
     assert!(Confidence::least_squares_bound(e, s, 0.0).is_err());
     assert!(ConfidenceGate::new(f64::INFINITY, Band::HalfWidth(1.0)).is_err());
     assert!(ConfidenceGate::new(0.0, Band::HalfWidth(f64::NAN)).is_err());
@@ -70,12 +92,21 @@ fn bad_input_is_a_typed_error() {
     assert!(BlockConfidence::new(par.clone(), -1.0, 0.01, 1.0).is_err());
     assert!(BlockConfidence::new(par.clone(), 1.0, -0.01, 1.0).is_err());
     let mut b = BlockConfidence::new(par, 1.0, 0.01, 1.0).unwrap();
-    assert!(b.push(0.0, &Vector2::new(f64::NAN, 0.0), &Vector1::zeros()).is_err());
-    b.push(0.0, &Vector2::new(1.0, 0.0), &Vector1::zeros()).unwrap();
-    assert!(b.push(-1.0, &Vector2::new(1.0, 0.0), &Vector1::zeros()).is_err());
+    assert!(b
+        .push(0.0, &Vector2::new(f64::NAN, 0.0), &Vector1::zeros())
+        .is_err());
+    b.push(0.0, &Vector2::new(1.0, 0.0), &Vector1::zeros())
+        .unwrap();
+    assert!(b
+        .push(-1.0, &Vector2::new(1.0, 0.0), &Vector1::zeros())
+        .is_err());
     assert!(matches!(
         b.least_squares(&Vector4::zeros(), &Matrix4::identity(), 0.95),
-        Err(Error::InsufficientData { needed: 5, found: 0, .. })
+        Err(Error::InsufficientData {
+            needed: 5,
+            found: 0,
+            ..
+        })
     ));
 }
 
@@ -85,14 +116,18 @@ fn bad_input_is_a_typed_error() {
 fn noise_free_run(
     gamma0: Matrix4<f64>,
     theta0: Vector4<f64>,
-    mut each: impl FnMut(f64, &SeriesParallel<f64, FullMatrix<f64, 2, 1, 4>, LeastSquares<f64, 4>, 2, 1, 4>),
+    mut each: impl FnMut(
+        f64,
+        &SeriesParallel<f64, FullMatrix<f64, 2, 1, 4>, LeastSquares<f64, 4>, 2, 1, 4>,
+    ),
 ) {
     let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
     let law = LeastSquares::new(gamma0, 2.0, 0.01).unwrap();
-    let mut id = SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::new(b).unwrap(), law)
-        .initial_estimate(theta0)
-        .build()
-        .unwrap();
+    let mut id =
+        SeriesParallel::builder(-2.0 * Matrix2::identity(), FullMatrix::new(b).unwrap(), law)
+            .initial_estimate(theta0)
+            .build()
+            .unwrap();
     let u = |t: f64| Vector1::new(2.0 * t.sin() + 2.0 * (3.0 * t).sin());
     let dt = 1e-2;
     let mut x = Vector2::zeros();
@@ -119,7 +154,8 @@ fn the_least_squares_bound_holds_along_a_noise_free_run_and_is_tight() {
     let rho = 2.0 / c.sqrt();
     let (mut worst, mut tight) = (0.0f64, 0.0f64);
     noise_free_run(c * Matrix4::identity(), theta0, |t, id| {
-        let bound = Confidence::least_squares_bound(*id.estimate(), id.state().law.gamma, rho).unwrap();
+        let bound =
+            Confidence::least_squares_bound(*id.estimate(), id.state().law.gamma, rho).unwrap();
         for i in 0..4 {
             let iv = bound.interval(i).unwrap();
             let ratio = (iv.centre - truth[i]).abs() / iv.half_width;
@@ -139,7 +175,9 @@ fn the_least_squares_bound_holds_along_a_noise_free_run_and_is_tight() {
     // Negative control: a radius ten times too small is exceeded.
     let mut exceeded = false;
     noise_free_run(c * Matrix4::identity(), theta0, |_, id| {
-        let small = Confidence::least_squares_bound(*id.estimate(), id.state().law.gamma, rho / 10.0).unwrap();
+        let small =
+            Confidence::least_squares_bound(*id.estimate(), id.state().law.gamma, rho / 10.0)
+                .unwrap();
         exceeded |= (0..4).any(|i| !small.contains(i, truth[i]).unwrap());
     });
     assert!(exceeded);
@@ -154,7 +192,8 @@ fn the_gate_holds_the_prior_then_never_reports_an_error_beyond_the_band() {
     let mut gate = ConfidenceGate::new(theta0[2], Band::HalfWidth(w)).unwrap();
     let (mut held, mut worst_after, mut last) = (0usize, 0.0f64, 0.0);
     noise_free_run(c * Matrix4::identity(), theta0, |t, id| {
-        let bound = Confidence::least_squares_bound(*id.estimate(), id.state().law.gamma, rho).unwrap();
+        let bound =
+            Confidence::least_squares_bound(*id.estimate(), id.state().law.gamma, rho).unwrap();
         last = bound.interval(2).unwrap().half_width;
         let reported = gate.push(t, &bound.interval(2).unwrap()).unwrap();
         if gate.trusted() {
@@ -164,7 +203,10 @@ fn the_gate_holds_the_prior_then_never_reports_an_error_beyond_the_band() {
             held += 1;
         }
     });
-    assert!(held > 0 && gate.trusted(), "held {held} samples, last half-width {last}");
+    assert!(
+        held > 0 && gate.trusted(),
+        "held {held} samples, last half-width {last}"
+    );
     // Theory §8.4: after opening, |θ̃| ≤ ρ√Γ ≤ w (plus the integration error).
     assert!(worst_after <= w * (1.0 + 1e-6), "{worst_after}");
     let opened = gate.trusted_since().unwrap();
@@ -184,6 +226,10 @@ fn intervals_and_combinations_follow_the_covariance() {
     assert_eq!(d.centre, -1.0);
     let one = Confidence::normal(Vector1::new(0.0), Matrix1::new(1.0), 0.5).unwrap();
     assert_abs_diff_eq!(one.quantile(), 0.674_489_750_196_081_7, epsilon = 1e-14);
-    let band = Interval { centre: -0.1, half_width: 0.002, standard_error: 0.001 };
+    let band = Interval {
+        centre: -0.1,
+        half_width: 0.002,
+        standard_error: 0.001,
+    };
     assert!(band.within(Band::Relative(0.02)) && !band.within(Band::Relative(0.01)));
 }

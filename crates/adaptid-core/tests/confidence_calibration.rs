@@ -1,6 +1,13 @@
 //! Calibration of the confidence intervals (theory §8) on a damped
-//! oscillator: in 200 seeded runs with 1 % measurement noise, the 95 %
-//! interval of every parameter contains the truth in 95 % ± 3 % of runs.
+//! oscillator (ẍ + 0.4ẋ + 4x = u, full A unknown, P = 4, least squares): in
+//! 400 seeded runs with 1 % measurement noise, the 95 % interval of every
+//! parameter contains the truth in 95 % ± 3 % of runs.
+//!
+//! λ = 2, blocks of 5 = 10/λ, T = 100 (B = 20), samples every 10⁻²; noise
+//! white per sample, σ = 1 % of each state's RMS. Measured (printed):
+//! jackknife coverage per entry and the naive h·σ̂²·Γ's, which is not
+//! calibrated. At 400 runs: jackknife 94.25, 95.5, 95.25, 95.25 %; naive
+//! 99.75, 99.5, 84.75, 85.25 %.
 
 use adaptid_core::confidence::{BlockConfidence, Confidence};
 use adaptid_core::noise::WhiteNoise;
@@ -84,7 +91,10 @@ fn run(seed: u64, std: Vector2<f64>) -> (Confidence<4>, Confidence<4>) {
 fn oscillator_intervals_are_calibrated() {
     let std = noise_std();
     let truth: Vector4<f64> = Par::encode(&plant().0);
-    let runs = 200;
+    // Binomial standard error at p = 0.95: 1.54 % at 200 runs, 1.09 % at
+    // 400; the issue's ±3 % is then 2.75 standard errors for each of the
+    // four coverages.
+    let runs = 400;
     let (mut jack, mut white) = ([0usize; 4], [0usize; 4]);
     for seed in 0..runs {
         let (c, w) = run(1000 + seed, std);
@@ -94,8 +104,8 @@ fn oscillator_intervals_are_calibrated() {
         }
     }
     let pct = |c: [usize; 4]| c.map(|k| 100.0 * k as f64 / runs as f64);
-    println!("jackknife coverage % {:?}", pct(jack));
-    println!("white coverage % {:?}", pct(white));
+    println!("jackknife coverage % (Â row-major): {:?}", pct(jack));
+    println!("naive white-noise coverage %: {:?}", pct(white));
     for (i, p) in pct(jack).iter().enumerate() {
         assert!((p - 95.0).abs() <= 3.0, "parameter {i}: coverage {p} %");
     }
