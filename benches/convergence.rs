@@ -23,6 +23,7 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
+use adaptid::confidence::{Band, Confidence, ConfidenceGate};
 use adaptid::filtered::{Forgetting, LeastSquares, NormalisedGradient};
 use adaptid::mems::{rates, GyroFullMatrix, Nondimensional};
 use adaptid::nalgebra::{Matrix4, Matrix4x2, SMatrix, SVector, Vector2, Vector4};
@@ -93,8 +94,9 @@ fn omega_tracking(t: f64) -> f64 {
 
 /// What one run produced.
 struct Run {
-    /// (t, Ω̂, whether the confidence gate trusts Ω̂ at t).
-    omega: Vec<(f64, f64, bool)>,
+    /// (t, reported Ω̂): the estimate, or for gated rows what the
+    /// confidence gate reports (the prior until it opens).
+    omega: Vec<(f64, f64)>,
     final_physical: Nondimensional,
     rhs_evaluations: usize,
     diverged_at: Option<f64>,
@@ -176,13 +178,14 @@ fn plant_data(scenario: Scenario, dt: f64) -> Data {
     }
 }
 
-/// Runs one identifier over [0, T_END] on `data`, noisy or not; `trust` is
-/// the confidence gate on the law state (always true for ungated rows).
+/// Runs one identifier over [0, T_END] on `data`, noisy or not; `report`
+/// gives the Ω̂ reported at t ([`estimate`] for ungated rows, the library's
+/// confidence gate for gated ones).
 fn run<Par, Law, const P: usize>(
     data: &Data,
     noisy: bool,
     mut identifier: SeriesParallel<f64, Par, Law, 4, 2, P>,
-    trust: impl Fn(&Law::State) -> bool,
+    mut report: impl FnMut(f64, &SeriesParallel<f64, Par, Law, 4, 2, P>) -> f64,
 ) -> Run
 where
     Par: Parameterisation<f64, 4, 2, P>,
@@ -191,11 +194,7 @@ where
     let start = Instant::now();
     let (dt, scenario) = (data.dt, data.scenario);
     let every = (RECORD / dt).round().max(1.0) as usize;
-    let omega_of = |id: &SeriesParallel<f64, Par, Law, 4, 2, P>| {
-        (rates::omega_z(&id.matrices().0), trust(&id.state().law))
-    };
-    let first = omega_of(&identifier);
-    let mut omega = vec![(0.0, first.0, first.1)];
+    let mut omega = vec![(0.0, report(0.0, &identifier))];
     let mut evaluations = 0;
     let mut diverged_at = None;
     let steps = data.clean.len() - 1;
@@ -241,8 +240,7 @@ where
             }
         }
         if (k + 1) % every == 0 {
-            let (w, trusted) = omega_of(&identifier);
-            omega.push((t + dt, w, trusted));
+            omega.push((t + dt, report(t + dt, &identifier)));
         }
     }
     if noisy {
@@ -265,19 +263,12 @@ struct Figures {
     final_rel: [f64; 7],
 }
 
-/// `gated`: report Ω̂(0) until the gate first trusts Ω̂ (theory: hold the prior
-/// until enough excitation). `window`: the RMS window.
-fn figures(run: &Run, scenario: Scenario, gated: bool, window: (f64, f64)) -> Figures {
-    let held = run.omega[0].1;
-    let mut trusted = false;
+/// The figures of the reported Ω̂; `window`: the RMS window.
+fn figures(run: &Run, scenario: Scenario, window: (f64, f64)) -> Figures {
     let rel: Vec<(f64, f64)> = run
         .omega
         .iter()
-        .map(|&(t, w, ok)| {
-            trusted |= ok;
-            let w = if gated && !trusted { held } else { w };
-            (t, 1.0 + (w - scenario.omega(t)) / scenario.omega(t))
-        })
+        .map(|&(t, w)| (t, 1.0 + (w - scenario.omega(t)) / scenario.omega(t)))
         .collect();
     let settle = adaptid::metrics::settle_time(rel.iter().copied(), 1.0, 0.02);
     let peak = adaptid::metrics::peak_relative_error(rel.iter().copied(), 1.0, 0.0);
@@ -308,9 +299,13 @@ fn figures(run: &Run, scenario: Scenario, gated: bool, window: (f64, f64)) -> Fi
     }
 }
 
-/// The gate of ungated rows.
-fn always<S>(_: &S) -> bool {
-    true
+/// The report of ungated rows: Ω̂ = (Â₁₃ − Â₃₁)/4 itself.
+fn estimate<Par, Law, const P: usize>(_t: f64, id: &SeriesParallel<f64, Par, Law, 4, 2, P>) -> f64
+where
+    Par: Parameterisation<f64, 4, 2, P>,
+    Law: AdaptiveLaw<f64, 4, 2, P>,
+{
+    rates::omega_z(&id.matrices().0)
 }
 
 fn a_m() -> Matrix4<f64> {
@@ -353,15 +348,24 @@ fn main() {
     // same relative uncertainty (theory §3; see docs/laws.md).
     let scaled = |c: f64| SMatrix::<f64, 7, 7>::from_diagonal(&theta_phys0.map(|v| c * v * v));
     let ls_scaled = |c: f64| LeastSquares::new(scaled(c), lambda, alpha).unwrap();
-    // Confidence gate (noise-free LS: Γ⁻¹θ̃ is constant, so with Γ₀ = cD² the
-    // relative errors r = D⁻¹θ̃ obey |r_Ω| ≤ √(Γ_ΩΩ/Γ₀,ΩΩ)·|r(0)|). Prior:
-    // every parameter within 20 % of θ₀, |r(0)| ≤ 0.2√7; trust Ω̂ once that
-    // bound (times 1.25 to refer it to Ω rather than to θ₀) is below 2 %.
+    // Confidence gate, the library's (theory §8.3–8.4): noise-free least
+    // squares keeps Γ⁻¹θ̃ constant, so |θ̃_Ω| ≤ ρ√Γ_ΩΩ with ρ² ≥ θ̃(0)ᵀΓ₀⁻¹θ̃(0)
+    // (`Confidence::least_squares_bound`). Prior: every parameter within 20 %
+    // of θ₀, so with Γ₀ = c·diag θ₀², ρ = 0.2√7/√c. Ω̂ is reported once that
+    // bound is within 2 % of Ω, taken conservatively as 2 %/1.25 of θ₀,Ω
+    // (`Band::HalfWidth`); Ω̂(0) is held until then.
     let r0 = 0.2 * 7f64.sqrt();
-    let gate_ratio = (0.02 / (1.25 * r0)).powi(2);
-    let gate = move |g0: f64| {
-        move |s: &adaptid::filtered::LeastSquaresState<f64, 4, 2, 7>| {
-            s.gamma[(6, 6)] <= gate_ratio * g0
+    let band = Band::HalfWidth(0.02 * theta_phys0[6].abs() / 1.25);
+    let gate = move |c: f64| {
+        let rho = r0 / c.sqrt();
+        let mut gate = None::<ConfidenceGate>;
+        move |t: f64, id: &SeriesParallel<f64, Physical, LeastSquares<f64, 7>, 4, 2, 7>| {
+            let gate = gate.get_or_insert_with(|| {
+                ConfidenceGate::new(rates::omega_z(&id.matrices().0), band).unwrap()
+            });
+            let bound =
+                Confidence::least_squares_bound(*id.estimate(), id.state().law.gamma, rho).unwrap();
+            gate.push(t, &bound.interval(6).unwrap()).unwrap()
         }
     };
     // Physical bounds for projection: stiffnesses within ±20 % of the prior,
@@ -427,7 +431,7 @@ fn main() {
             .initial_estimate(theta_full0)
             .build()
             .unwrap(),
-            always
+            estimate
         );
         go!(
             "LS, Γ₀ = 1e6 I",
@@ -442,7 +446,7 @@ fn main() {
             .initial_estimate(theta_full0)
             .build()
             .unwrap(),
-            always
+            estimate
         );
         go!(
             "LS, Γ₀ = 1e6 I",
@@ -452,7 +456,7 @@ fn main() {
             phys_id!(
                 LeastSquares::new(1e6 * SMatrix::<f64, 7, 7>::identity(), lambda, alpha).unwrap()
             ),
-            always
+            estimate
         );
         for c in [1e6, 1e4] {
             go!(
@@ -461,7 +465,7 @@ fn main() {
                 &data,
                 false,
                 phys_id!(ls_scaled(c)),
-                always
+                estimate
             );
             go!(
                 format!("LS, Γ₀ = {c:.0e}·diag θ₀², gated"),
@@ -469,7 +473,7 @@ fn main() {
                 &data,
                 true,
                 phys_id!(ls_scaled(c)),
-                gate(scaled(c)[(6, 6)])
+                gate(c)
             );
         }
         go!(
@@ -478,7 +482,7 @@ fn main() {
             &data,
             false,
             phys_id!(Modified::new(ls_scaled(1e6), physical_box)),
-            always
+            estimate
         );
         go!(
             "LS, Γ₀ = 1e6·diag θ₀², reset",
@@ -489,7 +493,7 @@ fn main() {
             phys_id!(ls_scaled(1e6)
                 .with_resetting(1e-12 * scaled(1e6).diagonal().min())
                 .unwrap()),
-            always
+            estimate
         );
         go!(
             "norm. gradient, Γ = 1e-2·diag θ²",
@@ -502,7 +506,7 @@ fn main() {
                 alpha
             )
             .unwrap()),
-            always
+            estimate
         );
     }
     // Stiffness: the best row again at half the step.
@@ -513,7 +517,7 @@ fn main() {
             .initial_estimate(theta_phys0)
             .build()
             .unwrap(),
-        always,
+        estimate,
     );
 
     // Tracking: Ω_z(t) = 0.1 + 0.02 sin(0.5 t), noise-free.
@@ -529,7 +533,7 @@ fn main() {
             .initial_estimate(theta_phys0)
             .build()
             .unwrap(),
-        always,
+        estimate,
     );
     let track_forget5 = run(
         &tracking,
@@ -538,7 +542,7 @@ fn main() {
             .initial_estimate(theta_phys0)
             .build()
             .unwrap(),
-        always,
+        estimate,
     );
     let track_pure = run(
         &tracking,
@@ -547,7 +551,7 @@ fn main() {
             .initial_estimate(theta_phys0)
             .build()
             .unwrap(),
-        always,
+        estimate,
     );
     let sigma_law = Modified::new(
         NormalisedGradient::new(
@@ -565,7 +569,7 @@ fn main() {
             .initial_estimate(theta_phys0)
             .build()
             .unwrap(),
-        always,
+        estimate,
     );
 
     // ---- report ----
@@ -578,7 +582,7 @@ fn main() {
     .unwrap();
     let mut json_rows: Vec<Value> = Vec::new();
     for row in &rows {
-        let f = figures(&row.run, Scenario::Paper, row.gated, (20.0, 60.0));
+        let f = figures(&row.run, Scenario::Paper, (20.0, 60.0));
         writeln!(
             table,
             "{:<34} {:<9} {:<5} {:>7.0e} {:>8} {:>10.3e} {:>10.3e} {:>9} {:>6.2}  {}{}",
@@ -639,7 +643,7 @@ fn main() {
         dt_filtered / 2.0
     );
 
-    let track = |r: &Run| figures(r, Scenario::Tracking, false, (10.0, 60.0)).rms;
+    let track = |r: &Run| figures(r, Scenario::Tracking, (10.0, 60.0)).rms;
     let (rf, rf5, rp, rs) = (
         track(&track_forget),
         track(&track_forget5),
@@ -699,13 +703,7 @@ fn main() {
     std::fs::write(&csv_path, csv).expect("write CSV");
     let svg_path = std::env::var("CONVERGENCE_TRACKING_SVG")
         .unwrap_or_else(|_| "target/convergence_tracking.svg".into());
-    let thin = |r: &Run| {
-        r.omega
-            .iter()
-            .step_by(10)
-            .map(|&(t, w, _)| (t, w))
-            .collect::<Vec<_>>()
-    };
+    let thin = |r: &Run| r.omega.iter().step_by(10).copied().collect::<Vec<_>>();
     let truth = thin(&track_forget)
         .iter()
         .map(|&(t, _)| (t, omega_tracking(t)))
