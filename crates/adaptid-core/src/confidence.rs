@@ -49,6 +49,15 @@ use crate::Error;
 /// The largest confidence level accepted: the quantiles use the central and
 /// first tail branch of AS 241, which cover tail probabilities down to
 /// e⁻²⁵ ≈ 1.4·10⁻¹¹.
+///
+/// ```
+/// use adaptid_core::confidence::{Confidence, MAX_LEVEL};
+/// use nalgebra::{Matrix1, Vector1};
+/// let c = Confidence::normal(Vector1::new(0.0), Matrix1::new(1.0), MAX_LEVEL)?;
+/// assert!((c.quantile() - 6.466_951).abs() < 1e-6); // −Φ⁻¹(0.5·10⁻¹⁰)
+/// assert!(Confidence::normal(Vector1::new(0.0), Matrix1::new(1.0), 1.0 - 1e-12).is_err());
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
 pub const MAX_LEVEL: f64 = 1.0 - 1e-10;
 
 /// The standard normal quantile Φ⁻¹(p), for p in [ (1 − [`MAX_LEVEL`])/2,
@@ -70,8 +79,13 @@ pub const MAX_LEVEL: f64 = 1.0 - 1e-10;
 ///
 /// # Errors
 /// [`Error::OutOfRange`] for p outside that range (or NaN).
+// The coefficients of AS 241 (published to 20 digits), kept to one or two
+// digits beyond what f64 holds so that they read as in the paper.
+#[allow(clippy::excessive_precision)]
 pub fn normal_quantile(p: f64) -> Result<f64, Error> {
-    let tail = (1.0 - MAX_LEVEL) / 2.0;
+    // The smallest tail of the levels accepted, less a margin for the
+    // rounding of (1 + level)/2; still inside the branch r ≤ 5.
+    let tail = 0.999 * (1.0 - MAX_LEVEL) / 2.0;
     if !(tail..=1.0 - tail).contains(&p) {
         return Err(Error::OutOfRange {
             name: "probability",
@@ -163,8 +177,7 @@ pub fn normal_quantile(p: f64) -> Result<f64, Error> {
 /// [`Error::OutOfRange`] for p as in [`normal_quantile`], and for ν < 3 or NaN.
 pub fn student_quantile(p: f64, dof: f64) -> Result<f64, Error> {
     let x = normal_quantile(p)?;
-    // `!(dof >= 3)` also catches NaN.
-    if !(dof >= 3.0) {
+    if dof.is_nan() || dof < 3.0 {
         return Err(Error::OutOfRange {
             name: "degrees of freedom (≥ 3)",
             value: dof,

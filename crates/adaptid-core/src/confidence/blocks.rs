@@ -322,9 +322,19 @@ where
     /// Γ(t) (`state.law.gamma` of a [`LeastSquares`](crate::LeastSquares)
     /// identifier, at the time of the last sample pushed): the block
     /// jackknife with G = Γ (theory §8.2), Student-t intervals on B − 1
-    /// degrees of freedom at `level`.
+    /// degrees of freedom at `level`. A full run: [`BlockConfidence`].
     ///
-    /// Example: [`BlockConfidence`].
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, Error, FullMatrix};
+    /// use nalgebra::{Matrix4, Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let mut b = BlockConfidence::new(par, 2.0, 0.01, 1.0)?;
+    /// for k in 0..=30 { b.push(0.1 * k as f64, &Vector2::new(1.0, 0.0), &Vector1::new(0.0))?; }
+    /// // Three blocks: too few for P = 4 (P + 1 = 5 needed).
+    /// let err = b.least_squares(&Vector4::zeros(), &Matrix4::identity(), 0.95).unwrap_err();
+    /// assert!(matches!(err, Error::InsufficientData { needed: 5, found: 3, .. }));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     ///
     /// # Errors
     /// [`Error::InsufficientData`] for fewer than max(P + 1, 4) blocks;
@@ -578,16 +588,37 @@ where
         })
     }
 
-    /// (t, reported value) at every record.
+    /// (t, reported value) at every record. A full run: [`GatedObserver`].
     ///
-    /// Example: [`GatedObserver`].
+    /// ```
+    /// use adaptid_core::confidence::{Band, BlockConfidence, ConfidenceGate, GatedObserver};
+    /// use adaptid_core::{FullMatrix, Observer, Record};
+    /// use nalgebra::{Vector1, Vector2, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let gate = ConfidenceGate::new(-3.0, Band::HalfWidth(0.1))?;
+    /// let mut g = GatedObserver::new(BlockConfidence::new(par, 2.0, 0.01, 5.0)?, gate, Vector4::z(), 0.95)?;
+    /// let r = Record { t: 0.0, x: Vector2::zeros(), x_hat: Vector2::zeros(), u: Vector1::zeros(),
+    ///                  theta_hat: Vector4::zeros(), lyapunov: None };
+    /// g.observe(&r); // no blocks yet: the prior is held
+    /// assert_eq!(g.series(), &[(0.0, -3.0)]);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn series(&self) -> &[(f64, f64)] {
         &self.series
     }
 
-    /// The gate, with the time it opened.
+    /// The gate, with the time it opened. A full run: [`GatedObserver`].
     ///
-    /// Example: [`GatedObserver`].
+    /// ```
+    /// use adaptid_core::confidence::{Band, BlockConfidence, ConfidenceGate, GatedObserver};
+    /// use adaptid_core::FullMatrix;
+    /// use nalgebra::Vector4;
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let gate = ConfidenceGate::new(-3.0, Band::HalfWidth(0.1))?;
+    /// let g = GatedObserver::new(BlockConfidence::new(par, 2.0, 0.01, 5.0)?, gate, Vector4::z(), 0.95)?;
+    /// assert!(!g.gate().trusted() && g.gate().reported() == -3.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
     pub fn gate(&self) -> &ConfidenceGate {
         &self.gate
     }
