@@ -13,7 +13,9 @@
 //!   the filters' memory, and forms the delete-one-block jackknife of the
 //!   estimate (theory §8): [`least_squares`](BlockConfidence::least_squares)
 //!   from the law's Γ(t), [`regression`](BlockConfidence::regression) from the
-//!   accumulated information for the gradient and Lyapunov laws, and the naive
+//!   accumulated information for any law,
+//!   [`gradient`](BlockConfidence::gradient) from the block sensitivities of a
+//!   normalised-gradient estimate, and the naive
 //!   white-noise σ̂²Γ for comparison ([`white_noise`](BlockConfidence::white_noise)).
 //! - [`Confidence::least_squares_bound`] is the hard bound of noise-free least
 //!   squares, |cᵀθ̃| ≤ ρ√(cᵀΓc) (theory §8.3).

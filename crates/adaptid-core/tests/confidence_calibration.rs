@@ -90,6 +90,7 @@ fn run(seed: u64, std: Vector2<f64>) -> (Confidence<4>, Confidence<4>) {
 #[test]
 fn oscillator_intervals_are_calibrated() {
     let std = noise_std();
+    println!("noise σ per state: {:?}", std.as_slice());
     let truth: Vector4<f64> = Par::encode(&plant().0);
     // Binomial standard error at p = 0.95: 1.54 % at 200 runs, 1.09 % at
     // 400; the issue's ±3 % is then 2.75 standard errors for each of the
@@ -108,5 +109,70 @@ fn oscillator_intervals_are_calibrated() {
     println!("naive white-noise coverage %: {:?}", pct(white));
     for (i, p) in pct(jack).iter().enumerate() {
         assert!((p - 95.0).abs() <= 3.0, "parameter {i}: coverage {p} %");
+    }
+}
+
+/// One noisy normalised-gradient run started at the truth (the converged
+/// case: `gradient` does not cover the transient Ψ(T, 0)θ̃(0)), λ = 5,
+/// blocks of 2 = 10/λ, T = 200: the confidence from the block sensitivities.
+fn gradient_run(gamma: f64, seed: u64, std: Vector2<f64>) -> Option<Confidence<4>> {
+    let (a, b) = plant();
+    let par = Par::new(b).unwrap();
+    let law = NormalisedGradient::new(AdaptationGain::scalar(gamma).unwrap(), 5.0, ALPHA).unwrap();
+    let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par.clone(), law)
+        .initial_estimate(Par::encode(&a))
+        .build()
+        .unwrap();
+    let mut blocks = BlockConfidence::new(par, 5.0, ALPHA, 2.0)
+        .unwrap()
+        .with_gradient_gain(gamma * Matrix4::identity())
+        .unwrap();
+    let out = SampledSimulation::new(LinearPlant::new(a, b).unwrap(), input(), id)
+        .noise(WhiteNoise::new(std, seed).unwrap())
+        .dt(DT)
+        .t_end(200.0)
+        .record_every(200.0)
+        .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+            blocks.push(s.t, &s.measured, &s.u).unwrap()
+        })
+        .unwrap();
+    blocks
+        .gradient(&out.identifier.state().theta_hat, 0.95)
+        .ok()
+}
+
+/// The normalised gradient's intervals (theory §8.2) are conservative, not
+/// calibrated: measured over 200 runs, γ = 0.3: 99.5, 96.5, 97.5, 96.5 %;
+/// γ = 1: 99.5, 99.5, 99.5, 99.0 % of the 196 runs with an interval (4 had
+/// fewer than 3 effective degrees of freedom: the law forgets blocks faster;
+/// at γ = 3 half the runs have none). Required: every run gives an interval
+/// at γ = 0.3, at most 5 % of runs none at γ = 1, and no coverage below 92 %
+/// (3 % under 95 %, the tolerance of the least-squares test).
+#[test]
+fn normalised_gradient_intervals_are_conservative_when_converged() {
+    let std = noise_std();
+    let truth: Vector4<f64> = Par::encode(&plant().0);
+    let runs = 200u64;
+    for (gamma, allowed_missing) in [(0.3, 0), (1.0, 10)] {
+        let (mut covered, mut missing) = ([0usize; 4], 0);
+        for seed in 0..runs {
+            match gradient_run(gamma, 7000 + seed, std) {
+                Some(c) => {
+                    for i in 0..4 {
+                        covered[i] += c.contains(i, truth[i]).unwrap() as usize;
+                    }
+                }
+                None => missing += 1,
+            }
+        }
+        let pct = covered.map(|k| 100.0 * k as f64 / (runs - missing) as f64);
+        println!("γ = {gamma}: coverage % {pct:?}, runs without an interval {missing}");
+        assert!(
+            missing <= allowed_missing,
+            "γ = {gamma}: {missing} runs without an interval"
+        );
+        for (i, p) in pct.iter().enumerate() {
+            assert!(*p >= 92.0, "γ = {gamma}, parameter {i}: coverage {p} %");
+        }
     }
 }

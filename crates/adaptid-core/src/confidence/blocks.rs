@@ -37,6 +37,32 @@ impl<const P: usize> Block<P> {
     }
 }
 
+/// The sensitivities of a normalised-gradient estimate to one block (theory
+/// §8.2): a = ∫ᵦΨ(t, s)ΓΦ_fᵀz/m² ds and C = ∫ᵦΨ(t, s)ΓΦ_fᵀΦ_f/m² ds, Ψ the
+/// transition matrix of θ̃̇ = −ΓΦ_fᵀΦ_f θ̃/m², carried forward to the last sample.
+#[derive(Debug, Clone, Copy)]
+struct Sensitivity<const P: usize> {
+    a: SVector<f64, P>,
+    c: SMatrix<f64, P, P>,
+}
+
+impl<const P: usize> Sensitivity<P> {
+    fn zero() -> Self {
+        Self {
+            a: SVector::zeros(),
+            c: SMatrix::zeros(),
+        }
+    }
+}
+
+/// The gradient law's gain and the sensitivities of its estimate, per block.
+#[derive(Debug, Clone)]
+struct Gradient<const P: usize> {
+    gain: SMatrix<f64, P, P>,
+    blocks: Vec<Sensitivity<P>>,
+    current: Sensitivity<P>,
+}
+
 /// The integrand of the sums at one sample.
 #[derive(Debug, Clone, Copy)]
 struct Point<const N: usize, const M: usize, const P: usize> {
@@ -106,6 +132,7 @@ pub struct BlockConfidence<Par, const N: usize, const M: usize, const P: usize> 
     current: Block<P>,
     blocks: Vec<Block<P>>,
     intervals: usize,
+    gradient: Option<Gradient<P>>,
     fault: Option<Error>,
 }
 
@@ -152,8 +179,118 @@ where
             current: Block::zero(),
             blocks: Vec::new(),
             intervals: 0,
+            gradient: None,
             fault: None,
         })
+    }
+
+    /// Also tracks the sensitivities of a [`NormalisedGradient`](crate::NormalisedGradient)
+    /// estimate with gain Γ = `gain` (and this accumulator's λ and α, which
+    /// must be the law's), for [`gradient`](Self::gradient). Costs B·P³ per
+    /// sample (B blocks so far).
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// use nalgebra::Matrix4;
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let b = BlockConfidence::new(par.clone(), 2.0, 0.01, 5.0)?.with_gradient_gain(10.0 * Matrix4::identity())?;
+    /// assert!(BlockConfidence::new(par, 2.0, 0.01, 5.0)?.with_gradient_gain(-Matrix4::identity()).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or
+    /// [`Error::NonFinite`] for a gain that is not symmetric positive definite.
+    pub fn with_gradient_gain(mut self, gain: SMatrix<f64, P, P>) -> Result<Self, Error> {
+        crate::check::ensure_symmetric_positive_definite("gradient gain Γ", &gain)?;
+        self.gradient = Some(Gradient {
+            gain,
+            blocks: Vec::new(),
+            current: Sensitivity::zero(),
+        });
+        Ok(self)
+    }
+
+    /// The confidence of a [`NormalisedGradient`](crate::NormalisedGradient)
+    /// estimate θ̂ (theory §8.2): the estimate's error is
+    /// Ψ(T, 0)θ̃(0) + Σᵦ∫ᵦΨ(T, s)ΓΦ_fᵀn/m², and block b's share, with the
+    /// residual at θ̂, is hᵦ = aᵦ − Cᵦθ̂. With dᵦ = (I − Cᵦ)⁻¹hᵦ (for least
+    /// squares this is the jackknife's dᵦ) Σ = (B − 1)/B·Σᵦ(dᵦ − d̄)(dᵦ − d̄)ᵀ,
+    /// with Student-t intervals on the fewest effective degrees of freedom
+    /// (Satterthwaite, (Σᵦdᵦᵢ²)²/Σᵦdᵦᵢ⁴, over the parameters; at most B − 1):
+    /// a gradient law forgets old blocks, so fewer of them carry weight. It
+    /// does not cover the transient Ψ(T, 0)θ̃(0): the law must have converged.
+    ///
+    /// ```
+    /// use adaptid_core::{confidence::BlockConfidence, FullMatrix};
+    /// use nalgebra::{Matrix4, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0))?;
+    /// let b = BlockConfidence::new(par, 2.0, 0.01, 5.0)?;
+    /// // Without with_gradient_gain there are no sensitivities.
+    /// assert!(b.gradient(&Vector4::zeros(), 0.95).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::InsufficientData`] without [`with_gradient_gain`](Self::with_gradient_gain),
+    /// with fewer than max(P + 1, 4) blocks, or fewer than 3 effective degrees
+    /// of freedom; [`Error::NotPositiveDefinite`] when some I − Cᵦ is singular;
+    /// [`Error::NonFinite`] for a non-finite θ̂; [`Error::OutOfRange`] for the level.
+    pub fn gradient(
+        &self,
+        theta_hat: &SVector<f64, P>,
+        level: f64,
+    ) -> Result<Confidence<P>, Error> {
+        ensure_finite("θ̂", theta_hat)?;
+        let Some(g) = &self.gradient else {
+            return Err(Error::InsufficientData {
+                name: "gradient sensitivities (call with_gradient_gain first)",
+                needed: 1,
+                found: 0,
+            });
+        };
+        let mut blocks = g.blocks.clone();
+        if self.current.duration > 0.0 {
+            match blocks.last_mut() {
+                Some(last) if self.current.duration < 0.5 * self.block_length => {
+                    last.a += g.current.a;
+                    last.c += g.current.c;
+                }
+                _ => blocks.push(g.current),
+            }
+        }
+        let needed = (P + 1).max(4);
+        if blocks.len() < needed {
+            return Err(Error::InsufficientData {
+                name: "blocks for the gradient covariance",
+                needed,
+                found: blocks.len(),
+            });
+        }
+        let identity = SMatrix::<f64, P, P>::identity();
+        let deltas = blocks
+            .iter()
+            .map(|b| solve(&(identity - b.c), &(b.a - b.c * theta_hat)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let (spread, count) = centred_spread(&deltas);
+        let mut dof = count - 1.0;
+        for i in 0..P {
+            let (s2, s4) = deltas.iter().fold((0.0, 0.0), |(s2, s4), d| {
+                let v = d[i] * d[i];
+                (s2 + v, s4 + v * v)
+            });
+            if s4 > 0.0 {
+                dof = dof.min(s2 * s2 / s4);
+            }
+        }
+        if dof < 3.0 {
+            return Err(Error::InsufficientData {
+                name: "effective degrees of freedom for the gradient covariance",
+                needed: 3,
+                found: dof as usize,
+            });
+        }
+        Confidence::student(*theta_hat, spread * ((count - 1.0) / count), level, dof)
     }
 
     fn point(&self, t: f64, x: &SVector<f64, N>, u: &SVector<f64, M>) -> Point<N, M, P> {
@@ -230,9 +367,26 @@ where
             duration: h,
         });
         self.intervals += 1;
+        if let Some(g) = &mut self.gradient {
+            // Ψ over the interval to second order: I − M + M²/2, M = Γ∫Φ_fᵀΦ_f/m².
+            let m = g.gain * (last.sums.info + next.sums.info) * half;
+            let psi = SMatrix::<f64, P, P>::identity() - m + m * m * 0.5;
+            for s in g.blocks.iter_mut().chain(core::iter::once(&mut g.current)) {
+                s.a = psi * s.a;
+                s.c = psi * s.c;
+            }
+            // This interval's own contribution, carried half of it.
+            let mid = SMatrix::<f64, P, P>::identity() - m * 0.5;
+            g.current.a += mid * g.gain * (last.sums.r + next.sums.r) * half;
+            g.current.c += mid * m;
+        }
         if self.current.duration >= self.block_length * (1.0 - 1e-9) {
             self.blocks.push(self.current);
             self.current = Block::zero();
+            if let Some(g) = &mut self.gradient {
+                g.blocks.push(g.current);
+                g.current = Sensitivity::zero();
+            }
         }
         self.last = Some(next);
         Ok(())
@@ -454,31 +608,17 @@ where
             });
         }
         let identity = SMatrix::<f64, P, P>::identity();
-        let mut deltas = Vec::with_capacity(blocks.len());
-        for b in &blocks {
-            let g = b.r - b.info * theta_hat;
-            // (G⁻¹ − Rᵦ)d = g  ⇔  (I − G Rᵦ)d = G g: no inverse of G needed.
-            // A dynamic LU: nalgebra's static one needs typenum bounds on P.
-            let lhs = DMatrix::from_column_slice(P, P, (identity - gain * b.info).as_slice());
-            let d = lhs
-                .lu()
-                .solve(&DVector::from_column_slice((gain * g).as_slice()))
-                .filter(|d| d.iter().all(|v| v.is_finite()))
-                .ok_or(Error::NotPositiveDefinite {
-                    name: "G⁻¹ less one block's information",
-                    min_eigenvalue: 0.0,
-                })?;
-            deltas.push(SVector::<f64, P>::from_column_slice(d.as_slice()));
-        }
-        let count = deltas.len() as f64;
-        let mean = deltas
+        // (G⁻¹ − Rᵦ)d = g  ⇔  (I − G Rᵦ)d = G g: no inverse of G needed.
+        let deltas = blocks
             .iter()
-            .fold(SVector::<f64, P>::zeros(), |acc, d| acc + d)
-            / count;
-        let spread = deltas.iter().fold(SMatrix::<f64, P, P>::zeros(), |acc, d| {
-            let c = d - mean;
-            acc + c * c.transpose()
-        });
+            .map(|b| {
+                solve(
+                    &(identity - gain * b.info),
+                    &(gain * (b.r - b.info * theta_hat)),
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let (spread, count) = centred_spread(&deltas);
         Confidence::student(
             *theta_hat,
             spread * ((count - 1.0) / count),
@@ -486,6 +626,36 @@ where
             count - 1.0,
         )
     }
+}
+
+/// Solves m·d = v (a dynamic LU: nalgebra's static one needs typenum bounds on P).
+fn solve<const P: usize>(
+    m: &SMatrix<f64, P, P>,
+    v: &SVector<f64, P>,
+) -> Result<SVector<f64, P>, Error> {
+    DMatrix::from_column_slice(P, P, m.as_slice())
+        .lu()
+        .solve(&DVector::from_column_slice(v.as_slice()))
+        .filter(|d| d.iter().all(|x| x.is_finite()))
+        .map(|d| SVector::<f64, P>::from_column_slice(d.as_slice()))
+        .ok_or(Error::NotPositiveDefinite {
+            name: "I less one block's share of the gain times information",
+            min_eigenvalue: 0.0,
+        })
+}
+
+/// Σᵦ(dᵦ − d̄)(dᵦ − d̄)ᵀ and B.
+fn centred_spread<const P: usize>(deltas: &[SVector<f64, P>]) -> (SMatrix<f64, P, P>, f64) {
+    let count = deltas.len() as f64;
+    let mean = deltas
+        .iter()
+        .fold(SVector::<f64, P>::zeros(), |acc, d| acc + d)
+        / count;
+    let spread = deltas.iter().fold(SMatrix::<f64, P, P>::zeros(), |acc, d| {
+        let c = d - mean;
+        acc + c * c.transpose()
+    });
+    (spread, count)
 }
 
 /// As the observer of a [`Simulation`](crate::Simulation) it takes the state of
