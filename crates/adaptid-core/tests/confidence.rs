@@ -233,3 +233,36 @@ fn intervals_and_combinations_follow_the_covariance() {
     };
     assert!(band.within(Band::Relative(0.02)) && !band.within(Band::Relative(0.01)));
 }
+
+#[test]
+fn as_a_simulation_observer_it_takes_every_step_once() {
+    let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    let par = FullMatrix::<f64, 2, 1, 4>::new(b).unwrap();
+    let law = LeastSquares::new(1e4 * Matrix4::identity(), 2.0, 0.01).unwrap();
+    let id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par.clone(), law)
+        .build()
+        .unwrap();
+    let u = PerChannel([SumOfSinusoids([
+        Sinusoid::new(2.0, 1.0),
+        Sinusoid::new(2.0, 3.0),
+    ])]);
+    let sim = Simulation::new(LinearPlant::new(a, b).unwrap(), u, id)
+        .dt(1e-2)
+        .t_end(30.0);
+    // As observer (records every 1.0 are ignored, steps are taken) …
+    let mut observed = BlockConfidence::new(par.clone(), 2.0, 0.01, 5.0).unwrap();
+    sim.clone()
+        .record_every(1.0)
+        .run_observed(&mut observed)
+        .unwrap();
+    // … against pushing every recorded step by hand.
+    let out = sim.run().unwrap();
+    let mut pushed = BlockConfidence::new(par, 2.0, 0.01, 5.0).unwrap();
+    for r in out.trajectory.records.iter() {
+        pushed.push(r.t, &r.x, &r.u).unwrap();
+    }
+    assert!(observed.fault().is_none());
+    assert_eq!(observed.block_count(), 6);
+    assert_abs_diff_eq!(observed.elapsed(), 30.0, epsilon = 1e-9);
+    assert_eq!(observed.information(), pushed.information());
+}
