@@ -10,7 +10,8 @@
 //! the filtered noise negligible), T = 30 (B = 30 blocks ≥ P + 1) and
 //! samples every 2·10⁻³. Noise: white per sample, σ = 1 % of each state's RMS.
 //! Measured (this file prints it): jackknife coverage 92.5–97.75 % over the
-//! seventeen quantities, Ω̂ 94.0 %; the naive h·σ̂²·Γ covers 100 % on the
+//! seventeen quantities, Ω̂ 94.0 % (seeds 5000 + k; seeds 9000 + k gave
+//! 93.25–97.25 %, Ω̂ 94.0 %); the naive h·σ̂²·Γ covers 100 % on the
 //! kinematic rows and 23–39 % on the dynamic ones (Ω̂ 25 %).
 
 use adaptid_core::confidence::{BlockConfidence, Confidence};
