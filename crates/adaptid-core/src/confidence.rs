@@ -18,7 +18,8 @@
 //!   normalised-gradient estimate, and the naive
 //!   white-noise σ̂²Γ for comparison ([`white_noise`](BlockConfidence::white_noise)).
 //! - [`Confidence::least_squares_bound`] is the hard bound of noise-free least
-//!   squares, |cᵀθ̃| ≤ ρ√(cᵀΓc) (theory §8.3).
+//!   squares, |cᵀθ̃| ≤ ρ√(cᵀΓc) (theory §8.3); [`PriorBox`] is the sharper
+//!   bound for a prior given per parameter, Σⱼ|(Γ₀⁻¹Γc)ⱼ|bⱼ.
 //! - [`ConfidenceGate`] holds a prior value until an interval is inside a
 //!   [`Band`], then reports the estimate; `GatedObserver` (with `std`) runs
 //!   it inside a [`Simulation`](crate::Simulation).
@@ -570,6 +571,195 @@ impl<const P: usize> Confidence<P> {
             half_width: self.quantile * standard_error,
             standard_error,
         })
+    }
+}
+
+/// The hard bound of noise-free least squares for a box prior (theory §8.3):
+/// every initial error within its own half-width, |θ̃ⱼ(0)| ≤ bⱼ.
+///
+/// With θ̃(t) = Γ(t)Γ₀⁻¹θ̃(0) (noise-free least squares, no forgetting or
+/// resetting), the error of a derived quantity is linear in θ̃(0), so its
+/// largest value over the box is attained at a vertex:
+///
+/// ```text
+/// |cᵀθ̃(t)| ≤ Σⱼ |(Γ₀⁻¹Γ(t)c)ⱼ|·bⱼ                        (8.3b)
+/// ```
+///
+/// This is the exact worst case over the box, so it is never wider than
+/// [`Confidence::least_squares_bound`] with the radius ρ of the ellipsoid
+/// that contains the same box (ρ² = Σⱼ bⱼ²/Γ₀,ⱼⱼ for a diagonal Γ₀), and
+/// usually much narrower: the ellipsoid bound also counts the error
+/// directions the box excludes. Unlike that bound it need not shrink
+/// monotonically; it holds at every t. The intervals it returns have q = 1
+/// and `standard_error` equal to the half-width (a bound, not a
+/// probability).
+///
+/// ```
+/// use adaptid_core::confidence::{Confidence, PriorBox};
+/// use nalgebra::{Matrix2, Vector2};
+/// let gamma0 = Matrix2::new(1.0, 0.0, 0.0, 4.0);
+/// // Each prior error within ±0.1 of θ₀ = (1, 2).
+/// let prior = PriorBox::relative(gamma0, &Vector2::new(1.0, 2.0), 0.1)?;
+/// // Γ(t) after some excitation, strongly correlated.
+/// let gamma = Matrix2::new(0.5, 0.9, 0.9, 2.0);
+/// let theta_hat = Vector2::new(1.05, 2.1);
+/// let b = prior.interval(&theta_hat, &gamma, 0)?;
+/// // (Γ₀⁻¹Γe₀) = (0.5, 0.225): 0.5·0.1 + 0.225·0.2
+/// assert!((b.half_width - 0.095).abs() < 1e-12);
+/// // The ellipsoid through the box corners, ρ² = 0.1²/1 + 0.2²/4, is wider.
+/// let e = Confidence::least_squares_bound(theta_hat, gamma, (0.02f64).sqrt())?;
+/// assert!(b.half_width < e.interval(0)?.half_width);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PriorBox<const P: usize> {
+    gamma0_inverse: SMatrix<f64, P, P>,
+    half_widths: SVector<f64, P>,
+}
+
+impl<const P: usize> PriorBox<P> {
+    /// The bound for the least-squares law started with gain `gamma0` (Γ₀)
+    /// and a prior error |θ̃ⱼ(0)| ≤ `half_widths`ⱼ.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::PriorBox;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// assert!(PriorBox::new(Matrix2::identity(), Vector2::new(0.1, 0.0)).is_ok());
+    /// assert!(PriorBox::new(Matrix2::identity(), Vector2::new(0.1, -0.1)).is_err());
+    /// assert!(PriorBox::new(Matrix2::new(1.0, 2.0, 2.0, 1.0), Vector2::new(0.1, 0.1)).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`ensure_symmetric_positive_definite`](crate::check::ensure_symmetric_positive_definite)
+    /// for Γ₀; [`Error::NonFinite`] for a non-finite half-width and
+    /// [`Error::NotPositive`] for a negative one (zero: a known parameter).
+    pub fn new(gamma0: SMatrix<f64, P, P>, half_widths: SVector<f64, P>) -> Result<Self, Error> {
+        crate::check::ensure_symmetric_positive_definite("Γ₀ (initial gain)", &gamma0)?;
+        crate::check::ensure_finite("prior half-widths", &half_widths)?;
+        if let Some(&value) = half_widths.iter().find(|&&v| v < 0.0) {
+            return Err(Error::NotPositive {
+                name: "prior half-width (must be ≥ 0)",
+                value,
+            });
+        }
+        let gamma0_inverse = gamma0
+            .cholesky()
+            .ok_or(Error::NotPositiveDefinite {
+                name: "Γ₀ (initial gain)",
+                min_eigenvalue: 0.0,
+            })?
+            .inverse();
+        Ok(Self {
+            gamma0_inverse,
+            half_widths,
+        })
+    }
+
+    /// The box of relative half-width `r` around the prior θ₀ = `prior`:
+    /// bⱼ = r·|θ₀ⱼ|, every parameter within ±100·r % of its prior value.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::PriorBox;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let b = PriorBox::relative(Matrix2::identity(), &Vector2::new(2.0, -0.5), 0.2)?;
+    /// assert!((b.half_widths() - Vector2::new(0.4, 0.1)).amax() < 1e-15);
+    /// assert!(PriorBox::relative(Matrix2::identity(), &Vector2::new(2.0, -0.5), f64::NAN).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for `r` not finite and > 0; as [`new`](Self::new).
+    pub fn relative(
+        gamma0: SMatrix<f64, P, P>,
+        prior: &SVector<f64, P>,
+        r: f64,
+    ) -> Result<Self, Error> {
+        crate::check::ensure_positive("relative prior half-width", r)?;
+        crate::check::ensure_finite("prior θ₀", prior)?;
+        Self::new(gamma0, prior.map(|v| r * v.abs()))
+    }
+
+    /// The half-widths bⱼ of the box.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::PriorBox;
+    /// use nalgebra::{Matrix1, Vector1};
+    /// assert_eq!(PriorBox::new(Matrix1::new(2.0), Vector1::new(0.3))?.half_widths()[0], 0.3);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn half_widths(&self) -> &SVector<f64, P> {
+        &self.half_widths
+    }
+
+    /// The bound on cᵀθ at the estimate `estimate` (θ̂(t)) and gain `gamma`
+    /// (Γ(t)): cᵀθ̂ ± Σⱼ |(Γ₀⁻¹Γc)ⱼ|·bⱼ, (8.3b).
+    ///
+    /// ```
+    /// use adaptid_core::confidence::PriorBox;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let prior = PriorBox::new(Matrix2::identity(), Vector2::new(0.1, 0.1))?;
+    /// // No data yet (Γ = Γ₀): θ₀ − θ₁ is known to ±0.2, the sum of the boxes.
+    /// let d = prior.combination(&Vector2::new(1.0, 1.0), &Matrix2::identity(), &Vector2::new(1.0, -1.0))?;
+    /// assert_eq!((d.centre, d.half_width), (0.0, 0.2));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite estimate, Γ or c.
+    pub fn combination(
+        &self,
+        estimate: &SVector<f64, P>,
+        gamma: &SMatrix<f64, P, P>,
+        c: &SVector<f64, P>,
+    ) -> Result<Interval, Error> {
+        crate::check::ensure_finite("estimate", estimate)?;
+        crate::check::ensure_finite("Γ (gain)", gamma)?;
+        crate::check::ensure_finite("combination c", c)?;
+        let sensitivity = self.gamma0_inverse * (gamma * c);
+        let half_width = sensitivity
+            .iter()
+            .zip(self.half_widths.iter())
+            .map(|(s, b)| s.abs() * b)
+            .sum();
+        Ok(Interval {
+            centre: c.dot(estimate),
+            half_width,
+            standard_error: half_width,
+        })
+    }
+
+    /// The bound on parameter `i`: [`combination`](Self::combination) with c = eᵢ.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::PriorBox;
+    /// use nalgebra::{Matrix1, Vector1};
+    /// let prior = PriorBox::new(Matrix1::new(4.0), Vector1::new(0.5))?;
+    /// // Γ has shrunk to a quarter of Γ₀: so has the error.
+    /// let i = prior.interval(&Vector1::new(1.0), &Matrix1::new(1.0), 0)?;
+    /// assert_eq!((i.lower(), i.upper()), (0.875, 1.125));
+    /// assert!(prior.interval(&Vector1::new(1.0), &Matrix1::new(1.0), 1).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] for `i ≥ P`; as [`combination`](Self::combination).
+    pub fn interval(
+        &self,
+        estimate: &SVector<f64, P>,
+        gamma: &SMatrix<f64, P, P>,
+        i: usize,
+    ) -> Result<Interval, Error> {
+        if i >= P {
+            return Err(Error::DimensionMismatch {
+                name: "parameter index (must be below the parameter count)",
+                expected: P,
+                found: i,
+            });
+        }
+        let mut c = SVector::<f64, P>::zeros();
+        c[i] = 1.0;
+        self.combination(estimate, gamma, &c)
     }
 }
 

@@ -4,6 +4,7 @@
 
 use adaptid_core::confidence::{
     normal_quantile, student_quantile, Band, BlockConfidence, Confidence, ConfidenceGate, Interval,
+    PriorBox,
 };
 use adaptid_core::*;
 use approx::assert_abs_diff_eq;
@@ -181,6 +182,72 @@ fn the_least_squares_bound_holds_along_a_noise_free_run_and_is_tight() {
         exceeded |= (0..4).any(|i| !small.contains(i, truth[i]).unwrap());
     });
     assert!(exceeded);
+}
+
+#[test]
+fn the_box_bound_holds_is_attained_at_a_vertex_and_is_never_wider_than_the_ellipsoid() {
+    let truth = Vector4::new(0.0, 1.0, -4.0, -0.4);
+    // The same prior as above, taken as the box it is: |θ̃ⱼ(0)| ≤ 1 for every
+    // j. The ball of radius ρ = 2/√c in the Γ₀⁻¹ norm is the smallest one
+    // through the box's corners.
+    let c = 100.0f64;
+    let gamma0 = c * Matrix4::identity();
+    let prior = PriorBox::new(gamma0, Vector4::repeat(1.0)).unwrap();
+    let rho = 2.0 / c.sqrt();
+    let theta0 = truth + Vector4::new(0.6, -0.8, 1.0, -0.5);
+    let (mut worst, mut sharpest, mut widest) = (0.0f64, f64::INFINITY, 0.0f64);
+    let mut sensitivity_at_5 = None;
+    noise_free_run(gamma0, theta0, |t, id| {
+        let gamma = id.state().law.gamma;
+        let ellipsoid = Confidence::least_squares_bound(*id.estimate(), gamma, rho).unwrap();
+        for i in 0..4 {
+            let b = prior.interval(id.estimate(), &gamma, i).unwrap();
+            let e = ellipsoid.interval(i).unwrap();
+            worst = worst.max((b.centre - truth[i]).abs() / b.half_width);
+            // Box ⊂ ellipsoid: the box's worst case cannot exceed the ellipsoid's.
+            widest = widest.max(b.half_width / e.half_width);
+            if t >= 1.0 {
+                sharpest = sharpest.min(b.half_width / e.half_width);
+            }
+        }
+        if (t - 5.0).abs() < 1e-9 {
+            sensitivity_at_5 = Some(gamma0.try_inverse().unwrap() * gamma.column(2));
+        }
+    });
+    println!("box bound: largest |θ̃ᵢ|/bound {worst}; box/ellipsoid from {sharpest} to {widest}");
+    // (8.3b) is exact on the continuous model, and θ̃₂(0) = 1 starts on the
+    // box's face, so the ratio starts at 1: what it gains beyond is the
+    // model error of the run, whose identifier sees x linearly interpolated
+    // between samples 10⁻² apart (z = Φ_fθ to O(h²)). Measured 1.6·10⁻⁴;
+    // a wrong bound (Γ instead of Γ₀⁻¹Γ, or √ of it) is off by factors.
+    assert!(worst <= 1.0 + 1e-3, "box bound exceeded: ratio {worst}");
+    assert!(
+        widest <= 1.0 + 1e-12,
+        "box bound wider than the ellipsoid: {widest}"
+    );
+    // It is sharper, not equal: the ellipsoid also counts directions the box excludes.
+    assert!(
+        sharpest < 0.9,
+        "box bound no sharper than the ellipsoid: {sharpest}"
+    );
+
+    // Attained: Γ(t) does not depend on θ̂, so starting at the box vertex
+    // θ̃ⱼ(0) = sign((Γ₀⁻¹Γ(5)e₂)ⱼ) makes |θ̃₂(5)| equal to the bound at t = 5.
+    let s = sensitivity_at_5.expect("t = 5 is a sample time");
+    let vertex = truth + s.map(f64::signum);
+    let mut at_5 = None;
+    noise_free_run(gamma0, vertex, |t, id| {
+        if (t - 5.0).abs() < 1e-9 {
+            let b = prior
+                .interval(id.estimate(), &id.state().law.gamma, 2)
+                .unwrap();
+            at_5 = Some((b.centre - truth[2]).abs() / b.half_width);
+        }
+    });
+    let ratio = at_5.unwrap();
+    println!("at the vertex, |θ̃₂(5)|/bound = {ratio}");
+    // Equality up to the same model error (measured 9.5·10⁻⁵).
+    assert_abs_diff_eq!(ratio, 1.0, epsilon = 1e-3);
 }
 
 #[test]
