@@ -23,14 +23,13 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use adaptid::confidence::{Band, Confidence, ConfidenceGate};
+use adaptid::confidence::{Band, Confidence, ConfidenceGate, PriorBox};
 use adaptid::filtered::{Forgetting, LeastSquares, NormalisedGradient};
-use adaptid::mems::{rates, GyroFullMatrix, Nondimensional};
-use adaptid::nalgebra::{Matrix4, Matrix4x2, SMatrix, SVector, Vector2, Vector4};
+use adaptid::mems::{gyro_physical, rates, GyroFullMatrix, GyroPhysical, Nondimensional};
+use adaptid::nalgebra::{Matrix4, SMatrix, SVector, Vector2, Vector4};
 use adaptid::robust::{BoxProjection, FixedSigma, Modified};
 use adaptid::{
-    AdaptationGain, AdaptiveLaw, Affine, Integrator, Lyapunov, Parameterisation, Rk4,
-    SeriesParallel,
+    AdaptationGain, AdaptiveLaw, Drem, Integrator, Lyapunov, Parameterisation, Rk4, SeriesParallel,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -45,43 +44,9 @@ const SEED: u64 = 20_240_601;
 /// Noise level: a fraction of each state's RMS.
 const NOISE: f64 = 0.01;
 
-type Physical = Affine<f64, 4, 2, 7>;
-
-/// The physical parameterisation of theory §1, from the structure of (2.8):
-/// row 1 of A is (−ω_x², −d_xx, −ω_xy, −(d_xy − 2Ω_z)), row 3 is
-/// (−ω_xy, −(d_xy + 2Ω_z), −ω_y², −d_yy); rows 0 and 2 are the known kinematics.
-fn physical() -> Physical {
-    let mut a0 = Matrix4::zeros();
-    a0[(0, 1)] = 1.0;
-    a0[(2, 3)] = 1.0;
-    let unit = |entries: &[((usize, usize), f64)]| {
-        let mut m = Matrix4::zeros();
-        for &((r, c), v) in entries {
-            m[(r, c)] = v;
-        }
-        m
-    };
-    let directions = [
-        unit(&[((1, 0), -1.0)]),                 // ω_x²
-        unit(&[((3, 2), -1.0)]),                 // ω_y²
-        unit(&[((1, 2), -1.0), ((3, 0), -1.0)]), // ω_xy
-        unit(&[((1, 1), -1.0)]),                 // d_xx
-        unit(&[((3, 3), -1.0)]),                 // d_yy
-        unit(&[((1, 3), -1.0), ((3, 1), -1.0)]), // d_xy
-        unit(&[((1, 3), 2.0), ((3, 1), -2.0)]),  // Ω_z
-    ];
-    Affine::new(
-        a0,
-        Nondimensional::input_matrix(),
-        directions,
-        [Matrix4x2::zeros(); 7],
-    )
-    .expect("finite matrices")
-}
-
-fn physical_theta(g: &Nondimensional) -> SVector<f64, 7> {
-    SVector::from([g.wx2, g.wy2, g.wxy, g.dxx, g.dyy, g.dxy, g.omega_z])
-}
+/// The physical parameterisation of theory §1 (`adaptid_mems::gyro_physical`):
+/// θ = (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z), read off (2.8).
+type Physical = GyroPhysical;
 
 fn input(t: f64) -> Vector2<f64> {
     Vector2::new(400.0 * (2.0 * t).sin(), 400.0 * (10.0 * t).sin())
@@ -328,11 +293,11 @@ fn main() {
     let a = gyro.system_matrix();
     let b = Nondimensional::input_matrix();
     let full = GyroFullMatrix::new(b).expect("finite B");
-    let phys = physical();
+    let phys = gyro_physical();
     let theta_full0 = GyroFullMatrix::encode(&(0.9 * a));
-    let theta_phys = physical_theta(&gyro);
+    let theta_phys = gyro.physical_theta();
     let theta_phys0 = theta_phys * 0.9;
-    // The locally built physical form reproduces (2.8).
+    // The physical form reproduces (2.8).
     let (a_phys, _) = phys.matrices(&theta_phys);
     assert!(
         (a_phys - a).amax() < 1e-12,
@@ -367,6 +332,35 @@ fn main() {
                 Confidence::least_squares_bound(*id.estimate(), id.state().law.gamma, rho).unwrap();
             gate.push(t, &bound.interval(6).unwrap()).unwrap()
         }
+    };
+    // The sharper gate (theory §8.3b): the same 20 % prior, but taken as the
+    // box it is, |θ̃ⱼ(0)| ≤ 0.2·|θ₀ⱼ| for each j (`PriorBox`), whose exact
+    // worst case Σⱼ|(Γ₀⁻¹Γe_Ω)ⱼ|bⱼ is never wider than the ellipsoid's
+    // ρ√Γ_ΩΩ. Band: an interval that contains Ω and has half-width
+    // h ≤ r|Ω̂| has |Ω̂ − Ω| ≤ r|Ω|/(1 − r), so r = 0.02/1.02 certifies 2 %.
+    let box_gate = move |gamma0: SMatrix<f64, 7, 7>| {
+        let prior = PriorBox::relative(gamma0, &theta_phys0, 0.2).unwrap();
+        let mut gate = None::<ConfidenceGate>;
+        move |t: f64, id: &SeriesParallel<f64, Physical, LeastSquares<f64, 7>, 4, 2, 7>| {
+            let gate = gate.get_or_insert_with(|| {
+                ConfidenceGate::new(
+                    rates::omega_z(&id.matrices().0),
+                    Band::Relative(0.02 / 1.02),
+                )
+                .unwrap()
+            });
+            let bound = prior
+                .interval(id.estimate(), &id.state().law.gamma, 6)
+                .unwrap();
+            gate.push(t, &bound).unwrap()
+        }
+    };
+    // Γ₀ per group: c_k·θ₀² on the stiffnesses and Ω_z, c_d·θ₀² on the damping.
+    let split = |ck: f64, cd: f64| {
+        SMatrix::<f64, 7, 7>::from_diagonal(&SVector::<f64, 7>::from_fn(|i, _| {
+            let c = if (3..6).contains(&i) { cd } else { ck };
+            c * theta_phys0[i] * theta_phys0[i]
+        }))
     };
     // Physical bounds for projection: stiffnesses within ±20 % of the prior,
     // damping in (0, 5× prior], |Ω_z| ≤ 1 (1000 rad/s: the sensor's range).
@@ -476,6 +470,48 @@ fn main() {
                 gate(c)
             );
         }
+        // The box-gated rows (theory §8.3b): Γ₀ = c·diag θ₀² at two c, and per
+        // group, (c_k, c_d)·diag θ₀² (a smaller prior gain on the weakly
+        // excited damping, which noise otherwise drags into Ω̂).
+        for (name, gamma0, ungated) in [
+            ("LS, Γ₀ = 1e6·diag θ₀²", scaled(1e6), false),
+            ("LS, Γ₀ = 1e8·diag θ₀²", scaled(1e8), true),
+            ("LS, Γ₀ = (1e6, 1e4)·diag θ₀²", split(1e6, 1e4), true),
+            ("LS, Γ₀ = (1e7, 1e4)·diag θ₀²", split(1e7, 1e4), false),
+            ("LS, Γ₀ = (1e8, 1e4)·diag θ₀²", split(1e8, 1e4), false),
+        ] {
+            if ungated {
+                go!(
+                    name,
+                    "physical",
+                    &data,
+                    false,
+                    phys_id!(LeastSquares::new(gamma0, lambda, alpha).unwrap()),
+                    estimate
+                );
+            }
+            go!(
+                format!("{name}, box-gated"),
+                "physical",
+                &data,
+                true,
+                phys_id!(LeastSquares::new(gamma0, lambda, alpha).unwrap()),
+                box_gate(gamma0)
+            );
+        }
+        // DREM (theory §9) on the physical form: every θ̃ᵢ, Ω̃ among them,
+        // monotone, so the peak is the prior's; the settle time is set by how
+        // soon the extension W is well conditioned (pole a).
+        for (gamma, pole) in [(1e4, 1.0), (1e4, 5.0)] {
+            go!(
+                format!("DREM, γ = {gamma:.0e}, a = {pole}"),
+                "physical",
+                &data,
+                false,
+                phys_id!(Drem::uniform(gamma, lambda, pole).unwrap()),
+                estimate
+            );
+        }
         go!(
             "LS, Γ₀ = 1e6·diag θ₀², box",
             "physical",
@@ -518,6 +554,22 @@ fn main() {
             .build()
             .unwrap(),
         estimate,
+    );
+
+    // The fastest box-gated row again at half the step: Γ₀ = 10⁸·θ₀² makes
+    // the early Γ̇ the stiffest part of the run.
+    let fast_half = run(
+        &data_half,
+        false,
+        SeriesParallel::builder(
+            a_m(),
+            phys.clone(),
+            LeastSquares::new(split(1e8, 1e4), lambda, alpha).unwrap(),
+        )
+        .initial_estimate(theta_phys0)
+        .build()
+        .unwrap(),
+        box_gate(split(1e8, 1e4)),
     );
 
     // Tracking: Ω_z(t) = 0.1 + 0.02 sin(0.5 t), noise-free.
@@ -576,7 +628,7 @@ fn main() {
     let mut table = String::new();
     writeln!(
         table,
-        "{:<34} {:<9} {:<5} {:>7} {:>8} {:>10} {:>10} {:>9} {:>6}  final relative errors: ω_x² ω_y² ω_xy d_xx d_yy d_xy Ω_z",
+        "{:<40} {:<9} {:<5} {:>7} {:>8} {:>10} {:>10} {:>9} {:>6}  final relative errors: ω_x² ω_y² ω_xy d_xx d_yy d_xy Ω_z",
         "law", "param", "noise", "dt", "settle", "peak", "rms[20,60]", "rhs", "secs"
     )
     .unwrap();
@@ -585,7 +637,7 @@ fn main() {
         let f = figures(&row.run, Scenario::Paper, (20.0, 60.0));
         writeln!(
             table,
-            "{:<34} {:<9} {:<5} {:>7.0e} {:>8} {:>10.3e} {:>10.3e} {:>9} {:>6.2}  {}{}",
+            "{:<40} {:<9} {:<5} {:>7.0e} {:>8} {:>10.3e} {:>10.3e} {:>9} {:>6.2}  {}{}",
             row.law,
             row.parameterisation,
             if row.noisy { "1 %" } else { "none" },
@@ -643,6 +695,54 @@ fn main() {
         dt_filtered / 2.0
     );
 
+    let fast = rows
+        .iter()
+        .find(|r| !r.noisy && r.law == "LS, Γ₀ = (1e8, 1e4)·diag θ₀², box-gated")
+        .expect("row present");
+    let fast_change = fast
+        .run
+        .omega
+        .iter()
+        .zip(&fast_half.omega)
+        .map(|(a, b)| (a.1 - b.1).abs() / gyro.omega_z)
+        .fold(0.0, f64::max);
+    let fast_settle_half = figures(&fast_half, Scenario::Paper, (20.0, 60.0)).settle;
+    println!(
+        "step check: LS Γ₀ = (1e8, 1e4)·diag θ₀², box-gated, at dt = {dt_filtered:.0e} vs {:.0e}: max |ΔΩ̂|/Ω = {fast_change:.2e}, settle {} at the half step",
+        dt_filtered / 2.0,
+        fast_settle_half.map_or("never".into(), |s| format!("{s:.3}")),
+    );
+
+    // Issue 17's target, per configuration: noise-free settle ≤ 0.2 with
+    // peak ≤ 10 %, and with 1 % noise RMS over [20, 60] ≤ 1 %.
+    let mut targets = Vec::new();
+    for name in [
+        "LS, Γ₀ = (1e6, 1e4)·diag θ₀², box-gated",
+        "LS, Γ₀ = (1e8, 1e4)·diag θ₀², box-gated",
+        "LS, Γ₀ = 1e6·diag θ₀², gated",
+    ] {
+        let of = |noisy: bool| {
+            let row = rows
+                .iter()
+                .find(|r| r.noisy == noisy && r.law == name)
+                .expect("row present");
+            figures(&row.run, Scenario::Paper, (20.0, 60.0))
+        };
+        let (clean, noisy) = (of(false), of(true));
+        let met = clean.settle.is_some_and(|s| s <= 0.2) && clean.peak <= 0.1 && noisy.rms <= 0.01;
+        println!(
+            "target (settle ≤ 0.2, peak ≤ 10 %, noisy RMS ≤ 1 %): {name}: settle {}, peak {:.4} %, noisy RMS {:.3} %: {}",
+            clean.settle.map_or("never".into(), |s| format!("{s:.3}")),
+            100.0 * clean.peak,
+            100.0 * noisy.rms,
+            if met { "met" } else { "not met" }
+        );
+        targets.push(json!({
+            "law": name, "settle_time_2pct": clean.settle, "peak_relative_error": clean.peak,
+            "noisy_rms_relative_error_20_60": noisy.rms, "met": met,
+        }));
+    }
+
     let track = |r: &Run| figures(r, Scenario::Tracking, (10.0, 60.0)).rms;
     let (rf, rf5, rp, rs) = (
         track(&track_forget),
@@ -675,6 +775,11 @@ fn main() {
         },
         "rows": json_rows,
         "step_check": { "dt": dt_filtered, "max_relative_change_at_half_step": step_change },
+        "step_check_fastest_box_gated": {
+            "dt": dt_filtered, "max_relative_change_at_half_step": fast_change,
+            "settle_time_2pct_at_half_step": fast_settle_half,
+        },
+        "target_issue_17": targets,
         "tracking_rms_10_60": { "ls_forgetting_beta_1": rf, "ls_forgetting_beta_5": rf5, "sigma_gradient": rs, "ls_pure": rp },
     });
     std::fs::write(&json_path, serde_json::to_string_pretty(&report).unwrap()).expect("write JSON");
