@@ -9,7 +9,10 @@
 //! - `adaptid validate DATA.csv --model MODEL.json` simulates an identified
 //!   model on recorded data and reports its fit and the residual test.
 //! - `adaptid montecarlo SCENARIO.toml --runs N --seed S` runs many noisy
-//!   gyroscope identifications in parallel and writes their statistics.
+//!   gyroscope identifications in parallel and writes their statistics; with
+//!   `--shard I/K` one shard of them, and with `--emit-slurm DIR --shards K`
+//!   the Slurm job scripts that run the K shards and merge them.
+//! - `adaptid merge SHARD_DIR... --out DIR` merges the shards of a batch.
 //!
 //! Exit codes: 0 success; 1 the run stopped early (diverged, or a bad row
 //! under the `stop` policy), or `identify` had fewer than two usable samples,

@@ -6,4 +6,5 @@ pub mod montecarlo;
 pub mod paper;
 pub mod shard;
 pub mod simulate;
+pub mod slurm;
 pub mod validate;

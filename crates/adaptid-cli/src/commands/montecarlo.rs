@@ -44,8 +44,26 @@ pub struct MonteCarloArgs {
     /// Run only shard I of K (0 ≤ I < K): the runs ⌊I·N/K⌋ .. ⌊(I+1)·N/K⌋,
     /// each drawing from its global index, written as shard.json and runs.csv
     /// for `adaptid merge`.
-    #[arg(long, value_name = "I/K", value_parser = parse_shard)]
+    #[arg(long, value_name = "I/K", value_parser = parse_shard, conflicts_with = "emit_slurm")]
     pub shard: Option<Shard>,
+    /// Write the batch as Slurm job scripts into DIR instead of running it: a
+    /// job array of `--shards` K tasks, task I running `--shard I/K`, and a
+    /// merge job into `--out` once they all succeeded (DIR/submit.sh submits both).
+    #[arg(long, value_name = "DIR", requires = "shards", conflicts_with_all = ["check", "json"])]
+    pub emit_slurm: Option<PathBuf>,
+    /// K, the shards (array tasks) of `--emit-slurm`; each task gets `--threads`
+    /// CPUs (1 by default).
+    #[arg(long, value_name = "K", requires = "emit_slurm")]
+    pub shards: Option<usize>,
+    /// An sbatch option for both jobs of `--emit-slurm`, written as an `#SBATCH`
+    /// line (repeatable): `--sbatch=--partition=short --sbatch=--time=01:00:00`.
+    #[arg(
+        long,
+        value_name = "OPTION",
+        requires = "emit_slurm",
+        allow_hyphen_values = true
+    )]
+    pub sbatch: Vec<String>,
 }
 
 /// The shard of `--shard I/K`.
@@ -512,6 +530,17 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<ExitCode, CliError> {
         Some(s) if args.runs > 0 => batch.shard(s.index, s.count),
         _ => 0..args.runs,
     };
+    if let (Some(dir), Some(shards)) = (&args.emit_slurm, args.shards) {
+        // Each task is checked as its shard will be: the largest has ⌈N/K⌉ runs.
+        check_batch(args, args.runs.div_ceil(shards.max(1)), &scenario)?;
+        if args.threads == Some(0) {
+            return Err(CliError::Argument {
+                name: "--threads",
+                message: "must be at least 1".into(),
+            });
+        }
+        return super::slurm::emit(args, dir, shards);
+    }
     let steps = check_batch(args, range.len(), &scenario)?;
     if args.check {
         let shard = args.shard.map_or(String::new(), |s| {
