@@ -392,11 +392,15 @@ pub struct BatchIdentifiability {
     pub warning: Option<String>,
 }
 
-/// The names of θ = vec A, row-major, as `simulate` names them.
-fn parameter_names() -> Vec<String> {
-    (0..4)
-        .flat_map(|i| (0..4).map(move |j| format!("A[{i}][{j}]")))
-        .collect()
+/// The names of θ = vec A, row-major, as `simulate` names them (made once:
+/// every row of a merge needs them).
+fn parameter_names() -> &'static [String] {
+    static NAMES: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+    NAMES.get_or_init(|| {
+        (0..4)
+            .flat_map(|i| (0..4).map(move |j| format!("A[{i}][{j}]")))
+            .collect()
+    })
 }
 
 /// One run's report, as `simulate` makes it.
@@ -593,14 +597,16 @@ pub struct Batch<'a> {
     pub threads: Option<usize>,
 }
 
-/// The per-run identifiability reports of `runs` (`None` for a failed run).
+/// The per-run identifiability reports of `runs` (`None` for a failed run),
+/// in run order; each depends on its run alone, so they are made in parallel.
 fn reports(runs: &[RunResult], t_end: f64) -> Vec<Option<Identifiability>> {
+    use rayon::prelude::*;
     let names = parameter_names();
-    runs.iter()
+    runs.par_iter()
         .map(|r| {
             r.as_ref()
                 .ok()
-                .map(|run| run_identifiability(run, &names, t_end))
+                .map(|run| run_identifiability(run, names, t_end))
         })
         .collect()
 }
@@ -615,10 +621,23 @@ pub fn write_batch(
     runs: &[RunResult],
     json: bool,
 ) -> Result<ExitCode, CliError> {
+    let reports = reports(runs, batch.scenario.t_end);
+    write_reported_batch(out, batch, runs, &reports, json)
+}
+
+/// [`write_batch`] with the runs' identifiability reports already made (by
+/// `merge`, which makes them to check each row): `reports[i]` must be that
+/// of `runs[i]` over the scenario's horizon.
+pub fn write_reported_batch(
+    out: &Path,
+    batch: &Batch<'_>,
+    runs: &[RunResult],
+    reports: &[Option<Identifiability>],
+    json: bool,
+) -> Result<ExitCode, CliError> {
     let scenario = batch.scenario;
-    let reports = reports(runs, scenario.t_end);
     let mut files = vec!["summary.json".to_string(), "runs.csv".to_string()];
-    write_runs(&out.join("runs.csv"), 0, runs, &reports)?;
+    write_runs(&out.join("runs.csv"), 0, runs, reports)?;
     let ok: Vec<&GyroscopeRun> = runs.iter().filter_map(|r| r.as_ref().ok()).collect();
     let stats = summarise(
         &ok.iter()
@@ -807,7 +826,13 @@ fn write_histograms(
 /// The columns of runs.csv: the first twelve, then X's upper triangle
 /// `state_gram[i][j]` (i ≤ j), `a_hat[i][j]` and `late_change[i][j]`: with
 /// them a row holds every value the summary and the histograms are made of.
-pub fn columns() -> Vec<String> {
+/// Made once: every row written or read needs them.
+pub fn columns() -> &'static [String] {
+    static COLUMNS: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+    COLUMNS.get_or_init(make_columns)
+}
+
+fn make_columns() -> Vec<String> {
     let mut names: Vec<String> = [
         "index",
         "wxy",
@@ -943,16 +968,17 @@ pub fn parse_record(
 /// of the run it gives, field for field (with the identifiability columns it
 /// recomputes over a horizon `t_end`): a shard edited or written otherwise is
 /// refused rather than merged into files that differ from the single run's.
+/// Returns the run with its identifiability report (`None` for a failed run).
 pub fn reread_record(
     fields: &csv::StringRecord,
     nominal: &Nondimensional,
     t_end: f64,
-) -> Result<(usize, RunResult), (usize, String)> {
+) -> Result<(usize, RunResult, Option<Identifiability>), (usize, String)> {
     let (index, run) = parse_record(fields, nominal)?;
     let report = run
         .as_ref()
         .ok()
-        .map(|r| run_identifiability(r, &parameter_names(), t_end));
+        .map(|r| run_identifiability(r, parameter_names(), t_end));
     let again = record(index, &run, report.as_ref());
     let names = columns();
     for (k, (read, written)) in fields.iter().zip(&again).enumerate() {
@@ -966,7 +992,7 @@ pub fn reread_record(
             ));
         }
     }
-    Ok((index, run))
+    Ok((index, run, report))
 }
 
 /// runs.csv: one row per run, in run order from index `start`.
@@ -1080,7 +1106,7 @@ mod tests {
         let mut run = a_run();
         run.state_gram = Matrix4::from_diagonal(&nalgebra::Vector4::new(1.0, 2.0, 3.0, 4.0));
         run.late_change = Matrix4::zeros();
-        let report = run_identifiability(&run, &parameter_names(), 2.0);
+        let report = run_identifiability(&run, parameter_names(), 2.0);
         assert_eq!(report.condition, Some(4.0));
         let batch = batch_identifiability(&[report], 1);
         assert!(batch.warning.is_none() && batch.not_identified.is_empty());

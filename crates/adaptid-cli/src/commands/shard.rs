@@ -18,8 +18,10 @@ use clap::Args;
 use serde::{Deserialize, Serialize};
 
 use super::montecarlo::{
-    columns, reread_record, write_batch, write_shard_runs, Batch, RunResult, ScenarioReport, Shard,
+    columns, reread_record, write_reported_batch, write_shard_runs, Batch, RunResult,
+    ScenarioReport, Shard,
 };
+use crate::identifiability::Identifiability;
 use crate::error::CliError;
 use crate::model::MAX_RUNS;
 use crate::output;
@@ -207,8 +209,15 @@ fn read_shard(dir: &Path) -> Result<ShardFile, CliError> {
     Ok(file)
 }
 
+/// The rows of a shard read back: each run with its identifiability report.
+type ReadRuns = (Vec<RunResult>, Vec<Option<Identifiability>>);
+
 /// Reads the rows of a shard's runs.csv, which must be its range's, in order.
-fn read_runs(dir: &Path, file: &ShardFile) -> Result<Vec<RunResult>, CliError> {
+/// Each row is parsed, its report made and the row written again to be
+/// compared with the one read, on the rayon pool (a row depends on nothing
+/// else); the first bad row in file order is the one reported.
+fn read_runs(dir: &Path, file: &ShardFile) -> Result<ReadRuns, CliError> {
+    use rayon::prelude::*;
     let path = dir.join("runs.csv");
     let scenario = file.scenario.scenario();
     let mut reader = csv::Reader::from_path(&path).map_err(|e| CliError::Data {
@@ -234,24 +243,55 @@ fn read_runs(dir: &Path, file: &ShardFile) -> Result<Vec<RunResult>, CliError> {
             "the header is not that of `montecarlo`'s runs.csv".into(),
         ));
     }
-    let mut runs = Vec::with_capacity(file.range.end - file.range.start);
+    let len = file.range.end - file.range.start;
+    let mut rows = Vec::with_capacity(len);
+    // A row that is not CSV ends the reading; it is reported after the rows
+    // before it are checked, so that the first bad row is the one named.
+    let mut unreadable = None;
     for (k, row) in reader.records().enumerate() {
-        let line = k as u64 + 2;
-        let row = row.map_err(|e| data(line, 1, e.to_string()))?;
-        let (index, run) = reread_record(&row, &scenario.nominal, scenario.t_end)
-            .map_err(|(column, m)| data(line, column, m))?;
-        let expected = file.range.start + k;
-        if index != expected || index >= file.range.end {
-            return Err(data(
-                line,
-                1,
-                format!(
-                    "run {index} where the shard's range {}..{} has run {expected} (or none)",
-                    file.range.start, file.range.end
-                ),
-            ));
+        // One row past the range is enough to refuse the file.
+        if k > len {
+            break;
         }
+        match row {
+            Ok(row) => rows.push(row),
+            Err(e) => {
+                unreadable = Some(data(k as u64 + 2, 1, e.to_string()));
+                break;
+            }
+        }
+    }
+    let read: Vec<Result<(RunResult, Option<Identifiability>), CliError>> = rows
+        .par_iter()
+        .enumerate()
+        .map(|(k, row)| {
+            let line = k as u64 + 2;
+            let (index, run, report) = reread_record(row, &scenario.nominal, scenario.t_end)
+                .map_err(|(column, m)| data(line, column, m))?;
+            let expected = file.range.start + k;
+            if index != expected || index >= file.range.end {
+                return Err(data(
+                    line,
+                    1,
+                    format!(
+                        "run {index} where the shard's range {}..{} has run {expected} (or none)",
+                        file.range.start, file.range.end
+                    ),
+                ));
+            }
+            Ok((run, report))
+        })
+        .collect();
+    drop(rows);
+    let mut runs = Vec::with_capacity(len);
+    let mut reports = Vec::with_capacity(len);
+    for row in read {
+        let (run, report) = row?;
         runs.push(run);
+        reports.push(report);
+    }
+    if let Some(e) = unreadable {
+        return Err(e);
     }
     if runs.len() != file.range.end - file.range.start {
         return Err(data(
@@ -266,7 +306,7 @@ fn read_runs(dir: &Path, file: &ShardFile) -> Result<Vec<RunResult>, CliError> {
             ),
         ));
     }
-    Ok(runs)
+    Ok((runs, reports))
 }
 
 /// Runs `merge`.
@@ -351,8 +391,11 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode, CliError> {
         )));
     }
     let mut runs: Vec<RunResult> = Vec::with_capacity(first.runs);
+    let mut reports = Vec::with_capacity(first.runs);
     for (dir, s) in &shards {
-        runs.extend(read_runs(dir, s)?);
+        let (r, p) = read_runs(dir, s)?;
+        runs.extend(r);
+        reports.extend(p);
     }
     // The file name of the shard with run 0, which all the shards normally share.
     let (_, head) = &shards[0];
@@ -367,7 +410,7 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode, CliError> {
         seed: head.seed,
         threads: None,
     };
-    write_batch(&args.out, &batch, &runs, args.json)
+    write_reported_batch(&args.out, &batch, &runs, &reports, args.json)
 }
 
 #[cfg(test)]
