@@ -1084,7 +1084,7 @@ mod tests {
         run.state_gram = Matrix4::from_diagonal(&nalgebra::Vector4::new(1.0, 1.0, 1.0, 0.0));
         run.late_change = Matrix4::zeros();
         let names = parameter_names();
-        let report = run_identifiability(&run, &names, 2.0);
+        let report = run_identifiability(&run, names, 2.0);
         assert_eq!(report.rank, 12);
         assert_eq!(report.poorly_excited.len(), 4);
         let batch = batch_identifiability(&[report], 1);

@@ -21,8 +21,8 @@ use super::montecarlo::{
     columns, reread_record, write_reported_batch, write_shard_runs, Batch, RunResult,
     ScenarioReport, Shard,
 };
-use crate::identifiability::Identifiability;
 use crate::error::CliError;
+use crate::identifiability::Identifiability;
 use crate::model::MAX_RUNS;
 use crate::output;
 
