@@ -425,6 +425,12 @@ pub struct IdentifyConfig {
     /// Integrator and sample handling.
     #[serde(default)]
     pub run: RunSpec,
+    /// Confidence intervals of the estimate (theory §8.2).
+    #[serde(default)]
+    pub confidence: Option<crate::confidence::ConfidenceSpec>,
+    /// One parameter reported only once its bound is inside a band.
+    #[serde(default)]
+    pub gate: Option<crate::confidence::GateSpec>,
 }
 
 /// The columns of a data file and the policies for bad rows and gaps.

@@ -22,6 +22,7 @@
 //! a poor fit or residuals that are not white.
 
 mod commands;
+mod confidence;
 mod config;
 mod error;
 mod identifiability;

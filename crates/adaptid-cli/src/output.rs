@@ -20,26 +20,57 @@ pub fn create_dir(out: &Path) -> Result<(), CliError> {
 }
 
 /// Writes `rows` as CSV: t, one column per parameter, one ε column per state.
+///
+/// `extra` adds columns after the estimates (see [`ExtraColumns`]).
 pub fn write_estimates(
     path: &Path,
     names: &[String],
     states: &[String],
     rows: &[Row],
+    extra: &ExtraColumns,
 ) -> Result<(), CliError> {
+    let sd = extra.sd;
     let err = |e: csv::Error| CliError::write(path, e);
     let mut w = csv::Writer::from_path(path).map_err(err)?;
     let mut header = vec!["t".to_string()];
     header.extend(names.iter().cloned());
+    if sd.is_some() {
+        header.extend(names.iter().map(|n| format!("sd_{n}")));
+    }
+    if let Some((name, _)) = extra.gated {
+        header.push(format!("gated_{name}"));
+    }
     header.extend(states.iter().map(|s| format!("eps_{s}")));
     w.write_record(&header).map_err(err)?;
-    for r in rows {
+    for (k, r) in rows.iter().enumerate() {
         // `{}` prints the shortest decimal that parses back to the same f64.
-        let fields = std::iter::once(r.t)
+        let mut fields: Vec<String> = std::iter::once(r.t)
             .chain(r.theta.iter().copied())
-            .chain(r.eps.iter().copied());
-        w.write_record(fields.map(|v| v.to_string())).map_err(err)?;
+            .map(|v| v.to_string())
+            .collect();
+        if let Some(sd) = sd {
+            match sd.get(k).and_then(Option::as_ref) {
+                Some(s) => fields.extend(s.iter().map(|v| v.to_string())),
+                None => fields.extend(names.iter().map(|_| String::new())),
+            }
+        }
+        if let Some((_, gated)) = extra.gated {
+            fields.push(gated.get(k).map_or(String::new(), |v| v.to_string()));
+        }
+        fields.extend(r.eps.iter().map(|v| v.to_string()));
+        w.write_record(&fields).map_err(err)?;
     }
     w.flush().map_err(|e| CliError::write(path, e))
+}
+
+/// Columns of `estimates.csv` beyond t, θ̂ and ε, one entry per row each.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ExtraColumns<'a> {
+    /// A `sd_<name>` column per parameter: the standard errors at that row,
+    /// empty where there were too few blocks of data for them.
+    pub sd: Option<&'a [Option<Vec<f64>>]>,
+    /// A `gated_<name>` column: the gated parameter as reported at that row.
+    pub gated: Option<(&'a str, &'a [f64])>,
 }
 
 /// Writes measured samples as CSV: t, the state columns, the input columns.

@@ -12,6 +12,7 @@
 //! integrator are enums ([`AnyLaw`], [`AnyIntegrator`]) dispatched inside the
 //! step rather than type parameters, which would multiply that count.
 
+use adaptid_core::confidence::{BlockConfidence, Interval, PriorBox};
 use adaptid_core::filtered::{FilterState, LeastSquaresState};
 use adaptid_core::integrator::{Control, Solution};
 use adaptid_core::law::Signals;
@@ -30,6 +31,7 @@ use adaptid_core::{
 };
 use nalgebra::{DMatrix, SMatrix, SVector};
 
+use crate::confidence::Intervals;
 use crate::config::{IntegratorKind, Update};
 use crate::model::{
     BaseLaw, ExcitationModel, GammaModel, IdentifierModel, LawModel, ModificationModel, ParKind,
@@ -491,11 +493,7 @@ fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
             forgetting,
             resetting,
         } => {
-            // The padded parameters' covariance stays at its initial value (their
-            // regressor columns are zero); the largest diagonal entry of Γ₀ keeps
-            // it out of resetting's λ_min(Γ) < ρ₀ test.
-            let fill = (0..p).map(|i| gamma0[(i, i)]).fold(1.0_f64, f64::max);
-            let mut ls = LeastSquares::new(padded_square(gamma0, p, fill), *lambda, *alpha)?;
+            let mut ls = LeastSquares::new(padded_gamma0(gamma0, p), *lambda, *alpha)?;
             if let Some((beta, bound)) = forgetting {
                 ls = ls.with_forgetting(Forgetting::new(*beta, *bound)?);
             }
@@ -505,6 +503,14 @@ fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
             AnyLaw::LeastSquares(Modified::new(ls, k))
         }
     })
+}
+
+/// Γ₀ of least squares padded to P. The padded parameters' covariance stays
+/// at its initial value (their regressor columns are zero); the largest
+/// diagonal entry of Γ₀ keeps it out of resetting's λ_min(Γ) < ρ₀ test.
+fn padded_gamma0<const P: usize>(gamma0: &DMatrix<f64>, p: usize) -> SMatrix<f64, P, P> {
+    let fill = (0..p).map(|i| gamma0[(i, i)]).fold(1.0_f64, f64::max);
+    padded_square(gamma0, p, fill)
 }
 
 fn smatrix<const R: usize, const C: usize>(m: &DMatrix<f64>) -> SMatrix<f64, R, C> {
@@ -600,6 +606,30 @@ pub trait Online {
     /// # Errors
     /// None in practice: the saved state passed the core's checks once.
     fn restore(&mut self) -> Result<(), Error>;
+    /// Adds the measured sample at time `t` to the regression behind the
+    /// intervals (nothing when the run has none); samples in time order.
+    ///
+    /// # Errors
+    /// The core's, for a non-finite sample or a time not after the last one.
+    fn push_sample(&mut self, t: f64, x: &[f64], u: &[f64]) -> Result<(), Error>;
+    /// The blocks of time the intervals would use now (0 without them).
+    fn blocks(&self) -> usize;
+    /// The intervals of θ̂ at `level` (p entries each); `None` when the run
+    /// has none.
+    fn intervals(&self, level: f64) -> Option<Result<Intervals, Error>>;
+    /// The prior-box bound on θᵢ now (theory §8.3b); `None` without a gate.
+    fn gate_bound(&self, i: usize) -> Option<Result<Interval, Error>>;
+}
+
+/// What runs beside an online identifier: the jackknife's blocks (their
+/// length) for the intervals, and the prior box (its relative half-width)
+/// for the gate.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Beside {
+    /// The block length of the intervals.
+    pub blocks: Option<f64>,
+    /// The prior box of the gate.
+    pub prior: Option<f64>,
 }
 
 /// The core's [`InnovationCheck`] with its size hidden behind slices.
@@ -632,6 +662,10 @@ struct SizedModel<
     integrator: AnyIntegrator,
     p: usize,
     saved: Option<IdentifierState<f64, N, P, AnyState<N, M, P>>>,
+    /// The jackknife's sums over the measured samples, when intervals are on.
+    blocks: Option<BlockConfidence<Par, N, M, P>>,
+    /// The gate's prior box, when there is a gate.
+    prior_box: Option<PriorBox<P>>,
 }
 
 impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, N, M, P>> Online
@@ -718,34 +752,107 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
             None => Ok(()),
         }
     }
+    fn push_sample(&mut self, t: f64, x: &[f64], u: &[f64]) -> Result<(), Error> {
+        match &mut self.blocks {
+            Some(b) => b.push(t, &svector::<N>(x), &svector::<M>(u)),
+            None => Ok(()),
+        }
+    }
+    fn blocks(&self) -> usize {
+        self.blocks.as_ref().map_or(0, BlockConfidence::block_count)
+    }
+    fn gate_bound(&self, i: usize) -> Option<Result<Interval, Error>> {
+        let prior = self.prior_box.as_ref()?;
+        let state = self.identifier.state();
+        let AnyState::LeastSquares(ls) = &state.law else {
+            return None;
+        };
+        Some(prior.interval(&state.theta_hat, &ls.gamma, i))
+    }
+    fn intervals(&self, level: f64) -> Option<Result<Intervals, Error>> {
+        let blocks = self.blocks.as_ref()?;
+        let state = self.identifier.state();
+        let AnyState::LeastSquares(ls) = &state.law else {
+            return None;
+        };
+        let p = self.p;
+        Some(
+            blocks
+                .least_squares(&state.theta_hat, &ls.gamma, level)
+                .and_then(|c| {
+                    let (mut lower, mut upper) = (Vec::with_capacity(p), Vec::with_capacity(p));
+                    for i in 0..p {
+                        let interval = c.interval(i)?;
+                        lower.push(interval.lower());
+                        upper.push(interval.upper());
+                    }
+                    Ok(Intervals {
+                        degrees_of_freedom: c.degrees_of_freedom(),
+                        standard_errors: c.standard_errors().iter().take(p).copied().collect(),
+                        lower,
+                        upper,
+                    })
+                }),
+        )
+    }
 }
 
-/// Builds the online identifier for sizes N, M (see [`dispatch!`]).
+/// The identifier of `model` on `par` behind [`Online`], with what runs
+/// `beside` it when the law is least squares.
+fn sized_model<const N: usize, const M: usize, const P: usize, Par>(
+    model: &IdentifierModel,
+    par: Par,
+    beside: Beside,
+) -> Result<Box<dyn Online>, Error>
+where
+    Par: Parameterisation<f64, N, M, P> + Clone + 'static,
+{
+    let (mut blocks, mut prior_box) = (None, None);
+    if let BaseLaw::LeastSquares {
+        gamma0,
+        lambda,
+        alpha,
+        ..
+    } = &model.law.base
+    {
+        if let Some(length) = beside.blocks {
+            blocks = Some(BlockConfidence::new(par.clone(), *lambda, *alpha, length)?);
+        }
+        if let Some(r) = beside.prior {
+            let p = model.par.p();
+            // The padded parameters are zero in θ̂(0), so their box is empty.
+            prior_box = Some(PriorBox::relative(
+                padded_gamma0(gamma0, p),
+                &svector(&model.theta0),
+                r,
+            )?);
+        }
+    }
+    Ok(Box::new(SizedModel::<N, M, P, Par> {
+        identifier: identifier(model, par)?,
+        integrator: AnyIntegrator(model.integrator),
+        p: model.par.p(),
+        saved: None,
+        blocks,
+        prior_box,
+    }))
+}
+
+/// Builds the online identifier for sizes N, M (see [`dispatch!`]), with
+/// what runs `beside` it.
 pub fn online<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
     model: &IdentifierModel,
+    beside: Beside,
 ) -> Result<Box<dyn Online>, Error> {
-    let p = model.par.p();
-    let integrator = AnyIntegrator(model.integrator);
-    Ok(match &model.par.kind {
-        ParKind::FullMatrix(b) => Box::new(SizedModel::<N, M, PA, _> {
-            identifier: identifier(model, FullMatrix::new(smatrix(b))?)?,
-            integrator,
-            p,
-            saved: None,
-        }),
-        ParKind::FullAb => Box::new(SizedModel::<N, M, PAB, _> {
-            identifier: identifier(model, FullAB::new())?,
-            integrator,
-            p,
-            saved: None,
-        }),
-        ParKind::Affine => Box::new(SizedModel::<N, M, PAB, _> {
-            identifier: identifier(model, pad_affine::<N, M, PAB>(model)?)?,
-            integrator,
-            p,
-            saved: None,
-        }),
-    })
+    match &model.par.kind {
+        ParKind::FullMatrix(b) => {
+            sized_model::<N, M, PA, _>(model, FullMatrix::new(smatrix(b))?, beside)
+        }
+        ParKind::FullAb => sized_model::<N, M, PAB, _>(model, FullAB::new(), beside),
+        ParKind::Affine => {
+            sized_model::<N, M, PAB, _>(model, pad_affine::<N, M, PAB>(model)?, beside)
+        }
+    }
 }
 
 /// One recorded instant: time, θ̂ (p entries) and ε.

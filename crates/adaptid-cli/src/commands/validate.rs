@@ -262,6 +262,8 @@ fn columns(args: &ValidateArgs, model: &ModelFile) -> Result<(PathBuf, IdentifyC
             modification: None,
         },
         run: RunSpec::default(),
+        confidence: None,
+        gate: None,
     };
     Ok((args.model.clone(), cfg))
 }

@@ -4,6 +4,9 @@
 
 use std::path::Path;
 
+use adaptid_core::confidence::ConfidenceGate;
+
+use crate::confidence::{ConfidencePlan, ConfidenceReport, GateModel, GateReport};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
 use crate::identifiability::Gram;
@@ -98,6 +101,25 @@ pub struct Identification<'a> {
     last: Option<Sample>,
     /// Intervals between two samples the identifier was advanced across.
     intervals: usize,
+    /// The confidence intervals asked for, or why there are none.
+    confidence: ConfidencePlan,
+    /// The standard errors at each recorded row, with intervals on.
+    sd_rows: Vec<Option<Vec<f64>>>,
+    /// The last standard errors computed, and the block count they are of:
+    /// computed again when a block is added, not at every row.
+    sd_now: (usize, Option<Vec<f64>>),
+    /// The gate, its core gate (holding θ̂ᵢ(0) until it opens), the
+    /// bound's last half-width, and the reported value at each recorded row.
+    gate: Option<Gate>,
+}
+
+/// A gated parameter along the run.
+struct Gate {
+    model: GateModel,
+    gate: ConfidenceGate,
+    held: f64,
+    half_width: f64,
+    rows: Vec<f64>,
 }
 
 impl<'a> Identification<'a> {
@@ -108,7 +130,20 @@ impl<'a> Identification<'a> {
         id: Box<dyn Online>,
         check: Box<dyn Innovation>,
         p: usize,
+        confidence: ConfidencePlan,
+        gate: Option<GateModel>,
     ) -> Self {
+        let gate = gate.map(|model| {
+            let held = id.theta()[model.index];
+            Gate {
+                gate: ConfidenceGate::new(held, model.core_band())
+                    .expect("the band was checked in (0, 1)"),
+                model,
+                held,
+                half_width: f64::INFINITY,
+                rows: Vec::new(),
+            }
+        });
         Self {
             settings,
             id,
@@ -117,6 +152,10 @@ impl<'a> Identification<'a> {
             rows: Vec::new(),
             last: None,
             intervals: 0,
+            confidence,
+            sd_rows: Vec::new(),
+            sd_now: (0, None),
+            gate,
         }
     }
 
@@ -143,12 +182,81 @@ impl<'a> Identification<'a> {
     fn used(&mut self, sample: Sample, summary: &mut IdentifySummary) {
         summary.samples_used += 1;
         summary.t_last = Some(sample.t);
+        self.push_confidence(&sample);
+        if let Err(e) = self.push_gate(&sample) {
+            eprintln!("warning: the gate stopped at line {}: {e}", sample.line);
+            self.gate = None;
+        }
         // Sample k of those used (the first is sample 0) is recorded when every | k.
         if (summary.samples_used - 1) % self.settings.every == 0 {
-            let row = self.row_of(&sample);
-            self.rows.push(row);
+            self.record(&sample);
         }
         self.last = Some(sample);
+    }
+
+    /// Feeds the gate the bound at `sample` (after the identifier reached it).
+    fn push_gate(&mut self, sample: &Sample) -> Result<(), adaptid_core::Error> {
+        let Some(g) = &mut self.gate else {
+            return Ok(());
+        };
+        if let Some(bound) = self.id.gate_bound(g.model.index) {
+            let bound = bound?;
+            g.half_width = bound.half_width;
+            g.gate.push(sample.t, &bound)?;
+        }
+        Ok(())
+    }
+
+    /// Adds `sample` to the regression behind the intervals, if they are on;
+    /// a sample the regression refuses turns them off with its reason.
+    fn push_confidence(&mut self, sample: &Sample) {
+        if let ConfidencePlan::On(_) = self.confidence {
+            if let Err(e) = self.id.push_sample(sample.t, &sample.x, &sample.u) {
+                self.confidence_off(format!(
+                    "the sample at line {} did not enter their regression: {e}",
+                    sample.line
+                ));
+            }
+        }
+    }
+
+    /// Turns the intervals off for `reason`, dropping the standard errors so far.
+    fn confidence_off(&mut self, reason: String) {
+        if let ConfidencePlan::On(_) = self.confidence {
+            eprintln!("warning: no confidence intervals: {reason}");
+            self.confidence = ConfidencePlan::Off(reason);
+            self.sd_rows.clear();
+        }
+    }
+
+    /// The standard errors now: computed again when a block was added since
+    /// the last time; `None` with too few blocks.
+    fn standard_errors(&mut self) -> Option<Vec<f64>> {
+        let ConfidencePlan::On(c) = self.confidence else {
+            return None;
+        };
+        let blocks = self.id.blocks();
+        if blocks != self.sd_now.0 {
+            let sd = match self.id.intervals(c.level) {
+                Some(Ok(i)) => Some(i.standard_errors),
+                _ => None,
+            };
+            self.sd_now = (blocks, sd);
+        }
+        self.sd_now.1.clone()
+    }
+
+    /// Records the row of `sample`, with its standard errors when intervals are on.
+    fn record(&mut self, sample: &Sample) {
+        let row = self.row_of(sample);
+        self.rows.push(row);
+        if let ConfidencePlan::On(_) = self.confidence {
+            let sd = self.standard_errors();
+            self.sd_rows.push(sd);
+        }
+        if let Some(g) = &mut self.gate {
+            g.rows.push(g.gate.reported());
+        }
     }
 
     /// A located data error at `line` in the time column.
@@ -185,8 +293,12 @@ impl<'a> Identification<'a> {
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
-            let row = self.row_of(&sample);
-            self.rows.push(row);
+            self.push_confidence(&sample);
+            if let Err(e) = self.push_gate(&sample) {
+                eprintln!("warning: the gate stopped at line {}: {e}", sample.line);
+                self.gate = None;
+            }
+            self.record(&sample);
             self.last = Some(sample);
             return Ok(Flow::Go);
         };
@@ -194,6 +306,10 @@ impl<'a> Identification<'a> {
         let (update, pieces) = match self.cross(&prev, &sample, dt, summary) {
             Crossing::Steps { update, pieces } => (update, pieces),
             Crossing::Restart => {
+                self.confidence_off(format!(
+                    "the gap before line {} restarted the identifier, and the regression behind the intervals does not cross gaps",
+                    sample.line
+                ));
                 self.used(sample, summary);
                 return Ok(Flow::Go);
             }
@@ -423,6 +539,11 @@ impl<'a> Identification<'a> {
             };
             error = Some(super::summary::stop_at(&mut summary, None, err));
         }
+        self.finish_confidence(&mut summary);
+        let final_sd = summary
+            .confidence
+            .as_ref()
+            .map(|c| c.standard_errors.clone());
         let mut rows = std::mem::take(&mut self.rows);
         if let Some(s) = &self.last {
             let row = self.row_of(s);
@@ -430,7 +551,15 @@ impl<'a> Identification<'a> {
             // The final state always gets a row, whatever the recording interval.
             if rows.last().map(|r| r.t) != Some(row.t) {
                 rows.push(row);
+                self.sd_rows.push(None);
+                if let Some(g) = &mut self.gate {
+                    g.rows.push(g.gate.reported());
+                }
             }
+        }
+        // The last row's standard errors are the summary's.
+        if let Some(last) = self.sd_rows.last_mut() {
+            *last = final_sd;
         }
         summary.theta_hat_final = self.id.theta();
         if self.intervals > 0 {
@@ -441,10 +570,50 @@ impl<'a> Identification<'a> {
         let (a, b) = self.id.matrices();
         summary.a_hat_final = output::rows_of(&a);
         summary.b_hat_final = output::rows_of(&b);
+        let sd_rows = match self.confidence {
+            ConfidencePlan::On(_) => Some(std::mem::take(&mut self.sd_rows)),
+            ConfidencePlan::Off(_) => None,
+        };
+        let gated_rows = self.gate.take().map(|g| {
+            summary.gate = Some(GateReport {
+                parameter: g.model.name.clone(),
+                prior: g.model.prior,
+                band: g.model.band,
+                held: g.held,
+                trusted_since: g.gate.trusted_since(),
+                reported_final: g.gate.reported(),
+                half_width_final: g.half_width,
+            });
+            (g.model.name, g.rows)
+        });
         IdentifyOutcome {
             summary,
             rows,
+            sd_rows,
+            gated_rows,
             error,
+        }
+    }
+
+    /// The intervals at the last sample into `summary`, or why there are none.
+    fn finish_confidence(&mut self, summary: &mut IdentifySummary) {
+        let c = match &self.confidence {
+            ConfidencePlan::On(c) => *c,
+            ConfidencePlan::Off(why) => {
+                summary.confidence_note = Some(why.clone());
+                return;
+            }
+        };
+        match self.id.intervals(c.level) {
+            Some(Ok(intervals)) => {
+                summary.confidence = Some(ConfidenceReport::new(&c, self.id.blocks(), intervals));
+            }
+            Some(Err(e)) => {
+                let why = format!("{e} (block_length = {})", c.block_length);
+                eprintln!("warning: no confidence intervals: {why}");
+                summary.confidence_note = Some(why);
+            }
+            None => summary.confidence_note = Some("the law has no covariance".into()),
         }
     }
 }

@@ -14,6 +14,7 @@ use clap::Args;
 
 use adaptid_core::outlier::GROSS_THRESHOLD;
 
+use crate::confidence::{ConfidencePlan, GateModel};
 use crate::config::{self, IdentifyConfig, Policy};
 use crate::error::CliError;
 use crate::model::{IdentifierModel, ParModel, WeightModel};
@@ -50,6 +51,10 @@ pub struct IdentifyOutcome {
     pub summary: IdentifySummary,
     /// The recorded rows.
     pub rows: Vec<Row>,
+    /// The standard errors at each row, when the run has intervals.
+    pub sd_rows: Option<Vec<Option<Vec<f64>>>>,
+    /// The gated parameter's name and its reported value at each row.
+    pub gated_rows: Option<(String, Vec<f64>)>,
     /// The error that stopped the run, if one did.
     pub error: Option<CliError>,
 }
@@ -68,6 +73,13 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
         &outcome.summary.names,
         &states,
         &outcome.rows,
+        &output::ExtraColumns {
+            sd: outcome.sd_rows.as_deref(),
+            gated: outcome
+                .gated_rows
+                .as_ref()
+                .map(|(name, v)| (name.as_str(), v.as_slice())),
+        },
     )?;
     output::write_json(&args.out.join("summary.json"), &outcome.summary)?;
     write_model(args, &cfg, &outcome.summary)?;
@@ -170,7 +182,14 @@ pub fn run(
         p_given: setup.p_given,
         every: setup.every,
     };
-    let mut run = Identification::new(settings, setup.id, setup.check, setup.model.par.p());
+    let mut run = Identification::new(
+        settings,
+        setup.id,
+        setup.check,
+        setup.model.par.p(),
+        setup.confidence,
+        setup.gate,
+    );
     let error = loop {
         let (line, err) = match file.next_sample(run.last(), &mut summary) {
             Next::End => {
@@ -205,6 +224,10 @@ struct Setup<'a> {
     model: IdentifierModel,
     p_given: bool,
     id: Box<dyn Online>,
+    /// The confidence intervals asked for, checked against the law.
+    confidence: ConfidencePlan,
+    /// The gate, checked.
+    gate: Option<GateModel>,
 }
 
 impl<'a> Setup<'a> {
@@ -240,7 +263,22 @@ impl<'a> Setup<'a> {
             None,
         )?;
         let p_given = matches!(model.weight, WeightModel::P(_));
-        let id = sized::dispatch!(n, m, online(&model))
+        let confidence =
+            ConfidencePlan::from_spec(config_path, cfg.confidence.as_ref(), &model.law)?;
+        let gate = match &cfg.gate {
+            Some(spec) => Some(GateModel::from_spec(
+                config_path,
+                spec,
+                &model.law,
+                &model.par.names,
+            )?),
+            None => None,
+        };
+        let beside = sized::Beside {
+            blocks: confidence.block_length(),
+            prior: gate.as_ref().map(|g| g.prior),
+        };
+        let id = sized::dispatch!(n, m, online(&model, beside))
             .expect("sizes checked above")
             .map_err(|source| CliError::model(config_path, source, p_given))?;
         Ok(Self {
@@ -251,6 +289,8 @@ impl<'a> Setup<'a> {
             model,
             p_given,
             id,
+            confidence,
+            gate,
         })
     }
 }

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::confidence::{ConfidenceReport, GateReport};
 use crate::config::{self, GapPolicy, IdentifyConfig, Policy, Update};
 use crate::error::CliError;
 use crate::identifiability::{self, Identifiability};
@@ -130,6 +131,12 @@ pub struct IdentifySummary {
     pub max_abs_eps_final: Option<f64>,
     /// The regressor Gram matrix over the samples used and the drift of θ̂ at the end.
     pub identifiability: Option<Identifiability>,
+    /// Standard errors and intervals of θ̂ at the last sample (theory §8.2).
+    pub confidence: Option<ConfidenceReport>,
+    /// Why there are no intervals, when there are none.
+    pub confidence_note: Option<String>,
+    /// The gated parameter (theory §8.4), with a `[gate]`.
+    pub gate: Option<GateReport>,
 }
 
 /// Records in the summary that the run stopped at `line` because of `err`,
@@ -187,6 +194,9 @@ impl IdentifySummary {
             b_hat_final: Vec::new(),
             max_abs_eps_final: None,
             identifiability: None,
+            confidence: None,
+            confidence_note: None,
+            gate: None,
         }
     }
 }
@@ -234,6 +244,9 @@ impl IdentifySummary {
             b_hat_final: Vec::new(),
             max_abs_eps_final: None,
             identifiability: None,
+            confidence: None,
+            confidence_note: None,
+            gate: None,
         }
     }
 }
@@ -278,6 +291,28 @@ pub fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_est
     }
     if let Some(e) = s.max_abs_eps_final {
         println!("  max |ε| {e:.3e} at the last sample");
+    }
+    match (&s.confidence, &s.confidence_note) {
+        (Some(c), _) => c.print(&s.names, &s.theta_hat_final, 12),
+        (None, Some(note)) => println!("  no confidence intervals: {note}"),
+        (None, None) => {}
+    }
+    if let Some(g) = &s.gate {
+        match g.trusted_since {
+            Some(t) => println!(
+                "  gate: {} reported from t = {t} on (within {} % of the truth if the data are noise-free and the prior box holds), final {:.9e}",
+                g.parameter,
+                100.0 * g.band,
+                g.reported_final
+            ),
+            None => println!(
+                "  gate: {} NOT certified within {} % (bound ±{:.3e} at the end); the prior {} is held",
+                g.parameter,
+                100.0 * g.band,
+                g.half_width_final,
+                g.held
+            ),
+        }
     }
     if let Some(r) = &s.identifiability {
         identifiability::print(r);

@@ -76,6 +76,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         &summary.names,
         &states,
         &outcome.rows,
+        &output::ExtraColumns::default(),
     )?;
     output::write_json(&args.out.join("summary.json"), &summary)?;
     write_model(args, &sc, &summary, &states, &inputs)?;
@@ -140,7 +141,7 @@ fn check_only(
     checked: &Checked,
 ) -> Result<ExitCode, CliError> {
     let (n, m) = (checked.plant.n(), checked.plant.m());
-    sized::dispatch!(n, m, online(&checked.model))
+    sized::dispatch!(n, m, online(&checked.model, sized::Beside::default()))
         .expect("sizes checked")
         .map_err(|source| checked.model_error(path, source))?;
     println!(

@@ -1,0 +1,394 @@
+//! Confidence intervals in `identify`'s files (theory §8.2): `summary.json`'s
+//! `confidence`, the `sd_<name>` columns of `estimates.csv`, the
+//! `[confidence]` table's checks, and the intervals' coverage over seeded
+//! noisy records of the oscillator.
+
+mod common;
+
+use std::path::Path;
+
+use common::*;
+
+/// The oscillator's θ = vec A.
+const A: [f64; 4] = [0.0, 1.0, -4.0, -0.4];
+
+/// A noisy record of the oscillator: σ = 0.01 on each state (1 % of the
+/// states' amplitude, about 1), samples every 0.01 up to `t_end`.
+fn record(dir: &Path, seed: u64, t_end: f64) -> std::path::PathBuf {
+    let sc = file(
+        dir,
+        &format!("scenario-{seed}.toml"),
+        &oscillator(
+            0.01,
+            t_end,
+            &format!("[noise]\nstd = 0.01\nseed = {seed}\n"),
+        ),
+    );
+    let data = dir.join(format!("data-{seed}.csv"));
+    adaptid()
+        .arg("simulate")
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join(format!("sim-{seed}")))
+        .arg("--write-data")
+        .arg(&data)
+        .assert()
+        .success();
+    data
+}
+
+/// An identification setup of the oscillator with `law` and `extra` tables.
+fn setup(law: &str, extra: &str) -> String {
+    format!(
+        r#"
+[data]
+time = "t"
+states = ["x0", "x1"]
+inputs = ["u0"]
+
+[parameterisation]
+type = "full_matrix"
+b = [[0.0], [1.0]]
+
+[identifier]
+a_m = -2.0
+
+[law]
+{law}
+
+[run]
+record_every = 50
+
+{extra}
+"#
+    )
+}
+
+/// Least squares with a weak prior, Γ₀ = 10⁶·I: the jackknife counts the
+/// noise, not the pull of the prior, which is ΓΓ₀⁻¹(θ̂(0) − θ); with
+/// Γ₀ = 100 that pull (about 10⁻³ here) is as large as the standard errors
+/// and the 95 % intervals held the truth in only 40 of 80 cases.
+const LEAST_SQUARES: &str = "type = \"least_squares\"\ngamma0 = 1e6\nlambda = 2.0\nalpha = 0.1";
+
+/// `identify data --config (law, extra)` into `out`, its summary and output.
+fn identify(
+    dir: &Path,
+    data: &Path,
+    name: &str,
+    law: &str,
+    extra: &str,
+) -> (serde_json::Value, std::process::Output) {
+    let config = file(dir, &format!("{name}.toml"), &setup(law, extra));
+    let out = dir.join(name);
+    let output = adaptid()
+        .arg("identify")
+        .arg(data)
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let summary = if out.join("summary.json").exists() {
+        read_json(&out.join("summary.json"))
+    } else {
+        serde_json::Value::Null
+    };
+    (summary, output)
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn least_squares_intervals_cover_the_truth_at_their_level_over_seeded_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut covered, mut total) = (0, 0);
+    let mut estimates: Vec<Vec<f64>> = Vec::new();
+    let mut reported_sd: Vec<Vec<f64>> = Vec::new();
+    for seed in 1..=20 {
+        let data = record(dir.path(), seed, 100.0);
+        let (s, output) = identify(dir.path(), &data, &format!("id-{seed}"), LEAST_SQUARES, "");
+        assert!(output.status.success(), "seed {seed}");
+        let c = &s["confidence"];
+        assert_eq!(c["level"], 0.95);
+        // Blocks of 10/λ = 5 over T = 100.
+        assert_eq!(c["blocks"], 20);
+        assert_eq!(c["degrees_of_freedom"], 19.0);
+        let (lo, hi) = (numbers(&c["lower"]), numbers(&c["upper"]));
+        let theta = numbers(&s["theta_hat_final"]);
+        for i in 0..4 {
+            assert!(lo[i] < theta[i] && theta[i] < hi[i], "seed {seed}: {c}");
+            total += 1;
+            covered += usize::from(lo[i] <= A[i] && A[i] <= hi[i]);
+        }
+        estimates.push(theta);
+        reported_sd.push(numbers(&c["standard_errors"]));
+    }
+    // 95 % of 80 intervals is 76; at least 68 fails with probability ~1e-4
+    // if they are calibrated, and almost surely if the standard errors were
+    // half what they should be (coverage 68 %).
+    println!("coverage {covered}/{total}");
+    assert!(
+        covered >= 68,
+        "{covered} of {total} intervals hold the truth"
+    );
+    // And not too wide either: the spread of θ̂ over the 20 records against
+    // the mean standard error reported. With 20 records the sample standard
+    // deviation is within ±16 % (one σ) of the true one, so [0.6, 1.6] is
+    // about three σ either way.
+    for i in 0..4 {
+        let mean = estimates.iter().map(|t| t[i]).sum::<f64>() / 20.0;
+        let spread = (estimates.iter().map(|t| (t[i] - mean).powi(2)).sum::<f64>() / 19.0).sqrt();
+        let sd = reported_sd.iter().map(|s| s[i]).sum::<f64>() / 20.0;
+        println!("θ{i}: spread {spread:.3e}, mean reported sd {sd:.3e}");
+        assert!(
+            (0.6..=1.6).contains(&(spread / sd)),
+            "θ{i}: spread {spread:e} against a reported {sd:e}"
+        );
+    }
+}
+
+#[test]
+fn estimates_csv_has_the_standard_errors_beside_the_estimates_once_there_are_enough_blocks() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = record(dir.path(), 7, 60.0);
+    let (s, output) = identify(dir.path(), &data, "ls", LEAST_SQUARES, "");
+    assert!(output.status.success());
+    let text = std::fs::read_to_string(dir.path().join("ls/estimates.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let names: Vec<String> = s["names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    let expected: Vec<String> = std::iter::once("t".to_string())
+        .chain(names.iter().cloned())
+        .chain(names.iter().map(|n| format!("sd_{n}")))
+        .chain(["eps_x0".to_string(), "eps_x1".to_string()])
+        .collect();
+    assert_eq!(header, expected);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // P + 1 = 5 blocks of 5 are needed: the first rows have none.
+    assert!(rows[0][5..9].iter().all(|f| f.is_empty()), "{:?}", rows[0]);
+    let first = rows
+        .iter()
+        .position(|r| !r[5].is_empty())
+        .expect("standard errors appear");
+    let t_first: f64 = rows[first][0].parse().unwrap();
+    assert!((20.0..=25.0).contains(&t_first), "first at t = {t_first}");
+    // The last row's are the summary's, and the information gathered since
+    // the first has shrunk them.
+    let last: Vec<f64> = rows.last().unwrap()[5..9]
+        .iter()
+        .map(|f| f.parse().unwrap())
+        .collect();
+    assert_eq!(last, numbers(&s["confidence"]["standard_errors"]));
+    for i in 0..4 {
+        let early: f64 = rows[first][5 + i].parse().unwrap();
+        assert!(last[i] < early, "sd_{}: {early} → {}", names[i], last[i]);
+    }
+}
+
+#[test]
+fn a_law_without_covariance_has_no_intervals_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = record(dir.path(), 3, 20.0);
+    let (s, output) = identify(
+        dir.path(),
+        &data,
+        "lyap",
+        "type = \"lyapunov\"\ngamma = 20.0",
+        "",
+    );
+    assert!(output.status.success());
+    assert!(s["confidence"].is_null());
+    assert!(s["confidence_note"]
+        .as_str()
+        .unwrap()
+        .contains("least_squares"));
+    let header = std::fs::read_to_string(dir.path().join("lyap/estimates.csv")).unwrap();
+    assert!(!header.lines().next().unwrap().contains("sd_"));
+    // Turned off by hand.
+    let (s, output) = identify(
+        dir.path(),
+        &data,
+        "off",
+        LEAST_SQUARES,
+        "[confidence]\nenabled = false",
+    );
+    assert!(output.status.success());
+    assert!(s["confidence"].is_null());
+    assert_eq!(s["confidence_note"], "confidence.enabled = false");
+}
+
+#[test]
+fn too_short_a_record_for_the_blocks_is_a_warning_not_an_interval() {
+    let dir = tempfile::tempdir().unwrap();
+    // T = 10: two blocks of 5, where P + 1 = 5 are needed.
+    let data = record(dir.path(), 4, 10.0);
+    let (s, output) = identify(dir.path(), &data, "short", LEAST_SQUARES, "");
+    assert!(output.status.success());
+    assert!(s["confidence"].is_null());
+    let note = s["confidence_note"].as_str().unwrap();
+    assert!(note.contains("block_length = 5"), "{note}");
+    assert!(String::from_utf8_lossy(&output.stderr).contains("warning: no confidence intervals"));
+    // Shorter blocks make enough of them.
+    let (s, _) = identify(
+        dir.path(),
+        &data,
+        "blocks",
+        LEAST_SQUARES,
+        "[confidence]\nblock_length = 1.0\nlevel = 0.9",
+    );
+    assert_eq!(s["confidence"]["blocks"], 10);
+    assert_eq!(s["confidence"]["level"], 0.9);
+}
+
+#[test]
+fn bad_confidence_settings_are_refused_with_their_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = record(dir.path(), 5, 10.0);
+    let forgetting = format!("{LEAST_SQUARES}\nforgetting = {{ beta = 0.1, bound = 1000.0 }}");
+    let cases: [(&str, &str, &str); 6] = [
+        (
+            "type = \"lyapunov\"\ngamma = 20.0",
+            "[confidence]\nlevel = 0.95",
+            "`confidence`",
+        ),
+        (&forgetting, "[confidence]\nlevel = 0.95", "`confidence`"),
+        (
+            LEAST_SQUARES,
+            "[confidence]\nlevel = 1.5",
+            "`confidence.level`",
+        ),
+        (
+            LEAST_SQUARES,
+            "[confidence]\nlevel = 0.0",
+            "`confidence.level`",
+        ),
+        (
+            LEAST_SQUARES,
+            "[confidence]\nblock_length = -1.0",
+            "`confidence.block_length`",
+        ),
+        (LEAST_SQUARES, "[confidence]\nlevle = 0.9", "levle"),
+    ];
+    for (k, (law, extra, expected)) in cases.iter().enumerate() {
+        let (_, output) = identify(dir.path(), &data, &format!("bad-{k}"), law, extra);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{extra}: {stderr}");
+        assert!(stderr.contains(expected), "{extra}: {stderr}");
+    }
+}
+
+/// The example pair of docs/cli.md's "The gate": the paper's noise-free
+/// gyroscope written by `simulate --write-data`, identified by least squares
+/// on the physical form with Ω̂ gated.
+#[test]
+fn the_gated_omega_of_the_settle_example_is_within_two_percent_by_t_0_2_with_a_ten_percent_peak() {
+    let dir = tempfile::tempdir().unwrap();
+    let ex = root().join("examples");
+    let data = dir.path().join("settle.csv");
+    adaptid()
+        .arg("simulate")
+        .arg(ex.join("scenarios/gyroscope_settle.toml"))
+        .arg("--out")
+        .arg(dir.path().join("sim"))
+        .arg("--write-data")
+        .arg(&data)
+        .assert()
+        .success();
+    let out = dir.path().join("id");
+    let output = adaptid()
+        .arg("identify")
+        .arg(&data)
+        .arg("--config")
+        .arg(ex.join("identify/gyroscope_settle.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let s = read_json(&out.join("summary.json"));
+    let g = &s["gate"];
+    let omega = 0.1;
+    assert_eq!(g["parameter"], "omega_z");
+    assert_eq!(g["held"], 0.09);
+    // The library's run of the same configuration (adaptid-mems' settle
+    // test, plant and identifier integrated together) opens at 0.1716; from
+    // samples interpolated between steps of 2e-4 the same to O(dt²).
+    let opened = g["trusted_since"].as_f64().expect("the gate opened");
+    assert!(opened <= 0.2, "opened at {opened}");
+    let (header, rows) = read_csv(&out.join("estimates.csv"));
+    let t = header.iter().position(|h| h == "t").unwrap();
+    let gated = header.iter().position(|h| h == "gated_omega_z").unwrap();
+    let raw = header.iter().position(|h| h == "omega_z").unwrap();
+    let (mut peak, mut peak_raw, mut after) = (0.0f64, 0.0f64, 0.0f64);
+    for r in &rows {
+        let e = (r[gated] - omega).abs() / omega;
+        peak = peak.max(e);
+        peak_raw = peak_raw.max((r[raw] - omega).abs() / omega);
+        if r[t] >= opened {
+            after = after.max(e);
+        } else {
+            // The prior is held, exactly, until the gate opens.
+            assert_eq!(r[gated], 0.09, "t = {}", r[t]);
+        }
+    }
+    // The peak is the prior's own 10 % error; the ungated estimate
+    // overshoots it (12 % in the library's run), which the gate hides.
+    assert!(peak <= 0.1 + 1e-12, "peak {peak}");
+    assert!(peak_raw > 0.1, "ungated peak {peak_raw}");
+    assert!(after <= 0.02, "after opening {after}");
+}
+
+#[test]
+fn bad_gate_settings_are_refused_with_their_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = record(dir.path(), 6, 10.0);
+    let cases: [(&str, &str, &str); 5] = [
+        (
+            "type = \"lyapunov\"\ngamma = 20.0",
+            "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2\nband = 0.02",
+            "`gate`",
+        ),
+        (
+            LEAST_SQUARES,
+            "[gate]\nparameter = \"omega\"\nprior = 0.2\nband = 0.02",
+            "`gate.parameter`",
+        ),
+        (
+            LEAST_SQUARES,
+            "[gate]\nparameter = \"A[1][0]\"\nprior = 0.0\nband = 0.02",
+            "`gate.prior`",
+        ),
+        (
+            LEAST_SQUARES,
+            "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2\nband = 1.5",
+            "`gate.band`",
+        ),
+        (
+            LEAST_SQUARES,
+            "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2",
+            "band",
+        ),
+    ];
+    for (k, (law, extra, expected)) in cases.iter().enumerate() {
+        let (_, output) = identify(dir.path(), &data, &format!("gate-{k}"), law, extra);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{extra}: {stderr}");
+        assert!(stderr.contains(expected), "{extra}: {stderr}");
+    }
+}
