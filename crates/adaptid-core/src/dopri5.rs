@@ -212,70 +212,116 @@ impl<T: Scalar> Dopri5<T> {
     }
 
     fn validate(&self) -> Result<(), Error> {
-        ensure_positive("rtol", self.rtol)?;
-        ensure_positive("atol", self.atol)?;
-        if !(self.min_step.is_finite() && self.min_step >= T::zero()) {
-            return Err(Error::NotPositive {
-                name: "minimum step",
-                value: to_f64(self.min_step),
-            });
-        }
-        if let Some(h) = self.max_step {
-            ensure_positive("maximum step", h)?;
-        }
-        if let Some(h) = self.initial_step {
-            ensure_positive("initial step", h)?;
-        }
-        if self.max_steps == 0 {
-            return Err(Error::NotPositive {
-                name: "maximum number of steps",
-                value: 0.0,
-            });
-        }
-        Ok(())
+        validate_settings(
+            self.tolerance(),
+            self.min_step,
+            self.max_step,
+            self.initial_step,
+            self.max_steps,
+        )
     }
+}
 
-    /// Hairer's starting step (*Solving ODEs I*, §II.4): h₀ from |y₀| and |f₀|,
-    /// then one explicit Euler step to estimate the second derivative.
-    fn starting_step<S, F>(&self, f: &mut F, t0: T, y0: &S, f0: &S, span: T) -> T
-    where
-        S: OdeState<Scalar = T>,
-        F: FnMut(T, &S) -> S,
-    {
-        let tol = self.tolerance();
-        let norm = |v: &S| {
-            let mut sum = ErrorSum::default();
-            v.accumulate_error(y0, y0, &tol, &mut sum);
-            sum.rms()
-        };
-        let (d0, d1) = (norm(y0), norm(f0));
-        let small: T = constant(1e-5);
-        let mut h0 = if d0 < small || d1 < small {
-            constant(1e-6)
-        } else {
-            constant::<T>(0.01) * d0 / d1
-        };
-        h0 = h0.min(span);
-        if let Some(h_max) = self.max_step {
-            h0 = h0.min(h_max);
-        }
-        let mut y1 = y0.clone();
-        y1.axpy(h0, f0);
-        let mut df = f(t0 + h0, &y1);
-        df.axpy(-T::one(), f0);
-        let d2 = norm(&df) / h0;
-        let d = d1.max(d2);
-        let h1 = if d <= constant(1e-15) {
-            (h0 * constant::<T>(1e-3)).max(constant(1e-6))
-        } else {
-            (constant::<T>(0.01) / d).powf(constant(0.2))
-        };
-        let mut h = (constant::<T>(100.0) * h0).min(h1).min(span);
-        if let Some(h_max) = self.max_step {
-            h = h.min(h_max);
-        }
-        h
+/// The settings shared by the adaptive pairs ([`Dopri5`], [`Dop853`](crate::Dop853)),
+/// checked before a run.
+pub(crate) fn validate_settings<T: Scalar>(
+    tol: Tolerance<T>,
+    min_step: T,
+    max_step: Option<T>,
+    initial_step: Option<T>,
+    max_steps: usize,
+) -> Result<(), Error> {
+    ensure_positive("rtol", tol.rtol)?;
+    ensure_positive("atol", tol.atol)?;
+    if !(min_step.is_finite() && min_step >= T::zero()) {
+        return Err(Error::NotPositive {
+            name: "minimum step",
+            value: to_f64(min_step),
+        });
     }
+    if let Some(h) = max_step {
+        ensure_positive("maximum step", h)?;
+    }
+    if let Some(h) = initial_step {
+        ensure_positive("initial step", h)?;
+    }
+    if max_steps == 0 {
+        return Err(Error::NotPositive {
+            name: "maximum number of steps",
+            value: 0.0,
+        });
+    }
+    Ok(())
+}
+
+/// Checks that the error control measures at least one component of `y0`:
+/// without one it would accept any step.
+pub(crate) fn ensure_measured<S: OdeState>(
+    y0: &S,
+    tol: &Tolerance<S::Scalar>,
+) -> Result<(), Error> {
+    let mut probe = ErrorSum::default();
+    y0.accumulate_error(y0, y0, tol, &mut probe);
+    if probe.components == 0 {
+        return Err(Error::NotPositive {
+            name: "number of error-controlled state components",
+            value: 0.0,
+        });
+    }
+    Ok(())
+}
+
+/// Hairer's starting step (*Solving ODEs I*, §II.4, the `hinit` of his codes)
+/// for a method of order `order`: h₀ from |y₀| and |f₀|, then one explicit
+/// Euler step to estimate the second derivative, h₁ = (0.01/max(d₁, d₂))^(1/order).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn starting_step<T, S, F>(
+    f: &mut F,
+    t0: T,
+    y0: &S,
+    f0: &S,
+    span: T,
+    tol: &Tolerance<T>,
+    max_step: Option<T>,
+    order: u32,
+) -> T
+where
+    T: Scalar,
+    S: OdeState<Scalar = T>,
+    F: FnMut(T, &S) -> S,
+{
+    let norm = |v: &S| {
+        let mut sum = ErrorSum::default();
+        v.accumulate_error(y0, y0, tol, &mut sum);
+        sum.rms()
+    };
+    let (d0, d1) = (norm(y0), norm(f0));
+    let small: T = constant(1e-5);
+    let mut h0 = if d0 < small || d1 < small {
+        constant(1e-6)
+    } else {
+        constant::<T>(0.01) * d0 / d1
+    };
+    h0 = h0.min(span);
+    if let Some(h_max) = max_step {
+        h0 = h0.min(h_max);
+    }
+    let mut y1 = y0.clone();
+    y1.axpy(h0, f0);
+    let mut df = f(t0 + h0, &y1);
+    df.axpy(-T::one(), f0);
+    let d2 = norm(&df) / h0;
+    let d = d1.max(d2);
+    let h1 = if d <= constant(1e-15) {
+        (h0 * constant::<T>(1e-3)).max(constant(1e-6))
+    } else {
+        (constant::<T>(0.01) / d).powf(constant(1.0 / f64::from(order)))
+    };
+    let mut h = (constant::<T>(100.0) * h0).min(h1).min(span);
+    if let Some(h_max) = max_step {
+        h = h.min(h_max);
+    }
+    h
 }
 
 /// The continuous extension of one accepted step: y(t0 + θh) for θ ∈ [0, 1],
@@ -310,7 +356,7 @@ impl<T: Scalar, S: OdeState<Scalar = T>> Dense<T, S> {
 
 /// `y + Σ cᵢ·kᵢ` as a new state.
 #[inline]
-fn combine<S: OdeState>(y: &S, terms: &[(S::Scalar, &S)]) -> S {
+pub(crate) fn combine<S: OdeState>(y: &S, terms: &[(S::Scalar, &S)]) -> S {
     let mut out = y.clone();
     for &(c, k) in terms {
         out.axpy(c, k);
@@ -340,17 +386,7 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
         self.validate()?;
         check_interval(t0, y0, t_end)?;
         let tol = self.tolerance();
-        {
-            let mut probe = ErrorSum::default();
-            y0.accumulate_error(y0, y0, &tol, &mut probe);
-            if probe.components == 0 {
-                // Without measured components error control would accept any step.
-                return Err(Error::NotPositive {
-                    name: "number of error-controlled state components",
-                    value: 0.0,
-                });
-            }
-        }
+        ensure_measured(y0, &tol)?;
         let c = constant::<T>;
         let mut evaluations = 0usize;
         let mut rhs = |t: T, y: &S| {
@@ -363,7 +399,7 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
         let span = t_end - t0;
         let mut h = match self.initial_step {
             Some(h) => h.min(span),
-            None => self.starting_step(&mut rhs, t0, &y, &k1, span),
+            None => starting_step(&mut rhs, t0, &y, &k1, span, &tol, self.max_step, 5),
         };
         if let Some(h_max) = self.max_step {
             h = h.min(h_max);

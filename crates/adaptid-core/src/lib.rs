@@ -17,8 +17,8 @@
 //!   regression per parameter, so that every parameter error is monotone.
 //!   `docs/laws.md` compares them on the gyroscope.
 //! - [`Integrator`]: explicit one-step methods ([`Euler`], [`Heun`], [`Rk4`]).
-//! - [`Integrator`] runs at a fixed step through [`FixedStep`]; [`Dopri5`] is the
-//!   adaptive [`Solver`] with error control and dense output.
+//! - [`Integrator`] runs at a fixed step through [`FixedStep`]; [`Dopri5`] and the
+//!   8th-order [`Dop853`] are the adaptive [`Solver`]s with error control and dense output.
 //! - [`Excitation`]: the input u(t) ([`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`],
 //!   and in [`signals`] multi-sines, chirps, PRBS, noise, steps, combinators, and the
 //!   sufficient-richness count [`richness`]).
@@ -74,6 +74,7 @@
 #![deny(missing_docs)]
 
 pub mod check;
+pub mod dop853;
 pub mod dopri5;
 pub mod drem;
 pub mod error;
@@ -107,6 +108,7 @@ pub mod testing;
 #[cfg(feature = "std")]
 pub mod validation;
 
+pub use dop853::Dop853;
 pub use dopri5::Dopri5;
 pub use drem::Drem;
 pub use error::Error;
