@@ -26,7 +26,7 @@
 //! | [`Plant`] | ẋ = f(t, x, u), for simulation only | [`LinearPlant`], any closure |
 //! | [`Parameterisation`] | how θ enters: f₀(x, u) and Φ(x, u) | [`FullMatrix`] (every entry of A unknown, B known), [`FullAB`], [`Masked`], [`Affine`] |
 //! | [`AdaptiveLaw`] / [`LyapunovCertificate`] | θ̂̇, its state, its V and V̇ | [`Lyapunov`], [`NormalisedLyapunov`], [`NormalisedGradient`], [`LeastSquares`], [`Modified`] |
-//! | [`Integrator`] / [`Solver`] | how the identifier's ODE is stepped | [`Euler`], [`Heun`], [`Rk4`] (through [`FixedStep`]), [`Dopri5`] |
+//! | [`Integrator`] / [`Solver`] | how the identifier's ODE is stepped | [`Euler`], [`Heun`], [`Rk4`] (through [`FixedStep`]), [`Dopri5`], [`Dop853`] |
 //! | [`Excitation`] / [`Signal`] | the input u(t) | [`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`], [`MultiSine`], [`Chirp`], [`Prbs`], [`BandLimitedNoise`], [`Step`], closures |
 //!
 //! Sizes are const generics (N states, M inputs, P parameters), so a step
@@ -137,7 +137,7 @@
 //! identifier with [`update`](SeriesParallel::update) and
 //! [`update_interpolated`](SeriesParallel::update_interpolated), every
 //! parameterisation, the laws of [`law`] and [`filtered`], the integrators and
-//! [`Dopri5`], [`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`], the Lyapunov
+//! [`Dopri5`], [`Dop853`], [`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`], the Lyapunov
 //! solver [`lyapunov::solve_lyapunov`] and [`PersistenceMonitor`]. That is what
 //! runs on a microcontroller: build the identifier once, call `update` per
 //! sample. CI checks it with `cargo build -p adaptid-core --no-default-features`.
