@@ -4,17 +4,30 @@
 //! the same arithmetic; `PaperStudy`, which also computes V and four rates per
 //! record, is measured beside them.
 //!
+//! The group `paper_peers` times the same workload by adaptive solvers, each
+//! at the cheapest tolerance that reaches the reference accuracy (issue 18:
+//! |Ω̂(60) − ref| ≤ 1e-9, max |Â(60) − ref| ≤ 1e-8, the reference values in
+//! `paper_workload`): the library's `Dopri5` and `Dop853`, and the
+//! `ode_solvers` crate's `Dopri5`. `--sweep` prints the tolerance sweep that
+//! chose those tolerances, `ode_solvers`' `Dop853` included.
+//!
 //! `cargo bench --bench paper_bench`; docs/performance.md has the figures.
 
 use std::hint::black_box;
 
 use adaptid::mems::{rates, GyroFullMatrix, Nondimensional, PaperStudy};
 use adaptid::nalgebra::Matrix4;
-use adaptid::{AdaptationGain, Lyapunov, PerChannel, Record, SeriesParallel, Simulation, Sinusoid};
+use adaptid::{
+    AdaptationGain, Dop853, Dopri5, Lyapunov, PerChannel, Record, SeriesParallel, Simulation,
+    Sinusoid,
+};
 use criterion::{criterion_group, Criterion};
 
 mod interleave;
+mod paper_workload;
 mod reference;
+
+use paper_workload::{library, peer, Peer, Run};
 
 const DT: f64 = 1e-4;
 const T_END: f64 = 60.0;
@@ -90,14 +103,142 @@ fn paper(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, paper);
+/// The solvers of the peer comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Contender {
+    LibraryDopri5,
+    LibraryDop853,
+    PeerDopri5,
+    PeerDop853,
+}
 
-/// `--probe framework` or `--probe reference` runs that side once and exits,
-/// for an instruction count under `valgrind --tool=callgrind`; `--interleave N`
+impl Contender {
+    const ALL: [Self; 4] = [
+        Self::LibraryDopri5,
+        Self::PeerDopri5,
+        Self::LibraryDop853,
+        Self::PeerDop853,
+    ];
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::LibraryDopri5 => "library_dopri5",
+            Self::LibraryDop853 => "library_dop853",
+            Self::PeerDopri5 => "ode_solvers_dopri5",
+            Self::PeerDop853 => "ode_solvers_dop853",
+        }
+    }
+
+    /// The workload at rtol = atol = `tol`; `None` where the solver gives up.
+    fn run(self, tol: f64) -> Option<Run> {
+        match self {
+            Self::LibraryDopri5 => Some(library(Dopri5::new(tol, tol))),
+            Self::LibraryDop853 => Some(library(Dop853::new(tol, tol))),
+            Self::PeerDopri5 => peer(Peer::Dopri5, tol, tol),
+            Self::PeerDop853 => peer(Peer::Dop853, tol, tol),
+        }
+    }
+}
+
+/// The k-th tolerance of the grid, rtol = atol = 10^(−k/2).
+fn tolerance(k: u32) -> f64 {
+    10f64.powf(-f64::from(k) / 2.0)
+}
+
+/// The tolerance grid of the sweep: k = 8 … 26, 1e-4 to 1e-13.
+fn grid() -> impl Iterator<Item = f64> {
+    (8..=26).map(tolerance)
+}
+
+/// Each timed contender and its k on the grid: the loosest tolerance at
+/// which it reaches the reference accuracy, as `--sweep` finds (there, every
+/// tighter tolerance reaches it too). `ode_solvers`' Dop853 reaches it at
+/// none (docs/performance.md).
+const TIMED: [(Contender, u32); 3] = [
+    (Contender::LibraryDopri5, 13),
+    (Contender::PeerDopri5, 13),
+    (Contender::LibraryDop853, 15),
+];
+
+/// Checks, before timing, that each contender reaches the reference accuracy
+/// at its tolerance and misses it at the next looser one.
+fn check_tolerances() {
+    for (contender, k) in TIMED {
+        let run = contender.run(tolerance(k)).expect("the run completes");
+        assert!(
+            run.meets_reference(),
+            "{} at {:.1e}: {:?}",
+            contender.name(),
+            tolerance(k),
+            run.reference_errors()
+        );
+        let looser = contender.run(tolerance(k - 1));
+        assert!(
+            !looser.as_ref().is_some_and(Run::meets_reference),
+            "{} already reaches the reference at {:.1e}",
+            contender.name(),
+            tolerance(k - 1)
+        );
+    }
+}
+
+fn peers(c: &mut Criterion) {
+    check_tolerances();
+    let mut group = c.benchmark_group("paper_peers");
+    group.sample_size(20);
+    for (contender, k) in TIMED {
+        group.bench_function(contender.name(), |b| {
+            b.iter(|| black_box(contender.run(tolerance(k))))
+        });
+    }
+    group.finish();
+}
+
+/// `--sweep`: every contender at every tolerance of the grid, with its work,
+/// its errors against the reference and the time of one run (the fastest of
+/// three).
+fn sweep() {
+    println!("solver              rtol=atol  steps  rejected  evaluations  |Ω̂−ref|    max|Â−ref|  meets  ms");
+    for contender in Contender::ALL {
+        for tol in grid() {
+            let mut best = f64::INFINITY;
+            let mut last = None;
+            for _ in 0..3 {
+                let start = std::time::Instant::now();
+                last = contender.run(tol);
+                best = best.min(start.elapsed().as_secs_f64() * 1e3);
+            }
+            match last {
+                Some(run) => {
+                    let (e_omega, e_a) = run.reference_errors();
+                    println!(
+                        "{:<19} {tol:<9.1e}  {:>6}  {:>8}  {:>11}  {e_omega:<9.2e}  {e_a:<10.2e}  {:<5}  {best:.2}",
+                        contender.name(),
+                        run.steps,
+                        run.rejected,
+                        run.evaluations,
+                        run.meets_reference()
+                    );
+                }
+                None => println!("{:<19} {tol:<9.1e}  failed", contender.name()),
+            }
+        }
+    }
+}
+
+criterion_group!(benches, paper, peers);
+
+/// `--probe framework` or `--probe reference` (or a timed contender of
+/// `paper_peers`, such as `--probe library_dop853`) runs that side once and
+/// exits, for an instruction count under `valgrind --tool=callgrind`; `--interleave N`
 /// alternates the two sides N times (docs/performance.md); anything else is
 /// criterion's command line.
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--sweep") {
+        sweep();
+        return;
+    }
     if let Some(rounds) = interleave::rounds() {
         let ms = |run: fn()| {
             let start = std::time::Instant::now();
@@ -115,10 +256,13 @@ fn main() {
     }
     if let Some(at) = args.iter().position(|a| a == "--probe") {
         let start = std::time::Instant::now();
-        let records = match args.get(at + 1).map(String::as_str) {
-            Some("framework") => framework().0.len(),
-            Some("reference") => hand_written().0.len(),
-            other => panic!("--probe framework|reference, not {other:?}"),
+        let which = args.get(at + 1).map(String::as_str);
+        let timed = TIMED.iter().find(|(c, _)| Some(c.name()) == which);
+        let records = match (which, timed) {
+            (Some("framework"), _) => framework().0.len(),
+            (Some("reference"), _) => hand_written().0.len(),
+            (_, Some(&(contender, k))) => contender.run(tolerance(k)).unwrap().omega.len(),
+            (other, _) => panic!("--probe framework|reference|<a timed peer>, not {other:?}"),
         };
         println!("{records} records in {:?}", start.elapsed());
         return;

@@ -14,7 +14,7 @@
 
 use core::ops::ControlFlow;
 
-use crate::dopri5::{combine, ensure_measured, starting_step, validate_settings};
+use crate::dopri5::{ensure_measured, starting_step, validate_settings};
 use crate::integrator::check_interval;
 use crate::scalar::{constant, to_f64};
 use crate::state::{ErrorSum, Tolerance};
@@ -200,12 +200,130 @@ const D7: [f64; 12] = [
     -0.14972683625798562581422125276e+03,
 ];
 
-// Step-size controller, Hairer's DOP853 defaults: safety factor, the bounds
-// on h_new/h (0.333 and 6), and the exponent 1/8 (his β = 0: no PI term).
+// The stages by row, 0-based (k[0] = k₁ … k[15] = k₁₆): the node cᵢ and the
+// non-zero aᵢⱼ as (j, aᵢⱼ). Row 12 is k₁₃ = f(t + h, y₁), formed from y₁
+// itself; rows 13 to 15 are the dense output's extra stages.
+const NODES: [f64; 16] = [
+    0.0, C2, C3, C4, C5, C6, C7, C8, C9, C10, C11, 1.0, 1.0, C14, C15, C16,
+];
+const ROWS: [&[(usize, f64)]; 16] = [
+    &[],
+    &[(0, A21)],
+    &[(0, A31), (1, A32)],
+    &[(0, A41), (2, A43)],
+    &[(0, A51), (2, A53), (3, A54)],
+    &[(0, A61), (3, A64), (4, A65)],
+    &[(0, A71), (3, A74), (4, A75), (5, A76)],
+    &[(0, A81), (3, A84), (4, A85), (5, A86), (6, A87)],
+    &[(0, A91), (3, A94), (4, A95), (5, A96), (6, A97), (7, A98)],
+    &[
+        (0, A101),
+        (3, A104),
+        (4, A105),
+        (5, A106),
+        (6, A107),
+        (7, A108),
+        (8, A109),
+    ],
+    &[
+        (0, A111),
+        (3, A114),
+        (4, A115),
+        (5, A116),
+        (6, A117),
+        (7, A118),
+        (8, A119),
+        (9, A1110),
+    ],
+    &[
+        (0, A121),
+        (3, A124),
+        (4, A125),
+        (5, A126),
+        (6, A127),
+        (7, A128),
+        (8, A129),
+        (9, A1210),
+        (10, A1211),
+    ],
+    &[],
+    &[
+        (0, A141),
+        (6, A147),
+        (7, A148),
+        (8, A149),
+        (9, A1410),
+        (10, A1411),
+        (11, A1412),
+        (12, A1413),
+    ],
+    &[
+        (0, A151),
+        (5, A156),
+        (6, A157),
+        (7, A158),
+        (10, A1511),
+        (11, A1512),
+        (12, A1513),
+        (13, A1514),
+    ],
+    &[
+        (0, A161),
+        (5, A166),
+        (6, A167),
+        (7, A168),
+        (8, A169),
+        (12, A1613),
+        (13, A1614),
+        (14, A1615),
+    ],
+];
+// The stages that the weights, the estimators and the dense output use.
+const B: [(usize, f64); 8] = [
+    (0, B1),
+    (5, B6),
+    (6, B7),
+    (7, B8),
+    (8, B9),
+    (9, B10),
+    (10, B11),
+    (11, B12),
+];
+const ER: [(usize, f64); 8] = [
+    (0, ER1),
+    (5, ER6),
+    (6, ER7),
+    (7, ER8),
+    (8, ER9),
+    (9, ER10),
+    (10, ER11),
+    (11, ER12),
+];
+const DENSE_STAGES: [usize; 12] = [0, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15];
+
+/// How the stages of one attempted step ended.
+enum Attempt<T> {
+    /// Rejected by error control, with its error.
+    Rejected(T),
+    /// A non-finite stage, state or error.
+    NonFinite,
+    /// Accepted, with its error.
+    Accepted(T),
+}
+
+// Step-size controller: Hairer's DOP853 safety factor and bounds on h_new/h
+// (0.333 and 6), and his PI (Lund-stabilised) form h_new = h·0.9·err^(−α)·
+// err_old^β with α = 1/8 − 0.2β. His code takes β as a setting (default 0);
+// here it is 0.04, as in Dopri5: on the paper's gyroscope workload, whose
+// error estimate swings from step to step with the forcing's phase, β = 0
+// rejects 23 % of its attempted steps and needs 77 400 evaluations to reach
+// the reference accuracy of docs/performance.md, β = 0.04 rejects 16 % and
+// needs 66 200 (`paper_bench --sweep`).
 const SAFETY: f64 = 0.9;
 const SHRINK_LIMIT: f64 = 0.333;
 const GROW_LIMIT: f64 = 6.0;
-const EXPONENT: f64 = 1.0 / 8.0;
+const BETA: f64 = 0.04;
+const EXPONENT: f64 = 1.0 / 8.0 - 0.2 * BETA;
 
 /// Dormand–Prince 8(5,3): an explicit Runge–Kutta method of order 8 with
 /// step-size control on Hairer's combined 5th- and 3rd-order error estimate,
@@ -216,7 +334,8 @@ const EXPONENT: f64 = 1.0 / 8.0;
 /// The local error is measured as in Hairer's DOP853: with e₅ and e₃ the two
 /// embedded estimates and scᵢ = atol + rtol·max(|y₀ᵢ|, |y₁ᵢ|),
 /// err = Σ(e₅ᵢ/scᵢ)² / √(n·(Σ(e₅ᵢ/scᵢ)² + 0.01·Σ(e₃ᵢ/scᵢ)²)), and a step is
-/// accepted when err ≤ 1. The next step is h·min(6, max(0.333, 0.9·err^(−1/8))).
+/// accepted when err ≤ 1. The next step follows Hairer's PI controller,
+/// h·min(6, max(0.333, 0.9·err^(−α)·err_old^β)), α = 1/8 − 0.2β, β = 0.04.
 /// Each step costs 12 evaluations (11 for a rejected one); a step with an
 /// output inside it costs 3 more for the dense output. Defaults: rtol = 1e-6,
 /// atol = 1e-9, no minimum step beyond rounding, no maximum step, an initial
@@ -432,18 +551,22 @@ impl<T: Scalar> Solver<T> for Dop853<T> {
         };
         let mut statistics = Statistics::default();
         let (mut t, mut y) = (t0, y0.clone());
-        let mut k1 = rhs(t, &y);
+        let f0 = rhs(t, &y);
         let span = t_end - t0;
         let mut h = match self.initial_step {
             Some(h) => h.min(span),
-            None => starting_step(&mut rhs, t0, &y, &k1, span, &tol, self.max_step, 8),
+            None => starting_step(&mut rhs, t0, &y, &f0, span, &tol, self.max_step, 8),
         };
         if let Some(h_max) = self.max_step {
             h = h.min(h_max);
         }
+        // k[0] is the step's first stage (f at its start), k[12] f at its end.
+        let mut k: [S; 16] = core::array::from_fn(|_| f0.clone());
+        let (mut stage, mut y_new, mut increment) = (y.clone(), y.clone(), y.clone());
         let mut pending = control.next_output(t0).filter(|&o| o > t0 && o <= t_end);
         let corrections_wanted = control.wants_corrections();
         let mut rejected_last = false;
+        let mut previous_error: T = c(1e-4);
         let end = loop {
             if statistics.steps + statistics.rejected_steps >= self.max_steps {
                 break End::Failed(StepFailure::TooManySteps {
@@ -463,183 +586,101 @@ impl<T: Scalar> Solver<T> for Dop853<T> {
                     step: to_f64(h),
                 });
             }
-            let k2 = rhs(t + c(C2) * h, &combine(&y, &[(h * c(A21), &k1)]));
-            let k3 = rhs(
-                t + c(C3) * h,
-                &combine(&y, &[(h * c(A31), &k1), (h * c(A32), &k2)]),
-            );
-            let k4 = rhs(
-                t + c(C4) * h,
-                &combine(&y, &[(h * c(A41), &k1), (h * c(A43), &k3)]),
-            );
-            let k5 = rhs(
-                t + c(C5) * h,
-                &combine(
-                    &y,
-                    &[(h * c(A51), &k1), (h * c(A53), &k3), (h * c(A54), &k4)],
-                ),
-            );
-            let k6 = rhs(
-                t + c(C6) * h,
-                &combine(
-                    &y,
-                    &[(h * c(A61), &k1), (h * c(A64), &k4), (h * c(A65), &k5)],
-                ),
-            );
-            let k7 = rhs(
-                t + c(C7) * h,
-                &combine(
-                    &y,
-                    &[
-                        (h * c(A71), &k1),
-                        (h * c(A74), &k4),
-                        (h * c(A75), &k5),
-                        (h * c(A76), &k6),
-                    ],
-                ),
-            );
-            let k8 = rhs(
-                t + c(C8) * h,
-                &combine(
-                    &y,
-                    &[
-                        (h * c(A81), &k1),
-                        (h * c(A84), &k4),
-                        (h * c(A85), &k5),
-                        (h * c(A86), &k6),
-                        (h * c(A87), &k7),
-                    ],
-                ),
-            );
-            let k9 = rhs(
-                t + c(C9) * h,
-                &combine(
-                    &y,
-                    &[
-                        (h * c(A91), &k1),
-                        (h * c(A94), &k4),
-                        (h * c(A95), &k5),
-                        (h * c(A96), &k6),
-                        (h * c(A97), &k7),
-                        (h * c(A98), &k8),
-                    ],
-                ),
-            );
-            let k10 = rhs(
-                t + c(C10) * h,
-                &combine(
-                    &y,
-                    &[
-                        (h * c(A101), &k1),
-                        (h * c(A104), &k4),
-                        (h * c(A105), &k5),
-                        (h * c(A106), &k6),
-                        (h * c(A107), &k7),
-                        (h * c(A108), &k8),
-                        (h * c(A109), &k9),
-                    ],
-                ),
-            );
-            let k11 = rhs(
-                t + c(C11) * h,
-                &combine(
-                    &y,
-                    &[
-                        (h * c(A111), &k1),
-                        (h * c(A114), &k4),
-                        (h * c(A115), &k5),
-                        (h * c(A116), &k6),
-                        (h * c(A117), &k7),
-                        (h * c(A118), &k8),
-                        (h * c(A119), &k9),
-                        (h * c(A1110), &k10),
-                    ],
-                ),
-            );
             let t_new = if last { t_end } else { t + h };
-            let k12 = rhs(
-                t_new,
-                &combine(
-                    &y,
-                    &[
-                        (h * c(A121), &k1),
-                        (h * c(A124), &k4),
-                        (h * c(A125), &k5),
-                        (h * c(A126), &k6),
-                        (h * c(A127), &k7),
-                        (h * c(A128), &k8),
-                        (h * c(A129), &k9),
-                        (h * c(A1210), &k10),
-                        (h * c(A1211), &k11),
-                    ],
-                ),
-            );
-            // Σ bᵢkᵢ, the 8th-order increment: y₁ = y₀ + h·Σ bᵢkᵢ.
-            let mut increment = k1.scaled(c(B1));
-            for (b, k) in [
-                (B6, &k6),
-                (B7, &k7),
-                (B8, &k8),
-                (B9, &k9),
-                (B10, &k10),
-                (B11, &k11),
-                (B12, &k12),
-            ] {
-                increment.axpy(c(b), k);
-            }
-            let mut y_new = y.clone();
-            y_new.axpy(h, &increment);
-            // The two embedded estimates, each times h.
-            let mut e5 = k1.scaled(h * c(ER1));
-            for (e, k) in [
-                (ER6, &k6),
-                (ER7, &k7),
-                (ER8, &k8),
-                (ER9, &k9),
-                (ER10, &k10),
-                (ER11, &k11),
-                (ER12, &k12),
-            ] {
-                e5.axpy(h * c(e), k);
-            }
-            let mut e3 = increment.scaled(h);
-            e3.axpy(-h * c(BHH1), &k1);
-            e3.axpy(-h * c(BHH2), &k9);
-            e3.axpy(-h * c(BHH3), &k12);
-            let (mut sum5, mut sum3) = (ErrorSum::default(), ErrorSum::default());
-            e5.accumulate_error(&y, &y_new, &tol, &mut sum5);
-            e3.accumulate_error(&y, &y_new, &tol, &mut sum3);
-            // Hairer's combination: the 5th-order estimate, damped where the
-            // 3rd-order one says the step is far from the asymptotic regime.
-            let mut deno = sum5.sum_sq + c(0.01) * sum3.sum_sq;
-            if deno <= T::zero() {
-                deno = T::one();
-            }
-            let err = sum5.sum_sq / (c(sum5.components as f64) * deno).sqrt();
-
-            // f at the new point: the next step's k₁ and part of the dense
-            // output, evaluated only for a step that error control accepts.
-            let finite = y_new.all_finite() && err.is_finite();
-            let k13 = (finite && err <= T::one()).then(|| rhs(t_new, &y_new));
-            if !finite || k13.as_ref().is_some_and(|k| !k.all_finite()) {
-                // Treated as a rejection at the largest shrink; if even the
-                // smallest step overflows, the state itself is diverging.
-                statistics.rejected_steps += 1;
-                rejected_last = true;
-                let h_next = h * c(SHRINK_LIMIT);
-                if h_next < floor || t + h_next <= t {
-                    break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
+            let dense_wanted = pending.is_some_and(|o| o <= t_new);
+            // The stages in one loop, so that `f` has a single call site and
+            // is inlined (as in `Rk4::step`): k₂ … k₁₂; then the error test;
+            // then, for an accepted step, k₁₃ at (t_new, y₁); then, when an
+            // output falls inside the step, the dense output's k₁₄ … k₁₆.
+            let mut s = 1;
+            let mut stage_error = T::zero();
+            let attempt = loop {
+                let at = if s == 12 {
+                    stage.assign(&y_new);
+                    t_new
+                } else {
+                    stage.assign(&y);
+                    for &(j, a) in ROWS[s] {
+                        stage.axpy(h * c(a), &k[j]);
+                    }
+                    if s == 11 {
+                        t_new
+                    } else {
+                        t + c(NODES[s]) * h
+                    }
+                };
+                let rate = rhs(at, &stage);
+                k[s].assign(&rate);
+                s += 1;
+                if s == 12 {
+                    // Σ bᵢkᵢ, the 8th-order increment: y₁ = y₀ + h·Σ bᵢkᵢ.
+                    increment.assign(&k[0]);
+                    increment.axpy(c(B1) - T::one(), &k[0]);
+                    for &(j, b) in &B[1..] {
+                        increment.axpy(c(b), &k[j]);
+                    }
+                    y_new.assign(&y);
+                    y_new.axpy(h, &increment);
+                    // The two embedded estimates, each times h.
+                    let mut e5 = k[0].scaled(h * c(ER1));
+                    for &(j, e) in &ER[1..] {
+                        e5.axpy(h * c(e), &k[j]);
+                    }
+                    let mut e3 = increment.scaled(h);
+                    e3.axpy(-h * c(BHH1), &k[0]);
+                    e3.axpy(-h * c(BHH2), &k[8]);
+                    e3.axpy(-h * c(BHH3), &k[11]);
+                    let (mut sum5, mut sum3) = (ErrorSum::default(), ErrorSum::default());
+                    e5.accumulate_error(&y, &y_new, &tol, &mut sum5);
+                    e3.accumulate_error(&y, &y_new, &tol, &mut sum3);
+                    // Hairer's combination: the 5th-order estimate, damped
+                    // where the 3rd-order one says the step is far from the
+                    // asymptotic regime.
+                    let mut deno = sum5.sum_sq + c(0.01) * sum3.sum_sq;
+                    if deno <= T::zero() {
+                        deno = T::one();
+                    }
+                    let err = sum5.sum_sq / (c(sum5.components as f64) * deno).sqrt();
+                    if !(y_new.all_finite() && err.is_finite()) {
+                        break Attempt::NonFinite;
+                    }
+                    if err > T::one() {
+                        break Attempt::Rejected(err);
+                    }
+                    stage_error = err;
+                } else if s == 13 {
+                    // f at the new point: the next step's k₁ and part of the
+                    // dense output, evaluated only for an accepted step.
+                    if !k[12].all_finite() {
+                        break Attempt::NonFinite;
+                    }
+                    if !dense_wanted {
+                        break Attempt::Accepted(stage_error);
+                    }
+                } else if s == 16 {
+                    break Attempt::Accepted(stage_error);
                 }
-                h = h_next;
-                continue;
-            }
-
-            let fac11 = err.powf(c(EXPONENT));
-            let Some(k13) = k13 else {
-                statistics.rejected_steps += 1;
-                rejected_last = true;
-                h /= (fac11 / c(SAFETY)).min(c(1.0 / SHRINK_LIMIT));
-                continue;
+            };
+            let err = match attempt {
+                Attempt::NonFinite => {
+                    // Treated as a rejection at the largest shrink; if even
+                    // the smallest step overflows, the state itself is diverging.
+                    statistics.rejected_steps += 1;
+                    rejected_last = true;
+                    let h_next = h * c(SHRINK_LIMIT);
+                    if h_next < floor || t + h_next <= t {
+                        break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
+                    }
+                    h = h_next;
+                    continue;
+                }
+                Attempt::Rejected(err) => {
+                    statistics.rejected_steps += 1;
+                    rejected_last = true;
+                    h /= (err.powf(c(EXPONENT)) / c(SAFETY)).min(c(1.0 / SHRINK_LIMIT));
+                    continue;
+                }
+                Attempt::Accepted(err) => err,
             };
             statistics.steps += 1;
             // A discrete correction applies at t_new: the dense output inside
@@ -657,69 +698,18 @@ impl<T: Scalar> Solver<T> for Dop853<T> {
             }
             let y_accepted = corrected.as_ref().unwrap_or(&y_new);
             // Outputs inside (t, t_new] from the dense output; the end point exactly.
-            if pending.is_some_and(|o| o <= t_new) {
-                let k14 = rhs(
-                    t + c(C14) * h,
-                    &combine(
-                        &y,
-                        &[
-                            (h * c(A141), &k1),
-                            (h * c(A147), &k7),
-                            (h * c(A148), &k8),
-                            (h * c(A149), &k9),
-                            (h * c(A1410), &k10),
-                            (h * c(A1411), &k11),
-                            (h * c(A1412), &k12),
-                            (h * c(A1413), &k13),
-                        ],
-                    ),
-                );
-                let k15 = rhs(
-                    t + c(C15) * h,
-                    &combine(
-                        &y,
-                        &[
-                            (h * c(A151), &k1),
-                            (h * c(A156), &k6),
-                            (h * c(A157), &k7),
-                            (h * c(A158), &k8),
-                            (h * c(A1511), &k11),
-                            (h * c(A1512), &k12),
-                            (h * c(A1513), &k13),
-                            (h * c(A1514), &k14),
-                        ],
-                    ),
-                );
-                let k16 = rhs(
-                    t + c(C16) * h,
-                    &combine(
-                        &y,
-                        &[
-                            (h * c(A161), &k1),
-                            (h * c(A166), &k6),
-                            (h * c(A167), &k7),
-                            (h * c(A168), &k8),
-                            (h * c(A169), &k9),
-                            (h * c(A1613), &k13),
-                            (h * c(A1614), &k14),
-                            (h * c(A1615), &k15),
-                        ],
-                    ),
-                );
+            if dense_wanted {
                 let mut ydiff = y_new.clone();
                 ydiff.axpy(-T::one(), &y);
-                let mut bspl = k1.scaled(h);
+                let mut bspl = k[0].scaled(h);
                 bspl.axpy(-T::one(), &ydiff);
                 let mut c3 = ydiff.clone();
-                c3.axpy(-h, &k13);
+                c3.axpy(-h, &k[12]);
                 c3.axpy(-T::one(), &bspl);
-                let stages = [
-                    &k1, &k6, &k7, &k8, &k9, &k10, &k11, &k12, &k13, &k14, &k15, &k16,
-                ];
                 let row = |d: &[f64; 12]| {
-                    let mut out = k1.scaled(h * c(d[0]));
-                    for (&dj, k) in d.iter().zip(stages).skip(1) {
-                        out.axpy(h * c(dj), k);
+                    let mut out = k[0].scaled(h * c(d[0]));
+                    for (&dj, &j) in d.iter().zip(&DENSE_STAGES).skip(1) {
+                        out.axpy(h * c(dj), &k[j]);
                     }
                     out
                 };
@@ -754,12 +744,14 @@ impl<T: Scalar> Solver<T> for Dop853<T> {
                 y1: y_accepted,
             });
             t = t_new;
+            let first_same_as_last = corrected.is_none();
             if let Some(state) = &corrected {
                 statistics.corrections += 1;
                 y.assign(state);
             } else {
                 y.assign(&y_new);
-                k1.assign(&k13);
+                let (first, rest) = k.split_at_mut(1);
+                first[0].assign(&rest[11]);
             }
             if flow == ControlFlow::Break(()) || control.halted() {
                 break End::Stopped;
@@ -767,14 +759,17 @@ impl<T: Scalar> Solver<T> for Dop853<T> {
             if last {
                 break End::Reached;
             }
-            if corrected.is_some() {
+            if !first_same_as_last {
                 // k₁₃ is f at the uncorrected state: first-same-as-last no
                 // longer holds for the next step.
-                k1 = rhs(t, &y);
+                let rate = rhs(t, &y);
+                k[0].assign(&rate);
             }
-            let fac = (fac11 / c(SAFETY))
+            // PI control: h_new = h·safety·err^(−α)·err_old^β.
+            let fac = (err.powf(c(EXPONENT)) / previous_error.powf(c(BETA)) / c(SAFETY))
                 .min(c(1.0 / SHRINK_LIMIT))
                 .max(c(1.0 / GROW_LIMIT));
+            previous_error = err.max(c(1e-4));
             let mut h_new = h / fac;
             if rejected_last {
                 h_new = h_new.min(h);

@@ -118,7 +118,8 @@ fn dop853_meets_its_tolerance_on_every_problem() {
 /// The point of the 8th order: at a tight tolerance it needs far fewer
 /// steps, and fewer evaluations, than DOPRI5 for a smaller error. The
 /// oscillator over 40 at 1e-10: DOPRI5 ~(1e-10)^(−1/5) steps, DOP853
-/// ~(1e-10)^(−1/8); a factor 4 in steps is required (measured: 6.4).
+/// ~(1e-10)^(−1/8); a factor 4 in steps is required (measured: 2 076
+/// against 247 steps, 12 458 against 2 966 evaluations).
 #[test]
 fn dop853_needs_far_fewer_steps_than_dopri5_at_tight_tolerance() {
     let problem = HarmonicOscillator {
@@ -199,9 +200,9 @@ fn paper_run<S: Solver<f64>>(solver: S) -> (Vec<SVector<f64, 16>>, Statistics) {
 /// DOP853 and DOPRI5 at tight tolerances compute the same identification.
 /// At rtol 1e-12 each step's local error is held to about 1e-12 × |Â| ≈
 /// 5e-10 on Â's largest entries (|Â| ≈ 533), so every recorded Â of the two
-/// runs must agree to that bound (measured: 9.2e-11, in the transient; the
-/// final Â agree to 2.0e-12). A wrong coefficient would not pass: DOP853 at
-/// rtol 1e-6 is off by 2.5e-4 on the same records.
+/// runs must agree to that bound (measured: 8.9e-11, in the transient; the
+/// final Â agree to 1.8e-12). A wrong coefficient would not pass: DOP853 at
+/// rtol 1e-6 is off by 5.1e-5 on the same records.
 #[test]
 fn dop853_agrees_with_dopri5_on_the_paper_workload() {
     let (d5, s5) = paper_run(Dopri5::new(1e-12, 1e-14));
@@ -240,7 +241,7 @@ fn failures_keep_their_time_and_state() {
     };
     assert_eq!(time, sol.t);
     // The numerical solution blows up within the tolerance of t = 1, on
-    // either side of it (measured: 1 + 1.5e-9).
+    // either side of it (measured: 1 + 6.7e-10).
     assert!((0.99..1.0 + 1e-8).contains(&time), "stopped at {time}");
     // On y = 1/(1 − t): compare the time 1 − 1/y the state corresponds to.
     approx::assert_abs_diff_eq!(1.0 - 1.0 / sol.y[0], sol.t, epsilon = 1e-8);
