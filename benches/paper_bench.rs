@@ -27,7 +27,7 @@ mod interleave;
 mod paper_workload;
 mod reference;
 
-use paper_workload::{library, peer, Peer, Run};
+use paper_workload::{library, library_phasor, peer, Peer, Run};
 
 const DT: f64 = 1e-4;
 const T_END: f64 = 60.0;
@@ -108,15 +108,20 @@ fn paper(c: &mut Criterion) {
 enum Contender {
     LibraryDopri5,
     LibraryDop853,
+    /// With the input's phasor fast path, `PhasorSinusoids`.
+    LibraryDopri5Phasor,
+    LibraryDop853Phasor,
     PeerDopri5,
     PeerDop853,
 }
 
 impl Contender {
-    const ALL: [Self; 4] = [
+    const ALL: [Self; 6] = [
         Self::LibraryDopri5,
+        Self::LibraryDopri5Phasor,
         Self::PeerDopri5,
         Self::LibraryDop853,
+        Self::LibraryDop853Phasor,
         Self::PeerDop853,
     ];
 
@@ -124,6 +129,8 @@ impl Contender {
         match self {
             Self::LibraryDopri5 => "library_dopri5",
             Self::LibraryDop853 => "library_dop853",
+            Self::LibraryDopri5Phasor => "library_dopri5_phasor",
+            Self::LibraryDop853Phasor => "library_dop853_phasor",
             Self::PeerDopri5 => "ode_solvers_dopri5",
             Self::PeerDop853 => "ode_solvers_dop853",
         }
@@ -134,6 +141,8 @@ impl Contender {
         match self {
             Self::LibraryDopri5 => Some(library(Dopri5::new(tol, tol))),
             Self::LibraryDop853 => Some(library(Dop853::new(tol, tol))),
+            Self::LibraryDopri5Phasor => Some(library_phasor(Dopri5::new(tol, tol))),
+            Self::LibraryDop853Phasor => Some(library_phasor(Dop853::new(tol, tol))),
             Self::PeerDopri5 => peer(Peer::Dopri5, tol, tol),
             Self::PeerDop853 => peer(Peer::Dop853, tol, tol),
         }
@@ -154,10 +163,12 @@ fn grid() -> impl Iterator<Item = f64> {
 /// which it reaches the reference accuracy, as `--sweep` finds (there, every
 /// tighter tolerance reaches it too). `ode_solvers`' Dop853 reaches it at
 /// none (docs/performance.md).
-const TIMED: [(Contender, u32); 3] = [
-    (Contender::LibraryDopri5, 13),
+const TIMED: [(Contender, u32); 5] = [
     (Contender::PeerDopri5, 13),
+    (Contender::LibraryDopri5, 13),
+    (Contender::LibraryDopri5Phasor, 13),
     (Contender::LibraryDop853, 15),
+    (Contender::LibraryDop853Phasor, 15),
 ];
 
 /// Checks, before timing, that each contender reaches the reference accuracy
@@ -198,7 +209,7 @@ fn peers(c: &mut Criterion) {
 /// its errors against the reference and the time of one run (the fastest of
 /// three).
 fn sweep() {
-    println!("solver              rtol=atol  steps  rejected  evaluations  |Ω̂−ref|    max|Â−ref|  meets  ms");
+    println!("solver                 rtol=atol  steps  rejected  evaluations  |Ω̂−ref|    max|Â−ref|  meets  ms");
     for contender in Contender::ALL {
         for tol in grid() {
             let mut best = f64::INFINITY;
@@ -212,7 +223,7 @@ fn sweep() {
                 Some(run) => {
                     let (e_omega, e_a) = run.reference_errors();
                     println!(
-                        "{:<19} {tol:<9.1e}  {:>6}  {:>8}  {:>11}  {e_omega:<9.2e}  {e_a:<10.2e}  {:<5}  {best:.2}",
+                        "{:<22} {tol:<9.1e}  {:>6}  {:>8}  {:>11}  {e_omega:<9.2e}  {e_a:<10.2e}  {:<5}  {best:.2}",
                         contender.name(),
                         run.steps,
                         run.rejected,
@@ -220,9 +231,49 @@ fn sweep() {
                         run.meets_reference()
                     );
                 }
-                None => println!("{:<19} {tol:<9.1e}  failed", contender.name()),
+                None => println!("{:<22} {tol:<9.1e}  failed", contender.name()),
             }
         }
+    }
+}
+
+/// `--peers N`: the timed contenders of `paper_peers` run alternately, N
+/// rounds after one untimed round, so that all see the same load; prints
+/// each one's median and its ratio to `ode_solvers`' Dopri5.
+fn peers_interleaved(rounds: usize) {
+    check_tolerances();
+    let mut times = vec![Vec::with_capacity(rounds); TIMED.len()];
+    for round in 0..=rounds {
+        for (i, &(contender, k)) in TIMED.iter().enumerate() {
+            let start = std::time::Instant::now();
+            black_box(contender.run(tolerance(k)));
+            if round > 0 {
+                times[i].push(start.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+    }
+    let medians: Vec<f64> = times
+        .iter_mut()
+        .map(|v| {
+            v.sort_by(f64::total_cmp);
+            (v[(v.len() - 1) / 2] + v[v.len() / 2]) / 2.0
+        })
+        .collect();
+    let base = TIMED
+        .iter()
+        .position(|&(c, _)| c == Contender::PeerDopri5)
+        .map(|i| medians[i])
+        .unwrap_or(f64::NAN);
+    println!("paper_peers: {rounds} alternating rounds");
+    for (i, &(contender, k)) in TIMED.iter().enumerate() {
+        println!(
+            "{:<22} rtol=atol {:.1e}  median {:.2} ms (min {:.2})  / ode_solvers_dopri5 {:.3}",
+            contender.name(),
+            tolerance(k),
+            medians[i],
+            times[i][0],
+            medians[i] / base
+        );
     }
 }
 
@@ -231,12 +282,21 @@ criterion_group!(benches, paper, peers);
 /// `--probe framework` or `--probe reference` (or a timed contender of
 /// `paper_peers`, such as `--probe library_dop853`) runs that side once and
 /// exits, for an instruction count under `valgrind --tool=callgrind`; `--interleave N`
-/// alternates the two sides N times (docs/performance.md); anything else is
-/// criterion's command line.
+/// alternates the two sides N times (docs/performance.md); `--peers N` the
+/// contenders of `paper_peers`; `--sweep` prints the tolerance sweep;
+/// anything else is criterion's command line.
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.iter().any(|a| a == "--sweep") {
         sweep();
+        return;
+    }
+    if let Some(at) = args.iter().position(|a| a == "--peers") {
+        let rounds = args
+            .get(at + 1)
+            .and_then(|n| n.parse().ok())
+            .filter(|&n| n > 0);
+        peers_interleaved(rounds.expect("--peers N, with N ≥ 1 rounds"));
         return;
     }
     if let Some(rounds) = interleave::rounds() {

@@ -12,7 +12,8 @@
 use adaptid::mems::{rates, GyroFullMatrix, Nondimensional};
 use adaptid::nalgebra::Matrix4;
 use adaptid::{
-    AdaptationGain, Lyapunov, PerChannel, Record, SeriesParallel, Simulation, Sinusoid, Solver,
+    AdaptationGain, Excitation, Lyapunov, PerChannel, PhasorSinusoids, Record, SeriesParallel,
+    Simulation, Sinusoid, Solver,
 };
 
 /// The final time.
@@ -104,9 +105,32 @@ fn rows(m: &Matrix4<f64>) -> [[f64; 4]; 4] {
     std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
 }
 
+/// The paper's input, u = (400 sin 2t, 400 sin 10t).
+pub const INPUT: [Sinusoid<f64>; 2] = [
+    Sinusoid {
+        amplitude: 400.0,
+        frequency: 2.0,
+        phase: 0.0,
+    },
+    Sinusoid {
+        amplitude: 400.0,
+        frequency: 10.0,
+        phase: 0.0,
+    },
+];
+
 /// The workload through the library's `Simulation` with `solver`, Ω̂
 /// recorded by an observer (as `paper_bench`'s fixed-step framework run).
 pub fn library<S: Solver<f64>>(solver: S) -> Run {
+    library_with(solver, PerChannel(INPUT))
+}
+
+/// [`library`] with the input's phasor fast path, `PhasorSinusoids`.
+pub fn library_phasor<S: Solver<f64>>(solver: S) -> Run {
+    library_with(solver, PhasorSinusoids::new(INPUT))
+}
+
+fn library_with<S: Solver<f64>, E: Excitation<f64, 2>>(solver: S, excitation: E) -> Run {
     let gyro = Nondimensional::paper();
     let a = gyro.system_matrix();
     let identifier = SeriesParallel::builder(
@@ -118,7 +142,6 @@ pub fn library<S: Solver<f64>>(solver: S) -> Run {
     .initial_estimate(GyroFullMatrix::encode(&(0.9 * a)))
     .build()
     .unwrap();
-    let excitation = PerChannel([Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 10.0)]);
     let mut omega = Vec::with_capacity((T_END / RECORD) as usize + 2);
     let mut observer = |r: &Record<f64, 4, 2, 16>| {
         omega.push(rates::omega_z(&GyroFullMatrix::decode(&r.theta_hat)))

@@ -112,7 +112,7 @@ pub use dop853::Dop853;
 pub use dopri5::Dopri5;
 pub use drem::Drem;
 pub use error::Error;
-pub use excitation::{Excitation, PerChannel, Signal, Sinusoid, SumOfSinusoids};
+pub use excitation::{Excitation, PerChannel, PhasorSinusoids, Signal, Sinusoid, SumOfSinusoids};
 pub use filtered::{Forgetting, LeastSquares, NormalisedGradient};
 pub use identifier::{
     AffineIdentifier, FullABIdentifier, FullMatrixIdentifier, IdentifierState,

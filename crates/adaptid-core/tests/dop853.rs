@@ -167,6 +167,15 @@ fn dense_output_costs_three_evaluations_per_step_with_an_output() {
 /// P = 100·I, Γ = I, Â(0) = 0.9·A, u = (400 sin 2t, 400 sin 10t), T = 60, Â
 /// recorded every 0.01) with an adaptive solver.
 fn paper_run<S: Solver<f64>>(solver: S) -> (Vec<SVector<f64, 16>>, Statistics) {
+    let u = PerChannel([Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 10.0)]);
+    paper_run_with(solver, u)
+}
+
+/// [`paper_run`] with another form of the same input u(t).
+fn paper_run_with<S: Solver<f64>, E: Excitation<f64, 2>>(
+    solver: S,
+    u: E,
+) -> (Vec<SVector<f64, 16>>, Statistics) {
     // A of the paper's (4.2) and B.
     #[rustfmt::skip]
     let a = Matrix4::new(
@@ -185,7 +194,6 @@ fn paper_run<S: Solver<f64>>(solver: S) -> (Vec<SVector<f64, 16>>, Statistics) {
     .initial_estimate(FullMatrix::<f64, 4, 2, 16>::encode(&(0.9 * a)))
     .build()
     .unwrap();
-    let u = PerChannel([Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 10.0)]);
     let out = Simulation::new(LinearPlant::new(a, b).unwrap(), u, identifier)
         .solver(solver)
         .t_end(60.0)
@@ -223,6 +231,25 @@ fn dop853_agrees_with_dopri5_on_the_paper_workload() {
         s8.steps,
         s5.steps
     );
+}
+
+/// The phasor fast path of the input computes the same identification: u
+/// differs from the direct form by roundings only (tests/excitation.rs), and
+/// DOP853 at rtol 1e-12 gives the same records within the bound of
+/// [`dop853_agrees_with_dopri5_on_the_paper_workload`] (5e-10, from the
+/// local error allowed on Â's largest entries; measured: 7.0e-12). Roundings in u can flip a
+/// step-size decision, so the runs need not take the same steps.
+#[test]
+fn the_phasor_input_gives_the_same_identification() {
+    let channels = [Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 10.0)];
+    let (direct, _) = paper_run_with(Dop853::new(1e-12, 1e-14), PerChannel(channels));
+    let (phasor, _) = paper_run_with(Dop853::new(1e-12, 1e-14), PhasorSinusoids::new(channels));
+    let worst = direct
+        .iter()
+        .zip(&phasor)
+        .map(|(a, b)| (a - b).amax())
+        .fold(0.0, f64::max);
+    assert!(worst <= 5e-10, "records differ by {worst:e}");
 }
 
 /// A run that cannot go on keeps the state it reached, as for DOPRI5.

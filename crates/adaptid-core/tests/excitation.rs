@@ -256,3 +256,69 @@ fn richness_of_the_papers_input() {
     assert!(!same.richness(1e-9).is_sufficient_for(4));
     assert_eq!(same.channel_richness(1e-9)[1].frequencies, 1);
 }
+
+/// The phasor fast path is exact to rounding over a whole run: along a
+/// solver-like sequence of times (DOP853's stage nodes on steps of varying
+/// length, with the dense output's look-backs), over 600 time units (ten
+/// times the paper's run), every value agrees with the direct
+/// a·sin(ωt + φ) to the rounding of the angle in the two forms (half an ulp
+/// of ωt + φ each, so ε·|ωt + φ| together) plus 8 ulps of the amplitude.
+/// No error accumulates: the deviations of the last tenth are held to the
+/// same bound as those of the first.
+#[test]
+fn phasor_sinusoids_agree_with_the_direct_form_to_rounding() {
+    let channels = [
+        Sinusoid::new(400.0, 2.0),
+        Sinusoid::new(400.0, 10.0),
+        Sinusoid::new(3.0, 37.0).with_phase(0.7),
+    ];
+    let (direct, phasor) = (PerChannel(channels), PhasorSinusoids::new(channels));
+    let nodes = [
+        0.0, 0.0526, 0.0789, 0.118, 0.282, 0.333, 0.25, 0.308, 0.651, 0.6, 0.857, 1.0, 0.1, 0.2,
+        0.778,
+    ];
+    let (mut t, mut k, mut late_worst) = (0.0_f64, 0u32, 0.0_f64);
+    while t < 600.0 {
+        // Steps between 0.002 and 0.03, varying like an adaptive method's.
+        let h = 0.002 + 0.028 * (0.5 + 0.5 * (0.37 * f64::from(k)).sin());
+        for c in nodes {
+            let at = t + c * h;
+            let (a, b) = (direct.input(at), phasor.input(at));
+            for (i, s) in channels.iter().enumerate() {
+                let angle = (s.frequency * at + s.phase).abs();
+                let bound = s.amplitude * f64::EPSILON * (angle + 8.0);
+                let error = (a[i] - b[i]).abs();
+                assert!(
+                    error <= bound,
+                    "t = {at}, channel {i}: {error:e} > {bound:e}"
+                );
+                if at > 540.0 {
+                    late_worst = late_worst.max(error / bound);
+                }
+            }
+        }
+        t += h;
+        k += 1;
+    }
+    assert!(late_worst > 0.0 && late_worst <= 1.0);
+}
+
+/// Re-synchronisation on a jump: a time far from the anchor, before or after
+/// it, is computed afresh, not rotated through a large angle.
+#[test]
+fn phasor_sinusoids_resynchronise_on_a_jump() {
+    let s = Sinusoid::new(1.0, 10.0).with_phase(0.3);
+    let phasor = PhasorSinusoids::new([s]);
+    for t in [5.0, 100.0, 3.0, 3.01, 2.99, 1e4, 0.0] {
+        assert_abs_diff_eq!(
+            phasor.input(t)[0],
+            s.value(t),
+            epsilon = 1e-15 * (10.0 * t + 8.0)
+        );
+    }
+    // A zero-frequency channel is a constant a·sin φ.
+    let constant = PhasorSinusoids::new([Sinusoid::new(2.0, 0.0).with_phase(FRAC_PI_2)]);
+    assert_eq!(constant.input(123.0)[0], 2.0);
+    // A clone carries the anchor and gives the same values.
+    assert_eq!(phasor.clone().input(0.001), phasor.input(0.001));
+}
