@@ -239,12 +239,16 @@ fn sweep() {
 
 /// `--peers N`: the timed contenders of `paper_peers` run alternately, N
 /// rounds after one untimed round, so that all see the same load; prints
-/// each one's median and its ratio to `ode_solvers`' Dopri5.
-fn peers_interleaved(rounds: usize) {
-    check_tolerances();
-    let mut times = vec![Vec::with_capacity(rounds); TIMED.len()];
+/// each one's median and its ratio to `ode_solvers`' Dopri5. `--peers N K`
+/// runs them all at the k-th tolerance of the grid instead of their own.
+fn peers_interleaved(rounds: usize, at: Option<u32>) {
+    let timed = TIMED.map(|(contender, k)| (contender, at.unwrap_or(k)));
+    if at.is_none() {
+        check_tolerances();
+    }
+    let mut times = vec![Vec::with_capacity(rounds); timed.len()];
     for round in 0..=rounds {
-        for (i, &(contender, k)) in TIMED.iter().enumerate() {
+        for (i, &(contender, k)) in timed.iter().enumerate() {
             let start = std::time::Instant::now();
             black_box(contender.run(tolerance(k)));
             if round > 0 {
@@ -259,13 +263,13 @@ fn peers_interleaved(rounds: usize) {
             (v[(v.len() - 1) / 2] + v[v.len() / 2]) / 2.0
         })
         .collect();
-    let base = TIMED
+    let base = timed
         .iter()
         .position(|&(c, _)| c == Contender::PeerDopri5)
         .map(|i| medians[i])
         .unwrap_or(f64::NAN);
     println!("paper_peers: {rounds} alternating rounds");
-    for (i, &(contender, k)) in TIMED.iter().enumerate() {
+    for (i, &(contender, k)) in timed.iter().enumerate() {
         println!(
             "{:<22} rtol=atol {:.1e}  median {:.2} ms (min {:.2})  / ode_solvers_dopri5 {:.3}",
             contender.name(),
@@ -296,7 +300,8 @@ fn main() {
             .get(at + 1)
             .and_then(|n| n.parse().ok())
             .filter(|&n| n > 0);
-        peers_interleaved(rounds.expect("--peers N, with N ≥ 1 rounds"));
+        let at = args.get(at + 2).and_then(|k| k.parse().ok());
+        peers_interleaved(rounds.expect("--peers N, with N ≥ 1 rounds"), at);
         return;
     }
     if let Some(rounds) = interleave::rounds() {
