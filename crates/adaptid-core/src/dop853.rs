@@ -2,12 +2,11 @@
 //! 7th-order dense output.
 //!
 //! The method, its error estimator and its continuous extension are those of
-//! E. Hairer's Fortran code DOP853 (version of 2004), described in Hairer,
+//! E. Hairer's Fortran code DOP853 (the version distributed with Hairer,
 //! Nørsett and Wanner, *Solving Ordinary Differential Equations I*, 2nd ed.,
-//! Springer 1993, §II.10 ("an 8th order embedded method", pp. 181–185, and its
-//! dense output); the coefficients below are the ones published with that code,
-//! due to Dormand and Prince (Prince and Dormand, *J. Comp. Appl. Math.* 7,
-//! 1981).
+//! Springer 1993, where Chapter II describes the method, its embedded
+//! estimates and its dense output); the coefficients below are the ones
+//! published with that code, in its notation (aᵢⱼ, bᵢ, bhhᵢ, erᵢ, dᵢⱼ).
 // The coefficients are kept with all the digits of the published code, so that
 // they can be checked against it digit for digit; the compiler rounds them.
 #![allow(clippy::excessive_precision)]
