@@ -367,6 +367,8 @@ pub enum SolverKind {
     Rk4,
     /// Dormand–Prince 5(4) with error control (`rtol`, `atol`).
     Dopri5,
+    /// Hairer's 8(5,3) pair with error control (`rtol`, `atol`).
+    Dop853,
 }
 
 impl SolverKind {
@@ -374,6 +376,7 @@ impl SolverKind {
     pub fn name(self) -> &'static str {
         match self.fixed() {
             Some(kind) => kind.name(),
+            None if self == Self::Dop853 => "dop853",
             None => "dopri5",
         }
     }
@@ -384,7 +387,7 @@ impl SolverKind {
             Self::Euler => Some(IntegratorKind::Euler),
             Self::Heun => Some(IntegratorKind::Heun),
             Self::Rk4 => Some(IntegratorKind::Rk4),
-            Self::Dopri5 => None,
+            Self::Dopri5 | Self::Dop853 => None,
         }
     }
 }

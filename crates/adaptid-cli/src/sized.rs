@@ -24,10 +24,10 @@ use adaptid_core::robust::{
 use adaptid_core::state::{ErrorSum, Tolerance};
 use adaptid_core::IdentifierState;
 use adaptid_core::{
-    AdaptationGain, AdaptiveLaw, Affine, Dopri5, Error, Euler, FixedStep, Forgetting, FullAB,
-    FullMatrix, Heun, Integrator, LeastSquares, LinearPlant, Lyapunov, NoState, NormalisedGradient,
-    NormalisedLyapunov, OdeState, Parameterisation, Record, Rk4, SeriesParallel, Simulation,
-    Solver, Statistics, Termination,
+    AdaptationGain, AdaptiveLaw, Affine, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting,
+    FullAB, FullMatrix, Heun, Integrator, LeastSquares, LinearPlant, Lyapunov, NoState,
+    NormalisedGradient, NormalisedLyapunov, OdeState, Parameterisation, Record, Rk4,
+    SeriesParallel, Simulation, Solver, Statistics, Termination,
 };
 use nalgebra::{DMatrix, SMatrix, SVector};
 
@@ -919,6 +919,13 @@ pub enum SolverModel {
         /// Absolute tolerance.
         atol: f64,
     },
+    /// Hairer's 8(5,3) pair with these tolerances.
+    Dop853 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
 }
 
 /// The solvers as one type, chosen at run time (one joint body per size).
@@ -926,8 +933,10 @@ pub enum SolverModel {
 pub enum AnySolver {
     /// A fixed-step integrator.
     Fixed(FixedStep<AnyIntegrator>),
-    /// The adaptive pair.
+    /// The 5(4) adaptive pair.
     Dopri5(Dopri5<f64>),
+    /// The 8(5,3) adaptive pair.
+    Dop853(Dop853<f64>),
 }
 
 impl Solver<f64> for AnySolver {
@@ -935,12 +944,14 @@ impl Solver<f64> for AnySolver {
         match self {
             Self::Fixed(s) => s.is_adaptive(),
             Self::Dopri5(s) => s.is_adaptive(),
+            Self::Dop853(s) => s.is_adaptive(),
         }
     }
     fn stability_radius(&self) -> Option<f64> {
         match self {
             Self::Fixed(s) => s.stability_radius(),
             Self::Dopri5(s) => s.stability_radius(),
+            Self::Dop853(s) => s.stability_radius(),
         }
     }
     fn solve<S, F, C>(
@@ -960,6 +971,7 @@ impl Solver<f64> for AnySolver {
         match self {
             Self::Fixed(s) => s.solve(f, t0, y0, t_end, step, control),
             Self::Dopri5(s) => s.solve(f, t0, y0, t_end, step, control),
+            Self::Dop853(s) => s.solve(f, t0, y0, t_end, step, control),
         }
     }
 }
@@ -1010,6 +1022,7 @@ where
     let solver = match s.solver {
         SolverModel::Fixed(kind) => AnySolver::Fixed(FixedStep(AnyIntegrator(kind))),
         SolverModel::Dopri5 { rtol, atol } => AnySolver::Dopri5(Dopri5::new(rtol, atol)),
+        SolverModel::Dop853 { rtol, atol } => AnySolver::Dop853(Dop853::new(rtol, atol)),
     };
     let out = Simulation::new(plant, u, id)
         .solver(solver)

@@ -158,10 +158,17 @@ pub fn joint(
         record_every: sc.record_every,
         solver: match sim.integrator.fixed() {
             Some(kind) => SolverModel::Fixed(kind),
-            None => SolverModel::Dopri5 {
-                rtol: sim.rtol.unwrap_or(DEFAULT_RTOL),
-                atol: sim.atol.unwrap_or(DEFAULT_ATOL),
-            },
+            None => {
+                let (rtol, atol) = (
+                    sim.rtol.unwrap_or(DEFAULT_RTOL),
+                    sim.atol.unwrap_or(DEFAULT_ATOL),
+                );
+                if sim.integrator == crate::config::SolverKind::Dop853 {
+                    SolverModel::Dop853 { rtol, atol }
+                } else {
+                    SolverModel::Dopri5 { rtol, atol }
+                }
+            }
         },
         progress,
     };

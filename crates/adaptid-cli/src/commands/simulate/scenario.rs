@@ -124,7 +124,7 @@ fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
                     path,
                     key,
                     format!(
-                        "applies to `integrator = \"dopri5\"` only, not to `{}`",
+                        "applies to the adaptive `integrator = \"dopri5\"` or `\"dop853\"` only, not to `{}`",
                         sim.integrator.name()
                     ),
                 ))
@@ -143,7 +143,10 @@ fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
         return Err(CliError::setting(
             path,
             "simulation.integrator",
-            "`dopri5` integrates the noise-free (joint) run; a run with `[noise]` advances the identifier between samples at the fixed step dt: use euler, heun or rk4",
+            format!(
+                "`{}` integrates the noise-free (joint) run; a run with `[noise]` advances the identifier between samples at the fixed step dt: use euler, heun or rk4",
+                sim.integrator.name()
+            ),
         ));
     }
     Ok(())
