@@ -184,17 +184,19 @@ fn estimates_csv_has_the_standard_errors_beside_the_estimates_once_there_are_eno
         .expect("standard errors appear");
     let t_first: f64 = rows[first][0].parse().unwrap();
     assert!((20.0..=25.0).contains(&t_first), "first at t = {t_first}");
-    // The last row's are the summary's, and the information gathered since
-    // the first has shrunk them.
+    // Standard errors from the first row with enough blocks on, and the last
+    // row's are the summary's. (Whether they shrink between two rows is not
+    // asserted: with 4 degrees of freedom at the first, the jackknife's own
+    // spread is about 35 %.)
+    for f in &rows[first][5..9] {
+        let sd: f64 = f.parse().unwrap();
+        assert!(sd.is_finite() && sd > 0.0, "{:?}", rows[first]);
+    }
     let last: Vec<f64> = rows.last().unwrap()[5..9]
         .iter()
         .map(|f| f.parse().unwrap())
         .collect();
     assert_eq!(last, numbers(&s["confidence"]["standard_errors"]));
-    for i in 0..4 {
-        let early: f64 = rows[first][5 + i].parse().unwrap();
-        assert!(last[i] < early, "sd_{}: {early} → {}", names[i], last[i]);
-    }
 }
 
 #[test]
