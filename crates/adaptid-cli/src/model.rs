@@ -714,20 +714,20 @@ fn modification(
     use adaptid_core::robust::{DeadZone, EModification, FixedSigma, SwitchingSigma};
     let key = |k: &str| format!("law.modification.{k}");
     let core = |k: &str, r: Result<(), adaptid_core::Error>| {
-        r.map_err(|e| CliError::setting(path, &key(k), e.to_string()))
+        r.map_err(|e| CliError::setting(path, key(k), e.to_string()))
     };
     let entries = |k: &str, v: &[f64]| -> Result<(), CliError> {
         if v.len() != p {
             return Err(CliError::setting(
                 path,
-                &key(k),
+                key(k),
                 format!("{} values, expected one per parameter ({p})", v.len()),
             ));
         }
         match v.iter().position(|x| !x.is_finite()) {
             Some(i) => Err(CliError::setting(
                 path,
-                &key(k),
+                key(k),
                 format!("entry {i} is not finite"),
             )),
             None => Ok(()),
@@ -756,7 +756,7 @@ fn modification(
             if let Some(i) = (0..p).find(|&i| lo[i] >= hi[i]) {
                 return Err(CliError::setting(
                     path,
-                    &key("lo"),
+                    key("lo"),
                     format!(
                         "entry {i}: the lower bound {} is not below the upper bound {}",
                         lo[i], hi[i]

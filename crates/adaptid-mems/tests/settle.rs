@@ -85,7 +85,7 @@ fn noise_free_the_gated_omega_is_within_two_percent_by_t_0_2_and_never_beyond_it
     // rows), to T = 2: well past the opening, while Γ is still shrinking fast.
     for k in 0..10_000 {
         let t = k as f64 * DT;
-        let y = (x, id.state().clone());
+        let y = (x, *id.state());
         let (x1, state) = Rk4.step(
             &mut |t, y: &(Vector4<f64>, _)| {
                 let u = input(t);
