@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use adaptid_core::confidence::{Band, MAX_LEVEL};
 
+use crate::config::Update;
 use crate::error::CliError;
 use crate::model::{BaseLaw, LawModel};
 
@@ -67,10 +68,19 @@ impl ConfidencePlan {
         path: &Path,
         spec: Option<&ConfidenceSpec>,
         law: &LawModel,
+        update: Update,
     ) -> Result<Self, CliError> {
         let asked = spec.is_some_and(|s| s.enabled != Some(false));
         if spec.is_some_and(|s| s.enabled == Some(false)) {
             return Ok(Self::Off("confidence.enabled = false".into()));
+        }
+        if update == Update::Held {
+            // The jackknife's regression takes x and u linear between samples.
+            let why = "the intervals' regression takes the samples linear between them: they need run.update = \"interpolated\"";
+            if asked {
+                return Err(CliError::setting(path, "confidence", why));
+            }
+            return Ok(Self::Off(why.into()));
         }
         let lambda = match &law.base {
             BaseLaw::LeastSquares {
@@ -245,6 +255,7 @@ impl GateModel {
         spec: &GateSpec,
         law: &LawModel,
         names: &[String],
+        theta0: &[f64],
     ) -> Result<Self, CliError> {
         if !matches!(
             law.base,
@@ -285,6 +296,24 @@ impl GateModel {
                 format!("must be in (0, 1), got {}", spec.band),
             ));
         }
+        // The box is relative to θ̂(0): a zero entry would claim that
+        // parameter known exactly, and the bound would certify nothing.
+        let zero: Vec<&str> = names
+            .iter()
+            .zip(theta0)
+            .filter(|(_, v)| **v == 0.0)
+            .map(|(n, _)| n.as_str())
+            .collect();
+        if !zero.is_empty() {
+            return Err(CliError::setting(
+                path,
+                "gate.prior",
+                format!(
+                    "the prior box is ±prior·|θ̂(0)|, and θ̂(0) is 0 for {}: it would claim them known exactly; give identifier.theta0 (or a_hat0/b_hat0) with the prior's values",
+                    zero.join(", ")
+                ),
+            ));
+        }
         Ok(Self {
             index,
             name: spec.parameter.clone(),
@@ -316,6 +345,8 @@ pub struct GateReport {
     pub trusted_since: Option<f64>,
     /// The value reported at the last sample.
     pub reported_final: f64,
-    /// The bound's half-width at the last sample.
+    /// The bound's half-width at the last sample the gate took.
     pub half_width_final: f64,
+    /// Why the gate was frozen (at a gap), if it was.
+    pub void: Option<String>,
 }

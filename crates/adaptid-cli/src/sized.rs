@@ -808,6 +808,8 @@ where
     Par: Parameterisation<f64, N, M, P> + Clone + 'static,
 {
     let (mut blocks, mut prior_box) = (None, None);
+    // Built first: it checks Γ₀, with the error its key is found by.
+    let identifier = identifier(model, par.clone())?;
     if let BaseLaw::LeastSquares {
         gamma0,
         lambda,
@@ -816,7 +818,7 @@ where
     } = &model.law.base
     {
         if let Some(length) = beside.blocks {
-            blocks = Some(BlockConfidence::new(par.clone(), *lambda, *alpha, length)?);
+            blocks = Some(BlockConfidence::new(par, *lambda, *alpha, length)?);
         }
         if let Some(r) = beside.prior {
             let p = model.par.p();
@@ -829,7 +831,7 @@ where
         }
     }
     Ok(Box::new(SizedModel::<N, M, P, Par> {
-        identifier: identifier(model, par)?,
+        identifier,
         integrator: AnyIntegrator(model.integrator),
         p: model.par.p(),
         saved: None,

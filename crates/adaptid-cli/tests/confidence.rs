@@ -360,7 +360,7 @@ fn the_gated_omega_of_the_settle_example_is_within_two_percent_by_t_0_2_with_a_t
 fn bad_gate_settings_are_refused_with_their_key() {
     let dir = tempfile::tempdir().unwrap();
     let data = record(dir.path(), 6, 10.0);
-    let cases: [(&str, &str, &str); 5] = [
+    let cases: [(&str, &str, &str); 6] = [
         (
             "type = \"lyapunov\"\ngamma = 20.0",
             "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2\nband = 0.02",
@@ -385,6 +385,12 @@ fn bad_gate_settings_are_refused_with_their_key() {
             LEAST_SQUARES,
             "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2",
             "band",
+        ),
+        // θ̂(0) = 0 (no theta0): a box of ±0.2·0 would claim A known exactly.
+        (
+            LEAST_SQUARES,
+            "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2\nband = 0.02",
+            "θ̂(0) is 0 for A[0][0], A[0][1], A[1][0], A[1][1]",
         ),
     ];
     for (k, (law, extra, expected)) in cases.iter().enumerate() {

@@ -120,6 +120,8 @@ struct Gate {
     held: f64,
     half_width: f64,
     rows: Vec<f64>,
+    /// Why the bound stopped holding, from when on the gate is frozen.
+    void: Option<String>,
 }
 
 impl<'a> Identification<'a> {
@@ -142,6 +144,7 @@ impl<'a> Identification<'a> {
                 held,
                 half_width: f64::INFINITY,
                 rows: Vec::new(),
+                void: None,
             }
         });
         Self {
@@ -196,7 +199,7 @@ impl<'a> Identification<'a> {
 
     /// Feeds the gate the bound at `sample` (after the identifier reached it).
     fn push_gate(&mut self, sample: &Sample) -> Result<(), adaptid_core::Error> {
-        let Some(g) = &mut self.gate else {
+        let Some(g) = self.gate.as_mut().filter(|g| g.void.is_none()) else {
             return Ok(());
         };
         if let Some(bound) = self.id.gate_bound(g.model.index) {
@@ -217,6 +220,18 @@ impl<'a> Identification<'a> {
                     sample.line
                 ));
             }
+        }
+    }
+
+    /// Freezes the gate at a gap (`at`): across it the data are not the
+    /// plant's, and the noise-free bound no longer holds.
+    fn void_gate(&mut self, at: String) {
+        if let Some(g) = self.gate.as_mut().filter(|g| g.void.is_none()) {
+            let why = format!(
+                "{at} broke the noise-free record the bound needs; the gate is frozen from there"
+            );
+            eprintln!("warning: {why}");
+            g.void = Some(why);
         }
     }
 
@@ -304,12 +319,26 @@ impl<'a> Identification<'a> {
         };
         let dt = sample.t - prev.t;
         let (update, pieces) = match self.cross(&prev, &sample, dt, summary) {
-            Crossing::Steps { update, pieces } => (update, pieces),
+            Crossing::Steps { update, pieces } => {
+                if update == Update::Held && self.settings.cfg.run.update == Update::Interpolated {
+                    // A gap held across: the identifier saw x held, not the
+                    // line the regression behind the intervals assumes.
+                    self.confidence_off(format!(
+                        "the gap before line {} was held across, and the regression behind the intervals takes samples linear between them",
+                        sample.line
+                    ));
+                }
+                if pieces > 1 || update == Update::Held {
+                    self.void_gate(format!("the gap before line {}", sample.line));
+                }
+                (update, pieces)
+            }
             Crossing::Restart => {
                 self.confidence_off(format!(
                     "the gap before line {} restarted the identifier, and the regression behind the intervals does not cross gaps",
                     sample.line
                 ));
+                self.void_gate(format!("the gap before line {}", sample.line));
                 self.used(sample, summary);
                 return Ok(Flow::Go);
             }
@@ -583,6 +612,7 @@ impl<'a> Identification<'a> {
                 trusted_since: g.gate.trusted_since(),
                 reported_final: g.gate.reported(),
                 half_width_final: g.half_width,
+                void: g.void.clone(),
             });
             (g.model.name, g.rows)
         });

@@ -263,14 +263,19 @@ impl<'a> Setup<'a> {
             None,
         )?;
         let p_given = matches!(model.weight, WeightModel::P(_));
-        let confidence =
-            ConfidencePlan::from_spec(config_path, cfg.confidence.as_ref(), &model.law)?;
+        let confidence = ConfidencePlan::from_spec(
+            config_path,
+            cfg.confidence.as_ref(),
+            &model.law,
+            cfg.run.update,
+        )?;
         let gate = match &cfg.gate {
             Some(spec) => Some(GateModel::from_spec(
                 config_path,
                 spec,
                 &model.law,
                 &model.par.names,
+                &model.theta0,
             )?),
             None => None,
         };

@@ -298,6 +298,9 @@ pub fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_est
         (None, None) => {}
     }
     if let Some(g) = &s.gate {
+        if let Some(why) = &g.void {
+            println!("  gate VOID: {why}");
+        }
         match g.trusted_since {
             Some(t) => println!(
                 "  gate: {} reported from t = {t} on (within {} % of the truth if the data are noise-free and the prior box holds), final {:.9e}",
