@@ -290,14 +290,14 @@ mod tests {
     fn batch() -> SlurmBatch {
         SlurmBatch {
             program: "/opt/adaptid/bin/adaptid".into(),
-            workdir: "/home/u/study".into(),
+            workdir: "study".into(),
             scenario: "it's.toml".into(),
             runs: 10_000,
             seed: 2024,
             shards: 8,
             cpus: 2,
-            dir: "/home/u/study/slurm".into(),
-            out: "/home/u/study/merged".into(),
+            dir: "study/slurm".into(),
+            out: "study/merged".into(),
             options: vec!["--partition=short".into(), "--time=00:30:00".into()],
         }
     }
@@ -323,8 +323,7 @@ mod tests {
     #[test]
     fn the_merge_reads_every_shard_and_is_cancelled_if_one_fails() {
         let script = batch().merge_script().unwrap();
-        assert!(script
-            .contains("merge '/home/u/study/slurm'/shard-{0..7} --out '/home/u/study/merged'"));
+        assert!(script.contains("merge 'study/slurm'/shard-{0..7} --out 'study/merged'"));
         assert!(script.contains("#SBATCH --kill-on-invalid-dep=yes\n"));
         let submit = batch().submit_script().unwrap();
         assert!(submit.contains("array=\"${1:-0-7}\""));
@@ -334,7 +333,7 @@ mod tests {
     #[test]
     fn a_folder_an_sbatch_line_cannot_hold_is_refused() {
         let mut b = batch();
-        b.dir = "/home/u/my study".into();
+        b.dir = "my study".into();
         let e = b.shards_script().unwrap_err().to_string();
         assert!(e.contains("--emit-slurm") && e.contains("my study"), "{e}");
         let mut b = batch();
