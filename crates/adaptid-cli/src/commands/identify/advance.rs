@@ -185,16 +185,22 @@ impl<'a> Identification<'a> {
     fn used(&mut self, sample: Sample, summary: &mut IdentifySummary) {
         summary.samples_used += 1;
         summary.t_last = Some(sample.t);
-        self.push_confidence(&sample);
-        if let Err(e) = self.push_gate(&sample) {
-            eprintln!("warning: the gate stopped at line {}: {e}", sample.line);
-            self.gate = None;
-        }
+        self.feed(&sample);
         // Sample k of those used (the first is sample 0) is recorded when every | k.
         if (summary.samples_used - 1) % self.settings.every == 0 {
             self.record(&sample);
         }
         self.last = Some(sample);
+    }
+
+    /// Gives a used `sample` to the intervals' regression and the gate; a
+    /// bound the gate cannot take freezes it with the reason, so that the
+    /// summary still reports it, as void.
+    fn feed(&mut self, sample: &Sample) {
+        self.push_confidence(sample);
+        if let Err(e) = self.push_gate(sample) {
+            self.void_gate(format!("the sample at line {} ({e})", sample.line));
+        }
     }
 
     /// Feeds the gate the bound at `sample` (after the identifier reached it).
@@ -308,11 +314,7 @@ impl<'a> Identification<'a> {
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
-            self.push_confidence(&sample);
-            if let Err(e) = self.push_gate(&sample) {
-                eprintln!("warning: the gate stopped at line {}: {e}", sample.line);
-                self.gate = None;
-            }
+            self.feed(&sample);
             self.record(&sample);
             self.last = Some(sample);
             return Ok(Flow::Go);
