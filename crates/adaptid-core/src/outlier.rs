@@ -14,7 +14,11 @@
 //! the median and the MAD ignore a few outliers, and a lasting change of level
 //! is the new normal after half a window instead of being flagged forever.
 //!
-//! Everything is fixed-size, so the check runs in a `no_std` build.
+//! Everything is fixed-size, so the check runs in a `no_std` build. Each
+//! component's window is also kept sorted, updated by one removal and one
+//! insertion per sample, and the MAD is read off it by merging the deviations
+//! below and above the median (both already in order): O(`WINDOW`) per sample
+//! instead of two sorts, with the same median and MAD to the bit.
 //!
 //! ```
 //! use adaptid_core::outlier::InnovationCheck;
@@ -74,7 +78,13 @@ pub struct Outlier {
 #[derive(Debug, Clone)]
 pub struct InnovationCheck<T: Scalar, const N: usize> {
     k: T,
+    /// The last `len` values of each εᵢ in arrival order (a ring at `next`).
     window: [[T; WINDOW]; N],
+    /// The same values without the NaNs, ascending: `len - nans[i]` of them.
+    sorted: [[T; WINDOW]; N],
+    /// NaNs in each component's window: while any is there the window has no
+    /// order, and the statistics are taken the slow way, as a plain sort would.
+    nans: [usize; N],
     len: usize,
     next: usize,
 }
@@ -95,6 +105,8 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
         Ok(Self {
             k,
             window: [[T::zero(); WINDOW]; N],
+            sorted: [[T::zero(); WINDOW]; N],
+            nans: [0; N],
             len: 0,
             next: 0,
         })
@@ -132,7 +144,28 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     pub fn push(&mut self, eps: &SVector<T, N>) -> Option<Outlier> {
         let flagged = self.test(eps);
         for i in 0..N {
-            self.window[i][self.next] = eps[i];
+            let mut count = self.len - self.nans[i];
+            if self.len == WINDOW {
+                let old = self.window[i][self.next];
+                if is_nan(old) {
+                    self.nans[i] -= 1;
+                } else if let Some(fewer) = remove(&mut self.sorted[i], count, old) {
+                    count = fewer;
+                } else {
+                    // Cannot happen (every non-NaN value of the ring is in the
+                    // copy); should it, the copy is rebuilt rather than trusted.
+                    self.window[i][self.next] = eps[i];
+                    self.rebuild(i);
+                    continue;
+                }
+            }
+            let new = eps[i];
+            if is_nan(new) {
+                self.nans[i] += 1;
+            } else {
+                insert(&mut self.sorted[i], count, new);
+            }
+            self.window[i][self.next] = new;
         }
         self.next = (self.next + 1) % WINDOW;
         self.len = (self.len + 1).min(WINDOW);
@@ -153,7 +186,7 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
             return None;
         }
         for i in 0..N {
-            let (median, mad) = median_and_mad(&self.window[i]);
+            let (median, mad) = self.median_and_mad(i);
             let scale = mad * constant::<T>(MAD_TO_SIGMA);
             if scale.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
                 continue;
@@ -172,7 +205,104 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     }
 }
 
-/// The median of a window and the median of the absolute deviations from it.
+impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
+    /// Sorts component i's ring afresh into its copy (after `push` has
+    /// written the sample but before it advances `next` and `len`).
+    fn rebuild(&mut self, i: usize) {
+        let filled = (self.len + 1).min(WINDOW);
+        let mut count = 0;
+        self.nans[i] = 0;
+        for k in 0..filled {
+            let v = self.window[i][k];
+            if is_nan(v) {
+                self.nans[i] += 1;
+            } else {
+                insert(&mut self.sorted[i], count, v);
+                count += 1;
+            }
+        }
+    }
+
+    /// The median and MAD of component i's full window, from its sorted copy;
+    /// the slow way while the window holds a NaN or the median is not finite
+    /// (where the deviations lose their order).
+    fn median_and_mad(&self, i: usize) -> (T, T) {
+        let sorted = &self.sorted[i];
+        if self.nans[i] > 0 {
+            return median_and_mad(&self.window[i]);
+        }
+        let median = middle(sorted);
+        if !median.is_finite() {
+            return median_and_mad(&self.window[i]);
+        }
+        (median, sorted_mad(sorted, median))
+    }
+}
+
+/// The MAD of a sorted full window about its median: the deviations of the
+/// values below the median grow leftwards from the middle, those above grow
+/// rightwards (rounding is monotone, so this holds in floating point too), and
+/// merging the two runs up to the middle gives the sorted deviations' two
+/// middle values, the very ones a sort of all the deviations would give.
+fn sorted_mad<T: Scalar>(sorted: &[T; WINDOW], median: T) -> T {
+    let half = WINDOW / 2;
+    let (mut left, mut right) = (half, half);
+    let mut previous = T::zero();
+    for k in 0..=half {
+        let below = (left > 0).then(|| (sorted[left - 1] - median).abs());
+        let above = (right < WINDOW).then(|| (sorted[right] - median).abs());
+        let next = match (below, above) {
+            (Some(b), Some(a)) if b <= a => {
+                left -= 1;
+                b
+            }
+            (_, Some(a)) => {
+                right += 1;
+                a
+            }
+            (Some(b), None) => {
+                left -= 1;
+                b
+            }
+            // 64 values feed at most 33 picks: one side always has some left.
+            (None, None) => previous,
+        };
+        if k == half {
+            let two = T::one() + T::one();
+            return (previous + next) / two;
+        }
+        previous = next;
+    }
+    previous
+}
+
+/// NaN is the one value that is not ordered against itself.
+fn is_nan<T: Scalar>(v: T) -> bool {
+    v.partial_cmp(&v).is_none()
+}
+
+/// Removes one value equal to `value` from the first `count` sorted entries
+/// and returns the new count; `None` if there is none.
+fn remove<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, value: T) -> Option<usize> {
+    let at = sorted[..count].iter().position(|&v| v == value)?;
+    sorted.copy_within(at + 1..count, at);
+    Some(count - 1)
+}
+
+/// Inserts `value` into the first `count` sorted entries; a full copy
+/// (which `push` never passes) is left as it is.
+fn insert<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, value: T) {
+    if count >= WINDOW {
+        return;
+    }
+    let at = sorted[..count].partition_point(|&v| v <= value);
+    sorted.copy_within(at..count, at + 1);
+    sorted[at] = value;
+}
+
+/// The median of a window and the median of the absolute deviations from it,
+/// by sorting both: the reference the sorted copy agrees with, and the path
+/// for a window that holds a NaN.
 fn median_and_mad<T: Scalar>(values: &[T; WINDOW]) -> (T, T) {
     let mut sorted = *values;
     sort(&mut sorted);
@@ -197,5 +327,101 @@ fn sort<T: Scalar>(v: &mut [T; WINDOW]) {
             v.swap(j - 1, j);
             j -= 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+    use rand_pcg::rand_core::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    /// Uniform in [0, 1) from the top 53 bits.
+    fn unit(rng: &mut Pcg64) -> f64 {
+        (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The sorted copy must give the very median and MAD that sorting the ring
+    /// gives (so that flags, scales and ratios are unchanged to the bit), on
+    /// windows with repeated values, zeros of both signs, a NaN and infinities.
+    #[test]
+    fn sorted_copy_matches_a_fresh_sort_bitwise() {
+        let mut rng = Pcg64::seed_from_u64(7);
+        let mut check = InnovationCheck::<f64, 2>::new(6.0).unwrap();
+        for step in 0..20_000 {
+            let draw = |rng: &mut Pcg64| -> f64 {
+                match (unit(rng) * 100.0) as u32 {
+                    0..=9 => 0.5, // repeats
+                    10 => -0.0,
+                    11 => 0.0,
+                    12 if step > 10_000 && step < 10_200 => f64::NAN,
+                    13 if step > 15_000 && step < 15_100 => f64::INFINITY,
+                    _ => (2.0 * unit(rng) - 1.0) * 1e-3,
+                }
+            };
+            let e = Vector2::new(draw(&mut rng), draw(&mut rng));
+            check.push(&e);
+            if check.len < WINDOW {
+                continue;
+            }
+            for i in 0..2 {
+                let fast = check.median_and_mad(i);
+                let slow = median_and_mad(&check.window[i]);
+                if check.nans[i] == 0 && slow.0.is_finite() {
+                    // == treats -0 and +0 alike, the only freedom a different
+                    // order of equal values leaves; the test uses |ε − median|.
+                    assert!(
+                        fast.0 == slow.0 && fast.1 == slow.1,
+                        "step {step}: {fast:?} against {slow:?}"
+                    );
+                } else {
+                    assert_eq!(fast.0.to_bits(), slow.0.to_bits(), "step {step}");
+                }
+                let mut expected: Vec<f64> = check.window[i]
+                    .iter()
+                    .copied()
+                    .filter(|v| !v.is_nan())
+                    .collect();
+                expected.sort_by(f64::total_cmp);
+                let kept = WINDOW - check.nans[i];
+                assert_eq!(check.sorted[i][..kept].len(), expected.len());
+                for (a, b) in check.sorted[i][..kept].iter().zip(&expected) {
+                    assert!(a == b, "step {step}: sorted copy out of step");
+                }
+            }
+        }
+    }
+
+    /// The check's decisions with the sorted copy are those of the plain sort:
+    /// the same samples flagged, with the same ratios, on noise with glitches.
+    #[test]
+    fn flags_are_those_of_the_plain_sort() {
+        let mut rng = Pcg64::seed_from_u64(11);
+        let mut check = InnovationCheck::<f64, 1>::new(6.0).unwrap();
+        let mut flagged = 0;
+        for _ in 0..5_000 {
+            let glitch = unit(&mut rng) < 0.005;
+            let e = nalgebra::Vector1::new(
+                2.0 * unit(&mut rng) - 1.0 + if glitch { 50.0 } else { 0.0 },
+            );
+            let expected = (check.len == WINDOW).then(|| {
+                let (median, mad) = median_and_mad(&check.window[0]);
+                let scale = mad * MAD_TO_SIGMA;
+                (
+                    (e[0] - median).abs() > 6.0 * scale,
+                    (e[0] - median).abs() / scale,
+                )
+            });
+            let got = check.push(&e);
+            if let Some((out, ratio)) = expected {
+                assert_eq!(got.is_some(), out);
+                if let Some(o) = got {
+                    assert_eq!(o.ratio.to_bits(), ratio.to_bits());
+                    flagged += 1;
+                }
+            }
+        }
+        assert!(flagged >= 10, "the glitches are flagged ({flagged})");
     }
 }
