@@ -5,7 +5,7 @@
 //! along those it does not; a small eigenvalue of G names a combination of
 //! parameters the run did not determine, whatever θ̂ reads at the end.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DMatrixView};
 use serde::Serialize;
 
 /// G is ill-conditioned beyond this condition number λ_max/λ_min: the
@@ -90,6 +90,13 @@ impl Identifiability {
     }
 }
 
+/// G += ΦᵀΦ·dt in place: one rank-n update, no temporary per sample (it is
+/// run at every sample of a log, and the matrices it replaced were most of the
+/// command's own cost per sample).
+pub fn add_gram(g: &mut DMatrix<f64>, phi: DMatrixView<'_, f64>, dt: f64) {
+    g.gemm_tr(dt, &phi, &phi, 1.0);
+}
+
 /// The running G = Σ ΦᵀΦ·Δt.
 #[derive(Debug, Clone)]
 pub struct Gram {
@@ -111,10 +118,10 @@ impl Gram {
         Self { g, duration }
     }
 
-    /// Adds ΦᵀΦ·dt (Φ is n × p).
-    pub fn add(&mut self, phi: &DMatrix<f64>, dt: f64) {
+    /// Adds ΦᵀΦ·dt (Φ is n × p; a non-finite Φ or dt adds nothing).
+    pub fn add(&mut self, phi: DMatrixView<'_, f64>, dt: f64) {
         if phi.iter().all(|v| v.is_finite()) && dt.is_finite() {
-            self.g += phi.transpose() * phi * dt;
+            add_gram(&mut self.g, phi, dt);
             self.duration += dt;
         }
     }

@@ -29,10 +29,11 @@ use adaptid_core::{
     NormalisedGradient, NormalisedLyapunov, OdeState, Parameterisation, Record, Rk4,
     SeriesParallel, Simulation, Solver, Statistics, Termination,
 };
-use nalgebra::{DMatrix, SMatrix, SVector};
+use nalgebra::{DMatrix, DMatrixView, SMatrix, SVector};
 
 use crate::confidence::Intervals;
 use crate::config::{IntegratorKind, Update};
+use crate::identifiability::{add_gram, Gram};
 use crate::model::{
     BaseLaw, ExcitationModel, GammaModel, IdentifierModel, LawModel, ModificationModel, ParKind,
     WeightModel,
@@ -597,8 +598,9 @@ pub trait Online {
     fn x_hat(&self) -> Vec<f64>;
     /// Â and B̂.
     fn matrices(&self) -> (DMatrix<f64>, DMatrix<f64>);
-    /// The regressor Φ(x, u), n × p (the p parameters of the model).
-    fn regressor(&self, x: &[f64], u: &[f64]) -> DMatrix<f64>;
+    /// Adds Φ(x, u)ᵀΦ(x, u)·dt to `gram` (Φ is n × p, the p parameters of
+    /// the model), without a matrix per call.
+    fn add_to_gram(&self, x: &[f64], u: &[f64], dt: f64, gram: &mut Gram);
     /// Keeps the identifier's state, for [`restore`](Self::restore).
     fn save(&mut self);
     /// Goes back to the state kept by the last [`save`](Self::save).
@@ -630,6 +632,15 @@ pub struct Beside {
     pub blocks: Option<f64>,
     /// The prior box of the gate.
     pub prior: Option<f64>,
+}
+
+/// The first `p` columns of a regressor padded to P ≥ p columns, as a view
+/// (column-major: they are its first n·p entries).
+fn leading_columns<const N: usize, const P: usize>(
+    phi: &SMatrix<f64, N, P>,
+    p: usize,
+) -> DMatrixView<'_, f64> {
+    DMatrixView::from_slice(&phi.as_slice()[..N * p], N, p)
 }
 
 /// The core's [`InnovationCheck`] with its size hidden behind slices.
@@ -736,12 +747,12 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         let (a, b) = self.identifier.matrices();
         (dmatrix(&a), dmatrix(&b))
     }
-    fn regressor(&self, x: &[f64], u: &[f64]) -> DMatrix<f64> {
+    fn add_to_gram(&self, x: &[f64], u: &[f64], dt: f64, gram: &mut Gram) {
         let phi = self
             .identifier
             .parameterisation()
             .regressor(&svector::<N>(x), &svector::<M>(u));
-        DMatrix::from_fn(N, self.p, |i, j| phi[(i, j)])
+        gram.add(leading_columns(&phi, self.p), dt);
     }
     fn save(&mut self) {
         self.saved = Some(self.identifier.state().clone());
@@ -1011,8 +1022,7 @@ where
         // G = Σ ΦᵀΦ·Δt over the records, Δt the time since the previous one.
         if let Some(t0) = last_t {
             let phi = regressor.regressor(&r.x, &r.u);
-            let phi = DMatrix::from_fn(N, p, |i, j| phi[(i, j)]);
-            gram += phi.transpose() * &phi * (r.t - t0);
+            add_gram(&mut gram, leading_columns(&phi, p), r.t - t0);
         }
         last_t = Some(r.t);
         rows.push(Row {
@@ -1210,8 +1220,7 @@ where
         // interval that led to it.
         if let Some((_, t0)) = last {
             let phi = regressor.regressor(&x.measured, &x.u);
-            let phi = DMatrix::from_fn(N, p, |i, j| phi[(i, j)]);
-            gram += phi.transpose() * &phi * (x.t - t0);
+            add_gram(&mut gram, leading_columns(&phi, p), x.t - t0);
             duration += x.t - t0;
         }
         last = Some((x.index, x.t));

@@ -512,7 +512,8 @@ impl<'a> Identification<'a> {
             return Ok(Flow::Stop(err));
         }
         self.intervals += 1;
-        self.gram.add(&self.id.regressor(&sample.x, &sample.u), dt);
+        self.id
+            .add_to_gram(&sample.x, &sample.u, dt, &mut self.gram);
         self.used(sample, summary);
         Ok(Flow::Go)
     }
