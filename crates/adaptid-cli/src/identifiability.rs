@@ -90,11 +90,43 @@ impl Identifiability {
     }
 }
 
-/// G += ΦᵀΦ·dt in place: one rank-n update, no temporary per sample (it is
-/// run at every sample of a log, and the matrices it replaced were most of the
-/// command's own cost per sample).
+/// G += ΦᵀΦ·dt in place, as Σₖ φₖᵀφₖ·dt over the rows φₖ of Φ, each over its
+/// nonzero entries only. It runs at every sample of a log; a regressor is
+/// mostly zeros (Φ = I ⊗ xᵀ for θ = vec A has n of its n² entries per row
+/// nonzero), so this costs Σₖ nnz(φₖ)² products instead of n·p² (64 against
+/// 1024 at n = 4). Each product is added to both (i, j) and (j, i), so G stays
+/// exactly symmetric.
 pub fn add_gram(g: &mut DMatrix<f64>, phi: DMatrixView<'_, f64>, dt: f64) {
-    g.gemm_tr(dt, &phi, &phi, 1.0);
+    // The nonzero entries of a row, on the stack for every size the command
+    // runs (p ≤ 96), on the heap beyond.
+    const ON_STACK: usize = 128;
+    let mut stack = [(0usize, 0.0f64); ON_STACK];
+    let mut heap = Vec::new();
+    let nonzero: &mut [(usize, f64)] = if phi.ncols() <= ON_STACK {
+        &mut stack[..phi.ncols()]
+    } else {
+        heap.resize(phi.ncols(), (0, 0.0));
+        &mut heap
+    };
+    for row in phi.row_iter() {
+        let mut count = 0;
+        for (j, &v) in row.iter().enumerate() {
+            if v != 0.0 {
+                nonzero[count] = (j, v);
+                count += 1;
+            }
+        }
+        let nonzero = &nonzero[..count];
+        for (a, &(i, vi)) in nonzero.iter().enumerate() {
+            for &(j, vj) in &nonzero[a..] {
+                let w = vi * vj * dt;
+                g[(i, j)] += w;
+                if i != j {
+                    g[(j, i)] += w;
+                }
+            }
+        }
+    }
 }
 
 /// The running G = Σ ΦᵀΦ·Δt.
@@ -267,5 +299,36 @@ pub fn print(r: &Identifiability) {
     }
     if let Some(w) = &r.warning {
         println!("  WARNING: {w}");
+    }
+}
+
+#[cfg(test)]
+mod gram_tests {
+    use super::*;
+
+    /// The sparse update is ΦᵀΦ·dt: against the dense product on a
+    /// regressor with zeros in every pattern (a full row, a row of zeros, a
+    /// lone entry), to rounding (each entry is a sum of at most n = 3 products,
+    /// so 4 ulps of the largest covers any order), and exactly symmetric.
+    #[test]
+    fn the_sparse_update_is_the_dense_product() {
+        let phi = DMatrix::from_row_slice(
+            3,
+            5,
+            &[
+                1.5, -2.0, 0.25, 3.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 7.0, 0.0, 0.0,
+            ],
+        );
+        let mut g = DMatrix::from_element(5, 5, 0.125);
+        let expected = &g + phi.transpose() * &phi * 0.01;
+        add_gram(&mut g, phi.as_view(), 0.01);
+        let scale = expected.amax();
+        for (a, b) in g.iter().zip(expected.iter()) {
+            assert!(
+                (a - b).abs() <= 4.0 * f64::EPSILON * scale,
+                "{a} against {b}"
+            );
+        }
+        assert_eq!(g, g.transpose());
     }
 }
