@@ -66,6 +66,34 @@ impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeStat
     }
 }
 
+/// The reduced state of the held update (docs/theory.md §10): x̂, z = Φθ̂ and
+/// s, whose rate is Pε, so that a step's weighted sum of the stages' Pε
+/// collects in it.
+#[derive(Debug, Clone, Copy)]
+struct HeldState<T: Scalar, const N: usize> {
+    x_hat: SVector<T, N>,
+    phi_theta: SVector<T, N>,
+    p_eps: SVector<T, N>,
+}
+
+impl<T: Scalar, const N: usize> OdeState for HeldState<T, N> {
+    type Scalar = T;
+    #[inline]
+    fn axpy(&mut self, a: T, x: &Self) {
+        OdeState::axpy(&mut self.x_hat, a, &x.x_hat);
+        OdeState::axpy(&mut self.phi_theta, a, &x.phi_theta);
+        OdeState::axpy(&mut self.p_eps, a, &x.p_eps);
+    }
+    #[inline]
+    fn assign(&mut self, x: &Self) {
+        *self = *x;
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        self.x_hat.all_finite() && self.phi_theta.all_finite() && self.p_eps.all_finite()
+    }
+}
+
 /// Where the Lyapunov weight P comes from.
 #[derive(Debug, Clone, PartialEq)]
 enum Weight<T: Scalar, const N: usize> {
@@ -521,6 +549,16 @@ where
         ensure_finite("u", u)?;
         ensure_positive("dt", dt)?;
         let pieces = self.pieces(&*integrator, dt, x, u)?;
+        // Both tests are constants after inlining: a law or an integrator
+        // without the structure compiles to the full-state path alone.
+        if I::EXPLICIT_RUNGE_KUTTA {
+            if let Some(gain) = self.law.gradient_gain() {
+                let next = self.held_steps(integrator, gain, x, u, dt, pieces)?;
+                self.state = next;
+                self.time += dt;
+                return Ok(&self.state.theta_hat);
+            }
+        }
         self.advance(integrator, dt, pieces, |_| (*x, *u))
     }
 
@@ -740,41 +778,135 @@ where
                 });
             }
             next = stepped;
-            // The law's discrete part after every accepted sub-step, as the
-            // simulator applies it after every step; skipped at compile time
-            // for a law without one.
-            if Law::HAS_AFTER_STEP
-                && self
-                    .law
-                    .after_step(&mut next.theta_hat, &mut next.law, to_f64(tk))?
-                && !next.all_finite()
-            {
+            self.after_substep(&mut next, tk)?;
+        }
+        self.state = next;
+        self.time += dt;
+        Ok(&self.state.theta_hat)
+    }
+
+    /// What follows every accepted (sub-)step of the online update, on either
+    /// path: the law's discrete part, as the simulator applies it after every
+    /// step (skipped at compile time for a law without one), then the
+    /// divergence bound. `next` is finite on entry.
+    #[inline(always)]
+    fn after_substep(
+        &self,
+        next: &mut IdentifierState<T, N, P, Law::State>,
+        tk: T,
+    ) -> Result<(), Error> {
+        if Law::HAS_AFTER_STEP
+            && self
+                .law
+                .after_step(&mut next.theta_hat, &mut next.law, to_f64(tk))?
+            && !next.all_finite()
+        {
+            return Err(Error::Diverged {
+                name: "identifier state",
+                time: to_f64(tk),
+            });
+        }
+        if let Some(bound) = self.estimate_bound {
+            // A branch-free pass that vectorises (`amax` does not); the
+            // maximum itself is needed only for the error. θ̂ is finite here.
+            let within = next
+                .theta_hat
+                .iter()
+                .fold(true, |ok, v| ok & (v.abs() <= bound));
+            if !within {
+                let value = next.theta_hat.amax();
+                return Err(Error::EstimateDiverged {
+                    name: "estimate θ̂",
+                    time: to_f64(tk),
+                    value: to_f64(value),
+                    bound: to_f64(bound),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The held update's `pieces` sub-steps of `dt / pieces` on the reduced
+    /// state of docs/theory.md §10, for a law with θ̂̇ = ΓΦᵀPε
+    /// ([`AdaptiveLaw::gradient_gain`]) and an explicit Runge–Kutta method.
+    ///
+    /// With x and u held, Φ is constant over the step, so θ̂ enters x̂̇ only
+    /// through z = Φθ̂, which moves at ż = GPε with G = ΦΓΦᵀ
+    /// ([`Parameterisation::gram`]); a third part s with ṡ = Pε collects the
+    /// method's weighted sum of the stages' Pε, and θ̂'s change over the
+    /// step is ΓΦᵀs: the same combination of the same stage rates as on the
+    /// full state, so the same numbers to rounding. For the full-matrix form
+    /// with Γ = γI that change is the rank-one γ·s·xᵀ.
+    #[inline(always)]
+    fn held_steps<I: Integrator<T>>(
+        &self,
+        integrator: &mut I,
+        gain: &crate::AdaptationGain<T, P>,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        dt: T,
+        pieces: usize,
+    ) -> Result<IdentifierState<T, N, P, Law::State>, Error> {
+        let t0 = self.time;
+        let h = if pieces == 1 {
+            dt
+        } else {
+            dt / constant::<T>(pieces as f64)
+        };
+        // Everything that depends on (x, u) alone, once per sample.
+        let known = self.parameterisation.known(x, u);
+        let gram = self.parameterisation.gram(x, u, gain);
+        let n2 = self.law.normalisation(x, u);
+        let mut next = self.state.clone();
+        for k in 0..pieces {
+            let tk = if k == 0 {
+                t0
+            } else {
+                t0 + h * constant::<T>(k as f64)
+            };
+            let start = HeldState {
+                x_hat: next.x_hat,
+                phi_theta: self.parameterisation.apply(x, u, &next.theta_hat),
+                p_eps: SVector::zeros(),
+            };
+            let stepped = integrator.step(
+                &mut |_t, s: &HeldState<T, N>| {
+                    // The terms of `rates`, in its order, with Φθ̂ read from z.
+                    let eps = x - s.x_hat;
+                    let mut x_hat_dot = known + s.phi_theta - self.a_m * eps;
+                    if n2 != T::zero() {
+                        x_hat_dot.axpy(n2, &eps, T::one());
+                    }
+                    let p_eps = self.p * eps;
+                    HeldState {
+                        x_hat: x_hat_dot,
+                        phi_theta: gram.apply(&p_eps),
+                        p_eps,
+                    }
+                },
+                tk,
+                &start,
+                h,
+            );
+            next.x_hat = stepped.x_hat;
+            // θ̂ += ΓΦᵀs, with Γ applied where the law applies it.
+            let change = match gain {
+                crate::AdaptationGain::Scalar(g) => {
+                    self.parameterisation
+                        .apply_transpose(x, u, &(stepped.p_eps * *g))
+                }
+                gain => gain.apply(&self.parameterisation.apply_transpose(x, u, &stepped.p_eps)),
+            };
+            next.theta_hat += change;
+            if !next.all_finite() {
                 return Err(Error::Diverged {
                     name: "identifier state",
                     time: to_f64(tk),
                 });
             }
-            if let Some(bound) = self.estimate_bound {
-                // A branch-free pass that vectorises (`amax` does not); the
-                // maximum itself is needed only for the error. θ̂ is finite here.
-                let within = next
-                    .theta_hat
-                    .iter()
-                    .fold(true, |ok, v| ok & (v.abs() <= bound));
-                if !within {
-                    let value = next.theta_hat.amax();
-                    return Err(Error::EstimateDiverged {
-                        name: "estimate θ̂",
-                        time: to_f64(tk),
-                        value: to_f64(value),
-                        bound: to_f64(bound),
-                    });
-                }
-            }
+            self.after_substep(&mut next, tk)?;
         }
-        self.state = next;
-        self.time += dt;
-        Ok(&self.state.theta_hat)
+        Ok(next)
     }
 
     /// The current state (x̂, θ̂, law state).

@@ -55,6 +55,24 @@ pub trait Integrator<T: Scalar> {
     fn stability_radius(&self) -> Option<f64> {
         None
     }
+    /// Whether [`step`](Self::step) is an explicit Runge–Kutta step: the new
+    /// state and every stage state are `y` plus linear combinations of the
+    /// earlier stages' rates, with coefficients that depend on `h` alone.
+    ///
+    /// Such a step commutes with any linear map of the state that carries the
+    /// right-hand side into another one (docs/theory.md §10). The held online
+    /// update [`SeriesParallel::update`](crate::SeriesParallel::update) uses
+    /// this to integrate x̂ and Φθ̂ instead of x̂ and θ̂ when the law allows it:
+    /// the same numbers to rounding, for less work. `false` by default, which
+    /// keeps a method that does not say so on the full state; Euler, Heun and
+    /// RK4 set it.
+    ///
+    /// ```
+    /// use adaptid_core::{Euler, Integrator, Rk4};
+    /// assert!(<Rk4 as Integrator<f64>>::EXPLICIT_RUNGE_KUTTA);
+    /// assert!(<Euler as Integrator<f32>>::EXPLICIT_RUNGE_KUTTA);
+    /// ```
+    const EXPLICIT_RUNGE_KUTTA: bool = false;
     /// One step of size `h` from `(t, y)`; returns the new state.
     ///
     /// ```
@@ -99,6 +117,7 @@ impl<T: Scalar> Integrator<T> for Euler {
     fn stability_radius(&self) -> Option<f64> {
         Some(0.35)
     }
+    const EXPLICIT_RUNGE_KUTTA: bool = true;
     #[inline]
     fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
     where
@@ -131,6 +150,7 @@ impl<T: Scalar> Integrator<T> for Heun {
     fn stability_radius(&self) -> Option<f64> {
         Some(1.3)
     }
+    const EXPLICIT_RUNGE_KUTTA: bool = true;
     #[inline]
     fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
     where
@@ -170,6 +190,7 @@ impl<T: Scalar> Integrator<T> for Rk4 {
     fn stability_radius(&self) -> Option<f64> {
         Some(2.6)
     }
+    const EXPLICIT_RUNGE_KUTTA: bool = true;
     #[inline]
     fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
     where

@@ -126,6 +126,33 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
         state: &Self::State,
     ) -> (SVector<T, P>, Self::State);
 
+    /// The constant gain Γ, if the law's θ̂ rate is exactly θ̂̇ = Γ Φ(x, u)ᵀ P ε
+    /// (what [`rates`](Self::rates) returns, Γ applied as
+    /// [`Lyapunov`] applies it) and its internal state does not move (a zero
+    /// state rate). `None` by default.
+    ///
+    /// With x and u held over a step, θ̂ then enters the identifier only
+    /// through Φθ̂, which moves at the rate ΦΓΦᵀPε, and θ̂'s own change over
+    /// the step is ΓΦᵀ times the step's weighted sum of Pε:
+    /// [`SeriesParallel::update`](crate::SeriesParallel::update) integrates
+    /// x̂ and Φθ̂ (2N numbers and N for the sum) instead of x̂ and θ̂ (N + P),
+    /// for the same numbers to rounding (docs/theory.md §10). For the
+    /// full-matrix form the change of Â over the step is rank one.
+    ///
+    /// ```
+    /// use adaptid_core::{AdaptationGain, AdaptiveLaw, Lyapunov, NormalisedGradient};
+    /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?);
+    /// assert_eq!(AdaptiveLaw::<f64, 2, 1, 4>::gradient_gain(&law), Some(&AdaptationGain::Scalar(2.0)));
+    /// // A law on the filtered model has internal states: no such form.
+    /// let filtered = NormalisedGradient::<f64, 4>::new(AdaptationGain::scalar(2.0)?, 1.0, 1.0)?;
+    /// assert_eq!(AdaptiveLaw::<f64, 2, 1, 4>::gradient_gain(&filtered), None);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
+        None
+    }
+
     /// Whether [`after_step`](Self::after_step) may do anything. `false` by
     /// default, and then the hook is never called: the online update and the
     /// simulator test this constant, so a law without a hook pays nothing.
@@ -662,6 +689,11 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 
     #[inline]
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
+        Some(&self.gain)
+    }
+
+    #[inline]
     fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
@@ -796,6 +828,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         _state: &NoState<T>,
     ) -> (SVector<T, P>, NoState<T>) {
         (self.base.theta_rate(signals), NoState::default())
+    }
+
+    /// The same θ̂̇ = ΓΦᵀPε; the normalisation n_s² ε is the identifier's.
+    #[inline]
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
+        Some(self.base.gain())
     }
 
     #[inline]

@@ -3,7 +3,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::check::ensure_finite;
-use crate::{Error, Scalar};
+use crate::{AdaptationGain, Error, Scalar};
 
 /// How the unknown parameters θ ∈ ℝᴾ enter the plant:
 /// A(θ) = A₀ + Σᵢ θᵢ Aᵢ, B(θ) = B₀ + Σᵢ θᵢ Bᵢ, so that
@@ -117,6 +117,138 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     #[inline]
     fn regressor_norm_squared(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
         self.regressor(x, u).norm_squared()
+    }
+
+    /// G = Φ(x, u) Γ Φ(x, u)ᵀ ∈ ℝᴺˣᴺ: with x and u held over a step, the
+    /// Lyapunov law's θ̂̇ = ΓΦᵀPε moves Φθ̂ at the rate G·Pε, which is how the
+    /// held online update advances Φθ̂ without θ̂ (docs/theory.md §10).
+    ///
+    /// The default builds G column by column from [`apply`](Self::apply) and
+    /// [`apply_transpose`](Self::apply_transpose) (dense); [`FullMatrix`],
+    /// [`FullAB`] and [`Masked`] return the scalar or diagonal form that a
+    /// scalar or diagonal Γ gives them. Every form must equal ΦΓΦᵀ.
+    ///
+    /// ```
+    /// use adaptid_core::{param::Gram, AdaptationGain, FullMatrix, Parameterisation};
+    /// use nalgebra::{Matrix2x1, Vector1, Vector2};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let (x, u) = (Vector2::new(3.0, 4.0), Vector1::new(1.0));
+    /// // Φ = I ⊗ xᵀ: ΦΓΦᵀ = γ|x|² I
+    /// let g = par.gram(&x, &u, &AdaptationGain::scalar(2.0)?);
+    /// assert_eq!(g, Gram::Scalar(50.0));
+    /// let phi = par.regressor(&x, &u);
+    /// assert_eq!(g.to_matrix(), phi * phi.transpose() * 2.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    fn gram(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        gain: &AdaptationGain<T, P>,
+    ) -> Gram<T, N> {
+        dense_gram(self, x, u, gain)
+    }
+}
+
+/// ΦΓΦᵀ column by column, Φ(Γ(Φᵀeᵢ)), through the structured products.
+fn dense_gram<T, Par, const N: usize, const M: usize, const P: usize>(
+    par: &Par,
+    x: &SVector<T, N>,
+    u: &SVector<T, M>,
+    gain: &AdaptationGain<T, P>,
+) -> Gram<T, N>
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P> + ?Sized,
+{
+    let mut g = SMatrix::<T, N, N>::zeros();
+    for i in 0..N {
+        let mut e = SVector::<T, N>::zeros();
+        e[i] = T::one();
+        let column = par.apply(x, u, &gain.apply(&par.apply_transpose(x, u, &e)));
+        g.set_column(i, &column);
+    }
+    Gram::Dense(g)
+}
+
+/// ΦΓΦᵀ for a Φ whose columns each have one nonzero entry, in row `row(k)`
+/// with value `value(k)`: no two rows share a column, so a scalar or diagonal Γ
+/// gives a diagonal G (Σₖ over row i's columns of γₖ·value(k)²).
+#[inline]
+fn one_per_column_gram<T: Scalar, const N: usize, const P: usize>(
+    gain: &AdaptationGain<T, P>,
+    row: impl Fn(usize) -> usize,
+    value: impl Fn(usize) -> T,
+) -> Option<Gram<T, N>> {
+    let weight = |k: usize| match gain {
+        AdaptationGain::Scalar(g) => *g,
+        AdaptationGain::Diagonal(d) => d[k],
+        AdaptationGain::Full { .. } => T::zero(),
+    };
+    match gain {
+        AdaptationGain::Full { .. } => None,
+        _ => {
+            let mut d = SVector::<T, N>::zeros();
+            for k in 0..P {
+                let v = value(k);
+                d[row(k)] += weight(k) * v * v;
+            }
+            Some(Gram::Diagonal(d))
+        }
+    }
+}
+
+/// A Gram matrix G = ΦΓΦᵀ ∈ ℝᴺˣᴺ in the cheapest form its structure allows,
+/// from [`Parameterisation::gram`].
+///
+/// ```
+/// use adaptid_core::param::Gram;
+/// use nalgebra::{Matrix2, Vector2};
+/// let v = Vector2::new(1.0, 2.0);
+/// assert_eq!(Gram::Scalar(3.0).apply(&v), Vector2::new(3.0, 6.0));
+/// assert_eq!(Gram::Diagonal(Vector2::new(1.0, 0.5)).apply(&v), Vector2::new(1.0, 1.0));
+/// assert_eq!(Gram::Dense(Matrix2::new(0.0, 1.0, 1.0, 0.0)).apply(&v), Vector2::new(2.0, 1.0));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Gram<T: Scalar, const N: usize> {
+    /// G = g·I.
+    Scalar(T),
+    /// G = diag(d).
+    Diagonal(SVector<T, N>),
+    /// G as a dense matrix.
+    Dense(SMatrix<T, N, N>),
+}
+
+impl<T: Scalar, const N: usize> Gram<T, N> {
+    /// G v.
+    ///
+    /// ```
+    /// use adaptid_core::param::Gram;
+    /// use nalgebra::Vector2;
+    /// assert_eq!(Gram::Scalar(0.5).apply(&Vector2::new(2.0, 4.0)), Vector2::new(1.0, 2.0));
+    /// ```
+    #[inline(always)]
+    pub fn apply(&self, v: &SVector<T, N>) -> SVector<T, N> {
+        match self {
+            Self::Scalar(g) => v * *g,
+            Self::Diagonal(d) => v.component_mul(d),
+            Self::Dense(m) => m * v,
+        }
+    }
+
+    /// G as a dense matrix.
+    ///
+    /// ```
+    /// use adaptid_core::param::Gram;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// assert_eq!(Gram::Diagonal(Vector2::new(1.0, 3.0)).to_matrix(), Matrix2::new(1.0, 0.0, 0.0, 3.0));
+    /// ```
+    pub fn to_matrix(&self) -> SMatrix<T, N, N> {
+        match self {
+            Self::Scalar(g) => SMatrix::identity() * *g,
+            Self::Diagonal(d) => SMatrix::from_diagonal(d),
+            Self::Dense(m) => *m,
+        }
     }
 }
 
@@ -262,6 +394,21 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     fn regressor_norm_squared(&self, x: &SVector<T, N>, _u: &SVector<T, M>) -> T {
         x.norm_squared()
     }
+
+    /// Φ = I ⊗ xᵀ: ΦΓΦᵀ = γ|x|² I for Γ = γI, diagonal for a diagonal Γ.
+    #[inline]
+    fn gram(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        gain: &AdaptationGain<T, P>,
+    ) -> Gram<T, N> {
+        match gain {
+            AdaptationGain::Scalar(g) => Gram::Scalar(*g * x.norm_squared()),
+            _ => one_per_column_gram(gain, |k| k / N, |k| x[k % N])
+                .unwrap_or_else(|| dense_gram(self, x, u, gain)),
+        }
+    }
 }
 
 /// Every entry of A and of B unknown: θ = (vec A, vec B), both row-major, so
@@ -392,6 +539,32 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     fn regressor_norm_squared(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
         // Φ = [I ⊗ xᵀ, I ⊗ uᵀ]: ΦΦᵀ = (|x|² + |u|²) I.
         x.norm_squared() + u.norm_squared()
+    }
+
+    /// Φ = [I ⊗ xᵀ, I ⊗ uᵀ]: ΦΓΦᵀ = γ(|x|² + |u|²) I for Γ = γI, diagonal for
+    /// a diagonal Γ.
+    #[inline]
+    fn gram(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        gain: &AdaptationGain<T, P>,
+    ) -> Gram<T, N> {
+        match gain {
+            AdaptationGain::Scalar(g) => Gram::Scalar(*g * (x.norm_squared() + u.norm_squared())),
+            _ => one_per_column_gram(
+                gain,
+                |k| if k < N * N { k / N } else { (k - N * N) / M },
+                |k| {
+                    if k < N * N {
+                        x[k % N]
+                    } else {
+                        u[(k - N * N) % M]
+                    }
+                },
+            )
+            .unwrap_or_else(|| dense_gram(self, x, u, gain)),
+        }
     }
 }
 
@@ -587,6 +760,23 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
             }
         }
         rows.max()
+    }
+
+    /// Each column of Φ has one nonzero entry: ΦΓΦᵀ is diagonal for a scalar
+    /// or diagonal Γ.
+    #[inline]
+    fn gram(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, M>,
+        gain: &AdaptationGain<T, P>,
+    ) -> Gram<T, N> {
+        let at = |k: usize| match self.entries[k] {
+            Entry::A(r, c) => (r, x[c]),
+            Entry::B(r, c) => (r, u[c]),
+        };
+        one_per_column_gram(gain, |k| at(k).0, |k| at(k).1)
+            .unwrap_or_else(|| dense_gram(self, x, u, gain))
     }
 }
 

@@ -39,6 +39,7 @@ impl<T: Scalar, I: Integrator<T>> Integrator<T> for Unguarded<I> {
     fn stages(&self) -> usize {
         self.0.stages()
     }
+    const EXPLICIT_RUNGE_KUTTA: bool = I::EXPLICIT_RUNGE_KUTTA;
     #[inline]
     fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
     where
