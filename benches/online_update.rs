@@ -1,7 +1,10 @@
 //! One online update of the full-matrix 4-state identifier (x̂ and Â: 20 states
-//! advanced by one RK4 step with the measured x and u held), in f64 and f32, by
-//! the framework (`SeriesParallel::update`) and by a hand-written reference of
-//! the same arithmetic.
+//! advanced by one RK4 step with the measured x and u held), in f64 and f32:
+//! the framework (`SeriesParallel::update`, which integrates x̂ and Âx for this
+//! law, docs/theory.md §10), a hand-written rank-one kernel of that arithmetic
+//! (`rank_one`), the hand-written reference of the full-state arithmetic
+//! (`reference`), and the framework's full-state path (`framework_full_state`,
+//! the update before the reduced form).
 //!
 //! `cargo bench --bench online_update`; docs/performance.md has the figures.
 
@@ -9,7 +12,8 @@ use std::hint::black_box;
 
 use adaptid::nalgebra::{Matrix4, Matrix4x2, Vector2, Vector4};
 use adaptid::{
-    scalar::constant, AdaptationGain, FullMatrix, Lyapunov, Rk4, Scalar, SeriesParallel,
+    scalar::constant, AdaptationGain, FullMatrix, Integrator, Lyapunov, OdeState, Rk4, Scalar,
+    SeriesParallel,
 };
 use criterion::{criterion_group, Criterion};
 
@@ -43,10 +47,41 @@ fn rows<T: Scalar, const C: usize>(m: &adaptid::nalgebra::SMatrix<T, 4, C>) -> [
     std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
 }
 
+/// An integrator that forwards to `I` without declaring itself explicit
+/// Runge–Kutta, so that `update` takes the full-state path (x̂ and θ̂, 20
+/// states): the framework's arithmetic before the held step's reduced form.
+#[derive(Debug, Clone, Copy)]
+struct FullState<I>(I);
+
+impl<T: Scalar, I: Integrator<T>> Integrator<T> for FullState<I> {
+    fn order(&self) -> u32 {
+        self.0.order()
+    }
+    fn stages(&self) -> usize {
+        self.0.stages()
+    }
+    fn stability_radius(&self) -> Option<f64> {
+        self.0.stability_radius()
+    }
+    #[inline]
+    fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S) -> S,
+    {
+        self.0.step(f, t, y, h)
+    }
+}
+
+/// The sides of each group, in the order `--interleave` prints them; ratios
+/// are to the first.
+const SIDES: [&str; 4] = ["framework", "rank_one", "reference", "framework_full_state"];
+
 macro_rules! bench_scalar {
     ($c:expr, $t:ty, $module:ident, $label:literal) => {{
         use reference::$module as r;
         let mut id = framework::<$t>();
+        let mut id_full = id.clone();
         let b: Matrix4x2<$t> = adaptid::mems::Nondimensional::input_matrix().map(constant::<$t>);
         let mut hand = r::Identifier {
             a_m: rows(&(Matrix4::identity() * -20.0)),
@@ -58,78 +93,108 @@ macro_rules! bench_scalar {
                 a_hat: rows(&(system_matrix::<$t>() * 0.9)),
             },
         };
+        let mut rank_one = hand.clone();
         // a measured sample of the gyroscope under the paper's forcing
         let x = Vector4::<$t>::new(0.3, -1.2, 0.1, 4.0);
         let u = Vector2::<$t>::new(120.0, -80.0);
         let (xa, ua) = ([x[0], x[1], x[2], x[3]], [u[0], u[1]]);
         let dt: $t = 1e-4;
-        // Same arithmetic: after 1000 updates the two estimates agree to rounding.
-        let (mut id_check, mut hand_check) = (id.clone(), hand.clone());
+        // Same arithmetic: after 1000 updates the four estimates agree to rounding.
+        let (mut id_check, mut full_check) = (id.clone(), id.clone());
+        let (mut hand_check, mut rank_one_check) = (hand.clone(), hand.clone());
         for _ in 0..1000 {
             id_check.update(&mut Rk4, &x, &u, dt).unwrap();
+            full_check.update(&mut FullState(Rk4), &x, &u, dt).unwrap();
             r::update(&mut hand_check, &xa, &ua, dt).unwrap();
+            r::update_rank_one(&mut rank_one_check, &xa, &ua, dt).unwrap();
         }
-        let a_hat = id_check.matrices().0;
+        let (a_hat, a_full) = (id_check.matrices().0, full_check.matrices().0);
         let tolerance: $t = 1e3 * <$t>::EPSILON * 500.0; // 1e3 ε relative to |Â| ≤ 500
         for i in 0..4 {
             for j in 0..4 {
-                assert!((a_hat[(i, j)] - hand_check.state.a_hat[i][j]).abs() <= tolerance);
+                let want = hand_check.state.a_hat[i][j];
+                for got in [
+                    a_hat[(i, j)],
+                    a_full[(i, j)],
+                    rank_one_check.state.a_hat[i][j],
+                ] {
+                    assert!((got - want).abs() <= tolerance, "{got} vs {want}");
+                }
             }
         }
+        // One timed run of `PROBE_UPDATES` updates of each side.
+        let mut run_framework = || {
+            for _ in 0..PROBE_UPDATES {
+                black_box(
+                    *id.update(&mut Rk4, black_box(&x), black_box(&u), black_box(dt))
+                        .unwrap(),
+                );
+            }
+        };
+        let mut run_rank_one = || {
+            for _ in 0..PROBE_UPDATES {
+                black_box(
+                    *r::update_rank_one(
+                        &mut rank_one,
+                        black_box(&xa),
+                        black_box(&ua),
+                        black_box(dt),
+                    )
+                    .unwrap(),
+                );
+            }
+        };
+        let mut run_reference = || {
+            for _ in 0..PROBE_UPDATES {
+                black_box(
+                    *r::update(&mut hand, black_box(&xa), black_box(&ua), black_box(dt)).unwrap(),
+                );
+            }
+        };
+        let mut run_full = || {
+            for _ in 0..PROBE_UPDATES {
+                black_box(
+                    *id_full
+                        .update(
+                            &mut FullState(Rk4),
+                            black_box(&x),
+                            black_box(&u),
+                            black_box(dt),
+                        )
+                        .unwrap(),
+                );
+            }
+        };
         if let Some(rounds) = interleave::rounds() {
             // ns per update, over PROBE_UPDATES updates of one side per round
-            let ns = |start: std::time::Instant| {
+            let timed = |run: &mut dyn FnMut()| {
+                let start = std::time::Instant::now();
+                run();
                 start.elapsed().as_secs_f64() * 1e9 / PROBE_UPDATES as f64
             };
-            interleave::compare(
+            interleave::compare_all(
                 concat!("online_update/", $label),
                 rounds,
                 "ns",
-                ("framework", &mut || {
-                    let start = std::time::Instant::now();
-                    for _ in 0..PROBE_UPDATES {
-                        black_box(
-                            *id.update(&mut Rk4, black_box(&x), black_box(&u), black_box(dt))
-                                .unwrap(),
-                        );
-                    }
-                    ns(start)
-                }),
-                ("reference", &mut || {
-                    let start = std::time::Instant::now();
-                    for _ in 0..PROBE_UPDATES {
-                        black_box(
-                            *r::update(&mut hand, black_box(&xa), black_box(&ua), black_box(dt))
-                                .unwrap(),
-                        );
-                    }
-                    ns(start)
-                }),
+                &mut [
+                    (SIDES[0], &mut || timed(&mut run_framework)),
+                    (SIDES[1], &mut || timed(&mut run_rank_one)),
+                    (SIDES[2], &mut || timed(&mut run_reference)),
+                    (SIDES[3], &mut || timed(&mut run_full)),
+                ],
             );
             return;
         }
-        match probe().as_deref() {
-            // 200 000 updates of one side, for an instruction count
-            Some(concat!($label, "/framework")) => {
-                for _ in 0..PROBE_UPDATES {
-                    black_box(
-                        *id.update(&mut Rk4, black_box(&x), black_box(&u), black_box(dt))
-                            .unwrap(),
-                    );
-                }
-                return;
+        if let Some(side) = probe() {
+            // PROBE_UPDATES updates of one side, for an instruction count
+            match side.strip_prefix(concat!($label, "/")) {
+                Some("framework") => run_framework(),
+                Some("rank_one") => run_rank_one(),
+                Some("reference") => run_reference(),
+                Some("framework_full_state") => run_full(),
+                _ => {}
             }
-            Some(concat!($label, "/reference")) => {
-                for _ in 0..PROBE_UPDATES {
-                    black_box(
-                        *r::update(&mut hand, black_box(&xa), black_box(&ua), black_box(dt))
-                            .unwrap(),
-                    );
-                }
-                return;
-            }
-            Some(_) => return,
-            None => {}
+            return;
         }
         let mut group = $c.benchmark_group("online_update");
         group.bench_function(concat!($label, "/framework"), |bench| {
@@ -138,9 +203,27 @@ macro_rules! bench_scalar {
                     .unwrap()
             })
         });
+        group.bench_function(concat!($label, "/rank_one"), |bench| {
+            bench.iter(|| {
+                *r::update_rank_one(&mut rank_one, black_box(&xa), black_box(&ua), black_box(dt))
+                    .unwrap()
+            })
+        });
         group.bench_function(concat!($label, "/reference"), |bench| {
             bench.iter(|| {
                 *r::update(&mut hand, black_box(&xa), black_box(&ua), black_box(dt)).unwrap()
+            })
+        });
+        group.bench_function(concat!($label, "/framework_full_state"), |bench| {
+            bench.iter(|| {
+                *id_full
+                    .update(
+                        &mut FullState(Rk4),
+                        black_box(&x),
+                        black_box(&u),
+                        black_box(dt),
+                    )
+                    .unwrap()
             })
         });
         group.finish();
@@ -150,7 +233,7 @@ macro_rules! bench_scalar {
 /// Updates run by `--probe`.
 const PROBE_UPDATES: usize = 200_000;
 
-/// `--probe f64/framework` (or f64/reference, f32/framework, f32/reference)
+/// `--probe f64/framework` (or `f64/` or `f32/` followed by any of [`SIDES`])
 /// runs `PROBE_UPDATES` updates of that side and exits, for an instruction
 /// count under `valgrind --tool=callgrind` (docs/performance.md); `--interleave N`
 /// times N rounds of `PROBE_UPDATES` updates of each side alternately.
@@ -179,14 +262,12 @@ fn main() {
         return;
     }
     if let Some(side) = probe() {
-        let known = [
-            "f64/framework",
-            "f64/reference",
-            "f32/framework",
-            "f32/reference",
-        ];
+        let known: Vec<String> = ["f64", "f32"]
+            .iter()
+            .flat_map(|t| SIDES.iter().map(move |s| format!("{t}/{s}")))
+            .collect();
         assert!(
-            known.contains(&side.as_str()),
+            known.contains(&side),
             "--probe {}, not {side:?}",
             known.join("|")
         );

@@ -1,10 +1,13 @@
-//! `--interleave N`: two sides of a benchmark (the framework and the reference,
-//! or one thread and two) timed alternately, N rounds each, for the ratio of
-//! their medians.
+//! `--interleave N`: two or more sides of a benchmark (the framework and the
+//! references, or one thread and two) timed alternately, N rounds each, for
+//! the ratio of their medians.
 //!
 //! Criterion measures one side for several seconds before it starts the other,
-//! and on a shared machine the load drifts in between; alternating puts both
+//! and on a shared machine the load drifts in between; alternating puts all
 //! sides under the same drift. docs/performance.md quotes both figures.
+
+// Each benchmark uses part of this module.
+#![allow(dead_code)]
 
 /// The `N` of `--interleave N` on the command line, if given.
 pub fn rounds() -> Option<usize> {
@@ -47,6 +50,37 @@ pub fn compare(
         tb[0],
         ma / mb
     );
+}
+
+/// Runs every side alternately `rounds` times after one untimed round, and
+/// prints each side's median and minimum time (in `unit`) and the ratio of its
+/// median to that of the first side.
+pub fn compare_all(
+    label: &str,
+    rounds: usize,
+    unit: &str,
+    sides: &mut [(&str, &mut dyn FnMut() -> f64)],
+) {
+    for side in sides.iter_mut() {
+        (side.1)();
+    }
+    let mut times = vec![Vec::with_capacity(rounds); sides.len()];
+    for _ in 0..rounds {
+        for (side, t) in sides.iter_mut().zip(&mut times) {
+            t.push((side.1)());
+        }
+    }
+    let medians: Vec<f64> = times.iter_mut().map(|t| median(t)).collect();
+    println!("{label}: {rounds} alternating rounds");
+    for ((side, t), m) in sides.iter().zip(&times).zip(&medians) {
+        println!(
+            "  {:<24} median {m:8.2} {unit} (min {:8.2}), / {}: {:.3}",
+            side.0,
+            t[0],
+            sides[0].0,
+            m / medians[0]
+        );
+    }
 }
 
 /// The median; sorts `v` on the way, so `v[0]` is then the minimum.

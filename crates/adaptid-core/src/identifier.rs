@@ -8,6 +8,7 @@ use crate::check::{
 };
 use crate::law::Signals;
 use crate::lyapunov::solve_lyapunov;
+use crate::param::Gram;
 use crate::scalar::{constant, to_f64};
 use crate::{AdaptiveLaw, Error, Integrator, OdeState, Parameterisation, Scalar};
 
@@ -553,7 +554,19 @@ where
         // without the structure compiles to the full-state path alone.
         if I::EXPLICIT_RUNGE_KUTTA {
             if let Some(gain) = self.law.gradient_gain() {
-                let next = self.held_steps(integrator, gain, x, u, dt, pieces)?;
+                // One copy of the step per form of G, so that the stages do
+                // not test the form four times per step.
+                let next = match self.parameterisation.gram(x, u, gain) {
+                    Gram::Scalar(g) => {
+                        self.held_steps(integrator, gain, x, u, dt, pieces, |v| v * g)
+                    }
+                    Gram::Diagonal(d) => {
+                        self.held_steps(integrator, gain, x, u, dt, pieces, |v| v.component_mul(&d))
+                    }
+                    Gram::Dense(m) => {
+                        self.held_steps(integrator, gain, x, u, dt, pieces, |v| m * v)
+                    }
+                }?;
                 self.state = next;
                 self.time += dt;
                 return Ok(&self.state.theta_hat);
@@ -828,7 +841,8 @@ where
 
     /// The held update's `pieces` sub-steps of `dt / pieces` on the reduced
     /// state of docs/theory.md §10, for a law with θ̂̇ = ΓΦᵀPε
-    /// ([`AdaptiveLaw::gradient_gain`]) and an explicit Runge–Kutta method.
+    /// ([`AdaptiveLaw::gradient_gain`]) and an explicit Runge–Kutta method;
+    /// `gram` applies G = ΦΓΦᵀ.
     ///
     /// With x and u held, Φ is constant over the step, so θ̂ enters x̂̇ only
     /// through z = Φθ̂, which moves at ż = GPε with G = ΦΓΦᵀ
@@ -846,6 +860,7 @@ where
         u: &SVector<T, M>,
         dt: T,
         pieces: usize,
+        gram: impl Fn(&SVector<T, N>) -> SVector<T, N>,
     ) -> Result<IdentifierState<T, N, P, Law::State>, Error> {
         let t0 = self.time;
         let h = if pieces == 1 {
@@ -855,7 +870,6 @@ where
         };
         // Everything that depends on (x, u) alone, once per sample.
         let known = self.parameterisation.known(x, u);
-        let gram = self.parameterisation.gram(x, u, gain);
         let n2 = self.law.normalisation(x, u);
         let mut next = self.state.clone();
         for k in 0..pieces {
@@ -880,7 +894,7 @@ where
                     let p_eps = self.p * eps;
                     HeldState {
                         x_hat: x_hat_dot,
-                        phi_theta: gram.apply(&p_eps),
+                        phi_theta: gram(&p_eps),
                         p_eps,
                     }
                 },
