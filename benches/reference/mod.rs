@@ -118,11 +118,51 @@ macro_rules! online_reference {
                 Some(&id.state.a_hat)
             }
 
+            /// (x̂̇, ż, Pε) of the held step's reduced state at the stage (x̂, z):
+            /// x̂̇ = Bu + z − A_m ε, ż = γ|x|²·Pε, ε = x − x̂.
+            #[inline(always)]
+            fn held_rates(
+                id: &Identifier,
+                x: &[T; 4],
+                known: &[T; 4],
+                g: T,
+                xh: &[T; 4],
+                z: &[T; 4],
+            ) -> ([T; 4], [T; 4], [T; 4]) {
+                let mut eps = [0.0; 4];
+                for i in 0..4 {
+                    eps[i] = x[i] - xh[i];
+                }
+                let (mut xd, mut zd, mut pe) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+                for i in 0..4 {
+                    let (mut p_eps, mut am_eps) = (0.0, 0.0);
+                    for j in 0..4 {
+                        p_eps += id.p[i][j] * eps[j];
+                        am_eps += id.a_m[i][j] * eps[j];
+                    }
+                    xd[i] = known[i] + z[i] - am_eps;
+                    zd[i] = g * p_eps;
+                    pe[i] = p_eps;
+                }
+                (xd, zd, pe)
+            }
+
+            /// y + a·k on four numbers.
+            #[inline(always)]
+            fn stage(y: &[T; 4], a: T, k: &[T; 4]) -> [T; 4] {
+                let mut out = *y;
+                for i in 0..4 {
+                    out[i] += a * k[i];
+                }
+                out
+            }
+
             /// The same RK4 step using its structure (docs/theory.md §10):
             /// with x held, Â enters x̂̇ only through z = Âx, which moves at
             /// ż = γ|x|²·Pε, and Â's change over the step is the rank-one
             /// γ·s·xᵀ with s = Σ bᵢh·Pεᵢ. Eight numbers per stage instead of
-            /// twenty, and no 4×4 product with Â in the stages.
+            /// twenty, and no product with Â in the stages. The same checks
+            /// as [`update`].
             #[inline(never)]
             pub fn update_rank_one<'a>(
                 id: &'a mut Identifier,
@@ -133,65 +173,63 @@ macro_rules! online_reference {
                 if !(x.iter().chain(u).all(|v| v.is_finite()) && dt.is_finite() && dt > 0.0) {
                     return None;
                 }
-                let y = &id.state;
+                let (x_hat, a_hat) = (&id.state.x_hat, &id.state.a_hat);
                 let (mut known, mut z) = ([0.0; 4], [0.0; 4]);
                 let mut xx = 0.0;
                 for i in 0..4 {
                     known[i] = id.b[i][0] * u[0] + id.b[i][1] * u[1];
                     let mut acc = 0.0;
                     for j in 0..4 {
-                        acc += y.a_hat[i][j] * x[j];
+                        acc += a_hat[i][j] * x[j];
                     }
                     z[i] = acc;
                     xx += x[i] * x[i];
                 }
                 let g = id.gamma * xx;
-                // (x̂̇, ż, Pε) at the stage (x̂, z)
-                let rates = |xh: &[T; 4], z: &[T; 4]| {
-                    let mut eps = [0.0; 4];
-                    for i in 0..4 {
-                        eps[i] = x[i] - xh[i];
-                    }
-                    let (mut xd, mut zd, mut pe) = ([0.0; 4], [0.0; 4], [0.0; 4]);
-                    for i in 0..4 {
-                        let (mut p_eps, mut am_eps) = (0.0, 0.0);
-                        for j in 0..4 {
-                            p_eps += id.p[i][j] * eps[j];
-                            am_eps += id.a_m[i][j] * eps[j];
-                        }
-                        xd[i] = known[i] + z[i] - am_eps;
-                        zd[i] = g * p_eps;
-                        pe[i] = p_eps;
-                    }
-                    (xd, zd, pe)
-                };
-                let stage = |y: &[T; 4], a: T, k: &[T; 4]| {
-                    let mut out = *y;
-                    for i in 0..4 {
-                        out[i] += a * k[i];
-                    }
-                    out
-                };
                 let (half, sixth) = (dt * 0.5, dt / 6.0);
                 let third = sixth + sixth;
-                let (xd1, zd1, pe1) = rates(&y.x_hat, &z);
-                let (xd2, zd2, pe2) = rates(&stage(&y.x_hat, half, &xd1), &stage(&z, half, &zd1));
-                let (xd3, zd3, pe3) = rates(&stage(&y.x_hat, half, &xd2), &stage(&z, half, &zd2));
-                let (xd4, _, pe4) = rates(&stage(&y.x_hat, dt, &xd3), &stage(&z, dt, &zd3));
-                let mut next = *y;
+                let (xd1, zd1, pe1) = held_rates(id, x, &known, g, x_hat, &z);
+                let (xd2, zd2, pe2) = held_rates(
+                    id,
+                    x,
+                    &known,
+                    g,
+                    &stage(x_hat, half, &xd1),
+                    &stage(&z, half, &zd1),
+                );
+                let (xd3, zd3, pe3) = held_rates(
+                    id,
+                    x,
+                    &known,
+                    g,
+                    &stage(x_hat, half, &xd2),
+                    &stage(&z, half, &zd2),
+                );
+                let (xd4, _, pe4) = held_rates(
+                    id,
+                    x,
+                    &known,
+                    g,
+                    &stage(x_hat, dt, &xd3),
+                    &stage(&z, dt, &zd3),
+                );
+                let (mut new_x, mut new_a) = (*x_hat, *a_hat);
+                let mut finite = true;
                 for i in 0..4 {
-                    next.x_hat[i] +=
-                        sixth * xd1[i] + third * xd2[i] + third * xd3[i] + sixth * xd4[i];
+                    new_x[i] += sixth * xd1[i] + third * xd2[i] + third * xd3[i] + sixth * xd4[i];
                     let s = sixth * pe1[i] + third * pe2[i] + third * pe3[i] + sixth * pe4[i];
                     let gs = id.gamma * s;
+                    finite &= new_x[i].is_finite();
                     for j in 0..4 {
-                        next.a_hat[i][j] += gs * x[j];
+                        new_a[i][j] += gs * x[j];
+                        finite &= new_a[i][j].is_finite();
                     }
                 }
-                if !all_finite(&next) {
+                if !finite {
                     return None;
                 }
-                id.state = next;
+                id.state.x_hat = new_x;
+                id.state.a_hat = new_a;
                 Some(&id.state.a_hat)
             }
         }

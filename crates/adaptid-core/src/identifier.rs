@@ -67,34 +67,6 @@ impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeStat
     }
 }
 
-/// The reduced state of the held update (docs/theory.md §10): x̂, z = Φθ̂ and
-/// s, whose rate is Pε, so that a step's weighted sum of the stages' Pε
-/// collects in it.
-#[derive(Debug, Clone, Copy)]
-struct HeldState<T: Scalar, const N: usize> {
-    x_hat: SVector<T, N>,
-    phi_theta: SVector<T, N>,
-    p_eps: SVector<T, N>,
-}
-
-impl<T: Scalar, const N: usize> OdeState for HeldState<T, N> {
-    type Scalar = T;
-    #[inline]
-    fn axpy(&mut self, a: T, x: &Self) {
-        OdeState::axpy(&mut self.x_hat, a, &x.x_hat);
-        OdeState::axpy(&mut self.phi_theta, a, &x.phi_theta);
-        OdeState::axpy(&mut self.p_eps, a, &x.p_eps);
-    }
-    #[inline]
-    fn assign(&mut self, x: &Self) {
-        *self = *x;
-    }
-    #[inline]
-    fn all_finite(&self) -> bool {
-        self.x_hat.all_finite() && self.phi_theta.all_finite() && self.p_eps.all_finite()
-    }
-}
-
 /// Where the Lyapunov weight P comes from.
 #[derive(Debug, Clone, PartialEq)]
 enum Weight<T: Scalar, const N: usize> {
@@ -850,7 +822,8 @@ where
     /// method's weighted sum of the stages' Pε, and θ̂'s change over the
     /// step is ΓΦᵀs: the same combination of the same stage rates as on the
     /// full state, so the same numbers to rounding. For the full-matrix form
-    /// with Γ = γI that change is the rank-one γ·s·xᵀ.
+    /// with Γ = γI that change is the rank-one γ·s·xᵀ. The reduced state is
+    /// the N × 3 matrix [x̂ z s].
     #[inline(always)]
     fn held_steps<I: Integrator<T>>(
         &self,
@@ -878,38 +851,38 @@ where
             } else {
                 t0 + h * constant::<T>(k as f64)
             };
-            let start = HeldState {
-                x_hat: next.x_hat,
-                phi_theta: self.parameterisation.apply(x, u, &next.theta_hat),
-                p_eps: SVector::zeros(),
-            };
+            // Columns x̂, z, s: one contiguous block, so that the stage sums
+            // are one loop over 3N numbers.
+            let mut start = SMatrix::<T, N, 3>::zeros();
+            start.set_column(0, &next.x_hat);
+            start.set_column(1, &self.parameterisation.apply(x, u, &next.theta_hat));
             let stepped = integrator.step(
-                &mut |_t, s: &HeldState<T, N>| {
+                &mut |_t, s: &SMatrix<T, N, 3>| {
                     // The terms of `rates`, in its order, with Φθ̂ read from z.
-                    let eps = x - s.x_hat;
-                    let mut x_hat_dot = known + s.phi_theta - self.a_m * eps;
+                    let eps = x - s.fixed_columns::<1>(0);
+                    let mut x_hat_dot = known + s.fixed_columns::<1>(1) - self.a_m * eps;
                     if n2 != T::zero() {
                         x_hat_dot.axpy(n2, &eps, T::one());
                     }
                     let p_eps = self.p * eps;
-                    HeldState {
-                        x_hat: x_hat_dot,
-                        phi_theta: gram(&p_eps),
-                        p_eps,
-                    }
+                    let mut rate = SMatrix::<T, N, 3>::zeros();
+                    rate.set_column(0, &x_hat_dot);
+                    rate.set_column(1, &gram(&p_eps));
+                    rate.set_column(2, &p_eps);
+                    rate
                 },
                 tk,
                 &start,
                 h,
             );
-            next.x_hat = stepped.x_hat;
+            next.x_hat = stepped.fixed_columns::<1>(0).into_owned();
+            let sum: SVector<T, N> = stepped.fixed_columns::<1>(2).into_owned();
             // θ̂ += ΓΦᵀs, with Γ applied where the law applies it.
             let change = match gain {
                 crate::AdaptationGain::Scalar(g) => {
-                    self.parameterisation
-                        .apply_transpose(x, u, &(stepped.p_eps * *g))
+                    self.parameterisation.apply_transpose(x, u, &(sum * *g))
                 }
-                gain => gain.apply(&self.parameterisation.apply_transpose(x, u, &stepped.p_eps)),
+                gain => gain.apply(&self.parameterisation.apply_transpose(x, u, &sum)),
             };
             next.theta_hat += change;
             if !next.all_finite() {
