@@ -652,13 +652,13 @@ where
     }
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from the current state.
-    #[inline]
+    #[inline(always)]
     fn rate_parts(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> (T, T) {
         self.rate_parts_at(x, u, &self.state)
     }
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from `state`.
-    #[inline]
+    #[inline(always)]
     fn rate_parts_at(
         &self,
         x: &SVector<T, N>,
@@ -885,6 +885,18 @@ where
                 gain => gain.apply(&self.parameterisation.apply_transpose(x, u, &sum)),
             };
             next.theta_hat += change;
+            // Without a discrete part, one pass over θ̂ decides both checks:
+            // |θ̂ᵢ| ≤ bound fails for NaN and ±∞. The errors are told apart,
+            // in the order of the full-state path, only when it fails.
+            if let (false, Some(bound)) = (Law::HAS_AFTER_STEP, self.estimate_bound) {
+                let within = next
+                    .theta_hat
+                    .iter()
+                    .fold(true, |ok, v| ok & (v.abs() <= bound));
+                if within && next.x_hat.all_finite() && next.law.all_finite() {
+                    continue;
+                }
+            }
             if !next.all_finite() {
                 return Err(Error::Diverged {
                     name: "identifier state",
