@@ -652,13 +652,13 @@ where
     }
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from the current state.
-    #[inline(always)]
+    #[inline]
     fn rate_parts(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> (T, T) {
         self.rate_parts_at(x, u, &self.state)
     }
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from `state`.
-    #[inline(always)]
+    #[inline]
     fn rate_parts_at(
         &self,
         x: &SVector<T, N>,

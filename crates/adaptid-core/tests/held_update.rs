@@ -15,6 +15,7 @@
 
 use adaptid_core::param::{Entry, Gram};
 use adaptid_core::scalar::constant;
+use adaptid_core::testing::Unguarded;
 use adaptid_core::*;
 use nalgebra::{Matrix4, Matrix4x2, SMatrix, SVector, Vector2, Vector4};
 
@@ -444,7 +445,7 @@ fn sub_stepped_and_refused_samples_behave_alike_on_both_paths() {
         .initial_estimate(FullMatrix::<f64, 4, 2, 16>::encode(&(a * 0.9)));
         match bound {
             Some(bound) => builder.estimate_bound(bound),
-            None => builder,
+            None => builder.without_estimate_bound(),
         }
         .build()
         .unwrap()
@@ -468,4 +469,22 @@ fn sub_stepped_and_refused_samples_behave_alike_on_both_paths() {
     assert!(matches!(e2, Error::EstimateDiverged { .. }), "{e2:?}");
     assert_eq!((reduced.state(), reduced.time()), (&kept, 0.0));
     assert_eq!(full.state(), &kept);
+
+    // A sample that overflows the state, past the guard: `Diverged` on both
+    // paths, without a bound and with one (which a non-finite θ̂ fails).
+    let huge = x * 1e200;
+    for bound in [None, Some(1e300)] {
+        let mut reduced = build(1.0, bound);
+        let mut full = reduced.clone();
+        let kept = *reduced.state();
+        let e1 = reduced
+            .update(&mut Unguarded(Rk4), &huge, &u, 1e-2)
+            .unwrap_err();
+        let e2 = full
+            .update(&mut FullState(Unguarded(Rk4)), &huge, &u, 1e-2)
+            .unwrap_err();
+        assert!(matches!(e1, Error::Diverged { .. }), "{e1:?}");
+        assert!(matches!(e2, Error::Diverged { .. }), "{e2:?}");
+        assert_eq!(reduced.state(), &kept);
+    }
 }
