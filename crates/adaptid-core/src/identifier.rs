@@ -530,13 +530,15 @@ where
                 // not test the form four times per step.
                 let next = match self.parameterisation.gram(x, u, gain) {
                     Gram::Scalar(g) => {
-                        self.held_steps(integrator, gain, x, u, dt, pieces, |v| v * g)
+                        self.held_steps(integrator, gain, (x, u), dt, pieces, |v| v * g)
                     }
                     Gram::Diagonal(d) => {
-                        self.held_steps(integrator, gain, x, u, dt, pieces, |v| v.component_mul(&d))
+                        self.held_steps(integrator, gain, (x, u), dt, pieces, |v| {
+                            v.component_mul(&d)
+                        })
                     }
                     Gram::Dense(m) => {
-                        self.held_steps(integrator, gain, x, u, dt, pieces, |v| m * v)
+                        self.held_steps(integrator, gain, (x, u), dt, pieces, |v| m * v)
                     }
                 }?;
                 self.state = next;
@@ -829,8 +831,7 @@ where
         &self,
         integrator: &mut I,
         gain: &crate::AdaptationGain<T, P>,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        (x, u): (&SVector<T, N>, &SVector<T, M>),
         dt: T,
         pieces: usize,
         gram: impl Fn(&SVector<T, N>) -> SVector<T, N>,
