@@ -43,6 +43,23 @@ fn framework<T: Scalar>() -> Identifier<T> {
     .unwrap()
 }
 
+/// The same identifier without the divergence bound.
+fn framework_without_bound<T: Scalar>() -> Identifier<T> {
+    let b = adaptid::mems::Nondimensional::input_matrix().map(constant::<T>);
+    SeriesParallel::builder(
+        Matrix4::identity() * constant::<T>(-20.0),
+        FullMatrix::new(b).unwrap(),
+        Lyapunov::new(AdaptationGain::scalar(T::one()).unwrap()),
+    )
+    .p(Matrix4::identity() * constant::<T>(100.0))
+    .initial_estimate(FullMatrix::<T, 4, 2, 16>::encode(
+        &(system_matrix::<T>() * constant::<T>(0.9)),
+    ))
+    .without_estimate_bound()
+    .build()
+    .unwrap()
+}
+
 fn rows<T: Scalar, const C: usize>(m: &adaptid::nalgebra::SMatrix<T, 4, C>) -> [[T; C]; 4] {
     std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
 }
@@ -73,15 +90,47 @@ impl<T: Scalar, I: Integrator<T>> Integrator<T> for FullState<I> {
     }
 }
 
+/// RK4 with its stability radius hidden, so that `update` has no step guard:
+/// with `without_estimate_bound` the framework then makes the references'
+/// checks only (finite sample, dt > 0, finite result), which measures what the
+/// guard and the bound cost.
+#[derive(Debug, Clone, Copy)]
+struct Unguarded;
+
+impl<T: Scalar> Integrator<T> for Unguarded {
+    fn order(&self) -> u32 {
+        4
+    }
+    fn stages(&self) -> usize {
+        4
+    }
+    const EXPLICIT_RUNGE_KUTTA: bool = true;
+    #[inline]
+    fn step<S, F>(&mut self, f: &mut F, t: T, y: &S, h: T) -> S
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S) -> S,
+    {
+        Rk4.step(f, t, y, h)
+    }
+}
+
 /// The sides of each group, in the order `--interleave` prints them; ratios
 /// are to the first.
-const SIDES: [&str; 4] = ["framework", "rank_one", "reference", "framework_full_state"];
+const SIDES: [&str; 5] = [
+    "framework",
+    "rank_one",
+    "reference",
+    "framework_full_state",
+    "framework_unguarded",
+];
 
 macro_rules! bench_scalar {
     ($c:expr, $t:ty, $module:ident, $label:literal) => {{
         use reference::$module as r;
         let mut id = framework::<$t>();
         let mut id_full = id.clone();
+        let mut id_bare = framework_without_bound::<$t>();
         let b: Matrix4x2<$t> = adaptid::mems::Nondimensional::input_matrix().map(constant::<$t>);
         let mut hand = r::Identifier {
             a_m: rows(&(Matrix4::identity() * -20.0)),
@@ -151,6 +200,15 @@ macro_rules! bench_scalar {
                 );
             }
         };
+        let mut run_bare = || {
+            for _ in 0..PROBE_UPDATES {
+                black_box(
+                    *id_bare
+                        .update(&mut Unguarded, black_box(&x), black_box(&u), black_box(dt))
+                        .unwrap(),
+                );
+            }
+        };
         let mut run_full = || {
             for _ in 0..PROBE_UPDATES {
                 black_box(
@@ -181,6 +239,7 @@ macro_rules! bench_scalar {
                     (SIDES[1], &mut || timed(&mut run_rank_one)),
                     (SIDES[2], &mut || timed(&mut run_reference)),
                     (SIDES[3], &mut || timed(&mut run_full)),
+                    (SIDES[4], &mut || timed(&mut run_bare)),
                 ],
             );
             return;
@@ -192,6 +251,7 @@ macro_rules! bench_scalar {
                 Some("rank_one") => run_rank_one(),
                 Some("reference") => run_reference(),
                 Some("framework_full_state") => run_full(),
+                Some("framework_unguarded") => run_bare(),
                 _ => {}
             }
             return;
@@ -223,6 +283,13 @@ macro_rules! bench_scalar {
                         black_box(&u),
                         black_box(dt),
                     )
+                    .unwrap()
+            })
+        });
+        group.bench_function(concat!($label, "/framework_unguarded"), |bench| {
+            bench.iter(|| {
+                *id_bare
+                    .update(&mut Unguarded, black_box(&x), black_box(&u), black_box(dt))
                     .unwrap()
             })
         });
