@@ -511,6 +511,13 @@ where
     /// hook is applied, before the divergence bound is checked: covariance
     /// resetting, θ̂ clamped into a projection set, as the
     /// [`Simulation`](crate::Simulation) does after each of its steps.
+    ///
+    /// For a law with θ̂̇ = ΓΦᵀPε ([`AdaptiveLaw::gradient_gain`]: the
+    /// Lyapunov laws) and an explicit Runge–Kutta method
+    /// ([`Integrator::EXPLICIT_RUNGE_KUTTA`]), the step integrates x̂ and Φθ̂
+    /// instead of x̂ and θ̂ and forms θ̂'s change once at its end (rank one
+    /// for the full-matrix form, docs/theory.md §10): the same numbers to
+    /// rounding, for about two thirds of the work.
     pub fn update<I: Integrator<T>>(
         &mut self,
         integrator: &mut I,
