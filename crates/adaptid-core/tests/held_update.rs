@@ -237,6 +237,7 @@ fn the_first_update_agrees_to_a_few_roundings() {
             "{a} vs {b}"
         );
     }
+    // x̂ (from 0): 4 roundings of the largest term it sums, |x| ≤ 4.
     for (a, b) in reduced.state().x_hat.iter().zip(full.state().x_hat.iter()) {
         assert!((a - b).abs() <= 4.0 * f64::EPSILON * 4.0, "{a} vs {b}");
     }
