@@ -8,6 +8,7 @@ use crate::check::{
 };
 use crate::law::Signals;
 use crate::lyapunov::solve_lyapunov;
+use crate::param::Gram;
 use crate::scalar::{constant, to_f64};
 use crate::{AdaptiveLaw, Error, Integrator, OdeState, Parameterisation, Scalar};
 
@@ -510,6 +511,13 @@ where
     /// hook is applied, before the divergence bound is checked: covariance
     /// resetting, θ̂ clamped into a projection set, as the
     /// [`Simulation`](crate::Simulation) does after each of its steps.
+    ///
+    /// For a law with θ̂̇ = ΓΦᵀPε ([`AdaptiveLaw::gradient_gain`]: the
+    /// Lyapunov laws) and an explicit Runge–Kutta method
+    /// ([`Integrator::EXPLICIT_RUNGE_KUTTA`]), the step integrates x̂ and Φθ̂
+    /// instead of x̂ and θ̂ and forms θ̂'s change once at its end (rank one
+    /// for the full-matrix form, docs/theory.md §10): the same numbers to
+    /// rounding, for about two thirds of the work.
     pub fn update<I: Integrator<T>>(
         &mut self,
         integrator: &mut I,
@@ -521,6 +529,30 @@ where
         ensure_finite("u", u)?;
         ensure_positive("dt", dt)?;
         let pieces = self.pieces(&*integrator, dt, x, u)?;
+        // Both tests are constants after inlining: a law or an integrator
+        // without the structure compiles to the full-state path alone.
+        if I::EXPLICIT_RUNGE_KUTTA {
+            if let Some(gain) = self.law.gradient_gain() {
+                // One copy of the step per form of G, so that the stages do
+                // not test the form four times per step.
+                let next = match self.parameterisation.gram(x, u, gain) {
+                    Gram::Scalar(g) => {
+                        self.held_steps(integrator, gain, (x, u), dt, pieces, |v| v * g)
+                    }
+                    Gram::Diagonal(d) => {
+                        self.held_steps(integrator, gain, (x, u), dt, pieces, |v| {
+                            v.component_mul(&d)
+                        })
+                    }
+                    Gram::Dense(m) => {
+                        self.held_steps(integrator, gain, (x, u), dt, pieces, |v| m * v)
+                    }
+                }?;
+                self.state = next;
+                self.time += dt;
+                return Ok(&self.state.theta_hat);
+            }
+        }
         self.advance(integrator, dt, pieces, |_| (*x, *u))
     }
 
@@ -740,41 +772,148 @@ where
                 });
             }
             next = stepped;
-            // The law's discrete part after every accepted sub-step, as the
-            // simulator applies it after every step; skipped at compile time
-            // for a law without one.
-            if Law::HAS_AFTER_STEP
-                && self
-                    .law
-                    .after_step(&mut next.theta_hat, &mut next.law, to_f64(tk))?
-                && !next.all_finite()
-            {
+            self.after_substep(&mut next, tk)?;
+        }
+        self.state = next;
+        self.time += dt;
+        Ok(&self.state.theta_hat)
+    }
+
+    /// What follows every accepted (sub-)step of the online update, on either
+    /// path: the law's discrete part, as the simulator applies it after every
+    /// step (skipped at compile time for a law without one), then the
+    /// divergence bound. `next` is finite on entry.
+    #[inline(always)]
+    fn after_substep(
+        &self,
+        next: &mut IdentifierState<T, N, P, Law::State>,
+        tk: T,
+    ) -> Result<(), Error> {
+        if Law::HAS_AFTER_STEP
+            && self
+                .law
+                .after_step(&mut next.theta_hat, &mut next.law, to_f64(tk))?
+            && !next.all_finite()
+        {
+            return Err(Error::Diverged {
+                name: "identifier state",
+                time: to_f64(tk),
+            });
+        }
+        if let Some(bound) = self.estimate_bound {
+            // A branch-free pass that vectorises (`amax` does not); the
+            // maximum itself is needed only for the error. θ̂ is finite here.
+            let within = next
+                .theta_hat
+                .iter()
+                .fold(true, |ok, v| ok & (v.abs() <= bound));
+            if !within {
+                let value = next.theta_hat.amax();
+                return Err(Error::EstimateDiverged {
+                    name: "estimate θ̂",
+                    time: to_f64(tk),
+                    value: to_f64(value),
+                    bound: to_f64(bound),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The held update's `pieces` sub-steps of `dt / pieces` on the reduced
+    /// state of docs/theory.md §10, for a law with θ̂̇ = ΓΦᵀPε
+    /// ([`AdaptiveLaw::gradient_gain`]) and an explicit Runge–Kutta method;
+    /// `gram` applies G = ΦΓΦᵀ.
+    ///
+    /// With x and u held, Φ is constant over the step, so θ̂ enters x̂̇ only
+    /// through z = Φθ̂, which moves at ż = GPε with G = ΦΓΦᵀ
+    /// ([`Parameterisation::gram`]); a third part s with ṡ = Pε collects the
+    /// method's weighted sum of the stages' Pε, and θ̂'s change over the
+    /// step is ΓΦᵀs: the same combination of the same stage rates as on the
+    /// full state, so the same numbers to rounding. For the full-matrix form
+    /// with Γ = γI that change is the rank-one γ·s·xᵀ. The reduced state is
+    /// the N × 3 matrix [x̂ z s].
+    #[inline(always)]
+    fn held_steps<I: Integrator<T>>(
+        &self,
+        integrator: &mut I,
+        gain: &crate::AdaptationGain<T, P>,
+        (x, u): (&SVector<T, N>, &SVector<T, M>),
+        dt: T,
+        pieces: usize,
+        gram: impl Fn(&SVector<T, N>) -> SVector<T, N>,
+    ) -> Result<IdentifierState<T, N, P, Law::State>, Error> {
+        let t0 = self.time;
+        let h = if pieces == 1 {
+            dt
+        } else {
+            dt / constant::<T>(pieces as f64)
+        };
+        // Everything that depends on (x, u) alone, once per sample.
+        let known = self.parameterisation.known(x, u);
+        let n2 = self.law.normalisation(x, u);
+        let mut next = self.state.clone();
+        for k in 0..pieces {
+            let tk = if k == 0 {
+                t0
+            } else {
+                t0 + h * constant::<T>(k as f64)
+            };
+            // Columns x̂, z, s: one contiguous block, so that the stage sums
+            // are one loop over 3N numbers.
+            let mut start = SMatrix::<T, N, 3>::zeros();
+            start.set_column(0, &next.x_hat);
+            start.set_column(1, &self.parameterisation.apply(x, u, &next.theta_hat));
+            let stepped = integrator.step(
+                &mut |_t, s: &SMatrix<T, N, 3>| {
+                    // The terms of `rates`, in its order, with Φθ̂ read from z.
+                    let eps = x - s.fixed_columns::<1>(0);
+                    let mut x_hat_dot = known + s.fixed_columns::<1>(1) - self.a_m * eps;
+                    if n2 != T::zero() {
+                        x_hat_dot.axpy(n2, &eps, T::one());
+                    }
+                    let p_eps = self.p * eps;
+                    let mut rate = SMatrix::<T, N, 3>::zeros();
+                    rate.set_column(0, &x_hat_dot);
+                    rate.set_column(1, &gram(&p_eps));
+                    rate.set_column(2, &p_eps);
+                    rate
+                },
+                tk,
+                &start,
+                h,
+            );
+            next.x_hat = stepped.fixed_columns::<1>(0).into_owned();
+            let sum: SVector<T, N> = stepped.fixed_columns::<1>(2).into_owned();
+            // θ̂ += ΓΦᵀs, with Γ applied where the law applies it.
+            let change = match gain {
+                crate::AdaptationGain::Scalar(g) => {
+                    self.parameterisation.apply_transpose(x, u, &(sum * *g))
+                }
+                gain => gain.apply(&self.parameterisation.apply_transpose(x, u, &sum)),
+            };
+            next.theta_hat += change;
+            // Without a discrete part, one pass over θ̂ decides both checks:
+            // |θ̂ᵢ| ≤ bound fails for NaN and ±∞. The errors are told apart,
+            // in the order of the full-state path, only when it fails.
+            if let (false, Some(bound)) = (Law::HAS_AFTER_STEP, self.estimate_bound) {
+                let within = next
+                    .theta_hat
+                    .iter()
+                    .fold(true, |ok, v| ok & (v.abs() <= bound));
+                if within && next.x_hat.all_finite() && next.law.all_finite() {
+                    continue;
+                }
+            }
+            if !next.all_finite() {
                 return Err(Error::Diverged {
                     name: "identifier state",
                     time: to_f64(tk),
                 });
             }
-            if let Some(bound) = self.estimate_bound {
-                // A branch-free pass that vectorises (`amax` does not); the
-                // maximum itself is needed only for the error. θ̂ is finite here.
-                let within = next
-                    .theta_hat
-                    .iter()
-                    .fold(true, |ok, v| ok & (v.abs() <= bound));
-                if !within {
-                    let value = next.theta_hat.amax();
-                    return Err(Error::EstimateDiverged {
-                        name: "estimate θ̂",
-                        time: to_f64(tk),
-                        value: to_f64(value),
-                        bound: to_f64(bound),
-                    });
-                }
-            }
+            self.after_substep(&mut next, tk)?;
         }
-        self.state = next;
-        self.time += dt;
-        Ok(&self.state.theta_hat)
+        Ok(next)
     }
 
     /// The current state (x̂, θ̂, law state).
