@@ -183,6 +183,15 @@ pub enum Error {
         /// The (included or excluded, as the quantity's docs say) upper end.
         upper: f64,
     },
+    /// Two settings that each are valid but do not go together (a stiff
+    /// solver asked for on a path that integrates with its own method).
+    #[error("{name}: {reason}")]
+    Unsupported {
+        /// The setting that cannot be honoured.
+        name: &'static str,
+        /// Why.
+        reason: &'static str,
+    },
     /// Too little data for a statistic: fewer blocks, samples or degrees of
     /// freedom than it needs.
     #[error("{name}: {found} available, at least {needed} needed")]

@@ -18,7 +18,8 @@
 //!   `docs/laws.md` compares them on the gyroscope.
 //! - [`Integrator`]: explicit one-step methods ([`Euler`], [`Heun`], [`Rk4`]).
 //! - [`Integrator`] runs at a fixed step through [`FixedStep`]; [`Dopri5`] and the
-//!   8th-order [`Dop853`] are the adaptive [`Solver`]s with error control and dense output.
+//!   8th-order [`Dop853`] are the adaptive [`Solver`]s with error control and dense output;
+//!   the L-stable [`Rodas4`] is the one for stiff runs (large gains).
 //! - [`Excitation`]: the input u(t) ([`Sinusoid`], [`SumOfSinusoids`], [`PerChannel`],
 //!   and in [`signals`] multi-sines, chirps, PRBS, noise, steps, combinators, and the
 //!   sufficient-richness count [`richness`]).
@@ -96,6 +97,9 @@ pub mod outlier;
 pub mod param;
 pub mod plant;
 pub mod robust;
+// The stiff method factorises a matrix of the run-time state size on the heap.
+#[cfg(feature = "std")]
+pub mod rosenbrock;
 // The sampled-measurement loop reports through the simulator's records and observers.
 #[cfg(feature = "std")]
 pub mod sampled;
@@ -136,6 +140,8 @@ pub use plant::{LinearPlant, Plant};
 pub use robust::{
     BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modified, SwitchingSigma,
 };
+#[cfg(feature = "std")]
+pub use rosenbrock::Rodas4;
 pub use scalar::Scalar;
 #[cfg(feature = "std")]
 pub use signals::{

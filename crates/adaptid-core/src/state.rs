@@ -104,6 +104,55 @@ pub trait OdeState: Clone + core::fmt::Debug {
     ) {
         let _ = (y0, y1, tol, sum);
     }
+
+    /// How many scalar components the state shows one by one, for methods
+    /// that form a Jacobian (the implicit [`Rodas4`](crate::Rodas4)); `None`
+    /// (the default) for a state that does not, which such a method refuses.
+    /// Every state of this crate that [`Simulation`](crate::Simulation) or a
+    /// law integrates shows its components; a custom law state should
+    /// override this and the two methods below together.
+    ///
+    /// ```
+    /// use adaptid_core::{state::NoState, OdeState};
+    /// use nalgebra::{Matrix2, Vector3};
+    /// let y = (Vector3::new(1.0, 2.0, 3.0), (Matrix2::<f64>::zeros(), NoState::default()));
+    /// assert_eq!(y.component_count(), Some(7));
+    /// ```
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        None
+    }
+
+    /// Writes the [`component_count`](Self::component_count) components into
+    /// `out[..count]`, in a fixed order (column-major for a matrix, the first
+    /// part of a pair before the second).
+    ///
+    /// ```
+    /// use adaptid_core::OdeState;
+    /// use nalgebra::{Vector1, Vector2};
+    /// let mut out = [0.0; 3];
+    /// (Vector2::new(1.0, 2.0), Vector1::new(3.0)).write_components(&mut out);
+    /// assert_eq!(out, [1.0, 2.0, 3.0]);
+    /// ```
+    #[inline]
+    fn write_components(&self, out: &mut [Self::Scalar]) {
+        let _ = out;
+    }
+
+    /// Sets the components from `src[..count]`, in the order of
+    /// [`write_components`](Self::write_components).
+    ///
+    /// ```
+    /// use adaptid_core::OdeState;
+    /// use nalgebra::{Vector1, Vector2};
+    /// let mut y = (Vector2::new(0.0, 0.0), Vector1::new(0.0));
+    /// y.read_components(&[1.0, 2.0, 3.0]);
+    /// assert_eq!(y, (Vector2::new(1.0, 2.0), Vector1::new(3.0)));
+    /// ```
+    #[inline]
+    fn read_components(&mut self, src: &[Self::Scalar]) {
+        let _ = src;
+    }
 }
 
 /// Relative and absolute tolerances of an adaptive method's error control.
@@ -202,6 +251,18 @@ impl<T: Scalar, const R: usize, const C: usize> OdeState for SMatrix<T, R, C> {
         }
         sum.components += R * C;
     }
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(R * C)
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [T]) {
+        out[..R * C].copy_from_slice(self.as_slice());
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[T]) {
+        self.as_mut_slice().copy_from_slice(&src[..R * C]);
+    }
 }
 
 /// A heap vector of any length, for runs whose size is known only at run
@@ -239,6 +300,19 @@ impl<T: Scalar> OdeState for nalgebra::DVector<T> {
         }
         sum.components += self.len();
     }
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(self.len())
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [T]) {
+        out[..self.len()].copy_from_slice(self.as_slice());
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[T]) {
+        let n = self.len();
+        self.as_mut_slice().copy_from_slice(&src[..n]);
+    }
 }
 
 /// The empty state of a law that has no internal state, for any scalar.
@@ -265,6 +339,10 @@ impl<T: Scalar> OdeState for NoState<T> {
     #[inline]
     fn all_finite(&self) -> bool {
         true
+    }
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(0)
     }
 }
 
@@ -294,5 +372,21 @@ impl<A: OdeState, B: OdeState<Scalar = A::Scalar>> OdeState for (A, B) {
     ) {
         self.0.accumulate_error(&y0.0, &y1.0, tol, sum);
         self.1.accumulate_error(&y0.1, &y1.1, tol, sum);
+    }
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(self.0.component_count()? + self.1.component_count()?)
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [Self::Scalar]) {
+        let split = self.0.component_count().unwrap_or(0);
+        self.0.write_components(&mut out[..split]);
+        self.1.write_components(&mut out[split..]);
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[Self::Scalar]) {
+        let split = self.0.component_count().unwrap_or(0);
+        self.0.read_components(&src[..split]);
+        self.1.read_components(&src[split..]);
     }
 }

@@ -62,5 +62,5 @@ pub use physical::{Physical, PhysicalError, Scales};
 pub use plants::{DefectPlant, FullPlant, IdealPlant, Nondimensionalised, RateProfile};
 pub use study::{
     Disturbance, MeasurementNoise, PaperStudy, StudyParameterisation, StudyResult, StudySample,
-    Summary,
+    StudySolver, Summary,
 };

@@ -17,7 +17,8 @@ use adaptid_core::noise::{NoNoise, WhiteNoise};
 use adaptid_core::sampled::{Grid, SampledSimulation};
 use adaptid_core::{
     AdaptationGain, Error, Excitation, Integrator, Lyapunov, Observer, OdeState, Parameterisation,
-    PerChannel, Plant, Record, Rk4, SeriesParallel, Simulation, Sinusoid, Statistics, Termination,
+    PerChannel, Plant, Record, Rk4, Rodas4, SeriesParallel, Simulation, Sinusoid, Statistics,
+    Termination,
 };
 use nalgebra::{Matrix4, SVector, Vector2, Vector4};
 
@@ -53,6 +54,35 @@ pub enum StudyParameterisation {
     FullMatrix,
     /// θ = (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z) ([`gyro_physical`]); Ω̂ = θ̂₆.
     Physical,
+}
+
+/// The method that integrates the noise-free study.
+///
+/// ```
+/// use adaptid_mems::{PaperStudy, StudySolver};
+/// // P = 10⁴·I, stiff for RK4 (dt = 1e-5 needed): RODAS4 chooses its own steps.
+/// let study = PaperStudy { p_gain: 1e4, t_end: 1.0, solver: StudySolver::Rodas4 { rtol: 1e-6, atol: 1e-9 }, ..PaperStudy::default() };
+/// let r = study.run()?;
+/// assert_eq!(r.samples.len(), 101);
+/// assert!(r.statistics.steps < 10_000); // RK4 needs 100 000 here
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
+pub enum StudySolver {
+    /// RK4 at the study's `dt` (the paper's method).
+    #[default]
+    Rk4,
+    /// The L-stable [`adaptid_core::Rodas4`] with error control at these
+    /// tolerances (`dt` unused), for large gains, where RK4's step is limited
+    /// by its stability rather than its accuracy. Noise-free runs only: with
+    /// noise the study runs the sampled loop, which integrates with RK4.
+    Rodas4 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
 }
 
 /// Gaussian measurement noise on the state x fed to the identifier.
@@ -196,7 +226,8 @@ impl Disturbance {
 /// length from another crate.)
 ///
 /// The first four fields are the paper's scenario; the others default to it
-/// (full-matrix estimate, P = p·I, no noise, no disturbance, constant Ω_z).
+/// (full-matrix estimate, P = p·I, no noise, no disturbance, constant Ω_z,
+/// RK4 at `dt`).
 ///
 /// ```
 /// use adaptid_mems::PaperStudy;
@@ -228,6 +259,8 @@ pub struct PaperStudy {
     /// paper's constant 0.1. Settle time and overshoot are then measured
     /// against the final value Ω_z(T).
     pub rate: Option<RateProfile>,
+    /// The method of a noise-free run: RK4 at `dt` unless set.
+    pub solver: StudySolver,
 }
 
 impl Default for PaperStudy {
@@ -243,6 +276,7 @@ impl Default for PaperStudy {
             noise: None,
             disturbance: None,
             rate: None,
+            solver: StudySolver::Rk4,
         }
     }
 }
@@ -505,6 +539,12 @@ impl PaperStudy {
         if let Some(d) = &self.disturbance {
             d.check()?;
         }
+        if self.solver != StudySolver::Rk4 && (measured_loop || self.noise.is_some()) {
+            return Err(Error::Unsupported {
+                name: "solver",
+                reason: "the sampled loop (a run with noise) integrates with RK4 at dt",
+            });
+        }
         let gyro = Nondimensional::paper();
         let rate = self.rate.unwrap_or(RateProfile::Constant(gyro.omega_z));
         let ideal = IdealPlant::new(gyro, rate).map_err(core_error)?;
@@ -559,7 +599,12 @@ impl PaperStudy {
                 if let Some(theta) = theta_true {
                     sim = sim.true_parameters(theta);
                 }
-                let outcome = sim.run_observed(&mut collect)?;
+                let outcome = match self.solver {
+                    StudySolver::Rk4 => sim.run_observed(&mut collect)?,
+                    StudySolver::Rodas4 { rtol, atol } => sim
+                        .solver(Rodas4::new(rtol, atol))
+                        .run_observed(&mut collect)?,
+                };
                 Run {
                     statistics: outcome.statistics,
                     termination: outcome.termination,

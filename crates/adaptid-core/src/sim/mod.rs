@@ -20,6 +20,62 @@ pub use run::*;
 use nalgebra::SVector;
 
 use crate::identifier::IdentifierState;
+use crate::state::{ErrorSum, Tolerance};
+use crate::{OdeState, Scalar};
 
 /// The joint state the simulator integrates: (plant state x, identifier state).
-type Joint<T, const N: usize, const P: usize, L> = (SVector<T, N>, IdentifierState<T, N, P, L>);
+///
+/// A pair with the pair's arithmetic, plus the components one by one
+/// (x, x̂, θ̂, then the law's state), so that a method that forms a Jacobian
+/// ([`Rodas4`](crate::Rodas4)) can integrate a simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Joint<T: Scalar, const N: usize, const P: usize, L>(
+    pub(crate) SVector<T, N>,
+    pub(crate) IdentifierState<T, N, P, L>,
+);
+
+impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeState
+    for Joint<T, N, P, L>
+{
+    type Scalar = T;
+    #[inline]
+    fn axpy(&mut self, a: T, x: &Self) {
+        OdeState::axpy(&mut self.0, a, &x.0);
+        self.1.axpy(a, &x.1);
+    }
+    #[inline]
+    fn assign(&mut self, x: &Self) {
+        self.0.assign(&x.0);
+        self.1.assign(&x.1);
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        OdeState::all_finite(&self.0) && self.1.all_finite()
+    }
+    #[inline]
+    fn accumulate_error(&self, y0: &Self, y1: &Self, tol: &Tolerance<T>, sum: &mut ErrorSum<T>) {
+        self.0.accumulate_error(&y0.0, &y1.0, tol, sum);
+        self.1.accumulate_error(&y0.1, &y1.1, tol, sum);
+    }
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(2 * N + P + self.1.law.component_count()?)
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [T]) {
+        out[..N].copy_from_slice(self.0.as_slice());
+        out[N..2 * N].copy_from_slice(self.1.x_hat.as_slice());
+        out[2 * N..2 * N + P].copy_from_slice(self.1.theta_hat.as_slice());
+        self.1.law.write_components(&mut out[2 * N + P..]);
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[T]) {
+        self.0.as_mut_slice().copy_from_slice(&src[..N]);
+        self.1.x_hat.as_mut_slice().copy_from_slice(&src[N..2 * N]);
+        self.1
+            .theta_hat
+            .as_mut_slice()
+            .copy_from_slice(&src[2 * N..2 * N + P]);
+        self.1.law.read_components(&src[2 * N + P..]);
+    }
+}

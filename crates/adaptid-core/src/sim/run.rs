@@ -496,7 +496,7 @@ where
                 .as_ref()
                 .and_then(|theta| identifier.lyapunov_at(&y.0, &y.1, theta)),
         };
-        let y0: Joint<T, N, P, Law::State> = (*x0, identifier.state().clone());
+        let y0: Joint<T, N, P, Law::State> = Joint(*x0, identifier.state().clone());
         // The guards checked at t = 0 and at the records (theory §7): the
         // identifier's divergence bound (unless the run set its own) and, for
         // a fixed step, its stability limit at the record's signals. Checked
@@ -573,7 +573,7 @@ where
                     u
                 }
             };
-            (
+            Joint(
                 plant.derivative(t, &s.0, &u),
                 identifier.rates(&s.0, &u, &s.1),
             )
@@ -592,7 +592,7 @@ where
                 }
             }
         }
-        let (x, state) = solution.y;
+        let Joint(x, state) = solution.y;
         Ok((solution.statistics, termination, solution.t, x, state))
     }
 }
