@@ -95,6 +95,38 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> OdeState for Dre
     fn all_finite(&self) -> bool {
         self.filter.all_finite() && self.y.all_finite() && self.w.all_finite()
     }
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(
+            OdeState::component_count(&self.filter).unwrap_or(0)
+                + OdeState::component_count(&self.y).unwrap_or(0)
+                + OdeState::component_count(&self.w).unwrap_or(0),
+        )
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [T]) {
+        let mut at = 0;
+        let n = OdeState::component_count(&self.filter).unwrap_or(0);
+        self.filter.write_components(&mut out[at..at + n]);
+        at += n;
+        let n = OdeState::component_count(&self.y).unwrap_or(0);
+        self.y.write_components(&mut out[at..at + n]);
+        at += n;
+        let n = OdeState::component_count(&self.w).unwrap_or(0);
+        self.w.write_components(&mut out[at..at + n]);
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[T]) {
+        let mut at = 0;
+        let n = OdeState::component_count(&self.filter).unwrap_or(0);
+        self.filter.read_components(&src[at..at + n]);
+        at += n;
+        let n = OdeState::component_count(&self.y).unwrap_or(0);
+        self.y.read_components(&src[at..at + n]);
+        at += n;
+        let n = OdeState::component_count(&self.w).unwrap_or(0);
+        self.w.read_components(&src[at..at + n]);
+    }
 }
 
 /// The mixed regression 𝒴 = Δ·θ: the scalar regressor Δ and the P mixed

@@ -63,6 +63,31 @@ impl<T: Scalar, const N: usize, const M: usize> OdeState for FilterState<T, N, M
     fn all_finite(&self) -> bool {
         self.xi.all_finite() && self.eta.all_finite()
     }
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(
+            OdeState::component_count(&self.xi).unwrap_or(0)
+                + OdeState::component_count(&self.eta).unwrap_or(0),
+        )
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [T]) {
+        let mut at = 0;
+        let n = OdeState::component_count(&self.xi).unwrap_or(0);
+        self.xi.write_components(&mut out[at..at + n]);
+        at += n;
+        let n = OdeState::component_count(&self.eta).unwrap_or(0);
+        self.eta.write_components(&mut out[at..at + n]);
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[T]) {
+        let mut at = 0;
+        let n = OdeState::component_count(&self.xi).unwrap_or(0);
+        self.xi.read_components(&src[at..at + n]);
+        at += n;
+        let n = OdeState::component_count(&self.eta).unwrap_or(0);
+        self.eta.read_components(&src[at..at + n]);
+    }
 }
 
 /// The filter and the signals derived from it at one instant.
@@ -394,6 +419,31 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> OdeState
     #[inline]
     fn all_finite(&self) -> bool {
         self.filter.all_finite() && self.gamma.all_finite()
+    }
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(
+            OdeState::component_count(&self.filter).unwrap_or(0)
+                + OdeState::component_count(&self.gamma).unwrap_or(0),
+        )
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [T]) {
+        let mut at = 0;
+        let n = OdeState::component_count(&self.filter).unwrap_or(0);
+        self.filter.write_components(&mut out[at..at + n]);
+        at += n;
+        let n = OdeState::component_count(&self.gamma).unwrap_or(0);
+        self.gamma.write_components(&mut out[at..at + n]);
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[T]) {
+        let mut at = 0;
+        let n = OdeState::component_count(&self.filter).unwrap_or(0);
+        self.filter.read_components(&src[at..at + n]);
+        at += n;
+        let n = OdeState::component_count(&self.gamma).unwrap_or(0);
+        self.gamma.read_components(&src[at..at + n]);
     }
 }
 

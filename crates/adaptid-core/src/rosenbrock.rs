@@ -82,9 +82,14 @@ const GROW_LIMIT: f64 = 6.0;
 /// RODAS4: a 6-stage Rosenbrock method of order 4 with an embedded
 /// 3rd-order solution, both L-stable and stiffly accurate, with step-size
 /// control on their difference. For systems whose fastest modes are far
-/// faster than the solution wanted — the adaptation at large P and Γ (guide,
-/// "why large gains make the adaptation stiff"): its steps are limited by
-/// accuracy, where an explicit method's are limited by its stability radius.
+/// faster than the solution wanted and damped: its steps are limited by
+/// accuracy, where an explicit method's are limited by its stability
+/// radius. Where the fast modes are lightly damped oscillations that the
+/// solution carries — the adaptation at large P and Γ beyond the rule of
+/// thumb (guide, "why large gains make the adaptation stiff") — every
+/// method must resolve them and RK4 is the cheaper one: on the gyroscope at
+/// P = 10⁴·I RODAS4 is slower than RK4 at the same accuracy
+/// (docs/performance.md, "The stiff route").
 ///
 /// **Stability.** L-stable: stable for every hλ in the closed left
 /// half-plane, and R(hλ) → 0 as hλ → ∞, so a stiff mode is damped in one
@@ -98,8 +103,9 @@ const GROW_LIMIT: f64 = 6.0;
 /// keeps the method generic: any plant, parameterisation and law, with no
 /// derivative code for each. An analytic Jacobian would save those
 /// evaluations, but each plant, parameterisation and law would need one; on
-/// the gyroscope (24 states) the differences cost about as much as the
-/// factorisation they feed (docs/performance.md). The state must show its
+/// the gyroscope (24 states) the 26 evaluations of the differences take
+/// about a seventh of a step's time, the factorisation and the six
+/// substitutions two thirds (docs/performance.md). The state must show its
 /// components ([`OdeState::component_count`]); every state a
 /// [`Simulation`](crate::Simulation) integrates does.
 ///
@@ -250,9 +256,8 @@ impl<T: Scalar> Rodas4<T> {
 
 /// An LU factorisation with partial pivoting of a dense n×n matrix, kept
 /// row-major so that the elimination and the substitutions run over
-/// contiguous rows. nalgebra's general LU takes about 7.5 µs for the
-/// gyroscope's 24×24 matrix on the reference machine; this one, whose
-/// inner loops vectorise, about a third of that (docs/performance.md).
+/// contiguous rows (their inner loops vectorise), with buffers reused from
+/// step to step.
 #[derive(Debug, Clone)]
 struct DenseLu<T> {
     n: usize,

@@ -210,3 +210,42 @@ fn rodas4_simulation_agrees_with_rk4_on_a_stiff_adaptation() {
         stiff.statistics
     );
 }
+
+/// A law with an internal state (least squares: the filters and Γ) shows
+/// its components too, so RODAS4 integrates it: θ̂ and Γ at t = 20 against
+/// DOPRI5 at rtol 1e-10 agree to 1e-6 (both tolerances far below it: a
+/// component left out of the Jacobian would show as a first-order error).
+#[test]
+fn rodas4_integrates_a_law_with_internal_state() {
+    use nalgebra::Matrix4;
+    let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    let build = || {
+        let ls = filtered::LeastSquares::new(Matrix4::identity() * 10.0, 1.0, 1.0).unwrap();
+        let id = SeriesParallel::builder(
+            -2.0 * Matrix2::identity(),
+            FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(),
+            ls,
+        )
+        .build()
+        .unwrap();
+        let u = PerChannel([SumOfSinusoids([
+            Sinusoid::new(1.0, 1.0),
+            Sinusoid::new(1.0, 3.0),
+        ])]);
+        Simulation::new(LinearPlant::new(a, b).unwrap(), u, id).t_end(20.0)
+    };
+    let explicit = build().solver(Dopri5::new(1e-10, 1e-12)).run().unwrap();
+    let stiff = build().solver(Rodas4::new(1e-9, 1e-11)).run().unwrap();
+    assert_eq!(stiff.termination, Termination::Completed);
+    let (e, s) = (explicit.identifier.state(), stiff.identifier.state());
+    assert!(
+        (e.theta_hat - s.theta_hat).amax() < 1e-6,
+        "{:.2e}",
+        (e.theta_hat - s.theta_hat).amax()
+    );
+    assert!(
+        (e.law.gamma - s.law.gamma).amax() < 1e-6,
+        "{:.2e}",
+        (e.law.gamma - s.law.gamma).amax()
+    );
+}

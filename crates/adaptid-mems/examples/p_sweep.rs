@@ -13,6 +13,12 @@
 //!   integration error of the row (RK4 is fourth order, so the error at dt is
 //!   about 16/15 of this).
 //!
+//! With `--stiff`, every row with p > 100 runs the L-stable RODAS4 at
+//! rtol 1e-7, atol 1e-10 instead (its steps set by accuracy, not by the
+//! stiffness; the dt column then says so), and Δ is the change of Ω̂ when
+//! both tolerances are divided by 10. docs/performance.md times the
+//! p = 10⁴ row both ways.
+//!
 //! Sweeps: P = p·I over a logarithmic range for the full-matrix estimate and
 //! for the physical parameterisation (Ω_z estimated directly), and a diagonal
 //! P = diag(1, p_x, 1, p_y). With A_m = −20·I and a diagonal P every row of Â
@@ -23,11 +29,12 @@
 //!
 //! ```sh
 //! cargo run --release -p adaptid-mems --example p_sweep -- out
+//! cargo run --release -p adaptid-mems --example p_sweep -- out --stiff
 //! ```
 
 use std::path::PathBuf;
 
-use adaptid_mems::{PaperStudy, StudyParameterisation, StudyResult};
+use adaptid_mems::{PaperStudy, StudyParameterisation, StudyResult, StudySolver};
 use adaptid_plot::{Figure, Panel, Series};
 
 /// The step for a weight whose largest entry is `p_max`: 1e-3 up to p = 100,
@@ -41,21 +48,49 @@ fn step_for(p_max: f64) -> f64 {
 
 const RECORD: f64 = 0.01;
 
+/// RODAS4's relative tolerance for the rows of `--stiff` (atol = 1e-3·rtol):
+/// every recorded Ω̂ within about 2e-5 of RK4's at p = 10⁴ (tests/stiff_study.rs).
+const STIFF_RTOL: f64 = 1e-7;
+
 struct Row {
     label: String,
     result: StudyResult,
+    /// The method of the row, for the dt column.
+    method: String,
     dt_change: f64,
 }
 
-fn run(study: PaperStudy, label: String) -> Result<Row, adaptid_core::Error> {
+fn rodas4(rtol: f64) -> StudySolver {
+    StudySolver::Rodas4 {
+        rtol,
+        atol: 1e-3 * rtol,
+    }
+}
+
+fn run(study: PaperStudy, label: String, stiff: bool) -> Result<Row, adaptid_core::Error> {
     let p_max = study.weight()?.diagonal().max();
     let dt = step_for(p_max);
-    let coarse = PaperStudy { dt, ..study }.run()?;
-    let fine = PaperStudy {
-        dt: dt / 2.0,
-        ..study
-    }
-    .run()?;
+    let (coarse, fine, method) = if stiff && p_max > 100.0 {
+        let coarse = PaperStudy {
+            solver: rodas4(STIFF_RTOL),
+            ..study
+        }
+        .run()?;
+        let fine = PaperStudy {
+            solver: rodas4(STIFF_RTOL / 10.0),
+            ..study
+        }
+        .run()?;
+        (coarse, fine, format!("RODAS4 {STIFF_RTOL:.0e}"))
+    } else {
+        let coarse = PaperStudy { dt, ..study }.run()?;
+        let fine = PaperStudy {
+            dt: dt / 2.0,
+            ..study
+        }
+        .run()?;
+        (coarse, fine, format!("{dt:.1e}"))
+    };
     let dt_change = coarse
         .samples
         .iter()
@@ -69,6 +104,7 @@ fn run(study: PaperStudy, label: String) -> Result<Row, adaptid_core::Error> {
     Ok(Row {
         label,
         result: coarse,
+        method,
         dt_change,
     })
 }
@@ -79,9 +115,10 @@ fn round3(p: f64) -> f64 {
     (p * scale).round() / scale
 }
 
-fn print_table(title: &str, rows: &[Row]) {
+fn print_table(title: &str, rows: &[Row], stiff: bool) {
     println!("\n{title}\n");
-    println!("| P | dt | settle time (2 %) | overshoot | peak Ω̂ | \\|Ω̂(60) − Ω\\| | Δ(dt) |");
+    let change = if stiff { "Δ(dt or tol)" } else { "Δ(dt)" };
+    println!("| P | dt | settle time (2 %) | overshoot | peak Ω̂ | \\|Ω̂(60) − Ω\\| | {change} |");
     println!("|---|---|---|---|---|---|---|");
     for r in rows {
         let s = &r.result.summary;
@@ -90,15 +127,15 @@ fn print_table(title: &str, rows: &[Row]) {
             .map_or("–".to_string(), |t| format!("{t:.2}"));
         if let adaptid_core::Termination::Diverged { time } = r.result.termination {
             println!(
-                "| {} | {:.1e} | diverged at t = {time} | | | | |",
-                r.label, s.dt
+                "| {} | {} | diverged at t = {time} | | | | |",
+                r.label, r.method
             );
             continue;
         }
         println!(
-            "| {} | {:.1e} | {settle} | {:.0} % | {:.3} | {:.1e} | {:.1e} |",
+            "| {} | {} | {settle} | {:.0} % | {:.3} | {:.1e} | {:.1e} |",
             r.label,
-            s.dt,
+            r.method,
             100.0 * s.overshoot,
             s.peak_omega_hat,
             (s.omega_hat_final - s.omega_true).abs(),
@@ -108,7 +145,13 @@ fn print_table(title: &str, rows: &[Row]) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let out = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "out".into()));
+    let stiff = std::env::args().any(|a| a == "--stiff");
+    let out = PathBuf::from(
+        std::env::args()
+            .skip(1)
+            .find(|a| a != "--stiff")
+            .unwrap_or_else(|| "out".into()),
+    );
     std::fs::create_dir_all(&out)?;
     // p = 10^(−1 + k/4): 0.1 … 10⁴, four points a decade.
     let gains: Vec<f64> = (0..=20)
@@ -122,6 +165,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         full.push(run(
             PaperStudy { p_gain: p, ..base },
             format!("{}·I", round3(p)),
+            stiff,
         )?);
         physical.push(run(
             PaperStudy {
@@ -130,12 +174,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ..base
             },
             format!("{}·I", round3(p)),
+            stiff,
         )?);
     }
-    print_table("Full-matrix estimate (the paper's), P = p·I", &full);
+    print_table("Full-matrix estimate (the paper's), P = p·I", &full, stiff);
     print_table(
         "Physical parameterisation θ = (ω_x², ω_y², ω_xy, d_xx, d_yy, d_xy, Ω_z), P = p·I",
         &physical,
+        stiff,
     );
 
     let diag_gains = [30.0, 100.0, 300.0, 1000.0, 3000.0];
@@ -146,10 +192,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 p_diagonal: Some([1.0, px, 1.0, py]),
                 ..base
             };
-            diagonal.push(run(study, format!("diag(1, {px}, 1, {py})"))?);
+            diagonal.push(run(study, format!("diag(1, {px}, 1, {py})"), stiff)?);
         }
     }
-    print_table("Full-matrix estimate, P = diag(1, p_x, 1, p_y)", &diagonal);
+    print_table(
+        "Full-matrix estimate, P = diag(1, p_x, 1, p_y)",
+        &diagonal,
+        stiff,
+    );
     // The position rows' weights do not touch Ω̂: diag(1, 300, 1, 300) against 300·I.
     let same = PaperStudy {
         p_diagonal: Some([1.0, 300.0, 1.0, 300.0]),
