@@ -12,12 +12,16 @@
 //! ```sh
 //! cargo bench --bench stiff                  # criterion, then the ratio
 //! cargo bench --bench stiff -- --interleave 5  # alternating rounds
+//! cargo bench --bench stiff -- --steps         # RODAS4's step along the run
 //! ```
 
 use std::hint::black_box;
+use std::ops::ControlFlow;
 
-use adaptid_mems::{PaperStudy, StudyResult, StudySolver};
+use adaptid::{AcceptedStep, Control, Rodas4, Solver};
+use adaptid_mems::{Nondimensional, PaperStudy, StudyResult, StudySolver};
 use criterion::{criterion_group, Criterion};
+use nalgebra::{Matrix4, SVector, Vector2, Vector4};
 
 mod interleave;
 
@@ -134,7 +138,66 @@ fn median_ms(name: &str) -> Option<f64> {
     Some(value["median"]["point_estimate"].as_f64()? / 1e6)
 }
 
+/// The accepted steps (t₀, h) of a run.
+struct Steps(Vec<(f64, f64)>);
+
+impl Control<f64, SVector<f64, 24>> for Steps {
+    fn accepted(&mut self, s: &AcceptedStep<'_, f64, SVector<f64, 24>>) -> ControlFlow<()> {
+        self.0.push((s.t0, s.t1 - s.t0));
+        ControlFlow::Continue(())
+    }
+}
+
+/// RODAS4's mean accepted step over windows of the run, at p = 100 and
+/// p = 10⁴: where the solution lets it take long steps. The study's joint
+/// system (x, x̂, Â; A_m = −20·I, Ȧ̂ = p·εxᵀ), written out as one 24-vector
+/// so that the steps can be watched.
+fn step_profile(rtol: f64) {
+    let a = Nondimensional::paper().system_matrix();
+    let b = Nondimensional::input_matrix();
+    for p in [100.0, 1e4] {
+        let mut f = |t: f64, y: &SVector<f64, 24>| {
+            let x = Vector4::from_column_slice(&y.as_slice()[0..4]);
+            let x_hat = Vector4::from_column_slice(&y.as_slice()[4..8]);
+            let a_hat = Matrix4::from_column_slice(&y.as_slice()[8..24]);
+            let u = Vector2::new(400.0 * (2.0 * t).sin(), 400.0 * (10.0 * t).sin());
+            let bu = b * u;
+            let mut out = SVector::<f64, 24>::zeros();
+            out.as_mut_slice()[0..4].copy_from_slice((a * x + bu).as_slice());
+            let x_hat_rate = -20.0 * (x_hat - x) + a_hat * x + bu;
+            out.as_mut_slice()[4..8].copy_from_slice(x_hat_rate.as_slice());
+            out.as_mut_slice()[8..24].copy_from_slice((p * (x - x_hat) * x.transpose()).as_slice());
+            out
+        };
+        let mut y0 = SVector::<f64, 24>::zeros();
+        y0.as_mut_slice()[8..24].copy_from_slice((0.9 * a).as_slice());
+        let mut steps = Steps(Vec::new());
+        let sol = Rodas4::new(rtol, 1e-3 * rtol)
+            .solve(&mut f, 0.0, &y0, 60.0, 0.0, &mut steps)
+            .expect("RODAS4 run");
+        println!("p = {p}, rtol = {rtol:e}: {:?}", sol.statistics);
+        for start in [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 59.0] {
+            let h: Vec<f64> = steps
+                .0
+                .iter()
+                .filter(|s| s.0 >= start && s.0 < start + 1.0)
+                .map(|s| s.1)
+                .collect();
+            println!(
+                "  t in [{start}, {}): {} steps, mean h {:.2e}",
+                start + 1.0,
+                h.len(),
+                h.iter().sum::<f64>() / h.len() as f64
+            );
+        }
+    }
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--steps") {
+        step_profile(RODAS_RTOL);
+        return;
+    }
     check();
     if let Some(rounds) = interleave::rounds() {
         let ms = |run: &dyn Fn() -> StudyResult| {
