@@ -249,3 +249,37 @@ fn rodas4_integrates_a_law_with_internal_state() {
         (e.law.gamma - s.law.gamma).amax()
     );
 }
+
+/// The step guard (theory §7) leaves RODAS4 alone: it states no stability
+/// radius, so a gain at which RK4's step is refused at t = 0 runs to the end.
+#[test]
+fn rodas4_is_not_refused_by_the_step_guard() {
+    assert_eq!(
+        Solver::<f64>::stability_radius(&Rodas4::<f64>::default()),
+        None
+    );
+    let (a, b) = (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0));
+    let build = || {
+        let id = SeriesParallel::builder(
+            -2.0 * Matrix2::identity(),
+            FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(),
+            Lyapunov::new(AdaptationGain::scalar(1.0).unwrap()),
+        )
+        .p(1e6 * Matrix2::identity())
+        .build()
+        .unwrap();
+        let u = PerChannel([SumOfSinusoids([
+            Sinusoid::new(1.0, 1.0),
+            Sinusoid::new(1.0, 3.0),
+        ])]);
+        Simulation::new(LinearPlant::new(a, b).unwrap(), u, id)
+            .t_end(2.0)
+            .initial_plant_state(Vector2::new(1.0, 0.0))
+    };
+    assert!(matches!(
+        build().dt(1e-2).run(),
+        Err(Error::StepUnstable { .. })
+    ));
+    let stiff = build().solver(Rodas4::new(1e-6, 1e-9)).run().unwrap();
+    assert_eq!(stiff.termination, Termination::Completed);
+}
