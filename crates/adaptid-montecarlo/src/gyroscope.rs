@@ -7,6 +7,9 @@
 //!   fabrication-defect terms ω_xy and d_xy each scaled by 1 + U(−s, s),
 //!   s = [`coupling_spread`](GyroscopeScenario::coupling_spread), and Ω_z by
 //!   1 + U(−r, r), r = [`rate_spread`](GyroscopeScenario::rate_spread);
+//!   or, with a [`physical`](GyroscopeScenario::physical) study, an SI
+//!   gyroscope drawn from it first ([`crate::physical`]), nondimensionalised by
+//!   the crate's one map, then the two spreads above on top;
 //! - **initial estimate**: Â(0)ᵢⱼ = 0.9·A_nomᵢⱼ·(1 + U(−e, e)) entry by entry,
 //!   e = [`estimate_spread`](GyroscopeScenario::estimate_spread), A_nom the
 //!   nominal (4.2): the paper's Â(0) = 0.9 A, made uncertain;
@@ -32,10 +35,11 @@ use adaptid_core::metrics::settle_time;
 use adaptid_core::noise::WhiteNoise;
 use adaptid_core::sampled::{Grid, Sample, SampledSimulation};
 use adaptid_core::{AdaptationGain, Lyapunov, PerChannel, Record, SeriesParallel, Sinusoid};
-use adaptid_mems::{rates, GyroFullMatrix, Nondimensional, INPUTS, STATES};
+use adaptid_mems::{rates, GyroFullMatrix, Nondimensional, Physical, INPUTS, STATES};
 use nalgebra::{Matrix4, SMatrix, Vector4};
 use rand::RngExt;
 
+use crate::physical::PhysicalStudy;
 use crate::{Distribution, MonteCarlo, MonteCarloError, RunRng};
 
 /// Settings of the gyroscope Monte Carlo scenario (module docs).
@@ -76,6 +80,11 @@ pub struct GyroscopeScenario {
     /// noise. Set, every run has the noise of this seed: the hook to compare a
     /// run with the paper's study or `adaptid simulate` on the same noise.
     pub noise_seed: Option<u64>,
+    /// Spreads on the SI parameters: each run draws its gyroscope from this
+    /// study, and `nominal` must be the study's nominal model (as
+    /// [`of_physical`](Self::of_physical) sets it). `None` (the default): the
+    /// plant is `nominal` with the two relative spreads above.
+    pub physical: Option<PhysicalStudy>,
 }
 
 impl Default for GyroscopeScenario {
@@ -99,6 +108,7 @@ impl Default for GyroscopeScenario {
             sample_interval: 0.01,
             settle_band: 0.02,
             noise_seed: None,
+            physical: None,
         }
     }
 }
@@ -138,6 +148,8 @@ pub struct GyroscopeRun {
     /// eigenvalue of X is one of G, four times over, and a small one leaves the
     /// same combination of states unidentified in every row of A.
     pub state_gram: Matrix4<f64>,
+    /// The SI gyroscope this run drew, with a [`physical`](GyroscopeScenario::physical) study.
+    pub physical: Option<Physical>,
 }
 
 impl GyroscopeRun {
@@ -216,6 +228,39 @@ pub struct GyroscopeSummary {
 }
 
 impl GyroscopeScenario {
+    /// The default settings over the SI study `study`: `nominal` its nominal
+    /// model, and no relative spread of the couplings or of Ω_z (the study
+    /// spreads what it spreads).
+    ///
+    /// ```
+    /// use adaptid_montecarlo::gyroscope::GyroscopeScenario;
+    /// use adaptid_montecarlo::physical::{ParameterSpread, PhysicalParameter, PhysicalStudy, Shape};
+    /// use adaptid_montecarlo::run_rng;
+    /// let mut study = PhysicalStudy::new(adaptid_mems::Physical::paper(), adaptid_mems::Scales::paper());
+    /// study.set(PhysicalParameter::KYy, ParameterSpread { shape: Shape::Normal, relative: true, width: 0.01 });
+    /// let scenario = GyroscopeScenario { t_end: 2.0, ..GyroscopeScenario::of_physical(study)? };
+    /// let run = scenario.run(0, &mut run_rng(1, 0))?;
+    /// let drawn = run.physical.unwrap();
+    /// // the run's model is the nondimensionalisation of its drawn gyroscope
+    /// assert_eq!(run.plant, drawn.nondimensionalise(&study.scales)?);
+    /// assert_ne!(drawn.k_yy, 95.92);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`MonteCarloError::NominalPhysical`] if the nominal gyroscope is not physical.
+    pub fn of_physical(study: PhysicalStudy) -> Result<Self, MonteCarloError> {
+        Ok(Self {
+            nominal: study
+                .nominal_model()
+                .map_err(MonteCarloError::NominalPhysical)?,
+            coupling_spread: 0.0,
+            rate_spread: 0.0,
+            physical: Some(study),
+            ..Self::default()
+        })
+    }
+
     /// Checks the settings.
     ///
     /// ```
@@ -263,12 +308,16 @@ impl GyroscopeScenario {
         ensure_positive("t_end", self.t_end)?;
         ensure_positive("dt", self.dt)?;
         ensure_positive("sample_interval", self.sample_interval)?;
+        if let Some(study) = &self.physical {
+            study.validate()?;
+        }
         Ok(())
     }
 
-    /// One identification, drawing everything random from `rng`. `index` is
-    /// unused by the scenario itself; it is there so that `run` fits
-    /// [`MonteCarlo::run`] directly.
+    /// One identification, drawing everything random from `rng`: first the
+    /// SI gyroscope of the [`physical`](Self::physical) study (if any), then
+    /// the relative spreads, Â(0) and the noise seed. `index` names the run in
+    /// an error (and makes `run` fit [`MonteCarlo::run`] directly).
     ///
     /// ```
     /// use adaptid_montecarlo::{gyroscope::GyroscopeScenario, run_rng};
@@ -280,10 +329,19 @@ impl GyroscopeScenario {
     /// ```
     ///
     /// # Errors
-    /// As for [`validate`](Self::validate); [`adaptid_core::Error::Diverged`] (wrapped) if the
-    /// identifier's state became non-finite.
-    pub fn run(&self, _index: usize, rng: &mut RunRng) -> Result<GyroscopeRun, MonteCarloError> {
+    /// As for [`validate`](Self::validate); [`MonteCarloError::DrawnPhysical`]
+    /// naming the run if the drawn SI gyroscope is not physical;
+    /// [`adaptid_core::Error::Diverged`] (wrapped) if the identifier's state
+    /// became non-finite.
+    pub fn run(&self, index: usize, rng: &mut RunRng) -> Result<GyroscopeRun, MonteCarloError> {
         self.validate()?;
+        let (mut plant_params, physical) = match &self.physical {
+            Some(study) => {
+                let drawn = study.draw(rng);
+                (study.model(index, &drawn)?, Some(drawn))
+            }
+            None => (self.nominal, None),
+        };
         let mut spread = |s: f64| {
             if s > 0.0 {
                 1.0 + rng.random_range(-s..s)
@@ -291,7 +349,6 @@ impl GyroscopeScenario {
                 1.0
             }
         };
-        let mut plant_params = self.nominal;
         plant_params.wxy *= spread(self.coupling_spread);
         plant_params.dxy *= spread(self.coupling_spread);
         plant_params.omega_z *= spread(self.rate_spread);
@@ -363,6 +420,7 @@ impl GyroscopeScenario {
             a_hat,
             late_change: a_hat - a_late.unwrap_or(a_hat),
             state_gram,
+            physical,
         })
     }
 

@@ -12,7 +12,13 @@
 //! - [`histogram_svg`] draws a histogram as an SVG document.
 //! - [`gyroscope`] is a provided scenario: the paper's gyroscope identifier over
 //!   spreads of the defect terms ω_xy, d_xy, of the initial estimate, and of
-//!   measurement-noise seeds, reporting settle time and final error of Ω̂.
+//!   measurement-noise seeds, reporting settle time and final error of Ω̂;
+//!   [`physical`] spreads any SI parameter of the gyroscope instead.
+//! - [`outcome`] is what the statistics of a gyroscope batch are made of, one
+//!   fixed-size record per run (the binary shard file), and the statistics:
+//!   quantiles per parameter and the sensitivity table ([`spearman`],
+//!   [`standardised_regression`]).
+//! - [`checksum`] is the XXH64 hash that guards the shard files.
 //!
 //! ```
 //! use adaptid_montecarlo::{Distribution, MonteCarlo};
@@ -28,7 +34,10 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod checksum;
 pub mod gyroscope;
+pub mod outcome;
+pub mod physical;
 mod plot;
 mod stats;
 
@@ -41,7 +50,7 @@ use rayon::prelude::*;
 use thiserror::Error;
 
 pub use plot::histogram_svg;
-pub use stats::{quantile, Distribution};
+pub use stats::{quantile, spearman, standardised_regression, Distribution, Quantiles};
 
 /// The generator each run draws from: ChaCha8, whose 2⁶⁴ streams give every run
 /// an independent sequence, and whose output is fixed by its specification.
@@ -112,6 +121,18 @@ pub enum MonteCarloError {
     /// An identification could not be set up.
     #[error(transparent)]
     Identification(#[from] adaptid_core::Error),
+    /// The nominal SI gyroscope of a [`physical::PhysicalStudy`] is not physical.
+    #[error("the nominal gyroscope: {0}")]
+    NominalPhysical(adaptid_mems::PhysicalError),
+    /// A run drew an SI gyroscope that is not physical (a mass ≤ 0, a
+    /// stiffness matrix that is not positive definite, a negative damping).
+    #[error("run {run}: the drawn gyroscope is not physical: {source}")]
+    DrawnPhysical {
+        /// The run's index in the batch.
+        run: usize,
+        /// What is wrong with it.
+        source: adaptid_mems::PhysicalError,
+    },
 }
 
 /// When to draw a progress bar.

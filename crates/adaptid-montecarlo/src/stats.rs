@@ -140,3 +140,245 @@ mod tests {
         );
     }
 }
+
+/// The levels of [`Quantiles`]: 5, 25, 50, 75 and 95 %.
+pub const LEVELS: [f64; 5] = [0.05, 0.25, 0.5, 0.75, 0.95];
+
+/// The quantiles at [`LEVELS`] of a sample ([`quantile`]'s definition),
+/// infinite values sorting last.
+///
+/// ```
+/// use adaptid_montecarlo::Quantiles;
+/// let q = Quantiles::of(&[5.0, 1.0, 4.0, 2.0, 3.0])?;
+/// assert_eq!(q.values, [1.2, 2.0, 3.0, 4.0, 4.8]);
+/// assert_eq!(q.count, 5);
+/// # Ok::<(), adaptid_montecarlo::MonteCarloError>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quantiles {
+    /// Sample size.
+    pub count: usize,
+    /// Q(p) for each p of [`LEVELS`].
+    pub values: [f64; 5],
+}
+
+impl Quantiles {
+    /// The quantiles of `values` (in any order).
+    ///
+    /// ```
+    /// use adaptid_montecarlo::{MonteCarloError, Quantiles};
+    /// assert!(matches!(Quantiles::of(&[]), Err(MonteCarloError::EmptySample { .. })));
+    /// ```
+    ///
+    /// # Errors
+    /// As [`Distribution::of`].
+    pub fn of(values: &[f64]) -> Result<Self, MonteCarloError> {
+        const NAME: &str = "quantiles";
+        if let Some(index) = values.iter().position(|v| v.is_nan()) {
+            return Err(MonteCarloError::NotANumber { name: NAME, index });
+        }
+        let mut sorted = values.to_vec();
+        sorted.sort_unstable_by(f64::total_cmp);
+        let mut out = [0.0; 5];
+        for (o, p) in out.iter_mut().zip(LEVELS) {
+            *o = quantile(&sorted, p).ok_or(MonteCarloError::EmptySample { name: NAME })?;
+        }
+        Ok(Self {
+            count: sorted.len(),
+            values: out,
+        })
+    }
+}
+
+/// The ranks 1..n of `values`, ties (equal values, two +∞ among them) given
+/// their mean rank. NaN is not expected (the callers refuse it first).
+fn ranks(values: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..values.len()).collect();
+    // Stable on ties, so the ranks do not depend on the sort's internals.
+    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+    let mut ranks = vec![0.0; values.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i + 1;
+        while j < order.len() && values[order[j]] == values[order[i]] {
+            j += 1;
+        }
+        // Positions i..j (0-based) hold ranks i+1 ..= j: their mean.
+        let rank = (i + j + 1) as f64 / 2.0;
+        for &k in &order[i..j] {
+            ranks[k] = rank;
+        }
+        i = j;
+    }
+    ranks
+}
+
+/// Pearson's correlation of two samples of equal length, `None` when either
+/// has no spread or there are fewer than three pairs.
+fn pearson(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len();
+    if n < 3 || y.len() != n {
+        return None;
+    }
+    let mx = x.iter().sum::<f64>() / n as f64;
+    let my = y.iter().sum::<f64>() / n as f64;
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        let (dx, dy) = (a - mx, b - my);
+        sxy += dx * dy;
+        sxx += dx * dx;
+        syy += dy * dy;
+    }
+    (sxx > 0.0 && syy > 0.0).then(|| (sxy / (sxx * syy).sqrt()).clamp(-1.0, 1.0))
+}
+
+/// Spearman's rank correlation ρ of `x` and `y`: Pearson's correlation of
+/// their ranks, ties given their mean rank. Infinite values rank last (a run
+/// that never settled is slower than any that did). `None` for fewer than
+/// three pairs, a sample without spread, unequal lengths or a NaN.
+///
+/// ```
+/// use adaptid_montecarlo::spearman;
+/// let x = [1.0, 2.0, 3.0, 4.0, 5.0];
+/// // any increasing function has ρ = 1, a decreasing one ρ = −1
+/// assert_eq!(spearman(&x, &[1.0, 8.0, 27.0, 64.0, f64::INFINITY]), Some(1.0));
+/// assert_eq!(spearman(&x, &[5.0, 4.0, 3.0, 2.0, 1.0]), Some(-1.0));
+/// assert_eq!(spearman(&x, &[1.0; 5]), None);
+/// ```
+pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
+    if x.len() != y.len() || x.iter().chain(y).any(|v| v.is_nan()) {
+        return None;
+    }
+    pearson(&ranks(x), &ranks(y))
+}
+
+/// [`spearman`] of `y` against each column of `columns`, the ranks of `y`
+/// made once.
+pub(crate) fn spearman_each(columns: &[&[f64]], y: &[f64]) -> Vec<Option<f64>> {
+    if y.iter().any(|v| v.is_nan()) {
+        return vec![None; columns.len()];
+    }
+    let ry = ranks(y);
+    columns
+        .iter()
+        .map(|x| {
+            (x.len() == y.len() && !x.iter().any(|v| v.is_nan()))
+                .then(|| pearson(&ranks(x), &ry))
+                .flatten()
+        })
+        .collect()
+}
+
+/// The standardised coefficients of the least-squares fit of `y` on the
+/// columns `x` jointly, y ≈ b₀ + Σⱼ bⱼxⱼ: βⱼ = bⱼ·sd(xⱼ)/sd(y), the change of
+/// y in its standard deviations per standard deviation of xⱼ, the others
+/// held; and R², the share of the variance of y the fit explains. A column
+/// without spread gets `None` and is left out of the fit. `None` overall for
+/// a non-finite value, unequal lengths, no spread in y, or fewer runs than
+/// columns + 2.
+///
+/// ```
+/// use adaptid_montecarlo::standardised_regression;
+/// let x1 = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+/// let x2 = [0.0, 1.0, 0.0, 1.0, 0.0, 2.0];
+/// let y: Vec<f64> = x1.iter().zip(&x2).map(|(a, b)| 3.0 * a - b).collect();
+/// let (beta, r2) = standardised_regression(&[&x1, &x2, &[7.0; 6]], &y).unwrap();
+/// assert!((r2 - 1.0).abs() < 1e-12);
+/// assert!(beta[0].unwrap() > 0.9 && beta[1].unwrap() < 0.0);
+/// assert_eq!(beta[2], None); // a constant column
+/// ```
+pub fn standardised_regression(x: &[&[f64]], y: &[f64]) -> Option<(Vec<Option<f64>>, f64)> {
+    let n = y.len();
+    if x.iter().any(|c| c.len() != n)
+        || x.iter()
+            .flat_map(|c| c.iter())
+            .chain(y)
+            .any(|v| !v.is_finite())
+    {
+        return None;
+    }
+    let mean = |c: &[f64]| c.iter().sum::<f64>() / n as f64;
+    let sd =
+        |c: &[f64], m: f64| (c.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n as f64).sqrt();
+    let (my, sy) = (mean(y), sd(y, mean(y)));
+    if n == 0 || sy <= 0.0 {
+        return None;
+    }
+    let stats: Vec<(f64, f64)> = x.iter().map(|c| (mean(c), sd(c, mean(c)))).collect();
+    let used: Vec<usize> = (0..x.len()).filter(|&j| stats[j].1 > 0.0).collect();
+    let p = used.len();
+    if n < p + 2 {
+        return None;
+    }
+    // Normal equations of the standardised variables: Z'Z β = Z'y_s, summed in
+    // run order so the result is the same on any machine.
+    let mut zz = nalgebra::DMatrix::<f64>::zeros(p, p);
+    let mut zy = nalgebra::DVector::<f64>::zeros(p);
+    let mut z = vec![0.0; p];
+    for i in 0..n {
+        for (a, &j) in used.iter().enumerate() {
+            z[a] = (x[j][i] - stats[j].0) / stats[j].1;
+        }
+        let ys = (y[i] - my) / sy;
+        for a in 0..p {
+            zy[a] += z[a] * ys;
+            for b in 0..=a {
+                zz[(a, b)] += z[a] * z[b];
+            }
+        }
+    }
+    for a in 0..p {
+        for b in 0..a {
+            zz[(b, a)] = zz[(a, b)];
+        }
+    }
+    let beta = zz.clone().cholesky()?.solve(&zy);
+    // R² = β'Z'y_s / n: the explained share of Σ y_s² = n.
+    let r2 = (beta.dot(&zy) / n as f64).clamp(0.0, 1.0);
+    let mut out = vec![None; x.len()];
+    for (a, &j) in used.iter().enumerate() {
+        out[j] = Some(beta[a]);
+    }
+    Some((out, r2))
+}
+
+#[cfg(test)]
+mod sensitivity_tests {
+    use super::*;
+
+    #[test]
+    fn ranks_average_ties_and_put_infinity_last() {
+        assert_eq!(
+            ranks(&[3.0, 1.0, f64::INFINITY, 3.0, f64::INFINITY]),
+            [2.5, 1.0, 4.5, 2.5, 4.5]
+        );
+    }
+
+    #[test]
+    fn spearman_matches_scipy() {
+        // scipy.stats.spearmanr([1, 2, 3, 4, 5, 6], [2, 1, 4, 3, 6, 5]).statistic
+        // = 0.8285714285714285 (1 − 6·6/(6·35)).
+        let r = spearman(
+            &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+            &[2.0, 1.0, 4.0, 3.0, 6.0, 5.0],
+        )
+        .unwrap();
+        approx::assert_relative_eq!(r, 29.0 / 35.0, epsilon = 1e-15);
+        assert_eq!(spearman(&[1.0, 2.0], &[1.0, 2.0]), None);
+    }
+
+    #[test]
+    fn the_standardised_coefficients_of_an_exact_linear_law() {
+        // y = 2·x1 − 0.5·x2 with x1, x2 uncorrelated (±1 patterns):
+        // sd(x1) = sd(x2) = 1, sd(y) = √(4 + 0.25), so β = (2, −0.5)/√4.25.
+        let x1 = [1.0, -1.0, 1.0, -1.0];
+        let x2 = [1.0, 1.0, -1.0, -1.0];
+        let y: Vec<f64> = x1.iter().zip(&x2).map(|(a, b)| 2.0 * a - 0.5 * b).collect();
+        let (beta, r2) = standardised_regression(&[&x1, &x2], &y).unwrap();
+        let s = 4.25f64.sqrt();
+        approx::assert_relative_eq!(beta[0].unwrap(), 2.0 / s, epsilon = 1e-14);
+        approx::assert_relative_eq!(beta[1].unwrap(), -0.5 / s, epsilon = 1e-14);
+        approx::assert_relative_eq!(r2, 1.0, epsilon = 1e-14);
+        assert!(standardised_regression(&[&x1, &x2], &[f64::INFINITY, 1.0, 2.0, 3.0]).is_none());
+    }
+}
