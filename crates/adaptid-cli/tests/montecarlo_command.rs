@@ -274,3 +274,113 @@ fn a_batch_beyond_the_run_or_step_limit_is_refused_even_by_check() {
             )));
     }
 }
+
+#[test]
+fn the_si_example_runs_and_reports_its_sensitivity_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let assert = adaptid()
+        .arg("montecarlo")
+        .arg(root().join("examples/montecarlo/gyroscope_physical.toml"))
+        .args(["--runs", "12", "--seed", "2024", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let stdout = String::from_utf8_lossy(&assert.get_output().stdout).to_string();
+    assert!(stdout.contains("sensitivity"), "{stdout}");
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(summary["failed"], 0);
+    // six spreads, two outcomes
+    assert_eq!(summary["sensitivity"].as_array().unwrap().len(), 12);
+    assert_eq!(
+        summary["scenario"]["physical"]["spread"]
+            .as_array()
+            .unwrap()
+            .len(),
+        6
+    );
+    assert_eq!(summary["scenario"]["physical"]["nominal"]["k_xy"], 12.779);
+    // The nondimensional nominal is the SI one's: k_xx/(m ω₀²).
+    approx::assert_relative_eq!(
+        summary["scenario"]["nominal"]["wx2"].as_f64().unwrap(),
+        63.955 / 0.18,
+        max_relative = 1e-15
+    );
+    let text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let k = header
+        .iter()
+        .position(|&c| c == "physical.omega_z")
+        .unwrap();
+    let w = header.iter().position(|&c| c == "omega_z").unwrap();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (si, nd): (f64, f64) = (f[k].parse().unwrap(), f[w].parse().unwrap());
+        // Ω_z drawn in rad/s, the run's model has Ω_z/ω₀, ω₀ = 1000 rad/s.
+        approx::assert_relative_eq!(nd, si / 1000.0, max_relative = 1e-15);
+        assert!((si / 100.0 - 1.0).abs() <= 0.05, "{si}");
+    }
+}
+
+#[test]
+fn an_unknown_spread_parameter_is_located_and_a_negative_drawn_mass_names_its_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(
+        dir.path(),
+        "si.toml",
+        "t_end = 1.0\n\n[spread]\nk_xy = { relative = 0.1 }\nmass_x = { relative = 0.1 }\n",
+    );
+    adaptid()
+        .arg("montecarlo")
+        .arg(&scenario)
+        .args(["--runs", "4", "--seed", "1", "--check"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("si.toml:3"))
+        .stderr(predicate::str::contains(
+            "spread.mass_x: unknown parameter, expected one of mass, k_xx, k_yy, k_xy, d_xx, d_yy, d_xy, omega_z",
+        ));
+    let both = file(
+        dir.path(),
+        "both.toml",
+        "[spread]\nk_xy = { relative = 0.1, absolute = 1.0 }\n",
+    );
+    adaptid()
+        .arg("montecarlo")
+        .arg(&both)
+        .args(["--runs", "4", "--seed", "1", "--check"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("`spread.k_xy`"));
+    // σ = 3·m: a third of the draws are negative masses; those runs fail,
+    // each naming its index, and the batch exits with 1.
+    let negative = file(
+        dir.path(),
+        "neg.toml",
+        "t_end = 0.5\n\n[spread]\nmass = { relative = 3.0, distribution = \"normal\" }\n",
+    );
+    let out = dir.path().join("out");
+    adaptid()
+        .arg("montecarlo")
+        .arg(&negative)
+        .args(["--runs", "12", "--seed", "1", "--out"])
+        .arg(&out)
+        .assert()
+        .code(1);
+    let text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let failed: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .filter(|l| l.contains("the drawn gyroscope is not physical"))
+        .collect();
+    assert!(!failed.is_empty());
+    for line in failed {
+        let index = line.split(',').next().unwrap();
+        assert!(
+            line.contains(&format!(
+                "run {index}: the drawn gyroscope is not physical: mass must be > 0"
+            )),
+            "{line}"
+        );
+    }
+}

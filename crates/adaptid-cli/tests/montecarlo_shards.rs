@@ -149,7 +149,7 @@ fn missing_duplicated_and_foreign_shards_are_refused_by_name() {
     // Shard 3 given twice, once through a copy.
     let copy = dir.path().join("copy-of-3");
     std::fs::create_dir(&copy).unwrap();
-    for name in ["shard.json", "runs.csv"] {
+    for name in ["shard.json", "runs.csv", "runs.bin"] {
         std::fs::copy(parts[3].join(name), copy.join(name)).unwrap();
     }
     let mut twice = parts.clone();
@@ -182,6 +182,7 @@ fn missing_duplicated_and_foreign_shards_are_refused_by_name() {
     let edited = dir.path().join("edited-3");
     std::fs::create_dir(&edited).unwrap();
     std::fs::copy(parts[3].join("shard.json"), edited.join("shard.json")).unwrap();
+    std::fs::copy(parts[3].join("runs.bin"), edited.join("runs.bin")).unwrap();
     let text = std::fs::read_to_string(parts[3].join("runs.csv")).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let mut fields: Vec<String> = lines[1].split(',').map(String::from).collect();
@@ -256,4 +257,79 @@ fn failed_runs_merge_as_they_fail_on_one_machine() {
         );
     }
     assert_eq!(read_json(&merged.join("summary.json"))["failed"], 5);
+}
+
+/// An SI study: spreads on a mass, stiffnesses, a damping and Ω_z, with a
+/// short horizon and a wide band so that some runs settle and some do not.
+const PHYSICAL: &str = "t_end = 5.0\nsettle_band = 0.5\n\n[physical]\nk_xy = 12.0\n\n[spread]\nmass = { relative = 0.01, distribution = \"normal\" }\nk_xx = { relative = 0.02 }\nk_xy = { relative = 0.3 }\nd_xy = { absolute = 1e-7, distribution = \"normal\" }\nomega_z = { relative = 0.05 }\n";
+
+#[test]
+fn an_si_study_merges_byte_for_byte_with_its_quantiles_and_sensitivity() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "si.toml", PHYSICAL);
+    let single = dir.path().join("single");
+    montecarlo(&scenario, SEED, &[], &single);
+    let summary = read_json(&single.join("summary.json"));
+    // The drawn values are columns of runs.csv, and quantiles of the summary.
+    let text = std::fs::read_to_string(single.join("runs.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let drawn = [
+        "physical.mass",
+        "physical.k_xx",
+        "physical.k_xy",
+        "physical.d_xy",
+        "physical.omega_z",
+    ];
+    assert_eq!(header[header.len() - 5..], drawn);
+    let q = &summary["quantiles"];
+    for name in ["mass", "k_xx", "k_xy", "d_xy", "omega_z"] {
+        let v: Vec<f64> = q["drawn"][name]
+            .as_array()
+            .unwrap_or_else(|| panic!("{name}: {q}"))
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(v.len(), 5);
+        assert!(v.windows(2).all(|w| w[0] <= w[1]), "{name}: {v:?}");
+    }
+    // k_xy = 12 N/m ± 30 %: its drawn quantiles lie in the band.
+    let k = q["drawn"]["k_xy"].as_array().unwrap();
+    assert!(k[0].as_f64().unwrap() >= 8.4 && k[4].as_f64().unwrap() <= 15.6);
+    assert_eq!(q["a_hat"].as_object().unwrap().len(), 16);
+    assert_eq!(q["levels"][2], 0.5);
+    // The sensitivity table: both outcomes on each of the five spreads, by |ρ|.
+    let table = summary["sensitivity"].as_array().unwrap();
+    assert_eq!(table.len(), 10);
+    for outcome in ["settle_time", "omega_error"] {
+        let rho: Vec<f64> = table
+            .iter()
+            .filter(|r| r["outcome"] == outcome)
+            .map(|r| r["spearman"].as_f64().map_or(-1.0, f64::abs))
+            .collect();
+        assert_eq!(rho.len(), 5);
+        assert!(rho.windows(2).all(|w| w[0] >= w[1]), "{outcome}: {rho:?}");
+    }
+
+    for count in [1, 2, 7] {
+        let parts = shards(dir.path(), &scenario, SEED, count);
+        let merged = dir.path().join(format!("si-merged-{count}"));
+        merge(&parts, &merged).success();
+        same_files(&single, &merged);
+        let reversed: Vec<PathBuf> = parts.iter().rev().cloned().collect();
+        let merged = dir.path().join(format!("si-merged-{count}-reversed"));
+        merge(&reversed, &merged).success();
+        same_files(&single, &merged);
+    }
+}
+
+#[test]
+fn a_changed_runs_bin_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "mc.toml", SCENARIO);
+    let parts = shards(dir.path(), &scenario, SEED, 2);
+    let path = parts[1].join("runs.bin");
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[20] ^= 1;
+    std::fs::write(&path, bytes).unwrap();
+    refused(&parts, &dir.path().join("out"), &[&path]);
 }

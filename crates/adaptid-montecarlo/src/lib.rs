@@ -50,7 +50,7 @@ use rayon::prelude::*;
 use thiserror::Error;
 
 pub use plot::histogram_svg;
-pub use stats::{quantile, spearman, standardised_regression, Distribution, Quantiles};
+pub use stats::{quantile, spearman, standardised_regression, Distribution, Quantiles, LEVELS};
 
 /// The generator each run draws from: ChaCha8, whose 2⁶⁴ streams give every run
 /// an independent sequence, and whose output is fixed by its specification.

@@ -5,9 +5,15 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use adaptid_mems::Nondimensional;
-use adaptid_montecarlo::gyroscope::{summarise, GyroscopeRun, GyroscopeScenario};
-use adaptid_montecarlo::{histogram_svg, Distribution, MonteCarlo, MonteCarloError, Progress};
+use std::collections::BTreeMap;
+
+use adaptid_mems::{Nondimensional, Physical, Scales};
+use adaptid_montecarlo::gyroscope::{GyroscopeRun, GyroscopeScenario};
+use adaptid_montecarlo::outcome::{study_statistics, Excitation, Outcome};
+use adaptid_montecarlo::physical::{ParameterSpread, PhysicalParameter, PhysicalStudy, Shape};
+use adaptid_montecarlo::{
+    histogram_svg, Distribution, MonteCarlo, MonteCarloError, Progress, Quantiles,
+};
 use clap::Args;
 use serde::{Deserialize, Serialize};
 
@@ -118,13 +124,170 @@ pub struct MonteCarloConfig {
     /// The nominal gyroscope: `type = "paper"` (the default) or `type = "gyroscope"`
     /// with the seven nondimensional parameters.
     pub plant: Option<PlantSpec>,
+    /// The nominal gyroscope in SI units (instead of `[plant]`); each key
+    /// left out is the paper's value (4.1).
+    pub physical: Option<PhysicalConfig>,
+    /// q₀ and ω₀ of the nondimensionalisation of `[physical]`.
+    pub scales: Option<ScalesConfig>,
+    /// The spread of each SI parameter, by name.
+    #[serde(default, deserialize_with = "spread_table")]
+    pub spread: Option<Vec<(PhysicalParameter, SpreadConfig)>>,
+}
+
+/// `[physical]`: m in kg, k in N/m, d in N·s/m, Ω_z in rad/s.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PhysicalConfig {
+    pub mass: Option<f64>,
+    pub k_xx: Option<f64>,
+    pub k_yy: Option<f64>,
+    pub k_xy: Option<f64>,
+    pub d_xx: Option<f64>,
+    pub d_yy: Option<f64>,
+    pub d_xy: Option<f64>,
+    pub omega_z: Option<f64>,
+}
+
+/// `[scales]`: q₀ in m and ω₀ in rad/s (the paper's 1 µm and 1000 rad/s by default).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScalesConfig {
+    /// q₀, m.
+    pub q0: Option<f64>,
+    /// ω₀, rad/s.
+    pub omega0: Option<f64>,
+}
+
+/// One entry of `[spread]`: `{ relative = 0.05 }` or `{ absolute = 0.5 }`
+/// (SI units), with `distribution = "uniform"` (the default; the width is
+/// the half-width) or `"normal"` (the width is the standard deviation).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpreadConfig {
+    /// Width relative to the nominal value.
+    pub relative: Option<f64>,
+    /// Width in the parameter's SI unit.
+    pub absolute: Option<f64>,
+    /// The shape.
+    pub distribution: Option<ShapeConfig>,
+}
+
+/// `distribution` of a spread.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+#[allow(missing_docs)]
+pub enum ShapeConfig {
+    Uniform,
+    Normal,
+}
+
+/// `[spread]` by parameter name; an unknown name is an error naming
+/// `spread.<name>` and the names allowed (located at the table by the reader).
+fn spread_table<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Option<Vec<(PhysicalParameter, SpreadConfig)>>, D::Error> {
+    let table = BTreeMap::<String, SpreadConfig>::deserialize(d)?;
+    let mut out: Vec<(PhysicalParameter, SpreadConfig)> = Vec::with_capacity(table.len());
+    for (name, spread) in table {
+        let p = PhysicalParameter::from_name(&name).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "spread.{name}: unknown parameter, expected one of {}",
+                PhysicalParameter::names()
+            ))
+        })?;
+        out.push((p, spread));
+    }
+    out.sort_by_key(|(p, _)| *p);
+    Ok(Some(out))
 }
 
 impl MonteCarloConfig {
+    /// The SI study of `[physical]`, `[scales]` and `[spread]`, if any of them is given.
+    fn study(&self, path: &Path) -> Result<Option<PhysicalStudy>, CliError> {
+        if self.physical.is_none() && self.scales.is_none() && self.spread.is_none() {
+            return Ok(None);
+        }
+        if self.plant.is_some() {
+            return Err(CliError::setting(
+                path,
+                "plant",
+                "give the nominal gyroscope either as [plant] (nondimensional) or as [physical] (SI units), not both",
+            ));
+        }
+        let c = self.physical.clone().unwrap_or_default();
+        let d = Physical::paper();
+        let nominal = Physical {
+            mass: c.mass.unwrap_or(d.mass),
+            k_xx: c.k_xx.unwrap_or(d.k_xx),
+            k_yy: c.k_yy.unwrap_or(d.k_yy),
+            k_xy: c.k_xy.unwrap_or(d.k_xy),
+            d_xx: c.d_xx.unwrap_or(d.d_xx),
+            d_yy: c.d_yy.unwrap_or(d.d_yy),
+            d_xy: c.d_xy.unwrap_or(d.d_xy),
+            omega_z: c.omega_z.unwrap_or(d.omega_z),
+            ..d
+        };
+        let sc = self.scales.clone().unwrap_or_default();
+        let paper = Scales::paper();
+        let scales = Scales::new(
+            sc.q0.unwrap_or(paper.q0()),
+            sc.omega0.unwrap_or(paper.omega0()),
+        )
+        .map_err(|e| CliError::setting(path, "scales", e.to_string()))?;
+        let mut study = PhysicalStudy::new(nominal, scales);
+        for (p, spread) in self.spread.iter().flatten() {
+            let key = format!("spread.{}", p.name());
+            let (relative, width) = match (spread.relative, spread.absolute) {
+                (Some(w), None) => (true, w),
+                (None, Some(w)) => (false, w),
+                _ => {
+                    return Err(CliError::setting(
+                        path,
+                        key,
+                        "give exactly one of `relative` and `absolute`",
+                    ))
+                }
+            };
+            let shape = match spread.distribution {
+                None | Some(ShapeConfig::Uniform) => Shape::Uniform,
+                Some(ShapeConfig::Normal) => Shape::Normal,
+            };
+            study.set(
+                *p,
+                ParameterSpread {
+                    shape,
+                    relative,
+                    width,
+                },
+            );
+        }
+        study.validate().map_err(|e| match e {
+            MonteCarloError::OutOfRange { name, value, .. } => CliError::setting(
+                path,
+                name,
+                format!("{value} is out of range: a width must be finite and ≥ 0"),
+            ),
+            MonteCarloError::NominalPhysical(e) => CliError::setting(
+                path,
+                format!("physical.{}", physical_key(&e)),
+                e.to_string(),
+            ),
+            other => CliError::setting(path, "physical", other.to_string()),
+        })?;
+        Ok(Some(study))
+    }
+
     /// The runner's scenario, checked.
     pub fn scenario(&self, path: &Path) -> Result<GyroscopeScenario, CliError> {
-        let d = GyroscopeScenario::default();
+        let study = self.study(path)?;
+        let d = match study {
+            Some(study) => GyroscopeScenario::of_physical(study)
+                .map_err(|e| CliError::setting(path, "physical", e.to_string()))?,
+            None => GyroscopeScenario::default(),
+        };
         let nominal = match self.plant.as_ref() {
+            None if study.is_some() => d.nominal,
             None | Some(PlantSpec::Paper {}) => Nondimensional::paper(),
             Some(&PlantSpec::Gyroscope {
                 wx2,
@@ -177,6 +340,7 @@ impl MonteCarloConfig {
             sample_interval: self.sample_interval.unwrap_or(d.sample_interval),
             settle_band: self.settle_band.unwrap_or(d.settle_band),
             noise_seed: None,
+            physical: study,
         };
         scenario.validate().map_err(|e| match e {
             MonteCarloError::OutOfRange {
@@ -207,6 +371,19 @@ impl MonteCarloConfig {
     }
 }
 
+/// The key of `[physical]` a [`adaptid_mems::PhysicalError`] is about
+/// (`stiffness` and `damping` name the 2×2 matrices).
+fn physical_key(e: &adaptid_mems::PhysicalError) -> &'static str {
+    use adaptid_mems::PhysicalError as E;
+    match e {
+        E::NonFinite { name, .. }
+        | E::NotPositive { name, .. }
+        | E::NegativeDamping { name, .. } => name,
+        E::NotPositiveDefinite { name, .. } => name,
+        _ => "",
+    }
+}
+
 /// The scenario as run, echoed in `summary.json` (and `shard.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -231,6 +408,99 @@ pub struct ScenarioReport {
     pub sample_interval: f64,
     /// See [`MonteCarloConfig`].
     pub settle_band: f64,
+    /// The SI study, when the scenario has one (absent otherwise, so that a
+    /// scenario without it writes the files it always wrote).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physical: Option<PhysicalReport>,
+}
+
+/// The SI study as run: the nominal gyroscope, the scales and the spreads.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicalReport {
+    /// The nominal SI parameters, by [`PhysicalParameter`] name.
+    pub nominal: BTreeMap<String, f64>,
+    /// q₀, m.
+    pub q0: f64,
+    /// ω₀, rad/s.
+    pub omega0: f64,
+    /// The spreads, in [`PhysicalParameter::ALL`] order.
+    pub spread: Vec<SpreadReport>,
+}
+
+/// One spread of [`PhysicalReport`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpreadReport {
+    /// The parameter.
+    pub parameter: String,
+    /// "uniform" or "normal".
+    pub distribution: String,
+    /// Relative (else absolute, SI units).
+    pub relative: bool,
+    /// Half-width (uniform) or standard deviation (normal).
+    pub width: f64,
+}
+
+impl From<&PhysicalStudy> for PhysicalReport {
+    fn from(s: &PhysicalStudy) -> Self {
+        Self {
+            nominal: PhysicalParameter::ALL
+                .iter()
+                .map(|p| (p.name().to_string(), p.get(&s.nominal)))
+                .collect(),
+            q0: s.scales.q0(),
+            omega0: s.scales.omega0(),
+            spread: PhysicalParameter::ALL
+                .iter()
+                .filter_map(|&p| {
+                    s.spread[p as usize].map(|w| SpreadReport {
+                        parameter: p.name().to_string(),
+                        distribution: w.shape.name().to_string(),
+                        relative: w.relative,
+                        width: w.width,
+                    })
+                })
+                .collect(),
+        }
+    }
+}
+
+impl PhysicalReport {
+    /// The study this report was made of; `Err` names what does not read back.
+    pub fn study(&self) -> Result<PhysicalStudy, String> {
+        let mut nominal = Physical::paper();
+        for p in PhysicalParameter::ALL {
+            let v = self
+                .nominal
+                .get(p.name())
+                .ok_or_else(|| format!("physical.nominal.{} is missing", p.name()))?;
+            p.set(&mut nominal, *v);
+        }
+        if self.nominal.len() != PhysicalParameter::ALL.len() {
+            return Err("physical.nominal has unknown parameters".into());
+        }
+        let scales = Scales::new(self.q0, self.omega0).map_err(|e| e.to_string())?;
+        let mut study = PhysicalStudy::new(nominal, scales);
+        for s in &self.spread {
+            let p = PhysicalParameter::from_name(&s.parameter)
+                .ok_or_else(|| format!("spread {}: unknown parameter", s.parameter))?;
+            let shape = match s.distribution.as_str() {
+                "uniform" => Shape::Uniform,
+                "normal" => Shape::Normal,
+                other => return Err(format!("spread {}: distribution {other}", s.parameter)),
+            };
+            study.set(
+                p,
+                ParameterSpread {
+                    shape,
+                    relative: s.relative,
+                    width: s.width,
+                },
+            );
+        }
+        Ok(study)
+    }
 }
 
 /// The seven nondimensional parameters of (2.8).
@@ -275,16 +545,17 @@ impl From<&GyroscopeScenario> for ScenarioReport {
             dt: s.dt,
             sample_interval: s.sample_interval,
             settle_band: s.settle_band,
+            physical: s.physical.as_ref().map(PhysicalReport::from),
         }
     }
 }
 
 impl ScenarioReport {
     /// The runner's scenario this report was made of (the CLI never sets
-    /// `noise_seed`).
-    pub fn scenario(&self) -> GyroscopeScenario {
+    /// `noise_seed`); `Err` says what of its SI study does not read back.
+    pub fn scenario(&self) -> Result<GyroscopeScenario, String> {
         let g = &self.nominal;
-        GyroscopeScenario {
+        Ok(GyroscopeScenario {
             nominal: Nondimensional {
                 wx2: g.wx2,
                 wy2: g.wy2,
@@ -304,13 +575,21 @@ impl ScenarioReport {
             sample_interval: self.sample_interval,
             settle_band: self.settle_band,
             noise_seed: None,
-        }
+            physical: self
+                .physical
+                .as_ref()
+                .map(PhysicalReport::study)
+                .transpose()?,
+        })
     }
 
-    /// Every setting by name, in a fixed order: what the shard fingerprint hashes.
-    pub fn settings(&self) -> [(&'static str, f64); 16] {
+    /// Every setting by name, in a fixed order: what the shard fingerprint
+    /// hashes. The SI study's come after the 16 others, as `physical.<name>`,
+    /// `scales.q0`, `scales.omega0` and
+    /// `spread.<name>.<relative|absolute>.<uniform|normal>`.
+    pub fn settings(&self) -> Vec<(String, f64)> {
         let g = &self.nominal;
-        [
+        let mut all: Vec<(String, f64)> = [
             ("nominal.wx2", g.wx2),
             ("nominal.wy2", g.wy2),
             ("nominal.wxy", g.wxy),
@@ -328,6 +607,24 @@ impl ScenarioReport {
             ("sample_interval", self.sample_interval),
             ("settle_band", self.settle_band),
         ]
+        .into_iter()
+        .map(|(n, v)| (n.to_string(), v))
+        .collect();
+        if let Some(p) = &self.physical {
+            for (name, v) in &p.nominal {
+                all.push((format!("physical.{name}"), *v));
+            }
+            all.push(("scales.q0".into(), p.q0));
+            all.push(("scales.omega0".into(), p.omega0));
+            for s in &p.spread {
+                let kind = if s.relative { "relative" } else { "absolute" };
+                all.push((
+                    format!("spread.{}.{kind}.{}", s.parameter, s.distribution),
+                    s.width,
+                ));
+            }
+        }
+        all
     }
 }
 
@@ -415,27 +712,41 @@ fn run_identifiability(run: &GyroscopeRun, names: &[String], duration: f64) -> I
     gram.report_change(names, &row_major(&run.a_hat), &row_major(&run.late_change))
 }
 
-fn batch_identifiability(reports: &[Identifiability], runs: usize) -> BatchIdentifiability {
+/// What the batch statistics keep of one run's report.
+fn excitation(report: &Identifiability) -> Excitation {
+    let names = parameter_names();
+    let not_identified = report.not_identified().iter().fold(0u16, |mask, n| {
+        mask | names.iter().position(|m| m == n).map_or(0, |k| 1u16 << k)
+    });
+    Excitation {
+        condition: report.condition,
+        lambda_min: report.lambda_min,
+        poorly_excited: !report.poorly_excited.is_empty(),
+        drifting: !report.drifting.is_empty(),
+        not_identified,
+    }
+}
+
+fn batch_identifiability(reports: &[Excitation], runs: usize) -> BatchIdentifiability {
     let condition: Vec<f64> = reports
         .iter()
         .map(|r| r.condition.unwrap_or(f64::INFINITY))
         .collect();
     let lambda_min: Vec<f64> = reports.iter().map(|r| r.lambda_min).collect();
-    let mut counts: Vec<(String, usize)> = Vec::new();
-    for r in reports {
-        for n in r.not_identified() {
-            match counts.iter_mut().find(|(c, _)| c == n) {
-                Some((_, k)) => *k += 1,
-                None => counts.push((n.to_string(), 1)),
-            }
-        }
-    }
+    let names = parameter_names();
+    let mut counts: Vec<(String, usize)> = (0..16)
+        .map(|k| {
+            let runs = reports
+                .iter()
+                .filter(|r| r.not_identified & (1 << k) != 0)
+                .count();
+            (names[k].clone(), runs)
+        })
+        .filter(|(_, k)| *k > 0)
+        .collect();
     counts.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
-    let poorly_excited_runs = reports
-        .iter()
-        .filter(|r| !r.poorly_excited.is_empty())
-        .count();
-    let drifting_runs = reports.iter().filter(|r| !r.drifting.is_empty()).count();
+    let poorly_excited_runs = reports.iter().filter(|r| r.poorly_excited).count();
+    let drifting_runs = reports.iter().filter(|r| r.drifting).count();
     let warning = (poorly_excited_runs + drifting_runs > 0).then(|| {
         let listed: Vec<String> = counts
             .iter()
@@ -498,10 +809,58 @@ pub struct MonteCarloSummary {
     /// Whether the runs identified A: the regressor Gram matrix and the late
     /// drift of each successful run, summarised over the batch.
     pub identifiability: BatchIdentifiability,
+    /// With an SI study: quantiles over the successful runs of the settle
+    /// time, the Ω̂ error, each entry of Â(T) and each drawn parameter.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub quantiles: Option<QuantilesReport>,
+    /// With an SI study: for the settle time and the Ω̂ error, how much each
+    /// spread moves it, largest |ρ| first.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sensitivity: Option<Vec<SensitivityReport>>,
     /// The scenario as run.
     pub scenario: ScenarioReport,
     /// The files written in the output folder.
     pub files: Vec<String>,
+}
+
+/// Quantiles at `levels`; `null` for +∞ (runs that never settled) and for
+/// a statistic with no run.
+#[derive(Debug, Clone, Serialize)]
+pub struct QuantilesReport {
+    /// The levels p of Q(p).
+    pub levels: [f64; 5],
+    /// Settle time.
+    pub settle_time: Option<Vec<Option<f64>>>,
+    /// |Ω̂ − Ω|/|Ω| at T.
+    pub omega_error: Option<Vec<Option<f64>>>,
+    /// Each entry `A[i][j]` of Â(T).
+    pub a_hat: BTreeMap<String, Vec<Option<f64>>>,
+    /// Each spread parameter's drawn values, SI units.
+    pub drawn: BTreeMap<String, Vec<Option<f64>>>,
+}
+
+/// One row of the sensitivity table.
+#[derive(Debug, Clone, Serialize)]
+pub struct SensitivityReport {
+    /// "settle_time" or "omega_error".
+    pub outcome: &'static str,
+    /// The spread parameter.
+    pub parameter: &'static str,
+    /// Spearman's rank correlation over the successful runs.
+    pub spearman: Option<f64>,
+    /// Standardised coefficient of the joint linear fit on every spread.
+    pub standardised: Option<f64>,
+    /// R² of that fit.
+    pub r2: Option<f64>,
+    /// Runs in the fit (the settled ones, for the settle time).
+    pub fit_runs: usize,
+}
+
+fn quantile_values(q: &Quantiles) -> Vec<Option<f64>> {
+    q.values
+        .iter()
+        .map(|v| v.is_finite().then_some(*v))
+        .collect()
 }
 
 /// One run's result as the files hold it: the run (its Gram matrix symmetric
@@ -582,7 +941,21 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<ExitCode, CliError> {
         seed: args.seed,
         threads: args.threads,
     };
-    write_batch(&args.out, &batch, &runs, args.json)
+    let reports = reports(&runs, scenario.t_end);
+    write_runs(&args.out.join("runs.csv"), 0, &runs, &reports, &scenario)?;
+    let outcomes = outcomes(&runs, &reports);
+    write_summary(&args.out, &batch, &outcomes, args.json)
+}
+
+/// The outcomes of the runs, with their reports (`None` for a failed run).
+pub fn outcomes(runs: &[RunResult], reports: &[Option<Identifiability>]) -> Vec<Option<Outcome>> {
+    runs.iter()
+        .zip(reports)
+        .map(|(run, report)| match (run, report) {
+            (Ok(r), Some(id)) => Some(Outcome::of_run(r, excitation(id))),
+            _ => None,
+        })
+        .collect()
 }
 
 /// What the files of a whole batch say of it besides its runs.
@@ -599,7 +972,7 @@ pub struct Batch<'a> {
 
 /// The per-run identifiability reports of `runs` (`None` for a failed run),
 /// in run order; each depends on its run alone, so they are made in parallel.
-fn reports(runs: &[RunResult], t_end: f64) -> Vec<Option<Identifiability>> {
+pub fn reports(runs: &[RunResult], t_end: f64) -> Vec<Option<Identifiability>> {
     use rayon::prelude::*;
     let names = parameter_names();
     runs.par_iter()
@@ -611,59 +984,88 @@ fn reports(runs: &[RunResult], t_end: f64) -> Vec<Option<Identifiability>> {
         .collect()
 }
 
-/// Writes runs.csv, the histograms and summary.json of a whole batch from
-/// its runs in index order, prints the report and returns the exit code:
-/// the one path of `montecarlo` and of `merge`, so that a merge of shards
-/// writes the files of the single-machine run byte for byte.
-pub fn write_batch(
+/// Writes the histograms and summary.json of a whole batch from its runs'
+/// outcomes in index order (`None` for a failed run), prints the report and
+/// returns the exit code: the one path of `montecarlo` and of `merge` (runs.csv
+/// is written before), so that a merge of shards writes the files of the
+/// single-machine run byte for byte.
+pub fn write_summary(
     out: &Path,
     batch: &Batch<'_>,
-    runs: &[RunResult],
-    json: bool,
-) -> Result<ExitCode, CliError> {
-    let reports = reports(runs, batch.scenario.t_end);
-    write_reported_batch(out, batch, runs, &reports, json)
-}
-
-/// [`write_batch`] with the runs' identifiability reports already made (by
-/// `merge`, which makes them to check each row): `reports[i]` must be that
-/// of `runs[i]` over the scenario's horizon.
-pub fn write_reported_batch(
-    out: &Path,
-    batch: &Batch<'_>,
-    runs: &[RunResult],
-    reports: &[Option<Identifiability>],
+    outcomes: &[Option<Outcome>],
     json: bool,
 ) -> Result<ExitCode, CliError> {
     let scenario = batch.scenario;
     let mut files = vec!["summary.json".to_string(), "runs.csv".to_string()];
-    write_runs(&out.join("runs.csv"), 0, runs, reports)?;
-    let ok: Vec<&GyroscopeRun> = runs.iter().filter_map(|r| r.as_ref().ok()).collect();
-    let stats = summarise(
-        &ok.iter()
-            .map(|&&r| Ok::<_, MonteCarloError>(r))
-            .collect::<Vec<_>>(),
-    )
+    let ok: Vec<Outcome> = outcomes.iter().flatten().copied().collect();
+    let settle: Vec<f64> = ok
+        .iter()
+        .map(|r| r.settle_time.unwrap_or(f64::INFINITY))
+        .collect();
+    let omega: Vec<f64> = ok.iter().map(|r| r.omega_error.abs()).collect();
+    let a: Vec<f64> = ok.iter().map(|r| r.a_error).collect();
+    let stats = (|| {
+        Ok::<_, MonteCarloError>((
+            Distribution::of(&settle)?,
+            Distribution::of(&omega)?,
+            Distribution::of(&a)?,
+        ))
+    })()
     .ok();
     // A figure that cannot be written is reported after summary.json is: the
     // batch's statistics are not lost to a plotting fault.
     let figures = write_histograms(out, &ok, scenario.settle_band, &mut files);
-
+    let study = scenario
+        .physical
+        .as_ref()
+        .filter(|_| !ok.is_empty())
+        .map(|study| study_statistics(&ok, study));
+    let quantiles = study.as_ref().map(|s| QuantilesReport {
+        levels: adaptid_montecarlo::LEVELS,
+        settle_time: s.settle_time.as_ref().map(quantile_values),
+        omega_error: s.omega_error.as_ref().map(quantile_values),
+        a_hat: s
+            .a_hat
+            .iter()
+            .zip(parameter_names())
+            .map(|(q, n)| (n.clone(), quantile_values(q)))
+            .collect(),
+        drawn: s
+            .drawn
+            .iter()
+            .map(|(p, q)| (p.name().to_string(), quantile_values(q)))
+            .collect(),
+    });
+    let sensitivity = study.as_ref().map(|s| {
+        s.sensitivity
+            .iter()
+            .map(|r| SensitivityReport {
+                outcome: r.outcome,
+                parameter: r.parameter.name(),
+                spearman: r.spearman,
+                standardised: r.standardised,
+                r2: r.r2,
+                fit_runs: r.fit_runs,
+            })
+            .collect()
+    });
     let summary = MonteCarloSummary {
         command: "montecarlo",
         scenario_file: batch.scenario_file.clone(),
-        runs: runs.len(),
+        runs: outcomes.len(),
         seed: batch.seed,
         threads: batch.threads,
-        failed: runs.len() - ok.len(),
+        failed: outcomes.len() - ok.len(),
         unsettled: ok.iter().filter(|r| r.settle_time.is_none()).count(),
-        settle_time: stats.as_ref().map(|s| (&s.settle_time).into()),
-        omega_error: stats.as_ref().map(|s| (&s.omega_error).into()),
-        a_error: stats.as_ref().map(|s| (&s.a_error).into()),
+        settle_time: stats.as_ref().map(|s| (&s.0).into()),
+        omega_error: stats.as_ref().map(|s| (&s.1).into()),
+        a_error: stats.as_ref().map(|s| (&s.2).into()),
         identifiability: batch_identifiability(
-            &reports.iter().flatten().cloned().collect::<Vec<_>>(),
-            runs.len(),
+            &ok.iter().map(|o| o.excitation).collect::<Vec<_>>(),
+            outcomes.len(),
         ),
+        quantiles,
+        sensitivity,
         scenario: scenario.into(),
         files,
     };
@@ -777,7 +1179,7 @@ fn run_batch(
 /// errors of the runs `ok`, each added to `files` when it has a finite value to show.
 fn write_histograms(
     out: &Path,
-    ok: &[&GyroscopeRun],
+    ok: &[Outcome],
     settle_band: f64,
     files: &mut Vec<String>,
 ) -> Result<(), CliError> {
@@ -826,10 +1228,32 @@ fn write_histograms(
 /// The columns of runs.csv: the first twelve, then X's upper triangle
 /// `state_gram[i][j]` (i ≤ j), `a_hat[i][j]` and `late_change[i][j]`: with
 /// them a row holds every value the summary and the histograms are made of.
-/// Made once: every row written or read needs them.
+/// Made once: every row written or read needs them. A scenario with an SI
+/// study adds one column `physical.<name>` per spread parameter
+/// ([`columns_of`]).
 pub fn columns() -> &'static [String] {
     static COLUMNS: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
     COLUMNS.get_or_init(make_columns)
+}
+
+/// The spread parameters of a scenario, whose drawn values runs.csv adds.
+fn spread_of(scenario: &GyroscopeScenario) -> Vec<PhysicalParameter> {
+    scenario
+        .physical
+        .as_ref()
+        .map_or(Vec::new(), PhysicalStudy::spread_parameters)
+}
+
+/// The columns of the runs.csv of `scenario`: [`columns`], then the drawn
+/// value of each spread parameter.
+pub fn columns_of(scenario: &GyroscopeScenario) -> Vec<String> {
+    let mut names = columns().to_vec();
+    names.extend(
+        spread_of(scenario)
+            .iter()
+            .map(|p| format!("physical.{}", p.name())),
+    );
+    names
 }
 
 fn make_columns() -> Vec<String> {
@@ -862,9 +1286,15 @@ fn upper() -> impl Iterator<Item = (usize, usize)> {
 }
 
 /// The fields of run `index`'s row; empty ones for what a failed run lacks.
-fn record(index: usize, run: &RunResult, report: Option<&Identifiability>) -> Vec<String> {
+fn record(
+    index: usize,
+    run: &RunResult,
+    report: Option<&Identifiability>,
+    spread: &[PhysicalParameter],
+) -> Vec<String> {
     // `{}` prints the shortest decimal that parses back to the same f64.
-    let mut fields = vec![String::new(); columns().len()];
+    let base = columns().len();
+    let mut fields = vec![String::new(); base + spread.len()];
     fields[0] = index.to_string();
     match (run, report) {
         (Ok(r), Some(id)) => {
@@ -888,8 +1318,13 @@ fn record(index: usize, run: &RunResult, report: Option<&Identifiability>) -> Ve
             for (field, value) in fields[1..11].iter_mut().zip(head) {
                 *field = value;
             }
-            for (field, value) in fields[12..].iter_mut().zip(tail) {
+            for (field, value) in fields[12..base].iter_mut().zip(tail) {
                 *field = value;
+            }
+            if let Some(g) = &r.physical {
+                for (field, p) in fields[base..].iter_mut().zip(spread) {
+                    *field = p.get(g).to_string();
+                }
             }
         }
         (run, _) => {
@@ -902,14 +1337,16 @@ fn record(index: usize, run: &RunResult, report: Option<&Identifiability>) -> Ve
     fields
 }
 
-/// The run of a row of runs.csv (fields as [`columns`]), its plant's other
-/// parameters the scenario's `nominal` ones (the runs spread only ω_xy, d_xy
-/// and Ω_z): exactly the run [`record`] wrote. `Err` names the bad field.
+/// The run of a row of runs.csv (fields as [`columns_of`]), its plant's other
+/// parameters the scenario's `nominal` ones (without an SI study the runs
+/// spread only ω_xy, d_xy and Ω_z), or those of its drawn SI gyroscope:
+/// exactly the run [`record`] wrote. `Err` names the bad field.
 pub fn parse_record(
     fields: &csv::StringRecord,
-    nominal: &Nondimensional,
+    scenario: &GyroscopeScenario,
 ) -> Result<(usize, RunResult), (usize, String)> {
-    let names = columns();
+    let names = columns_of(scenario);
+    let base = columns().len();
     if fields.len() != names.len() {
         return Err((
             1,
@@ -927,7 +1364,19 @@ pub fn parse_record(
     if !fields[11].is_empty() {
         return Ok((index, Err(fields[11].to_string())));
     }
-    let mut plant = *nominal;
+    let (mut plant, physical) = match &scenario.physical {
+        Some(study) => {
+            let mut g = study.nominal;
+            for (k, p) in spread_of(scenario).into_iter().enumerate() {
+                p.set(&mut g, number(base + k)?);
+            }
+            let plant = study
+                .model(index, &g)
+                .map_err(|e| (base + 1, e.to_string()))?;
+            (plant, Some(g))
+        }
+        None => (scenario.nominal, None),
+    };
     plant.wxy = number(1)?;
     plant.dxy = number(2)?;
     plant.omega_z = number(3)?;
@@ -960,6 +1409,7 @@ pub fn parse_record(
             a_hat: matrix(22)?,
             late_change: matrix(38)?,
             state_gram,
+            physical,
         }),
     ))
 }
@@ -971,16 +1421,15 @@ pub fn parse_record(
 /// Returns the run with its identifiability report (`None` for a failed run).
 pub fn reread_record(
     fields: &csv::StringRecord,
-    nominal: &Nondimensional,
-    t_end: f64,
+    scenario: &GyroscopeScenario,
 ) -> Result<(usize, RunResult, Option<Identifiability>), (usize, String)> {
-    let (index, run) = parse_record(fields, nominal)?;
+    let (index, run) = parse_record(fields, scenario)?;
     let report = run
         .as_ref()
         .ok()
-        .map(|r| run_identifiability(r, parameter_names(), t_end));
-    let again = record(index, &run, report.as_ref());
-    let names = columns();
+        .map(|r| run_identifiability(r, parameter_names(), scenario.t_end));
+    let again = record(index, &run, report.as_ref(), &spread_of(scenario));
+    let names = columns_of(scenario);
     for (k, (read, written)) in fields.iter().zip(&again).enumerate() {
         if read != written {
             return Err((
@@ -1001,25 +1450,41 @@ pub fn write_runs(
     start: usize,
     runs: &[RunResult],
     reports: &[Option<Identifiability>],
+    scenario: &GyroscopeScenario,
 ) -> Result<(), CliError> {
-    let err = |e: csv::Error| CliError::write(path, e);
-    let mut w = csv::Writer::from_path(path).map_err(err)?;
-    w.write_record(columns()).map_err(err)?;
-    for (k, (run, report)) in runs.iter().zip(reports).enumerate() {
-        w.write_record(record(start + k, run, report.as_ref()))
-            .map_err(err)?;
-    }
-    w.flush().map_err(|e| CliError::write(path, e))
+    let file = std::fs::File::create(path).map_err(|e| CliError::write(path, e))?;
+    write_rows(
+        std::io::BufWriter::new(file),
+        start,
+        runs,
+        reports,
+        scenario,
+    )
+    .map(|_| ())
+    .map_err(|e| CliError::write(path, e))
 }
 
-/// runs.csv of the runs `start..` of a shard.
-pub fn write_shard_runs(
-    path: &Path,
+/// The bytes of runs.csv into `to` (header first), returned when flushed.
+pub fn write_rows<W: std::io::Write>(
+    to: W,
     start: usize,
     runs: &[RunResult],
-    t_end: f64,
-) -> Result<(), CliError> {
-    write_runs(path, start, runs, &reports(runs, t_end))
+    reports: &[Option<Identifiability>],
+    scenario: &GyroscopeScenario,
+) -> Result<W, csv::Error> {
+    let spread = spread_of(scenario);
+    let mut w = csv::Writer::from_writer(to);
+    w.write_record(columns_of(scenario))?;
+    for (k, (run, report)) in runs.iter().zip(reports).enumerate() {
+        w.write_record(record(start + k, run, report.as_ref(), &spread))?;
+    }
+    w.into_inner()
+        .map_err(|e| csv::Error::from(std::io::Error::other(e.to_string())))
+}
+
+/// The header line of the runs.csv of `scenario`, as [`write_rows`] writes it.
+pub fn header_of(scenario: &GyroscopeScenario) -> Vec<u8> {
+    write_rows(Vec::new(), 0, &[], &[], scenario).unwrap_or_default()
 }
 
 fn report(s: &MonteCarloSummary, out: &Path) {
@@ -1039,6 +1504,28 @@ fn report(s: &MonteCarloSummary, out: &Path) {
                 show(d.median),
                 show(d.q05),
                 show(d.q95)
+            );
+        }
+    }
+    if let Some(q) = &s.quantiles {
+        let row = |v: &Vec<Option<f64>>| v.iter().map(|&x| show(x)).collect::<Vec<_>>().join("  ");
+        println!("  quantiles (5, 25, 50, 75, 95 %) of the drawn parameters, SI units:");
+        for (name, v) in &q.drawn {
+            println!("    {name:10} {}", row(v));
+        }
+    }
+    if let Some(table) = &s.sensitivity {
+        println!("  sensitivity (Spearman ρ; standardised coefficient β of the joint linear fit):");
+        for r in table {
+            let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.3}"));
+            println!(
+                "    {:12} {:8} ρ {:>7}   β {:>7}   (R² {}, {} runs)",
+                r.outcome,
+                r.parameter,
+                f(r.spearman),
+                f(r.standardised),
+                r.r2.map_or("-".to_string(), |v| format!("{v:.3}")),
+                r.fit_runs
             );
         }
     }
@@ -1087,7 +1574,7 @@ mod tests {
         let report = run_identifiability(&run, names, 2.0);
         assert_eq!(report.rank, 12);
         assert_eq!(report.poorly_excited.len(), 4);
-        let batch = batch_identifiability(&[report], 1);
+        let batch = batch_identifiability(&[excitation(&report)], 1);
         assert_eq!(batch.poorly_excited_runs, 1);
         let weak: Vec<&str> = batch
             .not_identified
@@ -1108,7 +1595,7 @@ mod tests {
         run.late_change = Matrix4::zeros();
         let report = run_identifiability(&run, parameter_names(), 2.0);
         assert_eq!(report.condition, Some(4.0));
-        let batch = batch_identifiability(&[report], 1);
+        let batch = batch_identifiability(&[excitation(&report)], 1);
         assert!(batch.warning.is_none() && batch.not_identified.is_empty());
     }
 }

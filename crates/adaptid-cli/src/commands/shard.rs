@@ -12,14 +12,16 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use adaptid_montecarlo::checksum::{tag, Xxh64};
 use adaptid_montecarlo::gyroscope::GyroscopeScenario;
+use adaptid_montecarlo::outcome::{self, Outcome};
 use adaptid_montecarlo::MonteCarlo;
 use clap::Args;
 use serde::{Deserialize, Serialize};
 
 use super::montecarlo::{
-    columns, reread_record, write_reported_batch, write_shard_runs, Batch, RunResult,
-    ScenarioReport, Shard,
+    columns_of, header_of, outcomes, reports, reread_record, write_rows, write_summary, Batch,
+    RunResult, ScenarioReport, Shard,
 };
 use crate::error::CliError;
 use crate::identifiability::Identifiability;
@@ -27,7 +29,7 @@ use crate::model::MAX_RUNS;
 use crate::output;
 
 /// The version of shard.json this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Options of `merge`.
 #[derive(Debug, Clone, Args)]
@@ -75,6 +77,37 @@ pub struct ShardFile {
     pub range: Range,
     /// [`fingerprint`] of the scenario, N and S.
     pub fingerprint: String,
+    /// The XXH64 of the shard's two other files.
+    pub checksums: Checksums,
+}
+
+/// The `xxh64:` hashes of a shard's files, each of the whole file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Checksums {
+    /// runs.csv.
+    #[serde(rename = "runs.csv")]
+    pub runs_csv: String,
+    /// runs.bin.
+    #[serde(rename = "runs.bin")]
+    pub runs_bin: String,
+}
+
+/// A writer that hashes what it writes.
+struct Hashing<W> {
+    inner: W,
+    hash: Xxh64,
+}
+
+impl<W: std::io::Write> std::io::Write for Hashing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hash.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// 64-bit FNV-1a of the canonical batch settings, as `fnv1a64:` and 16 hex
@@ -102,7 +135,9 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
     })
 }
 
-/// Writes shard.json and the shard's runs.csv; exit code 1 if a run failed.
+/// Writes the shard's runs.csv, runs.bin (the [`outcome`] record of each
+/// run, which `merge` reads instead of the CSV) and, last, shard.json with
+/// both files' checksums; exit code 1 if a run failed.
 pub fn write_shard(
     out: &Path,
     scenario: &GyroscopeScenario,
@@ -112,6 +147,23 @@ pub fn write_shard(
     range: std::ops::Range<usize>,
     results: &[RunResult],
 ) -> Result<ExitCode, CliError> {
+    let reports = reports(results, scenario.t_end);
+    let csv_path = out.join("runs.csv");
+    let file = std::fs::File::create(&csv_path).map_err(|e| CliError::write(&csv_path, e))?;
+    let hashing = Hashing {
+        inner: std::io::BufWriter::new(file),
+        hash: Xxh64::new(),
+    };
+    let written = write_rows(hashing, range.start, results, &reports, scenario)
+        .map_err(|e| CliError::write(&csv_path, e))?;
+    let csv_hash = written.hash.finish();
+    let physical = scenario.physical.is_some();
+    let mut bin = Vec::with_capacity(results.len() * outcome::record_size(physical));
+    for o in outcomes(results, &reports) {
+        outcome::encode(o.as_ref(), physical, &mut bin);
+    }
+    let bin_path = out.join("runs.bin");
+    std::fs::write(&bin_path, &bin).map_err(|e| CliError::write(&bin_path, e))?;
     let report = ScenarioReport::from(scenario);
     let file = ShardFile {
         format_version: FORMAT_VERSION,
@@ -126,12 +178,15 @@ pub fn write_shard(
             start: range.start,
             end: range.end,
         },
+        checksums: Checksums {
+            runs_csv: tag(csv_hash),
+            runs_bin: tag(Xxh64::of(&bin)),
+        },
     };
-    write_shard_runs(&out.join("runs.csv"), range.start, results, scenario.t_end)?;
     output::write_json(&out.join("shard.json"), &file)?;
     let failed = results.iter().filter(|r| r.is_err()).count();
     println!(
-        "montecarlo: shard {}/{} of {runs} runs (seed {seed}): runs {}..{}, {failed} failed; wrote shard.json, runs.csv in {}",
+        "montecarlo: shard {}/{} of {runs} runs (seed {seed}): runs {}..{}, {failed} failed; wrote shard.json, runs.csv, runs.bin in {}",
         shard.index,
         shard.count,
         range.start,
@@ -215,11 +270,16 @@ type ReadRuns = (Vec<RunResult>, Vec<Option<Identifiability>>);
 /// Reads the rows of a shard's runs.csv, which must be its range's, in order.
 /// Each row is parsed, its report made and the row written again to be
 /// compared with the one read, on the rayon pool (a row depends on nothing
-/// else); the first bad row in file order is the one reported.
-fn read_runs(dir: &Path, file: &ShardFile) -> Result<ReadRuns, CliError> {
+/// else); the first bad row in file order is the one reported. The slow
+/// check: `merge` runs it only to locate the fault in a runs.csv whose
+/// checksum is not shard.json's.
+fn read_runs(
+    dir: &Path,
+    file: &ShardFile,
+    scenario: &GyroscopeScenario,
+) -> Result<ReadRuns, CliError> {
     use rayon::prelude::*;
     let path = dir.join("runs.csv");
-    let scenario = file.scenario.scenario();
     let mut reader = csv::Reader::from_path(&path).map_err(|e| CliError::Data {
         path: path.clone(),
         line: 1,
@@ -236,7 +296,10 @@ fn read_runs(dir: &Path, file: &ShardFile) -> Result<ReadRuns, CliError> {
         .headers()
         .map_err(|e| data(1, 1, e.to_string()))?
         .clone();
-    if header.iter().ne(columns().iter().map(String::as_str)) {
+    if header
+        .iter()
+        .ne(columns_of(scenario).iter().map(String::as_str))
+    {
         return Err(data(
             1,
             1,
@@ -266,8 +329,8 @@ fn read_runs(dir: &Path, file: &ShardFile) -> Result<ReadRuns, CliError> {
         .enumerate()
         .map(|(k, row)| {
             let line = k as u64 + 2;
-            let (index, run, report) = reread_record(row, &scenario.nominal, scenario.t_end)
-                .map_err(|(column, m)| data(line, column, m))?;
+            let (index, run, report) =
+                reread_record(row, scenario).map_err(|(column, m)| data(line, column, m))?;
             let expected = file.range.start + k;
             if index != expected || index >= file.range.end {
                 return Err(data(
@@ -390,27 +453,143 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode, CliError> {
             previous.map_or(String::new(), |p| p.display().to_string())
         )));
     }
-    let mut runs: Vec<RunResult> = Vec::with_capacity(first.runs);
-    let mut reports = Vec::with_capacity(first.runs);
-    for (dir, s) in &shards {
-        let (r, p) = read_runs(dir, s)?;
-        runs.extend(r);
-        reports.extend(p);
-    }
-    // The file name of the shard with run 0, which all the shards normally share.
     let (_, head) = &shards[0];
-    let scenario = head.scenario.scenario();
+    let scenario = head
+        .scenario
+        .scenario()
+        .map_err(|e| CliError::setting(&shards[0].0.join("shard.json"), "scenario", e))?;
     scenario.validate().map_err(|e| {
         CliError::setting(&shards[0].0.join("shard.json"), "scenario", e.to_string())
     })?;
+    // Every shard is checked before anything is written; each on its own
+    // (in parallel), the first fault in range order reported.
+    let header = header_of(&scenario);
+    let checked: Vec<Result<Vec<Option<Outcome>>, CliError>> = {
+        use rayon::prelude::*;
+        shards
+            .par_iter()
+            .map(|(dir, s)| check_shard(dir, s, &scenario, &header))
+            .collect()
+    };
+    let mut outcomes: Vec<Option<Outcome>> = Vec::with_capacity(first.runs);
+    for c in checked {
+        outcomes.extend(c?);
+    }
     output::create_dir(&args.out)?;
+    // runs.csv is the header and the shards' rows, byte for byte: each row is
+    // the one the single run writes (the checksum says the shard's are).
+    let path = args.out.join("runs.csv");
+    let write = |e: std::io::Error| CliError::write(&path, e);
+    let mut to = std::fs::File::create(&path).map_err(write)?;
+    std::io::Write::write_all(&mut to, &header).map_err(write)?;
+    for (dir, _) in &shards {
+        use std::io::{Seek, SeekFrom};
+        let from_path = dir.join("runs.csv");
+        let mut from = std::fs::File::open(&from_path).map_err(|source| CliError::Io {
+            path: from_path.clone(),
+            action: "cannot read the shard",
+            source,
+        })?;
+        from.seek(SeekFrom::Start(header.len() as u64))
+            .map_err(write)?;
+        std::io::copy(&mut from, &mut to).map_err(write)?;
+    }
+    to.sync_data().ok();
+    drop(to);
     let batch = Batch {
         scenario: &scenario,
         scenario_file: head.scenario_file.clone(),
         seed: head.seed,
         threads: None,
     };
-    write_reported_batch(&args.out, &batch, &runs, &reports, args.json)
+    write_summary(&args.out, &batch, &outcomes, args.json)
+}
+
+/// Checks a shard's runs.bin and runs.csv against the checksums of its
+/// shard.json (and runs.csv's header against the scenario's) and returns
+/// the outcomes of its runs. A runs.csv that does not match is read row by
+/// row ([`read_runs`]) to name the first row that is not as `montecarlo`
+/// writes it.
+fn check_shard(
+    dir: &Path,
+    file: &ShardFile,
+    scenario: &GyroscopeScenario,
+    header: &[u8],
+) -> Result<Vec<Option<Outcome>>, CliError> {
+    let physical = scenario.physical.is_some();
+    let size = outcome::record_size(physical);
+    let len = file.range.end - file.range.start;
+    let bin_path = dir.join("runs.bin");
+    let bin = std::fs::read(&bin_path).map_err(|source| CliError::Io {
+        path: bin_path.clone(),
+        action: "cannot read the shard",
+        source,
+    })?;
+    let mismatch = |path: &Path, expected: &str, found: u64| {
+        CliError::Data {
+        path: path.to_path_buf(),
+        line: 1,
+        column: 1,
+        message: format!(
+            "its checksum is {}, not the {expected} of shard.json: the file was changed after the shard was written",
+            tag(found)
+        ),
+    }
+    };
+    let bin_hash = Xxh64::of(&bin);
+    if tag(bin_hash) != file.checksums.runs_bin {
+        return Err(mismatch(&bin_path, &file.checksums.runs_bin, bin_hash));
+    }
+    if bin.len() != len * size {
+        return Err(CliError::Data {
+            path: bin_path,
+            line: 1,
+            column: 1,
+            message: format!("{} bytes, {len} runs of {size} expected", bin.len()),
+        });
+    }
+    let outcomes = bin
+        .chunks(size)
+        .enumerate()
+        .map(|(k, r)| {
+            outcome::decode(r, physical).map_err(|m| CliError::Data {
+                path: bin_path.clone(),
+                line: 1,
+                column: 1,
+                message: format!("record {k}: {m}"),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    drop(bin);
+
+    let csv_path = dir.join("runs.csv");
+    let io = |source| CliError::Io {
+        path: csv_path.clone(),
+        action: "cannot read the shard",
+        source,
+    };
+    let mut reader = std::fs::File::open(&csv_path).map_err(io)?;
+    let mut hash = Xxh64::new();
+    let mut buffer = vec![0u8; 1 << 20];
+    let mut start = Vec::with_capacity(header.len());
+    loop {
+        let n = std::io::Read::read(&mut reader, &mut buffer).map_err(io)?;
+        if n == 0 {
+            break;
+        }
+        if start.len() < header.len() {
+            let take = (header.len() - start.len()).min(n);
+            start.extend_from_slice(&buffer[..take]);
+        }
+        hash.update(&buffer[..n]);
+    }
+    let csv_hash = hash.finish();
+    if start != header || tag(csv_hash) != file.checksums.runs_csv {
+        // Name the row, if one is not as `montecarlo` writes it.
+        read_runs(dir, file, scenario)?;
+        return Err(mismatch(&csv_path, &file.checksums.runs_csv, csv_hash));
+    }
+    Ok(outcomes)
 }
 
 #[cfg(test)]
