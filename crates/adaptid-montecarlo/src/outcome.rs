@@ -11,7 +11,7 @@
 //! |---|---|
 //! | 0 | 1 for a successful run, 0 for a failed one (the rest is then zero) |
 //! | 1 | flags: 1 settled, 2 the condition number exists, 4 poorly excited, 8 drifting |
-//! | 2–3 | `not_identified`, u16: bit k for θₖ = A[k/4][k%4] |
+//! | 2–3 | `not_identified`, u16: bit k for θₖ = `A[k/4][k%4]` |
 //! | 4–7 | zero |
 //! | 8–47 | f64: settle time (0 if none), (Ω̂ − Ω)/Ω, max\|Â − A\|/max\|A\|, cond G (0 if none), λ_min of G |
 //! | 48–175 | f64: Â(T) row-major |
@@ -42,7 +42,7 @@ pub struct Excitation {
     pub poorly_excited: bool,
     /// Some parameter still drifted at the end.
     pub drifting: bool,
-    /// Bit k set: θₖ = A[k/4][k%4] was not identified.
+    /// Bit k set: θₖ = `A[k/4][k%4]` was not identified.
     pub not_identified: u16,
 }
 
@@ -349,7 +349,7 @@ mod tests {
             a_hat: std::array::from_fn(|i| v(10 + i as u64)),
             drawn: std::array::from_fn(|i| v(40 + i as u64)),
             excitation: Excitation {
-                condition: (k % 3 != 0).then(|| f64::INFINITY),
+                condition: (k % 3 != 0).then_some(f64::INFINITY),
                 lambda_min: -v(4),
                 poorly_excited: k % 5 == 0,
                 drifting: k % 7 == 0,
@@ -412,7 +412,7 @@ mod tests {
                 let mut o = outcome(i as u64);
                 o.drawn = PhysicalParameter::ALL.map(|p| p.get(&g));
                 o.omega_error = -(g.k_xy - 11.0).powi(3);
-                o.settle_time = (g.d_xx < 1.95e-6).then(|| 1e6 * g.d_xx);
+                o.settle_time = (g.d_xx < 1.95e-6).then_some(1e6 * g.d_xx);
                 o
             })
             .collect();
