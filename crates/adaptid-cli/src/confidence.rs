@@ -7,9 +7,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use adaptid_core::confidence::{Band, MAX_LEVEL};
+use adaptid_core::confidence::{Band, ConfidenceGate, Interval, MAX_LEVEL};
 
-use crate::config::Update;
+use crate::config::{SolverKind, Update};
 use crate::error::CliError;
 use crate::model::{BaseLaw, LawModel};
 
@@ -127,12 +127,55 @@ impl ConfidencePlan {
         }))
     }
 
+    /// The plan of `simulate`: as [`from_spec`](Self::from_spec) with the
+    /// samples interpolated (the sampled run feeds the identifier the line
+    /// between samples, the joint run the exact state at every step), and no
+    /// intervals with an adaptive solver, whose steps are of its own choosing
+    /// and far longer than the line between two of them can follow.
+    ///
+    /// # Errors
+    ///
+    /// Those of [`from_spec`](Self::from_spec), and [`CliError::Setting`] at
+    /// `confidence` for intervals asked for with `dopri5` or `dop853`.
+    pub fn for_simulation(
+        path: &Path,
+        spec: Option<&ConfidenceSpec>,
+        law: &LawModel,
+        solver: SolverKind,
+    ) -> Result<Self, CliError> {
+        let plan = Self::from_spec(path, spec, law, Update::Interpolated)?;
+        if solver.fixed().is_some() || !matches!(plan, Self::On(_)) {
+            return Ok(plan);
+        }
+        let why = format!(
+            "`simulation.integrator = \"{}\"` takes steps of its own length, and the intervals' regression takes the state linear between steps: use euler, heun or rk4",
+            solver.name()
+        );
+        if spec.is_some() {
+            return Err(CliError::setting(path, "confidence", why));
+        }
+        Ok(Self::Off(why))
+    }
+
     /// The block length when intervals are on.
     pub fn block_length(&self) -> Option<f64> {
         match self {
             Self::On(c) => Some(c.block_length),
             Self::Off(_) => None,
         }
+    }
+}
+
+/// The blocks of the regression that `simulate` runs beside the identifier:
+/// those of the intervals, or for a gate alone (which needs only the
+/// information they sum) the default 10/λ.
+pub fn regression_blocks(plan: &ConfidencePlan, gate: bool, law: &LawModel) -> Option<f64> {
+    match (plan.block_length(), &law.base) {
+        (Some(length), _) => Some(length),
+        (None, BaseLaw::LeastSquares { lambda, .. }) if gate => {
+            Some(BLOCKS_OF_TIME_CONSTANTS / lambda)
+        }
+        _ => None,
     }
 }
 
@@ -148,6 +191,8 @@ pub struct Intervals {
     pub lower: Vec<f64>,
     /// The upper ends.
     pub upper: Vec<f64>,
+    /// The covariance of θ̂, p rows of p (for model.json).
+    pub covariance: Vec<Vec<f64>>,
 }
 
 /// The intervals of `summary.json`.
@@ -169,6 +214,13 @@ pub struct ConfidenceReport {
     pub lower: Vec<f64>,
     /// The intervals' upper ends.
     pub upper: Vec<f64>,
+    /// Whether each interval holds the true θ (`simulate`, when the plant
+    /// lies in the parameterisation's span).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub covers_truth: Option<Vec<bool>>,
+    /// The covariance, p rows of p: written to model.json, not the summary.
+    #[serde(skip)]
+    pub covariance: Vec<Vec<f64>>,
 }
 
 /// The method named in the summary.
@@ -186,7 +238,20 @@ impl ConfidenceReport {
             standard_errors: intervals.standard_errors,
             lower: intervals.lower,
             upper: intervals.upper,
+            covers_truth: None,
+            covariance: intervals.covariance,
         }
+    }
+
+    /// Sets [`covers_truth`](Self::covers_truth) against the true θ.
+    pub fn check_truth(&mut self, theta: &[f64]) {
+        self.covers_truth = Some(
+            theta
+                .iter()
+                .zip(self.lower.iter().zip(&self.upper))
+                .map(|(t, (lo, hi))| lo <= t && t <= hi)
+                .collect(),
+        );
     }
 
     /// Prints the intervals of the first `limit` parameters.
@@ -199,12 +264,24 @@ impl ConfidenceReport {
             self.degrees_of_freedom
         );
         for (i, name) in names.iter().enumerate().take(limit) {
+            let covers = match self.covers_truth.as_ref().and_then(|c| c.get(i)) {
+                Some(true) => "  covers θ",
+                Some(false) => "  MISSES θ",
+                None => "",
+            };
             println!(
-                "    {name:<12} {:>12.6e} ± {:.3e}  [{:.6e}, {:.6e}]",
+                "    {name:<12} {:>12.6e} ± {:.3e}  [{:.6e}, {:.6e}]{covers}",
                 theta[i],
                 0.5 * (self.upper[i] - self.lower[i]),
                 self.lower[i],
                 self.upper[i]
+            );
+        }
+        if let Some(c) = &self.covers_truth {
+            println!(
+                "    {} of {} intervals hold the true θ",
+                c.iter().filter(|&&b| b).count(),
+                c.len()
             );
         }
         if names.len() > limit {
@@ -349,4 +426,250 @@ pub struct GateReport {
     pub half_width_final: f64,
     /// Why the gate was frozen (at a gap), if it was.
     pub void: Option<String>,
+}
+
+impl GateReport {
+    /// Prints the gate's outcome.
+    pub fn print(&self) {
+        if let Some(why) = &self.void {
+            println!("  gate VOID: {why}");
+        }
+        match self.trusted_since {
+            Some(t) => println!(
+                "  gate: {} reported from t = {t} on (within {} % of the truth if the data are noise-free and the prior box holds), final {:.9e}",
+                self.parameter,
+                100.0 * self.band,
+                self.reported_final
+            ),
+            None => println!(
+                "  gate: {} NOT certified within {} % (bound ±{:.3e} at the end); the prior {} is held",
+                self.parameter,
+                100.0 * self.band,
+                self.half_width_final,
+                self.held
+            ),
+        }
+    }
+}
+
+/// The intervals along a run: the plan, which can be turned off part way
+/// (with its reason), and the standard errors and half-widths at each
+/// recorded row. `identify` and `simulate` keep theirs in one of these.
+#[derive(Debug, Clone)]
+pub struct IntervalTrack {
+    plan: ConfidencePlan,
+    /// Per recorded row: the standard errors and the half-widths.
+    rows: Vec<Option<RowIntervals>>,
+    /// The last ones computed, and the block count they are of: computed
+    /// again when a block is added, not at every row.
+    now: (usize, Option<RowIntervals>),
+}
+
+/// The standard errors and the half-widths at one row.
+type RowIntervals = (Vec<f64>, Vec<f64>);
+
+/// What an [`IntervalTrack`] ends in.
+#[derive(Debug, Clone, Default)]
+pub struct IntervalsFinished {
+    /// The intervals at the end, for `summary.confidence`.
+    pub report: Option<ConfidenceReport>,
+    /// Why there are none, when there are none.
+    pub note: Option<String>,
+    /// The standard errors at each row (the last one the report's), with
+    /// intervals on.
+    pub sd_rows: Option<Vec<Option<Vec<f64>>>>,
+    /// The half-widths at each row, with intervals on.
+    pub half_rows: Option<Vec<Option<Vec<f64>>>>,
+}
+
+impl IntervalTrack {
+    /// A run with `plan`.
+    pub fn new(plan: ConfidencePlan) -> Self {
+        Self {
+            plan,
+            rows: Vec::new(),
+            now: (0, None),
+        }
+    }
+
+    /// The plan now.
+    pub fn plan(&self) -> &ConfidencePlan {
+        &self.plan
+    }
+
+    /// Whether the intervals are on.
+    pub fn is_on(&self) -> bool {
+        matches!(self.plan, ConfidencePlan::On(_))
+    }
+
+    /// Turns the intervals off for `reason` (warned on stderr), dropping
+    /// the rows so far.
+    pub fn off(&mut self, reason: String) {
+        if self.is_on() {
+            eprintln!("warning: no confidence intervals: {reason}");
+            self.plan = ConfidencePlan::Off(reason);
+            self.rows.clear();
+        }
+    }
+
+    /// Records a row, with intervals on: those of `intervals` (called with
+    /// the level) when the regression has `blocks` blocks, a number it did not
+    /// have at the last row; none with too few blocks.
+    pub fn record(
+        &mut self,
+        blocks: usize,
+        intervals: impl FnOnce(f64) -> Option<Result<Intervals, adaptid_core::Error>>,
+    ) {
+        let ConfidencePlan::On(c) = self.plan else {
+            return;
+        };
+        if blocks != self.now.0 {
+            let now = match intervals(c.level) {
+                Some(Ok(i)) => Some((i.standard_errors, half_widths(&i.lower, &i.upper))),
+                _ => None,
+            };
+            self.now = (blocks, now);
+        }
+        self.rows.push(self.now.1.clone());
+    }
+
+    /// The intervals at the end of a run of `rows` recorded rows, from
+    /// `blocks` blocks: `last` (called with the level, with intervals on)
+    /// gives them; a run that cannot says why. The rows the track did not
+    /// record (the last one, written whatever the recording interval) are
+    /// empty but for the last, which has the report's standard errors.
+    pub fn finish(
+        mut self,
+        rows: usize,
+        blocks: usize,
+        last: impl FnOnce(f64) -> Option<Result<Intervals, adaptid_core::Error>>,
+    ) -> IntervalsFinished {
+        let c = match &self.plan {
+            ConfidencePlan::On(c) => *c,
+            ConfidencePlan::Off(why) => {
+                return IntervalsFinished {
+                    note: Some(why.clone()),
+                    ..IntervalsFinished::default()
+                }
+            }
+        };
+        let (report, note) = match last(c.level) {
+            Some(Ok(intervals)) => (Some(ConfidenceReport::new(&c, blocks, intervals)), None),
+            Some(Err(e)) => {
+                let why = format!("{e} (block_length = {})", c.block_length);
+                eprintln!("warning: no confidence intervals: {why}");
+                (None, Some(why))
+            }
+            None => (None, Some("the law has no covariance".into())),
+        };
+        self.rows.resize(rows, None);
+        if let Some(last) = self.rows.last_mut() {
+            *last = report
+                .as_ref()
+                .map(|r| (r.standard_errors.clone(), half_widths(&r.lower, &r.upper)));
+        }
+        let (sd, half) = self
+            .rows
+            .into_iter()
+            .map(|r| match r {
+                Some((sd, half)) => (Some(sd), Some(half)),
+                None => (None, None),
+            })
+            .unzip();
+        IntervalsFinished {
+            report,
+            note,
+            sd_rows: Some(sd),
+            half_rows: Some(half),
+        }
+    }
+}
+
+/// (upper − lower)/2 of each interval.
+fn half_widths(lower: &[f64], upper: &[f64]) -> Vec<f64> {
+    lower
+        .iter()
+        .zip(upper)
+        .map(|(lo, hi)| 0.5 * (hi - lo))
+        .collect()
+}
+
+/// A gated parameter along a run: the core's gate (holding θ̂ᵢ(0) until it
+/// opens), the bound's last half-width, the reported value at each recorded
+/// row, and why the gate was frozen, if it was.
+#[derive(Debug, Clone)]
+pub struct GateTrack {
+    model: GateModel,
+    gate: ConfidenceGate,
+    held: f64,
+    half_width: f64,
+    rows: Vec<f64>,
+    void: Option<String>,
+}
+
+impl GateTrack {
+    /// The gate of `model`, holding `held` (θ̂ᵢ(0)).
+    pub fn new(model: GateModel, held: f64) -> Self {
+        Self {
+            gate: ConfidenceGate::new(held, model.core_band())
+                .expect("the band was checked in (0, 1) and θ̂(0) is finite"),
+            model,
+            held,
+            half_width: f64::INFINITY,
+            rows: Vec::new(),
+            void: None,
+        }
+    }
+
+    /// The gated parameter's index, while the gate takes bounds (not void).
+    pub fn taking(&self) -> Option<usize> {
+        self.void.is_none().then_some(self.model.index)
+    }
+
+    /// Takes the bound on the parameter at time `t`.
+    ///
+    /// # Errors
+    ///
+    /// The core gate's, for a bound it cannot take.
+    pub fn push(&mut self, t: f64, bound: &Interval) -> Result<(), adaptid_core::Error> {
+        if self.void.is_some() {
+            return Ok(());
+        }
+        self.half_width = bound.half_width;
+        self.gate.push(t, bound).map(|_| ())
+    }
+
+    /// Freezes the gate: `at` broke the noise-free record the bound needs
+    /// (a gap, say). Warned on stderr; kept in the report.
+    pub fn void(&mut self, at: String) {
+        if self.void.is_none() {
+            let why = format!(
+                "{at} broke the noise-free record the bound needs; the gate is frozen from there"
+            );
+            eprintln!("warning: {why}");
+            self.void = Some(why);
+        }
+    }
+
+    /// Records the reported value at a row.
+    pub fn record(&mut self) {
+        self.rows.push(self.gate.reported());
+    }
+
+    /// The report of a run of `rows` recorded rows, and the column
+    /// `gated_<name>` (the rows not recorded get the value reported at the end).
+    pub fn finish(mut self, rows: usize) -> (GateReport, (String, Vec<f64>)) {
+        self.rows.resize(rows, self.gate.reported());
+        let report = GateReport {
+            parameter: self.model.name.clone(),
+            prior: self.model.prior,
+            band: self.model.band,
+            held: self.held,
+            trusted_since: self.gate.trusted_since(),
+            reported_final: self.gate.reported(),
+            half_width_final: self.half_width,
+            void: self.void,
+        };
+        (report, (self.model.name, self.rows))
+    }
 }

@@ -48,6 +48,12 @@ pub struct Scenario {
     pub noise: Option<NoiseSpec>,
     /// Integrator, step, horizon and recording.
     pub simulation: SimulationSpec,
+    /// Confidence intervals of the estimate (theory §8.2), as in `identify`.
+    #[serde(default)]
+    pub confidence: Option<crate::confidence::ConfidenceSpec>,
+    /// One parameter reported only once its bound is inside a band, as in `identify`.
+    #[serde(default)]
+    pub gate: Option<crate::confidence::GateSpec>,
 }
 
 /// The plant ẋ = Ax + Bu.

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
+use crate::confidence::ConfidenceReport;
 use crate::config::{LawSpec, SquareSpec};
 use crate::error::CliError;
 use crate::output;
@@ -40,9 +41,20 @@ pub struct ModelFile {
     /// θ̂.
     #[serde(default)]
     pub theta_hat: Vec<f64>,
-    /// The covariance of θ̂: always null for now (a later change fills it).
+    /// The covariance of θ̂ at the end of the run (theory §8.2), p rows of p
+    /// in θ's order; entry (i, j) in the units of θᵢ·θⱼ. Null without
+    /// intervals, with the reason in `covariance_note`.
     #[serde(default)]
     pub covariance: Option<Vec<Vec<f64>>>,
+    /// The standard errors √Σᵢᵢ, in θ's order and units; null without intervals.
+    #[serde(default)]
+    pub standard_errors: Option<Vec<f64>>,
+    /// The coverage of the intervals the run reported; null without intervals.
+    #[serde(default)]
+    pub interval_level: Option<f64>,
+    /// Why `covariance` is null, when it is.
+    #[serde(default)]
+    pub covariance_note: Option<String>,
     /// The time column of the data.
     #[serde(default)]
     pub time: String,
@@ -172,12 +184,98 @@ impl ModelFile {
             names,
             theta_hat,
             covariance: None,
+            standard_errors: None,
+            interval_level: None,
+            covariance_note: Some("no intervals were computed".into()),
             time,
             states,
             inputs,
             settings: Some(settings),
             discrete,
         }
+    }
+
+    /// The covariance, standard errors and level of `report`, or without one
+    /// the reason, `note`.
+    pub fn with_confidence(
+        mut self,
+        report: Option<&ConfidenceReport>,
+        note: Option<&str>,
+    ) -> Self {
+        match report {
+            Some(r) => {
+                self.covariance = Some(r.covariance.clone());
+                self.standard_errors = Some(r.standard_errors.clone());
+                self.interval_level = Some(r.level);
+                self.covariance_note = None;
+            }
+            None => {
+                self.covariance = None;
+                self.standard_errors = None;
+                self.interval_level = None;
+                self.covariance_note =
+                    Some(note.unwrap_or("no intervals were computed").to_string());
+            }
+        }
+        self
+    }
+
+    /// Checks the covariance and standard errors, when given, against θ̂:
+    /// p rows of p and p entries, finite (the variances ≥ 0).
+    fn check_confidence(&self, path: &Path) -> Result<(), CliError> {
+        let p = self.theta_hat.len();
+        if let Some(rows) = &self.covariance {
+            if rows.len() != p {
+                return Err(CliError::setting(
+                    path,
+                    "covariance",
+                    format!(
+                        "{} rows, expected {p} (the entries of `theta_hat`)",
+                        rows.len()
+                    ),
+                ));
+            }
+            for (i, row) in rows.iter().enumerate() {
+                if row.len() != p {
+                    return Err(CliError::setting(
+                        path,
+                        format!("covariance[{i}]"),
+                        format!("{} entries, expected {p}", row.len()),
+                    ));
+                }
+                if let Some(j) = row.iter().position(|v| !v.is_finite()) {
+                    return Err(CliError::setting(
+                        path,
+                        format!("covariance[{i}][{j}]"),
+                        "is not finite",
+                    ));
+                }
+                if row[i] < 0.0 {
+                    return Err(CliError::setting(
+                        path,
+                        format!("covariance[{i}][{i}]"),
+                        format!("is a variance, and negative: {}", row[i]),
+                    ));
+                }
+            }
+        }
+        if let Some(sd) = &self.standard_errors {
+            if sd.len() != p {
+                return Err(CliError::setting(
+                    path,
+                    "standard_errors",
+                    format!("{} entries, expected {p}", sd.len()),
+                ));
+            }
+            if let Some(i) = sd.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(CliError::setting(
+                    path,
+                    format!("standard_errors[{i}]"),
+                    "must be finite and ≥ 0",
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Writes `out/model.json` and returns its path.
@@ -256,6 +354,7 @@ impl ModelFile {
                 ));
             }
         }
+        model.check_confidence(path)?;
         let (a, b) = (matrix(&model.a, n), matrix(&model.b, m));
         Ok((model, a, b))
     }

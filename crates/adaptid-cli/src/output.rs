@@ -124,14 +124,16 @@ pub struct Series<'a> {
     pub name: &'a str,
     /// The points.
     pub points: Vec<(f64, f64)>,
+    /// A band around the curve, (t, lower, upper); empty for none.
+    pub band: Vec<(f64, f64, f64)>,
 }
 
 /// Keeps at most `max` evenly spaced points, always the last one, so that a
 /// long run still gives a small SVG.
-pub fn thin(points: impl ExactSizeIterator<Item = (f64, f64)>, max: usize) -> Vec<(f64, f64)> {
+pub fn thin<T: Copy>(points: impl ExactSizeIterator<Item = T>, max: usize) -> Vec<T> {
     let len = points.len();
     let every = len.div_ceil(max.max(1)).max(1);
-    let mut out: Vec<(f64, f64)> = Vec::with_capacity(len / every + 2);
+    let mut out: Vec<T> = Vec::with_capacity(len / every + 2);
     let mut last = None;
     for (k, p) in points.enumerate() {
         if k % every == 0 {
@@ -165,7 +167,8 @@ pub fn line_chart(
         Legend::Hidden
     });
     for s in series {
-        panel = panel.series(adaptid_plot::Series::new(s.name, s.points.clone()));
+        panel =
+            panel.series(adaptid_plot::Series::new(s.name, s.points.clone()).band(s.band.clone()));
     }
     for &r in references {
         panel = panel.reference(r);
@@ -187,13 +190,16 @@ pub fn line_chart(
         })
 }
 
-/// The two figures of a run: θ̂ over time (with the true values if known) and ε over time.
+/// The two figures of a run: θ̂ over time (with the true values if known,
+/// and the bands θ̂ ± half-width where `half_widths`, one entry per row, has
+/// intervals) and ε over time.
 pub fn plot_run(
     out: &Path,
     names: &[String],
     states: &[String],
     rows: &[Row],
     truth: Option<&[f64]>,
+    half_widths: Option<&[Option<Vec<f64>>]>,
 ) -> Result<Vec<PathBuf>, CliError> {
     const MAX_POINTS: usize = 2000;
     let estimates = out.join("estimates.svg");
@@ -203,6 +209,17 @@ pub fn plot_run(
         .map(|(i, name)| Series {
             name,
             points: thin(rows.iter().map(|r| (r.t, r.theta[i])), MAX_POINTS),
+            band: half_widths.map_or_else(Vec::new, |h| {
+                let band: Vec<(f64, f64, f64)> = rows
+                    .iter()
+                    .zip(h)
+                    .filter_map(|(r, h)| {
+                        let w = h.as_ref()?.get(i)?;
+                        Some((r.t, r.theta[i] - w, r.theta[i] + w))
+                    })
+                    .collect();
+                thin(band.into_iter(), MAX_POINTS)
+            }),
         })
         .collect();
     line_chart(
@@ -220,6 +237,7 @@ pub fn plot_run(
         .map(|(i, name)| Series {
             name,
             points: thin(rows.iter().map(|r| (r.t, r.eps[i])), MAX_POINTS),
+            band: Vec::new(),
         })
         .collect();
     line_chart(&errors, "estimation error ε = x − x̂", "ε", &series, &[])?;

@@ -12,7 +12,7 @@
 //! integrator are enums ([`AnyLaw`], [`AnyIntegrator`]) dispatched inside the
 //! step rather than type parameters, which would multiply that count.
 
-use adaptid_core::confidence::{BlockConfidence, Interval, PriorBox};
+use adaptid_core::confidence::{BlockConfidence, Confidence, Interval, PriorBox};
 use adaptid_core::filtered::{FilterState, LeastSquaresState};
 use adaptid_core::integrator::{Control, Solution};
 use adaptid_core::law::Signals;
@@ -21,17 +21,20 @@ use adaptid_core::robust::{
     BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modification, Modified,
     SwitchingSigma,
 };
+use adaptid_core::sim::{Event, LazyRecord};
 use adaptid_core::state::{ErrorSum, Tolerance};
 use adaptid_core::IdentifierState;
 use adaptid_core::{
     AdaptationGain, AdaptiveLaw, Affine, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting,
     FullAB, FullMatrix, Heun, Integrator, LeastSquares, LinearPlant, Lyapunov, NoState,
-    NormalisedGradient, NormalisedLyapunov, OdeState, Parameterisation, Record, Rk4,
+    NormalisedGradient, NormalisedLyapunov, Observer, OdeState, Parameterisation, Record, Rk4,
     SeriesParallel, Simulation, Solver, Statistics, Termination,
 };
 use nalgebra::{DMatrix, DMatrixView, SMatrix, SVector};
 
-use crate::confidence::Intervals;
+use crate::confidence::{
+    regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals,
+};
 use crate::config::{IntegratorKind, Update};
 use crate::identifiability::{add_gram, Gram};
 use crate::model::{
@@ -786,25 +789,225 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
         let AnyState::LeastSquares(ls) = &state.law else {
             return None;
         };
-        let p = self.p;
         Some(
             blocks
                 .least_squares(&state.theta_hat, &ls.gamma, level)
-                .and_then(|c| {
-                    let (mut lower, mut upper) = (Vec::with_capacity(p), Vec::with_capacity(p));
-                    for i in 0..p {
-                        let interval = c.interval(i)?;
-                        lower.push(interval.lower());
-                        upper.push(interval.upper());
-                    }
-                    Ok(Intervals {
-                        degrees_of_freedom: c.degrees_of_freedom(),
-                        standard_errors: c.standard_errors().iter().take(p).copied().collect(),
-                        lower,
-                        upper,
-                    })
-                }),
+                .and_then(|c| intervals_of(&c, self.p)),
         )
+    }
+}
+
+/// The first `p` intervals of `c` (the rest are padding), with their
+/// standard errors and covariance.
+fn intervals_of<const P: usize>(c: &Confidence<P>, p: usize) -> Result<Intervals, Error> {
+    let (mut lower, mut upper) = (Vec::with_capacity(p), Vec::with_capacity(p));
+    for i in 0..p {
+        let interval = c.interval(i)?;
+        lower.push(interval.lower());
+        upper.push(interval.upper());
+    }
+    let sigma = c.covariance();
+    Ok(Intervals {
+        degrees_of_freedom: c.degrees_of_freedom(),
+        standard_errors: c.standard_errors().iter().take(p).copied().collect(),
+        lower,
+        upper,
+        covariance: (0..p)
+            .map(|i| (0..p).map(|j| sigma[(i, j)]).collect())
+            .collect(),
+    })
+}
+
+/// What `simulate` runs beside its identifier: the intervals of its plan and
+/// its gate, if any.
+#[derive(Debug, Clone, Copy)]
+pub struct Watch<'a> {
+    /// The intervals asked for, or why there are none.
+    pub plan: &'a ConfidencePlan,
+    /// The gate, checked.
+    pub gate: Option<&'a GateModel>,
+}
+
+/// What was watched along a `simulate` run.
+#[derive(Debug, Clone)]
+pub struct Watched {
+    /// The intervals at each recorded row.
+    pub intervals: IntervalTrack,
+    /// The gate.
+    pub gate: Option<GateTrack>,
+    /// The regression's blocks at the end.
+    pub blocks: usize,
+    /// The intervals at the end, from the law's Γ(t) (with intervals on).
+    pub last: Option<Result<Intervals, Error>>,
+}
+
+/// The intervals and the gate beside a simulated identifier, fed the state
+/// of every step (joint) or every measured sample (sampled). The run's
+/// records carry θ̂ but not the law's Γ(t); along the run Γ(t) is taken as
+/// (Γ₀⁻¹ + R)⁻¹ with R the information the regression sums (theory §8.1,
+/// exact for least squares without forgetting or resetting, here to the
+/// trapezoidal rule over a step), and at the end the law's own Γ(t).
+struct Watcher<Par, const N: usize, const M: usize, const P: usize> {
+    blocks: Option<BlockConfidence<Par, N, M, P>>,
+    gamma0_inverse: SMatrix<f64, P, P>,
+    prior_box: Option<PriorBox<P>>,
+    p: usize,
+    intervals: IntervalTrack,
+    gate: Option<GateTrack>,
+}
+
+impl<const N: usize, const M: usize, const P: usize, Par> Watcher<Par, N, M, P>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    fn new(model: &IdentifierModel, par: Par, watch: Watch<'_>) -> Result<Self, Error> {
+        let p = model.par.p();
+        let (mut blocks, mut prior_box) = (None, None);
+        let mut gamma0_inverse = SMatrix::<f64, P, P>::identity();
+        if let BaseLaw::LeastSquares {
+            gamma0,
+            lambda,
+            alpha,
+            ..
+        } = &model.law.base
+        {
+            let gamma0: SMatrix<f64, P, P> = padded_gamma0(gamma0, p);
+            if let Some(length) = regression_blocks(watch.plan, watch.gate.is_some(), &model.law) {
+                blocks = Some(BlockConfidence::new(par, *lambda, *alpha, length)?);
+                gamma0_inverse = gamma0
+                    .cholesky()
+                    .ok_or(Error::NotPositiveDefinite {
+                        name: "Γ₀",
+                        min_eigenvalue: f64::NAN,
+                    })?
+                    .inverse();
+            }
+            if let Some(g) = watch.gate {
+                prior_box = Some(PriorBox::relative(
+                    gamma0,
+                    &svector(&model.theta0),
+                    g.prior,
+                )?);
+            }
+        }
+        Ok(Self {
+            blocks,
+            gamma0_inverse,
+            prior_box,
+            p,
+            intervals: IntervalTrack::new(watch.plan.clone()),
+            gate: watch
+                .gate
+                .map(|g| GateTrack::new(g.clone(), model.theta0[g.index])),
+        })
+    }
+
+    /// Γ(t) = (Γ₀⁻¹ + R)⁻¹ from the samples in `blocks` so far.
+    fn gamma(
+        blocks: &BlockConfidence<Par, N, M, P>,
+        gamma0_inverse: &SMatrix<f64, P, P>,
+    ) -> Option<SMatrix<f64, P, P>> {
+        Some(
+            (gamma0_inverse + blocks.information())
+                .cholesky()?
+                .inverse(),
+        )
+    }
+
+    /// The state (x, u) at time t, with the estimate θ̂ the identifier has there.
+    fn push(&mut self, t: f64, x: &SVector<f64, N>, u: &SVector<f64, M>, theta: &SVector<f64, P>) {
+        let Some(blocks) = &mut self.blocks else {
+            return;
+        };
+        if let Err(e) = blocks.push(t, x, u) {
+            let why = format!("the state at t = {t} did not enter their regression: {e}");
+            self.intervals.off(why.clone());
+            if let Some(g) = &mut self.gate {
+                g.void(format!("the state at t = {t} ({e})"));
+            }
+            return;
+        }
+        let (Some(g), Some(prior)) = (&mut self.gate, &self.prior_box) else {
+            return;
+        };
+        let Some(index) = g.taking() else {
+            return;
+        };
+        let Some(gamma) = Self::gamma(blocks, &self.gamma0_inverse) else {
+            return;
+        };
+        if let Err(e) = prior
+            .interval(theta, &gamma, index)
+            .and_then(|bound| g.push(t, &bound))
+        {
+            g.void(format!("the state at t = {t} ({e})"));
+        }
+    }
+
+    /// A recorded row with estimate θ̂.
+    fn record(&mut self, theta: &SVector<f64, P>) {
+        let Some(blocks) = &self.blocks else {
+            return;
+        };
+        let count = blocks.block_count();
+        let p = self.p;
+        let gamma0_inverse = &self.gamma0_inverse;
+        self.intervals.record(count, |level| {
+            let gamma = Self::gamma(blocks, gamma0_inverse)?;
+            Some(
+                blocks
+                    .least_squares(theta, &gamma, level)
+                    .and_then(|c| intervals_of(&c, p)),
+            )
+        });
+        if let Some(g) = &mut self.gate {
+            g.record();
+        }
+    }
+
+    /// The end of the run: θ̂ and the law's state there.
+    fn finish(self, theta: &SVector<f64, P>, law: &AnyState<N, M, P>) -> Watched {
+        let last = match (&self.blocks, law, self.intervals.plan()) {
+            (Some(blocks), AnyState::LeastSquares(ls), ConfidencePlan::On(c)) => Some(
+                blocks
+                    .least_squares(theta, &ls.gamma, c.level)
+                    .and_then(|c| intervals_of(&c, self.p)),
+            ),
+            _ => None,
+        };
+        Watched {
+            blocks: self.blocks.as_ref().map_or(0, BlockConfidence::block_count),
+            intervals: self.intervals,
+            gate: self.gate,
+            last,
+        }
+    }
+}
+
+/// In a joint run the watcher takes the exact state of every step, and
+/// records a row at every record.
+impl<const N: usize, const M: usize, const P: usize, Par> Observer<f64, N, M, P>
+    for Watcher<Par, N, M, P>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    fn observe(&mut self, record: &Record<f64, N, M, P>) {
+        self.record(&record.theta_hat);
+    }
+
+    fn notify(&mut self, event: Event, record: &mut LazyRecord<'_, f64, N, M, P>) {
+        match event {
+            Event::Step { .. } => {
+                let r = record.get();
+                self.push(r.t, &r.x, &r.u, &r.theta_hat);
+            }
+            Event::Record => self.observe(record.get()),
+            _ => {}
+        }
+    }
+
+    fn wants_steps(&self) -> bool {
+        self.blocks.is_some()
     }
 }
 
@@ -896,6 +1099,8 @@ pub struct JointRun {
     pub theta_final: Vec<f64>,
     /// The regressor Gram matrix Σ ΦᵀΦ·Δt over the records (p × p).
     pub gram: DMatrix<f64>,
+    /// The intervals and the gate along the run.
+    pub watched: Watched,
 }
 
 /// The settings of a joint simulation that do not depend on the sizes.
@@ -916,6 +1121,8 @@ pub struct JointSettings<'a> {
     pub record_every: f64,
     /// The solver.
     pub solver: SolverModel,
+    /// The intervals and the gate.
+    pub watch: Watch<'a>,
     /// Called with the time of each record.
     pub progress: &'a dyn Fn(f64),
 }
@@ -1009,7 +1216,9 @@ where
     Par: Parameterisation<f64, N, M, P> + Clone,
 {
     let p = s.model.par.p();
-    let id = identifier::<N, M, P, Par>(s.model, par)?;
+    // The identifier first: it checks Γ₀, with the error its key is found by.
+    let id = identifier::<N, M, P, Par>(s.model, par.clone())?;
+    let watcher = Watcher::new(s.model, par, s.watch)?;
     let plant = LinearPlant::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
     let exc = s.excitation;
     let u = move |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
@@ -1017,7 +1226,7 @@ where
     let regressor = id.parameterisation().clone();
     let mut gram = DMatrix::<f64>::zeros(p, p);
     let mut last_t: Option<f64> = None;
-    let mut observe = |r: &Record<f64, N, M, P>| {
+    let observe = |r: &Record<f64, N, M, P>| {
         (s.progress)(r.t);
         // G = Σ ΦᵀΦ·Δt over the records, Δt the time since the previous one.
         if let Some(t0) = last_t {
@@ -1036,13 +1245,17 @@ where
         SolverModel::Dopri5 { rtol, atol } => AnySolver::Dopri5(Dopri5::new(rtol, atol)),
         SolverModel::Dop853 { rtol, atol } => AnySolver::Dop853(Dop853::new(rtol, atol)),
     };
+    let mut observers = (observe, watcher);
     let out = Simulation::new(plant, u, id)
         .solver(solver)
         .dt(s.dt)
         .t_end(s.t_end)
         .record_every(s.record_every)
         .initial_plant_state(svector(s.x0))
-        .run_observed(&mut observe)?;
+        .run_observed(&mut observers)?;
+    let (_, watcher) = observers;
+    let state = out.identifier.state();
+    let watched = watcher.finish(&state.theta_hat, &state.law);
     let (a, b) = out.identifier.matrices();
     let eps = out.final_plant_state - out.identifier.state().x_hat;
     Ok(JointRun {
@@ -1053,6 +1266,7 @@ where
         eps_final: eps.iter().copied().collect(),
         theta_final: out.identifier.estimate().iter().take(p).copied().collect(),
         gram,
+        watched,
     })
 }
 
@@ -1152,6 +1366,8 @@ pub struct SampledSettings<'a> {
     pub seed: u64,
     /// Whether to keep every measured sample (for `--write-data`).
     pub keep_samples: bool,
+    /// The intervals and the gate.
+    pub watch: Watch<'a>,
     /// Called with the time of each record.
     pub progress: &'a dyn Fn(f64),
 }
@@ -1178,6 +1394,8 @@ pub struct SampledRun {
     pub gram: (DMatrix<f64>, f64),
     /// The measured samples, when asked for.
     pub samples: PlantSamples,
+    /// The intervals and the gate along the run.
+    pub watched: Watched,
 }
 
 /// The plant integrated alone, its state sampled at every step with the
@@ -1203,7 +1421,9 @@ where
     use adaptid_core::noise::WhiteNoise;
     use adaptid_core::sampled::{Sample, SampledSimulation};
     let p = s.model.par.p();
-    let id = identifier::<N, M, P, Par>(s.model, par)?;
+    // The identifier first: it checks Γ₀, with the error its key is found by.
+    let id = identifier::<N, M, P, Par>(s.model, par.clone())?;
+    let mut watcher = Watcher::new(s.model, par, s.watch)?;
     let plant = LinearPlant::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
     let exc = s.excitation;
     let u = move |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
@@ -1224,6 +1444,8 @@ where
             duration += x.t - t0;
         }
         last = Some((x.index, x.t));
+        // The measured sample, as `identify` would read it.
+        watcher.push(x.t, &x.measured, &x.u, &x.theta_hat);
         if s.keep_samples {
             samples.t.push(x.t);
             samples.x.push(x.measured.iter().copied().collect());
@@ -1237,6 +1459,7 @@ where
                 theta: x.theta_hat.iter().take(p).copied().collect(),
                 eps: (x.measured - x.x_hat).iter().copied().collect(),
             });
+            watcher.record(&x.theta_hat);
         }
     };
     let out = SampledSimulation::new(plant, u, id)
@@ -1247,6 +1470,8 @@ where
         .record_every(s.record_every)
         .initial_plant_state(svector(s.x0))
         .run_with_samples(&mut |_: &Record<f64, N, M, P>| {}, &mut on_sample)?;
+    let state = out.identifier.state();
+    let watched = watcher.finish(&state.theta_hat, &state.law);
     let eps = out.final_measurement - out.identifier.state().x_hat;
     let theta_final: Vec<f64> = out.identifier.estimate().iter().take(p).copied().collect();
     if rows.last().map(|r| r.t) != Some(out.final_time) {
@@ -1267,5 +1492,6 @@ where
         theta_final,
         gram: (gram, duration),
         samples,
+        watched,
     })
 }

@@ -22,7 +22,8 @@ pub fn file(dir: &Path, name: &str, text: &str) -> PathBuf {
     path
 }
 
-/// A CSV file as its header and rows of numbers.
+/// A CSV file as its header and rows of numbers; an empty field (a
+/// standard error before there are enough blocks, say) reads as NaN.
 pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
@@ -33,7 +34,17 @@ pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
         .map(str::to_string)
         .collect();
     let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| {
+                    if v.is_empty() {
+                        f64::NAN
+                    } else {
+                        v.parse().unwrap()
+                    }
+                })
+                .collect()
+        })
         .collect();
     (header, rows)
 }

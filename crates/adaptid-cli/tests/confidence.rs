@@ -400,3 +400,315 @@ fn bad_gate_settings_are_refused_with_their_key() {
         assert!(stderr.contains(expected), "{extra}: {stderr}");
     }
 }
+
+/// `simulate`'s summary, its stderr, and the folder it wrote into.
+fn simulate(dir: &Path, name: &str, scenario: &str) -> (serde_json::Value, std::process::Output) {
+    let sc = file(dir, &format!("{name}.toml"), scenario);
+    let out = dir.join(name);
+    let output = adaptid()
+        .arg("simulate")
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let summary = if out.join("summary.json").exists() {
+        read_json(&out.join("summary.json"))
+    } else {
+        serde_json::Value::Null
+    };
+    (summary, output)
+}
+
+/// The `<polygon>` elements of an SVG that parses as XML: the shaded bands
+/// (no other element of the estimates figure is a polygon).
+fn polygons(path: &Path) -> usize {
+    let text = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text)
+        .unwrap_or_else(|e| panic!("{} is not well-formed XML: {e}", path.display()));
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    doc.descendants()
+        .filter(|n| n.has_tag_name("polygon"))
+        .count()
+}
+
+/// examples/scenarios/oscillator_intervals.toml: least squares on 1 % noise
+/// with intervals, in every file `simulate` writes.
+#[test]
+fn the_intervals_example_writes_them_in_the_summary_the_columns_the_model_and_the_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("intervals");
+    let data = dir.path().join("data.csv");
+    let output = adaptid()
+        .arg("simulate")
+        .arg(root().join("examples/scenarios/oscillator_intervals.toml"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--write-data")
+        .arg(&data)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}");
+    let s = read_json(&out.join("summary.json"));
+    let c = &s["confidence"];
+    assert_eq!(c["level"], 0.95);
+    assert_eq!(c["blocks"], 12, "60 / 5");
+    assert_eq!(c["degrees_of_freedom"], 11.0);
+    assert!(s["confidence_note"].is_null());
+    let (theta, truth) = (numbers(&s["theta_hat_final"]), numbers(&s["theta_true"]));
+    let (sd, lower, upper) = (
+        numbers(&c["standard_errors"]),
+        numbers(&c["lower"]),
+        numbers(&c["upper"]),
+    );
+    let covers: Vec<bool> = c["covers_truth"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_bool().unwrap())
+        .collect();
+    assert_eq!(covers.len(), 4);
+    for i in 0..4 {
+        assert!(sd[i] > 0.0 && lower[i] < theta[i] && theta[i] < upper[i]);
+        // covers_truth says what the interval and θ say.
+        assert_eq!(
+            covers[i],
+            lower[i] <= truth[i] && truth[i] <= upper[i],
+            "θ{i}"
+        );
+        // 1 % noise: standard errors well above 0 and well below the
+        // entries (|θᵢ| ≥ 0.4 but for θ₀ = 0).
+        println!("sd {i}: {:e}", sd[i]);
+        assert!((1e-4..0.05).contains(&sd[i]), "sd {i}: {}", sd[i]);
+    }
+    assert!(stdout.contains("intervals hold the true θ"), "{stdout}");
+
+    // estimates.csv: sd_<name> beside θ̂, empty until there are P + 1 = 5
+    // blocks (t = 25), the last row the summary's.
+    let (header, rows) = read_csv(&out.join("estimates.csv"));
+    let names: Vec<String> = s["names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    let sd_cols: Vec<usize> = names
+        .iter()
+        .map(|n| header.iter().position(|h| *h == format!("sd_{n}")).unwrap())
+        .collect();
+    assert!(sd_cols.iter().all(|&k| rows[0][k].is_nan()));
+    let first = rows.iter().position(|r| !r[sd_cols[0]].is_nan()).unwrap();
+    assert!(
+        (20.0..=25.0).contains(&rows[first][0]),
+        "t = {}",
+        rows[first][0]
+    );
+    let last = rows.last().unwrap();
+    for (i, &k) in sd_cols.iter().enumerate() {
+        assert_eq!(last[k], sd[i]);
+    }
+
+    // model.json: the covariance, p × p in θ's order, √Σᵢᵢ the standard errors.
+    let model = read_json(&out.join("model.json"));
+    assert_eq!(model["interval_level"], 0.95);
+    assert!(model["covariance_note"].is_null());
+    assert_eq!(numbers(&model["standard_errors"]), sd);
+    let cov: Vec<Vec<f64>> = serde_json::from_value(model["covariance"].clone()).unwrap();
+    assert_eq!((cov.len(), cov[0].len()), (4, 4));
+    for i in 0..4 {
+        // The core's standard error is √Σᵢᵢ; a relative 1e-12 allows the last bits.
+        approx::assert_relative_eq!(cov[i][i].sqrt(), sd[i], max_relative = 1e-12);
+        for (j, row) in cov.iter().enumerate() {
+            approx::assert_relative_eq!(cov[i][j], row[i], max_relative = 1e-12);
+        }
+    }
+
+    // estimates.svg: one shaded band per parameter, from the first row with
+    // intervals on.
+    assert_eq!(polygons(&out.join("estimates.svg")), 4);
+
+    // validate reads the model with its covariance without complaint.
+    let val = dir.path().join("val");
+    adaptid()
+        .arg("validate")
+        .arg(&data)
+        .arg("--model")
+        .arg(out.join("model.json"))
+        .arg("--out")
+        .arg(&val)
+        .assert()
+        .success();
+    assert!(
+        read_json(&val.join("summary.json"))["mean_fit"]
+            .as_f64()
+            .unwrap()
+            > 90.0
+    );
+}
+
+/// With the truth known and 1 % noise, simulate's covers_truth over seeded
+/// runs is the intervals' calibration on the user's own plant.
+#[test]
+fn simulate_covers_truth_over_seeded_runs_at_about_the_level() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("examples/scenarios/oscillator_intervals.toml"))
+        .unwrap();
+    let (mut covered, mut total) = (0, 0);
+    for seed in 1..=20 {
+        let sc = text.replace("seed = 7", &format!("seed = {seed}"));
+        let (s, output) = simulate(dir.path(), &format!("seed-{seed}"), &sc);
+        assert!(output.status.success());
+        for b in s["confidence"]["covers_truth"].as_array().unwrap() {
+            covered += usize::from(b.as_bool().unwrap());
+            total += 1;
+        }
+    }
+    // As for identify's records above: 95 % of 80 intervals is 76, and
+    // fewer than 68 has probability ~1e-4 if they are calibrated (the
+    // calibration itself is asserted in the core's tests over hundreds of runs).
+    println!("simulate: covers_truth {covered}/{total}");
+    assert_eq!(total, 80);
+    assert!(covered >= 68, "{covered} of {total}");
+}
+
+#[test]
+fn simulate_without_intervals_says_why_writes_no_columns_no_covariance_and_no_band() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s, output) = simulate(dir.path(), "lyap", &oscillator(0.01, 20.0, ""));
+    assert!(output.status.success());
+    assert!(s["confidence"].is_null());
+    let note = s["confidence_note"].as_str().unwrap();
+    assert!(note.contains("least_squares"), "{note}");
+    let out = dir.path().join("lyap");
+    let header = std::fs::read_to_string(out.join("estimates.csv")).unwrap();
+    assert!(!header.lines().next().unwrap().contains("sd_"));
+    let model = read_json(&out.join("model.json"));
+    assert!(model["covariance"].is_null() && model["standard_errors"].is_null());
+    assert_eq!(model["covariance_note"].as_str(), Some(note));
+    assert_eq!(polygons(&out.join("estimates.svg")), 0);
+    // An adaptive solver: off by default with the reason, refused when asked.
+    let ls = oscillator(0.01, 20.0, "")
+        .replace("type = \"lyapunov\"\ngamma = 20.0", LEAST_SQUARES)
+        .replace("[simulation]", "[simulation]\nintegrator = \"dopri5\"");
+    let (s, output) = simulate(dir.path(), "dopri5", &ls);
+    assert!(output.status.success());
+    assert!(s["confidence"].is_null());
+    assert!(s["confidence_note"].as_str().unwrap().contains("dopri5"));
+    let (_, output) = simulate(
+        dir.path(),
+        "dopri5-asked",
+        &format!("{ls}\n[confidence]\nlevel = 0.9\n"),
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("`confidence`") && stderr.contains("dopri5"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn simulate_refuses_the_settings_identify_refuses_with_their_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let noisy = "[noise]\nstd = 0.01\nseed = 1\n";
+    let ls =
+        oscillator(0.01, 10.0, noisy).replace("type = \"lyapunov\"\ngamma = 20.0", LEAST_SQUARES);
+    let lyapunov = oscillator(0.01, 10.0, noisy);
+    let forgetting = ls.replace(
+        "alpha = 0.1",
+        "alpha = 0.1\nforgetting = { beta = 0.1, bound = 1000.0 }",
+    );
+    let dopri5 = oscillator(0.01, 10.0, "")
+        .replace("type = \"lyapunov\"\ngamma = 20.0", LEAST_SQUARES)
+        .replace("[simulation]", "[simulation]\nintegrator = \"dopri5\"");
+    let cases: [(&str, &str, &str); 8] = [
+        (&lyapunov, "[confidence]\nlevel = 0.95", "`confidence`"),
+        (&forgetting, "[confidence]\nlevel = 0.95", "`confidence`"),
+        (&ls, "[confidence]\nlevel = 1.5", "`confidence.level`"),
+        (
+            &ls,
+            "[confidence]\nblock_length = 0.0",
+            "`confidence.block_length`",
+        ),
+        (
+            &lyapunov,
+            "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2\nband = 0.02",
+            "`gate`",
+        ),
+        (
+            &ls,
+            "[gate]\nparameter = \"omega\"\nprior = 0.2\nband = 0.02",
+            "`gate.parameter`",
+        ),
+        // θ̂(0) = 0: a relative prior box would claim θ known.
+        (
+            &ls,
+            "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2\nband = 0.02",
+            "`gate.prior`",
+        ),
+        (
+            &dopri5,
+            "[identifier]\n[gate]\nparameter = \"A[1][0]\"\nprior = 0.2\nband = 0.02",
+            "`gate`",
+        ),
+    ];
+    for (k, (scenario, extra, expected)) in cases.iter().enumerate() {
+        let text = if extra.starts_with("[identifier]") {
+            // θ̂(0) away from zero, so that the gate's box is not refused first.
+            format!(
+                "{}\n{}",
+                scenario.replace("a_m = -2.0", "a_m = -2.0\ntheta0 = [0.1, 0.9, -3.5, -0.3]"),
+                extra.trim_start_matches("[identifier]\n")
+            )
+        } else {
+            format!("{scenario}\n{extra}\n")
+        };
+        let (_, output) = simulate(dir.path(), &format!("bad-{k}"), &text);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{extra}: {stderr}");
+        assert!(stderr.contains(expected), "{extra}: {stderr}");
+        assert!(
+            !dir.path().join(format!("bad-{k}/summary.json")).exists(),
+            "{extra}: refused before running"
+        );
+    }
+}
+
+/// The gate in `simulate`: the settle example's scenario with identify's
+/// `[gate]` runs it in the library's joint run, plant and identifier together.
+#[test]
+fn simulate_gates_omega_on_the_settle_scenario_as_identify_does_on_its_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let text =
+        std::fs::read_to_string(root().join("examples/scenarios/gyroscope_settle.toml")).unwrap();
+    let sc = format!("{text}\n[gate]\nparameter = \"omega_z\"\nprior = 0.2\nband = 0.02\n");
+    let (s, output) = simulate(dir.path(), "gated", &sc);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let g = &s["gate"];
+    assert_eq!(g["parameter"], "omega_z");
+    assert_eq!(g["held"], 0.09);
+    assert!(g["void"].is_null());
+    // adaptid-mems' settle test (the library's joint run) opens at 0.1716;
+    // here Γ(t) along the run is (Γ₀⁻¹ + R)⁻¹ from the steps of 2e-4.
+    let opened = g["trusted_since"].as_f64().expect("the gate opened");
+    assert!((0.15..=0.2).contains(&opened), "opened at {opened}");
+    let (header, rows) = read_csv(&dir.path().join("gated/estimates.csv"));
+    let t = header.iter().position(|h| h == "t").unwrap();
+    let gated = header.iter().position(|h| h == "gated_omega_z").unwrap();
+    let mut peak = 0.0f64;
+    for r in &rows {
+        let e = (r[gated] - 0.1).abs() / 0.1;
+        peak = peak.max(e);
+        if r[t] < opened {
+            assert_eq!(r[gated], 0.09, "t = {}", r[t]);
+        } else {
+            assert!(e <= 0.02, "t = {}: {e}", r[t]);
+        }
+    }
+    assert!(peak <= 0.1 + 1e-12, "peak {peak}");
+}

@@ -70,7 +70,12 @@ fn identify_writes_model_json_and_it_validates_on_the_shipped_log() {
     identify(&data, &config, &id, &["--discrete", "0.02"]);
     let model = read_json(&id.join("model.json"));
     assert_eq!(model["format"], "adaptid-model");
+    // The Lyapunov law has no covariance, and model.json says why.
     assert_eq!(model["covariance"], serde_json::Value::Null);
+    assert!(model["covariance_note"]
+        .as_str()
+        .unwrap()
+        .contains("least_squares"));
     assert_eq!(model["states"], serde_json::json!(["x0", "x1"]));
     assert_eq!(model["inputs"], serde_json::json!(["u0"]));
     assert_eq!(model["names"].as_array().unwrap().len(), 4);
@@ -294,4 +299,46 @@ fn bad_model_and_data_files_are_located_errors() {
         .assert()
         .code(2)
         .stderr(predicates::str::contains("`--discrete`"));
+}
+
+/// A model identified with intervals carries its covariance, which validate
+/// reads without complaint; a covariance of the wrong size is located.
+#[test]
+fn a_model_with_its_covariance_validates_and_a_malformed_covariance_is_located() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, _) = shipped();
+    let config = file(
+        dir.path(),
+        "ls.toml",
+        &oscillator_id("").replace(
+            "type = \"lyapunov\"\ngamma = 20.0",
+            "type = \"least_squares\"\ngamma0 = 1e6\nlambda = 2.0\nalpha = 0.1",
+        ),
+    );
+    let id = dir.path().join("id");
+    identify(&data, &config, &id, &[]);
+    let summary = read_json(&id.join("summary.json"));
+    let model_path = id.join("model.json");
+    let model = read_json(&model_path);
+    let cov: Vec<Vec<f64>> = serde_json::from_value(model["covariance"].clone()).unwrap();
+    assert_eq!((cov.len(), cov[1].len()), (4, 4));
+    assert_eq!(
+        model["standard_errors"],
+        summary["confidence"]["standard_errors"]
+    );
+    assert_eq!(model["interval_level"], 0.95);
+    assert!(model["covariance_note"].is_null());
+    let (assert, s) = validate(&data, &model_path, Some(&config), &dir.path().join("val"));
+    assert.success();
+    assert!(fits(&s.unwrap()).iter().all(|&f| f >= 99.0));
+
+    let mut m = model.clone();
+    m["covariance"][1] = serde_json::json!([0.0, 1.0]);
+    let bad = file(dir.path(), "bad_cov.json", &m.to_string());
+    validate(&data, &bad, None, &dir.path().join("out"))
+        .0
+        .code(2)
+        .stderr(predicates::str::contains(
+            "bad_cov.json: `covariance[1]`: 2 entries, expected 4",
+        ));
 }

@@ -101,6 +101,10 @@ pub struct Series {
     pub name: String,
     /// The points (x, y); non-finite points are left out when drawing.
     pub points: Vec<(f64, f64)>,
+    /// A band around the line, (x, lower, upper), drawn as a shaded area in
+    /// the line's colour (a confidence interval, say); empty for none. A
+    /// point with a non-finite value breaks the area in two.
+    pub band: Vec<(f64, f64, f64)>,
 }
 
 impl Series {
@@ -115,7 +119,30 @@ impl Series {
         Self {
             name: name.into(),
             points,
+            band: Vec::new(),
         }
+    }
+
+    /// Shades the band between `lower` and `upper` of each (x, lower, upper)
+    /// behind the line, in its colour at a fifth of its opacity. The band
+    /// does not widen the fitted y range (an early, wide interval would
+    /// flatten the line); its parts outside the range are drawn at the edge.
+    ///
+    /// ```
+    /// use adaptid_plot::{Figure, Panel, Series};
+    /// let dir = tempfile::tempdir()?;
+    /// let path = dir.path().join("band.svg");
+    /// let theta = Series::new("θ̂", vec![(0.0, 1.2), (1.0, 1.05), (2.0, 1.01)])
+    ///     .band(vec![(1.0, 0.95, 1.15), (2.0, 0.98, 1.04)]);
+    /// assert_eq!(theta.band.len(), 2);
+    /// Figure::new("θ̂ ± half-width").panel(Panel::new("", "t", "θ̂").series(theta)).write_svg(&path)?;
+    /// // The band is one shaded polygon.
+    /// assert_eq!(std::fs::read_to_string(&path)?.matches("<polygon").count(), 1);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn band(mut self, band: Vec<(f64, f64, f64)>) -> Self {
+        self.band = band;
+        self
     }
 }
 
@@ -451,6 +478,21 @@ fn data_range(panel: &Panel) -> Option<Range2> {
     Some((x, y))
 }
 
+/// The parts of a series' band that can be drawn: runs of two or more
+/// consecutive points with finite values (and x > 0 on a log axis).
+fn band_parts(panel: &Panel, s: &Series) -> Vec<Vec<(f64, f64, f64)>> {
+    let mut parts = vec![Vec::new()];
+    for &(x, l, u) in &s.band {
+        let ok = x.is_finite() && l.is_finite() && u.is_finite() && (!panel.log_x || x > 0.0);
+        match parts.last_mut() {
+            Some(part) if ok => part.push((x, l, u)),
+            _ => parts.push(Vec::new()),
+        }
+    }
+    parts.retain(|p| p.len() >= 2);
+    parts
+}
+
 /// The colour of the `k`-th series.
 fn colour(k: usize) -> RGBAColor {
     match COLOURS.get(k) {
@@ -497,6 +539,22 @@ where
             4,
             BLACK.mix(0.4).stroke_width(1),
         ))?;
+    }
+    // The bands first, behind every line.
+    for (k, s) in panel.series.iter().enumerate() {
+        let fill = colour(k).mix(0.2).filled();
+        for part in band_parts(panel, s) {
+            let outline: Vec<(f64, f64)> = part
+                .iter()
+                .map(|&(x, _, up)| (x, up.clamp(lo, hi)))
+                .chain(
+                    part.iter()
+                        .rev()
+                        .map(|&(x, down, _)| (x, down.clamp(lo, hi))),
+                )
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(outline, fill)))?;
+        }
     }
     for (k, s) in panel.series.iter().enumerate() {
         let colour = colour(k);

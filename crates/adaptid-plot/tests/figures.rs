@@ -150,3 +150,41 @@ fn bad_histograms_are_typed_errors() {
         .unwrap_err();
     assert!(matches!(err, PlotError::Io { .. }), "{err}");
 }
+
+#[test]
+fn a_band_is_a_shaded_polygon_per_finite_run_and_no_band_draws_none() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("band.svg");
+    let line = vec![
+        (0.0, 1.2),
+        (1.0, 1.1),
+        (2.0, 1.05),
+        (3.0, 1.02),
+        (4.0, 1.01),
+    ];
+    // A non-finite value splits the band in two; a lone point draws nothing.
+    let band = vec![
+        (0.0, 1.0, 1.4),
+        (1.0, 1.0, 1.2),
+        (2.0, f64::NAN, 1.1),
+        (3.0, 0.99, 1.05),
+        (4.0, 1.0, 1.02),
+    ];
+    let count = |path: &std::path::Path| {
+        let text = std::fs::read_to_string(path).unwrap();
+        let doc = roxmltree::Document::parse(&text).unwrap();
+        doc.descendants()
+            .filter(|n| n.has_tag_name("polygon"))
+            .count()
+    };
+    Figure::new("bands")
+        .panel(Panel::new("", "t", "θ̂").series(Series::new("θ̂", line.clone()).band(band)))
+        .write_svg(&path)
+        .unwrap();
+    assert_eq!(count(&path), 2);
+    Figure::new("no band")
+        .panel(Panel::new("", "t", "θ̂").series(Series::new("θ̂", line)))
+        .write_svg(&path)
+        .unwrap();
+    assert_eq!(count(&path), 0);
+}

@@ -4,9 +4,7 @@
 
 use std::path::Path;
 
-use adaptid_core::confidence::ConfidenceGate;
-
-use crate::confidence::{ConfidencePlan, ConfidenceReport, GateModel, GateReport};
+use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
 use crate::identifiability::Gram;
@@ -101,27 +99,10 @@ pub struct Identification<'a> {
     last: Option<Sample>,
     /// Intervals between two samples the identifier was advanced across.
     intervals: usize,
-    /// The confidence intervals asked for, or why there are none.
-    confidence: ConfidencePlan,
-    /// The standard errors at each recorded row, with intervals on.
-    sd_rows: Vec<Option<Vec<f64>>>,
-    /// The last standard errors computed, and the block count they are of:
-    /// computed again when a block is added, not at every row.
-    sd_now: (usize, Option<Vec<f64>>),
-    /// The gate, its core gate (holding θ̂ᵢ(0) until it opens), the
-    /// bound's last half-width, and the reported value at each recorded row.
-    gate: Option<Gate>,
-}
-
-/// A gated parameter along the run.
-struct Gate {
-    model: GateModel,
-    gate: ConfidenceGate,
-    held: f64,
-    half_width: f64,
-    rows: Vec<f64>,
-    /// Why the bound stopped holding, from when on the gate is frozen.
-    void: Option<String>,
+    /// The confidence intervals along the run, or why there are none.
+    confidence: IntervalTrack,
+    /// The gated parameter along the run.
+    gate: Option<GateTrack>,
 }
 
 impl<'a> Identification<'a> {
@@ -137,15 +118,7 @@ impl<'a> Identification<'a> {
     ) -> Self {
         let gate = gate.map(|model| {
             let held = id.theta()[model.index];
-            Gate {
-                gate: ConfidenceGate::new(held, model.core_band())
-                    .expect("the band was checked in (0, 1)"),
-                model,
-                held,
-                half_width: f64::INFINITY,
-                rows: Vec::new(),
-                void: None,
-            }
+            GateTrack::new(model, held)
         });
         Self {
             settings,
@@ -155,9 +128,7 @@ impl<'a> Identification<'a> {
             rows: Vec::new(),
             last: None,
             intervals: 0,
-            confidence,
-            sd_rows: Vec::new(),
-            sd_now: (0, None),
+            confidence: IntervalTrack::new(confidence),
             gate,
         }
     }
@@ -205,21 +176,22 @@ impl<'a> Identification<'a> {
 
     /// Feeds the gate the bound at `sample` (after the identifier reached it).
     fn push_gate(&mut self, sample: &Sample) -> Result<(), adaptid_core::Error> {
-        let Some(g) = self.gate.as_mut().filter(|g| g.void.is_none()) else {
+        let Some(g) = self.gate.as_mut() else {
             return Ok(());
         };
-        if let Some(bound) = self.id.gate_bound(g.model.index) {
-            let bound = bound?;
-            g.half_width = bound.half_width;
-            g.gate.push(sample.t, &bound)?;
+        let Some(index) = g.taking() else {
+            return Ok(());
+        };
+        match self.id.gate_bound(index) {
+            Some(bound) => g.push(sample.t, &bound?),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Adds `sample` to the regression behind the intervals, if they are on;
     /// a sample the regression refuses turns them off with its reason.
     fn push_confidence(&mut self, sample: &Sample) {
-        if let ConfidencePlan::On(_) = self.confidence {
+        if self.confidence.is_on() {
             if let Err(e) = self.id.push_sample(sample.t, &sample.x, &sample.u) {
                 self.confidence_off(format!(
                     "the sample at line {} did not enter their regression: {e}",
@@ -232,51 +204,25 @@ impl<'a> Identification<'a> {
     /// Freezes the gate at a gap (`at`): across it the data are not the
     /// plant's, and the noise-free bound no longer holds.
     fn void_gate(&mut self, at: String) {
-        if let Some(g) = self.gate.as_mut().filter(|g| g.void.is_none()) {
-            let why = format!(
-                "{at} broke the noise-free record the bound needs; the gate is frozen from there"
-            );
-            eprintln!("warning: {why}");
-            g.void = Some(why);
+        if let Some(g) = &mut self.gate {
+            g.void(at);
         }
     }
 
     /// Turns the intervals off for `reason`, dropping the standard errors so far.
     fn confidence_off(&mut self, reason: String) {
-        if let ConfidencePlan::On(_) = self.confidence {
-            eprintln!("warning: no confidence intervals: {reason}");
-            self.confidence = ConfidencePlan::Off(reason);
-            self.sd_rows.clear();
-        }
-    }
-
-    /// The standard errors now: computed again when a block was added since
-    /// the last time; `None` with too few blocks.
-    fn standard_errors(&mut self) -> Option<Vec<f64>> {
-        let ConfidencePlan::On(c) = self.confidence else {
-            return None;
-        };
-        let blocks = self.id.blocks();
-        if blocks != self.sd_now.0 {
-            let sd = match self.id.intervals(c.level) {
-                Some(Ok(i)) => Some(i.standard_errors),
-                _ => None,
-            };
-            self.sd_now = (blocks, sd);
-        }
-        self.sd_now.1.clone()
+        self.confidence.off(reason);
     }
 
     /// Records the row of `sample`, with its standard errors when intervals are on.
     fn record(&mut self, sample: &Sample) {
         let row = self.row_of(sample);
         self.rows.push(row);
-        if let ConfidencePlan::On(_) = self.confidence {
-            let sd = self.standard_errors();
-            self.sd_rows.push(sd);
-        }
+        let id = &self.id;
+        self.confidence
+            .record(id.blocks(), |level| id.intervals(level));
         if let Some(g) = &mut self.gate {
-            g.rows.push(g.gate.reported());
+            g.record();
         }
     }
 
@@ -571,11 +517,6 @@ impl<'a> Identification<'a> {
             };
             error = Some(super::summary::stop_at(&mut summary, None, err));
         }
-        self.finish_confidence(&mut summary);
-        let final_sd = summary
-            .confidence
-            .as_ref()
-            .map(|c| c.standard_errors.clone());
         let mut rows = std::mem::take(&mut self.rows);
         if let Some(s) = &self.last {
             let row = self.row_of(s);
@@ -583,16 +524,17 @@ impl<'a> Identification<'a> {
             // The final state always gets a row, whatever the recording interval.
             if rows.last().map(|r| r.t) != Some(row.t) {
                 rows.push(row);
-                self.sd_rows.push(None);
-                if let Some(g) = &mut self.gate {
-                    g.rows.push(g.gate.reported());
-                }
             }
         }
         // The last row's standard errors are the summary's.
-        if let Some(last) = self.sd_rows.last_mut() {
-            *last = final_sd;
-        }
+        let id = &self.id;
+        let confidence = std::mem::replace(
+            &mut self.confidence,
+            IntervalTrack::new(ConfidencePlan::Off(String::new())),
+        )
+        .finish(rows.len(), id.blocks(), |level| id.intervals(level));
+        summary.confidence = confidence.report;
+        summary.confidence_note = confidence.note;
         summary.theta_hat_final = self.id.theta();
         if self.intervals > 0 {
             let history: Vec<(f64, &[f64])> =
@@ -602,51 +544,18 @@ impl<'a> Identification<'a> {
         let (a, b) = self.id.matrices();
         summary.a_hat_final = output::rows_of(&a);
         summary.b_hat_final = output::rows_of(&b);
-        let sd_rows = match self.confidence {
-            ConfidencePlan::On(_) => Some(std::mem::take(&mut self.sd_rows)),
-            ConfidencePlan::Off(_) => None,
-        };
         let gated_rows = self.gate.take().map(|g| {
-            summary.gate = Some(GateReport {
-                parameter: g.model.name.clone(),
-                prior: g.model.prior,
-                band: g.model.band,
-                held: g.held,
-                trusted_since: g.gate.trusted_since(),
-                reported_final: g.gate.reported(),
-                half_width_final: g.half_width,
-                void: g.void.clone(),
-            });
-            (g.model.name, g.rows)
+            let (report, column) = g.finish(rows.len());
+            summary.gate = Some(report);
+            column
         });
         IdentifyOutcome {
             summary,
             rows,
-            sd_rows,
+            sd_rows: confidence.sd_rows,
+            half_rows: confidence.half_rows,
             gated_rows,
             error,
-        }
-    }
-
-    /// The intervals at the last sample into `summary`, or why there are none.
-    fn finish_confidence(&mut self, summary: &mut IdentifySummary) {
-        let c = match &self.confidence {
-            ConfidencePlan::On(c) => *c,
-            ConfidencePlan::Off(why) => {
-                summary.confidence_note = Some(why.clone());
-                return;
-            }
-        };
-        match self.id.intervals(c.level) {
-            Some(Ok(intervals)) => {
-                summary.confidence = Some(ConfidenceReport::new(&c, self.id.blocks(), intervals));
-            }
-            Some(Err(e)) => {
-                let why = format!("{e} (block_length = {})", c.block_length);
-                eprintln!("warning: no confidence intervals: {why}");
-                summary.confidence_note = Some(why);
-            }
-            None => summary.confidence_note = Some("the law has no covariance".into()),
         }
     }
 }

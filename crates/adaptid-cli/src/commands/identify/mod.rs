@@ -53,6 +53,8 @@ pub struct IdentifyOutcome {
     pub rows: Vec<Row>,
     /// The standard errors at each row, when the run has intervals.
     pub sd_rows: Option<Vec<Option<Vec<f64>>>>,
+    /// The intervals' half-widths at each row, when the run has intervals.
+    pub half_rows: Option<Vec<Option<Vec<f64>>>>,
     /// The gated parameter's name and its reported value at each row.
     pub gated_rows: Option<(String, Vec<f64>)>,
     /// The error that stopped the run, if one did.
@@ -89,6 +91,7 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
         &states,
         &outcome.rows,
         None,
+        outcome.half_rows.as_deref(),
     )?;
     if args.json {
         println!(
@@ -155,6 +158,7 @@ fn write_model(
         settings,
         args.discrete,
     )
+    .with_confidence(s.confidence.as_ref(), s.confidence_note.as_deref())
     .write(&args.out)?;
     Ok(())
 }

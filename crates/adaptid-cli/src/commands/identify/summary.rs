@@ -298,24 +298,7 @@ pub fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_est
         (None, None) => {}
     }
     if let Some(g) = &s.gate {
-        if let Some(why) = &g.void {
-            println!("  gate VOID: {why}");
-        }
-        match g.trusted_since {
-            Some(t) => println!(
-                "  gate: {} reported from t = {t} on (within {} % of the truth if the data are noise-free and the prior box holds), final {:.9e}",
-                g.parameter,
-                100.0 * g.band,
-                g.reported_final
-            ),
-            None => println!(
-                "  gate: {} NOT certified within {} % (bound ±{:.3e} at the end); the prior {} is held",
-                g.parameter,
-                100.0 * g.band,
-                g.half_width_final,
-                g.held
-            ),
-        }
+        g.print();
     }
     if let Some(r) = &s.identifiability {
         identifiability::print(r);

@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 
+use crate::confidence::{GateReport, IntervalsFinished};
 use crate::config::{self, Scenario};
 use crate::error::CliError;
 use crate::model_file::{self, ModelFile};
@@ -68,7 +69,17 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     let n = checked.plant.n();
     let inputs: Vec<String> = (0..checked.plant.m()).map(|i| format!("u{i}")).collect();
     let samples = outcome.samples.take();
-    let summary = SimulateSummary::new(path, sim, checked, &outcome, args.write_data.as_ref());
+    let watched = finish_watch(outcome.watched.take(), outcome.rows.len());
+    let mut summary = SimulateSummary::new(path, sim, checked, &outcome, args.write_data.as_ref());
+    summary.confidence = watched.intervals.report;
+    summary.confidence_note = watched.intervals.note;
+    if let (Some(c), Some(theta)) = (&mut summary.confidence, &summary.theta_true) {
+        c.check_truth(theta);
+    }
+    let gated = watched.gate.map(|(report, column)| {
+        summary.gate = Some(report);
+        column
+    });
     let states: Vec<String> = (0..n).map(|i| format!("x{i}")).collect();
     output::create_dir(&args.out)?;
     output::write_estimates(
@@ -76,19 +87,50 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         &summary.names,
         &states,
         &outcome.rows,
-        &output::ExtraColumns::default(),
+        &output::ExtraColumns {
+            sd: watched.intervals.sd_rows.as_deref(),
+            gated: gated
+                .as_ref()
+                .map(|(name, v)| (name.as_str(), v.as_slice())),
+        },
     )?;
     output::write_json(&args.out.join("summary.json"), &summary)?;
     write_model(args, &sc, &summary, &states, &inputs)?;
     if let (Some(file), Some(s)) = (&args.write_data, &samples) {
         output::write_samples(file, &states, &inputs, &s.t, &s.x, &s.u)?;
     }
-    report(args, &summary, &outcome)?;
+    report(
+        args,
+        &summary,
+        &outcome,
+        watched.intervals.half_rows.as_deref(),
+    )?;
     Ok(if summary.completed {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The intervals and the gate at the end of a run of `rows` recorded rows.
+struct Finished {
+    intervals: IntervalsFinished,
+    gate: Option<(GateReport, (String, Vec<f64>))>,
+}
+
+/// Ends what was watched along the run (nothing for a run that has no watch).
+fn finish_watch(watched: Option<sized::Watched>, rows: usize) -> Finished {
+    let Some(w) = watched else {
+        return Finished {
+            intervals: IntervalsFinished::default(),
+            gate: None,
+        };
+    };
+    let last = w.last;
+    Finished {
+        intervals: w.intervals.finish(rows, w.blocks, |_| last),
+        gate: w.gate.map(|g| g.finish(rows)),
+    }
 }
 
 /// Writes model.json: Â, B̂ and θ̂ at the end, the columns `--write-data`
@@ -129,6 +171,7 @@ fn write_model(
         settings,
         args.discrete,
     )
+    .with_confidence(s.confidence.as_ref(), s.confidence_note.as_deref())
     .write(&args.out)?;
     Ok(())
 }
@@ -141,7 +184,11 @@ fn check_only(
     checked: &Checked,
 ) -> Result<ExitCode, CliError> {
     let (n, m) = (checked.plant.n(), checked.plant.m());
-    sized::dispatch!(n, m, online(&checked.model, sized::Beside::default()))
+    let beside = sized::Beside {
+        blocks: checked.confidence.block_length(),
+        prior: checked.gate.as_ref().map(|g| g.prior),
+    };
+    sized::dispatch!(n, m, online(&checked.model, beside))
         .expect("sizes checked")
         .map_err(|source| checked.model_error(path, source))?;
     println!(
@@ -158,6 +205,7 @@ fn report(
     args: &SimulateArgs,
     summary: &SimulateSummary,
     outcome: &Outcome,
+    half_widths: Option<&[Option<Vec<f64>>]>,
 ) -> Result<(), CliError> {
     let states: Vec<String> = (0..summary.n).map(|i| format!("x{i}")).collect();
     let figures = output::plot_run(
@@ -166,6 +214,7 @@ fn report(
         &states,
         &outcome.rows,
         summary.theta_true.as_deref(),
+        half_widths,
     )?;
     if args.json {
         println!(

@@ -12,7 +12,8 @@ use crate::config::SimulationSpec;
 use crate::error::CliError;
 use crate::identifiability::Gram;
 use crate::sized::{
-    self, JointSettings, PlantSamples, PlantSettings, Row, SampledSettings, SolverModel,
+    self, JointSettings, PlantSamples, PlantSettings, Row, SampledSettings, SolverModel, Watch,
+    Watched,
 };
 
 /// The relative tolerance of `dopri5` when the scenario gives none.
@@ -43,6 +44,8 @@ pub struct Outcome {
     pub gram: Gram,
     /// The samples for `--write-data`, when asked for.
     pub samples: Option<PlantSamples>,
+    /// The intervals and the gate along the run.
+    pub watched: Option<Watched>,
 }
 
 /// The stop of a joint run that ended on a fault, `None` for a run that
@@ -108,6 +111,7 @@ pub fn sampled(
         std: &noise.std,
         seed: noise.seed,
         keep_samples,
+        watch: watch(sc),
         progress,
     };
     let run = sized::dispatch!(n, m, sampled(&settings))
@@ -135,6 +139,7 @@ pub fn sampled(
         gram: Gram::from_matrix(g, duration),
         samples: keep_samples.then_some(run.samples),
         rows: run.rows,
+        watched: Some(run.watched),
     })
 }
 
@@ -170,6 +175,7 @@ pub fn joint(
                 }
             }
         },
+        watch: watch(sc),
         progress,
     };
     let run = sized::dispatch!(n, m, joint(&settings))
@@ -204,5 +210,14 @@ pub fn joint(
         gram: Gram::from_matrix(run.gram, duration),
         samples,
         rows: run.rows,
+        watched: Some(run.watched),
     })
+}
+
+/// The intervals and the gate of the checked scenario.
+fn watch(sc: &Checked) -> Watch<'_> {
+    Watch {
+        plan: &sc.confidence,
+        gate: sc.gate.as_ref(),
+    }
 }

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use crate::confidence::{ConfidencePlan, GateModel};
 use crate::config::{NoiseLevel, Scenario, SimulationSpec};
 use crate::error::CliError;
 use crate::model::{
@@ -31,6 +32,10 @@ pub struct Checked {
     pub x0: Vec<f64>,
     /// The measurement noise, if any.
     pub noise: Option<NoiseReport>,
+    /// The confidence intervals asked for, checked against the law and the solver.
+    pub confidence: ConfidencePlan,
+    /// The gate, checked.
+    pub gate: Option<GateModel>,
 }
 
 impl Checked {
@@ -57,6 +62,16 @@ impl Checked {
         check_solver(path, sc)?;
         let x0 = initial_state(path, &sc.simulation, n)?;
         let noise = noise(path, sc, n)?;
+        let confidence = ConfidencePlan::for_simulation(
+            path,
+            sc.confidence.as_ref(),
+            &model.law,
+            sc.simulation.integrator,
+        )?;
+        let gate = match &sc.gate {
+            Some(spec) => Some(gate(path, sc, spec, &model)?),
+            None => None,
+        };
         let p_given = matches!(model.weight, WeightModel::P(_));
         Ok(Self {
             plant,
@@ -67,6 +82,8 @@ impl Checked {
             record_every,
             x0,
             noise,
+            confidence,
+            gate,
         })
     }
 
@@ -74,6 +91,30 @@ impl Checked {
     pub fn model_error(&self, path: &Path, source: adaptid_core::Error) -> CliError {
         CliError::model(path, source, self.p_given)
     }
+}
+
+/// The gate of `spec`, as `identify` checks it; and a fixed-step solver,
+/// since along the run the bound's Γ(t) is summed over the steps with the
+/// state linear between them (theory §8.1), which an adaptive solver's
+/// long steps do not follow.
+fn gate(
+    path: &Path,
+    sc: &Scenario,
+    spec: &crate::confidence::GateSpec,
+    model: &IdentifierModel,
+) -> Result<GateModel, CliError> {
+    let gate = GateModel::from_spec(path, spec, &model.law, &model.par.names, &model.theta0)?;
+    if sc.simulation.integrator.fixed().is_none() {
+        return Err(CliError::setting(
+            path,
+            "gate",
+            format!(
+                "`simulation.integrator = \"{}\"` takes steps of its own length, and the gate's bound sums the information over steps with the state linear between them: use euler, heun or rk4",
+                sc.simulation.integrator.name()
+            ),
+        ));
+    }
+    Ok(gate)
 }
 
 /// Refuses a step, horizon or recording interval that is not finite and

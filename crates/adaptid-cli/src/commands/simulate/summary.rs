@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::confidence::{ConfidenceReport, GateReport};
 use crate::config::SimulationSpec;
 use crate::identifiability::{self, Identifiability};
 use crate::output;
@@ -99,6 +100,13 @@ pub struct SimulateSummary {
     pub data: Option<String>,
     /// The regressor Gram matrix over the run and the drift of θ̂ at its end.
     pub identifiability: Identifiability,
+    /// Standard errors and intervals of θ̂ at the end (theory §8.2), with
+    /// `covers_truth` when the true θ is known.
+    pub confidence: Option<ConfidenceReport>,
+    /// Why there are no intervals, when there are none.
+    pub confidence_note: Option<String>,
+    /// The gated parameter (theory §8.4), with a `[gate]`.
+    pub gate: Option<GateReport>,
 }
 
 /// Ω_z of a gyroscope's A (or Â).
@@ -169,6 +177,9 @@ impl SimulateSummary {
             names,
             data: data.map(|p| p.display().to_string()),
             identifiability,
+            confidence: None,
+            confidence_note: None,
+            gate: None,
         }
     }
 }
@@ -203,6 +214,14 @@ pub fn print_report(s: &SimulateSummary, out: &Path, figures: &[PathBuf]) {
     );
     if let (Some(w), Some(wh)) = (s.omega_true, s.omega_hat_final) {
         println!("  Ω̂ final {} (true {w})", output::readable(wh, 9));
+    }
+    match (&s.confidence, &s.confidence_note) {
+        (Some(c), _) => c.print(&s.names, &s.theta_hat_final, 12),
+        (None, Some(note)) => println!("  no confidence intervals: {note}"),
+        (None, None) => {}
+    }
+    if let Some(g) = &s.gate {
+        g.print();
     }
     identifiability::print(&s.identifiability);
     let mut files: Vec<String> = ["estimates.csv", "summary.json", "model.json"]
