@@ -478,7 +478,7 @@ fn the_intervals_example_writes_them_in_the_summary_the_columns_the_model_and_th
             "θ{i}"
         );
         // 1 % noise: standard errors well above 0 and well below the
-        // entries (|θᵢ| ≥ 0.4 but for θ₀ = 0).
+        // entries (|θᵢ| ≥ 0.4 but for θ₀ = 0); measured 3.7e-4 to 1.0e-3.
         println!("sd {i}: {:e}", sd[i]);
         assert!((1e-4..0.05).contains(&sd[i]), "sd {i}: {}", sd[i]);
     }
@@ -567,6 +567,7 @@ fn simulate_covers_truth_over_seeded_runs_at_about_the_level() {
     // As for identify's records above: 95 % of 80 intervals is 76, and
     // fewer than 68 has probability ~1e-4 if they are calibrated (the
     // calibration itself is asserted in the core's tests over hundreds of runs).
+    // Measured: 74 of 80.
     println!("simulate: covers_truth {covered}/{total}");
     assert_eq!(total, 80);
     assert!(covered >= 68, "{covered} of {total}");
@@ -693,10 +694,12 @@ fn simulate_gates_omega_on_the_settle_scenario_as_identify_does_on_its_record() 
     assert_eq!(g["parameter"], "omega_z");
     assert_eq!(g["held"], 0.09);
     assert!(g["void"].is_null());
-    // adaptid-mems' settle test (the library's joint run) opens at 0.1716;
-    // here Γ(t) along the run is (Γ₀⁻¹ + R)⁻¹ from the steps of 2e-4.
+    // adaptid-mems' settle test (the library's joint run, with the law's
+    // Γ(t)) opens at 0.1716; so does this one (measured), whose Γ(t) along
+    // the run is (Γ₀⁻¹ + R)⁻¹ from the steps of 2e-4. The range allows
+    // records of 1e-3 either way.
     let opened = g["trusted_since"].as_f64().expect("the gate opened");
-    assert!((0.15..=0.2).contains(&opened), "opened at {opened}");
+    assert!((0.17..=0.173).contains(&opened), "opened at {opened}");
     let (header, rows) = read_csv(&dir.path().join("gated/estimates.csv"));
     let t = header.iter().position(|h| h == "t").unwrap();
     let gated = header.iter().position(|h| h == "gated_omega_z").unwrap();
