@@ -38,8 +38,9 @@ use adaptid_mems::{PaperStudy, StudyParameterisation, StudyResult, StudySolver};
 use adaptid_plot::{Figure, Panel, Series};
 
 /// The step for a weight whose largest entry is `p_max`: 1e-3 up to p = 100,
-/// then shrinking as 1/p, because the adaptation's stiffness grows like p·|x|²
-/// (Δ(dt) in each row checks that this is small enough). It divides the
+/// then shrinking as 1/p. The adaptation's fastest mode grows like √p·|x|
+/// (docs/guide.md), so this is cautious, kept so that every row's Δ(dt) stays
+/// small and the published table stays reproducible. It divides the
 /// recording interval 0.01 exactly, so runs at dt and dt/2 record at the same times.
 fn step_for(p_max: f64) -> f64 {
     let wanted = 1e-3 * (100.0 / p_max).min(1.0);
