@@ -1,28 +1,8 @@
 //! XXH64, the 64-bit xxHash of Yann Collet (specification:
 //! `doc/xxhash_spec.md` of the xxHash repository), streamed: it checks a
 //! shard's files at memory speed, where FNV-1a's byte-serial loop would
-//! spend seconds on a gigabyte. Written out here, so it needs no dependency
-//! and its value is fixed by the specification.
-
-const P1: u64 = 0x9E37_79B1_85EB_CA87;
-const P2: u64 = 0xC2B2_AE3D_27D4_EB4F;
-const P3: u64 = 0x1656_67B1_9E37_79F9;
-const P4: u64 = 0x85EB_CA77_C2B2_AE63;
-const P5: u64 = 0x27D4_EB2F_1656_67C5;
-
-fn round(acc: u64, lane: u64) -> u64 {
-    acc.wrapping_add(lane.wrapping_mul(P2))
-        .rotate_left(31)
-        .wrapping_mul(P1)
-}
-
-fn merge(acc: u64, v: u64) -> u64 {
-    (acc ^ round(0, v)).wrapping_mul(P1).wrapping_add(P4)
-}
-
-fn lane(bytes: &[u8]) -> u64 {
-    u64::from_le_bytes(bytes[..8].try_into().unwrap_or([0; 8]))
-}
+//! spend seconds on a gigabyte. The hash is the `xxhash-rust` crate's; this
+//! module fixes the seed (0) and the tag shard.json writes.
 
 /// A streamed XXH64 of seed 0.
 ///
@@ -34,12 +14,13 @@ fn lane(bytes: &[u8]) -> u64 {
 /// assert_eq!(h.finish(), Xxh64::of(b"abc"));
 /// assert_eq!(Xxh64::of(b""), 0xEF46_DB37_51D8_E999);
 /// ```
-#[derive(Debug, Clone)]
-pub struct Xxh64 {
-    v: [u64; 4],
-    buffer: [u8; 32],
-    buffered: usize,
-    total: u64,
+#[derive(Clone)]
+pub struct Xxh64(xxhash_rust::xxh64::Xxh64);
+
+impl core::fmt::Debug for Xxh64 {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "Xxh64({:016x} so far)", self.finish())
+    }
 }
 
 impl Default for Xxh64 {
@@ -56,65 +37,32 @@ impl Xxh64 {
     /// assert_eq!(Xxh64::new().finish(), Xxh64::of(b""));
     /// ```
     pub fn new() -> Self {
-        Self {
-            v: [P1.wrapping_add(P2), P2, 0, 0u64.wrapping_sub(P1)],
-            buffer: [0; 32],
-            buffered: 0,
-            total: 0,
-        }
+        Self(xxhash_rust::xxh64::Xxh64::new(0))
     }
 
     /// The hash of `bytes` at once.
     ///
     /// ```
     /// use adaptid_montecarlo::checksum::Xxh64;
-    /// assert_ne!(Xxh64::of(b"a"), Xxh64::of(b"b"));
+    /// assert_eq!(Xxh64::of(b"abc"), 0x44BC_2CF5_AD77_0999);
     /// ```
     pub fn of(bytes: &[u8]) -> u64 {
-        let mut h = Self::new();
-        h.update(bytes);
-        h.finish()
+        xxhash_rust::xxh64::xxh64(bytes, 0)
     }
 
-    fn stripe(&mut self, s: &[u8]) {
-        for (k, v) in self.v.iter_mut().enumerate() {
-            *v = round(*v, lane(&s[8 * k..]));
-        }
-    }
-
-    /// Adds `bytes`.
+    /// Adds `bytes` to the hash.
     ///
     /// ```
     /// use adaptid_montecarlo::checksum::Xxh64;
-    /// let data: Vec<u8> = (0..100u8).collect();
     /// let mut h = Xxh64::new();
-    /// for chunk in data.chunks(7) { h.update(chunk); }
-    /// assert_eq!(h.finish(), Xxh64::of(&data));
+    /// h.update(b"a");
+    /// assert_eq!(h.finish(), Xxh64::of(b"a"));
     /// ```
-    pub fn update(&mut self, mut bytes: &[u8]) {
-        self.total += bytes.len() as u64;
-        if self.buffered > 0 {
-            let take = (32 - self.buffered).min(bytes.len());
-            self.buffer[self.buffered..self.buffered + take].copy_from_slice(&bytes[..take]);
-            self.buffered += take;
-            bytes = &bytes[take..];
-            if self.buffered < 32 {
-                return;
-            }
-            let buffer = self.buffer;
-            self.stripe(&buffer);
-            self.buffered = 0;
-        }
-        let mut stripes = bytes.chunks_exact(32);
-        for s in &mut stripes {
-            self.stripe(s);
-        }
-        let rest = stripes.remainder();
-        self.buffer[..rest.len()].copy_from_slice(rest);
-        self.buffered = rest.len();
+    pub fn update(&mut self, bytes: &[u8]) {
+        self.0.update(bytes);
     }
 
-    /// The hash of everything added.
+    /// The hash of everything added so far (more may still be added).
     ///
     /// ```
     /// use adaptid_montecarlo::checksum::Xxh64;
@@ -123,47 +71,7 @@ impl Xxh64 {
     /// assert_eq!(h.finish(), 0x44BC_2CF5_AD77_0999);
     /// ```
     pub fn finish(&self) -> u64 {
-        let mut h = if self.total >= 32 {
-            let [v1, v2, v3, v4] = self.v;
-            let mut h = v1
-                .rotate_left(1)
-                .wrapping_add(v2.rotate_left(7))
-                .wrapping_add(v3.rotate_left(12))
-                .wrapping_add(v4.rotate_left(18));
-            for v in self.v {
-                h = merge(h, v);
-            }
-            h
-        } else {
-            P5
-        };
-        h = h.wrapping_add(self.total);
-        let mut rest = &self.buffer[..self.buffered];
-        while rest.len() >= 8 {
-            h = (h ^ round(0, lane(rest)))
-                .rotate_left(27)
-                .wrapping_mul(P1)
-                .wrapping_add(P4);
-            rest = &rest[8..];
-        }
-        if rest.len() >= 4 {
-            let w = u32::from_le_bytes(rest[..4].try_into().unwrap_or([0; 4]));
-            h = (h ^ u64::from(w).wrapping_mul(P1))
-                .rotate_left(23)
-                .wrapping_mul(P2)
-                .wrapping_add(P3);
-            rest = &rest[4..];
-        }
-        for &b in rest {
-            h = (h ^ u64::from(b).wrapping_mul(P5))
-                .rotate_left(11)
-                .wrapping_mul(P1);
-        }
-        h ^= h >> 33;
-        h = h.wrapping_mul(P2);
-        h ^= h >> 29;
-        h = h.wrapping_mul(P3);
-        h ^ (h >> 32)
+        self.0.digest()
     }
 }
 
