@@ -494,7 +494,9 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode, CliError> {
             .map_err(write)?;
         std::io::copy(&mut from, &mut to).map_err(write)?;
     }
-    to.sync_data().ok();
+    // A write the file system could not keep (a full disk found only at
+    // write-back) is an error here, not a short runs.csv and exit code 0.
+    to.sync_data().map_err(write)?;
     drop(to);
     let batch = Batch {
         scenario: &scenario,
