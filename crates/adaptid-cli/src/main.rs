@@ -70,8 +70,19 @@ enum Command {
     Merge(commands::shard::MergeArgs),
 }
 
+/// The command line, with `adaptid montecarlo merge …` read as
+/// `adaptid merge …`: both spellings name the one merge command (a
+/// scenario file called `merge` is then given as `./merge`).
+fn arguments() -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if args.get(1).is_some_and(|a| a == "montecarlo") && args.get(2).is_some_and(|a| a == "merge") {
+        args.remove(1);
+    }
+    args
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(arguments());
     let result = match cli.command {
         Some(Command::Paper(args)) => paper::paper(&args),
         None => paper::paper(&cli.paper),

@@ -126,6 +126,24 @@ fn merged_shards_write_the_files_of_the_single_run_byte_for_byte() {
 }
 
 #[test]
+fn montecarlo_merge_is_the_merge_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "mc.toml", SCENARIO);
+    let single = dir.path().join("single");
+    montecarlo(&scenario, SEED, &[], &single);
+    let parts = shards(dir.path(), &scenario, SEED, 2);
+    let merged = dir.path().join("merged");
+    adaptid()
+        .args(["montecarlo", "merge"])
+        .args(&parts)
+        .arg("--out")
+        .arg(&merged)
+        .assert()
+        .success();
+    same_files(&single, &merged);
+}
+
+#[test]
 fn missing_duplicated_and_foreign_shards_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let scenario = file(dir.path(), "mc.toml", SCENARIO);
