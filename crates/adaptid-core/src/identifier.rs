@@ -703,7 +703,7 @@ where
     /// within the stability limit: 1 on the fast path, tested without a
     /// square root as (r − h·a)² ≥ h²·ω².
     #[inline]
-    fn pieces<I: Integrator<T>>(
+    pub(crate) fn pieces<I: Integrator<T>>(
         &self,
         integrator: &I,
         dt: T,

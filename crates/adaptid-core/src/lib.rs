@@ -77,6 +77,9 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+// The batched sampled loop mirrors `sampled`, which needs std.
+#[cfg(feature = "std")]
+pub mod batch;
 pub mod check;
 pub mod confidence;
 pub mod dop853;

@@ -1,0 +1,734 @@
+//! K sampled identifications of the same structure advanced together, lane by
+//! lane: the [`SampledSimulation`](crate::sampled::SampledSimulation) loop
+//! on a structure of arrays.
+//!
+//! A Monte Carlo batch runs many identifications that share everything but
+//! the plant, the initial estimate and the noise: the step dt, the horizon T,
+//! the input u(t), A_m, P, the gain and the known B. [`BatchSampled`] holds K
+//! such runs ("lanes") and advances them in one loop:
+//!
+//! - every number that differs between runs is a [`Lanes`], K `f64` side by
+//!   side, and every operation on it is the scalar one applied lane by lane,
+//!   in the scalar path's order (the same nalgebra expressions, instantiated
+//!   at `Lanes` instead of `f64`). IEEE arithmetic is deterministic, so each
+//!   lane carries the bits of its scalar run; the compiler turns the lane
+//!   loops into SIMD instructions (two lanes per SSE2 instruction);
+//! - what is the same for all runs is computed once: u(t) at the plant's
+//!   stage times (the scalar loop evaluates it at five times per step, the
+//!   batch at the two distinct ones), the identifier's held u and B·u, the
+//!   step sizes and the stage times;
+//! - a decision the scalar path takes per run stays per lane: the step guard
+//!   (how many sub-steps the identifier's update needs, theory §7), a
+//!   non-finite plant or identifier state, a measurement that is not finite,
+//!   θ̂ outside its divergence bound. A lane whose scalar run would do
+//!   anything but one plain sub-step leaves the batch at that sample: it is
+//!   reported as [`LaneOutcome::Departed`] and the caller runs it on the
+//!   scalar path, which then gives exactly the scalar result or error.
+//!
+//! The structure is the one whose right-hand side is plain arithmetic: a
+//! [`LinearPlant`] ẋ = Ax + Bu (A and B per lane), the full-matrix
+//! parameterisation with known B ([`FullMatrix`], θ = vec Â row-major) and
+//! the [`Lyapunov`] law θ̂̇ = γΦᵀPε (3.6) with a scalar gain, integrated by
+//! RK4, the plant at dt and the identifier on the first-order hold of
+//! [`SeriesParallel::update_interpolated`]. The Lyapunov law's guard depends
+//! on (x, u) alone, not on the identifier's state, so the lane's own
+//! identifier evaluates it exactly. Dimensions N, M, P and all matrices are
+//! free; the module lives in the core, next to the scalar loop it mirrors,
+//! because it relies on the identifier's guard and on the exact order of the
+//! scalar arithmetic, which only the core can keep in step.
+//!
+//! ```
+//! use adaptid_core::batch::{BatchSampled, LaneOutcome};
+//! use adaptid_core::noise::WhiteNoise;
+//! use adaptid_core::sampled::SampledSimulation;
+//! use adaptid_core::*;
+//! use nalgebra::{Matrix2, Matrix2x1, Vector2, Vector4};
+//! let b = Matrix2x1::new(0.0, 1.0);
+//! let id = |theta0: Vector4<f64>| SeriesParallel::builder(-2.0 * Matrix2::identity(),
+//!         FullMatrix::<f64, 2, 1, 4>::new(b).unwrap(), Lyapunov::new(AdaptationGain::scalar(20.0).unwrap()))
+//!     .initial_estimate(theta0).build().unwrap();
+//! let plant = |k: f64| LinearPlant::new(Matrix2::new(0.0, 1.0, -k, -0.4), b).unwrap();
+//! let noise = |seed| WhiteNoise::new(Vector2::new(1e-3, 1e-3), seed).unwrap();
+//! let u = PerChannel([SumOfSinusoids([Sinusoid::new(2.0, 1.0), Sinusoid::new(2.0, 3.0)])]);
+//! let ks = [3.0, 4.0];
+//! let batch = BatchSampled::new(
+//!     [plant(ks[0]), plant(ks[1])], u, [id(Vector4::zeros()), id(Vector4::repeat(0.1))], [noise(1), noise(2)])?
+//!     .dt(1e-2).t_end(20.0);
+//! let out = batch.run(&mut |_sample| {})?;
+//! // Each lane is its scalar run, bit for bit.
+//! let scalar = SampledSimulation::new(plant(ks[1]), u, id(Vector4::repeat(0.1)))
+//!     .noise(noise(2)).dt(1e-2).t_end(20.0).run()?;
+//! let LaneOutcome::Completed { theta_hat, .. } = out.lanes[1] else { panic!() };
+//! assert_eq!(&theta_hat, scalar.identifier.estimate());
+//! # Ok::<(), adaptid_core::Error>(())
+//! ```
+
+use core::ops::{Add, AddAssign, Mul, MulAssign, Sub, SubAssign};
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::check::ensure_positive;
+use crate::noise::MeasurementNoise;
+use crate::sampled::Grid;
+use crate::{
+    AdaptationGain, Error, Excitation, FullMatrix, LinearPlant, Lyapunov, Rk4, SeriesParallel,
+};
+
+/// K `f64` values, one per lane, with the arithmetic applied lane by lane.
+///
+/// Implements what nalgebra's matrix products need, so that the scalar
+/// path's expressions run unchanged on matrices of `Lanes`.
+///
+/// ```
+/// use adaptid_core::batch::Lanes;
+/// let (a, b) = (Lanes([1.0, 2.0]), Lanes::splat(0.5));
+/// assert_eq!(a * b + a, Lanes([1.5, 3.0]));
+/// assert_eq!(a.lane(1), 2.0);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(16))]
+pub struct Lanes<const K: usize>(pub [f64; K]);
+
+impl<const K: usize> Lanes<K> {
+    /// The same value in every lane.
+    ///
+    /// ```
+    /// use adaptid_core::batch::Lanes;
+    /// assert_eq!(Lanes::<3>::splat(2.0), Lanes([2.0; 3]));
+    /// ```
+    #[inline(always)]
+    pub fn splat(value: f64) -> Self {
+        Self([value; K])
+    }
+
+    /// The value in lane `l`.
+    ///
+    /// ```
+    /// use adaptid_core::batch::Lanes;
+    /// assert_eq!(Lanes([1.0, 7.0]).lane(1), 7.0);
+    /// ```
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> f64 {
+        self.0[l]
+    }
+
+    #[inline(always)]
+    fn zip(self, rhs: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut out = self.0;
+        for (o, r) in out.iter_mut().zip(rhs.0) {
+            *o = f(*o, r);
+        }
+        Self(out)
+    }
+}
+
+macro_rules! lane_op {
+    ($trait:ident, $method:ident, $assign:ident, $assign_method:ident, $op:tt) => {
+        impl<const K: usize> $trait for Lanes<K> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, rhs: Self) -> Self {
+                self.zip(rhs, |a, b| a $op b)
+            }
+        }
+        impl<const K: usize> $assign for Lanes<K> {
+            #[inline(always)]
+            fn $assign_method(&mut self, rhs: Self) {
+                *self = *self $op rhs;
+            }
+        }
+    };
+}
+lane_op!(Add, add, AddAssign, add_assign, +);
+lane_op!(Sub, sub, SubAssign, sub_assign, -);
+lane_op!(Mul, mul, MulAssign, mul_assign, *);
+
+impl<const K: usize> num_traits::Zero for Lanes<K> {
+    #[inline(always)]
+    fn zero() -> Self {
+        Self::splat(0.0)
+    }
+    #[inline(always)]
+    fn is_zero(&self) -> bool {
+        self.0.iter().all(|v| *v == 0.0)
+    }
+}
+
+impl<const K: usize> num_traits::One for Lanes<K> {
+    #[inline(always)]
+    fn one() -> Self {
+        Self::splat(1.0)
+    }
+}
+
+/// A vector of lanes.
+pub type LaneVector<const K: usize, const N: usize> = SVector<Lanes<K>, N>;
+
+/// Lane `l` of a vector of lanes.
+///
+/// ```
+/// use adaptid_core::batch::{lane_of, Lanes};
+/// use nalgebra::{Vector2, SVector};
+/// let v = SVector::<Lanes<2>, 2>::new(Lanes([1.0, 2.0]), Lanes([3.0, 4.0]));
+/// assert_eq!(lane_of(&v, 1), Vector2::new(2.0, 4.0));
+/// ```
+#[inline(always)]
+pub fn lane_of<const K: usize, const R: usize, const C: usize>(
+    m: &SMatrix<Lanes<K>, R, C>,
+    l: usize,
+) -> SMatrix<f64, R, C> {
+    m.map(|v| v.0[l])
+}
+
+/// The same matrix in every lane.
+///
+/// ```
+/// use adaptid_core::batch::{splat, Lanes};
+/// use nalgebra::Vector2;
+/// assert_eq!(splat::<3, 2, 1>(&Vector2::new(1.0, 2.0))[1], Lanes([2.0; 3]));
+/// ```
+#[inline(always)]
+pub fn splat<const K: usize, const R: usize, const C: usize>(
+    m: &SMatrix<f64, R, C>,
+) -> SMatrix<Lanes<K>, R, C> {
+    m.map(Lanes::splat)
+}
+
+/// The identifier the batch advances: full-matrix parameterisation, Lyapunov law.
+pub type BatchIdentifier<const N: usize, const M: usize, const P: usize> =
+    SeriesParallel<f64, FullMatrix<f64, N, M, P>, Lyapunov<f64, P>, N, M, P>;
+
+/// One sample of a [`BatchSampled`] run in every lane, after the identifiers
+/// were advanced to it (a departed lane's values are meaningless).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchSample<const K: usize, const N: usize, const M: usize, const P: usize> {
+    /// k: 0 for t = 0, then one per step.
+    pub index: usize,
+    /// tₖ.
+    pub t: f64,
+    /// The plant states x(tₖ).
+    pub x: LaneVector<K, N>,
+    /// The measured states x̃ₖ the identifiers were given.
+    pub measured: LaneVector<K, N>,
+    /// u(tₖ), the same in every lane.
+    pub u: SVector<f64, M>,
+    /// The identifiers' x̂ at tₖ.
+    pub x_hat: LaneVector<K, N>,
+    /// The estimates θ̂ at tₖ.
+    pub theta_hat: LaneVector<K, P>,
+    /// Which lanes are still on the batched path.
+    pub active: [bool; K],
+}
+
+/// How one lane of a [`BatchSampled`] run ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LaneOutcome<const N: usize, const P: usize> {
+    /// It reached T on the batched path, bit for bit its scalar run.
+    Completed {
+        /// x̂ at T.
+        x_hat: SVector<f64, N>,
+        /// θ̂ at T.
+        theta_hat: SVector<f64, P>,
+        /// The plant state at T.
+        x: SVector<f64, N>,
+    },
+    /// At the step from sample `step`, its scalar run would split the
+    /// identifier's update, or would stop with a fault: run it on the
+    /// scalar path for its result.
+    Departed {
+        /// The sample the lane's last batched step started from.
+        step: usize,
+    },
+}
+
+/// The result of a [`BatchSampled`] run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchOutcome<const K: usize, const N: usize, const P: usize> {
+    /// Each lane's end.
+    pub lanes: [LaneOutcome<N, P>; K],
+}
+
+/// K sampled runs of one structure (module docs): RK4 at `dt` to `t_end`
+/// (defaults 1e-3 and 1, as [`SampledSimulation`](crate::sampled::SampledSimulation)),
+/// x(0) = 0.
+#[derive(Debug, Clone)]
+pub struct BatchSampled<Ex, Nz, const K: usize, const N: usize, const M: usize, const P: usize> {
+    a: SMatrix<Lanes<K>, N, N>,
+    b: SMatrix<Lanes<K>, N, M>,
+    excitation: Ex,
+    identifiers: [BatchIdentifier<N, M, P>; K],
+    noise: [Nz; K],
+    dt: f64,
+    t_end: f64,
+}
+
+impl<Ex, Nz, const K: usize, const N: usize, const M: usize, const P: usize>
+    BatchSampled<Ex, Nz, K, N, M, P>
+where
+    Ex: Excitation<f64, M>,
+    Nz: MeasurementNoise<f64, N>,
+{
+    /// Lane l: `plants[l]` identified by `identifiers[l]` on measurements with
+    /// noise `noise[l]`; all driven by `excitation`.
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] if the identifiers do not share A_m, P, the
+    /// known B, the gain and their time, or the gain is not a scalar.
+    pub fn new(
+        plants: [LinearPlant<f64, N, M>; K],
+        excitation: Ex,
+        identifiers: [BatchIdentifier<N, M, P>; K],
+        noise: [Nz; K],
+    ) -> Result<Self, Error> {
+        let first = &identifiers[0];
+        let shared = identifiers.iter().all(|id| {
+            id.a_m() == first.a_m()
+                && id.p() == first.p()
+                && id.parameterisation().b() == first.parameterisation().b()
+                && id.law().gain() == first.law().gain()
+                && id.time() == first.time()
+        });
+        if !shared {
+            return Err(Error::Unsupported {
+                name: "batch lanes",
+                reason: "the identifiers must share A_m, P, B, the gain and the time",
+            });
+        }
+        if !matches!(first.law().gain(), AdaptationGain::Scalar(_)) {
+            return Err(Error::Unsupported {
+                name: "batch gain",
+                reason: "the batched law takes a scalar gain",
+            });
+        }
+        Ok(Self {
+            a: SMatrix::from_fn(|i, j| Lanes(core::array::from_fn(|l| plants[l].a()[(i, j)]))),
+            b: SMatrix::from_fn(|i, j| Lanes(core::array::from_fn(|l| plants[l].b()[(i, j)]))),
+            excitation,
+            identifiers,
+            noise,
+            dt: 1e-3,
+            t_end: 1.0,
+        })
+    }
+
+    /// The step, which is also the sample interval.
+    pub fn dt(mut self, dt: f64) -> Self {
+        self.dt = dt;
+        self
+    }
+
+    /// The horizon T.
+    pub fn t_end(mut self, t_end: f64) -> Self {
+        self.t_end = t_end;
+        self
+    }
+
+    /// Runs every lane to T or to its departure, passing every sample
+    /// (k = 0 included) to `on_sample`.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a non-positive or non-finite `dt` or `t_end`.
+    pub fn run(
+        self,
+        on_sample: &mut dyn FnMut(&BatchSample<K, N, M, P>),
+    ) -> Result<BatchOutcome<K, N, P>, Error> {
+        let Self {
+            a,
+            b,
+            excitation,
+            identifiers,
+            mut noise,
+            dt,
+            t_end,
+        } = self;
+        ensure_positive("dt", dt)?;
+        ensure_positive("t_end", t_end)?;
+        let grid = Grid::new(dt, t_end);
+        let first = &identifiers[0];
+        let a_m: SMatrix<Lanes<K>, N, N> = splat(first.a_m());
+        let p: SMatrix<Lanes<K>, N, N> = splat(first.p());
+        let known_b = *first.parameterisation().b();
+        let gain = match first.law().gain() {
+            AdaptationGain::Scalar(g) => Lanes::splat(*g),
+            // `new` admits scalar gains only.
+            _ => unreachable!("a scalar gain"),
+        };
+        // θ̂ must stay within each lane's divergence bound; none: any finite θ̂.
+        let bound: [f64; K] =
+            core::array::from_fn(|l| identifiers[l].estimate_bound().unwrap_or(f64::INFINITY));
+        let mut active = [true; K];
+        let mut departed = [0usize; K];
+        let mut depart = |active: &mut [bool; K], l: usize, k: usize| {
+            if active[l] {
+                active[l] = false;
+                departed[l] = k;
+            }
+        };
+
+        let mut t = 0.0;
+        let mut x = LaneVector::<K, N>::zeros();
+        let mut u = excitation.input(t);
+        let mut measured = x;
+        for (l, nz) in noise.iter_mut().enumerate() {
+            let n = nz.sample(0, t);
+            for i in 0..N {
+                measured[i].0[l] = x[i].0[l] + n[i];
+            }
+        }
+        let mut x_hat: LaneVector<K, N> =
+            SVector::from_fn(|i, _| Lanes(core::array::from_fn(|l| identifiers[l].state().x_hat[i])));
+        let mut theta: LaneVector<K, P> = SVector::from_fn(|i, _| {
+            Lanes(core::array::from_fn(|l| identifiers[l].state().theta_hat[i]))
+        });
+        let mut t_id = first.time();
+        let emit = |on_sample: &mut dyn FnMut(&BatchSample<K, N, M, P>),
+                    index: usize,
+                    t: f64,
+                    x: &LaneVector<K, N>,
+                    measured: &LaneVector<K, N>,
+                    u: &SVector<f64, M>,
+                    x_hat: &LaneVector<K, N>,
+                    theta: &LaneVector<K, P>,
+                    active: [bool; K]| {
+            on_sample(&BatchSample {
+                index,
+                t,
+                x: *x,
+                measured: *measured,
+                u: *u,
+                x_hat: *x_hat,
+                theta_hat: *theta,
+                active,
+            })
+        };
+        emit(on_sample, 0, t, &x, &measured, &u, &x_hat, &theta, active);
+        // The guard at the end of a sample is the one at the start of the
+        // next (the Lyapunov law's depends on (x, u) only), for the same step.
+        let mut guard_cache: Option<(f64, [bool; K])> = None;
+        fn on_fast_path<const N: usize, const M: usize, const P: usize>(
+            id: &BatchIdentifier<N, M, P>,
+            h: f64,
+            x: &SVector<f64, N>,
+            u: &SVector<f64, M>,
+        ) -> bool {
+            x.iter().all(|v| v.is_finite()) && matches!(id.pieces(&Rk4, h, x, u), Ok(1))
+        }
+        let u_finite = |u: &SVector<f64, M>| u.iter().all(|v| v.is_finite());
+        for k in 0..grid.steps() {
+            let t_next = grid.time(k + 1);
+            let h = t_next - t;
+            // The plant: RK4 as `Rk4::step`, the input evaluated once per
+            // distinct stage time for all lanes.
+            let half_h = h * 0.5;
+            let u_half = excitation.input(t + half_h);
+            let t_full = t + h;
+            let u_full = excitation.input(t_full);
+            let u_next = if t_full == t_next {
+                u_full
+            } else {
+                excitation.input(t_next)
+            };
+            let stage_u = [u, u_half, u_half, u_full];
+            let x_next = rk4(
+                &mut |s, y: &LaneVector<K, N>| {
+                    let us: SVector<Lanes<K>, M> = splat(&stage_u[s]);
+                    a * y + b * us
+                },
+                &x,
+                h,
+            );
+            let mut measured_next = x_next;
+            for l in 0..K {
+                if !active[l] {
+                    continue;
+                }
+                if !lane_of(&x_next, l).iter().all(|v| v.is_finite()) {
+                    depart(&mut active, l, k);
+                    continue;
+                }
+                let n = noise[l].sample(k + 1, t_next);
+                for i in 0..N {
+                    measured_next[i].0[l] = x_next[i].0[l] + n[i];
+                }
+            }
+            // The identifiers' guard, lane by lane, as `update_interpolated`.
+            let uf = u_finite(&u) && u_finite(&u_next);
+            let start_ok = match guard_cache {
+                Some((cached_h, ok)) if cached_h == h => ok,
+                _ => core::array::from_fn(|l| {
+                    !active[l] || on_fast_path(&identifiers[l], h, &lane_of(&measured, l), &u)
+                }),
+            };
+            let end_ok: [bool; K] = core::array::from_fn(|l| {
+                !active[l] || on_fast_path(&identifiers[l], h, &lane_of(&measured_next, l), &u_next)
+            });
+            guard_cache = Some((h, end_ok));
+            for l in 0..K {
+                if active[l] && !(uf && start_ok[l] && end_ok[l]) {
+                    depart(&mut active, l, k);
+                }
+            }
+            // One RK4 step of the identifiers on the first-order hold, as
+            // `SeriesParallel::advance` with one piece.
+            let t0 = t_id;
+            let du = u_next - u;
+            let dx = measured_next - measured;
+            let (x0, u0) = (measured, u);
+            let mut stage_times = [t0; 4];
+            stage_times[1] = t0 + half_h;
+            stage_times[2] = t0 + half_h;
+            stage_times[3] = t0 + h;
+            let holds: [(Lanes<K>, SVector<f64, M>); 4] = core::array::from_fn(|s| {
+                let f = (stage_times[s] - t0) / h;
+                (Lanes::splat(f), u0 + du * f)
+            });
+            let (stepped_x_hat, stepped_theta) = rk4(
+                &mut |s, (xh, th): &(LaneVector<K, N>, LaneVector<K, P>)| {
+                    let (f, us) = &holds[s];
+                    let xs = x0 + dx.map(|v| v * *f);
+                    // `SeriesParallel::rates`: f₀ + Φθ̂ − A_m ε, then γΦᵀPε.
+                    let eps = xs - xh;
+                    let known: LaneVector<K, N> = splat(&(known_b * us));
+                    let x_hat_dot = known + row_major_times(th, &xs) - a_m * eps;
+                    let v = (p * eps).map(|e| e * gain);
+                    let theta_dot = SVector::from_fn(|j, _| v[j / N] * xs[j % N]);
+                    (x_hat_dot, theta_dot)
+                },
+                &(x_hat, theta),
+                h,
+            );
+            for l in 0..K {
+                if !active[l] {
+                    continue;
+                }
+                let finite = stepped_x_hat.iter().all(|v| v.0[l].is_finite())
+                    && stepped_theta.iter().all(|v| v.0[l].is_finite());
+                let within = stepped_theta.iter().all(|v| v.0[l].abs() <= bound[l]);
+                if !(finite && within) {
+                    depart(&mut active, l, k);
+                }
+            }
+            (x_hat, theta) = (stepped_x_hat, stepped_theta);
+            t_id += h;
+            (t, x, u, measured) = (t_next, x_next, u_next, measured_next);
+            if !active.iter().any(|&a| a) {
+                break;
+            }
+            emit(on_sample, k + 1, t, &x, &measured, &u, &x_hat, &theta, active);
+        }
+        Ok(BatchOutcome {
+            lanes: core::array::from_fn(|l| {
+                if active[l] {
+                    LaneOutcome::Completed {
+                        x_hat: lane_of(&x_hat, l),
+                        theta_hat: lane_of(&theta, l),
+                        x: lane_of(&x, l),
+                    }
+                } else {
+                    LaneOutcome::Departed { step: departed[l] }
+                }
+            }),
+        })
+    }
+}
+
+/// Φθ for the full-matrix form, lane by lane: `row_major_times` of the
+/// parameterisation (θ read row-major, the same sums in the same order).
+#[inline(always)]
+fn row_major_times<const K: usize, const N: usize, const P: usize>(
+    theta: &LaneVector<K, P>,
+    v: &LaneVector<K, N>,
+) -> LaneVector<K, N> {
+    SVector::from_fn(|i, _| {
+        let mut acc = Lanes::splat(0.0);
+        for j in 0..N {
+            acc += theta[i * N + j] * v[j];
+        }
+        acc
+    })
+}
+
+/// A state of lanes that RK4 can advance: `self += a·x`, part by part.
+trait LaneState: Clone {
+    fn axpy(&mut self, a: f64, x: &Self);
+}
+
+impl<const K: usize, const N: usize> LaneState for LaneVector<K, N> {
+    #[inline(always)]
+    fn axpy(&mut self, a: f64, x: &Self) {
+        for (s, v) in self.iter_mut().zip(x.iter()) {
+            for (sl, vl) in s.0.iter_mut().zip(v.0) {
+                *sl += a * vl;
+            }
+        }
+    }
+}
+
+impl<A: LaneState, B: LaneState> LaneState for (A, B) {
+    #[inline(always)]
+    fn axpy(&mut self, a: f64, x: &Self) {
+        self.0.axpy(a, &x.0);
+        self.1.axpy(a, &x.1);
+    }
+}
+
+/// `Rk4::step` on lanes, the stage given by its number (0..4) instead of its
+/// time: the same coefficients and the same sums in the same order.
+#[inline(always)]
+fn rk4<S: LaneState>(f: &mut impl FnMut(usize, &S) -> S, y: &S, h: f64) -> S {
+    let half_h = h * 0.5;
+    let sixth_h = h / 6.0;
+    let third_h = sixth_h + sixth_h;
+    let nodes = [half_h, half_h, h];
+    let weights = [sixth_h, third_h, third_h, sixth_h];
+    let mut out = y.clone();
+    let mut stage = y.clone();
+    for s in 0..4 {
+        let k = f(s, &stage);
+        out.axpy(weights[s], &k);
+        if s < 3 {
+            stage = y.clone();
+            stage.axpy(nodes[s], &k);
+        }
+    }
+    out
+}
+
+#[cfg(all(test, feature = "noise"))]
+mod tests {
+    use super::*;
+    use crate::noise::WhiteNoise;
+    use crate::sampled::SampledSimulation;
+    use crate::{PerChannel, Sinusoid};
+    use nalgebra::{Matrix2, Matrix2x1, Vector2, Vector4};
+
+    type Id = BatchIdentifier<2, 1, 4>;
+
+    fn id(theta0: Vector4<f64>, gain: f64, bound: Option<f64>) -> Id {
+        let builder = SeriesParallel::builder(
+            -2.0 * Matrix2::identity(),
+            FullMatrix::new(Matrix2x1::new(0.0, 1.0)).unwrap(),
+            Lyapunov::new(AdaptationGain::scalar(gain).unwrap()),
+        )
+        .initial_estimate(theta0);
+        match bound {
+            Some(b) => builder.estimate_bound(b).build().unwrap(),
+            None => builder.build().unwrap(),
+        }
+    }
+
+    fn plant(k: f64) -> LinearPlant<f64, 2, 1> {
+        LinearPlant::new(Matrix2::new(0.0, 1.0, -k, -0.4), Matrix2x1::new(0.0, 1.0)).unwrap()
+    }
+
+    fn noise(seed: u64) -> WhiteNoise<f64, 2> {
+        WhiteNoise::new(Vector2::new(1e-3, 2e-3), seed).unwrap()
+    }
+
+    /// Every lane gives its scalar run's bits, with a last step shorter than dt.
+    #[test]
+    fn lanes_are_their_scalar_runs() {
+        let u = PerChannel([Sinusoid::new(2.0, 1.3)]);
+        let ks = [1.0, 2.5, 4.0];
+        let thetas = [Vector4::zeros(), Vector4::repeat(0.2), Vector4::new(0.0, 1.0, -3.0, 0.0)];
+        let (dt, t_end) = (0.01, 7.005);
+        let mut samples = Vec::new();
+        let out = BatchSampled::new(
+            ks.map(plant),
+            u,
+            thetas.map(|t| id(t, 30.0, None)),
+            [noise(1), noise(2), noise(3)],
+        )
+        .unwrap()
+        .dt(dt)
+        .t_end(t_end)
+        .run(&mut |s| samples.push(*s))
+        .unwrap();
+        for l in 0..3 {
+            let mut scalar_samples = Vec::new();
+            let scalar = SampledSimulation::new(plant(ks[l]), u, id(thetas[l], 30.0, None))
+                .noise(noise(l as u64 + 1))
+                .dt(dt)
+                .t_end(t_end)
+                .run_with_samples(&mut crate::NoObserver, &mut |s| scalar_samples.push(*s))
+                .unwrap();
+            let LaneOutcome::Completed { theta_hat, x_hat, x } = out.lanes[l] else {
+                panic!("lane {l}: {:?}", out.lanes[l])
+            };
+            assert_eq!(&theta_hat, scalar.identifier.estimate());
+            assert_eq!(x_hat, scalar.identifier.state().x_hat);
+            assert_eq!(x, scalar.final_plant_state);
+            assert_eq!(samples.len(), scalar_samples.len());
+            for (b, s) in samples.iter().zip(&scalar_samples) {
+                assert_eq!((b.index, b.t, b.u), (s.index, s.t, s.u));
+                assert_eq!(lane_of(&b.measured, l), s.measured);
+                assert_eq!(lane_of(&b.theta_hat, l), s.theta_hat);
+            }
+        }
+    }
+
+    /// A lane whose scalar run faults (θ̂ beyond its bound) or needs more
+    /// than one sub-step departs; the others go on unchanged.
+    #[test]
+    fn lanes_that_leave_the_fast_path_depart() {
+        let u = PerChannel([Sinusoid::new(2.0, 1.0)]);
+        let ids = [
+            id(Vector4::zeros(), 10.0, None),
+            id(Vector4::zeros(), 100.0, Some(0.5)),
+            id(Vector4::zeros(), 10.0, None),
+        ];
+        let run = |ids: [Id; 3]| {
+            BatchSampled::new([4.0; 3].map(plant), u, ids, [noise(5), noise(6), noise(7)])
+                .unwrap()
+                .dt(0.01)
+                .t_end(20.0)
+                .run(&mut |_| {})
+                .unwrap()
+        };
+        // Lane 1 has a different gain: the lanes do not share their structure.
+        assert!(matches!(
+            BatchSampled::new([4.0; 3].map(plant), u, ids.clone(), [noise(5), noise(6), noise(7)]),
+            Err(Error::Unsupported { .. })
+        ));
+        let bounded = [
+            id(Vector4::zeros(), 10.0, None),
+            id(Vector4::zeros(), 10.0, Some(0.5)),
+            id(Vector4::zeros(), 10.0, None),
+        ];
+        let out = run(bounded.clone());
+        let scalar = SampledSimulation::new(plant(4.0), u, bounded[1].clone())
+            .noise(noise(6))
+            .dt(0.01)
+            .t_end(20.0)
+            .run()
+            .unwrap();
+        assert!(matches!(scalar.fault, Some(Error::EstimateDiverged { .. })));
+        // The scalar run stopped at the sample it could not complete.
+        let LaneOutcome::Departed { step } = out.lanes[1] else {
+            panic!("{:?}", out.lanes[1])
+        };
+        assert_eq!(step, scalar.statistics.steps);
+        assert!(matches!(out.lanes[0], LaneOutcome::Completed { .. }));
+        // A dt beyond RK4's stability limit at this gain: the guard would split.
+        let stiff = [
+            id(Vector4::zeros(), 10.0, None),
+            id(Vector4::zeros(), 10.0, None),
+            id(Vector4::zeros(), 10.0, None),
+        ];
+        let out = BatchSampled::new(
+            [plant(4.0), plant(400.0), plant(4.0)],
+            PerChannel([Sinusoid::new(2000.0, 1.0)]),
+            stiff,
+            [noise(5), noise(6), noise(7)],
+        )
+        .unwrap()
+        .dt(0.05)
+        .t_end(2.0)
+        .run(&mut |_| {})
+        .unwrap();
+        assert!(out
+            .lanes
+            .iter()
+            .any(|l| matches!(l, LaneOutcome::Departed { .. })));
+    }
+}
