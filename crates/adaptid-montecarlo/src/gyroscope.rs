@@ -31,16 +31,42 @@
 //! the regressor Gram matrix of its samples and how much Â still moved over
 //! the last tenth of the run.
 
+use adaptid_core::batch::{lane_of, BatchIdentifier, BatchSampled, Lanes, LaneOutcome};
 use adaptid_core::metrics::settle_time;
 use adaptid_core::noise::WhiteNoise;
 use adaptid_core::sampled::{Grid, Sample, SampledSimulation};
-use adaptid_core::{AdaptationGain, Lyapunov, PerChannel, Record, SeriesParallel, Sinusoid};
+use adaptid_core::{
+    AdaptationGain, LinearPlant, Lyapunov, PerChannel, Record, SeriesParallel, Sinusoid,
+};
 use adaptid_mems::{rates, GyroFullMatrix, Nondimensional, Physical, INPUTS, STATES};
 use nalgebra::{Matrix4, SMatrix, Vector4};
-use rand::RngExt;
+use rand::{RngExt, SeedableRng};
 
 use crate::physical::PhysicalStudy;
 use crate::{Distribution, MonteCarlo, MonteCarloError, RunRng};
+
+/// How many runs [`GyroscopeScenario::run_chunk`] advances together: four
+/// lanes of `f64`, two SSE2 registers, and few enough that the per-lane
+/// state of the loop stays in registers and L1.
+///
+/// ```
+/// assert_eq!(adaptid_montecarlo::gyroscope::LANES, 4);
+/// ```
+pub const LANES: usize = 4;
+
+/// The input of every run: 400 sin 2t and 400 sin 10t on the two forces.
+fn input() -> PerChannel<Sinusoid<f64>, 2> {
+    PerChannel([Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 10.0)])
+}
+
+/// One run's draws and what is built from them.
+struct Setup {
+    plant_params: Nondimensional,
+    physical: Option<Physical>,
+    plant: LinearPlant<f64, STATES, INPUTS>,
+    identifier: BatchIdentifier<STATES, INPUTS, 16>,
+    noise: WhiteNoise<f64, STATES>,
+}
 
 /// Settings of the gyroscope Monte Carlo scenario (module docs).
 ///
@@ -335,6 +361,200 @@ impl GyroscopeScenario {
     /// became non-finite.
     pub fn run(&self, index: usize, rng: &mut RunRng) -> Result<GyroscopeRun, MonteCarloError> {
         self.validate()?;
+        let setup = self.setup(index, rng)?;
+        let steps = Grid::new(self.dt, self.t_end).steps();
+        let mut omega_samples = Vec::with_capacity(steps / self.record_every() + 2);
+        let mut record = |r: &Record<f64, STATES, INPUTS, 16>| {
+            omega_samples.push((r.t, rates::omega_z(&GyroFullMatrix::decode(&r.theta_hat))));
+        };
+        let mut state_gram = Matrix4::zeros();
+        // Â at the first sample at or after 0.9·T (the grid's last step may be
+        // shorter than dt, so the index is found by time, not as 0.9·K).
+        let late_time = 0.9 * self.t_end;
+        let mut a_late = None;
+        let mut previous: Option<f64> = None;
+        let mut on_sample = |s: &Sample<f64, STATES, INPUTS, 16>| {
+            // As `simulate` sums G: the samples after the first, each weighted
+            // by the interval that led to it.
+            if let Some(t0) = previous {
+                state_gram += s.measured * s.measured.transpose() * (s.t - t0);
+            }
+            previous = Some(s.t);
+            if a_late.is_none() && s.t >= late_time {
+                a_late = Some(GyroFullMatrix::decode(&s.theta_hat));
+            }
+        };
+        let outcome = SampledSimulation::new(setup.plant, input(), setup.identifier)
+            .noise(setup.noise)
+            .dt(self.dt)
+            .t_end(self.t_end)
+            .record_every(self.sample_interval)
+            .run_with_samples(&mut record, &mut on_sample)?;
+        if let Some(fault) = outcome.fault {
+            return Err(fault.into());
+        }
+        let a_hat = outcome.identifier.matrices().0;
+        Ok(self.finish(
+            setup.plant_params,
+            setup.physical,
+            omega_samples,
+            state_gram,
+            a_late,
+            a_hat,
+        ))
+    }
+
+    /// [`LANES`] runs at a time: the runs of indices `first, first + 1, …`
+    /// with the generators `rngs` (one per run, at most [`LANES`]), each
+    /// exactly what [`run`](Self::run) gives it, advanced together by the
+    /// core's batched loop ([`adaptid_core::batch`]): the input is computed
+    /// once for all of them and the arithmetic of the four runs goes lane by
+    /// lane. A run the batched loop cannot finish as its scalar run would
+    /// (its identifier's update would be split into sub-steps, or it faults)
+    /// is run again on the scalar path, so its result or error is the
+    /// scalar one; a chunk of fewer runs fills its spare lanes with copies.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::{gyroscope::GyroscopeScenario, run_rng};
+    /// let scenario = GyroscopeScenario { t_end: 2.0, ..GyroscopeScenario::default() };
+    /// let mut rngs: Vec<_> = (7..10).map(|i| run_rng(5, i)).collect();
+    /// let batched = scenario.run_chunk(7, &mut rngs);
+    /// for (i, run) in (7..10).zip(batched) {
+    ///     assert_eq!(run, scenario.run(i, &mut run_rng(5, i)));
+    /// }
+    /// ```
+    ///
+    /// # Panics
+    /// If `rngs` holds more than [`LANES`] generators.
+    pub fn run_chunk(
+        &self,
+        first: usize,
+        rngs: &mut [RunRng],
+    ) -> Vec<Result<GyroscopeRun, MonteCarloError>> {
+        self.chunk(first, rngs).0
+    }
+
+    /// [`run_chunk`](Self::run_chunk), and how many runs went back to the
+    /// scalar path after their setup.
+    fn chunk(
+        &self,
+        first: usize,
+        rngs: &mut [RunRng],
+    ) -> (Vec<Result<GyroscopeRun, MonteCarloError>>, usize) {
+        assert!(rngs.len() <= LANES, "at most {LANES} runs per chunk");
+        if let Err(e) = self.validate() {
+            return (rngs.iter().map(|_| Err(e.clone())).collect(), 0);
+        }
+        // Each run's generator as it was before its draws, for the scalar path.
+        let positions: Vec<([u8; 32], u64, u128)> = rngs
+            .iter()
+            .map(|r| (r.get_seed(), r.get_stream(), r.get_word_pos()))
+            .collect();
+        let fresh = |l: usize| {
+            let (seed, stream, word) = positions[l];
+            let mut rng = RunRng::from_seed(seed);
+            rng.set_stream(stream);
+            rng.set_word_pos(word);
+            rng
+        };
+        let setups: Vec<Result<Setup, MonteCarloError>> = rngs
+            .iter_mut()
+            .enumerate()
+            .map(|(l, rng)| self.setup(first + l, rng))
+            .collect();
+        let scalar = |l: usize| self.run(first + l, &mut fresh(l));
+        let ready: Vec<usize> = (0..setups.len()).filter(|&l| setups[l].is_ok()).collect();
+        let Some(&filler) = ready.first() else {
+            // No run could be set up: their errors are the scalar ones.
+            let errors = setups.into_iter().map(|s| s.map(|_| unreachable!()));
+            return (errors.collect(), 0);
+        };
+        // Lane l runs chunk member lanes[l]; spare lanes repeat a ready one.
+        let lanes: [usize; LANES] =
+            std::array::from_fn(|l| if l < ready.len() { ready[l] } else { filler });
+        let setup_of = |l: usize| match &setups[lanes[l]] {
+            Ok(setup) => setup,
+            Err(_) => unreachable!("lanes hold ready runs"),
+        };
+        let batch = BatchSampled::new(
+            std::array::from_fn(|l| setup_of(l).plant.clone()),
+            input(),
+            std::array::from_fn(|l| setup_of(l).identifier.clone()),
+            std::array::from_fn(|l| setup_of(l).noise.clone()),
+        );
+        let Ok(batch) = batch else {
+            return ((0..rngs.len()).map(scalar).collect(), ready.len());
+        };
+        let steps = Grid::new(self.dt, self.t_end).steps();
+        let every = self.record_every();
+        let late_time = 0.9 * self.t_end;
+        let mut omega_samples: [Vec<(f64, f64)>; LANES] =
+            std::array::from_fn(|_| Vec::with_capacity(steps / every + 2));
+        let mut state_gram = SMatrix::<Lanes<LANES>, STATES, STATES>::zeros();
+        let mut a_late: [Option<Matrix4<f64>>; LANES] = [None; LANES];
+        let mut previous: Option<f64> = None;
+        let outcome = batch.dt(self.dt).t_end(self.t_end).run(&mut |s| {
+            // The records of `run`: t = 0, every `every` samples and the last.
+            if s.index % every == 0 || s.index == steps {
+                for (l, samples) in omega_samples.iter_mut().enumerate() {
+                    let theta = lane_of(&s.theta_hat, l);
+                    samples.push((s.t, rates::omega_z(&GyroFullMatrix::decode(&theta))));
+                }
+            }
+            // The Gram sum of `run`, in every lane at once.
+            if let Some(t0) = previous {
+                state_gram += s.measured * s.measured.transpose() * Lanes::splat(s.t - t0);
+            }
+            previous = Some(s.t);
+            if s.t >= late_time {
+                for (l, late) in a_late.iter_mut().enumerate() {
+                    if late.is_none() {
+                        *late = Some(GyroFullMatrix::decode(&lane_of(&s.theta_hat, l)));
+                    }
+                }
+            }
+        });
+        let mut results: Vec<Option<Result<GyroscopeRun, MonteCarloError>>> = setups
+            .iter()
+            .map(|s| s.as_ref().err().map(|e| Err(e.clone())))
+            .collect();
+        let mut reruns = 0;
+        for (l, &member) in lanes.iter().enumerate().take(ready.len()) {
+            let finished = match outcome.as_ref().map(|o| o.lanes[l]) {
+                Ok(LaneOutcome::Completed { theta_hat, .. }) => {
+                    let setup = setup_of(l);
+                    Ok(self.finish(
+                        setup.plant_params,
+                        setup.physical,
+                        std::mem::take(&mut omega_samples[l]),
+                        lane_of(&state_gram, l),
+                        a_late[l],
+                        GyroFullMatrix::decode(&theta_hat),
+                    ))
+                }
+                _ => {
+                    reruns += 1;
+                    scalar(member)
+                }
+            };
+            results[member] = Some(finished);
+        }
+        let results = results
+            .into_iter()
+            .enumerate()
+            .map(|(l, r)| r.unwrap_or_else(|| scalar(l)))
+            .collect();
+        (results, reruns)
+    }
+
+    /// Samples between two records of Ω̂, as `SampledSimulation` rounds it.
+    fn record_every(&self) -> usize {
+        ((self.sample_interval / self.dt).round() as usize).max(1)
+    }
+
+    /// What run `index` draws from `rng` (module docs), and its plant,
+    /// identifier and noise.
+    fn setup(&self, index: usize, rng: &mut RunRng) -> Result<Setup, MonteCarloError> {
         let (mut plant_params, physical) = match &self.physical {
             Some(study) => {
                 let drawn = study.draw(rng);
@@ -360,7 +580,6 @@ impl GyroscopeScenario {
             None => rng.random::<u64>(),
         };
 
-        let a = plant_params.system_matrix();
         let plant = plant_params.plant()?;
         let identifier = SeriesParallel::builder(
             -20.0 * Matrix4::identity(),
@@ -370,48 +589,30 @@ impl GyroscopeScenario {
         .p(self.p_gain * Matrix4::identity())
         .initial_estimate(GyroFullMatrix::encode(&a0))
         .build()?;
-        let input = PerChannel([Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 10.0)]);
         let noise = WhiteNoise::new(Vector4::repeat(self.noise_std), noise_seed)?;
+        Ok(Setup {
+            plant_params,
+            physical,
+            plant,
+            identifier,
+            noise,
+        })
+    }
 
-        let steps = Grid::new(self.dt, self.t_end).steps();
+    /// The run's report from what its loop recorded.
+    fn finish(
+        &self,
+        plant_params: Nondimensional,
+        physical: Option<Physical>,
+        omega_samples: Vec<(f64, f64)>,
+        state_gram: Matrix4<f64>,
+        a_late: Option<Matrix4<f64>>,
+        a_hat: Matrix4<f64>,
+    ) -> GyroscopeRun {
+        let a = plant_params.system_matrix();
         let omega = plant_params.omega_z;
-        let mut omega_samples = Vec::with_capacity(
-            steps / ((self.sample_interval / self.dt).round() as usize).max(1) + 2,
-        );
-        let mut record = |r: &Record<f64, STATES, INPUTS, 16>| {
-            omega_samples.push((r.t, rates::omega_z(&GyroFullMatrix::decode(&r.theta_hat))));
-        };
-        let mut state_gram = Matrix4::zeros();
-        // Â at the first sample at or after 0.9·T (the grid's last step may be
-        // shorter than dt, so the index is found by time, not as 0.9·K).
-        let late_time = 0.9 * self.t_end;
-        let mut a_late = None;
-        let mut previous: Option<f64> = None;
-        let mut on_sample = |s: &Sample<f64, STATES, INPUTS, 16>| {
-            // As `simulate` sums G: the samples after the first, each weighted
-            // by the interval that led to it.
-            if let Some(t0) = previous {
-                state_gram += s.measured * s.measured.transpose() * (s.t - t0);
-            }
-            previous = Some(s.t);
-            if a_late.is_none() && s.t >= late_time {
-                a_late = Some(GyroFullMatrix::decode(&s.theta_hat));
-            }
-        };
-        let outcome = SampledSimulation::new(plant, input, identifier)
-            .noise(noise)
-            .dt(self.dt)
-            .t_end(self.t_end)
-            .record_every(self.sample_interval)
-            .run_with_samples(&mut record, &mut on_sample)?;
-        if let Some(fault) = outcome.fault {
-            return Err(fault.into());
-        }
-        let identifier = outcome.identifier;
-
-        let a_hat = identifier.matrices().0;
         let omega_hat = rates::omega_z(&a_hat);
-        Ok(GyroscopeRun {
+        GyroscopeRun {
             plant: plant_params,
             settle_time: settle_time(omega_samples, omega, self.settle_band),
             omega_hat,
@@ -421,7 +622,7 @@ impl GyroscopeScenario {
             late_change: a_hat - a_late.unwrap_or(a_hat),
             state_gram,
             physical,
-        })
+        }
     }
 
     /// Runs `batch` over this scenario (on the current rayon pool) and
@@ -446,7 +647,9 @@ impl GyroscopeScenario {
     ) -> Result<(Vec<Result<GyroscopeRun, MonteCarloError>>, GyroscopeSummary), MonteCarloError>
     {
         self.validate()?;
-        let runs = batch.run(|index, rng| self.run(index, rng));
+        let runs = batch.run_range_chunked(0..batch.runs(), LANES, |first, rngs| {
+            self.run_chunk(first, rngs)
+        });
         let summary = summarise(&runs)?;
         Ok((runs, summary))
     }
@@ -484,4 +687,29 @@ pub fn summarise(
         a_error: Distribution::of(&a)?,
         gram_condition: Distribution::of(&condition)?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run_rng;
+
+    /// The chunks of the default scenario run on the batched path, lanes
+    /// that split go back to the scalar one; both give the scalar results.
+    #[test]
+    fn the_batched_path_is_taken_and_left_as_it_should() {
+        for (p_gain, expected_reruns) in [(300.0, 0), (1e8, 3)] {
+            let scenario = GyroscopeScenario {
+                p_gain,
+                t_end: 2.0,
+                ..GyroscopeScenario::default()
+            };
+            let mut rngs: Vec<RunRng> = (0..3).map(|i| run_rng(21, i)).collect();
+            let (runs, reruns) = scenario.chunk(0, &mut rngs);
+            assert_eq!(reruns, expected_reruns, "p = {p_gain}");
+            for (i, run) in runs.iter().enumerate() {
+                assert_eq!(run, &scenario.run(i, &mut run_rng(21, i)));
+            }
+        }
+    }
 }

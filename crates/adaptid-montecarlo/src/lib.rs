@@ -314,6 +314,60 @@ impl MonteCarlo {
         results
     }
 
+    /// Runs the indices of `range` in chunks of `chunk` consecutive ones
+    /// (the last may be shorter), `f(first_index, generators)` once per chunk
+    /// with `run_rng(seed, i)` for each of its indices, chunks in parallel,
+    /// and returns the results in index order. The chunks are laid from
+    /// `range.start` whatever the pool, so a chunk function that gives each
+    /// index what [`run`](Self::run) gives it (a batched kernel, say) gives
+    /// the same results on any number of threads.
+    ///
+    /// ```
+    /// use adaptid_montecarlo::{MonteCarlo, Progress};
+    /// use rand::RngExt;
+    /// let batch = MonteCarlo::new(10, 3).progress(Progress::Hidden);
+    /// let one_by_one = batch.run(|_, rng| rng.random::<u64>());
+    /// let chunked = batch.run_range_chunked(0..10, 4, |_first, rngs| {
+    ///     rngs.iter_mut().map(|rng| rng.random::<u64>()).collect()
+    /// });
+    /// assert_eq!(chunked, one_by_one);
+    /// ```
+    ///
+    /// # Panics
+    /// If `range` reaches beyond the batch's runs, `chunk` is 0, or `f`
+    /// returns other than one result per generator.
+    pub fn run_range_chunked<R, F>(&self, range: std::ops::Range<usize>, chunk: usize, f: F) -> Vec<R>
+    where
+        R: Send,
+        F: Fn(usize, &mut [RunRng]) -> Vec<R> + Sync,
+    {
+        assert!(
+            range.end <= self.runs,
+            "runs {range:?} of a batch of {}",
+            self.runs
+        );
+        assert!(chunk > 0, "chunks of at least one run");
+        let bar = self.bar(range.len());
+        let starts: Vec<usize> = range.clone().step_by(chunk).collect();
+        let parts: Vec<Vec<R>> = starts
+            .into_par_iter()
+            .map(|first| {
+                let end = (first + chunk).min(range.end);
+                let mut rngs: Vec<RunRng> = (first..end).map(|i| run_rng(self.seed, i)).collect();
+                let results = f(first, &mut rngs);
+                assert_eq!(results.len(), end - first, "one result per run of the chunk");
+                if let Some(bar) = &bar {
+                    bar.inc((end - first) as u64);
+                }
+                results
+            })
+            .collect();
+        if let Some(bar) = bar {
+            bar.finish_and_clear();
+        }
+        parts.into_iter().flatten().collect()
+    }
+
     fn bar(&self, len: usize) -> Option<ProgressBar> {
         let show = match self.progress {
             Progress::Auto => len >= Self::LONG_BATCH && std::io::stderr().is_terminal(),
