@@ -199,23 +199,24 @@ pub type BatchIdentifier<const N: usize, const M: usize, const P: usize> =
     SeriesParallel<f64, FullMatrix<f64, N, M, P>, Lyapunov<f64, P>, N, M, P>;
 
 /// One sample of a [`BatchSampled`] run in every lane, after the identifiers
-/// were advanced to it (a departed lane's values are meaningless).
+/// were advanced to it (a departed lane's values are meaningless), lent to
+/// the per-sample callback.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BatchSample<const K: usize, const N: usize, const M: usize, const P: usize> {
+pub struct BatchSample<'a, const K: usize, const N: usize, const M: usize, const P: usize> {
     /// k: 0 for t = 0, then one per step.
     pub index: usize,
     /// tₖ.
     pub t: f64,
     /// The plant states x(tₖ).
-    pub x: LaneVector<K, N>,
+    pub x: &'a LaneVector<K, N>,
     /// The measured states x̃ₖ the identifiers were given.
-    pub measured: LaneVector<K, N>,
+    pub measured: &'a LaneVector<K, N>,
     /// u(tₖ), the same in every lane.
-    pub u: SVector<f64, M>,
+    pub u: &'a SVector<f64, M>,
     /// The identifiers' x̂ at tₖ.
-    pub x_hat: LaneVector<K, N>,
+    pub x_hat: &'a LaneVector<K, N>,
     /// The estimates θ̂ at tₖ.
-    pub theta_hat: LaneVector<K, P>,
+    pub theta_hat: &'a LaneVector<K, P>,
     /// Which lanes are still on the batched path.
     pub active: [bool; K],
 }
@@ -253,8 +254,9 @@ pub struct BatchOutcome<const K: usize, const N: usize, const P: usize> {
 /// x(0) = 0.
 #[derive(Debug, Clone)]
 pub struct BatchSampled<Ex, Nz, const K: usize, const N: usize, const M: usize, const P: usize> {
-    a: SMatrix<Lanes<K>, N, N>,
-    b: SMatrix<Lanes<K>, N, M>,
+    a: Sparse<K, N, N>,
+    /// B when every lane has the same (B·u is then formed once), else per lane.
+    b: Result<SMatrix<f64, N, M>, Sparse<K, N, M>>,
     excitation: Ex,
     identifiers: [BatchIdentifier<N, M, P>; K],
     noise: [Nz; K],
@@ -301,8 +303,16 @@ where
             });
         }
         Ok(Self {
-            a: SMatrix::from_fn(|i, j| Lanes(core::array::from_fn(|l| plants[l].a()[(i, j)]))),
-            b: SMatrix::from_fn(|i, j| Lanes(core::array::from_fn(|l| plants[l].b()[(i, j)]))),
+            a: Sparse::new(SMatrix::from_fn(|i, j| {
+                Lanes(core::array::from_fn(|l| plants[l].a()[(i, j)]))
+            })),
+            b: if plants.iter().all(|p| p.b() == plants[0].b()) {
+                Ok(*plants[0].b())
+            } else {
+                Err(Sparse::new(SMatrix::from_fn(|i, j| {
+                    Lanes(core::array::from_fn(|l| plants[l].b()[(i, j)]))
+                })))
+            },
             excitation,
             identifiers,
             noise,
@@ -330,7 +340,7 @@ where
     /// [`Error::NotPositive`] for a non-positive or non-finite `dt` or `t_end`.
     pub fn run(
         self,
-        on_sample: &mut dyn FnMut(&BatchSample<K, N, M, P>),
+        on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
     ) -> Result<BatchOutcome<K, N, P>, Error> {
         let Self {
             a,
@@ -345,8 +355,8 @@ where
         ensure_positive("t_end", t_end)?;
         let grid = Grid::new(dt, t_end);
         let first = &identifiers[0];
-        let a_m: SMatrix<Lanes<K>, N, N> = splat(first.a_m());
-        let p: SMatrix<Lanes<K>, N, N> = splat(first.p());
+        let a_m = Sparse::<K, N, N>::new(splat(first.a_m()));
+        let p = Sparse::<K, N, N>::new(splat(first.p()));
         let known_b = *first.parameterisation().b();
         let gain = match first.law().gain() {
             AdaptationGain::Scalar(g) => Lanes::splat(*g),
@@ -381,7 +391,7 @@ where
             Lanes(core::array::from_fn(|l| identifiers[l].state().theta_hat[i]))
         });
         let mut t_id = first.time();
-        let emit = |on_sample: &mut dyn FnMut(&BatchSample<K, N, M, P>),
+        let emit = |on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
                     index: usize,
                     t: f64,
                     x: &LaneVector<K, N>,
@@ -393,11 +403,11 @@ where
             on_sample(&BatchSample {
                 index,
                 t,
-                x: *x,
-                measured: *measured,
-                u: *u,
-                x_hat: *x_hat,
-                theta_hat: *theta,
+                x,
+                measured,
+                u,
+                x_hat,
+                theta_hat: theta,
                 active,
             })
         };
@@ -431,18 +441,22 @@ where
             let stage_u = [u, u_half, u_half, u_full];
             let x_next = rk4(
                 &mut |s, y: &LaneVector<K, N>| {
-                    let us: SVector<Lanes<K>, M> = splat(&stage_u[s]);
-                    a * y + b * us
+                    let bu: LaneVector<K, N> = match &b {
+                        Ok(b) => splat(&(b * stage_u[s])),
+                        Err(b) => b.mul(&splat(&stage_u[s])),
+                    };
+                    a.mul(y) + bu
                 },
                 &x,
                 h,
             );
             let mut measured_next = x_next;
+            let plant_finite = finite_lanes(x_next.as_slice());
             for l in 0..K {
                 if !active[l] {
                     continue;
                 }
-                if !lane_of(&x_next, l).iter().all(|v| v.is_finite()) {
+                if !plant_finite[l] {
                     depart(&mut active, l, k);
                     continue;
                 }
@@ -489,22 +503,19 @@ where
                     // `SeriesParallel::rates`: f₀ + Φθ̂ − A_m ε, then γΦᵀPε.
                     let eps = xs - xh;
                     let known: LaneVector<K, N> = splat(&(known_b * us));
-                    let x_hat_dot = known + row_major_times(th, &xs) - a_m * eps;
-                    let v = (p * eps).map(|e| e * gain);
+                    let x_hat_dot = known + row_major_times(th, &xs) - a_m.mul(&eps);
+                    let v = p.mul(&eps).map(|e| e * gain);
                     let theta_dot = SVector::from_fn(|j, _| v[j / N] * xs[j % N]);
                     (x_hat_dot, theta_dot)
                 },
                 &(x_hat, theta),
                 h,
             );
+            let finite_x_hat = finite_lanes(stepped_x_hat.as_slice());
+            let finite_theta = finite_lanes(stepped_theta.as_slice());
+            let within = within_lanes(stepped_theta.as_slice(), &bound);
             for l in 0..K {
-                if !active[l] {
-                    continue;
-                }
-                let finite = stepped_x_hat.iter().all(|v| v.0[l].is_finite())
-                    && stepped_theta.iter().all(|v| v.0[l].is_finite());
-                let within = stepped_theta.iter().all(|v| v.0[l].abs() <= bound[l]);
-                if !(finite && within) {
+                if active[l] && !(finite_x_hat[l] && finite_theta[l] && within[l]) {
                     depart(&mut active, l, k);
                 }
             }
@@ -532,6 +543,66 @@ where
     }
 }
 
+/// A matrix of lanes whose entries that are zero in every lane are skipped
+/// in products.
+///
+/// nalgebra forms y = Ax column by column, yᵢ = ((aᵢ₀x₀ + aᵢ₁x₁) + …); a
+/// skipped term aᵢⱼxⱼ = ±0 (xⱼ finite) leaves the sum's value unchanged, so
+/// the product is the scalar one except for the sign of an exact zero,
+/// which no later +, − or × turns into a different non-zero number. A
+/// non-finite xⱼ still reaches its own row (A_m and P are non-singular, and
+/// A's zero columns do not matter), so a lane that the scalar path finds
+/// non-finite is non-finite here too. For A_m = −20·I and P = 300·I this
+/// drops 12 of the 16 products of each.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sparse<const K: usize, const R: usize, const C: usize> {
+    m: SMatrix<Lanes<K>, R, C>,
+    nonzero: [[bool; C]; R],
+    /// Square with no entry off the diagonal.
+    diagonal: bool,
+}
+
+impl<const K: usize, const R: usize, const C: usize> Sparse<K, R, C> {
+    fn new(m: SMatrix<Lanes<K>, R, C>) -> Self {
+        let nonzero = core::array::from_fn(|i| {
+            core::array::from_fn(|j| m[(i, j)].0.iter().any(|v| *v != 0.0))
+        });
+        let diagonal = R == C && (0..R).all(|i| (0..C).all(|j| i == j || !nonzero[i][j]));
+        Self {
+            m,
+            nonzero,
+            diagonal,
+        }
+    }
+
+    /// Ax, the terms of each row summed in the order of j, as nalgebra does.
+    #[inline(always)]
+    fn mul(&self, x: &LaneVector<K, C>) -> LaneVector<K, R> {
+        let mut out = LaneVector::<K, R>::zeros();
+        if self.diagonal {
+            // One term per row: the product itself.
+            for i in 0..R {
+                out[i] = self.m[(i, i)] * x[i];
+            }
+            return out;
+        }
+        for i in 0..R {
+            let mut acc: Option<Lanes<K>> = None;
+            for j in 0..C {
+                if self.nonzero[i][j] {
+                    let term = self.m[(i, j)] * x[j];
+                    acc = Some(match acc {
+                        Some(s) => s + term,
+                        None => term,
+                    });
+                }
+            }
+            out[i] = acc.unwrap_or(Lanes::splat(0.0));
+        }
+        out
+    }
+}
+
 /// Φθ for the full-matrix form, lane by lane: `row_major_times` of the
 /// parameterisation (θ read row-major, the same sums in the same order).
 #[inline(always)]
@@ -548,18 +619,32 @@ fn row_major_times<const K: usize, const N: usize, const P: usize>(
     })
 }
 
-/// A state of lanes that RK4 can advance: `self += a·x`, part by part.
+/// A state of lanes that RK4 can advance: `self += a·x` and
+/// `self = y + a·x`, part by part, over contiguous storage (the strided
+/// matrix iterators do not vectorise).
 trait LaneState: Clone {
     fn axpy(&mut self, a: f64, x: &Self);
+    fn assign_axpy(&mut self, y: &Self, a: f64, x: &Self);
 }
 
 impl<const K: usize, const N: usize> LaneState for LaneVector<K, N> {
     #[inline(always)]
     fn axpy(&mut self, a: f64, x: &Self) {
-        for (s, v) in self.iter_mut().zip(x.iter()) {
-            for (sl, vl) in s.0.iter_mut().zip(v.0) {
-                *sl += a * vl;
-            }
+        let a = Lanes::splat(a);
+        for (s, v) in self.as_mut_slice().iter_mut().zip(x.as_slice()) {
+            *s += a * *v;
+        }
+    }
+    #[inline(always)]
+    fn assign_axpy(&mut self, y: &Self, a: f64, x: &Self) {
+        let a = Lanes::splat(a);
+        for ((s, y), v) in self
+            .as_mut_slice()
+            .iter_mut()
+            .zip(y.as_slice())
+            .zip(x.as_slice())
+        {
+            *s = *y + a * *v;
         }
     }
 }
@@ -570,6 +655,36 @@ impl<A: LaneState, B: LaneState> LaneState for (A, B) {
         self.0.axpy(a, &x.0);
         self.1.axpy(a, &x.1);
     }
+    #[inline(always)]
+    fn assign_axpy(&mut self, y: &Self, a: f64, x: &Self) {
+        self.0.assign_axpy(&y.0, a, &x.0);
+        self.1.assign_axpy(&y.1, a, &x.1);
+    }
+}
+
+/// Which lanes of `v` are finite throughout, in one pass over its storage.
+#[inline(always)]
+fn finite_lanes<const K: usize>(v: &[Lanes<K>]) -> [bool; K] {
+    let mut ok = [true; K];
+    for e in v {
+        for (o, x) in ok.iter_mut().zip(e.0) {
+            *o &= x.is_finite();
+        }
+    }
+    ok
+}
+
+/// Which lanes of `v` stay within `bound` (per lane) throughout: false for
+/// NaN, as the identifier's check.
+#[inline(always)]
+fn within_lanes<const K: usize>(v: &[Lanes<K>], bound: &[f64; K]) -> [bool; K] {
+    let mut ok = [true; K];
+    for e in v {
+        for ((o, x), b) in ok.iter_mut().zip(e.0).zip(bound) {
+            *o &= x.abs() <= *b;
+        }
+    }
+    ok
 }
 
 /// `Rk4::step` on lanes, the stage given by its number (0..4) instead of its
@@ -587,8 +702,8 @@ fn rk4<S: LaneState>(f: &mut impl FnMut(usize, &S) -> S, y: &S, h: f64) -> S {
         let k = f(s, &stage);
         out.axpy(weights[s], &k);
         if s < 3 {
-            stage = y.clone();
-            stage.axpy(nodes[s], &k);
+            // y + a·k, as `add` forms it.
+            stage.assign_axpy(y, nodes[s], &k);
         }
     }
     out
@@ -642,7 +757,11 @@ mod tests {
         .unwrap()
         .dt(dt)
         .t_end(t_end)
-        .run(&mut |s| samples.push(*s))
+        .run(&mut |s| {
+            let lanes: [_; 3] =
+                core::array::from_fn(|l| (lane_of(s.measured, l), lane_of(s.theta_hat, l)));
+            samples.push((s.index, s.t, *s.u, lanes));
+        })
         .unwrap();
         for l in 0..3 {
             let mut scalar_samples = Vec::new();
@@ -659,11 +778,53 @@ mod tests {
             assert_eq!(x_hat, scalar.identifier.state().x_hat);
             assert_eq!(x, scalar.final_plant_state);
             assert_eq!(samples.len(), scalar_samples.len());
-            for (b, s) in samples.iter().zip(&scalar_samples) {
-                assert_eq!((b.index, b.t, b.u), (s.index, s.t, s.u));
-                assert_eq!(lane_of(&b.measured, l), s.measured);
-                assert_eq!(lane_of(&b.theta_hat, l), s.theta_hat);
+            for ((index, t, u, lanes), s) in samples.iter().zip(&scalar_samples) {
+                assert_eq!((*index, *t, *u), (s.index, s.t, s.u));
+                assert_eq!(lanes[l], (s.measured, s.theta_hat));
             }
+        }
+    }
+
+    /// Full A_m and P, and B different per lane: the products keep
+    /// nalgebra's order of summation.
+    #[test]
+    fn full_matrices_and_lane_b_keep_the_bits() {
+        let a_m = Matrix2::new(-2.0, 1.0, 0.5, -3.0);
+        let p = Matrix2::new(2.0, 0.3, 0.3, 1.0);
+        let bs = [Matrix2x1::new(0.0, 1.0), Matrix2x1::new(0.5, 1.5)];
+        let id = |b: Matrix2x1<f64>| {
+            SeriesParallel::builder(
+                a_m,
+                FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.2, 1.0)).unwrap(),
+                Lyapunov::new(AdaptationGain::scalar(15.0).unwrap()),
+            )
+            .p(p)
+            .initial_estimate(Vector4::new(b[0], 0.5, -1.0, 0.0))
+            .build()
+            .unwrap()
+        };
+        let plant = |b: Matrix2x1<f64>| {
+            LinearPlant::new(Matrix2::new(-0.1, 1.0, -3.0, -0.4), b).unwrap()
+        };
+        let u = PerChannel([Sinusoid::new(1.5, 0.7)]);
+        let out = BatchSampled::new(bs.map(plant), u, bs.map(id), [noise(11), noise(12)])
+            .unwrap()
+            .dt(0.02)
+            .t_end(9.0)
+            .run(&mut |_| {})
+            .unwrap();
+        for l in 0..2 {
+            let scalar = SampledSimulation::new(plant(bs[l]), u, id(bs[l]))
+                .noise(noise(11 + l as u64))
+                .dt(0.02)
+                .t_end(9.0)
+                .run()
+                .unwrap();
+            let LaneOutcome::Completed { theta_hat, x, .. } = out.lanes[l] else {
+                panic!("lane {l}: {:?}", out.lanes[l])
+            };
+            assert_eq!(&theta_hat, scalar.identifier.estimate(), "lane {l}");
+            assert_eq!(x, scalar.final_plant_state, "lane {l}");
         }
     }
 

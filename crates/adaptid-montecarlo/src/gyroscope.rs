@@ -497,7 +497,7 @@ impl GyroscopeScenario {
             // The records of `run`: t = 0, every `every` samples and the last.
             if s.index % every == 0 || s.index == steps {
                 for (l, samples) in omega_samples.iter_mut().enumerate() {
-                    let theta = lane_of(&s.theta_hat, l);
+                    let theta = lane_of(s.theta_hat, l);
                     samples.push((s.t, rates::omega_z(&GyroFullMatrix::decode(&theta))));
                 }
             }
@@ -509,7 +509,7 @@ impl GyroscopeScenario {
             if s.t >= late_time {
                 for (l, late) in a_late.iter_mut().enumerate() {
                     if late.is_none() {
-                        *late = Some(GyroFullMatrix::decode(&lane_of(&s.theta_hat, l)));
+                        *late = Some(GyroFullMatrix::decode(&lane_of(s.theta_hat, l)));
                     }
                 }
             }
