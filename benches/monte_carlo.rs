@@ -1,13 +1,17 @@
-//! Monte Carlo identifications per second on rayon pools of 1 and 2 threads.
+//! Monte Carlo identifications per second: the scalar runner on rayon pools
+//! of 1 and 2 threads, and the batched runner against the scalar one on 1.
 //!
 //! `cargo bench --bench monte_carlo`. One batch is 32 identifications of the
 //! gyroscope scenario of `adaptid-montecarlo` (±10 % spreads, measurement noise,
 //! P = 300·I, T = 40, dt = 1e-3); identifications per second = 32 / median batch
-//! time, and the 2-thread speed-up is the ratio of the two medians. Results are
-//! bit-identical on both pools (tested in `adaptid-montecarlo`).
+//! time, and the 2-thread speed-up is the ratio of the two medians. The
+//! batched runner (`GyroscopeScenario::run_batch`, four runs per chunk
+//! advanced lane by lane) gives the same bits as the scalar one (tested in
+//! `adaptid-montecarlo`); its gain is the ratio of the 1-thread medians.
 //!
-//! `--interleave N` times N batches on each pool alternately instead
-//! (docs/performance.md).
+//! `--interleave N` times N batches of each side alternately instead
+//! (docs/performance.md): scalar on 1 thread against 2 threads, then scalar
+//! against batched on 1 thread, printing identifications per second.
 
 use std::hint::black_box;
 
@@ -26,6 +30,16 @@ fn pool(threads: usize) -> rayon::ThreadPool {
         .expect("a rayon pool")
 }
 
+/// The scalar runner: one run after another through `GyroscopeScenario::run`.
+fn scalar(scenario: &GyroscopeScenario, batch: &MonteCarlo) {
+    black_box(batch.run(|i, rng| scenario.run(i, rng)));
+}
+
+/// The batched runner.
+fn batched(scenario: &GyroscopeScenario, batch: &MonteCarlo) {
+    black_box(scenario.run_batch(batch).expect("a batch that runs"));
+}
+
 fn monte_carlo(c: &mut Criterion) {
     let scenario = GyroscopeScenario::default();
     let batch = MonteCarlo::new(RUNS, 2024);
@@ -34,9 +48,13 @@ fn monte_carlo(c: &mut Criterion) {
     for threads in [1, 2] {
         let pool = pool(threads);
         group.bench_function(format!("{RUNS}_identifications_{threads}_threads"), |b| {
-            b.iter(|| pool.install(|| black_box(batch.run(|i, rng| scenario.run(i, rng)))))
+            b.iter(|| pool.install(|| scalar(&scenario, &batch)))
         });
     }
+    let one = pool(1);
+    group.bench_function(format!("{RUNS}_identifications_batched_1_thread"), |b| {
+        b.iter(|| one.install(|| batched(&scenario, &batch)))
+    });
     group.finish();
 }
 
@@ -46,9 +64,9 @@ fn main() {
     if let Some(rounds) = interleave::rounds() {
         let scenario = GyroscopeScenario::default();
         let batch = MonteCarlo::new(RUNS, 2024);
-        let ms = |pool: &rayon::ThreadPool| {
+        let ms = |pool: &rayon::ThreadPool, run: fn(&GyroscopeScenario, &MonteCarlo)| {
             let start = std::time::Instant::now();
-            pool.install(|| black_box(batch.run(|i, rng| scenario.run(i, rng))));
+            pool.install(|| run(&scenario, &batch));
             start.elapsed().as_secs_f64() * 1e3
         };
         let (one, two) = (pool(1), pool(2));
@@ -56,8 +74,37 @@ fn main() {
             "monte_carlo (32 identifications; the ratio is the 2-thread speed-up)",
             rounds,
             "ms",
-            ("1 thread", &mut || ms(&one)),
-            ("2 threads", &mut || ms(&two)),
+            ("1 thread", &mut || ms(&one, scalar)),
+            ("2 threads", &mut || ms(&two, scalar)),
+        );
+        let (mut t_scalar, mut t_batched) = (Vec::new(), Vec::new());
+        interleave::compare(
+            "monte_carlo on 1 thread (32 identifications; the ratio is the batched gain)",
+            rounds,
+            "ms",
+            ("scalar", &mut || {
+                let t = ms(&one, scalar);
+                t_scalar.push(t);
+                t
+            }),
+            ("batched", &mut || {
+                let t = ms(&one, batched);
+                t_batched.push(t);
+                t
+            }),
+        );
+        // The first time of each side is the untimed warm-up round.
+        let per_second = |times: &mut Vec<f64>| {
+            times.remove(0);
+            times.sort_by(f64::total_cmp);
+            let n = times.len();
+            let median = (times[(n - 1) / 2] + times[n / 2]) / 2.0;
+            RUNS as f64 / (median * 1e-3)
+        };
+        let (s, b) = (per_second(&mut t_scalar), per_second(&mut t_batched));
+        println!(
+            "identifications per second on 1 thread: scalar {s:.1}, batched {b:.1}, ratio {:.2}",
+            b / s
         );
         return;
     }
