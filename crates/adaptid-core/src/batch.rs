@@ -424,6 +424,40 @@ where
             x.iter().all(|v| v.is_finite()) && matches!(id.pieces(&Rk4, h, x, u), Ok(1))
         }
         let u_finite = |u: &SVector<f64, M>| u.iter().all(|v| v.is_finite());
+        // The guard's test, slack² ≥ h²·‖P‖·g·|x|² with slack = r − h·ρ(A_m)
+        // (the Lyapunov law adds no n_s², and its ω² = ‖P‖·g·|x|²; theory §7),
+        // decided lane by lane from |x|² summed in lanes: that sum and the
+        // products are within a few ulp of the identifier's, so a lane below
+        // the threshold by more than 1e-9 of it is on the identifier's fast
+        // path. One above it by as much departs (a wrong departure would
+        // cost time, never bits: the run is redone on the scalar path);
+        // in between, and for a negative slack, the identifier decides.
+        let (a_m_radius, p_norm) = first.guard_constants();
+        let stiffness = p_norm * first.law().gain_bound();
+        let radius = <Rk4 as crate::Integrator<f64>>::stability_radius(&Rk4).unwrap_or(f64::INFINITY);
+        let lanes_guard = |h: f64, x: &LaneVector<K, N>, u: &SVector<f64, M>| -> [bool; K] {
+            let slack = radius - h * a_m_radius;
+            let finite = finite_lanes(x.as_slice());
+            let mut n2 = Lanes::splat(0.0);
+            for v in x.as_slice() {
+                n2 += *v * *v;
+            }
+            let (limit, h2) = (slack * slack, h * h * stiffness);
+            core::array::from_fn(|l| {
+                if !finite[l] {
+                    return false;
+                }
+                let demand = h2 * n2.0[l];
+                if slack >= 0.0 && demand <= limit * (1.0 - 1e-9) {
+                    true
+                } else if slack >= 0.0 && demand >= limit * (1.0 + 1e-9) {
+                    // Not one piece: the scalar run splits or refuses.
+                    false
+                } else {
+                    on_fast_path(&identifiers[l], h, &lane_of(x, l), u)
+                }
+            })
+        };
         for k in 0..grid.steps() {
             let t_next = grid.time(k + 1);
             let h = t_next - t;
@@ -469,13 +503,9 @@ where
             let uf = u_finite(&u) && u_finite(&u_next);
             let start_ok = match guard_cache {
                 Some((cached_h, ok)) if cached_h == h => ok,
-                _ => core::array::from_fn(|l| {
-                    !active[l] || on_fast_path(&identifiers[l], h, &lane_of(&measured, l), &u)
-                }),
+                _ => lanes_guard(h, &measured, &u),
             };
-            let end_ok: [bool; K] = core::array::from_fn(|l| {
-                !active[l] || on_fast_path(&identifiers[l], h, &lane_of(&measured_next, l), &u_next)
-            });
+            let end_ok = lanes_guard(h, &measured_next, &u_next);
             guard_cache = Some((h, end_ok));
             for l in 0..K {
                 if active[l] && !(uf && start_ok[l] && end_ok[l]) {

@@ -660,6 +660,13 @@ where
         self.estimate_bound
     }
 
+    /// (ρ(A_m), ‖P‖₂): the guard's constants, for the batched loop's
+    /// lane-wise pre-test of the same guard.
+    #[cfg(feature = "std")]
+    pub(crate) fn guard_constants(&self) -> (T, T) {
+        (self.a_m_radius, self.p_norm)
+    }
+
     /// (ρ(A_m) + n_s², ω²) at (x, u) from the current state.
     #[inline]
     fn rate_parts(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> (T, T) {

@@ -608,6 +608,13 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     }
 
     /// ω² ≤ ‖P‖·λ_max(ΦΓΦᵀ) (theory §7), shared with the normalised law.
+    /// The bound on ‖Γ‖ the step guard uses (ω² = ‖P‖·bound·|Φ|² for a
+    /// scalar gain), for the batched loop's pre-test of the same guard.
+    #[cfg(feature = "std")]
+    pub(crate) fn gain_bound(&self) -> T {
+        self.gain_bound
+    }
+
     #[inline]
     fn adaptation_stiffness<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
         &self,
