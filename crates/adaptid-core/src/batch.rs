@@ -385,10 +385,13 @@ where
                 measured[i].0[l] = x[i].0[l] + n[i];
             }
         }
-        let mut x_hat: LaneVector<K, N> =
-            SVector::from_fn(|i, _| Lanes(core::array::from_fn(|l| identifiers[l].state().x_hat[i])));
+        let mut x_hat: LaneVector<K, N> = SVector::from_fn(|i, _| {
+            Lanes(core::array::from_fn(|l| identifiers[l].state().x_hat[i]))
+        });
         let mut theta: LaneVector<K, P> = SVector::from_fn(|i, _| {
-            Lanes(core::array::from_fn(|l| identifiers[l].state().theta_hat[i]))
+            Lanes(core::array::from_fn(|l| {
+                identifiers[l].state().theta_hat[i]
+            }))
         });
         let mut t_id = first.time();
         let emit = |on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
@@ -434,7 +437,8 @@ where
         // in between, and for a negative slack, the identifier decides.
         let (a_m_radius, p_norm) = first.guard_constants();
         let stiffness = p_norm * first.law().gain_bound();
-        let radius = <Rk4 as crate::Integrator<f64>>::stability_radius(&Rk4).unwrap_or(f64::INFINITY);
+        let radius =
+            <Rk4 as crate::Integrator<f64>>::stability_radius(&Rk4).unwrap_or(f64::INFINITY);
         let lanes_guard = |h: f64, x: &LaneVector<K, N>, u: &SVector<f64, M>| -> [bool; K] {
             let slack = radius - h * a_m_radius;
             let finite = finite_lanes(x.as_slice());
@@ -526,21 +530,36 @@ where
                 let f = (stage_times[s] - t0) / h;
                 (Lanes::splat(f), u0 + du * f)
             });
-            let (stepped_x_hat, stepped_theta) = rk4(
-                &mut |s, (xh, th): &(LaneVector<K, N>, LaneVector<K, P>)| {
-                    let (f, us) = &holds[s];
-                    let xs = x0 + dx.map(|v| v * *f);
-                    // `SeriesParallel::rates`: f₀ + Φθ̂ − A_m ε, then γΦᵀPε.
-                    let eps = xs - xh;
-                    let known: LaneVector<K, N> = splat(&(known_b * us));
-                    let x_hat_dot = known + row_major_times(th, &xs) - a_m.mul(&eps);
-                    let v = p.mul(&eps).map(|e| e * gain);
-                    let theta_dot = SVector::from_fn(|j, _| v[j / N] * xs[j % N]);
-                    (x_hat_dot, theta_dot)
-                },
-                &(x_hat, theta),
-                h,
-            );
+            // `Rk4::step` on (x̂, θ̂) with each stage's rate used as soon as it
+            // is formed: out += w·k and stage = y + node·k element by element,
+            // the same operations on each element as the scalar method.
+            let (half, sixth) = (Lanes::splat(half_h), h / 6.0);
+            let weights = [sixth, sixth + sixth, sixth + sixth, sixth].map(Lanes::splat);
+            let nodes = [half, half, Lanes::splat(h)];
+            let (mut stepped_x_hat, mut stepped_theta) = (x_hat, theta);
+            let (mut stage_x_hat, mut stage_theta) = (x_hat, theta);
+            for (s, (f, us)) in holds.iter().enumerate() {
+                let xs = x0 + dx.map(|v| v * *f);
+                // `SeriesParallel::rates`: f₀ + Φθ̂ − A_m ε, then γΦᵀPε.
+                let eps = xs - stage_x_hat;
+                let known: LaneVector<K, N> = splat(&(known_b * us));
+                let x_hat_dot = known + row_major_times(&stage_theta, &xs) - a_m.mul(&eps);
+                let v = p.mul(&eps).map(|e| e * gain);
+                let w = weights[s];
+                for i in 0..N {
+                    stepped_x_hat[i] += w * x_hat_dot[i];
+                    if s < 3 {
+                        stage_x_hat[i] = x_hat[i] + nodes[s] * x_hat_dot[i];
+                    }
+                }
+                for j in 0..P {
+                    let rate = v[j / N] * xs[j % N];
+                    stepped_theta[j] += w * rate;
+                    if s < 3 {
+                        stage_theta[j] = theta[j] + nodes[s] * rate;
+                    }
+                }
+            }
             let finite_x_hat = finite_lanes(stepped_x_hat.as_slice());
             let finite_theta = finite_lanes(stepped_theta.as_slice());
             let within = within_lanes(stepped_theta.as_slice(), &bound);
@@ -555,7 +574,17 @@ where
             if !active.iter().any(|&a| a) {
                 break;
             }
-            emit(on_sample, k + 1, t, &x, &measured, &u, &x_hat, &theta, active);
+            emit(
+                on_sample,
+                k + 1,
+                t,
+                &x,
+                &measured,
+                &u,
+                &x_hat,
+                &theta,
+                active,
+            );
         }
         Ok(BatchOutcome {
             lanes: core::array::from_fn(|l| {
@@ -775,7 +804,11 @@ mod tests {
     fn lanes_are_their_scalar_runs() {
         let u = PerChannel([Sinusoid::new(2.0, 1.3)]);
         let ks = [1.0, 2.5, 4.0];
-        let thetas = [Vector4::zeros(), Vector4::repeat(0.2), Vector4::new(0.0, 1.0, -3.0, 0.0)];
+        let thetas = [
+            Vector4::zeros(),
+            Vector4::repeat(0.2),
+            Vector4::new(0.0, 1.0, -3.0, 0.0),
+        ];
         let (dt, t_end) = (0.01, 7.005);
         let mut samples = Vec::new();
         let out = BatchSampled::new(
@@ -801,7 +834,12 @@ mod tests {
                 .t_end(t_end)
                 .run_with_samples(&mut crate::NoObserver, &mut |s| scalar_samples.push(*s))
                 .unwrap();
-            let LaneOutcome::Completed { theta_hat, x_hat, x } = out.lanes[l] else {
+            let LaneOutcome::Completed {
+                theta_hat,
+                x_hat,
+                x,
+            } = out.lanes[l]
+            else {
                 panic!("lane {l}: {:?}", out.lanes[l])
             };
             assert_eq!(&theta_hat, scalar.identifier.estimate());
@@ -833,9 +871,8 @@ mod tests {
             .build()
             .unwrap()
         };
-        let plant = |b: Matrix2x1<f64>| {
-            LinearPlant::new(Matrix2::new(-0.1, 1.0, -3.0, -0.4), b).unwrap()
-        };
+        let plant =
+            |b: Matrix2x1<f64>| LinearPlant::new(Matrix2::new(-0.1, 1.0, -3.0, -0.4), b).unwrap();
         let u = PerChannel([Sinusoid::new(1.5, 0.7)]);
         let out = BatchSampled::new(bs.map(plant), u, bs.map(id), [noise(11), noise(12)])
             .unwrap()
@@ -878,7 +915,12 @@ mod tests {
         };
         // Lane 1 has a different gain: the lanes do not share their structure.
         assert!(matches!(
-            BatchSampled::new([4.0; 3].map(plant), u, ids.clone(), [noise(5), noise(6), noise(7)]),
+            BatchSampled::new(
+                [4.0; 3].map(plant),
+                u,
+                ids.clone(),
+                [noise(5), noise(6), noise(7)]
+            ),
             Err(Error::Unsupported { .. })
         ));
         let bounded = [

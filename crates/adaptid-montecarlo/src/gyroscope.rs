@@ -31,7 +31,7 @@
 //! the regressor Gram matrix of its samples and how much Â still moved over
 //! the last tenth of the run.
 
-use adaptid_core::batch::{lane_of, BatchIdentifier, BatchSampled, Lanes, LaneOutcome};
+use adaptid_core::batch::{lane_of, BatchIdentifier, BatchSampled, LaneOutcome, Lanes};
 use adaptid_core::metrics::settle_time;
 use adaptid_core::noise::WhiteNoise;
 use adaptid_core::sampled::{Grid, Sample, SampledSimulation};

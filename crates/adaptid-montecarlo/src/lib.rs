@@ -336,7 +336,12 @@ impl MonteCarlo {
     /// # Panics
     /// If `range` reaches beyond the batch's runs, `chunk` is 0, or `f`
     /// returns other than one result per generator.
-    pub fn run_range_chunked<R, F>(&self, range: std::ops::Range<usize>, chunk: usize, f: F) -> Vec<R>
+    pub fn run_range_chunked<R, F>(
+        &self,
+        range: std::ops::Range<usize>,
+        chunk: usize,
+        f: F,
+    ) -> Vec<R>
     where
         R: Send,
         F: Fn(usize, &mut [RunRng]) -> Vec<R> + Sync,
@@ -355,7 +360,11 @@ impl MonteCarlo {
                 let end = (first + chunk).min(range.end);
                 let mut rngs: Vec<RunRng> = (first..end).map(|i| run_rng(self.seed, i)).collect();
                 let results = f(first, &mut rngs);
-                assert_eq!(results.len(), end - first, "one result per run of the chunk");
+                assert_eq!(
+                    results.len(),
+                    end - first,
+                    "one result per run of the chunk"
+                );
                 if let Some(bar) = &bar {
                     bar.inc((end - first) as u64);
                 }

@@ -92,7 +92,10 @@ fn every_spread_and_a_short_last_step_stay_bit_identical() {
 
 #[test]
 fn a_physical_study_with_unphysical_draws_gives_the_scalar_errors() {
-    let mut study = PhysicalStudy::new(adaptid_mems::Physical::paper(), adaptid_mems::Scales::paper());
+    let mut study = PhysicalStudy::new(
+        adaptid_mems::Physical::paper(),
+        adaptid_mems::Scales::paper(),
+    );
     study.set(
         PhysicalParameter::KYy,
         ParameterSpread {
@@ -149,7 +152,9 @@ fn runs_that_split_or_fault_leave_the_batch_with_their_scalar_result() {
     let runs: Vec<_> = (0..5).map(|i| run_rng(4, i)).collect();
     let mut rngs = runs;
     let batched = fault.run_chunk(0, &mut rngs[..LANES]);
-    let expected: Vec<_> = (0..LANES).map(|i| fault.run(i, &mut run_rng(4, i))).collect();
+    let expected: Vec<_> = (0..LANES)
+        .map(|i| fault.run(i, &mut run_rng(4, i)))
+        .collect();
     assert!(expected.iter().all(|r| matches!(
         r,
         Err(MonteCarloError::Identification(
