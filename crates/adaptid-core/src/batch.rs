@@ -880,8 +880,8 @@ mod tests {
             .t_end(9.0)
             .run(&mut |_| {})
             .unwrap();
-        for l in 0..2 {
-            let scalar = SampledSimulation::new(plant(bs[l]), u, id(bs[l]))
+        for (l, b) in bs.into_iter().enumerate() {
+            let scalar = SampledSimulation::new(plant(b), u, id(b))
                 .noise(noise(11 + l as u64))
                 .dt(0.02)
                 .t_end(9.0)
