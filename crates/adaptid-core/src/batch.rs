@@ -10,9 +10,12 @@
 //! - every number that differs between runs is a [`Lanes`], K `f64` side by
 //!   side, and every operation on it is the scalar one applied lane by lane,
 //!   in the scalar path's order (the same nalgebra expressions, instantiated
-//!   at `Lanes` instead of `f64`). IEEE arithmetic is deterministic, so each
-//!   lane carries the bits of its scalar run; the compiler turns the lane
-//!   loops into SIMD instructions (two lanes per SSE2 instruction);
+//!   at `Lanes` instead of `f64`, or the same sums written out). IEEE
+//!   arithmetic is deterministic, so each lane carries the bits of its
+//!   scalar run (products skip entries that are zero in every lane, which
+//!   can change only the sign of an exact zero; see `Sparse`); the compiler
+//!   turns the lane loops into SIMD instructions (two lanes per SSE2
+//!   instruction);
 //! - what is the same for all runs is computed once: u(t) at the plant's
 //!   stage times (the scalar loop evaluates it at five times per step, the
 //!   batch at the two distinct ones), the identifier's held u and B·u, the
@@ -31,8 +34,9 @@
 //! the [`Lyapunov`] law θ̂̇ = γΦᵀPε (3.6) with a scalar gain, integrated by
 //! RK4, the plant at dt and the identifier on the first-order hold of
 //! [`SeriesParallel::update_interpolated`]. The Lyapunov law's guard depends
-//! on (x, u) alone, not on the identifier's state, so the lane's own
-//! identifier evaluates it exactly. Dimensions N, M, P and all matrices are
+//! on (x, u) alone, not on the identifier's state: it is decided lane by lane,
+//! and by the lane's own identifier near its threshold, so that a lane stays
+//! only where its scalar run takes one plain sub-step. Dimensions N, M, P and all matrices are
 //! free; the module lives in the core, next to the scalar loop it mirrors,
 //! because it relies on the identifier's guard and on the exact order of the
 //! scalar arithmetic, which only the core can keep in step.
