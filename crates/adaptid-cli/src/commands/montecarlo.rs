@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::collections::BTreeMap;
 
 use adaptid_mems::{Nondimensional, Physical, Scales};
-use adaptid_montecarlo::gyroscope::{GyroscopeRun, GyroscopeScenario};
+use adaptid_montecarlo::gyroscope::{GyroscopeRun, GyroscopeScenario, LANES};
 use adaptid_montecarlo::outcome::{study_statistics, Excitation, Outcome};
 use adaptid_montecarlo::physical::{ParameterSpread, PhysicalParameter, PhysicalStudy, Shape};
 use adaptid_montecarlo::{
@@ -1160,11 +1160,13 @@ fn run_batch(
         MonteCarlo::LONG_BATCH as u64,
         "montecarlo",
     );
+    // Four runs at a time on the batched loop (`adaptid_core::batch`), each
+    // bit for bit its scalar run; a run that leaves it reruns on its own.
     let work = || {
-        batch.run_range(range.clone(), |i, rng| {
-            let run = scenario.run(i, rng);
-            bar.inc(1);
-            run
+        batch.run_range_chunked(range.clone(), LANES, |first, rngs| {
+            let runs = scenario.run_chunk(first, rngs);
+            bar.inc(runs.len() as u64);
+            runs
         })
     };
     let runs = match pool {
