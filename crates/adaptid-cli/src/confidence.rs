@@ -136,7 +136,7 @@ impl ConfidencePlan {
     /// # Errors
     ///
     /// Those of [`from_spec`](Self::from_spec), and [`CliError::Setting`] at
-    /// `confidence` for intervals asked for with `dopri5` or `dop853`.
+    /// `confidence` for intervals asked for with `dopri5`, `dop853` or `rodas4`.
     pub fn for_simulation(
         path: &Path,
         spec: Option<&ConfidenceSpec>,

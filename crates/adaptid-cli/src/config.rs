@@ -375,6 +375,10 @@ pub enum SolverKind {
     Dopri5,
     /// Hairer's 8(5,3) pair with error control (`rtol`, `atol`).
     Dop853,
+    /// The L-stable Rosenbrock 4(3) pair RODAS4 with error control (`rtol`,
+    /// `atol`): for stiff runs, where large gains make the explicit methods'
+    /// step limited by stability rather than accuracy.
+    Rodas4,
 }
 
 impl SolverKind {
@@ -382,8 +386,11 @@ impl SolverKind {
     pub fn name(self) -> &'static str {
         match self.fixed() {
             Some(kind) => kind.name(),
-            None if self == Self::Dop853 => "dop853",
-            None => "dopri5",
+            None => match self {
+                Self::Dop853 => "dop853",
+                Self::Rodas4 => "rodas4",
+                _ => "dopri5",
+            },
         }
     }
 
@@ -393,7 +400,7 @@ impl SolverKind {
             Self::Euler => Some(IntegratorKind::Euler),
             Self::Heun => Some(IntegratorKind::Heun),
             Self::Rk4 => Some(IntegratorKind::Rk4),
-            Self::Dopri5 | Self::Dop853 => None,
+            Self::Dopri5 | Self::Dop853 | Self::Rodas4 => None,
         }
     }
 }

@@ -5,7 +5,7 @@
 //! along those it does not; a small eigenvalue of G names a combination of
 //! parameters the run did not determine, whatever θ̂ reads at the end.
 
-use nalgebra::{DMatrix, DMatrixView};
+use nalgebra::DMatrix;
 use serde::Serialize;
 
 /// G is ill-conditioned beyond this condition number λ_max/λ_min: the
@@ -90,46 +90,81 @@ impl Identifiability {
     }
 }
 
-/// G += ΦᵀΦ·dt in place, as Σₖ φₖᵀφₖ·dt over the rows φₖ of Φ, each over its
-/// nonzero entries only. It runs at every sample of a log; a regressor is
-/// mostly zeros (Φ = I ⊗ xᵀ for θ = vec A has n of its n² entries per row
-/// nonzero), so this costs Σₖ nnz(φₖ)² products instead of n·p² (64 against
-/// 1024 at n = 4). Each product is added to both (i, j) and (j, i), so G stays
-/// exactly symmetric.
-pub fn add_gram(g: &mut DMatrix<f64>, phi: DMatrixView<'_, f64>, dt: f64) {
-    // The nonzero entries of a row, on the stack for every size the command
-    // runs (p ≤ 96), on the heap beyond.
-    const ON_STACK: usize = 128;
-    let mut stack = [(0usize, 0.0f64); ON_STACK];
-    let mut heap = Vec::new();
-    let nonzero: &mut [(usize, f64)] = if phi.ncols() <= ON_STACK {
-        &mut stack[..phi.ncols()]
-    } else {
-        heap.resize(phi.ncols(), (0, 0.0));
-        &mut heap
-    };
-    for row in phi.row_iter() {
-        let mut count = 0;
-        for (j, &v) in row.iter().enumerate() {
-            if v != 0.0 {
-                nonzero[count] = (j, v);
-                count += 1;
+/// The second moments S = Σ z zᵀ·Δt of z = (x, u) over a run, from which
+/// the regressor Gram matrix G = Σ ΦᵀΦ·Δt follows at its end.
+///
+/// Every parameterisation of the command line has a regressor linear in z,
+/// Φ(z) = Σₐ zₐ Φₐ with Φₐ = Φ(eₐ) (an LTI plant A(θ)x + B(θ)u, affine in θ),
+/// so ΦᵀΦ = Σₐ,ᵦ zₐ z_b ΦₐᵀΦ_b and G = Σₐ,ᵦ Sₐᵦ ΦₐᵀΦ_b. A sample then costs
+/// the (n + m)(n + m + 1)/2 products of S's upper triangle instead of a
+/// regressor and its n·p² (or Σ nnz²) products; G is formed once, from the
+/// basis Φₐ the run's parameterisation gives (`Online::regressor_basis`).
+#[derive(Debug, Clone)]
+pub struct Moments {
+    /// The dimension of z.
+    d: usize,
+    /// S, row-major; only its upper triangle (a ≤ b) is summed.
+    s: Vec<f64>,
+    duration: f64,
+}
+
+impl Moments {
+    /// Zero moments for z of `d` entries.
+    pub fn new(d: usize) -> Self {
+        Self {
+            d,
+            s: vec![0.0; d * d],
+            duration: 0.0,
+        }
+    }
+
+    /// Adds z zᵀ·dt for z = (x, u); a non-finite z or dt adds nothing.
+    pub fn add(&mut self, x: &[f64], u: &[f64], dt: f64) {
+        debug_assert_eq!(x.len() + u.len(), self.d);
+        if !(dt.is_finite() && x.iter().chain(u).all(|v| v.is_finite())) {
+            return;
+        }
+        let nx = x.len();
+        let z = |k: usize| if k < nx { x[k] } else { u[k - nx] };
+        for a in 0..self.d {
+            let za = z(a) * dt;
+            if za == 0.0 {
+                continue;
+            }
+            let row = &mut self.s[a * self.d..(a + 1) * self.d];
+            for (b, entry) in row.iter_mut().enumerate().skip(a) {
+                *entry += za * z(b);
             }
         }
-        let nonzero = &nonzero[..count];
-        for (a, &(i, vi)) in nonzero.iter().enumerate() {
-            for &(j, vj) in &nonzero[a..] {
-                let w = vi * vj * dt;
-                g[(i, j)] += w;
-                if i != j {
-                    g[(j, i)] += w;
+        self.duration += dt;
+    }
+
+    /// G = Σₐ,ᵦ Sₐᵦ ΦₐᵀΦ_b from the regressor basis Φₐ = Φ(eₐ) (each n × p,
+    /// `d` of them), exactly symmetric.
+    pub fn gram(&self, basis: &[DMatrix<f64>]) -> Gram {
+        let p = basis.first().map_or(0, DMatrix::ncols);
+        let mut g = DMatrix::zeros(p, p);
+        for a in 0..self.d.min(basis.len()) {
+            for b in a..self.d.min(basis.len()) {
+                let sab = self.s[a * self.d + b];
+                if sab == 0.0 {
+                    continue;
+                }
+                let c = basis[a].transpose() * &basis[b];
+                if a == b {
+                    // ΦₐᵀΦₐ is symmetric to the bit: (i, j) and (j, i) are
+                    // the same products summed in the same order.
+                    g += c * sab;
+                } else {
+                    g += (&c + c.transpose()) * sab;
                 }
             }
         }
+        Gram::from_matrix(g, self.duration)
     }
 }
 
-/// The running G = Σ ΦᵀΦ·Δt.
+/// G = Σ ΦᵀΦ·Δt over a run, and the time it was summed over.
 #[derive(Debug, Clone)]
 pub struct Gram {
     g: DMatrix<f64>,
@@ -137,25 +172,9 @@ pub struct Gram {
 }
 
 impl Gram {
-    /// A zero G for p parameters.
-    pub fn new(p: usize) -> Self {
-        Self {
-            g: DMatrix::zeros(p, p),
-            duration: 0.0,
-        }
-    }
-
     /// G from a sum already made.
     pub fn from_matrix(g: DMatrix<f64>, duration: f64) -> Self {
         Self { g, duration }
-    }
-
-    /// Adds ΦᵀΦ·dt (Φ is n × p; a non-finite Φ or dt adds nothing).
-    pub fn add(&mut self, phi: DMatrixView<'_, f64>, dt: f64) {
-        if phi.iter().all(|v| v.is_finite()) && dt.is_finite() {
-            add_gram(&mut self.g, phi, dt);
-            self.duration += dt;
-        }
     }
 
     /// The report, with the drift of θ̂ read from `history` (time, θ̂) rows.
@@ -306,29 +325,51 @@ pub fn print(r: &Identifiability) {
 mod gram_tests {
     use super::*;
 
-    /// The sparse update is ΦᵀΦ·dt: against the dense product on a
-    /// regressor with zeros in every pattern (a full row, a row of zeros, a
-    /// lone entry), to rounding (each entry is a sum of at most n = 3 products,
-    /// so 4 ulps of the largest covers any order), and exactly symmetric.
+    /// G from the moments is Σ ΦᵀΦ·dt summed sample by sample, for a
+    /// regressor linear in z = (x, u) with zeros in every pattern (a zero
+    /// basis matrix, a lone entry, an input that feeds no parameter), to
+    /// rounding: each entry sums 40 samples of products of at most n = 3
+    /// terms in another order, so 64 ulps of the largest entry covers it;
+    /// and exactly symmetric.
     #[test]
-    fn the_sparse_update_is_the_dense_product() {
-        let phi = DMatrix::from_row_slice(
-            3,
-            5,
-            &[
-                1.5, -2.0, 0.25, 3.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 7.0, 0.0, 0.0,
-            ],
-        );
-        let mut g = DMatrix::from_element(5, 5, 0.125);
-        let expected = &g + phi.transpose() * &phi * 0.01;
-        add_gram(&mut g, phi.as_view(), 0.01);
+    fn the_gram_of_the_moments_is_the_sum_of_the_products() {
+        let (n, m, p) = (3, 2, 5);
+        let mut basis: Vec<DMatrix<f64>> = (0..n + m)
+            .map(|a| DMatrix::from_fn(n, p, |i, j| ((3 * a + 5 * i + 7 * j) % 11) as f64 - 5.0))
+            .collect();
+        basis[1] = DMatrix::zeros(n, p);
+        basis[4] = DMatrix::from_fn(n, p, |i, j| if (i, j) == (2, 4) { 0.5 } else { 0.0 });
+        let phi = |z: &[f64]| -> DMatrix<f64> {
+            basis
+                .iter()
+                .zip(z)
+                .fold(DMatrix::zeros(n, p), |acc, (b, &za)| acc + b * za)
+        };
+        let mut moments = Moments::new(n + m);
+        let mut expected = DMatrix::<f64>::zeros(p, p);
+        for k in 0..40 {
+            let t = k as f64 * 0.37;
+            let (x, u) = (
+                [t.sin(), (2.0 * t).cos(), 0.5 - t * 0.01],
+                [(0.3 * t).sin(), 0.0],
+            );
+            let dt = 0.01 + 0.001 * (k % 3) as f64;
+            moments.add(&x, &u, dt);
+            let z = [x[0], x[1], x[2], u[0], u[1]];
+            let f = phi(&z);
+            expected += f.transpose() * &f * dt;
+        }
+        // A non-finite sample adds nothing, not even to the duration.
+        moments.add(&[f64::NAN, 0.0, 0.0], &[0.0, 0.0], 0.01);
+        let gram = moments.gram(&basis);
         let scale = expected.amax();
-        for (a, b) in g.iter().zip(expected.iter()) {
+        for (a, b) in gram.g.iter().zip(expected.iter()) {
             assert!(
-                (a - b).abs() <= 4.0 * f64::EPSILON * scale,
+                (a - b).abs() <= 64.0 * f64::EPSILON * scale,
                 "{a} against {b}"
             );
         }
-        assert_eq!(g, g.transpose());
+        assert_eq!(gram.g, gram.g.transpose());
+        assert!((gram.duration - 0.4 - 0.001 * 39.0).abs() < 1e-12);
     }
 }

@@ -28,7 +28,7 @@ use adaptid_core::{
     AdaptationGain, AdaptiveLaw, Affine, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting,
     FullAB, FullMatrix, Heun, Integrator, LeastSquares, LinearPlant, Lyapunov, NoState,
     NormalisedGradient, NormalisedLyapunov, Observer, OdeState, Parameterisation, Record, Rk4,
-    SeriesParallel, Simulation, Solver, Statistics, Termination,
+    Rodas4, SeriesParallel, Simulation, Solver, Statistics, Termination,
 };
 use nalgebra::{DMatrix, DMatrixView, SMatrix, SVector};
 
@@ -36,7 +36,7 @@ use crate::confidence::{
     regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals,
 };
 use crate::config::{IntegratorKind, Update};
-use crate::identifiability::{add_gram, Gram};
+use crate::identifiability::{Gram, Moments};
 use crate::model::{
     BaseLaw, ExcitationModel, GammaModel, IdentifierModel, LawModel, ModificationModel, ParKind,
     WeightModel,
@@ -215,6 +215,32 @@ impl<const N: usize, const M: usize, const P: usize> OdeState for AnyState<N, M,
                 e.accumulate_error(a, b, tol, sum);
             }
             _ => {}
+        }
+    }
+    // The components, for the Jacobian of the implicit `rodas4`: none for the
+    // Lyapunov laws, the law's own order otherwise.
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        match self {
+            Self::None => Some(0),
+            Self::Filter(s) => s.component_count(),
+            Self::LeastSquares(s) => s.component_count(),
+        }
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [f64]) {
+        match self {
+            Self::None => {}
+            Self::Filter(s) => s.write_components(out),
+            Self::LeastSquares(s) => s.write_components(out),
+        }
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[f64]) {
+        match self {
+            Self::None => {}
+            Self::Filter(s) => s.read_components(src),
+            Self::LeastSquares(s) => s.read_components(src),
         }
     }
 }
@@ -598,12 +624,13 @@ pub trait Online {
     /// θ̂, its p entries.
     fn theta(&self) -> Vec<f64>;
     /// x̂.
-    fn x_hat(&self) -> Vec<f64>;
+    fn x_hat(&self) -> &[f64];
     /// Â and B̂.
     fn matrices(&self) -> (DMatrix<f64>, DMatrix<f64>);
-    /// Adds Φ(x, u)ᵀΦ(x, u)·dt to `gram` (Φ is n × p, the p parameters of
-    /// the model), without a matrix per call.
-    fn add_to_gram(&self, x: &[f64], u: &[f64], dt: f64, gram: &mut Gram);
+    /// Φₐ = Φ(eₐ) for each unit vector eₐ of z = (x, u) (n + m of them,
+    /// each n × p over the p parameters of the model): the regressor is
+    /// linear in z, and G follows from z's moments ([`Moments`]).
+    fn regressor_basis(&self) -> Vec<DMatrix<f64>>;
     /// Keeps the identifier's state, for [`restore`](Self::restore).
     fn save(&mut self);
     /// Goes back to the state kept by the last [`save`](Self::save).
@@ -644,6 +671,24 @@ fn leading_columns<const N: usize, const P: usize>(
     p: usize,
 ) -> DMatrixView<'_, f64> {
     DMatrixView::from_slice(&phi.as_slice()[..N * p], N, p)
+}
+
+/// Φ(eₐ) for each unit vector eₐ of z = (x, u), its first `p` columns (see
+/// [`Online::regressor_basis`]).
+fn regressor_basis<const N: usize, const M: usize, const P: usize, Par>(
+    par: &Par,
+    p: usize,
+) -> Vec<DMatrix<f64>>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    (0..N + M)
+        .map(|a| {
+            let x = SVector::<f64, N>::from_fn(|i, _| if i == a { 1.0 } else { 0.0 });
+            let u = SVector::<f64, M>::from_fn(|i, _| if N + i == a { 1.0 } else { 0.0 });
+            leading_columns(&par.regressor(&x, &u), p).into_owned()
+        })
+        .collect()
 }
 
 /// The core's [`InnovationCheck`] with its size hidden behind slices.
@@ -743,22 +788,24 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
             .copied()
             .collect()
     }
-    fn x_hat(&self) -> Vec<f64> {
-        self.identifier.state().x_hat.iter().copied().collect()
+    fn x_hat(&self) -> &[f64] {
+        self.identifier.state().x_hat.as_slice()
     }
     fn matrices(&self) -> (DMatrix<f64>, DMatrix<f64>) {
         let (a, b) = self.identifier.matrices();
         (dmatrix(&a), dmatrix(&b))
     }
-    fn add_to_gram(&self, x: &[f64], u: &[f64], dt: f64, gram: &mut Gram) {
-        let phi = self
-            .identifier
-            .parameterisation()
-            .regressor(&svector::<N>(x), &svector::<M>(u));
-        gram.add(leading_columns(&phi, self.p), dt);
+    fn regressor_basis(&self) -> Vec<DMatrix<f64>> {
+        regressor_basis(self.identifier.parameterisation(), self.p)
     }
     fn save(&mut self) {
-        self.saved = Some(self.identifier.state().clone());
+        // In place after the first: a least-squares state keeps its boxed Γ
+        // instead of allocating one per sample.
+        let state = self.identifier.state();
+        match &mut self.saved {
+            Some(saved) => saved.assign(state),
+            None => self.saved = Some(state.clone()),
+        }
     }
     fn restore(&mut self) -> Result<(), Error> {
         match &self.saved {
@@ -1098,7 +1145,7 @@ pub struct JointRun {
     /// θ̂ at the end.
     pub theta_final: Vec<f64>,
     /// The regressor Gram matrix Σ ΦᵀΦ·Δt over the records (p × p).
-    pub gram: DMatrix<f64>,
+    pub gram: Gram,
     /// The intervals and the gate along the run.
     pub watched: Watched,
 }
@@ -1146,6 +1193,13 @@ pub enum SolverModel {
         /// Absolute tolerance.
         atol: f64,
     },
+    /// The L-stable Rosenbrock 4(3) pair with these tolerances.
+    Rodas4 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
 }
 
 /// The solvers as one type, chosen at run time (one joint body per size).
@@ -1157,6 +1211,8 @@ pub enum AnySolver {
     Dopri5(Dopri5<f64>),
     /// The 8(5,3) adaptive pair.
     Dop853(Dop853<f64>),
+    /// The L-stable Rosenbrock 4(3) pair, for stiff runs (large gains).
+    Rodas4(Rodas4<f64>),
 }
 
 impl Solver<f64> for AnySolver {
@@ -1165,6 +1221,7 @@ impl Solver<f64> for AnySolver {
             Self::Fixed(s) => s.is_adaptive(),
             Self::Dopri5(s) => s.is_adaptive(),
             Self::Dop853(s) => s.is_adaptive(),
+            Self::Rodas4(s) => s.is_adaptive(),
         }
     }
     fn stability_radius(&self) -> Option<f64> {
@@ -1172,6 +1229,7 @@ impl Solver<f64> for AnySolver {
             Self::Fixed(s) => s.stability_radius(),
             Self::Dopri5(s) => s.stability_radius(),
             Self::Dop853(s) => s.stability_radius(),
+            Self::Rodas4(s) => s.stability_radius(),
         }
     }
     fn solve<S, F, C>(
@@ -1192,6 +1250,7 @@ impl Solver<f64> for AnySolver {
             Self::Fixed(s) => s.solve(f, t0, y0, t_end, step, control),
             Self::Dopri5(s) => s.solve(f, t0, y0, t_end, step, control),
             Self::Dop853(s) => s.solve(f, t0, y0, t_end, step, control),
+            Self::Rodas4(s) => s.solve(f, t0, y0, t_end, step, control),
         }
     }
 }
@@ -1223,15 +1282,14 @@ where
     let exc = s.excitation;
     let u = move |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
     let mut rows = Vec::new();
-    let regressor = id.parameterisation().clone();
-    let mut gram = DMatrix::<f64>::zeros(p, p);
+    let basis = regressor_basis(id.parameterisation(), p);
+    let mut moments = Moments::new(N + M);
     let mut last_t: Option<f64> = None;
     let observe = |r: &Record<f64, N, M, P>| {
         (s.progress)(r.t);
         // G = Σ ΦᵀΦ·Δt over the records, Δt the time since the previous one.
         if let Some(t0) = last_t {
-            let phi = regressor.regressor(&r.x, &r.u);
-            add_gram(&mut gram, leading_columns(&phi, p), r.t - t0);
+            moments.add(r.x.as_slice(), r.u.as_slice(), r.t - t0);
         }
         last_t = Some(r.t);
         rows.push(Row {
@@ -1244,6 +1302,7 @@ where
         SolverModel::Fixed(kind) => AnySolver::Fixed(FixedStep(AnyIntegrator(kind))),
         SolverModel::Dopri5 { rtol, atol } => AnySolver::Dopri5(Dopri5::new(rtol, atol)),
         SolverModel::Dop853 { rtol, atol } => AnySolver::Dop853(Dop853::new(rtol, atol)),
+        SolverModel::Rodas4 { rtol, atol } => AnySolver::Rodas4(Rodas4::new(rtol, atol)),
     };
     let mut observers = (observe, watcher);
     let out = Simulation::new(plant, u, id)
@@ -1265,7 +1324,7 @@ where
         matrices: (dmatrix(&a), dmatrix(&b)),
         eps_final: eps.iter().copied().collect(),
         theta_final: out.identifier.estimate().iter().take(p).copied().collect(),
-        gram,
+        gram: moments.gram(&basis),
         watched,
     })
 }
@@ -1391,7 +1450,7 @@ pub struct SampledRun {
     pub theta_final: Vec<f64>,
     /// The regressor Gram matrix Σ ΦᵀΦ·Δt over the measured samples after the
     /// first (p × p), and the time it covers.
-    pub gram: (DMatrix<f64>, f64),
+    pub gram: Gram,
     /// The measured samples, when asked for.
     pub samples: PlantSamples,
     /// The intervals and the gate along the run.
@@ -1428,20 +1487,17 @@ where
     let exc = s.excitation;
     let u = move |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
     let noise = WhiteNoise::new(svector::<N>(s.std), s.seed)?;
-    let regressor = id.parameterisation().clone();
+    let basis = regressor_basis(id.parameterisation(), p);
     let every = ((s.record_every / s.dt).round() as usize).max(1);
     let mut rows = Vec::new();
-    let mut gram = DMatrix::<f64>::zeros(p, p);
-    let mut duration = 0.0;
+    let mut moments = Moments::new(N + M);
     let mut samples = PlantSamples::default();
     let mut last: Option<(usize, f64)> = None;
     let mut on_sample = |x: &Sample<f64, N, M, P>| {
         // G = Σ ΦᵀΦ·Δt over the samples after the first, each weighted by the
         // interval that led to it.
         if let Some((_, t0)) = last {
-            let phi = regressor.regressor(&x.measured, &x.u);
-            add_gram(&mut gram, leading_columns(&phi, p), x.t - t0);
-            duration += x.t - t0;
+            moments.add(x.measured.as_slice(), x.u.as_slice(), x.t - t0);
         }
         last = Some((x.index, x.t));
         // The measured sample, as `identify` would read it.
@@ -1490,7 +1546,7 @@ where
         matrices: (dmatrix(&a), dmatrix(&b)),
         eps_final: eps.iter().copied().collect(),
         theta_final,
-        gram: (gram, duration),
+        gram: moments.gram(&basis),
         samples,
         watched,
     })

@@ -373,3 +373,67 @@ fn the_least_squares_example_identifies_the_oscillator_with_forgetting_and_a_box
         approx::assert_abs_diff_eq!(*h, t, epsilon = 5e-3);
     }
 }
+
+/// `integrator = "rodas4"` on the stiff example (P = 10⁴·I): the L-stable
+/// pair reaches the estimate of RK4 at a step ten times below RK4's own
+/// limit, in a small fraction of the steps.
+#[test]
+fn the_stiff_example_under_rodas4_agrees_with_rk4_at_a_small_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("examples/scenarios/paper_stiff.toml"))
+        .unwrap()
+        .replace("t_end = 5.0", "t_end = 2.0");
+    let rk4 = text
+        .replace("integrator = \"rodas4\"", "integrator = \"rk4\"")
+        .replace("rtol = 3e-7", "")
+        .replace("atol = 1e-9", "")
+        .replace("dt = 1e-4", "dt = 1e-5");
+    let run = |name: &str, text: &str| {
+        let sc = file(dir.path(), &format!("{name}.toml"), text);
+        json_of(
+            &adaptid()
+                .arg("simulate")
+                .arg(&sc)
+                .arg("--out")
+                .arg(dir.path().join(name))
+                .arg("--json")
+                .output()
+                .unwrap(),
+        )
+    };
+    let (stiff, reference) = (run("rodas4", &text), run("rk4", &rk4));
+    assert_eq!(stiff["integrator"], "rodas4");
+    assert_eq!(stiff["completed"], true);
+    let theta = |s: &serde_json::Value| -> Vec<f64> {
+        s["theta_hat_final"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (a, b) = (theta(&stiff), theta(&reference));
+    let scale = b.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let gap = a
+        .iter()
+        .zip(&b)
+        .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
+    // rtol = 3e-7 per step; the global error of θ̂ over the run stays within
+    // a few hundred local tolerances of its largest entry.
+    assert!(
+        gap <= 1e-4 * scale,
+        "max |θ̂_rodas4 − θ̂_rk4| = {gap:e} (scale {scale})"
+    );
+    approx::assert_relative_eq!(
+        stiff["omega_hat_final"].as_f64().unwrap(),
+        reference["omega_hat_final"].as_f64().unwrap(),
+        max_relative = 1e-4
+    );
+    let steps = |s: &serde_json::Value| s["steps"].as_u64().unwrap();
+    assert!(
+        10 * steps(&stiff) < steps(&reference),
+        "rodas4 {} steps, rk4 {}",
+        steps(&stiff),
+        steps(&reference)
+    );
+}

@@ -89,6 +89,22 @@ fn a_small_batch_writes_the_summary_the_runs_and_the_histograms() {
         e["q95"].as_f64().unwrap(),
     );
     assert!(q05 <= median && median <= q95, "{e}");
+    // The mean of the batch with its standard error and 95 % interval
+    // (Student's t, 3 degrees of freedom: t = 3.182 446, which the core's
+    // expansion gives low by 3.8·10⁻³, 1.2·10⁻³ of it).
+    let (mean, se) = (
+        e["mean"].as_f64().unwrap(),
+        e["standard_error"].as_f64().unwrap(),
+    );
+    approx::assert_relative_eq!(
+        se,
+        e["std_dev"].as_f64().unwrap() / 2.0,
+        max_relative = 1e-12
+    );
+    let ci = e["mean_ci95"].as_array().unwrap();
+    let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+    approx::assert_relative_eq!(hi - mean, mean - lo, max_relative = 1e-9);
+    approx::assert_relative_eq!((hi - lo) / (2.0 * se), 3.182_446, max_relative = 2e-3);
     assert_eq!(summary["scenario"]["t_end"], 5.0);
     assert_eq!(summary["scenario"]["dt"], 1e-3);
     // Keys left out take the runner's defaults.

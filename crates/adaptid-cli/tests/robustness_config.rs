@@ -561,6 +561,7 @@ const LAW_CASES: &[(&str, &str, &str, &str, &str)] = &[
     ("robust", "law", "modification", "modification = { type = \"ball_projection\", radius = 1.0, centre = [0.0] }", "`law.modification.centre`"),
     ("robust", "simulation", "integrator", "integrator = \"dopri5\"", "`simulation.integrator`"),
     ("robust", "simulation", "integrator", "integrator = \"dop853\"", "`simulation.integrator`"),
+    ("robust", "simulation", "integrator", "integrator = \"rodas4\"", "`simulation.integrator`"),
     ("robust", "simulation", "integrator", "integrator = \"rk45\"", "unknown variant `rk45`"),
     ("robust", "simulation", "record_every", "rtol = 1e-6", "`simulation.rtol`"),
     ("dopri5", "simulation", "rtol", "rtol = 0.0", "`simulation.rtol`"),

@@ -16,9 +16,10 @@
 //!
 //! Everything is fixed-size, so the check runs in a `no_std` build. Each
 //! component's window is also kept sorted, updated by one removal and one
-//! insertion per sample, and the MAD is read off it by merging the deviations
-//! below and above the median (both already in order): O(`WINDOW`) per sample
-//! instead of two sorts, with the same median and MAD to the bit.
+//! insertion per sample, and the MAD is read off it by a bisection over the
+//! deviations below and above the median (both already in order): O(`WINDOW`)
+//! data moved and O(log `WINDOW`) deviations formed per sample instead of two
+//! sorts, with the same median and MAD to the bit.
 //!
 //! ```
 //! use adaptid_core::outlier::InnovationCheck;
@@ -239,41 +240,61 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     }
 }
 
-/// The MAD of a sorted full window about its median: the deviations of the
+/// The MAD of a sorted full window about its median. The deviations of the
 /// values below the median grow leftwards from the middle, those above grow
-/// rightwards (rounding is monotone, so this holds in floating point too), and
-/// merging the two runs up to the middle gives the sorted deviations' two
-/// middle values, the very ones a sort of all the deviations would give.
+/// rightwards (rounding is monotone, so this holds in floating point too):
+/// two sorted runs of `WINDOW / 2` deviations each. The MAD is the mean of the
+/// union's two middle values, the very ones a sort of all the deviations would
+/// give; each is found by bisecting how many of them the left run supplies
+/// (O(log `WINDOW`) deviations formed, not a merge of half the window).
 fn sorted_mad<T: Scalar>(sorted: &[T; WINDOW], median: T) -> T {
     let half = WINDOW / 2;
-    let (mut left, mut right) = (half, half);
-    let mut previous = T::zero();
-    for k in 0..=half {
-        let below = (left > 0).then(|| (sorted[left - 1] - median).abs());
-        let above = (right < WINDOW).then(|| (sorted[right] - median).abs());
-        let next = match (below, above) {
-            (Some(b), Some(a)) if b <= a => {
-                left -= 1;
+    // The j-th smallest deviation of each run (j < half).
+    let below = |j: usize| (sorted[half - 1 - j] - median).abs();
+    let above = |j: usize| (sorted[half + j] - median).abs();
+    // The smallest `half` deviations (indices 0..half of the union) take i
+    // from the left run and half − i from the right: the least i with
+    // below(i) > above(half − 1 − i) (a left value that comes after the
+    // right run's share), found by bisection; ties go to the left run, as
+    // a merge preferring it would take them.
+    let (mut lo, mut hi) = (0, half);
+    while lo < hi {
+        let i = (lo + hi) / 2;
+        if below(i) <= above(half - 1 - i) {
+            lo = i + 1;
+        } else {
+            hi = i;
+        }
+    }
+    let (i, j) = (lo, half - lo);
+    // The union's value at index half − 1 is the larger of the two shares'
+    // last values; the one at index half is the smaller of the next ones.
+    let last = match (i, j) {
+        (0, _) => above(j - 1),
+        (_, 0) => below(i - 1),
+        _ => {
+            let (b, a) = (below(i - 1), above(j - 1));
+            if b <= a {
+                a
+            } else {
                 b
             }
-            (_, Some(a)) => {
-                right += 1;
+        }
+    };
+    let next = match (i < half, j < half) {
+        (true, true) => {
+            let (b, a) = (below(i), above(j));
+            if b <= a {
+                b
+            } else {
                 a
             }
-            (Some(b), None) => {
-                left -= 1;
-                b
-            }
-            // 64 values feed at most 33 picks: one side always has some left.
-            (None, None) => previous,
-        };
-        if k == half {
-            let two = T::one() + T::one();
-            return (previous + next) / two;
         }
-        previous = next;
-    }
-    previous
+        (true, false) => below(i),
+        _ => above(j),
+    };
+    let two = T::one() + T::one();
+    (last + next) / two
 }
 
 /// NaN is the one value that is not ordered against itself.
@@ -284,7 +305,12 @@ fn is_nan<T: Scalar>(v: T) -> bool {
 /// Removes one value equal to `value` from the first `count` sorted entries
 /// and returns the new count; `None` if there is none.
 fn remove<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, value: T) -> Option<usize> {
-    let at = sorted[..count].iter().position(|&v| v == value)?;
+    // The first entry not below `value` is the first equal to it, if any
+    // (NaN never enters the copy, so the entries are totally ordered).
+    let at = sorted[..count].partition_point(|&v| v < value);
+    if at == count || sorted[at] != value {
+        return None;
+    }
     sorted.copy_within(at + 1..count, at);
     Some(count - 1)
 }

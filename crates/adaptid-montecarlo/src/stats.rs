@@ -39,7 +39,8 @@ pub fn quantile(sorted: &[f64], p: f64) -> Option<f64> {
 }
 
 /// A summary of a sample: median, 5 % and 95 % quantiles ([`quantile`]'s
-/// definition), extremes and mean.
+/// definition), extremes and mean, and how well the batch determined the mean:
+/// its standard error and a 95 % interval.
 ///
 /// Infinite values count (e.g. a settle time of +∞ for a run that never
 /// settled): they sort last and pull the upper quantiles and the mean to +∞,
@@ -71,6 +72,16 @@ pub struct Distribution {
     pub max: f64,
     /// The arithmetic mean.
     pub mean: f64,
+    /// The sample standard deviation s (denominator n − 1); `None` for fewer
+    /// than two values or when a value is infinite.
+    pub std_dev: Option<f64>,
+    /// The standard error of the mean, s/√n; `None` where `std_dev` is.
+    pub standard_error: Option<f64>,
+    /// The 95 % interval of the mean, x̄ ± t₀.₉₇₅,ₙ₋₁·s/√n (Student's t: the
+    /// runs are independent draws, and for n ≥ 30 this is the normal
+    /// interval to 3 %); `None` for fewer than four values (the quantile
+    /// needs ν ≥ 3) or where `std_dev` is.
+    pub mean_ci95: Option<(f64, f64)>,
 }
 
 impl Distribution {
@@ -95,6 +106,17 @@ impl Distribution {
         let mut sorted = values.to_vec();
         sorted.sort_by(f64::total_cmp);
         let q = |p| quantile(&sorted, p).ok_or(MonteCarloError::EmptySample { name: NAME });
+        let n = sorted.len();
+        let mean = sorted.iter().sum::<f64>() / n as f64;
+        let std_dev = (n >= 2 && mean.is_finite()).then(|| {
+            let ss: f64 = sorted.iter().map(|v| (v - mean) * (v - mean)).sum();
+            (ss / (n - 1) as f64).sqrt()
+        });
+        let standard_error = std_dev.map(|s| s / (n as f64).sqrt());
+        let mean_ci95 = standard_error.and_then(|se| {
+            let t = adaptid_core::confidence::student_quantile(0.975, (n - 1) as f64).ok()?;
+            Some((mean - t * se, mean + t * se))
+        });
         Ok(Self {
             count: sorted.len(),
             infinite: sorted.iter().filter(|v| v.is_infinite()).count(),
@@ -103,7 +125,10 @@ impl Distribution {
             q95: q(0.95)?,
             min: sorted[0],
             max: sorted[sorted.len() - 1],
-            mean: sorted.iter().sum::<f64>() / sorted.len() as f64,
+            mean,
+            std_dev,
+            standard_error,
+            mean_ci95,
         })
     }
 }
@@ -118,6 +143,61 @@ mod tests {
         let d = Distribution::of(&[7.0, 1.0, 3.0, 9.0, 4.0, 10.0]).unwrap();
         assert_eq!((d.q05, d.median, d.q95), (1.5, 5.5, 9.75));
         assert_eq!(d.mean, 34.0 / 6.0);
+    }
+
+    /// s, s/√n and the t interval against values computed by hand
+    /// (t₀.₉₇₅,₄ = 2.776 445; the core's expansion is low by at most
+    /// 3.8·10⁻³ for ν ≥ 3, so the ends agree to 4·10⁻³·s/√n).
+    #[test]
+    fn the_mean_has_its_standard_error_and_interval() {
+        let d = Distribution::of(&[5.0, 1.0, 4.0, 2.0, 3.0]).unwrap();
+        let s = 2.5_f64.sqrt();
+        approx::assert_relative_eq!(d.std_dev.unwrap(), s, max_relative = 1e-15);
+        approx::assert_relative_eq!(
+            d.standard_error.unwrap(),
+            s / 5.0_f64.sqrt(),
+            max_relative = 1e-15
+        );
+        let (lo, hi) = d.mean_ci95.unwrap();
+        let half = 2.776_445 * s / 5.0_f64.sqrt();
+        let tol = 4e-3 * s / 5.0_f64.sqrt();
+        approx::assert_abs_diff_eq!(lo, 3.0 - half, epsilon = tol);
+        approx::assert_abs_diff_eq!(hi, 3.0 + half, epsilon = tol);
+        assert!(lo < 3.0 - 0.99 * half && hi > 3.0 + 0.99 * half);
+        // Too few values for t (ν < 3), one value, or an infinite one: none.
+        assert!(Distribution::of(&[1.0, 2.0, 3.0])
+            .unwrap()
+            .mean_ci95
+            .is_none());
+        assert!(Distribution::of(&[1.0]).unwrap().std_dev.is_none());
+        let inf = Distribution::of(&[1.0, 2.0, 3.0, 4.0, f64::INFINITY]).unwrap();
+        assert!(inf.std_dev.is_none() && inf.mean_ci95.is_none());
+    }
+
+    /// The interval is calibrated: over 2 000 batches of 10 draws from
+    /// U(0, 1) it holds the true mean 1/2 in 95 % of them (binomial standard
+    /// deviation 0.49 %, so ±1.5 % is three of them).
+    #[test]
+    fn the_mean_interval_covers_the_true_mean_in_95_percent_of_batches() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = || {
+            // SplitMix64: a fixed, well-mixed stream; the top 53 bits as [0, 1).
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let batches = 2000;
+        let covered = (0..batches)
+            .filter(|_| {
+                let values: Vec<f64> = (0..10).map(|_| uniform()).collect();
+                let (lo, hi) = Distribution::of(&values).unwrap().mean_ci95.unwrap();
+                lo <= 0.5 && 0.5 <= hi
+            })
+            .count();
+        let rate = covered as f64 / batches as f64;
+        assert!((rate - 0.95).abs() <= 0.015, "coverage {rate}");
     }
 
     #[test]

@@ -648,6 +648,14 @@ pub struct DistributionReport {
     pub max: Option<f64>,
     /// Mean.
     pub mean: Option<f64>,
+    /// The sample standard deviation (n − 1); `null` below two values or
+    /// with an infinite one.
+    pub std_dev: Option<f64>,
+    /// The standard error of the mean, std_dev/√count.
+    pub standard_error: Option<f64>,
+    /// The 95 % interval of the mean (Student's t, count − 1 degrees of
+    /// freedom); `null` below four values or with an infinite one.
+    pub mean_ci95: Option<[f64; 2]>,
 }
 
 impl From<&Distribution> for DistributionReport {
@@ -662,6 +670,9 @@ impl From<&Distribution> for DistributionReport {
             min: f(d.min),
             max: f(d.max),
             mean: f(d.mean),
+            std_dev: d.std_dev,
+            standard_error: d.standard_error,
+            mean_ci95: d.mean_ci95.map(|(lo, hi)| [lo, hi]),
         }
     }
 }

@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
-use crate::identifiability::Gram;
+use crate::identifiability::Moments;
 use crate::output;
 use crate::sized::{Innovation, Online, Row};
 
@@ -94,7 +94,7 @@ pub struct Identification<'a> {
     settings: Settings<'a>,
     id: Box<dyn Online>,
     check: Box<dyn Innovation>,
-    gram: Gram,
+    gram: Moments,
     rows: Vec<Row>,
     last: Option<Sample>,
     /// Intervals between two samples the identifier was advanced across.
@@ -103,16 +103,18 @@ pub struct Identification<'a> {
     confidence: IntervalTrack,
     /// The gated parameter along the run.
     gate: Option<GateTrack>,
+    /// ε of the sample being checked, kept to spare an allocation a sample.
+    eps: Vec<f64>,
 }
 
 impl<'a> Identification<'a> {
     /// The identifier `id` before the first sample, with its innovation check
-    /// and a Gram matrix of `p` parameters.
+    /// and the moments of z = (x, u), `d` = n + m entries, its Gram matrix follows from.
     pub fn new(
         settings: Settings<'a>,
         id: Box<dyn Online>,
         check: Box<dyn Innovation>,
-        p: usize,
+        d: usize,
         confidence: ConfidencePlan,
         gate: Option<GateModel>,
     ) -> Self {
@@ -124,12 +126,13 @@ impl<'a> Identification<'a> {
             settings,
             id,
             check,
-            gram: Gram::new(p),
+            gram: Moments::new(d),
             rows: Vec::new(),
             last: None,
             intervals: 0,
             confidence: IntervalTrack::new(confidence),
             gate,
+            eps: Vec::new(),
         }
     }
 
@@ -458,8 +461,7 @@ impl<'a> Identification<'a> {
             return Ok(Flow::Stop(err));
         }
         self.intervals += 1;
-        self.id
-            .add_to_gram(&sample.x, &sample.u, dt, &mut self.gram);
+        self.gram.add(&sample.x, &sample.u, dt);
         self.used(sample, summary);
         Ok(Flow::Go)
     }
@@ -472,13 +474,11 @@ impl<'a> Identification<'a> {
         sample: &Sample,
         summary: &mut IdentifySummary,
     ) -> Option<(usize, CliError)> {
-        let eps: Vec<f64> = sample
-            .x
-            .iter()
-            .zip(self.id.x_hat())
-            .map(|(x, xh)| x - xh)
-            .collect();
-        let out = self.check.push(&eps)?;
+        self.eps.clear();
+        let x_hat = self.id.x_hat();
+        self.eps
+            .extend(sample.x.iter().zip(x_hat).map(|(x, xh)| x - xh));
+        let out = self.check.push(&self.eps)?;
         let s = &self.settings;
         let column = s.state_columns[out.index] + 1;
         let message = format!(
@@ -539,7 +539,8 @@ impl<'a> Identification<'a> {
         if self.intervals > 0 {
             let history: Vec<(f64, &[f64])> =
                 rows.iter().map(|r| (r.t, r.theta.as_slice())).collect();
-            summary.identifiability = Some(self.gram.report(&summary.names, &history));
+            let gram = self.gram.gram(&self.id.regressor_basis());
+            summary.identifiability = Some(gram.report(&summary.names, &history));
         }
         let (a, b) = self.id.matrices();
         summary.a_hat_final = output::rows_of(&a);

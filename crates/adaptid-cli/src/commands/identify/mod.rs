@@ -190,7 +190,7 @@ pub fn run(
         settings,
         setup.id,
         setup.check,
-        setup.model.par.p(),
+        setup.model.par.a0.nrows() + setup.model.par.b0.ncols(),
         setup.confidence,
         setup.gate,
     );

@@ -128,7 +128,6 @@ pub fn sampled(
             _ => e.to_string(),
         },
     });
-    let (g, duration) = run.gram;
     Ok(Outcome {
         steps: run.steps,
         diverged_at: diverged(&run.termination),
@@ -136,7 +135,7 @@ pub fn sampled(
         matrices: run.matrices,
         eps_final: run.eps_final,
         theta_final: run.theta_final,
-        gram: Gram::from_matrix(g, duration),
+        gram: run.gram,
         samples: keep_samples.then_some(run.samples),
         rows: run.rows,
         watched: Some(run.watched),
@@ -168,10 +167,10 @@ pub fn joint(
                     sim.rtol.unwrap_or(DEFAULT_RTOL),
                     sim.atol.unwrap_or(DEFAULT_ATOL),
                 );
-                if sim.integrator == crate::config::SolverKind::Dop853 {
-                    SolverModel::Dop853 { rtol, atol }
-                } else {
-                    SolverModel::Dopri5 { rtol, atol }
+                match sim.integrator {
+                    crate::config::SolverKind::Dop853 => SolverModel::Dop853 { rtol, atol },
+                    crate::config::SolverKind::Rodas4 => SolverModel::Rodas4 { rtol, atol },
+                    _ => SolverModel::Dopri5 { rtol, atol },
                 }
             }
         },
@@ -199,7 +198,6 @@ pub fn joint(
     } else {
         None
     };
-    let duration = run.rows.last().map_or(0.0, |r| r.t);
     Ok(Outcome {
         steps: run.statistics.steps,
         diverged_at: diverged(&run.termination),
@@ -207,7 +205,7 @@ pub fn joint(
         matrices: run.matrices,
         eps_final: run.eps_final,
         theta_final: run.theta_final,
-        gram: Gram::from_matrix(run.gram, duration),
+        gram: run.gram,
         samples,
         rows: run.rows,
         watched: Some(run.watched),

@@ -153,7 +153,7 @@ fn check_times(path: &Path, sim: &SimulationSpec) -> Result<f64, CliError> {
     Ok(record_every)
 }
 
-/// `rtol` and `atol` belong to `dopri5`, finite and > 0; `dopri5` integrates
+/// `rtol` and `atol` belong to the adaptive solvers, finite and > 0; they integrate
 /// the joint (noise-free) run only, since a sampled run steps from sample to
 /// sample at dt.
 fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
@@ -165,7 +165,7 @@ fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
                     path,
                     key,
                     format!(
-                        "applies to the adaptive `integrator = \"dopri5\"` or `\"dop853\"` only, not to `{}`",
+                        "applies to the adaptive `integrator = \"dopri5\"`, `\"dop853\"` or `\"rodas4\"` only, not to `{}`",
                         sim.integrator.name()
                     ),
                 ))
