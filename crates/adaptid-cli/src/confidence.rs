@@ -33,9 +33,32 @@ pub const DEFAULT_LEVEL: f64 = 0.95;
 /// §8.2 asks for 5/λ or more; the calibration tests use 10/λ).
 pub const BLOCKS_OF_TIME_CONSTANTS: f64 = 10.0;
 
+/// How the intervals are computed (theory §8.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// The block jackknife of the least-squares estimate, on its Γ(t):
+    /// calibrated.
+    LeastSquares,
+    /// The normalised gradient's sensitivities carried over the blocks:
+    /// conservative once the law has converged, blind to its transient.
+    Gradient,
+}
+
+impl Method {
+    /// The method as the summary names it.
+    pub fn description(self) -> &'static str {
+        match self {
+            Self::LeastSquares => METHOD,
+            Self::Gradient => GRADIENT_METHOD,
+        }
+    }
+}
+
 /// The confidence settings of a run, checked.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConfidenceModel {
+    /// How they are computed.
+    pub method: Method,
     /// The coverage.
     pub level: f64,
     /// The block length.
@@ -55,8 +78,12 @@ impl ConfidencePlan {
     /// Checks `spec` (the `[confidence]` table of `path`, if any) against the
     /// law. Intervals are calibrated for least squares without forgetting or
     /// resetting, whose Γ(t) is the inverse of Γ₀⁻¹ plus the information
-    /// (theory §8.2); there they are on by default. Asking for them with
-    /// another law is an error at `confidence`, since the other laws' θ̂ has no
+    /// (theory §8.2); there they are on by default. The normalised gradient
+    /// without a modification has them on request (`[confidence]`): its
+    /// sensitivities carried over the blocks give intervals that are
+    /// conservative once it has converged and do not cover its transient
+    /// (theory §8.2, measured 96.5–99.5 %). Asking for them with another law
+    /// is an error at `confidence`, since the other laws' θ̂ has no
     /// covariance the jackknife could use.
     ///
     /// # Errors
@@ -82,19 +109,31 @@ impl ConfidencePlan {
             }
             return Ok(Self::Off(why.into()));
         }
-        let lambda = match &law.base {
-            BaseLaw::LeastSquares {
-                lambda,
-                forgetting: None,
-                resetting: None,
-                ..
-            } => *lambda,
-            other => {
-                let why = match other {
-                    BaseLaw::LeastSquares { .. } => {
+        let (method, lambda) = match (&law.base, &law.modification) {
+            (
+                BaseLaw::LeastSquares {
+                    lambda,
+                    forgetting: None,
+                    resetting: None,
+                    ..
+                },
+                _,
+            ) => (Method::LeastSquares, *lambda),
+            (BaseLaw::NormalisedGradient { lambda, .. }, None) if asked => {
+                (Method::Gradient, *lambda)
+            }
+            (other, modification) => {
+                let why = match (other, modification) {
+                    (BaseLaw::LeastSquares { .. }, _) => {
                         "with forgetting or resetting, Γ(t) is no longer the inverse information the intervals are computed from"
                     }
-                    _ => "this law's θ̂ has no covariance of its own; intervals are calibrated for law.type = \"least_squares\" without forgetting or resetting (theory §8.2)",
+                    (BaseLaw::NormalisedGradient { .. }, None) => {
+                        "the normalised gradient's intervals are conservative once it has converged and blind to its transient (theory §8.2): they are computed on request, with a [confidence] table"
+                    }
+                    (BaseLaw::NormalisedGradient { .. }, Some(_)) => {
+                        "a robust modification changes the law whose sensitivities the normalised gradient's intervals follow (theory §8.2)"
+                    }
+                    _ => "this law's θ̂ has no covariance of its own; intervals are calibrated for law.type = \"least_squares\" without forgetting or resetting, and conservative for \"normalised_gradient\" without a modification (theory §8.2)",
                 };
                 if asked {
                     return Err(CliError::setting(path, "confidence", why));
@@ -122,6 +161,7 @@ impl ConfidencePlan {
             ));
         }
         Ok(Self::On(ConfidenceModel {
+            method,
             level,
             block_length,
         }))
@@ -226,11 +266,15 @@ pub struct ConfidenceReport {
 /// The method named in the summary.
 pub const METHOD: &str = "block jackknife of the least-squares estimate (theory §8.2)";
 
+/// The method named in the summary for the normalised gradient.
+pub const GRADIENT_METHOD: &str =
+    "block jackknife of the normalised gradient's sensitivities (theory §8.2): conservative once converged, not covering the transient";
+
 impl ConfidenceReport {
     /// The report of `intervals` from `blocks` blocks with `settings`.
     pub fn new(settings: &ConfidenceModel, blocks: usize, intervals: Intervals) -> Self {
         Self {
-            method: METHOD,
+            method: settings.method.description(),
             level: settings.level,
             block_length: settings.block_length,
             blocks,

@@ -33,7 +33,7 @@ use adaptid_core::{
 use nalgebra::{DMatrix, DMatrixView, SMatrix, SVector};
 
 use crate::confidence::{
-    regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals,
+    regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals, Method,
 };
 use crate::config::{IntegratorKind, Update};
 use crate::identifiability::{Gram, Moments};
@@ -543,6 +543,73 @@ fn padded_gamma0<const P: usize>(gamma0: &DMatrix<f64>, p: usize) -> SMatrix<f64
     padded_square(gamma0, p, fill)
 }
 
+/// The normalised gradient's Γ as a P × P matrix, padded as [`gain`] pads it:
+/// the gain its intervals' sensitivities are carried with.
+fn gain_matrix<const P: usize>(gamma: &GammaModel, p: usize) -> SMatrix<f64, P, P> {
+    match gamma {
+        GammaModel::Scalar(g) => SMatrix::from_fn(|i, j| {
+            if i != j {
+                0.0
+            } else if i < p {
+                *g
+            } else {
+                1.0
+            }
+        }),
+        GammaModel::Diagonal(d) => SMatrix::from_diagonal(&padded(d, 1.0)),
+        GammaModel::Full(g) => padded_square(g, p, 1.0),
+    }
+}
+
+/// The sums behind the intervals of `law` with blocks of `length`: the
+/// jackknife's for least squares, with the sensitivities for the normalised
+/// gradient; `None` for the other laws.
+fn law_blocks<const N: usize, const M: usize, const P: usize, Par>(
+    par: Par,
+    law: &BaseLaw,
+    p: usize,
+    length: f64,
+) -> Result<Option<BlockConfidence<Par, N, M, P>>, Error>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    Ok(match law {
+        BaseLaw::LeastSquares { lambda, alpha, .. } => {
+            Some(BlockConfidence::new(par, *lambda, *alpha, length)?)
+        }
+        BaseLaw::NormalisedGradient {
+            gamma,
+            lambda,
+            alpha,
+        } => Some(
+            BlockConfidence::new(par, *lambda, *alpha, length)?
+                .with_gradient_gain(gain_matrix(gamma, p))?,
+        ),
+        _ => None,
+    })
+}
+
+/// The intervals at `level` of the estimate θ̂ with the law's state `law`
+/// from `blocks`: on Γ(t) for least squares, on the sensitivities for the
+/// normalised gradient; `None` for a law without them.
+fn law_intervals<const N: usize, const M: usize, const P: usize, Par>(
+    blocks: &BlockConfidence<Par, N, M, P>,
+    theta: &SVector<f64, P>,
+    law: &AnyState<N, M, P>,
+    level: f64,
+    p: usize,
+) -> Option<Result<Intervals, Error>>
+where
+    Par: Parameterisation<f64, N, M, P>,
+{
+    let c = match law {
+        AnyState::LeastSquares(ls) => blocks.least_squares(theta, &ls.gamma, level),
+        AnyState::Filter(_) => blocks.gradient(theta, level),
+        AnyState::None => return None,
+    };
+    Some(c.and_then(|c| intervals_of(&c, p)))
+}
+
 fn smatrix<const R: usize, const C: usize>(m: &DMatrix<f64>) -> SMatrix<f64, R, C> {
     SMatrix::from_fn(|i, j| m[(i, j)])
 }
@@ -833,14 +900,7 @@ impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, 
     fn intervals(&self, level: f64) -> Option<Result<Intervals, Error>> {
         let blocks = self.blocks.as_ref()?;
         let state = self.identifier.state();
-        let AnyState::LeastSquares(ls) = &state.law else {
-            return None;
-        };
-        Some(
-            blocks
-                .least_squares(&state.theta_hat, &ls.gamma, level)
-                .and_then(|c| intervals_of(&c, self.p)),
-        )
+        law_intervals(blocks, &state.theta_hat, &state.law, level, self.p)
     }
 }
 
@@ -909,18 +969,16 @@ where
 {
     fn new(model: &IdentifierModel, par: Par, watch: Watch<'_>) -> Result<Self, Error> {
         let p = model.par.p();
-        let (mut blocks, mut prior_box) = (None, None);
+        let mut prior_box = None;
         let mut gamma0_inverse = SMatrix::<f64, P, P>::identity();
-        if let BaseLaw::LeastSquares {
-            gamma0,
-            lambda,
-            alpha,
-            ..
-        } = &model.law.base
-        {
+        let length = regression_blocks(watch.plan, watch.gate.is_some(), &model.law);
+        let blocks = match length {
+            Some(length) => law_blocks(par, &model.law.base, p, length)?,
+            None => None,
+        };
+        if let BaseLaw::LeastSquares { gamma0, .. } = &model.law.base {
             let gamma0: SMatrix<f64, P, P> = padded_gamma0(gamma0, p);
-            if let Some(length) = regression_blocks(watch.plan, watch.gate.is_some(), &model.law) {
-                blocks = Some(BlockConfidence::new(par, *lambda, *alpha, length)?);
+            if blocks.is_some() {
                 gamma0_inverse = gamma0
                     .cholesky()
                     .ok_or(Error::NotPositiveDefinite {
@@ -999,7 +1057,19 @@ where
         let count = blocks.block_count();
         let p = self.p;
         let gamma0_inverse = &self.gamma0_inverse;
+        let gradient = matches!(
+            self.intervals.plan(),
+            ConfidencePlan::On(c) if c.method == Method::Gradient
+        );
         self.intervals.record(count, |level| {
+            if gradient {
+                // The sensitivities need no Γ(t): the records' θ̂ is enough.
+                return Some(
+                    blocks
+                        .gradient(theta, level)
+                        .and_then(|c| intervals_of(&c, p)),
+                );
+            }
             let gamma = Self::gamma(blocks, gamma0_inverse)?;
             Some(
                 blocks
@@ -1014,12 +1084,10 @@ where
 
     /// The end of the run: θ̂ and the law's state there.
     fn finish(self, theta: &SVector<f64, P>, law: &AnyState<N, M, P>) -> Watched {
-        let last = match (&self.blocks, law, self.intervals.plan()) {
-            (Some(blocks), AnyState::LeastSquares(ls), ConfidencePlan::On(c)) => Some(
-                blocks
-                    .least_squares(theta, &ls.gamma, c.level)
-                    .and_then(|c| intervals_of(&c, self.p)),
-            ),
+        let last = match (&self.blocks, self.intervals.plan()) {
+            (Some(blocks), ConfidencePlan::On(c)) => {
+                law_intervals(blocks, theta, law, c.level, self.p)
+            }
             _ => None,
         };
         Watched {
@@ -1071,16 +1139,10 @@ where
     let (mut blocks, mut prior_box) = (None, None);
     // Built first: it checks Γ₀, with the error its key is found by.
     let identifier = identifier(model, par.clone())?;
-    if let BaseLaw::LeastSquares {
-        gamma0,
-        lambda,
-        alpha,
-        ..
-    } = &model.law.base
-    {
-        if let Some(length) = beside.blocks {
-            blocks = Some(BlockConfidence::new(par, *lambda, *alpha, length)?);
-        }
+    if let Some(length) = beside.blocks {
+        blocks = law_blocks(par, &model.law.base, model.par.p(), length)?;
+    }
+    if let BaseLaw::LeastSquares { gamma0, .. } = &model.law.base {
         if let Some(r) = beside.prior {
             let p = model.par.p();
             // The padded parameters are zero in θ̂(0), so their box is empty.

@@ -715,3 +715,82 @@ fn simulate_gates_omega_on_the_settle_scenario_as_identify_does_on_its_record() 
     }
     assert!(peak <= 0.1 + 1e-12, "peak {peak}");
 }
+
+/// The normalised gradient started at the truth (converged): with
+/// `[confidence]` it gets the sensitivity intervals of theory §8.2, which the
+/// library measured conservative (96.5–99.5 % at γ = 0.3 over 200 runs).
+/// Without the table it has none, and the note says how to ask.
+#[test]
+fn the_normalised_gradient_has_conservative_intervals_on_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let law = "type = \"normalised_gradient\"\ngamma = 0.3\nlambda = 2.0\nalpha = 0.01";
+    let at_truth =
+        |text: String| text.replace("a_m = -2.0", "a_m = -2.0\ntheta0 = [0.0, 1.0, -4.0, -0.4]");
+    let (mut covered, mut total) = (0, 0);
+    for seed in 1..=10 {
+        let data = record(dir.path(), 100 + seed, 100.0);
+        let config = file(
+            dir.path(),
+            &format!("ng-{seed}.toml"),
+            &at_truth(setup(law, "[confidence]\nlevel = 0.95")),
+        );
+        let out = dir.path().join(format!("ng-{seed}"));
+        let output = adaptid()
+            .arg("identify")
+            .arg(&data)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "seed {seed}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let s = read_json(&out.join("summary.json"));
+        let c = &s["confidence"];
+        assert!(
+            c["method"]
+                .as_str()
+                .unwrap()
+                .contains("normalised gradient"),
+            "{c}"
+        );
+        let (lo, hi) = (numbers(&c["lower"]), numbers(&c["upper"]));
+        for i in 0..4 {
+            assert!(lo[i] < hi[i], "seed {seed}: {c}");
+            total += 1;
+            covered += usize::from(lo[i] <= A[i] && A[i] <= hi[i]);
+        }
+    }
+    // At the measured ≥ 96.5 %, 35 or more of 40 hold the truth with
+    // probability 0.997; intervals at half their width (about 68 %) would
+    // reach 35 with probability 0.004.
+    println!("coverage {covered}/{total}");
+    assert!(
+        covered >= 35,
+        "{covered} of {total} intervals hold the truth"
+    );
+    // Not asked for: none, and the note says they come on request.
+    let data = record(dir.path(), 3, 20.0);
+    let (s, output) = identify(dir.path(), &data, "ng-off", law, "");
+    assert!(output.status.success());
+    assert!(s["confidence"].is_null());
+    assert!(s["confidence_note"]
+        .as_str()
+        .unwrap()
+        .contains("on request"));
+    // With a modification the sensitivities are not the law's: an error at its key.
+    let modified = format!("{law}\nmodification = {{ type = \"fixed_sigma\", sigma = 0.01 }}");
+    let (_, output) = identify(
+        dir.path(),
+        &data,
+        "ng-mod",
+        &modified,
+        "[confidence]\nlevel = 0.95",
+    );
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("`confidence`"));
+}
