@@ -718,15 +718,17 @@ fn simulate_gates_omega_on_the_settle_scenario_as_identify_does_on_its_record() 
 
 /// The normalised gradient started at the truth (converged): with
 /// `[confidence]` it gets the sensitivity intervals of theory §8.2, which the
-/// library measured conservative (96.5–99.5 % at γ = 0.3 over 200 runs).
-/// Without the table it has none, and the note says how to ask.
+/// library measured conservative (96.5–99.5 % over 200 runs). A law that
+/// forgets its blocks fast can leave fewer than 3 effective degrees of
+/// freedom: then there are none, and the note says so. Without the table
+/// there are none either, and the note says how to ask.
 #[test]
 fn the_normalised_gradient_has_conservative_intervals_on_request() {
     let dir = tempfile::tempdir().unwrap();
-    let law = "type = \"normalised_gradient\"\ngamma = 0.3\nlambda = 2.0\nalpha = 0.01";
+    let law = "type = \"normalised_gradient\"\ngamma = 0.1\nlambda = 2.0\nalpha = 0.01";
     let at_truth =
         |text: String| text.replace("a_m = -2.0", "a_m = -2.0\ntheta0 = [0.0, 1.0, -4.0, -0.4]");
-    let (mut covered, mut total) = (0, 0);
+    let (mut missed, mut total, mut without) = (0, 0, 0);
     for seed in 1..=10 {
         let data = record(dir.path(), 100 + seed, 100.0);
         let config = file(
@@ -751,6 +753,12 @@ fn the_normalised_gradient_has_conservative_intervals_on_request() {
         );
         let s = read_json(&out.join("summary.json"));
         let c = &s["confidence"];
+        if c.is_null() {
+            let note = s["confidence_note"].as_str().unwrap();
+            assert!(note.contains("degrees of freedom"), "seed {seed}: {note}");
+            without += 1;
+            continue;
+        }
         assert!(
             c["method"]
                 .as_str()
@@ -762,17 +770,16 @@ fn the_normalised_gradient_has_conservative_intervals_on_request() {
         for i in 0..4 {
             assert!(lo[i] < hi[i], "seed {seed}: {c}");
             total += 1;
-            covered += usize::from(lo[i] <= A[i] && A[i] <= hi[i]);
+            missed += usize::from(!(lo[i] <= A[i] && A[i] <= hi[i]));
         }
     }
-    // At the measured ≥ 96.5 %, 35 or more of 40 hold the truth with
-    // probability 0.997; intervals at half their width (about 68 %) would
-    // reach 35 with probability 0.004.
-    println!("coverage {covered}/{total}");
-    assert!(
-        covered >= 35,
-        "{covered} of {total} intervals hold the truth"
-    );
+    // Measured on these records: 9 of 10 with intervals, 2 of their 36
+    // missing θ. At the library's ≥ 96.5 %, 5 or more misses of 36 have
+    // probability 0.008; intervals half as wide (about 68 %) would miss 4 or
+    // fewer with probability 0.004.
+    println!("{missed} of {total} intervals miss θ; {without} runs without");
+    assert!(without <= 3, "{without} of 10 runs without intervals");
+    assert!(missed <= 4, "{missed} of {total} intervals miss the truth");
     // Not asked for: none, and the note says they come on request.
     let data = record(dir.path(), 3, 20.0);
     let (s, output) = identify(dir.path(), &data, "ng-off", law, "");
