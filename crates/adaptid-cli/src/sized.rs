@@ -543,24 +543,6 @@ fn padded_gamma0<const P: usize>(gamma0: &DMatrix<f64>, p: usize) -> SMatrix<f64
     padded_square(gamma0, p, fill)
 }
 
-/// The normalised gradient's Γ as a P × P matrix, padded as [`gain`] pads it:
-/// the gain its intervals' sensitivities are carried with.
-fn gain_matrix<const P: usize>(gamma: &GammaModel, p: usize) -> SMatrix<f64, P, P> {
-    match gamma {
-        GammaModel::Scalar(g) => SMatrix::from_fn(|i, j| {
-            if i != j {
-                0.0
-            } else if i < p {
-                *g
-            } else {
-                1.0
-            }
-        }),
-        GammaModel::Diagonal(d) => SMatrix::from_diagonal(&padded(d, 1.0)),
-        GammaModel::Full(g) => padded_square(g, p, 1.0),
-    }
-}
-
 /// The sums behind the intervals of `law` with blocks of `length`: the
 /// jackknife's for least squares, with the sensitivities for the normalised
 /// gradient; `None` for the other laws.
@@ -583,7 +565,8 @@ where
             alpha,
         } => Some(
             BlockConfidence::new(par, *lambda, *alpha, length)?
-                .with_gradient_gain(gain_matrix(gamma, p))?,
+                // The law's own Γ (padded as the law pads it).
+                .with_gradient_gain(gain::<P>(gamma, p)?.to_matrix())?,
         ),
         _ => None,
     })
