@@ -39,8 +39,10 @@ use serde_json::{json, Value};
 const T_END: f64 = 60.0;
 /// Recording interval of Ω̂ (the resolution of the settle time).
 const RECORD: f64 = 1e-3;
-/// The noise seed.
+/// The noise seed of the table's noisy rows.
 const SEED: u64 = 20_240_601;
+/// The seeds of the noisy target check (the table's seed and nine more).
+const SEEDS: [u64; 10] = [SEED, 1, 2, 3, 4, 5, 6, 7, 8, 9];
 /// Noise level: a fraction of each state's RMS.
 const NOISE: f64 = 0.01;
 
@@ -94,7 +96,8 @@ impl Scenario {
     }
 }
 
-/// The plant sampled every dt with RK4 from x(0) = 0, and the noisy samples.
+/// The plant sampled every dt with RK4 from x(0) = 0, and the noisy samples
+/// (noise stream seeded by `seed`).
 struct Data {
     scenario: Scenario,
     dt: f64,
@@ -103,7 +106,7 @@ struct Data {
     rms: Vector4<f64>,
 }
 
-fn plant_data(scenario: Scenario, dt: f64) -> Data {
+fn plant_data(scenario: Scenario, dt: f64, seed: u64) -> Data {
     let steps = (T_END / dt).round() as usize;
     let mut x = Vector4::zeros();
     let mut clean = Vec::with_capacity(steps + 1);
@@ -124,7 +127,7 @@ fn plant_data(scenario: Scenario, dt: f64) -> Data {
             acc + x.component_mul(x)
         })
         .map(|s| (s / clean.len() as f64).sqrt());
-    let mut rng = ChaCha8Rng::seed_from_u64(SEED);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut gauss = move || {
         // Box–Muller: a standard normal from two uniforms, the first in (0, 1].
         let (u1, u2): (f64, f64) = (1.0 - rng.random::<f64>(), rng.random::<f64>());
@@ -277,6 +280,10 @@ fn a_m() -> Matrix4<f64> {
     -20.0 * Matrix4::identity()
 }
 
+/// The row of the configuration that meets both targets: the box-gated
+/// split prior with the filter pole at λ = 100.
+const FAST: &str = "LS, Γ₀ = (1e8, 1e4)·diag θ₀², λ = 100, box-gated";
+
 /// One benchmark row.
 struct Row {
     law: String,
@@ -384,9 +391,13 @@ fn main() {
     ]);
     let physical_box = BoxProjection::new(lo, hi).unwrap();
 
-    let data = plant_data(Scenario::Paper, dt_filtered);
-    let data_half = plant_data(Scenario::Paper, dt_filtered / 2.0);
-    let data_lyap = plant_data(Scenario::Paper, dt_lyap);
+    let data = plant_data(Scenario::Paper, dt_filtered, SEED);
+    let data_half = plant_data(Scenario::Paper, dt_filtered / 2.0, SEED);
+    let data_lyap = plant_data(Scenario::Paper, dt_lyap, SEED);
+    // The fast filter of the noisy target (docs/laws.md, "Noise"): the
+    // residual's low-frequency noise is about |A|²/λ² times the sensor's
+    // (theory §8.1), so λ = 100 averages it where λ = 5 does not.
+    let lambda_fast = 100.0;
 
     let mut rows: Vec<Row> = Vec::new();
     for noisy in [false, true] {
@@ -499,6 +510,14 @@ fn main() {
                 box_gate(gamma0)
             );
         }
+        go!(
+            FAST,
+            "physical",
+            &data,
+            true,
+            phys_id!(LeastSquares::new(split(1e8, 1e4), lambda_fast, alpha).unwrap()),
+            box_gate(split(1e8, 1e4))
+        );
         // DREM (theory §9) on the physical form: every θ̃ᵢ, Ω̃ among them,
         // monotone, so the peak is the prior's; the settle time is set by how
         // soon the extension W is well conditioned (pole a).
@@ -572,8 +591,30 @@ fn main() {
         box_gate(split(1e8, 1e4)),
     );
 
+    // The noisy target across seeds: the box-gated Γ₀ = (1e8, 1e4)·diag θ₀²
+    // at the table's λ = 5 and at λ = 100, each seed its own noise stream.
+    let across_seeds = |lam: f64| -> Vec<f64> {
+        SEEDS
+            .iter()
+            .map(|&seed| {
+                let noisy = plant_data(Scenario::Paper, dt_filtered, seed);
+                let id = SeriesParallel::builder(
+                    a_m(),
+                    phys.clone(),
+                    LeastSquares::new(split(1e8, 1e4), lam, alpha).unwrap(),
+                )
+                .initial_estimate(theta_phys0)
+                .build()
+                .unwrap();
+                let r = run(&noisy, true, id, box_gate(split(1e8, 1e4)));
+                figures(&r, Scenario::Paper, (20.0, 60.0)).rms
+            })
+            .collect()
+    };
+    let (seeds_slow, seeds_fast) = (across_seeds(lambda), across_seeds(lambda_fast));
+
     // Tracking: Ω_z(t) = 0.1 + 0.02 sin(0.5 t), noise-free.
-    let tracking = plant_data(Scenario::Tracking, dt_filtered);
+    let tracking = plant_data(Scenario::Tracking, dt_filtered, SEED);
     // R₀ = 10⁶·tr Γ₀: the bound only caps Γ if the excitation stopped.
     let forgetting = |beta: f64| {
         ls_scaled(1e6).with_forgetting(Forgetting::new(beta, 1e6 * scaled(1e6).trace()).unwrap())
@@ -720,6 +761,7 @@ fn main() {
         "LS, Γ₀ = (1e6, 1e4)·diag θ₀², box-gated",
         "LS, Γ₀ = (1e8, 1e4)·diag θ₀², box-gated",
         "LS, Γ₀ = 1e6·diag θ₀², gated",
+        FAST,
     ] {
         let of = |noisy: bool| {
             let row = rows
@@ -742,6 +784,23 @@ fn main() {
             "noisy_rms_relative_error_20_60": noisy.rms, "met": met,
         }));
     }
+
+    let worst = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let mut sorted = seeds_fast.clone();
+    sorted.sort_by(f64::total_cmp);
+    println!(
+        "noisy RMS over [20, 60] across {} seeds, LS Γ₀ = (1e8, 1e4)·diag θ₀², box-gated: λ = {lambda}: worst {:.3} %; λ = {lambda_fast}: worst {:.3} %, median {:.3} %: {}",
+        SEEDS.len(),
+        100.0 * worst(&seeds_slow),
+        100.0 * worst(&seeds_fast),
+        100.0 * 0.5 * (sorted[SEEDS.len() / 2 - 1] + sorted[SEEDS.len() / 2]),
+        if worst(&seeds_fast) <= 0.01 { "met at every seed" } else { "not met" }
+    );
+    let seeds_json = json!({
+        "seeds": SEEDS, "law": "LS, Γ₀ = (1e8, 1e4)·diag θ₀², box-gated",
+        "rms_relative_error_20_60_lambda_5": seeds_slow,
+        "rms_relative_error_20_60_lambda_100": seeds_fast,
+    });
 
     let track = |r: &Run| figures(r, Scenario::Tracking, (10.0, 60.0)).rms;
     let (rf, rf5, rp, rs) = (
@@ -780,6 +839,7 @@ fn main() {
             "settle_time_2pct_at_half_step": fast_settle_half,
         },
         "target_issue_17": targets,
+        "noisy_target_across_seeds": seeds_json,
         "tracking_rms_10_60": { "ls_forgetting_beta_1": rf, "ls_forgetting_beta_5": rf5, "sigma_gradient": rs, "ls_pure": rp },
     });
     std::fs::write(&json_path, serde_json::to_string_pretty(&report).unwrap()).expect("write JSON");

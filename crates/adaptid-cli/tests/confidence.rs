@@ -716,6 +716,69 @@ fn simulate_gates_omega_on_the_settle_scenario_as_identify_does_on_its_record() 
     assert!(peak <= 0.1 + 1e-12, "peak {peak}");
 }
 
+/// Issue 17's two convergence targets met by one scenario file
+/// (`examples/scenarios/gyroscope_noisy.toml`): with its 1 % noise the gated
+/// Ω̂ has an RMS relative error ≤ 1 % over t ∈ [20, 60] (measured 0.873 % at
+/// its seed, the worst of seeds 1–18, which span 0.15–0.87 %; λ = 5 spans
+/// 0.24–1.56 %), and the same file without `[noise]` reports Ω̂ within 2 %
+/// from t ≤ 0.2 on (measured 0.157) with a peak of the prior's 10 %.
+#[test]
+fn the_noisy_gyroscope_example_meets_both_convergence_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    let text =
+        std::fs::read_to_string(root().join("examples/scenarios/gyroscope_noisy.toml")).unwrap();
+    let omega = 0.1;
+    let column = |run: &str, name: &str| {
+        let (header, rows) = read_csv(&dir.path().join(run).join("estimates.csv"));
+        let t = header.iter().position(|h| h == "t").unwrap();
+        let k = header.iter().position(|h| h == name).unwrap();
+        rows.iter().map(|r| (r[t], r[k])).collect::<Vec<_>>()
+    };
+
+    let (s, output) = simulate(dir.path(), "noisy", &text);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert_eq!(s["mode"], "sampled");
+    let window: Vec<f64> = column("noisy", "gated_omega_z")
+        .into_iter()
+        .filter(|(t, _)| (20.0..=60.0).contains(t))
+        .map(|(_, w)| ((w - omega) / omega).powi(2))
+        .collect();
+    assert!(window.len() >= 4000, "{} rows in [20, 60]", window.len());
+    let rms = (window.iter().sum::<f64>() / window.len() as f64).sqrt();
+    assert!(rms <= 0.01, "noisy RMS {rms}");
+
+    let start = text.find("[noise]").expect("the example has [noise]");
+    let end = start + text[start..].find("\n\n").unwrap();
+    let clean = format!("{}{}", &text[..start], &text[end..])
+        .replace("t_end = 60.0", "t_end = 2.0")
+        .replace("record_every = 0.01", "record_every = 0.001");
+    assert!(clean.contains("t_end = 2.0") && clean.contains("record_every = 0.001"));
+    let (s, output) = simulate(dir.path(), "clean", &clean);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert_eq!(s["mode"], "joint");
+    let opened = s["gate"]["trusted_since"]
+        .as_f64()
+        .expect("the gate opened");
+    assert!(opened <= 0.2, "opened at {opened}");
+    let mut peak = 0.0f64;
+    for (t, w) in column("clean", "gated_omega_z") {
+        let e = (w - omega).abs() / omega;
+        peak = peak.max(e);
+        if t >= opened {
+            assert!(e <= 0.02, "t = {t}: {e}");
+        }
+    }
+    assert!(peak <= 0.1 + 1e-12, "peak {peak}");
+}
+
 /// The normalised gradient started at the truth (converged): with
 /// `[confidence]` it gets the sensitivity intervals of theory §8.2, which the
 /// library measured conservative (96.5–99.5 % over 200 runs). A law that

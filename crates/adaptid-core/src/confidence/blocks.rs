@@ -131,6 +131,10 @@ pub struct BlockConfidence<Par, const N: usize, const M: usize, const P: usize> 
     last: Option<Point<N, M, P>>,
     current: Block<P>,
     blocks: Vec<Block<P>>,
+    /// Σ of every full block but the last, in order: with the last and the
+    /// trailing part it gives the total in O(1) per call, summed in the same
+    /// order as over [`all_blocks`](Self::all_blocks) (so to the bit).
+    before_last: Block<P>,
     intervals: usize,
     gradient: Option<Gradient<P>>,
     fault: Option<Error>,
@@ -178,6 +182,7 @@ where
             last: None,
             current: Block::zero(),
             blocks: Vec::new(),
+            before_last: Block::zero(),
             intervals: 0,
             gradient: None,
             fault: None,
@@ -381,6 +386,9 @@ where
             g.current.c += mid * m;
         }
         if self.current.duration >= self.block_length * (1.0 - 1e-9) {
+            if let Some(last) = self.blocks.last() {
+                self.before_last.add(last);
+            }
             self.blocks.push(self.current);
             self.current = Block::zero();
             if let Some(g) = &mut self.gradient {
@@ -396,21 +404,45 @@ where
     /// last when shorter than half a block.
     fn all_blocks(&self) -> Vec<Block<P>> {
         let mut blocks = self.blocks.clone();
-        if self.current.duration > 0.0 {
+        let (merged, last) = self.tail();
+        if let Some(last) = last {
             match blocks.last_mut() {
-                Some(last) if self.current.duration < 0.5 * self.block_length => {
-                    last.add(&self.current)
-                }
-                _ => blocks.push(self.current),
+                Some(b) if merged => *b = last,
+                _ => blocks.push(last),
             }
         }
         blocks
     }
 
+    /// The last block as [`all_blocks`](Self::all_blocks) has it, if the
+    /// trailing part changes it: (whether the trailing part is merged into
+    /// the last full block, that block or the trailing part).
+    fn tail(&self) -> (bool, Option<Block<P>>) {
+        if self.current.duration <= 0.0 {
+            return (false, None);
+        }
+        match self.blocks.last() {
+            Some(last) if self.current.duration < 0.5 * self.block_length => {
+                let mut last = *last;
+                last.add(&self.current);
+                (true, Some(last))
+            }
+            _ => (false, Some(self.current)),
+        }
+    }
+
+    /// Σ over [`all_blocks`](Self::all_blocks), in their order, without
+    /// copying them: called at every sample by a gate on Γ(t).
     fn total(&self) -> Block<P> {
-        let mut total = Block::zero();
-        for b in self.all_blocks() {
-            total.add(&b);
+        let mut total = self.before_last;
+        let (merged, tail) = self.tail();
+        if !merged {
+            if let Some(last) = self.blocks.last() {
+                total.add(last);
+            }
+        }
+        if let Some(tail) = tail {
+            total.add(&tail);
         }
         total
     }
@@ -427,7 +459,8 @@ where
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn block_count(&self) -> usize {
-        self.all_blocks().len()
+        let (merged, tail) = self.tail();
+        self.blocks.len() + usize::from(tail.is_some() && !merged)
     }
 
     /// The time covered since the first sample.
@@ -833,5 +866,39 @@ where
             Event::Record => self.observe(record.get()),
             _ => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::FullMatrix;
+    use nalgebra::{Matrix2x1, Vector1, Vector2};
+
+    /// The running total (one add per sample) is the sum over the blocks the
+    /// jackknife sees, in their order, to the bit, and the count theirs: at
+    /// every sample, through full blocks, a trailing part shorter than half a
+    /// block (merged into the last) and a longer one (a block of its own).
+    #[test]
+    fn the_running_total_is_the_sum_over_the_blocks_to_the_bit() {
+        let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0)).unwrap();
+        let mut b = BlockConfidence::new(par, 2.0, 0.01, 0.37).unwrap();
+        for k in 0..2000 {
+            let t = 0.01 * k as f64;
+            let x = Vector2::new((1.3 * t).sin(), (0.7 * t).cos() + 0.1 * (17.0 * t).sin());
+            b.push(t, &x, &Vector1::new((2.1 * t).sin())).unwrap();
+            let all = b.all_blocks();
+            let mut sum = Block::zero();
+            for block in &all {
+                sum.add(block);
+            }
+            let total = b.total();
+            assert_eq!(total.info, sum.info, "t = {t}");
+            assert_eq!(total.r, sum.r, "t = {t}");
+            assert_eq!(total.zz.to_bits(), sum.zz.to_bits(), "t = {t}");
+            assert_eq!(total.duration.to_bits(), sum.duration.to_bits(), "t = {t}");
+            assert_eq!(b.block_count(), all.len(), "t = {t}");
+        }
+        assert!(b.block_count() > 50);
     }
 }
