@@ -394,9 +394,10 @@ fn main() {
     let data = plant_data(Scenario::Paper, dt_filtered, SEED);
     let data_half = plant_data(Scenario::Paper, dt_filtered / 2.0, SEED);
     let data_lyap = plant_data(Scenario::Paper, dt_lyap, SEED);
-    // The fast filter of the noisy target (docs/laws.md, "Noise"): the
-    // residual's low-frequency noise is about |A|²/λ² times the sensor's
-    // (theory §8.1), so λ = 100 averages it where λ = 5 does not.
+    // The fast filter of the noisy target (docs/laws.md, "The filter pole
+    // against noise"): the residual's low-frequency noise is about |A|²/λ²
+    // times the sensor's (theory §8.1), so λ = 100 averages it where λ = 5
+    // does not.
     let lambda_fast = 100.0;
 
     let mut rows: Vec<Row> = Vec::new();
@@ -607,7 +608,11 @@ fn main() {
                 .build()
                 .unwrap();
                 let r = run(&noisy, true, id, box_gate(split(1e8, 1e4)));
-                figures(&r, Scenario::Paper, (20.0, 60.0)).rms
+                // A run that diverged has no RMS over the window: infinite.
+                match r.diverged_at {
+                    Some(_) => f64::INFINITY,
+                    None => figures(&r, Scenario::Paper, (20.0, 60.0)).rms,
+                }
             })
             .collect()
     };
@@ -771,7 +776,13 @@ fn main() {
             figures(&row.run, Scenario::Paper, (20.0, 60.0))
         };
         let (clean, noisy) = (of(false), of(true));
-        let met = clean.settle.is_some_and(|s| s <= 0.2) && clean.peak <= 0.1 && noisy.rms <= 0.01;
+        let diverged = rows
+            .iter()
+            .any(|r| r.law == name && r.run.diverged_at.is_some());
+        let met = !diverged
+            && clean.settle.is_some_and(|s| s <= 0.2)
+            && clean.peak <= 0.1
+            && noisy.rms <= 0.01;
         println!(
             "target (settle ≤ 0.2, peak ≤ 10 %, noisy RMS ≤ 1 %): {name}: settle {}, peak {:.4} %, noisy RMS {:.3} %: {}",
             clean.settle.map_or("never".into(), |s| format!("{s:.3}")),
@@ -785,7 +796,16 @@ fn main() {
         }));
     }
 
-    let worst = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    // The largest, NaN if any is (f64::max would drop it).
+    let worst = |v: &[f64]| {
+        v.iter().copied().fold(0.0, |a: f64, b| {
+            if a.is_nan() || b.is_nan() {
+                f64::NAN
+            } else {
+                a.max(b)
+            }
+        })
+    };
     let mut sorted = seeds_fast.clone();
     sorted.sort_by(f64::total_cmp);
     println!(

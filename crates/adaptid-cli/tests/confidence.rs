@@ -751,12 +751,13 @@ fn the_noisy_gyroscope_example_meets_both_convergence_targets() {
     let rms = (window.iter().sum::<f64>() / window.len() as f64).sqrt();
     assert!(rms <= 0.01, "noisy RMS {rms}");
 
-    let start = text.find("[noise]").expect("the example has [noise]");
+    let start = text.find("\n[noise]\n").expect("the example has [noise]") + 1;
     let end = start + text[start..].find("\n\n").unwrap();
     let clean = format!("{}{}", &text[..start], &text[end..])
         .replace("t_end = 60.0", "t_end = 2.0")
         .replace("record_every = 0.01", "record_every = 0.001");
     assert!(clean.contains("t_end = 2.0") && clean.contains("record_every = 0.001"));
+    assert!(!clean.contains("[noise]\n") && clean.contains("[gate]\n"));
     let (s, output) = simulate(dir.path(), "clean", &clean);
     assert!(
         output.status.success(),

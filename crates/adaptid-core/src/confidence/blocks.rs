@@ -414,9 +414,10 @@ where
         blocks
     }
 
-    /// The last block as [`all_blocks`](Self::all_blocks) has it, if the
-    /// trailing part changes it: (whether the trailing part is merged into
-    /// the last full block, that block or the trailing part).
+    /// What the trailing part adds to the full blocks: `(true, b)` when it is
+    /// merged into the last full block (`b` that block with it), `(false, b)`
+    /// when it is a block of its own (`b` the trailing part), `(false, None)`
+    /// when there is none.
     fn tail(&self) -> (bool, Option<Block<P>>) {
         if self.current.duration <= 0.0 {
             return (false, None);
@@ -887,17 +888,36 @@ mod tests {
             let t = 0.01 * k as f64;
             let x = Vector2::new((1.3 * t).sin(), (0.7 * t).cos() + 0.1 * (17.0 * t).sin());
             b.push(t, &x, &Vector1::new((2.1 * t).sin())).unwrap();
-            let all = b.all_blocks();
+            // The rule written out: the trailing part is merged into the last
+            // full block when shorter than half a block, else a block of its own.
+            let mut all = b.blocks.clone();
+            let current = b.current;
+            if current.duration > 0.0 {
+                match all.last_mut() {
+                    Some(last) if current.duration < 0.5 * 0.37 => last.add(&current),
+                    _ => all.push(current),
+                }
+            }
             let mut sum = Block::zero();
             for block in &all {
                 sum.add(block);
             }
             let total = b.total();
-            assert_eq!(total.info, sum.info, "t = {t}");
-            assert_eq!(total.r, sum.r, "t = {t}");
+            let bits = |m: &[f64]| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(total.info.as_slice()),
+                bits(sum.info.as_slice()),
+                "t = {t}"
+            );
+            assert_eq!(bits(total.r.as_slice()), bits(sum.r.as_slice()), "t = {t}");
             assert_eq!(total.zz.to_bits(), sum.zz.to_bits(), "t = {t}");
             assert_eq!(total.duration.to_bits(), sum.duration.to_bits(), "t = {t}");
             assert_eq!(b.block_count(), all.len(), "t = {t}");
+            let listed = b.all_blocks();
+            assert_eq!(listed.len(), all.len(), "t = {t}");
+            for (x, y) in listed.iter().zip(&all) {
+                assert_eq!(bits(x.info.as_slice()), bits(y.info.as_slice()), "t = {t}");
+            }
         }
         assert!(b.block_count() > 50);
     }
