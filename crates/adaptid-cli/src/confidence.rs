@@ -346,6 +346,10 @@ pub struct GateSpec {
     pub prior: f64,
     /// The error certified once reported, relative to the true value.
     pub band: f64,
+    /// For noisy data: open only once the `[confidence]` interval of the
+    /// parameter is inside the band too (the bound alone assumes no noise).
+    #[serde(default)]
+    pub statistical: bool,
 }
 
 /// The gate of a run, checked.
@@ -359,6 +363,8 @@ pub struct GateModel {
     pub prior: f64,
     /// The relative error certified.
     pub band: f64,
+    /// Whether the `[confidence]` interval must be inside the band too.
+    pub statistical: bool,
 }
 
 impl GateModel {
@@ -440,7 +446,33 @@ impl GateModel {
             name: spec.parameter.clone(),
             prior: spec.prior,
             band: spec.band,
+            statistical: spec.statistical,
         })
+    }
+
+    /// Checks that a statistical gate has the intervals it waits for.
+    ///
+    /// # Errors
+    ///
+    /// [`CliError::Setting`] at `gate.statistical` when `plan` is off (with
+    /// its reason) or its intervals are not least squares' own.
+    pub fn check_intervals(&self, path: &Path, plan: &ConfidencePlan) -> Result<(), CliError> {
+        if !self.statistical {
+            return Ok(());
+        }
+        match plan {
+            ConfidencePlan::On(c) if c.method == Method::LeastSquares => Ok(()),
+            ConfidencePlan::On(_) => Err(CliError::setting(
+                path,
+                "gate.statistical",
+                "waits for the jackknife intervals of least squares, and this run's are another method's",
+            )),
+            ConfidencePlan::Off(why) => Err(CliError::setting(
+                path,
+                "gate.statistical",
+                format!("waits for the intervals of [confidence], and this run has none: {why}"),
+            )),
+        }
     }
 
     /// The band of the core's gate: a half-width h ≤ r·|θ̂| with
@@ -468,6 +500,10 @@ pub struct GateReport {
     pub reported_final: f64,
     /// The bound's half-width at the last sample the gate took.
     pub half_width_final: f64,
+    /// Whether the gate also waited for the `[confidence]` interval.
+    pub statistical: bool,
+    /// That interval's half-width at the last sample (null if none).
+    pub interval_half_width_final: Option<f64>,
     /// Why the gate was frozen (at a gap), if it was.
     pub void: Option<String>,
 }
@@ -479,6 +515,13 @@ impl GateReport {
             println!("  gate VOID: {why}");
         }
         match self.trusted_since {
+            Some(t) if self.statistical => println!(
+                "  gate: {} reported from t = {t} on (the noise-free bound and the {} interval both within {} %), final {:.9e}",
+                self.parameter,
+                "[confidence]",
+                100.0 * self.band,
+                self.reported_final
+            ),
             Some(t) => println!(
                 "  gate: {} reported from t = {t} on (within {} % of the truth if the data are noise-free and the prior box holds), final {:.9e}",
                 self.parameter,
@@ -554,6 +597,18 @@ impl IntervalTrack {
             self.plan = ConfidencePlan::Off(reason);
             self.rows.clear();
         }
+    }
+
+    /// The half-width of parameter `index`'s interval at the last row, if
+    /// there was one.
+    pub fn half_width(&self, index: usize) -> Option<f64> {
+        if !self.is_on() {
+            return None;
+        }
+        self.now
+            .1
+            .as_ref()
+            .and_then(|(_, half)| half.get(index).copied())
     }
 
     /// Records a row, with intervals on: those of `intervals` (called with
@@ -647,6 +702,9 @@ pub struct GateTrack {
     gate: ConfidenceGate,
     held: f64,
     half_width: f64,
+    /// The latest `[confidence]` half-width of the parameter, for a
+    /// statistical gate (none before the jackknife has its blocks).
+    interval: Option<f64>,
     rows: Vec<f64>,
     void: Option<String>,
 }
@@ -660,6 +718,7 @@ impl GateTrack {
             model,
             held,
             half_width: f64::INFINITY,
+            interval: None,
             rows: Vec::new(),
             void: None,
         }
@@ -680,7 +739,32 @@ impl GateTrack {
             return Ok(());
         }
         self.half_width = bound.half_width;
-        self.gate.push(t, bound).map(|_| ())
+        if !self.model.statistical {
+            return self.gate.push(t, bound).map(|_| ());
+        }
+        // Inside the band only if both are: the wider of the two; before the
+        // jackknife has its blocks there is no interval, and the prior is held.
+        let Some(interval) = self.interval else {
+            return Ok(());
+        };
+        let taken = Interval {
+            half_width: bound.half_width.max(interval),
+            ..*bound
+        };
+        self.gate.push(t, &taken).map(|_| ())
+    }
+
+    /// Takes the parameter's latest `[confidence]` interval half-width
+    /// (`None` while there is none), which a statistical gate waits for.
+    pub fn interval(&mut self, half_width: Option<f64>) {
+        if self.model.statistical {
+            self.interval = half_width.filter(|h| h.is_finite());
+        }
+    }
+
+    /// The gated parameter's index (for its interval).
+    pub fn index(&self) -> usize {
+        self.model.index
     }
 
     /// Freezes the gate: `at` broke the noise-free record the bound needs
@@ -712,6 +796,8 @@ impl GateTrack {
             trusted_since: self.gate.trusted_since(),
             reported_final: self.gate.reported(),
             half_width_final: self.half_width,
+            statistical: self.model.statistical,
+            interval_half_width_final: self.interval,
             void: self.void,
         };
         (report, (self.model.name, self.rows))

@@ -1061,6 +1061,7 @@ where
             )
         });
         if let Some(g) = &mut self.gate {
+            g.interval(self.intervals.half_width(g.index()));
             g.record();
         }
     }

@@ -401,6 +401,85 @@ fn bad_gate_settings_are_refused_with_their_key() {
     }
 }
 
+/// `gate.statistical` in `identify`: on a noisy record the gate waits for the
+/// jackknife's interval as well as the noise-free bound, so it opens no
+/// sooner than the bound alone and not before the jackknife has its P + 1 = 5
+/// blocks (of 10/λ = 5); the prior is held exactly until then. Without the
+/// intervals it is refused at its key.
+#[test]
+fn the_statistical_gate_waits_for_the_interval_on_a_noisy_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = record(dir.path(), 6, 60.0);
+    let gate = "[gate]\nparameter = \"A[1][0]\"\nprior = 0.2\nband = 0.02";
+    let run = |name: &str, extra: &str| {
+        let text = setup(LEAST_SQUARES, extra)
+            .replace("a_m = -2.0", "a_m = -2.0\ntheta0 = [0.1, 0.9, -3.5, -0.3]");
+        let config = file(dir.path(), &format!("{name}.toml"), &text);
+        let out = dir.path().join(name);
+        let output = adaptid()
+            .arg("identify")
+            .arg(&data)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        (out, output)
+    };
+    let (out, output) = run("bound", gate);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let bound = read_json(&out.join("summary.json"))["gate"].clone();
+    assert_eq!(bound["statistical"], false);
+    let opened_bound = bound["trusted_since"].as_f64().expect("the bound opens");
+
+    let (out, output) = run("statistical", &format!("{gate}\nstatistical = true"));
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let s = read_json(&out.join("summary.json"));
+    let g = &s["gate"];
+    assert_eq!(g["statistical"], true);
+    let opened = g["trusted_since"]
+        .as_f64()
+        .expect("the statistical gate opens");
+    assert!(
+        opened >= opened_bound,
+        "{opened} before the bound's {opened_bound}"
+    );
+    assert!(
+        opened >= 22.5,
+        "opened at {opened}, before the jackknife had 5 blocks"
+    );
+    // At the end the interval it waited for is inside the band.
+    let half = g["interval_half_width_final"].as_f64().unwrap();
+    let reported = g["reported_final"].as_f64().unwrap();
+    assert!(
+        half <= 0.02 / 1.02 * reported.abs(),
+        "±{half} around {reported}"
+    );
+    let (header, rows) = read_csv(&out.join("estimates.csv"));
+    let t = header.iter().position(|h| h == "t").unwrap();
+    let gated = header.iter().position(|h| h == "gated_A[1][0]").unwrap();
+    for r in rows.iter().filter(|r| r[t] < opened) {
+        assert_eq!(r[gated], -3.5, "t = {}", r[t]);
+    }
+
+    let (_, output) = run(
+        "off",
+        &format!("{gate}\nstatistical = true\n\n[confidence]\nenabled = false"),
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("`gate.statistical`"), "{stderr}");
+}
+
 /// `simulate`'s summary, its stderr, and the folder it wrote into.
 fn simulate(dir: &Path, name: &str, scenario: &str) -> (serde_json::Value, std::process::Output) {
     let sc = file(dir, &format!("{name}.toml"), scenario);
@@ -720,8 +799,9 @@ fn simulate_gates_omega_on_the_settle_scenario_as_identify_does_on_its_record() 
 /// (`examples/scenarios/gyroscope_noisy.toml`): with its 1 % noise the gated
 /// Ω̂ has an RMS relative error ≤ 1 % over t ∈ [20, 60] (measured 0.873 % at
 /// its seed, the worst of seeds 1–18, which span 0.15–0.87 %; λ = 5 spans
-/// 0.24–1.56 %), and the same file without `[noise]` reports Ω̂ within 2 %
-/// from t ≤ 0.2 on (measured 0.157) with a peak of the prior's 10 %.
+/// 0.24–1.56 %), and the same file without `[noise]` (and so without the
+/// statistical wait) reports Ω̂ within 2 % from t ≤ 0.2 on (measured 0.157)
+/// with a peak of the prior's 10 %.
 #[test]
 fn the_noisy_gyroscope_example_meets_both_convergence_targets() {
     let dir = tempfile::tempdir().unwrap();
@@ -750,14 +830,35 @@ fn the_noisy_gyroscope_example_meets_both_convergence_targets() {
     assert!(window.len() >= 4000, "{} rows in [20, 60]", window.len());
     let rms = (window.iter().sum::<f64>() / window.len() as f64).sqrt();
     assert!(rms <= 0.01, "noisy RMS {rms}");
+    // The statistical gate waits for the jackknife's P + 1 = 8 blocks of
+    // 10/λ = 0.1 (the last at least half a block) as well as the bound.
+    assert_eq!(s["gate"]["statistical"], true);
+    let opened = s["gate"]["trusted_since"]
+        .as_f64()
+        .expect("the gate opened");
+    assert!(opened >= 0.75, "opened at {opened}");
+    // Well damped with the noise too (measured: opens at 8.15, the prior's
+    // 10 % until then, at most 1.92 % after).
+    let mut peak = 0.0f64;
+    for (t, w) in column("noisy", "gated_omega_z") {
+        let e = (w - omega).abs() / omega;
+        peak = peak.max(e);
+        if t >= opened {
+            assert!(e <= 0.02, "t = {t}: {e}");
+        }
+    }
+    assert!(peak <= 0.1 + 1e-12, "noisy peak {peak}");
 
     let start = text.find("\n[noise]\n").expect("the example has [noise]") + 1;
     let end = start + text[start..].find("\n\n").unwrap();
+    // Noise-free, the bound alone certifies: the statistical wait goes too.
     let clean = format!("{}{}", &text[..start], &text[end..])
         .replace("t_end = 60.0", "t_end = 2.0")
-        .replace("record_every = 0.01", "record_every = 0.001");
+        .replace("record_every = 0.01", "record_every = 0.001")
+        .replace("statistical = true\n", "");
     assert!(clean.contains("t_end = 2.0") && clean.contains("record_every = 0.001"));
     assert!(!clean.contains("[noise]\n") && clean.contains("[gate]\n"));
+    assert!(!clean.contains("statistical = true"));
     let (s, output) = simulate(dir.path(), "clean", &clean);
     assert!(
         output.status.success(),

@@ -225,6 +225,7 @@ impl<'a> Identification<'a> {
         self.confidence
             .record(id.blocks(), |level| id.intervals(level));
         if let Some(g) = &mut self.gate {
+            g.interval(self.confidence.half_width(g.index()));
             g.record();
         }
     }

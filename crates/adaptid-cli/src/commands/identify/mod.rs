@@ -274,13 +274,17 @@ impl<'a> Setup<'a> {
             cfg.run.update,
         )?;
         let gate = match &cfg.gate {
-            Some(spec) => Some(GateModel::from_spec(
-                config_path,
-                spec,
-                &model.law,
-                &model.par.names,
-                &model.theta0,
-            )?),
+            Some(spec) => {
+                let gate = GateModel::from_spec(
+                    config_path,
+                    spec,
+                    &model.law,
+                    &model.par.names,
+                    &model.theta0,
+                )?;
+                gate.check_intervals(config_path, &confidence)?;
+                Some(gate)
+            }
             None => None,
         };
         let beside = sized::Beside {

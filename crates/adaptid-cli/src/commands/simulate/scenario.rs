@@ -69,7 +69,11 @@ impl Checked {
             sc.simulation.integrator,
         )?;
         let gate = match &sc.gate {
-            Some(spec) => Some(gate(path, sc, spec, &model)?),
+            Some(spec) => {
+                let gate = gate(path, sc, spec, &model)?;
+                gate.check_intervals(path, &confidence)?;
+                Some(gate)
+            }
             None => None,
         };
         let p_given = matches!(model.weight, WeightModel::P(_));
