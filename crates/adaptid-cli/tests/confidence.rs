@@ -78,7 +78,18 @@ fn identify(
     law: &str,
     extra: &str,
 ) -> (serde_json::Value, std::process::Output) {
-    let config = file(dir, &format!("{name}.toml"), &setup(law, extra));
+    identify_text(dir, data, name, &setup(law, extra))
+}
+
+/// `identify data --config CONFIG` (the file's `text`) into `dir/name`, its
+/// summary (null if none was written) and output.
+fn identify_text(
+    dir: &Path,
+    data: &Path,
+    name: &str,
+    text: &str,
+) -> (serde_json::Value, std::process::Output) {
+    let config = file(dir, &format!("{name}.toml"), text);
     let out = dir.join(name);
     let output = adaptid()
         .arg("identify")
@@ -414,18 +425,8 @@ fn the_statistical_gate_waits_for_the_interval_on_a_noisy_record() {
     let run = |name: &str, extra: &str| {
         let text = setup(LEAST_SQUARES, extra)
             .replace("a_m = -2.0", "a_m = -2.0\ntheta0 = [0.1, 0.9, -3.5, -0.3]");
-        let config = file(dir.path(), &format!("{name}.toml"), &text);
-        let out = dir.path().join(name);
-        let output = adaptid()
-            .arg("identify")
-            .arg(&data)
-            .arg("--config")
-            .arg(&config)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        (out, output)
+        let (_, output) = identify_text(dir.path(), &data, name, &text);
+        (dir.path().join(name), output)
     };
     let (out, output) = run("bound", gate);
     assert!(
@@ -839,14 +840,7 @@ fn the_noisy_gyroscope_example_meets_both_convergence_targets() {
     assert!(opened >= 0.75, "opened at {opened}");
     // Well damped with the noise too (measured: opens at 8.15, the prior's
     // 10 % until then, at most 1.92 % after).
-    let mut peak = 0.0f64;
-    for (t, w) in column("noisy", "gated_omega_z") {
-        let e = (w - omega).abs() / omega;
-        peak = peak.max(e);
-        if t >= opened {
-            assert!(e <= 0.02, "t = {t}: {e}");
-        }
-    }
+    let peak = within_two_percent_after(&column("noisy", "gated_omega_z"), opened);
     assert!(peak <= 0.1 + 1e-12, "noisy peak {peak}");
 
     let start = text.find("\n[noise]\n").expect("the example has [noise]") + 1;
@@ -870,15 +864,23 @@ fn the_noisy_gyroscope_example_meets_both_convergence_targets() {
         .as_f64()
         .expect("the gate opened");
     assert!(opened <= 0.2, "opened at {opened}");
+    let peak = within_two_percent_after(&column("clean", "gated_omega_z"), opened);
+    assert!(peak <= 0.1 + 1e-12, "peak {peak}");
+}
+
+/// Checks that the reported Ω̂ of `rows` (t, Ω̂) is within 2 % of Ω_z = 0.1
+/// from `opened` on; its peak relative error over the whole run.
+fn within_two_percent_after(rows: &[(f64, f64)], opened: f64) -> f64 {
+    let omega = 0.1;
     let mut peak = 0.0f64;
-    for (t, w) in column("clean", "gated_omega_z") {
+    for &(t, w) in rows {
         let e = (w - omega).abs() / omega;
         peak = peak.max(e);
         if t >= opened {
             assert!(e <= 0.02, "t = {t}: {e}");
         }
     }
-    assert!(peak <= 0.1 + 1e-12, "peak {peak}");
+    peak
 }
 
 /// The normalised gradient started at the truth (converged): with
@@ -896,27 +898,17 @@ fn the_normalised_gradient_has_conservative_intervals_on_request() {
     let (mut missed, mut total, mut without) = (0, 0, 0);
     for seed in 1..=10 {
         let data = record(dir.path(), 100 + seed, 100.0);
-        let config = file(
+        let (s, output) = identify_text(
             dir.path(),
-            &format!("ng-{seed}.toml"),
+            &data,
+            &format!("ng-{seed}"),
             &at_truth(setup(law, "[confidence]\nlevel = 0.95")),
         );
-        let out = dir.path().join(format!("ng-{seed}"));
-        let output = adaptid()
-            .arg("identify")
-            .arg(&data)
-            .arg("--config")
-            .arg(&config)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
         assert!(
             output.status.success(),
             "seed {seed}: {}",
             String::from_utf8_lossy(&output.stderr)
         );
-        let s = read_json(&out.join("summary.json"));
         let c = &s["confidence"];
         if c.is_null() {
             let note = s["confidence_note"].as_str().unwrap();
