@@ -516,9 +516,8 @@ impl GateReport {
         }
         match self.trusted_since {
             Some(t) if self.statistical => println!(
-                "  gate: {} reported from t = {t} on (the noise-free bound and the {} interval both within {} %), final {:.9e}",
+                "  gate: {} reported from t = {t} on (the noise-free bound and the [confidence] interval both within {} %), final {:.9e}",
                 self.parameter,
-                "[confidence]",
                 100.0 * self.band,
                 self.reported_final
             ),
