@@ -502,7 +502,8 @@ pub struct GateReport {
     pub half_width_final: f64,
     /// Whether the gate also waited for the `[confidence]` interval.
     pub statistical: bool,
-    /// That interval's half-width at the last sample (null if none).
+    /// The interval half-width the gate took at the last sample it took
+    /// (null if none).
     pub interval_half_width_final: Option<f64>,
     /// Why the gate was frozen (at a gap), if it was.
     pub void: Option<String>,
@@ -528,10 +529,15 @@ impl GateReport {
                 self.reported_final
             ),
             None => println!(
-                "  gate: {} NOT certified within {} % (bound ±{:.3e} at the end); the prior {} is held",
+                "  gate: {} NOT certified within {} % (bound ±{:.3e}{} at the end); the prior {} is held",
                 self.parameter,
                 100.0 * self.band,
                 self.half_width_final,
+                match (self.statistical, self.interval_half_width_final) {
+                    (true, Some(h)) => format!(", interval ±{h:.3e}"),
+                    (true, None) => ", no interval yet".to_string(),
+                    (false, _) => String::new(),
+                },
                 self.held
             ),
         }
@@ -618,8 +624,22 @@ impl IntervalTrack {
         blocks: usize,
         intervals: impl FnOnce(f64) -> Option<Result<Intervals, adaptid_core::Error>>,
     ) {
+        if self.refresh(blocks, intervals) {
+            self.rows.push(self.now.1.clone());
+        }
+    }
+
+    /// Computes the intervals again (with `intervals`, called with the level)
+    /// if the regression now has `blocks` blocks, a number it did not have
+    /// when they were last computed; false with intervals off. A statistical
+    /// gate calls it at every sample, a row at every record.
+    pub fn refresh(
+        &mut self,
+        blocks: usize,
+        intervals: impl FnOnce(f64) -> Option<Result<Intervals, adaptid_core::Error>>,
+    ) -> bool {
         let ConfidencePlan::On(c) = self.plan else {
-            return;
+            return false;
         };
         if blocks != self.now.0 {
             let now = match intervals(c.level) {
@@ -628,7 +648,7 @@ impl IntervalTrack {
             };
             self.now = (blocks, now);
         }
-        self.rows.push(self.now.1.clone());
+        true
     }
 
     /// The intervals at the end of a run of `rows` recorded rows, from
@@ -704,6 +724,8 @@ pub struct GateTrack {
     /// The latest `[confidence]` half-width of the parameter, for a
     /// statistical gate (none before the jackknife has its blocks).
     interval: Option<f64>,
+    /// The interval half-width the statistical gate took at its last sample.
+    taken: Option<f64>,
     rows: Vec<f64>,
     void: Option<String>,
 }
@@ -718,6 +740,7 @@ impl GateTrack {
             held,
             half_width: f64::INFINITY,
             interval: None,
+            taken: None,
             rows: Vec::new(),
             void: None,
         }
@@ -741,13 +764,19 @@ impl GateTrack {
         if !self.model.statistical {
             return self.gate.push(t, bound).map(|_| ());
         }
-        // Inside the band only if both are: the wider of the two; before the
-        // jackknife has its blocks there is no interval, and the prior is held.
-        let Some(interval) = self.interval else {
-            return Ok(());
+        // Inside the band only if both are: the wider of the two. Before the
+        // jackknife has its blocks there is no interval and the prior is held;
+        // once open the gate reports θ̂ whatever the widths.
+        let half_width = match self.interval {
+            Some(interval) => {
+                self.taken = Some(interval);
+                bound.half_width.max(interval)
+            }
+            None if self.gate.trusted() => bound.half_width,
+            None => return Ok(()),
         };
         let taken = Interval {
-            half_width: bound.half_width.max(interval),
+            half_width,
             ..*bound
         };
         self.gate.push(t, &taken).map(|_| ())
@@ -764,6 +793,23 @@ impl GateTrack {
     /// The gated parameter's index (for its interval).
     pub fn index(&self) -> usize {
         self.model.index
+    }
+
+    /// Whether the gate waits for the `[confidence]` interval.
+    pub fn statistical(&self) -> bool {
+        self.model.statistical
+    }
+
+    /// The intervals a statistical gate waits for were turned off (`why`):
+    /// the gate is frozen where it stands. Warned on stderr; kept in the report.
+    pub fn intervals_off(&mut self, why: &str) {
+        if self.model.statistical && self.void.is_none() {
+            let why = format!(
+                "the intervals the statistical gate waits for were turned off ({why}); the gate is frozen from there"
+            );
+            eprintln!("warning: {why}");
+            self.void = Some(why);
+        }
     }
 
     /// Freezes the gate: `at` broke the noise-free record the bound needs
@@ -796,7 +842,7 @@ impl GateTrack {
             reported_final: self.gate.reported(),
             half_width_final: self.half_width,
             statistical: self.model.statistical,
-            interval_half_width_final: self.interval,
+            interval_half_width_final: self.taken,
             void: self.void,
         };
         (report, (self.model.name, self.rows))

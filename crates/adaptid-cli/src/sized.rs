@@ -1024,6 +1024,19 @@ where
         let Some(gamma) = Self::gamma(blocks, &self.gamma0_inverse) else {
             return;
         };
+        if g.statistical() {
+            // The interval the gate waits for, as of this sample (least
+            // squares': the gate is refused with another method's).
+            let p = self.p;
+            self.intervals.refresh(blocks.block_count(), |level| {
+                Some(
+                    blocks
+                        .least_squares(theta, &gamma, level)
+                        .and_then(|c| intervals_of(&c, p)),
+                )
+            });
+            g.interval(self.intervals.half_width(index));
+        }
         if let Err(e) = prior
             .interval(theta, &gamma, index)
             .and_then(|bound| g.push(t, &bound))
@@ -1061,7 +1074,6 @@ where
             )
         });
         if let Some(g) = &mut self.gate {
-            g.interval(self.intervals.half_width(g.index()));
             g.record();
         }
     }

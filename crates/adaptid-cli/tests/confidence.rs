@@ -437,6 +437,11 @@ fn the_statistical_gate_waits_for_the_interval_on_a_noisy_record() {
     let bound = read_json(&out.join("summary.json"))["gate"].clone();
     assert_eq!(bound["statistical"], false);
     let opened_bound = bound["trusted_since"].as_f64().expect("the bound opens");
+    // So the wait below is the interval's, not the bound's.
+    assert!(
+        opened_bound < 22.5,
+        "the bound alone opens at {opened_bound}"
+    );
 
     let (out, output) = run("statistical", &format!("{gate}\nstatistical = true"));
     assert!(
@@ -458,7 +463,8 @@ fn the_statistical_gate_waits_for_the_interval_on_a_noisy_record() {
         opened >= 22.5,
         "opened at {opened}, before the jackknife had 5 blocks"
     );
-    // At the end the interval it waited for is inside the band.
+    // It took the interval to the last sample, by then inside the band.
+    assert!(g["void"].is_null());
     let half = g["interval_half_width_final"].as_f64().unwrap();
     let reported = g["reported_final"].as_f64().unwrap();
     assert!(

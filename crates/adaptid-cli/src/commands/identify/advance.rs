@@ -172,6 +172,13 @@ impl<'a> Identification<'a> {
     /// summary still reports it, as void.
     fn feed(&mut self, sample: &Sample) {
         self.push_confidence(sample);
+        if let Some(g) = self.gate.as_mut().filter(|g| g.statistical()) {
+            // The interval the gate waits for, as of this sample.
+            let id = &self.id;
+            self.confidence
+                .refresh(id.blocks(), |level| id.intervals(level));
+            g.interval(self.confidence.half_width(g.index()));
+        }
         if let Err(e) = self.push_gate(sample) {
             self.void_gate(format!("the sample at line {} ({e})", sample.line));
         }
@@ -214,6 +221,9 @@ impl<'a> Identification<'a> {
 
     /// Turns the intervals off for `reason`, dropping the standard errors so far.
     fn confidence_off(&mut self, reason: String) {
+        if let Some(g) = &mut self.gate {
+            g.intervals_off(&reason);
+        }
         self.confidence.off(reason);
     }
 
@@ -225,7 +235,6 @@ impl<'a> Identification<'a> {
         self.confidence
             .record(id.blocks(), |level| id.intervals(level));
         if let Some(g) = &mut self.gate {
-            g.interval(self.confidence.half_width(g.index()));
             g.record();
         }
     }
