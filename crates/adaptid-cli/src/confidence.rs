@@ -604,8 +604,8 @@ impl IntervalTrack {
         }
     }
 
-    /// The half-width of parameter `index`'s interval at the last row, if
-    /// there was one.
+    /// The half-width of parameter `index`'s interval as last computed
+    /// ([`refresh`](Self::refresh)), if there was one and intervals are on.
     pub fn half_width(&self, index: usize) -> Option<f64> {
         if !self.is_on() {
             return None;
@@ -803,22 +803,24 @@ impl GateTrack {
     /// The intervals a statistical gate waits for were turned off (`why`):
     /// the gate is frozen where it stands. Warned on stderr; kept in the report.
     pub fn intervals_off(&mut self, why: &str) {
-        if self.model.statistical && self.void.is_none() {
-            let why = format!(
+        if self.model.statistical {
+            self.freeze(format!(
                 "the intervals the statistical gate waits for were turned off ({why}); the gate is frozen from there"
-            );
-            eprintln!("warning: {why}");
-            self.void = Some(why);
+            ));
         }
     }
 
     /// Freezes the gate: `at` broke the noise-free record the bound needs
     /// (a gap, say). Warned on stderr; kept in the report.
     pub fn void(&mut self, at: String) {
+        self.freeze(format!(
+            "{at} broke the noise-free record the bound needs; the gate is frozen from there"
+        ));
+    }
+
+    /// Freezes the gate for `why` (the first reason only), warned on stderr.
+    fn freeze(&mut self, why: String) {
         if self.void.is_none() {
-            let why = format!(
-                "{at} broke the noise-free record the bound needs; the gate is frozen from there"
-            );
             eprintln!("warning: {why}");
             self.void = Some(why);
         }
