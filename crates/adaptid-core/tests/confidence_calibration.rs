@@ -9,11 +9,12 @@
 //! calibrated. At 400 runs: jackknife 94.25, 95.5, 95.25, 95.25 %; naive
 //! 99.75, 99.5, 84.75, 85.25 %.
 
-use adaptid_core::confidence::{BlockConfidence, Confidence};
+use adaptid_core::confidence::{noise_level, replay, BlockConfidence, Confidence, NoiseBootstrap};
 use adaptid_core::noise::WhiteNoise;
 use adaptid_core::sampled::{Sample, SampledSimulation};
 use adaptid_core::*;
-use nalgebra::{Matrix2, Matrix2x1, Matrix4, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix2x1, Matrix4, Vector1, Vector2, Vector4};
+use rayon::prelude::*;
 
 type Par = FullMatrix<f64, 2, 1, 4>;
 
@@ -173,6 +174,139 @@ fn normalised_gradient_intervals_are_conservative_when_converged() {
         );
         for (i, p) in pct.iter().enumerate() {
             assert!(*p >= 92.0, "γ = {gamma}, parameter {i}: coverage {p} %");
+        }
+    }
+}
+
+/// The measured record of one noisy run, as `identify` would read it.
+struct Record {
+    t: Vec<f64>,
+    x: Vec<Vector2<f64>>,
+    u: Vec<Vector1<f64>>,
+}
+
+/// One noisy run of `id` on the oscillator, T = 100: its θ̂ and the record.
+fn recorded_run<Law: AdaptiveLaw<f64, 2, 1, 4>>(
+    id: SeriesParallel<f64, Par, Law, 2, 1, 4>,
+    seed: u64,
+    std: Vector2<f64>,
+) -> (Vector4<f64>, Record) {
+    let (a, b) = plant();
+    let mut rec = Record {
+        t: Vec::new(),
+        x: Vec::new(),
+        u: Vec::new(),
+    };
+    let out = SampledSimulation::new(LinearPlant::new(a, b).unwrap(), input(), id)
+        .noise(WhiteNoise::new(std, seed).unwrap())
+        .dt(DT)
+        .t_end(T_END)
+        .record_every(T_END)
+        .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+            rec.t.push(s.t);
+            rec.x.push(s.measured);
+            rec.u.push(s.u);
+        })
+        .unwrap();
+    assert!(out.fault.is_none(), "{:?}", out.fault);
+    (out.identifier.state().theta_hat, rec)
+}
+
+/// The bootstrap's coverage of the truth over `runs` noisy runs of the
+/// identifier `make()` builds, K = 30 replicates each (theory §8.6), and the
+/// mean ratio σ̂/σ of the record's noise-level estimate.
+fn bootstrap_coverage<Law, F>(make: F, runs: u64, seed: u64) -> ([f64; 4], Vector2<f64>)
+where
+    Law: AdaptiveLaw<f64, 2, 1, 4> + Send,
+    F: Fn() -> SeriesParallel<f64, Par, Law, 2, 1, 4> + Sync,
+{
+    let std = noise_std();
+    let truth: Vector4<f64> = Par::encode(&plant().0);
+    let results: Vec<(Confidence<4>, Vector2<f64>)> = (0..runs)
+        .into_par_iter()
+        .map(|r| {
+            let (theta, rec) = recorded_run(make(), seed + r, std);
+            let sigma = noise_level(&rec.t, &rec.x).unwrap();
+            let c = NoiseBootstrap::new(30, 0.95, 90_000 + seed + r)
+                .unwrap()
+                .confidence(&theta, &rec.x, &sigma, |x| {
+                    replay(make(), &mut Rk4, &rec.t, x, &rec.u)
+                })
+                .unwrap();
+            (c, sigma.component_div(&std))
+        })
+        .collect();
+    let mut covered = [0usize; 4];
+    for (c, _) in &results {
+        for (i, k) in covered.iter_mut().enumerate() {
+            *k += c.contains(i, truth[i]).unwrap() as usize;
+        }
+    }
+    let ratio = results.iter().map(|r| r.1).sum::<Vector2<f64>>() / runs as f64;
+    (covered.map(|k| 100.0 * k as f64 / runs as f64), ratio)
+}
+
+/// The noise-perturbation bootstrap (theory §8.6) is calibrated for the laws
+/// without a Γ(t): the Lyapunov law (γ = 20), the normalised Lyapunov law
+/// (γ = 20, α = 1) and the normalised gradient (γ = 10, λ = 5), each from
+/// Â(0) = 0, 400 runs of T = 100 with 1 % noise, K = 30 replicates. All three
+/// have converged by T = 100 (noise-free |θ̃| ≤ 10⁻⁴; at γ = 1 the gradient
+/// has not, and its intervals cover 0–75 %: the bootstrap does not cover a
+/// transient). Measured (printed): Lyapunov 93.5, 96.0, 95.75, 94.5 %;
+/// normalised Lyapunov 92.75, 95.5, 93.5, 94.75 %; normalised gradient 94.75,
+/// 95.75, 94.5, 96.75 %; σ̂/σ 0.9996–1.0009. ±3 % is 2.75 binomial standard
+/// errors at 400 runs.
+#[test]
+fn bootstrap_intervals_are_calibrated_for_the_lyapunov_and_gradient_laws() {
+    let b = plant().1;
+    let a_m = -2.0 * Matrix2::identity();
+    let gain = |g: f64| AdaptationGain::scalar(g).unwrap();
+    let lyapunov = || {
+        SeriesParallel::builder(a_m, Par::new(b).unwrap(), Lyapunov::new(gain(20.0)))
+            .build()
+            .unwrap()
+    };
+    let normalised = || {
+        let law = NormalisedLyapunov::new(gain(20.0), 1.0).unwrap();
+        SeriesParallel::builder(a_m, Par::new(b).unwrap(), law)
+            .build()
+            .unwrap()
+    };
+    let gradient = || {
+        let law = NormalisedGradient::new(gain(10.0), 5.0, ALPHA).unwrap();
+        SeriesParallel::builder(a_m, Par::new(b).unwrap(), law)
+            .build()
+            .unwrap()
+    };
+    let runs = 400;
+    let results = [
+        ("lyapunov", bootstrap_coverage(lyapunov, runs, 20_000)),
+        (
+            "normalised_lyapunov",
+            bootstrap_coverage(normalised, runs, 30_000),
+        ),
+        (
+            "normalised_gradient",
+            bootstrap_coverage(gradient, runs, 40_000),
+        ),
+    ];
+    for (law, (coverage, ratio)) in &results {
+        println!(
+            "{law}: bootstrap coverage % {coverage:?}, σ̂/σ {:?}",
+            ratio.as_slice()
+        );
+    }
+    for (law, (coverage, ratio)) in &results {
+        // σ̂ from 10⁴ second differences: relative standard error ≈ 1 %
+        // per run, averaged over 200 runs.
+        for s in ratio.iter() {
+            assert!((s - 1.0).abs() < 0.02, "{law}: σ̂/σ = {s}");
+        }
+        for (i, p) in coverage.iter().enumerate() {
+            assert!(
+                (p - 95.0).abs() <= 3.0,
+                "{law}, parameter {i}: coverage {p} %"
+            );
         }
     }
 }

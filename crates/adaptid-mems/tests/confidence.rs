@@ -14,7 +14,7 @@
 //! 93.25–97.25 %, Ω̂ 94.0 %); the naive h·σ̂²·Γ covers 100 % on the
 //! kinematic rows and 23–39 % on the dynamic ones (Ω̂ 25 %).
 
-use adaptid_core::confidence::{BlockConfidence, Confidence};
+use adaptid_core::confidence::{noise_level, replay, BlockConfidence, Confidence, NoiseBootstrap};
 use adaptid_core::noise::WhiteNoise;
 use adaptid_core::sampled::{Sample, SampledSimulation};
 use adaptid_core::*;
@@ -129,6 +129,109 @@ fn gyroscope_intervals_are_calibrated() {
     );
     println!("naive white-noise coverage %: {:?}", pct(white));
     for (i, p) in pct(jack).iter().enumerate() {
+        assert!(
+            (p - 95.0).abs() <= TOLERANCE,
+            "quantity {i}: coverage {p} %"
+        );
+    }
+}
+
+/// The paper's own law (Lyapunov, P = 100·I, Γ = I, A_m = −20I, Â(0) = 0.9A)
+/// for the bootstrap's calibration: samples every 10⁻³ (the step RK4 needs at
+/// p = 100, docs/reproduction.md), T = 40, after the noise-free settle time
+/// of 30.7.
+fn lyapunov_identifier() -> SeriesParallel<f64, GyroFullMatrix, Lyapunov<f64, 16>, 4, 2, 16> {
+    let a = Nondimensional::paper().system_matrix();
+    let par = GyroFullMatrix::new(Nondimensional::input_matrix()).unwrap();
+    SeriesParallel::builder(
+        -20.0 * Matrix4::identity(),
+        par,
+        Lyapunov::new(AdaptationGain::scalar(1.0).unwrap()),
+    )
+    .p(100.0 * Matrix4::identity())
+    .initial_estimate(GyroFullMatrix::encode(&(0.9 * a)))
+    .build()
+    .unwrap()
+}
+
+const LYAPUNOV_DT: f64 = 1e-3;
+const LYAPUNOV_T_END: f64 = 40.0;
+
+/// The measured record (t, x̃, u) of one run of the Lyapunov identifier and
+/// its final θ̂.
+#[allow(clippy::type_complexity)]
+fn lyapunov_run(
+    seed: u64,
+    std: Vector4<f64>,
+) -> (
+    SVector<f64, 16>,
+    Vec<f64>,
+    Vec<Vector4<f64>>,
+    Vec<Vector2<f64>>,
+) {
+    let (mut t, mut x, mut u) = (Vec::new(), Vec::new(), Vec::new());
+    let out = SampledSimulation::new(
+        Nondimensional::paper().plant().unwrap(),
+        input,
+        lyapunov_identifier(),
+    )
+    .noise(WhiteNoise::new(std, seed).unwrap())
+    .dt(LYAPUNOV_DT)
+    .t_end(LYAPUNOV_T_END)
+    .record_every(LYAPUNOV_T_END)
+    .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 4, 2, 16>| {
+        t.push(s.t);
+        x.push(s.measured);
+        u.push(s.u);
+    })
+    .unwrap();
+    assert!(out.fault.is_none(), "{:?}", out.fault);
+    (out.identifier.state().theta_hat, t, x, u)
+}
+
+/// The noise-perturbation bootstrap (theory §8.6) is calibrated for the
+/// paper's Lyapunov law, which has no Γ(t) for the jackknife: in 400 runs with
+/// 1 % noise, K = 30 replicates each, the 95 % interval of every entry of Â
+/// and of Ω̂ contains the truth in 95 % ± 3 % of runs. The law's errors are
+/// large at this noise (the first run's Ω̂ is off by 0.12 against Ω = 0.1),
+/// and the intervals say so. Measured (printed) over the
+/// seventeen quantities (93.25–96.75 %), Ω̂ 94.5 %; 135 s on two threads.
+#[test]
+fn bootstrap_intervals_are_calibrated_for_the_papers_lyapunov_law() {
+    let (_, _, clean, _) = lyapunov_run(0, Vector4::zeros());
+    let rms = clean
+        .iter()
+        .map(|x| x.component_mul(x))
+        .sum::<Vector4<f64>>()
+        .map(|v| (v / clean.len() as f64).sqrt());
+    let std = rms * 0.01;
+    let truth: SVector<f64, 16> = GyroFullMatrix::encode(&Nondimensional::paper().system_matrix());
+    let omega_z = Nondimensional::paper().omega_z;
+    let mut omega = SVector::<f64, 16>::zeros();
+    (omega[7], omega[13]) = (0.25, -0.25);
+    let results: Vec<Confidence<16>> = (0..RUNS)
+        .into_par_iter()
+        .map(|r| {
+            let (theta, t, x, u) = lyapunov_run(11_000 + r, std);
+            let sigma = noise_level(&t, &x).unwrap();
+            NoiseBootstrap::new(30, 0.95, 60_000 + r)
+                .unwrap()
+                .confidence(&theta, &x, &sigma, |x| {
+                    replay(lyapunov_identifier(), &mut Rk4, &t, x, &u)
+                })
+                .unwrap()
+        })
+        .collect();
+    let mut covered = [0usize; 17];
+    for c in &results {
+        for (i, k) in covered.iter_mut().enumerate().take(16) {
+            *k += c.contains(i, truth[i]).unwrap() as usize;
+        }
+        covered[16] += c.combination(&omega).unwrap().contains(omega_z) as usize;
+    }
+    let pct = covered.map(|k| 100.0 * k as f64 / RUNS as f64);
+    println!("bootstrap coverage % (Â row-major, then Ω̂), Lyapunov law: {pct:?}");
+    for (i, p) in pct.iter().enumerate() {
         assert!(
             (p - 95.0).abs() <= TOLERANCE,
             "quantity {i}: coverage {p} %"
