@@ -23,6 +23,156 @@ pub struct ConfidenceSpec {
     pub level: Option<f64>,
     /// The jackknife's block length in time units; default 10/λ.
     pub block_length: Option<f64>,
+    /// How the intervals are computed: "jackknife" (the default, for the
+    /// laws that have one) or "bootstrap" (theory §8.6, any law and
+    /// modification; `identify` only).
+    pub method: Option<String>,
+    /// The bootstrap's replicates K (≥ 4); default 30.
+    pub replicates: Option<usize>,
+    /// The seed of the bootstrap's noise; default 0.
+    pub seed: Option<u64>,
+    /// The measurement noise σ of each state, when known (one per state);
+    /// by default the bootstrap estimates it from the record's second
+    /// differences.
+    pub noise: Option<Vec<f64>>,
+}
+
+/// The bootstrap's replicates when `confidence.replicates` is not given.
+pub const DEFAULT_REPLICATES: usize = 30;
+
+/// The noise-perturbation bootstrap of `identify` (theory §8.6), checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BootstrapModel {
+    /// K.
+    pub replicates: usize,
+    /// The noise seed.
+    pub seed: u64,
+    /// σ per state, when given.
+    pub noise: Option<Vec<f64>>,
+    /// The coverage.
+    pub level: f64,
+}
+
+/// The coverage `spec` asks for, checked (default [`DEFAULT_LEVEL`]).
+fn checked_level(path: &Path, spec: Option<&ConfidenceSpec>) -> Result<f64, CliError> {
+    let level = spec.and_then(|s| s.level).unwrap_or(DEFAULT_LEVEL);
+    if !(level > 0.0 && level <= MAX_LEVEL) {
+        return Err(CliError::setting(
+            path,
+            "confidence.level",
+            format!("must be in (0, 1), got {level}"),
+        ));
+    }
+    Ok(level)
+}
+
+/// The method `spec` names, checked with the keys that go with it: `Some(true)`
+/// for the bootstrap, `Some(false)` for the jackknife, `None` without a table.
+///
+/// # Errors
+///
+/// [`CliError::Setting`] at `confidence.method` for an unknown method, at
+/// `confidence.replicates`, `confidence.seed` or `confidence.noise` given
+/// without the bootstrap, and at `confidence.block_length` given with it.
+fn checked_method(path: &Path, spec: Option<&ConfidenceSpec>) -> Result<Option<bool>, CliError> {
+    let Some(spec) = spec else {
+        return Ok(None);
+    };
+    let bootstrap = match spec.method.as_deref() {
+        None | Some("jackknife") => false,
+        Some("bootstrap") => true,
+        Some(other) => {
+            return Err(CliError::setting(
+                path,
+                "confidence.method",
+                format!("unknown method `{other}`: expected \"jackknife\" or \"bootstrap\""),
+            ))
+        }
+    };
+    if bootstrap && spec.block_length.is_some() {
+        return Err(CliError::setting(
+            path,
+            "confidence.block_length",
+            "the bootstrap has no blocks: block_length applies to method = \"jackknife\"",
+        ));
+    }
+    if !bootstrap {
+        for (key, given) in [
+            ("confidence.replicates", spec.replicates.is_some()),
+            ("confidence.seed", spec.seed.is_some()),
+            ("confidence.noise", spec.noise.is_some()),
+        ] {
+            if given {
+                return Err(CliError::setting(
+                    path,
+                    key,
+                    "applies to method = \"bootstrap\" only",
+                ));
+            }
+        }
+    }
+    Ok(Some(bootstrap))
+}
+
+impl BootstrapModel {
+    /// The bootstrap `spec` asks for, for a record of `n` states: `None`
+    /// without `method = "bootstrap"` (or with `enabled = false`).
+    ///
+    /// # Errors
+    ///
+    /// [`CliError::Setting`] at `confidence.method` for a method that is
+    /// neither "jackknife" nor "bootstrap"; at `confidence.block_length`
+    /// with the bootstrap (it has no blocks); at `confidence.replicates`,
+    /// `confidence.seed` or `confidence.noise` without it; at
+    /// `confidence.replicates` for fewer than 4; at `confidence.noise` for a
+    /// list that does not have one finite σ ≥ 0 per state; at
+    /// `confidence.level` as for the jackknife.
+    pub fn from_spec(
+        path: &Path,
+        spec: Option<&ConfidenceSpec>,
+        n: usize,
+    ) -> Result<Option<Self>, CliError> {
+        if checked_method(path, spec)? != Some(true) {
+            return Ok(None);
+        }
+        let Some(spec) = spec else {
+            return Ok(None);
+        };
+        let level = checked_level(path, Some(spec))?;
+        if spec.enabled == Some(false) {
+            return Ok(None);
+        }
+        let replicates = spec.replicates.unwrap_or(DEFAULT_REPLICATES);
+        if replicates < adaptid_core::confidence::NoiseBootstrap::MIN_REPLICATES {
+            return Err(CliError::setting(
+                path,
+                "confidence.replicates",
+                format!("must be at least 4 (Student's t on K − 1 ≥ 3 degrees of freedom), got {replicates}"),
+            ));
+        }
+        if let Some(noise) = &spec.noise {
+            if noise.len() != n {
+                return Err(CliError::setting(
+                    path,
+                    "confidence.noise",
+                    format!("needs one σ per state ({n}), got {}", noise.len()),
+                ));
+            }
+            if let Some(bad) = noise.iter().find(|s| !(s.is_finite() && **s >= 0.0)) {
+                return Err(CliError::setting(
+                    path,
+                    "confidence.noise",
+                    format!("each σ must be finite and ≥ 0, got {bad}"),
+                ));
+            }
+        }
+        Ok(Some(Self {
+            replicates,
+            seed: spec.seed.unwrap_or(0),
+            noise: spec.noise.clone(),
+            level,
+        }))
+    }
 }
 
 /// The default coverage of the intervals.
@@ -101,6 +251,10 @@ impl ConfidencePlan {
         if spec.is_some_and(|s| s.enabled == Some(false)) {
             return Ok(Self::Off("confidence.enabled = false".into()));
         }
+        if checked_method(path, spec)? == Some(true) {
+            // The replicates run at the end of the run ([`BootstrapModel`]).
+            return Ok(Self::Off(BOOTSTRAP_PENDING.into()));
+        }
         if update == Update::Held {
             // The jackknife's regression takes x and u linear between samples.
             let why = "the intervals' regression takes the samples linear between them: they need run.update = \"interpolated\"";
@@ -133,7 +287,7 @@ impl ConfidencePlan {
                     (BaseLaw::NormalisedGradient { .. }, Some(_)) => {
                         "a robust modification changes the law whose sensitivities the normalised gradient's intervals follow (theory §8.2)"
                     }
-                    _ => "this law's θ̂ has no covariance of its own; intervals are calibrated for law.type = \"least_squares\" without forgetting or resetting, and conservative for \"normalised_gradient\" without a modification (theory §8.2)",
+                    _ => "this law's θ̂ has no covariance of its own for the jackknife, which is calibrated for law.type = \"least_squares\" without forgetting or resetting, and conservative for \"normalised_gradient\" without a modification (theory §8.2); confidence.method = \"bootstrap\" gives intervals for any law in `identify` (theory §8.6)",
                 };
                 if asked {
                     return Err(CliError::setting(path, "confidence", why));
@@ -141,15 +295,8 @@ impl ConfidencePlan {
                 return Ok(Self::Off(why.into()));
             }
         };
+        let level = checked_level(path, spec)?;
         let spec = spec.cloned().unwrap_or_default();
-        let level = spec.level.unwrap_or(DEFAULT_LEVEL);
-        if !(level > 0.0 && level <= MAX_LEVEL) {
-            return Err(CliError::setting(
-                path,
-                "confidence.level",
-                format!("must be in (0, 1), got {level}"),
-            ));
-        }
         let block_length = spec
             .block_length
             .unwrap_or(BLOCKS_OF_TIME_CONSTANTS / lambda);
@@ -183,6 +330,13 @@ impl ConfidencePlan {
         law: &LawModel,
         solver: SolverKind,
     ) -> Result<Self, CliError> {
+        if checked_method(path, spec)? == Some(true) {
+            return Err(CliError::setting(
+                path,
+                "confidence.method",
+                "the bootstrap re-runs an identification on its record: write the samples with `simulate --write-data` and run `identify` on them",
+            ));
+        }
         let plan = Self::from_spec(path, spec, law, Update::Interpolated)?;
         if solver.fixed().is_some() || !matches!(plan, Self::On(_)) {
             return Ok(plan);
@@ -243,9 +397,27 @@ pub struct ConfidenceReport {
     /// Their coverage.
     pub level: f64,
     /// The jackknife's block length.
-    pub block_length: f64,
-    /// The blocks of the run.
-    pub blocks: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub block_length: Option<f64>,
+    /// The jackknife's blocks of the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub blocks: Option<usize>,
+    /// The bootstrap's replicates.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub replicates: Option<usize>,
+    /// The bootstrap's noise σ per state, and whether it was estimated from
+    /// the record (rather than given).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_std: Option<Vec<f64>>,
+    /// Whether `noise_std` was estimated from the record.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_estimated: Option<bool>,
+    /// The bootstrap's mean replicate minus θ̂, per parameter: against the
+    /// standard errors (its own sampling error is about 1/√K of them), a
+    /// large shift says θ̂ is not in the first-order regime the bootstrap
+    /// assumes (theory §8.6).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub replicate_shift: Option<Vec<f64>>,
     /// The t distribution's degrees of freedom.
     pub degrees_of_freedom: f64,
     /// The standard error of each parameter, in the order of `names`.
@@ -266,6 +438,14 @@ pub struct ConfidenceReport {
 /// The method named in the summary.
 pub const METHOD: &str = "block jackknife of the least-squares estimate (theory §8.2)";
 
+/// The method named in the summary for the bootstrap.
+pub const BOOTSTRAP_METHOD: &str =
+    "noise-perturbation bootstrap (theory §8.6): for any law; measured calibrated for the Lyapunov, normalised Lyapunov and normalised-gradient laws once converged; not covering the transient or coloured noise";
+
+/// Why the running intervals are off when the bootstrap computes them at the end.
+pub const BOOTSTRAP_PENDING: &str =
+    "the intervals are the bootstrap's (confidence.method = \"bootstrap\"), computed once at the end of the run";
+
 /// The method named in the summary for the normalised gradient.
 pub const GRADIENT_METHOD: &str =
     "block jackknife of the normalised gradient's sensitivities (theory §8.2): conservative once converged, not covering the transient";
@@ -276,8 +456,12 @@ impl ConfidenceReport {
         Self {
             method: settings.method.description(),
             level: settings.level,
-            block_length: settings.block_length,
-            blocks,
+            block_length: Some(settings.block_length),
+            blocks: Some(blocks),
+            replicates: None,
+            noise_std: None,
+            noise_estimated: None,
+            replicate_shift: None,
             degrees_of_freedom: intervals.degrees_of_freedom,
             standard_errors: intervals.standard_errors,
             lower: intervals.lower,
@@ -298,15 +482,66 @@ impl ConfidenceReport {
         );
     }
 
+    /// The report of the bootstrap's `intervals` from `model`, with the
+    /// noise σ it used and the replicates' mean shift from θ̂.
+    pub fn bootstrap(
+        model: &BootstrapModel,
+        noise_std: Vec<f64>,
+        replicate_shift: Vec<f64>,
+        intervals: Intervals,
+    ) -> Self {
+        Self {
+            method: BOOTSTRAP_METHOD,
+            level: model.level,
+            block_length: None,
+            blocks: None,
+            replicates: Some(model.replicates),
+            noise_estimated: Some(model.noise.is_none()),
+            noise_std: Some(noise_std),
+            replicate_shift: Some(replicate_shift),
+            degrees_of_freedom: intervals.degrees_of_freedom,
+            standard_errors: intervals.standard_errors,
+            lower: intervals.lower,
+            upper: intervals.upper,
+            covers_truth: None,
+            covariance: intervals.covariance,
+        }
+    }
+
     /// Prints the intervals of the first `limit` parameters.
     pub fn print(&self, names: &[String], theta: &[f64], limit: usize) {
+        let from = match (self.blocks, self.block_length, self.replicates) {
+            (Some(b), Some(l), _) => format!("{b} blocks of {l}"),
+            (_, _, Some(k)) => format!(
+                "bootstrap of {k} replicates, noise σ {} {:?}",
+                if self.noise_estimated == Some(true) {
+                    "estimated"
+                } else {
+                    "given"
+                },
+                self.noise_std.as_deref().unwrap_or(&[])
+            ),
+            _ => String::new(),
+        };
         println!(
-            "  {:.0} % intervals ({} blocks of {}, {} degrees of freedom):",
+            "  {:.0} % intervals ({from}, {} degrees of freedom):",
             100.0 * self.level,
-            self.blocks,
-            self.block_length,
             self.degrees_of_freedom
         );
+        if let Some(shift) = &self.replicate_shift {
+            let far: Vec<&str> = names
+                .iter()
+                .zip(shift.iter().zip(&self.standard_errors))
+                .filter(|(_, (d, se))| d.abs() > **se)
+                .map(|(n, _)| n.as_str())
+                .collect();
+            if !far.is_empty() {
+                println!(
+                    "    warning: the replicates' mean is more than a standard error from θ̂ for {}: θ̂ may not have converged, or the noise is too large for the bootstrap's first-order model (theory §8.6)",
+                    far.join(", ")
+                );
+            }
+        }
         for (i, name) in names.iter().enumerate().take(limit) {
             let covers = match self.covers_truth.as_ref().and_then(|c| c.get(i)) {
                 Some(true) => "  covers θ",
@@ -704,7 +939,7 @@ impl IntervalTrack {
 }
 
 /// (upper − lower)/2 of each interval.
-fn half_widths(lower: &[f64], upper: &[f64]) -> Vec<f64> {
+pub fn half_widths(lower: &[f64], upper: &[f64]) -> Vec<f64> {
     lower
         .iter()
         .zip(upper)

@@ -964,3 +964,249 @@ fn the_normalised_gradient_has_conservative_intervals_on_request() {
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("`confidence`"));
 }
+
+/// The record's columns t, x0, x1, u0 as the core's types.
+#[allow(clippy::type_complexity)]
+fn read_record(
+    data: &Path,
+) -> (
+    Vec<f64>,
+    Vec<nalgebra::Vector2<f64>>,
+    Vec<nalgebra::Vector1<f64>>,
+) {
+    let mut reader = csv::Reader::from_path(data).unwrap();
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (ct, c0, c1, cu) = (col("t"), col("x0"), col("x1"), col("u0"));
+    let (mut t, mut x, mut u) = (Vec::new(), Vec::new(), Vec::new());
+    for row in reader.records() {
+        let row = row.unwrap();
+        let v = |c: usize| row[c].parse::<f64>().unwrap();
+        t.push(v(ct));
+        x.push(nalgebra::Vector2::new(v(c0), v(c1)));
+        u.push(nalgebra::Vector1::new(v(cu)));
+    }
+    (t, x, u)
+}
+
+/// `confidence.method = "bootstrap"` gives a law without a covariance of
+/// its own (the Lyapunov law) intervals in `identify` (theory §8.6), and they
+/// are the library's: the core's `replay` and `NoiseBootstrap` on the same
+/// record, seed and K give the same θ̂ and the same standard errors. The noise
+/// level is estimated from the record (σ = 0.01 on each state) unless given.
+#[test]
+fn the_bootstrap_gives_the_lyapunov_law_the_librarys_intervals_in_the_files() {
+    use adaptid_core::confidence::{noise_level, replay, NoiseBootstrap};
+    use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
+    let dir = tempfile::tempdir().unwrap();
+    let data = record(dir.path(), 7, 40.0);
+    let law = "type = \"lyapunov\"\ngamma = 20.0";
+    let (s, output) = identify(
+        dir.path(),
+        &data,
+        "boot",
+        law,
+        "[confidence]\nmethod = \"bootstrap\"\nreplicates = 12\nseed = 5",
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let c = &s["confidence"];
+    assert!(c["method"].as_str().unwrap().contains("bootstrap"), "{c}");
+    assert_eq!(c["replicates"], 12);
+    assert_eq!(c["degrees_of_freedom"], 11.0);
+    assert_eq!(c["noise_estimated"], true);
+    assert!(c.get("block_length").is_none() && c.get("blocks").is_none());
+    // 4 000 second differences: σ̂ within 5 % (about 4 standard errors).
+    for sigma in numbers(&c["noise_std"]) {
+        assert!((sigma / 0.01 - 1.0).abs() < 0.05, "σ̂ = {sigma}");
+    }
+    let theta = numbers(&s["theta_hat_final"]);
+    let sd = numbers(&c["standard_errors"]);
+
+    // The library on the same record.
+    let (t, x, u) = read_record(&data);
+    let id = SeriesParallel::builder(
+        -2.0 * nalgebra::Matrix2::identity(),
+        FullMatrix::<f64, 2, 1, 4>::new(nalgebra::Matrix2x1::new(0.0, 1.0)).unwrap(),
+        Lyapunov::new(AdaptationGain::scalar(20.0).unwrap()),
+    )
+    .build()
+    .unwrap();
+    let lib_theta = replay(id.clone(), &mut Rk4, &t, &x, &u).unwrap();
+    let sigma = noise_level(&t, &x).unwrap();
+    for (a, b) in numbers(&c["noise_std"]).iter().zip(sigma.iter()) {
+        approx::assert_relative_eq!(*a, *b, max_relative = 1e-12);
+    }
+    let lib = NoiseBootstrap::new(12, 0.95, 5)
+        .unwrap()
+        .confidence(&lib_theta, &x, &sigma, |x| {
+            replay(id.clone(), &mut Rk4, &t, x, &u)
+        })
+        .unwrap();
+    for i in 0..4 {
+        // The same arithmetic on the same f64s; 1e-9 leaves room for a
+        // different summation order of the covariance.
+        approx::assert_relative_eq!(theta[i], lib_theta[i], max_relative = 1e-12);
+        approx::assert_relative_eq!(sd[i], lib.standard_errors()[i], max_relative = 1e-9);
+        assert!(sd[i] > 0.0);
+    }
+    // estimates.csv: the standard errors at the last row only (the
+    // replicates give θ̂(T)); model.json carries the covariance.
+    let csv = std::fs::read_to_string(dir.path().join("boot/estimates.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let sd_col = header.iter().position(|h| h.starts_with("sd_")).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows[..rows.len() - 1].iter().all(|r| r[sd_col].is_empty()));
+    let last: f64 = rows.last().unwrap()[sd_col].parse().unwrap();
+    assert_eq!(last, sd[0]);
+    let model = read_json(&dir.path().join("boot/model.json"));
+    assert!(!model["covariance"].is_null(), "{model}");
+
+    // A known σ is used as given.
+    let (s, output) = identify(
+        dir.path(),
+        &data,
+        "given",
+        law,
+        "[confidence]\nmethod = \"bootstrap\"\nreplicates = 4\nnoise = [0.01, 0.02]",
+    );
+    assert!(output.status.success());
+    assert_eq!(s["confidence"]["noise_estimated"], false);
+    assert_eq!(numbers(&s["confidence"]["noise_std"]), [0.01, 0.02]);
+}
+
+/// Every bootstrap key is checked, one bad key at a time, with its name; the
+/// bootstrap also takes a law with a robust modification.
+#[test]
+fn bad_bootstrap_settings_are_refused_with_their_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = record(dir.path(), 8, 10.0);
+    let law = "type = \"lyapunov\"\ngamma = 20.0";
+    let cases: [(&str, &str); 7] = [
+        (
+            "method = \"bootstrap\"\nreplicates = 3",
+            "`confidence.replicates`",
+        ),
+        (
+            "method = \"bootstrap\"\nnoise = [0.01]",
+            "`confidence.noise`",
+        ),
+        (
+            "method = \"bootstrap\"\nnoise = [0.01, -1.0]",
+            "`confidence.noise`",
+        ),
+        (
+            "method = \"bootstrap\"\nblock_length = 1.0",
+            "`confidence.block_length`",
+        ),
+        ("method = \"bootstrap\"\nlevel = 2.0", "`confidence.level`"),
+        ("method = \"bootsrap\"", "`confidence.method`"),
+        ("replicates = 10", "`confidence.replicates`"),
+    ];
+    for (k, (extra, expected)) in cases.iter().enumerate() {
+        let (_, output) = identify(
+            dir.path(),
+            &data,
+            &format!("bad-{k}"),
+            law,
+            &format!("[confidence]\n{extra}"),
+        );
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{extra}: {stderr}");
+        assert!(stderr.contains(expected), "{extra}: {stderr}");
+    }
+    let robust = "type = \"lyapunov\"\ngamma = 20.0\nmodification = { type = \"fixed_sigma\", sigma = 1e-4 }";
+    let (s, output) = identify(
+        dir.path(),
+        &data,
+        "robust",
+        robust,
+        "[confidence]\nmethod = \"bootstrap\"\nreplicates = 4",
+    );
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert_eq!(s["confidence"]["replicates"], 4);
+}
+
+/// The replicates replay the run as it went, through a gap it restarted
+/// after (`reset`), one it held across (`hold`) and an outlier it held: with
+/// σ = 0 given, every replicate is the run itself, so their mean shift from
+/// θ̂ is rounding (a replicate that crossed the record otherwise would not
+/// land on θ̂), and the standard errors are 0.
+#[test]
+fn the_bootstrap_replicates_replay_the_runs_gaps_and_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = record(dir.path(), 9, 40.0);
+    let text = std::fs::read_to_string(&data).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let x0 = lines[0].split(',').position(|h| h == "x0").unwrap();
+    // Line k + 1 holds the sample at t = 0.01·k: an outlier at t = 25, a gap of
+    // 1 from t = 10 and one of 0.3 from t = 30 (removed last to first).
+    let mut outlier: Vec<String> = lines[2501].split(',').map(String::from).collect();
+    outlier[x0] = "1000.0".into();
+    lines[2501] = outlier.join(",");
+    lines.drain(3002..3031);
+    lines.drain(1002..1101);
+    let gapped = dir.path().join("gapped.csv");
+    std::fs::write(&gapped, lines.join("\n") + "\n").unwrap();
+    for (gap, expect) in [
+        ("reset", "restarting after it"),
+        ("hold", "holding the last sample"),
+    ] {
+        let law = "type = \"lyapunov\"\ngamma = 20.0";
+        let text = setup(law, "[confidence]\nmethod = \"bootstrap\"\nreplicates = 4\nnoise = [0.0, 0.0]")
+            .replace(
+                "inputs = [\"u0\"]",
+                &format!("inputs = [\"u0\"]\nmax_gap = 0.2\ngap = \"{gap}\"\noutliers = {{ k = 8.0, policy = \"hold\" }}"),
+            );
+        let (s, output) = identify_text(dir.path(), &gapped, &format!("replay-{gap}"), &text);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "{stderr}");
+        assert!(
+            stderr.contains(expect) && stderr.contains("outlier"),
+            "{stderr}"
+        );
+        let theta = numbers(&s["theta_hat_final"]);
+        let shift = numbers(&s["confidence"]["replicate_shift"]);
+        for (d, t) in shift.iter().zip(&theta) {
+            // The mean of four equal numbers: a few ulps of θ̂.
+            assert!(
+                d.abs() <= 1e-14 * t.abs().max(1.0),
+                "gap = {gap}: shift {d} of θ̂ {t}"
+            );
+        }
+        for sd in numbers(&s["confidence"]["standard_errors"]) {
+            assert!(sd <= 1e-14, "gap = {gap}: standard error {sd}");
+        }
+    }
+}
+
+/// `simulate` has no bootstrap (it says how to get one: `--write-data`, then
+/// `identify`) and checks the `[confidence]` keys as `identify` does.
+#[test]
+fn simulate_refuses_the_bootstrap_and_checks_its_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        (
+            "method = \"bootstrap\"",
+            "`confidence.method`",
+            "--write-data",
+        ),
+        ("method = \"bootsrap\"", "`confidence.method`", "bootsrap"),
+        ("replicates = 5", "`confidence.replicates`", "bootstrap"),
+    ];
+    for (k, (extra, key, says)) in cases.iter().enumerate() {
+        let scenario = oscillator(0.01, 2.0, &format!("[confidence]\n{extra}"));
+        let (_, output) = simulate(dir.path(), &format!("sim-{k}"), &scenario);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{extra}: {stderr}");
+        assert!(
+            stderr.contains(key) && stderr.contains(says),
+            "{extra}: {stderr}"
+        );
+    }
+}

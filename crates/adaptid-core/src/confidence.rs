@@ -17,12 +17,12 @@
 //!   [`gradient`](BlockConfidence::gradient) from the block sensitivities of a
 //!   normalised-gradient estimate, and the naive
 //!   white-noise σ̂²Γ for comparison ([`white_noise`](BlockConfidence::white_noise)).
-//! - [`NoiseBootstrap`] (with `std`) gives the covariance of any law's
+//! - [`NoiseBootstrap`] (with `std` and `noise`) gives the covariance of any law's
 //!   estimate, with any modification: it re-runs the identification on the
 //!   measured record with fresh white noise of the record's own level
 //!   ([`noise_level`]) added, K times ([`replay`] runs one), and takes the
-//!   replicates' spread (theory §8.6). Calibrated on the Lyapunov laws and
-//!   the normalised gradient, once converged.
+//!   replicates' spread (theory §8.6). Measured calibrated on the Lyapunov
+//!   laws and the normalised gradient, once converged.
 //! - [`Confidence::least_squares_bound`] is the hard bound of noise-free least
 //!   squares, |cᵀθ̃| ≤ ρ√(cᵀΓc) (theory §8.3); [`PriorBox`] is the sharper
 //!   bound for a prior given per parameter, Σⱼ|(Γ₀⁻¹Γc)ⱼ|bⱼ.
@@ -911,7 +911,9 @@ impl ConfidenceGate {
 mod blocks;
 #[cfg(feature = "std")]
 pub use blocks::{BlockConfidence, GatedObserver};
-#[cfg(feature = "std")]
+#[cfg(all(feature = "std", feature = "noise"))]
 mod bootstrap;
-#[cfg(feature = "std")]
-pub use bootstrap::{noise_level, replay, NoiseBootstrap};
+#[cfg(all(feature = "std", feature = "noise"))]
+pub use bootstrap::{
+    noise_level, noise_level_of_rows, replay, replicate_covariance, NoiseBootstrap,
+};

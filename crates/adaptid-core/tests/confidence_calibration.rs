@@ -298,7 +298,7 @@ fn bootstrap_intervals_are_calibrated_for_the_lyapunov_and_gradient_laws() {
     }
     for (law, (coverage, ratio)) in &results {
         // σ̂ from 10⁴ second differences: relative standard error ≈ 1 %
-        // per run, averaged over 200 runs.
+        // per run, averaged over 400 runs.
         for s in ratio.iter() {
             assert!((s - 1.0).abs() < 0.02, "{law}: σ̂/σ = {s}");
         }

@@ -4,11 +4,11 @@
 
 use std::vec::Vec;
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
 use super::Confidence;
 use crate::check::ensure_finite;
-use crate::noise::{MeasurementNoise, WhiteNoise};
+use crate::noise::{GaussianNoise, MeasurementNoise, WhiteNoise};
 use crate::{AdaptiveLaw, Error, Integrator, Parameterisation, SeriesParallel};
 
 /// The level σ of white measurement noise on each state of a record, from
@@ -50,6 +50,46 @@ pub fn noise_level<const N: usize>(
     times: &[f64],
     states: &[SVector<f64, N>],
 ) -> Result<SVector<f64, N>, Error> {
+    let rows: Vec<&[f64]> = states.iter().map(|x| x.as_slice()).collect();
+    Ok(SVector::from_column_slice(&noise_level_of_rows(
+        times,
+        &rows,
+        N,
+        &[],
+    )?))
+}
+
+/// [`noise_level`] on a record whose states are rows of `n` numbers each
+/// (as read from a file), in segments: `breaks` are the indices of the
+/// samples that start a new segment (after a gap, where the record need not
+/// be continuous), in increasing order, and no second difference spans one.
+///
+/// ```
+/// use adaptid_core::confidence::noise_level_of_rows;
+/// // A ramp with ±0.1 alternating on it: d = 0.4 at every inner sample of a unit grid.
+/// let rows: Vec<Vec<f64>> = (0..5).map(|k| vec![k as f64 + if k % 2 == 0 { 0.1 } else { -0.1 }]).collect();
+/// let t = [0.0, 1.0, 2.0, 3.0, 4.0];
+/// let s = noise_level_of_rows(&t, &rows, 1, &[])?;
+/// assert!((s[0] - (0.16f64 / 6.0).sqrt()).abs() < 1e-12);
+/// // A jump of 100 at sample 3 that starts a new segment is not seen as noise.
+/// let mut jumped = rows.clone();
+/// jumped.extend((5..8).map(|k| vec![100.0 + k as f64 + if k % 2 == 0 { 0.1 } else { -0.1 }]));
+/// let t: Vec<f64> = (0..8).map(|k| k as f64).collect();
+/// let s = noise_level_of_rows(&t, &jumped, 1, &[5])?;
+/// assert!((s[0] - (0.16f64 / 6.0).sqrt()).abs() < 1e-12);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+///
+/// # Errors
+/// As [`noise_level`]; [`Error::InsufficientData`] when no segment has 3
+/// samples, [`Error::DimensionMismatch`] for a row that does not have `n`
+/// entries.
+pub fn noise_level_of_rows<S: AsRef<[f64]>>(
+    times: &[f64],
+    states: &[S],
+    n: usize,
+    breaks: &[usize],
+) -> Result<Vec<f64>, Error> {
     if times.len() != states.len() {
         return Err(Error::DimensionMismatch {
             name: "noise_level: states against times",
@@ -57,15 +97,30 @@ pub fn noise_level<const N: usize>(
             found: states.len(),
         });
     }
-    if states.len() < 3 {
-        return Err(Error::InsufficientData {
-            name: "noise_level: samples",
-            needed: 3,
-            found: states.len(),
-        });
+    for row in states {
+        let row = row.as_ref();
+        if row.len() != n {
+            return Err(Error::DimensionMismatch {
+                name: "noise_level: state row",
+                expected: n,
+                found: row.len(),
+            });
+        }
+        if let Some(index) = row.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                name: "noise_level: state sample",
+                index,
+            });
+        }
     }
-    let (mut sum, mut weight) = (SVector::<f64, N>::zeros(), 0.0);
-    for k in 1..states.len() - 1 {
+    let (mut sum, mut weight, mut used) = (vec![0.0; n], 0.0, 0usize);
+    let mut next_break = breaks.iter().peekable();
+    for k in 1..states.len().saturating_sub(1) {
+        // Skip the triples (k − 1, k, k + 1) with a segment starting at k or k + 1.
+        while next_break.next_if(|&&b| b < k).is_some() {}
+        if next_break.peek().is_some_and(|&&b| b <= k + 1) {
+            continue;
+        }
         let (back, ahead) = (times[k] - times[k - 1], times[k + 1] - times[k]);
         if !(back > 0.0 && ahead > 0.0) {
             return Err(Error::NotPositive {
@@ -73,13 +128,81 @@ pub fn noise_level<const N: usize>(
                 value: back.min(ahead),
             });
         }
-        ensure_finite("noise_level: state sample", &states[k + 1])?;
-        let d = states[k + 1] * back - states[k] * (back + ahead) + states[k - 1] * ahead;
-        sum += d.component_mul(&d);
+        let (x0, x1, x2) = (
+            states[k - 1].as_ref(),
+            states[k].as_ref(),
+            states[k + 1].as_ref(),
+        );
+        for (i, s) in sum.iter_mut().enumerate() {
+            let d = x2[i] * back - x1[i] * (back + ahead) + x0[i] * ahead;
+            *s += d * d;
+        }
         weight += back * back + (back + ahead) * (back + ahead) + ahead * ahead;
+        used += 1;
     }
-    ensure_finite("noise_level: state sample", &states[0])?;
-    Ok((sum / weight).map(f64::sqrt))
+    if used == 0 {
+        return Err(Error::InsufficientData {
+            name: "noise_level: samples in one segment",
+            needed: 3,
+            found: states.len().min(2),
+        });
+    }
+    Ok(sum.into_iter().map(|s| (s / weight).sqrt()).collect())
+}
+
+/// The sample covariance of K estimates of p parameters each, about their
+/// mean (divisor K − 1): the Σ of the bootstrap (theory §8.6).
+///
+/// ```
+/// use adaptid_core::confidence::replicate_covariance;
+/// let reps = [[0.9, 2.0], [1.1, 2.0], [1.0, 2.3], [1.0, 1.7]];
+/// let s = replicate_covariance(&reps, 2)?;
+/// assert!((s[(0, 0)] - 0.02 / 3.0).abs() < 1e-15 && (s[(1, 1)] - 0.18 / 3.0).abs() < 1e-15);
+/// assert_eq!(s[(0, 1)], 0.0);
+/// # Ok::<(), adaptid_core::Error>(())
+/// ```
+///
+/// # Errors
+/// [`Error::InsufficientData`] for fewer than
+/// [`NoiseBootstrap::MIN_REPLICATES`] estimates, [`Error::DimensionMismatch`]
+/// for one without `p` entries, [`Error::NonFinite`] for a non-finite one.
+pub fn replicate_covariance<S: AsRef<[f64]>>(
+    replicates: &[S],
+    p: usize,
+) -> Result<DMatrix<f64>, Error> {
+    let k = replicates.len();
+    if k < NoiseBootstrap::MIN_REPLICATES {
+        return Err(Error::InsufficientData {
+            name: "bootstrap replicates",
+            needed: NoiseBootstrap::MIN_REPLICATES,
+            found: k,
+        });
+    }
+    let mut mean = DVector::<f64>::zeros(p);
+    for r in replicates {
+        let r = r.as_ref();
+        if r.len() != p {
+            return Err(Error::DimensionMismatch {
+                name: "bootstrap replicate estimate",
+                expected: p,
+                found: r.len(),
+            });
+        }
+        if let Some(index) = r.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                name: "bootstrap replicate estimate",
+                index,
+            });
+        }
+        mean += DVector::from_column_slice(r);
+    }
+    mean /= k as f64;
+    let mut covariance = DMatrix::<f64>::zeros(p, p);
+    for r in replicates {
+        let d = DVector::from_column_slice(r.as_ref()) - &mean;
+        covariance += &d * d.transpose();
+    }
+    Ok(covariance / (k - 1) as f64)
 }
 
 /// Runs `identifier` from its current state over a measured record, sample
@@ -234,7 +357,15 @@ impl NoiseBootstrap {
 
     /// The seed of replicate `k`'s noise stream: `seed` mixed with k by a
     /// SplitMix64 step, so that neighbouring replicates' streams are unrelated.
-    fn stream(&self, k: usize) -> u64 {
+    ///
+    /// ```
+    /// use adaptid_core::confidence::NoiseBootstrap;
+    /// let boot = NoiseBootstrap::new(4, 0.95, 9)?;
+    /// assert_ne!(boot.replicate_seed(0), boot.replicate_seed(1));
+    /// assert_eq!(boot.replicate_seed(3), NoiseBootstrap::new(40, 0.9, 9)?.replicate_seed(3));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn replicate_seed(&self, k: usize) -> u64 {
         let mut z = self
             .seed
             .wrapping_add((k as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -267,12 +398,70 @@ impl NoiseBootstrap {
         states: &[SVector<f64, N>],
         sigma: &SVector<f64, N>,
     ) -> Result<Vec<SVector<f64, N>>, Error> {
-        let mut noise = WhiteNoise::new(*sigma, self.stream(k))?;
+        let mut noise = WhiteNoise::new(*sigma, self.replicate_seed(k))?;
         Ok(states
             .iter()
             .enumerate()
             .map(|(j, x)| x + noise.sample(j, 0.0))
             .collect())
+    }
+
+    /// [`perturbed`](Self::perturbed) on a record whose states are rows of
+    /// σ.len() numbers (as read from a file): the same draws, in the same
+    /// order, so that both give replicate k the same record.
+    ///
+    /// ```
+    /// use adaptid_core::confidence::NoiseBootstrap;
+    /// use nalgebra::Vector2;
+    /// let boot = NoiseBootstrap::new(10, 0.95, 4)?;
+    /// let rows = vec![vec![1.0, 2.0]; 3];
+    /// let x = vec![Vector2::new(1.0, 2.0); 3];
+    /// let a = boot.perturbed_rows(2, &rows, &[0.1, 0.3])?;
+    /// let b = boot.perturbed(2, &x, &Vector2::new(0.1, 0.3))?;
+    /// assert!(a.iter().zip(&b).all(|(r, v)| r.as_slice() == v.as_slice()));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`perturbed`](Self::perturbed), and [`Error::DimensionMismatch`]
+    /// for a row without σ.len() entries.
+    pub fn perturbed_rows<S: AsRef<[f64]>>(
+        &self,
+        k: usize,
+        states: &[S],
+        sigma: &[f64],
+    ) -> Result<Vec<Vec<f64>>, Error> {
+        if let Some(index) = sigma.iter().position(|s| !s.is_finite()) {
+            return Err(Error::NonFinite {
+                name: "noise σ",
+                index,
+            });
+        }
+        if let Some(&value) = sigma.iter().find(|s| **s < 0.0) {
+            return Err(Error::NotPositive {
+                name: "noise σ (must be ≥ 0)",
+                value,
+            });
+        }
+        let mut source = GaussianNoise::new(self.replicate_seed(k));
+        states
+            .iter()
+            .map(|row| {
+                let row = row.as_ref();
+                if row.len() != sigma.len() {
+                    return Err(Error::DimensionMismatch {
+                        name: "bootstrap state row",
+                        expected: sigma.len(),
+                        found: row.len(),
+                    });
+                }
+                Ok(row
+                    .iter()
+                    .zip(sigma)
+                    .map(|(x, s)| x + s * source.sample())
+                    .collect())
+            })
+            .collect()
     }
 
     /// The confidence of `estimate` from the replicates' estimates: Σ their
@@ -300,24 +489,11 @@ impl NoiseBootstrap {
         estimate: &SVector<f64, P>,
         replicates: &[SVector<f64, P>],
     ) -> Result<Confidence<P>, Error> {
+        ensure_finite("bootstrap estimate", estimate)?;
+        let rows: Vec<&[f64]> = replicates.iter().map(|r| r.as_slice()).collect();
+        let covariance =
+            SMatrix::<f64, P, P>::from_column_slice(replicate_covariance(&rows, P)?.as_slice());
         let k = replicates.len();
-        if k < Self::MIN_REPLICATES {
-            return Err(Error::InsufficientData {
-                name: "bootstrap replicates",
-                needed: Self::MIN_REPLICATES,
-                found: k,
-            });
-        }
-        for r in replicates {
-            ensure_finite("bootstrap replicate estimate", r)?;
-        }
-        let mean = replicates.iter().sum::<SVector<f64, P>>() / k as f64;
-        let mut covariance = SMatrix::<f64, P, P>::zeros();
-        for r in replicates {
-            let d = r - mean;
-            covariance += d * d.transpose();
-        }
-        covariance /= (k - 1) as f64;
         Confidence::student(*estimate, covariance, self.level, (k - 1) as f64)
     }
 
@@ -389,7 +565,7 @@ mod tests {
     #[test]
     fn replicate_streams_are_distinct() {
         let boot = NoiseBootstrap::new(8, 0.95, 42).unwrap();
-        let streams: Vec<u64> = (0..8).map(|k| boot.stream(k)).collect();
+        let streams: Vec<u64> = (0..8).map(|k| boot.replicate_seed(k)).collect();
         for (i, a) in streams.iter().enumerate() {
             assert_ne!(*a, 42);
             assert!(streams[i + 1..].iter().all(|b| b != a));

@@ -8,9 +8,11 @@ use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
 use crate::identifiability::Moments;
+use crate::model::IdentifierModel;
 use crate::output;
 use crate::sized::{Innovation, Online, Row};
 
+use super::bootstrap::{Link, Replay};
 use super::data::Sample;
 use super::summary::{IdentifySummary, Incident};
 use super::IdentifyOutcome;
@@ -105,6 +107,9 @@ pub struct Identification<'a> {
     gate: Option<GateTrack>,
     /// ε of the sample being checked, kept to spare an allocation a sample.
     eps: Vec<f64>,
+    /// The used samples for the bootstrap, and the identifier its replicates
+    /// build, when `confidence.method = "bootstrap"`.
+    bootstrap: Option<(Replay, IdentifierModel)>,
 }
 
 impl<'a> Identification<'a> {
@@ -117,6 +122,7 @@ impl<'a> Identification<'a> {
         d: usize,
         confidence: ConfidencePlan,
         gate: Option<GateModel>,
+        bootstrap: Option<(Replay, IdentifierModel)>,
     ) -> Self {
         let gate = gate.map(|model| {
             let held = id.theta()[model.index];
@@ -133,6 +139,14 @@ impl<'a> Identification<'a> {
             confidence: IntervalTrack::new(confidence),
             gate,
             eps: Vec::new(),
+            bootstrap,
+        }
+    }
+
+    /// Keeps `sample`, reached by `link`, for the bootstrap's replicates.
+    fn log(&mut self, link: Link, sample: &Sample) {
+        if let Some((replay, _)) = &mut self.bootstrap {
+            replay.push(link, sample);
         }
     }
 
@@ -273,6 +287,7 @@ impl<'a> Identification<'a> {
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
+            self.log(Link::First, &sample);
             self.feed(&sample);
             self.record(&sample);
             self.last = Some(sample);
@@ -300,6 +315,8 @@ impl<'a> Identification<'a> {
                     sample.line
                 ));
                 self.void_gate(format!("the gap before line {}", sample.line));
+                let reset = matches!(self.settings.cfg.data.gap, GapPolicy::Reset);
+                self.log(Link::Restart { reset }, &sample);
                 self.used(sample, summary);
                 return Ok(Flow::Go);
             }
@@ -454,6 +471,7 @@ impl<'a> Identification<'a> {
                     Policy::Hold => {
                         eprintln!("warning: {err} (holding the last value)");
                         sample.x[index] = prev.x[index];
+                        sample.held.push(index);
                         advanced = self.id.advance_in(
                             (&prev.x, &prev.u),
                             (&sample.x, &sample.u),
@@ -472,6 +490,16 @@ impl<'a> Identification<'a> {
         }
         self.intervals += 1;
         self.gram.add(&sample.x, &sample.u, dt);
+        let gap = self.settings.cfg.data.max_gap.is_some_and(|g| dt > g);
+        self.log(
+            Link::Advance {
+                step,
+                update,
+                pieces,
+                gap,
+            },
+            &sample,
+        );
         self.used(sample, summary);
         Ok(Flow::Go)
     }
@@ -546,6 +574,31 @@ impl<'a> Identification<'a> {
         summary.confidence = confidence.report;
         summary.confidence_note = confidence.note;
         summary.theta_hat_final = self.id.theta();
+        let (mut sd_rows, mut half_rows) = (confidence.sd_rows, confidence.half_rows);
+        if self.bootstrap.is_some() && self.intervals == 0 {
+            summary.confidence_note =
+                Some("no sample was advanced to: no estimate to bootstrap".into());
+        }
+        if let Some((replay, model)) = self.bootstrap.take().filter(|_| self.intervals > 0) {
+            match replay.run(&model, &summary.theta_hat_final) {
+                Ok(report) => {
+                    // Only the end has intervals: the replicates give θ̂(T).
+                    let last = |v: Vec<f64>| {
+                        let mut col = vec![None; rows.len().saturating_sub(1)];
+                        col.push(Some(v));
+                        Some(col)
+                    };
+                    sd_rows = last(report.standard_errors.clone());
+                    half_rows = last(crate::confidence::half_widths(&report.lower, &report.upper));
+                    summary.confidence = Some(report);
+                    summary.confidence_note = None;
+                }
+                Err(why) => {
+                    eprintln!("warning: no confidence intervals: {why}");
+                    summary.confidence_note = Some(why);
+                }
+            }
+        }
         if self.intervals > 0 {
             let history: Vec<(f64, &[f64])> =
                 rows.iter().map(|r| (r.t, r.theta.as_slice())).collect();
@@ -563,8 +616,8 @@ impl<'a> Identification<'a> {
         IdentifyOutcome {
             summary,
             rows,
-            sd_rows: confidence.sd_rows,
-            half_rows: confidence.half_rows,
+            sd_rows,
+            half_rows,
             gated_rows,
             error,
         }

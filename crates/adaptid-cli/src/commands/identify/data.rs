@@ -215,7 +215,14 @@ pub struct Sample {
     pub x: Vec<f64>,
     /// The inputs.
     pub u: Vec<f64>,
+    /// The states repeated from the last used sample by a `hold` policy
+    /// (bad value, saturation, outlier): the bootstrap's replicates repeat
+    /// theirs too.
+    pub held: Vec<usize>,
 }
+
+/// A row's time, states and inputs, and the states a `hold` policy repeated.
+type Values = (f64, Vec<f64>, Vec<f64>, Vec<usize>);
 
 /// A value that could not be used, located by field.
 struct Fault {
@@ -382,17 +389,26 @@ impl<'a> DataFile<'a> {
                     .set_position(self.record.position().map_or(0, |p| p.byte()));
             }
             let parsed = self.parse(last);
-            let (t, mut x, mut u) = match self.bad_sample(line, parsed, last.is_some(), summary) {
-                Verdict::Use(values) => values,
-                Verdict::Skip => continue,
-                Verdict::Stop(err) => return Next::Stop(Some(line), err),
-            };
+            let (t, mut x, mut u, mut held) =
+                match self.bad_sample(line, parsed, last.is_some(), summary) {
+                    Verdict::Use(values) => values,
+                    Verdict::Skip => continue,
+                    Verdict::Stop(err) => return Next::Stop(Some(line), err),
+                };
             match self.saturation(line, &mut x, &mut u, last, summary) {
-                Verdict::Use(()) => {}
+                Verdict::Use(clipped) => held.extend(clipped),
                 Verdict::Skip => continue,
                 Verdict::Stop(err) => return Next::Stop(Some(line), err),
             }
-            return Next::Sample(Sample { line, t, x, u });
+            held.sort_unstable();
+            held.dedup();
+            return Next::Sample(Sample {
+                line,
+                t,
+                x,
+                u,
+                held,
+            });
         }
     }
 
@@ -449,12 +465,12 @@ impl<'a> DataFile<'a> {
         parsed: Parsed,
         has_last: bool,
         summary: &mut IdentifySummary,
-    ) -> Verdict<(f64, Vec<f64>, Vec<f64>)> {
+    ) -> Verdict<Values> {
         let Parsed { t, x, u, faults } = parsed;
         let time_fault = t.as_ref().err();
         // The malformed-row fault goes first: it explains the others.
         let Some(first) = faults.first().or(time_fault) else {
-            return Verdict::Use((t.unwrap_or(f64::NAN), x, u));
+            return Verdict::Use((t.unwrap_or(f64::NAN), x, u, Vec::new()));
         };
         let incident = Incident {
             line,
@@ -478,7 +494,12 @@ impl<'a> DataFile<'a> {
             _ if holdable => {
                 eprintln!("warning: {err} (holding the last value)");
                 summary.held.push(incident);
-                Verdict::Use((t.unwrap_or(f64::NAN), x, u))
+                // The held states: the faults in state columns (fields are 1-based).
+                let held = faults
+                    .iter()
+                    .filter_map(|f| self.cols.states.iter().position(|&c| c + 1 == f.column))
+                    .collect();
+                Verdict::Use((t.unwrap_or(f64::NAN), x, u, held))
             }
             _ => {
                 eprintln!("warning: {err} (skipped)");
@@ -497,9 +518,9 @@ impl<'a> DataFile<'a> {
         u: &mut [f64],
         last: Option<&Sample>,
         summary: &mut IdentifySummary,
-    ) -> Verdict<()> {
+    ) -> Verdict<Vec<usize>> {
         let Some(clip) = &self.clipping else {
-            return Verdict::Use(());
+            return Verdict::Use(Vec::new());
         };
         let hits: Vec<&Clipped> = clip
             .checks
@@ -507,7 +528,7 @@ impl<'a> DataFile<'a> {
             .filter(|c| c.value(x, u).abs() >= clip.limit)
             .collect();
         let Some(first) = hits.first() else {
-            return Verdict::Use(());
+            return Verdict::Use(Vec::new());
         };
         let message = format!(
             "column `{}`: value {} is at the saturation limit {} ({} clipped value{} in this row)",
@@ -535,7 +556,7 @@ impl<'a> DataFile<'a> {
                 for c in &hits {
                     c.hold(x, u, prev);
                 }
-                Verdict::Use(())
+                Verdict::Use(hits.iter().filter(|c| c.state).map(|c| c.index).collect())
             }
             _ => {
                 eprintln!("warning: {err} (skipped)");

@@ -4,6 +4,7 @@
 //! samples ([`data`]) and advances the identifier over them ([`advance`]).
 
 mod advance;
+mod bootstrap;
 // `validate` reads data files with the same columns and row policies.
 pub(crate) mod data;
 pub(crate) mod summary;
@@ -14,7 +15,7 @@ use clap::Args;
 
 use adaptid_core::outlier::GROSS_THRESHOLD;
 
-use crate::confidence::{ConfidencePlan, GateModel};
+use crate::confidence::{BootstrapModel, ConfidencePlan, GateModel};
 use crate::config::{self, IdentifyConfig, Policy};
 use crate::error::CliError;
 use crate::model::{IdentifierModel, ParModel, WeightModel};
@@ -193,6 +194,12 @@ pub fn run(
         setup.model.par.a0.nrows() + setup.model.par.b0.ncols(),
         setup.confidence,
         setup.gate,
+        setup.bootstrap.map(|b| {
+            (
+                bootstrap::Replay::new(b, cfg.data.states.len(), cfg.data.inputs.len()),
+                setup.model.clone(),
+            )
+        }),
     );
     let error = loop {
         let (line, err) = match file.next_sample(run.last(), &mut summary) {
@@ -232,6 +239,8 @@ struct Setup<'a> {
     confidence: ConfidencePlan,
     /// The gate, checked.
     gate: Option<GateModel>,
+    /// The bootstrap, when `confidence.method = "bootstrap"`.
+    bootstrap: Option<BootstrapModel>,
 }
 
 impl<'a> Setup<'a> {
@@ -267,6 +276,7 @@ impl<'a> Setup<'a> {
             None,
         )?;
         let p_given = matches!(model.weight, WeightModel::P(_));
+        let bootstrap = BootstrapModel::from_spec(config_path, cfg.confidence.as_ref(), n)?;
         let confidence = ConfidencePlan::from_spec(
             config_path,
             cfg.confidence.as_ref(),
@@ -304,6 +314,7 @@ impl<'a> Setup<'a> {
             id,
             confidence,
             gate,
+            bootstrap,
         })
     }
 }
