@@ -451,13 +451,14 @@ pub const GRADIENT_METHOD: &str =
     "block jackknife of the normalised gradient's sensitivities (theory §8.2): conservative once converged, not covering the transient";
 
 impl ConfidenceReport {
-    /// The report of `intervals` from `blocks` blocks with `settings`.
-    pub fn new(settings: &ConfidenceModel, blocks: usize, intervals: Intervals) -> Self {
+    /// The report of `intervals` by `method` at `level`, without the
+    /// settings of either method.
+    fn of(method: &'static str, level: f64, intervals: Intervals) -> Self {
         Self {
-            method: settings.method.description(),
-            level: settings.level,
-            block_length: Some(settings.block_length),
-            blocks: Some(blocks),
+            method,
+            level,
+            block_length: None,
+            blocks: None,
             replicates: None,
             noise_std: None,
             noise_estimated: None,
@@ -468,6 +469,15 @@ impl ConfidenceReport {
             upper: intervals.upper,
             covers_truth: None,
             covariance: intervals.covariance,
+        }
+    }
+
+    /// The report of `intervals` from `blocks` blocks with `settings`.
+    pub fn new(settings: &ConfidenceModel, blocks: usize, intervals: Intervals) -> Self {
+        Self {
+            block_length: Some(settings.block_length),
+            blocks: Some(blocks),
+            ..Self::of(settings.method.description(), settings.level, intervals)
         }
     }
 
@@ -491,20 +501,11 @@ impl ConfidenceReport {
         intervals: Intervals,
     ) -> Self {
         Self {
-            method: BOOTSTRAP_METHOD,
-            level: model.level,
-            block_length: None,
-            blocks: None,
             replicates: Some(model.replicates),
             noise_estimated: Some(model.noise.is_none()),
             noise_std: Some(noise_std),
             replicate_shift: Some(replicate_shift),
-            degrees_of_freedom: intervals.degrees_of_freedom,
-            standard_errors: intervals.standard_errors,
-            lower: intervals.lower,
-            upper: intervals.upper,
-            covers_truth: None,
-            covariance: intervals.covariance,
+            ..Self::of(BOOTSTRAP_METHOD, model.level, intervals)
         }
     }
 

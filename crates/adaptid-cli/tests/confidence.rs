@@ -1210,3 +1210,43 @@ fn simulate_refuses_the_bootstrap_and_checks_its_keys() {
         );
     }
 }
+
+/// The shipped example (docs/cli.md, "The bootstrap"): the Lyapunov law on
+/// the recorded oscillator log gets bootstrap intervals, and each of the four
+/// holds the oscillator's A (the log is seeded, so this is one fixed draw, not
+/// a coverage figure); σ̂ is the log's noise, about 10⁻³ per state.
+#[test]
+fn the_bootstrap_example_holds_the_oscillators_a() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("boot");
+    let output = adaptid()
+        .arg("identify")
+        .arg(root().join("examples/data/oscillator.csv"))
+        .arg("--config")
+        .arg(root().join("examples/identify/oscillator_bootstrap.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let s = read_json(&out.join("summary.json"));
+    let c = &s["confidence"];
+    assert_eq!(c["replicates"], 30);
+    for sigma in numbers(&c["noise_std"]) {
+        assert!(sigma > 5e-4 && sigma < 3e-3, "σ̂ = {sigma}");
+    }
+    let (lower, upper) = (numbers(&c["lower"]), numbers(&c["upper"]));
+    for (i, a) in A.iter().enumerate() {
+        assert!(
+            lower[i] <= *a && *a <= upper[i],
+            "A entry {i}: {a} outside [{}, {}]",
+            lower[i],
+            upper[i]
+        );
+    }
+    assert!(String::from_utf8_lossy(&output.stdout).contains("bootstrap of 30 replicates"));
+}

@@ -97,22 +97,7 @@ pub fn noise_level_of_rows<S: AsRef<[f64]>>(
             found: states.len(),
         });
     }
-    for row in states {
-        let row = row.as_ref();
-        if row.len() != n {
-            return Err(Error::DimensionMismatch {
-                name: "noise_level: state row",
-                expected: n,
-                found: row.len(),
-            });
-        }
-        if let Some(index) = row.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite {
-                name: "noise_level: state sample",
-                index,
-            });
-        }
-    }
+    check_rows("noise_level: state row", states, n)?;
     let (mut sum, mut weight, mut used) = (vec![0.0; n], 0.0, 0usize);
     let mut next_break = breaks.iter().peekable();
     for k in 1..states.len().saturating_sub(1) {
@@ -150,6 +135,25 @@ pub fn noise_level_of_rows<S: AsRef<[f64]>>(
     Ok(sum.into_iter().map(|s| (s / weight).sqrt()).collect())
 }
 
+/// Every row has `width` finite entries: a [`Error::DimensionMismatch`] or
+/// [`Error::NonFinite`] named `name` for the first that does not.
+fn check_rows<S: AsRef<[f64]>>(name: &'static str, rows: &[S], width: usize) -> Result<(), Error> {
+    for row in rows {
+        let row = row.as_ref();
+        if row.len() != width {
+            return Err(Error::DimensionMismatch {
+                name,
+                expected: width,
+                found: row.len(),
+            });
+        }
+        if let Some(index) = row.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { name, index });
+        }
+    }
+    Ok(())
+}
+
 /// The sample covariance of K estimates of p parameters each, about their
 /// mean (divisor K − 1): the Σ of the bootstrap (theory §8.6).
 ///
@@ -178,23 +182,10 @@ pub fn replicate_covariance<S: AsRef<[f64]>>(
             found: k,
         });
     }
+    check_rows("bootstrap replicate estimate", replicates, p)?;
     let mut mean = DVector::<f64>::zeros(p);
     for r in replicates {
-        let r = r.as_ref();
-        if r.len() != p {
-            return Err(Error::DimensionMismatch {
-                name: "bootstrap replicate estimate",
-                expected: p,
-                found: r.len(),
-            });
-        }
-        if let Some(index) = r.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite {
-                name: "bootstrap replicate estimate",
-                index,
-            });
-        }
-        mean += DVector::from_column_slice(r);
+        mean += DVector::from_column_slice(r.as_ref());
     }
     mean /= k as f64;
     let mut covariance = DMatrix::<f64>::zeros(p, p);
