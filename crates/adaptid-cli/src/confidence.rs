@@ -25,7 +25,7 @@ pub struct ConfidenceSpec {
     pub block_length: Option<f64>,
     /// How the intervals are computed: "jackknife" (the default, for the
     /// laws that have one) or "bootstrap" (theory §8.6, any law and
-    /// modification; `identify` only).
+    /// modification; `identify`, and `simulate` with `[noise]`).
     pub method: Option<String>,
     /// The bootstrap's replicates K (≥ 4); default 30.
     pub replicates: Option<usize>,
@@ -40,7 +40,8 @@ pub struct ConfidenceSpec {
 /// The bootstrap's replicates when `confidence.replicates` is not given.
 pub const DEFAULT_REPLICATES: usize = 30;
 
-/// The noise-perturbation bootstrap of `identify` (theory §8.6), checked.
+/// The noise-perturbation bootstrap of `identify` and of a noisy `simulate`
+/// (theory §8.6), checked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BootstrapModel {
     /// K.
@@ -287,7 +288,7 @@ impl ConfidencePlan {
                     (BaseLaw::NormalisedGradient { .. }, Some(_)) => {
                         "a robust modification changes the law whose sensitivities the normalised gradient's intervals follow (theory §8.2)"
                     }
-                    _ => "this law's θ̂ has no covariance of its own for the jackknife, which is calibrated for law.type = \"least_squares\" without forgetting or resetting, and conservative for \"normalised_gradient\" without a modification (theory §8.2); confidence.method = \"bootstrap\" gives intervals for any law in `identify` (theory §8.6)",
+                    _ => "this law's θ̂ has no covariance of its own for the jackknife, which is calibrated for law.type = \"least_squares\" without forgetting or resetting, and conservative for \"normalised_gradient\" without a modification (theory §8.2); confidence.method = \"bootstrap\" gives intervals for any law (theory §8.6)",
                 };
                 if asked {
                     return Err(CliError::setting(path, "confidence", why));
@@ -323,19 +324,25 @@ impl ConfidencePlan {
     /// # Errors
     ///
     /// Those of [`from_spec`](Self::from_spec), and [`CliError::Setting`] at
-    /// `confidence` for intervals asked for with `dopri5`, `dop853` or `rodas4`.
+    /// `confidence` for intervals asked for with `dopri5`, `dop853` or
+    /// `rodas4`, at `confidence.method` for the bootstrap without `[noise]`
+    /// (`noisy`: a noise-free run has no measured record to perturb).
     pub fn for_simulation(
         path: &Path,
         spec: Option<&ConfidenceSpec>,
         law: &LawModel,
         solver: SolverKind,
+        noisy: bool,
     ) -> Result<Self, CliError> {
         if checked_method(path, spec)? == Some(true) {
-            return Err(CliError::setting(
-                path,
-                "confidence.method",
-                "the bootstrap re-runs an identification on its record: write the samples with `simulate --write-data` and run `identify` on them",
-            ));
+            if !noisy {
+                return Err(CliError::setting(
+                    path,
+                    "confidence.method",
+                    "the bootstrap perturbs the measured samples with fresh noise of their own level: it needs a [noise] table (a noise-free run identifies from the exact state)",
+                ));
+            }
+            return Self::from_spec(path, spec, law, Update::Interpolated);
         }
         let plan = Self::from_spec(path, spec, law, Update::Interpolated)?;
         if solver.fixed().is_some() || !matches!(plan, Self::On(_)) {
@@ -810,6 +817,25 @@ pub struct IntervalsFinished {
     pub half_rows: Option<Vec<Option<Vec<f64>>>>,
 }
 
+impl IntervalsFinished {
+    /// The intervals of `report` at the end of a run of `rows` recorded rows
+    /// (the bootstrap's, which are of θ̂(T) only): the standard errors and
+    /// half-widths on the last row, the others empty.
+    pub fn at_end(rows: usize, report: ConfidenceReport) -> Self {
+        let last = |v: Vec<f64>| {
+            let mut col = vec![None; rows.saturating_sub(1)];
+            col.push(Some(v));
+            Some(col)
+        };
+        Self {
+            sd_rows: last(report.standard_errors.clone()),
+            half_rows: last(half_widths(&report.lower, &report.upper)),
+            report: Some(report),
+            note: None,
+        }
+    }
+}
+
 impl IntervalTrack {
     /// A run with `plan`.
     pub fn new(plan: ConfidencePlan) -> Self {
@@ -940,7 +966,7 @@ impl IntervalTrack {
 }
 
 /// (upper − lower)/2 of each interval.
-pub fn half_widths(lower: &[f64], upper: &[f64]) -> Vec<f64> {
+fn half_widths(lower: &[f64], upper: &[f64]) -> Vec<f64> {
     lower
         .iter()
         .zip(upper)

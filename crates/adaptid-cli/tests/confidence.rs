@@ -1185,17 +1185,57 @@ fn the_bootstrap_replicates_replay_the_runs_gaps_and_holds() {
     }
 }
 
-/// `simulate` has no bootstrap (it says how to get one: `--write-data`, then
-/// `identify`) and checks the `[confidence]` keys as `identify` does.
+/// `simulate` bootstraps a noisy run's measured samples as `identify` does
+/// the same samples written by `--write-data` (the same replicates, so the
+/// same standard errors), with `covers_truth` against the plant; without
+/// `[noise]` it refuses the bootstrap, and it checks the keys as `identify` does.
 #[test]
-fn simulate_refuses_the_bootstrap_and_checks_its_keys() {
+fn simulate_bootstraps_its_samples_as_identify_does_and_checks_the_keys() {
     let dir = tempfile::tempdir().unwrap();
+    let boot = "[confidence]\nmethod = \"bootstrap\"\nreplicates = 8\nseed = 3";
+    let scenario = oscillator(
+        0.01,
+        40.0,
+        &format!("[noise]\nstd = 0.01\nseed = 21\n\n{boot}"),
+    );
+    let sc = file(dir.path(), "boot.toml", &scenario);
+    let data = dir.path().join("boot.csv");
+    let output = adaptid()
+        .arg("simulate")
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.path().join("sim"))
+        .arg("--write-data")
+        .arg(&data)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let s = read_json(&dir.path().join("sim/summary.json"));
+    let c = &s["confidence"];
+    assert!(c["method"].as_str().unwrap().contains("bootstrap"), "{c}");
+    assert_eq!(c["covers_truth"].as_array().unwrap().len(), 4);
+    for sigma in numbers(&c["noise_std"]) {
+        assert!((sigma / 0.01 - 1.0).abs() < 0.05, "σ̂ = {sigma}");
+    }
+    let sim_sd = numbers(&c["standard_errors"]);
+    let (id, output) = identify(
+        dir.path(),
+        &data,
+        "id",
+        "type = \"lyapunov\"\ngamma = 20.0",
+        boot,
+    );
+    assert!(output.status.success());
+    let id_sd = numbers(&id["confidence"]["standard_errors"]);
+    for (a, b) in sim_sd.iter().zip(&id_sd) {
+        approx::assert_relative_eq!(*a, *b, max_relative = 1e-9);
+    }
     let cases = [
-        (
-            "method = \"bootstrap\"",
-            "`confidence.method`",
-            "--write-data",
-        ),
+        ("method = \"bootstrap\"", "`confidence.method`", "[noise]"),
         ("method = \"bootsrap\"", "`confidence.method`", "bootsrap"),
         ("replicates = 5", "`confidence.replicates`", "bootstrap"),
     ];

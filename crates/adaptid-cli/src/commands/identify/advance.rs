@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack};
+use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
 use crate::identifiability::Moments;
@@ -583,14 +583,9 @@ impl<'a> Identification<'a> {
             match replay.run(&model, &summary.theta_hat_final) {
                 Ok(report) => {
                     // Only the end has intervals: the replicates give θ̂(T).
-                    let last = |v: Vec<f64>| {
-                        let mut col = vec![None; rows.len().saturating_sub(1)];
-                        col.push(Some(v));
-                        Some(col)
-                    };
-                    sd_rows = last(report.standard_errors.clone());
-                    half_rows = last(crate::confidence::half_widths(&report.lower, &report.upper));
-                    summary.confidence = Some(report);
+                    let end = IntervalsFinished::at_end(rows.len(), report);
+                    (sd_rows, half_rows) = (end.sd_rows, end.half_rows);
+                    summary.confidence = end.report;
                     summary.confidence_note = None;
                 }
                 Err(why) => {

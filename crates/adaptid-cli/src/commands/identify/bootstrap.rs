@@ -1,4 +1,5 @@
-//! The noise-perturbation bootstrap of `identify` (theory §8.6): the samples
+//! The noise-perturbation bootstrap of `identify` and of a noisy `simulate`
+//! (theory §8.6): the samples
 //! the run used, and how it crossed from each to the next, kept so that K
 //! replicates can run the same identification again on the states with fresh
 //! white noise added. The statistics are the core's
@@ -41,7 +42,8 @@ pub struct Replay {
     model: BootstrapModel,
     n: usize,
     m: usize,
-    lines: Vec<u64>,
+    /// The data file's line of each sample (`identify`), or none (`simulate`).
+    lines: Vec<Option<u64>>,
     times: Vec<f64>,
     states: Vec<Vec<f64>>,
     inputs: Vec<Vec<f64>>,
@@ -66,9 +68,34 @@ impl Replay {
         }
     }
 
+    /// The measured samples of a sampled `simulate` run (times `t`, states
+    /// `x`, inputs `u`), each reached from the last by one interpolated step.
+    pub fn from_samples(model: BootstrapModel, t: &[f64], x: &[Vec<f64>], u: &[Vec<f64>]) -> Self {
+        let (n, m) = (x.first().map_or(0, Vec::len), u.first().map_or(0, Vec::len));
+        let mut replay = Self::new(model, n, m);
+        for k in 0..t.len() {
+            replay.lines.push(None);
+            replay.times.push(t[k]);
+            replay.states.push(x[k].clone());
+            replay.inputs.push(u[k].clone());
+            replay.held.push(Vec::new());
+            replay.links.push(if k == 0 {
+                Link::First
+            } else {
+                Link::Advance {
+                    step: t[k] - t[k - 1],
+                    update: Update::Interpolated,
+                    pieces: 1,
+                    gap: false,
+                }
+            });
+        }
+        replay
+    }
+
     /// Keeps `sample` (as the identifier was given it), reached by `link`.
     pub fn push(&mut self, link: Link, sample: &Sample) {
-        self.lines.push(sample.line);
+        self.lines.push(Some(sample.line));
         self.times.push(sample.t);
         self.states.push(sample.x.clone());
         self.inputs.push(sample.u.clone());
@@ -191,7 +218,10 @@ impl Replay {
                     pieces,
                 ),
             };
-            done.map_err(|e| format!("replicate {k} failed at line {}: {e}", self.lines[j]))?;
+            done.map_err(|e| match self.lines[j] {
+                Some(line) => format!("replicate {k} failed at line {line}: {e}"),
+                None => format!("replicate {k} failed at t = {}: {e}", self.times[j]),
+            })?;
         }
         Ok(id.theta())
     }

@@ -4,7 +4,7 @@
 //! samples ([`data`]) and advances the identifier over them ([`advance`]).
 
 mod advance;
-mod bootstrap;
+pub(crate) mod bootstrap;
 // `validate` reads data files with the same columns and row policies.
 pub(crate) mod data;
 pub(crate) mod summary;

@@ -11,7 +11,8 @@ use std::process::ExitCode;
 
 use clap::Args;
 
-use crate::confidence::{GateReport, IntervalsFinished};
+use crate::commands::identify::bootstrap::Replay;
+use crate::confidence::{BootstrapModel, GateReport, IntervalsFinished};
 use crate::config::{self, Scenario};
 use crate::error::CliError;
 use crate::model_file::{self, ModelFile};
@@ -60,7 +61,8 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     let progress = |t: f64| bar.set_position((t / sim.dt) as u64);
     // With noise the identifier sees only samples (the core's one
     // sampled-measurement loop); without it, the exact state.
-    let keep_samples = args.write_data.is_some();
+    // The bootstrap's replicates re-run the identifier on the samples too.
+    let keep_samples = args.write_data.is_some() || checked.bootstrap.is_some();
     let mut outcome = match &checked.noise {
         Some(noise) => run::sampled(path, &checked, sim, noise, keep_samples, &progress)?,
         None => run::joint(path, &checked, sim, keep_samples, &progress)?,
@@ -69,7 +71,10 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     let n = checked.plant.n();
     let inputs: Vec<String> = (0..checked.plant.m()).map(|i| format!("u{i}")).collect();
     let samples = outcome.samples.take();
-    let watched = finish_watch(outcome.watched.take(), outcome.rows.len());
+    let mut watched = finish_watch(outcome.watched.take(), outcome.rows.len());
+    if let (Some(model), Some(s)) = (&checked.bootstrap, &samples) {
+        watched.intervals = bootstrap(model, &checked, s, &outcome, outcome.rows.len());
+    }
     let mut summary = SimulateSummary::new(path, sim, checked, &outcome, args.write_data.as_ref());
     summary.confidence = watched.intervals.report;
     summary.confidence_note = watched.intervals.note;
@@ -110,6 +115,38 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The bootstrap's intervals of the run's θ̂(T) from its measured `samples`
+/// (theory §8.6), on the last of `rows` rows; a run that did not complete,
+/// or a replicate that fails, gives the reason instead.
+fn bootstrap(
+    model: &BootstrapModel,
+    checked: &Checked,
+    samples: &sized::PlantSamples,
+    outcome: &run::Outcome,
+    rows: usize,
+) -> IntervalsFinished {
+    let completed = samples.diverged.is_none()
+        && outcome.diverged_at.is_none()
+        && outcome.stopped.is_none()
+        && samples.t.len() >= 2;
+    let result = if completed {
+        Replay::from_samples(model.clone(), &samples.t, &samples.x, &samples.u)
+            .run(&checked.model, &outcome.theta_final)
+    } else {
+        Err("the run did not complete: no estimate to bootstrap".into())
+    };
+    match result {
+        Ok(report) => IntervalsFinished::at_end(rows, report),
+        Err(why) => {
+            eprintln!("warning: no confidence intervals: {why}");
+            IntervalsFinished {
+                note: Some(why),
+                ..IntervalsFinished::default()
+            }
+        }
+    }
 }
 
 /// The intervals and the gate at the end of a run of `rows` recorded rows.

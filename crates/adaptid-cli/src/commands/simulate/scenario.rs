@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::confidence::{ConfidencePlan, GateModel};
+use crate::confidence::{BootstrapModel, ConfidencePlan, GateModel};
 use crate::config::{NoiseLevel, Scenario, SimulationSpec};
 use crate::error::CliError;
 use crate::model::{
@@ -36,6 +36,8 @@ pub struct Checked {
     pub confidence: ConfidencePlan,
     /// The gate, checked.
     pub gate: Option<GateModel>,
+    /// The bootstrap of the measured samples, when `confidence.method = "bootstrap"`.
+    pub bootstrap: Option<BootstrapModel>,
 }
 
 impl Checked {
@@ -67,7 +69,9 @@ impl Checked {
             sc.confidence.as_ref(),
             &model.law,
             sc.simulation.integrator,
+            noise.is_some(),
         )?;
+        let bootstrap = BootstrapModel::from_spec(path, sc.confidence.as_ref(), n)?;
         let gate = match &sc.gate {
             Some(spec) => {
                 let gate = gate(path, sc, spec, &model)?;
@@ -88,6 +92,7 @@ impl Checked {
             noise,
             confidence,
             gate,
+            bootstrap,
         })
     }
 
