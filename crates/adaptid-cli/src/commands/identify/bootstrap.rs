@@ -74,12 +74,7 @@ impl Replay {
         let (n, m) = (x.first().map_or(0, Vec::len), u.first().map_or(0, Vec::len));
         let mut replay = Self::new(model, n, m);
         for k in 0..t.len() {
-            replay.lines.push(None);
-            replay.times.push(t[k]);
-            replay.states.push(x[k].clone());
-            replay.inputs.push(u[k].clone());
-            replay.held.push(Vec::new());
-            replay.links.push(if k == 0 {
+            let link = if k == 0 {
                 Link::First
             } else {
                 Link::Advance {
@@ -88,18 +83,34 @@ impl Replay {
                     pieces: 1,
                     gap: false,
                 }
-            });
+            };
+            replay.keep(link, None, t[k], &x[k], &u[k], &[]);
         }
         replay
     }
 
     /// Keeps `sample` (as the identifier was given it), reached by `link`.
     pub fn push(&mut self, link: Link, sample: &Sample) {
-        self.lines.push(Some(sample.line));
-        self.times.push(sample.t);
-        self.states.push(sample.x.clone());
-        self.inputs.push(sample.u.clone());
-        self.held.push(sample.held.clone());
+        let s = sample;
+        self.keep(link, Some(s.line), s.t, &s.x, &s.u, &s.held);
+    }
+
+    /// Keeps one sample: its line (if read from a file), time, states,
+    /// inputs, held states, and how it was reached.
+    fn keep(
+        &mut self,
+        link: Link,
+        line: Option<u64>,
+        t: f64,
+        x: &[f64],
+        u: &[f64],
+        held: &[usize],
+    ) {
+        self.lines.push(line);
+        self.times.push(t);
+        self.states.push(x.to_vec());
+        self.inputs.push(u.to_vec());
+        self.held.push(held.to_vec());
         self.links.push(link);
     }
 
