@@ -146,8 +146,20 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
         let flagged = self.test(eps);
         for i in 0..N {
             let mut count = self.len - self.nans[i];
+            let new = eps[i];
             if self.len == WINDOW {
                 let old = self.window[i][self.next];
+                if !is_nan(old) && !is_nan(new) {
+                    // The usual case: one shift between the two values' places
+                    // instead of a removal and an insertion, the same order.
+                    if !replace(&mut self.sorted[i], count, old, new) {
+                        self.window[i][self.next] = new;
+                        self.rebuild(i);
+                        continue;
+                    }
+                    self.window[i][self.next] = new;
+                    continue;
+                }
                 if is_nan(old) {
                     self.nans[i] -= 1;
                 } else if let Some(fewer) = remove(&mut self.sorted[i], count, old) {
@@ -155,12 +167,11 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
                 } else {
                     // Cannot happen (every non-NaN value of the ring is in the
                     // copy); should it, the copy is rebuilt rather than trusted.
-                    self.window[i][self.next] = eps[i];
+                    self.window[i][self.next] = new;
                     self.rebuild(i);
                     continue;
                 }
             }
-            let new = eps[i];
             if is_nan(new) {
                 self.nans[i] += 1;
             } else {
@@ -186,9 +197,19 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
         if self.len < WINDOW {
             return None;
         }
+        let to_sigma = constant::<T>(MAD_TO_SIGMA);
         for i in 0..N {
+            if let Some((median, floor)) = self.median_and_mad_floor(i) {
+                // MAD ≥ floor, so a finite εᵢ within k·1.4826·floor of the
+                // median passes whatever the MAD is (rounding is monotone):
+                // the MAD is formed only near the threshold.
+                let distance = (eps[i] - median).abs();
+                if eps[i].is_finite() && distance <= self.k * (floor * to_sigma) {
+                    continue;
+                }
+            }
             let (median, mad) = self.median_and_mad(i);
-            let scale = mad * constant::<T>(MAD_TO_SIGMA);
+            let scale = mad * to_sigma;
             if scale.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
                 continue;
             }
@@ -227,6 +248,15 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     /// The median and MAD of component i's full window, from its sorted copy;
     /// the slow way while the window holds a NaN or the median is not finite
     /// (where the deviations lose their order).
+    fn median_and_mad_floor(&self, i: usize) -> Option<(T, T)> {
+        let sorted = &self.sorted[i];
+        let median = middle(sorted);
+        if self.nans[i] > 0 || !median.is_finite() {
+            return None;
+        }
+        Some((median, mad_floor(sorted, median)))
+    }
+
     fn median_and_mad(&self, i: usize) -> (T, T) {
         let sorted = &self.sorted[i];
         if self.nans[i] > 0 {
@@ -237,6 +267,23 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
             return median_and_mad(&self.window[i]);
         }
         (median, sorted_mad(sorted, median))
+    }
+}
+
+/// A lower bound of [`sorted_mad`] from two deviations: the smallest half of
+/// the deviations takes i from the run below the median and `WINDOW / 2 − i`
+/// from the run above, so one of the two shares holds at least a quarter of
+/// the window, and the MAD is at least that run's `WINDOW / 4`-th deviation
+/// (both runs grow away from the middle). In floating point too: the MAD is
+/// the mean of two values no smaller than the bound.
+fn mad_floor<T: Scalar>(sorted: &[T; WINDOW], median: T) -> T {
+    let (half, quarter) = (WINDOW / 2, WINDOW / 4);
+    let below = (sorted[half - quarter] - median).abs();
+    let above = (sorted[half - 1 + quarter] - median).abs();
+    if below <= above {
+        below
+    } else {
+        above
     }
 }
 
@@ -313,6 +360,30 @@ fn remove<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, value: T) -> Option
     }
     sorted.copy_within(at + 1..count, at);
     Some(count - 1)
+}
+
+/// Replaces one entry equal to `old` in the first `count` sorted entries by
+/// `new`, moving only the entries between their two places: the order a
+/// [`remove`] of `old` then an [`insert`] of `new` gives, equal values
+/// included (`new` goes after the entries equal to it). `false` if `old` is
+/// not there (nothing changed).
+fn replace<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, old: T, new: T) -> bool {
+    let at = sorted[..count].partition_point(|&v| v < old);
+    if at == count || sorted[at] != old {
+        return false;
+    }
+    if new >= old {
+        // Every entry before `at` is below old, so not above new.
+        let to = at + 1 + sorted[at + 1..count].partition_point(|&v| v <= new);
+        sorted.copy_within(at + 1..to, at);
+        sorted[to - 1] = new;
+    } else {
+        // Every entry from `at` on is at least old, so above new.
+        let to = sorted[..at].partition_point(|&v| v <= new);
+        sorted.copy_within(to..at, to + 1);
+        sorted[to] = new;
+    }
+    true
 }
 
 /// Inserts `value` into the first `count` sorted entries; a full copy
@@ -419,35 +490,66 @@ mod tests {
         }
     }
 
-    /// The check's decisions with the sorted copy are those of the plain sort:
-    /// the same samples flagged, with the same ratios, on noise with glitches.
+    /// The check's decisions with the sorted copy and the MAD's floor are
+    /// those of the plain sort: the same samples flagged, with the same
+    /// ratios, on noise with glitches, at thresholds from well inside the
+    /// noise (where the floor decides little) to six sigma.
     #[test]
     fn flags_are_those_of_the_plain_sort() {
-        let mut rng = Pcg64::seed_from_u64(11);
-        let mut check = InnovationCheck::<f64, 1>::new(6.0).unwrap();
-        let mut flagged = 0;
-        for _ in 0..5_000 {
-            let glitch = unit(&mut rng) < 0.005;
-            let e = nalgebra::Vector1::new(
-                2.0 * unit(&mut rng) - 1.0 + if glitch { 50.0 } else { 0.0 },
-            );
-            let expected = (check.len == WINDOW).then(|| {
-                let (median, mad) = median_and_mad(&check.window[0]);
-                let scale = mad * MAD_TO_SIGMA;
-                (
-                    (e[0] - median).abs() > 6.0 * scale,
-                    (e[0] - median).abs() / scale,
-                )
-            });
-            let got = check.push(&e);
-            if let Some((out, ratio)) = expected {
-                assert_eq!(got.is_some(), out);
-                if let Some(o) = got {
-                    assert_eq!(o.ratio.to_bits(), ratio.to_bits());
-                    flagged += 1;
+        for k in [0.5, 1.0, 2.0, 6.0] {
+            let mut rng = Pcg64::seed_from_u64(11);
+            let mut check = InnovationCheck::<f64, 1>::new(k).unwrap();
+            let mut flagged = 0;
+            for _ in 0..5_000 {
+                let glitch = unit(&mut rng) < 0.005;
+                let e = nalgebra::Vector1::new(
+                    2.0 * unit(&mut rng) - 1.0 + if glitch { 50.0 } else { 0.0 },
+                );
+                let expected = (check.len == WINDOW).then(|| {
+                    let (median, mad) = median_and_mad(&check.window[0]);
+                    let scale = mad * MAD_TO_SIGMA;
+                    (
+                        (e[0] - median).abs() > k * scale,
+                        (e[0] - median).abs() / scale,
+                    )
+                });
+                let got = check.push(&e);
+                if let Some((out, ratio)) = expected {
+                    assert_eq!(got.is_some(), out, "k = {k}");
+                    if let Some(o) = got {
+                        assert_eq!(o.ratio.to_bits(), ratio.to_bits());
+                        flagged += 1;
+                    }
                 }
             }
+            assert!(
+                flagged >= 10,
+                "k = {k}: the glitches are flagged ({flagged})"
+            );
         }
-        assert!(flagged >= 10, "the glitches are flagged ({flagged})");
+    }
+
+    /// The floor the check screens with is never above the MAD, on windows
+    /// with repeats, a spread-out tail and values far on one side.
+    #[test]
+    fn mad_floor_is_below_the_mad() {
+        let mut rng = Pcg64::seed_from_u64(5);
+        for trial in 0..20_000 {
+            let mut w = [0.0; WINDOW];
+            for v in &mut w {
+                *v = match (unit(&mut rng) * 10.0) as u32 {
+                    0 => 1.0,
+                    1 if trial % 3 == 0 => 1e6 * unit(&mut rng),
+                    _ => unit(&mut rng) * (1 + trial % 7) as f64,
+                };
+            }
+            sort(&mut w);
+            let median = middle(&w);
+            let (floor, mad) = (mad_floor(&w, median), sorted_mad(&w, median));
+            assert!(
+                floor <= mad,
+                "trial {trial}: floor {floor} above the MAD {mad}"
+            );
+        }
     }
 }
