@@ -106,6 +106,8 @@ pub struct Moments {
     /// S, row-major; only its upper triangle (a ≤ b) is summed.
     s: Vec<f64>,
     duration: f64,
+    /// z of the sample being added, kept to spare an allocation a sample.
+    z: Vec<f64>,
 }
 
 impl Moments {
@@ -115,6 +117,7 @@ impl Moments {
             d,
             s: vec![0.0; d * d],
             duration: 0.0,
+            z: Vec::with_capacity(d),
         }
     }
 
@@ -124,16 +127,17 @@ impl Moments {
         if !(dt.is_finite() && x.iter().chain(u).all(|v| v.is_finite())) {
             return;
         }
-        let nx = x.len();
-        let z = |k: usize| if k < nx { x[k] } else { u[k - nx] };
-        for a in 0..self.d {
-            let za = z(a) * dt;
+        self.z.clear();
+        self.z.extend_from_slice(x);
+        self.z.extend_from_slice(u);
+        let z = &self.z;
+        for (a, row) in self.s.chunks_exact_mut(self.d).enumerate() {
+            let za = z[a] * dt;
             if za == 0.0 {
                 continue;
             }
-            let row = &mut self.s[a * self.d..(a + 1) * self.d];
-            for (b, entry) in row.iter_mut().enumerate().skip(a) {
-                *entry += za * z(b);
+            for (entry, zb) in row[a..].iter_mut().zip(&z[a..]) {
+                *entry += za * zb;
             }
         }
         self.duration += dt;

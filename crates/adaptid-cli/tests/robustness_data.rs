@@ -24,10 +24,15 @@ type Rows = Vec<[String; 4]>;
 
 /// The first 301 samples (6 s at 50 Hz) of examples/data/oscillator.csv.
 fn clean() -> Rows {
+    clean_rows(301)
+}
+
+/// The first `n` samples of examples/data/oscillator.csv.
+fn clean_rows(n: usize) -> Rows {
     let text = std::fs::read_to_string(root().join("examples/data/oscillator.csv")).unwrap();
     text.lines()
         .skip(1)
-        .take(301)
+        .take(n)
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
             [f[0], f[1], f[2], f[3]].map(str::to_string)
@@ -294,6 +299,44 @@ fn a_burst_of_missing_samples_follows_the_bad_sample_policy() {
         }
     }
     tally.finish("40-sample dropouts (empty or NaN) × stop/skip/hold");
+}
+
+/// The file is read ahead in batches of rows on a thread of its own; faults
+/// on both sides of the batches' edges (rows 511/512 and 1023/1024 of the
+/// data, 0-based) are handled as in one sequential read: the same θ̂ to the
+/// bit as a clean run on the rows the policy used, and the same counts.
+#[test]
+fn faults_at_the_edges_of_the_read_ahead_batches_are_handled_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = clean_rows(1600);
+    let bad: Vec<(usize, usize)> = [510, 511, 512, 513, 1022, 1023, 1024, 1025, 1500]
+        .iter()
+        .enumerate()
+        .map(|(k, &i)| (i, 1 + k % 3))
+        .collect();
+    let mut faulty = rows.clone();
+    for &(i, col) in &bad {
+        faulty[i][col] = "nan".into();
+    }
+    for policy in ["stop", "skip", "hold"] {
+        let o = identify(dir.path(), &faulty, &format!("bad_sample = \"{policy}\""));
+        assert!(!o.panicked(), "{}", o.stderr);
+        let kind = if policy == "hold" { "held" } else { "skipped" };
+        if let Err(e) = check_policy(dir.path(), &o, &rows, &bad, policy, kind) {
+            panic!("faults at the batch edges: {e}");
+        }
+        if policy != "stop" {
+            // Every incident is kept (fewer than 20), in file order.
+            let lines: Vec<u64> = o.summary[kind]["first"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|i| i["line"].as_u64().unwrap())
+                .collect();
+            let expected: Vec<u64> = bad.iter().map(|b| b.0 as u64 + 2).collect();
+            assert_eq!(lines, expected, "{policy}: the incidents' lines");
+        }
+    }
 }
 
 /// x1 clipped at a rail at 70 % of its peak: with

@@ -367,19 +367,29 @@ fn remove<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, value: T) -> Option
 /// [`remove`] of `old` then an [`insert`] of `new` gives, equal values
 /// included (`new` goes after the entries equal to it). `false` if `old` is
 /// not there (nothing changed).
+///
+/// Both places are counts over the sorted entries, taken in one pass with
+/// no dependence from one entry to the next (the compiler vectorises it),
+/// where two bisections would be a chain of dependent loads.
 fn replace<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, old: T, new: T) -> bool {
-    let at = sorted[..count].partition_point(|&v| v < old);
+    let (mut below_old, mut upto_new) = (0usize, 0usize);
+    for &v in &sorted[..count] {
+        below_old += usize::from(v < old);
+        upto_new += usize::from(v <= new);
+    }
+    // The first entry not below `old` is the first equal to it, if any.
+    let at = below_old;
     if at == count || sorted[at] != old {
         return false;
     }
+    // `upto_new` entries are not above `new`: with `old` among them when
+    // new ≥ old (new then goes last of them, old's slot gone), and with every
+    // entry before `at` and none from `at` on otherwise.
+    let to = upto_new;
     if new >= old {
-        // Every entry before `at` is below old, so not above new.
-        let to = at + 1 + sorted[at + 1..count].partition_point(|&v| v <= new);
         sorted.copy_within(at + 1..to, at);
         sorted[to - 1] = new;
     } else {
-        // Every entry from `at` on is at least old, so above new.
-        let to = sorted[..at].partition_point(|&v| v <= new);
         sorted.copy_within(to..at, to + 1);
         sorted[to] = new;
     }

@@ -110,6 +110,8 @@ pub struct Identification<'a> {
     /// The used samples for the bootstrap, and the identifier its replicates
     /// build, when `confidence.method = "bootstrap"`.
     bootstrap: Option<(Replay, IdentifierModel)>,
+    /// The sample the last [`Identification::take`] was done with, for its buffers.
+    spare: Option<Sample>,
 }
 
 impl<'a> Identification<'a> {
@@ -140,7 +142,14 @@ impl<'a> Identification<'a> {
             gate,
             eps: Vec::new(),
             bootstrap,
+            spare: None,
         }
+    }
+
+    /// The sample the identifier no longer needs (the one before the last
+    /// used), whose buffers the data reader can reuse.
+    pub fn spare(&mut self) -> Option<Sample> {
+        self.spare.take()
     }
 
     /// Keeps `sample`, reached by `link`, for the bootstrap's replicates.
@@ -318,6 +327,7 @@ impl<'a> Identification<'a> {
                 let reset = matches!(self.settings.cfg.data.gap, GapPolicy::Reset);
                 self.log(Link::Restart { reset }, &sample);
                 self.used(sample, summary);
+                self.spare = Some(prev);
                 return Ok(Flow::Go);
             }
             Crossing::Stop(err) => {
@@ -501,6 +511,7 @@ impl<'a> Identification<'a> {
             &sample,
         );
         self.used(sample, summary);
+        self.spare = Some(prev);
         Ok(Flow::Go)
     }
 

@@ -1,10 +1,20 @@
 //! The data side of `identify`: the checks of `[data]`, the CSV file and its
 //! columns, row faults and the `bad_sample` and saturation policies, yielding
 //! clean samples with their line numbers.
+//!
+//! The file is read and its numbers parsed on a thread of its own, in batches
+//! of rows, while the caller advances the identifier on the samples before:
+//! the reading costs about as much as the identification, and on two cores
+//! the run then takes the longer of the two rather than their sum. What
+//! depends on the samples used so far (the time's increase, the `hold`
+//! policies, saturation) is decided on the caller's side, in file order, so
+//! the samples, warnings and incidents are those of a sequential read.
 
 use std::fs::File;
 use std::io::BufReader;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::thread::JoinHandle;
 
 use indicatif::ProgressBar;
 
@@ -16,6 +26,7 @@ use crate::output;
 use super::summary::{IdentifySummary, Incident};
 
 /// The columns of the data file the configuration names.
+#[derive(Debug, Clone)]
 pub struct Columns {
     /// 0-based field of the time.
     pub time: usize,
@@ -228,6 +239,8 @@ type Values = (f64, Vec<f64>, Vec<f64>, Vec<usize>);
 struct Fault {
     column: usize,
     message: String,
+    /// The state (`true`) or input it is, and its index there: what `hold` repeats.
+    slot: Option<(bool, usize)>,
 }
 
 /// Parses field `k` (0-based) of `record`.
@@ -237,11 +250,13 @@ fn field(record: &csv::StringRecord, k: usize, name: &str) -> Result<f64, Fault>
     let v: f64 = raw.parse().map_err(|_| Fault {
         column,
         message: format!("column `{name}`: `{raw}` is not a number"),
+        slot: None,
     })?;
     if !v.is_finite() {
         return Err(Fault {
             column,
             message: format!("column `{name}`: value `{raw}` is not finite"),
+            slot: None,
         });
     }
     Ok(v)
@@ -307,18 +322,162 @@ struct Parsed {
     x: Vec<f64>,
     u: Vec<f64>,
     faults: Vec<Fault>,
+    /// Whether the row has as many fields as the header.
+    full: bool,
+    /// Empty: the states a `hold` policy repeats go here.
+    held: Vec<usize>,
+}
+
+/// What the reading thread found in a record besides its values: the time,
+/// the faults, whether it has the header's width.
+struct Head {
+    t: Result<f64, Fault>,
+    faults: Vec<Fault>,
+    full: bool,
+}
+
+/// A row as the reading thread left it: a record's fields parsed, faulty
+/// values NaN, nothing yet decided that depends on the samples before it.
+enum RawRow {
+    /// A record: its 1-based line, the byte it starts at, and what it holds
+    /// besides its n + m values (which are in [`Batch::values`]).
+    Record { line: u64, byte: u64, head: Head },
+    /// Bytes the CSV reader could not read (not UTF-8, a broken quote), at
+    /// this line if known, with the reader's own message.
+    Malformed {
+        line: Option<u64>,
+        err: CliError,
+        message: String,
+    },
+    /// The end of the file.
+    End,
+}
+
+/// Rows from the reading thread, with the values of their records in one
+/// buffer (n + m a record, states then inputs): no allocation a row.
+struct Batch {
+    rows: Vec<RawRow>,
+    values: Vec<f64>,
+}
+
+/// Rows sent from the reading thread at a time: enough to make the cost of
+/// the channel negligible, few enough that the identifier starts at once.
+const BATCH: usize = 512;
+/// Batches in flight: the reading thread is at most this far ahead.
+const BATCHES_AHEAD: usize = 8;
+
+/// What the reading thread needs to parse a record: the columns and their names.
+struct Layout {
+    path: PathBuf,
+    cols: Columns,
+    time: String,
+    states: Vec<String>,
+    inputs: Vec<String>,
+}
+
+impl Layout {
+    /// Parses `record`'s fields, its values onto `out`; collects every fault,
+    /// so that `hold` can repair them.
+    fn parse(&self, record: &csv::StringRecord, out: &mut Vec<f64>) -> Head {
+        let cols = &self.cols;
+        let mut faults = Vec::new();
+        let full = record.len() == cols.width;
+        if !full {
+            faults.push(Fault {
+                column: record.len().min(cols.width) + 1,
+                message: format!(
+                    "malformed row: {} fields, the header has {}",
+                    record.len(),
+                    cols.width
+                ),
+                slot: None,
+            });
+        }
+        let t = field(record, cols.time, &self.time);
+        values(record, &cols.states, &self.states, true, &mut faults, out);
+        values(record, &cols.inputs, &self.inputs, false, &mut faults, out);
+        Head { t, faults, full }
+    }
+
+    /// An empty batch.
+    fn batch(&self) -> Batch {
+        let width = self.cols.states.len() + self.cols.inputs.len();
+        Batch {
+            rows: Vec::with_capacity(BATCH),
+            values: Vec::with_capacity(BATCH * width),
+        }
+    }
+
+    /// Reads the records after the header, sending them in batches, until the
+    /// end of the file, an error the run cannot go past, or a closed channel
+    /// (the run stopped).
+    fn read(&self, mut reader: csv::Reader<BufReader<File>>, tx: &SyncSender<Batch>) {
+        let mut record = csv::StringRecord::new();
+        let mut batch = self.batch();
+        loop {
+            let (row, last) = match reader.read_record(&mut record) {
+                Ok(true) => {
+                    let position = record.position();
+                    let row = RawRow::Record {
+                        line: position.map_or(0, |p| p.line()),
+                        byte: position.map_or(0, |p| p.byte()),
+                        head: self.parse(&record, &mut batch.values),
+                    };
+                    (row, false)
+                }
+                Ok(false) => (RawRow::End, true),
+                Err(e) => {
+                    let line = e.position().map(|p| p.line());
+                    let row = RawRow::Malformed {
+                        line,
+                        err: csv_error(&self.path, &e),
+                        message: e.to_string(),
+                    };
+                    // Without a line the error is not a row's: the run stops at it.
+                    (row, line.is_none())
+                }
+            };
+            batch.rows.push(row);
+            if last || batch.rows.len() == BATCH {
+                let full = std::mem::replace(&mut batch, self.batch());
+                if tx.send(full).is_err() || last {
+                    return;
+                }
+            }
+        }
+    }
 }
 
 /// The data file being read, its columns located, row by row.
 pub struct DataFile<'a> {
     path: &'a Path,
     cfg: &'a IdentifyConfig,
-    reader: csv::Reader<BufReader<File>>,
     /// The columns the configuration names.
     pub cols: Columns,
     clipping: Option<ClipCheck>,
-    record: csv::StringRecord,
+    /// The rows of the batch being used, its values and the next value's
+    /// index, and the channel the next batch comes by.
+    rows: std::vec::IntoIter<RawRow>,
+    values: Vec<f64>,
+    at: usize,
+    incoming: Option<Receiver<Batch>>,
+    /// Samples the caller is done with, whose buffers the next take.
+    spare: Vec<Sample>,
+    reading: Option<JoinHandle<()>>,
+    /// Whether the end of the file was reached.
+    ended: bool,
     bar: ProgressBar,
+}
+
+impl Drop for DataFile<'_> {
+    /// Closes the channel, which ends the reading thread at its next batch, and waits for it.
+    fn drop(&mut self) {
+        self.incoming = None;
+        if let Some(thread) = self.reading.take() {
+            // A panic there was reported as an error already (`next_raw`).
+            let _ = thread.join();
+        }
+    }
 }
 
 impl<'a> DataFile<'a> {
@@ -341,15 +500,64 @@ impl<'a> DataFile<'a> {
         let header = reader.headers().map_err(|e| csv_error(path, &e))?.clone();
         let cols = Columns::find(path, &header, cfg)?;
         let clipping = clipping.map(|c| c.locate(&cols));
+        let layout = Layout {
+            path: path.to_path_buf(),
+            cols: cols.clone(),
+            time: cfg.data.time.clone(),
+            states: cfg.data.states.clone(),
+            inputs: cfg.data.inputs.clone(),
+        };
+        let (tx, rx) = sync_channel(BATCHES_AHEAD);
+        let reading = std::thread::Builder::new()
+            .name("adaptid-read".into())
+            .spawn(move || layout.read(reader, &tx))
+            .map_err(|source| CliError::Io {
+                path: path.to_path_buf(),
+                action: "cannot start reading",
+                source,
+            })?;
         Ok(Self {
             path,
             cfg,
-            reader,
             cols,
             clipping,
-            record: csv::StringRecord::new(),
+            rows: Vec::new().into_iter(),
+            values: Vec::new(),
+            at: 0,
+            incoming: Some(rx),
+            spare: Vec::new(),
+            reading: Some(reading),
+            ended: false,
             bar: output::progress_bar(size, 20_000_000, "identify"),
         })
+    }
+
+    /// The next row from the reading thread.
+    ///
+    /// # Errors
+    ///
+    /// When the thread stopped before the end of the file (it panicked).
+    fn next_raw(&mut self) -> Result<RawRow, CliError> {
+        loop {
+            if let Some(row) = self.rows.next() {
+                return Ok(row);
+            }
+            let batch = self.incoming.as_ref().and_then(|rx| rx.recv().ok());
+            match batch {
+                Some(batch) => {
+                    self.rows = batch.rows.into_iter();
+                    self.values = batch.values;
+                    self.at = 0;
+                }
+                None => {
+                    return Err(CliError::Io {
+                        path: self.path.to_path_buf(),
+                        action: "cannot read",
+                        source: std::io::Error::other("the reading thread stopped"),
+                    })
+                }
+            }
+        }
     }
 
     /// Clears the progress bar.
@@ -362,13 +570,16 @@ impl<'a> DataFile<'a> {
     /// whose values `hold` repeats.
     pub fn next_sample(&mut self, last: Option<&Sample>, summary: &mut IdentifySummary) -> Next {
         loop {
-            match self.reader.read_record(&mut self.record) {
-                Ok(true) => {}
-                Ok(false) => return Next::End,
-                Err(e) => {
-                    // Unreadable bytes (not UTF-8, a broken quote): a malformed row.
-                    let err = csv_error(self.path, &e);
-                    let line = e.position().map(|p| p.line());
+            if self.ended {
+                return Next::End;
+            }
+            let (line, byte, head) = match self.next_raw() {
+                Ok(RawRow::Record { line, byte, head }) => (line, byte, head),
+                Ok(RawRow::End) => {
+                    self.ended = true;
+                    return Next::End;
+                }
+                Ok(RawRow::Malformed { line, err, message }) => {
                     summary.rows_read += 1;
                     if self.cfg.data.bad_sample == Policy::Stop || line.is_none() {
                         return Next::Stop(line, err);
@@ -377,18 +588,18 @@ impl<'a> DataFile<'a> {
                     summary.skipped.push(Incident {
                         line: line.unwrap_or(0),
                         column: 1,
-                        message: e.to_string(),
+                        message,
                     });
                     continue;
                 }
-            }
+                Err(err) => return Next::Stop(None, err),
+            };
             summary.rows_read += 1;
-            let line = self.record.position().map_or(0, |p| p.line());
             if summary.rows_read % 4096 == 0 {
-                self.bar
-                    .set_position(self.record.position().map_or(0, |p| p.byte()));
+                self.bar.set_position(byte);
             }
-            let parsed = self.parse(last);
+            let parsed = self.take_values(head);
+            let parsed = self.against(parsed, last);
             let (t, mut x, mut u, mut held) =
                 match self.bad_sample(line, parsed, last.is_some(), summary) {
                     Verdict::Use(values) => values,
@@ -412,49 +623,64 @@ impl<'a> DataFile<'a> {
         }
     }
 
-    /// Parses the current row; collects every fault so that `hold` can repair them.
-    fn parse(&self, last: Option<&Sample>) -> Parsed {
-        let (record, cols, d) = (&self.record, &self.cols, &self.cfg.data);
-        let mut faults = Vec::new();
-        if record.len() != cols.width {
-            faults.push(Fault {
-                column: record.len().min(cols.width) + 1,
-                message: format!(
-                    "malformed row: {} fields, the header has {}",
-                    record.len(),
-                    cols.width
-                ),
-            });
+    /// Gives back a sample the caller is done with: the next samples reuse its buffers.
+    pub fn recycle(&mut self, sample: Sample) {
+        if self.spare.len() < 4 {
+            self.spare.push(sample);
         }
-        let t = field(record, cols.time, &d.time);
-        let x = values(
-            record,
-            &cols.states,
-            &d.states,
-            last.map(|s| s.x.as_slice()),
-            &mut faults,
-        );
-        let u = values(
-            record,
-            &cols.inputs,
-            &d.inputs,
-            last.map(|s| s.u.as_slice()),
-            &mut faults,
-        );
-        let t = match t {
-            Ok(t) => match last {
-                Some(prev) if t <= prev.t => Err(Fault {
-                    column: cols.time + 1,
+    }
+
+    /// The record `head` with its values, the next n + m of the batch, in
+    /// the buffers of a recycled sample if there is one.
+    fn take_values(&mut self, head: Head) -> Parsed {
+        let (n, m) = (self.cols.states.len(), self.cols.inputs.len());
+        let (mut x, mut u, mut held) = match self.spare.pop() {
+            Some(s) => (s.x, s.u, s.held),
+            None => (Vec::with_capacity(n), Vec::with_capacity(m), Vec::new()),
+        };
+        let values = &self.values[self.at..self.at + n + m];
+        self.at += n + m;
+        x.clear();
+        x.extend_from_slice(&values[..n]);
+        u.clear();
+        u.extend_from_slice(&values[n..]);
+        held.clear();
+        Parsed {
+            t: head.t,
+            x,
+            u,
+            faults: head.faults,
+            full: head.full,
+            held,
+        }
+    }
+
+    /// A parsed row against the last sample used: its time must come after
+    /// that sample's, and a faulty value takes that sample's, for `hold`.
+    fn against(&self, mut parsed: Parsed, last: Option<&Sample>) -> Parsed {
+        let Some(prev) = last else {
+            return parsed;
+        };
+        for f in &parsed.faults {
+            match f.slot {
+                Some((true, i)) => parsed.x[i] = prev.x[i],
+                Some((false, i)) => parsed.u[i] = prev.u[i],
+                None => {}
+            }
+        }
+        if let Ok(t) = parsed.t {
+            if t <= prev.t {
+                parsed.t = Err(Fault {
+                    column: self.cols.time + 1,
                     message: format!(
                         "column `{}`: time {t} does not increase (the previous sample is at {})",
-                        d.time, prev.t
+                        self.cfg.data.time, prev.t
                     ),
-                }),
-                _ => Ok(t),
-            },
-            Err(f) => Err(f),
-        };
-        Parsed { t, x, u, faults }
+                    slot: None,
+                });
+            }
+        }
+        parsed
     }
 
     /// The `bad_sample` policy on a parsed row: its time and values if it is
@@ -466,11 +692,18 @@ impl<'a> DataFile<'a> {
         has_last: bool,
         summary: &mut IdentifySummary,
     ) -> Verdict<Values> {
-        let Parsed { t, x, u, faults } = parsed;
+        let Parsed {
+            t,
+            x,
+            u,
+            faults,
+            full,
+            mut held,
+        } = parsed;
         let time_fault = t.as_ref().err();
         // The malformed-row fault goes first: it explains the others.
         let Some(first) = faults.first().or(time_fault) else {
-            return Verdict::Use((t.unwrap_or(f64::NAN), x, u, Vec::new()));
+            return Verdict::Use((t.unwrap_or(f64::NAN), x, u, held));
         };
         let incident = Incident {
             line,
@@ -485,20 +718,18 @@ impl<'a> DataFile<'a> {
         };
         let policy = self.cfg.data.bad_sample;
         // A bad time cannot be held, nor can values before the first good sample.
-        let holdable = policy == Policy::Hold
-            && time_fault.is_none()
-            && has_last
-            && self.record.len() == self.cols.width;
+        let holdable = policy == Policy::Hold && time_fault.is_none() && has_last && full;
         match policy {
             Policy::Stop => Verdict::Stop(err),
             _ if holdable => {
                 eprintln!("warning: {err} (holding the last value)");
                 summary.held.push(incident);
                 // The held states: the faults in state columns (fields are 1-based).
-                let held = faults
-                    .iter()
-                    .filter_map(|f| self.cols.states.iter().position(|&c| c + 1 == f.column))
-                    .collect();
+                held.extend(
+                    faults
+                        .iter()
+                        .filter_map(|f| self.cols.states.iter().position(|&c| c + 1 == f.column)),
+                );
                 Verdict::Use((t.unwrap_or(f64::NAN), x, u, held))
             }
             _ => {
@@ -576,24 +807,27 @@ enum Verdict<T> {
     Stop(CliError),
 }
 
-/// The values of the fields `idx` (named `names`) of `record`; a faulty one is
-/// added to `faults` and replaced by its `held` value, or NaN.
+/// The values of the fields `idx` (named `names`, states if `state`) of
+/// `record`, onto `out`; a faulty one is added to `faults` and left NaN, for
+/// [`DataFile`] to replace by its held value.
 fn values(
     record: &csv::StringRecord,
     idx: &[usize],
     names: &[String],
-    held: Option<&[f64]>,
+    state: bool,
     faults: &mut Vec<Fault>,
-) -> Vec<f64> {
-    idx.iter()
-        .zip(names)
-        .enumerate()
-        .map(|(i, (&k, name))| match field(record, k, name) {
+    out: &mut Vec<f64>,
+) {
+    out.extend(idx.iter().zip(names).enumerate().map(|(i, (&k, name))| {
+        match field(record, k, name) {
             Ok(v) => v,
             Err(f) => {
-                faults.push(f);
-                held.map_or(f64::NAN, |h| h[i])
+                faults.push(Fault {
+                    slot: Some((state, i)),
+                    ..f
+                });
+                f64::NAN
             }
-        })
-        .collect()
+        }
+    }));
 }

@@ -210,7 +210,11 @@ pub fn run(
             Next::Stop(line, err) => (line, err),
             Next::Sample(sample) => {
                 let line = sample.line;
-                match run.take(sample, &mut summary)? {
+                let flow = run.take(sample, &mut summary)?;
+                if let Some(done) = run.spare() {
+                    file.recycle(done);
+                }
+                match flow {
                     Flow::Go => continue,
                     Flow::Stop(err) => (Some(line), err),
                 }
