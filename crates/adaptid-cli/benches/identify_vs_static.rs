@@ -17,6 +17,11 @@
 //!
 //! The two final estimates are compared: the command runs the core's own
 //! update, so they agree to rounding (the bench fails beyond 1e-9).
+//!
+//! Beside the wall times it prints the CPU times (user + system, from
+//! `getrusage`): the command reads and parses the file on a second thread
+//! while the identifier runs, so its wall time is below its CPU time, and
+//! both ratios are shown.
 
 use std::path::Path;
 use std::process::Command;
@@ -206,14 +211,17 @@ fn main() -> Result<(), Fault> {
     }
 
     let (mut cli, mut lib) = (Vec::new(), Vec::new());
+    let (mut cli_cpu, mut lib_cpu) = (Vec::new(), Vec::new());
     let (mut theta_cli, mut theta_lib) = (Vec::new(), SVector::<f64, P>::zeros());
     for run in 0..runs {
-        let start = Instant::now();
+        let (start, cpu) = (Instant::now(), cpu::own());
         theta_lib = static_path(&data, &dir.path().join(format!("static{run}.csv")))?;
         lib.push(start.elapsed());
-        let start = Instant::now();
+        lib_cpu.push(cpu::own().zip(cpu).map(|(b, a)| b - a));
+        let (start, cpu) = (Instant::now(), cpu::children());
         theta_cli = command(bin, &data, &config, &dir.path().join(format!("cli{run}")))?;
         cli.push(start.elapsed());
+        cli_cpu.push(cpu::children().zip(cpu).map(|(b, a)| b - a));
     }
     let gap = theta_cli
         .iter()
@@ -236,11 +244,68 @@ fn main() -> Result<(), Fault> {
         "  ratio identify / static: {:.2}",
         cli.as_secs_f64() / lib.as_secs_f64()
     );
+    if let (Some(c), Some(l)) = (median_of(cli_cpu), median_of(lib_cpu)) {
+        println!(
+            "  CPU time (user + system): static {:.1} ms, identify {:.1} ms, ratio {:.2}",
+            l * 1e3,
+            c * 1e3,
+            c / l
+        );
+    }
     println!("  max |θ̂_identify − θ̂_static| at the end: {gap:.1e}");
     if gap > 1e-9 {
         return Err(format!("the two paths disagree: {gap:e}").into());
     }
     Ok(())
+}
+
+/// The median of CPU times, `None` where they cannot be measured.
+fn median_of(times: Vec<Option<f64>>) -> Option<f64> {
+    let mut t: Vec<f64> = times.into_iter().collect::<Option<_>>()?;
+    t.sort_by(f64::total_cmp);
+    t.get(t.len() / 2).copied()
+}
+
+/// CPU time (user + system) in seconds, from `getrusage`.
+mod cpu {
+    /// This process's.
+    pub fn own() -> Option<f64> {
+        usage(Who::Own)
+    }
+
+    /// That of this process's children that have been waited for.
+    pub fn children() -> Option<f64> {
+        usage(Who::Children)
+    }
+
+    enum Who {
+        Own,
+        Children,
+    }
+
+    #[cfg(unix)]
+    fn usage(who: Who) -> Option<f64> {
+        let who = match who {
+            Who::Own => libc::RUSAGE_SELF,
+            Who::Children => libc::RUSAGE_CHILDREN,
+        };
+        let mut r = std::mem::MaybeUninit::<libc::rusage>::zeroed();
+        // SAFETY: getrusage writes one `rusage` through the valid pointer
+        // and reads nothing else; a zeroed `rusage` is a valid value.
+        let r = unsafe {
+            if libc::getrusage(who, r.as_mut_ptr()) != 0 {
+                return None;
+            }
+            r.assume_init()
+        };
+        let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        Some(secs(r.ru_utime) + secs(r.ru_stime))
+    }
+
+    #[cfg(not(unix))]
+    fn usage(_: Who) -> Option<f64> {
+        None
+    }
 }
 
 fn ms(d: Duration) -> f64 {
