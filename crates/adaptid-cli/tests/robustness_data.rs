@@ -895,3 +895,62 @@ fn record_every_writes_every_kth_sample_and_the_last() {
         }
     }
 }
+
+/// A live source: the data come through a pipe whose writer stays open. A
+/// bad row under `stop` ends the run at once: the rows already written are
+/// not held back waiting for more (the reading thread hands its rows over
+/// before each read that may block), and the command exits while the writer
+/// is still there.
+#[cfg(unix)]
+#[test]
+fn a_quiet_live_pipe_does_not_hold_back_the_rows_written_to_it() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    use std::time::Instant;
+
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("live.csv");
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success(), "mkfifo");
+    let config = file(
+        dir.path(),
+        "id.toml",
+        &oscillator_id("bad_sample = \"stop\""),
+    );
+    let out = dir.path().join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_adaptid"))
+        .arg("identify")
+        .arg(&fifo)
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Opening blocks until the command opens its end.
+    let mut writer = std::fs::OpenOptions::new().write(true).open(&fifo).unwrap();
+    let mut rows = clean_rows(40);
+    rows[30][1] = "nan".into();
+    writer.write_all(render(&rows).as_bytes()).unwrap();
+    writer.flush().unwrap();
+    // The writer stays open: no end of file comes.
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if start.elapsed() > Duration::from_secs(30) {
+            child.kill().unwrap();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    drop(writer);
+    let status = status.expect("the command waited for more data instead of stopping at row 31");
+    assert_eq!(status.code(), Some(1));
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(summary["stopped"]["line"], 32, "{summary}");
+    assert_eq!(summary["samples_used"], 30, "{summary}");
+}

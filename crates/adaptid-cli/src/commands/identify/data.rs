@@ -11,10 +11,8 @@
 //! the samples, warnings and incidents are those of a sequential read.
 
 use std::fs::File;
-use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
-use std::thread::JoinHandle;
 
 use indicatif::ProgressBar;
 
@@ -360,11 +358,73 @@ struct Batch {
     values: Vec<f64>,
 }
 
+impl Batch {
+    /// Room for a full batch of records of `width` values.
+    fn empty(width: usize) -> Self {
+        Self {
+            rows: Vec::with_capacity(BATCH),
+            values: Vec::with_capacity(BATCH * width),
+        }
+    }
+}
+
 /// Rows sent from the reading thread at a time: enough to make the cost of
 /// the channel negligible, few enough that the identifier starts at once.
 const BATCH: usize = 512;
 /// Batches in flight: the reading thread is at most this far ahead.
 const BATCHES_AHEAD: usize = 8;
+/// Bytes the CSV reader asks the source for at a time: about 500 rows of
+/// the usual width, so that a batch is usually full before it is handed over.
+const READ_CHUNK: usize = 1 << 16;
+
+/// The data file's bytes for the reading thread. Before each read from the
+/// source it hands the rows parsed so far to the identifier: a row never
+/// waits behind a read that may block (a live pipe that is quiet), and a
+/// closed channel (the run stopped) reads as the end of the file.
+struct HandOver<R> {
+    inner: R,
+    /// The rows parsed since the last hand-over.
+    batch: Batch,
+    /// The channel, once the reading thread owns the reader (the header is
+    /// read before, on the caller's thread).
+    tx: Option<SyncSender<Batch>>,
+    closed: bool,
+    /// n + m, the values a record.
+    width: usize,
+}
+
+impl<R> HandOver<R> {
+    fn new(inner: R, width: usize) -> Self {
+        Self {
+            inner,
+            batch: Batch::empty(width),
+            tx: None,
+            closed: false,
+            width,
+        }
+    }
+
+    /// Sends the rows parsed so far, if any; `false` once the channel is closed.
+    fn hand_over(&mut self) -> bool {
+        if self.closed || self.batch.rows.is_empty() {
+            return !self.closed;
+        }
+        let batch = std::mem::replace(&mut self.batch, Batch::empty(self.width));
+        if let Some(tx) = &self.tx {
+            self.closed = tx.send(batch).is_err();
+        }
+        !self.closed
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for HandOver<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if !self.hand_over() {
+            return Ok(0);
+        }
+        self.inner.read(buf)
+    }
+}
 
 /// What the reading thread needs to parse a record: the columns and their names.
 struct Layout {
@@ -399,21 +459,12 @@ impl Layout {
         Head { t, faults, full }
     }
 
-    /// An empty batch.
-    fn batch(&self) -> Batch {
-        let width = self.cols.states.len() + self.cols.inputs.len();
-        Batch {
-            rows: Vec::with_capacity(BATCH),
-            values: Vec::with_capacity(BATCH * width),
-        }
-    }
-
-    /// Reads the records after the header, sending them in batches, until the
-    /// end of the file, an error the run cannot go past, or a closed channel
-    /// (the run stopped).
-    fn read(&self, mut reader: csv::Reader<BufReader<File>>, tx: &SyncSender<Batch>) {
+    /// Reads the records after the header, sending them in batches (full,
+    /// or before a read from the source), until the end of the file, an
+    /// error the run cannot go past, or a closed channel (the run stopped).
+    fn read(&self, mut reader: csv::Reader<HandOver<File>>, tx: SyncSender<Batch>) {
+        reader.get_mut().tx = Some(tx);
         let mut record = csv::StringRecord::new();
-        let mut batch = self.batch();
         loop {
             let (row, last) = match reader.read_record(&mut record) {
                 Ok(true) => {
@@ -421,7 +472,7 @@ impl Layout {
                     let row = RawRow::Record {
                         line: position.map_or(0, |p| p.line()),
                         byte: position.map_or(0, |p| p.byte()),
-                        head: self.parse(&record, &mut batch.values),
+                        head: self.parse(&record, &mut reader.get_mut().batch.values),
                     };
                     (row, false)
                 }
@@ -437,12 +488,12 @@ impl Layout {
                     (row, line.is_none())
                 }
             };
-            batch.rows.push(row);
-            if last || batch.rows.len() == BATCH {
-                let full = std::mem::replace(&mut batch, self.batch());
-                if tx.send(full).is_err() || last {
-                    return;
-                }
+            let source = reader.get_mut();
+            source.batch.rows.push(row);
+            // A full batch goes now; a partial one before the next read.
+            let due = last || source.batch.rows.len() == BATCH;
+            if due && (!source.hand_over() || last) {
+                return;
             }
         }
     }
@@ -460,25 +511,18 @@ pub struct DataFile<'a> {
     rows: std::vec::IntoIter<RawRow>,
     values: Vec<f64>,
     at: usize,
-    incoming: Option<Receiver<Batch>>,
+    incoming: Receiver<Batch>,
     /// Samples the caller is done with, whose buffers the next take.
     spare: Vec<Sample>,
-    reading: Option<JoinHandle<()>>,
     /// Whether the end of the file was reached.
     ended: bool,
     bar: ProgressBar,
 }
 
-impl Drop for DataFile<'_> {
-    /// Closes the channel, which ends the reading thread at its next batch, and waits for it.
-    fn drop(&mut self) {
-        self.incoming = None;
-        if let Some(thread) = self.reading.take() {
-            // A panic there was reported as an error already (`next_raw`).
-            let _ = thread.join();
-        }
-    }
-}
+// Dropping the file closes the channel, which ends the reading thread at its
+// next batch. It is not waited for: on a pipe that stays open (a live
+// stream) its next batch may be long in coming, and nothing it does after
+// the run stopped matters.
 
 impl<'a> DataFile<'a> {
     /// Opens the data file, reads its header and locates the columns of `cfg`
@@ -494,9 +538,11 @@ impl<'a> DataFile<'a> {
             source,
         })?;
         let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+        let width = cfg.data.states.len() + cfg.data.inputs.len();
         let mut reader = csv::ReaderBuilder::new()
             .flexible(true)
-            .from_reader(BufReader::new(file));
+            .buffer_capacity(READ_CHUNK)
+            .from_reader(HandOver::new(file, width));
         let header = reader.headers().map_err(|e| csv_error(path, &e))?.clone();
         let cols = Columns::find(path, &header, cfg)?;
         let clipping = clipping.map(|c| c.locate(&cols));
@@ -508,9 +554,9 @@ impl<'a> DataFile<'a> {
             inputs: cfg.data.inputs.clone(),
         };
         let (tx, rx) = sync_channel(BATCHES_AHEAD);
-        let reading = std::thread::Builder::new()
+        std::thread::Builder::new()
             .name("adaptid-read".into())
-            .spawn(move || layout.read(reader, &tx))
+            .spawn(move || layout.read(reader, tx))
             .map_err(|source| CliError::Io {
                 path: path.to_path_buf(),
                 action: "cannot start reading",
@@ -524,9 +570,8 @@ impl<'a> DataFile<'a> {
             rows: Vec::new().into_iter(),
             values: Vec::new(),
             at: 0,
-            incoming: Some(rx),
+            incoming: rx,
             spare: Vec::new(),
-            reading: Some(reading),
             ended: false,
             bar: output::progress_bar(size, 20_000_000, "identify"),
         })
@@ -542,8 +587,7 @@ impl<'a> DataFile<'a> {
             if let Some(row) = self.rows.next() {
                 return Ok(row);
             }
-            let batch = self.incoming.as_ref().and_then(|rx| rx.recv().ok());
-            match batch {
+            match self.incoming.recv().ok() {
                 Some(batch) => {
                     self.rows = batch.rows.into_iter();
                     self.values = batch.values;
