@@ -131,7 +131,8 @@ impl Moments {
         self.z.extend_from_slice(x);
         self.z.extend_from_slice(u);
         let z = &self.z;
-        for (a, row) in self.s.chunks_exact_mut(self.d).enumerate() {
+        // `max(1)`: with d = 0 there are no rows (and no chunks of size 0).
+        for (a, row) in self.s.chunks_exact_mut(self.d.max(1)).enumerate() {
             let za = z[a] * dt;
             if za == 0.0 {
                 continue;

@@ -15,11 +15,13 @@
 //! is the new normal after half a window instead of being flagged forever.
 //!
 //! Everything is fixed-size, so the check runs in a `no_std` build. Each
-//! component's window is also kept sorted, updated by one removal and one
-//! insertion per sample, and the MAD is read off it by a bisection over the
-//! deviations below and above the median (both already in order): O(`WINDOW`)
-//! data moved and O(log `WINDOW`) deviations formed per sample instead of two
-//! sorts, with the same median and MAD to the bit.
+//! component's window is also kept sorted, updated by one shift between the
+//! removed and the added value's places per sample. Most samples pass on a
+//! floor of the MAD read off two entries of it; for the others the MAD is read
+//! off it by a bisection over the deviations below and above the median (both
+//! already in order): O(`WINDOW`) data moved and O(log `WINDOW`) deviations
+//! formed per sample instead of two sorts, with the same decisions, median and
+//! MAD to the bit.
 //!
 //! ```
 //! use adaptid_core::outlier::InnovationCheck;
@@ -245,9 +247,9 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
         }
     }
 
-    /// The median and MAD of component i's full window, from its sorted copy;
-    /// the slow way while the window holds a NaN or the median is not finite
-    /// (where the deviations lose their order).
+    /// The median of component i's full window and a floor of its MAD
+    /// ([`mad_floor`]), from its sorted copy; `None` while the window holds a
+    /// NaN or the median is not finite (where the deviations lose their order).
     fn median_and_mad_floor(&self, i: usize) -> Option<(T, T)> {
         let sorted = &self.sorted[i];
         let median = middle(sorted);
@@ -257,6 +259,9 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
         Some((median, mad_floor(sorted, median)))
     }
 
+    /// The median and MAD of component i's full window, from its sorted copy;
+    /// the slow way while the window holds a NaN or the median is not finite
+    /// (where the deviations lose their order).
     fn median_and_mad(&self, i: usize) -> (T, T) {
         let sorted = &self.sorted[i];
         if self.nans[i] > 0 {
