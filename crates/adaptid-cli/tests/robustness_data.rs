@@ -301,10 +301,11 @@ fn a_burst_of_missing_samples_follows_the_bad_sample_policy() {
     tally.finish("40-sample dropouts (empty or NaN) × stop/skip/hold");
 }
 
-/// The file is read ahead in batches of rows on a thread of its own; faults
-/// on both sides of the batches' edges (rows 511/512 and 1023/1024 of the
-/// data, 0-based) are handled as in one sequential read: the same θ̂ to the
-/// bit as a clean run on the rows the policy used, and the same counts.
+/// The file is read ahead on a thread of its own, in batches of at most 512
+/// rows (also handed over at each read from the file); faults on both sides
+/// of the 512-row edges (rows 511/512 and 1023/1024 of the data, 0-based) and
+/// further on are handled as in one sequential read: the same θ̂ to the bit
+/// as a clean run on the rows the policy used, and the same counts.
 #[test]
 fn faults_at_the_edges_of_the_read_ahead_batches_are_handled_in_order() {
     let dir = tempfile::tempdir().unwrap();

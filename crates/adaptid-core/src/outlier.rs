@@ -154,12 +154,12 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
                 if !is_nan(old) && !is_nan(new) {
                     // The usual case: one shift between the two values' places
                     // instead of a removal and an insertion, the same order.
-                    if !replace(&mut self.sorted[i], count, old, new) {
-                        self.window[i][self.next] = new;
-                        self.rebuild(i);
-                        continue;
-                    }
+                    let replaced = replace(&mut self.sorted[i], count, old, new);
                     self.window[i][self.next] = new;
+                    if !replaced {
+                        // As below: a copy out of step is rebuilt, not trusted.
+                        self.rebuild(i);
+                    }
                     continue;
                 }
                 if is_nan(old) {

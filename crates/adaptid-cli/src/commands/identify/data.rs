@@ -511,6 +511,11 @@ pub struct DataFile<'a> {
     rows: std::vec::IntoIter<RawRow>,
     values: Vec<f64>,
     at: usize,
+    ///
+    /// Dropping the file closes the channel, which ends the reading thread
+    /// at its next hand-over. It is not waited for: on a pipe that stays open
+    /// (a live stream) that may be long in coming, and nothing it does after
+    /// the run stopped matters.
     incoming: Receiver<Batch>,
     /// Samples the caller is done with, whose buffers the next take.
     spare: Vec<Sample>,
@@ -518,11 +523,6 @@ pub struct DataFile<'a> {
     ended: bool,
     bar: ProgressBar,
 }
-
-// Dropping the file closes the channel, which ends the reading thread at its
-// next batch. It is not waited for: on a pipe that stays open (a live
-// stream) its next batch may be long in coming, and nothing it does after
-// the run stopped matters.
 
 impl<'a> DataFile<'a> {
     /// Opens the data file, reads its header and locates the columns of `cfg`
@@ -768,12 +768,11 @@ impl<'a> DataFile<'a> {
             _ if holdable => {
                 eprintln!("warning: {err} (holding the last value)");
                 summary.held.push(incident);
-                // The held states: the faults in state columns (fields are 1-based).
-                held.extend(
-                    faults
-                        .iter()
-                        .filter_map(|f| self.cols.states.iter().position(|&c| c + 1 == f.column)),
-                );
+                // The held states: the faults in state columns.
+                held.extend(faults.iter().filter_map(|f| match f.slot {
+                    Some((true, i)) => Some(i),
+                    _ => None,
+                }));
                 Verdict::Use((t.unwrap_or(f64::NAN), x, u, held))
             }
             _ => {
