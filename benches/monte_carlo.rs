@@ -12,6 +12,9 @@
 //! `--interleave N` times N batches of each side alternately instead
 //! (docs/performance.md): scalar on 1 thread against 2 threads, then scalar
 //! against batched on 1 thread, printing identifications per second.
+//! `--probe scalar` or `--probe batched` runs one batch of that side on one
+//! thread and exits, for a profile or an instruction count of one side alone
+//! (`perf record`, `valgrind --tool=callgrind`).
 
 use std::hint::black_box;
 
@@ -61,6 +64,17 @@ fn monte_carlo(c: &mut Criterion) {
 criterion_group!(benches, monte_carlo);
 
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(at) = args.iter().position(|a| a == "--probe") {
+        let side = args.get(at + 1).map(String::as_str);
+        let run: fn(&GyroscopeScenario, &MonteCarlo) = match side {
+            Some("scalar") => scalar,
+            Some("batched") => batched,
+            _ => panic!("--probe scalar|batched, not {side:?}"),
+        };
+        pool(1).install(|| run(&GyroscopeScenario::default(), &MonteCarlo::new(RUNS, 2024)));
+        return;
+    }
     if let Some(rounds) = interleave::rounds() {
         let scenario = GyroscopeScenario::default();
         let batch = MonteCarlo::new(RUNS, 2024);

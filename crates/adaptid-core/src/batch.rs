@@ -268,85 +268,13 @@ pub struct BatchSampled<Ex, Nz, const K: usize, const N: usize, const M: usize, 
     t_end: f64,
 }
 
-impl<Ex, Nz, const K: usize, const N: usize, const M: usize, const P: usize>
-    BatchSampled<Ex, Nz, K, N, M, P>
-where
-    Ex: Excitation<f64, M>,
-    Nz: MeasurementNoise<f64, N>,
-{
-    /// Lane l: `plants[l]` identified by `identifiers[l]` on measurements with
-    /// noise `noise[l]`; all driven by `excitation`.
-    ///
-    /// # Errors
-    /// [`Error::Unsupported`] if the identifiers do not share A_m, P, the
-    /// known B, the gain and their time, or the gain is not a scalar.
-    pub fn new(
-        plants: [LinearPlant<f64, N, M>; K],
-        excitation: Ex,
-        identifiers: [BatchIdentifier<N, M, P>; K],
-        noise: [Nz; K],
-    ) -> Result<Self, Error> {
-        let first = &identifiers[0];
-        let shared = identifiers.iter().all(|id| {
-            id.a_m() == first.a_m()
-                && id.p() == first.p()
-                && id.parameterisation().b() == first.parameterisation().b()
-                && id.law().gain() == first.law().gain()
-                && id.time() == first.time()
-        });
-        if !shared {
-            return Err(Error::Unsupported {
-                name: "batch lanes",
-                reason: "the identifiers must share A_m, P, B, the gain and the time",
-            });
-        }
-        if !matches!(first.law().gain(), AdaptationGain::Scalar(_)) {
-            return Err(Error::Unsupported {
-                name: "batch gain",
-                reason: "the batched law takes a scalar gain",
-            });
-        }
-        Ok(Self {
-            a: Sparse::new(SMatrix::from_fn(|i, j| {
-                Lanes(core::array::from_fn(|l| plants[l].a()[(i, j)]))
-            })),
-            b: if plants.iter().all(|p| p.b() == plants[0].b()) {
-                Ok(*plants[0].b())
-            } else {
-                Err(Sparse::new(SMatrix::from_fn(|i, j| {
-                    Lanes(core::array::from_fn(|l| plants[l].b()[(i, j)]))
-                })))
-            },
-            excitation,
-            identifiers,
-            noise,
-            dt: 1e-3,
-            t_end: 1.0,
-        })
-    }
-
-    /// The step, which is also the sample interval.
-    pub fn dt(mut self, dt: f64) -> Self {
-        self.dt = dt;
-        self
-    }
-
-    /// The horizon T.
-    pub fn t_end(mut self, t_end: f64) -> Self {
-        self.t_end = t_end;
-        self
-    }
-
-    /// Runs every lane to T or to its departure, passing every sample
-    /// (k = 0 included) to `on_sample`.
-    ///
-    /// # Errors
-    /// [`Error::NotPositive`] for a non-positive or non-finite `dt` or `t_end`.
-    pub fn run(
-        self,
-        on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
-    ) -> Result<BatchOutcome<K, N, P>, Error> {
-        let Self {
+/// The body of [`BatchSampled::run`], expanded once per instruction set
+/// (`run_avx`, `run_baseline`) so that its closures are compiled with that
+/// set too: a closure takes the target features of the function it is
+/// written in, not of the one it is inlined into.
+macro_rules! run_lanes {
+    ($this:expr, $on_sample:expr) => {{
+        let BatchSampled {
             a,
             b,
             excitation,
@@ -354,7 +282,8 @@ where
             mut noise,
             dt,
             t_end,
-        } = self;
+        } = $this;
+        let on_sample = $on_sample;
         ensure_positive("dt", dt)?;
         ensure_positive("t_end", t_end)?;
         let grid = Grid::new(dt, t_end);
@@ -556,11 +485,18 @@ where
                         stage_x_hat[i] = x_hat[i] + nodes[s] * x_hat_dot[i];
                     }
                 }
-                for j in 0..P {
-                    let rate = v[j / N] * xs[j % N];
-                    stepped_theta[j] += w * rate;
-                    if s < 3 {
-                        stage_theta[j] = theta[j] + nodes[s] * rate;
+                // θ row-major (θ_{rN+c} = Â_rc): the rate of entry (r, c) is
+                // (γPε)_r·x_c. Rows and columns as two loops of N, so that the
+                // compiler unrolls them (P = N² for this form).
+                for r in 0..N {
+                    let vr = v[r];
+                    for c in 0..N {
+                        let j = r * N + c;
+                        let rate = vr * xs[c];
+                        stepped_theta[j] += w * rate;
+                        if s < 3 {
+                            stage_theta[j] = theta[j] + nodes[s] * rate;
+                        }
                     }
                 }
             }
@@ -603,6 +539,115 @@ where
                 }
             }),
         })
+    }};
+}
+
+impl<Ex, Nz, const K: usize, const N: usize, const M: usize, const P: usize>
+    BatchSampled<Ex, Nz, K, N, M, P>
+where
+    Ex: Excitation<f64, M>,
+    Nz: MeasurementNoise<f64, N>,
+{
+    /// Lane l: `plants[l]` identified by `identifiers[l]` on measurements with
+    /// noise `noise[l]`; all driven by `excitation`.
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] if the identifiers do not share A_m, P, the
+    /// known B, the gain and their time, or the gain is not a scalar.
+    pub fn new(
+        plants: [LinearPlant<f64, N, M>; K],
+        excitation: Ex,
+        identifiers: [BatchIdentifier<N, M, P>; K],
+        noise: [Nz; K],
+    ) -> Result<Self, Error> {
+        let first = &identifiers[0];
+        let shared = identifiers.iter().all(|id| {
+            id.a_m() == first.a_m()
+                && id.p() == first.p()
+                && id.parameterisation().b() == first.parameterisation().b()
+                && id.law().gain() == first.law().gain()
+                && id.time() == first.time()
+        });
+        if !shared {
+            return Err(Error::Unsupported {
+                name: "batch lanes",
+                reason: "the identifiers must share A_m, P, B, the gain and the time",
+            });
+        }
+        if !matches!(first.law().gain(), AdaptationGain::Scalar(_)) {
+            return Err(Error::Unsupported {
+                name: "batch gain",
+                reason: "the batched law takes a scalar gain",
+            });
+        }
+        Ok(Self {
+            a: Sparse::new(SMatrix::from_fn(|i, j| {
+                Lanes(core::array::from_fn(|l| plants[l].a()[(i, j)]))
+            })),
+            b: if plants.iter().all(|p| p.b() == plants[0].b()) {
+                Ok(*plants[0].b())
+            } else {
+                Err(Sparse::new(SMatrix::from_fn(|i, j| {
+                    Lanes(core::array::from_fn(|l| plants[l].b()[(i, j)]))
+                })))
+            },
+            excitation,
+            identifiers,
+            noise,
+            dt: 1e-3,
+            t_end: 1.0,
+        })
+    }
+
+    /// The step, which is also the sample interval.
+    pub fn dt(mut self, dt: f64) -> Self {
+        self.dt = dt;
+        self
+    }
+
+    /// The horizon T.
+    pub fn t_end(mut self, t_end: f64) -> Self {
+        self.t_end = t_end;
+        self
+    }
+
+    /// Runs every lane to T or to its departure, passing every sample
+    /// (k = 0 included) to `on_sample`.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a non-positive or non-finite `dt` or `t_end`.
+    pub fn run(
+        self,
+        on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
+    ) -> Result<BatchOutcome<K, N, P>, Error> {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        if std::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            return unsafe { self.run_avx(on_sample) };
+        }
+        self.run_baseline(on_sample)
+    }
+
+    /// [`run`](Self::run) compiled with AVX: four lanes per instruction
+    /// instead of SSE2's two. AVX without FMA rounds every operation as
+    /// SSE2 does (Rust never fuses a product and a sum by itself), so the
+    /// lanes keep their scalar bits.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx")]
+    fn run_avx(
+        self,
+        on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
+    ) -> Result<BatchOutcome<K, N, P>, Error> {
+        run_lanes!(self, on_sample)
+    }
+
+    /// [`run`](Self::run) on the x86-64 baseline (SSE2: two lanes per
+    /// instruction).
+    fn run_baseline(
+        self,
+        on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
+    ) -> Result<BatchOutcome<K, N, P>, Error> {
+        run_lanes!(self, on_sample)
     }
 }
 
@@ -673,13 +718,17 @@ fn row_major_times<const K: usize, const N: usize, const P: usize>(
     theta: &LaneVector<K, P>,
     v: &LaneVector<K, N>,
 ) -> LaneVector<K, N> {
-    SVector::from_fn(|i, _| {
+    // A loop into a zeroed vector rather than `from_fn`, which the compiler
+    // left out of line (and so without the caller's AVX).
+    let mut out = LaneVector::<K, N>::zeros();
+    for (i, o) in out.iter_mut().enumerate() {
         let mut acc = Lanes::splat(0.0);
         for j in 0..N {
             acc += theta[i * N + j] * v[j];
         }
-        acc
-    })
+        *o = acc;
+    }
+    out
 }
 
 /// A state of lanes that RK4 can advance: `self += a·x` and
@@ -814,45 +863,58 @@ mod tests {
             Vector4::new(0.0, 1.0, -3.0, 0.0),
         ];
         let (dt, t_end) = (0.01, 7.005);
-        let mut samples = Vec::new();
-        let out = BatchSampled::new(
-            ks.map(plant),
-            u,
-            thetas.map(|t| id(t, 30.0, None)),
-            [noise(1), noise(2), noise(3)],
-        )
-        .unwrap()
-        .dt(dt)
-        .t_end(t_end)
-        .run(&mut |s| {
-            let lanes: [_; 3] =
-                core::array::from_fn(|l| (lane_of(s.measured, l), lane_of(s.theta_hat, l)));
-            samples.push((s.index, s.t, *s.u, lanes));
-        })
-        .unwrap();
-        for l in 0..3 {
-            let mut scalar_samples = Vec::new();
-            let scalar = SampledSimulation::new(plant(ks[l]), u, id(thetas[l], 30.0, None))
-                .noise(noise(l as u64 + 1))
-                .dt(dt)
-                .t_end(t_end)
-                .run_with_samples(&mut crate::NoObserver, &mut |s| scalar_samples.push(*s))
-                .unwrap();
-            let LaneOutcome::Completed {
-                theta_hat,
-                x_hat,
-                x,
-            } = out.lanes[l]
-            else {
-                panic!("lane {l}: {:?}", out.lanes[l])
+        // `run` takes the AVX copy where the CPU has AVX; the baseline copy
+        // is checked as well, so that both give the scalar bits on any CPU.
+        for baseline in [false, true] {
+            let mut samples = Vec::new();
+            let mut record = |s: &BatchSample<'_, 3, 2, 1, 4>| {
+                let lanes: [_; 3] =
+                    core::array::from_fn(|l| (lane_of(s.measured, l), lane_of(s.theta_hat, l)));
+                samples.push((s.index, s.t, *s.u, lanes));
             };
-            assert_eq!(&theta_hat, scalar.identifier.estimate());
-            assert_eq!(x_hat, scalar.identifier.state().x_hat);
-            assert_eq!(x, scalar.final_plant_state);
-            assert_eq!(samples.len(), scalar_samples.len());
-            for ((index, t, u, lanes), s) in samples.iter().zip(&scalar_samples) {
-                assert_eq!((*index, *t, *u), (s.index, s.t, s.u));
-                assert_eq!(lanes[l], (s.measured, s.theta_hat));
+            let batch = BatchSampled::new(
+                ks.map(plant),
+                u,
+                thetas.map(|t| id(t, 30.0, None)),
+                [noise(1), noise(2), noise(3)],
+            )
+            .unwrap()
+            .dt(dt)
+            .t_end(t_end);
+            let out = if baseline {
+                batch.run_baseline(&mut record)
+            } else {
+                batch.run(&mut record)
+            }
+            .unwrap();
+            for l in 0..3 {
+                let mut scalar_samples = Vec::new();
+                let scalar = SampledSimulation::new(plant(ks[l]), u, id(thetas[l], 30.0, None))
+                    .noise(noise(l as u64 + 1))
+                    .dt(dt)
+                    .t_end(t_end)
+                    .run_with_samples(&mut crate::NoObserver, &mut |s| scalar_samples.push(*s))
+                    .unwrap();
+                let LaneOutcome::Completed {
+                    theta_hat,
+                    x_hat,
+                    x,
+                } = out.lanes[l]
+                else {
+                    panic!("lane {l}: {:?}", out.lanes[l])
+                };
+                assert_eq!(
+                    &theta_hat,
+                    scalar.identifier.estimate(),
+                    "baseline {baseline}"
+                );
+                assert_eq!(x_hat, scalar.identifier.state().x_hat);
+                assert_eq!(x, scalar.final_plant_state);
+                assert_eq!(samples.len(), scalar_samples.len());
+                for ((index, t, u, lanes), s) in samples.iter().zip(&scalar_samples) {
+                    assert_eq!((*index, *t, *u), (s.index, s.t, s.u));
+                    assert_eq!(lanes[l], (s.measured, s.theta_hat));
+                }
             }
         }
     }
