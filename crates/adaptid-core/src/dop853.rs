@@ -11,15 +11,12 @@
 // they can be checked against it digit for digit; the compiler rounds them.
 #![allow(clippy::excessive_precision)]
 
-use core::ops::ControlFlow;
+use core::fmt;
 
-use crate::dopri5::{ensure_measured, starting_step, validate_settings};
-use crate::integrator::check_interval;
-use crate::scalar::{constant, to_f64};
+use crate::adaptive::{self, Attempt, Controller, Interpolant, Method, Settings, Step};
+use crate::scalar::constant;
 use crate::state::{ErrorSum, Tolerance};
-use crate::{
-    AcceptedStep, Control, End, Error, OdeState, Scalar, Solution, Solver, Statistics, StepFailure,
-};
+use crate::{Control, Error, OdeState, Scalar, Solution, Solver};
 
 // Nodes cᵢ of the twelve stages of a step (c₁ = 0, c₁₂ = 1) and of the three
 // extra stages of the dense output (c₁₄, c₁₅, c₁₆).
@@ -300,16 +297,6 @@ const ER: [(usize, f64); 8] = [
 ];
 const DENSE_STAGES: [usize; 12] = [0, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15];
 
-/// How the stages of one attempted step ended.
-enum Attempt<T> {
-    /// Rejected by error control, with its error.
-    Rejected(T),
-    /// A non-finite stage, state or error.
-    NonFinite,
-    /// Accepted, with its error.
-    Accepted(T),
-}
-
 // Step-size controller: Hairer's DOP853 safety factor and bounds on h_new/h
 // (0.333 and 6), and his PI (Lund-stabilised) form h_new = h·0.9·err^(−α)·
 // err_old^β with α = 1/8 − 0.2β. His code takes β as a setting (default 0);
@@ -358,14 +345,15 @@ const EXPONENT: f64 = 1.0 / 8.0 - 0.2 * BETA;
 /// assert_eq!(s.rhs_evaluations, 11 * (s.steps + s.rejected_steps) + s.steps + 2);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq)]
 pub struct Dop853<T> {
-    rtol: T,
-    atol: T,
-    min_step: T,
-    max_step: Option<T>,
-    initial_step: Option<T>,
-    max_steps: usize,
+    settings: Settings<T>,
+}
+
+impl<T: fmt::Debug> fmt::Debug for Dop853<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.settings.debug("Dop853", f)
+    }
 }
 
 impl<T: Scalar> Default for Dop853<T> {
@@ -391,12 +379,7 @@ impl<T: Scalar> Dop853<T> {
     /// ```
     pub fn new(rtol: T, atol: T) -> Self {
         Self {
-            rtol,
-            atol,
-            min_step: T::zero(),
-            max_step: None,
-            initial_step: None,
-            max_steps: 1_000_000,
+            settings: Settings::new(rtol, atol),
         }
     }
 
@@ -415,7 +398,12 @@ impl<T: Scalar> Dop853<T> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn min_step(self, min_step: T) -> Self {
-        Self { min_step, ..self }
+        Self {
+            settings: Settings {
+                min_step,
+                ..self.settings
+            },
+        }
     }
 
     /// The largest step allowed (> 0).
@@ -432,8 +420,10 @@ impl<T: Scalar> Dop853<T> {
     /// ```
     pub fn max_step(self, max_step: T) -> Self {
         Self {
-            max_step: Some(max_step),
-            ..self
+            settings: Settings {
+                max_step: Some(max_step),
+                ..self.settings
+            },
         }
     }
 
@@ -453,8 +443,10 @@ impl<T: Scalar> Dop853<T> {
     /// ```
     pub fn initial_step(self, initial_step: T) -> Self {
         Self {
-            initial_step: Some(initial_step),
-            ..self
+            settings: Settings {
+                initial_step: Some(initial_step),
+                ..self.settings
+            },
         }
     }
 
@@ -470,7 +462,12 @@ impl<T: Scalar> Dop853<T> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn max_steps(self, max_steps: usize) -> Self {
-        Self { max_steps, ..self }
+        Self {
+            settings: Settings {
+                max_steps,
+                ..self.settings
+            },
+        }
     }
 
     /// The tolerances.
@@ -480,10 +477,7 @@ impl<T: Scalar> Dop853<T> {
     /// assert_eq!(Dop853::new(1e-6, 1e-9).tolerance(), Tolerance { rtol: 1e-6, atol: 1e-9 });
     /// ```
     pub fn tolerance(&self) -> Tolerance<T> {
-        Tolerance {
-            rtol: self.rtol,
-            atol: self.atol,
-        }
+        self.settings.tolerance()
     }
 }
 
@@ -497,7 +491,7 @@ struct Dense<T, S> {
     c: [S; 8],
 }
 
-impl<T: Scalar, S: OdeState<Scalar = T>> Dense<T, S> {
+impl<T: Scalar, S: OdeState<Scalar = T>> Interpolant<T, S> for Dense<T, S> {
     fn at(&self, t: T) -> S {
         let s = (t - self.t0) / self.h;
         let s1 = T::one() - s;
@@ -510,6 +504,175 @@ impl<T: Scalar, S: OdeState<Scalar = T>> Dense<T, S> {
             acc = next;
         }
         acc
+    }
+}
+
+/// The stages a step keeps (k[0] = k₁, f at its start, … k[15] = k₁₆;
+/// k[12] = f(t + h, y₁), first same as last, is the next step's k₁) and the
+/// buffers of its stage state and 8th-order increment. Copies of y₀ until
+/// the first step fills them.
+struct Stages<S> {
+    k: [S; 16],
+    stage: S,
+    increment: S,
+}
+
+impl<S: Clone> Stages<S> {
+    fn new(y0: &S) -> Self {
+        Self {
+            k: core::array::from_fn(|_| y0.clone()),
+            stage: y0.clone(),
+            increment: y0.clone(),
+        }
+    }
+}
+
+impl<T: Scalar, S: OdeState<Scalar = T>> Method<T, S> for Stages<S> {
+    const ORDER: u32 = 8;
+    const CONTROLLER: Controller = Controller::Pi {
+        safety: SAFETY,
+        shrink_limit: SHRINK_LIMIT,
+        grow_limit: GROW_LIMIT,
+        alpha: EXPONENT,
+        beta: BETA,
+    };
+    const DENSE_OUTPUT: bool = true;
+    type Dense = Dense<T, S>;
+
+    fn start(&mut self, f0: S) {
+        self.k[0] = f0;
+    }
+
+    fn attempt<F>(&mut self, rhs: &mut F, step: &Step<'_, T, S>, y_new: &mut S) -> Attempt<T>
+    where
+        F: FnMut(T, &S) -> S,
+    {
+        let c = constant::<T>;
+        let (t, y, h, t_new) = (step.t, step.y, step.h, step.t_new);
+        let Self {
+            k,
+            stage,
+            increment,
+        } = self;
+        // The stages in one loop, so that `f` has a single call site and
+        // is inlined (as in `Rk4::step`): k₂ … k₁₂; then the error test;
+        // then, for an accepted step, k₁₃ at (t_new, y₁); then, when an
+        // output falls inside the step, the dense output's k₁₄ … k₁₆.
+        let mut s = 1;
+        let mut stage_error = T::zero();
+        loop {
+            let at = if s == 12 {
+                stage.assign(y_new);
+                t_new
+            } else {
+                stage.assign(y);
+                for &(j, a) in ROWS[s] {
+                    stage.axpy(h * c(a), &k[j]);
+                }
+                if s == 11 {
+                    t_new
+                } else {
+                    t + c(NODES[s]) * h
+                }
+            };
+            let rate = rhs(at, stage);
+            k[s].assign(&rate);
+            s += 1;
+            if s == 12 {
+                // Σ bᵢkᵢ, the 8th-order increment: y₁ = y₀ + h·Σ bᵢkᵢ.
+                increment.assign(&k[0]);
+                increment.axpy(c(B1) - T::one(), &k[0]);
+                for &(j, b) in &B[1..] {
+                    increment.axpy(c(b), &k[j]);
+                }
+                y_new.assign(y);
+                y_new.axpy(h, increment);
+                // The two embedded estimates, each times h.
+                let mut e5 = k[0].scaled(h * c(ER1));
+                for &(j, e) in &ER[1..] {
+                    e5.axpy(h * c(e), &k[j]);
+                }
+                let mut e3 = increment.scaled(h);
+                e3.axpy(-h * c(BHH1), &k[0]);
+                e3.axpy(-h * c(BHH2), &k[8]);
+                e3.axpy(-h * c(BHH3), &k[11]);
+                let (mut sum5, mut sum3) = (ErrorSum::default(), ErrorSum::default());
+                e5.accumulate_error(y, y_new, step.tol, &mut sum5);
+                e3.accumulate_error(y, y_new, step.tol, &mut sum3);
+                // Hairer's combination: the 5th-order estimate, damped
+                // where the 3rd-order one says the step is far from the
+                // asymptotic regime.
+                let mut deno = sum5.sum_sq + c(0.01) * sum3.sum_sq;
+                if deno <= T::zero() {
+                    deno = T::one();
+                }
+                let err = sum5.sum_sq / (c(sum5.components as f64) * deno).sqrt();
+                if !(y_new.all_finite() && err.is_finite()) {
+                    return Attempt::NonFinite;
+                }
+                if err > T::one() {
+                    return Attempt::Norm(err);
+                }
+                stage_error = err;
+            } else if s == 13 {
+                // f at the new point: the next step's k₁ and part of the
+                // dense output, evaluated only for an accepted step.
+                if !k[12].all_finite() {
+                    return Attempt::NonFinite;
+                }
+                if !step.dense {
+                    return Attempt::Norm(stage_error);
+                }
+            } else if s == 16 {
+                return Attempt::Norm(stage_error);
+            }
+        }
+    }
+
+    fn dense_output(&self, step: &Step<'_, T, S>, y_new: &S) -> Option<Dense<T, S>> {
+        let c = constant::<T>;
+        let (y, h, k) = (step.y, step.h, &self.k);
+        let mut ydiff = y_new.clone();
+        ydiff.axpy(-T::one(), y);
+        let mut bspl = k[0].scaled(h);
+        bspl.axpy(-T::one(), &ydiff);
+        let mut c3 = ydiff.clone();
+        c3.axpy(-h, &k[12]);
+        c3.axpy(-T::one(), &bspl);
+        let row = |d: &[f64; 12]| {
+            let mut out = k[0].scaled(h * c(d[0]));
+            for (&dj, &j) in d.iter().zip(&DENSE_STAGES).skip(1) {
+                out.axpy(h * c(dj), &k[j]);
+            }
+            out
+        };
+        Some(Dense {
+            t0: step.t,
+            h,
+            c: [
+                y.clone(),
+                ydiff,
+                bspl,
+                c3,
+                row(&D4),
+                row(&D5),
+                row(&D6),
+                row(&D7),
+            ],
+        })
+    }
+
+    fn advance<F>(&mut self, rhs: &mut F, t: T, y: &S, first_same_as_last: bool)
+    where
+        F: FnMut(T, &S) -> S,
+    {
+        if first_same_as_last {
+            self.k.swap(0, 12);
+        } else {
+            // k₁₃ is f at the uncorrected state.
+            let rate = rhs(t, y);
+            self.k[0].assign(&rate);
+        }
     }
 }
 
@@ -532,259 +695,16 @@ impl<T: Scalar> Solver<T> for Dop853<T> {
         F: FnMut(T, &S) -> S,
         C: Control<T, S>,
     {
-        let tol = self.tolerance();
-        validate_settings(
-            tol,
-            self.min_step,
-            self.max_step,
-            self.initial_step,
-            self.max_steps,
-        )?;
-        check_interval(t0, y0, t_end)?;
-        ensure_measured(y0, &tol)?;
-        let c = constant::<T>;
-        let mut evaluations = 0usize;
-        let mut rhs = |t: T, y: &S| {
-            evaluations += 1;
-            f(t, y)
-        };
-        let mut statistics = Statistics::default();
-        let (mut t, mut y) = (t0, y0.clone());
-        let f0 = rhs(t, &y);
-        let span = t_end - t0;
-        let mut h = match self.initial_step {
-            Some(h) => h.min(span),
-            None => starting_step(&mut rhs, t0, &y, &f0, span, &tol, self.max_step, 8),
-        };
-        if let Some(h_max) = self.max_step {
-            h = h.min(h_max);
-        }
-        // k[0] is the step's first stage (f at its start), k[12] f at its end.
-        let mut k: [S; 16] = core::array::from_fn(|_| f0.clone());
-        let (mut stage, mut y_new, mut increment) = (y.clone(), y.clone(), y.clone());
-        let mut pending = control.next_output(t0).filter(|&o| o > t0 && o <= t_end);
-        let corrections_wanted = control.wants_corrections();
-        let mut rejected_last = false;
-        let mut previous_error: T = c(1e-4);
-        let end = loop {
-            if statistics.steps + statistics.rejected_steps >= self.max_steps {
-                break End::Failed(StepFailure::TooManySteps {
-                    time: to_f64(t),
-                    steps: statistics.steps + statistics.rejected_steps,
-                });
-            }
-            // The last step is stretched by up to 1 % to land on t_end (Hairer).
-            let last = t + h * c(1.01) >= t_end;
-            if last {
-                h = t_end - t;
-            }
-            let floor = self.min_step.max(c(10.0) * T::default_epsilon() * t.abs());
-            if h < floor || t + h <= t {
-                break End::Failed(StepFailure::StepSizeUnderflow {
-                    time: to_f64(t),
-                    step: to_f64(h),
-                });
-            }
-            let t_new = if last { t_end } else { t + h };
-            let dense_wanted = pending.is_some_and(|o| o <= t_new);
-            // The stages in one loop, so that `f` has a single call site and
-            // is inlined (as in `Rk4::step`): k₂ … k₁₂; then the error test;
-            // then, for an accepted step, k₁₃ at (t_new, y₁); then, when an
-            // output falls inside the step, the dense output's k₁₄ … k₁₆.
-            let mut s = 1;
-            let mut stage_error = T::zero();
-            let attempt = loop {
-                let at = if s == 12 {
-                    stage.assign(&y_new);
-                    t_new
-                } else {
-                    stage.assign(&y);
-                    for &(j, a) in ROWS[s] {
-                        stage.axpy(h * c(a), &k[j]);
-                    }
-                    if s == 11 {
-                        t_new
-                    } else {
-                        t + c(NODES[s]) * h
-                    }
-                };
-                let rate = rhs(at, &stage);
-                k[s].assign(&rate);
-                s += 1;
-                if s == 12 {
-                    // Σ bᵢkᵢ, the 8th-order increment: y₁ = y₀ + h·Σ bᵢkᵢ.
-                    increment.assign(&k[0]);
-                    increment.axpy(c(B1) - T::one(), &k[0]);
-                    for &(j, b) in &B[1..] {
-                        increment.axpy(c(b), &k[j]);
-                    }
-                    y_new.assign(&y);
-                    y_new.axpy(h, &increment);
-                    // The two embedded estimates, each times h.
-                    let mut e5 = k[0].scaled(h * c(ER1));
-                    for &(j, e) in &ER[1..] {
-                        e5.axpy(h * c(e), &k[j]);
-                    }
-                    let mut e3 = increment.scaled(h);
-                    e3.axpy(-h * c(BHH1), &k[0]);
-                    e3.axpy(-h * c(BHH2), &k[8]);
-                    e3.axpy(-h * c(BHH3), &k[11]);
-                    let (mut sum5, mut sum3) = (ErrorSum::default(), ErrorSum::default());
-                    e5.accumulate_error(&y, &y_new, &tol, &mut sum5);
-                    e3.accumulate_error(&y, &y_new, &tol, &mut sum3);
-                    // Hairer's combination: the 5th-order estimate, damped
-                    // where the 3rd-order one says the step is far from the
-                    // asymptotic regime.
-                    let mut deno = sum5.sum_sq + c(0.01) * sum3.sum_sq;
-                    if deno <= T::zero() {
-                        deno = T::one();
-                    }
-                    let err = sum5.sum_sq / (c(sum5.components as f64) * deno).sqrt();
-                    if !(y_new.all_finite() && err.is_finite()) {
-                        break Attempt::NonFinite;
-                    }
-                    if err > T::one() {
-                        break Attempt::Rejected(err);
-                    }
-                    stage_error = err;
-                } else if s == 13 {
-                    // f at the new point: the next step's k₁ and part of the
-                    // dense output, evaluated only for an accepted step.
-                    if !k[12].all_finite() {
-                        break Attempt::NonFinite;
-                    }
-                    if !dense_wanted {
-                        break Attempt::Accepted(stage_error);
-                    }
-                } else if s == 16 {
-                    break Attempt::Accepted(stage_error);
-                }
-            };
-            let err = match attempt {
-                Attempt::NonFinite => {
-                    // Treated as a rejection at the largest shrink; if even
-                    // the smallest step overflows, the state itself is diverging.
-                    statistics.rejected_steps += 1;
-                    rejected_last = true;
-                    let h_next = h * c(SHRINK_LIMIT);
-                    if h_next < floor || t + h_next <= t {
-                        break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
-                    }
-                    h = h_next;
-                    continue;
-                }
-                Attempt::Rejected(err) => {
-                    statistics.rejected_steps += 1;
-                    rejected_last = true;
-                    h /= (err.powf(c(EXPONENT)) / c(SAFETY)).min(c(1.0 / SHRINK_LIMIT));
-                    continue;
-                }
-                Attempt::Accepted(err) => err,
-            };
-            statistics.steps += 1;
-            // A discrete correction applies at t_new: the dense output inside
-            // the step is the uncorrected solution, the state at t_new and
-            // after it the corrected one.
-            let corrected = if corrections_wanted {
-                let mut state = y_new.clone();
-                control.correct(t_new, &mut state).then_some(state)
-            } else {
-                None
-            };
-            if corrected.as_ref().is_some_and(|state| !state.all_finite()) {
-                statistics.corrections += 1;
-                break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
-            }
-            let y_accepted = corrected.as_ref().unwrap_or(&y_new);
-            // Outputs inside (t, t_new] from the dense output; the end point exactly.
-            if dense_wanted {
-                let mut ydiff = y_new.clone();
-                ydiff.axpy(-T::one(), &y);
-                let mut bspl = k[0].scaled(h);
-                bspl.axpy(-T::one(), &ydiff);
-                let mut c3 = ydiff.clone();
-                c3.axpy(-h, &k[12]);
-                c3.axpy(-T::one(), &bspl);
-                let row = |d: &[f64; 12]| {
-                    let mut out = k[0].scaled(h * c(d[0]));
-                    for (&dj, &j) in d.iter().zip(&DENSE_STAGES).skip(1) {
-                        out.axpy(h * c(dj), &k[j]);
-                    }
-                    out
-                };
-                let dense = Dense {
-                    t0: t,
-                    h,
-                    c: [
-                        y.clone(),
-                        ydiff,
-                        bspl,
-                        c3,
-                        row(&D4),
-                        row(&D5),
-                        row(&D6),
-                        row(&D7),
-                    ],
-                };
-                while let Some(o) = pending.filter(|&o| o <= t_new) {
-                    if o == t_new {
-                        control.output(o, y_accepted);
-                    } else {
-                        control.output(o, &dense.at(o));
-                    }
-                    pending = control.next_output(o).filter(|&n| n > o && n <= t_end);
-                }
-            }
-            let flow = control.accepted(&AcceptedStep {
-                index: statistics.steps,
-                t0: t,
-                y0: &y,
-                t1: t_new,
-                y1: y_accepted,
-            });
-            t = t_new;
-            let first_same_as_last = corrected.is_none();
-            if let Some(state) = &corrected {
-                statistics.corrections += 1;
-                y.assign(state);
-            } else {
-                y.assign(&y_new);
-                let (first, rest) = k.split_at_mut(1);
-                first[0].assign(&rest[11]);
-            }
-            if flow == ControlFlow::Break(()) || control.halted() {
-                break End::Stopped;
-            }
-            if last {
-                break End::Reached;
-            }
-            if !first_same_as_last {
-                // k₁₃ is f at the uncorrected state: first-same-as-last no
-                // longer holds for the next step.
-                let rate = rhs(t, &y);
-                k[0].assign(&rate);
-            }
-            // PI control: h_new = h·safety·err^(−α)·err_old^β.
-            let fac = (err.powf(c(EXPONENT)) / previous_error.powf(c(BETA)) / c(SAFETY))
-                .min(c(1.0 / SHRINK_LIMIT))
-                .max(c(1.0 / GROW_LIMIT));
-            previous_error = err.max(c(1e-4));
-            let mut h_new = h / fac;
-            if rejected_last {
-                h_new = h_new.min(h);
-            }
-            rejected_last = false;
-            if let Some(h_max) = self.max_step {
-                h_new = h_new.min(h_max);
-            }
-            h = h_new;
-        };
-        statistics.rhs_evaluations = evaluations;
-        Ok(Solution {
-            t,
-            y,
-            end,
-            statistics,
-        })
+        self.settings.check(t0, y0, t_end)?;
+        let mut stages = Stages::new(y0);
+        Ok(adaptive::solve(
+            &self.settings,
+            &mut stages,
+            f,
+            t0,
+            y0,
+            t_end,
+            control,
+        ))
     }
 }

@@ -1,14 +1,11 @@
 //! The adaptive Dormand–Prince 5(4) method with step-size control and dense output.
 
-use core::ops::ControlFlow;
+use core::fmt;
 
-use crate::check::ensure_positive;
-use crate::integrator::check_interval;
-use crate::scalar::{constant, to_f64};
+use crate::adaptive::{self, Attempt, Controller, Interpolant, Method, Settings, Step};
+use crate::scalar::constant;
 use crate::state::{ErrorSum, Tolerance};
-use crate::{
-    AcceptedStep, Control, End, Error, OdeState, Scalar, Solution, Solver, Statistics, StepFailure,
-};
+use crate::{Control, Error, OdeState, Scalar, Solution, Solver};
 
 // Butcher tableau of Dormand and Prince (1980), as in Hairer, Nørsett and
 // Wanner, *Solving ODEs I*, Table II.5.2. The 5th-order weights are the last
@@ -85,14 +82,15 @@ const BETA: f64 = 0.04;
 /// assert_eq!(s.rhs_evaluations, 6 * (s.steps + s.rejected_steps) + 2);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq)]
 pub struct Dopri5<T> {
-    rtol: T,
-    atol: T,
-    min_step: T,
-    max_step: Option<T>,
-    initial_step: Option<T>,
-    max_steps: usize,
+    settings: Settings<T>,
+}
+
+impl<T: fmt::Debug> fmt::Debug for Dopri5<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.settings.debug("Dopri5", f)
+    }
 }
 
 impl<T: Scalar> Default for Dopri5<T> {
@@ -118,12 +116,7 @@ impl<T: Scalar> Dopri5<T> {
     /// ```
     pub fn new(rtol: T, atol: T) -> Self {
         Self {
-            rtol,
-            atol,
-            min_step: T::zero(),
-            max_step: None,
-            initial_step: None,
-            max_steps: 1_000_000,
+            settings: Settings::new(rtol, atol),
         }
     }
 
@@ -142,7 +135,12 @@ impl<T: Scalar> Dopri5<T> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn min_step(self, min_step: T) -> Self {
-        Self { min_step, ..self }
+        Self {
+            settings: Settings {
+                min_step,
+                ..self.settings
+            },
+        }
     }
 
     /// The largest step allowed (> 0).
@@ -158,8 +156,10 @@ impl<T: Scalar> Dopri5<T> {
     /// ```
     pub fn max_step(self, max_step: T) -> Self {
         Self {
-            max_step: Some(max_step),
-            ..self
+            settings: Settings {
+                max_step: Some(max_step),
+                ..self.settings
+            },
         }
     }
 
@@ -178,8 +178,10 @@ impl<T: Scalar> Dopri5<T> {
     /// ```
     pub fn initial_step(self, initial_step: T) -> Self {
         Self {
-            initial_step: Some(initial_step),
-            ..self
+            settings: Settings {
+                initial_step: Some(initial_step),
+                ..self.settings
+            },
         }
     }
 
@@ -195,7 +197,12 @@ impl<T: Scalar> Dopri5<T> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn max_steps(self, max_steps: usize) -> Self {
-        Self { max_steps, ..self }
+        Self {
+            settings: Settings {
+                max_steps,
+                ..self.settings
+            },
+        }
     }
 
     /// The tolerances.
@@ -205,123 +212,8 @@ impl<T: Scalar> Dopri5<T> {
     /// assert_eq!(Dopri5::new(1e-6, 1e-9).tolerance(), Tolerance { rtol: 1e-6, atol: 1e-9 });
     /// ```
     pub fn tolerance(&self) -> Tolerance<T> {
-        Tolerance {
-            rtol: self.rtol,
-            atol: self.atol,
-        }
+        self.settings.tolerance()
     }
-
-    fn validate(&self) -> Result<(), Error> {
-        validate_settings(
-            self.tolerance(),
-            self.min_step,
-            self.max_step,
-            self.initial_step,
-            self.max_steps,
-        )
-    }
-}
-
-/// The settings shared by the adaptive pairs ([`Dopri5`], [`Dop853`](crate::Dop853)),
-/// checked before a run.
-pub(crate) fn validate_settings<T: Scalar>(
-    tol: Tolerance<T>,
-    min_step: T,
-    max_step: Option<T>,
-    initial_step: Option<T>,
-    max_steps: usize,
-) -> Result<(), Error> {
-    ensure_positive("rtol", tol.rtol)?;
-    ensure_positive("atol", tol.atol)?;
-    if !(min_step.is_finite() && min_step >= T::zero()) {
-        return Err(Error::NotPositive {
-            name: "minimum step",
-            value: to_f64(min_step),
-        });
-    }
-    if let Some(h) = max_step {
-        ensure_positive("maximum step", h)?;
-    }
-    if let Some(h) = initial_step {
-        ensure_positive("initial step", h)?;
-    }
-    if max_steps == 0 {
-        return Err(Error::NotPositive {
-            name: "maximum number of steps",
-            value: 0.0,
-        });
-    }
-    Ok(())
-}
-
-/// Checks that the error control measures at least one component of `y0`:
-/// without one it would accept any step.
-pub(crate) fn ensure_measured<S: OdeState>(
-    y0: &S,
-    tol: &Tolerance<S::Scalar>,
-) -> Result<(), Error> {
-    let mut probe = ErrorSum::default();
-    y0.accumulate_error(y0, y0, tol, &mut probe);
-    if probe.components == 0 {
-        return Err(Error::NotPositive {
-            name: "number of error-controlled state components",
-            value: 0.0,
-        });
-    }
-    Ok(())
-}
-
-/// Hairer's starting step (*Solving ODEs I*, §II.4, the `hinit` of his codes)
-/// for a method of order `order`: h₀ from |y₀| and |f₀|, then one explicit
-/// Euler step to estimate the second derivative, h₁ = (0.01/max(d₁, d₂))^(1/order).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn starting_step<T, S, F>(
-    f: &mut F,
-    t0: T,
-    y0: &S,
-    f0: &S,
-    span: T,
-    tol: &Tolerance<T>,
-    max_step: Option<T>,
-    order: u32,
-) -> T
-where
-    T: Scalar,
-    S: OdeState<Scalar = T>,
-    F: FnMut(T, &S) -> S,
-{
-    let norm = |v: &S| {
-        let mut sum = ErrorSum::default();
-        v.accumulate_error(y0, y0, tol, &mut sum);
-        sum.rms()
-    };
-    let (d0, d1) = (norm(y0), norm(f0));
-    let small: T = constant(1e-5);
-    let mut h0 = if d0 < small || d1 < small {
-        constant(1e-6)
-    } else {
-        constant::<T>(0.01) * d0 / d1
-    };
-    h0 = h0.min(span);
-    if let Some(h_max) = max_step {
-        h0 = h0.min(h_max);
-    }
-    let mut y1 = y0.clone();
-    y1.axpy(h0, f0);
-    let mut df = f(t0 + h0, &y1);
-    df.axpy(-T::one(), f0);
-    let d2 = norm(&df) / h0;
-    let d = d1.max(d2);
-    let h1 = if d <= constant(1e-15) {
-        (h0 * constant::<T>(1e-3)).max(constant(1e-6))
-    } else {
-        (constant::<T>(0.01) / d).powf(constant(1.0 / f64::from(order)))
-    };
-    let mut h = (constant::<T>(100.0) * h0).min(h1).min(span);
-    if let Some(h_max) = max_step {
-        h = h.min(h_max);
-    }
-    h
 }
 
 /// The continuous extension of one accepted step: y(t0 + θh) for θ ∈ [0, 1],
@@ -337,7 +229,7 @@ struct Dense<T, S> {
     r5: S,
 }
 
-impl<T: Scalar, S: OdeState<Scalar = T>> Dense<T, S> {
+impl<T: Scalar, S: OdeState<Scalar = T>> Interpolant<T, S> for Dense<T, S> {
     /// y(t0 + θh) = y0 + θ(r2 + (1−θ)(r3 + θ(r4 + (1−θ) r5))), with axpy only.
     fn at(&self, t: T) -> S {
         let theta = (t - self.t0) / self.h;
@@ -356,12 +248,164 @@ impl<T: Scalar, S: OdeState<Scalar = T>> Dense<T, S> {
 
 /// `y + Σ cᵢ·kᵢ` as a new state.
 #[inline]
-pub(crate) fn combine<S: OdeState>(y: &S, terms: &[(S::Scalar, &S)]) -> S {
+fn combine<S: OdeState>(y: &S, terms: &[(S::Scalar, &S)]) -> S {
     let mut out = y.clone();
     for &(c, k) in terms {
         out.axpy(c, k);
     }
     out
+}
+
+/// The stages a step keeps: k₁ = f at its start, and k₃ … k₇ for the error
+/// estimate and the dense output (k₇ = f(t + h, y₁), first same as last, is
+/// the next step's k₁). Copies of y₀ until the first step fills them.
+struct Stages<S> {
+    k1: S,
+    k3: S,
+    k4: S,
+    k5: S,
+    k6: S,
+    k7: S,
+}
+
+impl<S: Clone> Stages<S> {
+    fn new(y0: &S) -> Self {
+        Self {
+            k1: y0.clone(),
+            k3: y0.clone(),
+            k4: y0.clone(),
+            k5: y0.clone(),
+            k6: y0.clone(),
+            k7: y0.clone(),
+        }
+    }
+}
+
+impl<T: Scalar, S: OdeState<Scalar = T>> Method<T, S> for Stages<S> {
+    const ORDER: u32 = 5;
+    // PI control: h_new = h·safety·err^(−0.17)·err_old^(0.04).
+    const CONTROLLER: Controller = Controller::Pi {
+        safety: SAFETY,
+        shrink_limit: SHRINK_LIMIT,
+        grow_limit: GROW_LIMIT,
+        alpha: 0.2 - BETA * 0.75,
+        beta: BETA,
+    };
+    const DENSE_OUTPUT: bool = true;
+    type Dense = Dense<T, S>;
+
+    fn start(&mut self, f0: S) {
+        self.k1 = f0;
+    }
+
+    fn attempt<F>(&mut self, rhs: &mut F, step: &Step<'_, T, S>, y_new: &mut S) -> Attempt<T>
+    where
+        F: FnMut(T, &S) -> S,
+    {
+        let c = constant::<T>;
+        let (t, y, h, t_new) = (step.t, step.y, step.h, step.t_new);
+        let k1 = &self.k1;
+        let k2 = rhs(t + c(C2) * h, &combine(y, &[(h * c(A21), k1)]));
+        let k3 = rhs(
+            t + c(C3) * h,
+            &combine(y, &[(h * c(A31), k1), (h * c(A32), &k2)]),
+        );
+        let k4 = rhs(
+            t + c(C4) * h,
+            &combine(y, &[(h * c(A41), k1), (h * c(A42), &k2), (h * c(A43), &k3)]),
+        );
+        let k5 = rhs(
+            t + c(C5) * h,
+            &combine(
+                y,
+                &[
+                    (h * c(A51), k1),
+                    (h * c(A52), &k2),
+                    (h * c(A53), &k3),
+                    (h * c(A54), &k4),
+                ],
+            ),
+        );
+        let k6 = rhs(
+            t_new,
+            &combine(
+                y,
+                &[
+                    (h * c(A61), k1),
+                    (h * c(A62), &k2),
+                    (h * c(A63), &k3),
+                    (h * c(A64), &k4),
+                    (h * c(A65), &k5),
+                ],
+            ),
+        );
+        *y_new = combine(
+            y,
+            &[
+                (h * c(A71), k1),
+                (h * c(A73), &k3),
+                (h * c(A74), &k4),
+                (h * c(A75), &k5),
+                (h * c(A76), &k6),
+            ],
+        );
+        let k7 = rhs(t_new, y_new);
+        let mut err_state = k1.scaled(h * c(E1));
+        err_state.axpy(h * c(E3), &k3);
+        err_state.axpy(h * c(E4), &k4);
+        err_state.axpy(h * c(E5), &k5);
+        err_state.axpy(h * c(E6), &k6);
+        err_state.axpy(h * c(E7), &k7);
+        let mut sum = ErrorSum::default();
+        err_state.accumulate_error(y, y_new, step.tol, &mut sum);
+        let err = sum.rms();
+        let finite = y_new.all_finite() && k7.all_finite() && err.is_finite();
+        (self.k3, self.k4, self.k5, self.k6, self.k7) = (k3, k4, k5, k6, k7);
+        if finite {
+            Attempt::Norm(err)
+        } else {
+            Attempt::NonFinite
+        }
+    }
+
+    fn dense_output(&self, step: &Step<'_, T, S>, y_new: &S) -> Option<Dense<T, S>> {
+        let c = constant::<T>;
+        let (y, h) = (step.y, step.h);
+        let mut ydiff = y_new.clone();
+        ydiff.axpy(-T::one(), y);
+        let mut r3 = self.k1.scaled(h);
+        r3.axpy(-T::one(), &ydiff);
+        let mut r4 = ydiff.clone();
+        r4.axpy(-h, &self.k7);
+        r4.axpy(-T::one(), &r3);
+        let mut r5 = self.k1.scaled(h * c(D1));
+        r5.axpy(h * c(D3), &self.k3);
+        r5.axpy(h * c(D4), &self.k4);
+        r5.axpy(h * c(D5), &self.k5);
+        r5.axpy(h * c(D6), &self.k6);
+        r5.axpy(h * c(D7), &self.k7);
+        Some(Dense {
+            t0: step.t,
+            h,
+            y0: y.clone(),
+            r2: ydiff,
+            r3,
+            r4,
+            r5,
+        })
+    }
+
+    fn advance<F>(&mut self, rhs: &mut F, t: T, y: &S, first_same_as_last: bool)
+    where
+        F: FnMut(T, &S) -> S,
+    {
+        if first_same_as_last {
+            core::mem::swap(&mut self.k1, &mut self.k7);
+        } else {
+            // k₇ is f at the uncorrected state.
+            self.k1 = rhs(t, y);
+        }
+    }
 }
 
 impl<T: Scalar> Solver<T> for Dopri5<T> {
@@ -383,225 +427,16 @@ impl<T: Scalar> Solver<T> for Dopri5<T> {
         F: FnMut(T, &S) -> S,
         C: Control<T, S>,
     {
-        self.validate()?;
-        check_interval(t0, y0, t_end)?;
-        let tol = self.tolerance();
-        ensure_measured(y0, &tol)?;
-        let c = constant::<T>;
-        let mut evaluations = 0usize;
-        let mut rhs = |t: T, y: &S| {
-            evaluations += 1;
-            f(t, y)
-        };
-        let mut statistics = Statistics::default();
-        let (mut t, mut y) = (t0, y0.clone());
-        let mut k1 = rhs(t, &y);
-        let span = t_end - t0;
-        let mut h = match self.initial_step {
-            Some(h) => h.min(span),
-            None => starting_step(&mut rhs, t0, &y, &k1, span, &tol, self.max_step, 5),
-        };
-        if let Some(h_max) = self.max_step {
-            h = h.min(h_max);
-        }
-        let mut pending = control.next_output(t0).filter(|&o| o > t0 && o <= t_end);
-        let corrections_wanted = control.wants_corrections();
-        let mut previous_error: T = c(1e-4);
-        let mut rejected_last = false;
-        let expo: T = c(0.2 - BETA * 0.75);
-        let end = loop {
-            if statistics.steps + statistics.rejected_steps >= self.max_steps {
-                break End::Failed(StepFailure::TooManySteps {
-                    time: to_f64(t),
-                    steps: statistics.steps + statistics.rejected_steps,
-                });
-            }
-            // The last step is stretched by up to 1 % to land on t_end (Hairer).
-            let last = t + h * c(1.01) >= t_end;
-            if last {
-                h = t_end - t;
-            }
-            let floor = self.min_step.max(c(10.0) * T::default_epsilon() * t.abs());
-            if h < floor || t + h <= t {
-                break End::Failed(StepFailure::StepSizeUnderflow {
-                    time: to_f64(t),
-                    step: to_f64(h),
-                });
-            }
-            let k2 = rhs(t + c(C2) * h, &combine(&y, &[(h * c(A21), &k1)]));
-            let k3 = rhs(
-                t + c(C3) * h,
-                &combine(&y, &[(h * c(A31), &k1), (h * c(A32), &k2)]),
-            );
-            let k4 = rhs(
-                t + c(C4) * h,
-                &combine(
-                    &y,
-                    &[(h * c(A41), &k1), (h * c(A42), &k2), (h * c(A43), &k3)],
-                ),
-            );
-            let k5 = rhs(
-                t + c(C5) * h,
-                &combine(
-                    &y,
-                    &[
-                        (h * c(A51), &k1),
-                        (h * c(A52), &k2),
-                        (h * c(A53), &k3),
-                        (h * c(A54), &k4),
-                    ],
-                ),
-            );
-            let t_new = if last { t_end } else { t + h };
-            let k6 = rhs(
-                t_new,
-                &combine(
-                    &y,
-                    &[
-                        (h * c(A61), &k1),
-                        (h * c(A62), &k2),
-                        (h * c(A63), &k3),
-                        (h * c(A64), &k4),
-                        (h * c(A65), &k5),
-                    ],
-                ),
-            );
-            let y_new = combine(
-                &y,
-                &[
-                    (h * c(A71), &k1),
-                    (h * c(A73), &k3),
-                    (h * c(A74), &k4),
-                    (h * c(A75), &k5),
-                    (h * c(A76), &k6),
-                ],
-            );
-            let k7 = rhs(t_new, &y_new);
-            let mut err_state = k1.scaled(h * c(E1));
-            err_state.axpy(h * c(E3), &k3);
-            err_state.axpy(h * c(E4), &k4);
-            err_state.axpy(h * c(E5), &k5);
-            err_state.axpy(h * c(E6), &k6);
-            err_state.axpy(h * c(E7), &k7);
-            let mut sum = ErrorSum::default();
-            err_state.accumulate_error(&y, &y_new, &tol, &mut sum);
-            let err = sum.rms();
-
-            if !(y_new.all_finite() && k7.all_finite() && err.is_finite()) {
-                // Treated as a rejection at the largest shrink; if even the
-                // smallest step overflows, the state itself is diverging.
-                statistics.rejected_steps += 1;
-                rejected_last = true;
-                let h_next = h * c(SHRINK_LIMIT);
-                if h_next < floor.max(c(10.0) * T::default_epsilon() * t.abs()) || t + h_next <= t {
-                    break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
-                }
-                h = h_next;
-                continue;
-            }
-
-            let fac11 = err.powf(expo);
-            if err <= T::one() {
-                statistics.steps += 1;
-                // A discrete correction applies at t_new: the dense output
-                // inside the step is the uncorrected solution, the state at
-                // t_new and after it the corrected one.
-                let corrected = if corrections_wanted {
-                    let mut state = y_new.clone();
-                    control.correct(t_new, &mut state).then_some(state)
-                } else {
-                    None
-                };
-                if corrected.as_ref().is_some_and(|state| !state.all_finite()) {
-                    statistics.corrections += 1;
-                    break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
-                }
-                let y_accepted = corrected.as_ref().unwrap_or(&y_new);
-                // Outputs inside (t, t_new] from the dense output; the end point exactly.
-                if pending.is_some_and(|o| o <= t_new) {
-                    let mut ydiff = y_new.clone();
-                    ydiff.axpy(-T::one(), &y);
-                    let mut r3 = k1.scaled(h);
-                    r3.axpy(-T::one(), &ydiff);
-                    let mut r4 = ydiff.clone();
-                    r4.axpy(-h, &k7);
-                    r4.axpy(-T::one(), &r3);
-                    let mut r5 = k1.scaled(h * c(D1));
-                    r5.axpy(h * c(D3), &k3);
-                    r5.axpy(h * c(D4), &k4);
-                    r5.axpy(h * c(D5), &k5);
-                    r5.axpy(h * c(D6), &k6);
-                    r5.axpy(h * c(D7), &k7);
-                    let dense = Dense {
-                        t0: t,
-                        h,
-                        y0: y.clone(),
-                        r2: ydiff,
-                        r3,
-                        r4,
-                        r5,
-                    };
-                    while let Some(o) = pending.filter(|&o| o <= t_new) {
-                        if o == t_new {
-                            control.output(o, y_accepted);
-                        } else {
-                            control.output(o, &dense.at(o));
-                        }
-                        pending = control.next_output(o).filter(|&n| n > o && n <= t_end);
-                    }
-                }
-                let flow = control.accepted(&AcceptedStep {
-                    index: statistics.steps,
-                    t0: t,
-                    y0: &y,
-                    t1: t_new,
-                    y1: y_accepted,
-                });
-                t = t_new;
-                if let Some(state) = &corrected {
-                    statistics.corrections += 1;
-                    y.assign(state);
-                } else {
-                    y.assign(&y_new);
-                    k1.assign(&k7);
-                }
-                if flow == ControlFlow::Break(()) || control.halted() {
-                    break End::Stopped;
-                }
-                if last {
-                    break End::Reached;
-                }
-                if corrected.is_some() {
-                    // k7 is f at the uncorrected state: first-same-as-last no
-                    // longer holds for the next step.
-                    k1 = rhs(t, &y);
-                }
-                // PI control: h_new = h·safety·err^(−0.17)·err_old^(0.04).
-                let fac = (fac11 / previous_error.powf(c(BETA)) / c(SAFETY))
-                    .min(c(1.0 / SHRINK_LIMIT))
-                    .max(c(1.0 / GROW_LIMIT));
-                let mut h_new = h / fac;
-                previous_error = err.max(c(1e-4));
-                if rejected_last {
-                    h_new = h_new.min(h);
-                }
-                rejected_last = false;
-                if let Some(h_max) = self.max_step {
-                    h_new = h_new.min(h_max);
-                }
-                h = h_new;
-            } else {
-                statistics.rejected_steps += 1;
-                rejected_last = true;
-                h /= (fac11 / c(SAFETY)).min(c(1.0 / SHRINK_LIMIT));
-            }
-        };
-        statistics.rhs_evaluations = evaluations;
-        Ok(Solution {
-            t,
-            y,
-            end,
-            statistics,
-        })
+        self.settings.check(t0, y0, t_end)?;
+        let mut stages = Stages::new(y0);
+        Ok(adaptive::solve(
+            &self.settings,
+            &mut stages,
+            f,
+            t0,
+            y0,
+            t_end,
+            control,
+        ))
     }
 }

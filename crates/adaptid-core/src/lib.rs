@@ -77,6 +77,8 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+// The adaptive step driver that Dopri5, Dop853 and Rodas4 share.
+mod adaptive;
 pub mod check;
 pub mod confidence;
 pub mod dop853;

@@ -1,17 +1,14 @@
 //! The L-stable Rosenbrock method RODAS4 (order 4, embedded order 3) with
 //! step-size control, for the stiff systems that large adaptation gains make.
 
-use core::ops::ControlFlow;
+use core::fmt;
 
 use nalgebra::DVector;
 
-use crate::dopri5::{ensure_measured, starting_step, validate_settings};
-use crate::integrator::check_interval;
-use crate::scalar::{constant, to_f64};
+use crate::adaptive::{self, Attempt, Controller, Landed, Method, Settings, Step};
+use crate::scalar::constant;
 use crate::state::{ErrorSum, Tolerance};
-use crate::{
-    AcceptedStep, Control, End, Error, OdeState, Scalar, Solution, Solver, Statistics, StepFailure,
-};
+use crate::{Control, Error, OdeState, Scalar, Solution, Solver};
 
 // RODAS4 of Hairer and Wanner, *Solving ODEs II*, §VI.4 (the coefficient set
 // of their code RODAS), in the form that needs no matrix–vector products:
@@ -130,14 +127,15 @@ const GROW_LIMIT: f64 = 6.0;
 /// assert!(sol.statistics.steps < 200);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq)]
 pub struct Rodas4<T> {
-    rtol: T,
-    atol: T,
-    min_step: T,
-    max_step: Option<T>,
-    initial_step: Option<T>,
-    max_steps: usize,
+    settings: Settings<T>,
+}
+
+impl<T: fmt::Debug> fmt::Debug for Rodas4<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.settings.debug("Rodas4", f)
+    }
 }
 
 impl<T: Scalar> Default for Rodas4<T> {
@@ -161,12 +159,7 @@ impl<T: Scalar> Rodas4<T> {
     /// ```
     pub fn new(rtol: T, atol: T) -> Self {
         Self {
-            rtol,
-            atol,
-            min_step: T::zero(),
-            max_step: None,
-            initial_step: None,
-            max_steps: 1_000_000,
+            settings: Settings::new(rtol, atol),
         }
     }
 
@@ -184,7 +177,12 @@ impl<T: Scalar> Rodas4<T> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn min_step(self, min_step: T) -> Self {
-        Self { min_step, ..self }
+        Self {
+            settings: Settings {
+                min_step,
+                ..self.settings
+            },
+        }
     }
 
     /// The largest step allowed (> 0).
@@ -200,8 +198,10 @@ impl<T: Scalar> Rodas4<T> {
     /// ```
     pub fn max_step(self, max_step: T) -> Self {
         Self {
-            max_step: Some(max_step),
-            ..self
+            settings: Settings {
+                max_step: Some(max_step),
+                ..self.settings
+            },
         }
     }
 
@@ -220,8 +220,10 @@ impl<T: Scalar> Rodas4<T> {
     /// ```
     pub fn initial_step(self, initial_step: T) -> Self {
         Self {
-            initial_step: Some(initial_step),
-            ..self
+            settings: Settings {
+                initial_step: Some(initial_step),
+                ..self.settings
+            },
         }
     }
 
@@ -237,7 +239,12 @@ impl<T: Scalar> Rodas4<T> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn max_steps(self, max_steps: usize) -> Self {
-        Self { max_steps, ..self }
+        Self {
+            settings: Settings {
+                max_steps,
+                ..self.settings
+            },
+        }
     }
 
     /// The tolerances.
@@ -247,10 +254,7 @@ impl<T: Scalar> Rodas4<T> {
     /// assert_eq!(Rodas4::new(1e-6, 1e-9).tolerance(), Tolerance { rtol: 1e-6, atol: 1e-9 });
     /// ```
     pub fn tolerance(&self) -> Tolerance<T> {
-        Tolerance {
-            rtol: self.rtol,
-            atol: self.atol,
-        }
+        self.settings.tolerance()
     }
 }
 
@@ -370,6 +374,169 @@ fn combine_into<T: Scalar>(out: &mut DVector<T>, base: &DVector<T>, terms: &[(T,
     }
 }
 
+/// The work space of a run: f and the Jacobian at the step's start (kept
+/// through its rejections), the stages and the LU factorisation, in flat
+/// vectors of the state's components.
+struct Stages<T: Scalar, S> {
+    dim: usize,
+    /// f(t, y) at the step's start.
+    f0: S,
+    y_flat: DVector<T>,
+    f0_flat: DVector<T>,
+    tmp: DVector<T>,
+    stage_flat: DVector<T>,
+    dfdt: DVector<T>,
+    k: [DVector<T>; STAGES],
+    /// Row-major: ∂fᵢ/∂yⱼ at i·dim + j.
+    jacobian: Vec<T>,
+    lu: DenseLu<T>,
+    stage: S,
+    jacobian_fresh: bool,
+}
+
+impl<T: Scalar, S: Clone> Stages<T, S> {
+    /// For a state `y0` of `dim` components; `f0` is a copy of y0 until the run starts.
+    fn new(y0: &S, dim: usize) -> Self {
+        let zeros = || DVector::<T>::zeros(dim);
+        Self {
+            dim,
+            f0: y0.clone(),
+            y_flat: zeros(),
+            f0_flat: zeros(),
+            tmp: zeros(),
+            stage_flat: zeros(),
+            dfdt: zeros(),
+            k: core::array::from_fn(|_| zeros()),
+            jacobian: vec![T::zero(); dim * dim],
+            lu: DenseLu::new(dim),
+            stage: y0.clone(),
+            jacobian_fresh: false,
+        }
+    }
+}
+
+impl<T: Scalar, S: OdeState<Scalar = T>> Method<T, S> for Stages<T, S> {
+    const ORDER: u32 = 4;
+    // The local error is O(h⁴) for the 3rd-order estimate.
+    const CONTROLLER: Controller = Controller::Predictive {
+        safety: SAFETY,
+        shrink_limit: SHRINK_LIMIT,
+        grow_limit: GROW_LIMIT,
+        exponent: 0.25,
+    };
+    // Outputs requested are landed on exactly (the step is shortened to reach them).
+    const DENSE_OUTPUT: bool = false;
+    type Dense = Landed;
+
+    fn start(&mut self, f0: S) {
+        self.f0 = f0;
+    }
+
+    /// The Jacobian at the step's start, once per accepted step.
+    fn prepare<F>(&mut self, rhs: &mut F, t: T, y: &S) -> bool
+    where
+        F: FnMut(T, &S) -> S,
+    {
+        if self.jacobian_fresh {
+            return true;
+        }
+        let c = constant::<T>;
+        let (dim, eps) = (self.dim, T::default_epsilon());
+        y.write_components(self.y_flat.as_mut_slice());
+        self.f0.write_components(self.f0_flat.as_mut_slice());
+        // ∂f/∂t by a central difference: its O(δ²) error stays below
+        // the tolerances a user asks for (a forward one's O(√ε) does not).
+        let delta = eps.cbrt() * t.abs().max(T::one());
+        rhs(t + delta, y).write_components(self.dfdt.as_mut_slice());
+        rhs(t - delta, y).write_components(self.tmp.as_mut_slice());
+        self.dfdt -= &self.tmp;
+        self.dfdt /= delta + delta;
+        // ∂f/∂yⱼ by forward differences, δⱼ = √(ε·max(10⁻⁵, |yⱼ|)) (Hairer's choice).
+        for j in 0..dim {
+            self.stage_flat.copy_from(&self.y_flat);
+            self.stage_flat[j] += (eps * self.y_flat[j].abs().max(c(1e-5))).sqrt();
+            let delta = self.stage_flat[j] - self.y_flat[j];
+            self.stage.read_components(self.stage_flat.as_slice());
+            rhs(t, &self.stage).write_components(self.tmp.as_mut_slice());
+            self.tmp -= &self.f0_flat;
+            self.tmp /= delta;
+            for (i, &v) in self.tmp.iter().enumerate() {
+                self.jacobian[i * dim + j] = v;
+            }
+        }
+        if !(self.jacobian.iter().all(|v| v.is_finite()) && self.dfdt.iter().all(|v| v.is_finite()))
+        {
+            return false;
+        }
+        self.jacobian_fresh = true;
+        true
+    }
+
+    fn attempt<F>(&mut self, rhs: &mut F, step: &Step<'_, T, S>, y_new: &mut S) -> Attempt<T>
+    where
+        F: FnMut(T, &S) -> S,
+    {
+        let c = constant::<T>;
+        let (t, y, h_step) = (step.t, step.y, step.h);
+        if !self
+            .lu
+            .factor(&self.jacobian, T::one() / (h_step * c(GAMMA)))
+        {
+            return Attempt::Singular;
+        }
+        for i in 0..STAGES {
+            let (done, rest) = self.k.split_at_mut(i);
+            let ki = &mut rest[0];
+            if i == 0 {
+                ki.copy_from(&self.f0_flat);
+            } else {
+                self.stage_flat.copy_from(&self.y_flat);
+                for (j, kj) in done.iter().enumerate() {
+                    if A[i][j] != 0.0 {
+                        self.stage_flat.axpy(c(A[i][j]), kj, T::one());
+                    }
+                }
+                self.stage.read_components(self.stage_flat.as_slice());
+                rhs(t + c(ALPHA[i]) * h_step, &self.stage).write_components(ki.as_mut_slice());
+            }
+            for (j, kj) in done.iter().enumerate() {
+                ki.axpy(c(C[i][j]) / h_step, kj, T::one());
+            }
+            if GAMMA_SUM[i] != 0.0 {
+                ki.axpy(c(GAMMA_SUM[i]) * h_step, &self.dfdt, T::one());
+            }
+            self.lu.solve(ki.as_mut_slice());
+        }
+        let terms: [(T, &DVector<T>); STAGES] =
+            core::array::from_fn(|j| (c(WEIGHTS[j]), &self.k[j]));
+        combine_into(&mut self.stage_flat, &self.y_flat, &terms);
+        y_new.assign(y);
+        y_new.read_components(self.stage_flat.as_slice());
+        let mut err_state = y.clone();
+        err_state.read_components(self.k[STAGES - 1].as_slice());
+        let mut sum = ErrorSum::default();
+        err_state.accumulate_error(y, y_new, step.tol, &mut sum);
+        let err = sum.rms();
+        if y_new.all_finite() && err.is_finite() {
+            Attempt::Norm(err)
+        } else {
+            Attempt::NonFinite
+        }
+    }
+
+    fn dense_output(&self, _step: &Step<'_, T, S>, _y_new: &S) -> Option<Landed> {
+        None
+    }
+
+    fn advance<F>(&mut self, rhs: &mut F, t: T, y: &S, _first_same_as_last: bool)
+    where
+        F: FnMut(T, &S) -> S,
+    {
+        self.f0 = rhs(t, y);
+        self.jacobian_fresh = false;
+    }
+}
+
 impl<T: Scalar> Solver<T> for Rodas4<T> {
     fn is_adaptive(&self) -> bool {
         true
@@ -394,16 +561,7 @@ impl<T: Scalar> Solver<T> for Rodas4<T> {
         F: FnMut(T, &S) -> S,
         Ctl: Control<T, S>,
     {
-        validate_settings(
-            self.tolerance(),
-            self.min_step,
-            self.max_step,
-            self.initial_step,
-            self.max_steps,
-        )?;
-        check_interval(t0, y0, t_end)?;
-        let tol = self.tolerance();
-        ensure_measured(y0, &tol)?;
+        self.settings.check(t0, y0, t_end)?;
         let dim = y0
             .component_count()
             .filter(|&d| d > 0)
@@ -411,215 +569,15 @@ impl<T: Scalar> Solver<T> for Rodas4<T> {
                 name: "number of state components a Jacobian can be formed over",
                 value: 0.0,
             })?;
-        let c = constant::<T>;
-        let mut evaluations = 0usize;
-        let mut rhs = |t: T, y: &S| {
-            evaluations += 1;
-            f(t, y)
-        };
-        let mut statistics = Statistics::default();
-        let (mut t, mut y) = (t0, y0.clone());
-        let mut f0 = rhs(t, &y);
-        let span = t_end - t0;
-        let mut h = match self.initial_step {
-            Some(h) => h.min(span),
-            None => starting_step(&mut rhs, t0, &y, &f0, span, &tol, self.max_step, 4),
-        };
-        if let Some(h_max) = self.max_step {
-            h = h.min(h_max);
-        }
-        let mut pending = control.next_output(t0).filter(|&o| o > t0 && o <= t_end);
-        let corrections_wanted = control.wants_corrections();
-
-        let zeros = || DVector::<T>::zeros(dim);
-        let (mut y_flat, mut f0_flat, mut tmp, mut stage_flat) =
-            (zeros(), zeros(), zeros(), zeros());
-        let mut dfdt = zeros();
-        let mut k: [DVector<T>; STAGES] = core::array::from_fn(|_| zeros());
-        // Row-major: ∂fᵢ/∂yⱼ at i·dim + j.
-        let mut jacobian = vec![T::zero(); dim * dim];
-        let mut lu = DenseLu::new(dim);
-        let mut stage = y.clone();
-        let eps = T::default_epsilon();
-        let mut jacobian_fresh = false;
-        let mut rejected_last = false;
-        let mut last_accepted: Option<(T, T)> = None;
-
-        let end = loop {
-            if statistics.steps + statistics.rejected_steps >= self.max_steps {
-                break End::Failed(StepFailure::TooManySteps {
-                    time: to_f64(t),
-                    steps: statistics.steps + statistics.rejected_steps,
-                });
-            }
-            if !jacobian_fresh {
-                y.write_components(y_flat.as_mut_slice());
-                f0.write_components(f0_flat.as_mut_slice());
-                // ∂f/∂t by a central difference: its O(δ²) error stays below
-                // the tolerances a user asks for (a forward one's O(√ε) does not).
-                let delta = eps.cbrt() * t.abs().max(T::one());
-                rhs(t + delta, &y).write_components(dfdt.as_mut_slice());
-                rhs(t - delta, &y).write_components(tmp.as_mut_slice());
-                dfdt -= &tmp;
-                dfdt /= delta + delta;
-                // ∂f/∂yⱼ by forward differences, δⱼ = √(ε·max(10⁻⁵, |yⱼ|)) (Hairer's choice).
-                for j in 0..dim {
-                    stage_flat.copy_from(&y_flat);
-                    stage_flat[j] += (eps * y_flat[j].abs().max(c(1e-5))).sqrt();
-                    let delta = stage_flat[j] - y_flat[j];
-                    stage.read_components(stage_flat.as_slice());
-                    rhs(t, &stage).write_components(tmp.as_mut_slice());
-                    tmp -= &f0_flat;
-                    tmp /= delta;
-                    for (i, &v) in tmp.iter().enumerate() {
-                        jacobian[i * dim + j] = v;
-                    }
-                }
-                if !(jacobian.iter().all(|v| v.is_finite()) && dfdt.iter().all(|v| v.is_finite())) {
-                    break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
-                }
-                jacobian_fresh = true;
-            }
-            // Land on the next output or on t_end; the last step is stretched
-            // by up to 1 % to do so (Hairer).
-            let target = pending.unwrap_or(t_end);
-            let lands = t + h * c(1.01) >= target;
-            let h_step = if lands { target - t } else { h };
-            let floor = self.min_step.max(c(10.0) * eps * t.abs());
-            if h_step < floor || t + h_step <= t {
-                break End::Failed(StepFailure::StepSizeUnderflow {
-                    time: to_f64(t),
-                    step: to_f64(h_step),
-                });
-            }
-            if !lu.factor(&jacobian, T::one() / (h_step * c(GAMMA))) {
-                statistics.rejected_steps += 1;
-                rejected_last = true;
-                h = h_step * c(0.5);
-                continue;
-            }
-            for i in 0..STAGES {
-                let (done, rest) = k.split_at_mut(i);
-                let ki = &mut rest[0];
-                if i == 0 {
-                    ki.copy_from(&f0_flat);
-                } else {
-                    stage_flat.copy_from(&y_flat);
-                    for (j, kj) in done.iter().enumerate() {
-                        if A[i][j] != 0.0 {
-                            stage_flat.axpy(c(A[i][j]), kj, T::one());
-                        }
-                    }
-                    stage.read_components(stage_flat.as_slice());
-                    rhs(t + c(ALPHA[i]) * h_step, &stage).write_components(ki.as_mut_slice());
-                }
-                for (j, kj) in done.iter().enumerate() {
-                    ki.axpy(c(C[i][j]) / h_step, kj, T::one());
-                }
-                if GAMMA_SUM[i] != 0.0 {
-                    ki.axpy(c(GAMMA_SUM[i]) * h_step, &dfdt, T::one());
-                }
-                lu.solve(ki.as_mut_slice());
-            }
-            let terms: [(T, &DVector<T>); STAGES] =
-                core::array::from_fn(|j| (c(WEIGHTS[j]), &k[j]));
-            combine_into(&mut stage_flat, &y_flat, &terms);
-            let mut y_new = y.clone();
-            y_new.read_components(stage_flat.as_slice());
-            let mut err_state = y.clone();
-            err_state.read_components(k[STAGES - 1].as_slice());
-            let mut sum = ErrorSum::default();
-            err_state.accumulate_error(&y, &y_new, &tol, &mut sum);
-            let err = sum.rms();
-
-            if !(y_new.all_finite() && err.is_finite()) {
-                statistics.rejected_steps += 1;
-                rejected_last = true;
-                let h_next = h_step * c(SHRINK_LIMIT);
-                if h_next < floor || t + h_next <= t {
-                    break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
-                }
-                h = h_next;
-                continue;
-            }
-
-            // h_new = h·safety·err^(−1/4), within [SHRINK_LIMIT, GROW_LIMIT]·h.
-            let mut fac = (c(SAFETY) / err.powf(c(0.25)))
-                .min(c(GROW_LIMIT))
-                .max(c(SHRINK_LIMIT));
-            if err <= T::one() {
-                statistics.steps += 1;
-                let t_new = if lands { target } else { t + h_step };
-                let corrected = if corrections_wanted {
-                    let mut state = y_new.clone();
-                    control.correct(t_new, &mut state).then_some(state)
-                } else {
-                    None
-                };
-                if corrected.as_ref().is_some_and(|state| !state.all_finite()) {
-                    statistics.corrections += 1;
-                    break End::Failed(StepFailure::NonFinite { time: to_f64(t) });
-                }
-                let y_accepted = corrected.as_ref().unwrap_or(&y_new);
-                while let Some(o) = pending.filter(|&o| o <= t_new) {
-                    control.output(o, y_accepted);
-                    pending = control.next_output(o).filter(|&n| n > o && n <= t_end);
-                }
-                let flow = control.accepted(&AcceptedStep {
-                    index: statistics.steps,
-                    t0: t,
-                    y0: &y,
-                    t1: t_new,
-                    y1: y_accepted,
-                });
-                if corrected.is_some() {
-                    statistics.corrections += 1;
-                }
-                t = t_new;
-                y.assign(y_accepted);
-                if flow == ControlFlow::Break(()) || control.halted() {
-                    break End::Stopped;
-                }
-                if t >= t_end {
-                    break End::Reached;
-                }
-                f0 = rhs(t, &y);
-                jacobian_fresh = false;
-                // Gustafsson's predictive controller (as in Hairer's RODAS):
-                // the smaller of the two proposals, which cuts the rejections
-                // of a step size that the error rises against.
-                if let Some((h_last, err_last)) = last_accepted {
-                    let predicted =
-                        (h_step / h_last) * c(SAFETY) * (err_last / (err * err)).powf(c(0.25));
-                    fac = fac.min(predicted.min(c(GROW_LIMIT)).max(c(SHRINK_LIMIT)));
-                }
-                last_accepted = Some((h_step, err.max(c(1e-2))));
-                let mut h_new = h_step * fac;
-                // A step shortened to land on an output says little about the
-                // step the solution allows: resume at the controller's own.
-                if lands && h_step < h {
-                    h_new = h_new.max(h);
-                }
-                if rejected_last {
-                    h_new = h_new.min(h_step);
-                }
-                rejected_last = false;
-                if let Some(h_max) = self.max_step {
-                    h_new = h_new.min(h_max);
-                }
-                h = h_new;
-            } else {
-                statistics.rejected_steps += 1;
-                rejected_last = true;
-                h = h_step * fac;
-            }
-        };
-        statistics.rhs_evaluations = evaluations;
-        Ok(Solution {
-            t,
-            y,
-            end,
-            statistics,
-        })
+        let mut stages = Stages::new(y0, dim);
+        Ok(adaptive::solve(
+            &self.settings,
+            &mut stages,
+            f,
+            t0,
+            y0,
+            t_end,
+            control,
+        ))
     }
 }
