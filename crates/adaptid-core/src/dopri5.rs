@@ -134,13 +134,9 @@ impl<T: Scalar> Dopri5<T> {
     /// assert!(sol.t < 1.0 && sol.t > 0.99);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn min_step(self, min_step: T) -> Self {
-        Self {
-            settings: Settings {
-                min_step,
-                ..self.settings
-            },
-        }
+    pub fn min_step(mut self, min_step: T) -> Self {
+        self.settings.min_step = min_step;
+        self
     }
 
     /// The largest step allowed (> 0).
@@ -154,13 +150,9 @@ impl<T: Scalar> Dopri5<T> {
     /// assert!(sol.statistics.steps >= 10);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn max_step(self, max_step: T) -> Self {
-        Self {
-            settings: Settings {
-                max_step: Some(max_step),
-                ..self.settings
-            },
-        }
+    pub fn max_step(mut self, max_step: T) -> Self {
+        self.settings.max_step = Some(max_step);
+        self
     }
 
     /// The first step to try (> 0), instead of the automatic choice.
@@ -176,13 +168,9 @@ impl<T: Scalar> Dopri5<T> {
     /// assert!((auto.y[0] - given.y[0]).abs() < 1e-8);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn initial_step(self, initial_step: T) -> Self {
-        Self {
-            settings: Settings {
-                initial_step: Some(initial_step),
-                ..self.settings
-            },
-        }
+    pub fn initial_step(mut self, initial_step: T) -> Self {
+        self.settings.initial_step = Some(initial_step);
+        self
     }
 
     /// The most steps (accepted and rejected) to attempt; beyond it the run
@@ -196,13 +184,9 @@ impl<T: Scalar> Dopri5<T> {
     /// assert!(matches!(sol.end, End::Failed(StepFailure::TooManySteps { steps: 5, .. })));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn max_steps(self, max_steps: usize) -> Self {
-        Self {
-            settings: Settings {
-                max_steps,
-                ..self.settings
-            },
-        }
+    pub fn max_steps(mut self, max_steps: usize) -> Self {
+        self.settings.max_steps = max_steps;
+        self
     }
 
     /// The tolerances.
