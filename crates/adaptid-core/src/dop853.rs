@@ -651,7 +651,8 @@ impl<T: Scalar, S: OdeState<Scalar = T>> Method<T, S> for Stages<S> {
         F: FnMut(T, &S) -> S,
     {
         if first_same_as_last {
-            self.k.swap(0, 12);
+            let (first, rest) = self.k.split_at_mut(1);
+            first[0].assign(&rest[11]);
         } else {
             // k₁₃ is f at the uncorrected state.
             let rate = rhs(t, y);

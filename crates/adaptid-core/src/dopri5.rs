@@ -282,6 +282,9 @@ impl<T: Scalar, S: OdeState<Scalar = T>> Method<T, S> for Stages<S> {
         self.k1 = f0;
     }
 
+    // One call site in the driver's loop: inlined there, as when the loop
+    // was this method's own (1 % fewer instructions on the paper workload).
+    #[inline(always)]
     fn attempt<F>(&mut self, rhs: &mut F, step: &Step<'_, T, S>, y_new: &mut S) -> Attempt<T>
     where
         F: FnMut(T, &S) -> S,
@@ -352,6 +355,8 @@ impl<T: Scalar, S: OdeState<Scalar = T>> Method<T, S> for Stages<S> {
         }
     }
 
+    // As `attempt`.
+    #[inline(always)]
     fn dense_output(&self, step: &Step<'_, T, S>, y_new: &S) -> Option<Dense<T, S>> {
         let c = constant::<T>;
         let (y, h) = (step.y, step.h);
@@ -384,7 +389,7 @@ impl<T: Scalar, S: OdeState<Scalar = T>> Method<T, S> for Stages<S> {
         F: FnMut(T, &S) -> S,
     {
         if first_same_as_last {
-            core::mem::swap(&mut self.k1, &mut self.k7);
+            self.k1.assign(&self.k7);
         } else {
             // k₇ is f at the uncorrected state.
             self.k1 = rhs(t, y);
