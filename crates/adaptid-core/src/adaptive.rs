@@ -127,6 +127,8 @@ pub(crate) enum Controller {
     /// [shrink_limit, grow_limit]·h, and after an accepted step the smaller
     /// of that and Gustafsson's predictive proposal
     /// (h/h_old)·safety·(err_old/err²)^exponent.
+    // Rodas4's, which needs `std`.
+    #[cfg_attr(not(feature = "std"), allow(dead_code))]
     Predictive {
         safety: f64,
         shrink_limit: f64,
@@ -236,6 +238,8 @@ pub(crate) enum Attempt<T> {
     /// shrink, and the run fails if that is below the minimum step.
     NonFinite,
     /// The step's linear system is singular: retried at half the step.
+    // Rodas4's, which needs `std`.
+    #[cfg_attr(not(feature = "std"), allow(dead_code))]
     Singular,
 }
 
@@ -259,6 +263,8 @@ pub(crate) trait Interpolant<T, S> {
 }
 
 /// The dense output of a method that has none (it cannot be made).
+// Rodas4's, which needs `std`.
+#[cfg_attr(not(feature = "std"), allow(dead_code))]
 pub(crate) enum Landed {}
 
 impl<T, S> Interpolant<T, S> for Landed {

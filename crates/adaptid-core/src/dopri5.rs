@@ -121,7 +121,7 @@ impl<T: Scalar> Dopri5<T> {
     }
 
     /// The smallest step allowed (≥ 0); below it the run ends in
-    /// [`StepFailure::StepSizeUnderflow`]. A step that no longer changes `t`
+    /// [`StepFailure::StepSizeUnderflow`](crate::StepFailure::StepSizeUnderflow). A step that no longer changes `t`
     /// in floating point always counts as an underflow.
     ///
     /// ```
@@ -174,7 +174,7 @@ impl<T: Scalar> Dopri5<T> {
     }
 
     /// The most steps (accepted and rejected) to attempt; beyond it the run
-    /// ends in [`StepFailure::TooManySteps`].
+    /// ends in [`StepFailure::TooManySteps`](crate::StepFailure::TooManySteps).
     ///
     /// ```
     /// use adaptid_core::{Dopri5, End, Solver, StepFailure};

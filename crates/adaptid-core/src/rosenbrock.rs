@@ -164,7 +164,7 @@ impl<T: Scalar> Rodas4<T> {
     }
 
     /// The smallest step allowed (≥ 0); below it the run ends in
-    /// [`StepFailure::StepSizeUnderflow`].
+    /// [`StepFailure::StepSizeUnderflow`](crate::StepFailure::StepSizeUnderflow).
     ///
     /// ```
     /// use adaptid_core::{End, Rodas4, Solver, StepFailure};
@@ -216,7 +216,7 @@ impl<T: Scalar> Rodas4<T> {
     }
 
     /// The most steps (accepted and rejected) to attempt; beyond it the run
-    /// ends in [`StepFailure::TooManySteps`].
+    /// ends in [`StepFailure::TooManySteps`](crate::StepFailure::TooManySteps).
     ///
     /// ```
     /// use adaptid_core::{End, Rodas4, Solver, StepFailure};
