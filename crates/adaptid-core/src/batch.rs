@@ -14,8 +14,10 @@
 //!   arithmetic is deterministic, so each lane carries the bits of its
 //!   scalar run (products skip entries that are zero in every lane, which
 //!   can change only the sign of an exact zero; see `Sparse`); the compiler
-//!   turns the lane loops into SIMD instructions (two lanes per SSE2
-//!   instruction);
+//!   turns the lane loops into SIMD instructions: four lanes per instruction
+//!   in the AVX copy of the loop, taken where the CPU has AVX (detected at
+//!   run time; without FMA every operation rounds as on SSE2), two per SSE2
+//!   instruction elsewhere;
 //! - what is the same for all runs is computed once: u(t) at the plant's
 //!   stage times (the scalar loop evaluates it at five times per step, the
 //!   batch at the two distinct ones), the identifier's held u and B·u, the
