@@ -235,7 +235,8 @@ pub(crate) enum Attempt<T> {
     /// The step's error norm (finite; the step is accepted when it is ≤ 1).
     Norm(T),
     /// A non-finite stage, state or error norm: retried at the largest
-    /// shrink, and the run fails if that is below the minimum step.
+    /// shrink, and the run fails if that is below the step floor
+    /// (max(minimum step, 10ε·|t|)) or no longer moves t.
     NonFinite,
     /// The step's linear system is singular: retried at half the step.
     // Rodas4's, which needs `std`.
@@ -289,8 +290,10 @@ pub(crate) trait Method<T: Scalar, S: OdeState<Scalar = T>> {
     /// Takes f(t0, y0), the first step's first stage.
     fn start(&mut self, f0: S);
 
-    /// The work before a step from (t, y) that its size does not change and
-    /// that a rejection keeps; `false` if it is not finite (the run fails).
+    /// The work before a step from (t, y) that its size does not change;
+    /// `false` if it is not finite (the run fails). The driver calls it
+    /// before every attempt, so a method that keeps the work across a
+    /// rejection says so itself (Rodas4's `jacobian_fresh`).
     fn prepare<F>(&mut self, rhs: &mut F, t: T, y: &S) -> bool
     where
         F: FnMut(T, &S) -> S,

@@ -634,17 +634,22 @@ where
     /// instead of SSE2's two. AVX without FMA rounds every operation as
     /// SSE2 does (Rust never fuses a product and a sum by itself), so the
     /// lanes keep their scalar bits.
+    ///
+    /// # Safety
+    /// The CPU must have AVX (`is_x86_feature_detected!("avx")`). An
+    /// `unsafe fn` rather than a safe `#[target_feature]` one, which needs
+    /// Rust 1.86 where the workspace's `rust-version` is 1.85.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx")]
-    fn run_avx(
+    unsafe fn run_avx(
         self,
         on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
     ) -> Result<BatchOutcome<K, N, P>, Error> {
         run_lanes!(self, on_sample)
     }
 
-    /// [`run`](Self::run) on the x86-64 baseline (SSE2: two lanes per
-    /// instruction).
+    /// [`run`](Self::run) with the target's baseline instruction set (on
+    /// x86-64, SSE2: two lanes per instruction).
     fn run_baseline(
         self,
         on_sample: &mut dyn FnMut(&BatchSample<'_, K, N, M, P>),
@@ -854,70 +859,116 @@ mod tests {
         WhiteNoise::new(Vector2::new(1e-3, 2e-3), seed).unwrap()
     }
 
-    /// Every lane gives its scalar run's bits, with a last step shorter than dt.
+    /// Which copy of the loop a test runs.
+    #[derive(Debug, Clone, Copy)]
+    enum LoopCopy {
+        /// `run`: AVX where the CPU has it.
+        Dispatched,
+        Baseline,
+        /// `run_avx`, only where the CPU has AVX.
+        #[cfg(target_arch = "x86_64")]
+        Avx,
+    }
+
+    /// The copies this CPU can run.
+    fn copies() -> Vec<LoopCopy> {
+        let mut copies = vec![LoopCopy::Dispatched, LoopCopy::Baseline];
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            copies.push(LoopCopy::Avx);
+        }
+        copies
+    }
+
+    /// Runs K lanes (plants `ks`, estimates `thetas`, noise seeds 1…K) on
+    /// `copy` and asserts that every lane gives its scalar run's bits,
+    /// samples included.
+    fn assert_lanes_are_scalar<const K: usize>(
+        ks: [f64; K],
+        thetas: [Vector4<f64>; K],
+        copy: LoopCopy,
+    ) {
+        let u = PerChannel([Sinusoid::new(2.0, 1.3)]);
+        let (dt, t_end) = (0.01, 7.005);
+        let mut samples = Vec::new();
+        let mut record = |s: &BatchSample<'_, K, 2, 1, 4>| {
+            let lanes: [_; K] =
+                core::array::from_fn(|l| (lane_of(s.measured, l), lane_of(s.theta_hat, l)));
+            samples.push((s.index, s.t, *s.u, lanes));
+        };
+        let batch = BatchSampled::new(
+            ks.map(plant),
+            u,
+            thetas.map(|t| id(t, 30.0, None)),
+            core::array::from_fn(|l| noise(l as u64 + 1)),
+        )
+        .unwrap()
+        .dt(dt)
+        .t_end(t_end);
+        let out = match copy {
+            LoopCopy::Dispatched => batch.run(&mut record),
+            LoopCopy::Baseline => batch.run_baseline(&mut record),
+            // SAFETY: `copies` offers it only where the CPU has AVX.
+            #[cfg(target_arch = "x86_64")]
+            LoopCopy::Avx => unsafe { batch.run_avx(&mut record) },
+        }
+        .unwrap();
+        for l in 0..K {
+            let mut scalar_samples = Vec::new();
+            let scalar = SampledSimulation::new(plant(ks[l]), u, id(thetas[l], 30.0, None))
+                .noise(noise(l as u64 + 1))
+                .dt(dt)
+                .t_end(t_end)
+                .run_with_samples(&mut crate::NoObserver, &mut |s| scalar_samples.push(*s))
+                .unwrap();
+            let LaneOutcome::Completed {
+                theta_hat,
+                x_hat,
+                x,
+            } = out.lanes[l]
+            else {
+                panic!("{copy:?}, lane {l}: {:?}", out.lanes[l])
+            };
+            assert_eq!(
+                &theta_hat,
+                scalar.identifier.estimate(),
+                "{copy:?}, lane {l}"
+            );
+            assert_eq!(x_hat, scalar.identifier.state().x_hat, "{copy:?}, lane {l}");
+            assert_eq!(x, scalar.final_plant_state, "{copy:?}, lane {l}");
+            assert_eq!(samples.len(), scalar_samples.len());
+            for ((index, t, u, lanes), s) in samples.iter().zip(&scalar_samples) {
+                assert_eq!((*index, *t, *u), (s.index, s.t, s.u));
+                assert_eq!(lanes[l], (s.measured, s.theta_hat), "{copy:?}, lane {l}");
+            }
+        }
+    }
+
+    /// Every lane gives its scalar run's bits, with a last step shorter than
+    /// dt, on every copy of the loop this CPU runs, at three lanes and at the
+    /// four of the Monte Carlo runner (one AVX register).
     #[test]
     fn lanes_are_their_scalar_runs() {
-        let u = PerChannel([Sinusoid::new(2.0, 1.3)]);
-        let ks = [1.0, 2.5, 4.0];
-        let thetas = [
-            Vector4::zeros(),
-            Vector4::repeat(0.2),
-            Vector4::new(0.0, 1.0, -3.0, 0.0),
-        ];
-        let (dt, t_end) = (0.01, 7.005);
-        // `run` takes the AVX copy where the CPU has AVX; the baseline copy
-        // is checked as well, so that both give the scalar bits on any CPU.
-        for baseline in [false, true] {
-            let mut samples = Vec::new();
-            let mut record = |s: &BatchSample<'_, 3, 2, 1, 4>| {
-                let lanes: [_; 3] =
-                    core::array::from_fn(|l| (lane_of(s.measured, l), lane_of(s.theta_hat, l)));
-                samples.push((s.index, s.t, *s.u, lanes));
-            };
-            let batch = BatchSampled::new(
-                ks.map(plant),
-                u,
-                thetas.map(|t| id(t, 30.0, None)),
-                [noise(1), noise(2), noise(3)],
-            )
-            .unwrap()
-            .dt(dt)
-            .t_end(t_end);
-            let out = if baseline {
-                batch.run_baseline(&mut record)
-            } else {
-                batch.run(&mut record)
-            }
-            .unwrap();
-            for l in 0..3 {
-                let mut scalar_samples = Vec::new();
-                let scalar = SampledSimulation::new(plant(ks[l]), u, id(thetas[l], 30.0, None))
-                    .noise(noise(l as u64 + 1))
-                    .dt(dt)
-                    .t_end(t_end)
-                    .run_with_samples(&mut crate::NoObserver, &mut |s| scalar_samples.push(*s))
-                    .unwrap();
-                let LaneOutcome::Completed {
-                    theta_hat,
-                    x_hat,
-                    x,
-                } = out.lanes[l]
-                else {
-                    panic!("lane {l}: {:?}", out.lanes[l])
-                };
-                assert_eq!(
-                    &theta_hat,
-                    scalar.identifier.estimate(),
-                    "baseline {baseline}"
-                );
-                assert_eq!(x_hat, scalar.identifier.state().x_hat);
-                assert_eq!(x, scalar.final_plant_state);
-                assert_eq!(samples.len(), scalar_samples.len());
-                for ((index, t, u, lanes), s) in samples.iter().zip(&scalar_samples) {
-                    assert_eq!((*index, *t, *u), (s.index, s.t, s.u));
-                    assert_eq!(lanes[l], (s.measured, s.theta_hat));
-                }
-            }
+        for copy in copies() {
+            assert_lanes_are_scalar(
+                [1.0, 2.5, 4.0],
+                [
+                    Vector4::zeros(),
+                    Vector4::repeat(0.2),
+                    Vector4::new(0.0, 1.0, -3.0, 0.0),
+                ],
+                copy,
+            );
+            assert_lanes_are_scalar(
+                [1.0, 2.5, 4.0, 6.0],
+                [
+                    Vector4::zeros(),
+                    Vector4::repeat(0.2),
+                    Vector4::new(0.0, 1.0, -3.0, 0.0),
+                    Vector4::new(0.5, -0.5, -1.0, -2.0),
+                ],
+                copy,
+            );
         }
     }
 

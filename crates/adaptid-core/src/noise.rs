@@ -223,6 +223,25 @@ mod gaussian {
             }
         }
 
+        /// ChaCha8's integers bit for bit over seven refills of four blocks:
+        /// rand_chacha picks its SIMD backend at run time with `std` (AVX2
+        /// here) and at compile time without it (SSE2 on the x86-64
+        /// baseline), and both must give this stream. The constant was
+        /// recorded without `std`, and this test runs in both builds.
+        #[test]
+        fn the_chacha_stream_is_the_same_on_every_backend() {
+            use rand::Rng;
+            let mut rng = ChaCha8Rng::seed_from_u64(42);
+            // FNV-1a over the 200 words.
+            let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+            for _ in 0..200 {
+                hash = (hash ^ rng.next_u64()).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+            assert_eq!(hash, CHACHA_SEED_42_HASH, "{hash:#018x}");
+        }
+
+        const CHACHA_SEED_42_HASH: u64 = 0xb563_b441_9293_d329;
+
         const EXPECTED_SEED_42: [f64; 4] = [
             1.4402540791191,
             -0.4652130780080701,

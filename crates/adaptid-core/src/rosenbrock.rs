@@ -106,8 +106,8 @@ const GROW_LIMIT: f64 = 6.0;
 /// components ([`OdeState::component_count`]); every state a
 /// [`Simulation`](crate::Simulation) integrates does.
 ///
-/// **Linear algebra.** I/(hγ) − J is factorised by nalgebra's LU with
-/// partial pivoting, once per attempted step, on the heap (the joint size
+/// **Linear algebra.** I/(hγ) − J is factorised by the module's row-major LU
+/// with partial pivoting, once per attempted step, on the heap (the joint size
 /// is known only at run time), so the method needs the `std` feature.
 ///
 /// Outputs requested by the [`Control`] are landed on exactly (the step is

@@ -46,7 +46,8 @@ use crate::physical::PhysicalStudy;
 use crate::{Distribution, MonteCarlo, MonteCarloError, RunRng};
 
 /// How many runs [`GyroscopeScenario::run_chunk`] advances together: four
-/// lanes of `f64`, two SSE2 registers, and few enough that the per-lane
+/// lanes of `f64`, one AVX register (two SSE2 registers on a CPU without
+/// AVX), and few enough that the per-lane
 /// state of the loop stays in registers and L1.
 ///
 /// ```
