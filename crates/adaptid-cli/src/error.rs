@@ -100,6 +100,15 @@ pub enum CliError {
         /// The library's own error.
         source: adaptid_core::validation::ValidationError,
     },
+    /// The run ended finite but numerically unstable: its prediction error
+    /// far beyond anything measured (`prediction::UNSTABLE_FACTOR`).
+    #[error("{}: {message}", path.display())]
+    Unstable {
+        /// The data file.
+        path: PathBuf,
+        /// What was measured.
+        message: String,
+    },
     /// An output file could not be written.
     #[error("{}: cannot write: {message}", path.display())]
     Write {

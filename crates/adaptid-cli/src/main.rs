@@ -29,6 +29,7 @@ mod identifiability;
 mod model;
 mod model_file;
 mod output;
+mod prediction;
 mod sized;
 
 use std::process::ExitCode;

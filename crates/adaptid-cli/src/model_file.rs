@@ -16,6 +16,9 @@ use crate::output;
 /// The value of `format`.
 pub const FORMAT: &str = "adaptid-model";
 
+/// The version of the model file this command writes, and the newest it reads.
+pub const VERSION: u32 = 1;
+
 /// The keys of `model.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ModelFile {
@@ -70,6 +73,10 @@ pub struct ModelFile {
     /// The zero-order-hold form, with `--discrete DT`; null otherwise.
     #[serde(default)]
     pub discrete: Option<Discrete>,
+    /// The `--discrete` sample time whose zero-order-hold form is not
+    /// finite (e^{Â·dt} overflowed): not written, and an error of the command.
+    #[serde(skip)]
+    pub discrete_failed: Option<f64>,
 }
 
 /// The settings that produced a model.
@@ -165,18 +172,23 @@ impl ModelFile {
     ) -> Self {
         let (time, states, inputs) = columns;
         let (n, m) = (states.len(), inputs.len());
-        let discrete = discrete.and_then(|dt| {
+        let zoh = |dt: f64| {
             let (ad, bd) = adaptid_core::validation::zoh(&matrix(&a, n), &matrix(&b, m), dt)?;
-            Some(Discrete {
+            // A form with an infinite or NaN entry is not a model: JSON would
+            // write it as null, which no reader takes.
+            (ad.iter().chain(bd.iter()).all(|v| v.is_finite())).then(|| Discrete {
                 method: "zoh".into(),
                 dt,
                 a_d: output::rows_of(&ad),
                 b_d: output::rows_of(&bd),
             })
-        });
+        };
+        let discrete_dt = discrete;
+        let discrete = discrete_dt.and_then(zoh);
+        let discrete_failed = discrete_dt.filter(|_| discrete.is_none());
         Self {
             format: FORMAT.into(),
-            version: 1,
+            version: VERSION,
             n,
             m,
             a,
@@ -192,6 +204,7 @@ impl ModelFile {
             inputs,
             settings: Some(settings),
             discrete,
+            discrete_failed,
         }
     }
 
@@ -279,6 +292,17 @@ impl ModelFile {
     }
 
     /// Writes `out/model.json` and returns its path.
+    /// The error of a `--discrete` form that could not be formed, if any
+    /// (the rest of the model is written without it).
+    pub fn discrete_error(&self) -> Option<CliError> {
+        self.discrete_failed.map(|dt| CliError::Argument {
+            name: "--discrete",
+            message: format!(
+                "the zero-order-hold form of Â, B̂ over dt = {dt:e} is not finite (e^(Â·dt) overflows, or Â, B̂ are not finite): model.json has no discrete form"
+            ),
+        })
+    }
+
     pub fn write(&self, out: &Path) -> Result<PathBuf, CliError> {
         let path = out.join("model.json");
         output::write_json(&path, self)?;
@@ -306,9 +330,34 @@ impl ModelFile {
                 format!("`{}`, expected `{FORMAT}`", model.format),
             ));
         }
+        // 0: a file written before the key existed.
+        if model.version > VERSION {
+            return Err(CliError::setting(
+                path,
+                "version",
+                format!(
+                    "{}: this adaptid reads model files up to version {VERSION}",
+                    model.version
+                ),
+            ));
+        }
         let n = model.a.len();
         if n == 0 {
             return Err(CliError::setting(path, "a", "has no rows"));
+        }
+        if !model.names.is_empty()
+            && !model.theta_hat.is_empty()
+            && model.names.len() != model.theta_hat.len()
+        {
+            return Err(CliError::setting(
+                path,
+                "theta_hat",
+                format!(
+                    "{} entries, but `names` has {}",
+                    model.theta_hat.len(),
+                    model.names.len()
+                ),
+            ));
         }
         let m = model.b.first().map_or(0, Vec::len);
         for (key, rows, width) in [("a", &model.a, n), ("b", &model.b, m)] {

@@ -21,7 +21,7 @@ use adaptid_core::robust::{
     BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modification, Modified,
     SwitchingSigma,
 };
-use adaptid_core::sim::{Event, LazyRecord};
+use adaptid_core::sim::{Event, Fired, Firing, LazyRecord};
 use adaptid_core::state::{ErrorSum, Tolerance};
 use adaptid_core::IdentifierState;
 use adaptid_core::{
@@ -1202,7 +1202,7 @@ pub struct JointRun {
     pub eps_final: Vec<f64>,
     /// θ̂ at the end.
     pub theta_final: Vec<f64>,
-    /// The regressor Gram matrix Σ ΦᵀΦ·Δt over the records (p × p).
+    /// The regressor Gram matrix Σ ΦᵀΦ·Δt over every step (p × p).
     pub gram: Gram,
     /// The intervals and the gate along the run.
     pub watched: Watched,
@@ -1343,13 +1343,17 @@ where
     let basis = regressor_basis(id.parameterisation(), p);
     let mut moments = Moments::new(N + M);
     let mut last_t: Option<f64> = None;
-    let observe = |r: &Record<f64, N, M, P>| {
-        (s.progress)(r.t);
-        // G = Σ ΦᵀΦ·Δt over the records, Δt the time since the previous one.
+    // G = Σ ΦᵀΦ·Δt over every step, Δt the step: over the records alone, a
+    // coarse `record_every` would sample it too sparsely and report a rank
+    // the run does not have.
+    let steps = Fired::new(Firing::EveryStep, |r: &Record<f64, N, M, P>| {
         if let Some(t0) = last_t {
             moments.add(r.x.as_slice(), r.u.as_slice(), r.t - t0);
         }
         last_t = Some(r.t);
+    })?;
+    let observe = |r: &Record<f64, N, M, P>| {
+        (s.progress)(r.t);
         rows.push(Row {
             t: r.t,
             theta: r.theta_hat.iter().take(p).copied().collect(),
@@ -1362,7 +1366,7 @@ where
         SolverModel::Dop853 { rtol, atol } => AnySolver::Dop853(Dop853::new(rtol, atol)),
         SolverModel::Rodas4 { rtol, atol } => AnySolver::Rodas4(Rodas4::new(rtol, atol)),
     };
-    let mut observers = (observe, watcher);
+    let mut observers = (observe, (watcher, steps));
     let out = Simulation::new(plant, u, id)
         .solver(solver)
         .dt(s.dt)
@@ -1370,7 +1374,7 @@ where
         .record_every(s.record_every)
         .initial_plant_state(svector(s.x0))
         .run_observed(&mut observers)?;
-    let (_, watcher) = observers;
+    let (_, (watcher, _)) = observers;
     let state = out.identifier.state();
     let watched = watcher.finish(&state.theta_hat, &state.law);
     let (a, b) = out.identifier.matrices();

@@ -390,6 +390,43 @@ fn montecarlo_reports_identifiability_and_warns_on_runs_still_drifting() {
     assert!(runs.lines().skip(1).all(|l| l.contains("A[")), "{runs}");
 }
 
+/// The log of ẋ = Ax + Bu from x = 0 under `u`, integrated by RK4 at `dt`
+/// and sampled at every step up to `t_end`: columns t, x0…, u0….
+fn linear_log<const N: usize, const M: usize>(
+    dir: &Path,
+    name: &str,
+    (a, b): ([[f64; N]; N], [[f64; M]; N]),
+    u: impl Fn(f64) -> [f64; M],
+    (dt, t_end): (f64, f64),
+) -> std::path::PathBuf {
+    let f = |t: f64, x: [f64; N]| {
+        let u = u(t);
+        std::array::from_fn::<f64, N, _>(|i| {
+            (0..N).map(|j| a[i][j] * x[j]).sum::<f64>()
+                + (0..M).map(|j| b[i][j] * u[j]).sum::<f64>()
+        })
+    };
+    let add =
+        |x: [f64; N], k: [f64; N], h: f64| std::array::from_fn::<f64, N, _>(|i| x[i] + h * k[i]);
+    let mut x = [0.0; N];
+    let columns: Vec<String> = (0..N)
+        .map(|i| format!("x{i}"))
+        .chain((0..M).map(|j| format!("u{j}")))
+        .collect();
+    let mut s = format!("t,{}\n", columns.join(","));
+    for k in 0..=(t_end / dt).round() as usize {
+        let t = k as f64 * dt;
+        let values: Vec<String> = x.iter().chain(&u(t)).map(f64::to_string).collect();
+        s += &format!("{t},{}\n", values.join(","));
+        let k1 = f(t, x);
+        let k2 = f(t + dt / 2.0, add(x, k1, dt / 2.0));
+        let k3 = f(t + dt / 2.0, add(x, k2, dt / 2.0));
+        let k4 = f(t + dt, add(x, k3, dt));
+        x = std::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+    }
+    file(dir, name, &s)
+}
+
 /// A 100 s log (dt = 0.01) of the plant of examples/scenarios/three_state_full_ab.toml
 /// under its two inputs of two sinusoids each, integrated with RK4.
 fn three_state_log(dir: &Path) -> std::path::PathBuf {
@@ -401,28 +438,7 @@ fn three_state_log(dir: &Path) -> std::path::PathBuf {
             (1.3 * t).sin() + (3.1 * t + 0.5).sin(),
         ]
     };
-    let f = |t: f64, x: [f64; 3]| {
-        let u = u(t);
-        std::array::from_fn::<f64, 3, _>(|i| {
-            (0..3).map(|j| a[i][j] * x[j]).sum::<f64>()
-                + (0..2).map(|j| b[i][j] * u[j]).sum::<f64>()
-        })
-    };
-    let add =
-        |x: [f64; 3], k: [f64; 3], h: f64| std::array::from_fn::<f64, 3, _>(|i| x[i] + h * k[i]);
-    let (dt, mut x) = (0.01, [0.0; 3]);
-    let mut s = String::from("t,x0,x1,x2,u0,u1\n");
-    for k in 0..=10_000 {
-        let t = k as f64 * dt;
-        let v = u(t);
-        s += &format!("{t},{},{},{},{},{}\n", x[0], x[1], x[2], v[0], v[1]);
-        let k1 = f(t, x);
-        let k2 = f(t + dt / 2.0, add(x, k1, dt / 2.0));
-        let k3 = f(t + dt / 2.0, add(x, k2, dt / 2.0));
-        let k4 = f(t + dt, add(x, k3, dt));
-        x = std::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
-    }
-    file(dir, "three_state.csv", &s)
+    linear_log(dir, "three_state.csv", (a, b), u, (0.01, 100.0))
 }
 
 #[test]
@@ -451,4 +467,170 @@ fn a_large_gain_on_a_barely_excited_log_warns_though_the_error_is_small() {
         warning.contains("A[0][2]") && warning.contains("A[2][2]"),
         "{warning}"
     );
+}
+
+/// examples/identify/oscillator.toml's data and parameterisation with the
+/// `[identifier]` and `[law]` tables given.
+fn oscillator_with(dir: &Path, name: &str, identifier_and_law: &str) -> std::path::PathBuf {
+    file(
+        dir,
+        name,
+        &format!(
+            "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+             [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [1.0]]\n{identifier_and_law}"
+        ),
+    )
+}
+
+#[test]
+fn an_estimate_that_hardly_left_its_start_warns_that_it_has_not_converged() {
+    // γ = 0.002 from θ̂(0) = [0.5, 0.5, −3, −1]: θ̂ barely moves (the drift test
+    // passes), the Gram matrix is well conditioned, and ε stays ~100 times the
+    // 1e-3 noise of the log. Before the prediction check: exit 0, no warning.
+    let dir = tempfile::tempdir().unwrap();
+    let data = root().join("examples/data/oscillator.csv");
+    let stuck = oscillator_with(
+        dir.path(),
+        "stuck.toml",
+        "[identifier]\na_m = -2.0\ntheta0 = [0.5, 0.5, -3.0, -1.0]\n[law]\ntype = \"lyapunov\"\ngamma = 0.002\n",
+    );
+    let (code, summary, err) = run_identify(&data, &stuck, &dir.path().join("stuck"));
+    assert_eq!(code, Some(0), "{err}");
+    let p = &summary["prediction"];
+    let warning = p["warning"].as_str().unwrap_or_else(|| panic!("{p}"));
+    assert!(warning.contains("has not converged"), "{warning}");
+    assert!(!p["unconverged"].as_array().unwrap().is_empty(), "{p}");
+    // The same log with the example's gain converges: ε comes down to the
+    // noise, and there is no warning.
+    let good = oscillator_with(
+        dir.path(),
+        "good.toml",
+        "[identifier]\na_m = -2.0\nq = 1.0\n[law]\ntype = \"lyapunov\"\ngamma = 20.0\n",
+    );
+    let (code, summary, err) = run_identify(&data, &good, &dir.path().join("good"));
+    assert_eq!(code, Some(0), "{err}");
+    let p = &summary["prediction"];
+    assert!(p["warning"].is_null(), "{p}");
+    assert!(!p["unstable"].as_bool().unwrap(), "{p}");
+    let noise = p["noise"][0].as_f64().unwrap();
+    // The log's noise is σ = 1e-3 on each state; the second differences see it.
+    assert!((0.5e-3..2e-3).contains(&noise), "{p}");
+}
+
+#[test]
+fn a_discrete_form_that_overflows_is_an_error_not_a_null() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = root().join("examples/data/oscillator.csv");
+    let config = root().join("examples/identify/oscillator.toml");
+    let out_dir = dir.path().join("out");
+    let out = adaptid()
+        .arg("identify")
+        .arg(&data)
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(&out_dir)
+        .args(["--discrete", "1e300"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{}", stderr_of(&out));
+    let err = stderr_of(&out);
+    assert!(
+        err.contains("--discrete") && err.contains("not finite"),
+        "{err}"
+    );
+    // model.json is written without the form, and stays readable.
+    let model = read_json(&out_dir.join("model.json"));
+    assert!(model["discrete"].is_null(), "{model}");
+    let validate = adaptid()
+        .arg("validate")
+        .arg(&data)
+        .arg("--model")
+        .arg(out_dir.join("model.json"))
+        .arg("--out")
+        .arg(dir.path().join("val"))
+        .output()
+        .unwrap();
+    assert_eq!(validate.status.code(), Some(0), "{}", stderr_of(&validate));
+}
+
+/// A lightly damped 3-state plant (ẋ₁ = x₂, ẋ₂ = −9x₁ − 0.05x₂ + 0.5x₃ + u,
+/// ẋ₃ = −x₃ + u) under three sinusoids, sampled at 0.01 for `t_end`.
+fn lightly_damped_log(dir: &Path, t_end: f64) -> std::path::PathBuf {
+    let a = [[0.0, 1.0, 0.0], [-9.0, -0.05, 0.5], [0.0, 0.0, -1.0]];
+    let b = [[0.0], [1.0], [1.0]];
+    let u = |t: f64| [(0.3 * t).sin() + (2.0 * t + 0.3).sin() + (3.7 * t + 0.6).sin()];
+    linear_log(dir, "lightly_damped.csv", (a, b), u, (0.01, t_end))
+}
+
+#[test]
+fn euler_on_the_oscillatory_error_modes_of_a_high_gain_is_not_a_result() {
+    // γ = 1000 gives the joint (ε, θ̃) dynamics oscillatory modes on which
+    // Euler is unstable; the step guard bounds a radius and lets it through.
+    // The run used to end finite with Â ~ 1e5 (the plant's entries are ≤ 9)
+    // and exit 0. ε then far exceeds every measured state.
+    let dir = tempfile::tempdir().unwrap();
+    let data = lightly_damped_log(dir.path(), 29.0);
+    let config = file(
+        dir.path(),
+        "euler.toml",
+        "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\", \"x2\"]\ninputs = [\"u0\"]\n\
+         [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [1.0], [1.0]]\n\
+         [identifier]\na_m = -2.0\nq = 1.0\n[law]\ntype = \"lyapunov\"\ngamma = 1000.0\n\
+         [run]\nintegrator = \"euler\"\n",
+    );
+    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("euler"));
+    assert_eq!(code, Some(1), "{err}\n{summary}");
+    assert!(err.contains("numerically unstable"), "{err}");
+    assert!(
+        summary["prediction"]["unstable"].as_bool().unwrap(),
+        "{summary}"
+    );
+    assert_eq!(summary["completed"], false, "{summary}");
+    // RK4 on the same log and gain is stable: no such verdict.
+    let rk4 = file(
+        dir.path(),
+        "rk4.toml",
+        &std::fs::read_to_string(&config)
+            .unwrap()
+            .replace("\"euler\"", "\"rk4\""),
+    );
+    let (_, summary, _) = run_identify(&data, &rk4, &dir.path().join("rk4"));
+    assert!(
+        !summary["prediction"]["unstable"].as_bool().unwrap(),
+        "{summary}"
+    );
+}
+
+#[test]
+fn simulate_warns_when_the_estimate_ends_further_from_the_plant_than_zero() {
+    // The lightly damped plant with γ = 1000: Euler's run ended with
+    // max |Â − A| ~ 4e6 (the plant's entries are ≤ 9) and no warning.
+    let scenario = |integrator: &str| {
+        format!(
+            "[plant]\ntype = \"linear\"\n\
+             a = [[0.0, 1.0, 0.0], [-9.0, -0.05, 0.5], [0.0, 0.0, -1.0]]\nb = [[0.0], [1.0], [1.0]]\n\
+             [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\ngamma = 1000.0\n\
+             [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
+             terms = [{{ amplitude = 1.0, frequency = 0.3 }}, {{ amplitude = 1.0, frequency = 2.0 }}, {{ amplitude = 1.0, frequency = 3.7 }}]\n\
+             [simulation]\nintegrator = \"{integrator}\"\ndt = 0.01\nt_end = 25.0\n"
+        )
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let euler = file(dir.path(), "euler.toml", &scenario("euler"));
+    let (summary, report) = simulate_summary(&euler, &dir.path().join("euler"));
+    let warning = summary["estimate_warning"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{summary}"));
+    assert!(
+        warning.contains("further from the plant than zero"),
+        "{warning}"
+    );
+    assert!(
+        report.contains("WARNING: the estimate ends further"),
+        "{report}"
+    );
+    let rk4 = file(dir.path(), "rk4.toml", &scenario("rk4"));
+    let (summary, _) = simulate_summary(&rk4, &dir.path().join("rk4"));
+    assert!(summary["estimate_warning"].is_null(), "{summary}");
 }

@@ -955,3 +955,35 @@ fn a_quiet_live_pipe_does_not_hold_back_the_rows_written_to_it() {
     assert_eq!(summary["stopped"]["line"], 32, "{summary}");
     assert_eq!(summary["samples_used"], 30, "{summary}");
 }
+
+#[test]
+fn a_file_with_crlf_line_ends_reports_the_line_of_its_bad_row() {
+    // csv counts a line at its LF and takes a record's position before the
+    // LF of the line before is read: without the correction every line of a
+    // CR LF file was reported one short.
+    let dir = tempfile::tempdir().unwrap();
+    let mut rows = clean_rows(40);
+    rows[20][1] = "NaN".into(); // data row 21: line 22 (the header is line 1)
+    let text = render(&rows).replace('\n', "\r\n");
+    let d = file(dir.path(), "crlf.csv", &text);
+    let c = file(
+        dir.path(),
+        "id.toml",
+        &oscillator_id("bad_sample = \"stop\""),
+    );
+    let out = adaptid()
+        .arg("identify")
+        .arg(&d)
+        .arg("--config")
+        .arg(&c)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("crlf.csv:22:2:"), "{stderr}");
+    let summary = read_json(&dir.path().join("out/summary.json"));
+    assert_eq!(summary["stopped"]["line"], 22, "{summary}");
+    assert_eq!(summary["samples_used"], 20, "{summary}");
+}

@@ -342,3 +342,53 @@ fn a_model_with_its_covariance_validates_and_a_malformed_covariance_is_located()
             "bad_cov.json: `covariance[1]`: 2 entries, expected 4",
         ));
 }
+
+#[test]
+fn the_options_and_the_model_file_are_checked_and_blamed_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, config) = shipped();
+    let id = dir.path().join("id");
+    identify(&data, &config, &id, &[]);
+    let model = id.join("model.json");
+    let out = dir.path().join("out");
+    let run = |extra: &[&str], model: &Path| {
+        adaptid()
+            .arg("validate")
+            .arg(&data)
+            .arg("--model")
+            .arg(model)
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .assert()
+    };
+    // A column named twice by an option is the option's fault, not the model's.
+    run(&["--time", "x0"], &model)
+        .code(2)
+        .stderr(predicates::str::contains(
+            "`--time`: column `x0` is also the time column",
+        ));
+    run(&["--states", "x0,x0"], &model)
+        .code(2)
+        .stderr(predicates::str::contains(
+            "`--states`: column `x0` is listed twice",
+        ));
+    // No lag, no residual test: refused rather than reported white.
+    run(&["--lags", "0"], &model)
+        .code(2)
+        .stderr(predicates::str::contains("`--lags`: must be at least 1"));
+    // A newer format than this adaptid reads, and θ̂ shorter than its names.
+    let mut m = read_json(&model);
+    m["version"] = serde_json::json!(2);
+    let newer = file(dir.path(), "newer.json", &m.to_string());
+    run(&[], &newer)
+        .code(2)
+        .stderr(predicates::str::contains("newer.json: `version`: 2"));
+    let mut m = read_json(&model);
+    m["theta_hat"] = serde_json::json!([0.0, 1.0]);
+    let short = file(dir.path(), "short_theta.json", &m.to_string());
+    run(&[], &short).code(2).stderr(predicates::str::contains(
+        "short_theta.json: `theta_hat`: 2 entries, but `names` has 4",
+    ));
+    assert!(!out.join("summary.json").exists());
+}

@@ -145,7 +145,7 @@ pub enum Error {
     /// A step is longer than the integrator's stability limit for the
     /// identifier's error dynamics, A_m and the adaptation at the measured
     /// signals (theory §7); the state before it is kept.
-    #[error("the step {name} = {step:.4e} at t = {time:.4e} is beyond the stability limit {limit:.4e} of the identifier's error dynamics (A_m and the adaptation at the measured signals); use a step of at most {limit:.4e}, a smaller gain, or an adaptive solver")]
+    #[error("the step {name} = {step:.4e} at t = {time:.4e} is beyond the stability limit {limit:.4e} of the identifier's error dynamics (A_m and the adaptation at the measured signals); use a step of at most {limit:.4e} or a smaller gain (or, where the solver chooses its own steps, an adaptive solver)")]
     StepUnstable {
         /// Which setting chose the step (`dt`, or a sample interval).
         name: &'static str,

@@ -110,9 +110,10 @@ pub fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
         );
     }
     Ok(if result.termination.is_failure() {
+        let why = crate::commands::simulate::describe(&result.termination)
+            .map_or_else(String::new, |stop| stop.message);
         eprintln!(
-            "error: the run stopped early ({:?}); the data up to there is in {}",
-            result.termination,
+            "error: the run stopped early: {why}; the data up to there is in {}",
             args.out.display()
         );
         ExitCode::from(1)

@@ -138,6 +138,12 @@ pub struct ValidateSummary {
 /// poor fit or non-white residuals), 1 if the model's simulation diverged, 2
 /// for bad input.
 pub fn validate(args: &ValidateArgs) -> Result<ExitCode, CliError> {
+    if args.lags == 0 {
+        return Err(CliError::Argument {
+            name: "--lags",
+            message: "must be at least 1: the residual test needs a lag to test".into(),
+        });
+    }
     let (model, a, b) = ModelFile::read(&args.model)?;
     let (config_path, cfg) = columns(args, &model)?;
     let (n, m) = (a.nrows(), b.ncols());
@@ -233,10 +239,13 @@ fn columns(args: &ValidateArgs, model: &ModelFile) -> Result<(PathBuf, IdentifyC
         (None, false) => model.time.clone(),
         (None, true) => "t".into(),
     };
+    let states = pick(&args.states, &model.states, "--states")?;
+    let inputs = pick(&args.inputs, &model.inputs, "--inputs")?;
+    distinct_columns(args, &time, &states, &inputs)?;
     let data = DataSpec {
         time,
-        states: pick(&args.states, &model.states, "--states")?,
-        inputs: pick(&args.inputs, &model.inputs, "--inputs")?,
+        states,
+        inputs,
         bad_sample: config::Policy::Stop,
         max_gap: None,
         gap: config::GapPolicy::Stop,
@@ -266,6 +275,42 @@ fn columns(args: &ValidateArgs, model: &ModelFile) -> Result<(PathBuf, IdentifyC
         gate: None,
     };
     Ok((args.model.clone(), cfg))
+}
+
+/// Refuses a column named twice among the time, the states and the inputs,
+/// blaming the option that named it (`--time`, `--states`, `--inputs`), or
+/// the model file's key when the name came from the model.
+fn distinct_columns(
+    args: &ValidateArgs,
+    time: &str,
+    states: &[String],
+    inputs: &[String],
+) -> Result<(), CliError> {
+    let option_of = |key: &str| match key {
+        "time" => args.time.is_some().then_some("--time"),
+        "states" => args.states.is_some().then_some("--states"),
+        _ => args.inputs.is_some().then_some("--inputs"),
+    };
+    let mut seen: Vec<(&str, &str, usize)> = vec![(time, "time", 0)];
+    for (key, list) in [("states", states), ("inputs", inputs)] {
+        for (i, name) in list.iter().enumerate() {
+            if let Some(&(_, first, j)) = seen.iter().find(|s| s.0 == name) {
+                let message = match first {
+                    "time" => format!("column `{name}` is also the time column"),
+                    _ if first == key => {
+                        format!("column `{name}` is listed twice (entries {j} and {i})")
+                    }
+                    _ => format!("column `{name}` is also a state (entry {j})"),
+                };
+                return Err(match option_of(key).or(option_of(first)) {
+                    Some(name) => CliError::Argument { name, message },
+                    None => CliError::setting(&args.model, format!("{key}[{i}]"), message),
+                });
+            }
+            seen.push((name, key, i));
+        }
+    }
+    Ok(())
 }
 
 /// Row counts of the data file.

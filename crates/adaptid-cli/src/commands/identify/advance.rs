@@ -10,6 +10,7 @@ use crate::error::CliError;
 use crate::identifiability::Moments;
 use crate::model::IdentifierModel;
 use crate::output;
+use crate::prediction::PredictionTrack;
 use crate::sized::{Innovation, Online, Row};
 
 use super::bootstrap::{Link, Replay};
@@ -112,6 +113,8 @@ pub struct Identification<'a> {
     bootstrap: Option<(Replay, IdentifierModel)>,
     /// The sample the last [`Identification::take`] was done with, for its buffers.
     spare: Option<Sample>,
+    /// ε and x along the run, for the end-of-run checks of the prediction error.
+    prediction: PredictionTrack,
 }
 
 impl<'a> Identification<'a> {
@@ -130,6 +133,7 @@ impl<'a> Identification<'a> {
             let held = id.theta()[model.index];
             GateTrack::new(model, held)
         });
+        let settings_states = settings.state_columns.len();
         Self {
             settings,
             id,
@@ -143,6 +147,7 @@ impl<'a> Identification<'a> {
             eps: Vec::new(),
             bootstrap,
             spare: None,
+            prediction: PredictionTrack::new(settings_states),
         }
     }
 
@@ -182,6 +187,7 @@ impl<'a> Identification<'a> {
     fn used(&mut self, sample: Sample, summary: &mut IdentifySummary) {
         summary.samples_used += 1;
         summary.t_last = Some(sample.t);
+        self.prediction.push(sample.t, &sample.x, self.id.x_hat());
         self.feed(&sample);
         // Sample k of those used (the first is sample 0) is recorded when every | k.
         if (summary.samples_used - 1) % self.settings.every == 0 {
@@ -296,6 +302,7 @@ impl<'a> Identification<'a> {
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
+            self.prediction.push(sample.t, &sample.x, self.id.x_hat());
             self.log(Link::First, &sample);
             self.feed(&sample);
             self.record(&sample);
@@ -325,6 +332,7 @@ impl<'a> Identification<'a> {
                 ));
                 self.void_gate(format!("the gap before line {}", sample.line));
                 let reset = matches!(self.settings.cfg.data.gap, GapPolicy::Reset);
+                self.prediction.restart();
                 self.log(Link::Restart { reset }, &sample);
                 self.used(sample, summary);
                 self.spare = Some(prev);
@@ -610,6 +618,18 @@ impl<'a> Identification<'a> {
                 rows.iter().map(|r| (r.t, r.theta.as_slice())).collect();
             let gram = self.gram.gram(&self.id.regressor_basis());
             summary.identifiability = Some(gram.report(&summary.names, &history));
+        }
+        summary.prediction = self.prediction.report(&self.settings.cfg.data.states);
+        if let Some(p) = summary.prediction.as_ref().filter(|p| p.unstable) {
+            if error.is_none() {
+                // Finite but not an estimate: not a completed identification.
+                summary.completed = false;
+                let err = CliError::Unstable {
+                    path: self.settings.data.to_path_buf(),
+                    message: p.warning.clone().unwrap_or_default(),
+                };
+                error = Some(super::summary::stop_at(&mut summary, None, err));
+            }
         }
         let (a, b) = self.id.matrices();
         summary.a_hat_final = output::rows_of(&a);

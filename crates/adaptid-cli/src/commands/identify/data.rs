@@ -282,9 +282,10 @@ pub fn check_settings<'a>(
     Clipping::new(config_path, cfg)
 }
 
-/// A [`csv::Error`] of the data file at `path` as a located [`CliError::Data`].
-fn csv_error(path: &Path, e: &csv::Error) -> CliError {
-    let line = e.position().map_or(1, |p| p.line());
+/// A [`csv::Error`] of the data file at `path` as a located [`CliError::Data`],
+/// its line number raised by `line_offset` (see [`Layout`]).
+fn csv_error(path: &Path, e: &csv::Error, line_offset: u64) -> CliError {
+    let line = e.position().map_or(1, |p| p.line() + line_offset);
     let (column, message) = match e.kind() {
         csv::ErrorKind::Utf8 { err, .. } => (
             err.field() + 1,
@@ -433,6 +434,11 @@ struct Layout {
     time: String,
     states: Vec<String>,
     inputs: Vec<String>,
+    /// Added to csv's line numbers: 1 for a file whose lines end in CR LF.
+    /// csv counts a line at its LF, and the position of a record is taken
+    /// before the LF that ended the line before it is read, so for such a
+    /// file it is one line short (blank lines in it are not counted).
+    line_offset: u64,
 }
 
 impl Layout {
@@ -470,7 +476,7 @@ impl Layout {
                 Ok(true) => {
                     let position = record.position();
                     let row = RawRow::Record {
-                        line: position.map_or(0, |p| p.line()),
+                        line: position.map_or(0, |p| p.line() + self.line_offset),
                         byte: position.map_or(0, |p| p.byte()),
                         head: self.parse(&record, &mut reader.get_mut().batch.values),
                     };
@@ -478,10 +484,10 @@ impl Layout {
                 }
                 Ok(false) => (RawRow::End, true),
                 Err(e) => {
-                    let line = e.position().map(|p| p.line());
+                    let line = e.position().map(|p| p.line() + self.line_offset);
                     let row = RawRow::Malformed {
                         line,
-                        err: csv_error(&self.path, &e),
+                        err: csv_error(&self.path, &e, self.line_offset),
                         message: e.to_string(),
                     };
                     // Without a line the error is not a row's: the run stops at it.
@@ -543,7 +549,14 @@ impl<'a> DataFile<'a> {
             .flexible(true)
             .buffer_capacity(READ_CHUNK)
             .from_reader(HandOver::new(file, width));
-        let header = reader.headers().map_err(|e| csv_error(path, &e))?.clone();
+        let header = reader
+            .headers()
+            .map_err(|e| csv_error(path, &e, 0))?
+            .clone();
+        // After a header ended by LF, csv's position is on the next line;
+        // after one ended by CR (LF still to come) it is on the header's.
+        let header_line = header.position().map_or(1, |p| p.line());
+        let line_offset = u64::from(reader.position().line() == header_line);
         let cols = Columns::find(path, &header, cfg)?;
         let clipping = clipping.map(|c| c.locate(&cols));
         let layout = Layout {
@@ -552,6 +565,7 @@ impl<'a> DataFile<'a> {
             time: cfg.data.time.clone(),
             states: cfg.data.states.clone(),
             inputs: cfg.data.inputs.clone(),
+            line_offset,
         };
         let (tx, rx) = sync_channel(BATCHES_AHEAD);
         std::thread::Builder::new()

@@ -67,7 +67,7 @@ pub struct IdentifyOutcome {
 pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError> {
     model_file::check_discrete(args.discrete)?;
     let cfg: IdentifyConfig = config::load(&args.config)?;
-    let outcome = run(&args.data, &args.config, &cfg)?;
+    let mut outcome = run(&args.data, &args.config, &cfg)?;
     output::create_dir(&args.out)?;
     // Written before anything else can fail: the estimates up to a bad row are kept.
     let states: Vec<String> = cfg.data.states.clone();
@@ -85,7 +85,10 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
         },
     )?;
     output::write_json(&args.out.join("summary.json"), &outcome.summary)?;
-    write_model(args, &cfg, &outcome.summary)?;
+    if let Some(err) = write_model(args, &cfg, &outcome.summary)? {
+        // The run itself is whole: its files stay, the exit code says what failed.
+        outcome.error.get_or_insert(err);
+    }
     let figures = output::plot_run(
         &args.out,
         &outcome.summary.names,
@@ -125,12 +128,13 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
     }
 }
 
-/// Writes model.json: Â, B̂ and θ̂ at the last sample, the columns and settings.
+/// Writes model.json: Â, B̂ and θ̂ at the last sample, the columns and settings;
+/// returns the error of a `--discrete` form that could not be formed.
 fn write_model(
     args: &IdentifyArgs,
     cfg: &IdentifyConfig,
     s: &IdentifySummary,
-) -> Result<(), CliError> {
+) -> Result<Option<CliError>, CliError> {
     let (gain, alpha) = model_file::gain(&cfg.law);
     let settings = model_file::Settings {
         command: "identify".into(),
@@ -150,7 +154,7 @@ fn write_model(
         cfg.data.states.clone(),
         cfg.data.inputs.clone(),
     );
-    ModelFile::new(
+    let model = ModelFile::new(
         s.a_hat_final.clone(),
         s.b_hat_final.clone(),
         s.names.clone(),
@@ -159,9 +163,9 @@ fn write_model(
         settings,
         args.discrete,
     )
-    .with_confidence(s.confidence.as_ref(), s.confidence_note.as_deref())
-    .write(&args.out)?;
-    Ok(())
+    .with_confidence(s.confidence.as_ref(), s.confidence_note.as_deref());
+    model.write(&args.out)?;
+    Ok(model.discrete_error())
 }
 
 /// Runs the identifier over the data file. Errors that leave nothing to write

@@ -10,6 +10,7 @@ use crate::config::{self, GapPolicy, IdentifyConfig, Policy, Update};
 use crate::error::CliError;
 use crate::identifiability::{self, Identifiability};
 use crate::model::IdentifierModel;
+use crate::prediction::{self, PredictionReport};
 
 /// A sample that was skipped or held, or a gap.
 #[derive(Debug, Clone, Serialize)]
@@ -131,6 +132,9 @@ pub struct IdentifySummary {
     pub max_abs_eps_final: Option<f64>,
     /// The regressor Gram matrix over the samples used and the drift of θ̂ at the end.
     pub identifiability: Option<Identifiability>,
+    /// ε = x − x̂ against the measured states and their noise: an unstable
+    /// run, or an estimate that has not converged.
+    pub prediction: Option<PredictionReport>,
     /// Standard errors and intervals of θ̂ at the last sample (theory §8.2).
     pub confidence: Option<ConfidenceReport>,
     /// Why there are no intervals, when there are none.
@@ -194,6 +198,7 @@ impl IdentifySummary {
             b_hat_final: Vec::new(),
             max_abs_eps_final: None,
             identifiability: None,
+            prediction: None,
             confidence: None,
             confidence_note: None,
             gate: None,
@@ -244,6 +249,7 @@ impl IdentifySummary {
             b_hat_final: Vec::new(),
             max_abs_eps_final: None,
             identifiability: None,
+            prediction: None,
             confidence: None,
             confidence_note: None,
             gate: None,
@@ -302,6 +308,9 @@ pub fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_est
     }
     if let Some(r) = &s.identifiability {
         identifiability::print(r);
+    }
+    if let Some(r) = &s.prediction {
+        prediction::print(r);
     }
     let files: Vec<String> = ["estimates.csv", "summary.json", "model.json"]
         .iter()

@@ -100,7 +100,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         },
     )?;
     output::write_json(&args.out.join("summary.json"), &summary)?;
-    write_model(args, &sc, &summary, &states, &inputs)?;
+    let discrete_error = write_model(args, &sc, &summary, &states, &inputs)?;
     if let (Some(file), Some(s)) = (&args.write_data, &samples) {
         output::write_samples(file, &states, &inputs, &s.t, &s.x, &s.u)?;
     }
@@ -110,7 +110,10 @@ pub fn simulate(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         &outcome,
         watched.intervals.half_rows.as_deref(),
     )?;
-    Ok(if summary.completed {
+    if let Some(err) = &discrete_error {
+        eprintln!("error: {err}");
+    }
+    Ok(if summary.completed && discrete_error.is_none() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
@@ -172,13 +175,14 @@ fn finish_watch(watched: Option<sized::Watched>, rows: usize) -> Finished {
 
 /// Writes model.json: Â, B̂ and θ̂ at the end, the columns `--write-data`
 /// names, and the settings.
+/// Returns the error of a `--discrete` form that could not be formed.
 fn write_model(
     args: &SimulateArgs,
     sc: &Scenario,
     s: &SimulateSummary,
     states: &[String],
     inputs: &[String],
-) -> Result<(), CliError> {
+) -> Result<Option<CliError>, CliError> {
     let (gain, alpha) = model_file::gain(&sc.law);
     let reached = s
         .stopped
@@ -199,7 +203,7 @@ fn write_model(
         t_end: Some(reached),
         completed: s.completed,
     };
-    ModelFile::new(
+    let model = ModelFile::new(
         s.a_hat_final.clone(),
         s.b_hat_final.clone(),
         s.names.clone(),
@@ -208,9 +212,9 @@ fn write_model(
         settings,
         args.discrete,
     )
-    .with_confidence(s.confidence.as_ref(), s.confidence_note.as_deref())
-    .write(&args.out)?;
-    Ok(())
+    .with_confidence(s.confidence.as_ref(), s.confidence_note.as_deref());
+    model.write(&args.out)?;
+    Ok(model.discrete_error())
 }
 
 /// `--check`: builds the identifier, which runs the core's checks (A_m, Q,

@@ -70,10 +70,27 @@ pub fn describe(termination: &Termination) -> Option<SimStop> {
         ),
         Termination::BoundExceeded {
             time,
-            quantity,
+            quantity: Bounded::StateError,
             value,
-        } => format!("at t = {time:.4e} the bound on {quantity:?} was exceeded (value {value:.4e})"),
-        other => format!("the run stopped early: {other:?}"),
+        } => format!(
+            "the identifier's state error diverged at t = {time:.4e}: max |εᵢ| = {value:.4e} is beyond its bound; try a smaller dt or gain"
+        ),
+        Termination::LostDefiniteness {
+            time,
+            name,
+            min_eigenvalue,
+        } => format!(
+            "at t = {time:.4e} the {name} lost positive definiteness (smallest eigenvalue {min_eigenvalue:.4e}); try a smaller initial covariance (`gamma0`), a smaller dt, or forgetting with a bound"
+        ),
+        Termination::StepSizeUnderflow { time, step } => format!(
+            "at t = {time:.4e} the adaptive solver's step fell to {step:.4e}, below its minimum; the problem is too stiff for it at these tolerances (try rodas4)"
+        ),
+        Termination::TooManySteps { time, steps } => format!(
+            "the solver reached its limit of {steps} steps at t = {time:.4e}; raise the limit or loosen the tolerances"
+        ),
+        // Termination is non-exhaustive: a failure this command does not know
+        // yet keeps its time and the core's words for it.
+        ref other => format!("the run stopped early ({other:?})"),
     };
     Some(SimStop {
         time: termination.time(),

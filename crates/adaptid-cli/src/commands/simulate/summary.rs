@@ -98,6 +98,10 @@ pub struct SimulateSummary {
     pub omega_hat_final: Option<f64>,
     /// The data file written with `--write-data`.
     pub data: Option<String>,
+    /// Set when the estimate ends further from the plant than zero is
+    /// (max |θ̂ − θ| > max |θ|, or the same for Â and A when θ is not known):
+    /// whatever else the run reports, that is not an identification.
+    pub estimate_warning: Option<String>,
     /// The regressor Gram matrix over the run and the drift of θ̂ at its end.
     pub identifiability: Identifiability,
     /// Standard errors and intervals of θ̂ at the end (theory §8.2), with
@@ -134,6 +138,25 @@ impl SimulateSummary {
             .collect();
         let identifiability = outcome.gram.report(&names, &history);
         let theta_final = outcome.theta_final.clone();
+        let max_abs = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, |a, x| a.max(x.abs()));
+        let (error, scale, what) = match &sc.theta_true {
+            Some(t) => (
+                max_abs(&mut t.iter().zip(&theta_final).map(|(t, h)| t - h)),
+                max_abs(&mut t.iter().copied()),
+                ("θ̂ − θ", "θ"),
+            ),
+            None => (
+                (a_hat - &sc.plant.a).amax(),
+                sc.plant.a.amax(),
+                ("Â − A", "A"),
+            ),
+        };
+        let estimate_warning = (error > scale && scale > 0.0 || !error.is_finite()).then(|| {
+            format!(
+                "the estimate ends further from the plant than zero is: max |{}| = {error:.3e} against max |{}| = {scale:.3e}; this run is not an identification (numerically unstable, as Euler and Heun are on the oscillatory error modes of a high gain, or a gain or a run that does not fit the plant)",
+                what.0, what.1
+            )
+        });
         Self {
             command: "simulate",
             scenario: path.display().to_string(),
@@ -176,6 +199,7 @@ impl SimulateSummary {
             omega_hat_final: sc.plant.gyroscope.then(|| omega(a_hat)),
             names,
             data: data.map(|p| p.display().to_string()),
+            estimate_warning,
             identifiability,
             confidence: None,
             confidence_note: None,
@@ -214,6 +238,9 @@ pub fn print_report(s: &SimulateSummary, out: &Path, figures: &[PathBuf]) {
     );
     if let (Some(w), Some(wh)) = (s.omega_true, s.omega_hat_final) {
         println!("  Ω̂ final {} (true {w})", output::readable(wh, 9));
+    }
+    if let Some(w) = &s.estimate_warning {
+        println!("  WARNING: {w}");
     }
     match (&s.confidence, &s.confidence_note) {
         (Some(c), _) => c.print(&s.names, &s.theta_hat_final, 12),

@@ -1,0 +1,421 @@
+//! The end-of-run checks of the prediction error ε = x − x̂ against the data.
+//!
+//! Two failures pass every other check of a run:
+//!
+//! - **A numerically unstable run.** Euler and Heun are unstable on the
+//!   oscillatory modes that a high gain gives the joint (ε, θ̃) dynamics, and
+//!   the step guard (theory §7) bounds the step by a radius, not by the shape
+//!   of those methods' stability regions. Such a run can end finite, with θ̂
+//!   of order 10⁵ where the plant's entries are of order 10. Its ε then far
+//!   exceeds anything measured: the series-parallel ε obeys ε̇ = A_m ε + Φθ̃,
+//!   so |ε| stays of order |x|·|θ̃|/|A_m| while the method is stable.
+//! - **An estimate that has not converged** (a gain too small for the
+//!   record, or a dead zone wider than the error): θ̂ hardly moves, so the
+//!   drift test passes, and the Gram matrix does not depend on θ̂. Its ε stays
+//!   far above the measurement noise, which a converged identifier's ε
+//!   comes down to (x̂ is a filtered copy of x, so ε keeps x's noise).
+//!
+//! The noise is estimated from the data: for a signal sampled fast against
+//! its bandwidth the second difference xₖ₊₁ − 2xₖ + xₖ₋₁ is the noise's, of
+//! variance 6σ². Smooth signals sampled coarsely give a larger estimate, so
+//! the check then warns less, never more.
+
+use serde::Serialize;
+
+use crate::identifiability::DRIFT_WINDOW;
+
+/// max |ε| beyond this many times max |x| (over all states and the whole
+/// run) marks the run as numerically unstable. While the method is stable
+/// |ε| ≲ |x|·|θ̃|/|A_m|, so a stable run reaches it only with |θ̃| a thousand
+/// times A_m's rate; the unstable runs met reach 10³ to 10⁴.
+pub const UNSTABLE_FACTOR: f64 = 1e3;
+
+/// A state's RMS ε over the end window beyond this many times its noise
+/// estimate counts as not converged (a converged run's ratio is about 1).
+pub const NOISE_FACTOR: f64 = 10.0;
+
+/// …and beyond this share of the RMS of the largest state over the window,
+/// so that noise-free data, whose noise estimate is only the sampling's
+/// curvature, warn only for an error a user would see.
+pub const RELATIVE_FLOOR: f64 = 1e-3;
+
+/// Samples per block of the sums; the end window is a whole number of blocks.
+const BLOCK: usize = 64;
+
+/// The sums over one block of samples.
+#[derive(Debug, Clone)]
+struct Block {
+    /// Time of the block's first sample.
+    t0: f64,
+    /// Σ εᵢ² per state.
+    eps2: Vec<f64>,
+    /// Σ xᵢ² per state.
+    x2: Vec<f64>,
+    /// Σ (Δ²xᵢ)² per state.
+    d2: Vec<f64>,
+    /// Samples in the block.
+    samples: usize,
+    /// Second differences in the block.
+    differences: usize,
+}
+
+impl Block {
+    fn new(n: usize, t0: f64) -> Self {
+        Self {
+            t0,
+            eps2: vec![0.0; n],
+            x2: vec![0.0; n],
+            d2: vec![0.0; n],
+            samples: 0,
+            differences: 0,
+        }
+    }
+
+    fn add(&mut self, other: &Block) {
+        for (a, b) in self.eps2.iter_mut().zip(&other.eps2) {
+            *a += b;
+        }
+        for (a, b) in self.x2.iter_mut().zip(&other.x2) {
+            *a += b;
+        }
+        for (a, b) in self.d2.iter_mut().zip(&other.d2) {
+            *a += b;
+        }
+        self.samples += other.samples;
+        self.differences += other.differences;
+    }
+}
+
+/// ε and x along a run, summed in blocks, for [`PredictionReport`].
+#[derive(Debug, Clone)]
+pub struct PredictionTrack {
+    n: usize,
+    blocks: Vec<Block>,
+    current: Option<Block>,
+    /// x at the two samples before, for the second differences.
+    before: Vec<f64>,
+    last: Vec<f64>,
+    /// Samples since the start or the last restart (up to 2).
+    run_in: usize,
+    max_abs_x: f64,
+    max_abs_eps: f64,
+    max_abs_eps_at: f64,
+    t_first: Option<f64>,
+    t_last: f64,
+}
+
+impl PredictionTrack {
+    /// A track of `n` states.
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            blocks: Vec::new(),
+            current: None,
+            before: vec![0.0; n],
+            last: vec![0.0; n],
+            run_in: 0,
+            max_abs_x: 0.0,
+            max_abs_eps: 0.0,
+            max_abs_eps_at: 0.0,
+            t_first: None,
+            t_last: 0.0,
+        }
+    }
+
+    /// Adds the sample at `t`: the measured `x` and the identifier's `x_hat`
+    /// there (after it was advanced to `t`).
+    pub fn push(&mut self, t: f64, x: &[f64], x_hat: &[f64]) {
+        self.t_first.get_or_insert(t);
+        self.t_last = t;
+        let n = self.n;
+        let block = match &mut self.current {
+            Some(b) if b.samples < BLOCK => b,
+            slot => {
+                if let Some(full) = slot.take() {
+                    self.blocks.push(full);
+                }
+                slot.insert(Block::new(n, t))
+            }
+        };
+        block.samples += 1;
+        let difference = self.run_in >= 2;
+        if difference {
+            block.differences += 1;
+        }
+        for i in 0..n {
+            let (xi, e) = (x[i], x[i] - x_hat[i]);
+            block.eps2[i] += e * e;
+            block.x2[i] += xi * xi;
+            if difference {
+                let d = xi - 2.0 * self.last[i] + self.before[i];
+                block.d2[i] += d * d;
+            }
+            self.max_abs_x = self.max_abs_x.max(xi.abs());
+            if e.abs() > self.max_abs_eps {
+                self.max_abs_eps = e.abs();
+                self.max_abs_eps_at = t;
+            }
+            self.before[i] = self.last[i];
+            self.last[i] = xi;
+        }
+        self.run_in = (self.run_in + 1).min(2);
+    }
+
+    /// The identifier restarted after a gap: a jump across it is not noise,
+    /// so the second differences start again.
+    pub fn restart(&mut self) {
+        self.run_in = 0;
+    }
+
+    /// The report over the run, with its end window the last
+    /// [`DRIFT_WINDOW`] of the time (whole blocks, at least the last one);
+    /// `None` before any sample.
+    pub fn report(&self, names: &[String]) -> Option<PredictionReport> {
+        let first = self.t_first?;
+        let current = self.current.as_ref()?;
+        let from = self.t_last - DRIFT_WINDOW * (self.t_last - first);
+        let mut window = current.clone();
+        for b in self.blocks.iter().rev().take_while(|b| b.t0 >= from) {
+            window.add(b);
+            window.t0 = b.t0;
+        }
+        let mean = |sum: f64, count: usize| (sum / count.max(1) as f64).sqrt();
+        let rms_eps: Vec<f64> = window
+            .eps2
+            .iter()
+            .map(|&s| mean(s, window.samples))
+            .collect();
+        let rms_x: Vec<f64> = window.x2.iter().map(|&s| mean(s, window.samples)).collect();
+        let noise: Option<Vec<f64>> = (window.differences > 0).then(|| {
+            window
+                .d2
+                .iter()
+                .map(|&s| mean(s, window.differences) / 6f64.sqrt())
+                .collect()
+        });
+        let scale = rms_x.iter().fold(0.0f64, |a, &v| a.max(v));
+        let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| format!("x{i}"));
+        let unconverged: Vec<Unconverged> = match &noise {
+            Some(noise) => (0..self.n)
+                .filter(|&i| {
+                    rms_eps[i] > NOISE_FACTOR * noise[i] && rms_eps[i] > RELATIVE_FLOOR * scale
+                })
+                .map(|i| Unconverged {
+                    state: name(i),
+                    rms_eps: rms_eps[i],
+                    noise: noise[i],
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        let unstable =
+            self.max_abs_eps > UNSTABLE_FACTOR * self.max_abs_x || !self.max_abs_eps.is_finite();
+        let mut parts = Vec::new();
+        if unstable {
+            parts.push(format!(
+                "the prediction error ε = x − x̂ reached {:.3e} at t = {} while no measured state exceeded {:.3e}: the run is numerically unstable (Euler and Heun are unstable on the oscillatory error modes a high gain brings; use rk4, a smaller gain or shorter steps), and θ̂ is not an estimate",
+                self.max_abs_eps, self.max_abs_eps_at, self.max_abs_x
+            ));
+        }
+        if !unconverged.is_empty() {
+            let worst: Vec<String> = unconverged
+                .iter()
+                .map(|u| {
+                    format!(
+                        "{} RMS ε {:.3e}, {:.0}× its noise {:.3e}",
+                        u.state,
+                        u.rms_eps,
+                        u.rms_eps / u.noise.max(f64::MIN_POSITIVE),
+                        u.noise
+                    )
+                })
+                .collect();
+            parts.push(format!(
+                "over the last {:.0} % of the run the prediction error stays far above the measurement noise estimated from the data ({}): θ̂ has not converged to a model of these data (a larger gain, a longer record, a narrower dead zone, or a model that fits the plant)",
+                100.0 * DRIFT_WINDOW,
+                worst.join("; ")
+            ));
+        }
+        Some(PredictionReport {
+            window_start: window.t0,
+            rms_eps,
+            noise,
+            max_abs_x: self.max_abs_x,
+            max_abs_eps: self.max_abs_eps,
+            max_abs_eps_at: self.max_abs_eps_at,
+            unstable,
+            unconverged,
+            warning: (!parts.is_empty()).then(|| parts.join("; ")),
+        })
+    }
+}
+
+/// A state whose ε stays far above its noise at the end of the run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Unconverged {
+    /// The state's column.
+    pub state: String,
+    /// Its RMS ε over the end window.
+    pub rms_eps: f64,
+    /// Its noise estimate over the end window.
+    pub noise: f64,
+}
+
+/// The prediction error over a run against the data (`summary.json`'s
+/// `prediction`).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct PredictionReport {
+    /// Time of the first sample of the end window.
+    pub window_start: f64,
+    /// RMS εᵢ over the end window.
+    pub rms_eps: Vec<f64>,
+    /// The noise σᵢ estimated from xᵢ's second differences over the end
+    /// window (`null` with fewer than three samples since a restart).
+    pub noise: Option<Vec<f64>>,
+    /// max |xᵢ| over the run and the states.
+    pub max_abs_x: f64,
+    /// max |εᵢ| over the run and the states.
+    pub max_abs_eps: f64,
+    /// When max |εᵢ| was reached.
+    pub max_abs_eps_at: f64,
+    /// max |ε| is beyond [`UNSTABLE_FACTOR`]·max |x|.
+    pub unstable: bool,
+    /// The states whose ε stayed far above their noise.
+    pub unconverged: Vec<Unconverged>,
+    /// The warning, when the run is unstable or has not converged.
+    pub warning: Option<String>,
+}
+
+/// The text report's lines.
+pub fn print(r: &PredictionReport) {
+    println!(
+        "  prediction: max |ε| {:.3e} (max |x| {:.3e}); RMS ε over the last {:.0} %: {}",
+        r.max_abs_eps,
+        r.max_abs_x,
+        100.0 * DRIFT_WINDOW,
+        r.rms_eps
+            .iter()
+            .map(|v| format!("{v:.3e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if let Some(w) = &r.warning {
+        println!("  WARNING: {w}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(n: usize) -> Vec<String> {
+        (0..n).map(|i| format!("x{i}")).collect()
+    }
+
+    /// A deterministic stand-in for white noise of standard deviation `s`:
+    /// a uniform variate of that deviation from SplitMix64 of `k`.
+    fn noise(k: u64, s: f64) -> f64 {
+        let mut z = k.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        let u = (z >> 11) as f64 / (1u64 << 53) as f64;
+        (u - 0.5) * s * 12f64.sqrt()
+    }
+
+    fn track(eps: impl Fn(usize, f64) -> f64, sigma: f64) -> PredictionTrack {
+        let mut t = PredictionTrack::new(1);
+        for k in 0..5000 {
+            let time = k as f64 * 0.01;
+            let x = time.sin() + noise(k as u64, sigma);
+            t.push(time, &[x], &[x - eps(k, time)]);
+        }
+        t
+    }
+
+    #[test]
+    fn a_converged_noisy_run_does_not_warn() {
+        // ε is the noise itself: ratio about 1.
+        let t = track(|k, _| noise(k as u64, 1e-3), 1e-3);
+        let r = t.report(&names(1)).unwrap();
+        assert!(r.warning.is_none(), "{r:?}");
+        let noise = r.noise.as_ref().unwrap()[0];
+        // The second-difference estimate of σ = 1e-3 (the sine's curvature
+        // adds h²|ẍ| ≈ 1e-4, the sampling error of 500 differences ~4 %).
+        assert!((noise - 1e-3).abs() < 0.15e-3, "{noise}");
+        assert!(!r.unstable);
+    }
+
+    #[test]
+    fn an_estimate_that_did_not_converge_warns() {
+        // ε of 0.1 on a signal of 1 with noise 1e-3: a stuck θ̂.
+        let t = track(|_, time| 0.1 * (2.0 * time).cos(), 1e-3);
+        let r = t.report(&names(1)).unwrap();
+        assert_eq!(r.unconverged.len(), 1, "{r:?}");
+        assert!(r.warning.as_ref().unwrap().contains("has not converged"));
+        assert!(!r.unstable);
+    }
+
+    #[test]
+    fn noise_free_data_warn_only_above_the_relative_floor() {
+        // A converged noise-free run: ε 1e-7 against x of order 1.
+        let r = track(|_, time| 1e-7 * time.cos(), 0.0)
+            .report(&names(1))
+            .unwrap();
+        assert!(r.warning.is_none(), "{r:?}");
+        // The same with ε 1e-2: beyond the floor and the curvature.
+        let r = track(|_, time| 1e-2 * time.cos(), 0.0)
+            .report(&names(1))
+            .unwrap();
+        assert_eq!(r.unconverged.len(), 1, "{r:?}");
+    }
+
+    #[test]
+    fn an_error_far_beyond_the_states_is_unstable() {
+        let mut t = track(|_, _| 0.0, 1e-3);
+        t.push(50.0, &[0.5], &[0.5 - 2e3]);
+        let r = t.report(&names(1)).unwrap();
+        assert!(r.unstable, "{r:?}");
+        assert_eq!(r.max_abs_eps, 2e3);
+        assert_eq!(r.max_abs_eps_at, 50.0);
+        assert!(r.warning.unwrap().contains("numerically unstable"));
+        // 900 times max |x| is not.
+        let mut t = track(|_, _| 0.0, 1e-3);
+        let max_x = t.max_abs_x;
+        t.push(50.0, &[0.5], &[0.5 - 900.0 * max_x]);
+        assert!(!t.report(&names(1)).unwrap().unstable);
+    }
+
+    #[test]
+    fn the_window_is_the_end_of_the_run() {
+        // A large ε early on, none at the end: converged.
+        let t = track(|k, _| if k < 2500 { 0.3 } else { 0.0 }, 1e-3);
+        let r = t.report(&names(1)).unwrap();
+        assert!(r.unconverged.is_empty(), "{r:?}");
+        // The first block (of 64 samples, 0.64 s) starting in the last 10 %
+        // of [0, 49.99], from 44.99 on.
+        assert!(
+            (44.99..45.63).contains(&r.window_start),
+            "{}",
+            r.window_start
+        );
+        // No report before a sample.
+        assert!(PredictionTrack::new(2).report(&names(2)).is_none());
+    }
+
+    #[test]
+    fn a_restart_does_not_count_the_jump_as_noise() {
+        let mut t = PredictionTrack::new(1);
+        for k in 0..200 {
+            let time = k as f64 * 0.01;
+            // A jump of 10 at k = 100, after a restart.
+            let x = if k < 100 { 0.0 } else { 10.0 };
+            if k == 100 {
+                t.restart();
+            }
+            t.push(time, &[x], &[x]);
+        }
+        let r = t.report(&names(1)).unwrap();
+        assert_eq!(r.noise.unwrap()[0], 0.0);
+    }
+}
