@@ -208,8 +208,11 @@ impl PredictionTrack {
                 .collect(),
             None => Vec::new(),
         };
-        let unstable =
-            self.max_abs_eps > UNSTABLE_FACTOR * self.max_abs_x || !self.max_abs_eps.is_finite();
+        // With every measured state zero (inputs only) the ratio means
+        // nothing: the check needs a scale to compare ε with.
+        let unstable = (self.max_abs_x > 0.0
+            && self.max_abs_eps > UNSTABLE_FACTOR * self.max_abs_x)
+            || !self.max_abs_eps.is_finite();
         let mut parts = Vec::new();
         if unstable {
             parts.push(format!(
