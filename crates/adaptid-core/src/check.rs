@@ -3,12 +3,13 @@
 //! positive definiteness.
 //!
 //! Each check names the offending argument in the [`Error`] it returns, so a
-//! caller only passes the name it wants reported. They work on static sizes
-//! without allocation (the Hurwitz and definiteness tests use the eigenvalue
-//! solvers of [`linalg`]), so they are available in a `no_std`
-//! build.
+//! caller only passes the name it wants reported. They work on matrices of any
+//! nalgebra dimension, static ones without allocation (the Hurwitz and
+//! definiteness tests use the eigenvalue solvers of [`linalg`]), so they are
+//! available in a `no_std` build.
 
-use nalgebra::SMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, Matrix, OMatrix, RawStorage};
 
 use crate::linalg;
 use crate::scalar::{constant, to_f64};
@@ -22,13 +23,75 @@ use crate::{Error, Scalar};
 /// assert!(ensure_finite("x", &Vector2::new(1.0, 2.0)).is_ok());
 /// assert!(ensure_finite("x", &Vector2::new(1.0, f64::NAN)).is_err());
 /// ```
-pub fn ensure_finite<T: Scalar, const R: usize, const C: usize>(
+pub fn ensure_finite<T: Scalar, R: Dim, C: Dim, S: RawStorage<T, R, C>>(
     name: &'static str,
-    m: &SMatrix<T, R, C>,
+    m: &Matrix<T, R, C, S>,
 ) -> Result<(), Error> {
     match m.iter().position(|v| !v.is_finite()) {
         Some(index) => Err(Error::NonFinite { name, index }),
         None => Ok(()),
+    }
+}
+
+/// Checks that a matrix is square: a static square type always is, a dynamic
+/// one is checked at run time.
+///
+/// ```
+/// use adaptid_core::check::ensure_square;
+/// use adaptid_core::Error;
+/// use nalgebra::DMatrix;
+/// assert!(ensure_square("A_m", &DMatrix::<f64>::zeros(3, 3)).is_ok());
+/// assert!(matches!(
+///     ensure_square("A_m", &DMatrix::<f64>::zeros(3, 2)),
+///     Err(Error::DimensionMismatch { name: "A_m", expected: 3, found: 2 })
+/// ));
+/// ```
+///
+/// # Errors
+/// [`Error::DimensionMismatch`] with the row count as the expected size and
+/// the column count as the one found.
+pub fn ensure_square<T: Scalar, R: Dim, C: Dim, S: RawStorage<T, R, C>>(
+    name: &'static str,
+    m: &Matrix<T, R, C, S>,
+) -> Result<(), Error> {
+    if m.nrows() == m.ncols() {
+        Ok(())
+    } else {
+        Err(Error::DimensionMismatch {
+            name,
+            expected: m.nrows(),
+            found: m.ncols(),
+        })
+    }
+}
+
+/// Checks that a matrix is `n × n`.
+///
+/// ```
+/// use adaptid_core::check::ensure_size;
+/// use nalgebra::{DMatrix, Matrix2};
+/// assert!(ensure_size("Q", &Matrix2::<f64>::identity(), 2).is_ok());
+/// assert!(ensure_size("Q", &DMatrix::<f64>::identity(3, 3), 2).is_err());
+/// assert!(ensure_size("Q", &DMatrix::<f64>::zeros(2, 3), 2).is_err());
+/// ```
+///
+/// # Errors
+/// [`Error::DimensionMismatch`] naming the first of the row and column counts
+/// that is not `n`.
+pub fn ensure_size<T: Scalar, R: Dim, C: Dim, S: RawStorage<T, R, C>>(
+    name: &'static str,
+    m: &Matrix<T, R, C, S>,
+    n: usize,
+) -> Result<(), Error> {
+    let found = if m.nrows() != n { m.nrows() } else { m.ncols() };
+    if found == n {
+        Ok(())
+    } else {
+        Err(Error::DimensionMismatch {
+            name,
+            expected: n,
+            found,
+        })
     }
 }
 
@@ -51,7 +114,8 @@ pub fn ensure_positive<T: Scalar>(name: &'static str, value: T) -> Result<(), Er
     }
 }
 
-/// Checks that `a` is finite and Hurwitz (every eigenvalue has a negative real part).
+/// Checks that `a` is square, finite and Hurwitz (every eigenvalue has a
+/// negative real part).
 ///
 /// ```
 /// use adaptid_core::check::ensure_hurwitz;
@@ -59,10 +123,14 @@ pub fn ensure_positive<T: Scalar>(name: &'static str, value: T) -> Result<(), Er
 /// assert!(ensure_hurwitz("A_m", &(-20.0 * Matrix2::<f64>::identity())).is_ok());
 /// assert!(ensure_hurwitz("A_m", &Matrix2::<f64>::identity()).is_err());
 /// ```
-pub fn ensure_hurwitz<T: Scalar, const N: usize>(
+pub fn ensure_hurwitz<T: Scalar, D: Dim>(
     name: &'static str,
-    a: &SMatrix<T, N, N>,
-) -> Result<(), Error> {
+    a: &OMatrix<T, D, D>,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    ensure_square(name, a)?;
     ensure_finite(name, a)?;
     let abscissa = linalg::spectral_abscissa(a);
     if abscissa < T::zero() {
@@ -75,7 +143,7 @@ pub fn ensure_hurwitz<T: Scalar, const N: usize>(
     }
 }
 
-/// Checks that `m` is finite, symmetric to a relative `1e-10` (of its largest entry, in
+/// Checks that `m` is square, finite, symmetric to a relative `1e-10` (of its largest entry, in
 /// `f64`; `1e3·ε` in general) and positive definite.
 ///
 /// ```
@@ -85,16 +153,21 @@ pub fn ensure_hurwitz<T: Scalar, const N: usize>(
 /// // symmetric but indefinite: eigenvalues 3 and −1
 /// assert!(ensure_symmetric_positive_definite("P", &Matrix2::new(1.0, 2.0, 2.0, 1.0)).is_err());
 /// ```
-pub fn ensure_symmetric_positive_definite<T: Scalar, const N: usize>(
+pub fn ensure_symmetric_positive_definite<T: Scalar, D: Dim>(
     name: &'static str,
-    m: &SMatrix<T, N, N>,
-) -> Result<(), Error> {
+    m: &OMatrix<T, D, D>,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    ensure_square(name, m)?;
     ensure_finite(name, m)?;
     let scale = m.amax();
     let tolerance = symmetry_tolerance::<T>() * scale;
     let mut worst = (T::zero(), 0, 0);
-    for i in 0..N {
-        for j in (i + 1)..N {
+    let n = m.nrows();
+    for i in 0..n {
+        for j in (i + 1)..n {
             let d = (m[(i, j)] - m[(j, i)]).abs();
             if d > worst.0 {
                 worst = (d, i, j);
@@ -110,7 +183,7 @@ pub fn ensure_symmetric_positive_definite<T: Scalar, const N: usize>(
         });
     }
     let min_eigenvalue = linalg::symmetric_eigenvalues(m).min();
-    if min_eigenvalue > T::zero() && m.cholesky().is_some() {
+    if min_eigenvalue > T::zero() && m.clone().cholesky().is_some() {
         Ok(())
     } else {
         Err(Error::NotPositiveDefinite {

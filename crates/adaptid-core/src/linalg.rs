@@ -1,9 +1,10 @@
-//! Dense linear algebra on static `N × N` matrices, without allocation.
+//! Dense linear algebra on square matrices of any nalgebra dimension `D: Dim`:
+//! static (`Const<N>`, without allocation) or dynamic (`Dyn`, on the heap).
 //!
 //! nalgebra's general eigen-solvers and its `Schur` need `DimSub<U1>` bounds that
-//! a generic `Const<N>` does not satisfy, and its dynamic matrices need a heap.
-//! The construction-time checks (Hurwitz, positive definiteness) and the Lyapunov
-//! solver need only two classical algorithms, written here on `SMatrix`:
+//! a generic `Const<N>` does not satisfy. The construction-time checks (Hurwitz,
+//! positive definiteness) and the Lyapunov solver need only two classical
+//! algorithms, written here once for every dimension:
 //!
 //! - the real Schur form A = U·T·Uᵀ of a general matrix, with its eigenvalues:
 //!   Householder reduction to Hessenberg form and the Francis double-shift QR
@@ -15,7 +16,8 @@
 //! Every loop has a fixed iteration limit, so these functions never hang on
 //! adversarial input; failure is reported as `None`.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, U1};
 
 use crate::scalar::constant;
 use crate::Scalar;
@@ -33,7 +35,11 @@ fn sign<T: Scalar>(a: T, b: T) -> T {
 /// Balances `a` in place by exact powers of two, so that rows and columns have
 /// comparable norms; a similarity transform, so the eigenvalues are unchanged and
 /// the QR iteration sees a better-conditioned matrix.
-fn balance<T: Scalar, const N: usize>(a: &mut SMatrix<T, N, N>) {
+fn balance<T: Scalar, D: Dim>(a: &mut OMatrix<T, D, D>)
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let n = a.nrows();
     let radix: T = constant(2.0);
     let radix2 = radix * radix;
     let threshold: T = constant(0.95);
@@ -41,9 +47,9 @@ fn balance<T: Scalar, const N: usize>(a: &mut SMatrix<T, N, N>) {
     // finite matrix needs (scale factors are powers of two within the exponent range).
     for _ in 0..64 {
         let mut done = true;
-        for i in 0..N {
+        for i in 0..n {
             let (mut c, mut r) = (T::zero(), T::zero());
-            for j in 0..N {
+            for j in 0..n {
                 if j != i {
                     c += a[(j, i)].abs();
                     r += a[(i, j)].abs();
@@ -70,10 +76,10 @@ fn balance<T: Scalar, const N: usize>(a: &mut SMatrix<T, N, N>) {
             if (c + r) / f < threshold * s {
                 done = false;
                 let g = T::one() / f;
-                for j in 0..N {
+                for j in 0..n {
                     a[(i, j)] *= g;
                 }
-                for j in 0..N {
+                for j in 0..n {
                     a[(j, i)] *= f;
                 }
             }
@@ -101,13 +107,15 @@ fn householder<T: Scalar, const L: usize>(x: [T; L]) -> ([T; L], T) {
 }
 
 /// Rows `r..r + L` of `m` ← (I − βvvᵀ)·rows, for the columns `cols`.
-fn reflect_rows<T: Scalar, const N: usize, const L: usize>(
-    m: &mut SMatrix<T, N, N>,
+fn reflect_rows<T: Scalar, D: Dim, const L: usize>(
+    m: &mut OMatrix<T, D, D>,
     r: usize,
     v: &[T; L],
     beta: T,
     cols: core::ops::Range<usize>,
-) {
+) where
+    DefaultAllocator: Allocator<D, D>,
+{
     for j in cols {
         let s = (0..L).fold(T::zero(), |s, i| s + v[i] * m[(r + i, j)]) * beta;
         for i in 0..L {
@@ -117,13 +125,15 @@ fn reflect_rows<T: Scalar, const N: usize, const L: usize>(
 }
 
 /// Columns `c..c + L` of `m` ← columns·(I − βvvᵀ), for the rows `rows`.
-fn reflect_cols<T: Scalar, const N: usize, const L: usize>(
-    m: &mut SMatrix<T, N, N>,
+fn reflect_cols<T: Scalar, D: Dim, const L: usize>(
+    m: &mut OMatrix<T, D, D>,
     c: usize,
     v: &[T; L],
     beta: T,
     rows: core::ops::Range<usize>,
-) {
+) where
+    DefaultAllocator: Allocator<D, D>,
+{
     for i in rows {
         let s = (0..L).fold(T::zero(), |s, j| s + m[(i, c + j)] * v[j]) * beta;
         for j in 0..L {
@@ -134,13 +144,15 @@ fn reflect_cols<T: Scalar, const N: usize, const L: usize>(
 
 /// Rows `i` and `i + 1` of `m` ← [c s; −s c]·rows, for the columns `cols`
 /// (the BLAS `rot` on two rows).
-fn rotate_rows<T: Scalar, const N: usize>(
-    m: &mut SMatrix<T, N, N>,
+fn rotate_rows<T: Scalar, D: Dim>(
+    m: &mut OMatrix<T, D, D>,
     i: usize,
     c: T,
     s: T,
     cols: core::ops::Range<usize>,
-) {
+) where
+    DefaultAllocator: Allocator<D, D>,
+{
     for j in cols {
         let (x, y) = (m[(i, j)], m[(i + 1, j)]);
         m[(i, j)] = c * x + s * y;
@@ -149,13 +161,15 @@ fn rotate_rows<T: Scalar, const N: usize>(
 }
 
 /// Columns `j` and `j + 1` of `m` ← columns·[c −s; s c], for the rows `rows`.
-fn rotate_cols<T: Scalar, const N: usize>(
-    m: &mut SMatrix<T, N, N>,
+fn rotate_cols<T: Scalar, D: Dim>(
+    m: &mut OMatrix<T, D, D>,
     j: usize,
     c: T,
     s: T,
     rows: core::ops::Range<usize>,
-) {
+) where
+    DefaultAllocator: Allocator<D, D>,
+{
     for i in rows {
         let (x, y) = (m[(i, j)], m[(i, j + 1)]);
         m[(i, j)] = c * x + s * y;
@@ -233,6 +247,9 @@ fn standardise_2x2<T: Scalar>(a: T, b: T, c: T, d: T) -> (T, T, T, T, T, T) {
     (a1, b1, c1, d1, cs, sn)
 }
 
+/// (T, U) of a real Schur form A = U·T·Uᵀ.
+pub(crate) type SchurForm<T, D> = (OMatrix<T, D, D>, OMatrix<T, D, D>);
+
 /// The real Schur decomposition `a = U·T·Uᵀ`: `U` orthogonal, `T` upper
 /// quasi-triangular with 1 × 1 blocks (real eigenvalues) and standardised
 /// 2 × 2 blocks (complex pairs: equal diagonal, off-diagonal of opposite signs),
@@ -247,35 +264,41 @@ fn standardise_2x2<T: Scalar>(a: T, b: T, c: T, d: T) -> (T, T, T, T, T, T) {
 /// parts are orthogonal transformations, so the factorisation is backward
 /// stable: U·T·Uᵀ = a + E with ‖E‖ a small multiple of ε‖a‖.
 #[allow(clippy::many_single_char_names)]
-pub(crate) fn real_schur<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
+pub(crate) fn real_schur<T: Scalar, D: Dim>(
+    a: &OMatrix<T, D, D>,
     deflation: T,
-) -> Option<(SMatrix<T, N, N>, SMatrix<T, N, N>)> {
+) -> Option<SchurForm<T, D>>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     if !a.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let mut h = *a;
-    let mut u = SMatrix::<T, N, N>::identity();
+    let (d, _) = a.shape_generic();
+    let n = a.nrows();
+    let mut h = a.clone();
+    let mut u = OMatrix::<T, D, D>::identity_generic(d, d);
     let zero = T::zero();
+    let mut x = OVector::<T, D>::zeros_generic(d, U1);
     // Hessenberg reduction: the reflector of step k zeroes column k below k + 1.
-    for k in 0..N.saturating_sub(2) {
-        let mut x = [zero; N];
-        let len = N - k - 1;
+    for k in 0..n.saturating_sub(2) {
+        x.fill(zero);
+        let len = n - k - 1;
         for i in 0..len {
             x[i] = h[(k + 1 + i, k)];
         }
-        // A reflector of length `len` held in an N-array (zeros past `len`).
+        // A reflector of length `len` held in a vector of the full size (zeros past `len`).
         let (v, beta) = householder_n(&x, len);
         if beta == zero {
             continue;
         }
-        for j in k..N {
+        for j in k..n {
             let s = (0..len).fold(zero, |s, i| s + v[i] * h[(k + 1 + i, j)]) * beta;
             for i in 0..len {
                 h[(k + 1 + i, j)] -= s * v[i];
             }
         }
-        for r in 0..N {
+        for r in 0..n {
             let s = (0..len).fold(zero, |s, j| s + h[(r, k + 1 + j)] * v[j]) * beta;
             for j in 0..len {
                 h[(r, k + 1 + j)] -= s * v[j];
@@ -285,18 +308,18 @@ pub(crate) fn real_schur<T: Scalar, const N: usize>(
                 u[(r, k + 1 + j)] -= s * v[j];
             }
         }
-        for i in (k + 2)..N {
+        for i in (k + 2)..n {
             h[(i, k)] = zero;
         }
     }
 
     // The smallest normal number (zero in f32, where it underflows) times N/ε.
-    let small = constant::<T>(f64::MIN_POSITIVE) * constant::<T>(N as f64) / deflation;
-    let max_its = 30 * N.max(10);
+    let small = constant::<T>(f64::MIN_POSITIVE) * constant::<T>(n as f64) / deflation;
+    let max_its = 30 * n.max(10);
     let (three_quarters, exceptional): (T, T) = (constant(0.75), constant(-0.4375));
     // The active window is rows and columns l..=i; everything below and to the
     // right of it is already in Schur form.
-    let mut i = N;
+    let mut i = n;
     while i > 0 {
         let i_last = i - 1;
         let mut its = 0;
@@ -348,9 +371,9 @@ pub(crate) fn real_schur<T: Scalar, const N: usize>(
                 h[(k, k + 1)] = b1;
                 h[(k + 1, k)] = c1;
                 h[(k + 1, k + 1)] = d1;
-                rotate_rows(&mut h, k, cs, sn, (k + 2)..N);
+                rotate_rows(&mut h, k, cs, sn, (k + 2)..n);
                 rotate_cols(&mut h, k, cs, sn, 0..k);
-                rotate_cols(&mut u, k, cs, sn, 0..N);
+                rotate_cols(&mut u, k, cs, sn, 0..n);
                 i -= 2;
                 break;
             }
@@ -415,10 +438,10 @@ pub(crate) fn real_schur<T: Scalar, const N: usize>(
                 let (v, beta) = householder([x, y, z]);
                 if beta != zero {
                     let q = if k > m { k - 1 } else { m };
-                    reflect_rows(&mut h, k, &v, beta, q..N);
+                    reflect_rows(&mut h, k, &v, beta, q..n);
                     let r = (k + 3).min(i_last);
                     reflect_cols(&mut h, k, &v, beta, 0..(r + 1));
-                    reflect_cols(&mut u, k, &v, beta, 0..N);
+                    reflect_cols(&mut u, k, &v, beta, 0..n);
                     if k > m {
                         h[(k + 1, k - 1)] = zero;
                         h[(k + 2, k - 1)] = zero;
@@ -433,9 +456,9 @@ pub(crate) fn real_schur<T: Scalar, const N: usize>(
             let k = i_last - 1;
             let (v, beta) = householder([x, y]);
             if beta != zero {
-                reflect_rows(&mut h, k, &v, beta, (k - 1)..N);
+                reflect_rows(&mut h, k, &v, beta, (k - 1)..n);
                 reflect_cols(&mut h, k, &v, beta, 0..(i_last + 1));
-                reflect_cols(&mut u, k, &v, beta, 0..N);
+                reflect_cols(&mut u, k, &v, beta, 0..n);
                 h[(k + 1, k - 1)] = zero;
             }
             if !h.iter().all(|v| v.is_finite()) {
@@ -446,32 +469,48 @@ pub(crate) fn real_schur<T: Scalar, const N: usize>(
     Some((h, u))
 }
 
-/// [`householder`] for a vector held in the first `len` entries of an N-array.
-fn householder_n<T: Scalar, const N: usize>(x: &[T; N], len: usize) -> ([T; N], T) {
-    let scale = x[..len].iter().fold(T::zero(), |m, v| m.max(v.abs()));
-    let mut v = [T::zero(); N];
+/// [`householder`] for a vector held in the first `len` entries of a vector of the full size.
+fn householder_n<T: Scalar, D: Dim>(x: &OVector<T, D>, len: usize) -> (OVector<T, D>, T)
+where
+    DefaultAllocator: Allocator<D>,
+{
+    let scale = x.as_slice()[..len]
+        .iter()
+        .fold(T::zero(), |m, v| m.max(v.abs()));
+    let mut v = OVector::<T, D>::zeros_generic(x.shape_generic().0, U1);
     if scale == T::zero() {
         return (v, T::zero());
     }
     for i in 0..len {
         v[i] = x[i] / scale;
     }
-    let norm = v[..len].iter().fold(T::zero(), |s, v| s + *v * *v).sqrt();
-    v[0] += sign(norm, v[0]);
-    let vv = v[..len].iter().fold(T::zero(), |s, v| s + *v * *v);
+    let norm = v.as_slice()[..len]
+        .iter()
+        .fold(T::zero(), |s, v| s + *v * *v)
+        .sqrt();
+    let v0 = v[0];
+    v[0] += sign(norm, v0);
+    let vv = v.as_slice()[..len]
+        .iter()
+        .fold(T::zero(), |s, v| s + *v * *v);
     (v, constant::<T>(2.0) / vv)
 }
 
 /// The eigenvalues (real parts, imaginary parts) of a quasi-triangular `t` from
 /// [`real_schur`], in the order of its diagonal.
-pub(crate) fn schur_eigenvalues<T: Scalar, const N: usize>(
-    t: &SMatrix<T, N, N>,
-) -> (SVector<T, N>, SVector<T, N>) {
-    let mut re = SVector::<T, N>::zeros();
-    let mut im = SVector::<T, N>::zeros();
+pub(crate) fn schur_eigenvalues<T: Scalar, D: Dim>(
+    t: &OMatrix<T, D, D>,
+) -> (OVector<T, D>, OVector<T, D>)
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (d, _) = t.shape_generic();
+    let n = t.nrows();
+    let mut re = OVector::<T, D>::zeros_generic(d, U1);
+    let mut im = OVector::<T, D>::zeros_generic(d, U1);
     let mut k = 0;
-    while k < N {
-        if k + 1 < N && t[(k + 1, k)] != T::zero() {
+    while k < n {
+        if k + 1 < n && t[(k + 1, k)] != T::zero() {
             let w = t[(k, k + 1)].abs().sqrt() * t[(k + 1, k)].abs().sqrt();
             re[k] = t[(k, k)];
             re[k + 1] = t[(k + 1, k + 1)];
@@ -493,13 +532,16 @@ pub(crate) fn schur_eigenvalues<T: Scalar, const N: usize>(
 /// Balancing first (an exact diagonal similarity), then the real Schur form of
 /// [`real_schur`]: every step after balancing is orthogonal, so the computed
 /// eigenvalues are the exact ones of a matrix within a few ε of the balanced one.
-pub(crate) fn eigenvalues<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-) -> Option<(SVector<T, N>, SVector<T, N>)> {
+pub(crate) fn eigenvalues<T: Scalar, D: Dim>(
+    a: &OMatrix<T, D, D>,
+) -> Option<(OVector<T, D>, OVector<T, D>)>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     if !a.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let mut b = *a;
+    let mut b = a.clone();
     balance(&mut b);
     let (t, _) = real_schur(&b, T::default_epsilon())?;
     let (re, im) = schur_eigenvalues(&t);
@@ -521,44 +563,47 @@ pub(crate) fn eigenvalues<T: Scalar, const N: usize>(
 /// For a normal matrix the radius is at rounding level; for a strongly
 /// non-normal one it can exceed the abscissa, and then the sign of the
 /// abscissa is not determined by the matrix as stored.
-pub(crate) fn abscissa_with_radius<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-) -> Option<(T, T)> {
-    if N == 0 {
+pub(crate) fn abscissa_with_radius<T: Scalar, D: Dim>(a: &OMatrix<T, D, D>) -> Option<(T, T)>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let n = a.nrows();
+    if n == 0 {
         return Some((-T::one(), T::zero()));
     }
     if !a.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let mut b = *a;
+    let (d, _) = a.shape_generic();
+    let mut b = a.clone();
     balance(&mut b);
     let eps = T::default_epsilon();
     let (t, u) = real_schur(&b, eps)?;
     let (re, im) = schur_eigenvalues(&t);
     let abscissa = re.max();
-    let orthogonality = (u.transpose() * u - SMatrix::<T, N, N>::identity()).norm();
+    let orthogonality = (u.transpose() * &u - OMatrix::<T, D, D>::identity_generic(d, d)).norm();
     let norm_b = b.norm();
-    let e = (u * t * u.transpose() - b).norm()
-        + norm_b * (orthogonality + eps * constant::<T>(N as f64));
+    let e = (&u * &t * u.transpose() - &b).norm()
+        + norm_b * (orthogonality + eps * constant::<T>(n as f64));
     let spectrum = re
         .iter()
         .zip(im.iter())
         .fold(T::zero(), |s, (r, i)| s + *r * *r + *i * *i);
     let nu = (t.norm_squared() - spectrum).max(T::zero()).sqrt();
     let (mut theta, mut power) = (T::zero(), T::one());
-    for _ in 0..N {
+    for _ in 0..n {
         theta += power;
         power *= nu;
     }
     theta *= e;
-    let radius = theta.max(theta.powf(T::one() / constant::<T>(N as f64)));
+    let radius = theta.max(theta.powf(T::one() / constant::<T>(n as f64)));
     (abscissa.is_finite() && radius.is_finite()).then_some((abscissa, radius))
 }
 
 /// Eigenvalues (ascending) and orthonormal eigenvectors (the columns, in the
 /// same order) of a symmetric matrix, by the cyclic Jacobi method.
 ///
-/// Jacobi works for any const size `P` without allocating, and is accurate to
+/// Jacobi works for any size (a static one without allocating), and is accurate to
 /// rounding in every eigenvalue relative to ‖S‖; only the symmetric part
 /// (S + Sᵀ)/2 is used.
 ///
@@ -570,19 +615,25 @@ pub(crate) fn abscissa_with_radius<T: Scalar, const N: usize>(
 /// let v = vectors.column(1);
 /// assert!((v[0].abs() - 0.5_f64.sqrt()).abs() < 1e-15 && (v[0] - v[1]).abs() < 1e-15);
 /// ```
-pub fn symmetric_eigen<T: Scalar, const P: usize>(
-    s: &SMatrix<T, P, P>,
-) -> (SVector<T, P>, SMatrix<T, P, P>) {
+///
+/// # Panics
+/// For a dynamic matrix that is not square, as nalgebra's own decompositions.
+pub fn symmetric_eigen<T: Scalar, D: Dim>(s: &OMatrix<T, D, D>) -> (OVector<T, D>, OMatrix<T, D, D>)
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     let half = constant::<T>(0.5);
     let hundred = constant::<T>(100.0);
+    let (d, _) = s.shape_generic();
+    let p_size = s.nrows();
     let mut a = (s + s.transpose()) * half;
-    let mut v = SMatrix::<T, P, P>::identity();
+    let mut v = OMatrix::<T, D, D>::identity_generic(d, d);
     // Cyclic Jacobi converges quadratically; 64 sweeps is far beyond what any
     // finite symmetric matrix needs (typically 6 to 10).
     for _ in 0..64 {
         let mut rotated = false;
-        for p in 0..P {
-            for q in (p + 1)..P {
+        for p in 0..p_size {
+            for q in (p + 1)..p_size {
                 let apq = a[(p, q)];
                 if apq == T::zero() {
                     continue;
@@ -607,19 +658,19 @@ pub fn symmetric_eigen<T: Scalar, const P: usize>(
                 let t = sign / (theta.abs() + (theta * theta + T::one()).sqrt());
                 let c = T::one() / (t * t + T::one()).sqrt();
                 let sn = t * c;
-                for k in 0..P {
+                for k in 0..p_size {
                     let (akp, akq) = (a[(k, p)], a[(k, q)]);
                     a[(k, p)] = c * akp - sn * akq;
                     a[(k, q)] = sn * akp + c * akq;
                 }
-                for k in 0..P {
+                for k in 0..p_size {
                     let (apk, aqk) = (a[(p, k)], a[(q, k)]);
                     a[(p, k)] = c * apk - sn * aqk;
                     a[(q, k)] = sn * apk + c * aqk;
                 }
                 a[(p, q)] = T::zero();
                 a[(q, p)] = T::zero();
-                for k in 0..P {
+                for k in 0..p_size {
                     let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
                     v[(k, p)] = c * vkp - sn * vkq;
                     v[(k, q)] = sn * vkp + c * vkq;
@@ -630,9 +681,9 @@ pub fn symmetric_eigen<T: Scalar, const P: usize>(
             break;
         }
     }
-    // Sort ascending by insertion: P is small and this keeps it allocation-free.
-    let mut values = SVector::<T, P>::from_fn(|i, _| a[(i, i)]);
-    for i in 1..P {
+    // Sort ascending by insertion: the size is small and this keeps it allocation-free.
+    let mut values = OVector::<T, D>::from_fn_generic(d, U1, |i, _| a[(i, i)]);
+    for i in 1..p_size {
         let mut j = i;
         while j > 0 && values[j - 1] > values[j] {
             values.swap_rows(j - 1, j);
@@ -646,16 +697,17 @@ pub fn symmetric_eigen<T: Scalar, const P: usize>(
 /// The eigenvalues of the symmetric part of `m`, ascending, by the cyclic
 /// Jacobi method ([`symmetric_eigen`], shared with the persistence-of-excitation
 /// monitor).
-pub(crate) fn symmetric_eigenvalues<T: Scalar, const N: usize>(
-    m: &SMatrix<T, N, N>,
-) -> SVector<T, N> {
+pub(crate) fn symmetric_eigenvalues<T: Scalar, D: Dim>(m: &OMatrix<T, D, D>) -> OVector<T, D>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     symmetric_eigen(&m.symmetric_part()).0
 }
 
 /// The largest real part among the eigenvalues of a square matrix (its spectral
 /// abscissa), computed from all N eigenvalues by the QR algorithm.
 ///
-/// For a non-finite matrix the result is NaN. Should the QR iteration fail to
+/// For a non-finite (or a dynamic, non-square) matrix the result is NaN. Should the QR iteration fail to
 /// converge (it needs more than 30·max(10, N) iterations for one eigenvalue, which does not
 /// happen for matrices met in practice), the result is the largest eigenvalue of
 /// the symmetric part (A + Aᵀ)/2, an upper bound on the spectral abscissa: a
@@ -668,8 +720,15 @@ pub(crate) fn symmetric_eigenvalues<T: Scalar, const N: usize>(
 /// let a = Matrix2::<f64>::new(-1.0, 2.0, -2.0, -1.0);
 /// assert!((spectral_abscissa(&a) + 1.0).abs() < 1e-12);
 /// ```
-pub fn spectral_abscissa<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
-    if N == 0 {
+pub fn spectral_abscissa<T: Scalar, D: Dim>(a: &OMatrix<T, D, D>) -> T
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    if a.nrows() != a.ncols() {
+        // Only a dynamic matrix can be non-square; it has no eigenvalues.
+        return constant(f64::NAN);
+    }
+    if a.nrows() == 0 {
         // An empty (0 × 0) matrix has no eigenvalues and is vacuously Hurwitz.
         return -T::one();
     }
@@ -683,11 +742,91 @@ pub fn spectral_abscissa<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
 }
 
 #[cfg(all(test, feature = "std"))]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use approx::assert_relative_eq;
-    use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix4, Matrix6, Vector3, Vector4};
+    use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix4, Matrix6, SMatrix, Vector3, Vector4};
     use proptest::prelude::*;
+
+    /// A deterministic n × n matrix with entries in [−1, 1) (a 64-bit LCG), so
+    /// that the dynamic-size tests need no generator state.
+    pub(crate) fn lcg_matrix(n: usize, seed: u64) -> DMatrix<f64> {
+        let mut state = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+        DMatrix::from_fn(n, n, |_, _| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        })
+    }
+
+    /// The algorithms are written once over `D: Dim`, and every one of their
+    /// operations is entry-wise, so a dynamic matrix gets the very numbers its
+    /// static twin gets: the same eigenvalues, Schur form and Jacobi vectors.
+    #[test]
+    fn dynamic_sizes_give_the_static_numbers_to_the_bit() {
+        for seed in 0..20 {
+            let d = lcg_matrix(6, seed);
+            let s = Matrix6::from_column_slice(d.as_slice());
+            assert_eq!(spectral_abscissa(&d), spectral_abscissa(&s));
+            let (dr, di) = eigenvalues(&d).unwrap();
+            let (sr, si) = eigenvalues(&s).unwrap();
+            assert_eq!(
+                (dr.as_slice(), di.as_slice()),
+                (sr.as_slice(), si.as_slice())
+            );
+            let (dt, du) = real_schur(&d, f64::EPSILON).unwrap();
+            let (st, su) = real_schur(&s, f64::EPSILON).unwrap();
+            assert_eq!(
+                (dt.as_slice(), du.as_slice()),
+                (st.as_slice(), su.as_slice())
+            );
+            let sym = &d + d.transpose();
+            let (dv, dw) = symmetric_eigen(&sym);
+            let (sv, sw) = symmetric_eigen(&Matrix6::from_column_slice(sym.as_slice()));
+            assert_eq!(
+                (dv.as_slice(), dw.as_slice()),
+                (sv.as_slice(), sw.as_slice())
+            );
+        }
+    }
+
+    /// At the sizes the command line reaches (32 states, and the 1 536
+    /// parameters' symmetric matrices far beyond a stack value), the spectral
+    /// abscissa agrees with nalgebra's Schur-based eigenvalues to 1e-9 of ‖A‖
+    /// (both backward stable; the rightmost eigenvalue of these matrices is
+    /// well conditioned), and Jacobi's eigen-decomposition reconstructs a
+    /// symmetric 64 × 64 matrix to 1e-12 of its norm.
+    #[test]
+    fn large_dynamic_matrices() {
+        for (n, seed) in [(1, 3), (9, 4), (17, 5), (32, 6)] {
+            let a = lcg_matrix(n, seed);
+            let theirs = a
+                .complex_eigenvalues()
+                .iter()
+                .map(|z| z.re)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let ours = spectral_abscissa(&a);
+            assert!(
+                (ours - theirs).abs() <= 1e-9 * a.norm(),
+                "n = {n}: {ours} vs {theirs}"
+            );
+        }
+        let b = lcg_matrix(64, 7);
+        let s = &b + b.transpose();
+        let (values, vectors) = symmetric_eigen(&s);
+        assert!(values.as_slice().windows(2).all(|w| w[0] <= w[1]));
+        let rebuilt = &vectors * DMatrix::from_diagonal(&values) * vectors.transpose();
+        assert!((rebuilt - &s).norm() <= 1e-12 * s.norm());
+        let orthogonality = vectors.transpose() * &vectors - DMatrix::identity(64, 64);
+        assert!(orthogonality.norm() <= 1e-12);
+    }
+
+    #[test]
+    fn a_non_square_dynamic_matrix_has_no_abscissa() {
+        assert!(spectral_abscissa(&DMatrix::<f64>::zeros(3, 2)).is_nan());
+        assert_eq!(spectral_abscissa(&DMatrix::<f64>::zeros(0, 0)), -1.0);
+    }
 
     fn sorted(mut v: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
         v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));

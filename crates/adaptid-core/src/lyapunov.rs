@@ -1,8 +1,9 @@
 //! The continuous Lyapunov equation AᵀP + PA = −Q (the paper's (3.10)) and the
 //! matrix checks the identifier's construction relies on.
 //!
-//! Everything here works on static `N × N` matrices without allocation, so it is
-//! available in a `no_std` build:
+//! Everything here works on square matrices of any nalgebra dimension `D: Dim`,
+//! static ones (`Const<N>`) without allocation, so it is available in a `no_std`
+//! build:
 //!
 //! - the Hurwitz test computes the eigenvalues (balancing, Householder Hessenberg
 //!   reduction, Francis double-shift QR), so a rejected A_m reports its true
@@ -15,7 +16,7 @@
 //! 1 × 1 and standardised 2 × 2 diagonal blocks) turns the equation into
 //! Tᵀ·Y + Y·T = −UᵀQU, which block back-substitution solves one 1 × 1, 2 × 2 or
 //! 4 × 4 system at a time (no n² × n² Kronecker system, whose size a const generic
-//! cannot express on stable Rust); then P = U·Y·Uᵀ, symmetrised. The refinement
+//! cannot express on stable Rust, and whose n⁶ cost would dominate at n = 32); then P = U·Y·Uᵀ, symmetrised. The refinement
 //! step evaluates the residual R = AᵀP + PA + Q in doubled precision (exact
 //! products and sums, then one rounding) and solves AᵀΔ + ΔA = −R on the same Schur
 //! form. A residual in working precision would be rounding noise of size
@@ -44,7 +45,8 @@
 //!
 //! Everything runs once, when an identifier is built, never on the hot path.
 
-use nalgebra::SMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DefaultAllocator, Dim, Matrix, OMatrix, RawStorage, SMatrix};
 
 use crate::check;
 use crate::linalg;
@@ -53,9 +55,9 @@ use crate::{Error, Scalar};
 
 /// Checks that every entry is finite.
 #[deprecated(since = "0.2.0", note = "moved to adaptid_core::check")]
-pub fn ensure_finite<T: Scalar, const R: usize, const C: usize>(
+pub fn ensure_finite<T: Scalar, R: Dim, C: Dim, S: RawStorage<T, R, C>>(
     name: &'static str,
-    m: &SMatrix<T, R, C>,
+    m: &Matrix<T, R, C, S>,
 ) -> Result<(), Error> {
     check::ensure_finite(name, m)
 }
@@ -115,11 +117,14 @@ pub fn accuracy_limit<T: Scalar>() -> T {
 /// assert!(s.error_bound < 1e-28);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LyapunovSolution<T: Scalar, const N: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct LyapunovSolution<T: Scalar, D: Dim>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     /// The solution, exactly symmetric (and, from [`solve_lyapunov_report`],
     /// positive definite).
-    pub p: SMatrix<T, N, N>,
+    pub p: OMatrix<T, D, D>,
     /// The condition estimate κ = ‖H‖₂(2‖A‖₂ + ‖Q‖₂/‖P‖₂), where H solves
     /// AᵀH + HA = −I. ‖H‖₂ is exactly the norm of the inverse Lyapunov operator on
     /// symmetric matrices in the 2-norm (the operator Q ↦ ∫e^{Aᵀt}Qe^{At}dt is
@@ -144,6 +149,9 @@ pub struct LyapunovSolution<T: Scalar, const N: usize> {
     /// the norms (a few ε relative).
     pub error_bound: f64,
 }
+
+/// A static-size solution is a plain value.
+impl<T: Scalar, const N: usize> Copy for LyapunovSolution<T, Const<N>> {}
 
 /// Solves the continuous Lyapunov equation `AᵀP + PA = −Q` (the paper's (3.10)).
 ///
@@ -199,10 +207,13 @@ pub struct LyapunovSolution<T: Scalar, const N: usize> {
 ///     Err(Error::IllConditionedLyapunov { .. })
 /// ));
 /// ```
-pub fn solve_lyapunov<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-    q: &SMatrix<T, N, N>,
-) -> Result<SMatrix<T, N, N>, Error> {
+pub fn solve_lyapunov<T: Scalar, D: Dim>(
+    a: &OMatrix<T, D, D>,
+    q: &OMatrix<T, D, D>,
+) -> Result<OMatrix<T, D, D>, Error>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     solve_lyapunov_report(a, q).map(|s| s.p)
 }
 
@@ -222,16 +233,22 @@ pub fn solve_lyapunov<T: Scalar, const N: usize>(
 ///
 /// # Errors
 /// As [`solve_lyapunov`].
-pub fn solve_lyapunov_report<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-    q: &SMatrix<T, N, N>,
-) -> Result<LyapunovSolution<T, N>, Error> {
+pub fn solve_lyapunov_report<T: Scalar, D: Dim>(
+    a: &OMatrix<T, D, D>,
+    q: &OMatrix<T, D, D>,
+) -> Result<LyapunovSolution<T, D>, Error>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    check::ensure_square("A_m", a)?;
     check::ensure_finite("A_m", a)?;
+    check::ensure_size("Q", q, a.nrows())?;
     check::ensure_symmetric_positive_definite("Q", q)?;
-    if N == 0 {
+    if a.nrows() == 0 {
         // An empty system: nothing to solve, nothing that can be wrong.
+        let (d, _) = a.shape_generic();
         return Ok(LyapunovSolution {
-            p: SMatrix::zeros(),
+            p: OMatrix::zeros_generic(d, d),
             condition: 0.0,
             residual: 0.0,
             error_estimate: 0.0,
@@ -258,7 +275,7 @@ pub fn solve_lyapunov_report<T: Scalar, const N: usize>(
         to_f64(eigenvalues.min()),
         to_f64(spectral_norm(&solution.p)),
     );
-    let positive_definite = min_eigenvalue > 0.0 && solution.p.cholesky().is_some();
+    let positive_definite = min_eigenvalue > 0.0 && solution.p.clone().cholesky().is_some();
     // With ‖P − P⋆‖₂ ≤ bound·‖P‖₂, P⋆ is positive definite if λ_min(P) exceeds
     // bound·‖P‖₂, and indefinite if λ_min(P) is below its negative.
     let margin = bound * norm_p;
@@ -304,26 +321,37 @@ pub fn solve_lyapunov_report<T: Scalar, const N: usize>(
 /// assert!((a.transpose() * s.p + s.p * a + Matrix2::identity()).amax() < 1e-15);
 /// ```
 #[doc(hidden)]
-pub fn solve_lyapunov_unchecked<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-    q: &SMatrix<T, N, N>,
+pub fn solve_lyapunov_unchecked<T: Scalar, D: Dim>(
+    a: &OMatrix<T, D, D>,
+    q: &OMatrix<T, D, D>,
     refine: bool,
     deflation: T,
-) -> Option<LyapunovSolution<T, N>> {
+) -> Option<LyapunovSolution<T, D>>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    if a.nrows() != a.ncols() || q.shape() != a.shape() {
+        return None;
+    }
     analyse(a, q, refine, deflation)
 }
 
 /// The solve and its estimates; see [`LyapunovSolution`].
-fn analyse<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-    q: &SMatrix<T, N, N>,
+fn analyse<T: Scalar, D: Dim>(
+    a: &OMatrix<T, D, D>,
+    q: &OMatrix<T, D, D>,
     refine: bool,
     deflation: T,
-) -> Option<LyapunovSolution<T, N>> {
+) -> Option<LyapunovSolution<T, D>>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     let eps = to_f64(T::default_epsilon());
+    let (d, _) = a.shape_generic();
+    let n = a.nrows();
     let schur = Schur::new(a, deflation)?;
     let p = schur.solve_refined(a, q, refine)?;
-    let identity = SMatrix::<T, N, N>::identity();
+    let identity = OMatrix::<T, D, D>::identity_generic(d, d);
     // H, the solution for Q = I: its norm is that of the inverse operator. One more
     // back-substitution on the same Schur form.
     let h = schur.solve(&identity)?;
@@ -333,7 +361,7 @@ fn analyse<T: Scalar, const N: usize>(
     let residual_h = compensated_residual(a, &h, &identity).symmetric_part();
     let residual_delta = compensated_residual(a, &delta, &residual).symmetric_part();
 
-    let norm = |m: &SMatrix<T, N, N>| to_f64(spectral_norm(m));
+    let norm = |m: &OMatrix<T, D, D>| to_f64(spectral_norm(m));
     let norm_a = to_f64(spectral_norm(&(a.transpose() * a)).sqrt());
     let (norm_p, norm_q, norm_h) = (norm(&p), norm(q), norm(&h));
     let (norm_r, norm_delta) = (norm(&residual), norm(&delta));
@@ -341,9 +369,9 @@ fn analyse<T: Scalar, const N: usize>(
     // entry: ε relative to the result (its final rounding) plus (2N + 1)²ε² of the
     // terms' magnitudes, ≤ 2‖A‖_F‖X‖_F + ‖C‖_F (the error bound of Ogita, Rump & Oishi's `Dot2`, 2005).
     let a_f = to_f64(a.norm());
-    let gamma = (2 * N + 1) as f64 * eps;
+    let gamma = (2 * n + 1) as f64 * eps;
     let gamma2 = gamma * gamma;
-    let rounding = |x: &SMatrix<T, N, N>, c: &SMatrix<T, N, N>, r: f64| {
+    let rounding = |x: &OMatrix<T, D, D>, c: &OMatrix<T, D, D>, r: f64| {
         (1.0 + eps) * r + gamma2 * (2.0 * a_f * to_f64(x.norm()) + to_f64(c.norm()))
     };
     let r_h = rounding(&h, &identity, norm(&residual_h));
@@ -370,27 +398,36 @@ fn analyse<T: Scalar, const N: usize>(
 }
 
 /// The 2-norm of a symmetric matrix, max |λ|.
-fn spectral_norm<T: Scalar, const N: usize>(m: &SMatrix<T, N, N>) -> T {
+fn spectral_norm<T: Scalar, D: Dim>(m: &OMatrix<T, D, D>) -> T
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     let e = linalg::symmetric_eigenvalues(m);
     e.max().abs().max(e.min().abs())
 }
 
 /// A = U·T·Uᵀ, the real Schur form the solver works on.
-struct Schur<T: Scalar, const N: usize> {
-    t: SMatrix<T, N, N>,
-    u: SMatrix<T, N, N>,
+struct Schur<T: Scalar, D: Dim>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    t: OMatrix<T, D, D>,
+    u: OMatrix<T, D, D>,
 }
 
-impl<T: Scalar, const N: usize> Schur<T, N> {
-    fn new(a: &SMatrix<T, N, N>, deflation: T) -> Option<Self> {
+impl<T: Scalar, D: Dim> Schur<T, D>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    fn new(a: &OMatrix<T, D, D>, deflation: T) -> Option<Self> {
         linalg::real_schur(a, deflation).map(|(t, u)| Self { t, u })
     }
 
     /// Bartels–Stewart: AᵀX + XA = −C becomes Tᵀ·Y + Y·T = −UᵀCU with X = U·Y·Uᵀ.
-    fn solve(&self, c: &SMatrix<T, N, N>) -> Option<SMatrix<T, N, N>> {
-        let rhs = -(self.u.transpose() * c * self.u).symmetric_part();
+    fn solve(&self, c: &OMatrix<T, D, D>) -> Option<OMatrix<T, D, D>> {
+        let rhs = -(self.u.transpose() * c * &self.u).symmetric_part();
         let y = solve_quasi_triangular(&self.t, &rhs)?;
-        let x = (self.u * y * self.u.transpose()).symmetric_part();
+        let x = (&self.u * y * self.u.transpose()).symmetric_part();
         x.iter().all(|v| v.is_finite()).then_some(x)
     }
 
@@ -399,10 +436,10 @@ impl<T: Scalar, const N: usize> Schur<T, N> {
     /// is solved for the correction AᵀΔ + ΔA = −R, and P + Δ is returned.
     fn solve_refined(
         &self,
-        a: &SMatrix<T, N, N>,
-        q: &SMatrix<T, N, N>,
+        a: &OMatrix<T, D, D>,
+        q: &OMatrix<T, D, D>,
         refine: bool,
-    ) -> Option<SMatrix<T, N, N>> {
+    ) -> Option<OMatrix<T, D, D>> {
         let p = self.solve(q)?;
         if !refine {
             return Some(p);
@@ -424,31 +461,26 @@ impl<T: Scalar, const N: usize> Schur<T, N> {
 /// complete pivoting. The blocks are taken column by column, k ≤ l, with
 /// Y_lk = Y_klᵀ, so every block on the right is known when it is needed. `None`
 /// if a small system is exactly singular (λᵢ + λⱼ = 0) or the result overflows.
-fn solve_quasi_triangular<T: Scalar, const N: usize>(
-    t: &SMatrix<T, N, N>,
-    c: &SMatrix<T, N, N>,
-) -> Option<SMatrix<T, N, N>> {
-    // Block starts and sizes.
-    let mut start = [0usize; N];
-    let mut size = [0usize; N];
-    let mut blocks = 0;
-    let mut i = 0;
-    while i < N {
-        let s = if i + 1 < N && t[(i + 1, i)] != T::zero() {
-            2
-        } else {
-            1
-        };
-        start[blocks] = i;
-        size[blocks] = s;
-        blocks += 1;
-        i += s;
-    }
-    let mut y = SMatrix::<T, N, N>::zeros();
-    for l in 0..blocks {
-        let (cl, nl) = (start[l], size[l]);
-        for k in 0..=l {
-            let (rk, nk) = (start[k], size[k]);
+fn solve_quasi_triangular<T: Scalar, D: Dim>(
+    t: &OMatrix<T, D, D>,
+    c: &OMatrix<T, D, D>,
+) -> Option<OMatrix<T, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let (d, _) = t.shape_generic();
+    let n = t.nrows();
+    // The diagonal blocks: block b starts at row `start(b)` and is 2 × 2 where
+    // T has a subdiagonal entry there. Read from T when needed, so that no list
+    // of the blocks is held (which a static size would need as an array).
+    let two = |i: usize| i + 1 < n && t[(i + 1, i)] != T::zero();
+    let mut y = OMatrix::<T, D, D>::zeros_generic(d, d);
+    let mut cl = 0;
+    while cl < n {
+        let nl = if two(cl) { 2 } else { 1 };
+        let mut rk = 0;
+        while rk <= cl {
+            let nk = if two(rk) { 2 } else { 1 };
             // The right-hand side, and the small system M·vec(Y_kl) = vec(rhs),
             // vec column-major: index (r, c) ↦ r + nk·c.
             let mut rhs = [T::zero(); 4];
@@ -483,13 +515,15 @@ fn solve_quasi_triangular<T: Scalar, const N: usize>(
                     y[(cl + cc, rk + rr)] = v;
                 }
             }
-            if k == l && nk == 2 {
+            if rk == cl && nk == 2 {
                 // a diagonal 2 × 2 block is symmetric in exact arithmetic
                 let v = (y[(rk, rk + 1)] + y[(rk + 1, rk)]) * constant::<T>(0.5);
                 y[(rk, rk + 1)] = v;
                 y[(rk + 1, rk)] = v;
             }
+            rk += nk;
         }
+        cl += nl;
     }
     y.iter().all(|v| v.is_finite()).then_some(y)
 }
@@ -552,15 +586,20 @@ fn solve_small<T: Scalar>(m: &mut [[T; 4]; 4], b: &mut [T; 4], d: usize) -> Opti
 /// `Dot2` scheme), then rounded once: accurate to a few ε of the result itself,
 /// however much the terms cancel. The refinement step needs this; a residual in
 /// working precision would be rounding noise of size ε·‖A‖‖P‖.
-fn compensated_residual<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-    p: &SMatrix<T, N, N>,
-    q: &SMatrix<T, N, N>,
-) -> SMatrix<T, N, N> {
+fn compensated_residual<T: Scalar, D: Dim>(
+    a: &OMatrix<T, D, D>,
+    p: &OMatrix<T, D, D>,
+    q: &OMatrix<T, D, D>,
+) -> OMatrix<T, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     let splitter = dekker_splitter::<T>();
-    SMatrix::from_fn(|i, j| {
+    let (d, _) = a.shape_generic();
+    let n = a.nrows();
+    OMatrix::from_fn_generic(d, d, |i, j| {
         let mut acc = (q[(i, j)], T::zero());
-        for k in 0..N {
+        for k in 0..n {
             acc = dot2_step(acc, a[(k, i)], p[(k, j)], splitter);
             acc = dot2_step(acc, p[(i, k)], a[(k, j)], splitter);
         }
@@ -625,11 +664,14 @@ fn split<T: Scalar>(x: T, splitter: T) -> (T, T) {
 /// let p = solve_lyapunov(&a, &q).unwrap();
 /// assert!(lyapunov_residual(&a, &p, &q).amax() < 1e-12);
 /// ```
-pub fn lyapunov_residual<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-    p: &SMatrix<T, N, N>,
-    q: &SMatrix<T, N, N>,
-) -> SMatrix<T, N, N> {
+pub fn lyapunov_residual<T: Scalar, D: Dim>(
+    a: &OMatrix<T, D, D>,
+    p: &OMatrix<T, D, D>,
+    q: &OMatrix<T, D, D>,
+) -> OMatrix<T, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     a.transpose() * p + p * a + q
 }
 
@@ -639,6 +681,108 @@ mod tests {
     use crate::check::{ensure_hurwitz, ensure_symmetric_positive_definite};
     use approx::assert_relative_eq;
     use nalgebra::{Matrix2, Matrix4};
+
+    /// A Hurwitz n × n matrix R − (‖R‖_F + 1)·I from a deterministic R with
+    /// entries in [−1, 1): every eigenvalue has real part ≤ −1.
+    #[cfg(feature = "std")]
+    fn dynamic_hurwitz(n: usize, seed: u64) -> nalgebra::DMatrix<f64> {
+        let r = crate::linalg::tests::lcg_matrix(n, seed);
+        let shift = r.norm() * 0.5 + 1.0;
+        r - nalgebra::DMatrix::identity(n, n) * shift
+    }
+
+    /// The solver written once over `D: Dim`: at a dynamic size it returns the
+    /// static size's P to 1e-13 relative (the products UᵀCU may round in
+    /// another order on the heap), and at 9, 17 and 32 states, beyond any
+    /// static size the workspace instantiates, P is accepted by its own error
+    /// bound, its relative residual is at rounding level (≤ 1e-14, n·ε), and
+    /// at 12 states it matches the n² × n² Kronecker solve by LU to 1e-10
+    /// (the Kronecker system's condition times ε, for these well-damped A).
+    #[cfg(feature = "std")]
+    #[test]
+    fn dynamic_sizes_solve_the_same_equation() {
+        use nalgebra::{DMatrix, DVector, Matrix6};
+        let a = dynamic_hurwitz(6, 11);
+        let q = DMatrix::<f64>::identity(6, 6);
+        let dynamic = solve_lyapunov(&a, &q).unwrap();
+        let fixed = solve_lyapunov(
+            &Matrix6::from_column_slice(a.as_slice()),
+            &Matrix6::identity(),
+        )
+        .unwrap();
+        let fixed = DMatrix::from_column_slice(6, 6, fixed.as_slice());
+        assert_relative_eq!(dynamic, fixed, max_relative = 1e-13);
+        for (n, seed) in [(9, 12), (17, 13), (32, 14)] {
+            let a = dynamic_hurwitz(n, seed);
+            let s = solve_lyapunov_report(&a, &DMatrix::identity(n, n)).unwrap();
+            assert!(
+                s.error_bound <= accuracy_limit::<f64>(),
+                "n = {n}: {}",
+                s.error_bound
+            );
+            assert!(s.residual <= 1e-14, "n = {n}: {}", s.residual);
+            assert_eq!(s.p.shape(), (n, n));
+        }
+        let n = 12;
+        let a = dynamic_hurwitz(n, 15);
+        let p = solve_lyapunov(&a, &DMatrix::identity(n, n)).unwrap();
+        let mut k = DMatrix::<f64>::zeros(n * n, n * n);
+        for j in 0..n {
+            for i in 0..n {
+                for l in 0..n {
+                    k[(j * n + i, j * n + l)] += a[(l, i)];
+                    k[(j * n + i, l * n + i)] += a[(l, j)];
+                }
+            }
+        }
+        let rhs = -DVector::from_column_slice(DMatrix::<f64>::identity(n, n).as_slice());
+        let kron = DMatrix::from_column_slice(n, n, k.lu().solve(&rhs).unwrap().as_slice());
+        assert_relative_eq!(p, kron, max_relative = 1e-10);
+    }
+
+    /// A dynamic A or Q of the wrong shape is a located size error, not a
+    /// panic in the middle of the solve.
+    #[cfg(feature = "std")]
+    #[test]
+    fn dynamic_shapes_are_checked() {
+        use nalgebra::DMatrix;
+        let a = dynamic_hurwitz(3, 1);
+        assert!(matches!(
+            solve_lyapunov(&DMatrix::<f64>::zeros(3, 2), &DMatrix::identity(3, 3)),
+            Err(Error::DimensionMismatch {
+                name: "A_m",
+                expected: 3,
+                found: 2
+            })
+        ));
+        assert!(matches!(
+            solve_lyapunov(&a, &DMatrix::identity(2, 2)),
+            Err(Error::DimensionMismatch {
+                name: "Q",
+                expected: 3,
+                found: 2
+            })
+        ));
+        assert!(matches!(
+            solve_lyapunov(&a, &DMatrix::zeros(3, 4)),
+            Err(Error::DimensionMismatch {
+                name: "Q",
+                expected: 3,
+                found: 4
+            })
+        ));
+        assert!(
+            solve_lyapunov_unchecked(&a, &DMatrix::identity(2, 2), true, f64::EPSILON).is_none()
+        );
+        assert!(matches!(
+            ensure_hurwitz("A_m", &DMatrix::<f64>::zeros(2, 3)),
+            Err(Error::DimensionMismatch { .. })
+        ));
+        assert!(matches!(
+            ensure_symmetric_positive_definite("Q", &DMatrix::<f64>::zeros(2, 3)),
+            Err(Error::DimensionMismatch { .. })
+        ));
+    }
 
     #[test]
     fn closed_form_two_by_two() {
