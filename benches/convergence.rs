@@ -156,7 +156,7 @@ fn run<Par, Law, const P: usize>(
     mut report: impl FnMut(f64, &SeriesParallel<f64, Par, Law, 4, 2, P>) -> f64,
 ) -> Run
 where
-    Par: Parameterisation<f64, 4, 2, P>,
+    Par: Parameterisation<f64, nalgebra::Const<4>, nalgebra::Const<2>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<f64, 4, 2, P>,
 {
     let start = Instant::now();
@@ -270,7 +270,7 @@ fn figures(run: &Run, scenario: Scenario, window: (f64, f64)) -> Figures {
 /// The report of ungated rows: Ω̂ = (Â₁₃ − Â₃₁)/4 itself.
 fn estimate<Par, Law, const P: usize>(_t: f64, id: &SeriesParallel<f64, Par, Law, 4, 2, P>) -> f64
 where
-    Par: Parameterisation<f64, 4, 2, P>,
+    Par: Parameterisation<f64, nalgebra::Const<4>, nalgebra::Const<2>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<f64, 4, 2, P>,
 {
     rates::omega_z(&id.matrices().0)

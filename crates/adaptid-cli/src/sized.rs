@@ -353,7 +353,9 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
     // × seven modifications into each stage of euler, heun, rk4 and dopri5
     // multiplied the command line's build time by four for a few ns a call.
     #[inline(never)]
-    fn rates<Par: Parameterisation<f64, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, f64, N, M, P, Par>,
         state: &Self::State,
@@ -418,7 +420,9 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
     }
 
     #[inline(never)]
-    fn stiffness<Par: Parameterisation<f64, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, f64, N, M, P, Par>,
         p_norm: f64,
@@ -553,7 +557,7 @@ fn law_blocks<const N: usize, const M: usize, const P: usize, Par>(
     length: f64,
 ) -> Result<Option<BlockConfidence<Par, N, M, P>>, Error>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     Ok(match law {
         BaseLaw::LeastSquares { lambda, alpha, .. } => {
@@ -583,7 +587,7 @@ fn law_intervals<const N: usize, const M: usize, const P: usize, Par>(
     p: usize,
 ) -> Option<Result<Intervals, Error>>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let c = match law {
         AnyState::LeastSquares(ls) => blocks.least_squares(theta, &ls.gamma, level),
@@ -623,7 +627,7 @@ fn identifier<const N: usize, const M: usize, const P: usize, Par>(
     par: Par,
 ) -> Result<SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>, Error>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let builder =
         SeriesParallel::builder(smatrix(&model.a_m), par, law(&model.law, model.par.p())?);
@@ -730,7 +734,7 @@ fn regressor_basis<const N: usize, const M: usize, const P: usize, Par>(
     p: usize,
 ) -> Vec<DMatrix<f64>>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     (0..N + M)
         .map(|a| {
@@ -765,7 +769,7 @@ struct SizedModel<
     const N: usize,
     const M: usize,
     const P: usize,
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 > {
     identifier: SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>,
     integrator: AnyIntegrator,
@@ -777,8 +781,12 @@ struct SizedModel<
     prior_box: Option<PriorBox<P>>,
 }
 
-impl<const N: usize, const M: usize, const P: usize, Par: Parameterisation<f64, N, M, P>> Online
-    for SizedModel<N, M, P, Par>
+impl<
+        const N: usize,
+        const M: usize,
+        const P: usize,
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    > Online for SizedModel<N, M, P, Par>
 {
     fn advance(
         &mut self,
@@ -948,7 +956,7 @@ struct Watcher<Par, const N: usize, const M: usize, const P: usize> {
 
 impl<const N: usize, const M: usize, const P: usize, Par> Watcher<Par, N, M, P>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     fn new(model: &IdentifierModel, par: Par, watch: Watch<'_>) -> Result<Self, Error> {
         let p = model.par.p();
@@ -1100,7 +1108,7 @@ where
 impl<const N: usize, const M: usize, const P: usize, Par> Observer<f64, N, M, P>
     for Watcher<Par, N, M, P>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     fn observe(&mut self, record: &Record<f64, N, M, P>) {
         self.record(&record.theta_hat);
@@ -1130,7 +1138,9 @@ fn sized_model<const N: usize, const M: usize, const P: usize, Par>(
     beside: Beside,
 ) -> Result<Box<dyn Online>, Error>
 where
-    Par: Parameterisation<f64, N, M, P> + Clone + 'static,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
+        + Clone
+        + 'static,
 {
     let (mut blocks, mut prior_box) = (None, None);
     // Built first: it checks Γ₀, with the error its key is found by.
@@ -1330,7 +1340,7 @@ fn joint_with<const N: usize, const M: usize, const P: usize, Par>(
     par: Par,
 ) -> Result<JointRun, Error>
 where
-    Par: Parameterisation<f64, N, M, P> + Clone,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
 {
     let p = s.model.par.p();
     // The identifier first: it checks Γ₀, with the error its key is found by.
@@ -1537,7 +1547,7 @@ fn sampled_with<const N: usize, const M: usize, const P: usize, Par>(
     par: Par,
 ) -> Result<SampledRun, Error>
 where
-    Par: Parameterisation<f64, N, M, P> + Clone,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
 {
     use adaptid_core::noise::WhiteNoise;
     use adaptid_core::sampled::{Sample, SampledSimulation};

@@ -404,7 +404,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 
     #[inline]
-    fn rates<Par: Parameterisation<T, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -434,7 +436,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     /// block −diag(γᵢ)Δ² (Δ from this state's W; Δ ≤ 1 for W ≥ 0, so never
     /// above maxᵢ γᵢ).
     #[inline]
-    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         _s: &Signals<'_, T, N, M, P, Par>,
         _p_norm: T,
@@ -466,7 +470,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     for Drem<T, P>
 {
     /// V̇ = 2Σᵢ θ̃ᵢθ̂̇ᵢ/γᵢ.
-    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
         _eps_dot: &SVector<T, N>,
@@ -478,7 +484,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     }
 
     /// −2Δ²|θ̃|², for the ideal Y = Wθ (Δ from the point's W).
-    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
     ) -> T {

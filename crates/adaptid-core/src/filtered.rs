@@ -132,7 +132,10 @@ impl<T: Scalar, const N: usize, const P: usize> Filtered<T, N, P> {
     /// assert!(f.e.amax() < 1e-15);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn new<const M: usize, Par: Parameterisation<T, N, M, P>>(
+    pub fn new<
+        const M: usize,
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         parameterisation: &Par,
         lambda: T,
         alpha: T,
@@ -280,7 +283,11 @@ impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
     /// assert_eq!((f.z, f.m2), (Vector2::zeros(), 2.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn filtered<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
+    pub fn filtered<
+        const N: usize,
+        const M: usize,
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         parameterisation: &Par,
         filter: &FilterState<T, N, M>,
@@ -308,7 +315,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 
     #[inline]
-    fn rates<Par: Parameterisation<T, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -320,7 +329,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 
     /// max(λ, ‖Γ‖·‖Φ_f‖²/m²): the filter pole, or the θ̂ block −ΓΦ_fᵀΦ_f/m².
     #[inline]
-    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         _p_norm: T,
@@ -363,7 +374,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     for NormalisedGradient<T, P>
 {
     /// V̇ = θ̃ᵀΓ⁻¹θ̂̇.
-    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
         _eps_dot: &SVector<T, N>,
@@ -374,7 +387,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     }
 
     /// −|Φ_f θ̃|²/m², for the ideal z = Φ_f θ (theory §3).
-    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
     ) -> T {
@@ -717,7 +732,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 
     #[inline]
-    fn rates<Par: Parameterisation<T, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -751,7 +768,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     /// max(λ, 2‖Γ(t)‖·‖Φ_f‖²/m² + β): the filter pole, or the linearised
     /// Riccati equation, whose rate bounds the θ̂ block's too.
     #[inline]
-    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         _p_norm: T,
@@ -829,7 +848,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
 {
     /// V̇ = 2θ̃ᵀΓ⁻¹θ̂̇ − θ̃ᵀΓ⁻¹Γ̇Γ⁻¹θ̃ (d Γ⁻¹/dt = −Γ⁻¹Γ̇Γ⁻¹); NaN if Γ is not
     /// positive definite.
-    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
         _eps_dot: &SVector<T, N>,
@@ -845,7 +866,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     }
 
     /// −|Φ_f θ̃|²/m² (− βV while forgetting is active), for the ideal z = Φ_f θ.
-    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
     ) -> T {
@@ -881,7 +904,7 @@ fn filtered_rate<T: Scalar, const N: usize, const M: usize, const P: usize, Par>
     filter: &FilterState<T, N, M>,
 ) -> T
 where
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let s = parameterisation.regressor_norm_squared(&filter.xi, &filter.eta);
     gain / (T::one() + alpha * s)

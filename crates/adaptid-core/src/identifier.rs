@@ -176,7 +176,7 @@ impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
     SeriesParallelBuilder<T, Par, Law, N, M, P>
 where
     T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<T, N, M, P>,
 {
     /// Q = Qᵀ > 0 of (3.10); P is solved from it. The default is Q = I.
@@ -384,7 +384,7 @@ impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
     SeriesParallel<T, Par, Law, N, M, P>
 where
     T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<T, N, M, P>,
 {
     /// Starts building an identifier with reference model A_m (Hurwitz), the

@@ -1,6 +1,7 @@
 //! Adaptive laws θ̂̇ = F(ε, Φ, P, Γ) and their Lyapunov certificates (theory §2).
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, SMatrix, SVector};
 
 use crate::check::{ensure_finite, ensure_positive, ensure_symmetric_positive_definite};
 use crate::state::NoState;
@@ -120,7 +121,7 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// assert_eq!(rate, Vector4::new(0.0, 0.0, 2.0, 0.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn rates<Par: Parameterisation<T, N, M, P>>(
+    fn rates<Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -149,7 +150,7 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, nalgebra::Const<P>>> {
         None
     }
 
@@ -241,7 +242,9 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         _signals: &Signals<'_, T, N, M, P, Par>,
         _p_norm: T,
@@ -357,7 +360,9 @@ pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P
     /// assert!((v_dot - law.certified_rate(&at)).abs() < 1e-15); // V̇ = −εᵀQε
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
         eps_dot: &SVector<T, N>,
@@ -379,7 +384,9 @@ pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P
     /// assert_eq!(law.certified_rate(&at), -2.0 - 4.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
     ) -> T;
@@ -398,21 +405,27 @@ pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
-pub enum AdaptationGain<T: Scalar, const P: usize> {
+pub enum AdaptationGain<T: Scalar, P: Dim>
+where
+    DefaultAllocator: Allocator<P> + Allocator<P, P>,
+{
     /// Γ = γ I.
     Scalar(T),
     /// Γ = diag(γ).
-    Diagonal(SVector<T, P>),
+    Diagonal(OVector<T, P>),
     /// A full symmetric positive definite Γ with its inverse.
     Full {
         /// Γ.
-        gamma: SMatrix<T, P, P>,
+        gamma: OMatrix<T, P, P>,
         /// Γ⁻¹, computed once by Cholesky.
-        inverse: SMatrix<T, P, P>,
+        inverse: OMatrix<T, P, P>,
     },
 }
 
-impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
+impl<T: Scalar, P: Dim> AdaptationGain<T, P>
+where
+    DefaultAllocator: Allocator<P> + Allocator<P, P>,
+{
     /// Γ = γ I, γ > 0.
     ///
     /// ```
@@ -446,7 +459,7 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     ///
     /// # Errors
     /// [`Error::NonFinite`] or [`Error::NotPositiveDefinite`] for a bad entry.
-    pub fn diagonal(gamma: SVector<T, P>) -> Result<Self, Error> {
+    pub fn diagonal(gamma: OVector<T, P>) -> Result<Self, Error> {
         ensure_finite("Γ", &gamma)?;
         let min = gamma.min();
         if min <= T::zero() {
@@ -471,11 +484,12 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     ///
     /// # Errors
     /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or [`Error::NonFinite`].
-    pub fn full(gamma: SMatrix<T, P, P>) -> Result<Self, Error> {
+    pub fn full(gamma: OMatrix<T, P, P>) -> Result<Self, Error> {
         ensure_symmetric_positive_definite("Γ", &gamma)?;
         // Exactly symmetric, so that Γ⁻¹ from Cholesky inverts the Γ that is applied.
         let gamma = gamma.symmetric_part();
         let inverse = gamma
+            .clone()
             .cholesky()
             .ok_or(Error::NotPositiveDefinite {
                 name: "Γ",
@@ -495,7 +509,7 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    pub fn apply(&self, v: &SVector<T, P>) -> SVector<T, P> {
+    pub fn apply(&self, v: &OVector<T, P>) -> OVector<T, P> {
         match self {
             Self::Scalar(g) => v * *g,
             Self::Diagonal(d) => v.component_mul(d),
@@ -513,7 +527,7 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    pub fn apply_inverse(&self, v: &SVector<T, P>) -> SVector<T, P> {
+    pub fn apply_inverse(&self, v: &OVector<T, P>) -> OVector<T, P> {
         match self {
             Self::Scalar(g) => v / *g,
             Self::Diagonal(d) => v.component_div(d),
@@ -521,20 +535,21 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
         }
     }
 
-    /// Γ as a dense matrix.
+    /// Γ as a dense `p × p` matrix (`p` the parameters' dimension, which the
+    /// scalar form does not carry).
     ///
     /// ```
-    /// use adaptid_core::AdaptationGain;
-    /// use nalgebra::{Matrix2, Vector2};
-    /// let g = AdaptationGain::diagonal(Vector2::new(1.0, 3.0))?;
-    /// assert_eq!(g.to_matrix(), Matrix2::new(1.0, 0.0, 0.0, 3.0));
+    /// use adaptid_core::law::AdaptationGain;
+    /// use nalgebra::{DMatrix, Dyn};
+    /// let g = AdaptationGain::<f64, Dyn>::scalar(2.0)?;
+    /// assert_eq!(g.to_matrix_of(Dyn(3)), DMatrix::identity(3, 3) * 2.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn to_matrix(&self) -> SMatrix<T, P, P> {
+    pub fn to_matrix_of(&self, p: P) -> OMatrix<T, P, P> {
         match self {
-            Self::Scalar(g) => SMatrix::identity() * *g,
-            Self::Diagonal(d) => SMatrix::from_diagonal(d),
-            Self::Full { gamma, .. } => *gamma,
+            Self::Scalar(g) => OMatrix::identity_generic(p, p) * *g,
+            Self::Diagonal(d) => OMatrix::from_diagonal(d),
+            Self::Full { gamma, .. } => gamma.clone(),
         }
     }
 
@@ -564,11 +579,27 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, P> {
 /// into every integrator stage it made the stage too large to inline for the
 /// scalar and diagonal gains as well.
 #[inline(never)]
-fn dense_product<T: Scalar, const P: usize>(
-    m: &SMatrix<T, P, P>,
-    v: &SVector<T, P>,
-) -> SVector<T, P> {
+fn dense_product<T: Scalar, P: Dim>(m: &OMatrix<T, P, P>, v: &OVector<T, P>) -> OVector<T, P>
+where
+    DefaultAllocator: Allocator<P> + Allocator<P, P>,
+{
     m * v
+}
+
+impl<T: Scalar, const P: usize> AdaptationGain<T, Const<P>> {
+    /// Γ as a dense matrix (a static size; [`to_matrix_of`](Self::to_matrix_of)
+    /// at any size).
+    ///
+    /// ```
+    /// use adaptid_core::AdaptationGain;
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let g = AdaptationGain::diagonal(Vector2::new(1.0, 3.0))?;
+    /// assert_eq!(g.to_matrix(), Matrix2::new(1.0, 0.0, 0.0, 3.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn to_matrix(&self) -> SMatrix<T, P, P> {
+        self.to_matrix_of(Const::<P>)
+    }
 }
 
 /// The unnormalised Lyapunov law θ̂̇ = Γ Φᵀ P ε (the paper's (3.6), generalised).
@@ -585,7 +616,7 @@ fn dense_product<T: Scalar, const P: usize>(
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lyapunov<T: Scalar, const P: usize> {
-    gain: AdaptationGain<T, P>,
+    gain: AdaptationGain<T, nalgebra::Const<P>>,
     /// ‖Γ‖₂ bound, computed once for the step guard.
     gain_bound: T,
 }
@@ -602,7 +633,7 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     /// assert_eq!(law.gain().to_matrix()[(2, 2)], 10.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn new(gain: AdaptationGain<T, P>) -> Self {
+    pub fn new(gain: AdaptationGain<T, nalgebra::Const<P>>) -> Self {
         let gain_bound = gain.bound();
         Self { gain, gain_bound }
     }
@@ -616,7 +647,11 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     }
 
     #[inline]
-    fn adaptation_stiffness<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
+    fn adaptation_stiffness<
+        const N: usize,
+        const M: usize,
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
@@ -632,7 +667,7 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     /// assert_eq!(law.gain(), &AdaptationGain::Scalar(7.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn gain(&self) -> &AdaptationGain<T, P> {
+    pub fn gain(&self) -> &AdaptationGain<T, nalgebra::Const<P>> {
         &self.gain
     }
 
@@ -662,7 +697,11 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     // Every stage of every step runs this; left out of line it returned θ̂̇ through
     // memory and kept Γ's match from folding into the caller.
     #[inline(always)]
-    fn theta_rate<const N: usize, const M: usize, Par: Parameterisation<T, N, M, P>>(
+    fn theta_rate<
+        const N: usize,
+        const M: usize,
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
     ) -> SVector<T, P> {
@@ -687,7 +726,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 
     #[inline]
-    fn rates<Par: Parameterisation<T, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         _state: &NoState<T>,
@@ -696,12 +737,14 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 
     #[inline]
-    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, nalgebra::Const<P>>> {
         Some(&self.gain)
     }
 
     #[inline]
-    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
@@ -724,7 +767,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
     for Lyapunov<T, P>
 {
-    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
         eps_dot: &SVector<T, N>,
@@ -735,7 +780,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     }
 
     /// −εᵀQε (3.14).
-    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
     ) -> T {
@@ -780,7 +827,7 @@ impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
     ///
     /// # Errors
     /// [`Error::NotPositive`] if α is not finite and positive.
-    pub fn new(gain: AdaptationGain<T, P>, alpha: T) -> Result<Self, Error> {
+    pub fn new(gain: AdaptationGain<T, nalgebra::Const<P>>, alpha: T) -> Result<Self, Error> {
         ensure_positive("α", alpha)?;
         Ok(Self {
             base: Lyapunov::new(gain),
@@ -796,7 +843,7 @@ impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
     /// assert_eq!(law.gain(), &AdaptationGain::Scalar(7.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn gain(&self) -> &AdaptationGain<T, P> {
+    pub fn gain(&self) -> &AdaptationGain<T, nalgebra::Const<P>> {
         self.base.gain()
     }
 
@@ -829,7 +876,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 
     #[inline]
-    fn rates<Par: Parameterisation<T, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         _state: &NoState<T>,
@@ -839,12 +888,14 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 
     /// The same θ̂̇ = ΓΦᵀPε; the normalisation n_s² ε is the identifier's.
     #[inline]
-    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, nalgebra::Const<P>>> {
         Some(self.base.gain())
     }
 
     #[inline]
-    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
@@ -867,7 +918,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
     for NormalisedLyapunov<T, P>
 {
-    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
         eps_dot: &SVector<T, N>,
@@ -879,7 +932,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     }
 
     /// −εᵀQε − 2 n_s² εᵀPε (theory §2).
-    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
     ) -> T {
@@ -895,7 +950,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
 /// the regressor's columns unevenly; the smaller of the two.
 #[inline]
 pub(crate) fn regressor_gain_bound<T, Par, const N: usize, const M: usize, const P: usize>(
-    gain: &AdaptationGain<T, P>,
+    gain: &AdaptationGain<T, nalgebra::Const<P>>,
     gain_bound: T,
     parameterisation: &Par,
     x: &SVector<T, N>,
@@ -903,7 +958,7 @@ pub(crate) fn regressor_gain_bound<T, Par, const N: usize, const M: usize, const
 ) -> T
 where
     T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let norm = gain_bound * parameterisation.regressor_norm_squared(x, u);
     if matches!(gain, AdaptationGain::Scalar(_)) {
@@ -927,7 +982,7 @@ pub(crate) fn quadratic_trace<T, Par, const N: usize, const M: usize, const P: u
 ) -> T
 where
     T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let mut sum = T::zero();
     for i in 0..N {

@@ -84,6 +84,7 @@ mod adaptive;
 pub mod batch;
 pub mod check;
 pub mod confidence;
+pub mod dims;
 pub mod dop853;
 pub mod dopri5;
 pub mod drem;
@@ -136,11 +137,31 @@ pub use integrator::{
     AcceptedStep, Control, End, Euler, FixedStep, Heun, Integrator, Rk4, Solution, Solver,
     Statistics, StepFailure,
 };
-pub use law::{AdaptationGain, AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
+pub use law::{AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
 #[cfg(feature = "std")]
 pub use monitor::PersistenceObserver;
 pub use monitor::{ExcitationEvent, ExcitationReport, ExcitationStatus, PersistenceMonitor};
-pub use param::{Affine, FullAB, FullMatrix, Masked, Parameterisation};
+pub use param::Parameterisation;
+
+// The static-size names. The types are written once over nalgebra dimensions
+// (`param::FullMatrix<T, N: Dim, …>`); these aliases fix them at `Const<…>`,
+// so that code naming a static size (`FullMatrix<f64, 4, 1, 16>`) reads as it
+// always has. See `dims`.
+
+/// [`param::FullMatrix`] at static sizes: every entry of A unknown, B known.
+pub type FullMatrix<T, const N: usize, const M: usize, const P: usize> =
+    param::FullMatrix<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>;
+/// [`param::FullAB`] at static sizes: every entry of A and B unknown.
+pub type FullAB<T, const N: usize, const M: usize, const P: usize> =
+    param::FullAB<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>;
+/// [`param::Masked`] at static sizes: chosen entries of A and B unknown.
+pub type Masked<T, const N: usize, const M: usize, const P: usize> =
+    param::Masked<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>;
+/// [`param::Affine`] at static sizes: A(θ) and B(θ) affine in θ.
+pub type Affine<T, const N: usize, const M: usize, const P: usize> =
+    param::Affine<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>;
+/// [`law::AdaptationGain`] at a static number of parameters.
+pub type AdaptationGain<T, const P: usize> = law::AdaptationGain<T, nalgebra::Const<P>>;
 pub use plant::{LinearPlant, Plant};
 pub use robust::{
     BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modified, SwitchingSigma,

@@ -609,7 +609,8 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
         alpha0: T,
     ) -> Result<Self, Error>
     where
-        Par: Parameterisation<T, N, M, P> + Clone,
+        Par:
+            Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
         Law: AdaptiveLaw<T, N, M, P>,
     {
         Self::new(
@@ -720,7 +721,7 @@ impl<T, Par, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P
     for PersistenceObserver<T, Par, N, P>
 where
     T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         let phi = self.parameterisation.regressor(&record.x, &record.u);

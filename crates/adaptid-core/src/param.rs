@@ -1,9 +1,11 @@
 //! Linear-in-parameters forms ẋ = f₀(x, u) + Φ(x, u) θ (theory §1).
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, SMatrix, U1};
 
-use crate::check::ensure_finite;
-use crate::{AdaptationGain, Error, Scalar};
+use crate::check::{ensure_finite, ensure_size};
+use crate::dims::{dimension, Shapes};
+use crate::law::AdaptationGain;
+use crate::{Error, Scalar};
 
 /// How the unknown parameters θ ∈ ℝᴾ enter the plant:
 /// A(θ) = A₀ + Σᵢ θᵢ Aᵢ, B(θ) = B₀ + Σᵢ θᵢ Bᵢ, so that
@@ -11,7 +13,10 @@ use crate::{AdaptationGain, Error, Scalar};
 ///
 /// The identifier and the laws are generic over this trait, so a new
 /// parameterisation (full A and B, a masked subset, physical parameters) is one
-/// implementation. Only [`regressor`](Self::regressor), [`known`](Self::known)
+/// implementation. The sizes are nalgebra dimensions ([`crate::dims`]):
+/// `Const<N>` for the static types at the crate root (`FullMatrix<T, N, M, P>`
+/// and the others), `Dyn` for sizes known at run time. Only
+/// [`shape`](Self::shape), [`regressor`](Self::regressor), [`known`](Self::known)
 /// and [`matrices`](Self::matrices) are required; [`apply`](Self::apply) and
 /// [`apply_transpose`](Self::apply_transpose) have defaults through the dense
 /// regressor and are overridden where structure makes them cheaper.
@@ -28,7 +33,23 @@ use crate::{AdaptationGain, Error, Scalar};
 /// assert_eq!(par.apply(&x, &u, &theta), par.regressor(&x, &u) * theta);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: usize> {
+pub trait Parameterisation<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    /// The dimensions (N, M, P): the states, the inputs and the parameters,
+    /// so that generic code sizes its buffers from the parameterisation.
+    ///
+    /// ```
+    /// use adaptid_core::{FullMatrix, Parameterisation};
+    /// use nalgebra::{Dim, Matrix2x1};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let (n, m, p) = par.shape();
+    /// assert_eq!((n.value(), m.value(), p.value()), (2, 1, 4));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    fn shape(&self) -> (N, M, P);
+
     /// f₀(x, u) = A₀x + B₀u, the part of the dynamics that is known.
     ///
     /// ```
@@ -39,7 +60,7 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     /// assert_eq!(par.known(&Vector2::new(1.0, 1.0), &Vector1::new(3.0)), Vector2::new(0.0, 6.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn known(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N>;
+    fn known(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N>;
 
     /// The regressor Φ(x, u) ∈ ℝᴺˣᴾ.
     ///
@@ -52,7 +73,7 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     /// assert_eq!(phi, Matrix2x4::new(1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0, 2.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn regressor(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SMatrix<T, N, P>;
+    fn regressor(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> OMatrix<T, N, P>;
 
     /// A(θ) and B(θ).
     ///
@@ -65,7 +86,7 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     /// assert_eq!((a, b), (Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0)));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>);
+    fn matrices(&self, theta: &OVector<T, P>) -> (OMatrix<T, N, N>, OMatrix<T, N, M>);
 
     /// Φ(x, u) θ.
     ///
@@ -78,7 +99,7 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     /// assert_eq!(par.apply(&x, &u, &FullAB::<f64, 2, 1, 6>::encode(&a, &b)), a * x + b * u);
     /// ```
     #[inline]
-    fn apply(&self, x: &SVector<T, N>, u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
+    fn apply(&self, x: &OVector<T, N>, u: &OVector<T, M>, theta: &OVector<T, P>) -> OVector<T, N> {
         self.regressor(x, u) * theta
     }
 
@@ -94,10 +115,10 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     #[inline]
     fn apply_transpose(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
-        v: &SVector<T, N>,
-    ) -> SVector<T, P> {
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        v: &OVector<T, N>,
+    ) -> OVector<T, P> {
         self.regressor(x, u).tr_mul(v)
     }
 
@@ -115,7 +136,7 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    fn regressor_norm_squared(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+    fn regressor_norm_squared(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> T {
         self.regressor(x, u).norm_squared()
     }
 
@@ -142,8 +163,8 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
     /// ```
     fn gram(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
         gain: &AdaptationGain<T, P>,
     ) -> Gram<T, N> {
         dense_gram(self, x, u, gain)
@@ -151,19 +172,22 @@ pub trait Parameterisation<T: Scalar, const N: usize, const M: usize, const P: u
 }
 
 /// ΦΓΦᵀ column by column, Φ(Γ(Φᵀeᵢ)), through the structured products.
-fn dense_gram<T, Par, const N: usize, const M: usize, const P: usize>(
+fn dense_gram<T, Par, N: Dim, M: Dim, P: Dim>(
     par: &Par,
-    x: &SVector<T, N>,
-    u: &SVector<T, M>,
+    x: &OVector<T, N>,
+    u: &OVector<T, M>,
     gain: &AdaptationGain<T, P>,
 ) -> Gram<T, N>
 where
     T: Scalar,
     Par: Parameterisation<T, N, M, P> + ?Sized,
+    DefaultAllocator: Shapes<N, M, P>,
 {
-    let mut g = SMatrix::<T, N, N>::zeros();
-    for i in 0..N {
-        let mut e = SVector::<T, N>::zeros();
+    let (n, _) = x.shape_generic();
+    let mut g = OMatrix::<T, N, N>::zeros_generic(n, n);
+    let mut e = OVector::<T, N>::zeros_generic(n, U1);
+    for i in 0..n.value() {
+        e.fill(T::zero());
         e[i] = T::one();
         let column = par.apply(x, u, &gain.apply(&par.apply_transpose(x, u, &e)));
         g.set_column(i, &column);
@@ -171,15 +195,20 @@ where
     Gram::Dense(g)
 }
 
-/// ΦΓΦᵀ for a Φ whose columns each have one nonzero entry, in row `row(k)`
-/// with value `value(k)`: no two rows share a column, so a scalar or diagonal Γ
-/// gives a diagonal G (Σₖ over row i's columns of γₖ·value(k)²).
+/// ΦΓΦᵀ for a Φ whose `p` columns each have one nonzero entry, in row
+/// `row(k)` with value `value(k)`: no two rows share a column, so a scalar or
+/// diagonal Γ gives a diagonal G (Σₖ over row i's columns of γₖ·value(k)²).
 #[inline]
-fn one_per_column_gram<T: Scalar, const N: usize, const P: usize>(
+fn one_per_column_gram<T: Scalar, N: Dim, P: Dim>(
     gain: &AdaptationGain<T, P>,
+    n: N,
+    p: usize,
     row: impl Fn(usize) -> usize,
     value: impl Fn(usize) -> T,
-) -> Option<Gram<T, N>> {
+) -> Option<Gram<T, N>>
+where
+    DefaultAllocator: Shapes<N, N, P>,
+{
     let weight = |k: usize| match gain {
         AdaptationGain::Scalar(g) => *g,
         AdaptationGain::Diagonal(d) => d[k],
@@ -188,8 +217,8 @@ fn one_per_column_gram<T: Scalar, const N: usize, const P: usize>(
     match gain {
         AdaptationGain::Full { .. } => None,
         _ => {
-            let mut d = SVector::<T, N>::zeros();
-            for k in 0..P {
+            let mut d = OVector::<T, N>::zeros_generic(n, U1);
+            for k in 0..p {
                 let v = value(k);
                 d[row(k)] += weight(k) * v * v;
             }
@@ -209,17 +238,26 @@ fn one_per_column_gram<T: Scalar, const N: usize, const P: usize>(
 /// assert_eq!(Gram::Diagonal(Vector2::new(1.0, 0.5)).apply(&v), Vector2::new(1.0, 1.0));
 /// assert_eq!(Gram::Dense(Matrix2::new(0.0, 1.0, 1.0, 0.0)).apply(&v), Vector2::new(2.0, 1.0));
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Gram<T: Scalar, const N: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub enum Gram<T: Scalar, N: Dim>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N> + nalgebra::allocator::Allocator<N, N>,
+{
     /// G = g·I.
     Scalar(T),
     /// G = diag(d).
-    Diagonal(SVector<T, N>),
+    Diagonal(OVector<T, N>),
     /// G as a dense matrix.
-    Dense(SMatrix<T, N, N>),
+    Dense(OMatrix<T, N, N>),
 }
 
-impl<T: Scalar, const N: usize> Gram<T, N> {
+/// A static-size Gram matrix is a plain value.
+impl<T: Scalar, const N: usize> Copy for Gram<T, Const<N>> {}
+
+impl<T: Scalar, N: Dim> Gram<T, N>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N> + nalgebra::allocator::Allocator<N, N>,
+{
     /// G v.
     ///
     /// ```
@@ -228,7 +266,7 @@ impl<T: Scalar, const N: usize> Gram<T, N> {
     /// assert_eq!(Gram::Scalar(0.5).apply(&Vector2::new(2.0, 4.0)), Vector2::new(1.0, 2.0));
     /// ```
     #[inline(always)]
-    pub fn apply(&self, v: &SVector<T, N>) -> SVector<T, N> {
+    pub fn apply(&self, v: &OVector<T, N>) -> OVector<T, N> {
         match self {
             Self::Scalar(g) => v * *g,
             Self::Diagonal(d) => v.component_mul(d),
@@ -236,7 +274,26 @@ impl<T: Scalar, const N: usize> Gram<T, N> {
         }
     }
 
-    /// G as a dense matrix.
+    /// G as a dense `n × n` matrix.
+    ///
+    /// ```
+    /// use adaptid_core::param::Gram;
+    /// use nalgebra::{DMatrix, Dyn};
+    /// let g: Gram<f64, Dyn> = Gram::Scalar(2.0);
+    /// assert_eq!(g.to_matrix_of(Dyn(3)), DMatrix::identity(3, 3) * 2.0);
+    /// ```
+    pub fn to_matrix_of(&self, n: N) -> OMatrix<T, N, N> {
+        match self {
+            Self::Scalar(g) => OMatrix::<T, N, N>::identity_generic(n, n) * *g,
+            Self::Diagonal(d) => OMatrix::from_diagonal(d),
+            Self::Dense(m) => m.clone(),
+        }
+    }
+}
+
+impl<T: Scalar, const N: usize> Gram<T, Const<N>> {
+    /// G as a dense matrix (a static size; [`to_matrix_of`](Self::to_matrix_of)
+    /// at any size).
     ///
     /// ```
     /// use adaptid_core::param::Gram;
@@ -244,11 +301,7 @@ impl<T: Scalar, const N: usize> Gram<T, N> {
     /// assert_eq!(Gram::Diagonal(Vector2::new(1.0, 3.0)).to_matrix(), Matrix2::new(1.0, 0.0, 0.0, 3.0));
     /// ```
     pub fn to_matrix(&self) -> SMatrix<T, N, N> {
-        match self {
-            Self::Scalar(g) => SMatrix::identity() * *g,
-            Self::Diagonal(d) => SMatrix::from_diagonal(d),
-            Self::Dense(m) => *m,
-        }
+        self.to_matrix_of(Const::<N>)
     }
 }
 
@@ -256,15 +309,22 @@ impl<T: Scalar, const N: usize> Gram<T, N> {
 /// Σⱼ θ[offset + i·C + j]·v[j]. It is Âx for the full-matrix forms (and B̂u for
 /// the B block of [`FullAB`]) without forming Φ.
 #[inline(always)]
-fn row_major_times<T: Scalar, const N: usize, const C: usize, const P: usize>(
-    theta: &SVector<T, P>,
+fn row_major_times<T: Scalar, N: Dim, C: Dim, P: Dim>(
+    n: N,
+    theta: &OVector<T, P>,
     offset: usize,
-    v: &SVector<T, C>,
-) -> SVector<T, N> {
-    SVector::from_fn(|i, _| {
+    v: &OVector<T, C>,
+) -> OVector<T, N>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N>
+        + nalgebra::allocator::Allocator<C>
+        + nalgebra::allocator::Allocator<P>,
+{
+    let c = v.len();
+    OVector::from_fn_generic(n, U1, |i, _| {
         let mut acc = T::zero();
-        for j in 0..C {
-            acc += theta[offset + i * C + j] * v[j];
+        for j in 0..c {
+            acc += theta[offset + i * c + j] * v[j];
         }
         acc
     })
@@ -291,31 +351,49 @@ fn row_major_times<T: Scalar, const N: usize, const C: usize, const P: usize>(
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct FullMatrix<T: Scalar, const N: usize, const M: usize, const P: usize> {
-    b: SMatrix<T, N, M>,
+pub struct FullMatrix<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    b: OMatrix<T, N, M>,
+    p: P,
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullMatrix<T, N, M, P> {
-    const DIMENSIONS_AGREE: () = assert!(P == N * N, "FullMatrix needs P = N·N parameters");
+/// The side n of an n × n matrix stored in `len` entries: the static `N`, or
+/// ⌊√len⌋ for a dynamic one.
+fn square_side<N: Dim>(len: usize) -> N {
+    N::from_usize(N::try_to_usize().unwrap_or_else(|| len.isqrt()))
+}
 
-    /// The full-matrix parameterisation with known input matrix `b`.
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> FullMatrix<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    /// The full-matrix parameterisation with known input matrix `b`; N and M
+    /// are `b`'s dimensions, and P must be N·N.
     ///
     /// ```
-    /// use adaptid_core::FullMatrix;
-    /// use nalgebra::Matrix2x1;
+    /// use adaptid_core::{param, FullMatrix, Parameterisation};
+    /// use nalgebra::{DMatrix, Dim, Dyn, Matrix2x1};
     /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
     /// assert_eq!(par.b(), &Matrix2x1::new(0.0, 1.0));
     /// assert!(FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, f64::NAN)).is_err());
+    /// // P ≠ N·N is refused
+    /// assert!(FullMatrix::<f64, 2, 1, 5>::new(Matrix2x1::new(0.0, 1.0)).is_err());
+    /// // at run-time sizes, P follows from B
+    /// let dynamic = param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::zeros(5, 2))?;
+    /// assert_eq!(dynamic.shape().2.value(), 25);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     ///
     /// # Errors
-    /// [`Error::NonFinite`] if an entry of `b` is not finite.
-    pub fn new(b: SMatrix<T, N, M>) -> Result<Self, Error> {
-        #[allow(clippy::let_unit_value)]
-        let () = Self::DIMENSIONS_AGREE;
+    /// [`Error::NonFinite`] if an entry of `b` is not finite;
+    /// [`Error::DimensionMismatch`] for a static P other than N·N.
+    pub fn new(b: OMatrix<T, N, M>) -> Result<Self, Error> {
+        let n = b.nrows();
+        let p = dimension::<P>("θ (FullMatrix needs P = N·N)", n * n)?;
         ensure_finite("B", &b)?;
-        Ok(Self { b })
+        Ok(Self { b, p })
     }
 
     /// The known input matrix B.
@@ -327,7 +405,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullMatrix<T, N,
     /// assert_eq!(FullMatrix::<f64, 2, 1, 4>::new(b)?.b(), &b);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn b(&self) -> &SMatrix<T, N, M> {
+    pub fn b(&self) -> &OMatrix<T, N, M> {
         &self.b
     }
 
@@ -339,10 +417,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullMatrix<T, N,
     /// let a = Matrix2::new(1.0, 2.0, 3.0, 4.0);
     /// assert_eq!(FullMatrix::<f64, 2, 1, 4>::encode(&a), Vector4::new(1.0, 2.0, 3.0, 4.0)); // row-major
     /// ```
-    pub fn encode(a: &SMatrix<T, N, N>) -> SVector<T, P> {
-        #[allow(clippy::let_unit_value)]
-        let () = Self::DIMENSIONS_AGREE;
-        SVector::from_fn(|k, _| a[(k / N, k % N)])
+    ///
+    /// # Panics
+    /// For a static P other than N·N (which [`new`](Self::new) refuses).
+    pub fn encode(a: &OMatrix<T, N, N>) -> OVector<T, P> {
+        let n = a.nrows();
+        OVector::from_fn_generic(P::from_usize(n * n), U1, |k, _| a[(k / n, k % n)])
     }
 
     /// A from θ = vec(A), row-major.
@@ -352,46 +432,65 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullMatrix<T, N,
     /// use nalgebra::{Matrix2, Vector4};
     /// assert_eq!(FullMatrix::<f64, 2, 1, 4>::decode(&Vector4::new(1.0, 2.0, 3.0, 4.0)), Matrix2::new(1.0, 2.0, 3.0, 4.0));
     /// ```
-    pub fn decode(theta: &SVector<T, P>) -> SMatrix<T, N, N> {
-        #[allow(clippy::let_unit_value)]
-        let () = Self::DIMENSIONS_AGREE;
-        SMatrix::from_fn(|i, j| theta[i * N + j])
+    ///
+    /// # Panics
+    /// For a θ of more than N·N entries; at a dynamic size, for a length that
+    /// is not a square.
+    pub fn decode(theta: &OVector<T, P>) -> OMatrix<T, N, N> {
+        let side = square_side::<N>(theta.len());
+        let n = side.value();
+        assert_eq!(n * n, theta.len(), "FullMatrix::decode needs N·N entries");
+        OMatrix::from_fn_generic(side, side, |i, j| theta[i * n + j])
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation<T, N, M, P>
-    for FullMatrix<T, N, M, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Parameterisation<T, N, M, P> for FullMatrix<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn known(&self, _x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
-        self.b * u
-    }
-
-    fn regressor(&self, x: &SVector<T, N>, _u: &SVector<T, M>) -> SMatrix<T, N, P> {
-        SMatrix::from_fn(|i, k| if k / N == i { x[k % N] } else { T::zero() })
-    }
-
-    fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
-        (Self::decode(theta), self.b)
+    fn shape(&self) -> (N, M, P) {
+        let (n, m) = self.b.shape_generic();
+        (n, m, self.p)
     }
 
     #[inline]
-    fn apply(&self, x: &SVector<T, N>, _u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
-        row_major_times(theta, 0, x)
+    fn known(&self, _x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N> {
+        &self.b * u
+    }
+
+    fn regressor(&self, x: &OVector<T, N>, _u: &OVector<T, M>) -> OMatrix<T, N, P> {
+        let (nd, _) = self.b.shape_generic();
+        let n = nd.value();
+        OMatrix::from_fn_generic(
+            nd,
+            self.p,
+            |i, k| if k / n == i { x[k % n] } else { T::zero() },
+        )
+    }
+
+    fn matrices(&self, theta: &OVector<T, P>) -> (OMatrix<T, N, N>, OMatrix<T, N, M>) {
+        (Self::decode(theta), self.b.clone())
+    }
+
+    #[inline]
+    fn apply(&self, x: &OVector<T, N>, _u: &OVector<T, M>, theta: &OVector<T, P>) -> OVector<T, N> {
+        row_major_times(x.shape_generic().0, theta, 0, x)
     }
 
     #[inline]
     fn apply_transpose(
         &self,
-        x: &SVector<T, N>,
-        _u: &SVector<T, M>,
-        v: &SVector<T, N>,
-    ) -> SVector<T, P> {
-        SVector::from_fn(|k, _| v[k / N] * x[k % N])
+        x: &OVector<T, N>,
+        _u: &OVector<T, M>,
+        v: &OVector<T, N>,
+    ) -> OVector<T, P> {
+        let n = x.len();
+        OVector::from_fn_generic(self.p, U1, |k, _| v[k / n] * x[k % n])
     }
 
     #[inline]
-    fn regressor_norm_squared(&self, x: &SVector<T, N>, _u: &SVector<T, M>) -> T {
+    fn regressor_norm_squared(&self, x: &OVector<T, N>, _u: &OVector<T, M>) -> T {
         x.norm_squared()
     }
 
@@ -399,21 +498,29 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     #[inline]
     fn gram(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
         gain: &AdaptationGain<T, P>,
     ) -> Gram<T, N> {
+        let n = x.len();
         match gain {
             AdaptationGain::Scalar(g) => Gram::Scalar(*g * x.norm_squared()),
-            _ => one_per_column_gram(gain, |k| k / N, |k| x[k % N])
-                .unwrap_or_else(|| dense_gram(self, x, u, gain)),
+            _ => one_per_column_gram(
+                gain,
+                x.shape_generic().0,
+                self.p.value(),
+                |k| k / n,
+                |k| x[k % n],
+            )
+            .unwrap_or_else(|| dense_gram(self, x, u, gain)),
         }
     }
 }
 
 /// Every entry of A and of B unknown: θ = (vec A, vec B), both row-major, so
 /// `θ[i·N + j] = A[i][j]` and `θ[N·N + i·M + j] = B[i][j]`. `P` must equal
-/// `N·N + N·M`; a mismatch is a compile-time error.
+/// `N·N + N·M`: for the static type a mismatch is a compile-time error, and
+/// [`with_shape`](Self::with_shape) checks it at run time.
 ///
 /// ```
 /// use adaptid_core::{FullAB, Parameterisation};
@@ -427,17 +534,24 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
 /// assert_eq!(par.apply_transpose(&x, &u, &Vector2::new(1.0, 0.0)), par.regressor(&x, &u).tr_mul(&Vector2::new(1.0, 0.0)));
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FullAB<T, const N: usize, const M: usize, const P: usize> {
+pub struct FullAB<T, N: Dim, M: Dim, P: Dim> {
+    n: N,
+    m: M,
+    p: P,
     _scalar: core::marker::PhantomData<T>,
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Default for FullAB<T, N, M, P> {
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Default
+    for FullAB<T, Const<N>, Const<M>, Const<P>>
+{
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullAB<T, N, M, P> {
+impl<T: Scalar, const N: usize, const M: usize, const P: usize>
+    FullAB<T, Const<N>, Const<M>, Const<P>>
+{
     const DIMENSIONS_AGREE: () = assert!(P == N * N + N * M, "FullAB needs P = N·N + N·M");
 
     /// The parameterisation with every entry of A and B unknown.
@@ -453,8 +567,41 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullAB<T, N, M, 
         #[allow(clippy::let_unit_value)]
         let () = Self::DIMENSIONS_AGREE;
         Self {
+            n: Const,
+            m: Const,
+            p: Const,
             _scalar: core::marker::PhantomData,
         }
+    }
+}
+
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> FullAB<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    /// The parameterisation with every entry of A and B unknown, for `n`
+    /// states and `m` inputs: P = n·n + n·m.
+    ///
+    /// ```
+    /// use adaptid_core::{param, FullAB, Parameterisation};
+    /// use nalgebra::{Const, Dim, Dyn};
+    /// let par = param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(3), Dyn(2))?;
+    /// assert_eq!(par.shape().2.value(), 15);
+    /// assert!(FullAB::<f64, 2, 1, 5>::with_shape(Const, Const).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] for a static P other than n·n + n·m.
+    pub fn with_shape(n: N, m: M) -> Result<Self, Error> {
+        let (nv, mv) = (n.value(), m.value());
+        let p = dimension::<P>("θ (FullAB needs P = N·N + N·M)", nv * nv + nv * mv)?;
+        Ok(Self {
+            n,
+            m,
+            p,
+            _scalar: core::marker::PhantomData,
+        })
     }
 
     /// θ = (vec A, vec B), row-major.
@@ -465,40 +612,49 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> FullAB<T, N, M, 
     /// let theta = FullAB::<f64, 2, 1, 6>::encode(&Matrix2::new(1.0, 2.0, 3.0, 4.0), &Matrix2x1::new(5.0, 6.0));
     /// assert_eq!(theta, Vector6::new(1.0, 2.0, 3.0, 4.0, 5.0, 6.0));
     /// ```
-    pub fn encode(a: &SMatrix<T, N, N>, b: &SMatrix<T, N, M>) -> SVector<T, P> {
-        #[allow(clippy::let_unit_value)]
-        let () = Self::DIMENSIONS_AGREE;
-        SVector::from_fn(|k, _| {
-            if k < N * N {
-                a[(k / N, k % N)]
+    ///
+    /// # Panics
+    /// For a static P other than N·N + N·M.
+    pub fn encode(a: &OMatrix<T, N, N>, b: &OMatrix<T, N, M>) -> OVector<T, P> {
+        let (n, m) = b.shape();
+        OVector::from_fn_generic(P::from_usize(n * n + n * m), U1, |k, _| {
+            if k < n * n {
+                a[(k / n, k % n)]
             } else {
-                let k = k - N * N;
-                b[(k / M, k % M)]
+                let k = k - n * n;
+                b[(k / m, k % m)]
             }
         })
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation<T, N, M, P>
-    for FullAB<T, N, M, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Parameterisation<T, N, M, P> for FullAB<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn known(&self, _x: &SVector<T, N>, _u: &SVector<T, M>) -> SVector<T, N> {
-        SVector::zeros()
+    fn shape(&self) -> (N, M, P) {
+        (self.n, self.m, self.p)
     }
 
-    fn regressor(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SMatrix<T, N, P> {
-        SMatrix::from_fn(|i, k| {
-            if k < N * N {
-                if k / N == i {
-                    x[k % N]
+    #[inline]
+    fn known(&self, _x: &OVector<T, N>, _u: &OVector<T, M>) -> OVector<T, N> {
+        OVector::zeros_generic(self.n, U1)
+    }
+
+    fn regressor(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> OMatrix<T, N, P> {
+        let (n, m) = (self.n.value(), self.m.value());
+        OMatrix::from_fn_generic(self.n, self.p, |i, k| {
+            if k < n * n {
+                if k / n == i {
+                    x[k % n]
                 } else {
                     T::zero()
                 }
             } else {
-                let k = k - N * N;
-                if k / M == i {
-                    u[k % M]
+                let k = k - n * n;
+                if k / m == i {
+                    u[k % m]
                 } else {
                     T::zero()
                 }
@@ -506,37 +662,40 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
         })
     }
 
-    fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
+    fn matrices(&self, theta: &OVector<T, P>) -> (OMatrix<T, N, N>, OMatrix<T, N, M>) {
+        let (n, m) = (self.n.value(), self.m.value());
         (
-            SMatrix::from_fn(|i, j| theta[i * N + j]),
-            SMatrix::from_fn(|i, j| theta[N * N + i * M + j]),
+            OMatrix::from_fn_generic(self.n, self.n, |i, j| theta[i * n + j]),
+            OMatrix::from_fn_generic(self.n, self.m, |i, j| theta[n * n + i * m + j]),
         )
     }
 
     #[inline]
-    fn apply(&self, x: &SVector<T, N>, u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
-        row_major_times(theta, 0, x) + row_major_times(theta, N * N, u)
+    fn apply(&self, x: &OVector<T, N>, u: &OVector<T, M>, theta: &OVector<T, P>) -> OVector<T, N> {
+        let n = self.n.value();
+        row_major_times(self.n, theta, 0, x) + row_major_times(self.n, theta, n * n, u)
     }
 
     #[inline]
     fn apply_transpose(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
-        v: &SVector<T, N>,
-    ) -> SVector<T, P> {
-        SVector::from_fn(|k, _| {
-            if k < N * N {
-                v[k / N] * x[k % N]
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        v: &OVector<T, N>,
+    ) -> OVector<T, P> {
+        let (n, m) = (self.n.value(), self.m.value());
+        OVector::from_fn_generic(self.p, U1, |k, _| {
+            if k < n * n {
+                v[k / n] * x[k % n]
             } else {
-                let k = k - N * N;
-                v[k / M] * u[k % M]
+                let k = k - n * n;
+                v[k / m] * u[k % m]
             }
         })
     }
 
     #[inline]
-    fn regressor_norm_squared(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+    fn regressor_norm_squared(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> T {
         // Φ = [I ⊗ xᵀ, I ⊗ uᵀ]: ΦΦᵀ = (|x|² + |u|²) I.
         x.norm_squared() + u.norm_squared()
     }
@@ -546,20 +705,23 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     #[inline]
     fn gram(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
         gain: &AdaptationGain<T, P>,
     ) -> Gram<T, N> {
+        let (n, m) = (self.n.value(), self.m.value());
         match gain {
             AdaptationGain::Scalar(g) => Gram::Scalar(*g * (x.norm_squared() + u.norm_squared())),
             _ => one_per_column_gram(
                 gain,
-                |k| if k < N * N { k / N } else { (k - N * N) / M },
+                self.n,
+                self.p.value(),
+                |k| if k < n * n { k / n } else { (k - n * n) / m },
                 |k| {
-                    if k < N * N {
-                        x[k % N]
+                    if k < n * n {
+                        x[k % n]
                     } else {
-                        u[(k - N * N) % M]
+                        u[(k - n * n) % m]
                     }
                 },
             )
@@ -587,8 +749,9 @@ pub enum Entry {
 /// Chosen entries of A and B unknown, every other entry fixed at a known value.
 ///
 /// θₖ is the value of the k-th listed entry; the known matrices' values at the
-/// listed entries are ignored. Built with [`Masked::new`], which checks that
-/// there are exactly `P` distinct, in-range entries.
+/// listed entries are ignored. Built with [`Masked::new`] (static sizes, the
+/// entries as an array of P) or [`Masked::from_entries`] (any size, P the
+/// number of entries), which check that the entries are distinct and in range.
 ///
 /// ```
 /// use adaptid_core::{param::Entry, Masked, Parameterisation};
@@ -606,13 +769,18 @@ pub enum Entry {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct Masked<T: Scalar, const N: usize, const M: usize, const P: usize> {
-    a0: SMatrix<T, N, N>,
-    b0: SMatrix<T, N, M>,
-    entries: [Entry; P],
+pub struct Masked<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    a0: OMatrix<T, N, N>,
+    b0: OMatrix<T, N, M>,
+    entries: OVector<Entry, P>,
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Masked<T, N, M, P> {
+impl<T: Scalar, const N: usize, const M: usize, const P: usize>
+    Masked<T, Const<N>, Const<M>, Const<P>>
+{
     /// Known matrices `a0`, `b0` and the `P` unknown entries, in θ's order.
     ///
     /// ```
@@ -631,16 +799,52 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Masked<T, N, M, 
     /// [`Error::InvalidEntry`] for an entry outside the matrix or listed twice;
     /// [`Error::NonFinite`] for a non-finite known value.
     pub fn new(
-        mut a0: SMatrix<T, N, N>,
-        mut b0: SMatrix<T, N, M>,
+        a0: SMatrix<T, N, N>,
+        b0: SMatrix<T, N, M>,
         entries: [Entry; P],
     ) -> Result<Self, Error> {
+        Self::from_entries(a0, b0, &entries)
+    }
+}
+
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Masked<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    /// Known matrices `a0`, `b0` and the unknown entries, in θ's order, at
+    /// any size: P is the number of entries.
+    ///
+    /// ```
+    /// use adaptid_core::{param::{self, Entry}, Error, Parameterisation};
+    /// use nalgebra::{DMatrix, Dim, Dyn};
+    /// let (a0, b0) = (DMatrix::<f64>::zeros(3, 3), DMatrix::zeros(3, 1));
+    /// let par = param::Masked::<f64, Dyn, Dyn, Dyn>::from_entries(a0.clone(), b0.clone(), &[Entry::A(2, 0), Entry::B(2, 0)])?;
+    /// assert_eq!(par.shape().2.value(), 2);
+    /// let twice = param::Masked::<f64, Dyn, Dyn, Dyn>::from_entries(a0, b0, &[Entry::A(2, 0), Entry::A(2, 0)]);
+    /// assert!(matches!(twice, Err(Error::InvalidEntry { index: 1, .. })));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::InvalidEntry`] for an entry outside the matrix or listed twice;
+    /// [`Error::NonFinite`] for a non-finite known value;
+    /// [`Error::DimensionMismatch`] for `a0` not square, `b0` with another
+    /// number of rows, or a static size that the matrices or the number of
+    /// entries do not have.
+    pub fn from_entries(
+        mut a0: OMatrix<T, N, N>,
+        mut b0: OMatrix<T, N, M>,
+        entries: &[Entry],
+    ) -> Result<Self, Error> {
+        let (n, m) = b0.shape();
+        ensure_size("A₀", &a0, n)?;
+        let p = dimension::<P>("the unknown entries", entries.len())?;
         for (k, e) in entries.iter().enumerate() {
             let (r, c, cols) = match *e {
-                Entry::A(r, c) => (r, c, N),
-                Entry::B(r, c) => (r, c, M),
+                Entry::A(r, c) => (r, c, n),
+                Entry::B(r, c) => (r, c, m),
             };
-            if r >= N || c >= cols {
+            if r >= n || c >= cols {
                 return Err(Error::InvalidEntry {
                     index: k,
                     reason: "outside the matrix",
@@ -660,6 +864,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Masked<T, N, M, 
         }
         ensure_finite("A₀", &a0)?;
         ensure_finite("B₀", &b0)?;
+        let entries = OVector::from_fn_generic(p, U1, |k, _| entries[k]);
         Ok(Self { a0, b0, entries })
     }
 
@@ -672,8 +877,8 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Masked<T, N, M, 
     /// assert_eq!(par.entries(), &[Entry::B(1, 0)]);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn entries(&self) -> &[Entry; P] {
-        &self.entries
+    pub fn entries(&self) -> &[Entry] {
+        self.entries.as_slice()
     }
 
     /// θ read off full matrices A and B at the unknown entries.
@@ -686,24 +891,34 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Masked<T, N, M, 
     /// assert_eq!(theta, Vector2::new(-4.0, 2.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn encode(&self, a: &SMatrix<T, N, N>, b: &SMatrix<T, N, M>) -> SVector<T, P> {
-        SVector::from_fn(|k, _| match self.entries[k] {
-            Entry::A(r, c) => a[(r, c)],
-            Entry::B(r, c) => b[(r, c)],
+    pub fn encode(&self, a: &OMatrix<T, N, N>, b: &OMatrix<T, N, M>) -> OVector<T, P> {
+        OVector::from_fn_generic(self.entries.shape_generic().0, U1, |k, _| {
+            match self.entries[k] {
+                Entry::A(r, c) => a[(r, c)],
+                Entry::B(r, c) => b[(r, c)],
+            }
         })
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation<T, N, M, P>
-    for Masked<T, N, M, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Parameterisation<T, N, M, P> for Masked<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn known(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
-        self.a0 * x + self.b0 * u
+    fn shape(&self) -> (N, M, P) {
+        let (n, m) = self.b0.shape_generic();
+        (n, m, self.entries.shape_generic().0)
     }
 
-    fn regressor(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SMatrix<T, N, P> {
-        let mut phi = SMatrix::<T, N, P>::zeros();
+    #[inline]
+    fn known(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N> {
+        &self.a0 * x + &self.b0 * u
+    }
+
+    fn regressor(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> OMatrix<T, N, P> {
+        let (n, _, p) = self.shape();
+        let mut phi = OMatrix::<T, N, P>::zeros_generic(n, p);
         for (k, e) in self.entries.iter().enumerate() {
             match *e {
                 Entry::A(r, c) => phi[(r, k)] = x[c],
@@ -713,8 +928,8 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
         phi
     }
 
-    fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
-        let (mut a, mut b) = (self.a0, self.b0);
+    fn matrices(&self, theta: &OVector<T, P>) -> (OMatrix<T, N, N>, OMatrix<T, N, M>) {
+        let (mut a, mut b) = (self.a0.clone(), self.b0.clone());
         for (k, e) in self.entries.iter().enumerate() {
             match *e {
                 Entry::A(r, c) => a[(r, c)] = theta[k],
@@ -725,8 +940,8 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     }
 
     #[inline]
-    fn apply(&self, x: &SVector<T, N>, u: &SVector<T, M>, theta: &SVector<T, P>) -> SVector<T, N> {
-        let mut out = SVector::zeros();
+    fn apply(&self, x: &OVector<T, N>, u: &OVector<T, M>, theta: &OVector<T, P>) -> OVector<T, N> {
+        let mut out = OVector::<T, N>::zeros_generic(x.shape_generic().0, U1);
         for (k, e) in self.entries.iter().enumerate() {
             match *e {
                 Entry::A(r, c) => out[r] += theta[k] * x[c],
@@ -739,21 +954,23 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     #[inline]
     fn apply_transpose(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
-        v: &SVector<T, N>,
-    ) -> SVector<T, P> {
-        SVector::from_fn(|k, _| match self.entries[k] {
-            Entry::A(r, c) => v[r] * x[c],
-            Entry::B(r, c) => v[r] * u[c],
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        v: &OVector<T, N>,
+    ) -> OVector<T, P> {
+        OVector::from_fn_generic(self.entries.shape_generic().0, U1, |k, _| {
+            match self.entries[k] {
+                Entry::A(r, c) => v[r] * x[c],
+                Entry::B(r, c) => v[r] * u[c],
+            }
         })
     }
 
     /// Each column of Φ has one nonzero entry, so ΦΦᵀ is diagonal and its
     /// largest entry is ‖Φ‖₂².
-    fn regressor_norm_squared(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
-        let mut rows = SVector::<T, N>::zeros();
-        for e in &self.entries {
+    fn regressor_norm_squared(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> T {
+        let mut rows = OVector::<T, N>::zeros_generic(x.shape_generic().0, U1);
+        for e in self.entries.iter() {
             match *e {
                 Entry::A(r, c) => rows[r] += x[c] * x[c],
                 Entry::B(r, c) => rows[r] += u[c] * u[c],
@@ -767,16 +984,22 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     #[inline]
     fn gram(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
         gain: &AdaptationGain<T, P>,
     ) -> Gram<T, N> {
         let at = |k: usize| match self.entries[k] {
             Entry::A(r, c) => (r, x[c]),
             Entry::B(r, c) => (r, u[c]),
         };
-        one_per_column_gram(gain, |k| at(k).0, |k| at(k).1)
-            .unwrap_or_else(|| dense_gram(self, x, u, gain))
+        one_per_column_gram(
+            gain,
+            x.shape_generic().0,
+            self.entries.len(),
+            |k| at(k).0,
+            |k| at(k).1,
+        )
+        .unwrap_or_else(|| dense_gram(self, x, u, gain))
     }
 }
 
@@ -801,14 +1024,21 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct Affine<T: Scalar, const N: usize, const M: usize, const P: usize> {
-    a0: SMatrix<T, N, N>,
-    b0: SMatrix<T, N, M>,
-    a: [SMatrix<T, N, N>; P],
-    b: [SMatrix<T, N, M>; P],
+pub struct Affine<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    a0: OMatrix<T, N, N>,
+    b0: OMatrix<T, N, M>,
+    // One direction per parameter, held in a vector of P matrices so that a
+    // static P needs no heap.
+    a: OVector<OMatrix<T, N, N>, P>,
+    b: OVector<OMatrix<T, N, M>, P>,
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Affine<T, N, M, P> {
+impl<T: Scalar, const N: usize, const M: usize, const P: usize>
+    Affine<T, Const<N>, Const<M>, Const<P>>
+{
     /// A₀, B₀ and the direction matrices Aᵢ, Bᵢ of each parameter.
     ///
     /// ```
@@ -833,15 +1063,78 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Affine<T, N, M, 
         a: [SMatrix<T, N, N>; P],
         b: [SMatrix<T, N, M>; P],
     ) -> Result<Self, Error> {
+        Self::from_directions(a0, b0, &a, &b)
+    }
+}
+
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Affine<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    /// A₀, B₀ and the direction matrices Aᵢ, Bᵢ of each parameter, at any
+    /// size: P is the number of directions.
+    ///
+    /// ```
+    /// use adaptid_core::{param, Parameterisation};
+    /// use nalgebra::{DMatrix, DVector, Dim, Dyn};
+    /// let (a0, b0) = (DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]), DMatrix::zeros(2, 1));
+    /// let ak = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, -1.0, 0.0]);
+    /// let par = param::Affine::<f64, Dyn, Dyn, Dyn>::from_directions(a0, b0.clone(), &[ak], &[b0])?;
+    /// assert_eq!(par.shape().2.value(), 1);
+    /// let (a, _) = par.matrices(&DVector::from_element(1, 4.0));
+    /// assert_eq!(a[(1, 0)], -4.0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite entry in any matrix;
+    /// [`Error::DimensionMismatch`] for matrices of different sizes, as many
+    /// Bᵢ as Aᵢ, or a static P other than the number of directions.
+    pub fn from_directions(
+        a0: OMatrix<T, N, N>,
+        b0: OMatrix<T, N, M>,
+        a: &[OMatrix<T, N, N>],
+        b: &[OMatrix<T, N, M>],
+    ) -> Result<Self, Error> {
+        let (n, m) = b0.shape();
+        ensure_size("A₀", &a0, n)?;
+        if b.len() != a.len() {
+            return Err(Error::DimensionMismatch {
+                name: "the directions Bᵢ",
+                expected: a.len(),
+                found: b.len(),
+            });
+        }
+        let p = dimension::<P>("the directions Aᵢ", a.len())?;
         ensure_finite("A₀", &a0)?;
         ensure_finite("B₀", &b0)?;
-        for ai in &a {
+        for ai in a {
+            ensure_size("Aᵢ", ai, n)?;
             ensure_finite("Aᵢ", ai)?;
         }
-        for bi in &b {
+        for bi in b {
+            if bi.nrows() != n {
+                return Err(Error::DimensionMismatch {
+                    name: "Bᵢ",
+                    expected: n,
+                    found: bi.nrows(),
+                });
+            }
+            if bi.ncols() != m {
+                return Err(Error::DimensionMismatch {
+                    name: "Bᵢ",
+                    expected: m,
+                    found: bi.ncols(),
+                });
+            }
             ensure_finite("Bᵢ", bi)?;
         }
-        Ok(Self { a0, b0, a, b })
+        Ok(Self {
+            a0,
+            b0,
+            a: OVector::from_fn_generic(p, U1, |k, _| a[k].clone()),
+            b: OVector::from_fn_generic(p, U1, |k, _| b[k].clone()),
+        })
     }
 
     /// A₀ and B₀.
@@ -854,7 +1147,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Affine<T, N, M, 
     /// assert_eq!(par.known_matrices(), (&a0, &Matrix2x1::new(0.0, 1.0)));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn known_matrices(&self) -> (&SMatrix<T, N, N>, &SMatrix<T, N, M>) {
+    pub fn known_matrices(&self) -> (&OMatrix<T, N, N>, &OMatrix<T, N, M>) {
         (&self.a0, &self.b0)
     }
 
@@ -869,32 +1162,42 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Affine<T, N, M, 
     /// assert_eq!(par.direction(1), None);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn direction(&self, i: usize) -> Option<(&SMatrix<T, N, N>, &SMatrix<T, N, M>)> {
+    // The pair (Aᵢ, Bᵢ) reads best spelled out.
+    #[allow(clippy::type_complexity)]
+    pub fn direction(&self, i: usize) -> Option<(&OMatrix<T, N, N>, &OMatrix<T, N, M>)> {
         Some((self.a.get(i)?, self.b.get(i)?))
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation<T, N, M, P>
-    for Affine<T, N, M, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Parameterisation<T, N, M, P> for Affine<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn known(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
-        self.a0 * x + self.b0 * u
+    fn shape(&self) -> (N, M, P) {
+        let (n, m) = self.b0.shape_generic();
+        (n, m, self.a.shape_generic().0)
     }
 
-    fn regressor(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> SMatrix<T, N, P> {
-        let mut phi = SMatrix::<T, N, P>::zeros();
-        for i in 0..P {
-            phi.set_column(i, &(self.a[i] * x + self.b[i] * u));
+    #[inline]
+    fn known(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N> {
+        &self.a0 * x + &self.b0 * u
+    }
+
+    fn regressor(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> OMatrix<T, N, P> {
+        let (n, _, p) = self.shape();
+        let mut phi = OMatrix::<T, N, P>::zeros_generic(n, p);
+        for i in 0..p.value() {
+            phi.set_column(i, &(&self.a[i] * x + &self.b[i] * u));
         }
         phi
     }
 
-    fn matrices(&self, theta: &SVector<T, P>) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
-        let (mut a, mut b) = (self.a0, self.b0);
-        for i in 0..P {
-            a += self.a[i] * theta[i];
-            b += self.b[i] * theta[i];
+    fn matrices(&self, theta: &OVector<T, P>) -> (OMatrix<T, N, N>, OMatrix<T, N, M>) {
+        let (mut a, mut b) = (self.a0.clone(), self.b0.clone());
+        for i in 0..self.a.len() {
+            a += &self.a[i] * theta[i];
+            b += &self.b[i] * theta[i];
         }
         (a, b)
     }
@@ -902,10 +1205,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Parameterisation
     #[inline]
     fn apply_transpose(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
-        v: &SVector<T, N>,
-    ) -> SVector<T, P> {
-        SVector::from_fn(|i, _| v.dot(&(self.a[i] * x + self.b[i] * u)))
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        v: &OVector<T, N>,
+    ) -> OVector<T, P> {
+        OVector::from_fn_generic(self.a.shape_generic().0, U1, |i, _| {
+            v.dot(&(&self.a[i] * x + &self.b[i] * u))
+        })
     }
 }

@@ -67,7 +67,9 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
     /// assert_eq!(law.error_measure(&s, &NoState::default()), 5.0); // |ε|
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+    fn error_measure<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -188,7 +190,7 @@ pub fn correct_identifier<T, Par, Law, const N: usize, const M: usize, const P: 
 ) -> Result<bool, Error>
 where
     T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<T, N, M, P>,
 {
     if !Law::HAS_AFTER_STEP {
@@ -222,7 +224,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
         self.gain().bound()
     }
     #[inline]
-    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+    fn error_measure<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         _state: &Self::State,
@@ -243,7 +247,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
         self.gain().bound()
     }
     #[inline]
-    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+    fn error_measure<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         _state: &Self::State,
@@ -263,7 +269,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
     fn gain_bound(&self, _state: &Self::State) -> T {
         self.gain().bound()
     }
-    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+    fn error_measure<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -284,7 +292,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
     fn gain_bound(&self, state: &Self::State) -> T {
         state.gamma.trace().abs()
     }
-    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+    fn error_measure<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -1098,7 +1108,9 @@ where
     }
 
     #[inline]
-    fn rates<Par: Parameterisation<T, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -1115,7 +1127,9 @@ where
 
     /// The base law's, plus ‖Γ‖ times the modification's leakage.
     #[inline]
-    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
@@ -1176,7 +1190,9 @@ where
         self.base.gain_bound(state)
     }
     #[inline]
-    fn error_measure<Par: Parameterisation<T, N, M, P>>(
+    fn error_measure<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -1197,7 +1213,7 @@ macro_rules! projection_certificate {
             /// V̇ ≤ the base law's certified rate, only when θ is in the set.
             const EXACT: bool = false;
 
-            fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
+            fn lyapunov_rate<Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>(
                 &self,
                 at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
                 eps_dot: &SVector<T, N>,
@@ -1208,7 +1224,7 @@ macro_rules! projection_certificate {
                     .lyapunov_rate(at, eps_dot, theta_hat_dot, state_dot)
             }
 
-            fn certified_rate<Par: Parameterisation<T, N, M, P>>(
+            fn certified_rate<Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>(
                 &self,
                 at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
             ) -> T {

@@ -197,7 +197,7 @@ where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<T, N, M, P>,
 {
     /// A sampled run of `plant` driven by `excitation`, identified by `identifier`.
@@ -239,7 +239,7 @@ where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<T, N, M, P>,
     I: Integrator<T>,
     Nz: MeasurementNoise<T, N>,

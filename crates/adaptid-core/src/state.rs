@@ -1,13 +1,16 @@
 //! The vector-space operations an explicit integrator needs from a state.
 
-use nalgebra::SMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix};
 
 use crate::Scalar;
 
 /// A state that explicit one-step methods can advance: a finite-dimensional
 /// vector space with `y ← y + a·x`.
 ///
-/// Implemented for every static nalgebra matrix or vector, for [`NoState`] (a law
+/// Implemented for every owned nalgebra matrix or vector, static or dynamic
+/// (a `DVector` for runs whose size is known only at run time: the same
+/// operations), for [`NoState`] (a law
 /// with no internal state) and for pairs, so a composite state such as
 /// (plant state, identifier state) needs no code of its own.
 ///
@@ -225,7 +228,25 @@ impl<T: Scalar> ErrorSum<T> {
     }
 }
 
-impl<T: Scalar, const R: usize, const C: usize> OdeState for SMatrix<T, R, C> {
+/// Any owned matrix or vector, of static size (on the stack) or of a size
+/// known only at run time (a `DVector` of a model read from a file): the same
+/// operations on its contiguous entries.
+///
+/// ```
+/// use adaptid_core::{Integrator, OdeState, Rk4};
+/// use nalgebra::{DVector, Vector3};
+/// // ẏ = −y over one step of 0.1: RK4's fourth-order Taylor polynomial of e^{−0.1}.
+/// let y = Rk4.step(&mut |_t, y: &DVector<f64>| -y, 0.0, &DVector::from_element(3, 1.0), 0.1);
+/// assert!((y[2] - (1.0 - 0.1 + 0.005 - 0.1f64.powi(3) / 6.0 + 0.1f64.powi(4) / 24.0)).abs() < 1e-15);
+/// assert!(y.all_finite());
+/// // the static vector takes the same steps to the bit
+/// let z = Rk4.step(&mut |_t, y: &Vector3<f64>| -y, 0.0, &Vector3::from_element(1.0), 0.1);
+/// assert_eq!(z.as_slice(), y.as_slice());
+/// ```
+impl<T: Scalar, R: Dim, C: Dim> OdeState for OMatrix<T, R, C>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
     type Scalar = T;
     #[inline]
     fn axpy(&mut self, a: T, x: &Self) {
@@ -239,55 +260,6 @@ impl<T: Scalar, const R: usize, const C: usize> OdeState for SMatrix<T, R, C> {
         // A branch-free pass that the compiler vectorises; `all` would stop
         // early, but the check runs once per step on a state that is almost
         // always finite.
-        self.as_slice()
-            .iter()
-            .fold(true, |ok, v| ok & v.is_finite())
-    }
-    #[inline]
-    fn accumulate_error(&self, y0: &Self, y1: &Self, tol: &Tolerance<T>, sum: &mut ErrorSum<T>) {
-        for ((&e, &a), &b) in self.iter().zip(y0.iter()).zip(y1.iter()) {
-            let r = e / tol.scale(a, b);
-            sum.sum_sq += r * r;
-        }
-        sum.components += R * C;
-    }
-    #[inline]
-    fn component_count(&self) -> Option<usize> {
-        Some(R * C)
-    }
-    #[inline]
-    fn write_components(&self, out: &mut [T]) {
-        out[..R * C].copy_from_slice(self.as_slice());
-    }
-    #[inline]
-    fn read_components(&mut self, src: &[T]) {
-        self.as_mut_slice().copy_from_slice(&src[..R * C]);
-    }
-}
-
-/// A heap vector of any length, for runs whose size is known only at run
-/// time (the validation of a model read from a file); the same operations as
-/// the fixed-size matrices.
-///
-/// ```
-/// use adaptid_core::{Integrator, OdeState, Rk4};
-/// use nalgebra::DVector;
-/// // ẏ = −y over one step of 0.1: RK4's fourth-order Taylor polynomial of e^{−0.1}.
-/// let y = Rk4.step(&mut |_t, y: &DVector<f64>| -y, 0.0, &DVector::from_element(3, 1.0), 0.1);
-/// assert!((y[2] - (1.0 - 0.1 + 0.005 - 0.1f64.powi(3) / 6.0 + 0.1f64.powi(4) / 24.0)).abs() < 1e-15);
-/// assert!(y.all_finite());
-/// ```
-#[cfg(feature = "std")]
-impl<T: Scalar> OdeState for nalgebra::DVector<T> {
-    type Scalar = T;
-    #[inline]
-    fn axpy(&mut self, a: T, x: &Self) {
-        for (s, &v) in self.as_mut_slice().iter_mut().zip(x.as_slice()) {
-            *s += a * v;
-        }
-    }
-    #[inline]
-    fn all_finite(&self) -> bool {
         self.as_slice()
             .iter()
             .fold(true, |ok, v| ok & v.is_finite())

@@ -89,7 +89,9 @@ where
         self.0.normalisation(x, u)
     }
     #[inline]
-    fn rates<Par: Parameterisation<T, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -97,7 +99,9 @@ where
         self.0.rates(signals, state)
     }
     #[inline]
-    fn stiffness<Par: Parameterisation<T, N, M, P>>(
+    fn stiffness<
+        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,

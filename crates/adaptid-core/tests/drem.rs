@@ -212,7 +212,7 @@ fn at_point<Par, L, const N: usize, const M: usize, const P: usize>(
     TestCaseError,
 >
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     L: AdaptiveLaw<f64, N, M, P, State = DremState<f64, N, M, P>>,
 {
     let id = SeriesParallel::builder(-SMatrix::<f64, N, N>::identity(), par, law)
@@ -235,7 +235,7 @@ fn signals<Par, const N: usize, const M: usize, const P: usize>(
     theta: &SVector<f64, P>,
 ) -> (SVector<f64, N>, SVector<f64, N>)
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let (a, b) = par.matrices(theta);
     let x = (SMatrix::<f64, N, N>::identity() * c.lambda + a) * c.xi + b * c.eta;
@@ -330,7 +330,9 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
     fn initial_state(&self) -> Self::State {
         Self::State::default()
     }
-    fn rates<Par: Parameterisation<f64, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, f64, N, M, P, Par>,
         state: &Self::State,
@@ -364,7 +366,9 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
 impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
     for Broken<P>
 {
-    fn lyapunov_rate<Par: Parameterisation<f64, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
         e: &SVector<f64, N>,
@@ -373,7 +377,9 @@ impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N,
     ) -> f64 {
         LyapunovCertificate::<f64, N, M, P>::lyapunov_rate(&self.inner, at, e, t, s)
     }
-    fn certified_rate<Par: Parameterisation<f64, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
     ) -> f64 {
@@ -488,7 +494,7 @@ fn run_monotone<Par, const P: usize>(
     t_end: f64,
 ) -> Monotone
 where
-    Par: Parameterisation<f64, 2, 1, P>,
+    Par: Parameterisation<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<P>>,
 {
     let (a, b) = par.matrices(&theta);
     let law = Drem::uniform(gamma, 2.0, 1.0).unwrap();

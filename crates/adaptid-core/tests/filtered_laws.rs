@@ -214,7 +214,7 @@ fn ls_identifier_with<Par, const N: usize, const M: usize, const P: usize>(
     theta_hat: SVector<f64, P>,
 ) -> Result<(LsIdentifier<Par, N, M, P>, LsState<N, M, P>), TestCaseError>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let mut law = LeastSquares::new(c.gamma, c.lambda, c.alpha).map_err(fail)?;
     if forgetting {
@@ -245,7 +245,7 @@ struct Model<Par, const N: usize, const M: usize, const P: usize> {
 
 impl<Par, const N: usize, const M: usize, const P: usize> Model<Par, N, M, P>
 where
-    Par: Parameterisation<f64, N, M, P> + Clone,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
 {
     fn new(par: Par, theta: SVector<f64, P>) -> Self {
         let (a, b) = par.matrices(&theta);
@@ -295,7 +295,7 @@ fn check_ls_with<Par, const N: usize, const M: usize, const P: usize>(
     forgetting: bool,
 ) -> Result<(), TestCaseError>
 where
-    Par: Parameterisation<f64, N, M, P> + Clone,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
 {
     let (id, state) = ls_identifier_with(c, model.par.clone(), forgetting, c.theta_hat)?;
     let (x, x_dot) = (model.x(c), model.x_dot(c));
@@ -331,7 +331,7 @@ fn check_gradient_with<Par, const N: usize, const M: usize, const P: usize>(
     model: &Model<Par, N, M, P>,
 ) -> Result<(), TestCaseError>
 where
-    Par: Parameterisation<f64, N, M, P> + Clone,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
 {
     let law = NormalisedGradient::new(
         AdaptationGain::full(c.gamma).map_err(fail)?,
@@ -505,7 +505,9 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P>
     fn initial_state(&self) -> Self::State {
         Self::State::default()
     }
-    fn rates<Par: Parameterisation<f64, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, f64, N, M, P, Par>,
         state: &Self::State,
@@ -528,7 +530,9 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P>
 impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
     for DropsNormalisation<P>
 {
-    fn lyapunov_rate<Par: Parameterisation<f64, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
         e: &SVector<f64, N>,
@@ -537,7 +541,9 @@ impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N,
     ) -> f64 {
         LyapunovCertificate::<f64, N, M, P>::lyapunov_rate(&self.0, at, e, t, s)
     }
-    fn certified_rate<Par: Parameterisation<f64, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
     ) -> f64 {
@@ -727,7 +733,7 @@ fn check_run_with<Par, L, const P: usize>(
     law: L,
 ) -> Result<(), TestCaseError>
 where
-    Par: Parameterisation<f64, 2, 1, P>,
+    Par: Parameterisation<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<P>>,
     L: LyapunovCertificate<f64, 2, 1, P>,
 {
     let (a, b) = par.matrices(&theta);

@@ -118,7 +118,7 @@ fn agree<T, Par, Law, const N: usize, const M: usize, const P: usize>(
 ) -> f64
 where
     T: Scalar,
-    Par: Parameterisation<T, N, M, P> + Clone,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
     Law: AdaptiveLaw<T, N, M, P> + Clone,
     Law::State: Clone,
 {
@@ -404,7 +404,9 @@ fn random_plants_of_another_size_agree_for_every_parameterisation_and_gain() {
 fn every_gram_form_is_phi_gamma_phi_transpose() {
     let mut rng = Rng(7);
     let (x, u) = (rng.matrix::<3, 1>(2.0), rng.matrix::<2, 1>(2.0));
-    let check = |g: Gram<f64, 3>, phi: SMatrix<f64, 3, 15>, gamma: SMatrix<f64, 15, 15>| {
+    let check = |g: Gram<f64, nalgebra::Const<3>>,
+                 phi: SMatrix<f64, 3, 15>,
+                 gamma: SMatrix<f64, 15, 15>| {
         let want = phi * gamma * phi.transpose();
         assert!(
             (g.to_matrix() - want).amax() <= 1e-13 * want.amax(),

@@ -379,7 +379,7 @@ fn check_pointwise_with<Par, L, const N: usize, const M: usize, const P: usize>(
     alpha: Option<f64>,
 ) -> Result<(), TestCaseError>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     L: LyapunovCertificate<f64, N, M, P>,
 {
     let (plant_a, plant_b) = plant;
@@ -584,7 +584,9 @@ fn check_trajectory_with<Par, L, I, const N: usize, const M: usize, const P: usi
     integrator: I,
 ) -> Result<(), TestCaseError>
 where
-    Par: Parameterisation<f64, N, M, P> + RegressorBound + Clone,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
+        + RegressorBound
+        + Clone,
     L: LyapunovCertificate<f64, N, M, P>,
     I: Integrator<f64>,
 {
@@ -942,7 +944,9 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
     fn initial_state(&self) -> Self::State {
         Self::State::default()
     }
-    fn rates<Par: Parameterisation<f64, N, M, P>>(
+    fn rates<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         s: &Signals<'_, f64, N, M, P, Par>,
         _state: &Self::State,
@@ -964,7 +968,9 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
 impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
     for ForgetsP<P>
 {
-    fn lyapunov_rate<Par: Parameterisation<f64, N, M, P>>(
+    fn lyapunov_rate<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
         eps_dot: &SVector<f64, N>,
@@ -979,7 +985,9 @@ impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N,
             state_dot,
         )
     }
-    fn certified_rate<Par: Parameterisation<f64, N, M, P>>(
+    fn certified_rate<
+        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    >(
         &self,
         at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
     ) -> f64 {

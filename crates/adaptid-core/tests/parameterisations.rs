@@ -67,7 +67,7 @@ fn check<Par, const N: usize, const M: usize, const P: usize>(
     v: &SVector<f64, N>,
 ) -> Result<(), TestCaseError>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let phi = par.regressor(x, u);
     let phi_abs = abs_regressor(par, x, u);

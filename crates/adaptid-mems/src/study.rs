@@ -523,7 +523,12 @@ impl PaperStudy {
         decode: impl Fn(&SVector<f64, P>) -> Nondimensional,
     ) -> Result<StudyResult, Error>
     where
-        Par: Parameterisation<f64, STATES, INPUTS, P> + Clone,
+        Par: Parameterisation<
+                f64,
+                nalgebra::Const<STATES>,
+                nalgebra::Const<INPUTS>,
+                nalgebra::Const<P>,
+            > + Clone,
     {
         let weight = self.weight()?;
         ensure_positive("t_end", self.t_end)?;
@@ -691,7 +696,8 @@ fn run_sampled<Par, Nz, O, const P: usize>(
     observer: &mut O,
 ) -> Result<Run<Par, P>, Error>
 where
-    Par: Parameterisation<f64, STATES, INPUTS, P>,
+    Par:
+        Parameterisation<f64, nalgebra::Const<STATES>, nalgebra::Const<INPUTS>, nalgebra::Const<P>>,
     Nz: adaptid_core::noise::MeasurementNoise<f64, STATES>,
     O: Observer<f64, STATES, INPUTS, P>,
 {

@@ -142,7 +142,7 @@ pub struct BlockConfidence<Par, const N: usize, const M: usize, const P: usize> 
 
 impl<Par, const N: usize, const M: usize, const P: usize> BlockConfidence<Par, N, M, P>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     /// The filtered regression of `parameterisation` with filter pole λ and
     /// normalisation α (those of the law, for least squares), summed over
@@ -698,7 +698,7 @@ fn centred_spread<const P: usize>(deltas: &[SVector<f64, P>]) -> (SMatrix<f64, P
 impl<Par, const N: usize, const M: usize, const P: usize> Observer<f64, N, M, P>
     for BlockConfidence<Par, N, M, P>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     fn observe(&mut self, _record: &Record<f64, N, M, P>) {}
 
@@ -756,7 +756,7 @@ pub struct GatedObserver<Par, const N: usize, const M: usize, const P: usize> {
 
 impl<Par, const N: usize, const M: usize, const P: usize> GatedObserver<Par, N, M, P>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     /// Gates cᵀθ̂ (`combination` = c; a unit vector for one parameter) at
     /// `level` through `gate`.
@@ -847,7 +847,7 @@ where
 impl<Par, const N: usize, const M: usize, const P: usize> Observer<f64, N, M, P>
     for GatedObserver<Par, N, M, P>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     fn observe(&mut self, record: &Record<f64, N, M, P>) {
         let interval = self

@@ -233,7 +233,7 @@ pub fn replay<Par, Law, I, const N: usize, const M: usize, const P: usize>(
     inputs: &[SVector<f64, M>],
 ) -> Result<SVector<f64, P>, Error>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<f64, N, M, P>,
     I: Integrator<f64>,
 {

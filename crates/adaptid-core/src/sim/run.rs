@@ -81,7 +81,7 @@ where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<T, N, M, P>,
 {
     /// A simulation of `plant` driven by `excitation`, observed by `identifier`.
@@ -127,7 +127,7 @@ where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<T, N, M, P>,
     I: Solver<T>,
 {
@@ -603,7 +603,7 @@ where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, N, M, P>,
+    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     Law: AdaptiveLaw<T, N, M, P>,
     I: Solver<T>,
 {

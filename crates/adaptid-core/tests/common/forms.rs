@@ -60,7 +60,10 @@ impl<const N: usize, const M: usize, const P: usize> RegressorBound for Affine<f
 /// The random structure of a parameterisation.
 pub trait Form<const N: usize, const M: usize, const P: usize>: Clone + Debug {
     /// The parameterisation it builds.
-    type Par: Parameterisation<f64, N, M, P> + RegressorBound + Clone + Debug;
+    type Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
+        + RegressorBound
+        + Clone
+        + Debug;
     /// The parameterisation and θ with A(θ) = `a`, B(θ) = `b` (for `Affine` up
     /// to the rounding of A₀ + Σθᵢ Aᵢ: use [`Parameterisation::matrices`] of the
     /// result as the plant).
@@ -205,7 +208,7 @@ pub fn abs_regressor<Par, const N: usize, const M: usize, const P: usize>(
     u: &SVector<f64, M>,
 ) -> SMatrix<f64, N, P>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let (zx, zu) = (SVector::<f64, N>::zeros(), SVector::<f64, M>::zeros());
     let mut out = SMatrix::<f64, N, P>::zeros();
@@ -253,11 +256,16 @@ fn rotate<const P: usize>(v: &SVector<f64, P>) -> SVector<f64, P> {
     SVector::from_fn(|k, _| v[(k + 1) % P])
 }
 
-impl<Par, const N: usize, const M: usize, const P: usize> Parameterisation<f64, N, M, P>
+impl<Par, const N: usize, const M: usize, const P: usize>
+    Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
     for Shifted<Par>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
+    fn shape(&self) -> (nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>) {
+        self.inner.shape()
+    }
+
     fn known(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> SVector<f64, N> {
         self.inner.known(x, u)
     }

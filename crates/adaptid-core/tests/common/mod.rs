@@ -99,7 +99,7 @@ pub fn check_certificate<Par, L, const N: usize, const M: usize, const P: usize>
     tau_max: f64,
 ) -> Result<Measured, TestCaseError>
 where
-    Par: Parameterisation<f64, N, M, P>,
+    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     L: LyapunovCertificate<f64, N, M, P>,
 {
     let (p, q, law) = (identifier.p(), identifier.q(), identifier.law());
