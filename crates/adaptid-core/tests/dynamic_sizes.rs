@@ -1,0 +1,243 @@
+//! The framework at sizes known only at run time (nalgebra's `Dyn`), against
+//! its static twin (`Const<…>`): the maths is written once over `Dim`, so on
+//! the same data the dynamic objects must give the static numbers, to the bit
+//! wherever both evaluate the same operations in the same order (every
+//! entry-wise loop, and nalgebra's matrix–vector products, which take the
+//! same column-by-column path at both sizes).
+//!
+//! Beyond the static sizes, the identities of `tests/parameterisations.rs`
+//! (structured products against the dense regressor) are checked at 17 states
+//! and 5 inputs.
+
+use adaptid_core::law::AdaptationGain;
+use adaptid_core::param::{self, Entry, Gram};
+use adaptid_core::Parameterisation;
+use nalgebra::{Const, DMatrix, DVector, Dim, Dyn, SMatrix, SVector};
+
+const N: usize = 3;
+const M: usize = 2;
+
+/// Deterministic entries in [−1, 1) from a 64-bit LCG.
+fn values(seed: u64, count: usize) -> Vec<f64> {
+    let mut state = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+    (0..count)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        })
+        .collect()
+}
+
+fn dmatrix(r: usize, c: usize, seed: u64) -> DMatrix<f64> {
+    DMatrix::from_column_slice(r, c, &values(seed, r * c))
+}
+
+fn dvector(r: usize, seed: u64) -> DVector<f64> {
+    DVector::from_column_slice(&values(seed, r))
+}
+
+fn fixed<const R: usize, const C: usize>(m: &DMatrix<f64>) -> SMatrix<f64, R, C> {
+    SMatrix::from_column_slice(m.as_slice())
+}
+
+fn fixed_vector<const R: usize>(v: &DVector<f64>) -> SVector<f64, R> {
+    SVector::from_column_slice(v.as_slice())
+}
+
+/// Every product of the trait, at one point, static against dynamic: the
+/// same entries in the same order.
+fn same_numbers<S, D, const P: usize>(fixed_par: &S, dynamic: &D, seed: u64)
+where
+    S: Parameterisation<f64, Const<N>, Const<M>, Const<P>>,
+    D: Parameterisation<f64, Dyn, Dyn, Dyn>,
+{
+    let (x, u, theta, v) = (
+        dvector(N, seed),
+        dvector(M, seed + 1),
+        dvector(P, seed + 2),
+        dvector(N, seed + 3),
+    );
+    let (xs, us, ts, vs) = (
+        fixed_vector::<N>(&x),
+        fixed_vector::<M>(&u),
+        fixed_vector::<P>(&theta),
+        fixed_vector::<N>(&v),
+    );
+    let (n, m, p) = dynamic.shape();
+    assert_eq!((n.value(), m.value(), p.value()), (N, M, P));
+    assert_eq!(
+        fixed_par.known(&xs, &us).as_slice(),
+        dynamic.known(&x, &u).as_slice()
+    );
+    assert_eq!(
+        fixed_par.regressor(&xs, &us).as_slice(),
+        dynamic.regressor(&x, &u).as_slice()
+    );
+    assert_eq!(
+        fixed_par.apply(&xs, &us, &ts).as_slice(),
+        dynamic.apply(&x, &u, &theta).as_slice()
+    );
+    assert_eq!(
+        fixed_par.apply_transpose(&xs, &us, &vs).as_slice(),
+        dynamic.apply_transpose(&x, &u, &v).as_slice()
+    );
+    assert_eq!(
+        fixed_par.regressor_norm_squared(&xs, &us),
+        dynamic.regressor_norm_squared(&x, &u)
+    );
+    let (a, b) = fixed_par.matrices(&ts);
+    let (ad, bd) = dynamic.matrices(&theta);
+    assert_eq!((a.as_slice(), b.as_slice()), (ad.as_slice(), bd.as_slice()));
+    // The three forms of Γ, and the form of G each gives.
+    let diagonal = dvector(P, seed + 4).map(|g| 1.5 + g);
+    let root = dmatrix(P, P, seed + 5);
+    let full = &root * root.transpose() + DMatrix::identity(P, P);
+    let gains = [
+        (
+            AdaptationGain::<f64, Const<P>>::scalar(2.5).unwrap(),
+            AdaptationGain::<f64, Dyn>::scalar(2.5).unwrap(),
+        ),
+        (
+            AdaptationGain::diagonal(fixed_vector::<P>(&diagonal)).unwrap(),
+            AdaptationGain::diagonal(diagonal.clone()).unwrap(),
+        ),
+        (
+            AdaptationGain::full(fixed::<P, P>(&full)).unwrap(),
+            AdaptationGain::full(full.clone()).unwrap(),
+        ),
+    ];
+    for (gs, gd) in &gains {
+        assert_eq!(gs.apply(&ts).as_slice(), gd.apply(&theta).as_slice());
+        let (g, h) = (fixed_par.gram(&xs, &us, gs), dynamic.gram(&x, &u, gd));
+        match (&g, &h) {
+            (Gram::Scalar(a), Gram::Scalar(b)) => assert_eq!(a, b),
+            (Gram::Diagonal(a), Gram::Diagonal(b)) => assert_eq!(a.as_slice(), b.as_slice()),
+            (Gram::Dense(a), Gram::Dense(b)) => assert_eq!(a.as_slice(), b.as_slice()),
+            _ => panic!("the forms differ: {g:?} and {h:?}"),
+        }
+        assert_eq!(g.to_matrix().as_slice(), h.to_matrix_of(Dyn(N)).as_slice());
+    }
+}
+
+#[test]
+fn every_parameterisation_gives_the_static_numbers_at_run_time_sizes() {
+    for seed in [1, 20, 300] {
+        let b = dmatrix(N, M, seed);
+        same_numbers::<_, _, 9>(
+            &adaptid_core::FullMatrix::<f64, N, M, 9>::new(fixed::<N, M>(&b)).unwrap(),
+            &param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b.clone()).unwrap(),
+            seed,
+        );
+        same_numbers::<_, _, 15>(
+            &adaptid_core::FullAB::<f64, N, M, 15>::new(),
+            &param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(N), Dyn(M)).unwrap(),
+            seed,
+        );
+        let (a0, b0) = (dmatrix(N, N, seed + 10), dmatrix(N, M, seed + 11));
+        let entries = [
+            Entry::A(2, 0),
+            Entry::B(1, 1),
+            Entry::A(0, 2),
+            Entry::B(2, 0),
+        ];
+        same_numbers::<_, _, 4>(
+            &adaptid_core::Masked::<f64, N, M, 4>::new(
+                fixed::<N, N>(&a0),
+                fixed::<N, M>(&b0),
+                entries,
+            )
+            .unwrap(),
+            &param::Masked::<f64, Dyn, Dyn, Dyn>::from_entries(a0.clone(), b0.clone(), &entries)
+                .unwrap(),
+            seed,
+        );
+        let a: Vec<DMatrix<f64>> = (0..2).map(|k| dmatrix(N, N, seed + 20 + k)).collect();
+        let bs: Vec<DMatrix<f64>> = (0..2).map(|k| dmatrix(N, M, seed + 30 + k)).collect();
+        same_numbers::<_, _, 2>(
+            &adaptid_core::Affine::new(
+                fixed::<N, N>(&a0),
+                fixed::<N, M>(&b0),
+                [fixed::<N, N>(&a[0]), fixed::<N, N>(&a[1])],
+                [fixed::<N, M>(&bs[0]), fixed::<N, M>(&bs[1])],
+            )
+            .unwrap(),
+            &param::Affine::<f64, Dyn, Dyn, Dyn>::from_directions(a0, b0, &a, &bs).unwrap(),
+            seed,
+        );
+    }
+}
+
+/// At 17 states and 5 inputs (P = 374 for A and B), each structured product
+/// equals the dense regressor's, to 1e-13 of the sum of the absolute values
+/// of its terms (as in `tests/parameterisations.rs`), and the scalar Gram
+/// form is ΦΓΦᵀ.
+#[test]
+fn structured_products_hold_beyond_the_static_sizes() {
+    let (n, m) = (17, 5);
+    let par = param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(n), Dyn(m)).unwrap();
+    let p = par.shape().2.value();
+    assert_eq!(p, n * n + n * m);
+    let (x, u, theta, v) = (dvector(n, 7), dvector(m, 8), dvector(p, 9), dvector(n, 10));
+    let phi = par.regressor(&x, &u);
+    let scale = phi.abs() * theta.abs();
+    let diff = (par.apply(&x, &u, &theta) - &phi * &theta).amax();
+    assert!(diff <= 1e-13 * scale.amax(), "apply: {diff:e}");
+    let scale = phi.transpose().abs() * v.abs();
+    let diff = (par.apply_transpose(&x, &u, &v) - phi.transpose() * &v).amax();
+    assert!(diff <= 1e-13 * scale.amax(), "apply_transpose: {diff:e}");
+    let g = par.gram(&x, &u, &AdaptationGain::<f64, Dyn>::scalar(3.0).unwrap());
+    let dense = &phi * phi.transpose() * 3.0;
+    let diff = (g.to_matrix_of(Dyn(n)) - &dense).amax();
+    assert!(diff <= 1e-13 * dense.amax(), "gram: {diff:e}");
+    let (a, b) = par.matrices(&theta);
+    let direct = &a * &x + &b * &u;
+    assert!((par.apply(&x, &u, &theta) - direct).amax() <= 1e-13 * scale.amax().max(1.0));
+}
+
+/// Sizes a dynamic parameterisation cannot have are refused with the sizes
+/// in the error, where the static types refuse them at compile time.
+#[test]
+fn dynamic_sizes_are_checked() {
+    use adaptid_core::Error;
+    let mismatch = |r: Result<(), Error>| matches!(r, Err(Error::DimensionMismatch { .. }));
+    assert!(mismatch(
+        param::Masked::<f64, Dyn, Dyn, Dyn>::from_entries(
+            DMatrix::zeros(3, 2),
+            DMatrix::zeros(3, 1),
+            &[Entry::A(0, 0)]
+        )
+        .map(|_| ())
+    ));
+    assert!(mismatch(
+        param::Affine::<f64, Dyn, Dyn, Dyn>::from_directions(
+            DMatrix::zeros(2, 2),
+            DMatrix::zeros(2, 1),
+            &[DMatrix::zeros(2, 2)],
+            &[]
+        )
+        .map(|_| ())
+    ));
+    assert!(mismatch(
+        param::Affine::<f64, Dyn, Dyn, Dyn>::from_directions(
+            DMatrix::zeros(2, 2),
+            DMatrix::zeros(2, 1),
+            &[DMatrix::zeros(3, 3)],
+            &[DMatrix::zeros(2, 1)]
+        )
+        .map(|_| ())
+    ));
+    assert!(mismatch(
+        param::Affine::<f64, Dyn, Dyn, Dyn>::from_directions(
+            DMatrix::zeros(2, 2),
+            DMatrix::zeros(2, 1),
+            &[DMatrix::zeros(2, 2)],
+            &[DMatrix::zeros(2, 2)]
+        )
+        .map(|_| ())
+    ));
+    assert!(mismatch(
+        adaptid_core::FullMatrix::<f64, 2, 1, 3>::new(nalgebra::Matrix2x1::zeros()).map(|_| ())
+    ));
+}
