@@ -24,12 +24,13 @@ use std::fmt::Write as _;
 use std::time::Instant;
 
 use adaptid::confidence::{Band, Confidence, ConfidenceGate, PriorBox};
-use adaptid::filtered::{Forgetting, LeastSquares, NormalisedGradient};
+use adaptid::filtered::Forgetting;
 use adaptid::mems::{gyro_physical, rates, GyroFullMatrix, GyroPhysical, Nondimensional};
 use adaptid::nalgebra::{Matrix4, SMatrix, SVector, Vector2, Vector4};
-use adaptid::robust::{BoxProjection, FixedSigma, Modified};
+use adaptid::robust::{FixedSigma, Modified};
 use adaptid::{
-    AdaptationGain, AdaptiveLaw, Drem, Integrator, Lyapunov, Parameterisation, Rk4, SeriesParallel,
+    AdaptationGain, AdaptiveLaw, BoxProjection, Drem, Integrator, LeastSquares, Lyapunov,
+    NormalisedGradient, Parameterisation, Rk4, SeriesParallel,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -157,7 +158,7 @@ fn run<Par, Law, const P: usize>(
 ) -> Run
 where
     Par: Parameterisation<f64, nalgebra::Const<4>, nalgebra::Const<2>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<f64, 4, 2, P>,
+    Law: AdaptiveLaw<f64, nalgebra::Const<4>, nalgebra::Const<2>, nalgebra::Const<P>>,
 {
     let start = Instant::now();
     let (dt, scenario) = (data.dt, data.scenario);
@@ -271,7 +272,7 @@ fn figures(run: &Run, scenario: Scenario, window: (f64, f64)) -> Figures {
 fn estimate<Par, Law, const P: usize>(_t: f64, id: &SeriesParallel<f64, Par, Law, 4, 2, P>) -> f64
 where
     Par: Parameterisation<f64, nalgebra::Const<4>, nalgebra::Const<2>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<f64, 4, 2, P>,
+    Law: AdaptiveLaw<f64, nalgebra::Const<4>, nalgebra::Const<2>, nalgebra::Const<P>>,
 {
     rates::omega_z(&id.matrices().0)
 }

@@ -82,7 +82,7 @@ fn parameterisation() -> Result<Affine<f64, 2, 1, 3>, adaptid::Error> {
 /// RMS of (k̂ − k)/k over the second half of [0, T] for one law.
 fn tracking_error<L>(law: L, t_end: f64) -> Result<f64, adaptid::Error>
 where
-    L: AdaptiveLaw<f64, 2, 1, 3>,
+    L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<3>>,
 {
     let plant = |t: f64, x: &Vector2<f64>, u: &Vector1<f64>| {
         Vector2::new(

@@ -86,7 +86,7 @@ pub struct Figures {
 /// Runs one law on the plant with disturbance seed `seed` (none: δ = 0).
 fn simulate<L>(law: L, seed: Option<u64>) -> Result<(Run, Vec<(f64, f64)>), adaptid::Error>
 where
-    L: AdaptiveLaw<f64, 1, 1, 1>,
+    L: AdaptiveLaw<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<1>>,
 {
     let parameterisation = FullMatrix::<f64, 1, 1, 1>::new(Matrix1::new(1.0))?;
     // A_m = −2, Q = 1, so P = 1/4; θ̂(0) = 0: nothing known about a.

@@ -115,9 +115,9 @@ pub enum AnyModification<const P: usize> {
     /// Dead zone.
     DeadZone(DeadZone<f64>),
     /// Box projection.
-    BoxProjection(BoxProjection<f64, P>),
+    BoxProjection(BoxProjection<f64, nalgebra::Const<P>>),
     /// Ball projection.
-    BallProjection(BallProjection<f64, P>),
+    BallProjection(BallProjection<f64, nalgebra::Const<P>>),
 }
 
 /// Calls `$body` with `$k` bound to the modification inside `$m` (all but `None`).
@@ -135,7 +135,7 @@ macro_rules! each_modification {
     };
 }
 
-impl<const P: usize> Modification<f64, P> for AnyModification<P> {
+impl<const P: usize> Modification<f64, nalgebra::Const<P>> for AnyModification<P> {
     #[inline]
     fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
         &self,
@@ -163,9 +163,11 @@ pub enum AnyState<const N: usize, const M: usize, const P: usize> {
     /// No state.
     None,
     /// ξ and η.
-    Filter(FilterState<f64, N, M>),
+    Filter(FilterState<f64, nalgebra::Const<N>, nalgebra::Const<M>>),
     /// ξ, η and Γ.
-    LeastSquares(Box<LeastSquaresState<f64, N, M, P>>),
+    LeastSquares(
+        Box<LeastSquaresState<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>,
+    ),
 }
 
 /// The variant of one law's state cannot change along a run: every state is
@@ -329,24 +331,41 @@ macro_rules! with_state {
     }};
 }
 
-impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> for AnyLaw<P> {
+impl<const N: usize, const M: usize, const P: usize>
+    AdaptiveLaw<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> for AnyLaw<P>
+{
     type State = AnyState<N, M, P>;
 
-    fn initial_state(&self) -> Self::State {
+    fn initial_state(
+        &self,
+        _shape: (nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>),
+    ) -> Self::State {
         match self {
             Self::Lyapunov(_) | Self::NormalisedLyapunov(_) => AnyState::None,
-            Self::NormalisedGradient(l) => {
-                AnyState::Filter(AdaptiveLaw::<f64, N, M, P>::initial_state(l))
-            }
-            Self::LeastSquares(l) => {
-                AnyState::LeastSquares(Box::new(AdaptiveLaw::<f64, N, M, P>::initial_state(l)))
-            }
+            Self::NormalisedGradient(l) => AnyState::Filter(AdaptiveLaw::<
+                f64,
+                nalgebra::Const<N>,
+                nalgebra::Const<M>,
+                nalgebra::Const<P>,
+            >::initial_state(
+                l,
+                (nalgebra::Const, nalgebra::Const, nalgebra::Const),
+            )),
+            Self::LeastSquares(l) => AnyState::LeastSquares(Box::new(AdaptiveLaw::<
+                f64,
+                nalgebra::Const<N>,
+                nalgebra::Const<M>,
+                nalgebra::Const<P>,
+            >::initial_state(
+                l,
+                (nalgebra::Const, nalgebra::Const, nalgebra::Const),
+            ))),
         }
     }
 
     #[inline]
     fn normalisation(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> f64 {
-        each_law!(self, l => AdaptiveLaw::<f64, N, M, P>::normalisation(l, x, u))
+        each_law!(self, l => AdaptiveLaw::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::normalisation(l, x, u))
     }
 
     // Not inlined: every stage of every solver calls it, and inlining four laws
@@ -357,7 +376,7 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        signals: &Signals<'_, f64, N, M, P, Par>,
+        signals: &Signals<'_, f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         state: &Self::State,
     ) -> (SVector<f64, P>, Self::State) {
         match (self, state) {
@@ -407,12 +426,25 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
         time: f64,
     ) -> Result<bool, Error> {
         match (self, state) {
-            (Self::Lyapunov(m), AnyState::None) => {
-                AdaptiveLaw::<f64, N, M, P>::after_step(m, theta_hat, &mut NoState::default(), time)
-            }
-            (Self::NormalisedLyapunov(m), AnyState::None) => {
-                AdaptiveLaw::<f64, N, M, P>::after_step(m, theta_hat, &mut NoState::default(), time)
-            }
+            (Self::Lyapunov(m), AnyState::None) => AdaptiveLaw::<
+                f64,
+                nalgebra::Const<N>,
+                nalgebra::Const<M>,
+                nalgebra::Const<P>,
+            >::after_step(
+                m, theta_hat, &mut NoState::default(), time
+            ),
+            (Self::NormalisedLyapunov(m), AnyState::None) => AdaptiveLaw::<
+                f64,
+                nalgebra::Const<N>,
+                nalgebra::Const<M>,
+                nalgebra::Const<P>,
+            >::after_step(
+                m,
+                theta_hat,
+                &mut NoState::default(),
+                time,
+            ),
             (Self::NormalisedGradient(m), AnyState::Filter(s)) => m.after_step(theta_hat, s, time),
             (Self::LeastSquares(m), AnyState::LeastSquares(s)) => m.after_step(theta_hat, s, time),
             _ => unreachable!("{MIXED_STATES}"),
@@ -424,7 +456,7 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        signals: &Signals<'_, f64, N, M, P, Par>,
+        signals: &Signals<'_, f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         p_norm: f64,
         state: &Self::State,
     ) -> f64 {
@@ -438,12 +470,13 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
         theta_tilde: &SVector<f64, P>,
         state: &Self::State,
     ) -> Option<f64> {
-        with_state!(self, state, |l, s| AdaptiveLaw::<f64, N, M, P>::lyapunov(
-            l,
-            p,
-            eps,
-            theta_tilde,
-            s
+        with_state!(self, state, |l, s| AdaptiveLaw::<
+            f64,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+        >::lyapunov(
+            l, p, eps, theta_tilde, s
         ))
     }
 }

@@ -59,7 +59,7 @@ use crate::{AdaptiveLaw, Error, LyapunovCertificate, OdeState, Parameterisation,
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DremState<T: Scalar, const N: usize, const M: usize, const P: usize> {
     /// ξ and η, the filters of theory §3.
-    pub filter: FilterState<T, N, M>,
+    pub filter: FilterState<T, nalgebra::Const<N>, nalgebra::Const<M>>,
     /// Y, with Ẏ = −aY + Φ_fᵀz.
     pub y: SVector<T, P>,
     /// W, with Ẇ = −aW + Φ_fᵀΦ_f (exactly symmetric: Φ_fᵀΦ_f is computed
@@ -394,12 +394,15 @@ impl<T: Scalar, const P: usize> Drem<T, P> {
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
-    for Drem<T, P>
+impl<T: Scalar, const N: usize, const M: usize, const P: usize>
+    AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> for Drem<T, P>
 {
     type State = DremState<T, N, M, P>;
 
-    fn initial_state(&self) -> Self::State {
+    fn initial_state(
+        &self,
+        _shape: (nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>),
+    ) -> Self::State {
         DremState::default()
     }
 
@@ -408,7 +411,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        s: &Signals<'_, T, N, M, P, Par>,
+        s: &Signals<'_, T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         state: &Self::State,
     ) -> (SVector<T, P>, Self::State) {
         // α = 0: m² is not used; z and Φ_f are those of the other filtered laws.
@@ -440,7 +443,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        _s: &Signals<'_, T, N, M, P, Par>,
+        _s: &Signals<'_, T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         _p_norm: T,
         state: &Self::State,
     ) -> T {
@@ -466,7 +469,8 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
+impl<T: Scalar, const N: usize, const M: usize, const P: usize>
+    LyapunovCertificate<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
     for Drem<T, P>
 {
     /// V̇ = 2Σᵢ θ̃ᵢθ̂̇ᵢ/γᵢ.
@@ -474,7 +478,15 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
         Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
+        at: &CertificatePoint<
+            '_,
+            T,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+            Self::State,
+            Par,
+        >,
         _eps_dot: &SVector<T, N>,
         theta_hat_dot: &SVector<T, P>,
         _state_dot: &Self::State,
@@ -488,7 +500,15 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
         Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
+        at: &CertificatePoint<
+            '_,
+            T,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+            Self::State,
+            Par,
+        >,
     ) -> T {
         let delta = self.mixing(at.state).delta;
         let two = T::one() + T::one();

@@ -13,13 +13,14 @@
 //! in the law state; they do not use ε, and the identifier's x̂ runs along
 //! unused.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, U1};
+
+use crate::dims::Shapes;
 
 use crate::check::{ensure_finite, ensure_positive, ensure_symmetric_positive_definite};
+use crate::law::AdaptationGain;
 use crate::law::{CertificatePoint, Signals};
-use crate::{
-    AdaptationGain, AdaptiveLaw, Error, LyapunovCertificate, OdeState, Parameterisation, Scalar,
-};
+use crate::{AdaptiveLaw, Error, LyapunovCertificate, OdeState, Parameterisation, Scalar};
 
 /// The filter states ξ = x/(s + λ) and η = u/(s + λ) of theory §3.
 ///
@@ -30,24 +31,51 @@ use crate::{
 /// f.axpy(2.0, &FilterState { xi: Vector2::new(0.0, 1.0), eta: Vector1::new(1.0) });
 /// assert_eq!((f.xi, f.eta), (Vector2::new(1.0, 2.0), Vector1::new(2.0)));
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FilterState<T: Scalar, const N: usize, const M: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilterState<T: Scalar, N: Dim, M: Dim>
+where
+    DefaultAllocator: Shapes<N, M, N>,
+{
     /// ξ, the filtered state.
-    pub xi: SVector<T, N>,
+    pub xi: OVector<T, N>,
     /// η, the filtered input.
-    pub eta: SVector<T, M>,
+    pub eta: OVector<T, M>,
 }
 
-impl<T: Scalar, const N: usize, const M: usize> Default for FilterState<T, N, M> {
+/// A static-size filter state is a plain value.
+impl<T: Scalar, const N: usize, const M: usize> Copy for FilterState<T, Const<N>, Const<M>> {}
+
+impl<T: Scalar, const N: usize, const M: usize> Default for FilterState<T, Const<N>, Const<M>> {
     fn default() -> Self {
+        Self::zeros(Const, Const)
+    }
+}
+
+impl<T: Scalar, N: Dim, M: Dim> FilterState<T, N, M>
+where
+    DefaultAllocator: Shapes<N, M, N>,
+{
+    /// Both filters at zero, for `n` states and `m` inputs (any size; the
+    /// static sizes also have `Default`).
+    ///
+    /// ```
+    /// use adaptid_core::filtered::FilterState;
+    /// use nalgebra::Dyn;
+    /// let f = FilterState::<f64, Dyn, Dyn>::zeros(Dyn(3), Dyn(2));
+    /// assert_eq!((f.xi.len(), f.eta.len()), (3, 2));
+    /// ```
+    pub fn zeros(n: N, m: M) -> Self {
         Self {
-            xi: SVector::zeros(),
-            eta: SVector::zeros(),
+            xi: OVector::zeros_generic(n, U1),
+            eta: OVector::zeros_generic(m, U1),
         }
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize> OdeState for FilterState<T, N, M> {
+impl<T: Scalar, N: Dim, M: Dim> OdeState for FilterState<T, N, M>
+where
+    DefaultAllocator: Shapes<N, M, N>,
+{
     type Scalar = T;
     #[inline]
     fn axpy(&mut self, a: T, x: &Self) {
@@ -103,19 +131,28 @@ impl<T: Scalar, const N: usize, const M: usize> OdeState for FilterState<T, N, M
 /// assert_eq!(f.m2, 1.0 + 0.5 * 2.0);       // tr(Φ_fᵀΦ_f) = N|ξ|² for the full matrix
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Filtered<T: Scalar, const N: usize, const P: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct Filtered<T: Scalar, N: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, N, P>,
+{
     /// z = x − λξ − A₀ξ − B₀η.
-    pub z: SVector<T, N>,
+    pub z: OVector<T, N>,
     /// Φ_f = Φ(ξ, η).
-    pub phi: SMatrix<T, N, P>,
+    pub phi: OMatrix<T, N, P>,
     /// e = z − Φ_f θ̂.
-    pub e: SVector<T, N>,
+    pub e: OVector<T, N>,
     /// m² = 1 + α·tr(Φ_fᵀΦ_f).
     pub m2: T,
 }
 
-impl<T: Scalar, const N: usize, const P: usize> Filtered<T, N, P> {
+/// Static-size filtered signals are a plain value.
+impl<T: Scalar, const N: usize, const P: usize> Copy for Filtered<T, Const<N>, Const<P>> {}
+
+impl<T: Scalar, N: Dim, P: Dim> Filtered<T, N, P>
+where
+    DefaultAllocator: Shapes<N, N, P>,
+{
     /// The filtered signals for filter pole λ, normalisation α, filter state,
     /// measured x and estimate θ̂.
     ///
@@ -132,20 +169,20 @@ impl<T: Scalar, const N: usize, const P: usize> Filtered<T, N, P> {
     /// assert!(f.e.amax() < 1e-15);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn new<
-        const M: usize,
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    pub fn new<M: Dim, Par: Parameterisation<T, N, M, P>>(
         parameterisation: &Par,
         lambda: T,
         alpha: T,
         filter: &FilterState<T, N, M>,
-        x: &SVector<T, N>,
-        theta_hat: &SVector<T, P>,
-    ) -> Self {
-        let z = x - filter.xi * lambda - parameterisation.known(&filter.xi, &filter.eta);
+        x: &OVector<T, N>,
+        theta_hat: &OVector<T, P>,
+    ) -> Self
+    where
+        DefaultAllocator: Shapes<N, M, P>,
+    {
+        let z = x - &filter.xi * lambda - parameterisation.known(&filter.xi, &filter.eta);
         let phi = parameterisation.regressor(&filter.xi, &filter.eta);
-        let e = z - phi * theta_hat;
+        let e = &z - &phi * theta_hat;
         let m2 = T::one() + alpha * phi.norm_squared();
         Self { z, phi, e, m2 }
     }
@@ -168,15 +205,18 @@ impl<T: Scalar, const N: usize, const P: usize> Filtered<T, N, P> {
     }
 }
 
-fn filter_rates<T: Scalar, const N: usize, const M: usize>(
+fn filter_rates<T: Scalar, N: Dim, M: Dim>(
     lambda: T,
     f: &FilterState<T, N, M>,
-    x: &SVector<T, N>,
-    u: &SVector<T, M>,
-) -> FilterState<T, N, M> {
+    x: &OVector<T, N>,
+    u: &OVector<T, M>,
+) -> FilterState<T, N, M>
+where
+    DefaultAllocator: Shapes<N, M, N>,
+{
     FilterState {
-        xi: x - f.xi * lambda,
-        eta: u - f.eta * lambda,
+        xi: x - &f.xi * lambda,
+        eta: u - &f.eta * lambda,
     }
 }
 
@@ -192,7 +232,7 @@ fn check_filter<T: Scalar>(lambda: T, alpha: T) -> Result<(), Error> {
 /// With z = Φ_f θ, V = θ̃ᵀΓ⁻¹θ̃/2 and V̇ = −|Φ_f θ̃|²/m² ≤ 0.
 ///
 /// ```
-/// use adaptid_core::filtered::NormalisedGradient;
+/// use adaptid_core::NormalisedGradient;
 /// use adaptid_core::AdaptationGain;
 /// let law = NormalisedGradient::<f64, 4>::new(AdaptationGain::scalar(10.0)?, 5.0, 0.01)?;
 /// assert_eq!((law.lambda(), law.alpha()), (5.0, 0.01));
@@ -200,7 +240,10 @@ fn check_filter<T: Scalar>(lambda: T, alpha: T) -> Result<(), Error> {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct NormalisedGradient<T: Scalar, const P: usize> {
+pub struct NormalisedGradient<T: Scalar, P: Dim>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     gain: AdaptationGain<T, P>,
     /// ‖Γ‖₂ bound, computed once for the step guard.
     gain_bound: T,
@@ -208,7 +251,10 @@ pub struct NormalisedGradient<T: Scalar, const P: usize> {
     alpha: T,
 }
 
-impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
+impl<T: Scalar, P: Dim> NormalisedGradient<T, P>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// The law with gain Γ, filter pole λ > 0 and normalisation weight α > 0.
     ///
     /// ```
@@ -273,7 +319,8 @@ impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
     /// The filtered signals at a filter state, measured x and estimate θ̂.
     ///
     /// ```
-    /// use adaptid_core::filtered::{FilterState, NormalisedGradient};
+    /// use adaptid_core::filtered::FilterState;
+    /// use adaptid_core::NormalisedGradient;
     /// use adaptid_core::{AdaptationGain, FullMatrix};
     /// use nalgebra::{Matrix2x1, Vector1, Vector2, Vector4};
     /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
@@ -283,18 +330,17 @@ impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
     /// assert_eq!((f.z, f.m2), (Vector2::zeros(), 2.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn filtered<
-        const N: usize,
-        const M: usize,
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    pub fn filtered<N: Dim, M: Dim, Par: Parameterisation<T, N, M, P>>(
         &self,
         parameterisation: &Par,
         filter: &FilterState<T, N, M>,
-        x: &SVector<T, N>,
-        theta_hat: &SVector<T, P>,
-    ) -> Filtered<T, N, P> {
-        Filtered::new(
+        x: &OVector<T, N>,
+        theta_hat: &OVector<T, P>,
+    ) -> Filtered<T, N, P>
+    where
+        DefaultAllocator: Shapes<N, M, P>,
+    {
+        Filtered::<T, N, P>::new::<M, Par>(
             parameterisation,
             self.lambda,
             self.alpha,
@@ -305,23 +351,22 @@ impl<T: Scalar, const P: usize> NormalisedGradient<T, P> {
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
-    for NormalisedGradient<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> AdaptiveLaw<T, N, M, P> for NormalisedGradient<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     type State = FilterState<T, N, M>;
 
-    fn initial_state(&self) -> Self::State {
-        FilterState::default()
+    fn initial_state(&self, (n, m, _): (N, M, P)) -> Self::State {
+        FilterState::zeros(n, m)
     }
 
     #[inline]
-    fn rates<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn rates<Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
-    ) -> (SVector<T, P>, Self::State) {
+    ) -> (OVector<T, P>, Self::State) {
         let f = self.filtered(s.parameterisation, state, s.x, s.theta_hat);
         let theta_dot = self.gain.apply(&(f.phi.tr_mul(&f.e) / f.m2));
         (theta_dot, filter_rates(self.lambda, state, s.x, s.u))
@@ -329,9 +374,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 
     /// max(λ, ‖Γ‖·‖Φ_f‖²/m²): the filter pole, or the θ̂ block −ΓΦ_fᵀΦ_f/m².
     #[inline]
-    fn stiffness<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         _p_norm: T,
@@ -360,9 +403,9 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     /// V = θ̃ᵀΓ⁻¹θ̃/2 (independent of ε and of the filter).
     fn lyapunov(
         &self,
-        _p: &SMatrix<T, N, N>,
-        _eps: &SVector<T, N>,
-        theta_tilde: &SVector<T, P>,
+        _p: &OMatrix<T, N, N>,
+        _eps: &OVector<T, N>,
+        theta_tilde: &OVector<T, P>,
         _state: &Self::State,
     ) -> Option<T> {
         let half: T = crate::scalar::constant(0.5);
@@ -370,26 +413,23 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
-    for NormalisedGradient<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> LyapunovCertificate<T, N, M, P> for NormalisedGradient<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// V̇ = θ̃ᵀΓ⁻¹θ̂̇.
-    fn lyapunov_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
-        _eps_dot: &SVector<T, N>,
-        theta_hat_dot: &SVector<T, P>,
+        _eps_dot: &OVector<T, N>,
+        theta_hat_dot: &OVector<T, P>,
         _state_dot: &Self::State,
     ) -> T {
         at.theta_tilde.dot(&self.gain.apply_inverse(theta_hat_dot))
     }
 
     /// −|Φ_f θ̃|²/m², for the ideal z = Φ_f θ (theory §3).
-    fn certified_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
     ) -> T {
@@ -405,20 +445,30 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
 /// use adaptid_core::filtered::{FilterState, LeastSquaresState};
 /// use adaptid_core::OdeState;
 /// use nalgebra::{Matrix2, Vector1, Vector2};
-/// let mut s = LeastSquaresState::<f64, 2, 1, 2> { filter: FilterState::default(), gamma: Matrix2::identity() };
+/// let mut s = LeastSquaresState::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>> { filter: FilterState::default(), gamma: Matrix2::identity() };
 /// s.axpy(-0.5, &s.clone());
 /// assert_eq!(s.gamma, 0.5 * Matrix2::identity());
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LeastSquaresState<T: Scalar, const N: usize, const M: usize, const P: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeastSquaresState<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// ξ and η.
     pub filter: FilterState<T, N, M>,
     /// The covariance Γ = Γᵀ > 0.
-    pub gamma: SMatrix<T, P, P>,
+    pub gamma: OMatrix<T, P, P>,
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> OdeState
-    for LeastSquaresState<T, N, M, P>
+/// A static-size least-squares state is a plain value.
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Copy
+    for LeastSquaresState<T, Const<N>, Const<M>, Const<P>>
+{
+}
+
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> OdeState for LeastSquaresState<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     type Scalar = T;
     #[inline]
@@ -533,7 +583,10 @@ impl<T: Scalar> Forgetting<T> {
     /// assert!(!f.active(&(5.0 * Matrix2::identity())));  // tr Γ = 10
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn active<const P: usize>(&self, gamma: &SMatrix<T, P, P>) -> bool {
+    pub fn active<P: Dim>(&self, gamma: &OMatrix<T, P, P>) -> bool
+    where
+        DefaultAllocator: Shapes<P, P, P>,
+    {
         gamma.trace() < self.bound
     }
 }
@@ -547,7 +600,8 @@ impl<T: Scalar> Forgetting<T> {
 /// after every step of the online update and of the simulator.
 ///
 /// ```
-/// use adaptid_core::filtered::{Forgetting, LeastSquares};
+/// use adaptid_core::filtered::Forgetting;
+/// use adaptid_core::LeastSquares;
 /// use nalgebra::Matrix2;
 /// let ls = LeastSquares::new(1e3 * Matrix2::identity(), 5.0, 0.01)?
 ///     .with_forgetting(Forgetting::new(0.1, 1e4)?)
@@ -557,15 +611,21 @@ impl<T: Scalar> Forgetting<T> {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct LeastSquares<T: Scalar, const P: usize> {
-    gamma0: SMatrix<T, P, P>,
+pub struct LeastSquares<T: Scalar, P: Dim>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
+    gamma0: OMatrix<T, P, P>,
     lambda: T,
     alpha: T,
     forgetting: Option<Forgetting<T>>,
     reset_below: Option<T>,
 }
 
-impl<T: Scalar, const P: usize> LeastSquares<T, P> {
+impl<T: Scalar, P: Dim> LeastSquares<T, P>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// Pure least squares with Γ(0) = Γ₀ = Γ₀ᵀ > 0, filter pole λ > 0 and
     /// normalisation weight α > 0.
     ///
@@ -587,7 +647,7 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
     /// # Errors
     /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or
     /// [`Error::NonFinite`] for Γ₀; [`Error::NotPositive`] for λ or α.
-    pub fn new(gamma0: SMatrix<T, P, P>, lambda: T, alpha: T) -> Result<Self, Error> {
+    pub fn new(gamma0: OMatrix<T, P, P>, lambda: T, alpha: T) -> Result<Self, Error> {
         ensure_finite("Γ₀", &gamma0)?;
         ensure_symmetric_positive_definite("Γ₀", &gamma0)?;
         check_filter(lambda, alpha)?;
@@ -644,7 +704,7 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
     /// assert_eq!((ls.lambda(), ls.alpha(), ls.resetting()), (1.0, 0.1, None));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn initial_gain(&self) -> &SMatrix<T, P, P> {
+    pub fn initial_gain(&self) -> &OMatrix<T, P, P> {
         &self.gamma0
     }
 
@@ -709,9 +769,13 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
     /// assert!(ls.reset_due(&Matrix2::new(1.0, 0.0, 0.0, 0.005))); // λ_min(Γ) < ρ₀
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn reset_due(&self, gamma: &SMatrix<T, P, P>) -> bool {
+    pub fn reset_due(&self, gamma: &OMatrix<T, P, P>) -> bool {
         match self.reset_below {
-            Some(rho0) => (gamma - SMatrix::<T, P, P>::identity() * rho0)
+            Some(rho0) => (gamma
+                - OMatrix::<T, P, P>::identity_generic(
+                    gamma.shape_generic().0,
+                    gamma.shape_generic().1,
+                ) * rho0)
                 .cholesky()
                 .is_none(),
             None => false,
@@ -719,26 +783,25 @@ impl<T: Scalar, const P: usize> LeastSquares<T, P> {
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
-    for LeastSquares<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> AdaptiveLaw<T, N, M, P> for LeastSquares<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     type State = LeastSquaresState<T, N, M, P>;
 
-    fn initial_state(&self) -> Self::State {
+    fn initial_state(&self, (n, m, _): (N, M, P)) -> Self::State {
         LeastSquaresState {
-            filter: FilterState::default(),
-            gamma: self.gamma0,
+            filter: FilterState::zeros(n, m),
+            gamma: self.gamma0.clone(),
         }
     }
 
     #[inline]
-    fn rates<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn rates<Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
-    ) -> (SVector<T, P>, Self::State) {
+    ) -> (OVector<T, P>, Self::State) {
         let f = Filtered::new(
             s.parameterisation,
             self.lambda,
@@ -747,13 +810,13 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
             s.x,
             s.theta_hat,
         );
-        let g = state.gamma * f.phi.transpose(); // ΓΦ_fᵀ
-        let theta_dot = g * f.e / f.m2;
+        let g = &state.gamma * f.phi.transpose(); // ΓΦ_fᵀ
+        let theta_dot = &g * &f.e / f.m2;
         // −ΓΦᵀΦΓ/m² = −GGᵀ/m²: exactly symmetric in floating point.
-        let mut gamma_dot = -(g * g.transpose()) / f.m2;
+        let mut gamma_dot = -(&g * g.transpose()) / f.m2;
         if let Some(forget) = &self.forgetting {
             if forget.active(&state.gamma) {
-                gamma_dot += state.gamma * forget.beta;
+                gamma_dot += &state.gamma * forget.beta;
             }
         }
         (
@@ -768,9 +831,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     /// max(λ, 2‖Γ(t)‖·‖Φ_f‖²/m² + β): the filter pole, or the linearised
     /// Riccati equation, whose rate bounds the θ̂ block's too.
     #[inline]
-    fn stiffness<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         _p_norm: T,
@@ -779,8 +840,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         // λ_max(Φ_fΓΦ_fᵀ) ≤ min(tr Γ·‖Φ_f‖², tr(Φ_fΓΦ_fᵀ)), Γ(t) SPD.
         let (xi, eta) = (&state.filter.xi, &state.filter.eta);
         let norm = state.gamma.trace().abs() * s.parameterisation.regressor_norm_squared(xi, eta);
-        let trace =
-            crate::law::quadratic_trace(|r| r.dot(&(state.gamma * r)), s.parameterisation, xi, eta);
+        let trace = crate::law::quadratic_trace(
+            |r| r.dot(&(&state.gamma * r)),
+            s.parameterisation,
+            xi,
+            eta,
+        );
         let gain = if trace < norm { trace } else { norm };
         let two = T::one() + T::one();
         let mut rate = two * filtered_rate(gain, self.alpha, s.parameterisation, &state.filter);
@@ -807,12 +872,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     /// [enabled](Self::with_resetting). θ̂ is not touched.
     fn after_step(
         &self,
-        _theta_hat: &mut SVector<T, P>,
+        _theta_hat: &mut OVector<T, P>,
         state: &mut Self::State,
         time: f64,
     ) -> Result<bool, Error> {
         let symmetric = state.gamma.symmetric_part();
-        if symmetric.cholesky().is_none() {
+        if symmetric.clone().cholesky().is_none() {
             return Err(Error::LostDefiniteness {
                 name: "covariance Γ",
                 time,
@@ -824,7 +889,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
         let mut changed = symmetric != state.gamma;
         state.gamma = symmetric;
         if self.reset_due(&state.gamma) {
-            state.gamma = self.gamma0;
+            state.gamma = self.gamma0.clone();
             changed = true;
         }
         Ok(changed)
@@ -833,42 +898,39 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
     /// V = θ̃ᵀΓ⁻¹θ̃ with the current Γ; `None` if Γ is not positive definite.
     fn lyapunov(
         &self,
-        _p: &SMatrix<T, N, N>,
-        _eps: &SVector<T, N>,
-        theta_tilde: &SVector<T, P>,
+        _p: &OMatrix<T, N, N>,
+        _eps: &OVector<T, N>,
+        theta_tilde: &OVector<T, P>,
         state: &Self::State,
     ) -> Option<T> {
-        let chol = state.gamma.cholesky()?;
+        let chol = state.gamma.clone().cholesky()?;
         Some(theta_tilde.dot(&chol.solve(theta_tilde)))
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
-    for LeastSquares<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> LyapunovCertificate<T, N, M, P> for LeastSquares<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// V̇ = 2θ̃ᵀΓ⁻¹θ̂̇ − θ̃ᵀΓ⁻¹Γ̇Γ⁻¹θ̃ (d Γ⁻¹/dt = −Γ⁻¹Γ̇Γ⁻¹); NaN if Γ is not
     /// positive definite.
-    fn lyapunov_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
-        _eps_dot: &SVector<T, N>,
-        theta_hat_dot: &SVector<T, P>,
+        _eps_dot: &OVector<T, N>,
+        theta_hat_dot: &OVector<T, P>,
         state_dot: &Self::State,
     ) -> T {
-        let Some(chol) = at.state.gamma.cholesky() else {
+        let Some(chol) = at.state.gamma.clone().cholesky() else {
             return crate::scalar::constant(f64::NAN);
         };
         let w = chol.solve(at.theta_tilde); // Γ⁻¹θ̃
         let two = T::one() + T::one();
-        two * w.dot(theta_hat_dot) - w.dot(&(state_dot.gamma * w))
+        two * w.dot(theta_hat_dot) - w.dot(&(&state_dot.gamma * &w))
     }
 
     /// −|Φ_f θ̃|²/m² (− βV while forgetting is active), for the ideal z = Φ_f θ.
-    fn certified_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
     ) -> T {
@@ -897,14 +959,15 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
 /// parameterisation's s = ‖Φ_f‖₂² bound is at most ‖Φ_f‖_F² (the default is
 /// ‖Φ_f‖_F² itself), so 1 + αs ≤ m² and g/(1 + αs) ≥ g/m².
 #[inline]
-fn filtered_rate<T: Scalar, const N: usize, const M: usize, const P: usize, Par>(
+fn filtered_rate<T: Scalar, N: Dim, M: Dim, P: Dim, Par>(
     gain: T,
     alpha: T,
     parameterisation: &Par,
     filter: &FilterState<T, N, M>,
 ) -> T
 where
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     let s = parameterisation.regressor_norm_squared(&filter.xi, &filter.eta);
     gain / (T::one() + alpha * s)

@@ -109,7 +109,7 @@ enum Weight<T: Scalar, const N: usize> {
 pub struct SeriesParallel<T, Par, Law, const N: usize, const M: usize, const P: usize>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     a_m: SMatrix<T, N, N>,
     p: SMatrix<T, N, N>,
@@ -177,7 +177,7 @@ impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
 where
     T: Scalar,
     Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     /// Q = Qᵀ > 0 of (3.10); P is solved from it. The default is Q = I.
     ///
@@ -360,7 +360,7 @@ where
             Bound::Off => None,
         };
         let p_norm = crate::linalg::symmetric_eigenvalues(&p).max();
-        let law_state = self.law.initial_state();
+        let law_state = self.law.initial_state(self.parameterisation.shape());
         Ok(SeriesParallel {
             a_m_radius,
             p_norm,
@@ -385,7 +385,7 @@ impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
 where
     T: Scalar,
     Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     /// Starts building an identifier with reference model A_m (Hurwitz), the
     /// parameterisation and the adaptive law.

@@ -1,7 +1,9 @@
 //! Adaptive laws θ̂̇ = F(ε, Φ, P, Γ) and their Lyapunov certificates (theory §2).
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, SMatrix, SVector};
+use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, SMatrix, U1};
+
+use crate::dims::Shapes;
 
 use crate::check::{ensure_finite, ensure_positive, ensure_symmetric_positive_definite};
 use crate::state::NoState;
@@ -20,22 +22,28 @@ use crate::{Error, OdeState, Parameterisation, Scalar};
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy)]
-pub struct Signals<'a, T: Scalar, const N: usize, const M: usize, const P: usize, Par> {
+pub struct Signals<'a, T: Scalar, N: Dim, M: Dim, P: Dim, Par>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// The measured plant state x.
-    pub x: &'a SVector<T, N>,
+    pub x: &'a OVector<T, N>,
     /// The plant input u.
-    pub u: &'a SVector<T, M>,
+    pub u: &'a OVector<T, M>,
     /// The estimation error ε = x − x̂ (3.2).
-    pub eps: &'a SVector<T, N>,
+    pub eps: &'a OVector<T, N>,
     /// The Lyapunov weight P of (3.10).
-    pub p: &'a SMatrix<T, N, N>,
+    pub p: &'a OMatrix<T, N, N>,
     /// The current estimate θ̂.
-    pub theta_hat: &'a SVector<T, P>,
+    pub theta_hat: &'a OVector<T, P>,
     /// How θ enters the plant, for Φ(x, u).
     pub parameterisation: &'a Par,
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize, Par> Signals<'_, T, N, M, P, Par> {
+impl<T: Scalar, N: Dim, M: Dim, P: Dim, Par> Signals<'_, T, N, M, P, Par>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// Pε.
     ///
     /// ```
@@ -49,7 +57,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize, Par> Signals<'_,
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    pub fn p_eps(&self) -> SVector<T, N> {
+    pub fn p_eps(&self) -> OVector<T, N> {
         self.p * self.eps
     }
 }
@@ -68,12 +76,15 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize, Par> Signals<'_,
 /// let (x, u, eps) = (Vector2::new(1.0, 2.0), Vector1::new(0.0), Vector2::new(0.5, -1.0));
 /// let (p, theta_hat) = (Matrix2::identity(), Vector4::zeros());
 /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &theta_hat, parameterisation: &par };
-/// let (rate, _) = law.rates(&s, &AdaptiveLaw::<f64, 2, 1, 4>::initial_state(&law));
+/// let (rate, _) = law.rates(&s, &AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::initial_state(&law, (nalgebra::Const, nalgebra::Const, nalgebra::Const)));
 /// // with Γ = I and the full-matrix form this is the paper's (3.6): Ȧ̂ = Pεxᵀ
 /// assert_eq!(FullMatrix::<f64, 2, 1, 4>::decode(&rate), p * eps * x.transpose());
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize> {
+pub trait AdaptiveLaw<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// Internal state the law integrates besides θ̂ ([`NoState`] if none).
     type State: OdeState<Scalar = T>;
 
@@ -83,12 +94,12 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// use adaptid_core::{AdaptiveLaw, LeastSquares};
     /// use nalgebra::Matrix2;
     /// let ls = LeastSquares::new(5.0 * Matrix2::identity(), 1.0, 0.1)?;
-    /// let s = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// let s = AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::initial_state(&ls, (nalgebra::Const, nalgebra::Const, nalgebra::Const));
     /// assert_eq!(s.gamma, 5.0 * Matrix2::identity()); // Γ(0) = Γ₀, filters at zero
     /// assert_eq!(s.filter.xi, nalgebra::Vector2::zeros());
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn initial_state(&self) -> Self::State;
+    fn initial_state(&self, shape: (N, M, P)) -> Self::State;
 
     /// n_s²(x, u) ≥ 0, the extra observer damping n_s² ε the law needs in the
     /// identifier (theory §2); zero for unnormalised laws.
@@ -98,11 +109,11 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// use nalgebra::{Vector1, Vector2};
     /// // Unnormalised: no extra damping, whatever the signals.
     /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?);
-    /// assert_eq!(AdaptiveLaw::<f64, 2, 1, 4>::normalisation(&law, &Vector2::new(1e6, 0.0), &Vector1::new(0.0)), 0.0);
+    /// assert_eq!(AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::normalisation(&law, &Vector2::new(1e6, 0.0), &Vector1::new(0.0)), 0.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    fn normalisation(&self, _x: &SVector<T, N>, _u: &SVector<T, M>) -> T {
+    fn normalisation(&self, _x: &OVector<T, N>, _u: &OVector<T, M>) -> T {
         T::zero()
     }
 
@@ -116,16 +127,16 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// let (x, u, eps) = (Vector2::new(1.0, 0.0), Vector1::new(0.0), Vector2::new(0.0, 1.0));
     /// let (p, theta_hat) = (Matrix2::identity(), Vector4::zeros());
     /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &theta_hat, parameterisation: &par };
-    /// let (rate, _) = law.rates(&s, &AdaptiveLaw::<f64, 2, 1, 4>::initial_state(&law));
+    /// let (rate, _) = law.rates(&s, &AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::initial_state(&law, (nalgebra::Const, nalgebra::Const, nalgebra::Const)));
     /// // ΓΦᵀPε = 2·vec(εxᵀ): only Â[1][0] moves
     /// assert_eq!(rate, Vector4::new(0.0, 0.0, 2.0, 0.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn rates<Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>(
+    fn rates<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
-    ) -> (SVector<T, P>, Self::State);
+    ) -> (OVector<T, P>, Self::State);
 
     /// The constant gain Γ, if the law's θ̂ rate is exactly θ̂̇ = Γ Φ(x, u)ᵀ P ε
     /// (what [`rates`](Self::rates) returns, Γ applied as
@@ -143,14 +154,14 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// ```
     /// use adaptid_core::{AdaptationGain, AdaptiveLaw, Lyapunov, NormalisedGradient};
     /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?);
-    /// assert_eq!(AdaptiveLaw::<f64, 2, 1, 4>::gradient_gain(&law), Some(&AdaptationGain::Scalar(2.0)));
+    /// assert_eq!(AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::gradient_gain(&law), Some(&AdaptationGain::Scalar(2.0)));
     /// // A law on the filtered model has internal states: no such form.
     /// let filtered = NormalisedGradient::<f64, 4>::new(AdaptationGain::scalar(2.0)?, 1.0, 1.0)?;
-    /// assert_eq!(AdaptiveLaw::<f64, 2, 1, 4>::gradient_gain(&filtered), None);
+    /// assert_eq!(AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::gradient_gain(&filtered), None);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    fn gradient_gain(&self) -> Option<&AdaptationGain<T, nalgebra::Const<P>>> {
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
         None
     }
 
@@ -160,15 +171,16 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// A law that overrides `after_step` must set it to `true`.
     ///
     /// ```
-    /// use adaptid_core::robust::{BoxProjection, FixedSigma, Modified};
+    /// use adaptid_core::robust::{FixedSigma, Modified};
+    /// use adaptid_core::BoxProjection;
     /// use adaptid_core::{AdaptationGain, AdaptiveLaw, LeastSquares, Lyapunov};
     /// use nalgebra::{Matrix2, Vector2};
     /// type Ls = LeastSquares<f64, 2>;
     /// type Lyap = Lyapunov<f64, 2>;
-    /// assert!(!<Lyap as AdaptiveLaw<f64, 1, 1, 2>>::HAS_AFTER_STEP);
-    /// assert!(<Ls as AdaptiveLaw<f64, 1, 1, 2>>::HAS_AFTER_STEP); // Γ kept SPD, resetting
-    /// assert!(<Modified<Lyap, BoxProjection<f64, 2>> as AdaptiveLaw<f64, 1, 1, 2>>::HAS_AFTER_STEP);
-    /// assert!(!<Modified<Lyap, FixedSigma<f64>> as AdaptiveLaw<f64, 1, 1, 2>>::HAS_AFTER_STEP);
+    /// assert!(!<Lyap as AdaptiveLaw<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>>::HAS_AFTER_STEP);
+    /// assert!(<Ls as AdaptiveLaw<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>>::HAS_AFTER_STEP); // Γ kept SPD, resetting
+    /// assert!(<Modified<Lyap, BoxProjection<f64, 2>> as AdaptiveLaw<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>>::HAS_AFTER_STEP);
+    /// assert!(!<Modified<Lyap, FixedSigma<f64>> as AdaptiveLaw<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>>::HAS_AFTER_STEP);
     /// ```
     const HAS_AFTER_STEP: bool = false;
 
@@ -193,12 +205,12 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// use nalgebra::{Matrix2, Vector2};
     /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 1.0)?.with_resetting(0.5)?;
     /// let mut theta = Vector2::zeros();
-    /// let mut state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// let mut state = AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::initial_state(&ls, (nalgebra::Const, nalgebra::Const, nalgebra::Const));
     /// state.gamma = Matrix2::new(0.1, 1e-12, 0.0, 0.1); // λ_min(Γ) = 0.1 < ρ₀, not symmetric
-    /// assert!(AdaptiveLaw::<f64, 2, 1, 2>::after_step(&ls, &mut theta, &mut state, 0.0)?);
+    /// assert!(AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::after_step(&ls, &mut theta, &mut state, 0.0)?);
     /// assert_eq!(state.gamma, Matrix2::identity()); // Γ ← Γ₀
     /// state.gamma = Matrix2::new(1.0, 0.0, 0.0, -1e-3);
-    /// let err = AdaptiveLaw::<f64, 2, 1, 2>::after_step(&ls, &mut theta, &mut state, 0.5).unwrap_err();
+    /// let err = AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::after_step(&ls, &mut theta, &mut state, 0.5).unwrap_err();
     /// assert!(matches!(err, Error::LostDefiniteness { time, .. } if time == 0.5));
     /// assert_eq!(state.gamma, Matrix2::new(1.0, 0.0, 0.0, -1e-3)); // left as it was
     /// # Ok::<(), adaptid_core::Error>(())
@@ -215,7 +227,7 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     #[inline]
     fn after_step(
         &self,
-        _theta_hat: &mut SVector<T, P>,
+        _theta_hat: &mut OVector<T, P>,
         _state: &mut Self::State,
         _time: f64,
     ) -> Result<bool, Error> {
@@ -238,13 +250,11 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// let (x, u, eps, p, th) = (Vector2::new(3.0, 4.0), Vector1::zeros(), Vector2::zeros(), Matrix2::identity(), Vector4::zeros());
     /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &th, parameterisation: &par };
     /// // ω² ≤ ‖Γ‖·‖P‖·‖Φ‖² = 4 · 1 · |x|²
-    /// assert_eq!(law.stiffness(&s, 1.0, &AdaptiveLaw::<f64, 2, 1, 4>::initial_state(&law)), 100.0);
+    /// assert_eq!(law.stiffness(&s, 1.0, &AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::initial_state(&law, (nalgebra::Const, nalgebra::Const, nalgebra::Const))), 100.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    fn stiffness<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         _signals: &Signals<'_, T, N, M, P, Par>,
         _p_norm: T,
@@ -260,16 +270,16 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
     /// use nalgebra::{Matrix2, Vector2, Vector4};
     /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(2.0)?);
     /// // V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ = 1 + 4/2
-    /// let v = AdaptiveLaw::<f64, 2, 1, 4>::lyapunov(&law, &Matrix2::identity(), &Vector2::new(1.0, 0.0), &Vector4::new(2.0, 0.0, 0.0, 0.0), &NoState::default());
+    /// let v = AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::lyapunov(&law, &Matrix2::identity(), &Vector2::new(1.0, 0.0), &Vector4::new(2.0, 0.0, 0.0, 0.0), &NoState::default());
     /// assert_eq!(v, Some(3.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
     fn lyapunov(
         &self,
-        _p: &SMatrix<T, N, N>,
-        _eps: &SVector<T, N>,
-        _theta_tilde: &SVector<T, P>,
+        _p: &OMatrix<T, N, N>,
+        _eps: &OVector<T, N>,
+        _theta_tilde: &OVector<T, P>,
         _state: &Self::State,
     ) -> Option<T> {
         None
@@ -291,19 +301,22 @@ pub trait AdaptiveLaw<T: Scalar, const N: usize, const M: usize, const P: usize>
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy)]
-pub struct CertificatePoint<'a, T: Scalar, const N: usize, const M: usize, const P: usize, S, Par> {
+pub struct CertificatePoint<'a, T: Scalar, N: Dim, M: Dim, P: Dim, S, Par>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// The Lyapunov weight P of (3.10).
-    pub p: &'a SMatrix<T, N, N>,
+    pub p: &'a OMatrix<T, N, N>,
     /// Q = −(A_mᵀP + PA_m).
-    pub q: &'a SMatrix<T, N, N>,
+    pub q: &'a OMatrix<T, N, N>,
     /// The plant state x.
-    pub x: &'a SVector<T, N>,
+    pub x: &'a OVector<T, N>,
     /// The input u.
-    pub u: &'a SVector<T, M>,
+    pub u: &'a OVector<T, M>,
     /// ε = x − x̂.
-    pub eps: &'a SVector<T, N>,
+    pub eps: &'a OVector<T, N>,
     /// θ̃ = θ̂ − θ.
-    pub theta_tilde: &'a SVector<T, P>,
+    pub theta_tilde: &'a OVector<T, P>,
     /// The law's internal state.
     pub state: &'a S,
     /// How θ enters the plant (laws on filtered signals need Φ of their filter state).
@@ -329,15 +342,16 @@ pub struct CertificatePoint<'a, T: Scalar, const N: usize, const M: usize, const
 /// assert_eq!(law.certified_rate(&at), -2.0); // −εᵀQε
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P: usize>:
-    AdaptiveLaw<T, N, M, P>
+pub trait LyapunovCertificate<T: Scalar, N: Dim, M: Dim, P: Dim>: AdaptiveLaw<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// Whether the proof gives V̇ = certified rate (true) or only V̇ ≤ it.
     ///
     /// ```
     /// use adaptid_core::{AdaptationGain, Lyapunov, LyapunovCertificate};
     /// // The Lyapunov law's V̇ = −εᵀQε is an identity, not a bound.
-    /// assert!(<Lyapunov<f64, 4> as LyapunovCertificate<f64, 2, 1, 4>>::EXACT);
+    /// assert!(<Lyapunov<f64, 4> as LyapunovCertificate<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>>::EXACT);
     /// ```
     const EXACT: bool = true;
 
@@ -360,13 +374,11 @@ pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P
     /// assert!((v_dot - law.certified_rate(&at)).abs() < 1e-15); // V̇ = −εᵀQε
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn lyapunov_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
-        eps_dot: &SVector<T, N>,
-        theta_hat_dot: &SVector<T, P>,
+        eps_dot: &OVector<T, N>,
+        theta_hat_dot: &OVector<T, P>,
         state_dot: &Self::State,
     ) -> T;
 
@@ -384,9 +396,7 @@ pub trait LyapunovCertificate<T: Scalar, const N: usize, const M: usize, const P
     /// assert_eq!(law.certified_rate(&at), -2.0 - 4.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn certified_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
     ) -> T;
@@ -615,13 +625,19 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, Const<P>> {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct Lyapunov<T: Scalar, const P: usize> {
-    gain: AdaptationGain<T, nalgebra::Const<P>>,
+pub struct Lyapunov<T: Scalar, P: Dim>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
+    gain: AdaptationGain<T, P>,
     /// ‖Γ‖₂ bound, computed once for the step guard.
     gain_bound: T,
 }
 
-impl<T: Scalar, const P: usize> Lyapunov<T, P> {
+impl<T: Scalar, P: Dim> Lyapunov<T, P>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// The law with adaptation gain Γ.
     ///
     /// ```
@@ -633,7 +649,7 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     /// assert_eq!(law.gain().to_matrix()[(2, 2)], 10.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn new(gain: AdaptationGain<T, nalgebra::Const<P>>) -> Self {
+    pub fn new(gain: AdaptationGain<T, P>) -> Self {
         let gain_bound = gain.bound();
         Self { gain, gain_bound }
     }
@@ -647,15 +663,14 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     }
 
     #[inline]
-    fn adaptation_stiffness<
-        const N: usize,
-        const M: usize,
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn adaptation_stiffness<N: Dim, M: Dim, Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
-    ) -> T {
+    ) -> T
+    where
+        DefaultAllocator: Shapes<N, M, P>,
+    {
         p_norm * regressor_gain_bound(&self.gain, self.gain_bound, s.parameterisation, s.x, s.u)
     }
 
@@ -667,29 +682,30 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     /// assert_eq!(law.gain(), &AdaptationGain::Scalar(7.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn gain(&self) -> &AdaptationGain<T, nalgebra::Const<P>> {
+    pub fn gain(&self) -> &AdaptationGain<T, P> {
         &self.gain
     }
 
     /// V = εᵀPε + θ̃ᵀΓ⁻¹θ̃ (3.9).
-    fn v<const N: usize>(
-        &self,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
-        tt: &SVector<T, P>,
-    ) -> T {
+    fn v<N: Dim>(&self, p: &OMatrix<T, N, N>, eps: &OVector<T, N>, tt: &OVector<T, P>) -> T
+    where
+        DefaultAllocator: Shapes<N, N, P>,
+    {
         eps.dot(&(p * eps)) + tt.dot(&self.gain.apply_inverse(tt))
     }
 
     /// V̇ = 2εᵀPε̇ + 2θ̃ᵀΓ⁻¹θ̂̇ (P symmetric).
-    fn v_dot<const N: usize>(
+    fn v_dot<N: Dim>(
         &self,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
-        eps_dot: &SVector<T, N>,
-        tt: &SVector<T, P>,
-        theta_hat_dot: &SVector<T, P>,
-    ) -> T {
+        p: &OMatrix<T, N, N>,
+        eps: &OVector<T, N>,
+        eps_dot: &OVector<T, N>,
+        tt: &OVector<T, P>,
+        theta_hat_dot: &OVector<T, P>,
+    ) -> T
+    where
+        DefaultAllocator: Shapes<N, N, P>,
+    {
         let two = T::one() + T::one();
         two * (eps.dot(&(p * eps_dot)) + tt.dot(&self.gain.apply_inverse(theta_hat_dot)))
     }
@@ -697,14 +713,13 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     // Every stage of every step runs this; left out of line it returned θ̂̇ through
     // memory and kept Γ's match from folding into the caller.
     #[inline(always)]
-    fn theta_rate<
-        const N: usize,
-        const M: usize,
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn theta_rate<N: Dim, M: Dim, Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
-    ) -> SVector<T, P> {
+    ) -> OVector<T, P>
+    where
+        DefaultAllocator: Shapes<N, M, P>,
+    {
         match &self.gain {
             // Φᵀ is linear, so γΦᵀPε = Φᵀ(γPε): N products instead of P.
             AdaptationGain::Scalar(g) => {
@@ -716,35 +731,32 @@ impl<T: Scalar, const P: usize> Lyapunov<T, P> {
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
-    for Lyapunov<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> AdaptiveLaw<T, N, M, P> for Lyapunov<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     type State = NoState<T>;
 
-    fn initial_state(&self) -> NoState<T> {
+    fn initial_state(&self, _shape: (N, M, P)) -> NoState<T> {
         NoState::default()
     }
 
     #[inline]
-    fn rates<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn rates<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         _state: &NoState<T>,
-    ) -> (SVector<T, P>, NoState<T>) {
+    ) -> (OVector<T, P>, NoState<T>) {
         (self.theta_rate(signals), NoState::default())
     }
 
     #[inline]
-    fn gradient_gain(&self) -> Option<&AdaptationGain<T, nalgebra::Const<P>>> {
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
         Some(&self.gain)
     }
 
     #[inline]
-    fn stiffness<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
@@ -755,34 +767,31 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 
     fn lyapunov(
         &self,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
-        theta_tilde: &SVector<T, P>,
+        p: &OMatrix<T, N, N>,
+        eps: &OVector<T, N>,
+        theta_tilde: &OVector<T, P>,
         _state: &NoState<T>,
     ) -> Option<T> {
         Some(self.v(p, eps, theta_tilde))
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
-    for Lyapunov<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> LyapunovCertificate<T, N, M, P> for Lyapunov<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
-    fn lyapunov_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
-        eps_dot: &SVector<T, N>,
-        theta_hat_dot: &SVector<T, P>,
+        eps_dot: &OVector<T, N>,
+        theta_hat_dot: &OVector<T, P>,
         _state_dot: &NoState<T>,
     ) -> T {
         self.v_dot(at.p, at.eps, eps_dot, at.theta_tilde, theta_hat_dot)
     }
 
     /// −εᵀQε (3.14).
-    fn certified_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
     ) -> T {
@@ -800,18 +809,24 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
 /// use adaptid_core::{AdaptationGain, AdaptiveLaw, NormalisedLyapunov};
 /// use nalgebra::{Vector1, Vector2};
 /// let law = NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 0.5)?;
-/// let n2 = AdaptiveLaw::<f64, 2, 1, 4>::normalisation(&law, &Vector2::new(1.0, 1.0), &Vector1::new(2.0));
+/// let n2 = AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::normalisation(&law, &Vector2::new(1.0, 1.0), &Vector1::new(2.0));
 /// assert_eq!(n2, 0.5 * (1.0 + 1.0 + 4.0));
 /// assert!(NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 0.0).is_err());
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct NormalisedLyapunov<T: Scalar, const P: usize> {
+pub struct NormalisedLyapunov<T: Scalar, P: Dim>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     base: Lyapunov<T, P>,
     alpha: T,
 }
 
-impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
+impl<T: Scalar, P: Dim> NormalisedLyapunov<T, P>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// The law with adaptation gain Γ and normalisation weight α > 0.
     ///
     /// ```
@@ -819,7 +834,7 @@ impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
     /// use nalgebra::{Vector1, Vector2};
     /// let law = NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, 0.01)?;
     /// // n_s² grows with the signals: the damping it adds to ε grows with them.
-    /// let n2 = |x: f64| AdaptiveLaw::<f64, 2, 1, 4>::normalisation(&law, &Vector2::new(x, 0.0), &Vector1::new(0.0));
+    /// let n2 = |x: f64| AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::normalisation(&law, &Vector2::new(x, 0.0), &Vector1::new(0.0));
     /// assert_eq!((n2(1.0), n2(100.0)), (0.01, 100.0));
     /// assert!(NormalisedLyapunov::<f64, 4>::new(AdaptationGain::scalar(1.0)?, -1.0).is_err());
     /// # Ok::<(), adaptid_core::Error>(())
@@ -827,7 +842,7 @@ impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
     ///
     /// # Errors
     /// [`Error::NotPositive`] if α is not finite and positive.
-    pub fn new(gain: AdaptationGain<T, nalgebra::Const<P>>, alpha: T) -> Result<Self, Error> {
+    pub fn new(gain: AdaptationGain<T, P>, alpha: T) -> Result<Self, Error> {
         ensure_positive("α", alpha)?;
         Ok(Self {
             base: Lyapunov::new(gain),
@@ -843,7 +858,7 @@ impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
     /// assert_eq!(law.gain(), &AdaptationGain::Scalar(7.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn gain(&self) -> &AdaptationGain<T, nalgebra::Const<P>> {
+    pub fn gain(&self) -> &AdaptationGain<T, P> {
         self.base.gain()
     }
 
@@ -860,42 +875,39 @@ impl<T: Scalar, const P: usize> NormalisedLyapunov<T, P> {
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
-    for NormalisedLyapunov<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> AdaptiveLaw<T, N, M, P> for NormalisedLyapunov<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     type State = NoState<T>;
 
-    fn initial_state(&self) -> NoState<T> {
+    fn initial_state(&self, _shape: (N, M, P)) -> NoState<T> {
         NoState::default()
     }
 
     /// n_s² = α (xᵀx + uᵀu).
     #[inline]
-    fn normalisation(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+    fn normalisation(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> T {
         self.alpha * (x.norm_squared() + u.norm_squared())
     }
 
     #[inline]
-    fn rates<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn rates<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         _state: &NoState<T>,
-    ) -> (SVector<T, P>, NoState<T>) {
+    ) -> (OVector<T, P>, NoState<T>) {
         (self.base.theta_rate(signals), NoState::default())
     }
 
     /// The same θ̂̇ = ΓΦᵀPε; the normalisation n_s² ε is the identifier's.
     #[inline]
-    fn gradient_gain(&self) -> Option<&AdaptationGain<T, nalgebra::Const<P>>> {
+    fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
         Some(self.base.gain())
     }
 
     #[inline]
-    fn stiffness<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
@@ -906,25 +918,24 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N
 
     fn lyapunov(
         &self,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
-        theta_tilde: &SVector<T, P>,
+        p: &OMatrix<T, N, N>,
+        eps: &OVector<T, N>,
+        theta_tilde: &OVector<T, P>,
         _state: &NoState<T>,
     ) -> Option<T> {
         Some(self.base.v(p, eps, theta_tilde))
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
-    for NormalisedLyapunov<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> LyapunovCertificate<T, N, M, P> for NormalisedLyapunov<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
-    fn lyapunov_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
-        eps_dot: &SVector<T, N>,
-        theta_hat_dot: &SVector<T, P>,
+        eps_dot: &OVector<T, N>,
+        theta_hat_dot: &OVector<T, P>,
         _state_dot: &NoState<T>,
     ) -> T {
         self.base
@@ -932,9 +943,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
     }
 
     /// −εᵀQε − 2 n_s² εᵀPε (theory §2).
-    fn certified_rate<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn certified_rate<Par: Parameterisation<T, N, M, P>>(
         &self,
         at: &CertificatePoint<'_, T, N, M, P, NoState<T>, Par>,
     ) -> T {
@@ -949,16 +958,17 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> LyapunovCertific
 /// tr(ΦΓΦᵀ) = Σᵢ rᵢᵀΓrᵢ with rᵢ = Φᵀeᵢ, which is far tighter when Γ weights
 /// the regressor's columns unevenly; the smaller of the two.
 #[inline]
-pub(crate) fn regressor_gain_bound<T, Par, const N: usize, const M: usize, const P: usize>(
-    gain: &AdaptationGain<T, nalgebra::Const<P>>,
+pub(crate) fn regressor_gain_bound<T, Par, N: Dim, M: Dim, P: Dim>(
+    gain: &AdaptationGain<T, P>,
     gain_bound: T,
     parameterisation: &Par,
-    x: &SVector<T, N>,
-    u: &SVector<T, M>,
+    x: &OVector<T, N>,
+    u: &OVector<T, M>,
 ) -> T
 where
     T: Scalar,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     let norm = gain_bound * parameterisation.regressor_norm_squared(x, u);
     if matches!(gain, AdaptationGain::Scalar(_)) {
@@ -974,19 +984,22 @@ where
 
 /// Σᵢ q(Φᵀeᵢ) over the N unit vectors eᵢ: tr(ΦΓΦᵀ) for q(r) = rᵀΓr.
 #[inline]
-pub(crate) fn quadratic_trace<T, Par, const N: usize, const M: usize, const P: usize>(
-    q: impl Fn(&SVector<T, P>) -> T,
+pub(crate) fn quadratic_trace<T, Par, N: Dim, M: Dim, P: Dim>(
+    q: impl Fn(&OVector<T, P>) -> T,
     parameterisation: &Par,
-    x: &SVector<T, N>,
-    u: &SVector<T, M>,
+    x: &OVector<T, N>,
+    u: &OVector<T, M>,
 ) -> T
 where
     T: Scalar,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     let mut sum = T::zero();
-    for i in 0..N {
-        let mut e = SVector::<T, N>::zeros();
+    let (n, _) = x.shape_generic();
+    let mut e = OVector::<T, N>::zeros_generic(n, U1);
+    for i in 0..n.value() {
+        e.fill(T::zero());
         e[i] = T::one();
         sum += q(&parameterisation.apply_transpose(x, u, &e));
     }

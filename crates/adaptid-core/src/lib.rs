@@ -127,7 +127,7 @@ pub use dopri5::Dopri5;
 pub use drem::Drem;
 pub use error::Error;
 pub use excitation::{Excitation, PerChannel, PhasorSinusoids, Signal, Sinusoid, SumOfSinusoids};
-pub use filtered::{Forgetting, LeastSquares, NormalisedGradient};
+pub use filtered::Forgetting;
 pub use identifier::{
     AffineIdentifier, FullABIdentifier, FullMatrixIdentifier, IdentifierState,
     LeastSquaresIdentifier, MaskedIdentifier, NormalisedGradientIdentifier,
@@ -137,7 +137,7 @@ pub use integrator::{
     AcceptedStep, Control, End, Euler, FixedStep, Heun, Integrator, Rk4, Solution, Solver,
     Statistics, StepFailure,
 };
-pub use law::{AdaptiveLaw, Lyapunov, LyapunovCertificate, NormalisedLyapunov};
+pub use law::{AdaptiveLaw, LyapunovCertificate};
 #[cfg(feature = "std")]
 pub use monitor::PersistenceObserver;
 pub use monitor::{ExcitationEvent, ExcitationReport, ExcitationStatus, PersistenceMonitor};
@@ -160,12 +160,23 @@ pub type Masked<T, const N: usize, const M: usize, const P: usize> =
 /// [`param::Affine`] at static sizes: A(θ) and B(θ) affine in θ.
 pub type Affine<T, const N: usize, const M: usize, const P: usize> =
     param::Affine<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>;
+/// [`law::Lyapunov`] at a static number of parameters: θ̂̇ = ΓΦᵀPε.
+pub type Lyapunov<T, const P: usize> = law::Lyapunov<T, nalgebra::Const<P>>;
+/// [`law::NormalisedLyapunov`] at a static number of parameters.
+pub type NormalisedLyapunov<T, const P: usize> = law::NormalisedLyapunov<T, nalgebra::Const<P>>;
+/// [`filtered::LeastSquares`] at a static number of parameters.
+pub type LeastSquares<T, const P: usize> = filtered::LeastSquares<T, nalgebra::Const<P>>;
+/// [`filtered::NormalisedGradient`] at a static number of parameters.
+pub type NormalisedGradient<T, const P: usize> =
+    filtered::NormalisedGradient<T, nalgebra::Const<P>>;
+/// [`robust::BoxProjection`] at a static number of parameters.
+pub type BoxProjection<T, const P: usize> = robust::BoxProjection<T, nalgebra::Const<P>>;
+/// [`robust::BallProjection`] at a static number of parameters.
+pub type BallProjection<T, const P: usize> = robust::BallProjection<T, nalgebra::Const<P>>;
 /// [`law::AdaptationGain`] at a static number of parameters.
 pub type AdaptationGain<T, const P: usize> = law::AdaptationGain<T, nalgebra::Const<P>>;
 pub use plant::{LinearPlant, Plant};
-pub use robust::{
-    BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modified, SwitchingSigma,
-};
+pub use robust::{DeadZone, EModification, FixedSigma, Modified, SwitchingSigma};
 #[cfg(feature = "std")]
 pub use rosenbrock::Rodas4;
 pub use scalar::Scalar;

@@ -611,7 +611,7 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
     where
         Par:
             Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
-        Law: AdaptiveLaw<T, N, M, P>,
+        Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     {
         Self::new(
             identifier.parameterisation().clone(),

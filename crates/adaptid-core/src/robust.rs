@@ -14,16 +14,16 @@
 //! certificate (as a bound, [`LyapunovCertificate::EXACT`] = false), and only
 //! when the true θ is inside the set.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, U1};
+
+use crate::dims::Shapes;
 
 use crate::check::{ensure_finite, ensure_positive};
 use crate::filtered::{Filtered, LeastSquares, NormalisedGradient};
 use crate::law::{CertificatePoint, Signals};
+use crate::law::{Lyapunov, NormalisedLyapunov};
 use crate::scalar::constant;
-use crate::{
-    AdaptiveLaw, Error, Lyapunov, LyapunovCertificate, NormalisedLyapunov, Parameterisation,
-    Scalar, SeriesParallel,
-};
+use crate::{AdaptiveLaw, Error, LyapunovCertificate, Parameterisation, Scalar, SeriesParallel};
 
 /// A law of the form θ̂̇ = Γ·g: what a robust modification needs from its base.
 ///
@@ -32,12 +32,13 @@ use crate::{
 /// use adaptid_core::{state::NoState, AdaptationGain, Lyapunov};
 /// use nalgebra::Vector2;
 /// let law = Lyapunov::<f64, 2>::new(AdaptationGain::scalar(3.0)?);
-/// let g = GradientForm::<f64, 1, 1, 2>::apply_gain(&law, &NoState::default(), &Vector2::new(1.0, 2.0));
+/// let g = GradientForm::<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>::apply_gain(&law, &NoState::default(), &Vector2::new(1.0, 2.0));
 /// assert_eq!(g, Vector2::new(3.0, 6.0));
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize>:
-    AdaptiveLaw<T, N, M, P>
+pub trait GradientForm<T: Scalar, N: Dim, M: Dim, P: Dim>: AdaptiveLaw<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// Γ v with the law's current gain (for least squares, the covariance in `state`).
     ///
@@ -46,12 +47,12 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
     /// use adaptid_core::{AdaptiveLaw, LeastSquares};
     /// use nalgebra::{Matrix2, Vector2};
     /// let ls = LeastSquares::new(Matrix2::new(2.0, 0.0, 0.0, 3.0), 1.0, 0.1)?;
-    /// let state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+    /// let state = AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::initial_state(&ls, (nalgebra::Const, nalgebra::Const, nalgebra::Const));
     /// // For least squares the gain is the current covariance Γ.
-    /// assert_eq!(GradientForm::<f64, 2, 1, 2>::apply_gain(&ls, &state, &Vector2::new(1.0, 1.0)), Vector2::new(2.0, 3.0));
+    /// assert_eq!(GradientForm::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::apply_gain(&ls, &state, &Vector2::new(1.0, 1.0)), Vector2::new(2.0, 3.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P>;
+    fn apply_gain(&self, state: &Self::State, v: &OVector<T, P>) -> OVector<T, P>;
 
     /// The scalar error e-modification and the dead zone act on: |ε| for the
     /// series-parallel laws, |e|/m for the laws on the filtered model.
@@ -67,9 +68,7 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
     /// assert_eq!(law.error_measure(&s, &NoState::default()), 5.0); // |ε|
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn error_measure<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -84,10 +83,10 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
     /// use adaptid_core::{AdaptationGain, AdaptiveLaw, LeastSquares, Lyapunov};
     /// use nalgebra::Matrix2;
     /// let law = Lyapunov::<f64, 4>::new(AdaptationGain::scalar(3.0)?);
-    /// assert_eq!(GradientForm::<f64, 2, 1, 4>::gain_bound(&law, &Default::default()), 3.0);
+    /// assert_eq!(GradientForm::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>::gain_bound(&law, &Default::default()), 3.0);
     /// let ls = LeastSquares::new(Matrix2::new(2.0, 0.0, 0.0, 3.0), 1.0, 0.1)?;
-    /// let state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
-    /// assert_eq!(GradientForm::<f64, 2, 1, 2>::gain_bound(&ls, &state), 5.0); // tr Γ
+    /// let state = AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::initial_state(&ls, (nalgebra::Const, nalgebra::Const, nalgebra::Const));
+    /// assert_eq!(GradientForm::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::gain_bound(&ls, &state), 5.0); // tr Γ
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
@@ -105,14 +104,14 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
 ///
 /// ```
 /// # #![allow(deprecated)]
-/// use adaptid_core::filtered::LeastSquares;
+/// use adaptid_core::LeastSquares;
 /// use adaptid_core::robust::DiscreteCorrection;
 /// use adaptid_core::AdaptiveLaw;
 /// use nalgebra::{Matrix2, Vector2};
 /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 1.0)?.with_resetting(0.5)?;
-/// let mut state = AdaptiveLaw::<f64, 2, 1, 2>::initial_state(&ls);
+/// let mut state = AdaptiveLaw::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::initial_state(&ls, (nalgebra::Const, nalgebra::Const, nalgebra::Const));
 /// state.gamma = 0.1 * Matrix2::identity(); // λ_min(Γ) = 0.1 < ρ₀
-/// assert!(DiscreteCorrection::<f64, 2, 1, 2>::correct(&ls, &mut Vector2::zeros(), &mut state));
+/// assert!(DiscreteCorrection::<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<2>>::correct(&ls, &mut Vector2::zeros(), &mut state));
 /// assert_eq!(state.gamma, Matrix2::identity()); // Γ ← Γ₀
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
@@ -120,35 +119,38 @@ pub trait GradientForm<T: Scalar, const N: usize, const M: usize, const P: usize
     since = "0.2.0",
     note = "the law's `AdaptiveLaw::after_step` hook, applied by `SeriesParallel::update` and `Simulation` after every step"
 )]
-pub trait DiscreteCorrection<T: Scalar, const N: usize, const M: usize, const P: usize>:
-    AdaptiveLaw<T, N, M, P>
+pub trait DiscreteCorrection<T: Scalar, N: Dim, M: Dim, P: Dim>: AdaptiveLaw<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// Applies the correction; returns whether anything changed (`false`,
     /// with nothing changed, where the hook reports an error).
     ///
     /// ```
     /// # #![allow(deprecated)]
-    /// use adaptid_core::robust::{BoxProjection, DiscreteCorrection, Modified};
+    /// use adaptid_core::robust::{DiscreteCorrection, Modified};
+    /// use adaptid_core::BoxProjection;
     /// use adaptid_core::{state::NoState, AdaptationGain, Lyapunov};
     /// use nalgebra::Vector2;
     /// let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(1.0)?), BoxProjection::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 1.0))?);
     /// let mut theta = Vector2::new(1.2, 0.5); // drifted out of the box during a step
-    /// assert!(DiscreteCorrection::<f64, 1, 1, 2>::correct(&law, &mut theta, &mut NoState::default()));
+    /// assert!(DiscreteCorrection::<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>::correct(&law, &mut theta, &mut NoState::default()));
     /// assert_eq!(theta, Vector2::new(1.0, 0.5));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn correct(&self, theta_hat: &mut SVector<T, P>, state: &mut Self::State) -> bool;
+    fn correct(&self, theta_hat: &mut OVector<T, P>, state: &mut Self::State) -> bool;
 }
 
 #[allow(deprecated)]
-impl<T, L, const N: usize, const M: usize, const P: usize> DiscreteCorrection<T, N, M, P> for L
+impl<T, L, N: Dim, M: Dim, P: Dim> DiscreteCorrection<T, N, M, P> for L
 where
     T: Scalar,
     L: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// [`AdaptiveLaw::after_step`].
     #[inline]
-    fn correct(&self, theta_hat: &mut SVector<T, P>, state: &mut Self::State) -> bool {
+    fn correct(&self, theta_hat: &mut OVector<T, P>, state: &mut Self::State) -> bool {
         L::HAS_AFTER_STEP && self.after_step(theta_hat, state, 0.0).unwrap_or(false)
     }
 }
@@ -160,7 +162,7 @@ where
 ///
 /// ```
 /// # #![allow(deprecated)]
-/// use adaptid_core::filtered::LeastSquares;
+/// use adaptid_core::LeastSquares;
 /// use adaptid_core::robust::correct_identifier;
 /// use adaptid_core::{FullMatrix, Rk4, SeriesParallel};
 /// use nalgebra::{Matrix2, Matrix2x1, Matrix4, Vector1, Vector2};
@@ -190,8 +192,8 @@ pub fn correct_identifier<T, Par, Law, const N: usize, const M: usize, const P: 
 ) -> Result<bool, Error>
 where
     T: Scalar,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Par: Parameterisation<T, Const<N>, Const<M>, Const<P>>,
+    Law: AdaptiveLaw<T, Const<N>, Const<M>, Const<P>>,
 {
     if !Law::HAS_AFTER_STEP {
         return Ok(false);
@@ -212,11 +214,12 @@ where
 // The base laws in gradient form
 // ---------------------------------------------------------------------------
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
-    for Lyapunov<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> GradientForm<T, N, M, P> for Lyapunov<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn apply_gain(&self, _state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+    fn apply_gain(&self, _state: &Self::State, v: &OVector<T, P>) -> OVector<T, P> {
         self.gain().apply(v)
     }
     #[inline]
@@ -224,9 +227,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
         self.gain().bound()
     }
     #[inline]
-    fn error_measure<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         _state: &Self::State,
@@ -235,11 +236,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
-    for NormalisedLyapunov<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> GradientForm<T, N, M, P> for NormalisedLyapunov<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn apply_gain(&self, _state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+    fn apply_gain(&self, _state: &Self::State, v: &OVector<T, P>) -> OVector<T, P> {
         self.gain().apply(v)
     }
     #[inline]
@@ -247,9 +249,7 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
         self.gain().bound()
     }
     #[inline]
-    fn error_measure<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         _state: &Self::State,
@@ -258,20 +258,19 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
-    for NormalisedGradient<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> GradientForm<T, N, M, P> for NormalisedGradient<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn apply_gain(&self, _state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+    fn apply_gain(&self, _state: &Self::State, v: &OVector<T, P>) -> OVector<T, P> {
         self.gain().apply(v)
     }
     #[inline]
     fn gain_bound(&self, _state: &Self::State) -> T {
         self.gain().bound()
     }
-    fn error_measure<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -281,20 +280,19 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
-    for LeastSquares<T, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> GradientForm<T, N, M, P> for LeastSquares<T, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
-        state.gamma * v
+    fn apply_gain(&self, state: &Self::State, v: &OVector<T, P>) -> OVector<T, P> {
+        &state.gamma * v
     }
     #[inline]
     fn gain_bound(&self, state: &Self::State) -> T {
         state.gamma.trace().abs()
     }
-    fn error_measure<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -325,7 +323,10 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> GradientForm<T, 
 /// assert_eq!(rate, Vector2::new(0.0, -1.0)); // Γ(g − σθ̂) with Γ = I
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-pub trait Modification<T: Scalar, const P: usize> {
+pub trait Modification<T: Scalar, P: Dim>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// The modified θ̂̇ from the base rate Γg, θ̂, the base law's error measure
     /// and v ↦ Γv.
     ///
@@ -338,13 +339,13 @@ pub trait Modification<T: Scalar, const P: usize> {
     /// assert_eq!(rate, Vector2::new(0.0, 1.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+    fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
-        rate: SVector<T, P>,
-        theta_hat: &SVector<T, P>,
+        rate: OVector<T, P>,
+        theta_hat: &OVector<T, P>,
         error: T,
         gain: G,
-    ) -> SVector<T, P>;
+    ) -> OVector<T, P>;
 
     /// Whether [`clamp`](Self::clamp) may move θ̂: a [`Modified`] law calls it
     /// after every step only if so. `true` by default (a modification that
@@ -357,16 +358,17 @@ pub trait Modification<T: Scalar, const P: usize> {
     /// [`after_step`](AdaptiveLaw::after_step)); returns whether θ̂ changed.
     ///
     /// ```
-    /// use adaptid_core::robust::{BallProjection, FixedSigma, Modification};
+    /// use adaptid_core::robust::{FixedSigma, Modification};
+    /// use adaptid_core::BallProjection;
     /// use nalgebra::Vector2;
     /// let ball = BallProjection::new(Vector2::zeros(), 1.0)?;
     /// let mut theta = Vector2::new(2.0, 0.0);
     /// assert!(ball.clamp(&mut theta) && (theta - Vector2::new(1.0, 0.0)).norm() < 1e-15);
     /// // σ-modification has no set to clamp to.
-    /// assert!(!Modification::<f64, 2>::clamp(&FixedSigma::new(0.1)?, &mut theta));
+    /// assert!(!Modification::<f64, nalgebra::Const<2>>::clamp(&FixedSigma::new(0.1)?, &mut theta));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    fn clamp(&self, _theta_hat: &mut SVector<T, P>) -> bool {
+    fn clamp(&self, _theta_hat: &mut OVector<T, P>) -> bool {
         false
     }
 
@@ -378,12 +380,12 @@ pub trait Modification<T: Scalar, const P: usize> {
     /// use adaptid_core::robust::{DeadZone, EModification, Modification};
     /// use nalgebra::Vector2;
     /// let theta = Vector2::new(1.0, 0.0);
-    /// assert_eq!(Modification::<f64, 2>::leakage(&EModification::new(0.5)?, &theta, 4.0), 2.0); // ν|e|
-    /// assert_eq!(Modification::<f64, 2>::leakage(&DeadZone::new(0.1)?, &theta, 4.0), 0.0);
+    /// assert_eq!(Modification::<f64, nalgebra::Const<2>>::leakage(&EModification::new(0.5)?, &theta, 4.0), 2.0); // ν|e|
+    /// assert_eq!(Modification::<f64, nalgebra::Const<2>>::leakage(&DeadZone::new(0.1)?, &theta, 4.0), 0.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[inline]
-    fn leakage(&self, _theta_hat: &SVector<T, P>, _error: T) -> T {
+    fn leakage(&self, _theta_hat: &OVector<T, P>, _error: T) -> T {
         T::zero()
     }
 }
@@ -431,22 +433,25 @@ impl<T: Scalar> FixedSigma<T> {
     }
 }
 
-impl<T: Scalar, const P: usize> Modification<T, P> for FixedSigma<T> {
+impl<T: Scalar, P: Dim> Modification<T, P> for FixedSigma<T>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// No set to clamp into.
     const CLAMPS: bool = false;
 
     #[inline]
-    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+    fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
-        rate: SVector<T, P>,
-        theta_hat: &SVector<T, P>,
+        rate: OVector<T, P>,
+        theta_hat: &OVector<T, P>,
         _error: T,
         gain: G,
-    ) -> SVector<T, P> {
+    ) -> OVector<T, P> {
         rate - gain(&(theta_hat * self.sigma))
     }
     #[inline]
-    fn leakage(&self, _theta_hat: &SVector<T, P>, _error: T) -> T {
+    fn leakage(&self, _theta_hat: &OVector<T, P>, _error: T) -> T {
         self.sigma
     }
 }
@@ -517,18 +522,21 @@ impl<T: Scalar> SwitchingSigma<T> {
     }
 }
 
-impl<T: Scalar, const P: usize> Modification<T, P> for SwitchingSigma<T> {
+impl<T: Scalar, P: Dim> Modification<T, P> for SwitchingSigma<T>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// No set to clamp into.
     const CLAMPS: bool = false;
 
     #[inline]
-    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+    fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
-        rate: SVector<T, P>,
-        theta_hat: &SVector<T, P>,
+        rate: OVector<T, P>,
+        theta_hat: &OVector<T, P>,
         _error: T,
         gain: G,
-    ) -> SVector<T, P> {
+    ) -> OVector<T, P> {
         let sigma = self.sigma_at(theta_hat.norm());
         if sigma == T::zero() {
             rate
@@ -539,7 +547,7 @@ impl<T: Scalar, const P: usize> Modification<T, P> for SwitchingSigma<T> {
     /// The Jacobian of σ_s(|θ̂|)θ̂ is at most σ₀(1 + 2q₀) in norm (σ_s ≤ σ₀,
     /// and |θ̂|·dσ_s/d|θ̂| ≤ 2q₀σ₀ on M₀ < |θ̂| ≤ 2M₀).
     #[inline]
-    fn leakage(&self, _theta_hat: &SVector<T, P>, _error: T) -> T {
+    fn leakage(&self, _theta_hat: &OVector<T, P>, _error: T) -> T {
         let two = T::one() + T::one();
         self.sigma0 * (T::one() + two * self.q0)
     }
@@ -590,22 +598,25 @@ impl<T: Scalar> EModification<T> {
     }
 }
 
-impl<T: Scalar, const P: usize> Modification<T, P> for EModification<T> {
+impl<T: Scalar, P: Dim> Modification<T, P> for EModification<T>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// No set to clamp into.
     const CLAMPS: bool = false;
 
     #[inline]
-    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+    fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
-        rate: SVector<T, P>,
-        theta_hat: &SVector<T, P>,
+        rate: OVector<T, P>,
+        theta_hat: &OVector<T, P>,
         error: T,
         gain: G,
-    ) -> SVector<T, P> {
+    ) -> OVector<T, P> {
         rate - gain(&(theta_hat * (self.nu * error)))
     }
     #[inline]
-    fn leakage(&self, _theta_hat: &SVector<T, P>, error: T) -> T {
+    fn leakage(&self, _theta_hat: &OVector<T, P>, error: T) -> T {
         self.nu * error
     }
 }
@@ -673,18 +684,21 @@ impl<T: Scalar> DeadZone<T> {
     }
 }
 
-impl<T: Scalar, const P: usize> Modification<T, P> for DeadZone<T> {
+impl<T: Scalar, P: Dim> Modification<T, P> for DeadZone<T>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// No set to clamp into.
     const CLAMPS: bool = false;
 
     #[inline]
-    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+    fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
-        rate: SVector<T, P>,
-        _theta_hat: &SVector<T, P>,
+        rate: OVector<T, P>,
+        _theta_hat: &OVector<T, P>,
         error: T,
         _gain: G,
-    ) -> SVector<T, P> {
+    ) -> OVector<T, P> {
         rate * self.factor(error)
     }
 }
@@ -695,28 +709,38 @@ impl<T: Scalar, const P: usize> Modification<T, P> for DeadZone<T> {
 /// V̇ at most the base law's V̇, for V = θ̃ᵀΓ⁻¹θ̃ (θ̃ᵀw ≥ 0 on the boundary).
 ///
 /// ```
-/// use adaptid_core::robust::{BallProjection, Modification};
+/// use adaptid_core::robust::Modification;
+/// use adaptid_core::BallProjection;
 /// use nalgebra::Vector2;
 /// let ball = BallProjection::new(Vector2::zeros(), 1.0)?;
 /// let id = |v: &Vector2<f64>| *v;
 /// // on the boundary at (1, 0), moving out along (1, 1): only the tangent part stays
 /// assert_eq!(ball.modify(Vector2::new(1.0, 1.0), &Vector2::new(1.0, 0.0), 0.0, id), Vector2::new(0.0, 1.0));
 /// let mut outside = Vector2::new(2.0, 0.0);
-/// assert!(Modification::<f64, 2>::clamp(&ball, &mut outside));
+/// assert!(Modification::<f64, nalgebra::Const<2>>::clamp(&ball, &mut outside));
 /// assert_eq!(outside, Vector2::new(1.0, 0.0));
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BallProjection<T: Scalar, const P: usize> {
-    centre: SVector<T, P>,
+#[derive(Debug, Clone, PartialEq)]
+pub struct BallProjection<T: Scalar, P: Dim>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
+    centre: OVector<T, P>,
     radius: T,
 }
 
-impl<T: Scalar, const P: usize> BallProjection<T, P> {
+/// A static-size ball is a plain value.
+impl<T: Scalar, const P: usize> Copy for BallProjection<T, Const<P>> {}
+
+impl<T: Scalar, P: Dim> BallProjection<T, P>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// The ball with centre c and radius r > 0.
     ///
     /// ```
-    /// use adaptid_core::robust::BallProjection;
+    /// use adaptid_core::BallProjection;
     /// use nalgebra::Vector2;
     /// let ball = BallProjection::new(Vector2::new(1.0, 0.0), 2.0)?;
     /// assert!(ball.contains(&Vector2::new(2.0, 1.0)) && !ball.contains(&Vector2::new(3.0, 1.0)));
@@ -726,7 +750,7 @@ impl<T: Scalar, const P: usize> BallProjection<T, P> {
     ///
     /// # Errors
     /// [`Error::NonFinite`] for c, [`Error::NotPositive`] for r.
-    pub fn new(centre: SVector<T, P>, radius: T) -> Result<Self, Error> {
+    pub fn new(centre: OVector<T, P>, radius: T) -> Result<Self, Error> {
         ensure_finite("ball centre", &centre)?;
         ensure_positive("ball radius", radius)?;
         Ok(Self { centre, radius })
@@ -742,8 +766,8 @@ impl<T: Scalar, const P: usize> BallProjection<T, P> {
     /// assert!(!ball.contains(&Vector2::new(0.8, 0.8)));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn contains(&self, theta: &SVector<T, P>) -> bool {
-        (theta - self.centre).norm() <= self.radius
+    pub fn contains(&self, theta: &OVector<T, P>) -> bool {
+        (theta - &self.centre).norm() <= self.radius
     }
 
     /// The centre c.
@@ -754,7 +778,7 @@ impl<T: Scalar, const P: usize> BallProjection<T, P> {
     /// assert_eq!(BallProjection::new(Vector2::new(1.0, 2.0), 0.5)?.centre(), &Vector2::new(1.0, 2.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn centre(&self) -> &SVector<T, P> {
+    pub fn centre(&self) -> &OVector<T, P> {
         &self.centre
     }
 
@@ -771,25 +795,29 @@ impl<T: Scalar, const P: usize> BallProjection<T, P> {
     }
 }
 
-impl<T: Scalar, const P: usize> Modification<T, P> for BallProjection<T, P> {
-    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+impl<T: Scalar, P: Dim> Modification<T, P> for BallProjection<T, P>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
+    fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
-        rate: SVector<T, P>,
-        theta_hat: &SVector<T, P>,
+        rate: OVector<T, P>,
+        theta_hat: &OVector<T, P>,
         _error: T,
         gain: G,
-    ) -> SVector<T, P> {
-        let w = theta_hat - self.centre;
+    ) -> OVector<T, P> {
+        let w = theta_hat - &self.centre;
         let outward = w.dot(&rate);
         if w.norm() < self.radius || outward <= T::zero() {
             return rate;
         }
         let gw = gain(&w);
-        rate - gw * (outward / w.dot(&gw))
+        let scale = outward / w.dot(&gw);
+        rate - gw * scale
     }
 
-    fn clamp(&self, theta_hat: &mut SVector<T, P>) -> bool {
-        let w = *theta_hat - self.centre;
+    fn clamp(&self, theta_hat: &mut OVector<T, P>) -> bool {
+        let w = &*theta_hat - &self.centre;
         let norm = w.norm();
         if norm > self.radius {
             // c + w·(r/|w|) can land a few ulps outside (the rounding of c
@@ -797,13 +825,13 @@ impl<T: Scalar, const P: usize> Modification<T, P> for BallProjection<T, P> {
             // until it is inside by the same test as `contains`.
             let factor = self.radius / norm;
             let mut pull = constant::<T>(f64::EPSILON);
-            let mut clamped = self.centre + w * factor;
-            while (clamped - self.centre).norm() > self.radius {
+            let mut clamped = &self.centre + &w * factor;
+            while (&clamped - &self.centre).norm() > self.radius {
                 if pull >= T::one() {
-                    clamped = self.centre;
+                    clamped = self.centre.clone();
                     break;
                 }
-                clamped = self.centre + w * (factor * (T::one() - pull));
+                clamped = &self.centre + &w * (factor * (T::one() - pull));
                 pull += pull;
             }
             *theta_hat = clamped;
@@ -827,7 +855,8 @@ impl<T: Scalar, const P: usize> Modification<T, P> for BallProjection<T, P> {
 /// iterate are zeroed so θ̂ still cannot leave the box).
 ///
 /// ```
-/// use adaptid_core::robust::{BoxProjection, Modification};
+/// use adaptid_core::robust::Modification;
+/// use adaptid_core::BoxProjection;
 /// use nalgebra::Vector2;
 /// let bx = BoxProjection::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 1.0))?;
 /// let id = |v: &Vector2<f64>| *v;
@@ -836,13 +865,22 @@ impl<T: Scalar, const P: usize> Modification<T, P> for BallProjection<T, P> {
 /// assert!(BoxProjection::new(Vector2::new(0.0, 2.0), Vector2::new(1.0, 1.0)).is_err());
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BoxProjection<T: Scalar, const P: usize> {
-    lo: SVector<T, P>,
-    hi: SVector<T, P>,
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxProjection<T: Scalar, P: Dim>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
+    lo: OVector<T, P>,
+    hi: OVector<T, P>,
 }
 
-impl<T: Scalar, const P: usize> BoxProjection<T, P> {
+/// A static-size box is a plain value.
+impl<T: Scalar, const P: usize> Copy for BoxProjection<T, Const<P>> {}
+
+impl<T: Scalar, P: Dim> BoxProjection<T, P>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
     /// The box lo ≤ θ ≤ hi, loᵢ < hiᵢ.
     ///
     /// ```
@@ -859,10 +897,17 @@ impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite bound; [`Error::InvalidBound`]
     /// naming the first component with loᵢ ≥ hiᵢ.
-    pub fn new(lo: SVector<T, P>, hi: SVector<T, P>) -> Result<Self, Error> {
+    pub fn new(lo: OVector<T, P>, hi: OVector<T, P>) -> Result<Self, Error> {
         ensure_finite("box lower bound", &lo)?;
         ensure_finite("box upper bound", &hi)?;
-        if let Some(index) = (0..P).find(|&i| lo[i] >= hi[i]) {
+        if hi.len() != lo.len() {
+            return Err(Error::DimensionMismatch {
+                name: "box upper bound",
+                expected: lo.len(),
+                found: hi.len(),
+            });
+        }
+        if let Some(index) = (0..lo.len()).find(|&i| lo[i] >= hi[i]) {
             return Err(Error::InvalidBound {
                 index,
                 lower: crate::scalar::to_f64(lo[index]),
@@ -881,8 +926,8 @@ impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     /// assert!(b.contains(&Vector2::new(1.0, 2.0)) && !b.contains(&Vector2::new(1.0, 2.1)));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn contains(&self, theta: &SVector<T, P>) -> bool {
-        (0..P).all(|i| self.lo[i] <= theta[i] && theta[i] <= self.hi[i])
+    pub fn contains(&self, theta: &OVector<T, P>) -> bool {
+        (0..self.lo.len()).all(|i| self.lo[i] <= theta[i] && theta[i] <= self.hi[i])
     }
 
     /// The lower bounds.
@@ -894,7 +939,7 @@ impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     /// assert_eq!(b.lower(), &Vector2::new(-1.0, 0.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn lower(&self) -> &SVector<T, P> {
+    pub fn lower(&self) -> &OVector<T, P> {
         &self.lo
     }
 
@@ -907,12 +952,12 @@ impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     /// assert_eq!(b.upper(), &Vector2::new(1.0, 2.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn upper(&self) -> &SVector<T, P> {
+    pub fn upper(&self) -> &OVector<T, P> {
         &self.hi
     }
 
     /// +1 at an upper, −1 at a lower active bound, 0 inside.
-    fn side(&self, theta: &SVector<T, P>, i: usize) -> i8 {
+    fn side(&self, theta: &OVector<T, P>, i: usize) -> i8 {
         if theta[i] >= self.hi[i] {
             1
         } else if theta[i] <= self.lo[i] {
@@ -923,36 +968,45 @@ impl<T: Scalar, const P: usize> BoxProjection<T, P> {
     }
 }
 
-impl<T: Scalar, const P: usize> Modification<T, P> for BoxProjection<T, P> {
-    fn modify<G: Fn(&SVector<T, P>) -> SVector<T, P>>(
+impl<T: Scalar, P: Dim> Modification<T, P> for BoxProjection<T, P>
+where
+    DefaultAllocator: Shapes<P, P, P>,
+{
+    fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
-        rate: SVector<T, P>,
-        theta_hat: &SVector<T, P>,
+        rate: OVector<T, P>,
+        theta_hat: &OVector<T, P>,
         _error: T,
         gain: G,
-    ) -> SVector<T, P> {
-        let sides: [i8; P] = core::array::from_fn(|i| self.side(theta_hat, i));
+    ) -> OVector<T, P> {
+        let (p, _) = rate.shape_generic();
+        let size = p.value();
+        let sides = OVector::<i8, P>::from_fn_generic(p, U1, |i, _| self.side(theta_hat, i));
         let signed = |i: usize, v: T| if sides[i] > 0 { v } else { -v };
-        // The active set S as a mask: fixed size, so no allocation (and no_std).
-        let mut active: [bool; P] =
-            core::array::from_fn(|i| sides[i] != 0 && signed(i, rate[i]) > T::zero());
-        if !active.contains(&true) {
+        // The active set S as a mask: of θ's size, so no allocation at a
+        // static size (and no_std).
+        let mut active = OVector::<bool, P>::from_fn_generic(p, U1, |i, _| {
+            sides[i] != 0 && signed(i, rate[i]) > T::zero()
+        });
+        if !active.iter().any(|&a| a) {
             return rate;
         }
         // Columns of Γ, only when a bound is active.
-        let gamma = SMatrix::<T, P, P>::from_fn(|r, c| {
-            let mut e = SVector::<T, P>::zeros();
+        let mut gamma = OMatrix::<T, P, P>::zeros_generic(p, p);
+        let mut e = OVector::<T, P>::zeros_generic(p, U1);
+        for c in 0..size {
+            e.fill(T::zero());
             e[c] = T::one();
-            gain(&e)[r]
-        });
-        let mut d = rate;
-        for _ in 0..4 * P {
+            gamma.set_column(c, &gain(&e));
+        }
+        let mut d = rate.clone();
+        for _ in 0..4 * size {
             // d = v − Γ_{:,S} Γ_SS⁻¹ v_S sets d_S = 0 with the least Γ⁻¹-change.
             // Γ_SS is solved inside a P × P matrix whose rows and columns outside S
             // are those of the identity, with a zero right-hand side there: the
             // system decouples, so μ is Γ_SS⁻¹v_S on S and 0 elsewhere, and the
             // Cholesky factor exists exactly when Γ_SS's does.
-            let sub = SMatrix::<T, P, P>::from_fn(|r, c| {
+            let sub = OMatrix::<T, P, P>::from_fn_generic(p, p, |r, c| {
                 if active[r] && active[c] {
                     gamma[(r, c)]
                 } else if r == c {
@@ -961,16 +1015,22 @@ impl<T: Scalar, const P: usize> Modification<T, P> for BoxProjection<T, P> {
                     T::zero()
                 }
             });
-            let rhs = SVector::<T, P>::from_fn(|r, _| if active[r] { rate[r] } else { T::zero() });
+            let rhs = OVector::<T, P>::from_fn_generic(p, U1, |r, _| {
+                if active[r] {
+                    rate[r]
+                } else {
+                    T::zero()
+                }
+            });
             let Some(mu) = sub.cholesky().map(|ch| ch.solve(&rhs)) else {
                 break;
             };
-            d = rate;
-            for i in (0..P).filter(|&i| active[i]) {
+            d.copy_from(&rate);
+            for i in (0..size).filter(|&i| active[i]) {
                 d -= gamma.column(i) * mu[i];
             }
             // KKT: multipliers of the outward sign, and no other active bound violated.
-            let wrong = (0..P)
+            let wrong = (0..size)
                 .filter(|&i| active[i] && signed(i, mu[i]) < T::zero())
                 .min_by(|&a, &b| {
                     signed(a, mu[a])
@@ -979,12 +1039,12 @@ impl<T: Scalar, const P: usize> Modification<T, P> for BoxProjection<T, P> {
                 });
             if let Some(i) = wrong {
                 active[i] = false;
-                if !active.contains(&true) {
+                if !active.iter().any(|&a| a) {
                     return rate;
                 }
                 continue;
             }
-            let violated = (0..P)
+            let violated = (0..size)
                 .filter(|&i| sides[i] != 0 && !active[i] && signed(i, d[i]) > T::zero())
                 .max_by(|&a, &b| {
                     signed(a, d[a])
@@ -997,7 +1057,7 @@ impl<T: Scalar, const P: usize> Modification<T, P> for BoxProjection<T, P> {
             }
         }
         // Not reached for a well-posed Γ; keep θ̂ from leaving the box regardless.
-        for i in 0..P {
+        for i in 0..size {
             if sides[i] != 0 && signed(i, d[i]) > T::zero() {
                 d[i] = T::zero();
             }
@@ -1005,7 +1065,7 @@ impl<T: Scalar, const P: usize> Modification<T, P> for BoxProjection<T, P> {
         d
     }
 
-    fn clamp(&self, theta_hat: &mut SVector<T, P>) -> bool {
+    fn clamp(&self, theta_hat: &mut OVector<T, P>) -> bool {
         let clamped = theta_hat.zip_zip_map(&self.lo, &self.hi, |v, lo, hi| v.max(lo).min(hi));
         let changed = clamped != *theta_hat;
         *theta_hat = clamped;
@@ -1089,32 +1149,30 @@ impl<L, K> Modified<L, K> {
     }
 }
 
-impl<T, L, K, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
-    for Modified<L, K>
+impl<T, L, K, N: Dim, M: Dim, P: Dim> AdaptiveLaw<T, N, M, P> for Modified<L, K>
 where
     T: Scalar,
     L: GradientForm<T, N, M, P>,
     K: Modification<T, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     type State = L::State;
 
-    fn initial_state(&self) -> Self::State {
-        self.base.initial_state()
+    fn initial_state(&self, shape: (N, M, P)) -> Self::State {
+        self.base.initial_state(shape)
     }
 
     #[inline]
-    fn normalisation(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+    fn normalisation(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> T {
         self.base.normalisation(x, u)
     }
 
     #[inline]
-    fn rates<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn rates<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
-    ) -> (SVector<T, P>, Self::State) {
+    ) -> (OVector<T, P>, Self::State) {
         let (rate, state_dot) = self.base.rates(signals, state);
         let error = self.base.error_measure(signals, state);
         let rate = self
@@ -1127,9 +1185,7 @@ where
 
     /// The base law's, plus ‖Γ‖ times the modification's leakage.
     #[inline]
-    fn stiffness<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         p_norm: T,
@@ -1154,7 +1210,7 @@ where
     #[inline]
     fn after_step(
         &self,
-        theta_hat: &mut SVector<T, P>,
+        theta_hat: &mut OVector<T, P>,
         state: &mut Self::State,
         time: f64,
     ) -> Result<bool, Error> {
@@ -1165,24 +1221,24 @@ where
 
     fn lyapunov(
         &self,
-        p: &SMatrix<T, N, N>,
-        eps: &SVector<T, N>,
-        theta_tilde: &SVector<T, P>,
+        p: &OMatrix<T, N, N>,
+        eps: &OVector<T, N>,
+        theta_tilde: &OVector<T, P>,
         state: &Self::State,
     ) -> Option<T> {
         self.base.lyapunov(p, eps, theta_tilde, state)
     }
 }
 
-impl<T, L, K, const N: usize, const M: usize, const P: usize> GradientForm<T, N, M, P>
-    for Modified<L, K>
+impl<T, L, K, N: Dim, M: Dim, P: Dim> GradientForm<T, N, M, P> for Modified<L, K>
 where
     T: Scalar,
     L: GradientForm<T, N, M, P>,
     K: Modification<T, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     #[inline]
-    fn apply_gain(&self, state: &Self::State, v: &SVector<T, P>) -> SVector<T, P> {
+    fn apply_gain(&self, state: &Self::State, v: &OVector<T, P>) -> OVector<T, P> {
         self.base.apply_gain(state, v)
     }
     #[inline]
@@ -1190,9 +1246,7 @@ where
         self.base.gain_bound(state)
     }
     #[inline]
-    fn error_measure<
-        Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn error_measure<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
@@ -1204,27 +1258,28 @@ where
 /// Projection keeps the base certificate as a bound, when θ is in the set.
 macro_rules! projection_certificate {
     ($set:ident) => {
-        impl<T, L, const N: usize, const M: usize, const P: usize> LyapunovCertificate<T, N, M, P>
+        impl<T, L, N: Dim, M: Dim, P: Dim> LyapunovCertificate<T, N, M, P>
             for Modified<L, $set<T, P>>
         where
             T: Scalar,
             L: GradientForm<T, N, M, P> + LyapunovCertificate<T, N, M, P>,
+            DefaultAllocator: Shapes<N, M, P>,
         {
             /// V̇ ≤ the base law's certified rate, only when θ is in the set.
             const EXACT: bool = false;
 
-            fn lyapunov_rate<Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>(
+            fn lyapunov_rate<Par: Parameterisation<T, N, M, P>>(
                 &self,
                 at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
-                eps_dot: &SVector<T, N>,
-                theta_hat_dot: &SVector<T, P>,
+                eps_dot: &OVector<T, N>,
+                theta_hat_dot: &OVector<T, P>,
                 state_dot: &Self::State,
             ) -> T {
                 self.base
                     .lyapunov_rate(at, eps_dot, theta_hat_dot, state_dot)
             }
 
-            fn certified_rate<Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>(
+            fn certified_rate<Par: Parameterisation<T, N, M, P>>(
                 &self,
                 at: &CertificatePoint<'_, T, N, M, P, Self::State, Par>,
             ) -> T {

@@ -95,7 +95,7 @@ pub struct Sample<T: Scalar, const N: usize, const M: usize, const P: usize> {
 pub struct SampledOutcome<T, Par, Law, const N: usize, const M: usize, const P: usize>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     /// The recorded trajectories (empty when an observer took the records).
     pub trajectory: Trajectory<T, N, M, P>,
@@ -177,7 +177,7 @@ pub struct SampledSimulation<
     const P: usize,
 > where
     T: Scalar,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     plant: Pl,
     excitation: Ex,
@@ -198,7 +198,7 @@ where
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
     Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     /// A sampled run of `plant` driven by `excitation`, identified by `identifier`.
     ///
@@ -240,7 +240,7 @@ where
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
     Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     I: Integrator<T>,
     Nz: MeasurementNoise<T, N>,
 {

@@ -56,33 +56,38 @@ impl<T: Scalar, I: Integrator<T>> Integrator<T> for Unguarded<I> {
 /// that the hook is applied.
 ///
 /// ```
-/// use adaptid_core::robust::{BoxProjection, Modified};
+/// use adaptid_core::robust::Modified;
+/// use adaptid_core::BoxProjection;
 /// use adaptid_core::testing::WithoutAfterStep;
 /// use adaptid_core::{state::NoState, AdaptationGain, AdaptiveLaw, Lyapunov};
 /// use nalgebra::Vector2;
 /// let boxed = Modified::new(Lyapunov::new(AdaptationGain::scalar(1.0)?), BoxProjection::new(Vector2::zeros(), Vector2::new(1.0, 1.0))?);
 /// let mut theta = Vector2::new(2.0, 0.5);
 /// type Boxed = Modified<Lyapunov<f64, 2>, BoxProjection<f64, 2>>;
-/// assert!(<Boxed as AdaptiveLaw<f64, 1, 1, 2>>::HAS_AFTER_STEP);
-/// assert!(!<WithoutAfterStep<Boxed> as AdaptiveLaw<f64, 1, 1, 2>>::HAS_AFTER_STEP);
+/// assert!(<Boxed as AdaptiveLaw<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>>::HAS_AFTER_STEP);
+/// assert!(!<WithoutAfterStep<Boxed> as AdaptiveLaw<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>>::HAS_AFTER_STEP);
 /// let plain = WithoutAfterStep(boxed);
-/// assert!(!AdaptiveLaw::<f64, 1, 1, 2>::after_step(&plain, &mut theta, &mut NoState::default(), 0.0)?);
+/// assert!(!AdaptiveLaw::<f64, nalgebra::Const<1>, nalgebra::Const<1>, nalgebra::Const<2>>::after_step(&plain, &mut theta, &mut NoState::default(), 0.0)?);
 /// assert_eq!(theta, Vector2::new(2.0, 0.5));
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct WithoutAfterStep<L>(pub L);
 
-impl<T, L, const N: usize, const M: usize, const P: usize> AdaptiveLaw<T, N, M, P>
+impl<T, L, const N: usize, const M: usize, const P: usize>
+    AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
     for WithoutAfterStep<L>
 where
     T: Scalar,
-    L: AdaptiveLaw<T, N, M, P>,
+    L: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     type State = L::State;
 
-    fn initial_state(&self) -> Self::State {
-        self.0.initial_state()
+    fn initial_state(
+        &self,
+        shape: (nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>),
+    ) -> Self::State {
+        self.0.initial_state(shape)
     }
     #[inline]
     fn normalisation(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
@@ -93,7 +98,7 @@ where
         Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        signals: &Signals<'_, T, N, M, P, Par>,
+        signals: &Signals<'_, T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         state: &Self::State,
     ) -> (SVector<T, P>, Self::State) {
         self.0.rates(signals, state)
@@ -103,7 +108,7 @@ where
         Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        signals: &Signals<'_, T, N, M, P, Par>,
+        signals: &Signals<'_, T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         p_norm: T,
         state: &Self::State,
     ) -> T {

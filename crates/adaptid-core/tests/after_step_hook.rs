@@ -24,13 +24,14 @@
 //!    identifier stays far below it; a missed or extra reset or clamp would
 //!    show as a difference of order one), with the same number of resets.
 
-use adaptid_core::filtered::LeastSquares;
-use adaptid_core::robust::{BallProjection, BoxProjection, Modified};
+use adaptid_core::robust::Modified;
 use adaptid_core::testing::WithoutAfterStep;
+use adaptid_core::LeastSquares;
 use adaptid_core::{
     AdaptationGain, AdaptiveLaw, FullMatrix, IdentifierState, Integrator, Lyapunov, Rk4,
     SeriesParallel, Simulation, Termination,
 };
+use adaptid_core::{BallProjection, BoxProjection};
 use nalgebra::{Matrix4, SMatrix, SVector};
 
 type Theta = SVector<f64, 4>;
@@ -54,7 +55,7 @@ fn theta() -> Theta {
     Par::encode(&a())
 }
 
-fn identifier<L: AdaptiveLaw<f64, 2, 1, 4>>(
+fn identifier<L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>>(
     law: L,
     theta0: Theta,
 ) -> SeriesParallel<f64, Par, L, 2, 1, 4> {
@@ -106,11 +107,16 @@ fn oscillator_samples(steps: usize) -> Vec<(X, U)> {
     samples
 }
 
-type State<L> = IdentifierState<f64, 2, 4, <L as AdaptiveLaw<f64, 2, 1, 4>>::State>;
+type State<L> = IdentifierState<
+    f64,
+    2,
+    4,
+    <L as AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>>::State,
+>;
 
 /// The states after each sample of `update_interpolated` over `samples`,
 /// asserting that no sample is split into sub-steps.
-fn online<L: AdaptiveLaw<f64, 2, 1, 4>>(
+fn online<L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>>(
     law: L,
     theta0: Theta,
     samples: &[(X, U)],
@@ -132,7 +138,9 @@ fn online<L: AdaptiveLaw<f64, 2, 1, 4>>(
 
 /// The same by hand: one RK4 step of the identifier's rates on the
 /// first-order hold, then the law's hook; and how many steps it changed.
-fn step_and_hook<L: AdaptiveLaw<f64, 2, 1, 4>>(
+fn step_and_hook<
+    L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>,
+>(
     law: L,
     theta0: Theta,
     samples: &[(X, U)],
@@ -280,14 +288,18 @@ fn a_ball_projection_clamps_inside_update_interpolated_as_step_plus_hook() {
 /// reproduces the linear interpolation of its samples: θ̂ at every record, the
 /// final identifier state, the steps the hook changed, and the records' (x, u)
 /// as samples.
-struct Simulated<L: AdaptiveLaw<f64, 2, 1, 4>> {
+struct Simulated<L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>> {
     theta_hat: Vec<Theta>,
     last: State<L>,
     corrections: usize,
     samples: Vec<(X, U)>,
 }
 
-fn simulate<L: AdaptiveLaw<f64, 2, 1, 4>>(law: L, theta0: Theta, steps: usize) -> Simulated<L> {
+fn simulate<L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>>(
+    law: L,
+    theta0: Theta,
+    steps: usize,
+) -> Simulated<L> {
     let c = X::new(0.5, -0.3);
     let plant = move |_t: f64, _x: &X, _u: &U| c;
     let ramp = |t: f64| U::new(0.3 + 0.2 * t);

@@ -186,7 +186,9 @@ struct Record {
 }
 
 /// One noisy run of `id` on the oscillator, T = 100: its θ̂ and the record.
-fn recorded_run<Law: AdaptiveLaw<f64, 2, 1, 4>>(
+fn recorded_run<
+    Law: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>,
+>(
     id: SeriesParallel<f64, Par, Law, 2, 1, 4>,
     seed: u64,
     std: Vector2<f64>,
@@ -217,7 +219,7 @@ fn recorded_run<Law: AdaptiveLaw<f64, 2, 1, 4>>(
 /// mean ratio σ̂/σ of the record's noise-level estimate.
 fn bootstrap_coverage<Law, F>(make: F, runs: u64, seed: u64) -> ([f64; 4], Vector2<f64>)
 where
-    Law: AdaptiveLaw<f64, 2, 1, 4> + Send,
+    Law: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>> + Send,
     F: Fn() -> SeriesParallel<f64, Par, Law, 2, 1, 4> + Sync,
 {
     let std = noise_std();

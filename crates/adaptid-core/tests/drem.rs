@@ -213,7 +213,13 @@ fn at_point<Par, L, const N: usize, const M: usize, const P: usize>(
 >
 where
     Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    L: AdaptiveLaw<f64, N, M, P, State = DremState<f64, N, M, P>>,
+    L: AdaptiveLaw<
+        f64,
+        nalgebra::Const<N>,
+        nalgebra::Const<M>,
+        nalgebra::Const<P>,
+        State = DremState<f64, N, M, P>,
+    >,
 {
     let id = SeriesParallel::builder(-SMatrix::<f64, N, N>::identity(), par, law)
         .initial_estimate(c.theta_hat)
@@ -325,16 +331,21 @@ struct Broken<const P: usize> {
     bug: Bug,
 }
 
-impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> for Broken<P> {
+impl<const N: usize, const M: usize, const P: usize>
+    AdaptiveLaw<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> for Broken<P>
+{
     type State = DremState<f64, N, M, P>;
-    fn initial_state(&self) -> Self::State {
+    fn initial_state(
+        &self,
+        _shape: (nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>),
+    ) -> Self::State {
         Self::State::default()
     }
     fn rates<
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        s: &Signals<'_, f64, N, M, P, Par>,
+        s: &Signals<'_, f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         state: &Self::State,
     ) -> (SVector<f64, P>, Self::State) {
         let (rate, dot) = self.inner.rates(s, state);
@@ -359,31 +370,54 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
         t: &SVector<f64, P>,
         s: &Self::State,
     ) -> Option<f64> {
-        AdaptiveLaw::<f64, N, M, P>::lyapunov(&self.inner, p, e, t, s)
+        AdaptiveLaw::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::lyapunov(
+            &self.inner,
+            p,
+            e,
+            t,
+            s,
+        )
     }
 }
 
-impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
+impl<const N: usize, const M: usize, const P: usize>
+    LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
     for Broken<P>
 {
     fn lyapunov_rate<
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
+        at: &CertificatePoint<
+            '_,
+            f64,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+            Self::State,
+            Par,
+        >,
         e: &SVector<f64, N>,
         t: &SVector<f64, P>,
         s: &Self::State,
     ) -> f64 {
-        LyapunovCertificate::<f64, N, M, P>::lyapunov_rate(&self.inner, at, e, t, s)
+        LyapunovCertificate::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::lyapunov_rate(&self.inner, at, e, t, s)
     }
     fn certified_rate<
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
+        at: &CertificatePoint<
+            '_,
+            f64,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+            Self::State,
+            Par,
+        >,
     ) -> f64 {
-        LyapunovCertificate::<f64, N, M, P>::certified_rate(&self.inner, at)
+        LyapunovCertificate::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::certified_rate(&self.inner, at)
     }
 }
 

@@ -32,14 +32,16 @@
 
 mod common;
 
-use adaptid_core::filtered::{Forgetting, LeastSquares, NormalisedGradient};
+use adaptid_core::filtered::Forgetting;
 use adaptid_core::law::{CertificatePoint, Signals};
-use adaptid_core::robust::{BallProjection, BoxProjection, Modified};
+use adaptid_core::robust::Modified;
 use adaptid_core::testing::WithoutAfterStep;
 use adaptid_core::{
     AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov, LyapunovCertificate, Parameterisation,
     PerChannel, Rk4, SeriesParallel, Simulation, Sinusoid, SumOfSinusoids, Termination,
 };
+use adaptid_core::{BallProjection, BoxProjection};
+use adaptid_core::{LeastSquares, NormalisedGradient};
 use common::forms::{self, Form, Shifted, Slip};
 use common::{check_certificate, fail, log_uniform, matrix, spd, vector};
 use nalgebra::{DMatrix, SMatrix, SVector};
@@ -189,7 +191,12 @@ type LsState<const N: usize, const M: usize, const P: usize> =
         f64,
         N,
         P,
-        adaptid_core::filtered::LeastSquaresState<f64, N, M, P>,
+        adaptid_core::filtered::LeastSquaresState<
+            f64,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+        >,
     >;
 
 fn ls_identifier<const N: usize, const M: usize, const P: usize>(
@@ -498,18 +505,22 @@ fn check_series_parallel_laws<const N: usize, const M: usize, const P: usize>(
 /// θ̂̇ = ΓΦ_fᵀe (no m²) with the gradient's certificate: a plausible bug.
 struct DropsNormalisation<const P: usize>(NormalisedGradient<f64, P>);
 
-impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P>
+impl<const N: usize, const M: usize, const P: usize>
+    AdaptiveLaw<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
     for DropsNormalisation<P>
 {
-    type State = adaptid_core::filtered::FilterState<f64, N, M>;
-    fn initial_state(&self) -> Self::State {
+    type State = adaptid_core::filtered::FilterState<f64, nalgebra::Const<N>, nalgebra::Const<M>>;
+    fn initial_state(
+        &self,
+        _shape: (nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>),
+    ) -> Self::State {
         Self::State::default()
     }
     fn rates<
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        s: &Signals<'_, f64, N, M, P, Par>,
+        s: &Signals<'_, f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         state: &Self::State,
     ) -> (SVector<f64, P>, Self::State) {
         let (rate, dot) = self.0.rates(s, state);
@@ -523,31 +534,50 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P>
         t: &SVector<f64, P>,
         s: &Self::State,
     ) -> Option<f64> {
-        AdaptiveLaw::<f64, N, M, P>::lyapunov(&self.0, p, e, t, s)
+        AdaptiveLaw::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::lyapunov(
+            &self.0, p, e, t, s,
+        )
     }
 }
 
-impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
+impl<const N: usize, const M: usize, const P: usize>
+    LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
     for DropsNormalisation<P>
 {
     fn lyapunov_rate<
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
+        at: &CertificatePoint<
+            '_,
+            f64,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+            Self::State,
+            Par,
+        >,
         e: &SVector<f64, N>,
         t: &SVector<f64, P>,
         s: &Self::State,
     ) -> f64 {
-        LyapunovCertificate::<f64, N, M, P>::lyapunov_rate(&self.0, at, e, t, s)
+        LyapunovCertificate::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::lyapunov_rate(&self.0, at, e, t, s)
     }
     fn certified_rate<
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
+        at: &CertificatePoint<
+            '_,
+            f64,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+            Self::State,
+            Par,
+        >,
     ) -> f64 {
-        LyapunovCertificate::<f64, N, M, P>::certified_rate(&self.0, at)
+        LyapunovCertificate::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::certified_rate(&self.0, at)
     }
 }
 
@@ -556,7 +586,7 @@ impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N,
 #[derive(Debug, Clone, Copy)]
 struct NaiveBox<const P: usize>(BoxProjection<f64, P>);
 
-impl<const P: usize> adaptid_core::robust::Modification<f64, P> for NaiveBox<P> {
+impl<const P: usize> adaptid_core::robust::Modification<f64, nalgebra::Const<P>> for NaiveBox<P> {
     fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
         &self,
         mut rate: SVector<f64, P>,
@@ -708,7 +738,7 @@ fn run_case<const P: usize>() -> impl Strategy<Value = RunCase<P>> {
 /// the error is ≲ h⁵ times V's fifth derivative, far below 10⁻⁹V).
 fn check_run<L>(c: &RunCase<4>, law: L) -> Result<(), TestCaseError>
 where
-    L: LyapunovCertificate<f64, 2, 1, 4>,
+    L: LyapunovCertificate<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>,
 {
     let (a, b) = oscillator();
     let par = FullMatrix::<f64, 2, 1, 4>::new(b).map_err(fail)?;
@@ -734,7 +764,7 @@ fn check_run_with<Par, L, const P: usize>(
 ) -> Result<(), TestCaseError>
 where
     Par: Parameterisation<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<P>>,
-    L: LyapunovCertificate<f64, 2, 1, P>,
+    L: LyapunovCertificate<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<P>>,
 {
     let (a, b) = par.matrices(&theta);
     let id = SeriesParallel::builder(-SMatrix::<f64, 2, 2>::identity(), par, law)
@@ -804,7 +834,9 @@ fn box_projection_keeps_the_estimate_in_the_box_online() {
     let theta = FullMatrix::<f64, 2, 1, 4>::encode(&a);
     let set = BoxProjection::new(theta.add_scalar(-0.5), theta.add_scalar(0.3)).unwrap();
     /// (how far θ̂ was ever outside the box, the largest move of one update).
-    fn run<L: adaptid_core::AdaptiveLaw<f64, 2, 1, 4>>(
+    fn run<
+        L: adaptid_core::AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>,
+    >(
         law: L,
         set: &BoxProjection<f64, 4>,
         start: SVector<f64, 4>,
@@ -954,7 +986,7 @@ macro_rules! for_run_forms {
             use super::*;
             const P: usize = $p;
 
-            fn run<L: LyapunovCertificate<f64, 2, 1, P>>(
+            fn run<L: LyapunovCertificate<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<P>>>(
                 c: &RunCase<P>,
                 form: &impl Form<2, 1, P>,
                 law: L,

@@ -119,7 +119,7 @@ fn agree<T, Par, Law, const N: usize, const M: usize, const P: usize>(
 where
     T: Scalar,
     Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
-    Law: AdaptiveLaw<T, N, M, P> + Clone,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
     Law::State: Clone,
 {
     let mut full = reduced.clone();

@@ -359,7 +359,7 @@ fn check_pointwise<L, const N: usize, const M: usize, const P: usize>(
     alpha: Option<f64>,
 ) -> Result<(), TestCaseError>
 where
-    L: LyapunovCertificate<f64, N, M, P>,
+    L: LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let par = FullMatrix::<f64, N, M, P>::new(c.b).map_err(fail)?;
     let theta = FullMatrix::<f64, N, M, P>::encode(&c.a);
@@ -380,7 +380,7 @@ fn check_pointwise_with<Par, L, const N: usize, const M: usize, const P: usize>(
 ) -> Result<(), TestCaseError>
 where
     Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    L: LyapunovCertificate<f64, N, M, P>,
+    L: LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let (plant_a, plant_b) = plant;
     let plant = LinearPlant::new(*plant_a, *plant_b).map_err(fail)?;
@@ -564,7 +564,7 @@ fn check_trajectory<L, I, const N: usize, const M: usize, const P: usize>(
     integrator: I,
 ) -> Result<(), TestCaseError>
 where
-    L: LyapunovCertificate<f64, N, M, P>,
+    L: LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     I: Integrator<f64>,
 {
     let par = FullMatrix::<f64, N, M, P>::new(c.b).map_err(fail)?;
@@ -587,7 +587,7 @@ where
     Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
         + RegressorBound
         + Clone,
-    L: LyapunovCertificate<f64, N, M, P>,
+    L: LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     I: Integrator<f64>,
 {
     let (plant_a, plant_b) = par.matrices(&theta);
@@ -650,7 +650,7 @@ where
     let law = outcome.identifier.law();
     let parameterisation = outcome.identifier.parameterisation();
     // Both laws under test have no internal state.
-    let law_state = AdaptiveLaw::<f64, N, M, P>::initial_state(law);
+    let law_state = AdaptiveLaw::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::initial_state(law, (nalgebra::Const, nalgebra::Const, nalgebra::Const));
 
     let v: Vec<f64> = records
         .iter()
@@ -846,7 +846,7 @@ macro_rules! for_forms {
             const M: usize = $m;
             const P: usize = $p;
 
-            fn pointwise<L: LyapunovCertificate<f64, N, M, P>>(
+            fn pointwise<L: LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>(
                 c: &PointCase<N, M, P>,
                 form: &impl Form<N, M, P>,
                 law: L,
@@ -857,7 +857,7 @@ macro_rules! for_forms {
                 check_pointwise_with(c, par, &theta, (&a, &b), law, alpha)
             }
 
-            fn trajectory<L: LyapunovCertificate<f64, N, M, P>>(
+            fn trajectory<L: LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>(
                 c: &TrajectoryCase<N, M, P>,
                 form: &impl Form<N, M, P>,
                 law: L,
@@ -939,16 +939,21 @@ fn samples<S: Strategy>(strategy: S, count: usize) -> Vec<S::Value> {
 /// [`Lyapunov`]: a plausible implementation bug.
 struct ForgetsP<const P: usize>(Lyapunov<f64, P>);
 
-impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> for ForgetsP<P> {
+impl<const N: usize, const M: usize, const P: usize>
+    AdaptiveLaw<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> for ForgetsP<P>
+{
     type State = adaptid_core::state::NoState<f64>;
-    fn initial_state(&self) -> Self::State {
+    fn initial_state(
+        &self,
+        _shape: (nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>),
+    ) -> Self::State {
         Self::State::default()
     }
     fn rates<
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        s: &Signals<'_, f64, N, M, P, Par>,
+        s: &Signals<'_, f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
         _state: &Self::State,
     ) -> (SVector<f64, P>, Self::State) {
         let g = s.parameterisation.apply_transpose(s.x, s.u, s.eps);
@@ -961,23 +966,38 @@ impl<const N: usize, const M: usize, const P: usize> AdaptiveLaw<f64, N, M, P> f
         theta_tilde: &SVector<f64, P>,
         state: &Self::State,
     ) -> Option<f64> {
-        AdaptiveLaw::<f64, N, M, P>::lyapunov(&self.0, p, eps, theta_tilde, state)
+        AdaptiveLaw::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::lyapunov(
+            &self.0,
+            p,
+            eps,
+            theta_tilde,
+            state,
+        )
     }
 }
 
-impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N, M, P>
+impl<const N: usize, const M: usize, const P: usize>
+    LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
     for ForgetsP<P>
 {
     fn lyapunov_rate<
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
+        at: &CertificatePoint<
+            '_,
+            f64,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+            Self::State,
+            Par,
+        >,
         eps_dot: &SVector<f64, N>,
         theta_hat_dot: &SVector<f64, P>,
         state_dot: &Self::State,
     ) -> f64 {
-        LyapunovCertificate::<f64, N, M, P>::lyapunov_rate(
+        LyapunovCertificate::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::lyapunov_rate(
             &self.0,
             at,
             eps_dot,
@@ -989,9 +1009,17 @@ impl<const N: usize, const M: usize, const P: usize> LyapunovCertificate<f64, N,
         Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     >(
         &self,
-        at: &CertificatePoint<'_, f64, N, M, P, Self::State, Par>,
+        at: &CertificatePoint<
+            '_,
+            f64,
+            nalgebra::Const<N>,
+            nalgebra::Const<M>,
+            nalgebra::Const<P>,
+            Self::State,
+            Par,
+        >,
     ) -> f64 {
-        LyapunovCertificate::<f64, N, M, P>::certified_rate(&self.0, at)
+        LyapunovCertificate::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::certified_rate(&self.0, at)
     }
 }
 

@@ -106,7 +106,7 @@ fn run_online<T, Law, I>(
 ) -> Result<SMatrix<T, 16, 1>, Error>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, 4, 2, 16>,
+    Law: AdaptiveLaw<T, nalgebra::Const<4>, nalgebra::Const<2>, nalgebra::Const<16>>,
     I: Integrator<T>,
 {
     let (a, b) = plant_matrices::<T>();

@@ -295,7 +295,7 @@ struct Evaluated<const P: usize> {
 
 impl<const P: usize> Evaluated<P> {
     /// d = `set.modify(Γg, θ̂, 0, v ↦ Γv)`.
-    fn direct<K: Modification<f64, P>>(
+    fn direct<K: Modification<f64, nalgebra::Const<P>>>(
         set: &K,
         gamma: &SMatrix<f64, P, P>,
         theta_hat: &SVector<f64, P>,
@@ -397,7 +397,7 @@ fn ball_lyapunov<const P: usize>(
 }
 
 /// Check 4 for the ball, with the clamp of `k` (the real ball, or a control).
-fn ball_clamp<K: Modification<f64, P>, const P: usize>(
+fn ball_clamp<K: Modification<f64, nalgebra::Const<P>>, const P: usize>(
     ball: &BallProjection<f64, P>,
     k: &K,
     theta_hat: &SVector<f64, P>,
@@ -503,7 +503,7 @@ fn box_lyapunov<const P: usize>(
 }
 
 /// Check 4 for the box, with the clamp of `k`.
-fn box_clamp<K: Modification<f64, P>, const P: usize>(
+fn box_clamp<K: Modification<f64, nalgebra::Const<P>>, const P: usize>(
     set: &BoxProjection<f64, P>,
     k: &K,
     theta_hat: &SVector<f64, P>,
@@ -581,8 +581,8 @@ fn through<L, K, const N: usize, const M: usize, const P: usize>(
     theta_hat: &SVector<f64, P>,
 ) -> (SVector<f64, P>, SVector<f64, P>)
 where
-    L: GradientForm<f64, N, M, P> + Clone,
-    K: Modification<f64, P>,
+    L: GradientForm<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
+    K: Modification<f64, nalgebra::Const<P>>,
 {
     let par = FullMatrix::<f64, N, M, P>::new(point.b).unwrap();
     let p = SMatrix::<f64, N, N>::identity() * 0.25;
@@ -611,7 +611,7 @@ fn for_each_base<K, const N: usize, const M: usize, const P: usize>(
     mut check: impl FnMut(&Evaluated<P>) -> Result<(), TestCaseError>,
 ) -> Result<(), TestCaseError>
 where
-    K: Modification<f64, P> + Clone,
+    K: Modification<f64, nalgebra::Const<P>> + Clone,
 {
     let evaluated = |(rate, projected), gamma: SMatrix<f64, P, P>| Evaluated {
         gamma,
@@ -621,7 +621,7 @@ where
         projected,
     };
     let full = Lyapunov::new(AdaptationGain::full(*gamma).map_err(common::fail)?);
-    let state = AdaptiveLaw::<f64, N, M, P>::initial_state(&full);
+    let state = AdaptiveLaw::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::initial_state(&full, (nalgebra::Const, nalgebra::Const, nalgebra::Const));
     let g = full.gain().to_matrix();
     check(&evaluated(
         through(point, full, set.clone(), &state, theta_hat),
@@ -703,7 +703,7 @@ fn online_excess<K>(
     excess: impl Fn(&SVector<f64, 4>) -> f64,
 ) -> f64
 where
-    K: Modification<f64, 4> + Clone,
+    K: Modification<f64, nalgebra::Const<4>> + Clone,
 {
     let law = Modified::new(Lyapunov::new(AdaptationGain::full(c.gamma).unwrap()), set);
     if corrected {
@@ -713,7 +713,7 @@ where
     }
 }
 
-fn online_run<L: AdaptiveLaw<f64, 2, 1, 4>>(
+fn online_run<L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>>(
     c: &OnlineCase,
     law: L,
     centre: SVector<f64, 4>,
@@ -875,7 +875,7 @@ fn samples<S: Strategy>(strategy: S, count: usize) -> Vec<S::Value> {
 #[derive(Debug, Clone, Copy)]
 struct EuclideanBall<const P: usize>(BallProjection<f64, P>);
 
-impl<const P: usize> Modification<f64, P> for EuclideanBall<P> {
+impl<const P: usize> Modification<f64, nalgebra::Const<P>> for EuclideanBall<P> {
     fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
         &self,
         rate: SVector<f64, P>,
@@ -897,7 +897,7 @@ impl<const P: usize> Modification<f64, P> for EuclideanBall<P> {
 #[derive(Debug, Clone, Copy)]
 struct OpenBall<const P: usize>(BallProjection<f64, P>);
 
-impl<const P: usize> Modification<f64, P> for OpenBall<P> {
+impl<const P: usize> Modification<f64, nalgebra::Const<P>> for OpenBall<P> {
     fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
         &self,
         rate: SVector<f64, P>,
@@ -918,7 +918,7 @@ impl<const P: usize> Modification<f64, P> for OpenBall<P> {
 #[derive(Debug, Clone, Copy)]
 struct NaiveBox<const P: usize>(BoxProjection<f64, P>);
 
-impl<const P: usize> Modification<f64, P> for NaiveBox<P> {
+impl<const P: usize> Modification<f64, nalgebra::Const<P>> for NaiveBox<P> {
     fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
         &self,
         mut rate: SVector<f64, P>,
@@ -942,7 +942,7 @@ impl<const P: usize> Modification<f64, P> for NaiveBox<P> {
 #[derive(Debug, Clone, Copy)]
 struct OpenBox<const P: usize>(BoxProjection<f64, P>);
 
-impl<const P: usize> Modification<f64, P> for OpenBox<P> {
+impl<const P: usize> Modification<f64, nalgebra::Const<P>> for OpenBox<P> {
     fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
         &self,
         rate: SVector<f64, P>,
@@ -1106,10 +1106,12 @@ fn check_5_rejects_online_runs_without_the_correction() {
 fn the_ball_clamp_lands_inside_by_its_own_test() {
     let ball = BallProjection::new(nalgebra::Vector2::new(6.2, 0.3), 1.0).unwrap();
     let mut theta = nalgebra::Vector2::new(8.3, 3.0999999999999996);
-    assert!(Modification::<f64, 2>::clamp(&ball, &mut theta));
+    assert!(Modification::<f64, nalgebra::Const<2>>::clamp(
+        &ball, &mut theta
+    ));
     assert!(ball.contains(&theta), "{theta:?}");
     assert!(
-        !Modification::<f64, 2>::clamp(&ball, &mut theta),
+        !Modification::<f64, nalgebra::Const<2>>::clamp(&ball, &mut theta),
         "a second clamp changes nothing"
     );
     let mut state = 0x9e37_79b9_7f4a_7c15_u64;
@@ -1127,7 +1129,7 @@ fn the_ball_clamp_lands_inside_by_its_own_test() {
             + nalgebra::Vector2::new(next() - 0.5, next() - 0.5).normalize()
                 * radius
                 * (1.0 + 3.0 * next() + 1e-9);
-        Modification::<f64, 2>::clamp(&ball, &mut theta);
+        Modification::<f64, nalgebra::Const<2>>::clamp(&ball, &mut theta);
         assert!(ball.contains(&theta));
         // and it is still on the boundary, to the rounding of c + w·(r/|w|)
         // (a few ulps of the larger of |c| and r)

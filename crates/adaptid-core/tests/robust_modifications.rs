@@ -16,8 +16,8 @@
 
 mod common;
 
-use adaptid_core::filtered::NormalisedGradient;
 use adaptid_core::robust::{DeadZone, EModification, FixedSigma, Modified, SwitchingSigma};
+use adaptid_core::NormalisedGradient;
 use adaptid_core::{
     AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov, PerChannel, Simulation, Sinusoid,
     Termination,
@@ -62,7 +62,7 @@ fn b() -> SMatrix<f64, 2, 1> {
 /// Runs `law` on the disturbed plant for T = 50 and returns V along the run.
 fn run_disturbed<L>(c: &Case, law: L) -> Result<Vec<f64>, TestCaseError>
 where
-    L: AdaptiveLaw<f64, 2, 1, 4>,
+    L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>,
 {
     let (a, b, d_bar) = (a(), b(), c.d_bar);
     let theta = FullMatrix::<f64, 2, 1, 4>::encode(&a);

@@ -3,9 +3,10 @@
 //! solvers, as the online update applies it after every sub-step; the
 //! negative controls run the same law without its hook (`WithoutAfterStep`).
 
-use adaptid_core::filtered::LeastSquares;
-use adaptid_core::robust::{BoxProjection, Modified};
+use adaptid_core::robust::Modified;
 use adaptid_core::testing::WithoutAfterStep;
+use adaptid_core::BoxProjection;
+use adaptid_core::LeastSquares;
 use adaptid_core::{
     AdaptationGain, AdaptiveLaw, Dopri5, FullMatrix, LinearPlant, Lyapunov, PerChannel,
     SeriesParallel, Simulation, Sinusoid, SumOfSinusoids, Termination,
@@ -38,7 +39,9 @@ fn ls_law(g0: f64, rho0: f64) -> LeastSquares<f64, 4> {
 }
 
 /// An identifier with `ls` on the plant above.
-fn least_squares<L: AdaptiveLaw<f64, 2, 1, 4>>(
+fn least_squares<
+    L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>,
+>(
     ls: L,
 ) -> SeriesParallel<f64, FullMatrix<f64, 2, 1, 4>, L, 2, 1, 4> {
     SeriesParallel::builder(
@@ -72,7 +75,7 @@ fn boxed(set: BoxProjection<f64, 4>, adaptive: bool, corrections: bool) -> Run {
     }
 }
 
-fn boxed_run<L: AdaptiveLaw<f64, 2, 1, 4>>(
+fn boxed_run<L: AdaptiveLaw<f64, nalgebra::Const<2>, nalgebra::Const<1>, nalgebra::Const<4>>>(
     law: L,
     set: BoxProjection<f64, 4>,
     adaptive: bool,

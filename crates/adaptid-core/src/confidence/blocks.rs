@@ -127,7 +127,7 @@ pub struct BlockConfidence<Par, const N: usize, const M: usize, const P: usize> 
     lambda: f64,
     alpha: f64,
     block_length: f64,
-    filter: FilterState<f64, N, M>,
+    filter: FilterState<f64, nalgebra::Const<N>, nalgebra::Const<M>>,
     last: Option<Point<N, M, P>>,
     current: Block<P>,
     blocks: Vec<Block<P>>,

@@ -234,7 +234,7 @@ pub fn replay<Par, Law, I, const N: usize, const M: usize, const P: usize>(
 ) -> Result<SVector<f64, P>, Error>
 where
     Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<f64, N, M, P>,
+    Law: AdaptiveLaw<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     I: Integrator<f64>,
 {
     for (name, len) in [

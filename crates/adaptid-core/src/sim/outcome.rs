@@ -173,7 +173,7 @@ impl From<StepFailure> for Termination {
 pub struct Outcome<T, Par, Law, const N: usize, const M: usize, const P: usize>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     /// The recorded trajectories.
     pub trajectory: Trajectory<T, N, M, P>,

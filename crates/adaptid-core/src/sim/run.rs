@@ -61,7 +61,7 @@ pub(super) struct Stops<T> {
 pub struct Simulation<T, Pl, Ex, Par, Law, I, const N: usize, const M: usize, const P: usize>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     plant: Pl,
     excitation: Ex,
@@ -82,7 +82,7 @@ where
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
     Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     /// A simulation of `plant` driven by `excitation`, observed by `identifier`.
     ///
@@ -128,7 +128,7 @@ where
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
     Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     I: Solver<T>,
 {
     /// A fixed-step integrator to use, at step [`dt`](Self::dt).
@@ -604,7 +604,7 @@ where
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
     Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, N, M, P>,
+    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     I: Solver<T>,
 {
     /// Formerly turned on the law's discrete corrections (covariance

@@ -100,7 +100,7 @@ pub fn check_certificate<Par, L, const N: usize, const M: usize, const P: usize>
 ) -> Result<Measured, TestCaseError>
 where
     Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    L: LyapunovCertificate<f64, N, M, P>,
+    L: LyapunovCertificate<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
     let (p, q, law) = (identifier.p(), identifier.q(), identifier.law());
     let rates = identifier.rates(x, u, state);
