@@ -26,12 +26,13 @@
 //! ```
 
 use nalgebra::allocator::Allocator;
-use nalgebra::Dim;
+use nalgebra::{Dim, U3};
 
 use crate::Error;
 
 /// Every buffer shape an identifier of `N` states, `M` inputs and `P`
-/// parameters holds: vectors of each size and the matrices between them.
+/// parameters holds: vectors of each size, the matrices between them, and
+/// the N × 3 block [x̂, Φθ̂, Σ Pε] of the held online update.
 /// Implemented for every allocator that has them, which nalgebra's
 /// `DefaultAllocator` does for any mix of static and dynamic sizes; a single
 /// `where DefaultAllocator: Shapes<N, M, P>` brings them all into scope.
@@ -54,6 +55,7 @@ pub trait Shapes<N: Dim, M: Dim, P: Dim>:
     + Allocator<N, P>
     + Allocator<P, N>
     + Allocator<P, P>
+    + Allocator<N, U3>
 {
 }
 
@@ -68,8 +70,23 @@ impl<A, N: Dim, M: Dim, P: Dim> Shapes<N, M, P> for A where
         + Allocator<N, P>
         + Allocator<P, N>
         + Allocator<P, P>
+        + Allocator<N, U3>
 {
 }
+
+/// The buffers of a quantity of one dimension `D`: its vectors and its
+/// square matrices (the adaptation gain Γ, a projection's bounds).
+///
+/// ```
+/// use adaptid_core::dims::Square;
+/// use nalgebra::{Const, DefaultAllocator, Dyn};
+/// fn holds<P: nalgebra::Dim>() where DefaultAllocator: Square<P> {}
+/// holds::<Const<7>>();
+/// holds::<Dyn>();
+/// ```
+pub trait Square<D: Dim>: Allocator<D> + Allocator<D, D> {}
+
+impl<A, D: Dim> Square<D> for A where A: Allocator<D> + Allocator<D, D> {}
 
 /// The dimension `D` of `value` entries: a dynamic `D` takes the value, a
 /// static one must equal it.

@@ -15,7 +15,7 @@
 
 use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, U1};
 
-use crate::dims::Shapes;
+use crate::dims::{Shapes, Square};
 
 use crate::check::{ensure_finite, ensure_positive, ensure_symmetric_positive_definite};
 use crate::law::AdaptationGain;
@@ -242,7 +242,7 @@ fn check_filter<T: Scalar>(lambda: T, alpha: T) -> Result<(), Error> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct NormalisedGradient<T: Scalar, P: Dim>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     gain: AdaptationGain<T, P>,
     /// ‖Γ‖₂ bound, computed once for the step guard.
@@ -253,7 +253,7 @@ where
 
 impl<T: Scalar, P: Dim> NormalisedGradient<T, P>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// The law with gain Γ, filter pole λ > 0 and normalisation weight α > 0.
     ///
@@ -585,7 +585,7 @@ impl<T: Scalar> Forgetting<T> {
     /// ```
     pub fn active<P: Dim>(&self, gamma: &OMatrix<T, P, P>) -> bool
     where
-        DefaultAllocator: Shapes<P, P, P>,
+        DefaultAllocator: Square<P>,
     {
         gamma.trace() < self.bound
     }
@@ -613,7 +613,7 @@ impl<T: Scalar> Forgetting<T> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LeastSquares<T: Scalar, P: Dim>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     gamma0: OMatrix<T, P, P>,
     lambda: T,
@@ -624,7 +624,7 @@ where
 
 impl<T: Scalar, P: Dim> LeastSquares<T, P>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// Pure least squares with Γ(0) = Γ₀ = Γ₀ᵀ > 0, filter pole λ > 0 and
     /// normalisation weight α > 0.

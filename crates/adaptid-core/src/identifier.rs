@@ -1,10 +1,12 @@
 //! The series-parallel identifier of the paper's (3.3), generic over the
 //! parameterisation and the adaptive law.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, U1, U3};
+
+use crate::dims::Shapes;
 
 use crate::check::{
-    ensure_finite, ensure_hurwitz, ensure_positive, ensure_symmetric_positive_definite,
+    self, ensure_finite, ensure_hurwitz, ensure_positive, ensure_symmetric_positive_definite,
 };
 use crate::law::Signals;
 use crate::lyapunov::solve_lyapunov;
@@ -22,18 +24,28 @@ use crate::{AdaptiveLaw, Error, Integrator, OdeState, Parameterisation, Scalar};
 /// s.axpy(0.5, &s.clone());
 /// assert_eq!(s.x_hat, Vector2::new(1.5, 0.0));
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct IdentifierState<T: Scalar, const N: usize, const P: usize, L> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct IdentifierState<T: Scalar, N: Dim, P: Dim, L>
+where
+    DefaultAllocator: Shapes<N, N, P>,
+{
     /// The state estimate x̂.
-    pub x_hat: SVector<T, N>,
+    pub x_hat: OVector<T, N>,
     /// The parameter estimate θ̂.
-    pub theta_hat: SVector<T, P>,
+    pub theta_hat: OVector<T, P>,
     /// The adaptive law's internal state.
     pub law: L,
 }
 
-impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeState
-    for IdentifierState<T, N, P, L>
+/// A static-size identifier state is a plain value (with a plain law state).
+impl<T: Scalar, const N: usize, const P: usize, L: Copy> Copy
+    for IdentifierState<T, Const<N>, Const<P>, L>
+{
+}
+
+impl<T: Scalar, N: Dim, P: Dim, L: OdeState<Scalar = T>> OdeState for IdentifierState<T, N, P, L>
+where
+    DefaultAllocator: Shapes<N, N, P>,
 {
     type Scalar = T;
     #[inline]
@@ -69,11 +81,14 @@ impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeStat
 
 /// Where the Lyapunov weight P comes from.
 #[derive(Debug, Clone, PartialEq)]
-enum Weight<T: Scalar, const N: usize> {
+enum Weight<T: Scalar, N: Dim>
+where
+    DefaultAllocator: Shapes<N, N, N>,
+{
     /// Solve A_mᵀP + PA_m = −Q (3.10).
-    FromQ(SMatrix<T, N, N>),
+    FromQ(OMatrix<T, N, N>),
     /// Use P as given; Q = −(A_mᵀP + PA_m) must then be positive definite.
-    Direct(SMatrix<T, N, N>),
+    Direct(OMatrix<T, N, N>),
 }
 
 /// The series-parallel identifier (3.3), generalised to ẋ = f₀ + Φθ (theory §2):
@@ -106,14 +121,15 @@ enum Weight<T: Scalar, const N: usize> {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone)]
-pub struct SeriesParallel<T, Par, Law, const N: usize, const M: usize, const P: usize>
+pub struct SeriesParallel<T, Par, Law, N: Dim, M: Dim, P: Dim>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
-    a_m: SMatrix<T, N, N>,
-    p: SMatrix<T, N, N>,
-    q: SMatrix<T, N, N>,
+    a_m: OMatrix<T, N, N>,
+    p: OMatrix<T, N, N>,
+    q: OMatrix<T, N, N>,
     parameterisation: Par,
     law: Law,
     state: IdentifierState<T, N, P, Law::State>,
@@ -141,18 +157,19 @@ where
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone)]
-pub struct SeriesParallelBuilder<T, Par, Law, const N: usize, const M: usize, const P: usize>
+pub struct SeriesParallelBuilder<T, Par, Law, N: Dim, M: Dim, P: Dim>
 where
     T: Scalar,
+    DefaultAllocator: Shapes<N, M, P>,
 {
-    a_m: SMatrix<T, N, N>,
+    a_m: OMatrix<T, N, N>,
     weight: Weight<T, N>,
     parameterisation: Par,
     law: Law,
-    theta_hat: SVector<T, P>,
-    x_hat: SVector<T, N>,
+    theta_hat: OVector<T, P>,
+    x_hat: OVector<T, N>,
     bound: Bound<T>,
-    _inputs: core::marker::PhantomData<[T; M]>,
+    _inputs: core::marker::PhantomData<M>,
 }
 
 /// The divergence bound on max |θ̂ᵢ| a builder was given.
@@ -172,12 +189,12 @@ pub const MAX_SUBSTEPS: usize = 10_000;
 /// The factor of the default divergence bound, 10⁶·(1 + max|θ̂(0)ᵢ| + ρ(A_m)²).
 pub const DIVERGENCE_FACTOR: f64 = 1e6;
 
-impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
-    SeriesParallelBuilder<T, Par, Law, N, M, P>
+impl<T, Par, Law, N: Dim, M: Dim, P: Dim> SeriesParallelBuilder<T, Par, Law, N, M, P>
 where
     T: Scalar,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// Q = Qᵀ > 0 of (3.10); P is solved from it. The default is Q = I.
     ///
@@ -192,7 +209,7 @@ where
     /// assert!((id.p() - Matrix2::new(1.0, 0.0, 0.0, 2.0)).amax() < 1e-14);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn q(mut self, q: SMatrix<T, N, N>) -> Self {
+    pub fn q(mut self, q: OMatrix<T, N, N>) -> Self {
         self.weight = Weight::FromQ(q);
         self
     }
@@ -211,7 +228,7 @@ where
     /// assert!(matches!(bad, Err(Error::NotPositiveDefinite { .. })));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn p(mut self, p: SMatrix<T, N, N>) -> Self {
+    pub fn p(mut self, p: OMatrix<T, N, N>) -> Self {
         self.weight = Weight::Direct(p);
         self
     }
@@ -229,7 +246,7 @@ where
     /// assert_eq!(id.matrices().0, prior);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn initial_estimate(mut self, theta_hat: SVector<T, P>) -> Self {
+    pub fn initial_estimate(mut self, theta_hat: OVector<T, P>) -> Self {
         self.theta_hat = theta_hat;
         self
     }
@@ -247,7 +264,7 @@ where
     /// assert_eq!(id.state().x_hat, Vector2::new(0.5, -0.2));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn initial_state(mut self, x_hat: SVector<T, N>) -> Self {
+    pub fn initial_state(mut self, x_hat: OVector<T, N>) -> Self {
         self.x_hat = x_hat;
         self
     }
@@ -330,7 +347,7 @@ where
                 let certificate = ensure_symmetric_positive_definite("P", &p).and_then(|()| {
                     // V̇ = 2εᵀPε̇ assumes P exactly symmetric; the check allowed 1e-10.
                     let p = p.symmetric_part();
-                    let q = -(self.a_m.transpose() * p + p * self.a_m);
+                    let q = -(self.a_m.transpose() * &p + &p * &self.a_m);
                     ensure_symmetric_positive_definite("Q = -(A_mᵀP + PA_m)", &q).map(|()| (p, q))
                 });
                 // P > 0 with −(A_mᵀP + PA_m) > 0 proves A_m Hurwitz (Lyapunov's
@@ -360,7 +377,24 @@ where
             Bound::Off => None,
         };
         let p_norm = crate::linalg::symmetric_eigenvalues(&p).max();
-        let law_state = self.law.initial_state(self.parameterisation.shape());
+        let (n, m, n_theta) = self.parameterisation.shape();
+        check::ensure_size("A_m", &self.a_m, n.value())?;
+        check::ensure_size("P", &p, n.value())?;
+        if self.theta_hat.len() != n_theta.value() {
+            return Err(Error::DimensionMismatch {
+                name: "θ̂(0)",
+                expected: n_theta.value(),
+                found: self.theta_hat.len(),
+            });
+        }
+        if self.x_hat.len() != n.value() {
+            return Err(Error::DimensionMismatch {
+                name: "x̂(0)",
+                expected: n.value(),
+                found: self.x_hat.len(),
+            });
+        }
+        let law_state = self.law.initial_state((n, m, n_theta));
         Ok(SeriesParallel {
             a_m_radius,
             p_norm,
@@ -380,12 +414,12 @@ where
     }
 }
 
-impl<T, Par, Law, const N: usize, const M: usize, const P: usize>
-    SeriesParallel<T, Par, Law, N, M, P>
+impl<T, Par, Law, N: Dim, M: Dim, P: Dim> SeriesParallel<T, Par, Law, N, M, P>
 where
     T: Scalar,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// Starts building an identifier with reference model A_m (Hurwitz), the
     /// parameterisation and the adaptive law.
@@ -400,17 +434,18 @@ where
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn builder(
-        a_m: SMatrix<T, N, N>,
+        a_m: OMatrix<T, N, N>,
         parameterisation: Par,
         law: Law,
     ) -> SeriesParallelBuilder<T, Par, Law, N, M, P> {
+        let (n, _, p) = parameterisation.shape();
         SeriesParallelBuilder {
             a_m,
-            weight: Weight::FromQ(SMatrix::identity()),
+            weight: Weight::FromQ(OMatrix::identity_generic(n, n)),
             parameterisation,
             law,
-            theta_hat: SVector::zeros(),
-            x_hat: SVector::zeros(),
+            theta_hat: OVector::zeros_generic(p, U1),
+            x_hat: OVector::zeros_generic(n, U1),
             bound: Bound::Default,
             _inputs: core::marker::PhantomData,
         }
@@ -439,16 +474,16 @@ where
     #[inline(always)]
     pub fn rates(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> IdentifierState<T, N, P, Law::State> {
-        let eps = x - state.x_hat;
+        let eps = x - &state.x_hat;
         let n2 = self.law.normalisation(x, u);
         // A_m x̂ + (A(θ̂) − A_m)x + B(θ̂)u = f₀ + Φθ̂ − A_m ε; the normalised law adds n_s² ε.
         let mut x_hat_dot = self.parameterisation.known(x, u)
             + self.parameterisation.apply(x, u, &state.theta_hat)
-            - self.a_m * eps;
+            - &self.a_m * &eps;
         if n2 != T::zero() {
             x_hat_dot.axpy(n2, &eps, T::one());
         }
@@ -521,10 +556,10 @@ where
     pub fn update<I: Integrator<T>>(
         &mut self,
         integrator: &mut I,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
         dt: T,
-    ) -> Result<&SVector<T, P>, Error> {
+    ) -> Result<&OVector<T, P>, Error> {
         ensure_finite("x", x)?;
         ensure_finite("u", u)?;
         ensure_positive("dt", dt)?;
@@ -545,7 +580,7 @@ where
                         })
                     }
                     Gram::Dense(m) => {
-                        self.held_steps(integrator, gain, (x, u), dt, pieces, |v| m * v)
+                        self.held_steps(integrator, gain, (x, u), dt, pieces, |v| &m * v)
                     }
                 }?;
                 self.state = next;
@@ -553,7 +588,7 @@ where
                 return Ok(&self.state.theta_hat);
             }
         }
-        self.advance(integrator, dt, pieces, |_| (*x, *u))
+        self.advance(integrator, dt, pieces, |_| (x.clone(), u.clone()))
     }
 
     /// Advances the identifier over one sample interval from `(x₀, u₀)` at its
@@ -580,10 +615,10 @@ where
     pub fn update_interpolated<I: Integrator<T>>(
         &mut self,
         integrator: &mut I,
-        start: (&SVector<T, N>, &SVector<T, M>),
-        end: (&SVector<T, N>, &SVector<T, M>),
+        start: (&OVector<T, N>, &OVector<T, M>),
+        end: (&OVector<T, N>, &OVector<T, M>),
         dt: T,
-    ) -> Result<&SVector<T, P>, Error> {
+    ) -> Result<&OVector<T, P>, Error> {
         ensure_finite("x₀", start.0)?;
         ensure_finite("u₀", start.1)?;
         ensure_finite("x₁", end.0)?;
@@ -592,9 +627,9 @@ where
         let pieces = self
             .pieces(&*integrator, dt, start.0, start.1)?
             .max(self.pieces(&*integrator, dt, end.0, end.1)?);
-        let (x0, u0) = (*start.0, *start.1);
+        let (x0, u0) = (start.0, start.1);
         let (dx, du) = (end.0 - x0, end.1 - u0);
-        self.advance(integrator, dt, pieces, |s| (x0 + dx * s, u0 + du * s))
+        self.advance(integrator, dt, pieces, |s| (x0 + &dx * s, u0 + &du * s))
     }
 
     /// The fastest rate of the identifier's linearised error dynamics at the
@@ -613,7 +648,7 @@ where
     /// assert!((rate - 17.0).abs() < 1e-12);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn fastest_rate(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
+    pub fn fastest_rate(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> T {
         let (linear, omega2) = self.rate_parts(x, u);
         linear + omega2.sqrt()
     }
@@ -636,8 +671,8 @@ where
     pub fn stable_step<I: Integrator<T>>(
         &self,
         integrator: &I,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
     ) -> Option<T> {
         let radius = constant::<T>(integrator.stability_radius()?);
         let rate = self.fastest_rate(x, u);
@@ -669,7 +704,7 @@ where
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from the current state.
     #[inline]
-    fn rate_parts(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> (T, T) {
+    fn rate_parts(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> (T, T) {
         self.rate_parts_at(x, u, &self.state)
     }
 
@@ -677,11 +712,11 @@ where
     #[inline]
     fn rate_parts_at(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> (T, T) {
-        let eps = x - state.x_hat;
+        let eps = x - &state.x_hat;
         let signals = Signals {
             x,
             u,
@@ -698,8 +733,8 @@ where
     #[cfg(feature = "std")]
     pub(crate) fn fastest_rate_at(
         &self,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> T {
         let (linear, omega2) = self.rate_parts_at(x, u, state);
@@ -714,8 +749,8 @@ where
         &self,
         integrator: &I,
         dt: T,
-        x: &SVector<T, N>,
-        u: &SVector<T, M>,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
     ) -> Result<usize, Error> {
         let Some(radius) = integrator.stability_radius() else {
             return Ok(1);
@@ -748,8 +783,8 @@ where
         integrator: &mut I,
         dt: T,
         pieces: usize,
-        hold: impl Fn(T) -> (SVector<T, N>, SVector<T, M>),
-    ) -> Result<&SVector<T, P>, Error> {
+        hold: impl Fn(T) -> (OVector<T, N>, OVector<T, M>),
+    ) -> Result<&OVector<T, P>, Error> {
         let t0 = self.time;
         let h = if pieces == 1 {
             dt
@@ -844,11 +879,11 @@ where
     fn held_steps<I: Integrator<T>>(
         &self,
         integrator: &mut I,
-        gain: &crate::AdaptationGain<T, P>,
-        (x, u): (&SVector<T, N>, &SVector<T, M>),
+        gain: &crate::law::AdaptationGain<T, P>,
+        (x, u): (&OVector<T, N>, &OVector<T, M>),
         dt: T,
         pieces: usize,
-        gram: impl Fn(&SVector<T, N>) -> SVector<T, N>,
+        gram: impl Fn(&OVector<T, N>) -> OVector<T, N>,
     ) -> Result<IdentifierState<T, N, P, Law::State>, Error> {
         let t0 = self.time;
         let h = if pieces == 1 {
@@ -856,6 +891,7 @@ where
         } else {
             dt / constant::<T>(pieces as f64)
         };
+        let (n, _) = x.shape_generic();
         // Everything that depends on (x, u) alone, once per sample.
         let known = self.parameterisation.known(x, u);
         let n2 = self.law.normalisation(x, u);
@@ -868,19 +904,19 @@ where
             };
             // Columns x̂, z, s: one contiguous block, so that the stage sums
             // are one loop over 3N numbers.
-            let mut start = SMatrix::<T, N, 3>::zeros();
+            let mut start = OMatrix::<T, N, U3>::zeros_generic(n, U3);
             start.set_column(0, &next.x_hat);
             start.set_column(1, &self.parameterisation.apply(x, u, &next.theta_hat));
             let stepped = integrator.step(
-                &mut |_t, s: &SMatrix<T, N, 3>| {
+                &mut |_t, s: &OMatrix<T, N, U3>| {
                     // The terms of `rates`, in its order, with Φθ̂ read from z.
                     let eps = x - s.fixed_columns::<1>(0);
-                    let mut x_hat_dot = known + s.fixed_columns::<1>(1) - self.a_m * eps;
+                    let mut x_hat_dot = &known + s.fixed_columns::<1>(1) - &self.a_m * &eps;
                     if n2 != T::zero() {
                         x_hat_dot.axpy(n2, &eps, T::one());
                     }
-                    let p_eps = self.p * eps;
-                    let mut rate = SMatrix::<T, N, 3>::zeros();
+                    let p_eps = &self.p * &eps;
+                    let mut rate = OMatrix::<T, N, U3>::zeros_generic(n, U3);
                     rate.set_column(0, &x_hat_dot);
                     rate.set_column(1, &gram(&p_eps));
                     rate.set_column(2, &p_eps);
@@ -891,10 +927,10 @@ where
                 h,
             );
             next.x_hat = stepped.fixed_columns::<1>(0).into_owned();
-            let sum: SVector<T, N> = stepped.fixed_columns::<1>(2).into_owned();
+            let sum: OVector<T, N> = stepped.fixed_columns::<1>(2).into_owned();
             // θ̂ += ΓΦᵀs, with Γ applied where the law applies it.
             let change = match gain {
-                crate::AdaptationGain::Scalar(g) => {
+                crate::law::AdaptationGain::Scalar(g) => {
                     self.parameterisation.apply_transpose(x, u, &(sum * *g))
                 }
                 gain => gain.apply(&self.parameterisation.apply_transpose(x, u, &sum)),
@@ -984,7 +1020,7 @@ where
     /// assert_eq!(id.estimate(), &Vector4::new(0.0, 1.0, -2.0, -0.1));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn estimate(&self) -> &SVector<T, P> {
+    pub fn estimate(&self) -> &OVector<T, P> {
         &self.state.theta_hat
     }
 
@@ -1000,7 +1036,7 @@ where
     /// assert_eq!(id.matrices(), (a, b));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn matrices(&self) -> (SMatrix<T, N, N>, SMatrix<T, N, M>) {
+    pub fn matrices(&self) -> (OMatrix<T, N, N>, OMatrix<T, N, M>) {
         self.parameterisation.matrices(&self.state.theta_hat)
     }
 
@@ -1031,7 +1067,7 @@ where
     /// assert_eq!(id.a_m(), &(-3.0 * Matrix2::identity()));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn a_m(&self) -> &SMatrix<T, N, N> {
+    pub fn a_m(&self) -> &OMatrix<T, N, N> {
         &self.a_m
     }
 
@@ -1046,7 +1082,7 @@ where
     /// assert!((id.p() - Matrix2::identity() * 0.5).amax() < 1e-15);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn p(&self) -> &SMatrix<T, N, N> {
+    pub fn p(&self) -> &OMatrix<T, N, N> {
         &self.p
     }
 
@@ -1062,7 +1098,7 @@ where
     /// assert_eq!(id.q(), &(20.0 * Matrix2::identity())); // −(A_mᵀP + PA_m)
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn q(&self) -> &SMatrix<T, N, N> {
+    pub fn q(&self) -> &OMatrix<T, N, N> {
         &self.q
     }
 
@@ -1110,19 +1146,22 @@ where
     /// ```
     pub fn lyapunov_at(
         &self,
-        x: &SVector<T, N>,
+        x: &OVector<T, N>,
         state: &IdentifierState<T, N, P, Law::State>,
-        theta: &SVector<T, P>,
+        theta: &OVector<T, P>,
     ) -> Option<T> {
-        let eps = x - state.x_hat;
+        let eps = x - &state.x_hat;
         self.law
-            .lyapunov(&self.p, &eps, &(state.theta_hat - theta), &state.law)
+            .lyapunov(&self.p, &eps, &(&state.theta_hat - theta), &state.law)
     }
 }
 
 /// max |λᵢ(a)|, from the eigenvalues (the largest absolute row sum, an upper
 /// bound, should the QR iteration not converge).
-fn spectral_radius<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
+fn spectral_radius<T: Scalar, N: Dim>(a: &OMatrix<T, N, N>) -> T
+where
+    DefaultAllocator: Shapes<N, N, N>,
+{
     match crate::linalg::eigenvalues(a) {
         Some((re, im)) => re
             .iter()
@@ -1154,7 +1193,7 @@ fn spectral_radius<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 pub type FullMatrixIdentifier<T, const N: usize, const M: usize, const P: usize> =
-    SeriesParallel<T, crate::FullMatrix<T, N, M, P>, crate::Lyapunov<T, P>, N, M, P>;
+    crate::SeriesParallel<T, crate::FullMatrix<T, N, M, P>, crate::Lyapunov<T, P>, N, M, P>;
 
 /// A [`SeriesParallel`] identifier of every entry of A and B
 /// ([`FullAB`](crate::FullAB)) with the [`Lyapunov`](crate::Lyapunov) law;
@@ -1170,7 +1209,7 @@ pub type FullMatrixIdentifier<T, const N: usize, const M: usize, const P: usize>
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 pub type FullABIdentifier<T, const N: usize, const M: usize, const P: usize> =
-    SeriesParallel<T, crate::FullAB<T, N, M, P>, crate::Lyapunov<T, P>, N, M, P>;
+    crate::SeriesParallel<T, crate::FullAB<T, N, M, P>, crate::Lyapunov<T, P>, N, M, P>;
 
 /// A [`SeriesParallel`] identifier of selected entries of A and B
 /// ([`Masked`](crate::Masked)) with the [`Lyapunov`](crate::Lyapunov) law.
@@ -1188,7 +1227,7 @@ pub type FullABIdentifier<T, const N: usize, const M: usize, const P: usize> =
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 pub type MaskedIdentifier<T, const N: usize, const M: usize, const P: usize> =
-    SeriesParallel<T, crate::Masked<T, N, M, P>, crate::Lyapunov<T, P>, N, M, P>;
+    crate::SeriesParallel<T, crate::Masked<T, N, M, P>, crate::Lyapunov<T, P>, N, M, P>;
 
 /// A [`SeriesParallel`] identifier of a model affine in θ
 /// ([`Affine`](crate::Affine)) with the [`Lyapunov`](crate::Lyapunov) law.
@@ -1209,7 +1248,7 @@ pub type MaskedIdentifier<T, const N: usize, const M: usize, const P: usize> =
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 pub type AffineIdentifier<T, const N: usize, const M: usize, const P: usize> =
-    SeriesParallel<T, crate::Affine<T, N, M, P>, crate::Lyapunov<T, P>, N, M, P>;
+    crate::SeriesParallel<T, crate::Affine<T, N, M, P>, crate::Lyapunov<T, P>, N, M, P>;
 
 /// A [`SeriesParallel`] identifier with the
 /// [`NormalisedLyapunov`](crate::NormalisedLyapunov) law, for any parameterisation `Par`.
@@ -1225,7 +1264,7 @@ pub type AffineIdentifier<T, const N: usize, const M: usize, const P: usize> =
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 pub type NormalisedLyapunovIdentifier<T, Par, const N: usize, const M: usize, const P: usize> =
-    SeriesParallel<T, Par, crate::NormalisedLyapunov<T, P>, N, M, P>;
+    crate::SeriesParallel<T, Par, crate::NormalisedLyapunov<T, P>, N, M, P>;
 
 /// A [`SeriesParallel`] identifier with the
 /// [`NormalisedGradient`](crate::NormalisedGradient) law on the filtered model,
@@ -1242,7 +1281,7 @@ pub type NormalisedLyapunovIdentifier<T, Par, const N: usize, const M: usize, co
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 pub type NormalisedGradientIdentifier<T, Par, const N: usize, const M: usize, const P: usize> =
-    SeriesParallel<T, Par, crate::NormalisedGradient<T, P>, N, M, P>;
+    crate::SeriesParallel<T, Par, crate::NormalisedGradient<T, P>, N, M, P>;
 
 /// A [`SeriesParallel`] identifier with the [`LeastSquares`](crate::LeastSquares)
 /// law on the filtered model, for any parameterisation `Par`.
@@ -1258,4 +1297,4 @@ pub type NormalisedGradientIdentifier<T, Par, const N: usize, const M: usize, co
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 pub type LeastSquaresIdentifier<T, Par, const N: usize, const M: usize, const P: usize> =
-    SeriesParallel<T, Par, crate::LeastSquares<T, P>, N, M, P>;
+    crate::SeriesParallel<T, Par, crate::LeastSquares<T, P>, N, M, P>;

@@ -3,7 +3,7 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, SMatrix, U1};
 
-use crate::dims::Shapes;
+use crate::dims::{Shapes, Square};
 
 use crate::check::{ensure_finite, ensure_positive, ensure_symmetric_positive_definite};
 use crate::state::NoState;
@@ -627,7 +627,7 @@ impl<T: Scalar, const P: usize> AdaptationGain<T, Const<P>> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lyapunov<T: Scalar, P: Dim>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     gain: AdaptationGain<T, P>,
     /// ‖Γ‖₂ bound, computed once for the step guard.
@@ -636,7 +636,7 @@ where
 
 impl<T: Scalar, P: Dim> Lyapunov<T, P>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// The law with adaptation gain Γ.
     ///
@@ -817,7 +817,7 @@ where
 #[derive(Debug, Clone, PartialEq)]
 pub struct NormalisedLyapunov<T: Scalar, P: Dim>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     base: Lyapunov<T, P>,
     alpha: T,
@@ -825,7 +825,7 @@ where
 
 impl<T: Scalar, P: Dim> NormalisedLyapunov<T, P>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// The law with adaptation gain Γ and normalisation weight α > 0.
     ///

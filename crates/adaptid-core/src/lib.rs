@@ -129,9 +129,8 @@ pub use error::Error;
 pub use excitation::{Excitation, PerChannel, PhasorSinusoids, Signal, Sinusoid, SumOfSinusoids};
 pub use filtered::Forgetting;
 pub use identifier::{
-    AffineIdentifier, FullABIdentifier, FullMatrixIdentifier, IdentifierState,
-    LeastSquaresIdentifier, MaskedIdentifier, NormalisedGradientIdentifier,
-    NormalisedLyapunovIdentifier, SeriesParallel, SeriesParallelBuilder,
+    AffineIdentifier, FullABIdentifier, FullMatrixIdentifier, LeastSquaresIdentifier,
+    MaskedIdentifier, NormalisedGradientIdentifier, NormalisedLyapunovIdentifier,
 };
 pub use integrator::{
     AcceptedStep, Control, End, Euler, FixedStep, Heun, Integrator, Rk4, Solution, Solver,
@@ -173,6 +172,30 @@ pub type NormalisedGradient<T, const P: usize> =
 pub type BoxProjection<T, const P: usize> = robust::BoxProjection<T, nalgebra::Const<P>>;
 /// [`robust::BallProjection`] at a static number of parameters.
 pub type BallProjection<T, const P: usize> = robust::BallProjection<T, nalgebra::Const<P>>;
+/// [`identifier::SeriesParallel`] at static sizes: the online identifier of
+/// N states, M inputs and P parameters.
+pub type SeriesParallel<T, Par, Law, const N: usize, const M: usize, const P: usize> =
+    identifier::SeriesParallel<
+        T,
+        Par,
+        Law,
+        nalgebra::Const<N>,
+        nalgebra::Const<M>,
+        nalgebra::Const<P>,
+    >;
+/// [`identifier::SeriesParallelBuilder`] at static sizes.
+pub type SeriesParallelBuilder<T, Par, Law, const N: usize, const M: usize, const P: usize> =
+    identifier::SeriesParallelBuilder<
+        T,
+        Par,
+        Law,
+        nalgebra::Const<N>,
+        nalgebra::Const<M>,
+        nalgebra::Const<P>,
+    >;
+/// [`identifier::IdentifierState`] at static sizes: (x̂, θ̂, the law's state).
+pub type IdentifierState<T, const N: usize, const P: usize, L> =
+    identifier::IdentifierState<T, nalgebra::Const<N>, nalgebra::Const<P>, L>;
 /// [`law::AdaptationGain`] at a static number of parameters.
 pub type AdaptationGain<T, const P: usize> = law::AdaptationGain<T, nalgebra::Const<P>>;
 pub use plant::{LinearPlant, Plant};

@@ -16,7 +16,7 @@
 
 use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, U1};
 
-use crate::dims::Shapes;
+use crate::dims::{Shapes, Square};
 
 use crate::check::{ensure_finite, ensure_positive};
 use crate::filtered::{Filtered, LeastSquares, NormalisedGradient};
@@ -325,7 +325,7 @@ where
 /// ```
 pub trait Modification<T: Scalar, P: Dim>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// The modified θ̂̇ from the base rate Γg, θ̂, the base law's error measure
     /// and v ↦ Γv.
@@ -435,7 +435,7 @@ impl<T: Scalar> FixedSigma<T> {
 
 impl<T: Scalar, P: Dim> Modification<T, P> for FixedSigma<T>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// No set to clamp into.
     const CLAMPS: bool = false;
@@ -524,7 +524,7 @@ impl<T: Scalar> SwitchingSigma<T> {
 
 impl<T: Scalar, P: Dim> Modification<T, P> for SwitchingSigma<T>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// No set to clamp into.
     const CLAMPS: bool = false;
@@ -600,7 +600,7 @@ impl<T: Scalar> EModification<T> {
 
 impl<T: Scalar, P: Dim> Modification<T, P> for EModification<T>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// No set to clamp into.
     const CLAMPS: bool = false;
@@ -686,7 +686,7 @@ impl<T: Scalar> DeadZone<T> {
 
 impl<T: Scalar, P: Dim> Modification<T, P> for DeadZone<T>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// No set to clamp into.
     const CLAMPS: bool = false;
@@ -724,7 +724,7 @@ where
 #[derive(Debug, Clone, PartialEq)]
 pub struct BallProjection<T: Scalar, P: Dim>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     centre: OVector<T, P>,
     radius: T,
@@ -735,7 +735,7 @@ impl<T: Scalar, const P: usize> Copy for BallProjection<T, Const<P>> {}
 
 impl<T: Scalar, P: Dim> BallProjection<T, P>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// The ball with centre c and radius r > 0.
     ///
@@ -797,7 +797,7 @@ where
 
 impl<T: Scalar, P: Dim> Modification<T, P> for BallProjection<T, P>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
@@ -868,7 +868,7 @@ where
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoxProjection<T: Scalar, P: Dim>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     lo: OVector<T, P>,
     hi: OVector<T, P>,
@@ -879,7 +879,7 @@ impl<T: Scalar, const P: usize> Copy for BoxProjection<T, Const<P>> {}
 
 impl<T: Scalar, P: Dim> BoxProjection<T, P>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     /// The box lo ≤ θ ≤ hi, loᵢ < hiᵢ.
     ///
@@ -970,7 +970,7 @@ where
 
 impl<T: Scalar, P: Dim> Modification<T, P> for BoxProjection<T, P>
 where
-    DefaultAllocator: Shapes<P, P, P>,
+    DefaultAllocator: Square<P>,
 {
     fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,

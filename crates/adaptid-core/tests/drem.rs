@@ -24,8 +24,8 @@
 mod common;
 
 use adaptid_core::drem::{mix, Drem, DremState, Mixing};
-use adaptid_core::identifier::IdentifierState;
 use adaptid_core::law::{CertificatePoint, Signals};
+use adaptid_core::IdentifierState;
 use adaptid_core::{
     AdaptiveLaw, FullAB, FullMatrix, LinearPlant, LyapunovCertificate, Parameterisation,
     PerChannel, SeriesParallel, Simulation, Sinusoid, SumOfSinusoids, Termination,

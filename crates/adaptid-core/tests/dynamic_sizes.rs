@@ -241,3 +241,126 @@ fn dynamic_sizes_are_checked() {
         adaptid_core::FullMatrix::<f64, 2, 1, 3>::new(nalgebra::Matrix2x1::zeros()).map(|_| ())
     ));
 }
+
+/// A 3-state, 2-input plant with every entry of A and B unknown, sampled
+/// along an exciting input: (x, u) at t = k·dt.
+fn samples(count: usize, dt: f64) -> Vec<(DVector<f64>, DVector<f64>)> {
+    let a = DMatrix::from_row_slice(3, 3, &[-1.0, 2.0, 0.0, -2.0, -1.0, 0.5, 0.0, -0.5, -2.0]);
+    let b = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 1.0, 0.5, 0.5]);
+    let mut x = DVector::from_column_slice(&[0.5, -0.2, 0.1]);
+    (0..count)
+        .map(|k| {
+            let t = k as f64 * dt;
+            let u =
+                DVector::from_column_slice(&[(1.3 * t).sin() + (3.1 * t).cos(), (2.2 * t).sin()]);
+            let out = (x.clone(), u.clone());
+            // explicit midpoint with the input held: the data, not the test's subject
+            let k1 = &a * &x + &b * &u;
+            let mid = &x + &k1 * (dt / 2.0);
+            x += (&a * mid + &b * &u) * dt;
+            out
+        })
+        .collect()
+}
+
+/// The online identifier at run-time sizes takes the static identifier's
+/// steps: over 2 000 held RK4 updates of the plant above, θ̂ at `Dyn` equals
+/// θ̂ at `Const<…>` to the bit for the Lyapunov laws (whose every operation
+/// is entry-wise or a matrix–vector product) and with a box projection, and
+/// to 1e-12 relative for least squares, whose ΓΦᵀ is a matrix product that
+/// nalgebra may block differently on the heap.
+#[test]
+fn the_online_identifier_takes_the_same_steps_at_run_time_sizes() {
+    use adaptid_core::identifier;
+    use adaptid_core::{robust::Modified, Rk4};
+    const P: usize = 15;
+    let data = samples(2000, 0.01);
+    let a_m = -3.0 * DMatrix::<f64>::identity(N, N);
+    let a_m_fixed = fixed::<N, N>(&a_m);
+    // Macros rather than closures: each law is a different type.
+    macro_rules! run_fixed {
+        ($id:expr $(,)?) => {{
+            let mut id = $id;
+            for (x, u) in &data {
+                id.update(&mut Rk4, &fixed_vector::<N>(x), &fixed_vector::<M>(u), 0.01)
+                    .unwrap();
+            }
+            DVector::from_column_slice(id.estimate().as_slice())
+        }};
+    }
+    macro_rules! run_dynamic {
+        ($id:expr $(,)?) => {{
+            let mut id = $id;
+            for (x, u) in &data {
+                id.update(&mut Rk4, x, u, 0.01).unwrap();
+            }
+            id.estimate().clone()
+        }};
+    }
+    let par_fixed = adaptid_core::FullAB::<f64, N, M, P>::new();
+    let par_dynamic = param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(N), Dyn(M)).unwrap();
+
+    let fixed_lyap = adaptid_core::Lyapunov::new(AdaptationGain::scalar(5.0).unwrap());
+    let dynamic_lyap =
+        adaptid_core::law::Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(5.0).unwrap());
+    let s =
+        run_fixed!(
+            identifier::SeriesParallel::builder(a_m_fixed, par_fixed, fixed_lyap.clone())
+                .build()
+                .unwrap(),
+        );
+    let d = run_dynamic!(identifier::SeriesParallel::builder(
+        a_m.clone(),
+        par_dynamic,
+        dynamic_lyap.clone()
+    )
+    .build()
+    .unwrap(),);
+    assert_eq!(s.as_slice(), d.as_slice());
+    assert!(s.amax() > 0.1, "the estimate moved: {s}");
+
+    let (lo, hi) = (
+        DVector::from_element(P, -1.5),
+        DVector::from_element(P, 1.5),
+    );
+    let s = run_fixed!(identifier::SeriesParallel::builder(
+        a_m_fixed,
+        par_fixed,
+        Modified::new(
+            fixed_lyap,
+            adaptid_core::BoxProjection::new(fixed_vector::<P>(&lo), fixed_vector::<P>(&hi))
+                .unwrap(),
+        ),
+    )
+    .build()
+    .unwrap(),);
+    let d = run_dynamic!(identifier::SeriesParallel::builder(
+        a_m.clone(),
+        par_dynamic,
+        Modified::new(
+            dynamic_lyap,
+            adaptid_core::robust::BoxProjection::<f64, Dyn>::new(lo, hi).unwrap(),
+        ),
+    )
+    .build()
+    .unwrap(),);
+    assert_eq!(s.as_slice(), d.as_slice());
+
+    let gamma0 = DMatrix::<f64>::identity(P, P) * 20.0;
+    let s = run_fixed!(identifier::SeriesParallel::builder(
+        a_m_fixed,
+        par_fixed,
+        adaptid_core::LeastSquares::new(fixed::<P, P>(&gamma0), 2.0, 0.1).unwrap(),
+    )
+    .build()
+    .unwrap(),);
+    let d = run_dynamic!(identifier::SeriesParallel::builder(
+        a_m,
+        par_dynamic,
+        adaptid_core::filtered::LeastSquares::<f64, Dyn>::new(gamma0, 2.0, 0.1).unwrap(),
+    )
+    .build()
+    .unwrap(),);
+    let scale = s.amax();
+    assert!((&s - &d).amax() <= 1e-12 * scale, "{s} vs {d}");
+}

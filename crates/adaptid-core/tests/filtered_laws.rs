@@ -186,18 +186,17 @@ fn tau_for_covariance<const P: usize>(
 
 type LsIdentifier<Par, const N: usize, const M: usize, const P: usize> =
     SeriesParallel<f64, Par, LeastSquares<f64, P>, N, M, P>;
-type LsState<const N: usize, const M: usize, const P: usize> =
-    adaptid_core::identifier::IdentifierState<
+type LsState<const N: usize, const M: usize, const P: usize> = adaptid_core::IdentifierState<
+    f64,
+    N,
+    P,
+    adaptid_core::filtered::LeastSquaresState<
         f64,
-        N,
-        P,
-        adaptid_core::filtered::LeastSquaresState<
-            f64,
-            nalgebra::Const<N>,
-            nalgebra::Const<M>,
-            nalgebra::Const<P>,
-        >,
-    >;
+        nalgebra::Const<N>,
+        nalgebra::Const<M>,
+        nalgebra::Const<P>,
+    >,
+>;
 
 fn ls_identifier<const N: usize, const M: usize, const P: usize>(
     c: &FilterCase<N, M, P>,

@@ -19,8 +19,8 @@ pub use run::*;
 
 use nalgebra::SVector;
 
-use crate::identifier::IdentifierState;
 use crate::state::{ErrorSum, Tolerance};
+use crate::IdentifierState;
 use crate::{OdeState, Scalar};
 
 /// The joint state the simulator integrates: (plant state x, identifier state).

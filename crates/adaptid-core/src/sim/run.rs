@@ -3,8 +3,8 @@
 use nalgebra::SVector;
 
 use crate::check::{ensure_finite, ensure_positive};
-use crate::identifier::IdentifierState;
 use crate::scalar::{constant, to_f64};
+use crate::IdentifierState;
 use crate::{
     AdaptiveLaw, End, Error, Excitation, FixedStep, Integrator, Parameterisation, Plant, Rk4,
     Scalar, SeriesParallel, Solver,

@@ -5,8 +5,8 @@
 
 pub mod forms;
 
-use adaptid_core::identifier::IdentifierState;
 use adaptid_core::law::CertificatePoint;
+use adaptid_core::IdentifierState;
 use adaptid_core::{LyapunovCertificate, OdeState, Parameterisation, SeriesParallel};
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
