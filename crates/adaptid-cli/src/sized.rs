@@ -784,7 +784,7 @@ pub trait Innovation {
     fn push(&mut self, eps: &[f64]) -> Option<Outlier>;
 }
 
-impl<const N: usize> Innovation for InnovationCheck<f64, N> {
+impl<const N: usize> Innovation for InnovationCheck<f64, nalgebra::Const<N>> {
     fn push(&mut self, eps: &[f64]) -> Option<Outlier> {
         InnovationCheck::push(self, &svector::<N>(eps))
     }
@@ -794,7 +794,9 @@ impl<const N: usize> Innovation for InnovationCheck<f64, N> {
 pub fn innovation<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
     k: f64,
 ) -> Result<Box<dyn Innovation>, Error> {
-    Ok(Box::new(InnovationCheck::<f64, N>::new(k)?))
+    Ok(Box::new(InnovationCheck::<f64, nalgebra::Const<N>>::new(
+        k,
+    )?))
 }
 
 /// One identifier of compile-time sizes N, M, P behind the object-safe [`Online`].
@@ -811,7 +813,7 @@ struct SizedModel<
     /// The jackknife's sums over the measured samples, when intervals are on.
     blocks: Option<BlockConfidence<Par, N, M, P>>,
     /// The gate's prior box, when there is a gate.
-    prior_box: Option<PriorBox<P>>,
+    prior_box: Option<PriorBox<nalgebra::Const<P>>>,
 }
 
 impl<
@@ -930,7 +932,10 @@ impl<
 
 /// The first `p` intervals of `c` (the rest are padding), with their
 /// standard errors and covariance.
-fn intervals_of<const P: usize>(c: &Confidence<P>, p: usize) -> Result<Intervals, Error> {
+fn intervals_of<const P: usize>(
+    c: &Confidence<nalgebra::Const<P>>,
+    p: usize,
+) -> Result<Intervals, Error> {
     let (mut lower, mut upper) = (Vec::with_capacity(p), Vec::with_capacity(p));
     for i in 0..p {
         let interval = c.interval(i)?;
@@ -981,7 +986,7 @@ pub struct Watched {
 struct Watcher<Par, const N: usize, const M: usize, const P: usize> {
     blocks: Option<BlockConfidence<Par, N, M, P>>,
     gamma0_inverse: SMatrix<f64, P, P>,
-    prior_box: Option<PriorBox<P>>,
+    prior_box: Option<PriorBox<nalgebra::Const<P>>>,
     p: usize,
     intervals: IntervalTrack,
     gate: Option<GateTrack>,

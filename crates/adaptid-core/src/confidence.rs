@@ -51,7 +51,9 @@
 //! # Ok::<(), adaptid_core::Error>(())
 //! ```
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, U1};
+
+use crate::dims::Square;
 
 use crate::Error;
 
@@ -301,16 +303,25 @@ impl Interval {
 /// assert_eq!(c.covariance().as_slice().len(), 4);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Confidence<const P: usize> {
-    estimate: SVector<f64, P>,
-    covariance: SMatrix<f64, P, P>,
+#[derive(Debug, Clone, PartialEq)]
+pub struct Confidence<P: Dim>
+where
+    DefaultAllocator: Square<P>,
+{
+    estimate: OVector<f64, P>,
+    covariance: OMatrix<f64, P, P>,
     level: f64,
     quantile: f64,
     dof: f64,
 }
 
-impl<const P: usize> Confidence<P> {
+/// Static-size intervals are a plain value.
+impl<const P: usize> Copy for Confidence<Const<P>> {}
+
+impl<P: Dim> Confidence<P>
+where
+    DefaultAllocator: Square<P>,
+{
     /// Normal intervals at `level` (e.g. 0.95): q = Φ⁻¹((1 + level)/2).
     ///
     /// ```
@@ -327,8 +338,8 @@ impl<const P: usize> Confidence<P> {
     /// [`Error::NonFinite`] for a non-finite entry; [`Error::NotPositive`] for a
     /// negative variance on the diagonal.
     pub fn normal(
-        estimate: SVector<f64, P>,
-        covariance: SMatrix<f64, P, P>,
+        estimate: OVector<f64, P>,
+        covariance: OMatrix<f64, P, P>,
         level: f64,
     ) -> Result<Self, Error> {
         let quantile = normal_quantile(Self::upper_probability(level)?)?;
@@ -351,8 +362,8 @@ impl<const P: usize> Confidence<P> {
     /// # Errors
     /// As [`normal`](Self::normal), and [`Error::OutOfRange`] for ν < 3.
     pub fn student(
-        estimate: SVector<f64, P>,
-        covariance: SMatrix<f64, P, P>,
+        estimate: OVector<f64, P>,
+        covariance: OMatrix<f64, P, P>,
         level: f64,
         dof: f64,
     ) -> Result<Self, Error> {
@@ -384,8 +395,8 @@ impl<const P: usize> Confidence<P> {
     /// [`Error::NotPositive`] for ρ not finite and > 0; as
     /// [`normal`](Self::normal) for Γ.
     pub fn least_squares_bound(
-        estimate: SVector<f64, P>,
-        gamma: SMatrix<f64, P, P>,
+        estimate: OVector<f64, P>,
+        gamma: OMatrix<f64, P, P>,
         rho: f64,
     ) -> Result<Self, Error> {
         crate::check::ensure_positive("ρ (prior radius)", rho)?;
@@ -405,8 +416,8 @@ impl<const P: usize> Confidence<P> {
     }
 
     fn with_quantile(
-        estimate: SVector<f64, P>,
-        covariance: SMatrix<f64, P, P>,
+        estimate: OVector<f64, P>,
+        covariance: OMatrix<f64, P, P>,
         level: f64,
         quantile: f64,
         dof: f64,
@@ -420,7 +431,7 @@ impl<const P: usize> Confidence<P> {
             });
         }
         // Symmetrise: rounding in the products that built Σ.
-        let covariance = (covariance + covariance.transpose()) * 0.5;
+        let covariance = (&covariance + covariance.transpose()) * 0.5;
         Ok(Self {
             estimate,
             covariance,
@@ -439,7 +450,7 @@ impl<const P: usize> Confidence<P> {
     /// assert_eq!(c.estimate()[0], 2.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn estimate(&self) -> &SVector<f64, P> {
+    pub fn estimate(&self) -> &OVector<f64, P> {
         &self.estimate
     }
 
@@ -452,7 +463,7 @@ impl<const P: usize> Confidence<P> {
     /// assert_eq!(c.covariance()[(0, 1)], c.covariance()[(1, 0)]);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn covariance(&self) -> &SMatrix<f64, P, P> {
+    pub fn covariance(&self) -> &OMatrix<f64, P, P> {
         &self.covariance
     }
 
@@ -502,7 +513,7 @@ impl<const P: usize> Confidence<P> {
     /// assert_eq!(c.standard_errors(), Vector2::new(2.0, 3.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn standard_errors(&self) -> SVector<f64, P> {
+    pub fn standard_errors(&self) -> OVector<f64, P> {
         self.covariance.diagonal().map(sqrt)
     }
 
@@ -520,10 +531,10 @@ impl<const P: usize> Confidence<P> {
     /// # Errors
     /// [`Error::DimensionMismatch`] for `i ≥ P`.
     pub fn interval(&self, i: usize) -> Result<Interval, Error> {
-        if i >= P {
+        if i >= self.estimate.len() {
             return Err(Error::DimensionMismatch {
                 name: "parameter index (must be below the parameter count)",
-                expected: P,
+                expected: self.estimate.len(),
                 found: i,
             });
         }
@@ -567,10 +578,10 @@ impl<const P: usize> Confidence<P> {
     ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite c.
-    pub fn combination(&self, c: &SVector<f64, P>) -> Result<Interval, Error> {
+    pub fn combination(&self, c: &OVector<f64, P>) -> Result<Interval, Error> {
         crate::check::ensure_finite("combination c", c)?;
         // cᵀΣc ≥ 0 for Σ ≥ 0; a jackknife Σ is, up to rounding.
-        let variance = c.dot(&(self.covariance * c)).max(0.0);
+        let variance = c.dot(&(&self.covariance * c)).max(0.0);
         let standard_error = sqrt(variance);
         Ok(Interval {
             centre: c.dot(&self.estimate),
@@ -617,13 +628,22 @@ impl<const P: usize> Confidence<P> {
 /// assert!(b.half_width < e.interval(0)?.half_width);
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PriorBox<const P: usize> {
-    gamma0_inverse: SMatrix<f64, P, P>,
-    half_widths: SVector<f64, P>,
+#[derive(Debug, Clone, PartialEq)]
+pub struct PriorBox<P: Dim>
+where
+    DefaultAllocator: Square<P>,
+{
+    gamma0_inverse: OMatrix<f64, P, P>,
+    half_widths: OVector<f64, P>,
 }
 
-impl<const P: usize> PriorBox<P> {
+/// A static-size prior box is a plain value.
+impl<const P: usize> Copy for PriorBox<Const<P>> {}
+
+impl<P: Dim> PriorBox<P>
+where
+    DefaultAllocator: Square<P>,
+{
     /// The bound for the least-squares law started with gain `gamma0` (Γ₀)
     /// and a prior error |θ̃ⱼ(0)| ≤ `half_widths`ⱼ.
     ///
@@ -640,7 +660,7 @@ impl<const P: usize> PriorBox<P> {
     /// As [`ensure_symmetric_positive_definite`](crate::check::ensure_symmetric_positive_definite)
     /// for Γ₀; [`Error::NonFinite`] for a non-finite half-width and
     /// [`Error::NotPositive`] for a negative one (zero: a known parameter).
-    pub fn new(gamma0: SMatrix<f64, P, P>, half_widths: SVector<f64, P>) -> Result<Self, Error> {
+    pub fn new(gamma0: OMatrix<f64, P, P>, half_widths: OVector<f64, P>) -> Result<Self, Error> {
         crate::check::ensure_symmetric_positive_definite("Γ₀ (initial gain)", &gamma0)?;
         crate::check::ensure_finite("prior half-widths", &half_widths)?;
         if let Some(&value) = half_widths.iter().find(|&&v| v < 0.0) {
@@ -677,8 +697,8 @@ impl<const P: usize> PriorBox<P> {
     /// # Errors
     /// [`Error::NotPositive`] for `r` not finite and > 0; as [`new`](Self::new).
     pub fn relative(
-        gamma0: SMatrix<f64, P, P>,
-        prior: &SVector<f64, P>,
+        gamma0: OMatrix<f64, P, P>,
+        prior: &OVector<f64, P>,
         r: f64,
     ) -> Result<Self, Error> {
         crate::check::ensure_positive("relative prior half-width", r)?;
@@ -694,7 +714,7 @@ impl<const P: usize> PriorBox<P> {
     /// assert_eq!(PriorBox::new(Matrix1::new(2.0), Vector1::new(0.3))?.half_widths()[0], 0.3);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn half_widths(&self) -> &SVector<f64, P> {
+    pub fn half_widths(&self) -> &OVector<f64, P> {
         &self.half_widths
     }
 
@@ -715,14 +735,14 @@ impl<const P: usize> PriorBox<P> {
     /// [`Error::NonFinite`] for a non-finite estimate, Γ or c.
     pub fn combination(
         &self,
-        estimate: &SVector<f64, P>,
-        gamma: &SMatrix<f64, P, P>,
-        c: &SVector<f64, P>,
+        estimate: &OVector<f64, P>,
+        gamma: &OMatrix<f64, P, P>,
+        c: &OVector<f64, P>,
     ) -> Result<Interval, Error> {
         crate::check::ensure_finite("estimate", estimate)?;
         crate::check::ensure_finite("Γ (gain)", gamma)?;
         crate::check::ensure_finite("combination c", c)?;
-        let sensitivity = self.gamma0_inverse * (gamma * c);
+        let sensitivity = &self.gamma0_inverse * (gamma * c);
         let half_width = sensitivity
             .iter()
             .zip(self.half_widths.iter())
@@ -752,18 +772,18 @@ impl<const P: usize> PriorBox<P> {
     /// [`Error::DimensionMismatch`] for `i ≥ P`; as [`combination`](Self::combination).
     pub fn interval(
         &self,
-        estimate: &SVector<f64, P>,
-        gamma: &SMatrix<f64, P, P>,
+        estimate: &OVector<f64, P>,
+        gamma: &OMatrix<f64, P, P>,
         i: usize,
     ) -> Result<Interval, Error> {
-        if i >= P {
+        if i >= estimate.len() {
             return Err(Error::DimensionMismatch {
                 name: "parameter index (must be below the parameter count)",
-                expected: P,
+                expected: estimate.len(),
                 found: i,
             });
         }
-        let mut c = SVector::<f64, P>::zeros();
+        let mut c = OVector::<f64, P>::zeros_generic(estimate.shape_generic().0, U1);
         c[i] = 1.0;
         self.combination(estimate, gamma, &c)
     }

@@ -37,7 +37,8 @@
 //! # Ok::<(), adaptid_core::Error>(())
 //! ```
 
-use nalgebra::SVector;
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DefaultAllocator, Dim, OVector, U1};
 
 use crate::check::ensure_positive;
 use crate::scalar::{constant, to_f64};
@@ -73,43 +74,69 @@ pub struct Outlier {
 ///
 /// ```
 /// use adaptid_core::outlier::{InnovationCheck, GROSS_THRESHOLD};
-/// let check = InnovationCheck::<f64, 3>::new(GROSS_THRESHOLD)?;
+/// let check = InnovationCheck::<f64, nalgebra::Const<3>>::new(GROSS_THRESHOLD)?;
 /// assert_eq!(check.threshold(), 1000.0);
-/// assert!(InnovationCheck::<f64, 3>::new(0.0).is_err());
+/// assert!(InnovationCheck::<f64, nalgebra::Const<3>>::new(0.0).is_err());
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone)]
-pub struct InnovationCheck<T: Scalar, const N: usize> {
+pub struct InnovationCheck<T: Scalar, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
     k: T,
     /// The last `len` values of each εᵢ in arrival order (a ring at `next`).
-    window: [[T; WINDOW]; N],
+    window: OVector<[T; WINDOW], N>,
     /// The same values without the NaNs, ascending: `len - nans[i]` of them.
-    sorted: [[T; WINDOW]; N],
+    sorted: OVector<[T; WINDOW], N>,
     /// NaNs in each component's window: while any is there the window has no
     /// order, and the statistics are taken the slow way, as a plain sort would.
-    nans: [usize; N],
+    nans: OVector<usize, N>,
     len: usize,
     next: usize,
 }
 
-impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
-    /// A check with threshold k > 0 (in robust standard deviations).
+impl<T: Scalar, const N: usize> InnovationCheck<T, Const<N>> {
+    /// A check with threshold k > 0 (in robust standard deviations), for a
+    /// static number of states.
     ///
     /// ```
     /// use adaptid_core::outlier::InnovationCheck;
-    /// assert!(InnovationCheck::<f64, 2>::new(6.0).is_ok());
-    /// assert!(InnovationCheck::<f64, 2>::new(f64::NAN).is_err());
+    /// use nalgebra::U2;
+    /// assert!(InnovationCheck::<f64, U2>::new(6.0).is_ok());
+    /// assert!(InnovationCheck::<f64, U2>::new(f64::NAN).is_err());
     /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a k that is not finite and positive.
     pub fn new(k: T) -> Result<Self, Error> {
+        Self::with_states(k, Const)
+    }
+}
+
+impl<T: Scalar, N: Dim> InnovationCheck<T, N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// A check with threshold k > 0 for `n` states, at any size.
+    ///
+    /// ```
+    /// use adaptid_core::outlier::InnovationCheck;
+    /// use nalgebra::{DVector, Dyn};
+    /// let mut check = InnovationCheck::<f64, Dyn>::with_states(6.0, Dyn(3))?;
+    /// assert!(check.push(&DVector::from_element(3, 0.1)).is_none());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a k that is not finite and positive.
+    pub fn with_states(k: T, n: N) -> Result<Self, Error> {
         ensure_positive("outlier threshold k", k)?;
         Ok(Self {
             k,
-            window: [[T::zero(); WINDOW]; N],
-            sorted: [[T::zero(); WINDOW]; N],
-            nans: [0; N],
+            window: OVector::from_element_generic(n, U1, [T::zero(); WINDOW]),
+            sorted: OVector::from_element_generic(n, U1, [T::zero(); WINDOW]),
+            nans: OVector::from_element_generic(n, U1, 0),
             len: 0,
             next: 0,
         })
@@ -119,7 +146,7 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     ///
     /// ```
     /// use adaptid_core::outlier::InnovationCheck;
-    /// assert_eq!(InnovationCheck::<f64, 1>::new(6.0)?.threshold(), 6.0);
+    /// assert_eq!(InnovationCheck::<f64, nalgebra::Const<1>>::new(6.0)?.threshold(), 6.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn threshold(&self) -> T {
@@ -134,7 +161,7 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     /// ```
     /// use adaptid_core::outlier::{InnovationCheck, WINDOW};
     /// use nalgebra::Vector1;
-    /// let mut check = InnovationCheck::<f64, 1>::new(6.0)?;
+    /// let mut check = InnovationCheck::<f64, nalgebra::Const<1>>::new(6.0)?;
     /// // Before the window is full even a huge value passes.
     /// assert!(check.push(&Vector1::new(1e9)).is_none());
     /// for k in 0..WINDOW {
@@ -144,9 +171,9 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     /// assert_eq!(check.push(&Vector1::new(50.0)).map(|o| o.index), Some(0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn push(&mut self, eps: &SVector<T, N>) -> Option<Outlier> {
+    pub fn push(&mut self, eps: &OVector<T, N>) -> Option<Outlier> {
         let flagged = self.test(eps);
-        for i in 0..N {
+        for i in 0..self.nans.len() {
             let mut count = self.len - self.nans[i];
             let new = eps[i];
             if self.len == WINDOW {
@@ -191,16 +218,16 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     /// ```
     /// use adaptid_core::outlier::InnovationCheck;
     /// use nalgebra::Vector1;
-    /// let check = InnovationCheck::<f64, 1>::new(6.0)?;
+    /// let check = InnovationCheck::<f64, nalgebra::Const<1>>::new(6.0)?;
     /// assert!(check.test(&Vector1::new(1e9)).is_none()); // an empty window flags nothing
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn test(&self, eps: &SVector<T, N>) -> Option<Outlier> {
+    pub fn test(&self, eps: &OVector<T, N>) -> Option<Outlier> {
         if self.len < WINDOW {
             return None;
         }
         let to_sigma = constant::<T>(MAD_TO_SIGMA);
-        for i in 0..N {
+        for i in 0..self.nans.len() {
             if let Some((median, floor)) = self.median_and_mad_floor(i) {
                 // MAD ≥ floor, so a finite εᵢ within k·1.4826·floor of the
                 // median passes whatever the MAD is (rounding is monotone):
@@ -229,7 +256,10 @@ impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
     }
 }
 
-impl<T: Scalar, const N: usize> InnovationCheck<T, N> {
+impl<T: Scalar, N: Dim> InnovationCheck<T, N>
+where
+    DefaultAllocator: Allocator<N>,
+{
     /// Sorts component i's ring afresh into its copy (after `push` has
     /// written the sample but before it advances `next` and `len`).
     fn rebuild(&mut self, i: usize) {
@@ -460,7 +490,7 @@ mod tests {
     #[test]
     fn sorted_copy_matches_a_fresh_sort_bitwise() {
         let mut rng = Pcg64::seed_from_u64(7);
-        let mut check = InnovationCheck::<f64, 2>::new(6.0).unwrap();
+        let mut check = InnovationCheck::<f64, nalgebra::Const<2>>::new(6.0).unwrap();
         for step in 0..20_000 {
             let draw = |rng: &mut Pcg64| -> f64 {
                 match (unit(rng) * 100.0) as u32 {
@@ -513,7 +543,7 @@ mod tests {
     fn flags_are_those_of_the_plain_sort() {
         for k in [0.5, 1.0, 2.0, 6.0] {
             let mut rng = Pcg64::seed_from_u64(11);
-            let mut check = InnovationCheck::<f64, 1>::new(k).unwrap();
+            let mut check = InnovationCheck::<f64, nalgebra::Const<1>>::new(k).unwrap();
             let mut flagged = 0;
             for _ in 0..5_000 {
                 let glitch = unit(&mut rng) < 0.005;

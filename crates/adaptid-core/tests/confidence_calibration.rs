@@ -59,7 +59,13 @@ fn noise_std() -> Vector2<f64> {
 }
 
 /// One noisy least-squares run: the jackknife and the naive confidence.
-fn run(seed: u64, std: Vector2<f64>) -> (Confidence<4>, Confidence<4>) {
+fn run(
+    seed: u64,
+    std: Vector2<f64>,
+) -> (
+    Confidence<nalgebra::Const<4>>,
+    Confidence<nalgebra::Const<4>>,
+) {
     let (a, b) = plant();
     let par = Par::new(b).unwrap();
     let law = LeastSquares::new(1e6 * Matrix4::identity(), LAMBDA, ALPHA).unwrap();
@@ -116,7 +122,11 @@ fn oscillator_intervals_are_calibrated() {
 /// One noisy normalised-gradient run started at the truth (the converged
 /// case: `gradient` does not cover the transient Ψ(T, 0)θ̃(0)), λ = 5,
 /// blocks of 2 = 10/λ, T = 200: the confidence from the block sensitivities.
-fn gradient_run(gamma: f64, seed: u64, std: Vector2<f64>) -> Option<Confidence<4>> {
+fn gradient_run(
+    gamma: f64,
+    seed: u64,
+    std: Vector2<f64>,
+) -> Option<Confidence<nalgebra::Const<4>>> {
     let (a, b) = plant();
     let par = Par::new(b).unwrap();
     let law = NormalisedGradient::new(AdaptationGain::scalar(gamma).unwrap(), 5.0, ALPHA).unwrap();
@@ -224,7 +234,7 @@ where
 {
     let std = noise_std();
     let truth: Vector4<f64> = Par::encode(&plant().0);
-    let results: Vec<(Confidence<4>, Vector2<f64>)> = (0..runs)
+    let results: Vec<(Confidence<nalgebra::Const<4>>, Vector2<f64>)> = (0..runs)
         .into_par_iter()
         .map(|r| {
             let (theta, rec) = recorded_run(make(), seed + r, std);

@@ -364,3 +364,60 @@ fn the_online_identifier_takes_the_same_steps_at_run_time_sizes() {
     let scale = s.amax();
     assert!((&s - &d).amax() <= 1e-12 * scale, "{s} vs {d}");
 }
+
+/// The outlier check at run-time sizes flags the samples its static twin
+/// flags, with the same robust scale: a stream of 300 innovations with a
+/// gross value every 37th sample in one component.
+#[test]
+fn the_outlier_check_flags_the_same_samples_at_run_time_sizes() {
+    use adaptid_core::outlier::InnovationCheck;
+    let mut fixed_check = InnovationCheck::<f64, Const<N>>::new(6.0).unwrap();
+    let mut dynamic_check = InnovationCheck::<f64, Dyn>::with_states(6.0, Dyn(N)).unwrap();
+    let mut flagged = 0;
+    for k in 0..300 {
+        let mut eps = dvector(N, 1000 + k);
+        if k % 37 == 36 {
+            eps[k as usize % N] = 50.0;
+        }
+        let a = fixed_check.push(&fixed_vector::<N>(&eps));
+        let b = dynamic_check.push(&eps);
+        assert_eq!(a, b, "sample {k}");
+        flagged += usize::from(a.is_some());
+    }
+    // every gross value once the 64-sample window is full: 37·2 − 1 = 73 on
+    assert_eq!(flagged, (73..300).filter(|k| k % 37 == 36).count());
+}
+
+/// Intervals from a covariance, and the prior box's bounds, at run-time
+/// sizes equal the static ones.
+#[test]
+fn intervals_and_prior_bounds_are_the_same_at_run_time_sizes() {
+    use adaptid_core::confidence::{Confidence, PriorBox};
+    let estimate = dvector(N, 40);
+    let root = dmatrix(N, N, 41);
+    let covariance = &root * root.transpose() * 1e-3;
+    let d = Confidence::<Dyn>::student(estimate.clone(), covariance.clone(), 0.95, 12.0).unwrap();
+    let s = Confidence::<Const<N>>::student(
+        fixed_vector::<N>(&estimate),
+        fixed::<N, N>(&covariance),
+        0.95,
+        12.0,
+    )
+    .unwrap();
+    for i in 0..N {
+        assert_eq!(d.interval(i).unwrap(), s.interval(i).unwrap());
+    }
+    assert!(d.interval(N).is_err());
+    let gamma0 = DMatrix::<f64>::identity(N, N) * 4.0;
+    let half = DVector::from_element(N, 0.5);
+    let gamma = &covariance * 100.0 + DMatrix::identity(N, N);
+    let dp = PriorBox::<Dyn>::new(gamma0.clone(), half.clone()).unwrap();
+    let sp = PriorBox::<Const<N>>::new(fixed::<N, N>(&gamma0), fixed_vector::<N>(&half)).unwrap();
+    for i in 0..N {
+        assert_eq!(
+            dp.interval(&estimate, &gamma, i).unwrap(),
+            sp.interval(&fixed_vector::<N>(&estimate), &fixed::<N, N>(&gamma), i)
+                .unwrap()
+        );
+    }
+}

@@ -72,7 +72,13 @@ fn noise_std() -> Vector4<f64> {
 }
 
 /// One noisy run: the jackknife and the naive confidence of the final θ̂.
-fn run(seed: u64, std: Vector4<f64>) -> (Confidence<16>, Confidence<16>) {
+fn run(
+    seed: u64,
+    std: Vector4<f64>,
+) -> (
+    Confidence<nalgebra::Const<16>>,
+    Confidence<nalgebra::Const<16>>,
+) {
     let par = GyroFullMatrix::new(Nondimensional::input_matrix()).unwrap();
     let mut blocks = BlockConfidence::new(par, LAMBDA, ALPHA, BLOCK).unwrap();
     let out = SampledSimulation::new(
@@ -209,7 +215,7 @@ fn bootstrap_intervals_are_calibrated_for_the_papers_lyapunov_law() {
     let omega_z = Nondimensional::paper().omega_z;
     let mut omega = SVector::<f64, 16>::zeros();
     (omega[7], omega[13]) = (0.25, -0.25);
-    let results: Vec<Confidence<16>> = (0..RUNS)
+    let results: Vec<Confidence<nalgebra::Const<16>>> = (0..RUNS)
         .into_par_iter()
         .map(|r| {
             let (theta, t, x, u) = lyapunov_run(11_000 + r, std);

@@ -49,7 +49,7 @@ fn identifier() -> Identifier {
 
 /// The gate and the bound it is fed (Ω_z is θ₆).
 struct Gated {
-    bound: PriorBox<7>,
+    bound: PriorBox<nalgebra::Const<7>>,
     gate: ConfidenceGate,
 }
 

@@ -245,7 +245,7 @@ where
         &self,
         theta_hat: &SVector<f64, P>,
         level: f64,
-    ) -> Result<Confidence<P>, Error> {
+    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
         ensure_finite("θ̂", theta_hat)?;
         let Some(g) = &self.gradient else {
             return Err(Error::InsufficientData {
@@ -535,7 +535,7 @@ where
         theta_hat: &SVector<f64, P>,
         gamma: &SMatrix<f64, P, P>,
         level: f64,
-    ) -> Result<Confidence<P>, Error> {
+    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
         ensure_finite("Γ", gamma)?;
         self.jackknife(theta_hat, gamma, level)
     }
@@ -569,7 +569,7 @@ where
         &self,
         theta_hat: &SVector<f64, P>,
         level: f64,
-    ) -> Result<Confidence<P>, Error> {
+    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
         let gain = self
             .total()
             .info
@@ -606,7 +606,7 @@ where
         theta_hat: &SVector<f64, P>,
         gamma: &SMatrix<f64, P, P>,
         level: f64,
-    ) -> Result<Confidence<P>, Error> {
+    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
         ensure_finite("θ̂", theta_hat)?;
         ensure_finite("Γ", gamma)?;
         if self.intervals == 0 {
@@ -630,7 +630,7 @@ where
         theta_hat: &SVector<f64, P>,
         gain: &SMatrix<f64, P, P>,
         level: f64,
-    ) -> Result<Confidence<P>, Error> {
+    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
         ensure_finite("θ̂", theta_hat)?;
         let blocks = self.all_blocks();
         let needed = (P + 1).max(4);
@@ -782,7 +782,7 @@ where
         level: f64,
     ) -> Result<Self, Error> {
         ensure_finite("combination c", &combination)?;
-        Confidence::<P>::upper_probability(level)?;
+        Confidence::<nalgebra::Const<P>>::upper_probability(level)?;
         Ok(Self {
             blocks,
             gate,

@@ -327,7 +327,7 @@ impl NoiseBootstrap {
                 found: replicates,
             });
         }
-        Confidence::<1>::upper_probability(level)?;
+        Confidence::<nalgebra::Const<1>>::upper_probability(level)?;
         Ok(Self {
             replicates,
             level,
@@ -479,7 +479,7 @@ impl NoiseBootstrap {
         &self,
         estimate: &SVector<f64, P>,
         replicates: &[SVector<f64, P>],
-    ) -> Result<Confidence<P>, Error> {
+    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
         ensure_finite("bootstrap estimate", estimate)?;
         let rows: Vec<&[f64]> = replicates.iter().map(|r| r.as_slice()).collect();
         let covariance =
@@ -534,7 +534,7 @@ impl NoiseBootstrap {
         states: &[SVector<f64, N>],
         sigma: &SVector<f64, N>,
         mut estimate_on: F,
-    ) -> Result<Confidence<P>, Error>
+    ) -> Result<Confidence<nalgebra::Const<P>>, Error>
     where
         F: FnMut(&[SVector<f64, N>]) -> Result<SVector<f64, P>, Error>,
     {
