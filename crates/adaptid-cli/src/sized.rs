@@ -588,7 +588,10 @@ fn law_blocks<const N: usize, const M: usize, const P: usize, Par>(
     law: &BaseLaw,
     p: usize,
     length: f64,
-) -> Result<Option<BlockConfidence<Par, N, M, P>>, Error>
+) -> Result<
+    Option<BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>,
+    Error,
+>
 where
     Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
 {
@@ -613,7 +616,7 @@ where
 /// from `blocks`: on Γ(t) for least squares, on the sensitivities for the
 /// normalised gradient; `None` for a law without them.
 fn law_intervals<const N: usize, const M: usize, const P: usize, Par>(
-    blocks: &BlockConfidence<Par, N, M, P>,
+    blocks: &BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
     theta: &SVector<f64, P>,
     law: &AnyState<N, M, P>,
     level: f64,
@@ -811,7 +814,8 @@ struct SizedModel<
     p: usize,
     saved: Option<IdentifierState<f64, N, P, AnyState<N, M, P>>>,
     /// The jackknife's sums over the measured samples, when intervals are on.
-    blocks: Option<BlockConfidence<Par, N, M, P>>,
+    blocks:
+        Option<BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>,
     /// The gate's prior box, when there is a gate.
     prior_box: Option<PriorBox<nalgebra::Const<P>>>,
 }
@@ -984,7 +988,8 @@ pub struct Watched {
 /// exact for least squares without forgetting or resetting, here to the
 /// trapezoidal rule over a step), and at the end the law's own Γ(t).
 struct Watcher<Par, const N: usize, const M: usize, const P: usize> {
-    blocks: Option<BlockConfidence<Par, N, M, P>>,
+    blocks:
+        Option<BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>,
     gamma0_inverse: SMatrix<f64, P, P>,
     prior_box: Option<PriorBox<nalgebra::Const<P>>>,
     p: usize,
@@ -1038,7 +1043,7 @@ where
 
     /// Γ(t) = (Γ₀⁻¹ + R)⁻¹ from the samples in `blocks` so far.
     fn gamma(
-        blocks: &BlockConfidence<Par, N, M, P>,
+        blocks: &BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
         gamma0_inverse: &SMatrix<f64, P, P>,
     ) -> Option<SMatrix<f64, P, P>> {
         Some(

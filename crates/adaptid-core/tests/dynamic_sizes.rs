@@ -421,3 +421,47 @@ fn intervals_and_prior_bounds_are_the_same_at_run_time_sizes() {
         );
     }
 }
+
+/// The jackknife beside the identifier at run-time sizes: the same blocks,
+/// and the same intervals to 1e-12 relative (ΦᵀΦ is a matrix product, which
+/// nalgebra may block differently on the heap), from the samples of the
+/// 3-state plant with every entry of A and B unknown.
+#[test]
+fn the_block_jackknife_gives_the_same_intervals_at_run_time_sizes() {
+    use adaptid_core::confidence::BlockConfidence;
+    const P: usize = 15;
+    let data = samples(2000, 0.01);
+    let mut fixed_blocks =
+        BlockConfidence::new(adaptid_core::FullAB::<f64, N, M, P>::new(), 2.0, 0.01, 1.0).unwrap();
+    let mut dynamic_blocks = BlockConfidence::new(
+        param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(N), Dyn(M)).unwrap(),
+        2.0,
+        0.01,
+        1.0,
+    )
+    .unwrap();
+    for (k, (x, u)) in data.iter().enumerate() {
+        let t = 0.01 * k as f64;
+        fixed_blocks
+            .push(t, &fixed_vector::<N>(x), &fixed_vector::<M>(u))
+            .unwrap();
+        dynamic_blocks.push(t, x, u).unwrap();
+    }
+    assert_eq!(fixed_blocks.block_count(), dynamic_blocks.block_count());
+    assert_eq!(fixed_blocks.block_count(), 20);
+    let theta = dvector(P, 50);
+    let s = fixed_blocks
+        .regression(&fixed_vector::<P>(&theta), 0.95)
+        .unwrap();
+    let d = dynamic_blocks.regression(&theta, 0.95).unwrap();
+    for i in 0..P {
+        let (a, b) = (s.interval(i).unwrap(), d.interval(i).unwrap());
+        assert!((a.centre - b.centre).abs() <= 1e-12 * a.centre.abs().max(1.0));
+        assert!(
+            (a.half_width - b.half_width).abs() <= 1e-12 * a.half_width,
+            "{i}: {} vs {}",
+            a.half_width,
+            b.half_width
+        );
+    }
+}

@@ -3,35 +3,43 @@
 
 use std::vec::Vec;
 
-use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use nalgebra::{Const, DMatrix, DVector, DefaultAllocator, Dim, OMatrix, OVector, U1};
+
+use crate::dims::{Shapes, Square};
 
 use super::{Confidence, ConfidenceGate};
-use crate::check::{ensure_finite, ensure_positive};
+use crate::check::{ensure_finite, ensure_positive, ensure_size};
 use crate::filtered::{FilterState, Filtered};
 use crate::sim::{Event, LazyRecord};
 use crate::{Error, Observer, Parameterisation, Record};
 
 /// The sums of one block of time: ∫Φ_fᵀz/m², ∫Φ_fᵀΦ_f/m², ∫|z|²/m² and its length.
-#[derive(Debug, Clone, Copy)]
-struct Block<const P: usize> {
-    r: SVector<f64, P>,
-    info: SMatrix<f64, P, P>,
+#[derive(Debug, Clone)]
+struct Block<P: Dim>
+where
+    DefaultAllocator: Square<P>,
+{
+    r: OVector<f64, P>,
+    info: OMatrix<f64, P, P>,
     zz: f64,
     duration: f64,
 }
 
-impl<const P: usize> Block<P> {
-    fn zero() -> Self {
+impl<P: Dim> Block<P>
+where
+    DefaultAllocator: Square<P>,
+{
+    fn zero(p: P) -> Self {
         Self {
-            r: SVector::zeros(),
-            info: SMatrix::zeros(),
+            r: OVector::zeros_generic(p, U1),
+            info: OMatrix::zeros_generic(p, p),
             zz: 0.0,
             duration: 0.0,
         }
     }
     fn add(&mut self, other: &Self) {
-        self.r += other.r;
-        self.info += other.info;
+        self.r += &other.r;
+        self.info += &other.info;
         self.zz += other.zz;
         self.duration += other.duration;
     }
@@ -40,35 +48,47 @@ impl<const P: usize> Block<P> {
 /// The sensitivities of a normalised-gradient estimate to one block (theory
 /// §8.2): a = ∫ᵦΨ(t, s)ΓΦ_fᵀz/m² ds and C = ∫ᵦΨ(t, s)ΓΦ_fᵀΦ_f/m² ds, Ψ the
 /// transition matrix of θ̃̇ = −ΓΦ_fᵀΦ_f θ̃/m², carried forward to the last sample.
-#[derive(Debug, Clone, Copy)]
-struct Sensitivity<const P: usize> {
-    a: SVector<f64, P>,
-    c: SMatrix<f64, P, P>,
+#[derive(Debug, Clone)]
+struct Sensitivity<P: Dim>
+where
+    DefaultAllocator: Square<P>,
+{
+    a: OVector<f64, P>,
+    c: OMatrix<f64, P, P>,
 }
 
-impl<const P: usize> Sensitivity<P> {
-    fn zero() -> Self {
+impl<P: Dim> Sensitivity<P>
+where
+    DefaultAllocator: Square<P>,
+{
+    fn zero(p: P) -> Self {
         Self {
-            a: SVector::zeros(),
-            c: SMatrix::zeros(),
+            a: OVector::zeros_generic(p, U1),
+            c: OMatrix::zeros_generic(p, p),
         }
     }
 }
 
 /// The gradient law's gain and the sensitivities of its estimate, per block.
 #[derive(Debug, Clone)]
-struct Gradient<const P: usize> {
-    gain: SMatrix<f64, P, P>,
+struct Gradient<P: Dim>
+where
+    DefaultAllocator: Square<P>,
+{
+    gain: OMatrix<f64, P, P>,
     blocks: Vec<Sensitivity<P>>,
     current: Sensitivity<P>,
 }
 
 /// The integrand of the sums at one sample.
-#[derive(Debug, Clone, Copy)]
-struct Point<const N: usize, const M: usize, const P: usize> {
+#[derive(Debug, Clone)]
+struct Point<N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     t: f64,
-    x: SVector<f64, N>,
-    u: SVector<f64, M>,
+    x: OVector<f64, N>,
+    u: OVector<f64, M>,
     sums: Block<P>,
 }
 
@@ -122,12 +142,15 @@ struct Point<const N: usize, const M: usize, const P: usize> {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone)]
-pub struct BlockConfidence<Par, const N: usize, const M: usize, const P: usize> {
+pub struct BlockConfidence<Par, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     parameterisation: Par,
     lambda: f64,
     alpha: f64,
     block_length: f64,
-    filter: FilterState<f64, nalgebra::Const<N>, nalgebra::Const<M>>,
+    filter: FilterState<f64, N, M>,
     last: Option<Point<N, M, P>>,
     current: Block<P>,
     blocks: Vec<Block<P>>,
@@ -140,9 +163,10 @@ pub struct BlockConfidence<Par, const N: usize, const M: usize, const P: usize> 
     fault: Option<Error>,
 }
 
-impl<Par, const N: usize, const M: usize, const P: usize> BlockConfidence<Par, N, M, P>
+impl<Par, N: Dim, M: Dim, P: Dim> BlockConfidence<Par, N, M, P>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// The filtered regression of `parameterisation` with filter pole λ and
     /// normalisation α (those of the law, for least squares), summed over
@@ -173,16 +197,17 @@ where
                 value: alpha,
             });
         }
+        let (n, m, p) = parameterisation.shape();
         Ok(Self {
             parameterisation,
             lambda,
             alpha,
             block_length,
-            filter: FilterState::default(),
+            filter: FilterState::zeros(n, m),
             last: None,
-            current: Block::zero(),
+            current: Block::zero(p),
             blocks: Vec::new(),
-            before_last: Block::zero(),
+            before_last: Block::zero(p),
             intervals: 0,
             gradient: None,
             fault: None,
@@ -206,12 +231,14 @@ where
     /// # Errors
     /// [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`] or
     /// [`Error::NonFinite`] for a gain that is not symmetric positive definite.
-    pub fn with_gradient_gain(mut self, gain: SMatrix<f64, P, P>) -> Result<Self, Error> {
+    pub fn with_gradient_gain(mut self, gain: OMatrix<f64, P, P>) -> Result<Self, Error> {
         crate::check::ensure_symmetric_positive_definite("gradient gain Γ", &gain)?;
+        let (_, _, p) = self.parameterisation.shape();
+        ensure_size("gradient gain Γ", &gain, p.value())?;
         self.gradient = Some(Gradient {
             gain,
             blocks: Vec::new(),
-            current: Sensitivity::zero(),
+            current: Sensitivity::zero(p),
         });
         Ok(self)
     }
@@ -243,9 +270,9 @@ where
     /// [`Error::NonFinite`] for a non-finite θ̂; [`Error::OutOfRange`] for the level.
     pub fn gradient(
         &self,
-        theta_hat: &SVector<f64, P>,
+        theta_hat: &OVector<f64, P>,
         level: f64,
-    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
+    ) -> Result<Confidence<P>, Error> {
         ensure_finite("θ̂", theta_hat)?;
         let Some(g) = &self.gradient else {
             return Err(Error::InsufficientData {
@@ -258,13 +285,15 @@ where
         if self.current.duration > 0.0 {
             match blocks.last_mut() {
                 Some(last) if self.current.duration < 0.5 * self.block_length => {
-                    last.a += g.current.a;
-                    last.c += g.current.c;
+                    last.a += &g.current.a;
+                    last.c += &g.current.c;
                 }
-                _ => blocks.push(g.current),
+                _ => blocks.push(g.current.clone()),
             }
         }
-        let needed = (P + 1).max(4);
+        let (_, _, p) = self.parameterisation.shape();
+        let size = p.value();
+        let needed = (size + 1).max(4);
         if blocks.len() < needed {
             return Err(Error::InsufficientData {
                 name: "blocks for the gradient covariance",
@@ -272,14 +301,14 @@ where
                 found: blocks.len(),
             });
         }
-        let identity = SMatrix::<f64, P, P>::identity();
+        let identity = OMatrix::<f64, P, P>::identity_generic(p, p);
         let deltas = blocks
             .iter()
-            .map(|b| solve(&(identity - b.c), &(b.a - b.c * theta_hat)))
+            .map(|b| solve(&(&identity - &b.c), &(&b.a - &b.c * theta_hat)))
             .collect::<Result<Vec<_>, _>>()?;
-        let (spread, count) = centred_spread(&deltas);
+        let (spread, count) = centred_spread(p, &deltas);
         let mut dof = count - 1.0;
-        for i in 0..P {
+        for i in 0..size {
             let (s2, s4) = deltas.iter().fold((0.0, 0.0), |(s2, s4), d| {
                 let v = d[i] * d[i];
                 (s2 + v, s4 + v * v)
@@ -295,26 +324,31 @@ where
                 found: dof as usize,
             });
         }
-        Confidence::student(*theta_hat, spread * ((count - 1.0) / count), level, dof)
+        Confidence::student(
+            theta_hat.clone(),
+            spread * ((count - 1.0) / count),
+            level,
+            dof,
+        )
     }
 
-    fn point(&self, t: f64, x: &SVector<f64, N>, u: &SVector<f64, M>) -> Point<N, M, P> {
+    fn point(&self, t: f64, x: &OVector<f64, N>, u: &OVector<f64, M>) -> Point<N, M, P> {
         let f = Filtered::new(
             &self.parameterisation,
             self.lambda,
             self.alpha,
             &self.filter,
             x,
-            &SVector::zeros(),
+            &OVector::zeros_generic(self.parameterisation.shape().2, U1),
         );
         let phi_t = f.phi.transpose() / f.m2;
         Point {
             t,
-            x: *x,
-            u: *u,
+            x: x.clone(),
+            u: u.clone(),
             sums: Block {
-                r: phi_t * f.z,
-                info: phi_t * f.phi,
+                r: &phi_t * &f.z,
+                info: &phi_t * &f.phi,
                 zz: f.z.norm_squared() / f.m2,
                 duration: 0.0,
             },
@@ -339,7 +373,7 @@ where
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite t, x or u; [`Error::NotPositive`]
     /// for t not after the previous sample. Nothing is changed then.
-    pub fn push(&mut self, t: f64, x: &SVector<f64, N>, u: &SVector<f64, M>) -> Result<(), Error> {
+    pub fn push(&mut self, t: f64, x: &OVector<f64, N>, u: &OVector<f64, M>) -> Result<(), Error> {
         ensure_finite("x", x)?;
         ensure_finite("u", u)?;
         if !t.is_finite() {
@@ -348,7 +382,7 @@ where
                 index: 0,
             });
         }
-        let Some(last) = self.last else {
+        let Some(last) = &self.last else {
             self.last = Some(self.point(t, x, u));
             return Ok(());
         };
@@ -361,39 +395,41 @@ where
         let e = 1.0 + em1;
         let a1 = (lh + em1) / (self.lambda * lh);
         let a0 = -em1 / self.lambda - a1;
-        self.filter.xi = self.filter.xi * e + last.x * a0 + x * a1;
-        self.filter.eta = self.filter.eta * e + last.u * a0 + u * a1;
+        self.filter.xi = &self.filter.xi * e + &last.x * a0 + x * a1;
+        self.filter.eta = &self.filter.eta * e + &last.u * a0 + u * a1;
         let next = self.point(t, x, u);
         let half = 0.5 * h;
         self.current.add(&Block {
-            r: (last.sums.r + next.sums.r) * half,
-            info: (last.sums.info + next.sums.info) * half,
+            r: (&last.sums.r + &next.sums.r) * half,
+            info: (&last.sums.info + &next.sums.info) * half,
             zz: (last.sums.zz + next.sums.zz) * half,
             duration: h,
         });
         self.intervals += 1;
         if let Some(g) = &mut self.gradient {
             // Ψ over the interval to second order: I − M + M²/2, M = Γ∫Φ_fᵀΦ_f/m².
-            let m = g.gain * (last.sums.info + next.sums.info) * half;
-            let psi = SMatrix::<f64, P, P>::identity() - m + m * m * 0.5;
+            let (p, _) = g.gain.shape_generic();
+            let m = &g.gain * (&last.sums.info + &next.sums.info) * half;
+            let psi = OMatrix::<f64, P, P>::identity_generic(p, p) - &m + &m * &m * 0.5;
             for s in g.blocks.iter_mut().chain(core::iter::once(&mut g.current)) {
-                s.a = psi * s.a;
-                s.c = psi * s.c;
+                s.a = &psi * &s.a;
+                s.c = &psi * &s.c;
             }
             // This interval's own contribution, carried half of it.
-            let mid = SMatrix::<f64, P, P>::identity() - m * 0.5;
-            g.current.a += mid * g.gain * (last.sums.r + next.sums.r) * half;
-            g.current.c += mid * m;
+            let mid = OMatrix::<f64, P, P>::identity_generic(p, p) - &m * 0.5;
+            g.current.a += &mid * &g.gain * (&last.sums.r + &next.sums.r) * half;
+            g.current.c += &mid * &m;
         }
         if self.current.duration >= self.block_length * (1.0 - 1e-9) {
             if let Some(last) = self.blocks.last() {
                 self.before_last.add(last);
             }
-            self.blocks.push(self.current);
-            self.current = Block::zero();
+            let p = self.current.r.shape_generic().0;
+            self.blocks
+                .push(core::mem::replace(&mut self.current, Block::zero(p)));
             if let Some(g) = &mut self.gradient {
-                g.blocks.push(g.current);
-                g.current = Sensitivity::zero();
+                g.blocks
+                    .push(core::mem::replace(&mut g.current, Sensitivity::zero(p)));
             }
         }
         self.last = Some(next);
@@ -424,18 +460,18 @@ where
         }
         match self.blocks.last() {
             Some(last) if self.current.duration < 0.5 * self.block_length => {
-                let mut last = *last;
+                let mut last = last.clone();
                 last.add(&self.current);
                 (true, Some(last))
             }
-            _ => (false, Some(self.current)),
+            _ => (false, Some(self.current.clone())),
         }
     }
 
     /// Σ over [`all_blocks`](Self::all_blocks), in their order, without
     /// copying them: called at every sample by a gate on Γ(t).
     fn total(&self) -> Block<P> {
-        let mut total = self.before_last;
+        let mut total = self.before_last.clone();
         let (merged, tail) = self.tail();
         if !merged {
             if let Some(last) = self.blocks.last() {
@@ -490,7 +526,7 @@ where
     /// assert!((b.information()[(0, 0)] - 5e-10).abs() < 1e-12);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn information(&self) -> SMatrix<f64, P, P> {
+    pub fn information(&self) -> OMatrix<f64, P, P> {
         self.total().info
     }
 
@@ -532,10 +568,10 @@ where
     /// [`Error::OutOfRange`] for a level outside (0, [`MAX_LEVEL`](super::MAX_LEVEL)].
     pub fn least_squares(
         &self,
-        theta_hat: &SVector<f64, P>,
-        gamma: &SMatrix<f64, P, P>,
+        theta_hat: &OVector<f64, P>,
+        gamma: &OMatrix<f64, P, P>,
         level: f64,
-    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
+    ) -> Result<Confidence<P>, Error> {
         ensure_finite("Γ", gamma)?;
         self.jackknife(theta_hat, gamma, level)
     }
@@ -567,9 +603,9 @@ where
     /// the data do not excite).
     pub fn regression(
         &self,
-        theta_hat: &SVector<f64, P>,
+        theta_hat: &OVector<f64, P>,
         level: f64,
-    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
+    ) -> Result<Confidence<P>, Error> {
         let gain = self
             .total()
             .info
@@ -603,10 +639,10 @@ where
     /// [`least_squares`](Self::least_squares) for θ̂, Γ and the level.
     pub fn white_noise(
         &self,
-        theta_hat: &SVector<f64, P>,
-        gamma: &SMatrix<f64, P, P>,
+        theta_hat: &OVector<f64, P>,
+        gamma: &OMatrix<f64, P, P>,
         level: f64,
-    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
+    ) -> Result<Confidence<P>, Error> {
         ensure_finite("θ̂", theta_hat)?;
         ensure_finite("Γ", gamma)?;
         if self.intervals == 0 {
@@ -618,22 +654,24 @@ where
         }
         let total = self.total();
         let residual = (total.zz - 2.0 * theta_hat.dot(&total.r)
-            + theta_hat.dot(&(total.info * theta_hat)))
+            + theta_hat.dot(&(&total.info * theta_hat)))
         .max(0.0);
-        let sigma2 = residual / (N as f64 * total.duration);
+        let states = self.filter.xi.len();
+        let sigma2 = residual / (states as f64 * total.duration);
         let h = total.duration / self.intervals as f64;
-        Confidence::normal(*theta_hat, gamma * (h * sigma2), level)
+        Confidence::normal(theta_hat.clone(), gamma * (h * sigma2), level)
     }
 
     fn jackknife(
         &self,
-        theta_hat: &SVector<f64, P>,
-        gain: &SMatrix<f64, P, P>,
+        theta_hat: &OVector<f64, P>,
+        gain: &OMatrix<f64, P, P>,
         level: f64,
-    ) -> Result<Confidence<nalgebra::Const<P>>, Error> {
+    ) -> Result<Confidence<P>, Error> {
         ensure_finite("θ̂", theta_hat)?;
         let blocks = self.all_blocks();
-        let needed = (P + 1).max(4);
+        let (p, _) = gain.shape_generic();
+        let needed = (p.value() + 1).max(4);
         if blocks.len() < needed {
             return Err(Error::InsufficientData {
                 name: "blocks for the jackknife covariance",
@@ -641,20 +679,20 @@ where
                 found: blocks.len(),
             });
         }
-        let identity = SMatrix::<f64, P, P>::identity();
+        let identity = OMatrix::<f64, P, P>::identity_generic(p, p);
         // (G⁻¹ − Rᵦ)d = g  ⇔  (I − G Rᵦ)d = G g: no inverse of G needed.
         let deltas = blocks
             .iter()
             .map(|b| {
                 solve(
-                    &(identity - gain * b.info),
-                    &(gain * (b.r - b.info * theta_hat)),
+                    &(&identity - gain * &b.info),
+                    &(gain * (&b.r - &b.info * theta_hat)),
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let (spread, count) = centred_spread(&deltas);
+        let (spread, count) = centred_spread(p, &deltas);
         Confidence::student(
-            *theta_hat,
+            theta_hat.clone(),
             spread * ((count - 1.0) / count),
             level,
             count - 1.0,
@@ -663,15 +701,17 @@ where
 }
 
 /// Solves m·d = v (a dynamic LU: nalgebra's static one needs typenum bounds on P).
-fn solve<const P: usize>(
-    m: &SMatrix<f64, P, P>,
-    v: &SVector<f64, P>,
-) -> Result<SVector<f64, P>, Error> {
-    DMatrix::from_column_slice(P, P, m.as_slice())
+fn solve<P: Dim>(m: &OMatrix<f64, P, P>, v: &OVector<f64, P>) -> Result<OVector<f64, P>, Error>
+where
+    DefaultAllocator: Square<P>,
+{
+    let (p, _) = v.shape_generic();
+    let n = p.value();
+    DMatrix::from_column_slice(n, n, m.as_slice())
         .lu()
         .solve(&DVector::from_column_slice(v.as_slice()))
         .filter(|d| d.iter().all(|x| x.is_finite()))
-        .map(|d| SVector::<f64, P>::from_column_slice(d.as_slice()))
+        .map(|d| OVector::<f64, P>::from_column_slice_generic(p, U1, d.as_slice()))
         .ok_or(Error::NotPositiveDefinite {
             name: "I less one block's share of the gain times information",
             min_eigenvalue: 0.0,
@@ -679,16 +719,23 @@ fn solve<const P: usize>(
 }
 
 /// Σᵦ(dᵦ − d̄)(dᵦ − d̄)ᵀ and B.
-fn centred_spread<const P: usize>(deltas: &[SVector<f64, P>]) -> (SMatrix<f64, P, P>, f64) {
+fn centred_spread<P: Dim>(p: P, deltas: &[OVector<f64, P>]) -> (OMatrix<f64, P, P>, f64)
+where
+    DefaultAllocator: Square<P>,
+{
     let count = deltas.len() as f64;
     let mean = deltas
         .iter()
-        .fold(SVector::<f64, P>::zeros(), |acc, d| acc + d)
+        .fold(OVector::<f64, P>::zeros_generic(p, U1), |acc, d| acc + d)
         / count;
-    let spread = deltas.iter().fold(SMatrix::<f64, P, P>::zeros(), |acc, d| {
-        let c = d - mean;
-        acc + c * c.transpose()
-    });
+    let spread = deltas
+        .iter()
+        .fold(OMatrix::<f64, P, P>::zeros_generic(p, p), |mut acc, d| {
+            let c = d - &mean;
+            // acc + c·cᵀ, entry by entry the same products
+            acc.ger(1.0, &c, &c, 1.0);
+            acc
+        });
     (spread, count)
 }
 
@@ -696,9 +743,9 @@ fn centred_spread<const P: usize>(deltas: &[SVector<f64, P>]) -> (SMatrix<f64, P
 /// every step ([`Event::Step`]); records alone are ignored, so that no
 /// sample is taken twice. An error is kept in [`fault`](BlockConfidence::fault).
 impl<Par, const N: usize, const M: usize, const P: usize> Observer<f64, N, M, P>
-    for BlockConfidence<Par, N, M, P>
+    for BlockConfidence<Par, Const<N>, Const<M>, Const<P>>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, Const<N>, Const<M>, Const<P>>,
 {
     fn observe(&mut self, _record: &Record<f64, N, M, P>) {}
 
@@ -746,17 +793,21 @@ where
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone)]
-pub struct GatedObserver<Par, const N: usize, const M: usize, const P: usize> {
+pub struct GatedObserver<Par, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     blocks: BlockConfidence<Par, N, M, P>,
     gate: ConfidenceGate,
-    combination: SVector<f64, P>,
+    combination: OVector<f64, P>,
     level: f64,
     series: Vec<(f64, f64)>,
 }
 
-impl<Par, const N: usize, const M: usize, const P: usize> GatedObserver<Par, N, M, P>
+impl<Par, N: Dim, M: Dim, P: Dim> GatedObserver<Par, N, M, P>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// Gates cᵀθ̂ (`combination` = c; a unit vector for one parameter) at
     /// `level` through `gate`.
@@ -778,11 +829,11 @@ where
     pub fn new(
         blocks: BlockConfidence<Par, N, M, P>,
         gate: ConfidenceGate,
-        combination: SVector<f64, P>,
+        combination: OVector<f64, P>,
         level: f64,
     ) -> Result<Self, Error> {
         ensure_finite("combination c", &combination)?;
-        Confidence::<nalgebra::Const<P>>::upper_probability(level)?;
+        Confidence::<P>::upper_probability(level)?;
         Ok(Self {
             blocks,
             gate,
@@ -845,9 +896,9 @@ where
 }
 
 impl<Par, const N: usize, const M: usize, const P: usize> Observer<f64, N, M, P>
-    for GatedObserver<Par, N, M, P>
+    for GatedObserver<Par, Const<N>, Const<M>, Const<P>>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, Const<N>, Const<M>, Const<P>>,
 {
     fn observe(&mut self, record: &Record<f64, N, M, P>) {
         let interval = self
@@ -891,14 +942,14 @@ mod tests {
             // The rule written out: the trailing part is merged into the last
             // full block when shorter than half a block, else a block of its own.
             let mut all = b.blocks.clone();
-            let current = b.current;
+            let current = b.current.clone();
             if current.duration > 0.0 {
                 match all.last_mut() {
                     Some(last) if current.duration < 0.5 * 0.37 => last.add(&current),
                     _ => all.push(current),
                 }
             }
-            let mut sum = Block::zero();
+            let mut sum = Block::zero(nalgebra::Const::<4>);
             for block in &all {
                 sum.add(block);
             }
