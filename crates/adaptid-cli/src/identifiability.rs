@@ -146,25 +146,58 @@ impl Moments {
 
     /// G = Σₐ,ᵦ Sₐᵦ ΦₐᵀΦ_b from the regressor basis Φₐ = Φ(eₐ) (each n × p,
     /// `d` of them), exactly symmetric.
+    ///
+    /// Formed as G = Σₐ Φₐᵀ Wₐ with Wₐ = Σ_b Sₐᵦ Φ_b, through the nonzero
+    /// entries of the Φₐ only: the structured forms have n nonzeros in each
+    /// (Φ = I ⊗ xᵀ), so G costs d·nnz·p products instead of the d²·n·p² of
+    /// the d² dense products ΦₐᵀΦ_b, which at 32 states and 16 inputs (p =
+    /// 1024) were 4·10¹⁰ and took most of the run.
     pub fn gram(&self, basis: &[DMatrix<f64>]) -> Gram {
         let p = basis.first().map_or(0, DMatrix::ncols);
+        let n = basis.first().map_or(0, DMatrix::nrows);
+        let d = self.d.min(basis.len());
+        // The nonzeros (row i, column k, value) of each Φₐ.
+        let nonzeros: Vec<Vec<(usize, usize, f64)>> = basis[..d]
+            .iter()
+            .map(|phi| {
+                let mut entries = Vec::new();
+                for k in 0..phi.ncols() {
+                    for i in 0..phi.nrows() {
+                        let v = phi[(i, k)];
+                        if v != 0.0 {
+                            entries.push((i, k, v));
+                        }
+                    }
+                }
+                entries
+            })
+            .collect();
+        let s = |a: usize, b: usize| self.s[a.min(b) * self.d + a.max(b)];
         let mut g = DMatrix::zeros(p, p);
-        for a in 0..self.d.min(basis.len()) {
-            for b in a..self.d.min(basis.len()) {
-                let sab = self.s[a * self.d + b];
+        let mut w = DMatrix::zeros(n, p);
+        for a in 0..d {
+            if nonzeros[a].is_empty() {
+                continue;
+            }
+            w.fill(0.0);
+            for (b, entries) in nonzeros.iter().enumerate() {
+                let sab = s(a, b);
                 if sab == 0.0 {
                     continue;
                 }
-                let c = basis[a].transpose() * &basis[b];
-                if a == b {
-                    // ΦₐᵀΦₐ is symmetric to the bit: (i, j) and (j, i) are
-                    // the same products summed in the same order.
-                    g += c * sab;
-                } else {
-                    g += (&c + c.transpose()) * sab;
+                for &(i, k, v) in entries {
+                    w[(i, k)] += sab * v;
+                }
+            }
+            // G[k, :] += v · Wₐ[i, :] for each nonzero (i, k, v) of Φₐ.
+            for &(i, k, v) in &nonzeros[a] {
+                for j in 0..p {
+                    g[(k, j)] += v * w[(i, j)];
                 }
             }
         }
+        // Symmetric in exact arithmetic; made so to the bit.
+        let g = (&g + g.transpose()) * 0.5;
         Gram::from_matrix(g, self.duration)
     }
 }

@@ -58,7 +58,30 @@ pub fn check_count(origin: Origin<'_>, what: &str, count: f64, limit: f64) -> Re
     })
 }
 
-/// Checks 1 ≤ n ≤ 8 and 1 ≤ m ≤ 4.
+/// Largest number of states of a recorded log: the online identifier runs at
+/// run-time sizes beyond the static table (the core's `Dim`-generic code), so
+/// this only keeps a typing mistake (a column list run together) from asking
+/// for gigabytes: full A and B at 64 states and 32 inputs are 6 144 parameters.
+pub const MAX_ONLINE_STATES: usize = 64;
+/// Largest number of inputs of a recorded log (see [`MAX_ONLINE_STATES`]).
+pub const MAX_ONLINE_INPUTS: usize = 32;
+
+/// Checks 1 ≤ n ≤ 64 and 1 ≤ m ≤ 32, the sizes `identify` and `validate`
+/// read from a log.
+pub fn check_online_sizes(path: &Path, key: &str, n: usize, m: usize) -> Result<(), CliError> {
+    if !(1..=MAX_ONLINE_STATES).contains(&n) || !(1..=MAX_ONLINE_INPUTS).contains(&m) {
+        return Err(CliError::setting(
+            path,
+            key,
+            format!(
+                "{n} states and {m} inputs: supported sizes are 1 to {MAX_ONLINE_STATES} states and 1 to {MAX_ONLINE_INPUTS} inputs"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks 1 ≤ n ≤ 8 and 1 ≤ m ≤ 4, the sizes a simulation runs at.
 pub fn check_sizes(path: &Path, key: &str, n: usize, m: usize) -> Result<(), CliError> {
     if !(1..=MAX_STATES).contains(&n) || !(1..=MAX_INPUTS).contains(&m) {
         return Err(CliError::setting(

@@ -1,5 +1,11 @@
 //! The bridge from run-time sizes to the core's const-generic code.
 //!
+//! The online identifier (`identify`, and `simulate --check`) runs at any size:
+//! [`online`] takes the static code of the table below where it has the size,
+//! and the same law code at run-time sizes (nalgebra's `Dyn`, through the
+//! core's `Dim`-generic types) beyond it. The simulations (`simulate`) still
+//! need static sizes.
+//!
 //! [`dispatch!`] matches the run-time (n, m) against every pair with
 //! 1 ≤ n ≤ 8, 1 ≤ m ≤ 4 and calls a generic function with the literal sizes and
 //! the two parameter counts a size needs: `PA = n·n` (`FullMatrix`) and
@@ -13,6 +19,7 @@
 //! step rather than type parameters, which would multiply that count.
 
 use adaptid_core::confidence::{BlockConfidence, Confidence, Interval, PriorBox};
+use adaptid_core::dims::{Shapes, Square};
 use adaptid_core::filtered::{FilterState, LeastSquaresState};
 use adaptid_core::integrator::{Control, Solution};
 use adaptid_core::law::Signals;
@@ -23,14 +30,15 @@ use adaptid_core::robust::{
 };
 use adaptid_core::sim::{Event, Fired, Firing, LazyRecord};
 use adaptid_core::state::{ErrorSum, Tolerance};
-use adaptid_core::IdentifierState;
+use adaptid_core::{filtered, identifier, law, param};
 use adaptid_core::{
-    AdaptationGain, AdaptiveLaw, Affine, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting,
-    FullAB, FullMatrix, Heun, Integrator, LeastSquares, LinearPlant, Lyapunov, NoState,
-    NormalisedGradient, NormalisedLyapunov, Observer, OdeState, Parameterisation, Record, Rk4,
-    Rodas4, SeriesParallel, Simulation, Solver, Statistics, Termination,
+    AdaptiveLaw, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting, FullAB, FullMatrix, Heun,
+    Integrator, LinearPlant, NoState, Observer, OdeState, Parameterisation, Record, Rk4, Rodas4,
+    Simulation, Solver, Statistics, Termination,
 };
-use nalgebra::{DMatrix, DMatrixView, SMatrix, SVector};
+use nalgebra::{
+    DMatrix, DMatrixView, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, SVector, U1,
+};
 
 use crate::confidence::{
     regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals, Method,
@@ -103,7 +111,10 @@ impl Integrator<f64> for AnyIntegrator {
 
 /// A robust modification chosen at run time, or none.
 #[derive(Debug, Clone)]
-pub enum AnyModification<const P: usize> {
+pub enum AnyModification<P: Dim>
+where
+    DefaultAllocator: Square<P>,
+{
     /// The base law unchanged.
     None,
     /// σ-modification.
@@ -115,9 +126,9 @@ pub enum AnyModification<const P: usize> {
     /// Dead zone.
     DeadZone(DeadZone<f64>),
     /// Box projection.
-    BoxProjection(BoxProjection<f64, nalgebra::Const<P>>),
+    BoxProjection(BoxProjection<f64, P>),
     /// Ball projection.
-    BallProjection(BallProjection<f64, nalgebra::Const<P>>),
+    BallProjection(BallProjection<f64, P>),
 }
 
 /// Calls `$body` with `$k` bound to the modification inside `$m` (all but `None`).
@@ -135,22 +146,25 @@ macro_rules! each_modification {
     };
 }
 
-impl<const P: usize> Modification<f64, nalgebra::Const<P>> for AnyModification<P> {
+impl<P: Dim> Modification<f64, P> for AnyModification<P>
+where
+    DefaultAllocator: Square<P>,
+{
     #[inline]
-    fn modify<G: Fn(&SVector<f64, P>) -> SVector<f64, P>>(
+    fn modify<G: Fn(&OVector<f64, P>) -> OVector<f64, P>>(
         &self,
-        rate: SVector<f64, P>,
-        theta_hat: &SVector<f64, P>,
+        rate: OVector<f64, P>,
+        theta_hat: &OVector<f64, P>,
         error: f64,
         gain: G,
-    ) -> SVector<f64, P> {
+    ) -> OVector<f64, P> {
         each_modification!(self, k => k.modify(rate, theta_hat, error, gain), None => rate)
     }
-    fn clamp(&self, theta_hat: &mut SVector<f64, P>) -> bool {
+    fn clamp(&self, theta_hat: &mut OVector<f64, P>) -> bool {
         each_modification!(self, k => k.clamp(theta_hat), None => false)
     }
     #[inline]
-    fn leakage(&self, theta_hat: &SVector<f64, P>, error: f64) -> f64 {
+    fn leakage(&self, theta_hat: &OVector<f64, P>, error: f64) -> f64 {
         each_modification!(self, k => k.leakage(theta_hat, error), None => 0.0)
     }
 }
@@ -159,22 +173,26 @@ impl<const P: usize> Modification<f64, nalgebra::Const<P>> for AnyModification<P
 /// normalised gradient), or the filters and the covariance (least squares),
 /// boxed so that the state of the laws without a covariance stays small.
 #[derive(Debug, Clone, PartialEq)]
-pub enum AnyState<const N: usize, const M: usize, const P: usize> {
+pub enum AnyState<N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// No state.
     None,
     /// ξ and η.
-    Filter(FilterState<f64, nalgebra::Const<N>, nalgebra::Const<M>>),
+    Filter(FilterState<f64, N, M>),
     /// ξ, η and Γ.
-    LeastSquares(
-        Box<LeastSquaresState<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>,
-    ),
+    LeastSquares(Box<LeastSquaresState<f64, N, M, P>>),
 }
 
 /// The variant of one law's state cannot change along a run: every state is
 /// made by that law's `initial_state` or `rates`.
 const MIXED_STATES: &str = "the states of one run come from one law";
 
-impl<const N: usize, const M: usize, const P: usize> OdeState for AnyState<N, M, P> {
+impl<N: Dim, M: Dim, P: Dim> OdeState for AnyState<N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     type Scalar = f64;
     #[inline]
     fn axpy(&mut self, a: f64, x: &Self) {
@@ -251,15 +269,18 @@ impl<const N: usize, const M: usize, const P: usize> OdeState for AnyState<N, M,
 /// run time: one generated body per size and parameterisation holds them all,
 /// where a type parameter would multiply the bodies by 4 laws × 7 choices.
 #[derive(Debug, Clone)]
-pub enum AnyLaw<const P: usize> {
+pub enum AnyLaw<P: Dim>
+where
+    DefaultAllocator: Square<P>,
+{
     /// θ̂̇ = ΓΦᵀPε.
-    Lyapunov(Modified<Lyapunov<f64, P>, AnyModification<P>>),
+    Lyapunov(Modified<law::Lyapunov<f64, P>, AnyModification<P>>),
     /// The normalised law.
-    NormalisedLyapunov(Modified<NormalisedLyapunov<f64, P>, AnyModification<P>>),
+    NormalisedLyapunov(Modified<law::NormalisedLyapunov<f64, P>, AnyModification<P>>),
     /// The normalised gradient on the filtered model.
-    NormalisedGradient(Modified<NormalisedGradient<f64, P>, AnyModification<P>>),
+    NormalisedGradient(Modified<filtered::NormalisedGradient<f64, P>, AnyModification<P>>),
     /// Least squares on the filtered model.
-    LeastSquares(Modified<LeastSquares<f64, P>, AnyModification<P>>),
+    LeastSquares(Modified<filtered::LeastSquares<f64, P>, AnyModification<P>>),
 }
 
 /// Calls `$body` with `$l` bound to the `Modified` law inside `$law`.
@@ -274,7 +295,10 @@ macro_rules! each_law {
     };
 }
 
-impl<const P: usize> AnyLaw<P> {
+impl<P: Dim> AnyLaw<P>
+where
+    DefaultAllocator: Square<P>,
+{
     fn unmodified(&self) -> bool {
         each_law!(self, l => matches!(l.modification(), AnyModification::None))
     }
@@ -331,54 +355,38 @@ macro_rules! with_state {
     }};
 }
 
-impl<const N: usize, const M: usize, const P: usize>
-    AdaptiveLaw<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> for AnyLaw<P>
+impl<N: Dim, M: Dim, P: Dim> AdaptiveLaw<f64, N, M, P> for AnyLaw<P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     type State = AnyState<N, M, P>;
 
-    fn initial_state(
-        &self,
-        _shape: (nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>),
-    ) -> Self::State {
+    fn initial_state(&self, shape: (N, M, P)) -> Self::State {
         match self {
             Self::Lyapunov(_) | Self::NormalisedLyapunov(_) => AnyState::None,
-            Self::NormalisedGradient(l) => AnyState::Filter(AdaptiveLaw::<
-                f64,
-                nalgebra::Const<N>,
-                nalgebra::Const<M>,
-                nalgebra::Const<P>,
-            >::initial_state(
-                l,
-                (nalgebra::Const, nalgebra::Const, nalgebra::Const),
+            Self::NormalisedGradient(l) => {
+                AnyState::Filter(AdaptiveLaw::<f64, N, M, P>::initial_state(l, shape))
+            }
+            Self::LeastSquares(l) => AnyState::LeastSquares(Box::new(
+                AdaptiveLaw::<f64, N, M, P>::initial_state(l, shape),
             )),
-            Self::LeastSquares(l) => AnyState::LeastSquares(Box::new(AdaptiveLaw::<
-                f64,
-                nalgebra::Const<N>,
-                nalgebra::Const<M>,
-                nalgebra::Const<P>,
-            >::initial_state(
-                l,
-                (nalgebra::Const, nalgebra::Const, nalgebra::Const),
-            ))),
         }
     }
 
     #[inline]
-    fn normalisation(&self, x: &SVector<f64, N>, u: &SVector<f64, M>) -> f64 {
-        each_law!(self, l => AdaptiveLaw::<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>::normalisation(l, x, u))
+    fn normalisation(&self, x: &OVector<f64, N>, u: &OVector<f64, M>) -> f64 {
+        each_law!(self, l => AdaptiveLaw::<f64, N, M, P>::normalisation(l, x, u))
     }
 
     // Not inlined: every stage of every solver calls it, and inlining four laws
     // × seven modifications into each stage of euler, heun, rk4 and dopri5
     // multiplied the command line's build time by four for a few ns a call.
     #[inline(never)]
-    fn rates<
-        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn rates<Par: Parameterisation<f64, N, M, P>>(
         &self,
-        signals: &Signals<'_, f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
+        signals: &Signals<'_, f64, N, M, P, Par>,
         state: &Self::State,
-    ) -> (SVector<f64, P>, Self::State) {
+    ) -> (OVector<f64, P>, Self::State) {
         match (self, state) {
             (Self::Lyapunov(m), AnyState::None) => {
                 let (rate, _) = if self.unmodified() {
@@ -421,30 +429,17 @@ impl<const N: usize, const M: usize, const P: usize>
     #[inline(never)]
     fn after_step(
         &self,
-        theta_hat: &mut SVector<f64, P>,
+        theta_hat: &mut OVector<f64, P>,
         state: &mut Self::State,
         time: f64,
     ) -> Result<bool, Error> {
         match (self, state) {
-            (Self::Lyapunov(m), AnyState::None) => AdaptiveLaw::<
-                f64,
-                nalgebra::Const<N>,
-                nalgebra::Const<M>,
-                nalgebra::Const<P>,
-            >::after_step(
-                m, theta_hat, &mut NoState::default(), time
-            ),
-            (Self::NormalisedLyapunov(m), AnyState::None) => AdaptiveLaw::<
-                f64,
-                nalgebra::Const<N>,
-                nalgebra::Const<M>,
-                nalgebra::Const<P>,
-            >::after_step(
-                m,
-                theta_hat,
-                &mut NoState::default(),
-                time,
-            ),
+            (Self::Lyapunov(m), AnyState::None) => {
+                AdaptiveLaw::<f64, N, M, P>::after_step(m, theta_hat, &mut NoState::default(), time)
+            }
+            (Self::NormalisedLyapunov(m), AnyState::None) => {
+                AdaptiveLaw::<f64, N, M, P>::after_step(m, theta_hat, &mut NoState::default(), time)
+            }
             (Self::NormalisedGradient(m), AnyState::Filter(s)) => m.after_step(theta_hat, s, time),
             (Self::LeastSquares(m), AnyState::LeastSquares(s)) => m.after_step(theta_hat, s, time),
             _ => unreachable!("{MIXED_STATES}"),
@@ -452,11 +447,9 @@ impl<const N: usize, const M: usize, const P: usize>
     }
 
     #[inline(never)]
-    fn stiffness<
-        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    >(
+    fn stiffness<Par: Parameterisation<f64, N, M, P>>(
         &self,
-        signals: &Signals<'_, f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>,
+        signals: &Signals<'_, f64, N, M, P, Par>,
         p_norm: f64,
         state: &Self::State,
     ) -> f64 {
@@ -465,38 +458,49 @@ impl<const N: usize, const M: usize, const P: usize>
 
     fn lyapunov(
         &self,
-        p: &SMatrix<f64, N, N>,
-        eps: &SVector<f64, N>,
-        theta_tilde: &SVector<f64, P>,
+        p: &OMatrix<f64, N, N>,
+        eps: &OVector<f64, N>,
+        theta_tilde: &OVector<f64, P>,
         state: &Self::State,
     ) -> Option<f64> {
-        with_state!(self, state, |l, s| AdaptiveLaw::<
-            f64,
-            nalgebra::Const<N>,
-            nalgebra::Const<M>,
-            nalgebra::Const<P>,
-        >::lyapunov(
-            l, p, eps, theta_tilde, s
+        with_state!(self, state, |l, s| AdaptiveLaw::<f64, N, M, P>::lyapunov(
+            l,
+            p,
+            eps,
+            theta_tilde,
+            s
         ))
     }
 }
 
 /// Γ of size P from Γ of size p ≤ P: the padded parameters get Γ = 1 and no
 /// coupling, so their zero regressor columns keep them at exactly zero.
-fn gain<const P: usize>(gamma: &GammaModel, p: usize) -> Result<AdaptationGain<f64, P>, Error> {
+fn gain<P: Dim>(gamma: &GammaModel, p: usize, pd: P) -> Result<law::AdaptationGain<f64, P>, Error>
+where
+    DefaultAllocator: Square<P>,
+{
     match gamma {
-        GammaModel::Scalar(g) => AdaptationGain::scalar(*g),
+        GammaModel::Scalar(g) => law::AdaptationGain::scalar(*g),
         GammaModel::Diagonal(d) => {
-            AdaptationGain::diagonal(SVector::from_fn(|i, _| if i < p { d[i] } else { 1.0 }))
+            law::AdaptationGain::diagonal(OVector::from_fn_generic(pd, U1, |i, _| {
+                if i < p {
+                    d[i]
+                } else {
+                    1.0
+                }
+            }))
         }
-        GammaModel::Full(g) => AdaptationGain::full(padded_square(g, p, 1.0)),
+        GammaModel::Full(g) => law::AdaptationGain::full(padded_square(g, p, 1.0, pd)),
     }
 }
 
 /// The p × p matrix `g` in the top left of a P × P one with `fill` on the rest
 /// of the diagonal and no coupling.
-fn padded_square<const P: usize>(g: &DMatrix<f64>, p: usize, fill: f64) -> SMatrix<f64, P, P> {
-    SMatrix::from_fn(|i, j| {
+fn padded_square<P: Dim>(g: &DMatrix<f64>, p: usize, fill: f64, pd: P) -> OMatrix<f64, P, P>
+where
+    DefaultAllocator: Square<P>,
+{
+    OMatrix::from_fn_generic(pd, pd, |i, j| {
         if i < p && j < p {
             g[(i, j)]
         } else if i == j {
@@ -508,13 +512,20 @@ fn padded_square<const P: usize>(g: &DMatrix<f64>, p: usize, fill: f64) -> SMatr
 }
 
 /// The P entries of `v` (p of them), `fill` beyond.
-fn padded<const P: usize>(v: &[f64], fill: f64) -> SVector<f64, P> {
-    SVector::from_fn(|i, _| v.get(i).copied().unwrap_or(fill))
+fn padded<P: Dim>(v: &[f64], fill: f64, pd: P) -> OVector<f64, P>
+where
+    DefaultAllocator: Square<P>,
+{
+    OVector::from_fn_generic(pd, U1, |i, _| v.get(i).copied().unwrap_or(fill))
 }
 
-fn modification<const P: usize>(
+fn modification<P: Dim>(
     model: Option<&ModificationModel>,
-) -> Result<AnyModification<P>, Error> {
+    pd: P,
+) -> Result<AnyModification<P>, Error>
+where
+    DefaultAllocator: Square<P>,
+{
     Ok(match model {
         None => AnyModification::None,
         Some(ModificationModel::FixedSigma(s)) => AnyModification::FixedSigma(FixedSigma::new(*s)?),
@@ -526,23 +537,26 @@ fn modification<const P: usize>(
         }
         Some(ModificationModel::DeadZone(g0)) => AnyModification::DeadZone(DeadZone::new(*g0)?),
         // A padded parameter stays at exactly zero: inside any box around it.
-        Some(ModificationModel::BoxProjection(lo, hi)) => {
-            AnyModification::BoxProjection(BoxProjection::new(padded(lo, -1.0), padded(hi, 1.0))?)
-        }
+        Some(ModificationModel::BoxProjection(lo, hi)) => AnyModification::BoxProjection(
+            BoxProjection::new(padded(lo, -1.0, pd), padded(hi, 1.0, pd))?,
+        ),
         Some(ModificationModel::BallProjection(c, r)) => {
-            AnyModification::BallProjection(BallProjection::new(padded(c, 0.0), *r)?)
+            AnyModification::BallProjection(BallProjection::new(padded(c, 0.0, pd), *r)?)
         }
     })
 }
 
-fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
-    let k = modification::<P>(model.modification.as_ref())?;
+fn make_law<P: Dim>(model: &LawModel, p: usize, pd: P) -> Result<AnyLaw<P>, Error>
+where
+    DefaultAllocator: Square<P>,
+{
+    let k = modification::<P>(model.modification.as_ref(), pd)?;
     Ok(match &model.base {
         BaseLaw::Lyapunov { gamma } => {
-            AnyLaw::Lyapunov(Modified::new(Lyapunov::new(gain(gamma, p)?), k))
+            AnyLaw::Lyapunov(Modified::new(law::Lyapunov::new(gain(gamma, p, pd)?), k))
         }
         BaseLaw::NormalisedLyapunov { gamma, alpha } => AnyLaw::NormalisedLyapunov(Modified::new(
-            NormalisedLyapunov::new(gain(gamma, p)?, *alpha)?,
+            law::NormalisedLyapunov::new(gain(gamma, p, pd)?, *alpha)?,
             k,
         )),
         BaseLaw::NormalisedGradient {
@@ -550,7 +564,7 @@ fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
             lambda,
             alpha,
         } => AnyLaw::NormalisedGradient(Modified::new(
-            NormalisedGradient::new(gain(gamma, p)?, *lambda, *alpha)?,
+            filtered::NormalisedGradient::new(gain(gamma, p, pd)?, *lambda, *alpha)?,
             k,
         )),
         BaseLaw::LeastSquares {
@@ -560,7 +574,8 @@ fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
             forgetting,
             resetting,
         } => {
-            let mut ls = LeastSquares::new(padded_gamma0(gamma0, p), *lambda, *alpha)?;
+            let mut ls =
+                filtered::LeastSquares::new(padded_gamma0(gamma0, p, pd), *lambda, *alpha)?;
             if let Some((beta, bound)) = forgetting {
                 ls = ls.with_forgetting(Forgetting::new(*beta, *bound)?);
             }
@@ -575,26 +590,28 @@ fn law<const P: usize>(model: &LawModel, p: usize) -> Result<AnyLaw<P>, Error> {
 /// Γ₀ of least squares padded to P. The padded parameters' covariance stays
 /// at its initial value (their regressor columns are zero); the largest
 /// diagonal entry of Γ₀ keeps it out of resetting's λ_min(Γ) < ρ₀ test.
-fn padded_gamma0<const P: usize>(gamma0: &DMatrix<f64>, p: usize) -> SMatrix<f64, P, P> {
+fn padded_gamma0<P: Dim>(gamma0: &DMatrix<f64>, p: usize, pd: P) -> OMatrix<f64, P, P>
+where
+    DefaultAllocator: Square<P>,
+{
     let fill = (0..p).map(|i| gamma0[(i, i)]).fold(1.0_f64, f64::max);
-    padded_square(gamma0, p, fill)
+    padded_square(gamma0, p, fill, pd)
 }
 
 /// The sums behind the intervals of `law` with blocks of `length`: the
 /// jackknife's for least squares, with the sensitivities for the normalised
 /// gradient; `None` for the other laws.
-fn law_blocks<const N: usize, const M: usize, const P: usize, Par>(
+fn law_blocks<N: Dim, M: Dim, P: Dim, Par>(
     par: Par,
     law: &BaseLaw,
     p: usize,
     length: f64,
-) -> Result<
-    Option<BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>,
-    Error,
->
+) -> Result<Option<BlockConfidence<Par, N, M, P>>, Error>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
+    let pd = par.shape().2;
     Ok(match law {
         BaseLaw::LeastSquares { lambda, alpha, .. } => {
             Some(BlockConfidence::new(par, *lambda, *alpha, length)?)
@@ -606,7 +623,7 @@ where
         } => Some(
             BlockConfidence::new(par, *lambda, *alpha, length)?
                 // The law's own Γ (padded as the law pads it).
-                .with_gradient_gain(gain::<P>(gamma, p)?.to_matrix())?,
+                .with_gradient_gain(gain::<P>(gamma, p, pd)?.to_matrix_of(pd))?,
         ),
         _ => None,
     })
@@ -615,15 +632,16 @@ where
 /// The intervals at `level` of the estimate θ̂ with the law's state `law`
 /// from `blocks`: on Γ(t) for least squares, on the sensitivities for the
 /// normalised gradient; `None` for a law without them.
-fn law_intervals<const N: usize, const M: usize, const P: usize, Par>(
-    blocks: &BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    theta: &SVector<f64, P>,
+fn law_intervals<N: Dim, M: Dim, P: Dim, Par>(
+    blocks: &BlockConfidence<Par, N, M, P>,
+    theta: &OVector<f64, P>,
     law: &AnyState<N, M, P>,
     level: f64,
     p: usize,
 ) -> Option<Result<Intervals, Error>>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     let c = match law {
         AnyState::LeastSquares(ls) => blocks.least_squares(theta, &ls.gamma, level),
@@ -641,39 +659,86 @@ fn svector<const R: usize>(v: &[f64]) -> SVector<f64, R> {
     SVector::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0))
 }
 
-fn dmatrix<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64> {
-    DMatrix::from_fn(R, C, |i, j| m[(i, j)])
+/// An `r × c` matrix of any dimensions from a dynamic one.
+fn omatrix<R: Dim, C: Dim>(m: &DMatrix<f64>, r: R, c: C) -> OMatrix<f64, R, C>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<R, C>,
+{
+    OMatrix::from_fn_generic(r, c, |i, j| m[(i, j)])
+}
+
+/// A vector of `n` entries (of any dimension) from a slice, zeros past its end.
+fn ovector<D: Dim>(v: &[f64], n: D) -> OVector<f64, D>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<D>,
+{
+    OVector::from_fn_generic(n, U1, |i, _| v.get(i).copied().unwrap_or(0.0))
+}
+
+fn dmatrix<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>) -> DMatrix<f64>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<R, C>,
+{
+    DMatrix::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
 }
 
 /// The core's `Affine` with the p directions of `model` and P − p zero
 /// directions. A zero direction has a zero regressor column, so its θ̂ entry
 /// has θ̂̇ = 0 exactly and never enters A(θ̂), B(θ̂): the first p entries evolve
 /// exactly as they would with P = p.
-pub fn pad_affine<const N: usize, const M: usize, const P: usize>(
+pub fn pad_affine<N: Dim, M: Dim, P: Dim>(
     model: &IdentifierModel,
-) -> Result<Affine<f64, N, M, P>, Error> {
+    (n, m, pd): (N, M, P),
+) -> Result<param::Affine<f64, N, M, P>, Error>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     let dirs = &model.par.directions;
-    let a = core::array::from_fn(|i| dirs.get(i).map_or_else(SMatrix::zeros, |d| smatrix(&d.0)));
-    let b = core::array::from_fn(|i| dirs.get(i).map_or_else(SMatrix::zeros, |d| smatrix(&d.1)));
-    Affine::new(smatrix(&model.par.a0), smatrix(&model.par.b0), a, b)
+    let count = pd.value();
+    let a: Vec<_> = (0..count)
+        .map(|i| {
+            dirs.get(i)
+                .map_or_else(|| OMatrix::zeros_generic(n, n), |d| omatrix(&d.0, n, n))
+        })
+        .collect();
+    let b: Vec<_> = (0..count)
+        .map(|i| {
+            dirs.get(i)
+                .map_or_else(|| OMatrix::zeros_generic(n, m), |d| omatrix(&d.1, n, m))
+        })
+        .collect();
+    param::Affine::from_directions(
+        omatrix(&model.par.a0, n, n),
+        omatrix(&model.par.b0, n, m),
+        &a,
+        &b,
+    )
 }
 
-fn identifier<const N: usize, const M: usize, const P: usize, Par>(
+/// The state of [`OnlineIdentifier`]: x̂, θ̂ and any law's state.
+type OnlineState<N, M, P> = identifier::IdentifierState<f64, N, P, AnyState<N, M, P>>;
+
+/// The identifier the command line runs: any parameterisation, any law.
+type OnlineIdentifier<Par, N, M, P> = identifier::SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>;
+
+fn identifier<N: Dim, M: Dim, P: Dim, Par>(
     model: &IdentifierModel,
     par: Par,
-) -> Result<SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>, Error>
+) -> Result<OnlineIdentifier<Par, N, M, P>, Error>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
-    let builder =
-        SeriesParallel::builder(smatrix(&model.a_m), par, law(&model.law, model.par.p())?);
+    let (n, _, pd) = par.shape();
+    let law = make_law(&model.law, model.par.p(), pd)?;
+    let builder = identifier::SeriesParallel::builder(omatrix(&model.a_m, n, n), par, law);
     let builder = match &model.weight {
-        WeightModel::Q(q) => builder.q(smatrix(q)),
-        WeightModel::P(p) => builder.p(smatrix(p)),
+        WeightModel::Q(q) => builder.q(omatrix(q, n, n)),
+        WeightModel::P(p) => builder.p(omatrix(p, n, n)),
     };
     builder
-        .initial_estimate(svector(&model.theta0))
-        .initial_state(svector(&model.x_hat0))
+        .initial_estimate(ovector(&model.theta0, pd))
+        .initial_state(ovector(&model.x_hat0, n))
         .build()
 }
 
@@ -756,26 +821,28 @@ pub struct Beside {
 
 /// The first `p` columns of a regressor padded to P ≥ p columns, as a view
 /// (column-major: they are its first n·p entries).
-fn leading_columns<const N: usize, const P: usize>(
-    phi: &SMatrix<f64, N, P>,
-    p: usize,
-) -> DMatrixView<'_, f64> {
-    DMatrixView::from_slice(&phi.as_slice()[..N * p], N, p)
+fn leading_columns<N: Dim, P: Dim>(phi: &OMatrix<f64, N, P>, p: usize) -> DMatrixView<'_, f64>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N, P>,
+{
+    let n = phi.nrows();
+    DMatrixView::from_slice(&phi.as_slice()[..n * p], n, p)
 }
 
 /// Φ(eₐ) for each unit vector eₐ of z = (x, u), its first `p` columns (see
 /// [`Online::regressor_basis`]).
-fn regressor_basis<const N: usize, const M: usize, const P: usize, Par>(
-    par: &Par,
-    p: usize,
-) -> Vec<DMatrix<f64>>
+fn regressor_basis<N: Dim, M: Dim, P: Dim, Par>(par: &Par, p: usize) -> Vec<DMatrix<f64>>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
-    (0..N + M)
+    let (nd, md, _) = par.shape();
+    let n = nd.value();
+    (0..n + md.value())
         .map(|a| {
-            let x = SVector::<f64, N>::from_fn(|i, _| if i == a { 1.0 } else { 0.0 });
-            let u = SVector::<f64, M>::from_fn(|i, _| if N + i == a { 1.0 } else { 0.0 });
+            let x = OVector::<f64, N>::from_fn_generic(nd, U1, |i, _| f64::from(u8::from(i == a)));
+            let u =
+                OVector::<f64, M>::from_fn_generic(md, U1, |i, _| f64::from(u8::from(n + i == a)));
             leading_columns(&par.regressor(&x, &u), p).into_owned()
         })
         .collect()
@@ -787,14 +854,33 @@ pub trait Innovation {
     fn push(&mut self, eps: &[f64]) -> Option<Outlier>;
 }
 
-impl<const N: usize> Innovation for InnovationCheck<f64, nalgebra::Const<N>> {
+impl<N: Dim> Innovation for InnovationCheck<f64, N>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
     fn push(&mut self, eps: &[f64]) -> Option<Outlier> {
-        InnovationCheck::push(self, &svector::<N>(eps))
+        let n = N::from_usize(eps.len());
+        InnovationCheck::push(self, &OVector::from_column_slice_generic(n, U1, eps))
     }
 }
 
-/// An innovation check of threshold `k` for N states (see [`dispatch!`]).
-pub fn innovation<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+/// An innovation check of threshold `k` for `n` states: static sizes within
+/// the table of [`dispatch!`], run-time ones beyond it.
+///
+/// # Errors
+/// The core's, for a bad `k`.
+pub fn innovation(n: usize, m: usize, k: f64) -> Result<Box<dyn Innovation>, Error> {
+    if let Some(check) = dispatch!(n, m, static_innovation(k)) {
+        return check;
+    }
+    Ok(Box::new(InnovationCheck::<f64, Dyn>::with_states(
+        k,
+        Dyn(n),
+    )?))
+}
+
+/// [`innovation`] at static sizes N, M (see [`dispatch!`]).
+pub fn static_innovation<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
     k: f64,
 ) -> Result<Box<dyn Innovation>, Error> {
     Ok(Box::new(InnovationCheck::<f64, nalgebra::Const<N>>::new(
@@ -802,30 +888,29 @@ pub fn innovation<const N: usize, const M: usize, const PA: usize, const PAB: us
     )?))
 }
 
-/// One identifier of compile-time sizes N, M, P behind the object-safe [`Online`].
-struct SizedModel<
-    const N: usize,
-    const M: usize,
-    const P: usize,
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-> {
-    identifier: SeriesParallel<f64, Par, AnyLaw<P>, N, M, P>,
+/// One identifier of sizes N, M, P (static or run-time) behind the
+/// object-safe [`Online`].
+struct SizedModel<N: Dim, M: Dim, P: Dim, Par>
+where
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    identifier: OnlineIdentifier<Par, N, M, P>,
     integrator: AnyIntegrator,
     p: usize,
-    saved: Option<IdentifierState<f64, N, P, AnyState<N, M, P>>>,
+    n: N,
+    m: M,
+    saved: Option<OnlineState<N, M, P>>,
     /// The jackknife's sums over the measured samples, when intervals are on.
-    blocks:
-        Option<BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>,
+    blocks: Option<BlockConfidence<Par, N, M, P>>,
     /// The gate's prior box, when there is a gate.
-    prior_box: Option<PriorBox<nalgebra::Const<P>>>,
+    prior_box: Option<PriorBox<P>>,
 }
 
-impl<
-        const N: usize,
-        const M: usize,
-        const P: usize,
-        Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    > Online for SizedModel<N, M, P, Par>
+impl<N: Dim, M: Dim, P: Dim, Par> Online for SizedModel<N, M, P, Par>
+where
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn advance(
         &mut self,
@@ -834,13 +919,13 @@ impl<
         dt: f64,
         update: Update,
     ) -> Result<(), Error> {
-        let (x0, u0) = (svector::<N>(start.0), svector::<M>(start.1));
+        let (x0, u0) = (ovector(start.0, self.n), ovector(start.1, self.m));
         // A held sample is the interpolation from the sample to itself: x₀ + 0·s
         // is x₀ exactly, so this is `update`'s zero-order hold bit for bit, with
         // one generated step per size instead of two.
         let (x1, u1) = match update {
-            Update::Held => (x0, u0),
-            Update::Interpolated => (svector::<N>(end.0), svector::<M>(end.1)),
+            Update::Held => (x0.clone(), u0.clone()),
+            Update::Interpolated => (ovector(end.0, self.n), ovector(end.1, self.m)),
         };
         self.identifier
             .update_interpolated(&mut self.integrator, (&x0, &u0), (&x1, &u1), dt)?;
@@ -874,7 +959,7 @@ impl<
     }
     fn reset_observer(&mut self, x: &[f64]) -> Result<(), Error> {
         let mut state = self.identifier.state().clone();
-        state.x_hat = svector::<N>(x);
+        state.x_hat = ovector(x, self.n);
         self.identifier.set_state(state)
     }
     fn theta(&self) -> Vec<f64> {
@@ -912,7 +997,7 @@ impl<
     }
     fn push_sample(&mut self, t: f64, x: &[f64], u: &[f64]) -> Result<(), Error> {
         match &mut self.blocks {
-            Some(b) => b.push(t, &svector::<N>(x), &svector::<M>(u)),
+            Some(b) => b.push(t, &ovector(x, self.n), &ovector(u, self.m)),
             None => Ok(()),
         }
     }
@@ -936,10 +1021,10 @@ impl<
 
 /// The first `p` intervals of `c` (the rest are padding), with their
 /// standard errors and covariance.
-fn intervals_of<const P: usize>(
-    c: &Confidence<nalgebra::Const<P>>,
-    p: usize,
-) -> Result<Intervals, Error> {
+fn intervals_of<P: Dim>(c: &Confidence<P>, p: usize) -> Result<Intervals, Error>
+where
+    DefaultAllocator: Square<P>,
+{
     let (mut lower, mut upper) = (Vec::with_capacity(p), Vec::with_capacity(p));
     for i in 0..p {
         let interval = c.interval(i)?;
@@ -1011,7 +1096,7 @@ where
             None => None,
         };
         if let BaseLaw::LeastSquares { gamma0, .. } = &model.law.base {
-            let gamma0: SMatrix<f64, P, P> = padded_gamma0(gamma0, p);
+            let gamma0: SMatrix<f64, P, P> = padded_gamma0(gamma0, p, nalgebra::Const::<P>);
             if blocks.is_some() {
                 gamma0_inverse = gamma0
                     .cholesky()
@@ -1130,7 +1215,11 @@ where
     }
 
     /// The end of the run: θ̂ and the law's state there.
-    fn finish(self, theta: &SVector<f64, P>, law: &AnyState<N, M, P>) -> Watched {
+    fn finish(
+        self,
+        theta: &SVector<f64, P>,
+        law: &AnyState<nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    ) -> Watched {
         let last = match (&self.blocks, self.intervals.plan()) {
             (Some(blocks), ConfidencePlan::On(c)) => {
                 law_intervals(blocks, theta, law, c.level, self.p)
@@ -1175,17 +1264,17 @@ where
 
 /// The identifier of `model` on `par` behind [`Online`], with what runs
 /// `beside` it when the law is least squares.
-fn sized_model<const N: usize, const M: usize, const P: usize, Par>(
+fn sized_model<N: Dim, M: Dim, P: Dim, Par>(
     model: &IdentifierModel,
     par: Par,
     beside: Beside,
 ) -> Result<Box<dyn Online>, Error>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
-        + Clone
-        + 'static,
+    Par: Parameterisation<f64, N, M, P> + Clone + 'static,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     let (mut blocks, mut prior_box) = (None, None);
+    let (n, m, pd) = par.shape();
     // Built first: it checks Γ₀, with the error its key is found by.
     let identifier = identifier(model, par.clone())?;
     if let Some(length) = beside.blocks {
@@ -1196,8 +1285,8 @@ where
             let p = model.par.p();
             // The padded parameters are zero in θ̂(0), so their box is empty.
             prior_box = Some(PriorBox::relative(
-                padded_gamma0(gamma0, p),
-                &svector(&model.theta0),
+                padded_gamma0(gamma0, p, pd),
+                &ovector(&model.theta0, pd),
                 r,
             )?);
         }
@@ -1206,26 +1295,87 @@ where
         identifier,
         integrator: AnyIntegrator(model.integrator),
         p: model.par.p(),
+        n,
+        m,
         saved: None,
         blocks,
         prior_box,
     }))
 }
 
-/// Builds the online identifier for sizes N, M (see [`dispatch!`]), with
-/// what runs `beside` it.
-pub fn online<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+/// Builds the online identifier of `model` for n states and m inputs, with
+/// what runs `beside` it: at the static sizes of [`dispatch!`] where the
+/// table has them (the fastest code), and at run-time sizes (nalgebra's
+/// `Dyn`, the same law code) beyond it, so that any size a file gives runs.
+///
+/// # Errors
+/// The core's, from the model's matrices.
+pub fn online(
+    n: usize,
+    m: usize,
     model: &IdentifierModel,
     beside: Beside,
 ) -> Result<Box<dyn Online>, Error> {
+    if let Some(online) = dispatch!(n, m, static_online(model, beside)) {
+        return online;
+    }
+    dynamic_online(n, m, model, beside)
+}
+
+/// [`online`] at run-time sizes, whatever n and m: the parameter count is
+/// exactly the model's (no padding).
+///
+/// # Errors
+/// As for [`online`].
+pub fn dynamic_online(
+    n: usize,
+    m: usize,
+    model: &IdentifierModel,
+    beside: Beside,
+) -> Result<Box<dyn Online>, Error> {
+    let (nd, md) = (Dyn(n), Dyn(m));
     match &model.par.kind {
-        ParKind::FullMatrix(b) => {
-            sized_model::<N, M, PA, _>(model, FullMatrix::new(smatrix(b))?, beside)
+        ParKind::FullMatrix(b) => sized_model(
+            model,
+            param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(omatrix(b, nd, md))?,
+            beside,
+        ),
+        ParKind::FullAb => sized_model(
+            model,
+            param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(nd, md)?,
+            beside,
+        ),
+        ParKind::Affine => sized_model(
+            model,
+            pad_affine(model, (nd, md, Dyn(model.par.p())))?,
+            beside,
+        ),
+    }
+}
+
+/// [`online`] for static sizes N, M (see [`dispatch!`]).
+///
+/// # Errors
+/// As for [`online`].
+pub fn static_online<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+    model: &IdentifierModel,
+    beside: Beside,
+) -> Result<Box<dyn Online>, Error> {
+    use nalgebra::Const;
+    match &model.par.kind {
+        ParKind::FullMatrix(b) => sized_model::<Const<N>, Const<M>, Const<PA>, _>(
+            model,
+            FullMatrix::new(smatrix(b))?,
+            beside,
+        ),
+        ParKind::FullAb => {
+            sized_model::<Const<N>, Const<M>, Const<PAB>, _>(model, FullAB::new(), beside)
         }
-        ParKind::FullAb => sized_model::<N, M, PAB, _>(model, FullAB::new(), beside),
-        ParKind::Affine => {
-            sized_model::<N, M, PAB, _>(model, pad_affine::<N, M, PAB>(model)?, beside)
-        }
+        ParKind::Affine => sized_model::<Const<N>, Const<M>, Const<PAB>, _>(
+            model,
+            pad_affine(model, (Const, Const, Const))?,
+            beside,
+        ),
     }
 }
 
@@ -1374,7 +1524,17 @@ pub fn joint<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
     match &s.model.par.kind {
         ParKind::FullMatrix(b) => joint_with::<N, M, PA, _>(s, FullMatrix::new(smatrix(b))?),
         ParKind::FullAb => joint_with::<N, M, PAB, _>(s, FullAB::new()),
-        ParKind::Affine => joint_with::<N, M, PAB, _>(s, pad_affine::<N, M, PAB>(s.model)?),
+        ParKind::Affine => joint_with::<N, M, PAB, _>(
+            s,
+            pad_affine(
+                s.model,
+                (
+                    nalgebra::Const::<N>,
+                    nalgebra::Const::<M>,
+                    nalgebra::Const::<PAB>,
+                ),
+            )?,
+        ),
     }
 }
 
@@ -1387,7 +1547,10 @@ where
 {
     let p = s.model.par.p();
     // The identifier first: it checks Γ₀, with the error its key is found by.
-    let id = identifier::<N, M, P, Par>(s.model, par.clone())?;
+    let id = identifier::<nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>(
+        s.model,
+        par.clone(),
+    )?;
     let watcher = Watcher::new(s.model, par, s.watch)?;
     let plant = LinearPlant::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
     let exc = s.excitation;
@@ -1581,7 +1744,17 @@ pub fn sampled<const N: usize, const M: usize, const PA: usize, const PAB: usize
     match &s.model.par.kind {
         ParKind::FullMatrix(b) => sampled_with::<N, M, PA, _>(s, FullMatrix::new(smatrix(b))?),
         ParKind::FullAb => sampled_with::<N, M, PAB, _>(s, FullAB::new()),
-        ParKind::Affine => sampled_with::<N, M, PAB, _>(s, pad_affine::<N, M, PAB>(s.model)?),
+        ParKind::Affine => sampled_with::<N, M, PAB, _>(
+            s,
+            pad_affine(
+                s.model,
+                (
+                    nalgebra::Const::<N>,
+                    nalgebra::Const::<M>,
+                    nalgebra::Const::<PAB>,
+                ),
+            )?,
+        ),
     }
 }
 
@@ -1596,7 +1769,10 @@ where
     use adaptid_core::sampled::{Sample, SampledSimulation};
     let p = s.model.par.p();
     // The identifier first: it checks Γ₀, with the error its key is found by.
-    let id = identifier::<N, M, P, Par>(s.model, par.clone())?;
+    let id = identifier::<nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>(
+        s.model,
+        par.clone(),
+    )?;
     let mut watcher = Watcher::new(s.model, par, s.watch)?;
     let plant = LinearPlant::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
     let exc = s.excitation;

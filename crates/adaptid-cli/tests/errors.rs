@@ -230,7 +230,7 @@ fn gaps_can_be_skipped_or_held() {
 #[test]
 fn unsupported_sizes_are_refused_clearly() {
     let dir = tempfile::tempdir().unwrap();
-    let states: Vec<String> = (0..9).map(|i| format!("\"x{i}\"")).collect();
+    let states: Vec<String> = (0..65).map(|i| format!("\"x{i}\"")).collect();
     let text = oscillator_id("").replace(
         "states = [\"x0\", \"x1\"]",
         &format!("states = [{}]", states.join(", ")),
@@ -245,7 +245,7 @@ fn unsupported_sizes_are_refused_clearly() {
         .assert()
         .code(2)
         .stderr(predicate::str::contains(
-            "9 states and 1 inputs: supported sizes are 1 to 8 states and 1 to 4 inputs",
+            "65 states and 1 inputs: supported sizes are 1 to 64 states and 1 to 32 inputs",
         ));
 }
 

@@ -26,7 +26,7 @@
 //! ```
 //! use adaptid_core::outlier::InnovationCheck;
 //! use nalgebra::Vector2;
-//! let mut check = InnovationCheck::<f64, 2>::new(6.0)?;
+//! let mut check = InnovationCheck::<f64, nalgebra::U2>::new(6.0)?;
 //! for k in 0..100 {
 //!     let e = Vector2::new((0.7 * k as f64).sin(), (1.3 * k as f64).cos()) * 1e-3;
 //!     assert!(check.push(&e).is_none(), "ordinary samples pass");

@@ -208,10 +208,8 @@ impl Replay {
         let states = boot
             .perturbed_rows(k, &self.states, sigma)
             .map_err(|e| e.to_string())?;
-        let mut id: Box<dyn Online> =
-            sized::dispatch!(self.n, self.m, online(id_model, Beside::default()))
-                .expect("sizes checked when the run was set up")
-                .map_err(|e| e.to_string())?;
+        let mut id: Box<dyn Online> = sized::online(self.n, self.m, id_model, Beside::default())
+            .map_err(|e| e.to_string())?;
         for (j, link) in self.links.iter().enumerate() {
             let done = match *link {
                 Link::First | Link::Restart { reset: false } => Ok(()),

@@ -263,8 +263,7 @@ impl<'a> Setup<'a> {
             k: GROSS_THRESHOLD,
             policy: Policy::Skip,
         });
-        let check = sized::dispatch!(n, m, innovation(outliers.k))
-            .expect("sizes checked above")
+        let check = sized::innovation(n, m, outliers.k)
             .map_err(|e| CliError::setting(config_path, "data.outliers.k", e.to_string()))?;
         let every = cfg.run.record_every.unwrap_or(1);
         if every == 0 {
@@ -309,8 +308,7 @@ impl<'a> Setup<'a> {
             blocks: confidence.block_length(),
             prior: gate.as_ref().map(|g| g.prior),
         };
-        let id = sized::dispatch!(n, m, online(&model, beside))
-            .expect("sizes checked above")
+        let id = sized::online(n, m, &model, beside)
             .map_err(|source| CliError::model(config_path, source, p_given))?;
         Ok(Self {
             clipping,

@@ -229,8 +229,7 @@ fn check_only(
         blocks: checked.confidence.block_length(),
         prior: checked.gate.as_ref().map(|g| g.prior),
     };
-    sized::dispatch!(n, m, online(&checked.model, beside))
-        .expect("sizes checked")
+    sized::online(n, m, &checked.model, beside)
         .map_err(|source| checked.model_error(path, source))?;
     println!(
         "{}: ok ({n} states, {m} inputs, {} parameters, {} steps)",

@@ -1,0 +1,200 @@
+//! `identify` beyond the static sizes: logs of 9, 17 and 32 states (with 1,
+//! 3 and 16 inputs) run at run-time sizes, and give the estimate the library's
+//! own run-time-size identifier gives on the same samples.
+
+mod common;
+
+use adaptid_core::law::{AdaptationGain, Lyapunov};
+use adaptid_core::{identifier::SeriesParallel, param::FullMatrix, Rk4};
+use common::*;
+use nalgebra::{DMatrix, DVector, Dyn};
+
+/// Deterministic entries in [−1, 1) from a 64-bit LCG.
+fn values(seed: u64, count: usize) -> Vec<f64> {
+    let mut state = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+    (0..count)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        })
+        .collect()
+}
+
+/// A plant of n states and m inputs, Hurwitz by Gershgorin (every disc in
+/// Re < −0.5), and its RK4 samples at dt = 0.01 under an input of three
+/// sinusoids per channel: (A, B, times, states, inputs).
+#[allow(clippy::type_complexity)]
+fn plant_log(
+    n: usize,
+    m: usize,
+    count: usize,
+) -> (
+    DMatrix<f64>,
+    DMatrix<f64>,
+    Vec<f64>,
+    Vec<DVector<f64>>,
+    Vec<DVector<f64>>,
+) {
+    let r = DMatrix::from_column_slice(n, n, &values(n as u64, n * n)) * 0.3;
+    let radius = (0..n)
+        .map(|i| (0..n).map(|j| r[(i, j)].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let a = &r - DMatrix::identity(n, n) * (radius + 0.5);
+    let b = DMatrix::from_column_slice(n, m, &values(100 + m as u64, n * m));
+    let freqs = values(7, 3 * m);
+    let input = |t: f64| {
+        DVector::from_fn(m, |j, _| {
+            (0..3)
+                .map(|k| (t * (0.5 + 3.0 * freqs[3 * j + k].abs() + k as f64)).sin())
+                .sum::<f64>()
+        })
+    };
+    let dt = 0.01;
+    let mut x = DVector::from_column_slice(&values(3, n)) * 0.5;
+    let (mut ts, mut xs, mut us) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..count {
+        let t = k as f64 * dt;
+        let u = input(t);
+        ts.push(t);
+        xs.push(x.clone());
+        us.push(u.clone());
+        // RK4 with the input held over the step: the data, not the subject.
+        let f = |x: &DVector<f64>| &a * x + &b * &u;
+        let k1 = f(&x);
+        let k2 = f(&(&x + &k1 * (dt / 2.0)));
+        let k3 = f(&(&x + &k2 * (dt / 2.0)));
+        let k4 = f(&(&x + &k3 * dt));
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+    }
+    (a, b, ts, xs, us)
+}
+
+/// The log as CSV, every number in its shortest round-trip decimal.
+fn csv(ts: &[f64], xs: &[DVector<f64>], us: &[DVector<f64>]) -> String {
+    let (n, m) = (xs[0].len(), us[0].len());
+    let mut out = String::from("t");
+    for i in 0..n {
+        out += &format!(",x{i}");
+    }
+    for j in 0..m {
+        out += &format!(",u{j}");
+    }
+    out.push('\n');
+    for ((t, x), u) in ts.iter().zip(xs).zip(us) {
+        out += &t.to_string();
+        for v in x.iter().chain(u.iter()) {
+            out += &format!(",{v}");
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn config(n: usize, m: usize, b: &DMatrix<f64>, gamma: f64) -> String {
+    let names = |p: &str, k: usize| {
+        (0..k)
+            .map(|i| format!("\"{p}{i}\""))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let rows = (0..n)
+        .map(|i| {
+            let row = (0..m)
+                .map(|j| format!("{:?}", b[(i, j)]))
+                .collect::<Vec<_>>();
+            format!("[{}]", row.join(", "))
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    format!(
+        r#"
+[data]
+time = "t"
+states = [{}]
+inputs = [{}]
+
+[parameterisation]
+type = "full_matrix"
+b = [{rows}]
+
+[identifier]
+a_m = -2.0
+
+[law]
+type = "lyapunov"
+gamma = {gamma:?}
+"#,
+        names("x", n),
+        names("u", m)
+    )
+}
+
+/// identify on the log, and the library's run-time-size identifier on the
+/// same samples (interpolated updates with RK4, as identify does by default):
+/// returns (identify's θ̂, the library's θ̂, the true A).
+fn both(n: usize, m: usize, count: usize, gamma: f64) -> (Vec<f64>, DVector<f64>, DMatrix<f64>) {
+    let (a, b, ts, xs, us) = plant_log(n, m, count);
+    let dir = tempfile::tempdir().unwrap();
+    let data = file(dir.path(), "data.csv", &csv(&ts, &xs, &us));
+    let cfg = file(dir.path(), "id.toml", &config(n, m, &b, gamma));
+    adaptid()
+        .arg("identify")
+        .arg(&data)
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .assert()
+        .code(0);
+    let summary = read_json(&dir.path().join("out/summary.json"));
+    assert_eq!(summary["completed"], true, "{summary}");
+    let cli: Vec<f64> = summary["theta_hat_final"]
+        .as_array()
+        .expect("theta_hat_final")
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+
+    let law = Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(gamma).unwrap());
+    let par = FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b).unwrap();
+    let mut id = SeriesParallel::builder(DMatrix::identity(n, n) * -2.0, par, law)
+        .build()
+        .unwrap();
+    for k in 1..count {
+        id.update_interpolated(
+            &mut Rk4,
+            (&xs[k - 1], &us[k - 1]),
+            (&xs[k], &us[k]),
+            ts[k] - ts[k - 1],
+        )
+        .unwrap();
+    }
+    (cli, id.estimate().clone(), a)
+}
+
+#[test]
+fn identify_runs_beyond_the_static_sizes_and_matches_the_library() {
+    for (n, m, gamma) in [(9, 1, 5.0), (17, 3, 5.0), (32, 16, 2.0)] {
+        let (cli, lib, a) = both(n, m, 2000, gamma);
+        assert_eq!(cli.len(), n * n, "{n} states: θ̂ is vec Â");
+        // The same arithmetic on the same numbers: the command line's θ̂ is
+        // the library's to the last bit, or to a rounding of the JSON.
+        let scale = lib.amax().max(1e-300);
+        let worst = cli
+            .iter()
+            .zip(lib.iter())
+            .map(|(c, l)| (c - l).abs())
+            .fold(0.0, f64::max);
+        assert!(worst <= 1e-14 * scale, "{n} states: |Δθ̂| = {worst:e}");
+        // And the estimate has moved towards A: ‖Â − A‖_F below ‖A‖_F.
+        let a_hat = DMatrix::from_row_slice(n, n, &cli);
+        assert!(
+            (&a_hat - &a).norm() < a.norm(),
+            "{n} states: ‖Â − A‖ = {} against ‖A‖ = {}",
+            (&a_hat - &a).norm(),
+            a.norm()
+        );
+    }
+}
