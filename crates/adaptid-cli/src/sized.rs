@@ -1,6 +1,6 @@
 //! The bridge from run-time sizes to the core's const-generic code.
 //!
-//! The online identifier (`identify`, and `simulate --check`) runs at any size:
+//! The online identifier of `identify` runs at any size:
 //! [`online`] takes the static code of the table below where it has the size,
 //! and the same law code at run-time sizes (nalgebra's `Dyn`, through the
 //! core's `Dim`-generic types) beyond it. The simulations (`simulate`) still
@@ -150,6 +150,9 @@ impl<P: Dim> Modification<f64, P> for AnyModification<P>
 where
     DefaultAllocator: Square<P>,
 {
+    fn check_len(&self, p: usize) -> Result<(), Error> {
+        each_modification!(self, k => k.check_len(p), None => Ok(()))
+    }
     #[inline]
     fn modify<G: Fn(&OVector<f64, P>) -> OVector<f64, P>>(
         &self,
@@ -360,6 +363,10 @@ where
     DefaultAllocator: Shapes<N, M, P>,
 {
     type State = AnyState<N, M, P>;
+
+    fn check_shape(&self, shape: (N, M, P)) -> Result<(), Error> {
+        each_law!(self, l => AdaptiveLaw::<f64, N, M, P>::check_shape(l, shape))
+    }
 
     fn initial_state(&self, shape: (N, M, P)) -> Self::State {
         match self {
@@ -859,8 +866,8 @@ where
     DefaultAllocator: nalgebra::allocator::Allocator<N>,
 {
     fn push(&mut self, eps: &[f64]) -> Option<Outlier> {
-        let n = N::from_usize(eps.len());
-        InnovationCheck::push(self, &OVector::from_column_slice_generic(n, U1, eps))
+        let n = N::from_usize(self.states());
+        InnovationCheck::push(self, &ovector(eps, n))
     }
 }
 

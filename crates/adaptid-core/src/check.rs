@@ -95,6 +95,34 @@ pub fn ensure_size<T: Scalar, R: Dim, C: Dim, S: RawStorage<T, R, C>>(
     }
 }
 
+/// Checks that a vector has `n` entries: a static vector always has its
+/// type's, a dynamic one is checked at run time.
+///
+/// ```
+/// use adaptid_core::check::ensure_len;
+/// use nalgebra::DVector;
+/// assert!(ensure_len("x", &DVector::<f64>::zeros(3), 3).is_ok());
+/// assert!(ensure_len("x", &DVector::<f64>::zeros(2), 3).is_err());
+/// ```
+///
+/// # Errors
+/// [`Error::DimensionMismatch`] naming `name`, with `n` expected.
+pub fn ensure_len<T: Scalar, R: Dim, C: Dim, S: RawStorage<T, R, C>>(
+    name: &'static str,
+    v: &Matrix<T, R, C, S>,
+    n: usize,
+) -> Result<(), Error> {
+    if v.len() == n {
+        Ok(())
+    } else {
+        Err(Error::DimensionMismatch {
+            name,
+            expected: n,
+            found: v.len(),
+        })
+    }
+}
+
 /// Checks that a scalar is finite and strictly positive.
 ///
 /// ```

@@ -400,6 +400,7 @@ where
         rho: f64,
     ) -> Result<Self, Error> {
         crate::check::ensure_positive("ρ (prior radius)", rho)?;
+        crate::check::ensure_size("Γ (gain)", &gamma, estimate.len())?;
         Self::with_quantile(estimate, gamma * (rho * rho), 1.0, 1.0, f64::INFINITY)
     }
 
@@ -422,6 +423,7 @@ where
         quantile: f64,
         dof: f64,
     ) -> Result<Self, Error> {
+        crate::check::ensure_size("covariance", &covariance, estimate.len())?;
         crate::check::ensure_finite("estimate", &estimate)?;
         crate::check::ensure_finite("covariance", &covariance)?;
         if let Some(&value) = covariance.diagonal().iter().find(|&&v| v < 0.0) {
@@ -579,6 +581,7 @@ where
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite c.
     pub fn combination(&self, c: &OVector<f64, P>) -> Result<Interval, Error> {
+        crate::check::ensure_len("combination c", c, self.estimate.len())?;
         crate::check::ensure_finite("combination c", c)?;
         // cᵀΣc ≥ 0 for Σ ≥ 0; a jackknife Σ is, up to rounding.
         let variance = c.dot(&(&self.covariance * c)).max(0.0);
@@ -661,6 +664,7 @@ where
     /// for Γ₀; [`Error::NonFinite`] for a non-finite half-width and
     /// [`Error::NotPositive`] for a negative one (zero: a known parameter).
     pub fn new(gamma0: OMatrix<f64, P, P>, half_widths: OVector<f64, P>) -> Result<Self, Error> {
+        crate::check::ensure_size("Γ₀ (initial gain)", &gamma0, half_widths.len())?;
         crate::check::ensure_symmetric_positive_definite("Γ₀ (initial gain)", &gamma0)?;
         crate::check::ensure_finite("prior half-widths", &half_widths)?;
         if let Some(&value) = half_widths.iter().find(|&&v| v < 0.0) {
@@ -739,6 +743,10 @@ where
         gamma: &OMatrix<f64, P, P>,
         c: &OVector<f64, P>,
     ) -> Result<Interval, Error> {
+        let p = self.half_widths.len();
+        crate::check::ensure_len("estimate", estimate, p)?;
+        crate::check::ensure_size("Γ (gain)", gamma, p)?;
+        crate::check::ensure_len("combination c", c, p)?;
         crate::check::ensure_finite("estimate", estimate)?;
         crate::check::ensure_finite("Γ (gain)", gamma)?;
         crate::check::ensure_finite("combination c", c)?;

@@ -357,6 +357,10 @@ where
 {
     type State = FilterState<T, N, M>;
 
+    fn check_shape(&self, (_, _, p): (N, M, P)) -> Result<(), Error> {
+        self.gain.check_len(p.value())
+    }
+
     fn initial_state(&self, (n, m, _): (N, M, P)) -> Self::State {
         FilterState::zeros(n, m)
     }
@@ -788,6 +792,10 @@ where
     DefaultAllocator: Shapes<N, M, P>,
 {
     type State = LeastSquaresState<T, N, M, P>;
+
+    fn check_shape(&self, (_, _, p): (N, M, P)) -> Result<(), Error> {
+        crate::check::ensure_size("Γ₀", &self.gamma0, p.value())
+    }
 
     fn initial_state(&self, (n, m, _): (N, M, P)) -> Self::State {
         LeastSquaresState {

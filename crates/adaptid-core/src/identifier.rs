@@ -335,7 +335,22 @@ where
     /// [`Error::NonFinite`] for any non-finite entry. With Q given, every error of
     /// [`solve_lyapunov`]: in particular [`Error::IllConditionedLyapunov`] when
     /// A_m and Q make (3.10) too ill-conditioned for P to be trusted.
+    /// [`Error::DimensionMismatch`] (possible only at run-time sizes) for an
+    /// A_m, Q, P, θ̂(0) or x̂(0) of another size than the parameterisation's,
+    /// or a law whose gain, covariance or projection does not fit θ
+    /// ([`AdaptiveLaw::check_shape`]).
     pub fn build(self) -> Result<SeriesParallel<T, Par, Law, N, M, P>, Error> {
+        // Every size first (only run-time sizes can differ): nalgebra would
+        // panic on a product of mismatched shapes below.
+        let (n, m, n_theta) = self.parameterisation.shape();
+        check::ensure_size("A_m", &self.a_m, n.value())?;
+        match &self.weight {
+            Weight::FromQ(q) => check::ensure_size("Q", q, n.value())?,
+            Weight::Direct(p) => check::ensure_size("P", p, n.value())?,
+        }
+        check::ensure_len("θ̂(0)", &self.theta_hat, n_theta.value())?;
+        check::ensure_len("x̂(0)", &self.x_hat, n.value())?;
+        self.law.check_shape((n, m, n_theta))?;
         ensure_finite("A_m", &self.a_m)?;
         let (p, q) = match self.weight {
             // The solver checks that A_m is Hurwitz, and that the P it returns is
@@ -377,23 +392,6 @@ where
             Bound::Off => None,
         };
         let p_norm = crate::linalg::symmetric_eigenvalues(&p).max();
-        let (n, m, n_theta) = self.parameterisation.shape();
-        check::ensure_size("A_m", &self.a_m, n.value())?;
-        check::ensure_size("P", &p, n.value())?;
-        if self.theta_hat.len() != n_theta.value() {
-            return Err(Error::DimensionMismatch {
-                name: "θ̂(0)",
-                expected: n_theta.value(),
-                found: self.theta_hat.len(),
-            });
-        }
-        if self.x_hat.len() != n.value() {
-            return Err(Error::DimensionMismatch {
-                name: "x̂(0)",
-                expected: n.value(),
-                found: self.x_hat.len(),
-            });
-        }
         let law_state = self.law.initial_state((n, m, n_theta));
         Ok(SeriesParallel {
             a_m_radius,
@@ -533,7 +531,8 @@ where
     /// the limit is one step, exactly as before.
     ///
     /// # Errors
-    /// [`Error::NonFinite`] for a non-finite `x` or `u`, [`Error::NotPositive`]
+    /// [`Error::DimensionMismatch`] for an `x` or `u` of another size (run-time
+    /// sizes only), [`Error::NonFinite`] for a non-finite `x` or `u`, [`Error::NotPositive`]
     /// for a bad `dt`, [`Error::StepUnstable`] for a sample that would need
     /// more than [`MAX_SUBSTEPS`] sub-steps, [`Error::Diverged`] if the step
     /// produced a non-finite state, [`Error::EstimateDiverged`] if θ̂ left the
@@ -560,6 +559,7 @@ where
         u: &OVector<T, M>,
         dt: T,
     ) -> Result<&OVector<T, P>, Error> {
+        self.ensure_sample(("x", x), ("u", u))?;
         ensure_finite("x", x)?;
         ensure_finite("u", u)?;
         ensure_positive("dt", dt)?;
@@ -619,6 +619,8 @@ where
         end: (&OVector<T, N>, &OVector<T, M>),
         dt: T,
     ) -> Result<&OVector<T, P>, Error> {
+        self.ensure_sample(("x₀", start.0), ("u₀", start.1))?;
+        self.ensure_sample(("x₁", end.0), ("u₁", end.1))?;
         ensure_finite("x₀", start.0)?;
         ensure_finite("u₀", start.1)?;
         ensure_finite("x₁", end.0)?;
@@ -700,6 +702,19 @@ where
     #[cfg(feature = "std")]
     pub(crate) fn guard_constants(&self) -> (T, T) {
         (self.a_m_radius, self.p_norm)
+    }
+
+    /// x and u of the identifier's sizes: always at static sizes (the check
+    /// folds away), checked at run-time sizes, where nalgebra would panic on
+    /// a product of mismatched shapes.
+    #[inline(always)]
+    fn ensure_sample(
+        &self,
+        (x_name, x): (&'static str, &OVector<T, N>),
+        (u_name, u): (&'static str, &OVector<T, M>),
+    ) -> Result<(), Error> {
+        check::ensure_len(x_name, x, self.state.x_hat.len())?;
+        check::ensure_len(u_name, u, self.parameterisation.shape().1.value())
     }
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from the current state.
@@ -993,9 +1008,12 @@ where
     /// ```
     ///
     /// # Errors
-    /// [`Error::NonFinite`] if the new state has a non-finite entry; the state is
-    /// then left unchanged.
+    /// [`Error::NonFinite`] if the new state has a non-finite entry,
+    /// [`Error::DimensionMismatch`] if x̂ or θ̂ has another size (possible only
+    /// at run-time sizes); the state is then left unchanged.
     pub fn set_state(&mut self, state: IdentifierState<T, N, P, Law::State>) -> Result<(), Error> {
+        check::ensure_len("x̂", &state.x_hat, self.state.x_hat.len())?;
+        check::ensure_len("θ̂", &state.theta_hat, self.state.theta_hat.len())?;
         if !state.all_finite() {
             ensure_finite("x̂", &state.x_hat)?;
             ensure_finite("θ̂", &state.theta_hat)?;

@@ -284,6 +284,29 @@ where
     ) -> Option<T> {
         None
     }
+
+    /// Checks that the law's own buffers (a gain, a covariance, a projection's
+    /// bounds) fit a parameterisation of this shape; the identifier's builder
+    /// calls it. Always `Ok` at static sizes, where the types agree; at
+    /// run-time sizes a gain of another size than θ is a located error here
+    /// rather than a panic at the first step. `Ok` by default.
+    ///
+    /// ```
+    /// use adaptid_core::law::{AdaptationGain, Lyapunov};
+    /// use adaptid_core::AdaptiveLaw;
+    /// use nalgebra::{DVector, Dyn};
+    /// let law = Lyapunov::<f64, Dyn>::new(AdaptationGain::diagonal(DVector::from_element(3, 1.0))?);
+    /// assert!(AdaptiveLaw::<f64, Dyn, Dyn, Dyn>::check_shape(&law, (Dyn(2), Dyn(1), Dyn(3))).is_ok());
+    /// assert!(AdaptiveLaw::<f64, Dyn, Dyn, Dyn>::check_shape(&law, (Dyn(2), Dyn(1), Dyn(4))).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] naming the buffer that does not fit.
+    #[inline]
+    fn check_shape(&self, _shape: (N, M, P)) -> Result<(), Error> {
+        Ok(())
+    }
 }
 
 /// Where a Lyapunov certificate is evaluated: the weights, the measured signals,
@@ -563,6 +586,27 @@ where
         }
     }
 
+    /// Checks that Γ is of size `p` (a scalar gain fits any size).
+    ///
+    /// ```
+    /// use adaptid_core::law::AdaptationGain;
+    /// use nalgebra::{DVector, Dyn};
+    /// let g = AdaptationGain::<f64, Dyn>::diagonal(DVector::from_element(3, 2.0))?;
+    /// assert!(g.check_len(3).is_ok() && g.check_len(4).is_err());
+    /// assert!(AdaptationGain::<f64, Dyn>::scalar(2.0)?.check_len(4).is_ok());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] for a diagonal or full Γ of another size.
+    pub fn check_len(&self, p: usize) -> Result<(), Error> {
+        match self {
+            Self::Scalar(_) => Ok(()),
+            Self::Diagonal(d) => crate::check::ensure_len("Γ", d, p),
+            Self::Full { gamma, .. } => crate::check::ensure_size("Γ", gamma, p),
+        }
+    }
+
     /// An upper bound on ‖Γ‖₂ = λ_max(Γ): exact for scalar and diagonal gains,
     /// the largest absolute row sum (which bounds every eigenvalue) for a full one.
     ///
@@ -755,6 +799,10 @@ where
         Some(&self.gain)
     }
 
+    fn check_shape(&self, (_, _, p): (N, M, P)) -> Result<(), Error> {
+        self.gain.check_len(p.value())
+    }
+
     #[inline]
     fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
@@ -904,6 +952,10 @@ where
     #[inline]
     fn gradient_gain(&self) -> Option<&AdaptationGain<T, P>> {
         Some(self.base.gain())
+    }
+
+    fn check_shape(&self, (_, _, p): (N, M, P)) -> Result<(), Error> {
+        self.base.gain().check_len(p.value())
     }
 
     #[inline]

@@ -153,6 +153,18 @@ where
         self.k
     }
 
+    /// The number of states the check was made for.
+    ///
+    /// ```
+    /// use adaptid_core::outlier::InnovationCheck;
+    /// use nalgebra::Dyn;
+    /// assert_eq!(InnovationCheck::<f64, Dyn>::with_states(6.0, Dyn(5))?.states(), 5);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    pub fn states(&self) -> usize {
+        self.nans.len()
+    }
+
     /// Tests the sample's ε against the window, then adds it to the window;
     /// `Some` names the first component that is out. Until the window is full
     /// nothing is flagged, nor is a component whose MAD is zero (no scale to
@@ -171,6 +183,10 @@ where
     /// assert_eq!(check.push(&Vector1::new(50.0)).map(|o| o.index), Some(0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
+    ///
+    /// # Panics
+    /// For an ε of another length than the check's states (possible only at
+    /// run-time sizes).
     pub fn push(&mut self, eps: &OVector<T, N>) -> Option<Outlier> {
         let flagged = self.test(eps);
         for i in 0..self.nans.len() {
@@ -222,6 +238,9 @@ where
     /// assert!(check.test(&Vector1::new(1e9)).is_none()); // an empty window flags nothing
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
+    ///
+    /// # Panics
+    /// As [`push`](Self::push).
     pub fn test(&self, eps: &OVector<T, N>) -> Option<Outlier> {
         if self.len < WINDOW {
             return None;

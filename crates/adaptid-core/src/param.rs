@@ -21,6 +21,10 @@ use crate::{Error, Scalar};
 /// [`apply_transpose`](Self::apply_transpose) have defaults through the dense
 /// regressor and are overridden where structure makes them cheaper.
 ///
+/// At run-time sizes the arguments must have the lengths of
+/// [`shape`](Self::shape) (another length panics, as nalgebra's products
+/// do); the identifier checks every sample before it reaches them.
+///
 /// ```
 /// use adaptid_core::{FullMatrix, Parameterisation};
 /// use nalgebra::{Matrix2, Matrix2x1, Vector1, Vector2, Vector4};
@@ -333,8 +337,8 @@ where
 /// The paper's parameterisation: every entry of A unknown, B known.
 ///
 /// θ = vec(A) in row-major order, θ[i·N + j] = `A[i][j]`, so Φθ = Âx and
-/// ΦᵀPε = vec(Pε xᵀ) (theory §1). `P` must equal `N·N`; a mismatch is a
-/// compile-time error.
+/// ΦᵀPε = vec(Pε xᵀ) (theory §1). `P` must equal `N·N`:
+/// [`new`](Self::new) refuses any other P.
 ///
 /// ```
 /// use adaptid_core::{FullMatrix, Parameterisation};
@@ -1088,8 +1092,9 @@ where
     ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite entry in any matrix;
-    /// [`Error::DimensionMismatch`] for matrices of different sizes, as many
-    /// Bᵢ as Aᵢ, or a static P other than the number of directions.
+    /// [`Error::DimensionMismatch`] for matrices of different sizes, a number
+    /// of Bᵢ other than of Aᵢ, or a static P other than the number of
+    /// directions.
     pub fn from_directions(
         a0: OMatrix<T, N, N>,
         b0: OMatrix<T, N, M>,

@@ -327,6 +327,24 @@ pub trait Modification<T: Scalar, P: Dim>
 where
     DefaultAllocator: Square<P>,
 {
+    /// Checks that the modification's own vectors (a projection's bounds or
+    /// centre) have `p` entries; `Ok` by default and always at static sizes.
+    ///
+    /// ```
+    /// use adaptid_core::robust::{BallProjection, Modification};
+    /// use nalgebra::{DVector, Dyn};
+    /// let ball = BallProjection::<f64, Dyn>::new(DVector::zeros(3), 1.0)?;
+    /// assert!(ball.check_len(3).is_ok() && ball.check_len(2).is_err());
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] naming the vector that does not fit.
+    #[inline]
+    fn check_len(&self, _p: usize) -> Result<(), Error> {
+        Ok(())
+    }
+
     /// The modified θ̂̇ from the base rate Γg, θ̂, the base law's error measure
     /// and v ↦ Γv.
     ///
@@ -799,6 +817,10 @@ impl<T: Scalar, P: Dim> Modification<T, P> for BallProjection<T, P>
 where
     DefaultAllocator: Square<P>,
 {
+    fn check_len(&self, p: usize) -> Result<(), Error> {
+        crate::check::ensure_len("ball centre", &self.centre, p)
+    }
+
     fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
         rate: OVector<T, P>,
@@ -896,7 +918,8 @@ where
     ///
     /// # Errors
     /// [`Error::NonFinite`] for a non-finite bound; [`Error::InvalidBound`]
-    /// naming the first component with loᵢ ≥ hiᵢ.
+    /// naming the first component with loᵢ ≥ hiᵢ; [`Error::DimensionMismatch`]
+    /// for bounds of different lengths (possible only at run-time sizes).
     pub fn new(lo: OVector<T, P>, hi: OVector<T, P>) -> Result<Self, Error> {
         ensure_finite("box lower bound", &lo)?;
         ensure_finite("box upper bound", &hi)?;
@@ -972,6 +995,10 @@ impl<T: Scalar, P: Dim> Modification<T, P> for BoxProjection<T, P>
 where
     DefaultAllocator: Square<P>,
 {
+    fn check_len(&self, p: usize) -> Result<(), Error> {
+        crate::check::ensure_len("box bounds", &self.lo, p)
+    }
+
     fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
         rate: OVector<T, P>,
@@ -1160,6 +1187,11 @@ where
 
     fn initial_state(&self, shape: (N, M, P)) -> Self::State {
         self.base.initial_state(shape)
+    }
+
+    fn check_shape(&self, shape: (N, M, P)) -> Result<(), Error> {
+        self.base.check_shape(shape)?;
+        self.modification.check_len(shape.2.value())
     }
 
     #[inline]

@@ -465,3 +465,103 @@ fn the_block_jackknife_gives_the_same_intervals_at_run_time_sizes() {
         );
     }
 }
+
+/// At run-time sizes a sample or a state of another size is a located error
+/// (where nalgebra would panic on the product), and the identifier is left
+/// as it was.
+#[test]
+fn samples_and_states_of_another_size_are_refused_at_run_time_sizes() {
+    use adaptid_core::{identifier, Error, Rk4};
+    let par = param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::zeros(3, 1)).unwrap();
+    let law = adaptid_core::law::Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(1.0).unwrap());
+    let mut id = identifier::SeriesParallel::builder(-DMatrix::identity(3, 3), par, law)
+        .build()
+        .unwrap();
+    let (x, u) = (DVector::from_element(3, 0.5), DVector::from_element(1, 1.0));
+    id.update(&mut Rk4, &x, &u, 0.01).unwrap();
+    let before = id.state().clone();
+    let short = DVector::from_element(2, 0.5);
+    assert!(matches!(
+        id.update(&mut Rk4, &short, &u, 0.01),
+        Err(Error::DimensionMismatch {
+            name: "x",
+            expected: 3,
+            found: 2
+        })
+    ));
+    assert!(matches!(
+        id.update(&mut Rk4, &x, &DVector::zeros(2), 0.01),
+        Err(Error::DimensionMismatch {
+            name: "u",
+            expected: 1,
+            found: 2
+        })
+    ));
+    assert!(matches!(
+        id.update_interpolated(&mut Rk4, (&x, &u), (&short, &u), 0.01),
+        Err(Error::DimensionMismatch { name: "x₁", .. })
+    ));
+    let mut wrong = before.clone();
+    wrong.theta_hat = DVector::zeros(4);
+    assert!(matches!(
+        id.set_state(wrong),
+        Err(Error::DimensionMismatch {
+            name: "θ̂",
+            expected: 9,
+            found: 4
+        })
+    ));
+    assert_eq!(id.state(), &before);
+}
+
+/// A law whose own buffers do not fit θ (a diagonal gain, a least-squares
+/// Γ₀, a projection's bounds of another size) is refused when the
+/// identifier is built, not at its first step.
+#[test]
+fn laws_that_do_not_fit_theta_are_refused_at_build() {
+    use adaptid_core::{filtered, identifier, law, robust, Error};
+    let par = || param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::zeros(2, 1)).unwrap();
+    let a_m = || -DMatrix::<f64>::identity(2, 2);
+    let mismatch = |r: Result<(), Error>| matches!(r, Err(Error::DimensionMismatch { .. }));
+    let diagonal = law::Lyapunov::<f64, Dyn>::new(
+        AdaptationGain::diagonal(DVector::from_element(3, 1.0)).unwrap(),
+    );
+    assert!(mismatch(
+        identifier::SeriesParallel::builder(a_m(), par(), diagonal)
+            .build()
+            .map(|_| ())
+    ));
+    let ls = filtered::LeastSquares::<f64, Dyn>::new(DMatrix::identity(5, 5), 1.0, 1.0).unwrap();
+    assert!(mismatch(
+        identifier::SeriesParallel::builder(a_m(), par(), ls)
+            .build()
+            .map(|_| ())
+    ));
+    let boxed = robust::Modified::new(
+        law::Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(1.0).unwrap()),
+        robust::BoxProjection::<f64, Dyn>::new(
+            DVector::from_element(3, -1.0),
+            DVector::from_element(3, 1.0),
+        )
+        .unwrap(),
+    );
+    assert!(mismatch(
+        identifier::SeriesParallel::builder(a_m(), par(), boxed)
+            .build()
+            .map(|_| ())
+    ));
+    // The same laws at θ's size build.
+    let fits = robust::Modified::new(
+        law::Lyapunov::<f64, Dyn>::new(
+            AdaptationGain::diagonal(DVector::from_element(4, 1.0)).unwrap(),
+        ),
+        robust::BoxProjection::<f64, Dyn>::new(
+            DVector::from_element(4, -1.0),
+            DVector::from_element(4, 1.0),
+        )
+        .unwrap(),
+    );
+    assert!(identifier::SeriesParallel::builder(a_m(), par(), fits)
+        .build()
+        .is_ok());
+}

@@ -273,6 +273,7 @@ where
         theta_hat: &OVector<f64, P>,
         level: f64,
     ) -> Result<Confidence<P>, Error> {
+        self.ensure_parameters(theta_hat, None)?;
         ensure_finite("θ̂", theta_hat)?;
         let Some(g) = &self.gradient else {
             return Err(Error::InsufficientData {
@@ -332,6 +333,21 @@ where
         )
     }
 
+    /// θ̂ (and Γ) of the parameters' size: always at static sizes, checked at
+    /// run-time sizes, where a product of mismatched shapes would panic.
+    fn ensure_parameters(
+        &self,
+        theta_hat: &OVector<f64, P>,
+        gamma: Option<&OMatrix<f64, P, P>>,
+    ) -> Result<(), Error> {
+        let p = self.current.r.len();
+        crate::check::ensure_len("θ̂", theta_hat, p)?;
+        match gamma {
+            Some(g) => ensure_size("Γ", g, p),
+            None => Ok(()),
+        }
+    }
+
     fn point(&self, t: f64, x: &OVector<f64, N>, u: &OVector<f64, M>) -> Point<N, M, P> {
         let f = Filtered::new(
             &self.parameterisation,
@@ -374,6 +390,8 @@ where
     /// [`Error::NonFinite`] for a non-finite t, x or u; [`Error::NotPositive`]
     /// for t not after the previous sample. Nothing is changed then.
     pub fn push(&mut self, t: f64, x: &OVector<f64, N>, u: &OVector<f64, M>) -> Result<(), Error> {
+        crate::check::ensure_len("x", x, self.filter.xi.len())?;
+        crate::check::ensure_len("u", u, self.filter.eta.len())?;
         ensure_finite("x", x)?;
         ensure_finite("u", u)?;
         if !t.is_finite() {
@@ -572,6 +590,7 @@ where
         gamma: &OMatrix<f64, P, P>,
         level: f64,
     ) -> Result<Confidence<P>, Error> {
+        self.ensure_parameters(theta_hat, Some(gamma))?;
         ensure_finite("Γ", gamma)?;
         self.jackknife(theta_hat, gamma, level)
     }
@@ -643,6 +662,7 @@ where
         gamma: &OMatrix<f64, P, P>,
         level: f64,
     ) -> Result<Confidence<P>, Error> {
+        self.ensure_parameters(theta_hat, Some(gamma))?;
         ensure_finite("θ̂", theta_hat)?;
         ensure_finite("Γ", gamma)?;
         if self.intervals == 0 {
@@ -668,6 +688,7 @@ where
         gain: &OMatrix<f64, P, P>,
         level: f64,
     ) -> Result<Confidence<P>, Error> {
+        self.ensure_parameters(theta_hat, None)?;
         ensure_finite("θ̂", theta_hat)?;
         let blocks = self.all_blocks();
         let (p, _) = gain.shape_generic();
