@@ -14,7 +14,6 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 use adaptid_core::{
@@ -29,7 +28,9 @@ const DT: f64 = 0.01;
 const GAMMA: f64 = 5.0;
 const A_M: f64 = -3.0;
 
-type Fault = Box<dyn std::error::Error>;
+mod common;
+
+use common::{command, median, Fault};
 /// The measured (x, u) of each sample.
 type Samples = Vec<(DVector<f64>, DVector<f64>)>;
 
@@ -159,35 +160,6 @@ fn dynamic_path(
         )?;
     }
     Ok(id.estimate().iter().copied().collect())
-}
-
-fn command(bin: &Path, data: &Path, config: &Path, out: &Path) -> Result<Vec<f64>, Fault> {
-    let status = Command::new(bin)
-        .arg("identify")
-        .arg(data)
-        .arg("--config")
-        .arg(config)
-        .arg("--out")
-        .arg(out)
-        .stderr(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null())
-        .status()?;
-    if !status.success() {
-        return Err(format!("adaptid identify exited with {status}").into());
-    }
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json"))?)?;
-    Ok(summary["theta_hat_final"]
-        .as_array()
-        .ok_or("summary.json has no theta_hat_final")?
-        .iter()
-        .map(|v| v.as_f64().ok_or("a non-numeric θ̂ entry"))
-        .collect::<Result<Vec<_>, _>>()?)
-}
-
-fn median(mut times: Vec<Duration>) -> Duration {
-    times.sort();
-    times[times.len() / 2]
 }
 
 fn options() -> Result<(usize, usize), Fault> {

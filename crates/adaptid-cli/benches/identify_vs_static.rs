@@ -93,7 +93,9 @@ update = "interpolated"
 record_every = 100
 "#;
 
-type Fault = Box<dyn std::error::Error>;
+mod common;
+
+use common::{command, median, Fault};
 
 /// One measured sample of the log.
 struct Row {
@@ -134,37 +136,6 @@ fn static_path(data: &Path, out: &Path) -> Result<SVector<f64, P>, Fault> {
     }
     writer.flush()?;
     Ok(*id.estimate())
-}
-
-/// The command on the same log; returns its final θ̂ from summary.json.
-fn command(bin: &Path, data: &Path, config: &Path, out: &Path) -> Result<Vec<f64>, Fault> {
-    let status = Command::new(bin)
-        .arg("identify")
-        .arg(data)
-        .arg("--config")
-        .arg(config)
-        .arg("--out")
-        .arg(out)
-        .stderr(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null())
-        .status()?;
-    if !status.success() {
-        return Err(format!("adaptid identify exited with {status}").into());
-    }
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json"))?)?;
-    let theta = summary["theta_hat_final"]
-        .as_array()
-        .ok_or("summary.json has no theta_hat_final")?
-        .iter()
-        .map(|v| v.as_f64().ok_or("a non-numeric θ̂ entry"))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(theta)
-}
-
-fn median(mut times: Vec<Duration>) -> Duration {
-    times.sort();
-    times[times.len() / 2]
 }
 
 /// `--samples N --runs K` after `--`; criterion's own flags (`--bench`) are ignored.

@@ -69,26 +69,27 @@ pub const MAX_ONLINE_INPUTS: usize = 32;
 /// Checks 1 ≤ n ≤ 64 and 1 ≤ m ≤ 32, the sizes `identify` and `validate`
 /// read from a log.
 pub fn check_online_sizes(path: &Path, key: &str, n: usize, m: usize) -> Result<(), CliError> {
-    if !(1..=MAX_ONLINE_STATES).contains(&n) || !(1..=MAX_ONLINE_INPUTS).contains(&m) {
-        return Err(CliError::setting(
-            path,
-            key,
-            format!(
-                "{n} states and {m} inputs: supported sizes are 1 to {MAX_ONLINE_STATES} states and 1 to {MAX_ONLINE_INPUTS} inputs"
-            ),
-        ));
-    }
-    Ok(())
+    check_size_limits(path, key, (n, m), (MAX_ONLINE_STATES, MAX_ONLINE_INPUTS))
 }
 
 /// Checks 1 ≤ n ≤ 8 and 1 ≤ m ≤ 4, the sizes a simulation runs at.
 pub fn check_sizes(path: &Path, key: &str, n: usize, m: usize) -> Result<(), CliError> {
-    if !(1..=MAX_STATES).contains(&n) || !(1..=MAX_INPUTS).contains(&m) {
+    check_size_limits(path, key, (n, m), (MAX_STATES, MAX_INPUTS))
+}
+
+/// 1 ≤ n ≤ `max.0` and 1 ≤ m ≤ `max.1`, or an error naming `key` and the limits.
+fn check_size_limits(
+    path: &Path,
+    key: &str,
+    (n, m): (usize, usize),
+    (max_n, max_m): (usize, usize),
+) -> Result<(), CliError> {
+    if !(1..=max_n).contains(&n) || !(1..=max_m).contains(&m) {
         return Err(CliError::setting(
             path,
             key,
             format!(
-                "{n} states and {m} inputs: supported sizes are 1 to {MAX_STATES} states and 1 to {MAX_INPUTS} inputs"
+                "{n} states and {m} inputs: supported sizes are 1 to {max_n} states and 1 to {max_m} inputs"
             ),
         ));
     }

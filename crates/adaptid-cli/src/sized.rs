@@ -659,11 +659,11 @@ where
 }
 
 fn smatrix<const R: usize, const C: usize>(m: &DMatrix<f64>) -> SMatrix<f64, R, C> {
-    SMatrix::from_fn(|i, j| m[(i, j)])
+    omatrix(m, nalgebra::Const::<R>, nalgebra::Const::<C>)
 }
 
 fn svector<const R: usize>(v: &[f64]) -> SVector<f64, R> {
-    SVector::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0))
+    ovector(v, nalgebra::Const::<R>)
 }
 
 /// An `r × c` matrix of any dimensions from a dynamic one.
