@@ -130,7 +130,10 @@ pub fn library_phasor<S: Solver<f64>>(solver: S) -> Run {
     library_with(solver, PhasorSinusoids::new(INPUT))
 }
 
-fn library_with<S: Solver<f64>, E: Excitation<f64, 2>>(solver: S, excitation: E) -> Run {
+fn library_with<S: Solver<f64>, E: Excitation<f64, nalgebra::Const<2>>>(
+    solver: S,
+    excitation: E,
+) -> Run {
     let gyro = Nondimensional::paper();
     let a = gyro.system_matrix();
     let identifier = SeriesParallel::builder(

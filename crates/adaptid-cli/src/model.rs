@@ -11,10 +11,14 @@ use crate::config::{
 };
 use crate::error::CliError;
 
-/// Largest number of states the command line dispatches to.
-pub const MAX_STATES: usize = 8;
-/// Largest number of inputs the command line dispatches to.
-pub const MAX_INPUTS: usize = 4;
+/// Largest number of states a scenario or a recorded log may have: the
+/// command line runs at static sizes where its table has them and at run-time
+/// sizes (the core's `Dim`-generic code) beyond, so this only keeps a typing
+/// mistake (a column list run together) from asking for gigabytes: full A and
+/// B at 64 states and 32 inputs are 6 144 parameters.
+pub const MAX_STATES: usize = 64;
+/// Largest number of inputs (see [`MAX_STATES`]).
+pub const MAX_INPUTS: usize = 32;
 
 /// The most integrator steps one command may take: at the ~1 µs an 8-state RK4
 /// step costs, 10⁸ steps is minutes; a `t_end / dt` beyond it is a typing
@@ -58,32 +62,10 @@ pub fn check_count(origin: Origin<'_>, what: &str, count: f64, limit: f64) -> Re
     })
 }
 
-/// Largest number of states of a recorded log: the online identifier runs at
-/// run-time sizes beyond the static table (the core's `Dim`-generic code), so
-/// this only keeps a typing mistake (a column list run together) from asking
-/// for gigabytes: full A and B at 64 states and 32 inputs are 6 144 parameters.
-pub const MAX_ONLINE_STATES: usize = 64;
-/// Largest number of inputs of a recorded log (see [`MAX_ONLINE_STATES`]).
-pub const MAX_ONLINE_INPUTS: usize = 32;
-
-/// Checks 1 ≤ n ≤ 64 and 1 ≤ m ≤ 32, the sizes `identify` and `validate`
-/// read from a log.
-pub fn check_online_sizes(path: &Path, key: &str, n: usize, m: usize) -> Result<(), CliError> {
-    check_size_limits(path, key, (n, m), (MAX_ONLINE_STATES, MAX_ONLINE_INPUTS))
-}
-
-/// Checks 1 ≤ n ≤ 8 and 1 ≤ m ≤ 4, the sizes a simulation runs at.
+/// Checks 1 ≤ n ≤ 64 and 1 ≤ m ≤ 32 ([`MAX_STATES`], [`MAX_INPUTS`]), the
+/// sizes `simulate`, `identify` and `validate` run at, or an error naming `key`.
 pub fn check_sizes(path: &Path, key: &str, n: usize, m: usize) -> Result<(), CliError> {
-    check_size_limits(path, key, (n, m), (MAX_STATES, MAX_INPUTS))
-}
-
-/// 1 ≤ n ≤ `max.0` and 1 ≤ m ≤ `max.1`, or an error naming `key` and the limits.
-fn check_size_limits(
-    path: &Path,
-    key: &str,
-    (n, m): (usize, usize),
-    (max_n, max_m): (usize, usize),
-) -> Result<(), CliError> {
+    let (max_n, max_m) = (MAX_STATES, MAX_INPUTS);
     if !(1..=max_n).contains(&n) || !(1..=max_m).contains(&m) {
         return Err(CliError::setting(
             path,

@@ -28,17 +28,15 @@ use adaptid_core::robust::{
     BallProjection, BoxProjection, DeadZone, EModification, FixedSigma, Modification, Modified,
     SwitchingSigma,
 };
-use adaptid_core::sim::{Event, Fired, Firing, LazyRecord};
+use adaptid_core::sim::{Event, Fired, Firing, LazyRecord, Record, Simulation};
 use adaptid_core::state::{ErrorSum, Tolerance};
-use adaptid_core::{filtered, identifier, law, param};
+use adaptid_core::{filtered, identifier, law, param, plant};
 use adaptid_core::{
     AdaptiveLaw, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting, FullAB, FullMatrix, Heun,
-    Integrator, LinearPlant, NoState, Observer, OdeState, Parameterisation, Record, Rk4, Rodas4,
-    Simulation, Solver, Statistics, Termination,
+    Integrator, NoState, Observer, OdeState, Parameterisation, Rk4, Rodas4, Solver, Statistics,
+    Termination,
 };
-use nalgebra::{
-    DMatrix, DMatrixView, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, SVector, U1,
-};
+use nalgebra::{DMatrix, DMatrixView, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, U1};
 
 use crate::confidence::{
     regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals, Method,
@@ -662,10 +660,6 @@ fn smatrix<const R: usize, const C: usize>(m: &DMatrix<f64>) -> SMatrix<f64, R, 
     omatrix(m, nalgebra::Const::<R>, nalgebra::Const::<C>)
 }
 
-fn svector<const R: usize>(v: &[f64]) -> SVector<f64, R> {
-    ovector(v, nalgebra::Const::<R>)
-}
-
 /// An `r × c` matrix of any dimensions from a dynamic one.
 fn omatrix<R: Dim, C: Dim>(m: &DMatrix<f64>, r: R, c: C) -> OMatrix<f64, R, C>
 where
@@ -1079,33 +1073,38 @@ pub struct Watched {
 /// (Γ₀⁻¹ + R)⁻¹ with R the information the regression sums (theory §8.1,
 /// exact for least squares without forgetting or resetting, here to the
 /// trapezoidal rule over a step), and at the end the law's own Γ(t).
-struct Watcher<Par, const N: usize, const M: usize, const P: usize> {
-    blocks:
-        Option<BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>>,
-    gamma0_inverse: SMatrix<f64, P, P>,
-    prior_box: Option<PriorBox<nalgebra::Const<P>>>,
+struct Watcher<Par, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    blocks: Option<BlockConfidence<Par, N, M, P>>,
+    gamma0_inverse: OMatrix<f64, P, P>,
+    prior_box: Option<PriorBox<P>>,
     p: usize,
     intervals: IntervalTrack,
     gate: Option<GateTrack>,
 }
 
-impl<const N: usize, const M: usize, const P: usize, Par> Watcher<Par, N, M, P>
+impl<N: Dim, M: Dim, P: Dim, Par> Watcher<Par, N, M, P>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn new(model: &IdentifierModel, par: Par, watch: Watch<'_>) -> Result<Self, Error> {
         let p = model.par.p();
         let mut prior_box = None;
-        let mut gamma0_inverse = SMatrix::<f64, P, P>::identity();
+        let pd = par.shape().2;
+        let mut gamma0_inverse = OMatrix::<f64, P, P>::identity_generic(pd, pd);
         let length = regression_blocks(watch.plan, watch.gate.is_some(), &model.law);
         let blocks = match length {
             Some(length) => law_blocks(par, &model.law.base, p, length)?,
             None => None,
         };
         if let BaseLaw::LeastSquares { gamma0, .. } = &model.law.base {
-            let gamma0: SMatrix<f64, P, P> = padded_gamma0(gamma0, p, nalgebra::Const::<P>);
+            let gamma0 = padded_gamma0(gamma0, p, pd);
             if blocks.is_some() {
                 gamma0_inverse = gamma0
+                    .clone()
                     .cholesky()
                     .ok_or(Error::NotPositiveDefinite {
                         name: "Γ₀",
@@ -1116,7 +1115,7 @@ where
             if let Some(g) = watch.gate {
                 prior_box = Some(PriorBox::relative(
                     gamma0,
-                    &svector(&model.theta0),
+                    &ovector(&model.theta0, pd),
                     g.prior,
                 )?);
             }
@@ -1135,9 +1134,9 @@ where
 
     /// Γ(t) = (Γ₀⁻¹ + R)⁻¹ from the samples in `blocks` so far.
     fn gamma(
-        blocks: &BlockConfidence<Par, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-        gamma0_inverse: &SMatrix<f64, P, P>,
-    ) -> Option<SMatrix<f64, P, P>> {
+        blocks: &BlockConfidence<Par, N, M, P>,
+        gamma0_inverse: &OMatrix<f64, P, P>,
+    ) -> Option<OMatrix<f64, P, P>> {
         Some(
             (gamma0_inverse + blocks.information())
                 .cholesky()?
@@ -1146,7 +1145,7 @@ where
     }
 
     /// The state (x, u) at time t, with the estimate θ̂ the identifier has there.
-    fn push(&mut self, t: f64, x: &SVector<f64, N>, u: &SVector<f64, M>, theta: &SVector<f64, P>) {
+    fn push(&mut self, t: f64, x: &OVector<f64, N>, u: &OVector<f64, M>, theta: &OVector<f64, P>) {
         let Some(blocks) = &mut self.blocks else {
             return;
         };
@@ -1189,7 +1188,7 @@ where
     }
 
     /// A recorded row with estimate θ̂.
-    fn record(&mut self, theta: &SVector<f64, P>) {
+    fn record(&mut self, theta: &OVector<f64, P>) {
         let Some(blocks) = &self.blocks else {
             return;
         };
@@ -1222,11 +1221,7 @@ where
     }
 
     /// The end of the run: θ̂ and the law's state there.
-    fn finish(
-        self,
-        theta: &SVector<f64, P>,
-        law: &AnyState<nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    ) -> Watched {
+    fn finish(self, theta: &OVector<f64, P>, law: &AnyState<N, M, P>) -> Watched {
         let last = match (&self.blocks, self.intervals.plan()) {
             (Some(blocks), ConfidencePlan::On(c)) => {
                 law_intervals(blocks, theta, law, c.level, self.p)
@@ -1244,10 +1239,10 @@ where
 
 /// In a joint run the watcher takes the exact state of every step, and
 /// records a row at every record.
-impl<const N: usize, const M: usize, const P: usize, Par> Observer<f64, N, M, P>
-    for Watcher<Par, N, M, P>
+impl<N: Dim, M: Dim, P: Dim, Par> Observer<f64, N, M, P> for Watcher<Par, N, M, P>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, record: &Record<f64, N, M, P>) {
         self.record(&record.theta_hat);
@@ -1524,47 +1519,69 @@ impl Solver<f64> for AnySolver {
 }
 
 /// Plant and identifier integrated together by the core's `Simulation`: the
-/// identifier sees the exact plant state at every stage of every step.
-pub fn joint<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+/// identifier sees the exact plant state at every stage of every step. At the
+/// static sizes of [`dispatch!`] where the table has (n, m), at run-time
+/// sizes beyond it.
+///
+/// # Errors
+/// The core's, from the model's matrices or the run's settings.
+pub fn joint(n: usize, m: usize, s: &JointSettings<'_>) -> Result<JointRun, Error> {
+    if let Some(run) = dispatch!(n, m, static_joint(s)) {
+        return run;
+    }
+    joint_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m), Dyn(s.model.par.p())))
+}
+
+/// [`joint`] for static sizes N, M (see [`dispatch!`]).
+///
+/// # Errors
+/// As for [`joint`].
+pub fn static_joint<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
     s: &JointSettings<'_>,
 ) -> Result<JointRun, Error> {
+    use nalgebra::Const;
+    joint_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(s, (Const, Const, Const))
+}
+
+/// [`joint`] at sizes n, m with the model's parameterisation: `PA` parameters
+/// for `full_matrix`, `PAB` for `full_ab` and `affine` (an affine model's
+/// `p_affine`, padded to `PAB` at static sizes).
+fn joint_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
+    s: &JointSettings<'_>,
+    (n, m, p_affine): (N, M, PAB),
+) -> Result<JointRun, Error>
+where
+    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB>,
+{
     match &s.model.par.kind {
-        ParKind::FullMatrix(b) => joint_with::<N, M, PA, _>(s, FullMatrix::new(smatrix(b))?),
-        ParKind::FullAb => joint_with::<N, M, PAB, _>(s, FullAB::new()),
-        ParKind::Affine => joint_with::<N, M, PAB, _>(
+        ParKind::FullMatrix(b) => joint_with(
             s,
-            pad_affine(
-                s.model,
-                (
-                    nalgebra::Const::<N>,
-                    nalgebra::Const::<M>,
-                    nalgebra::Const::<PAB>,
-                ),
-            )?,
+            param::FullMatrix::<f64, N, M, PA>::new(omatrix(b, n, m))?,
         ),
+        ParKind::FullAb => joint_with(s, param::FullAB::<f64, N, M, PAB>::with_shape(n, m)?),
+        ParKind::Affine => joint_with(s, pad_affine(s.model, (n, m, p_affine))?),
     }
 }
 
-fn joint_with<const N: usize, const M: usize, const P: usize, Par>(
+fn joint_with<N: Dim, M: Dim, P: Dim, Par>(
     s: &JointSettings<'_>,
     par: Par,
 ) -> Result<JointRun, Error>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
+    Par: Parameterisation<f64, N, M, P> + Clone,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     let p = s.model.par.p();
+    let (nd, md, _) = par.shape();
     // The identifier first: it checks Γ₀, with the error its key is found by.
-    let id = identifier::<nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>(
-        s.model,
-        par.clone(),
-    )?;
+    let id = identifier::<N, M, P, Par>(s.model, par.clone())?;
     let watcher = Watcher::new(s.model, par, s.watch)?;
-    let plant = LinearPlant::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
+    let plant = plant::LinearPlant::new(omatrix(s.plant.0, nd, nd), omatrix(s.plant.1, nd, md))?;
     let exc = s.excitation;
-    let u = move |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
+    let u = move |t: f64| OVector::<f64, M>::from_fn_generic(md, U1, |i, _| exc.value(i, t));
     let mut rows = Vec::new();
     let basis = regressor_basis(id.parameterisation(), p);
-    let mut moments = Moments::new(N + M);
+    let mut moments = Moments::new(nd.value() + md.value());
     let mut last_t: Option<f64> = None;
     // G = Σ ΦᵀΦ·Δt over every step, Δt the step: over the records alone, a
     // coarse `record_every` would sample it too sparsely and report a rank
@@ -1595,13 +1612,13 @@ where
         .dt(s.dt)
         .t_end(s.t_end)
         .record_every(s.record_every)
-        .initial_plant_state(svector(s.x0))
+        .initial_plant_state(ovector(s.x0, nd))
         .run_observed(&mut observers)?;
     let (_, (watcher, _)) = observers;
     let state = out.identifier.state();
     let watched = watcher.finish(&state.theta_hat, &state.law);
     let (a, b) = out.identifier.matrices();
-    let eps = out.final_plant_state - out.identifier.state().x_hat;
+    let eps = &out.final_plant_state - &state.x_hat;
     Ok(JointRun {
         rows,
         statistics: out.statistics,
@@ -1644,22 +1661,45 @@ pub struct PlantSettings<'a> {
 }
 
 /// Integrates the plant alone on the grid of the core's `Simulation` (steps of
-/// dt, the last shortened to land on T), sampling x and u at every step.
-pub fn plant<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+/// dt, the last shortened to land on T), sampling x and u at every step; at
+/// static sizes where [`dispatch!`] has (n, m), at run-time sizes beyond.
+///
+/// # Errors
+/// A non-positive dt or T, a non-finite A or B.
+pub fn plant(n: usize, m: usize, s: &PlantSettings<'_>) -> Result<PlantSamples, Error> {
+    if let Some(run) = dispatch!(n, m, static_plant(s)) {
+        return run;
+    }
+    plant_sized(s, Dyn(n), Dyn(m))
+}
+
+/// [`plant`] for static sizes N, M (see [`dispatch!`]).
+///
+/// # Errors
+/// As for [`plant`].
+pub fn static_plant<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
     s: &PlantSettings<'_>,
 ) -> Result<PlantSamples, Error> {
+    plant_sized(s, nalgebra::Const::<N>, nalgebra::Const::<M>)
+}
+
+fn plant_sized<N: Dim, M: Dim>(s: &PlantSettings<'_>, n: N, m: M) -> Result<PlantSamples, Error>
+where
+    DefaultAllocator: Shapes<N, M, N>,
+{
     adaptid_core::check::ensure_positive("dt", s.dt)?;
     adaptid_core::check::ensure_positive("t_end", s.t_end)?;
-    let plant = LinearPlant::<f64, N, M>::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
+    let plant =
+        plant::LinearPlant::<f64, N, M>::new(omatrix(s.plant.0, n, n), omatrix(s.plant.1, n, m))?;
     let exc = s.excitation;
-    let u = |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
+    let u = |t: f64| OVector::<f64, M>::from_fn_generic(m, U1, |i, _| exc.value(i, t));
     let ratio = s.t_end / s.dt;
     let steps = (ratio - 1e-9 * ratio.max(1.0)).ceil().max(1.0) as usize;
     let mut integrator = AnyIntegrator(s.integrator);
     let mut out = PlantSamples::default();
-    let mut x: SVector<f64, N> = svector(s.x0);
+    let mut x: OVector<f64, N> = ovector(s.x0, n);
     let mut t = 0.0;
-    let push = |out: &mut PlantSamples, t: f64, x: &SVector<f64, N>| {
+    let push = |out: &mut PlantSamples, t: f64, x: &OVector<f64, N>| {
         out.t.push(t);
         out.x.push(x.iter().copied().collect());
         out.u.push(u(t).iter().copied().collect());
@@ -1672,7 +1712,7 @@ pub fn plant<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
             s.dt * (k + 1) as f64
         };
         let next = integrator.step(
-            &mut |t, x: &SVector<f64, N>| adaptid_core::Plant::derivative(&plant, t, x, &u(t)),
+            &mut |t, x: &OVector<f64, N>| adaptid_core::Plant::derivative(&plant, t, x, &u(t)),
             t,
             &x,
             t_next - t,
@@ -1744,51 +1784,71 @@ pub struct SampledRun {
 
 /// The plant integrated alone, its state sampled at every step with the
 /// noise stream of `seed` added, and the identifier advanced between the
-/// samples: the core's one sampled-measurement loop, `SampledSimulation`.
-pub fn sampled<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
+/// samples: the core's one sampled-measurement loop, `SampledSimulation`. At
+/// static sizes where [`dispatch!`] has (n, m), at run-time sizes beyond.
+///
+/// # Errors
+/// The core's, from the model's matrices or the run's settings.
+pub fn sampled(n: usize, m: usize, s: &SampledSettings<'_>) -> Result<SampledRun, Error> {
+    if let Some(run) = dispatch!(n, m, static_sampled(s)) {
+        return run;
+    }
+    sampled_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m), Dyn(s.model.par.p())))
+}
+
+/// [`sampled`] for static sizes N, M (see [`dispatch!`]).
+///
+/// # Errors
+/// As for [`sampled`].
+pub fn static_sampled<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
     s: &SampledSettings<'_>,
 ) -> Result<SampledRun, Error> {
+    use nalgebra::Const;
+    sampled_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(s, (Const, Const, Const))
+}
+
+/// [`sampled`] at sizes n, m with the model's parameterisation (as
+/// [`joint_sized`]).
+fn sampled_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
+    s: &SampledSettings<'_>,
+    (n, m, p_affine): (N, M, PAB),
+) -> Result<SampledRun, Error>
+where
+    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB>,
+{
     match &s.model.par.kind {
-        ParKind::FullMatrix(b) => sampled_with::<N, M, PA, _>(s, FullMatrix::new(smatrix(b))?),
-        ParKind::FullAb => sampled_with::<N, M, PAB, _>(s, FullAB::new()),
-        ParKind::Affine => sampled_with::<N, M, PAB, _>(
+        ParKind::FullMatrix(b) => sampled_with(
             s,
-            pad_affine(
-                s.model,
-                (
-                    nalgebra::Const::<N>,
-                    nalgebra::Const::<M>,
-                    nalgebra::Const::<PAB>,
-                ),
-            )?,
+            param::FullMatrix::<f64, N, M, PA>::new(omatrix(b, n, m))?,
         ),
+        ParKind::FullAb => sampled_with(s, param::FullAB::<f64, N, M, PAB>::with_shape(n, m)?),
+        ParKind::Affine => sampled_with(s, pad_affine(s.model, (n, m, p_affine))?),
     }
 }
 
-fn sampled_with<const N: usize, const M: usize, const P: usize, Par>(
+fn sampled_with<N: Dim, M: Dim, P: Dim, Par>(
     s: &SampledSettings<'_>,
     par: Par,
 ) -> Result<SampledRun, Error>
 where
-    Par: Parameterisation<f64, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>> + Clone,
+    Par: Parameterisation<f64, N, M, P> + Clone,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     use adaptid_core::noise::WhiteNoise;
     use adaptid_core::sampled::{Sample, SampledSimulation};
     let p = s.model.par.p();
     // The identifier first: it checks Γ₀, with the error its key is found by.
-    let id = identifier::<nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>, Par>(
-        s.model,
-        par.clone(),
-    )?;
+    let (nd, md, _) = par.shape();
+    let id = identifier::<N, M, P, Par>(s.model, par.clone())?;
     let mut watcher = Watcher::new(s.model, par, s.watch)?;
-    let plant = LinearPlant::new(smatrix(s.plant.0), smatrix(s.plant.1))?;
+    let plant = plant::LinearPlant::new(omatrix(s.plant.0, nd, nd), omatrix(s.plant.1, nd, md))?;
     let exc = s.excitation;
-    let u = move |t: f64| SVector::<f64, M>::from_fn(|i, _| exc.value(i, t));
-    let noise = WhiteNoise::new(svector::<N>(s.std), s.seed)?;
+    let u = move |t: f64| OVector::<f64, M>::from_fn_generic(md, U1, |i, _| exc.value(i, t));
+    let noise = WhiteNoise::new(ovector(s.std, nd), s.seed)?;
     let basis = regressor_basis(id.parameterisation(), p);
     let every = ((s.record_every / s.dt).round() as usize).max(1);
     let mut rows = Vec::new();
-    let mut moments = Moments::new(N + M);
+    let mut moments = Moments::new(nd.value() + md.value());
     let mut samples = PlantSamples::default();
     let mut last: Option<(usize, f64)> = None;
     let mut on_sample = |x: &Sample<f64, N, M, P>| {
@@ -1811,7 +1871,7 @@ where
             rows.push(Row {
                 t: x.t,
                 theta: x.theta_hat.iter().take(p).copied().collect(),
-                eps: (x.measured - x.x_hat).iter().copied().collect(),
+                eps: (&x.measured - &x.x_hat).iter().copied().collect(),
             });
             watcher.record(&x.theta_hat);
         }
@@ -1822,11 +1882,11 @@ where
         .dt(s.dt)
         .t_end(s.t_end)
         .record_every(s.record_every)
-        .initial_plant_state(svector(s.x0))
+        .initial_plant_state(ovector(s.x0, nd))
         .run_with_samples(&mut |_: &Record<f64, N, M, P>| {}, &mut on_sample)?;
     let state = out.identifier.state();
     let watched = watcher.finish(&state.theta_hat, &state.law);
-    let eps = out.final_measurement - out.identifier.state().x_hat;
+    let eps = &out.final_measurement - &out.identifier.state().x_hat;
     let theta_final: Vec<f64> = out.identifier.estimate().iter().take(p).copied().collect();
     if rows.last().map(|r| r.t) != Some(out.final_time) {
         rows.push(Row {

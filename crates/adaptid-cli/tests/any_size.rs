@@ -198,3 +198,165 @@ fn identify_runs_beyond_the_static_sizes_and_matches_the_library() {
         );
     }
 }
+
+/// A TOML array of the rows of `m`, each number in its shortest round-trip decimal.
+fn toml_rows(m: &DMatrix<f64>) -> String {
+    let rows = (0..m.nrows())
+        .map(|i| {
+            let row = (0..m.ncols())
+                .map(|j| format!("{:?}", m[(i, j)]))
+                .collect::<Vec<_>>();
+            format!("[{}]", row.join(", "))
+        })
+        .collect::<Vec<_>>();
+    format!("[{}]", rows.join(", "))
+}
+
+/// A scenario of the plant of [`plant_log`] at n × m, every entry of A
+/// unknown, two sinusoids per input channel, and `extra` (noise, solver).
+fn scenario(n: usize, m: usize, gamma: f64, simulation: &str, extra: &str) -> String {
+    let (a, b, ..) = plant_log(n, m, 1);
+    let x0 = values(3, n)
+        .iter()
+        .map(|v| format!("{:?}", 0.5 * v))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let excitation = (0..m)
+        .map(|j| {
+            format!(
+                "[[excitation]]\ntype = \"sum_of_sinusoids\"\nterms = [{{ amplitude = 1.0, frequency = {:?} }}, {{ amplitude = 1.0, frequency = {:?} }}]\n",
+                0.7 + 0.9 * j as f64,
+                2.3 + 1.3 * j as f64
+            )
+        })
+        .collect::<String>();
+    format!(
+        "[plant]\ntype = \"linear\"\na = {}\nb = {}\n\n[parameterisation]\ntype = \"full_matrix\"\n\n[identifier]\na_m = -2.0\n\n[law]\ntype = \"lyapunov\"\ngamma = {gamma:?}\n\n{excitation}\n[simulation]\n{simulation}\nx0 = [{x0}]\n{extra}",
+        toml_rows(&a),
+        toml_rows(&b)
+    )
+}
+
+/// The largest |difference| between two estimates files' parameter columns
+/// (those named `A[..]`), over rows at equal times.
+fn parameter_difference(a: &(Vec<String>, Vec<Vec<f64>>), b: &(Vec<String>, Vec<Vec<f64>>)) -> f64 {
+    assert_eq!(a.0, b.0, "same columns");
+    assert_eq!(a.1.len(), b.1.len(), "same rows");
+    let columns: Vec<usize> = (0..a.0.len())
+        .filter(|&k| a.0[k].starts_with("A["))
+        .collect();
+    let mut worst: f64 = 0.0;
+    for (r, s) in a.1.iter().zip(&b.1) {
+        assert_eq!(r[0], s[0], "rows at different times");
+        for &k in &columns {
+            worst = worst.max((r[k] - s[k]).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn simulate_write_data_identify_round_trips_at_1_9_17_and_32_states() {
+    for (n, m) in [(1, 1), (9, 1), (17, 3), (32, 16)] {
+        let dir = tempfile::tempdir().unwrap();
+        // With noise simulate's identifier runs on the measured samples with
+        // the interpolated update identify uses, and --write-data holds each
+        // sample in its shortest round-trip decimal: the same arithmetic on
+        // the same numbers, at the static size (1 state) and at run-time
+        // sizes (9, 17, 32) alike.
+        let sc = file(
+            dir.path(),
+            "scenario.toml",
+            &scenario(
+                n,
+                m,
+                2.0,
+                "dt = 0.01\nt_end = 5.0\nrecord_every = 0.5",
+                "[noise]\nstd = 1e-3\nseed = 5\n",
+            ),
+        );
+        let data = dir.path().join("data.csv");
+        adaptid()
+            .args(["simulate", "--out"])
+            .arg(dir.path().join("sim"))
+            .arg(&sc)
+            .arg("--write-data")
+            .arg(&data)
+            .assert()
+            .code(0);
+        let summary = read_json(&dir.path().join("sim/summary.json"));
+        assert_eq!(summary["mode"], "sampled", "{n} states");
+        assert_eq!(summary["completed"], true, "{n} states: {summary}");
+        assert_eq!(summary["n"], n);
+        let (_, b, ..) = plant_log(n, m, 1);
+        let cfg = file(dir.path(), "id.toml", &config(n, m, &b, 2.0));
+        adaptid()
+            .arg("identify")
+            .arg(&data)
+            .arg("--config")
+            .arg(&cfg)
+            .arg("--out")
+            .arg(dir.path().join("id"))
+            .assert()
+            .code(0);
+        let sim = read_csv(&dir.path().join("sim/estimates.csv"));
+        let id = read_csv(&dir.path().join("id/estimates.csv"));
+        let diff = parameter_difference(&sim, &id);
+        assert!(diff <= 1e-12, "{n} states: difference {diff:e}");
+    }
+}
+
+#[test]
+fn a_joint_run_at_run_time_sizes_takes_every_solver() {
+    // Without noise, plant and identifier integrated together at 17 states
+    // (beyond the static table) by a fixed step and by the adaptive pairs:
+    // each completes, and each identifies A to the same estimate within the
+    // solvers' tolerances.
+    let (n, m) = (17, 3);
+    let (a, ..) = plant_log(n, m, 1);
+    let mut finals = Vec::new();
+    for solver in [
+        "integrator = \"rk4\"\ndt = 0.005",
+        "integrator = \"dopri5\"\ndt = 0.005\nrtol = 1e-9\natol = 1e-12",
+        "integrator = \"dop853\"\ndt = 0.005\nrtol = 1e-9\natol = 1e-12",
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let sc = file(
+            dir.path(),
+            "scenario.toml",
+            &scenario(
+                n,
+                m,
+                5.0,
+                &format!("{solver}\nt_end = 10.0\nrecord_every = 1.0"),
+                "",
+            ),
+        );
+        adaptid()
+            .args(["simulate", "--out"])
+            .arg(dir.path().join("sim"))
+            .arg(&sc)
+            .assert()
+            .code(0);
+        let summary = read_json(&dir.path().join("sim/summary.json"));
+        assert_eq!(summary["mode"], "joint", "{solver}");
+        assert_eq!(summary["completed"], true, "{solver}: {summary}");
+        let theta: Vec<f64> = summary["theta_hat_final"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let a_hat = DMatrix::from_row_slice(n, n, &theta);
+        assert!(
+            (&a_hat - &a).norm() < a.norm(),
+            "{solver}: Â has not moved towards A"
+        );
+        finals.push(a_hat);
+    }
+    // RK4 at dt = 0.005 is accurate to ~1e-9 here; the adaptive pairs to their rtol.
+    for other in &finals[1..] {
+        let diff = (other - &finals[0]).amax();
+        assert!(diff < 1e-6, "solvers disagree by {diff:e}");
+    }
+}

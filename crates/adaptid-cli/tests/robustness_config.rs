@@ -317,14 +317,14 @@ fn scenario_settings_of_the_wrong_size_or_value_are_refused_with_their_key() {
             "`noise.std`",
         );
     }
-    // Sizes beyond the supported 8 states and 4 inputs.
+    // Sizes beyond the supported 64 states and 32 inputs.
     let big = format!(
         "a = [{}]",
-        vec![format!("[{}]", ["0.0"; 9].join(", ")); 9].join(", ")
+        vec![format!("[{}]", ["0.0"; 65].join(", ")); 65].join(", ")
     );
     let text = with_line(&base, "plant", "a", &big);
     tally.case(
-        "9 states",
+        "65 states",
         &mut check_scenario(dir.path(), &text),
         "scenario.toml",
         "states",

@@ -547,8 +547,8 @@ macro_rules! run_lanes {
 impl<Ex, Nz, const K: usize, const N: usize, const M: usize, const P: usize>
     BatchSampled<Ex, Nz, K, N, M, P>
 where
-    Ex: Excitation<f64, M>,
-    Nz: MeasurementNoise<f64, N>,
+    Ex: Excitation<f64, nalgebra::Const<M>>,
+    Nz: MeasurementNoise<f64, nalgebra::Const<N>>,
 {
     /// Lane l: `plants[l]` identified by `identifiers[l]` on measurements with
     /// noise `noise[l]`; all driven by `excitation`.
@@ -855,7 +855,7 @@ mod tests {
         LinearPlant::new(Matrix2::new(0.0, 1.0, -k, -0.4), Matrix2x1::new(0.0, 1.0)).unwrap()
     }
 
-    fn noise(seed: u64) -> WhiteNoise<f64, 2> {
+    fn noise(seed: u64) -> WhiteNoise<f64, nalgebra::Const<2>> {
         WhiteNoise::new(Vector2::new(1e-3, 2e-3), seed).unwrap()
     }
 

@@ -1,12 +1,15 @@
 //! Excitation signals u(t).
 
-use nalgebra::SVector;
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DefaultAllocator, Dim, OVector, SVector};
 
 use crate::Scalar;
 
 /// The input u(t) ∈ ℝᴹ applied to the plant.
 ///
-/// Any closure `Fn(T) -> SVector<T, M>` is an excitation; [`PerChannel`] builds
+/// `M` is a nalgebra dimension: `Const<M>` for a static number of inputs,
+/// `Dyn` for one read from a file. Any closure `Fn(T) -> OVector<T, M>` is an
+/// excitation; [`PerChannel`] builds
 /// one from a scalar [`Signal`] per input channel.
 ///
 /// u must be a function of `t` alone: the simulator evaluates it once for
@@ -22,7 +25,10 @@ use crate::Scalar;
 /// assert_eq!(value[0], 400.0 * (2.0 * t).sin());
 /// assert_eq!(value[1], 400.0 * (10.0 * t).sin());
 /// ```
-pub trait Excitation<T: Scalar, const M: usize> {
+pub trait Excitation<T: Scalar, M: Dim>
+where
+    DefaultAllocator: Allocator<M>,
+{
     /// u at time `t`.
     ///
     /// ```
@@ -32,12 +38,15 @@ pub trait Excitation<T: Scalar, const M: usize> {
     /// let u = |t: f64| Vector1::new(t.sin().signum());
     /// assert_eq!(u.input(1.0), Vector1::new(1.0));
     /// ```
-    fn input(&self, t: T) -> SVector<T, M>;
+    fn input(&self, t: T) -> OVector<T, M>;
 }
 
-impl<T: Scalar, F: Fn(T) -> SVector<T, M>, const M: usize> Excitation<T, M> for F {
+impl<T: Scalar, F: Fn(T) -> OVector<T, M>, M: Dim> Excitation<T, M> for F
+where
+    DefaultAllocator: Allocator<M>,
+{
     #[inline]
-    fn input(&self, t: T) -> SVector<T, M> {
+    fn input(&self, t: T) -> OVector<T, M> {
         self(t)
     }
 }
@@ -149,7 +158,7 @@ impl<T: Scalar, const K: usize> Signal<T> for SumOfSinusoids<T, K> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PerChannel<S, const M: usize>(pub [S; M]);
 
-impl<T: Scalar, S: Signal<T>, const M: usize> Excitation<T, M> for PerChannel<S, M> {
+impl<T: Scalar, S: Signal<T>, const M: usize> Excitation<T, Const<M>> for PerChannel<S, M> {
     #[inline]
     fn input(&self, t: T) -> SVector<T, M> {
         SVector::from_fn(|i, _| self.0[i].value(t))
@@ -288,7 +297,7 @@ impl<T: Scalar, const M: usize> PhasorSinusoids<T, M> {
     }
 }
 
-impl<T: Scalar, const M: usize> Excitation<T, M> for PhasorSinusoids<T, M> {
+impl<T: Scalar, const M: usize> Excitation<T, Const<M>> for PhasorSinusoids<T, M> {
     #[inline]
     fn input(&self, t: T) -> SVector<T, M> {
         let anchor = match self.anchor.get() {

@@ -198,7 +198,10 @@ pub type IdentifierState<T, const N: usize, const P: usize, L> =
     identifier::IdentifierState<T, nalgebra::Const<N>, nalgebra::Const<P>, L>;
 /// [`law::AdaptationGain`] at a static number of parameters.
 pub type AdaptationGain<T, const P: usize> = law::AdaptationGain<T, nalgebra::Const<P>>;
-pub use plant::{LinearPlant, Plant};
+/// [`plant::LinearPlant`] at static sizes: ẋ = A x + B u.
+pub type LinearPlant<T, const N: usize, const M: usize> =
+    plant::LinearPlant<T, nalgebra::Const<N>, nalgebra::Const<M>>;
+pub use plant::Plant;
 pub use robust::{DeadZone, EModification, FixedSigma, Modified, SwitchingSigma};
 #[cfg(feature = "std")]
 pub use rosenbrock::Rodas4;
@@ -209,5 +212,32 @@ pub use signals::{
     Step, Sum, Sweep,
 };
 #[cfg(feature = "std")]
-pub use sim::{NoObserver, Observer, Outcome, Record, Simulation, Termination, Trajectory};
+pub use sim::{NoObserver, Observer, Termination};
+/// [`sim::Record`] at static sizes: what a simulation reports at an instant.
+#[cfg(feature = "std")]
+pub type Record<T, const N: usize, const M: usize, const P: usize> =
+    sim::Record<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>;
+/// [`sim::Trajectory`] at static sizes: the records of a run.
+#[cfg(feature = "std")]
+pub type Trajectory<T, const N: usize, const M: usize, const P: usize> =
+    sim::Trajectory<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>;
+/// [`sim::Outcome`] at static sizes: what a simulation returns.
+#[cfg(feature = "std")]
+pub type Outcome<T, Par, Law, const N: usize, const M: usize, const P: usize> =
+    sim::Outcome<T, Par, Law, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>;
+/// [`sim::Simulation`] at static sizes: plant, excitation and identifier
+/// integrated together.
+#[cfg(feature = "std")]
+pub type Simulation<T, Pl, Ex, Par, Law, I, const N: usize, const M: usize, const P: usize> =
+    sim::Simulation<
+        T,
+        Pl,
+        Ex,
+        Par,
+        Law,
+        I,
+        nalgebra::Const<N>,
+        nalgebra::Const<M>,
+        nalgebra::Const<P>,
+    >;
 pub use state::{NoState, OdeState};

@@ -33,7 +33,9 @@ use crate::check::{ensure_finite, ensure_positive};
 pub use crate::linalg::symmetric_eigen;
 use crate::scalar::constant;
 #[cfg(feature = "std")]
-use crate::sim::{Observer, Record};
+use crate::sim::Observer;
+#[cfg(feature = "std")]
+use crate::Record;
 #[cfg(feature = "std")]
 use crate::{AdaptiveLaw, Parameterisation, SeriesParallel};
 use crate::{Error, Scalar};
@@ -717,7 +719,8 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
 }
 
 #[cfg(feature = "std")]
-impl<T, Par, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
+impl<T, Par, const N: usize, const M: usize, const P: usize>
+    Observer<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>
     for PersistenceObserver<T, Par, N, P>
 where
     T: Scalar,

@@ -17,35 +17,43 @@
 //! study, the Monte Carlo runs, `adaptid simulate`) uses this stream, so the
 //! same σ and seed give the same samples, bit for bit.
 
-use nalgebra::SVector;
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DefaultAllocator, Dim, OVector};
 
 use crate::Scalar;
 
 /// A measurement-noise model: the noise added to the plant state at sample
 /// `k` (taken at time `t`). Called once per sample, in order k = 0, 1, 2, …
 ///
-/// Any `FnMut(usize, T) -> SVector<T, N>` closure is a model.
+/// Any `FnMut(usize, T) -> OVector<T, N>` closure is a model.
 ///
 /// ```
 /// use adaptid_core::noise::{MeasurementNoise, NoNoise};
 /// use nalgebra::Vector2;
-/// assert_eq!(MeasurementNoise::<f64, 2>::sample(&mut NoNoise, 3, 0.5), Vector2::zeros());
+/// assert_eq!(MeasurementNoise::<f64, nalgebra::U2>::sample(&mut NoNoise, 3, 0.5), Vector2::zeros());
 /// // A constant bias on the first state, as a closure.
 /// let mut bias = |_k: usize, _t: f64| Vector2::new(0.1, 0.0);
 /// assert_eq!(bias.sample(0, 0.0)[0], 0.1);
 /// ```
-pub trait MeasurementNoise<T: Scalar, const N: usize> {
+pub trait MeasurementNoise<T: Scalar, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
     /// The noise of sample `k`, taken at time `t`.
-    fn sample(&mut self, k: usize, t: T) -> SVector<T, N>;
+    fn sample(&mut self, k: usize, t: T) -> OVector<T, N>;
 }
 
-impl<T: Scalar, F: FnMut(usize, T) -> SVector<T, N>, const N: usize> MeasurementNoise<T, N> for F {
-    fn sample(&mut self, k: usize, t: T) -> SVector<T, N> {
+impl<T: Scalar, F: FnMut(usize, T) -> OVector<T, N>, N: Dim> MeasurementNoise<T, N> for F
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn sample(&mut self, k: usize, t: T) -> OVector<T, N> {
         self(k, t)
     }
 }
 
-/// Exact measurement: zero noise.
+/// Exact measurement: zero noise, at static sizes (at a run-time size `Dyn`,
+/// a closure or a [`WhiteNoise`] of zero σ has the length to give).
 ///
 /// ```
 /// use adaptid_core::noise::{MeasurementNoise, NoNoise};
@@ -55,9 +63,11 @@ impl<T: Scalar, F: FnMut(usize, T) -> SVector<T, N>, const N: usize> Measurement
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct NoNoise;
 
-impl<T: Scalar, const N: usize> MeasurementNoise<T, N> for NoNoise {
-    fn sample(&mut self, _k: usize, _t: T) -> SVector<T, N> {
-        SVector::zeros()
+// Static sizes only: zero noise at a run-time size has no length to take. At
+// `Dyn`, give a closure or a `WhiteNoise` of zero σ.
+impl<T: Scalar, const N: usize> MeasurementNoise<T, Const<N>> for NoNoise {
+    fn sample(&mut self, _k: usize, _t: T) -> OVector<T, Const<N>> {
+        nalgebra::SVector::zeros()
     }
 }
 
@@ -66,7 +76,8 @@ pub use gaussian::{GaussianNoise, WhiteNoise};
 
 #[cfg(feature = "noise")]
 mod gaussian {
-    use nalgebra::SVector;
+    use nalgebra::allocator::Allocator;
+    use nalgebra::{DefaultAllocator, Dim, OVector};
     use num_traits::Float;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -155,12 +166,18 @@ mod gaussian {
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     #[derive(Debug, Clone)]
-    pub struct WhiteNoise<T: Scalar, const N: usize> {
-        std: SVector<T, N>,
+    pub struct WhiteNoise<T: Scalar, N: Dim>
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        std: OVector<T, N>,
         source: GaussianNoise,
     }
 
-    impl<T: Scalar, const N: usize> WhiteNoise<T, N> {
+    impl<T: Scalar, N: Dim> WhiteNoise<T, N>
+    where
+        DefaultAllocator: Allocator<N>,
+    {
         /// σ = `std` per state, the stream of `seed`.
         ///
         /// # Errors
@@ -173,7 +190,7 @@ mod gaussian {
         /// assert_eq!(w.std()[1], 1e-3);
         /// # Ok::<(), adaptid_core::Error>(())
         /// ```
-        pub fn new(std: SVector<T, N>, seed: u64) -> Result<Self, Error> {
+        pub fn new(std: OVector<T, N>, seed: u64) -> Result<Self, Error> {
             crate::check::ensure_finite("noise σ", &std)?;
             if let Some(&value) = std.iter().find(|&&s| s < T::zero()) {
                 return Err(Error::NotPositive {
@@ -195,14 +212,19 @@ mod gaussian {
         /// assert_eq!(w.std()[0], 0.25);
         /// # Ok::<(), adaptid_core::Error>(())
         /// ```
-        pub fn std(&self) -> &SVector<T, N> {
+        pub fn std(&self) -> &OVector<T, N> {
             &self.std
         }
     }
 
-    impl<T: Scalar, const N: usize> MeasurementNoise<T, N> for WhiteNoise<T, N> {
-        fn sample(&mut self, _k: usize, _t: T) -> SVector<T, N> {
-            SVector::from_fn(|i, _| self.std[i] * constant::<T>(self.source.sample()))
+    impl<T: Scalar, N: Dim> MeasurementNoise<T, N> for WhiteNoise<T, N>
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        fn sample(&mut self, _k: usize, _t: T) -> OVector<T, N> {
+            OVector::from_fn_generic(self.std.shape_generic().0, nalgebra::U1, |i, _| {
+                self.std[i] * constant::<T>(self.source.sample())
+            })
         }
     }
 
@@ -274,13 +296,13 @@ mod gaussian {
         /// The stream: sample k, state i is draw N·k + i of the seed's source.
         #[test]
         fn white_noise_follows_the_stream() {
-            let sigma = SVector::<f64, 3>::new(1.0, 0.0, 3.0);
+            let sigma = nalgebra::SVector::<f64, 3>::new(1.0, 0.0, 3.0);
             let mut noise = WhiteNoise::new(sigma, 9).unwrap();
             let mut source = GaussianNoise::new(9);
             for k in 0..5 {
                 let z: [f64; 3] = core::array::from_fn(|_| source.sample());
                 let n = noise.sample(k, 0.0);
-                assert_eq!(n, SVector::<f64, 3>::new(z[0], 0.0, 3.0 * z[2]));
+                assert_eq!(n, nalgebra::SVector::<f64, 3>::new(z[0], 0.0, 3.0 * z[2]));
             }
         }
     }

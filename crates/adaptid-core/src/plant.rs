@@ -1,6 +1,9 @@
 //! Plants: the dynamics ẋ = f(t, x, u) of the system being identified.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
+
+use crate::dims::Shapes;
 
 use crate::check::ensure_finite;
 use crate::{Error, Scalar};
@@ -9,7 +12,7 @@ use crate::{Error, Scalar};
 ///
 /// The identifier never calls this: it only sees measured `x` and `u`. The
 /// simulator uses it to generate the "true" trajectory. Any closure
-/// `Fn(T, &SVector<T, N>, &SVector<T, M>) -> SVector<T, N>` is a plant too.
+/// `Fn(T, &OVector<T, N>, &OVector<T, M>) -> OVector<T, N>` is a plant too.
 ///
 /// ```
 /// use adaptid_core::Plant;
@@ -18,7 +21,10 @@ use crate::{Error, Scalar};
 /// let plant = |_t: f64, x: &Vector2<f64>, u: &Vector1<f64>| Vector2::new(x[1], -x[0] + u[0]);
 /// assert_eq!(plant.derivative(0.0, &Vector2::new(1.0, 0.0), &Vector1::new(0.5)), Vector2::new(0.0, -0.5));
 /// ```
-pub trait Plant<T: Scalar, const N: usize, const M: usize> {
+pub trait Plant<T: Scalar, N: Dim, M: Dim>
+where
+    DefaultAllocator: Allocator<N> + Allocator<M>,
+{
     /// ẋ at time `t`, state `x` and input `u`.
     ///
     /// ```
@@ -26,7 +32,7 @@ pub trait Plant<T: Scalar, const N: usize, const M: usize> {
     /// use nalgebra::{Vector1, Vector2};
     /// /// A pendulum, which is not linear: fine for simulation, the identifier never calls it.
     /// struct Pendulum { g_over_l: f64 }
-    /// impl Plant<f64, 2, 1> for Pendulum {
+    /// impl Plant<f64, nalgebra::U2, nalgebra::U1> for Pendulum {
     ///     fn derivative(&self, _t: f64, x: &Vector2<f64>, u: &Vector1<f64>) -> Vector2<f64> {
     ///         Vector2::new(x[1], -self.g_over_l * x[0].sin() + u[0])
     ///     }
@@ -34,16 +40,17 @@ pub trait Plant<T: Scalar, const N: usize, const M: usize> {
     /// let xdot = Pendulum { g_over_l: 9.81 }.derivative(0.0, &Vector2::new(0.0, 1.0), &Vector1::new(0.0));
     /// assert_eq!(xdot, Vector2::new(1.0, 0.0));
     /// ```
-    fn derivative(&self, t: T, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N>;
+    fn derivative(&self, t: T, x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N>;
 }
 
-impl<T, F, const N: usize, const M: usize> Plant<T, N, M> for F
+impl<T, F, N: Dim, M: Dim> Plant<T, N, M> for F
 where
     T: Scalar,
-    F: Fn(T, &SVector<T, N>, &SVector<T, M>) -> SVector<T, N>,
+    F: Fn(T, &OVector<T, N>, &OVector<T, M>) -> OVector<T, N>,
+    DefaultAllocator: Allocator<N> + Allocator<M>,
 {
     #[inline]
-    fn derivative(&self, t: T, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
+    fn derivative(&self, t: T, x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N> {
         self(t, x, u)
     }
 }
@@ -59,12 +66,18 @@ where
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct LinearPlant<T: Scalar, const N: usize, const M: usize> {
-    a: SMatrix<T, N, N>,
-    b: SMatrix<T, N, M>,
+pub struct LinearPlant<T: Scalar, N: Dim, M: Dim>
+where
+    DefaultAllocator: Shapes<N, M, N>,
+{
+    a: OMatrix<T, N, N>,
+    b: OMatrix<T, N, M>,
 }
 
-impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
+impl<T: Scalar, N: Dim, M: Dim> LinearPlant<T, N, M>
+where
+    DefaultAllocator: Shapes<N, M, N>,
+{
     /// A plant from its system and input matrices.
     ///
     /// ```
@@ -78,7 +91,7 @@ impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
     /// # Errors
     /// [`Error::NonFinite`] if an entry of `a` or `b` is NaN or infinite. The plant
     /// need not be stable: the normalised law is made for unstable plants.
-    pub fn new(a: SMatrix<T, N, N>, b: SMatrix<T, N, M>) -> Result<Self, Error> {
+    pub fn new(a: OMatrix<T, N, N>, b: OMatrix<T, N, M>) -> Result<Self, Error> {
         ensure_finite("A", &a)?;
         ensure_finite("B", &b)?;
         Ok(Self { a, b })
@@ -93,7 +106,7 @@ impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
     /// assert_eq!(plant.a()[(1, 0)], -4.0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn a(&self) -> &SMatrix<T, N, N> {
+    pub fn a(&self) -> &OMatrix<T, N, N> {
         &self.a
     }
 
@@ -106,14 +119,17 @@ impl<T: Scalar, const N: usize, const M: usize> LinearPlant<T, N, M> {
     /// assert_eq!(plant.b(), &Matrix2x1::new(0.0, 1.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn b(&self) -> &SMatrix<T, N, M> {
+    pub fn b(&self) -> &OMatrix<T, N, M> {
         &self.b
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize> Plant<T, N, M> for LinearPlant<T, N, M> {
+impl<T: Scalar, N: Dim, M: Dim> Plant<T, N, M> for LinearPlant<T, N, M>
+where
+    DefaultAllocator: Shapes<N, M, N>,
+{
     #[inline]
-    fn derivative(&self, _t: T, x: &SVector<T, N>, u: &SVector<T, M>) -> SVector<T, N> {
-        self.a * x + self.b * u
+    fn derivative(&self, _t: T, x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N> {
+        &self.a * x + &self.b * u
     }
 }

@@ -59,43 +59,56 @@
 //! # Ok::<(), adaptid_core::Error>(())
 //! ```
 
-use nalgebra::SVector;
+use nalgebra::{Const, DefaultAllocator, Dim, OVector, U1};
+
+use crate::dims::Shapes;
 
 use crate::check::{ensure_finite, ensure_positive};
+use crate::identifier::SeriesParallel;
 use crate::noise::{MeasurementNoise, NoNoise};
 use crate::scalar::{constant, to_f64};
 use crate::sim::{Bounded, Event, LazyRecord};
+use crate::sim::{Record, Trajectory};
 use crate::{
-    AdaptiveLaw, Error, Excitation, Integrator, Observer, OdeState, Parameterisation, Plant,
-    Record, Rk4, Scalar, SeriesParallel, Statistics, Termination, Trajectory,
+    AdaptiveLaw, Error, Excitation, Integrator, Observer, OdeState, Parameterisation, Plant, Rk4,
+    Scalar, Statistics, Termination,
 };
 
 /// One sample of a [`SampledSimulation`], after the identifier has been
 /// advanced to it: what a per-sample callback sees.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sample<T: Scalar, const N: usize, const M: usize, const P: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// k: 0 for t = 0, then 1, 2, … one per step.
     pub index: usize,
     /// tₖ.
     pub t: T,
     /// The plant state x(tₖ).
-    pub x: SVector<T, N>,
+    pub x: OVector<T, N>,
     /// The measured state x̃ₖ = x(tₖ) + nₖ the identifier was given.
-    pub measured: SVector<T, N>,
+    pub measured: OVector<T, N>,
     /// u(tₖ).
-    pub u: SVector<T, M>,
+    pub u: OVector<T, M>,
     /// The identifier's x̂ at tₖ.
-    pub x_hat: SVector<T, N>,
+    pub x_hat: OVector<T, N>,
     /// The estimate θ̂ at tₖ.
-    pub theta_hat: SVector<T, P>,
+    pub theta_hat: OVector<T, P>,
+}
+
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Copy
+    for Sample<T, Const<N>, Const<M>, Const<P>>
+{
 }
 
 /// The result of a [`SampledSimulation`] run.
 #[derive(Debug, Clone)]
-pub struct SampledOutcome<T, Par, Law, const N: usize, const M: usize, const P: usize>
+pub struct SampledOutcome<T, Par, Law, N: Dim, M: Dim, P: Dim>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// The recorded trajectories (empty when an observer took the records).
     pub trajectory: Trajectory<T, N, M, P>,
@@ -112,9 +125,9 @@ where
     /// The time of the last sample the identifier was advanced to.
     pub final_time: T,
     /// The plant state at `final_time`.
-    pub final_plant_state: SVector<T, N>,
+    pub final_plant_state: OVector<T, N>,
     /// The measured state at `final_time`.
-    pub final_measurement: SVector<T, N>,
+    pub final_measurement: OVector<T, N>,
     /// The identifier, holding its state at `final_time`.
     pub identifier: SeriesParallel<T, Par, Law, N, M, P>,
 }
@@ -164,20 +177,11 @@ impl<T: Scalar> Grid<T> {
 /// Defaults: [`Rk4`] at `dt = 1e-3`, `t_end = 1`, [`NoNoise`], a record every
 /// sample, x(0) = 0.
 #[derive(Debug, Clone)]
-pub struct SampledSimulation<
-    T,
-    Pl,
-    Ex,
-    Par,
-    Law,
-    I,
-    Nz,
-    const N: usize,
-    const M: usize,
-    const P: usize,
-> where
+pub struct SampledSimulation<T, Pl, Ex, Par, Law, I, Nz, N: Dim, M: Dim, P: Dim>
+where
     T: Scalar,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     plant: Pl,
     excitation: Ex,
@@ -187,18 +191,19 @@ pub struct SampledSimulation<
     dt: T,
     t_end: T,
     record_interval: Option<T>,
-    x0: SVector<T, N>,
-    theta: Option<SVector<T, P>>,
+    x0: OVector<T, N>,
+    theta: Option<OVector<T, P>>,
 }
 
-impl<T, Pl, Ex, Par, Law, const N: usize, const M: usize, const P: usize>
+impl<T, Pl, Ex, Par, Law, N: Dim, M: Dim, P: Dim>
     SampledSimulation<T, Pl, Ex, Par, Law, Rk4, NoNoise, N, M, P>
 where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// A sampled run of `plant` driven by `excitation`, identified by `identifier`.
     ///
@@ -218,6 +223,7 @@ where
         excitation: Ex,
         identifier: SeriesParallel<T, Par, Law, N, M, P>,
     ) -> Self {
+        let x0 = OVector::zeros_generic(identifier.state().x_hat.shape_generic().0, U1);
         Self {
             plant,
             excitation,
@@ -227,22 +233,24 @@ where
             dt: constant(1e-3),
             t_end: T::one(),
             record_interval: None,
-            x0: SVector::zeros(),
+            x0,
             theta: None,
         }
     }
 }
 
-impl<T, Pl, Ex, Par, Law, I, Nz, const N: usize, const M: usize, const P: usize>
+// The builder needs no noise model yet: the default `NoNoise` has none at
+// `Dyn`, where `noise` must be called before a run.
+impl<T, Pl, Ex, Par, Law, I, Nz, N: Dim, M: Dim, P: Dim>
     SampledSimulation<T, Pl, Ex, Par, Law, I, Nz, N, M, P>
 where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
     I: Integrator<T>,
-    Nz: MeasurementNoise<T, N>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// The fixed-step method for the plant and for the identifier's updates.
     ///
@@ -314,17 +322,30 @@ where
     }
 
     /// The plant's initial state x(0) (zero by default).
-    pub fn initial_plant_state(mut self, x0: SVector<T, N>) -> Self {
+    pub fn initial_plant_state(mut self, x0: OVector<T, N>) -> Self {
         self.x0 = x0;
         self
     }
 
     /// The true θ, so that the records carry V(ε, θ̃).
-    pub fn true_parameters(mut self, theta: SVector<T, P>) -> Self {
+    pub fn true_parameters(mut self, theta: OVector<T, P>) -> Self {
         self.theta = Some(theta);
         self
     }
+}
 
+impl<T, Pl, Ex, Par, Law, I, Nz, N: Dim, M: Dim, P: Dim>
+    SampledSimulation<T, Pl, Ex, Par, Law, I, Nz, N, M, P>
+where
+    T: Scalar,
+    Pl: Plant<T, N, M>,
+    Ex: Excitation<T, M>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    I: Integrator<T>,
+    Nz: MeasurementNoise<T, N>,
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// Runs, keeping the records in [`SampledOutcome::trajectory`].
     ///
     /// # Errors
@@ -365,7 +386,7 @@ where
     /// let sim = SampledSimulation::new(LinearPlant::new(a, b)?, PerChannel([Sinusoid::new(1.0, 1.0)]), id)
     ///     .noise(bias).dt(0.1).t_end(1.0).record_every(0.5);
     /// let (mut records, mut samples) = (Trajectory::default(), Vec::new());
-    /// sim.run_with_samples(&mut records, &mut |s: &Sample<f64, 2, 1, 4>| samples.push(*s))?;
+    /// sim.run_with_samples(&mut records, &mut |s: &Sample<f64, nalgebra::U2, nalgebra::U1, nalgebra::U4>| samples.push(*s))?;
     /// assert_eq!((records.len(), samples.len()), (3, 11));
     /// assert_eq!(samples[4].measured - samples[4].x, Vector2::new(0.5, 0.0));
     /// # Ok::<(), adaptid_core::Error>(())
@@ -404,15 +425,15 @@ where
                     event: Event,
                     identifier: &SeriesParallel<T, Par, Law, N, M, P>,
                     t: T,
-                    x: &SVector<T, N>,
-                    u: &SVector<T, M>| {
+                    x: &OVector<T, N>,
+                    u: &OVector<T, M>| {
             let state = identifier.state();
             let make = || Record {
                 t,
-                x: *x,
-                x_hat: state.x_hat,
-                u: *u,
-                theta_hat: state.theta_hat,
+                x: x.clone(),
+                x_hat: state.x_hat.clone(),
+                u: u.clone(),
+                theta_hat: state.theta_hat.clone(),
                 lyapunov: theta
                     .as_ref()
                     .and_then(|theta| identifier.lyapunov_at(x, state, theta)),
@@ -422,21 +443,21 @@ where
         let sample = |index: usize,
                       identifier: &SeriesParallel<T, Par, Law, N, M, P>,
                       t: T,
-                      x: &SVector<T, N>,
-                      measured: &SVector<T, N>,
-                      u: &SVector<T, M>| Sample {
+                      x: &OVector<T, N>,
+                      measured: &OVector<T, N>,
+                      u: &OVector<T, M>| Sample {
             index,
             t,
-            x: *x,
-            measured: *measured,
-            u: *u,
-            x_hat: identifier.state().x_hat,
-            theta_hat: identifier.state().theta_hat,
+            x: x.clone(),
+            measured: measured.clone(),
+            u: u.clone(),
+            x_hat: identifier.state().x_hat.clone(),
+            theta_hat: identifier.state().theta_hat.clone(),
         };
 
         let (mut t, mut x) = (T::zero(), x0);
         let mut u = excitation.input(t);
-        let mut measured = x + noise.sample(0, t);
+        let mut measured = &x + noise.sample(0, t);
         let mut termination = Termination::Completed;
         let mut fault = None;
         let mut reached = 0;
@@ -449,7 +470,7 @@ where
         for k in 0..grid.steps() {
             let t_next = grid.time(k + 1);
             let x_next = integrator.step(
-                &mut |s, y: &SVector<T, N>| {
+                &mut |s, y: &OVector<T, N>| {
                     statistics.rhs_evaluations += 1;
                     plant.derivative(s, y, &excitation.input(s))
                 },
@@ -466,7 +487,7 @@ where
                 break;
             }
             let u_next = excitation.input(t_next);
-            let measured_next = x_next + noise.sample(k + 1, t_next);
+            let measured_next = &x_next + noise.sample(k + 1, t_next);
             if let Err(e) = identifier.update_interpolated(
                 &mut integrator,
                 (&measured, &u),
@@ -546,7 +567,8 @@ mod tests {
     use crate::{AdaptationGain, FullMatrix, LinearPlant, Lyapunov, PerChannel, Sinusoid};
     use nalgebra::{Matrix2, Matrix2x1, Vector2};
 
-    type Oscillator = SeriesParallel<f64, FullMatrix<f64, 2, 1, 4>, Lyapunov<f64, 4>, 2, 1, 4>;
+    type Oscillator =
+        crate::SeriesParallel<f64, FullMatrix<f64, 2, 1, 4>, Lyapunov<f64, 4>, 2, 1, 4>;
 
     fn setup(
         gain: f64,

@@ -50,7 +50,12 @@ fn noise_std() -> Vector2<f64> {
         .dt(DT)
         .t_end(T_END)
         .record_every(T_END)
-        .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+        .run_with_samples(&mut NoObserver, &mut |s: &Sample<
+            f64,
+            nalgebra::Const<2>,
+            nalgebra::Const<1>,
+            nalgebra::Const<4>,
+        >| {
             sum += s.x.component_mul(&s.x);
             n += 1.0;
         })
@@ -78,7 +83,12 @@ fn run(
         .dt(DT)
         .t_end(T_END)
         .record_every(T_END)
-        .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+        .run_with_samples(&mut NoObserver, &mut |s: &Sample<
+            f64,
+            nalgebra::Const<2>,
+            nalgebra::Const<1>,
+            nalgebra::Const<4>,
+        >| {
             blocks.push(s.t, &s.measured, &s.u).unwrap()
         })
         .unwrap();
@@ -143,7 +153,12 @@ fn gradient_run(
         .dt(DT)
         .t_end(200.0)
         .record_every(200.0)
-        .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+        .run_with_samples(&mut NoObserver, &mut |s: &Sample<
+            f64,
+            nalgebra::Const<2>,
+            nalgebra::Const<1>,
+            nalgebra::Const<4>,
+        >| {
             blocks.push(s.t, &s.measured, &s.u).unwrap()
         })
         .unwrap();
@@ -214,7 +229,12 @@ fn recorded_run<
         .dt(DT)
         .t_end(T_END)
         .record_every(T_END)
-        .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+        .run_with_samples(&mut NoObserver, &mut |s: &Sample<
+            f64,
+            nalgebra::Const<2>,
+            nalgebra::Const<1>,
+            nalgebra::Const<4>,
+        >| {
             rec.t.push(s.t);
             rec.x.push(s.measured);
             rec.u.push(s.u);

@@ -172,7 +172,7 @@ fn paper_run<S: Solver<f64>>(solver: S) -> (Vec<SVector<f64, 16>>, Statistics) {
 }
 
 /// [`paper_run`] with another form of the same input u(t).
-fn paper_run_with<S: Solver<f64>, E: Excitation<f64, 2>>(
+fn paper_run_with<S: Solver<f64>, E: Excitation<f64, nalgebra::Const<2>>>(
     solver: S,
     u: E,
 ) -> (Vec<SVector<f64, 16>>, Statistics) {

@@ -50,7 +50,11 @@ fn main() -> Result<(), Error> {
     )
 }
 
-fn run(label: &str, u: impl Excitation<f64, INPUTS>, x0: Vector4<f64>) -> Result<(), Error> {
+fn run(
+    label: &str,
+    u: impl Excitation<f64, nalgebra::Const<INPUTS>>,
+    x0: Vector4<f64>,
+) -> Result<(), Error> {
     let gyro = Nondimensional::paper();
     let a = gyro.system_matrix();
     let identifier = SeriesParallel::builder(

@@ -240,7 +240,7 @@ impl IdealPlant {
     }
 }
 
-impl Plant<f64, 4, 2> for IdealPlant {
+impl Plant<f64, nalgebra::Const<4>, nalgebra::Const<2>> for IdealPlant {
     fn derivative(&self, t: f64, x: &Vector4<f64>, u: &Vector2<f64>) -> Vector4<f64> {
         let p = self.parameters_at(t);
         p.system_matrix() * x + Nondimensional::input_matrix() * u
@@ -317,7 +317,7 @@ fn defect_accelerations(p: &Physical, wz: f64, x: &Vector4<f64>, u: &Vector2<f64
     (ax, ay)
 }
 
-impl Plant<f64, 4, 2> for DefectPlant {
+impl Plant<f64, nalgebra::Const<4>, nalgebra::Const<2>> for DefectPlant {
     fn derivative(&self, t: f64, x: &Vector4<f64>, u: &Vector2<f64>) -> Vector4<f64> {
         let (ax, ay) = defect_accelerations(&self.physical, self.rate.value(t), x, u);
         Vector4::new(x[1], ax, x[3], ay)
@@ -444,7 +444,7 @@ impl FullPlant {
     }
 }
 
-impl Plant<f64, 4, 2> for FullPlant {
+impl Plant<f64, nalgebra::Const<4>, nalgebra::Const<2>> for FullPlant {
     fn derivative(&self, t: f64, x: &Vector4<f64>, u: &Vector2<f64>) -> Vector4<f64> {
         let p = &self.physical;
         let wz = self.rate.value(t);
@@ -491,7 +491,7 @@ pub struct Nondimensionalised<Pl> {
     scales: Scales,
 }
 
-impl<Pl: Plant<f64, 4, 2>> Nondimensionalised<Pl> {
+impl<Pl: Plant<f64, nalgebra::Const<4>, nalgebra::Const<2>>> Nondimensionalised<Pl> {
     /// The SI `plant` of proof mass `mass` (kg), seen through `scales`.
     ///
     /// ```
@@ -540,7 +540,9 @@ impl<Pl: Plant<f64, 4, 2>> Nondimensionalised<Pl> {
     }
 }
 
-impl<Pl: Plant<f64, 4, 2>> Plant<f64, 4, 2> for Nondimensionalised<Pl> {
+impl<Pl: Plant<f64, nalgebra::Const<4>, nalgebra::Const<2>>>
+    Plant<f64, nalgebra::Const<4>, nalgebra::Const<2>> for Nondimensionalised<Pl>
+{
     fn derivative(&self, tau: f64, x: &Vector4<f64>, u: &Vector2<f64>) -> Vector4<f64> {
         let w0 = self.scales.omega0();
         let force = self.scales.force_unit(self.mass);

@@ -688,8 +688,8 @@ impl PaperStudy {
 /// records.
 fn run_sampled<Par, Nz, O, const P: usize>(
     study: &PaperStudy,
-    plant: impl Plant<f64, STATES, INPUTS>,
-    excitation: impl Excitation<f64, INPUTS>,
+    plant: impl Plant<f64, nalgebra::Const<STATES>, nalgebra::Const<INPUTS>>,
+    excitation: impl Excitation<f64, nalgebra::Const<INPUTS>>,
     identifier: SeriesParallel<f64, Par, Lyapunov<f64, P>, STATES, INPUTS, P>,
     noise: Nz,
     theta: Option<SVector<f64, P>>,
@@ -698,8 +698,8 @@ fn run_sampled<Par, Nz, O, const P: usize>(
 where
     Par:
         Parameterisation<f64, nalgebra::Const<STATES>, nalgebra::Const<INPUTS>, nalgebra::Const<P>>,
-    Nz: adaptid_core::noise::MeasurementNoise<f64, STATES>,
-    O: Observer<f64, STATES, INPUTS, P>,
+    Nz: adaptid_core::noise::MeasurementNoise<f64, nalgebra::Const<STATES>>,
+    O: Observer<f64, nalgebra::Const<STATES>, nalgebra::Const<INPUTS>, nalgebra::Const<P>>,
 {
     let mut sim = SampledSimulation::new(plant, excitation, identifier)
         .noise(noise)
@@ -722,8 +722,8 @@ where
 /// dt from x(0) = 0), the reference for [`MeasurementNoise::fraction`]. A state
 /// that becomes non-finite stops the sum at the last finite step.
 fn plant_rms(
-    plant: &impl Plant<f64, STATES, INPUTS>,
-    excitation: &impl Excitation<f64, INPUTS>,
+    plant: &impl Plant<f64, nalgebra::Const<STATES>, nalgebra::Const<INPUTS>>,
+    excitation: &impl Excitation<f64, nalgebra::Const<INPUTS>>,
     dt: f64,
     t_end: f64,
 ) -> Vector4<f64> {

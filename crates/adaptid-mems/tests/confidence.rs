@@ -63,7 +63,12 @@ fn noise_std() -> Vector4<f64> {
     .dt(DT)
     .t_end(T_END)
     .record_every(T_END)
-    .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 4, 2, 16>| {
+    .run_with_samples(&mut NoObserver, &mut |s: &Sample<
+        f64,
+        nalgebra::Const<4>,
+        nalgebra::Const<2>,
+        nalgebra::Const<16>,
+    >| {
         sum += s.x.component_mul(&s.x);
         n += 1.0;
     })
@@ -90,7 +95,12 @@ fn run(
     .dt(DT)
     .t_end(T_END)
     .record_every(T_END)
-    .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 4, 2, 16>| {
+    .run_with_samples(&mut NoObserver, &mut |s: &Sample<
+        f64,
+        nalgebra::Const<4>,
+        nalgebra::Const<2>,
+        nalgebra::Const<16>,
+    >| {
         blocks.push(s.t, &s.measured, &s.u).unwrap()
     })
     .unwrap();
@@ -185,7 +195,12 @@ fn lyapunov_run(
     .dt(LYAPUNOV_DT)
     .t_end(LYAPUNOV_T_END)
     .record_every(LYAPUNOV_T_END)
-    .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 4, 2, 16>| {
+    .run_with_samples(&mut NoObserver, &mut |s: &Sample<
+        f64,
+        nalgebra::Const<4>,
+        nalgebra::Const<2>,
+        nalgebra::Const<16>,
+    >| {
         t.push(s.t);
         x.push(s.measured);
         u.push(s.u);

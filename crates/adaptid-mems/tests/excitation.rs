@@ -28,7 +28,7 @@ struct Run {
 
 /// The paper's identifier (A_m = −20 I, P = 100 I, Â(0) = 0.9 A, law Ȧ̂ = Pεxᵀ)
 /// under input `u` from plant state `x0` (and x̂(0) = x0), RK4 at dt = 1e-3 over [0, 60].
-fn run(u: impl Excitation<f64, INPUTS>, x0: Vector4<f64>) -> Run {
+fn run(u: impl Excitation<f64, nalgebra::Const<INPUTS>>, x0: Vector4<f64>) -> Run {
     let gyro = Nondimensional::paper();
     let a = gyro.system_matrix();
     let identifier = SeriesParallel::builder(

@@ -66,7 +66,7 @@ struct Setup {
     physical: Option<Physical>,
     plant: LinearPlant<f64, STATES, INPUTS>,
     identifier: BatchIdentifier<STATES, INPUTS, 16>,
-    noise: WhiteNoise<f64, STATES>,
+    noise: WhiteNoise<f64, nalgebra::Const<STATES>>,
 }
 
 /// Settings of the gyroscope Monte Carlo scenario (module docs).
@@ -374,7 +374,12 @@ impl GyroscopeScenario {
         let late_time = 0.9 * self.t_end;
         let mut a_late = None;
         let mut previous: Option<f64> = None;
-        let mut on_sample = |s: &Sample<f64, STATES, INPUTS, 16>| {
+        let mut on_sample = |s: &Sample<
+            f64,
+            nalgebra::Const<STATES>,
+            nalgebra::Const<INPUTS>,
+            nalgebra::Const<16>,
+        >| {
             // As `simulate` sums G: the samples after the first, each weighted
             // by the interval that led to it.
             if let Some(t0) = previous {

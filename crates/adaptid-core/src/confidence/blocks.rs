@@ -3,15 +3,15 @@
 
 use std::vec::Vec;
 
-use nalgebra::{Const, DMatrix, DVector, DefaultAllocator, Dim, OMatrix, OVector, U1};
+use nalgebra::{DMatrix, DVector, DefaultAllocator, Dim, OMatrix, OVector, U1};
 
 use crate::dims::{Shapes, Square};
 
 use super::{Confidence, ConfidenceGate};
 use crate::check::{ensure_finite, ensure_positive, ensure_size};
 use crate::filtered::{FilterState, Filtered};
-use crate::sim::{Event, LazyRecord};
-use crate::{Error, Observer, Parameterisation, Record};
+use crate::sim::{Event, LazyRecord, Record};
+use crate::{Error, Observer, Parameterisation};
 
 /// The sums of one block of time: ∫Φ_fᵀz/m², ∫Φ_fᵀΦ_f/m², ∫|z|²/m² and its length.
 #[derive(Debug, Clone)]
@@ -131,7 +131,7 @@ where
 ///     .dt(0.01)
 ///     .t_end(100.0)
 ///     .record_every(10.0)
-///     .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, 2, 1, 4>| {
+///     .run_with_samples(&mut NoObserver, &mut |s: &Sample<f64, nalgebra::U2, nalgebra::U1, nalgebra::U4>| {
 ///         blocks.push(s.t, &s.measured, &s.u).unwrap()
 ///     })?;
 /// let state = out.identifier.state();
@@ -763,10 +763,10 @@ where
 /// As the observer of a [`Simulation`](crate::Simulation) it takes the state of
 /// every step ([`Event::Step`]); records alone are ignored, so that no
 /// sample is taken twice. An error is kept in [`fault`](BlockConfidence::fault).
-impl<Par, const N: usize, const M: usize, const P: usize> Observer<f64, N, M, P>
-    for BlockConfidence<Par, Const<N>, Const<M>, Const<P>>
+impl<Par, N: Dim, M: Dim, P: Dim> Observer<f64, N, M, P> for BlockConfidence<Par, N, M, P>
 where
-    Par: Parameterisation<f64, Const<N>, Const<M>, Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, _record: &Record<f64, N, M, P>) {}
 
@@ -916,10 +916,10 @@ where
     }
 }
 
-impl<Par, const N: usize, const M: usize, const P: usize> Observer<f64, N, M, P>
-    for GatedObserver<Par, Const<N>, Const<M>, Const<P>>
+impl<Par, N: Dim, M: Dim, P: Dim> Observer<f64, N, M, P> for GatedObserver<Par, N, M, P>
 where
-    Par: Parameterisation<f64, Const<N>, Const<M>, Const<P>>,
+    Par: Parameterisation<f64, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, record: &Record<f64, N, M, P>) {
         let interval = self

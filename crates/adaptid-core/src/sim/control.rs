@@ -3,6 +3,10 @@
 
 use core::ops::ControlFlow;
 
+use nalgebra::{DefaultAllocator, Dim};
+
+use crate::dims::Shapes;
+
 use crate::scalar::{constant, to_f64};
 use crate::{AcceptedStep, Control, Error, Scalar};
 
@@ -10,18 +14,13 @@ use super::*;
 use run::Stops;
 
 /// The simulator's [`Control`]: records, observer events and stop conditions.
-pub(super) struct SimControl<
-    'a,
-    T: Scalar,
-    O,
-    R,
-    G,
-    C,
-    const N: usize,
-    const M: usize,
-    const P: usize,
-> {
+pub(super) struct SimControl<'a, T: Scalar, O, R, G, C, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     pub(super) observer: &'a mut O,
+    /// The sizes the observer and the records are written over.
+    pub(super) dims: core::marker::PhantomData<fn() -> (N, M, P)>,
     pub(super) make_record: &'a R,
     /// The divergence bound and the stability limit, at each record.
     pub(super) guard: &'a G,
@@ -40,10 +39,10 @@ pub(super) struct SimControl<
     pub(super) stop: Option<Termination>,
 }
 
-impl<T, O, R, G, C, const N: usize, const M: usize, const P: usize>
-    SimControl<'_, T, O, R, G, C, N, M, P>
+impl<T, O, R, G, C, N: Dim, M: Dim, P: Dim> SimControl<'_, T, O, R, G, C, N, M, P>
 where
     T: Scalar,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     pub(super) fn emit<L>(&mut self, event: Event, t: T, y: &Joint<T, N, P, L>)
     where
@@ -75,7 +74,7 @@ where
     }
 }
 
-impl<T, O, R, G, C, L, const N: usize, const M: usize, const P: usize> Control<T, Joint<T, N, P, L>>
+impl<T, O, R, G, C, L, N: Dim, M: Dim, P: Dim> Control<T, Joint<T, N, P, L>>
     for SimControl<'_, T, O, R, G, C, N, M, P>
 where
     T: Scalar,
@@ -84,6 +83,7 @@ where
     R: Fn(T, &Joint<T, N, P, L>) -> Record<T, N, M, P>,
     G: Fn(T, &Joint<T, N, P, L>) -> Option<Termination>,
     C: Fn(T, &mut Joint<T, N, P, L>) -> Result<bool, Error>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn wants_corrections(&self) -> bool {
         self.after_step.is_some()
@@ -183,7 +183,7 @@ where
             }
         }
         if let Some(bound) = self.stops.error_bound {
-            let value = (y1.0 - y1.1.x_hat).amax();
+            let value = (&y1.0 - &y1.1.x_hat).amax();
             if value > bound {
                 return self.halt(Termination::BoundExceeded {
                     time: to_f64(t1),
@@ -193,7 +193,7 @@ where
             }
         }
         if let Some((rate, window)) = self.stops.convergence {
-            let moved = (y1.1.theta_hat - step.y0.1.theta_hat).amax() / (t1 - step.t0);
+            let moved = (&y1.1.theta_hat - &step.y0.1.theta_hat).amax() / (t1 - step.t0);
             if moved <= rate {
                 let since = *self.quiet_since.get_or_insert(step.t0);
                 if t1 - since >= window {
@@ -207,8 +207,9 @@ where
     }
 }
 
-impl<T: Scalar, O, R, G, C, const N: usize, const M: usize, const P: usize>
-    SimControl<'_, T, O, R, G, C, N, M, P>
+impl<T: Scalar, O, R, G, C, N: Dim, M: Dim, P: Dim> SimControl<'_, T, O, R, G, C, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     pub(super) fn halt(&mut self, termination: Termination) -> ControlFlow<()> {
         self.stop = Some(termination);

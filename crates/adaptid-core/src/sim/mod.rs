@@ -17,10 +17,12 @@ pub use observe::*;
 pub use outcome::*;
 pub use run::*;
 
-use nalgebra::SVector;
+use nalgebra::{DefaultAllocator, Dim, OVector};
 
+use crate::dims::Shapes;
+
+use crate::identifier::IdentifierState;
 use crate::state::{ErrorSum, Tolerance};
-use crate::IdentifierState;
 use crate::{OdeState, Scalar};
 
 /// The joint state the simulator integrates: (plant state x, identifier state).
@@ -29,13 +31,16 @@ use crate::{OdeState, Scalar};
 /// (x, x̂, θ̂, then the law's state), so that a method that forms a Jacobian
 /// ([`Rodas4`](crate::Rodas4)) can integrate a simulation.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Joint<T: Scalar, const N: usize, const P: usize, L>(
-    pub(crate) SVector<T, N>,
+pub(crate) struct Joint<T: Scalar, N: Dim, P: Dim, L>(
+    pub(crate) OVector<T, N>,
     pub(crate) IdentifierState<T, N, P, L>,
-);
+)
+where
+    DefaultAllocator: Shapes<N, N, P>;
 
-impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeState
-    for Joint<T, N, P, L>
+impl<T: Scalar, N: Dim, P: Dim, L: OdeState<Scalar = T>> OdeState for Joint<T, N, P, L>
+where
+    DefaultAllocator: Shapes<N, N, P>,
 {
     type Scalar = T;
     #[inline]
@@ -59,23 +64,26 @@ impl<T: Scalar, const N: usize, const P: usize, L: OdeState<Scalar = T>> OdeStat
     }
     #[inline]
     fn component_count(&self) -> Option<usize> {
-        Some(2 * N + P + self.1.law.component_count()?)
+        let (n, p) = (self.0.len(), self.1.theta_hat.len());
+        Some(2 * n + p + self.1.law.component_count()?)
     }
     #[inline]
     fn write_components(&self, out: &mut [T]) {
-        out[..N].copy_from_slice(self.0.as_slice());
-        out[N..2 * N].copy_from_slice(self.1.x_hat.as_slice());
-        out[2 * N..2 * N + P].copy_from_slice(self.1.theta_hat.as_slice());
-        self.1.law.write_components(&mut out[2 * N + P..]);
+        let (n, p) = (self.0.len(), self.1.theta_hat.len());
+        out[..n].copy_from_slice(self.0.as_slice());
+        out[n..2 * n].copy_from_slice(self.1.x_hat.as_slice());
+        out[2 * n..2 * n + p].copy_from_slice(self.1.theta_hat.as_slice());
+        self.1.law.write_components(&mut out[2 * n + p..]);
     }
     #[inline]
     fn read_components(&mut self, src: &[T]) {
-        self.0.as_mut_slice().copy_from_slice(&src[..N]);
-        self.1.x_hat.as_mut_slice().copy_from_slice(&src[N..2 * N]);
+        let (n, p) = (self.0.len(), self.1.theta_hat.len());
+        self.0.as_mut_slice().copy_from_slice(&src[..n]);
+        self.1.x_hat.as_mut_slice().copy_from_slice(&src[n..2 * n]);
         self.1
             .theta_hat
             .as_mut_slice()
-            .copy_from_slice(&src[2 * N..2 * N + P]);
-        self.1.law.read_components(&src[2 * N + P..]);
+            .copy_from_slice(&src[2 * n..2 * n + p]);
+        self.1.law.read_components(&src[2 * n + p..]);
     }
 }

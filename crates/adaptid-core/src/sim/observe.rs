@@ -1,7 +1,9 @@
 //! What a run reports and to whom: records, events, observers and the
 //! trajectory they fill.
 
-use nalgebra::SVector;
+use nalgebra::{Const, DefaultAllocator, Dim, OVector};
+
+use crate::dims::Shapes;
 
 use crate::{Error, Scalar};
 
@@ -14,23 +16,34 @@ use crate::{Error, Scalar};
 ///                  theta_hat: Vector2::zeros(), lyapunov: None };
 /// assert_eq!(r.eps(), Vector2::new(1.0, 0.0));
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Record<T: Scalar, const N: usize, const M: usize, const P: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// Time.
     pub t: T,
     /// Plant state x.
-    pub x: SVector<T, N>,
+    pub x: OVector<T, N>,
     /// Identifier state x̂.
-    pub x_hat: SVector<T, N>,
+    pub x_hat: OVector<T, N>,
     /// Input u(t).
-    pub u: SVector<T, M>,
+    pub u: OVector<T, M>,
     /// Parameter estimate θ̂.
-    pub theta_hat: SVector<T, P>,
+    pub theta_hat: OVector<T, P>,
     /// V(ε, θ̃) when the true parameters are known and the law has a Lyapunov function.
     pub lyapunov: Option<T>,
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Record<T, N, M, P> {
+impl<T: Scalar, const N: usize, const M: usize, const P: usize> Copy
+    for Record<T, Const<N>, Const<M>, Const<P>>
+{
+}
+
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Record<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// ε = x − x̂.
     ///
     /// ```
@@ -46,8 +59,8 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Record<T, N, M, 
     /// assert!(e < 1e-4);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn eps(&self) -> SVector<T, N> {
-        self.x - self.x_hat
+    pub fn eps(&self) -> OVector<T, N> {
+        &self.x - &self.x_hat
     }
 }
 
@@ -84,13 +97,19 @@ pub enum Event {
 /// assert_eq!(lazy.time(), 0.5);
 /// assert_eq!(lazy.get().t, 0.5);
 /// ```
-pub struct LazyRecord<'a, T: Scalar, const N: usize, const M: usize, const P: usize> {
+pub struct LazyRecord<'a, T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     t: T,
     make: &'a dyn Fn() -> Record<T, N, M, P>,
     cache: Option<Record<T, N, M, P>>,
 }
 
-impl<'a, T: Scalar, const N: usize, const M: usize, const P: usize> LazyRecord<'a, T, N, M, P> {
+impl<'a, T: Scalar, N: Dim, M: Dim, P: Dim> LazyRecord<'a, T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// A record at time `t` that `make` builds on first use.
     ///
     /// ```
@@ -156,7 +175,10 @@ impl<'a, T: Scalar, const N: usize, const M: usize, const P: usize> LazyRecord<'
 /// obs.observe(&r);
 /// assert_eq!(times, vec![0.5]);
 /// ```
-pub trait Observer<T: Scalar, const N: usize, const M: usize, const P: usize> {
+pub trait Observer<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// Called with the record of an event this observer fires on.
     ///
     /// ```
@@ -164,7 +186,7 @@ pub trait Observer<T: Scalar, const N: usize, const M: usize, const P: usize> {
     /// /// Keeps the largest |ε| seen.
     /// #[derive(Default)]
     /// struct PeakError(f64);
-    /// impl Observer<f64, 2, 1, 4> for PeakError {
+    /// impl Observer<f64, nalgebra::U2, nalgebra::U1, nalgebra::U4> for PeakError {
     ///     fn observe(&mut self, r: &Record<f64, 2, 1, 4>) { self.0 = self.0.max(r.eps().amax()); }
     /// }
     /// let mut peak = PeakError::default();
@@ -206,9 +228,9 @@ pub trait Observer<T: Scalar, const N: usize, const M: usize, const P: usize> {
     /// use nalgebra::{Matrix2, Matrix2x1};
     /// /// Wants the state at t = π exactly.
     /// struct AtPi(Option<f64>);
-    /// impl Observer<f64, 2, 1, 4> for AtPi {
+    /// impl Observer<f64, nalgebra::U2, nalgebra::U1, nalgebra::U4> for AtPi {
     ///     fn observe(&mut self, _: &Record<f64, 2, 1, 4>) {}
-    ///     fn notify(&mut self, event: sim::Event, r: &mut sim::LazyRecord<'_, f64, 2, 1, 4>) {
+    ///     fn notify(&mut self, event: sim::Event, r: &mut sim::LazyRecord<'_, f64, nalgebra::U2, nalgebra::U1, nalgebra::U4>) {
     ///         if event == sim::Event::Time { self.0 = Some(r.time()); }
     ///     }
     ///     fn next_time(&self, after: f64) -> Option<f64> { (after < std::f64::consts::PI).then_some(std::f64::consts::PI) }
@@ -240,8 +262,9 @@ pub trait Observer<T: Scalar, const N: usize, const M: usize, const P: usize> {
     }
 }
 
-impl<T: Scalar, F: FnMut(&Record<T, N, M, P>), const N: usize, const M: usize, const P: usize>
-    Observer<T, N, M, P> for F
+impl<T: Scalar, F: FnMut(&Record<T, N, M, P>), N: Dim, M: Dim, P: Dim> Observer<T, N, M, P> for F
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         self(record)
@@ -260,11 +283,11 @@ pub(super) fn earliest<T: Scalar>(a: Option<T>, b: Option<T>) -> Option<T> {
     }
 }
 
-impl<T: Scalar, A, B, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
-    for (A, B)
+impl<T: Scalar, A, B, N: Dim, M: Dim, P: Dim> Observer<T, N, M, P> for (A, B)
 where
     A: Observer<T, N, M, P>,
     B: Observer<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         self.0.observe(record);
@@ -299,8 +322,9 @@ where
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoObserver;
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
-    for NoObserver
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Observer<T, N, M, P> for NoObserver
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, _: &Record<T, N, M, P>) {}
     fn notify(&mut self, _: Event, _: &mut LazyRecord<'_, T, N, M, P>) {}
@@ -440,10 +464,10 @@ impl<O, T: Scalar> Fired<O, T> {
     }
 }
 
-impl<T: Scalar, O, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
-    for Fired<O, T>
+impl<T: Scalar, O, N: Dim, M: Dim, P: Dim> Observer<T, N, M, P> for Fired<O, T>
 where
     O: Observer<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         self.observer.observe(record);
@@ -491,12 +515,18 @@ where
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct Trajectory<T: Scalar, const N: usize, const M: usize, const P: usize> {
+pub struct Trajectory<T: Scalar, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// The records, in time order.
     pub records: Vec<Record<T, N, M, P>>,
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Default for Trajectory<T, N, M, P> {
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Default for Trajectory<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     fn default() -> Self {
         Self {
             records: Vec::new(),
@@ -504,7 +534,10 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Default for Traj
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Trajectory<T, N, M, P> {
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Trajectory<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
     /// The last record, if any.
     ///
     /// ```
@@ -542,11 +575,12 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Trajectory<T, N,
     }
 }
 
-impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
-    for Trajectory<T, N, M, P>
+impl<T: Scalar, N: Dim, M: Dim, P: Dim> Observer<T, N, M, P> for Trajectory<T, N, M, P>
+where
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, record: &Record<T, N, M, P>) {
-        self.records.push(*record);
+        self.records.push(record.clone());
     }
     fn wants_steps(&self) -> bool {
         false
@@ -556,11 +590,11 @@ impl<T: Scalar, const N: usize, const M: usize, const P: usize> Observer<T, N, M
 /// Sends each event to two observers borrowed for one run.
 pub(super) struct Tee<'a, A, B>(pub(super) &'a mut A, pub(super) &'a mut B);
 
-impl<T: Scalar, A, B, const N: usize, const M: usize, const P: usize> Observer<T, N, M, P>
-    for Tee<'_, A, B>
+impl<T: Scalar, A, B, N: Dim, M: Dim, P: Dim> Observer<T, N, M, P> for Tee<'_, A, B>
 where
     A: Observer<T, N, M, P>,
     B: Observer<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     fn observe(&mut self, record: &Record<T, N, M, P>) {
         self.0.observe(record);

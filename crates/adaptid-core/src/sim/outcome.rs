@@ -1,8 +1,11 @@
 //! How a run ended: its termination reason, statistics and outcome.
 
-use nalgebra::SVector;
+use nalgebra::{DefaultAllocator, Dim, OVector};
 
-use crate::{AdaptiveLaw, Scalar, SeriesParallel, StepFailure};
+use crate::dims::Shapes;
+
+use crate::identifier::SeriesParallel;
+use crate::{AdaptiveLaw, Scalar, StepFailure};
 
 use super::*;
 
@@ -170,10 +173,11 @@ impl From<StepFailure> for Termination {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone)]
-pub struct Outcome<T, Par, Law, const N: usize, const M: usize, const P: usize>
+pub struct Outcome<T, Par, Law, N: Dim, M: Dim, P: Dim>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// The recorded trajectories.
     pub trajectory: Trajectory<T, N, M, P>,
@@ -184,7 +188,7 @@ where
     /// The time reached (the last finite state's time).
     pub final_time: T,
     /// The plant state at `final_time`.
-    pub final_plant_state: SVector<T, N>,
+    pub final_plant_state: OVector<T, N>,
     /// The identifier, holding its state at `final_time`.
     pub identifier: SeriesParallel<T, Par, Law, N, M, P>,
 }

@@ -1,13 +1,16 @@
 //! The simulator itself: its settings and the run over [0, T].
 
-use nalgebra::SVector;
+use nalgebra::{DefaultAllocator, Dim, OVector, U1};
+
+use crate::dims::Shapes;
 
 use crate::check::{ensure_finite, ensure_positive};
+use crate::identifier::IdentifierState;
+use crate::identifier::SeriesParallel;
 use crate::scalar::{constant, to_f64};
-use crate::IdentifierState;
 use crate::{
     AdaptiveLaw, End, Error, Excitation, FixedStep, Integrator, Parameterisation, Plant, Rk4,
-    Scalar, SeriesParallel, Solver,
+    Scalar, Solver,
 };
 
 use super::*;
@@ -58,10 +61,11 @@ pub(super) struct Stops<T> {
 /// # Ok::<(), adaptid_core::Error>(())
 /// ```
 #[derive(Debug, Clone)]
-pub struct Simulation<T, Pl, Ex, Par, Law, I, const N: usize, const M: usize, const P: usize>
+pub struct Simulation<T, Pl, Ex, Par, Law, I, N: Dim, M: Dim, P: Dim>
 where
     T: Scalar,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     plant: Pl,
     excitation: Ex,
@@ -70,19 +74,20 @@ where
     dt: T,
     t_end: T,
     record_interval: Option<T>,
-    x0: SVector<T, N>,
-    theta: Option<SVector<T, P>>,
+    x0: OVector<T, N>,
+    theta: Option<OVector<T, P>>,
     stops: Stops<T>,
 }
 
-impl<T, Pl, Ex, Par, Law, const N: usize, const M: usize, const P: usize>
+impl<T, Pl, Ex, Par, Law, N: Dim, M: Dim, P: Dim>
     Simulation<T, Pl, Ex, Par, Law, FixedStep<Rk4>, N, M, P>
 where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// A simulation of `plant` driven by `excitation`, observed by `identifier`.
     ///
@@ -102,6 +107,7 @@ where
         excitation: Ex,
         identifier: SeriesParallel<T, Par, Law, N, M, P>,
     ) -> Self {
+        let x0 = OVector::zeros_generic(identifier.state().x_hat.shape_generic().0, U1);
         Self {
             plant,
             excitation,
@@ -110,7 +116,7 @@ where
             dt: constant(1e-3),
             t_end: T::one(),
             record_interval: None,
-            x0: SVector::zeros(),
+            x0,
             theta: None,
             stops: Stops {
                 convergence: None,
@@ -121,15 +127,15 @@ where
     }
 }
 
-impl<T, Pl, Ex, Par, Law, I, const N: usize, const M: usize, const P: usize>
-    Simulation<T, Pl, Ex, Par, Law, I, N, M, P>
+impl<T, Pl, Ex, Par, Law, I, N: Dim, M: Dim, P: Dim> Simulation<T, Pl, Ex, Par, Law, I, N, M, P>
 where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
     I: Solver<T>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// A fixed-step integrator to use, at step [`dt`](Self::dt).
     ///
@@ -252,7 +258,7 @@ where
     /// assert_eq!(out.trajectory.records[0].x, x0);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn initial_plant_state(mut self, x0: SVector<T, N>) -> Self {
+    pub fn initial_plant_state(mut self, x0: OVector<T, N>) -> Self {
         self.x0 = x0;
         self
     }
@@ -273,7 +279,7 @@ where
     /// assert!(v.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-9)));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    pub fn true_parameters(mut self, theta: SVector<T, P>) -> Self {
+    pub fn true_parameters(mut self, theta: OVector<T, P>) -> Self {
         self.theta = Some(theta);
         self
     }
@@ -455,7 +461,7 @@ where
             Statistics,
             Termination,
             T,
-            SVector<T, N>,
+            OVector<T, N>,
             IdentifierState<T, N, P, Law::State>,
         ),
         Error,
@@ -488,15 +494,15 @@ where
         let (plant, excitation, identifier, theta) = (&*plant, &*excitation, &*identifier, &*theta);
         let make_record = |t: T, y: &Joint<T, N, P, Law::State>| Record {
             t,
-            x: y.0,
-            x_hat: y.1.x_hat,
+            x: y.0.clone(),
+            x_hat: y.1.x_hat.clone(),
             u: excitation.input(t),
-            theta_hat: y.1.theta_hat,
+            theta_hat: y.1.theta_hat.clone(),
             lyapunov: theta
                 .as_ref()
                 .and_then(|theta| identifier.lyapunov_at(&y.0, &y.1, theta)),
         };
-        let y0: Joint<T, N, P, Law::State> = Joint(*x0, identifier.state().clone());
+        let y0: Joint<T, N, P, Law::State> = Joint(x0.clone(), identifier.state().clone());
         // The guards checked at t = 0 and at the records (theory §7): the
         // identifier's divergence bound (unless the run set its own) and, for
         // a fixed step, its stability limit at the record's signals. Checked
@@ -545,6 +551,7 @@ where
         };
         let mut control = SimControl {
             observer,
+            dims: core::marker::PhantomData,
             make_record: &make_record,
             guard: &guard,
             after_step: Law::HAS_AFTER_STEP.then_some(&after_step),
@@ -563,19 +570,15 @@ where
         // RK4's two middle stages (and a step's last stage and the next step's
         // first, when the times agree to the bit) share a time: u(t) is
         // evaluated once for them, as a hand-written loop would.
-        let mut last_input: Option<(T, SVector<T, M>)> = None;
+        let mut last_input: Option<(T, OVector<T, M>)> = None;
         let mut rhs = |t: T, s: &Joint<T, N, P, Law::State>| {
-            let u = match last_input {
-                Some((at, u)) if at == t => u,
-                _ => {
-                    let u = excitation.input(t);
-                    last_input = Some((t, u));
-                    u
-                }
+            let u = match &last_input {
+                Some((at, u)) if *at == t => u,
+                _ => &last_input.insert((t, excitation.input(t))).1,
             };
             Joint(
-                plant.derivative(t, &s.0, &u),
-                identifier.rates(&s.0, &u, &s.1),
+                plant.derivative(t, &s.0, u),
+                identifier.rates(&s.0, u, &s.1),
             )
         };
         let solution = integrator.solve(&mut rhs, T::zero(), &y0, t_end, dt, &mut control)?;
@@ -597,15 +600,15 @@ where
     }
 }
 
-impl<T, Pl, Ex, Par, Law, I, const N: usize, const M: usize, const P: usize>
-    Simulation<T, Pl, Ex, Par, Law, I, N, M, P>
+impl<T, Pl, Ex, Par, Law, I, N: Dim, M: Dim, P: Dim> Simulation<T, Pl, Ex, Par, Law, I, N, M, P>
 where
     T: Scalar,
     Pl: Plant<T, N, M>,
     Ex: Excitation<T, M>,
-    Par: Parameterisation<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
-    Law: AdaptiveLaw<T, nalgebra::Const<N>, nalgebra::Const<M>, nalgebra::Const<P>>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
     I: Solver<T>,
+    DefaultAllocator: Shapes<N, M, P>,
 {
     /// Formerly turned on the law's discrete corrections (covariance
     /// resetting, θ̂ clamped into a projection set); a simulation now applies

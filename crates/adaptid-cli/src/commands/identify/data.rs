@@ -18,7 +18,7 @@ use indicatif::ProgressBar;
 
 use crate::config::{self, IdentifyConfig, Policy};
 use crate::error::CliError;
-use crate::model::check_online_sizes;
+use crate::model::check_sizes;
 use crate::output;
 
 use super::summary::{IdentifySummary, Incident};
@@ -268,7 +268,7 @@ pub fn check_settings<'a>(
     cfg: &'a IdentifyConfig,
 ) -> Result<Option<Clipping<'a>>, CliError> {
     let (n, m) = (cfg.data.states.len(), cfg.data.inputs.len());
-    check_online_sizes(config_path, "data", n, m)?;
+    check_sizes(config_path, "data", n, m)?;
     check_distinct(config_path, cfg)?;
     if let Some(g) = cfg.data.max_gap {
         if !(g.is_finite() && g > 0.0) {

@@ -131,9 +131,7 @@ pub fn sampled(
         watch: watch(sc),
         progress,
     };
-    let run = sized::dispatch!(n, m, sampled(&settings))
-        .expect("sizes checked")
-        .map_err(|source| sc.model_error(path, source))?;
+    let run = sized::sampled(n, m, &settings).map_err(|source| sc.model_error(path, source))?;
     let stopped = run.fault.as_ref().map(|e| SimStop {
         time: run.termination.time(),
         message: match e {
@@ -194,9 +192,7 @@ pub fn joint(
         watch: watch(sc),
         progress,
     };
-    let run = sized::dispatch!(n, m, joint(&settings))
-        .expect("sizes checked")
-        .map_err(|source| sc.model_error(path, source))?;
+    let run = sized::joint(n, m, &settings).map_err(|source| sc.model_error(path, source))?;
     let samples = if keep_samples {
         // The exact samples of the plant alone, on the same grid.
         let plant_settings = PlantSettings {
@@ -207,11 +203,7 @@ pub fn joint(
             dt: sim.dt,
             t_end: sim.t_end,
         };
-        Some(
-            sized::dispatch!(n, m, plant(&plant_settings))
-                .expect("sizes checked")
-                .map_err(|source| sc.model_error(path, source))?,
-        )
+        Some(sized::plant(n, m, &plant_settings).map_err(|source| sc.model_error(path, source))?)
     } else {
         None
     };
