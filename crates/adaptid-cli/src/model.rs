@@ -268,13 +268,6 @@ fn parse_entry(s: &str) -> Option<(char, usize, usize)> {
 }
 
 impl ParModel {
-    /// Whether the core runs it with zero directions beyond its p parameters
-    /// (`Affine` with p < n² + n·m, see `sized::pad_affine`).
-    pub fn padded(&self) -> bool {
-        let (n, m) = (self.a0.nrows(), self.b0.ncols());
-        matches!(self.kind, ParKind::Affine) && self.p() < n * n + n * m
-    }
-
     /// Resolves a parameterisation for `n` states and `m` inputs. `plant` gives the
     /// defaults of the known matrices in a scenario; `identify` has none.
     pub fn from_spec(
@@ -614,14 +607,8 @@ impl LawModel {
         })
     }
 
-    /// From the file's law table, for p parameters of which `padded` are
-    /// carried as zero directions beyond p (see `sized::pad_affine`).
-    pub fn from_spec(
-        path: &Path,
-        spec: &LawSpec,
-        p: usize,
-        padded: bool,
-    ) -> Result<Self, CliError> {
+    /// From the file's law table, for p parameters.
+    pub fn from_spec(path: &Path, spec: &LawSpec, p: usize) -> Result<Self, CliError> {
         let gamma = |g: &SquareSpec| -> Result<GammaModel, CliError> {
             Ok(match g {
                 SquareSpec::Scalar(c) => GammaModel::Scalar(*c),
@@ -681,15 +668,6 @@ impl LawModel {
                 if let Some(f) = forgetting {
                     positive("law.forgetting.beta", "β", f.beta)?;
                     positive("law.forgetting.bound", "R₀", f.bound)?;
-                    if padded {
-                        // The zero directions' covariance would grow by βΓ and
-                        // count in tr Γ ≤ R₀: refuse rather than bias the bound.
-                        return Err(CliError::setting(
-                            path,
-                            "law.forgetting",
-                            "forgetting needs a `full_matrix` or `full_ab` parameterisation, or a masked/affine one with all n² + n·m parameters",
-                        ));
-                    }
                 }
                 if let Some(rho) = resetting {
                     positive("law.resetting", "ρ₀", *rho)?;
@@ -895,7 +873,7 @@ impl IdentifierModel {
             None => vec![0.0; n],
         };
         Ok(Self {
-            law: LawModel::from_spec(path, law, p, par.padded())?,
+            law: LawModel::from_spec(path, law, p)?,
             par,
             a_m,
             weight,

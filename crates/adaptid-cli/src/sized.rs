@@ -1,22 +1,26 @@
-//! The bridge from run-time sizes to the core's const-generic code.
+//! The bridge from run-time sizes to the core's `Dim`-generic code.
 //!
-//! The online identifier of `identify` runs at any size:
-//! [`online`] takes the static code of the table below where it has the size,
-//! and the same law code at run-time sizes (nalgebra's `Dyn`, through the
-//! core's `Dim`-generic types) beyond it. The simulations (`simulate`) still
-//! need static sizes.
+//! Every entry point runs at any size up to 64 × 32: [`online`] (the online
+//! identifier of `identify`, its bootstrap, and `simulate --check`'s check of
+//! the identifier), [`innovation`] (`identify`'s outlier check), [`joint`],
+//! [`sampled`] and [`plant`] (the runs of `simulate`) take the static code of the table
+//! below where it has (n, m), and the same code at run-time sizes (nalgebra's
+//! `Dyn`) beyond it: one generic body per parameterisation (`online_sized`,
+//! `joint_sized`, `sampled_sized`), instantiated at both.
 //!
 //! [`dispatch!`] matches the run-time (n, m) against every pair with
 //! 1 ≤ n ≤ 8, 1 ≤ m ≤ 4 and calls a generic function with the literal sizes and
 //! the two parameter counts a size needs: `PA = n·n` (`FullMatrix`) and
-//! `PAB = n·n + n·m` (`FullAB`; and `Affine`, which carries masked and affine
-//! parameterisations padded to `PAB` parameters, see [`pad_affine`]).
+//! `PAB = n·n + n·m` (`FullAB`); masked and affine forms (`Affine`) take
+//! their own parameter count at run time (see [`affine`]). The
+//! table is there for speed (a static update allocates nothing); its price is
+//! the command line's compile time.
 //!
-//! Only the identifier's step and the joint simulation are monomorphised; the
-//! sample loop, the files and the reports work on slices, so the generated
-//! code is three parameterisations × two entry points per size. The law and the
-//! integrator are enums ([`AnyLaw`], [`AnyIntegrator`]) dispatched inside the
-//! step rather than type parameters, which would multiply that count.
+//! Only the entry points are monomorphised; the sample loop, the files and
+//! the reports work on slices. The law, the modification and the integrator
+//! are enums ([`AnyLaw`], [`AnyModification`], [`AnyIntegrator`],
+//! [`AnySolver`]) dispatched inside the step rather than type parameters,
+//! which would multiply the count of bodies.
 
 use adaptid_core::confidence::{BlockConfidence, Confidence, Interval, PriorBox};
 use adaptid_core::dims::{Shapes, Square};
@@ -32,11 +36,10 @@ use adaptid_core::sim::{Event, Fired, Firing, LazyRecord, Record, Simulation};
 use adaptid_core::state::{ErrorSum, Tolerance};
 use adaptid_core::{filtered, identifier, law, param, plant};
 use adaptid_core::{
-    AdaptiveLaw, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting, FullAB, FullMatrix, Heun,
-    Integrator, NoState, Observer, OdeState, Parameterisation, Rk4, Rodas4, Solver, Statistics,
-    Termination,
+    AdaptiveLaw, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting, Heun, Integrator, NoState,
+    Observer, OdeState, Parameterisation, Rk4, Rodas4, Solver, Statistics, Termination,
 };
-use nalgebra::{DMatrix, DMatrixView, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, U1};
+use nalgebra::{DMatrix, DMatrixView, DefaultAllocator, Dim, Dyn, OMatrix, OVector, U1};
 
 use crate::confidence::{
     regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals, Method,
@@ -49,7 +52,8 @@ use crate::model::{
 };
 
 /// Calls `$f::<N, M, PA, PAB>$args` for the run-time sizes `($n, $m)`; `None`
-/// for sizes outside 1..=8 × 1..=4 (checked earlier with a clear message).
+/// for sizes outside 1..=8 × 1..=4, which the caller then runs at run-time
+/// sizes.
 macro_rules! dispatch {
     ($n:expr, $m:expr, $f:ident $args:tt) => {
         $crate::sized::dispatch!(@table ($n, $m), $f $args;
@@ -656,10 +660,6 @@ where
     Some(c.and_then(|c| intervals_of(&c, p)))
 }
 
-fn smatrix<const R: usize, const C: usize>(m: &DMatrix<f64>) -> SMatrix<f64, R, C> {
-    omatrix(m, nalgebra::Const::<R>, nalgebra::Const::<C>)
-}
-
 /// An `r × c` matrix of any dimensions from a dynamic one.
 fn omatrix<R: Dim, C: Dim>(m: &DMatrix<f64>, r: R, c: C) -> OMatrix<f64, R, C>
 where
@@ -683,31 +683,21 @@ where
     DMatrix::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
 }
 
-/// The core's `Affine` with the p directions of `model` and P − p zero
-/// directions. A zero direction has a zero regressor column, so its θ̂ entry
-/// has θ̂̇ = 0 exactly and never enters A(θ̂), B(θ̂): the first p entries evolve
-/// exactly as they would with P = p.
-pub fn pad_affine<N: Dim, M: Dim, P: Dim>(
+/// The core's `Affine` with the p directions of `model`, at sizes n, m and
+/// exactly p parameters (`P = Dyn(p)`: θ̂ and Γ on the heap even where the
+/// table has n and m, so that no zero direction pads θ̂; padded entries would
+/// count in the adaptive solvers' error norm and in tr Γ of least squares'
+/// forgetting).
+pub fn affine<N: Dim, M: Dim>(
     model: &IdentifierModel,
-    (n, m, pd): (N, M, P),
-) -> Result<param::Affine<f64, N, M, P>, Error>
+    (n, m): (N, M),
+) -> Result<param::Affine<f64, N, M, Dyn>, Error>
 where
-    DefaultAllocator: Shapes<N, M, P>,
+    DefaultAllocator: Shapes<N, M, Dyn>,
 {
     let dirs = &model.par.directions;
-    let count = pd.value();
-    let a: Vec<_> = (0..count)
-        .map(|i| {
-            dirs.get(i)
-                .map_or_else(|| OMatrix::zeros_generic(n, n), |d| omatrix(&d.0, n, n))
-        })
-        .collect();
-    let b: Vec<_> = (0..count)
-        .map(|i| {
-            dirs.get(i)
-                .map_or_else(|| OMatrix::zeros_generic(n, m), |d| omatrix(&d.1, n, m))
-        })
-        .collect();
+    let a: Vec<_> = dirs.iter().map(|d| omatrix(&d.0, n, n)).collect();
+    let b: Vec<_> = dirs.iter().map(|d| omatrix(&d.1, n, m)).collect();
     param::Affine::from_directions(
         omatrix(&model.par.a0, n, n),
         omatrix(&model.par.b0, n, m),
@@ -1335,24 +1325,7 @@ pub fn dynamic_online(
     model: &IdentifierModel,
     beside: Beside,
 ) -> Result<Box<dyn Online>, Error> {
-    let (nd, md) = (Dyn(n), Dyn(m));
-    match &model.par.kind {
-        ParKind::FullMatrix(b) => sized_model(
-            model,
-            param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(omatrix(b, nd, md))?,
-            beside,
-        ),
-        ParKind::FullAb => sized_model(
-            model,
-            param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(nd, md)?,
-            beside,
-        ),
-        ParKind::Affine => sized_model(
-            model,
-            pad_affine(model, (nd, md, Dyn(model.par.p())))?,
-            beside,
-        ),
-    }
+    online_sized::<Dyn, Dyn, Dyn, Dyn>(model, beside, (Dyn(n), Dyn(m)))
 }
 
 /// [`online`] for static sizes N, M (see [`dispatch!`]).
@@ -1364,20 +1337,32 @@ pub fn static_online<const N: usize, const M: usize, const PA: usize, const PAB:
     beside: Beside,
 ) -> Result<Box<dyn Online>, Error> {
     use nalgebra::Const;
+    online_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(model, beside, (Const, Const))
+}
+
+/// [`online`] at sizes n, m with the model's parameterisation: `PA`
+/// parameters for `full_matrix`, `PAB` for `full_ab`, and the model's own p
+/// for masked and affine forms (see [`affine`]).
+fn online_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
+    model: &IdentifierModel,
+    beside: Beside,
+    (n, m): (N, M),
+) -> Result<Box<dyn Online>, Error>
+where
+    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
+{
     match &model.par.kind {
-        ParKind::FullMatrix(b) => sized_model::<Const<N>, Const<M>, Const<PA>, _>(
+        ParKind::FullMatrix(b) => sized_model(
             model,
-            FullMatrix::new(smatrix(b))?,
+            param::FullMatrix::<f64, N, M, PA>::new(omatrix(b, n, m))?,
             beside,
         ),
-        ParKind::FullAb => {
-            sized_model::<Const<N>, Const<M>, Const<PAB>, _>(model, FullAB::new(), beside)
-        }
-        ParKind::Affine => sized_model::<Const<N>, Const<M>, Const<PAB>, _>(
+        ParKind::FullAb => sized_model(
             model,
-            pad_affine(model, (Const, Const, Const))?,
+            param::FullAB::<f64, N, M, PAB>::with_shape(n, m)?,
             beside,
         ),
+        ParKind::Affine => sized_model(model, affine(model, (n, m))?, beside),
     }
 }
 
@@ -1529,7 +1514,7 @@ pub fn joint(n: usize, m: usize, s: &JointSettings<'_>) -> Result<JointRun, Erro
     if let Some(run) = dispatch!(n, m, static_joint(s)) {
         return run;
     }
-    joint_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m), Dyn(s.model.par.p())))
+    joint_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m)))
 }
 
 /// [`joint`] for static sizes N, M (see [`dispatch!`]).
@@ -1540,18 +1525,18 @@ pub fn static_joint<const N: usize, const M: usize, const PA: usize, const PAB: 
     s: &JointSettings<'_>,
 ) -> Result<JointRun, Error> {
     use nalgebra::Const;
-    joint_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(s, (Const, Const, Const))
+    joint_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(s, (Const, Const))
 }
 
 /// [`joint`] at sizes n, m with the model's parameterisation: `PA` parameters
-/// for `full_matrix`, `PAB` for `full_ab` and `affine` (an affine model's
-/// `p_affine`, padded to `PAB` at static sizes).
+/// for `full_matrix`, `PAB` for `full_ab`, and the model's own p for masked
+/// and affine forms (see [`affine`]).
 fn joint_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
     s: &JointSettings<'_>,
-    (n, m, p_affine): (N, M, PAB),
+    (n, m): (N, M),
 ) -> Result<JointRun, Error>
 where
-    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB>,
+    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
 {
     match &s.model.par.kind {
         ParKind::FullMatrix(b) => joint_with(
@@ -1559,7 +1544,7 @@ where
             param::FullMatrix::<f64, N, M, PA>::new(omatrix(b, n, m))?,
         ),
         ParKind::FullAb => joint_with(s, param::FullAB::<f64, N, M, PAB>::with_shape(n, m)?),
-        ParKind::Affine => joint_with(s, pad_affine(s.model, (n, m, p_affine))?),
+        ParKind::Affine => joint_with(s, affine(s.model, (n, m))?),
     }
 }
 
@@ -1793,7 +1778,7 @@ pub fn sampled(n: usize, m: usize, s: &SampledSettings<'_>) -> Result<SampledRun
     if let Some(run) = dispatch!(n, m, static_sampled(s)) {
         return run;
     }
-    sampled_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m), Dyn(s.model.par.p())))
+    sampled_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m)))
 }
 
 /// [`sampled`] for static sizes N, M (see [`dispatch!`]).
@@ -1804,17 +1789,17 @@ pub fn static_sampled<const N: usize, const M: usize, const PA: usize, const PAB
     s: &SampledSettings<'_>,
 ) -> Result<SampledRun, Error> {
     use nalgebra::Const;
-    sampled_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(s, (Const, Const, Const))
+    sampled_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(s, (Const, Const))
 }
 
 /// [`sampled`] at sizes n, m with the model's parameterisation (as
 /// [`joint_sized`]).
 fn sampled_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
     s: &SampledSettings<'_>,
-    (n, m, p_affine): (N, M, PAB),
+    (n, m): (N, M),
 ) -> Result<SampledRun, Error>
 where
-    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB>,
+    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
 {
     match &s.model.par.kind {
         ParKind::FullMatrix(b) => sampled_with(
@@ -1822,7 +1807,7 @@ where
             param::FullMatrix::<f64, N, M, PA>::new(omatrix(b, n, m))?,
         ),
         ParKind::FullAb => sampled_with(s, param::FullAB::<f64, N, M, PAB>::with_shape(n, m)?),
-        ParKind::Affine => sampled_with(s, pad_affine(s.model, (n, m, p_affine))?),
+        ParKind::Affine => sampled_with(s, affine(s.model, (n, m))?),
     }
 }
 

@@ -92,7 +92,9 @@ fn csv(ts: &[f64], xs: &[DVector<f64>], us: &[DVector<f64>]) -> String {
     out
 }
 
-fn config(n: usize, m: usize, b: &DMatrix<f64>, gamma: f64) -> String {
+/// The identification of a log of n states and m inputs (`full_matrix` with
+/// this B, the Lyapunov law at γ), a row of estimates every `record_every` samples.
+fn config(n: usize, m: usize, b: &DMatrix<f64>, gamma: f64, record_every: usize) -> String {
     let names = |p: &str, k: usize| {
         (0..k)
             .map(|i| format!("\"{p}{i}\""))
@@ -125,6 +127,9 @@ a_m = -2.0
 [law]
 type = "lyapunov"
 gamma = {gamma:?}
+
+[run]
+record_every = {record_every}
 "#,
         names("x", n),
         names("u", m)
@@ -138,7 +143,7 @@ fn both(n: usize, m: usize, count: usize, gamma: f64) -> (Vec<f64>, DVector<f64>
     let (a, b, ts, xs, us) = plant_log(n, m, count);
     let dir = tempfile::tempdir().unwrap();
     let data = file(dir.path(), "data.csv", &csv(&ts, &xs, &us));
-    let cfg = file(dir.path(), "id.toml", &config(n, m, &b, gamma));
+    let cfg = file(dir.path(), "id.toml", &config(n, m, &b, gamma, 1));
     adaptid()
         .arg("identify")
         .arg(&data)
@@ -263,7 +268,8 @@ fn simulate_write_data_identify_round_trips_at_1_9_17_and_32_states() {
         // the interpolated update identify uses, and --write-data holds each
         // sample in its shortest round-trip decimal: the same arithmetic on
         // the same numbers, at the static size (1 state) and at run-time
-        // sizes (9, 17, 32) alike.
+        // sizes (9, 17, 32) alike. simulate records every 0.5 = 50 samples,
+        // identify every 50th sample: the same rows.
         let sc = file(
             dir.path(),
             "scenario.toml",
@@ -289,7 +295,7 @@ fn simulate_write_data_identify_round_trips_at_1_9_17_and_32_states() {
         assert_eq!(summary["completed"], true, "{n} states: {summary}");
         assert_eq!(summary["n"], n);
         let (_, b, ..) = plant_log(n, m, 1);
-        let cfg = file(dir.path(), "id.toml", &config(n, m, &b, 2.0));
+        let cfg = file(dir.path(), "id.toml", &config(n, m, &b, 2.0, 50));
         adaptid()
             .arg("identify")
             .arg(&data)
@@ -309,7 +315,8 @@ fn simulate_write_data_identify_round_trips_at_1_9_17_and_32_states() {
 #[test]
 fn a_joint_run_at_run_time_sizes_takes_every_solver() {
     // Without noise, plant and identifier integrated together at 17 states
-    // (beyond the static table) by a fixed step and by the adaptive pairs:
+    // (beyond the static table) by a fixed step, the explicit adaptive pairs
+    // and the Rosenbrock method:
     // each completes, and each identifies A to the same estimate within the
     // solvers' tolerances.
     let (n, m) = (17, 3);
@@ -319,6 +326,8 @@ fn a_joint_run_at_run_time_sizes_takes_every_solver() {
         "integrator = \"rk4\"\ndt = 0.005",
         "integrator = \"dopri5\"\ndt = 0.005\nrtol = 1e-9\natol = 1e-12",
         "integrator = \"dop853\"\ndt = 0.005\nrtol = 1e-9\natol = 1e-12",
+        // The one solver that reads the joint state by components (its Jacobian).
+        "integrator = \"rodas4\"\ndt = 0.005\nrtol = 1e-9\natol = 1e-12",
     ] {
         let dir = tempfile::tempdir().unwrap();
         let sc = file(
@@ -359,4 +368,37 @@ fn a_joint_run_at_run_time_sizes_takes_every_solver() {
         let diff = (other - &finals[0]).amax();
         assert!(diff < 1e-6, "solvers disagree by {diff:e}");
     }
+}
+
+#[test]
+fn rodas4_refuses_a_joint_state_whose_jacobian_would_not_fit() {
+    // Least squares at 9 states: p = 81, the covariance 81² = 6 561 of the
+    // joint state's 6 660 components; a dense Jacobian of that is 355 MB.
+    let dir = tempfile::tempdir().unwrap();
+    let text = scenario(
+        9,
+        1,
+        2.0,
+        "integrator = \"rodas4\"\ndt = 0.01\nt_end = 1.0",
+        "",
+    )
+    .replace(
+        "[law]\ntype = \"lyapunov\"\ngamma = 2.0",
+        "[law]\ntype = \"least_squares\"\ngamma0 = 100.0\nlambda = 2.0\nalpha = 0.1",
+    );
+    assert!(text.contains("least_squares"));
+    let sc = file(dir.path(), "scenario.toml", &text);
+    let out = adaptid()
+        .arg("simulate")
+        .arg(&sc)
+        .arg("--check")
+        .assert()
+        .failure()
+        .get_output()
+        .clone();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("simulation.integrator") && err.contains("6660 components"),
+        "{err}"
+    );
 }

@@ -213,7 +213,11 @@ impl<T: Scalar> Integrator<T> for Rk4 {
             let k = f(at, &stage);
             out.axpy(weights[s], &k);
             if s < 3 {
-                stage = add(y, nodes[s], &k);
+                // In place (`assign` keeps the buffers): at run-time sizes a
+                // new stage state is a heap allocation per vector; the same
+                // sum either way.
+                stage.assign(y);
+                stage.axpy(nodes[s], &k);
                 at = t + nodes[s];
             }
         }

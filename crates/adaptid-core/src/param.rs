@@ -489,8 +489,19 @@ where
         _u: &OVector<T, M>,
         v: &OVector<T, N>,
     ) -> OVector<T, P> {
-        let n = x.len();
-        OVector::from_fn_generic(self.p, U1, |k, _| v[k / n] * x[k % n])
+        // vec(v xᵀ), row-major, by rows: no index division, which at a
+        // run-time n is a hardware divide per entry.
+        let mut out = OVector::zeros_generic(self.p, U1);
+        for (row, &vi) in out
+            .as_mut_slice()
+            .chunks_exact_mut(x.len().max(1))
+            .zip(v.iter())
+        {
+            for (o, &xj) in row.iter_mut().zip(x.iter()) {
+                *o = vi * xj;
+            }
+        }
+        out
     }
 
     #[inline]

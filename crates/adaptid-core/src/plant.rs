@@ -5,7 +5,7 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
 
 use crate::dims::Shapes;
 
-use crate::check::ensure_finite;
+use crate::check::{ensure_finite, ensure_square};
 use crate::{Error, Scalar};
 
 /// A plant with `N` states and `M` inputs, ẋ = f(t, x, u).
@@ -89,9 +89,20 @@ where
     /// ```
     ///
     /// # Errors
-    /// [`Error::NonFinite`] if an entry of `a` or `b` is NaN or infinite. The plant
+    /// [`Error::DimensionMismatch`] (run-time sizes only) for an `a` that is
+    /// not square or a `b` of other rows; [`Error::NonFinite`] if an entry of
+    /// `a` or `b` is NaN or infinite. The plant
     /// need not be stable: the normalised law is made for unstable plants.
     pub fn new(a: OMatrix<T, N, N>, b: OMatrix<T, N, M>) -> Result<Self, Error> {
+        // At run-time sizes the shapes are values (by type at static ones).
+        ensure_square("A", &a)?;
+        if b.nrows() != a.nrows() {
+            return Err(Error::DimensionMismatch {
+                name: "B (rows)",
+                expected: a.nrows(),
+                found: b.nrows(),
+            });
+        }
         ensure_finite("A", &a)?;
         ensure_finite("B", &b)?;
         Ok(Self { a, b })

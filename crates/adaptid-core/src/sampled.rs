@@ -174,7 +174,8 @@ impl<T: Scalar> Grid<T> {
 /// Plant, measurement noise and identifier run on sampled data over [0, T]
 /// (module docs).
 ///
-/// Defaults: [`Rk4`] at `dt = 1e-3`, `t_end = 1`, [`NoNoise`], a record every
+/// Defaults: [`Rk4`] at `dt = 1e-3`, `t_end = 1`, [`NoNoise`] (static sizes; at
+/// `Dyn` give a noise model), a record every
 /// sample, x(0) = 0.
 #[derive(Debug, Clone)]
 pub struct SampledSimulation<T, Pl, Ex, Par, Law, I, Nz, N: Dim, M: Dim, P: Dim>
@@ -283,7 +284,8 @@ where
         }
     }
 
-    /// The measurement-noise model (module docs; [`NoNoise`] by default).
+    /// The measurement-noise model (module docs; [`NoNoise`] by default, which
+    /// is static-size only: at run-time sizes a run needs this call).
     pub fn noise<Nz2: MeasurementNoise<T, N>>(
         self,
         noise: Nz2,
@@ -394,6 +396,9 @@ where
     ///
     /// # Errors
     /// As [`run`](Self::run).
+    // The callback's type names the sample's four parameters; an alias would
+    // hide them from the docs.
+    #[allow(clippy::type_complexity)]
     pub fn run_with_samples<O: Observer<T, N, M, P>>(
         self,
         observer: &mut O,
@@ -416,6 +421,7 @@ where
         if let Some(interval) = record_interval {
             ensure_positive("record interval", interval)?;
         }
+        crate::sim::run::ensure_run_sizes(&plant, &excitation, &identifier, &x0, theta.as_ref())?;
         ensure_finite("x(0)", &x0)?;
         let grid = Grid::new(dt, t_end);
         let every = record_interval.map_or(1, |r| (to_f64(r / dt).round() as usize).max(1));
@@ -457,7 +463,11 @@ where
 
         let (mut t, mut x) = (T::zero(), x0);
         let mut u = excitation.input(t);
-        let mut measured = &x + noise.sample(0, t);
+        // A noise model of another length than x is refused at its first
+        // sample (at static sizes it cannot be).
+        let first = noise.sample(0, t);
+        crate::check::ensure_len("noise", &first, x.len())?;
+        let mut measured = &x + first;
         let mut termination = Termination::Completed;
         let mut fault = None;
         let mut reached = 0;
@@ -487,7 +497,17 @@ where
                 break;
             }
             let u_next = excitation.input(t_next);
-            let measured_next = &x_next + noise.sample(k + 1, t_next);
+            let noise_next = noise.sample(k + 1, t_next);
+            if noise_next.len() != x_next.len() {
+                termination = Termination::Diverged { time: to_f64(t) };
+                fault = Some(Error::DimensionMismatch {
+                    name: "noise",
+                    expected: x_next.len(),
+                    found: noise_next.len(),
+                });
+                break;
+            }
+            let measured_next = &x_next + noise_next;
             if let Err(e) = identifier.update_interpolated(
                 &mut integrator,
                 (&measured, &u),

@@ -256,6 +256,16 @@ where
         }
     }
     #[inline]
+    fn assign(&mut self, x: &Self) {
+        // Into the buffer it has: at run-time sizes `clone_from` (nalgebra's
+        // derived `Clone`) allocates anew.
+        if self.shape() == x.shape() {
+            self.copy_from(x);
+        } else {
+            self.clone_from(x);
+        }
+    }
+    #[inline]
     fn all_finite(&self) -> bool {
         // A branch-free pass that the compiler vectorises; `all` would stop
         // early, but the check runs once per step on a state that is almost

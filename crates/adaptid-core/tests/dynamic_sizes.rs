@@ -565,3 +565,175 @@ fn laws_that_do_not_fit_theta_are_refused_at_build() {
         .build()
         .is_ok());
 }
+
+/// The plant of [`samples`] as (A, B).
+fn plant_matrices() -> (DMatrix<f64>, DMatrix<f64>) {
+    (
+        DMatrix::from_row_slice(3, 3, &[-1.0, 2.0, 0.0, -2.0, -1.0, 0.5, 0.0, -0.5, -2.0]),
+        DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 1.0, 0.5, 0.5]),
+    )
+}
+
+/// u(t) of two sinusoids per channel, at either size.
+fn input(t: f64) -> [f64; 2] {
+    [(1.3 * t).sin() + (3.1 * t).cos(), (2.2 * t).sin()]
+}
+
+/// Both simulators at run-time sizes take the static simulators' steps: the
+/// joint run (plant and identifier integrated together, by RK4 and by the
+/// adaptive DOPRI5 and RODAS4, which reads the joint state by components)
+/// and the sampled run with white noise end at the same θ̂, the same plant
+/// state and the same number of steps. To the bit for the fixed step and
+/// DOPRI5, whose every operation is entry-wise or a matrix–vector product;
+/// to 1e-12 relative for RODAS4, whose LU factorisation is of a heap matrix
+/// at both sizes but whose Jacobian columns go through the state's
+/// components.
+#[test]
+fn both_simulators_take_the_same_steps_at_run_time_sizes() {
+    use adaptid_core::noise::WhiteNoise;
+    use adaptid_core::sampled::SampledSimulation;
+    use adaptid_core::sim::Simulation;
+    use adaptid_core::{identifier, law, plant, Dopri5, FixedStep, Rk4, Rodas4};
+    const P: usize = 15;
+    let (a, b) = plant_matrices();
+    let x0 = DVector::from_column_slice(&[0.5, -0.2, 0.1]);
+    let fixed_id = || {
+        identifier::SeriesParallel::builder(
+            -3.0 * SMatrix::<f64, N, N>::identity(),
+            adaptid_core::FullAB::<f64, N, M, P>::new(),
+            law::Lyapunov::new(AdaptationGain::scalar(4.0).unwrap()),
+        )
+        .build()
+        .unwrap()
+    };
+    let dynamic_id = || {
+        identifier::SeriesParallel::builder(
+            -3.0 * DMatrix::<f64>::identity(N, N),
+            param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(N), Dyn(M)).unwrap(),
+            law::Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(4.0).unwrap()),
+        )
+        .build()
+        .unwrap()
+    };
+    let fixed_plant = || plant::LinearPlant::new(fixed::<N, N>(&a), fixed::<N, M>(&b)).unwrap();
+    let dynamic_plant = || plant::LinearPlant::new(a.clone(), b.clone()).unwrap();
+    let fixed_u = |t: f64| SVector::<f64, M>::from(input(t));
+    let dynamic_u = |t: f64| DVector::from_column_slice(&input(t));
+    let close = |s: &[f64], d: &[f64], tol: f64, what: &str| {
+        let scale = s.iter().fold(0.0_f64, |m, v| m.max(v.abs())).max(1e-300);
+        let worst = s
+            .iter()
+            .zip(d)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst <= tol * scale, "{what}: |Δ| = {worst:e} of {scale:e}");
+    };
+    macro_rules! joint {
+        ($solver:expr, $tol:expr, $what:expr) => {{
+            let s = Simulation::new(fixed_plant(), fixed_u, fixed_id())
+                .solver($solver)
+                .dt(0.01)
+                .t_end(20.0)
+                .initial_plant_state(fixed_vector::<N>(&x0))
+                .run()
+                .unwrap();
+            let d = Simulation::new(dynamic_plant(), dynamic_u, dynamic_id())
+                .solver($solver)
+                .dt(0.01)
+                .t_end(20.0)
+                .initial_plant_state(x0.clone())
+                .run()
+                .unwrap();
+            assert_eq!(s.statistics.steps, d.statistics.steps, $what);
+            assert_eq!(s.trajectory.len(), d.trajectory.len(), $what);
+            close(
+                s.identifier.estimate().as_slice(),
+                d.identifier.estimate().as_slice(),
+                $tol,
+                $what,
+            );
+            close(
+                s.final_plant_state.as_slice(),
+                d.final_plant_state.as_slice(),
+                $tol,
+                $what,
+            );
+            // And the run identified something: θ̂ has moved from zero.
+            assert!(d.identifier.estimate().amax() > 0.1, $what);
+        }};
+    }
+    joint!(FixedStep(Rk4), 0.0, "joint RK4");
+    joint!(Dopri5::new(1e-8, 1e-10), 0.0, "joint DOPRI5");
+    joint!(Rodas4::new(1e-6, 1e-9), 1e-12, "joint RODAS4");
+
+    let sigma = DVector::from_column_slice(&[1e-3, 2e-3, 0.0]);
+    let s = SampledSimulation::new(fixed_plant(), fixed_u, fixed_id())
+        .noise(WhiteNoise::new(fixed_vector::<N>(&sigma), 7).unwrap())
+        .dt(0.01)
+        .t_end(20.0)
+        .initial_plant_state(fixed_vector::<N>(&x0))
+        .run()
+        .unwrap();
+    let d = SampledSimulation::new(dynamic_plant(), dynamic_u, dynamic_id())
+        .noise(WhiteNoise::new(sigma.clone(), 7).unwrap())
+        .dt(0.01)
+        .t_end(20.0)
+        .initial_plant_state(x0.clone())
+        .run()
+        .unwrap();
+    assert_eq!(s.statistics.steps, d.statistics.steps);
+    assert_eq!(
+        s.final_measurement.as_slice(),
+        d.final_measurement.as_slice()
+    );
+    assert_eq!(
+        s.identifier.estimate().as_slice(),
+        d.identifier.estimate().as_slice()
+    );
+}
+
+/// At run-time sizes a simulation's parts of another size are refused before
+/// the run (a static size cannot have them): a non-square A, a B of other
+/// rows, an x(0), an excitation or a noise model of another length.
+#[test]
+fn simulation_parts_of_another_size_are_refused_at_run_time_sizes() {
+    use adaptid_core::noise::WhiteNoise;
+    use adaptid_core::sampled::SampledSimulation;
+    use adaptid_core::sim::Simulation;
+    use adaptid_core::{identifier, law, plant, Error};
+    let mismatch = |r: Result<(), Error>| matches!(r, Err(Error::DimensionMismatch { .. }));
+    let (a, b) = plant_matrices();
+    assert!(mismatch(
+        plant::LinearPlant::new(DMatrix::<f64>::zeros(3, 2), DMatrix::zeros(3, 2)).map(|_| ())
+    ));
+    assert!(mismatch(
+        plant::LinearPlant::new(a.clone(), DMatrix::zeros(2, 2)).map(|_| ())
+    ));
+    let id = || {
+        identifier::SeriesParallel::builder(
+            -3.0 * DMatrix::<f64>::identity(N, N),
+            param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(N), Dyn(M)).unwrap(),
+            law::Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(4.0).unwrap()),
+        )
+        .build()
+        .unwrap()
+    };
+    let plant = || plant::LinearPlant::new(a.clone(), b.clone()).unwrap();
+    let u = |t: f64| DVector::from_column_slice(&input(t));
+    let short_u = |t: f64| DVector::from_column_slice(&input(t)[..1]);
+    assert!(mismatch(
+        Simulation::new(plant(), u, id())
+            .initial_plant_state(DVector::zeros(2))
+            .run()
+            .map(|_| ())
+    ));
+    assert!(mismatch(
+        Simulation::new(plant(), short_u, id()).run().map(|_| ())
+    ));
+    assert!(mismatch(
+        SampledSimulation::new(plant(), u, id())
+            .noise(WhiteNoise::new(DVector::zeros(2), 1).unwrap())
+            .initial_plant_state(DVector::zeros(3))
+            .run()
+            .map(|_| ())
+    ));
+}

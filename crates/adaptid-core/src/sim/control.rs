@@ -20,7 +20,7 @@ where
 {
     pub(super) observer: &'a mut O,
     /// The sizes the observer and the records are written over.
-    pub(super) dims: core::marker::PhantomData<fn() -> (N, M, P)>,
+    pub(super) dims: core::marker::PhantomData<(N, M, P)>,
     pub(super) make_record: &'a R,
     /// The divergence bound and the stability limit, at each record.
     pub(super) guard: &'a G,

@@ -64,6 +64,7 @@ where
     }
     #[inline]
     fn component_count(&self) -> Option<usize> {
+        // x and x̂ have one length: the run checks x(0) against x̂ first.
         let (n, p) = (self.0.len(), self.1.theta_hat.len());
         Some(2 * n + p + self.1.law.component_count()?)
     }

@@ -4,7 +4,7 @@ use nalgebra::{DefaultAllocator, Dim, OVector, U1};
 
 use crate::dims::Shapes;
 
-use crate::check::{ensure_finite, ensure_positive};
+use crate::check::{ensure_finite, ensure_len, ensure_positive};
 use crate::identifier::IdentifierState;
 use crate::identifier::SeriesParallel;
 use crate::scalar::{constant, to_f64};
@@ -432,6 +432,13 @@ where
     fn validate(&self) -> Result<(), Error> {
         ensure_positive("dt", self.dt)?;
         ensure_positive("t_end", self.t_end)?;
+        ensure_run_sizes(
+            &self.plant,
+            &self.excitation,
+            &self.identifier,
+            &self.x0,
+            self.theta.as_ref(),
+        )?;
         ensure_finite("x(0)", &self.x0)?;
         if let Some(theta) = &self.theta {
             ensure_finite("θ", theta)?;
@@ -640,4 +647,42 @@ where
     pub fn discrete_corrections(self) -> Self {
         self
     }
+}
+
+/// At run-time sizes, the sizes a simulation's parts give against the
+/// identifier's (n, m, p): x(0) and the true θ, u(0) from the excitation and
+/// ẋ(0) from the plant, so that a part of another size is a
+/// [`Error::DimensionMismatch`] before the run rather than a panic inside it.
+/// At static sizes every check holds by type.
+pub(crate) fn ensure_run_sizes<T, Pl, Ex, Par, Law, N: Dim, M: Dim, P: Dim>(
+    plant: &Pl,
+    excitation: &Ex,
+    identifier: &SeriesParallel<T, Par, Law, N, M, P>,
+    x0: &OVector<T, N>,
+    theta: Option<&OVector<T, P>>,
+) -> Result<(), Error>
+where
+    T: Scalar,
+    Pl: Plant<T, N, M>,
+    Ex: Excitation<T, M>,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    if N::try_to_usize().is_some() && M::try_to_usize().is_some() && P::try_to_usize().is_some() {
+        // No evaluation of the plant or the excitation beyond the run's own.
+        return Ok(());
+    }
+    let (n, m, p) = identifier.parameterisation().shape();
+    ensure_len("x(0)", x0, n.value())?;
+    if let Some(theta) = theta {
+        ensure_len("θ", theta, p.value())?;
+    }
+    let u0 = excitation.input(T::zero());
+    ensure_len("u(0), the excitation's inputs", &u0, m.value())?;
+    ensure_len(
+        "ẋ(0), the plant's states",
+        &plant.derivative(T::zero(), x0, &u0),
+        n.value(),
+    )
 }

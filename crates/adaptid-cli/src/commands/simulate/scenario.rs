@@ -8,8 +8,8 @@ use crate::confidence::{BootstrapModel, ConfidencePlan, GateModel};
 use crate::config::{NoiseLevel, Scenario, SimulationSpec};
 use crate::error::CliError;
 use crate::model::{
-    check_count, check_sizes, ExcitationModel, IdentifierModel, LinearModel, Origin, ParModel,
-    WeightModel, MAX_ROWS, MAX_STEPS,
+    check_count, check_sizes, BaseLaw, ExcitationModel, IdentifierModel, LinearModel, Origin,
+    ParModel, WeightModel, MAX_ROWS, MAX_STEPS,
 };
 
 use super::summary::NoiseReport;
@@ -62,6 +62,7 @@ impl Checked {
         let excitation = ExcitationModel::from_spec(path, &sc.excitation, m)?;
         let record_every = check_times(path, &sc.simulation)?;
         check_solver(path, sc)?;
+        check_jacobian_size(path, sc, &model, n, m)?;
         let x0 = initial_state(path, &sc.simulation, n)?;
         let noise = noise(path, sc, n)?;
         let confidence = ConfidencePlan::for_simulation(
@@ -160,6 +161,43 @@ fn check_times(path: &Path, sim: &SimulationSpec) -> Result<f64, CliError> {
         MAX_ROWS,
     )?;
     Ok(record_every)
+}
+
+/// The largest joint state `rodas4` takes: it forms a dense Jacobian of the
+/// joint state (the plant, x̂, θ̂ and the law's state) by one right-hand side
+/// per component, 4 000² numbers (128 MB) and 4 000 evaluations per Jacobian.
+pub const MAX_RODAS4_COMPONENTS: usize = 4_000;
+
+/// `rodas4` on a joint state of at most [`MAX_RODAS4_COMPONENTS`]
+/// components: 2n + p, plus the filters (n + m) of the filtered laws and
+/// least squares' p² covariance.
+fn check_jacobian_size(
+    path: &Path,
+    sc: &Scenario,
+    model: &IdentifierModel,
+    n: usize,
+    m: usize,
+) -> Result<(), CliError> {
+    if sc.simulation.integrator != crate::config::SolverKind::Rodas4 {
+        return Ok(());
+    }
+    let p = model.par.p();
+    let law = match &model.law.base {
+        BaseLaw::LeastSquares { .. } => n + m + p * p,
+        BaseLaw::NormalisedGradient { .. } => n + m,
+        _ => 0,
+    };
+    let components = 2 * n + p + law;
+    if components > MAX_RODAS4_COMPONENTS {
+        return Err(CliError::setting(
+            path,
+            "simulation.integrator",
+            format!(
+                "`rodas4` forms a dense Jacobian of the joint state, here {components} components (more than {MAX_RODAS4_COMPONENTS}): use `dop853`, `dopri5` or a fixed step"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// `rtol` and `atol` belong to the adaptive solvers, finite and > 0; they integrate
