@@ -372,8 +372,9 @@ fn a_joint_run_at_run_time_sizes_takes_every_solver() {
 
 #[test]
 fn rodas4_refuses_a_joint_state_whose_jacobian_would_not_fit() {
-    // Least squares at 9 states: p = 81, the covariance 81² = 6 561 of the
-    // joint state's 6 660 components; a dense Jacobian of that is 355 MB.
+    // Least squares at 9 states: p = 81, the joint state x, x̂, θ̂, the
+    // filters (9 + 1) and the covariance 81² = 6 561, 6 670 components; a
+    // dense Jacobian of that is 356 MB.
     let dir = tempfile::tempdir().unwrap();
     let text = scenario(
         9,
@@ -398,7 +399,7 @@ fn rodas4_refuses_a_joint_state_whose_jacobian_would_not_fit() {
         .clone();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("simulation.integrator") && err.contains("6660 components"),
+        err.contains("simulation.integrator") && err.contains("6670 components"),
         "{err}"
     );
 }

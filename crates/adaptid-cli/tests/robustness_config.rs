@@ -593,8 +593,9 @@ fn law_modification_and_solver_settings_are_refused_with_their_key() {
             expected,
         );
     }
-    // Forgetting on a masked form with fewer than n² + n·m parameters: its
-    // zero directions' covariance would count in tr Γ.
+    // Forgetting on a masked form with fewer than n² + n·m parameters is
+    // accepted: such a form runs with its own p (no zero directions whose
+    // covariance would count in tr Γ), and the run completes.
     let masked = with_line(
         &read("dopri5"),
         "parameterisation",
@@ -607,12 +608,17 @@ fn law_modification_and_solver_settings_are_refused_with_their_key() {
         "resetting",
         "forgetting = { beta = 0.1, bound = 10.0 }",
     );
-    tally.case(
-        "forgetting on a masked form",
-        &mut check_scenario(dir.path(), &masked),
-        "scenario.toml",
-        "`law.forgetting`",
-    );
+    let path = file(dir.path(), "masked.toml", &masked);
+    adaptid()
+        .arg("simulate")
+        .arg(&path)
+        .arg("--out")
+        .arg(dir.path().join("masked"))
+        .assert()
+        .success();
+    let summary = read_json(&dir.path().join("masked/summary.json"));
+    assert_eq!(summary["completed"], true, "{summary}");
+    assert_eq!(summary["p"], 2, "{summary}");
     // The same keys in an identification file.
     let base =
         std::fs::read_to_string(root().join("examples/identify/oscillator_least_squares.toml"))
