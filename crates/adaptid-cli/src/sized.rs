@@ -71,6 +71,29 @@ macro_rules! dispatch {
 }
 pub(crate) use dispatch;
 
+/// Binds `$par` to the model's parameterisation at sizes `($n, $m)` and
+/// evaluates `$body` with it: `full_matrix` with `$PA` parameters, `full_ab`
+/// with `$PAB`, masked and affine forms with their own p (see [`affine`]).
+/// A macro, as each arm is a different type.
+macro_rules! with_parameterisation {
+    ($model:expr, ($n:expr, $m:expr), $PA:ty, $PAB:ty, |$par:ident| $body:expr) => {
+        match &$model.par.kind {
+            ParKind::FullMatrix(b) => {
+                let $par = param::FullMatrix::<f64, _, _, $PA>::new(omatrix(b, $n, $m))?;
+                $body
+            }
+            ParKind::FullAb => {
+                let $par = param::FullAB::<f64, _, _, $PAB>::with_shape($n, $m)?;
+                $body
+            }
+            ParKind::Affine => {
+                let $par = affine($model, ($n, $m))?;
+                $body
+            }
+        }
+    };
+}
+
 /// The integrators as one type, chosen at run time.
 #[derive(Debug, Clone, Copy)]
 pub struct AnyIntegrator(pub IntegratorKind);
@@ -1351,19 +1374,9 @@ fn online_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
 where
     DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
 {
-    match &model.par.kind {
-        ParKind::FullMatrix(b) => sized_model(
-            model,
-            param::FullMatrix::<f64, N, M, PA>::new(omatrix(b, n, m))?,
-            beside,
-        ),
-        ParKind::FullAb => sized_model(
-            model,
-            param::FullAB::<f64, N, M, PAB>::with_shape(n, m)?,
-            beside,
-        ),
-        ParKind::Affine => sized_model(model, affine(model, (n, m))?, beside),
-    }
+    with_parameterisation!(model, (n, m), PA, PAB, |par| sized_model(
+        model, par, beside
+    ))
 }
 
 /// One recorded instant: time, θ̂ (p entries) and ε.
@@ -1538,14 +1551,7 @@ fn joint_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
 where
     DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
 {
-    match &s.model.par.kind {
-        ParKind::FullMatrix(b) => joint_with(
-            s,
-            param::FullMatrix::<f64, N, M, PA>::new(omatrix(b, n, m))?,
-        ),
-        ParKind::FullAb => joint_with(s, param::FullAB::<f64, N, M, PAB>::with_shape(n, m)?),
-        ParKind::Affine => joint_with(s, affine(s.model, (n, m))?),
-    }
+    with_parameterisation!(s.model, (n, m), PA, PAB, |par| joint_with(s, par))
 }
 
 fn joint_with<N: Dim, M: Dim, P: Dim, Par>(
@@ -1801,14 +1807,7 @@ fn sampled_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
 where
     DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
 {
-    match &s.model.par.kind {
-        ParKind::FullMatrix(b) => sampled_with(
-            s,
-            param::FullMatrix::<f64, N, M, PA>::new(omatrix(b, n, m))?,
-        ),
-        ParKind::FullAb => sampled_with(s, param::FullAB::<f64, N, M, PAB>::with_shape(n, m)?),
-        ParKind::Affine => sampled_with(s, affine(s.model, (n, m))?),
-    }
+    with_parameterisation!(s.model, (n, m), PA, PAB, |par| sampled_with(s, par))
 }
 
 fn sampled_with<N: Dim, M: Dim, P: Dim, Par>(

@@ -498,13 +498,9 @@ where
             }
             let u_next = excitation.input(t_next);
             let noise_next = noise.sample(k + 1, t_next);
-            if noise_next.len() != x_next.len() {
-                termination = Termination::Diverged { time: to_f64(t) };
-                fault = Some(Error::DimensionMismatch {
-                    name: "noise",
-                    expected: x_next.len(),
-                    found: noise_next.len(),
-                });
+            if let Err(e) = crate::check::ensure_len("noise", &noise_next, x_next.len()) {
+                termination = termination_of(&e, t);
+                fault = Some(e);
                 break;
             }
             let measured_next = &x_next + noise_next;
