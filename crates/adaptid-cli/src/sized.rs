@@ -1,31 +1,29 @@
 //! The bridge from run-time sizes to the core's `Dim`-generic code.
 //!
-//! Every entry point runs at any size up to 64 × 32: [`online`] (the online
-//! identifier of `identify`, its bootstrap, and `simulate --check`'s check of
-//! the identifier), [`innovation`] (`identify`'s outlier check), [`joint`],
-//! [`sampled`] and [`plant`] (the runs of `simulate`) take the static code of the table
-//! below where it has (n, m), and the same code at run-time sizes (nalgebra's
-//! `Dyn`) beyond it: one generic body per parameterisation (`online_sized`,
-//! `joint_sized`, `sampled_sized`), instantiated at both.
+//! Every entry point runs at any size up to 64 × 32, at run-time sizes
+//! (nalgebra's `Dyn`): [`online`] (the online identifier of `identify`, its
+//! bootstrap, and `simulate --check`'s check of the identifier),
+//! [`innovation`] (`identify`'s outlier check), [`joint`], [`sampled`] and
+//! [`plant`] (the runs of `simulate`). Each has one generic body per
+//! parameterisation (`online_sized`, `joint_sized`, `sampled_sized`), so the
+//! law code is the core's, and the same bodies run at static sizes for a
+//! Rust user who instantiates them there.
 //!
-//! [`dispatch!`] matches the run-time (n, m) against every pair with
-//! 1 ≤ n ≤ 8, 1 ≤ m ≤ 4 and calls a generic function with the literal sizes and
-//! the two parameter counts a size needs: `PA = n·n` (`FullMatrix`) and
-//! `PAB = n·n + n·m` (`FullAB`); masked and affine forms (`Affine`) take
-//! their own parameter count at run time (see [`affine`]). The
-//! table is there for speed (a static update allocates nothing); its price is
-//! the command line's compile time.
+//! There is no table of static sizes: the core's online update writes its
+//! stages into buffers it keeps ([`adaptid_core::integrator::StepWork`],
+//! `AdaptiveLaw::rates_into`), so a step at run-time sizes allocates
+//! nothing, and the command line compiles each body once instead of once
+//! per (n, m) pair (docs/architecture.md, "The sizes").
 //!
-//! Only the entry points are monomorphised; the sample loop, the files and
-//! the reports work on slices. The law, the modification and the integrator
-//! are enums ([`AnyLaw`], [`AnyModification`], [`AnyIntegrator`],
-//! [`AnySolver`]) dispatched inside the step rather than type parameters,
-//! which would multiply the count of bodies.
+//! The law, the modification and the integrator are enums ([`AnyLaw`],
+//! [`AnyModification`], [`AnyIntegrator`], [`AnySolver`]) dispatched inside
+//! the step rather than type parameters, which would multiply the count of
+//! bodies.
 
 use adaptid_core::confidence::{BlockConfidence, Confidence, Interval, PriorBox};
 use adaptid_core::dims::{Shapes, Square};
 use adaptid_core::filtered::{FilterState, LeastSquaresState};
-use adaptid_core::integrator::{Control, Solution};
+use adaptid_core::integrator::{Control, Solution, StepWork};
 use adaptid_core::law::Signals;
 use adaptid_core::outlier::{InnovationCheck, Outlier};
 use adaptid_core::robust::{
@@ -50,26 +48,6 @@ use crate::model::{
     BaseLaw, ExcitationModel, GammaModel, IdentifierModel, LawModel, ModificationModel, ParKind,
     WeightModel,
 };
-
-/// Calls `$f::<N, M, PA, PAB>$args` for the run-time sizes `($n, $m)`; `None`
-/// for sizes outside 1..=8 × 1..=4, which the caller then runs at run-time
-/// sizes.
-macro_rules! dispatch {
-    ($n:expr, $m:expr, $f:ident $args:tt) => {
-        $crate::sized::dispatch!(@table ($n, $m), $f $args;
-            (1, 1) (1, 2) (1, 3) (1, 4) (2, 1) (2, 2) (2, 3) (2, 4)
-            (3, 1) (3, 2) (3, 3) (3, 4) (4, 1) (4, 2) (4, 3) (4, 4)
-            (5, 1) (5, 2) (5, 3) (5, 4) (6, 1) (6, 2) (6, 3) (6, 4)
-            (7, 1) (7, 2) (7, 3) (7, 4) (8, 1) (8, 2) (8, 3) (8, 4))
-    };
-    (@table $sizes:expr, $f:ident $args:tt; $(($N:literal, $M:literal))*) => {
-        match $sizes {
-            $(($N, $M) => Some($crate::sized::$f::<$N, $M, { $N * $N }, { $N * $N + $N * $M }> $args),)*
-            _ => None,
-        }
-    };
-}
-pub(crate) use dispatch;
 
 /// Binds `$par` to the model's parameterisation at sizes `($n, $m)` and
 /// evaluates `$body` with it: `full_matrix` with `$PA` parameters, `full_ab`
@@ -130,6 +108,18 @@ impl Integrator<f64> for AnyIntegrator {
             IntegratorKind::Euler => Euler.step(f, t, y, h),
             IntegratorKind::Heun => Heun.step(f, t, y, h),
             IntegratorKind::Rk4 => Rk4.step(f, t, y, h),
+        }
+    }
+    #[inline]
+    fn step_in_place<S, F>(&mut self, f: &mut F, t: f64, y: &mut S, h: f64, work: &mut StepWork<S>)
+    where
+        S: OdeState<Scalar = f64>,
+        F: FnMut(f64, &S, &mut S),
+    {
+        match self.0 {
+            IntegratorKind::Euler => Euler.step_in_place(f, t, y, h, work),
+            IntegratorKind::Heun => Heun.step_in_place(f, t, y, h, work),
+            IntegratorKind::Rk4 => Rk4.step_in_place(f, t, y, h, work),
         }
     }
 }
@@ -456,6 +446,36 @@ where
         }
     }
 
+    // In place for the Lyapunov laws without a modification (the common
+    // case, and the one that allocates nothing at run-time sizes); through
+    // `rates` otherwise.
+    #[inline(never)]
+    fn rates_into<Par: Parameterisation<f64, N, M, P>>(
+        &self,
+        signals: &Signals<'_, f64, N, M, P, Par>,
+        state: &Self::State,
+        theta_dot: &mut OVector<f64, P>,
+        state_dot: &mut Self::State,
+        p_eps: &mut OVector<f64, N>,
+    ) {
+        let none = &mut NoState::default();
+        match (self, state) {
+            (Self::Lyapunov(m), AnyState::None) if self.unmodified() => {
+                m.base()
+                    .rates_into(signals, &NoState::default(), theta_dot, none, p_eps);
+            }
+            (Self::NormalisedLyapunov(m), AnyState::None) if self.unmodified() => {
+                m.base()
+                    .rates_into(signals, &NoState::default(), theta_dot, none, p_eps);
+            }
+            _ => {
+                let (rate, ds) = self.rates(signals, state);
+                *theta_dot = rate;
+                *state_dot = ds;
+            }
+        }
+    }
+
     const HAS_AFTER_STEP: bool = true;
 
     #[inline(never)]
@@ -707,10 +727,9 @@ where
 }
 
 /// The core's `Affine` with the p directions of `model`, at sizes n, m and
-/// exactly p parameters (`P = Dyn(p)`: θ̂ and Γ on the heap even where the
-/// table has n and m, so that no zero direction pads θ̂; padded entries would
-/// count in the adaptive solvers' error norm and in tr Γ of least squares'
-/// forgetting).
+/// exactly p parameters (`P = Dyn(p)`, also for static n and m, so that no
+/// zero direction pads θ̂; padded entries would count in the adaptive
+/// solvers' error norm and in tr Γ of least squares' forgetting).
 pub fn affine<N: Dim, M: Dim>(
     model: &IdentifierModel,
     (n, m): (N, M),
@@ -878,27 +897,14 @@ where
     }
 }
 
-/// An innovation check of threshold `k` for `n` states: static sizes within
-/// the table of [`dispatch!`], run-time ones beyond it.
+/// An innovation check of threshold `k` for `n` states.
 ///
 /// # Errors
 /// The core's, for a bad `k`.
-pub fn innovation(n: usize, m: usize, k: f64) -> Result<Box<dyn Innovation>, Error> {
-    if let Some(check) = dispatch!(n, m, static_innovation(k)) {
-        return check;
-    }
+pub fn innovation(n: usize, k: f64) -> Result<Box<dyn Innovation>, Error> {
     Ok(Box::new(InnovationCheck::<f64, Dyn>::with_states(
         k,
         Dyn(n),
-    )?))
-}
-
-/// [`innovation`] at static sizes N, M (see [`dispatch!`]).
-pub fn static_innovation<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
-    k: f64,
-) -> Result<Box<dyn Innovation>, Error> {
-    Ok(Box::new(InnovationCheck::<f64, nalgebra::Const<N>>::new(
-        k,
     )?))
 }
 
@@ -1319,9 +1325,8 @@ where
 }
 
 /// Builds the online identifier of `model` for n states and m inputs, with
-/// what runs `beside` it: at the static sizes of [`dispatch!`] where the
-/// table has them (the fastest code), and at run-time sizes (nalgebra's
-/// `Dyn`, the same law code) beyond it, so that any size a file gives runs.
+/// what runs `beside` it, at run-time sizes (nalgebra's `Dyn`): the
+/// parameter count is exactly the model's.
 ///
 /// # Errors
 /// The core's, from the model's matrices.
@@ -1331,36 +1336,7 @@ pub fn online(
     model: &IdentifierModel,
     beside: Beside,
 ) -> Result<Box<dyn Online>, Error> {
-    if let Some(online) = dispatch!(n, m, static_online(model, beside)) {
-        return online;
-    }
-    dynamic_online(n, m, model, beside)
-}
-
-/// [`online`] at run-time sizes, whatever n and m: the parameter count is
-/// exactly the model's (no padding).
-///
-/// # Errors
-/// As for [`online`].
-pub fn dynamic_online(
-    n: usize,
-    m: usize,
-    model: &IdentifierModel,
-    beside: Beside,
-) -> Result<Box<dyn Online>, Error> {
     online_sized::<Dyn, Dyn, Dyn, Dyn>(model, beside, (Dyn(n), Dyn(m)))
-}
-
-/// [`online`] for static sizes N, M (see [`dispatch!`]).
-///
-/// # Errors
-/// As for [`online`].
-pub fn static_online<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
-    model: &IdentifierModel,
-    beside: Beside,
-) -> Result<Box<dyn Online>, Error> {
-    use nalgebra::Const;
-    online_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(model, beside, (Const, Const))
 }
 
 /// [`online`] at sizes n, m with the model's parameterisation: `PA`
@@ -1517,28 +1493,12 @@ impl Solver<f64> for AnySolver {
 }
 
 /// Plant and identifier integrated together by the core's `Simulation`: the
-/// identifier sees the exact plant state at every stage of every step. At the
-/// static sizes of [`dispatch!`] where the table has (n, m), at run-time
-/// sizes beyond it.
+/// identifier sees the exact plant state at every stage of every step.
 ///
 /// # Errors
 /// The core's, from the model's matrices or the run's settings.
 pub fn joint(n: usize, m: usize, s: &JointSettings<'_>) -> Result<JointRun, Error> {
-    if let Some(run) = dispatch!(n, m, static_joint(s)) {
-        return run;
-    }
     joint_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m)))
-}
-
-/// [`joint`] for static sizes N, M (see [`dispatch!`]).
-///
-/// # Errors
-/// As for [`joint`].
-pub fn static_joint<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
-    s: &JointSettings<'_>,
-) -> Result<JointRun, Error> {
-    use nalgebra::Const;
-    joint_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(s, (Const, Const))
 }
 
 /// [`joint`] at sizes n, m with the model's parameterisation: `PA` parameters
@@ -1652,26 +1612,12 @@ pub struct PlantSettings<'a> {
 }
 
 /// Integrates the plant alone on the grid of the core's `Simulation` (steps of
-/// dt, the last shortened to land on T), sampling x and u at every step; at
-/// static sizes where [`dispatch!`] has (n, m), at run-time sizes beyond.
+/// dt, the last shortened to land on T), sampling x and u at every step.
 ///
 /// # Errors
 /// A non-positive dt or T, a non-finite A or B.
 pub fn plant(n: usize, m: usize, s: &PlantSettings<'_>) -> Result<PlantSamples, Error> {
-    if let Some(run) = dispatch!(n, m, static_plant(s)) {
-        return run;
-    }
     plant_sized(s, Dyn(n), Dyn(m))
-}
-
-/// [`plant`] for static sizes N, M (see [`dispatch!`]).
-///
-/// # Errors
-/// As for [`plant`].
-pub fn static_plant<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
-    s: &PlantSettings<'_>,
-) -> Result<PlantSamples, Error> {
-    plant_sized(s, nalgebra::Const::<N>, nalgebra::Const::<M>)
 }
 
 fn plant_sized<N: Dim, M: Dim>(s: &PlantSettings<'_>, n: N, m: M) -> Result<PlantSamples, Error>
@@ -1775,27 +1721,12 @@ pub struct SampledRun {
 
 /// The plant integrated alone, its state sampled at every step with the
 /// noise stream of `seed` added, and the identifier advanced between the
-/// samples: the core's one sampled-measurement loop, `SampledSimulation`. At
-/// static sizes where [`dispatch!`] has (n, m), at run-time sizes beyond.
+/// samples: the core's one sampled-measurement loop, `SampledSimulation`.
 ///
 /// # Errors
 /// The core's, from the model's matrices or the run's settings.
 pub fn sampled(n: usize, m: usize, s: &SampledSettings<'_>) -> Result<SampledRun, Error> {
-    if let Some(run) = dispatch!(n, m, static_sampled(s)) {
-        return run;
-    }
     sampled_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m)))
-}
-
-/// [`sampled`] for static sizes N, M (see [`dispatch!`]).
-///
-/// # Errors
-/// As for [`sampled`].
-pub fn static_sampled<const N: usize, const M: usize, const PA: usize, const PAB: usize>(
-    s: &SampledSettings<'_>,
-) -> Result<SampledRun, Error> {
-    use nalgebra::Const;
-    sampled_sized::<Const<N>, Const<M>, Const<PA>, Const<PAB>>(s, (Const, Const))
 }
 
 /// [`sampled`] at sizes n, m with the model's parameterisation (as

@@ -12,6 +12,7 @@ use crate::law::Signals;
 use crate::lyapunov::solve_lyapunov;
 use crate::param::Gram;
 use crate::scalar::{constant, to_f64};
+use crate::integrator::StepWork;
 use crate::{AdaptiveLaw, Error, Integrator, OdeState, Parameterisation, Scalar};
 
 /// What the identifier integrates: the state estimate x̂, the parameter
@@ -140,6 +141,164 @@ where
     p_norm: T,
     /// The divergence bound on max |θ̂ᵢ|, if any.
     estimate_bound: Option<T>,
+    /// The online update's buffers.
+    work: Work<T, N, M, P, Law::State>,
+}
+
+/// The buffers of the online update, kept from one sample to the next so
+/// that at run-time sizes an update allocates nothing: the trial state, the
+/// integrator's stages, (x, u) at a stage, the sample's (Δx, Δu), ε and an
+/// N-vector of scratch.
+#[derive(Debug, Clone)]
+struct Work<T: Scalar, N: Dim, M: Dim, P: Dim, L>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    next: IdentifierState<T, N, P, L>,
+    steps: StepWork<IdentifierState<T, N, P, L>>,
+    x: OVector<T, N>,
+    u: OVector<T, M>,
+    dx: OVector<T, N>,
+    du: OVector<T, M>,
+    eps: OVector<T, N>,
+    scratch: OVector<T, N>,
+}
+
+/// How (x, u) moves over a sample: held at the sample's values, or linear
+/// from them by the sample's (Δx, Δu) in [`Work`].
+#[derive(Clone, Copy)]
+enum Hold<'a, T: Scalar, N: Dim, M: Dim>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N> + nalgebra::allocator::Allocator<M>,
+{
+    Zero(&'a OVector<T, N>, &'a OVector<T, M>),
+    Linear(&'a OVector<T, N>, &'a OVector<T, M>),
+}
+
+/// What the identifier's right-hand side reads, borrowed apart from the
+/// state and the buffers so that a step can write into those.
+struct Rhs<'a, T: Scalar, Par, Law, N: Dim, M: Dim, P: Dim>
+where
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    a_m: &'a OMatrix<T, N, N>,
+    p: &'a OMatrix<T, N, N>,
+    parameterisation: &'a Par,
+    law: &'a Law,
+    estimate_bound: Option<T>,
+    a_m_radius: T,
+    p_norm: T,
+    _dims: core::marker::PhantomData<(M, P)>,
+}
+
+impl<T, Par, Law, N: Dim, M: Dim, P: Dim> Rhs<'_, T, Par, Law, N, M, P>
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    /// The identifier's rates at (x, u) from `state`, into `out`; `eps`
+    /// receives ε and `scratch` is the law's.
+    #[inline(always)]
+    fn rates_into(
+        &self,
+        (x, u): (&OVector<T, N>, &OVector<T, M>),
+        state: &IdentifierState<T, N, P, Law::State>,
+        out: &mut IdentifierState<T, N, P, Law::State>,
+        eps: &mut OVector<T, N>,
+        scratch: &mut OVector<T, N>,
+    ) {
+        eps.copy_from(x);
+        *eps -= &state.x_hat;
+        let n2 = self.law.normalisation(x, u);
+        // A_m x̂ + (A(θ̂) − A_m)x + B(θ̂)u = f₀ + Φθ̂ − A_m ε; the normalised law adds n_s² ε.
+        self.parameterisation
+            .model_into(x, u, &state.theta_hat, &mut out.x_hat);
+        scratch.gemv(T::one(), self.a_m, eps, T::zero());
+        out.x_hat -= &*scratch;
+        if n2 != T::zero() {
+            out.x_hat.axpy(n2, eps, T::one());
+        }
+        let signals = Signals {
+            x,
+            u,
+            eps,
+            p: self.p,
+            theta_hat: &state.theta_hat,
+            parameterisation: self.parameterisation,
+        };
+        self.law.rates_into(
+            &signals,
+            &state.law,
+            &mut out.theta_hat,
+            &mut out.law,
+            scratch,
+        );
+    }
+
+    /// What follows every accepted (sub-)step of the online update, on either
+    /// path: the law's discrete part, as the simulator applies it after every
+    /// step (skipped at compile time for a law without one), then the
+    /// divergence bound. `next` is finite on entry.
+    #[inline(always)]
+    fn after_substep(
+        &self,
+        next: &mut IdentifierState<T, N, P, Law::State>,
+        tk: T,
+    ) -> Result<(), Error> {
+        if Law::HAS_AFTER_STEP
+            && self
+                .law
+                .after_step(&mut next.theta_hat, &mut next.law, to_f64(tk))?
+            && !next.all_finite()
+        {
+            return Err(Error::Diverged {
+                name: "identifier state",
+                time: to_f64(tk),
+            });
+        }
+        if let Some(bound) = self.estimate_bound {
+            // A branch-free pass that vectorises (`amax` does not); the
+            // maximum itself is needed only for the error. θ̂ is finite here.
+            let within = next
+                .theta_hat
+                .iter()
+                .fold(true, |ok, v| ok & (v.abs() <= bound));
+            if !within {
+                let value = next.theta_hat.amax();
+                return Err(Error::EstimateDiverged {
+                    name: "estimate θ̂",
+                    time: to_f64(tk),
+                    value: to_f64(value),
+                    bound: to_f64(bound),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// (ρ(A_m) + n_s², ω²) at (x, u) from `state`, with `eps` for ε.
+    #[inline]
+    fn rate_parts(
+        &self,
+        (x, u): (&OVector<T, N>, &OVector<T, M>),
+        state: &IdentifierState<T, N, P, Law::State>,
+        eps: &mut OVector<T, N>,
+    ) -> (T, T) {
+        eps.copy_from(x);
+        *eps -= &state.x_hat;
+        let signals = Signals {
+            x,
+            u,
+            eps,
+            p: self.p,
+            theta_hat: &state.theta_hat,
+            parameterisation: self.parameterisation,
+        };
+        let omega2 = self.law.stiffness(&signals, self.p_norm, &state.law);
+        (self.a_m_radius + self.law.normalisation(x, u), omega2)
+    }
 }
 
 /// Named-setter builder for [`SeriesParallel`].
@@ -393,6 +552,21 @@ where
         };
         let p_norm = crate::linalg::symmetric_eigenvalues(&p).max();
         let law_state = self.law.initial_state((n, m, n_theta));
+        let state = IdentifierState {
+            x_hat: self.x_hat,
+            theta_hat: self.theta_hat,
+            law: law_state,
+        };
+        let work = Work {
+            next: state.clone(),
+            steps: StepWork::new(),
+            x: OVector::zeros_generic(n, U1),
+            u: OVector::zeros_generic(m, U1),
+            dx: OVector::zeros_generic(n, U1),
+            du: OVector::zeros_generic(m, U1),
+            eps: OVector::zeros_generic(n, U1),
+            scratch: OVector::zeros_generic(n, U1),
+        };
         Ok(SeriesParallel {
             a_m_radius,
             p_norm,
@@ -402,12 +576,9 @@ where
             q,
             parameterisation: self.parameterisation,
             law: self.law,
-            state: IdentifierState {
-                x_hat: self.x_hat,
-                theta_hat: self.theta_hat,
-                law: law_state,
-            },
+            state,
             time: T::zero(),
+            work,
         })
     }
 }
@@ -476,28 +647,25 @@ where
         u: &OVector<T, M>,
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> IdentifierState<T, N, P, Law::State> {
-        let eps = x - &state.x_hat;
-        let n2 = self.law.normalisation(x, u);
-        // A_m x̂ + (A(θ̂) − A_m)x + B(θ̂)u = f₀ + Φθ̂ − A_m ε; the normalised law adds n_s² ε.
-        let mut x_hat_dot = self.parameterisation.known(x, u)
-            + self.parameterisation.apply(x, u, &state.theta_hat)
-            - &self.a_m * &eps;
-        if n2 != T::zero() {
-            x_hat_dot.axpy(n2, &eps, T::one());
-        }
-        let signals = Signals {
-            x,
-            u,
-            eps: &eps,
+        let mut out = state.clone();
+        let (mut eps, mut scratch) = (x.clone(), x.clone());
+        self.rhs()
+            .rates_into((x, u), state, &mut out, &mut eps, &mut scratch);
+        out
+    }
+
+    /// The parts of the identifier its right-hand side reads.
+    #[inline(always)]
+    fn rhs(&self) -> Rhs<'_, T, Par, Law, N, M, P> {
+        Rhs {
+            a_m: &self.a_m,
             p: &self.p,
-            theta_hat: &state.theta_hat,
             parameterisation: &self.parameterisation,
-        };
-        let (theta_hat_dot, law_dot) = self.law.rates(&signals, &state.law);
-        IdentifierState {
-            x_hat: x_hat_dot,
-            theta_hat: theta_hat_dot,
-            law: law_dot,
+            law: &self.law,
+            estimate_bound: self.estimate_bound,
+            a_m_radius: self.a_m_radius,
+            p_norm: self.p_norm,
+            _dims: core::marker::PhantomData,
         }
     }
 
@@ -563,7 +731,7 @@ where
         ensure_finite("x", x)?;
         ensure_finite("u", u)?;
         ensure_positive("dt", dt)?;
-        let pieces = self.pieces(&*integrator, dt, x, u)?;
+        let pieces = self.pieces_here(&*integrator, dt, (x, u))?;
         // Both tests are constants after inlining: a law or an integrator
         // without the structure compiles to the full-state path alone.
         if I::EXPLICIT_RUNGE_KUTTA {
@@ -588,7 +756,7 @@ where
                 return Ok(&self.state.theta_hat);
             }
         }
-        self.advance(integrator, dt, pieces, |_| (x.clone(), u.clone()))
+        self.advance(integrator, dt, pieces, Hold::Zero(x, u))
     }
 
     /// Advances the identifier over one sample interval from `(x₀, u₀)` at its
@@ -627,11 +795,14 @@ where
         ensure_finite("u₁", end.1)?;
         ensure_positive("dt", dt)?;
         let pieces = self
-            .pieces(&*integrator, dt, start.0, start.1)?
-            .max(self.pieces(&*integrator, dt, end.0, end.1)?);
+            .pieces_here(&*integrator, dt, start)?
+            .max(self.pieces_here(&*integrator, dt, end)?);
         let (x0, u0) = (start.0, start.1);
-        let (dx, du) = (end.0 - x0, end.1 - u0);
-        self.advance(integrator, dt, pieces, |s| (x0 + &dx * s, u0 + &du * s))
+        self.work.dx.copy_from(end.0);
+        self.work.dx -= x0;
+        self.work.du.copy_from(end.1);
+        self.work.du -= u0;
+        self.advance(integrator, dt, pieces, Hold::Linear(x0, u0))
     }
 
     /// The fastest rate of the identifier's linearised error dynamics at the
@@ -731,17 +902,7 @@ where
         u: &OVector<T, M>,
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> (T, T) {
-        let eps = x - &state.x_hat;
-        let signals = Signals {
-            x,
-            u,
-            eps: &eps,
-            p: &self.p,
-            theta_hat: &state.theta_hat,
-            parameterisation: &self.parameterisation,
-        };
-        let omega2 = self.law.stiffness(&signals, self.p_norm, &state.law);
-        (self.a_m_radius + self.law.normalisation(x, u), omega2)
+        self.rhs().rate_parts((x, u), state, &mut x.clone())
     }
 
     /// [`fastest_rate`](Self::fastest_rate) from any state (the simulator's).
@@ -758,7 +919,9 @@ where
 
     /// How many equal sub-steps a sample of `dt` at (x, u) needs to stay
     /// within the stability limit: 1 on the fast path, tested without a
-    /// square root as (r − h·a)² ≥ h²·ω².
+    /// square root as (r − h·a)² ≥ h²·ω². For the batched loop, which
+    /// holds the identifier shared.
+    #[cfg(feature = "std")]
     #[inline]
     pub(crate) fn pieces<I: Integrator<T>>(
         &self,
@@ -767,11 +930,48 @@ where
         x: &OVector<T, N>,
         u: &OVector<T, M>,
     ) -> Result<usize, Error> {
+        let parts = || self.rate_parts(x, u);
+        pieces_for(integrator, dt, self.time, parts)
+    }
+
+    /// [`pieces`](Self::pieces) with ε formed in the update's buffer.
+    #[inline]
+    fn pieces_here<I: Integrator<T>>(
+        &mut self,
+        integrator: &I,
+        dt: T,
+        (x, u): (&OVector<T, N>, &OVector<T, M>),
+    ) -> Result<usize, Error> {
+        let rhs = Rhs {
+            a_m: &self.a_m,
+            p: &self.p,
+            parameterisation: &self.parameterisation,
+            law: &self.law,
+            estimate_bound: self.estimate_bound,
+            a_m_radius: self.a_m_radius,
+            p_norm: self.p_norm,
+            _dims: core::marker::PhantomData,
+        };
+        let (state, eps) = (&self.state, &mut self.work.eps);
+        pieces_for(integrator, dt, self.time, || rhs.rate_parts((x, u), state, eps))
+    }
+}
+
+/// The sub-steps of a sample of `dt` at time `time` for the rate parts
+/// (ρ(A_m) + n_s², ω²) that `parts` gives, as [`SeriesParallel::pieces`].
+#[inline]
+fn pieces_for<T: Scalar, I: Integrator<T>>(
+    integrator: &I,
+    dt: T,
+    time: T,
+    parts: impl FnOnce() -> (T, T),
+) -> Result<usize, Error> {
+    {
         let Some(radius) = integrator.stability_radius() else {
             return Ok(1);
         };
         let radius = constant::<T>(radius);
-        let (linear, omega2) = self.rate_parts(x, u);
+        let (linear, omega2) = parts();
         let slack = radius - dt * linear;
         if slack >= T::zero() && slack * slack >= dt * dt * omega2 {
             return Ok(1);
@@ -785,20 +985,28 @@ where
                 name: "dt",
                 step: to_f64(dt),
                 limit: to_f64(radius / rate),
-                time: to_f64(self.time),
+                time: to_f64(time),
             })
         }
     }
+}
 
-    /// `pieces` integrator steps of `dt / pieces` with `hold(s)` giving (x, u)
-    /// at the fraction `s ∈ [0, 1]` of the sample. The state is replaced only
-    /// on success of the whole sample.
+impl<T, Par, Law, N: Dim, M: Dim, P: Dim> SeriesParallel<T, Par, Law, N, M, P>
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+    Law: AdaptiveLaw<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    /// `pieces` integrator steps of `dt / pieces` with (x, u) moving as
+    /// `hold` says, in place in the update's buffers. The state is replaced
+    /// only on success of the whole sample.
     fn advance<I: Integrator<T>>(
         &mut self,
         integrator: &mut I,
         dt: T,
         pieces: usize,
-        hold: impl Fn(T) -> (OVector<T, N>, OVector<T, M>),
+        hold: Hold<'_, T, N, M>,
     ) -> Result<&OVector<T, P>, Error> {
         let t0 = self.time;
         let h = if pieces == 1 {
@@ -806,75 +1014,67 @@ where
         } else {
             dt / constant::<T>(pieces as f64)
         };
-        let mut next = self.state.clone();
+        let rhs = Rhs {
+            a_m: &self.a_m,
+            p: &self.p,
+            parameterisation: &self.parameterisation,
+            law: &self.law,
+            estimate_bound: self.estimate_bound,
+            a_m_radius: self.a_m_radius,
+            p_norm: self.p_norm,
+            _dims: core::marker::PhantomData,
+        };
+        let Work {
+            next,
+            steps,
+            x,
+            u,
+            dx,
+            du,
+            eps,
+            scratch,
+        } = &mut self.work;
+        next.assign(&self.state);
         for k in 0..pieces {
             let tk = if k == 0 {
                 t0
             } else {
                 t0 + h * constant::<T>(k as f64)
             };
-            let stepped = integrator.step(
-                &mut |t, s: &_| {
-                    let (x, u) = hold((t - t0) / dt);
-                    self.rates(&x, &u, s)
+            integrator.step_in_place(
+                &mut |t, s: &_, out: &mut _| {
+                    match hold {
+                        Hold::Zero(x0, u0) => {
+                            x.copy_from(x0);
+                            u.copy_from(u0);
+                        }
+                        // x₀ + Δx·s, as the sum x₀ + (Δx·s).
+                        Hold::Linear(x0, u0) => {
+                            let f = (t - t0) / dt;
+                            x.copy_from(x0);
+                            x.axpy(f, dx, T::one());
+                            u.copy_from(u0);
+                            u.axpy(f, du, T::one());
+                        }
+                    }
+                    rhs.rates_into((x, u), s, out, eps, scratch);
                 },
                 tk,
-                &next,
+                next,
                 h,
+                steps,
             );
-            if !stepped.all_finite() {
+            if !next.all_finite() {
                 return Err(Error::Diverged {
                     name: "identifier state",
                     time: to_f64(tk),
                 });
             }
-            next = stepped;
-            self.after_substep(&mut next, tk)?;
+            rhs.after_substep(next, tk)?;
         }
-        self.state = next;
+        core::mem::swap(&mut self.state, &mut self.work.next);
         self.time += dt;
         Ok(&self.state.theta_hat)
-    }
-
-    /// What follows every accepted (sub-)step of the online update, on either
-    /// path: the law's discrete part, as the simulator applies it after every
-    /// step (skipped at compile time for a law without one), then the
-    /// divergence bound. `next` is finite on entry.
-    #[inline(always)]
-    fn after_substep(
-        &self,
-        next: &mut IdentifierState<T, N, P, Law::State>,
-        tk: T,
-    ) -> Result<(), Error> {
-        if Law::HAS_AFTER_STEP
-            && self
-                .law
-                .after_step(&mut next.theta_hat, &mut next.law, to_f64(tk))?
-            && !next.all_finite()
-        {
-            return Err(Error::Diverged {
-                name: "identifier state",
-                time: to_f64(tk),
-            });
-        }
-        if let Some(bound) = self.estimate_bound {
-            // A branch-free pass that vectorises (`amax` does not); the
-            // maximum itself is needed only for the error. θ̂ is finite here.
-            let within = next
-                .theta_hat
-                .iter()
-                .fold(true, |ok, v| ok & (v.abs() <= bound));
-            if !within {
-                let value = next.theta_hat.amax();
-                return Err(Error::EstimateDiverged {
-                    name: "estimate θ̂",
-                    time: to_f64(tk),
-                    value: to_f64(value),
-                    bound: to_f64(bound),
-                });
-            }
-        }
-        Ok(())
     }
 
     /// The held update's `pieces` sub-steps of `dt / pieces` on the reduced
@@ -969,7 +1169,7 @@ where
                     time: to_f64(tk),
                 });
             }
-            self.after_substep(&mut next, tk)?;
+            self.rhs().after_substep(&mut next, tk)?;
         }
         Ok(next)
     }

@@ -86,6 +86,102 @@ pub trait Integrator<T: Scalar> {
     where
         S: OdeState<Scalar = T>,
         F: FnMut(T, &S) -> S;
+
+    /// The step of [`step`](Self::step) with `y` advanced in place and the
+    /// right-hand side writing its rate into a buffer, `f(t, y, ẏ)`: the
+    /// stage states live in `work`, which keeps them from one step to the
+    /// next. At run-time sizes (nalgebra's `Dyn`) this is the step that
+    /// allocates nothing once `work` is filled; at static sizes both are the
+    /// same work.
+    ///
+    /// The buffer handed to `f` holds an earlier rate (or a copy of `y` on
+    /// the first call) and must be overwritten whole. The default goes
+    /// through [`step`](Self::step); Euler, Heun and RK4 step in place, with
+    /// the same sums in the same order, so the two agree to the bit.
+    ///
+    /// ```
+    /// use adaptid_core::{integrator::StepWork, Integrator, Rk4};
+    /// use nalgebra::DVector;
+    /// let mut f = |_t: f64, y: &DVector<f64>, dy: &mut DVector<f64>| dy.copy_from(&-y);
+    /// let (mut y, mut work) = (DVector::from_element(2, 1.0), StepWork::new());
+    /// Rk4.step_in_place(&mut f, 0.0, &mut y, 0.1, &mut work);
+    /// let stepped = Rk4.step(&mut |_t, y: &DVector<f64>| -y, 0.0, &DVector::from_element(2, 1.0), 0.1);
+    /// assert_eq!(y, stepped);
+    /// ```
+    #[inline]
+    fn step_in_place<S, F>(&mut self, f: &mut F, t: T, y: &mut S, h: T, work: &mut StepWork<S>)
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S, &mut S),
+    {
+        let [rate, _, _] = work.buffers(y);
+        let next = self.step(
+            &mut |t, s: &S| {
+                f(t, s, rate);
+                rate.clone()
+            },
+            t,
+            y,
+            h,
+        );
+        y.assign(&next);
+    }
+}
+
+/// The stage states of [`Integrator::step_in_place`], kept by the caller
+/// from one step to the next so that a step at run-time sizes allocates
+/// nothing: three states, made as copies of the first state stepped.
+///
+/// ```
+/// use adaptid_core::{integrator::StepWork, Euler, Integrator};
+/// use nalgebra::Vector1;
+/// let mut work = StepWork::new();
+/// let mut y = Vector1::new(1.0);
+/// for _ in 0..10 {
+///     Euler.step_in_place(&mut |_t, y: &Vector1<f64>, dy: &mut Vector1<f64>| *dy = -y, 0.0, &mut y, 0.1, &mut work);
+/// }
+/// assert!((y[0] - 0.9_f64.powi(10)).abs() < 1e-15);
+/// ```
+#[derive(Debug, Clone)]
+pub struct StepWork<S> {
+    buffers: [Option<S>; 3],
+}
+
+impl<S> Default for StepWork<S> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<S> StepWork<S> {
+    /// No buffers yet: the first step makes them.
+    ///
+    /// ```
+    /// use adaptid_core::integrator::StepWork;
+    /// let work = StepWork::<f64>::new();
+    /// # let _ = work;
+    /// ```
+    pub const fn new() -> Self {
+        Self {
+            buffers: [None, None, None],
+        }
+    }
+}
+
+impl<S: OdeState> StepWork<S> {
+    /// The three buffers, made as copies of `like` where missing. A buffer
+    /// of another shape (a state of another run) is overwritten by the
+    /// step's `assign` or by the right-hand side, so reuse across runs is
+    /// safe.
+    #[inline]
+    pub(crate) fn buffers(&mut self, like: &S) -> [&mut S; 3] {
+        let [a, b, c] = &mut self.buffers;
+        [
+            a.get_or_insert_with(|| like.clone()),
+            b.get_or_insert_with(|| like.clone()),
+            c.get_or_insert_with(|| like.clone()),
+        ]
+    }
 }
 
 /// `y + a·x` as a new state.
@@ -126,6 +222,16 @@ impl<T: Scalar> Integrator<T> for Euler {
     {
         add(y, h, &f(t, y))
     }
+    #[inline]
+    fn step_in_place<S, F>(&mut self, f: &mut F, t: T, y: &mut S, h: T, work: &mut StepWork<S>)
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S, &mut S),
+    {
+        let [k, _, _] = work.buffers(y);
+        f(t, y, k);
+        y.axpy(h, k);
+    }
 }
 
 /// Heun's method (explicit trapezoidal rule): second order, two evaluations per step.
@@ -163,6 +269,23 @@ impl<T: Scalar> Integrator<T> for Heun {
         let mut out = add(y, half * h, &k1);
         out.axpy(half * h, &k2);
         out
+    }
+    #[inline]
+    fn step_in_place<S, F>(&mut self, f: &mut F, t: T, y: &mut S, h: T, work: &mut StepWork<S>)
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S, &mut S),
+    {
+        let half: T = constant(0.5);
+        let [k, stage, out] = work.buffers(y);
+        f(t, y, k);
+        stage.assign(y);
+        stage.axpy(h, k);
+        out.assign(y);
+        out.axpy(half * h, k);
+        f(t + h, stage, k);
+        out.axpy(half * h, k);
+        y.assign(out);
     }
 }
 
@@ -222,6 +345,33 @@ impl<T: Scalar> Integrator<T> for Rk4 {
             }
         }
         out
+    }
+    #[inline]
+    fn step_in_place<S, F>(&mut self, f: &mut F, t: T, y: &mut S, h: T, work: &mut StepWork<S>)
+    where
+        S: OdeState<Scalar = T>,
+        F: FnMut(T, &S, &mut S),
+    {
+        let half_h = h * constant::<T>(0.5);
+        let sixth_h = h / constant::<T>(6.0);
+        let third_h = sixth_h + sixth_h;
+        // The stages of `step`, in its order, in the three buffers.
+        let nodes = [half_h, half_h, h];
+        let weights = [sixth_h, third_h, third_h, sixth_h];
+        let [k, stage, out] = work.buffers(y);
+        out.assign(y);
+        stage.assign(y);
+        let mut at = t;
+        for s in 0..4 {
+            f(at, stage, k);
+            out.axpy(weights[s], k);
+            if s < 3 {
+                stage.assign(y);
+                stage.axpy(nodes[s], k);
+                at = t + nodes[s];
+            }
+        }
+        y.assign(out);
     }
 }
 

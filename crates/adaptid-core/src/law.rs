@@ -138,6 +138,44 @@ where
         state: &Self::State,
     ) -> (OVector<T, P>, Self::State);
 
+    /// The rates of [`rates`](Self::rates) written into `theta_dot` and
+    /// `state_dot`, which hold an earlier rate of this law (the sizes and the
+    /// state's form are right); `p_eps` is an N-vector the law may use as
+    /// scratch, for Pε. The online update's integrator steps call this, so
+    /// that at run-time sizes a step allocates nothing.
+    ///
+    /// The default calls [`rates`](Self::rates) and moves its results in;
+    /// [`Lyapunov`] and [`NormalisedLyapunov`] write in place, with the same
+    /// sums as `rates`.
+    ///
+    /// ```
+    /// use adaptid_core::{law::Signals, AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov, state::NoState};
+    /// use nalgebra::{DMatrix, DVector, Dyn};
+    /// let par = FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::from_row_slice(2, 1, &[0.0, 1.0]))?;
+    /// let law = Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(2.0)?);
+    /// let (x, u, eps) = (DVector::from_vec(vec![1.0, 0.0]), DVector::zeros(1), DVector::from_vec(vec![0.0, 1.0]));
+    /// let (p, theta_hat) = (DMatrix::identity(2, 2), DVector::zeros(4));
+    /// let s = Signals { x: &x, u: &u, eps: &eps, p: &p, theta_hat: &theta_hat, parameterisation: &par };
+    /// let (mut rate, mut scratch) = (DVector::zeros(4), DVector::zeros(2));
+    /// law.rates_into(&s, &NoState::default(), &mut rate, &mut NoState::default(), &mut scratch);
+    /// assert_eq!(rate, law.rates(&s, &NoState::default()).0);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn rates_into<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+        theta_dot: &mut OVector<T, P>,
+        state_dot: &mut Self::State,
+        p_eps: &mut OVector<T, N>,
+    ) {
+        let _ = p_eps;
+        let (rate, ds) = self.rates(signals, state);
+        *theta_dot = rate;
+        *state_dot = ds;
+    }
+
     /// The constant gain Γ, if the law's θ̂ rate is exactly θ̂̇ = Γ Φ(x, u)ᵀ P ε
     /// (what [`rates`](Self::rates) returns, Γ applied as
     /// [`Lyapunov`] applies it) and its internal state does not move (a zero
@@ -764,13 +802,38 @@ where
     where
         DefaultAllocator: Shapes<N, M, P>,
     {
+        let mut out = s.theta_hat.clone();
+        let mut p_eps = s.eps.clone();
+        self.theta_rate_into(s, &mut out, &mut p_eps);
+        out
+    }
+
+    /// [`theta_rate`](Self::theta_rate) into `out`, with `p_eps` as the
+    /// buffer for Pε.
+    #[inline(always)]
+    fn theta_rate_into<N: Dim, M: Dim, Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        out: &mut OVector<T, P>,
+        p_eps: &mut OVector<T, N>,
+    ) where
+        DefaultAllocator: Shapes<N, M, P>,
+    {
+        p_eps.gemv(T::one(), s.p, s.eps, T::zero());
         match &self.gain {
             // Φᵀ is linear, so γΦᵀPε = Φᵀ(γPε): N products instead of P.
             AdaptationGain::Scalar(g) => {
-                s.parameterisation
-                    .apply_transpose(s.x, s.u, &(s.p_eps() * *g))
+                *p_eps *= *g;
+                s.parameterisation.apply_transpose_into(s.x, s.u, p_eps, out);
             }
-            gain => gain.apply(&s.parameterisation.apply_transpose(s.x, s.u, &s.p_eps())),
+            AdaptationGain::Diagonal(d) => {
+                s.parameterisation.apply_transpose_into(s.x, s.u, p_eps, out);
+                out.component_mul_assign(d);
+            }
+            gain => {
+                s.parameterisation.apply_transpose_into(s.x, s.u, p_eps, out);
+                *out = gain.apply(out);
+            }
         }
     }
 }
@@ -792,6 +855,18 @@ where
         _state: &NoState<T>,
     ) -> (OVector<T, P>, NoState<T>) {
         (self.theta_rate(signals), NoState::default())
+    }
+
+    #[inline]
+    fn rates_into<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        _state: &NoState<T>,
+        theta_dot: &mut OVector<T, P>,
+        _state_dot: &mut NoState<T>,
+        p_eps: &mut OVector<T, N>,
+    ) {
+        self.theta_rate_into(signals, theta_dot, p_eps);
     }
 
     #[inline]
@@ -946,6 +1021,18 @@ where
         _state: &NoState<T>,
     ) -> (OVector<T, P>, NoState<T>) {
         (self.base.theta_rate(signals), NoState::default())
+    }
+
+    #[inline]
+    fn rates_into<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        _state: &NoState<T>,
+        theta_dot: &mut OVector<T, P>,
+        _state_dot: &mut NoState<T>,
+        p_eps: &mut OVector<T, N>,
+    ) {
+        self.base.theta_rate_into(signals, theta_dot, p_eps);
     }
 
     /// The same θ̂̇ = ΓΦᵀPε; the normalisation n_s² ε is the identifier's.

@@ -126,6 +126,59 @@ where
         self.regressor(x, u).tr_mul(v)
     }
 
+    /// `out ← f₀(x, u) + Φ(x, u) θ`, the model part of the identifier's
+    /// x̂̇, written into `out` (of N entries) so that a step at run-time sizes
+    /// allocates nothing. The default forms [`known`](Self::known) and
+    /// [`apply`](Self::apply) and adds them; the provided forms write in
+    /// place, with the same sums.
+    ///
+    /// ```
+    /// use adaptid_core::{FullMatrix, Parameterisation};
+    /// use nalgebra::{DMatrix, DVector, Dyn};
+    /// let par = FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::from_row_slice(2, 1, &[0.0, 1.0]))?;
+    /// let (x, u) = (DVector::from_vec(vec![1.0, 2.0]), DVector::from_vec(vec![3.0]));
+    /// let theta = DVector::from_vec(vec![0.0, 1.0, -2.0, -0.5]);
+    /// let mut out = DVector::zeros(2);
+    /// par.model_into(&x, &u, &theta, &mut out);
+    /// assert_eq!(out, par.known(&x, &u) + par.apply(&x, &u, &theta));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn model_into(
+        &self,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        theta: &OVector<T, P>,
+        out: &mut OVector<T, N>,
+    ) {
+        *out = self.known(x, u) + self.apply(x, u, theta);
+    }
+
+    /// `out ← Φ(x, u)ᵀ v`, [`apply_transpose`](Self::apply_transpose) written
+    /// into `out` (of P entries). The default calls `apply_transpose`; the
+    /// full-matrix and full-(A, B) forms write in place.
+    ///
+    /// ```
+    /// use adaptid_core::{FullAB, Parameterisation};
+    /// use nalgebra::{DVector, Dyn};
+    /// let par = FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(2), Dyn(1))?;
+    /// let (x, u, v) = (DVector::from_vec(vec![1.0, 2.0]), DVector::from_vec(vec![3.0]), DVector::from_vec(vec![0.5, -1.0]));
+    /// let mut out = DVector::zeros(6);
+    /// par.apply_transpose_into(&x, &u, &v, &mut out);
+    /// assert_eq!(out, par.apply_transpose(&x, &u, &v));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn apply_transpose_into(
+        &self,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        v: &OVector<T, N>,
+        out: &mut OVector<T, P>,
+    ) {
+        *out = self.apply_transpose(x, u, v);
+    }
+
     /// An upper bound on ‖Φ(x, u)‖₂², the squared spectral norm of the
     /// regressor, for the step guards of theory §7. The default is the squared
     /// Frobenius norm of [`regressor`](Self::regressor); the provided forms
@@ -334,6 +387,29 @@ where
     })
 }
 
+/// `out[i] += Σⱼ θ[offset + i·C + j]·v[j]`: [`row_major_times`] added in
+/// place, each row's sum formed before it is added.
+#[inline]
+fn add_row_major_times<T: Scalar, N: Dim, C: Dim, P: Dim>(
+    out: &mut OVector<T, N>,
+    theta: &OVector<T, P>,
+    offset: usize,
+    v: &OVector<T, C>,
+) where
+    DefaultAllocator: nalgebra::allocator::Allocator<N>
+        + nalgebra::allocator::Allocator<C>
+        + nalgebra::allocator::Allocator<P>,
+{
+    let c = v.len();
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut acc = T::zero();
+        for j in 0..c {
+            acc += theta[offset + i * c + j] * v[j];
+        }
+        *o += acc;
+    }
+}
+
 /// The paper's parameterisation: every entry of A unknown, B known.
 ///
 /// θ = vec(A) in row-major order, θ[i·N + j] = `A[i][j]`, so Φθ = Âx and
@@ -483,15 +559,40 @@ where
     }
 
     #[inline]
+    fn model_into(
+        &self,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        theta: &OVector<T, P>,
+        out: &mut OVector<T, N>,
+    ) {
+        // Bu + Âx, the sums of `known` and `apply`.
+        out.gemv(T::one(), &self.b, u, T::zero());
+        add_row_major_times(out, theta, 0, x);
+    }
+
+    #[inline]
     fn apply_transpose(
+        &self,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        v: &OVector<T, N>,
+    ) -> OVector<T, P> {
+        let mut out = OVector::zeros_generic(self.p, U1);
+        self.apply_transpose_into(x, u, v, &mut out);
+        out
+    }
+
+    #[inline]
+    fn apply_transpose_into(
         &self,
         x: &OVector<T, N>,
         _u: &OVector<T, M>,
         v: &OVector<T, N>,
-    ) -> OVector<T, P> {
+        out: &mut OVector<T, P>,
+    ) {
         // vec(v xᵀ), row-major, by rows: no index division, which at a
         // run-time n is a hardware divide per entry.
-        let mut out = OVector::zeros_generic(self.p, U1);
         for (row, &vi) in out
             .as_mut_slice()
             .chunks_exact_mut(x.len().max(1))
@@ -501,7 +602,6 @@ where
                 *o = vi * xj;
             }
         }
-        out
     }
 
     #[inline]
@@ -692,21 +792,60 @@ where
     }
 
     #[inline]
+    fn model_into(
+        &self,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        theta: &OVector<T, P>,
+        out: &mut OVector<T, N>,
+    ) {
+        // 0 + (Âx + B̂u), the sums of `known` and `apply`.
+        let (n, c, d) = (self.n.value(), x.len(), u.len());
+        for (i, o) in out.iter_mut().enumerate() {
+            let (mut ax, mut bu) = (T::zero(), T::zero());
+            for j in 0..c {
+                ax += theta[i * c + j] * x[j];
+            }
+            for j in 0..d {
+                bu += theta[n * n + i * d + j] * u[j];
+            }
+            *o = T::zero() + (ax + bu);
+        }
+    }
+
+    #[inline]
     fn apply_transpose(
         &self,
         x: &OVector<T, N>,
         u: &OVector<T, M>,
         v: &OVector<T, N>,
     ) -> OVector<T, P> {
+        let mut out = OVector::zeros_generic(self.p, U1);
+        self.apply_transpose_into(x, u, v, &mut out);
+        out
+    }
+
+    #[inline]
+    fn apply_transpose_into(
+        &self,
+        x: &OVector<T, N>,
+        u: &OVector<T, M>,
+        v: &OVector<T, N>,
+        out: &mut OVector<T, P>,
+    ) {
+        // vec(v xᵀ) then vec(v uᵀ), row-major, by rows (no index division).
         let (n, m) = (self.n.value(), self.m.value());
-        OVector::from_fn_generic(self.p, U1, |k, _| {
-            if k < n * n {
-                v[k / n] * x[k % n]
-            } else {
-                let k = k - n * n;
-                v[k / m] * u[k % m]
+        let (a, b) = out.as_mut_slice().split_at_mut(n * n);
+        for (row, &vi) in a.chunks_exact_mut(n.max(1)).zip(v.iter()) {
+            for (o, &xj) in row.iter_mut().zip(x.iter()) {
+                *o = vi * xj;
             }
-        })
+        }
+        for (row, &vi) in b.chunks_exact_mut(m.max(1)).zip(v.iter()) {
+            for (o, &uj) in row.iter_mut().zip(u.iter()) {
+                *o = vi * uj;
+            }
+        }
     }
 
     #[inline]

@@ -263,7 +263,7 @@ impl<'a> Setup<'a> {
             k: GROSS_THRESHOLD,
             policy: Policy::Skip,
         });
-        let check = sized::innovation(n, m, outliers.k)
+        let check = sized::innovation(n, outliers.k)
             .map_err(|e| CliError::setting(config_path, "data.outliers.k", e.to_string()))?;
         let every = cfg.run.record_every.unwrap_or(1);
         if every == 0 {
