@@ -4,21 +4,19 @@
 //! (nalgebra's `Dyn`): [`online`] (the online identifier of `identify`, its
 //! bootstrap, and `simulate --check`'s check of the identifier),
 //! [`innovation`] (`identify`'s outlier check), [`joint`], [`sampled`] and
-//! [`plant`] (the runs of `simulate`). Each has one generic body per
-//! parameterisation (`online_sized`, `joint_sized`, `sampled_sized`), so the
-//! law code is the core's, and the same bodies run at static sizes for a
-//! Rust user who instantiates them there.
+//! [`plant`] (the runs of `simulate`). Each is one generic body
+//! (`sized_model`, `joint_with`, `sampled_with`) instantiated once: the
+//! parameterisation, the law, the modification and the integrator are
+//! enums chosen at run time ([`AnyPar`], [`AnyLaw`], [`AnyModification`],
+//! [`AnyIntegrator`], [`AnySolver`]) and dispatched inside the step, where
+//! type parameters would multiply the count of bodies. The law code is the
+//! core's.
 //!
 //! There is no table of static sizes: the core's online update writes its
 //! stages into buffers it keeps ([`adaptid_core::integrator::StepWork`],
 //! `AdaptiveLaw::rates_into`), so a step at run-time sizes allocates
 //! nothing, and the command line compiles each body once instead of once
 //! per (n, m) pair (docs/architecture.md, "The sizes").
-//!
-//! The law, the modification and the integrator are enums ([`AnyLaw`],
-//! [`AnyModification`], [`AnyIntegrator`], [`AnySolver`]) dispatched inside
-//! the step rather than type parameters, which would multiply the count of
-//! bodies.
 
 use adaptid_core::confidence::{BlockConfidence, Confidence, Interval, PriorBox};
 use adaptid_core::dims::{Shapes, Square};
@@ -49,27 +47,115 @@ use crate::model::{
     WeightModel,
 };
 
-/// Binds `$par` to the model's parameterisation at sizes `($n, $m)` and
-/// evaluates `$body` with it: `full_matrix` with `$PA` parameters, `full_ab`
-/// with `$PAB`, masked and affine forms with their own p (see [`affine`]).
-/// A macro, as each arm is a different type.
-macro_rules! with_parameterisation {
-    ($model:expr, ($n:expr, $m:expr), $PA:ty, $PAB:ty, |$par:ident| $body:expr) => {
-        match &$model.par.kind {
-            ParKind::FullMatrix(b) => {
-                let $par = param::FullMatrix::<f64, _, _, $PA>::new(omatrix(b, $n, $m))?;
-                $body
-            }
-            ParKind::FullAb => {
-                let $par = param::FullAB::<f64, _, _, $PAB>::with_shape($n, $m)?;
-                $body
-            }
-            ParKind::Affine => {
-                let $par = affine($model, ($n, $m))?;
-                $body
-            }
+/// The parameterisations of a file as one type, chosen at run time, with
+/// its own p (`P = Dyn`): one body of every run holds the three, where a
+/// type parameter would triple the command line's generated code.
+#[derive(Debug, Clone)]
+pub enum AnyPar<N: Dim, M: Dim>
+where
+    DefaultAllocator: Shapes<N, M, Dyn>,
+{
+    /// Every entry of A unknown, B known.
+    FullMatrix(param::FullMatrix<f64, N, M, Dyn>),
+    /// Every entry of A and B unknown.
+    FullAb(param::FullAB<f64, N, M, Dyn>),
+    /// Known directions (masked and affine forms; see [`affine`]).
+    Affine(param::Affine<f64, N, M, Dyn>),
+}
+
+impl<N: Dim, M: Dim> AnyPar<N, M>
+where
+    DefaultAllocator: Shapes<N, M, Dyn>,
+{
+    /// The parameterisation of `model` at sizes n, m.
+    fn of(model: &IdentifierModel, (n, m): (N, M)) -> Result<Self, Error> {
+        Ok(match &model.par.kind {
+            ParKind::FullMatrix(b) => Self::FullMatrix(param::FullMatrix::new(omatrix(b, n, m))?),
+            ParKind::FullAb => Self::FullAb(param::FullAB::with_shape(n, m)?),
+            ParKind::Affine => Self::Affine(affine(model, (n, m))?),
+        })
+    }
+}
+
+/// Calls `$body` with `$p` bound to the parameterisation inside `$par`.
+macro_rules! each_par {
+    ($par:expr, $p:ident => $body:expr) => {
+        match $par {
+            AnyPar::FullMatrix($p) => $body,
+            AnyPar::FullAb($p) => $body,
+            AnyPar::Affine($p) => $body,
         }
     };
+}
+
+impl<N: Dim, M: Dim> Parameterisation<f64, N, M, Dyn> for AnyPar<N, M>
+where
+    DefaultAllocator: Shapes<N, M, Dyn>,
+{
+    #[inline]
+    fn shape(&self) -> (N, M, Dyn) {
+        each_par!(self, p => p.shape())
+    }
+    #[inline]
+    fn known(&self, x: &OVector<f64, N>, u: &OVector<f64, M>) -> OVector<f64, N> {
+        each_par!(self, p => p.known(x, u))
+    }
+    fn regressor(&self, x: &OVector<f64, N>, u: &OVector<f64, M>) -> OMatrix<f64, N, Dyn> {
+        each_par!(self, p => p.regressor(x, u))
+    }
+    fn matrices(&self, theta: &OVector<f64, Dyn>) -> (OMatrix<f64, N, N>, OMatrix<f64, N, M>) {
+        each_par!(self, p => p.matrices(theta))
+    }
+    #[inline]
+    fn apply(
+        &self,
+        x: &OVector<f64, N>,
+        u: &OVector<f64, M>,
+        theta: &OVector<f64, Dyn>,
+    ) -> OVector<f64, N> {
+        each_par!(self, p => p.apply(x, u, theta))
+    }
+    #[inline]
+    fn apply_transpose(
+        &self,
+        x: &OVector<f64, N>,
+        u: &OVector<f64, M>,
+        v: &OVector<f64, N>,
+    ) -> OVector<f64, Dyn> {
+        each_par!(self, p => p.apply_transpose(x, u, v))
+    }
+    #[inline]
+    fn model_into(
+        &self,
+        x: &OVector<f64, N>,
+        u: &OVector<f64, M>,
+        theta: &OVector<f64, Dyn>,
+        out: &mut OVector<f64, N>,
+    ) {
+        each_par!(self, p => p.model_into(x, u, theta, out));
+    }
+    #[inline]
+    fn apply_transpose_into(
+        &self,
+        x: &OVector<f64, N>,
+        u: &OVector<f64, M>,
+        v: &OVector<f64, N>,
+        out: &mut OVector<f64, Dyn>,
+    ) {
+        each_par!(self, p => p.apply_transpose_into(x, u, v, out));
+    }
+    #[inline]
+    fn regressor_norm_squared(&self, x: &OVector<f64, N>, u: &OVector<f64, M>) -> f64 {
+        each_par!(self, p => p.regressor_norm_squared(x, u))
+    }
+    fn gram(
+        &self,
+        x: &OVector<f64, N>,
+        u: &OVector<f64, M>,
+        gain: &law::AdaptationGain<f64, Dyn>,
+    ) -> adaptid_core::param::Gram<f64, N> {
+        each_par!(self, p => p.gram(x, u, gain))
+    }
 }
 
 /// The integrators as one type, chosen at run time.
@@ -712,6 +798,17 @@ where
 }
 
 /// A vector of `n` entries (of any dimension) from a slice, zeros past its end.
+/// `v` ← `from` in place, as [`ovector`] builds it (entries past `from`'s
+/// end zero).
+fn fill<D: Dim>(v: &mut OVector<f64, D>, from: &[f64])
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<D>,
+{
+    for (i, a) in v.iter_mut().enumerate() {
+        *a = from.get(i).copied().unwrap_or(0.0);
+    }
+}
+
 fn ovector<D: Dim>(v: &[f64], n: D) -> OVector<f64, D>
 where
     DefaultAllocator: nalgebra::allocator::Allocator<D>,
@@ -925,6 +1022,9 @@ where
     blocks: Option<BlockConfidence<Par, N, M, P>>,
     /// The gate's prior box, when there is a gate.
     prior_box: Option<PriorBox<P>>,
+    /// (x, u) at the start and the end of a sample, kept from one sample to
+    /// the next (no allocation per sample).
+    ends: [(OVector<f64, N>, OVector<f64, M>); 2],
 }
 
 impl<N: Dim, M: Dim, P: Dim, Par> Online for SizedModel<N, M, P, Par>
@@ -939,16 +1039,20 @@ where
         dt: f64,
         update: Update,
     ) -> Result<(), Error> {
-        let (x0, u0) = (ovector(start.0, self.n), ovector(start.1, self.m));
         // A held sample is the interpolation from the sample to itself: x₀ + 0·s
         // is x₀ exactly, so this is `update`'s zero-order hold bit for bit, with
-        // one generated step per size instead of two.
-        let (x1, u1) = match update {
-            Update::Held => (x0.clone(), u0.clone()),
-            Update::Interpolated => (ovector(end.0, self.n), ovector(end.1, self.m)),
+        // one generated step instead of two.
+        let end = match update {
+            Update::Held => start,
+            Update::Interpolated => end,
         };
+        let [(x0, u0), (x1, u1)] = &mut self.ends;
+        fill(x0, start.0);
+        fill(u0, start.1);
+        fill(x1, end.0);
+        fill(u1, end.1);
         self.identifier
-            .update_interpolated(&mut self.integrator, (&x0, &u0), (&x1, &u1), dt)?;
+            .update_interpolated(&mut self.integrator, (x0, u0), (x1, u1), dt)?;
         Ok(())
     }
     fn advance_in(
@@ -1321,6 +1425,10 @@ where
         saved: None,
         blocks,
         prior_box,
+        ends: [
+            (OVector::zeros_generic(n, U1), OVector::zeros_generic(m, U1)),
+            (OVector::zeros_generic(n, U1), OVector::zeros_generic(m, U1)),
+        ],
     }))
 }
 
@@ -1336,23 +1444,8 @@ pub fn online(
     model: &IdentifierModel,
     beside: Beside,
 ) -> Result<Box<dyn Online>, Error> {
-    online_sized::<Dyn, Dyn, Dyn, Dyn>(model, beside, (Dyn(n), Dyn(m)))
-}
-
-/// [`online`] at sizes n, m with the model's parameterisation: `PA`
-/// parameters for `full_matrix`, `PAB` for `full_ab`, and the model's own p
-/// for masked and affine forms (see [`affine`]).
-fn online_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
-    model: &IdentifierModel,
-    beside: Beside,
-    (n, m): (N, M),
-) -> Result<Box<dyn Online>, Error>
-where
-    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
-{
-    with_parameterisation!(model, (n, m), PA, PAB, |par| sized_model(
-        model, par, beside
-    ))
+    let par = AnyPar::of(model, (Dyn(n), Dyn(m)))?;
+    sized_model(model, par, beside)
 }
 
 /// One recorded instant: time, θ̂ (p entries) and ε.
@@ -1498,20 +1591,7 @@ impl Solver<f64> for AnySolver {
 /// # Errors
 /// The core's, from the model's matrices or the run's settings.
 pub fn joint(n: usize, m: usize, s: &JointSettings<'_>) -> Result<JointRun, Error> {
-    joint_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m)))
-}
-
-/// [`joint`] at sizes n, m with the model's parameterisation: `PA` parameters
-/// for `full_matrix`, `PAB` for `full_ab`, and the model's own p for masked
-/// and affine forms (see [`affine`]).
-fn joint_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
-    s: &JointSettings<'_>,
-    (n, m): (N, M),
-) -> Result<JointRun, Error>
-where
-    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
-{
-    with_parameterisation!(s.model, (n, m), PA, PAB, |par| joint_with(s, par))
+    joint_with(s, AnyPar::of(s.model, (Dyn(n), Dyn(m)))?)
 }
 
 fn joint_with<N: Dim, M: Dim, P: Dim, Par>(
@@ -1726,19 +1806,7 @@ pub struct SampledRun {
 /// # Errors
 /// The core's, from the model's matrices or the run's settings.
 pub fn sampled(n: usize, m: usize, s: &SampledSettings<'_>) -> Result<SampledRun, Error> {
-    sampled_sized::<Dyn, Dyn, Dyn, Dyn>(s, (Dyn(n), Dyn(m)))
-}
-
-/// [`sampled`] at sizes n, m with the model's parameterisation (as
-/// [`joint_sized`]).
-fn sampled_sized<N: Dim, M: Dim, PA: Dim, PAB: Dim>(
-    s: &SampledSettings<'_>,
-    (n, m): (N, M),
-) -> Result<SampledRun, Error>
-where
-    DefaultAllocator: Shapes<N, M, PA> + Shapes<N, M, PAB> + Shapes<N, M, Dyn>,
-{
-    with_parameterisation!(s.model, (n, m), PA, PAB, |par| sampled_with(s, par))
+    sampled_with(s, AnyPar::of(s.model, (Dyn(n), Dyn(m)))?)
 }
 
 fn sampled_with<N: Dim, M: Dim, P: Dim, Par>(

@@ -8,11 +8,11 @@ use crate::dims::Shapes;
 use crate::check::{
     self, ensure_finite, ensure_hurwitz, ensure_positive, ensure_symmetric_positive_definite,
 };
+use crate::integrator::StepWork;
 use crate::law::Signals;
 use crate::lyapunov::solve_lyapunov;
 use crate::param::Gram;
 use crate::scalar::{constant, to_f64};
-use crate::integrator::StepWork;
 use crate::{AdaptiveLaw, Error, Integrator, OdeState, Parameterisation, Scalar};
 
 /// What the identifier integrates: the state estimate x̂, the parameter
@@ -175,6 +175,33 @@ where
     Linear(&'a OVector<T, N>, &'a OVector<T, M>),
 }
 
+impl<T: Scalar, N: Dim, M: Dim> Hold<'_, T, N, M>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N> + nalgebra::allocator::Allocator<M>,
+{
+    /// (x, u) at the fraction `s` of the sample whose (Δx, Δu) are given:
+    /// x₀ + s·Δx for the linear hold.
+    #[inline(always)]
+    fn write(
+        &self,
+        (s, dx, du): (T, &OVector<T, N>, &OVector<T, M>),
+        (x, u): (&mut OVector<T, N>, &mut OVector<T, M>),
+    ) {
+        match *self {
+            Hold::Zero(x0, u0) => {
+                x.copy_from(x0);
+                u.copy_from(u0);
+            }
+            Hold::Linear(x0, u0) => {
+                x.copy_from(x0);
+                x.axpy(s, dx, T::one());
+                u.copy_from(u0);
+                u.axpy(s, du, T::one());
+            }
+        }
+    }
+}
+
 /// What the identifier's right-hand side reads, borrowed apart from the
 /// state and the buffers so that a step can write into those.
 struct Rhs<'a, T: Scalar, Par, Law, N: Dim, M: Dim, P: Dim>
@@ -276,6 +303,19 @@ where
             }
         }
         Ok(())
+    }
+
+    /// [`rates_into`](Self::rates_into) as a new state, its buffers local.
+    #[inline(always)]
+    fn rates(
+        &self,
+        (x, u): (&OVector<T, N>, &OVector<T, M>),
+        state: &IdentifierState<T, N, P, Law::State>,
+    ) -> IdentifierState<T, N, P, Law::State> {
+        let mut out = state.clone();
+        let (mut eps, mut scratch) = (x.clone(), x.clone());
+        self.rates_into((x, u), state, &mut out, &mut eps, &mut scratch);
+        out
     }
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from `state`, with `eps` for ε.
@@ -647,11 +687,7 @@ where
         u: &OVector<T, M>,
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> IdentifierState<T, N, P, Law::State> {
-        let mut out = state.clone();
-        let (mut eps, mut scratch) = (x.clone(), x.clone());
-        self.rhs()
-            .rates_into((x, u), state, &mut out, &mut eps, &mut scratch);
-        out
+        self.rhs().rates((x, u), state)
     }
 
     /// The parts of the identifier its right-hand side reads.
@@ -953,7 +989,9 @@ where
             _dims: core::marker::PhantomData,
         };
         let (state, eps) = (&self.state, &mut self.work.eps);
-        pieces_for(integrator, dt, self.time, || rhs.rate_parts((x, u), state, eps))
+        pieces_for(integrator, dt, self.time, || {
+            rhs.rate_parts((x, u), state, eps)
+        })
     }
 }
 
@@ -1024,6 +1062,45 @@ where
             p_norm: self.p_norm,
             _dims: core::marker::PhantomData,
         };
+        // At static sizes the stages are values the compiler keeps in
+        // registers (through the buffers they would go through memory, about
+        // a third slower at four states); at run-time sizes a value is a
+        // heap allocation, so there the stages go into the buffers. The two
+        // steps are the same sums (`Integrator::step_in_place`), so the
+        // results agree to the bit. The test is a constant.
+        if N::try_to_usize().is_some() && M::try_to_usize().is_some() && P::try_to_usize().is_some()
+        {
+            let (dx, du) = (&self.work.dx, &self.work.du);
+            let mut next = self.state.clone();
+            for k in 0..pieces {
+                let tk = if k == 0 {
+                    t0
+                } else {
+                    t0 + h * constant::<T>(k as f64)
+                };
+                let stepped = integrator.step(
+                    &mut |t, s: &_| {
+                        let (mut x, mut u) = (dx.clone(), du.clone());
+                        hold.write(((t - t0) / dt, dx, du), (&mut x, &mut u));
+                        rhs.rates((&x, &u), s)
+                    },
+                    tk,
+                    &next,
+                    h,
+                );
+                if !stepped.all_finite() {
+                    return Err(Error::Diverged {
+                        name: "identifier state",
+                        time: to_f64(tk),
+                    });
+                }
+                next = stepped;
+                rhs.after_substep(&mut next, tk)?;
+            }
+            self.state = next;
+            self.time += dt;
+            return Ok(&self.state.theta_hat);
+        }
         let Work {
             next,
             steps,
@@ -1043,20 +1120,7 @@ where
             };
             integrator.step_in_place(
                 &mut |t, s: &_, out: &mut _| {
-                    match hold {
-                        Hold::Zero(x0, u0) => {
-                            x.copy_from(x0);
-                            u.copy_from(u0);
-                        }
-                        // x₀ + Δx·s, as the sum x₀ + (Δx·s).
-                        Hold::Linear(x0, u0) => {
-                            let f = (t - t0) / dt;
-                            x.copy_from(x0);
-                            x.axpy(f, dx, T::one());
-                            u.copy_from(u0);
-                            u.axpy(f, du, T::one());
-                        }
-                    }
+                    hold.write(((t - t0) / dt, dx, du), (x, u));
                     rhs.rates_into((x, u), s, out, eps, scratch);
                 },
                 tk,

@@ -824,14 +824,17 @@ where
             // Φᵀ is linear, so γΦᵀPε = Φᵀ(γPε): N products instead of P.
             AdaptationGain::Scalar(g) => {
                 *p_eps *= *g;
-                s.parameterisation.apply_transpose_into(s.x, s.u, p_eps, out);
+                s.parameterisation
+                    .apply_transpose_into(s.x, s.u, p_eps, out);
             }
             AdaptationGain::Diagonal(d) => {
-                s.parameterisation.apply_transpose_into(s.x, s.u, p_eps, out);
+                s.parameterisation
+                    .apply_transpose_into(s.x, s.u, p_eps, out);
                 out.component_mul_assign(d);
             }
             gain => {
-                s.parameterisation.apply_transpose_into(s.x, s.u, p_eps, out);
+                s.parameterisation
+                    .apply_transpose_into(s.x, s.u, p_eps, out);
                 *out = gain.apply(out);
             }
         }
