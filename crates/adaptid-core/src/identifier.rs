@@ -189,16 +189,41 @@ where
     ) {
         match *self {
             Hold::Zero(x0, u0) => {
-                x.copy_from(x0);
-                u.copy_from(u0);
+                x.as_mut_slice().copy_from_slice(x0.as_slice());
+                u.as_mut_slice().copy_from_slice(u0.as_slice());
             }
             Hold::Linear(x0, u0) => {
-                x.copy_from(x0);
-                x.axpy(s, dx, T::one());
-                u.copy_from(u0);
-                u.axpy(s, du, T::one());
+                for (v, (&a, &d)) in x
+                    .as_mut_slice()
+                    .iter_mut()
+                    .zip(x0.as_slice().iter().zip(dx.as_slice()))
+                {
+                    *v = a + d * s;
+                }
+                for (v, (&a, &d)) in u
+                    .as_mut_slice()
+                    .iter_mut()
+                    .zip(u0.as_slice().iter().zip(du.as_slice()))
+                {
+                    *v = a + d * s;
+                }
             }
         }
+    }
+}
+
+/// `out ← a − b`, entry by entry on slices.
+#[inline(always)]
+fn difference<T: Scalar, N: Dim>(out: &mut OVector<T, N>, a: &OVector<T, N>, b: &OVector<T, N>)
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    for (o, (&a, &b)) in out
+        .as_mut_slice()
+        .iter_mut()
+        .zip(a.as_slice().iter().zip(b.as_slice()))
+    {
+        *o = a - b;
     }
 }
 
@@ -236,16 +261,22 @@ where
         eps: &mut OVector<T, N>,
         scratch: &mut OVector<T, N>,
     ) {
-        eps.copy_from(x);
-        *eps -= &state.x_hat;
+        difference(eps, x, &state.x_hat);
         let n2 = self.law.normalisation(x, u);
         // A_m x̂ + (A(θ̂) − A_m)x + B(θ̂)u = f₀ + Φθ̂ − A_m ε; the normalised law adds n_s² ε.
         self.parameterisation
             .model_into(x, u, &state.theta_hat, &mut out.x_hat);
-        scratch.gemv(T::one(), self.a_m, eps, T::zero());
-        out.x_hat -= &*scratch;
-        if n2 != T::zero() {
-            out.x_hat.axpy(n2, eps, T::one());
+        crate::linalg::mat_vec_into(scratch.as_mut_slice(), self.a_m.as_slice(), eps.as_slice());
+        for (o, (&s, &e)) in out
+            .x_hat
+            .as_mut_slice()
+            .iter_mut()
+            .zip(scratch.as_slice().iter().zip(eps.as_slice()))
+        {
+            *o -= s;
+            if n2 != T::zero() {
+                *o += n2 * e;
+            }
         }
         let signals = Signals {
             x,
@@ -290,6 +321,7 @@ where
             // maximum itself is needed only for the error. θ̂ is finite here.
             let within = next
                 .theta_hat
+                .as_slice()
                 .iter()
                 .fold(true, |ok, v| ok & (v.abs() <= bound));
             if !within {
@@ -326,8 +358,7 @@ where
         state: &IdentifierState<T, N, P, Law::State>,
         eps: &mut OVector<T, N>,
     ) -> (T, T) {
-        eps.copy_from(x);
-        *eps -= &state.x_hat;
+        difference(eps, x, &state.x_hat);
         let signals = Signals {
             x,
             u,
@@ -834,10 +865,8 @@ where
             .pieces_here(&*integrator, dt, start)?
             .max(self.pieces_here(&*integrator, dt, end)?);
         let (x0, u0) = (start.0, start.1);
-        self.work.dx.copy_from(end.0);
-        self.work.dx -= x0;
-        self.work.du.copy_from(end.1);
-        self.work.du -= u0;
+        difference(&mut self.work.dx, end.0, x0);
+        difference(&mut self.work.du, end.1, u0);
         self.advance(integrator, dt, pieces, Hold::Linear(x0, u0))
     }
 

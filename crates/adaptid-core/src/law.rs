@@ -819,11 +819,11 @@ where
     ) where
         DefaultAllocator: Shapes<N, M, P>,
     {
-        p_eps.gemv(T::one(), s.p, s.eps, T::zero());
+        crate::linalg::mat_vec_into(p_eps.as_mut_slice(), s.p.as_slice(), s.eps.as_slice());
         match &self.gain {
             // Φᵀ is linear, so γΦᵀPε = Φᵀ(γPε): N products instead of P.
             AdaptationGain::Scalar(g) => {
-                *p_eps *= *g;
+                p_eps.as_mut_slice().iter_mut().for_each(|v| *v *= *g);
                 s.parameterisation
                     .apply_transpose_into(s.x, s.u, p_eps, out);
             }

@@ -1034,3 +1034,29 @@ pub(crate) mod tests {
         assert_eq!(values, Vector4::repeat(2.0));
     }
 }
+
+/// `out ← A x` for a column-major `a` of `out.len()` rows and `x.len()`
+/// columns, by columns as nalgebra's `gemv` forms it (the same sums in the
+/// same order), on slices: at run-time sizes nalgebra's strided loops cost
+/// more than the products at a few states.
+#[inline(always)]
+pub(crate) fn mat_vec_into<T: crate::Scalar>(out: &mut [T], a: &[T], x: &[T]) {
+    let n = out.len();
+    if n == 0 {
+        return;
+    }
+    let mut cols = a.chunks_exact(n).zip(x.iter());
+    match cols.next() {
+        Some((col, &x0)) => {
+            for (o, &aij) in out.iter_mut().zip(col) {
+                *o = aij * x0;
+            }
+        }
+        None => out.iter_mut().for_each(|o| *o = T::zero()),
+    }
+    for (col, &xj) in cols {
+        for (o, &aij) in out.iter_mut().zip(col) {
+            *o += aij * xj;
+        }
+    }
+}

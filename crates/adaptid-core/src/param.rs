@@ -400,11 +400,12 @@ fn add_row_major_times<T: Scalar, N: Dim, C: Dim, P: Dim>(
         + nalgebra::allocator::Allocator<C>
         + nalgebra::allocator::Allocator<P>,
 {
-    let c = v.len();
-    for (i, o) in out.iter_mut().enumerate() {
+    let (c, v) = (v.len(), v.as_slice());
+    let rows = theta.as_slice()[offset..].chunks_exact(c.max(1));
+    for (o, row) in out.as_mut_slice().iter_mut().zip(rows) {
         let mut acc = T::zero();
-        for j in 0..c {
-            acc += theta[offset + i * c + j] * v[j];
+        for (&t, &vj) in row.iter().zip(v) {
+            acc += t * vj;
         }
         *o += acc;
     }
@@ -567,7 +568,7 @@ where
         out: &mut OVector<T, N>,
     ) {
         // Bu + Âx, the sums of `known` and `apply`.
-        out.gemv(T::one(), &self.b, u, T::zero());
+        crate::linalg::mat_vec_into(out.as_mut_slice(), self.b.as_slice(), u.as_slice());
         add_row_major_times(out, theta, 0, x);
     }
 
@@ -596,9 +597,9 @@ where
         for (row, &vi) in out
             .as_mut_slice()
             .chunks_exact_mut(x.len().max(1))
-            .zip(v.iter())
+            .zip(v.as_slice())
         {
-            for (o, &xj) in row.iter_mut().zip(x.iter()) {
+            for (o, &xj) in row.iter_mut().zip(x.as_slice()) {
                 *o = vi * xj;
             }
         }
@@ -800,14 +801,17 @@ where
         out: &mut OVector<T, N>,
     ) {
         // 0 + (Âx + B̂u), the sums of `known` and `apply`.
-        let (n, c, d) = (self.n.value(), x.len(), u.len());
-        for (i, o) in out.iter_mut().enumerate() {
+        let n = self.n.value();
+        let (a, b) = theta.as_slice().split_at(n * n);
+        let (x, u) = (x.as_slice(), u.as_slice());
+        let rows = a.chunks_exact(n.max(1)).zip(b.chunks_exact(u.len().max(1)));
+        for (o, (ra, rb)) in out.as_mut_slice().iter_mut().zip(rows) {
             let (mut ax, mut bu) = (T::zero(), T::zero());
-            for j in 0..c {
-                ax += theta[i * c + j] * x[j];
+            for (&t, &xj) in ra.iter().zip(x) {
+                ax += t * xj;
             }
-            for j in 0..d {
-                bu += theta[n * n + i * d + j] * u[j];
+            for (&t, &uj) in rb.iter().zip(u) {
+                bu += t * uj;
             }
             *o = T::zero() + (ax + bu);
         }
@@ -836,13 +840,14 @@ where
         // vec(v xᵀ) then vec(v uᵀ), row-major, by rows (no index division).
         let (n, m) = (self.n.value(), self.m.value());
         let (a, b) = out.as_mut_slice().split_at_mut(n * n);
-        for (row, &vi) in a.chunks_exact_mut(n.max(1)).zip(v.iter()) {
-            for (o, &xj) in row.iter_mut().zip(x.iter()) {
+        let (x, u, v) = (x.as_slice(), u.as_slice(), v.as_slice());
+        for (row, &vi) in a.chunks_exact_mut(n.max(1)).zip(v) {
+            for (o, &xj) in row.iter_mut().zip(x) {
                 *o = vi * xj;
             }
         }
-        for (row, &vi) in b.chunks_exact_mut(m.max(1)).zip(v.iter()) {
-            for (o, &uj) in row.iter_mut().zip(u.iter()) {
+        for (row, &vi) in b.chunks_exact_mut(m.max(1)).zip(v) {
+            for (o, &uj) in row.iter_mut().zip(u) {
                 *o = vi * uj;
             }
         }

@@ -260,7 +260,7 @@ where
         // Into the buffer it has: at run-time sizes `clone_from` (nalgebra's
         // derived `Clone`) allocates anew.
         if self.shape() == x.shape() {
-            self.copy_from(x);
+            self.as_mut_slice().copy_from_slice(x.as_slice());
         } else {
             self.clone_from(x);
         }
