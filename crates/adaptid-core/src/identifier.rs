@@ -344,8 +344,16 @@ where
         (x, u): (&OVector<T, N>, &OVector<T, M>),
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> IdentifierState<T, N, P, Law::State> {
-        let mut out = state.clone();
-        let (mut eps, mut scratch) = (x.clone(), x.clone());
+        // Zeros, not copies: `rates_into` overwrites them, and at static
+        // sizes the compiler then drops the stores.
+        let (n, _) = x.shape_generic();
+        let (p, _) = state.theta_hat.shape_generic();
+        let mut out = IdentifierState {
+            x_hat: OVector::zeros_generic(n, U1),
+            theta_hat: OVector::zeros_generic(p, U1),
+            law: state.law.clone(),
+        };
+        let (mut eps, mut scratch) = (OVector::zeros_generic(n, U1), OVector::zeros_generic(n, U1));
         self.rates_into((x, u), state, &mut out, &mut eps, &mut scratch);
         out
     }
@@ -1017,7 +1025,16 @@ where
             p_norm: self.p_norm,
             _dims: core::marker::PhantomData,
         };
-        let (state, eps) = (&self.state, &mut self.work.eps);
+        let state = &self.state;
+        if N::try_to_usize().is_some() {
+            // A local ε at static sizes, which a law whose stiffness does not
+            // read it (the Lyapunov laws) leaves unwritten.
+            let mut eps = x.clone();
+            return pieces_for(integrator, dt, self.time, || {
+                rhs.rate_parts((x, u), state, &mut eps)
+            });
+        }
+        let eps = &mut self.work.eps;
         pieces_for(integrator, dt, self.time, || {
             rhs.rate_parts((x, u), state, eps)
         })
@@ -1109,7 +1126,10 @@ where
                 };
                 let stepped = integrator.step(
                     &mut |t, s: &_| {
-                        let (mut x, mut u) = (dx.clone(), du.clone());
+                        let (mut x, mut u) = (
+                            OVector::zeros_generic(dx.shape_generic().0, U1),
+                            OVector::zeros_generic(du.shape_generic().0, U1),
+                        );
                         hold.write(((t - t0) / dt, dx, du), (&mut x, &mut u));
                         rhs.rates((&x, &u), s)
                     },
