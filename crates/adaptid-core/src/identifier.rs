@@ -227,6 +227,23 @@ where
     }
 }
 
+/// The [`Rhs`] of an identifier, from its fields: a macro, as a method would
+/// borrow the whole identifier where the update writes its buffers beside it.
+macro_rules! rhs_of {
+    ($id:expr) => {
+        Rhs {
+            a_m: &$id.a_m,
+            p: &$id.p,
+            parameterisation: &$id.parameterisation,
+            law: &$id.law,
+            estimate_bound: $id.estimate_bound,
+            a_m_radius: $id.a_m_radius,
+            p_norm: $id.p_norm,
+            _dims: core::marker::PhantomData,
+        }
+    };
+}
+
 /// What the identifier's right-hand side reads, borrowed apart from the
 /// state and the buffers so that a step can write into those.
 struct Rhs<'a, T: Scalar, Par, Law, N: Dim, M: Dim, P: Dim>
@@ -732,16 +749,7 @@ where
     /// The parts of the identifier its right-hand side reads.
     #[inline(always)]
     fn rhs(&self) -> Rhs<'_, T, Par, Law, N, M, P> {
-        Rhs {
-            a_m: &self.a_m,
-            p: &self.p,
-            parameterisation: &self.parameterisation,
-            law: &self.law,
-            estimate_bound: self.estimate_bound,
-            a_m_radius: self.a_m_radius,
-            p_norm: self.p_norm,
-            _dims: core::marker::PhantomData,
-        }
+        rhs_of!(self)
     }
 
     /// Advances the identifier by one sample of length `dt` from the measured
@@ -1015,16 +1023,7 @@ where
         dt: T,
         (x, u): (&OVector<T, N>, &OVector<T, M>),
     ) -> Result<usize, Error> {
-        let rhs = Rhs {
-            a_m: &self.a_m,
-            p: &self.p,
-            parameterisation: &self.parameterisation,
-            law: &self.law,
-            estimate_bound: self.estimate_bound,
-            a_m_radius: self.a_m_radius,
-            p_norm: self.p_norm,
-            _dims: core::marker::PhantomData,
-        };
+        let rhs = rhs_of!(self);
         let state = &self.state;
         if N::try_to_usize().is_some() {
             // A local ε at static sizes, which a law whose stiffness does not
@@ -1098,16 +1097,7 @@ where
         } else {
             dt / constant::<T>(pieces as f64)
         };
-        let rhs = Rhs {
-            a_m: &self.a_m,
-            p: &self.p,
-            parameterisation: &self.parameterisation,
-            law: &self.law,
-            estimate_bound: self.estimate_bound,
-            a_m_radius: self.a_m_radius,
-            p_norm: self.p_norm,
-            _dims: core::marker::PhantomData,
-        };
+        let rhs = rhs_of!(self);
         // At static sizes the stages are values the compiler keeps in
         // registers (through the buffers they would go through memory, about
         // a third slower at four states); at run-time sizes a value is a
