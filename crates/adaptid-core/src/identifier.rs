@@ -1038,49 +1038,6 @@ where
             rhs.rate_parts((x, u), state, eps)
         })
     }
-}
-
-/// The sub-steps of a sample of `dt` at time `time` for the rate parts
-/// (ρ(A_m) + n_s², ω²) that `parts` gives, as [`SeriesParallel::pieces`].
-#[inline]
-fn pieces_for<T: Scalar, I: Integrator<T>>(
-    integrator: &I,
-    dt: T,
-    time: T,
-    parts: impl FnOnce() -> (T, T),
-) -> Result<usize, Error> {
-    {
-        let Some(radius) = integrator.stability_radius() else {
-            return Ok(1);
-        };
-        let radius = constant::<T>(radius);
-        let (linear, omega2) = parts();
-        let slack = radius - dt * linear;
-        if slack >= T::zero() && slack * slack >= dt * dt * omega2 {
-            return Ok(1);
-        }
-        let rate = linear + omega2.sqrt();
-        let needed = num_traits::Float::ceil(to_f64(dt * rate / radius));
-        if needed.is_finite() && needed <= MAX_SUBSTEPS as f64 {
-            Ok((needed as usize).max(1))
-        } else {
-            Err(Error::StepUnstable {
-                name: "dt",
-                step: to_f64(dt),
-                limit: to_f64(radius / rate),
-                time: to_f64(time),
-            })
-        }
-    }
-}
-
-impl<T, Par, Law, N: Dim, M: Dim, P: Dim> SeriesParallel<T, Par, Law, N, M, P>
-where
-    T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
-    Law: AdaptiveLaw<T, N, M, P>,
-    DefaultAllocator: Shapes<N, M, P>,
-{
     /// `pieces` integrator steps of `dt / pieces` with (x, u) moving as
     /// `hold` says, in place in the update's buffers. The state is replaced
     /// only on success of the whole sample.
@@ -1493,6 +1450,40 @@ where
             .row_iter()
             .map(|r| r.iter().fold(T::zero(), |s, v| s + v.abs()))
             .fold(T::zero(), |m, v| if v > m { v } else { m }),
+    }
+}
+
+/// The sub-steps of a sample of `dt` at time `time` for the rate parts
+/// (ρ(A_m) + n_s², ω²) that `parts` gives, as [`SeriesParallel::pieces`].
+#[inline]
+fn pieces_for<T: Scalar, I: Integrator<T>>(
+    integrator: &I,
+    dt: T,
+    time: T,
+    parts: impl FnOnce() -> (T, T),
+) -> Result<usize, Error> {
+    {
+        let Some(radius) = integrator.stability_radius() else {
+            return Ok(1);
+        };
+        let radius = constant::<T>(radius);
+        let (linear, omega2) = parts();
+        let slack = radius - dt * linear;
+        if slack >= T::zero() && slack * slack >= dt * dt * omega2 {
+            return Ok(1);
+        }
+        let rate = linear + omega2.sqrt();
+        let needed = num_traits::Float::ceil(to_f64(dt * rate / radius));
+        if needed.is_finite() && needed <= MAX_SUBSTEPS as f64 {
+            Ok((needed as usize).max(1))
+        } else {
+            Err(Error::StepUnstable {
+                name: "dt",
+                step: to_f64(dt),
+                limit: to_f64(radius / rate),
+                time: to_f64(time),
+            })
+        }
     }
 }
 
