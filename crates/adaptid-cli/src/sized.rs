@@ -317,6 +317,20 @@ where
         }
     }
     #[inline]
+    fn assign_sum(&mut self, y: &Self, a: f64, x: &Self) {
+        match (self, y, x) {
+            (Self::None, Self::None, Self::None) => {}
+            (Self::Filter(s), Self::Filter(y), Self::Filter(x)) => s.assign_sum(y, a, x),
+            (Self::LeastSquares(s), Self::LeastSquares(y), Self::LeastSquares(x)) => {
+                s.assign_sum(y, a, x);
+            }
+            (s, y, x) => {
+                s.assign(y);
+                s.axpy(a, x);
+            }
+        }
+    }
+    #[inline]
     fn all_finite(&self) -> bool {
         match self {
             Self::None => true,

@@ -62,6 +62,12 @@ where
         self.law.assign(&x.law);
     }
     #[inline]
+    fn assign_sum(&mut self, y: &Self, a: T, x: &Self) {
+        self.x_hat.assign_sum(&y.x_hat, a, &x.x_hat);
+        self.theta_hat.assign_sum(&y.theta_hat, a, &x.theta_hat);
+        self.law.assign_sum(&y.law, a, &x.law);
+    }
+    #[inline]
     fn all_finite(&self) -> bool {
         self.x_hat.all_finite() && self.theta_hat.all_finite() && self.law.all_finite()
     }

@@ -279,13 +279,13 @@ impl<T: Scalar> Integrator<T> for Heun {
         let half: T = constant(0.5);
         let [k, stage, out] = work.buffers(y);
         f(t, y, k);
-        stage.assign(y);
-        stage.axpy(h, k);
-        out.assign(y);
-        out.axpy(half * h, k);
+        stage.assign_sum(y, h, k);
+        out.assign_sum(y, half * h, k);
         f(t + h, stage, k);
         out.axpy(half * h, k);
-        y.assign(out);
+        // The new state is `out`: a swap, which at run-time sizes moves
+        // pointers instead of copying.
+        core::mem::swap(y, out);
     }
 }
 
@@ -359,19 +359,21 @@ impl<T: Scalar> Integrator<T> for Rk4 {
         let nodes = [half_h, half_h, h];
         let weights = [sixth_h, third_h, third_h, sixth_h];
         let [k, stage, out] = work.buffers(y);
-        out.assign(y);
-        stage.assign(y);
-        let mut at = t;
-        for s in 0..4 {
-            f(at, stage, k);
+        // The first stage is at y itself; each later stage state and the
+        // first term of the sum are y + a·k in one pass.
+        f(t, y, k);
+        out.assign_sum(y, weights[0], k);
+        stage.assign_sum(y, nodes[0], k);
+        for s in 1..4 {
+            f(t + nodes[s - 1], stage, k);
             out.axpy(weights[s], k);
             if s < 3 {
-                stage.assign(y);
-                stage.axpy(nodes[s], k);
-                at = t + nodes[s];
+                stage.assign_sum(y, nodes[s], k);
             }
         }
-        y.assign(out);
+        // The new state is `out`: a swap, which at run-time sizes moves
+        // pointers instead of copying.
+        core::mem::swap(y, out);
     }
 }
 

@@ -63,6 +63,24 @@ pub trait OdeState: Clone + core::fmt::Debug {
         self.clone_from(x);
     }
 
+    /// `self ← y + a·x`: [`assign`](Self::assign) then
+    /// [`axpy`](Self::axpy) (the default), in one pass over the components
+    /// where a state overrides it (the matrices and the composite states of
+    /// this crate). The in-place steps form their stage states with it.
+    ///
+    /// ```
+    /// use adaptid_core::OdeState;
+    /// use nalgebra::Vector2;
+    /// let mut s = Vector2::zeros();
+    /// s.assign_sum(&Vector2::new(1.0, 2.0), 0.5, &Vector2::new(2.0, -2.0));
+    /// assert_eq!(s, Vector2::new(2.0, 1.0));
+    /// ```
+    #[inline]
+    fn assign_sum(&mut self, y: &Self, a: Self::Scalar, x: &Self) {
+        self.assign(y);
+        self.axpy(a, x);
+    }
+
     /// `a·self` as a new state, built from [`axpy`](Self::axpy) alone
     /// (`self + (a − 1)·self`), so implementors need not write it.
     ///
@@ -263,6 +281,20 @@ where
             self.as_mut_slice().copy_from_slice(x.as_slice());
         } else {
             self.clone_from(x);
+        }
+    }
+    #[inline]
+    fn assign_sum(&mut self, y: &Self, a: T, x: &Self) {
+        if self.shape() != y.shape() {
+            self.clone_from(y);
+        }
+        // y + a·x, the sum `assign` and `axpy` form, in one pass.
+        for (s, (&yi, &xi)) in self
+            .as_mut_slice()
+            .iter_mut()
+            .zip(y.as_slice().iter().zip(x.as_slice()))
+        {
+            *s = yi + a * xi;
         }
     }
     #[inline]
