@@ -149,7 +149,7 @@ where
     /// sums as `rates`.
     ///
     /// ```
-    /// use adaptid_core::{law::Signals, AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov, state::NoState};
+    /// use adaptid_core::{law::{AdaptationGain, Lyapunov, Signals}, param::FullMatrix, AdaptiveLaw, state::NoState};
     /// use nalgebra::{DMatrix, DVector, Dyn};
     /// let par = FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::from_row_slice(2, 1, &[0.0, 1.0]))?;
     /// let law = Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(2.0)?);

@@ -133,7 +133,7 @@ where
     /// place, with the same sums.
     ///
     /// ```
-    /// use adaptid_core::{FullMatrix, Parameterisation};
+    /// use adaptid_core::{param::FullMatrix, Parameterisation};
     /// use nalgebra::{DMatrix, DVector, Dyn};
     /// let par = FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::from_row_slice(2, 1, &[0.0, 1.0]))?;
     /// let (x, u) = (DVector::from_vec(vec![1.0, 2.0]), DVector::from_vec(vec![3.0]));
@@ -159,7 +159,7 @@ where
     /// full-matrix and full-(A, B) forms write in place.
     ///
     /// ```
-    /// use adaptid_core::{FullAB, Parameterisation};
+    /// use adaptid_core::{param::FullAB, Parameterisation};
     /// use nalgebra::{DVector, Dyn};
     /// let par = FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(2), Dyn(1))?;
     /// let (x, u, v) = (DVector::from_vec(vec![1.0, 2.0]), DVector::from_vec(vec![3.0]), DVector::from_vec(vec![0.5, -1.0]));
