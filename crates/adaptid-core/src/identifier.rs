@@ -62,6 +62,12 @@ where
         self.law.assign(&x.law);
     }
     #[inline]
+    fn assign_sum(&mut self, y: &Self, a: T, x: &Self) {
+        self.x_hat.assign_sum(&y.x_hat, a, &x.x_hat);
+        self.theta_hat.assign_sum(&y.theta_hat, a, &x.theta_hat);
+        self.law.assign_sum(&y.law, a, &x.law);
+    }
+    #[inline]
     fn all_finite(&self) -> bool {
         self.x_hat.all_finite() && self.theta_hat.all_finite() && self.law.all_finite()
     }
@@ -189,17 +195,59 @@ where
     ) {
         match *self {
             Hold::Zero(x0, u0) => {
-                x.copy_from(x0);
-                u.copy_from(u0);
+                x.as_mut_slice().copy_from_slice(x0.as_slice());
+                u.as_mut_slice().copy_from_slice(u0.as_slice());
             }
             Hold::Linear(x0, u0) => {
-                x.copy_from(x0);
-                x.axpy(s, dx, T::one());
-                u.copy_from(u0);
-                u.axpy(s, du, T::one());
+                for (v, (&a, &d)) in x
+                    .as_mut_slice()
+                    .iter_mut()
+                    .zip(x0.as_slice().iter().zip(dx.as_slice()))
+                {
+                    *v = a + d * s;
+                }
+                for (v, (&a, &d)) in u
+                    .as_mut_slice()
+                    .iter_mut()
+                    .zip(u0.as_slice().iter().zip(du.as_slice()))
+                {
+                    *v = a + d * s;
+                }
             }
         }
     }
+}
+
+/// `out ← a − b`, entry by entry on slices.
+#[inline(always)]
+fn difference<T: Scalar, N: Dim>(out: &mut OVector<T, N>, a: &OVector<T, N>, b: &OVector<T, N>)
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    for (o, (&a, &b)) in out
+        .as_mut_slice()
+        .iter_mut()
+        .zip(a.as_slice().iter().zip(b.as_slice()))
+    {
+        *o = a - b;
+    }
+}
+
+/// The [`Rhs`] of an identifier, from its fields: a macro, as a method would
+/// borrow the whole identifier where the update writes its buffers beside it.
+macro_rules! rhs_of {
+    ($id:expr) => {
+        Rhs {
+            a_m: &$id.a_m,
+            p: &$id.p,
+            parameterisation: &$id.parameterisation,
+            law: &$id.law,
+            estimate_bound: $id.estimate_bound,
+            a_m_radius: $id.a_m_radius,
+            p_norm: $id.p_norm,
+            _dims: core::marker::PhantomData,
+        }
+    };
 }
 
 /// What the identifier's right-hand side reads, borrowed apart from the
@@ -236,16 +284,22 @@ where
         eps: &mut OVector<T, N>,
         scratch: &mut OVector<T, N>,
     ) {
-        eps.copy_from(x);
-        *eps -= &state.x_hat;
+        difference(eps, x, &state.x_hat);
         let n2 = self.law.normalisation(x, u);
         // A_m x̂ + (A(θ̂) − A_m)x + B(θ̂)u = f₀ + Φθ̂ − A_m ε; the normalised law adds n_s² ε.
         self.parameterisation
             .model_into(x, u, &state.theta_hat, &mut out.x_hat);
-        scratch.gemv(T::one(), self.a_m, eps, T::zero());
-        out.x_hat -= &*scratch;
-        if n2 != T::zero() {
-            out.x_hat.axpy(n2, eps, T::one());
+        crate::linalg::mat_vec_into(scratch.as_mut_slice(), self.a_m.as_slice(), eps.as_slice());
+        for (o, (&s, &e)) in out
+            .x_hat
+            .as_mut_slice()
+            .iter_mut()
+            .zip(scratch.as_slice().iter().zip(eps.as_slice()))
+        {
+            *o -= s;
+            if n2 != T::zero() {
+                *o += n2 * e;
+            }
         }
         let signals = Signals {
             x,
@@ -290,6 +344,7 @@ where
             // maximum itself is needed only for the error. θ̂ is finite here.
             let within = next
                 .theta_hat
+                .as_slice()
                 .iter()
                 .fold(true, |ok, v| ok & (v.abs() <= bound));
             if !within {
@@ -312,8 +367,16 @@ where
         (x, u): (&OVector<T, N>, &OVector<T, M>),
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> IdentifierState<T, N, P, Law::State> {
-        let mut out = state.clone();
-        let (mut eps, mut scratch) = (x.clone(), x.clone());
+        // Zeros, not copies: `rates_into` overwrites them, and at static
+        // sizes the compiler then drops the stores.
+        let (n, _) = x.shape_generic();
+        let (p, _) = state.theta_hat.shape_generic();
+        let mut out = IdentifierState {
+            x_hat: OVector::zeros_generic(n, U1),
+            theta_hat: OVector::zeros_generic(p, U1),
+            law: state.law.clone(),
+        };
+        let (mut eps, mut scratch) = (OVector::zeros_generic(n, U1), OVector::zeros_generic(n, U1));
         self.rates_into((x, u), state, &mut out, &mut eps, &mut scratch);
         out
     }
@@ -326,8 +389,7 @@ where
         state: &IdentifierState<T, N, P, Law::State>,
         eps: &mut OVector<T, N>,
     ) -> (T, T) {
-        eps.copy_from(x);
-        *eps -= &state.x_hat;
+        difference(eps, x, &state.x_hat);
         let signals = Signals {
             x,
             u,
@@ -693,16 +755,7 @@ where
     /// The parts of the identifier its right-hand side reads.
     #[inline(always)]
     fn rhs(&self) -> Rhs<'_, T, Par, Law, N, M, P> {
-        Rhs {
-            a_m: &self.a_m,
-            p: &self.p,
-            parameterisation: &self.parameterisation,
-            law: &self.law,
-            estimate_bound: self.estimate_bound,
-            a_m_radius: self.a_m_radius,
-            p_norm: self.p_norm,
-            _dims: core::marker::PhantomData,
-        }
+        rhs_of!(self)
     }
 
     /// Advances the identifier by one sample of length `dt` from the measured
@@ -834,10 +887,8 @@ where
             .pieces_here(&*integrator, dt, start)?
             .max(self.pieces_here(&*integrator, dt, end)?);
         let (x0, u0) = (start.0, start.1);
-        self.work.dx.copy_from(end.0);
-        self.work.dx -= x0;
-        self.work.du.copy_from(end.1);
-        self.work.du -= u0;
+        difference(&mut self.work.dx, end.0, x0);
+        difference(&mut self.work.du, end.1, u0);
         self.advance(integrator, dt, pieces, Hold::Linear(x0, u0))
     }
 
@@ -978,64 +1029,21 @@ where
         dt: T,
         (x, u): (&OVector<T, N>, &OVector<T, M>),
     ) -> Result<usize, Error> {
-        let rhs = Rhs {
-            a_m: &self.a_m,
-            p: &self.p,
-            parameterisation: &self.parameterisation,
-            law: &self.law,
-            estimate_bound: self.estimate_bound,
-            a_m_radius: self.a_m_radius,
-            p_norm: self.p_norm,
-            _dims: core::marker::PhantomData,
-        };
-        let (state, eps) = (&self.state, &mut self.work.eps);
+        let rhs = rhs_of!(self);
+        let state = &self.state;
+        if N::try_to_usize().is_some() {
+            // A local ε at static sizes, which a law whose stiffness does not
+            // read it (the Lyapunov laws) leaves unwritten.
+            let mut eps = x.clone();
+            return pieces_for(integrator, dt, self.time, || {
+                rhs.rate_parts((x, u), state, &mut eps)
+            });
+        }
+        let eps = &mut self.work.eps;
         pieces_for(integrator, dt, self.time, || {
             rhs.rate_parts((x, u), state, eps)
         })
     }
-}
-
-/// The sub-steps of a sample of `dt` at time `time` for the rate parts
-/// (ρ(A_m) + n_s², ω²) that `parts` gives, as [`SeriesParallel::pieces`].
-#[inline]
-fn pieces_for<T: Scalar, I: Integrator<T>>(
-    integrator: &I,
-    dt: T,
-    time: T,
-    parts: impl FnOnce() -> (T, T),
-) -> Result<usize, Error> {
-    {
-        let Some(radius) = integrator.stability_radius() else {
-            return Ok(1);
-        };
-        let radius = constant::<T>(radius);
-        let (linear, omega2) = parts();
-        let slack = radius - dt * linear;
-        if slack >= T::zero() && slack * slack >= dt * dt * omega2 {
-            return Ok(1);
-        }
-        let rate = linear + omega2.sqrt();
-        let needed = num_traits::Float::ceil(to_f64(dt * rate / radius));
-        if needed.is_finite() && needed <= MAX_SUBSTEPS as f64 {
-            Ok((needed as usize).max(1))
-        } else {
-            Err(Error::StepUnstable {
-                name: "dt",
-                step: to_f64(dt),
-                limit: to_f64(radius / rate),
-                time: to_f64(time),
-            })
-        }
-    }
-}
-
-impl<T, Par, Law, N: Dim, M: Dim, P: Dim> SeriesParallel<T, Par, Law, N, M, P>
-where
-    T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
-    Law: AdaptiveLaw<T, N, M, P>,
-    DefaultAllocator: Shapes<N, M, P>,
-{
     /// `pieces` integrator steps of `dt / pieces` with (x, u) moving as
     /// `hold` says, in place in the update's buffers. The state is replaced
     /// only on success of the whole sample.
@@ -1052,16 +1060,7 @@ where
         } else {
             dt / constant::<T>(pieces as f64)
         };
-        let rhs = Rhs {
-            a_m: &self.a_m,
-            p: &self.p,
-            parameterisation: &self.parameterisation,
-            law: &self.law,
-            estimate_bound: self.estimate_bound,
-            a_m_radius: self.a_m_radius,
-            p_norm: self.p_norm,
-            _dims: core::marker::PhantomData,
-        };
+        let rhs = rhs_of!(self);
         // At static sizes the stages are values the compiler keeps in
         // registers (through the buffers they would go through memory, about
         // a third slower at four states); at run-time sizes a value is a
@@ -1080,7 +1079,10 @@ where
                 };
                 let stepped = integrator.step(
                     &mut |t, s: &_| {
-                        let (mut x, mut u) = (dx.clone(), du.clone());
+                        let (mut x, mut u) = (
+                            OVector::zeros_generic(dx.shape_generic().0, U1),
+                            OVector::zeros_generic(du.shape_generic().0, U1),
+                        );
                         hold.write(((t - t0) / dt, dx, du), (&mut x, &mut u));
                         rhs.rates((&x, &u), s)
                     },
@@ -1454,6 +1456,40 @@ where
             .row_iter()
             .map(|r| r.iter().fold(T::zero(), |s, v| s + v.abs()))
             .fold(T::zero(), |m, v| if v > m { v } else { m }),
+    }
+}
+
+/// The sub-steps of a sample of `dt` at time `time` for the rate parts
+/// (ρ(A_m) + n_s², ω²) that `parts` gives, as [`SeriesParallel::pieces`].
+#[inline]
+fn pieces_for<T: Scalar, I: Integrator<T>>(
+    integrator: &I,
+    dt: T,
+    time: T,
+    parts: impl FnOnce() -> (T, T),
+) -> Result<usize, Error> {
+    {
+        let Some(radius) = integrator.stability_radius() else {
+            return Ok(1);
+        };
+        let radius = constant::<T>(radius);
+        let (linear, omega2) = parts();
+        let slack = radius - dt * linear;
+        if slack >= T::zero() && slack * slack >= dt * dt * omega2 {
+            return Ok(1);
+        }
+        let rate = linear + omega2.sqrt();
+        let needed = num_traits::Float::ceil(to_f64(dt * rate / radius));
+        if needed.is_finite() && needed <= MAX_SUBSTEPS as f64 {
+            Ok((needed as usize).max(1))
+        } else {
+            Err(Error::StepUnstable {
+                name: "dt",
+                step: to_f64(dt),
+                limit: to_f64(radius / rate),
+                time: to_f64(time),
+            })
+        }
     }
 }
 

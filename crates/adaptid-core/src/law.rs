@@ -149,7 +149,7 @@ where
     /// sums as `rates`.
     ///
     /// ```
-    /// use adaptid_core::{law::Signals, AdaptationGain, AdaptiveLaw, FullMatrix, Lyapunov, state::NoState};
+    /// use adaptid_core::{law::{AdaptationGain, Lyapunov, Signals}, param::FullMatrix, AdaptiveLaw, state::NoState};
     /// use nalgebra::{DMatrix, DVector, Dyn};
     /// let par = FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::from_row_slice(2, 1, &[0.0, 1.0]))?;
     /// let law = Lyapunov::<f64, Dyn>::new(AdaptationGain::scalar(2.0)?);
@@ -819,11 +819,11 @@ where
     ) where
         DefaultAllocator: Shapes<N, M, P>,
     {
-        p_eps.gemv(T::one(), s.p, s.eps, T::zero());
+        crate::linalg::mat_vec_into(p_eps.as_mut_slice(), s.p.as_slice(), s.eps.as_slice());
         match &self.gain {
             // Φᵀ is linear, so γΦᵀPε = Φᵀ(γPε): N products instead of P.
             AdaptationGain::Scalar(g) => {
-                *p_eps *= *g;
+                p_eps.as_mut_slice().iter_mut().for_each(|v| *v *= *g);
                 s.parameterisation
                     .apply_transpose_into(s.x, s.u, p_eps, out);
             }
