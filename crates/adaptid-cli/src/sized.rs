@@ -992,19 +992,19 @@ where
         .collect()
 }
 
-/// The core's [`InnovationCheck`] with its size hidden behind slices.
-pub trait Innovation {
-    /// Tests ε (n entries) against the window, then adds it to the window.
-    fn push(&mut self, eps: &[f64]) -> Option<Outlier>;
+/// The core's [`InnovationCheck`] at run-time sizes, fed from slices
+/// through a buffer it keeps (no allocation per sample).
+#[derive(Debug, Clone)]
+pub struct Innovation {
+    check: InnovationCheck<f64, Dyn>,
+    eps: OVector<f64, Dyn>,
 }
 
-impl<N: Dim> Innovation for InnovationCheck<f64, N>
-where
-    DefaultAllocator: nalgebra::allocator::Allocator<N>,
-{
-    fn push(&mut self, eps: &[f64]) -> Option<Outlier> {
-        let n = N::from_usize(self.states());
-        InnovationCheck::push(self, &ovector(eps, n))
+impl Innovation {
+    /// Tests ε (n entries) against the window, then adds it to the window.
+    pub fn push(&mut self, eps: &[f64]) -> Option<Outlier> {
+        fill(&mut self.eps, eps);
+        self.check.push(&self.eps)
     }
 }
 
@@ -1012,11 +1012,11 @@ where
 ///
 /// # Errors
 /// The core's, for a bad `k`.
-pub fn innovation(n: usize, k: f64) -> Result<Box<dyn Innovation>, Error> {
-    Ok(Box::new(InnovationCheck::<f64, Dyn>::with_states(
-        k,
-        Dyn(n),
-    )?))
+pub fn innovation(n: usize, k: f64) -> Result<Innovation, Error> {
+    Ok(Innovation {
+        check: InnovationCheck::<f64, Dyn>::with_states(k, Dyn(n))?,
+        eps: OVector::zeros_generic(Dyn(n), U1),
+    })
 }
 
 /// One identifier of sizes N, M, P (static or run-time) behind the

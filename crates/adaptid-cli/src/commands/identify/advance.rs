@@ -96,7 +96,7 @@ pub struct Settings<'a> {
 pub struct Identification<'a> {
     settings: Settings<'a>,
     id: Box<dyn Online>,
-    check: Box<dyn Innovation>,
+    check: Innovation,
     gram: Moments,
     rows: Vec<Row>,
     last: Option<Sample>,
@@ -123,7 +123,7 @@ impl<'a> Identification<'a> {
     pub fn new(
         settings: Settings<'a>,
         id: Box<dyn Online>,
-        check: Box<dyn Innovation>,
+        check: Innovation,
         d: usize,
         confidence: ConfidencePlan,
         gate: Option<GateModel>,

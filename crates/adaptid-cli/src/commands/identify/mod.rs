@@ -236,7 +236,7 @@ struct Setup<'a> {
     clipping: Option<Clipping<'a>>,
     /// The innovation check in force, and the check itself.
     outliers: config::OutlierSpec,
-    check: Box<dyn Innovation>,
+    check: Innovation,
     /// Every how many samples used a row is recorded.
     every: usize,
     /// The identifier, as specified and as built.
