@@ -1,6 +1,5 @@
 //! The online identifier at static sizes (`Const<N>`) against the same code at
-//! run-time sizes (`Dyn`), which the command line runs beyond its static
-//! table: every entry of A unknown (N² parameters), B known, the Lyapunov
+//! run-time sizes (`Dyn`), which the command line runs: every entry of A unknown (N² parameters), B known, the Lyapunov
 //! law, RK4 on linearly interpolated samples (`update_interpolated`, what
 //! `identify` does by default), at N = 2, 4, 8 and 16 states with one input.
 //! Runs alternate between the two; the medians, the time per update and the

@@ -1,4 +1,4 @@
-//! `adaptid identify` at a size beyond the static table: a 16-state log (A
+//! `adaptid identify` on a large model: a 16-state log (A
 //! unknown, B known: 256 parameters, the Lyapunov law, RK4 with first-order
 //! hold) of 10⁵ samples, with its throughput. Beside it, in the same run and
 //! alternating, the library on the same samples two ways: at the static size
@@ -142,7 +142,7 @@ fn static_path(b: &DMatrix<f64>, rows: &[(DVector<f64>, DVector<f64>)]) -> Resul
     Ok(id.estimate().iter().copied().collect())
 }
 
-/// The library at run-time sizes: the code the command runs beyond its table.
+/// The library at run-time sizes: the code the command runs.
 fn dynamic_path(
     b: &DMatrix<f64>,
     rows: &[(DVector<f64>, DVector<f64>)],
@@ -211,7 +211,7 @@ fn main() -> Result<(), Fault> {
     };
     let (c, s, d) = (median(t_cli), median(t_static), median(t_dyn));
     let rate = |t: Duration| samples as f64 / t.as_secs_f64();
-    println!("identify beyond the static table: n = {N}, m = {M}, {P} parameters, {samples} samples, medians of {runs} alternating runs");
+    println!("identify at 16 states: n = {N}, m = {M}, {P} parameters, {samples} samples, medians of {runs} alternating runs");
     println!(
         "  library, static size (Const<16>, samples in memory): {:>9.1} ms  {:>10.0} samples/s",
         s.as_secs_f64() * 1e3,
