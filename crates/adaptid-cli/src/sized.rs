@@ -35,7 +35,7 @@ use adaptid_core::{
     AdaptiveLaw, Dop853, Dopri5, Error, Euler, FixedStep, Forgetting, Heun, Integrator, NoState,
     Observer, OdeState, Parameterisation, Rk4, Rodas4, Solver, Statistics, Termination,
 };
-use nalgebra::{DMatrix, DMatrixView, DefaultAllocator, Dim, Dyn, OMatrix, OVector, U1};
+use nalgebra::{DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, OVector, U1};
 
 use crate::confidence::{
     regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals, Method,
@@ -625,50 +625,16 @@ where
     }
 }
 
-/// Γ of size P from Γ of size p ≤ P: the padded parameters get Γ = 1 and no
-/// coupling, so their zero regressor columns keep them at exactly zero.
-fn gain<P: Dim>(gamma: &GammaModel, p: usize, pd: P) -> Result<law::AdaptationGain<f64, P>, Error>
+/// Γ of the model's form, of size P (the model checked its sizes).
+fn gain<P: Dim>(gamma: &GammaModel, pd: P) -> Result<law::AdaptationGain<f64, P>, Error>
 where
     DefaultAllocator: Square<P>,
 {
     match gamma {
         GammaModel::Scalar(g) => law::AdaptationGain::scalar(*g),
-        GammaModel::Diagonal(d) => {
-            law::AdaptationGain::diagonal(OVector::from_fn_generic(pd, U1, |i, _| {
-                if i < p {
-                    d[i]
-                } else {
-                    1.0
-                }
-            }))
-        }
-        GammaModel::Full(g) => law::AdaptationGain::full(padded_square(g, p, 1.0, pd)),
+        GammaModel::Diagonal(d) => law::AdaptationGain::diagonal(ovector(d, pd)),
+        GammaModel::Full(g) => law::AdaptationGain::full(omatrix(g, pd, pd)),
     }
-}
-
-/// The p × p matrix `g` in the top left of a P × P one with `fill` on the rest
-/// of the diagonal and no coupling.
-fn padded_square<P: Dim>(g: &DMatrix<f64>, p: usize, fill: f64, pd: P) -> OMatrix<f64, P, P>
-where
-    DefaultAllocator: Square<P>,
-{
-    OMatrix::from_fn_generic(pd, pd, |i, j| {
-        if i < p && j < p {
-            g[(i, j)]
-        } else if i == j {
-            fill
-        } else {
-            0.0
-        }
-    })
-}
-
-/// The P entries of `v` (p of them), `fill` beyond.
-fn padded<P: Dim>(v: &[f64], fill: f64, pd: P) -> OVector<f64, P>
-where
-    DefaultAllocator: Square<P>,
-{
-    OVector::from_fn_generic(pd, U1, |i, _| v.get(i).copied().unwrap_or(fill))
 }
 
 fn modification<P: Dim>(
@@ -688,27 +654,26 @@ where
             AnyModification::EModification(EModification::new(*nu)?)
         }
         Some(ModificationModel::DeadZone(g0)) => AnyModification::DeadZone(DeadZone::new(*g0)?),
-        // A padded parameter stays at exactly zero: inside any box around it.
-        Some(ModificationModel::BoxProjection(lo, hi)) => AnyModification::BoxProjection(
-            BoxProjection::new(padded(lo, -1.0, pd), padded(hi, 1.0, pd))?,
-        ),
+        Some(ModificationModel::BoxProjection(lo, hi)) => {
+            AnyModification::BoxProjection(BoxProjection::new(ovector(lo, pd), ovector(hi, pd))?)
+        }
         Some(ModificationModel::BallProjection(c, r)) => {
-            AnyModification::BallProjection(BallProjection::new(padded(c, 0.0, pd), *r)?)
+            AnyModification::BallProjection(BallProjection::new(ovector(c, pd), *r)?)
         }
     })
 }
 
-fn make_law<P: Dim>(model: &LawModel, p: usize, pd: P) -> Result<AnyLaw<P>, Error>
+fn make_law<P: Dim>(model: &LawModel, pd: P) -> Result<AnyLaw<P>, Error>
 where
     DefaultAllocator: Square<P>,
 {
     let k = modification::<P>(model.modification.as_ref(), pd)?;
     Ok(match &model.base {
         BaseLaw::Lyapunov { gamma } => {
-            AnyLaw::Lyapunov(Modified::new(law::Lyapunov::new(gain(gamma, p, pd)?), k))
+            AnyLaw::Lyapunov(Modified::new(law::Lyapunov::new(gain(gamma, pd)?), k))
         }
         BaseLaw::NormalisedLyapunov { gamma, alpha } => AnyLaw::NormalisedLyapunov(Modified::new(
-            law::NormalisedLyapunov::new(gain(gamma, p, pd)?, *alpha)?,
+            law::NormalisedLyapunov::new(gain(gamma, pd)?, *alpha)?,
             k,
         )),
         BaseLaw::NormalisedGradient {
@@ -716,7 +681,7 @@ where
             lambda,
             alpha,
         } => AnyLaw::NormalisedGradient(Modified::new(
-            filtered::NormalisedGradient::new(gain(gamma, p, pd)?, *lambda, *alpha)?,
+            filtered::NormalisedGradient::new(gain(gamma, pd)?, *lambda, *alpha)?,
             k,
         )),
         BaseLaw::LeastSquares {
@@ -726,8 +691,7 @@ where
             forgetting,
             resetting,
         } => {
-            let mut ls =
-                filtered::LeastSquares::new(padded_gamma0(gamma0, p, pd), *lambda, *alpha)?;
+            let mut ls = filtered::LeastSquares::new(omatrix(gamma0, pd, pd), *lambda, *alpha)?;
             if let Some((beta, bound)) = forgetting {
                 ls = ls.with_forgetting(Forgetting::new(*beta, *bound)?);
             }
@@ -739,24 +703,12 @@ where
     })
 }
 
-/// Γ₀ of least squares padded to P. The padded parameters' covariance stays
-/// at its initial value (their regressor columns are zero); the largest
-/// diagonal entry of Γ₀ keeps it out of resetting's λ_min(Γ) < ρ₀ test.
-fn padded_gamma0<P: Dim>(gamma0: &DMatrix<f64>, p: usize, pd: P) -> OMatrix<f64, P, P>
-where
-    DefaultAllocator: Square<P>,
-{
-    let fill = (0..p).map(|i| gamma0[(i, i)]).fold(1.0_f64, f64::max);
-    padded_square(gamma0, p, fill, pd)
-}
-
 /// The sums behind the intervals of `law` with blocks of `length`: the
 /// jackknife's for least squares, with the sensitivities for the normalised
 /// gradient; `None` for the other laws.
 fn law_blocks<N: Dim, M: Dim, P: Dim, Par>(
     par: Par,
     law: &BaseLaw,
-    p: usize,
     length: f64,
 ) -> Result<Option<BlockConfidence<Par, N, M, P>>, Error>
 where
@@ -774,8 +726,8 @@ where
             alpha,
         } => Some(
             BlockConfidence::new(par, *lambda, *alpha, length)?
-                // The law's own Γ (padded as the law pads it).
-                .with_gradient_gain(gain::<P>(gamma, p, pd)?.to_matrix_of(pd))?,
+                // The law's own Γ.
+                .with_gradient_gain(gain::<P>(gamma, pd)?.to_matrix_of(pd))?,
         ),
         _ => None,
     })
@@ -874,7 +826,7 @@ where
     DefaultAllocator: Shapes<N, M, P>,
 {
     let (n, _, pd) = par.shape();
-    let law = make_law(&model.law, model.par.p(), pd)?;
+    let law = make_law(&model.law, pd)?;
     let builder = identifier::SeriesParallel::builder(omatrix(&model.a_m, n, n), par, law);
     let builder = match &model.weight {
         WeightModel::Q(q) => builder.q(omatrix(q, n, n)),
@@ -963,19 +915,9 @@ pub struct Beside {
     pub prior: Option<f64>,
 }
 
-/// The first `p` columns of a regressor padded to P ≥ p columns, as a view
-/// (column-major: they are its first n·p entries).
-fn leading_columns<N: Dim, P: Dim>(phi: &OMatrix<f64, N, P>, p: usize) -> DMatrixView<'_, f64>
-where
-    DefaultAllocator: nalgebra::allocator::Allocator<N, P>,
-{
-    let n = phi.nrows();
-    DMatrixView::from_slice(&phi.as_slice()[..n * p], n, p)
-}
-
-/// Φ(eₐ) for each unit vector eₐ of z = (x, u), its first `p` columns (see
+/// Φ(eₐ) for each unit vector eₐ of z = (x, u) (see
 /// [`Online::regressor_basis`]).
-fn regressor_basis<N: Dim, M: Dim, P: Dim, Par>(par: &Par, p: usize) -> Vec<DMatrix<f64>>
+fn regressor_basis<N: Dim, M: Dim, P: Dim, Par>(par: &Par) -> Vec<DMatrix<f64>>
 where
     Par: Parameterisation<f64, N, M, P>,
     DefaultAllocator: Shapes<N, M, P>,
@@ -987,7 +929,7 @@ where
             let x = OVector::<f64, N>::from_fn_generic(nd, U1, |i, _| f64::from(u8::from(i == a)));
             let u =
                 OVector::<f64, M>::from_fn_generic(md, U1, |i, _| f64::from(u8::from(n + i == a)));
-            leading_columns(&par.regressor(&x, &u), p).into_owned()
+            dmatrix(&par.regressor(&x, &u))
         })
         .collect()
 }
@@ -1116,7 +1058,7 @@ where
         (dmatrix(&a), dmatrix(&b))
     }
     fn regressor_basis(&self) -> Vec<DMatrix<f64>> {
-        regressor_basis(self.identifier.parameterisation(), self.p)
+        regressor_basis(self.identifier.parameterisation())
     }
     fn save(&mut self) {
         // In place after the first: a least-squares state keeps its boxed Γ
@@ -1157,8 +1099,7 @@ where
     }
 }
 
-/// The first `p` intervals of `c` (the rest are padding), with their
-/// standard errors and covariance.
+/// The `p` intervals of `c`, with their standard errors and covariance.
 fn intervals_of<P: Dim>(c: &Confidence<P>, p: usize) -> Result<Intervals, Error>
 where
     DefaultAllocator: Square<P>,
@@ -1234,11 +1175,11 @@ where
         let mut gamma0_inverse = OMatrix::<f64, P, P>::identity_generic(pd, pd);
         let length = regression_blocks(watch.plan, watch.gate.is_some(), &model.law);
         let blocks = match length {
-            Some(length) => law_blocks(par, &model.law.base, p, length)?,
+            Some(length) => law_blocks(par, &model.law.base, length)?,
             None => None,
         };
         if let BaseLaw::LeastSquares { gamma0, .. } = &model.law.base {
-            let gamma0 = padded_gamma0(gamma0, p, pd);
+            let gamma0 = omatrix(gamma0, pd, pd);
             if blocks.is_some() {
                 gamma0_inverse = gamma0
                     .clone()
@@ -1417,14 +1358,12 @@ where
     // Built first: it checks Γ₀, with the error its key is found by.
     let identifier = identifier(model, par.clone())?;
     if let Some(length) = beside.blocks {
-        blocks = law_blocks(par, &model.law.base, model.par.p(), length)?;
+        blocks = law_blocks(par, &model.law.base, length)?;
     }
     if let BaseLaw::LeastSquares { gamma0, .. } = &model.law.base {
         if let Some(r) = beside.prior {
-            let p = model.par.p();
-            // The padded parameters are zero in θ̂(0), so their box is empty.
             prior_box = Some(PriorBox::relative(
-                padded_gamma0(gamma0, p, pd),
+                omatrix(gamma0, pd, pd),
                 &ovector(&model.theta0, pd),
                 r,
             )?);
@@ -1625,7 +1564,7 @@ where
     let exc = s.excitation;
     let u = move |t: f64| OVector::<f64, M>::from_fn_generic(md, U1, |i, _| exc.value(i, t));
     let mut rows = Vec::new();
-    let basis = regressor_basis(id.parameterisation(), p);
+    let basis = regressor_basis(id.parameterisation());
     let mut moments = Moments::new(nd.value() + md.value());
     let mut last_t: Option<f64> = None;
     // G = Σ ΦᵀΦ·Δt over every step, Δt the step: over the records alone, a
@@ -1842,7 +1781,7 @@ where
     let exc = s.excitation;
     let u = move |t: f64| OVector::<f64, M>::from_fn_generic(md, U1, |i, _| exc.value(i, t));
     let noise = WhiteNoise::new(ovector(s.std, nd), s.seed)?;
-    let basis = regressor_basis(id.parameterisation(), p);
+    let basis = regressor_basis(id.parameterisation());
     let every = ((s.record_every / s.dt).round() as usize).max(1);
     let mut rows = Vec::new();
     let mut moments = Moments::new(nd.value() + md.value());
