@@ -10,6 +10,7 @@ use crate::check::{
 };
 use crate::integrator::StepWork;
 use crate::law::Signals;
+use crate::linalg::zip3;
 use crate::lyapunov::solve_lyapunov;
 use crate::param::Gram;
 use crate::scalar::{constant, to_f64};
@@ -199,22 +200,25 @@ where
                 u.as_mut_slice().copy_from_slice(u0.as_slice());
             }
             Hold::Linear(x0, u0) => {
-                for (v, (&a, &d)) in x
-                    .as_mut_slice()
-                    .iter_mut()
-                    .zip(x0.as_slice().iter().zip(dx.as_slice()))
-                {
-                    *v = a + d * s;
-                }
-                for (v, (&a, &d)) in u
-                    .as_mut_slice()
-                    .iter_mut()
-                    .zip(u0.as_slice().iter().zip(du.as_slice()))
-                {
-                    *v = a + d * s;
-                }
+                let at = |v: &mut T, a: T, d: T| *v = a + d * s;
+                zip3(x.as_mut_slice(), x0.as_slice(), dx.as_slice(), at);
+                zip3(u.as_mut_slice(), u0.as_slice(), du.as_slice(), at);
             }
         }
+    }
+}
+
+/// [`ensure_finite`] for a sample: one branch-free pass over its slice,
+/// the index found only for an error.
+#[inline(always)]
+fn finite<T: Scalar, D: Dim>(name: &'static str, v: &OVector<T, D>) -> Result<(), Error>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<D>,
+{
+    if v.as_slice().iter().fold(true, |ok, x| ok & x.is_finite()) {
+        Ok(())
+    } else {
+        ensure_finite(name, v)
     }
 }
 
@@ -224,13 +228,9 @@ fn difference<T: Scalar, N: Dim>(out: &mut OVector<T, N>, a: &OVector<T, N>, b: 
 where
     DefaultAllocator: nalgebra::allocator::Allocator<N>,
 {
-    for (o, (&a, &b)) in out
-        .as_mut_slice()
-        .iter_mut()
-        .zip(a.as_slice().iter().zip(b.as_slice()))
-    {
-        *o = a - b;
-    }
+    zip3(out.as_mut_slice(), a.as_slice(), b.as_slice(), |o, a, b| {
+        *o = a - b
+    });
 }
 
 /// The [`Rhs`] of an identifier, from its fields: a macro, as a method would
@@ -290,17 +290,18 @@ where
         self.parameterisation
             .model_into(x, u, &state.theta_hat, &mut out.x_hat);
         crate::linalg::mat_vec_into(scratch.as_mut_slice(), self.a_m.as_slice(), eps.as_slice());
-        for (o, (&s, &e)) in out
-            .x_hat
-            .as_mut_slice()
-            .iter_mut()
-            .zip(scratch.as_slice().iter().zip(eps.as_slice()))
-        {
-            *o -= s;
-            if n2 != T::zero() {
-                *o += n2 * e;
-            }
-        }
+        let normalised = n2 != T::zero();
+        zip3(
+            out.x_hat.as_mut_slice(),
+            scratch.as_slice(),
+            eps.as_slice(),
+            |o, s, e| {
+                *o -= s;
+                if normalised {
+                    *o += n2 * e;
+                }
+            },
+        );
         let signals = Signals {
             x,
             u,
@@ -817,8 +818,8 @@ where
         dt: T,
     ) -> Result<&OVector<T, P>, Error> {
         self.ensure_sample(("x", x), ("u", u))?;
-        ensure_finite("x", x)?;
-        ensure_finite("u", u)?;
+        finite("x", x)?;
+        finite("u", u)?;
         ensure_positive("dt", dt)?;
         let pieces = self.pieces_here(&*integrator, dt, (x, u))?;
         // Both tests are constants after inlining: a law or an integrator
@@ -878,10 +879,10 @@ where
     ) -> Result<&OVector<T, P>, Error> {
         self.ensure_sample(("x₀", start.0), ("u₀", start.1))?;
         self.ensure_sample(("x₁", end.0), ("u₁", end.1))?;
-        ensure_finite("x₀", start.0)?;
-        ensure_finite("u₀", start.1)?;
-        ensure_finite("x₁", end.0)?;
-        ensure_finite("u₁", end.1)?;
+        finite("x₀", start.0)?;
+        finite("u₀", start.1)?;
+        finite("x₁", end.0)?;
+        finite("u₁", end.1)?;
         ensure_positive("dt", dt)?;
         let pieces = self
             .pieces_here(&*integrator, dt, start)?

@@ -400,15 +400,11 @@ fn add_row_major_times<T: Scalar, N: Dim, C: Dim, P: Dim>(
         + nalgebra::allocator::Allocator<C>
         + nalgebra::allocator::Allocator<P>,
 {
-    let (c, v) = (v.len(), v.as_slice());
-    let rows = theta.as_slice()[offset..].chunks_exact(c.max(1));
-    for (o, row) in out.as_mut_slice().iter_mut().zip(rows) {
-        let mut acc = T::zero();
-        for (&t, &vj) in row.iter().zip(v) {
-            acc += t * vj;
-        }
-        *o += acc;
-    }
+    crate::linalg::add_row_dots(
+        out.as_mut_slice(),
+        &theta.as_slice()[offset..],
+        v.as_slice(),
+    );
 }
 
 /// The paper's parameterisation: every entry of A unknown, B known.
@@ -594,15 +590,7 @@ where
     ) {
         // vec(v xᵀ), row-major, by rows: no index division, which at a
         // run-time n is a hardware divide per entry.
-        for (row, &vi) in out
-            .as_mut_slice()
-            .chunks_exact_mut(x.len().max(1))
-            .zip(v.as_slice())
-        {
-            for (o, &xj) in row.iter_mut().zip(x.as_slice()) {
-                *o = vi * xj;
-            }
-        }
+        crate::linalg::outer_rows(out.as_mut_slice(), v.as_slice(), x.as_slice());
     }
 
     #[inline]
@@ -838,19 +826,11 @@ where
         out: &mut OVector<T, P>,
     ) {
         // vec(v xᵀ) then vec(v uᵀ), row-major, by rows (no index division).
-        let (n, m) = (self.n.value(), self.m.value());
+        let n = self.n.value();
         let (a, b) = out.as_mut_slice().split_at_mut(n * n);
         let (x, u, v) = (x.as_slice(), u.as_slice(), v.as_slice());
-        for (row, &vi) in a.chunks_exact_mut(n.max(1)).zip(v) {
-            for (o, &xj) in row.iter_mut().zip(x) {
-                *o = vi * xj;
-            }
-        }
-        for (row, &vi) in b.chunks_exact_mut(m.max(1)).zip(v) {
-            for (o, &uj) in row.iter_mut().zip(u) {
-                *o = vi * uj;
-            }
-        }
+        crate::linalg::outer_rows(a, v, x);
+        crate::linalg::outer_rows(b, v, u);
     }
 
     #[inline]
