@@ -1,5 +1,5 @@
 //! The settings of a file resolved into matrices of known sizes, checked
-//! against each other, before any const-generic code is chosen.
+//! against each other, before the core's code runs at their sizes.
 
 use std::path::Path;
 
@@ -12,8 +12,8 @@ use crate::config::{
 use crate::error::CliError;
 
 /// Largest number of states a scenario or a recorded log may have: the
-/// command line runs at static sizes where its table has them and at run-time
-/// sizes (the core's `Dim`-generic code) beyond, so this only keeps a typing
+/// command line runs at run-time sizes (the core's `Dim`-generic code), so
+/// this only keeps a typing
 /// mistake (a column list run together) from asking for gigabytes: full A and
 /// B at 64 states and 32 inputs are 6 144 parameters.
 pub const MAX_STATES: usize = 64;

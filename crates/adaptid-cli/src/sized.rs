@@ -763,7 +763,6 @@ where
     OMatrix::from_fn_generic(r, c, |i, j| m[(i, j)])
 }
 
-/// A vector of `n` entries (of any dimension) from a slice, zeros past its end.
 /// `v` ← `from` in place, as [`ovector`] builds it (entries past `from`'s
 /// end zero).
 fn fill<D: Dim>(v: &mut OVector<f64, D>, from: &[f64])
@@ -775,6 +774,7 @@ where
     }
 }
 
+/// A vector of `n` entries (of any dimension) from a slice, zeros past its end.
 fn ovector<D: Dim>(v: &[f64], n: D) -> OVector<f64, D>
 where
     DefaultAllocator: nalgebra::allocator::Allocator<D>,
@@ -790,9 +790,7 @@ where
 }
 
 /// The core's `Affine` with the p directions of `model`, at sizes n, m and
-/// exactly p parameters (`P = Dyn(p)`, also for static n and m, so that no
-/// zero direction pads θ̂; padded entries would count in the adaptive
-/// solvers' error norm and in tr Γ of least squares' forgetting).
+/// exactly p parameters (`P = Dyn(p)`, whatever n and m are).
 pub fn affine<N: Dim, M: Dim>(
     model: &IdentifierModel,
     (n, m): (N, M),
@@ -961,7 +959,7 @@ pub fn innovation(n: usize, k: f64) -> Result<Innovation, Error> {
     })
 }
 
-/// One identifier of sizes N, M, P (static or run-time) behind the
+/// One identifier of sizes N, M, P behind the
 /// object-safe [`Online`].
 struct SizedModel<N: Dim, M: Dim, P: Dim, Par>
 where

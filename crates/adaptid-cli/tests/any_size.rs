@@ -1,4 +1,4 @@
-//! `identify` beyond the static sizes: logs of 9, 17 and 32 states (with 1,
+//! `identify` at any size: logs of 9, 17 and 32 states (with 1,
 //! 3 and 16 inputs) run at run-time sizes, and give the estimate the library's
 //! own run-time-size identifier gives on the same samples.
 
@@ -180,7 +180,7 @@ fn both(n: usize, m: usize, count: usize, gamma: f64) -> (Vec<f64>, DVector<f64>
 }
 
 #[test]
-fn identify_runs_beyond_the_static_sizes_and_matches_the_library() {
+fn identify_runs_at_any_size_and_matches_the_library() {
     for (n, m, gamma) in [(9, 1, 5.0), (17, 3, 5.0), (32, 16, 2.0)] {
         let (cli, lib, a) = both(n, m, 2000, gamma);
         assert_eq!(cli.len(), n * n, "{n} states: θ̂ is vec Â");
@@ -267,8 +267,7 @@ fn simulate_write_data_identify_round_trips_at_1_9_17_and_32_states() {
         // With noise simulate's identifier runs on the measured samples with
         // the interpolated update identify uses, and --write-data holds each
         // sample in its shortest round-trip decimal: the same arithmetic on
-        // the same numbers, at the static size (1 state) and at run-time
-        // sizes (9, 17, 32) alike. simulate records every 0.5 = 50 samples,
+        // the same numbers, at 1, 9, 17 and 32 states alike. simulate records every 0.5 = 50 samples,
         // identify every 50th sample: the same rows.
         let sc = file(
             dir.path(),
@@ -315,7 +314,7 @@ fn simulate_write_data_identify_round_trips_at_1_9_17_and_32_states() {
 #[test]
 fn a_joint_run_at_run_time_sizes_takes_every_solver() {
     // Without noise, plant and identifier integrated together at 17 states
-    // (beyond the static table) by a fixed step, the explicit adaptive pairs
+    // by a fixed step, the explicit adaptive pairs
     // and the Rosenbrock method:
     // each completes, and each identifies A to the same estimate within the
     // solvers' tolerances.

@@ -68,6 +68,29 @@ where
         self.theta_hat.assign_sum(&y.theta_hat, a, &x.theta_hat);
         self.law.assign_sum(&y.law, a, &x.law);
     }
+    // The components in the order x̂, θ̂, the law's (as the joint state
+    // lays them out after x): what `StepWork` compares to reuse a buffer,
+    // and what an implicit method's Jacobian reads.
+    #[inline]
+    fn component_count(&self) -> Option<usize> {
+        Some(self.x_hat.len() + self.theta_hat.len() + self.law.component_count()?)
+    }
+    #[inline]
+    fn write_components(&self, out: &mut [T]) {
+        let (n, p) = (self.x_hat.len(), self.theta_hat.len());
+        out[..n].copy_from_slice(self.x_hat.as_slice());
+        out[n..n + p].copy_from_slice(self.theta_hat.as_slice());
+        self.law.write_components(&mut out[n + p..]);
+    }
+    #[inline]
+    fn read_components(&mut self, src: &[T]) {
+        let (n, p) = (self.x_hat.len(), self.theta_hat.len());
+        self.x_hat.as_mut_slice().copy_from_slice(&src[..n]);
+        self.theta_hat
+            .as_mut_slice()
+            .copy_from_slice(&src[n..n + p]);
+        self.law.read_components(&src[n + p..]);
+    }
     #[inline]
     fn all_finite(&self) -> bool {
         self.x_hat.all_finite() && self.theta_hat.all_finite() && self.law.all_finite()
@@ -153,7 +176,8 @@ where
 }
 
 /// The buffers of the online update, kept from one sample to the next so
-/// that at run-time sizes an update allocates nothing: the trial state, the
+/// that at run-time sizes the interpolated update allocates nothing (for a
+/// law and parameterisation that write in place): the trial state, the
 /// integrator's stages, (x, u) at a stage, the sample's (Δx, Δu), ε and an
 /// N-vector of scratch.
 #[derive(Debug, Clone)]
@@ -284,24 +308,7 @@ where
         eps: &mut OVector<T, N>,
         scratch: &mut OVector<T, N>,
     ) {
-        difference(eps, x, &state.x_hat);
-        let n2 = self.law.normalisation(x, u);
-        // A_m x̂ + (A(θ̂) − A_m)x + B(θ̂)u = f₀ + Φθ̂ − A_m ε; the normalised law adds n_s² ε.
-        self.parameterisation
-            .model_into(x, u, &state.theta_hat, &mut out.x_hat);
-        crate::linalg::mat_vec_into(scratch.as_mut_slice(), self.a_m.as_slice(), eps.as_slice());
-        let normalised = n2 != T::zero();
-        zip3(
-            out.x_hat.as_mut_slice(),
-            scratch.as_slice(),
-            eps.as_slice(),
-            |o, s, e| {
-                *o -= s;
-                if normalised {
-                    *o += n2 * e;
-                }
-            },
-        );
+        self.x_hat_rate_into((x, u), state, &mut out.x_hat, eps, scratch);
         let signals = Signals {
             x,
             u,
@@ -316,6 +323,37 @@ where
             &mut out.theta_hat,
             &mut out.law,
             scratch,
+        );
+    }
+
+    /// x̂̇ at (x, u) from `state`, into `out`; `eps` receives ε, `scratch`
+    /// A_m ε.
+    #[inline(always)]
+    fn x_hat_rate_into(
+        &self,
+        (x, u): (&OVector<T, N>, &OVector<T, M>),
+        state: &IdentifierState<T, N, P, Law::State>,
+        out: &mut OVector<T, N>,
+        eps: &mut OVector<T, N>,
+        scratch: &mut OVector<T, N>,
+    ) {
+        difference(eps, x, &state.x_hat);
+        let n2 = self.law.normalisation(x, u);
+        // A_m x̂ + (A(θ̂) − A_m)x + B(θ̂)u = f₀ + Φθ̂ − A_m ε; the normalised law adds n_s² ε.
+        self.parameterisation
+            .model_into(x, u, &state.theta_hat, out);
+        crate::linalg::mat_vec_into(scratch.as_mut_slice(), self.a_m.as_slice(), eps.as_slice());
+        let normalised = n2 != T::zero();
+        zip3(
+            out.as_mut_slice(),
+            scratch.as_slice(),
+            eps.as_slice(),
+            |o, s, e| {
+                *o -= s;
+                if normalised {
+                    *o += n2 * e;
+                }
+            },
         );
     }
 
@@ -361,25 +399,35 @@ where
         Ok(())
     }
 
-    /// [`rates_into`](Self::rates_into) as a new state, its buffers local.
+    /// The rates of [`rates_into`](Self::rates_into) as a new state: x̂̇ on
+    /// local buffers, the law's part from its own `rates` (the same numbers
+    /// as its `rates_into`; no copy of the law's state to overwrite).
     #[inline(always)]
     fn rates(
         &self,
         (x, u): (&OVector<T, N>, &OVector<T, M>),
         state: &IdentifierState<T, N, P, Law::State>,
     ) -> IdentifierState<T, N, P, Law::State> {
-        // Zeros, not copies: `rates_into` overwrites them, and at static
-        // sizes the compiler then drops the stores.
+        // Zeros, not copies: they are overwritten, and at static sizes the
+        // compiler then drops the stores.
         let (n, _) = x.shape_generic();
-        let (p, _) = state.theta_hat.shape_generic();
-        let mut out = IdentifierState {
-            x_hat: OVector::zeros_generic(n, U1),
-            theta_hat: OVector::zeros_generic(p, U1),
-            law: state.law.clone(),
-        };
+        let mut x_hat = OVector::zeros_generic(n, U1);
         let (mut eps, mut scratch) = (OVector::zeros_generic(n, U1), OVector::zeros_generic(n, U1));
-        self.rates_into((x, u), state, &mut out, &mut eps, &mut scratch);
-        out
+        self.x_hat_rate_into((x, u), state, &mut x_hat, &mut eps, &mut scratch);
+        let signals = Signals {
+            x,
+            u,
+            eps: &eps,
+            p: self.p,
+            theta_hat: &state.theta_hat,
+            parameterisation: self.parameterisation,
+        };
+        let (theta_hat, law) = self.law.rates(&signals, &state.law);
+        IdentifierState {
+            x_hat,
+            theta_hat,
+            law,
+        }
     }
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from `state`, with `eps` for ε.
@@ -1469,28 +1517,26 @@ fn pieces_for<T: Scalar, I: Integrator<T>>(
     time: T,
     parts: impl FnOnce() -> (T, T),
 ) -> Result<usize, Error> {
-    {
-        let Some(radius) = integrator.stability_radius() else {
-            return Ok(1);
-        };
-        let radius = constant::<T>(radius);
-        let (linear, omega2) = parts();
-        let slack = radius - dt * linear;
-        if slack >= T::zero() && slack * slack >= dt * dt * omega2 {
-            return Ok(1);
-        }
-        let rate = linear + omega2.sqrt();
-        let needed = num_traits::Float::ceil(to_f64(dt * rate / radius));
-        if needed.is_finite() && needed <= MAX_SUBSTEPS as f64 {
-            Ok((needed as usize).max(1))
-        } else {
-            Err(Error::StepUnstable {
-                name: "dt",
-                step: to_f64(dt),
-                limit: to_f64(radius / rate),
-                time: to_f64(time),
-            })
-        }
+    let Some(radius) = integrator.stability_radius() else {
+        return Ok(1);
+    };
+    let radius = constant::<T>(radius);
+    let (linear, omega2) = parts();
+    let slack = radius - dt * linear;
+    if slack >= T::zero() && slack * slack >= dt * dt * omega2 {
+        return Ok(1);
+    }
+    let rate = linear + omega2.sqrt();
+    let needed = num_traits::Float::ceil(to_f64(dt * rate / radius));
+    if needed.is_finite() && needed <= MAX_SUBSTEPS as f64 {
+        Ok((needed as usize).max(1))
+    } else {
+        Err(Error::StepUnstable {
+            name: "dt",
+            step: to_f64(dt),
+            limit: to_f64(radius / rate),
+            time: to_f64(time),
+        })
     }
 }
 

@@ -169,18 +169,36 @@ impl<S> StepWork<S> {
 }
 
 impl<S: OdeState> StepWork<S> {
-    /// The three buffers, made as copies of `like` where missing. A buffer
-    /// of another shape (a state of another run) is overwritten by the
-    /// step's `assign` or by the right-hand side, so reuse across runs is
-    /// safe.
+    /// The three buffers, made as copies of `like` where missing or of
+    /// another size (by [`OdeState::component_count`]; a state of another
+    /// run), so that the right-hand side always gets a buffer of its state's
+    /// size. For a custom [`Integrator::step_in_place`].
+    ///
+    /// ```
+    /// use adaptid_core::integrator::StepWork;
+    /// use nalgebra::DVector;
+    /// let mut work = StepWork::new();
+    /// let [a, _, _] = work.buffers(&DVector::<f64>::zeros(3));
+    /// assert_eq!(a.len(), 3);
+    /// let [a, _, _] = work.buffers(&DVector::<f64>::zeros(5));
+    /// assert_eq!(a.len(), 5);
+    /// ```
     #[inline]
-    pub(crate) fn buffers(&mut self, like: &S) -> [&mut S; 3] {
+    pub fn buffers(&mut self, like: &S) -> [&mut S; 3] {
+        let size = like.component_count();
         let [a, b, c] = &mut self.buffers;
-        [
-            a.get_or_insert_with(|| like.clone()),
-            b.get_or_insert_with(|| like.clone()),
-            c.get_or_insert_with(|| like.clone()),
-        ]
+        let fit = |slot: &'_ mut Option<S>| {
+            if slot.as_ref().is_none_or(|s| s.component_count() != size) {
+                *slot = Some(like.clone());
+            }
+        };
+        fit(a);
+        fit(b);
+        fit(c);
+        let (Some(a), Some(b), Some(c)) = (a, b, c) else {
+            unreachable!("every slot was filled above")
+        };
+        [a, b, c]
     }
 }
 

@@ -139,10 +139,11 @@ where
     ) -> (OVector<T, P>, Self::State);
 
     /// The rates of [`rates`](Self::rates) written into `theta_dot` and
-    /// `state_dot`, which hold an earlier rate of this law (the sizes and the
-    /// state's form are right); `p_eps` is an N-vector the law may use as
+    /// `state_dot`, which hold values of the right sizes and form (an
+    /// earlier rate or a copy of a state) to overwrite; `p_eps` is an N-vector the law may use as
     /// scratch, for Pε. The online update's integrator steps call this, so
-    /// that at run-time sizes a step allocates nothing.
+    /// that at run-time sizes a step allocates nothing (a dense Γ still
+    /// forms Γv as a new vector).
     ///
     /// The default calls [`rates`](Self::rates) and moves its results in;
     /// [`Lyapunov`] and [`NormalisedLyapunov`] write in place, with the same

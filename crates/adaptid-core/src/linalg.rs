@@ -1042,6 +1042,8 @@ pub(crate) mod tests {
 /// fixed-size array (unrolled); the same sums either way.
 #[inline(always)]
 pub(crate) fn mat_vec_into<T: crate::Scalar>(out: &mut [T], a: &[T], x: &[T]) {
+    // As nalgebra's product would, a mismatch panics rather than truncates.
+    assert_eq!(a.len(), out.len() * x.len(), "matrix and vector sizes");
     macro_rules! fixed {
         ($($r:literal)*) => {
             match out.len() {
@@ -1117,6 +1119,7 @@ macro_rules! by_length {
 /// formed from zero in j's order, then added (a row-major matrix times `v`).
 #[inline(always)]
 pub(crate) fn add_row_dots<T: crate::Scalar>(out: &mut [T], rows: &[T], v: &[T]) {
+    assert!(rows.len() >= out.len() * v.len(), "matrix and vector sizes");
     by_length!(
         v.len(),
         add_row_dots_fixed,
@@ -1153,6 +1156,7 @@ fn add_row_dots_any<T: crate::Scalar>(out: &mut [T], rows: &[T], v: &[T]) {
 /// `rows[i·c + j] = v[i]·x[j]` with c = `x.len()`: vec(v xᵀ), row-major.
 #[inline(always)]
 pub(crate) fn outer_rows<T: crate::Scalar>(rows: &mut [T], v: &[T], x: &[T]) {
+    assert_eq!(rows.len(), v.len() * x.len(), "outer product sizes");
     by_length!(
         x.len(),
         outer_rows_fixed,
@@ -1186,6 +1190,7 @@ fn outer_rows_any<T: crate::Scalar>(rows: &mut [T], v: &[T], x: &[T]) {
 /// one beyond.
 #[inline(always)]
 pub(crate) fn zip3<T: Copy>(out: &mut [T], a: &[T], b: &[T], f: impl FnMut(&mut T, T, T)) {
+    assert!(a.len() == out.len() && b.len() == out.len(), "vector sizes");
     by_length!(
         out.len(),
         zip3_fixed,

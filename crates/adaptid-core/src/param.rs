@@ -789,11 +789,12 @@ where
         out: &mut OVector<T, N>,
     ) {
         // 0 + (Âx + B̂u), the sums of `known` and `apply`.
-        let n = self.n.value();
+        let (n, m) = (self.n.value(), self.m.value());
         let (a, b) = theta.as_slice().split_at(n * n);
         let (x, u) = (x.as_slice(), u.as_slice());
-        let rows = a.chunks_exact(n.max(1)).zip(b.chunks_exact(u.len().max(1)));
-        for (o, (ra, rb)) in out.as_mut_slice().iter_mut().zip(rows) {
+        // Rows by index: with no inputs (m = 0) B̂'s rows are empty, not absent.
+        for (i, o) in out.as_mut_slice().iter_mut().enumerate() {
+            let (ra, rb) = (&a[i * n..(i + 1) * n], &b[i * m..(i + 1) * m]);
             let (mut ax, mut bu) = (T::zero(), T::zero());
             for (&t, &xj) in ra.iter().zip(x) {
                 ax += t * xj;
@@ -1352,5 +1353,50 @@ where
         OVector::from_fn_generic(self.a.shape_generic().0, U1, |i, _| {
             v.dot(&(&self.a[i] * x + &self.b[i] * u))
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector, Dyn, SVector};
+
+    /// The in-place model and Φᵀv are the owned ones, to the bit, for both
+    /// full forms, with and without inputs (m = 0 has empty rows of B̂).
+    #[test]
+    fn the_in_place_forms_equal_the_owned_ones() {
+        for (n, m) in [(1, 1), (2, 0), (3, 2), (5, 1), (9, 3)] {
+            let x = DVector::from_fn(n, |i, _| 0.3 + i as f64);
+            let u = DVector::from_fn(m, |i, _| -1.1 + 0.7 * i as f64);
+            let v = DVector::from_fn(n, |i, _| (i as f64 * 0.9).sin());
+            let full_ab = FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(n), Dyn(m)).unwrap();
+            let theta = DVector::from_fn(n * n + n * m, |k, _| (k as f64 * 0.37).cos());
+            let mut out = DVector::from_element(n, f64::NAN);
+            full_ab.model_into(&x, &u, &theta, &mut out);
+            assert_eq!(out, full_ab.known(&x, &u) + full_ab.apply(&x, &u, &theta));
+            let mut back = DVector::from_element(n * n + n * m, f64::NAN);
+            full_ab.apply_transpose_into(&x, &u, &v, &mut back);
+            assert_eq!(back, full_ab.regressor(&x, &u).tr_mul(&v));
+
+            let b = DMatrix::from_fn(n, m, |i, j| 0.5 * i as f64 - j as f64);
+            let full = FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b).unwrap();
+            let theta = DVector::from_fn(n * n, |k, _| (k as f64 * 0.61).sin());
+            let mut out = DVector::from_element(n, f64::NAN);
+            full.model_into(&x, &u, &theta, &mut out);
+            assert_eq!(out, full.known(&x, &u) + full.apply(&x, &u, &theta));
+            let mut back = DVector::from_element(n * n, f64::NAN);
+            full.apply_transpose_into(&x, &u, &v, &mut back);
+            assert_eq!(back, full.regressor(&x, &u).tr_mul(&v));
+        }
+        // And at a static size with no inputs.
+        let par = FullAB::<f64, Const<2>, Const<0>, Const<4>>::new();
+        let (x, u) = (
+            SVector::<f64, 2>::new(1.0, -2.0),
+            SVector::<f64, 0>::zeros(),
+        );
+        let theta = SVector::<f64, 4>::new(0.5, 1.0, -1.0, 2.0);
+        let mut out = SVector::<f64, 2>::zeros();
+        par.model_into(&x, &u, &theta, &mut out);
+        assert_eq!(out, SVector::<f64, 2>::new(-1.5, -5.0));
     }
 }

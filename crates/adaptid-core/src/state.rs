@@ -65,8 +65,9 @@ pub trait OdeState: Clone + core::fmt::Debug {
 
     /// `self ← y + a·x`: [`assign`](Self::assign) then
     /// [`axpy`](Self::axpy) (the default), in one pass over the components
-    /// where a state overrides it (the matrices and the composite states of
-    /// this crate). The in-place steps form their stage states with it.
+    /// where a state overrides it (the matrices and the identifier's state;
+    /// the others keep the default, the same numbers). The in-place steps
+    /// form their stage states with it.
     ///
     /// ```
     /// use adaptid_core::OdeState;
