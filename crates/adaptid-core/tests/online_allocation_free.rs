@@ -6,7 +6,8 @@
 //! A counting global allocator records every allocation made on the thread
 //! that runs the measured closure (the test harness's own threads may allocate
 //! at any time, and did: 4 allocations counted in one run out of many when
-//! the counter was global). The file holds a single test.
+//! the counter was global). The file holds a single test: the counter is
+//! one, and two tests measuring at once would count each other.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -176,4 +177,78 @@ fn online_identification_allocates_nothing() {
     // The counter works: a heap allocation is seen.
     let (count, v) = allocations(|| std::hint::black_box(vec![1u8; 16]));
     assert!(count >= 1 && v.len() == 16);
+    the_interpolated_update_at_run_time_sizes_allocates_nothing();
+}
+
+/// At run-time sizes (`Dyn`), once its buffers are made (the identifier's
+/// build and its first sample), the interpolated update allocates nothing:
+/// the Lyapunov laws with a scalar Γ, on the full-matrix and the full-(A, B)
+/// forms, with each integrator, at a size within the kernels' unrolled
+/// lengths (4 states) and beyond them (11). (A diagonal or full Γ's step
+/// guard, tr ΦΓΦᵀ, still forms its vectors.)
+fn the_interpolated_update_at_run_time_sizes_allocates_nothing() {
+    use nalgebra::{DMatrix, DVector, Dyn};
+    fn run<Par, Law, I>(par: Par, law: Law, mut integrator: I, n: usize, m: usize) -> (usize, f64)
+    where
+        Par: Parameterisation<f64, Dyn, Dyn, Dyn>,
+        Law: AdaptiveLaw<f64, Dyn, Dyn, Dyn>,
+        I: Integrator<f64>,
+    {
+        let mut id = identifier::SeriesParallel::builder(DMatrix::identity(n, n) * -5.0, par, law)
+            .build()
+            .unwrap();
+        let samples: Vec<(DVector<f64>, DVector<f64>)> = (0..400)
+            .map(|k| {
+                let t = k as f64 * 1e-3;
+                (
+                    DVector::from_fn(n, |i, _| (t * (1.0 + i as f64)).sin()),
+                    DVector::from_fn(m, |i, _| (t * (3.0 + i as f64)).cos()),
+                )
+            })
+            .collect();
+        let step = |id: &mut identifier::SeriesParallel<f64, Par, Law, Dyn, Dyn, Dyn>,
+                    integrator: &mut I,
+                    k: usize| {
+            let (a, b) = (&samples[k], &samples[k + 1]);
+            id.update_interpolated(integrator, (&a.0, &a.1), (&b.0, &b.1), 1e-3)
+                .unwrap();
+        };
+        step(&mut id, &mut integrator, 0);
+        let (count, ()) = allocations(|| {
+            for k in 1..samples.len() - 1 {
+                step(&mut id, &mut integrator, k);
+            }
+        });
+        (count, id.estimate().norm())
+    }
+    for n in [4, 11] {
+        let m = 2;
+        let b = DMatrix::from_fn(n, m, |i, j| f64::from(u8::from(i % m == j)));
+        let scalar = law::AdaptationGain::<f64, Dyn>::scalar(10.0).unwrap();
+        let full_matrix = || param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b.clone()).unwrap();
+        let full_ab = param::FullAB::<f64, Dyn, Dyn, Dyn>::with_shape(Dyn(n), Dyn(m)).unwrap();
+        let ab_gain = law::AdaptationGain::<f64, Dyn>::scalar(3.0).unwrap();
+        let runs = [
+            run(full_matrix(), law::Lyapunov::new(scalar.clone()), Rk4, n, m),
+            run(
+                full_matrix(),
+                law::Lyapunov::new(scalar.clone()),
+                Heun,
+                n,
+                m,
+            ),
+            run(
+                full_matrix(),
+                law::NormalisedLyapunov::new(scalar, 0.1).unwrap(),
+                Euler,
+                n,
+                m,
+            ),
+            run(full_ab, law::Lyapunov::new(ab_gain), Rk4, n, m),
+        ];
+        for (count, norm) in runs {
+            assert!(norm > 1e-6, "θ̂ moved at n = {n}");
+            assert_eq!(count, 0, "the update at n = {n} allocated {count} times");
+        }
+    }
 }
