@@ -14,8 +14,9 @@
 //!
 //! There is no table of static sizes: the core's online update writes its
 //! stages into buffers it keeps ([`adaptid_core::integrator::StepWork`],
-//! `AdaptiveLaw::rates_into`), so a step at run-time sizes allocates
-//! nothing, and the command line compiles each body once instead of once
+//! `AdaptiveLaw::rates_into`), so a step of the Lyapunov laws on the full
+//! forms allocates nothing at run-time sizes, and the command line compiles
+//! each body once instead of once
 //! per (n, m) pair (docs/architecture.md, "The sizes").
 
 use adaptid_core::confidence::{BlockConfidence, Confidence, Interval, PriorBox};
@@ -769,7 +770,7 @@ fn fill<D: Dim>(v: &mut OVector<f64, D>, from: &[f64])
 where
     DefaultAllocator: nalgebra::allocator::Allocator<D>,
 {
-    for (i, a) in v.iter_mut().enumerate() {
+    for (i, a) in v.as_mut_slice().iter_mut().enumerate() {
         *a = from.get(i).copied().unwrap_or(0.0);
     }
 }
@@ -779,7 +780,9 @@ fn ovector<D: Dim>(v: &[f64], n: D) -> OVector<f64, D>
 where
     DefaultAllocator: nalgebra::allocator::Allocator<D>,
 {
-    OVector::from_fn_generic(n, U1, |i, _| v.get(i).copied().unwrap_or(0.0))
+    let mut out = OVector::zeros_generic(n, U1);
+    fill(&mut out, v);
+    out
 }
 
 fn dmatrix<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>) -> DMatrix<f64>

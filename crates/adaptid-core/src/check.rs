@@ -33,6 +33,24 @@ pub fn ensure_finite<T: Scalar, R: Dim, C: Dim, S: RawStorage<T, R, C>>(
     }
 }
 
+/// [`ensure_finite`] for an owned vector (a sample): one branch-free pass
+/// over its slice, the index found only for an error. nalgebra's strided
+/// iterator costs more than the test at a few entries.
+#[inline(always)]
+pub(crate) fn ensure_finite_vector<T: Scalar, D: Dim>(
+    name: &'static str,
+    v: &nalgebra::OVector<T, D>,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<D>,
+{
+    if v.as_slice().iter().fold(true, |ok, x| ok & x.is_finite()) {
+        Ok(())
+    } else {
+        ensure_finite(name, v)
+    }
+}
+
 /// Checks that a matrix is square: a static square type always is, a dynamic
 /// one is checked at run time.
 ///

@@ -232,18 +232,12 @@ where
     }
 }
 
-/// [`ensure_finite`] for a sample: one branch-free pass over its slice,
-/// the index found only for an error.
+/// Whether all three dimensions are static (a constant after inlining): the
+/// update then keeps its stages as values, which the compiler holds in
+/// registers, rather than in the identifier's buffers.
 #[inline(always)]
-fn finite<T: Scalar, D: Dim>(name: &'static str, v: &OVector<T, D>) -> Result<(), Error>
-where
-    DefaultAllocator: nalgebra::allocator::Allocator<D>,
-{
-    if v.as_slice().iter().fold(true, |ok, x| ok & x.is_finite()) {
-        Ok(())
-    } else {
-        ensure_finite(name, v)
-    }
+fn static_sizes<N: Dim, M: Dim, P: Dim>() -> bool {
+    N::try_to_usize().is_some() && M::try_to_usize().is_some() && P::try_to_usize().is_some()
 }
 
 /// `out ← a − b`, entry by entry on slices.
@@ -866,8 +860,8 @@ where
         dt: T,
     ) -> Result<&OVector<T, P>, Error> {
         self.ensure_sample(("x", x), ("u", u))?;
-        finite("x", x)?;
-        finite("u", u)?;
+        check::ensure_finite_vector("x", x)?;
+        check::ensure_finite_vector("u", u)?;
         ensure_positive("dt", dt)?;
         let pieces = self.pieces_here(&*integrator, dt, (x, u))?;
         // Both tests are constants after inlining: a law or an integrator
@@ -927,10 +921,10 @@ where
     ) -> Result<&OVector<T, P>, Error> {
         self.ensure_sample(("x₀", start.0), ("u₀", start.1))?;
         self.ensure_sample(("x₁", end.0), ("u₁", end.1))?;
-        finite("x₀", start.0)?;
-        finite("u₀", start.1)?;
-        finite("x₁", end.0)?;
-        finite("u₁", end.1)?;
+        check::ensure_finite_vector("x₀", start.0)?;
+        check::ensure_finite_vector("u₀", start.1)?;
+        check::ensure_finite_vector("x₁", end.0)?;
+        check::ensure_finite_vector("u₁", end.1)?;
         ensure_positive("dt", dt)?;
         let pieces = self
             .pieces_here(&*integrator, dt, start)?
@@ -1080,7 +1074,7 @@ where
     ) -> Result<usize, Error> {
         let rhs = rhs_of!(self);
         let state = &self.state;
-        if N::try_to_usize().is_some() {
+        if static_sizes::<N, M, P>() {
             // A local ε at static sizes, which a law whose stiffness does not
             // read it (the Lyapunov laws) leaves unwritten.
             let mut eps = x.clone();
@@ -1116,8 +1110,7 @@ where
         // heap allocation, so there the stages go into the buffers. The two
         // steps are the same sums (`Integrator::step_in_place`), so the
         // results agree to the bit. The test is a constant.
-        if N::try_to_usize().is_some() && M::try_to_usize().is_some() && P::try_to_usize().is_some()
-        {
+        if static_sizes::<N, M, P>() {
             let (dx, du) = (&self.work.dx, &self.work.du);
             let mut next = self.state.clone();
             for k in 0..pieces {

@@ -741,6 +741,187 @@ where
     }
 }
 
+/// Calls `$f::<C>` when `$len` is 1 to 8 (the row length a fixed-size array,
+/// unrolled) and `$any` otherwise: the same sums either way.
+macro_rules! by_length {
+    ($len:expr, $f:ident, $any:expr, ($($arg:expr),*)) => {
+        match $len {
+            1 => $f::<_, 1>($($arg),*),
+            2 => $f::<_, 2>($($arg),*),
+            3 => $f::<_, 3>($($arg),*),
+            4 => $f::<_, 4>($($arg),*),
+            5 => $f::<_, 5>($($arg),*),
+            6 => $f::<_, 6>($($arg),*),
+            7 => $f::<_, 7>($($arg),*),
+            8 => $f::<_, 8>($($arg),*),
+            _ => $any,
+        }
+    };
+}
+
+/// `out ← A x` for a column-major `a` of `out.len()` rows and `x.len()`
+/// columns, by columns as nalgebra's `gemv` forms it (the same sums in the
+/// same order), on slices: at run-time sizes nalgebra's strided loops cost
+/// more than the products at a few states. Up to eight rows the column is a
+/// fixed-size array (unrolled); the same sums either way.
+#[inline(always)]
+pub(crate) fn mat_vec_into<T: crate::Scalar>(out: &mut [T], a: &[T], x: &[T]) {
+    // As nalgebra's product would, a mismatch panics rather than truncates.
+    assert_eq!(a.len(), out.len() * x.len(), "matrix and vector sizes");
+    if out.is_empty() {
+        return;
+    }
+    by_length!(out.len(), mat_vec_rows, mat_vec_any(out, a, x), (out, a, x));
+}
+
+/// [`mat_vec_into`] for `R` rows.
+#[inline(always)]
+fn mat_vec_rows<T: crate::Scalar, const R: usize>(out: &mut [T], a: &[T], x: &[T]) {
+    let out: &mut [T; R] = out.try_into().expect("out has R rows");
+    let mut cols = a.chunks_exact(R).zip(x.iter());
+    match cols.next() {
+        Some((col, &x0)) => {
+            let col: &[T; R] = col.try_into().expect("a column has R rows");
+            for r in 0..R {
+                out[r] = col[r] * x0;
+            }
+        }
+        None => out.iter_mut().for_each(|o| *o = T::zero()),
+    }
+    for (col, &xj) in cols {
+        let col: &[T; R] = col.try_into().expect("a column has R rows");
+        for r in 0..R {
+            out[r] += col[r] * xj;
+        }
+    }
+}
+
+/// [`mat_vec_into`] for any number of rows (at least one).
+#[inline(always)]
+fn mat_vec_any<T: crate::Scalar>(out: &mut [T], a: &[T], x: &[T]) {
+    let n = out.len();
+    let mut cols = a.chunks_exact(n).zip(x.iter());
+    match cols.next() {
+        Some((col, &x0)) => {
+            for (o, &aij) in out.iter_mut().zip(col) {
+                *o = aij * x0;
+            }
+        }
+        None => out.iter_mut().for_each(|o| *o = T::zero()),
+    }
+    for (col, &xj) in cols {
+        for (o, &aij) in out.iter_mut().zip(col) {
+            *o += aij * xj;
+        }
+    }
+}
+
+/// `out[i] += Σⱼ rows[i·c + j]·v[j]` with c = `v.len()`: each row's sum
+/// formed from zero in j's order, then added (a row-major matrix times `v`).
+#[inline(always)]
+pub(crate) fn add_row_dots<T: crate::Scalar>(out: &mut [T], rows: &[T], v: &[T]) {
+    assert!(rows.len() >= out.len() * v.len(), "matrix and vector sizes");
+    by_length!(
+        v.len(),
+        add_row_dots_fixed,
+        add_row_dots_any(out, rows, v),
+        (out, rows, v)
+    );
+}
+
+#[inline(always)]
+fn add_row_dots_fixed<T: crate::Scalar, const C: usize>(out: &mut [T], rows: &[T], v: &[T]) {
+    let v: &[T; C] = v.try_into().expect("v has C entries");
+    for (o, row) in out.iter_mut().zip(rows.chunks_exact(C)) {
+        let row: &[T; C] = row.try_into().expect("a row has C entries");
+        let mut acc = T::zero();
+        for j in 0..C {
+            acc += row[j] * v[j];
+        }
+        *o += acc;
+    }
+}
+
+#[inline(always)]
+fn add_row_dots_any<T: crate::Scalar>(out: &mut [T], rows: &[T], v: &[T]) {
+    let c = v.len().max(1);
+    for (o, row) in out.iter_mut().zip(rows.chunks_exact(c)) {
+        let mut acc = T::zero();
+        for (&t, &vj) in row.iter().zip(v) {
+            acc += t * vj;
+        }
+        *o += acc;
+    }
+}
+
+/// `rows[i·c + j] = v[i]·x[j]` with c = `x.len()`: vec(v xᵀ), row-major.
+#[inline(always)]
+pub(crate) fn outer_rows<T: crate::Scalar>(rows: &mut [T], v: &[T], x: &[T]) {
+    assert_eq!(rows.len(), v.len() * x.len(), "outer product sizes");
+    by_length!(
+        x.len(),
+        outer_rows_fixed,
+        outer_rows_any(rows, v, x),
+        (rows, v, x)
+    );
+}
+
+#[inline(always)]
+fn outer_rows_fixed<T: crate::Scalar, const C: usize>(rows: &mut [T], v: &[T], x: &[T]) {
+    let x: &[T; C] = x.try_into().expect("x has C entries");
+    for (row, &vi) in rows.chunks_exact_mut(C).zip(v) {
+        let row: &mut [T; C] = row.try_into().expect("a row has C entries");
+        for j in 0..C {
+            row[j] = vi * x[j];
+        }
+    }
+}
+
+#[inline(always)]
+fn outer_rows_any<T: crate::Scalar>(rows: &mut [T], v: &[T], x: &[T]) {
+    for (row, &vi) in rows.chunks_exact_mut(x.len().max(1)).zip(v) {
+        for (o, &xj) in row.iter_mut().zip(x) {
+            *o = vi * xj;
+        }
+    }
+}
+
+/// `f(&mut out[i], a[i], b[i])` for every i, the three of one length: an
+/// unrolled loop up to eight entries (the states of most plants), a plain
+/// one beyond.
+#[inline(always)]
+pub(crate) fn zip3<T: Copy>(out: &mut [T], a: &[T], b: &[T], f: impl FnMut(&mut T, T, T)) {
+    assert!(a.len() == out.len() && b.len() == out.len(), "vector sizes");
+    by_length!(
+        out.len(),
+        zip3_fixed,
+        zip3_any(out, a, b, f),
+        (out, a, b, f)
+    );
+}
+
+#[inline(always)]
+fn zip3_fixed<T: Copy, const C: usize>(
+    out: &mut [T],
+    a: &[T],
+    b: &[T],
+    mut f: impl FnMut(&mut T, T, T),
+) {
+    let out: &mut [T; C] = out.try_into().expect("out has C entries");
+    let a: &[T; C] = a.try_into().expect("a has C entries");
+    let b: &[T; C] = b.try_into().expect("b has C entries");
+    for i in 0..C {
+        f(&mut out[i], a[i], b[i]);
+    }
+}
+
+#[inline(always)]
+fn zip3_any<T: Copy>(out: &mut [T], a: &[T], b: &[T], mut f: impl FnMut(&mut T, T, T)) {
+    for (o, (&a, &b)) in out.iter_mut().zip(a.iter().zip(b)) {
+        f(o, a, b);
+    }
+}
+
 #[cfg(all(test, feature = "std"))]
 pub(crate) mod tests {
     use super::*;
@@ -1032,191 +1213,5 @@ pub(crate) mod tests {
         assert_eq!(vectors.column(0).into_owned(), Vector3::new(0.0, 1.0, 0.0));
         let (values, _) = symmetric_eigen(&(2.0 * Matrix4::<f64>::identity()));
         assert_eq!(values, Vector4::repeat(2.0));
-    }
-}
-
-/// `out ← A x` for a column-major `a` of `out.len()` rows and `x.len()`
-/// columns, by columns as nalgebra's `gemv` forms it (the same sums in the
-/// same order), on slices: at run-time sizes nalgebra's strided loops cost
-/// more than the products at a few states. Up to eight rows the column is a
-/// fixed-size array (unrolled); the same sums either way.
-#[inline(always)]
-pub(crate) fn mat_vec_into<T: crate::Scalar>(out: &mut [T], a: &[T], x: &[T]) {
-    // As nalgebra's product would, a mismatch panics rather than truncates.
-    assert_eq!(a.len(), out.len() * x.len(), "matrix and vector sizes");
-    macro_rules! fixed {
-        ($($r:literal)*) => {
-            match out.len() {
-                0 => {}
-                $($r => mat_vec_rows::<T, $r>(out.try_into().expect("the length matched"), a, x),)*
-                _ => mat_vec_any(out, a, x),
-            }
-        };
-    }
-    fixed!(1 2 3 4 5 6 7 8);
-}
-
-/// [`mat_vec_into`] for `R` rows.
-#[inline(always)]
-fn mat_vec_rows<T: crate::Scalar, const R: usize>(out: &mut [T; R], a: &[T], x: &[T]) {
-    let mut cols = a.chunks_exact(R).zip(x.iter());
-    match cols.next() {
-        Some((col, &x0)) => {
-            let col: &[T; R] = col.try_into().expect("a column has R rows");
-            for r in 0..R {
-                out[r] = col[r] * x0;
-            }
-        }
-        None => out.iter_mut().for_each(|o| *o = T::zero()),
-    }
-    for (col, &xj) in cols {
-        let col: &[T; R] = col.try_into().expect("a column has R rows");
-        for r in 0..R {
-            out[r] += col[r] * xj;
-        }
-    }
-}
-
-/// [`mat_vec_into`] for any number of rows (at least one).
-#[inline(always)]
-fn mat_vec_any<T: crate::Scalar>(out: &mut [T], a: &[T], x: &[T]) {
-    let n = out.len();
-    let mut cols = a.chunks_exact(n).zip(x.iter());
-    match cols.next() {
-        Some((col, &x0)) => {
-            for (o, &aij) in out.iter_mut().zip(col) {
-                *o = aij * x0;
-            }
-        }
-        None => out.iter_mut().for_each(|o| *o = T::zero()),
-    }
-    for (col, &xj) in cols {
-        for (o, &aij) in out.iter_mut().zip(col) {
-            *o += aij * xj;
-        }
-    }
-}
-
-/// Calls `$f::<C>` when `$len` is 1 to 8 (the row length a fixed-size array,
-/// unrolled) and `$any` otherwise: the same sums either way.
-macro_rules! by_length {
-    ($len:expr, $f:ident, $any:expr, ($($arg:expr),*)) => {
-        match $len {
-            1 => $f::<_, 1>($($arg),*),
-            2 => $f::<_, 2>($($arg),*),
-            3 => $f::<_, 3>($($arg),*),
-            4 => $f::<_, 4>($($arg),*),
-            5 => $f::<_, 5>($($arg),*),
-            6 => $f::<_, 6>($($arg),*),
-            7 => $f::<_, 7>($($arg),*),
-            8 => $f::<_, 8>($($arg),*),
-            _ => $any,
-        }
-    };
-}
-
-/// `out[i] += Σⱼ rows[i·c + j]·v[j]` with c = `v.len()`: each row's sum
-/// formed from zero in j's order, then added (a row-major matrix times `v`).
-#[inline(always)]
-pub(crate) fn add_row_dots<T: crate::Scalar>(out: &mut [T], rows: &[T], v: &[T]) {
-    assert!(rows.len() >= out.len() * v.len(), "matrix and vector sizes");
-    by_length!(
-        v.len(),
-        add_row_dots_fixed,
-        add_row_dots_any(out, rows, v),
-        (out, rows, v)
-    );
-}
-
-#[inline(always)]
-fn add_row_dots_fixed<T: crate::Scalar, const C: usize>(out: &mut [T], rows: &[T], v: &[T]) {
-    let v: &[T; C] = v.try_into().expect("v has C entries");
-    for (o, row) in out.iter_mut().zip(rows.chunks_exact(C)) {
-        let row: &[T; C] = row.try_into().expect("a row has C entries");
-        let mut acc = T::zero();
-        for j in 0..C {
-            acc += row[j] * v[j];
-        }
-        *o += acc;
-    }
-}
-
-#[inline(always)]
-fn add_row_dots_any<T: crate::Scalar>(out: &mut [T], rows: &[T], v: &[T]) {
-    let c = v.len().max(1);
-    for (o, row) in out.iter_mut().zip(rows.chunks_exact(c)) {
-        let mut acc = T::zero();
-        for (&t, &vj) in row.iter().zip(v) {
-            acc += t * vj;
-        }
-        *o += acc;
-    }
-}
-
-/// `rows[i·c + j] = v[i]·x[j]` with c = `x.len()`: vec(v xᵀ), row-major.
-#[inline(always)]
-pub(crate) fn outer_rows<T: crate::Scalar>(rows: &mut [T], v: &[T], x: &[T]) {
-    assert_eq!(rows.len(), v.len() * x.len(), "outer product sizes");
-    by_length!(
-        x.len(),
-        outer_rows_fixed,
-        outer_rows_any(rows, v, x),
-        (rows, v, x)
-    );
-}
-
-#[inline(always)]
-fn outer_rows_fixed<T: crate::Scalar, const C: usize>(rows: &mut [T], v: &[T], x: &[T]) {
-    let x: &[T; C] = x.try_into().expect("x has C entries");
-    for (row, &vi) in rows.chunks_exact_mut(C).zip(v) {
-        let row: &mut [T; C] = row.try_into().expect("a row has C entries");
-        for j in 0..C {
-            row[j] = vi * x[j];
-        }
-    }
-}
-
-#[inline(always)]
-fn outer_rows_any<T: crate::Scalar>(rows: &mut [T], v: &[T], x: &[T]) {
-    for (row, &vi) in rows.chunks_exact_mut(x.len().max(1)).zip(v) {
-        for (o, &xj) in row.iter_mut().zip(x) {
-            *o = vi * xj;
-        }
-    }
-}
-
-/// `f(&mut out[i], a[i], b[i])` for every i, the three of one length: an
-/// unrolled loop up to eight entries (the states of most plants), a plain
-/// one beyond.
-#[inline(always)]
-pub(crate) fn zip3<T: Copy>(out: &mut [T], a: &[T], b: &[T], f: impl FnMut(&mut T, T, T)) {
-    assert!(a.len() == out.len() && b.len() == out.len(), "vector sizes");
-    by_length!(
-        out.len(),
-        zip3_fixed,
-        zip3_any(out, a, b, f),
-        (out, a, b, f)
-    );
-}
-
-#[inline(always)]
-fn zip3_fixed<T: Copy, const C: usize>(
-    out: &mut [T],
-    a: &[T],
-    b: &[T],
-    mut f: impl FnMut(&mut T, T, T),
-) {
-    let out: &mut [T; C] = out.try_into().expect("out has C entries");
-    let a: &[T; C] = a.try_into().expect("a has C entries");
-    let b: &[T; C] = b.try_into().expect("b has C entries");
-    for i in 0..C {
-        f(&mut out[i], a[i], b[i]);
-    }
-}
-
-#[inline(always)]
-fn zip3_any<T: Copy>(out: &mut [T], a: &[T], b: &[T], mut f: impl FnMut(&mut T, T, T)) {
-    for (o, (&a, &b)) in out.iter_mut().zip(a.iter().zip(b)) {
-        f(o, a, b);
     }
 }

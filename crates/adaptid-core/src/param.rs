@@ -377,34 +377,13 @@ where
         + nalgebra::allocator::Allocator<C>
         + nalgebra::allocator::Allocator<P>,
 {
-    let c = v.len();
-    OVector::from_fn_generic(n, U1, |i, _| {
-        let mut acc = T::zero();
-        for j in 0..c {
-            acc += theta[offset + i * c + j] * v[j];
-        }
-        acc
-    })
-}
-
-/// `out[i] += Σⱼ θ[offset + i·C + j]·v[j]`: [`row_major_times`] added in
-/// place, each row's sum formed before it is added.
-#[inline]
-fn add_row_major_times<T: Scalar, N: Dim, C: Dim, P: Dim>(
-    out: &mut OVector<T, N>,
-    theta: &OVector<T, P>,
-    offset: usize,
-    v: &OVector<T, C>,
-) where
-    DefaultAllocator: nalgebra::allocator::Allocator<N>
-        + nalgebra::allocator::Allocator<C>
-        + nalgebra::allocator::Allocator<P>,
-{
+    let mut out = OVector::zeros_generic(n, U1);
     crate::linalg::add_row_dots(
         out.as_mut_slice(),
         &theta.as_slice()[offset..],
         v.as_slice(),
     );
+    out
 }
 
 /// The paper's parameterisation: every entry of A unknown, B known.
@@ -565,7 +544,7 @@ where
     ) {
         // Bu + Âx, the sums of `known` and `apply`.
         crate::linalg::mat_vec_into(out.as_mut_slice(), self.b.as_slice(), u.as_slice());
-        add_row_major_times(out, theta, 0, x);
+        crate::linalg::add_row_dots(out.as_mut_slice(), theta.as_slice(), x.as_slice());
     }
 
     #[inline]
