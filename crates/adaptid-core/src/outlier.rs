@@ -15,13 +15,16 @@
 //! is the new normal after half a window instead of being flagged forever.
 //!
 //! Everything is fixed-size, so the check runs in a `no_std` build. Each
-//! component's window is also kept sorted, updated by one shift between the
-//! removed and the added value's places per sample. Most samples pass on a
-//! floor of the MAD read off two entries of it; for the others the MAD is read
-//! off it by a bisection over the deviations below and above the median (both
-//! already in order): O(`WINDOW`) data moved and O(log `WINDOW`) deviations
-//! formed per sample instead of two sorts, with the same decisions, median and
-//! MAD to the bit.
+//! component's window is also kept sorted, and the sorted copy is brought up
+//! to date in batches: up to [`BATCH`] replacements wait, and one merge pass
+//! applies them. Replacing j of the window's values moves any order statistic
+//! by at most j places, so a copy j samples old bounds the
+//! median and a floor of the MAD, and most samples pass on those bounds; for
+//! the others the copy is merged first and the MAD is read off it by a
+//! bisection over the deviations below and above the median (both already in
+//! order). That is O(`WINDOW` / `BATCH`) data moved and O(1) entries read per
+//! sample instead of two sorts, with the same decisions, median and MAD to the
+//! bit.
 //!
 //! ```
 //! use adaptid_core::outlier::InnovationCheck;
@@ -47,6 +50,12 @@ use crate::{Error, Scalar};
 /// The number of past samples the robust scale is computed over; the check
 /// starts once the window is full.
 pub const WINDOW: usize = 64;
+
+/// The most replacements the sorted copy of a component's window is behind
+/// by: a merge of this many is one pass over the window. Below `WINDOW / 8`,
+/// so that the bounds of a copy that far behind still straddle the median
+/// and the MAD floor's two entries.
+pub const BATCH: usize = 8;
 
 /// 1/Φ⁻¹(3/4): 1.4826·MAD estimates σ for Gaussian data.
 const MAD_TO_SIGMA: f64 = 1.482_602_218_505_602;
@@ -85,15 +94,33 @@ where
     DefaultAllocator: Allocator<N>,
 {
     k: T,
-    /// The last `len` values of each εᵢ in arrival order (a ring at `next`).
-    window: OVector<[T; WINDOW], N>,
-    /// The same values without the NaNs, ascending: `len - nans[i]` of them.
-    sorted: OVector<[T; WINDOW], N>,
-    /// NaNs in each component's window: while any is there the window has no
-    /// order, and the statistics are taken the slow way, as a plain sort would.
-    nans: OVector<usize, N>,
+    /// Each component's window and its sorted copy.
+    components: OVector<Component<T>, N>,
+    /// How many samples the windows hold (at most [`WINDOW`]).
     len: usize,
+    /// Where the next sample goes in the rings.
     next: usize,
+}
+
+/// One component's window: the last values of εᵢ and the same sorted, kept
+/// together so that a sample touches one place per component.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Component<T> {
+    /// The values in arrival order (a ring at the check's `next`).
+    window: [T; WINDOW],
+    /// The same values without the NaNs, ascending (the window's length less
+    /// `nans` of them), as of `pending` samples ago.
+    sorted: [T; WINDOW],
+    /// NaNs in the window: while any is there the window has no order, and
+    /// the statistics are taken the slow way, as a plain sort would.
+    nans: usize,
+    /// How many replacements `sorted` is behind by (fewer than [`BATCH`];
+    /// only on a full, NaN-free window).
+    pending: usize,
+    /// Those replacements: the values that left the window and those that
+    /// entered it, in arrival order.
+    removed: [T; BATCH],
+    added: [T; BATCH],
 }
 
 impl<T: Scalar, const N: usize> InnovationCheck<T, Const<N>> {
@@ -134,9 +161,18 @@ where
         ensure_positive("outlier threshold k", k)?;
         Ok(Self {
             k,
-            window: OVector::from_element_generic(n, U1, [T::zero(); WINDOW]),
-            sorted: OVector::from_element_generic(n, U1, [T::zero(); WINDOW]),
-            nans: OVector::from_element_generic(n, U1, 0),
+            components: OVector::from_element_generic(
+                n,
+                U1,
+                Component {
+                    window: [T::zero(); WINDOW],
+                    sorted: [T::zero(); WINDOW],
+                    nans: 0,
+                    pending: 0,
+                    removed: [T::zero(); BATCH],
+                    added: [T::zero(); BATCH],
+                },
+            ),
             len: 0,
             next: 0,
         })
@@ -162,7 +198,7 @@ where
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     pub fn states(&self) -> usize {
-        self.nans.len()
+        self.components.len()
     }
 
     /// Tests the sample's ε against the window, then adds it to the window;
@@ -188,44 +224,28 @@ where
     /// For an ε of another length than the check's states (possible only at
     /// run-time sizes).
     pub fn push(&mut self, eps: &OVector<T, N>) -> Option<Outlier> {
-        let flagged = self.test(eps);
-        for i in 0..self.nans.len() {
-            let mut count = self.len - self.nans[i];
-            let new = eps[i];
-            if self.len == WINDOW {
-                let old = self.window[i][self.next];
-                if !is_nan(old) && !is_nan(new) {
-                    // The usual case: one shift between the two values' places
-                    // instead of a removal and an insertion, the same order.
-                    let replaced = replace(&mut self.sorted[i], count, old, new);
-                    self.window[i][self.next] = new;
-                    if !replaced {
-                        // As below: a copy out of step is rebuilt, not trusted.
-                        self.rebuild(i);
-                    }
+        let (k, len, next) = (self.k, self.len, self.next);
+        let components = self.components.as_mut_slice();
+        assert_eq!(eps.len(), components.len(), "ε has one entry per state");
+        let mut flagged = None;
+        if len == WINDOW {
+            for (i, (c, &e)) in components.iter_mut().zip(eps.as_slice()).enumerate() {
+                if c.clears(e, k) {
                     continue;
                 }
-                if is_nan(old) {
-                    self.nans[i] -= 1;
-                } else if let Some(fewer) = remove(&mut self.sorted[i], count, old) {
-                    count = fewer;
-                } else {
-                    // Cannot happen (every non-NaN value of the ring is in the
-                    // copy); should it, the copy is rebuilt rather than trusted.
-                    self.window[i][self.next] = new;
-                    self.rebuild(i);
-                    continue;
+                // Decided exactly, on a copy brought up to date.
+                c.flush();
+                flagged = exact(i, e, c.sorted_stats(), k);
+                if flagged.is_some() {
+                    break;
                 }
             }
-            if is_nan(new) {
-                self.nans[i] += 1;
-            } else {
-                insert(&mut self.sorted[i], count, new);
-            }
-            self.window[i][self.next] = new;
         }
-        self.next = (self.next + 1) % WINDOW;
-        self.len = (self.len + 1).min(WINDOW);
+        for (c, &e) in components.iter_mut().zip(eps.as_slice()) {
+            c.add(e, next, len);
+        }
+        self.next = (next + 1) % WINDOW;
+        self.len = (len + 1).min(WINDOW);
         flagged
     }
 
@@ -242,98 +262,236 @@ where
     /// # Panics
     /// As [`push`](Self::push).
     pub fn test(&self, eps: &OVector<T, N>) -> Option<Outlier> {
+        assert_eq!(
+            eps.len(),
+            self.components.len(),
+            "ε has one entry per state"
+        );
         if self.len < WINDOW {
             return None;
         }
-        let to_sigma = constant::<T>(MAD_TO_SIGMA);
-        for i in 0..self.nans.len() {
-            if let Some((median, floor)) = self.median_and_mad_floor(i) {
-                // MAD ≥ floor, so a finite εᵢ within k·1.4826·floor of the
-                // median passes whatever the MAD is (rounding is monotone):
-                // the MAD is formed only near the threshold.
-                let distance = (eps[i] - median).abs();
-                if eps[i].is_finite() && distance <= self.k * (floor * to_sigma) {
-                    continue;
+        let k = self.k;
+        self.components
+            .iter()
+            .zip(eps.as_slice())
+            .enumerate()
+            .find_map(|(i, (c, &e))| {
+                if c.clears(e, k) {
+                    return None;
                 }
-            }
-            let (median, mad) = self.median_and_mad(i);
-            let scale = mad * to_sigma;
-            if scale.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
-                continue;
-            }
-            let distance = (eps[i] - median).abs();
-            if distance > self.k * scale || !eps[i].is_finite() {
-                return Some(Outlier {
-                    index: i,
-                    value: to_f64(eps[i]),
-                    scale: to_f64(scale),
-                    ratio: to_f64(distance / scale),
-                });
-            }
-        }
-        None
+                let stats = if c.pending == 0 {
+                    c.sorted_stats()
+                } else {
+                    // The copy is behind and `&self` cannot merge it: the
+                    // ring's own sort, which gives the same median and MAD.
+                    median_and_mad(&c.window)
+                };
+                exact(i, e, stats, k)
+            })
     }
 }
 
-impl<T: Scalar, N: Dim> InnovationCheck<T, N>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    /// Sorts component i's ring afresh into its copy (after `push` has
-    /// written the sample but before it advances `next` and `len`).
-    fn rebuild(&mut self, i: usize) {
-        let filled = (self.len + 1).min(WINDOW);
-        let mut count = 0;
-        self.nans[i] = 0;
-        for k in 0..filled {
-            let v = self.window[i][k];
-            if is_nan(v) {
-                self.nans[i] += 1;
+impl<T: Scalar> Component<T> {
+    /// Adds `new` at the ring's place `next`, the window holding `len`
+    /// values before it.
+    fn add(&mut self, new: T, next: usize, len: usize) {
+        if len == WINDOW && self.nans == 0 && !is_nan(new) {
+            // The usual case: the replacement waits for the next merge (the
+            // window holds no NaN, so neither is the value leaving).
+            let j = self.pending;
+            self.removed[j] = self.window[next];
+            self.added[j] = new;
+            self.window[next] = new;
+            self.pending = j + 1;
+            if j + 1 == BATCH {
+                self.flush();
+            }
+            return;
+        }
+        // One at a time from here, on an up-to-date copy.
+        self.flush();
+        let filled = (len + 1).min(WINDOW);
+        let mut count = len - self.nans;
+        if len == WINDOW {
+            let old = self.window[next];
+            if !is_nan(old) && !is_nan(new) {
+                // One shift between the two values' places instead of a
+                // removal and an insertion, the same order.
+                let replaced = replace(&mut self.sorted, count, old, new);
+                self.window[next] = new;
+                if !replaced {
+                    // As below: a copy out of step is rebuilt, not trusted.
+                    self.rebuild(filled);
+                }
+                return;
+            }
+            if is_nan(old) {
+                self.nans -= 1;
+            } else if let Some(fewer) = remove(&mut self.sorted, count, old) {
+                count = fewer;
             } else {
-                insert(&mut self.sorted[i], count, v);
+                // Cannot happen (every non-NaN value of the ring is in the
+                // copy); should it, the copy is rebuilt rather than trusted.
+                self.window[next] = new;
+                self.rebuild(filled);
+                return;
+            }
+        }
+        if is_nan(new) {
+            self.nans += 1;
+        } else {
+            insert(&mut self.sorted, count, new);
+        }
+        self.window[next] = new;
+    }
+
+    /// Sorts the first `filled` values of the ring afresh into the copy.
+    fn rebuild(&mut self, filled: usize) {
+        let mut count = 0;
+        self.nans = 0;
+        self.pending = 0;
+        for k in 0..filled {
+            let v = self.window[k];
+            if is_nan(v) {
+                self.nans += 1;
+            } else {
+                insert(&mut self.sorted, count, v);
                 count += 1;
             }
         }
     }
 
-    /// The median of component i's full window and a floor of its MAD
-    /// ([`mad_floor`]), from its sorted copy; `None` while the window holds a
-    /// NaN or the median is not finite (where the deviations lose their order).
-    fn median_and_mad_floor(&self, i: usize) -> Option<(T, T)> {
-        let sorted = &self.sorted[i];
-        let median = middle(sorted);
-        if self.nans[i] > 0 || !median.is_finite() {
-            return None;
+    /// Whether εᵢ = `e` passes the test of threshold `k` for certain on the
+    /// sorted copy, however far behind (j = `pending` replacements) it is.
+    ///
+    /// Replacing j values of a window moves its r-th smallest value to
+    /// between the old (r − j)-th and (r + j)-th (at most j of the values
+    /// below or above it can change sides). So the median lies in
+    /// [m_lo, m_hi] ([`median_bounds`]) and the MAD is at least
+    /// [`mad_floor`]'s bound. Rounding is monotone, so the bounds hold in
+    /// floating point: a finite `e` within k·1.4826·floor of both m_lo and
+    /// m_hi passes the exact test. With j = 0 this is the floor test of an
+    /// up-to-date copy. `false` (decide exactly) while the window holds a NaN
+    /// or the bounds are not finite.
+    #[inline]
+    fn clears(&self, e: T, k: T) -> bool {
+        if self.nans > 0 || !e.is_finite() {
+            return false;
         }
-        Some((median, mad_floor(sorted, median)))
+        let (m_lo, m_hi) = median_bounds(&self.sorted, self.pending);
+        if !(m_lo.is_finite() && m_hi.is_finite()) {
+            return false;
+        }
+        let floor = mad_floor(&self.sorted, self.pending, (m_lo, m_hi));
+        let (d_lo, d_hi) = ((e - m_lo).abs(), (e - m_hi).abs());
+        let distance = if d_lo >= d_hi { d_lo } else { d_hi };
+        distance <= k * (floor * constant::<T>(MAD_TO_SIGMA))
     }
 
-    /// The median and MAD of component i's full window, from its sorted copy;
-    /// the slow way while the window holds a NaN or the median is not finite
-    /// (where the deviations lose their order).
-    fn median_and_mad(&self, i: usize) -> (T, T) {
-        let sorted = &self.sorted[i];
-        if self.nans[i] > 0 {
-            return median_and_mad(&self.window[i]);
+    /// Applies the waiting replacements to the sorted copy: one pass drops
+    /// the values that left, then the values that entered are merged in from
+    /// the top (each after the entries equal to it, as [`insert`] places
+    /// it), both ascending.
+    fn flush(&mut self) {
+        let j = self.pending;
+        if j == 0 {
+            return;
         }
-        let median = middle(sorted);
+        self.pending = 0;
+        let (mut removed, mut added) = (self.removed, self.added);
+        sort(&mut removed[..j]);
+        sort(&mut added[..j]);
+        let sorted = &mut self.sorted;
+        let (mut kept, mut r) = (0, 0);
+        for p in 0..WINDOW {
+            let v = sorted[p];
+            sorted[kept] = v;
+            let gone = r < j && v == removed[r];
+            r += usize::from(gone);
+            kept += usize::from(!gone);
+        }
+        if r < j {
+            // A value that left is not in the copy: cannot happen (the copy
+            // held the whole window); should it, the copy is rebuilt.
+            self.rebuild(WINDOW);
+            return;
+        }
+        // From the top down, the larger of what is left of each (an entering
+        // value first among equals); below the smallest entering value the
+        // entries are already in place.
+        let (mut p, mut a) = (kept, j);
+        for o in (0..WINDOW).rev() {
+            if a == 0 {
+                break;
+            }
+            if p > 0 && sorted[p - 1] > added[a - 1] {
+                sorted[o] = sorted[p - 1];
+                p -= 1;
+            } else {
+                sorted[o] = added[a - 1];
+                a -= 1;
+            }
+        }
+    }
+
+    /// The median and MAD of the full window, from the up-to-date sorted
+    /// copy; the slow way while the window holds a NaN or the median is not
+    /// finite (where the deviations lose their order).
+    fn sorted_stats(&self) -> (T, T) {
+        if self.nans > 0 {
+            return median_and_mad(&self.window);
+        }
+        let median = middle(&self.sorted);
         if !median.is_finite() {
-            return median_and_mad(&self.window[i]);
+            return median_and_mad(&self.window);
         }
-        (median, sorted_mad(sorted, median))
+        (median, sorted_mad(&self.sorted, median))
     }
 }
 
-/// A lower bound of [`sorted_mad`] from two deviations: the smallest half of
-/// the deviations takes i from the run below the median and `WINDOW / 2 − i`
-/// from the run above, so one of the two shares holds at least a quarter of
-/// the window, and the MAD is at least that run's `WINDOW / 4`-th deviation
-/// (both runs grow away from the middle). In floating point too: the MAD is
+/// The exact test of component i's εᵢ = `e` at threshold `k` against a
+/// window of median and MAD `stats`: `Some` if it is out. A window whose MAD
+/// is zero has no scale to measure against and flags nothing.
+fn exact<T: Scalar>(i: usize, e: T, (median, mad): (T, T), k: T) -> Option<Outlier> {
+    let scale = mad * constant::<T>(MAD_TO_SIGMA);
+    if scale.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
+        return None;
+    }
+    let distance = (e - median).abs();
+    (distance > k * scale || !e.is_finite()).then(|| Outlier {
+        index: i,
+        value: to_f64(e),
+        scale: to_f64(scale),
+        ratio: to_f64(distance / scale),
+    })
+}
+
+/// Bounds of the median of a full window from its sorted copy `behind`
+/// replacements old: the middle pair taken that many places down and up
+/// (the copy itself's median when it is up to date).
+fn median_bounds<T: Scalar>(sorted: &[T; WINDOW], behind: usize) -> (T, T) {
+    let (half, two) = (WINDOW / 2, T::one() + T::one());
+    (
+        (sorted[half - 1 - behind] + sorted[half - behind]) / two,
+        (sorted[half - 1 + behind] + sorted[half + behind]) / two,
+    )
+}
+
+/// A lower bound of the MAD of a full window from its sorted copy `behind`
+/// replacements old, whose median lies in [`m_lo`, `m_hi`].
+///
+/// Up to date, the smallest half of the deviations takes i from the run below
+/// the median and `WINDOW / 2 − i` from the run above, so one of the two
+/// shares holds at least a quarter of the window, and the MAD is at least
+/// that run's `WINDOW / 4`-th deviation (both runs grow away from the middle).
+/// Behind by j, the window's entries at `WINDOW / 4` and `3·WINDOW / 4 − 1`
+/// are at most the copy's j places above, and at least its j places below,
+/// respectively. In floating point too: rounding is monotone, and the MAD is
 /// the mean of two values no smaller than the bound.
-fn mad_floor<T: Scalar>(sorted: &[T; WINDOW], median: T) -> T {
+fn mad_floor<T: Scalar>(sorted: &[T; WINDOW], behind: usize, (m_lo, m_hi): (T, T)) -> T {
     let (half, quarter) = (WINDOW / 2, WINDOW / 4);
-    let below = (sorted[half - quarter] - median).abs();
-    let above = (sorted[half - 1 + quarter] - median).abs();
+    let below = m_lo - sorted[half - quarter + behind];
+    let above = sorted[half - 1 + quarter - behind] - m_hi;
     if below <= above {
         below
     } else {
@@ -479,10 +637,10 @@ fn middle<T: Scalar>(sorted: &[T; WINDOW]) -> T {
     (sorted[WINDOW / 2 - 1] + sorted[WINDOW / 2]) / two
 }
 
-/// Insertion sort: 64 values, no allocation, and NaN-free input (the samples
-/// are checked finite before they reach the check).
-fn sort<T: Scalar>(v: &mut [T; WINDOW]) {
-    for i in 1..WINDOW {
+/// Insertion sort: at most 64 values, no allocation, and NaN-free input (the
+/// samples are checked finite before they reach the check).
+fn sort<T: Scalar>(v: &mut [T]) {
+    for i in 1..v.len() {
         let mut j = i;
         while j > 0 && v[j - 1] > v[j] {
             v.swap(j - 1, j);
@@ -527,9 +685,12 @@ mod tests {
                 continue;
             }
             for i in 0..2 {
-                let fast = check.median_and_mad(i);
-                let slow = median_and_mad(&check.window[i]);
-                if check.nans[i] == 0 && slow.0.is_finite() {
+                // The copy as the next decision that needs it sees it: merged.
+                let mut c = check.components[i];
+                c.flush();
+                let fast = c.sorted_stats();
+                let slow = median_and_mad(&c.window);
+                if c.nans == 0 && slow.0.is_finite() {
                     // == treats -0 and +0 alike, the only freedom a different
                     // order of equal values leaves; the test uses |ε − median|.
                     assert!(
@@ -539,52 +700,51 @@ mod tests {
                 } else {
                     assert_eq!(fast.0.to_bits(), slow.0.to_bits(), "step {step}");
                 }
-                let mut expected: Vec<f64> = check.window[i]
-                    .iter()
-                    .copied()
-                    .filter(|v| !v.is_nan())
-                    .collect();
+                let mut expected: Vec<f64> =
+                    c.window.iter().copied().filter(|v| !v.is_nan()).collect();
                 expected.sort_by(f64::total_cmp);
-                let kept = WINDOW - check.nans[i];
-                assert_eq!(check.sorted[i][..kept].len(), expected.len());
-                for (a, b) in check.sorted[i][..kept].iter().zip(&expected) {
+                let kept = WINDOW - c.nans;
+                assert_eq!(c.sorted[..kept].len(), expected.len());
+                for (a, b) in c.sorted[..kept].iter().zip(&expected) {
                     assert!(a == b, "step {step}: sorted copy out of step");
                 }
             }
         }
     }
 
-    /// The check's decisions with the sorted copy and the MAD's floor are
-    /// those of the plain sort: the same samples flagged, with the same
-    /// ratios, on noise with glitches, at thresholds from well inside the
-    /// noise (where the floor decides little) to six sigma.
+    /// The check's decisions with the sorted copy, its batched merges and the
+    /// bounds it screens with are those of the plain sort: the same samples
+    /// flagged, the same component, with the same ratios, on three components
+    /// of noise with glitches and a change of level, at thresholds from well
+    /// inside the noise (where the bounds decide little) to the gross check's.
     #[test]
     fn flags_are_those_of_the_plain_sort() {
-        for k in [0.5, 1.0, 2.0, 6.0] {
+        for k in [0.5, 1.0, 2.0, 3.0, 6.0, GROSS_THRESHOLD] {
             let mut rng = Pcg64::seed_from_u64(11);
-            let mut check = InnovationCheck::<f64, nalgebra::Const<1>>::new(k).unwrap();
+            let mut check = InnovationCheck::<f64, nalgebra::Const<3>>::new(k).unwrap();
             let mut flagged = 0;
-            for _ in 0..5_000 {
-                let glitch = unit(&mut rng) < 0.005;
-                let e = nalgebra::Vector1::new(
-                    2.0 * unit(&mut rng) - 1.0 + if glitch { 50.0 } else { 0.0 },
-                );
-                let expected = (check.len == WINDOW).then(|| {
-                    let (median, mad) = median_and_mad(&check.window[0]);
-                    let scale = mad * MAD_TO_SIGMA;
-                    (
-                        (e[0] - median).abs() > k * scale,
-                        (e[0] - median).abs() / scale,
-                    )
+            for step in 0..6_000 {
+                let e = nalgebra::Vector3::from_fn(|i, _| {
+                    let glitch = unit(&mut rng) < 0.004;
+                    let level = if step > 3_000 && i == 2 { 5.0 } else { 0.0 };
+                    let scale = [1.0, 1e-3, 1e4][i];
+                    scale * (2.0 * unit(&mut rng) - 1.0 + level + if glitch { 5e4 } else { 0.0 })
                 });
-                let got = check.push(&e);
-                if let Some((out, ratio)) = expected {
-                    assert_eq!(got.is_some(), out, "k = {k}");
-                    if let Some(o) = got {
-                        assert_eq!(o.ratio.to_bits(), ratio.to_bits());
-                        flagged += 1;
-                    }
-                }
+                let expected = (check.len == WINDOW)
+                    .then(|| {
+                        (0..3).find_map(|i| {
+                            let (median, mad) = median_and_mad(&check.components[i].window);
+                            let scale = mad * MAD_TO_SIGMA;
+                            let distance = (e[i] - median).abs();
+                            (distance > k * scale).then(|| (i, (distance / scale).to_bits()))
+                        })
+                    })
+                    .flatten();
+                let tested = check.test(&e).map(|o| (o.index, o.ratio.to_bits()));
+                let got = check.push(&e).map(|o| (o.index, o.ratio.to_bits()));
+                assert_eq!(got, expected, "k = {k}, step {step}");
+                assert_eq!(tested, expected, "k = {k}, step {step}: test without push");
+                flagged += usize::from(got.is_some());
             }
             assert!(
                 flagged >= 10,
@@ -609,7 +769,50 @@ mod tests {
             }
             sort(&mut w);
             let median = middle(&w);
-            let (floor, mad) = (mad_floor(&w, median), sorted_mad(&w, median));
+            let (floor, mad) = (mad_floor(&w, 0, (median, median)), sorted_mad(&w, median));
+            assert!(
+                floor <= mad,
+                "trial {trial}: floor {floor} above the MAD {mad}"
+            );
+        }
+    }
+
+    /// A copy j replacements behind bounds the window it left: the median in
+    /// [m_lo, m_hi] and the MAD above the floor, for every j the check lets
+    /// the copy fall behind by, on windows with repeats, ties at the median
+    /// and a tail far out, whatever values leave and enter.
+    #[test]
+    fn a_copy_behind_bounds_the_median_and_the_mad() {
+        let mut rng = Pcg64::seed_from_u64(9);
+        for trial in 0..20_000 {
+            let draw = |rng: &mut Pcg64| match (unit(rng) * 10.0) as u32 {
+                0 => 1.0,
+                1 if trial % 3 == 0 => 1e6 * unit(rng),
+                _ => unit(rng) * (1 + trial % 7) as f64,
+            };
+            let mut old = [0.0; WINDOW];
+            for v in &mut old {
+                *v = draw(&mut rng);
+            }
+            let mut copy = old;
+            sort(&mut copy);
+            let behind = trial % BATCH;
+            let mut now = old;
+            for _ in 0..behind {
+                let at = (unit(&mut rng) * WINDOW as f64) as usize;
+                now[at] = if unit(&mut rng) < 0.5 {
+                    -draw(&mut rng)
+                } else {
+                    3.0 * draw(&mut rng)
+                };
+            }
+            let (median, mad) = median_and_mad(&now);
+            let (m_lo, m_hi) = median_bounds(&copy, behind);
+            assert!(
+                m_lo <= median && median <= m_hi,
+                "trial {trial}: median {median} outside [{m_lo}, {m_hi}]"
+            );
+            let floor = mad_floor(&copy, behind, (m_lo, m_hi));
             assert!(
                 floor <= mad,
                 "trial {trial}: floor {floor} above the MAD {mad}"
