@@ -15,16 +15,13 @@
 //! is the new normal after half a window instead of being flagged forever.
 //!
 //! Everything is fixed-size, so the check runs in a `no_std` build. Each
-//! component's window is also kept sorted, and the sorted copy is brought up
-//! to date in batches: up to [`BATCH`] replacements wait, and one merge pass
-//! applies them. Replacing j of the window's values moves any order statistic
-//! by at most j places, so a copy j samples old bounds the
-//! median and a floor of the MAD, and most samples pass on those bounds; for
-//! the others the copy is merged first and the MAD is read off it by a
-//! bisection over the deviations below and above the median (both already in
-//! order). That is O(`WINDOW` / `BATCH`) data moved and O(1) entries read per
-//! sample instead of two sorts, with the same decisions, median and MAD to the
-//! bit.
+//! component's window is also kept sorted, updated by one shift between the
+//! removed and the added value's places, both found by bisection. Most
+//! samples pass on a floor of the MAD read off two entries of it; for the
+//! others the MAD is read off it by a bisection over the deviations below and
+//! above the median (both already in order): O(`WINDOW`) data moved and
+//! O(log `WINDOW`) entries compared per sample instead of two sorts, with the
+//! same decisions, median and MAD to the bit.
 //!
 //! ```
 //! use adaptid_core::outlier::InnovationCheck;
@@ -50,12 +47,6 @@ use crate::{Error, Scalar};
 /// The number of past samples the robust scale is computed over; the check
 /// starts once the window is full.
 pub const WINDOW: usize = 64;
-
-/// The most replacements the sorted copy of a component's window is behind
-/// by: a merge of this many is one pass over the window. Below `WINDOW / 8`,
-/// so that the bounds of a copy that far behind still straddle the median
-/// and the MAD floor's two entries.
-pub const BATCH: usize = 8;
 
 /// 1/Φ⁻¹(3/4): 1.4826·MAD estimates σ for Gaussian data.
 const MAD_TO_SIGMA: f64 = 1.482_602_218_505_602;
@@ -109,18 +100,11 @@ struct Component<T> {
     /// The values in arrival order (a ring at the check's `next`).
     window: [T; WINDOW],
     /// The same values without the NaNs, ascending (the window's length less
-    /// `nans` of them), as of `pending` samples ago.
+    /// `nans` of them).
     sorted: [T; WINDOW],
     /// NaNs in the window: while any is there the window has no order, and
     /// the statistics are taken the slow way, as a plain sort would.
     nans: usize,
-    /// How many replacements `sorted` is behind by (fewer than [`BATCH`];
-    /// only on a full, NaN-free window).
-    pending: usize,
-    /// Those replacements: the values that left the window and those that
-    /// entered it, in arrival order.
-    removed: [T; BATCH],
-    added: [T; BATCH],
 }
 
 impl<T: Scalar, const N: usize> InnovationCheck<T, Const<N>> {
@@ -168,9 +152,6 @@ where
                     window: [T::zero(); WINDOW],
                     sorted: [T::zero(); WINDOW],
                     nans: 0,
-                    pending: 0,
-                    removed: [T::zero(); BATCH],
-                    added: [T::zero(); BATCH],
                 },
             ),
             len: 0,
@@ -233,8 +214,6 @@ where
                 if c.clears(e, k) {
                     continue;
                 }
-                // Decided exactly, on a copy brought up to date.
-                c.flush();
                 flagged = exact(i, e, c.sorted_stats(), k);
                 if flagged.is_some() {
                     break;
@@ -279,14 +258,7 @@ where
                 if c.clears(e, k) {
                     return None;
                 }
-                let stats = if c.pending == 0 {
-                    c.sorted_stats()
-                } else {
-                    // The copy is behind and `&self` cannot merge it: the
-                    // ring's own sort, which gives the same median and MAD.
-                    median_and_mad(&c.window)
-                };
-                exact(i, e, stats, k)
+                exact(i, e, c.sorted_stats(), k)
             })
     }
 }
@@ -295,21 +267,6 @@ impl<T: Scalar> Component<T> {
     /// Adds `new` at the ring's place `next`, the window holding `len`
     /// values before it.
     fn add(&mut self, new: T, next: usize, len: usize) {
-        if len == WINDOW && self.nans == 0 && !is_nan(new) {
-            // The usual case: the replacement waits for the next merge (the
-            // window holds no NaN, so neither is the value leaving).
-            let j = self.pending;
-            self.removed[j] = self.window[next];
-            self.added[j] = new;
-            self.window[next] = new;
-            self.pending = j + 1;
-            if j + 1 == BATCH {
-                self.flush();
-            }
-            return;
-        }
-        // One at a time from here, on an up-to-date copy.
-        self.flush();
         let filled = (len + 1).min(WINDOW);
         let mut count = len - self.nans;
         if len == WINDOW {
@@ -349,7 +306,6 @@ impl<T: Scalar> Component<T> {
     fn rebuild(&mut self, filled: usize) {
         let mut count = 0;
         self.nans = 0;
-        self.pending = 0;
         for k in 0..filled {
             let v = self.window[k];
             if is_nan(v) {
@@ -361,82 +317,28 @@ impl<T: Scalar> Component<T> {
         }
     }
 
-    /// Whether εᵢ = `e` passes the test of threshold `k` for certain on the
-    /// sorted copy, however far behind (j = `pending` replacements) it is.
-    ///
-    /// Replacing j values of a window moves its r-th smallest value to
-    /// between the old (r − j)-th and (r + j)-th (at most j of the values
-    /// below or above it can change sides). So the median lies in
-    /// [m_lo, m_hi] ([`median_bounds`]) and the MAD is at least
-    /// [`mad_floor`]'s bound. Rounding is monotone, so the bounds hold in
-    /// floating point: a finite `e` within k·1.4826·floor of both m_lo and
-    /// m_hi passes the exact test. With j = 0 this is the floor test of an
-    /// up-to-date copy. `false` (decide exactly) while the window holds a NaN
-    /// or the bounds are not finite.
+    /// Whether εᵢ = `e` passes the test of threshold `k` for certain, on a
+    /// floor of the MAD ([`mad_floor`]): MAD ≥ floor, so a finite `e` within
+    /// k·1.4826·floor of the median passes whatever the MAD is (rounding is
+    /// monotone), and the MAD is formed only near the threshold. `false`
+    /// (decide exactly) while the window holds a NaN or the median is not
+    /// finite (where the deviations lose their order).
     #[inline]
     fn clears(&self, e: T, k: T) -> bool {
         if self.nans > 0 || !e.is_finite() {
             return false;
         }
-        let (m_lo, m_hi) = median_bounds(&self.sorted, self.pending);
-        if !(m_lo.is_finite() && m_hi.is_finite()) {
+        let median = middle(&self.sorted);
+        if !median.is_finite() {
             return false;
         }
-        let floor = mad_floor(&self.sorted, self.pending, (m_lo, m_hi));
-        let (d_lo, d_hi) = ((e - m_lo).abs(), (e - m_hi).abs());
-        let distance = if d_lo >= d_hi { d_lo } else { d_hi };
-        distance <= k * (floor * constant::<T>(MAD_TO_SIGMA))
+        let floor = mad_floor(&self.sorted, median);
+        (e - median).abs() <= k * (floor * constant::<T>(MAD_TO_SIGMA))
     }
 
-    /// Applies the waiting replacements to the sorted copy: one pass drops
-    /// the values that left, then the values that entered are merged in from
-    /// the top (each after the entries equal to it, as [`insert`] places
-    /// it), both ascending.
-    fn flush(&mut self) {
-        let j = self.pending;
-        if j == 0 {
-            return;
-        }
-        self.pending = 0;
-        let (mut removed, mut added) = (self.removed, self.added);
-        sort(&mut removed[..j]);
-        sort(&mut added[..j]);
-        let sorted = &mut self.sorted;
-        let (mut kept, mut r) = (0, 0);
-        for p in 0..WINDOW {
-            let v = sorted[p];
-            sorted[kept] = v;
-            let gone = r < j && v == removed[r];
-            r += usize::from(gone);
-            kept += usize::from(!gone);
-        }
-        if r < j {
-            // A value that left is not in the copy: cannot happen (the copy
-            // held the whole window); should it, the copy is rebuilt.
-            self.rebuild(WINDOW);
-            return;
-        }
-        // From the top down, the larger of what is left of each (an entering
-        // value first among equals); below the smallest entering value the
-        // entries are already in place.
-        let (mut p, mut a) = (kept, j);
-        for o in (0..WINDOW).rev() {
-            if a == 0 {
-                break;
-            }
-            if p > 0 && sorted[p - 1] > added[a - 1] {
-                sorted[o] = sorted[p - 1];
-                p -= 1;
-            } else {
-                sorted[o] = added[a - 1];
-                a -= 1;
-            }
-        }
-    }
-
-    /// The median and MAD of the full window, from the up-to-date sorted
-    /// copy; the slow way while the window holds a NaN or the median is not
-    /// finite (where the deviations lose their order).
+    /// The median and MAD of the full window, from the sorted copy; the slow
+    /// way while the window holds a NaN or the median is not finite (where
+    /// the deviations lose their order).
     fn sorted_stats(&self) -> (T, T) {
         if self.nans > 0 {
             return median_and_mad(&self.window);
@@ -466,32 +368,16 @@ fn exact<T: Scalar>(i: usize, e: T, (median, mad): (T, T), k: T) -> Option<Outli
     })
 }
 
-/// Bounds of the median of a full window from its sorted copy `behind`
-/// replacements old: the middle pair taken that many places down and up
-/// (the copy itself's median when it is up to date).
-fn median_bounds<T: Scalar>(sorted: &[T; WINDOW], behind: usize) -> (T, T) {
-    let (half, two) = (WINDOW / 2, T::one() + T::one());
-    (
-        (sorted[half - 1 - behind] + sorted[half - behind]) / two,
-        (sorted[half - 1 + behind] + sorted[half + behind]) / two,
-    )
-}
-
-/// A lower bound of the MAD of a full window from its sorted copy `behind`
-/// replacements old, whose median lies in [`m_lo`, `m_hi`].
-///
-/// Up to date, the smallest half of the deviations takes i from the run below
-/// the median and `WINDOW / 2 − i` from the run above, so one of the two
-/// shares holds at least a quarter of the window, and the MAD is at least
-/// that run's `WINDOW / 4`-th deviation (both runs grow away from the middle).
-/// Behind by j, the window's entries at `WINDOW / 4` and `3·WINDOW / 4 − 1`
-/// are at most the copy's j places above, and at least its j places below,
-/// respectively. In floating point too: rounding is monotone, and the MAD is
+/// A lower bound of [`sorted_mad`] from two deviations: the smallest half of
+/// the deviations takes i from the run below the median and `WINDOW / 2 − i`
+/// from the run above, so one of the two shares holds at least a quarter of
+/// the window, and the MAD is at least that run's `WINDOW / 4`-th deviation
+/// (both runs grow away from the middle). In floating point too: the MAD is
 /// the mean of two values no smaller than the bound.
-fn mad_floor<T: Scalar>(sorted: &[T; WINDOW], behind: usize, (m_lo, m_hi): (T, T)) -> T {
+fn mad_floor<T: Scalar>(sorted: &[T; WINDOW], median: T) -> T {
     let (half, quarter) = (WINDOW / 2, WINDOW / 4);
-    let below = m_lo - sorted[half - quarter + behind];
-    let above = sorted[half - 1 + quarter - behind] - m_hi;
+    let below = (sorted[half - quarter] - median).abs();
+    let above = (sorted[half - 1 + quarter] - median).abs();
     if below <= above {
         below
     } else {
@@ -578,30 +464,22 @@ fn remove<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, value: T) -> Option
 /// `new`, moving only the entries between their two places: the order a
 /// [`remove`] of `old` then an [`insert`] of `new` gives, equal values
 /// included (`new` goes after the entries equal to it). `false` if `old` is
-/// not there (nothing changed).
-///
-/// Both places are counts over the sorted entries, taken in one pass with
-/// no dependence from one entry to the next (the compiler vectorises it),
-/// where two bisections would be a chain of dependent loads.
+/// not there (nothing changed). Both places are found by bisection, the
+/// second only over the entries on `new`'s side of `old`.
 fn replace<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, old: T, new: T) -> bool {
-    let (mut below_old, mut upto_new) = (0usize, 0usize);
-    for &v in &sorted[..count] {
-        below_old += usize::from(v < old);
-        upto_new += usize::from(v <= new);
-    }
     // The first entry not below `old` is the first equal to it, if any.
-    let at = below_old;
+    let at = sorted[..count].partition_point(|&v| v < old);
     if at == count || sorted[at] != old {
         return false;
     }
-    // `upto_new` entries are not above `new`: with `old` among them when
-    // new ≥ old (new then goes last of them, old's slot gone), and with every
-    // entry before `at` and none from `at` on otherwise.
-    let to = upto_new;
     if new >= old {
+        // `new` goes after the entries not above it; `old`'s slot is freed.
+        let to = at + 1 + sorted[at + 1..count].partition_point(|&v| v <= new);
         sorted.copy_within(at + 1..to, at);
         sorted[to - 1] = new;
     } else {
+        // Every entry not above `new` is below `old`, so before `at`.
+        let to = sorted[..at].partition_point(|&v| v <= new);
         sorted.copy_within(to..at, to + 1);
         sorted[to] = new;
     }
@@ -685,9 +563,7 @@ mod tests {
                 continue;
             }
             for i in 0..2 {
-                // The copy as the next decision that needs it sees it: merged.
-                let mut c = check.components[i];
-                c.flush();
+                let c = &check.components[i];
                 let fast = c.sorted_stats();
                 let slow = median_and_mad(&c.window);
                 if c.nans == 0 && slow.0.is_finite() {
@@ -712,8 +588,7 @@ mod tests {
         }
     }
 
-    /// The check's decisions with the sorted copy, its batched merges and the
-    /// bounds it screens with are those of the plain sort: the same samples
+    /// The check's decisions with the sorted copy and the MAD's floor are those of the plain sort: the same samples
     /// flagged, the same component, with the same ratios, on three components
     /// of noise with glitches and a change of level, at thresholds from well
     /// inside the noise (where the bounds decide little) to the gross check's.
@@ -769,50 +644,7 @@ mod tests {
             }
             sort(&mut w);
             let median = middle(&w);
-            let (floor, mad) = (mad_floor(&w, 0, (median, median)), sorted_mad(&w, median));
-            assert!(
-                floor <= mad,
-                "trial {trial}: floor {floor} above the MAD {mad}"
-            );
-        }
-    }
-
-    /// A copy j replacements behind bounds the window it left: the median in
-    /// [m_lo, m_hi] and the MAD above the floor, for every j the check lets
-    /// the copy fall behind by, on windows with repeats, ties at the median
-    /// and a tail far out, whatever values leave and enter.
-    #[test]
-    fn a_copy_behind_bounds_the_median_and_the_mad() {
-        let mut rng = Pcg64::seed_from_u64(9);
-        for trial in 0..20_000 {
-            let draw = |rng: &mut Pcg64| match (unit(rng) * 10.0) as u32 {
-                0 => 1.0,
-                1 if trial % 3 == 0 => 1e6 * unit(rng),
-                _ => unit(rng) * (1 + trial % 7) as f64,
-            };
-            let mut old = [0.0; WINDOW];
-            for v in &mut old {
-                *v = draw(&mut rng);
-            }
-            let mut copy = old;
-            sort(&mut copy);
-            let behind = trial % BATCH;
-            let mut now = old;
-            for _ in 0..behind {
-                let at = (unit(&mut rng) * WINDOW as f64) as usize;
-                now[at] = if unit(&mut rng) < 0.5 {
-                    -draw(&mut rng)
-                } else {
-                    3.0 * draw(&mut rng)
-                };
-            }
-            let (median, mad) = median_and_mad(&now);
-            let (m_lo, m_hi) = median_bounds(&copy, behind);
-            assert!(
-                m_lo <= median && median <= m_hi,
-                "trial {trial}: median {median} outside [{m_lo}, {m_hi}]"
-            );
-            let floor = mad_floor(&copy, behind, (m_lo, m_hi));
+            let (floor, mad) = (mad_floor(&w, median), sorted_mad(&w, median));
             assert!(
                 floor <= mad,
                 "trial {trial}: floor {floor} above the MAD {mad}"
