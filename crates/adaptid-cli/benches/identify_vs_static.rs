@@ -8,7 +8,10 @@
 //! machine load, and prints the medians and their ratio. The whole process is
 //! timed for the command (start, reading the config, the checks, writing
 //! estimates.csv, summary.json, model.json and two SVGs); the static path is
-//! timed from opening the CSV to writing its estimates.
+//! timed from opening the CSV to writing its estimates. A third side is the
+//! static loop with the outlier screen the command always runs (the core's
+//! `InnovationCheck` at k = 1000 on each sample's ε), to show how much of the
+//! ratio is that screen rather than the run-time sizes.
 //!
 //! ```sh
 //! cargo bench -p adaptid-cli --bench identify_vs_static                  # 10⁵ samples, 7 runs each
@@ -27,8 +30,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use adaptid_core::outlier::{InnovationCheck, GROSS_THRESHOLD};
 use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, Rk4, SeriesParallel};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, SMatrix, SVector};
 
 const N: usize = 4;
 const M: usize = 2;
@@ -104,8 +108,11 @@ struct Row {
 }
 
 /// The static path: the CSV read with the csv crate, a fixed-size identifier
-/// advanced sample by sample, every 100th θ̂ written out. Returns the final θ̂.
-fn static_path(data: &Path, out: &Path) -> Result<SVector<f64, P>, Fault> {
+/// advanced sample by sample, every 100th θ̂ written out. With `screen`, each
+/// sample's ε = x − x̂ also goes through the innovation check the command
+/// always runs (k = 1000), as a user who wants the same screen would write
+/// it. Returns the final θ̂.
+fn static_path(data: &Path, out: &Path, screen: bool) -> Result<SVector<f64, P>, Fault> {
     let mut reader = csv::Reader::from_path(data)?;
     let mut rows = Vec::new();
     for record in reader.records() {
@@ -123,15 +130,19 @@ fn static_path(data: &Path, out: &Path) -> Result<SVector<f64, P>, Fault> {
     let mut id =
         SeriesParallel::builder(A_M * SMatrix::<f64, N, N>::identity(), par, law).build()?;
     let mut writer = csv::Writer::from_path(out)?;
+    let mut check = InnovationCheck::<f64, Const<N>>::new(GROSS_THRESHOLD)?;
     for (k, pair) in rows.windows(2).enumerate() {
-        let theta = id.update_interpolated(
+        id.update_interpolated(
             &mut Rk4,
             (&pair[0].x, &pair[0].u),
             (&pair[1].x, &pair[1].u),
             DT,
         )?;
+        if screen && check.push(&(pair[1].x - id.state().x_hat)).is_some() {
+            return Err("the clean log has an outlier".into());
+        }
         if (k + 1) % RECORD_EVERY == 0 {
-            writer.write_record(theta.iter().map(|v| v.to_string()))?;
+            writer.write_record(id.estimate().iter().map(|v| v.to_string()))?;
         }
     }
     writer.flush()?;
@@ -181,14 +192,17 @@ fn main() -> Result<(), Fault> {
         return Err("adaptid simulate could not write the log".into());
     }
 
-    let (mut cli, mut lib) = (Vec::new(), Vec::new());
+    let (mut cli, mut lib, mut screened) = (Vec::new(), Vec::new(), Vec::new());
     let (mut cli_cpu, mut lib_cpu) = (Vec::new(), Vec::new());
     let (mut theta_cli, mut theta_lib) = (Vec::new(), SVector::<f64, P>::zeros());
     for run in 0..runs {
         let (start, cpu) = (Instant::now(), cpu::own());
-        theta_lib = static_path(&data, &dir.path().join(format!("static{run}.csv")))?;
+        theta_lib = static_path(&data, &dir.path().join(format!("static{run}.csv")), false)?;
         lib.push(start.elapsed());
         lib_cpu.push(cpu::own().zip(cpu).map(|(b, a)| b - a));
+        let start = Instant::now();
+        static_path(&data, &dir.path().join(format!("screened{run}.csv")), true)?;
+        screened.push(start.elapsed());
         let (start, cpu) = (Instant::now(), cpu::children());
         theta_cli = command(bin, &data, &config, &dir.path().join(format!("cli{run}")))?;
         cli.push(start.elapsed());
@@ -199,7 +213,7 @@ fn main() -> Result<(), Fault> {
         .zip(theta_lib.iter())
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
-    let (cli, lib) = (median(cli), median(lib));
+    let (cli, lib, screened) = (median(cli), median(lib), median(screened));
     println!("identify against the static path: n = {N}, m = {M}, {P} parameters, {samples} samples, medians of {runs} alternating runs");
     println!(
         "  static path (csv + SeriesParallel::update_interpolated): {:>9.1} ms  {:>6.2} µs/sample",
@@ -207,13 +221,19 @@ fn main() -> Result<(), Fault> {
         us(lib, samples)
     );
     println!(
+        "  the same with the innovation check (k = 1000):          {:>9.1} ms  {:>6.2} µs/sample",
+        ms(screened),
+        us(screened, samples)
+    );
+    println!(
         "  adaptid identify (whole process):                      {:>9.1} ms  {:>6.2} µs/sample",
         ms(cli),
         us(cli, samples)
     );
     println!(
-        "  ratio identify / static: {:.2}",
-        cli.as_secs_f64() / lib.as_secs_f64()
+        "  ratio identify / static: {:.2}  (identify / static with the check: {:.2})",
+        cli.as_secs_f64() / lib.as_secs_f64(),
+        cli.as_secs_f64() / screened.as_secs_f64()
     );
     if let (Some(c), Some(l)) = (median_of(cli_cpu), median_of(lib_cpu)) {
         println!(
