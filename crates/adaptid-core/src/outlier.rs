@@ -515,10 +515,11 @@ fn middle<T: Scalar>(sorted: &[T; WINDOW]) -> T {
     (sorted[WINDOW / 2 - 1] + sorted[WINDOW / 2]) / two
 }
 
-/// Insertion sort: at most 64 values, no allocation, and NaN-free input (the
-/// samples are checked finite before they reach the check).
-fn sort<T: Scalar>(v: &mut [T]) {
-    for i in 1..v.len() {
+/// Insertion sort by `>`, with no allocation. A NaN compares false with every
+/// value, so it stops the entries that would pass it: the order is fixed by
+/// the input, and that is what the slow path of a window holding a NaN reports.
+fn sort<T: Scalar>(v: &mut [T; WINDOW]) {
+    for i in 1..WINDOW {
         let mut j = i;
         while j > 0 && v[j - 1] > v[j] {
             v.swap(j - 1, j);
