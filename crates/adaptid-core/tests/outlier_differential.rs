@@ -61,10 +61,18 @@ fn middle<T: Scalar>(s: &[T]) -> T {
     (s[WINDOW / 2 - 1] + s[WINDOW / 2]) / two
 }
 
-/// Median and MAD of a window given in ring-slot order.
-fn reference_stats<T: Scalar>(ring: &[T; WINDOW]) -> (T, T) {
+/// Median and MAD of a window given in ring-slot order. `wrong` takes the
+/// upper of the two middle values as the median instead of their mean: the
+/// negative control's reference.
+fn reference_stats<T: Scalar>(ring: &[T; WINDOW], wrong: bool) -> (T, T) {
     let mut sorted = *ring;
     plain_sort(&mut sorted);
+    if wrong {
+        let median = sorted[WINDOW / 2];
+        let mut dev = sorted.map(|v| ComplexField::abs(v - median));
+        plain_sort(&mut dev);
+        return (median, middle(&dev));
+    }
     let median = middle(&sorted);
     let mut dev = sorted.map(|v| ComplexField::abs(v - median));
     plain_sort(&mut dev);
@@ -87,15 +95,17 @@ fn reference_stats<T: Scalar>(ring: &[T; WINDOW]) -> (T, T) {
 
 struct Reference<T> {
     k: T,
+    wrong: bool,
     rings: Vec<[T; WINDOW]>,
     len: usize,
     next: usize,
 }
 
 impl<T: Scalar> Reference<T> {
-    fn new(k: T, n: usize) -> Self {
+    fn new(k: T, n: usize, wrong: bool) -> Self {
         Self {
             k,
+            wrong,
             rings: vec![[T::zero(); WINDOW]; n],
             len: 0,
             next: 0,
@@ -106,7 +116,7 @@ impl<T: Scalar> Reference<T> {
             return None;
         }
         for (i, ring) in self.rings.iter().enumerate() {
-            let (median, mad) = reference_stats(ring);
+            let (median, mad) = reference_stats(ring, self.wrong);
             let scale = mad * constant::<T>(MAD_TO_SIGMA);
             if scale.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
                 continue;
@@ -133,7 +143,7 @@ impl<T: Scalar> Reference<T> {
         r
     }
     fn stats(&self, i: usize) -> Option<(T, T)> {
-        (self.len == WINDOW).then(|| reference_stats(&self.rings[i]))
+        (self.len == WINDOW).then(|| reference_stats(&self.rings[i], self.wrong))
     }
 }
 
@@ -382,18 +392,19 @@ fn draw<T: Scalar>(
     v
 }
 
+/// One stream of `steps` samples of `n` components at threshold `k`, values
+/// scaled by 10^[emin, emax]: the counts of flagged and compared samples, or
+/// the first mismatch with the reference (`wrong` for the control's).
 fn run<T: Scalar>(
     seed: u64,
-    n: usize,
-    k: f64,
-    steps: usize,
-    emin: f64,
-    emax: f64,
-) -> (usize, usize) {
+    (n, k, steps): (usize, f64, usize),
+    (emin, emax): (f64, f64),
+    wrong: bool,
+) -> Result<(usize, usize), String> {
     let mut rng = Rng(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ (n as u64) ^ k.to_bits());
     let kt: T = constant(k);
     let mut check = InnovationCheck::<T, Dyn>::with_states(kt, Dyn(n)).unwrap();
-    let mut reference = Reference::<T>::new(kt, n);
+    let mut reference = Reference::<T>::new(kt, n, wrong);
     let mut gens: Vec<Gen> = (0..n).map(|_| Gen::new(&mut rng, emin, emax)).collect();
     let mut history: Vec<Vec<f64>> = Vec::new();
     let (mut flagged, mut compared) = (0, 0);
@@ -416,16 +427,16 @@ fn run<T: Scalar>(
         let ok = same(&got, &expected) && same(&tested, &expected) && same(&tp_got, &tp_exp);
         if !ok {
             let lo = history.len().saturating_sub(WINDOW + 1);
-            panic!(
+            return Err(format!(
                 "MISMATCH seed {seed} n {n} k {k} step {t} ({}):\n  push {got:?}\n  test {tested:?}\n  want {expected:?}\n  probe test {tp_got:?} want {tp_exp:?}\n  last samples: {:?}",
                 std::any::type_name::<T>(),
                 &history[lo..]
-            );
+            ));
         }
         compared += 1;
         flagged += usize::from(expected.is_some());
     }
-    (flagged, compared)
+    Ok((flagged, compared))
 }
 
 fn env(name: &str, default: usize) -> usize {
@@ -448,7 +459,8 @@ fn differential_f64() {
                     (-310.0, -300.0),
                     (300.0, 308.0),
                 ][(seed % 4) as usize];
-                let (f, c) = run::<f64>(seed, n, k, steps, emin, emax);
+                let (f, c) = run::<f64>(seed, (n, k, steps), (emin, emax), false)
+                    .unwrap_or_else(|m| panic!("{m}"));
                 flagged += f;
                 compared += c;
             }
@@ -466,7 +478,8 @@ fn differential_f32() {
     for seed in 0..seeds.max(1) as u64 {
         for &n in &[1usize, 3] {
             for &k in &[1e-3, 0.5, 1.0, 6.0, 1000.0] {
-                let (f, c) = run::<f32>(seed, n, k, steps, -40.0, 38.0);
+                let (f, c) = run::<f32>(seed, (n, k, steps), (-40.0, 38.0), false)
+                    .unwrap_or_else(|m| panic!("{m}"));
                 flagged += f;
                 compared += c;
             }
@@ -474,6 +487,18 @@ fn differential_f32() {
     }
     eprintln!("f32: {compared} samples compared, {flagged} flagged");
     assert!(flagged > compared / 1000, "{flagged} of {compared} flagged");
+}
+
+/// Negative control: the same comparison against a reference whose median is
+/// the upper of the two middle values finds a mismatch, so the comparison
+/// sees a median off by half a step.
+#[test]
+fn a_wrong_reference_is_caught() {
+    for k in [1.0, 6.0] {
+        let caught =
+            (0..4u64).any(|seed| run::<f64>(seed, (2, k, 3000), (-5.0, 5.0), true).is_err());
+        assert!(caught, "k = {k}: a median off by half a step went unseen");
+    }
 }
 
 /// Length mismatch is the one documented panic; every other input must not.
