@@ -205,22 +205,9 @@ where
     /// For an ε of another length than the check's states (possible only at
     /// run-time sizes).
     pub fn push(&mut self, eps: &OVector<T, N>) -> Option<Outlier> {
-        let (k, len, next) = (self.k, self.len, self.next);
-        let components = self.components.as_mut_slice();
-        assert_eq!(eps.len(), components.len(), "ε has one entry per state");
-        let mut flagged = None;
-        if len == WINDOW {
-            for (i, (c, &e)) in components.iter_mut().zip(eps.as_slice()).enumerate() {
-                if c.clears(e, k) {
-                    continue;
-                }
-                flagged = exact(i, e, c.sorted_stats(), k);
-                if flagged.is_some() {
-                    break;
-                }
-            }
-        }
-        for (c, &e) in components.iter_mut().zip(eps.as_slice()) {
+        let flagged = self.test(eps);
+        let (len, next) = (self.len, self.next);
+        for (c, &e) in self.components.iter_mut().zip(eps.as_slice()) {
             c.add(e, next, len);
         }
         self.next = (next + 1) % WINDOW;
@@ -251,6 +238,7 @@ where
         }
         let k = self.k;
         self.components
+            .as_slice()
             .iter()
             .zip(eps.as_slice())
             .enumerate()

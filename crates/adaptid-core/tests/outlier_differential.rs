@@ -446,47 +446,43 @@ fn env(name: &str, default: usize) -> usize {
         .unwrap_or(default)
 }
 
-#[test]
-fn differential_f64() {
-    let (seeds, steps) = (env("OUTLIER_SEEDS", 8), env("OUTLIER_STEPS", 3000));
+/// Every seed × state count × threshold against the reference, value ranges
+/// 10^[emin, emax] chosen by the seed: the counts of flagged and compared
+/// samples, after asserting the sweep is not vacuous.
+fn sweep<T: Scalar>(seeds: usize, states: &[usize], ranges: &[(f64, f64)]) {
+    let steps = env("OUTLIER_STEPS", 3000);
     let (mut flagged, mut compared) = (0, 0);
-    for seed in 0..seeds as u64 {
-        for &n in &[1usize, 2, 3, 5] {
+    for seed in 0..seeds.max(1) as u64 {
+        for &n in states {
             for &k in &[1e-3, 0.5, 1.0, 6.0, 1000.0] {
-                let (emin, emax) = [
-                    (-300.0, 300.0),
-                    (-5.0, 5.0),
-                    (-310.0, -300.0),
-                    (300.0, 308.0),
-                ][(seed % 4) as usize];
-                let (f, c) = run::<f64>(seed, (n, k, steps), (emin, emax), false)
-                    .unwrap_or_else(|m| panic!("{m}"));
+                let range = ranges[seed as usize % ranges.len()];
+                let (f, c) =
+                    run::<T>(seed, (n, k, steps), range, false).unwrap_or_else(|m| panic!("{m}"));
                 flagged += f;
                 compared += c;
             }
         }
     }
-    eprintln!("f64: {compared} samples compared, {flagged} flagged");
+    let name = std::any::type_name::<T>();
+    eprintln!("{name}: {compared} samples compared, {flagged} flagged");
     // Not vacuous: the streams' glitches and probes are flagged.
     assert!(flagged > compared / 1000, "{flagged} of {compared} flagged");
 }
 
 #[test]
+fn differential_f64() {
+    let ranges = [
+        (-300.0, 300.0),
+        (-5.0, 5.0),
+        (-310.0, -300.0),
+        (300.0, 308.0),
+    ];
+    sweep::<f64>(env("OUTLIER_SEEDS", 8), &[1, 2, 3, 5], &ranges);
+}
+
+#[test]
 fn differential_f32() {
-    let (seeds, steps) = (env("OUTLIER_SEEDS", 8) / 4, env("OUTLIER_STEPS", 3000));
-    let (mut flagged, mut compared) = (0, 0);
-    for seed in 0..seeds.max(1) as u64 {
-        for &n in &[1usize, 3] {
-            for &k in &[1e-3, 0.5, 1.0, 6.0, 1000.0] {
-                let (f, c) = run::<f32>(seed, (n, k, steps), (-40.0, 38.0), false)
-                    .unwrap_or_else(|m| panic!("{m}"));
-                flagged += f;
-                compared += c;
-            }
-        }
-    }
-    eprintln!("f32: {compared} samples compared, {flagged} flagged");
-    assert!(flagged > compared / 1000, "{flagged} of {compared} flagged");
+    sweep::<f32>(env("OUTLIER_SEEDS", 8) / 4, &[1, 3], &[(-40.0, 38.0)]);
 }
 
 /// Negative control: the same comparison against a reference whose median is
