@@ -1044,12 +1044,7 @@ where
         self.identifier.set_state(state)
     }
     fn theta(&self) -> Vec<f64> {
-        self.identifier
-            .estimate()
-            .iter()
-            .take(self.p)
-            .copied()
-            .collect()
+        self.identifier.estimate().iter().copied().collect()
     }
     fn x_hat(&self) -> &[f64] {
         self.identifier.state().x_hat.as_slice()
@@ -1114,7 +1109,7 @@ where
     let sigma = c.covariance();
     Ok(Intervals {
         degrees_of_freedom: c.degrees_of_freedom(),
-        standard_errors: c.standard_errors().iter().take(p).copied().collect(),
+        standard_errors: c.standard_errors().iter().copied().collect(),
         lower,
         upper,
         covariance: (0..p)
@@ -1556,7 +1551,6 @@ where
     Par: Parameterisation<f64, N, M, P> + Clone,
     DefaultAllocator: Shapes<N, M, P>,
 {
-    let p = s.model.par.p();
     let (nd, md, _) = par.shape();
     // The identifier first: it checks Γ₀, with the error its key is found by.
     let id = identifier::<N, M, P, Par>(s.model, par.clone())?;
@@ -1581,7 +1575,7 @@ where
         (s.progress)(r.t);
         rows.push(Row {
             t: r.t,
-            theta: r.theta_hat.iter().take(p).copied().collect(),
+            theta: r.theta_hat.iter().copied().collect(),
             eps: r.eps().iter().copied().collect(),
         });
     };
@@ -1610,7 +1604,7 @@ where
         termination: out.termination,
         matrices: (dmatrix(&a), dmatrix(&b)),
         eps_final: eps.iter().copied().collect(),
-        theta_final: out.identifier.estimate().iter().take(p).copied().collect(),
+        theta_final: out.identifier.estimate().iter().copied().collect(),
         gram: moments.gram(&basis),
         watched,
     })
@@ -1773,7 +1767,6 @@ where
 {
     use adaptid_core::noise::WhiteNoise;
     use adaptid_core::sampled::{Sample, SampledSimulation};
-    let p = s.model.par.p();
     // The identifier first: it checks Γ₀, with the error its key is found by.
     let (nd, md, _) = par.shape();
     let id = identifier::<N, M, P, Par>(s.model, par.clone())?;
@@ -1807,7 +1800,7 @@ where
             (s.progress)(x.t);
             rows.push(Row {
                 t: x.t,
-                theta: x.theta_hat.iter().take(p).copied().collect(),
+                theta: x.theta_hat.iter().copied().collect(),
                 eps: (&x.measured - &x.x_hat).iter().copied().collect(),
             });
             watcher.record(&x.theta_hat);
@@ -1824,7 +1817,7 @@ where
     let state = out.identifier.state();
     let watched = watcher.finish(&state.theta_hat, &state.law);
     let eps = &out.final_measurement - &out.identifier.state().x_hat;
-    let theta_final: Vec<f64> = out.identifier.estimate().iter().take(p).copied().collect();
+    let theta_final: Vec<f64> = out.identifier.estimate().iter().copied().collect();
     if rows.last().map(|r| r.t) != Some(out.final_time) {
         rows.push(Row {
             t: out.final_time,
