@@ -106,9 +106,17 @@ pub struct Moments {
     /// S, row-major; only its upper triangle (a ≤ b) is summed.
     s: Vec<f64>,
     duration: f64,
-    /// z of the sample being added, kept to spare an allocation a sample.
-    z: Vec<f64>,
+    /// The samples not yet in S, by entry: `pending[a·BATCH + k]` is zₐ of
+    /// the k-th, and `weights[k]` its dt.
+    pending: Vec<f64>,
+    weights: Vec<f64>,
 }
+
+/// Samples summed into S at a time. One by one, the 21 products of a six-entry
+/// z are loops of one to six that cost more than their arithmetic (about 600
+/// instructions a sample); by blocks, each entry of S takes one sum over the
+/// block, contiguous in k.
+const BATCH: usize = 16;
 
 impl Moments {
     /// Zero moments for z of `d` entries.
@@ -117,31 +125,73 @@ impl Moments {
             d,
             s: vec![0.0; d * d],
             duration: 0.0,
-            z: Vec::with_capacity(d),
+            pending: vec![0.0; d * BATCH],
+            weights: Vec::with_capacity(BATCH),
         }
     }
 
     /// Adds z zᵀ·dt for z = (x, u); a non-finite z or dt adds nothing.
     pub fn add(&mut self, x: &[f64], u: &[f64], dt: f64) {
         debug_assert_eq!(x.len() + u.len(), self.d);
-        if !(dt.is_finite() && x.iter().chain(u).all(|v| v.is_finite())) {
+        // Without a branch per entry: the samples are almost always finite.
+        let all_finite = |v: &[f64]| v.iter().fold(true, |ok, v| ok & v.is_finite());
+        if !(dt.is_finite() & all_finite(x) & all_finite(u)) {
             return;
         }
-        self.z.clear();
-        self.z.extend_from_slice(x);
-        self.z.extend_from_slice(u);
-        let z = &self.z;
-        // `max(1)`: with d = 0 there are no rows (and no chunks of size 0).
-        for (a, row) in self.s.chunks_exact_mut(self.d.max(1)).enumerate() {
-            let za = z[a] * dt;
-            if za == 0.0 {
-                continue;
-            }
-            for (entry, zb) in row[a..].iter_mut().zip(&z[a..]) {
-                *entry += za * zb;
+        let k = self.weights.len();
+        let mut columns = self.pending.chunks_exact_mut(BATCH);
+        // x first in each zip: zip takes from its first side first, and a
+        // column taken after x's end would be lost to u.
+        for (&v, column) in x.iter().zip(columns.by_ref()) {
+            column[k] = v;
+        }
+        for (&v, column) in u.iter().zip(columns) {
+            column[k] = v;
+        }
+        self.weights.push(dt);
+        self.duration += dt;
+        if self.weights.len() == BATCH {
+            self.flush();
+        }
+    }
+
+    /// Sums the pending samples into S: Sₐᵦ += Σₖ (zₐ·dt)ₖ·z_bₖ, each block's
+    /// sum formed from zero, then added.
+    fn flush(&mut self) {
+        let (d, count) = (self.d, self.weights.len());
+        let w = &self.weights[..];
+        for a in 0..d {
+            let za: [f64; BATCH] = std::array::from_fn(|k| {
+                if k < count {
+                    self.pending[a * BATCH + k] * w[k]
+                } else {
+                    0.0
+                }
+            });
+            for b in a..d {
+                // Four running sums, independent, so that they can share a
+                // vector register; the entries past `count` add 0·z.
+                let zb = &self.pending[b * BATCH..(b + 1) * BATCH];
+                let mut acc = [0.0; 4];
+                for (p, q) in za.chunks_exact(4).zip(zb.chunks_exact(4)) {
+                    for j in 0..4 {
+                        acc[j] += p[j] * q[j];
+                    }
+                }
+                self.s[a * d + b] += (acc[0] + acc[1]) + (acc[2] + acc[3]);
             }
         }
-        self.duration += dt;
+        self.weights.clear();
+    }
+
+    /// S with the pending samples in (S itself when none are).
+    fn settled(&self) -> std::borrow::Cow<'_, [f64]> {
+        if self.weights.is_empty() {
+            return std::borrow::Cow::Borrowed(&self.s);
+        }
+        let mut all = self.clone();
+        all.flush();
+        std::borrow::Cow::Owned(all.s)
     }
 
     /// G = Σₐ,ᵦ Sₐᵦ ΦₐᵀΦ_b from the regressor basis Φₐ = Φ(eₐ) (each n × p,
@@ -172,7 +222,8 @@ impl Moments {
                 entries
             })
             .collect();
-        let s = |a: usize, b: usize| self.s[a.min(b) * self.d + a.max(b)];
+        let settled = self.settled();
+        let s = |a: usize, b: usize| settled[a.min(b) * self.d + a.max(b)];
         let mut g = DMatrix::zeros(p, p);
         let mut w = DMatrix::zeros(n, p);
         for a in 0..d {

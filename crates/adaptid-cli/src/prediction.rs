@@ -142,21 +142,25 @@ impl PredictionTrack {
         if difference {
             block.differences += 1;
         }
+        // Every slice cut to n first, so that the loop indexes without checks.
+        let (x, x_hat) = (&x[..n], &x_hat[..n]);
+        let (eps2, x2, d2) = (&mut block.eps2[..n], &mut block.x2[..n], &mut block.d2[..n]);
+        let (last, before) = (&mut self.last[..n], &mut self.before[..n]);
         for i in 0..n {
             let (xi, e) = (x[i], x[i] - x_hat[i]);
-            block.eps2[i] += e * e;
-            block.x2[i] += xi * xi;
+            eps2[i] += e * e;
+            x2[i] += xi * xi;
             if difference {
-                let d = xi - 2.0 * self.last[i] + self.before[i];
-                block.d2[i] += d * d;
+                let d = xi - 2.0 * last[i] + before[i];
+                d2[i] += d * d;
             }
             self.max_abs_x = self.max_abs_x.max(xi.abs());
             if e.abs() > self.max_abs_eps {
                 self.max_abs_eps = e.abs();
                 self.max_abs_eps_at = t;
             }
-            self.before[i] = self.last[i];
-            self.last[i] = xi;
+            before[i] = last[i];
+            last[i] = xi;
         }
         self.run_in = (self.run_in + 1).min(2);
     }
