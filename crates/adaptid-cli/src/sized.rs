@@ -547,9 +547,9 @@ where
         }
     }
 
-    // In place for the Lyapunov laws without a modification (the common
-    // case, and the one that allocates nothing at run-time sizes); through
-    // `rates` otherwise.
+    // In place for the Lyapunov laws and least squares without a
+    // modification (the common cases; the Lyapunov laws then allocate nothing
+    // at run-time sizes); through `rates` otherwise.
     #[inline(never)]
     fn rates_into<Par: Parameterisation<f64, N, M, P>>(
         &self,
@@ -568,6 +568,15 @@ where
             (Self::NormalisedLyapunov(m), AnyState::None) if self.unmodified() => {
                 m.base()
                     .rates_into(signals, &NoState::default(), theta_dot, none, p_eps);
+            }
+            (Self::LeastSquares(m), AnyState::LeastSquares(s)) if self.unmodified() => {
+                if let AnyState::LeastSquares(out) = state_dot {
+                    m.base().rates_into(signals, s, theta_dot, out, p_eps);
+                } else {
+                    let (rate, ds) = m.base().rates(signals, s);
+                    *theta_dot = rate;
+                    *state_dot = AnyState::LeastSquares(Box::new(ds));
+                }
             }
             _ => {
                 let (rate, ds) = self.rates(signals, state);

@@ -182,7 +182,11 @@ where
     {
         let z = x - &filter.xi * lambda - parameterisation.known(&filter.xi, &filter.eta);
         let phi = parameterisation.regressor(&filter.xi, &filter.eta);
-        let e = &z - &phi * theta_hat;
+        // e = z − Φ_f θ̂, the product by the slice kernel (nalgebra's own at
+        // run-time sizes is a strided loop that costs more than its sums).
+        let mut e = z.clone();
+        crate::linalg::mat_vec_into(e.as_mut_slice(), phi.as_slice(), theta_hat.as_slice());
+        e.zip_apply(&z, |v, z| *v = z - *v);
         let m2 = T::one() + alpha * phi.norm_squared();
         Self { z, phi, e, m2 }
     }
@@ -218,6 +222,134 @@ where
         xi: x - &f.xi * lambda,
         eta: u - &f.eta * lambda,
     }
+}
+
+/// The least-squares rates on column-major slices (theory §3): with Γ
+/// (p × p), Φ_f (n × p), e and m², G = ΓΦ_fᵀ into `g` (p × n), θ̂̇ = G e/m²
+/// into `theta_dot` and Γ̇ = −GGᵀ/m² (+ βΓ while forgetting is active) into
+/// `gamma_dot`.
+///
+/// Column i of G is Σₖ Γ[:, k]·Φ_f[i, k] in k's order over the k where
+/// Φ_f[i, k] ≠ 0: the full-matrix forms have n nonzeros of p in a row, so
+/// this is p·n products a column, not p². Each entry of Γ̇ is
+/// Σᵢ G[r, i]·G[c, i] in i's order (zero terms skipped).
+fn least_squares_rates<T: Scalar>(
+    gamma: &[T],
+    (phi, e, m2): (&[T], &[T], T),
+    forgetting: Option<T>,
+    g: &mut [T],
+    theta_dot: &mut [T],
+    gamma_dot: &mut [T],
+) {
+    let (n, p) = (e.len(), theta_dot.len());
+    assert!(
+        gamma.len() == p * p && phi.len() == n * p && g.len() == p * n && gamma_dot.len() == p * p,
+        "least-squares shapes"
+    );
+    let width = p.max(1);
+    g.fill(T::zero());
+    for (gamma_k, phi_k) in gamma.chunks_exact(width).zip(phi.chunks_exact(n.max(1))) {
+        // Φ_f's column k holds Φ_f[i, k] for every i.
+        for (column, &phi_ik) in g.chunks_exact_mut(width).zip(phi_k) {
+            if phi_ik == T::zero() {
+                continue;
+            }
+            for (o, &v) in column.iter_mut().zip(gamma_k) {
+                *o += v * phi_ik;
+            }
+        }
+    }
+    crate::linalg::mat_vec_into(theta_dot, g, e);
+    theta_dot.iter_mut().for_each(|v| *v /= m2);
+    // Whole columns: entry (r, c) and (c, r) are the same products summed in
+    // the same order, so Γ̇ comes out exactly symmetric, and each column is
+    // n contiguous axpys.
+    for (c, (column, gamma_c)) in gamma_dot
+        .chunks_exact_mut(width)
+        .zip(gamma.chunks_exact(width))
+        .enumerate()
+    {
+        column.fill(T::zero());
+        for g_i in g.chunks_exact(width) {
+            let g_ci = g_i[c];
+            if g_ci == T::zero() {
+                continue;
+            }
+            for (o, &v) in column.iter_mut().zip(g_i) {
+                *o += v * g_ci;
+            }
+        }
+        match forgetting {
+            Some(beta) => column
+                .iter_mut()
+                .zip(gamma_c)
+                .for_each(|(o, &v)| *o = -*o / m2 + v * beta),
+            None => column.iter_mut().for_each(|o| *o = -*o / m2),
+        }
+    }
+}
+
+/// Whether the symmetric `m` is positive definite (a Cholesky factorisation
+/// of a copy succeeds).
+fn positive_definite<T: Scalar, P: Dim>(m: &OMatrix<T, P, P>) -> bool
+where
+    DefaultAllocator: Square<P>,
+{
+    m.clone().cholesky().is_some()
+}
+
+/// Whether `m` equals its transpose entry for entry.
+fn exactly_symmetric<T: Scalar, P: Dim>(m: &OMatrix<T, P, P>) -> bool
+where
+    DefaultAllocator: Square<P>,
+{
+    let p = m.nrows();
+    let entries = m.as_slice();
+    entries
+        .chunks_exact(p.max(1))
+        .enumerate()
+        .all(|(c, column)| (0..c).all(|r| column[r] == entries[r * p + c]))
+}
+
+/// tr(ΦΓΦᵀ) = Σᵢ rᵢᵀΓrᵢ over the rows rᵢ of Φ = Φ(x, u), with Γrᵢ summed
+/// over the nonzero entries of rᵢ only: the structured forms have n of p in
+/// a row, so this is n(nnz + 1)·p products, not n·p².
+fn regressor_quadratic_trace<T, Par, N: Dim, M: Dim, P: Dim>(
+    gamma: &OMatrix<T, P, P>,
+    parameterisation: &Par,
+    x: &OVector<T, N>,
+    u: &OVector<T, M>,
+) -> T
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    let phi = parameterisation.regressor(x, u);
+    let (n, p) = phi.shape_generic();
+    let (n, width) = (n.value(), p.value().max(1));
+    let mut w = OVector::<T, P>::zeros_generic(p, U1);
+    let (phi, gamma) = (phi.as_slice(), gamma.as_slice());
+    let mut sum = T::zero();
+    for i in 0..n {
+        // Φ[i, k] is phi[k·n + i] (column-major).
+        let row = |k: usize| phi[k * n + i];
+        let w = w.as_mut_slice();
+        w.fill(T::zero());
+        for (b, column) in gamma.chunks_exact(width).enumerate() {
+            let r_b = row(b);
+            if r_b == T::zero() {
+                continue;
+            }
+            for (o, &v) in w.iter_mut().zip(column) {
+                *o += v * r_b;
+            }
+        }
+        for (a, &w_a) in w.iter().enumerate() {
+            sum += row(a) * w_a;
+        }
+    }
+    sum
 }
 
 /// Checks λ > 0 and α > 0.
@@ -775,13 +907,14 @@ where
     /// ```
     pub fn reset_due(&self, gamma: &OMatrix<T, P, P>) -> bool {
         match self.reset_below {
-            Some(rho0) => (gamma
-                - OMatrix::<T, P, P>::identity_generic(
-                    gamma.shape_generic().0,
-                    gamma.shape_generic().1,
-                ) * rho0)
-                .cholesky()
-                .is_none(),
+            Some(rho0) => {
+                // Γ − ρ₀I
+                let mut shifted = gamma.clone();
+                for i in 0..gamma.nrows() {
+                    shifted[(i, i)] -= rho0;
+                }
+                !positive_definite(&shifted)
+            }
             None => false,
         }
     }
@@ -810,6 +943,28 @@ where
         s: &Signals<'_, T, N, M, P, Par>,
         state: &Self::State,
     ) -> (OVector<T, P>, Self::State) {
+        let (n, _) = s.x.shape_generic();
+        let (p, _) = s.theta_hat.shape_generic();
+        let mut theta_dot = OVector::<T, P>::zeros_generic(p, U1);
+        let mut state_dot = state.clone();
+        let mut scratch = OVector::<T, N>::zeros_generic(n, U1);
+        self.rates_into(s, state, &mut theta_dot, &mut state_dot, &mut scratch);
+        (theta_dot, state_dot)
+    }
+
+    /// θ̂̇ = G e/m² and Γ̇ = −GGᵀ/m² (+ βΓ) with G = ΓΦ_fᵀ, on slices: G
+    /// over the nonzero entries of Φ_f (the structured forms have n of p in
+    /// each row), Γ̇ exactly symmetric. No allocation but G's and the
+    /// filtered signals'.
+    #[inline]
+    fn rates_into<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        s: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+        theta_dot: &mut OVector<T, P>,
+        state_dot: &mut Self::State,
+        _scratch: &mut OVector<T, N>,
+    ) {
         let f = Filtered::new(
             s.parameterisation,
             self.lambda,
@@ -818,22 +973,38 @@ where
             s.x,
             s.theta_hat,
         );
-        let g = &state.gamma * f.phi.transpose(); // ΓΦ_fᵀ
-        let theta_dot = &g * &f.e / f.m2;
-        // −ΓΦᵀΦΓ/m² = −GGᵀ/m²: exactly symmetric in floating point.
-        let mut gamma_dot = -(&g * g.transpose()) / f.m2;
-        if let Some(forget) = &self.forgetting {
-            if forget.active(&state.gamma) {
-                gamma_dot += &state.gamma * forget.beta;
+        let (n, p) = f.phi.shape_generic();
+        let mut g = OMatrix::<T, P, N>::zeros_generic(p, n);
+        let forgetting = self
+            .forgetting
+            .as_ref()
+            .filter(|forget| forget.active(&state.gamma))
+            .map(|forget| forget.beta);
+        least_squares_rates(
+            state.gamma.as_slice(),
+            (f.phi.as_slice(), f.e.as_slice(), f.m2),
+            forgetting,
+            g.as_mut_slice(),
+            theta_dot.as_mut_slice(),
+            state_dot.gamma.as_mut_slice(),
+        );
+        let lambda = self.lambda;
+        let rate = |out: &mut [T], v: &[T], w: &[T]| {
+            for ((o, &v), &w) in out.iter_mut().zip(v).zip(w) {
+                *o = v - w * lambda;
             }
-        }
-        (
-            theta_dot,
-            LeastSquaresState {
-                filter: filter_rates(self.lambda, &state.filter, s.x, s.u),
-                gamma: gamma_dot,
-            },
-        )
+        };
+        // ξ̇ = x − λξ, η̇ = u − λη
+        rate(
+            state_dot.filter.xi.as_mut_slice(),
+            s.x.as_slice(),
+            state.filter.xi.as_slice(),
+        );
+        rate(
+            state_dot.filter.eta.as_mut_slice(),
+            s.u.as_slice(),
+            state.filter.eta.as_slice(),
+        );
     }
 
     /// max(λ, 2‖Γ(t)‖·‖Φ_f‖²/m² + β): the filter pole, or the linearised
@@ -848,12 +1019,7 @@ where
         // λ_max(Φ_fΓΦ_fᵀ) ≤ min(tr Γ·‖Φ_f‖², tr(Φ_fΓΦ_fᵀ)), Γ(t) SPD.
         let (xi, eta) = (&state.filter.xi, &state.filter.eta);
         let norm = state.gamma.trace().abs() * s.parameterisation.regressor_norm_squared(xi, eta);
-        let trace = crate::law::quadratic_trace(
-            |r| r.dot(&(&state.gamma * r)),
-            s.parameterisation,
-            xi,
-            eta,
-        );
+        let trace = regressor_quadratic_trace(&state.gamma, s.parameterisation, xi, eta);
         let gain = if trace < norm { trace } else { norm };
         let two = T::one() + T::one();
         let mut rate = two * filtered_rate(gain, self.alpha, s.parameterisation, &state.filter);
@@ -884,18 +1050,25 @@ where
         state: &mut Self::State,
         time: f64,
     ) -> Result<bool, Error> {
-        let symmetric = state.gamma.symmetric_part();
-        if symmetric.clone().cholesky().is_none() {
+        // The symmetric part only for a Γ that is not symmetric already: the
+        // integrators keep it so (Γ̇ is exactly symmetric), and (Γ + Γᵀ)/2 of
+        // a symmetric Γ is Γ to the bit.
+        let symmetric = (!exactly_symmetric(&state.gamma)).then(|| state.gamma.symmetric_part());
+        let candidate = symmetric.as_ref().unwrap_or(&state.gamma);
+        if !positive_definite(candidate) {
             return Err(Error::LostDefiniteness {
                 name: "covariance Γ",
                 time,
                 min_eigenvalue: crate::scalar::to_f64(
-                    crate::linalg::symmetric_eigenvalues(&symmetric).min(),
+                    crate::linalg::symmetric_eigenvalues(candidate).min(),
                 ),
             });
         }
-        let mut changed = symmetric != state.gamma;
-        state.gamma = symmetric;
+        let mut changed = false;
+        if let Some(symmetric) = symmetric {
+            state.gamma = symmetric;
+            changed = true;
+        }
         if self.reset_due(&state.gamma) {
             state.gamma = self.gamma0.clone();
             changed = true;
