@@ -547,9 +547,10 @@ where
         }
     }
 
-    // In place for the Lyapunov laws and least squares without a
-    // modification (the common cases; the Lyapunov laws then allocate nothing
-    // at run-time sizes); through `rates` otherwise.
+    // In place for the Lyapunov laws and least squares, with or without a
+    // modification (without one the base law is called directly: the
+    // unmodified Lyapunov laws then allocate nothing at run-time sizes);
+    // through `rates` for the normalised gradient.
     #[inline(never)]
     fn rates_into<Par: Parameterisation<f64, N, M, P>>(
         &self,
@@ -569,13 +570,23 @@ where
                 m.base()
                     .rates_into(signals, &NoState::default(), theta_dot, none, p_eps);
             }
-            (Self::LeastSquares(m), AnyState::LeastSquares(s)) if self.unmodified() => {
+            (Self::Lyapunov(m), AnyState::None) => {
+                m.rates_into(signals, &NoState::default(), theta_dot, none, p_eps);
+            }
+            (Self::NormalisedLyapunov(m), AnyState::None) => {
+                m.rates_into(signals, &NoState::default(), theta_dot, none, p_eps);
+            }
+            (Self::LeastSquares(m), AnyState::LeastSquares(s)) => {
                 if let AnyState::LeastSquares(out) = state_dot {
-                    m.base().rates_into(signals, s, theta_dot, out, p_eps);
+                    if self.unmodified() {
+                        m.base().rates_into(signals, s, theta_dot, out, p_eps);
+                    } else {
+                        m.rates_into(signals, s, theta_dot, out, p_eps);
+                    }
                 } else {
-                    let (rate, ds) = m.base().rates(signals, s);
+                    let (rate, ds) = self.rates(signals, state);
                     *theta_dot = rate;
-                    *state_dot = AnyState::LeastSquares(Box::new(ds));
+                    *state_dot = ds;
                 }
             }
             _ => {

@@ -311,47 +311,6 @@ where
         .all(|(c, column)| (0..c).all(|r| column[r] == entries[r * p + c]))
 }
 
-/// tr(ΦΓΦᵀ) = Σᵢ rᵢᵀΓrᵢ over the rows rᵢ of Φ = Φ(x, u), with Γrᵢ summed
-/// over the nonzero entries of rᵢ only: the structured forms have n of p in
-/// a row, so this is n(nnz + 1)·p products, not n·p².
-fn regressor_quadratic_trace<T, Par, N: Dim, M: Dim, P: Dim>(
-    gamma: &OMatrix<T, P, P>,
-    parameterisation: &Par,
-    x: &OVector<T, N>,
-    u: &OVector<T, M>,
-) -> T
-where
-    T: Scalar,
-    Par: Parameterisation<T, N, M, P>,
-    DefaultAllocator: Shapes<N, M, P>,
-{
-    let phi = parameterisation.regressor(x, u);
-    let (n, p) = phi.shape_generic();
-    let (n, width) = (n.value(), p.value().max(1));
-    let mut w = OVector::<T, P>::zeros_generic(p, U1);
-    let (phi, gamma) = (phi.as_slice(), gamma.as_slice());
-    let mut sum = T::zero();
-    for i in 0..n {
-        // Φ[i, k] is phi[k·n + i] (column-major).
-        let row = |k: usize| phi[k * n + i];
-        let w = w.as_mut_slice();
-        w.fill(T::zero());
-        for (b, column) in gamma.chunks_exact(width).enumerate() {
-            let r_b = row(b);
-            if r_b == T::zero() {
-                continue;
-            }
-            for (o, &v) in w.iter_mut().zip(column) {
-                *o += v * r_b;
-            }
-        }
-        for (a, &w_a) in w.iter().enumerate() {
-            sum += row(a) * w_a;
-        }
-    }
-    sum
-}
-
 /// Checks λ > 0 and α > 0.
 fn check_filter<T: Scalar>(lambda: T, alpha: T) -> Result<(), Error> {
     ensure_positive("λ", lambda)?;
@@ -1019,7 +978,7 @@ where
         // λ_max(Φ_fΓΦ_fᵀ) ≤ min(tr Γ·‖Φ_f‖², tr(Φ_fΓΦ_fᵀ)), Γ(t) SPD.
         let (xi, eta) = (&state.filter.xi, &state.filter.eta);
         let norm = state.gamma.trace().abs() * s.parameterisation.regressor_norm_squared(xi, eta);
-        let trace = regressor_quadratic_trace(&state.gamma, s.parameterisation, xi, eta);
+        let trace = crate::law::matrix_quadratic_trace(&state.gamma, s.parameterisation, xi, eta);
         let gain = if trace < norm { trace } else { norm };
         let two = T::one() + T::one();
         let mut rate = two * filtered_rate(gain, self.alpha, s.parameterisation, &state.filter);

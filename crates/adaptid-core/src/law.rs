@@ -1117,12 +1117,57 @@ where
     if matches!(gain, AdaptationGain::Scalar(_)) {
         return norm;
     }
-    let trace = quadratic_trace(|r| r.dot(&gain.apply(r)), parameterisation, x, u);
+    let trace = match gain {
+        AdaptationGain::Full { gamma, .. } => matrix_quadratic_trace(gamma, parameterisation, x, u),
+        _ => quadratic_trace(|r| r.dot(&gain.apply(r)), parameterisation, x, u),
+    };
     if trace < norm {
         trace
     } else {
         norm
     }
+}
+
+/// [`quadratic_trace`] for a dense symmetric Γ: tr(ΦΓΦᵀ) = Σᵢ rᵢᵀΓrᵢ over
+/// the rows rᵢ of Φ = Φ(x, u), with Γrᵢ summed over the nonzero entries of rᵢ
+/// only: the structured forms have n of p in
+/// a row, so this is n(nnz + 1)·p products, not n·p².
+pub(crate) fn matrix_quadratic_trace<T, Par, N: Dim, M: Dim, P: Dim>(
+    gamma: &OMatrix<T, P, P>,
+    parameterisation: &Par,
+    x: &OVector<T, N>,
+    u: &OVector<T, M>,
+) -> T
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
+{
+    let phi = parameterisation.regressor(x, u);
+    let (n, p) = phi.shape_generic();
+    let (n, width) = (n.value(), p.value().max(1));
+    let mut w = OVector::<T, P>::zeros_generic(p, U1);
+    let (phi, gamma) = (phi.as_slice(), gamma.as_slice());
+    let mut sum = T::zero();
+    for i in 0..n {
+        // Φ[i, k] is phi[k·n + i] (column-major).
+        let row = |k: usize| phi[k * n + i];
+        let w = w.as_mut_slice();
+        w.fill(T::zero());
+        for (b, column) in gamma.chunks_exact(width).enumerate() {
+            let r_b = row(b);
+            if r_b == T::zero() {
+                continue;
+            }
+            for (o, &v) in w.iter_mut().zip(column) {
+                *o += v * r_b;
+            }
+        }
+        for (a, &w_a) in w.iter().enumerate() {
+            sum += row(a) * w_a;
+        }
+    }
+    sum
 }
 
 /// Σᵢ q(Φᵀeᵢ) over the N unit vectors eᵢ: tr(ΦΓΦᵀ) for q(r) = rᵀΓr.

@@ -1215,6 +1215,29 @@ where
         (rate, state_dot)
     }
 
+    /// The base law's `rates_into` (its state's rate in place), then the
+    /// modification of θ̂̇: the sums of `rates`, with one copy of θ̂̇ where
+    /// `rates` makes the base law's allocations too.
+    #[inline]
+    fn rates_into<Par: Parameterisation<T, N, M, P>>(
+        &self,
+        signals: &Signals<'_, T, N, M, P, Par>,
+        state: &Self::State,
+        theta_dot: &mut OVector<T, P>,
+        state_dot: &mut Self::State,
+        scratch: &mut OVector<T, N>,
+    ) {
+        self.base
+            .rates_into(signals, state, theta_dot, state_dot, scratch);
+        let error = self.base.error_measure(signals, state);
+        let rate = self
+            .modification
+            .modify(theta_dot.clone(), signals.theta_hat, error, |v| {
+                self.base.apply_gain(state, v)
+            });
+        theta_dot.copy_from(&rate);
+    }
+
     /// The base law's, plus ‖Γ‖ times the modification's leakage.
     #[inline]
     fn stiffness<Par: Parameterisation<T, N, M, P>>(
