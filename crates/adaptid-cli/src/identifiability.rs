@@ -19,6 +19,26 @@ pub const MAX_CONDITION: f64 = 1e3;
 /// eigenvector is at least this.
 pub const MIN_SHARE: f64 = 0.1;
 
+/// Eigenvalues of G within this fraction of λ_max of their neighbour (in
+/// ascending order) are one repeated eigenvalue: rounding separates exact
+/// repeats by about p·ε·λ_max, and directions that close are not told apart
+/// by any run.
+pub const CLUSTER: f64 = 1e-8;
+
+/// The runs of `sorted` (indices, ascending by `value`) whose consecutive
+/// values differ by at most `tol`.
+fn clusters(sorted: &[usize], value: impl Fn(usize) -> f64, tol: f64) -> Vec<&[usize]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for k in 1..=sorted.len() {
+        if k == sorted.len() || value(sorted[k]) - value(sorted[k - 1]) > tol {
+            out.push(&sorted[start..k]);
+            start = k;
+        }
+    }
+    out
+}
+
 /// The part of the run, at its end, over which θ̂ must have settled.
 pub const DRIFT_WINDOW: f64 = 0.1;
 
@@ -31,12 +51,16 @@ pub const DRIFT_TOLERANCE: f64 = 0.01;
 /// 6.8·10⁻⁴ over its last 12 s, 17 times that floor's tolerance: noise, not drift.
 pub const DRIFT_FLOOR: f64 = 0.1;
 
-/// An eigenvector of G with a small eigenvalue, and the parameters on it.
+/// An eigenvector of G with a small eigenvalue, and the parameters on it (on
+/// its eigenspace, for a repeated eigenvalue: every eigenvector of the
+/// repeat then lists the same parameters).
 #[derive(Debug, Clone, Serialize)]
 pub struct Direction {
     /// Its eigenvalue.
     pub eigenvalue: f64,
-    /// The parameters with a share ≥ [`MIN_SHARE`], largest first, with their share.
+    /// The parameters with a share ≥ [`MIN_SHARE`], largest first, with their
+    /// share: vᵢ² of the unit eigenvector, or for a repeated eigenvalue the
+    /// squared length of eᵢ's projection onto its eigenspace ([`CLUSTER`]).
     pub parameters: Vec<(String, f64)>,
 }
 
@@ -132,7 +156,7 @@ impl Moments {
 
     /// Adds z zᵀ·dt for z = (x, u); a non-finite z or dt adds nothing.
     pub fn add(&mut self, x: &[f64], u: &[f64], dt: f64) {
-        debug_assert_eq!(x.len() + u.len(), self.d);
+        assert_eq!(x.len() + u.len(), self.d, "z = (x, u) has d entries");
         // Without a branch per entry: the samples are almost always finite.
         let all_finite = |v: &[f64]| v.iter().fold(true, |ok, v| ok & v.is_finite());
         if !(dt.is_finite() & all_finite(x) & all_finite(u)) {
@@ -288,27 +312,37 @@ impl Gram {
         let tol = p as f64 * f64::EPSILON * lambda_max.abs();
         let rank = eig.eigenvalues.iter().filter(|&&l| l > tol).count();
         let condition = (lambda_min > 0.0).then(|| lambda_max / lambda_min);
-        let poorly_excited: Vec<Direction> = order
+        let weak: Vec<usize> = order
             .iter()
-            .filter(|&&i| eig.eigenvalues[i] * MAX_CONDITION < lambda_max || lambda_max <= 0.0)
-            .map(|&i| {
-                let v = eig.eigenvectors.column(i);
-                let mut parameters: Vec<(String, f64)> = (0..p)
-                    .filter(|&j| v[j] * v[j] >= MIN_SHARE)
-                    .map(|j| {
-                        (
-                            names.get(j).cloned().unwrap_or_else(|| format!("θ{j}")),
-                            v[j] * v[j],
-                        )
-                    })
-                    .collect();
-                parameters.sort_by(|a, b| b.1.total_cmp(&a.1));
-                Direction {
-                    eigenvalue: eig.eigenvalues[i],
-                    parameters,
-                }
-            })
+            .copied()
+            .filter(|&i| eig.eigenvalues[i] * MAX_CONDITION < lambda_max || lambda_max <= 0.0)
             .collect();
+        let mut poorly_excited = Vec::with_capacity(weak.len());
+        for cluster in clusters(&weak, |i| eig.eigenvalues[i], CLUSTER * lambda_max.abs()) {
+            // A repeated eigenvalue (the full (A, B) form's G is n copies of
+            // one block) has no one eigenvector: the solver returns some basis
+            // of its eigenspace, which the rounding of G turns. A parameter's
+            // share is the squared length of its unit vector's projection onto
+            // the eigenspace, the same in every basis (vᵢ² for a simple one).
+            let share = |j: usize| -> f64 {
+                cluster
+                    .iter()
+                    .map(|&i| eig.eigenvectors[(j, i)] * eig.eigenvectors[(j, i)])
+                    .sum()
+            };
+            let mut parameters: Vec<(String, f64)> = (0..p)
+                .map(|j| (j, share(j)))
+                .filter(|&(_, s)| s >= MIN_SHARE)
+                .map(|(j, s)| (names.get(j).cloned().unwrap_or_else(|| format!("θ{j}")), s))
+                .collect();
+            parameters.sort_by(|a, b| b.1.total_cmp(&a.1));
+            for &i in cluster {
+                poorly_excited.push(Direction {
+                    eigenvalue: eig.eigenvalues[i],
+                    parameters: parameters.clone(),
+                });
+            }
+        }
         let mut parts = Vec::new();
         if !poorly_excited.is_empty() {
             let mut weak: Vec<String> = Vec::new();
@@ -413,6 +447,39 @@ pub fn print(r: &Identifiability) {
 #[cfg(test)]
 mod gram_tests {
     use super::*;
+
+    /// G = I₃ ⊗ G_z, the full (A, B) form's structure, with G_z's smallest
+    /// eigenvalue on z's third entry: that eigenvalue is repeated three times,
+    /// and every one of its directions names the third entry of every row
+    /// (θ₂, θ₅, θ₈, each with share 1), also when G is rotated within the
+    /// eigenspace by a perturbation at the rounding level, which makes the
+    /// solver return another basis of it.
+    #[test]
+    fn a_repeated_eigenvalue_names_its_whole_eigenspace() {
+        let names: Vec<String> = (0..9).map(|j| format!("θ{j}")).collect();
+        let gz = DMatrix::from_row_slice(3, 3, &[10.0, 1.0, 0.0, 1.0, 8.0, 0.0, 0.0, 0.0, 1e-4]);
+        let mut g = DMatrix::zeros(9, 9);
+        for b in 0..3 {
+            g.view_mut((3 * b, 3 * b), (3, 3)).copy_from(&gz);
+        }
+        let mut turned = g.clone();
+        for (i, j) in [(2, 5), (5, 8), (2, 8)] {
+            turned[(i, j)] = 1e-13;
+            turned[(j, i)] = 1e-13;
+        }
+        for g in [g, turned] {
+            let report = Gram::from_matrix(g, 1.0).report_change(&names, &[1.0; 9], &[0.0; 9]);
+            assert_eq!(report.poorly_excited.len(), 3);
+            for d in &report.poorly_excited {
+                let mut on: Vec<&str> = d.parameters.iter().map(|(n, _)| n.as_str()).collect();
+                on.sort_unstable();
+                assert_eq!(on, ["θ2", "θ5", "θ8"], "{:?}", d.parameters);
+                for (_, share) in &d.parameters {
+                    assert!((share - 1.0).abs() < 1e-9, "{share}");
+                }
+            }
+        }
+    }
 
     /// G from the moments is Σ ΦᵀΦ·dt summed sample by sample, for a
     /// regressor linear in z = (x, u) with zeros in every pattern (a zero

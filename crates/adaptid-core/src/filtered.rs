@@ -949,6 +949,7 @@ where
         );
         let lambda = self.lambda;
         let rate = |out: &mut [T], v: &[T], w: &[T]| {
+            assert!(out.len() == v.len() && w.len() == v.len(), "filter sizes");
             for ((o, &v), &w) in out.iter_mut().zip(v).zip(w) {
                 *o = v - w * lambda;
             }

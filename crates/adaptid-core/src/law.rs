@@ -1146,6 +1146,7 @@ where
     let phi = parameterisation.regressor(x, u);
     let (n, p) = phi.shape_generic();
     let (n, width) = (n.value(), p.value().max(1));
+    assert_eq!(gamma.len(), p.value() * p.value(), "Γ is p × p");
     let mut w = OVector::<T, P>::zeros_generic(p, U1);
     let (phi, gamma) = (phi.as_slice(), gamma.as_slice());
     let mut sum = T::zero();

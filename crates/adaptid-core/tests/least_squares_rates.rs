@@ -91,6 +91,14 @@ where
     };
     let (theta_dot, state_dot) = law.rates(&signals, state);
     let f = Filtered::new(par, law.lambda(), law.alpha(), &state.filter, x, theta_hat);
+    // The filtered error itself, against nalgebra's product: e = z − Φ_f θ̂.
+    let e = f.z - f.phi * theta_hat;
+    let e_scale = f.z.abs() + f.phi.abs() * theta_hat.abs();
+    for i in 0..N {
+        if (f.e[i] - e[i]).abs() > 4.0 * P as f64 * f64::EPSILON * e_scale[i] {
+            return Err(format!("e[{i}] = {:e} against {:e}", f.e[i], e[i]));
+        }
+    }
     let beta = law
         .forgetting()
         .filter(|forget| forget.active(&state.gamma))
