@@ -209,6 +209,7 @@ where
     }
 }
 
+/// ξ̇ = x − λξ and η̇ = u − λη as a new state ([`filter_rates_into`]).
 fn filter_rates<T: Scalar, N: Dim, M: Dim>(
     lambda: T,
     f: &FilterState<T, N, M>,
@@ -218,10 +219,29 @@ fn filter_rates<T: Scalar, N: Dim, M: Dim>(
 where
     DefaultAllocator: Shapes<N, M, N>,
 {
-    FilterState {
-        xi: x - &f.xi * lambda,
-        eta: u - &f.eta * lambda,
-    }
+    let mut out = f.clone();
+    filter_rates_into(lambda, f, x, u, &mut out);
+    out
+}
+
+/// ξ̇ = x − λξ and η̇ = u − λη into `out`.
+fn filter_rates_into<T: Scalar, N: Dim, M: Dim>(
+    lambda: T,
+    f: &FilterState<T, N, M>,
+    x: &OVector<T, N>,
+    u: &OVector<T, M>,
+    out: &mut FilterState<T, N, M>,
+) where
+    DefaultAllocator: Shapes<N, M, N>,
+{
+    let rate = |out: &mut [T], v: &[T], w: &[T]| {
+        assert!(out.len() == v.len() && w.len() == v.len(), "filter sizes");
+        for ((o, &v), &w) in out.iter_mut().zip(v).zip(w) {
+            *o = v - w * lambda;
+        }
+    };
+    rate(out.xi.as_mut_slice(), x.as_slice(), f.xi.as_slice());
+    rate(out.eta.as_mut_slice(), u.as_slice(), f.eta.as_slice());
 }
 
 /// The least-squares rates on column-major slices (theory §3): with Γ
@@ -947,24 +967,7 @@ where
             theta_dot.as_mut_slice(),
             state_dot.gamma.as_mut_slice(),
         );
-        let lambda = self.lambda;
-        let rate = |out: &mut [T], v: &[T], w: &[T]| {
-            assert!(out.len() == v.len() && w.len() == v.len(), "filter sizes");
-            for ((o, &v), &w) in out.iter_mut().zip(v).zip(w) {
-                *o = v - w * lambda;
-            }
-        };
-        // ξ̇ = x − λξ, η̇ = u − λη
-        rate(
-            state_dot.filter.xi.as_mut_slice(),
-            s.x.as_slice(),
-            state.filter.xi.as_slice(),
-        );
-        rate(
-            state_dot.filter.eta.as_mut_slice(),
-            s.u.as_slice(),
-            state.filter.eta.as_slice(),
-        );
+        filter_rates_into(self.lambda, &state.filter, s.x, s.u, &mut state_dot.filter);
     }
 
     /// max(λ, 2‖Γ(t)‖·‖Φ_f‖²/m² + β): the filter pole, or the linearised
