@@ -425,7 +425,7 @@ where
     }
 
     /// (ρ(A_m) + n_s², ω²) at (x, u) from `state`, with `eps` for ε.
-    #[inline]
+    #[inline(always)]
     fn rate_parts(
         &self,
         (x, u): (&OVector<T, N>, &OVector<T, M>),

@@ -745,7 +745,7 @@ where
         self.gain_bound
     }
 
-    #[inline]
+    #[inline(always)]
     fn adaptation_stiffness<N: Dim, M: Dim, Par: Parameterisation<T, N, M, P>>(
         &self,
         s: &Signals<'_, T, N, M, P, Par>,
@@ -882,7 +882,7 @@ where
         self.gain.check_len(p.value())
     }
 
-    #[inline]
+    #[inline(always)]
     fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
@@ -1049,7 +1049,7 @@ where
         self.base.gain().check_len(p.value())
     }
 
-    #[inline]
+    #[inline(always)]
     fn stiffness<Par: Parameterisation<T, N, M, P>>(
         &self,
         signals: &Signals<'_, T, N, M, P, Par>,
@@ -1100,7 +1100,7 @@ where
 /// gain with the full-matrix forms, and for diagonal and full gains also
 /// tr(ΦΓΦᵀ) = Σᵢ rᵢᵀΓrᵢ with rᵢ = Φᵀeᵢ, which is far tighter when Γ weights
 /// the regressor's columns unevenly; the smaller of the two.
-#[inline]
+#[inline(always)]
 pub(crate) fn regressor_gain_bound<T, Par, N: Dim, M: Dim, P: Dim>(
     gain: &AdaptationGain<T, P>,
     gain_bound: T,
@@ -1117,6 +1117,25 @@ where
     if matches!(gain, AdaptationGain::Scalar(_)) {
         return norm;
     }
+    traced_gain_bound(norm, gain, parameterisation, x, u)
+}
+
+/// The diagonal and full gains' part of [`regressor_gain_bound`]: the
+/// smaller of `norm` and tr(ΦΓΦᵀ). Out of line, so that the scalar gain's
+/// bound (a norm and a product) inlines into the step guard.
+#[inline(never)]
+fn traced_gain_bound<T, Par, N: Dim, M: Dim, P: Dim>(
+    norm: T,
+    gain: &AdaptationGain<T, P>,
+    parameterisation: &Par,
+    x: &OVector<T, N>,
+    u: &OVector<T, M>,
+) -> T
+where
+    T: Scalar,
+    Par: Parameterisation<T, N, M, P>,
+    DefaultAllocator: Shapes<N, M, P>,
+{
     let trace = match gain {
         AdaptationGain::Full { gamma, .. } => matrix_quadratic_trace(gamma, parameterisation, x, u),
         _ => quadratic_trace(|r| r.dot(&gain.apply(r)), parameterisation, x, u),

@@ -255,7 +255,9 @@ where
 /// ΦΓΦᵀ for a Φ whose `p` columns each have one nonzero entry, in row
 /// `row(k)` with value `value(k)`: no two rows share a column, so a scalar or
 /// diagonal Γ gives a diagonal G (Σₖ over row i's columns of γₖ·value(k)²).
-#[inline]
+/// Out of line, so that the forms' scalar-gain G (a norm and a product)
+/// inlines into the held update.
+#[inline(never)]
 fn one_per_column_gram<T: Scalar, N: Dim, P: Dim>(
     gain: &AdaptationGain<T, P>,
     n: N,
@@ -578,7 +580,7 @@ where
     }
 
     /// Φ = I ⊗ xᵀ: ΦΓΦᵀ = γ|x|² I for Γ = γI, diagonal for a diagonal Γ.
-    #[inline]
+    #[inline(always)]
     fn gram(
         &self,
         x: &OVector<T, N>,
@@ -821,7 +823,7 @@ where
 
     /// Φ = [I ⊗ xᵀ, I ⊗ uᵀ]: ΦΓΦᵀ = γ(|x|² + |u|²) I for Γ = γI, diagonal for
     /// a diagonal Γ.
-    #[inline]
+    #[inline(always)]
     fn gram(
         &self,
         x: &OVector<T, N>,
