@@ -69,34 +69,30 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
     let cfg: IdentifyConfig = config::load(&args.config)?;
     let mut outcome = run(&args.data, &args.config, &cfg)?;
     output::create_dir(&args.out)?;
-    // Written before anything else can fail: the estimates up to a bad row are kept.
     let states: Vec<String> = cfg.data.states.clone();
-    output::write_estimates(
-        &args.out.join("estimates.csv"),
-        &outcome.summary.names,
-        &states,
-        &outcome.rows,
-        &output::ExtraColumns {
-            sd: outcome.sd_rows.as_deref(),
-            gated: outcome
-                .gated_rows
-                .as_ref()
-                .map(|(name, v)| (name.as_str(), v.as_slice())),
-        },
-    )?;
-    output::write_json(&args.out.join("summary.json"), &outcome.summary)?;
-    if let Some(err) = write_model(args, &cfg, &outcome.summary)? {
+    // The figures are drawn on a second thread while the estimates and the
+    // summaries are written: the reading thread is done by now, and the two
+    // take about as long (a few percent of a long run). The estimates are
+    // written whatever the figures do, and their error comes first.
+    let (written, figures) = std::thread::scope(|scope| {
+        let figures = scope.spawn(|| {
+            output::plot_run(
+                &args.out,
+                &outcome.summary.names,
+                &states,
+                &outcome.rows,
+                None,
+                outcome.half_rows.as_deref(),
+            )
+        });
+        let written = write_files(args, &cfg, &states, &outcome);
+        (written, figures.join())
+    });
+    if let Some(err) = written? {
         // The run itself is whole: its files stay, the exit code says what failed.
         outcome.error.get_or_insert(err);
     }
-    let figures = output::plot_run(
-        &args.out,
-        &outcome.summary.names,
-        &states,
-        &outcome.rows,
-        None,
-        outcome.half_rows.as_deref(),
-    )?;
+    let figures = figures.unwrap_or_else(|panic| std::panic::resume_unwind(panic))?;
     if args.json {
         println!(
             "{}",
@@ -126,6 +122,32 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
         }
         None => Ok(std::process::ExitCode::SUCCESS),
     }
+}
+
+/// Writes estimates.csv (first, so that the estimates up to a bad row are
+/// kept whatever fails after), summary.json and model.json; returns the
+/// error of a `--discrete` form that could not be formed.
+fn write_files(
+    args: &IdentifyArgs,
+    cfg: &IdentifyConfig,
+    states: &[String],
+    outcome: &IdentifyOutcome,
+) -> Result<Option<CliError>, CliError> {
+    output::write_estimates(
+        &args.out.join("estimates.csv"),
+        &outcome.summary.names,
+        states,
+        &outcome.rows,
+        &output::ExtraColumns {
+            sd: outcome.sd_rows.as_deref(),
+            gated: outcome
+                .gated_rows
+                .as_ref()
+                .map(|(name, v)| (name.as_str(), v.as_slice())),
+        },
+    )?;
+    output::write_json(&args.out.join("summary.json"), &outcome.summary)?;
+    write_model(args, cfg, &outcome.summary)
 }
 
 /// Writes model.json: Â, B̂ and θ̂ at the last sample, the columns and settings;
