@@ -4,7 +4,10 @@
 //! law, docs/theory.md §10), a hand-written rank-one kernel of that arithmetic
 //! (`rank_one`), the hand-written reference of the full-state arithmetic
 //! (`reference`), and the framework's full-state path (`framework_full_state`,
-//! the update before the reduced form).
+//! the update before the reduced form). Three more sides of the framework
+//! tell its checks apart: without the step guard and the divergence bound
+//! (`framework_unguarded`), with the guard only (`framework_guard_only`) and
+//! with the bound only (`framework_bound_only`).
 //!
 //! `cargo bench --bench online_update`; docs/performance.md has the figures.
 
@@ -117,12 +120,14 @@ impl<T: Scalar> Integrator<T> for Unguarded {
 
 /// The sides of each group, in the order `--interleave` prints them; ratios
 /// are to the first.
-const SIDES: [&str; 5] = [
+const SIDES: [&str; 7] = [
     "framework",
     "rank_one",
     "reference",
     "framework_full_state",
     "framework_unguarded",
+    "framework_guard_only",
+    "framework_bound_only",
 ];
 
 macro_rules! bench_scalar {
@@ -131,6 +136,9 @@ macro_rules! bench_scalar {
         let mut id = framework::<$t>();
         let mut id_full = id.clone();
         let mut id_bare = framework_without_bound::<$t>();
+        // The guard and the bound one at a time: which of the two costs the
+        // time `framework_unguarded` saves.
+        let (mut id_guard, mut id_bound) = (id_bare.clone(), id.clone());
         let b: Matrix4x2<$t> = adaptid::mems::Nondimensional::input_matrix().map(constant::<$t>);
         let mut hand = r::Identifier {
             a_m: rows(&(Matrix4::identity() * -20.0)),
@@ -209,6 +217,24 @@ macro_rules! bench_scalar {
                 );
             }
         };
+        let mut run_guard_only = || {
+            for _ in 0..PROBE_UPDATES {
+                black_box(
+                    *id_guard
+                        .update(&mut Rk4, black_box(&x), black_box(&u), black_box(dt))
+                        .unwrap(),
+                );
+            }
+        };
+        let mut run_bound_only = || {
+            for _ in 0..PROBE_UPDATES {
+                black_box(
+                    *id_bound
+                        .update(&mut Unguarded, black_box(&x), black_box(&u), black_box(dt))
+                        .unwrap(),
+                );
+            }
+        };
         let mut run_full = || {
             for _ in 0..PROBE_UPDATES {
                 black_box(
@@ -240,6 +266,8 @@ macro_rules! bench_scalar {
                     (SIDES[2], &mut || timed(&mut run_reference)),
                     (SIDES[3], &mut || timed(&mut run_full)),
                     (SIDES[4], &mut || timed(&mut run_bare)),
+                    (SIDES[5], &mut || timed(&mut run_guard_only)),
+                    (SIDES[6], &mut || timed(&mut run_bound_only)),
                 ],
             );
             return;
@@ -252,6 +280,8 @@ macro_rules! bench_scalar {
                 Some("reference") => run_reference(),
                 Some("framework_full_state") => run_full(),
                 Some("framework_unguarded") => run_bare(),
+                Some("framework_guard_only") => run_guard_only(),
+                Some("framework_bound_only") => run_bound_only(),
                 _ => {}
             }
             return;
@@ -289,6 +319,20 @@ macro_rules! bench_scalar {
         group.bench_function(concat!($label, "/framework_unguarded"), |bench| {
             bench.iter(|| {
                 *id_bare
+                    .update(&mut Unguarded, black_box(&x), black_box(&u), black_box(dt))
+                    .unwrap()
+            })
+        });
+        group.bench_function(concat!($label, "/framework_guard_only"), |bench| {
+            bench.iter(|| {
+                *id_guard
+                    .update(&mut Rk4, black_box(&x), black_box(&u), black_box(dt))
+                    .unwrap()
+            })
+        });
+        group.bench_function(concat!($label, "/framework_bound_only"), |bench| {
+            bench.iter(|| {
+                *id_bound
                     .update(&mut Unguarded, black_box(&x), black_box(&u), black_box(dt))
                     .unwrap()
             })
