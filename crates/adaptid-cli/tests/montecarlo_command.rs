@@ -198,6 +198,15 @@ fn bad_settings_are_named() {
     for (text, runs, threads, expected) in [
         (SMALL, "0", "1", "`--runs`: must be at least 1"),
         (SMALL, "4", "0", "`--threads`: must be at least 1"),
+        // A thread count far above any machine's is refused before any
+        // thread starts (100 000 threads once held the machine for minutes).
+        (
+            SMALL,
+            "4",
+            "100000",
+            "`--threads`: 100000 is more than 1024",
+        ),
+        (SMALL, "4", "1025", "`--threads`: 1025 is more than 1024"),
         ("dt = -1e-3\n", "4", "1", "`dt`"),
         (
             "coupling_spread = 1.5\n",
@@ -229,6 +238,22 @@ fn bad_settings_are_named() {
             .stderr(predicate::str::contains(expected));
         assert!(!out.exists(), "{text}: nothing is written");
     }
+}
+
+/// `--check` refuses a thread count beyond the limit too, as a run would.
+#[test]
+fn check_refuses_too_many_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "mc.toml", SMALL);
+    adaptid()
+        .arg("montecarlo")
+        .arg(&scenario)
+        .args(["--runs", "4", "--seed", "1", "--threads", "5000", "--check"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains(
+            "`--threads`: 5000 is more than 1024",
+        ));
 }
 
 /// `--runs` is limited to 10⁶ runs and the batch to 10¹⁰ steps in all: beyond,

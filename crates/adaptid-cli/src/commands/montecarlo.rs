@@ -907,15 +907,11 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<ExitCode, CliError> {
     if let (Some(dir), Some(shards)) = (&args.emit_slurm, args.shards) {
         // Each task is checked as its shard will be: the largest has ⌈N/K⌉ runs.
         check_batch(args, args.runs.div_ceil(shards.max(1)), &scenario)?;
-        if args.threads == Some(0) {
-            return Err(CliError::Argument {
-                name: "--threads",
-                message: "must be at least 1".into(),
-            });
-        }
+        check_threads(args.threads)?;
         return super::slurm::emit(args, dir, shards);
     }
     let steps = check_batch(args, range.len(), &scenario)?;
+    check_threads(args.threads)?;
     if args.check {
         let shard = args.shard.map_or(String::new(), |s| {
             format!(" of which shard {}/{} runs {range:?}", s.index, s.count)
@@ -1135,15 +1131,30 @@ fn check_batch(
     Ok(steps)
 }
 
+/// The most worker threads `--threads` starts: far more than any machine's
+/// cores, and few enough to start at once (each holds a stack).
+pub const MAX_THREADS: usize = 1024;
+
+/// `--threads` is 1 to [`MAX_THREADS`].
+fn check_threads(threads: Option<usize>) -> Result<(), CliError> {
+    let message = match threads {
+        Some(0) => "must be at least 1".to_string(),
+        Some(k) if k > MAX_THREADS => format!(
+            "{k} is more than {MAX_THREADS}; this machine has {} cores, and the results do not depend on the threads",
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        ),
+        _ => return Ok(()),
+    };
+    Err(CliError::Argument {
+        name: "--threads",
+        message,
+    })
+}
+
 /// The pool of `--threads`, or `None` for rayon's global pool.
 fn thread_pool(threads: Option<usize>) -> Result<Option<rayon::ThreadPool>, CliError> {
+    check_threads(threads)?;
     Ok(match threads {
-        Some(0) => {
-            return Err(CliError::Argument {
-                name: "--threads",
-                message: "must be at least 1".into(),
-            })
-        }
         Some(k) => Some(
             rayon::ThreadPoolBuilder::new()
                 .num_threads(k)
