@@ -430,6 +430,19 @@ impl ParModel {
                         None => zero_b.clone(),
                     };
                     let name = d.name.clone().unwrap_or_else(|| format!("theta{k}"));
+                    // estimates.csv has a column `t` and columns `sd_…` and
+                    // `eps_…` of its own: a name among them would be read as one.
+                    let reserved =
+                        name == "t" || name.starts_with("sd_") || name.starts_with("eps_");
+                    if name.trim().is_empty() || reserved {
+                        return Err(CliError::setting(
+                            path,
+                            key("name"),
+                            format!(
+                                "`{name}` cannot name a parameter: names are not empty, not `t`, and do not begin with `sd_` or `eps_` (estimates.csv's own columns)"
+                            ),
+                        ));
+                    }
                     if names.contains(&name) {
                         return Err(CliError::setting(
                             path,
@@ -723,7 +736,13 @@ fn modification(
             ModificationModel::FixedSigma(*sigma)
         }
         ModificationSpec::SwitchingSigma { sigma0, m0, q0 } => {
-            core("sigma0", SwitchingSigma::new(*sigma0, *m0, *q0).map(drop))?;
+            // Each constant under its own key: the core's checks in its order.
+            core(
+                "sigma0",
+                adaptid_core::check::ensure_positive("σ₀", *sigma0),
+            )?;
+            core("m0", adaptid_core::check::ensure_positive("M₀", *m0))?;
+            core("q0", SwitchingSigma::new(*sigma0, *m0, *q0).map(drop))?;
             ModificationModel::SwitchingSigma(*sigma0, *m0, *q0)
         }
         ModificationSpec::EModification { nu } => {

@@ -280,6 +280,25 @@ const SCENARIO_CASES: &[(&str, &str, &str, &str)] = &[
         "type = \"affine\"\ndirections = [{ a = [[1.0]] }]",
         "`parameterisation.directions",
     ),
+    // A parameter's name cannot be one of estimates.csv's own columns.
+    (
+        "parameterisation",
+        "type",
+        "type = \"affine\"\ndirections = [{ name = \"t\", a = [[1.0, 0.0], [0.0, 0.0]] }]",
+        "`parameterisation.directions[0].name`: `t` cannot name a parameter",
+    ),
+    (
+        "parameterisation",
+        "type",
+        "type = \"affine\"\ndirections = [{ name = \"eps_x0\", a = [[1.0, 0.0], [0.0, 0.0]] }]",
+        "`parameterisation.directions[0].name`: `eps_x0` cannot name a parameter",
+    ),
+    (
+        "parameterisation",
+        "type",
+        "type = \"affine\"\ndirections = [{ name = \"\", a = [[1.0, 0.0], [0.0, 0.0]] }]",
+        "`parameterisation.directions[0].name`",
+    ),
 ];
 
 #[test]
@@ -552,8 +571,10 @@ const LAW_CASES: &[(&str, &str, &str, &str, &str)] = &[
     ("robust", "law", "modification", "modification = { type = \"e_modificaton\", nu = 0.1 }", "unknown variant `e_modificaton`"),
     ("robust", "law", "modification", "modification = { type = \"e_modification\", sigma = 0.1 }", "unknown field `sigma`"),
     ("robust", "law", "modification", "modification = { type = \"fixed_sigma\", sigma = -0.1 }", "`law.modification.sigma`"),
-    ("robust", "law", "modification", "modification = { type = \"switching_sigma\", sigma0 = 0.1, m0 = 10.0, q0 = 0.5 }", "`law.modification.sigma0`"),
-    ("robust", "law", "modification", "modification = { type = \"switching_sigma\", sigma0 = 0.1, m0 = 0.0, q0 = 1.0 }", "`law.modification.sigma0`"),
+    // Each constant is named under its own key.
+    ("robust", "law", "modification", "modification = { type = \"switching_sigma\", sigma0 = 0.1, m0 = 10.0, q0 = 0.5 }", "`law.modification.q0`: q₀ must be finite and at least 1, got 0.5"),
+    ("robust", "law", "modification", "modification = { type = \"switching_sigma\", sigma0 = 0.1, m0 = 0.0, q0 = 1.0 }", "`law.modification.m0`"),
+    ("robust", "law", "modification", "modification = { type = \"switching_sigma\", sigma0 = -1.0, m0 = 10.0, q0 = 1.0 }", "`law.modification.sigma0`"),
     ("robust", "law", "modification", "modification = { type = \"dead_zone\", width = 0.0 }", "`law.modification.width`"),
     ("robust", "law", "modification", "modification = { type = \"box_projection\", lo = [0.0], hi = [1.0] }", "`law.modification.lo`"),
     ("robust", "law", "modification", "modification = { type = \"box_projection\", lo = [0.0, 0.0, 0.0, 1.0], hi = [1.0, 1.0, 1.0, 1.0] }", "`law.modification.lo`"),

@@ -987,3 +987,75 @@ fn a_file_with_crlf_line_ends_reports_the_line_of_its_bad_row() {
     assert_eq!(summary["stopped"]["line"], 22, "{summary}");
     assert_eq!(summary["samples_used"], 20, "{summary}");
 }
+
+/// Three runs whose policies each handled every row as documented, and whose
+/// estimates the counts alone would not flag, end with a warning in the
+/// report and in summary.json's `data_warnings`: a time that jumped forward
+/// (every later row then skipped as out of order), a recorder pause at the
+/// end held across, and a glitch the identifier followed (the good samples
+/// after it then flagged as outliers). The clean log has none.
+#[test]
+fn runs_the_policies_left_untrustworthy_are_warned_of() {
+    let dir = tempfile::tempdir().unwrap();
+    let warnings = |o: &Outcome| -> Vec<String> {
+        o.summary["data_warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|w| w.as_str().unwrap().to_string())
+            .collect()
+    };
+    let sub = |name: &str| {
+        let d = dir.path().join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    };
+    let clean = clean_rows(6001);
+    let o = identify(&sub("clean"), &clean, "bad_sample = \"skip\"");
+    assert_eq!((o.code, warnings(&o)), (0, vec![]), "{}", o.report);
+
+    // The time of row 1000 (line 1001) is 199.98 instead of 19.98.
+    let mut jumped = clean.clone();
+    jumped[999][0] = "199.98".into();
+    let o = identify(&sub("jumped"), &jumped, "bad_sample = \"skip\"");
+    let w = warnings(&o);
+    assert_eq!(o.code, 0);
+    assert!(
+        w.iter()
+            .any(|w| w.starts_with("5001 of 6001 rows (83 %) were not used")),
+        "{w:?}"
+    );
+    assert!(
+        w.iter().any(|w| w.contains("before line 1001 is 90 %")),
+        "{w:?}"
+    );
+    assert!(
+        o.report.contains("WARNING: 5001 of 6001 rows"),
+        "{}",
+        o.report
+    );
+
+    // 100 s of log, then a pause until t = 120 held across.
+    let mut paused = clean_rows(5001);
+    paused.push(clean[6000].clone());
+    let o = identify(&sub("paused"), &paused, "max_gap = 0.1\ngap = \"hold\"");
+    let w = warnings(&o);
+    assert_eq!(o.code, 0);
+    assert!(
+        w.iter().any(|w| w.contains("before line 5003 is 17 %")),
+        "{w:?}"
+    );
+
+    // x0 at line 5991 is 10⁴: followed within its sample, so the good rows
+    // after it fail the check.
+    let mut glitch = clean.clone();
+    glitch[5989][1] = "1e4".into();
+    let o = identify(&sub("glitch"), &glitch, "");
+    let w = warnings(&o);
+    assert!(o.count("outliers") >= 3, "{}", o.report);
+    assert!(
+        w.iter().any(|w| w.contains("in a row after line 5991")
+            && w.contains("line 5991 is the likelier outlier")),
+        "{w:?}"
+    );
+}

@@ -86,6 +86,17 @@ pub enum Error {
         /// The value given.
         value: f64,
     },
+    /// A quantity that must be finite and at least a minimum is not (the
+    /// switching σ's exponent q₀ ≥ 1).
+    #[error("{name} must be finite and at least {minimum}, got {value}")]
+    BelowMinimum {
+        /// Which quantity.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// The smallest value allowed.
+        minimum: f64,
+    },
     /// A value that must be finite is NaN or infinite.
     #[error("{name} has a non-finite entry at index {index}")]
     NonFinite {

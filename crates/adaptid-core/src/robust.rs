@@ -504,16 +504,17 @@ impl<T: Scalar> SwitchingSigma<T> {
     /// ```
     ///
     /// # Errors
-    /// [`Error::NotPositive`] for a σ₀, M₀ or q₀ that is not finite and
-    /// positive, or q₀ < 1 (reported as q₀ − 1 ≤ 0).
+    /// [`Error::NotPositive`] for a σ₀ or M₀ that is not finite and
+    /// positive, [`Error::BelowMinimum`] for a q₀ that is not finite and at
+    /// least 1.
     pub fn new(sigma0: T, m0: T, q0: T) -> Result<Self, Error> {
         ensure_positive("σ₀", sigma0)?;
         ensure_positive("M₀", m0)?;
-        ensure_positive("q₀", q0)?;
-        if q0 < T::one() {
-            return Err(Error::NotPositive {
-                name: "q₀ − 1 (q₀ must be at least 1)",
-                value: crate::scalar::to_f64(q0 - T::one()),
+        if !(q0.is_finite() && q0 >= T::one()) {
+            return Err(Error::BelowMinimum {
+                name: "q₀",
+                value: crate::scalar::to_f64(q0),
+                minimum: 1.0,
             });
         }
         Ok(Self { sigma0, m0, q0 })

@@ -115,6 +115,8 @@ pub struct Identification<'a> {
     spare: Option<Sample>,
     /// ε and x along the run, for the end-of-run checks of the prediction error.
     prediction: PredictionTrack,
+    /// The longest interval and run of outliers, for the end-of-run warnings.
+    trust: super::trust::Trust,
 }
 
 impl<'a> Identification<'a> {
@@ -148,6 +150,7 @@ impl<'a> Identification<'a> {
             bootstrap,
             spare: None,
             prediction: PredictionTrack::new(settings_states),
+            trust: super::trust::Trust::default(),
         }
     }
 
@@ -462,6 +465,7 @@ impl<'a> Identification<'a> {
     ) -> Result<Flow, CliError> {
         let step = dt / pieces as f64;
         let line = sample.line;
+        let mut flagged = false;
         self.id.save();
         let mut advanced = self.id.advance_in(
             (&prev.x, &prev.u),
@@ -483,11 +487,13 @@ impl<'a> Identification<'a> {
                     }
                     Policy::Skip => {
                         eprintln!("warning: {err} (skipped)");
+                        self.trust.flagged(prev.line);
                         self.last = Some(prev);
                         return Ok(Flow::Go);
                     }
                     Policy::Hold => {
                         eprintln!("warning: {err} (holding the last value)");
+                        flagged = true;
                         sample.x[index] = prev.x[index];
                         sample.held.push(index);
                         advanced = self.id.advance_in(
@@ -507,6 +513,12 @@ impl<'a> Identification<'a> {
             return Ok(Flow::Stop(err));
         }
         self.intervals += 1;
+        self.trust.crossed(dt, line);
+        if flagged {
+            self.trust.flagged(prev.line);
+        } else {
+            self.trust.passed();
+        }
         self.gram.add(&sample.x, &sample.u, dt);
         let gap = self.settings.cfg.data.max_gap.is_some_and(|g| dt > g);
         self.log(
@@ -620,6 +632,13 @@ impl<'a> Identification<'a> {
             summary.identifiability = Some(gram.report(&summary.names, &history));
         }
         summary.prediction = self.prediction.report(&self.settings.cfg.data.states);
+        let span = summary.t_first.zip(summary.t_last).map(|(a, b)| b - a);
+        summary.data_warnings = self.trust.warnings(
+            summary.rows_read,
+            summary.samples_used,
+            span,
+            self.intervals,
+        );
         if let Some(p) = summary.prediction.as_ref().filter(|p| p.unstable) {
             if error.is_none() {
                 // Finite but not an estimate: not a completed identification.

@@ -8,6 +8,7 @@ pub(crate) mod bootstrap;
 // `validate` reads data files with the same columns and row policies.
 pub(crate) mod data;
 pub(crate) mod summary;
+mod trust;
 
 use std::path::{Path, PathBuf};
 

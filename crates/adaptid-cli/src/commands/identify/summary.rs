@@ -111,6 +111,10 @@ pub struct IdentifySummary {
     /// Samples whose ε = x − x̂ failed the innovation check (skipped, held, or
     /// the one that stopped the run).
     pub outliers: Incidents,
+    /// What the row and sample policies did that the estimate may not stand:
+    /// much of the log unused, one interval a large part of the run, or
+    /// samples flagged in a row as outliers (docs/robustness.md).
+    pub data_warnings: Vec<String>,
     /// Whether every row was processed and the identifier was advanced at
     /// least once (false with fewer than two usable samples).
     pub completed: bool,
@@ -188,6 +192,7 @@ impl IdentifySummary {
             gaps: Incidents::default(),
             saturated: Incidents::default(),
             outliers: Incidents::default(),
+            data_warnings: Vec::new(),
             completed: false,
             stopped: None,
             t_first: None,
@@ -239,6 +244,7 @@ impl IdentifySummary {
             gaps: Incidents::default(),
             saturated: Incidents::default(),
             outliers: Incidents::default(),
+            data_warnings: Vec::new(),
             completed: false,
             stopped: None,
             t_first: None,
@@ -282,6 +288,9 @@ pub fn print_report(s: &IdentifySummary, out: &Path, figures: &[PathBuf], no_est
     );
     if let (Some(a), Some(b)) = (s.t_first, s.t_last) {
         println!("  t from {a} to {b}");
+    }
+    for w in &s.data_warnings {
+        println!("  WARNING: {w}");
     }
     match &s.stopped {
         Some(stop) if no_estimate => println!("  NO ESTIMATE, θ̂ is θ̂(0): {}", stop.message),
