@@ -39,6 +39,13 @@ pub const NOISE_FACTOR: f64 = 10.0;
 /// curvature, warn only for an error a user would see.
 pub const RELATIVE_FLOOR: f64 = 1e-3;
 
+/// Every state's RMS ε over the end window below this share of its noise
+/// estimate marks an x̂ that follows the measurements, noise included: the
+/// gain is so large that θ̂ adapts to the noise itself. A converged run's
+/// ratio is about 1, and a noise-free record's about 0.1 to 1 (ε and the
+/// noise estimate are then both the sampling's curvature).
+pub const NOISE_FOLLOWED: f64 = 1e-3;
+
 /// Samples per block of the sums; the end window is a whole number of blocks.
 const BLOCK: usize = 64;
 
@@ -212,6 +219,12 @@ impl PredictionTrack {
                 .collect(),
             None => Vec::new(),
         };
+        let follows_noise = noise.as_ref().is_some_and(|noise| {
+            noise
+                .iter()
+                .zip(&rms_eps)
+                .all(|(&sigma, &e)| sigma > 0.0 && e < NOISE_FOLLOWED * sigma)
+        });
         // With every measured state zero (inputs only) the ratio means
         // nothing: the check needs a scale to compare ε with.
         let unstable = (self.max_abs_x > 0.0
@@ -243,10 +256,21 @@ impl PredictionTrack {
                 worst.join("; ")
             ));
         }
+        if let (true, Some(noise)) = (follows_noise, &noise) {
+            let ratios: Vec<String> = (0..self.n)
+                .map(|i| format!("{} {:.1e}", name(i), rms_eps[i] / noise[i]))
+                .collect();
+            parts.push(format!(
+                "over the last {:.0} % of the run x̂ follows the measurements to far within their noise (RMS ε over the noise estimated from the data: {}): the identifier adapts to the noise itself, as a gain this large does, and θ̂ fits the noise rather than the plant (a smaller gain)",
+                100.0 * DRIFT_WINDOW,
+                ratios.join(", ")
+            ));
+        }
         Some(PredictionReport {
             window_start: window.t0,
             rms_eps,
             noise,
+            follows_noise,
             max_abs_x: self.max_abs_x,
             max_abs_eps: self.max_abs_eps,
             max_abs_eps_at: self.max_abs_eps_at,
@@ -289,7 +313,11 @@ pub struct PredictionReport {
     pub unstable: bool,
     /// The states whose ε stayed far above their noise.
     pub unconverged: Vec<Unconverged>,
-    /// The warning, when the run is unstable or has not converged.
+    /// Every state's RMS ε is below [`NOISE_FOLLOWED`] times its noise: x̂
+    /// follows the noise, and θ̂ fits it.
+    pub follows_noise: bool,
+    /// The warning, when the run is unstable, has not converged, or follows
+    /// the noise.
     pub warning: Option<String>,
 }
 
@@ -375,6 +403,21 @@ mod tests {
             .report(&names(1))
             .unwrap();
         assert_eq!(r.unconverged.len(), 1, "{r:?}");
+    }
+
+    #[test]
+    fn an_estimate_that_follows_the_noise_warns() {
+        // ε a ten-thousandth of the noise: x̂ tracks x, noise and all.
+        let t = track(|k, _| 1e-4 * noise(k as u64 + 7, 1e-3), 1e-3);
+        let r = t.report(&names(1)).unwrap();
+        assert!(r.follows_noise, "{r:?}");
+        assert!(r.warning.as_ref().unwrap().contains("fits the noise"));
+        // A converged run (ε the noise) and a converged noise-free one (ε
+        // below the curvature, but not a thousandth of it) do not.
+        let converged = track(|k, _| noise(k as u64, 1e-3), 1e-3);
+        assert!(!converged.report(&names(1)).unwrap().follows_noise);
+        let clean = track(|_, time| 1e-7 * time.cos(), 0.0);
+        assert!(!clean.report(&names(1)).unwrap().follows_noise);
     }
 
     #[test]
