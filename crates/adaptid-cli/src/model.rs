@@ -432,14 +432,16 @@ impl ParModel {
                     let name = d.name.clone().unwrap_or_else(|| format!("theta{k}"));
                     // estimates.csv has a column `t` and columns `sd_…` and
                     // `eps_…` of its own: a name among them would be read as one.
-                    let reserved =
-                        name == "t" || name.starts_with("sd_") || name.starts_with("eps_");
+                    let reserved = name == "t"
+                        || ["sd_", "eps_", "gated_"]
+                            .iter()
+                            .any(|p| name.starts_with(p));
                     if name.trim().is_empty() || reserved {
                         return Err(CliError::setting(
                             path,
                             key("name"),
                             format!(
-                                "`{name}` cannot name a parameter: names are not empty, not `t`, and do not begin with `sd_` or `eps_` (estimates.csv's own columns)"
+                                "`{name}` cannot name a parameter: names are not empty, not `t`, and do not begin with `sd_`, `eps_` or `gated_` (estimates.csv's own columns)"
                             ),
                         ));
                     }

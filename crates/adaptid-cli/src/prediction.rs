@@ -39,12 +39,17 @@ pub const NOISE_FACTOR: f64 = 10.0;
 /// curvature, warn only for an error a user would see.
 pub const RELATIVE_FLOOR: f64 = 1e-3;
 
-/// Every state's RMS ε over the end window below this share of its noise
+/// A state's RMS ε over the end window below this share of its noise
 /// estimate marks an x̂ that follows the measurements, noise included: the
 /// gain is so large that θ̂ adapts to the noise itself. A converged run's
-/// ratio is about 1, and a noise-free record's about 0.1 to 1 (ε and the
-/// noise estimate are then both the sampling's curvature).
+/// ratio is about 1. Only states whose second differences look like noise
+/// ([`NOISE_LIKE`]) count: on a noise-free record the estimate is the
+/// sampling's curvature, which a converged ε may fall far below.
 pub const NOISE_FOLLOWED: f64 = 1e-3;
+
+/// Second differences whose lag-one correlation is below this look like
+/// noise: white noise gives −2/3, a smooth signal's curvature about +1.
+pub const NOISE_LIKE: f64 = -1.0 / 3.0;
 
 /// Samples per block of the sums; the end window is a whole number of blocks.
 const BLOCK: usize = 64;
@@ -60,10 +65,15 @@ struct Block {
     x2: Vec<f64>,
     /// Σ (Δ²xᵢ)² per state.
     d2: Vec<f64>,
+    /// Σ Δ²xᵢ,ₖ·Δ²xᵢ,ₖ₋₁ per state: white noise makes the second differences'
+    /// lag-one correlation −2/3, a smooth signal's curvature about +1.
+    d_lag: Vec<f64>,
     /// Samples in the block.
     samples: usize,
     /// Second differences in the block.
     differences: usize,
+    /// Pairs of successive second differences in the block.
+    lagged: usize,
 }
 
 impl Block {
@@ -73,8 +83,10 @@ impl Block {
             eps2: vec![0.0; n],
             x2: vec![0.0; n],
             d2: vec![0.0; n],
+            d_lag: vec![0.0; n],
             samples: 0,
             differences: 0,
+            lagged: 0,
         }
     }
 
@@ -88,8 +100,12 @@ impl Block {
         for (a, b) in self.d2.iter_mut().zip(&other.d2) {
             *a += b;
         }
+        for (a, b) in self.d_lag.iter_mut().zip(&other.d_lag) {
+            *a += b;
+        }
         self.samples += other.samples;
         self.differences += other.differences;
+        self.lagged += other.lagged;
     }
 }
 
@@ -102,7 +118,9 @@ pub struct PredictionTrack {
     /// x at the two samples before, for the second differences.
     before: Vec<f64>,
     last: Vec<f64>,
-    /// Samples since the start or the last restart (up to 2).
+    /// The last second difference, for their lag-one products.
+    last_d: Vec<f64>,
+    /// Samples since the start or the last restart (up to 3).
     run_in: usize,
     max_abs_x: f64,
     max_abs_eps: f64,
@@ -120,6 +138,7 @@ impl PredictionTrack {
             current: None,
             before: vec![0.0; n],
             last: vec![0.0; n],
+            last_d: vec![0.0; n],
             run_in: 0,
             max_abs_x: 0.0,
             max_abs_eps: 0.0,
@@ -146,13 +165,19 @@ impl PredictionTrack {
         };
         block.samples += 1;
         let difference = self.run_in >= 2;
+        let lagged = self.run_in >= 3;
         if difference {
             block.differences += 1;
+        }
+        if lagged {
+            block.lagged += 1;
         }
         // Every slice cut to n first, so that the loop indexes without checks.
         let (x, x_hat) = (&x[..n], &x_hat[..n]);
         let (eps2, x2, d2) = (&mut block.eps2[..n], &mut block.x2[..n], &mut block.d2[..n]);
+        let d_lag = &mut block.d_lag[..n];
         let (last, before) = (&mut self.last[..n], &mut self.before[..n]);
+        let last_d = &mut self.last_d[..n];
         for i in 0..n {
             let (xi, e) = (x[i], x[i] - x_hat[i]);
             eps2[i] += e * e;
@@ -160,6 +185,10 @@ impl PredictionTrack {
             if difference {
                 let d = xi - 2.0 * last[i] + before[i];
                 d2[i] += d * d;
+                if lagged {
+                    d_lag[i] += d * last_d[i];
+                }
+                last_d[i] = d;
             }
             self.max_abs_x = self.max_abs_x.max(xi.abs());
             if e.abs() > self.max_abs_eps {
@@ -169,7 +198,7 @@ impl PredictionTrack {
             before[i] = last[i];
             last[i] = xi;
         }
-        self.run_in = (self.run_in + 1).min(2);
+        self.run_in = (self.run_in + 1).min(3);
     }
 
     /// The identifier restarted after a gap: a jump across it is not noise,
@@ -219,11 +248,20 @@ impl PredictionTrack {
                 .collect(),
             None => Vec::new(),
         };
+        // A state counts only where its second differences are the noise's
+        // (their lag-one correlation near −2/3), not a smooth signal's
+        // curvature (near +1): on a noise-free record the "noise" is the
+        // sampling's curvature, which ε may well fall far below.
+        let noise_like: Vec<bool> = (0..self.n)
+            .map(|i| {
+                window.lagged > 0
+                    && window.d2[i] > 0.0
+                    && (window.d_lag[i] / window.lagged as f64)
+                        < NOISE_LIKE * window.d2[i] / window.differences.max(1) as f64
+            })
+            .collect();
         let follows_noise = noise.as_ref().is_some_and(|noise| {
-            noise
-                .iter()
-                .zip(&rms_eps)
-                .all(|(&sigma, &e)| sigma > 0.0 && e < NOISE_FOLLOWED * sigma)
+            (0..self.n).any(|i| noise_like[i] && rms_eps[i] < NOISE_FOLLOWED * noise[i])
         });
         // With every measured state zero (inputs only) the ratio means
         // nothing: the check needs a scale to compare ε with.
@@ -258,6 +296,7 @@ impl PredictionTrack {
         }
         if let (true, Some(noise)) = (follows_noise, &noise) {
             let ratios: Vec<String> = (0..self.n)
+                .filter(|&i| noise_like[i] && noise[i] > 0.0)
                 .map(|i| format!("{} {:.1e}", name(i), rms_eps[i] / noise[i]))
                 .collect();
             parts.push(format!(
@@ -313,8 +352,8 @@ pub struct PredictionReport {
     pub unstable: bool,
     /// The states whose ε stayed far above their noise.
     pub unconverged: Vec<Unconverged>,
-    /// Every state's RMS ε is below [`NOISE_FOLLOWED`] times its noise: x̂
-    /// follows the noise, and θ̂ fits it.
+    /// A state whose second differences look like noise has its RMS ε below
+    /// [`NOISE_FOLLOWED`] times its noise: x̂ follows the noise, and θ̂ fits it.
     pub follows_noise: bool,
     /// The warning, when the run is unstable, has not converged, or follows
     /// the noise.
@@ -412,12 +451,16 @@ mod tests {
         let r = t.report(&names(1)).unwrap();
         assert!(r.follows_noise, "{r:?}");
         assert!(r.warning.as_ref().unwrap().contains("fits the noise"));
-        // A converged run (ε the noise) and a converged noise-free one (ε
-        // below the curvature, but not a thousandth of it) do not.
+        // A converged run (ε the noise) does not; nor does a noise-free one
+        // with ε a millionth of the curvature: its second differences are
+        // the sine's, correlated, not noise.
         let converged = track(|k, _| noise(k as u64, 1e-3), 1e-3);
         assert!(!converged.report(&names(1)).unwrap().follows_noise);
-        let clean = track(|_, time| 1e-7 * time.cos(), 0.0);
-        assert!(!clean.report(&names(1)).unwrap().follows_noise);
+        let clean = track(|_, time| 1e-12 * time.cos(), 0.0)
+            .report(&names(1))
+            .unwrap();
+        let ratio = clean.rms_eps[0] / clean.noise.as_ref().unwrap()[0];
+        assert!(ratio < 1e-6 && !clean.follows_noise, "{ratio} {clean:?}");
     }
 
     #[test]

@@ -199,7 +199,8 @@ fn bad_settings_are_named() {
         (SMALL, "0", "1", "`--runs`: must be at least 1"),
         (SMALL, "4", "0", "`--threads`: must be at least 1"),
         // A thread count far above any machine's is refused before any
-        // thread starts (100 000 threads once held the machine for minutes).
+        // thread starts: starting 100 000 threads takes minutes, and a
+        // process limit can fail one of them mid-start.
         (
             SMALL,
             "4",

@@ -1055,7 +1055,7 @@ fn runs_the_policies_left_untrustworthy_are_warned_of() {
     assert!(o.count("outliers") >= 3, "{}", o.report);
     assert!(
         w.iter().any(|w| w.contains("in a row after line 5991")
-            && w.contains("line 5991 is the likelier outlier")),
+            && w.contains("the sample at line 5991 was the outlier")),
         "{w:?}"
     );
 }

@@ -35,7 +35,7 @@ pub struct MonteCarloArgs {
     /// depend on the number of threads.
     #[arg(long)]
     pub seed: u64,
-    /// Worker threads (at least 1); rayon's global pool (one per core) by default.
+    /// Worker threads (1 to 1024); rayon's global pool (one per core) by default.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Output folder for summary.json, runs.csv and the histograms.
@@ -1140,7 +1140,7 @@ fn check_threads(threads: Option<usize>) -> Result<(), CliError> {
     let message = match threads {
         Some(0) => "must be at least 1".to_string(),
         Some(k) if k > MAX_THREADS => format!(
-            "{k} is more than {MAX_THREADS}; this machine has {} cores, and the results do not depend on the threads",
+            "{k} is more than {MAX_THREADS}; {} processors are available here, and the results do not depend on the threads",
             std::thread::available_parallelism().map_or(1, |n| n.get())
         ),
         _ => return Ok(()),

@@ -336,6 +336,8 @@ impl<'a> Identification<'a> {
                 self.void_gate(format!("the gap before line {}", sample.line));
                 let reset = matches!(self.settings.cfg.data.gap, GapPolicy::Reset);
                 self.prediction.restart();
+                // Outliers before the gap and after it are not one run.
+                self.trust.passed();
                 self.log(Link::Restart { reset }, &sample);
                 self.used(sample, summary);
                 self.spare = Some(prev);
@@ -632,11 +634,10 @@ impl<'a> Identification<'a> {
             summary.identifiability = Some(gram.report(&summary.names, &history));
         }
         summary.prediction = self.prediction.report(&self.settings.cfg.data.states);
-        let span = summary.t_first.zip(summary.t_last).map(|(a, b)| b - a);
         summary.data_warnings = self.trust.warnings(
             summary.rows_read,
             summary.samples_used,
-            span,
+            summary.held.count,
             self.intervals,
         );
         if let Some(p) = summary.prediction.as_ref().filter(|p| p.unstable) {

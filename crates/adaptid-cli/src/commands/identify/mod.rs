@@ -75,25 +75,34 @@ pub fn identify(args: &IdentifyArgs) -> Result<std::process::ExitCode, CliError>
     // summaries are written: the reading thread is done by now, and the two
     // take about as long (a few percent of a long run). The estimates are
     // written whatever the figures do, and their error comes first.
+    let plot = || {
+        output::plot_run(
+            &args.out,
+            &outcome.summary.names,
+            &states,
+            &outcome.rows,
+            None,
+            outcome.half_rows.as_deref(),
+        )
+    };
     let (written, figures) = std::thread::scope(|scope| {
-        let figures = scope.spawn(|| {
-            output::plot_run(
-                &args.out,
-                &outcome.summary.names,
-                &states,
-                &outcome.rows,
-                None,
-                outcome.half_rows.as_deref(),
-            )
-        });
+        // A thread that cannot be started (a process limit) leaves the
+        // figures to this one, after the files.
+        let drawing = std::thread::Builder::new().spawn_scoped(scope, plot);
         let written = write_files(args, &cfg, &states, &outcome);
-        (written, figures.join())
+        let figures = match drawing {
+            Ok(handle) => handle
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
+            Err(_) => plot(),
+        };
+        (written, figures)
     });
     if let Some(err) = written? {
         // The run itself is whole: its files stay, the exit code says what failed.
         outcome.error.get_or_insert(err);
     }
-    let figures = figures.unwrap_or_else(|panic| std::panic::resume_unwind(panic))?;
+    let figures = figures?;
     if args.json {
         println!(
             "{}",
