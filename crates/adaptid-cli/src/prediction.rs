@@ -271,7 +271,7 @@ impl PredictionTrack {
         let mut parts = Vec::new();
         if unstable {
             parts.push(format!(
-                "the prediction error ε = x − x̂ reached {:.3e} at t = {} while no measured state exceeded {:.3e}: the run is numerically unstable (Euler and Heun are unstable on the oscillatory error modes a high gain brings; use rk4, a smaller gain or shorter steps), and θ̂ is not an estimate",
+                "the prediction error ε = x − x̂ reached {:.3e} at t = {} while no measured state exceeded {:.3e}: the run is numerically unstable (Euler and Heun do not damp the oscillatory error modes a high gain brings: with them, use rk4; with rk4, a smaller gain, shorter steps or a θ̂(0) nearer the plant), and θ̂ is not an estimate",
                 self.max_abs_eps, self.max_abs_eps_at, self.max_abs_x
             ));
         }
