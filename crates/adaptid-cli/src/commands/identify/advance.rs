@@ -517,7 +517,7 @@ impl<'a> Identification<'a> {
         self.intervals += 1;
         self.trust.crossed(dt, line);
         if flagged {
-            self.trust.flagged(prev.line);
+            self.trust.held(prev.line);
         } else {
             self.trust.passed();
         }

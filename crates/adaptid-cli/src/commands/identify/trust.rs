@@ -25,6 +25,9 @@ pub struct Trust {
     run: Option<(usize, u64)>,
     /// The longest such run.
     longest_run: Option<(usize, u64)>,
+    /// Outliers whose component was held (`outliers.policy = "hold"`): used,
+    /// with a value made up, and not among the data policies' held rows.
+    held_outliers: usize,
 }
 
 impl Trust {
@@ -49,6 +52,12 @@ impl Trust {
         }
     }
 
+    /// A flagged sample used with its outlying component held.
+    pub fn held(&mut self, before: u64) {
+        self.flagged(before);
+        self.held_outliers += 1;
+    }
+
     /// A sample that passed the innovation check.
     pub fn passed(&mut self) {
         self.run = None;
@@ -66,6 +75,7 @@ impl Trust {
     ) -> Vec<String> {
         let mut out = Vec::new();
         let unused = rows_read.saturating_sub(samples_used);
+        let held = held + self.held_outliers;
         let off = unused + held;
         if off >= 2 && off as f64 > UNUSED_SHARE * rows_read as f64 {
             out.push(format!(
@@ -140,5 +150,13 @@ mod tests {
         // Held values count: 400 held of 1000 rows, every row used.
         let w = Trust::default().warnings(1000, 1000, 400, 999);
         assert!(w[0].starts_with("400 of 1000 rows (40 %)"), "{w:?}");
+        // Outliers held count with them.
+        let mut t = Trust::default();
+        for k in 0..60 {
+            t.held(2 * k);
+            t.passed();
+        }
+        let w = t.warnings(1000, 1000, 0, 999);
+        assert!(w[0].starts_with("60 of 1000 rows (6 %)"), "{w:?}");
     }
 }
