@@ -190,7 +190,9 @@ fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str>
         "A_m" => "identifier.a_m",
         "Q" if p_given => "identifier.p",
         "Q" => "identifier.q",
-        "P" => "identifier.p",
+        "P" if p_given => "identifier.p",
+        // Not given, P is solved from A_m and Q; what can overflow it is Q.
+        "P" => "identifier.q",
         "Γ" => "law.gamma",
         "Γ₀" => "law.gamma0",
         "α" => "law.alpha",

@@ -1059,3 +1059,48 @@ fn runs_the_policies_left_untrustworthy_are_warned_of() {
         "{w:?}"
     );
 }
+
+/// Signals so large that the adaptation's rate overflows, and a Q so large
+/// that P does, are each refused with what to change: not a "stability limit
+/// 0" to step at, and not an ill-conditioned A_m.
+#[test]
+fn scales_beyond_the_precision_are_refused_with_what_to_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let huge: Rows = clean()
+        .into_iter()
+        .map(|[t, x0, x1, u0]| {
+            let big = |v: String| format!("{:e}", v.parse::<f64>().unwrap() * 1e300);
+            [t, big(x0), big(x1), big(u0)]
+        })
+        .collect();
+    let out = identify(dir.path(), &huge, "");
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(!out.panicked());
+    assert!(
+        out.stderr.contains("has no stable length") && out.stderr.contains("rescale the data"),
+        "{}",
+        out.stderr
+    );
+    assert!(!out.stderr.contains("at most 0.0000e0"), "{}", out.stderr);
+
+    // P = Q/(2·10⁻²⁰⁰) for Q = 10²⁰⁰·I is beyond f64: the key to change is q.
+    let config = oscillator_id("").replace("a_m = -2.0", "a_m = -1e-200\nq = 1e200");
+    let d = file(dir.path(), "data.csv", &render(&clean()));
+    let c = file(dir.path(), "q.toml", &config);
+    let output = adaptid()
+        .arg("identify")
+        .arg(&d)
+        .arg("--config")
+        .arg(&c)
+        .arg("--out")
+        .arg(dir.path().join("q_out"))
+        .timeout(Duration::from_secs(60))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("`identifier.q`") && stderr.contains("P has a non-finite entry"),
+        "{stderr}"
+    );
+}

@@ -156,7 +156,7 @@ pub enum Error {
     /// A step is longer than the integrator's stability limit for the
     /// identifier's error dynamics, A_m and the adaptation at the measured
     /// signals (theory §7); the state before it is kept.
-    #[error("the step {name} = {step:.4e} at t = {time:.4e} is beyond the stability limit {limit:.4e} of the identifier's error dynamics (A_m and the adaptation at the measured signals); use a step of at most {limit:.4e} or a smaller gain (or, where the solver chooses its own steps, an adaptive solver)")]
+    #[error("the step {name} = {step:.4e} at t = {time:.4e} {}", StepLimit(*.limit))]
     StepUnstable {
         /// Which setting chose the step (`dt`, or a sample interval).
         name: &'static str,
@@ -214,4 +214,20 @@ pub enum Error {
         /// How many there are.
         found: usize,
     },
+}
+
+/// The rest of [`Error::StepUnstable`]'s message after the step and its time.
+/// A limit of zero is a rate that overflowed (signals of 1e300 squared), not a
+/// step to ask for.
+struct StepLimit(f64);
+
+impl core::fmt::Display for StepLimit {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let limit = self.0;
+        if limit > 0.0 {
+            write!(f, "is beyond the stability limit {limit:.4e} of the identifier's error dynamics (A_m and the adaptation at the measured signals); use a step of at most {limit:.4e} or a smaller gain (or, where the solver chooses its own steps, an adaptive solver)")
+        } else {
+            write!(f, "has no stable length: the rate of the identifier's error dynamics (A_m and the adaptation at the measured signals) overflows the precision, so the signals, Q or the gain are far too large; rescale the data (units near 1) or use a smaller gain")
+        }
+    }
 }

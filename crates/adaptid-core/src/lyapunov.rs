@@ -261,13 +261,33 @@ where
         max_real_part: to_f64(abscissa),
     };
     let unstable = abscissa >= T::zero();
-    let Some(solution) = analyse(a, q, true, T::default_epsilon()) else {
+    // The equation is linear in Q and the bound is relative, so a Q far from
+    // unit scale is solved at unit scale and P scaled back: a power of two
+    // changes no rounding, and the estimates' products no longer overflow (a
+    // Q of 1e200 gave an infinite bound, reported as an ill-conditioned A_m).
+    let scale = unit_scale(q);
+    let scaled;
+    let q_unit = match scale {
+        Some(s) => {
+            scaled = q / s;
+            &scaled
+        }
+        None => q,
+    };
+    let Some(mut solution) = analyse(a, q_unit, true, T::default_epsilon()) else {
         return Err(if unstable {
             not_hurwitz
         } else {
             Error::SingularLyapunov { name: "A_m" }
         });
     };
+    if let Some(s) = scale {
+        solution.p *= s;
+        if let Some(index) = solution.p.iter().position(|v| !v.is_finite()) {
+            // Q so large against A_m that P is beyond the precision's range.
+            return Err(Error::NonFinite { name: "P", index });
+        }
+    }
     let bound = solution.error_bound;
     let accurate = bound <= to_f64(accuracy_limit::<T>());
     let eigenvalues = linalg::symmetric_eigenvalues(&solution.p);
@@ -334,6 +354,23 @@ where
         return None;
     }
     analyse(a, q, refine, deflation)
+}
+
+/// The power of two nearest below max |Qᵢⱼ| where that is beyond the fourth
+/// root of the precision's largest value (or below its inverse), for
+/// [`solve_lyapunov_report`] to solve at unit scale; `None` (no scaling, the
+/// same bits as ever) in between.
+fn unit_scale<T: Scalar, D: Dim>(q: &OMatrix<T, D, D>) -> Option<T>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    use num_traits::Float;
+    let largest = to_f64(q.amax());
+    let limit = Float::sqrt(Float::sqrt(T::max_value().map_or(f64::MAX, to_f64)));
+    let outside = largest > limit || largest * limit < 1.0;
+    let exponent = Float::floor(Float::log2(largest));
+    (outside && largest > 0.0 && exponent.is_finite())
+        .then(|| constant::<T>(Float::powi(2.0, exponent as i32)))
 }
 
 /// The solve and its estimates; see [`LyapunovSolution`].
@@ -681,6 +718,29 @@ mod tests {
     use crate::check::{ensure_hurwitz, ensure_symmetric_positive_definite};
     use approx::assert_relative_eq;
     use nalgebra::{Matrix2, Matrix4};
+
+    /// P is linear in Q, so a Q far from unit scale gives the unit-scale P
+    /// times its scale (the same bits for a power of two), not an error
+    /// that blames A_m; a P beyond f64's range is a non-finite P.
+    #[test]
+    fn a_q_far_from_unit_scale_is_solved_at_unit_scale() {
+        let a = Matrix2::new(-3.0, 1.0, -0.5, -2.0);
+        let q = Matrix2::new(2.0, 0.5, 0.5, 1.0);
+        let unit = solve_lyapunov(&a, &q).unwrap();
+        for exponent in [-900, -400, 400, 900] {
+            let s = 2f64.powi(exponent);
+            let p = solve_lyapunov(&a, &(q * s)).unwrap();
+            assert_eq!(p, unit * s, "Q·2^{exponent}");
+        }
+        // Not a power of two: the same P to rounding.
+        let p = solve_lyapunov(&a, &(q * 1e200)).unwrap();
+        assert_relative_eq!(p, unit * 1e200, max_relative = 1e-14);
+        let tiny = Matrix2::new(-1e-200, 0.0, 0.0, -1e-200);
+        assert!(matches!(
+            solve_lyapunov(&tiny, &(Matrix2::identity() * 1e200)),
+            Err(Error::NonFinite { name: "P", .. })
+        ));
+    }
 
     /// A Hurwitz n × n matrix R − (‖R‖_F + 1)·I from a deterministic R with
     /// entries in [−1, 1): every eigenvalue has real part ≤ −1.
