@@ -51,6 +51,68 @@ pub const DRIFT_TOLERANCE: f64 = 0.01;
 /// 6.8·10⁻⁴ over its last 12 s, 17 times that floor's tolerance: noise, not drift.
 pub const DRIFT_FLOOR: f64 = 0.1;
 
+/// [`Trail`] keeps between this many and twice this many points of θ̂: the
+/// start of the drift window ([`DRIFT_WINDOW`], a tenth of the run) is then
+/// found to within 1/256 of the run, with 25 or more points inside it.
+pub const TRAIL_POINTS: usize = 256;
+
+/// θ̂ along a run at a cadence of its own, for the drift test: the recorded
+/// rows follow `record_every`, and an output setting must not decide whether
+/// θ̂ has settled (two rows, at the start and the end, showed no drift at
+/// all). The points are evenly spaced in samples (or steps); when there are
+/// twice [`TRAIL_POINTS`], every other one goes and the spacing doubles.
+#[derive(Debug, Clone, Default)]
+pub struct Trail {
+    /// Samples between two points, minus one (0: every sample).
+    spacing: u64,
+    /// Samples offered so far.
+    count: u64,
+    points: Vec<(f64, Vec<f64>)>,
+}
+
+impl Trail {
+    /// Offers the sample at `t`; `theta` (θ̂ there) is called only for a
+    /// sample the trail keeps.
+    #[inline]
+    pub fn take(&mut self, t: f64, theta: impl FnOnce() -> Vec<f64>) {
+        let spacing = self.spacing + 1;
+        if self.count % spacing == 0 {
+            self.points.push((t, theta()));
+            if self.points.len() >= 2 * TRAIL_POINTS {
+                // Point i is sample i·spacing: the even ones are the
+                // multiples of the doubled spacing.
+                let mut i = 0;
+                self.points.retain(|_| {
+                    i += 1;
+                    i % 2 == 1
+                });
+                self.spacing = 2 * spacing - 1;
+            }
+        }
+        self.count += 1;
+    }
+
+    /// The points kept, (t, θ̂), in time order.
+    #[cfg(test)]
+    fn points(&self) -> &[(f64, Vec<f64>)] {
+        &self.points
+    }
+
+    /// The history for [`Gram::report`]: the points, then θ̂ at the run's
+    /// end `t_end` if that is later than the last of them.
+    pub fn history<'a>(&'a self, t_end: f64, theta_end: &'a [f64]) -> Vec<(f64, &'a [f64])> {
+        let mut history: Vec<(f64, &[f64])> = self
+            .points
+            .iter()
+            .map(|(t, v)| (*t, v.as_slice()))
+            .collect();
+        if history.last().is_none_or(|(t, _)| *t < t_end) {
+            history.push((t_end, theta_end));
+        }
+        history
+    }
+}
+
 /// An eigenvector of G with a small eigenvalue, and the parameters on it (on
 /// its eigenspace, for a repeated eigenvalue: every eigenvector of the
 /// repeat then lists the same parameters).
@@ -447,6 +509,37 @@ pub fn print(r: &Identifiability) {
 #[cfg(test)]
 mod gram_tests {
     use super::*;
+
+    /// The trail keeps evenly spaced points, at most twice TRAIL_POINTS of
+    /// them, from the first sample on; the drift read off it does not depend
+    /// on how often rows are recorded: θ̂ moving over the last tenth shows.
+    #[test]
+    fn the_trail_keeps_evenly_spaced_points_and_shows_late_drift() {
+        let mut trail = Trail::default();
+        let samples = 100_000;
+        // θ̂ constant until 95 % of the run, then rising by 10 %.
+        let theta = |k: usize| {
+            let late = (k as f64 / samples as f64 - 0.95).max(0.0);
+            vec![1.0 + 2.0 * late, 2.0]
+        };
+        for k in 0..samples {
+            trail.take(k as f64, || theta(k));
+        }
+        let points = trail.points();
+        assert!(points.len() >= TRAIL_POINTS && points.len() < 2 * TRAIL_POINTS);
+        assert_eq!(points[0].0, 0.0);
+        let spacing = points[1].0 - points[0].0;
+        assert!(points.windows(2).all(|w| w[1].0 - w[0].0 == spacing));
+        let end = theta(samples - 1);
+        let names = vec!["a".to_string(), "b".to_string()];
+        let history = trail.history((samples - 1) as f64, &end);
+        let drifting = drift(&names, &history);
+        assert_eq!(drifting.len(), 1);
+        assert_eq!(drifting[0].name, "a");
+        // Two rows only (a coarse record_every) would have shown nothing.
+        let first = theta(0);
+        assert!(drift(&names, &[(0.0, &first), ((samples - 1) as f64, &end)]).is_empty());
+    }
 
     /// G = I₃ ⊗ G_z, the full (A, B) form's structure, with G_z's smallest
     /// eigenvalue on z's third entry: that eigenvalue is repeated three times,

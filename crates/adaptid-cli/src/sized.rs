@@ -42,7 +42,7 @@ use crate::confidence::{
     regression_blocks, ConfidencePlan, GateModel, GateTrack, IntervalTrack, Intervals, Method,
 };
 use crate::config::{IntegratorKind, Update};
-use crate::identifiability::{Gram, Moments};
+use crate::identifiability::{Gram, Moments, Trail};
 use crate::model::{
     BaseLaw, ExcitationModel, GammaModel, IdentifierModel, LawModel, ModificationModel, ParKind,
     WeightModel,
@@ -1445,6 +1445,8 @@ pub struct JointRun {
     pub theta_final: Vec<f64>,
     /// The regressor Gram matrix Σ ΦᵀΦ·Δt over every step (p × p).
     pub gram: Gram,
+    /// θ̂ along the run for the drift test, whatever rows are recorded.
+    pub trail: Trail,
     /// The intervals and the gate along the run.
     pub watched: Watched,
 }
@@ -1582,14 +1584,16 @@ where
     let basis = regressor_basis(id.parameterisation());
     let mut moments = Moments::new(nd.value() + md.value());
     let mut last_t: Option<f64> = None;
+    let mut trail = Trail::default();
     // G = Σ ΦᵀΦ·Δt over every step, Δt the step: over the records alone, a
     // coarse `record_every` would sample it too sparsely and report a rank
-    // the run does not have.
+    // the run does not have. The drift test's θ̂ likewise.
     let steps = Fired::new(Firing::EveryStep, |r: &Record<f64, N, M, P>| {
         if let Some(t0) = last_t {
             moments.add(r.x.as_slice(), r.u.as_slice(), r.t - t0);
         }
         last_t = Some(r.t);
+        trail.take(r.t, || r.theta_hat.iter().copied().collect());
     })?;
     let observe = |r: &Record<f64, N, M, P>| {
         (s.progress)(r.t);
@@ -1626,6 +1630,7 @@ where
         eps_final: eps.iter().copied().collect(),
         theta_final: out.identifier.estimate().iter().copied().collect(),
         gram: moments.gram(&basis),
+        trail,
         watched,
     })
 }
@@ -1761,6 +1766,8 @@ pub struct SampledRun {
     /// The regressor Gram matrix Σ ΦᵀΦ·Δt over the measured samples after the
     /// first (p × p), and the time it covers.
     pub gram: Gram,
+    /// θ̂ along the run for the drift test, whatever rows are recorded.
+    pub trail: Trail,
     /// The measured samples, when asked for.
     pub samples: PlantSamples,
     /// The intervals and the gate along the run.
@@ -1801,7 +1808,9 @@ where
     let mut moments = Moments::new(nd.value() + md.value());
     let mut samples = PlantSamples::default();
     let mut last: Option<(usize, f64)> = None;
+    let mut trail = Trail::default();
     let mut on_sample = |x: &Sample<f64, N, M, P>| {
+        trail.take(x.t, || x.theta_hat.iter().copied().collect());
         // G = Σ ΦᵀΦ·Δt over the samples after the first, each weighted by the
         // interval that led to it.
         if let Some((_, t0)) = last {
@@ -1855,6 +1864,7 @@ where
         eps_final: eps.iter().copied().collect(),
         theta_final,
         gram: moments.gram(&basis),
+        trail,
         samples,
         watched,
     })

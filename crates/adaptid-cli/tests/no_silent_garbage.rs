@@ -634,3 +634,52 @@ fn simulate_warns_when_the_estimate_ends_further_from_the_plant_than_zero() {
     let (summary, _) = simulate_summary(&rk4, &dir.path().join("rk4"));
     assert!(summary["estimate_warning"].is_null(), "{summary}");
 }
+
+/// Whether θ̂ still drifts is read along the run, not off the recorded rows:
+/// a `record_every` as long as the run (two rows) once hid the drift of a
+/// noisy run, in `simulate` and in `identify` alike.
+#[test]
+fn the_drift_warning_does_not_depend_on_how_often_rows_are_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("examples/scenarios/oscillator.toml")).unwrap();
+    // σ = 0.5 noise keeps θ̂ wandering; the run is cut to 40 s.
+    let noisy = text.replace("t_end = 200.0", "t_end = 40.0") + "\n[noise]\nstd = 0.5\nseed = 3\n";
+    assert!(noisy.contains("t_end = 40.0") && noisy.contains("record_every = 0.5"));
+    let drifting = |record_every: &str, name: &str| -> Vec<String> {
+        let scenario = noisy.replace(
+            "record_every = 0.5",
+            &format!("record_every = {record_every}"),
+        );
+        let path = file(dir.path(), &format!("{name}.toml"), &scenario);
+        let (s, _) = simulate_summary(&path, &dir.path().join(name));
+        s["identifiability"]["drifting"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|d| d["name"].as_str().unwrap().to_string())
+            .collect()
+    };
+    let fine = drifting("0.5", "fine");
+    assert!(!fine.is_empty(), "the noisy run drifts");
+    assert_eq!(drifting("40.0", "coarse"), fine);
+
+    // identify on the shipped log with one row for the whole run: the same
+    // drift report as with a row every 25 samples.
+    let config = std::fs::read_to_string(root().join("examples/identify/oscillator.toml")).unwrap();
+    assert!(config.contains("record_every = 25 "));
+    let report = |every: &str, name: &str| {
+        let c = file(
+            dir.path(),
+            &format!("{name}.toml"),
+            &config.replace("record_every = 25 ", &format!("record_every = {every} ")),
+        );
+        let (code, summary, err) = run_identify(
+            &root().join("examples/data/oscillator.csv"),
+            &c,
+            &dir.path().join(name),
+        );
+        assert_eq!(code, Some(0), "{err}");
+        summary["identifiability"]["drifting"].clone()
+    };
+    assert_eq!(report("1000000", "id_coarse"), report("25", "id_fine"));
+}

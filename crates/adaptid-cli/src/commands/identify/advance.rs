@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
-use crate::identifiability::Moments;
+use crate::identifiability::{Moments, Trail};
 use crate::model::IdentifierModel;
 use crate::output;
 use crate::prediction::PredictionTrack;
@@ -115,6 +115,8 @@ pub struct Identification<'a> {
     spare: Option<Sample>,
     /// ε and x along the run, for the end-of-run checks of the prediction error.
     prediction: PredictionTrack,
+    /// θ̂ along the run for the drift test, whatever rows are recorded.
+    trail: Trail,
     /// The longest interval and run of outliers, for the end-of-run warnings.
     trust: super::trust::Trust,
 }
@@ -150,6 +152,7 @@ impl<'a> Identification<'a> {
             bootstrap,
             spare: None,
             prediction: PredictionTrack::new(settings_states),
+            trail: Trail::default(),
             trust: super::trust::Trust::default(),
         }
     }
@@ -191,6 +194,7 @@ impl<'a> Identification<'a> {
         summary.samples_used += 1;
         summary.t_last = Some(sample.t);
         self.prediction.push(sample.t, &sample.x, self.id.x_hat());
+        self.trail.take(sample.t, || self.id.theta());
         self.feed(&sample);
         // Sample k of those used (the first is sample 0) is recorded when every | k.
         if (summary.samples_used - 1) % self.settings.every == 0 {
@@ -306,6 +310,7 @@ impl<'a> Identification<'a> {
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
             self.prediction.push(sample.t, &sample.x, self.id.x_hat());
+            self.trail.take(sample.t, || self.id.theta());
             self.log(Link::First, &sample);
             self.feed(&sample);
             self.record(&sample);
@@ -628,8 +633,8 @@ impl<'a> Identification<'a> {
             }
         }
         if self.intervals > 0 {
-            let history: Vec<(f64, &[f64])> =
-                rows.iter().map(|r| (r.t, r.theta.as_slice())).collect();
+            let t_end = summary.t_last.unwrap_or_default();
+            let history = self.trail.history(t_end, &summary.theta_hat_final);
             let gram = self.gram.gram(&self.id.regressor_basis());
             summary.identifiability = Some(gram.report(&summary.names, &history));
         }

@@ -10,7 +10,7 @@ use nalgebra::DMatrix;
 
 use crate::config::SimulationSpec;
 use crate::error::CliError;
-use crate::identifiability::Gram;
+use crate::identifiability::{Gram, Trail};
 use crate::sized::{
     self, JointSettings, PlantSamples, PlantSettings, Row, SampledSettings, SolverModel, Watch,
     Watched,
@@ -42,6 +42,8 @@ pub struct Outcome {
     pub theta_final: Vec<f64>,
     /// The regressor Gram matrix over the run.
     pub gram: Gram,
+    /// θ̂ along the run for the drift test, whatever rows are recorded.
+    pub trail: Trail,
     /// The samples for `--write-data`, when asked for.
     pub samples: Option<PlantSamples>,
     /// The intervals and the gate along the run.
@@ -151,6 +153,7 @@ pub fn sampled(
         eps_final: run.eps_final,
         theta_final: run.theta_final,
         gram: run.gram,
+        trail: run.trail,
         samples: keep_samples.then_some(run.samples),
         rows: run.rows,
         watched: Some(run.watched),
@@ -215,6 +218,7 @@ pub fn joint(
         eps_final: run.eps_final,
         theta_final: run.theta_final,
         gram: run.gram,
+        trail: run.trail,
         samples,
         rows: run.rows,
         watched: Some(run.watched),

@@ -131,11 +131,10 @@ impl SimulateSummary {
         let (n, m) = (sc.plant.n(), sc.plant.m());
         let names = sc.model.par.names.clone();
         let (a_hat, b_hat) = &outcome.matrices;
-        let history: Vec<(f64, &[f64])> = outcome
-            .rows
-            .iter()
-            .map(|r| (r.t, r.theta.as_slice()))
-            .collect();
+        // The drift test reads θ̂ off the trail, not the rows: a coarse
+        // `record_every` must not hide a θ̂ still moving.
+        let t_end = outcome.rows.last().map_or(0.0, |r| r.t);
+        let history = outcome.trail.history(t_end, &outcome.theta_final);
         let identifiability = outcome.gram.report(&names, &history);
         let theta_final = outcome.theta_final.clone();
         let max_abs = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, |a, x| a.max(x.abs()));
