@@ -275,15 +275,17 @@ impl PredictionTrack {
                 self.max_abs_eps, self.max_abs_eps_at, self.max_abs_x
             ));
         }
-        if !unconverged.is_empty() {
+        // An unstable run has not converged either, but the fix is the
+        // stability one above, not the larger gain said here.
+        if !unconverged.is_empty() && !unstable {
             let worst: Vec<String> = unconverged
                 .iter()
                 .map(|u| {
                     format!(
-                        "{} RMS ε {:.3e}, {:.0}× its noise {:.3e}",
+                        "{} RMS ε {:.3e}, {} its noise {:.3e}",
                         u.state,
                         u.rms_eps,
-                        u.rms_eps / u.noise.max(f64::MIN_POSITIVE),
+                        times(u.rms_eps, u.noise),
                         u.noise
                     )
                 })
@@ -375,6 +377,19 @@ pub fn print(r: &PredictionReport) {
     );
     if let Some(w) = &r.warning {
         println!("  WARNING: {w}");
+    }
+}
+
+/// `a` as a multiple of `b` for a message: "37×", "4.2e9×", or "far above"
+/// when `b` is 0 (noise-free data), not a 300-digit integer.
+fn times(a: f64, b: f64) -> String {
+    let r = a / b;
+    if !(b > 0.0 && r.is_finite()) {
+        "far above".to_string()
+    } else if r < 1e6 {
+        format!("{r:.0}×")
+    } else {
+        format!("{r:.1e}×")
     }
 }
 
@@ -510,5 +525,12 @@ mod tests {
         }
         let r = t.report(&names(1)).unwrap();
         assert_eq!(r.noise.unwrap()[0], 0.0);
+    }
+
+    #[test]
+    fn a_multiple_of_zero_noise_is_words_not_digits() {
+        assert_eq!(super::times(37.2, 1.0), "37×");
+        assert_eq!(super::times(4.2e9, 1.0), "4.2e9×");
+        assert_eq!(super::times(1e-3, 0.0), "far above");
     }
 }

@@ -582,6 +582,8 @@ fn euler_on_the_oscillatory_error_modes_of_a_high_gain_is_not_a_result() {
     let (code, summary, err) = run_identify(&data, &config, &dir.path().join("euler"));
     assert_eq!(code, Some(1), "{err}\n{summary}");
     assert!(err.contains("numerically unstable"), "{err}");
+    // Its ε is far above the noise too, but the fix is not a larger gain.
+    assert!(!err.contains("a larger gain"), "{err}");
     assert!(
         summary["prediction"]["unstable"].as_bool().unwrap(),
         "{summary}"
@@ -682,4 +684,46 @@ fn the_drift_warning_does_not_depend_on_how_often_rows_are_recorded() {
         summary["identifiability"]["drifting"].clone()
     };
     assert_eq!(report("1000000", "id_coarse"), report("25", "id_fine"));
+}
+
+/// A time column in a unit far smaller than A_m's splits every interval for
+/// stability: said on the first such interval, with the count of steps and
+/// what to rescale, long before the run's step limit would stop it.
+#[test]
+fn intervals_split_for_stability_are_said_with_the_unit_to_rescale() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut lines = oscillator_lines();
+    // t in ms (dt = 20) for an A_m of −2 per unit: 20/1.39 → 29 steps each.
+    for line in lines.iter_mut().skip(1) {
+        let (t, rest) = line.split_once(',').unwrap();
+        *line = format!("{},{rest}", t.parse::<f64>().unwrap() * 1000.0);
+    }
+    let data = file(dir.path(), "ms.csv", &(lines.join("\n") + "\n"));
+    let config = std::fs::read_to_string(root().join("examples/identify/oscillator.toml")).unwrap();
+    assert!(config.contains("max_gap = 0.1 "));
+    let config = file(
+        dir.path(),
+        "ms.toml",
+        &config.replace("max_gap = 0.1 ", "max_gap = 100.0 "),
+    );
+    let (_, summary, err) = run_identify(&data, &config, &dir.path().join("o"));
+    assert!(
+        summary["samples_used"].as_u64().unwrap() > 5000,
+        "{summary}"
+    );
+    let said: Vec<&str> = err.lines().filter(|l| l.contains("stable step")).collect();
+    assert_eq!(said.len(), 1, "{err}");
+    assert!(
+        said[0].contains("crossed in 29 steps") && said[0].contains("column `t`"),
+        "{err}"
+    );
+
+    // Sampled well within the stable step: nothing to say.
+    let (code, _, err) = run_identify(
+        &root().join("examples/data/oscillator.csv"),
+        &root().join("examples/identify/oscillator.toml"),
+        &dir.path().join("s"),
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert!(!err.contains("stable step"), "{err}");
 }

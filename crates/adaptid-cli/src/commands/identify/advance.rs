@@ -8,7 +8,7 @@ use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, Int
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
 use crate::identifiability::{Moments, Trail};
-use crate::model::IdentifierModel;
+use crate::model::{IdentifierModel, MAX_STEPS};
 use crate::output;
 use crate::prediction::PredictionTrack;
 use crate::sized::{Innovation, Online, Row};
@@ -102,6 +102,10 @@ pub struct Identification<'a> {
     last: Option<Sample>,
     /// Intervals between two samples the identifier was advanced across.
     intervals: usize,
+    /// Integrator steps taken so far, held to [`MAX_STEPS`] in all, and
+    /// whether a sample interval has yet been split for stability (said once).
+    steps: f64,
+    split_said: bool,
     /// The confidence intervals along the run, or why there are none.
     confidence: IntervalTrack,
     /// The gated parameter along the run.
@@ -146,6 +150,8 @@ impl<'a> Identification<'a> {
             rows: Vec::new(),
             last: None,
             intervals: 0,
+            steps: 0.0,
+            split_said: false,
             confidence: IntervalTrack::new(confidence),
             gate,
             eps: Vec::new(),
@@ -353,7 +359,10 @@ impl<'a> Identification<'a> {
                 return Ok(Flow::Stop(err));
             }
         };
-        let pieces = match self.stable_pieces(&prev, &sample, dt, pieces) {
+        let pieces = match self
+            .stable_pieces(&prev, &sample, dt, pieces)
+            .and_then(|p| self.within_budget(&prev, &sample, dt, p))
+        {
             Ok(pieces) => pieces,
             Err(err) => {
                 self.last = Some(prev);
@@ -454,6 +463,44 @@ impl<'a> Identification<'a> {
                 ));
             }
             return Ok(pieces.max(needed as usize));
+        }
+        Ok(pieces)
+    }
+
+    /// `pieces` if the run's steps stay within [`MAX_STEPS`] with them. Each
+    /// interval is held to [`MAX_HOLD_STEPS`], but a time column in a unit far
+    /// smaller than A_m's (µs for a plant in s) splits every one of 10⁶
+    /// intervals, and the run would take hours; it stops with what to change,
+    /// its rows so far kept. The first split of an ordinary interval is said
+    /// at once, so that the cause is on screen long before the limit.
+    fn within_budget(
+        &mut self,
+        prev: &Sample,
+        sample: &Sample,
+        dt: f64,
+        pieces: usize,
+    ) -> Result<usize, CliError> {
+        let stable_step = self.settings.stable_step;
+        let split = dt > stable_step && self.settings.cfg.data.max_gap.is_none_or(|g| dt <= g);
+        if split && !self.split_said {
+            self.split_said = true;
+            eprintln!(
+                "warning: line {}: the interval of {dt} from t = {} is {:.1}× the integrator's stable step {stable_step:.3e} for A_m, so it is crossed in {pieces} steps; if column `{}` is in a unit much smaller than A_m's (µs for a plant in s), rescale one of them",
+                sample.line,
+                prev.t,
+                dt / stable_step,
+                self.settings.cfg.data.time
+            );
+        }
+        self.steps += pieces as f64;
+        if self.steps > MAX_STEPS {
+            return Err(self.time_error(
+                sample.line,
+                format!(
+                    "the run needs more than {MAX_STEPS:e} integrator steps by t = {} (the interval from t = {} is crossed in {pieces}, its length {dt} against the stable step {stable_step:.3e} for A_m); rescale column `{}` or A_m to one time unit, or use a slower A_m",
+                    sample.t, prev.t, self.settings.cfg.data.time
+                ),
+            ));
         }
         Ok(pieces)
     }
