@@ -183,7 +183,8 @@ fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str>
         | E::NotPositive { name, .. }
         | E::NonFinite { name, .. }
         | E::DimensionMismatch { name, .. }
-        | E::StepUnstable { name, .. } => *name,
+        | E::StepUnstable { name, .. }
+        | E::OutsideSet { name, .. } => *name,
         _ => return None,
     };
     Some(match name {

@@ -98,6 +98,11 @@ impl Trail {
         &self.points
     }
 
+    /// The last point at or before `t`, if any.
+    pub fn at_or_before(&self, t: f64) -> Option<&(f64, Vec<f64>)> {
+        self.points.iter().rev().find(|(s, _)| *s <= t)
+    }
+
     /// The history for [`Gram::report`]: the points, then θ̂ at the run's
     /// end `t_end` if that is later than the last of them.
     pub fn history<'a>(&'a self, t_end: f64, theta_end: &'a [f64]) -> Vec<(f64, &'a [f64])> {
@@ -156,8 +161,29 @@ pub struct Identifiability {
     pub poorly_excited: Vec<Direction>,
     /// Parameters that moved by more than 1 % over the last 10 % of the run.
     pub drifting: Vec<Drift>,
+    /// Excitation that died out before the end of a run whose whole Gram
+    /// matrix is well conditioned (absent when it did not, or not checked).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub faded: Option<Faded>,
     /// The warning, when some parameter is not identified or still drifts.
     pub warning: Option<String>,
+}
+
+/// The excitation of the last [`DRIFT_WINDOW`] of a run, when it is poor
+/// though the run's as a whole is not: θ̂ then stopped moving because the
+/// data stopped exciting it (a step or a constant input held to the end),
+/// and a law that forgets, or that converges only under persistent
+/// excitation, has not necessarily reached the plant.
+#[derive(Debug, Clone, Serialize)]
+pub struct Faded {
+    /// The start of the window.
+    pub from: f64,
+    /// Rank of the window's Gram matrix.
+    pub rank: usize,
+    /// Its condition number (`null` when singular).
+    pub condition: Option<f64>,
+    /// The parameters on its poorly excited directions.
+    pub parameters: Vec<String>,
 }
 
 impl Identifiability {
@@ -268,6 +294,28 @@ impl Moments {
             }
         }
         self.weights.clear();
+    }
+
+    /// S (with the pending samples) and the time summed, as one vector: a
+    /// point of the run that [`Moments::since`] measures from.
+    pub fn snapshot(&self) -> Vec<f64> {
+        let mut v = self.settled().into_owned();
+        v.push(self.duration);
+        v
+    }
+
+    /// The moments of the samples added after `snapshot` was taken. The
+    /// difference loses about ε·S of S: far below what decides a direction
+    /// poorly excited (λ_max/[`MAX_CONDITION`]) unless the window holds
+    /// less than 10⁻¹⁰ of the run's energy, and then it is poorly excited.
+    pub fn since(&self, snapshot: &[f64]) -> Moments {
+        let mut late = Moments::new(self.d);
+        let settled = self.settled();
+        for ((l, now), then) in late.s.iter_mut().zip(settled.iter()).zip(snapshot) {
+            *l = now - then;
+        }
+        late.duration = self.duration - snapshot.get(self.d * self.d).copied().unwrap_or(0.0);
+        late
     }
 
     /// S with the pending samples in (S itself when none are).
@@ -446,8 +494,50 @@ impl Gram {
             max_condition: MAX_CONDITION,
             poorly_excited,
             drifting,
+            faded: None,
             warning: (!parts.is_empty()).then(|| parts.join("; ")),
         }
+    }
+}
+
+impl Identifiability {
+    /// Adds the check of `late`, the Gram matrix of the window from `from`
+    /// to the end, for the law `law`: when the run as a whole excites every
+    /// direction but the window does not, [`Faded`] and a warning.
+    pub fn check_window(&mut self, late: &Gram, from: f64, law: &str, names: &[String]) {
+        if !self.poorly_excited.is_empty() || late.duration <= 0.0 {
+            return;
+        }
+        let window = late.report_with_drift(names, Vec::new());
+        if window.poorly_excited.is_empty() {
+            return;
+        }
+        let mut parameters: Vec<String> = window
+            .poorly_excited
+            .iter()
+            .flat_map(|d| d.parameters.iter().map(|(n, _)| n.clone()))
+            .collect();
+        parameters.sort_unstable();
+        parameters.dedup();
+        let condition = window
+            .condition
+            .map_or("∞".to_string(), |c| format!("{c:.3e}"));
+        let text = format!(
+            "the excitation died out: from t = {from} to the end the regressor Gram matrix has rank {} of {} (condition {condition}), poorly exciting {}; θ̂ stopped moving because these data stopped exciting it, not because it reached the plant, and law {law} converges only while excited (excite the plant to the end of the record, or use law.type = \"least_squares\" without forgetting, which keeps what the earlier data showed)",
+            window.rank,
+            window.p,
+            if parameters.is_empty() { "no single parameter".to_string() } else { parameters.join(", ") }
+        );
+        self.warning = Some(match self.warning.take() {
+            Some(w) => format!("{w}; {text}"),
+            None => text,
+        });
+        self.faded = Some(Faded {
+            from,
+            rank: window.rank,
+            condition: window.condition,
+            parameters,
+        });
     }
 }
 

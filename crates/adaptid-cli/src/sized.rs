@@ -255,6 +255,9 @@ where
     fn check_len(&self, p: usize) -> Result<(), Error> {
         each_modification!(self, k => k.check_len(p), None => Ok(()))
     }
+    fn check_start(&self, theta_hat: &OVector<f64, P>) -> Result<(), Error> {
+        each_modification!(self, k => k.check_start(theta_hat), None => Ok(()))
+    }
     #[inline]
     fn modify<G: Fn(&OVector<f64, P>) -> OVector<f64, P>>(
         &self,
@@ -482,6 +485,10 @@ where
 
     fn check_shape(&self, shape: (N, M, P)) -> Result<(), Error> {
         each_law!(self, l => AdaptiveLaw::<f64, N, M, P>::check_shape(l, shape))
+    }
+
+    fn check_start(&self, theta_hat: &OVector<f64, P>) -> Result<(), Error> {
+        each_law!(self, l => AdaptiveLaw::<f64, N, M, P>::check_start(l, theta_hat))
     }
 
     fn initial_state(&self, shape: (N, M, P)) -> Self::State {

@@ -727,3 +727,69 @@ fn intervals_split_for_stability_are_said_with_the_unit_to_rescale() {
     assert_eq!(code, Some(0), "{err}");
     assert!(!err.contains("stable step"), "{err}");
 }
+
+/// A log whose input holds still from t = 30 to its end at 100: the run as a
+/// whole excites every direction (the first 30 s do), the last 10 % do not.
+fn stilled_log(dir: &Path, still_from: f64) -> std::path::PathBuf {
+    let a = [[0.0, 1.0], [-4.0, -0.4]];
+    let b = [[0.0], [1.0]];
+    let u = move |t: f64| {
+        if t < still_from {
+            [(1.3 * t).sin() + (2.9 * t).sin()]
+        } else {
+            [1.0]
+        }
+    };
+    linear_log(
+        dir,
+        &format!("still_{still_from}.csv"),
+        (a, b),
+        u,
+        (0.01, 100.0),
+    )
+}
+
+#[test]
+fn excitation_that_dies_out_before_the_end_warns_for_a_law_that_needs_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = |name: &str, law: &str| {
+        file(
+            dir.path(),
+            name,
+            &format!(
+                "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+                 [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [1.0]]\n\
+                 [identifier]\na_m = -2.0\nq = 1.0\n[law]\n{law}\n"
+            ),
+        )
+    };
+    let lyapunov = config("lyapunov.toml", "type = \"lyapunov\"\ngamma = 20.0");
+    let stilled = stilled_log(dir.path(), 30.0);
+    let (code, summary, err) = run_identify(&stilled, &lyapunov, &dir.path().join("a"));
+    assert_eq!(code, Some(0), "{err}");
+    let id = &summary["identifiability"];
+    // The whole run is well excited: only the window check can tell.
+    assert!(id["poorly_excited"].as_array().unwrap().is_empty(), "{id}");
+    let faded = &id["faded"];
+    assert!(
+        (89.0..=90.0).contains(&faded["from"].as_f64().unwrap()),
+        "{id}"
+    );
+    // x settles to a constant: one direction of z, far beyond the limit.
+    assert!(faded["condition"].as_f64().unwrap() > 1e6, "{id}");
+    let warning = id["warning"].as_str().unwrap();
+    assert!(warning.contains("the excitation died out"), "{warning}");
+
+    // Excited to the end: no such check fires.
+    let excited = stilled_log(dir.path(), 1000.0);
+    let (_, summary, _) = run_identify(&excited, &lyapunov, &dir.path().join("b"));
+    assert!(summary["identifiability"]["faded"].is_null(), "{summary}");
+
+    // Least squares without forgetting keeps what the first 30 s showed.
+    let ls = config(
+        "ls.toml",
+        "type = \"least_squares\"\ngamma0 = 100.0\nlambda = 2.0\nalpha = 0.1",
+    );
+    let (_, summary, _) = run_identify(&stilled, &ls, &dir.path().join("c"));
+    assert!(summary["identifiability"]["faded"].is_null(), "{summary}");
+}

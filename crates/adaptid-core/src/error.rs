@@ -194,6 +194,17 @@ pub enum Error {
         /// The (included or excluded, as the quantity's docs say) upper end.
         upper: f64,
     },
+    /// A starting estimate outside the set a projection keeps θ̂ in: the
+    /// projection's guarantee (theory §4) holds for a start inside the set.
+    #[error("{name} is outside the {set} by {distance:.4e}: the projection keeps θ̂ in its set only from a start inside it (start inside it, or widen it)")]
+    OutsideSet {
+        /// Which quantity (`θ̂(0)`).
+        name: &'static str,
+        /// The set (`box` or `ball` of the projection).
+        set: &'static str,
+        /// How far outside: the largest bound violated, or |θ̂ − c| − r.
+        distance: f64,
+    },
     /// Two settings that each are valid but do not go together (a stiff
     /// solver asked for on a path that integrates with its own method).
     #[error("{name}: {reason}")]

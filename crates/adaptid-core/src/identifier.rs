@@ -682,6 +682,7 @@ where
             }
         };
         ensure_finite("θ̂(0)", &self.theta_hat)?;
+        self.law.check_start(&self.theta_hat)?;
         ensure_finite("x̂(0)", &self.x_hat)?;
         let a_m_radius = spectral_radius(&self.a_m);
         let estimate_bound = match self.bound {

@@ -346,6 +346,33 @@ where
     fn check_shape(&self, _shape: (N, M, P)) -> Result<(), Error> {
         Ok(())
     }
+
+    /// Checks that θ̂(0) is a start the law's guarantee holds from: inside
+    /// a projection's set; the identifier's builder calls it. `Ok` by default.
+    ///
+    /// ```
+    /// use adaptid_core::robust::Modified;
+    /// use adaptid_core::{AdaptationGain, AdaptiveLaw, BoxProjection, Error, FullMatrix, Lyapunov, SeriesParallel};
+    /// use nalgebra::{Const, Matrix2, Matrix2x1, Vector4};
+    /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
+    /// let bounds = BoxProjection::new(Vector4::repeat(-1.0), Vector4::repeat(1.0))?;
+    /// let law = Modified::new(Lyapunov::new(AdaptationGain::scalar(1.0)?), bounds);
+    /// let zero = Vector4::zeros();
+    /// assert!(AdaptiveLaw::<f64, Const<2>, Const<1>, Const<4>>::check_start(&law, &zero).is_ok());
+    /// // A start with θ₂ = 3 beyond the bound 1: refused by the builder.
+    /// let outside = SeriesParallel::builder(-Matrix2::identity(), par, law)
+    ///     .initial_estimate(Vector4::new(0.5, 3.0, 0.0, 0.0))
+    ///     .build();
+    /// assert!(matches!(outside, Err(Error::OutsideSet { distance, .. }) if distance == 2.0));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::OutsideSet`] for a θ̂(0) outside a projection's set.
+    #[inline]
+    fn check_start(&self, _theta_hat: &OVector<T, P>) -> Result<(), Error> {
+        Ok(())
+    }
 }
 
 /// Where a Lyapunov certificate is evaluated: the weights, the measured signals,

@@ -2,7 +2,7 @@
 
 use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, OVector, SMatrix, U1};
 
-use crate::check::{ensure_finite, ensure_size};
+use crate::check::{ensure_finite, ensure_size, ensure_square};
 use crate::dims::{dimension, Shapes};
 use crate::law::AdaptationGain;
 use crate::{Error, Scalar};
@@ -699,9 +699,17 @@ where
     /// ```
     ///
     /// # Panics
-    /// For a static P other than N·N + N·M.
+    /// For a static P other than N·N + N·M; at a dynamic size, for an `a`
+    /// that is not square or a `b` without its rows (θ would silently lose
+    /// entries of A).
     pub fn encode(a: &OMatrix<T, N, N>, b: &OMatrix<T, N, M>) -> OVector<T, P> {
-        let (n, m) = b.shape();
+        let (n, m) = (a.nrows(), b.ncols());
+        assert!(
+            a.ncols() == n && b.nrows() == n,
+            "FullAB::encode needs A n × n and B n × m: got {:?} and {:?}",
+            a.shape(),
+            b.shape()
+        );
         OVector::from_fn_generic(P::from_usize(n * n + n * m), U1, |k, _| {
             if k < n * n {
                 a[(k / n, k % n)]
@@ -941,8 +949,11 @@ where
     /// let (a0, b0) = (DMatrix::<f64>::zeros(3, 3), DMatrix::zeros(3, 1));
     /// let par = param::Masked::<f64, Dyn, Dyn, Dyn>::from_entries(a0.clone(), b0.clone(), &[Entry::A(2, 0), Entry::B(2, 0)])?;
     /// assert_eq!(par.shape().2.value(), 2);
-    /// let twice = param::Masked::<f64, Dyn, Dyn, Dyn>::from_entries(a0, b0, &[Entry::A(2, 0), Entry::A(2, 0)]);
+    /// let twice = param::Masked::<f64, Dyn, Dyn, Dyn>::from_entries(a0.clone(), b0, &[Entry::A(2, 0), Entry::A(2, 0)]);
     /// assert!(matches!(twice, Err(Error::InvalidEntry { index: 1, .. })));
+    /// // A B₀ of two rows for a 3 × 3 A₀ is named as B₀.
+    /// let short = param::Masked::<f64, Dyn, Dyn, Dyn>::from_entries(a0, DMatrix::zeros(2, 1), &[]);
+    /// assert!(matches!(short, Err(Error::DimensionMismatch { name: "B₀", expected: 3, found: 2 })));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     ///
@@ -957,8 +968,16 @@ where
         mut b0: OMatrix<T, N, M>,
         entries: &[Entry],
     ) -> Result<Self, Error> {
-        let (n, m) = b0.shape();
-        ensure_size("A₀", &a0, n)?;
+        // A₀ square first, so that a B₀ of the wrong height is named as such.
+        ensure_square("A₀", &a0)?;
+        let (n, m) = (a0.nrows(), b0.ncols());
+        if b0.nrows() != n {
+            return Err(Error::DimensionMismatch {
+                name: "B₀",
+                expected: n,
+                found: b0.nrows(),
+            });
+        }
         let p = dimension::<P>("the unknown entries", entries.len())?;
         for (k, e) in entries.iter().enumerate() {
             let (r, c, cols) = match *e {
@@ -1218,8 +1237,16 @@ where
         a: &[OMatrix<T, N, N>],
         b: &[OMatrix<T, N, M>],
     ) -> Result<Self, Error> {
-        let (n, m) = b0.shape();
-        ensure_size("A₀", &a0, n)?;
+        // A₀ square first, so that a B₀ of the wrong height is named as such.
+        ensure_square("A₀", &a0)?;
+        let (n, m) = (a0.nrows(), b0.ncols());
+        if b0.nrows() != n {
+            return Err(Error::DimensionMismatch {
+                name: "B₀",
+                expected: n,
+                found: b0.nrows(),
+            });
+        }
         if b.len() != a.len() {
             return Err(Error::DimensionMismatch {
                 name: "the directions Bᵢ",

@@ -22,7 +22,7 @@ use crate::check::{ensure_finite, ensure_positive};
 use crate::filtered::{Filtered, LeastSquares, NormalisedGradient};
 use crate::law::{CertificatePoint, Signals};
 use crate::law::{Lyapunov, NormalisedLyapunov};
-use crate::scalar::constant;
+use crate::scalar::{constant, to_f64};
 use crate::{AdaptiveLaw, Error, LyapunovCertificate, Parameterisation, Scalar, SeriesParallel};
 
 /// A law of the form θ̂̇ = Γ·g: what a robust modification needs from its base.
@@ -342,6 +342,25 @@ where
     /// [`Error::DimensionMismatch`] naming the vector that does not fit.
     #[inline]
     fn check_len(&self, _p: usize) -> Result<(), Error> {
+        Ok(())
+    }
+
+    /// Checks that θ̂(0) is inside the modification's set, if it has one.
+    ///
+    /// ```
+    /// use adaptid_core::robust::Modification;
+    /// use adaptid_core::BallProjection;
+    /// use nalgebra::Vector2;
+    /// let ball = BallProjection::new(Vector2::zeros(), 1.0)?;
+    /// assert!(ball.check_start(&Vector2::new(0.6, 0.8)).is_ok());
+    /// assert!(ball.check_start(&Vector2::new(3.0, 4.0)).is_err()); // 4 outside
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::OutsideSet`] for a θ̂(0) outside the set.
+    #[inline]
+    fn check_start(&self, _theta_hat: &OVector<T, P>) -> Result<(), Error> {
         Ok(())
     }
 
@@ -822,6 +841,19 @@ where
         crate::check::ensure_len("ball centre", &self.centre, p)
     }
 
+    fn check_start(&self, theta_hat: &OVector<T, P>) -> Result<(), Error> {
+        let distance = to_f64((theta_hat - &self.centre).norm() - self.radius);
+        // A start on the boundary up to rounding is in ([`clamp`] pulls it in).
+        if !(distance > START_SLACK * to_f64(self.radius)) {
+            return Ok(());
+        }
+        Err(Error::OutsideSet {
+            name: "θ̂(0)",
+            set: "ball of the projection",
+            distance,
+        })
+    }
+
     fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
         &self,
         rate: OVector<T, P>,
@@ -864,6 +896,11 @@ where
         }
     }
 }
+
+/// How far outside a projection's set, relative to its size, θ̂(0) may be
+/// and still count as on its boundary: √ε, far above the rounding of a
+/// start computed onto the boundary, far below a start that is really out.
+const START_SLACK: f64 = 1.5e-8;
 
 /// Gradient projection onto the box lo ≤ θ̂ ≤ hi (theory §4): at active bounds
 /// with the rate pointing outward the outward components are removed, in the
@@ -998,6 +1035,27 @@ where
 {
     fn check_len(&self, p: usize) -> Result<(), Error> {
         crate::check::ensure_len("box bounds", &self.lo, p)
+    }
+
+    fn check_start(&self, theta_hat: &OVector<T, P>) -> Result<(), Error> {
+        // The worst bound violated, relative to the box's width there: a
+        // start on a bound up to rounding is in ([`clamp`] pulls it in).
+        let (mut distance, mut relative) = (0.0, 0.0);
+        for i in 0..self.lo.len() {
+            let d = to_f64((self.lo[i] - theta_hat[i]).max(theta_hat[i] - self.hi[i]));
+            let r = d / to_f64(self.hi[i] - self.lo[i]);
+            if !(r <= relative) {
+                (distance, relative) = (d, r);
+            }
+        }
+        if !(relative > START_SLACK) {
+            return Ok(());
+        }
+        Err(Error::OutsideSet {
+            name: "θ̂(0)",
+            set: "box of the projection",
+            distance,
+        })
     }
 
     fn modify<G: Fn(&OVector<T, P>) -> OVector<T, P>>(
@@ -1193,6 +1251,11 @@ where
     fn check_shape(&self, shape: (N, M, P)) -> Result<(), Error> {
         self.base.check_shape(shape)?;
         self.modification.check_len(shape.2.value())
+    }
+
+    fn check_start(&self, theta_hat: &OVector<T, P>) -> Result<(), Error> {
+        self.base.check_start(theta_hat)?;
+        self.modification.check_start(theta_hat)
     }
 
     #[inline]

@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
-use crate::identifiability::{Moments, Trail};
+use crate::identifiability::{Moments, Trail, DRIFT_WINDOW};
 use crate::model::{IdentifierModel, MAX_STEPS};
 use crate::output;
 use crate::prediction::PredictionTrack;
@@ -90,6 +90,10 @@ pub struct Settings<'a> {
     pub p_given: bool,
     /// Every how many samples used a row is recorded.
     pub every: usize,
+    /// Whether the law keeps what all earlier data showed (least squares
+    /// without forgetting or resetting), so that excitation dying out before
+    /// the end does not leave θ̂ short of it.
+    pub keeps_information: bool,
 }
 
 /// The online identifier over the samples, and what it has recorded.
@@ -121,6 +125,9 @@ pub struct Identification<'a> {
     prediction: PredictionTrack,
     /// θ̂ along the run for the drift test, whatever rows are recorded.
     trail: Trail,
+    /// The moments of z along the run ([`Moments::snapshot`]), for the
+    /// excitation of its last part.
+    moments_trail: Trail,
     /// The longest interval and run of outliers, for the end-of-run warnings.
     trust: super::trust::Trust,
 }
@@ -159,6 +166,7 @@ impl<'a> Identification<'a> {
             spare: None,
             prediction: PredictionTrack::new(settings_states),
             trail: Trail::default(),
+            moments_trail: Trail::default(),
             trust: super::trust::Trust::default(),
         }
     }
@@ -317,6 +325,7 @@ impl<'a> Identification<'a> {
             summary.samples_used += 1;
             self.prediction.push(sample.t, &sample.x, self.id.x_hat());
             self.trail.take(sample.t, || self.id.theta());
+            self.moments_trail.take(sample.t, || self.gram.snapshot());
             self.log(Link::First, &sample);
             self.feed(&sample);
             self.record(&sample);
@@ -574,6 +583,7 @@ impl<'a> Identification<'a> {
             self.trust.passed();
         }
         self.gram.add(&sample.x, &sample.u, dt);
+        self.moments_trail.take(sample.t, || self.gram.snapshot());
         let gap = self.settings.cfg.data.max_gap.is_some_and(|g| dt > g);
         self.log(
             Link::Advance {
@@ -682,8 +692,18 @@ impl<'a> Identification<'a> {
         if self.intervals > 0 {
             let t_end = summary.t_last.unwrap_or_default();
             let history = self.trail.history(t_end, &summary.theta_hat_final);
-            let gram = self.gram.gram(&self.id.regressor_basis());
-            summary.identifiability = Some(gram.report(&summary.names, &history));
+            let basis = self.id.regressor_basis();
+            let mut report = self.gram.gram(&basis).report(&summary.names, &history);
+            if !self.settings.keeps_information {
+                // The window the drift test reads, and no shorter.
+                let t_first = summary.t_first.unwrap_or_default();
+                let from = t_end - DRIFT_WINDOW * (t_end - t_first);
+                if let Some((from, snapshot)) = self.moments_trail.at_or_before(from) {
+                    let late = self.gram.since(snapshot).gram(&basis);
+                    report.check_window(&late, *from, summary.law, &summary.names);
+                }
+            }
+            summary.identifiability = Some(report);
         }
         summary.prediction = self.prediction.report(&self.settings.cfg.data.states);
         summary.data_warnings = self.trust.warnings(

@@ -19,7 +19,7 @@ use adaptid_core::outlier::GROSS_THRESHOLD;
 use crate::confidence::{BootstrapModel, ConfidencePlan, GateModel};
 use crate::config::{self, IdentifyConfig, Policy};
 use crate::error::CliError;
-use crate::model::{IdentifierModel, ParModel, WeightModel};
+use crate::model::{BaseLaw, IdentifierModel, ParModel, WeightModel};
 use crate::model_file::{self, ModelFile};
 use crate::output;
 use crate::sized::{self, Innovation, Online, Row};
@@ -222,6 +222,14 @@ pub fn run(
         stable_step: advance::stable_step(&setup.model.a_m, cfg.run.integrator),
         p_given: setup.p_given,
         every: setup.every,
+        keeps_information: matches!(
+            setup.model.law.base,
+            BaseLaw::LeastSquares {
+                forgetting: None,
+                resetting: None,
+                ..
+            }
+        ),
     };
     let mut run = Identification::new(
         settings,
