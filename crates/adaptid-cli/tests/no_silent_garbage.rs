@@ -635,6 +635,22 @@ fn simulate_warns_when_the_estimate_ends_further_from_the_plant_than_zero() {
     let rk4 = file(dir.path(), "rk4.toml", &scenario("rk4"));
     let (summary, _) = simulate_summary(&rk4, &dir.path().join("rk4"));
     assert!(summary["estimate_warning"].is_null(), "{summary}");
+    // A gain of 10⁻⁶: θ̂ never leaves θ̂(0) = 0, which is nearer the plant
+    // than zero is not, yet no estimate.
+    let still = file(
+        dir.path(),
+        "still.toml",
+        &scenario("rk4").replace("gamma = 1000.0", "gamma = 1e-6"),
+    );
+    let (summary, report) = simulate_summary(&still, &dir.path().join("still"));
+    let warning = summary["estimate_warning"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{summary}"));
+    assert!(warning.contains("hardly moved"), "{warning}");
+    assert!(
+        report.contains("WARNING: the estimate has hardly moved"),
+        "{report}"
+    );
 }
 
 /// Whether θ̂ still drifts is read along the run, not off the recorded rows:

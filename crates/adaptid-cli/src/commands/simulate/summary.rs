@@ -100,7 +100,8 @@ pub struct SimulateSummary {
     pub data: Option<String>,
     /// Set when the estimate ends further from the plant than zero is
     /// (max |θ̂ − θ| > max |θ|, or the same for Â and A when θ is not known):
-    /// whatever else the run reports, that is not an identification.
+    /// whatever else the run reports, that is not an identification; or, with
+    /// θ known, when max |θ̂ − θ| ends at 90 % or more of its start.
     pub estimate_warning: Option<String>,
     /// The regressor Gram matrix over the run and the drift of θ̂ at its end.
     pub identifiability: Identifiability,
@@ -112,6 +113,10 @@ pub struct SimulateSummary {
     /// The gated parameter (theory §8.4), with a `[gate]`.
     pub gate: Option<GateReport>,
 }
+
+/// An estimate whose error max |θ̂ − θ| ends at this fraction of its start or
+/// more has hardly moved: a run that identifies removes most of it.
+const HARDLY_MOVED: f64 = 0.9;
 
 /// Ω_z of a gyroscope's A (or Â).
 fn omega(a: &nalgebra::DMatrix<f64>) -> f64 {
@@ -150,12 +155,24 @@ impl SimulateSummary {
                 ("Â − A", "A"),
             ),
         };
-        let estimate_warning = (error > scale && scale > 0.0 || !error.is_finite()).then(|| {
-            format!(
+        // With θ known, the error at the start: an estimate that ends with
+        // most of it has hardly moved, however small the error ε.
+        let start_error = sc
+            .theta_true
+            .as_ref()
+            .map(|t| max_abs(&mut t.iter().zip(&sc.model.theta0).map(|(t, h)| t - h)));
+        let estimate_warning = if error > scale && scale > 0.0 || !error.is_finite() {
+            Some(format!(
                 "the estimate ends further from the plant than zero is: max |{}| = {error:.3e} against max |{}| = {scale:.3e}; this run is not an identification (numerically unstable, as Euler and Heun are on the oscillatory error modes of a high gain, or a gain or a run that does not fit the plant)",
                 what.0, what.1
-            )
-        });
+            ))
+        } else {
+            start_error
+                .filter(|&e0| e0 > 0.0 && error >= HARDLY_MOVED * e0)
+                .map(|e0| format!(
+                    "the estimate has hardly moved towards the plant: max |θ̂ − θ| = {error:.3e} at the end against {e0:.3e} at the start; θ̂ has not converged (a larger gain, a longer run or a richer input)"
+                ))
+        };
         Self {
             command: "simulate",
             scenario: path.display().to_string(),
