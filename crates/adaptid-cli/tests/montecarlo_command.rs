@@ -426,3 +426,78 @@ fn an_unknown_spread_parameter_is_located_and_a_negative_drawn_mass_names_its_ru
         );
     }
 }
+
+/// A batch whose Ω̂ has not settled by t_end exits 0 with the statistics, and
+/// says so: summary.json's `warnings` and a `WARNING:` line.
+#[test]
+fn a_batch_that_has_not_settled_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    // P = 300·I settles after about 8 at the earliest (docs/monte-carlo.md).
+    let scenario = file(dir.path(), "mc.toml", "t_end = 2.0\ndt = 1e-3\n");
+    let out = dir.path().join("out");
+    let assert = adaptid()
+        .arg("montecarlo")
+        .arg(&scenario)
+        .args(["--runs", "4", "--seed", "7", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let stdout = String::from_utf8_lossy(&assert.get_output().stdout).into_owned();
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(summary["unsettled"], 4, "{summary}");
+    let warnings: Vec<&str> = summary["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    let settle = warnings
+        .iter()
+        .find(|w| w.contains("have not settled"))
+        .unwrap_or_else(|| panic!("no settle warning in {warnings:?}"));
+    assert!(settle.starts_with("4 of 4 runs"), "{settle}");
+    for w in &warnings {
+        assert!(stdout.contains(&format!("WARNING: {w}")), "{stdout}");
+    }
+}
+
+/// The shipped scenario settles in every run: no settle warning.
+#[test]
+fn the_example_scenario_settles_without_a_settle_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    adaptid()
+        .arg("montecarlo")
+        .arg(root().join("examples/montecarlo/gyroscope.toml"))
+        .args(["--runs", "8", "--seed", "2024", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(summary["unsettled"], 0, "{summary}");
+    assert_eq!(summary["warnings"], serde_json::json!([]), "{summary}");
+}
+
+/// `sample_interval` once set how often Ω̂ was sampled for the settle time
+/// (which then depended on it); it is refused, located, not silently ignored.
+#[test]
+fn sample_interval_is_refused_as_no_longer_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(
+        dir.path(),
+        "old.toml",
+        "t_end = 5.0\nsample_interval = 0.01\n",
+    );
+    adaptid()
+        .arg("montecarlo")
+        .arg(&scenario)
+        .args(["--runs", "4", "--seed", "1", "--out"])
+        .arg(dir.path().join("out"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("old.toml:2:"))
+        .stderr(predicate::str::contains(
+            "`sample_interval` is no longer used: the settle time is read at every step of dt",
+        ));
+    assert!(!dir.path().join("out").exists(), "nothing is written");
+}

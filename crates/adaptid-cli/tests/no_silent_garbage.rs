@@ -61,11 +61,7 @@ fn simulate_with_dt_100_on_four_states_is_refused_naming_simulation_dt() {
 #[test]
 fn montecarlo_with_dt_30_counts_the_failed_runs_and_exits_1() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = file(
-        dir.path(),
-        "mc.toml",
-        "dt = 30.0\nt_end = 300.0\nsample_interval = 30.0\n",
-    );
+    let scenario = file(dir.path(), "mc.toml", "dt = 30.0\nt_end = 300.0\n");
     let out = adaptid()
         .arg("montecarlo")
         .arg(&scenario)

@@ -138,3 +138,38 @@ fn the_study_a_monte_carlo_run_and_simulate_give_bit_identical_estimates() {
     // Not vacuous: the seed picks the noise, and the noise moves the estimate.
     assert_ne!(study(3), study(8));
 }
+
+/// The settle time is read at every sample on both paths, so a Monte Carlo
+/// run with the spreads at 0 and the study agree on it to the bit whatever the
+/// study records (every 0.5 here). σ = 1e-5 and T = 20: Ω̂ settles.
+#[test]
+fn the_study_and_a_monte_carlo_run_give_the_same_settle_time() {
+    let (sigma, t_end, seed) = (1e-5, 20.0, 3);
+    let study = PaperStudy {
+        p_gain: P_GAIN,
+        t_end,
+        dt: DT,
+        record_interval: 0.5,
+        noise: Some(MeasurementNoise::absolute([sigma; 4], seed)),
+        ..PaperStudy::default()
+    }
+    .run()
+    .unwrap();
+    let run = GyroscopeScenario {
+        coupling_spread: 0.0,
+        rate_spread: 0.0,
+        estimate_spread: 0.0,
+        noise_std: sigma,
+        p_gain: P_GAIN,
+        t_end,
+        dt: DT,
+        noise_seed: Some(seed),
+        ..GyroscopeScenario::default()
+    }
+    .run(0, &mut run_rng(12345, 6))
+    .unwrap();
+    let settle = study.summary.settle_time_2pct.expect("settles by T = 20");
+    assert_eq!(run.settle_time.map(f64::to_bits), Some(settle.to_bits()));
+    // Read at a sample, not at a record: not a multiple of 0.5.
+    assert_ne!((settle / 0.5).fract(), 0.0, "{settle}");
+}

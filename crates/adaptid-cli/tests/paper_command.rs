@@ -135,3 +135,85 @@ fn a_run_beyond_the_step_limit_is_refused_naming_the_option() {
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("gives 1.000e8 steps"), "{stderr}");
 }
+
+/// Runs `paper` with `args` into `out` and returns its stdout and summary.json.
+fn paper_run(args: &[&str], out: &std::path::Path) -> (String, serde_json::Value) {
+    let output = adaptid()
+        .arg("paper")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let summary =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    (String::from_utf8(output.stdout).unwrap(), summary)
+}
+
+/// The settle time, peak and overshoot are of Ω̂ at every step: a record
+/// interval ten times the default (whose records miss the peak, as
+/// adaptid-mems' paper_study test checks) gives the same figures.
+#[test]
+fn the_settle_time_peak_and_overshoot_do_not_depend_on_the_record_interval() {
+    let dir = tempfile::tempdir().unwrap();
+    // P = 300·I settles in about 13 (docs/monte-carlo.md); dt = 1e-3 is stable there.
+    let base = ["--p-gain", "300", "--dt", "1e-3", "--t-end", "20"];
+    let run = |interval: &str| {
+        let args: Vec<&str> = base
+            .iter()
+            .copied()
+            .chain(["--record-interval", interval])
+            .collect();
+        paper_run(&args, &dir.path().join(interval))
+    };
+    let (stdout, fine) = run("0.01");
+    let (_, coarse) = run("0.1");
+    assert!(
+        fine["settle_time_2pct"].is_f64(),
+        "settles by T = 20: {fine}"
+    );
+    for key in ["settle_time_2pct", "peak_omega_hat", "overshoot"] {
+        assert_eq!(fine[key], coarse[key], "{key}");
+    }
+    assert_eq!(fine["warnings"], serde_json::json!([]), "{fine}");
+    assert!(!stdout.contains("WARNING"), "{stdout}");
+}
+
+/// Exit code 0 with an estimate that has not converged says so: at the
+/// default P = 100·I, Ω̂ settles after about 30, so T = 5 is too short.
+#[test]
+fn a_run_too_short_to_settle_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stdout, summary) = paper_run(&["--t-end", "5"], &dir.path().join("text"));
+    assert!(summary["settle_time_2pct"].is_null(), "{summary}");
+    let warnings = summary["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{summary}");
+    let warning = warnings[0].as_str().unwrap();
+    assert!(warning.contains("has not settled"), "{warning}");
+    assert!(stdout.contains(&format!("WARNING: {warning}")), "{stdout}");
+    // --json prints the same object, warnings included.
+    let out = dir.path().join("json");
+    let output = adaptid()
+        .args(["paper", "--t-end", "5", "--json", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(output.status.success());
+    let printed: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(printed["warnings"], summary["warnings"]);
+}
+
+/// The default run (T = 60) settles: no warning.
+#[test]
+fn the_default_run_settles_without_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stdout, summary) = paper_run(&[], dir.path());
+    assert!(summary["settle_time_2pct"].is_f64(), "{summary}");
+    assert_eq!(summary["warnings"], serde_json::json!([]), "{summary}");
+    assert!(!stdout.contains("WARNING"), "{stdout}");
+}

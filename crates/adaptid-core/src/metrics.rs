@@ -17,16 +17,11 @@ pub fn settle_time<I>(samples: I, target: f64, band: f64) -> Option<f64>
 where
     I: IntoIterator<Item = (f64, f64)>,
 {
-    let tolerance = band * target.abs();
-    let mut settled_since = None;
+    let mut settling = Settling::new(target, band);
     for (t, v) in samples {
-        if (v - target).abs() <= tolerance {
-            settled_since.get_or_insert(t);
-        } else {
-            settled_since = None;
-        }
+        settling.push(t, v);
     }
-    settled_since
+    settling.settle_time()
 }
 
 /// The largest |v − target| / |target| over the samples at or after `from`
@@ -46,4 +41,78 @@ where
         .filter(|&(t, _)| t >= from)
         .map(|(_, v)| (v - target).abs() / target.abs())
         .fold(0.0, f64::max)
+}
+
+/// [`settle_time`] computed along a run, one sample at a time, so that a
+/// caller can feed it every integration step without keeping the series.
+///
+/// ```
+/// use adaptid_core::metrics::{settle_time, Settling};
+/// let samples = [(0.0, 0.0), (1.0, 1.5), (2.0, 0.99), (3.0, 1.01), (4.0, 1.0)];
+/// let mut s = Settling::new(1.0, 0.02);
+/// samples.iter().for_each(|&(t, v)| s.push(t, v));
+/// assert_eq!(s.settle_time(), settle_time(samples, 1.0, 0.02));
+/// s.push(5.0, 2.0); // leaves the band: not settled
+/// assert_eq!(s.settle_time(), None);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settling {
+    target: f64,
+    tolerance: f64,
+    since: Option<f64>,
+}
+
+impl Settling {
+    /// Settling into `band·|target|` around `target`, no sample seen yet.
+    pub fn new(target: f64, band: f64) -> Self {
+        Self {
+            target,
+            tolerance: band * target.abs(),
+            since: None,
+        }
+    }
+
+    /// The sample `v` at time `t` (times increasing).
+    pub fn push(&mut self, t: f64, v: f64) {
+        if (v - self.target).abs() <= self.tolerance {
+            self.since.get_or_insert(t);
+        } else {
+            self.since = None;
+        }
+    }
+
+    /// The settle time of the samples so far: as [`settle_time`] of them.
+    pub fn settle_time(&self) -> Option<f64> {
+        self.since
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settling_along_a_run_is_the_settle_time_of_its_samples_so_far() {
+        // In and out of a 2 % band around −3 (|target| sets the width), a NaN
+        // (outside) and a return into the band.
+        let samples = [
+            (0.0, 0.0),
+            (0.1, -3.05),
+            (0.2, -2.95),
+            (0.3, -3.1),
+            (0.4, f64::NAN),
+            (0.5, -3.0),
+            (0.6, -2.99),
+        ];
+        let mut s = Settling::new(-3.0, 0.02);
+        assert_eq!(s.settle_time(), None);
+        for (k, &(t, v)) in samples.iter().enumerate() {
+            s.push(t, v);
+            assert_eq!(
+                s.settle_time(),
+                settle_time(samples[..=k].iter().copied(), -3.0, 0.02)
+            );
+        }
+        assert_eq!(s.settle_time(), Some(0.5));
+    }
 }

@@ -4,9 +4,9 @@
 //! Sweeps the Lyapunov weight of the law Ȧ̂ = Pεxᵀ over the paper's scenario
 //! and prints, per P, a markdown table row:
 //!
-//! - settle time: the time after which Ω̂ stays within 2 % of Ω = 0.1 (at the
-//!   0.01 recording resolution), or "–" if it has not settled by T = 60;
-//! - overshoot: (max Ω̂ − Ω)/Ω over the recorded t > 0;
+//! - settle time: the time after which Ω̂ stays within 2 % of Ω = 0.1 (read
+//!   at every step), or "–" if it has not settled by T = 60;
+//! - overshoot: (max Ω̂ − Ω)/Ω over the steps at t > 0;
 //! - dt: the RK4 step, 1e-3 up to p = 100 and 0.1/p beyond (the adaptation
 //!   stiffens as p grows);
 //! - Δ(dt): the largest change of the recorded Ω̂ when dt is halved, the

@@ -12,9 +12,10 @@
 //! time-varying Ω_z(t) ([`RateProfile`]).
 
 use adaptid_core::check::ensure_positive;
-use adaptid_core::metrics::settle_time;
+use adaptid_core::metrics::Settling;
 use adaptid_core::noise::{NoNoise, WhiteNoise};
 use adaptid_core::sampled::{Grid, SampledSimulation};
+use adaptid_core::sim::{Fired, Firing};
 use adaptid_core::{
     AdaptationGain, Error, Excitation, Integrator, Lyapunov, Observer, OdeState, Parameterisation,
     PerChannel, Plant, Record, Rk4, Rodas4, SeriesParallel, Simulation, Sinusoid, Statistics,
@@ -327,11 +328,13 @@ pub struct Summary {
     pub omega_true: f64,
     /// Ω̂_z at the final time.
     pub omega_hat_final: f64,
-    /// The time after which Ω̂_z stays within 2 % of Ω_z (`None` if it never settles).
+    /// The time after which Ω̂_z stays within 2 % of Ω_z (`None` if it has not
+    /// settled by the final time). Like the peak and the overshoot, read at
+    /// every step, so it does not depend on `record_interval`.
     pub settle_time_2pct: Option<f64>,
     /// The largest Ω̂_z over the run.
     pub peak_omega_hat: f64,
-    /// Overshoot (max Ω̂_z − Ω_z)/Ω_z over the recorded t > 0.
+    /// Overshoot (max Ω̂_z − Ω_z)/Ω_z over the steps at t > 0.
     pub overshoot: f64,
     /// max |Â − A| over all entries at the final time.
     pub max_abs_a_error: f64,
@@ -392,6 +395,34 @@ pub fn overshoot<I: IntoIterator<Item = (f64, f64)>>(samples: I, target: f64) ->
         .map(|(_, v)| v)
         .fold(f64::NEG_INFINITY, f64::max);
     (peak - target) / target
+}
+
+/// Ω̂ over every step of a run: what [`Summary`]'s settle time, peak and
+/// overshoot are made of.
+struct OmegaTracker {
+    settling: Settling,
+    /// The largest Ω̂, t = 0 included.
+    peak: f64,
+    /// The largest Ω̂ at t > 0, as [`overshoot`] takes it.
+    peak_after_start: f64,
+}
+
+impl OmegaTracker {
+    fn new(target: f64) -> Self {
+        Self {
+            settling: Settling::new(target, 0.02),
+            peak: f64::NEG_INFINITY,
+            peak_after_start: f64::NEG_INFINITY,
+        }
+    }
+
+    fn push(&mut self, t: f64, omega_hat: f64) {
+        self.settling.push(t, omega_hat);
+        self.peak = self.peak.max(omega_hat);
+        if t > 0.0 {
+            self.peak_after_start = self.peak_after_start.max(omega_hat);
+        }
+    }
 }
 
 /// A physical-parameter error in the study's own terms.
@@ -579,8 +610,14 @@ impl PaperStudy {
         .build()?;
         let excitation = PerChannel([Sinusoid::new(400.0, 2.0), Sinusoid::new(400.0, 10.0)]);
 
+        // Settle time, peak and overshoot are kept from every step, not read
+        // from the records, so that they do not depend on `record_interval`.
+        let omega = rate.value(self.t_end);
+        let mut tracker = OmegaTracker::new(omega);
+        let track =
+            |r: &Record<f64, STATES, INPUTS, P>| tracker.push(r.t, decode(&r.theta_hat).omega_z);
         let mut samples = Vec::new();
-        let mut collect = |r: &Record<f64, STATES, INPUTS, P>| {
+        let collect = |r: &Record<f64, STATES, INPUTS, P>| {
             let est = decode(&r.theta_hat);
             let eps = r.eps();
             samples.push(StudySample {
@@ -595,6 +632,7 @@ impl PaperStudy {
             });
             progress(r.t);
         };
+        let mut observers = (collect, Fired::new(Firing::EveryStep, track)?);
         let run = match self.noise {
             None if !measured_loop => {
                 let mut sim = Simulation::new(plant, excitation, identifier)
@@ -605,10 +643,10 @@ impl PaperStudy {
                     sim = sim.true_parameters(theta);
                 }
                 let outcome = match self.solver {
-                    StudySolver::Rk4 => sim.run_observed(&mut collect)?,
+                    StudySolver::Rk4 => sim.run_observed(&mut observers)?,
                     StudySolver::Rodas4 { rtol, atol } => sim
                         .solver(Rodas4::new(rtol, atol))
-                        .run_observed(&mut collect)?,
+                        .run_observed(&mut observers)?,
                 };
                 Run {
                     statistics: outcome.statistics,
@@ -624,7 +662,7 @@ impl PaperStudy {
                 identifier,
                 NoNoise,
                 theta_true,
-                &mut collect,
+                &mut observers,
             )?,
             Some(noise) => {
                 let std = match noise.level {
@@ -641,23 +679,22 @@ impl PaperStudy {
                     identifier,
                     noise,
                     theta_true,
-                    &mut collect,
+                    &mut observers,
                 )?
             }
         };
 
+        drop(observers);
         let (a_hat, _) = run.identifier.matrices();
         let parameters_hat = decode(run.identifier.estimate());
         let eps_final = run.final_x - run.identifier.state().x_hat;
-        let omega = rate.value(self.t_end);
-        let series = || samples.iter().map(|s| (s.t, s.omega_hat));
         let a_true = ideal.parameters_at(self.t_end).system_matrix();
         let summary = Summary {
             omega_true: omega,
             omega_hat_final: parameters_hat.omega_z,
-            settle_time_2pct: settle_time(series(), omega, 0.02),
-            peak_omega_hat: series().map(|(_, v)| v).fold(f64::NEG_INFINITY, f64::max),
-            overshoot: overshoot(series(), omega),
+            settle_time_2pct: tracker.settling.settle_time(),
+            peak_omega_hat: tracker.peak,
+            overshoot: (tracker.peak_after_start - omega) / omega,
             max_abs_a_error: (a_hat - a_true).amax(),
             max_abs_eps_final: eps_final.amax(),
             p_gain: self.p_gain,

@@ -124,3 +124,39 @@ fn a_step_beyond_the_stability_limit_is_refused() {
         other => panic!("{other:?}"),
     }
 }
+
+/// The summary's settle time, peak and overshoot are of Ω̂ at every step, so
+/// they are the same whatever the record interval (records every 0.01, every
+/// 0.1 and every 0.37), with and without noise. At P = 300·I Ω̂ settles in
+/// about 13, within T = 20.
+#[test]
+fn the_summary_does_not_depend_on_the_record_interval() {
+    for noise in [
+        None,
+        Some(adaptid_mems::MeasurementNoise::absolute([1e-5; 4], 3)),
+    ] {
+        let summary = |record_interval: f64| {
+            let r = PaperStudy {
+                p_gain: 300.0,
+                dt: 1e-3,
+                t_end: 20.0,
+                record_interval,
+                noise,
+                ..PaperStudy::default()
+            }
+            .run()
+            .unwrap();
+            assert_eq!(r.termination, Termination::Completed);
+            (r.summary, r.samples)
+        };
+        let (fine, _) = summary(0.01);
+        assert!(fine.settle_time_2pct.is_some(), "{noise:?}: {fine:?}");
+        for interval in [0.1, 0.37] {
+            let (coarse, records) = summary(interval);
+            assert_eq!(fine, coarse, "{noise:?}, record interval {interval}");
+            // Not vacuous: the records alone miss the peak.
+            let recorded_peak = records.iter().map(|s| s.omega_hat).fold(f64::MIN, f64::max);
+            assert!(recorded_peak < fine.peak_omega_hat, "{noise:?}, {interval}");
+        }
+    }
+}

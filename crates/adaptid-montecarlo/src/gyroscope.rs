@@ -26,17 +26,16 @@
 //! on hardware. With the spreads at 0 a run is the paper's study with absolute
 //! noise, bit for bit (`PaperStudy` with `MeasurementNoise::absolute`), and
 //! `adaptid simulate` of the same scenario. A run reports the settle time of Ω̂ (2 % band around its own
-//! Ω_z, sampled every [`sample_interval`](GyroscopeScenario::sample_interval))
-//! and the final errors, with what tells whether the run identified A at all:
+//! Ω_z, read at every sample, so to within dt) and the final errors, with what tells whether the run identified A at all:
 //! the regressor Gram matrix of its samples and how much Â still moved over
 //! the last tenth of the run.
 
 use adaptid_core::batch::{lane_of, BatchIdentifier, BatchSampled, LaneOutcome, Lanes};
-use adaptid_core::metrics::settle_time;
+use adaptid_core::metrics::Settling;
 use adaptid_core::noise::WhiteNoise;
-use adaptid_core::sampled::{Grid, Sample, SampledSimulation};
+use adaptid_core::sampled::{Sample, SampledSimulation};
 use adaptid_core::{
-    AdaptationGain, LinearPlant, Lyapunov, PerChannel, Record, SeriesParallel, Sinusoid,
+    AdaptationGain, LinearPlant, Lyapunov, NoObserver, PerChannel, SeriesParallel, Sinusoid,
 };
 use adaptid_mems::{rates, GyroFullMatrix, Nondimensional, Physical, INPUTS, STATES};
 use nalgebra::{Matrix4, SMatrix, Vector4};
@@ -44,6 +43,11 @@ use rand::{RngExt, SeedableRng};
 
 use crate::physical::PhysicalStudy;
 use crate::{Distribution, MonteCarlo, MonteCarloError, RunRng};
+
+/// Ω̂ = (`Â[1][3]` − `Â[3][1]`)/4 of θ̂ = vec Â (row-major).
+fn omega_of(theta_hat: &nalgebra::SVector<f64, 16>) -> f64 {
+    rates::omega_z(&GyroFullMatrix::decode(theta_hat))
+}
 
 /// How many runs [`GyroscopeScenario::run_chunk`] advances together: four
 /// lanes of `f64`, one AVX register (two SSE2 registers on a CPU without
@@ -96,10 +100,8 @@ pub struct GyroscopeScenario {
     pub p_gain: f64,
     /// The horizon T.
     pub t_end: f64,
-    /// The sample interval and RK4 step dt.
+    /// The sample interval and RK4 step dt (the settle time is read at every sample).
     pub dt: f64,
-    /// Interval at which Ω̂ is sampled for the settle time.
-    pub sample_interval: f64,
     /// Relative band for the settle time.
     pub settle_band: f64,
     /// The seed of the measurement noise; `None` (the default): drawn from the
@@ -117,7 +119,7 @@ pub struct GyroscopeScenario {
 impl Default for GyroscopeScenario {
     /// ±10 % on ω_xy and d_xy and on each entry of Â(0), Ω_z fixed, σ = 1e-5
     /// (10 pm against oscillations of about 1 µm), P = 300·I, T = 40, dt = 1e-3,
-    /// Ω̂ sampled every 0.01, a 2 % band.
+    /// a 2 % band.
     ///
     /// The unnormalised law feeds the noise straight into Ȧ̂ = Pεxᵀ, so Ω̂
     /// fluctuates in proportion to p·σ: at σ = 1e-5 the final error is of order
@@ -132,7 +134,6 @@ impl Default for GyroscopeScenario {
             p_gain: 300.0,
             t_end: 40.0,
             dt: 1e-3,
-            sample_interval: 0.01,
             settle_band: 0.02,
             noise_seed: None,
             physical: None,
@@ -300,7 +301,7 @@ impl GyroscopeScenario {
     /// # Errors
     /// [`MonteCarloError::OutOfRange`] for a spread outside [0, 1), a negative
     /// or non-finite noise level, a band outside (0, 1); a non-positive gain,
-    /// horizon, step or sample interval is an
+    /// horizon or step is an
     /// [`adaptid_core::Error::NotPositive`].
     pub fn validate(&self) -> Result<(), MonteCarloError> {
         for (name, value) in [
@@ -334,7 +335,6 @@ impl GyroscopeScenario {
         ensure_positive("p_gain", self.p_gain)?;
         ensure_positive("t_end", self.t_end)?;
         ensure_positive("dt", self.dt)?;
-        ensure_positive("sample_interval", self.sample_interval)?;
         if let Some(study) = &self.physical {
             study.validate()?;
         }
@@ -363,11 +363,7 @@ impl GyroscopeScenario {
     pub fn run(&self, index: usize, rng: &mut RunRng) -> Result<GyroscopeRun, MonteCarloError> {
         self.validate()?;
         let setup = self.setup(index, rng)?;
-        let steps = Grid::new(self.dt, self.t_end).steps();
-        let mut omega_samples = Vec::with_capacity(steps / self.record_every() + 2);
-        let mut record = |r: &Record<f64, STATES, INPUTS, 16>| {
-            omega_samples.push((r.t, rates::omega_z(&GyroFullMatrix::decode(&r.theta_hat))));
-        };
+        let mut settling = self.settling(&setup.plant_params);
         let mut state_gram = Matrix4::zeros();
         // Â at the first sample at or after 0.9·T (the grid's last step may be
         // shorter than dt, so the index is found by time, not as 0.9·K).
@@ -386,6 +382,7 @@ impl GyroscopeScenario {
                 state_gram += s.measured * s.measured.transpose() * (s.t - t0);
             }
             previous = Some(s.t);
+            settling.push(s.t, omega_of(&s.theta_hat));
             if a_late.is_none() && s.t >= late_time {
                 a_late = Some(GyroFullMatrix::decode(&s.theta_hat));
             }
@@ -394,8 +391,7 @@ impl GyroscopeScenario {
             .noise(setup.noise)
             .dt(self.dt)
             .t_end(self.t_end)
-            .record_every(self.sample_interval)
-            .run_with_samples(&mut record, &mut on_sample)?;
+            .run_with_samples(&mut NoObserver, &mut on_sample)?;
         if let Some(fault) = outcome.fault {
             return Err(fault.into());
         }
@@ -403,7 +399,7 @@ impl GyroscopeScenario {
         Ok(self.finish(
             setup.plant_params,
             setup.physical,
-            omega_samples,
+            settling.settle_time(),
             state_gram,
             a_late,
             a_hat,
@@ -491,21 +487,16 @@ impl GyroscopeScenario {
         let Ok(batch) = batch else {
             return ((0..rngs.len()).map(scalar).collect(), ready.len());
         };
-        let steps = Grid::new(self.dt, self.t_end).steps();
-        let every = self.record_every();
         let late_time = 0.9 * self.t_end;
-        let mut omega_samples: [Vec<(f64, f64)>; LANES] =
-            std::array::from_fn(|_| Vec::with_capacity(steps / every + 2));
+        let mut settling: [Settling; LANES] =
+            std::array::from_fn(|l| self.settling(&setup_of(l).plant_params));
         let mut state_gram = SMatrix::<Lanes<LANES>, STATES, STATES>::zeros();
         let mut a_late: [Option<Matrix4<f64>>; LANES] = [None; LANES];
         let mut previous: Option<f64> = None;
         let outcome = batch.dt(self.dt).t_end(self.t_end).run(&mut |s| {
-            // The records of `run`: t = 0, every `every` samples and the last.
-            if s.index % every == 0 || s.index == steps {
-                for (l, samples) in omega_samples.iter_mut().enumerate() {
-                    let theta = lane_of(s.theta_hat, l);
-                    samples.push((s.t, rates::omega_z(&GyroFullMatrix::decode(&theta))));
-                }
+            // The settle time of `run`, from every sample.
+            for (l, settling) in settling.iter_mut().enumerate() {
+                settling.push(s.t, omega_of(&lane_of(s.theta_hat, l)));
             }
             // The Gram sum of `run`, in every lane at once.
             if let Some(t0) = previous {
@@ -532,7 +523,7 @@ impl GyroscopeScenario {
                     Ok(self.finish(
                         setup.plant_params,
                         setup.physical,
-                        std::mem::take(&mut omega_samples[l]),
+                        settling[l].settle_time(),
                         lane_of(&state_gram, l),
                         a_late[l],
                         GyroFullMatrix::decode(&theta_hat),
@@ -553,9 +544,9 @@ impl GyroscopeScenario {
         (results, reruns)
     }
 
-    /// Samples between two records of Ω̂, as `SampledSimulation` rounds it.
-    fn record_every(&self) -> usize {
-        ((self.sample_interval / self.dt).round() as usize).max(1)
+    /// The settle time of a run on `plant`, to be fed every sample of Ω̂.
+    fn settling(&self, plant: &Nondimensional) -> Settling {
+        Settling::new(plant.omega_z, self.settle_band)
     }
 
     /// What run `index` draws from `rng` (module docs), and its plant,
@@ -610,7 +601,7 @@ impl GyroscopeScenario {
         &self,
         plant_params: Nondimensional,
         physical: Option<Physical>,
-        omega_samples: Vec<(f64, f64)>,
+        settle_time: Option<f64>,
         state_gram: Matrix4<f64>,
         a_late: Option<Matrix4<f64>>,
         a_hat: Matrix4<f64>,
@@ -620,7 +611,7 @@ impl GyroscopeScenario {
         let omega_hat = rates::omega_z(&a_hat);
         GyroscopeRun {
             plant: plant_params,
-            settle_time: settle_time(omega_samples, omega, self.settle_band),
+            settle_time,
             omega_hat,
             omega_error: (omega_hat - omega) / omega,
             a_error: (a_hat - a).amax() / a.amax(),

@@ -67,14 +67,13 @@ fn batched_runs_are_the_scalar_runs_bit_for_bit() {
 #[test]
 fn every_spread_and_a_short_last_step_stay_bit_identical() {
     // Ω_z spread too, a wider noise, a horizon off the grid (last step shorter
-    // than dt) and a record interval that is not a multiple of dt.
+    // than dt).
     let scenario = GyroscopeScenario {
         rate_spread: 0.2,
         coupling_spread: 0.3,
         estimate_spread: 0.3,
         noise_std: 1e-4,
         t_end: 12.3456,
-        sample_interval: 0.0137,
         ..GyroscopeScenario::default()
     };
     let batch = MonteCarlo::new(7, 5).progress(Progress::Hidden);

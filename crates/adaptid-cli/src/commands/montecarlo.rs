@@ -98,6 +98,21 @@ fn parse_shard(text: &str) -> Result<Shard, String> {
     Ok(Shard { index, count })
 }
 
+/// `sample_interval`, a key of earlier scenario files: it set how often Ω̂ was
+/// sampled for the settle time, which then depended on it (and was made up
+/// when the interval reached t_end). Reading it is an error at its line and
+/// column that says so, rather than an unknown key; the type has no value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RemovedSampleInterval {}
+
+impl<'de> Deserialize<'de> for RemovedSampleInterval {
+    fn deserialize<D: serde::Deserializer<'de>>(_: D) -> Result<Self, D::Error> {
+        Err(serde::de::Error::custom(
+            "`sample_interval` is no longer used: the settle time is read at every step of dt; remove the key",
+        ))
+    }
+}
+
 /// A Monte Carlo scenario file. Every key is optional and defaults to the
 /// runner's [`GyroscopeScenario::default`].
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -117,8 +132,10 @@ pub struct MonteCarloConfig {
     pub t_end: Option<f64>,
     /// RK4 step.
     pub dt: Option<f64>,
-    /// Interval between the Ω̂ samples the settle time is read from.
-    pub sample_interval: Option<f64>,
+    /// A key of earlier versions, refused where it stands: never set, so
+    /// never read (the leading `_`).
+    #[serde(rename = "sample_interval")]
+    _sample_interval: Option<RemovedSampleInterval>,
     /// Relative band around Ω_z for the settle time.
     pub settle_band: Option<f64>,
     /// The nominal gyroscope: `type = "paper"` (the default) or `type = "gyroscope"`
@@ -337,7 +354,6 @@ impl MonteCarloConfig {
             p_gain: self.p_gain.unwrap_or(d.p_gain),
             t_end: self.t_end.unwrap_or(d.t_end),
             dt: self.dt.unwrap_or(d.dt),
-            sample_interval: self.sample_interval.unwrap_or(d.sample_interval),
             settle_band: self.settle_band.unwrap_or(d.settle_band),
             noise_seed: None,
             physical: study,
@@ -404,8 +420,6 @@ pub struct ScenarioReport {
     pub t_end: f64,
     /// See [`MonteCarloConfig`].
     pub dt: f64,
-    /// See [`MonteCarloConfig`].
-    pub sample_interval: f64,
     /// See [`MonteCarloConfig`].
     pub settle_band: f64,
     /// The SI study, when the scenario has one (absent otherwise, so that a
@@ -543,7 +557,6 @@ impl From<&GyroscopeScenario> for ScenarioReport {
             p_gain: s.p_gain,
             t_end: s.t_end,
             dt: s.dt,
-            sample_interval: s.sample_interval,
             settle_band: s.settle_band,
             physical: s.physical.as_ref().map(PhysicalReport::from),
         }
@@ -572,7 +585,6 @@ impl ScenarioReport {
             p_gain: self.p_gain,
             t_end: self.t_end,
             dt: self.dt,
-            sample_interval: self.sample_interval,
             settle_band: self.settle_band,
             noise_seed: None,
             physical: self
@@ -604,7 +616,6 @@ impl ScenarioReport {
             ("p_gain", self.p_gain),
             ("t_end", self.t_end),
             ("dt", self.dt),
-            ("sample_interval", self.sample_interval),
             ("settle_band", self.settle_band),
         ]
         .into_iter()
@@ -830,8 +841,34 @@ pub struct MonteCarloSummary {
     pub sensitivity: Option<Vec<SensitivityReport>>,
     /// The scenario as run.
     pub scenario: ScenarioReport,
+    /// What the statistics may not stand for, as printed after `WARNING:`:
+    /// the identifiability warning, runs that had not settled, runs that failed.
+    pub warnings: Vec<String>,
     /// The files written in the output folder.
     pub files: Vec<String>,
+}
+
+/// The warnings of a batch of `runs` runs, `failed` of them failed and
+/// `unsettled` of the others not settled into `band` by `t_end`.
+fn batch_warnings(
+    identifiability: &BatchIdentifiability,
+    (runs, failed, unsettled): (usize, usize, usize),
+    band: f64,
+    t_end: f64,
+) -> Vec<String> {
+    let mut warnings: Vec<String> = identifiability.warning.iter().cloned().collect();
+    if unsettled > 0 {
+        warnings.push(format!(
+            "{unsettled} of {} runs have not settled: their Ω̂ was outside the band settle_band = {band} (relative) around Ω_z at t = {t_end}, so it has not converged (their settle time counts as infinite); a longer t_end or another p_gain",
+            runs - failed,
+        ));
+    }
+    if failed > 0 {
+        warnings.push(format!(
+            "{failed} of {runs} runs failed; the statistics above are of the others only"
+        ));
+    }
+    warnings
 }
 
 /// Quantiles at `levels`; `null` for +∞ (runs that never settled) and for
@@ -1056,24 +1093,34 @@ pub fn write_summary(
             })
             .collect()
     });
+    let failed = outcomes.len() - ok.len();
+    let unsettled = ok.iter().filter(|r| r.settle_time.is_none()).count();
+    let identifiability = batch_identifiability(
+        &ok.iter().map(|o| o.excitation).collect::<Vec<_>>(),
+        outcomes.len(),
+    );
+    let warnings = batch_warnings(
+        &identifiability,
+        (outcomes.len(), failed, unsettled),
+        scenario.settle_band,
+        scenario.t_end,
+    );
     let summary = MonteCarloSummary {
         command: "montecarlo",
         scenario_file: batch.scenario_file.clone(),
         runs: outcomes.len(),
         seed: batch.seed,
         threads: batch.threads,
-        failed: outcomes.len() - ok.len(),
-        unsettled: ok.iter().filter(|r| r.settle_time.is_none()).count(),
+        failed,
+        unsettled,
         settle_time: stats.as_ref().map(|s| (&s.0).into()),
         omega_error: stats.as_ref().map(|s| (&s.1).into()),
         a_error: stats.as_ref().map(|s| (&s.2).into()),
-        identifiability: batch_identifiability(
-            &ok.iter().map(|o| o.excitation).collect::<Vec<_>>(),
-            outcomes.len(),
-        ),
+        identifiability,
         quantiles,
         sensitivity,
         scenario: scenario.into(),
+        warnings,
         files,
     };
     output::write_json(&out.join("summary.json"), &summary)?;
@@ -1562,14 +1609,8 @@ fn report(s: &MonteCarloSummary, out: &Path) {
             show(c.max)
         );
     }
-    if let Some(w) = &id.warning {
+    for w in &s.warnings {
         println!("  WARNING: {w}");
-    }
-    if s.failed > 0 {
-        println!(
-            "  WARNING: {} of {} runs failed; the statistics above are of the others only",
-            s.failed, s.runs
-        );
     }
     println!("  wrote {} in {}", s.files.join(", "), out.display());
 }
@@ -1579,6 +1620,36 @@ mod tests {
     use super::*;
     use adaptid_montecarlo::run_rng;
     use nalgebra::Matrix4;
+
+    #[test]
+    fn sample_interval_is_refused_at_its_line() {
+        let err = config::parse::<MonteCarloConfig>(
+            Path::new("mc.toml"),
+            "t_end = 5.0\nsample_interval = 0.01\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.starts_with("mc.toml:2:"), "{err}");
+        assert!(err.contains("`sample_interval` is no longer used"), "{err}");
+        // Absent, it is `None` as every other key.
+        let cfg: MonteCarloConfig = config::parse(Path::new("mc.toml"), "t_end = 5.0\n").unwrap();
+        assert!(cfg._sample_interval.is_none());
+    }
+
+    #[test]
+    fn the_warnings_name_the_unsettled_and_the_failed_runs() {
+        let id = batch_identifiability(&[], 0);
+        assert!(batch_warnings(&id, (4, 0, 0), 0.02, 40.0).is_empty());
+        let w = batch_warnings(&id, (5, 1, 3), 0.02, 40.0);
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!(w[0].starts_with("3 of 4 runs have not settled"), "{}", w[0]);
+        assert!(
+            w[0].contains("settle_band = 0.02") && w[0].contains("t = 40"),
+            "{}",
+            w[0]
+        );
+        assert!(w[1].starts_with("1 of 5 runs failed"), "{}", w[1]);
+    }
 
     fn a_run() -> GyroscopeRun {
         let scenario = GyroscopeScenario {

@@ -3,8 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use adaptid_mems::{PaperStudy, Scales, StudyResult};
+use adaptid_mems::{PaperStudy, Scales, StudyResult, Summary};
 use clap::Args;
+use serde::Serialize;
 
 use crate::error::CliError;
 use crate::model::{check_count, Origin, MAX_ROWS, MAX_STEPS};
@@ -52,6 +53,37 @@ pub struct PaperArgs {
     pub json: bool,
 }
 
+/// `summary.json` of `paper`: the study's figures and what they may not stand for.
+#[derive(Debug, Serialize)]
+struct PaperSummary<'a> {
+    #[serde(flatten)]
+    summary: &'a Summary,
+    /// As printed after `WARNING:`.
+    warnings: Vec<String>,
+}
+
+impl<'a> PaperSummary<'a> {
+    fn of(result: &'a StudyResult) -> Self {
+        let s = &result.summary;
+        let mut warnings = Vec::new();
+        if s.settle_time_2pct.is_none() {
+            // Ω̂ outside its band at T: the estimate has not converged, and its
+            // final value is not the rate.
+            warnings.push(format!(
+                "Ω̂ has not settled within 2 % of Ω by t = {}: the estimate has not converged (Ω̂ = {}, true {}, max |Â − A| {:.3e}); a longer --t-end or another --p-gain",
+                s.t_end,
+                output::readable(s.omega_hat_final, 6),
+                s.omega_true,
+                s.max_abs_a_error
+            ));
+        }
+        Self {
+            summary: s,
+            warnings,
+        }
+    }
+}
+
 /// Runs the study, writes its files and reports.
 pub fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
     let study = PaperStudy {
@@ -90,18 +122,19 @@ pub fn paper(args: &PaperArgs) -> Result<ExitCode, String> {
         adaptid_core::Error::StepUnstable { .. } => format!("`--dt`: {e}"),
         _ => e.to_string(),
     })?;
+    let summary = PaperSummary::of(&result);
     // Written before anything else can fail, so a diverged run keeps its data.
-    write_outputs(&args.out, &result)?;
+    write_outputs(&args.out, &result, &summary)?;
     // The paper's Figures 3–5 next to the data, in the paper's units (ω₀ = 1000 rad/s).
     let figures = adaptid_mems::write_paper_figures(&result, &Scales::paper(), &args.out)
         .map_err(|e| e.to_string())?;
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&result.summary).map_err(|e| e.to_string())?
+            serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?
         );
     } else {
-        print_summary(&result, &args.out);
+        print_summary(&result, &summary.warnings, &args.out);
         println!(
             "  wrote {}, {} and {}",
             figures.figure3.display(),
@@ -151,10 +184,10 @@ fn check_limits(args: &PaperArgs) -> Result<(), CliError> {
     )
 }
 
-fn write_outputs(out: &Path, result: &StudyResult) -> Result<(), String> {
+fn write_outputs(out: &Path, result: &StudyResult, summary: &PaperSummary) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let summary_path = out.join("summary.json");
-    let json = serde_json::to_string_pretty(&result.summary).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
     std::fs::write(&summary_path, json + "\n")
         .map_err(|e| format!("cannot write {}: {e}", summary_path.display()))?;
 
@@ -192,7 +225,7 @@ fn write_outputs(out: &Path, result: &StudyResult) -> Result<(), String> {
         .map_err(|e| format!("cannot write {}: {e}", csv_path.display()))
 }
 
-fn print_summary(result: &StudyResult, out: &Path) {
+fn print_summary(result: &StudyResult, warnings: &[String], out: &Path) {
     let s = &result.summary;
     println!("adaptid paper: MEMS gyroscope, series-parallel identifier, law Ȧ̂ = Pεxᵀ");
     println!(
@@ -211,9 +244,8 @@ fn print_summary(result: &StudyResult, out: &Path) {
         err,
         err.abs() / s.omega_true.abs()
     );
-    match s.settle_time_2pct {
-        Some(t) => println!("  Ω̂ within 2 % of Ω from t = {t:.2} on"),
-        None => println!("  Ω̂ has not settled within 2 % of Ω by t = {}", s.t_end),
+    if let Some(t) = s.settle_time_2pct {
+        println!("  Ω̂ within 2 % of Ω from t = {t:.2} on");
     }
     println!("  peak Ω̂      {}", output::readable(s.peak_omega_hat, 4));
     println!("  max |Â − A| {:.3e}", s.max_abs_a_error);
@@ -221,6 +253,9 @@ fn print_summary(result: &StudyResult, out: &Path) {
         "  max |ε|     {:.3e} at the final time",
         s.max_abs_eps_final
     );
+    for w in warnings {
+        println!("  WARNING: {w}");
+    }
     println!(
         "  wrote {} and {}",
         out.join("summary.json").display(),

@@ -28,8 +28,10 @@ use crate::identifiability::Identifiability;
 use crate::model::MAX_RUNS;
 use crate::output;
 
-/// The version of shard.json this build writes and reads.
-pub const FORMAT_VERSION: u32 = 2;
+/// The version of shard.json this build writes and reads. 3: the scenario
+/// has no `sample_interval`, and the settle time in runs.bin is read at every
+/// step.
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Options of `merge`.
 #[derive(Debug, Clone, Args)]
@@ -219,18 +221,23 @@ fn read_shard(dir: &Path) -> Result<ShardFile, CliError> {
         action: "cannot read the shard (is it a folder `montecarlo --shard` wrote?)",
         source,
     })?;
+    // The version first: a shard of another version is told so, not that
+    // its fields (another version's) are unknown.
+    #[derive(Deserialize)]
+    struct Version {
+        format_version: u32,
+    }
+    if let Ok(Version { format_version }) = serde_json::from_str::<Version>(&text) {
+        if format_version != FORMAT_VERSION {
+            return Err(CliError::setting(
+                &path,
+                "format_version",
+                format!("{format_version} is not the version {FORMAT_VERSION} this build reads"),
+            ));
+        }
+    }
     let file: ShardFile = serde_json::from_str(&text)
         .map_err(|e| CliError::setting(&path, "shard.json", e.to_string()))?;
-    if file.format_version != FORMAT_VERSION {
-        return Err(CliError::setting(
-            &path,
-            "format_version",
-            format!(
-                "{} is not the version {FORMAT_VERSION} this build reads",
-                file.format_version
-            ),
-        ));
-    }
     let expected = fingerprint(&file.scenario, file.runs, file.seed);
     if file.fingerprint != expected {
         return Err(CliError::setting(
