@@ -351,3 +351,25 @@ fn a_changed_runs_bin_is_refused_by_name() {
     std::fs::write(&path, bytes).unwrap();
     refused(&parts, &dir.path().join("out"), &[&path]);
 }
+
+/// A shard of format 2 (its scenario had `sample_interval`, its settle times
+/// were read from samples of Ω̂) is refused for its version, not for the
+/// field this build no longer knows.
+#[test]
+fn a_shard_of_format_2_is_refused_for_its_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "mc.toml", SCENARIO);
+    let parts = shards(dir.path(), &scenario, SEED, 2);
+    let path = parts[0].join("shard.json");
+    let mut json = read_json(&path);
+    json["format_version"] = 2.into();
+    json["scenario"]["sample_interval"] = 0.01.into();
+    std::fs::write(&path, serde_json::to_string_pretty(&json).unwrap()).unwrap();
+    let assert = merge(&parts, &dir.path().join("out")).code(2);
+    let stderr = String::from_utf8_lossy(&assert.get_output().stderr).to_string();
+    assert!(stderr.contains(&path.display().to_string()), "{stderr}");
+    assert!(
+        stderr.contains("`format_version`: 2 is not the version 3 this build reads"),
+        "{stderr}"
+    );
+}

@@ -64,6 +64,11 @@ pub struct Settling {
 
 impl Settling {
     /// Settling into `band·|target|` around `target`, no sample seen yet.
+    ///
+    /// ```
+    /// use adaptid_core::metrics::Settling;
+    /// assert_eq!(Settling::new(2.0, 0.1).settle_time(), None);
+    /// ```
     pub fn new(target: f64, band: f64) -> Self {
         Self {
             target,
@@ -72,7 +77,16 @@ impl Settling {
         }
     }
 
-    /// The sample `v` at time `t` (times increasing).
+    /// The sample `v` at time `t` (times increasing). A NaN is outside the band.
+    ///
+    /// ```
+    /// use adaptid_core::metrics::Settling;
+    /// let mut s = Settling::new(2.0, 0.1); // the band is [1.8, 2.2]
+    /// s.push(0.0, 2.1);
+    /// s.push(1.0, f64::NAN);
+    /// s.push(2.0, 1.9);
+    /// assert_eq!(s.settle_time(), Some(2.0));
+    /// ```
     pub fn push(&mut self, t: f64, v: f64) {
         if (v - self.target).abs() <= self.tolerance {
             self.since.get_or_insert(t);
@@ -82,6 +96,14 @@ impl Settling {
     }
 
     /// The settle time of the samples so far: as [`settle_time`] of them.
+    ///
+    /// ```
+    /// use adaptid_core::metrics::Settling;
+    /// let mut s = Settling::new(1.0, 0.02);
+    /// s.push(0.5, 1.0);
+    /// s.push(1.5, 1.01);
+    /// assert_eq!(s.settle_time(), Some(0.5));
+    /// ```
     pub fn settle_time(&self) -> Option<f64> {
         self.since
     }
