@@ -784,6 +784,11 @@ where
     /// assert_eq!(rates.theta_hat[0], 0.25);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
+    ///
+    /// # Panics
+    /// At run-time sizes, for an `x` or `u` of another length than the
+    /// identifier's n and m: a hot path, it does not check. The online
+    /// updates check and return [`Error::DimensionMismatch`] instead.
     // Always inlined: it is the body of every integrator stage, and a call
     // returns the whole state rate through memory.
     #[inline(always)]
@@ -952,6 +957,11 @@ where
     /// assert!((rate - 17.0).abs() < 1e-12);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
+    ///
+    /// # Panics
+    /// At run-time sizes, for an `x` or `u` of another length than the
+    /// identifier's n and m: a hot path, it does not check. The online
+    /// updates check and return [`Error::DimensionMismatch`] instead.
     pub fn fastest_rate(&self, x: &OVector<T, N>, u: &OVector<T, M>) -> T {
         let (linear, omega2) = self.rate_parts(x, u);
         linear + omega2.sqrt()
@@ -972,6 +982,11 @@ where
     /// assert!((h - 2.6 / 17.0).abs() < 1e-12);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
+    ///
+    /// # Panics
+    /// At run-time sizes, for an `x` or `u` of another length than the
+    /// identifier's n and m: a hot path, it does not check. The online
+    /// updates check and return [`Error::DimensionMismatch`] instead.
     pub fn stable_step<I: Integrator<T>>(
         &self,
         integrator: &I,

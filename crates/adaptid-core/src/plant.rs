@@ -41,6 +41,24 @@ where
     /// assert_eq!(xdot, Vector2::new(1.0, 0.0));
     /// ```
     fn derivative(&self, t: T, x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N>;
+
+    /// The (states, inputs) the plant is made for, when it knows them (a
+    /// [`LinearPlant`]'s A and B): a [`Simulation`](crate::Simulation) at
+    /// run-time sizes checks them against the identifier's before it
+    /// evaluates the plant, which at another size would panic inside the
+    /// product. `None` by default (the check then reads ẋ(0)'s length).
+    ///
+    /// ```
+    /// use adaptid_core::{LinearPlant, Plant};
+    /// use nalgebra::{DMatrix, Dyn};
+    /// let plant = LinearPlant::<f64, Dyn, Dyn>::new(DMatrix::zeros(3, 3), DMatrix::zeros(3, 2))?;
+    /// assert_eq!(plant.sizes(), Some((3, 2)));
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    #[inline]
+    fn sizes(&self) -> Option<(usize, usize)> {
+        None
+    }
 }
 
 impl<T, F, N: Dim, M: Dim> Plant<T, N, M> for F
@@ -142,5 +160,10 @@ where
     #[inline]
     fn derivative(&self, _t: T, x: &OVector<T, N>, u: &OVector<T, M>) -> OVector<T, N> {
         &self.a * x + &self.b * u
+    }
+
+    #[inline]
+    fn sizes(&self) -> Option<(usize, usize)> {
+        Some((self.a.nrows(), self.b.ncols()))
     }
 }

@@ -736,4 +736,25 @@ fn simulation_parts_of_another_size_are_refused_at_run_time_sizes() {
             .run()
             .map(|_| ())
     ));
+    // A linear plant of other sizes than the identifier's is an error
+    // naming the plant, not a panic in its product.
+    let plant_of = |n: usize, m: usize| {
+        plant::LinearPlant::new(DMatrix::zeros(n, n), DMatrix::zeros(n, m)).unwrap()
+    };
+    for (p, name) in [
+        (plant_of(N + 1, M), "the plant's states"),
+        (plant_of(N, M + 1), "the plant's inputs"),
+    ] {
+        assert!(matches!(
+            Simulation::new(p.clone(), u, id()).run().map(|_| ()),
+            Err(Error::DimensionMismatch { name: found, .. }) if found == name
+        ));
+        assert!(matches!(
+            SampledSimulation::new(p, u, id())
+                .noise(WhiteNoise::new(DVector::zeros(N), 1).unwrap())
+                .run()
+                .map(|_| ()),
+            Err(Error::DimensionMismatch { name: found, .. }) if found == name
+        ));
+    }
 }

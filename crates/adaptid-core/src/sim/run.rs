@@ -680,6 +680,22 @@ where
     }
     let u0 = excitation.input(T::zero());
     ensure_len("u(0), the excitation's inputs", &u0, m.value())?;
+    // Before the plant is evaluated: a linear plant of another size would
+    // panic in its product.
+    if let Some((pn, pm)) = plant.sizes() {
+        for (name, found, expected) in [
+            ("the plant's states", pn, n.value()),
+            ("the plant's inputs", pm, m.value()),
+        ] {
+            if found != expected {
+                return Err(Error::DimensionMismatch {
+                    name,
+                    expected,
+                    found,
+                });
+            }
+        }
+    }
     ensure_len(
         "ẋ(0), the plant's states",
         &plant.derivative(T::zero(), x0, &u0),
