@@ -412,9 +412,10 @@ pub struct SimulationSpec {
     /// The solver; RK4 by default.
     #[serde(default)]
     pub integrator: SolverKind,
-    /// The relative tolerance of `dopri5`; 1e-6 by default.
+    /// The relative tolerance of the adaptive solvers; 1e-6 by default, at
+    /// least 10·f64::EPSILON.
     pub rtol: Option<f64>,
-    /// The absolute tolerance of `dopri5`; 1e-9 by default.
+    /// The absolute tolerance of the adaptive solvers; 1e-9 by default.
     pub atol: Option<f64>,
     /// The fixed step.
     pub dt: f64,

@@ -694,3 +694,36 @@ fn law_modification_and_solver_settings_are_refused_with_their_key() {
     );
     tally.finish("law, modification and solver settings, one key at a time");
 }
+
+/// An `rtol` below what f64 arithmetic can deliver let the step shrink on
+/// rounding alone, and the run stopped on the step limit or on a step that
+/// underflowed, reported as stiffness. It is refused with its key, for each
+/// adaptive solver; the floor itself is accepted.
+#[test]
+fn an_rtol_below_f64_rounding_is_refused_with_its_key() {
+    use predicates::prelude::*;
+    let dir = tempfile::tempdir().unwrap();
+    let text =
+        std::fs::read_to_string(root().join("examples/scenarios/oscillator_dopri5.toml")).unwrap();
+    for solver in ["dopri5", "dop853", "rodas4"] {
+        let text = with_line(
+            &text,
+            "simulation",
+            "integrator",
+            &format!("integrator = \"{solver}\""),
+        );
+        for rtol in ["1e-15", "1e-300"] {
+            let bad = with_line(&text, "simulation", "rtol", &format!("rtol = {rtol}"));
+            check_scenario(dir.path(), &bad)
+                .assert()
+                .code(2)
+                .stderr(predicates::str::contains(format!(
+                    "scenario.toml: `simulation.rtol`: {rtol} is below 2.22e-15"
+                )))
+                .stderr(predicates::str::contains("tighter than f64"))
+                .stderr(predicates::str::contains("stiff").not());
+        }
+        let floor = with_line(&text, "simulation", "rtol", "rtol = 2.3e-15");
+        check_scenario(dir.path(), &floor).assert().success();
+    }
+}

@@ -392,3 +392,102 @@ fn the_options_and_the_model_file_are_checked_and_blamed_by_name() {
     ));
     assert!(!out.join("summary.json").exists());
 }
+
+/// A model unstable on the record whose prediction stays finite (e^{5·120}
+/// ≈ 10²⁶⁰ on the shipped log) overflowed the fit and the residual sums: the
+/// summary read `"white": true` with exit 0. It is a divergence: exit 1,
+/// nothing written.
+#[test]
+fn a_finite_but_diverging_prediction_is_a_failed_run_not_a_white_residual() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, config) = shipped();
+    let id = dir.path().join("id");
+    identify(&data, &config, &id, &[]);
+    let mut m = read_json(&id.join("model.json"));
+    m["a"][0][0] = serde_json::json!(5.0);
+    let unstable = file(dir.path(), "unstable.json", &m.to_string());
+    let out = dir.path().join("out");
+    let assert = adaptid()
+        .arg("validate")
+        .arg(&data)
+        .arg("--model")
+        .arg(&unstable)
+        .arg("--out")
+        .arg(&out)
+        .arg("--json")
+        .assert()
+        .code(1)
+        .stderr(predicates::str::contains(
+            "unstable.json: the prediction of `x0` reached",
+        ))
+        .stderr(predicates::str::contains(
+            "the model diverges on this record",
+        ));
+    let stdout = String::from_utf8(assert.get_output().stdout.clone()).unwrap();
+    assert!(!stdout.contains("\"white\": true"), "{stdout}");
+    assert!(!out.join("summary.json").exists());
+}
+
+/// `--lags` beyond `usize` − 2 wrapped the sample count the test needs and
+/// then asked for L + 1 correlations: a capacity-overflow panic. Now a typed
+/// error naming the option, as a merely too large L is.
+#[test]
+fn lags_beyond_the_record_are_refused_by_name_without_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, config) = shipped();
+    let id = dir.path().join("id");
+    identify(&data, &config, &id, &[]);
+    let out = dir.path().join("out");
+    for lags in ["18446744073709551615", "18446744073709551614"] {
+        let assert = adaptid()
+            .arg("validate")
+            .arg(&data)
+            .arg("--model")
+            .arg(id.join("model.json"))
+            .args(["--lags", lags])
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .code(2)
+            .stderr(predicates::str::contains(format!(
+                "`--lags`: {lags} lags are too many for the 6001 samples of"
+            )))
+            .stderr(predicates::str::contains("L ≤ 5999"));
+        let stderr = String::from_utf8(assert.get_output().stderr.clone()).unwrap();
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    assert!(!out.join("summary.json").exists());
+}
+
+/// A measured value so large that its squares overflow is the data's
+/// problem, located by line and column.
+#[test]
+fn a_measured_value_too_large_for_the_statistics_is_located() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, config) = shipped();
+    let id = dir.path().join("id");
+    identify(&data, &config, &id, &[]);
+    let mut csv = String::from("t,x0,x1,u0\n");
+    for k in 0..40 {
+        let x1 = if k == 3 {
+            "1e200".to_string()
+        } else {
+            "0.5".into()
+        };
+        csv += &format!("{},0.1,{x1},0\n", 0.02 * k as f64);
+    }
+    let huge = file(dir.path(), "huge.csv", &csv);
+    adaptid()
+        .arg("validate")
+        .arg(&huge)
+        .arg("--model")
+        .arg(id.join("model.json"))
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains(
+            "huge.csv:5:3: column `x1`: 1.000e200 is beyond",
+        ))
+        .stderr(predicates::str::contains("rescale the data"));
+}

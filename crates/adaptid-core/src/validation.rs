@@ -62,6 +62,31 @@ pub enum ValidationError {
         /// Samples needed.
         need: usize,
     },
+    /// More lags than the samples can have: [`autocorrelation`] needs
+    /// L < N (lag τ has N − τ products); [`compare`] gives this when L + 2
+    /// is beyond `usize`, and [`ValidationError::TooFewSamples`] otherwise.
+    #[error("{lags} lags are too many for {samples} samples")]
+    TooManyLags {
+        /// The lags asked for.
+        lags: usize,
+        /// The samples given.
+        samples: usize,
+    },
+    /// A measured value so large that the residual statistics would
+    /// overflow ([`statistics_limit`]).
+    #[error("{what}: sample {index}, state {state}: {value:.3e} is beyond ±{limit:.3e}, where the residual statistics overflow (rescale the data)")]
+    TooLarge {
+        /// Which quantity (`x`).
+        what: &'static str,
+        /// The sample.
+        index: usize,
+        /// The state (its index).
+        state: usize,
+        /// The value.
+        value: f64,
+        /// The limit for this many samples.
+        limit: f64,
+    },
     /// The sample times do not increase.
     #[error("t: sample {index} at {t} does not come after the one before")]
     TimeNotIncreasing {
@@ -75,6 +100,20 @@ pub enum ValidationError {
     Diverged {
         /// The sample time at which it did.
         t: f64,
+    },
+    /// The prediction stayed finite but grew beyond [`statistics_limit`],
+    /// where its residual statistics overflow: the model diverges on the
+    /// record as surely as with [`ValidationError::Diverged`].
+    #[error("the prediction of state {state} reached {value:.3e} at t = {t}, beyond ±{limit:.3e}, where its residual statistics overflow: the model diverges on this record")]
+    PredictionTooLarge {
+        /// The state (its index).
+        state: usize,
+        /// The first sample time at which it did.
+        t: f64,
+        /// The predicted value there.
+        value: f64,
+        /// The limit for this many samples.
+        limit: f64,
     },
     /// The record needs more RK4 sub-steps than [`Options::max_substeps`].
     #[error("the simulation needs more than {limit} RK4 sub-steps")]
@@ -119,7 +158,7 @@ pub struct Whiteness {
     pub autocorrelation: Vec<f64>,
     /// The half-width z/√N of the confidence band.
     pub band: f64,
-    /// The lags in 1..=lags with |r(τ)/r(0)| > band.
+    /// The lags in 1..=lags with |r(τ)/r(0)| > band or r(τ)/r(0) not finite.
     pub outside: Vec<usize>,
     /// `outside.len() / lags`.
     pub fraction_outside: f64,
@@ -156,7 +195,9 @@ impl Comparison {
 /// MATLAB's normalised root-mean-square fit, 100·(1 − ‖y − ŷ‖/‖y − mean(y)‖)
 /// in %: 100 is a perfect prediction, 0 is no better than the mean of y, and
 /// it is negative for a prediction worse than the mean. `None` when y is
-/// constant (the ratio is undefined) or the slices are empty or of different lengths.
+/// constant (the ratio is undefined) or the slices are empty or of different
+/// lengths. Values beyond [`statistics_limit`] overflow the sums (a
+/// non-finite fit); [`compare`] refuses them.
 ///
 /// ```
 /// use adaptid_core::validation::fit;
@@ -177,67 +218,95 @@ pub fn fit(y: &[f64], y_hat: &[f64]) -> Option<f64> {
     (spread > 0.0).then(|| 100.0 * (1.0 - (err / spread).sqrt()))
 }
 
+/// The largest magnitude of a measured or predicted value whose residual
+/// statistics over `samples` samples cannot overflow: √(f64::MAX/N)/8. A
+/// residual is then at most twice it, at most four times with its mean
+/// removed, and N squares of that sum to at most f64::MAX/4 (a margin for
+/// rounding). About 2·10¹⁵¹ for N = 6000.
+///
+/// ```
+/// use adaptid_core::validation::statistics_limit;
+/// let l = statistics_limit(6000);
+/// assert!(l > 1e151 && l < 1e152);
+/// // N squares of four times it are still finite.
+/// assert!(((4.0 * l).powi(2) * 6000.0).is_finite());
+/// ```
+pub fn statistics_limit(samples: usize) -> f64 {
+    (f64::MAX / samples.max(1) as f64).sqrt() / 8.0
+}
+
 /// The sample autocorrelation of `e` (its mean removed) at lags 0..=`lags`,
 /// normalised by lag 0: ρ(τ) = Σₖ (eₖ − ē)(eₖ₊τ − ē) / Σₖ (eₖ − ē)², the sums
 /// over the N − τ products there are (the biased estimator, whose band
 /// under whiteness is ±z/√N). A constant `e` gives zeros (and ρ(0) = 0).
-/// Lags beyond N − 1 are zero.
+/// `lags` must be below N (lag τ has N − τ products):
+/// [`ValidationError::TooManyLags`] otherwise, so that the result is never
+/// larger than `e`. Values beyond [`statistics_limit`] overflow the sums
+/// (non-finite ρ).
 ///
 /// ```
-/// use adaptid_core::validation::autocorrelation;
+/// use adaptid_core::validation::{autocorrelation, ValidationError};
 /// // e = [1, −1, 1, −1]: mean 0, Σe² = 4, lag 1: −3/4, lag 2: 2/4.
-/// let r = autocorrelation(&[1.0, -1.0, 1.0, -1.0], 2);
+/// let r = autocorrelation(&[1.0, -1.0, 1.0, -1.0], 2)?;
 /// assert_eq!(r, vec![1.0, -0.75, 0.5]);
+/// assert_eq!(
+///     autocorrelation(&[1.0, -1.0], usize::MAX),
+///     Err(ValidationError::TooManyLags { lags: usize::MAX, samples: 2 })
+/// );
+/// # Ok::<(), ValidationError>(())
 /// ```
-pub fn autocorrelation(e: &[f64], lags: usize) -> Vec<f64> {
+pub fn autocorrelation(e: &[f64], lags: usize) -> Result<Vec<f64>, ValidationError> {
     let n = e.len();
-    let mean = if n == 0 {
-        0.0
-    } else {
-        e.iter().sum::<f64>() / n as f64
-    };
+    if lags >= n {
+        return Err(ValidationError::TooManyLags { lags, samples: n });
+    }
+    let mean = e.iter().sum::<f64>() / n as f64;
     let d: Vec<f64> = e.iter().map(|v| v - mean).collect();
     let r0: f64 = d.iter().map(|v| v * v).sum();
-    (0..=lags)
+    Ok((0..=lags)
         .map(|tau| {
-            if r0 == 0.0 || tau >= n {
+            if r0 == 0.0 {
                 return 0.0;
             }
             let r: f64 = d[..n - tau].iter().zip(&d[tau..]).map(|(a, b)| a * b).sum();
             r / r0
         })
-        .collect()
+        .collect())
 }
 
 /// The whiteness test of a residual `e`: its [`autocorrelation`] at lags
-/// 0..=`options.lags`, the band ±z/√N, the lags outside it.
+/// 0..=`options.lags`, the band ±z/√N, the lags outside it. A lag whose ρ
+/// is not finite (an overflowed sum) counts as outside: it is no evidence
+/// of whiteness.
 ///
 /// ```
 /// use adaptid_core::validation::{whiteness, Options};
 /// // A slow sine is far from white: its lag-1 correlation is near 1.
 /// let e: Vec<f64> = (0..500).map(|k| (0.01 * k as f64).sin()).collect();
-/// let w = whiteness(&e, &Options::default());
+/// let w = whiteness(&e, &Options::default())?;
 /// assert!(!w.white && w.fraction_outside == 1.0);
 /// assert!((w.band - 2.576 / 500f64.sqrt()).abs() < 1e-15);
+/// # Ok::<(), adaptid_core::validation::ValidationError>(())
 /// ```
-pub fn whiteness(e: &[f64], options: &Options) -> Whiteness {
-    let autocorrelation = autocorrelation(e, options.lags);
+pub fn whiteness(e: &[f64], options: &Options) -> Result<Whiteness, ValidationError> {
+    let autocorrelation = autocorrelation(e, options.lags)?;
     let band = options.z / (e.len().max(1) as f64).sqrt();
+    // NaN compares false with the band: counted explicitly.
     let outside: Vec<usize> = (1..=options.lags)
-        .filter(|&tau| autocorrelation[tau].abs() > band)
+        .filter(|&tau| autocorrelation[tau].is_nan() || autocorrelation[tau].abs() > band)
         .collect();
     let fraction_outside = if options.lags == 0 {
         0.0
     } else {
         outside.len() as f64 / options.lags as f64
     };
-    Whiteness {
+    Ok(Whiteness {
         autocorrelation,
         band,
         outside,
         fraction_outside,
         white: fraction_outside <= options.max_outside,
-    }
+    })
 }
 
 /// Checks sizes and values of a model and a record; returns (n, m).
@@ -358,7 +427,10 @@ pub fn simulate(
 /// Simulates the model from the first measured state on the measured inputs
 /// ([`simulate`]) and compares the prediction with the measured states `x`
 /// (one row per sample): the [`fit`] and the residual [`whiteness`] test per
-/// state. Needs at least `options.lags + 2` samples.
+/// state. Needs at least `options.lags + 2` samples. A measured value beyond
+/// [`statistics_limit`] is [`ValidationError::TooLarge`]; a prediction
+/// beyond it is [`ValidationError::PredictionTooLarge`], a divergence like
+/// [`ValidationError::Diverged`]: the statistics returned are always finite.
 ///
 /// ```
 /// use adaptid_core::validation::{compare, Options};
@@ -383,9 +455,17 @@ pub fn compare(
     u: &[Vec<f64>],
     options: &Options,
 ) -> Result<Comparison, ValidationError> {
-    let need = options.lags + 2;
-    if t.len() < need {
-        return Err(ValidationError::TooFewSamples { got: t.len(), need });
+    match options.lags.checked_add(2) {
+        Some(need) if t.len() < need => {
+            return Err(ValidationError::TooFewSamples { got: t.len(), need });
+        }
+        Some(_) => {}
+        None => {
+            return Err(ValidationError::TooManyLags {
+                lags: options.lags,
+                samples: t.len(),
+            })
+        }
     }
     if x.len() != t.len() {
         return Err(ValidationError::SizeMismatch {
@@ -410,7 +490,31 @@ pub fn compare(
             });
         }
     }
+    let limit = statistics_limit(t.len());
+    for (index, xk) in x.iter().enumerate() {
+        if let Some(state) = xk.iter().position(|v| v.abs() > limit) {
+            return Err(ValidationError::TooLarge {
+                what: "x",
+                index,
+                state,
+                value: xk[state],
+                limit,
+            });
+        }
+    }
     let (predicted, substeps) = simulate(a, b, t, &x[0], u, options)?;
+    // A finite prediction this large (an unstable model, short of overflow)
+    // would give an infinite fit and NaN correlations: it diverged.
+    for (k, row) in predicted.iter().enumerate() {
+        if let Some(state) = row.iter().position(|v| v.abs() > limit) {
+            return Err(ValidationError::PredictionTooLarge {
+                state,
+                t: t[k],
+                value: row[state],
+                limit,
+            });
+        }
+    }
     let column = |rows: &[Vec<f64>], i: usize| rows.iter().map(|r| r[i]).collect::<Vec<f64>>();
     let mut fits = Vec::with_capacity(n);
     let mut tests = Vec::with_capacity(n);
@@ -418,7 +522,7 @@ pub fn compare(
         let (y, y_hat) = (column(x, i), column(&predicted, i));
         fits.push(fit(&y, &y_hat));
         let e: Vec<f64> = y.iter().zip(&y_hat).map(|(a, b)| a - b).collect();
-        tests.push(whiteness(&e, options));
+        tests.push(whiteness(&e, options)?);
     }
     Ok(Comparison {
         predicted,
@@ -475,10 +579,10 @@ mod tests {
         assert!((fit(&[1.0, 3.0], &[3.0, 1.0]).unwrap() + 100.0).abs() < 1e-12);
         // e = [1, 2, 3]: mean 2, d = [−1, 0, 1], Σd² = 2; lag 1: 0, lag 2: −1/2.
         assert_eq!(
-            autocorrelation(&[1.0, 2.0, 3.0], 3),
-            vec![1.0, 0.0, -0.5, 0.0]
+            autocorrelation(&[1.0, 2.0, 3.0], 2),
+            Ok(vec![1.0, 0.0, -0.5])
         );
-        assert_eq!(autocorrelation(&[4.0, 4.0], 1), vec![0.0, 0.0]);
+        assert_eq!(autocorrelation(&[4.0, 4.0], 1), Ok(vec![0.0, 0.0]));
     }
 
     #[test]
@@ -493,7 +597,7 @@ mod tests {
                 (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
             })
             .collect();
-        let w = whiteness(&e, &Options::default());
+        let w = whiteness(&e, &Options::default()).unwrap();
         assert!(w.white, "{:?}", w.outside);
         assert_eq!(w.band, 2.576 / 4000f64.sqrt());
     }
@@ -563,5 +667,81 @@ mod tests {
             compare(&up, &b, &long, &ones, &ones, &o).unwrap_err(),
             ValidationError::Diverged { .. }
         ));
+    }
+
+    #[test]
+    fn lags_beyond_usize_or_the_record_are_typed_errors_not_panics() {
+        let a = DMatrix::from_element(1, 1, -1.0);
+        let b = DMatrix::from_element(1, 1, 1.0);
+        let t: Vec<f64> = (0..30).map(f64::from).collect();
+        let x = vec![vec![0.0]; 30];
+        let u = vec![vec![0.0]; 30];
+        // L + 2 wraps for these two: the check must not.
+        for lags in [usize::MAX, usize::MAX - 1] {
+            let o = Options {
+                lags,
+                ..Options::default()
+            };
+            assert_eq!(
+                compare(&a, &b, &t, &x, &u, &o).unwrap_err(),
+                ValidationError::TooManyLags { lags, samples: 30 }
+            );
+            assert_eq!(
+                autocorrelation(&[1.0, 2.0], lags),
+                Err(ValidationError::TooManyLags { lags, samples: 2 })
+            );
+            assert!(whiteness(&[1.0, 2.0], &o).is_err());
+        }
+        // Lag N has no product: refused, not padded with zeros.
+        assert!(autocorrelation(&[1.0, 2.0, 3.0], 3).is_err());
+        assert!(autocorrelation(&[], 0).is_err());
+    }
+
+    #[test]
+    fn a_finite_prediction_too_large_for_the_statistics_is_a_divergence() {
+        // ẋ = 5x from x(0) = 1 over t ∈ [0, 100]: e^{500} ≈ 1e217 is finite,
+        // but its square is not; the fit was −∞ and the residual "white".
+        let a = DMatrix::from_element(1, 1, 5.0);
+        let b = DMatrix::zeros(1, 1);
+        let t: Vec<f64> = (0..=1000).map(|k| 0.1 * k as f64).collect();
+        let x: Vec<Vec<f64>> = t.iter().map(|t| vec![t.cos()]).collect();
+        let u = vec![vec![0.0]; t.len()];
+        let o = Options::default();
+        let (y, _) = simulate(&a, &b, &t, &x[0], &u, &o).unwrap();
+        assert!(y.iter().all(|r| r[0].is_finite()) && y[1000][0] > 1e200);
+        let limit = statistics_limit(t.len());
+        match compare(&a, &b, &t, &x, &u, &o).unwrap_err() {
+            ValidationError::PredictionTooLarge {
+                state: 0,
+                t: at,
+                value,
+                limit: l,
+            } => {
+                assert_eq!(l, limit);
+                assert!(value > limit && at > 60.0 && at < 80.0, "{value} at {at}");
+            }
+            e => panic!("{e:?}"),
+        }
+        // Measured values that large are the data's problem, located.
+        let mut huge = x.clone();
+        huge[7][0] = 1e200;
+        assert_eq!(
+            compare(&DMatrix::from_element(1, 1, -1.0), &b, &t, &huge, &u, &o).unwrap_err(),
+            ValidationError::TooLarge {
+                what: "x",
+                index: 7,
+                state: 0,
+                value: 1e200,
+                limit
+            }
+        );
+        // And an overflowed correlation is never counted as white.
+        let w = whiteness(
+            &[1e300, -1e300, 1e300, -1e300, 1e300],
+            &Options { lags: 2, ..o },
+        )
+        .unwrap();
+        assert!(w.autocorrelation.iter().any(|r| !r.is_finite()));
+        assert!(!w.white && w.outside == vec![1, 2], "{w:?}");
     }
 }

@@ -135,8 +135,8 @@ pub struct ValidateSummary {
 }
 
 /// Runs `validate` and writes its files: exit 0 (with WARNING lines for a
-/// poor fit or non-white residuals), 1 if the model's simulation diverged, 2
-/// for bad input.
+/// poor fit or non-white residuals), 1 if the model's simulation diverged
+/// (overflowed, or grew past what the statistics can sum), 2 for bad input.
 pub fn validate(args: &ValidateArgs) -> Result<ExitCode, CliError> {
     if args.lags == 0 {
         return Err(CliError::Argument {
@@ -166,7 +166,7 @@ pub fn validate(args: &ValidateArgs) -> Result<ExitCode, CliError> {
             });
         }
     }
-    let (samples, counts) = read_samples(&args.data, &config_path, &cfg)?;
+    let (samples, counts, state_fields) = read_samples(&args.data, &config_path, &cfg)?;
     let t: Vec<f64> = samples.iter().map(|s| s.t).collect();
     let x: Vec<Vec<f64>> = samples.iter().map(|s| s.x.clone()).collect();
     let u: Vec<Vec<f64>> = samples.iter().map(|s| s.u.clone()).collect();
@@ -176,17 +176,7 @@ pub fn validate(args: &ValidateArgs) -> Result<ExitCode, CliError> {
     };
     let comparison = match validation::compare(&a, &b, &t, &x, &u, &options) {
         Ok(c) => c,
-        Err(e @ (ValidationError::Diverged { .. } | ValidationError::TooManySteps { .. })) => {
-            eprintln!("error: {}: {e}", args.model.display());
-            eprintln!("  the model cannot be simulated over this record; nothing was written");
-            return Ok(ExitCode::from(1));
-        }
-        Err(source) => {
-            return Err(CliError::Validation {
-                path: args.data.clone(),
-                source,
-            })
-        }
+        Err(e) => return compare_failed(args, &cfg, &samples, &state_fields, e),
     };
     output::create_dir(&args.out)?;
     let mut summary = summarise(args, &cfg, &t, &comparison, &options, counts);
@@ -215,6 +205,73 @@ pub fn validate(args: &ValidateArgs) -> Result<ExitCode, CliError> {
         print!("{text}");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// What a failed comparison says: a model that cannot be simulated over the
+/// record (it overflows, or grows past what its statistics can sum) is exit 1
+/// and names the model file; `--lags` beyond the record names the option; a
+/// measured value too large is located in the data file.
+fn compare_failed(
+    args: &ValidateArgs,
+    cfg: &IdentifyConfig,
+    samples: &[Sample],
+    state_fields: &[usize],
+    error: ValidationError,
+) -> Result<ExitCode, CliError> {
+    let model = args.model.display();
+    match error {
+        ValidationError::PredictionTooLarge {
+            state,
+            t,
+            value,
+            limit,
+        } => {
+            eprintln!(
+                "error: {model}: the prediction of `{}` reached {value:.3e} at t = {t}, beyond ±{limit:.3e}, where the fit and residual statistics of {} samples overflow: the model diverges on this record",
+                cfg.data.states[state],
+                samples.len()
+            );
+        }
+        e @ (ValidationError::Diverged { .. } | ValidationError::TooManySteps { .. }) => {
+            eprintln!("error: {model}: {e}");
+        }
+        ValidationError::TooManyLags { lags, samples: n } => {
+            return Err(CliError::Argument {
+                name: "--lags",
+                message: format!(
+                    "{lags} lags are too many for the {n} samples of {}: the residual test needs L + 2 samples, so L ≤ {}",
+                    args.data.display(),
+                    n.saturating_sub(2)
+                ),
+            });
+        }
+        ValidationError::TooLarge {
+            index,
+            state,
+            value,
+            limit,
+            ..
+        } => {
+            return Err(CliError::Data {
+                path: args.data.clone(),
+                line: samples[index].line,
+                column: state_fields[state] + 1,
+                message: format!(
+                    "column `{}`: {value:.3e} is beyond ±{limit:.3e}, where the fit and residual statistics of {} samples overflow: rescale the data",
+                    cfg.data.states[state],
+                    samples.len()
+                ),
+            });
+        }
+        source => {
+            return Err(CliError::Validation {
+                path: args.data.clone(),
+                source,
+            })
+        }
+    }
+    eprintln!("  the model cannot be simulated over this record; nothing was written");
+    Ok(ExitCode::from(1))
 }
 
 /// The columns: the `[data]` table of `--config`, or the model's with the
@@ -322,12 +379,13 @@ struct Counts {
 }
 
 /// Every usable sample of the data file, through `identify`'s reader: a row
-/// that its policy stops at is a located error.
+/// that its policy stops at is a located error. Also the 0-based fields of
+/// the state columns, to locate a value the comparison refuses.
 fn read_samples(
     data: &Path,
     config_path: &Path,
     cfg: &IdentifyConfig,
-) -> Result<(Vec<Sample>, Counts), CliError> {
+) -> Result<(Vec<Sample>, Counts, Vec<usize>), CliError> {
     let clipping = data::check_settings(config_path, cfg)?;
     let mut file = DataFile::open(data, cfg, clipping)?;
     let mut summary = IdentifySummary::rows_only(data, config_path, cfg);
@@ -351,6 +409,7 @@ fn read_samples(
             saturated: summary.saturated.count,
             held: summary.held.count,
         },
+        file.cols.states.clone(),
     ))
 }
 

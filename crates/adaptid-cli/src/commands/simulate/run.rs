@@ -83,7 +83,7 @@ pub fn describe(termination: &Termination) -> Option<SimStop> {
             "at t = {time:.4e} the {name} lost positive definiteness (smallest eigenvalue {min_eigenvalue:.4e}); try a smaller initial covariance (`gamma0`), a smaller dt, or forgetting with a bound"
         ),
         Termination::StepSizeUnderflow { time, step } => format!(
-            "at t = {time:.4e} the adaptive solver's step fell to {step:.4e}, below its minimum; the problem is too stiff for it at these tolerances (try rodas4)"
+            "at t = {time:.4e} the adaptive solver's step fell to {step:.4e}, below its minimum; the problem is too stiff for it at these tolerances (try rodas4), or they are tighter than f64 can resolve where the state is near zero (loosen `simulation.atol`)"
         ),
         Termination::TooManySteps { time, steps } => format!(
             "the solver reached its limit of {steps} steps at t = {time:.4e}; raise the limit or loosen the tolerances"

@@ -200,9 +200,15 @@ fn check_jacobian_size(
     Ok(())
 }
 
-/// `rtol` and `atol` belong to the adaptive solvers, finite and > 0; they integrate
-/// the joint (noise-free) run only, since a sampled run steps from sample to
-/// sample at dt.
+/// The smallest `rtol` accepted: 10 ulps of 1, the floor of Hairer's DOPRI5
+/// and DOP853 codes. Below it the error estimate is rounding, and the run
+/// ends on the step limit or a step that underflows, which would read as
+/// stiffness.
+pub const MIN_RTOL: f64 = 10.0 * f64::EPSILON;
+
+/// `rtol` and `atol` belong to the adaptive solvers, finite and > 0, `rtol`
+/// at least [`MIN_RTOL`]; they integrate the joint (noise-free) run only,
+/// since a sampled run steps from sample to sample at dt.
 fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
     let sim = &sc.simulation;
     for (key, v) in [("simulation.rtol", sim.rtol), ("simulation.atol", sim.atol)] {
@@ -222,6 +228,15 @@ fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
                     path,
                     key,
                     format!("must be finite and > 0, got {v}"),
+                ))
+            }
+            Some(v) if key == "simulation.rtol" && v < MIN_RTOL => {
+                return Err(CliError::setting(
+                    path,
+                    key,
+                    format!(
+                        "{v:e} is below {MIN_RTOL:.2e} (10 × f64's machine epsilon), tighter than f64 arithmetic can deliver: the step would shrink to nothing on rounding alone; use rtol ≥ {MIN_RTOL:.2e} (1e-14 or looser is plenty)"
+                    ),
                 ))
             }
             _ => {}
