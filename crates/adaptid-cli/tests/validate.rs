@@ -393,8 +393,9 @@ fn the_options_and_the_model_file_are_checked_and_blamed_by_name() {
     assert!(!out.join("summary.json").exists());
 }
 
-/// A model unstable on the record whose prediction stays finite (e^{5·120}
-/// ≈ 10²⁶⁰ on the shipped log) overflowed the fit and the residual sums: the
+/// A model unstable on the record whose prediction stays finite (its
+/// eigenvalue 4.1 grows it to ≈ 10²¹⁴ by t = 120 on the shipped log)
+/// overflowed the fit and the residual sums: the
 /// summary read `"white": true` with exit 0. It is a divergence: exit 1,
 /// nothing written.
 #[test]
