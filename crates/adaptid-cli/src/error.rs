@@ -184,7 +184,8 @@ fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str>
         | E::NonFinite { name, .. }
         | E::DimensionMismatch { name, .. }
         | E::StepUnstable { name, .. }
-        | E::OutsideSet { name, .. } => *name,
+        | E::OutsideSet { name, .. }
+        | E::OutOfRange { name, .. } => *name,
         _ => return None,
     };
     Some(match name {
@@ -198,6 +199,7 @@ fn model_key(error: &adaptid_core::Error, p_given: bool) -> Option<&'static str>
         "Γ₀" => "law.gamma0",
         "α" => "law.alpha",
         "θ̂(0)" => "identifier.theta0",
+        "ρ₀ (below λ_min(Γ₀))" => "law.resetting",
         "x̂(0)" => "identifier.x_hat0",
         "dt" => "simulation.dt",
         _ => return None,

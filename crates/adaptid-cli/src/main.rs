@@ -83,6 +83,14 @@ fn arguments() -> Vec<std::ffi::OsString> {
 }
 
 fn main() -> ExitCode {
+    // Rust ignores SIGPIPE, so a closed pipe (`adaptid paper | head`) made
+    // println! panic; the default ends the process as it does any Unix
+    // filter. Every file is written before the report is printed.
+    #[cfg(unix)]
+    // SAFETY: called first, before any thread is started; SIG_DFL is a valid handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse_from(arguments());
     let result = match cli.command {
         Some(Command::Paper(args)) => paper::paper(&args),

@@ -437,3 +437,28 @@ fn the_stiff_example_under_rodas4_agrees_with_rk4_at_a_small_step() {
         steps(&reference)
     );
 }
+
+/// A report piped into a reader that has gone (`adaptid paper | head -0`)
+/// ends the process as SIGPIPE ends any Unix filter: no panic, and the
+/// files were written before the report.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_ends_the_command_quietly_with_its_files_written() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_adaptid"))
+        .args(["paper", "--t-end", "1", "--out"])
+        .arg(dir.path().join("o"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The read end closed before the report is printed.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.signal(), Some(13), "{:?} {stderr}", out.status);
+    assert!(dir.path().join("o/summary.json").exists());
+}

@@ -594,6 +594,8 @@ const LAW_CASES: &[(&str, &str, &str, &str, &str)] = &[
     ("dopri5", "law", "gamma0", "gamma0 = [[1.0, 2.0], [2.0, 1.0]]", "`law.gamma0`"),
     ("dopri5", "law", "gamma0", "gamma0 = -1.0", "Γ₀"),
     ("dopri5", "law", "resetting", "resetting = 0.0", "`law.resetting`"),
+    // ρ₀ at or above λ_min(Γ₀): Γ would be reset at every step.
+    ("dopri5", "law", "resetting", "resetting = 1e12", "`law.resetting`: ρ₀ (below λ_min(Γ₀)) must be in (0, "),
     ("dopri5", "law", "resetting", "forgetting = { beta = 0.0, bound = 10.0 }", "`law.forgetting.beta`"),
     ("dopri5", "law", "resetting", "forgetting = { beta = 0.1, bound = -1.0 }", "`law.forgetting.bound`"),
     ("dopri5", "law", "resetting", "forgetting = { beta = 0.1 }", "missing field `bound`"),

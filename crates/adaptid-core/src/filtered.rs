@@ -798,14 +798,27 @@ where
     /// let ls = LeastSquares::new(Matrix2::identity(), 1.0, 0.1)?.with_resetting(1e-3)?;
     /// assert!(ls.reset_due(&(1e-4 * Matrix2::identity())));
     /// assert!(LeastSquares::new(Matrix2::identity(), 1.0, 0.1)?.with_resetting(0.0).is_err());
+    /// // ρ₀ at λ_min(Γ₀) = 1 would reset Γ to Γ₀ at every step.
+    /// assert!(LeastSquares::new(Matrix2::identity(), 1.0, 0.1)?.with_resetting(1.0).is_err());
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     ///
     /// # Errors
-    /// [`Error::NotPositive`] if ρ₀ is not finite and positive.
+    /// [`Error::NotPositive`] if ρ₀ is not finite and positive;
+    /// [`Error::OutOfRange`] if it is not below λ_min(Γ₀), where Γ₀ itself
+    /// would be due for a reset and Γ would be reset at every step.
     pub fn with_resetting(mut self, rho0: T) -> Result<Self, Error> {
         ensure_positive("ρ₀", rho0)?;
         self.reset_below = Some(rho0);
+        if self.reset_due(&self.gamma0) {
+            let lambda_min = crate::linalg::symmetric_eigenvalues(&self.gamma0).min();
+            return Err(Error::OutOfRange {
+                name: "ρ₀ (below λ_min(Γ₀))",
+                value: crate::scalar::to_f64(rho0),
+                lower: 0.0,
+                upper: crate::scalar::to_f64(lambda_min),
+            });
+        }
         Ok(self)
     }
 

@@ -907,6 +907,27 @@ where
     entries: OVector<Entry, P>,
 }
 
+/// (n, m) of the known matrices A₀ (n × n) and B₀ (n × m): A₀ square first,
+/// so that a B₀ of the wrong height is named as such.
+fn known_shape<T: Scalar, N: Dim, M: Dim>(
+    a0: &OMatrix<T, N, N>,
+    b0: &OMatrix<T, N, M>,
+) -> Result<(usize, usize), Error>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N, N> + nalgebra::allocator::Allocator<N, M>,
+{
+    ensure_square("A₀", a0)?;
+    let n = a0.nrows();
+    if b0.nrows() != n {
+        return Err(Error::DimensionMismatch {
+            name: "B₀",
+            expected: n,
+            found: b0.nrows(),
+        });
+    }
+    Ok((n, b0.ncols()))
+}
+
 impl<T: Scalar, const N: usize, const M: usize, const P: usize>
     Masked<T, Const<N>, Const<M>, Const<P>>
 {
@@ -968,16 +989,7 @@ where
         mut b0: OMatrix<T, N, M>,
         entries: &[Entry],
     ) -> Result<Self, Error> {
-        // A₀ square first, so that a B₀ of the wrong height is named as such.
-        ensure_square("A₀", &a0)?;
-        let (n, m) = (a0.nrows(), b0.ncols());
-        if b0.nrows() != n {
-            return Err(Error::DimensionMismatch {
-                name: "B₀",
-                expected: n,
-                found: b0.nrows(),
-            });
-        }
+        let (n, m) = known_shape(&a0, &b0)?;
         let p = dimension::<P>("the unknown entries", entries.len())?;
         for (k, e) in entries.iter().enumerate() {
             let (r, c, cols) = match *e {
@@ -1237,16 +1249,7 @@ where
         a: &[OMatrix<T, N, N>],
         b: &[OMatrix<T, N, M>],
     ) -> Result<Self, Error> {
-        // A₀ square first, so that a B₀ of the wrong height is named as such.
-        ensure_square("A₀", &a0)?;
-        let (n, m) = (a0.nrows(), b0.ncols());
-        if b0.nrows() != n {
-            return Err(Error::DimensionMismatch {
-                name: "B₀",
-                expected: n,
-                found: b0.nrows(),
-            });
-        }
+        let (n, m) = known_shape(&a0, &b0)?;
         if b.len() != a.len() {
             return Err(Error::DimensionMismatch {
                 name: "the directions Bᵢ",

@@ -49,7 +49,7 @@ where
     /// product. `None` by default (the check then reads ẋ(0)'s length).
     ///
     /// ```
-    /// use adaptid_core::{LinearPlant, Plant};
+    /// use adaptid_core::{plant::LinearPlant, Plant};
     /// use nalgebra::{DMatrix, Dyn};
     /// let plant = LinearPlant::<f64, Dyn, Dyn>::new(DMatrix::zeros(3, 3), DMatrix::zeros(3, 2))?;
     /// assert_eq!(plant.sizes(), Some((3, 2)));
