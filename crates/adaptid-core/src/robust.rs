@@ -843,8 +843,9 @@ where
 
     fn check_start(&self, theta_hat: &OVector<T, P>) -> Result<(), Error> {
         let distance = to_f64((theta_hat - &self.centre).norm() - self.radius);
-        // A start on the boundary up to rounding is in ([`clamp`] pulls it in).
-        if !(distance > START_SLACK * to_f64(self.radius)) {
+        // A start on the boundary up to rounding is in ([`clamp`] pulls it
+        // in); θ̂(0) is finite here (the builder checked it first).
+        if distance <= START_SLACK * to_f64(self.radius) {
             return Ok(());
         }
         Err(Error::OutsideSet {
@@ -1044,11 +1045,11 @@ where
         for i in 0..self.lo.len() {
             let d = to_f64((self.lo[i] - theta_hat[i]).max(theta_hat[i] - self.hi[i]));
             let r = d / to_f64(self.hi[i] - self.lo[i]);
-            if !(r <= relative) {
+            if r > relative || r.is_nan() {
                 (distance, relative) = (d, r);
             }
         }
-        if !(relative > START_SLACK) {
+        if relative <= START_SLACK {
             return Ok(());
         }
         Err(Error::OutsideSet {
