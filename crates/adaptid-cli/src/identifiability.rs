@@ -170,19 +170,18 @@ pub struct Identifiability {
 }
 
 /// The excitation of the last [`DRIFT_WINDOW`] of a run, when it is poor
-/// though the run's as a whole is not: θ̂ then stopped moving because the
-/// data stopped exciting it (a step or a constant input held to the end),
+/// though the run's as a whole is not (a step or a constant input held to
+/// the end): θ̂ then stops moving whether or not it has reached the plant,
 /// and a law that forgets, or that converges only under persistent
-/// excitation, has not necessarily reached the plant.
+/// excitation, has not necessarily reached it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Faded {
     /// The start of the window.
     pub from: f64,
-    /// Rank of the window's Gram matrix.
-    pub rank: usize,
-    /// Its condition number (`null` when singular).
-    pub condition: Option<f64>,
-    /// The parameters on its poorly excited directions.
+    /// The least excited direction's excitation per unit time in the
+    /// window, over the run's average in that direction (below 10⁻³).
+    pub ratio: f64,
+    /// The parameters on that direction (share ≥ [`MIN_SHARE`]).
     pub parameters: Vec<String>,
 }
 
@@ -218,6 +217,8 @@ pub struct Moments {
     /// S, row-major; only its upper triangle (a ≤ b) is summed.
     s: Vec<f64>,
     duration: f64,
+    /// The samples added (finite ones).
+    samples: usize,
     /// The samples not yet in S, by entry: `pending[a·BATCH + k]` is zₐ of
     /// the k-th, and `weights[k]` its dt.
     pending: Vec<f64>,
@@ -237,6 +238,7 @@ impl Moments {
             d,
             s: vec![0.0; d * d],
             duration: 0.0,
+            samples: 0,
             pending: vec![0.0; d * BATCH],
             weights: Vec::with_capacity(BATCH),
         }
@@ -262,6 +264,7 @@ impl Moments {
         }
         self.weights.push(dt);
         self.duration += dt;
+        self.samples += 1;
         if self.weights.len() == BATCH {
             self.flush();
         }
@@ -296,12 +299,22 @@ impl Moments {
         self.weights.clear();
     }
 
-    /// S (with the pending samples) and the time summed, as one vector: a
-    /// point of the run that [`Moments::since`] measures from.
+    /// S (with the pending samples), the time summed and the samples, as
+    /// one vector: a point of the run that [`Moments::since`] measures from.
     pub fn snapshot(&self) -> Vec<f64> {
         let mut v = self.settled().into_owned();
-        v.push(self.duration);
+        v.extend([self.duration, self.samples as f64]);
         v
+    }
+
+    /// The samples added.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The dimension d of z.
+    pub fn dimension(&self) -> usize {
+        self.d
     }
 
     /// The moments of the samples added after `snapshot` was taken. The
@@ -314,7 +327,9 @@ impl Moments {
         for ((l, now), then) in late.s.iter_mut().zip(settled.iter()).zip(snapshot) {
             *l = now - then;
         }
-        late.duration = self.duration - snapshot.get(self.d * self.d).copied().unwrap_or(0.0);
+        let at = |k: usize| snapshot.get(self.d * self.d + k).copied().unwrap_or(0.0);
+        late.duration = self.duration - at(0);
+        late.samples = self.samples.saturating_sub(at(1) as usize);
         late
     }
 
@@ -502,31 +517,60 @@ impl Gram {
 
 impl Identifiability {
     /// Adds the check of `late`, the Gram matrix of the window from `from`
-    /// to the end, for the law `law`: when the run as a whole excites every
-    /// direction but the window does not, [`Faded`] and a warning.
-    pub fn check_window(&mut self, late: &Gram, from: f64, law: &str, names: &[String]) {
-        if !self.poorly_excited.is_empty() || late.duration <= 0.0 {
+    /// to the end, against `whole`, the run's, for the law `law`: when the
+    /// run as a whole excites every direction but the window excites one of
+    /// them less than 1/[`MAX_CONDITION`] as much per unit time as the run
+    /// does on average, [`Faded`] and a warning.
+    pub fn check_window(
+        &mut self,
+        (whole, late): (&Gram, &Gram),
+        from: f64,
+        law: &str,
+        names: &[String],
+    ) {
+        if !(self.poorly_excited.is_empty() && late.duration > 0.0 && whole.duration > 0.0) {
             return;
         }
-        let window = late.report_with_drift(names, Vec::new());
-        if window.poorly_excited.is_empty() {
+        let p = whole.g.nrows();
+        // G = LLᵀ, well conditioned here; the window's excitation per unit
+        // time relative to the run's is L⁻¹ G_w L⁻ᵀ · T/T_w, whose smallest
+        // eigenvalue is the least excited direction's ratio.
+        let Some(chol) = whole.g.clone().cholesky() else {
+            return;
+        };
+        let l = chol.l();
+        let Some(l_inv) = l.clone().try_inverse() else {
+            return;
+        };
+        let m = &l_inv * &late.g * l_inv.transpose() * (whole.duration / late.duration);
+        let eig = ((&m + m.transpose()) * 0.5).symmetric_eigen();
+        let Some(k) = (0..p).min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+        else {
+            return;
+        };
+        let ratio = eig.eigenvalues[k];
+        if ratio * MAX_CONDITION >= 1.0 {
             return;
         }
-        let mut parameters: Vec<String> = window
-            .poorly_excited
-            .iter()
-            .flat_map(|d| d.parameters.iter().map(|(n, _)| n.clone()))
+        // The direction in θ: v = L⁻ᵀ y, and the parameters on it by share.
+        let v = l_inv.transpose() * eig.eigenvectors.column(k);
+        let norm2 = v.norm_squared();
+        let mut on: Vec<(String, f64)> = (0..p)
+            .map(|j| (j, v[j] * v[j] / norm2))
+            .filter(|&(_, share)| share >= MIN_SHARE)
+            .map(|(j, share)| {
+                (
+                    names.get(j).cloned().unwrap_or_else(|| format!("θ{j}")),
+                    share,
+                )
+            })
             .collect();
-        parameters.sort_unstable();
-        parameters.dedup();
-        let condition = window
-            .condition
-            .map_or("∞".to_string(), |c| format!("{c:.3e}"));
+        on.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let parameters: Vec<String> = on.into_iter().map(|(n, _)| n).collect();
         let text = format!(
-            "the excitation died out: from t = {from} to the end the regressor Gram matrix has rank {} of {} (condition {condition}), poorly exciting {}; θ̂ stopped moving because these data stopped exciting it, not because it reached the plant, and law {law} converges only while excited (excite the plant to the end of the record, or use law.type = \"least_squares\" without forgetting, which keeps what the earlier data showed)",
-            window.rank,
-            window.p,
-            if parameters.is_empty() { "no single parameter".to_string() } else { parameters.join(", ") }
+            "the excitation died out: from t = {from} to the end the data excite {} {:.1e} times as much per unit time as the run does on average, so θ̂ stopped moving there whether or not it had reached the plant; law {law} converges only while excited and has not necessarily reached it (excite the plant to the end of the record, or use law.type = \"least_squares\" without forgetting or resetting, which keeps what the earlier data showed)",
+            if parameters.is_empty() { "one direction".to_string() } else { parameters.join(", ") },
+            ratio.max(0.0)
         );
         self.warning = Some(match self.warning.take() {
             Some(w) => format!("{w}; {text}"),
@@ -534,8 +578,7 @@ impl Identifiability {
         });
         self.faded = Some(Faded {
             from,
-            rank: window.rank,
-            condition: window.condition,
+            ratio: ratio.max(0.0),
             parameters,
         });
     }

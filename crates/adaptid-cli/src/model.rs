@@ -23,7 +23,8 @@ pub const MAX_INPUTS: usize = 32;
 /// The most integrator steps one command may take: at the ~1 µs an 8-state RK4
 /// step costs, 10⁸ steps is minutes; a `t_end / dt` beyond it is a typing
 /// mistake (a step in the wrong unit), refused before it hangs the command.
-/// `paper`, `simulate` and each run of `montecarlo` are held to it.
+/// `paper`, `simulate`, each run of `montecarlo` and `identify` (its steps in
+/// all, counted as it goes) are held to it.
 pub const MAX_STEPS: f64 = 1e8;
 
 /// The most rows one command may record in memory (and write): 10⁷ rows of a

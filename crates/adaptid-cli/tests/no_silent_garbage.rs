@@ -787,8 +787,9 @@ fn excitation_that_dies_out_before_the_end_warns_for_a_law_that_needs_it() {
         (89.0..=90.0).contains(&faded["from"].as_f64().unwrap()),
         "{id}"
     );
-    // x settles to a constant: one direction of z, far beyond the limit.
-    assert!(faded["condition"].as_f64().unwrap() > 1e6, "{id}");
+    // x settles to a constant: the other directions of z die away.
+    assert!(faded["ratio"].as_f64().unwrap() < 1e-3, "{id}");
+    assert!(!faded["parameters"].as_array().unwrap().is_empty(), "{id}");
     let warning = id["warning"].as_str().unwrap();
     assert!(warning.contains("the excitation died out"), "{warning}");
 

@@ -642,7 +642,8 @@ where
     /// [`Error::DimensionMismatch`] (possible only at run-time sizes) for an
     /// A_m, Q, P, θ̂(0) or x̂(0) of another size than the parameterisation's,
     /// or a law whose gain, covariance or projection does not fit θ
-    /// ([`AdaptiveLaw::check_shape`]).
+    /// ([`AdaptiveLaw::check_shape`]); [`Error::OutsideSet`] for a θ̂(0)
+    /// outside the law's projection set ([`AdaptiveLaw::check_start`]).
     pub fn build(self) -> Result<SeriesParallel<T, Par, Law, N, M, P>, Error> {
         // Every size first (only run-time sizes can differ): nalgebra would
         // panic on a product of mismatched shapes below.

@@ -89,6 +89,9 @@ where
     ) -> Self::State {
         self.0.initial_state(shape)
     }
+    fn check_start(&self, theta_hat: &SVector<T, P>) -> Result<(), crate::Error> {
+        self.0.check_start(theta_hat)
+    }
     #[inline]
     fn normalisation(&self, x: &SVector<T, N>, u: &SVector<T, M>) -> T {
         self.0.normalisation(x, u)

@@ -22,6 +22,10 @@ use super::IdentifyOutcome;
 /// refused, so that a gap of 10⁹ max_gaps cannot hang the run.
 const MAX_HOLD_STEPS: f64 = 1e5;
 
+/// The excitation of a run's last part is judged only from this many
+/// samples per entry of z = (x, u) or more: fewer cannot span z anyway.
+const WINDOW_SAMPLES_PER_ENTRY: usize = 4;
+
 /// The longest step at which the integrator is stable for ε̇ = A_m ε along
 /// the real axis: |hλ| ≤ 2 for Euler and Heun, ≤ 2.785 for RK4 (where
 /// |R(z)| = 1 on the negative real axis), λ the eigenvalue of A_m of largest
@@ -110,6 +114,8 @@ pub struct Identification<'a> {
     /// whether a sample interval has yet been split for stability (said once).
     steps: f64,
     split_said: bool,
+    /// Of `steps`, those beyond one an interval (splits for stability or gaps).
+    extra_steps: f64,
     /// The confidence intervals along the run, or why there are none.
     confidence: IntervalTrack,
     /// The gated parameter along the run.
@@ -159,6 +165,7 @@ impl<'a> Identification<'a> {
             intervals: 0,
             steps: 0.0,
             split_said: false,
+            extra_steps: 0.0,
             confidence: IntervalTrack::new(confidence),
             gate,
             eps: Vec::new(),
@@ -502,6 +509,17 @@ impl<'a> Identification<'a> {
             );
         }
         self.steps += pieces as f64;
+        self.extra_steps += pieces.saturating_sub(1) as f64;
+        if self.steps > MAX_STEPS && self.extra_steps < 0.5 * self.steps {
+            // Mostly one step a sample: the record itself is that long.
+            return Err(self.time_error(
+                sample.line,
+                format!(
+                    "the run needs more than {MAX_STEPS:e} integrator steps by t = {}, most of them one a sample: split the record into parts of fewer samples",
+                    sample.t
+                ),
+            ));
+        }
         if self.steps > MAX_STEPS {
             return Err(self.time_error(
                 sample.line,
@@ -693,14 +711,22 @@ impl<'a> Identification<'a> {
             let t_end = summary.t_last.unwrap_or_default();
             let history = self.trail.history(t_end, &summary.theta_hat_final);
             let basis = self.id.regressor_basis();
-            let mut report = self.gram.gram(&basis).report(&summary.names, &history);
+            let whole = self.gram.gram(&basis);
+            let mut report = whole.report(&summary.names, &history);
             if !self.settings.keeps_information {
+                // Every direction is compared with the run's own excitation
+                // per unit time, so a short window of few samples or a slow
+                // input is not mistaken for excitation that died out.
                 // The window the drift test reads, and no shorter.
                 let t_first = summary.t_first.unwrap_or_default();
                 let from = t_end - DRIFT_WINDOW * (t_end - t_first);
                 if let Some((from, snapshot)) = self.moments_trail.at_or_before(from) {
-                    let late = self.gram.since(snapshot).gram(&basis);
-                    report.check_window(&late, *from, summary.law, &summary.names);
+                    let late = self.gram.since(snapshot);
+                    // Too few samples in the window to span z say nothing.
+                    if late.samples() >= WINDOW_SAMPLES_PER_ENTRY * late.dimension() {
+                        let late = late.gram(&basis);
+                        report.check_window((&whole, &late), *from, summary.law, &summary.names);
+                    }
                 }
             }
             summary.identifiability = Some(report);
