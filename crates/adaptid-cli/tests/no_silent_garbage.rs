@@ -161,6 +161,30 @@ fn identify_on_coarsely_sampled_data_with_a_high_gain_is_sane_or_stops() {
     }
 }
 
+#[test]
+fn a_log_sampled_coarsely_for_the_estimated_dynamics_warns() {
+    // The log's plant has |λ| = 2 at Δt = 0.02. Every 25th row is Δt = 0.5:
+    // |λ|·Δt ≈ 1, where the interpolation between samples biases Â.
+    let dir = tempfile::tempdir().unwrap();
+    let config = oscillator_setup(dir.path(), 20.0);
+    let coarse = decimated(dir.path(), 25);
+    let (_, summary, err) = run_identify(&coarse, &config, &dir.path().join("coarse"));
+    let warnings = summary["data_warnings"].as_array().unwrap();
+    let sampling: Vec<&str> = warnings
+        .iter()
+        .filter_map(|w| w.as_str())
+        .filter(|w| w.contains("sampled coarsely"))
+        .collect();
+    assert_eq!(sampling.len(), 1, "{summary} {err}");
+    assert!(sampling[0].contains("Δt = 0.5000"), "{}", sampling[0]);
+    // Every 5th row, |λ|·Δt ≈ 0.2: no such warning.
+    let fine = decimated(dir.path(), 5);
+    let (code, summary, err) = run_identify(&fine, &config, &dir.path().join("fine"));
+    assert_eq!(code, Some(0), "{err}");
+    let text = summary["data_warnings"].to_string();
+    assert!(!text.contains("sampled coarsely"), "{text}");
+}
+
 /// Runs `identify` on `data` with `config`; (exit code, summary, stderr).
 fn run_identify(
     data: &Path,

@@ -750,6 +750,12 @@ impl<'a> Identification<'a> {
             }
         }
         let (a, b) = self.id.matrices();
+        if let Some(dt) = self.trust.mean_interval(self.intervals) {
+            let held = self.settings.cfg.run.update == Update::Held;
+            summary
+                .data_warnings
+                .extend(super::trust::sampling_warning(&a, dt, held));
+        }
         summary.a_hat_final = output::rows_of(&a);
         summary.b_hat_final = output::rows_of(&b);
         let gated_rows = self.gate.take().map(|g| {

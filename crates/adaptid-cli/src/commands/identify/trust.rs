@@ -13,6 +13,15 @@ pub const UNUSED_SHARE: f64 = 0.05;
 pub const INTERVAL_SHARE: f64 = 0.05;
 /// This many samples in a row flagged as outliers are warned of.
 pub const OUTLIER_RUN: usize = 3;
+/// A mean sample interval Δt with |λ|·Δt above this, λ the eigenvalue of
+/// the estimated Â of largest modulus, is warned of: fewer than about 12
+/// samples per period (or per time constant over 2) of the fastest mode the
+/// estimate claims. Between samples the identifier sees x and u interpolated
+/// (linearly, or held), and that error biases θ̂ as (|λ|Δt)². On a damped
+/// oscillator (ωₙ = 2, ζ = 0.1) with RK4 and linear interpolation the worst
+/// entry of Â was off by 0.1 % of ‖A‖ at |λ|Δt = 0.2, 1.2 % at 0.8, and past
+/// 1.5 its damping came out with the wrong sign, with no other warning.
+pub const SAMPLING_LIMIT: f64 = 0.5;
 
 /// The longest interval crossed and the longest run of flagged samples.
 #[derive(Debug, Default)]
@@ -63,6 +72,11 @@ impl Trust {
         self.run = None;
     }
 
+    /// The mean interval crossed over `intervals` intervals (`None` before any).
+    pub fn mean_interval(&self, intervals: usize) -> Option<f64> {
+        (intervals > 0 && self.crossed > 0.0).then(|| self.crossed / intervals as f64)
+    }
+
     /// The warnings of a run that read `rows_read` rows, used
     /// `samples_used` samples (of which `held` with values held) and crossed
     /// `intervals` intervals.
@@ -98,6 +112,50 @@ impl Trust {
             ));
         }
         out
+    }
+}
+
+/// The warning of a log sampled coarsely against the estimate's own
+/// dynamics: the eigenvalue λ of `a_hat` of largest modulus, at a mean
+/// sample interval `dt`, beyond [`SAMPLING_LIMIT`] in |λ|·Δt. `None` for a
+/// finer sampling, and for an Â that is not finite or whose eigenvalues do
+/// not converge (other checks speak for such a run).
+pub fn sampling_warning(a_hat: &nalgebra::DMatrix<f64>, dt: f64, held: bool) -> Option<String> {
+    if a_hat.is_empty() || !a_hat.iter().all(|v| v.is_finite()) || !(dt > 0.0) {
+        return None;
+    }
+    let schur = nalgebra::linalg::Schur::try_new(a_hat.clone(), f64::EPSILON, 100_000)?;
+    let lambda = schur
+        .complex_eigenvalues()
+        .iter()
+        .copied()
+        .max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
+    let ratio = lambda.norm() * dt;
+    (ratio > SAMPLING_LIMIT).then(|| {
+        let between = if held {
+            "held from one sample to the next"
+        } else {
+            "interpolated linearly"
+        };
+        let mode = if lambda.im == 0.0 {
+            format!("λ = {}", short(lambda.re))
+        } else {
+            format!("λ = {} ± {}i", short(lambda.re), short(lambda.im.abs()))
+        };
+        format!(
+            "the data are sampled coarsely for the dynamics the estimate finds: its fastest mode, {mode}, has |λ|·Δt = {ratio:.2} at the mean sample interval Δt = {} (above {SAMPLING_LIMIT}: fewer than about {:.0} samples per period); between samples the identifier sees x and u {between}, a bias in θ̂ that grows as (|λ|·Δt)², and a mode faster than the sampling is not resolved at all: sample faster (|λ|·Δt ≤ {SAMPLING_LIMIT}) or treat Â's fast entries with doubt",
+            short(dt),
+            std::f64::consts::TAU / ratio
+        )
+    })
+}
+
+/// Four significant digits, in exponent form only far from unit scale.
+fn short(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.3e}")
     }
 }
 
@@ -158,5 +216,24 @@ mod tests {
         }
         let w = t.warnings(1000, 1000, 0, 999);
         assert!(w[0].starts_with("60 of 1000 rows (6 %)"), "{w:?}");
+    }
+
+    #[test]
+    fn coarse_sampling_is_judged_by_the_fastest_mode_of_the_estimate() {
+        // ωₙ = 2, ζ = 0.1: |λ| = 2.
+        let a = nalgebra::DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]);
+        assert!(sampling_warning(&a, 0.2, false).is_none(), "|λ|Δt = 0.4");
+        let w = sampling_warning(&a, 0.3, false).expect("|λ|Δt = 0.6");
+        assert!(w.contains("|λ|·Δt = 0.60"), "{w}");
+        assert!(w.contains("interpolated linearly"), "{w}");
+        assert!(sampling_warning(&a, 0.3, true).unwrap().contains("held"));
+        // A real fast mode counts as much as an oscillation: λ = −100 at Δt = 0.01.
+        let stiff = nalgebra::DMatrix::from_row_slice(2, 2, &[-100.0, 0.0, 0.0, -1.0]);
+        assert!(sampling_warning(&stiff, 0.01, false).is_some());
+        assert!(sampling_warning(&stiff, 0.004, false).is_none());
+        // Nothing to judge: no interval, an Â that is not finite.
+        assert!(sampling_warning(&a, 0.0, false).is_none());
+        let nan = nalgebra::DMatrix::from_row_slice(1, 1, &[f64::NAN]);
+        assert!(sampling_warning(&nan, 1.0, false).is_none());
     }
 }
