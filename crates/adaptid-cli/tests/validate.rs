@@ -279,6 +279,19 @@ fn bad_model_and_data_files_are_located_errors() {
         .0
         .code(2)
         .stderr(predicates::str::contains("too few samples: 2"));
+    // Ten samples fit L = 8 but not the default 25: the option is named.
+    let mut ten = String::from("t,x0,x1,u0\n");
+    for k in 0..10 {
+        ten += &format!("{},0.{k},0,{k}\n", 0.02 * k as f64);
+    }
+    let ten = file(dir.path(), "ten.csv", &ten);
+    validate(&ten, &model, Some(&config), &out)
+        .0
+        .code(2)
+        .stderr(predicates::str::contains(
+            "`--lags`: 25 lags need L + 2 = 27 samples",
+        ))
+        .stderr(predicates::str::contains("has 10: give --lags 8 or fewer"));
     let bad_row = file(
         dir.path(),
         "bad_row.csv",

@@ -235,6 +235,19 @@ fn compare_failed(
         e @ (ValidationError::Diverged { .. } | ValidationError::TooManySteps { .. }) => {
             eprintln!("error: {model}: {e}");
         }
+        // A record that a smaller L would fit: the option, not the data, is
+        // what to change.
+        ValidationError::TooFewSamples { got, need } if got >= 3 => {
+            return Err(CliError::Argument {
+                name: "--lags",
+                message: format!(
+                    "{} lags need L + 2 = {need} samples, and {} has {got}: give --lags {} or fewer, or a longer record",
+                    args.lags,
+                    args.data.display(),
+                    got - 2
+                ),
+            });
+        }
         ValidationError::TooManyLags { lags, samples: n } => {
             return Err(CliError::Argument {
                 name: "--lags",
