@@ -428,6 +428,9 @@ impl Gram {
 
     fn report_with_drift(&self, names: &[String], drifting: Vec<Drift>) -> Identifiability {
         let p = self.g.nrows();
+        if !self.is_finite() {
+            return self.overflowed(drifting);
+        }
         let sym = (&self.g + self.g.transpose()) * 0.5;
         let eig = sym.symmetric_eigen();
         let mut order: Vec<usize> = (0..p).collect();
@@ -492,13 +495,7 @@ impl Gram {
                 if weak.is_empty() { "no single parameter".to_string() } else { weak.join(", ") }
             ));
         }
-        if !drifting.is_empty() {
-            let names: Vec<&str> = drifting.iter().map(|d| d.name.as_str()).collect();
-            parts.push(format!(
-                "the estimate is still drifting over the last 10 % of the run ({}): run longer",
-                names.join(", ")
-            ));
-        }
+        parts.extend(drift_warning(&drifting));
         Identifiability {
             duration: self.duration,
             lambda_min,
@@ -511,6 +508,47 @@ impl Gram {
             drifting,
             faded: None,
             warning: (!parts.is_empty()).then(|| parts.join("; ")),
+        }
+    }
+}
+
+/// The warning of parameters still drifting, if any.
+fn drift_warning(drifting: &[Drift]) -> Option<String> {
+    (!drifting.is_empty()).then(|| {
+        let names: Vec<&str> = drifting.iter().map(|d| d.name.as_str()).collect();
+        format!(
+            "the estimate is still drifting over the last 10 % of the run ({}): run longer",
+            names.join(", ")
+        )
+    })
+}
+
+impl Gram {
+    /// Whether every entry of G is finite.
+    fn is_finite(&self) -> bool {
+        self.g.iter().all(|v| v.is_finite())
+    }
+
+    /// The report of a G whose sums overflowed: data beyond about 10¹⁵⁴
+    /// square past the largest double. Nothing can be read off such a G, so
+    /// its eigenvalues are NaN (`null` in JSON) and the warning says why.
+    fn overflowed(&self, drifting: Vec<Drift>) -> Identifiability {
+        let mut parts = vec![format!(
+            "the regressor Gram matrix G = Σ ΦᵀΦ·Δt overflowed (an entry is not finite): the data are too large for its sums (x or u beyond about 1e154, as the log of an unstable plant grows), so whether this run identifies θ cannot be judged, and the estimate is not to be trusted; rescale the data, or cut the log before it grows without bound"
+        )];
+        parts.extend(drift_warning(&drifting));
+        Identifiability {
+            duration: self.duration,
+            lambda_min: f64::NAN,
+            lambda_max: f64::NAN,
+            condition: None,
+            rank: 0,
+            p: self.g.nrows(),
+            max_condition: MAX_CONDITION,
+            poorly_excited: Vec::new(),
+            drifting,
+            faded: None,
+            warning: Some(parts.join("; ")),
         }
     }
 }
@@ -528,7 +566,12 @@ impl Identifiability {
         law: &str,
         names: &[String],
     ) {
-        if !(self.poorly_excited.is_empty() && late.duration > 0.0 && whole.duration > 0.0) {
+        if !(self.poorly_excited.is_empty()
+            && late.duration > 0.0
+            && whole.duration > 0.0
+            && whole.is_finite()
+            && late.is_finite())
+        {
             return;
         }
         let p = whole.g.nrows();

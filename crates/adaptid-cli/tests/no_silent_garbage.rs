@@ -185,6 +185,53 @@ fn a_log_sampled_coarsely_for_the_estimated_dynamics_warns() {
     assert!(!text.contains("sampled coarsely"), "{text}");
 }
 
+#[test]
+fn a_log_too_large_for_the_gram_sums_warns_instead_of_passing_with_nan() {
+    // The log of an unstable plant (eigenvalues 1 ± 1.7i) grows to ~1e156
+    // before `simulate` stops: z zᵀ overflows, and G with it.
+    let dir = tempfile::tempdir().unwrap();
+    let law = "[law]\ntype = \"least_squares\"\ngamma0 = 100.0\nlambda = 2.0\nalpha = 1.0\n";
+    let scenario = file(
+        dir.path(),
+        "unstable.toml",
+        &format!(
+            "[plant]\ntype = \"linear\"\na = [[0.0, 1.0], [-4.0, 2.0]]\nb = [[0.0], [1.0]]\n\
+             [parameterisation]\ntype = \"full_matrix\"\n[identifier]\na_m = -2.0\nq = 1.0\n{law}\
+             [[excitation]]\ntype = \"sinusoid\"\namplitude = 1.0\nfrequency = 1.0\n\
+             [noise]\nstd = 1e-3\nseed = 1\n\
+             [simulation]\nintegrator = \"rk4\"\ndt = 0.01\nt_end = 400.0\nrecord_every = 1.0\n"
+        ),
+    );
+    let data = dir.path().join("unstable.csv");
+    let made = adaptid()
+        .arg("simulate")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(dir.path().join("sim"))
+        .arg("--write-data")
+        .arg(&data)
+        .output()
+        .unwrap();
+    assert_eq!(made.status.code(), Some(1), "{}", stderr_of(&made));
+    let config = file(
+        dir.path(),
+        "id.toml",
+        &format!(
+            "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+             [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [1.0]]\n\
+             [identifier]\na_m = -2.0\nq = 1.0\n{law}"
+        ),
+    );
+    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("id"));
+    let id = &summary["identifiability"];
+    assert!(id["lambda_min"].is_null(), "{id}");
+    let warning = id["warning"].as_str().unwrap_or_default();
+    assert!(
+        code != Some(0) || warning.contains("Gram matrix G = Σ ΦᵀΦ·Δt overflowed"),
+        "exit {code:?} without the overflow named: {summary} {err}"
+    );
+}
+
 /// Runs `identify` on `data` with `config`; (exit code, summary, stderr).
 fn run_identify(
     data: &Path,
