@@ -401,4 +401,26 @@ fn rodas4_refuses_a_joint_state_whose_jacobian_would_not_fit() {
         err.contains("simulation.integrator") && err.contains("6670 components"),
         "{err}"
     );
+    // Least squares at 6 states and 3 inputs: 12 + 36 + 9 + 36² = 1 353
+    // components, a 1 353 × 1 353 factorisation at every step, which ran
+    // for hours; refused before it starts.
+    let text = scenario(
+        6,
+        3,
+        2.0,
+        "integrator = \"rodas4\"\ndt = 0.01\nt_end = 200.0",
+        "",
+    )
+    .replace(
+        "[law]\ntype = \"lyapunov\"\ngamma = 2.0",
+        "[law]\ntype = \"least_squares\"\ngamma0 = 100.0\nlambda = 2.0\nalpha = 0.1",
+    );
+    let sc = file(dir.path(), "six.toml", &text);
+    adaptid()
+        .arg("simulate")
+        .arg(&sc)
+        .arg("--check")
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains("N = 1353 components"));
 }

@@ -163,10 +163,13 @@ fn check_times(path: &Path, sim: &SimulationSpec) -> Result<f64, CliError> {
     Ok(record_every)
 }
 
-/// The largest joint state `rodas4` takes: it forms a dense Jacobian of the
-/// joint state (the plant, x̂, θ̂ and the law's state) by one right-hand side
-/// per component, 4 000² numbers (128 MB) and 4 000 evaluations per Jacobian.
-pub const MAX_RODAS4_COMPONENTS: usize = 4_000;
+/// The largest joint state `rodas4` takes: each step forms a dense Jacobian
+/// of the joint state (the plant, x̂, θ̂ and the law's state) by one
+/// right-hand side per component and factorises an N × N matrix, ⅔N³ flops.
+/// At N ≈ 3 000 (least squares on `full_ab` at 6 states and 3 inputs) that
+/// was 87 s for two seconds of simulated time, hours for a run of minutes;
+/// at 600, (600/3 000)³ of it: under a second.
+pub const MAX_RODAS4_COMPONENTS: usize = 600;
 
 /// `rodas4` on a joint state of at most [`MAX_RODAS4_COMPONENTS`]
 /// components: 2n + p, plus the filters (n + m) of the filtered laws and
@@ -193,7 +196,7 @@ fn check_jacobian_size(
             path,
             "simulation.integrator",
             format!(
-                "`rodas4` forms a dense Jacobian of the joint state, here {components} components (more than {MAX_RODAS4_COMPONENTS}): use `dop853`, `dopri5` or a fixed step"
+                "`rodas4` forms and factorises a dense Jacobian of the joint state at every step (⅔N³ flops), here N = {components} components (more than {MAX_RODAS4_COMPONENTS}), which would run for hours: use `dop853`, `dopri5` or a fixed step (or a Lyapunov law, whose joint state has no p × p covariance)"
             ),
         ));
     }
