@@ -720,6 +720,37 @@ fn simulate_warns_when_the_estimate_ends_further_from_the_plant_than_zero() {
     );
 }
 
+#[test]
+fn simulate_warns_when_a_free_response_dies_out_before_the_estimate_arrives() {
+    // No input, x(0) = (1, 0): the response decays within seconds, θ̂ stops
+    // 60 % off θ, and the Gram matrix of the whole run is well conditioned.
+    let scenario = |amplitude: f64| {
+        format!(
+            "[plant]\ntype = \"linear\"\na = [[0.0, 1.0], [-9.0, -0.6]]\nb = [[0.0], [1.0]]\n\
+             [identifier]\na_m = -2.0\nq = 1.0\n\
+             [law]\ntype = \"normalised_gradient\"\ngamma = 10.0\nlambda = 1.0\nalpha = 1.0\n\
+             [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
+             terms = [{{ amplitude = {amplitude}, frequency = 1.0 }}, {{ amplitude = {amplitude}, frequency = 2.5 }}]\n\
+             [simulation]\nintegrator = \"rk4\"\ndt = 0.01\nt_end = 100.0\nx0 = [1.0, 0.0]\n"
+        )
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let free = file(dir.path(), "free.toml", &scenario(0.0));
+    let (summary, report) = simulate_summary(&free, &dir.path().join("free"));
+    let warning = summary["estimate_warning"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{summary}"));
+    assert!(warning.contains("has not reached the plant"), "{warning}");
+    assert!(
+        report.contains("WARNING: the estimate has not reached"),
+        "{report}"
+    );
+    // Excited to the end, the same law reaches the plant: no such warning.
+    let excited = file(dir.path(), "excited.toml", &scenario(2.0));
+    let (summary, _) = simulate_summary(&excited, &dir.path().join("excited"));
+    assert!(summary["estimate_warning"].is_null(), "{summary}");
+}
+
 /// Whether θ̂ still drifts is read along the run, not off the recorded rows:
 /// a `record_every` as long as the run (two rows) once hid the drift of a
 /// noisy run, in `simulate` and in `identify` alike.

@@ -118,6 +118,11 @@ pub struct SimulateSummary {
 /// more has hardly moved: a run that identifies removes most of it.
 const HARDLY_MOVED: f64 = 0.9;
 
+/// An estimate whose error max |θ̂ − θ| ends above this fraction of max |θ|
+/// has not reached the plant, whatever else the run says: a free response
+/// that decays before θ̂ converges ended 60 % off with no other warning.
+const NOT_REACHED: f64 = 0.1;
+
 /// Ω_z of a gyroscope's A (or Â).
 fn omega(a: &nalgebra::DMatrix<f64>) -> f64 {
     adaptid_mems::rates::omega_z(&nalgebra::Matrix4::from_fn(|i, j| a[(i, j)]))
@@ -172,6 +177,12 @@ impl SimulateSummary {
                 .map(|e0| format!(
                     "the estimate has hardly moved towards the plant: max |θ̂ − θ| = {error:.3e} at the end against {e0:.3e} at the start; θ̂ has not converged (a larger gain, a longer run or a richer input)"
                 ))
+                .or_else(|| {
+                    (sc.theta_true.is_some() && error > NOT_REACHED * scale).then(|| format!(
+                        "the estimate has not reached the plant: max |θ̂ − θ| = {error:.3e} at the end is {:.0} % of max |θ| = {scale:.3e}; θ̂ has not converged (a longer run, a larger gain, or an input that excites the plant to the end; see identifiability)",
+                        100.0 * error / scale
+                    ))
+                })
         };
         Self {
             command: "simulate",
