@@ -17,8 +17,14 @@
 //!
 //! The noise is estimated from the data: for a signal sampled fast against
 //! its bandwidth the second difference xₖ₊₁ − 2xₖ + xₖ₋₁ is the noise's, of
-//! variance 6σ². Smooth signals sampled coarsely give a larger estimate, so
-//! the check then warns less, never more.
+//! variance 6σ², and so are the third and fourth, of variance 20σ² and 70σ²
+//! (the central binomial coefficients). A smooth signal adds its curvature,
+//! a sinusoid sampled at ωΔt a share (2 sin(ωΔt/2))ᵏ of its amplitude to the
+//! k-th difference, so the estimate is the smallest of the three: at ten
+//! samples per period the fourth difference's is ten times below the
+//! second's, which alone took a converged-looking ε for noise and hid a θ̂
+//! that never left θ̂(0). Sampled more coarsely still the estimate grows,
+//! so the check then warns less, never more.
 
 use serde::Serialize;
 
@@ -33,6 +39,13 @@ pub const UNSTABLE_FACTOR: f64 = 1e3;
 /// A state's RMS ε over the end window beyond this many times its noise
 /// estimate counts as not converged (a converged run's ratio is about 1).
 pub const NOISE_FACTOR: f64 = 10.0;
+
+/// …and beyond this many times the estimate from the second differences
+/// alone: on smooth data that one is the sampling's curvature, which sets
+/// the error a linear interpolation between samples leaves in a converged
+/// ε (about 0.2 of it on the oscillator at 10 to 60 samples per period),
+/// while the smaller estimate of the higher differences no longer does.
+pub const CURVATURE_FACTOR: f64 = 1.0;
 
 /// …and beyond this share of the RMS of the largest state over the window,
 /// so that noise-free data, whose noise estimate is only the sampling's
@@ -70,10 +83,17 @@ struct Block {
     d_lag: Vec<f64>,
     /// Samples in the block.
     samples: usize,
+    /// Σ (Δ³xᵢ)² per state.
+    d3: Vec<f64>,
+    /// Σ (Δ⁴xᵢ)² per state.
+    d4: Vec<f64>,
     /// Second differences in the block.
     differences: usize,
-    /// Pairs of successive second differences in the block.
+    /// Pairs of successive second differences in the block (and third
+    /// differences: one a pair).
     lagged: usize,
+    /// Fourth differences in the block.
+    fourth: usize,
 }
 
 impl Block {
@@ -84,9 +104,12 @@ impl Block {
             x2: vec![0.0; n],
             d2: vec![0.0; n],
             d_lag: vec![0.0; n],
+            d3: vec![0.0; n],
+            d4: vec![0.0; n],
             samples: 0,
             differences: 0,
             lagged: 0,
+            fourth: 0,
         }
     }
 
@@ -103,9 +126,16 @@ impl Block {
         for (a, b) in self.d_lag.iter_mut().zip(&other.d_lag) {
             *a += b;
         }
+        for (a, b) in self.d3.iter_mut().zip(&other.d3) {
+            *a += b;
+        }
+        for (a, b) in self.d4.iter_mut().zip(&other.d4) {
+            *a += b;
+        }
         self.samples += other.samples;
         self.differences += other.differences;
         self.lagged += other.lagged;
+        self.fourth += other.fourth;
     }
 }
 
@@ -120,7 +150,9 @@ pub struct PredictionTrack {
     last: Vec<f64>,
     /// The last second difference, for their lag-one products.
     last_d: Vec<f64>,
-    /// Samples since the start or the last restart (up to 3).
+    /// The last third difference.
+    last_d3: Vec<f64>,
+    /// Samples since the start or the last restart (up to 4).
     run_in: usize,
     max_abs_x: f64,
     max_abs_eps: f64,
@@ -139,6 +171,7 @@ impl PredictionTrack {
             before: vec![0.0; n],
             last: vec![0.0; n],
             last_d: vec![0.0; n],
+            last_d3: vec![0.0; n],
             run_in: 0,
             max_abs_x: 0.0,
             max_abs_eps: 0.0,
@@ -166,18 +199,23 @@ impl PredictionTrack {
         block.samples += 1;
         let difference = self.run_in >= 2;
         let lagged = self.run_in >= 3;
+        let fourth = self.run_in >= 4;
         if difference {
             block.differences += 1;
         }
         if lagged {
             block.lagged += 1;
         }
+        if fourth {
+            block.fourth += 1;
+        }
         // Every slice cut to n first, so that the loop indexes without checks.
         let (x, x_hat) = (&x[..n], &x_hat[..n]);
         let (eps2, x2, d2) = (&mut block.eps2[..n], &mut block.x2[..n], &mut block.d2[..n]);
         let d_lag = &mut block.d_lag[..n];
+        let (d3, d4) = (&mut block.d3[..n], &mut block.d4[..n]);
         let (last, before) = (&mut self.last[..n], &mut self.before[..n]);
-        let last_d = &mut self.last_d[..n];
+        let (last_d, last_d3) = (&mut self.last_d[..n], &mut self.last_d3[..n]);
         for i in 0..n {
             let (xi, e) = (x[i], x[i] - x_hat[i]);
             eps2[i] += e * e;
@@ -187,6 +225,13 @@ impl PredictionTrack {
                 d2[i] += d * d;
                 if lagged {
                     d_lag[i] += d * last_d[i];
+                    let third = d - last_d[i];
+                    d3[i] += third * third;
+                    if fourth {
+                        let f = third - last_d3[i];
+                        d4[i] += f * f;
+                    }
+                    last_d3[i] = third;
                 }
                 last_d[i] = d;
             }
@@ -198,7 +243,7 @@ impl PredictionTrack {
             before[i] = last[i];
             last[i] = xi;
         }
-        self.run_in = (self.run_in + 1).min(3);
+        self.run_in = (self.run_in + 1).min(4);
     }
 
     /// The identifier restarted after a gap: a jump across it is not noise,
@@ -226,11 +271,26 @@ impl PredictionTrack {
             .map(|&s| mean(s, window.samples))
             .collect();
         let rms_x: Vec<f64> = window.x2.iter().map(|&s| mean(s, window.samples)).collect();
+        // The smallest of the k-th differences' estimates, k = 2, 3, 4, of
+        // those there are: each is σ for white noise, and a smooth signal's
+        // curvature shrinks with k (the module's notes).
+        let curvature: Vec<f64> = window
+            .d2
+            .iter()
+            .map(|&s| mean(s, window.differences) / 6f64.sqrt())
+            .collect();
         let noise: Option<Vec<f64>> = (window.differences > 0).then(|| {
-            window
-                .d2
-                .iter()
-                .map(|&s| mean(s, window.differences) / 6f64.sqrt())
+            (0..self.n)
+                .map(|i| {
+                    let mut sigma = curvature[i];
+                    if window.lagged > 0 {
+                        sigma = sigma.min(mean(window.d3[i], window.lagged) / 20f64.sqrt());
+                    }
+                    if window.fourth > 0 {
+                        sigma = sigma.min(mean(window.d4[i], window.fourth) / 70f64.sqrt());
+                    }
+                    sigma
+                })
                 .collect()
         });
         let scale = rms_x.iter().fold(0.0f64, |a, &v| a.max(v));
@@ -238,7 +298,9 @@ impl PredictionTrack {
         let unconverged: Vec<Unconverged> = match &noise {
             Some(noise) => (0..self.n)
                 .filter(|&i| {
-                    rms_eps[i] > NOISE_FACTOR * noise[i] && rms_eps[i] > RELATIVE_FLOOR * scale
+                    rms_eps[i] > NOISE_FACTOR * noise[i]
+                        && rms_eps[i] > CURVATURE_FACTOR * curvature[i]
+                        && rms_eps[i] > RELATIVE_FLOOR * scale
                 })
                 .map(|i| Unconverged {
                     state: name(i),
@@ -341,8 +403,9 @@ pub struct PredictionReport {
     pub window_start: f64,
     /// RMS εᵢ over the end window.
     pub rms_eps: Vec<f64>,
-    /// The noise σᵢ estimated from xᵢ's second differences over the end
-    /// window (`null` with fewer than three samples since a restart).
+    /// The noise σᵢ estimated from xᵢ's second, third and fourth
+    /// differences over the end window, the smallest of the three (`null`
+    /// with fewer than three samples since a restart).
     pub noise: Option<Vec<f64>>,
     /// max |xᵢ| over the run and the states.
     pub max_abs_x: f64,
@@ -429,8 +492,8 @@ mod tests {
         let r = t.report(&names(1)).unwrap();
         assert!(r.warning.is_none(), "{r:?}");
         let noise = r.noise.as_ref().unwrap()[0];
-        // The second-difference estimate of σ = 1e-3 (the sine's curvature
-        // adds h²|ẍ| ≈ 1e-4, the sampling error of 500 differences ~4 %).
+        // The estimate of σ = 1e-3 (the sine's curvature adds at most
+        // h²|ẍ| ≈ 1e-4, the sampling error of 500 differences ~4 %).
         assert!((noise - 1e-3).abs() < 0.15e-3, "{noise}");
         assert!(!r.unstable);
     }
@@ -467,15 +530,20 @@ mod tests {
         assert!(r.follows_noise, "{r:?}");
         assert!(r.warning.as_ref().unwrap().contains("fits the noise"));
         // A converged run (ε the noise) does not; nor does a noise-free one
-        // with ε a millionth of the curvature: its second differences are
-        // the sine's, correlated, not noise.
+        // with ε far below the estimate: its differences are the sine's,
+        // correlated, not noise.
         let converged = track(|k, _| noise(k as u64, 1e-3), 1e-3);
         assert!(!converged.report(&names(1)).unwrap().follows_noise);
         let clean = track(|_, time| 1e-12 * time.cos(), 0.0)
             .report(&names(1))
             .unwrap();
-        let ratio = clean.rms_eps[0] / clean.noise.as_ref().unwrap()[0];
-        assert!(ratio < 1e-6 && !clean.follows_noise, "{ratio} {clean:?}");
+        // The estimate is the fourth differences', h⁴·RMS(sin)/√70 ≈ 8.5e-10
+        // at h = 0.01, where the second differences give h²·RMS(sin)/√6 ≈
+        // 2.9e-5: the higher orders see through a smooth signal's curvature.
+        let estimate = clean.noise.as_ref().unwrap()[0];
+        assert!((0.5e-9..2e-9).contains(&estimate), "{estimate}");
+        let ratio = clean.rms_eps[0] / estimate;
+        assert!(ratio < 1e-2 && !clean.follows_noise, "{ratio} {clean:?}");
     }
 
     #[test]

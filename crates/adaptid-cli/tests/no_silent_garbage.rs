@@ -232,6 +232,82 @@ fn a_log_too_large_for_the_gram_sums_warns_instead_of_passing_with_nan() {
     );
 }
 
+#[test]
+fn an_estimate_that_never_moved_on_a_smooth_log_at_ten_samples_a_period_warns() {
+    // A noise-free log of ẍ = −9x − 0.6ẋ + u kept at every 20th step
+    // (Δt = 0.2, about ten samples a period): the second differences alone
+    // read the curvature as noise 0.045, and ε = 0.19 of a θ̂ that never left
+    // θ̂(0) passed as converged. The higher differences see through it.
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(
+        dir.path(),
+        "plant.toml",
+        "[plant]\ntype = \"linear\"\na = [[0.0, 1.0], [-9.0, -0.6]]\nb = [[0.0], [1.0]]\n\
+         [identifier]\na_m = -2.0\nq = 1.0\n[law]\ntype = \"lyapunov\"\ngamma = 20.0\n\
+         [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
+         terms = [{ amplitude = 2.0, frequency = 1.0 }, { amplitude = 2.0, frequency = 2.5 }]\n\
+         [simulation]\nintegrator = \"rk4\"\ndt = 0.01\nt_end = 100.0\n",
+    );
+    let full = dir.path().join("full.csv");
+    let made = adaptid()
+        .arg("simulate")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(dir.path().join("sim"))
+        .arg("--write-data")
+        .arg(&full)
+        .output()
+        .unwrap();
+    assert_eq!(made.status.code(), Some(0), "{}", stderr_of(&made));
+    let text = std::fs::read_to_string(&full).unwrap();
+    let mut lines = text.lines();
+    let mut coarse = format!("{}\n", lines.next().unwrap());
+    for l in lines.step_by(20) {
+        coarse += l;
+        coarse.push('\n');
+    }
+    let data = file(dir.path(), "every20.csv", &coarse);
+    let config = |name: &str, start_and_gain: &str| {
+        file(
+            dir.path(),
+            name,
+            &format!(
+                "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+                 [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [1.0]]\n{start_and_gain}"
+            ),
+        )
+    };
+    let still = config(
+        "still.toml",
+        "[identifier]\na_m = -2.0\nq = 1.0\ntheta0 = [0.5, 0.5, -6.0, -1.0]\n\
+         [law]\ntype = \"lyapunov\"\ngamma = 0.001\n",
+    );
+    let (code, summary, err) = run_identify(&data, &still, &dir.path().join("still"));
+    assert_eq!(code, Some(0), "{err}");
+    let theta = theta_of(&summary);
+    assert!((theta[2] + 6.0).abs() < 0.1, "θ̂ stays near θ̂(0): {theta:?}");
+    let prediction = &summary["prediction"];
+    assert_eq!(
+        prediction["unconverged"].as_array().unwrap().len(),
+        2,
+        "{prediction}"
+    );
+    assert!(prediction["warning"]
+        .as_str()
+        .unwrap()
+        .contains("θ̂ has not converged"));
+    // The same log with a gain that converges: no such warning.
+    let moving = config(
+        "moving.toml",
+        "[identifier]\na_m = -2.0\nq = 1.0\n[law]\ntype = \"lyapunov\"\ngamma = 20.0\n",
+    );
+    let (code, summary, err) = run_identify(&data, &moving, &dir.path().join("moving"));
+    assert_eq!(code, Some(0), "{err}");
+    let theta = theta_of(&summary);
+    assert!((theta[2] + 9.0).abs() < 0.5, "{theta:?}");
+    assert!(summary["prediction"]["warning"].is_null(), "{summary}");
+}
+
 /// Runs `identify` on `data` with `config`; (exit code, summary, stderr).
 fn run_identify(
     data: &Path,

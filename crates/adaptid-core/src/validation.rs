@@ -390,6 +390,17 @@ pub fn simulate(
     } else {
         f64::INFINITY
     };
+    // The count first: a record that needs too many sub-steps is refused
+    // before any is taken, not after the limit's worth of them.
+    let needed: f64 = t
+        .windows(2)
+        .map(|w| ((w[1] - w[0]) / h_max).ceil().max(1.0))
+        .sum();
+    if needed > options.max_substeps as f64 {
+        return Err(ValidationError::TooManySteps {
+            limit: options.max_substeps,
+        });
+    }
     let mut x = DVector::from_column_slice(x0);
     let mut out = Vec::with_capacity(t.len());
     out.push(x0.to_vec());
@@ -397,13 +408,8 @@ pub fn simulate(
     let f = |x: &DVector<f64>, u: &DVector<f64>| a * x + b * u;
     for k in 1..t.len() {
         let span = t[k] - t[k - 1];
-        let steps = (span / h_max).ceil().max(1.0);
-        if steps > (options.max_substeps - substeps.min(options.max_substeps)) as f64 {
-            return Err(ValidationError::TooManySteps {
-                limit: options.max_substeps,
-            });
-        }
-        let steps = steps as usize;
+        // At most `max_substeps` (counted above).
+        let steps = (span / h_max).ceil().max(1.0) as usize;
         let h = span / steps as f64;
         let (u0, u1) = (
             DVector::from_column_slice(&u[k - 1]),
@@ -568,6 +574,36 @@ pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> Option<(DMatrix<f64>,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_record_beyond_the_sub_step_budget_is_refused_before_it_is_simulated() {
+        // ẋ = 10⁶·x overflows in the first interval; 100 intervals of 0.01
+        // at sub-steps of 0.2·10⁻⁶ need 5·10⁶ of them, over a budget of 10⁶.
+        // Refused on the count, not after a million sub-steps (nor on the
+        // divergence they would reach first).
+        let a = DMatrix::from_element(1, 1, 1e6);
+        let b = DMatrix::zeros(1, 1);
+        let t: Vec<f64> = (0..=100).map(|k| 0.01 * k as f64).collect();
+        let u = vec![vec![0.0]; t.len()];
+        let options = Options {
+            max_substeps: 1_000_000,
+            ..Options::default()
+        };
+        assert_eq!(
+            simulate(&a, &b, &t, &[1.0], &u, &options).unwrap_err(),
+            ValidationError::TooManySteps { limit: 1_000_000 }
+        );
+        // Within the budget the same model is simulated, and diverges.
+        let short = &t[..2];
+        let options = Options {
+            max_substeps: 100_000,
+            ..Options::default()
+        };
+        assert!(matches!(
+            simulate(&a, &b, short, &[1.0], &u[..2], &options),
+            Err(ValidationError::Diverged { .. })
+        ));
+    }
 
     #[test]
     fn fit_and_autocorrelation_against_hand_computed_values() {
