@@ -581,7 +581,7 @@ const LAW_CASES: &[(&str, &str, &str, &str, &str)] = &[
     ("robust", "law", "modification", "modification = { type = \"box_projection\", lo = [0.0, 0.0, 0.0, 0.0], hi = [1.0, 1.0, 1.0, inf] }", "`law.modification.hi`"),
     ("robust", "law", "modification", "modification = { type = \"ball_projection\", radius = -1.0 }", "`law.modification.radius`"),
     // A θ̂(0) outside the projection's set, which the guarantee needs it in.
-    ("robust", "law", "modification", "modification = { type = \"box_projection\", lo = [1.0, 1.0, 1.0, 1.0], hi = [2.0, 2.0, 2.0, 2.0] }", "`identifier.theta0`: θ̂(0) is outside the box of the projection"),
+    ("robust", "law", "modification", "modification = { type = \"box_projection\", lo = [1.0, 1.0, 1.0, 1.0], hi = [2.0, 2.0, 2.0, 2.0] }", "`identifier.theta0`: θ̂(0)[0] is outside the box of the projection"),
     ("robust", "law", "modification", "modification = { type = \"ball_projection\", radius = 1e-3, centre = [5.0, 5.0, 5.0, 5.0] }", "`identifier.theta0`: θ̂(0) is outside the ball of the projection"),
     ("robust", "law", "modification", "modification = { type = \"ball_projection\", radius = 1.0, centre = [0.0] }", "`law.modification.centre`"),
     ("robust", "simulation", "integrator", "integrator = \"dopri5\"", "`simulation.integrator`"),

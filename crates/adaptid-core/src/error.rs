@@ -196,12 +196,15 @@ pub enum Error {
     },
     /// A starting estimate outside the set a projection keeps θ̂ in: the
     /// projection's guarantee (theory §4) holds for a start inside the set.
-    #[error("{name} is outside the {set} by {distance:.4e}: the projection keeps θ̂ in its set only from a start inside it (start inside it, or widen it)")]
+    #[error("{name}{} is outside the {set} by {distance:.4e}: the projection keeps θ̂ in its set only from a start inside it (start inside it, or widen it)", Component(*.index))]
     OutsideSet {
         /// Which quantity (`θ̂(0)`).
         name: &'static str,
         /// The set (`box` or `ball` of the projection).
         set: &'static str,
+        /// The component that is out, for a box: the one whose bound is
+        /// violated most relative to the box's width there (`None` for a ball).
+        index: Option<usize>,
         /// How far outside: the largest bound violated, or |θ̂ − c| − r.
         distance: f64,
     },
@@ -231,6 +234,18 @@ pub enum Error {
 /// A limit of zero is a rate that overflowed (signals of 1e300 squared), not a
 /// step to ask for.
 struct StepLimit(f64);
+
+/// `[i]` after a quantity's name, or nothing.
+struct Component(Option<usize>);
+
+impl core::fmt::Display for Component {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self.0 {
+            Some(i) => write!(f, "[{i}]"),
+            None => Ok(()),
+        }
+    }
+}
 
 impl core::fmt::Display for StepLimit {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {

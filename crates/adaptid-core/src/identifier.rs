@@ -1335,7 +1335,9 @@ where
     /// # Errors
     /// [`Error::NonFinite`] if the new state has a non-finite entry,
     /// [`Error::DimensionMismatch`] if x̂ or θ̂ has another size (possible only
-    /// at run-time sizes); the state is then left unchanged.
+    /// at run-time sizes), [`Error::OutsideSet`] for a θ̂ outside the law's
+    /// projection set ([`AdaptiveLaw::check_start`]: the run goes on from
+    /// it as from a θ̂(0)); the state is then left unchanged.
     pub fn set_state(&mut self, state: IdentifierState<T, N, P, Law::State>) -> Result<(), Error> {
         check::ensure_len("x̂", &state.x_hat, self.state.x_hat.len())?;
         check::ensure_len("θ̂", &state.theta_hat, self.state.theta_hat.len())?;
@@ -1347,6 +1349,7 @@ where
                 index: 0,
             });
         }
+        self.law.check_start(&state.theta_hat)?;
         self.state = state;
         Ok(())
     }

@@ -363,7 +363,9 @@ where
     /// let outside = SeriesParallel::builder(-Matrix2::identity(), par, law)
     ///     .initial_estimate(Vector4::new(0.5, 3.0, 0.0, 0.0))
     ///     .build();
-    /// assert!(matches!(outside, Err(Error::OutsideSet { distance, .. }) if distance == 2.0));
+    /// let err = outside.unwrap_err();
+    /// assert!(matches!(err, Error::OutsideSet { index: Some(1), distance, .. } if distance == 2.0));
+    /// assert!(err.to_string().starts_with("θ̂(0)[1] is outside the box"));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     ///

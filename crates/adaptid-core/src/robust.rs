@@ -851,6 +851,7 @@ where
         Err(Error::OutsideSet {
             name: "θ̂(0)",
             set: "ball of the projection",
+            index: None,
             distance,
         })
     }
@@ -1041,12 +1042,12 @@ where
     fn check_start(&self, theta_hat: &OVector<T, P>) -> Result<(), Error> {
         // The worst bound violated, relative to the box's width there: a
         // start on a bound up to rounding is in ([`clamp`] pulls it in).
-        let (mut distance, mut relative) = (0.0, 0.0);
+        let (mut distance, mut relative, mut index) = (0.0, 0.0, 0);
         for i in 0..self.lo.len() {
             let d = to_f64((self.lo[i] - theta_hat[i]).max(theta_hat[i] - self.hi[i]));
             let r = d / to_f64(self.hi[i] - self.lo[i]);
-            if r > relative || r.is_nan() {
-                (distance, relative) = (d, r);
+            if r > relative || (r.is_nan() && !relative.is_nan()) {
+                (distance, relative, index) = (d, r, i);
             }
         }
         if relative <= START_SLACK {
@@ -1055,6 +1056,7 @@ where
         Err(Error::OutsideSet {
             name: "θ̂(0)",
             set: "box of the projection",
+            index: Some(index),
             distance,
         })
     }

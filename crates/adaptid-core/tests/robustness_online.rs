@@ -173,3 +173,33 @@ fn a_step_that_is_not_positive_is_refused() {
         "robustness online/dt ≤ 0 or non-finite: tried {refused}, refused {refused}, panicked 0"
     );
 }
+
+#[test]
+fn a_state_set_outside_the_projection_is_refused_and_the_old_one_kept() {
+    // θ̂ kept in the box [−5, 5]⁴: a saved state with θ₃ = 9 (read back from
+    // a file of another run, say) is refused, naming the component, as a
+    // θ̂(0) out there is; one inside is taken.
+    let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0)).unwrap();
+    let bounds = BoxProjection::new(
+        nalgebra::Vector4::repeat(-5.0),
+        nalgebra::Vector4::repeat(5.0),
+    )
+    .unwrap();
+    let law = robust::Modified::new(Lyapunov::new(AdaptationGain::scalar(1.0).unwrap()), bounds);
+    let mut id = SeriesParallel::builder(-2.0 * Matrix2::identity(), par, law)
+        .build()
+        .unwrap();
+    let before = *id.state();
+    let mut outside = before;
+    outside.theta_hat[3] = 9.0;
+    let err = id.set_state(outside).unwrap_err();
+    assert!(
+        matches!(err, Error::OutsideSet { index: Some(3), distance, .. } if distance == 4.0),
+        "{err}"
+    );
+    assert_eq!(id.state(), &before);
+    let mut inside = before;
+    inside.theta_hat[3] = 4.0;
+    id.set_state(inside).unwrap();
+    assert_eq!(id.estimate()[3], 4.0);
+}
