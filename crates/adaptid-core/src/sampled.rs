@@ -423,6 +423,11 @@ where
         }
         crate::sim::run::ensure_run_sizes(&plant, &excitation, &identifier, &x0, theta.as_ref())?;
         ensure_finite("x(0)", &x0)?;
+        // Every u(t) checked, as the joint run does (`CheckedInput`).
+        let excitation = crate::sim::CheckedInput::new(
+            &excitation,
+            identifier.parameterisation().shape().1.value(),
+        );
         let grid = Grid::new(dt, t_end);
         let every = record_interval.map_or(1, |r| (to_f64(r / dt).round() as usize).max(1));
         let wants_steps = observer.wants_steps();
@@ -536,6 +541,11 @@ where
         // A run that stopped early records the last state it reached.
         if last_record != reached {
             emit(observer, Event::Record, &identifier, t, &x, &u);
+        }
+        let blamed = excitation.blame(termination);
+        if blamed != termination {
+            termination = blamed;
+            fault = excitation.error();
         }
         Ok(SampledOutcome {
             trajectory: Trajectory::default(),

@@ -25,6 +25,82 @@ use crate::identifier::IdentifierState;
 use crate::state::{ErrorSum, Tolerance};
 use crate::{OdeState, Scalar};
 
+/// An excitation whose every u(t) is checked: of the identifier's `m`
+/// inputs and finite. A bad one is replaced by NaNs of the right length (so
+/// that the step fails as any non-finite step does, instead of a panic in a
+/// product of mismatched sizes), and the first such time and fault are kept
+/// for the run's termination ([`Termination::InvalidInput`]).
+pub(crate) struct CheckedInput<'a, T: Scalar, Ex> {
+    excitation: &'a Ex,
+    m: usize,
+    fault: core::cell::Cell<Option<(T, InputFault)>>,
+}
+
+impl<'a, T: Scalar, Ex> CheckedInput<'a, T, Ex> {
+    pub(crate) fn new(excitation: &'a Ex, m: usize) -> Self {
+        Self {
+            excitation,
+            m,
+            fault: core::cell::Cell::new(None),
+        }
+    }
+
+    /// u(t), or NaNs where it is bad.
+    #[inline]
+    pub(crate) fn input<M: Dim>(&self, t: T) -> OVector<T, M>
+    where
+        Ex: crate::Excitation<T, M>,
+        DefaultAllocator: nalgebra::allocator::Allocator<M>,
+    {
+        let u = self.excitation.input(t);
+        let fault = if u.len() != self.m {
+            InputFault::Length {
+                expected: self.m,
+                found: u.len(),
+            }
+        } else {
+            match u.iter().position(|v| !v.is_finite()) {
+                None => return u,
+                Some(index) => InputFault::NonFinite { index },
+            }
+        };
+        if self.fault.get().is_none() {
+            self.fault.set(Some((t, fault)));
+        }
+        OVector::from_element_generic(
+            M::from_usize(self.m),
+            nalgebra::U1,
+            crate::scalar::constant::<T>(f64::NAN),
+        )
+    }
+
+    /// The termination a failed run ends with: the input's fault when u was
+    /// bad (the run stops at its failure, so a bad u came before it or in
+    /// its last step, and NaNs are what failed it), else `termination`.
+    pub(crate) fn blame(&self, termination: Termination) -> Termination {
+        match self.fault.get() {
+            Some((t, fault)) if termination.is_failure() => Termination::InvalidInput {
+                time: crate::scalar::to_f64(t),
+                fault,
+            },
+            _ => termination,
+        }
+    }
+
+    /// The error of the first bad u(t), if there was one.
+    pub(crate) fn error(&self) -> Option<crate::Error> {
+        let name = "u(t), the excitation's input";
+        self.fault.get().map(|(_, fault)| match fault {
+            InputFault::NonFinite { index } => crate::Error::NonFinite { name, index },
+            InputFault::Length { expected, found } => crate::Error::DimensionMismatch {
+                name,
+                expected,
+                found,
+            },
+        })
+    }
+}
+
 /// The joint state the simulator integrates: (plant state x, identifier state).
 ///
 /// A pair with the pair's arithmetic, plus the components one by one

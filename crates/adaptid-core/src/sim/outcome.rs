@@ -109,6 +109,50 @@ pub enum Termination {
         /// Steps attempted.
         steps: usize,
     },
+    /// The excitation returned an input the run cannot use, and the run
+    /// failed on it: a non-finite entry, or (at run-time sizes) a vector of
+    /// another length than the identifier's inputs. The records before it
+    /// are kept; `time` is the first time the input was bad.
+    InvalidInput {
+        /// The first time u(t) was bad.
+        time: f64,
+        /// What was wrong with it.
+        fault: InputFault,
+    },
+}
+
+/// What was wrong with an excitation's u(t) ([`Termination::InvalidInput`]).
+///
+/// ```
+/// use adaptid_core::sim::InputFault;
+/// assert_ne!(InputFault::NonFinite { index: 0 }, InputFault::Length { expected: 2, found: 3 });
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum InputFault {
+    /// Entry `index` is NaN or infinite.
+    NonFinite {
+        /// The input channel.
+        index: usize,
+    },
+    /// The vector has `found` entries where the identifier has `expected` inputs.
+    Length {
+        /// The identifier's inputs.
+        expected: usize,
+        /// The excitation's.
+        found: usize,
+    },
+}
+
+impl core::fmt::Display for InputFault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::NonFinite { index } => write!(f, "u[{index}] is not finite"),
+            Self::Length { expected, found } => {
+                write!(f, "u has {found} entries, the identifier {expected} inputs")
+            }
+        }
+    }
 }
 
 impl Termination {
@@ -140,7 +184,8 @@ impl Termination {
             | Self::LostDefiniteness { time, .. }
             | Self::StepSizeUnderflow { time, .. }
             | Self::StepUnstable { time, .. }
-            | Self::TooManySteps { time, .. } => Some(time),
+            | Self::TooManySteps { time, .. }
+            | Self::InvalidInput { time, .. } => Some(time),
         }
     }
 }

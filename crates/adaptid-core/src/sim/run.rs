@@ -498,7 +498,14 @@ where
             ..
         } = self;
         let (dt, t_end) = (*dt, *t_end);
-        let (plant, excitation, identifier, theta) = (&*plant, &*excitation, &*identifier, &*theta);
+        let (plant, identifier, theta) = (&*plant, &*identifier, &*theta);
+        // Every u(t) checked: a NaN, or a vector of another length at
+        // run-time sizes, fails the step and names the input, not a panic.
+        let excitation = CheckedInput::new(
+            &*excitation,
+            identifier.parameterisation().shape().1.value(),
+        );
+        let excitation = &excitation;
         let make_record = |t: T, y: &Joint<T, N, P, Law::State>| Record {
             t,
             x: y.0.clone(),
@@ -602,6 +609,7 @@ where
                 }
             }
         }
+        let termination = excitation.blame(termination);
         let Joint(x, state) = solution.y;
         Ok((solution.statistics, termination, solution.t, x, state))
     }

@@ -121,7 +121,7 @@ impl Trust {
 /// finer sampling, and for an Â that is not finite or whose eigenvalues do
 /// not converge (other checks speak for such a run).
 pub fn sampling_warning(a_hat: &nalgebra::DMatrix<f64>, dt: f64, held: bool) -> Option<String> {
-    if a_hat.is_empty() || !a_hat.iter().all(|v| v.is_finite()) || !(dt > 0.0) {
+    if a_hat.is_empty() || !a_hat.iter().all(|v| v.is_finite()) || dt.is_nan() || dt <= 0.0 {
         return None;
     }
     let schur = nalgebra::linalg::Schur::try_new(a_hat.clone(), f64::EPSILON, 100_000)?;

@@ -90,6 +90,9 @@ pub fn describe(termination: &Termination) -> Option<SimStop> {
         Termination::TooManySteps { time, steps } => format!(
             "the solver reached its limit of {steps} steps at t = {time:.4e}; raise the limit or loosen the tolerances"
         ),
+        Termination::InvalidInput { time, fault } => format!(
+            "at t = {time:.4e} the excitation's input could not be used ({fault}); check `[[excitation]]`"
+        ),
         // Termination is non-exhaustive: a failure this command does not know
         // yet keeps its time and the core's words for it.
         ref other => format!("the run stopped early ({other:?})"),

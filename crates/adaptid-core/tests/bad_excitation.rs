@@ -1,0 +1,129 @@
+//! An excitation that returns an input the run cannot use (a NaN, or at
+//! run-time sizes a vector of another length) fails the run at that time
+//! with `Termination::InvalidInput` naming the fault: not a panic in a
+//! product of mismatched sizes, nor a `Diverged` that blames the state.
+
+use adaptid_core::sampled::SampledSimulation;
+use adaptid_core::sim::InputFault;
+use adaptid_core::*;
+use nalgebra::{DMatrix, DVector, Dyn, Matrix2, Matrix2x1, Vector1, Vector2};
+
+fn static_identifier() -> SeriesParallel<f64, FullMatrix<f64, 2, 1, 4>, Lyapunov<f64, 4>, 2, 1, 4> {
+    let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0)).unwrap();
+    let law = Lyapunov::new(AdaptationGain::scalar(10.0).unwrap());
+    SeriesParallel::builder(-2.0 * Matrix2::identity(), par, law)
+        .build()
+        .unwrap()
+}
+
+fn plant() -> LinearPlant<f64, 2, 1> {
+    LinearPlant::new(Matrix2::new(0.0, 1.0, -4.0, -0.4), Matrix2x1::new(0.0, 1.0)).unwrap()
+}
+
+/// u(t) = sin t, NaN from t = 2 on.
+fn nan_from_two(t: f64) -> Vector1<f64> {
+    Vector1::new(if t < 2.0 { t.sin() } else { f64::NAN })
+}
+
+#[test]
+fn a_nan_input_is_named_by_every_solver_of_the_joint_run() {
+    for adaptive in [false, true] {
+        let sim = Simulation::new(plant(), nan_from_two, static_identifier())
+            .dt(0.01)
+            .t_end(5.0)
+            .record_every(0.5);
+        let out = if adaptive {
+            sim.solver(Dopri5::new(1e-8, 1e-10)).run()
+        } else {
+            sim.run()
+        }
+        .unwrap();
+        let Termination::InvalidInput { time, fault } = out.termination else {
+            panic!("adaptive {adaptive}: {:?}", out.termination)
+        };
+        assert_eq!(fault, InputFault::NonFinite { index: 0 });
+        // The first bad u is at t = 2 or within the step that reached it.
+        assert!(
+            (2.0..2.01 + 1e-9).contains(&time) || adaptive && time >= 2.0,
+            "{time}"
+        );
+        // The records before it are kept, and finite.
+        let before: Vec<_> = out
+            .trajectory
+            .records
+            .iter()
+            .filter(|r| r.t < 2.0)
+            .collect();
+        assert!(before.len() >= 4, "adaptive {adaptive}: {}", before.len());
+        assert!(before
+            .iter()
+            .all(|r| r.theta_hat.iter().all(|v| v.is_finite())));
+    }
+}
+
+#[test]
+fn an_input_of_another_length_at_run_time_sizes_is_a_termination_not_a_panic() {
+    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]);
+    let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+    let plant = adaptid_core::plant::LinearPlant::<f64, Dyn, Dyn>::new(a, b.clone()).unwrap();
+    let par = adaptid_core::param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b).unwrap();
+    let law = adaptid_core::law::Lyapunov::<f64, Dyn>::new(
+        adaptid_core::law::AdaptationGain::<f64, Dyn>::scalar(10.0).unwrap(),
+    );
+    let id =
+        adaptid_core::identifier::SeriesParallel::builder(-2.0 * DMatrix::identity(2, 2), par, law)
+            .build()
+            .unwrap();
+    // One input until t = 1, then two.
+    let u = |t: f64| {
+        if t < 1.0 {
+            DVector::from_element(1, t.sin())
+        } else {
+            DVector::from_element(2, t.sin())
+        }
+    };
+    let out = adaptid_core::sim::Simulation::new(plant, u, id)
+        .dt(0.01)
+        .t_end(3.0)
+        .initial_plant_state(DVector::zeros(2))
+        .run()
+        .unwrap();
+    let Termination::InvalidInput { time, fault } = out.termination else {
+        panic!("{:?}", out.termination)
+    };
+    assert_eq!(
+        fault,
+        InputFault::Length {
+            expected: 1,
+            found: 2
+        }
+    );
+    assert!((1.0..1.01 + 1e-9).contains(&time), "{time}");
+}
+
+#[test]
+fn a_nan_input_of_a_sampled_run_is_its_termination_and_its_fault() {
+    let noise = |_k: usize, _t: f64| Vector2::new(0.0, 0.0);
+    let out = SampledSimulation::new(plant(), nan_from_two, static_identifier())
+        .noise(noise)
+        .dt(0.01)
+        .t_end(5.0)
+        .run()
+        .unwrap();
+    let Termination::InvalidInput { time, fault } = out.termination else {
+        panic!("{:?}", out.termination)
+    };
+    assert_eq!(fault, InputFault::NonFinite { index: 0 });
+    assert!((2.0..2.01 + 1e-9).contains(&time), "{time}");
+    assert!(
+        matches!(out.fault, Some(Error::NonFinite { index: 0, name }) if name.contains("excitation")),
+        "{:?}",
+        out.fault
+    );
+    // Everything up to the sample before t = 2 was identified.
+    assert!(
+        out.final_time < 2.0 && out.final_time > 1.98,
+        "{}",
+        out.final_time
+    );
+}
