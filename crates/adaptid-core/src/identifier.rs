@@ -1354,6 +1354,14 @@ where
         Ok(())
     }
 
+    /// Puts back a state this identifier's own run produced (a simulation's
+    /// end, a discrete correction): of its sizes by construction, and where
+    /// the run left it, which a law without a clamp may leave outside its
+    /// set. What the run computed is the outcome, not an error.
+    pub(crate) fn restore_state(&mut self, state: IdentifierState<T, N, P, Law::State>) {
+        self.state = state;
+    }
+
     /// The current parameter estimate θ̂.
     ///
     /// ```

@@ -899,7 +899,7 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
         ensure_positive("step", step)?;
         check_interval(t0, y0, t_end)?;
         // An output a rounding away from a grid point does not split it (tol).
-        let grid_steps = grid_steps(to_f64((t_end - t0) / step));
+        let grid_steps = ensure_grid("steps (t_end − t0) / step", to_f64((t_end - t0) / step))?;
         let tol = step * constant::<T>(1e-9);
         let mut evaluations = 0usize;
         let mut rhs = |t: T, y: &S| {
@@ -987,6 +987,27 @@ impl<T: Scalar, I: Integrator<T>> Solver<T> for FixedStep<I> {
             statistics,
         })
     }
+}
+
+/// The most steps a fixed-step grid (or the records of a run) may have:
+/// 10¹², days of work for any right-hand side. Beyond it, and for a ratio
+/// that overflows, the step is refused ([`Error::OutOfRange`]): a `dt` of
+/// 1e-308 over 2 s once made one step of 2 s, and a `t_end` of 1e300 a run
+/// that never ends.
+pub const MAX_GRID_STEPS: f64 = 1e12;
+
+/// `ratio` (an interval over a step) as a step count within
+/// [`MAX_GRID_STEPS`], `name` saying which.
+pub(crate) fn ensure_grid(name: &'static str, ratio: f64) -> Result<usize, Error> {
+    if ratio.is_finite() && ratio <= MAX_GRID_STEPS {
+        return Ok(grid_steps(ratio));
+    }
+    Err(Error::OutOfRange {
+        name,
+        value: ratio,
+        lower: 0.0,
+        upper: MAX_GRID_STEPS,
+    })
 }
 
 /// The number of fixed steps over an interval of `ratio` steps, the last one

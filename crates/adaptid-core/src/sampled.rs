@@ -423,11 +423,13 @@ where
         }
         crate::sim::run::ensure_run_sizes(&plant, &excitation, &identifier, &x0, theta.as_ref())?;
         ensure_finite("x(0)", &x0)?;
+        crate::integrator::ensure_grid("steps t_end / dt", to_f64(t_end / dt))?;
         // Every u(t) checked, as the joint run does (`CheckedInput`).
         let excitation = crate::sim::CheckedInput::new(
             &excitation,
             identifier.parameterisation().shape().1.value(),
         );
+        let rate = crate::sim::CheckedRate::new(x0.len());
         let grid = Grid::new(dt, t_end);
         let every = record_interval.map_or(1, |r| (to_f64(r / dt).round() as usize).max(1));
         let wants_steps = observer.wants_steps();
@@ -487,7 +489,7 @@ where
             let x_next = integrator.step(
                 &mut |s, y: &OVector<T, N>| {
                     statistics.rhs_evaluations += 1;
-                    plant.derivative(s, y, &excitation.input(s))
+                    rate.check(s, plant.derivative(s, y, &excitation.input(s)))
                 },
                 t,
                 &x,
@@ -546,6 +548,11 @@ where
         if blamed != termination {
             termination = blamed;
             fault = excitation.error();
+        }
+        let blamed = rate.blame(termination);
+        if blamed != termination {
+            termination = blamed;
+            fault = rate.error();
         }
         Ok(SampledOutcome {
             trajectory: Trajectory::default(),

@@ -127,3 +127,126 @@ fn a_nan_input_of_a_sampled_run_is_its_termination_and_its_fault() {
         out.final_time
     );
 }
+
+/// The Dyn oscillator's identifier (n = 2, m = 1).
+fn dyn_identifier() -> adaptid_core::identifier::SeriesParallel<
+    f64,
+    adaptid_core::param::FullMatrix<f64, Dyn, Dyn, Dyn>,
+    adaptid_core::law::Lyapunov<f64, Dyn>,
+    Dyn,
+    Dyn,
+    Dyn,
+> {
+    let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+    let par = adaptid_core::param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b).unwrap();
+    let law = adaptid_core::law::Lyapunov::<f64, Dyn>::new(
+        adaptid_core::law::AdaptationGain::<f64, Dyn>::scalar(10.0).unwrap(),
+    );
+    adaptid_core::identifier::SeriesParallel::builder(-2.0 * DMatrix::identity(2, 2), par, law)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn a_plant_rate_of_another_length_is_a_termination_not_a_silent_run() {
+    // ẋ of length 2 until t = 0.5, then of length 1: its entries were
+    // paired with the state's as far as they went, and the run "completed".
+    let plant = |t: f64, x: &DVector<f64>, u: &DVector<f64>| {
+        if t < 0.5 {
+            DVector::from_column_slice(&[x[1], -4.0 * x[0] - 0.4 * x[1] + u[0]])
+        } else {
+            DVector::from_element(1, 1.0)
+        }
+    };
+    let u = |t: f64| DVector::from_element(1, t.sin());
+    let out = adaptid_core::sim::Simulation::new(plant, u, dyn_identifier())
+        .dt(0.01)
+        .t_end(1.0)
+        .initial_plant_state(DVector::zeros(2))
+        .run()
+        .unwrap();
+    let Termination::InvalidPlantRate {
+        time,
+        expected,
+        found,
+    } = out.termination
+    else {
+        panic!("{:?}", out.termination)
+    };
+    assert_eq!((expected, found), (2, 1));
+    assert!((0.5..0.51 + 1e-9).contains(&time), "{time}");
+}
+
+#[test]
+fn an_input_of_another_length_with_every_step_recorded_is_a_termination() {
+    // The same fault as above on the path that records at every step.
+    let u = |t: f64| DVector::from_element(if t < 0.5 { 1 } else { 2 }, t.sin());
+    let plant = adaptid_core::plant::LinearPlant::<f64, Dyn, Dyn>::new(
+        DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]),
+        DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
+    )
+    .unwrap();
+    let out = adaptid_core::sim::Simulation::new(plant, u, dyn_identifier())
+        .dt(0.01)
+        .t_end(1.0)
+        .initial_plant_state(DVector::zeros(2))
+        .run()
+        .unwrap();
+    assert!(
+        matches!(
+            out.termination,
+            Termination::InvalidInput {
+                fault: InputFault::Length {
+                    expected: 1,
+                    found: 2
+                },
+                ..
+            }
+        ),
+        "{:?}",
+        out.termination
+    );
+}
+
+#[test]
+fn a_step_or_record_interval_beyond_any_grid_is_refused_not_one_step() {
+    // dt = 1e-308 over 2 s: t_end / dt overflows, and the grid once had
+    // one step of 2 s, "completed" with whatever that step made.
+    let too_fine = Simulation::new(plant(), |t: f64| Vector1::new(t.sin()), static_identifier())
+        .dt(1e-308)
+        .t_end(2.0)
+        .run();
+    assert!(
+        matches!(too_fine, Err(Error::OutOfRange { upper, .. }) if upper == 1e12),
+        "{too_fine:?}"
+    );
+    // 10¹³ steps of a run of 10¹³ s: refused before it starts.
+    let too_long = Simulation::new(plant(), |t: f64| Vector1::new(t.sin()), static_identifier())
+        .dt(1.0)
+        .t_end(1e13)
+        .run();
+    assert!(
+        matches!(too_long, Err(Error::OutOfRange { .. })),
+        "{too_long:?}"
+    );
+    // A record every 1e-320 of an adaptive run: refused, where it hung.
+    let records = Simulation::new(plant(), |t: f64| Vector1::new(t.sin()), static_identifier())
+        .solver(Dopri5::new(1e-6, 1e-9))
+        .t_end(1.0)
+        .record_every(1e-320)
+        .run();
+    assert!(
+        matches!(records, Err(Error::OutOfRange { .. })),
+        "{records:?}"
+    );
+    // The same sampled: refused too.
+    let sampled = SampledSimulation::new(plant(), nan_from_two, static_identifier())
+        .noise(|_k: usize, _t: f64| Vector2::zeros())
+        .dt(1e-308)
+        .t_end(2.0)
+        .run();
+    assert!(
+        matches!(sampled, Err(Error::OutOfRange { .. })),
+        "{sampled:?}"
+    );
+}

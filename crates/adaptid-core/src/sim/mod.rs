@@ -101,6 +101,67 @@ impl<'a, T: Scalar, Ex> CheckedInput<'a, T, Ex> {
     }
 }
 
+/// A plant whose every rate ẋ is checked for its length (at run-time sizes;
+/// at static sizes the test is a constant): a ẋ of another length than x is
+/// replaced by NaNs of x's, so that the step fails instead of pairing the
+/// entries there are, and the first such time is kept for the termination
+/// ([`Termination::InvalidPlantRate`]).
+pub(crate) struct CheckedRate<T: Scalar> {
+    n: usize,
+    fault: core::cell::Cell<Option<(T, usize)>>,
+}
+
+impl<T: Scalar> CheckedRate<T> {
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            n,
+            fault: core::cell::Cell::new(None),
+        }
+    }
+
+    /// `dx` at time `t`, or NaNs where it has another length.
+    #[inline]
+    pub(crate) fn check<N: Dim>(&self, t: T, dx: OVector<T, N>) -> OVector<T, N>
+    where
+        DefaultAllocator: nalgebra::allocator::Allocator<N>,
+    {
+        if dx.len() == self.n {
+            return dx;
+        }
+        if self.fault.get().is_none() {
+            self.fault.set(Some((t, dx.len())));
+        }
+        OVector::from_element_generic(
+            N::from_usize(self.n),
+            nalgebra::U1,
+            crate::scalar::constant::<T>(f64::NAN),
+        )
+    }
+
+    /// The termination of a failed run: the plant's fault when there was one.
+    pub(crate) fn blame(&self, termination: Termination) -> Termination {
+        match self.fault.get() {
+            Some((t, found)) if termination.is_failure() => Termination::InvalidPlantRate {
+                time: crate::scalar::to_f64(t),
+                expected: self.n,
+                found,
+            },
+            _ => termination,
+        }
+    }
+
+    /// The error of the fault, if there was one.
+    pub(crate) fn error(&self) -> Option<crate::Error> {
+        self.fault
+            .get()
+            .map(|(_, found)| crate::Error::DimensionMismatch {
+                name: "ẋ, the plant's rate",
+                expected: self.n,
+                found,
+            })
+    }
+}
+
 /// The joint state the simulator integrates: (plant state x, identifier state).
 ///
 /// A pair with the pair's arithmetic, plus the components one by one

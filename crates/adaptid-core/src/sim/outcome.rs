@@ -119,6 +119,17 @@ pub enum Termination {
         /// What was wrong with it.
         fault: InputFault,
     },
+    /// The plant returned a rate ẋ of another length than its state (a
+    /// plant closure at run-time sizes), and the run failed on it. The
+    /// records before it are kept.
+    InvalidPlantRate {
+        /// The first time ẋ had the wrong length.
+        time: f64,
+        /// The plant state's length.
+        expected: usize,
+        /// ẋ's.
+        found: usize,
+    },
 }
 
 /// What was wrong with an excitation's u(t) ([`Termination::InvalidInput`]).
@@ -185,7 +196,8 @@ impl Termination {
             | Self::StepSizeUnderflow { time, .. }
             | Self::StepUnstable { time, .. }
             | Self::TooManySteps { time, .. }
-            | Self::InvalidInput { time, .. } => Some(time),
+            | Self::InvalidInput { time, .. }
+            | Self::InvalidPlantRate { time, .. } => Some(time),
         }
     }
 }

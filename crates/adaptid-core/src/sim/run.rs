@@ -418,7 +418,7 @@ where
         let mut this = self;
         let (statistics, termination, final_time, final_x, state) = this.integrate(observer)?;
         let mut identifier = this.identifier;
-        identifier.set_state(state)?;
+        identifier.restore_state(state);
         Ok(Outcome {
             trajectory: Trajectory::default(),
             statistics,
@@ -443,8 +443,14 @@ where
         if let Some(theta) = &self.theta {
             ensure_finite("θ", theta)?;
         }
+        // (A fixed step's count is checked by its solver; an adaptive
+        // method takes dt as its first step only.)
         if let Some(interval) = self.record_interval {
             ensure_positive("record interval", interval)?;
+            crate::integrator::ensure_grid(
+                "records t_end / record interval",
+                to_f64(self.t_end / interval),
+            )?;
         }
         if let Some((rate, window)) = self.stops.convergence {
             ensure_positive("convergence rate", rate)?;
@@ -585,13 +591,14 @@ where
         // first, when the times agree to the bit) share a time: u(t) is
         // evaluated once for them, as a hand-written loop would.
         let mut last_input: Option<(T, OVector<T, M>)> = None;
+        let rate = CheckedRate::new(x0.len());
         let mut rhs = |t: T, s: &Joint<T, N, P, Law::State>| {
             let u = match &last_input {
                 Some((at, u)) if *at == t => u,
                 _ => &last_input.insert((t, excitation.input(t))).1,
             };
             Joint(
-                plant.derivative(t, &s.0, u),
+                rate.check(t, plant.derivative(t, &s.0, u)),
                 identifier.rates(&s.0, u, &s.1),
             )
         };
@@ -609,7 +616,7 @@ where
                 }
             }
         }
-        let termination = excitation.blame(termination);
+        let termination = rate.blame(excitation.blame(termination));
         let Joint(x, state) = solution.y;
         Ok((solution.statistics, termination, solution.t, x, state))
     }

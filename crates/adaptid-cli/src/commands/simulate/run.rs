@@ -93,6 +93,13 @@ pub fn describe(termination: &Termination) -> Option<SimStop> {
         Termination::InvalidInput { time, fault } => format!(
             "at t = {time:.4e} the excitation's input could not be used ({fault}); check `[[excitation]]`"
         ),
+        Termination::InvalidPlantRate {
+            time,
+            expected,
+            found,
+        } => format!(
+            "at t = {time:.4e} the plant's rate ẋ had {found} entries for its {expected} states"
+        ),
         // Termination is non-exhaustive: a failure this command does not know
         // yet keeps its time and the core's words for it.
         ref other => format!("the run stopped early ({other:?})"),
