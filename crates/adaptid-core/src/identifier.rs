@@ -1334,13 +1334,28 @@ where
     ///
     /// # Errors
     /// [`Error::NonFinite`] if the new state has a non-finite entry,
-    /// [`Error::DimensionMismatch`] if x̂ or θ̂ has another size (possible only
-    /// at run-time sizes), [`Error::OutsideSet`] for a θ̂ outside the law's
+    /// [`Error::DimensionMismatch`] if x̂, θ̂ or the law's state (least
+    /// squares' Γ and filters, by their count of components) has another
+    /// size (possible only at run-time sizes), [`Error::OutsideSet`] for a θ̂ outside the law's
     /// projection set ([`AdaptiveLaw::check_start`]: the run goes on from
     /// it as from a θ̂(0)); the state is then left unchanged.
     pub fn set_state(&mut self, state: IdentifierState<T, N, P, Law::State>) -> Result<(), Error> {
         check::ensure_len("x̂", &state.x_hat, self.state.x_hat.len())?;
         check::ensure_len("θ̂", &state.theta_hat, self.state.theta_hat.len())?;
+        // The law's state (least squares' filters and Γ) by its components:
+        // a Γ or a filter of another size would panic in the next update.
+        if let (Some(expected), Some(found)) = (
+            self.state.law.component_count(),
+            state.law.component_count(),
+        ) {
+            if found != expected {
+                return Err(Error::DimensionMismatch {
+                    name: "the law's state (its components)",
+                    expected,
+                    found,
+                });
+            }
+        }
         if !state.all_finite() {
             ensure_finite("x̂", &state.x_hat)?;
             ensure_finite("θ̂", &state.theta_hat)?;

@@ -203,3 +203,30 @@ fn a_state_set_outside_the_projection_is_refused_and_the_old_one_kept() {
     id.set_state(inside).unwrap();
     assert_eq!(id.estimate()[3], 4.0);
 }
+
+#[test]
+fn a_law_state_of_another_size_is_refused_not_a_panic_in_the_next_update() {
+    // Least squares at run-time sizes, p = 4: a saved state whose Γ is 3 × 3
+    // panicked in the next update ("Γ is p × p"); it is refused, and the
+    // identifier goes on from its own state.
+    use nalgebra::{DMatrix, DVector, Dyn};
+    let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+    let par = adaptid_core::param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b).unwrap();
+    let law =
+        adaptid_core::filtered::LeastSquares::<f64, Dyn>::new(DMatrix::identity(4, 4), 2.0, 0.1)
+            .unwrap();
+    let mut id =
+        adaptid_core::identifier::SeriesParallel::builder(-2.0 * DMatrix::identity(2, 2), par, law)
+            .build()
+            .unwrap();
+    let mut bad = id.state().clone();
+    bad.law.gamma = DMatrix::identity(3, 3);
+    let err = id.set_state(bad).unwrap_err();
+    assert!(
+        matches!(err, Error::DimensionMismatch { expected, found, .. } if (expected, found) != (0, 0) && expected != found),
+        "{err}"
+    );
+    let (x, u) = (DVector::from_element(2, 0.1), DVector::from_element(1, 1.0));
+    id.update(&mut Rk4, &x, &u, 0.01).unwrap();
+    assert!(id.estimate().iter().all(|v| v.is_finite()));
+}
