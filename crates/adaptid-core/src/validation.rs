@@ -121,6 +121,50 @@ pub enum ValidationError {
         /// The limit.
         limit: usize,
     },
+    /// A setting of [`Options`] outside its range.
+    #[error("option `{name}` = {value} {range}")]
+    InvalidOption {
+        /// Which setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        range: &'static str,
+    },
+}
+
+impl Options {
+    /// Checks the settings: `z` and `step_factor` finite and > 0,
+    /// `max_outside` in [0, 1].
+    ///
+    /// ```
+    /// use adaptid_core::validation::Options;
+    /// assert!(Options::default().check().is_ok());
+    /// assert!(Options { z: f64::NAN, ..Options::default() }.check().is_err());
+    /// ```
+    ///
+    /// # Errors
+    /// [`ValidationError::InvalidOption`] naming the first setting out of range.
+    pub fn check(&self) -> Result<(), ValidationError> {
+        let positive = "must be finite and > 0";
+        for (name, value) in [("z", self.z), ("step_factor", self.step_factor)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ValidationError::InvalidOption {
+                    name,
+                    value,
+                    range: positive,
+                });
+            }
+        }
+        if !(0.0..=1.0).contains(&self.max_outside) {
+            return Err(ValidationError::InvalidOption {
+                name: "max_outside",
+                value: self.max_outside,
+                range: "must be in [0, 1]",
+            });
+        }
+        Ok(())
+    }
 }
 
 /// Settings of [`compare`].
@@ -195,8 +239,8 @@ impl Comparison {
 /// MATLAB's normalised root-mean-square fit, 100·(1 − ‖y − ŷ‖/‖y − mean(y)‖)
 /// in %: 100 is a perfect prediction, 0 is no better than the mean of y, and
 /// it is negative for a prediction worse than the mean. `None` when y is
-/// constant (the ratio is undefined) or the slices are empty or of different
-/// lengths. Values beyond [`statistics_limit`] overflow the sums (a
+/// constant (the ratio is undefined), an entry is not finite, or the slices
+/// are empty or of different lengths. Values beyond [`statistics_limit`] overflow the sums (a
 /// non-finite fit); [`compare`] refuses them.
 ///
 /// ```
@@ -210,6 +254,9 @@ impl Comparison {
 /// ```
 pub fn fit(y: &[f64], y_hat: &[f64]) -> Option<f64> {
     if y.is_empty() || y.len() != y_hat.len() {
+        return None;
+    }
+    if y.iter().chain(y_hat).any(|v| !v.is_finite()) {
         return None;
     }
     let mean = y.iter().sum::<f64>() / y.len() as f64;
@@ -289,6 +336,7 @@ pub fn autocorrelation(e: &[f64], lags: usize) -> Result<Vec<f64>, ValidationErr
 /// # Ok::<(), adaptid_core::validation::ValidationError>(())
 /// ```
 pub fn whiteness(e: &[f64], options: &Options) -> Result<Whiteness, ValidationError> {
+    options.check()?;
     let autocorrelation = autocorrelation(e, options.lags)?;
     let band = options.z / (e.len().max(1) as f64).sqrt();
     // NaN compares false with the band: counted explicitly.
@@ -381,6 +429,10 @@ pub fn simulate(
     options: &Options,
 ) -> Result<(Vec<Vec<f64>>, usize), ValidationError> {
     check(a, b, t, x0, u)?;
+    options.check()?;
+    if t.is_empty() {
+        return Err(ValidationError::TooFewSamples { got: 0, need: 1 });
+    }
     let norm = a
         .row_iter()
         .map(|r| r.iter().map(|v| v.abs()).sum::<f64>())
@@ -542,7 +594,8 @@ pub fn compare(
 /// x_{k+1} = A_d x_k + B_d u_k with u held over each sample, from
 /// `[A_d B_d; 0 I] = exp([A B; 0 0]·dt)` (nalgebra's scaling-and-squaring
 /// Padé matrix exponential). `None` if the sizes do not fit or `dt` or an
-/// entry is not finite, or `dt ≤ 0`.
+/// entry is not finite, or `dt ≤ 0`, and when the exponential itself is not
+/// finite (it overflows, or a norm as large as 10³⁰⁰ loses it).
 ///
 /// ```
 /// use adaptid_core::validation::zoh;
@@ -565,6 +618,9 @@ pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> Option<(DMatrix<f64>,
     big.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
     big.view_mut((0, n), (n, m)).copy_from(&(b * dt));
     let e = big.exp();
+    if e.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
     Some((
         e.view((0, 0), (n, n)).into_owned(),
         e.view((0, n), (n, m)).into_owned(),
@@ -574,6 +630,55 @@ pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> Option<(DMatrix<f64>,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn settings_and_results_that_mean_nothing_are_refused_not_returned() {
+        let a = DMatrix::from_element(1, 1, -1.0);
+        let b = DMatrix::from_element(1, 1, 1.0);
+        let t = [0.0, 0.5, 1.0];
+        let u = vec![vec![1.0]; 3];
+        // A NaN or negative sub-step factor took one RK4 step an interval.
+        for step_factor in [f64::NAN, -0.2, f64::INFINITY] {
+            let options = Options {
+                step_factor,
+                ..Options::default()
+            };
+            assert!(matches!(
+                simulate(&a, &b, &t, &[0.0], &u, &options),
+                Err(ValidationError::InvalidOption {
+                    name: "step_factor",
+                    ..
+                })
+            ));
+        }
+        // A NaN z made every residual white.
+        let options = Options {
+            z: f64::NAN,
+            ..Options::default()
+        };
+        assert!(matches!(
+            whiteness(&[1.0, -1.0, 1.0, -1.0], &Options { lags: 2, ..options }),
+            Err(ValidationError::InvalidOption { name: "z", .. })
+        ));
+        assert!(Options {
+            max_outside: 1.5,
+            ..Options::default()
+        }
+        .check()
+        .is_err());
+        // No samples: no rows, not x(0) as if it were a prediction.
+        assert_eq!(
+            simulate(&a, &b, &[], &[0.0], &[], &Options::default()),
+            Err(ValidationError::TooFewSamples { got: 0, need: 1 })
+        );
+        // A fit with a NaN is undefined.
+        assert_eq!(fit(&[1.0, 2.0], &[1.0, f64::NAN]), None);
+        // e^{A·dt} that overflows is no discrete form.
+        let one = DMatrix::from_element(1, 1, 1.0);
+        assert!(zoh(&one, &one, 1e6).is_none());
+        assert!(zoh(&DMatrix::from_element(1, 1, 1e300), &one, 1.0).is_none());
+        assert!(zoh(&-&one, &one, 1.0).is_some());
+    }
 
     #[test]
     fn a_record_beyond_the_sub_step_budget_is_refused_before_it_is_simulated() {
