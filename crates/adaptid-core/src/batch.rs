@@ -555,14 +555,20 @@ where
     ///
     /// # Errors
     /// [`Error::Unsupported`] if the identifiers do not share A_m, P, the
-    /// known B, the gain and their time, or the gain is not a scalar.
+    /// known B, the gain and their time, or the gain is not a scalar, and
+    /// for K = 0.
     pub fn new(
         plants: [LinearPlant<f64, N, M>; K],
         excitation: Ex,
         identifiers: [BatchIdentifier<N, M, P>; K],
         noise: [Nz; K],
     ) -> Result<Self, Error> {
-        let first = &identifiers[0];
+        let Some(first) = identifiers.first() else {
+            return Err(Error::Unsupported {
+                name: "K",
+                reason: "a batch of no runs (K = 0) has nothing to advance",
+            });
+        };
         let shared = identifiers.iter().all(|id| {
             id.a_m() == first.a_m()
                 && id.p() == first.p()

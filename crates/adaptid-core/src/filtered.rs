@@ -766,9 +766,12 @@ where
         ensure_finite("Γ₀", &gamma0)?;
         ensure_symmetric_positive_definite("Γ₀", &gamma0)?;
         check_filter(lambda, alpha)?;
+        // Exactly symmetric, so that Γ̇ = −GGᵀ/m² keeps Γ exactly symmetric;
+        // (Γ₀ + Γ₀ᵀ)/2 overflows for entries beyond half the largest double.
+        let gamma0 = gamma0.symmetric_part();
+        ensure_finite("Γ₀", &gamma0)?;
         Ok(Self {
-            // Exactly symmetric, so that Γ̇ = −GGᵀ/m² keeps Γ exactly symmetric.
-            gamma0: gamma0.symmetric_part(),
+            gamma0,
             lambda,
             alpha,
             forgetting: None,

@@ -1500,7 +1500,8 @@ where
     }
 
     /// V at the given state, for true parameters θ and measured x, if the law has
-    /// a Lyapunov function.
+    /// a Lyapunov function; `None` too for an x, x̂, θ̂ or θ of another size
+    /// than the identifier's (possible only at run-time sizes).
     ///
     /// ```
     /// use adaptid_core::{AdaptationGain, FullMatrix, Lyapunov, SeriesParallel};
@@ -1519,6 +1520,11 @@ where
         state: &IdentifierState<T, N, P, Law::State>,
         theta: &OVector<T, P>,
     ) -> Option<T> {
+        let (n, p) = (self.state.x_hat.len(), self.state.theta_hat.len());
+        if x.len() != n || state.x_hat.len() != n || state.theta_hat.len() != p || theta.len() != p
+        {
+            return None;
+        }
         let eps = x - &state.x_hat;
         self.law
             .lyapunov(&self.p, &eps, &(&state.theta_hat - theta), &state.law)

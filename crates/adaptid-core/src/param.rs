@@ -1043,6 +1043,10 @@ where
     /// assert_eq!(theta, Vector2::new(-4.0, 2.0));
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
+    ///
+    /// # Panics
+    /// For an A or B too small to hold an unknown entry (possible only at
+    /// run-time sizes; the parameterisation's own A₀ and B₀ have its shape).
     pub fn encode(&self, a: &OMatrix<T, N, N>, b: &OMatrix<T, N, M>) -> OVector<T, P> {
         OVector::from_fn_generic(self.entries.shape_generic().0, U1, |k, _| {
             match self.entries[k] {

@@ -413,8 +413,8 @@ fn the_adaptive_integrator_gives_up_on_stiff_adaptation_with_its_time() {
 }
 
 /// Signals are not validated when built, but a non-finite input never passes
-/// silently: the first step is non-finite and the run ends in `Diverged` at
-/// t = 0 with the initial record kept.
+/// silently: the first step is non-finite and the run ends at t = 0 naming
+/// the input (`InvalidInput`), with the initial record kept.
 #[test]
 fn a_non_finite_excitation_ends_the_run_at_the_first_step() {
     let mut detected = 0;
@@ -424,7 +424,13 @@ fn a_non_finite_excitation_ends_the_run_at_the_first_step() {
             .t_end(1.0)
             .run()
             .unwrap();
-        assert_eq!(out.termination, Termination::Diverged { time: 0.0 });
+        assert_eq!(
+            out.termination,
+            Termination::InvalidInput {
+                time: 0.0,
+                fault: adaptid_core::sim::InputFault::NonFinite { index: 0 }
+            }
+        );
         assert_eq!(out.trajectory.records.len(), 1);
         assert!(all_finite(&out.trajectory.records[0]));
         detected += 1;
