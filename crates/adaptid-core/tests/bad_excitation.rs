@@ -128,15 +128,18 @@ fn a_nan_input_of_a_sampled_run_is_its_termination_and_its_fault() {
     );
 }
 
-/// The Dyn oscillator's identifier (n = 2, m = 1).
-fn dyn_identifier() -> adaptid_core::identifier::SeriesParallel<
+/// The identifier at run-time sizes.
+type DynIdentifier = adaptid_core::identifier::SeriesParallel<
     f64,
     adaptid_core::param::FullMatrix<f64, Dyn, Dyn, Dyn>,
     adaptid_core::law::Lyapunov<f64, Dyn>,
     Dyn,
     Dyn,
     Dyn,
-> {
+>;
+
+/// The Dyn oscillator's identifier (n = 2, m = 1).
+fn dyn_identifier() -> DynIdentifier {
     let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
     let par = adaptid_core::param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b).unwrap();
     let law = adaptid_core::law::Lyapunov::<f64, Dyn>::new(
