@@ -298,7 +298,7 @@ impl ModelFile {
         self.discrete_failed.map(|dt| CliError::Argument {
             name: "--discrete",
             message: format!(
-                "the zero-order-hold form of Â, B̂ over dt = {dt:e} is not finite (e^(Â·dt) overflows, or Â, B̂ are not finite): model.json has no discrete form"
+                "the zero-order-hold form of Â, B̂ over dt = {dt:e} cannot be formed in f64 (e^(Â·dt) overflows for a growing mode, ‖Â‖·dt is too large for the exponential's scaling and squaring, or Â, B̂ are not finite): model.json has no discrete form; a sample time nearer the plant's time scales has one"
             ),
         })
     }
