@@ -47,6 +47,12 @@ pub const NOISE_FACTOR: f64 = 10.0;
 /// while the smaller estimate of the higher differences no longer does.
 pub const CURVATURE_FACTOR: f64 = 1.0;
 
+/// The same factor under held (zero-order-hold) updates, whose ε keeps an
+/// error of order Δt where the curvature estimate is of order Δt²: the rule
+/// before the higher differences, which stayed silent on the noise-free
+/// oscillator held at 20 and 10 samples a period (Â within 0.6 % of ‖A‖).
+pub const HELD_CURVATURE_FACTOR: f64 = 10.0;
+
 /// …and beyond this share of the RMS of the largest state over the window,
 /// so that noise-free data, whose noise estimate is only the sampling's
 /// curvature, warn only for an error a user would see.
@@ -159,6 +165,8 @@ pub struct PredictionTrack {
     max_abs_eps_at: f64,
     t_first: Option<f64>,
     t_last: f64,
+    /// [`CURVATURE_FACTOR`], or [`HELD_CURVATURE_FACTOR`] under held updates.
+    curvature_factor: f64,
 }
 
 impl PredictionTrack {
@@ -178,7 +186,14 @@ impl PredictionTrack {
             max_abs_eps_at: 0.0,
             t_first: None,
             t_last: 0.0,
+            curvature_factor: CURVATURE_FACTOR,
         }
+    }
+
+    /// The track of a run whose updates hold x and u over each interval.
+    pub fn for_held_updates(mut self) -> Self {
+        self.curvature_factor = HELD_CURVATURE_FACTOR;
+        self
     }
 
     /// Adds the sample at `t`: the measured `x` and the identifier's `x_hat`
@@ -299,7 +314,7 @@ impl PredictionTrack {
             Some(noise) => (0..self.n)
                 .filter(|&i| {
                     rms_eps[i] > NOISE_FACTOR * noise[i]
-                        && rms_eps[i] > CURVATURE_FACTOR * curvature[i]
+                        && rms_eps[i] > self.curvature_factor * curvature[i]
                         && rms_eps[i] > RELATIVE_FLOOR * scale
                 })
                 .map(|i| Unconverged {

@@ -176,7 +176,11 @@ fn a_log_sampled_coarsely_for_the_estimated_dynamics_warns() {
         .filter(|w| w.contains("sampled coarsely"))
         .collect();
     assert_eq!(sampling.len(), 1, "{summary} {err}");
-    assert!(sampling[0].contains("Δt = 0.5000"), "{}", sampling[0]);
+    assert!(
+        sampling[0].contains("Δt = 0.5000") && sampling[0].contains("ω·Δt = 1.0"),
+        "{}",
+        sampling[0]
+    );
     // Every 5th row, |λ|·Δt ≈ 0.2: no such warning.
     let fine = decimated(dir.path(), 5);
     let (code, summary, err) = run_identify(&fine, &config, &dir.path().join("fine"));
@@ -223,12 +227,15 @@ fn a_log_too_large_for_the_gram_sums_warns_instead_of_passing_with_nan() {
         ),
     );
     let (code, summary, err) = run_identify(&data, &config, &dir.path().join("id"));
+    // The run itself completes (least squares follows the growth); it is
+    // the report that must say the result cannot be trusted.
+    assert_eq!(code, Some(0), "{err}");
     let id = &summary["identifiability"];
-    assert!(id["lambda_min"].is_null(), "{id}");
+    assert!(id.is_object() && id["lambda_min"].is_null(), "{id}");
     let warning = id["warning"].as_str().unwrap_or_default();
     assert!(
-        code != Some(0) || warning.contains("Gram matrix G = Σ ΦᵀΦ·Δt overflowed"),
-        "exit {code:?} without the overflow named: {summary} {err}"
+        warning.contains("Gram matrix G = Σ ΦᵀΦ·Δt overflowed"),
+        "the overflow is not named: {summary} {err}"
     );
 }
 

@@ -288,6 +288,7 @@ macro_rules! run_lanes {
         let on_sample = $on_sample;
         ensure_positive("dt", dt)?;
         ensure_positive("t_end", t_end)?;
+        crate::integrator::ensure_grid("steps t_end / dt", t_end / dt)?;
         let grid = Grid::new(dt, t_end);
         let first = &identifiers[0];
         let a_m = Sparse::<K, N, N>::new(splat(first.a_m()));

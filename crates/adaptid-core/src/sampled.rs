@@ -150,7 +150,9 @@ pub struct Grid<T> {
 }
 
 impl<T: Scalar> Grid<T> {
-    /// The grid of step `dt` over [0, `t_end`] (both taken as valid: > 0).
+    /// The grid of step `dt` over [0, `t_end`] (both taken as valid: > 0,
+    /// with t_end / dt finite; the runs that use it refuse more than
+    /// [`MAX_GRID_STEPS`](crate::integrator::MAX_GRID_STEPS) steps first).
     pub fn new(dt: T, t_end: T) -> Self {
         let steps = crate::integrator::grid_steps(to_f64(t_end / dt));
         Self { dt, t_end, steps }

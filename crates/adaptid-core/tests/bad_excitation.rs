@@ -253,3 +253,32 @@ fn a_step_or_record_interval_beyond_any_grid_is_refused_not_one_step() {
         "{sampled:?}"
     );
 }
+
+#[test]
+fn a_bad_input_the_adaptive_solver_stepped_around_is_not_blamed_for_a_later_failure() {
+    // u is NaN at one evaluation only (the 100th): Dopri5 rejects that
+    // attempt and goes on; the run later ends on the estimate bound, and
+    // says so, not that the input was bad.
+    let calls = std::cell::Cell::new(0usize);
+    let u = |t: f64| {
+        calls.set(calls.get() + 1);
+        Vector1::new(if calls.get() == 100 {
+            f64::NAN
+        } else {
+            2.0 * (t.sin() + (3.0 * t).sin())
+        })
+    };
+    let out = Simulation::new(plant(), u, static_identifier())
+        .solver(Dopri5::new(1e-8, 1e-10))
+        .t_end(50.0)
+        .record_every(0.5)
+        .bound_estimate(3.0)
+        .run()
+        .unwrap();
+    assert!(calls.get() > 100);
+    assert!(
+        matches!(out.termination, Termination::BoundExceeded { .. }),
+        "{:?}",
+        out.termination
+    );
+}

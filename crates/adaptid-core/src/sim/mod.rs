@@ -33,6 +33,10 @@ use crate::{OdeState, Scalar};
 pub(crate) struct CheckedInput<'a, T: Scalar, Ex> {
     excitation: &'a Ex,
     m: usize,
+    /// The first bad u(t) and the latest: an adaptive method retries a
+    /// failed attempt, and a bad u it then stepped around is not what a
+    /// later failure is about.
+    first: core::cell::Cell<Option<(T, InputFault)>>,
     fault: core::cell::Cell<Option<(T, InputFault)>>,
 }
 
@@ -41,6 +45,7 @@ impl<'a, T: Scalar, Ex> CheckedInput<'a, T, Ex> {
         Self {
             excitation,
             m,
+            first: core::cell::Cell::new(None),
             fault: core::cell::Cell::new(None),
         }
     }
@@ -64,9 +69,10 @@ impl<'a, T: Scalar, Ex> CheckedInput<'a, T, Ex> {
                 Some(index) => InputFault::NonFinite { index },
             }
         };
-        if self.fault.get().is_none() {
-            self.fault.set(Some((t, fault)));
+        if self.first.get().is_none() {
+            self.first.set(Some((t, fault)));
         }
+        self.fault.set(Some((t, fault)));
         OVector::from_element_generic(
             M::from_usize(self.m),
             nalgebra::U1,
@@ -74,17 +80,23 @@ impl<'a, T: Scalar, Ex> CheckedInput<'a, T, Ex> {
         )
     }
 
-    /// The termination a failed run ends with: the input's fault when u was
-    /// bad (the run stops at its failure, so a bad u came before it or in
-    /// its last step, and NaNs are what failed it), else `termination`.
+    /// The termination a failed run ends with: the input's fault when the
+    /// latest bad u was at or after the start of the failed step (in it,
+    /// so its NaNs are what failed it; the first such one is named), else
+    /// `termination`.
     pub(crate) fn blame(&self, termination: Termination) -> Termination {
-        match self.fault.get() {
-            Some((t, fault)) if termination.is_failure() => Termination::InvalidInput {
-                time: crate::scalar::to_f64(t),
-                fault,
-            },
-            _ => termination,
+        let (Some(failed), Some((latest, fault))) = (termination.time(), self.fault.get()) else {
+            return termination;
+        };
+        let at = |t: T| crate::scalar::to_f64(t);
+        if !termination.is_failure() || at(latest) < failed {
+            return termination;
         }
+        let (time, fault) = match self.first.get() {
+            Some((t, first)) if at(t) >= failed => (at(t), first),
+            _ => (at(latest), fault),
+        };
+        Termination::InvalidInput { time, fault }
     }
 
     /// The error of the first bad u(t), if there was one.
@@ -128,9 +140,7 @@ impl<T: Scalar> CheckedRate<T> {
         if dx.len() == self.n {
             return dx;
         }
-        if self.fault.get().is_none() {
-            self.fault.set(Some((t, dx.len())));
-        }
+        self.fault.set(Some((t, dx.len())));
         OVector::from_element_generic(
             N::from_usize(self.n),
             nalgebra::U1,
@@ -138,14 +148,19 @@ impl<T: Scalar> CheckedRate<T> {
         )
     }
 
-    /// The termination of a failed run: the plant's fault when there was one.
+    /// The termination of a failed run: the plant's fault when its latest
+    /// was at or after the start of the failed step (as for the input).
     pub(crate) fn blame(&self, termination: Termination) -> Termination {
-        match self.fault.get() {
-            Some((t, found)) if termination.is_failure() => Termination::InvalidPlantRate {
-                time: crate::scalar::to_f64(t),
-                expected: self.n,
-                found,
-            },
+        match (self.fault.get(), termination.time()) {
+            (Some((t, found)), Some(failed))
+                if termination.is_failure() && crate::scalar::to_f64(t) >= failed =>
+            {
+                Termination::InvalidPlantRate {
+                    time: crate::scalar::to_f64(t),
+                    expected: self.n,
+                    found,
+                }
+            }
             _ => termination,
         }
     }

@@ -112,9 +112,9 @@ pub enum Termination {
     /// The excitation returned an input the run cannot use, and the run
     /// failed on it: a non-finite entry, or (at run-time sizes) a vector of
     /// another length than the identifier's inputs. The records before it
-    /// are kept; `time` is the first time the input was bad.
+    /// are kept; `time` is that of the bad u(t) in the failed step.
     InvalidInput {
-        /// The first time u(t) was bad.
+        /// The time of the bad u(t) that failed the run.
         time: f64,
         /// What was wrong with it.
         fault: InputFault,
@@ -123,7 +123,7 @@ pub enum Termination {
     /// plant closure at run-time sizes), and the run failed on it. The
     /// records before it are kept.
     InvalidPlantRate {
-        /// The first time ẋ had the wrong length.
+        /// The time of the ẋ of the wrong length that failed the run.
         time: f64,
         /// The plant state's length.
         expected: usize,

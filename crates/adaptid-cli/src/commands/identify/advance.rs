@@ -155,6 +155,13 @@ impl<'a> Identification<'a> {
             GateTrack::new(model, held)
         });
         let settings_states = settings.state_columns.len();
+        let prediction = PredictionTrack::new(settings_states);
+        // A held update keeps an error of order Δt in ε (`prediction`).
+        let prediction = if settings.cfg.run.update == Update::Held {
+            prediction.for_held_updates()
+        } else {
+            prediction
+        };
         Self {
             settings,
             id,
@@ -171,7 +178,7 @@ impl<'a> Identification<'a> {
             eps: Vec::new(),
             bootstrap,
             spare: None,
-            prediction: PredictionTrack::new(settings_states),
+            prediction,
             trail: Trail::default(),
             moments_trail: Trail::default(),
             trust: super::trust::Trust::default(),

@@ -13,14 +13,16 @@ pub const UNUSED_SHARE: f64 = 0.05;
 pub const INTERVAL_SHARE: f64 = 0.05;
 /// This many samples in a row flagged as outliers are warned of.
 pub const OUTLIER_RUN: usize = 3;
-/// A mean sample interval Δt with |λ|·Δt above this, λ the eigenvalue of
-/// the estimated Â of largest modulus, is warned of: fewer than about 12
-/// samples per period (or per time constant over 2) of the fastest mode the
-/// estimate claims. Between samples the identifier sees x and u interpolated
-/// (linearly, or held), and that error biases θ̂ as (|λ|Δt)². On a damped
-/// oscillator (ωₙ = 2, ζ = 0.1) with RK4 and linear interpolation the worst
-/// entry of Â was off by 0.1 % of ‖A‖ at |λ|Δt = 0.2, 1.2 % at 0.8, and past
-/// 1.5 its damping came out with the wrong sign, with no other warning.
+/// A mean sample interval Δt with ω·Δt above this, ω = |Im λ| the
+/// frequency of the estimated Â's fastest oscillatory mode, is warned of:
+/// fewer than about 12 samples per period. Between samples the identifier
+/// sees x and u interpolated linearly (or held), and that error biases θ̂ as
+/// (ωΔt)² (as ωΔt under a hold). On a damped oscillator (ωₙ = 2, ζ = 0.1)
+/// with RK4 and linear interpolation the worst entry of Â was off by 0.1 %
+/// of ‖A‖ at ωΔt = 0.2, 1.2 % at 0.8, and past 1.5 its damping came out
+/// with the wrong sign, with no other warning. A fast real mode is not
+/// judged: driven by a slow input its signals are smooth, and a stiff
+/// plant's Â came out within 10⁻⁴ at |λ|·Δt = 5.
 pub const SAMPLING_LIMIT: f64 = 0.5;
 
 /// The longest interval crossed and the longest run of flagged samples.
@@ -116,10 +118,11 @@ impl Trust {
 }
 
 /// The warning of a log sampled coarsely against the estimate's own
-/// dynamics: the eigenvalue λ of `a_hat` of largest modulus, at a mean
-/// sample interval `dt`, beyond [`SAMPLING_LIMIT`] in |λ|·Δt. `None` for a
-/// finer sampling, and for an Â that is not finite or whose eigenvalues do
-/// not converge (other checks speak for such a run).
+/// dynamics: the oscillatory eigenvalue λ of `a_hat` of largest |Im λ|, at a
+/// mean sample interval `dt`, beyond [`SAMPLING_LIMIT`] in |Im λ|·Δt.
+/// `None` for a finer sampling, for an Â without oscillatory modes, and for
+/// an Â that is not finite or whose eigenvalues do not converge (other
+/// checks speak for such a run).
 pub fn sampling_warning(a_hat: &nalgebra::DMatrix<f64>, dt: f64, held: bool) -> Option<String> {
     if a_hat.is_empty() || !a_hat.iter().all(|v| v.is_finite()) || dt.is_nan() || dt <= 0.0 {
         return None;
@@ -129,21 +132,19 @@ pub fn sampling_warning(a_hat: &nalgebra::DMatrix<f64>, dt: f64, held: bool) -> 
         .complex_eigenvalues()
         .iter()
         .copied()
-        .max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
-    let ratio = lambda.norm() * dt;
+        .filter(|l| l.im != 0.0)
+        .max_by(|a, b| a.im.abs().total_cmp(&b.im.abs()))?;
+    let ratio = lambda.im.abs() * dt;
     (ratio > SAMPLING_LIMIT).then(|| {
-        let between = if held {
-            "held from one sample to the next"
+        let (between, order) = if held {
+            ("held from one sample to the next", "ω·Δt")
         } else {
-            "interpolated linearly"
-        };
-        let mode = if lambda.im == 0.0 {
-            format!("λ = {}", short(lambda.re))
-        } else {
-            format!("λ = {} ± {}i", short(lambda.re), short(lambda.im.abs()))
+            ("interpolated linearly", "(ω·Δt)²")
         };
         format!(
-            "the data are sampled coarsely for the dynamics the estimate finds: its fastest mode, {mode}, has |λ|·Δt = {ratio:.2} at the mean sample interval Δt = {} (above {SAMPLING_LIMIT}: fewer than about {:.0} samples per period); between samples the identifier sees x and u {between}, a bias in θ̂ that grows as (|λ|·Δt)², and a mode faster than the sampling is not resolved at all: sample faster (|λ|·Δt ≤ {SAMPLING_LIMIT}) or treat Â's fast entries with doubt",
+            "the data are sampled coarsely for the dynamics the estimate finds: its fastest oscillatory mode, λ = {} ± {}i, has ω·Δt = {ratio:.2} at the mean sample interval Δt = {} (above {SAMPLING_LIMIT}: fewer than about {:.0} samples per period); between samples the identifier sees x and u {between}, a bias in θ̂ that grows as {order}, and a mode faster than the sampling is not resolved at all: sample faster (ω·Δt ≤ {SAMPLING_LIMIT}) or treat Â's fast entries with doubt",
+            short(lambda.re),
+            short(lambda.im.abs()),
             short(dt),
             std::f64::consts::TAU / ratio
         )
@@ -219,18 +220,25 @@ mod tests {
     }
 
     #[test]
-    fn coarse_sampling_is_judged_by_the_fastest_mode_of_the_estimate() {
-        // ωₙ = 2, ζ = 0.1: |λ| = 2.
+    fn coarse_sampling_is_judged_by_the_fastest_oscillation_of_the_estimate() {
+        // ωₙ = 2, ζ = 0.1: λ = −0.2 ± 1.99i.
         let a = nalgebra::DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]);
-        assert!(sampling_warning(&a, 0.2, false).is_none(), "|λ|Δt = 0.4");
-        let w = sampling_warning(&a, 0.3, false).expect("|λ|Δt = 0.6");
-        assert!(w.contains("|λ|·Δt = 0.60"), "{w}");
-        assert!(w.contains("interpolated linearly"), "{w}");
-        assert!(sampling_warning(&a, 0.3, true).unwrap().contains("held"));
-        // A real fast mode counts as much as an oscillation: λ = −100 at Δt = 0.01.
-        let stiff = nalgebra::DMatrix::from_row_slice(2, 2, &[-100.0, 0.0, 0.0, -1.0]);
-        assert!(sampling_warning(&stiff, 0.01, false).is_some());
-        assert!(sampling_warning(&stiff, 0.004, false).is_none());
+        assert!(sampling_warning(&a, 0.2, false).is_none(), "ωΔt = 0.4");
+        let w = sampling_warning(&a, 0.3, false).expect("ωΔt = 0.6");
+        assert!(w.contains("ω·Δt = 0.60"), "{w}");
+        assert!(
+            w.contains("interpolated linearly") && w.contains("(ω·Δt)²"),
+            "{w}"
+        );
+        let held = sampling_warning(&a, 0.3, true).unwrap();
+        assert!(
+            held.contains("held") && held.contains("grows as ω·Δt,"),
+            "{held}"
+        );
+        // A fast real mode is not judged: a stiff plant under a slow input
+        // has smooth signals (λ = −100 at Δt = 0.05, |λ|Δt = 5).
+        let stiff = nalgebra::DMatrix::from_row_slice(2, 2, &[-1.0, 1.0, 0.0, -100.0]);
+        assert!(sampling_warning(&stiff, 0.05, false).is_none());
         // Nothing to judge: no interval, an Â that is not finite.
         assert!(sampling_warning(&a, 0.0, false).is_none());
         let nan = nalgebra::DMatrix::from_row_slice(1, 1, &[f64::NAN]);

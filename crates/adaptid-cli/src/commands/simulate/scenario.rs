@@ -168,7 +168,7 @@ fn check_times(path: &Path, sim: &SimulationSpec) -> Result<f64, CliError> {
 /// right-hand side per component and factorises an N × N matrix, ⅔N³ flops.
 /// At N ≈ 3 000 (least squares on `full_ab` at 6 states and 3 inputs) that
 /// was 87 s for two seconds of simulated time, hours for a run of minutes;
-/// at 600, (600/3 000)³ of it: under a second.
+/// at 600, (600/3 000)³ of it: under a second per two simulated seconds.
 pub const MAX_RODAS4_COMPONENTS: usize = 600;
 
 /// `rodas4` on a joint state of at most [`MAX_RODAS4_COMPONENTS`]

@@ -178,7 +178,7 @@ impl SimulateSummary {
                     "the estimate has hardly moved towards the plant: max |θ̂ − θ| = {error:.3e} at the end against {e0:.3e} at the start; θ̂ has not converged (a larger gain, a longer run or a richer input)"
                 ))
                 .or_else(|| {
-                    (sc.theta_true.is_some() && error > NOT_REACHED * scale).then(|| format!(
+                    (sc.theta_true.is_some() && scale > 0.0 && error > NOT_REACHED * scale).then(|| format!(
                         "the estimate has not reached the plant: max |θ̂ − θ| = {error:.3e} at the end is {:.0} % of max |θ| = {scale:.3e}; θ̂ has not converged (a longer run, a larger gain, or an input that excites the plant to the end; see identifiability)",
                         100.0 * error / scale
                     ))
