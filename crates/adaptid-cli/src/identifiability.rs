@@ -5,7 +5,7 @@
 //! along those it does not; a small eigenvalue of G names a combination of
 //! parameters the run did not determine, whatever θ̂ reads at the end.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 /// G is ill-conditioned beyond this condition number λ_max/λ_min: the
@@ -679,6 +679,204 @@ pub fn print(r: &Identifiability) {
     }
     if let Some(w) = &r.warning {
         println!("  WARNING: {w}");
+    }
+}
+
+/// θ̂ against an independent fit of the same data: the equation-error least
+/// squares of ẋ = f₀(z) + Φ(z)θ over every interval the identifier crossed,
+/// ẋ read as (xₖ₊₁ − xₖ)/Δt against Φ at the interval's midpoint
+/// z̄ = (zₖ + zₖ₊₁)/2. The midpoint keeps the measurement noise of z̄
+/// uncorrelated with that of the difference, so the fit is not biased by it;
+/// it does not depend on the law, its gain, A_m or θ̂(0). A θ̂ far from it, by
+/// many of its standard errors and by a share of the parameter's size, has
+/// not reached what the data say: a gain too small for the record (θ̂ never
+/// left θ̂(0) while a fast A_m kept ε at the noise), a projection that
+/// excludes the plant, or a gain so large that θ̂ follows the noise.
+///
+/// Every parameterisation of the files has f₀ and Φ linear in z = (x, u)
+/// (f₀ = [A₀ B₀]·z, Φ(z) = Σₐ zₐΦ(eₐ)), so the sums are moments of z̄ and of
+/// z̄ with the residual r = Δx − f₀(z̄)Δt, (n + m)·(n + m + n) products an
+/// interval.
+#[derive(Debug, Clone)]
+pub struct EquationError {
+    n: usize,
+    /// [A₀ B₀], n × d.
+    known: DMatrix<f64>,
+    /// Σ z̄ z̄ᵀ Δt².
+    zz: Moments,
+    /// Σ z̄ₐ Δt rᵢ, d × n (column-major: entry (a, i) at a + d·i).
+    zr: Vec<f64>,
+    /// Σ |r|².
+    rr: f64,
+    /// Per state: Σ x, Σ x², Σ (Δx)², for the sampling's share of the
+    /// fit's own error.
+    x1: Vec<f64>,
+    x2: Vec<f64>,
+    dx2: Vec<f64>,
+    /// Intervals added.
+    intervals: usize,
+}
+
+/// θ̂ᵢ disagrees with the fit when it is more than this many of the fit's
+/// standard errors from it…
+pub const FIT_STANDARD_ERRORS: f64 = 5.0;
+
+/// …and more than this share of the parameter's size, max(|θᵢ|, 0.1·max|θ|)
+/// of the fit, or more than ρ²/3 of it for data that change by a share ρ of
+/// their spread from sample to sample (ρ = RMS Δx / RMS(x − x̄), about ωΔt
+/// for a signal of frequency ω): the midpoint difference biases the fit by
+/// about (ωΔt)²/12, 12 % of an entry on the oscillator at ωΔt = 1.2.
+pub const FIT_SHARE: f64 = 0.05;
+
+/// The fit and its comparison with θ̂ (`summary.json`'s `least_squares_fit`).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FitReport {
+    /// The equation-error least-squares estimate of θ.
+    pub theta: Vec<f64>,
+    /// Its standard errors (residuals taken as white, of one variance).
+    pub standard_errors: Vec<f64>,
+    /// The parameters whose θ̂ is far from the fit.
+    pub disagree: Vec<String>,
+    /// The warning, when some do.
+    pub warning: Option<String>,
+}
+
+impl EquationError {
+    /// The fit of a model whose known part is `known` = [A₀ B₀] (n × (n + m)).
+    pub fn new(known: DMatrix<f64>) -> Self {
+        let (n, d) = known.shape();
+        Self {
+            n,
+            known,
+            zz: Moments::new(d),
+            zr: vec![0.0; d * n],
+            rr: 0.0,
+            x1: vec![0.0; n],
+            x2: vec![0.0; n],
+            dx2: vec![0.0; n],
+            intervals: 0,
+        }
+    }
+
+    /// Adds the interval of `dt` from (x₀, u₀) to (x₁, u₁); a non-finite one adds nothing.
+    pub fn add(&mut self, (x0, u0): (&[f64], &[f64]), (x1, u1): (&[f64], &[f64]), dt: f64) {
+        let n = self.n;
+        let d = self.known.ncols();
+        let mid = |a: &[f64], b: &[f64]| -> Vec<f64> {
+            a.iter().zip(b).map(|(a, b)| 0.5 * (a + b)).collect()
+        };
+        let (xm, um) = (mid(x0, x1), mid(u0, u1));
+        let z: Vec<f64> = xm.iter().chain(&um).copied().collect();
+        if z.len() != d || x1.len() != n || !dt.is_finite() || !z.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let r: Vec<f64> = (0..n)
+            .map(|i| {
+                let f0: f64 = (0..d).map(|a| self.known[(i, a)] * z[a]).sum();
+                (x1[i] - x0[i]) - f0 * dt
+            })
+            .collect();
+        if !r.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        self.zz.add(&xm, &um, dt * dt);
+        for (i, ri) in r.iter().enumerate() {
+            for (a, za) in z.iter().enumerate() {
+                self.zr[a + d * i] += za * dt * ri;
+            }
+        }
+        self.rr += r.iter().map(|v| v * v).sum::<f64>();
+        for i in 0..n {
+            self.x1[i] += x1[i];
+            self.x2[i] += x1[i] * x1[i];
+            self.dx2[i] += (x1[i] - x0[i]) * (x1[i] - x0[i]);
+        }
+        self.intervals += 1;
+    }
+
+    /// The fit against θ̂ (`theta_hat`, named `names`), from the regressor
+    /// basis Φₐ = Φ(eₐ); `None` where the data do not determine it (fewer
+    /// intervals than parameters, a singular Gram matrix, sums that overflowed).
+    pub fn report(
+        &self,
+        basis: &[DMatrix<f64>],
+        theta_hat: &[f64],
+        names: &[String],
+    ) -> Option<FitReport> {
+        let p = theta_hat.len();
+        let d = self.known.ncols();
+        let dof = (self.intervals * self.n).checked_sub(p)?;
+        if dof == 0 || basis.len() < d {
+            return None;
+        }
+        let g = self.zz.gram(basis).g;
+        // b = Σₐ Φ(eₐ)ᵀ wₐ, wₐ = Σ z̄ₐ Δt r.
+        let mut b = DVector::zeros(p);
+        for (a, phi) in basis[..d].iter().enumerate() {
+            let w = DVector::from_iterator(self.n, (0..self.n).map(|i| self.zr[a + d * i]));
+            b += phi.transpose() * w;
+        }
+        if !(g.iter().all(|v| v.is_finite()) && b.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        let chol = g.clone().cholesky()?;
+        let theta = chol.solve(&b);
+        let ss = self.rr - 2.0 * theta.dot(&b) + theta.dot(&(&g * &theta));
+        let sigma2 = ss.max(0.0) / dof as f64;
+        let inverse = chol.inverse();
+        let se: Vec<f64> = (0..p)
+            .map(|i| (sigma2 * inverse[(i, i)]).max(0.0).sqrt())
+            .collect();
+        if !theta.iter().chain(&se).all(|v| v.is_finite()) {
+            return None;
+        }
+        let largest = theta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let count = self.intervals as f64;
+        let rho2 = (0..self.n)
+            .map(|i| {
+                let spread = self.x2[i] - self.x1[i] * self.x1[i] / count;
+                if spread > 0.0 {
+                    self.dx2[i] / spread
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0f64, f64::max);
+        let share = FIT_SHARE.max(rho2 / 3.0);
+        let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| format!("θ{i}"));
+        let far: Vec<usize> = (0..p)
+            .filter(|&i| {
+                let gap = (theta_hat[i] - theta[i]).abs();
+                let size = theta[i].abs().max(DRIFT_FLOOR * largest);
+                gap > FIT_STANDARD_ERRORS * se[i] && gap > share * size
+            })
+            .collect();
+        let warning = (!far.is_empty()).then(|| {
+            let listed: Vec<String> = far
+                .iter()
+                .take(6)
+                .map(|&i| {
+                    format!(
+                        "{} = {:.4e} where the fit gives {:.4e} ± {:.1e}",
+                        name(i),
+                        theta_hat[i],
+                        theta[i],
+                        se[i]
+                    )
+                })
+                .collect();
+            format!(
+                "θ̂ disagrees with a least-squares fit of the same data ({}{}): the identifier has not reached what the data say (a gain too small for the record, a projection or dead zone that keeps θ̂ from the plant, or a gain so large that θ̂ follows the noise), or the plant is not in the model; compare with `adaptid validate`",
+                listed.join("; "),
+                if far.len() > 6 { format!("; {} more", far.len() - 6) } else { String::new() }
+            )
+        });
+        Some(FitReport {
+            theta: theta.iter().copied().collect(),
+            standard_errors: se,
+            disagree: far.into_iter().map(name).collect(),
+            warning,
+        })
     }
 }
 

@@ -315,6 +315,95 @@ fn an_estimate_that_never_moved_on_a_smooth_log_at_ten_samples_a_period_warns() 
     assert!(summary["prediction"]["warning"].is_null(), "{summary}");
 }
 
+#[test]
+fn an_estimate_far_from_a_least_squares_fit_of_the_same_data_warns() {
+    // ẍ = −9x − 0.6ẋ + 2u with σ = 0.01 noise; A[1][0] and A[1][1] unknown.
+    // A fast A_m (−50) keeps ε near the noise whatever θ̂ is, so a gain of
+    // 10⁻³ that never leaves θ̂(0) = (−5, −0.3), or a box that keeps A[1][0]
+    // above −6, passed every other check with exit 0.
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(
+        dir.path(),
+        "plant.toml",
+        "[plant]\ntype = \"linear\"\na = [[0.0, 1.0], [-9.0, -0.6]]\nb = [[0.0], [2.0]]\n\
+         [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
+         [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
+         terms = [{ amplitude = 1.0, frequency = 1.1 }, { amplitude = 1.0, frequency = 4.3, phase = 0.5 }]\n\
+         [noise]\nstd = 0.01\nseed = 5\n[simulation]\ndt = 0.01\nt_end = 100.0\n",
+    );
+    let data = dir.path().join("log.csv");
+    let made = adaptid()
+        .arg("simulate")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(dir.path().join("sim"))
+        .arg("--write-data")
+        .arg(&data)
+        .output()
+        .unwrap();
+    assert_eq!(made.status.code(), Some(0), "{}", stderr_of(&made));
+    let config = |name: &str, rest: &str| {
+        file(
+            dir.path(),
+            name,
+            &format!(
+                "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+                 [parameterisation]\ntype = \"masked\"\nunknown = [\"A[1][0]\", \"A[1][1]\"]\n\
+                 a0 = [[0.0, 1.0], [-9.0, -0.6]]\nb0 = [[0.0], [2.0]]\n{rest}"
+            ),
+        )
+    };
+    let stuck = config(
+        "stuck.toml",
+        "[identifier]\na_m = -50.0\ntheta0 = [-5.0, -0.3]\n[law]\ntype = \"lyapunov\"\ngamma = 1e-3\n",
+    );
+    let (code, summary, err) = run_identify(&data, &stuck, &dir.path().join("stuck"));
+    assert_eq!(code, Some(0), "{err}");
+    let fit = &summary["least_squares_fit"];
+    let theta: Vec<f64> = fit["theta"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    // The fit finds the plant: within 0.1 and 0.05 (about two of its
+    // standard errors, 0.06 and 0.02).
+    assert!(
+        (theta[0] + 9.0).abs() < 0.15 && (theta[1] + 0.6).abs() < 0.05,
+        "{fit}"
+    );
+    assert_eq!(fit["disagree"].as_array().unwrap().len(), 2, "{fit}");
+    let warnings = summary["data_warnings"].to_string();
+    assert!(
+        warnings.contains("θ̂ disagrees with a least-squares fit"),
+        "{warnings}"
+    );
+    // A box that excludes the plant: A[1][0] held at −6.
+    let boxed = config(
+        "box.toml",
+        "[identifier]\na_m = -20.0\ntheta0 = [-5.0, -0.3]\n[law]\ntype = \"least_squares\"\n\
+         gamma0 = 1e4\nlambda = 2.0\nalpha = 1.0\n\
+         modification = { type = \"box_projection\", lo = [-6.0, -1.0], hi = [0.0, 0.0] }\n",
+    );
+    let (_, summary, err) = run_identify(&data, &boxed, &dir.path().join("box"));
+    let disagree = summary["least_squares_fit"]["disagree"].to_string();
+    assert!(disagree.contains("A[1][0]"), "{disagree} {err}");
+    // A gain that converges: θ̂ agrees with the fit, and nothing is said.
+    let fine = config(
+        "fine.toml",
+        "[identifier]\na_m = -2.0\ntheta0 = [-5.0, -0.3]\n[law]\ntype = \"lyapunov\"\ngamma = 50.0\n",
+    );
+    let (code, summary, err) = run_identify(&data, &fine, &dir.path().join("fine"));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        summary["least_squares_fit"]["disagree"]
+            .as_array()
+            .unwrap()
+            .is_empty(),
+        "{summary}"
+    );
+}
+
 /// Runs `identify` on `data` with `config`; (exit code, summary, stderr).
 fn run_identify(
     data: &Path,

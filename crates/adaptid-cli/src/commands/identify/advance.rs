@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
-use crate::identifiability::{Moments, Trail, DRIFT_WINDOW};
+use crate::identifiability::{EquationError, Moments, Trail, DRIFT_WINDOW};
 use crate::model::{IdentifierModel, MAX_STEPS};
 use crate::output;
 use crate::prediction::PredictionTrack;
@@ -106,6 +106,8 @@ pub struct Identification<'a> {
     id: Box<dyn Online>,
     check: Innovation,
     gram: Moments,
+    /// The least-squares fit θ̂ is compared with at the end.
+    fit: EquationError,
     rows: Vec<Row>,
     last: Option<Sample>,
     /// Intervals between two samples the identifier was advanced across.
@@ -145,7 +147,7 @@ impl<'a> Identification<'a> {
         settings: Settings<'a>,
         id: Box<dyn Online>,
         check: Innovation,
-        d: usize,
+        known: nalgebra::DMatrix<f64>,
         confidence: ConfidencePlan,
         gate: Option<GateModel>,
         bootstrap: Option<(Replay, IdentifierModel)>,
@@ -166,7 +168,8 @@ impl<'a> Identification<'a> {
             settings,
             id,
             check,
-            gram: Moments::new(d),
+            gram: Moments::new(known.ncols()),
+            fit: EquationError::new(known),
             rows: Vec::new(),
             last: None,
             intervals: 0,
@@ -608,6 +611,11 @@ impl<'a> Identification<'a> {
             self.trust.passed();
         }
         self.gram.add(&sample.x, &sample.u, dt);
+        // Not across a gap held in an interpolated run: no measurement
+        // spans it, and its difference is no derivative.
+        if !(update == Update::Held && self.settings.cfg.run.update == Update::Interpolated) {
+            self.fit.add((&prev.x, &prev.u), (&sample.x, &sample.u), dt);
+        }
         self.moments_trail.take(sample.t, || self.gram.snapshot());
         let gap = self.settings.cfg.data.max_gap.is_some_and(|g| dt > g);
         self.log(
@@ -754,6 +762,19 @@ impl<'a> Identification<'a> {
                     message: p.warning.clone().unwrap_or_default(),
                 };
                 error = Some(super::summary::stop_at(&mut summary, None, err));
+            }
+        }
+        if error.is_none() {
+            let basis = self.id.regressor_basis();
+            summary.least_squares_fit =
+                self.fit
+                    .report(&basis, &summary.theta_hat_final, &summary.names);
+            if let Some(w) = summary
+                .least_squares_fit
+                .as_ref()
+                .and_then(|f| f.warning.clone())
+            {
+                summary.data_warnings.push(w);
             }
         }
         let (a, b) = self.id.matrices();

@@ -235,7 +235,13 @@ pub fn run(
         settings,
         setup.id,
         setup.check,
-        setup.model.par.a0.nrows() + setup.model.par.b0.ncols(),
+        {
+            let (a0, b0) = (&setup.model.par.a0, &setup.model.par.b0);
+            let mut known = nalgebra::DMatrix::zeros(a0.nrows(), a0.ncols() + b0.ncols());
+            known.columns_mut(0, a0.ncols()).copy_from(a0);
+            known.columns_mut(a0.ncols(), b0.ncols()).copy_from(b0);
+            known
+        },
         setup.confidence,
         setup.gate,
         setup.bootstrap.map(|b| {

@@ -139,6 +139,10 @@ pub struct IdentifySummary {
     /// ε = x − x̂ against the measured states and their noise: an unstable
     /// run, or an estimate that has not converged.
     pub prediction: Option<PredictionReport>,
+    /// θ̂ against an equation-error least-squares fit of the same data
+    /// (`identifiability::EquationError`): `null` where the data do not
+    /// determine the fit, or the run stopped.
+    pub least_squares_fit: Option<crate::identifiability::FitReport>,
     /// Standard errors and intervals of θ̂ at the last sample (theory §8.2).
     pub confidence: Option<ConfidenceReport>,
     /// Why there are no intervals, when there are none.
@@ -203,6 +207,7 @@ impl IdentifySummary {
             b_hat_final: Vec::new(),
             max_abs_eps_final: None,
             identifiability: None,
+            least_squares_fit: None,
             prediction: None,
             confidence: None,
             confidence_note: None,
@@ -255,6 +260,7 @@ impl IdentifySummary {
             b_hat_final: Vec::new(),
             max_abs_eps_final: None,
             identifiability: None,
+            least_squares_fit: None,
             prediction: None,
             confidence: None,
             confidence_note: None,
