@@ -715,6 +715,9 @@ pub struct EquationError {
     dx2: Vec<f64>,
     /// Intervals added.
     intervals: usize,
+    /// z̄ and r of the interval being added (no allocation an interval).
+    z: Vec<f64>,
+    r: Vec<f64>,
 }
 
 /// θ̂ᵢ disagrees with the fit when it is more than this many of the fit's
@@ -755,31 +758,34 @@ impl EquationError {
             x2: vec![0.0; n],
             dx2: vec![0.0; n],
             intervals: 0,
+            z: vec![0.0; d],
+            r: vec![0.0; n],
         }
     }
 
     /// Adds the interval of `dt` from (x₀, u₀) to (x₁, u₁); a non-finite one adds nothing.
     pub fn add(&mut self, (x0, u0): (&[f64], &[f64]), (x1, u1): (&[f64], &[f64]), dt: f64) {
-        let n = self.n;
-        let d = self.known.ncols();
-        let mid = |a: &[f64], b: &[f64]| -> Vec<f64> {
-            a.iter().zip(b).map(|(a, b)| 0.5 * (a + b)).collect()
-        };
-        let (xm, um) = (mid(x0, x1), mid(u0, u1));
-        let z: Vec<f64> = xm.iter().chain(&um).copied().collect();
-        if z.len() != d || x1.len() != n || !dt.is_finite() || !z.iter().all(|v| v.is_finite()) {
+        let (n, d) = (self.n, self.known.ncols());
+        if x0.len() != n || x1.len() != n || u0.len() + n != d || u1.len() + n != d {
             return;
         }
-        let r: Vec<f64> = (0..n)
-            .map(|i| {
-                let f0: f64 = (0..d).map(|a| self.known[(i, a)] * z[a]).sum();
-                (x1[i] - x0[i]) - f0 * dt
-            })
-            .collect();
-        if !r.iter().all(|v| v.is_finite()) {
+        let (z, r) = (&mut self.z, &mut self.r);
+        for (k, v) in z.iter_mut().enumerate() {
+            *v = if k < n {
+                0.5 * (x0[k] + x1[k])
+            } else {
+                0.5 * (u0[k - n] + u1[k - n])
+            };
+        }
+        for (i, ri) in r.iter_mut().enumerate() {
+            let f0: f64 = (0..d).map(|a| self.known[(i, a)] * z[a]).sum();
+            *ri = (x1[i] - x0[i]) - f0 * dt;
+        }
+        let all_finite = |v: &[f64]| v.iter().fold(true, |ok, v| ok & v.is_finite());
+        if !(dt.is_finite() & all_finite(z) & all_finite(r)) {
             return;
         }
-        self.zz.add(&xm, &um, dt * dt);
+        self.zz.add(&z[..n], &z[n..], dt * dt);
         for (i, ri) in r.iter().enumerate() {
             for (a, za) in z.iter().enumerate() {
                 self.zr[a + d * i] += za * dt * ri;
