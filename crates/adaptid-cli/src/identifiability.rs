@@ -702,6 +702,9 @@ pub struct EquationError {
     n: usize,
     /// [A₀ B₀], n × d.
     known: DMatrix<f64>,
+    /// Its nonzero entries (row i, column a, value): the full forms have
+    /// few (B₀ alone, or none).
+    known_nonzeros: Vec<(usize, usize, f64)>,
     /// Σ z̄ z̄ᵀ Δt².
     zz: Moments,
     /// Σ z̄ₐ Δt rᵢ, d × n (column-major: entry (a, i) at a + d·i).
@@ -748,9 +751,18 @@ impl EquationError {
     /// The fit of a model whose known part is `known` = [A₀ B₀] (n × (n + m)).
     pub fn new(known: DMatrix<f64>) -> Self {
         let (n, d) = known.shape();
+        let mut known_nonzeros = Vec::new();
+        for a in 0..d {
+            for i in 0..n {
+                if known[(i, a)] != 0.0 {
+                    known_nonzeros.push((i, a, known[(i, a)]));
+                }
+            }
+        }
         Self {
             n,
             known,
+            known_nonzeros,
             zz: Moments::new(d),
             zr: vec![0.0; d * n],
             rr: 0.0,
@@ -777,25 +789,34 @@ impl EquationError {
                 0.5 * (u0[k - n] + u1[k - n])
             };
         }
-        for (i, ri) in r.iter_mut().enumerate() {
-            let f0: f64 = (0..d).map(|a| self.known[(i, a)] * z[a]).sum();
-            *ri = (x1[i] - x0[i]) - f0 * dt;
+        for ((ri, a), b) in r.iter_mut().zip(x0).zip(x1) {
+            *ri = b - a;
+        }
+        for &(i, a, v) in &self.known_nonzeros {
+            r[i] -= v * z[a] * dt;
         }
         let all_finite = |v: &[f64]| v.iter().fold(true, |ok, v| ok & v.is_finite());
         if !(dt.is_finite() & all_finite(z) & all_finite(r)) {
             return;
         }
         self.zz.add(&z[..n], &z[n..], dt * dt);
-        for (i, ri) in r.iter().enumerate() {
-            for (a, za) in z.iter().enumerate() {
-                self.zr[a + d * i] += za * dt * ri;
+        for (column, &ri) in self.zr.chunks_exact_mut(d).zip(r.iter()) {
+            let w = ri * dt;
+            for (c, &za) in column.iter_mut().zip(z.iter()) {
+                *c += za * w;
             }
         }
         self.rr += r.iter().map(|v| v * v).sum::<f64>();
-        for i in 0..n {
-            self.x1[i] += x1[i];
-            self.x2[i] += x1[i] * x1[i];
-            self.dx2[i] += (x1[i] - x0[i]) * (x1[i] - x0[i]);
+        for (((s1, s2), sd), (&a, &b)) in self
+            .x1
+            .iter_mut()
+            .zip(self.x2.iter_mut())
+            .zip(self.dx2.iter_mut())
+            .zip(x0.iter().zip(x1))
+        {
+            *s1 += b;
+            *s2 += b * b;
+            *sd += (b - a) * (b - a);
         }
         self.intervals += 1;
     }
