@@ -1373,6 +1373,7 @@ where
     /// end, a discrete correction): of its sizes by construction, and where
     /// the run left it, which a law without a clamp may leave outside its
     /// set. What the run computed is the outcome, not an error.
+    #[cfg(feature = "std")]
     pub(crate) fn restore_state(&mut self, state: IdentifierState<T, N, P, Law::State>) {
         self.state = state;
     }
