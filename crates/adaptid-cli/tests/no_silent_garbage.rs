@@ -207,16 +207,7 @@ fn a_log_too_large_for_the_gram_sums_warns_instead_of_passing_with_nan() {
         ),
     );
     let data = dir.path().join("unstable.csv");
-    let made = adaptid()
-        .arg("simulate")
-        .arg(&scenario)
-        .arg("--out")
-        .arg(dir.path().join("sim"))
-        .arg("--write-data")
-        .arg(&data)
-        .output()
-        .unwrap();
-    assert_eq!(made.status.code(), Some(1), "{}", stderr_of(&made));
+    write_log(&scenario, &dir.path().join("sim"), &data, 1);
     let config = file(
         dir.path(),
         "id.toml",
@@ -256,16 +247,7 @@ fn an_estimate_that_never_moved_on_a_smooth_log_at_ten_samples_a_period_warns() 
          [simulation]\nintegrator = \"rk4\"\ndt = 0.01\nt_end = 100.0\n",
     );
     let full = dir.path().join("full.csv");
-    let made = adaptid()
-        .arg("simulate")
-        .arg(&scenario)
-        .arg("--out")
-        .arg(dir.path().join("sim"))
-        .arg("--write-data")
-        .arg(&full)
-        .output()
-        .unwrap();
-    assert_eq!(made.status.code(), Some(0), "{}", stderr_of(&made));
+    write_log(&scenario, &dir.path().join("sim"), &full, 0);
     let text = std::fs::read_to_string(&full).unwrap();
     let mut lines = text.lines();
     let mut coarse = format!("{}\n", lines.next().unwrap());
@@ -332,16 +314,7 @@ fn an_estimate_far_from_a_least_squares_fit_of_the_same_data_warns() {
          [noise]\nstd = 0.01\nseed = 5\n[simulation]\ndt = 0.01\nt_end = 100.0\n",
     );
     let data = dir.path().join("log.csv");
-    let made = adaptid()
-        .arg("simulate")
-        .arg(&scenario)
-        .arg("--out")
-        .arg(dir.path().join("sim"))
-        .arg("--write-data")
-        .arg(&data)
-        .output()
-        .unwrap();
-    assert_eq!(made.status.code(), Some(0), "{}", stderr_of(&made));
+    write_log(&scenario, &dir.path().join("sim"), &data, 0);
     let config = |name: &str, rest: &str| {
         file(
             dir.path(),
@@ -402,6 +375,21 @@ fn an_estimate_far_from_a_least_squares_fit_of_the_same_data_warns() {
             .is_empty(),
         "{summary}"
     );
+}
+
+/// Runs `simulate` on `scenario` into `out`, its samples written to `data`
+/// (`--write-data`), and checks its exit code against `code`.
+fn write_log(scenario: &Path, out: &Path, data: &Path, code: i32) {
+    let made = adaptid()
+        .arg("simulate")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .arg("--write-data")
+        .arg(data)
+        .output()
+        .unwrap();
+    assert_eq!(made.status.code(), Some(code), "{}", stderr_of(&made));
 }
 
 /// Runs `identify` on `data` with `config`; (exit code, summary, stderr).
