@@ -373,3 +373,48 @@ fn a_shard_of_format_2_is_refused_for_its_version() {
         "{stderr}"
     );
 }
+
+#[test]
+fn more_shards_than_runs_merge_with_their_empty_shards() {
+    // Two runs in five shards: shards 0, 2 and 4 hold no run. All five merge
+    // to the single-machine files, where two empty ones were refused as
+    // "the same shard".
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(dir.path(), "mc.toml", "t_end = 2.0\nsettle_band = 0.5\n");
+    let run = |extra: &[&str], out: &Path| {
+        adaptid()
+            .arg("montecarlo")
+            .arg(&scenario)
+            .args(["--runs", "2", "--seed", "7", "--out"])
+            .arg(out)
+            .args(extra)
+            .assert()
+            .success();
+    };
+    let single = dir.path().join("single");
+    run(&[], &single);
+    let parts: Vec<PathBuf> = (0..5)
+        .map(|i| {
+            let out = dir.path().join(format!("s{i}"));
+            run(&["--shard", &format!("{i}/5")], &out);
+            out
+        })
+        .collect();
+    let merged = dir.path().join("merged");
+    merge(&parts, &merged).success();
+    let (a, b) = (
+        std::fs::read(single.join("runs.csv")).unwrap(),
+        std::fs::read(merged.join("runs.csv")).unwrap(),
+    );
+    assert!(a == b, "runs.csv differs from the single run's");
+    // A shard given twice is still refused, empty or not.
+    let twice = [
+        parts[0].clone(),
+        parts[0].clone(),
+        parts[1].clone(),
+        parts[2].clone(),
+        parts[3].clone(),
+        parts[4].clone(),
+    ];
+    merge(&twice, &dir.path().join("twice")).code(2);
+}

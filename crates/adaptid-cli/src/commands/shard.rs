@@ -416,7 +416,8 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode, CliError> {
     shards.sort_by_key(|(_, s)| (s.range.start, s.range.end));
     for pair in shards.windows(2) {
         let ((a_dir, a), (b_dir, b)) = (&pair[0], &pair[1]);
-        if a.shard == b.shard || a.range == b.range {
+        // Two empty ranges (more shards than runs) are different shards.
+        if a.shard == b.shard || (a.range == b.range && a.range.start < a.range.end) {
             return Err(refuse(format!(
                 "{} and {} are the same shard {}/{} (runs {}..{}): a shard is given twice",
                 a_dir.display(),
