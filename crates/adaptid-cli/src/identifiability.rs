@@ -893,7 +893,7 @@ impl EquationError {
                 })
                 .collect();
             format!(
-                "θ̂ disagrees with a least-squares fit of the same data ({}{}): the identifier has not reached what the data say (a gain too small for the record, a projection or dead zone that keeps θ̂ from the plant, or a gain so large that θ̂ follows the noise), or the plant is not in the model; compare with `adaptid validate`",
+                "θ̂ disagrees with a least-squares fit of the same data ({}{}): the identifier has not reached what the data say (a gain too small for the record, a projection, dead zone or leakage (σ, e-modification) that keeps θ̂ from the plant, or a gain so large that θ̂ follows the noise), or the plant is not in the model; compare with `adaptid validate`",
                 listed.join("; "),
                 if far.len() > 6 { format!("; {} more", far.len() - 6) } else { String::new() }
             )
