@@ -468,6 +468,15 @@ impl ParModel {
         }
     }
 
+    /// [A₀ B₀], n × (n + m): the known part f₀ = A₀x + B₀u of the model.
+    pub fn known(&self) -> DMatrix<f64> {
+        let (a0, b0) = (&self.a0, &self.b0);
+        let mut known = DMatrix::zeros(a0.nrows(), a0.ncols() + b0.ncols());
+        known.columns_mut(0, a0.ncols()).copy_from(a0);
+        known.columns_mut(a0.ncols(), b0.ncols()).copy_from(b0);
+        known
+    }
+
     /// Number of parameters p.
     pub fn p(&self) -> usize {
         self.directions.len()

@@ -173,10 +173,10 @@ impl ModelFile {
         let (time, states, inputs) = columns;
         let (n, m) = (states.len(), inputs.len());
         let zoh = |dt: f64| {
+            // `None` also for a form with a non-finite entry, which is not a
+            // model: JSON would write it as null, which no reader takes.
             let (ad, bd) = adaptid_core::validation::zoh(&matrix(&a, n), &matrix(&b, m), dt)?;
-            // A form with an infinite or NaN entry is not a model: JSON would
-            // write it as null, which no reader takes.
-            (ad.iter().chain(bd.iter()).all(|v| v.is_finite())).then(|| Discrete {
+            Some(Discrete {
                 method: "zoh".into(),
                 dt,
                 a_d: output::rows_of(&ad),

@@ -546,15 +546,10 @@ where
         if last_record != reached {
             emit(observer, Event::Record, &identifier, t, &x, &u);
         }
-        let blamed = excitation.blame(termination);
+        let blamed = rate.blame(excitation.blame(termination));
         if blamed != termination {
             termination = blamed;
-            fault = excitation.error();
-        }
-        let blamed = rate.blame(termination);
-        if blamed != termination {
-            termination = blamed;
-            fault = rate.error();
+            fault = blamed.signal_error();
         }
         Ok(SampledOutcome {
             trajectory: Trajectory::default(),

@@ -63,17 +63,6 @@ fn a_nan_input_is_named_by_every_solver_of_the_joint_run() {
 
 #[test]
 fn an_input_of_another_length_at_run_time_sizes_is_a_termination_not_a_panic() {
-    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]);
-    let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
-    let plant = adaptid_core::plant::LinearPlant::<f64, Dyn, Dyn>::new(a, b.clone()).unwrap();
-    let par = adaptid_core::param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b).unwrap();
-    let law = adaptid_core::law::Lyapunov::<f64, Dyn>::new(
-        adaptid_core::law::AdaptationGain::<f64, Dyn>::scalar(10.0).unwrap(),
-    );
-    let id =
-        adaptid_core::identifier::SeriesParallel::builder(-2.0 * DMatrix::identity(2, 2), par, law)
-            .build()
-            .unwrap();
     // One input until t = 1, then two.
     let u = |t: f64| {
         if t < 1.0 {
@@ -82,12 +71,7 @@ fn an_input_of_another_length_at_run_time_sizes_is_a_termination_not_a_panic() {
             DVector::from_element(2, t.sin())
         }
     };
-    let out = adaptid_core::sim::Simulation::new(plant, u, id)
-        .dt(0.01)
-        .t_end(3.0)
-        .initial_plant_state(DVector::zeros(2))
-        .run()
-        .unwrap();
+    let out = run_dyn(dyn_plant(), u, 3.0);
     let Termination::InvalidInput { time, fault } = out.termination else {
         panic!("{:?}", out.termination)
     };
@@ -150,6 +134,39 @@ fn dyn_identifier() -> DynIdentifier {
         .unwrap()
 }
 
+/// The outcome of a run of `DynIdentifier`.
+type DynOutcome = adaptid_core::sim::Outcome<
+    f64,
+    adaptid_core::param::FullMatrix<f64, Dyn, Dyn, Dyn>,
+    adaptid_core::law::Lyapunov<f64, Dyn>,
+    Dyn,
+    Dyn,
+    Dyn,
+>;
+
+/// The oscillator as a plant at run-time sizes.
+fn dyn_plant() -> adaptid_core::plant::LinearPlant<f64, Dyn, Dyn> {
+    adaptid_core::plant::LinearPlant::<f64, Dyn, Dyn>::new(
+        DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]),
+        DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
+    )
+    .unwrap()
+}
+
+/// RK4 at dt = 0.01 over [0, `t_end`] from x(0) = 0, with `dyn_identifier`.
+fn run_dyn<Pl, Ex>(plant: Pl, u: Ex, t_end: f64) -> DynOutcome
+where
+    Pl: adaptid_core::Plant<f64, Dyn, Dyn>,
+    Ex: Excitation<f64, Dyn>,
+{
+    adaptid_core::sim::Simulation::new(plant, u, dyn_identifier())
+        .dt(0.01)
+        .t_end(t_end)
+        .initial_plant_state(DVector::zeros(2))
+        .run()
+        .unwrap()
+}
+
 #[test]
 fn a_plant_rate_of_another_length_is_a_termination_not_a_silent_run() {
     // ẋ of length 2 until t = 0.5, then of length 1: its entries were
@@ -161,13 +178,7 @@ fn a_plant_rate_of_another_length_is_a_termination_not_a_silent_run() {
             DVector::from_element(1, 1.0)
         }
     };
-    let u = |t: f64| DVector::from_element(1, t.sin());
-    let out = adaptid_core::sim::Simulation::new(plant, u, dyn_identifier())
-        .dt(0.01)
-        .t_end(1.0)
-        .initial_plant_state(DVector::zeros(2))
-        .run()
-        .unwrap();
+    let out = run_dyn(plant, |t: f64| DVector::from_element(1, t.sin()), 1.0);
     let Termination::InvalidPlantRate {
         time,
         expected,
@@ -184,17 +195,7 @@ fn a_plant_rate_of_another_length_is_a_termination_not_a_silent_run() {
 fn an_input_of_another_length_with_every_step_recorded_is_a_termination() {
     // The same fault as above on the path that records at every step.
     let u = |t: f64| DVector::from_element(if t < 0.5 { 1 } else { 2 }, t.sin());
-    let plant = adaptid_core::plant::LinearPlant::<f64, Dyn, Dyn>::new(
-        DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]),
-        DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
-    )
-    .unwrap();
-    let out = adaptid_core::sim::Simulation::new(plant, u, dyn_identifier())
-        .dt(0.01)
-        .t_end(1.0)
-        .initial_plant_state(DVector::zeros(2))
-        .run()
-        .unwrap();
+    let out = run_dyn(dyn_plant(), u, 1.0);
     assert!(
         matches!(
             out.termination,

@@ -25,19 +25,68 @@ use crate::identifier::IdentifierState;
 use crate::state::{ErrorSum, Tolerance};
 use crate::{OdeState, Scalar};
 
+/// The faults of a signal a user supplies (an excitation's u, a plant's ẋ)
+/// along a run: the first and the latest. An adaptive method retries a
+/// failed attempt, so a bad value it then stepped around is not what a
+/// later failure is about; a failure is blamed on a fault only when the
+/// latest was at or after the start of the failed step (in it, so its NaNs
+/// are what failed it), and the first such fault is the one named.
+struct FaultLog<T: Scalar, F: Copy> {
+    first: core::cell::Cell<Option<(T, F)>>,
+    latest: core::cell::Cell<Option<(T, F)>>,
+}
+
+impl<T: Scalar, F: Copy> FaultLog<T, F> {
+    fn new() -> Self {
+        Self {
+            first: core::cell::Cell::new(None),
+            latest: core::cell::Cell::new(None),
+        }
+    }
+
+    fn record(&self, t: T, fault: F) {
+        if self.first.get().is_none() {
+            self.first.set(Some((t, fault)));
+        }
+        self.latest.set(Some((t, fault)));
+    }
+
+    /// The fault that failed `termination`, with its time, if one did.
+    fn cause(&self, termination: &Termination) -> Option<(f64, F)> {
+        let failed = termination.time().filter(|_| termination.is_failure())?;
+        let at = |(t, f): (T, F)| (crate::scalar::to_f64(t), f);
+        let latest = at(self.latest.get()?);
+        if latest.0 < failed {
+            return None;
+        }
+        Some(match self.first.get().map(at) {
+            Some(first) if first.0 >= failed => first,
+            _ => latest,
+        })
+    }
+}
+
+/// NaNs of length `len`: the stand-in for a bad signal, so that the step
+/// fails as any non-finite step does, instead of a panic in a product of
+/// mismatched sizes or entries paired as far as they go.
+fn nans<T: Scalar, D: Dim>(len: usize) -> OVector<T, D>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<D>,
+{
+    OVector::from_element_generic(
+        D::from_usize(len),
+        nalgebra::U1,
+        crate::scalar::constant::<T>(f64::NAN),
+    )
+}
+
 /// An excitation whose every u(t) is checked: of the identifier's `m`
-/// inputs and finite. A bad one is replaced by NaNs of the right length (so
-/// that the step fails as any non-finite step does, instead of a panic in a
-/// product of mismatched sizes), and the first such time and fault are kept
-/// for the run's termination ([`Termination::InvalidInput`]).
+/// inputs and finite. A bad one is replaced by NaNs of the right length and
+/// kept for the run's termination ([`Termination::InvalidInput`]).
 pub(crate) struct CheckedInput<'a, T: Scalar, Ex> {
     excitation: &'a Ex,
     m: usize,
-    /// The first bad u(t) and the latest: an adaptive method retries a
-    /// failed attempt, and a bad u it then stepped around is not what a
-    /// later failure is about.
-    first: core::cell::Cell<Option<(T, InputFault)>>,
-    fault: core::cell::Cell<Option<(T, InputFault)>>,
+    faults: FaultLog<T, InputFault>,
 }
 
 impl<'a, T: Scalar, Ex> CheckedInput<'a, T, Ex> {
@@ -45,8 +94,7 @@ impl<'a, T: Scalar, Ex> CheckedInput<'a, T, Ex> {
         Self {
             excitation,
             m,
-            first: core::cell::Cell::new(None),
-            fault: core::cell::Cell::new(None),
+            faults: FaultLog::new(),
         }
     }
 
@@ -69,65 +117,34 @@ impl<'a, T: Scalar, Ex> CheckedInput<'a, T, Ex> {
                 Some(index) => InputFault::NonFinite { index },
             }
         };
-        if self.first.get().is_none() {
-            self.first.set(Some((t, fault)));
-        }
-        self.fault.set(Some((t, fault)));
-        OVector::from_element_generic(
-            M::from_usize(self.m),
-            nalgebra::U1,
-            crate::scalar::constant::<T>(f64::NAN),
-        )
+        self.faults.record(t, fault);
+        nans(self.m)
     }
 
-    /// The termination a failed run ends with: the input's fault when the
-    /// latest bad u was at or after the start of the failed step (in it,
-    /// so its NaNs are what failed it; the first such one is named), else
-    /// `termination`.
+    /// `termination`, or [`Termination::InvalidInput`] when a bad u failed it.
     pub(crate) fn blame(&self, termination: Termination) -> Termination {
-        let (Some(failed), Some((latest, fault))) = (termination.time(), self.fault.get()) else {
-            return termination;
-        };
-        let at = |t: T| crate::scalar::to_f64(t);
-        if !termination.is_failure() || at(latest) < failed {
-            return termination;
+        match self.faults.cause(&termination) {
+            Some((time, fault)) => Termination::InvalidInput { time, fault },
+            None => termination,
         }
-        let (time, fault) = match self.first.get() {
-            Some((t, first)) if at(t) >= failed => (at(t), first),
-            _ => (at(latest), fault),
-        };
-        Termination::InvalidInput { time, fault }
-    }
-
-    /// The error of the first bad u(t), if there was one.
-    pub(crate) fn error(&self) -> Option<crate::Error> {
-        let name = "u(t), the excitation's input";
-        self.fault.get().map(|(_, fault)| match fault {
-            InputFault::NonFinite { index } => crate::Error::NonFinite { name, index },
-            InputFault::Length { expected, found } => crate::Error::DimensionMismatch {
-                name,
-                expected,
-                found,
-            },
-        })
     }
 }
 
 /// A plant whose every rate ẋ is checked for its length (at run-time sizes;
 /// at static sizes the test is a constant): a ẋ of another length than x is
-/// replaced by NaNs of x's, so that the step fails instead of pairing the
-/// entries there are, and the first such time is kept for the termination
+/// replaced by NaNs of x's and kept for the termination
 /// ([`Termination::InvalidPlantRate`]).
 pub(crate) struct CheckedRate<T: Scalar> {
     n: usize,
-    fault: core::cell::Cell<Option<(T, usize)>>,
+    /// The lengths found.
+    faults: FaultLog<T, usize>,
 }
 
 impl<T: Scalar> CheckedRate<T> {
     pub(crate) fn new(n: usize) -> Self {
         Self {
             n,
-            fault: core::cell::Cell::new(None),
+            faults: FaultLog::new(),
         }
     }
 
@@ -140,40 +157,21 @@ impl<T: Scalar> CheckedRate<T> {
         if dx.len() == self.n {
             return dx;
         }
-        self.fault.set(Some((t, dx.len())));
-        OVector::from_element_generic(
-            N::from_usize(self.n),
-            nalgebra::U1,
-            crate::scalar::constant::<T>(f64::NAN),
-        )
+        self.faults.record(t, dx.len());
+        nans(self.n)
     }
 
-    /// The termination of a failed run: the plant's fault when its latest
-    /// was at or after the start of the failed step (as for the input).
+    /// `termination`, or [`Termination::InvalidPlantRate`] when a ẋ of
+    /// another length failed it.
     pub(crate) fn blame(&self, termination: Termination) -> Termination {
-        match (self.fault.get(), termination.time()) {
-            (Some((t, found)), Some(failed))
-                if termination.is_failure() && crate::scalar::to_f64(t) >= failed =>
-            {
-                Termination::InvalidPlantRate {
-                    time: crate::scalar::to_f64(t),
-                    expected: self.n,
-                    found,
-                }
-            }
-            _ => termination,
-        }
-    }
-
-    /// The error of the fault, if there was one.
-    pub(crate) fn error(&self) -> Option<crate::Error> {
-        self.fault
-            .get()
-            .map(|(_, found)| crate::Error::DimensionMismatch {
-                name: "ẋ, the plant's rate",
+        match self.faults.cause(&termination) {
+            Some((time, found)) => Termination::InvalidPlantRate {
+                time,
                 expected: self.n,
                 found,
-            })
+            },
+            None => termination,
+        }
     }
 }
 

@@ -167,6 +167,36 @@ impl core::fmt::Display for InputFault {
 }
 
 impl Termination {
+    /// The error of a run that ended on a signal a user supplied: the bad
+    /// input or plant rate of [`InvalidInput`](Self::InvalidInput) and
+    /// [`InvalidPlantRate`](Self::InvalidPlantRate), `None` for any other
+    /// (a sampled run's `fault`).
+    pub(crate) fn signal_error(&self) -> Option<crate::Error> {
+        let input = "u(t), the excitation's input";
+        match *self {
+            Self::InvalidInput {
+                fault: InputFault::NonFinite { index },
+                ..
+            } => Some(crate::Error::NonFinite { name: input, index }),
+            Self::InvalidInput {
+                fault: InputFault::Length { expected, found },
+                ..
+            } => Some(crate::Error::DimensionMismatch {
+                name: input,
+                expected,
+                found,
+            }),
+            Self::InvalidPlantRate {
+                expected, found, ..
+            } => Some(crate::Error::DimensionMismatch {
+                name: "ẋ, the plant's rate",
+                expected,
+                found,
+            }),
+            _ => None,
+        }
+    }
+
     /// Whether the run stopped on a fault (divergence, a bound, a step failure)
     /// rather than at the final time or on convergence.
     ///

@@ -235,13 +235,7 @@ pub fn run(
         settings,
         setup.id,
         setup.check,
-        {
-            let (a0, b0) = (&setup.model.par.a0, &setup.model.par.b0);
-            let mut known = nalgebra::DMatrix::zeros(a0.nrows(), a0.ncols() + b0.ncols());
-            known.columns_mut(0, a0.ncols()).copy_from(a0);
-            known.columns_mut(a0.ncols(), b0.ncols()).copy_from(b0);
-            known
-        },
+        setup.model.par.known(),
         setup.confidence,
         setup.gate,
         setup.bootstrap.map(|b| {
