@@ -16,12 +16,12 @@
 //!
 //! Everything is fixed-size, so the check runs in a `no_std` build. Each
 //! component's window is also kept sorted, updated by one shift between the
-//! removed and the added value's places, both found by bisection. Most
-//! samples pass on a floor of the MAD read off two entries of it; for the
-//! others the MAD is read off it by a bisection over the deviations below and
-//! above the median (both already in order): O(`WINDOW`) data moved and
-//! O(log `WINDOW`) entries compared per sample instead of two sorts, with the
-//! same decisions, median and MAD to the bit.
+//! removed and the added value's places, both found by one branch-free count
+//! over the window. Most samples pass on a floor of the MAD read off two
+//! entries of it; for the others the MAD is read off it by a bisection over
+//! the deviations below and above the median (both already in order):
+//! O(`WINDOW`) data moved and compared per sample instead of two sorts, with
+//! the same decisions, median and MAD to the bit.
 //!
 //! ```
 //! use adaptid_core::outlier::InnovationCheck;
@@ -455,23 +455,39 @@ fn remove<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, value: T) -> Option
 /// not there (nothing changed). Both places are found by bisection, the
 /// second only over the entries on `new`'s side of `old`.
 fn replace<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, old: T, new: T) -> bool {
-    // The first entry not below `old` is the first equal to it, if any.
-    let at = sorted[..count].partition_point(|&v| v < old);
+    // Both places by counting, branch-free (a vectorised pass over the
+    // window): a bisection is a chain of dependent loads and comparisons,
+    // fewer instructions but three times the time (`cargo bench --bench
+    // innovation_check`). `at` is the first entry
+    // not below `old` (the first equal to it, if any); `to` the entries not
+    // above `new`: on `new`'s side of `old` every entry between is counted,
+    // on the other side none is.
+    let (at, to) = if count == WINDOW {
+        places(sorted, old, new)
+    } else {
+        places(&sorted[..count], old, new)
+    };
     if at == count || sorted[at] != old {
         return false;
     }
     if new >= old {
         // `new` goes after the entries not above it; `old`'s slot is freed.
-        let to = at + 1 + sorted[at + 1..count].partition_point(|&v| v <= new);
         sorted.copy_within(at + 1..to, at);
         sorted[to - 1] = new;
     } else {
         // Every entry not above `new` is below `old`, so before `at`.
-        let to = sorted[..at].partition_point(|&v| v <= new);
         sorted.copy_within(to..at, to + 1);
         sorted[to] = new;
     }
     true
+}
+
+/// (entries below `old`, entries not above `new`) of `sorted`, counted.
+#[inline(always)]
+fn places<T: Scalar>(sorted: &[T], old: T, new: T) -> (usize, usize) {
+    sorted.iter().fold((0, 0), |(below, upto), &v| {
+        (below + usize::from(v < old), upto + usize::from(v <= new))
+    })
 }
 
 /// Inserts `value` into the first `count` sorted entries; a full copy
