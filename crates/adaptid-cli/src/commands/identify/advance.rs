@@ -14,6 +14,7 @@ use crate::prediction::PredictionTrack;
 use crate::sized::{Innovation, Online, Row};
 
 use super::bootstrap::{Link, Replay};
+use super::checks::{Checks, Sums};
 use super::data::Sample;
 use super::summary::{IdentifySummary, Incident};
 use super::IdentifyOutcome;
@@ -105,9 +106,9 @@ pub struct Identification<'a> {
     settings: Settings<'a>,
     id: Box<dyn Online>,
     check: Innovation,
-    gram: Moments,
-    /// The least-squares fit θ̂ is compared with at the end.
-    fit: EquationError,
+    /// The sums of the end-of-run checks: the Gram moments, the least-squares
+    /// fit θ̂ is compared with, their trail and the prediction error.
+    checks: Checks,
     rows: Vec<Row>,
     last: Option<Sample>,
     /// Intervals between two samples the identifier was advanced across.
@@ -129,13 +130,8 @@ pub struct Identification<'a> {
     bootstrap: Option<(Replay, IdentifierModel)>,
     /// The sample the last [`Identification::take`] was done with, for its buffers.
     spare: Option<Sample>,
-    /// ε and x along the run, for the end-of-run checks of the prediction error.
-    prediction: PredictionTrack,
     /// θ̂ along the run for the drift test, whatever rows are recorded.
     trail: Trail,
-    /// The moments of z along the run ([`Moments::snapshot`]), for the
-    /// excitation of its last part.
-    moments_trail: Trail,
     /// The longest interval and run of outliers, for the end-of-run warnings.
     trust: super::trust::Trust,
 }
@@ -164,12 +160,18 @@ impl<'a> Identification<'a> {
         } else {
             prediction
         };
+        let shape = (settings_states, known.ncols() - settings_states);
+        let sums = Sums {
+            gram: Moments::new(known.ncols()),
+            fit: EquationError::new(known),
+            moments_trail: Trail::default(),
+            prediction,
+        };
         Self {
             settings,
             id,
             check,
-            gram: Moments::new(known.ncols()),
-            fit: EquationError::new(known),
+            checks: Checks::new(sums, shape),
             rows: Vec::new(),
             last: None,
             intervals: 0,
@@ -181,9 +183,7 @@ impl<'a> Identification<'a> {
             eps: Vec::new(),
             bootstrap,
             spare: None,
-            prediction,
             trail: Trail::default(),
-            moments_trail: Trail::default(),
             trust: super::trust::Trust::default(),
         }
     }
@@ -224,7 +224,6 @@ impl<'a> Identification<'a> {
     fn used(&mut self, sample: Sample, summary: &mut IdentifySummary) {
         summary.samples_used += 1;
         summary.t_last = Some(sample.t);
-        self.prediction.push(sample.t, &sample.x, self.id.x_hat());
         self.trail.take(sample.t, || self.id.theta());
         self.feed(&sample);
         // Sample k of those used (the first is sample 0) is recorded when every | k.
@@ -340,9 +339,9 @@ impl<'a> Identification<'a> {
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
-            self.prediction.push(sample.t, &sample.x, self.id.x_hat());
+            self.checks
+                .first(sample.t, (&sample.x, &sample.u), self.id.x_hat());
             self.trail.take(sample.t, || self.id.theta());
-            self.moments_trail.take(sample.t, || self.gram.snapshot());
             self.log(Link::First, &sample);
             self.feed(&sample);
             self.record(&sample);
@@ -372,7 +371,8 @@ impl<'a> Identification<'a> {
                 ));
                 self.void_gate(format!("the gap before line {}", sample.line));
                 let reset = matches!(self.settings.cfg.data.gap, GapPolicy::Reset);
-                self.prediction.restart();
+                self.checks
+                    .restart(sample.t, (&sample.x, &sample.u), self.id.x_hat());
                 // Outliers before the gap and after it are not one run.
                 self.trust.passed();
                 self.log(Link::Restart { reset }, &sample);
@@ -610,13 +610,11 @@ impl<'a> Identification<'a> {
         } else {
             self.trust.passed();
         }
-        self.gram.add(&sample.x, &sample.u, dt);
         // Not across a gap held in an interpolated run: no measurement
         // spans it, and its difference is no derivative.
-        if !(update == Update::Held && self.settings.cfg.run.update == Update::Interpolated) {
-            self.fit.add((&prev.x, &prev.u), (&sample.x, &sample.u), dt);
-        }
-        self.moments_trail.take(sample.t, || self.gram.snapshot());
+        let fit = !(update == Update::Held && self.settings.cfg.run.update == Update::Interpolated);
+        self.checks
+            .advance((sample.t, dt), (&sample.x, &sample.u), self.id.x_hat(), fit);
         let gap = self.settings.cfg.data.max_gap.is_some_and(|g| dt > g);
         self.log(
             Link::Advance {
@@ -722,11 +720,12 @@ impl<'a> Identification<'a> {
                 }
             }
         }
+        let sums = self.checks.finish();
         if self.intervals > 0 {
             let t_end = summary.t_last.unwrap_or_default();
             let history = self.trail.history(t_end, &summary.theta_hat_final);
             let basis = self.id.regressor_basis();
-            let whole = self.gram.gram(&basis);
+            let whole = sums.gram.gram(&basis);
             let mut report = whole.report(&summary.names, &history);
             if !self.settings.keeps_information {
                 // Every direction is compared with the run's own excitation
@@ -735,8 +734,8 @@ impl<'a> Identification<'a> {
                 // The window the drift test reads, and no shorter.
                 let t_first = summary.t_first.unwrap_or_default();
                 let from = t_end - DRIFT_WINDOW * (t_end - t_first);
-                if let Some((from, snapshot)) = self.moments_trail.at_or_before(from) {
-                    let late = self.gram.since(snapshot);
+                if let Some((from, snapshot)) = sums.moments_trail.at_or_before(from) {
+                    let late = sums.gram.since(snapshot);
                     // Too few samples in the window to span z say nothing.
                     if late.samples() >= WINDOW_SAMPLES_PER_ENTRY * late.dimension() {
                         let late = late.gram(&basis);
@@ -746,7 +745,7 @@ impl<'a> Identification<'a> {
             }
             summary.identifiability = Some(report);
         }
-        summary.prediction = self.prediction.report(&self.settings.cfg.data.states);
+        summary.prediction = sums.prediction.report(&self.settings.cfg.data.states);
         summary.data_warnings = self.trust.warnings(
             summary.rows_read,
             summary.samples_used,
@@ -767,7 +766,7 @@ impl<'a> Identification<'a> {
         if error.is_none() {
             let basis = self.id.regressor_basis();
             summary.least_squares_fit =
-                self.fit
+                sums.fit
                     .report(&basis, &summary.theta_hat_final, &summary.names);
             if let Some(w) = summary
                 .least_squares_fit

@@ -341,15 +341,19 @@ enum RawRow {
     /// A record: its 1-based line, the byte it starts at, and what it holds
     /// besides its n + m values (which are in [`Batch::values`]).
     Record { line: u64, byte: u64, head: Head },
-    /// Bytes the CSV reader could not read (not UTF-8, a broken quote), at
-    /// this line if known, with the reader's own message.
-    Malformed {
-        line: Option<u64>,
-        err: CliError,
-        message: String,
-    },
+    /// Bytes the CSV reader could not read (not UTF-8, a broken quote).
+    /// Boxed: a rare row, and every row is moved at the size of the largest.
+    Malformed(Box<Malformed>),
     /// The end of the file.
     End,
+}
+
+/// A row the CSV reader could not read, at this line if known, with the
+/// reader's own message.
+struct Malformed {
+    line: Option<u64>,
+    err: CliError,
+    message: String,
 }
 
 /// Rows from the reading thread, with the values of their records in one
@@ -485,11 +489,11 @@ impl Layout {
                 Ok(false) => (RawRow::End, true),
                 Err(e) => {
                     let line = e.position().map(|p| p.line() + self.line_offset);
-                    let row = RawRow::Malformed {
+                    let row = RawRow::Malformed(Box::new(Malformed {
                         line,
                         err: csv_error(&self.path, &e, self.line_offset),
                         message: e.to_string(),
-                    };
+                    }));
                     // Without a line the error is not a row's: the run stops at it.
                     (row, line.is_none())
                 }
@@ -637,7 +641,8 @@ impl<'a> DataFile<'a> {
                     self.ended = true;
                     return Next::End;
                 }
-                Ok(RawRow::Malformed { line, err, message }) => {
+                Ok(RawRow::Malformed(row)) => {
+                    let Malformed { line, err, message } = *row;
                     summary.rows_read += 1;
                     if self.cfg.data.bad_sample == Policy::Stop || line.is_none() {
                         return Next::Stop(line, err);

@@ -5,6 +5,7 @@
 
 mod advance;
 pub(crate) mod bootstrap;
+mod checks;
 // `validate` reads data files with the same columns and row policies.
 pub(crate) mod data;
 pub(crate) mod summary;
