@@ -462,11 +462,7 @@ fn replace<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, old: T, new: T) ->
     // not below `old` (the first equal to it, if any); `to` the entries not
     // above `new`: on `new`'s side of `old` every entry between is counted,
     // on the other side none is.
-    let (at, to) = if count == WINDOW {
-        places(sorted, old, new)
-    } else {
-        places(&sorted[..count], old, new)
-    };
+    let (at, to) = places(sorted, count, old, new);
     if at == count || sorted[at] != old {
         return false;
     }
@@ -482,12 +478,47 @@ fn replace<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, old: T, new: T) ->
     true
 }
 
-/// (entries below `old`, entries not above `new`) of `sorted`, counted.
+/// (entries below `old`, entries not above `new`) of the first `count`
+/// entries of `sorted`, counted; with AVX2 where the CPU has it (four f64
+/// compared an instruction instead of SSE2's two: the same counts).
+#[inline]
+fn places<T: Scalar>(sorted: &[T; WINDOW], count: usize, old: T, new: T) -> (usize, usize) {
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { places_avx2(sorted, count, old, new) };
+    }
+    count_places(sorted, count, old, new)
+}
+
+/// [`places`] compiled with AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2 (`is_x86_feature_detected!("avx2")`); an `unsafe
+/// fn` for the workspace's Rust 1.85, as `batch`'s AVX copy.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+unsafe fn places_avx2<T: Scalar>(
+    sorted: &[T; WINDOW],
+    count: usize,
+    old: T,
+    new: T,
+) -> (usize, usize) {
+    count_places(sorted, count, old, new)
+}
+
+/// The counts of [`places`]: over the whole window at a length the
+/// compiler knows (unrolled), over its filled part otherwise.
 #[inline(always)]
-fn places<T: Scalar>(sorted: &[T], old: T, new: T) -> (usize, usize) {
-    sorted.iter().fold((0, 0), |(below, upto), &v| {
+fn count_places<T: Scalar>(sorted: &[T; WINDOW], count: usize, old: T, new: T) -> (usize, usize) {
+    let tally = |(below, upto): (usize, usize), &v: &T| {
         (below + usize::from(v < old), upto + usize::from(v <= new))
-    })
+    };
+    if count == WINDOW {
+        sorted.iter().fold((0, 0), tally)
+    } else {
+        sorted[..count].iter().fold((0, 0), tally)
+    }
 }
 
 /// Inserts `value` into the first `count` sorted entries; a full copy
@@ -629,6 +660,48 @@ mod tests {
             assert!(
                 flagged >= 10,
                 "k = {k}: the glitches are flagged ({flagged})"
+            );
+        }
+    }
+
+    /// The counted places are those of the bisections they replaced, on
+    /// every path the CPU may take (AVX2 or the baseline), on sorted windows
+    /// with repeats and zeros of both signs, full and filling.
+    #[test]
+    fn counted_places_are_the_bisections() {
+        let mut rng = Pcg64::seed_from_u64(3);
+        for trial in 0..5_000 {
+            let count = if trial % 4 == 0 {
+                1 + trial % WINDOW
+            } else {
+                WINDOW
+            };
+            let draw = |rng: &mut Pcg64| match (unit(rng) * 10.0) as u32 {
+                0 => 0.25,
+                1 => -0.0,
+                2 => 0.0,
+                _ => 2.0 * unit(rng) - 1.0,
+            };
+            let mut sorted = [f64::NAN; WINDOW];
+            for v in sorted.iter_mut().take(count) {
+                *v = draw(&mut rng);
+            }
+            sorted[..count].sort_by(f64::total_cmp);
+            let old = if unit(&mut rng) < 0.5 {
+                sorted[(unit(&mut rng) * count as f64) as usize]
+            } else {
+                draw(&mut rng)
+            };
+            let new = draw(&mut rng);
+            let bisected = (
+                sorted[..count].partition_point(|&v| v < old),
+                sorted[..count].partition_point(|&v| v <= new),
+            );
+            assert_eq!(places(&sorted, count, old, new), bisected, "trial {trial}");
+            assert_eq!(
+                count_places(&sorted, count, old, new),
+                bisected,
+                "trial {trial}"
             );
         }
     }
