@@ -328,9 +328,11 @@ struct Parsed {
 }
 
 /// What the reading thread found in a record besides its values: the time,
-/// the faults, whether it has the header's width.
+/// the faults, whether it has the header's width. The time's fault is
+/// boxed: it is rare, and a record then fills one cache line, which the
+/// identifier's thread reads after the reading thread wrote it.
 struct Head {
-    t: Result<f64, Fault>,
+    t: Result<f64, Box<Fault>>,
     faults: Vec<Fault>,
     full: bool,
 }
@@ -466,7 +468,11 @@ impl Layout {
         let t = field(record, cols.time, &self.time);
         values(record, &cols.states, &self.states, true, &mut faults, out);
         values(record, &cols.inputs, &self.inputs, false, &mut faults, out);
-        Head { t, faults, full }
+        Head {
+            t: t.map_err(Box::new),
+            faults,
+            full,
+        }
     }
 
     /// Reads the records after the header, sending them in batches (full,
@@ -709,7 +715,7 @@ impl<'a> DataFile<'a> {
         u.extend_from_slice(&values[n..]);
         held.clear();
         Parsed {
-            t: head.t,
+            t: head.t.map_err(|fault| *fault),
             x,
             u,
             faults: head.faults,
