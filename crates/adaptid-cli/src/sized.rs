@@ -370,6 +370,20 @@ where
         }
     }
     #[inline]
+    fn size_mismatch(&self, like: &Self) -> Option<(usize, usize)> {
+        match (self, like) {
+            (Self::Filter(s), Self::Filter(l)) => s.size_mismatch(l),
+            (Self::LeastSquares(s), Self::LeastSquares(l)) => s.size_mismatch(l),
+            (Self::None, Self::None) => None,
+            // Another law's state, which the update could not step: a
+            // mismatch even where the counts agree.
+            _ => Some((
+                like.component_count().unwrap_or(0),
+                self.component_count().unwrap_or(0),
+            )),
+        }
+    }
+    #[inline]
     fn write_components(&self, out: &mut [f64]) {
         match self {
             Self::None => {}

@@ -99,6 +99,11 @@ where
         )
     }
     #[inline]
+    fn size_mismatch(&self, like: &Self) -> Option<(usize, usize)> {
+        OdeState::size_mismatch(&self.xi, &like.xi)
+            .or_else(|| OdeState::size_mismatch(&self.eta, &like.eta))
+    }
+    #[inline]
     fn write_components(&self, out: &mut [T]) {
         let mut at = 0;
         let n = OdeState::component_count(&self.xi).unwrap_or(0);
@@ -606,6 +611,12 @@ where
             OdeState::component_count(&self.filter).unwrap_or(0)
                 + OdeState::component_count(&self.gamma).unwrap_or(0),
         )
+    }
+    #[inline]
+    fn size_mismatch(&self, like: &Self) -> Option<(usize, usize)> {
+        self.filter
+            .size_mismatch(&like.filter)
+            .or_else(|| OdeState::size_mismatch(&self.gamma, &like.gamma))
     }
     #[inline]
     fn write_components(&self, out: &mut [T]) {

@@ -76,6 +76,13 @@ where
         Some(self.x_hat.len() + self.theta_hat.len() + self.law.component_count()?)
     }
     #[inline]
+    fn size_mismatch(&self, like: &Self) -> Option<(usize, usize)> {
+        self.x_hat
+            .size_mismatch(&like.x_hat)
+            .or_else(|| self.theta_hat.size_mismatch(&like.theta_hat))
+            .or_else(|| self.law.size_mismatch(&like.law))
+    }
+    #[inline]
     fn write_components(&self, out: &mut [T]) {
         let (n, p) = (self.x_hat.len(), self.theta_hat.len());
         out[..n].copy_from_slice(self.x_hat.as_slice());
@@ -1335,26 +1342,22 @@ where
     /// # Errors
     /// [`Error::NonFinite`] if the new state has a non-finite entry,
     /// [`Error::DimensionMismatch`] if x̂, θ̂ or the law's state (least
-    /// squares' Γ and filters, by their count of components) has another
+    /// squares' Γ and filters, part by part, rows and columns) has another
     /// size (possible only at run-time sizes), [`Error::OutsideSet`] for a θ̂ outside the law's
     /// projection set ([`AdaptiveLaw::check_start`]: the run goes on from
     /// it as from a θ̂(0)); the state is then left unchanged.
     pub fn set_state(&mut self, state: IdentifierState<T, N, P, Law::State>) -> Result<(), Error> {
         check::ensure_len("x̂", &state.x_hat, self.state.x_hat.len())?;
         check::ensure_len("θ̂", &state.theta_hat, self.state.theta_hat.len())?;
-        // The law's state (least squares' filters and Γ) by its components:
-        // a Γ or a filter of another size would panic in the next update.
-        if let (Some(expected), Some(found)) = (
-            self.state.law.component_count(),
-            state.law.component_count(),
-        ) {
-            if found != expected {
-                return Err(Error::DimensionMismatch {
-                    name: "the law's state (its components)",
-                    expected,
-                    found,
-                });
-            }
+        // The law's state (least squares' filters and Γ) by the shape of
+        // each part: a Γ or a filter of another shape would panic in the
+        // next update, even with as many components.
+        if let Some((expected, found)) = state.law.size_mismatch(&self.state.law) {
+            return Err(Error::DimensionMismatch {
+                name: "the law's state (the rows or columns of a part)",
+                expected,
+                found,
+            });
         }
         if !state.all_finite() {
             ensure_finite("x̂", &state.x_hat)?;

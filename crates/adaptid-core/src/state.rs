@@ -145,6 +145,32 @@ pub trait OdeState: Clone + core::fmt::Debug {
         None
     }
 
+    /// The first size in which this state differs from `like`, as
+    /// (`like`'s, this one's): a part's rows, then its columns, in component
+    /// order; `None` when the two have one shape. States of run-time size
+    /// can differ where static ones cannot: a state put in from outside
+    /// ([`SeriesParallel::set_state`](crate::SeriesParallel::set_state)) is
+    /// checked with it, because a part of another shape would panic in the
+    /// next step even with the same number of components (an 8 × 2 Γ for a
+    /// 4 × 4 one). The default compares the
+    /// [`component_count`](Self::component_count)s.
+    ///
+    /// ```
+    /// use adaptid_core::OdeState;
+    /// use nalgebra::{DMatrix, DVector};
+    /// let like = (DVector::<f64>::zeros(2), DMatrix::<f64>::zeros(4, 4));
+    /// let wide = (DVector::<f64>::zeros(2), DMatrix::<f64>::zeros(8, 2));
+    /// assert_eq!(wide.size_mismatch(&like), Some((4, 8)));
+    /// assert_eq!(like.clone().size_mismatch(&like), None);
+    /// ```
+    #[inline]
+    fn size_mismatch(&self, like: &Self) -> Option<(usize, usize)> {
+        match (like.component_count(), self.component_count()) {
+            (Some(expected), Some(found)) if expected != found => Some((expected, found)),
+            _ => None,
+        }
+    }
+
     /// Writes the [`component_count`](Self::component_count) components into
     /// `out[..count]`, in a fixed order (column-major for a matrix, the first
     /// part of a pair before the second).
@@ -320,6 +346,16 @@ where
         Some(self.len())
     }
     #[inline]
+    fn size_mismatch(&self, like: &Self) -> Option<(usize, usize)> {
+        if self.nrows() != like.nrows() {
+            Some((like.nrows(), self.nrows()))
+        } else if self.ncols() != like.ncols() {
+            Some((like.ncols(), self.ncols()))
+        } else {
+            None
+        }
+    }
+    #[inline]
     fn write_components(&self, out: &mut [T]) {
         out[..self.len()].copy_from_slice(self.as_slice());
     }
@@ -391,6 +427,12 @@ impl<A: OdeState, B: OdeState<Scalar = A::Scalar>> OdeState for (A, B) {
     #[inline]
     fn component_count(&self) -> Option<usize> {
         Some(self.0.component_count()? + self.1.component_count()?)
+    }
+    #[inline]
+    fn size_mismatch(&self, like: &Self) -> Option<(usize, usize)> {
+        self.0
+            .size_mismatch(&like.0)
+            .or_else(|| self.1.size_mismatch(&like.1))
     }
     #[inline]
     fn write_components(&self, out: &mut [Self::Scalar]) {

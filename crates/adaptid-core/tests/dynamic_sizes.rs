@@ -514,6 +514,48 @@ fn samples_and_states_of_another_size_are_refused_at_run_time_sizes() {
     assert_eq!(id.state(), &before);
 }
 
+/// A least-squares state with as many components but another shape (an
+/// 8 × 2 Γ where the law has a 4 × 4 one, filters of swapped lengths) is
+/// refused by `set_state`, which compares each part's rows and columns: with
+/// counts alone it was taken, and the next update panicked in a product.
+#[test]
+fn a_law_state_of_another_shape_is_refused_by_set_state() {
+    use adaptid_core::{filtered, identifier, Error, Rk4};
+    let par = param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(DMatrix::zeros(2, 1)).unwrap();
+    let ls = filtered::LeastSquares::<f64, Dyn>::new(DMatrix::identity(4, 4), 1.0, 1.0).unwrap();
+    let mut id = identifier::SeriesParallel::builder(-DMatrix::identity(2, 2), par, ls)
+        .build()
+        .unwrap();
+    let (x, u) = (DVector::from_element(2, 0.5), DVector::from_element(1, 1.0));
+    id.update(&mut Rk4, &x, &u, 0.01).unwrap();
+    let before = id.state().clone();
+    let mut wide = before.clone();
+    wide.law.gamma = DMatrix::identity(8, 2);
+    assert!(matches!(
+        id.set_state(wide),
+        Err(Error::DimensionMismatch {
+            expected: 4,
+            found: 8,
+            ..
+        })
+    ));
+    let mut swapped = before.clone();
+    swapped.law.filter.xi = DVector::zeros(1);
+    swapped.law.filter.eta = DVector::zeros(2);
+    assert!(matches!(
+        id.set_state(swapped),
+        Err(Error::DimensionMismatch {
+            expected: 2,
+            found: 1,
+            ..
+        })
+    ));
+    assert_eq!(id.state(), &before);
+    // The state it had is taken back, and the run goes on from it.
+    id.set_state(before).unwrap();
+    id.update(&mut Rk4, &x, &u, 0.01).unwrap();
+}
+
 /// A law whose own buffers do not fit θ (a diagonal gain, a least-squares
 /// Γ₀, a projection's bounds of another size) is refused when the
 /// identifier is built, not at its first step.
