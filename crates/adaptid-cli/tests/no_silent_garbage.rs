@@ -377,6 +377,60 @@ fn an_estimate_far_from_a_least_squares_fit_of_the_same_data_warns() {
     );
 }
 
+#[test]
+fn a_parameter_on_a_state_that_carries_only_noise_warns() {
+    // ẍ = −9x − 0.6ẋ + 2u, and a third state ẋ₂ = −x₂ that nothing drives
+    // and that starts at 0: the log shows it as σ = 0.01 noise alone. With
+    // A[2][2] the one unknown, the Gram matrix has condition 1 and the
+    // least-squares fit an interval around 0, so θ̂ far from −1 passed with
+    // exit 0 and no word.
+    let dir = tempfile::tempdir().unwrap();
+    let a = "[[0.0, 1.0, 0.0], [-9.0, -0.6, 0.0], [0.0, 0.0, -1.0]]";
+    let scenario = file(
+        dir.path(),
+        "plant.toml",
+        &format!(
+            "[plant]\ntype = \"linear\"\na = {a}\nb = [[0.0], [2.0], [0.0]]\n\
+             [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
+             [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
+             terms = [{{ amplitude = 1.0, frequency = 1.1 }}, {{ amplitude = 1.0, frequency = 4.3, phase = 0.5 }}]\n\
+             [noise]\nstd = 0.01\nseed = 5\n[simulation]\ndt = 0.01\nt_end = 100.0\n"
+        ),
+    );
+    let data = dir.path().join("log.csv");
+    write_log(&scenario, &dir.path().join("sim"), &data, 0);
+    let config = |name: &str, unknown: &str| {
+        file(
+            dir.path(),
+            name,
+            &format!(
+                "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\", \"x2\"]\ninputs = [\"u0\"]\n\
+                 [parameterisation]\ntype = \"masked\"\nunknown = [{unknown}]\n\
+                 a0 = {a}\nb0 = [[0.0], [2.0], [0.0]]\n\
+                 [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\ngamma = 50.0\n"
+            ),
+        )
+    };
+    let unexcited = config("unexcited.toml", "\"A[2][2]\"");
+    let (code, summary, err) = run_identify(&data, &unexcited, &dir.path().join("unexcited"));
+    assert_eq!(code, Some(0), "{err}");
+    let warnings = summary["data_warnings"].to_string();
+    assert!(
+        warnings.contains("no signal above their measurement noise")
+            && warnings.contains("x2 (RMS")
+            && warnings.contains("A[2][2]"),
+        "{warnings}"
+    );
+    // The excited states' parameters, on the same log: nothing is said.
+    let excited = config("excited.toml", "\"A[1][0]\", \"A[1][1]\"");
+    let (code, summary, err) = run_identify(&data, &excited, &dir.path().join("excited"));
+    assert_eq!(code, Some(0), "{err}");
+    let warnings = summary["data_warnings"].to_string();
+    assert!(!warnings.contains("measurement noise"), "{warnings}");
+    let theta = theta_of(&summary);
+    assert!((theta[0] + 9.0).abs() < 0.5, "{theta:?}");
+}
+
 /// Runs `simulate` on `scenario` into `out`, its samples written to `data`
 /// (`--write-data`), and checks its exit code against `code`.
 fn write_log(scenario: &Path, out: &Path, data: &Path, code: i32) {
