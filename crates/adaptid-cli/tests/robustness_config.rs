@@ -590,6 +590,7 @@ const LAW_CASES: &[(&str, &str, &str, &str, &str)] = &[
     ("robust", "simulation", "integrator", "integrator = \"rk45\"", "unknown variant `rk45`"),
     ("robust", "simulation", "record_every", "rtol = 1e-6", "`simulation.rtol`"),
     ("dopri5", "simulation", "rtol", "rtol = 0.0", "`simulation.rtol`"),
+    ("dopri5", "simulation", "rtol", "rtol = 1e3", "`simulation.rtol`: 1e3 is above 1"),
     ("dopri5", "simulation", "atol", "atol = -1e-9", "`simulation.atol`"),
     ("dopri5", "law", "gamma0", "gamma0 = [[1.0, 2.0], [2.0, 1.0]]", "`law.gamma0`"),
     ("dopri5", "law", "gamma0", "gamma0 = -1.0", "Γ₀"),

@@ -61,6 +61,17 @@ impl<T: Scalar> Settings<T> {
         let tol = self.tolerance();
         ensure_positive("rtol", tol.rtol)?;
         ensure_positive("atol", tol.atol)?;
+        // A relative tolerance above 100 % controls nothing: every step
+        // passes, and the run "completes" with whatever it reached (1 is
+        // kept, for steps fixed by `max_step` with the control off).
+        if tol.rtol > T::one() {
+            return Err(Error::OutOfRange {
+                name: "rtol",
+                value: to_f64(tol.rtol),
+                lower: 0.0,
+                upper: 1.0,
+            });
+        }
         if !(self.min_step.is_finite() && self.min_step >= T::zero()) {
             return Err(Error::NotPositive {
                 name: "minimum step",
@@ -69,6 +80,16 @@ impl<T: Scalar> Settings<T> {
         }
         if let Some(h) = self.max_step {
             ensure_positive("maximum step", h)?;
+            // Else the first step below the minimum reads as a step-size
+            // underflow, a failure of the run rather than of its settings.
+            if self.min_step > h {
+                return Err(Error::OutOfRange {
+                    name: "minimum step (at most the maximum step)",
+                    value: to_f64(self.min_step),
+                    lower: 0.0,
+                    upper: to_f64(h),
+                });
+            }
         }
         if let Some(h) = self.initial_step {
             ensure_positive("initial step", h)?;

@@ -364,7 +364,7 @@ impl<T: Scalar> Default for Dop853<T> {
 
 impl<T: Scalar> Dop853<T> {
     /// The method with relative tolerance `rtol` and absolute tolerance `atol`
-    /// (both > 0; checked when it runs).
+    /// (both > 0, `rtol` at most 1; checked when it runs).
     ///
     /// ```
     /// use adaptid_core::{Dop853, End, Solver};

@@ -101,7 +101,7 @@ impl<T: Scalar> Default for Dopri5<T> {
 
 impl<T: Scalar> Dopri5<T> {
     /// The method with relative tolerance `rtol` and absolute tolerance `atol`
-    /// (both > 0; checked when it runs).
+    /// (both > 0, `rtol` at most 1; checked when it runs).
     ///
     /// ```
     /// use adaptid_core::{Dopri5, End, Solver};

@@ -146,7 +146,7 @@ impl<T: Scalar> Default for Rodas4<T> {
 
 impl<T: Scalar> Rodas4<T> {
     /// The method with relative tolerance `rtol` and absolute tolerance
-    /// `atol` (both > 0; checked when it runs).
+    /// `atol` (both > 0, `rtol` at most 1; checked when it runs).
     ///
     /// ```
     /// use adaptid_core::{Rodas4, Solver};

@@ -245,6 +245,31 @@ fn bad_settings_are_typed_errors() {
         ),
         "{err}"
     );
+    // rtol > 1 let every step pass; a minimum step above the maximum read
+    // as a step-size underflow of the run: both are the settings' errors.
+    let err = Dopri5::new(1e3, 1e-9)
+        .solve(&mut f, 0.0, &y0, 1.0, 0.0, &mut ())
+        .unwrap_err();
+    assert!(
+        matches!(err, Error::OutOfRange { name: "rtol", .. }),
+        "{err}"
+    );
+    let err = Dop853::new(2.0, 1e-9)
+        .solve(&mut f, 0.0, &y0, 1.0, 0.0, &mut ())
+        .unwrap_err();
+    assert!(
+        matches!(err, Error::OutOfRange { name: "rtol", .. }),
+        "{err}"
+    );
+    let err = Dopri5::new(1e-6, 1e-9)
+        .min_step(0.1)
+        .max_step(0.01)
+        .solve(&mut f, 0.0, &y0, 1.0, 0.0, &mut ())
+        .unwrap_err();
+    assert!(
+        matches!(err, Error::OutOfRange { value, upper, .. } if value == 0.1 && upper == 0.01),
+        "{err}"
+    );
     let err = FixedStep(Rk4)
         .solve(&mut f, 0.0, &y0, 1.0, f64::NAN, &mut ())
         .unwrap_err();

@@ -22,7 +22,7 @@ fn slope(points: &[(f64, f64)]) -> f64 {
 /// RODAS4 at a fixed step h: tolerances so loose that every step is
 /// accepted, the step capped and started at h (h divides the interval).
 fn fixed(h: f64) -> Rodas4<f64> {
-    Rodas4::new(1e3, 1e3).max_step(h).initial_step(h)
+    Rodas4::new(1.0, 1e3).max_step(h).initial_step(h)
 }
 
 /// The 4th order on the forced linear ODE y' = Ay + b sin 3t (exact solution

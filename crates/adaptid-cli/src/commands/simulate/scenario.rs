@@ -210,7 +210,7 @@ fn check_jacobian_size(
 pub const MIN_RTOL: f64 = 10.0 * f64::EPSILON;
 
 /// `rtol` and `atol` belong to the adaptive solvers, finite and > 0, `rtol`
-/// at least [`MIN_RTOL`]; they integrate the joint (noise-free) run only,
+/// at least [`MIN_RTOL`] and at most 1; they integrate the joint (noise-free) run only,
 /// since a sampled run steps from sample to sample at dt.
 fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
     let sim = &sc.simulation;
@@ -239,6 +239,15 @@ fn check_solver(path: &Path, sc: &Scenario) -> Result<(), CliError> {
                     key,
                     format!(
                         "{v:e} is below {MIN_RTOL:.2e} (10 × f64's machine epsilon), tighter than f64 arithmetic can deliver: the step would shrink to nothing on rounding alone; use rtol ≥ {MIN_RTOL:.2e} (1e-14 or looser is plenty)"
+                    ),
+                ))
+            }
+            Some(v) if key == "simulation.rtol" && v > 1.0 => {
+                return Err(CliError::setting(
+                    path,
+                    key,
+                    format!(
+                        "{v:e} is above 1: a relative error of more than 100 % a step controls nothing, and the run would pass whatever it reached; use rtol ≤ 1 (1e-6 is the default)"
                     ),
                 ))
             }
