@@ -565,13 +565,19 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
     /// let par = FullMatrix::<f64, 2, 1, 4>::new(Matrix2x1::new(0.0, 1.0))?;
     /// let pe = PersistenceObserver::<f64, _, 2, 4>::new(par.clone(), Matrix2::identity(), 10.0, 1e-3)?;
     /// assert_eq!(pe.threshold(), 1e-3);
-    /// assert!(PersistenceObserver::<f64, _, 2, 4>::new(par, Matrix2::identity(), 10.0, 0.0).is_err());
+    /// assert!(PersistenceObserver::<f64, _, 2, 4>::new(par.clone(), Matrix2::identity(), 10.0, 0.0).is_err());
+    /// // A weight that is not positive definite measures no excitation.
+    /// assert!(PersistenceObserver::<f64, _, 2, 4>::new(par, -Matrix2::identity(), 10.0, 1e-3).is_err());
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a bad `window` or `alpha0`;
-    /// [`Error::NonFinite`] for a non-finite `p`.
+    /// [`Error::NonFinite`], [`Error::NotSymmetric`] or
+    /// [`Error::NotPositiveDefinite`] for a `p` that is not a finite
+    /// symmetric positive definite weight (with P = −I every level is
+    /// negative, and the observer would report a loss of excitation on any
+    /// signal).
     pub fn new(
         parameterisation: Par,
         p: SMatrix<T, N, N>,
@@ -579,7 +585,7 @@ impl<T: Scalar, Par, const N: usize, const P: usize> PersistenceObserver<T, Par,
         alpha0: T,
     ) -> Result<Self, Error> {
         ensure_positive("PE threshold α₀", alpha0)?;
-        ensure_finite("P", &p)?;
+        crate::check::ensure_symmetric_positive_definite("P", &p)?;
         Ok(Self {
             monitor: PersistenceMonitor::new(window)?,
             parameterisation,
