@@ -312,12 +312,6 @@ impl Moments {
         self.samples
     }
 
-    /// The mean square of zₐ over the time summed, Sₐₐ / Σ dt; `None`
-    /// before any time was summed.
-    pub fn mean_square(&self, a: usize) -> Option<f64> {
-        (self.duration > 0.0 && a < self.d).then(|| self.settled()[a * self.d + a] / self.duration)
-    }
-
     /// The dimension d of z.
     pub fn dimension(&self) -> usize {
         self.d
@@ -729,35 +723,23 @@ pub struct EquationError {
     r: Vec<f64>,
 }
 
-/// A state whose mean square over the run is at most this many times its
-/// noise variance carries no signal of its own: white noise alone gives 1,
-/// a signal as large as the noise (in RMS) 2.
-pub const NOISE_ONLY: f64 = 2.0;
-
-/// The warning for states that carry nothing above their measurement noise,
-/// and the parameters only they multiply (each Φ(eₐ) of `basis`, one per
-/// entry of z = (x, u), is zero in a parameter's column for every other
-/// entry): neither the identifier nor a least-squares fit can learn those
-/// parameters from the record, yet θ̂ and the fit can both look settled and
-/// agree (noise regressed on its own differences gives about 0, whatever
-/// the plant's value). `noise` holds the noise σ of each state estimated
-/// from the data; `None` when no state is in that case or no parameter
-/// depends on one alone.
+/// The warning for states that carry nothing above their measurement noise
+/// (`quiet`, from [`crate::prediction::PredictionTrack::noise_only`]) and
+/// the parameters only they multiply (each Φ(eₐ) of `basis`, one per entry of
+/// z = (x, u), is zero in a parameter's column for every other entry):
+/// neither the identifier nor a least-squares fit can learn those parameters
+/// from the record, yet θ̂ and the fit can both look settled and agree (noise
+/// regressed on its own differences gives about 0, whatever the plant's
+/// value). `None` when no such state multiplies a parameter alone.
 pub fn noise_only_warning(
-    moments: &Moments,
-    noise: &[f64],
+    quiet: &[crate::prediction::NoiseOnly],
     basis: &[DMatrix<f64>],
     (states, names): (&[String], &[String]),
 ) -> Option<String> {
     let carried_by = |a: usize, k: usize| basis[a].column(k).iter().any(|v| *v != 0.0);
     let mut lines = Vec::new();
-    for (a, &sigma) in noise.iter().enumerate().take(basis.len()) {
-        let Some(ms) = moments.mean_square(a) else {
-            continue;
-        };
-        if !(ms.is_finite() && ms <= NOISE_ONLY * sigma * sigma) {
-            continue;
-        }
+    for q in quiet.iter().filter(|q| q.state < basis.len()) {
+        let a = q.state;
         let alone: Vec<&str> = (0..basis[a].ncols())
             .filter(|&k| carried_by(a, k) && (0..basis.len()).all(|b| b == a || !carried_by(b, k)))
             .filter_map(|k| names.get(k).map(String::as_str))
@@ -766,8 +748,8 @@ pub fn noise_only_warning(
             lines.push(format!(
                 "{} (RMS {:.3e}, noise {:.3e}): {}",
                 states.get(a).map_or("?", String::as_str),
-                ms.sqrt(),
-                sigma,
+                q.rms,
+                q.noise,
                 alone.join(", ")
             ));
         }

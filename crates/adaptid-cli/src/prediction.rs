@@ -119,6 +119,40 @@ impl Block {
         }
     }
 
+    /// State i's noise σ: the smallest of the k-th differences' estimates,
+    /// k = 2, 3, 4, of those there are (each is σ for white noise, and a
+    /// smooth signal's curvature shrinks with k: the module's notes);
+    /// `None` without a second difference.
+    fn noise(&self, i: usize) -> Option<f64> {
+        let mean = |sum: f64, count: usize| (sum / count.max(1) as f64).sqrt();
+        if self.differences == 0 {
+            return None;
+        }
+        let mut sigma = self.curvature(i);
+        if self.lagged > 0 {
+            sigma = sigma.min(mean(self.d3[i], self.lagged) / 20f64.sqrt());
+        }
+        if self.fourth > 0 {
+            sigma = sigma.min(mean(self.d4[i], self.fourth) / 70f64.sqrt());
+        }
+        Some(sigma)
+    }
+
+    /// State i's σ read off its second differences alone.
+    fn curvature(&self, i: usize) -> f64 {
+        (self.d2[i] / self.differences.max(1) as f64).sqrt() / 6f64.sqrt()
+    }
+
+    /// Whether state i's second differences are the noise's (their lag-one
+    /// correlation near −2/3, below [`NOISE_LIKE`]), not a smooth signal's
+    /// curvature (near +1).
+    fn noise_like(&self, i: usize) -> bool {
+        self.lagged > 0
+            && self.d2[i] > 0.0
+            && (self.d_lag[i] / self.lagged as f64)
+                < NOISE_LIKE * self.d2[i] / self.differences.max(1) as f64
+    }
+
     fn add(&mut self, other: &Block) {
         for (a, b) in self.eps2.iter_mut().zip(&other.eps2) {
             *a += b;
@@ -267,6 +301,55 @@ impl PredictionTrack {
         self.run_in = 0;
     }
 
+    /// The states that carry nothing above their measurement noise anywhere
+    /// in the run: in every block of [`NOISE_ONLY_BLOCK`] or more second
+    /// differences, the mean square of xᵢ is at most [`NOISE_ONLY`] times
+    /// the block's noise variance and the second differences look like noise
+    /// ([`NOISE_LIKE`]). Block by block, so that a short excited stretch of a
+    /// long quiet record (a step response, a test after a lead-in) counts as
+    /// signal, and a noise level that changes along the run is read where it
+    /// is. A state exactly zero has no noise to judge by and is not listed
+    /// (the Gram matrix's null direction speaks for it).
+    pub fn noise_only(&self) -> Vec<NoiseOnly> {
+        let blocks: Vec<&Block> = self
+            .blocks
+            .iter()
+            .chain(self.current.as_ref())
+            .filter(|b| b.differences >= NOISE_ONLY_BLOCK)
+            .collect();
+        if blocks.is_empty() {
+            return Vec::new();
+        }
+        (0..self.n)
+            .filter(|&i| {
+                blocks.iter().all(|b| {
+                    let ms = b.x2[i] / b.samples.max(1) as f64;
+                    let sigma = b.noise(i).unwrap_or(0.0);
+                    b.noise_like(i) && ms <= NOISE_ONLY * sigma * sigma
+                })
+            })
+            .map(|i| {
+                let (x2, samples, var, counted) = blocks.iter().fold(
+                    (0.0, 0usize, 0.0, 0usize),
+                    |(x2, samples, var, counted), b| {
+                        let sigma = b.noise(i).unwrap_or(0.0);
+                        (
+                            x2 + b.x2[i],
+                            samples + b.samples,
+                            var + sigma * sigma,
+                            counted + 1,
+                        )
+                    },
+                );
+                NoiseOnly {
+                    state: i,
+                    rms: (x2 / samples.max(1) as f64).sqrt(),
+                    noise: (var / counted.max(1) as f64).sqrt(),
+                }
+            })
+            .collect()
+    }
+
     /// The report over the run, with its end window the last
     /// [`DRIFT_WINDOW`] of the time (whole blocks, at least the last one);
     /// `None` before any sample.
@@ -286,28 +369,8 @@ impl PredictionTrack {
             .map(|&s| mean(s, window.samples))
             .collect();
         let rms_x: Vec<f64> = window.x2.iter().map(|&s| mean(s, window.samples)).collect();
-        // The smallest of the k-th differences' estimates, k = 2, 3, 4, of
-        // those there are: each is σ for white noise, and a smooth signal's
-        // curvature shrinks with k (the module's notes).
-        let curvature: Vec<f64> = window
-            .d2
-            .iter()
-            .map(|&s| mean(s, window.differences) / 6f64.sqrt())
-            .collect();
-        let noise: Option<Vec<f64>> = (window.differences > 0).then(|| {
-            (0..self.n)
-                .map(|i| {
-                    let mut sigma = curvature[i];
-                    if window.lagged > 0 {
-                        sigma = sigma.min(mean(window.d3[i], window.lagged) / 20f64.sqrt());
-                    }
-                    if window.fourth > 0 {
-                        sigma = sigma.min(mean(window.d4[i], window.fourth) / 70f64.sqrt());
-                    }
-                    sigma
-                })
-                .collect()
-        });
+        let curvature: Vec<f64> = (0..self.n).map(|i| window.curvature(i)).collect();
+        let noise: Option<Vec<f64>> = (0..self.n).map(|i| window.noise(i)).collect();
         let scale = rms_x.iter().fold(0.0f64, |a, &v| a.max(v));
         let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| format!("x{i}"));
         let unconverged: Vec<Unconverged> = match &noise {
@@ -329,14 +392,7 @@ impl PredictionTrack {
         // (their lag-one correlation near −2/3), not a smooth signal's
         // curvature (near +1): on a noise-free record the "noise" is the
         // sampling's curvature, which ε may well fall far below.
-        let noise_like: Vec<bool> = (0..self.n)
-            .map(|i| {
-                window.lagged > 0
-                    && window.d2[i] > 0.0
-                    && (window.d_lag[i] / window.lagged as f64)
-                        < NOISE_LIKE * window.d2[i] / window.differences.max(1) as f64
-            })
-            .collect();
+        let noise_like: Vec<bool> = (0..self.n).map(|i| window.noise_like(i)).collect();
         let follows_noise = noise.as_ref().is_some_and(|noise| {
             (0..self.n).any(|i| noise_like[i] && rms_eps[i] < NOISE_FOLLOWED * noise[i])
         });
@@ -397,6 +453,27 @@ impl PredictionTrack {
             warning: (!parts.is_empty()).then(|| parts.join("; ")),
         })
     }
+}
+
+/// A state's block counts toward [`PredictionTrack::noise_only`] with at
+/// least this many second differences in it (of the 64 samples of a full
+/// block): fewer give too rough a noise estimate.
+pub const NOISE_ONLY_BLOCK: usize = 32;
+
+/// A state whose mean square in a block is at most this many times its noise
+/// variance there carries no signal of its own: white noise alone gives 1,
+/// a signal as large as the noise (in RMS) 2.
+pub const NOISE_ONLY: f64 = 2.0;
+
+/// A state that carries nothing above its noise ([`PredictionTrack::noise_only`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoiseOnly {
+    /// Its index among the states.
+    pub state: usize,
+    /// The RMS of x over the blocks judged.
+    pub rms: f64,
+    /// The RMS of the blocks' noise estimates.
+    pub noise: f64,
 }
 
 /// A state whose ε stays far above its noise at the end of the run.

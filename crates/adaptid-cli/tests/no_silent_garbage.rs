@@ -386,19 +386,26 @@ fn a_parameter_on_a_state_that_carries_only_noise_warns() {
     // exit 0 and no word.
     let dir = tempfile::tempdir().unwrap();
     let a = "[[0.0, 1.0, 0.0], [-9.0, -0.6, 0.0], [0.0, 0.0, -1.0]]";
-    let scenario = file(
-        dir.path(),
-        "plant.toml",
-        &format!(
-            "[plant]\ntype = \"linear\"\na = {a}\nb = [[0.0], [2.0], [0.0]]\n\
-             [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
-             [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
-             terms = [{{ amplitude = 1.0, frequency = 1.1 }}, {{ amplitude = 1.0, frequency = 4.3, phase = 0.5 }}]\n\
-             [noise]\nstd = 0.01\nseed = 5\n[simulation]\ndt = 0.01\nt_end = 100.0\n"
-        ),
-    );
+    let scenario = |name: &str, x0: &str| {
+        file(
+            dir.path(),
+            name,
+            &format!(
+                "[plant]\ntype = \"linear\"\na = {a}\nb = [[0.0], [2.0], [0.0]]\n\
+                 [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
+                 [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
+                 terms = [{{ amplitude = 1.0, frequency = 1.1 }}, {{ amplitude = 1.0, frequency = 4.3, phase = 0.5 }}]\n\
+                 [noise]\nstd = 0.01\nseed = 5\n[simulation]\ndt = 0.01\nt_end = 100.0\n{x0}"
+            ),
+        )
+    };
     let data = dir.path().join("log.csv");
-    write_log(&scenario, &dir.path().join("sim"), &data, 0);
+    write_log(
+        &scenario("plant.toml", ""),
+        &dir.path().join("sim"),
+        &data,
+        0,
+    );
     let config = |name: &str, unknown: &str| {
         file(
             dir.path(),
@@ -429,6 +436,17 @@ fn a_parameter_on_a_state_that_carries_only_noise_warns() {
     assert!(!warnings.contains("measurement noise"), "{warnings}");
     let theta = theta_of(&summary);
     assert!((theta[0] + 9.0).abs() < 0.5, "{theta:?}");
+    // x₂ released from 0.1: a transient of 3 s in 100 s, above the noise
+    // for its first few hundred samples. Averaged over the whole run it is
+    // within twice the noise variance; judged block by block it is signal,
+    // and nothing is said of noise.
+    let released = dir.path().join("released.csv");
+    let start = scenario("released.toml", "x0 = [0.0, 0.0, 0.1]\n");
+    write_log(&start, &dir.path().join("sim_released"), &released, 0);
+    let (code, summary, err) = run_identify(&released, &unexcited, &dir.path().join("released"));
+    assert_eq!(code, Some(0), "{err}");
+    let warnings = summary["data_warnings"].to_string();
+    assert!(!warnings.contains("measurement noise"), "{warnings}");
 }
 
 /// Runs `simulate` on `scenario` into `out`, its samples written to `data`

@@ -452,8 +452,8 @@ fn remove<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, value: T) -> Option
 /// `new`, moving only the entries between their two places: the order a
 /// [`remove`] of `old` then an [`insert`] of `new` gives, equal values
 /// included (`new` goes after the entries equal to it). `false` if `old` is
-/// not there (nothing changed). Both places are found by bisection, the
-/// second only over the entries on `new`'s side of `old`.
+/// not there (nothing changed). Both places are counted in one pass
+/// ([`places`]).
 fn replace<T: Scalar>(sorted: &mut [T; WINDOW], count: usize, old: T, new: T) -> bool {
     // Both places by counting, branch-free (a vectorised pass over the
     // window): a bisection is a chain of dependent loads and comparisons,

@@ -763,18 +763,13 @@ impl<'a> Identification<'a> {
                 error = Some(super::summary::stop_at(&mut summary, None, err));
             }
         }
-        if self.intervals > 0 {
-            let noise = summary.prediction.as_ref().and_then(|p| p.noise.as_deref());
-            let names = (&self.settings.cfg.data.states[..], &summary.names[..]);
-            let basis = self.id.regressor_basis();
-            if let Some(w) = noise.and_then(|noise| {
-                crate::identifiability::noise_only_warning(&sums.gram, noise, &basis, names)
-            }) {
-                summary.data_warnings.push(w);
-            }
-        }
         if error.is_none() {
             let basis = self.id.regressor_basis();
+            let names = (&self.settings.cfg.data.states[..], &summary.names[..]);
+            let quiet = sums.prediction.noise_only();
+            if let Some(w) = crate::identifiability::noise_only_warning(&quiet, &basis, names) {
+                summary.data_warnings.push(w);
+            }
             summary.least_squares_fit =
                 sums.fit
                     .report(&basis, &summary.theta_hat_final, &summary.names);

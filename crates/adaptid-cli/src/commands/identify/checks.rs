@@ -214,7 +214,12 @@ impl Checks {
 
     /// Hands the events so far to the worker (or applies them inline).
     fn hand_over(&mut self) {
-        let events = std::mem::take(&mut self.events);
+        // The next batch with room for a full one, of the longest event.
+        let room = Events {
+            kinds: Vec::with_capacity(BATCH),
+            values: Vec::with_capacity(BATCH * Kind::Advance { fit: true }.len(self.shape)),
+        };
+        let events = std::mem::replace(&mut self.events, room);
         match &mut self.worker {
             Some(Worker::Thread { tx, .. }) => {
                 if let Err(back) = tx.send(events) {
