@@ -442,8 +442,12 @@ impl Gram {
             .filter(|d| {
                 let i = names.iter().position(|n| *n == d.name);
                 let floor = i.and_then(|i| resolution.get(i)).copied().unwrap_or(0.0);
-                // A NaN floor claims nothing.
-                !(d.change.abs() <= floor)
+                // Within the resolution it is not drift; a NaN on either
+                // side claims nothing, and the drift stays.
+                !matches!(
+                    d.change.abs().partial_cmp(&floor),
+                    Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+                )
             })
             .collect();
         self.report_with_drift(names, drifting)
