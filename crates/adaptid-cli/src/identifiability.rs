@@ -51,14 +51,6 @@ pub const DRIFT_TOLERANCE: f64 = 0.01;
 /// 6.8·10⁻⁴ over its last 12 s, 17 times that floor's tolerance: noise, not drift.
 pub const DRIFT_FLOOR: f64 = 0.1;
 
-/// In `identify`, a change over the drift window counts as drift only beyond
-/// this many of the least-squares fit's standard errors of the parameter:
-/// under noise a fixed gain keeps θ̂ wandering back and forth by about the
-/// data's own resolution, which no longer run would settle (a converged
-/// noisy run was told to run longer). A θ̂ still far from where the data
-/// point is the fit's own warning.
-pub const DRIFT_STANDARD_ERRORS: f64 = 3.0;
-
 /// [`Trail`] keeps between this many and twice this many points of θ̂: the
 /// start of the drift window ([`DRIFT_WINDOW`], a tenth of the run) is then
 /// found to within 1/256 of the run, with 25 or more points inside it.
@@ -428,31 +420,6 @@ impl Gram {
         self.report_with_drift(names, drift(names, history))
     }
 
-    /// [`report`](Self::report), a parameter's change counted as drift only
-    /// beyond `resolution` (one value a parameter: what the data can tell
-    /// from no change, [`DRIFT_STANDARD_ERRORS`] of the fit's standard errors).
-    pub fn report_resolved(
-        &self,
-        names: &[String],
-        history: &[(f64, &[f64])],
-        resolution: &[f64],
-    ) -> Identifiability {
-        let drifting = drift(names, history)
-            .into_iter()
-            .filter(|d| {
-                let i = names.iter().position(|n| *n == d.name);
-                let floor = i.and_then(|i| resolution.get(i)).copied().unwrap_or(0.0);
-                // Within the resolution it is not drift; a NaN on either
-                // side claims nothing, and the drift stays.
-                !matches!(
-                    d.change.abs().partial_cmp(&floor),
-                    Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
-                )
-            })
-            .collect();
-        self.report_with_drift(names, drifting)
-    }
-
     /// The report, with the drift of θ̂ read from its value at the end and its
     /// change over the last [`DRIFT_WINDOW`] of the run.
     pub fn report_change(&self, names: &[String], end: &[f64], change: &[f64]) -> Identifiability {
@@ -815,18 +782,9 @@ pub struct FitReport {
     pub standard_errors: Vec<f64>,
     /// The parameters whose θ̂ is far from the fit.
     pub disagree: Vec<String>,
-    /// The parameters the record determines only to a standard error above
-    /// [`FIT_RESOLUTION`] of their size: whatever θ̂ is, the data do not
-    /// pin it down.
-    pub poorly_determined: Vec<String>,
-    /// The warning, when some disagree or are poorly determined.
+    /// The warning, when some do.
     pub warning: Option<String>,
 }
-
-/// A parameter whose fit has a standard error above this share of its size
-/// max(|θᵢ|, [`DRIFT_FLOOR`]·max|θ|) is poorly determined by the record:
-/// its interval at two standard errors spans its own size.
-pub const FIT_RESOLUTION: f64 = 0.5;
 
 impl EquationError {
     /// The fit of a model whose known part is `known` = [A₀ B₀] (n × (n + m)).
@@ -959,22 +917,7 @@ impl EquationError {
                 gap > FIT_STANDARD_ERRORS * se[i] && gap > share * size
             })
             .collect();
-        let loose: Vec<usize> = (0..p)
-            .filter(|&i| se[i] > FIT_RESOLUTION * theta[i].abs().max(DRIFT_FLOOR * largest))
-            .collect();
-        let loose_warning = (!loose.is_empty()).then(|| {
-            let listed: Vec<String> = loose
-                .iter()
-                .take(6)
-                .map(|&i| format!("{} {:.4e} ± {:.1e}", name(i), theta[i], se[i]))
-                .collect();
-            format!(
-                "the record determines some parameters only to a standard error above half their size ({}{}, least-squares fit): θ̂ is not pinned down there, however settled it looks (more excitation, less noise or a longer record)",
-                listed.join("; "),
-                if loose.len() > 6 { format!("; {} more", loose.len() - 6) } else { String::new() }
-            )
-        });
-        let far_warning = (!far.is_empty()).then(|| {
+        let warning = (!far.is_empty()).then(|| {
             let listed: Vec<String> = far
                 .iter()
                 .take(6)
@@ -994,15 +937,10 @@ impl EquationError {
                 if far.len() > 6 { format!("; {} more", far.len() - 6) } else { String::new() }
             )
         });
-        let warning = match (far_warning, loose_warning) {
-            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
-            (a, b) => a.or(b),
-        };
         Some(FitReport {
             theta: theta.iter().copied().collect(),
             standard_errors: se,
             disagree: far.into_iter().map(name).collect(),
-            poorly_determined: loose.into_iter().map(name).collect(),
             warning,
         })
     }

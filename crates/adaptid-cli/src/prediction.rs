@@ -302,14 +302,17 @@ impl PredictionTrack {
     }
 
     /// The states that carry nothing above their measurement noise anywhere
-    /// in the run: in every block of [`NOISE_ONLY_BLOCK`] or more second
-    /// differences, the mean square of xᵢ is at most [`NOISE_ONLY`] times
-    /// the block's noise variance and the second differences look like noise
-    /// ([`NOISE_LIKE`]). Block by block, so that a short excited stretch of a
-    /// long quiet record (a step response, a test after a lead-in) counts as
-    /// signal, and a noise level that changes along the run is read where it
-    /// is. A state exactly zero has no noise to judge by and is not listed
-    /// (the Gram matrix's null direction speaks for it).
+    /// in the run. Over the blocks of [`NOISE_ONLY_BLOCK`] or more second
+    /// differences, pooled, the mean square of xᵢ is at most [`NOISE_ONLY`]
+    /// times the noise variance and the second differences look like noise
+    /// ([`NOISE_LIKE`]); and no one block has a mean square beyond
+    /// [`NOISE_ONLY_BLOCK_FACTOR`] times its own noise variance, so that a
+    /// short excited stretch of a long quiet record (a step response, a test
+    /// after a lead-in) counts as signal. The noise is read off the second
+    /// differences, unbiased for white noise (the smallest of the three
+    /// estimates runs low, and a test every block must pass would miss more
+    /// the longer the record). A state exactly zero has no noise to judge
+    /// by and is not listed (the Gram matrix's null direction speaks for it).
     pub fn noise_only(&self) -> Vec<NoiseOnly> {
         let blocks: Vec<&Block> = self
             .blocks
@@ -317,35 +320,28 @@ impl PredictionTrack {
             .chain(self.current.as_ref())
             .filter(|b| b.differences >= NOISE_ONLY_BLOCK)
             .collect();
-        if blocks.is_empty() {
+        let Some((first, rest)) = blocks.split_first() else {
             return Vec::new();
+        };
+        let mut pooled = (*first).clone();
+        for b in rest {
+            pooled.add(b);
         }
+        let mean_square = |b: &Block, i: usize| b.x2[i] / b.samples.max(1) as f64;
         (0..self.n)
             .filter(|&i| {
-                blocks.iter().all(|b| {
-                    let ms = b.x2[i] / b.samples.max(1) as f64;
-                    let sigma = b.noise(i).unwrap_or(0.0);
-                    b.noise_like(i) && ms <= NOISE_ONLY * sigma * sigma
-                })
+                let sigma = pooled.curvature(i);
+                pooled.noise_like(i)
+                    && mean_square(&pooled, i) <= NOISE_ONLY * sigma * sigma
+                    && blocks.iter().all(|b| {
+                        let s = b.curvature(i);
+                        mean_square(b, i) <= NOISE_ONLY_BLOCK_FACTOR * s * s
+                    })
             })
-            .map(|i| {
-                let (x2, samples, var, counted) = blocks.iter().fold(
-                    (0.0, 0usize, 0.0, 0usize),
-                    |(x2, samples, var, counted), b| {
-                        let sigma = b.noise(i).unwrap_or(0.0);
-                        (
-                            x2 + b.x2[i],
-                            samples + b.samples,
-                            var + sigma * sigma,
-                            counted + 1,
-                        )
-                    },
-                );
-                NoiseOnly {
-                    state: i,
-                    rms: (x2 / samples.max(1) as f64).sqrt(),
-                    noise: (var / counted.max(1) as f64).sqrt(),
-                }
+            .map(|i| NoiseOnly {
+                state: i,
+                rms: mean_square(&pooled, i).sqrt(),
+                noise: pooled.curvature(i),
             })
             .collect()
     }
@@ -460,10 +456,16 @@ impl PredictionTrack {
 /// block): fewer give too rough a noise estimate.
 pub const NOISE_ONLY_BLOCK: usize = 32;
 
-/// A state whose mean square in a block is at most this many times its noise
-/// variance there carries no signal of its own: white noise alone gives 1,
+/// A state whose mean square over the run is at most this many times its
+/// noise variance carries no signal of its own: white noise alone gives 1,
 /// a signal as large as the noise (in RMS) 2.
 pub const NOISE_ONLY: f64 = 2.0;
+
+/// …provided no block of it has a mean square beyond this many times its
+/// own noise variance: for white noise a 64-sample block's ratio is about
+/// 1 ± 0.3, and beyond 8 it is signal (the first block of a transient
+/// released at ten times the noise has about 50).
+pub const NOISE_ONLY_BLOCK_FACTOR: f64 = 8.0;
 
 /// A state that carries nothing above its noise ([`PredictionTrack::noise_only`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -472,7 +474,7 @@ pub struct NoiseOnly {
     pub state: usize,
     /// The RMS of x over the blocks judged.
     pub rms: f64,
-    /// The RMS of the blocks' noise estimates.
+    /// Its noise σ over those blocks, from their second differences.
     pub noise: f64,
 }
 

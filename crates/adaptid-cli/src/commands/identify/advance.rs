@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
-use crate::identifiability::{EquationError, Moments, Trail, DRIFT_STANDARD_ERRORS, DRIFT_WINDOW};
+use crate::identifiability::{EquationError, Moments, Trail, DRIFT_WINDOW};
 use crate::model::{IdentifierModel, MAX_STEPS};
 use crate::output;
 use crate::prediction::PredictionTrack;
@@ -721,31 +721,12 @@ impl<'a> Identification<'a> {
             }
         }
         let sums = self.checks.finish();
-        // The least-squares fit of the same data, for the drift test's
-        // resolution here and for its own comparison below.
-        let fit = (self.intervals > 0)
-            .then(|| {
-                let basis = self.id.regressor_basis();
-                sums.fit
-                    .report(&basis, &summary.theta_hat_final, &summary.names)
-            })
-            .flatten();
         if self.intervals > 0 {
             let t_end = summary.t_last.unwrap_or_default();
             let history = self.trail.history(t_end, &summary.theta_hat_final);
             let basis = self.id.regressor_basis();
             let whole = sums.gram.gram(&basis);
-            let mut report = match &fit {
-                Some(f) => {
-                    let resolution: Vec<f64> = f
-                        .standard_errors
-                        .iter()
-                        .map(|se| DRIFT_STANDARD_ERRORS * se)
-                        .collect();
-                    whole.report_resolved(&summary.names, &history, &resolution)
-                }
-                None => whole.report(&summary.names, &history),
-            };
+            let mut report = whole.report(&summary.names, &history);
             if !self.settings.keeps_information {
                 // Every direction is compared with the run's own excitation
                 // per unit time, so a short window of few samples or a slow
@@ -789,7 +770,9 @@ impl<'a> Identification<'a> {
             if let Some(w) = crate::identifiability::noise_only_warning(&quiet, &basis, names) {
                 summary.data_warnings.push(w);
             }
-            summary.least_squares_fit = fit;
+            summary.least_squares_fit =
+                sums.fit
+                    .report(&basis, &summary.theta_hat_final, &summary.names);
             if let Some(w) = summary
                 .least_squares_fit
                 .as_ref()
