@@ -112,37 +112,25 @@ fn a_nan_input_of_a_sampled_run_is_its_termination_and_its_fault() {
     );
 }
 
+/// The parameterisation and the law at run-time sizes.
+type DynPar = adaptid_core::param::FullMatrix<f64, Dyn, Dyn, Dyn>;
+type DynLaw = adaptid_core::law::Lyapunov<f64, Dyn>;
+
 /// The identifier at run-time sizes.
-type DynIdentifier = adaptid_core::identifier::SeriesParallel<
-    f64,
-    adaptid_core::param::FullMatrix<f64, Dyn, Dyn, Dyn>,
-    adaptid_core::law::Lyapunov<f64, Dyn>,
-    Dyn,
-    Dyn,
-    Dyn,
->;
+type DynIdentifier = adaptid_core::identifier::SeriesParallel<f64, DynPar, DynLaw, Dyn, Dyn, Dyn>;
 
 /// The Dyn oscillator's identifier (n = 2, m = 1).
 fn dyn_identifier() -> DynIdentifier {
     let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
-    let par = adaptid_core::param::FullMatrix::<f64, Dyn, Dyn, Dyn>::new(b).unwrap();
-    let law = adaptid_core::law::Lyapunov::<f64, Dyn>::new(
-        adaptid_core::law::AdaptationGain::<f64, Dyn>::scalar(10.0).unwrap(),
-    );
+    let par = DynPar::new(b).unwrap();
+    let law = DynLaw::new(adaptid_core::law::AdaptationGain::<f64, Dyn>::scalar(10.0).unwrap());
     adaptid_core::identifier::SeriesParallel::builder(-2.0 * DMatrix::identity(2, 2), par, law)
         .build()
         .unwrap()
 }
 
 /// The outcome of a run of `DynIdentifier`.
-type DynOutcome = adaptid_core::sim::Outcome<
-    f64,
-    adaptid_core::param::FullMatrix<f64, Dyn, Dyn, Dyn>,
-    adaptid_core::law::Lyapunov<f64, Dyn>,
-    Dyn,
-    Dyn,
-    Dyn,
->;
+type DynOutcome = adaptid_core::sim::Outcome<f64, DynPar, DynLaw, Dyn, Dyn, Dyn>;
 
 /// The oscillator as a plant at run-time sizes.
 fn dyn_plant() -> adaptid_core::plant::LinearPlant<f64, Dyn, Dyn> {

@@ -721,10 +721,12 @@ impl<'a> Identification<'a> {
             }
         }
         let sums = self.checks.finish();
+        // Φ(eₐ) for each entry of z: the Gram matrix's, the fit's and the
+        // noise-only check's.
+        let basis = self.id.regressor_basis();
         if self.intervals > 0 {
             let t_end = summary.t_last.unwrap_or_default();
             let history = self.trail.history(t_end, &summary.theta_hat_final);
-            let basis = self.id.regressor_basis();
             let whole = sums.gram.gram(&basis);
             let mut report = whole.report(&summary.names, &history);
             if !self.settings.keeps_information {
@@ -764,7 +766,6 @@ impl<'a> Identification<'a> {
             }
         }
         if error.is_none() {
-            let basis = self.id.regressor_basis();
             let names = (&self.settings.cfg.data.states[..], &summary.names[..]);
             let quiet = sums.prediction.noise_only();
             if let Some(w) = crate::identifiability::noise_only_warning(&quiet, &basis, names) {

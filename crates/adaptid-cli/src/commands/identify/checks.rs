@@ -221,12 +221,9 @@ impl Checks {
         };
         let events = std::mem::replace(&mut self.events, room);
         match &mut self.worker {
-            Some(Worker::Thread { tx, .. }) => {
-                if let Err(back) = tx.send(events) {
-                    // The worker is gone: it panicked, which `finish` reports.
-                    drop(back);
-                }
-            }
+            // A send fails only when the worker is gone: it panicked, which
+            // `finish` passes on.
+            Some(Worker::Thread { tx, .. }) => drop(tx.send(events)),
             Some(Worker::Inline(worked)) => worked.apply_all(&events, self.shape),
             None => {}
         }
