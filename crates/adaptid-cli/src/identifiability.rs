@@ -352,54 +352,75 @@ impl Moments {
     /// the d² dense products ΦₐᵀΦ_b, which at 32 states and 16 inputs (p =
     /// 1024) were 4·10¹⁰ and took most of the run.
     pub fn gram(&self, basis: &[DMatrix<f64>]) -> Gram {
-        let p = basis.first().map_or(0, DMatrix::ncols);
-        let n = basis.first().map_or(0, DMatrix::nrows);
         let d = self.d.min(basis.len());
-        // The nonzeros (row i, column k, value) of each Φₐ.
-        let nonzeros: Vec<Vec<(usize, usize, f64)>> = basis[..d]
-            .iter()
-            .map(|phi| {
-                let mut entries = Vec::new();
-                for k in 0..phi.ncols() {
-                    for i in 0..phi.nrows() {
-                        let v = phi[(i, k)];
-                        if v != 0.0 {
-                            entries.push((i, k, v));
-                        }
-                    }
-                }
-                entries
-            })
-            .collect();
+        let nonzeros = basis_nonzeros(&basis[..d]);
         let settled = self.settled();
         let s = |a: usize, b: usize| settled[a.min(b) * self.d + a.max(b)];
-        let mut g = DMatrix::zeros(p, p);
-        let mut w = DMatrix::zeros(n, p);
-        for a in 0..d {
-            if nonzeros[a].is_empty() {
-                continue;
-            }
-            w.fill(0.0);
-            for (b, entries) in nonzeros.iter().enumerate() {
-                let sab = s(a, b);
-                if sab == 0.0 {
-                    continue;
-                }
-                for &(i, k, v) in entries {
-                    w[(i, k)] += sab * v;
-                }
-            }
-            // G[k, :] += v · Wₐ[i, :] for each nonzero (i, k, v) of Φₐ.
-            for &(i, k, v) in &nonzeros[a] {
-                for j in 0..p {
-                    g[(k, j)] += v * w[(i, j)];
-                }
-            }
-        }
+        let g = weighted_gram(&nonzeros, s, shape_of(basis), None);
         // Symmetric in exact arithmetic; made so to the bit.
         let g = (&g + g.transpose()) * 0.5;
         Gram::from_matrix(g, self.duration)
     }
+}
+
+/// (n, p) of a regressor basis, (0, 0) for none.
+fn shape_of(basis: &[DMatrix<f64>]) -> (usize, usize) {
+    basis.first().map_or((0, 0), DMatrix::shape)
+}
+
+/// The nonzero entries (row i, column k, value) of each Φₐ.
+fn basis_nonzeros(basis: &[DMatrix<f64>]) -> Vec<Vec<(usize, usize, f64)>> {
+    basis
+        .iter()
+        .map(|phi| {
+            let mut entries = Vec::new();
+            for k in 0..phi.ncols() {
+                for i in 0..phi.nrows() {
+                    let v = phi[(i, k)];
+                    if v != 0.0 {
+                        entries.push((i, k, v));
+                    }
+                }
+            }
+            entries
+        })
+        .collect()
+}
+
+/// Σₐ,ᵦ s(a, b)·Φₐᵀ W Φ_b (p × p) for W = diag(`weights`) over Φ's n rows
+/// (W = I for `None`), through the nonzeros of the Φₐ: formed as
+/// Σₐ Φₐᵀ W Wₐ with Wₐ = Σ_b s(a, b) Φ_b. `s` need not be symmetric.
+fn weighted_gram(
+    nonzeros: &[Vec<(usize, usize, f64)>],
+    s: impl Fn(usize, usize) -> f64,
+    (n, p): (usize, usize),
+    weights: Option<&[f64]>,
+) -> DMatrix<f64> {
+    let mut g = DMatrix::zeros(p, p);
+    let mut w = DMatrix::zeros(n, p);
+    for (a, own) in nonzeros.iter().enumerate() {
+        if own.is_empty() {
+            continue;
+        }
+        w.fill(0.0);
+        for (b, entries) in nonzeros.iter().enumerate() {
+            let sab = s(a, b);
+            if sab == 0.0 {
+                continue;
+            }
+            for &(i, k, v) in entries {
+                w[(i, k)] += sab * v;
+            }
+        }
+        // G[k, :] += v·wᵢ · Wₐ[i, :] for each nonzero (i, k, v) of Φₐ.
+        for &(i, k, v) in own {
+            let v = weights.map_or(v, |wt| v * wt[i]);
+            for j in 0..p {
+                g[(k, j)] += v * w[(i, j)];
+            }
+        }
+    }
+    g
 }
 
 /// G = Σ ΦᵀΦ·Δt over a run, and the time it was summed over.
@@ -696,7 +717,19 @@ pub fn print(r: &Identifiability) {
 /// Every parameterisation of the files has f₀ and Φ linear in z = (x, u)
 /// (f₀ = [A₀ B₀]·z, Φ(z) = Σₐ zₐΦ(eₐ)), so the sums are moments of z̄ and of
 /// z̄ with the residual r = Δx − f₀(z̄)Δt, (n + m)·(n + m + n) products an
-/// interval.
+/// interval, and as many again for the same moments one interval apart.
+///
+/// Those lag-one moments are for the standard errors. Measurement noise n
+/// enters each residual as nₖ₊₁ − nₖ, so residuals one interval apart are
+/// correlated (by −½ for white noise), and the white-residual formula
+/// σ²(ΣΦᵀΦ)⁻¹ misses that Σ Φₖᵀ(nₖ₊₁ − nₖ) nearly cancels over a smooth Φ:
+/// it came out 70 times the actual spread on a noisy one-state record. The
+/// standard errors are instead the sandwich G⁻¹ M G⁻¹ with the residuals'
+/// variance and lag-one covariance per state (a Newey–West estimate with
+/// one lag at full weight, exact for the moving average of order one that
+/// white measurement noise and white equation noise give; the correlation
+/// is held to [−½, ½], the range of such a process, which also keeps M
+/// positive semi-definite).
 #[derive(Debug, Clone)]
 pub struct EquationError {
     n: usize,
@@ -709,8 +742,29 @@ pub struct EquationError {
     zz: Moments,
     /// Σ z̄ₐ Δt rᵢ, d × n (column-major: entry (a, i) at a + d·i).
     zr: Vec<f64>,
-    /// Σ |r|².
-    rr: f64,
+    /// Σ rᵢ², per state.
+    rr: Vec<f64>,
+    /// The lag-one moments over consecutive intervals k, k + 1 (ζ = z̄Δt):
+    /// Σ ζₖ ζₖ₊₁ᵀ (d × d, row-major), Σ ζₖ₊₁,ₐ rₖ,ᵢ and Σ ζₖ,ₐ rₖ₊₁,ᵢ (both
+    /// d × n as `zr`), Σ rₖ,ᵢ rₖ₊₁,ᵢ, and the pairs summed.
+    zz1: Vec<f64>,
+    rz1: Vec<f64>,
+    zr1: Vec<f64>,
+    rr1: Vec<f64>,
+    pairs: usize,
+    /// ζ and r of the last interval added, while the next one follows it
+    /// (`None` after a gap, a restart or a skipped interval).
+    last: Option<Vec<f64>>,
+    /// Σ r and Σ ζ over consecutive blocks of `block_len` intervals, n + d
+    /// values a block (the last block filling): the residuals' long-run
+    /// variance is read off their sums at the end. Between [`FIT_BLOCKS`]
+    /// and twice that many blocks; when full, neighbours merge and the
+    /// length doubles.
+    blocks: Vec<f64>,
+    block_len: usize,
+    in_block: usize,
+    /// Breaks in the run of consecutive intervals (`interrupt`).
+    breaks: usize,
     /// Per state: Σ x, Σ x², Σ (Δx)², for the sampling's share of the
     /// fit's own error.
     x1: Vec<f64>,
@@ -762,6 +816,11 @@ pub fn noise_only_warning(
     })
 }
 
+/// The fit's residual sums are kept over this many blocks of the run, up to
+/// twice as many (`EquationError`): their scatter is the residuals'
+/// long-run variance, to within about 1/√16 = 25 % of itself.
+pub const FIT_BLOCKS: usize = 16;
+
 /// θ̂ᵢ disagrees with the fit when it is more than this many of the fit's
 /// standard errors from it…
 pub const FIT_STANDARD_ERRORS: f64 = 5.0;
@@ -804,7 +863,17 @@ impl EquationError {
             known_nonzeros,
             zz: Moments::new(d),
             zr: vec![0.0; d * n],
-            rr: 0.0,
+            rr: vec![0.0; n],
+            zz1: vec![0.0; d * d],
+            rz1: vec![0.0; d * n],
+            zr1: vec![0.0; d * n],
+            rr1: vec![0.0; n],
+            pairs: 0,
+            last: None,
+            blocks: Vec::new(),
+            block_len: 1,
+            in_block: 0,
+            breaks: 0,
             x1: vec![0.0; n],
             x2: vec![0.0; n],
             dx2: vec![0.0; n],
@@ -836,6 +905,7 @@ impl EquationError {
         }
         let all_finite = |v: &[f64]| v.iter().fold(true, |ok, v| ok & v.is_finite());
         if !(dt.is_finite() & all_finite(z) & all_finite(r)) {
+            self.last = None;
             return;
         }
         self.zz.add(&z[..n], &z[n..], dt * dt);
@@ -845,7 +915,37 @@ impl EquationError {
                 *c += za * w;
             }
         }
-        self.rr += r.iter().map(|v| v * v).sum::<f64>();
+        for (s, v) in self.rr.iter_mut().zip(r.iter()) {
+            *s += v * v;
+        }
+        // ζ = z̄Δt in place: z is rewritten on the next interval.
+        z.iter_mut().for_each(|v| *v *= dt);
+        let mut last = self.last.take().unwrap_or_default();
+        if last.len() == d + n {
+            let (z0, r0) = last.split_at(d);
+            for (row, &a) in self.zz1.chunks_exact_mut(d).zip(z0) {
+                for (c, &b) in row.iter_mut().zip(z.iter()) {
+                    *c += a * b;
+                }
+            }
+            for (i, (&ri0, &ri1)) in r0.iter().zip(r.iter()).enumerate() {
+                let (rz1, zr1) = (
+                    &mut self.rz1[d * i..d * (i + 1)],
+                    &mut self.zr1[d * i..d * (i + 1)],
+                );
+                for a in 0..d {
+                    rz1[a] += z[a] * ri0;
+                    zr1[a] += z0[a] * ri1;
+                }
+                self.rr1[i] += ri0 * ri1;
+            }
+            self.pairs += 1;
+        }
+        last.clear();
+        last.extend_from_slice(z);
+        last.extend_from_slice(r);
+        self.last = Some(last);
+        self.add_to_block(n, d);
         for (((s1, s2), sd), (&a, &b)) in self
             .x1
             .iter_mut()
@@ -858,6 +958,139 @@ impl EquationError {
             *sd += (b - a) * (b - a);
         }
         self.intervals += 1;
+    }
+
+    /// M, the covariance of the fit's score Σₖ Φₖᵀ eₖ Δt at `theta` (eₖ
+    /// the residuals r − Φ(z̄)θΔt), summed over the states i (φₖᵢ = row i of
+    /// ΦₖΔt, Gᵢ = Σₖ φₖᵢφₖᵢᵀ, Hᵢ = Σₖ (φₖᵢφₖ₊₁,ᵢᵀ + φₖ₊₁,ᵢφₖᵢᵀ)/2):
+    ///
+    /// M = Σᵢ λᵢ Gᵢ + 2δᵢ (Gᵢ − Hᵢ),
+    ///
+    /// for residuals whose correlation is short against the regressor's
+    /// variation (λᵢ their long-run variance, Σ over all lags) plus the
+    /// difference of white noise of variance δᵢ (measurement noise, which
+    /// gives residuals one interval apart a covariance of −δᵢ and Gᵢ − Hᵢ =
+    /// Σ (φₖ₊₁ − φₖ)(φₖ₊₁ − φₖ)ᵀ/2 and the ends, the small sum it leaves).
+    ///
+    /// λᵢ has two estimates: γ₀ + 2γ₁ from the residuals' variance γ₀ and
+    /// lag-one covariance γ₁ (exact for white equation noise plus white
+    /// measurement noise, δ = −γ₁ with ρ held to [−½, ½]; its own error
+    /// about γ₀√(6/K) over K intervals), and one from the residuals' sums
+    /// over the blocks, whose neighbours' cross terms cancel the shared
+    /// noise at the boundaries (error about 2(λ/√B + 2δ√B/K) over B
+    /// blocks). Under measurement noise λ is small against γ₀ and only the
+    /// blocks resolve it; under white equation noise γ₀ + 2γ₁ is the
+    /// sharper. The one with the smaller error is taken. Both come from the
+    /// moments: eᵢ = rᵢ − Cᵢζ with Cᵢₐ = (Φₐθ)ᵢ.
+    fn score_covariance(
+        &self,
+        basis: &[DMatrix<f64>],
+        theta: &DVector<f64>,
+        dof: usize,
+    ) -> DMatrix<f64> {
+        let (n, d) = (self.n, self.known.ncols());
+        let p = theta.len();
+        let c: Vec<DVector<f64>> = basis[..d].iter().map(|phi| phi * theta).collect();
+        let zz = self.zz.settled();
+        let zz = |a: usize, b: usize| zz[a.min(b) * d + a.max(b)];
+        let zz1 = |a: usize, b: usize| self.zz1[a * d + b];
+        let intervals = self.intervals as f64;
+        // Each state's share of the degrees of freedom.
+        let per_state = (dof as f64 / n as f64).max(1.0);
+        let width = n + d;
+        let count = self.blocks.len() / width;
+        // (λᵢ, δᵢ) by state; M = Σ (λᵢ + 2δᵢ)Gᵢ − 2δᵢHᵢ below.
+        let mut on_g = vec![0.0; n];
+        let mut on_h = vec![0.0; n];
+        for i in 0..n {
+            let ci = |a: usize| c[a][i];
+            let (mut ss, mut lag) = (self.rr[i], self.rr1[i]);
+            for a in 0..d {
+                ss -= 2.0 * ci(a) * self.zr[a + d * i];
+                lag -= ci(a) * (self.rz1[a + d * i] + self.zr1[a + d * i]);
+                for b in 0..d {
+                    ss += ci(a) * ci(b) * zz(a, b);
+                    lag += ci(a) * ci(b) * zz1(a, b);
+                }
+            }
+            let gamma0 = (ss / per_state).max(0.0);
+            let gamma1 = if self.pairs > 0 {
+                lag / self.pairs as f64
+            } else {
+                0.0
+            };
+            let gamma1 = gamma1.clamp(-0.5 * gamma0, 0.5 * gamma0);
+            let (mut lambda, mut delta) = (gamma0 + 2.0 * gamma1, -gamma1);
+            let error_lag = gamma0 * (6.0 / intervals).sqrt();
+            if count >= 2 {
+                let sum = |b: usize| {
+                    let block = &self.blocks[b * width..(b + 1) * width];
+                    block[i] - (0..d).map(|a| ci(a) * block[n + a]).sum::<f64>()
+                };
+                let sums: Vec<f64> = (0..count).map(sum).collect();
+                let squares: f64 = sums.iter().map(|e| e * e).sum();
+                let cross: f64 = sums.windows(2).map(|w| w[0] * w[1]).sum();
+                // Each run of consecutive intervals leaves its two end
+                // samples' noise uncancelled: 2δ a run.
+                let noise = delta.max(0.0);
+                let ends = 2.0 * noise * (1 + self.breaks) as f64;
+                let blocked = ((squares + 2.0 * cross - ends) / intervals).max(0.0);
+                let error_blocks = 2.0
+                    * (blocked / (count as f64).sqrt()
+                        + 2.0 * noise * (count as f64).sqrt() / intervals);
+                if error_blocks < error_lag {
+                    (lambda, delta) = (blocked, noise);
+                }
+            }
+            on_g[i] = lambda + 2.0 * delta;
+            on_h[i] = -2.0 * delta;
+        }
+        let nonzeros = basis_nonzeros(&basis[..d]);
+        let mut m = weighted_gram(&nonzeros, zz, (n, p), Some(&on_g));
+        // Hᵢ weighted: the lag-one moments and their transpose, halved.
+        let lagged = weighted_gram(&nonzeros, zz1, (n, p), Some(&on_h));
+        m += (&lagged + lagged.transpose()) * 0.5;
+        m
+    }
+
+    /// Adds the interval's r and ζ (in `self.r`, `self.z`) to the last block,
+    /// opening a new one when it is full.
+    fn add_to_block(&mut self, n: usize, d: usize) {
+        let width = n + d;
+        if self.blocks.is_empty() || self.in_block == self.block_len {
+            if self.blocks.len() == 2 * FIT_BLOCKS * width {
+                // Neighbours merged: FIT_BLOCKS blocks of twice the length.
+                for b in 0..FIT_BLOCKS {
+                    for j in 0..width {
+                        self.blocks[b * width + j] =
+                            self.blocks[2 * b * width + j] + self.blocks[(2 * b + 1) * width + j];
+                    }
+                }
+                self.blocks.truncate(FIT_BLOCKS * width);
+                self.block_len *= 2;
+            }
+            self.blocks.resize(self.blocks.len() + width, 0.0);
+            self.in_block = 0;
+        }
+        let at = self.blocks.len() - width;
+        let block = &mut self.blocks[at..];
+        for (s, v) in block.iter_mut().zip(self.r.iter().chain(self.z.iter())) {
+            *s += v;
+        }
+        self.in_block += 1;
+    }
+
+    /// Ends the run of consecutive intervals: the next one added is not one
+    /// interval after the last (a gap, a restart, an interval not added).
+    pub fn interrupt(&mut self) {
+        if let Some(mut last) = self.last.take() {
+            if !last.is_empty() {
+                self.breaks += 1;
+            }
+            // Kept for its allocation; empty means "no last interval".
+            last.clear();
+            self.last = Some(last);
+        }
     }
 
     /// The fit against θ̂ (`theta_hat`, named `names`), from the regressor
@@ -887,11 +1120,18 @@ impl EquationError {
         }
         let chol = g.clone().cholesky()?;
         let theta = chol.solve(&b);
-        let ss = self.rr - 2.0 * theta.dot(&b) + theta.dot(&(&g * &theta));
-        let sigma2 = ss.max(0.0) / dof as f64;
         let inverse = chol.inverse();
+        let m = self.score_covariance(basis, &theta, dof);
+        // diag(G⁻¹ M G⁻¹): row i of G⁻¹ against column i of M G⁻¹.
+        let mg = &m * &inverse;
         let se: Vec<f64> = (0..p)
-            .map(|i| (sigma2 * inverse[(i, i)]).max(0.0).sqrt())
+            .map(|i| {
+                inverse
+                    .row(i)
+                    .dot(&mg.column(i).transpose())
+                    .max(0.0)
+                    .sqrt()
+            })
             .collect();
         if !theta.iter().chain(&se).all(|v| v.is_finite()) {
             return None;
@@ -1060,5 +1300,145 @@ mod gram_tests {
         }
         assert_eq!(gram.g, gram.g.transpose());
         assert!((gram.duration - 0.4 - 0.001 * 39.0).abs() < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod fit_tests {
+    use super::*;
+    use adaptid_core::noise::GaussianNoise;
+
+    /// ẋ = A x + B u with A = [[0, 1], [−4, −0.2]], B = (0, 1), u = sin 1.3t.
+    const A: [[f64; 2]; 2] = [[0.0, 1.0], [-4.0, -0.2]];
+    const DT: f64 = 0.01;
+    const INTERVALS: usize = 20_000;
+    const SEEDS: u64 = 100;
+
+    fn u(t: f64) -> f64 {
+        (1.3 * t).sin()
+    }
+
+    /// A record of the plant from x(0) = (1, 0): the Crank–Nicolson
+    /// recursion (I − hA/2)xₖ₊₁ = (I + hA/2)xₖ + hBūₖ + wₖ, for which the
+    /// fit's midpoint equation holds exactly but for the white equation
+    /// noise w (σ_w), with white measurement noise (σ_n) added to x.
+    fn record(seed: u64, sigma_w: f64, sigma_n: f64) -> Vec<[f64; 3]> {
+        let mut g = GaussianNoise::new(seed);
+        let h = DT;
+        // (I − hA/2)⁻¹ of the 2 × 2 matrix, by its adjugate.
+        let m = [
+            [1.0 - 0.5 * h * A[0][0], -0.5 * h * A[0][1]],
+            [-0.5 * h * A[1][0], 1.0 - 0.5 * h * A[1][1]],
+        ];
+        let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+        let solve = |r: [f64; 2]| {
+            [
+                (m[1][1] * r[0] - m[0][1] * r[1]) / det,
+                (m[0][0] * r[1] - m[1][0] * r[0]) / det,
+            ]
+        };
+        let mut x = [1.0, 0.0];
+        let mut rows = Vec::with_capacity(INTERVALS + 1);
+        for k in 0..=INTERVALS {
+            let t = k as f64 * h;
+            rows.push([
+                x[0] + sigma_n * g.sample(),
+                x[1] + sigma_n * g.sample(),
+                u(t),
+            ]);
+            let ubar = 0.5 * (u(t) + u(t + h));
+            let rhs = [
+                x[0] + 0.5 * h * (A[0][0] * x[0] + A[0][1] * x[1]) + sigma_w * g.sample(),
+                x[1] + 0.5 * h * (A[1][0] * x[0] + A[1][1] * x[1])
+                    + h * ubar
+                    + sigma_w * g.sample(),
+            ];
+            x = solve(rhs);
+        }
+        rows
+    }
+
+    /// θ = A row by row; Φ(eₐ) for z = (x₀, x₁, u), B known.
+    fn basis() -> Vec<DMatrix<f64>> {
+        (0..3)
+            .map(|a| {
+                let mut phi = DMatrix::zeros(2, 4);
+                if a < 2 {
+                    for i in 0..2 {
+                        phi[(i, 2 * i + a)] = 1.0;
+                    }
+                }
+                phi
+            })
+            .collect()
+    }
+
+    fn fit(rows: &[[f64; 3]]) -> FitReport {
+        let known = DMatrix::from_row_slice(2, 3, &[0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+        let mut fit = EquationError::new(known);
+        for w in rows.windows(2) {
+            fit.add((&w[0][..2], &w[0][2..]), (&w[1][..2], &w[1][2..]), DT);
+        }
+        let names: Vec<String> = (0..4).map(|j| format!("θ{j}")).collect();
+        fit.report(&basis(), &[0.0; 4], &names)
+            .expect("the record determines the fit")
+    }
+
+    /// Over `SEEDS` records: per parameter, the RMS of the reported standard
+    /// errors over the spread of the fits about their mean.
+    fn se_over_spread(sigma_w: f64, sigma_n: f64) -> Vec<f64> {
+        let fits: Vec<FitReport> = (0..SEEDS)
+            .map(|s| fit(&record(s, sigma_w, sigma_n)))
+            .collect();
+        let k = fits.len() as f64;
+        (0..4)
+            .map(|j| {
+                let mean = fits.iter().map(|f| f.theta[j]).sum::<f64>() / k;
+                let spread = (fits
+                    .iter()
+                    .map(|f| (f.theta[j] - mean).powi(2))
+                    .sum::<f64>()
+                    / (k - 1.0))
+                    .sqrt();
+                let se = (fits
+                    .iter()
+                    .map(|f| f.standard_errors[j].powi(2))
+                    .sum::<f64>()
+                    / k)
+                    .sqrt();
+                se / spread
+            })
+            .collect()
+    }
+
+    /// The standard errors are what the fits' spread over independent
+    /// records is, within what 100 records tell a spread from (its own
+    /// relative error is about 1/√200 = 7 %, so 0.75 to 1.33 is beyond
+    /// three of them), under white equation noise, where the white formula
+    /// is right and the lag-one part must add nothing; and under
+    /// measurement noise, whose differences make the residuals of one
+    /// interval and the next correlated. Taking those as white made the
+    /// standard errors about 70 times too large, and a far-off θ̂ passed as
+    /// agreeing. There the residuals' long-run variance (λ, a ten-thousandth
+    /// of their variance here) cannot be told from zero closer than its
+    /// estimate's own error, and the estimate is held at zero or above, so
+    /// the standard errors may come out up to 1.6 times the spread: on the
+    /// safe side, never below it.
+    #[test]
+    fn the_fits_standard_errors_are_its_spread_over_records() {
+        let cases = [
+            ("equation noise", (1e-4, 0.0), 1.33),
+            ("measurement noise", (0.0, 0.01), 1.6),
+            ("both", (3e-5, 0.01), 1.6),
+        ];
+        for (case, (sigma_w, sigma_n), above) in cases {
+            let ratios = se_over_spread(sigma_w, sigma_n);
+            for (j, r) in ratios.iter().enumerate() {
+                assert!(
+                    (0.75..=above).contains(r),
+                    "{case}: θ{j}'s standard error over its spread is {r:.3} ({ratios:?})"
+                );
+            }
+        }
     }
 }

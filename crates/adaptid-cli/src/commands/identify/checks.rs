@@ -43,6 +43,7 @@ impl Worked {
                 if matches!(kind, Kind::Restart) {
                     sums.prediction.restart();
                 }
+                sums.fit.interrupt();
                 sums.prediction.push(t, &z[..n], x_hat);
                 if matches!(kind, Kind::First) {
                     let gram = &sums.gram;
@@ -59,6 +60,8 @@ impl Worked {
                 if fit {
                     let (x0, u0) = self.last.split_at(n);
                     sums.fit.add((x0, u0), (x1, u1), dt);
+                } else {
+                    sums.fit.interrupt();
                 }
                 let gram = &sums.gram;
                 sums.moments_trail.take(t, || gram.snapshot());
