@@ -837,13 +837,23 @@ pub const FIT_SHARE: f64 = 0.05;
 pub struct FitReport {
     /// The equation-error least-squares estimate of θ.
     pub theta: Vec<f64>,
-    /// Its standard errors (residuals taken as white, of one variance).
+    /// Its standard errors, from the residuals' variance, lag-one covariance
+    /// and long-run variance by state (see [`EquationError`]).
     pub standard_errors: Vec<f64>,
     /// The parameters whose θ̂ is far from the fit.
     pub disagree: Vec<String>,
-    /// The warning, when some do.
+    /// The parameters the record determines only to a standard error above
+    /// [`FIT_RESOLUTION`] of their size: whatever θ̂ is, the data do not
+    /// pin it down.
+    pub poorly_determined: Vec<String>,
+    /// The warning, when some disagree or are poorly determined.
     pub warning: Option<String>,
 }
+
+/// A parameter whose fit has a standard error above this share of its size
+/// max(|θᵢ|, [`DRIFT_FLOOR`]·max|θ|) is poorly determined by the record:
+/// its interval at two standard errors spans its own size.
+pub const FIT_RESOLUTION: f64 = 0.5;
 
 impl EquationError {
     /// The fit of a model whose known part is `known` = [A₀ B₀] (n × (n + m)).
@@ -1157,7 +1167,22 @@ impl EquationError {
                 gap > FIT_STANDARD_ERRORS * se[i] && gap > share * size
             })
             .collect();
-        let warning = (!far.is_empty()).then(|| {
+        let loose: Vec<usize> = (0..p)
+            .filter(|&i| se[i] > FIT_RESOLUTION * theta[i].abs().max(DRIFT_FLOOR * largest))
+            .collect();
+        let loose_warning = (!loose.is_empty()).then(|| {
+            let listed: Vec<String> = loose
+                .iter()
+                .take(6)
+                .map(|&i| format!("{} {:.4e} ± {:.1e}", name(i), theta[i], se[i]))
+                .collect();
+            format!(
+                "the record determines some parameters only to a standard error above half their size ({}{}, least-squares fit): θ̂ is not pinned down there, however settled it looks (more excitation, less noise or a longer record)",
+                listed.join("; "),
+                if loose.len() > 6 { format!("; {} more", loose.len() - 6) } else { String::new() }
+            )
+        });
+        let far_warning = (!far.is_empty()).then(|| {
             let listed: Vec<String> = far
                 .iter()
                 .take(6)
@@ -1177,10 +1202,15 @@ impl EquationError {
                 if far.len() > 6 { format!("; {} more", far.len() - 6) } else { String::new() }
             )
         });
+        let warning = match (far_warning, loose_warning) {
+            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+            (a, b) => a.or(b),
+        };
         Some(FitReport {
             theta: theta.iter().copied().collect(),
             standard_errors: se,
             disagree: far.into_iter().map(name).collect(),
+            poorly_determined: loose.into_iter().map(name).collect(),
             warning,
         })
     }

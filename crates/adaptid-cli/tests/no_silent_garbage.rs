@@ -339,12 +339,21 @@ fn an_estimate_far_from_a_least_squares_fit_of_the_same_data_warns() {
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
-    // The fit finds the plant: within 0.1 and 0.05 (about two of its
-    // standard errors, 0.06 and 0.02).
+    // The fit finds the plant, within four of its standard errors (0.004
+    // and 0.0014; it is 1.5 and 2.2 of them off: the noise, and the
+    // midpoint's bias of (ωΔt)²/12). Taken as white, the residuals had
+    // given 0.061 and 0.022, sixteen times as much.
+    let se: Vec<f64> = fit["standard_errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
     assert!(
-        (theta[0] + 9.0).abs() < 0.15 && (theta[1] + 0.6).abs() < 0.05,
+        (theta[0] + 9.0).abs() < 4.0 * se[0] && (theta[1] + 0.6).abs() < 4.0 * se[1],
         "{fit}"
     );
+    assert!(se[0] < 0.01 && se[1] < 0.004, "{fit}");
     assert_eq!(fit["disagree"].as_array().unwrap().len(), 2, "{fit}");
     let warnings = summary["data_warnings"].to_string();
     assert!(
@@ -433,7 +442,10 @@ fn a_parameter_on_a_state_that_carries_only_noise_warns() {
     let (code, summary, err) = run_identify(&data, &excited, &dir.path().join("excited"));
     assert_eq!(code, Some(0), "{err}");
     let warnings = summary["data_warnings"].to_string();
-    assert!(!warnings.contains("measurement noise"), "{warnings}");
+    assert!(
+        !warnings.contains("measurement noise") && !warnings.contains("determines some"),
+        "{warnings}"
+    );
     let theta = theta_of(&summary);
     assert!((theta[0] + 9.0).abs() < 0.5, "{theta:?}");
     // x₂ released from 0.1: a transient of 3 s in 100 s, above the noise
@@ -447,6 +459,14 @@ fn a_parameter_on_a_state_that_carries_only_noise_warns() {
     assert_eq!(code, Some(0), "{err}");
     let warnings = summary["data_warnings"].to_string();
     assert!(!warnings.contains("measurement noise"), "{warnings}");
+    // The transient determines A[2][2] only to ±0.7 (the fit's standard
+    // error, more than half its size), and θ̂ = 0.10 against −1: said so.
+    assert!(
+        warnings.contains("determines some parameters only") && warnings.contains("A[2][2]"),
+        "{warnings}"
+    );
+    let fit = &summary["least_squares_fit"];
+    assert_eq!(fit["poorly_determined"][0], "A[2][2]", "{fit}");
 }
 
 /// Runs `simulate` on `scenario` into `out`, its samples written to `data`
