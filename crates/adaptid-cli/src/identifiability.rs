@@ -138,7 +138,23 @@ pub struct Drift {
     pub name: String,
     /// Its change over the last 10 % of the run.
     pub change: f64,
+    /// Whether it moves back and forth rather than on: over the last half
+    /// of the run θ̂ᵢ crosses its own mean there in at least
+    /// [`WANDER_TENTHS`] of the half's five tenths, as noise at a fixed gain
+    /// drives it. A longer run does not settle such a parameter; a trend
+    /// crosses its mean once. `false` where the run's θ̂ along the way is
+    /// not at hand (`montecarlo`).
+    pub wanders: bool,
+    /// The RMS of θ̂ᵢ about its mean over the last half, when it wanders.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spread: Option<f64>,
 }
+
+/// A drifting parameter [`Drift::wanders`] when θ̂ crosses its mean over the
+/// run's last half in at least this many of the half's five tenths: noise
+/// keeps a converged θ̂ crossing all along, while a trend, even with noise on
+/// it, crosses in the one stretch where it passes its mean.
+pub const WANDER_TENTHS: usize = 3;
 
 /// The identifiability report of `summary.json`.
 #[derive(Debug, Clone, Serialize)]
@@ -535,13 +551,27 @@ impl Gram {
 
 /// The warning of parameters still drifting, if any.
 fn drift_warning(drifting: &[Drift]) -> Option<String> {
-    (!drifting.is_empty()).then(|| {
-        let names: Vec<&str> = drifting.iter().map(|d| d.name.as_str()).collect();
-        format!(
+    let (wandering, trending): (Vec<&Drift>, Vec<&Drift>) =
+        drifting.iter().partition(|d| d.wanders);
+    let mut parts = Vec::new();
+    if !trending.is_empty() {
+        let names: Vec<&str> = trending.iter().map(|d| d.name.as_str()).collect();
+        parts.push(format!(
             "the estimate is still drifting over the last 10 % of the run ({}): run longer",
             names.join(", ")
-        )
-    })
+        ));
+    }
+    if !wandering.is_empty() {
+        let listed: Vec<String> = wandering
+            .iter()
+            .map(|d| format!("{} ±{:.1e}", d.name, d.spread.unwrap_or(f64::NAN)))
+            .collect();
+        parts.push(format!(
+            "the estimate moves over the last 10 % of the run, back and forth about its mean all along the run's last half ({}, the RMS there): the measurement noise drives it at this gain, and a longer run will not settle it; a smaller gain, or a law that averages the noise (least_squares), will",
+            listed.join(", ")
+        ));
+    }
+    (!parts.is_empty()).then(|| parts.join("; "))
 }
 
 impl Gram {
@@ -659,7 +689,46 @@ fn drift(names: &[String], history: &[(f64, &[f64])]) -> Vec<Drift> {
         return Vec::new();
     };
     let change: Vec<f64> = last.1.iter().zip(start.1).map(|(e, b)| e - b).collect();
-    drift_of_change(names, last.1, &change)
+    let mut drifting = drift_of_change(names, last.1, &change);
+    for d in &mut drifting {
+        let Some(i) = names.iter().position(|n| *n == d.name) else {
+            continue;
+        };
+        if let Some(spread) = wander(history, i) {
+            d.wanders = true;
+            d.spread = Some(spread);
+        }
+    }
+    drifting
+}
+
+/// The RMS of θ̂ᵢ about its mean over the last half of `history`, when θ̂ᵢ
+/// crosses that mean in at least [`WANDER_TENTHS`] of the half's five tenths
+/// ([`Drift::wanders`]); `None` otherwise, or with too few points to say.
+fn wander(history: &[(f64, &[f64])], i: usize) -> Option<f64> {
+    let (t0, t1) = (history.first()?.0, history.last()?.0);
+    let half = 0.5 * (t0 + t1);
+    let late: Vec<(f64, f64)> = history
+        .iter()
+        .filter(|(t, _)| *t >= half)
+        .filter_map(|(t, v)| v.get(i).map(|v| (*t, *v)))
+        .collect();
+    // Five tenths with a few points each, or nothing can be said.
+    if late.len() < 20 || t1 <= half {
+        return None;
+    }
+    let mean = late.iter().map(|(_, v)| v).sum::<f64>() / late.len() as f64;
+    let mut tenths = [false; 5];
+    for w in late.windows(2) {
+        if (w[0].1 - mean) * (w[1].1 - mean) < 0.0 {
+            let at = ((w[1].0 - half) / (t1 - half) * 5.0) as usize;
+            tenths[at.min(4)] = true;
+        }
+    }
+    let crossed = tenths.iter().filter(|c| **c).count();
+    let spread =
+        (late.iter().map(|(_, v)| (v - mean).powi(2)).sum::<f64>() / late.len() as f64).sqrt();
+    (crossed >= WANDER_TENTHS).then_some(spread)
 }
 
 /// The parameters whose `change` exceeds [`DRIFT_TOLERANCE`] of their scale
@@ -674,6 +743,8 @@ fn drift_of_change(names: &[String], end: &[f64], change: &[f64]) -> Vec<Drift> 
             (change.abs() > tol).then(|| Drift {
                 name: names.get(i).cloned().unwrap_or_else(|| format!("θ{i}")),
                 change,
+                wanders: false,
+                spread: None,
             })
         })
         .collect()
@@ -765,11 +836,12 @@ pub struct EquationError {
     in_block: usize,
     /// Breaks in the run of consecutive intervals (`interrupt`).
     breaks: usize,
-    /// Per state: Σ x, Σ x², Σ (Δx)², for the sampling's share of the
-    /// fit's own error.
+    /// Per state: Σ x, Σ x², Σ (Δx)² and Σ Δxₖ Δxₖ₊₁ (over the `pairs`),
+    /// for the sampling's share of the fit's own error.
     x1: Vec<f64>,
     x2: Vec<f64>,
     dx2: Vec<f64>,
+    dx_lag: Vec<f64>,
     /// Intervals added.
     intervals: usize,
     /// z̄ and r of the interval being added (no allocation an interval).
@@ -887,6 +959,7 @@ impl EquationError {
             x1: vec![0.0; n],
             x2: vec![0.0; n],
             dx2: vec![0.0; n],
+            dx_lag: vec![0.0; n],
             intervals: 0,
             z: vec![0.0; d],
             r: vec![0.0; n],
@@ -931,8 +1004,12 @@ impl EquationError {
         // ζ = z̄Δt in place: z is rewritten on the next interval.
         z.iter_mut().for_each(|v| *v *= dt);
         let mut last = self.last.take().unwrap_or_default();
-        if last.len() == d + n {
-            let (z0, r0) = last.split_at(d);
+        if last.len() == d + 2 * n {
+            let (z0, rest) = last.split_at(d);
+            let (r0, dx0) = rest.split_at(n);
+            for ((s, &a), (&b0, &b1)) in self.dx_lag.iter_mut().zip(dx0).zip(x0.iter().zip(x1)) {
+                *s += a * (b1 - b0);
+            }
             for (row, &a) in self.zz1.chunks_exact_mut(d).zip(z0) {
                 for (c, &b) in row.iter_mut().zip(z.iter()) {
                     *c += a * b;
@@ -954,6 +1031,7 @@ impl EquationError {
         last.clear();
         last.extend_from_slice(z);
         last.extend_from_slice(r);
+        last.extend(x0.iter().zip(x1).map(|(a, b)| b - a));
         self.last = Some(last);
         self.add_to_block(n, d);
         for (((s1, s2), sd), (&a, &b)) in self
@@ -1148,11 +1226,23 @@ impl EquationError {
         }
         let largest = theta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let count = self.intervals as f64;
+        // The signal's mean (Δs)², without the noise's: with a = mean (Δx)²
+        // and b = mean Δxₖ Δxₖ₊₁, a = (Δs)² + 2σ² and b ≈ (Δs)² − σ² for a
+        // smooth s under white noise, so (Δs)² ≈ (a + 2b)/3. Taken whole, a
+        // state of noise alone gave ρ² = 2 and held the share at 67 %, so a
+        // θ̂ at 40 % of the plant's A[1][0] passed as agreeing.
         let rho2 = (0..self.n)
             .map(|i| {
                 let spread = self.x2[i] - self.x1[i] * self.x1[i] / count;
+                let a = self.dx2[i] / count;
+                let b = if self.pairs > 0 {
+                    self.dx_lag[i] / self.pairs as f64
+                } else {
+                    a
+                };
+                let signal = ((a + 2.0 * b) / 3.0).max(0.0);
                 if spread > 0.0 {
-                    self.dx2[i] / spread
+                    signal * count / spread
                 } else {
                     0.0
                 }

@@ -415,7 +415,7 @@ fn a_parameter_on_a_state_that_carries_only_noise_warns() {
         &data,
         0,
     );
-    let config = |name: &str, unknown: &str| {
+    let config_at = |name: &str, unknown: &str, gamma: f64| {
         file(
             dir.path(),
             name,
@@ -423,10 +423,11 @@ fn a_parameter_on_a_state_that_carries_only_noise_warns() {
                 "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\", \"x2\"]\ninputs = [\"u0\"]\n\
                  [parameterisation]\ntype = \"masked\"\nunknown = [{unknown}]\n\
                  a0 = {a}\nb0 = [[0.0], [2.0], [0.0]]\n\
-                 [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\ngamma = 50.0\n"
+                 [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\ngamma = {gamma:?}\n"
             ),
         )
     };
+    let config = |name: &str, unknown: &str| config_at(name, unknown, 50.0);
     let unexcited = config("unexcited.toml", "\"A[2][2]\"");
     let (code, summary, err) = run_identify(&data, &unexcited, &dir.path().join("unexcited"));
     assert_eq!(code, Some(0), "{err}");
@@ -448,6 +449,35 @@ fn a_parameter_on_a_state_that_carries_only_noise_warns() {
     );
     let theta = theta_of(&summary);
     assert!((theta[0] + 9.0).abs() < 0.5, "{theta:?}");
+    // At γ = 50 the noise keeps A[1][1] wandering (±0.017 over the last
+    // half, 0.043 over the last tenth): said as such, not as a drift that a
+    // longer run would settle.
+    let id = &summary["identifiability"];
+    let drifting = id["drifting"].as_array().unwrap();
+    assert!(
+        !drifting.is_empty() && drifting.iter().all(|d| d["wanders"] == true),
+        "{id}"
+    );
+    let warning = id["warning"].as_str().unwrap();
+    assert!(
+        warning.contains("back and forth") && !warning.contains("run longer"),
+        "{warning}"
+    );
+    // At γ = 5, A[1][1] is still on its way (−0.42 against the fit's
+    // −0.598): a drift to run longer for, and a θ̂ far from the fit. The
+    // quiet state's differences, pure noise, once raised the fit's share
+    // to 67 % and hid the disagreement.
+    let slow = config_at("slow.toml", "\"A[1][0]\", \"A[1][1]\"", 5.0);
+    let (code, summary, err) = run_identify(&data, &slow, &dir.path().join("slow"));
+    assert_eq!(code, Some(0), "{err}");
+    let id = &summary["identifiability"];
+    assert!(
+        id["warning"].as_str().unwrap().contains("run longer")
+            && id["drifting"][0]["wanders"] == false,
+        "{id}"
+    );
+    let fit = &summary["least_squares_fit"];
+    assert_eq!(fit["disagree"], serde_json::json!(["A[1][1]"]), "{fit}");
     // x₂ released from 0.1: a transient of 3 s in 100 s, above the noise
     // for its first few hundred samples. Averaged over the whole run it is
     // within twice the noise variance; judged block by block it is signal,
