@@ -138,22 +138,24 @@ pub struct Drift {
     pub name: String,
     /// Its change over the last 10 % of the run.
     pub change: f64,
-    /// Whether it moves back and forth rather than on: over the last half
-    /// of the run θ̂ᵢ crosses its own mean there in at least
-    /// [`WANDER_TENTHS`] of the half's five tenths, as noise at a fixed gain
-    /// drives it. A longer run does not settle such a parameter; a trend
-    /// crosses its mean once. `false` where the run's θ̂ along the way is
-    /// not at hand (`montecarlo`).
+    /// Whether it moves back and forth about a level rather than on
+    /// ([`wander`]): its change over the last tenth is fluctuation, which a
+    /// longer run at the same gain does not settle. `false` where the run's
+    /// θ̂ along the way is not at hand (`montecarlo`).
     pub wanders: bool,
-    /// The RMS of θ̂ᵢ about its mean over the last half, when it wanders.
+    /// The RMS of θ̂ᵢ about its line over the last half, when it wanders.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub spread: Option<f64>,
+    /// The parameter's index in θ̂, and the change beyond which it drifts.
+    #[serde(skip)]
+    index: usize,
+    #[serde(skip)]
+    tolerance: f64,
 }
 
-/// A drifting parameter [`Drift::wanders`] when θ̂ crosses its mean over the
-/// run's last half in at least this many of the half's five tenths: noise
-/// keeps a converged θ̂ crossing all along, while a trend, even with noise on
-/// it, crosses in the one stretch where it passes its mean.
+/// A drifting parameter can wander only when its line over the run's last
+/// half crosses it in at least this many of the half's five tenths: a
+/// fluctuation all along, not one late jump.
 pub const WANDER_TENTHS: usize = 3;
 
 /// The identifiability report of `summary.json`.
@@ -567,7 +569,7 @@ fn drift_warning(drifting: &[Drift]) -> Option<String> {
             .map(|d| format!("{} ±{:.1e}", d.name, d.spread.unwrap_or(f64::NAN)))
             .collect();
         parts.push(format!(
-            "the estimate moves over the last 10 % of the run, back and forth about its mean all along the run's last half ({}, the RMS there): the measurement noise drives it at this gain, and a longer run will not settle it; a smaller gain, or a law that averages the noise (least_squares), will",
+            "the estimate moves over the last 10 % of the run, but back and forth about a level it has reached, with no trend over the run's last half ({}, the RMS about that level): at this gain it follows the noise or the data's own variation, and a longer run will not settle it; a smaller gain, or a law that averages (least_squares), will",
             listed.join(", ")
         ));
     }
@@ -691,10 +693,7 @@ fn drift(names: &[String], history: &[(f64, &[f64])]) -> Vec<Drift> {
     let change: Vec<f64> = last.1.iter().zip(start.1).map(|(e, b)| e - b).collect();
     let mut drifting = drift_of_change(names, last.1, &change);
     for d in &mut drifting {
-        let Some(i) = names.iter().position(|n| *n == d.name) else {
-            continue;
-        };
-        if let Some(spread) = wander(history, i) {
+        if let Some(spread) = wander(history, d.index, d.tolerance) {
             d.wanders = true;
             d.spread = Some(spread);
         }
@@ -702,10 +701,18 @@ fn drift(names: &[String], history: &[(f64, &[f64])]) -> Vec<Drift> {
     drifting
 }
 
-/// The RMS of θ̂ᵢ about its mean over the last half of `history`, when θ̂ᵢ
-/// crosses that mean in at least [`WANDER_TENTHS`] of the half's five tenths
-/// ([`Drift::wanders`]); `None` otherwise, or with too few points to say.
-fn wander(history: &[(f64, &[f64])], i: usize) -> Option<f64> {
+/// Whether θ̂ᵢ, which changed by more than `tolerance` over the last tenth
+/// of `history`, wanders: over the run's last half (fit by a line), the
+/// line's own change over a tenth is within `tolerance` (no trend), the
+/// scatter about the line keeps its size (its RMS over the half's second
+/// half within a factor 2 of that over its first: not a ringing that dies
+/// away, nor a late jump), and
+/// θ̂ᵢ crosses the line in at least [`WANDER_TENTHS`] of the half's five
+/// tenths (not one late jump). Then the change is fluctuation, as noise at
+/// a fixed gain, or a large gain's following of the data, keeps up: a
+/// longer run does not settle it. Returns the RMS about the line; `None`
+/// otherwise, or with fewer than 20 points in the half to say.
+fn wander(history: &[(f64, &[f64])], i: usize, tolerance: f64) -> Option<f64> {
     let (t0, t1) = (history.first()?.0, history.last()?.0);
     let half = 0.5 * (t0 + t1);
     let late: Vec<(f64, f64)> = history
@@ -713,22 +720,43 @@ fn wander(history: &[(f64, &[f64])], i: usize) -> Option<f64> {
         .filter(|(t, _)| *t >= half)
         .filter_map(|(t, v)| v.get(i).map(|v| (*t, *v)))
         .collect();
-    // Five tenths with a few points each, or nothing can be said.
-    if late.len() < 20 || t1 <= half {
+    if late.len() < 20 || t1.partial_cmp(&half) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
-    let mean = late.iter().map(|(_, v)| v).sum::<f64>() / late.len() as f64;
+    let k = late.len() as f64;
+    let (tm, vm) = late
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (t, v)| (a + t / k, b + v / k));
+    let (stt, stv) = late.iter().fold((0.0, 0.0), |(a, b), (t, v)| {
+        (a + (t - tm) * (t - tm), b + (t - tm) * (v - vm))
+    });
+    let slope = if stt > 0.0 { stv / stt } else { return None };
+    // A trend (or a NaN) over a tenth beyond the tolerance: a drift.
+    let trend = slope.abs() * DRIFT_WINDOW * (t1 - t0);
+    if !matches!(
+        trend.partial_cmp(&tolerance),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    ) {
+        return None;
+    }
+    let off = |(t, v): &(f64, f64)| v - vm - slope * (t - tm);
+    let rms = |part: &[(f64, f64)]| {
+        (part.iter().map(|p| off(p).powi(2)).sum::<f64>() / part.len().max(1) as f64).sqrt()
+    };
+    let (early, later) = late.split_at(late.len() / 2);
+    let (early, later) = (rms(early), rms(later));
+    if !(0.5 * early <= later && later <= 2.0 * early) {
+        return None;
+    }
     let mut tenths = [false; 5];
     for w in late.windows(2) {
-        if (w[0].1 - mean) * (w[1].1 - mean) < 0.0 {
+        if off(&w[0]) * off(&w[1]) < 0.0 {
             let at = ((w[1].0 - half) / (t1 - half) * 5.0) as usize;
             tenths[at.min(4)] = true;
         }
     }
     let crossed = tenths.iter().filter(|c| **c).count();
-    let spread =
-        (late.iter().map(|(_, v)| (v - mean).powi(2)).sum::<f64>() / late.len() as f64).sqrt();
-    (crossed >= WANDER_TENTHS).then_some(spread)
+    (crossed >= WANDER_TENTHS).then(|| rms(&late))
 }
 
 /// The parameters whose `change` exceeds [`DRIFT_TOLERANCE`] of their scale
@@ -745,6 +773,8 @@ fn drift_of_change(names: &[String], end: &[f64], change: &[f64]) -> Vec<Drift> 
                 change,
                 wanders: false,
                 spread: None,
+                index: i,
+                tolerance: tol,
             })
         })
         .collect()
@@ -804,6 +834,9 @@ pub fn print(r: &Identifiability) {
 #[derive(Debug, Clone)]
 pub struct EquationError {
     n: usize,
+    /// u over an interval read as its value at the start (held, as a
+    /// zero-order hold applies it) instead of the midpoint.
+    held_inputs: bool,
     /// [A₀ B₀], n × d.
     known: DMatrix<f64>,
     /// Its nonzero entries (row i, column a, value): the full forms have
@@ -834,19 +867,97 @@ pub struct EquationError {
     blocks: Vec<f64>,
     block_len: usize,
     in_block: usize,
-    /// Breaks in the run of consecutive intervals (`interrupt`).
-    breaks: usize,
     /// Per state: Σ x, Σ x², Σ (Δx)² and Σ Δxₖ Δxₖ₊₁ (over the `pairs`),
     /// for the sampling's share of the fit's own error.
     x1: Vec<f64>,
     x2: Vec<f64>,
     dx2: Vec<f64>,
     dx_lag: Vec<f64>,
+    /// Σ Δt² over the intervals added.
+    dt2: f64,
+    /// Per input: Σ u, Σ u², Σ (Δu)².
+    u1: Vec<f64>,
+    u2: Vec<f64>,
+    du2: Vec<f64>,
     /// Intervals added.
     intervals: usize,
     /// z̄ and r of the interval being added (no allocation an interval).
     z: Vec<f64>,
     r: Vec<f64>,
+}
+
+/// An equation-error least-squares solution ([`EquationError::solve`]).
+struct Solved {
+    /// G's Cholesky factor.
+    chol: nalgebra::linalg::Cholesky<f64, nalgebra::Dyn>,
+    theta: DVector<f64>,
+    /// Equations less parameters.
+    dof: usize,
+    /// Σ|r − ΦθΔt|².
+    ss: f64,
+}
+
+/// The equation-error fit twice, with the inputs read at each interval's
+/// midpoint and as held at its start, of which the report takes the one with
+/// the smaller residual sum of squares: what u does between samples is not
+/// in the log, and the wrong reading biases the fit. A smooth u is the
+/// midpoint's (its error is O(Δt²)); a held one (a PRBS, a value set per
+/// sample, a step) jumps at a sample and is constant before it, which the
+/// midpoint halves: on an oscillator under a PRBS the midpoint fit put the
+/// damping 16 % off while θ̂ was within 2 % of the plant, and blamed θ̂.
+#[derive(Debug, Clone)]
+pub struct LeastSquaresFit {
+    midpoint: EquationError,
+    /// `None` without inputs, where the two readings are one.
+    held: Option<EquationError>,
+}
+
+impl LeastSquaresFit {
+    /// The fits of a model whose known part is `known` = [A₀ B₀].
+    pub fn new(known: DMatrix<f64>) -> Self {
+        let held =
+            (known.ncols() > known.nrows()).then(|| EquationError::with_held_inputs(known.clone()));
+        Self {
+            midpoint: EquationError::new(known),
+            held,
+        }
+    }
+
+    /// [`EquationError::add`] to both.
+    pub fn add(&mut self, start: (&[f64], &[f64]), end: (&[f64], &[f64]), dt: f64) {
+        self.midpoint.add(start, end, dt);
+        if let Some(held) = &mut self.held {
+            held.add(start, end, dt);
+        }
+    }
+
+    /// [`EquationError::interrupt`] to both.
+    pub fn interrupt(&mut self) {
+        self.midpoint.interrupt();
+        if let Some(held) = &mut self.held {
+            held.interrupt();
+        }
+    }
+
+    /// The report of the reading that fits better ([`EquationError::report`]).
+    pub fn report(
+        &self,
+        basis: &[DMatrix<f64>],
+        theta_hat: &[f64],
+        names: &[String],
+    ) -> Option<FitReport> {
+        let p = theta_hat.len();
+        let ss = |f: &EquationError| f.solve(basis, p).map(|s| s.ss);
+        let chosen = match &self.held {
+            Some(held) => match (ss(&self.midpoint), ss(held)) {
+                (Some(a), Some(b)) if b < a => held,
+                (None, Some(_)) => held,
+                _ => &self.midpoint,
+            },
+            None => &self.midpoint,
+        };
+        chosen.report(basis, theta_hat, names)
+    }
 }
 
 /// The warning for states that carry nothing above their measurement noise
@@ -912,6 +1023,11 @@ pub struct FitReport {
     /// Its standard errors, from the residuals' variance, lag-one covariance
     /// and long-run variance by state (see [`EquationError`]).
     pub standard_errors: Vec<f64>,
+    /// How the fit read the inputs over an interval: `"midpoint"` (a
+    /// smooth u) or `"held"` (u at the interval's start, as a zero-order
+    /// hold or a step between samples applies it), whichever fits the data
+    /// better.
+    pub inputs: &'static str,
     /// The parameters whose θ̂ is far from the fit.
     pub disagree: Vec<String>,
     /// The parameters the record determines only to a standard error above
@@ -941,6 +1057,7 @@ impl EquationError {
         }
         Self {
             n,
+            held_inputs: false,
             known,
             known_nonzeros,
             zz: Moments::new(d),
@@ -955,11 +1072,14 @@ impl EquationError {
             blocks: Vec::new(),
             block_len: 1,
             in_block: 0,
-            breaks: 0,
             x1: vec![0.0; n],
             x2: vec![0.0; n],
             dx2: vec![0.0; n],
             dx_lag: vec![0.0; n],
+            dt2: 0.0,
+            u1: vec![0.0; d - n],
+            u2: vec![0.0; d - n],
+            du2: vec![0.0; d - n],
             intervals: 0,
             z: vec![0.0; d],
             r: vec![0.0; n],
@@ -970,12 +1090,15 @@ impl EquationError {
     pub fn add(&mut self, (x0, u0): (&[f64], &[f64]), (x1, u1): (&[f64], &[f64]), dt: f64) {
         let (n, d) = (self.n, self.known.ncols());
         if x0.len() != n || x1.len() != n || u0.len() + n != d || u1.len() + n != d {
+            self.last = None;
             return;
         }
         let (z, r) = (&mut self.z, &mut self.r);
         for (k, v) in z.iter_mut().enumerate() {
             *v = if k < n {
                 0.5 * (x0[k] + x1[k])
+            } else if self.held_inputs {
+                u0[k - n]
             } else {
                 0.5 * (u0[k - n] + u1[k - n])
             };
@@ -1040,6 +1163,18 @@ impl EquationError {
             .zip(self.x2.iter_mut())
             .zip(self.dx2.iter_mut())
             .zip(x0.iter().zip(x1))
+        {
+            *s1 += b;
+            *s2 += b * b;
+            *sd += (b - a) * (b - a);
+        }
+        self.dt2 += dt * dt;
+        for (((s1, s2), sd), (&a, &b)) in self
+            .u1
+            .iter_mut()
+            .zip(self.u2.iter_mut())
+            .zip(self.du2.iter_mut())
+            .zip(u0.iter().zip(u1))
         {
             *s1 += b;
             *s2 += b * b;
@@ -1119,12 +1254,17 @@ impl EquationError {
                 let squares: f64 = sums.iter().map(|e| e * e).sum();
                 let cross: f64 = sums.windows(2).map(|w| w[0] * w[1]).sum();
                 // Each run of consecutive intervals leaves its two end
-                // samples' noise uncancelled: 2δ a run.
+                // samples' noise uncancelled: 2δ a run, and the runs are
+                // the intervals that do not follow another.
                 let noise = delta.max(0.0);
-                let ends = 2.0 * noise * (1 + self.breaks) as f64;
+                let runs = self.intervals.saturating_sub(self.pairs);
+                let ends = 2.0 * noise * runs as f64;
                 let blocked = ((squares + 2.0 * cross - ends) / intervals).max(0.0);
+                // The blocks' error from the lag-one λ, not from their own
+                // value: an estimate that came out low by chance would
+                // otherwise look the sharper and be taken.
                 let error_blocks = 2.0
-                    * (blocked / (count as f64).sqrt()
+                    * (lambda / (count as f64).sqrt()
                         + 2.0 * noise * (count as f64).sqrt() / intervals);
                 if error_blocks < error_lag {
                     (lambda, delta) = (blocked, noise);
@@ -1172,13 +1312,97 @@ impl EquationError {
     /// interval after the last (a gap, a restart, an interval not added).
     pub fn interrupt(&mut self) {
         if let Some(mut last) = self.last.take() {
-            if !last.is_empty() {
-                self.breaks += 1;
-            }
             // Kept for its allocation; empty means "no last interval".
             last.clear();
             self.last = Some(last);
         }
+    }
+
+    /// The fit with u read as held over each interval (see
+    /// [`LeastSquaresFit`]).
+    fn with_held_inputs(known: DMatrix<f64>) -> Self {
+        Self {
+            held_inputs: true,
+            ..Self::new(known)
+        }
+    }
+
+    /// The least-squares solution of p parameters from the regressor basis:
+    /// G's Cholesky factor, θ, the degrees of freedom and the residual sum
+    /// of squares Σ|r − ΦθΔt|²; `None` where the data do not determine it
+    /// (fewer intervals than parameters, a singular Gram matrix, sums that
+    /// overflowed).
+    fn solve(&self, basis: &[DMatrix<f64>], p: usize) -> Option<Solved> {
+        let d = self.known.ncols();
+        let dof = (self.intervals * self.n).checked_sub(p)?;
+        if dof == 0 || basis.len() < d {
+            return None;
+        }
+        let mut g = self.zz.gram(basis).g;
+        // b = Σₐ Φ(eₐ)ᵀ wₐ, wₐ = Σ z̄ₐ Δt r.
+        let mut b = DVector::zeros(p);
+        for (a, phi) in basis[..d].iter().enumerate() {
+            let w = DVector::from_iterator(self.n, (0..self.n).map(|i| self.zr[a + d * i]));
+            b += phi.transpose() * w;
+        }
+        if !(g.iter().all(|v| v.is_finite()) && b.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        // The measurement noise in z̄ adds cₐ = ΣΔt²·σₐ²/2 to S's diagonal
+        // (and, through the known part of r, −K₀ᵢₐcₐ to wₐ): taken out,
+        // the fit is not pulled towards 0 by it (the bias-corrected least
+        // squares). σ = 0.2 on an oscillator of RMS 0.34 had put A[1][0]
+        // at −7.0 where the plant has −9 and θ̂ had −8.85, and blamed θ̂.
+        let noise = self.noise_in_regressors();
+        if noise.iter().any(|c| *c > 0.0) {
+            let nonzeros = basis_nonzeros(&basis[..d]);
+            let diagonal = |a: usize, b: usize| if a == b { noise[a] } else { 0.0 };
+            let corrected = &g - weighted_gram(&nonzeros, diagonal, shape_of(basis), None);
+            let mut shifted = b.clone();
+            for (a, phi) in basis[..d].iter().enumerate() {
+                if noise[a] > 0.0 {
+                    shifted += phi.transpose() * (self.known.column(a) * noise[a]);
+                }
+            }
+            // Kept only where the correction leaves G positive definite.
+            if corrected.clone().cholesky().is_some() {
+                g = (&corrected + corrected.transpose()) * 0.5;
+                b = shifted;
+            }
+        }
+        let chol = g.clone().cholesky()?;
+        let theta = chol.solve(&b);
+        let ss = self.rr.iter().sum::<f64>() - 2.0 * theta.dot(&b) + theta.dot(&(&g * &theta));
+        Some(Solved {
+            chol,
+            theta,
+            dof,
+            ss,
+        })
+    }
+
+    /// cₐ = ΣΔt²·σₐ²/2 for each entry of z: the variance the measurement
+    /// noise of the states gives the midpoints z̄ (σₐ² = (a − b)/3 from the
+    /// mean (Δx)² a and the mean Δxₖ Δxₖ₊₁ b, exact for white noise on a
+    /// smooth signal), at most half of Sₐₐ (a state of noise alone is
+    /// another warning's); 0 for the inputs, which are taken as set, not
+    /// measured.
+    fn noise_in_regressors(&self) -> Vec<f64> {
+        let d = self.known.ncols();
+        let count = self.intervals as f64;
+        let zz = self.zz.settled();
+        (0..d)
+            .map(|a| {
+                if a >= self.n || self.pairs == 0 || count == 0.0 {
+                    return 0.0;
+                }
+                let mean_sq = self.dx2[a] / count;
+                let lag = self.dx_lag[a] / self.pairs as f64;
+                let sigma2 = ((mean_sq - lag) / 3.0).max(0.0);
+                let c = self.dt2 * sigma2 / 2.0;
+                c.min(0.5 * zz[a * d + a]).max(0.0)
+            })
+            .collect()
     }
 
     /// The fit against θ̂ (`theta_hat`, named `names`), from the regressor
@@ -1191,23 +1415,9 @@ impl EquationError {
         names: &[String],
     ) -> Option<FitReport> {
         let p = theta_hat.len();
-        let d = self.known.ncols();
-        let dof = (self.intervals * self.n).checked_sub(p)?;
-        if dof == 0 || basis.len() < d {
-            return None;
-        }
-        let g = self.zz.gram(basis).g;
-        // b = Σₐ Φ(eₐ)ᵀ wₐ, wₐ = Σ z̄ₐ Δt r.
-        let mut b = DVector::zeros(p);
-        for (a, phi) in basis[..d].iter().enumerate() {
-            let w = DVector::from_iterator(self.n, (0..self.n).map(|i| self.zr[a + d * i]));
-            b += phi.transpose() * w;
-        }
-        if !(g.iter().all(|v| v.is_finite()) && b.iter().all(|v| v.is_finite())) {
-            return None;
-        }
-        let chol = g.clone().cholesky()?;
-        let theta = chol.solve(&b);
+        let Solved {
+            chol, theta, dof, ..
+        } = self.solve(basis, p)?;
         let inverse = chol.inverse();
         let m = self.score_covariance(basis, &theta, dof);
         // diag(G⁻¹ M G⁻¹): row i of G⁻¹ against column i of M G⁻¹.
@@ -1248,7 +1458,24 @@ impl EquationError {
                 }
             })
             .fold(0.0f64, f64::max);
-        let share = FIT_SHARE.max(rho2 / 3.0);
+        // An input's differences are taken whole: a held input (a PRBS, a
+        // value per sample) changes within the interval in a way the
+        // midpoint does not follow, and its jumps are no noise. A random
+        // input held per sample biased the fit of an oscillator's damping by
+        // 16 % where θ̂ was within 2 % of the plant, and θ̂ was blamed.
+        let rho2_inputs = (0..self.u1.len())
+            .map(|j| {
+                let spread = self.u2[j] - self.u1[j] * self.u1[j] / count;
+                if spread > 0.0 {
+                    self.du2[j] / spread
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0f64, f64::max);
+        // Read as held, the inputs' jumps are followed exactly.
+        let rho2_inputs = if self.held_inputs { 0.0 } else { rho2_inputs };
+        let share = FIT_SHARE.max(rho2.max(rho2_inputs) / 3.0);
         let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| format!("θ{i}"));
         let far: Vec<usize> = (0..p)
             .filter(|&i| {
@@ -1299,6 +1526,7 @@ impl EquationError {
         Some(FitReport {
             theta: theta.iter().copied().collect(),
             standard_errors: se,
+            inputs: if self.held_inputs { "held" } else { "midpoint" },
             disagree: far.into_iter().map(name).collect(),
             poorly_determined: loose.into_iter().map(name).collect(),
             warning,
@@ -1424,6 +1652,85 @@ mod gram_tests {
 }
 
 #[cfg(test)]
+mod wander_tests {
+    use super::*;
+    use adaptid_core::noise::GaussianNoise;
+
+    /// The drift report of one parameter whose value at t ∈ [0, 100] (400
+    /// points) is `value(t, noise)`, `noise` a fresh N(0, 1) draw.
+    fn drifting(seed: u64, value: impl Fn(f64, f64) -> f64) -> Vec<Drift> {
+        let mut g = GaussianNoise::new(seed);
+        let rows: Vec<(f64, Vec<f64>)> = (0..400)
+            .map(|k| {
+                let t = 100.0 * k as f64 / 399.0;
+                (t, vec![value(t, g.sample())])
+            })
+            .collect();
+        let history: Vec<(f64, &[f64])> = rows.iter().map(|(t, v)| (*t, v.as_slice())).collect();
+        drift(&["a".to_string()], &history)
+    }
+
+    /// A level with correlated noise (an AR(1) of RMS 0.02 about 1, ten
+    /// points' memory) wanders; a drift test that reads only the last
+    /// tenth's change calls it drifting, and a longer run would not settle
+    /// it. A trend of 0.02 a tenth under the same noise, an approach to the
+    /// level that is still on its way, a ringing that dies away and one late
+    /// jump are each still a drift.
+    #[test]
+    fn noise_about_a_level_wanders_and_a_trend_a_ringing_or_a_jump_do_not() {
+        let ar = |seed: u64| {
+            let mut g = GaussianNoise::new(seed);
+            let mut e = 0.0;
+            (0..400)
+                .map(|_| {
+                    e = 0.9 * e + 0.02 * (1.0f64 - 0.81).sqrt() * g.sample();
+                    e
+                })
+                .collect::<Vec<f64>>()
+        };
+        let mut wandered = 0;
+        let mut listed = 0;
+        for seed in 0..20 {
+            let e = ar(seed);
+            let d = drifting(0, |t, _| 1.0 + e[(t / 100.0 * 399.0).round() as usize]);
+            if let Some(d) = d.first() {
+                listed += 1;
+                wandered += usize::from(d.wanders);
+                if d.wanders {
+                    let spread = d.spread.unwrap();
+                    assert!((0.01..0.03).contains(&spread), "{spread}");
+                }
+            }
+        }
+        // Drifting by the old test in most records, and then wandering in
+        // nearly all of them.
+        assert!(listed >= 10, "{listed} of 20 listed");
+        assert!(wandered + 2 >= listed, "{wandered} of {listed} wander");
+        type Case = (&'static str, Box<dyn Fn(f64, f64) -> f64>);
+        let cases: [Case; 4] = [
+            ("trend", Box::new(|t, n| 1.0 + 0.002 * t + 0.005 * n)),
+            (
+                "approach",
+                Box::new(|t, n| 1.0 - (-t / 60.0).exp() + 0.002 * n),
+            ),
+            (
+                "ringing",
+                Box::new(|t, _| 1.0 + 0.5 * (-t / 30.0).exp() * (2.0 * t - 2.0).sin()),
+            ),
+            (
+                "jump",
+                Box::new(|t, n| 1.0 + if t > 97.0 { 0.05 } else { 0.0 } + 0.002 * n),
+            ),
+        ];
+        for (case, value) in cases {
+            let d = drifting(1, value);
+            assert_eq!(d.len(), 1, "{case}: drifting");
+            assert!(!d[0].wanders, "{case}: called wandering");
+        }
+    }
+}
+
+#[cfg(test)]
 mod fit_tests {
     use super::*;
     use adaptid_core::noise::GaussianNoise;
@@ -1493,10 +1800,17 @@ mod fit_tests {
             .collect()
     }
 
-    fn fit(rows: &[[f64; 3]]) -> FitReport {
+    /// The fit of `rows`; with `gap`, every gap-th interval is left out
+    /// (as `identify` leaves out one across a gap), breaking the run of
+    /// consecutive intervals there.
+    fn fit(rows: &[[f64; 3]], gap: Option<usize>) -> FitReport {
         let known = DMatrix::from_row_slice(2, 3, &[0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
         let mut fit = EquationError::new(known);
-        for w in rows.windows(2) {
+        for (k, w) in rows.windows(2).enumerate() {
+            if gap.is_some_and(|g| k % g == g - 1) {
+                fit.interrupt();
+                continue;
+            }
             fit.add((&w[0][..2], &w[0][2..]), (&w[1][..2], &w[1][2..]), DT);
         }
         let names: Vec<String> = (0..4).map(|j| format!("θ{j}")).collect();
@@ -1506,9 +1820,9 @@ mod fit_tests {
 
     /// Over `SEEDS` records: per parameter, the RMS of the reported standard
     /// errors over the spread of the fits about their mean.
-    fn se_over_spread(sigma_w: f64, sigma_n: f64) -> Vec<f64> {
+    fn se_over_spread(sigma_w: f64, sigma_n: f64, gap: Option<usize>) -> Vec<f64> {
         let fits: Vec<FitReport> = (0..SEEDS)
-            .map(|s| fit(&record(s, sigma_w, sigma_n)))
+            .map(|s| fit(&record(s, sigma_w, sigma_n), gap))
             .collect();
         let k = fits.len() as f64;
         (0..4)
@@ -1547,12 +1861,16 @@ mod fit_tests {
     #[test]
     fn the_fits_standard_errors_are_its_spread_over_records() {
         let cases = [
-            ("equation noise", (1e-4, 0.0), 1.33),
-            ("measurement noise", (0.0, 0.01), 1.6),
-            ("both", (3e-5, 0.01), 1.6),
+            ("equation noise", (1e-4, 0.0), None, 1.33),
+            ("measurement noise", (0.0, 0.01), None, 1.6),
+            ("both", (3e-5, 0.01), None, 1.6),
+            // A break every 40 intervals: 500 runs, each leaving its two
+            // ends' noise uncancelled, which the long-run estimate allows for.
+            ("measurement noise, gaps", (0.0, 0.01), Some(40), 1.6),
         ];
-        for (case, (sigma_w, sigma_n), above) in cases {
-            let ratios = se_over_spread(sigma_w, sigma_n);
+        for (case, (sigma_w, sigma_n), gap, above) in cases {
+            let ratios = se_over_spread(sigma_w, sigma_n, gap);
+            eprintln!("RATIOS {case} {ratios:?}");
             for (j, r) in ratios.iter().enumerate() {
                 assert!(
                     (0.75..=above).contains(r),

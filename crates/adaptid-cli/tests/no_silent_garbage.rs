@@ -1190,3 +1190,146 @@ fn excitation_that_dies_out_before_the_end_warns_for_a_law_that_needs_it() {
     let (_, summary, _) = run_identify(&stilled, &ls, &dir.path().join("c"));
     assert!(summary["identifiability"]["faded"].is_null(), "{summary}");
 }
+
+/// The plant a least-squares fit of `summary` is compared with, entry by
+/// entry: (θ_fit − θ)/se for each parameter.
+fn fit_offsets(summary: &serde_json::Value, truth: &[f64]) -> Vec<f64> {
+    let fit = &summary["least_squares_fit"];
+    let numbers = |key: &str| -> Vec<f64> {
+        fit[key]
+            .as_array()
+            .unwrap_or_else(|| panic!("{fit}"))
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (theta, se) = (numbers("theta"), numbers("standard_errors"));
+    theta
+        .iter()
+        .zip(&se)
+        .zip(truth)
+        .map(|((t, s), v)| (t - v) / s)
+        .collect()
+}
+
+/// An oscillator driven by a PRBS, held between samples (a ±1 level that
+/// changes on the sample every 0.1 s at random), logged exactly (the
+/// zero-order-hold discretisation). The fit read the input at each
+/// interval's midpoint, halving every step: it put the damping at −0.335
+/// where the plant has −0.4, and blamed θ̂ (−0.391). It now reads the input
+/// as held, which fits these data better, and finds the plant.
+#[test]
+fn a_log_under_a_held_input_is_fit_as_held_and_theta_hat_is_not_blamed() {
+    let dir = tempfile::tempdir().unwrap();
+    let (dt, steps) = (0.02, 10_000);
+    let a = nalgebra::Matrix2::new(0.0, 1.0, -4.0, -0.4);
+    let b = nalgebra::Vector2::new(0.0, 1.0);
+    let phi = (a * dt).exp();
+    // Γ = A⁻¹(Φ − I)B, the held input's effect over one interval.
+    let gamma = a.try_inverse().unwrap() * (phi - nalgebra::Matrix2::identity()) * b;
+    let mut noise = adaptid_core::noise::GaussianNoise::new(4);
+    let mut level = 1.0;
+    let mut x = nalgebra::Vector2::zeros();
+    let mut log = String::from("t,x0,x1,u0\n");
+    for k in 0..=steps {
+        if k % 5 == 0 && noise.sample() < 0.0 {
+            level = -level;
+        }
+        let (n0, n1) = (1e-3 * noise.sample(), 1e-3 * noise.sample());
+        log += &format!("{},{},{},{level}\n", k as f64 * dt, x[0] + n0, x[1] + n1);
+        x = phi * x + gamma * level;
+    }
+    let data = file(dir.path(), "prbs.csv", &log);
+    let config = file(
+        dir.path(),
+        "id.toml",
+        "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+         [parameterisation]\ntype = \"full_ab\"\n[identifier]\na_m = -2.0\n\
+         [law]\ntype = \"least_squares\"\ngamma0 = 1e4\nlambda = 2.0\nalpha = 0.1\n",
+    );
+    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("out"));
+    assert_eq!(code, Some(0), "{err}");
+    let fit = &summary["least_squares_fit"];
+    assert_eq!(fit["inputs"], "held", "{fit}");
+    assert!(fit["disagree"].as_array().unwrap().is_empty(), "{fit}");
+    // (A row by row, then B): within 4 of its standard errors of the plant.
+    let offsets = fit_offsets(&summary, &[0.0, 1.0, -4.0, -0.4, 0.0, 1.0]);
+    assert!(offsets.iter().all(|o| o.abs() < 4.0), "{offsets:?} {fit}");
+    let warnings = summary["data_warnings"].to_string();
+    assert!(!warnings.contains("disagrees"), "{warnings}");
+}
+
+/// Measurement noise in the regressors pulls a least-squares fit towards
+/// 0: σ = 0.2 on an oscillator whose position has an RMS of 0.34 put A[1][0]
+/// at −7.0 where the plant has −9, while θ̂ had −8.85 and was blamed. The
+/// fit takes the noise's variance (from the data's differences) out of its
+/// Gram matrix now, and finds the plant within its standard errors.
+#[test]
+fn a_fit_under_large_measurement_noise_is_not_pulled_towards_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(
+        dir.path(),
+        "plant.toml",
+        "[plant]\ntype = \"linear\"\na = [[0.0, 1.0], [-9.0, -0.06]]\nb = [[0.0], [2.0]]\n\
+         [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
+         [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
+         terms = [{ amplitude = 1.0, frequency = 1.0 }, { amplitude = 1.0, frequency = 4.0, phase = 0.7 }]\n\
+         [noise]\nstd = 0.2\nseed = 5\n[simulation]\ndt = 0.01\nt_end = 1000.0\nrecord_every = 10.0\n",
+    );
+    let data = dir.path().join("log.csv");
+    write_log(&scenario, &dir.path().join("sim"), &data, 0);
+    let config = file(
+        dir.path(),
+        "id.toml",
+        "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+         [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [2.0]]\n\
+         [identifier]\na_m = -2.0\n[law]\ntype = \"least_squares\"\n\
+         gamma0 = 1e4\nlambda = 1.0\nalpha = 0.1\n",
+    );
+    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("out"));
+    assert_eq!(code, Some(0), "{err}");
+    let offsets = fit_offsets(&summary, &[0.0, 1.0, -9.0, -0.06]);
+    assert!(offsets.iter().all(|o| o.abs() < 4.0), "{offsets:?}");
+    let warnings = summary["data_warnings"].to_string();
+    assert!(!warnings.contains("disagrees"), "{warnings}");
+    let theta = theta_of(&summary);
+    assert!((theta[2] + 9.0).abs() < 0.3, "{theta:?}");
+}
+
+/// Least squares with Γ₀ = 10⁸ on a 10 Hz log: the stability guard reads
+/// Γ's rate at the first interval's start, where the filtered regressor is
+/// still 0, and Γ lost positive definiteness in that interval: exit 1 and
+/// nothing identified. The interval is retried in more steps now.
+#[test]
+fn least_squares_with_a_large_initial_covariance_splits_the_intervals_it_needs_to() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = file(
+        dir.path(),
+        "plant.toml",
+        "[plant]\ntype = \"linear\"\na = [[0.0, 1.0], [-4.0, -0.4]]\nb = [[0.0], [1.0]]\n\
+         [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
+         [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
+         terms = [{ amplitude = 2.0, frequency = 1.0 }, { amplitude = 2.0, frequency = 3.0, phase = 0.7 }]\n\
+         [noise]\nstd = 0.001\nseed = 11\n[simulation]\ndt = 0.1\nt_end = 200.0\nrecord_every = 2.0\n",
+    );
+    let data = dir.path().join("log.csv");
+    write_log(&scenario, &dir.path().join("sim"), &data, 0);
+    let config = file(
+        dir.path(),
+        "id.toml",
+        "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+         [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [1.0]]\n\
+         [identifier]\na_m = -2.0\n[law]\ntype = \"least_squares\"\n\
+         gamma0 = 1e8\nlambda = 2.0\nalpha = 0.1\n",
+    );
+    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("out"));
+    assert_eq!(code, Some(0), "{err}");
+    let theta = theta_of(&summary);
+    let truth = [0.0, 1.0, -4.0, -0.4];
+    let worst = theta
+        .iter()
+        .zip(truth)
+        .map(|(t, v)| (t - v).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.04, "{theta:?}");
+}

@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
-use crate::identifiability::{EquationError, Moments, Trail, DRIFT_WINDOW};
+use crate::identifiability::{LeastSquaresFit, Moments, Trail, DRIFT_WINDOW};
 use crate::model::{IdentifierModel, MAX_STEPS};
 use crate::output;
 use crate::prediction::PredictionTrack;
@@ -26,6 +26,14 @@ const MAX_HOLD_STEPS: f64 = 1e5;
 /// The excitation of a run's last part is judged only from this many
 /// samples per entry of z = (x, u) or more: fewer cannot span z anyway.
 const WINDOW_SAMPLES_PER_ENTRY: usize = 4;
+
+/// The most sub-steps an interval is split into when a least-squares
+/// covariance Γ loses positive definiteness in it (8 times more each try).
+/// The stability guard reads Γ's rate at the interval's start, where the
+/// filtered regressor may still be 0 (the first interval) or Γ as large as
+/// Γ₀: Γ₀ = 10⁸ on a 10 Hz log failed at the first interval, and nothing
+/// was identified.
+const MAX_SPLIT: usize = 1 << 15;
 
 /// The longest step at which the integrator is stable for ε̇ = A_m ε along
 /// the real axis: |hλ| ≤ 2 for Euler and Heun, ≤ 2.785 for RK4 (where
@@ -163,7 +171,7 @@ impl<'a> Identification<'a> {
         let shape = (settings_states, known.ncols() - settings_states);
         let sums = Sums {
             gram: Moments::new(known.ncols()),
-            fit: EquationError::new(known),
+            fit: LeastSquaresFit::new(known),
             moments_trail: Trail::default(),
             prediction,
         };
@@ -320,6 +328,31 @@ impl<'a> Identification<'a> {
         CliError::Model {
             context: format!("{}:{}", self.settings.data.display(), line),
             source,
+        }
+    }
+
+    /// The identifier's `advance_in` over `dt` in `pieces` steps, and in 8, 64, …
+    /// times as many up to [`MAX_SPLIT`] while a covariance loses positive
+    /// definiteness (each failed try leaves the state as it was); returns the
+    /// last try's result and its pieces.
+    fn advance_split(
+        &mut self,
+        start: (&[f64], &[f64]),
+        end: (&[f64], &[f64]),
+        dt: f64,
+        update: Update,
+        mut pieces: usize,
+    ) -> (Result<(), adaptid_core::Error>, usize) {
+        loop {
+            let result = self
+                .id
+                .advance_in(start, end, dt / pieces as f64, update, pieces);
+            match result {
+                Err(adaptid_core::Error::LostDefiniteness { .. }) if pieces < MAX_SPLIT => {
+                    pieces = (pieces * 8).min(MAX_SPLIT);
+                }
+                other => return (other, pieces),
+            }
         }
     }
 
@@ -554,14 +587,13 @@ impl<'a> Identification<'a> {
         pieces: usize,
         summary: &mut IdentifySummary,
     ) -> Result<Flow, CliError> {
-        let step = dt / pieces as f64;
         let line = sample.line;
         let mut flagged = false;
         self.id.save();
-        let mut advanced = self.id.advance_in(
+        let (mut advanced, mut pieces) = self.advance_split(
             (&prev.x, &prev.u),
             (&sample.x, &sample.u),
-            step,
+            dt,
             update,
             pieces,
         );
@@ -587,10 +619,10 @@ impl<'a> Identification<'a> {
                         flagged = true;
                         sample.x[index] = prev.x[index];
                         sample.held.push(index);
-                        advanced = self.id.advance_in(
+                        (advanced, pieces) = self.advance_split(
                             (&prev.x, &prev.u),
                             (&sample.x, &sample.u),
-                            step,
+                            dt,
                             update,
                             pieces,
                         );
@@ -599,10 +631,16 @@ impl<'a> Identification<'a> {
             }
         }
         if let Err(source) = advanced {
+            if matches!(source, adaptid_core::Error::LostDefiniteness { .. }) {
+                eprintln!(
+                    "  even in {pieces} steps: Γ shrinks too fast for this interval (a smaller gamma0, or the data rescaled to values near 1)"
+                );
+            }
             let err = self.model_error(line, source);
             self.last = Some(prev);
             return Ok(Flow::Stop(err));
         }
+        let step = dt / pieces as f64;
         self.intervals += 1;
         self.trust.crossed(dt, line);
         if flagged {
@@ -611,8 +649,16 @@ impl<'a> Identification<'a> {
             self.trust.passed();
         }
         // Not across a gap held in an interpolated run: no measurement
-        // spans it, and its difference is no derivative.
-        let fit = !(update == Update::Held && self.settings.cfg.run.update == Update::Interpolated);
+        // spans it, and its difference is no derivative. Nor across rows
+        // left out (skipped as outliers or bad values), nor from or to a
+        // value a `hold` policy repeated: the difference there is not the
+        // plant's either (a step's onset skipped as 27 outliers had put the
+        // fit's damping 13 % off, and θ̂, right, was blamed).
+        let contiguous = sample.line == prev.line + 1;
+        let measured = sample.held.is_empty() && prev.held.is_empty();
+        let fit = contiguous
+            && measured
+            && !(update == Update::Held && self.settings.cfg.run.update == Update::Interpolated);
         self.checks
             .advance((sample.t, dt), (&sample.x, &sample.u), self.id.x_hat(), fit);
         let gap = self.settings.cfg.data.max_gap.is_some_and(|g| dt > g);

@@ -11,7 +11,7 @@
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 
-use crate::identifiability::{EquationError, Moments, Trail};
+use crate::identifiability::{LeastSquaresFit, Moments, Trail};
 use crate::prediction::PredictionTrack;
 
 /// What the checks have summed along the run.
@@ -19,7 +19,7 @@ pub struct Sums {
     /// The moments of z = (x, u), the identifiability Gram matrix's.
     pub gram: Moments,
     /// The equation-error least-squares fit θ̂ is compared with.
-    pub fit: EquationError,
+    pub fit: LeastSquaresFit,
     /// Snapshots of `gram` along the run, for the excitation of its last part.
     pub moments_trail: Trail,
     /// ε and x along the run, for the checks of the prediction error.
