@@ -914,6 +914,10 @@ pub trait Online {
     /// # Errors
     /// The core's [`Error::NonFinite`] for a non-finite `x`.
     fn reset_observer(&mut self, x: &[f64]) -> Result<(), Error>;
+    /// The longest step the integrator takes stably from the current state
+    /// at the measured (x, u) (the core's `stable_step`: A_m and the law's
+    /// stiffness there); `None` for rates of zero or a wrong length.
+    fn stable_step(&mut self, x: &[f64], u: &[f64]) -> Option<f64>;
     /// θ̂, its p entries.
     fn theta(&self) -> Vec<f64>;
     /// x̂.
@@ -1052,6 +1056,15 @@ where
         self.identifier
             .update_interpolated(&mut self.integrator, (x0, u0), (x1, u1), dt)?;
         Ok(())
+    }
+    fn stable_step(&mut self, x: &[f64], u: &[f64]) -> Option<f64> {
+        if x.len() != self.n.value() || u.len() != self.m.value() {
+            return None;
+        }
+        let [(x1, u1), _] = &mut self.ends;
+        fill(x1, x);
+        fill(u1, u);
+        self.identifier.stable_step(&self.integrator, x1, u1)
     }
     fn advance_in(
         &mut self,

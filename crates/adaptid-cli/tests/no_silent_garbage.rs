@@ -603,6 +603,38 @@ fn a_gross_outlier_is_caught_by_the_check_that_is_always_on() {
     let (code3, stopped, _) = run_identify(&bad_file, &strict, &dir.path().join("strict"));
     assert_eq!(code3, Some(1));
     assert_eq!(stopped["stopped"]["line"], row as u64 + 1);
+
+    // Spikes of 10⁵ and 10⁶ times the signal: the identifier, sub-stepped
+    // towards such a sample, had x̂ follow it (the check, after the step,
+    // then flagged the next good samples until the run stopped), or the
+    // stability guard stopped the run at the spike with advice on the step.
+    // The jump is caught before the step now, and costs that one sample.
+    for size in [1e5, 1e6] {
+        let mut spiked = lines.clone();
+        let mut f: Vec<String> = spiked[row].split(',').map(str::to_string).collect();
+        f[2] = (size * rms).to_string();
+        spiked[row] = f.join(",");
+        let name = format!("spike{size:e}");
+        let spiked_file = file(
+            dir.path(),
+            &format!("{name}.csv"),
+            &(spiked.join("\n") + "\n"),
+        );
+        let (code, summary, err) = run_identify(&spiked_file, &config, &dir.path().join(&name));
+        assert_eq!(code, Some(0), "{size:e}: {err}");
+        assert_eq!(
+            summary["outliers"]["count"], 1,
+            "{size:e}: {}",
+            summary["outliers"]
+        );
+        assert_eq!(summary["outliers"]["first"][0]["line"], row as u64 + 1);
+        for (a, b) in theta_of(&summary).iter().zip(theta_of(&clean)) {
+            assert!(
+                (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+                "{size:e}: {a} {b}"
+            );
+        }
+    }
 }
 
 #[test]

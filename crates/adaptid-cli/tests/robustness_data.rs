@@ -1046,16 +1046,40 @@ fn runs_the_policies_left_untrustworthy_are_warned_of() {
         "{w:?}"
     );
 
-    // x0 at line 5991 is 10⁴: followed within its sample, so the good rows
-    // after it fail the check.
+    // x0 at line 5991 is 10⁴. Sub-stepped towards it, x̂ once followed it
+    // within its sample, so that the good rows after it failed the check
+    // (and a warning named line 5991 as the likely outlier). The jump is
+    // caught before the step now: that one sample is skipped, and nothing
+    // else is said of it.
     let mut glitch = clean.clone();
     glitch[5989][1] = "1e4".into();
     let o = identify(&sub("glitch"), &glitch, "");
     let w = warnings(&o);
-    assert!(o.count("outliers") >= 3, "{}", o.report);
+    assert_eq!(o.code, 0, "{}", o.report);
+    assert_eq!(o.count("outliers"), 1, "{}", o.report);
+    assert_eq!(
+        o.summary["outliers"]["first"][0]["line"], 5991,
+        "{}",
+        o.report
+    );
+    assert!(w.iter().all(|w| !w.contains("in a row")), "{w:?}");
+    let fine = identify(&sub("clean_again"), &clean, "");
+    for (a, b) in o.theta().iter().zip(fine.theta()) {
+        assert!((a - b).abs() < 1e-3 * b.abs().max(1.0), "{a} {b}");
+    }
+
+    // A burst: x0 off by 5 on ten rows from line 5991, each flagged by the
+    // check (not a jump the identifier could not cross), is said as a run.
+    let mut burst = clean.clone();
+    for row in &mut burst[5989..5999] {
+        row[1] = (row[1].parse::<f64>().unwrap() + 5.0).to_string();
+    }
+    let o = identify(&sub("burst"), &burst, "");
+    let w = warnings(&o);
+    assert_eq!(o.count("outliers"), 10, "{}", o.report);
     assert!(
-        w.iter().any(|w| w.contains("in a row after line 5991")
-            && w.contains("the sample at line 5991 was the outlier")),
+        w.iter()
+            .any(|w| w.contains("10 samples in a row after line 5990") && w.contains("a burst")),
         "{w:?}"
     );
 }

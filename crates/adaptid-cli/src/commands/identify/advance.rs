@@ -35,6 +35,18 @@ const WINDOW_SAMPLES_PER_ENTRY: usize = 4;
 /// was identified.
 const MAX_SPLIT: usize = 1 << 15;
 
+/// A state that changes in one interval at more than this many times the
+/// fastest rate |Δx|/Δt of the run so far, in an interval the stability
+/// guard would split (or refuse), is a fault in the sample, not the plant
+/// (`Identification::jump`). The innovation check, run after the identifier
+/// has crossed the interval, does not see it: sub-stepped towards a sample
+/// of 10⁵ on a signal of 1, x̂ followed it, and the next good samples were
+/// flagged instead until the run stopped.
+const GROSS_JUMP: f64 = 1e3;
+
+/// Intervals seen before the jump test has a rate to compare with.
+const JUMP_INTERVALS: usize = 64;
+
 /// The longest step at which the integrator is stable for ε̇ = A_m ε along
 /// the real axis: |hλ| ≤ 2 for Euler and Heun, ≤ 2.785 for RK4 (where
 /// |R(z)| = 1 on the negative real axis), λ the eigenvalue of A_m of largest
@@ -142,6 +154,9 @@ pub struct Identification<'a> {
     trail: Trail,
     /// The longest interval and run of outliers, for the end-of-run warnings.
     trust: super::trust::Trust,
+    /// Per state, the fastest |Δx|/Δt over the intervals crossed, for the
+    /// jump test.
+    peak_rate: Vec<f64>,
 }
 
 impl<'a> Identification<'a> {
@@ -193,6 +208,7 @@ impl<'a> Identification<'a> {
             spare: None,
             trail: Trail::default(),
             trust: super::trust::Trust::default(),
+            peak_rate: vec![0.0; settings_states],
         }
     }
 
@@ -418,10 +434,37 @@ impl<'a> Identification<'a> {
                 return Ok(Flow::Stop(err));
             }
         };
-        let pieces = match self
-            .stable_pieces(&prev, &sample, dt, pieces)
-            .and_then(|p| self.within_budget(&prev, &sample, dt, p))
+        let base = pieces;
+        let mut sample = sample;
+        let mut stable = self
+            .stable_pieces(&prev, &sample, dt, base)
+            .and_then(|p| self.within_budget(&prev, &sample, dt, p));
+        // A gross fault in the sample, caught before x̂ follows it.
         {
+            if let Some((index, err)) = self.jump(&prev, &sample, dt, summary) {
+                match self.settings.outliers.policy {
+                    Policy::Stop => {
+                        self.last = Some(prev);
+                        return Ok(Flow::Stop(err));
+                    }
+                    Policy::Skip => {
+                        eprintln!("warning: {err} (skipped)");
+                        self.trust.flagged(prev.line);
+                        self.last = Some(prev);
+                        return Ok(Flow::Go);
+                    }
+                    Policy::Hold => {
+                        eprintln!("warning: {err} (holding the last value)");
+                        sample.x[index] = prev.x[index];
+                        sample.held.push(index);
+                        stable = self
+                            .stable_pieces(&prev, &sample, dt, base)
+                            .and_then(|p| self.within_budget(&prev, &sample, dt, p));
+                    }
+                }
+            }
+        }
+        let pieces = match stable {
             Ok(pieces) => pieces,
             Err(err) => {
                 self.last = Some(prev);
@@ -429,6 +472,69 @@ impl<'a> Identification<'a> {
             }
         };
         self.advance(prev, sample, dt, update, pieces, summary)
+    }
+
+    /// The first state of `sample` whose change from `prev` over `dt` is
+    /// beyond [`GROSS_JUMP`] times the run's fastest rate of that state
+    /// (once [`JUMP_INTERVALS`] intervals have set it) where the identifier
+    /// could not cross the interval in one step at the sample (its stable
+    /// step there, A_m and the law's stiffness, is below `dt`: the sample's
+    /// size has made the adaptation stiff), as an outlier incident with its
+    /// error. A plant's state does not change a thousand times faster than
+    /// ever before within one interval; a quiet record that starts to move
+    /// has a stable step of its usual size, and is not taken for a fault.
+    fn jump(
+        &mut self,
+        prev: &Sample,
+        sample: &Sample,
+        dt: f64,
+        summary: &mut IdentifySummary,
+    ) -> Option<(usize, CliError)> {
+        if self.intervals < JUMP_INTERVALS
+            || dt.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
+            return None;
+        }
+        let (index, rate) = sample
+            .x
+            .iter()
+            .zip(&prev.x)
+            .map(|(b, a)| (b - a).abs() / dt)
+            .enumerate()
+            .zip(&self.peak_rate)
+            .find(|((_, rate), peak)| **peak > 0.0 && *rate > GROSS_JUMP * **peak)
+            .map(|(found, _)| found)?;
+        // Rare: only a change that large asks for the stable step.
+        let stiff = self
+            .id
+            .stable_step(&sample.x, &sample.u)
+            .is_some_and(|h| h < dt);
+        if !stiff {
+            return None;
+        }
+        let s = &self.settings;
+        let column = s.state_columns[index] + 1;
+        let message = format!(
+            "column `{}`: outlier, a change of {:.4e} in {dt:.4e} from line {} ({:.3e}/unit time) is {:.3e} times the fastest change of this state so far in the run ({:.3e}): a fault in the sample, not the plant",
+            s.cfg.data.states[index],
+            sample.x[index] - prev.x[index],
+            prev.line,
+            rate,
+            rate / self.peak_rate[index],
+            self.peak_rate[index]
+        );
+        summary.outliers.push(Incident {
+            line: sample.line,
+            column,
+            message: message.clone(),
+        });
+        let err = CliError::Data {
+            path: s.data.to_path_buf(),
+            line: sample.line,
+            column,
+            message,
+        };
+        Some((index, err))
     }
 
     /// The gap policy on the interval `dt` from `prev` to `sample`: the steps
@@ -642,6 +748,20 @@ impl<'a> Identification<'a> {
         }
         let step = dt / pieces as f64;
         self.intervals += 1;
+        for (i, (peak, (b, a))) in self
+            .peak_rate
+            .iter_mut()
+            .zip(sample.x.iter().zip(&prev.x))
+            .enumerate()
+        {
+            // Held values are not the plant's change.
+            if !sample.held.contains(&i) && !prev.held.contains(&i) {
+                let rate = (b - a).abs() / dt;
+                if rate > *peak {
+                    *peak = rate;
+                }
+            }
+        }
         self.trust.crossed(dt, line);
         if flagged {
             self.trust.held(prev.line);
