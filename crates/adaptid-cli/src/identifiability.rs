@@ -569,7 +569,7 @@ fn drift_warning(drifting: &[Drift]) -> Option<String> {
             .map(|d| format!("{} ±{:.1e}", d.name, d.spread.unwrap_or(f64::NAN)))
             .collect();
         parts.push(format!(
-            "the estimate moves over the last 10 % of the run, but back and forth about a level it has reached, with no trend over the run's last half ({}, the RMS about that level): at this gain it follows the noise or the data's own variation, and a longer run will not settle it; a smaller gain, or a law that averages (least_squares), will",
+            "the estimate moves over the last 10 % of the run, but back and forth about a level it has reached, with no trend over the run's last half ({}, the RMS about that level): at this gain it follows the noise or the data's own variation, and a longer run will not settle it; a smaller gain will (under least squares, less forgetting: a smaller beta, or none), or a law that averages, least squares without forgetting",
             listed.join(", ")
         ));
     }
@@ -905,37 +905,82 @@ struct Solved {
 /// sample, a step) jumps at a sample and is constant before it, which the
 /// midpoint halves: on an oscillator under a PRBS the midpoint fit put the
 /// damping 16 % off while θ̂ was within 2 % of the plant, and blamed θ̂.
+///
+/// Both are summed only until one fits clearly better: from 1024 intervals
+/// on, at every doubling of their count, the two are solved and one whose
+/// residual sum of squares is more than [`FIT_READING_MARGIN`] times the
+/// other's is dropped (with p above [`FIT_READING_CHECK_P`] the solves are
+/// left to the end). Each keeps its sums from the first interval, so the one
+/// kept is what it would have been alone.
 #[derive(Debug, Clone)]
 pub struct LeastSquaresFit {
-    midpoint: EquationError,
-    /// `None` without inputs, where the two readings are one.
+    /// `None` once dropped.
+    midpoint: Option<EquationError>,
+    /// `None` without inputs, where the two readings are one, or once dropped.
     held: Option<EquationError>,
+    /// The regressor basis Φₐ, for the solves along the run.
+    basis: Vec<DMatrix<f64>>,
+    /// The count of intervals at which the two are next compared.
+    next_check: usize,
 }
 
+/// A reading of the inputs is dropped along the run when its residual sum of
+/// squares is more than this many times the other's ([`LeastSquaresFit`]).
+pub const FIT_READING_MARGIN: f64 = 1.25;
+
+/// Above this many parameters the two readings are compared only at the end
+/// (a solve costs p³/3).
+pub const FIT_READING_CHECK_P: usize = 512;
+
 impl LeastSquaresFit {
-    /// The fits of a model whose known part is `known` = [A₀ B₀].
-    pub fn new(known: DMatrix<f64>) -> Self {
+    /// The fits of a model whose known part is `known` = [A₀ B₀], with the
+    /// regressor basis Φₐ = Φ(eₐ) of its parameterisation.
+    pub fn new(known: DMatrix<f64>, basis: Vec<DMatrix<f64>>) -> Self {
         let held =
             (known.ncols() > known.nrows()).then(|| EquationError::with_held_inputs(known.clone()));
         Self {
-            midpoint: EquationError::new(known),
+            midpoint: Some(EquationError::new(known)),
             held,
+            basis,
+            next_check: 1024,
         }
     }
 
-    /// [`EquationError::add`] to both.
+    /// [`EquationError::add`] to each reading still kept.
     pub fn add(&mut self, start: (&[f64], &[f64]), end: (&[f64], &[f64]), dt: f64) {
-        self.midpoint.add(start, end, dt);
-        if let Some(held) = &mut self.held {
-            held.add(start, end, dt);
+        for fit in [&mut self.midpoint, &mut self.held].into_iter().flatten() {
+            fit.add(start, end, dt);
+        }
+        if let (Some(mid), Some(_)) = (&self.midpoint, &self.held) {
+            if mid.intervals >= self.next_check {
+                self.next_check = self.next_check.saturating_mul(2);
+                self.compare();
+            }
         }
     }
 
-    /// [`EquationError::interrupt`] to both.
+    /// Drops the reading that fits clearly worse, if one does.
+    fn compare(&mut self) {
+        let p = self.basis.first().map_or(0, DMatrix::ncols);
+        if p > FIT_READING_CHECK_P {
+            return;
+        }
+        let ss = |f: &Option<EquationError>| {
+            f.as_ref()
+                .and_then(|f| f.solve(&self.basis, p, false))
+                .map(|s| s.ss)
+        };
+        match (ss(&self.midpoint), ss(&self.held)) {
+            (Some(mid), Some(held)) if held > FIT_READING_MARGIN * mid => self.held = None,
+            (Some(mid), Some(held)) if mid > FIT_READING_MARGIN * held => self.midpoint = None,
+            _ => {}
+        }
+    }
+
+    /// [`EquationError::interrupt`] to each reading still kept.
     pub fn interrupt(&mut self) {
-        self.midpoint.interrupt();
-        if let Some(held) = &mut self.held {
-            held.interrupt();
+        for fit in [&mut self.midpoint, &mut self.held].into_iter().flatten() {
+            fit.interrupt();
         }
     }
 
@@ -947,14 +992,17 @@ impl LeastSquaresFit {
         names: &[String],
     ) -> Option<FitReport> {
         let p = theta_hat.len();
-        let ss = |f: &EquationError| f.solve(basis, p).map(|s| s.ss);
-        let chosen = match &self.held {
-            Some(held) => match (ss(&self.midpoint), ss(held)) {
+        // The residuals as they are: the noise correction, the same for both
+        // readings, would only blur their comparison.
+        let ss = |f: &EquationError| f.solve(basis, p, false).map(|s| s.ss);
+        let chosen = match (&self.midpoint, &self.held) {
+            (Some(mid), Some(held)) => match (ss(mid), ss(held)) {
                 (Some(a), Some(b)) if b < a => held,
                 (None, Some(_)) => held,
-                _ => &self.midpoint,
+                _ => mid,
             },
-            None => &self.midpoint,
+            (Some(only), None) | (None, Some(only)) => only,
+            (None, None) => return None,
         };
         chosen.report(basis, theta_hat, names)
     }
@@ -998,6 +1046,11 @@ pub fn noise_only_warning(
         )
     })
 }
+
+/// The fit is corrected for the noise in its regressors only on data that
+/// change by at most this share ρ² of their spread from sample to sample
+/// (ωΔt ≤ 0.3): beyond, the differences do not tell noise from signal.
+pub const FIT_SMOOTH: f64 = 0.1;
 
 /// The fit's residual sums are kept over this many blocks of the run, up to
 /// twice as many (`EquationError`): their scatter is the residuals'
@@ -1329,10 +1382,11 @@ impl EquationError {
 
     /// The least-squares solution of p parameters from the regressor basis:
     /// G's Cholesky factor, θ, the degrees of freedom and the residual sum
-    /// of squares Σ|r − ΦθΔt|²; `None` where the data do not determine it
+    /// of squares Σ|r − ΦθΔt|², `corrected` for the noise in the regressors
+    /// ([`Self::noise_in_regressors`]) or not; `None` where the data do not determine it
     /// (fewer intervals than parameters, a singular Gram matrix, sums that
     /// overflowed).
-    fn solve(&self, basis: &[DMatrix<f64>], p: usize) -> Option<Solved> {
+    fn solve(&self, basis: &[DMatrix<f64>], p: usize, corrected: bool) -> Option<Solved> {
         let d = self.known.ncols();
         let dof = (self.intervals * self.n).checked_sub(p)?;
         if dof == 0 || basis.len() < d {
@@ -1354,7 +1408,7 @@ impl EquationError {
         // squares). σ = 0.2 on an oscillator of RMS 0.34 had put A[1][0]
         // at −7.0 where the plant has −9 and θ̂ had −8.85, and blamed θ̂.
         let noise = self.noise_in_regressors();
-        if noise.iter().any(|c| *c > 0.0) {
+        if corrected && noise.iter().any(|c| *c > 0.0) {
             let nonzeros = basis_nonzeros(&basis[..d]);
             let diagonal = |a: usize, b: usize| if a == b { noise[a] } else { 0.0 };
             let corrected = &g - weighted_gram(&nonzeros, diagonal, shape_of(basis), None);
@@ -1381,14 +1435,66 @@ impl EquationError {
         })
     }
 
+    /// (ρ², ρᵤ²): the largest share ρ² = mean (Δs)²/var(x) by which a
+    /// state's signal changes from one sample to the next, and the same of
+    /// the inputs, about (ωΔt)² for a signal of frequency ω.
+    ///
+    /// The signal's mean (Δs)² is without the noise's: with a = mean (Δx)²
+    /// and b = mean Δxₖ Δxₖ₊₁, a = (Δs)² + 2σ² and b ≈ (Δs)² − σ² for a
+    /// smooth s under white noise, so (Δs)² ≈ (a + 2b)/3. Taken whole, a
+    /// state of noise alone gave ρ² = 2 and held the share at 67 %, so a θ̂
+    /// at 40 % of the plant's A[1][0] passed as agreeing. An input's
+    /// differences are taken whole: a held input (a PRBS, a value per sample)
+    /// changes within the interval in a way the midpoint does not follow,
+    /// and its jumps are no noise (a random input held per sample biased the
+    /// midpoint fit of an oscillator's damping by 16 %).
+    fn sampling(&self) -> (f64, f64) {
+        let count = self.intervals as f64;
+        let share = |spread: f64, signal: f64| {
+            if spread > 0.0 {
+                signal * count / spread
+            } else {
+                0.0
+            }
+        };
+        let states = (0..self.n)
+            .map(|i| {
+                let spread = self.x2[i] - self.x1[i] * self.x1[i] / count;
+                let a = self.dx2[i] / count;
+                let b = if self.pairs > 0 {
+                    self.dx_lag[i] / self.pairs as f64
+                } else {
+                    a
+                };
+                share(spread, ((a + 2.0 * b) / 3.0).max(0.0))
+            })
+            .fold(0.0f64, f64::max);
+        let inputs = (0..self.u1.len())
+            .map(|j| {
+                share(
+                    self.u2[j] - self.u1[j] * self.u1[j] / count,
+                    self.du2[j] / count,
+                )
+            })
+            .fold(0.0f64, f64::max);
+        (states, inputs)
+    }
+
     /// cₐ = ΣΔt²·σₐ²/2 for each entry of z: the variance the measurement
     /// noise of the states gives the midpoints z̄ (σₐ² = (a − b)/3 from the
     /// mean (Δx)² a and the mean Δxₖ Δxₖ₊₁ b, exact for white noise on a
     /// smooth signal), at most half of Sₐₐ (a state of noise alone is
     /// another warning's); 0 for the inputs, which are taken as set, not
-    /// measured.
+    /// measured. All 0 on data that change by more than [`FIT_SMOOTH`] of
+    /// their spread from sample to sample (ρ², [`Self::sampling`]): there a
+    /// signal's fast part looks like noise to the differences (a 1.6 rad a
+    /// sample input had the correction put a fit further off).
     fn noise_in_regressors(&self) -> Vec<f64> {
         let d = self.known.ncols();
+        let (states, inputs) = self.sampling();
+        if states.max(inputs) > FIT_SMOOTH {
+            return vec![0.0; d];
+        }
         let count = self.intervals as f64;
         let zz = self.zz.settled();
         (0..d)
@@ -1417,7 +1523,7 @@ impl EquationError {
         let p = theta_hat.len();
         let Solved {
             chol, theta, dof, ..
-        } = self.solve(basis, p)?;
+        } = self.solve(basis, p, true)?;
         let inverse = chol.inverse();
         let m = self.score_covariance(basis, &theta, dof);
         // diag(G⁻¹ M G⁻¹): row i of G⁻¹ against column i of M G⁻¹.
@@ -1435,44 +1541,7 @@ impl EquationError {
             return None;
         }
         let largest = theta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let count = self.intervals as f64;
-        // The signal's mean (Δs)², without the noise's: with a = mean (Δx)²
-        // and b = mean Δxₖ Δxₖ₊₁, a = (Δs)² + 2σ² and b ≈ (Δs)² − σ² for a
-        // smooth s under white noise, so (Δs)² ≈ (a + 2b)/3. Taken whole, a
-        // state of noise alone gave ρ² = 2 and held the share at 67 %, so a
-        // θ̂ at 40 % of the plant's A[1][0] passed as agreeing.
-        let rho2 = (0..self.n)
-            .map(|i| {
-                let spread = self.x2[i] - self.x1[i] * self.x1[i] / count;
-                let a = self.dx2[i] / count;
-                let b = if self.pairs > 0 {
-                    self.dx_lag[i] / self.pairs as f64
-                } else {
-                    a
-                };
-                let signal = ((a + 2.0 * b) / 3.0).max(0.0);
-                if spread > 0.0 {
-                    signal * count / spread
-                } else {
-                    0.0
-                }
-            })
-            .fold(0.0f64, f64::max);
-        // An input's differences are taken whole: a held input (a PRBS, a
-        // value per sample) changes within the interval in a way the
-        // midpoint does not follow, and its jumps are no noise. A random
-        // input held per sample biased the fit of an oscillator's damping by
-        // 16 % where θ̂ was within 2 % of the plant, and θ̂ was blamed.
-        let rho2_inputs = (0..self.u1.len())
-            .map(|j| {
-                let spread = self.u2[j] - self.u1[j] * self.u1[j] / count;
-                if spread > 0.0 {
-                    self.du2[j] / spread
-                } else {
-                    0.0
-                }
-            })
-            .fold(0.0f64, f64::max);
+        let (rho2, rho2_inputs) = self.sampling();
         // Read as held, the inputs' jumps are followed exactly.
         let rho2_inputs = if self.held_inputs { 0.0 } else { rho2_inputs };
         let share = FIT_SHARE.max(rho2.max(rho2_inputs) / 3.0);

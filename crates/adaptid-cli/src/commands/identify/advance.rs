@@ -186,7 +186,7 @@ impl<'a> Identification<'a> {
         let shape = (settings_states, known.ncols() - settings_states);
         let sums = Sums {
             gram: Moments::new(known.ncols()),
-            fit: LeastSquaresFit::new(known),
+            fit: LeastSquaresFit::new(known, id.regressor_basis()),
             moments_trail: Trail::default(),
             prediction,
         };
