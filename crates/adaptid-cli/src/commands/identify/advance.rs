@@ -495,15 +495,15 @@ impl<'a> Identification<'a> {
         {
             return None;
         }
-        let (index, rate) = sample
+        // |Δx| against the limit's change over dt: no division a sample.
+        let limit = GROSS_JUMP * dt;
+        let index = sample
             .x
             .iter()
             .zip(&prev.x)
-            .map(|(b, a)| (b - a).abs() / dt)
-            .enumerate()
             .zip(&self.peak_rate)
-            .find(|((_, rate), peak)| **peak > 0.0 && *rate > GROSS_JUMP * **peak)
-            .map(|(found, _)| found)?;
+            .position(|((b, a), &peak)| peak > 0.0 && (b - a).abs() > limit * peak)?;
+        let rate = (sample.x[index] - prev.x[index]).abs() / dt;
         // Rare: only a change that large asks for the stable step.
         let stiff = self
             .id
@@ -748,18 +748,20 @@ impl<'a> Identification<'a> {
         }
         let step = dt / pieces as f64;
         self.intervals += 1;
+        let any_held = !(sample.held.is_empty() && prev.held.is_empty());
         for (i, (peak, (b, a))) in self
             .peak_rate
             .iter_mut()
             .zip(sample.x.iter().zip(&prev.x))
             .enumerate()
         {
-            // Held values are not the plant's change.
-            if !sample.held.contains(&i) && !prev.held.contains(&i) {
-                let rate = (b - a).abs() / dt;
-                if rate > *peak {
-                    *peak = rate;
-                }
+            // Held values are not the plant's change; a division only for a
+            // new fastest rate.
+            let change = (b - a).abs();
+            if change > *peak * dt
+                && !(any_held && (sample.held.contains(&i) || prev.held.contains(&i)))
+            {
+                *peak = change / dt;
             }
         }
         self.trust.crossed(dt, line);
