@@ -39,6 +39,11 @@ fn clusters(sorted: &[usize], value: impl Fn(usize) -> f64, tol: f64) -> Vec<&[u
     out
 }
 
+/// The ratio of the largest to the smallest RMS of the entries of z = (x, u)
+/// from which a poorly excited run's warning names the units as a likely
+/// cause ([`Identifiability::note_scales`]).
+pub const SCALE_SPREAD: f64 = 100.0;
+
 /// The part of the run, at its end, over which θ̂ must have settled.
 pub const DRIFT_WINDOW: f64 = 0.1;
 
@@ -325,6 +330,15 @@ impl Moments {
         v
     }
 
+    /// The RMS of each entry of z over the time summed, √(Sₐₐ/T); NaN
+    /// before any time is.
+    pub fn rms(&self) -> Vec<f64> {
+        let settled = self.settled();
+        (0..self.d)
+            .map(|a| (settled[a * self.d + a] / self.duration).sqrt())
+            .collect()
+    }
+
     /// The samples added.
     pub fn samples(&self) -> usize {
         self.samples
@@ -607,6 +621,46 @@ impl Gram {
 }
 
 impl Identifiability {
+    /// When some direction is poorly excited and an entry of z = (x, u) has
+    /// an RMS [`SCALE_SPREAD`] or more times the median entry's (`rms`, named
+    /// `columns`), adds to the warning that the units may be the cause (a
+    /// column far smaller than the rest may as well be one the run does not
+    /// excite, and is not taken for a unit): G's condition
+    /// follows them (for the full forms G = I ⊗ Σ z zᵀ, so a column a
+    /// thousand times smaller makes its directions a million times weaker),
+    /// and rescaling is then the remedy rather than richer excitation. A log
+    /// whose input was written in mV had 4 directions poorly excited at a
+    /// condition of 1.5·10⁷ (15 in V), though the fit pinned every entry to 10⁻⁴.
+    pub fn note_scales(&mut self, rms: &[f64], columns: &[String]) {
+        if self.poorly_excited.is_empty() {
+            return;
+        }
+        let mut sized: Vec<usize> = (0..rms.len())
+            .filter(|&i| rms[i].is_finite() && rms[i] > 0.0)
+            .collect();
+        if sized.len() < 2 {
+            return;
+        }
+        sized.sort_by(|a, b| rms[*a].total_cmp(&rms[*b]));
+        let (median, large) = (sized[(sized.len() - 1) / 2], sized[sized.len() - 1]);
+        let spread = rms[large] / rms[median];
+        if spread < SCALE_SPREAD {
+            return;
+        }
+        let name = |i: usize| columns.get(i).map_or("?", String::as_str);
+        let note = format!(
+            "column {} is {spread:.1e} times the size of the median column (RMS {:.3e} against {:.3e} of {}), and the Gram matrix's condition follows the units: rescale it to a size comparable with the rest (the model's units with it) before asking for richer excitation",
+            name(large),
+            rms[large],
+            rms[median],
+            name(median)
+        );
+        self.warning = Some(match self.warning.take() {
+            Some(w) => format!("{w}; {note}"),
+            None => note,
+        });
+    }
+
     /// Adds the check of `late`, the Gram matrix of the window from `from`
     /// to the end, against `whole`, the run's, for the law `law`: when the
     /// run as a whole excites every direction but the window excites one of
@@ -1636,6 +1690,28 @@ mod gram_tests {
         // Two rows only (a coarse record_every) would have shown nothing.
         let first = theta(0);
         assert!(drift(&names, &[(0.0, &first), ((samples - 1) as f64, &end)]).is_empty());
+    }
+
+    /// A poorly excited run whose one column is 2000 times the median's is
+    /// told the units may be the cause; one whose odd column is small (as a
+    /// state the run leaves unexcited is) is not, nor a well excited run.
+    #[test]
+    fn a_poorly_excited_run_with_one_column_far_larger_names_the_units() {
+        let names: Vec<String> = (0..2).map(|j| format!("θ{j}")).collect();
+        let columns: Vec<String> = ["x0", "x1", "u0"].iter().map(|c| c.to_string()).collect();
+        let weak = Gram::from_matrix(DMatrix::from_row_slice(2, 2, &[1e6, 0.0, 0.0, 1.0]), 1.0);
+        let mut report = weak.report(&names, &[]);
+        assert!(!report.poorly_excited.is_empty());
+        report.note_scales(&[1.0, 0.9, 2000.0], &columns);
+        let warning = report.warning.clone().unwrap();
+        assert!(warning.contains("column u0 is 2.0e3 times"), "{warning}");
+        let mut small = weak.report(&names, &[]);
+        small.note_scales(&[1.0, 0.9, 1e-4], &columns);
+        assert!(!small.warning.unwrap().contains("times the size"));
+        let fine = Gram::from_matrix(DMatrix::identity(2, 2), 1.0);
+        let mut fine = fine.report(&names, &[]);
+        fine.note_scales(&[1.0, 0.9, 2000.0], &columns);
+        assert!(fine.warning.is_none());
     }
 
     /// G = I₃ ⊗ G_z, the full (A, B) form's structure, with G_z's smallest

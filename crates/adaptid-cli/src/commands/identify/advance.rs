@@ -913,6 +913,16 @@ impl<'a> Identification<'a> {
                     }
                 }
             }
+            let columns: Vec<String> = self
+                .settings
+                .cfg
+                .data
+                .states
+                .iter()
+                .chain(&self.settings.cfg.data.inputs)
+                .cloned()
+                .collect();
+            report.note_scales(&sums.gram.rms(), &columns);
             summary.identifiability = Some(report);
         }
         summary.prediction = sums.prediction.report(&self.settings.cfg.data.states);
