@@ -1049,9 +1049,12 @@ impl LeastSquaresFit {
         // The residuals as they are: the noise correction, the same for both
         // readings, would only blur their comparison.
         let ss = |f: &EquationError| f.solve(basis, p, false).map(|s| s.ss);
+        // Held only when it fits clearly better: a smooth input read as held
+        // biases the fit by O(Δt), and one step in an otherwise smooth input
+        // (an input switched off) had tipped a near tie that way.
         let chosen = match (&self.midpoint, &self.held) {
             (Some(mid), Some(held)) => match (ss(mid), ss(held)) {
-                (Some(a), Some(b)) if b < a => held,
+                (Some(a), Some(b)) if a > FIT_READING_MARGIN * b => held,
                 (None, Some(_)) => held,
                 _ => mid,
             },
@@ -1133,7 +1136,8 @@ pub struct FitReport {
     /// How the fit read the inputs over an interval: `"midpoint"` (a
     /// smooth u) or `"held"` (u at the interval's start, as a zero-order
     /// hold or a step between samples applies it), whichever fits the data
-    /// better.
+    /// better: at the end of the run, or along it once one fits clearly
+    /// worse ([`LeastSquaresFit`]).
     pub inputs: &'static str,
     /// The parameters whose θ̂ is far from the fit.
     pub disagree: Vec<String>,
@@ -1480,7 +1484,11 @@ impl EquationError {
         }
         let chol = g.clone().cholesky()?;
         let theta = chol.solve(&b);
-        let ss = self.rr.iter().sum::<f64>() - 2.0 * theta.dot(&b) + theta.dot(&(&g * &theta));
+        // Σ|r|² − 2θ·b + θᵀGθ cancels to rounding on a fit that is good and
+        // ill-conditioned, and may come out below 0: held at a floor of
+        // 10⁻¹²·Σ|r|², so that two such fits compare as equal.
+        let rr = self.rr.iter().sum::<f64>();
+        let ss = (rr - 2.0 * theta.dot(&b) + theta.dot(&(&g * &theta))).max(1e-12 * rr);
         Some(Solved {
             chol,
             theta,
@@ -1544,11 +1552,24 @@ impl EquationError {
     /// signal's fast part looks like noise to the differences (a 1.6 rad a
     /// sample input had the correction put a fit further off).
     fn noise_in_regressors(&self) -> Vec<f64> {
-        let d = self.known.ncols();
-        let (states, inputs) = self.sampling();
-        if states.max(inputs) > FIT_SMOOTH {
-            return vec![0.0; d];
+        if self.corrects_noise() {
+            self.noise_estimate()
+        } else {
+            vec![0.0; self.known.ncols()]
         }
+    }
+
+    /// Whether the data are smooth enough against their sampling for the
+    /// noise correction ([`FIT_SMOOTH`]).
+    fn corrects_noise(&self) -> bool {
+        let (states, inputs) = self.sampling();
+        states.max(inputs) <= FIT_SMOOTH
+    }
+
+    /// cₐ of [`Self::noise_in_regressors`] whether or not the data are
+    /// smooth enough to take it out.
+    fn noise_estimate(&self) -> Vec<f64> {
+        let d = self.known.ncols();
         let count = self.intervals as f64;
         let zz = self.zz.settled();
         (0..d)
@@ -1598,7 +1619,32 @@ impl EquationError {
         let (rho2, rho2_inputs) = self.sampling();
         // Read as held, the inputs' jumps are followed exactly.
         let rho2_inputs = if self.held_inputs { 0.0 } else { rho2_inputs };
-        let share = FIT_SHARE.max(rho2.max(rho2_inputs) / 3.0);
+        // Where the noise in the regressors was not taken out (data too fast
+        // for their sampling to tell it), the share it pulls the fit by:
+        // cₐ/Sₐₐ, its part of a state's second moment (σ = 0.2 under a
+        // random input per sample had the fit at −3.5 for −4, and θ̂ at −3.81
+        // was blamed).
+        let uncorrected = if self.corrects_noise() {
+            0.0
+        } else {
+            let zz = self.zz.settled();
+            let d = self.known.ncols();
+            self.noise_estimate()
+                .iter()
+                .enumerate()
+                .map(|(a, c)| {
+                    let s = zz[a * d + a];
+                    if s > 0.0 {
+                        c / s
+                    } else {
+                        0.0
+                    }
+                })
+                .fold(0.0f64, f64::max)
+        };
+        let share = FIT_SHARE
+            .max(rho2.max(rho2_inputs) / 3.0)
+            .max(2.0 * uncorrected);
         let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| format!("θ{i}"));
         let far: Vec<usize> = (0..p)
             .filter(|&i| {
@@ -2015,7 +2061,6 @@ mod fit_tests {
         ];
         for (case, (sigma_w, sigma_n), gap, above) in cases {
             let ratios = se_over_spread(sigma_w, sigma_n, gap);
-            eprintln!("RATIOS {case} {ratios:?}");
             for (j, r) in ratios.iter().enumerate() {
                 assert!(
                     (0.75..=above).contains(r),

@@ -47,6 +47,14 @@ const GROSS_JUMP: f64 = 1e3;
 /// Intervals seen before the jump test has a rate to compare with.
 const JUMP_INTERVALS: usize = 64;
 
+/// A jump must have cut the identifier's stable step to below this share of
+/// its value at the last sample.
+const JUMP_STIFFENING: f64 = 0.1;
+
+/// Samples in a row the jump test may take for faults; the next is the
+/// plant's.
+const MAX_JUMPS_IN_ROW: usize = 2;
+
 /// The longest step at which the integrator is stable for ε̇ = A_m ε along
 /// the real axis: |hλ| ≤ 2 for Euler and Heun, ≤ 2.785 for RK4 (where
 /// |R(z)| = 1 on the negative real axis), λ the eigenvalue of A_m of largest
@@ -157,6 +165,11 @@ pub struct Identification<'a> {
     /// Per state, the fastest |Δx|/Δt over the intervals crossed, for the
     /// jump test.
     peak_rate: Vec<f64>,
+    /// Samples in a row the jump test took for faults.
+    jumps_in_row: usize,
+    /// Whether the sample being advanced to had a jump held (for the
+    /// outlier bookkeeping, as a held outlier).
+    held_jump: bool,
 }
 
 impl<'a> Identification<'a> {
@@ -209,6 +222,8 @@ impl<'a> Identification<'a> {
             trail: Trail::default(),
             trust: super::trust::Trust::default(),
             peak_rate: vec![0.0; settings_states],
+            jumps_in_row: 0,
+            held_jump: false,
         }
     }
 
@@ -359,15 +374,27 @@ impl<'a> Identification<'a> {
         update: Update,
         mut pieces: usize,
     ) -> (Result<(), adaptid_core::Error>, usize) {
+        let planned = pieces;
         loop {
             let result = self
                 .id
                 .advance_in(start, end, dt / pieces as f64, update, pieces);
             match result {
                 Err(adaptid_core::Error::LostDefiniteness { .. }) if pieces < MAX_SPLIT => {
+                    // The failed try's steps count against the run's budget
+                    // too (`within_budget` counted the planned ones).
+                    let tried = if pieces == planned { 0 } else { pieces };
+                    self.steps += tried as f64;
+                    self.extra_steps += tried as f64;
                     pieces = (pieces * 8).min(MAX_SPLIT);
                 }
-                other => return (other, pieces),
+                other => {
+                    if pieces != planned {
+                        self.steps += pieces as f64;
+                        self.extra_steps += pieces as f64;
+                    }
+                    return (other, pieces);
+                }
             }
         }
     }
@@ -434,36 +461,34 @@ impl<'a> Identification<'a> {
                 return Ok(Flow::Stop(err));
             }
         };
-        let base = pieces;
         let mut sample = sample;
-        let mut stable = self
-            .stable_pieces(&prev, &sample, dt, base)
-            .and_then(|p| self.within_budget(&prev, &sample, dt, p));
-        // A gross fault in the sample, caught before x̂ follows it.
-        {
-            if let Some((index, err)) = self.jump(&prev, &sample, dt, summary) {
-                match self.settings.outliers.policy {
-                    Policy::Stop => {
-                        self.last = Some(prev);
-                        return Ok(Flow::Stop(err));
-                    }
-                    Policy::Skip => {
-                        eprintln!("warning: {err} (skipped)");
-                        self.trust.flagged(prev.line);
-                        self.last = Some(prev);
-                        return Ok(Flow::Go);
-                    }
-                    Policy::Hold => {
-                        eprintln!("warning: {err} (holding the last value)");
-                        sample.x[index] = prev.x[index];
-                        sample.held.push(index);
-                        stable = self
-                            .stable_pieces(&prev, &sample, dt, base)
-                            .and_then(|p| self.within_budget(&prev, &sample, dt, p));
-                    }
+        self.held_jump = false;
+        // A gross fault in the sample, caught before x̂ follows it; under
+        // `hold` every state that jumps is held, one by one.
+        while let Some((index, err)) = self.jump(&prev, &sample, dt, summary) {
+            self.jumps_in_row += 1;
+            match self.settings.outliers.policy {
+                Policy::Stop => {
+                    self.last = Some(prev);
+                    return Ok(Flow::Stop(err));
+                }
+                Policy::Skip => {
+                    eprintln!("warning: {err} (skipped)");
+                    self.trust.flagged(prev.line);
+                    self.last = Some(prev);
+                    return Ok(Flow::Go);
+                }
+                Policy::Hold => {
+                    eprintln!("warning: {err} (holding the last value)");
+                    sample.x[index] = prev.x[index];
+                    sample.held.push(index);
+                    self.held_jump = true;
                 }
             }
         }
+        let stable = self
+            .stable_pieces(&prev, &sample, dt, pieces)
+            .and_then(|p| self.within_budget(&prev, &sample, dt, p));
         let pieces = match stable {
             Ok(pieces) => pieces,
             Err(err) => {
@@ -474,15 +499,15 @@ impl<'a> Identification<'a> {
         self.advance(prev, sample, dt, update, pieces, summary)
     }
 
-    /// The first state of `sample` whose change from `prev` over `dt` is
-    /// beyond [`GROSS_JUMP`] times the run's fastest rate of that state
-    /// (once [`JUMP_INTERVALS`] intervals have set it) where the identifier
-    /// could not cross the interval in one step at the sample (its stable
-    /// step there, A_m and the law's stiffness, is below `dt`: the sample's
-    /// size has made the adaptation stiff), as an outlier incident with its
-    /// error. A plant's state does not change a thousand times faster than
-    /// ever before within one interval; a quiet record that starts to move
-    /// has a stable step of its usual size, and is not taken for a fault.
+    /// The first state of `sample` (not yet held) whose change from `prev`
+    /// over `dt` is beyond [`GROSS_JUMP`] times the run's fastest rate of
+    /// that state (once [`JUMP_INTERVALS`] intervals have set it), where the
+    /// sample has made the adaptation stiff (the identifier's stable step
+    /// there, A_m and the law's stiffness, below `dt` and below
+    /// [`JUMP_STIFFENING`] of the step at `prev`), as an outlier incident
+    /// with its error. A plant's state does not change a thousand times
+    /// faster than ever before within one interval; a quiet record that
+    /// starts to move leaves the stable step about as it was.
     fn jump(
         &mut self,
         prev: &Sample,
@@ -490,7 +515,12 @@ impl<'a> Identification<'a> {
         dt: f64,
         summary: &mut IdentifySummary,
     ) -> Option<(usize, CliError)> {
+        // After MAX_JUMPS_IN_ROW samples in a row taken for jumps, the next
+        // is not: a change that stays is the plant's (a state that truly
+        // moved), and comparing every later sample with a frozen one would
+        // reject the rest of the run.
         if self.intervals < JUMP_INTERVALS
+            || self.jumps_in_row >= MAX_JUMPS_IN_ROW
             || dt.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
         {
             return None;
@@ -502,13 +532,23 @@ impl<'a> Identification<'a> {
             .iter()
             .zip(&prev.x)
             .zip(&self.peak_rate)
-            .position(|((b, a), &peak)| peak > 0.0 && (b - a).abs() > limit * peak)?;
+            .enumerate()
+            .position(|(i, ((b, a), &peak))| {
+                peak > 0.0 && (b - a).abs() > limit * peak && !sample.held.contains(&i)
+            })?;
         let rate = (sample.x[index] - prev.x[index]).abs() / dt;
-        // Rare: only a change that large asks for the stable step.
-        let stiff = self
-            .id
-            .stable_step(&sample.x, &sample.u)
-            .is_some_and(|h| h < dt);
+        // Rare: only a change that large asks for the stable steps. The
+        // sample must have made the adaptation stiff, its stable step below
+        // the interval and below JUMP_STIFFENING of the last sample's: an
+        // interval A_m alone already splits (coarse sampling, a large Γ₀)
+        // says nothing of the sample.
+        let here = self.id.stable_step(&sample.x, &sample.u);
+        let before = self.id.stable_step(&prev.x, &prev.u);
+        let stiff = match (here, before) {
+            (Some(h), Some(b)) => h < dt && h < JUMP_STIFFENING * b,
+            (Some(h), None) => h < dt,
+            _ => false,
+        };
         if !stiff {
             return None;
         }
@@ -765,10 +805,14 @@ impl<'a> Identification<'a> {
             }
         }
         self.trust.crossed(dt, line);
-        if flagged {
+        if flagged || std::mem::take(&mut self.held_jump) {
             self.trust.held(prev.line);
         } else {
             self.trust.passed();
+        }
+        // A sample taken whole ends a run of jumps; a held one is in it.
+        if sample.held.is_empty() {
+            self.jumps_in_row = 0;
         }
         // Not across a gap held in an interpolated run: no measurement
         // spans it, and its difference is no derivative. Nor across rows
