@@ -411,7 +411,7 @@ impl<'a> Identification<'a> {
         sample: Sample,
         summary: &mut IdentifySummary,
     ) -> Result<Flow, CliError> {
-        let Some(prev) = self.last.take() else {
+        let Some(mut prev) = self.last.take() else {
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
@@ -465,26 +465,24 @@ impl<'a> Identification<'a> {
         self.held_jump = false;
         // A gross fault in the sample, caught before x̂ follows it; under
         // `hold` every state that jumps is held, one by one.
-        while let Some((index, err)) = self.jump(&prev, &sample, dt, summary) {
-            self.jumps_in_row += 1;
-            match self.settings.outliers.policy {
-                Policy::Stop => {
-                    self.last = Some(prev);
-                    return Ok(Flow::Stop(err));
-                }
-                Policy::Skip => {
-                    eprintln!("warning: {err} (skipped)");
-                    self.trust.flagged(prev.line);
-                    self.last = Some(prev);
-                    return Ok(Flow::Go);
-                }
-                Policy::Hold => {
-                    eprintln!("warning: {err} (holding the last value)");
-                    sample.x[index] = prev.x[index];
-                    sample.held.push(index);
-                    self.held_jump = true;
-                }
-            }
+        // After MAX_JUMPS_IN_ROW samples in a row taken for jumps, the next
+        // is not: a change that stays is the plant's (a state that truly
+        // moved), and comparing every later sample with a frozen one would
+        // reject the rest of the run.
+        let in_row = self.jumps_in_row;
+        while let Some((index, err)) = (in_row < MAX_JUMPS_IN_ROW)
+            .then(|| self.jump(&prev, &sample, dt, summary))
+            .flatten()
+        {
+            // Samples in a row, not states: each state of this one is held.
+            self.jumps_in_row = in_row + 1;
+            prev = match self.reject(prev, err) {
+                Ok(flow) => return Ok(flow),
+                Err(prev) => prev,
+            };
+            sample.x[index] = prev.x[index];
+            sample.held.push(index);
+            self.held_jump = true;
         }
         let stable = self
             .stable_pieces(&prev, &sample, dt, pieces)
@@ -497,6 +495,28 @@ impl<'a> Identification<'a> {
             }
         };
         self.advance(prev, sample, dt, update, pieces, summary)
+    }
+
+    /// The outlier policy on `err`, the sample after `prev`: under `stop`
+    /// and `skip` the flow to return (`prev` stays the last sample used);
+    /// under `hold`, `prev` back, to hold the component from.
+    fn reject(&mut self, prev: Sample, err: CliError) -> Result<Flow, Sample> {
+        match self.settings.outliers.policy {
+            Policy::Stop => {
+                self.last = Some(prev);
+                Ok(Flow::Stop(err))
+            }
+            Policy::Skip => {
+                eprintln!("warning: {err} (skipped)");
+                self.trust.flagged(prev.line);
+                self.last = Some(prev);
+                Ok(Flow::Go)
+            }
+            Policy::Hold => {
+                eprintln!("warning: {err} (holding the last value)");
+                Err(prev)
+            }
+        }
     }
 
     /// The first state of `sample` (not yet held) whose change from `prev`
@@ -515,12 +535,7 @@ impl<'a> Identification<'a> {
         dt: f64,
         summary: &mut IdentifySummary,
     ) -> Option<(usize, CliError)> {
-        // After MAX_JUMPS_IN_ROW samples in a row taken for jumps, the next
-        // is not: a change that stays is the plant's (a state that truly
-        // moved), and comparing every later sample with a frozen one would
-        // reject the rest of the run.
         if self.intervals < JUMP_INTERVALS
-            || self.jumps_in_row >= MAX_JUMPS_IN_ROW
             || dt.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
         {
             return None;
@@ -726,7 +741,7 @@ impl<'a> Identification<'a> {
     /// before it), with the innovation check of `sample`.
     fn advance(
         &mut self,
-        prev: Sample,
+        mut prev: Sample,
         mut sample: Sample,
         dt: f64,
         update: Update,
@@ -749,31 +764,20 @@ impl<'a> Identification<'a> {
                 self.id
                     .restore()
                     .map_err(|source| CliError::model(s.config_path, source, s.p_given))?;
-                match s.outliers.policy {
-                    Policy::Stop => {
-                        self.last = Some(prev);
-                        return Ok(Flow::Stop(err));
-                    }
-                    Policy::Skip => {
-                        eprintln!("warning: {err} (skipped)");
-                        self.trust.flagged(prev.line);
-                        self.last = Some(prev);
-                        return Ok(Flow::Go);
-                    }
-                    Policy::Hold => {
-                        eprintln!("warning: {err} (holding the last value)");
-                        flagged = true;
-                        sample.x[index] = prev.x[index];
-                        sample.held.push(index);
-                        (advanced, pieces) = self.advance_split(
-                            (&prev.x, &prev.u),
-                            (&sample.x, &sample.u),
-                            dt,
-                            update,
-                            pieces,
-                        );
-                    }
-                }
+                prev = match self.reject(prev, err) {
+                    Ok(flow) => return Ok(flow),
+                    Err(prev) => prev,
+                };
+                flagged = true;
+                sample.x[index] = prev.x[index];
+                sample.held.push(index);
+                (advanced, pieces) = self.advance_split(
+                    (&prev.x, &prev.u),
+                    (&sample.x, &sample.u),
+                    dt,
+                    update,
+                    pieces,
+                );
             }
         }
         if let Err(source) = advanced {
