@@ -1109,6 +1109,10 @@ pub fn noise_only_warning(
 /// (ωΔt ≤ 0.3): beyond, the differences do not tell noise from signal.
 pub const FIT_SMOOTH: f64 = 0.1;
 
+/// The most the share allowed for the fit's comparison widens by for noise
+/// in the regressors it did not take out.
+pub const FIT_NOISE_SHARE_CAP: f64 = 0.25;
+
 /// The fit's residual sums are kept over this many blocks of the run, up to
 /// twice as many (`EquationError`): their scatter is the residuals'
 /// long-run variance, to within about 1/√16 = 25 % of itself.
@@ -1642,9 +1646,11 @@ impl EquationError {
                 })
                 .fold(0.0f64, f64::max)
         };
+        // Capped: on data too fast for their sampling the estimate also
+        // takes the signal's fast part for noise.
         let share = FIT_SHARE
             .max(rho2.max(rho2_inputs) / 3.0)
-            .max(2.0 * uncorrected);
+            .max((2.0 * uncorrected).min(FIT_NOISE_SHARE_CAP));
         let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| format!("θ{i}"));
         let far: Vec<usize> = (0..p)
             .filter(|&i| {

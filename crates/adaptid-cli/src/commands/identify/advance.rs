@@ -470,11 +470,13 @@ impl<'a> Identification<'a> {
         // moved), and comparing every later sample with a frozen one would
         // reject the rest of the run.
         let in_row = self.jumps_in_row;
+        let mut jumped = false;
         while let Some((index, err)) = (in_row < MAX_JUMPS_IN_ROW)
             .then(|| self.jump(&prev, &sample, dt, summary))
             .flatten()
         {
             // Samples in a row, not states: each state of this one is held.
+            jumped = true;
             self.jumps_in_row = in_row + 1;
             prev = match self.reject(prev, err) {
                 Ok(flow) => return Ok(flow),
@@ -483,6 +485,11 @@ impl<'a> Identification<'a> {
             sample.x[index] = prev.x[index];
             sample.held.push(index);
             self.held_jump = true;
+        }
+        if !jumped {
+            // A sample without a jump (or the one let in after a row of
+            // them) ends the row, whatever else of it was held.
+            self.jumps_in_row = 0;
         }
         let stable = self
             .stable_pieces(&prev, &sample, dt, pieces)
@@ -778,6 +785,8 @@ impl<'a> Identification<'a> {
                     update,
                     pieces,
                 );
+                // The second crossing's steps count too.
+                self.steps += pieces as f64;
             }
         }
         if let Err(source) = advanced {
@@ -809,14 +818,11 @@ impl<'a> Identification<'a> {
             }
         }
         self.trust.crossed(dt, line);
-        if flagged || std::mem::take(&mut self.held_jump) {
+        let held_jump = std::mem::take(&mut self.held_jump);
+        if flagged || held_jump {
             self.trust.held(prev.line);
         } else {
             self.trust.passed();
-        }
-        // A sample taken whole ends a run of jumps; a held one is in it.
-        if sample.held.is_empty() {
-            self.jumps_in_row = 0;
         }
         // Not across a gap held in an interpolated run: no measurement
         // spans it, and its difference is no derivative. Nor across rows
