@@ -256,7 +256,7 @@ impl ConfidencePlan {
             // The replicates run at the end of the run ([`BootstrapModel`]).
             return Ok(Self::Off(BOOTSTRAP_PENDING.into()));
         }
-        if update == Update::Held {
+        if update != Update::Interpolated {
             // The jackknife's regression takes x and u linear between samples.
             let why = "the intervals' regression takes the samples linear between them: they need run.update = \"interpolated\"";
             if asked {

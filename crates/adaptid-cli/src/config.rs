@@ -550,6 +550,10 @@ pub enum Update {
     Interpolated,
     /// x and u held at the earlier sample (`update`, O(dt) bias).
     Held,
+    /// x linear between consecutive samples, u held at the earlier one: a
+    /// zero-order-hold input (a PRBS, a value set per sample, a step), read
+    /// as the actuator applied it (`update_interpolated` with u₁ = u₀).
+    HeldInputs,
 }
 
 /// Integrator and sample handling of `identify`.

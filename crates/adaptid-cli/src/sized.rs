@@ -1047,6 +1047,7 @@ where
         let end = match update {
             Update::Held => start,
             Update::Interpolated => end,
+            Update::HeldInputs => (end.0, start.1),
         };
         let [(x0, u0), (x1, u1)] = &mut self.ends;
         fill(x0, start.0);
@@ -1078,6 +1079,11 @@ where
             return self.advance(start, end, dt, update);
         }
         let saved = self.identifier.state().clone();
+        // Held inputs stay at the interval's start across its sub-steps.
+        let end = match update {
+            Update::HeldInputs => (end.0, start.1),
+            _ => end,
+        };
         let at = |v0: &[f64], v1: &[f64], s: f64| -> Vec<f64> {
             v0.iter().zip(v1).map(|(a, b)| a + (b - a) * s).collect()
         };

@@ -1244,16 +1244,9 @@ fn fit_offsets(summary: &serde_json::Value, truth: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// An oscillator driven by a PRBS, held between samples (a ±1 level that
-/// changes on the sample every 0.1 s at random), logged exactly (the
-/// zero-order-hold discretisation). The fit read the input at each
-/// interval's midpoint, halving every step: it put the damping at −0.335
-/// where the plant has −0.4, and blamed θ̂ (−0.391). It now reads the input
-/// as held, which fits these data better, and finds the plant.
-#[test]
-fn a_log_under_a_held_input_is_fit_as_held_and_theta_hat_is_not_blamed() {
-    let dir = tempfile::tempdir().unwrap();
-    let (dt, steps) = (0.02, 10_000);
+/// An oscillator's log under a PRBS held between samples (the zero-order-hold
+/// discretisation, exact), every 5th sample a new level at random, σ = 10⁻³.
+fn prbs_log(dir: &Path, name: &str, (dt, steps): (f64, usize)) -> std::path::PathBuf {
     let a = nalgebra::Matrix2::new(0.0, 1.0, -4.0, -0.4);
     let b = nalgebra::Vector2::new(0.0, 1.0);
     let phi = (a * dt).exp();
@@ -1271,7 +1264,75 @@ fn a_log_under_a_held_input_is_fit_as_held_and_theta_hat_is_not_blamed() {
         log += &format!("{},{},{},{level}\n", k as f64 * dt, x[0] + n0, x[1] + n1);
         x = phi * x + gamma * level;
     }
-    let data = file(dir.path(), "prbs.csv", &log);
+    file(dir, name, &log)
+}
+
+/// At Δt = 0.1 the same PRBS read as lines between samples biases θ̂ by
+/// O(Δt): the damping came out −0.369 for −0.4. The fit, reading the input
+/// as held, disagrees and names `run.update = "held_inputs"`; with it θ̂ is
+/// the plant's to a few tenths of a per cent, and nothing is said.
+#[test]
+fn a_held_input_read_as_held_by_the_identifier_gives_the_plant() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = prbs_log(dir.path(), "prbs.csv", (0.1, 3000));
+    let config = |name: &str, update: &str| {
+        file(
+            dir.path(),
+            name,
+            &format!(
+                "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+                 [parameterisation]\ntype = \"full_ab\"\n[identifier]\na_m = -2.0\n\
+                 [law]\ntype = \"least_squares\"\ngamma0 = 1e4\nlambda = 2.0\nalpha = 0.1\n\
+                 [run]\nupdate = \"{update}\"\n"
+            ),
+        )
+    };
+    let truth = [0.0, 1.0, -4.0, -0.4, 0.0, 1.0];
+    let worst = |theta: &[f64]| {
+        theta
+            .iter()
+            .zip(truth)
+            .map(|(t, v)| (t - v).abs())
+            .fold(0.0, f64::max)
+    };
+    let lines = config("lines.toml", "interpolated");
+    let (code, summary, err) = run_identify(&data, &lines, &dir.path().join("lines"));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        worst(&theta_of(&summary)) > 0.02,
+        "{:?}",
+        theta_of(&summary)
+    );
+    let warnings = summary["data_warnings"].to_string();
+    assert!(
+        warnings.contains("disagrees") && warnings.contains("held_inputs"),
+        "{warnings}"
+    );
+    let held = config("held.toml", "held_inputs");
+    let (code, summary, err) = run_identify(&data, &held, &dir.path().join("held"));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        worst(&theta_of(&summary)) < 0.01,
+        "{:?}",
+        theta_of(&summary)
+    );
+    assert_eq!(
+        summary["data_warnings"].as_array().unwrap().len(),
+        0,
+        "{summary}"
+    );
+}
+
+/// An oscillator driven by a PRBS, held between samples (a ±1 level that
+/// may change every 5th sample), logged exactly (the
+/// zero-order-hold discretisation). The fit read the input at each
+/// interval's midpoint, halving every step: it put the damping at −0.335
+/// where the plant has −0.4, and blamed θ̂ (−0.391). It now reads the input
+/// as held, which fits these data better, and finds the plant.
+#[test]
+fn a_log_under_a_held_input_is_fit_as_held_and_theta_hat_is_not_blamed() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = prbs_log(dir.path(), "prbs.csv", (0.02, 10_000));
     let config = file(
         dir.path(),
         "id.toml",

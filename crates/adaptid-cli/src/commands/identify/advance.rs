@@ -427,7 +427,7 @@ impl<'a> Identification<'a> {
         let dt = sample.t - prev.t;
         let (update, pieces) = match self.cross(&prev, &sample, dt, summary) {
             Crossing::Steps { update, pieces } => {
-                if update == Update::Held && self.settings.cfg.run.update == Update::Interpolated {
+                if update == Update::Held && self.settings.cfg.run.update != Update::Held {
                     // A gap held across: the identifier saw x held, not the
                     // line the regression behind the intervals assumes.
                     self.confidence_off(format!(
@@ -834,7 +834,7 @@ impl<'a> Identification<'a> {
         let measured = sample.held.is_empty() && prev.held.is_empty();
         let fit = contiguous
             && measured
-            && !(update == Update::Held && self.settings.cfg.run.update == Update::Interpolated);
+            && !(update == Update::Held && self.settings.cfg.run.update != Update::Held);
         self.checks
             .advance((sample.t, dt), (&sample.x, &sample.u), self.id.x_hat(), fit);
         let gap = self.settings.cfg.data.max_gap.is_some_and(|g| dt > g);
@@ -1006,6 +1006,17 @@ impl<'a> Identification<'a> {
             summary.least_squares_fit =
                 sums.fit
                     .report(&basis, &summary.theta_hat_final, &summary.names);
+            let reads_inputs_held = self.settings.cfg.run.update == Update::HeldInputs;
+            if let Some(fit) = summary.least_squares_fit.as_mut() {
+                // Inputs held between samples, read otherwise by the
+                // identifier: its θ̂ is O(Δt) off there (a PRBS at Δt = 0.1
+                // put the damping at −0.369 for −0.4; read as held, −0.401).
+                if let (Some(w), false, "held") =
+                    (fit.warning.as_mut(), reads_inputs_held, fit.inputs)
+                {
+                    w.push_str("; the inputs fit as held between samples: run.update = \"held_inputs\" reads them so in the identifier too");
+                }
+            }
             if let Some(w) = summary
                 .least_squares_fit
                 .as_ref()
