@@ -1426,3 +1426,68 @@ fn least_squares_with_a_large_initial_covariance_splits_the_intervals_it_needs_t
         .fold(0.0, f64::max);
     assert!(worst < 0.04, "{theta:?}");
 }
+
+/// A quiet record, then a step with sinusoids from t = 100, under σ = 10⁻³
+/// and a six-sigma outlier check: the step's onset is flagged and skipped
+/// (a run of about 27 samples), and the intervals across the skipped rows
+/// were taken as derivatives by the least-squares fit, which put the
+/// damping 13 % off and blamed θ̂. Those intervals are left out of the fit.
+#[test]
+fn intervals_across_skipped_rows_are_left_out_of_the_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let u = |t: f64| {
+        if t >= 100.0 {
+            [3.0 + 2.0 * t.sin() + 2.0 * (3.0 * t + 0.7).sin()]
+        } else {
+            [0.0]
+        }
+    };
+    let clean = linear_log::<2, 1>(
+        dir.path(),
+        "clean.csv",
+        ([[0.0, 1.0], [-4.0, -0.4]], [[0.0], [1.0]]),
+        u,
+        (0.02, 200.0),
+    );
+    let mut noise = adaptid_core::noise::GaussianNoise::new(4);
+    let text = std::fs::read_to_string(&clean).unwrap();
+    let mut lines = text.lines();
+    let mut log = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let mut f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        f[1] += 1e-3 * noise.sample();
+        f[2] += 1e-3 * noise.sample();
+        log += &format!("{},{},{},{}\n", f[0], f[1], f[2], f[3]);
+    }
+    let data = file(dir.path(), "step.csv", &log);
+    let config = file(
+        dir.path(),
+        "id.toml",
+        "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+         outliers = { k = 6.0, policy = \"skip\" }\n\
+         [parameterisation]\ntype = \"full_ab\"\n[identifier]\na_m = -2.0\n\
+         [law]\ntype = \"lyapunov\"\ngamma = 20.0\n",
+    );
+    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("out"));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        summary["outliers"]["count"].as_u64().unwrap() >= 10,
+        "{}",
+        summary["outliers"]
+    );
+    let fit = &summary["least_squares_fit"];
+    assert!(fit["disagree"].as_array().unwrap().is_empty(), "{fit}");
+    // Within 0.01 of the plant (measured: 1.1·10⁻³ at most, the midpoint's
+    // own (ωΔt)²/12 at ω = 3); across the skipped rows the damping was 0.05 off.
+    let theta: Vec<f64> = fit["theta"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let truth = [0.0, 1.0, -4.0, -0.4, 0.0, 1.0];
+    assert!(
+        theta.iter().zip(truth).all(|(t, v)| (t - v).abs() < 0.01),
+        "{theta:?}"
+    );
+}
