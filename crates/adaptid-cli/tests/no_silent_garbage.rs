@@ -1244,6 +1244,51 @@ fn fit_offsets(summary: &serde_json::Value, truth: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// max |θᵢ − truthᵢ|.
+fn worst_error(theta: &[f64], truth: &[f64]) -> f64 {
+    theta
+        .iter()
+        .zip(truth)
+        .map(|(t, v)| (t - v).abs())
+        .fold(0.0, f64::max)
+}
+
+/// `identify` under `law` (its `[law]` keys) on the full-matrix form with B
+/// known (`b`), of a two-state, one-input plant's simulated log: A = `a`, B =
+/// `b`, the excitation `terms`, white noise of `std` from `seed`, and the
+/// `[simulation]` keys `simulation`. Its exit code, summary and stderr.
+fn two_state_identify(
+    dir: &Path,
+    (a, b): (&str, &str),
+    terms: &str,
+    (std, seed): (f64, u64),
+    simulation: &str,
+    law: &str,
+) -> (Option<i32>, serde_json::Value, String) {
+    let scenario = file(
+        dir,
+        "plant.toml",
+        &format!(
+            "[plant]\ntype = \"linear\"\na = {a}\nb = {b}\n\
+             [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
+             [[excitation]]\ntype = \"sum_of_sinusoids\"\nterms = {terms}\n\
+             [noise]\nstd = {std:?}\nseed = {seed}\n[simulation]\n{simulation}\n"
+        ),
+    );
+    let data = dir.join("log.csv");
+    write_log(&scenario, &dir.join("sim"), &data, 0);
+    let config = file(
+        dir,
+        "id.toml",
+        &format!(
+            "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
+             [parameterisation]\ntype = \"full_matrix\"\nb = {b}\n\
+             [identifier]\na_m = -2.0\n[law]\n{law}\n"
+        ),
+    );
+    run_identify(&data, &config, &dir.join("out"))
+}
+
 /// An oscillator's log under a PRBS held between samples (the zero-order-hold
 /// discretisation, exact), every 5th sample a new level at random, σ = 10⁻³.
 fn prbs_log(dir: &Path, name: &str, (dt, steps): (f64, usize)) -> std::path::PathBuf {
@@ -1288,13 +1333,7 @@ fn a_held_input_read_as_held_by_the_identifier_gives_the_plant() {
         )
     };
     let truth = [0.0, 1.0, -4.0, -0.4, 0.0, 1.0];
-    let worst = |theta: &[f64]| {
-        theta
-            .iter()
-            .zip(truth)
-            .map(|(t, v)| (t - v).abs())
-            .fold(0.0, f64::max)
-    };
+    let worst = |theta: &[f64]| worst_error(theta, &truth);
     let lines = config("lines.toml", "interpolated");
     let (code, summary, err) = run_identify(&data, &lines, &dir.path().join("lines"));
     assert_eq!(code, Some(0), "{err}");
@@ -1360,26 +1399,14 @@ fn a_log_under_a_held_input_is_fit_as_held_and_theta_hat_is_not_blamed() {
 #[test]
 fn a_fit_under_large_measurement_noise_is_not_pulled_towards_zero() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = file(
+    let (code, summary, err) = two_state_identify(
         dir.path(),
-        "plant.toml",
-        "[plant]\ntype = \"linear\"\na = [[0.0, 1.0], [-9.0, -0.06]]\nb = [[0.0], [2.0]]\n\
-         [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
-         [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
-         terms = [{ amplitude = 1.0, frequency = 1.0 }, { amplitude = 1.0, frequency = 4.0, phase = 0.7 }]\n\
-         [noise]\nstd = 0.2\nseed = 5\n[simulation]\ndt = 0.01\nt_end = 1000.0\nrecord_every = 10.0\n",
+        ("[[0.0, 1.0], [-9.0, -0.06]]", "[[0.0], [2.0]]"),
+        "[{ amplitude = 1.0, frequency = 1.0 }, { amplitude = 1.0, frequency = 4.0, phase = 0.7 }]",
+        (0.2, 5),
+        "dt = 0.01\nt_end = 1000.0\nrecord_every = 10.0",
+        "type = \"least_squares\"\ngamma0 = 1e4\nlambda = 1.0\nalpha = 0.1",
     );
-    let data = dir.path().join("log.csv");
-    write_log(&scenario, &dir.path().join("sim"), &data, 0);
-    let config = file(
-        dir.path(),
-        "id.toml",
-        "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
-         [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [2.0]]\n\
-         [identifier]\na_m = -2.0\n[law]\ntype = \"least_squares\"\n\
-         gamma0 = 1e4\nlambda = 1.0\nalpha = 0.1\n",
-    );
-    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("out"));
     assert_eq!(code, Some(0), "{err}");
     let offsets = fit_offsets(&summary, &[0.0, 1.0, -9.0, -0.06]);
     assert!(offsets.iter().all(|o| o.abs() < 4.0), "{offsets:?}");
@@ -1396,35 +1423,20 @@ fn a_fit_under_large_measurement_noise_is_not_pulled_towards_zero() {
 #[test]
 fn least_squares_with_a_large_initial_covariance_splits_the_intervals_it_needs_to() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = file(
+    let (code, summary, err) = two_state_identify(
         dir.path(),
-        "plant.toml",
-        "[plant]\ntype = \"linear\"\na = [[0.0, 1.0], [-4.0, -0.4]]\nb = [[0.0], [1.0]]\n\
-         [identifier]\na_m = -2.0\n[law]\ntype = \"lyapunov\"\n\
-         [[excitation]]\ntype = \"sum_of_sinusoids\"\n\
-         terms = [{ amplitude = 2.0, frequency = 1.0 }, { amplitude = 2.0, frequency = 3.0, phase = 0.7 }]\n\
-         [noise]\nstd = 0.001\nseed = 11\n[simulation]\ndt = 0.1\nt_end = 200.0\nrecord_every = 2.0\n",
+        ("[[0.0, 1.0], [-4.0, -0.4]]", "[[0.0], [1.0]]"),
+        "[{ amplitude = 2.0, frequency = 1.0 }, { amplitude = 2.0, frequency = 3.0, phase = 0.7 }]",
+        (0.001, 11),
+        "dt = 0.1\nt_end = 200.0\nrecord_every = 2.0",
+        "type = \"least_squares\"\ngamma0 = 1e8\nlambda = 2.0\nalpha = 0.1",
     );
-    let data = dir.path().join("log.csv");
-    write_log(&scenario, &dir.path().join("sim"), &data, 0);
-    let config = file(
-        dir.path(),
-        "id.toml",
-        "[data]\ntime = \"t\"\nstates = [\"x0\", \"x1\"]\ninputs = [\"u0\"]\n\
-         [parameterisation]\ntype = \"full_matrix\"\nb = [[0.0], [1.0]]\n\
-         [identifier]\na_m = -2.0\n[law]\ntype = \"least_squares\"\n\
-         gamma0 = 1e8\nlambda = 2.0\nalpha = 0.1\n",
-    );
-    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("out"));
     assert_eq!(code, Some(0), "{err}");
     let theta = theta_of(&summary);
-    let truth = [0.0, 1.0, -4.0, -0.4];
-    let worst = theta
-        .iter()
-        .zip(truth)
-        .map(|(t, v)| (t - v).abs())
-        .fold(0.0, f64::max);
-    assert!(worst < 0.04, "{theta:?}");
+    assert!(
+        worst_error(&theta, &[0.0, 1.0, -4.0, -0.4]) < 0.04,
+        "{theta:?}"
+    );
 }
 
 /// A quiet record, then a step with sinusoids from t = 100, under σ = 10⁻³
@@ -1485,9 +1497,8 @@ fn intervals_across_skipped_rows_are_left_out_of_the_fit() {
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
-    let truth = [0.0, 1.0, -4.0, -0.4, 0.0, 1.0];
     assert!(
-        theta.iter().zip(truth).all(|(t, v)| (t - v).abs() < 0.01),
+        worst_error(&theta, &[0.0, 1.0, -4.0, -0.4, 0.0, 1.0]) < 0.01,
         "{theta:?}"
     );
 }

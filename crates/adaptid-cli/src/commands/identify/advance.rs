@@ -585,18 +585,32 @@ impl<'a> Identification<'a> {
             rate / self.peak_rate[index],
             self.peak_rate[index]
         );
+        Some((
+            index,
+            self.outlier_incident(sample.line, column, message, summary),
+        ))
+    }
+
+    /// An outlier at `line`, `column` (1-based) of the data file, said by
+    /// `message`: counted in the summary, and as the error its policy acts on.
+    fn outlier_incident(
+        &self,
+        line: u64,
+        column: usize,
+        message: String,
+        summary: &mut IdentifySummary,
+    ) -> CliError {
         summary.outliers.push(Incident {
-            line: sample.line,
+            line,
             column,
             message: message.clone(),
         });
-        let err = CliError::Data {
-            path: s.data.to_path_buf(),
-            line: sample.line,
+        CliError::Data {
+            path: self.settings.data.to_path_buf(),
+            line,
             column,
             message,
-        };
-        Some((index, err))
+        }
     }
 
     /// The gap policy on the interval `dt` from `prev` to `sample`: the steps
@@ -871,18 +885,10 @@ impl<'a> Identification<'a> {
             "column `{}`: outlier, ε = x − x̂ = {:.4e} is {:.3e} robust standard deviations ({:.3e}) from the median of the last 64 samples (k = {})",
             s.cfg.data.states[out.index], out.value, out.ratio, out.scale, s.outliers.k
         );
-        summary.outliers.push(Incident {
-            line: sample.line,
-            column,
-            message: message.clone(),
-        });
-        let err = CliError::Data {
-            path: s.data.to_path_buf(),
-            line: sample.line,
-            column,
-            message,
-        };
-        Some((out.index, err))
+        Some((
+            out.index,
+            self.outlier_incident(sample.line, column, message, summary),
+        ))
     }
 
     /// Ends the run: a run that never advanced the identifier has no
