@@ -19,6 +19,30 @@ pub fn create_dir(out: &Path) -> Result<(), CliError> {
     })
 }
 
+/// Numbers as CSV fields: the shortest decimal that parses back to the same
+/// f64 (Ryū, as the csv crate's own serializer writes them: `1e-7`, `1.0`),
+/// formatted in one reused buffer. `{}` on each value had allocated a
+/// `String` per field and, for small and large values, printed every zero
+/// (1e-300 as 302 characters); it was most of the time after a long run.
+#[derive(Default)]
+struct Floats(ryu::Buffer);
+
+impl Floats {
+    /// Writes `v` as the next field of the record being written.
+    fn field<W: std::io::Write>(&mut self, w: &mut csv::Writer<W>, v: f64) -> csv::Result<()> {
+        w.write_field(self.0.format(v))
+    }
+
+    /// Writes each of `values` as a field.
+    fn fields<W: std::io::Write>(
+        &mut self,
+        w: &mut csv::Writer<W>,
+        values: &[f64],
+    ) -> csv::Result<()> {
+        values.iter().try_for_each(|&v| self.field(w, v))
+    }
+}
+
 /// Writes `rows` as CSV: t, one column per parameter, one ε column per state.
 ///
 /// `extra` adds columns after the estimates (see [`ExtraColumns`]).
@@ -42,23 +66,28 @@ pub fn write_estimates(
     }
     header.extend(states.iter().map(|s| format!("eps_{s}")));
     w.write_record(&header).map_err(err)?;
+    let mut floats = Floats::default();
     for (k, r) in rows.iter().enumerate() {
-        // `{}` prints the shortest decimal that parses back to the same f64.
-        let mut fields: Vec<String> = std::iter::once(r.t)
-            .chain(r.theta.iter().copied())
-            .map(|v| v.to_string())
-            .collect();
+        floats.field(&mut w, r.t).map_err(err)?;
+        floats.fields(&mut w, &r.theta).map_err(err)?;
         if let Some(sd) = sd {
             match sd.get(k).and_then(Option::as_ref) {
-                Some(s) => fields.extend(s.iter().map(|v| v.to_string())),
-                None => fields.extend(names.iter().map(|_| String::new())),
+                Some(s) => floats.fields(&mut w, s).map_err(err)?,
+                None => {
+                    for _ in names {
+                        w.write_field("").map_err(err)?;
+                    }
+                }
             }
         }
         if let Some((_, gated)) = extra.gated {
-            fields.push(gated.get(k).map_or(String::new(), |v| v.to_string()));
+            match gated.get(k) {
+                Some(&v) => floats.field(&mut w, v).map_err(err)?,
+                None => w.write_field("").map_err(err)?,
+            }
         }
-        fields.extend(r.eps.iter().map(|v| v.to_string()));
-        w.write_record(&fields).map_err(err)?;
+        floats.fields(&mut w, &r.eps).map_err(err)?;
+        w.write_record(None::<&[u8]>).map_err(err)?;
     }
     w.flush().map_err(|e| CliError::write(path, e))
 }
@@ -88,11 +117,12 @@ pub fn write_samples(
         .chain(states.iter().cloned())
         .chain(inputs.iter().cloned());
     w.write_record(header).map_err(err)?;
+    let mut floats = Floats::default();
     for k in 0..t.len() {
-        let fields = std::iter::once(t[k])
-            .chain(x[k].iter().copied())
-            .chain(u[k].iter().copied());
-        w.write_record(fields.map(|v| v.to_string())).map_err(err)?;
+        floats.field(&mut w, t[k]).map_err(err)?;
+        floats.fields(&mut w, &x[k]).map_err(err)?;
+        floats.fields(&mut w, &u[k]).map_err(err)?;
+        w.write_record(None::<&[u8]>).map_err(err)?;
     }
     w.flush().map_err(|e| CliError::write(path, e))
 }
