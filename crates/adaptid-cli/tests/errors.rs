@@ -289,7 +289,35 @@ fn a_missing_file_is_named() {
 }
 
 #[test]
-fn bytes_that_are_not_text_are_a_malformed_row() {
+fn bytes_that_are_not_text_in_a_column_not_used_are_not_read() {
+    // A log with a free-text column the configuration does not name: a
+    // byte in it that is not UTF-8 costs nothing.
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = b"t,x0,x1,u0,note\n".to_vec();
+    for k in 0..6 {
+        let t = 0.01 * k as f64;
+        bytes.extend_from_slice(
+            format!("{t},{},{},{},", 0.1 * t, (2.0 * t).sin(), (3.0 * t).cos()).as_bytes(),
+        );
+        bytes.extend_from_slice(if k == 3 { b"caf\xe9\n" } else { b"ok\n" });
+    }
+    let d = dir.path().join("data.csv");
+    std::fs::write(&d, bytes).unwrap();
+    let c = file(dir.path(), "id.toml", &oscillator_id(""));
+    adaptid()
+        .arg("identify")
+        .arg(&d)
+        .arg("--config")
+        .arg(&c)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .assert()
+        .code(0);
+    assert_eq!(estimate_rows(dir.path()).len(), 6, "every row used");
+}
+
+#[test]
+fn bytes_that_are_not_text_are_a_bad_value_of_their_column() {
     let dir = tempfile::tempdir().unwrap();
     let mut bytes = data("").into_bytes();
     bytes.extend_from_slice(b"0.05,0.1,\xff\xfe,0\n");
@@ -306,7 +334,7 @@ fn bytes_that_are_not_text_are_a_malformed_row() {
         .assert()
         .code(1)
         .stderr(predicate::str::contains(
-            "data.csv:7:3: malformed row: field 3 is not valid UTF-8 text",
+            "data.csv:7:3: column `x1`: `\\xff\\xfe` is not valid UTF-8 text",
         ));
     assert_eq!(estimate_rows(dir.path()).len(), 5);
 }

@@ -242,18 +242,37 @@ struct Fault {
 }
 
 /// Parses field `k` (0-based) of `record`.
-fn field(record: &csv::StringRecord, k: usize, name: &str) -> Result<f64, Fault> {
+///
+/// The fields are bytes: only the ones used are read, so bytes that are not
+/// UTF-8 text are a fault of their field, located by column and handled by
+/// `bad_sample` as any other, and such bytes in a column the configuration
+/// does not name do not stop the run.
+/// The number is parsed by `fast-float2` (the same f64 as `str::parse`, the
+/// correctly rounded one, in about three quarters of the time).
+fn field(record: &csv::ByteRecord, k: usize, name: &str) -> Result<f64, Fault> {
     let column = k + 1;
-    let raw = record.get(k).unwrap_or("").trim();
-    let v: f64 = raw.parse().map_err(|_| Fault {
-        column,
-        message: format!("column `{name}`: `{raw}` is not a number"),
-        slot: None,
-    })?;
+    let raw = record.get(k).unwrap_or(b"").trim_ascii();
+    let Ok(v) = fast_float2::parse::<f64, _>(raw) else {
+        let message = match std::str::from_utf8(raw) {
+            Ok(text) => format!("column `{name}`: `{text}` is not a number"),
+            Err(_) => format!(
+                "column `{name}`: `{}` is not valid UTF-8 text",
+                raw.escape_ascii()
+            ),
+        };
+        return Err(Fault {
+            column,
+            message,
+            slot: None,
+        });
+    };
     if !v.is_finite() {
         return Err(Fault {
             column,
-            message: format!("column `{name}`: value `{raw}` is not finite"),
+            message: format!(
+                "column `{name}`: value `{}` is not finite",
+                String::from_utf8_lossy(raw)
+            ),
             slot: None,
         });
     }
@@ -450,7 +469,7 @@ struct Layout {
 impl Layout {
     /// Parses `record`'s fields, its values onto `out`; collects every fault,
     /// so that `hold` can repair them.
-    fn parse(&self, record: &csv::StringRecord, out: &mut Vec<f64>) -> Head {
+    fn parse(&self, record: &csv::ByteRecord, out: &mut Vec<f64>) -> Head {
         let cols = &self.cols;
         let mut faults = Vec::new();
         let full = record.len() == cols.width;
@@ -480,9 +499,9 @@ impl Layout {
     /// error the run cannot go past, or a closed channel (the run stopped).
     fn read(&self, mut reader: csv::Reader<HandOver<File>>, tx: SyncSender<Batch>) {
         reader.get_mut().tx = Some(tx);
-        let mut record = csv::StringRecord::new();
+        let mut record = csv::ByteRecord::new();
         loop {
-            let (row, last) = match reader.read_record(&mut record) {
+            let (row, last) = match reader.read_byte_record(&mut record) {
                 Ok(true) => {
                     let position = record.position();
                     let row = RawRow::Record {
@@ -879,7 +898,7 @@ enum Verdict<T> {
 /// `record`, onto `out`; a faulty one is added to `faults` and left NaN, for
 /// [`DataFile`] to replace by its held value.
 fn values(
-    record: &csv::StringRecord,
+    record: &csv::ByteRecord,
     idx: &[usize],
     names: &[String],
     state: bool,
