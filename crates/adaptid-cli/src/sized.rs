@@ -986,13 +986,16 @@ where
 pub struct Innovation {
     check: InnovationCheck<f64, Dyn>,
     eps: OVector<f64, Dyn>,
+    floor: OVector<f64, Dyn>,
 }
 
 impl Innovation {
-    /// Tests ε (n entries) against the window, then adds it to the window.
-    pub fn push(&mut self, eps: &[f64]) -> Option<Outlier> {
+    /// Tests ε (n entries) against the window, each component's scale at
+    /// least its `floor`, then adds it to the window.
+    pub fn push(&mut self, eps: &[f64], floor: &[f64]) -> Option<Outlier> {
         fill(&mut self.eps, eps);
-        self.check.push(&self.eps)
+        fill(&mut self.floor, floor);
+        self.check.push_with_floor(&self.eps, &self.floor)
     }
 }
 
@@ -1004,6 +1007,7 @@ pub fn innovation(n: usize, k: f64) -> Result<Innovation, Error> {
     Ok(Innovation {
         check: InnovationCheck::<f64, Dyn>::with_states(k, Dyn(n))?,
         eps: OVector::zeros_generic(Dyn(n), U1),
+        floor: OVector::zeros_generic(Dyn(n), U1),
     })
 }
 

@@ -1502,3 +1502,62 @@ fn intervals_across_skipped_rows_are_left_out_of_the_fit() {
         "{theta:?}"
     );
 }
+
+/// A noise-free log: the oscillator at rest after a decay, then a square
+/// input. The MAD of ε is rounding by then, and the check at k = 1000 took
+/// the first samples after the step for outliers (5·10⁴ robust deviations):
+/// they were skipped, the skipped rows made a gap beyond `max_gap`, and the
+/// run stopped with θ̂ 6 % off. Against its floor of the state's range the
+/// step passes, and a fault of half the signal is still caught.
+#[test]
+fn a_step_on_data_without_noise_is_not_taken_for_an_outlier() {
+    let dir = tempfile::tempdir().unwrap();
+    let (dt, steps) = (0.01, 20_000);
+    let a = nalgebra::Matrix2::new(0.0, 1.0, -4.0, -0.4);
+    let b = nalgebra::Vector2::new(0.0, 1.0);
+    let phi = (a * dt).exp();
+    // The input held over each interval, exactly: Γ = A⁻¹(Φ − I)B.
+    let gamma = a.try_inverse().unwrap() * (phi - nalgebra::Matrix2::identity()) * b;
+    let mut x = nalgebra::Vector2::new(1.0, 0.0);
+    let (mut clean, mut faulty) = (String::from("t,x0,x1,u0\n"), String::from("t,x0,x1,u0\n"));
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        let u = match t {
+            t if t < 60.0 => 0.0,
+            t if (t / 10.0) as u64 % 2 == 0 => 1.0,
+            _ => -1.0,
+        };
+        clean += &format!("{t},{},{},{u}\n", x[0], x[1]);
+        let glitch = if k == 12_000 { 0.5 } else { 0.0 };
+        faulty += &format!("{t},{},{},{u}\n", x[0] + glitch, x[1]);
+        x = phi * x + gamma * u;
+    }
+    let config = std::fs::read_to_string(root().join("examples/identify/oscillator.toml"))
+        .unwrap()
+        .replace("update = \"interpolated\"", "update = \"held_inputs\"");
+    let config = file(dir.path(), "id.toml", &config);
+    let data = file(dir.path(), "clean.csv", &clean);
+    let (code, summary, err) = run_identify(&data, &config, &dir.path().join("clean"));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(summary["outliers"]["count"], 0, "{err}");
+    let plant = [0.0, 1.0, -4.0, -0.4];
+    for (got, want) in theta_of(&summary).iter().zip(plant) {
+        assert!((got - want).abs() < 1e-3, "θ̂ {got} for {want}");
+    }
+    let data = file(dir.path(), "faulty.csv", &faulty);
+    let faulty_config = std::fs::read_to_string(&config)
+        .unwrap()
+        .replace(
+            "bad_sample = \"stop\"",
+            "bad_sample = \"stop\"\noutliers = { k = 1000.0, policy = \"skip\" }",
+        )
+        .replace("max_gap = 0.1 ", "max_gap = 0.5 ");
+    let faulty_config = file(dir.path(), "faulty.toml", &faulty_config);
+    let (code, summary, err) = run_identify(&data, &faulty_config, &dir.path().join("faulty"));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(summary["outliers"]["count"], 1, "{err}");
+    assert!(
+        err.contains("12002:2") && err.contains("least scale"),
+        "{err}"
+    );
+}

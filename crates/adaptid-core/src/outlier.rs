@@ -63,10 +63,14 @@ pub struct Outlier {
     pub index: usize,
     /// εᵢ of the sample.
     pub value: f64,
-    /// The robust standard deviation 1.4826·MAD of εᵢ over the window.
+    /// The scale εᵢ was measured against: the robust standard deviation
+    /// 1.4826·MAD of εᵢ over the window, or the floor given to
+    /// [`push_with_floor`](InnovationCheck::push_with_floor) where that is larger.
     pub scale: f64,
     /// |εᵢ − median| / scale.
     pub ratio: f64,
+    /// Whether the floor set the scale (the window's spread was below it).
+    pub floored: bool,
 }
 
 /// The running innovation check: a window of the last [`WINDOW`] values of
@@ -205,14 +209,62 @@ where
     /// For an ε of another length than the check's states (possible only at
     /// run-time sizes).
     pub fn push(&mut self, eps: &OVector<T, N>) -> Option<Outlier> {
-        let flagged = self.test(eps);
+        let flagged = self.test_floored(eps, |_| T::zero());
+        self.add(eps);
+        flagged
+    }
+
+    /// [`push`](Self::push) with a floor under each component's scale: εᵢ is
+    /// measured against max(1.4826·MAD, floorᵢ). On data without noise the
+    /// MAD of ε falls to rounding (10⁻¹⁰ of the signal), and the first
+    /// samples after an input step, where ε moves by 10⁻³, would score 10⁴
+    /// to 10⁹ robust deviations; a floor tied to the signal's own scale
+    /// keeps such a check for faults of the data. A floor that is not
+    /// finite or not positive is no floor.
+    ///
+    /// ```
+    /// use adaptid_core::outlier::{InnovationCheck, WINDOW};
+    /// use nalgebra::Vector1;
+    /// let (mut bare, mut floored) = (
+    ///     InnovationCheck::<f64, nalgebra::U1>::new(1000.0)?,
+    ///     InnovationCheck::<f64, nalgebra::U1>::new(1000.0)?,
+    /// );
+    /// let floor = Vector1::new(1e-4);
+    /// for k in 0..WINDOW {
+    ///     // Clean data: ε is rounding.
+    ///     let e = Vector1::new(1e-12 * (k as f64).sin());
+    ///     bare.push(&e);
+    ///     floored.push_with_floor(&e, &floor);
+    /// }
+    /// let step = Vector1::new(5e-3); // ε after an input step
+    /// assert!(bare.push(&step).is_some());
+    /// assert!(floored.push_with_floor(&step, &floor).is_none());
+    /// let fault = floored.push_with_floor(&Vector1::new(10.0), &floor).expect("a fault");
+    /// assert!(fault.floored && fault.scale == 1e-4);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Panics
+    /// As [`push`](Self::push), and for a floor of another length.
+    pub fn push_with_floor(
+        &mut self,
+        eps: &OVector<T, N>,
+        floor: &OVector<T, N>,
+    ) -> Option<Outlier> {
+        assert_eq!(floor.len(), eps.len(), "one floor per state");
+        let flagged = self.test_floored(eps, |i| floor[i]);
+        self.add(eps);
+        flagged
+    }
+
+    /// Adds ε to the windows.
+    fn add(&mut self, eps: &OVector<T, N>) {
         let (len, next) = (self.len, self.next);
         for (c, &e) in self.components.iter_mut().zip(eps.as_slice()) {
             c.add(e, next, len);
         }
         self.next = (next + 1) % WINDOW;
         self.len = (len + 1).min(WINDOW);
-        flagged
     }
 
     /// Tests ε against the window without adding it.
@@ -228,6 +280,11 @@ where
     /// # Panics
     /// As [`push`](Self::push).
     pub fn test(&self, eps: &OVector<T, N>) -> Option<Outlier> {
+        self.test_floored(eps, |_| T::zero())
+    }
+
+    /// The test of component i against max(1.4826·MAD, `floor(i)`).
+    fn test_floored(&self, eps: &OVector<T, N>, floor: impl Fn(usize) -> T) -> Option<Outlier> {
         assert_eq!(
             eps.len(),
             self.components.len(),
@@ -243,10 +300,17 @@ where
             .zip(eps.as_slice())
             .enumerate()
             .find_map(|(i, (c, &e))| {
-                if c.clears(e, k) {
+                // NaN and negative floors fail `>`: no floor.
+                let f = floor(i);
+                let f = if f > T::zero() && f.is_finite() {
+                    f
+                } else {
+                    T::zero()
+                };
+                if c.clears(e, k, f) {
                     return None;
                 }
-                exact(i, e, c.sorted_stats(), k)
+                exact(i, e, c.sorted_stats(), k, f)
             })
     }
 }
@@ -311,8 +375,10 @@ impl<T: Scalar> Component<T> {
     /// monotone), and the MAD is formed only near the threshold. `false`
     /// (decide exactly) while the window holds a NaN or the median is not
     /// finite (where the deviations lose their order).
+    /// `scale_floor` (≥ 0) is the floor under the scale: the scale is then at
+    /// least the larger of the two floors.
     #[inline]
-    fn clears(&self, e: T, k: T) -> bool {
+    fn clears(&self, e: T, k: T, scale_floor: T) -> bool {
         if self.nans > 0 || !e.is_finite() {
             return false;
         }
@@ -320,8 +386,13 @@ impl<T: Scalar> Component<T> {
         if !median.is_finite() {
             return false;
         }
-        let floor = mad_floor(&self.sorted, median);
-        (e - median).abs() <= k * (floor * constant::<T>(MAD_TO_SIGMA))
+        let floor = mad_floor(&self.sorted, median) * constant::<T>(MAD_TO_SIGMA);
+        let floor = if scale_floor > floor {
+            scale_floor
+        } else {
+            floor
+        };
+        (e - median).abs() <= k * floor
     }
 
     /// The median and MAD of the full window, from the sorted copy; the slow
@@ -340,10 +411,13 @@ impl<T: Scalar> Component<T> {
 }
 
 /// The exact test of component i's εᵢ = `e` at threshold `k` against a
-/// window of median and MAD `stats`: `Some` if it is out. A window whose MAD
-/// is zero has no scale to measure against and flags nothing.
-fn exact<T: Scalar>(i: usize, e: T, (median, mad): (T, T), k: T) -> Option<Outlier> {
-    let scale = mad * constant::<T>(MAD_TO_SIGMA);
+/// window of median and MAD `stats`, its scale max(1.4826·MAD, `floor`):
+/// `Some` if it is out. A scale of zero (no floor and a MAD of zero) has
+/// nothing to measure against and flags nothing.
+fn exact<T: Scalar>(i: usize, e: T, (median, mad): (T, T), k: T, floor: T) -> Option<Outlier> {
+    let robust = mad * constant::<T>(MAD_TO_SIGMA);
+    let floored = floor > robust;
+    let scale = if floored { floor } else { robust };
     if scale.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
         return None;
     }
@@ -353,6 +427,7 @@ fn exact<T: Scalar>(i: usize, e: T, (median, mad): (T, T), k: T) -> Option<Outli
         value: to_f64(e),
         scale: to_f64(scale),
         ratio: to_f64(distance / scale),
+        floored,
     })
 }
 
@@ -703,6 +778,53 @@ mod tests {
                 bisected,
                 "trial {trial}"
             );
+        }
+    }
+
+    /// With a floor under the scale, the decisions are those of the plain
+    /// sort against max(1.4826·MAD, floor): on noise far below the floor and
+    /// far above it, with glitches, for floors that are no floor (zero,
+    /// negative, NaN, infinite).
+    #[test]
+    fn floored_flags_are_those_of_the_plain_sort() {
+        for k in [1.0, 6.0, GROSS_THRESHOLD] {
+            let mut rng = Pcg64::seed_from_u64(17);
+            let mut check = InnovationCheck::<f64, nalgebra::Const<3>>::new(k).unwrap();
+            let mut floored = 0;
+            for step in 0..6_000 {
+                let e = nalgebra::Vector3::from_fn(|i, _| {
+                    let glitch = unit(&mut rng) < 0.01;
+                    let noise = [1e-12, 1e-3, 1.0][i] * (2.0 * unit(&mut rng) - 1.0);
+                    noise + if glitch { 10.0 * unit(&mut rng) } else { 0.0 }
+                });
+                let floor = match step % 7 {
+                    0 => nalgebra::Vector3::new(0.0, -1.0, f64::NAN),
+                    1 => nalgebra::Vector3::repeat(f64::INFINITY),
+                    _ => nalgebra::Vector3::new(1e-4, 1e-4, 1e-4) * (1 + step % 3) as f64,
+                };
+                let expected = (check.len == WINDOW)
+                    .then(|| {
+                        (0..3).find_map(|i| {
+                            let (median, mad) = median_and_mad(&check.components[i].window);
+                            let f = if floor[i] > 0.0 && floor[i].is_finite() {
+                                floor[i]
+                            } else {
+                                0.0
+                            };
+                            let scale = (mad * MAD_TO_SIGMA).max(f);
+                            let distance = (e[i] - median).abs();
+                            (scale > 0.0 && distance > k * scale)
+                                .then(|| (i, (distance / scale).to_bits(), f > mad * MAD_TO_SIGMA))
+                        })
+                    })
+                    .flatten();
+                let got = check
+                    .push_with_floor(&e, &floor)
+                    .map(|o| (o.index, o.ratio.to_bits(), o.floored));
+                assert_eq!(got, expected, "k = {k}, step {step}");
+                floored += usize::from(got.is_some_and(|g| g.2));
+            }
+            assert!(floored > 0, "k = {k}: some flags are against the floor");
         }
     }
 

@@ -128,6 +128,7 @@ impl<T: Scalar> Reference<T> {
                     value: to_f64(e[i]),
                     scale: to_f64(scale),
                     ratio: to_f64(distance / scale),
+                    floored: false,
                 });
             }
         }

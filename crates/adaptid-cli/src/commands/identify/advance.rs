@@ -55,6 +55,16 @@ const JUMP_STIFFENING: f64 = 0.1;
 /// plant's.
 const MAX_JUMPS_IN_ROW: usize = 2;
 
+/// The innovation check measures ε against a scale of at least this share of
+/// each state's range over the samples used so far. On data without noise
+/// the MAD of ε is rounding (10⁻¹⁰), and the first samples after an input
+/// step (ε of 10⁻³ on a signal of 1) scored 10⁴ to 10⁹ robust deviations:
+/// 32 good samples in a row were skipped and θ̂ wrecked, or the skipped rows
+/// made a gap that stopped the run. With the floor, the check at k = 1000
+/// flags, on clean data, an ε beyond a tenth of the state's range: faults of
+/// the data still, and a spike of 10⁴ times the signal as before.
+pub const OUTLIER_RANGE_FLOOR: f64 = 1e-4;
+
 /// The longest step at which the integrator is stable for ε̇ = A_m ε along
 /// the real axis: |hλ| ≤ 2 for Euler and Heun, ≤ 2.785 for RK4 (where
 /// |R(z)| = 1 on the negative real axis), λ the eigenvalue of A_m of largest
@@ -165,6 +175,11 @@ pub struct Identification<'a> {
     /// Per state, the fastest |Δx|/Δt over the intervals crossed, for the
     /// jump test.
     peak_rate: Vec<f64>,
+    /// Per state, the least and the largest value used (held values left
+    /// out), for the innovation check's floor.
+    range: Vec<(f64, f64)>,
+    /// The floor of each state's scale in the innovation check, a buffer.
+    floor: Vec<f64>,
     /// Samples in a row the jump test took for faults.
     jumps_in_row: usize,
     /// Whether the sample being advanced to had a jump held (for the
@@ -222,6 +237,8 @@ impl<'a> Identification<'a> {
             trail: Trail::default(),
             trust: super::trust::Trust::default(),
             peak_rate: vec![0.0; settings_states],
+            range: Vec::new(),
+            floor: Vec::new(),
             jumps_in_row: 0,
             held_jump: false,
         }
@@ -415,6 +432,7 @@ impl<'a> Identification<'a> {
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
+            self.range = sample.x.iter().map(|&v| (v, v)).collect();
             self.checks
                 .first(sample.t, (&sample.x, &sample.u), self.id.x_hat());
             self.trail.take(sample.t, || self.id.theta());
@@ -831,6 +849,12 @@ impl<'a> Identification<'a> {
                 *peak = change / dt;
             }
         }
+        for (i, ((lo, hi), &v)) in self.range.iter_mut().zip(&sample.x).enumerate() {
+            if !(any_held && sample.held.contains(&i)) {
+                *lo = lo.min(v);
+                *hi = hi.max(v);
+            }
+        }
         self.trust.crossed(dt, line);
         let held_jump = std::mem::take(&mut self.held_jump);
         if flagged || held_jump {
@@ -878,13 +902,27 @@ impl<'a> Identification<'a> {
         let x_hat = self.id.x_hat();
         self.eps
             .extend(sample.x.iter().zip(x_hat).map(|(x, xh)| x - xh));
-        let out = self.check.push(&self.eps)?;
+        self.floor.clear();
+        self.floor.extend(
+            self.range
+                .iter()
+                .map(|(lo, hi)| OUTLIER_RANGE_FLOOR * (hi - lo)),
+        );
+        let out = self.check.push(&self.eps, &self.floor)?;
         let s = &self.settings;
         let column = s.state_columns[out.index] + 1;
-        let message = format!(
-            "column `{}`: outlier, ε = x − x̂ = {:.4e} is {:.3e} robust standard deviations ({:.3e}) from the median of the last 64 samples (k = {})",
-            s.cfg.data.states[out.index], out.value, out.ratio, out.scale, s.outliers.k
-        );
+        let name = &s.cfg.data.states[out.index];
+        let message = if out.floored {
+            format!(
+                "column `{name}`: outlier, ε = x − x̂ = {:.4e} is {:.3e} times the check's least scale ({:.3e}, {OUTLIER_RANGE_FLOOR:e} of the state's range so far, above the robust standard deviation of the last 64 samples) from their median (k = {})",
+                out.value, out.ratio, out.scale, s.outliers.k
+            )
+        } else {
+            format!(
+                "column `{name}`: outlier, ε = x − x̂ = {:.4e} is {:.3e} robust standard deviations ({:.3e}) from the median of the last 64 samples (k = {})",
+                out.value, out.ratio, out.scale, s.outliers.k
+            )
+        };
         Some((
             out.index,
             self.outlier_incident(sample.line, column, message, summary),
