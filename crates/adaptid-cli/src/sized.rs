@@ -990,12 +990,21 @@ pub struct Innovation {
 }
 
 impl Innovation {
-    /// Tests ε (n entries) against the window, each component's scale at
-    /// least its `floor`, then adds it to the window.
-    pub fn push(&mut self, eps: &[f64], floor: &[f64]) -> Option<Outlier> {
-        fill(&mut self.eps, eps);
-        fill(&mut self.floor, floor);
+    /// Tests ε = x − x̂ (n entries each) against the window, each
+    /// component's scale at least its floor ([`set_floor`](Self::set_floor)),
+    /// then adds it to the window.
+    pub fn push(&mut self, x: &[f64], x_hat: &[f64]) -> Option<Outlier> {
+        for (e, (a, b)) in self.eps.iter_mut().zip(x.iter().zip(x_hat)) {
+            *e = a - b;
+        }
         self.check.push_with_floor(&self.eps, &self.floor)
+    }
+
+    /// The floor under state i's scale from now on (0 at the start).
+    pub fn set_floor(&mut self, i: usize, floor: f64) {
+        if let Some(f) = self.floor.get_mut(i) {
+            *f = floor;
+        }
     }
 }
 

@@ -87,6 +87,18 @@ pub fn stable_step(a_m: &nalgebra::DMatrix<f64>, integrator: IntegratorKind) -> 
     }
 }
 
+/// The step of an interval of `dt` crossed in `pieces`: dt itself for one
+/// (the same number, x / 1 = x), without the division the sample would
+/// otherwise wait on.
+#[inline]
+fn per_piece(dt: f64, pieces: usize) -> f64 {
+    if pieces == 1 {
+        dt
+    } else {
+        dt / pieces as f64
+    }
+}
+
 /// The message of a [`CliError::Data`] without its location.
 fn incident_message(err: &CliError) -> String {
     match err {
@@ -161,8 +173,6 @@ pub struct Identification<'a> {
     confidence: IntervalTrack,
     /// The gated parameter along the run.
     gate: Option<GateTrack>,
-    /// ε of the sample being checked, kept to spare an allocation a sample.
-    eps: Vec<f64>,
     /// The used samples for the bootstrap, and the identifier its replicates
     /// build, when `confidence.method = "bootstrap"`.
     bootstrap: Option<(Replay, IdentifierModel)>,
@@ -176,10 +186,8 @@ pub struct Identification<'a> {
     /// jump test.
     peak_rate: Vec<f64>,
     /// Per state, the least and the largest value used (held values left
-    /// out), for the innovation check's floor.
+    /// out): the innovation check's floor is [`OUTLIER_RANGE_FLOOR`] of it.
     range: Vec<(f64, f64)>,
-    /// The floor of each state's scale in the innovation check, a buffer.
-    floor: Vec<f64>,
     /// Samples in a row the jump test took for faults.
     jumps_in_row: usize,
     /// Whether the sample being advanced to had a jump held (for the
@@ -231,14 +239,12 @@ impl<'a> Identification<'a> {
             extra_steps: 0.0,
             confidence: IntervalTrack::new(confidence),
             gate,
-            eps: Vec::new(),
             bootstrap,
             spare: None,
             trail: Trail::default(),
             trust: super::trust::Trust::default(),
             peak_rate: vec![0.0; settings_states],
             range: Vec::new(),
-            floor: Vec::new(),
             jumps_in_row: 0,
             held_jump: false,
         }
@@ -395,7 +401,7 @@ impl<'a> Identification<'a> {
         loop {
             let result = self
                 .id
-                .advance_in(start, end, dt / pieces as f64, update, pieces);
+                .advance_in(start, end, per_piece(dt, pieces), update, pieces);
             match result {
                 Err(adaptid_core::Error::LostDefiniteness { .. }) if pieces < MAX_SPLIT => {
                     // The failed try's steps count against the run's budget
@@ -708,7 +714,7 @@ impl<'a> Identification<'a> {
         pieces: usize,
     ) -> Result<usize, CliError> {
         let stable_step = self.settings.stable_step;
-        if dt / pieces as f64 > stable_step {
+        if per_piece(dt, pieces) > stable_step {
             // Half the limit: the method then damps the fastest mode instead of
             // sitting at its margin (RK4's |R(−1.39)| = 0.28).
             let needed = (dt / (0.5 * stable_step)).ceil();
@@ -831,7 +837,7 @@ impl<'a> Identification<'a> {
             self.last = Some(prev);
             return Ok(Flow::Stop(err));
         }
-        let step = dt / pieces as f64;
+        let step = per_piece(dt, pieces);
         self.intervals += 1;
         let any_held = !(sample.held.is_empty() && prev.held.is_empty());
         for (i, (peak, (b, a))) in self
@@ -850,9 +856,10 @@ impl<'a> Identification<'a> {
             }
         }
         for (i, ((lo, hi), &v)) in self.range.iter_mut().zip(&sample.x).enumerate() {
-            if !(any_held && sample.held.contains(&i)) {
+            if (v < *lo || v > *hi) && !(any_held && sample.held.contains(&i)) {
                 *lo = lo.min(v);
                 *hi = hi.max(v);
+                self.check.set_floor(i, OUTLIER_RANGE_FLOOR * (*hi - *lo));
             }
         }
         self.trust.crossed(dt, line);
@@ -898,17 +905,7 @@ impl<'a> Identification<'a> {
         sample: &Sample,
         summary: &mut IdentifySummary,
     ) -> Option<(usize, CliError)> {
-        self.eps.clear();
-        let x_hat = self.id.x_hat();
-        self.eps
-            .extend(sample.x.iter().zip(x_hat).map(|(x, xh)| x - xh));
-        self.floor.clear();
-        self.floor.extend(
-            self.range
-                .iter()
-                .map(|(lo, hi)| OUTLIER_RANGE_FLOOR * (hi - lo)),
-        );
-        let out = self.check.push(&self.eps, &self.floor)?;
+        let out = self.check.push(&sample.x, self.id.x_hat())?;
         let s = &self.settings;
         let column = s.state_columns[out.index] + 1;
         let name = &s.cfg.data.states[out.index];

@@ -198,12 +198,11 @@ impl Checks {
         self.events.kinds.push(kind);
         let v = &mut self.events.values;
         v.reserve(kind.len(self.shape));
-        // Value by value: a few entries each, where `extend_from_slice`
-        // calls `memcpy`.
+        // `extend` over copied entries: a plain loop with the length set once
+        // (`push` stored and reloaded it per entry, a chain through memory;
+        // `extend_from_slice` calls `memcpy` for a few entries).
         for part in [head].into_iter().chain(parts) {
-            for &a in part {
-                v.push(a);
-            }
+            v.extend(part.iter().copied());
         }
         self.due();
     }
