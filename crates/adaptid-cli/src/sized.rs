@@ -986,7 +986,6 @@ where
 pub struct Innovation {
     check: InnovationCheck<f64, Dyn>,
     eps: OVector<f64, Dyn>,
-    floor: OVector<f64, Dyn>,
 }
 
 impl Innovation {
@@ -997,14 +996,12 @@ impl Innovation {
         for (e, (a, b)) in self.eps.iter_mut().zip(x.iter().zip(x_hat)) {
             *e = a - b;
         }
-        self.check.push_with_floor(&self.eps, &self.floor)
+        self.check.push(&self.eps)
     }
 
-    /// The floor under state i's scale from now on (0 at the start).
+    /// The floor under state i's scale from now on (none at the start).
     pub fn set_floor(&mut self, i: usize, floor: f64) {
-        if let Some(f) = self.floor.get_mut(i) {
-            *f = floor;
-        }
+        self.check.set_floor(i, floor);
     }
 }
 
@@ -1016,7 +1013,6 @@ pub fn innovation(n: usize, k: f64) -> Result<Innovation, Error> {
     Ok(Innovation {
         check: InnovationCheck::<f64, Dyn>::with_states(k, Dyn(n))?,
         eps: OVector::zeros_generic(Dyn(n), U1),
-        floor: OVector::zeros_generic(Dyn(n), U1),
     })
 }
 

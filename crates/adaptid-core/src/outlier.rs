@@ -65,7 +65,7 @@ pub struct Outlier {
     pub value: f64,
     /// The scale εᵢ was measured against: the robust standard deviation
     /// 1.4826·MAD of εᵢ over the window, or the floor given to
-    /// [`push_with_floor`](InnovationCheck::push_with_floor) where that is larger.
+    /// [`set_floor`](InnovationCheck::set_floor) where that is larger.
     pub scale: f64,
     /// |εᵢ − median| / scale.
     pub ratio: f64,
@@ -109,6 +109,8 @@ struct Component<T> {
     /// NaNs in the window: while any is there the window has no order, and
     /// the statistics are taken the slow way, as a plain sort would.
     nans: usize,
+    /// The floor under the scale (0: none), [`InnovationCheck::set_floor`].
+    floor: T,
 }
 
 impl<T: Scalar, const N: usize> InnovationCheck<T, Const<N>> {
@@ -156,6 +158,7 @@ where
                     window: [T::zero(); WINDOW],
                     sorted: [T::zero(); WINDOW],
                     nans: 0,
+                    floor: T::zero(),
                 },
             ),
             len: 0,
@@ -209,18 +212,18 @@ where
     /// For an ε of another length than the check's states (possible only at
     /// run-time sizes).
     pub fn push(&mut self, eps: &OVector<T, N>) -> Option<Outlier> {
-        let flagged = self.test_floored(eps, |_| T::zero());
+        let flagged = self.test(eps);
         self.add(eps);
         flagged
     }
 
-    /// [`push`](Self::push) with a floor under each component's scale: εᵢ is
-    /// measured against max(1.4826·MAD, floorᵢ). On data without noise the
-    /// MAD of ε falls to rounding (10⁻¹⁰ of the signal), and the first
-    /// samples after an input step, where ε moves by 10⁻³, would score 10⁴
-    /// to 10⁹ robust deviations; a floor tied to the signal's own scale
-    /// keeps such a check for faults of the data. A floor that is not
-    /// finite or not positive is no floor.
+    /// Sets a floor under component i's scale from now on: εᵢ is measured
+    /// against max(1.4826·MAD, floor). On data without noise the MAD of ε
+    /// falls to rounding (10⁻¹⁰ of the signal), and the first samples after
+    /// an input step, where ε moves by 10⁻³, would score 10⁴ to 10⁹ robust
+    /// deviations; a floor tied to the signal's own scale keeps such a check
+    /// for faults of the data. A floor that is not finite or not positive
+    /// is no floor (the default), as is an i beyond the states.
     ///
     /// ```
     /// use adaptid_core::outlier::{InnovationCheck, WINDOW};
@@ -229,32 +232,29 @@ where
     ///     InnovationCheck::<f64, nalgebra::U1>::new(1000.0)?,
     ///     InnovationCheck::<f64, nalgebra::U1>::new(1000.0)?,
     /// );
-    /// let floor = Vector1::new(1e-4);
+    /// floored.set_floor(0, 1e-4);
     /// for k in 0..WINDOW {
     ///     // Clean data: ε is rounding.
     ///     let e = Vector1::new(1e-12 * (k as f64).sin());
     ///     bare.push(&e);
-    ///     floored.push_with_floor(&e, &floor);
+    ///     floored.push(&e);
     /// }
     /// let step = Vector1::new(5e-3); // ε after an input step
     /// assert!(bare.push(&step).is_some());
-    /// assert!(floored.push_with_floor(&step, &floor).is_none());
-    /// let fault = floored.push_with_floor(&Vector1::new(10.0), &floor).expect("a fault");
+    /// assert!(floored.push(&step).is_none());
+    /// let fault = floored.push(&Vector1::new(10.0)).expect("a fault");
     /// assert!(fault.floored && fault.scale == 1e-4);
     /// # Ok::<(), adaptid_core::Error>(())
     /// ```
-    ///
-    /// # Panics
-    /// As [`push`](Self::push), and for a floor of another length.
-    pub fn push_with_floor(
-        &mut self,
-        eps: &OVector<T, N>,
-        floor: &OVector<T, N>,
-    ) -> Option<Outlier> {
-        assert_eq!(floor.len(), eps.len(), "one floor per state");
-        let flagged = self.test_floored(eps, |i| floor[i]);
-        self.add(eps);
-        flagged
+    pub fn set_floor(&mut self, i: usize, floor: T) {
+        if let Some(c) = self.components.as_mut_slice().get_mut(i) {
+            // NaN and negative floors fail `>`: no floor.
+            c.floor = if floor > T::zero() && floor.is_finite() {
+                floor
+            } else {
+                T::zero()
+            };
+        }
     }
 
     /// Adds ε to the windows.
@@ -280,11 +280,6 @@ where
     /// # Panics
     /// As [`push`](Self::push).
     pub fn test(&self, eps: &OVector<T, N>) -> Option<Outlier> {
-        self.test_floored(eps, |_| T::zero())
-    }
-
-    /// The test of component i against max(1.4826·MAD, `floor(i)`).
-    fn test_floored(&self, eps: &OVector<T, N>, floor: impl Fn(usize) -> T) -> Option<Outlier> {
         assert_eq!(
             eps.len(),
             self.components.len(),
@@ -300,17 +295,10 @@ where
             .zip(eps.as_slice())
             .enumerate()
             .find_map(|(i, (c, &e))| {
-                // NaN and negative floors fail `>`: no floor.
-                let f = floor(i);
-                let f = if f > T::zero() && f.is_finite() {
-                    f
-                } else {
-                    T::zero()
-                };
-                if c.clears(e, k, f) {
+                if c.clears(e, k) {
                     return None;
                 }
-                exact(i, e, c.sorted_stats(), k, f)
+                exact(i, e, c.sorted_stats(), k, c.floor)
             })
     }
 }
@@ -375,10 +363,10 @@ impl<T: Scalar> Component<T> {
     /// monotone), and the MAD is formed only near the threshold. `false`
     /// (decide exactly) while the window holds a NaN or the median is not
     /// finite (where the deviations lose their order).
-    /// `scale_floor` (≥ 0) is the floor under the scale: the scale is then at
+    /// With a floor set ([`InnovationCheck::set_floor`]) the scale is at
     /// least the larger of the two floors.
     #[inline]
-    fn clears(&self, e: T, k: T, scale_floor: T) -> bool {
+    fn clears(&self, e: T, k: T) -> bool {
         if self.nans > 0 || !e.is_finite() {
             return false;
         }
@@ -387,8 +375,8 @@ impl<T: Scalar> Component<T> {
             return false;
         }
         let floor = mad_floor(&self.sorted, median) * constant::<T>(MAD_TO_SIGMA);
-        let floor = if scale_floor > floor {
-            scale_floor
+        let floor = if self.floor > floor {
+            self.floor
         } else {
             floor
         };
@@ -818,8 +806,11 @@ mod tests {
                         })
                     })
                     .flatten();
+                for (i, &f) in floor.iter().enumerate() {
+                    check.set_floor(i, f);
+                }
                 let got = check
-                    .push_with_floor(&e, &floor)
+                    .push(&e)
                     .map(|o| (o.index, o.ratio.to_bits(), o.floored));
                 assert_eq!(got, expected, "k = {k}, step {step}");
                 floored += usize::from(got.is_some_and(|g| g.2));
