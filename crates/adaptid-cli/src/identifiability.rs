@@ -836,26 +836,46 @@ fn drift_of_change(names: &[String], end: &[f64], change: &[f64]) -> Vec<Drift> 
 
 /// The lines of the text report.
 pub fn print(r: &Identifiability) {
+    for line in report_lines(r) {
+        println!("{line}");
+    }
+}
+
+/// The text report's lines: the Gram matrix's summary, one line per poorly
+/// excited eigenspace, the warning.
+fn report_lines(r: &Identifiability) -> Vec<String> {
     let cond = r.condition.map_or("∞".to_string(), |c| format!("{c:.3e}"));
-    println!(
+    let mut lines = vec![format!(
         "  identifiability: Gram λ_min {:.3e}, λ_max {:.3e}, condition {cond}, rank {} of {}",
         r.lambda_min, r.lambda_max, r.rank, r.p
-    );
-    for d in &r.poorly_excited {
-        let on: Vec<String> = d
+    )];
+    // The directions of one repeated eigenvalue share their parameters (the
+    // shares are the eigenspace's): one line for them, not one each.
+    for group in r
+        .poorly_excited
+        .chunk_by(|a, b| a.parameters == b.parameters)
+    {
+        let on: Vec<String> = group[0]
             .parameters
             .iter()
             .map(|(n, s)| format!("{n} {:.0} %", 100.0 * s))
             .collect();
-        println!(
-            "    poorly excited: λ {:.3e} on {}",
-            d.eigenvalue,
-            on.join(", ")
-        );
+        let lambda = match group {
+            [one] => format!("λ {:.3e}", one.eigenvalue),
+            [first, .., last] => format!(
+                "{} directions, λ {:.3e} to {:.3e},",
+                group.len(),
+                first.eigenvalue,
+                last.eigenvalue
+            ),
+            [] => continue,
+        };
+        lines.push(format!("    poorly excited: {lambda} on {}", on.join(", ")));
     }
     if let Some(w) = &r.warning {
-        println!("  WARNING: {w}");
+        lines.push(format!("  WARNING: {w}"));
     }
+    lines
 }
 
 /// θ̂ against an independent fit of the same data: the equation-error least
@@ -1742,6 +1762,39 @@ mod gram_tests {
         // Two rows only (a coarse record_every) would have shown nothing.
         let first = theta(0);
         assert!(drift(&names, &[(0.0, &first), ((samples - 1) as f64, &end)]).is_empty());
+    }
+
+    /// The directions of a repeated small eigenvalue are one line of the
+    /// text report (they had been one line each, the same parameters and
+    /// shares repeated); summary.json keeps one entry per eigenvalue.
+    #[test]
+    fn a_repeated_small_eigenvalue_is_one_line_of_the_report() {
+        let names: Vec<String> = (0..4).map(|j| format!("θ{j}")).collect();
+        let g = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 1.0, 1e-12, 1e-12]));
+        let report = Gram::from_matrix(g, 1.0).report(&names, &[]);
+        assert_eq!(report.poorly_excited.len(), 2);
+        let lines = report_lines(&report);
+        let weak: Vec<&String> = lines
+            .iter()
+            .filter(|l| l.contains("poorly excited:"))
+            .collect();
+        assert_eq!(weak.len(), 1, "{lines:?}");
+        assert!(
+            weak[0].contains("2 directions") && weak[0].contains("θ2 100 %, θ3 100 %"),
+            "{}",
+            weak[0]
+        );
+        // Two distinct small eigenvalues on distinct parameters: two lines.
+        let g = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 1.0, 1e-12, 1e-5]));
+        let lines = report_lines(&Gram::from_matrix(g, 1.0).report(&names, &[]));
+        assert_eq!(
+            lines
+                .iter()
+                .filter(|l| l.contains("poorly excited: λ"))
+                .count(),
+            2,
+            "{lines:?}"
+        );
     }
 
     /// A poorly excited run whose one column is 2000 times the median's is

@@ -19,7 +19,17 @@ fn data(tail: &str) -> String {
 
 /// Runs identify on `csv` with the oscillator setup and `data_extra` keys.
 fn identify(dir: &std::path::Path, csv: &str, data_extra: &str) -> assert_cmd::assert::Assert {
-    let d = file(dir, "data.csv", csv);
+    identify_bytes(dir, csv.as_bytes(), data_extra)
+}
+
+/// [`identify`] on a data file of any bytes (text or not).
+fn identify_bytes(
+    dir: &std::path::Path,
+    csv: &[u8],
+    data_extra: &str,
+) -> assert_cmd::assert::Assert {
+    let d = dir.join("data.csv");
+    std::fs::write(&d, csv).unwrap();
     let c = file(dir, "id.toml", &oscillator_id(data_extra));
     adaptid()
         .arg("identify")
@@ -301,18 +311,7 @@ fn bytes_that_are_not_text_in_a_column_not_used_are_not_read() {
         );
         bytes.extend_from_slice(if k == 3 { b"caf\xe9\n" } else { b"ok\n" });
     }
-    let d = dir.path().join("data.csv");
-    std::fs::write(&d, bytes).unwrap();
-    let c = file(dir.path(), "id.toml", &oscillator_id(""));
-    adaptid()
-        .arg("identify")
-        .arg(&d)
-        .arg("--config")
-        .arg(&c)
-        .arg("--out")
-        .arg(dir.path().join("out"))
-        .assert()
-        .code(0);
+    identify_bytes(dir.path(), &bytes, "").code(0);
     assert_eq!(estimate_rows(dir.path()).len(), 6, "every row used");
 }
 
@@ -321,17 +320,7 @@ fn bytes_that_are_not_text_are_a_bad_value_of_their_column() {
     let dir = tempfile::tempdir().unwrap();
     let mut bytes = data("").into_bytes();
     bytes.extend_from_slice(b"0.05,0.1,\xff\xfe,0\n");
-    let d = dir.path().join("data.csv");
-    std::fs::write(&d, bytes).unwrap();
-    let c = file(dir.path(), "id.toml", &oscillator_id(""));
-    adaptid()
-        .arg("identify")
-        .arg(&d)
-        .arg("--config")
-        .arg(&c)
-        .arg("--out")
-        .arg(dir.path().join("out"))
-        .assert()
+    identify_bytes(dir.path(), &bytes, "")
         .code(1)
         .stderr(predicate::str::contains(
             "data.csv:7:3: column `x1`: `\\xff\\xfe` is not valid UTF-8 text",
