@@ -1544,6 +1544,21 @@ fn a_step_on_data_without_noise_is_not_taken_for_an_outlier() {
     for (got, want) in theta_of(&summary).iter().zip(plant) {
         assert!((got - want).abs() < 1e-3, "θ̂ {got} for {want}");
     }
+    // Read with a held update (x held too), the same log keeps an error of
+    // order Δt in ε; the warning names the update that fits these data.
+    let held = std::fs::read_to_string(&config)
+        .unwrap()
+        .replace("update = \"held_inputs\"", "update = \"held\"");
+    let held = file(dir.path(), "held.toml", &held);
+    let (code, summary, err) = run_identify(&data, &held, &dir.path().join("held"));
+    assert_eq!(code, Some(0), "{err}");
+    let warning = summary["prediction"]["warning"]
+        .as_str()
+        .unwrap_or_default();
+    assert!(
+        warning.contains("\"held_inputs\" for inputs held"),
+        "{summary}"
+    );
     let data = file(dir.path(), "faulty.csv", &faulty);
     let faulty_config = std::fs::read_to_string(&config)
         .unwrap()
