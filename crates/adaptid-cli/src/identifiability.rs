@@ -134,6 +134,10 @@ pub struct Direction {
     /// share: vᵢ² of the unit eigenvector, or for a repeated eigenvalue the
     /// squared length of eᵢ's projection onto its eigenspace ([`CLUSTER`]).
     pub parameters: Vec<(String, f64)>,
+    /// Which repeated eigenvalue (cluster) it belongs to, counted from the
+    /// smallest: the text report prints one line per cluster.
+    #[serde(skip)]
+    pub cluster: usize,
 }
 
 /// A parameter still moving at the end of the run.
@@ -499,7 +503,10 @@ impl Gram {
             .filter(|&i| eig.eigenvalues[i] * MAX_CONDITION < lambda_max || lambda_max <= 0.0)
             .collect();
         let mut poorly_excited = Vec::with_capacity(weak.len());
-        for cluster in clusters(&weak, |i| eig.eigenvalues[i], CLUSTER * lambda_max.abs()) {
+        for (index, cluster) in clusters(&weak, |i| eig.eigenvalues[i], CLUSTER * lambda_max.abs())
+            .into_iter()
+            .enumerate()
+        {
             // A repeated eigenvalue (the full (A, B) form's G is n copies of
             // one block) has no one eigenvector: the solver returns some basis
             // of its eigenspace, which the rounding of G turns. A parameter's
@@ -521,6 +528,7 @@ impl Gram {
                 poorly_excited.push(Direction {
                     eigenvalue: eig.eigenvalues[i],
                     parameters: parameters.clone(),
+                    cluster: index,
                 });
             }
         }
@@ -851,10 +859,7 @@ fn report_lines(r: &Identifiability) -> Vec<String> {
     )];
     // The directions of one repeated eigenvalue share their parameters (the
     // shares are the eigenspace's): one line for them, not one each.
-    for group in r
-        .poorly_excited
-        .chunk_by(|a, b| a.parameters == b.parameters)
-    {
+    for group in r.poorly_excited.chunk_by(|a, b| a.cluster == b.cluster) {
         let on: Vec<String> = group[0]
             .parameters
             .iter()

@@ -422,12 +422,12 @@ impl PredictionTrack {
             // Under held updates the error of order Δt a converged θ̂ keeps
             // can be the cause: the fix is then the update, not the gain.
             let held = if self.curvature_factor == HELD_CURVATURE_FACTOR {
-                "; or run.update = \"held\", which holds x over each interval too and leaves an error of order Δt in ε however good θ̂ is: \"held_inputs\" for inputs held between samples, \"interpolated\" for smooth ones"
+                "; but under run.update = \"held\" the held x alone leaves an error of order Δt in ε however good θ̂ is: use \"held_inputs\" for inputs held between samples, \"interpolated\" for smooth ones, and see whether it stays"
             } else {
                 ""
             };
             parts.push(format!(
-                "over the last {:.0} % of the run the prediction error stays far above the measurement noise estimated from the data ({}): θ̂ has not converged to a model of these data (a larger gain, a longer record, a narrower dead zone, or a model that fits the plant{held})",
+                "over the last {:.0} % of the run the prediction error stays far above the measurement noise estimated from the data ({}): θ̂ has not converged to a model of these data (a larger gain, a longer record, a narrower dead zone, or a model that fits the plant){held}",
                 100.0 * DRIFT_WINDOW,
                 worst.join("; ")
             ));

@@ -316,6 +316,17 @@ fn bytes_that_are_not_text_in_a_column_not_used_are_not_read() {
 }
 
 #[test]
+fn a_number_in_unicode_white_space_is_read() {
+    // A no-break space around a value, as a spreadsheet may write it: the
+    // fast parse refuses it, the trimmed one reads it, as before.
+    let dir = tempfile::tempdir().unwrap();
+    let csv = data("").replacen("\n0.01,", "\n\u{a0}0.01\u{a0},", 1);
+    assert!(csv.contains('\u{a0}'));
+    identify_bytes(dir.path(), csv.as_bytes(), "").code(0);
+    assert_eq!(estimate_rows(dir.path()).len(), 5);
+}
+
+#[test]
 fn bytes_that_are_not_text_are_a_bad_value_of_their_column() {
     let dir = tempfile::tempdir().unwrap();
     let mut bytes = data("").into_bytes();

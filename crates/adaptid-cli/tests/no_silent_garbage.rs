@@ -1528,7 +1528,14 @@ fn a_step_on_data_without_noise_is_not_taken_for_an_outlier() {
             _ => -1.0,
         };
         clean += &format!("{t},{},{},{u}\n", x[0], x[1]);
-        let glitch = if k == 12_000 { 0.5 } else { 0.0 };
+        // A spike among the first samples, before any check runs, must not
+        // raise the floor for the rest of the run: the later glitch of half
+        // the signal is still caught.
+        let glitch = match k {
+            10 => 20.0,
+            12_000 => 0.5,
+            _ => 0.0,
+        };
         faulty += &format!("{t},{},{},{u}\n", x[0] + glitch, x[1]);
         x = phi * x + gamma * u;
     }

@@ -7,10 +7,11 @@
 //! component εᵢ with the median and the median absolute deviation (MAD) of the
 //! last [`WINDOW`] samples' εᵢ, and flags the sample when
 //!
-//! |εᵢ − median| > k · 1.4826 · MAD
+//! |εᵢ − median| > k · max(1.4826 · MAD, floorᵢ)
 //!
 //! for some i (1.4826·MAD estimates a standard deviation for Gaussian data, so
-//! k = 6 is a six-sigma test). Every sample enters the window, flagged or not:
+//! k = 6 is a six-sigma test; floorᵢ is 0 unless
+//! [`InnovationCheck::set_floor`] gives one). Every sample enters the window, flagged or not:
 //! the median and the MAD ignore a few outliers, and a lasting change of level
 //! is the new normal after half a window instead of being flagged forever.
 //!
@@ -191,8 +192,8 @@ where
 
     /// Tests the sample's ε against the window, then adds it to the window;
     /// `Some` names the first component that is out. Until the window is full
-    /// nothing is flagged, nor is a component whose MAD is zero (no scale to
-    /// measure against).
+    /// nothing is flagged, nor is a component whose MAD is zero and that has
+    /// no floor (no scale to measure against).
     ///
     /// ```
     /// use adaptid_core::outlier::{InnovationCheck, WINDOW};
@@ -219,8 +220,8 @@ where
 
     /// Sets a floor under component i's scale from now on: εᵢ is measured
     /// against max(1.4826·MAD, floor). On data without noise the MAD of ε
-    /// falls to rounding (10⁻¹⁰ of the signal), and the first samples after
-    /// an input step, where ε moves by 10⁻³, would score 10⁴ to 10⁹ robust
+    /// falls to rounding (10⁻⁸ of the signal), and the first samples after
+    /// an input step, where ε moves by 10⁻³, would score 10³ to 10⁵ robust
     /// deviations; a floor tied to the signal's own scale keeps such a check
     /// for faults of the data. A floor that is not finite or not positive
     /// is no floor (the default), as is an i beyond the states.
@@ -404,7 +405,13 @@ impl<T: Scalar> Component<T> {
 /// nothing to measure against and flags nothing.
 fn exact<T: Scalar>(i: usize, e: T, (median, mad): (T, T), k: T, floor: T) -> Option<Outlier> {
     let robust = mad * constant::<T>(MAD_TO_SIGMA);
-    let floored = floor > robust;
+    // A floor holds against a MAD that is not a number too (a window with
+    // non-finite values): `floor > NaN` would have dropped it.
+    let floored = floor > T::zero()
+        && !matches!(
+            robust.partial_cmp(&floor),
+            Some(core::cmp::Ordering::Greater | core::cmp::Ordering::Equal)
+        );
     let scale = if floored { floor } else { robust };
     if scale.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
         return None;
@@ -788,7 +795,7 @@ mod tests {
                 let floor = match step % 7 {
                     0 => nalgebra::Vector3::new(0.0, -1.0, f64::NAN),
                     1 => nalgebra::Vector3::repeat(f64::INFINITY),
-                    _ => nalgebra::Vector3::new(1e-4, 1e-4, 1e-4) * (1 + step % 3) as f64,
+                    _ => nalgebra::Vector3::new(1e-4, 3e-3, 0.5) * (1 + step % 3) as f64,
                 };
                 let expected = (check.len == WINDOW)
                     .then(|| {
@@ -817,6 +824,26 @@ mod tests {
             }
             assert!(floored > 0, "k = {k}: some flags are against the floor");
         }
+    }
+
+    /// A floor holds when the window's MAD is not a number: a non-finite ε
+    /// is flagged against the floor (it had been passed, the scale NaN).
+    #[test]
+    fn a_floor_holds_against_a_window_of_non_finite_values() {
+        let mut check = InnovationCheck::<f64, nalgebra::Const<1>>::new(GROSS_THRESHOLD).unwrap();
+        check.set_floor(0, 1e-3);
+        for k in 0..WINDOW {
+            let e = if k % 2 == 0 {
+                f64::INFINITY
+            } else {
+                f64::NEG_INFINITY
+            };
+            check.push(&nalgebra::Vector1::new(e));
+        }
+        let out = check
+            .push(&nalgebra::Vector1::new(f64::NAN))
+            .expect("flagged");
+        assert!(out.floored && out.scale == 1e-3, "{out:?}");
     }
 
     /// The floor the check screens with is never above the MAD, on windows

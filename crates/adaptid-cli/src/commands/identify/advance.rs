@@ -4,6 +4,8 @@
 
 use std::path::Path;
 
+use adaptid_core::outlier::WINDOW;
+
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
 use crate::error::CliError;
@@ -56,9 +58,9 @@ const JUMP_STIFFENING: f64 = 0.1;
 const MAX_JUMPS_IN_ROW: usize = 2;
 
 /// The innovation check measures ε against a scale of at least this share of
-/// each state's range over the samples used so far. On data without noise
-/// the MAD of ε is rounding (10⁻¹⁰), and the first samples after an input
-/// step (ε of 10⁻³ on a signal of 1) scored 10⁴ to 10⁹ robust deviations:
+/// each state's range over the samples it has passed so far. On data without
+/// noise the MAD of ε is rounding (10⁻⁸ on a signal of 1), and the first
+/// samples after an input step scored 10³ to 10⁵ robust deviations:
 /// 32 good samples in a row were skipped and θ̂ wrecked, or the skipped rows
 /// made a gap that stopped the run. With the floor, the check at k = 1000
 /// flags, on clean data, an ε beyond a tenth of the state's range: faults of
@@ -185,8 +187,9 @@ pub struct Identification<'a> {
     /// Per state, the fastest |Δx|/Δt over the intervals crossed, for the
     /// jump test.
     peak_rate: Vec<f64>,
-    /// Per state, the least and the largest value used (held values left
-    /// out): the innovation check's floor is [`OUTLIER_RANGE_FLOOR`] of it.
+    /// Per state, the least and the largest value of the samples the
+    /// innovation check passed on a full window (none held or flagged; empty
+    /// before the first): the check's floor is [`OUTLIER_RANGE_FLOOR`] of it.
     range: Vec<(f64, f64)>,
     /// Samples in a row the jump test took for faults.
     jumps_in_row: usize,
@@ -438,7 +441,6 @@ impl<'a> Identification<'a> {
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
-            self.range = sample.x.iter().map(|&v| (v, v)).collect();
             self.checks
                 .first(sample.t, (&sample.x, &sample.u), self.id.x_hat());
             self.trail.take(sample.t, || self.id.theta());
@@ -855,15 +857,25 @@ impl<'a> Identification<'a> {
                 *peak = change / dt;
             }
         }
-        for (i, ((lo, hi), &v)) in self.range.iter_mut().zip(&sample.x).enumerate() {
-            if (v < *lo || v > *hi) && !(any_held && sample.held.contains(&i)) {
-                *lo = lo.min(v);
-                *hi = hi.max(v);
-                self.check.set_floor(i, OUTLIER_RANGE_FLOOR * (*hi - *lo));
+        let held_jump = std::mem::take(&mut self.held_jump);
+        // The range behind the check's floor takes only samples the check
+        // has passed on a full window, nothing held or flagged in them: a
+        // glitch among the first samples, before the window is full, would
+        // otherwise widen it for good and raise the floor under every later
+        // sample (a spike of 10³ would have set it at 0.1).
+        if self.intervals > WINDOW && !(flagged || held_jump || any_held) {
+            if self.range.is_empty() {
+                self.range = sample.x.iter().map(|&v| (v, v)).collect();
+            }
+            for (i, ((lo, hi), &v)) in self.range.iter_mut().zip(&sample.x).enumerate() {
+                if v < *lo || v > *hi {
+                    *lo = lo.min(v);
+                    *hi = hi.max(v);
+                    self.check.set_floor(i, OUTLIER_RANGE_FLOOR * (*hi - *lo));
+                }
             }
         }
         self.trust.crossed(dt, line);
-        let held_jump = std::mem::take(&mut self.held_jump);
         if flagged || held_jump {
             self.trust.held(prev.line);
         } else {

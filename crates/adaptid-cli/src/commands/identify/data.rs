@@ -252,19 +252,30 @@ struct Fault {
 fn field(record: &csv::ByteRecord, k: usize, name: &str) -> Result<f64, Fault> {
     let column = k + 1;
     let raw = record.get(k).unwrap_or(b"").trim_ascii();
-    let Ok(v) = fast_float2::parse::<f64, _>(raw) else {
-        let message = match std::str::from_utf8(raw) {
-            Ok(text) => format!("column `{name}`: `{text}` is not a number"),
-            Err(_) => format!(
+    // The fast parse, then `str::parse` after a trim of any white space
+    // (a no-break space or U+0085 around the number, which `trim_ascii`
+    // leaves), so that what was read before is read still.
+    let parsed = fast_float2::parse::<f64, _>(raw)
+        .map_err(|_| ())
+        .or_else(|()| match std::str::from_utf8(raw) {
+            Ok(text) => text
+                .trim()
+                .parse::<f64>()
+                .map_err(|_| format!("column `{name}`: `{text}` is not a number")),
+            Err(_) => Err(format!(
                 "column `{name}`: `{}` is not valid UTF-8 text",
                 raw.escape_ascii()
-            ),
-        };
-        return Err(Fault {
-            column,
-            message,
-            slot: None,
+            )),
         });
+    let v = match parsed {
+        Ok(v) => v,
+        Err(message) => {
+            return Err(Fault {
+                column,
+                message,
+                slot: None,
+            })
+        }
     };
     if !v.is_finite() {
         return Err(Fault {
@@ -306,6 +317,7 @@ pub fn check_settings<'a>(
 fn csv_error(path: &Path, e: &csv::Error, line_offset: u64) -> CliError {
     let line = e.position().map_or(1, |p| p.line() + line_offset);
     let (column, message) = match e.kind() {
+        // The header only: the records are read as bytes.
         csv::ErrorKind::Utf8 { err, .. } => (
             err.field() + 1,
             format!(
@@ -362,7 +374,8 @@ enum RawRow {
     /// A record: its 1-based line, the byte it starts at, and what it holds
     /// besides its n + m values (which are in [`Batch::values`]).
     Record { line: u64, byte: u64, head: Head },
-    /// Bytes the CSV reader could not read (not UTF-8, a broken quote).
+    /// Bytes the CSV reader could not read (a broken quote; bytes that are not
+    /// UTF-8 are a fault of their field, [`field`]).
     /// Boxed: a rare row, and every row is moved at the size of the largest.
     Malformed(Box<Malformed>),
     /// The end of the file.
