@@ -199,8 +199,9 @@ pub struct PredictionTrack {
     max_abs_eps_at: f64,
     t_first: Option<f64>,
     t_last: f64,
-    /// [`CURVATURE_FACTOR`], or [`HELD_CURVATURE_FACTOR`] under held updates.
-    curvature_factor: f64,
+    /// Whether the updates hold x and u over each interval: the curvature
+    /// factor is then [`HELD_CURVATURE_FACTOR`], and the advice names the update.
+    held: bool,
 }
 
 impl PredictionTrack {
@@ -220,13 +221,13 @@ impl PredictionTrack {
             max_abs_eps_at: 0.0,
             t_first: None,
             t_last: 0.0,
-            curvature_factor: CURVATURE_FACTOR,
+            held: false,
         }
     }
 
     /// The track of a run whose updates hold x and u over each interval.
     pub fn for_held_updates(mut self) -> Self {
-        self.curvature_factor = HELD_CURVATURE_FACTOR;
+        self.held = true;
         self
     }
 
@@ -366,6 +367,11 @@ impl PredictionTrack {
             .collect();
         let rms_x: Vec<f64> = window.x2.iter().map(|&s| mean(s, window.samples)).collect();
         let curvature: Vec<f64> = (0..self.n).map(|i| window.curvature(i)).collect();
+        let curvature_factor = if self.held {
+            HELD_CURVATURE_FACTOR
+        } else {
+            CURVATURE_FACTOR
+        };
         let noise: Option<Vec<f64>> = (0..self.n).map(|i| window.noise(i)).collect();
         let scale = rms_x.iter().fold(0.0f64, |a, &v| a.max(v));
         let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| format!("x{i}"));
@@ -373,7 +379,7 @@ impl PredictionTrack {
             Some(noise) => (0..self.n)
                 .filter(|&i| {
                     rms_eps[i] > NOISE_FACTOR * noise[i]
-                        && rms_eps[i] > self.curvature_factor * curvature[i]
+                        && rms_eps[i] > curvature_factor * curvature[i]
                         && rms_eps[i] > RELATIVE_FLOOR * scale
                 })
                 .map(|i| Unconverged {
@@ -421,7 +427,7 @@ impl PredictionTrack {
                 .collect();
             // Under held updates the error of order Δt a converged θ̂ keeps
             // can be the cause: the fix is then the update, not the gain.
-            let held = if self.curvature_factor == HELD_CURVATURE_FACTOR {
+            let held = if self.held {
                 "; but under run.update = \"held\" the held x alone leaves an error of order Δt in ε however good θ̂ is: use \"held_inputs\" for inputs held between samples, \"interpolated\" for smooth ones, and see whether it stays"
             } else {
                 ""

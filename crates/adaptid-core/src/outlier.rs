@@ -11,9 +11,10 @@
 //!
 //! for some i (1.4826·MAD estimates a standard deviation for Gaussian data, so
 //! k = 6 is a six-sigma test; floorᵢ is 0 unless
-//! [`InnovationCheck::set_floor`] gives one). Every sample enters the window, flagged or not:
-//! the median and the MAD ignore a few outliers, and a lasting change of level
-//! is the new normal after half a window instead of being flagged forever.
+//! [`InnovationCheck::set_floor`] gives one). Every sample enters the window,
+//! flagged or not: the median and the MAD ignore a few outliers, and a lasting
+//! change of level is the new normal after half a window instead of being
+//! flagged forever.
 //!
 //! Everything is fixed-size, so the check runs in a `no_std` build. Each
 //! component's window is also kept sorted, updated by one shift between the
@@ -375,13 +376,13 @@ impl<T: Scalar> Component<T> {
         if !median.is_finite() {
             return false;
         }
-        let floor = mad_floor(&self.sorted, median) * constant::<T>(MAD_TO_SIGMA);
-        let floor = if self.floor > floor {
+        let least = mad_floor(&self.sorted, median) * constant::<T>(MAD_TO_SIGMA);
+        let least = if self.floor > least {
             self.floor
         } else {
-            floor
+            least
         };
-        (e - median).abs() <= k * floor
+        (e - median).abs() <= k * least
     }
 
     /// The median and MAD of the full window, from the sorted copy; the slow

@@ -252,42 +252,39 @@ struct Fault {
 fn field(record: &csv::ByteRecord, k: usize, name: &str) -> Result<f64, Fault> {
     let column = k + 1;
     let raw = record.get(k).unwrap_or(b"").trim_ascii();
-    // The fast parse, then `str::parse` after a trim of any white space
-    // (a no-break space or U+0085 around the number, which `trim_ascii`
-    // leaves), so that what was read before is read still.
-    let parsed = fast_float2::parse::<f64, _>(raw)
-        .map_err(|_| ())
-        .or_else(|()| match std::str::from_utf8(raw) {
-            Ok(text) => text
-                .trim()
-                .parse::<f64>()
-                .map_err(|_| format!("column `{name}`: `{text}` is not a number")),
-            Err(_) => Err(format!(
-                "column `{name}`: `{}` is not valid UTF-8 text",
-                raw.escape_ascii()
-            )),
-        });
-    let v = match parsed {
+    let fault = |message| Fault {
+        column,
+        message,
+        slot: None,
+    };
+    let v = match fast_float2::parse::<f64, _>(raw) {
         Ok(v) => v,
-        Err(message) => {
-            return Err(Fault {
-                column,
-                message,
-                slot: None,
-            })
-        }
+        Err(_) => slow_parse(raw, name).map_err(fault)?,
     };
     if !v.is_finite() {
-        return Err(Fault {
-            column,
-            message: format!(
-                "column `{name}`: value `{}` is not finite",
-                String::from_utf8_lossy(raw)
-            ),
-            slot: None,
-        });
+        return Err(fault(format!(
+            "column `{name}`: value `{}` is not finite",
+            String::from_utf8_lossy(raw)
+        )));
     }
     Ok(v)
+}
+
+/// A field the fast parse refused, by `str::parse` after a trim of any white
+/// space (a no-break space or U+0085 around the number, which `trim_ascii`
+/// leaves), so that what was read before is read still; the message of
+/// column `name` otherwise.
+fn slow_parse(raw: &[u8], name: &str) -> Result<f64, String> {
+    match std::str::from_utf8(raw) {
+        Ok(text) => text
+            .trim()
+            .parse::<f64>()
+            .map_err(|_| format!("column `{name}`: `{text}` is not a number")),
+        Err(_) => Err(format!(
+            "column `{name}`: `{}` is not valid UTF-8 text",
+            raw.escape_ascii()
+        )),
+    }
 }
 
 /// The checks of `[data]` made before anything is read: the sizes, distinct
