@@ -991,13 +991,14 @@ pub struct Innovation {
 impl Innovation {
     /// Tests ε = x − x̂ (n entries each) against the window, each
     /// component's scale at least its floor ([`set_floor`](Self::set_floor)),
-    /// then adds it to the window.
-    pub fn push(&mut self, x: &[f64], x_hat: &[f64]) -> Option<Outlier> {
+    /// then adds it to the window; every component that is out goes to
+    /// `flagged`, in order.
+    pub fn push_each(&mut self, x: &[f64], x_hat: &[f64], flagged: impl FnMut(Outlier)) {
         debug_assert!(x.len() == self.eps.len() && x_hat.len() == self.eps.len());
         for (e, (a, b)) in self.eps.iter_mut().zip(x.iter().zip(x_hat)) {
             *e = a - b;
         }
-        self.check.push(&self.eps)
+        self.check.push_each(&self.eps, flagged);
     }
 
     /// The floor under state i's scale from now on (none at the start).

@@ -637,6 +637,63 @@ fn a_gross_outlier_is_caught_by_the_check_that_is_always_on() {
     }
 }
 
+/// A row whose two states are both gross outliers, under `hold`: both are
+/// held. The innovation check had named only the first component that was
+/// out, so the second went into the identifier, 20 times the signal. (At
+/// 2000 times the jump test catches them first, and it held each already.)
+#[test]
+fn under_hold_every_state_that_is_out_is_held() {
+    let dir = tempfile::tempdir().unwrap();
+    let lines = oscillator_lines();
+    let rms = |col: usize| {
+        let v: Vec<f64> = lines[1..]
+            .iter()
+            .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+            .collect();
+        (v.iter().map(|v| v * v).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let row = 3000; // line 3001
+    let mut bad = lines.clone();
+    let mut f: Vec<String> = bad[row].split(',').map(str::to_string).collect();
+    f[1] = (20.0 * rms(1)).to_string();
+    f[2] = (-20.0 * rms(2)).to_string();
+    bad[row] = f.join(",");
+    // What `hold` makes of it: the row's states are those of the row before.
+    let mut held = lines.clone();
+    let before: Vec<String> = lines[row - 1].split(',').map(str::to_string).collect();
+    let mut f: Vec<String> = held[row].split(',').map(str::to_string).collect();
+    f[1].clone_from(&before[1]);
+    f[2].clone_from(&before[2]);
+    held[row] = f.join(",");
+    let bad_file = file(dir.path(), "bad.csv", &(bad.join("\n") + "\n"));
+    let held_file = file(dir.path(), "held.csv", &(held.join("\n") + "\n"));
+    let text = std::fs::read_to_string(root().join("examples/identify/oscillator.toml"))
+        .unwrap()
+        .replace(
+            "gap = \"stop\"",
+            "gap = \"stop\"\noutliers = { k = 1000.0, policy = \"hold\" }",
+        );
+    let config = file(dir.path(), "hold.toml", &text);
+    let (code, summary, err) = run_identify(&bad_file, &config, &dir.path().join("bad"));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(summary["outliers"]["count"], 2, "{}", summary["outliers"]);
+    let columns: Vec<_> = (0..2)
+        .map(|i| summary["outliers"]["first"][i]["column"].clone())
+        .collect();
+    assert_eq!(columns, [2, 3], "{}", summary["outliers"]);
+    assert!(
+        err.contains("robust standard deviations") && err.contains("(holding the last value)"),
+        "{err}"
+    );
+    let (code, want, err) = run_identify(&held_file, &config, &dir.path().join("held"));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(want["outliers"]["count"], 0, "{}", want["outliers"]);
+    // The same samples reach the identifier: θ̂ to rounding.
+    for (a, b) in theta_of(&summary).iter().zip(theta_of(&want)) {
+        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} {b}");
+    }
+}
+
 #[test]
 fn a_six_sigma_check_on_clean_data_flags_few_samples() {
     let dir = tempfile::tempdir().unwrap();

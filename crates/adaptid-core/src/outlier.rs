@@ -219,6 +219,32 @@ where
         flagged
     }
 
+    /// [`push`](Self::push) that names every component that is out, in
+    /// order, to `flagged`, not only the first: a caller that holds the
+    /// flagged components of a sample (and lets the rest in) must know all
+    /// of them, or a second bad component of the same sample goes in.
+    ///
+    /// ```
+    /// use adaptid_core::outlier::{InnovationCheck, WINDOW};
+    /// use nalgebra::Vector3;
+    /// let mut check = InnovationCheck::<f64, nalgebra::U3>::new(6.0)?;
+    /// for k in 0..WINDOW {
+    ///     let e = if k % 2 == 0 { 1.0 } else { -1.0 };
+    ///     check.push(&Vector3::new(e, e, e));
+    /// }
+    /// let mut out = Vec::new();
+    /// check.push_each(&Vector3::new(50.0, 0.5, -80.0), |o| out.push(o.index));
+    /// assert_eq!(out, [0, 2]);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Panics
+    /// As [`push`](Self::push).
+    pub fn push_each(&mut self, eps: &OVector<T, N>, mut flagged: impl FnMut(Outlier)) {
+        self.flagged(eps).for_each(&mut flagged);
+        self.add(eps);
+    }
+
     /// Sets a floor under component i's scale from now on: εᵢ is measured
     /// against max(1.4826·MAD, floor). On data without noise the MAD of ε
     /// falls to rounding (10⁻⁸ of the signal), and the first samples after
@@ -282,21 +308,27 @@ where
     /// # Panics
     /// As [`push`](Self::push).
     pub fn test(&self, eps: &OVector<T, N>) -> Option<Outlier> {
+        self.flagged(eps).next()
+    }
+
+    /// Every component of ε that is out, in order (none until the window
+    /// is full).
+    #[inline]
+    fn flagged<'a>(&'a self, eps: &'a OVector<T, N>) -> impl Iterator<Item = Outlier> + 'a {
         assert_eq!(
             eps.len(),
             self.components.len(),
             "ε has one entry per state"
         );
-        if self.len < WINDOW {
-            return None;
-        }
         let k = self.k;
+        let tested = if self.len < WINDOW { 0 } else { eps.len() };
         self.components
             .as_slice()
             .iter()
             .zip(eps.as_slice())
+            .take(tested)
             .enumerate()
-            .find_map(|(i, (c, &e))| {
+            .filter_map(move |(i, (c, &e))| {
                 if c.clears(e, k) {
                     return None;
                 }
@@ -701,9 +733,13 @@ mod tests {
     /// inside the noise (where the bounds decide little) to the gross check's.
     #[test]
     fn flags_are_those_of_the_plain_sort() {
+        let mut several = 0;
         for k in [0.5, 1.0, 2.0, 3.0, 6.0, GROSS_THRESHOLD] {
             let mut rng = Pcg64::seed_from_u64(11);
             let mut check = InnovationCheck::<f64, nalgebra::Const<3>>::new(k).unwrap();
+            // The same samples through `push_each`, which names every
+            // component out.
+            let mut each = check.clone();
             let mut flagged = 0;
             for step in 0..6_000 {
                 let e = nalgebra::Vector3::from_fn(|i, _| {
@@ -712,20 +748,24 @@ mod tests {
                     let scale = [1.0, 1e-3, 1e4][i];
                     scale * (2.0 * unit(&mut rng) - 1.0 + level + if glitch { 5e4 } else { 0.0 })
                 });
-                let expected = (check.len == WINDOW)
-                    .then(|| {
-                        (0..3).find_map(|i| {
-                            let (median, mad) = median_and_mad(&check.components[i].window);
-                            let scale = mad * MAD_TO_SIGMA;
-                            let distance = (e[i] - median).abs();
-                            (distance > k * scale).then(|| (i, (distance / scale).to_bits()))
-                        })
+                let all: Vec<_> = (0..3)
+                    .filter(|_| check.len == WINDOW)
+                    .filter_map(|i| {
+                        let (median, mad) = median_and_mad(&check.components[i].window);
+                        let scale = mad * MAD_TO_SIGMA;
+                        let distance = (e[i] - median).abs();
+                        (distance > k * scale).then(|| (i, (distance / scale).to_bits()))
                     })
-                    .flatten();
+                    .collect();
+                let expected = all.first().copied();
                 let tested = check.test(&e).map(|o| (o.index, o.ratio.to_bits()));
                 let got = check.push(&e).map(|o| (o.index, o.ratio.to_bits()));
                 assert_eq!(got, expected, "k = {k}, step {step}");
                 assert_eq!(tested, expected, "k = {k}, step {step}: test without push");
+                let mut got_all = Vec::new();
+                each.push_each(&e, |o| got_all.push((o.index, o.ratio.to_bits())));
+                assert_eq!(got_all, all, "k = {k}, step {step}: push_each");
+                several += usize::from(all.len() > 1);
                 flagged += usize::from(got.is_some());
             }
             assert!(
@@ -733,6 +773,7 @@ mod tests {
                 "k = {k}: the glitches are flagged ({flagged})"
             );
         }
+        assert!(several >= 10, "samples with several components out: {several}");
     }
 
     /// The counted places are those of the bisections they replaced, on

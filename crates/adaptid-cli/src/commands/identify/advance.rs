@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use adaptid_core::outlier::WINDOW;
+use adaptid_core::outlier::{Outlier, WINDOW};
 
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
@@ -806,18 +806,26 @@ impl<'a> Identification<'a> {
             pieces,
         );
         if advanced.is_ok() {
-            if let Some((index, err)) = self.outlier(&sample, summary) {
+            let out = self.outliers(&sample);
+            if !out.is_empty() {
                 let s = &self.settings;
                 self.id
                     .restore()
                     .map_err(|source| CliError::model(s.config_path, source, s.p_given))?;
-                prev = match self.reject(prev, err) {
-                    Ok(flow) => return Ok(flow),
-                    Err(prev) => prev,
-                };
+                // Under `hold` every component that is out is held, not
+                // only the first: a second bad state of the same sample
+                // would otherwise go into the identifier unchecked. Under
+                // `stop` and `skip` the first decides.
+                for o in out {
+                    let err = self.outlier_error(&sample, &o, summary);
+                    prev = match self.reject(prev, err) {
+                        Ok(flow) => return Ok(flow),
+                        Err(prev) => prev,
+                    };
+                    sample.x[o.index] = prev.x[o.index];
+                    sample.held.push(o.index);
+                }
                 flagged = true;
-                sample.x[index] = prev.x[index];
-                sample.held.push(index);
                 (advanced, pieces) = self.advance_split(
                     (&prev.x, &prev.u),
                     (&sample.x, &sample.u),
@@ -910,14 +918,23 @@ impl<'a> Identification<'a> {
     }
 
     /// The innovation check of `sample`: ε = x − x̂ at its time, before the
-    /// step that took x̂ there is kept. An outlier is counted in `summary` and
-    /// returned as its state index and its error.
-    fn outlier(
-        &mut self,
+    /// step that took x̂ there is kept; every component that is out, in
+    /// order (none, without an allocation, almost always).
+    fn outliers(&mut self, sample: &Sample) -> Vec<Outlier> {
+        let mut out = Vec::new();
+        self.check
+            .push_each(&sample.x, self.id.x_hat(), |o| out.push(o));
+        out
+    }
+
+    /// The outlier `out` of `sample`, counted in `summary` and returned as
+    /// the error its policy acts on.
+    fn outlier_error(
+        &self,
         sample: &Sample,
+        out: &Outlier,
         summary: &mut IdentifySummary,
-    ) -> Option<(usize, CliError)> {
-        let out = self.check.push(&sample.x, self.id.x_hat())?;
+    ) -> CliError {
         let s = &self.settings;
         let column = s.state_columns[out.index] + 1;
         let name = &s.cfg.data.states[out.index];
@@ -932,10 +949,7 @@ impl<'a> Identification<'a> {
                 out.value, out.ratio, out.scale, s.outliers.k
             )
         };
-        Some((
-            out.index,
-            self.outlier_incident(sample.line, column, message, summary),
-        ))
+        self.outlier_incident(sample.line, column, message, summary)
     }
 
     /// Ends the run: a run that never advanced the identifier has no
