@@ -637,6 +637,86 @@ fn a_gross_outlier_is_caught_by_the_check_that_is_always_on() {
     }
 }
 
+/// A spike among the first 64 samples, before the innovation check's window
+/// is full: it went in unchecked, and though θ̂ forgot it, the least-squares
+/// fit and the Gram matrix, which take every sample, did not. The run
+/// warned, falsely, that θ̂ disagreed with the fit and (at 10⁴) that two
+/// parameters were not identified, and it named no outlier. The screen of
+/// the first samples finds it; a spike at the first row too.
+#[test]
+fn a_spike_among_the_first_samples_is_caught() {
+    let dir = tempfile::tempdir().unwrap();
+    let lines = oscillator_lines();
+    let config = root().join("examples/identify/oscillator.toml");
+    for (row, size) in [(10, 1e3), (10, 1e4), (1, -300.0), (40, 1e2)] {
+        let mut bad = lines.clone();
+        let mut f: Vec<String> = bad[row].split(',').map(str::to_string).collect();
+        f[1] = (f[1].parse::<f64>().unwrap() + size).to_string();
+        bad[row] = f.join(",");
+        let mut without = lines.clone();
+        without.remove(row);
+        let name = format!("row{row}_{size:e}");
+        let bad_file = file(dir.path(), &format!("{name}.csv"), &(bad.join("\n") + "\n"));
+        let without_file = file(
+            dir.path(),
+            &format!("{name}_without.csv"),
+            &(without.join("\n") + "\n"),
+        );
+        let (code, summary, err) = run_identify(&bad_file, &config, &dir.path().join(&name));
+        assert_eq!(code, Some(0), "{name}: {err}");
+        assert_eq!(
+            summary["outliers"]["count"], 1,
+            "{name}: {}",
+            summary["outliers"]
+        );
+        assert_eq!(
+            summary["outliers"]["first"][0]["line"],
+            row as u64 + 1,
+            "{name}"
+        );
+        assert_eq!(summary["outliers"]["first"][0]["column"], 2, "{name}");
+        assert!(
+            err.contains("among the first samples") && err.contains("(skipped)"),
+            "{name}: {err}"
+        );
+        assert!(
+            summary["identifiability"]["warning"].is_null(),
+            "{name}: {}",
+            summary["identifiability"]
+        );
+        let fit = &summary["least_squares_fit"];
+        assert!(
+            fit["warning"].is_null() && fit["disagree"] == serde_json::json!([]),
+            "{name}: {fit}"
+        );
+        let (_, clean, _) = run_identify(
+            &without_file,
+            &config,
+            &dir.path().join(format!("{name}_without")),
+        );
+        for (a, b) in theta_of(&summary).iter().zip(theta_of(&clean)) {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{name}: {a} {b}");
+        }
+    }
+    // Under `stop` the run stops there, and reports the rows up to it, not
+    // those the screen read ahead.
+    let mut bad = lines.clone();
+    let mut f: Vec<String> = bad[10].split(',').map(str::to_string).collect();
+    f[1] = (f[1].parse::<f64>().unwrap() + 1e3).to_string();
+    bad[10] = f.join(",");
+    let bad_file = file(dir.path(), "stop.csv", &(bad.join("\n") + "\n"));
+    let text = std::fs::read_to_string(&config).unwrap().replace(
+        "gap = \"stop\"",
+        "gap = \"stop\"\noutliers = { k = 1000.0, policy = \"stop\" }",
+    );
+    let strict = file(dir.path(), "strict.toml", &text);
+    let (code, stopped, err) = run_identify(&bad_file, &strict, &dir.path().join("strict"));
+    assert_eq!(code, Some(1), "{err}");
+    assert_eq!(stopped["stopped"]["line"], 11);
+    assert_eq!(stopped["rows_read"], 10);
+    assert_eq!(stopped["samples_used"], 9);
+}
+
 /// A row whose two states are both gross outliers, under `hold`: both are
 /// held. The innovation check had named only the first component that was
 /// out, so the second went into the identifier, 20 times the signal. (At
@@ -1585,7 +1665,8 @@ fn a_step_on_data_without_noise_is_not_taken_for_an_outlier() {
             _ => -1.0,
         };
         clean += &format!("{t},{},{},{u}\n", x[0], x[1]);
-        // A spike among the first samples, before any check runs, must not
+        // A spike among the first samples, before the innovation check's
+        // window is full (the screen of the first samples has it), must not
         // raise the floor for the rest of the run: the later glitch of half
         // the signal is still caught.
         let glitch = match k {
@@ -1634,7 +1715,13 @@ fn a_step_on_data_without_noise_is_not_taken_for_an_outlier() {
     let faulty_config = file(dir.path(), "faulty.toml", &faulty_config);
     let (code, summary, err) = run_identify(&data, &faulty_config, &dir.path().join("faulty"));
     assert_eq!(code, Some(0), "{err}");
-    assert_eq!(summary["outliers"]["count"], 1, "{err}");
+    // The early spike, found by the screen of the first samples, and the
+    // later glitch.
+    assert_eq!(summary["outliers"]["count"], 2, "{err}");
+    assert!(
+        err.contains("12:2") && err.contains("among the first samples"),
+        "{err}"
+    );
     assert!(
         err.contains("12002:2") && err.contains("least scale"),
         "{err}"

@@ -240,9 +240,36 @@ where
     ///
     /// # Panics
     /// As [`push`](Self::push).
-    pub fn push_each(&mut self, eps: &OVector<T, N>, mut flagged: impl FnMut(Outlier)) {
-        self.flagged(eps).for_each(&mut flagged);
+    pub fn push_each(&mut self, eps: &OVector<T, N>, flagged: impl FnMut(Outlier)) {
+        self.test_each(eps, flagged);
         self.add(eps);
+    }
+
+    /// [`test`](Self::test) that names every component that is out, in
+    /// order, to `flagged`; the window is left as it is. With the window
+    /// filled by a run's first samples, this tests each of them against all
+    /// of them, afterwards.
+    ///
+    /// ```
+    /// use adaptid_core::outlier::{InnovationCheck, WINDOW};
+    /// use nalgebra::Vector2;
+    /// let mut check = InnovationCheck::<f64, nalgebra::U2>::new(1000.0)?;
+    /// let eps: Vec<_> = (0..WINDOW)
+    ///     .map(|k| Vector2::new((k as f64).sin(), if k == 9 { 5e3 } else { (k as f64).cos() }))
+    ///     .collect();
+    /// eps.iter().for_each(|e| { check.push(e); });
+    /// let mut out = Vec::new();
+    /// for (k, e) in eps.iter().enumerate() {
+    ///     check.test_each(e, |o| out.push((k, o.index)));
+    /// }
+    /// assert_eq!(out, [(9, 1)]);
+    /// # Ok::<(), adaptid_core::Error>(())
+    /// ```
+    ///
+    /// # Panics
+    /// As [`push`](Self::push).
+    pub fn test_each(&self, eps: &OVector<T, N>, mut flagged: impl FnMut(Outlier)) {
+        self.flagged(eps).for_each(&mut flagged);
     }
 
     /// Sets a floor under component i's scale from now on: εᵢ is measured
@@ -773,7 +800,10 @@ mod tests {
                 "k = {k}: the glitches are flagged ({flagged})"
             );
         }
-        assert!(several >= 10, "samples with several components out: {several}");
+        assert!(
+            several >= 10,
+            "samples with several components out: {several}"
+        );
     }
 
     /// The counted places are those of the bisections they replaced, on

@@ -18,6 +18,7 @@ use crate::sized::{Innovation, Online, Row};
 use super::bootstrap::{Link, Replay};
 use super::checks::{Checks, Sums};
 use super::data::Sample;
+use super::screen::{Early, SPREAD_TIMES};
 use super::summary::{IdentifySummary, Incident};
 use super::IdentifyOutcome;
 
@@ -196,6 +197,9 @@ pub struct Identification<'a> {
     /// Whether the sample being advanced to had a jump held (for the
     /// outlier bookkeeping, as a held outlier).
     held_jump: bool,
+    /// The outliers among the first samples, found before the run
+    /// ([`super::screen`]).
+    early: Early,
 }
 
 impl<'a> Identification<'a> {
@@ -250,7 +254,14 @@ impl<'a> Identification<'a> {
             range: Vec::new(),
             jumps_in_row: 0,
             held_jump: false,
+            early: Early::default(),
         }
+    }
+
+    /// The outliers among the first samples, which the run's own check
+    /// cannot see: their policy applies when the run reaches them.
+    pub fn set_early(&mut self, early: Early) {
+        self.early = early;
     }
 
     /// The sample the identifier no longer needs (the one before the last
@@ -438,6 +449,15 @@ impl<'a> Identification<'a> {
         summary: &mut IdentifySummary,
     ) -> Result<Flow, CliError> {
         let Some(mut prev) = self.last.take() else {
+            if let Some(err) = self.first_fault(&sample, summary) {
+                // Nothing to hold it from: skipped under `hold` too.
+                if self.settings.outliers.policy == Policy::Stop {
+                    return Ok(Flow::Stop(err));
+                }
+                eprintln!("warning: {err} (skipped)");
+                self.spare = Some(sample);
+                return Ok(Flow::Go);
+            }
             // The first sample only starts the identifier.
             summary.t_first = Some(sample.t);
             summary.samples_used += 1;
@@ -924,7 +944,20 @@ impl<'a> Identification<'a> {
         let mut out = Vec::new();
         self.check
             .push_each(&sample.x, self.id.x_hat(), |o| out.push(o));
+        if out.is_empty() && !self.early.flagged.is_empty() {
+            // Among the first samples, which the check above cannot judge.
+            if let Some(found) = self.early.flagged.get(&sample.line) {
+                out.clone_from(found);
+            }
+        }
         out
+    }
+
+    /// The first sample as the fault the screen found it to be, its first
+    /// state out counted in `summary`; `None` for a first sample that is not.
+    fn first_fault(&self, sample: &Sample, summary: &mut IdentifySummary) -> Option<CliError> {
+        let out = self.early.flagged.get(&sample.line)?.first()?;
+        Some(self.outlier_error(sample, out, summary))
     }
 
     /// The outlier `out` of `sample`, counted in `summary` and returned as
@@ -938,7 +971,12 @@ impl<'a> Identification<'a> {
         let s = &self.settings;
         let column = s.state_columns[out.index] + 1;
         let name = &s.cfg.data.states[out.index];
-        let message = if out.floored {
+        let message = if self.early.flagged.contains_key(&sample.line) {
+            format!(
+                "column `{name}`: outlier among the first samples, {:.4e} from the median of it and its two neighbours, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the spread of the state's first samples, or k = {:e} robust standard deviations of such differences if more): far larger than the signal",
+                out.value, out.ratio, out.scale, self.early.k
+            )
+        } else if out.floored {
             format!(
                 "column `{name}`: outlier, ε = x − x̂ = {:.4e} is {:.3e} times the check's least scale ({:.3e}, {OUTLIER_RANGE_FLOOR:e} of the state's range so far, above the robust standard deviation of the last 64 samples) from their median (k = {})",
                 out.value, out.ratio, out.scale, s.outliers.k

@@ -8,6 +8,7 @@ pub(crate) mod bootstrap;
 mod checks;
 // `validate` reads data files with the same columns and row policies.
 pub(crate) mod data;
+mod screen;
 pub(crate) mod summary;
 mod trust;
 
@@ -246,8 +247,34 @@ pub fn run(
             )
         }),
     );
+    // The first samples are screened for gross spikes before the run takes
+    // them: the run's own outlier check starts only once its window is full
+    // (`screen`).
+    let (mut first, mut reads) = (Vec::with_capacity(screen::SAMPLES), Vec::new());
+    let mut ended = None;
+    while first.len() < screen::SAMPLES {
+        match file.next_sample(first.last(), &mut summary) {
+            Next::Sample(s) => {
+                first.push(s);
+                reads.push(ReadSoFar::of(&summary));
+            }
+            other => {
+                ended = Some(other);
+                break;
+            }
+        }
+    }
+    run.set_early(screen::screen(&first, setup.outliers.k));
+    let mut first = first.into_iter().zip(reads);
     let error = loop {
-        let (line, err) = match file.next_sample(run.last(), &mut summary) {
+        let (next, read) = match first.next() {
+            Some((sample, read)) => (Next::Sample(sample), Some(read)),
+            None => match ended.take() {
+                Some(next) => (next, None),
+                None => (file.next_sample(run.last(), &mut summary), None),
+            },
+        };
+        let (line, err) = match next {
             Next::End => {
                 summary.completed = true;
                 break None;
@@ -261,7 +288,14 @@ pub fn run(
                 }
                 match flow {
                     Flow::Go => continue,
-                    Flow::Stop(err) => (Some(line), err),
+                    Flow::Stop(err) => {
+                        // Stopped at a sample read ahead for the screen: the
+                        // rows after it were not the run's.
+                        if let Some(read) = read {
+                            read.restore(&mut summary);
+                        }
+                        (Some(line), err)
+                    }
                 }
             }
         };
@@ -269,6 +303,34 @@ pub fn run(
     };
     file.finish();
     Ok(run.finish(summary, error))
+}
+
+/// What the reader had counted when it read a sample: the run reads the
+/// first samples ahead, and a run that stops among them reports the rows up
+/// to where it stopped, as without the read-ahead.
+struct ReadSoFar {
+    rows_read: usize,
+    skipped: summary::Incidents,
+    held: summary::Incidents,
+    saturated: summary::Incidents,
+}
+
+impl ReadSoFar {
+    fn of(s: &IdentifySummary) -> Self {
+        Self {
+            rows_read: s.rows_read,
+            skipped: s.skipped.clone(),
+            held: s.held.clone(),
+            saturated: s.saturated.clone(),
+        }
+    }
+
+    fn restore(self, s: &mut IdentifySummary) {
+        s.rows_read = self.rows_read;
+        s.skipped = self.skipped;
+        s.held = self.held;
+        s.saturated = self.saturated;
+    }
 }
 
 /// What the configuration gives before the data file is opened, checked.
