@@ -197,5 +197,16 @@ mod tests {
             .map(|i| 1.0 + 1e-12 * ((i * 7919) % 13) as f64)
             .collect();
         assert!(screen(&samples(&noisy), 1000.0).flagged.is_empty());
+        // A quantised sensor at rest: one level, and a few samples a step
+        // above it (5 % to 15 % of them), each a lone sample.
+        for every in [7, 9, 13, 20] {
+            let levels: Vec<f64> = (0..SAMPLES)
+                .map(|i| if i % every == 3 { 1e-3 } else { 0.0 })
+                .collect();
+            assert!(
+                screen(&samples(&levels), 1000.0).flagged.is_empty(),
+                "every {every}"
+            );
+        }
     }
 }
