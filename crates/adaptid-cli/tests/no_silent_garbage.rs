@@ -698,6 +698,31 @@ fn a_spike_among_the_first_samples_is_caught() {
             assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{name}: {a} {b}");
         }
     }
+    // Under `hold` the value is the row before's, before the step to it.
+    let mut bad = lines.clone();
+    let mut held = lines.clone();
+    let before: Vec<String> = lines[9].split(',').map(str::to_string).collect();
+    for (rows, value) in [(&mut bad, None), (&mut held, Some(before[1].clone()))] {
+        let mut f: Vec<String> = rows[10].split(',').map(str::to_string).collect();
+        f[1] = value.unwrap_or_else(|| (f[1].parse::<f64>().unwrap() + 1e3).to_string());
+        rows[10] = f.join(",");
+    }
+    let text = std::fs::read_to_string(&config).unwrap().replace(
+        "gap = \"stop\"",
+        "gap = \"stop\"\noutliers = { k = 1000.0, policy = \"hold\" }",
+    );
+    let hold = file(dir.path(), "hold.toml", &text);
+    let bad_file = file(dir.path(), "hold_bad.csv", &(bad.join("\n") + "\n"));
+    let held_file = file(dir.path(), "hold_held.csv", &(held.join("\n") + "\n"));
+    let (code, summary, err) = run_identify(&bad_file, &hold, &dir.path().join("hold_bad"));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(summary["outliers"]["count"], 1, "{}", summary["outliers"]);
+    assert!(err.contains("(holding the last value)"), "{err}");
+    let (_, want, _) = run_identify(&held_file, &hold, &dir.path().join("hold_held"));
+    assert_eq!(want["outliers"]["count"], 0, "{}", want["outliers"]);
+    for (a, b) in theta_of(&summary).iter().zip(theta_of(&want)) {
+        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "hold: {a} {b}");
+    }
     // Under `stop` the run stops there, and reports the rows up to it, not
     // those the screen read ahead.
     let mut bad = lines.clone();

@@ -194,7 +194,8 @@ pub struct Identification<'a> {
     range: Vec<(f64, f64)>,
     /// Samples in a row the jump test took for faults.
     jumps_in_row: usize,
-    /// Whether the sample being advanced to had a jump held (for the
+    /// Whether the sample being advanced to had a jump, or a fault the
+    /// screen of the first samples found, held before the step (for the
     /// outlier bookkeeping, as a held outlier).
     held_jump: bool,
     /// The outliers among the first samples, found before the run
@@ -470,6 +471,25 @@ impl<'a> Identification<'a> {
             self.last = Some(sample);
             return Ok(Flow::Go);
         };
+        let mut sample = sample;
+        // Among the first samples, a fault the screen found before the run
+        // (`screen`): its policy applies before the step, as to a jump, and
+        // before the gap test (a skipped sample makes no gap of its own).
+        let early_held = match self.early.flagged.get(&sample.line).cloned() {
+            Some(out) => {
+                for o in &out {
+                    let err = self.outlier_error(&sample, o, summary);
+                    prev = match self.reject(prev, err) {
+                        Ok(flow) => return Ok(flow),
+                        Err(prev) => prev,
+                    };
+                    sample.x[o.index] = prev.x[o.index];
+                    sample.held.push(o.index);
+                }
+                true
+            }
+            None => false,
+        };
         let dt = sample.t - prev.t;
         let (update, pieces) = match self.cross(&prev, &sample, dt, summary) {
             Crossing::Steps { update, pieces } => {
@@ -507,8 +527,7 @@ impl<'a> Identification<'a> {
                 return Ok(Flow::Stop(err));
             }
         };
-        let mut sample = sample;
-        self.held_jump = false;
+        self.held_jump = early_held;
         // A gross fault in the sample, caught before x̂ follows it; under
         // `hold` every state that jumps is held, one by one.
         // After MAX_JUMPS_IN_ROW samples in a row taken for jumps, the next
@@ -944,12 +963,6 @@ impl<'a> Identification<'a> {
         let mut out = Vec::new();
         self.check
             .push_each(&sample.x, self.id.x_hat(), |o| out.push(o));
-        if out.is_empty() && !self.early.flagged.is_empty() {
-            // Among the first samples, which the check above cannot judge.
-            if let Some(found) = self.early.flagged.get(&sample.line) {
-                out.clone_from(found);
-            }
-        }
         out
     }
 

@@ -264,11 +264,22 @@ pub fn run(
             }
         }
     }
-    run.set_early(screen::screen(&first, setup.outliers.k));
+    let complete = matches!(ended, Some(Next::End));
+    run.set_early(screen::screen(&first, setup.outliers.k, complete));
     let mut first = first.into_iter().zip(reads);
     let error = loop {
         let (next, read) = match first.next() {
-            Some((sample, read)) => (Next::Sample(sample), Some(read)),
+            Some((mut sample, read)) => {
+                // A value a `hold` policy repeated while reading ahead came
+                // from the last sample read, which the run may have dropped
+                // since: the run repeats the last sample it used.
+                if let Some(last) = run.last() {
+                    for &j in &sample.held {
+                        sample.x[j] = last.x[j];
+                    }
+                }
+                (Next::Sample(sample), Some(read))
+            }
             None => match ended.take() {
                 Some(next) => (next, None),
                 None => (file.next_sample(run.last(), &mut summary), None),

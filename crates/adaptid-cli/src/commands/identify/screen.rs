@@ -16,14 +16,20 @@
 //! reads the data alone. Each state's value is compared with the median of
 //! itself and its two neighbours: r = x − median(x₋, x, x₊) is zero on a
 //! stretch where the state moves one way, small at its turns, and a
-//! single-sample spike's size at the spike. A sample whose r is more than
-//! [`SPREAD_TIMES`] times the spread of the state's first samples (from its
-//! 10 % to its 90 % quantile, which a few spikes do not move) and more than
-//! k robust standard deviations of the r's, for k = max(the run's k,
-//! [`GROSS_THRESHOLD`]), is a gross fault. A sampled sine's r at its turns
-//! is at most its own spread; a sensor's quantisation steps, at rest, are
-//! within the spread of its levels; a state whose first samples are all
-//! one value has no spread, and is not screened.
+//! single-sample spike's size at the spike. The state's scale is the larger
+//! of its spread over the first samples (from its 10 % to its 90 % quantile,
+//! which a few spikes do not move) and its largest change from one sample
+//! to the next away from the [`SUSPECTS`] samples of largest |r| (so that a
+//! state at rest that starts to move late in the window has the scale of
+//! its motion). A sample whose r is more than [`SPREAD_TIMES`] times that
+//! scale and more than k robust standard deviations of the r's, for
+//! k = max(the run's k, [`GROSS_THRESHOLD`]), is a gross fault; the first
+//! sample, and the last of a log that ends among them, whose median is of
+//! three values on one side, need [`END_TIMES`] times more. A sampled sine's r
+//! at its turns is below its spread down to six samples a period; a state
+//! held by a `hold` policy is left out where it was held; a state with no
+//! spread and no motion away from the suspects (at rest but for a few
+//! samples) has no scale, and is not screened.
 
 use std::collections::HashMap;
 
@@ -32,13 +38,22 @@ use adaptid_core::outlier::{Outlier, GROSS_THRESHOLD, WINDOW};
 use super::data::Sample;
 
 /// The samples the screen reads: the first, the [`WINDOW`] after it, which
-/// the run's own check cannot judge, and one more as the last one's
-/// neighbour.
-pub const SAMPLES: usize = WINDOW + 2;
+/// the run's own check cannot judge, a few more for the samples the run may
+/// drop among them (which delay the check's window), and one more as the
+/// last one's neighbour.
+pub const SAMPLES: usize = WINDOW + 10;
 
-/// A sample's r against the spread of the state's first samples: beyond
-/// this many times it is a spike far larger than the signal.
+/// A sample's r against the state's scale: beyond this many times it is a
+/// spike far larger than the signal.
 pub const SPREAD_TIMES: f64 = 10.0;
+
+/// How many times more an end sample's r must be: its median is of itself
+/// and two samples on one side, which a fast first interval also moves.
+const END_TIMES: f64 = 10.0;
+
+/// The samples of largest |r| whose changes to and from their neighbours
+/// are kept out of the state's motion.
+const SUSPECTS: usize = 8;
 
 /// 1.4826·MAD is the standard deviation of Gaussian values.
 const MAD_TO_SIGMA: f64 = 1.4826;
@@ -53,39 +68,58 @@ pub struct Early {
     pub k: f64,
 }
 
-/// The gross spikes among `samples`, the run's first, for the run's `k`.
-pub fn screen(samples: &[Sample], k: f64) -> Early {
+/// The gross spikes among `samples`, the run's first, for the run's `k`;
+/// with `complete` (the log ends there) the last sample is judged too, else
+/// it is only a neighbour.
+pub fn screen(samples: &[Sample], k: f64, complete: bool) -> Early {
     let k = k.max(GROSS_THRESHOLD);
     let mut early = Early {
         k,
         ..Early::default()
     };
-    if samples.len() < 3 {
+    let Some(first) = samples.first() else {
         return early;
-    }
-    // The last sample read is only a neighbour.
-    let judged = samples.len() - 1;
-    for j in 0..samples[0].x.len() {
-        let v: Vec<f64> = samples.iter().map(|s| s.x[j]).collect();
-        let r: Vec<f64> = (0..judged).map(|i| residual(&v, i)).collect();
+    };
+    for j in 0..first.x.len() {
+        // The samples whose state j is the data's, not a held repeat.
+        let kept: Vec<usize> = (0..samples.len())
+            .filter(|&i| !samples[i].held.contains(&j))
+            .collect();
+        if kept.len() < 3 {
+            continue;
+        }
+        let v: Vec<f64> = kept.iter().map(|&i| samples[i].x[j]).collect();
+        let r: Vec<f64> = (0..v.len()).map(|i| residual(&v, i)).collect();
         let mut sorted = v.clone();
         sorted.sort_by(f64::total_cmp);
         let spread = quantile(&sorted, 0.9) - quantile(&sorted, 0.1);
-        let threshold = (SPREAD_TIMES * spread).max(k * MAD_TO_SIGMA * mad(&r));
-        if !(threshold.is_finite() && spread > 0.0) {
+        let scale = spread.max(motion(&v, &r));
+        if !(scale.is_finite() && scale > 0.0) {
             continue;
         }
-        for (i, &ri) in r.iter().enumerate() {
-            let ratio = ri.abs() / threshold;
+        let threshold = (SPREAD_TIMES * scale).max(k * MAD_TO_SIGMA * mad(&r));
+        let judged = if complete && kept.last() == Some(&(samples.len() - 1)) {
+            v.len()
+        } else {
+            v.len() - 1
+        };
+        for (at, &ri) in r.iter().enumerate().take(judged) {
+            let end = at == 0 || at == v.len() - 1;
+            let least = if end {
+                END_TIMES * threshold
+            } else {
+                threshold
+            };
+            let ratio = ri.abs() / least;
             if ratio > 1.0 {
                 early
                     .flagged
-                    .entry(samples[i].line)
+                    .entry(samples[kept[at]].line)
                     .or_default()
                     .push(Outlier {
                         index: j,
                         value: ri,
-                        scale: threshold,
+                        scale: least,
                         ratio,
                         floored: false,
                     });
@@ -93,6 +127,19 @@ pub fn screen(samples: &[Sample], k: f64) -> Early {
         }
     }
     early
+}
+
+/// The largest change of `v` from one value to the next, leaving out those
+/// to and from the [`SUSPECTS`] values of largest |r|.
+fn motion(v: &[f64], r: &[f64]) -> f64 {
+    let mut order: Vec<usize> = (0..r.len()).collect();
+    order.sort_by(|&a, &b| r[b].abs().total_cmp(&r[a].abs()));
+    let suspect = |i: usize| order[..SUSPECTS.min(order.len())].contains(&i);
+    v.windows(2)
+        .enumerate()
+        .filter(|&(i, _)| !(suspect(i) || suspect(i + 1)))
+        .map(|(_, w)| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max)
 }
 
 /// The q-quantile of ascending `sorted` (not empty), between its two
@@ -150,16 +197,18 @@ mod tests {
 
     #[test]
     fn a_spike_among_the_first_samples_is_found_and_its_neighbours_are_not() {
-        for at in [0, 1, 9, 40, SAMPLES - 2] {
+        // The first sample's median is of three on one side: it must be
+        // END_TIMES further out.
+        for (at, size) in [(0, 1e3), (1, 1e2), (9, 1e2), (40, 1e2), (SAMPLES - 2, 1e2)] {
             let mut xs: Vec<f64> = (0..SAMPLES).map(|i| (i as f64 * 0.1).sin()).collect();
-            xs[at] += 100.0;
-            let early = screen(&samples(&xs), 1000.0);
+            xs[at] += size;
+            let early = screen(&samples(&xs), 1000.0, false);
             let lines: Vec<u64> = early.flagged.keys().copied().collect();
             assert_eq!(lines, [at as u64 + 2], "spike at {at}");
             let out = &early.flagged[&(at as u64 + 2)];
             assert_eq!(out.len(), 1);
             assert_eq!(out[0].index, 0);
-            assert!((out[0].value - 100.0).abs() < 1.0, "{out:?}");
+            assert!((out[0].value - size).abs() < 1.0, "{out:?}");
         }
     }
 
@@ -168,7 +217,7 @@ mod tests {
         let mut xs: Vec<f64> = (0..SAMPLES).map(|i| (i as f64 * 0.1).sin()).collect();
         xs[5] -= 50.0;
         xs[30] += 1e4;
-        let early = screen(&samples(&xs), 1000.0);
+        let early = screen(&samples(&xs), 1000.0, false);
         let mut lines: Vec<u64> = early.flagged.keys().copied().collect();
         lines.sort_unstable();
         assert_eq!(lines, [7, 32]);
@@ -181,22 +230,22 @@ mod tests {
         for w in [0.01, 0.3, 0.8, 1.0] {
             let xs: Vec<f64> = (0..SAMPLES).map(|i| 3.0 * (w * i as f64).sin()).collect();
             assert!(
-                screen(&samples(&xs), 1000.0).flagged.is_empty(),
+                screen(&samples(&xs), 1000.0, false).flagged.is_empty(),
                 "ω·Δt = {w}"
             );
         }
         let step: Vec<f64> = (0..SAMPLES)
             .map(|i| if i < 30 { 0.0 } else { 1.0 })
             .collect();
-        assert!(screen(&samples(&step), 1000.0).flagged.is_empty());
+        assert!(screen(&samples(&step), 1000.0, false).flagged.is_empty());
         let ramp: Vec<f64> = (0..SAMPLES)
             .map(|i| (i as f64 - 60.0).max(0.0) * 1e-3)
             .collect();
-        assert!(screen(&samples(&ramp), 1000.0).flagged.is_empty());
+        assert!(screen(&samples(&ramp), 1000.0, false).flagged.is_empty());
         let noisy: Vec<f64> = (0..SAMPLES)
             .map(|i| 1.0 + 1e-12 * ((i * 7919) % 13) as f64)
             .collect();
-        assert!(screen(&samples(&noisy), 1000.0).flagged.is_empty());
+        assert!(screen(&samples(&noisy), 1000.0, false).flagged.is_empty());
         // A quantised sensor at rest: one level, and a few samples a step
         // above it (5 % to 15 % of them), each a lone sample.
         for every in [7, 9, 13, 20] {
@@ -204,9 +253,71 @@ mod tests {
                 .map(|i| if i % every == 3 { 1e-3 } else { 0.0 })
                 .collect();
             assert!(
-                screen(&samples(&levels), 1000.0).flagged.is_empty(),
+                screen(&samples(&levels), 1000.0, false).flagged.is_empty(),
                 "every {every}"
             );
         }
+    }
+
+    /// A quantised state at rest that starts to move late in the window
+    /// (after an input step): its motion, not its spread at rest, is the
+    /// scale.
+    #[test]
+    fn a_state_that_starts_to_move_late_is_not_taken_for_spikes() {
+        let q = 1e-3;
+        let xs: Vec<f64> = (0..SAMPLES)
+            .map(|i| {
+                let v = if i < 56 {
+                    if i % 4 == 0 {
+                        q
+                    } else {
+                        0.0
+                    }
+                } else {
+                    let tau = (i - 56) as f64;
+                    0.2 * (-0.1 * tau).exp() * tau.sin()
+                };
+                (v / q).round() * q
+            })
+            .collect();
+        assert!(screen(&samples(&xs), 1000.0, false).flagged.is_empty());
+    }
+
+    /// A spike on a state at rest but for a few quantisation steps, a spike
+    /// followed by a value a `hold` policy repeated (a plateau the median
+    /// of three would not see), a spike at the first sample, and one at the
+    /// last of a log that ends there.
+    #[test]
+    fn spikes_at_rest_before_a_held_value_and_at_the_ends_are_found() {
+        let q = 1e-3;
+        let mut xs: Vec<f64> = (0..SAMPLES)
+            .map(|i| if i % 6 == 0 { q } else { 0.0 })
+            .collect();
+        xs[20] = 5.0;
+        let early = screen(&samples(&xs), 1000.0, false);
+        assert_eq!(early.flagged.keys().copied().collect::<Vec<_>>(), [22]);
+
+        let mut xs: Vec<f64> = (0..SAMPLES).map(|i| (i as f64 * 0.1).sin()).collect();
+        xs[30] = 100.0;
+        xs[31] = 100.0;
+        let mut s = samples(&xs);
+        s[31].held.push(0);
+        let early = screen(&s, 1000.0, false);
+        assert_eq!(early.flagged.keys().copied().collect::<Vec<_>>(), [32]);
+
+        let mut xs: Vec<f64> = (0..SAMPLES).map(|i| (i as f64 * 0.1).sin()).collect();
+        xs[0] = 300.0;
+        *xs.last_mut().unwrap() = -300.0;
+        let at_end = |complete| {
+            let mut lines: Vec<u64> = screen(&samples(&xs), 1000.0, complete)
+                .flagged
+                .keys()
+                .copied()
+                .collect();
+            lines.sort_unstable();
+            lines
+        };
+        assert_eq!(at_end(false), [2]);
+        assert_eq!(at_end(true), [2, SAMPLES as u64 + 1]);
     }
 }
