@@ -986,7 +986,7 @@ impl<'a> Identification<'a> {
         let name = &s.cfg.data.states[out.index];
         let message = if self.early.flagged.contains_key(&sample.line) {
             format!(
-                "column `{name}`: outlier among the first samples, {:.4e} from the median of it and its two neighbours, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the spread of the state's first samples, or k = {:e} robust standard deviations of such differences if more): far larger than the signal",
+                "column `{name}`: outlier among the first samples, {:.4e} from the median of it and its two neighbours, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the state's scale over those samples, its spread or its largest change between samples, or k = {:e} robust standard deviations of such differences if more): far larger than the signal",
                 out.value, out.ratio, out.scale, self.early.k
             )
         } else if out.floored {

@@ -27,7 +27,7 @@ use crate::output;
 use crate::sized::{self, Innovation, Online, Row};
 
 use advance::{Flow, Identification, Settings};
-use data::{Clipping, DataFile, Next};
+use data::{Clipping, DataFile, Next, Sample};
 use summary::IdentifySummary;
 
 /// Options of `identify`.
@@ -250,41 +250,10 @@ pub fn run(
     // The first samples are screened for gross spikes before the run takes
     // them: the run's own outlier check starts only once its window is full
     // (`screen`).
-    let (mut first, mut reads) = (Vec::with_capacity(screen::SAMPLES), Vec::new());
-    let mut ended = None;
-    while first.len() < screen::SAMPLES {
-        match file.next_sample(first.last(), &mut summary) {
-            Next::Sample(s) => {
-                first.push(s);
-                reads.push(ReadSoFar::of(&summary));
-            }
-            other => {
-                ended = Some(other);
-                break;
-            }
-        }
-    }
-    let complete = matches!(ended, Some(Next::End));
-    run.set_early(screen::screen(&first, setup.outliers.k, complete));
-    let mut first = first.into_iter().zip(reads);
+    let (mut ahead, early) = ReadAhead::read(&mut file, &mut summary, setup.outliers.k);
+    run.set_early(early);
     let error = loop {
-        let (next, read) = match first.next() {
-            Some((mut sample, read)) => {
-                // A value a `hold` policy repeated while reading ahead came
-                // from the last sample read, which the run may have dropped
-                // since: the run repeats the last sample it used.
-                if let Some(last) = run.last() {
-                    for &j in &sample.held {
-                        sample.x[j] = last.x[j];
-                    }
-                }
-                (Next::Sample(sample), Some(read))
-            }
-            None => match ended.take() {
-                Some(next) => (next, None),
-                None => (file.next_sample(run.last(), &mut summary), None),
-            },
-        };
+        let (next, read) = ahead.next(&mut file, run.last(), &mut summary);
         let (line, err) = match next {
             Next::End => {
                 summary.completed = true;
@@ -314,6 +283,63 @@ pub fn run(
     };
     file.finish();
     Ok(run.finish(summary, error))
+}
+
+/// The first samples of the data, read ahead of the run for the screen,
+/// each with what the reader had counted at it.
+struct ReadAhead {
+    samples: std::iter::Zip<std::vec::IntoIter<Sample>, std::vec::IntoIter<ReadSoFar>>,
+    /// Where the reading ended, if it did within them.
+    ended: Option<Next>,
+}
+
+impl ReadAhead {
+    /// Reads up to [`screen::SAMPLES`] samples, and screens them at the
+    /// run's threshold `k`.
+    fn read(file: &mut DataFile, summary: &mut IdentifySummary, k: f64) -> (Self, screen::Early) {
+        let (mut samples, mut reads) = (Vec::with_capacity(screen::SAMPLES), Vec::new());
+        let mut ended = None;
+        while samples.len() < screen::SAMPLES {
+            match file.next_sample(samples.last(), summary) {
+                Next::Sample(s) => {
+                    samples.push(s);
+                    reads.push(ReadSoFar::of(summary));
+                }
+                other => {
+                    ended = Some(other);
+                    break;
+                }
+            }
+        }
+        let early = screen::screen(&samples, k, matches!(ended, Some(Next::End)));
+        let samples = samples.into_iter().zip(reads);
+        (Self { samples, ended }, early)
+    }
+
+    /// The next sample: read ahead, then from `file`; a sample read ahead
+    /// comes with what the reader had counted at it.
+    fn next(
+        &mut self,
+        file: &mut DataFile,
+        last: Option<&Sample>,
+        summary: &mut IdentifySummary,
+    ) -> (Next, Option<ReadSoFar>) {
+        if let Some((mut sample, read)) = self.samples.next() {
+            // A value a `hold` policy repeated while reading ahead came from
+            // the last sample read, which the run may have dropped since: the
+            // run repeats the last sample it used.
+            if let Some(last) = last {
+                for &j in &sample.held {
+                    sample.x[j] = last.x[j];
+                }
+            }
+            return (Next::Sample(sample), Some(read));
+        }
+        match self.ended.take() {
+            Some(next) => (next, None),
+            None => (file.next_sample(last, summary), None),
+        }
+    }
 }
 
 /// What the reader had counted when it read a sample: the run reads the
