@@ -993,6 +993,7 @@ impl Innovation {
     /// component's scale at least its floor ([`set_floor`](Self::set_floor)),
     /// then adds it to the window; every component that is out goes to
     /// `flagged`, in order.
+    #[inline]
     pub fn push_each(&mut self, x: &[f64], x_hat: &[f64], flagged: impl FnMut(Outlier)) {
         debug_assert!(x.len() == self.eps.len() && x_hat.len() == self.eps.len());
         for (e, (a, b)) in self.eps.iter_mut().zip(x.iter().zip(x_hat)) {

@@ -240,6 +240,7 @@ where
     ///
     /// # Panics
     /// As [`push`](Self::push).
+    #[inline]
     pub fn push_each(&mut self, eps: &OVector<T, N>, flagged: impl FnMut(Outlier)) {
         self.test_each(eps, flagged);
         self.add(eps);
@@ -268,6 +269,7 @@ where
     ///
     /// # Panics
     /// As [`push`](Self::push).
+    #[inline]
     pub fn test_each(&self, eps: &OVector<T, N>, mut flagged: impl FnMut(Outlier)) {
         self.flagged(eps).for_each(&mut flagged);
     }

@@ -475,10 +475,10 @@ impl<'a> Identification<'a> {
         // Among the first samples, a fault the screen found before the run
         // (`screen`): its policy applies before the step, as to a jump, and
         // before the gap test (a skipped sample makes no gap of its own).
-        let early_held = match self.early.flagged.get(&sample.line).cloned() {
+        let early_held = match self.early.take(sample.line) {
             Some(out) => {
                 for o in &out {
-                    let err = self.outlier_error(&sample, o, summary);
+                    let err = self.outlier_error(&sample, o, true, summary);
                     prev = match self.reject(prev, err) {
                         Ok(flow) => return Ok(flow),
                         Err(prev) => prev,
@@ -856,7 +856,7 @@ impl<'a> Identification<'a> {
                 // would otherwise go into the identifier unchecked. Under
                 // `stop` and `skip` the first decides.
                 for o in out {
-                    let err = self.outlier_error(&sample, &o, summary);
+                    let err = self.outlier_error(&sample, &o, false, summary);
                     prev = match self.reject(prev, err) {
                         Ok(flow) => return Ok(flow),
                         Err(prev) => prev,
@@ -968,23 +968,25 @@ impl<'a> Identification<'a> {
 
     /// The first sample as the fault the screen found it to be, its first
     /// state out counted in `summary`; `None` for a first sample that is not.
-    fn first_fault(&self, sample: &Sample, summary: &mut IdentifySummary) -> Option<CliError> {
-        let out = self.early.flagged.get(&sample.line)?.first()?;
-        Some(self.outlier_error(sample, out, summary))
+    fn first_fault(&mut self, sample: &Sample, summary: &mut IdentifySummary) -> Option<CliError> {
+        let out = self.early.take(sample.line)?;
+        Some(self.outlier_error(sample, out.first()?, true, summary))
     }
 
-    /// The outlier `out` of `sample`, counted in `summary` and returned as
-    /// the error its policy acts on.
+    /// The outlier `out` of `sample` (`early`: found by the screen of the
+    /// first samples), counted in `summary` and returned as the error its
+    /// policy acts on.
     fn outlier_error(
         &self,
         sample: &Sample,
         out: &Outlier,
+        early: bool,
         summary: &mut IdentifySummary,
     ) -> CliError {
         let s = &self.settings;
         let column = s.state_columns[out.index] + 1;
         let name = &s.cfg.data.states[out.index];
-        let message = if self.early.flagged.contains_key(&sample.line) {
+        let message = if early {
             format!(
                 "column `{name}`: outlier among the first samples, {:.4e} from the median of it and its two neighbours, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the state's scale over those samples, its spread or its largest change between samples, or k = {:e} robust standard deviations of such differences if more): far larger than the signal",
                 out.value, out.ratio, out.scale, self.early.k

@@ -68,6 +68,18 @@ pub struct Early {
     pub k: f64,
 }
 
+impl Early {
+    /// The states out of the sample at `line`, once: a test of emptiness
+    /// for every later sample of the run, not a hash.
+    #[inline]
+    pub fn take(&mut self, line: u64) -> Option<Vec<Outlier>> {
+        if self.flagged.is_empty() {
+            return None;
+        }
+        self.flagged.remove(&line)
+    }
+}
+
 /// The gross spikes among `samples`, the run's first, for the run's `k`;
 /// with `complete` (the log ends there) the last sample is judged too, else
 /// it is only a neighbour.
