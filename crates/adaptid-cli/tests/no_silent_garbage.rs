@@ -742,6 +742,81 @@ fn a_spike_among_the_first_samples_is_caught() {
     assert_eq!(stopped["samples_used"], 9);
 }
 
+/// The screen's faults where `hold` has nothing to hold from: right after a
+/// gap the run restarts at (the value before the gap would have been held,
+/// and `reset` sets x̂ to it), and a row whose bad value the reader held
+/// from a first row the run then dropped as a spike (the spike would have
+/// been the run's first sample). Both are skipped.
+#[test]
+fn the_screen_skips_what_hold_has_nothing_to_hold_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let lines = oscillator_lines();
+    let config = std::fs::read_to_string(root().join("examples/identify/oscillator.toml")).unwrap();
+    let spiked = |row: &str, col: usize, by: f64| {
+        let mut f: Vec<String> = row.split(',').map(str::to_string).collect();
+        f[col] = (f[col].parse::<f64>().unwrap() + by).to_string();
+        f.join(",")
+    };
+    // Rows 20 to 29 missing: a gap of 0.22 before row 30, reset after.
+    let mut gapped: Vec<String> = lines.clone();
+    gapped.drain(20..30);
+    let mut bad = gapped.clone();
+    bad[20] = spiked(&bad[20], 1, 1e3);
+    let mut without = gapped.clone();
+    without.remove(20);
+    let text = config.replace(
+        "gap = \"stop\"",
+        "gap = \"reset\"\noutliers = { k = 1000.0, policy = \"hold\" }",
+    );
+    let reset = file(dir.path(), "reset.toml", &text);
+    let bad_file = file(dir.path(), "gap_bad.csv", &(bad.join("\n") + "\n"));
+    let without_file = file(dir.path(), "gap_without.csv", &(without.join("\n") + "\n"));
+    let (code, summary, err) = run_identify(&bad_file, &reset, &dir.path().join("gap_bad"));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(summary["outliers"]["count"], 1, "{}", summary["outliers"]);
+    assert!(err.contains("restarts after the gap"), "{err}");
+    let (_, want, _) = run_identify(&without_file, &reset, &dir.path().join("gap_without"));
+    assert_eq!(summary["gaps"]["count"], want["gaps"]["count"]);
+    for (a, b) in theta_of(&summary).iter().zip(theta_of(&want)) {
+        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "gap: {a} {b}");
+    }
+
+    // A spike at the first row, and a bad value in that column at the second,
+    // which `bad_sample = "hold"` fills from the first.
+    let mut bad = lines.clone();
+    bad[1] = spiked(&bad[1], 2, -300.0);
+    let mut f: Vec<String> = bad[2].split(',').map(str::to_string).collect();
+    f[2] = "nan".into();
+    bad[2] = f.join(",");
+    let mut without = lines.clone();
+    without.drain(1..3);
+    let text = config.replace(
+        "bad_sample = \"stop\"",
+        "bad_sample = \"hold\"\noutliers = { k = 1000.0, policy = \"hold\" }",
+    );
+    let lenient = file(dir.path(), "lenient.toml", &text);
+    let bad_file = file(dir.path(), "first_bad.csv", &(bad.join("\n") + "\n"));
+    let without_file = file(
+        dir.path(),
+        "first_without.csv",
+        &(without.join("\n") + "\n"),
+    );
+    let (code, summary, err) = run_identify(&bad_file, &lenient, &dir.path().join("first_bad"));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(summary["outliers"]["count"], 1, "{}", summary["outliers"]);
+    assert_eq!(summary["outliers"]["first"][0]["line"], 2);
+    assert_eq!(summary["skipped"]["count"], 1, "{}", summary["skipped"]);
+    assert_eq!(summary["skipped"]["first"][0]["line"], 3);
+    assert_eq!(summary["held"]["count"], 0, "{}", summary["held"]);
+    let (_, want, _) = run_identify(&without_file, &lenient, &dir.path().join("first_without"));
+    for (a, b) in theta_of(&summary).iter().zip(theta_of(&want)) {
+        assert!(
+            (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+            "first rows: {a} {b}"
+        );
+    }
+}
+
 /// A row whose two states are both gross outliers, under `hold`: both are
 /// held. The innovation check had named only the first component that was
 /// out, so the second went into the identifier, 20 times the signal. (At

@@ -247,9 +247,8 @@ where
     }
 
     /// [`test`](Self::test) that names every component that is out, in
-    /// order, to `flagged`; the window is left as it is. With the window
-    /// filled by a run's first samples, this tests each of them against all
-    /// of them, afterwards.
+    /// order, to `flagged`; the window is left as it is (a sample tested
+    /// before it is known whether it will be kept).
     ///
     /// ```
     /// use adaptid_core::outlier::{InnovationCheck, WINDOW};

@@ -18,7 +18,7 @@ use crate::sized::{Innovation, Online, Row};
 use super::bootstrap::{Link, Replay};
 use super::checks::{Checks, Sums};
 use super::data::Sample;
-use super::screen::{Early, SPREAD_TIMES};
+use super::screen::{Early, END_TIMES, SPREAD_TIMES};
 use super::summary::{IdentifySummary, Incident};
 use super::IdentifyOutcome;
 
@@ -197,7 +197,7 @@ pub struct Identification<'a> {
     /// Whether the sample being advanced to had a jump, or a fault the
     /// screen of the first samples found, held before the step (for the
     /// outlier bookkeeping, as a held outlier).
-    held_jump: bool,
+    held_before_step: bool,
     /// The outliers among the first samples, found before the run
     /// ([`super::screen`]).
     early: Early,
@@ -254,7 +254,7 @@ impl<'a> Identification<'a> {
             peak_rate: vec![0.0; settings_states],
             range: Vec::new(),
             jumps_in_row: 0,
-            held_jump: false,
+            held_before_step: false,
             early: Early::default(),
         }
     }
@@ -449,7 +449,7 @@ impl<'a> Identification<'a> {
         sample: Sample,
         summary: &mut IdentifySummary,
     ) -> Result<Flow, CliError> {
-        let Some(mut prev) = self.last.take() else {
+        let Some(prev) = self.last.take() else {
             if let Some(err) = self.first_fault(&sample, summary) {
                 // Nothing to hold it from: skipped under `hold` too.
                 if self.settings.outliers.policy == Policy::Stop {
@@ -472,23 +472,9 @@ impl<'a> Identification<'a> {
             return Ok(Flow::Go);
         };
         let mut sample = sample;
-        // Among the first samples, a fault the screen found before the run
-        // (`screen`): its policy applies before the step, as to a jump, and
-        // before the gap test (a skipped sample makes no gap of its own).
-        let early_held = match self.early.take(sample.line) {
-            Some(out) => {
-                for o in &out {
-                    let err = self.outlier_error(&sample, o, true, summary);
-                    prev = match self.reject(prev, err) {
-                        Ok(flow) => return Ok(flow),
-                        Err(prev) => prev,
-                    };
-                    sample.x[o.index] = prev.x[o.index];
-                    sample.held.push(o.index);
-                }
-                true
-            }
-            None => false,
+        let (mut prev, early_held) = match self.early_outlier(prev, &mut sample, summary) {
+            Ok(kept) => kept,
+            Err(flow) => return Ok(flow),
         };
         let dt = sample.t - prev.t;
         let (update, pieces) = match self.cross(&prev, &sample, dt, summary) {
@@ -527,7 +513,7 @@ impl<'a> Identification<'a> {
                 return Ok(Flow::Stop(err));
             }
         };
-        self.held_jump = early_held;
+        self.held_before_step = early_held;
         // A gross fault in the sample, caught before x̂ follows it; under
         // `hold` every state that jumps is held, one by one.
         // After MAX_JUMPS_IN_ROW samples in a row taken for jumps, the next
@@ -549,7 +535,7 @@ impl<'a> Identification<'a> {
             };
             sample.x[index] = prev.x[index];
             sample.held.push(index);
-            self.held_jump = true;
+            self.held_before_step = true;
         }
         if !jumped {
             // A sample without a jump (or the one let in after a row of
@@ -567,6 +553,42 @@ impl<'a> Identification<'a> {
             }
         };
         self.advance(prev, sample, dt, update, pieces, summary)
+    }
+
+    /// A fault the screen of the first samples found in `sample`, under its
+    /// policy, before the step to it and before the gap test (a skipped
+    /// sample makes no gap of its own): `Err` with the flow under `stop` and
+    /// `skip`, and under `hold` after a gap the run restarts at (there is
+    /// nothing before the gap to hold it from, and `gap = "reset"` would set
+    /// x̂ to what it held); else `prev` back, and whether states were held.
+    fn early_outlier(
+        &mut self,
+        mut prev: Sample,
+        sample: &mut Sample,
+        summary: &mut IdentifySummary,
+    ) -> Result<(Sample, bool), Flow> {
+        let Some(out) = self.early.take(sample.line) else {
+            return Ok((prev, false));
+        };
+        let data = &self.settings.cfg.data;
+        let restarts = data.max_gap.is_some_and(|g| sample.t - prev.t > g)
+            && matches!(data.gap, GapPolicy::Skip | GapPolicy::Reset);
+        for o in &out {
+            let err = self.outlier_error(sample, o, true, summary);
+            if restarts && self.settings.outliers.policy == Policy::Hold {
+                eprintln!("warning: {err} (skipped: the run restarts after the gap before it, and there is nothing to hold it from)");
+                self.trust.flagged(prev.line);
+                self.last = Some(prev);
+                return Err(Flow::Go);
+            }
+            prev = match self.reject(prev, err) {
+                Ok(flow) => return Err(flow),
+                Err(prev) => prev,
+            };
+            sample.x[o.index] = prev.x[o.index];
+            sample.held.push(o.index);
+        }
+        Ok((prev, true))
     }
 
     /// The outlier policy on `err`, the sample after `prev`: under `stop`
@@ -904,13 +926,13 @@ impl<'a> Identification<'a> {
                 *peak = change / dt;
             }
         }
-        let held_jump = std::mem::take(&mut self.held_jump);
+        let held_before_step = std::mem::take(&mut self.held_before_step);
         // The range behind the check's floor takes only samples the check
         // has passed on a full window, nothing held or flagged in them: a
         // glitch among the first samples, before the window is full, would
         // otherwise widen it for good and raise the floor under every later
         // sample (a spike of 10³ would have set it at 0.1).
-        if self.intervals > WINDOW && !(flagged || held_jump || any_held) {
+        if self.intervals > WINDOW && !(flagged || held_before_step || any_held) {
             if self.range.is_empty() {
                 self.range = sample.x.iter().map(|&v| (v, v)).collect();
             }
@@ -923,7 +945,7 @@ impl<'a> Identification<'a> {
             }
         }
         self.trust.crossed(dt, line);
-        if flagged || held_jump {
+        if flagged || held_before_step {
             self.trust.held(prev.line);
         } else {
             self.trust.passed();
@@ -988,7 +1010,7 @@ impl<'a> Identification<'a> {
         let name = &s.cfg.data.states[out.index];
         let message = if early {
             format!(
-                "column `{name}`: outlier among the first samples, {:.4e} from the median of it and its two neighbours, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the state's scale over those samples, its spread or its largest change between samples, or k = {:e} robust standard deviations of such differences if more): far larger than the signal",
+                "column `{name}`: outlier among the first samples, {:.4e} from the median of it and its two neighbours, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the state's scale over those samples, its spread or its largest change between samples, or k = {:e} robust standard deviations of such differences if more, and {END_TIMES:e} times that at the first or the last sample): far larger than the signal",
                 out.value, out.ratio, out.scale, self.early.k
             )
         } else if out.floored {

@@ -250,7 +250,7 @@ pub fn run(
     // The first samples are screened for gross spikes before the run takes
     // them: the run's own outlier check starts only once its window is full
     // (`screen`).
-    let (mut ahead, early) = ReadAhead::read(&mut file, &mut summary, setup.outliers.k);
+    let (mut ahead, early) = ReadAhead::read(data, &mut file, &mut summary, setup.outliers.k);
     run.set_early(early);
     let error = loop {
         let (next, read) = ahead.next(&mut file, run.last(), &mut summary);
@@ -288,6 +288,8 @@ pub fn run(
 /// The first samples of the data, read ahead of the run for the screen,
 /// each with what the reader had counted at it.
 struct ReadAhead {
+    /// The data file, for the warnings.
+    path: PathBuf,
     samples: std::iter::Zip<std::vec::IntoIter<Sample>, std::vec::IntoIter<ReadSoFar>>,
     /// Where the reading ended, if it did within them.
     ended: Option<Next>,
@@ -296,7 +298,12 @@ struct ReadAhead {
 impl ReadAhead {
     /// Reads up to [`screen::SAMPLES`] samples, and screens them at the
     /// run's threshold `k`.
-    fn read(file: &mut DataFile, summary: &mut IdentifySummary, k: f64) -> (Self, screen::Early) {
+    fn read(
+        path: &Path,
+        file: &mut DataFile,
+        summary: &mut IdentifySummary,
+        k: f64,
+    ) -> (Self, screen::Early) {
         let (mut samples, mut reads) = (Vec::with_capacity(screen::SAMPLES), Vec::new());
         let mut ended = None;
         while samples.len() < screen::SAMPLES {
@@ -311,9 +318,17 @@ impl ReadAhead {
                 }
             }
         }
-        let early = screen::screen(&samples, k, matches!(ended, Some(Next::End)));
+        let early = screen::screen(&samples, k, ended.is_some());
         let samples = samples.into_iter().zip(reads);
-        (Self { samples, ended }, early)
+        let path = path.to_path_buf();
+        (
+            Self {
+                path,
+                samples,
+                ended,
+            },
+            early,
+        )
     }
 
     /// The next sample: read ahead, then from `file`; a sample read ahead
@@ -324,14 +339,38 @@ impl ReadAhead {
         last: Option<&Sample>,
         summary: &mut IdentifySummary,
     ) -> (Next, Option<ReadSoFar>) {
-        if let Some((mut sample, read)) = self.samples.next() {
+        while let Some((mut sample, read)) = self.samples.next() {
             // A value a `hold` policy repeated while reading ahead came from
             // the last sample read, which the run may have dropped since: the
-            // run repeats the last sample it used.
-            if let Some(last) = last {
-                for &j in &sample.held {
-                    sample.x[j] = last.x[j];
+            // run repeats the last sample it used, and with none (its first
+            // rows dropped) the row is skipped, as a bad first row is.
+            match last {
+                Some(last) => {
+                    for &j in &sample.held {
+                        sample.x[j] = last.x[j];
+                    }
                 }
+                None if !sample.held.is_empty() => {
+                    // Held by the reader, skipped in the end.
+                    let column = summary.held.pop_line(sample.line).map_or(1, |i| i.column);
+                    let message =
+                        "values held from a row the run dropped, with no earlier row used"
+                            .to_string();
+                    let err = CliError::Data {
+                        path: self.path.clone(),
+                        line: sample.line,
+                        column,
+                        message: message.clone(),
+                    };
+                    eprintln!("warning: {err} (skipped)");
+                    summary.skipped.push(summary::Incident {
+                        line: sample.line,
+                        column,
+                        message,
+                    });
+                    continue;
+                }
+                None => {}
             }
             return (Next::Sample(sample), Some(read));
         }
@@ -347,26 +386,29 @@ impl ReadAhead {
 /// to where it stopped, as without the read-ahead.
 struct ReadSoFar {
     rows_read: usize,
-    skipped: summary::Incidents,
-    held: summary::Incidents,
-    saturated: summary::Incidents,
+    /// (count, kept) of the skipped, held and saturated incidents: they
+    /// only grow, so a stop truncates them back.
+    incidents: [(usize, usize); 3],
 }
 
 impl ReadSoFar {
     fn of(s: &IdentifySummary) -> Self {
+        let at = |i: &summary::Incidents| (i.count, i.first.len());
         Self {
             rows_read: s.rows_read,
-            skipped: s.skipped.clone(),
-            held: s.held.clone(),
-            saturated: s.saturated.clone(),
+            incidents: [at(&s.skipped), at(&s.held), at(&s.saturated)],
         }
     }
 
     fn restore(self, s: &mut IdentifySummary) {
         s.rows_read = self.rows_read;
-        s.skipped = self.skipped;
-        s.held = self.held;
-        s.saturated = self.saturated;
+        for (i, (count, kept)) in [&mut s.skipped, &mut s.held, &mut s.saturated]
+            .into_iter()
+            .zip(self.incidents)
+        {
+            i.count = count;
+            i.first.truncate(kept);
+        }
     }
 }
 

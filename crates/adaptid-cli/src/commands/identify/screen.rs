@@ -29,7 +29,11 @@
 //! at its turns is below its spread down to six samples a period; a state
 //! held by a `hold` policy is left out where it was held; a state with no
 //! spread and no motion away from the suspects (at rest but for a few
-//! samples) has no scale, and is not screened.
+//! samples) has no scale, and is not screened. In a log of ten rows or
+//! fewer one spike moves the 90 % quantile, and is missed. On the data alone
+//! a state that leaves its rest for one sample and is back at the next (a
+//! mode faster than the sampling, struck by a one-sample pulse) cannot be
+//! told from a spike, and is one.
 
 use std::collections::HashMap;
 
@@ -49,7 +53,7 @@ pub const SPREAD_TIMES: f64 = 10.0;
 
 /// How many times more an end sample's r must be: its median is of itself
 /// and two samples on one side, which a fast first interval also moves.
-const END_TIMES: f64 = 10.0;
+pub const END_TIMES: f64 = 10.0;
 
 /// The samples of largest |r| whose changes to and from their neighbours
 /// are kept out of the state's motion.
@@ -81,8 +85,8 @@ impl Early {
 }
 
 /// The gross spikes among `samples`, the run's first, for the run's `k`;
-/// with `complete` (the log ends there) the last sample is judged too, else
-/// it is only a neighbour.
+/// with `complete` (the log ends there, or the reading stops) every sample
+/// is judged, else the last is only a neighbour.
 pub fn screen(samples: &[Sample], k: f64, complete: bool) -> Early {
     let k = k.max(GROSS_THRESHOLD);
     let mut early = Early {
@@ -93,29 +97,37 @@ pub fn screen(samples: &[Sample], k: f64, complete: bool) -> Early {
         return early;
     };
     for j in 0..first.x.len() {
-        // The samples whose state j is the data's, not a held repeat.
-        let kept: Vec<usize> = (0..samples.len())
-            .filter(|&i| !samples[i].held.contains(&j))
-            .collect();
-        if kept.len() < 3 {
-            continue;
+        for (i, out) in screen_state(samples, j, k, complete) {
+            early.flagged.entry(samples[i].line).or_default().push(out);
         }
-        let v: Vec<f64> = kept.iter().map(|&i| samples[i].x[j]).collect();
-        let r: Vec<f64> = (0..v.len()).map(|i| residual(&v, i)).collect();
-        let mut sorted = v.clone();
-        sorted.sort_by(f64::total_cmp);
-        let spread = quantile(&sorted, 0.9) - quantile(&sorted, 0.1);
-        let scale = spread.max(motion(&v, &r));
-        if !(scale.is_finite() && scale > 0.0) {
-            continue;
-        }
-        let threshold = (SPREAD_TIMES * scale).max(k * MAD_TO_SIGMA * mad(&r));
-        let judged = if complete && kept.last() == Some(&(samples.len() - 1)) {
-            v.len()
-        } else {
-            v.len() - 1
-        };
-        for (at, &ri) in r.iter().enumerate().take(judged) {
+    }
+    early
+}
+
+/// State `j`'s faults among `samples`: (index, its outlier) for each.
+fn screen_state(samples: &[Sample], j: usize, k: f64, complete: bool) -> Vec<(usize, Outlier)> {
+    // The samples whose state j is the data's, not a held repeat.
+    let kept: Vec<usize> = (0..samples.len())
+        .filter(|&i| !samples[i].held.contains(&j))
+        .collect();
+    if kept.len() < 3 {
+        return Vec::new();
+    }
+    let v: Vec<f64> = kept.iter().map(|&i| samples[i].x[j]).collect();
+    let r: Vec<f64> = (0..v.len()).map(|i| residual(&v, i)).collect();
+    let mut sorted = v.clone();
+    sorted.sort_by(f64::total_cmp);
+    let spread = quantile(&sorted, 0.9) - quantile(&sorted, 0.1);
+    let scale = spread.max(motion(&v, &r));
+    if !(scale.is_finite() && scale > 0.0) {
+        return Vec::new();
+    }
+    let threshold = (SPREAD_TIMES * scale).max(k * MAD_TO_SIGMA * mad(&r));
+    let judged = if complete { v.len() } else { v.len() - 1 };
+    r.iter()
+        .enumerate()
+        .take(judged)
+        .filter_map(|(at, &ri)| {
             let end = at == 0 || at == v.len() - 1;
             let least = if end {
                 END_TIMES * threshold
@@ -123,22 +135,18 @@ pub fn screen(samples: &[Sample], k: f64, complete: bool) -> Early {
                 threshold
             };
             let ratio = ri.abs() / least;
-            if ratio > 1.0 {
-                early
-                    .flagged
-                    .entry(samples[kept[at]].line)
-                    .or_default()
-                    .push(Outlier {
-                        index: j,
-                        value: ri,
-                        scale: least,
-                        ratio,
-                        floored: false,
-                    });
-            }
-        }
-    }
-    early
+            (ratio > 1.0).then_some((
+                kept[at],
+                Outlier {
+                    index: j,
+                    value: ri,
+                    scale: least,
+                    ratio,
+                    floored: false,
+                },
+            ))
+        })
+        .collect()
 }
 
 /// The largest change of `v` from one value to the next, leaving out those

@@ -42,6 +42,14 @@ impl Incidents {
             self.first.push(incident);
         }
     }
+
+    /// Takes back the incident at `line`, counted last: the row was
+    /// something else in the end.
+    pub fn pop_line(&mut self, line: u64) -> Option<Incident> {
+        let at = self.first.iter().rposition(|i| i.line == line)?;
+        self.count -= 1;
+        Some(self.first.remove(at))
+    }
 }
 
 /// Where and why the run stopped early.
