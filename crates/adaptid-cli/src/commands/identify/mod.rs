@@ -339,7 +339,7 @@ impl ReadAhead {
         last: Option<&Sample>,
         summary: &mut IdentifySummary,
     ) -> (Next, Option<ReadSoFar>) {
-        while let Some((mut sample, read)) = self.samples.next() {
+        for (mut sample, read) in self.samples.by_ref() {
             // A value a `hold` policy repeated while reading ahead came from
             // the last sample read, which the run may have dropped since: the
             // run repeats the last sample it used, and with none (its first
