@@ -545,6 +545,13 @@ fn theta_of(summary: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
+/// θ̂ of two runs equal to rounding (the same samples reached the identifier).
+fn assert_same_theta(got: &serde_json::Value, want: &serde_json::Value, what: &str) {
+    for (a, b) in theta_of(got).iter().zip(theta_of(want)) {
+        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{what}: {a} {b}");
+    }
+}
+
 /// examples/data/oscillator.csv as lines (header first).
 fn oscillator_lines() -> Vec<String> {
     std::fs::read_to_string(root().join("examples/data/oscillator.csv"))
@@ -589,9 +596,7 @@ fn a_gross_outlier_is_caught_by_the_check_that_is_always_on() {
     assert_eq!(clean["outliers"]["count"], 0);
     // Skipping undoes the step to the outlier: the estimate of the data
     // without it (to rounding: measured 2e-15).
-    for (a, b) in theta_of(&summary).iter().zip(theta_of(&clean)) {
-        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} {b}");
-    }
+    assert_same_theta(&summary, &clean, "θ̂");
     assert_eq!(summary["samples_used"], clean["samples_used"]);
 
     // Under `stop` it stops there, with exit 1.
@@ -628,12 +633,7 @@ fn a_gross_outlier_is_caught_by_the_check_that_is_always_on() {
             summary["outliers"]
         );
         assert_eq!(summary["outliers"]["first"][0]["line"], row as u64 + 1);
-        for (a, b) in theta_of(&summary).iter().zip(theta_of(&clean)) {
-            assert!(
-                (a - b).abs() <= 1e-12 * b.abs().max(1.0),
-                "{size:e}: {a} {b}"
-            );
-        }
+        assert_same_theta(&summary, &clean, &format!("{size:e}"));
     }
 }
 
@@ -694,9 +694,7 @@ fn a_spike_among_the_first_samples_is_caught() {
             &config,
             &dir.path().join(format!("{name}_without")),
         );
-        for (a, b) in theta_of(&summary).iter().zip(theta_of(&clean)) {
-            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{name}: {a} {b}");
-        }
+        assert_same_theta(&summary, &clean, &name);
     }
     // Under `hold` the value is the row before's, before the step to it.
     let mut bad = lines.clone();
@@ -720,9 +718,7 @@ fn a_spike_among_the_first_samples_is_caught() {
     assert!(err.contains("(holding the last value)"), "{err}");
     let (_, want, _) = run_identify(&held_file, &hold, &dir.path().join("hold_held"));
     assert_eq!(want["outliers"]["count"], 0, "{}", want["outliers"]);
-    for (a, b) in theta_of(&summary).iter().zip(theta_of(&want)) {
-        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "hold: {a} {b}");
-    }
+    assert_same_theta(&summary, &want, "hold");
     // Under `stop` the run stops there, and reports the rows up to it, not
     // those the screen read ahead.
     let mut bad = lines.clone();
@@ -777,9 +773,7 @@ fn the_screen_skips_what_hold_has_nothing_to_hold_from() {
     assert!(err.contains("restarts after the gap"), "{err}");
     let (_, want, _) = run_identify(&without_file, &reset, &dir.path().join("gap_without"));
     assert_eq!(summary["gaps"]["count"], want["gaps"]["count"]);
-    for (a, b) in theta_of(&summary).iter().zip(theta_of(&want)) {
-        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "gap: {a} {b}");
-    }
+    assert_same_theta(&summary, &want, "gap");
 
     // A spike at the first row, and a bad value in that column at the second,
     // which `bad_sample = "hold"` fills from the first.
@@ -809,12 +803,7 @@ fn the_screen_skips_what_hold_has_nothing_to_hold_from() {
     assert_eq!(summary["skipped"]["first"][0]["line"], 3);
     assert_eq!(summary["held"]["count"], 0, "{}", summary["held"]);
     let (_, want, _) = run_identify(&without_file, &lenient, &dir.path().join("first_without"));
-    for (a, b) in theta_of(&summary).iter().zip(theta_of(&want)) {
-        assert!(
-            (a - b).abs() <= 1e-12 * b.abs().max(1.0),
-            "first rows: {a} {b}"
-        );
-    }
+    assert_same_theta(&summary, &want, "first rows");
 }
 
 /// A row whose two states are both gross outliers, under `hold`: both are
@@ -869,9 +858,7 @@ fn under_hold_every_state_that_is_out_is_held() {
     assert_eq!(code, Some(0), "{err}");
     assert_eq!(want["outliers"]["count"], 0, "{}", want["outliers"]);
     // The same samples reach the identifier: θ̂ to rounding.
-    for (a, b) in theta_of(&summary).iter().zip(theta_of(&want)) {
-        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} {b}");
-    }
+    assert_same_theta(&summary, &want, "θ̂");
 }
 
 #[test]
