@@ -1010,7 +1010,7 @@ impl<'a> Identification<'a> {
         let name = &s.cfg.data.states[out.index];
         let message = if early {
             format!(
-                "column `{name}`: outlier among the first samples, {:.4e} from the median of it and its two neighbours, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the state's scale over those samples, its spread or its largest change between samples, or k = {:e} robust standard deviations of such differences if more, and {END_TIMES:e} times that at the first or the last sample): far larger than the signal",
+                "column `{name}`: outlier among the first samples, {:.4e} from the median of the five samples around it, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the state's scale over those samples, its spread or its largest change between samples, or k = {:e} robust standard deviations of such differences if more, and {END_TIMES:e} times that at the first or the last sample): far larger than the signal",
                 out.value, out.ratio, out.scale, self.early.k
             )
         } else if out.floored {

@@ -14,9 +14,9 @@
 //! An ε-based test cannot help there: x̂ follows a spike, θ̂ with it, and
 //! the ε of every later sample of the window is then as far out. The screen
 //! reads the data alone. Each state's value is compared with the median of
-//! itself and its two neighbours: r = x − median(x₋, x, x₊) is zero on a
-//! stretch where the state moves one way, small at its turns, and a
-//! single-sample spike's size at the spike. The state's scale is the larger
+//! the five samples around it: r = x − median(x₋₂, …, x₊₂) is zero on a
+//! stretch where the state moves one way, small at its turns, and the
+//! spike's size at a spike of one or two samples. The state's scale is the larger
 //! of its spread over the first samples (from its 10 % to its 90 % quantile,
 //! which a few spikes do not move) and its largest change from one sample
 //! to the next away from the [`SUSPECTS`] samples of largest |r| (so that a
@@ -25,12 +25,13 @@
 //! scale and more than k robust standard deviations of the r's, for
 //! k = max(the run's k, [`GROSS_THRESHOLD`]), is a gross fault; the first
 //! sample, and the last of a log that ends among them, whose median is of
-//! three values on one side, need [`END_TIMES`] times more. A sampled sine's r
+//! values on one side, need [`END_TIMES`] times more. A sampled sine's r
 //! at its turns is below its spread down to six samples a period; a state
 //! held by a `hold` policy is left out where it was held; a state with no
 //! spread and no motion away from the suspects (at rest but for a few
 //! samples) has no scale, and is not screened. In a log of ten rows or
-//! fewer one spike moves the 90 % quantile, and is missed. On the data alone
+//! fewer one spike moves the 90 % quantile, and is missed; three spiked
+//! samples in a row move the median. On the data alone
 //! a state that leaves its rest for one sample and is back at the next (a
 //! mode faster than the sampling, struck by a one-sample pulse) cannot be
 //! told from a spike, and is one.
@@ -52,7 +53,7 @@ pub const SAMPLES: usize = WINDOW + 10;
 pub const SPREAD_TIMES: f64 = 10.0;
 
 /// How many times more an end sample's r must be: its median is of itself
-/// and two samples on one side, which a fast first interval also moves.
+/// and samples on one side, which a fast first interval also moves.
 pub const END_TIMES: f64 = 10.0;
 
 /// The samples of largest |r| whose changes to and from their neighbours
@@ -170,12 +171,17 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[lo] + (sorted[hi] - sorted[lo]) * (at - lo as f64)
 }
 
-/// r = vᵢ − median(vᵢ₋₁, vᵢ, vᵢ₊₁); at the ends the three values nearest.
+/// r = vᵢ − the median of the five values around it, vᵢ₋₂ … vᵢ₊₂ (at the
+/// ends the five nearest; of three for fewer than five values): a median
+/// that one or two spiked samples in a row do not move.
 fn residual(v: &[f64], i: usize) -> f64 {
-    let c = i.clamp(1, v.len() - 2);
-    let (a, b, d) = (v[c - 1], v[c], v[c + 1]);
-    let median = a.max(b).min(a.min(b).max(d));
-    v[i] - median
+    let w = if v.len() >= 5 { 2 } else { 1 };
+    let c = i.clamp(w, v.len() - 1 - w);
+    let mut window = [0.0; 5];
+    let window = &mut window[..2 * w + 1];
+    window.copy_from_slice(&v[c - w..=c + w]);
+    window.sort_by(f64::total_cmp);
+    v[i] - window[w]
 }
 
 /// The median absolute deviation of `r` from its median (0 for none).
@@ -217,7 +223,7 @@ mod tests {
 
     #[test]
     fn a_spike_among_the_first_samples_is_found_and_its_neighbours_are_not() {
-        // The first sample's median is of three on one side: it must be
+        // The first sample's median is of samples on one side: it must be
         // END_TIMES further out.
         for (at, size) in [(0, 1e3), (1, 1e2), (9, 1e2), (40, 1e2), (SAMPLES - 2, 1e2)] {
             let mut xs: Vec<f64> = (0..SAMPLES).map(|i| (i as f64 * 0.1).sin()).collect();
@@ -230,6 +236,20 @@ mod tests {
             assert_eq!(out[0].index, 0);
             assert!((out[0].value - size).abs() < 1.0, "{out:?}");
         }
+    }
+
+    #[test]
+    fn a_burst_of_two_spiked_samples_is_found() {
+        let mut xs: Vec<f64> = (0..SAMPLES).map(|i| (i as f64 * 0.1).sin()).collect();
+        xs[20] += 100.0;
+        xs[21] += 90.0;
+        let mut lines: Vec<u64> = screen(&samples(&xs), 1000.0, false)
+            .flagged
+            .keys()
+            .copied()
+            .collect();
+        lines.sort_unstable();
+        assert_eq!(lines, [22, 23]);
     }
 
     #[test]
