@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use adaptid_core::outlier::{Outlier, WINDOW};
+use adaptid_core::outlier::{Outlier, GROSS_THRESHOLD, WINDOW};
 
 use crate::confidence::{ConfidencePlan, GateModel, GateTrack, IntervalTrack, IntervalsFinished};
 use crate::config::{GapPolicy, IdentifyConfig, IntegratorKind, OutlierSpec, Policy, Update};
@@ -1010,8 +1010,8 @@ impl<'a> Identification<'a> {
         let name = &s.cfg.data.states[out.index];
         let message = if early {
             format!(
-                "column `{name}`: outlier among the first samples, {:.4e} from the median of the five samples around it, {:.3e} times the least taken for a fault there ({:.3e}: {SPREAD_TIMES:e} times the state's scale over those samples, its spread or its largest change between samples, or k = {:e} robust standard deviations of such differences if more, and {END_TIMES:e} times that at the first or the last sample): far larger than the signal",
-                out.value, out.ratio, out.scale, self.early.k
+                "column `{name}`: outlier among the first samples, {:.4e} from the median of the five samples around it, {:.3e} times the least taken for a fault there ({:.3e}: {:e} times the state's scale over those samples, its spread or its largest change between samples, or k = {:e} robust standard deviations of such differences if more, and {END_TIMES:e} times that at the first or the last sample): far larger than the signal",
+                out.value, out.ratio, out.scale, SPREAD_TIMES * self.early.k / GROSS_THRESHOLD, self.early.k
             )
         } else if out.floored {
             format!(

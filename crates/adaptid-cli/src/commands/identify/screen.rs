@@ -29,7 +29,8 @@
 //! at its turns is below its spread down to six samples a period; a state
 //! held by a `hold` policy is left out where it was held; a state with no
 //! spread and no motion away from the suspects (at rest but for a few
-//! samples) has no scale, and is not screened. In a log of ten rows or
+//! samples) has no scale, and is not screened. A run's k above
+//! [`GROSS_THRESHOLD`] makes the first term coarser in proportion too. In a log of ten rows or
 //! fewer one spike moves the 90 % quantile, and is missed; three spiked
 //! samples in a row move the median. On the data alone
 //! a state that leaves its rest for one sample and is back at the next (a
@@ -123,7 +124,10 @@ fn screen_state(samples: &[Sample], j: usize, k: f64, complete: bool) -> Vec<(us
     if !(scale.is_finite() && scale > 0.0) {
         return Vec::new();
     }
-    let threshold = (SPREAD_TIMES * scale).max(k * MAD_TO_SIGMA * mad(&r));
+    // A coarser check (k above the gross threshold) is coarser here too,
+    // in proportion: the way to quiet the screen on data it misreads.
+    let coarser = k / GROSS_THRESHOLD;
+    let threshold = (SPREAD_TIMES * coarser * scale).max(k * MAD_TO_SIGMA * mad(&r));
     let judged = if complete { v.len() } else { v.len() - 1 };
     r.iter()
         .enumerate()
@@ -250,6 +254,16 @@ mod tests {
             .collect();
         lines.sort_unstable();
         assert_eq!(lines, [22, 23]);
+    }
+
+    /// A coarser check is a coarser screen: k = 10⁴ asks ten times more.
+    #[test]
+    fn a_coarser_k_makes_a_coarser_screen() {
+        let mut xs: Vec<f64> = (0..SAMPLES).map(|i| (i as f64 * 0.1).sin()).collect();
+        xs[20] += 100.0;
+        assert_eq!(screen(&samples(&xs), 1000.0, false).flagged.len(), 1);
+        assert_eq!(screen(&samples(&xs), 6.0, false).flagged.len(), 1);
+        assert!(screen(&samples(&xs), 1e4, false).flagged.is_empty());
     }
 
     #[test]
