@@ -563,7 +563,7 @@ impl<'a> Identification<'a> {
     /// x̂ to what it held); else `prev` back, and whether states were held.
     fn early_outlier(
         &mut self,
-        mut prev: Sample,
+        prev: Sample,
         sample: &mut Sample,
         summary: &mut IdentifySummary,
     ) -> Result<(Sample, bool), Flow> {
@@ -573,14 +573,32 @@ impl<'a> Identification<'a> {
         let data = &self.settings.cfg.data;
         let restarts = data.max_gap.is_some_and(|g| sample.t - prev.t > g)
             && matches!(data.gap, GapPolicy::Skip | GapPolicy::Reset);
-        for o in &out {
-            let err = self.outlier_error(sample, o, true, summary);
-            if restarts && self.settings.outliers.policy == Policy::Hold {
+        if restarts && self.settings.outliers.policy == Policy::Hold {
+            if let Some(o) = out.first() {
+                let err = self.outlier_error(sample, o, true, summary);
                 eprintln!("warning: {err} (skipped: the run restarts after the gap before it, and there is nothing to hold it from)");
                 self.trust.flagged(prev.line);
                 self.last = Some(prev);
                 return Err(Flow::Go);
             }
+        }
+        Ok((self.reject_each(prev, sample, &out, true, summary)?, true))
+    }
+
+    /// The outlier policy on each state of `sample` in `out` (`early`: found
+    /// by the screen of the first samples): `Err` with the flow under `stop`
+    /// and `skip`, where the first decides; under `hold` each is held from
+    /// `prev`, which is given back.
+    fn reject_each(
+        &mut self,
+        mut prev: Sample,
+        sample: &mut Sample,
+        out: &[Outlier],
+        early: bool,
+        summary: &mut IdentifySummary,
+    ) -> Result<Sample, Flow> {
+        for o in out {
+            let err = self.outlier_error(sample, o, early, summary);
             prev = match self.reject(prev, err) {
                 Ok(flow) => return Err(flow),
                 Err(prev) => prev,
@@ -588,7 +606,7 @@ impl<'a> Identification<'a> {
             sample.x[o.index] = prev.x[o.index];
             sample.held.push(o.index);
         }
-        Ok((prev, true))
+        Ok(prev)
     }
 
     /// The outlier policy on `err`, the sample after `prev`: under `stop`
@@ -877,15 +895,10 @@ impl<'a> Identification<'a> {
                 // only the first: a second bad state of the same sample
                 // would otherwise go into the identifier unchecked. Under
                 // `stop` and `skip` the first decides.
-                for o in out {
-                    let err = self.outlier_error(&sample, &o, false, summary);
-                    prev = match self.reject(prev, err) {
-                        Ok(flow) => return Ok(flow),
-                        Err(prev) => prev,
-                    };
-                    sample.x[o.index] = prev.x[o.index];
-                    sample.held.push(o.index);
-                }
+                prev = match self.reject_each(prev, &mut sample, &out, false, summary) {
+                    Ok(prev) => prev,
+                    Err(flow) => return Ok(flow),
+                };
                 flagged = true;
                 (advanced, pieces) = self.advance_split(
                     (&prev.x, &prev.u),
